@@ -1,0 +1,29 @@
+"""vpcro: vehicle-powertrain-connected route optimization.
+
+Routing that minimises what a trip costs a given vehicle (conventional, hybrid, plug-in hybrid or
+battery electric, at its state of charge) next to the shortest and fastest routes, all priced with
+one cost model (Qiao and Karabasoglu).
+
+    >>> import vpcro
+    >>> net = vpcro.load_network()               # the shipped default network
+    >>> r = vpcro.route(net, "A1", "F6", "PHEV20", soc=0.4)
+    >>> c = vpcro.compare(net, "A1", "F6", "CV")  # the three strategies side by side
+"""
+
+from ._errors import NoRouteError, VpcroError
+from .batch import run_batch
+from .costs import OBJECTIVES
+from .network import Network, build_network, default_network_path, load_network
+from .routes import Comparison, Route, compare, price_route, route
+from .search import Tree, least_cost_tree, shortest_tree, tree
+from .traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
+from .vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Comparison", "Network",
+    "NoRouteError", "Prices", "Route", "Tree", "Vehicle", "VehicleLibrary", "VpcroError",
+    "build_network", "compare", "default_network_path", "least_cost_tree", "load_network",
+    "load_vehicles", "price_route", "route", "run_batch", "shortest_tree", "tree",
+]

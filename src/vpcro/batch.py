@@ -1,0 +1,110 @@
+"""Many routes from one loaded network: a CSV of queries in, one result per query out."""
+
+from __future__ import annotations
+
+import csv
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping
+
+from ._errors import VpcroError
+from .costs import OBJECTIVES
+from .network import Network
+from .routes import compare, resolve_vehicle
+from .search import Tree, tree
+from .vehicles import Prices, Vehicle
+
+QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
+DEFAULT_SOC = 0.9
+RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
+               "feasible", "message", "switch_to_gasoline_mi")
+
+
+def read_queries(path: str | Path) -> list[dict[str, str]]:
+    """Read a query CSV with columns ``origin,destination,vehicle`` and optional ``soc``
+    (default 0.9) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost)."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
+            if missing:
+                raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
+                                 f"{','.join(QUERY_COLUMNS)})")
+            reader.fieldnames = header
+            return [{k: (v or "").strip() for k, v in row.items() if k is not None}
+                    for row in reader]
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read queries: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
+
+
+class _TreeCache:
+    """Trees already computed in this batch, so queries sharing an origin search once."""
+
+    def __init__(self, size: int = 256):
+        self._trees: OrderedDict[tuple, Tree] = OrderedDict()
+        self._size = size
+
+    def __call__(self, net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
+                 soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Tree:
+        # Distance and time trees do not depend on the vehicle, its charge or prices.
+        key = ((origin, objective) if objective != "cost"
+               else (origin, objective, id(vehicle), soc, prices))
+        hit = self._trees.get(key)
+        if hit is None:
+            hit = self._trees[key] = tree(net, origin, objective, vehicle, soc, prices)
+            if len(self._trees) > self._size:
+                self._trees.popitem(last=False)
+        else:
+            self._trees.move_to_end(key)
+        return hit
+
+
+def _soc(text: str) -> float:
+    if text == "":
+        return DEFAULT_SOC
+    try:
+        return float(text)
+    except ValueError:
+        raise VpcroError(f"soc must be a number, got {text!r}") from None
+
+
+def run_batch(net: Network, queries: Iterable[Mapping[str, Any]], *,
+              vehicles: Mapping[str, Vehicle] | None = None,
+              prices: Prices = Prices()) -> Iterator[dict[str, Any]]:
+    """Route each query (a mapping with the ``QUERY_COLUMNS``) and yield one result per query, in
+    order: the query's fields plus the route's figures, or ``error`` for a query that fails.
+
+    An ``objective`` of ``all`` yields the least-cost route's figures plus ``routes`` (each
+    strategy's figures) and ``savings``.
+    """
+    cache = _TreeCache()
+    for row in queries:
+        result: dict[str, Any] = {c: row.get(c, "") for c in QUERY_COLUMNS}
+        try:
+            objective = str(row.get("objective") or "cost")
+            if objective != "all" and objective not in OBJECTIVES:
+                raise VpcroError(f"unknown objective {objective!r} (expected one of "
+                                 f"{', '.join(OBJECTIVES)}, all)")
+            soc = row.get("soc")
+            soc = _soc(soc) if isinstance(soc, str) or soc is None else soc
+            vehicle = resolve_vehicle(str(row.get("vehicle", "")), vehicles)
+            comparison = compare(net, row.get("origin", ""), row.get("destination", ""), vehicle,
+                                 soc if soc is not None else DEFAULT_SOC,
+                                 objectives=OBJECTIVES if objective == "all" else (objective,),
+                                 prices=prices, tree_fn=cache)
+        except VpcroError as exc:
+            result["error"] = str(exc)
+            yield result
+            continue
+        main = comparison.routes["cost" if objective == "all" else objective]
+        figures = main.to_dict(segments=False)
+        result.update({k: figures[k] for k in RESULT_KEYS})
+        if objective == "all":
+            result["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}
+                                for k, r in comparison.routes.items()}
+            result["savings"] = comparison.savings()
+        yield result

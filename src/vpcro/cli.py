@@ -1,0 +1,297 @@
+"""The ``vpcro`` command: a thin shell over the library API."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import sys
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from ._errors import NoRouteError, VpcroError
+from ._io import atomic_write_text
+from .batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
+from .costs import OBJECTIVES
+from .network import Network, load_network
+from .routes import STRATEGY_NAMES, Comparison, compare
+from .traffic import CLASSES
+from .vehicles import KINDS, Prices, VehicleLibrary, load_vehicles
+
+_CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+def _network(path: str | None) -> Network:
+    return load_network(path)
+
+
+def _prices(electricity: float | None, gasoline: float | None) -> Prices:
+    base = Prices()
+    return Prices(base.electricity_usd_per_kwh if electricity is None else electricity,
+                  base.gasoline_usd_per_gal if gasoline is None else gasoline)
+
+
+def _json(value: Any) -> str:
+    return json.dumps(value, indent=2, ensure_ascii=False, allow_nan=False)
+
+
+def _emit(text: str, out: str | None) -> None:
+    if out:
+        atomic_write_text(out, [text if text.endswith("\n") else text + "\n"])
+    else:
+        click.echo(text)
+
+
+vehicles_option = click.option(
+    "--vehicles", "vehicles_file", type=click.Path(dir_okay=False), default=None,
+    help="TOML file of vehicles to add to (or replace in) the shipped library.")
+price_options = [
+    click.option("--electricity-price", type=float, default=None,
+                 help=f"Electricity price in $/kWh [default: {Prices().electricity_usd_per_kwh}]."),
+    click.option("--gasoline-price", type=float, default=None,
+                 help=f"Gasoline price in $/US gal [default: {Prices().gasoline_usd_per_gal}]."),
+]
+
+
+def _with_prices(f):
+    for option in reversed(price_options):
+        f = option(f)
+    return f
+
+
+@click.group(context_settings=_CONTEXT)
+@click.version_option(package_name="vpcro")
+def cli() -> None:
+    """vpcro: least-cost routes for a vehicle's powertrain, traffic and state of charge,
+    next to the shortest and fastest routes, all priced with the same cost model.
+
+    NETWORK is a GeoJSON network file; where it is left out, the shipped default network is used.
+    """
+
+
+@cli.command(context_settings=_CONTEXT)
+@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.option("--from", "origin", required=True, help="Origin node id.")
+@click.option("--to", "destination", required=True, help="Destination node id.")
+@click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
+@click.option("--soc", type=float, default=0.9, show_default=True,
+              help="State of charge at the start, a fraction in [0, 1].")
+@click.option("--objective", type=click.Choice([*OBJECTIVES, "all"]), default="all",
+              show_default=True, help="Which strategy's route to give; all compares the three.")
+@click.option("--format", "fmt", type=click.Choice(["text", "json", "geojson"]), default="text",
+              show_default=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write to this file instead of standard output.")
+@vehicles_option
+@_with_prices
+def route(network, origin, destination, vehicle, soc, objective, fmt, output, vehicles_file,
+          electricity_price, gasoline_price) -> None:
+    """The shortest-distance, shortest-time and least-cost routes from one node to another."""
+    library = load_vehicles(vehicles_file)
+    prices = _prices(electricity_price, gasoline_price)
+    net = _network(network)
+    objectives = OBJECTIVES if objective == "all" else (objective,)
+    comparison = compare(net, origin, destination, library[vehicle], soc, objectives=objectives,
+                         prices=prices)
+    if fmt == "json":
+        doc = (comparison.to_dict() if objective == "all"
+               else comparison.routes[objective].to_dict())
+        _emit(_json(doc), output)
+    elif fmt == "geojson":
+        _emit(_json(comparison.to_feature_collection(_attribution(net))), output)
+    else:
+        _emit(_route_text(comparison, net), output)
+
+
+def _attribution(net: Network) -> dict[str, Any]:
+    keep = ("name", "attribution", "licence", "license", "source")
+    return {k: net.metadata[k] for k in keep if k in net.metadata}
+
+
+def _route_text(comparison: Comparison, net: Network) -> str:
+    first = next(iter(comparison.routes.values()))
+    v = first.vehicle
+    buf = io.StringIO()
+    console = Console(file=buf, width=110, color_system=None, highlight=False)
+    soc_text = f", SOC {first.soc:g} ({first.usable_kwh:.2f} kWh usable)" if v.uses_battery else ""
+    console.print(f"{first.origin} -> {first.destination}: {v.name} ({v.kind}){soc_text}; "
+                  f"electricity ${first.prices.electricity_usd_per_kwh:g}/kWh, gasoline "
+                  f"${first.prices.gasoline_usd_per_gal:g}/gal")
+    table = Table(show_edge=False, pad_edge=False)
+    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal",
+                "low/avg/heavy mi", "least cost saves"):
+        table.add_column(col, justify="left" if col == "strategy" else "right")
+    savings = comparison.savings()
+    for name, r in comparison.routes.items():
+        by = r.distance_by_traffic_mi
+        saving = savings.get(name)
+        table.add_row(STRATEGY_NAMES[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
+                      f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
+                      "/".join(f"{by[c]:.2f}" for c in CLASSES),
+                      "-" if saving is None else
+                      f"${saving['saving_usd']:.4f} ({saving['saving_pct']:.1f}%)")
+    console.print(table)
+    for name, r in comparison.routes.items():
+        notes = []
+        if r.switch_to_gasoline_mi is not None:
+            notes.append(f"switches to gasoline at {r.switch_to_gasoline_mi:.2f} mi")
+        if not r.feasible:
+            notes.append(f"NOT FEASIBLE: {r.message}")
+        path = " ".join(map(str, r.nodes))
+        suffix = f" [{'; '.join(notes)}]" if notes else ""
+        console.print(f"{STRATEGY_NAMES[name]}: {path}{suffix}", markup=False,
+                      soft_wrap=True)
+    attribution = net.metadata.get("attribution")
+    if attribution:
+        console.print(f"Map data: {attribution}", soft_wrap=True, markup=False)
+    return buf.getvalue().rstrip("\n")
+
+
+@cli.command(context_settings=_CONTEXT)
+@click.argument("paths", nargs=-1, required=True, metavar="[NETWORK] QUERIES.csv")
+@click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl",
+              show_default=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write to this file (whole, or not at all) instead of standard output.")
+@vehicles_option
+@_with_prices
+def batch(paths, fmt, output, vehicles_file, electricity_price, gasoline_price) -> None:
+    """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
+
+    One result per query, in input order; a bad query gets an "error" in its result and the
+    batch goes on. The network is loaded once and trees are shared between queries.
+    """
+    if len(paths) > 2:
+        raise click.UsageError("give at most NETWORK and QUERIES.csv")
+    network, queries_path = (None, paths[0]) if len(paths) == 1 else paths
+    library = load_vehicles(vehicles_file)
+    prices = _prices(electricity_price, gasoline_price)
+    queries = read_queries(queries_path)
+    net = _network(network)
+    results = run_batch(net, queries, vehicles=library, prices=prices)
+    chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
+    if output:
+        atomic_write_text(output, chunks)
+    else:
+        for chunk in chunks:
+            click.echo(chunk, nl=False)
+
+
+def _jsonl(results: Iterable[dict[str, Any]]) -> Iterator[str]:
+    for r in results:
+        yield json.dumps(r, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+_CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
+
+
+def _csv(results: Iterable[dict[str, Any]]) -> Iterator[str]:
+    columns = [*QUERY_COLUMNS, *RESULT_KEYS, *_CSV_EXTRA]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in results:
+        row = dict(r)
+        if "nodes" in row:
+            row["nodes"] = " ".join(map(str, row["nodes"]))
+        for other, saving in row.pop("savings", {}).items():
+            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
+        writer.writerow(row)
+        yield buf.getvalue()
+        buf.seek(0)
+        buf.truncate()
+    if buf.getvalue():
+        yield buf.getvalue()
+
+
+@cli.command(context_settings=_CONTEXT)
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True)
+@vehicles_option
+def vehicles(fmt, vehicles_file) -> None:
+    """The vehicle library: powertrains and conversion factors per traffic class."""
+    library = load_vehicles(vehicles_file)
+    if fmt == "json":
+        click.echo(_json([v.to_dict() for v in library.values()]))
+        return
+    click.echo(_vehicles_text(library))
+
+
+def _vehicles_text(library: VehicleLibrary) -> str:
+    buf = io.StringIO()
+    console = Console(file=buf, width=120, color_system=None, highlight=False)
+    table = Table(show_edge=False, pad_edge=False)
+    for col in ("name", "kind", "battery kWh", "target SOC", "mi/gal low/avg/heavy",
+                "mi/kWh low/avg/heavy"):
+        table.add_column(col)
+    for v in library.values():
+        table.add_row(v.name, v.kind, f"{v.battery_kwh:g}" if v.battery_kwh else "-",
+                      f"{v.target_soc:g}" if v.uses_battery else "-",
+                      "/".join(f"{x:g}" for x in v.mi_per_gal) if v.mi_per_gal is not None else "-",
+                      "/".join(f"{x:g}" for x in v.mi_per_kwh) if v.mi_per_kwh is not None else "-")
+    console.print(table)
+    console.print("Traffic classes are drive cycles: low = HWFET, average = UDDS, heavy = NYCC. "
+                  f"Kinds: {', '.join(KINDS)}.", soft_wrap=True)
+    return buf.getvalue().rstrip("\n")
+
+
+@cli.group(context_settings=_CONTEXT)
+def network() -> None:
+    """Road network files."""
+
+
+@network.command("info", context_settings=_CONTEXT)
+@click.argument("network_path", metavar="[NETWORK]", required=False,
+                type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True)
+def network_info(network_path, fmt) -> None:
+    """Size, extent, traffic and provenance of a network."""
+    net = _network(network_path)
+    info = {"file": net.source, **net.summary(), "metadata": dict(net.metadata)}
+    if fmt == "json":
+        click.echo(_json(info))
+        return
+    lines = [f"file: {net.source}",
+             f"nodes: {info['nodes']}, segments: {info['segments']}, "
+             f"road: {info['road_mi']:.2f} mi ({info['road_mi'] * 1.609344:.2f} km)",
+             "bbox (W,S,E,N): " + (", ".join(f"{x:.5f}" for x in info["bbox"])
+                                   if info["bbox"] else "-"),
+             "traffic by distance: " + ", ".join(
+                 f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
+    for key, value in net.metadata.items():
+        text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
+        lines.append(f"{key}: {text}")
+    click.echo("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: run the CLI; every error is one line on stderr and a non-zero exit."""
+    try:
+        cli.main(args=argv, prog_name="vpcro", standalone_mode=False)
+    except NoRouteError as exc:
+        click.echo(f"vpcro: {exc}", err=True)
+        sys.exit(1)
+    except VpcroError as exc:
+        click.echo(f"vpcro: error: {exc}", err=True)
+        sys.exit(2)
+    except click.exceptions.NoArgsIsHelpError as exc:
+        click.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+        sys.exit(0)
+    except click.ClickException as exc:
+        hint = f" (see '{exc.ctx.command_path} --help')" if getattr(exc, "ctx", None) else ""
+        click.echo(f"vpcro: error: {exc.format_message()}{hint}", err=True)
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        click.echo("vpcro: aborted", err=True)
+        sys.exit(130)
+    except BrokenPipeError:
+        sys.exit(0)
+
+
+if __name__ == "__main__":
+    main()

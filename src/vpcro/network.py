@@ -1,0 +1,332 @@
+"""The road network: immutable numpy arrays in CSR order, and loading it from GeoJSON.
+
+A network file is a GeoJSON FeatureCollection whose Point features are nodes
+(``properties.id``, a string or an integer) and whose LineString features are segments
+(``properties.from``, ``to``, ``traffic`` in ``low|average|heavy``, optional ``length_m`` and
+``oneway``, default true). Other segment properties are kept and passed through to outputs.
+A top-level ``metadata`` object (sources, licences, how the file was derived) is kept as the
+network's provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Hashable, Mapping, Sequence
+
+import numpy as np
+
+from ._errors import VpcroError
+from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
+
+_SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    arr = np.ascontiguousarray(arr)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """A directed road network, built once and read by everything.
+
+    Segments are stored in CSR order: the segments leaving node ``u`` are
+    ``indptr[u]:indptr[u + 1]``; ``tail``/``head`` are node indices, ``length_mi`` and ``time_h``
+    per segment, ``traffic`` the class code (``traffic.CLASSES``). ``feature[s]`` is the index of
+    the source feature of segment ``s`` (or -1) and ``reversed[s]`` tells that ``s`` is the reverse
+    direction of a two-way feature.
+    """
+
+    node_ids: tuple[Hashable, ...]
+    lon: np.ndarray
+    lat: np.ndarray
+    indptr: np.ndarray
+    tail: np.ndarray
+    head: np.ndarray
+    length_mi: np.ndarray
+    traffic: np.ndarray
+    time_h: np.ndarray
+    feature: np.ndarray
+    reversed: np.ndarray
+    geometries: tuple[Any, ...] = ()
+    properties: tuple[Mapping[str, Any], ...] = ()
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+    source: str = ""
+    _index: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_ids)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.head)
+
+    def node_index(self, node_id: Any) -> int:
+        """The index of node ``node_id``; a string that spells an integer id also matches it."""
+        idx = self._index.get(_id_key(node_id))
+        if idx is None and isinstance(node_id, str):
+            stripped = node_id.strip()
+            if stripped.lstrip("-").isdigit():
+                idx = self._index.get(_id_key(int(stripped)))
+        if idx is None:
+            where = f" in {self.source}" if self.source else ""
+            raise VpcroError(f"unknown node {node_id!r}{where}")
+        return idx
+
+    def segments_from(self, u: int) -> range:
+        """The segment indices leaving node index ``u``."""
+        return range(int(self.indptr[u]), int(self.indptr[u + 1]))
+
+    def segment_geometry(self, s: int) -> list[list[float]]:
+        """The segment's coordinates in driving order (a straight line when none were given)."""
+        f = int(self.feature[s])
+        coords = self.geometries[f] if 0 <= f < len(self.geometries) else None
+        if coords is None:
+            u, v = int(self.tail[s]), int(self.head[s])
+            return [[float(self.lon[u]), float(self.lat[u])], [float(self.lon[v]), float(self.lat[v])]]
+        coords = [list(c) for c in coords]
+        return coords[::-1] if self.reversed[s] else coords
+
+    def segment_properties(self, s: int) -> Mapping[str, Any]:
+        """The pass-through properties of segment ``s``'s source feature."""
+        f = int(self.feature[s])
+        return self.properties[f] if 0 <= f < len(self.properties) else {}
+
+    def summary(self) -> dict[str, Any]:
+        """Counts, extent and traffic shares, for ``vpcro network info``."""
+        shares = {}
+        total = float(self.length_mi.sum()) or 1.0
+        for code, name in enumerate(CLASSES):
+            shares[name] = float(self.length_mi[self.traffic == code].sum()) / total
+        return {
+            "nodes": self.n_nodes,
+            "segments": self.n_segments,
+            "road_mi": float(self.length_mi.sum()),
+            "bbox": [float(self.lon.min()), float(self.lat.min()),
+                     float(self.lon.max()), float(self.lat.max())] if self.n_nodes else None,
+            "traffic_share_by_distance": shares,
+        }
+
+
+def _id_key(node_id: Any) -> tuple[str, Any]:
+    # Keep 1 and "1" apart as the file does, but never let True pass for 1.
+    return (type(node_id).__name__, node_id)
+
+
+def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Sequence[float],
+                  tail: Sequence[int], head: Sequence[int], length_mi: Sequence[float],
+                  traffic: Sequence[int], *, feature: Sequence[int] | None = None,
+                  reversed_: Sequence[bool] | None = None, geometries: Sequence[Any] = (),
+                  properties: Sequence[Mapping[str, Any]] = (),
+                  metadata: Mapping[str, Any] | None = None, source: str = "") -> Network:
+    """Build a network from plain arrays: node ids and coordinates, and one entry per directed
+    segment (tail and head node indices, length in miles, traffic class code).
+
+    Segments are reordered into CSR order; ``feature`` and ``reversed_`` follow them.
+    """
+    n = len(node_ids)
+    tail_a = np.asarray(tail, dtype=np.int64)
+    head_a = np.asarray(head, dtype=np.int64)
+    length = np.asarray(length_mi, dtype=np.float64)
+    cls = np.asarray(traffic, dtype=np.int8)
+    m = len(tail_a)
+    if not (len(head_a) == len(length) == len(cls) == m):
+        raise VpcroError("segment arrays must have one entry per segment")
+    if m and (tail_a.min() < 0 or head_a.min() < 0 or tail_a.max() >= n or head_a.max() >= n):
+        raise VpcroError("segment endpoints must be node indices")
+    if m and not (np.all(np.isfinite(length)) and length.min() > 0):
+        raise VpcroError("segment lengths must be positive and finite")
+    if m and (cls.min() < 0 or cls.max() >= len(CLASSES)):
+        raise VpcroError("traffic codes must index traffic.CLASSES")
+    feat = np.arange(m) if feature is None else np.asarray(feature, dtype=np.int64)
+    rev = np.zeros(m, bool) if reversed_ is None else np.asarray(reversed_, dtype=bool)
+    order = np.argsort(tail_a, kind="stable")
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(tail_a, minlength=n), out=indptr[1:])
+    index = {}
+    for i, node_id in enumerate(node_ids):
+        index[_id_key(node_id)] = i
+    if len(index) != n:
+        raise VpcroError("node ids must be unique")
+    length = length[order]
+    cls = cls[order]
+    return Network(
+        node_ids=tuple(node_ids), lon=_frozen(np.asarray(lon, dtype=np.float64)),
+        lat=_frozen(np.asarray(lat, dtype=np.float64)), indptr=_frozen(indptr),
+        tail=_frozen(tail_a[order]), head=_frozen(head_a[order]), length_mi=_frozen(length),
+        traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
+        feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
+        geometries=tuple(geometries), properties=tuple(properties),
+        metadata=dict(metadata or {}), source=source, _index=index)
+
+
+def default_network_path() -> Path:
+    """The network shipped with vpcro, used when a command is given none."""
+    return Path(str(resources.files("vpcro").joinpath("data/example-network.geojson")))
+
+
+def load_network(path: str | Path | None = None) -> Network:
+    """Load and validate a GeoJSON network file (the shipped default when ``path`` is None).
+
+    Raises ``VpcroError`` with a one-line message naming the file, the feature index and the field
+    for every problem found.
+    """
+    path = default_network_path() if path is None else Path(path)
+    try:
+        with open(path, "rb") as fh:
+            doc = json.load(fh)
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read network file: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise VpcroError(f"{path}: not valid JSON: {exc}") from None
+    return network_from_geojson(doc, source=str(path))
+
+
+def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
+    """Build a network from a parsed GeoJSON FeatureCollection (see the module docstring)."""
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
+        raise VpcroError(f"{source}: not a GeoJSON FeatureCollection")
+    features = doc.get("features")
+    if not isinstance(features, list):
+        raise VpcroError(f"{source}: 'features' must be a list")
+    metadata = doc.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise VpcroError(f"{source}: 'metadata' must be an object")
+
+    node_ids: list[Hashable] = []
+    lon: list[float] = []
+    lat: list[float] = []
+    index: dict[tuple[str, Any], int] = {}
+    segment_features: list[int] = []
+    for i, feat in enumerate(features):
+        where = f"{source}: feature {i}"
+        if not isinstance(feat, dict) or feat.get("type") != "Feature":
+            raise VpcroError(f"{where}: not a GeoJSON Feature")
+        geom = feat.get("geometry")
+        props = feat.get("properties")
+        if not isinstance(props, dict):
+            raise VpcroError(f"{where}: properties must be an object")
+        gtype = geom.get("type") if isinstance(geom, dict) else None
+        if gtype == "Point":
+            coords = geom.get("coordinates")
+            if not _is_position(coords):
+                raise VpcroError(f"{where}: geometry: a Point needs [lon, lat] with lon in "
+                                 f"[-180, 180] and lat in [-90, 90]")
+            if "id" not in props:
+                raise VpcroError(f"{where}: properties.id is missing for a node")
+            node_id = props["id"]
+            if isinstance(node_id, bool) or not isinstance(node_id, (str, int)):
+                raise VpcroError(f"{where}: properties.id must be a string or an integer, "
+                                 f"got {node_id!r}")
+            key = _id_key(node_id)
+            if key in index:
+                raise VpcroError(f"{where}: properties.id {node_id!r} duplicates feature "
+                                 f"{_node_feature(features, index[key])}")
+            index[key] = len(node_ids)
+            node_ids.append(node_id)
+            lon.append(float(coords[0]))
+            lat.append(float(coords[1]))
+        elif gtype == "LineString":
+            segment_features.append(i)
+        else:
+            raise VpcroError(f"{where}: geometry must be a Point (node) or a LineString "
+                             f"(segment), got {gtype or geom!r}")
+
+    tails: list[int] = []
+    heads: list[int] = []
+    lengths: list[float] = []
+    classes: list[int] = []
+    feats: list[int] = []
+    revs: list[bool] = []
+    geometries: list[Any] = [None] * len(features)
+    properties: list[Mapping[str, Any]] = [{}] * len(features)
+    missing_length: list[tuple[int, int]] = []  # (position in lengths, feature index)
+    for i in segment_features:
+        feat = features[i]
+        where = f"{source}: feature {i}"
+        props = feat["properties"]
+        coords = feat["geometry"].get("coordinates")
+        if not (isinstance(coords, list) and len(coords) >= 2 and all(map(_is_position, coords))):
+            raise VpcroError(f"{where}: geometry: a LineString needs two or more [lon, lat] "
+                             f"positions with lon in [-180, 180] and lat in [-90, 90]")
+        ends = []
+        for key in ("from", "to"):
+            if key not in props:
+                raise VpcroError(f"{where}: properties.{key} is missing for a segment")
+            node = index.get(_id_key(props[key]))
+            if node is None:
+                raise VpcroError(f"{where}: properties.{key} names unknown node {props[key]!r}")
+            ends.append(node)
+        cls = props.get("traffic")
+        if cls not in CLASSES:
+            got = "missing" if "traffic" not in props else f"got {cls!r}"
+            raise VpcroError(f"{where}: properties.traffic must be one of "
+                             f"{', '.join(CLASSES)}: {got}")
+        oneway = props.get("oneway", True)
+        if not isinstance(oneway, bool):
+            raise VpcroError(f"{where}: properties.oneway must be true or false, got {oneway!r}")
+        if "length_m" in props:
+            length_m = props["length_m"]
+            if (isinstance(length_m, bool) or not isinstance(length_m, (int, float))
+                    or not math.isfinite(length_m) or length_m <= 0):
+                raise VpcroError(f"{where}: properties.length_m must be a positive number, "
+                                 f"got {length_m!r}")
+            miles = float(length_m) / METRES_PER_MILE
+        else:
+            miles = math.nan  # geodesic length, filled in below for both directions
+            missing_length.append((len(lengths), i))
+        geometries[i] = coords
+        properties[i] = {k: v for k, v in props.items() if k not in _SEGMENT_KEYS}
+        code = CLASSES.index(cls)
+        for rev in ((False,) if oneway else (False, True)):
+            u, v = (ends[1], ends[0]) if rev else (ends[0], ends[1])
+            tails.append(u)
+            heads.append(v)
+            lengths.append(miles)
+            classes.append(code)
+            feats.append(i)
+            revs.append(rev)
+
+    if missing_length:
+        from pyproj import Geod  # imported only when a file leaves lengths out
+
+        geod = Geod(ellps="WGS84")
+        by_feature: dict[int, float] = {}
+        for _, i in missing_length:
+            coords = features[i]["geometry"]["coordinates"]
+            metres = geod.line_length([c[0] for c in coords], [c[1] for c in coords])
+            if not metres > 0:
+                raise VpcroError(f"{source}: feature {i}: geometry has zero length and no "
+                                 f"properties.length_m")
+            by_feature[i] = metres / METRES_PER_MILE
+        for k, i in enumerate(feats):
+            if math.isnan(lengths[k]):
+                lengths[k] = by_feature[i]
+
+    return build_network(node_ids, lon, lat, tails, heads, lengths, classes, feature=feats,
+                         reversed_=revs, geometries=geometries, properties=properties,
+                         metadata=metadata, source=source)
+
+
+def _node_feature(features: list, node_position: int) -> int:
+    count = -1
+    for i, feat in enumerate(features):
+        geom = feat.get("geometry") if isinstance(feat, dict) else None
+        if isinstance(geom, dict) and geom.get("type") == "Point":
+            count += 1
+            if count == node_position:
+                return i
+    return -1
+
+
+def _is_position(c: Any) -> bool:
+    return (isinstance(c, list) and len(c) in (2, 3)
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    for x in c)
+            and -180.0 <= c[0] <= 180.0 and -90.0 <= c[1] <= 90.0)

@@ -1,0 +1,208 @@
+"""Shortest-distance, shortest-time and least-cost trees on compiled Dijkstra (scipy.sparse.csgraph).
+
+Every search returns a one-to-all ``Tree``: the objective's value at each node and the segment by
+which each node is reached. A point-to-point route is a path read off the tree.
+
+Least cost for each powertrain
+------------------------------
+Conventional and hybrid vehicles, and battery electric vehicles, have a fixed cost per segment
+(gasoline, respectively electricity), so one Dijkstra on those costs is exact. A battery electric
+route is feasible when its electricity is within the usable energy ``E``; since its cost is
+proportional to its electricity, the least-cost route is also the least-energy one, so if it is
+infeasible every route is, and it is returned with ``feasible: false`` by ``routes``.
+
+The plug-in hybrid drives on electricity until the battery's usable energy ``E`` is spent, then on
+gasoline (the crossing segment is split). Its least-cost tree is found with two static Dijkstra
+runs and no per-state labels:
+
+1. Dijkstra on the segments' electricity ``e`` gives ``Emin(v)``, the least electricity to reach
+   ``v``. Nodes with ``Emin(v) <= E`` form the set ``A``; only they need to be settled
+   (the run is limited to ``E``).
+2. For ``t`` in ``A`` the least-cost route is the least-electricity route, cost ``p_e Emin(t)``:
+   any route that is not all-electric spends all of ``E`` and buys gasoline, so costs more than
+   ``p_e E >= p_e Emin(t)``.
+3. For ``t`` outside ``A`` (set ``B``) every route spends ``E`` and buys gasoline. A route's
+   prefix cost at a node ``x`` it reaches on electricity alone is ``p_e (E - E_rem)``; the rest of
+   the route, ``f(E_rem)``, satisfies ``f(R + delta) - f(R) <= p_e delta`` (an extra kWh costs
+   ``p_e`` and can only displace gasoline), so the cheaper of two labels at a node is never worse
+   for any continuation, and a label reached on gasoline costs at least ``p_e E + f(0)``, no less
+   than any electric label there. Hence some least-cost route to every node has, as its prefix to
+   each node it passes, a least-cost route to that node (a tree). Along such a route the nodes of
+   ``A`` come first (an ``A`` node's least-cost route is all-electric, so are its prefixes), each
+   reached with ``Emin``; then one segment ``(u, v)``, ``u`` in ``A``, ``v`` in ``B``, on which the
+   battery runs out (``Emin(u) <= E < Emin(u) + e(u, v)``, as ``v`` is not in ``A``); then only
+   ``B`` nodes, on gasoline.
+4. So the least cost to ``t`` in ``B`` is ``p_e E`` plus a multi-source Dijkstra on gasoline cost
+   over the segments inside ``B``, from a virtual source joined to each ``v`` by every crossing
+   segment ``(u, v)`` with the gasoline cost of its split (``costs.split_segment`` entered with
+   ``E - Emin(u)``). All weights are positive; the two runs settle ``A`` and ``B`` once each, so a
+   plug-in hybrid tree costs about one full Dijkstra plus array work.
+
+The argument holds for any positive prices, including electricity dearer per mile than gasoline.
+Removing a cycle from a walk strictly lowers its cost (the cycle costs something and the rest of
+the walk keeps at least as much energy, worth at most ``p_e`` a kWh), so the least-cost walk the
+search finds is a simple path. Tests check all of this against brute-force enumeration of simple
+paths on random networks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from ._errors import NoRouteError, VpcroError
+from .costs import (check_objective, electricity_kwh, first_mode_cost_usd, gasoline_gal,
+                    split_segment, static_weights)
+from .network import Network
+from .vehicles import PLUG_IN_HYBRID, Prices, Vehicle
+
+_NONE = -1
+
+
+@dataclass(frozen=True, eq=False)
+class Tree:
+    """A one-to-all tree from ``origin`` (a node index).
+
+    ``value[v]`` is the objective at node ``v`` (miles, hours or US dollars; ``inf`` where
+    unreachable) and ``pred[v]`` the segment by which ``v`` is reached (-1 at the origin and where
+    unreachable). For a plug-in hybrid, ``electric[v]`` tells that ``v``'s route is all-electric.
+    """
+
+    net: Network
+    origin: int
+    objective: str
+    value: np.ndarray
+    pred: np.ndarray
+    electric: np.ndarray | None = None
+
+    def reachable(self, node: int) -> bool:
+        return bool(np.isfinite(self.value[node]))
+
+    def path(self, node: int) -> np.ndarray:
+        """The segment indices of the tree's route from the origin to node index ``node``."""
+        if not self.reachable(node):
+            raise NoRouteError(f"no route from {self.net.node_ids[self.origin]!r} to "
+                               f"{self.net.node_ids[node]!r}: not connected by the network's "
+                               f"directed segments")
+        segs = []
+        pred = self.pred
+        tail = self.net.tail
+        while node != self.origin:
+            s = int(pred[node])
+            segs.append(s)
+            node = int(tail[s])
+        return np.array(segs[::-1], dtype=np.int64)
+
+
+def _graph(net: Network, weights: np.ndarray) -> csr_matrix:
+    n = net.n_nodes
+    return csr_matrix((weights, net.head, net.indptr), shape=(n, n))
+
+
+def _check_origin(net: Network, origin: int) -> int:
+    if not 0 <= int(origin) < net.n_nodes:
+        raise VpcroError(f"origin index {origin} is outside the network's {net.n_nodes} nodes")
+    return int(origin)
+
+
+def _pick_pred_segments(net: Network, candidate: np.ndarray, weight: np.ndarray,
+                        n: int) -> np.ndarray:
+    """For each node, the lightest candidate segment entering it (-1 where none).
+
+    Dijkstra reports predecessor nodes; with parallel segments between two nodes the lightest is
+    the one the distance came from.
+    """
+    pred = np.full(n, _NONE, dtype=np.int64)
+    idx = np.flatnonzero(candidate)
+    heads = net.head[idx]
+    if len(heads) == len(np.unique(heads)):
+        pred[heads] = idx
+        return pred
+    order = np.lexsort((idx, weight[idx], heads))
+    heads_sorted = heads[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = heads_sorted[1:] != heads_sorted[:-1]
+    pred[heads_sorted[first]] = idx[order][first]
+    return pred
+
+
+def weight_tree(net: Network, origin: int, weights: np.ndarray, objective: str, *,
+                limit: float = np.inf) -> Tree:
+    """A Dijkstra tree on fixed positive segment ``weights`` (nodes beyond ``limit`` unreached)."""
+    origin = _check_origin(net, origin)
+    dist, pnode = dijkstra(_graph(net, weights), indices=origin, return_predecessors=True,
+                           limit=limit)
+    # scipy marks "no predecessor" with -9999; no segment's tail is negative.
+    candidate = pnode[net.head] == net.tail
+    return Tree(net, origin, objective, dist, _pick_pred_segments(net, candidate, weights,
+                                                                   net.n_nodes))
+
+
+def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
+    """The shortest-distance (miles) or shortest-time (hours) tree from node index ``origin``."""
+    return weight_tree(net, origin, static_weights(net, check_objective(objective)), objective)
+
+
+def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
+                    prices: Prices = Prices()) -> Tree:
+    """The least-cost tree (US dollars) for ``vehicle`` starting with state of charge ``soc``."""
+    if vehicle.kind != PLUG_IN_HYBRID:
+        vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
+        return weight_tree(net, origin, first_mode_cost_usd(net, vehicle, prices), "cost")
+    return _plug_in_hybrid_tree(net, _check_origin(net, origin), vehicle, soc, prices)
+
+
+def _plug_in_hybrid_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
+                         prices: Prices) -> Tree:
+    n = net.n_nodes
+    budget = vehicle.usable_energy_kwh(soc)
+    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+    kwh = electricity_kwh(net, vehicle)
+    tail, head = net.tail, net.head
+
+    emin, pnode = dijkstra(_graph(net, kwh), indices=origin, return_predecessors=True,
+                           limit=budget)
+    in_a = emin <= budget
+    tail_a, head_a = in_a[tail], in_a[head]
+
+    crossing = tail_a & ~head_a
+    mu_cd = vehicle.mi_per_kwh[net.traffic[crossing]]
+    mu_cs = vehicle.mi_per_gal[net.traffic[crossing]]
+    _, gal = split_segment(net.length_mi[crossing], kwh[crossing], mu_cd, mu_cs,
+                           budget - emin[tail[crossing]])
+    crossing_usd = p_g * gal
+
+    inside_b = ~tail_a & ~head_a
+    gas_usd = p_g * gasoline_gal(net, vehicle)
+    # The B graph: segments inside B, plus a virtual source (index n) with one edge per crossing.
+    counts = np.bincount(tail[inside_b], minlength=n)
+    indptr = np.zeros(n + 2, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:n + 1])
+    indptr[n + 1] = indptr[n] + int(crossing.sum())
+    data = np.concatenate([gas_usd[inside_b], crossing_usd])
+    indices = np.concatenate([head[inside_b], head[crossing]])
+    graph_b = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
+    gdist, gpred = dijkstra(graph_b, indices=n, return_predecessors=True)
+
+    value = np.where(in_a, p_e * emin, p_e * budget + gdist[:n])
+    # Each segment's weight in the layer that uses it; -1 stands for "from the virtual source".
+    layer_weight = np.where(head_a, kwh, gas_usd)
+    layer_weight[crossing] = crossing_usd
+    pred_node = np.where(in_a, pnode, np.where(gpred[:n] == n, _NONE - 1, gpred[:n]))
+    candidate = np.where(crossing, pred_node[head] == _NONE - 1, pred_node[head] == tail)
+    pred = _pick_pred_segments(net, candidate, layer_weight, n)
+    pred[origin] = _NONE
+    return Tree(net, origin, "cost", value, pred, electric=in_a)
+
+
+def tree(net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
+         soc: float = 0.9, prices: Prices = Prices()) -> Tree:
+    """The one-to-all tree of ``objective`` (``distance``, ``time`` or ``cost``)."""
+    if check_objective(objective) != "cost":
+        return shortest_tree(net, origin, objective)
+    if vehicle is None:
+        raise VpcroError("the cost objective needs a vehicle")
+    return least_cost_tree(net, origin, vehicle, soc, prices)
