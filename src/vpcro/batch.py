@@ -25,7 +25,8 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     (default 0.9) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost)."""
     path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        # utf-8-sig: spreadsheets save "CSV UTF-8" with a byte-order mark before the header.
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             reader = csv.DictReader(fh)
             header = [h.strip() for h in (reader.fieldnames or [])]
             missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
@@ -63,8 +64,8 @@ class _TreeCache:
         return hit
 
 
-def _soc(text: str) -> float:
-    if text == "":
+def _soc(text: str | None) -> float:
+    if text is None or text == "":  # no soc column, or an empty cell
         return DEFAULT_SOC
     try:
         return float(text)
@@ -102,6 +103,7 @@ def run_batch(net: Network, queries: Iterable[Mapping[str, Any]], *,
             continue
         main = comparison.routes["cost" if objective == "all" else objective]
         figures = main.to_dict(segments=False)
+        result.update(soc=main.soc, objective=objective)
         result.update({k: figures[k] for k in RESULT_KEYS})
         if objective == "all":
             result["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}

@@ -28,14 +28,14 @@ def electricity_kwh(net: Network, vehicle: Vehicle) -> np.ndarray:
     """kWh each segment takes in charge-depleting operation: ``d / mu_CD(class)``."""
     if vehicle.mi_per_kwh is None:
         raise VpcroError(f"vehicle {vehicle.name!r} ({vehicle.kind}) has no electric mode")
-    return net.length_mi / vehicle.mi_per_kwh[net.traffic]
+    return net.length_mi / np.take(vehicle.mi_per_kwh, net.traffic)
 
 
 def gasoline_gal(net: Network, vehicle: Vehicle) -> np.ndarray:
     """Gallons each segment takes in charge-sustaining operation: ``d / mu_CS(class)``."""
     if vehicle.mi_per_gal is None:
         raise VpcroError(f"vehicle {vehicle.name!r} ({vehicle.kind}) has no gasoline mode")
-    return net.length_mi / vehicle.mi_per_gal[net.traffic]
+    return net.length_mi / np.take(vehicle.mi_per_gal, net.traffic)
 
 
 def static_weights(net: Network, objective: str) -> np.ndarray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -23,6 +24,7 @@ from ._errors import VpcroError
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 _SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
+_INTEGER = re.compile(r"-?[0-9]+")  # how a string spells an integer node id (ASCII digits only)
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -58,6 +60,10 @@ class Network:
     metadata: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
     _index: dict = field(default_factory=dict, repr=False)
+    #: True when two segments join the same ordered pair of nodes.
+    has_parallel: bool = False
+    # The CSR structure in the index type scipy.sparse.csgraph works in, made once.
+    _csr32: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def n_nodes(self) -> int:
@@ -72,7 +78,7 @@ class Network:
         idx = self._index.get(_id_key(node_id))
         if idx is None and isinstance(node_id, str):
             stripped = node_id.strip()
-            if stripped.lstrip("-").isdigit():
+            if _INTEGER.fullmatch(stripped):
                 idx = self._index.get(_id_key(int(stripped)))
         if idx is None:
             where = f" in {self.source}" if self.source else ""
@@ -134,7 +140,7 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     tail_a = np.asarray(tail, dtype=np.int64)
     head_a = np.asarray(head, dtype=np.int64)
     length = np.asarray(length_mi, dtype=np.float64)
-    cls = np.asarray(traffic, dtype=np.int8)
+    cls = np.asarray(traffic, dtype=np.intp)  # intp: indexing factor tables with it is cheapest
     m = len(tail_a)
     if not (len(head_a) == len(length) == len(cls) == m):
         raise VpcroError("segment arrays must have one entry per segment")
@@ -156,14 +162,18 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         raise VpcroError("node ids must be unique")
     length = length[order]
     cls = cls[order]
+    tail_a, head_a = tail_a[order], head_a[order]
+    pair = np.sort(tail_a * max(n, 1) + head_a)
+    has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
     return Network(
         node_ids=tuple(node_ids), lon=_frozen(np.asarray(lon, dtype=np.float64)),
         lat=_frozen(np.asarray(lat, dtype=np.float64)), indptr=_frozen(indptr),
-        tail=_frozen(tail_a[order]), head=_frozen(head_a[order]), length_mi=_frozen(length),
+        tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
         traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
         feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
         geometries=tuple(geometries), properties=tuple(properties),
-        metadata=dict(metadata or {}), source=source, _index=index)
+        metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
+        _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))))
 
 
 def default_network_path() -> Path:
@@ -183,7 +193,9 @@ def load_network(path: str | Path | None = None) -> Network:
             doc = json.load(fh)
     except OSError as exc:
         raise VpcroError(f"{path}: cannot read network file: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (ValueError, RecursionError) as exc:
+        # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
+        # integer too long to convert; RecursionError for absurdly deep nesting.
         raise VpcroError(f"{path}: not valid JSON: {exc}") from None
     return network_from_geojson(doc, source=str(path))
 
@@ -259,7 +271,10 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
         for key in ("from", "to"):
             if key not in props:
                 raise VpcroError(f"{where}: properties.{key} is missing for a segment")
-            node = index.get(_id_key(props[key]))
+            ref = props[key]
+            # Only a string or an integer can name a node (and a list or object is unhashable).
+            node = (index.get(_id_key(ref))
+                    if isinstance(ref, (str, int)) and not isinstance(ref, bool) else None)
             if node is None:
                 raise VpcroError(f"{where}: properties.{key} names unknown node {props[key]!r}")
             ends.append(node)
@@ -274,7 +289,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
         if "length_m" in props:
             length_m = props["length_m"]
             if (isinstance(length_m, bool) or not isinstance(length_m, (int, float))
-                    or not math.isfinite(length_m) or length_m <= 0):
+                    or not _finite(length_m) or length_m <= 0):
                 raise VpcroError(f"{where}: properties.length_m must be a positive number, "
                                  f"got {length_m!r}")
             miles = float(length_m) / METRES_PER_MILE
@@ -327,6 +342,14 @@ def _node_feature(features: list, node_position: int) -> int:
 
 def _is_position(c: Any) -> bool:
     return (isinstance(c, list) and len(c) in (2, 3)
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and _finite(x)
                     for x in c)
             and -180.0 <= c[0] <= 180.0 and -90.0 <= c[1] <= 90.0)
+
+
+def _finite(x: int | float) -> bool:
+    """``math.isfinite`` that takes an integer too large for a float as not finite."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False

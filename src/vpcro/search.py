@@ -99,7 +99,8 @@ class Tree:
 
 def _graph(net: Network, weights: np.ndarray) -> csr_matrix:
     n = net.n_nodes
-    return csr_matrix((weights, net.head, net.indptr), shape=(n, n))
+    indices, indptr = net._csr32
+    return csr_matrix((weights, indices, indptr), shape=(n, n))
 
 
 def _check_origin(net: Network, origin: int) -> int:
@@ -108,25 +109,23 @@ def _check_origin(net: Network, origin: int) -> int:
     return int(origin)
 
 
-def _pick_pred_segments(net: Network, candidate: np.ndarray, weight: np.ndarray,
-                        n: int) -> np.ndarray:
-    """For each node, the lightest candidate segment entering it (-1 where none).
+def _set_preds(net: Network, pred: np.ndarray, idx: np.ndarray, weight: np.ndarray,
+               *, repeats: bool) -> None:
+    """Record the segments ``idx`` (with weights ``weight``, aligned) as the predecessors of
+    their heads; where ``repeats`` allows several per head, the lightest wins (first on a tie).
 
-    Dijkstra reports predecessor nodes; with parallel segments between two nodes the lightest is
+    Dijkstra reports predecessor nodes; between two nodes with parallel segments the lightest is
     the one the distance came from.
     """
-    pred = np.full(n, _NONE, dtype=np.int64)
-    idx = np.flatnonzero(candidate)
+    if not repeats:
+        pred[net.head[idx]] = idx
+        return
     heads = net.head[idx]
-    if len(heads) == len(np.unique(heads)):
-        pred[heads] = idx
-        return pred
-    order = np.lexsort((idx, weight[idx], heads))
+    order = np.lexsort((idx, weight, heads))
     heads_sorted = heads[order]
     first = np.ones(len(order), dtype=bool)
     first[1:] = heads_sorted[1:] != heads_sorted[:-1]
     pred[heads_sorted[first]] = idx[order][first]
-    return pred
 
 
 def weight_tree(net: Network, origin: int, weights: np.ndarray, objective: str, *,
@@ -136,9 +135,10 @@ def weight_tree(net: Network, origin: int, weights: np.ndarray, objective: str, 
     dist, pnode = dijkstra(_graph(net, weights), indices=origin, return_predecessors=True,
                            limit=limit)
     # scipy marks "no predecessor" with -9999; no segment's tail is negative.
-    candidate = pnode[net.head] == net.tail
-    return Tree(net, origin, objective, dist, _pick_pred_segments(net, candidate, weights,
-                                                                   net.n_nodes))
+    pred = np.full(net.n_nodes, _NONE, dtype=np.int64)
+    idx = np.flatnonzero(pnode[net.head] == net.tail)
+    _set_preds(net, pred, idx, weights[idx], repeats=net.has_parallel)
+    return Tree(net, origin, objective, dist, pred)
 
 
 def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
@@ -166,34 +166,38 @@ def _plug_in_hybrid_tree(net: Network, origin: int, vehicle: Vehicle, soc: float
     emin, pnode = dijkstra(_graph(net, kwh), indices=origin, return_predecessors=True,
                            limit=budget)
     in_a = emin <= budget
+    value = np.where(in_a, p_e * emin, np.inf)
+    pred = np.full(n, _NONE, dtype=np.int64)
     tail_a, head_a = in_a[tail], in_a[head]
+    idx = np.flatnonzero(head_a & (pnode[head] == tail))
+    _set_preds(net, pred, idx, kwh[idx], repeats=net.has_parallel)
 
-    crossing = tail_a & ~head_a
-    mu_cd = vehicle.mi_per_kwh[net.traffic[crossing]]
-    mu_cs = vehicle.mi_per_gal[net.traffic[crossing]]
-    _, gal = split_segment(net.length_mi[crossing], kwh[crossing], mu_cd, mu_cs,
-                           budget - emin[tail[crossing]])
-    crossing_usd = p_g * gal
-
-    inside_b = ~tail_a & ~head_a
-    gas_usd = p_g * gasoline_gal(net, vehicle)
-    # The B graph: segments inside B, plus a virtual source (index n) with one edge per crossing.
-    counts = np.bincount(tail[inside_b], minlength=n)
-    indptr = np.zeros(n + 2, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:n + 1])
-    indptr[n + 1] = indptr[n] + int(crossing.sum())
-    data = np.concatenate([gas_usd[inside_b], crossing_usd])
-    indices = np.concatenate([head[inside_b], head[crossing]])
-    graph_b = csr_matrix((data, indices, indptr), shape=(n + 1, n + 1))
-    gdist, gpred = dijkstra(graph_b, indices=n, return_predecessors=True)
-
-    value = np.where(in_a, p_e * emin, p_e * budget + gdist[:n])
-    # Each segment's weight in the layer that uses it; -1 stands for "from the virtual source".
-    layer_weight = np.where(head_a, kwh, gas_usd)
-    layer_weight[crossing] = crossing_usd
-    pred_node = np.where(in_a, pnode, np.where(gpred[:n] == n, _NONE - 1, gpred[:n]))
-    candidate = np.where(crossing, pred_node[head] == _NONE - 1, pred_node[head] == tail)
-    pred = _pick_pred_segments(net, candidate, layer_weight, n)
+    crossing = np.flatnonzero(tail_a & ~head_a)
+    if len(crossing):
+        cls = net.traffic[crossing]
+        _, gal = split_segment(net.length_mi[crossing], kwh[crossing], vehicle.mi_per_kwh[cls],
+                               vehicle.mi_per_gal[cls], budget - emin[tail[crossing]])
+        crossing_usd = p_g * gal
+        inside_b = ~(tail_a | head_a)
+        gas_usd = p_g * gasoline_gal(net, vehicle)
+        # The B graph keeps B's segments in CSR order and adds a virtual source (index n) with
+        # one edge per crossing segment.
+        kept = np.zeros(net.n_segments + 1, dtype=np.int32)
+        np.cumsum(inside_b, out=kept[1:])
+        indptr = np.empty(n + 2, dtype=np.int32)
+        indptr[:n + 1] = kept[net.indptr]
+        indptr[n + 1] = indptr[n] + len(crossing)
+        graph_b = csr_matrix((np.concatenate([gas_usd[inside_b], crossing_usd]),
+                              np.concatenate([net._csr32[0][inside_b], head[crossing]]),
+                              indptr), shape=(n + 1, n + 1))
+        gdist, gpred = dijkstra(graph_b, indices=n, return_predecessors=True)
+        in_b = ~in_a
+        value[in_b] = p_e * budget + gdist[:n][in_b]
+        inner = np.flatnonzero(inside_b & (gpred[head] == tail))
+        _set_preds(net, pred, inner, gas_usd[inner], repeats=net.has_parallel)
+        seed = gpred[head[crossing]] == n
+        # Several crossing segments may enter one node: the lightest is the one used.
+        _set_preds(net, pred, crossing[seed], crossing_usd[seed], repeats=True)
     pred[origin] = _NONE
     return Tree(net, origin, "cost", value, pred, electric=in_a)
 

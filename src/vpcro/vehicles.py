@@ -110,8 +110,12 @@ def check_soc(soc: object, *, where: str = "soc") -> float:
 
 
 def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and not (
-        isinstance(value, float) and math.isnan(value))
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return not math.isnan(value)  # an int too large for a float is not a usable number
+    except OverflowError:
+        return False
 
 
 def _factors(raw: object, where: str, key: str) -> np.ndarray:
@@ -186,8 +190,10 @@ class VehicleLibrary(Mapping[str, Vehicle]):
         try:
             return self._by_key[str(name).lower()]
         except KeyError:
-            close = difflib.get_close_matches(str(name), list(self._by_name), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            # Look-ups ignore case, so the hint does too.
+            names = {k.lower(): k for k in self._by_name}
+            close = difflib.get_close_matches(str(name).lower(), list(names), n=1)
+            hint = f"; did you mean {names[close[0]]!r}?" if close else ""
             raise VpcroError(f"unknown vehicle {name!r}{hint} (known: {', '.join(self._by_name)})"
                              ) from None
 

@@ -1,0 +1,179 @@
+"""Exactness: every tree equals brute-force enumeration of simple paths on random small networks.
+
+The brute force prices each simple path with its own literal reading of model.md (a loop over
+segments carrying the remaining battery energy), independent of ``costs`` and ``routes``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import vpcro
+from vpcro.network import build_network
+from vpcro.routes import price_route
+from vpcro.traffic import SPEED_MPH
+
+SOCS = [0.9, 0.6, 0.4, 0.32, 0.2]
+PRICES = [vpcro.Prices(), vpcro.Prices(electricity_usd_per_kwh=0.60)]
+
+
+@st.composite
+def networks(draw):
+    """A random directed network of 2-7 nodes; parallel segments and two-way pairs allowed."""
+    n = draw(st.integers(2, 7))
+    pairs = [(u, v) for u in range(n) for v in range(n) if u != v]
+    chosen = draw(st.lists(st.sampled_from(pairs), min_size=1, max_size=min(len(pairs) + 3, 18)))
+    lengths = draw(st.lists(st.floats(0.05, 4.0), min_size=len(chosen), max_size=len(chosen)))
+    classes = draw(st.lists(st.integers(0, 2), min_size=len(chosen), max_size=len(chosen)))
+    tail = [u for u, _ in chosen]
+    head = [v for _, v in chosen]
+    ids = [f"n{i}" for i in range(n)]
+    net = build_network(ids, np.linspace(0, 0.01, n), np.zeros(n), tail, head, lengths, classes)
+    origin = draw(st.integers(0, n - 1))
+    return net, origin
+
+
+def literal_cost(net, segs, vehicle, soc, prices):
+    """(cost, kWh, feasible) of a route by model.md's rules, one segment at a time."""
+    e_rem = vehicle.battery_kwh * max(0.0, soc - vehicle.target_soc)
+    cost = kwh_total = 0.0
+    for s in segs:
+        d = float(net.length_mi[s])
+        c = int(net.traffic[s])
+        if vehicle.kind in ("conventional", "hybrid"):
+            cost += prices.gasoline_usd_per_gal * d / vehicle.mi_per_gal[c]
+        elif vehicle.kind == "battery electric":
+            e = d / vehicle.mi_per_kwh[c]
+            cost += prices.electricity_usd_per_kwh * e
+            kwh_total += e
+        else:
+            e = d / vehicle.mi_per_kwh[c]
+            if e_rem >= e:
+                cost += prices.electricity_usd_per_kwh * e
+                e_rem -= e
+                kwh_total += e
+            elif e_rem > 0:
+                cost += (prices.electricity_usd_per_kwh * e_rem + prices.gasoline_usd_per_gal
+                         * (d - vehicle.mi_per_kwh[c] * e_rem) / vehicle.mi_per_gal[c])
+                kwh_total += e_rem
+                e_rem = 0.0
+            else:
+                cost += prices.gasoline_usd_per_gal * d / vehicle.mi_per_gal[c]
+    usable = vehicle.battery_kwh * max(0.0, soc - vehicle.target_soc)
+    feasible = vehicle.kind != "battery electric" or kwh_total <= usable + 1e-12
+    return cost, feasible
+
+
+def simple_routes(net, origin, target):
+    """Every simple path as a list of segments (each parallel segment choice separately)."""
+    g = nx.MultiDiGraph()
+    g.add_nodes_from(range(net.n_nodes))
+    for s in range(net.n_segments):
+        g.add_edge(int(net.tail[s]), int(net.head[s]), key=s)
+    for path in nx.all_simple_edge_paths(g, origin, target):
+        yield [key for _, _, key in path]
+
+
+def check_tree(net, origin, t, value_of_route):
+    for target in range(net.n_nodes):
+        if target == origin:
+            assert t.value[target] == 0.0
+            continue
+        values = [value_of_route(r) for r in simple_routes(net, origin, target)]
+        if not values:
+            assert not t.reachable(target)
+            continue
+        best = min(values)
+        assert math.isclose(t.value[target], best, rel_tol=1e-9, abs_tol=1e-15), (target, best)
+        path = t.path(target)
+        nodes = [origin, *net.head[path].tolist()]
+        assert len(set(nodes)) == len(nodes), "a least-cost route is a simple path"
+        assert nodes[-1] == target
+        assert math.isclose(value_of_route(path.tolist()), best, rel_tol=1e-9, abs_tol=1e-15)
+
+
+FAST = settings(max_examples=70, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+@pytest.mark.parametrize("objective", ["distance", "time"])
+@FAST
+@given(case=networks())
+def test_shortest_trees_are_exact(objective, case):
+    net, origin = case
+    weights = net.length_mi if objective == "distance" else net.length_mi / SPEED_MPH[net.traffic]
+    t = vpcro.shortest_tree(net, origin, objective)
+    check_tree(net, origin, t, lambda segs: float(sum(weights[s] for s in segs)))
+
+
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name", ["CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100"])
+@FAST
+@given(case=networks(), soc=st.sampled_from(SOCS))
+def test_least_cost_trees_are_exact(library, name, prices, case, soc):
+    net, origin = case
+    vehicle = library[name]
+    t = vpcro.least_cost_tree(net, origin, vehicle, soc, prices)
+    check_tree(net, origin, t, lambda segs: literal_cost(net, segs, vehicle, soc, prices)[0])
+    for target in range(net.n_nodes):
+        if t.reachable(target) and target != origin:
+            r = price_route(net, t.path(target), vehicle, soc, prices)
+            assert math.isclose(r.cost_usd, t.value[target], rel_tol=1e-9)
+            if vehicle.kind == "battery electric":
+                # The least-cost route is the least-energy one: infeasible only if all are.
+                any_feasible = any(literal_cost(net, segs, vehicle, soc, prices)[1]
+                                   for segs in simple_routes(net, origin, target))
+                assert r.feasible == any_feasible
+
+
+def phev_trap() -> vpcro.Network:
+    """A network where the best PHEV route depends on the charge left at the start.
+
+    o -> a -> t is 2 mi of heavy traffic, o -> b -> t 2.64 mi of low traffic. Heavy traffic costs
+    a PHEV20 36% more electricity per mile than low traffic (1/4.2 against 1/5.7 kWh) but only
+    28% more gasoline (1/45.7 against 1/58.6 gal), so on electricity the longer light route is
+    cheaper (2.64/5.7 < 2/4.2 kWh) and on gasoline the short heavy one (2/45.7 < 2.64/58.6 gal).
+    """
+    return build_network(["o", "a", "b", "t"], [0, 1, 1, 2], [0, 1, -1, 0],
+                         tail=[0, 1, 0, 2], head=[1, 3, 2, 3],
+                         length_mi=[1.0, 1.0, 1.32, 1.32], traffic=[2, 2, 0, 0])
+
+
+def test_phev_route_changes_with_soc(library):
+    net = phev_trap()
+    phev = library["PHEV20"]
+    full = vpcro.route(net, "o", "t", phev, soc=0.9)
+    empty = vpcro.route(net, "o", "t", phev, soc=0.3)
+    assert 2.64 / 5.7 < 2 / 4.2 and 2 / 45.7 < 2.64 / 58.6
+    assert full.nodes == ["o", "b", "t"]
+    assert empty.nodes == ["o", "a", "t"]
+    assert empty.electricity_kwh == 0.0
+
+
+def test_cv_and_hev_prefer_different_routes(library):
+    net = phev_trap()
+    assert vpcro.route(net, "o", "t", "CV").nodes == ["o", "b", "t"]
+    assert vpcro.route(net, "o", "t", "HEV").nodes == ["o", "a", "t"]
+    # by hand: CV 2 mi heavy = 2/16.4 gal > 2.64 mi low = 2.64/52.8 gal; HEV 2/48 < 2.64/59.7
+    assert 2 / 16.4 > 2.64 / 52.8 and 2 / 48.0 < 2.64 / 59.7
+
+
+def test_parallel_segments_use_the_cheapest(library):
+    # Two segments a -> b: 1 mi heavy and 1.2 mi low. CV takes the low one, distance the short one.
+    net = build_network(["a", "b"], [0, 1], [0, 0], [0, 0], [1, 1], [1.0, 1.2], [2, 0])
+    cv = vpcro.route(net, "a", "b", "CV")
+    short = vpcro.route(net, "a", "b", "CV", objective="distance")
+    assert cv.distance_mi == 1.2 and short.distance_mi == 1.0
+    assert cv.cost_usd == pytest.approx(2.75 * 1.2 / 52.8)
+
+
+def test_unreachable_destination_raises(library):
+    net = build_network(["a", "b"], [0, 1], [0, 0], [0], [1], [1.0], [0])
+    with pytest.raises(vpcro.NoRouteError, match="no route from 'b' to 'a'"):
+        vpcro.route(net, "b", "a", "CV")
