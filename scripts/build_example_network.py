@@ -70,7 +70,7 @@ def build() -> dict:
                 on_ring = (r == r2 and r in (0, ROWS - 1)) or (c == c2 and c in (0, COLS - 1))
                 length *= 1.0 if on_ring else 1.0 + rng.uniform(0.0, 0.15)
                 cls = traffic_of(r, c, r2, c2, rng)
-                name = (f"Ring Road" if on_ring else
+                name = ("Ring Road" if on_ring else
                         f"{string.ascii_uppercase[r]} Street" if r == r2 else f"Avenue {c + 1}")
                 props = {"from": node_id(r, c), "to": node_id(r2, c2),
                          "length_m": round(length, 1), "traffic": cls, "oneway": False,

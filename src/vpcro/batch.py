@@ -94,7 +94,7 @@ def run_batch(net: Network, queries: Iterable[Mapping[str, Any]], *,
             soc = _soc(soc) if isinstance(soc, str) or soc is None else soc
             vehicle = resolve_vehicle(str(row.get("vehicle", "")), vehicles)
             comparison = compare(net, row.get("origin", ""), row.get("destination", ""), vehicle,
-                                 soc if soc is not None else DEFAULT_SOC,
+                                 soc,
                                  objectives=OBJECTIVES if objective == "all" else (objective,),
                                  prices=prices, tree_fn=cache)
         except VpcroError as exc:

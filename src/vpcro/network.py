@@ -20,6 +20,7 @@ from typing import Any, Hashable, Mapping, Sequence
 
 import numpy as np
 
+from ._checks import is_finite_number, is_positive
 from ._errors import VpcroError
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
@@ -288,8 +289,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             raise VpcroError(f"{where}: properties.oneway must be true or false, got {oneway!r}")
         if "length_m" in props:
             length_m = props["length_m"]
-            if (isinstance(length_m, bool) or not isinstance(length_m, (int, float))
-                    or not _finite(length_m) or length_m <= 0):
+            if not is_positive(length_m):
                 raise VpcroError(f"{where}: properties.length_m must be a positive number, "
                                  f"got {length_m!r}")
             miles = float(length_m) / METRES_PER_MILE
@@ -342,14 +342,5 @@ def _node_feature(features: list, node_position: int) -> int:
 
 def _is_position(c: Any) -> bool:
     return (isinstance(c, list) and len(c) in (2, 3)
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and _finite(x)
-                    for x in c)
+            and all(is_finite_number(x) for x in c)
             and -180.0 <= c[0] <= 180.0 and -90.0 <= c[1] <= 90.0)
-
-
-def _finite(x: int | float) -> bool:
-    """``math.isfinite`` that takes an integer too large for a float as not finite."""
-    try:
-        return math.isfinite(x)
-    except OverflowError:
-        return False

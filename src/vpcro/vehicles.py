@@ -17,7 +17,6 @@ every field of the base vehicle it does not set itself.
 from __future__ import annotations
 
 import difflib
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -26,6 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._checks import is_finite_number, is_positive
 from ._errors import VpcroError
 from .traffic import CLASSES
 
@@ -54,7 +54,7 @@ class Prices:
     def __post_init__(self) -> None:
         for name in ("electricity_usd_per_kwh", "gasoline_usd_per_gal"):
             value = getattr(self, name)
-            if not _is_number(value) or not value > 0 or not math.isfinite(value):
+            if not is_positive(value):
                 raise VpcroError(f"price {name} must be a positive number, got {value!r}")
 
 
@@ -104,18 +104,9 @@ class Vehicle:
 
 def check_soc(soc: object, *, where: str = "soc") -> float:
     """Return ``soc`` as a float, or raise ``VpcroError`` unless it is a fraction in [0, 1]."""
-    if not _is_number(soc) or not 0.0 <= float(soc) <= 1.0:
+    if not is_finite_number(soc) or not 0.0 <= float(soc) <= 1.0:  # type: ignore[arg-type]
         raise VpcroError(f"{where} must be a fraction in [0, 1], got {soc!r}")
     return float(soc)
-
-
-def _is_number(value: object) -> bool:
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        return False
-    try:
-        return not math.isnan(value)  # an int too large for a float is not a usable number
-    except OverflowError:
-        return False
 
 
 def _factors(raw: object, where: str, key: str) -> np.ndarray:
@@ -130,7 +121,7 @@ def _factors(raw: object, where: str, key: str) -> np.ndarray:
         if cls not in raw:
             raise VpcroError(f"{where}: missing conversion factor {key}.{cls}")
         value = raw[cls]
-        if not _is_number(value) or not value > 0 or not math.isfinite(value):
+        if not is_positive(value):
             raise VpcroError(f"{where}: {key}.{cls} must be a positive number, got {value!r}")
         values.append(float(value))
     arr = np.array(values)
@@ -154,7 +145,7 @@ def vehicle_from_dict(name: str, raw: Mapping[str, Any], *, where: str = "") -> 
     for key in _NUMBER_FIELDS:
         if key in raw:
             value = raw[key]
-            if not _is_number(value) or not value > 0 or not math.isfinite(value):
+            if not is_positive(value):
                 raise VpcroError(f"{where}: {key} must be a positive number, got {value!r}")
             specs[key] = float(value)
     battery = specs.pop("battery_kwh", 0.0)
