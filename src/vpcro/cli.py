@@ -16,7 +16,8 @@ from ._errors import NoRouteError, VpcroError
 from ._io import atomic_write_text
 from .batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
 from .costs import OBJECTIVES
-from .network import Network, load_network
+from .network import (Network, load_network, load_network_document, network_from_geojson,
+                      write_network_document)
 from .routes import STRATEGY_NAMES, Comparison, compare
 from .traffic import CLASSES
 from .vehicles import KINDS, Prices, VehicleLibrary, load_vehicles
@@ -266,6 +267,77 @@ def network_info(network_path, fmt) -> None:
         text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
         lines.append(f"{key}: {text}")
     click.echo("\n".join(lines))
+
+
+@network.command("import-osm", context_settings=_CONTEXT)
+@click.argument("osm_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The network GeoJSON to write.")
+@click.option("--bbox", default=None, metavar="W,S,E,N",
+              help="Keep only roads inside this box (degrees); ways are cut at its edge.")
+@click.option("--all-components", is_flag=True,
+              help="Keep every component, not only the largest strongly connected one.")
+def network_import_osm(osm_file, output, bbox, all_components) -> None:
+    """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
+
+    Keeps drivable highway classes, directions from oneway tags, one segment per chain of
+    degree-two nodes, and the largest strongly connected component; prints what was kept.
+    Map data: (c) OpenStreetMap contributors, ODbL.
+    """
+    from .osm import import_osm, parse_bbox  # needs the osm extra (pyosmium)
+
+    doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
+                             all_components=all_components)
+    write_network_document(doc, output)
+    click.echo("\n".join([*report.lines(), f"wrote {output}",
+                          f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
+
+
+@cli.group(context_settings=_CONTEXT)
+def traffic() -> None:
+    """Traffic data on networks."""
+
+
+@traffic.command("apply", context_settings=_CONTEXT)
+@click.argument("network_path", metavar="NETWORK", type=click.Path(dir_okay=False))
+@click.argument("data", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The network GeoJSON to write, with traffic applied.")
+@click.option("--sumo-net", type=click.Path(dir_okay=False), default=None,
+              help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
+@click.option("--period", default=None, metavar="HH:MM-HH:MM",
+              help="Use the time bins inside this period (needed when DATA has several).")
+@click.option("--thresholds", default="0.75,0.5", show_default=True, metavar="LOW,AVERAGE",
+              help="Speed / free-flow ratios at or above which traffic is low, else average; "
+                   "below the second, heavy.")
+@click.option("--default-class", type=click.Choice(list(CLASSES)), default=None,
+              help="Class for segments without data [default: keep their class].")
+@click.option("--free-flow-kph", type=float, default=None,
+              help="Free-flow speed for segments that have no free_flow_kph property.")
+def traffic_apply(network_path, data, output, sumo_net, period, thresholds, default_class,
+                  free_flow_kph) -> None:
+    """Set each segment's traffic class from observed speeds or classes.
+
+    DATA is a CSV keyed by from,to or osm_way_id with traffic or speed_kph (optional begin,end
+    time bins), or SUMO edge data with --sumo-net.
+    """
+    from .traffic_data import (apply_traffic, parse_period, read_sumo_edgedata,
+                               read_traffic_csv)
+
+    try:
+        ratios = tuple(float(x) for x in thresholds.split(","))
+    except ValueError:
+        ratios = ()
+    if len(ratios) != 2:
+        raise VpcroError(f"--thresholds must be two ratios LOW,AVERAGE, got {thresholds!r}")
+    doc, net = load_network_document(network_path)
+    obs = (read_sumo_edgedata(data, sumo_net, net) if sumo_net else read_traffic_csv(data, net))
+    out, report = apply_traffic(doc, net, obs, period=parse_period(period) if period else None,
+                                thresholds=ratios, default_class=default_class,
+                                free_flow_kph=free_flow_kph)
+    network_from_geojson(out, source=str(output))  # what is written must load
+    write_network_document(out, output)
+    click.echo("\n".join([*report.lines(), f"wrote {output}"]))
 
 
 def main(argv: list[str] | None = None) -> None:

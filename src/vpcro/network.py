@@ -22,6 +22,7 @@ import numpy as np
 
 from ._checks import is_finite_number, is_positive
 from ._errors import VpcroError
+from ._io import atomic_write_text
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 _SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
@@ -188,6 +189,11 @@ def load_network(path: str | Path | None = None) -> Network:
     Raises ``VpcroError`` with a one-line message naming the file, the feature index and the field
     for every problem found.
     """
+    return load_network_document(path)[1]
+
+
+def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any], Network]:
+    """The parsed GeoJSON document of a network file and the network built from it."""
     path = default_network_path() if path is None else Path(path)
     try:
         with open(path, "rb") as fh:
@@ -198,7 +204,13 @@ def load_network(path: str | Path | None = None) -> Network:
         # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
         # integer too long to convert; RecursionError for absurdly deep nesting.
         raise VpcroError(f"{path}: not valid JSON: {exc}") from None
-    return network_from_geojson(doc, source=str(path))
+    return doc, network_from_geojson(doc, source=str(path))
+
+
+def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
+    """Write a network GeoJSON document whole (through a temporary file) or not at all."""
+    atomic_write_text(path, [json.dumps(doc, ensure_ascii=False, allow_nan=False,
+                                        separators=(",", ":")), "\n"])
 
 
 def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:

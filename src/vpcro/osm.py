@@ -1,0 +1,394 @@
+"""Import an OpenStreetMap extract (.osm.pbf or .osm XML) into a vpcro network, with pyosmium.
+
+What is kept
+------------
+- Ways whose ``highway`` tag is one of ``DRIVABLE`` (the classes a car may use; ``service``,
+  tracks, paths and the like are left out), unless ``area=yes`` or motor vehicles are barred
+  (``access``, ``motor_vehicle`` or ``motorcar`` is ``no`` or ``private``, and no later key of
+  those says ``yes``, ``permissive`` or ``designated``).
+- Direction: ``oneway=yes|true|1`` forward, ``oneway=-1|reverse`` backward, ``oneway=no`` both
+  ways; without ``oneway``, ``junction=roundabout|circular`` and ``highway=motorway`` are
+  one-way forward, everything else two-way. Each direction is written as its own segment, so
+  traffic can differ by direction.
+- Nodes are OSM nodes where ways meet or end; chains of nodes of degree two are one segment that
+  keeps its full geometry and summed geodesic length (WGS84). A degree-two node stays where the
+  two chains differ in road class, speed limit or direction.
+- The largest strongly connected component (every node reaches every other), unless told to keep
+  all; what was dropped is counted.
+- Clipped extracts: a way whose nodes are missing from the file (or outside ``bbox``) is cut
+  there and its remaining pieces are kept; pieces of fewer than two nodes are dropped and counted.
+
+Each segment carries ``osm_way_ids``, ``osm_node_ids`` (every OSM node along it, in driving
+order), ``highway``, ``name``, ``free_flow_kph`` (from ``maxspeed``, else ``DEFAULT_SPEED_KPH``
+of its road class) with ``free_flow_source``, and a default traffic class by road class
+(``DEFAULT_TRAFFIC``) until traffic data is applied.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import re
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._errors import VpcroError
+
+DRIVABLE: tuple[str, ...] = (
+    "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",
+    "secondary", "secondary_link", "tertiary", "tertiary_link", "unclassified", "residential",
+    "living_street", "road")
+
+#: Free-flow speed (km/h) where a way has no usable ``maxspeed``; urban defaults by road class.
+DEFAULT_SPEED_KPH: dict[str, float] = {
+    "motorway": 100.0, "motorway_link": 60.0, "trunk": 80.0, "trunk_link": 50.0,
+    "primary": 50.0, "primary_link": 40.0, "secondary": 50.0, "secondary_link": 40.0,
+    "tertiary": 40.0, "tertiary_link": 30.0, "unclassified": 40.0, "residential": 30.0,
+    "living_street": 20.0, "road": 40.0}
+
+#: Traffic class of an imported segment before traffic data is applied: free-flowing on
+#: motorways and trunk roads, average elsewhere.
+DEFAULT_TRAFFIC: dict[str, str] = {k: ("low" if k.startswith(("motorway", "trunk")) else "average")
+                                   for k in DRIVABLE}
+
+ATTRIBUTION = "© OpenStreetMap contributors"
+LICENCE = "ODbL-1.0 (Open Database License), https://www.openstreetmap.org/copyright"
+
+_BARRED = {"no", "private"}
+_ALLOWED = {"yes", "permissive", "designated", "destination"}
+_MPH = 1.609344
+
+
+@dataclass
+class ImportReport:
+    """Counts of what an import read, kept and dropped."""
+
+    ways_read: int = 0
+    ways_kept: int = 0
+    missing_node_refs: int = 0
+    pieces_dropped: int = 0
+    nodes: int = 0
+    segments: int = 0
+    road_km: float = 0.0
+    components_dropped: int = 0
+    nodes_dropped: int = 0
+    segments_dropped: int = 0
+    free_flow_defaulted: int = 0
+
+    def lines(self) -> list[str]:
+        return [
+            f"ways: {self.ways_read} drivable read, {self.ways_kept} kept; "
+            f"{self.missing_node_refs} node references missing from the extract or outside the "
+            f"bbox, {self.pieces_dropped} way pieces too short to use dropped",
+            f"network: {self.nodes} nodes, {self.segments} segments, {self.road_km:.2f} km of "
+            f"road (both directions counted once)",
+            f"largest strongly connected component kept: {self.components_dropped} other "
+            f"components dropped ({self.nodes_dropped} nodes, {self.segments_dropped} segments)",
+            f"free-flow speed from road-class defaults on {self.free_flow_defaulted} segments "
+            f"(no usable maxspeed)",
+        ]
+
+
+def parse_maxspeed(value: str | None) -> float | None:
+    """km/h from an OSM ``maxspeed`` value (``50``, ``30 mph``, ``50;30``); None if unusable
+    (``none``, ``signals``, country codes such as ``FI:urban``)."""
+    if not value:
+        return None
+    m = re.match(r"\s*([0-9]+(?:\.[0-9]+)?)\s*(mph|km/h|kmh|kph)?\s*$", value.split(";")[0])
+    if not m:
+        return None
+    speed = float(m.group(1)) * (_MPH if m.group(2) == "mph" else 1.0)
+    return speed if speed > 0 else None
+
+
+def _direction(tags: dict[str, str]) -> int:
+    """+1 one-way forward, -1 one-way against the way's node order, 0 both ways."""
+    oneway = tags.get("oneway")
+    if oneway in ("yes", "true", "1"):
+        return 1
+    if oneway in ("-1", "reverse"):
+        return -1
+    if oneway == "no":
+        return 0
+    if tags.get("junction") in ("roundabout", "circular") or tags.get("highway") == "motorway":
+        return 1
+    return 0
+
+
+def _usable(tags: dict[str, str]) -> bool:
+    if tags.get("highway") not in DRIVABLE or tags.get("area") == "yes":
+        return False
+    verdict = True
+    for key in ("access", "motor_vehicle", "motorcar"):  # the more specific key wins
+        value = tags.get(key)
+        if value in _BARRED:
+            verdict = False
+        elif value in _ALLOWED:
+            verdict = True
+    return verdict
+
+
+@dataclass
+class _Chain:
+    nodes: list[int]
+    coords: list[tuple[float, float]]
+    direction: int
+    way_id: int
+    highway: str
+    name: str
+    maxspeed: float | None
+    ways: list[int] = field(default_factory=list)
+
+    def key(self) -> tuple[str, float | None]:
+        return (self.highway, self.maxspeed)
+
+
+def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
+               report: ImportReport) -> list[_Chain]:
+    import osmium  # the OSM reader is only needed here
+
+    pieces: list[_Chain] = []
+    try:
+        processor = (osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY)
+                     .with_locations().with_filter(osmium.filter.KeyFilter("highway")))
+        for obj in processor:
+            if not obj.is_way():
+                continue
+            tags = {t.k: t.v for t in obj.tags}
+            if not _usable(tags):
+                continue
+            report.ways_read += 1
+            kept_any = False
+            run_nodes: list[int] = []
+            run_coords: list[tuple[float, float]] = []
+            refs = list(obj.nodes)
+            for nd in refs + [None]:  # None closes the last run
+                ok = False
+                if nd is not None and nd.location.valid():
+                    lon, lat = nd.location.lon, nd.location.lat
+                    ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
+                    if ok:
+                        run_nodes.append(nd.ref)
+                        run_coords.append((lon, lat))
+                if nd is not None and not ok:
+                    report.missing_node_refs += 1
+                if not ok:
+                    if len(run_nodes) >= 2:
+                        pieces.append(_Chain(run_nodes, run_coords, _direction(tags), obj.id,
+                                             tags["highway"], tags.get("name", ""),
+                                             parse_maxspeed(tags.get("maxspeed"))))
+                        kept_any = True
+                    elif run_nodes:
+                        report.pieces_dropped += 1
+                    run_nodes, run_coords = [], []
+            report.ways_kept += kept_any
+    except RuntimeError as exc:  # osmium reports unreadable and malformed files this way
+        raise VpcroError(f"{path}: cannot read OSM data: {exc}") from None
+    return pieces
+
+
+def _split_at_junctions(pieces: list[_Chain]) -> list[_Chain]:
+    """Cut every way piece at nodes shared with other pieces (or repeated within one)."""
+    uses: dict[int, int] = defaultdict(int)
+    for p in pieces:
+        for i, n in enumerate(p.nodes):
+            uses[n] += 2 if i in (0, len(p.nodes) - 1) else 1
+    chains = []
+    for p in pieces:
+        start = 0
+        for i in range(1, len(p.nodes)):
+            if i == len(p.nodes) - 1 or uses[p.nodes[i]] > 1:
+                chains.append(_Chain(p.nodes[start:i + 1], p.coords[start:i + 1], p.direction,
+                                     p.way_id, p.highway, p.name, p.maxspeed, [p.way_id]))
+                start = i
+    return chains
+
+
+def _oriented(chain: _Chain, at_start: int) -> tuple[list[int], list, int]:
+    """The chain's nodes, coordinates and flow (+1 along, -1 against, 0 both) read from node
+    ``at_start``."""
+    if chain.nodes[0] == at_start:
+        return chain.nodes, chain.coords, chain.direction
+    return chain.nodes[::-1], chain.coords[::-1], -chain.direction
+
+
+def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
+    """Join chains through nodes where exactly two chains meet end to end and agree in road
+    class, speed limit and direction of flow."""
+    ends: dict[int, list[int]] = defaultdict(list)
+    for i, c in enumerate(chains):
+        ends[c.nodes[0]].append(i)
+        ends[c.nodes[-1]].append(i)
+
+    def through(node: int) -> bool:
+        inc = ends[node]
+        if len(inc) != 2 or inc[0] == inc[1]:
+            return False
+        a, b = chains[inc[0]], chains[inc[1]]
+        if a.key() != b.key():
+            return False
+        # Flow into the node along a, then out of it along b, must agree.
+        _, _, flow_a = _oriented(a, a.nodes[0] if a.nodes[-1] == node else a.nodes[-1])
+        _, _, flow_b = _oriented(b, node)
+        return flow_a == flow_b
+
+    used = [False] * len(chains)
+    merged: list[_Chain] = []
+
+    def walk(start_node: int, first: int) -> _Chain:
+        nodes, coords, flow = _oriented(chains[first], start_node)
+        nodes, coords = list(nodes), list(coords)
+        ways = list(chains[first].ways)
+        names = [chains[first].name]
+        used[first] = True
+        current = first
+        while through(nodes[-1]):
+            nxt = next(i for i in ends[nodes[-1]] if i != current)
+            if used[nxt]:
+                break
+            more_nodes, more_coords, _ = _oriented(chains[nxt], nodes[-1])
+            nodes.extend(more_nodes[1:])
+            coords.extend(more_coords[1:])
+            ways.extend(w for w in chains[nxt].ways if w not in ways)
+            if chains[nxt].name and chains[nxt].name not in names:
+                names.append(chains[nxt].name)
+            used[nxt] = True
+            current = nxt
+        c = chains[first]
+        return _Chain(nodes, coords, flow, c.way_id, c.highway,
+                      "; ".join(n for n in names if n), c.maxspeed, ways)
+
+    for node, inc in ends.items():
+        if through(node):
+            continue
+        for i in inc:
+            if not used[i]:
+                merged.append(walk(node, i))
+    for i in range(len(chains)):  # closed rings of degree-two nodes: start anywhere
+        if not used[i]:
+            merged.append(walk(chains[i].nodes[0], i))
+    return merged
+
+
+def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
+    from pyproj import Geod
+
+    lon = np.concatenate([np.array([c[0] for c in ch.coords]) for ch in chains])
+    lat = np.concatenate([np.array([c[1] for c in ch.coords]) for ch in chains])
+    sizes = np.array([len(ch.coords) for ch in chains])
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    _, _, dist = Geod(ellps="WGS84").inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    dist = np.concatenate((dist, [0.0]))
+    last = starts + sizes - 1
+    dist[last] = 0.0  # no step from one chain's last point to the next chain's first
+    return np.add.reduceat(dist, starts)
+
+
+def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | None = None,
+               all_components: bool = False) -> tuple[dict[str, Any], ImportReport]:
+    """Read an OSM extract and return ``(GeoJSON network document, report)``.
+
+    See the module docstring for what is kept. ``bbox`` is ``(west, south, east, north)`` in
+    degrees; ``all_components`` keeps every component instead of the largest strongly connected.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise VpcroError(f"{path}: no such OSM file")
+    if bbox is not None:
+        w, s, e, n = bbox
+        if not (-180 <= w < e <= 180 and -90 <= s < n <= 90):
+            raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
+    report = ImportReport()
+    chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report)))
+    if not chains:
+        raise VpcroError(f"{path}: no drivable roads found"
+                         + (" inside the bbox" if bbox else ""))
+    lengths = _geodesic_lengths(chains)
+
+    directed: list[tuple[int, bool]] = []  # (chain index, reversed)
+    for i, c in enumerate(chains):
+        if c.direction >= 0:
+            directed.append((i, False))
+        if c.direction <= 0:
+            directed.append((i, True))
+    node_ids = sorted({n for c in chains for n in (c.nodes[0], c.nodes[-1])})
+    index = {n: k for k, n in enumerate(node_ids)}
+    tails = np.array([index[chains[i].nodes[-1 if r else 0]] for i, r in directed])
+    heads = np.array([index[chains[i].nodes[0 if r else -1]] for i, r in directed])
+    keep_seg = np.ones(len(directed), dtype=bool)
+    keep_node = np.ones(len(node_ids), dtype=bool)
+    if not all_components:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        n = len(node_ids)
+        graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
+        count, labels = connected_components(graph, directed=True, connection="strong")
+        largest = np.argmax(np.bincount(labels))
+        keep_node = labels == largest
+        keep_seg = keep_node[tails] & keep_node[heads]
+        report.components_dropped = int(count - 1)
+        report.nodes_dropped = int((~keep_node).sum())
+        report.segments_dropped = int((~keep_seg).sum())
+
+    features: list[dict[str, Any]] = []
+    coords_of = {}
+    for c in chains:
+        coords_of[c.nodes[0]] = c.coords[0]
+        coords_of[c.nodes[-1]] = c.coords[-1]
+    for k, node in enumerate(node_ids):
+        if keep_node[k]:
+            lon, lat = coords_of[node]
+            features.append({"type": "Feature", "properties": {"id": node},
+                             "geometry": {"type": "Point", "coordinates": [lon, lat]}})
+    counted_chains = set()
+    for (i, rev), keep in zip(directed, keep_seg):
+        if not keep:
+            continue
+        c = chains[i]
+        nodes = c.nodes[::-1] if rev else c.nodes
+        coords = c.coords[::-1] if rev else c.coords
+        speed = c.maxspeed
+        report.free_flow_defaulted += speed is None
+        if i not in counted_chains:
+            counted_chains.add(i)
+            report.road_km += float(lengths[i]) / 1000.0
+        features.append({"type": "Feature", "properties": {
+            "from": nodes[0], "to": nodes[-1], "length_m": round(float(lengths[i]), 3),
+            "traffic": DEFAULT_TRAFFIC[c.highway], "oneway": True, "two_way_road": c.direction == 0,
+            "highway": c.highway, "name": c.name, "osm_way_ids": c.ways,
+            "osm_node_ids": nodes,
+            "free_flow_kph": speed if speed is not None else DEFAULT_SPEED_KPH[c.highway],
+            "free_flow_source": "maxspeed" if speed is not None else "default"},
+            "geometry": {"type": "LineString", "coordinates": [list(p) for p in coords]}})
+    report.nodes = int(keep_node.sum())
+    report.segments = int(keep_seg.sum())
+    doc = {"type": "FeatureCollection", "metadata": {
+        "name": path.name.split(".")[0],
+        "source": f"OpenStreetMap extract {path.name}",
+        "attribution": ATTRIBUTION,
+        "licence": LICENCE,
+        "imported_with": f"vpcro network import-osm (pyosmium "
+                         f"{importlib.metadata.version('osmium')})",
+        "bbox": list(bbox) if bbox else None,
+        "highway_filter": list(DRIVABLE),
+        "traffic": "default by road class (motorway and trunk low, other roads average); "
+                   "no traffic data applied",
+        "import_report": report.lines(),
+    }, "features": features}
+    return doc, report
+
+
+def parse_bbox(text: str) -> tuple[float, float, float, float]:
+    """``W,S,E,N`` as four floats, or ``VpcroError``."""
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        raise VpcroError(f"bbox must be four numbers W,S,E,N, got {text!r}")
+    return values  # type: ignore[return-value]

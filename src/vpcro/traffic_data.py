@@ -1,0 +1,351 @@
+"""Apply traffic data to a network: observed speeds or classes, per segment and time bin.
+
+Data sources
+------------
+- A CSV keyed by segment (columns ``from,to``: node ids) or by OpenStreetMap way
+  (``osm_way_id``: every segment of that way, both directions), with either ``traffic``
+  (``low|average|heavy``) or ``speed_kph`` (observed mean speed). Optional ``begin,end``
+  (``HH:MM``) give each row's time bin.
+- SUMO edge data (the ``edgeData``/meanData XML that SUMO writes: ``interval`` elements with
+  ``edge`` children carrying ``speed`` in m/s and ``sampledSeconds``), read with sumolib, with
+  the SUMO network it was simulated on. A SUMO edge is matched to the vpcro segment whose
+  ``osm_node_ids`` (written by ``vpcro network import-osm``) contain the edge's from- and
+  to-junction ids in driving order; netconvert keeps OSM node ids as junction ids when junctions
+  are not joined. A segment's speed is its matched length over the summed travel time of its
+  matched edges; SUMO edges that match no segment (internal edges, parts of the map the network
+  dropped) are counted and skipped.
+
+Classes from speeds
+-------------------
+A segment's class comes from the ratio of its observed speed to its free-flow speed
+(``free_flow_kph``, from the OSM ``maxspeed`` or the road-class default), like a traffic map's
+green / amber / red: ratio ``>= 0.75`` low, ``>= 0.5`` average, else heavy (thresholds
+configurable).
+
+Time bins
+---------
+Every bin's speed is kept on the segment (``observed_kph_by_bin``). The class comes from the bins
+inside ``period`` (``HH:MM-HH:MM``): speeds are averaged (SUMO: weighted by sampled seconds),
+classes take the most frequent (on a tie the heavier). Data with several bins needs a period.
+Segments without data keep their class (or take ``default_class``) and are counted.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ._checks import is_positive
+from ._errors import VpcroError
+from .network import Network
+from .traffic import CLASSES
+
+DEFAULT_THRESHOLDS = (0.75, 0.5)
+_TIME = re.compile(r"^([01]?[0-9]|2[0-4]):([0-5][0-9])(?::([0-5][0-9]))?$")
+
+Bin = tuple[int, int]  # seconds since midnight, [begin, end)
+
+
+def parse_clock(text: str, where: str) -> int:
+    """Seconds since midnight of ``HH:MM`` or ``HH:MM:SS``."""
+    m = _TIME.match(text.strip())
+    if not m:
+        raise VpcroError(f"{where}: time must be HH:MM, got {text!r}")
+    return int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0)
+
+
+def format_bin(b: Bin) -> str:
+    return "-".join(f"{t // 3600:02d}:{t % 3600 // 60:02d}" for t in b)
+
+
+def parse_period(text: str) -> Bin:
+    """``HH:MM-HH:MM`` as a bin."""
+    parts = text.split("-")
+    if len(parts) != 2:
+        raise VpcroError(f"period must be HH:MM-HH:MM, got {text!r}")
+    begin, end = (parse_clock(p, "period") for p in parts)
+    if end <= begin:
+        raise VpcroError(f"period must end after it begins, got {text!r}")
+    return begin, end
+
+
+@dataclass
+class Observations:
+    """What the data says about each segment: (bin, speed km/h or class, weight) entries."""
+
+    source: str
+    kind: str  # "speed" or "class"
+    by_segment: dict[int, list[tuple[Bin | None, Any, float]]] = field(
+        default_factory=lambda: defaultdict(list))
+    unmatched: int = 0  # data records that matched no segment (SUMO only; CSV rows must match)
+
+    def bins(self) -> list[Bin]:
+        return sorted({b for obs in self.by_segment.values() for b, _, _ in obs if b is not None})
+
+
+def _segment_lookup(net: Network) -> dict[tuple[Any, Any], list[int]]:
+    pairs: dict[tuple[Any, Any], list[int]] = defaultdict(list)
+    for s in range(net.n_segments):
+        pairs[(net.node_ids[int(net.tail[s])], net.node_ids[int(net.head[s])])].append(s)
+    return pairs
+
+
+def _way_lookup(net: Network) -> dict[int, list[int]]:
+    ways: dict[int, list[int]] = defaultdict(list)
+    for s in range(net.n_segments):
+        for w in net.segment_properties(s).get("osm_way_ids") or ():
+            ways[int(w)].append(s)
+    return ways
+
+
+def read_traffic_csv(path: str | Path, net: Network) -> Observations:
+    """Read a traffic CSV (see the module docstring); every row must match a segment."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in reader.fieldnames or []]
+            reader.fieldnames = header
+            rows = list(reader)
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read traffic data: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
+    by_pair = "from" in header and "to" in header
+    by_way = "osm_way_id" in header
+    if by_pair == by_way:
+        raise VpcroError(f"{path}: key the rows by columns 'from,to' or by 'osm_way_id' "
+                         f"(one of them), header has {','.join(header)}")
+    if ("speed_kph" in header) == ("traffic" in header):
+        raise VpcroError(f"{path}: give column 'speed_kph' or 'traffic' (one of them)")
+    timed = "begin" in header or "end" in header
+    if timed and not ("begin" in header and "end" in header):
+        raise VpcroError(f"{path}: time bins need both columns 'begin' and 'end'")
+    obs = Observations(source=path.name, kind="speed" if "speed_kph" in header else "class")
+    pairs = _segment_lookup(net) if by_pair else None
+    ways = _way_lookup(net) if by_way else None
+    for line, row in enumerate(rows, start=2):
+        where = f"{path}: row {line}"
+        row = {k: (v or "").strip() for k, v in row.items() if k is not None}
+        if by_pair:
+            try:
+                u = net.node_ids[net.node_index(row["from"])]
+                v = net.node_ids[net.node_index(row["to"])]
+            except VpcroError as exc:
+                raise VpcroError(f"{where}: {exc}") from None
+            segs = pairs.get((u, v))
+            if not segs:
+                raise VpcroError(f"{where}: no segment from {row['from']!r} to {row['to']!r}")
+        else:
+            try:
+                way = int(row["osm_way_id"])
+            except ValueError:
+                raise VpcroError(f"{where}: osm_way_id must be an integer, got "
+                                 f"{row['osm_way_id']!r}") from None
+            segs = ways.get(way)
+            if not segs:
+                raise VpcroError(f"{where}: osm_way_id {way} is on no segment of the network")
+        if obs.kind == "speed":
+            try:
+                value: Any = float(row["speed_kph"])
+            except ValueError:
+                value = None
+            if not is_positive(value):
+                raise VpcroError(f"{where}: speed_kph must be a positive number, got "
+                                 f"{row['speed_kph']!r}")
+        else:
+            value = row["traffic"]
+            if value not in CLASSES:
+                raise VpcroError(f"{where}: traffic must be one of {', '.join(CLASSES)}, got "
+                                 f"{value!r}")
+        b = None
+        if timed:
+            b = (parse_clock(row["begin"], f"{where}: begin"), parse_clock(row["end"], f"{where}: end"))
+            if b[1] <= b[0]:
+                raise VpcroError(f"{where}: end must be after begin")
+        for s in segs:
+            obs.by_segment[s].append((b, value, 1.0))
+    if not rows:
+        raise VpcroError(f"{path}: no data rows")
+    return obs
+
+
+def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> Observations:
+    """Read SUMO edge data simulated on ``sumo_net`` and match it to the network's segments."""
+    try:
+        import sumolib
+    except ImportError:
+        raise VpcroError("reading SUMO data needs sumolib: pip install 'vpcro[sumo]'") from None
+    path, sumo_net = Path(path), Path(sumo_net)
+    for p in (path, sumo_net):
+        if not p.is_file():
+            raise VpcroError(f"{p}: no such file")
+    try:
+        snet = sumolib.net.readNet(str(sumo_net), withInternal=False)
+    except Exception as exc:  # sumolib raises whatever its XML parser raises
+        raise VpcroError(f"{sumo_net}: not a readable SUMO network: {exc}") from None
+
+    # Where each OSM node sits on each segment, in driving order.
+    position: dict[str, list[tuple[int, int]]] = defaultdict(list)
+    for s in range(net.n_segments):
+        for k, node in enumerate(net.segment_properties(s).get("osm_node_ids") or ()):
+            position[str(node)].append((s, k))
+    if not position:
+        raise VpcroError(f"{net.source}: segments have no osm_node_ids (import the network "
+                         f"with 'vpcro network import-osm' to match SUMO data)")
+    edge_match: dict[str, tuple[int, float]] = {}
+    unmatched_edges = 0
+    for edge in snet.getEdges():
+        a, b = edge.getFromNode().getID(), edge.getToNode().getID()
+        at_b = dict(position.get(b, ()))
+        match = next((s for s, k in position.get(a, ()) if at_b.get(s, -1) > k), None)
+        if match is None:
+            unmatched_edges += 1
+        else:
+            edge_match[edge.getID()] = (match, edge.getLength())
+
+    obs = Observations(source=path.name, kind="speed", unmatched=unmatched_edges)
+    # Per segment and bin: matched length and travel time, and sampled seconds as the weight.
+    acc: dict[tuple[int, Bin], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
+    try:
+        for interval in sumolib.xml.parse(str(path), "interval"):
+            b = (int(round(float(interval.begin))), int(round(float(interval.end))))
+            for edge in interval.getChild("edge") if interval.hasChild("edge") else ():
+                hit = edge_match.get(edge.id)
+                speed = getattr(edge, "speed", None)
+                if hit is None or speed is None:
+                    continue
+                speed = float(speed)
+                sampled = float(getattr(edge, "sampledSeconds", 0) or 0)
+                if not speed > 0 or not sampled > 0:
+                    continue
+                s, length = hit
+                a = acc[(s, b)]
+                a[0] += length
+                a[1] += length / speed
+                a[2] += sampled
+    except Exception as exc:
+        raise VpcroError(f"{path}: not readable SUMO edge data: {exc}") from None
+    if not acc:
+        raise VpcroError(f"{path}: no edge speeds that match the network")
+    for (s, b), (length, seconds, sampled) in acc.items():
+        obs.by_segment[s].append((b, 3.6 * length / seconds, sampled))
+    return obs
+
+
+@dataclass
+class ApplyReport:
+    observed: int = 0
+    defaulted: int = 0
+    by_class: Counter = field(default_factory=Counter)
+    unmatched_records: int = 0
+
+    def lines(self) -> list[str]:
+        shares = ", ".join(f"{c} {self.by_class[c]}" for c in CLASSES)
+        return [f"segments with data: {self.observed}; without data (kept their class or the "
+                f"default): {self.defaulted}", f"segments by class: {shares}"] + (
+            [f"data records matching no segment (skipped): {self.unmatched_records}"]
+            if self.unmatched_records else [])
+
+
+def classify_speed(speed_kph: float, free_flow_kph: float,
+                   thresholds: tuple[float, float] = DEFAULT_THRESHOLDS) -> str:
+    """``low``, ``average`` or ``heavy`` from the ratio of observed to free-flow speed."""
+    ratio = speed_kph / free_flow_kph
+    return "low" if ratio >= thresholds[0] else "average" if ratio >= thresholds[1] else "heavy"
+
+
+def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
+                  period: Bin | None = None, thresholds: tuple[float, float] = DEFAULT_THRESHOLDS,
+                  default_class: str | None = None,
+                  free_flow_kph: float | None = None) -> tuple[dict[str, Any], ApplyReport]:
+    """A copy of the network document ``doc`` (which ``net`` was loaded from) with the traffic of
+    ``obs`` applied. A two-way feature whose directions get different traffic becomes two
+    one-way features."""
+    if not (1 > thresholds[0] > thresholds[1] > 0):
+        raise VpcroError(f"thresholds must be two ratios with 1 > low > average > 0, got "
+                         f"{thresholds}")
+    if default_class is not None and default_class not in CLASSES:
+        raise VpcroError(f"default class must be one of {', '.join(CLASSES)}, got "
+                         f"{default_class!r}")
+    bins = obs.bins()
+    if period is None and len(bins) > 1:
+        raise VpcroError(f"{obs.source} has {len(bins)} time bins ({format_bin(bins[0])} to "
+                         f"{format_bin(bins[-1])}); choose one with --period HH:MM-HH:MM")
+    if period is not None and bins and not any(period[0] <= b[0] and b[1] <= period[1]
+                                               for b in bins):
+        raise VpcroError(f"{obs.source} has no time bin inside {format_bin(period)} (bins: "
+                         f"{', '.join(format_bin(b) for b in bins[:8])}"
+                         f"{', ...' if len(bins) > 8 else ''})")
+    report = ApplyReport(unmatched_records=obs.unmatched)
+    new_props: list[dict[str, Any]] = []
+    for s in range(net.n_segments):
+        props: dict[str, Any] = {}
+        entries = obs.by_segment.get(s, [])
+        chosen = [(v, w) for b, v, w in entries
+                  if b is None or period is None or (period[0] <= b[0] and b[1] <= period[1])]
+        if obs.kind == "speed" and entries:
+            props["observed_kph_by_bin"] = {format_bin(b): round(v, 3) for b, v, _ in entries
+                                            if b is not None} or None
+        if chosen:
+            if obs.kind == "speed":
+                speed = sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
+                free = net.segment_properties(s).get("free_flow_kph", free_flow_kph)
+                if not is_positive(free):
+                    raise VpcroError(f"{net.source}: feature {int(net.feature[s])}: "
+                                     f"properties.free_flow_kph is missing or not positive; "
+                                     f"give --free-flow-kph")
+                props.update(traffic=classify_speed(speed, free, thresholds),
+                             observed_speed_kph=round(speed, 3),
+                             speed_ratio=round(speed / free, 4))
+            else:
+                counts = Counter(v for v, _ in chosen)
+                props["traffic"] = max(CLASSES, key=lambda c: (counts[c], CLASSES.index(c)))
+            props["traffic_source"] = "observed"
+            report.observed += 1
+        else:
+            if default_class is not None:
+                props["traffic"] = default_class
+            props["traffic_source"] = "default"
+            report.defaulted += 1
+        new_props.append({k: v for k, v in props.items() if v is not None})
+
+    features = list(doc["features"])
+    out_features: list[dict[str, Any]] = []
+    by_feature: dict[int, list[int]] = defaultdict(list)
+    for s in range(net.n_segments):
+        by_feature[int(net.feature[s])].append(s)
+    for i, feat in enumerate(features):
+        segs = by_feature.get(i)
+        if not segs:
+            out_features.append(feat)
+            continue
+        segs.sort(key=lambda s: bool(net.reversed[s]))
+        variants = [new_props[s] for s in segs]
+        if len(segs) == 1 or variants[0] == variants[1]:
+            props = {**feat["properties"], **variants[0]}
+            out_features.append({**feat, "properties": props})
+        else:
+            for s, extra in zip(segs, variants):
+                props = {**feat["properties"], **extra, "oneway": True}
+                geom = dict(feat["geometry"])
+                if net.reversed[s]:
+                    props["from"], props["to"] = feat["properties"]["to"], feat["properties"]["from"]
+                    geom["coordinates"] = list(reversed(geom["coordinates"]))
+                out_features.append({**feat, "properties": props, "geometry": geom})
+    for s in range(net.n_segments):
+        report.by_class[CLASSES[int(net.traffic[s])] if "traffic" not in new_props[s]
+                        else new_props[s]["traffic"]] += 1
+
+    metadata = dict(doc.get("metadata") or {})
+    applied = {"source": obs.source, "kind": obs.kind,
+               "period": format_bin(period) if period else None,
+               "thresholds": {"low_at_least": thresholds[0], "average_at_least": thresholds[1]}
+               if obs.kind == "speed" else None,
+               "report": report.lines()}
+    metadata["traffic_data"] = {k: v for k, v in applied.items() if v is not None}
+    return {**doc, "metadata": metadata, "features": out_features}, report
