@@ -22,7 +22,7 @@ SEED = 20261213
 ROWS = COLS = 8
 SPACING_DEG = 0.0066  # about 0.4 mi north-south at this latitude
 ORIGIN = (121.440, 31.200)
-OUT = Path(__file__).resolve().parents[1] / "src" / "vpcro" / "data" / "example-network.geojson"
+OUT = Path(__file__).resolve().parents[1] / "src" / "vpcro" / "data" / "example-grid.geojson"
 
 
 def node_id(r: int, c: int) -> str:

@@ -39,8 +39,17 @@ def _command() -> list[str]:
 VPCRO = _command()
 
 
-def run(*args, cwd: Path | None = None) -> subprocess.CompletedProcess:
+GRID = vpcro.network.shipped_network_path("example-grid")
+
+
+def run(*args, cwd: Path | None = None, env_network: Path | None = GRID
+        ) -> subprocess.CompletedProcess:
+    """Run the CLI; where NETWORK is left out it routes on ``env_network`` (the example grid,
+    whose node ids A1..H8 these tests use), or on the shipped default when None."""
     env = {**os.environ, "COLUMNS": "120", "NO_COLOR": "1"}
+    env.pop(vpcro.network.DEFAULT_NETWORK_ENV, None)
+    if env_network is not None:
+        env[vpcro.network.DEFAULT_NETWORK_ENV] = str(env_network)
     return subprocess.run([*VPCRO, *map(str, args)], capture_output=True, text=True, timeout=60,
                           cwd=cwd, env=env)
 
@@ -74,7 +83,7 @@ def figures(route: vpcro.Route) -> dict:
 
 @pytest.fixture(scope="module")
 def net() -> vpcro.Network:
-    return vpcro.load_network()
+    return vpcro.load_network(GRID)
 
 
 # --- small networks on disk ---------------------------------------------------------------------

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+import vpcro
 from pyproj import Geod
 
 from vpcro import VpcroError, load_network
@@ -502,8 +504,9 @@ def test_csr_invariants_on_unsorted_file(tmp_path):
     assert len(net.segments_from(net.node_index("lonely"))) == 0
 
 
-def test_shipped_network_is_valid():
-    net = load_network()
+@pytest.mark.parametrize("name", ["example-grid", "default"])
+def test_shipped_network_is_valid(name):
+    net = load_network(None if name == "default" else vpcro.network.shipped_network_path(name))
     _check_csr(net)
     assert net.n_nodes > 0 and net.n_segments > 0
     assert net.metadata.get("name")

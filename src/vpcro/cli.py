@@ -75,8 +75,10 @@ def cli() -> None:
 
 @cli.command(context_settings=_CONTEXT)
 @click.argument("network", required=False, type=click.Path(dir_okay=False))
-@click.option("--from", "origin", required=True, help="Origin node id.")
-@click.option("--to", "destination", required=True, help="Destination node id.")
+@click.option("--from", "origin", required=True,
+              help="Origin: a node id, or lon,lat (snapped to the nearest node).")
+@click.option("--to", "destination", required=True,
+              help="Destination: a node id, or lon,lat (snapped to the nearest node).")
 @click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
 @click.option("--soc", type=float, default=0.9, show_default=True,
               help="State of charge at the start, a fraction in [0, 1].")
@@ -94,9 +96,14 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, ve
     library = load_vehicles(vehicles_file)
     prices = _prices(electricity_price, gasoline_price)
     net = _network(network)
+    vehicle = library[vehicle]
+    (origin, snap_o), (destination, snap_d) = net.resolve_node(origin), net.resolve_node(destination)
     objectives = OBJECTIVES if objective == "all" else (objective,)
-    comparison = compare(net, origin, destination, library[vehicle], soc, objectives=objectives,
+    comparison = compare(net, origin, destination, vehicle, soc, objectives=objectives,
                          prices=prices)
+    for label, node, metres in (("origin", origin, snap_o), ("destination", destination, snap_d)):
+        if metres is not None:
+            click.echo(f"{label}: snapped to node {node} ({metres:.0f} m away)", err=True)
     if fmt == "json":
         doc = (comparison.to_dict() if objective == "all"
                else comparison.routes[objective].to_dict())
@@ -264,8 +271,7 @@ def network_info(network_path, fmt) -> None:
              "traffic by distance: " + ", ".join(
                  f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
     for key, value in net.metadata.items():
-        text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
-        lines.append(f"{key}: {text}")
+        lines.extend(_metadata_lines(key, value))
     click.echo("\n".join(lines))
 
 
@@ -338,6 +344,19 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
     network_from_geojson(out, source=str(output))  # what is written must load
     write_network_document(out, output)
     click.echo("\n".join([*report.lines(), f"wrote {output}"]))
+
+
+def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
+    """Provenance as readable lines: nested objects indented, lists one item a line."""
+    if isinstance(value, dict):
+        out = [f"{indent}{key}:"]
+        for k, v in value.items():
+            out.extend(_metadata_lines(k, v, indent + "  "))
+        return out
+    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        return [f"{indent}{key}:", *(f"{indent}  - {v}" for v in value)]
+    text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
+    return [f"{indent}{key}: {text}"]
 
 
 def main(argv: list[str] | None = None) -> None:

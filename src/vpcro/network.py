@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from importlib import resources
@@ -86,6 +87,42 @@ class Network:
             where = f" in {self.source}" if self.source else ""
             raise VpcroError(f"unknown node {node_id!r}{where}")
         return idx
+
+    def nearest_node(self, lon: float, lat: float) -> tuple[int, float]:
+        """The index of the node nearest to (``lon``, ``lat``) and its distance in metres."""
+        if not self.n_nodes:
+            raise VpcroError("the network has no nodes")
+        from pyproj import Geod
+
+        lat0 = math.radians(float(np.mean(self.lat)))
+        # A local equirectangular projection ranks candidates; the geodesic gives the distance.
+        dx = (self.lon - lon) * math.cos(lat0)
+        dy = self.lat - lat
+        d2 = dx * dx + dy * dy
+        candidates = np.argpartition(d2, 8)[:8] if len(d2) > 8 else np.arange(len(d2))
+        _, _, dist = Geod(ellps="WGS84").inv(np.full(len(candidates), lon),
+                                              np.full(len(candidates), lat),
+                                              self.lon[candidates], self.lat[candidates])
+        best = int(np.argmin(dist))
+        return int(candidates[best]), float(dist[best])
+
+    def resolve_node(self, text: Any) -> tuple[Hashable, float | None]:
+        """A node id as given, or ``"lon,lat"`` snapped to the nearest node: ``(id, metres)``
+        (metres is None for an id)."""
+        try:
+            return self.node_ids[self.node_index(text)], None
+        except VpcroError:
+            parts = str(text).split(",") if isinstance(text, str) else []
+            try:
+                lon, lat = (float(p) for p in parts)
+            except ValueError:
+                raise VpcroError(f"unknown node {text!r}"
+                                 + (f" in {self.source}" if self.source else "")
+                                 + " (give a node id or lon,lat)") from None
+            if not (-180 <= lon <= 180 and -90 <= lat <= 90):
+                raise VpcroError(f"{text!r}: lon,lat out of range") from None
+            idx, metres = self.nearest_node(lon, lat)
+            return self.node_ids[idx], metres
 
     def segments_from(self, u: int) -> range:
         """The segment indices leaving node index ``u``."""
@@ -178,9 +215,19 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))))
 
 
+DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
+
+
+def shipped_network_path(name: str) -> Path:
+    """A network file shipped in the package: ``helsinki`` (the default) or ``example-grid``."""
+    return Path(str(resources.files("vpcro").joinpath(f"data/{name}.geojson")))
+
+
 def default_network_path() -> Path:
-    """The network shipped with vpcro, used when a command is given none."""
-    return Path(str(resources.files("vpcro").joinpath("data/example-network.geojson")))
+    """The network used when a command is given none: ``$VPCRO_NETWORK`` if set, else the
+    shipped default city."""
+    env = os.environ.get(DEFAULT_NETWORK_ENV)
+    return Path(env) if env else shipped_network_path("example-grid")
 
 
 def load_network(path: str | Path | None = None) -> Network:

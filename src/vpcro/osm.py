@@ -5,7 +5,7 @@ What is kept
 - Ways whose ``highway`` tag is one of ``DRIVABLE`` (the classes a car may use; ``service``,
   tracks, paths and the like are left out), unless ``area=yes`` or motor vehicles are barred
   (``access``, ``motor_vehicle`` or ``motorcar`` is ``no`` or ``private``, and no later key of
-  those says ``yes``, ``permissive`` or ``designated``).
+  those says ``yes``, ``permissive``, ``designated`` or ``destination``).
 - Direction: ``oneway=yes|true|1`` forward, ``oneway=-1|reverse`` backward, ``oneway=no`` both
   ways; without ``oneway``, ``junction=roundabout|circular`` and ``highway=motorway`` are
   one-way forward, everything else two-way. Each direction is written as its own segment, so
@@ -170,8 +170,8 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                 if nd is not None and nd.location.valid():
                     lon, lat = nd.location.lon, nd.location.lat
                     ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
-                    if ok:
-                        run_nodes.append(nd.ref)
+                    if ok and not (run_nodes and run_nodes[-1] == nd.ref):  # a repeated ref
+                        run_nodes.append(nd.ref)                           # adds nothing
                         run_coords.append((lon, lat))
                 if nd is not None and not ok:
                     report.missing_node_refs += 1
@@ -357,7 +357,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
             counted_chains.add(i)
             report.road_km += float(lengths[i]) / 1000.0
         features.append({"type": "Feature", "properties": {
-            "from": nodes[0], "to": nodes[-1], "length_m": round(float(lengths[i]), 3),
+            "from": nodes[0], "to": nodes[-1],
+            "length_m": max(round(float(lengths[i]), 3), 0.001),  # > 0 for co-located nodes
             "traffic": DEFAULT_TRAFFIC[c.highway], "oneway": True, "two_way_road": c.direction == 0,
             "highway": c.highway, "name": c.name, "osm_way_ids": c.ways,
             "osm_node_ids": nodes,
@@ -374,7 +375,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         "imported_with": f"vpcro network import-osm (pyosmium "
                          f"{importlib.metadata.version('osmium')})",
         "bbox": list(bbox) if bbox else None,
-        "highway_filter": list(DRIVABLE),
+        "highway_filter": ", ".join(DRIVABLE),
         "traffic": "default by road class (motorway and trunk low, other roads average); "
                    "no traffic data applied",
         "import_report": report.lines(),

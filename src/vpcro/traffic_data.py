@@ -10,10 +10,10 @@ Data sources
   ``edge`` children carrying ``speed`` in m/s and ``sampledSeconds``), read with sumolib, with
   the SUMO network it was simulated on. A SUMO edge is matched to the vpcro segment whose
   ``osm_node_ids`` (written by ``vpcro network import-osm``) contain the edge's from- and
-  to-junction ids in driving order; netconvert keeps OSM node ids as junction ids when junctions
-  are not joined. A segment's speed is its matched length over the summed travel time of its
-  matched edges; SUMO edges that match no segment (internal edges, parts of the map the network
-  dropped) are counted and skipped.
+  to-junction ids in driving order with no other SUMO junction between them; netconvert keeps
+  OSM node ids as junction ids when junctions are not joined. A segment's speed is its matched
+  length over the summed travel time of its matched edges; SUMO edges that match no segment
+  (internal edges, parts of the map the network dropped) are counted and skipped.
 
 Classes from speeds
 -------------------
@@ -51,11 +51,12 @@ Bin = tuple[int, int]  # seconds since midnight, [begin, end)
 
 
 def parse_clock(text: str, where: str) -> int:
-    """Seconds since midnight of ``HH:MM`` or ``HH:MM:SS``."""
+    """Seconds since midnight of ``HH:MM`` or ``HH:MM:SS`` (``24:00`` is the end of the day)."""
     m = _TIME.match(text.strip())
-    if not m:
+    seconds = (int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0)) if m else -1
+    if not 0 <= seconds <= 86400:  # the pattern alone lets 24:01 to 24:59 through
         raise VpcroError(f"{where}: time must be HH:MM, got {text!r}")
-    return int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0)
+    return seconds
 
 
 def format_bin(b: Bin) -> str:
@@ -199,10 +200,19 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
                          f"with 'vpcro network import-osm' to match SUMO data)")
     edge_match: dict[str, tuple[int, float]] = {}
     unmatched_edges = 0
+    junctions = {node.getID() for node in snet.getNodes()}
     for edge in snet.getEdges():
         a, b = edge.getFromNode().getID(), edge.getToNode().getID()
         at_b = dict(position.get(b, ()))
-        match = next((s for s, k in position.get(a, ()) if at_b.get(s, -1) > k), None)
+        # A SUMO edge joins two junctions with none between them: a segment that passes another
+        # junction between a and b runs along a different road from a to b.
+        match, span = None, 0
+        for s, k in position.get(a, ()):
+            j = at_b.get(s, -1)
+            between = net.segment_properties(s)["osm_node_ids"][k + 1:j]
+            if j > k and (match is None or j - k < span) and not any(
+                    str(n) in junctions for n in between):
+                match, span = s, j - k
         if match is None:
             unmatched_edges += 1
         else:
@@ -335,6 +345,8 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                 geom = dict(feat["geometry"])
                 if net.reversed[s]:
                     props["from"], props["to"] = feat["properties"]["to"], feat["properties"]["from"]
+                    if isinstance(props.get("osm_node_ids"), list):
+                        props["osm_node_ids"] = props["osm_node_ids"][::-1]
                     geom["coordinates"] = list(reversed(geom["coordinates"]))
                 out_features.append({**feat, "properties": props, "geometry": geom})
     for s in range(net.n_segments):
