@@ -538,7 +538,7 @@ def test_network_info(net, tiny):
     assert default.returncode == 0 and default.stderr == ""
     assert f"nodes: {net.n_nodes}, segments: {net.n_segments}" in default.stdout
     assert f"name: {net.metadata['name']}" in default.stdout
-    assert str(vpcro.default_network_path()) in default.stdout
+    assert str(GRID) in default.stdout
     info = ok_json(small_json)
     assert (info["nodes"], info["segments"]) == (5, 4)  # the two-way feature is two segments
     assert info["metadata"] == {"name": "tiny test net", "licence": "CC0-1.0"}
@@ -548,3 +548,25 @@ def test_network_info(net, tiny):
     assert info["road_mi"] == pytest.approx(road)
     assert info["traffic_share_by_distance"] == pytest.approx(
         {"low": 2 / road, "average": (1000 / 1609.344) / road, "heavy": 2 / road})
+
+
+def test_the_default_city_routes_and_shows_its_provenance():
+    """With no NETWORK and no $VPCRO_NETWORK, commands use the shipped Helsinki network."""
+    info = run("network", "info", env_network=None)
+    assert info.returncode == 0, info.stderr
+    assert "helsinki.geojson" in info.stdout
+    assert "© OpenStreetMap contributors" in info.stdout and "ODbL" in info.stdout
+    assert "SIMULATED, not measured" in info.stdout
+    proc = run("route", "--from", "24.9404,60.1643", "--to", "24.9509,60.1699", "--vehicle", "CV",
+               "--format", "json", env_network=None)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("snapped to node") == 2
+    doc = json.loads(proc.stdout)
+    city = vpcro.load_network()
+    o = city.node_ids[city.nearest_node(24.9404, 60.1643)[0]]
+    d = city.node_ids[city.nearest_node(24.9509, 60.1699)[0]]
+    api = vpcro.compare(city, o, d, "CV")
+    for name, r in api.routes.items():
+        assert doc["routes"][name]["nodes"] == r.nodes
+        assert doc["routes"][name]["cost_usd"] == r.cost_usd
+    assert doc["attribution"] == "© OpenStreetMap contributors"

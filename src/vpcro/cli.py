@@ -107,16 +107,18 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, ve
     if fmt == "json":
         doc = (comparison.to_dict() if objective == "all"
                else comparison.routes[objective].to_dict())
+        doc.update(_provenance(net, ("attribution",)))
         _emit(_json(doc), output)
     elif fmt == "geojson":
-        _emit(_json(comparison.to_feature_collection(_attribution(net))), output)
+        _emit(_json(comparison.to_feature_collection(
+            _provenance(net, ("name", "attribution", "licence", "source", "traffic")))), output)
     else:
         _emit(_route_text(comparison, net), output)
 
 
-def _attribution(net: Network) -> dict[str, Any]:
-    keep = ("name", "attribution", "licence", "license", "source")
-    return {k: net.metadata[k] for k in keep if k in net.metadata}
+def _provenance(net: Network, keys: tuple[str, ...]) -> dict[str, Any]:
+    """The network's provenance fields among ``keys`` (map outputs carry the attribution)."""
+    return {k: net.metadata[k] for k in keys if k in net.metadata}
 
 
 def _route_text(comparison: Comparison, net: Network) -> str:

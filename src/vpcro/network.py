@@ -227,7 +227,7 @@ def default_network_path() -> Path:
     """The network used when a command is given none: ``$VPCRO_NETWORK`` if set, else the
     shipped default city."""
     env = os.environ.get(DEFAULT_NETWORK_ENV)
-    return Path(env) if env else shipped_network_path("example-grid")
+    return Path(env) if env else shipped_network_path("helsinki")
 
 
 def load_network(path: str | Path | None = None) -> Network:

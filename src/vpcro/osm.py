@@ -157,6 +157,8 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
         for obj in processor:
             if not obj.is_way():
                 continue
+            if obj.tags.get("highway") not in DRIVABLE:  # most highway ways are footways
+                continue
             tags = {t.k: t.v for t in obj.tags}
             if not _usable(tags):
                 continue
