@@ -360,4 +360,10 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                if obs.kind == "speed" else None,
                "report": report.lines()}
     metadata["traffic_data"] = {k: v for k, v in applied.items() if v is not None}
+    how = (f"speed / free-flow ratio >= {thresholds[0]:g} low, >= {thresholds[1]:g} average, "
+           f"else heavy" if obs.kind == "speed" else "classes as given")
+    metadata["traffic"] = (f"from {obs.source}"
+                           + (f", {format_bin(period)}" if period else "") + f" ({how}); "
+                           f"{report.defaulted} segments without data kept their class"
+                           + (f" or took {default_class}" if default_class else ""))
     return {**doc, "metadata": metadata, "features": out_features}, report
