@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-import vpcro
 from pyproj import Geod
 
+import vpcro
 from vpcro import VpcroError, load_network
 from vpcro.traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import osmxml
 import pytest
 from pyproj import Geod
 from scipy.sparse import coo_matrix
@@ -318,17 +319,7 @@ TINY_WAYS = [
 
 
 def write_osm_xml(path: Path, nodes=TINY_NODES, ways=TINY_WAYS) -> Path:
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', '<osm version="0.6" generator="test">']
-    for i, (lon, lat) in nodes.items():
-        lines.append(f'  <node id="{i}" version="1" lat="{lat:.7f}" lon="{lon:.7f}"/>')
-    for way_id, refs, tags in ways:
-        lines.append(f'  <way id="{way_id}" version="1">')
-        lines += [f'    <nd ref="{r}"/>' for r in refs]
-        lines += [f'    <tag k="{k}" v="{v}"/>' for k, v in tags.items()]
-        lines.append("  </way>")
-    lines.append("</osm>")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return osmxml.write_osm_xml(path, nodes, ways)
 
 
 def test_tagging_rules_on_a_hand_written_extract(tmp_path):

@@ -18,6 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from osmxml import write_osm_xml
 
 import vpcro
 from vpcro import VpcroError
@@ -263,20 +264,6 @@ def test_by_osm_way_id_hand_written(tmp_path):
     assert report.observed == 5 and report.defaulted == 2
 
 
-def osm_xml(path: Path, nodes: dict, ways: list) -> Path:
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>', '<osm version="0.6" generator="test">']
-    for i, (lon, lat) in nodes.items():
-        lines.append(f'  <node id="{i}" version="1" lat="{lat:.7f}" lon="{lon:.7f}"/>')
-    for way_id, refs, tags in ways:
-        lines.append(f'  <way id="{way_id}" version="1">')
-        lines += [f'    <nd ref="{r}"/>' for r in refs]
-        lines += [f'    <tag k="{k}" v="{v}"/>' for k, v in tags.items()]
-        lines.append("  </way>")
-    lines.append("</osm>")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
 # A small town: 2 is a junction of 10, 11 and 14; 12 is one-way and changes class at 3 and 6;
 # 15, 16, 10 and the end of 13 meet at 1, 9 and 4 with the same tags (vpcro merges 5-4-9-1-2
 # into one segment, SUMO keeps junctions at 1, 9 and 4); 17 is a service road SUMO keeps and
@@ -298,7 +285,7 @@ def osm_town(tmp_path_factory):
     from vpcro.osm import import_osm
 
     folder = tmp_path_factory.mktemp("town")
-    osm = osm_xml(folder / "town.osm", TOWN_NODES, TOWN_WAYS)
+    osm = write_osm_xml(folder / "town.osm", TOWN_NODES, TOWN_WAYS)
     doc, _ = import_osm(osm, all_components=True)
     net_path = folder / "town.geojson"
     write_network_document(doc, net_path)

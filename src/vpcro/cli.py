@@ -16,8 +16,13 @@ from ._errors import NoRouteError, VpcroError
 from ._io import atomic_write_text
 from .batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
 from .costs import OBJECTIVES
-from .network import (Network, load_network, load_network_document, network_from_geojson,
-                      write_network_document)
+from .network import (
+    Network,
+    load_network,
+    load_network_document,
+    network_from_geojson,
+    write_network_document,
+)
 from .routes import STRATEGY_NAMES, Comparison, compare
 from .traffic import CLASSES
 from .vehicles import KINDS, Prices, VehicleLibrary, load_vehicles
@@ -329,8 +334,12 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
     DATA is a CSV keyed by from,to or osm_way_id with traffic or speed_kph (optional begin,end
     time bins), or SUMO edge data with --sumo-net.
     """
-    from .traffic_data import (apply_traffic, parse_period, read_sumo_edgedata,
-                               read_traffic_csv)
+    from .traffic_data import (
+        apply_traffic,
+        parse_period,
+        read_sumo_edgedata,
+        read_traffic_csv,
+    )
 
     try:
         ratios = tuple(float(x) for x in thresholds.split(","))

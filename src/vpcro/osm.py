@@ -148,7 +148,11 @@ class _Chain:
 
 def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                report: ImportReport) -> list[_Chain]:
-    import osmium  # the OSM reader is only needed here
+    try:
+        import osmium  # the OSM reader is only needed here
+    except ImportError:
+        raise VpcroError("importing OpenStreetMap data needs pyosmium: pip install 'vpcro[osm]'"
+                         ) from None
 
     pieces: list[_Chain] = []
     try:

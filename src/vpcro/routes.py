@@ -9,12 +9,25 @@ from typing import Any, Callable, Hashable, Iterable, Mapping
 import numpy as np
 
 from ._errors import VpcroError
-from .costs import OBJECTIVES, check_objective, electricity_kwh, gasoline_gal, split_segment
+from .costs import (
+    OBJECTIVES,
+    check_objective,
+    electricity_kwh,
+    gasoline_gal,
+    split_segment,
+)
 from .network import Network
 from .search import Tree, tree
 from .traffic import CLASSES
-from .vehicles import (BATTERY_ELECTRIC, PLUG_IN_HYBRID, Prices, Vehicle, VehicleLibrary,
-                       check_soc, load_vehicles)
+from .vehicles import (
+    BATTERY_ELECTRIC,
+    PLUG_IN_HYBRID,
+    Prices,
+    Vehicle,
+    VehicleLibrary,
+    check_soc,
+    load_vehicles,
+)
 
 STRATEGY_NAMES = {"distance": "shortest distance", "time": "shortest time", "cost": "least cost"}
 

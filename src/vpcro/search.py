@@ -54,8 +54,14 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ._errors import NoRouteError, VpcroError
-from .costs import (check_objective, electricity_kwh, first_mode_cost_usd, gasoline_gal,
-                    split_segment, static_weights)
+from .costs import (
+    check_objective,
+    electricity_kwh,
+    first_mode_cost_usd,
+    gasoline_gal,
+    split_segment,
+    static_weights,
+)
 from .network import Network
 from .vehicles import PLUG_IN_HYBRID, Prices, Vehicle
 
