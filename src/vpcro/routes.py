@@ -17,7 +17,7 @@ from .costs import (
     split_segment,
 )
 from .network import Network
-from .search import Tree, tree
+from .search import Tree, Trees, tree
 from .traffic import CLASSES
 from .vehicles import (
     BATTERY_ELECTRIC,
@@ -273,3 +273,73 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
         routes[objective] = price_route(net, t.path(d), v, soc, prices, objective=objective,
                                         origin=net.node_ids[o])
     return Comparison(routes)
+
+
+def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
+    """Sums along every tree path: ``out[q, r, v]`` adds ``edge_values[q, r, v]`` (the value of
+    the segment by which node ``v`` is reached in row ``r``) over the path from row ``r``'s origin
+    to ``v``. Pointer jumping: ``log2(depth)`` vectorised steps, no loop over nodes."""
+    k, n = trees.pred.shape
+    has = trees.pred >= 0
+    parent = np.where(has, trees.net.tail[np.maximum(trees.pred, 0)], np.arange(n))
+    jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
+    sums = np.where(has, edge_values, 0.0).reshape(len(edge_values), -1)
+    # Roots (the origin, unreachable nodes) jump to themselves and hold 0, so adding them is
+    # harmless once a path is complete.
+    while True:
+        sums = sums + sums[:, jump]
+        nxt = jump[jump]
+        if np.array_equal(nxt, jump):
+            break
+        jump = nxt
+    return sums.reshape(len(edge_values), k, n)
+
+
+def tree_sums(trees: Trees) -> dict[str, np.ndarray]:
+    """The vehicle-independent sums along every route of ``trees``: ``distance_mi``, ``time_h``
+    and per class ``{class}_mi``, ``{class}_h`` (``(origins, nodes)`` arrays)."""
+    net = trees.net
+    seg = np.maximum(trees.pred, 0)
+    d, t, cls = net.length_mi[seg], net.time_h[seg], net.traffic[seg]
+    layers = [d, t]
+    names = ["distance_mi", "time_h"]
+    for c, name in enumerate(CLASSES):
+        layers += [np.where(cls == c, d, 0.0), np.where(cls == c, t, 0.0)]
+        names += [f"{name}_mi", f"{name}_h"]
+    sums = path_sums(trees, np.stack(layers))
+    sums[:, ~np.isfinite(trees.value)] = np.nan
+    return dict(zip(names, sums))
+
+
+def price_trees(trees: Trees, vehicle: Vehicle, soc: float, prices: Prices = Prices(), *,
+                common: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Price every route of ``trees`` for ``vehicle`` at ``soc``, as ``price_route`` would one by
+    one: the ``tree_sums`` (pass ``common`` to reuse them) plus ``cost_usd``,
+    ``electricity_kwh``, ``gasoline_gal`` and ``feasible``, as ``(origins, nodes)`` arrays (NaN
+    where a node is unreachable)."""
+    net = trees.net
+    seg = np.maximum(trees.pred, 0)
+    usable = vehicle.usable_energy_kwh(soc)
+    if vehicle.kind == PLUG_IN_HYBRID:
+        d, cls = net.length_mi[seg], net.traffic[seg]
+        need = electricity_kwh(net, vehicle)[seg]
+        used_before = path_sums(trees, need[None])[0] - need
+        kwh, gal = split_segment(d, need, vehicle.mi_per_kwh[cls], vehicle.mi_per_gal[cls],
+                                 usable - used_before)
+    elif vehicle.kind == BATTERY_ELECTRIC:
+        kwh = electricity_kwh(net, vehicle)[seg]
+        gal = np.zeros_like(kwh)
+    else:
+        gal = gasoline_gal(net, vehicle)[seg]
+        kwh = np.zeros_like(gal)
+    total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
+    unreachable = ~np.isfinite(trees.value)
+    total_kwh[unreachable] = np.nan
+    total_gal[unreachable] = np.nan
+    out = dict(common if common is not None else tree_sums(trees))
+    out["electricity_kwh"], out["gasoline_gal"] = total_kwh, total_gal
+    out["cost_usd"] = (prices.electricity_usd_per_kwh * total_kwh
+                       + prices.gasoline_usd_per_gal * total_gal)
+    out["feasible"] = ((total_kwh <= usable) if vehicle.kind == BATTERY_ELECTRIC
+                       else ~unreachable)
+    return out

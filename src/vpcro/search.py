@@ -216,3 +216,131 @@ def tree(net: Network, origin: int, objective: str, vehicle: Vehicle | None = No
     if vehicle is None:
         raise VpcroError("the cost objective needs a vehicle")
     return least_cost_tree(net, origin, vehicle, soc, prices)
+
+
+@dataclass(frozen=True, eq=False)
+class Trees:
+    """One-to-all trees from several origins at once: row ``r`` is the tree from
+    ``origins[r]``; ``value`` and ``pred`` are ``(len(origins), n_nodes)`` arrays as in ``Tree``."""
+
+    net: Network
+    origins: np.ndarray
+    objective: str
+    value: np.ndarray
+    pred: np.ndarray
+
+    def tree(self, row: int) -> Tree:
+        """Row ``row`` as a ``Tree``."""
+        return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
+                    self.pred[row])
+
+
+def _pair_lookup(net: Network, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segments sorted by (tail, head, weight): a search for ``tail * n + head`` finds the
+    lightest segment between two nodes."""
+    keys = net.tail * net.n_nodes + net.head
+    order = np.lexsort((weights, keys))
+    return keys[order], order
+
+
+def _segments_between(net: Network, lookup: tuple[np.ndarray, np.ndarray], tail: np.ndarray,
+                      head: np.ndarray) -> np.ndarray:
+    keys, order = lookup
+    return order[np.searchsorted(keys, tail * net.n_nodes + head)]
+
+
+def _batch_preds(net: Network, pnode: np.ndarray, weights: np.ndarray,
+                 mask: np.ndarray | None = None) -> np.ndarray:
+    """Predecessor segments from scipy's predecessor nodes (``-9999`` for none), row by row."""
+    k, n = pnode.shape
+    pred = np.full((k, n), _NONE, dtype=np.int64)
+    has = pnode >= 0 if mask is None else mask & (pnode >= 0)
+    heads = np.broadcast_to(np.arange(n), (k, n))[has]
+    pred[has] = _segments_between(net, _pair_lookup(net, weights), pnode[has], heads)
+    return pred
+
+
+def _check_origins(net: Network, origins) -> np.ndarray:
+    arr = np.asarray(origins, dtype=np.int64).reshape(-1)
+    if len(arr) and (arr.min() < 0 or arr.max() >= net.n_nodes):
+        raise VpcroError(f"origin indices must be within the network's {net.n_nodes} nodes")
+    return arr
+
+
+def weight_trees(net: Network, origins, weights: np.ndarray, objective: str) -> Trees:
+    """Dijkstra trees on fixed positive segment ``weights`` from every origin, in one call."""
+    origins = _check_origins(net, origins)
+    dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
+    dist, pnode = dist.reshape(len(origins), -1), pnode.reshape(len(origins), -1)
+    return Trees(net, origins, objective, dist, _batch_preds(net, pnode, weights))
+
+
+def trees(net: Network, origins, objective: str, vehicle: Vehicle | None = None,
+          soc: float = 0.9, prices: Prices = Prices()) -> Trees:
+    """The trees of ``objective`` from every node index in ``origins`` (see ``tree``); the same
+    values and routes as one ``tree`` call per origin, computed in a few compiled runs."""
+    if check_objective(objective) != "cost":
+        return weight_trees(net, origins, static_weights(net, objective), objective)
+    if vehicle is None:
+        raise VpcroError("the cost objective needs a vehicle")
+    if vehicle.kind != PLUG_IN_HYBRID:
+        vehicle.usable_energy_kwh(soc)
+        return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices), "cost")
+    return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, soc, prices)
+
+
+def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, soc: float,
+                          prices: Prices) -> Trees:
+    """The two-phase search of ``least_cost_tree`` for every origin at once: phase 1 is one
+    multi-origin Dijkstra limited to the battery; phase 2 is one Dijkstra on a graph holding one
+    copy of each origin's B set, all joined to a single virtual source (the copies share no
+    segment, so their distances do not interact)."""
+    k, n, m = len(origins), net.n_nodes, net.n_segments
+    budget = vehicle.usable_energy_kwh(soc)
+    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+    kwh = electricity_kwh(net, vehicle)
+    tail, head = net.tail, net.head
+    emin, pnode = dijkstra(_graph(net, kwh), indices=origins, return_predecessors=True,
+                           limit=budget)
+    emin, pnode = emin.reshape(k, n), pnode.reshape(k, n)
+    in_a = emin <= budget
+    value = np.where(in_a, p_e * emin, np.inf)
+    pred = _batch_preds(net, pnode, kwh, mask=in_a)
+
+    tail_a, head_a = in_a[:, tail], in_a[:, head]  # (k, m)
+    rows, crossing = np.nonzero(tail_a & ~head_a)
+    if len(rows):
+        cls = net.traffic[crossing]
+        _, gal = split_segment(net.length_mi[crossing], kwh[crossing], vehicle.mi_per_kwh[cls],
+                               vehicle.mi_per_gal[cls], budget - emin[rows, tail[crossing]])
+        crossing_usd = p_g * gal
+        gas_usd = p_g * gasoline_gal(net, vehicle)
+        inside = ~(tail_a | head_a)
+        b_rows, b_segs = np.nonzero(inside)  # row-major: each copy's segments in CSR order
+        source = k * n
+        indptr = np.zeros(source + 2, dtype=np.int64)
+        np.cumsum(np.bincount(b_rows * n + tail[b_segs], minlength=source), out=indptr[1:source + 1])
+        indptr[source + 1] = indptr[source] + len(rows)
+        graph_b = csr_matrix(
+            (np.concatenate([gas_usd[b_segs], crossing_usd]),
+             np.concatenate([b_rows * n + head[b_segs], rows * n + head[crossing]]), indptr),
+            shape=(source + 1, source + 1))
+        gdist, gpred = dijkstra(graph_b, indices=source, return_predecessors=True)
+        gdist, gpred = gdist[:source].reshape(k, n), gpred[:source].reshape(k, n)
+        in_b = ~in_a
+        value[in_b] = p_e * budget + gdist[in_b]
+        inner = in_b & (gpred >= 0) & (gpred != source)
+        local = np.where(inner, gpred - np.arange(k)[:, None] * n, -1)
+        pred[inner] = _batch_preds(net, local, gas_usd, mask=inner)[inner]
+        # Nodes reached from the virtual source: the lightest crossing segment into each.
+        seeded = in_b & (gpred == source)
+        key = rows * n + head[crossing]
+        order = np.lexsort((crossing, crossing_usd, key))
+        key_sorted = key[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key_sorted[1:] != key_sorted[:-1]
+        best = np.full(k * n, _NONE, dtype=np.int64)
+        best[key_sorted[first]] = crossing[order][first]
+        pred[seeded] = best.reshape(k, n)[seeded]
+    pred[np.arange(k), origins] = _NONE
+    return Trees(net, origins, "cost", value, pred)

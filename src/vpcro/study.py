@@ -1,0 +1,347 @@
+"""The VPCRO study (the paper's Section 4) on any network: every origin-destination pair, every
+vehicle and strategy, from one-to-all trees priced with vectorised code.
+
+Definitions (also written into the summary and the report):
+
+- A pair's least-cost route is *changed* against another strategy's route when it is strictly
+  cheaper for the vehicle: ``cost_least < cost_other * (1 - 1e-9)``; ties never count.
+- The *saving* is ``(cost_other - cost_least) / cost_other``; averages and maxima are over the
+  changed pairs, as in the paper.
+- Traffic shares are those of the mean route: the mean miles (hours) per class over the mean
+  miles (hours), per strategy.
+- SOC study: a pair's least-cost route *changes* at a lower SOC when the route that is least
+  cost at the highest SOC costs strictly more at the lower SOC than that SOC's least-cost route.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from ._errors import VpcroError
+from .network import Network
+from .routes import price_route, price_trees, tree_sums
+from .search import Trees, trees
+from .study_types import PAPER, STRATEGIES, Case, Sample, StudyResult
+from .traffic import CLASSES
+from .vehicles import Prices, Vehicle, check_soc
+
+DEFAULT_VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
+DEFAULT_SOCS = (0.9, 0.6, 0.4)
+DEFAULT_SOC_VEHICLES = ("PHEV20",)
+REL_TOL = 1e-9
+
+DEFINITIONS = {
+    "changed": "the least-cost route is strictly cheaper for the vehicle than the other "
+               "strategy's route (cost_least < cost_other * (1 - 1e-9)); ties never count",
+    "saving": "(cost_other - cost_least) / cost_other, in percent; averages and maxima are over "
+              "changed pairs only, as in the paper",
+    "pairs": "every ordered origin-destination pair of distinct nodes (origins sampled with a "
+             "seed when --origins is given); every pair is routed by all three strategies",
+    "traffic_shares": "the mean route's composition: mean miles (hours) in each traffic class "
+                      "over mean miles (hours), per strategy",
+    "soc_changed": "the route that is least cost at the highest SOC costs strictly more at the "
+                   "lower SOC than the lower SOC's least-cost route",
+    "cost": "electricity and gasoline at the given prices, by the model of docs/model.md "
+            "(plug-in hybrids use the battery first; battery electric routes beyond the usable "
+            "energy are priced and counted as infeasible)",
+}
+
+
+def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS,
+               soc_vehicles: Iterable[str] = DEFAULT_SOC_VEHICLES) -> list[Case]:
+    """The study's cases: each vehicle at the highest SOC, the SOC vehicles at every SOC."""
+    socs = [check_soc(s, where="--socs") for s in socs]
+    if not socs:
+        raise VpcroError("--socs needs at least one state of charge")
+    if len(set(socs)) != len(socs):
+        raise VpcroError(f"--socs has a repeated value: {socs}")
+    names = {v.name.lower() for v in vehicles}
+    wanted = {s.lower() for s in soc_vehicles}
+    missing = sorted(wanted - names)
+    if missing:
+        raise VpcroError(f"--soc-vehicles names {missing[0]!r}, which is not among the study's "
+                         f"vehicles")
+    top = max(socs)
+    cases = []
+    for v in vehicles:
+        for soc in (sorted(socs, reverse=True) if v.name.lower() in wanted else [top]):
+            cases.append(Case(v, soc))
+    return cases
+
+
+def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarray:
+    """All node indices, or ``count`` of them drawn without replacement with ``seed``."""
+    if count is None:
+        return np.arange(net.n_nodes)
+    if count < 1:
+        raise VpcroError(f"--origins must be at least 1, got {count}")
+    if count > net.n_nodes:
+        raise VpcroError(f"--origins {count} is more than the network's {net.n_nodes} nodes")
+    rng = np.random.default_rng(seed)
+    return np.sort(rng.choice(net.n_nodes, size=count, replace=False))
+
+
+def _changed(least: np.ndarray, other: np.ndarray) -> np.ndarray:
+    return least < other * (1.0 - REL_TOL)
+
+
+def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
+              origins: np.ndarray | None = None, seed: int | None = None,
+              progress: Callable[[str], None] | None = None) -> StudyResult:
+    """Route every pair from ``origins`` (all nodes by default) for every case and strategy."""
+    origins = np.arange(net.n_nodes) if origins is None else np.asarray(origins)
+    k, n = len(origins), net.n_nodes
+    static = {s: trees(net, origins, s) for s in ("distance", "time")}
+    common = {s: tree_sums(t) for s, t in static.items()}
+    pair = (np.arange(n)[None, :] != origins[:, None]) & np.isfinite(static["distance"].value)
+    rows, dests = np.nonzero(pair)
+
+    columns: dict[str, list[np.ndarray]] = {}
+    per_case: list[dict[str, dict[str, np.ndarray]]] = []
+    cost_trees: list[Trees] = []
+    top_soc: dict[str, int] = {}
+    for i, case in enumerate(cases):
+        if progress:
+            progress(case.label)
+        v, soc = case.vehicle, case.soc
+        least = trees(net, origins, "cost", v, soc, prices)
+        cost_trees.append(least)
+        priced = {s: price_trees(static[s], v, soc, prices, common=common[s]) for s in static}
+        priced["cost"] = price_trees(least, v, soc, prices)
+        per_case.append(priced)
+        cols: dict[str, np.ndarray] = {}
+        for s in STRATEGIES:
+            p = priced[s]
+            cols[f"{s}_distance_mi"] = p["distance_mi"][rows, dests]
+            cols[f"{s}_time_h"] = p["time_h"][rows, dests]
+            cols[f"{s}_cost_usd"] = p["cost_usd"][rows, dests]
+            cols[f"{s}_kwh"] = p["electricity_kwh"][rows, dests]
+            cols[f"{s}_gal"] = p["gasoline_gal"][rows, dests]
+            cols[f"{s}_feasible"] = p["feasible"][rows, dests]
+            for c in CLASSES:
+                cols[f"{s}_{c}_mi"] = p[f"{c}_mi"][rows, dests]
+                cols[f"{s}_{c}_h"] = p[f"{c}_h"][rows, dests]
+        best = cols["cost_cost_usd"]
+        for other in ("distance", "time"):
+            theirs = cols[f"{other}_cost_usd"]
+            changed = _changed(best, theirs)
+            cols[f"changed_vs_{other}"] = changed
+            cols[f"saving_vs_{other}_pct"] = np.where(changed, 100.0 * (theirs - best) / theirs,
+                                                      0.0)
+        name = v.name
+        if name in top_soc:
+            ref = cases[top_soc[name]]
+            at_this_soc = price_trees(cost_trees[top_soc[name]], v, soc, prices)["cost_usd"]
+            cols["changed_vs_top_soc"] = _changed(best, at_this_soc[rows, dests]) & (
+                soc < ref.soc)
+        else:
+            top_soc[name] = i
+            cols["changed_vs_top_soc"] = np.zeros(len(rows), dtype=bool)
+        for key, arr in cols.items():
+            columns.setdefault(key, []).append(arr)
+
+    ids = np.asarray(net.node_ids, dtype=object)
+    if all(isinstance(x, int) for x in net.node_ids):
+        ids = np.asarray(net.node_ids, dtype=np.int64)
+    m = len(rows)
+    pairs: dict[str, np.ndarray] = {
+        "origin": np.tile(ids[origins[rows]], len(cases)),
+        "destination": np.tile(ids[dests], len(cases)),
+        "vehicle": np.repeat(np.array([c.vehicle.name for c in cases], dtype=object), m),
+        "soc": np.repeat(np.array([c.soc for c in cases]), m),
+        "case": np.repeat(np.array([c.label for c in cases], dtype=object), m),
+    }
+    pairs.update({k2: np.concatenate(v2) for k2, v2 in columns.items()})
+    summary = summarize(pairs, cases, net=net, prices=prices, origins=k, sampled=k < n,
+                        seed=seed if k < n else None)
+    result = StudyResult(net=net, cases=list(cases), prices=prices, origins=origins,
+                         pairs=pairs, summary=summary)
+    result.samples.update(_samples(result, static, cost_trees, rows, dests))
+    return result
+
+
+def _metrics(pairs: dict[str, np.ndarray], rows: np.ndarray, label: str) -> dict[str, Any]:
+    out: dict[str, Any] = {"label": label, "pairs": int(rows.sum())}
+    for other, key in (("distance", "vs_shortest_distance"), ("time", "vs_shortest_time")):
+        changed = pairs[f"changed_vs_{other}"][rows]
+        saving = pairs[f"saving_vs_{other}_pct"][rows][changed]
+        out[key] = {"changed_pct": 100.0 * float(changed.mean()) if len(changed) else 0.0,
+                    "changed_pairs": int(changed.sum()),
+                    "avg_saving_pct": float(saving.mean()) if len(saving) else 0.0,
+                    "max_saving_pct": float(saving.max()) if len(saving) else 0.0}
+    shares: dict[str, dict[str, dict[str, float]]] = {"distance": {}, "time": {}}
+    for s in STRATEGIES:
+        for dim, unit in (("distance", "mi"), ("time", "h")):
+            total = float(pairs[f"{s}_{'distance_mi' if unit == 'mi' else 'time_h'}"][rows].mean())
+            shares[dim][s] = {c: float(pairs[f"{s}_{c}_{unit}"][rows].mean()) / total
+                              if total else 0.0 for c in CLASSES}
+    out["traffic_shares"] = shares
+    for key, col in (("mean_distance_mi", "distance_mi"), ("mean_time_h", "time_h"),
+                     ("mean_cost_usd", "cost_usd")):
+        out[key] = {s: float(pairs[f"{s}_{col}"][rows].mean()) for s in STRATEGIES}
+    out["infeasible_pct"] = {s: 100.0 * float((~pairs[f"{s}_feasible"][rows]).mean())
+                             for s in STRATEGIES}
+    return out
+
+
+def summarize(pairs: dict[str, np.ndarray], cases: Sequence[Case], *, net: Network,
+              prices: Prices, origins: int, sampled: bool, seed: int | None) -> dict[str, Any]:
+    """``summary.json``: every figure of the study, recomputable from ``pairs``."""
+    meta = net.metadata
+    vehicles: dict[str, Any] = {}
+    soc_study: dict[str, Any] = {}
+    for case in cases:
+        rows = (pairs["case"] == case.label)
+        entry = vehicles.setdefault(case.vehicle.name, {"soc": {}})
+        entry["soc"][f"{case.soc:g}"] = _metrics(pairs, rows, case.label)
+    for name, entry in vehicles.items():
+        socs = sorted((float(s) for s in entry["soc"]), reverse=True)
+        if len(socs) > 1:
+            soc_study[name] = {"reference_soc": socs[0], "changed_pct": {
+                f"{s:g}": 100.0 * float(pairs["changed_vs_top_soc"][
+                    (pairs["vehicle"] == name) & (pairs["soc"] == s)].mean())
+                for s in socs[1:]}}
+    first = cases[0].label if cases else None
+    return {
+        "network": {"name": meta.get("name", Path(net.source).name), "source": net.source,
+                    "nodes": net.n_nodes, "segments": net.n_segments,
+                    "road_mi": float(net.length_mi.sum()),
+                    **{k: meta[k] for k in ("attribution", "licence", "traffic") if k in meta}},
+        "prices": {"electricity_usd_per_kwh": prices.electricity_usd_per_kwh,
+                   "gasoline_usd_per_gal": prices.gasoline_usd_per_gal},
+        "origins": origins,
+        "pairs": int((pairs["case"] == first).sum()) if first else 0,
+        "sampled": sampled, "seed": seed,
+        "definitions": DEFINITIONS,
+        "vehicles": vehicles,
+        "soc_study": soc_study,
+        "paper": PAPER,
+    }
+
+
+def _path(t: Trees, row: int, dest: int) -> tuple[int, ...]:
+    return tuple(t.tree(row).path(dest).tolist())
+
+
+def _samples(result: StudyResult, static: dict[str, Trees], cost_trees: list[Trees],
+             rows: np.ndarray, dests: np.ndarray) -> dict[str, Sample]:
+    """Trips for the maps: one where CV, HEV and the shortest route differ; one where the first
+    SOC vehicle's least-cost route differs between its highest and lowest SOC."""
+    net, cases, pairs = result.net, result.cases, result.pairs
+    m = len(rows)
+    out: dict[str, Sample] = {}
+    by_name = {c.vehicle.name: i for i, c in reversed(list(enumerate(cases)))}
+    cv, hev = by_name.get("CV"), by_name.get("HEV")
+    if cv is not None and hev is not None:
+        block = slice(cv * m, (cv + 1) * m)
+        saving = np.where(pairs["changed_vs_distance"][block],
+                          pairs["saving_vs_distance_pct"][block], -1.0)
+        for j in np.argsort(-saving, kind="stable")[:200]:
+            if saving[j] <= 0:
+                break
+            r, d = int(rows[j]), int(dests[j])
+            sd, p_cv, p_hev = (_path(static["distance"], r, d), _path(cost_trees[cv], r, d),
+                               _path(cost_trees[hev], r, d))
+            if len({sd, p_cv, p_hev}) == 3:
+                o_id, d_id = net.node_ids[int(result.origins[r])], net.node_ids[d]
+                v_cv, v_hev = cases[cv], cases[hev]
+                out["cv_hev"] = Sample(
+                    f"A trip where CV, HEV and the shortest route differ ({o_id} to {d_id})",
+                    o_id, d_id, {
+                        "shortest distance": price_route(net, sd, v_cv.vehicle, v_cv.soc,
+                                                         result.prices, objective="distance"),
+                        "CV least cost": price_route(net, p_cv, v_cv.vehicle, v_cv.soc,
+                                                     result.prices),
+                        "HEV least cost": price_route(net, p_hev, v_hev.vehicle, v_hev.soc,
+                                                      result.prices)})
+                break
+    for name in result.summary["soc_study"]:
+        socs = sorted((c.soc for c in cases if c.vehicle.name == name), reverse=True)
+        hi, lo = (next(i for i, c in enumerate(cases) if c.vehicle.name == name and c.soc == s)
+                  for s in (socs[0], socs[-1]))
+        candidates = np.flatnonzero(pairs["changed_vs_top_soc"][lo * m:(lo + 1) * m])
+        if len(candidates):
+            j = int(candidates[0])
+            r, d = int(rows[j]), int(dests[j])
+            o_id, d_id = net.node_ids[int(result.origins[r])], net.node_ids[d]
+            c_hi, c_lo = cases[hi], cases[lo]
+            out["phev_soc"] = Sample(
+                f"A trip where {name}'s least-cost route changes with SOC ({o_id} to {d_id})",
+                o_id, d_id, {
+                    c_hi.label: price_route(net, _path(cost_trees[hi], r, d), c_hi.vehicle,
+                                            c_hi.soc, result.prices),
+                    c_lo.label: price_route(net, _path(cost_trees[lo], r, d), c_lo.vehicle,
+                                            c_lo.soc, result.prices)})
+        break  # one SOC vehicle's sample is enough for the report
+    return out
+
+
+def _write_pairs(pairs: dict[str, np.ndarray], folder: Path) -> Path:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        import csv
+
+        path = folder / "pairs.csv"
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(pairs)
+            writer.writerows(zip(*(col.tolist() for col in pairs.values())))
+        return path
+    path = folder / "pairs.parquet"
+    table = pa.table({k: (v.tolist() if v.dtype == object else v) for k, v in pairs.items()})
+    pq.write_table(table, path)
+    return path
+
+
+def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
+                fail_after: str | None = None) -> dict[str, Path]:
+    """Write ``pairs.parquet`` (or ``.csv``), ``summary.json``, the figures and
+    ``report.html``/``report.md`` into ``out``, all or nothing: everything is written into a
+    temporary folder beside ``out`` and renamed at the end, so an interrupted study leaves no
+    partial outputs (an older ``out`` is replaced only once the new one is complete)."""
+    out = Path(out)
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is a normal folder
+    except OSError as exc:
+        raise VpcroError(f"{out}: cannot write the study: {exc.strerror or exc}") from None
+    try:
+        written = {"pairs": _write_pairs(result.pairs, tmp)}
+        summary_path = tmp / "summary.json"
+        summary_path.write_text(json.dumps(result.summary, indent=2, ensure_ascii=False,
+                                           allow_nan=False) + "\n", encoding="utf-8")
+        written["summary"] = summary_path
+        if fail_after == "summary":
+            raise RuntimeError("injected failure after summary.json")
+        if figures:
+            from . import report
+
+            figs = report.write_figures(result, tmp)
+            (tmp / "report.md").write_text(report.render_markdown(result, figs), encoding="utf-8")
+            (tmp / "report.html").write_text(report.render_html(result, figs), encoding="utf-8")
+            written.update(figs)
+            written["report_md"], written["report_html"] = tmp / "report.md", tmp / "report.html"
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+            os.replace(out, old / out.name)
+        os.replace(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return {k: out / p.relative_to(tmp) for k, p in written.items()}
