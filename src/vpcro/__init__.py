@@ -5,17 +5,18 @@ battery electric, at its state of charge) next to the shortest and fastest route
 one cost model (Qiao and Karabasoglu).
 
     >>> import vpcro
-    >>> net = vpcro.load_network()               # the shipped default network
-    >>> r = vpcro.route(net, "A1", "F6", "PHEV20", soc=0.4)
-    >>> c = vpcro.compare(net, "A1", "F6", "CV")  # the three strategies side by side
+    >>> net = vpcro.load_network()               # the shipped default city
+    >>> r = vpcro.route(net, 25291550, 25469824, "PHEV20", soc=0.4)
+    >>> c = vpcro.compare(net, 25291550, 25469824, "CV")  # the three strategies side by side
 """
 
 from ._errors import NoRouteError, VpcroError
 from .batch import run_batch
 from .costs import OBJECTIVES
 from .network import Network, build_network, default_network_path, load_network
-from .routes import Comparison, Route, compare, price_route, route
-from .search import Tree, least_cost_tree, shortest_tree, tree
+from .routes import Comparison, Route, compare, price_route, price_trees, route
+from .search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
+from .study import make_cases, run_study, write_study
 from .traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
 
@@ -24,6 +25,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Comparison", "Network",
     "NoRouteError", "Prices", "Route", "Tree", "Vehicle", "VehicleLibrary", "VpcroError",
-    "build_network", "compare", "default_network_path", "least_cost_tree", "load_network",
-    "load_vehicles", "price_route", "route", "run_batch", "shortest_tree", "tree",
+    "Trees", "build_network", "compare", "default_network_path", "least_cost_tree",
+    "load_network", "load_vehicles", "make_cases", "price_route", "price_trees", "route",
+    "run_batch", "run_study", "shortest_tree", "tree", "trees", "write_study",
 ]

@@ -326,13 +326,13 @@ def price_trees(trees: Trees, vehicle: Vehicle, soc: float, prices: Prices = Pri
         used_before = path_sums(trees, need[None])[0] - need
         kwh, gal = split_segment(d, need, vehicle.mi_per_kwh[cls], vehicle.mi_per_gal[cls],
                                  usable - used_before)
-    elif vehicle.kind == BATTERY_ELECTRIC:
-        kwh = electricity_kwh(net, vehicle)[seg]
-        gal = np.zeros_like(kwh)
+        total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
+    elif vehicle.kind == BATTERY_ELECTRIC:  # one energy only: the other sums to zero
+        total_kwh = path_sums(trees, electricity_kwh(net, vehicle)[seg][None])[0]
+        total_gal = np.zeros_like(total_kwh)
     else:
-        gal = gasoline_gal(net, vehicle)[seg]
-        kwh = np.zeros_like(gal)
-    total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
+        total_gal = path_sums(trees, gasoline_gal(net, vehicle)[seg][None])[0]
+        total_kwh = np.zeros_like(total_gal)
     unreachable = ~np.isfinite(trees.value)
     total_kwh[unreachable] = np.nan
     total_gal[unreachable] = np.nan

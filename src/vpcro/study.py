@@ -63,6 +63,8 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
     if len(set(socs)) != len(socs):
         raise VpcroError(f"--socs has a repeated value: {socs}")
     names = {v.name.lower() for v in vehicles}
+    if len(names) != len(vehicles):
+        raise VpcroError(f"--vehicles names a vehicle twice: {[v.name for v in vehicles]}")
     wanted = {s.lower() for s in soc_vehicles}
     missing = sorted(wanted - names)
     if missing:
@@ -73,6 +75,9 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
     for v in vehicles:
         for soc in (sorted(socs, reverse=True) if v.name.lower() in wanted else [top]):
             cases.append(Case(v, soc))
+    labels = [c.label for c in cases]
+    if len(set(labels)) != len(labels):  # the label is a case's name in the pairs file
+        raise VpcroError(f"--socs {socs} are too close to tell apart in the case labels")
     return cases
 
 
@@ -102,91 +107,139 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
     common = {s: tree_sums(t) for s, t in static.items()}
     pair = (np.arange(n)[None, :] != origins[:, None]) & np.isfinite(static["distance"].value)
     rows, dests = np.nonzero(pair)
+    flat = np.flatnonzero(pair)  # rows * n + dests, the pairs' places in the (k, n) arrays
+    m, q = len(rows), len(cases)
 
-    columns: dict[str, list[np.ndarray]] = {}
-    per_case: list[dict[str, dict[str, np.ndarray]]] = []
-    cost_trees: list[Trees] = []
-    top_soc: dict[str, int] = {}
+    # Each vehicle's reference case for the SOC study: its highest SOC, wherever it is listed.
+    top: dict[str, int] = {}
+    for i, case in enumerate(cases):
+        j = top.get(case.vehicle.name)
+        if j is None or case.soc > cases[j].soc:
+            top[case.vehicle.name] = i
+    several = {c.vehicle.name for i, c in enumerate(cases) if top[c.vehicle.name] != i}
+    cost_trees: list[Trees | None] = [None] * q
+    top_priced: dict[int, dict[str, np.ndarray]] = {}
+
+    def least(i: int) -> Trees:
+        if cost_trees[i] is None:
+            c = cases[i]
+            cost_trees[i] = trees(net, origins, "cost", c.vehicle, c.soc, prices)
+        return cost_trees[i]
+
+    def priced_least(i: int) -> dict[str, np.ndarray]:
+        if i in top_priced:
+            return top_priced[i]
+        c = cases[i]
+        out = price_trees(least(i), c.vehicle, c.soc, prices)
+        if c.vehicle.name in several and top[c.vehicle.name] == i:
+            top_priced[i] = out  # kept for re-pricing its routes at the vehicle's other SOCs
+        return out
+
+    # The pair columns, filled case by case (block i holds case i's m pairs).
+    names: list[tuple[str, str, str]] = []  # (column, strategy, key in the priced arrays)
+    for s in STRATEGIES:
+        names += [(f"{s}_{col}", s, key) for col, key in (
+            ("distance_mi", "distance_mi"), ("time_h", "time_h"), ("cost_usd", "cost_usd"),
+            ("kwh", "electricity_kwh"), ("gal", "gasoline_gal"), ("feasible", "feasible"))]
+        for c in CLASSES:
+            names += [(f"{s}_{c}_mi", s, f"{c}_mi"), (f"{s}_{c}_h", s, f"{c}_h")]
+    columns = {col: np.empty(q * m, dtype=bool if key == "feasible" else float)
+               for col, _, key in names}
+    for other in ("distance", "time"):
+        columns[f"changed_vs_{other}"] = np.empty(q * m, dtype=bool)
+        columns[f"saving_vs_{other}_pct"] = np.empty(q * m)
+    columns["changed_vs_top_soc"] = np.zeros(q * m, dtype=bool)
+
+    def gather(values: np.ndarray, out: np.ndarray) -> None:
+        np.take(values.reshape(-1), flat, out=out, mode="clip")  # every index is valid
+
     for i, case in enumerate(cases):
         if progress:
             progress(case.label)
         v, soc = case.vehicle, case.soc
-        least = trees(net, origins, "cost", v, soc, prices)
-        cost_trees.append(least)
+        block = slice(i * m, (i + 1) * m)
         priced = {s: price_trees(static[s], v, soc, prices, common=common[s]) for s in static}
-        priced["cost"] = price_trees(least, v, soc, prices)
-        per_case.append(priced)
-        cols: dict[str, np.ndarray] = {}
-        for s in STRATEGIES:
-            p = priced[s]
-            cols[f"{s}_distance_mi"] = p["distance_mi"][rows, dests]
-            cols[f"{s}_time_h"] = p["time_h"][rows, dests]
-            cols[f"{s}_cost_usd"] = p["cost_usd"][rows, dests]
-            cols[f"{s}_kwh"] = p["electricity_kwh"][rows, dests]
-            cols[f"{s}_gal"] = p["gasoline_gal"][rows, dests]
-            cols[f"{s}_feasible"] = p["feasible"][rows, dests]
-            for c in CLASSES:
-                cols[f"{s}_{c}_mi"] = p[f"{c}_mi"][rows, dests]
-                cols[f"{s}_{c}_h"] = p[f"{c}_h"][rows, dests]
-        best = cols["cost_cost_usd"]
+        priced["cost"] = priced_least(i)
+        for col, s, key in names:
+            gather(priced[s][key], columns[col][block])
+        del priced
+        best = columns["cost_cost_usd"][block]
         for other in ("distance", "time"):
-            theirs = cols[f"{other}_cost_usd"]
+            theirs = columns[f"{other}_cost_usd"][block]
             changed = _changed(best, theirs)
-            cols[f"changed_vs_{other}"] = changed
-            cols[f"saving_vs_{other}_pct"] = np.where(changed, 100.0 * (theirs - best) / theirs,
-                                                      0.0)
-        name = v.name
-        if name in top_soc:
-            ref = cases[top_soc[name]]
-            at_this_soc = price_trees(cost_trees[top_soc[name]], v, soc, prices)["cost_usd"]
-            cols["changed_vs_top_soc"] = _changed(best, at_this_soc[rows, dests]) & (
-                soc < ref.soc)
-        else:
-            top_soc[name] = i
-            cols["changed_vs_top_soc"] = np.zeros(len(rows), dtype=bool)
-        for key, arr in cols.items():
-            columns.setdefault(key, []).append(arr)
+            columns[f"changed_vs_{other}"][block] = changed
+            columns[f"saving_vs_{other}_pct"][block] = np.where(
+                changed, 100.0 * (theirs - best) / theirs, 0.0)
+        ref = top[v.name]
+        if ref != i:
+            # The reference case's routes, priced at this SOC (their distances and times are
+            # the same at every SOC, so the reference's sums are reused).
+            at_this_soc = price_trees(least(ref), v, soc, prices,
+                                      common=priced_least(ref))["cost_usd"]
+            theirs = np.empty(m)
+            gather(at_this_soc, theirs)
+            columns["changed_vs_top_soc"][block] = _changed(best, theirs) & (
+                soc < cases[ref].soc)
 
     ids = np.asarray(net.node_ids, dtype=object)
     if all(isinstance(x, int) for x in net.node_ids):
         ids = np.asarray(net.node_ids, dtype=np.int64)
-    m = len(rows)
     pairs: dict[str, np.ndarray] = {
-        "origin": np.tile(ids[origins[rows]], len(cases)),
-        "destination": np.tile(ids[dests], len(cases)),
+        "origin": np.tile(ids[origins[rows]], q),
+        "destination": np.tile(ids[dests], q),
         "vehicle": np.repeat(np.array([c.vehicle.name for c in cases], dtype=object), m),
         "soc": np.repeat(np.array([c.soc for c in cases]), m),
         "case": np.repeat(np.array([c.label for c in cases], dtype=object), m),
     }
-    pairs.update({k2: np.concatenate(v2) for k2, v2 in columns.items()})
+    pairs.update(columns)
     summary = summarize(pairs, cases, net=net, prices=prices, origins=k, sampled=k < n,
                         seed=seed if k < n else None)
     result = StudyResult(net=net, cases=list(cases), prices=prices, origins=origins,
                          pairs=pairs, summary=summary)
-    result.samples.update(_samples(result, static, cost_trees, rows, dests))
+    result.samples.update(_samples(result, static, [least(i) for i in range(q)], rows, dests))
     return result
 
 
-def _metrics(pairs: dict[str, np.ndarray], rows: np.ndarray, label: str) -> dict[str, Any]:
-    out: dict[str, Any] = {"label": label, "pairs": int(rows.sum())}
+def _soc_key(soc: float) -> str:
+    """A SOC as a summary key: ``0.9`` -> ``"0.9"``, and never two SOCs under one key."""
+    short = f"{soc:g}"
+    return short if float(short) == soc else repr(float(soc))
+
+
+def _rows(mask: np.ndarray) -> tuple[slice | np.ndarray, int]:
+    """A row selection and its size: a slice (a view, no copies) when the rows are contiguous,
+    as a case's rows are."""
+    idx = np.flatnonzero(mask)
+    if len(idx) and idx[-1] - idx[0] + 1 == len(idx):
+        return slice(int(idx[0]), int(idx[-1]) + 1), len(idx)
+    return idx, len(idx)
+
+
+def _mean(values: np.ndarray) -> float:
+    return float(values.mean()) if len(values) else 0.0
+
+
+def _metrics(pairs: dict[str, np.ndarray], rows: slice | np.ndarray, count: int,
+             label: str) -> dict[str, Any]:
+    out: dict[str, Any] = {"label": label, "pairs": count}
     for other, key in (("distance", "vs_shortest_distance"), ("time", "vs_shortest_time")):
         changed = pairs[f"changed_vs_{other}"][rows]
         saving = pairs[f"saving_vs_{other}_pct"][rows][changed]
-        out[key] = {"changed_pct": 100.0 * float(changed.mean()) if len(changed) else 0.0,
+        out[key] = {"changed_pct": 100.0 * _mean(changed),
                     "changed_pairs": int(changed.sum()),
-                    "avg_saving_pct": float(saving.mean()) if len(saving) else 0.0,
+                    "avg_saving_pct": _mean(saving),
                     "max_saving_pct": float(saving.max()) if len(saving) else 0.0}
     shares: dict[str, dict[str, dict[str, float]]] = {"distance": {}, "time": {}}
     for s in STRATEGIES:
         for dim, unit in (("distance", "mi"), ("time", "h")):
-            total = float(pairs[f"{s}_{'distance_mi' if unit == 'mi' else 'time_h'}"][rows].mean())
-            shares[dim][s] = {c: float(pairs[f"{s}_{c}_{unit}"][rows].mean()) / total
+            total = _mean(pairs[f"{s}_{'distance_mi' if unit == 'mi' else 'time_h'}"][rows])
+            shares[dim][s] = {c: _mean(pairs[f"{s}_{c}_{unit}"][rows]) / total
                               if total else 0.0 for c in CLASSES}
     out["traffic_shares"] = shares
     for key, col in (("mean_distance_mi", "distance_mi"), ("mean_time_h", "time_h"),
                      ("mean_cost_usd", "cost_usd")):
-        out[key] = {s: float(pairs[f"{s}_{col}"][rows].mean()) for s in STRATEGIES}
-    out["infeasible_pct"] = {s: 100.0 * float((~pairs[f"{s}_feasible"][rows]).mean())
+        out[key] = {s: _mean(pairs[f"{s}_{col}"][rows]) for s in STRATEGIES}
+    out["infeasible_pct"] = {s: 100.0 * _mean(~pairs[f"{s}_feasible"][rows])
                              for s in STRATEGIES}
     return out
 
@@ -197,27 +250,29 @@ def summarize(pairs: dict[str, np.ndarray], cases: Sequence[Case], *, net: Netwo
     meta = net.metadata
     vehicles: dict[str, Any] = {}
     soc_study: dict[str, Any] = {}
+    selected = []  # per case: its rows and their number
     for case in cases:
-        rows = (pairs["case"] == case.label)
+        selected.append(_rows(pairs["case"] == case.label))
+        rows, count = selected[-1]
         entry = vehicles.setdefault(case.vehicle.name, {"soc": {}})
-        entry["soc"][f"{case.soc:g}"] = _metrics(pairs, rows, case.label)
-    for name, entry in vehicles.items():
-        socs = sorted((float(s) for s in entry["soc"]), reverse=True)
-        if len(socs) > 1:
-            soc_study[name] = {"reference_soc": socs[0], "changed_pct": {
-                f"{s:g}": 100.0 * float(pairs["changed_vs_top_soc"][
-                    (pairs["vehicle"] == name) & (pairs["soc"] == s)].mean())
-                for s in socs[1:]}}
-    first = cases[0].label if cases else None
+        entry["soc"][_soc_key(case.soc)] = _metrics(pairs, rows, count, case.label)
+    for name in vehicles:
+        mine = sorted((i for i, c in enumerate(cases) if c.vehicle.name == name),
+                      key=lambda i: -cases[i].soc)
+        if len(mine) > 1:
+            soc_study[name] = {"reference_soc": cases[mine[0]].soc, "changed_pct": {
+                _soc_key(cases[i].soc): 100.0 * _mean(pairs["changed_vs_top_soc"][selected[i][0]])
+                for i in mine[1:]}}
     return {
-        "network": {"name": meta.get("name", Path(net.source).name), "source": net.source,
+        "network": {"name": meta.get("name", Path(net.source).name),
+                    "file": Path(net.source).name, "source": meta.get("source", net.source),
                     "nodes": net.n_nodes, "segments": net.n_segments,
                     "road_mi": float(net.length_mi.sum()),
                     **{k: meta[k] for k in ("attribution", "licence", "traffic") if k in meta}},
         "prices": {"electricity_usd_per_kwh": prices.electricity_usd_per_kwh,
                    "gasoline_usd_per_gal": prices.gasoline_usd_per_gal},
         "origins": origins,
-        "pairs": int((pairs["case"] == first).sum()) if first else 0,
+        "pairs": selected[0][1] if cases else 0,
         "sampled": sampled, "seed": seed,
         "definitions": DEFINITIONS,
         "vehicles": vehicles,
@@ -298,7 +353,7 @@ def _write_pairs(pairs: dict[str, np.ndarray], folder: Path) -> Path:
         return path
     path = folder / "pairs.parquet"
     table = pa.table({k: (v.tolist() if v.dtype == object else v) for k, v in pairs.items()})
-    pq.write_table(table, path)
+    pq.write_table(table, path, compression="zstd")
     return path
 
 

@@ -19,7 +19,7 @@ PAPER = {
         "CV": {"changed_pct": 81.0, "avg_saving_pct": 15.0, "max_saving_pct": 60.0},
         "electrified": {"changed_pct": 58.0, "avg_saving_pct": 6.0, "max_saving_pct": 30.0},
     },
-    "vs_shortest_time_changed_pct": {"low": 45.0, "high": 85.0},
+    "vs_shortest_time_changed_pct": {"CV": 45.0, "electrified": 85.0},
     "soc_changed_pct": {"0.6": 3.0, "0.4": 10.0},
 }
 
@@ -33,8 +33,11 @@ class Case:
 
     @property
     def label(self) -> str:
-        return (f"{self.vehicle.name} @ {self.soc:.0%}" if self.vehicle.uses_battery
-                else self.vehicle.name)
+        if not self.vehicle.uses_battery:
+            return self.vehicle.name
+        # Whole percents as before ("90%"); finer SOCs keep their digits, so labels stay distinct.
+        pct = f"{self.soc:.0%}" if round(self.soc, 2) == self.soc else f"{100 * self.soc:.6g}%"
+        return f"{self.vehicle.name} @ {pct}"
 
 
 @dataclass(frozen=True)

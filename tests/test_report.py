@@ -1,0 +1,287 @@
+"""The study report: figures, Markdown and self-contained HTML from a hand-made StudyResult."""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import itertools
+import re
+
+import numpy as np
+import pytest
+
+import vpcro
+from vpcro import report
+from vpcro.network import build_network
+from vpcro.routes import price_route
+from vpcro.study_types import PAPER, STRATEGIES, Case, Sample, StudyResult
+from vpcro.traffic import CLASSES
+
+mpl_image = pytest.importorskip("matplotlib.image")
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+LICENCE = "ODbL-1.0 (Open Database License), https://www.openstreetmap.org/copyright"
+ATTRIBUTION = "© OpenStreetMap contributors"
+TRAFFIC = "SIMULATED, not measured: SUMO morning peak, speeds classed >= 0.75 low, >= 0.5 average"
+
+# Distinctive measured numbers, looked for in the rendered report.
+CHANGED = {"CV": 72.4, "HEV": 41.7, "PHEV20 @ 90%": 38.6, "PHEV20 @ 40%": 44.1,
+           "BEV100 @ 90%": 33.3}
+SOC_CHANGED_40 = 12.9
+
+
+def _grid_network(name: str = "Test grid (simulated traffic)"):
+    """A 3 x 3 street grid near Helsinki, every street two-way, mixed traffic."""
+    ids = [f"{r}{c}" for r in "ABC" for c in "123"]
+    lon = [24.940 + 0.004 * (i % 3) for i in range(9)]
+    lat = [60.165 + 0.002 * (i // 3) for i in range(9)]
+    tail, head, length, traffic = [], [], [], []
+    streets = [(0, 1, 0), (1, 2, 2), (3, 4, 1), (4, 5, 0), (6, 7, 2), (7, 8, 1),
+               (0, 3, 2), (3, 6, 0), (1, 4, 1), (4, 7, 2), (2, 5, 0), (5, 8, 1)]
+    for u, v, cls in streets:
+        for a, b in ((u, v), (v, u)):
+            tail.append(a)
+            head.append(b)
+            length.append(0.25 if abs(a - b) == 1 else 0.14)
+            traffic.append(cls)
+    meta = {"name": name, "source": "hand-made test grid", "attribution": ATTRIBUTION,
+            "licence": LICENCE, "traffic": TRAFFIC}
+    return build_network(ids, lon, lat, tail, head, length, traffic, metadata=meta)
+
+
+def _route(net, nodes, vehicle, soc, objective="cost"):
+    segs = []
+    for a, b in itertools.pairwise(nodes):
+        u, v = net.node_index(a), net.node_index(b)
+        segs.append(next(s for s in net.segments_from(u) if int(net.head[s]) == v))
+    return price_route(net, segs, vehicle, soc, objective=objective)
+
+
+def _metrics(label: str, changed: float) -> dict:
+    shares = {"low": 0.5, "average": 0.3, "heavy": 0.2}
+    return {
+        "label": label,
+        "vs_shortest_distance": {"changed_pct": changed, "avg_saving_pct": 6.4,
+                                 "max_saving_pct": 27.8},
+        "vs_shortest_time": {"changed_pct": changed / 2, "avg_saving_pct": 9.1,
+                             "max_saving_pct": 31.6},
+        "traffic_shares": {"distance": {s: dict(shares) for s in STRATEGIES},
+                           "time": {s: {"low": 0.2, "average": 0.35, "heavy": 0.45}
+                                    for s in STRATEGIES}},
+        "mean_distance_mi": {"distance": 0.61, "time": 0.72, "cost": 0.66},
+        "mean_time_h": {"distance": 0.040, "time": 0.035, "cost": 0.037},
+        "mean_cost_usd": {"distance": 0.051, "time": 0.053, "cost": 0.048},
+        "infeasible_pct": {s: 0.0 for s in STRATEGIES},
+    }
+
+
+def _pairs(net, cases) -> dict[str, np.ndarray]:
+    """Two ordered pairs per case, every column of the contract."""
+    trips = [("A1", ["A1", "A2", "A3", "B3", "C3"], ["A1", "B1", "C1", "C2", "C3"]),
+             ("C3", ["C3", "C2", "C1", "B1", "A1"], ["C3", "B3", "A3", "A2", "A1"])]
+    cols: dict[str, list] = {}
+
+    def put(key, value):
+        cols.setdefault(key, []).append(value)
+
+    for case in cases:
+        for k, (o, short, other) in enumerate(trips):
+            put("origin", o)
+            put("destination", short[-1])
+            put("vehicle", case.vehicle.name)
+            put("soc", case.soc)
+            put("case", case.label)
+            routes = {"distance": _route(net, short, case.vehicle, case.soc, "distance"),
+                      "time": _route(net, other, case.vehicle, case.soc, "time"),
+                      "cost": _route(net, other, case.vehicle, case.soc, "cost")}
+            for s, r in routes.items():
+                put(f"{s}_distance_mi", r.distance_mi)
+                put(f"{s}_time_h", r.time_h)
+                put(f"{s}_cost_usd", r.cost_usd)
+                put(f"{s}_kwh", r.electricity_kwh)
+                put(f"{s}_gal", r.gasoline_gal)
+                put(f"{s}_feasible", r.feasible)
+                for c in CLASSES:
+                    put(f"{s}_{c}_mi", r.distance_by_traffic_mi[c])
+                    put(f"{s}_{c}_h", r.time_by_traffic_h[c])
+            put("changed_vs_distance", k == 0)
+            put("changed_vs_time", k == 1)
+            put("saving_vs_distance_pct", 4.2 + len(cols["case"]) if k == 0 else 0.0)
+            put("saving_vs_time_pct", 2.5 + len(cols["case"]) if k == 1 else 0.0)
+            put("changed_vs_top_soc", case.label == "PHEV20 @ 40%" and k == 0)
+    return {k: np.asarray(v) for k, v in cols.items()}
+
+
+def _result(net=None, *, samples=("cv_hev", "phev_soc")) -> StudyResult:
+    net = net or _grid_network()
+    lib = vpcro.load_vehicles()
+    cases = [Case(lib["CV"], 0.9), Case(lib["HEV"], 0.9), Case(lib["PHEV20"], 0.9),
+             Case(lib["PHEV20"], 0.4), Case(lib["BEV100"], 0.9)]
+    vehicles: dict = {}
+    for c in cases:
+        vehicles.setdefault(c.vehicle.name, {"soc": {}})["soc"][f"{c.soc:g}"] = _metrics(
+            c.label, CHANGED[c.label])
+    summary = {
+        "network": {"name": net.metadata["name"], "source": net.metadata["source"],
+                    "nodes": net.n_nodes, "segments": net.n_segments,
+                    "road_mi": float(net.length_mi.sum()), "attribution": ATTRIBUTION,
+                    "licence": LICENCE, "traffic": TRAFFIC},
+        "prices": {"electricity_usd_per_kwh": 0.114, "gasoline_usd_per_gal": 2.75},
+        "origins": 9, "pairs": 2, "sampled": False, "seed": None,
+        "definitions": {"changed_pct": "Share of pairs whose least-cost route is strictly cheaper.",
+                        "avg_saving_pct": "Mean saving over the changed pairs."},
+        "vehicles": vehicles,
+        "soc_study": {"PHEV20": {"reference_soc": 0.9,
+                                 "changed_pct": {"0.4": SOC_CHANGED_40}}},
+        "paper": PAPER,
+    }
+    made = {
+        "cv_hev": Sample("CV and HEV least cost against shortest distance", "A1", "C3", {
+            "shortest distance": _route(net, ["A1", "A2", "A3", "B3", "C3"], lib["CV"], 0.9,
+                                        "distance"),
+            "CV least cost": _route(net, ["A1", "B1", "C1", "C2", "C3"], lib["CV"], 0.9),
+            "HEV least cost": _route(net, ["A1", "A2", "B2", "C2", "C3"], lib["HEV"], 0.9)}),
+        "phev_soc": Sample("PHEV20 least cost at 90% and 31%", "A1", "C3", {
+            "PHEV20 least cost @ 90%": _route(net, ["A1", "A2", "B2", "B3", "C3"],
+                                              lib["PHEV20"], 0.9),
+            # Low enough for the battery to run out on the way (a tick on the breakdown bar).
+            "PHEV20 least cost @ 31%": _route(net, ["A1", "B1", "B2", "C2", "C3"],
+                                              lib["PHEV20"], 0.31)}),
+    }
+    return StudyResult(net=net, cases=cases, prices=vpcro.Prices(),
+                       origins=np.arange(net.n_nodes), pairs=_pairs(net, cases),
+                       summary=summary, samples={k: made[k] for k in samples})
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    result = _result()
+    folder = tmp_path_factory.mktemp("report")
+    figures = report.write_figures(result, folder)
+    return result, folder, figures, report.render_markdown(result, figures), \
+        report.render_html(result, figures)
+
+
+def test_every_figure_is_a_real_png(rendered):
+    _, folder, figures, _, _ = rendered
+    assert set(figures) == set(report.FIGURES)
+    for name, path in figures.items():
+        assert path.parent == folder and path.name == f"{name}.png"
+        data = path.read_bytes()
+        assert data[:8] == PNG_MAGIC, name
+        assert len(data) > 10_000, name
+        pixels = mpl_image.imread(path)
+        assert pixels.ndim == 3 and min(pixels.shape[:2]) > 300, name
+        assert float(np.var(pixels[..., :3])) > 0, f"{name} is blank"
+        assert b"Software" not in data, name  # no tool/version tag in the file
+
+
+def test_figures_are_byte_identical_across_runs(rendered, tmp_path):
+    result, _, figures, _, _ = rendered
+    again = report.write_figures(result, tmp_path)
+    for name, path in figures.items():
+        assert again[name].read_bytes() == path.read_bytes(), name
+
+
+def test_html_is_self_contained(rendered):
+    _, _, figures, _, page = rendered
+    assert page.startswith("<!DOCTYPE html>")
+    for name, path in figures.items():
+        uri = "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode("ascii")
+        assert f'src="{uri}"' in page, name
+    assert "<script" not in page.lower()
+    assert "<link" not in page.lower() and "@import" not in page and "url(" not in page
+    assert re.findall(r"""(?:src|href)\s*=\s*(?!["']?data:)""", page) == []
+    # The only web addresses are the licence's, in text.
+    for url in re.findall(r"https?://[^\s<>\"';,)]+", page):
+        assert url in LICENCE, url
+    assert page.count('src="data:image/png;base64,') == len(figures)
+
+
+def test_report_holds_measured_and_paper_numbers(rendered):
+    _, _, _, md, page = rendered
+    for text in (md, page):
+        for label, changed in CHANGED.items():
+            assert f"{changed:.1f}%" in text, label
+        assert f"{CHANGED['CV'] / 2:.1f}%" in text  # changed vs shortest time
+        assert "27.8%" in text and "31.6%" in text and "6.4%" in text
+        assert f"{SOC_CHANGED_40:.1f}%" in text
+        assert "52.8 / 32.1 / 16.4" in text  # CV conversion factors
+        assert "5.94" in text and "0.99" in text  # PHEV20 usable kWh at 90% and 40%
+        assert "$0.114/kWh" in text and "$2.75/US gal" in text
+        assert "Share of pairs whose least-cost route is strictly cheaper." in text
+        assert "simulated, not measured" in text
+        assert ATTRIBUTION in text and "openstreetmap.org/copyright" in text
+    # The paper's numbers beside the measured ones, row by row.
+    cell = "</td><td>"
+    assert f"CV: pairs changed, against shortest distance{cell}81%{cell}72.4%" in page
+    assert f"CV: average saving on changed pairs, against shortest distance{cell}15%{cell}6.4%" \
+        in page
+    assert f"CV: maximum saving, against shortest distance{cell}60%{cell}27.8%" in page
+    row = re.search(r"electrified vehicles: pairs changed, against shortest distance"
+                    r"</td><td>58%</td><td>([^<]*)</td>", page)
+    assert row and "33.3" in row.group(1) and "41.7" in row.group(1)
+    assert "electrified vehicles: average saving on changed pairs, against shortest distance" \
+           f"{cell}6%" in page
+    assert f"electrified vehicles: maximum saving, against shortest distance{cell}30%" in page
+    assert f"CV: pairs changed, against shortest time{cell}45%{cell}36.2%" in page
+    assert f"electrified vehicles: pairs changed, against shortest time{cell}85%" in page
+    assert f"SOC 90% → 40%{cell}10%{cell}{SOC_CHANGED_40:.1f}%" in page
+    assert "SOC 90% → 60%" in page and "3%" in page
+    assert "Why they may differ" in page and "simulated traffic" in page
+    assert "| CV: pairs changed, against shortest distance | 81% | 72.4% |" in md
+
+
+def test_markdown_references_every_figure_by_file_name(rendered):
+    _, folder, figures, md, _ = rendered
+    for path in figures.values():
+        assert f"]({path.name})" in md
+    assert str(folder) not in md
+    assert md.count("![") == len(figures)
+    for n in range(1, len(figures) + 1):
+        assert f"*Figure {n}. " in md
+
+
+def test_html_and_markdown_have_the_same_sections(rendered):
+    _, _, _, md, page = rendered
+    md_heads = re.findall(r"^#+ (.*)$", md, flags=re.MULTILINE)
+    html_heads = [html.unescape(h) for h in re.findall(r"<h\d>(.*?)</h\d>", page)]
+    assert [h.replace("\\", "") for h in md_heads] == html_heads
+    assert len(html_heads) >= 8
+
+
+def test_missing_sample_is_reported(tmp_path):
+    result = _result(samples=("cv_hev",))
+    # Ids as a study may hand them over (numpy scalars read back from a column), and SOC keys
+    # spelt another way ("0.90"), are taken as well.
+    s = result.samples["cv_hev"]
+    result.samples["cv_hev"] = dataclasses.replace(s, origin=np.str_(s.origin))
+    phev = result.summary["vehicles"]["PHEV20"]["soc"]
+    phev["0.90"] = phev.pop("0.9")
+    figures = report.write_figures(result, tmp_path)
+    assert "map_phev_soc" not in figures and "map_cv_hev" in figures
+    assert not (tmp_path / "map_phev_soc.png").exists()
+    md = report.render_markdown(result, figures)
+    page = report.render_html(result, figures)
+    for text in (md, page):
+        assert text.count("sample missing") == 1
+        assert "map_phev_soc.png" not in text and "map_cv_hev" in text
+        assert f"{CHANGED['PHEV20 @ 90%']:.1f}%" in text
+    none = _result(samples=())
+    maps_left_out = {k: v for k, v in figures.items() if not k.startswith("map_")}
+    assert report.render_html(none, maps_left_out).count("sample missing") == 2
+    assert report.render_markdown(none, maps_left_out).count("sample missing") == 2
+
+
+def test_html_escapes_the_network_name(tmp_path):
+    name = '<script>alert("x")</script> & Co'
+    net = _grid_network(name)
+    result = _result(net, samples=())
+    result.summary["definitions"]["<b>tag</b>"] = "a | pipe and *stars*"
+    page = report.render_html(result, {})
+    assert "<script" not in page and "<b>" not in page
+    assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; Co" in page
+    md = report.render_markdown(result, {})
+    assert "<script" not in md and "<b>" not in md
+    assert "a \\| pipe and \\*stars\\*" in md
