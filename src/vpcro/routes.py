@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Callable, Hashable, Iterable, Mapping
@@ -275,23 +276,45 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     return Comparison(routes)
 
 
+#: Each ``Trees``' pointer-jumping steps, made once and shared by all its sums (pricing a tree
+#: for every case reuses them); an entry goes when its ``Trees`` does.
+_JUMPS: "weakref.WeakKeyDictionary[Trees, tuple[np.ndarray, list[np.ndarray]]]" = (
+    weakref.WeakKeyDictionary())
+
+
+def _jumps(trees: Trees) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Which nodes have a predecessor, and the successive jump arrays of ``path_sums``."""
+    cached = _JUMPS.get(trees)
+    if cached is None:
+        k, n = trees.pred.shape
+        has = trees.pred >= 0
+        parent = np.where(has, trees.net.tail[np.maximum(trees.pred, 0)], np.arange(n))
+        jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
+        steps = []
+        while True:
+            steps.append(jump)
+            nxt = jump[jump]
+            if np.array_equal(nxt, jump):
+                break
+            jump = nxt
+        cached = _JUMPS[trees] = (has, steps)
+    return cached
+
+
 def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
     """Sums along every tree path: ``out[q, r, v]`` adds ``edge_values[q, r, v]`` (the value of
     the segment by which node ``v`` is reached in row ``r``) over the path from row ``r``'s origin
     to ``v``. Pointer jumping: ``log2(depth)`` vectorised steps, no loop over nodes."""
     k, n = trees.pred.shape
-    has = trees.pred >= 0
-    parent = np.where(has, trees.net.tail[np.maximum(trees.pred, 0)], np.arange(n))
-    jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
+    has, steps = _jumps(trees)
     sums = np.where(has, edge_values, 0.0).reshape(len(edge_values), -1)
+    spare = np.empty_like(sums)
     # Roots (the origin, unreachable nodes) jump to themselves and hold 0, so adding them is
     # harmless once a path is complete.
-    while True:
-        sums = sums + sums[:, jump]
-        nxt = jump[jump]
-        if np.array_equal(nxt, jump):
-            break
-        jump = nxt
+    for jump in steps:
+        np.take(sums, jump, axis=1, out=spare, mode="clip")  # every index is valid
+        spare += sums
+        sums, spare = spare, sums
     return sums.reshape(len(edge_values), k, n)
 
 

@@ -103,121 +103,6 @@ class Tree:
         return np.array(segs[::-1], dtype=np.int64)
 
 
-def _graph(net: Network, weights: np.ndarray) -> csr_matrix:
-    n = net.n_nodes
-    indices, indptr = net._csr32
-    return csr_matrix((weights, indices, indptr), shape=(n, n))
-
-
-def _check_origin(net: Network, origin: int) -> int:
-    if not 0 <= int(origin) < net.n_nodes:
-        raise VpcroError(f"origin index {origin} is outside the network's {net.n_nodes} nodes")
-    return int(origin)
-
-
-def _set_preds(net: Network, pred: np.ndarray, idx: np.ndarray, weight: np.ndarray,
-               *, repeats: bool) -> None:
-    """Record the segments ``idx`` (with weights ``weight``, aligned) as the predecessors of
-    their heads; where ``repeats`` allows several per head, the lightest wins (first on a tie).
-
-    Dijkstra reports predecessor nodes; between two nodes with parallel segments the lightest is
-    the one the distance came from.
-    """
-    if not repeats:
-        pred[net.head[idx]] = idx
-        return
-    heads = net.head[idx]
-    order = np.lexsort((idx, weight, heads))
-    heads_sorted = heads[order]
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = heads_sorted[1:] != heads_sorted[:-1]
-    pred[heads_sorted[first]] = idx[order][first]
-
-
-def weight_tree(net: Network, origin: int, weights: np.ndarray, objective: str, *,
-                limit: float = np.inf) -> Tree:
-    """A Dijkstra tree on fixed positive segment ``weights`` (nodes beyond ``limit`` unreached)."""
-    origin = _check_origin(net, origin)
-    dist, pnode = dijkstra(_graph(net, weights), indices=origin, return_predecessors=True,
-                           limit=limit)
-    # scipy marks "no predecessor" with -9999; no segment's tail is negative.
-    pred = np.full(net.n_nodes, _NONE, dtype=np.int64)
-    idx = np.flatnonzero(pnode[net.head] == net.tail)
-    _set_preds(net, pred, idx, weights[idx], repeats=net.has_parallel)
-    return Tree(net, origin, objective, dist, pred)
-
-
-def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
-    """The shortest-distance (miles) or shortest-time (hours) tree from node index ``origin``."""
-    return weight_tree(net, origin, static_weights(net, check_objective(objective)), objective)
-
-
-def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
-                    prices: Prices = Prices()) -> Tree:
-    """The least-cost tree (US dollars) for ``vehicle`` starting with state of charge ``soc``."""
-    if vehicle.kind != PLUG_IN_HYBRID:
-        vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
-        return weight_tree(net, origin, first_mode_cost_usd(net, vehicle, prices), "cost")
-    return _plug_in_hybrid_tree(net, _check_origin(net, origin), vehicle, soc, prices)
-
-
-def _plug_in_hybrid_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
-                         prices: Prices) -> Tree:
-    n = net.n_nodes
-    budget = vehicle.usable_energy_kwh(soc)
-    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-    kwh = electricity_kwh(net, vehicle)
-    tail, head = net.tail, net.head
-
-    emin, pnode = dijkstra(_graph(net, kwh), indices=origin, return_predecessors=True,
-                           limit=budget)
-    in_a = emin <= budget
-    value = np.where(in_a, p_e * emin, np.inf)
-    pred = np.full(n, _NONE, dtype=np.int64)
-    tail_a, head_a = in_a[tail], in_a[head]
-    idx = np.flatnonzero(head_a & (pnode[head] == tail))
-    _set_preds(net, pred, idx, kwh[idx], repeats=net.has_parallel)
-
-    crossing = np.flatnonzero(tail_a & ~head_a)
-    if len(crossing):
-        cls = net.traffic[crossing]
-        _, gal = split_segment(net.length_mi[crossing], kwh[crossing], vehicle.mi_per_kwh[cls],
-                               vehicle.mi_per_gal[cls], budget - emin[tail[crossing]])
-        crossing_usd = p_g * gal
-        inside_b = ~(tail_a | head_a)
-        gas_usd = p_g * gasoline_gal(net, vehicle)
-        # The B graph keeps B's segments in CSR order and adds a virtual source (index n) with
-        # one edge per crossing segment.
-        kept = np.zeros(net.n_segments + 1, dtype=np.int32)
-        np.cumsum(inside_b, out=kept[1:])
-        indptr = np.empty(n + 2, dtype=np.int32)
-        indptr[:n + 1] = kept[net.indptr]
-        indptr[n + 1] = indptr[n] + len(crossing)
-        graph_b = csr_matrix((np.concatenate([gas_usd[inside_b], crossing_usd]),
-                              np.concatenate([net._csr32[0][inside_b], head[crossing]]),
-                              indptr), shape=(n + 1, n + 1))
-        gdist, gpred = dijkstra(graph_b, indices=n, return_predecessors=True)
-        in_b = ~in_a
-        value[in_b] = p_e * budget + gdist[:n][in_b]
-        inner = np.flatnonzero(inside_b & (gpred[head] == tail))
-        _set_preds(net, pred, inner, gas_usd[inner], repeats=net.has_parallel)
-        seed = gpred[head[crossing]] == n
-        # Several crossing segments may enter one node: the lightest is the one used.
-        _set_preds(net, pred, crossing[seed], crossing_usd[seed], repeats=True)
-    pred[origin] = _NONE
-    return Tree(net, origin, "cost", value, pred, electric=in_a)
-
-
-def tree(net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
-         soc: float = 0.9, prices: Prices = Prices()) -> Tree:
-    """The one-to-all tree of ``objective`` (``distance``, ``time`` or ``cost``)."""
-    if check_objective(objective) != "cost":
-        return shortest_tree(net, origin, objective)
-    if vehicle is None:
-        raise VpcroError("the cost objective needs a vehicle")
-    return least_cost_tree(net, origin, vehicle, soc, prices)
-
-
 @dataclass(frozen=True, eq=False)
 class Trees:
     """One-to-all trees from several origins at once: row ``r`` is the tree from
@@ -228,70 +113,100 @@ class Trees:
     objective: str
     value: np.ndarray
     pred: np.ndarray
+    electric: np.ndarray | None = None
 
     def tree(self, row: int) -> Tree:
         """Row ``row`` as a ``Tree``."""
         return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
-                    self.pred[row])
+                    self.pred[row], None if self.electric is None else self.electric[row])
 
 
-def _pair_lookup(net: Network, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Segments sorted by (tail, head, weight): a search for ``tail * n + head`` finds the
-    lightest segment between two nodes."""
-    keys = net.tail * net.n_nodes + net.head
-    order = np.lexsort((weights, keys))
-    return keys[order], order
-
-
-def _segments_between(net: Network, lookup: tuple[np.ndarray, np.ndarray], tail: np.ndarray,
-                      head: np.ndarray) -> np.ndarray:
-    keys, order = lookup
-    return order[np.searchsorted(keys, tail * net.n_nodes + head)]
-
-
-def _batch_preds(net: Network, pnode: np.ndarray, weights: np.ndarray,
-                 mask: np.ndarray | None = None) -> np.ndarray:
-    """Predecessor segments from scipy's predecessor nodes (``-9999`` for none), row by row."""
-    k, n = pnode.shape
-    pred = np.full((k, n), _NONE, dtype=np.int64)
-    has = pnode >= 0 if mask is None else mask & (pnode >= 0)
-    heads = np.broadcast_to(np.arange(n), (k, n))[has]
-    pred[has] = _segments_between(net, _pair_lookup(net, weights), pnode[has], heads)
-    return pred
+def _graph(net: Network, weights: np.ndarray) -> csr_matrix:
+    n = net.n_nodes
+    indices, indptr = net._csr32
+    return csr_matrix((weights, indices, indptr), shape=(n, n))
 
 
 def _check_origins(net: Network, origins) -> np.ndarray:
     arr = np.asarray(origins, dtype=np.int64).reshape(-1)
     if len(arr) and (arr.min() < 0 or arr.max() >= net.n_nodes):
-        raise VpcroError(f"origin indices must be within the network's {net.n_nodes} nodes")
+        bad = arr[(arr < 0) | (arr >= net.n_nodes)][0]
+        raise VpcroError(f"origin index {bad} is outside the network's {net.n_nodes} nodes")
     return arr
+
+
+def _set_preds(net: Network, pred: np.ndarray, rows: np.ndarray, segs: np.ndarray,
+               weight: np.ndarray, *, repeats: bool) -> None:
+    """Record segments ``segs`` as the predecessors of their heads in tree rows ``rows``
+    (``weight`` aligned with them); where ``repeats`` allows several per node, the lightest wins
+    (the first on a tie).
+
+    Dijkstra reports predecessor nodes; between two nodes with parallel segments the lightest is
+    the one the distance came from.
+    """
+    key = net.head[segs] if pred.shape[0] == 1 else rows * net.n_nodes + net.head[segs]
+    flat = pred.reshape(-1)
+    if not repeats:
+        flat[key] = segs
+        return
+    order = np.lexsort((segs, weight, key))
+    key_sorted = key[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = key_sorted[1:] != key_sorted[:-1]
+    flat[key_sorted[first]] = segs[order][first]
+
+
+def _cols(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``a[:, idx]``, quicker for the common single row."""
+    return a[0][idx][None] if a.shape[0] == 1 else np.take(a, idx, axis=1)
+
+
+def _row_segment(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero`` of a ``(rows, segments)`` mask (quicker through the flat index)."""
+    flat = np.flatnonzero(mask)
+    if mask.shape[0] == 1:
+        return np.zeros(len(flat), dtype=np.int64), flat
+    return np.divmod(flat, mask.shape[1])
+
+
+def _preds_from_nodes(net: Network, pnode: np.ndarray,
+                      offset: np.ndarray | int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, segment) pairs whose segment joins a node's Dijkstra predecessor to it.
+    ``pnode`` holds scipy's predecessors (negative for none), numbered ``offset`` + node index
+    in each row."""
+    target = net.tail if isinstance(offset, int) and offset == 0 else net.tail + offset
+    return _row_segment(_cols(pnode, net.head) == target)
 
 
 def weight_trees(net: Network, origins, weights: np.ndarray, objective: str) -> Trees:
     """Dijkstra trees on fixed positive segment ``weights`` from every origin, in one call."""
     origins = _check_origins(net, origins)
+    k = len(origins)
     dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
-    dist, pnode = dist.reshape(len(origins), -1), pnode.reshape(len(origins), -1)
-    return Trees(net, origins, objective, dist, _batch_preds(net, pnode, weights))
+    dist, pnode = dist.reshape(k, -1), pnode.reshape(k, -1)
+    pred = np.full(dist.shape, _NONE, dtype=np.int64)
+    rows, segs = _preds_from_nodes(net, pnode)
+    _set_preds(net, pred, rows, segs, weights[segs], repeats=net.has_parallel)
+    return Trees(net, origins, objective, dist, pred)
 
 
 def trees(net: Network, origins, objective: str, vehicle: Vehicle | None = None,
           soc: float = 0.9, prices: Prices = Prices()) -> Trees:
-    """The trees of ``objective`` from every node index in ``origins`` (see ``tree``); the same
-    values and routes as one ``tree`` call per origin, computed in a few compiled runs."""
+    """The trees of ``objective`` (``distance``, ``time`` or ``cost``) from every node index in
+    ``origins``, in a few compiled Dijkstra runs whatever the number of origins."""
     if check_objective(objective) != "cost":
         return weight_trees(net, origins, static_weights(net, objective), objective)
     if vehicle is None:
         raise VpcroError("the cost objective needs a vehicle")
     if vehicle.kind != PLUG_IN_HYBRID:
-        vehicle.usable_energy_kwh(soc)
+        vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
         return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices), "cost")
     return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, soc, prices)
 
 
 def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, soc: float,
                           prices: Prices) -> Trees:
-    """The two-phase search of ``least_cost_tree`` for every origin at once: phase 1 is one
+    """The two-phase search of the module docstring for every origin at once: phase 1 is one
     multi-origin Dijkstra limited to the battery; phase 2 is one Dijkstra on a graph holding one
     copy of each origin's B set, all joined to a single virtual source (the copies share no
     segment, so their distances do not interact)."""
@@ -305,10 +220,13 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, s
     emin, pnode = emin.reshape(k, n), pnode.reshape(k, n)
     in_a = emin <= budget
     value = np.where(in_a, p_e * emin, np.inf)
-    pred = _batch_preds(net, pnode, kwh, mask=in_a)
+    pred = np.full((k, n), _NONE, dtype=np.int64)
+    tail_a, head_a = _cols(in_a, tail), _cols(in_a, head)  # (origins, segments)
+    # scipy leaves nodes beyond the limit without predecessor, so these are A's segments.
+    rows, segs = _preds_from_nodes(net, pnode)
+    _set_preds(net, pred, rows, segs, kwh[segs], repeats=net.has_parallel)
 
-    tail_a, head_a = in_a[:, tail], in_a[:, head]  # (k, m)
-    rows, crossing = np.nonzero(tail_a & ~head_a)
+    rows, crossing = _row_segment(tail_a & ~head_a)
     if len(rows):
         cls = net.traffic[crossing]
         _, gal = split_segment(net.length_mi[crossing], kwh[crossing], vehicle.mi_per_kwh[cls],
@@ -316,31 +234,53 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, s
         crossing_usd = p_g * gal
         gas_usd = p_g * gasoline_gal(net, vehicle)
         inside = ~(tail_a | head_a)
-        b_rows, b_segs = np.nonzero(inside)  # row-major: each copy's segments in CSR order
+        # Copy r of node u is node r * n + u; copies keep B's segments in CSR order, and the
+        # virtual source (the last node) has one edge per crossing segment.
         source = k * n
-        indptr = np.zeros(source + 2, dtype=np.int64)
-        np.cumsum(np.bincount(b_rows * n + tail[b_segs], minlength=source), out=indptr[1:source + 1])
-        indptr[source + 1] = indptr[source] + len(rows)
+        kept = np.zeros(k * m + 1, dtype=np.int32)
+        np.cumsum(inside.reshape(-1), out=kept[1:])
+        indptr = np.empty(source + 2, dtype=np.int32)
+        starts = net.indptr[:n] if k == 1 else (np.arange(k)[:, None] * m + net.indptr[:n])
+        indptr[:source] = kept[starts.reshape(-1)]
+        indptr[source] = kept[-1]
+        indptr[source + 1] = kept[-1] + len(rows)
+        b_rows, b_segs = _row_segment(inside)
+        head32 = net._csr32[0]
         graph_b = csr_matrix(
             (np.concatenate([gas_usd[b_segs], crossing_usd]),
-             np.concatenate([b_rows * n + head[b_segs], rows * n + head[crossing]]), indptr),
-            shape=(source + 1, source + 1))
+             np.concatenate([head32[b_segs] + (b_rows * n if k > 1 else 0),
+                             head32[crossing] + (rows * n if k > 1 else 0)]).astype(
+                                 np.int32, copy=False),
+             indptr), shape=(source + 1, source + 1))
         gdist, gpred = dijkstra(graph_b, indices=source, return_predecessors=True)
         gdist, gpred = gdist[:source].reshape(k, n), gpred[:source].reshape(k, n)
         in_b = ~in_a
         value[in_b] = p_e * budget + gdist[in_b]
-        inner = in_b & (gpred >= 0) & (gpred != source)
-        local = np.where(inner, gpred - np.arange(k)[:, None] * n, -1)
-        pred[inner] = _batch_preds(net, local, gas_usd, mask=inner)[inner]
+        # Copy predecessors are numbered r * n + u; the source and "none" match no segment.
+        inner_rows, inner_segs = _preds_from_nodes(
+            net, gpred, 0 if k == 1 else np.arange(k)[:, None] * n)
+        _set_preds(net, pred, inner_rows, inner_segs, gas_usd[inner_segs],
+                   repeats=net.has_parallel)
         # Nodes reached from the virtual source: the lightest crossing segment into each.
-        seeded = in_b & (gpred == source)
-        key = rows * n + head[crossing]
-        order = np.lexsort((crossing, crossing_usd, key))
-        key_sorted = key[order]
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = key_sorted[1:] != key_sorted[:-1]
-        best = np.full(k * n, _NONE, dtype=np.int64)
-        best[key_sorted[first]] = crossing[order][first]
-        pred[seeded] = best.reshape(k, n)[seeded]
+        seeded = gpred[rows, head[crossing]] == source
+        _set_preds(net, pred, rows[seeded], crossing[seeded], crossing_usd[seeded], repeats=True)
     pred[np.arange(k), origins] = _NONE
-    return Trees(net, origins, "cost", value, pred)
+    return Trees(net, origins, "cost", value, pred, electric=in_a)
+
+
+def tree(net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
+         soc: float = 0.9, prices: Prices = Prices()) -> Tree:
+    """The one-to-all tree of ``objective`` (``distance``, ``time`` or ``cost``) from node index
+    ``origin``."""
+    return trees(net, [origin], objective, vehicle, soc, prices).tree(0)
+
+
+def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
+    """The shortest-distance (miles) or shortest-time (hours) tree from node index ``origin``."""
+    return tree(net, origin, objective)
+
+
+def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
+                    prices: Prices = Prices()) -> Tree:
+    """The least-cost tree (US dollars) for ``vehicle`` starting with state of charge ``soc``."""
+    return tree(net, origin, "cost", vehicle, soc, prices)

@@ -352,7 +352,11 @@ def _write_pairs(pairs: dict[str, np.ndarray], folder: Path) -> Path:
             writer.writerows(zip(*(col.tolist() for col in pairs.values())))
         return path
     path = folder / "pairs.parquet"
-    table = pa.table({k: (v.tolist() if v.dtype == object else v) for k, v in pairs.items()})
+    try:
+        table = pa.table({k: (v.tolist() if v.dtype == object else v) for k, v in pairs.items()})
+    except (pa.ArrowTypeError, pa.ArrowInvalid):  # node ids mixing strings and integers
+        table = pa.table({k: ([str(x) for x in v.tolist()] if v.dtype == object else v)
+                          for k, v in pairs.items()})
     pq.write_table(table, path, compression="zstd")
     return path
 
@@ -390,12 +394,18 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
             written.update(figs)
             written["report_md"], written["report_html"] = tmp / "report.md", tmp / "report.html"
         old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / out.name)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        try:
+            if out.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
+                os.replace(out, old / out.name)
+            os.replace(tmp, out)
+        except BaseException:
+            if old is not None and not out.exists() and (old / out.name).exists():
+                os.replace(old / out.name, out)  # the older study goes back in place
+            raise
+        finally:
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
