@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Callable, Hashable, Iterable, Mapping
@@ -276,37 +275,12 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     return Comparison(routes)
 
 
-#: Each ``Trees``' pointer-jumping steps, made once and shared by all its sums (pricing a tree
-#: for every case reuses them); an entry goes when its ``Trees`` does.
-_JUMPS: "weakref.WeakKeyDictionary[Trees, tuple[np.ndarray, list[np.ndarray]]]" = (
-    weakref.WeakKeyDictionary())
-
-
-def _jumps(trees: Trees) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Which nodes have a predecessor, and the successive jump arrays of ``path_sums``."""
-    cached = _JUMPS.get(trees)
-    if cached is None:
-        k, n = trees.pred.shape
-        has = trees.pred >= 0
-        parent = np.where(has, trees.net.tail[np.maximum(trees.pred, 0)], np.arange(n))
-        jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
-        steps = []
-        while True:
-            steps.append(jump)
-            nxt = jump[jump]
-            if np.array_equal(nxt, jump):
-                break
-            jump = nxt
-        cached = _JUMPS[trees] = (has, steps)
-    return cached
-
-
 def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
     """Sums along every tree path: ``out[q, r, v]`` adds ``edge_values[q, r, v]`` (the value of
     the segment by which node ``v`` is reached in row ``r``) over the path from row ``r``'s origin
     to ``v``. Pointer jumping: ``log2(depth)`` vectorised steps, no loop over nodes."""
     k, n = trees.pred.shape
-    has, steps = _jumps(trees)
+    has, steps = trees.jumps
     sums = np.where(has, edge_values, 0.0).reshape(len(edge_values), -1)
     spare = np.empty_like(sums)
     # Roots (the origin, unreachable nodes) jump to themselves and hold 0, so adding them is
@@ -346,10 +320,13 @@ def price_trees(trees: Trees, vehicle: Vehicle, soc: float, prices: Prices = Pri
     if vehicle.kind == PLUG_IN_HYBRID:
         d, cls = net.length_mi[seg], net.traffic[seg]
         need = electricity_kwh(net, vehicle)[seg]
-        used_before = path_sums(trees, need[None])[0] - need
+        to_here = path_sums(trees, need[None])[0]
         kwh, gal = split_segment(d, need, vehicle.mi_per_kwh[cls], vehicle.mi_per_gal[cls],
-                                 usable - used_before)
-        total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
+                                 usable - (to_here - need))
+        if np.array_equal(kwh, need):  # every route all-electric: the sums are those of need
+            total_kwh, total_gal = to_here, np.zeros_like(to_here)
+        else:
+            total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
     elif vehicle.kind == BATTERY_ELECTRIC:  # one energy only: the other sums to zero
         total_kwh = path_sums(trees, electricity_kwh(net, vehicle)[seg][None])[0]
         total_gal = np.zeros_like(total_kwh)

@@ -48,6 +48,7 @@ paths on random networks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -119,6 +120,24 @@ class Trees:
         """Row ``row`` as a ``Tree``."""
         return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
                     self.pred[row], None if self.electric is None else self.electric[row])
+
+    @cached_property
+    def jumps(self) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Which nodes have a predecessor, and the successive pointer-jumping arrays over the
+        flattened trees (``routes.path_sums`` sums along every path with them): step ``i`` maps
+        each node to its ``2**i``-th ancestor, roots to themselves."""
+        k, n = self.pred.shape
+        has = self.pred >= 0
+        parent = np.where(has, self.net.tail[np.maximum(self.pred, 0)], np.arange(n))
+        jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
+        steps = []
+        while True:
+            steps.append(jump)
+            nxt = jump[jump]
+            if np.array_equal(nxt, jump):
+                break
+            jump = nxt
+        return has, steps
 
 
 def _graph(net: Network, weights: np.ndarray) -> csr_matrix:

@@ -126,11 +126,18 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
             cost_trees[i] = trees(net, origins, "cost", c.vehicle, c.soc, prices)
         return cost_trees[i]
 
+    # Tree sums (distances, times) of the cost trees priced so far, by predecessor array: a
+    # vehicle's trees are often the same at several SOCs (all-electric routes).
+    tree_sums_by_pred: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
+
     def priced_least(i: int) -> dict[str, np.ndarray]:
         if i in top_priced:
             return top_priced[i]
-        c = cases[i]
-        out = price_trees(least(i), c.vehicle, c.soc, prices)
+        c, t = cases[i], least(i)
+        same = next((s for p, s in tree_sums_by_pred if np.array_equal(p, t.pred)), None)
+        out = price_trees(t, c.vehicle, c.soc, prices, common=same)
+        if same is None:
+            tree_sums_by_pred.append((t.pred, {key: out[key] for key in common["distance"]}))
         if c.vehicle.name in several and top[c.vehicle.name] == i:
             top_priced[i] = out  # kept for re-pricing its routes at the vehicle's other SOCs
         return out
@@ -171,9 +178,10 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
             columns[f"saving_vs_{other}_pct"][block] = np.where(
                 changed, 100.0 * (theirs - best) / theirs, 0.0)
         ref = top[v.name]
-        if ref != i:
+        if ref != i and not np.array_equal(least(ref).pred, least(i).pred):
             # The reference case's routes, priced at this SOC (their distances and times are
-            # the same at every SOC, so the reference's sums are reused).
+            # the same at every SOC, so the reference's sums are reused). Where the routes are
+            # the reference's own, none has changed and the column stays False.
             at_this_soc = price_trees(least(ref), v, soc, prices,
                                       common=priced_least(ref))["cost_usd"]
             theirs = np.empty(m)
@@ -206,13 +214,26 @@ def _soc_key(soc: float) -> str:
     return short if float(short) == soc else repr(float(soc))
 
 
-def _rows(mask: np.ndarray) -> tuple[slice | np.ndarray, int]:
-    """A row selection and its size: a slice (a view, no copies) when the rows are contiguous,
-    as a case's rows are."""
-    idx = np.flatnonzero(mask)
-    if len(idx) and idx[-1] - idx[0] + 1 == len(idx):
-        return slice(int(idx[0]), int(idx[-1]) + 1), len(idx)
-    return idx, len(idx)
+def _case_rows(labels: np.ndarray,
+               cases: Sequence[Case]) -> list[tuple[slice | np.ndarray, int]]:
+    """Each case's rows of the pairs (by its label) and their number: a slice (a view, no
+    copies) when they are one run, as ``run_study`` writes them, else their indices."""
+    labels = np.asarray(labels)
+    starts = (np.flatnonzero(np.concatenate(([True], labels[1:] != labels[:-1])))
+              if len(labels) else np.zeros(0, dtype=np.int64))
+    ends = np.append(starts[1:], len(labels))
+    runs: dict[Any, list[tuple[int, int]]] = {}
+    for s, e in zip(starts.tolist(), ends.tolist()):
+        runs.setdefault(labels[s], []).append((s, e))
+    out: list[tuple[slice | np.ndarray, int]] = []
+    for case in cases:
+        mine = runs.get(case.label, [])
+        if len(mine) == 1:
+            out.append((slice(*mine[0]), mine[0][1] - mine[0][0]))
+        else:
+            idx = np.concatenate([np.arange(s, e) for s, e in mine] or [np.zeros(0, int)])
+            out.append((idx, len(idx)))
+    return out
 
 
 def _mean(values: np.ndarray) -> float:
@@ -250,10 +271,8 @@ def summarize(pairs: dict[str, np.ndarray], cases: Sequence[Case], *, net: Netwo
     meta = net.metadata
     vehicles: dict[str, Any] = {}
     soc_study: dict[str, Any] = {}
-    selected = []  # per case: its rows and their number
-    for case in cases:
-        selected.append(_rows(pairs["case"] == case.label))
-        rows, count = selected[-1]
+    selected = _case_rows(pairs["case"], cases)  # per case: its rows and their number
+    for case, (rows, count) in zip(cases, selected):
         entry = vehicles.setdefault(case.vehicle.name, {"soc": {}})
         entry["soc"][_soc_key(case.soc)] = _metrics(pairs, rows, count, case.label)
     for name in vehicles:

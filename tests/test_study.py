@@ -1,0 +1,688 @@
+"""The study (``vpcro.study``, ``vpcro study``) specified as tests.
+
+* Batched trees and vectorised tree pricing equal one search and one ``price_route`` per route.
+* The metrics on hand-built networks whose answers are worked out below from Table 2's factors.
+* ``summary.json`` recomputed from the written pairs file by independent code.
+* Determinism, bad arguments through the real command, all-or-nothing outputs, the CLI end to
+  end (with the report when ``vpcro.report`` is there).
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import vpcro
+from vpcro import study
+from vpcro.network import build_network
+from vpcro.routes import price_route, price_trees
+from vpcro.search import tree, trees
+from vpcro.study import make_cases, pick_origins, run_study, write_study
+from vpcro.traffic import CLASSES
+
+VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
+SOCS = (0.9, 0.4, 0.32, 0.2)
+PRICES = (vpcro.Prices(), vpcro.Prices(electricity_usd_per_kwh=0.6))
+P_ELE, P_GAS = 0.114, 2.75
+LOW, AVERAGE, HEAVY = 0, 1, 2
+STRATEGIES = ("distance", "time", "cost")
+VPCRO = Path(sys.executable).with_name("vpcro")
+
+
+# ---------------------------------------------------------------------------------------------
+# Batched trees and tree pricing against one search / one price_route at a time
+# ---------------------------------------------------------------------------------------------
+
+@st.composite
+def networks(draw):
+    """A random directed network of 2-7 nodes (parallel segments and two-way pairs allowed) and
+    a list of origins (any order, repeats allowed)."""
+    n = draw(st.integers(2, 7))
+    pairs = [(u, v) for u in range(n) for v in range(n) if u != v]
+    chosen = draw(st.lists(st.sampled_from(pairs), min_size=1, max_size=min(len(pairs) + 3, 16)))
+    lengths = draw(st.lists(st.floats(0.05, 4.0), min_size=len(chosen), max_size=len(chosen)))
+    classes = draw(st.lists(st.integers(0, 2), min_size=len(chosen), max_size=len(chosen)))
+    net = build_network([f"n{i}" for i in range(n)], np.linspace(0, 0.01, n), np.zeros(n),
+                        [u for u, _ in chosen], [v for _, v in chosen], lengths, classes)
+    origins = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=n + 1))
+    return net, np.array(origins)
+
+
+TREE_SETTINGS = settings(max_examples=40, deadline=None,
+                         suppress_health_check=[HealthCheck.too_slow,
+                                                HealthCheck.data_too_large])
+
+
+def route_figures(r) -> dict:
+    """``price_route``'s figures under ``price_trees``' keys."""
+    out = {"distance_mi": r.distance_mi, "time_h": r.time_h, "cost_usd": r.cost_usd,
+           "electricity_kwh": r.electricity_kwh, "gasoline_gal": r.gasoline_gal,
+           "feasible": r.feasible}
+    for c in CLASSES:
+        out[f"{c}_mi"] = r.distance_by_traffic_mi[c]
+        out[f"{c}_h"] = r.time_by_traffic_h[c]
+    return out
+
+
+def check_batched(net, origins, objective, vehicle, soc, prices, priced_for):
+    """``trees`` equals one ``tree`` per origin; ``price_trees`` equals ``price_route`` on every
+    tree path, for each (vehicle, soc, prices) of ``priced_for``."""
+    batch = trees(net, origins, objective, vehicle, soc, prices)
+    assert batch.value.shape == batch.pred.shape == (len(origins), net.n_nodes)
+    for r, o in enumerate(origins):
+        one = tree(net, int(o), objective, vehicle, soc, prices)
+        np.testing.assert_allclose(batch.value[r], one.value, rtol=1e-12, atol=0)
+        assert np.array_equal(batch.pred[r], one.pred), (objective, r)
+    for v, s, p in priced_for:
+        priced = price_trees(batch, v, s, p)
+        assert set(priced) == set(route_figures(price_route(net, [], v, s, p, origin="n0")))
+        for r, o in enumerate(origins):
+            t = batch.tree(r)
+            for dest in range(net.n_nodes):
+                got = {k: priced[k][r, dest] for k in priced}
+                if not t.reachable(dest):
+                    assert not got["feasible"] and math.isnan(got["cost_usd"])
+                    continue
+                want = route_figures(price_route(net, t.path(dest), v, s, p,
+                                                 origin=net.node_ids[int(o)]))
+                for k, w in want.items():
+                    if k == "feasible":
+                        assert bool(got[k]) == w, (k, v.name, s, r, dest)
+                    else:
+                        assert math.isclose(got[k], w, rel_tol=1e-12, abs_tol=1e-12), \
+                            (k, v.name, s, r, dest, got[k], w)
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+@TREE_SETTINGS
+@given(case=networks())
+def test_batched_least_cost_trees_equal_single_trees(library, name, case):
+    net, origins = case
+    v = library[name]
+    for soc in SOCS:
+        for prices in PRICES:
+            check_batched(net, origins, "cost", v, soc, prices, [(v, soc, prices)])
+
+
+@pytest.mark.parametrize("objective", ["distance", "time"])
+@TREE_SETTINGS
+@given(case=networks(), name=st.sampled_from(VEHICLES), soc=st.sampled_from(SOCS),
+       prices=st.sampled_from(PRICES))
+def test_batched_shortest_trees_equal_single_trees(library, objective, case, name, soc, prices):
+    net, origins = case
+    check_batched(net, origins, objective, None, 0.9, vpcro.Prices(),
+                  [(library[name], soc, prices)])
+
+
+# ---------------------------------------------------------------------------------------------
+# Metrics on hand-built networks
+# ---------------------------------------------------------------------------------------------
+
+def two_routes(heavy_mi: float = 1.0, low_mi: float = 1.32) -> vpcro.Network:
+    """o -> a -> t: two segments of ``heavy_mi`` in heavy traffic; o -> b -> t: two of
+    ``low_mi`` in low traffic (one-way, so the pairs are o-a, o-b, o-t, a-t, b-t)."""
+    return build_network(["o", "a", "b", "t"], [0, 0.01, 0.01, 0.02], [0, 0.01, -0.01, 0],
+                         tail=[0, 1, 0, 2], head=[1, 3, 2, 3],
+                         length_mi=[heavy_mi, heavy_mi, low_mi, low_mi],
+                         traffic=[HEAVY, HEAVY, LOW, LOW])
+
+
+def row(result, label, origin, destination) -> dict:
+    """The pairs row of one case and pair, as a dict of plain values."""
+    p = result.pairs
+    hit = np.flatnonzero((p["case"] == label) & (p["origin"] == origin)
+                         & (p["destination"] == destination))
+    assert len(hit) == 1, (label, origin, destination)
+    return {k: v[hit[0]].item() if hasattr(v[hit[0]], "item") else v[hit[0]]
+            for k, v in p.items()}
+
+
+def metrics(result, name, soc=0.9):
+    return result.summary["vehicles"][name]["soc"][f"{soc:g}"]
+
+
+def test_cv_and_hev_prefer_different_routes(library):
+    """o -> t: 2 mi heavy (via a) or 2.64 mi low (via b).
+
+    Shortest distance: via a (2 < 2.64). Shortest time: via b (2.64/48.28 = 0.0547 h against
+    2/7.05 = 0.284 h).
+    CV (16.4 heavy, 52.8 low mi/gal): via a 2.75 * 2/16.4 = $0.33537, via b 2.75 * 2.64/52.8 =
+    $0.13750, so least cost is via b: changed against shortest distance, saving
+    (0.33537 - 0.13750)/0.33537 = 59.0 %; the same route as shortest time, not changed.
+    HEV (48.0 heavy, 59.7 low): via a 2.75 * 2/48 = $0.11458, via b 2.75 * 2.64/59.7 = $0.12161,
+    so least cost is via a: the shortest route (not changed), changed against shortest time,
+    saving (0.12161 - 0.11458)/0.12161 = 5.78 %.
+    """
+    net = two_routes()
+    res = run_study(net, make_cases([library["CV"], library["HEV"]], [0.9], []))
+    cv_a, cv_b = P_GAS * 2 / 16.4, P_GAS * 2.64 / 52.8
+    hev_a, hev_b = P_GAS * 2 / 48.0, P_GAS * 2.64 / 59.7
+    assert cv_b < cv_a and hev_a < hev_b  # the two vehicles disagree
+
+    cv = row(res, "CV", "o", "t")
+    assert cv["distance_distance_mi"] == pytest.approx(2.0)
+    assert cv["time_distance_mi"] == pytest.approx(2.64)
+    assert cv["cost_distance_mi"] == pytest.approx(2.64)
+    assert cv["cost_heavy_mi"] == 0 and cv["cost_low_mi"] == pytest.approx(2.64)
+    assert cv["distance_cost_usd"] == pytest.approx(cv_a, rel=1e-12)
+    assert cv["cost_cost_usd"] == pytest.approx(cv_b, rel=1e-12)
+    assert cv["changed_vs_distance"] and not cv["changed_vs_time"]
+    assert cv["saving_vs_distance_pct"] == pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12)
+    assert cv["saving_vs_distance_pct"] == pytest.approx(59.0, abs=0.05)
+    assert cv["saving_vs_time_pct"] == 0.0
+
+    hev = row(res, "HEV", "o", "t")
+    assert hev["cost_distance_mi"] == pytest.approx(2.0)
+    assert hev["cost_cost_usd"] == pytest.approx(hev_a, rel=1e-12)
+    assert hev["time_cost_usd"] == pytest.approx(hev_b, rel=1e-12)
+    assert not hev["changed_vs_distance"] and hev["changed_vs_time"]
+    assert hev["saving_vs_distance_pct"] == 0.0
+    assert hev["saving_vs_time_pct"] == pytest.approx(100 * (hev_b - hev_a) / hev_b, rel=1e-12)
+    assert hev["saving_vs_time_pct"] == pytest.approx(5.78, abs=0.005)
+
+    # Every other pair has one route only: 1 changed pair of 5 for each vehicle.
+    s_cv, s_hev = metrics(res, "CV"), metrics(res, "HEV")
+    assert res.summary["pairs"] == s_cv["pairs"] == 5
+    assert s_cv["vs_shortest_distance"] == {
+        "changed_pct": 20.0, "changed_pairs": 1,
+        "avg_saving_pct": pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12),
+        "max_saving_pct": pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12)}
+    assert s_cv["vs_shortest_time"]["changed_pct"] == 0.0
+    assert s_hev["vs_shortest_distance"]["changed_pct"] == 0.0
+    assert s_hev["vs_shortest_time"]["changed_pct"] == 20.0
+    assert s_hev["vs_shortest_time"]["avg_saving_pct"] == pytest.approx(
+        100 * (hev_b - hev_a) / hev_b, rel=1e-12)
+    # The map sample: CV, HEV and the shortest route are not all different here.
+    assert "cv_hev" not in res.samples
+
+
+def test_exactly_equal_costs_are_not_changed(library):
+    """Two parallel roads o -> t: 16.4 mi heavy and 52.8 mi low. For the CV each takes exactly
+    one gallon (16.4/16.4 = 52.8/52.8 = 1, exact in floating point), $2.75 either way.
+    Shortest distance takes the heavy road, shortest time the low one (52.8/48.28 = 1.09 h
+    against 16.4/7.05 = 2.33 h): whichever the least-cost search keeps, one strategy drove the
+    other road at exactly the same cost, which is not a changed route and saves nothing."""
+    net = build_network(["o", "t"], [0, 0.01], [0, 0], tail=[0, 0], head=[1, 1],
+                        length_mi=[16.4, 52.8], traffic=[HEAVY, LOW])
+    res = run_study(net, make_cases([library["CV"]], [0.9], []))
+    r = row(res, "CV", "o", "t")
+    assert r["distance_distance_mi"] == pytest.approx(16.4)
+    assert r["time_distance_mi"] == pytest.approx(52.8)
+    assert r["distance_cost_usd"] == r["time_cost_usd"] == r["cost_cost_usd"] == P_GAS
+    assert not r["changed_vs_distance"] and not r["changed_vs_time"]
+    assert r["saving_vs_distance_pct"] == r["saving_vs_time_pct"] == 0.0
+    m = metrics(res, "CV")
+    for key in ("vs_shortest_distance", "vs_shortest_time"):
+        assert m[key] == {"changed_pct": 0.0, "changed_pairs": 0, "avg_saving_pct": 0.0,
+                          "max_saving_pct": 0.0}
+
+
+def test_mirror_image_routes_tie(library):
+    """o -> a -> t is 1 mi heavy then 2 mi average, o -> b -> t the same two roads in the other
+    order: every objective and every vehicle's cost are the same sums in another order (exactly
+    equal), so no strategy's route is ever cheaper than another's; and a 1e-12 relative
+    difference (o -> c -> t, a hair longer) is a tie too."""
+    net = build_network(
+        ["o", "a", "b", "c", "t"], [0, 1, 1, 1, 2], [0, 1, -1, 2, 0],
+        tail=[0, 1, 0, 2, 0, 3], head=[1, 4, 2, 4, 3, 4],
+        length_mi=[1.0, 2.0, 2.0, 1.0, 1.0, 2.0 * (1 + 1e-12)],
+        traffic=[HEAVY, AVERAGE, AVERAGE, HEAVY, HEAVY, AVERAGE])
+    res = run_study(net, make_cases([library[v] for v in VEHICLES], [0.9, 0.3], ["PHEV20"]))
+    assert not res.pairs["changed_vs_distance"].any()
+    assert not res.pairs["changed_vs_time"].any()
+    assert not res.pairs["changed_vs_top_soc"].any()
+    assert not res.pairs["saving_vs_distance_pct"].any()
+    for entry in res.summary["vehicles"].values():
+        for m in entry["soc"].values():
+            assert m["vs_shortest_distance"]["changed_pct"] == 0.0
+            assert m["vs_shortest_time"]["changed_pct"] == 0.0
+
+
+def test_phev_route_changes_with_soc(library):
+    """The same two routes for a PHEV20 (4.2 heavy, 5.7 low mi/kWh; 45.7 heavy, 58.6 low mi/gal).
+
+    At SOC 0.9 it has 9.9 * 0.6 = 5.94 kWh: all electric, via a 2/4.2 = 0.4762 kWh, via b
+    2.64/5.7 = 0.4632 kWh, so least cost is via b, 0.114 * 2.64/5.7 = $0.05280.
+    At SOC 0.3 it has nothing usable: all gasoline, via a 2/45.7 = 0.04376 gal ($0.12035), via b
+    2.64/58.6 = 0.04505 gal ($0.12389), so least cost is via a. The SOC-0.9 route (via b) costs
+    more at SOC 0.3 than SOC 0.3's own: the route changed, for 1 of the 5 pairs (20 %).
+    """
+    net = two_routes()
+    phev = library["PHEV20"]
+    res = run_study(net, make_cases([phev], [0.9, 0.3], ["PHEV20"]))
+    assert [c.label for c in res.cases] == ["PHEV20 @ 90%", "PHEV20 @ 30%"]
+    full, empty = row(res, "PHEV20 @ 90%", "o", "t"), row(res, "PHEV20 @ 30%", "o", "t")
+    assert full["cost_distance_mi"] == pytest.approx(2.64)
+    assert full["cost_cost_usd"] == pytest.approx(P_ELE * 2.64 / 5.7, rel=1e-12)
+    assert full["cost_gal"] == 0.0 and not full["changed_vs_top_soc"]
+    assert empty["cost_distance_mi"] == pytest.approx(2.0)
+    assert empty["cost_kwh"] == 0.0
+    assert empty["cost_cost_usd"] == pytest.approx(P_GAS * 2 / 45.7, rel=1e-12)
+    assert P_GAS * 2 / 45.7 < P_GAS * 2.64 / 58.6
+    assert empty["changed_vs_top_soc"]
+    # Only o -> t has two routes.
+    assert res.pairs["changed_vs_top_soc"].sum() == 1
+    assert res.summary["soc_study"] == {
+        "PHEV20": {"reference_soc": 0.9, "changed_pct": {"0.3": 20.0}}}
+    # The report's sample is this trip, with each SOC's own route.
+    sample = res.samples["phev_soc"]
+    assert (sample.origin, sample.destination) == ("o", "t")
+    assert [r.nodes for r in sample.routes.values()] == [["o", "b", "t"], ["o", "a", "t"]]
+
+
+def test_soc_reference_is_the_highest_soc_in_any_order(library):
+    """Cases given lowest SOC first still compare against the highest SOC's routes."""
+    net = two_routes()
+    phev = library["PHEV20"]
+    res = run_study(net, [study.Case(phev, 0.3), study.Case(phev, 0.9)])
+    assert res.summary["soc_study"]["PHEV20"] == {"reference_soc": 0.9,
+                                                  "changed_pct": {"0.3": 20.0}}
+    assert row(res, "PHEV20 @ 30%", "o", "t")["changed_vs_top_soc"]
+
+
+def test_socs_that_do_not_print_short_stay_apart(library):
+    """SOCs one percent apart (or finer) keep their own labels, keys and rows."""
+    net = two_routes()
+    cases = make_cases([library["PHEV20"]], [0.9, 0.321, 0.324, 0.1234567], ["PHEV20"])
+    labels = [c.label for c in cases]
+    assert labels == ["PHEV20 @ 90%", "PHEV20 @ 32.4%", "PHEV20 @ 32.1%", "PHEV20 @ 12.3457%"]
+    res = run_study(net, cases)
+    entry = res.summary["vehicles"]["PHEV20"]["soc"]
+    assert {float(k) for k in entry} == {0.9, 0.321, 0.324, 0.1234567}
+    assert all(m["pairs"] == 5 for m in entry.values())
+    assert {float(k) for k in res.summary["soc_study"]["PHEV20"]["changed_pct"]} == {
+        0.321, 0.324, 0.1234567}
+    json.dumps(res.summary, allow_nan=False)
+
+
+def test_no_pairs_gives_zeros_not_nan(library, tmp_path):
+    """A sample of origins with no way out: no pairs, and a summary that is still valid JSON."""
+    net = two_routes()
+    res = run_study(net, make_cases([library["CV"], library["PHEV20"]], [0.9, 0.3], ["PHEV20"]),
+                    origins=np.array([3]))  # t has no outgoing segment
+    assert res.summary["pairs"] == 0
+    write_study(res, tmp_path / "out", figures=False)
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["pairs"] == 0
+
+
+def test_mixed_integer_and_string_node_ids_are_written(library, tmp_path):
+    pa = pytest.importorskip("pyarrow.parquet")
+    net = build_network(["a", 1, "b"], [0, 1, 2], [0, 0, 0], [0, 1, 2, 1], [1, 2, 0, 0],
+                        [1.0] * 4, [0] * 4)
+    res = run_study(net, make_cases([library["CV"]], [0.9], []))
+    write_study(res, tmp_path / "out", figures=False)
+    table = pa.read_table(tmp_path / "out" / "pairs.parquet")
+    assert set(table.column("origin").to_pylist()) == {"a", "1", "b"}
+
+
+def test_repeated_vehicle_is_refused(library):
+    with pytest.raises(vpcro.VpcroError, match="twice"):
+        make_cases([library["CV"], library["cv"]], [0.9], [])
+
+
+# ---------------------------------------------------------------------------------------------
+# summary.json recomputed from the pairs file
+# ---------------------------------------------------------------------------------------------
+
+def read_pairs(folder: Path) -> dict[str, list]:
+    """The written pairs as columns of plain Python values (parquet, else CSV)."""
+    if (folder / "pairs.parquet").exists():
+        import pyarrow.parquet as pq
+
+        return pq.read_table(folder / "pairs.parquet").to_pydict()
+    with open(folder / "pairs.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header, body = rows[0], rows[1:]
+    cols = {name: [r[i] for r in body] for i, name in enumerate(header)}
+    out = {}
+    for name, values in cols.items():
+        if name in ("vehicle", "case"):
+            out[name] = values
+        elif name in ("origin", "destination"):
+            out[name] = [int(x) if x.lstrip("-").isdigit() else x for x in values]
+        elif name.endswith("feasible") or name.startswith("changed"):
+            assert set(values) <= {"True", "False"}
+            out[name] = [x == "True" for x in values]
+        else:
+            out[name] = [float(x) for x in values]
+    return out
+
+
+def mean(xs) -> float:
+    xs = list(xs)
+    return math.fsum(xs) / len(xs) if xs else 0.0
+
+
+def recompute_summary(cols: dict[str, list]) -> dict:
+    """The study's figures from the pairs alone, by the definitions in the docstring of
+    ``vpcro.study``, written out independently of it."""
+    n = len(cols["case"])
+    by_case: dict[str, list[int]] = {}
+    for i in range(n):
+        by_case.setdefault(cols["case"][i], []).append(i)
+    out: dict = {"vehicles": {}, "soc_study": {}}
+    socs_of: dict[str, dict[float, list[int]]] = {}
+    for label, idx in by_case.items():
+        vehicle = {cols["vehicle"][i] for i in idx}
+        soc = {cols["soc"][i] for i in idx}
+        assert len(vehicle) == len(soc) == 1, label
+        vehicle, soc = vehicle.pop(), soc.pop()
+        socs_of.setdefault(vehicle, {})[soc] = idx
+        m: dict = {"label": label, "pairs": len(idx)}
+        least = [cols["cost_cost_usd"][i] for i in idx]
+        for other, key in (("distance", "vs_shortest_distance"), ("time", "vs_shortest_time")):
+            theirs = [cols[f"{other}_cost_usd"][i] for i in idx]
+            flags = [a < b * (1 - 1e-9) for a, b in zip(least, theirs)]
+            assert flags == [cols[f"changed_vs_{other}"][i] for i in idx]
+            savings = [100 * (b - a) / b for a, b, f in zip(least, theirs, flags) if f]
+            stored = [cols[f"saving_vs_{other}_pct"][i] for i in idx]
+            assert all(s == 0.0 for s, f in zip(stored, flags) if not f)
+            assert [s for s, f in zip(stored, flags) if f] == pytest.approx(savings, rel=1e-12)
+            m[key] = {"changed_pct": 100 * sum(flags) / len(idx) if idx else 0.0,
+                      "changed_pairs": sum(flags), "avg_saving_pct": mean(savings),
+                      "max_saving_pct": max(savings, default=0.0)}
+        m["traffic_shares"] = {"distance": {}, "time": {}}
+        for s in STRATEGIES:
+            for dim, total_col, unit in (("distance", "distance_mi", "mi"),
+                                         ("time", "time_h", "h")):
+                total = math.fsum(cols[f"{s}_{total_col}"][i] for i in idx)
+                m["traffic_shares"][dim][s] = {
+                    c: math.fsum(cols[f"{s}_{c}_{unit}"][i] for i in idx) / total if total else 0.0
+                    for c in CLASSES}
+        for key, col in (("mean_distance_mi", "distance_mi"), ("mean_time_h", "time_h"),
+                         ("mean_cost_usd", "cost_usd")):
+            m[key] = {s: mean(cols[f"{s}_{col}"][i] for i in idx) for s in STRATEGIES}
+        m["infeasible_pct"] = {s: 100 * mean(not cols[f"{s}_feasible"][i] for i in idx)
+                               for s in STRATEGIES}
+        out["vehicles"].setdefault(vehicle, {"soc": {}})["soc"][soc] = m
+    for vehicle, socs in socs_of.items():
+        if len(socs) > 1:
+            top = max(socs)
+            assert not any(cols["changed_vs_top_soc"][i] for i in socs[top])
+            out["soc_study"][vehicle] = {"reference_soc": top, "changed_pct": {
+                s: 100 * mean(cols["changed_vs_top_soc"][i] for i in idx)
+                for s, idx in socs.items() if s != top}}
+    out["pairs"] = len(next(iter(by_case.values()))) if by_case else 0
+    out["origins"] = len(set(cols["origin"]))
+    return out
+
+
+def assert_close(got, want, where="summary") -> None:
+    """Nested dicts equal: the same keys, numbers to a relative 1e-9, the rest exactly."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and set(got) == set(want), (where, got, want)
+        for k in want:
+            assert_close(got[k], want[k], f"{where}/{k}")
+    elif isinstance(want, float) or isinstance(got, float):
+        assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12), (where, got, want)
+    else:
+        assert got == want, (where, got, want)
+
+
+def assert_summary_matches(written: dict, mine: dict) -> None:
+    """``summary.json`` against the recomputed figures (SOC keys matched by value)."""
+    assert written["pairs"] == mine["pairs"]
+    assert set(written["vehicles"]) == set(mine["vehicles"])
+    for vehicle, entry in written["vehicles"].items():
+        assert_close({float(k): v for k, v in entry["soc"].items()},
+                     mine["vehicles"][vehicle]["soc"], f"vehicles/{vehicle}")
+    assert set(written["soc_study"]) == set(mine["soc_study"])
+    for vehicle, s in written["soc_study"].items():
+        assert_close({"reference_soc": s["reference_soc"],
+                      "changed_pct": {float(k): v for k, v in s["changed_pct"].items()}},
+                     mine["soc_study"][vehicle], f"soc_study/{vehicle}")
+
+
+@pytest.fixture(scope="module")
+def helsinki():
+    return vpcro.load_network(vpcro.network.shipped_network_path("helsinki"))
+
+
+@pytest.fixture(scope="module")
+def helsinki_sample(helsinki, library):
+    """The default network, 40 origins drawn with seed 3, five vehicles, two of them at three
+    SOCs (the BEV100 at 0.301 runs out on some routes: infeasible ones are in the file)."""
+    cases = make_cases([library[v] for v in ("CV", "HEV", "PHEV20", "PHEV60", "BEV100")],
+                       [0.9, 0.301, 0.2], ["PHEV20", "BEV100"])
+    return run_study(helsinki, cases, origins=pick_origins(helsinki, 40, 3), seed=3)
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_summary_recomputed_from_pairs_file_default_network(helsinki_sample, tmp_path,
+                                                            monkeypatch, fmt):
+    if fmt == "parquet":
+        pytest.importorskip("pyarrow")
+    else:
+        monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
+        monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    written = write_study(helsinki_sample, tmp_path / "out", figures=False)
+    assert written["pairs"].name == f"pairs.{fmt}"
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [f"pairs.{fmt}",
+                                                                      "summary.json"]
+    summary = json.loads(written["summary"].read_text(encoding="utf-8"))
+    assert summary["sampled"] is True and summary["seed"] == 3 and summary["origins"] == 40
+    cols = read_pairs(tmp_path / "out")
+    assert list(cols) == list(helsinki_sample.pairs)
+    mine = recompute_summary(cols)
+    assert mine["origins"] == 40  # the network is strongly connected: every origin has pairs
+    assert_summary_matches(summary, mine)
+    # The sample exercises what it should: changed routes, infeasible BEV routes, SOC changes.
+    bev = mine["vehicles"]["BEV100"]["soc"]
+    assert 0 < bev[0.301]["infeasible_pct"]["cost"] < 100
+    assert bev[0.2]["infeasible_pct"]["cost"] == 100
+    assert mine["soc_study"]["PHEV20"]["changed_pct"][0.2] > 0
+    assert mine["vehicles"]["CV"]["soc"][0.9]["vs_shortest_distance"]["changed_pairs"] > 0
+
+
+def test_summary_recomputed_from_pairs_file_hand_built(library, tmp_path):
+    net = two_routes()
+    res = run_study(net, make_cases([library[v] for v in VEHICLES], [0.9, 0.32, 0.3],
+                                    ["PHEV20", "BEV100"]))
+    write_study(res, tmp_path / "out", figures=False)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
+    mine = recompute_summary(read_pairs(tmp_path / "out"))
+    assert summary["sampled"] is False and summary["origins"] == 4
+    assert mine["origins"] == 3  # t has no way out
+    assert_summary_matches(summary, mine)
+    # SOC 0.32 leaves 9.9 * 0.02 = 0.198 kWh, short of either route's first segment (1.32/5.7
+    # = 0.2316, 1/4.2 = 0.2381 kWh): both spend it and go on gasoline, via a for
+    # 2.75 * (1 - 4.2 * 0.198 + 1)/45.7 = $0.07031 against via b 2.75 * (1.32 - 5.7 * 0.198 +
+    # 1.32)/58.6 = $0.07093 (plus $0.02257 of electricity each), so the route changes there too.
+    assert P_GAS * (2 - 4.2 * 0.198) / 45.7 < P_GAS * (2.64 - 5.7 * 0.198) / 58.6
+    assert mine["soc_study"]["PHEV20"]["changed_pct"] == {0.32: 20.0, 0.3: 20.0}
+
+
+# ---------------------------------------------------------------------------------------------
+# Determinism
+# ---------------------------------------------------------------------------------------------
+
+def test_same_seed_same_study_other_seed_other_sample(helsinki, library, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    cases = make_cases([library[v] for v in ("CV", "PHEV20")], [0.9, 0.2], ["PHEV20"])
+
+    def once(seed, out):
+        res = run_study(helsinki, cases, origins=pick_origins(helsinki, 25, seed), seed=seed)
+        write_study(res, tmp_path / out, figures=False)
+        return res
+
+    a, b, c = once(7, "a"), once(7, "b"), once(8, "c")
+    assert (tmp_path / "a" / "summary.json").read_bytes() == \
+        (tmp_path / "b" / "summary.json").read_bytes()
+    assert pq.read_table(tmp_path / "a" / "pairs.parquet").equals(
+        pq.read_table(tmp_path / "b" / "pairs.parquet"))
+    for key, col in a.pairs.items():
+        assert np.array_equal(col, b.pairs[key]), key
+    assert np.array_equal(a.origins, b.origins)
+    assert not np.array_equal(a.origins, c.origins)
+    assert set(a.pairs["origin"]) != set(c.pairs["origin"])
+    assert json.loads((tmp_path / "c" / "summary.json").read_text())["seed"] == 8
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad arguments through the real command
+# ---------------------------------------------------------------------------------------------
+
+BAD_ARGS = {
+    "unknown vehicle": ["--vehicles", "CV,Trabant"],
+    "soc above 1": ["--socs", "0.9,1.5"],
+    "soc below 0": ["--socs", "0.9,-0.1"],
+    "soc not a number": ["--socs", "0.9,half"],
+    "repeated soc": ["--socs", "0.9,0.4,0.9"],
+    "too many origins": ["--origins", "100000"],
+    "zero origins": ["--origins", "0"],
+    "soc vehicle not studied": ["--vehicles", "CV,HEV", "--soc-vehicles", "PHEV20"],
+    "repeated vehicle": ["--vehicles", "CV,HEV,cv"],
+}
+
+
+def test_bad_arguments_exit_2_with_one_line(tmp_path):
+    assert VPCRO.exists(), VPCRO
+    env = {k: v for k, v in os.environ.items() if k != "VPCRO_NETWORK"}
+    procs = {}
+    for name, args in BAD_ARGS.items():
+        out = tmp_path / name.replace(" ", "-") / "study"
+        out.parent.mkdir()
+        procs[name] = (out, subprocess.Popen(
+            [str(VPCRO), "study", "--no-figures", "--out", str(out), *args], env=env,
+            cwd=out.parent, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+    for name, (out, proc) in procs.items():
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 2, (name, stdout, stderr)
+        lines = stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("vpcro:"), (name, stderr)
+        assert "Traceback" not in stderr + stdout
+        assert list(out.parent.iterdir()) == [], name  # no output, no temporary folder
+
+
+# ---------------------------------------------------------------------------------------------
+# All or nothing
+# ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def small_result(library):
+    return run_study(two_routes(), make_cases([library["CV"], library["PHEV20"]], [0.9, 0.3],
+                                              ["PHEV20"]))
+
+
+@pytest.fixture(scope="module")
+def other_result(library):
+    return run_study(two_routes(1.1, 1.3), make_cases([library["HEV"]], [0.9], []))
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_failure_after_summary_leaves_nothing(small_result, tmp_path):
+    out = tmp_path / "study"
+    with pytest.raises(RuntimeError, match="injected"):
+        write_study(small_result, out, figures=False, fail_after="summary")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failure_keeps_the_older_study(small_result, other_result, tmp_path):
+    out = tmp_path / "study"
+    write_study(other_result, out, figures=False)
+    before = snapshot(out)
+    assert set(before) >= {"summary.json"}
+    with pytest.raises(RuntimeError, match="injected"):
+        write_study(small_result, out, figures=False, fail_after="summary")
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+    assert snapshot(out) == before
+
+
+def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, tmp_path,
+                                                   monkeypatch):
+    def interrupted(pairs, folder):
+        (folder / "pairs.parquet").write_bytes(b"half a file")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study, "_write_pairs", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_study(small_result, tmp_path / "study", figures=False)
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+
+    write_study(other_result, tmp_path / "study", figures=False)
+    before = snapshot(tmp_path / "study")
+    monkeypatch.setattr(study, "_write_pairs", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_study(small_result, tmp_path / "study", figures=False)
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+    assert snapshot(tmp_path / "study") == before
+
+
+def test_interrupt_between_the_renames_puts_the_older_study_back(small_result, other_result,
+                                                                 tmp_path, monkeypatch):
+    """The older study is moved aside before the new one is renamed in; an interrupt in between
+    must not lose it."""
+    out = tmp_path / "study"
+    write_study(other_result, out, figures=False)
+    before = snapshot(out)
+    real_replace, calls = os.replace, []
+
+    def replace(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 2:  # the new study's rename
+            raise KeyboardInterrupt
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(study.os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt):
+        write_study(small_result, out, figures=False)
+    monkeypatch.undo()
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+    assert snapshot(out) == before
+
+
+# ---------------------------------------------------------------------------------------------
+# The command end to end
+# ---------------------------------------------------------------------------------------------
+
+def run_cli(args, monkeypatch, capsys):
+    from vpcro import cli
+
+    monkeypatch.delenv("VPCRO_NETWORK", raising=False)
+    cli.main(["study", *args])
+    return capsys.readouterr()
+
+
+def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "study"
+    got = run_cli(["--origins", "20", "--no-figures", "--out", str(out)], monkeypatch, capsys)
+    names = sorted(p.name for p in out.iterdir())
+    assert names in (["pairs.parquet", "summary.json"], ["pairs.csv", "summary.json"])
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["origins"] == 20 and summary["sampled"] and summary["seed"] == 0
+    assert summary["network"]["nodes"] == 166
+    assert set(summary["vehicles"]) == set(VEHICLES)
+    assert set(summary["vehicles"]["PHEV20"]["soc"]) == {"0.9", "0.6", "0.4"}
+    assert "20 origins" in got.out and "wrote pairs" in got.out
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+
+
+def test_cli_study_with_report(tmp_path, monkeypatch, capsys):
+    report = pytest.importorskip("vpcro.report")
+    out = tmp_path / "study"
+    # SOC 0.2 makes the PHEV20's routes change, so both map samples exist.
+    run_cli(["--origins", "20", "--socs", "0.9,0.2", "--out", str(out)], monkeypatch, capsys)
+    names = {p.name for p in out.iterdir()}
+    assert {"report.html", "report.md", "summary.json"} <= names
+    html = (out / "report.html").read_text(encoding="utf-8")
+    for fig in report.FIGURES:
+        png = out / f"{fig}.png"
+        assert png.exists(), fig
+        data = base64.b64encode(png.read_bytes()).decode("ascii")
+        assert f"data:image/png;base64,{data}" in html, fig
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
