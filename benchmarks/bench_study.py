@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import heapq
 import itertools
 import math
 import os
@@ -71,6 +70,7 @@ except ImportError:  # pragma: no cover - the script says what to install
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_trees import make_network  # the synthetic grid of the trees benchmark
+from nx_reference import phev_label_setting
 
 MAX_STUDY_S = 2.0        # the ~350-node network's whole study
 MIN_SPEEDUP = 50.0       # networkx time per pair over vpcro's
@@ -117,37 +117,9 @@ def edge(g, u, v, weight):
 
 
 def phev_tree(g, origin, vehicle, soc):
-    """Least-cost tree of a plug-in hybrid: heapq label setting, one label (cost, energy left)
-    per node, the cheaper label kept (on a tie, the one with more energy). Returns the edge by
-    which each reached node is entered."""
-    mu_cd, mu_cs = vehicle.mi_per_kwh.tolist(), vehicle.mi_per_gal.tolist()
-    e_ini = vehicle.battery_kwh * max(0.0, soc - vehicle.target_soc)
-    multi = g.is_multigraph()
-    cost, energy, pred, done = {origin: 0.0}, {origin: e_ini}, {origin: None}, set()
-    heap = [(0.0, -e_ini, origin)]
-    while heap:
-        c, neg_r, u = heapq.heappop(heap)
-        if u in done:
-            continue
-        done.add(u)
-        r = -neg_r
-        for w, data in g._succ[u].items():
-            if w in done:
-                continue
-            for attr in (data.values() if multi else (data,)):
-                d, k = attr["length_mi"], attr["traffic"]
-                e = d / mu_cd[k]
-                if r >= e:
-                    c_w, r_w = c + P_ELE * e, r - e
-                elif r > 0.0:
-                    c_w, r_w = c + P_ELE * r + P_GAS * (d - mu_cd[k] * r) / mu_cs[k], 0.0
-                else:
-                    c_w, r_w = c + P_GAS * d / mu_cs[k], 0.0
-                old = cost.get(w)
-                if old is None or c_w < old or (c_w == old and r_w > energy[w]):
-                    cost[w], energy[w], pred[w] = c_w, r_w, attr
-                    heapq.heappush(heap, (c_w, -r_w, w))
-    return pred
+    """Least-cost tree of a plug-in hybrid (the shared networkx reference): the edge by which
+    each reached node is entered."""
+    return phev_label_setting(g, origin, vehicle, soc, P_ELE, P_GAS)[1]
 
 
 def tree_edges(pred, net, origin, dest):

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import cProfile
 import gc
-import heapq
 import math
 import os
 import platform
@@ -44,6 +43,9 @@ from scipy.sparse.csgraph import dijkstra
 import vpcro
 from vpcro.traffic import CLASSES, METRES_PER_MILE
 from vpcro.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from nx_reference import phev_label_setting  # noqa: E402  (a sibling benchmark module)
 
 try:
     import networkx as nx
@@ -192,46 +194,10 @@ def nx_fixed_cost(g: "nx.DiGraph", origin: int, vehicle: vpcro.Vehicle, *,
 
 def nx_phev(g: "nx.DiGraph", origin: int, vehicle: vpcro.Vehicle, soc: float,
             prices: vpcro.Prices) -> dict[int, float]:
-    """Label-setting search for a plug-in hybrid: one label (cost, energy left) per node.
-
-    docs/model.md: electricity first; the segment on which the battery runs out is split
-    (``p_ele * E_rem + p_gas * (d - mu_CD * E_rem) / mu_CS``); gasoline after. Of two labels
-    the cheaper wins (on a tie, the one with more energy left), which is exact for this model.
-    """
-    p_ele, p_gas = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-    mu_cd, mu_cs = vehicle.mi_per_kwh.tolist(), vehicle.mi_per_gal.tolist()
-    e_ini = vehicle.battery_kwh * max(0.0, soc - vehicle.target_soc)
-    succ = g._succ  # the raw adjacency dict, as networkx's own Dijkstra reads it
-    cost = {origin: 0.0}
-    energy = {origin: e_ini}
-    pred = {origin: None}  # the tree, as vpcro returns it
-    done = set()
-    heap = [(0.0, -e_ini, origin)]
-    pop, push = heapq.heappop, heapq.heappush
-    while heap:
-        c, neg_r, u = pop(heap)
-        if u in done:
-            continue
-        done.add(u)
-        r = -neg_r
-        for w, attr in succ[u].items():
-            if w in done:
-                continue
-            d, k = attr["length_mi"], attr["traffic"]
-            e = d / mu_cd[k]
-            if r >= e:
-                c_w, r_w = c + p_ele * e, r - e
-            elif r > 0.0:
-                c_w, r_w = c + p_ele * r + p_gas * (d - mu_cd[k] * r) / mu_cs[k], 0.0
-            else:
-                c_w, r_w = c + p_gas * d / mu_cs[k], 0.0
-            old = cost.get(w)
-            if old is None or c_w < old or (c_w == old and r_w > energy[w]):
-                cost[w] = c_w
-                energy[w] = r_w
-                pred[w] = u
-                push(heap, (c_w, -r_w, w))
-    return cost
+    """Label-setting search for a plug-in hybrid (``nx_reference.phev_label_setting``): the
+    cost of each node; the search keeps a predecessor per node, a tree as vpcro returns."""
+    return phev_label_setting(g, origin, vehicle, soc, prices.electricity_usd_per_kwh,
+                              prices.gasoline_usd_per_gal)[0]
 
 
 # --------------------------------------------------------------------------------------------
