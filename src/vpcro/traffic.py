@@ -20,10 +20,3 @@ SPEED_MPH: np.ndarray = np.array([48.28, 19.58, 7.05])
 SPEED_MPH.setflags(write=False)
 
 METRES_PER_MILE = 1609.344
-
-
-def class_code(name: object) -> int:
-    """Return the code of traffic class ``name``; raise ``KeyError`` when it is not a class."""
-    if not isinstance(name, str) or name not in CLASSES:
-        raise KeyError(name)
-    return CLASSES.index(name)
