@@ -35,7 +35,6 @@ import argparse
 import functools
 import itertools
 import math
-import os
 import platform
 import statistics
 import sys
@@ -70,6 +69,7 @@ except ImportError:  # pragma: no cover - the script says what to install
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_trees import make_network  # the synthetic grid of the trees benchmark
+from bench_common import machine_state, verdict
 from nx_reference import phev_label_setting
 
 MAX_STUDY_S = 2.0        # the ~350-node network's whole study
@@ -324,13 +324,6 @@ def splits(net, cases, out: Path, runs: int) -> dict[str, float]:
     return {k: v / runs for k, v in acc.items()}
 
 
-def machine_state() -> str:
-    load = os.getloadavg()
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    return (f"os.cpu_count() = {os.cpu_count()} (usable {cpus}), load average (1/5/15 min) "
-            f"{' / '.join(f'{x:.2f}' for x in load)}")
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=5, help="timed vpcro studies per network")
@@ -347,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"python {platform.python_version()} on {platform.machine()} ({platform.system()}), "
           f"numpy {np.__version__}, scipy {scipy.__version__}, networkx {nx.__version__}, "
           f"pyarrow {pyarrow.__version__}, vpcro {vpcro.__version__}")
-    print(f"machine before: {machine_state()}")
+    print("machine before: " + "; ".join(machine_state()[:2]))
 
     library = vpcro.load_vehicles()
     vehicles = [library[v] for v in DEFAULT_VEHICLES]
@@ -410,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
                          / nx_pairs, speedup, speedup_run, big, missed))
             where[name] = splits(net, cases, out, args.repeat)
 
-    print(f"\nmachine after: {machine_state()}")
+    print("\nmachine after: " + machine_state()[1])
     print(f"\n| network | nodes | pairs | vpcro study s (median of {args.repeat}) | min-max s | "
           f"run_study s | write s | target | vpcro us/pair | networkx us/pair | networkx "
           f"all pairs s (extrapolated) | speedup | speedup (run_study only) | result |")
@@ -430,11 +423,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {label} | " + " | ".join(f"{1e3 * w.get(label, 0.0):.0f}"
                                            for w in where.values()) + " |")
     print(f"\ntotal run time {time.perf_counter() - t_start:.0f} s")
-    if failures:
-        print("\nMISSED TARGETS:\n  " + "\n  ".join(failures))
-        return 0 if args.no_fail else 2
-    print("\nall targets met")
-    return 0
+    return verdict(failures, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,6 @@ import cProfile
 import gc
 import math
 import os
-import platform
 import pstats
 import statistics
 import sys
@@ -36,7 +35,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -45,7 +43,8 @@ from vpcro.traffic import CLASSES, METRES_PER_MILE
 from vpcro.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from nx_reference import phev_label_setting  # noqa: E402  (a sibling benchmark module)
+from bench_common import machine_state, verdict  # noqa: E402  (sibling benchmark modules)
+from nx_reference import phev_label_setting  # noqa: E402
 
 try:
     import networkx as nx
@@ -260,19 +259,6 @@ def check_priced_paths(net, tree, case: Case, prices, rng, k: int = 8) -> float:
     return worst
 
 
-def machine_state() -> list[str]:
-    load = os.getloadavg() if hasattr(os, "getloadavg") else ("n/a",) * 3
-    return [
-        f"python {platform.python_version()} on {platform.machine()} ({platform.system()} "
-        f"{platform.release()}), os.cpu_count() = {os.cpu_count()}",
-        f"load average (1/5/15 min) = {' / '.join(f'{x:.2f}' for x in load)}",
-        f"numpy {np.__version__}, scipy {scipy.__version__}, networkx {nx.__version__}, "
-        f"vpcro {vpcro.__version__}",
-        "OPENBLAS_CORETYPE = " + (repr(os.environ["OPENBLAS_CORETYPE"])
-                                  if "OPENBLAS_CORETYPE" in os.environ else "not set"),
-    ]
-
-
 def profile_cases(net, origin, cases, prices, top: int = 12) -> None:
     """cProfile one least_cost_tree call per case: where vpcro's time goes."""
     for case in cases:
@@ -303,6 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     print("machine:")
     for line in machine_state():
         print("  " + line)
+    print(f"  networkx {nx.__version__}")
 
     build_s, (net, side) = timed(make_network, args.nodes, args.seed)
     share = net.summary()["traffic_share_by_distance"]
@@ -440,11 +427,7 @@ def main(argv: list[str] | None = None) -> int:
     for line in machine_state()[1:2]:
         print("  " + line)
     print(f"total run time {time.perf_counter() - t_start:.0f} s")
-    if failures:
-        print("\nMISSED TARGETS:\n  " + "\n  ".join(failures))
-        return 0 if args.no_fail else 2
-    print("\nall targets met")
-    return 0
+    return verdict(failures, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import tempfile
 from pathlib import Path
@@ -32,3 +33,22 @@ def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
         if isinstance(exc, OSError):
             raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
         raise
+
+
+def read_csv(path: str | Path, what: str) -> tuple[list[str], list[dict[str, str]]]:
+    """The header and rows of a CSV file, names and values stripped of spaces; ``what`` names
+    the file's content in the error for an unreadable file."""
+    path = Path(path)
+    try:
+        # utf-8-sig: spreadsheets save "CSV UTF-8" with a byte-order mark before the header.
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            reader.fieldnames = header
+            rows = [{k: (v or "").strip() for k, v in row.items() if k is not None}
+                    for row in reader]
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
+    return header, rows

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
 from ._errors import VpcroError
+from ._io import read_csv
 from .costs import OBJECTIVES
 from .network import Network
 from .routes import compare, resolve_vehicle
@@ -23,23 +23,12 @@ RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", 
 def read_queries(path: str | Path) -> list[dict[str, str]]:
     """Read a query CSV with columns ``origin,destination,vehicle`` and optional ``soc``
     (default 0.9) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost)."""
-    path = Path(path)
-    try:
-        # utf-8-sig: spreadsheets save "CSV UTF-8" with a byte-order mark before the header.
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
-            if missing:
-                raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
-                                 f"{','.join(QUERY_COLUMNS)})")
-            reader.fieldnames = header
-            return [{k: (v or "").strip() for k, v in row.items() if k is not None}
-                    for row in reader]
-    except OSError as exc:
-        raise VpcroError(f"{path}: cannot read queries: {exc.strerror or exc}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
+    header, rows = read_csv(path, "queries")
+    missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
+    if missing:
+        raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
+                         f"{','.join(QUERY_COLUMNS)})")
+    return rows
 
 
 class _TreeCache:

@@ -24,8 +24,8 @@ from .network import (
     write_network_document,
 )
 from .routes import STRATEGY_NAMES, Comparison, compare
-from .traffic import CLASSES
 from .study import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
+from .traffic import CLASSES
 from .vehicles import KINDS, Prices, VehicleLibrary, load_vehicles
 
 _CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}

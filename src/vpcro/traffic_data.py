@@ -32,7 +32,6 @@ Segments without data keep their class (or take ``default_class``) and are count
 
 from __future__ import annotations
 
-import csv
 import re
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
@@ -41,6 +40,7 @@ from typing import Any
 
 from ._checks import is_positive
 from ._errors import VpcroError
+from ._io import read_csv
 from .network import Network
 from .traffic import CLASSES
 
@@ -106,16 +106,7 @@ def _way_lookup(net: Network) -> dict[int, list[int]]:
 def read_traffic_csv(path: str | Path, net: Network) -> Observations:
     """Read a traffic CSV (see the module docstring); every row must match a segment."""
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in reader.fieldnames or []]
-            reader.fieldnames = header
-            rows = list(reader)
-    except OSError as exc:
-        raise VpcroError(f"{path}: cannot read traffic data: {exc.strerror or exc}") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
+    header, rows = read_csv(path, "traffic data")
     by_pair = "from" in header and "to" in header
     by_way = "osm_way_id" in header
     if by_pair == by_way:
@@ -131,7 +122,6 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
     ways = _way_lookup(net) if by_way else None
     for line, row in enumerate(rows, start=2):
         where = f"{path}: row {line}"
-        row = {k: (v or "").strip() for k, v in row.items() if k is not None}
         if by_pair:
             try:
                 u = net.node_ids[net.node_index(row["from"])]
