@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
@@ -11,7 +10,7 @@ from ._io import read_csv
 from .costs import OBJECTIVES
 from .network import Network
 from .routes import compare, resolve_vehicle
-from .search import Tree, tree
+from .search import TreeCache
 from .vehicles import Prices, Vehicle
 
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
@@ -29,28 +28,6 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
         raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
                          f"{','.join(QUERY_COLUMNS)})")
     return rows
-
-
-class _TreeCache:
-    """Trees already computed in this batch, so queries sharing an origin search once."""
-
-    def __init__(self, size: int = 256):
-        self._trees: OrderedDict[tuple, Tree] = OrderedDict()
-        self._size = size
-
-    def __call__(self, net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
-                 soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Tree:
-        # Distance and time trees do not depend on the vehicle, its charge or prices.
-        key = ((origin, objective) if objective != "cost"
-               else (origin, objective, id(vehicle), soc, prices))
-        hit = self._trees.get(key)
-        if hit is None:
-            hit = self._trees[key] = tree(net, origin, objective, vehicle, soc, prices)
-            if len(self._trees) > self._size:
-                self._trees.popitem(last=False)
-        else:
-            self._trees.move_to_end(key)
-        return hit
 
 
 def _soc(text: str | None) -> float:
@@ -71,7 +48,7 @@ def run_batch(net: Network, queries: Iterable[Mapping[str, Any]], *,
     An ``objective`` of ``all`` yields the least-cost route's figures plus ``routes`` (each
     strategy's figures) and ``savings``.
     """
-    cache = _TreeCache()
+    cache = TreeCache()
     for row in queries:
         result: dict[str, Any] = {c: row.get(c, "") for c in QUERY_COLUMNS}
         try:

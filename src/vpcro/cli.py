@@ -445,6 +445,11 @@ def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
     return [f"{indent}{key}: {text}"]
 
 
+from .cli_serve import serve  # noqa: E402  (the command module imports this one's helpers)
+
+cli.add_command(serve)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: run the CLI; every error is one line on stderr and a non-zero exit."""
     try:

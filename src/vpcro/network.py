@@ -15,6 +15,7 @@ import math
 import os
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any, Hashable, Mapping, Sequence
@@ -23,6 +24,7 @@ import numpy as np
 
 from ._checks import is_finite_number, is_positive
 from ._errors import VpcroError
+from ._geo import geod, unit_vectors
 from ._io import atomic_write_text
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
@@ -92,19 +94,18 @@ class Network:
         """The index of the node nearest to (``lon``, ``lat``) and its distance in metres."""
         if not self.n_nodes:
             raise VpcroError("the network has no nodes")
-        from pyproj import Geod
+        # Nearest on the sphere (chord length orders points as arc length does); the ellipsoid
+        # gives the reported distance.
+        _, idx = self._spatial_index.query(unit_vectors(np.array([lon]), np.array([lat]))[0])
+        idx = int(idx)
+        _, _, metres = geod().inv(lon, lat, float(self.lon[idx]), float(self.lat[idx]))
+        return idx, float(metres)
 
-        lat0 = math.radians(float(np.mean(self.lat)))
-        # A local equirectangular projection ranks candidates; the geodesic gives the distance.
-        dx = (self.lon - lon) * math.cos(lat0)
-        dy = self.lat - lat
-        d2 = dx * dx + dy * dy
-        candidates = np.argpartition(d2, 8)[:8] if len(d2) > 8 else np.arange(len(d2))
-        _, _, dist = Geod(ellps="WGS84").inv(np.full(len(candidates), lon),
-                                              np.full(len(candidates), lat),
-                                              self.lon[candidates], self.lat[candidates])
-        best = int(np.argmin(dist))
-        return int(candidates[best]), float(dist[best])
+    @cached_property
+    def _spatial_index(self):
+        from scipy.spatial import cKDTree
+
+        return cKDTree(unit_vectors(self.lon, self.lat))
 
     def resolve_node(self, text: Any) -> tuple[Hashable, float | None]:
         """A node id as given, or ``"lon,lat"`` snapped to the nearest node: ``(id, metres)``
@@ -368,13 +369,11 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             revs.append(rev)
 
     if missing_length:
-        from pyproj import Geod  # imported only when a file leaves lengths out
-
-        geod = Geod(ellps="WGS84")
+        ellipsoid = geod()
         by_feature: dict[int, float] = {}
         for _, i in missing_length:
             coords = features[i]["geometry"]["coordinates"]
-            metres = geod.line_length([c[0] for c in coords], [c[1] for c in coords])
+            metres = ellipsoid.line_length([c[0] for c in coords], [c[1] for c in coords])
             if not metres > 0:
                 raise VpcroError(f"{source}: feature {i}: geometry has zero length and no "
                                  f"properties.length_m")

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from ._errors import VpcroError
+from ._geo import geod
 
 DRIVABLE: tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",
@@ -280,13 +281,11 @@ def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
 
 
 def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
-    from pyproj import Geod
-
     lon = np.concatenate([np.array([c[0] for c in ch.coords]) for ch in chains])
     lat = np.concatenate([np.array([c[1] for c in ch.coords]) for ch in chains])
     sizes = np.array([len(ch.coords) for ch in chains])
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
-    _, _, dist = Geod(ellps="WGS84").inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    _, _, dist = geod().inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     dist = np.concatenate((dist, [0.0]))
     last = starts + sizes - 1
     dist[last] = 0.0  # no step from one chain's last point to the next chain's first

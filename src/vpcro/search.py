@@ -47,6 +47,7 @@ paths on random networks.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -303,3 +304,39 @@ def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
                     prices: Prices = Prices()) -> Tree:
     """The least-cost tree (US dollars) for ``vehicle`` starting with state of charge ``soc``."""
     return tree(net, origin, "cost", vehicle, soc, prices)
+
+
+class TreeCache:
+    """A bounded cache of one-origin trees with ``tree``'s signature, so queries that share an
+    origin (a batch, a service's requests) search once.
+
+    Trees are keyed by what they depend on, never by object identity: distance and time trees
+    by origin alone; cost trees by the vehicle's conversion factors, the prices and, for a
+    plug-in hybrid, the usable energy (other powertrains' trees do not depend on the charge).
+    """
+
+    def __init__(self, size: int = 256):
+        self._trees: OrderedDict[tuple, Tree] = OrderedDict()
+        self._size = size
+
+    def __call__(self, net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
+                 soc: float = 0.9, prices: Prices = Prices()) -> Tree:
+        key = (net, origin, objective)  # the key holds the network, so an id is never reused
+        if objective == "cost" and vehicle is not None:
+            key += (_vehicle_key(vehicle, soc), prices)
+        hit = self._trees.get(key)
+        if hit is None:
+            hit = tree(net, origin, objective, vehicle, soc, prices)
+            if self._size > 0:
+                self._trees[key] = hit
+                if len(self._trees) > self._size:
+                    self._trees.popitem(last=False)
+        else:
+            self._trees.move_to_end(key)
+        return hit
+
+
+def _vehicle_key(v: Vehicle, soc: float) -> tuple:
+    factors = tuple(tuple(a.tolist()) if a is not None else None for a in (v.mi_per_gal, v.mi_per_kwh))
+    usable = v.usable_energy_kwh(soc) if v.kind == PLUG_IN_HYBRID else 0.0
+    return (v.kind, factors, usable)

@@ -1,0 +1,84 @@
+"""``vpcro serve``: the routing service and its web map on uvicorn."""
+
+from __future__ import annotations
+
+import errno
+import os
+import socket
+
+import click
+
+from ._errors import VpcroError
+from .cli import _CONTEXT, vehicles_option
+
+
+@click.command(context_settings=_CONTEXT)
+@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to listen on (the default takes no connection from other machines).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True)
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="Worker processes, each with its own copy of the network.")
+@click.option("--max-body-bytes", type=click.IntRange(1024, 64 << 20), default=1 << 20,
+              show_default=True, help="Largest request body accepted (413 above).")
+@click.option("--max-snap-m", type=click.FloatRange(0, min_open=True), default=1000.0,
+              show_default=True,
+              help="A [lon, lat] farther than this from every node is refused (422).")
+@click.option("--cors-origin", "cors_origins", multiple=True,
+              help="Allow browser pages from this origin to call the API (repeatable); none by "
+                   "default.")
+@click.option("--tiles", "tiles_url", default=None,
+              help="XYZ tile URL template for the map's background, e.g. a local tile server's "
+                   "http://127.0.0.1:8080/{z}/{x}/{y}.png; none by default (the map draws the "
+                   "network itself).")
+@click.option("--tiles-attribution", default=None, help="Attribution text for --tiles.")
+@click.option("--access-log/--no-access-log", default=False, show_default=True)
+@vehicles_option
+def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins, tiles_url,
+          tiles_attribution, access_log, vehicles_file) -> None:
+    """Serve the routing API (/v1, docs at /docs) and the web map (/) for NETWORK.
+
+    Set $VPCRO_API_KEY to require that key (X-API-Key header) on every /v1 call.
+    """
+    try:
+        import uvicorn
+
+        from .service.app import CONFIG_ENV, ServiceConfig, create_app
+        from .service.guards import API_KEY_ENV
+    except ImportError as exc:
+        raise VpcroError(f"vpcro serve needs FastAPI and uvicorn ({exc.name} is missing): "
+                         "pip install 'vpcro[serve]'") from None
+    config = ServiceConfig(
+        network=network,
+        vehicles_file=vehicles_file,
+        max_body_bytes=max_body_bytes, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
+        tiles_url=tiles_url, tiles_attribution=tiles_attribution)
+    app = create_app(config)  # a bad network or vehicle file fails here, in one line
+    _check_port(host, port)
+    engine = app.state.engine
+    keyed = "; API key required" if os.environ.get(API_KEY_ENV) else ""
+    click.echo(f"vpcro: serving {engine.name} ({engine.net.n_nodes} nodes) at "
+               f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}",
+               err=True)
+    os.environ[CONFIG_ENV] = config.to_env()
+    # One worker runs the app already loaded; several each load their own from the settings.
+    target = app if workers == 1 else "vpcro.service.app:app_from_env"
+    uvicorn.run(target, factory=workers > 1, host=host, port=port, workers=workers,
+                access_log=access_log, log_level="info" if access_log else "warning",
+                server_header=False, timeout_graceful_shutdown=5)
+
+
+def _check_port(host: str, port: int) -> None:
+    """Fail in one line, before any worker starts, when the address cannot be listened on."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise VpcroError(f"--host {host!r}: cannot resolve: {exc.strerror}") from None
+    family, _, _, _, address = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            reason = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+            raise VpcroError(f"cannot listen on {host}:{port}: {reason}") from None

@@ -1,0 +1,209 @@
+"""The HTTP shell: FastAPI routes over ``RoutingEngine``, the web map's files, uniform errors."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Depends, FastAPI, Request, Security
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from .. import __version__
+from ..network import load_network
+from ..search import TreeCache
+from ..vehicles import load_vehicles
+from .engine import RoutingEngine, ServiceError
+from .guards import API_KEY_ENV, ApiKeyCheck, BodyLimit, api_key_header
+from .schemas import (
+    MAX_BATCH_ITEMS,
+    BatchRequest,
+    BatchResponse,
+    ErrorBody,
+    Health,
+    RouteRequest,
+    RouteResponse,
+    VehiclesResponse,
+)
+
+#: How ``vpcro serve`` hands its settings to each worker process.
+CONFIG_ENV = "VPCRO_SERVE_CONFIG"
+WEB_DIR = Path(str(resources.files("vpcro").joinpath("service/web")))
+
+_CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found", 405: "method_not_allowed",
+          413: "payload_too_large", 415: "unsupported_media_type", 422: "invalid_request"}
+_ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 413, 422)}
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    """What a server is started with; nothing here can be changed by a request."""
+
+    network: str | None = None
+    vehicles_file: str | None = None
+    api_key: str | None = None
+    max_body_bytes: int = 1 << 20
+    max_snap_m: float = 1000.0
+    cors_origins: tuple[str, ...] = ()
+    #: An XYZ tile URL template for the map's background; none by default (the map draws the
+    #: network itself, so it works offline).
+    tiles_url: str | None = None
+    tiles_attribution: str | None = None
+    tree_cache: int = 4096
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_env(self) -> str:
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_env(cls) -> "ServiceConfig":
+        raw = json.loads(os.environ.get(CONFIG_ENV, "{}"))
+        raw["cors_origins"] = tuple(raw.get("cors_origins", ()))
+        return cls(**raw)
+
+
+def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
+    """The routing service for ``config``: loads the network and vehicles once (raising
+    ``VpcroError`` for a bad file), then answers from memory."""
+    api_key = config.api_key if config.api_key is not None else os.environ.get(API_KEY_ENV)
+    engine = RoutingEngine(load_network(config.network), load_vehicles(config.vehicles_file),
+                           max_snap_m=config.max_snap_m, cache=TreeCache(config.tree_cache))
+    app = FastAPI(title="vpcro routing service", version=__version__,
+                  description="Least-cost routes for a vehicle's powertrain, traffic and state "
+                              "of charge, next to the shortest and fastest routes.",
+                  docs_url=None, redoc_url=None)
+    app.state.engine = engine
+    _add_error_handlers(app)
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(ApiKeyCheck(api_key)),
+                                               Security(api_key_header)],
+                   responses=_ERRORS)
+
+    # Handlers are async on purpose: each answer is a short computation, and the event loop
+    # runs it without a thread hand-off (workers are processes, so cores are still used).
+    @v1.post("/route", response_model=RouteResponse)
+    async def route(req: RouteRequest) -> Response:
+        """The shortest-distance, shortest-time and least-cost routes for one vehicle."""
+        return _json(engine.route(req))
+
+    @v1.post("/batch", response_model=BatchResponse,
+             description=f"Up to {MAX_BATCH_ITEMS} route queries, answered in order: each with "
+                         "its result, or its status and error.")
+    async def batch(req: BatchRequest) -> Response:
+        return _json(engine.batch(req))
+
+    @v1.get("/vehicles", response_model=VehiclesResponse)
+    async def vehicles() -> dict[str, Any]:
+        """The vehicle library a request can name."""
+        return {"vehicles": engine.vehicle_list()}
+
+    @v1.get("/network", response_class=Response,
+            responses={200: {"content": {"application/geo+json": {}}}})
+    async def network() -> Response:
+        """The network as GeoJSON (one LineString per directed segment with its traffic class),
+        with its provenance and attribution."""
+        return Response(engine.network_geojson, media_type="application/geo+json",
+                        headers={"Cache-Control": "max-age=300"})
+
+    app.include_router(v1)
+
+    @app.get("/healthz", response_model=Health)
+    async def healthz() -> dict[str, Any]:
+        return engine.health()
+
+    @app.get("/config.json", include_in_schema=False)
+    async def page_config() -> dict[str, Any]:
+        return {"api_key_required": bool(api_key), "tiles_url": config.tiles_url,
+                "tiles_attribution": config.tiles_attribution, "max_batch": MAX_BATCH_ITEMS}
+
+    @app.get("/", include_in_schema=False)
+    async def index() -> HTMLResponse:
+        return HTMLResponse((WEB_DIR / "index.html").read_text(encoding="utf-8"),
+                            headers=_page_headers(config))
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> HTMLResponse:
+        return get_swagger_ui_html(openapi_url="/openapi.json", title="vpcro API",
+                                   swagger_js_url="/static/vendor/swagger-ui/swagger-ui-bundle.js",
+                                   swagger_css_url="/static/vendor/swagger-ui/swagger-ui.css",
+                                   swagger_favicon_url="/static/favicon.svg")
+
+    app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+    if config.cors_origins:
+        app.add_middleware(CORSMiddleware, allow_origins=list(config.cors_origins),
+                           allow_methods=["GET", "POST"], allow_headers=["Content-Type",
+                                                                         "X-API-Key"])
+    app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes)
+    return app
+
+
+def app_from_env() -> FastAPI:
+    """The app a ``vpcro serve`` worker runs, configured through ``$VPCRO_SERVE_CONFIG``."""
+    return create_app(ServiceConfig.from_env())
+
+
+def _page_headers(config: ServiceConfig) -> dict[str, str]:
+    img = "'self' data:"
+    if config.tiles_url:
+        img += " " + _origin_of(config.tiles_url)
+    return {"Content-Security-Policy": f"default-src 'self'; img-src {img}; "
+                                       "style-src 'self' 'unsafe-inline'; frame-ancestors 'none'",
+            "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
+
+
+def _origin_of(url: str) -> str:
+    scheme, _, rest = url.partition("://")
+    return f"{scheme}://{rest.split('/', 1)[0].split('{s}.')[-1]}" if rest else "'none'"
+
+
+def _json(content: Any) -> Response:
+    # The engine builds these answers to the response models, which document them (and tests
+    # hold them to it); serialising the dicts directly skips a second validation per request.
+    return Response(json.dumps(content, ensure_ascii=False, allow_nan=False,
+                               separators=(",", ":")), media_type="application/json")
+
+
+def _is_field(part: object) -> bool:
+    """Whether a pydantic error location part names a field or an index (not ``body`` or the
+    tag of a union member such as ``constrained-str`` or ``VehicleSpec``)."""
+    if isinstance(part, int):
+        return True
+    text = str(part)
+    return (text != "body" and text not in {"str", "int", "float", "bool", "list", "dict"}
+            and text.isidentifier() and not text[:1].isupper())
+
+
+def _error(status: int, code: str, detail: str, headers: dict[str, str] | None = None
+           ) -> JSONResponse:
+    return JSONResponse({"error": code, "detail": detail}, status_code=status, headers=headers)
+
+
+def _add_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(ServiceError)
+    async def service_error(_: Request, exc: ServiceError) -> JSONResponse:
+        return _error(exc.status, exc.code, exc.detail)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = exc.errors()
+        if any(e.get("type") == "json_invalid" for e in errors):
+            first = next(e for e in errors if e.get("type") == "json_invalid")
+            return _error(400, "invalid_json", f"request body is not valid JSON: "
+                                               f"{first.get('ctx', {}).get('error', 'parse error')}")
+        # A value that fits no member of a union fails once per member: the deepest failure is
+        # the one that says what is wrong.
+        first = max(errors, key=lambda e: len(e.get("loc", ()))) if errors else {}
+        where = ".".join(str(p) for p in first.get("loc", ()) if _is_field(p)) or "body"
+        return _error(422, "invalid_request", f"{where}: {first.get('msg', 'invalid')}")
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        return _error(exc.status_code, _CODES.get(exc.status_code, "error"), str(exc.detail),
+                      headers=getattr(exc, "headers", None))

@@ -1,0 +1,168 @@
+"""The routing service's request and response bodies (pydantic models, so OpenAPI describes them).
+
+Requests are strict about what they accept (unknown fields, non-finite numbers, a state of
+charge outside [0, 1] are all 422s); responses carry the routing core's figures unchanged.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
+
+from ..costs import OBJECTIVES
+
+#: The largest number of routes one ``POST /v1/batch`` may ask for.
+MAX_BATCH_ITEMS = 100
+
+Objective = Literal["distance", "time", "cost"]
+Position = Annotated[
+    tuple[Annotated[float, Field(ge=-180, le=180)], Annotated[float, Field(ge=-90, le=90)]],
+    Field(description="[lon, lat] in WGS84 degrees, snapped to the nearest node")]
+NodeId = Union[StrictInt, Annotated[StrictStr, Field(min_length=1, max_length=200)]]
+Endpoint = Union[NodeId, Position]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+Positive = Annotated[float, Field(gt=0, le=1e6)]
+
+
+class Factors(_Strict):
+    """A conversion factor per traffic class."""
+
+    low: Positive
+    average: Positive
+    heavy: Positive
+
+
+class VehicleSpec(_Strict):
+    """A vehicle given in full (e.g. with measured conversion factors), in the vehicle file's
+    schema; with ``base`` it takes every field it leaves out from that library vehicle."""
+
+    name: Annotated[str, Field(min_length=1, max_length=100)] = "custom"
+    base: Annotated[str, Field(min_length=1, max_length=100)] | None = None
+    kind: Literal["conventional", "hybrid", "plug-in hybrid", "battery electric"] | None = None
+    description: Annotated[str, Field(max_length=500)] | None = None
+    battery_kwh: Positive | None = None
+    target_soc: Annotated[float, Field(ge=0, le=1)] | None = None
+    mi_per_gal: Factors | None = Field(None, description="charge-sustaining miles per US gallon")
+    mi_per_kwh: Factors | None = Field(None, description="charge-depleting miles per kWh")
+
+
+class PricesIn(_Strict):
+    electricity_usd_per_kwh: Positive = 0.114
+    gasoline_usd_per_gal: Positive = 2.75
+
+
+class RouteRequest(_Strict):
+    """One origin-destination query for one vehicle."""
+
+    origin: Endpoint = Field(description="a node id, or [lon, lat]")
+    destination: Endpoint = Field(description="a node id, or [lon, lat]")
+    vehicle: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec] = Field(
+        description="a library vehicle's name (GET /v1/vehicles), or a full definition")
+    soc: Annotated[float, Field(ge=0, le=1, description="state of charge at the start")] = 0.9
+    prices: PricesIn | None = None
+    objectives: Annotated[list[Objective], Field(min_length=1, max_length=3)] = list(OBJECTIVES)
+
+
+class BatchRequest(_Strict):
+    items: Annotated[list[RouteRequest], Field(min_length=1, max_length=MAX_BATCH_ITEMS)]
+
+
+class Snap(BaseModel):
+    """Where a query's end was placed on the network."""
+
+    node: int | str
+    lon: float
+    lat: float
+    snapped_m: float | None = Field(description="distance from the given [lon, lat] to the node; "
+                                                "null when a node id was given")
+
+
+class LineString(BaseModel):
+    type: Literal["LineString"]
+    coordinates: list[list[float]]
+
+
+class RouteProperties(BaseModel):
+    """A strategy's route and the core's figures for it."""
+
+    objective: Objective
+    strategy: str
+    vehicle: str
+    soc: float
+    origin: int | str
+    destination: int | str
+    nodes: list[int | str]
+    distance_mi: float
+    time_h: float
+    cost_usd: float
+    electricity_kwh: float
+    gasoline_gal: float
+    feasible: bool
+    usable_kwh: float
+    message: str | None
+    switch_to_gasoline_mi: float | None = Field(
+        description="where a plug-in hybrid's battery reaches its target SOC, in miles from the "
+                    "origin; null when it does not")
+    distance_by_traffic_mi: dict[str, float]
+    time_by_traffic_h: dict[str, float]
+
+
+class RouteFeature(BaseModel):
+    type: Literal["Feature"]
+    properties: RouteProperties
+    geometry: LineString
+
+
+class Saving(BaseModel):
+    saving_usd: float
+    saving_pct: float
+
+
+class RouteResponse(BaseModel):
+    """Each strategy's route as GeoJSON, and the least-cost route's saving against the others."""
+
+    origin: Snap
+    destination: Snap
+    vehicle: dict[str, Any]
+    soc: float
+    prices: PricesIn
+    routes: dict[str, RouteFeature]
+    savings: dict[str, Saving]
+    attribution: str | None = None
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx answer: a short machine-readable code and a one-line explanation."""
+
+    error: str
+    detail: str
+
+
+class BatchItem(BaseModel):
+    """One batch answer: ``result`` or, for a query that failed, ``status`` and ``error``."""
+
+    ok: bool
+    result: RouteResponse | None = None
+    status: int | None = None
+    error: ErrorBody | None = None
+
+
+class BatchResponse(BaseModel):
+    results: list[BatchItem]
+
+
+class VehiclesResponse(BaseModel):
+    vehicles: list[dict[str, Any]]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    network: str
+    nodes: int
+    segments: int
