@@ -82,9 +82,10 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
                   docs_url=None, redoc_url=None)
     app.state.engine = engine
     _add_error_handlers(app)
-    v1 = APIRouter(prefix="/v1", dependencies=[Depends(ApiKeyCheck(api_key)),
-                                               Security(api_key_header)],
-                   responses=_ERRORS)
+    guards = [Depends(ApiKeyCheck(api_key))]
+    if api_key:  # OpenAPI documents the key only where it is asked for
+        guards.append(Security(api_key_header))
+    v1 = APIRouter(prefix="/v1", dependencies=guards, responses=_ERRORS)
 
     # Handlers are async on purpose: each answer is a short computation, and the event loop
     # runs it without a thread hand-off (workers are processes, so cores are still used).

@@ -16,8 +16,10 @@ from ..costs import OBJECTIVES
 MAX_BATCH_ITEMS = 100
 
 Objective = Literal["distance", "time", "cost"]
+# Numbers are strict: a JSON string or boolean is refused, not read as a number.
 Position = Annotated[
-    tuple[Annotated[float, Field(ge=-180, le=180)], Annotated[float, Field(ge=-90, le=90)]],
+    tuple[Annotated[float, Field(strict=True, ge=-180, le=180)],
+          Annotated[float, Field(strict=True, ge=-90, le=90)]],
     Field(description="[lon, lat] in WGS84 degrees, snapped to the nearest node")]
 NodeId = Union[StrictInt, Annotated[StrictStr, Field(min_length=1, max_length=200)]]
 Endpoint = Union[NodeId, Position]
@@ -27,7 +29,7 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-Positive = Annotated[float, Field(gt=0, le=1e6)]
+Positive = Annotated[float, Field(strict=True, gt=0, le=1e6)]
 
 
 class Factors(_Strict):
@@ -47,7 +49,7 @@ class VehicleSpec(_Strict):
     kind: Literal["conventional", "hybrid", "plug-in hybrid", "battery electric"] | None = None
     description: Annotated[str, Field(max_length=500)] | None = None
     battery_kwh: Positive | None = None
-    target_soc: Annotated[float, Field(ge=0, le=1)] | None = None
+    target_soc: Annotated[float, Field(strict=True, ge=0, le=1)] | None = None
     mi_per_gal: Factors | None = Field(None, description="charge-sustaining miles per US gallon")
     mi_per_kwh: Factors | None = Field(None, description="charge-depleting miles per kWh")
 
@@ -64,7 +66,8 @@ class RouteRequest(_Strict):
     destination: Endpoint = Field(description="a node id, or [lon, lat]")
     vehicle: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec] = Field(
         description="a library vehicle's name (GET /v1/vehicles), or a full definition")
-    soc: Annotated[float, Field(ge=0, le=1, description="state of charge at the start")] = 0.9
+    soc: Annotated[float, Field(strict=True, ge=0, le=1,
+                                 description="state of charge at the start")] = 0.9
     prices: PricesIn | None = None
     objectives: Annotated[list[Objective], Field(min_length=1, max_length=3)] = list(OBJECTIVES)
 

@@ -1,0 +1,654 @@
+/* vpcro web map: click an origin and a destination, compare the shortest-distance,
+ * shortest-time and least-cost routes of the chosen vehicle.
+ *
+ * Plain browser JavaScript with no build step. Everything comes from this server (the page's
+ * CSP allows nothing else), so the map has no tiles unless the server names a tile URL: it
+ * draws the road network itself, coloured by traffic class.
+ */
+(function () {
+  "use strict";
+
+  // Keep in step with the custom properties in app.css.
+  const TRAFFIC_COLORS = { low: "#2e9e4f", average: "#f08c00", heavy: "#d62828" };
+  const TRAFFIC_LABELS = { low: "low", average: "average", heavy: "heavy" };
+  const OBJECTIVES = ["distance", "time", "cost"];
+  const LABELS = { distance: "Shortest distance", time: "Shortest time", cost: "Least cost" };
+  // The least-cost route is a wide translucent band under the other two, so that where the
+  // routes share roads all three stay visible (green band, purple core, blue dashes).
+  const ROUTE_STYLES = {
+    cost: { color: "#0b5d1e", weight: 11, opacity: 0.5 },
+    time: { color: "#8250df", weight: 5, opacity: 0.95 },
+    distance: { color: "#1f6feb", weight: 3, opacity: 1, dashArray: "7 6" },
+  };
+  const DRAW_ORDER = ["cost", "time", "distance"]; // bottom to top
+  const NO_SOC_KINDS = new Set(["conventional", "hybrid"]); // SOC does not change their cost
+  const KEY_STORAGE = "vpcro.apiKey";
+  const DEFAULT_VEHICLE = "CV";
+
+  const $ = (id) => document.getElementById(id);
+  const ui = {
+    map: $("map"), vehicle: $("vehicle"), vehicleDescription: $("vehicle-description"),
+    soc: $("soc"), socField: $("soc").closest(".field"), socHint: $("soc-hint"),
+    keyField: $("api-key-field"), key: $("api-key"), clear: $("clear"),
+    instructions: $("instructions"), error: $("error"), result: $("result"),
+    snaps: $("snaps"), table: $("results"), caption: $("results-caption"),
+    notes: $("route-notes"), prices: $("prices"), networkName: $("network-name"),
+    trafficNote: $("traffic-note"), about: $("about"),
+  };
+
+  let resolveReady;
+  const app = {
+    map: null,
+    config: null,
+    vehicles: new Map(),
+    networkLayer: null,
+    loaded: false,
+    points: { origin: null, destination: null }, // each {latlng, marker}
+    routeLayers: {},
+    snapLayers: [],
+    requestSeq: 0, // answers to superseded requests are dropped
+    socTimer: null,
+  };
+
+  // What the end-to-end tests (and a curious console user) can reach.
+  window.vpcro = {
+    map: null,
+    ready: new Promise((resolve) => { resolveReady = resolve; }),
+    lastResponse: null,
+    lastError: null,
+  };
+
+  function setState(state) {
+    document.body.dataset.state = state;
+  }
+
+  // ---- talking to the API ---------------------------------------------------------------
+
+  class ApiError extends Error {
+    constructor(status, code, detail) {
+      super(detail);
+      this.status = status;
+      this.code = code;
+      this.detail = detail;
+    }
+  }
+
+  function storedKey() {
+    try { return localStorage.getItem(KEY_STORAGE) || ""; } catch (_) { return ""; }
+  }
+
+  function saveKey(key) {
+    try {
+      if (key) localStorage.setItem(KEY_STORAGE, key); else localStorage.removeItem(KEY_STORAGE);
+    } catch (_) { /* storage may be disabled; the key then lives in the input only */ }
+  }
+
+  /** GET or POST JSON; any non-2xx answer becomes an ApiError carrying the API's `detail`. */
+  async function api(path, body) {
+    const headers = { Accept: "application/json" };
+    const key = ui.key.value.trim();
+    if (key && path.startsWith("/v1/")) headers["X-API-Key"] = key;
+    const init = { headers, cache: "no-cache" };
+    if (body !== undefined) {
+      init.method = "POST";
+      headers["Content-Type"] = "application/json";
+      init.body = JSON.stringify(body);
+    }
+    let response;
+    try {
+      response = await fetch(path, init);
+    } catch (err) {
+      throw new ApiError(0, "network_error",
+        `Cannot reach the routing service (${err && err.message ? err.message : "network error"}).`);
+    }
+    let data = null;
+    try { data = await response.json(); } catch (_) { /* an empty or non-JSON body */ }
+    if (!response.ok) {
+      if (response.status === 401) showKeyField(true);
+      const detail = data && typeof data.detail === "string" ? data.detail
+        : `${response.status} ${response.statusText || "error"}`;
+      const code = data && data.error ? data.error : "http_" + response.status;
+      throw new ApiError(response.status, code,
+        response.status >= 500 ? `The server failed (${response.status}): ${detail}` : detail);
+    }
+    return data;
+  }
+
+  // ---- small DOM helpers ----------------------------------------------------------------
+
+  /** An element with attributes and children; text children become text nodes (never HTML). */
+  function h(tag, attrs, ...children) {
+    const node = document.createElement(tag);
+    for (const [name, value] of Object.entries(attrs || {})) {
+      if (value === null || value === undefined || value === false) continue;
+      if (name === "class") node.className = value;
+      else if (name === "dataset") Object.assign(node.dataset, value);
+      else node.setAttribute(name, value === true ? "" : String(value));
+    }
+    for (const child of children.flat()) {
+      if (child === null || child === undefined || child === false) continue;
+      node.append(child instanceof Node ? child : document.createTextNode(String(child)));
+    }
+    return node;
+  }
+
+  // Leaflet takes attributions and tooltips as HTML: data from the network file is escaped.
+  function escapeHtml(text) {
+    return String(text).replace(/[&<>"']/g, (c) => (
+      { "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c]));
+  }
+
+  function showError(message) {
+    ui.error.textContent = message;
+    ui.error.hidden = false;
+  }
+
+  function clearError() {
+    ui.error.textContent = "";
+    ui.error.hidden = true;
+  }
+
+  function showKeyField(focus) {
+    ui.keyField.hidden = false;
+    if (focus) ui.key.focus();
+  }
+
+  // ---- start-up -------------------------------------------------------------------------
+
+  async function init() {
+    setState("loading");
+    if (!window.L) {
+      fail("The map library did not load (/static/vendor/leaflet/leaflet.js).");
+      return;
+    }
+    ui.key.value = storedKey();
+    if (ui.key.value) showKeyField(false);
+    const map = L.map(ui.map, {
+      zoomControl: true,
+      doubleClickZoom: false, // clicks set the route's ends; a double click would set both
+      minZoom: 2,
+      maxZoom: 19,
+      zoomSnap: 0.25,
+    });
+    app.map = window.vpcro.map = map;
+    map.createPane("routes").style.zIndex = 450; // above the network, below the markers
+    map.attributionControl.setPrefix(
+      '<a href="https://leafletjs.com" title="A JavaScript library for interactive maps">Leaflet</a>');
+    map.setView([0, 0], 2);
+    map.on("click", onMapClick);
+    bindControls();
+
+    try {
+      app.config = await api("/config.json");
+    } catch (err) {
+      fail(err.message);
+      return;
+    }
+    if (app.config.api_key_required) showKeyField(!ui.key.value);
+    if (app.config.tiles_url) {
+      L.tileLayer(app.config.tiles_url, {
+        maxZoom: 19,
+        attribution: app.config.tiles_attribution ? escapeHtml(app.config.tiles_attribution) : "",
+      }).addTo(map);
+    }
+    await loadData();
+  }
+
+  /** The network and the vehicles; run again after the user enters an API key. */
+  async function loadData() {
+    setState("loading");
+    clearError();
+    let network, vehicles;
+    try {
+      [network, vehicles] = await Promise.all([api("/v1/network"), api("/v1/vehicles")]);
+    } catch (err) {
+      fail(err.status === 401 ? `${err.message}. Enter the key above to load the map.` : err.message);
+      return;
+    }
+    drawNetwork(network);
+    fillVehicles(vehicles.vehicles || []);
+    app.loaded = true;
+    setState("ready");
+    updateInstructions();
+    resolveReady(true);
+  }
+
+  function fail(message) {
+    window.vpcro.lastError = message;
+    showError(message);
+    setState("error");
+  }
+
+  // ---- the network ----------------------------------------------------------------------
+
+  function drawNetwork(doc) {
+    if (app.networkLayer) app.networkLayer.remove();
+    const meta = doc.metadata || {};
+    // Both directions of a two-way road share a line: a tooltip names the traffic each way.
+    const byPair = new Map();
+    for (const f of doc.features) {
+      byPair.set(`${f.properties.from}>${f.properties.to}`, f.properties.traffic);
+    }
+    app.networkLayer = L.geoJSON(doc, {
+      style: (f) => ({
+        color: TRAFFIC_COLORS[f.properties.traffic] || "#777",
+        weight: 3.5,
+        opacity: 0.85,
+        lineCap: "round",
+        className: `vpcro-network vpcro-traffic-${f.properties.traffic}`,
+      }),
+      onEachFeature: (f, layer) => {
+        const p = f.properties;
+        const back = byPair.get(`${p.to}>${p.from}`);
+        const traffic = back && back !== p.traffic
+          ? `traffic ${TRAFFIC_LABELS[p.traffic]} one way, ${TRAFFIC_LABELS[back]} the other`
+          : `traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic}${back ? " both ways" : " (one way)"}`;
+        layer.bindTooltip(
+          `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}<br>` +
+          `${(p.length_mi * 1609.344).toFixed(0)} m, ${(p.time_h * 3600).toFixed(0)} s`,
+          { sticky: true, direction: "top", opacity: 0.95 });
+      },
+    }).addTo(app.map);
+    const bounds = app.networkLayer.getBounds();
+    if (bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
+
+    describeNetwork(meta);
+    addLegend();
+  }
+
+  function isSimulated(meta) {
+    return typeof meta.traffic === "string" && /simulated/i.test(meta.traffic);
+  }
+
+  function describeNetwork(meta) {
+    ui.networkName.textContent = meta.name || "Road network";
+    if (isSimulated(meta)) {
+      ui.trafficNote.textContent =
+        "Traffic classes on this network are simulated, not measured (see About the data).";
+      ui.trafficNote.hidden = false;
+    }
+    const licence = typeof meta.licence === "string" ? meta.licence : "";
+    const licenceUrl = (licence.match(/https?:\/\/[^\s;,)]+/) || [])[0];
+    const licenceShort = licence.split(/[\s,;(]/)[0];
+    const parts = [];
+    if (meta.attribution) parts.push(escapeHtml(meta.attribution));
+    if (licenceShort) {
+      parts.push(licenceUrl
+        ? `<a href="${escapeHtml(licenceUrl)}" title="${escapeHtml(licence)}">${escapeHtml(licenceShort)}</a>`
+        : `<span title="${escapeHtml(licence)}">${escapeHtml(licenceShort)}</span>`);
+    }
+    if (isSimulated(meta)) parts.push('<span title="Traffic classes are simulated, not measured">traffic: simulated</span>');
+    if (parts.length) app.map.attributionControl.addAttribution(parts.join(" · "));
+
+    ui.about.replaceChildren();
+    const rows = [["Network", meta.name], ["Description", meta.description],
+      ["Size", meta.nodes ? `${meta.nodes} nodes, ${meta.segments} directed segments` : null],
+      ["Source", meta.source], ["Attribution", meta.attribution], ["Licence", licence],
+      ["Traffic", meta.traffic]];
+    for (const [term, value] of rows) {
+      if (value) ui.about.append(h("dt", null, term), h("dd", null, value));
+    }
+  }
+
+  function addLegend() {
+    if (app.legend) return;
+    const legend = L.control({ position: "bottomleft" });
+    legend.onAdd = () => {
+      const row = (cls, text) => h("div", { class: "row" }, h("span", { class: `line ${cls}` }), text);
+      const box = h("div", { class: "vpcro-legend", role: "group", "aria-label": "Map legend" },
+        h("h3", null, "Traffic"),
+        h("div", null, row("low", "low"), row("average", "average"), row("heavy", "heavy")),
+        h("h3", null, "Routes"),
+        h("div", null, row("r-cost", LABELS.cost), row("r-time", LABELS.time),
+          row("r-distance", LABELS.distance)));
+      L.DomEvent.disableClickPropagation(box); // a click on the legend is not a route end
+      return box;
+    };
+    legend.addTo(app.map);
+    app.legend = legend;
+  }
+
+  // ---- vehicles and state of charge -----------------------------------------------------
+
+  function fillVehicles(list) {
+    const previous = ui.vehicle.value;
+    ui.vehicle.replaceChildren();
+    app.vehicles.clear();
+    for (const v of list) {
+      app.vehicles.set(v.name, v);
+      ui.vehicle.append(h("option", { value: v.name }, `${v.name} — ${v.kind}`));
+    }
+    const wanted = [previous, DEFAULT_VEHICLE].find((name) => app.vehicles.has(name));
+    if (wanted) ui.vehicle.value = wanted;
+    ui.vehicle.disabled = list.length === 0;
+    updateVehicle();
+  }
+
+  function currentVehicle() {
+    return app.vehicles.get(ui.vehicle.value) || null;
+  }
+
+  /** The description under the menu, and the SOC input greyed out where SOC does not matter. */
+  function updateVehicle() {
+    const v = currentVehicle();
+    ui.vehicleDescription.textContent = v ? (v.description || v.kind) : "";
+    const noSoc = !v || NO_SOC_KINDS.has(v.kind);
+    ui.soc.disabled = noSoc;
+    ui.socField.classList.toggle("is-disabled", noSoc);
+    validateSoc();
+  }
+
+  /** The SOC as a fraction, or null (and the input flagged) when it is not a number in 0-100. */
+  function socFraction() {
+    const raw = ui.soc.value.trim();
+    const pct = Number(raw);
+    if (raw === "" || !Number.isFinite(pct) || pct < 0 || pct > 100) return null;
+    return pct / 100;
+  }
+
+  function validateSoc() {
+    const v = currentVehicle();
+    if (ui.soc.disabled) {
+      ui.soc.removeAttribute("aria-invalid");
+      ui.socHint.textContent = v ? `Not used by a ${v.kind} vehicle.` : "";
+      return true;
+    }
+    const ok = socFraction() !== null;
+    if (ok) ui.soc.removeAttribute("aria-invalid"); else ui.soc.setAttribute("aria-invalid", "true");
+    ui.socHint.textContent = ok ? "Battery charge at the origin." : "Enter a whole percentage, 0 to 100.";
+    return ok;
+  }
+
+  // ---- controls -------------------------------------------------------------------------
+
+  function bindControls() {
+    ui.vehicle.addEventListener("change", () => {
+      updateVehicle();
+      rerouteIfReady();
+    });
+    // Typing waits for a pause; leaving the field or the spinner arrows ("change") route at once.
+    ui.soc.addEventListener("input", () => {
+      clearTimeout(app.socTimer);
+      if (validateSoc()) app.socTimer = setTimeout(rerouteIfReady, 300);
+    });
+    ui.soc.addEventListener("change", () => {
+      clearTimeout(app.socTimer);
+      if (validateSoc()) rerouteIfReady();
+    });
+    ui.key.addEventListener("change", () => {
+      saveKey(ui.key.value.trim());
+      if (!app.loaded) loadData(); else rerouteIfReady();
+    });
+    ui.clear.addEventListener("click", clearAll);
+    document.getElementById("controls").addEventListener("submit", (e) => e.preventDefault());
+    // Highlight a strategy's route while its table row is hovered or focused.
+    for (const type of ["mouseover", "focusin"]) {
+      ui.table.tBodies[0].addEventListener(type, (e) => highlight(rowObjective(e.target)));
+    }
+    for (const type of ["mouseleave", "focusout"]) {
+      ui.table.tBodies[0].addEventListener(type, () => highlight(null));
+    }
+  }
+
+  function rowObjective(target) {
+    const row = target instanceof Element ? target.closest("tr[data-objective]") : null;
+    return row ? row.dataset.objective : null;
+  }
+
+  function highlight(objective) {
+    for (const row of ui.table.tBodies[0].rows) {
+      row.classList.toggle("is-highlighted", row.dataset.objective === objective);
+    }
+    for (const name of DRAW_ORDER) {
+      const layer = app.routeLayers[name];
+      if (!layer) continue;
+      const base = ROUTE_STYLES[name];
+      layer.setStyle({ weight: name === objective ? base.weight + 3 : base.weight,
+        opacity: objective && name !== objective ? base.opacity * 0.35 : base.opacity });
+    }
+    if (objective && app.routeLayers[objective]) app.routeLayers[objective].bringToFront();
+    else for (const name of DRAW_ORDER) if (app.routeLayers[name]) app.routeLayers[name].bringToFront();
+  }
+
+  function rerouteIfReady() {
+    if (app.points.origin && app.points.destination) route();
+  }
+
+  // ---- clicks and markers ---------------------------------------------------------------
+
+  function onMapClick(e) {
+    if (!app.loaded) return;
+    const { origin, destination } = app.points;
+    if (!origin || destination) {
+      clearAll();
+      setPoint("origin", e.latlng);
+    } else {
+      setPoint("destination", e.latlng);
+      route();
+    }
+    updateInstructions();
+  }
+
+  function pinIcon(which, pending) {
+    const letter = which === "origin" ? "A" : "B";
+    return L.divIcon({
+      className: `vpcro-pin vpcro-pin-${letter.toLowerCase()}${pending ? " is-pending" : ""}`,
+      html: letter,
+      iconSize: [26, 26],
+      iconAnchor: [13, 13],
+    });
+  }
+
+  function setPoint(which, latlng) {
+    const old = app.points[which];
+    if (old) old.marker.remove();
+    const marker = L.marker(latlng, {
+      icon: pinIcon(which, true),
+      interactive: false, // clicks on a pin still reach the map
+      keyboard: false,
+      title: which,
+      alt: which === "origin" ? "Origin A" : "Destination B",
+    }).addTo(app.map);
+    app.points[which] = { latlng, marker };
+  }
+
+  function updateInstructions() {
+    const { origin, destination } = app.points;
+    const pin = (letter) => h("b", { class: `pin-inline pin-${letter.toLowerCase()}` }, letter);
+    if (!origin) ui.instructions.replaceChildren("Click the map to set the origin ", pin("A"), ".");
+    else if (!destination) ui.instructions.replaceChildren("Now click the destination ", pin("B"), ".");
+    else ui.instructions.replaceChildren("Click again to start over with a new origin.");
+  }
+
+  function clearRoutes() {
+    for (const layer of Object.values(app.routeLayers)) layer.remove();
+    for (const layer of app.snapLayers) layer.remove();
+    app.routeLayers = {};
+    app.snapLayers = [];
+    ui.map.classList.remove("has-routes");
+    ui.result.hidden = true;
+    ui.table.tBodies[0].replaceChildren();
+    ui.notes.replaceChildren();
+  }
+
+  function clearAll() {
+    app.requestSeq += 1; // an answer still on its way is no longer wanted
+    for (const which of ["origin", "destination"]) {
+      if (app.points[which]) app.points[which].marker.remove();
+      app.points[which] = null;
+    }
+    clearRoutes();
+    clearError();
+    window.vpcro.lastResponse = null;
+    if (app.loaded) setState("ready");
+    updateInstructions();
+  }
+
+  // ---- routing --------------------------------------------------------------------------
+
+  async function route() {
+    const { origin, destination } = app.points;
+    const vehicle = currentVehicle();
+    if (!origin || !destination || !vehicle) return;
+    const soc = ui.soc.disabled ? (socFraction() ?? 0.9) : socFraction();
+    if (soc === null) {
+      validateSoc();
+      ui.soc.focus();
+      return;
+    }
+    const seq = ++app.requestSeq;
+    const body = {
+      origin: [round6(origin.latlng.lng), round6(origin.latlng.lat)],
+      destination: [round6(destination.latlng.lng), round6(destination.latlng.lat)],
+      vehicle: vehicle.name,
+      soc,
+    };
+    setState("routing");
+    clearError();
+    ui.result.setAttribute("aria-busy", "true");
+    let answer;
+    try {
+      answer = await api("/v1/route", body);
+    } catch (err) {
+      if (seq !== app.requestSeq) return;
+      clearRoutes();
+      window.vpcro.lastResponse = null;
+      fail(err.message);
+      return;
+    } finally {
+      ui.result.removeAttribute("aria-busy");
+    }
+    if (seq !== app.requestSeq) return; // superseded by a newer click or setting
+    window.vpcro.lastResponse = answer;
+    clearRoutes();
+    drawRoutes(answer);
+    renderResults(answer);
+    setState("routed");
+  }
+
+  // Six decimals of a degree is about 0.1 m: plenty for snapping, and a tidy request body.
+  function round6(x) {
+    return Math.round(x * 1e6) / 1e6;
+  }
+
+  function drawRoutes(answer) {
+    for (const name of DRAW_ORDER) {
+      const feature = answer.routes[name];
+      if (!feature) continue;
+      const latlngs = feature.geometry.coordinates.map(([lon, lat]) => [lat, lon]);
+      app.routeLayers[name] = L.polyline(latlngs, {
+        ...ROUTE_STYLES[name],
+        pane: "routes",
+        interactive: false,
+        lineCap: "round",
+        lineJoin: "round",
+        className: `vpcro-route vpcro-route-${name}`,
+      }).addTo(app.map);
+    }
+    ui.map.classList.add("has-routes");
+    // The pins move to the nodes the service snapped to; a faint line shows how far they moved.
+    for (const which of ["origin", "destination"]) {
+      const snap = answer[which];
+      const point = app.points[which];
+      const node = L.latLng(snap.lat, snap.lon);
+      if (snap.snapped_m > 1) {
+        app.snapLayers.push(L.polyline([point.latlng, node], {
+          color: "#1d2430", weight: 1.5, opacity: 0.6, dashArray: "2 4", interactive: false,
+          className: "vpcro-snap", pane: "routes",
+        }).addTo(app.map));
+      }
+      point.marker.setLatLng(node);
+      point.marker.setIcon(pinIcon(which, false));
+    }
+  }
+
+  function formatMetres(m) {
+    return m === null || m === undefined ? "node given" : `snapped ${Math.round(m)} m`;
+  }
+
+  function renderResults(answer) {
+    const { origin, destination, vehicle } = answer;
+    ui.snaps.replaceChildren(
+      h("b", { class: "pin-inline pin-a" }, "A"), ` node ${origin.node}, ${formatMetres(origin.snapped_m)}  `,
+      h("b", { class: "pin-inline pin-b" }, "B"), ` node ${destination.node}, ${formatMetres(destination.snapped_m)}`);
+    const socText = NO_SOC_KINDS.has(vehicle.kind) ? "" : ` from ${Math.round(answer.soc * 100)}% SOC`;
+    ui.caption.textContent = `${vehicle.name} (${vehicle.kind})${socText}`;
+
+    const tbody = ui.table.tBodies[0];
+    tbody.replaceChildren();
+    for (const name of OBJECTIVES) {
+      const feature = answer.routes[name];
+      if (feature) tbody.append(resultRow(name, feature.properties, answer));
+    }
+    ui.notes.replaceChildren(...OBJECTIVES.filter((n) => answer.routes[n])
+      .map((n) => routeNote(n, answer.routes[n].properties, answer)));
+    const p = answer.prices;
+    ui.prices.textContent = `Prices: electricity $${p.electricity_usd_per_kwh}/kWh, ` +
+      `gasoline $${p.gasoline_usd_per_gal}/gal.`;
+    ui.result.hidden = false;
+  }
+
+  function numberCell(field, value, text) {
+    return h("td", { class: "num", dataset: { field, value: String(value) } }, text);
+  }
+
+  function resultRow(name, p, answer) {
+    const saving = answer.savings && answer.savings[name];
+    const traffic = p.distance_by_traffic_mi || {};
+    const total = Object.values(traffic).reduce((a, b) => a + b, 0);
+    const mixText = ["low", "average", "heavy"]
+      .map((k) => `${k} ${(traffic[k] || 0).toFixed(2)} mi`).join(", ");
+    const mix = h("span", { class: "mix", role: "img", "aria-label": `Traffic: ${mixText}`, title: mixText },
+      ["low", "average", "heavy"].map((k) => {
+        const seg = h("span", { class: k });
+        seg.style.width = total > 0 ? `${(100 * (traffic[k] || 0) / total).toFixed(2)}%` : "0";
+        return seg;
+      }));
+    const head = h("th", { scope: "row" },
+      h("span", { class: `swatch swatch-${name}`, "aria-hidden": "true" }),
+      LABELS[name] || p.strategy,
+      p.feasible ? null : h("span", { class: "badge badge-infeasible", title: p.message || "" }, "infeasible"),
+      mix);
+    const savingCell = saving
+      ? h("td", { class: "num", dataset: { field: "saving_usd", value: String(saving.saving_usd),
+        pct: String(saving.saving_pct) } },
+      `$${saving.saving_usd.toFixed(4)}`, h("span", { class: "saving-pct" }, `${saving.saving_pct.toFixed(1)}%`))
+      : h("td", { class: "num", title: "The least-cost route is the reference" }, "—");
+    return h("tr", { dataset: { objective: name, feasible: String(p.feasible) }, tabindex: "0",
+      class: p.feasible ? null : "is-infeasible" },
+    head,
+    numberCell("distance_mi", p.distance_mi, p.distance_mi.toFixed(2)),
+    numberCell("time_h", p.time_h, (p.time_h * 60).toFixed(1)),
+    numberCell("cost_usd", p.cost_usd, p.cost_usd.toFixed(4)),
+    numberCell("electricity_kwh", p.electricity_kwh, p.electricity_kwh.toFixed(3)),
+    numberCell("gasoline_gal", p.gasoline_gal, p.gasoline_gal.toFixed(4)),
+    savingCell);
+  }
+
+  function sameRoute(a, b) {
+    return a.nodes.length === b.nodes.length && a.nodes.every((n, i) => n === b.nodes[i]);
+  }
+
+  /** One line per route: its miles per traffic class, and what to know before driving it. */
+  function routeNote(name, p, answer) {
+    const traffic = p.distance_by_traffic_mi || {};
+    const parts = [h("b", null, LABELS[name]), ": "];
+    ["low", "average", "heavy"].forEach((k, i) => {
+      if (i) parts.push(" · ");
+      parts.push(h("span", { class: `t-${k}` }, `${k} ${(traffic[k] || 0).toFixed(2)}`));
+    });
+    parts.push(" mi");
+    const cost = answer.routes.cost && answer.routes.cost.properties;
+    if (name !== "cost" && cost && sameRoute(p, cost)) parts.push(" — same roads as the least-cost route");
+    if (p.switch_to_gasoline_mi !== null && p.switch_to_gasoline_mi !== undefined) {
+      const target = answer.vehicle.target_soc;
+      parts.push(`. Switches to gasoline after ${p.switch_to_gasoline_mi.toFixed(2)} mi` +
+        (typeof target === "number" ? ` (battery at its ${Math.round(target * 100)}% target)` : ""));
+    }
+    if (!p.feasible) parts.push(". Not feasible: ", p.message || "not enough charge");
+    return h("li", { class: `note-${name}${p.feasible ? "" : " is-warning"}` }, parts);
+  }
+
+  // Scripts are deferred, so the DOM is parsed by now.
+  init().catch((err) => fail(`The page failed to start: ${err && err.message ? err.message : err}`));
+})();

@@ -1,0 +1,131 @@
+"""The routing service as a user runs it: ``vpcro serve`` in its own process, over real HTTP."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("uvicorn")
+from servers import free_port, serving  # noqa: E402
+from test_service_api import BAD, assert_error_doc, body, far_pair  # noqa: E402
+
+import vpcro  # noqa: E402
+
+CITY = vpcro.load_network()
+
+
+@pytest.fixture(scope="module")
+def server():
+    with serving("--workers", "2") as s:
+        yield s
+
+
+def test_route_over_http_equals_the_library(server):
+    status, doc = server.call("POST", "/v1/route", body())
+    assert status == 200, doc
+    o, d = far_pair(CITY)
+    expected = vpcro.compare(CITY, o, d, "PHEV20", 0.4)
+    for name, route in expected.routes.items():
+        assert doc["routes"][name]["properties"]["cost_usd"] == route.cost_usd
+        assert doc["routes"][name]["properties"]["nodes"] == route.nodes
+
+
+def _http_args(kwargs: dict) -> dict:
+    if "json" in kwargs:
+        return {"raw": json.dumps(kwargs["json"]).encode()}
+    return {"raw": kwargs["content"], "headers": kwargs.get("headers")}
+
+
+@pytest.mark.parametrize("case", BAD)
+def test_every_bad_request_class_over_http(server, case):
+    kwargs, status, code = BAD[case]
+    got, doc = server.call("POST", "/v1/route", **_http_args(kwargs))
+    assert_error_doc(got, doc, status, code)
+
+
+def test_batch_limits_over_http(server):
+    got, doc = server.call("POST", "/v1/batch", {"items": [body()] * 101})
+    assert_error_doc(got, doc, 422, "invalid_request")
+    got, doc = server.call("POST", "/v1/batch", {"items": [body(), body(vehicle="x")]})
+    assert got == 200 and [r["ok"] for r in doc["results"]] == [True, False]
+
+
+def test_the_default_address_is_loopback_only(server):
+    port = int(server.url.rsplit(":", 1)[1])
+    table = Path("/proc/net/tcp")
+    if not table.exists():
+        pytest.skip("no /proc/net/tcp on this system")
+    listening = [line.split()[1] for line in table.read_text().splitlines()[1:]
+                 if line.split()[3] == "0A"]  # state LISTEN
+    mine = [addr for addr in listening if int(addr.split(":")[1], 16) == port]
+    assert mine == ["0100007F:%04X" % port]  # 127.0.0.1, little-endian
+
+
+def test_api_key_over_http():
+    with serving(env={"VPCRO_API_KEY": "k-123"}) as s:
+        got, doc = s.call("GET", "/v1/vehicles")
+        assert_error_doc(got, doc, 401, "unauthorized")
+        assert s.call("GET", "/v1/vehicles", headers={"X-API-Key": "k-124"})[0] == 401
+        assert s.call("GET", "/v1/vehicles", headers={"X-API-Key": "k-123"})[0] == 200
+        assert s.call("GET", "/healthz")[0] == 200
+
+
+def _serve(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "vpcro", "serve", *args], capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_serve_refuses_a_bad_network_in_one_line(tmp_path):
+    bad = tmp_path / "bad.geojson"
+    bad.write_text("{ not json")
+    proc = _serve(str(bad), "--port", str(free_port()))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "bad.geojson" in proc.stderr and "not valid JSON" in proc.stderr
+
+
+def test_serve_refuses_a_port_in_use():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        proc = _serve("--port", str(taken.getsockname()[1]))
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "address already in use" in proc.stderr
+
+
+def test_serve_typo_in_an_option():
+    proc = _serve("--wrokers", "2")
+    assert proc.returncode == 2 and "--wrokers" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_fuzzed_over_http(server):
+    """The same fuzzing as test_service_fuzz, fewer examples, through uvicorn's HTTP parser."""
+    schemathesis = pytest.importorskip("schemathesis")
+    from hypothesis import HealthCheck, given, settings
+    from schemathesis import GenerationMode
+    from schemathesis.specs.openapi.checks import positive_data_acceptance
+
+    schema = schemathesis.openapi.from_url(server.url + "/openapi.json")
+    calls = 0
+    for result in schema.get_all_operations():
+        operation = result.ok()
+        # A GET with no parameters has no invalid form to send.
+        modes = ([GenerationMode.POSITIVE, GenerationMode.NEGATIVE]
+                 if operation.method.upper() == "POST" else [GenerationMode.POSITIVE])
+        for mode in modes:
+            @settings(max_examples=8, deadline=None, derandomize=True, database=None,
+                      suppress_health_check=list(HealthCheck))
+            @given(case=operation.as_strategy(generation_mode=mode))
+            def check(case):
+                nonlocal calls
+                response = case.call(base_url=server.url)
+                calls += 1
+                case.validate_response(response, excluded_checks=[positive_data_acceptance])
+                assert response.status_code < 500
+
+            check()
+    assert calls >= 30
