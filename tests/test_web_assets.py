@@ -1,0 +1,37 @@
+"""The front-end libraries the package serves are exactly the npm packages the lock file pins."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+spec = importlib.util.spec_from_file_location("vendor_web_assets",
+                                              ROOT / "scripts" / "vendor_web_assets.py")
+vendor = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(vendor)
+
+
+def test_every_vendored_file_is_packaged_with_its_licence():
+    files = vendor.planned()
+    assert all(dest.exists() for dest in files), [d for d in files if not d.exists()]
+    for folder in ("leaflet", "swagger-ui"):
+        assert (vendor.VENDOR / folder / "LICENSE").exists()
+    recorded = json.loads((vendor.VENDOR / "PROVENANCE.json").read_text())
+    lock = json.loads((ROOT / "package-lock.json").read_text())
+    for package, entry in recorded.items():
+        assert entry["version"] == lock["packages"][f"node_modules/{package}"]["version"]
+        assert entry["integrity"] == lock["packages"][f"node_modules/{package}"]["integrity"]
+        assert entry["license"]
+
+
+def test_vendored_files_equal_the_installed_npm_packages():
+    if not (ROOT / "node_modules" / "leaflet").exists():
+        if os.environ.get("VPCRO_REQUIRE_BROWSER"):
+            pytest.fail("node_modules is missing: run `npm ci` (CI does)")
+        pytest.skip("npm packages not installed (npm ci)")
+    assert vendor.check() == []
