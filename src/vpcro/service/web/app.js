@@ -295,12 +295,15 @@
     const legend = L.control({ position: "bottomleft" });
     legend.onAdd = () => {
       const row = (cls, text) => h("div", { class: "row" }, h("span", { class: `line ${cls}` }), text);
-      const box = h("div", { class: "vpcro-legend", role: "group", "aria-label": "Map legend" },
-        h("h3", null, "Traffic"),
-        h("div", null, row("low", "low"), row("average", "average"), row("heavy", "heavy")),
-        h("h3", null, "Routes"),
-        h("div", null, row("r-cost", LABELS.cost), row("r-time", LABELS.time),
-          row("r-distance", LABELS.distance)));
+      // Folded away on a narrow screen, where it would cover much of the map.
+      const box = h("details", { class: "vpcro-legend",
+        open: !window.matchMedia("(max-width: 800px)").matches },
+      h("summary", null, "Legend"),
+      h("h3", null, "Traffic"),
+      h("div", null, row("low", "low"), row("average", "average"), row("heavy", "heavy")),
+      h("h3", null, "Routes"),
+      h("div", null, row("r-cost", LABELS.cost), row("r-time", LABELS.time),
+        row("r-distance", LABELS.distance)));
       L.DomEvent.disableClickPropagation(box); // a click on the legend is not a route end
       return box;
     };
@@ -569,8 +572,10 @@
   function renderResults(answer) {
     const { origin, destination, vehicle } = answer;
     ui.snaps.replaceChildren(
-      h("b", { class: "pin-inline pin-a" }, "A"), ` node ${origin.node}, ${formatMetres(origin.snapped_m)}  `,
-      h("b", { class: "pin-inline pin-b" }, "B"), ` node ${destination.node}, ${formatMetres(destination.snapped_m)}`);
+      h("span", null, h("b", { class: "pin-inline pin-a" }, "A"),
+        ` node ${origin.node}, ${formatMetres(origin.snapped_m)}`),
+      h("span", null, h("b", { class: "pin-inline pin-b" }, "B"),
+        ` node ${destination.node}, ${formatMetres(destination.snapped_m)}`));
     const socText = NO_SOC_KINDS.has(vehicle.kind) ? "" : ` from ${Math.round(answer.soc * 100)}% SOC`;
     ui.caption.textContent = `${vehicle.name} (${vehicle.kind})${socText}`;
 

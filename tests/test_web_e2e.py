@@ -1,0 +1,275 @@
+"""End to end: the web map in a real (headless) Chromium against a real ``vpcro serve`` process.
+
+Skipped when Playwright or /usr/bin/chromium is missing, unless ``VPCRO_REQUIRE_BROWSER=1``
+(as in CI), which turns the skip into a failure.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+import vpcro
+from vpcro.network import shipped_network_path
+from vpcro.search import TreeCache
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-quic", "--no-first-run", "--disable-component-update",
+                 "--disable-sync"]
+SCREENSHOT = Path("/tmp/vpcro-web.png")
+VEHICLE, SOC = "PHEV20", 0.4
+
+
+def _missing() -> str | None:
+    for module in ("playwright", "fastapi", "uvicorn"):
+        if importlib.util.find_spec(module) is None:
+            return f"the {module} package is not installed"
+    if not os.access(CHROMIUM, os.X_OK):
+        return f"{CHROMIUM} is missing"
+    return None
+
+
+_REASON = _missing()
+if _REASON:
+    if os.environ.get("VPCRO_REQUIRE_BROWSER") == "1":
+        pytest.fail(f"VPCRO_REQUIRE_BROWSER=1 but {_REASON}", pytrace=False)
+    pytest.skip(f"browser test needs Playwright and Chromium: {_REASON}", allow_module_level=True)
+
+from playwright.sync_api import sync_playwright  # noqa: E402
+from servers import serving  # noqa: E402
+
+# ---- the server --------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def api():
+    """A ``vpcro serve`` on the shipped network (its ``Server``)."""
+    with serving() as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def server(api) -> str:
+    """The server's origin, ``http://127.0.0.1:PORT``."""
+    return api.url
+
+
+# ---- the route to click --------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def candidates() -> list[dict]:
+    """Node pairs of the shipped network, farthest apart first, whose three routes all differ
+    for PHEV20 at SOC 0.4; each node at least 25 m from any other, so a click on its pixel
+    snaps to it."""
+    net = vpcro.load_network(shipped_network_path("helsinki"))
+    ids = net.node_ids
+    kx = math.cos(math.radians(float(net.lat.mean())))
+    xs, ys = [float(x) * kx * 111_320 for x in net.lon], [float(y) * 111_320 for y in net.lat]
+    n = net.n_nodes
+    lonely = [i for i in range(n)
+              if min(math.hypot(xs[i] - xs[j], ys[i] - ys[j]) for j in range(n) if j != i) > 25]
+    pairs = sorted(((math.hypot(xs[i] - xs[j], ys[i] - ys[j]), i, j)
+                    for i in lonely for j in lonely if i != j), reverse=True)
+    cache, found = TreeCache(1024), []
+    for _, i, j in pairs[:600]:
+        routes = vpcro.compare(net, ids[i], ids[j], VEHICLE, SOC, tree_fn=cache).routes
+        if len({tuple(r.nodes) for r in routes.values()}) == 3:
+            found.append({"origin": {"node": ids[i], "lat": float(net.lat[i]),
+                                     "lon": float(net.lon[i])},
+                          "destination": {"node": ids[j], "lat": float(net.lat[j]),
+                                          "lon": float(net.lon[j])}})
+            if len(found) >= 20:
+                break
+    assert found, "no node pair of the shipped network has three different routes"
+    return found
+
+
+# ---- the browser ---------------------------------------------------------------------------
+
+@dataclass
+class Record:
+    """What a page did that a test checks afterwards."""
+
+    requests: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)
+    console_errors: list[str] = field(default_factory=list)
+    page_errors: list[str] = field(default_factory=list)
+
+    def check_clean(self, origin: str, allowed_statuses: tuple[int, ...] = ()) -> None:
+        """No request left the server, none failed, and nothing went wrong on the console
+        (beyond Chromium's "Failed to load resource" line for an expected 4xx answer)."""
+        foreign = [u for u in self.requests if not u.startswith(origin + "/")]
+        assert not foreign, f"requests outside {origin}: {foreign}"
+        assert not self.failed, f"failed requests: {self.failed}"
+        assert not self.page_errors, f"uncaught errors: {self.page_errors}"
+        expected = tuple(f"status of {s} " for s in allowed_statuses)
+        unexpected = [m for m in self.console_errors
+                      if not (expected and "Failed to load resource" in m
+                              and any(e in m for e in expected))]
+        assert not unexpected, f"console errors: {unexpected}"
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+@pytest.fixture
+def page(browser, server):
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    p = context.new_page()
+    p.set_default_timeout(10_000)
+    record = Record()
+    p.on("request", lambda r: record.requests.append(r.url))
+    p.on("requestfailed", lambda r: record.failed.append(f"{r.url}: {r.failure}"))
+    p.on("console", lambda m: record.console_errors.append(m.text) if m.type == "error" else None)
+    p.on("pageerror", lambda e: record.page_errors.append(str(e)))
+    p.record = record
+    p.goto(server + "/")
+    _wait_for(p, "() => document.body.dataset.state === 'ready'")
+    p.evaluate("window.vpcro.ready")
+    try:
+        yield p
+    finally:
+        context.close()
+
+
+def _wait_for(page, predicate: str, arg=None, timeout: float = 10.0) -> None:
+    """Wait until the JS function ``predicate(arg)`` is truthy. (``page.wait_for_function``
+    re-evaluates its predicate with eval(), which the page's CSP rightly forbids.)"""
+    deadline = time.monotonic() + timeout
+    while not page.evaluate(predicate, arg):
+        if time.monotonic() > deadline:
+            state = page.evaluate("document.body.dataset.state")
+            error = page.evaluate("document.getElementById('error').textContent")
+            pytest.fail(f"timed out waiting for {predicate} (state {state!r}, error {error!r})")
+        page.wait_for_timeout(25)
+
+
+def _screen_points(page, pair: dict) -> list[float] | None:
+    """Page pixels of the pair's nodes, or None when a map control covers either one."""
+    return page.evaluate(
+        """([a, b]) => {
+            const map = window.vpcro.map, box = map.getContainer().getBoundingClientRect();
+            const out = [];
+            for (const p of [a, b]) {
+                const c = map.latLngToContainerPoint([p.lat, p.lon]);
+                const x = box.left + c.x, y = box.top + c.y;
+                const hit = document.elementFromPoint(x, y);
+                if (!hit || hit.closest('.leaflet-control') || !map.getContainer().contains(hit)
+                    || c.x < 5 || c.y < 5 || c.x > box.width - 5 || c.y > box.height - 5) return null;
+                out.push(x, y);
+            }
+            return out;
+        }""", [pair["origin"], pair["destination"]])
+
+
+def _wait_routed(page, vehicle: str, soc: float) -> dict:
+    _wait_for(page, """([vehicle, soc]) => document.body.dataset.state === 'routed'
+        && window.vpcro.lastResponse && window.vpcro.lastResponse.vehicle.name === vehicle
+        && Math.abs(window.vpcro.lastResponse.soc - soc) < 1e-12""", [vehicle, soc])
+    return page.evaluate("window.vpcro.lastResponse")
+
+
+# ---- the tests -----------------------------------------------------------------------------
+
+def test_click_two_points_compares_the_three_routes(page, api, server, candidates):
+    pair, points = next(((c, pts) for c in candidates
+                         if (pts := _screen_points(page, c)) is not None), (None, None))
+    assert pair, "every candidate node is covered by a map control"
+    assert page.is_disabled("#soc"), "SOC is greyed out for the default conventional vehicle"
+    assert page.input_value("#vehicle") == "CV"
+
+    page.mouse.click(points[0], points[1])
+    page.mouse.click(points[2], points[3])
+    _wait_routed(page, "CV", 0.9)
+    # Changing the vehicle, then the SOC, routes again without another click.
+    page.select_option("#vehicle", VEHICLE)
+    assert page.is_enabled("#soc")
+    _wait_routed(page, VEHICLE, 0.9)
+    page.fill("#soc", str(round(SOC * 100)))
+    answer = _wait_routed(page, VEHICLE, SOC)
+
+    assert answer["origin"]["node"] == pair["origin"]["node"]
+    assert answer["destination"]["node"] == pair["destination"]["node"]
+    assert answer["origin"]["snapped_m"] < 10 and answer["destination"]["snapped_m"] < 10
+    for objective in ("distance", "time", "cost"):
+        assert page.locator(f"path.vpcro-route.vpcro-route-{objective}").count() == 1
+    assert page.locator("path.vpcro-route").count() == 3
+    rows = page.locator("#results tbody tr")
+    assert rows.count() == 3
+    assert sorted(rows.evaluate_all("rs => rs.map(r => r.dataset.objective)")) == [
+        "cost", "distance", "time"]
+    assert page.locator("#error").is_hidden()
+    assert "snapped" in page.inner_text("#snaps")
+
+    # The page shows what the API answers for the same query.
+    status, direct = api.call("POST", "/v1/route", {"origin": answer["origin"]["node"],
+                                                    "destination": answer["destination"]["node"],
+                                                    "vehicle": VEHICLE, "soc": SOC})
+    assert status == 200, direct
+    for objective, feature in direct["routes"].items():
+        cell = page.locator(f'#results tr[data-objective="{objective}"] td[data-field="cost_usd"]')
+        want = feature["properties"]["cost_usd"]
+        assert float(cell.get_attribute("data-value")) == pytest.approx(want, rel=1e-9, abs=0)
+        assert cell.inner_text().strip() == f"{want:.4f}"
+    best = direct["routes"]["cost"]["properties"]["cost_usd"]
+    assert best <= min(f["properties"]["cost_usd"] for f in direct["routes"].values())
+    saving = page.locator('#results tr[data-objective="time"] td[data-field="saving_usd"]')
+    assert float(saving.get_attribute("data-value")) == pytest.approx(
+        direct["savings"]["time"]["saving_usd"], rel=1e-9, abs=1e-15)
+
+    attribution = page.inner_text(".leaflet-control-attribution")
+    assert "OpenStreetMap" in attribution and "traffic: simulated" in attribution
+    assert page.title() == "vpcro — least-cost routes"
+    page.screenshot(path=str(SCREENSHOT))
+    page.record.check_clean(server)
+
+
+def test_errors_show_the_api_detail_and_clear(page, server, candidates):
+    near = candidates[0]["origin"]
+    # As Leaflet reports a click; returns nothing, as serialising the map back would be slow.
+    fire = "([lat, lon]) => { window.vpcro.map.fire('click', {latlng: L.latLng(lat, lon)}); }"
+    # A destination far off the network: 422 too_far.
+    page.evaluate(fire, [near["lat"], near["lon"]])
+    page.evaluate(fire, [0.0, 0.0])
+    _wait_for(page, "() => document.body.dataset.state === 'error'")
+    error = page.locator("#error")
+    assert error.is_visible()
+    assert "m from the nearest node" in error.inner_text()
+    assert page.locator("path.vpcro-route").count() == 0
+
+    # A battery electric vehicle at its target SOC cannot drive anywhere: 422 infeasible.
+    page.select_option("#vehicle", "BEV100")
+    page.fill("#soc", "30")
+    far = candidates[0]["destination"]
+    page.evaluate(fire, [near["lat"], near["lon"]])  # a third click starts over
+    page.evaluate(fire, [far["lat"], far["lon"]])
+    _wait_for(page, "() => document.body.dataset.state === 'error' && "
+                    "document.getElementById('error').textContent.includes('feasible')")
+    assert "not feasible without charging" in error.inner_text()
+
+    page.click("#clear")
+    assert page.evaluate("document.body.dataset.state") == "ready"
+    assert error.is_hidden()
+    assert page.locator(".vpcro-pin").count() == 0
+    page.record.check_clean(server, allowed_statuses=(422,))
+
+
+def test_api_error_body_is_what_the_page_shows(api):
+    # The page shows `detail` verbatim: make sure the server still answers with one.
+    status, body = api.call("POST", "/v1/route", {"origin": [0, 0], "destination": [0, 0],
+                                                  "vehicle": "CV"})
+    assert status == 422 and body["error"] == "too_far"
+    assert "m from the nearest node" in body["detail"]
