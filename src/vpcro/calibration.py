@@ -1,0 +1,452 @@
+"""A vehicle's own conversion factors, measured from an OBD-II driving log.
+
+The model (``docs/model.md``) gives a vehicle one conversion factor per traffic class, and each
+class is a drive cycle: low = HWFET, average = UDDS, heavy = NYCC. Calibration measures those
+factors on the road:
+
+1. **Windows.** The log is cut into windows of ``WINDOW_MI`` (1 mile) of driving. Distance, not
+   time, because a factor is miles per unit of energy: every mile then weighs the same, and a
+   mile holds enough of any of the cycles to tell them apart (UDDS stops 2.3 times a mile, so
+   a shorter window often holds no stop at all; NYCC's 15 stops a mile are a few minutes).
+   Windows never span a gap in the log (``obd_log.MAX_STEP_S``); the last window of each
+   gap-free stretch takes its remainder, so windows are 0.5 to 1.5 miles, and a stretch shorter
+   than half a window is left out.
+2. **Classes.** Each window is placed on a *traffic index* from 0 (HWFET) through 1 (UDDS) to 2
+   (NYCC) by three statistics, each interpolated linearly between the three cycles' values
+   (``CYCLES``) and clipped to [0, 2]: average speed (on a log scale), stops per mile (on a
+   log(1 + x) scale) and idle share. The index is their weighted mean, speed counting twice
+   (it is what defines a class's travel time in the model; stops and idle tell congestion
+   from a slow free-flowing road). Index < 0.5: low, < 1.5: average, else heavy; with speed
+   alone those cuts fall at the geometric means of the cycles' speeds, 30.7 and 11.7 mph.
+3. **Factors.** Per class, the factor is the class's miles over the energy its windows used:
+   gallons for mi/gal, net kWh out of the battery for mi/kWh (regenerative braking gives
+   energy back, so it counts against the energy used). A conventional car and a hybrid give
+   mi/gal (a hybrid's battery is charge sustaining), a battery electric car mi/kWh. A plug-in
+   hybrid's windows are sorted by the battery's share of the energy they used,
+   ``kWh / (|kWh| + fuel gal * 33.7 kWh/gal)``: at least ``CD_MIN_SHARE`` (0.9) is charge
+   depleting and gives mi/kWh; within ``CS_MAX_SHARE`` (0.1) of zero, with fuel burned, is
+   charge sustaining and gives mi/gal; in between (blended operation) the window is left out
+   and counted.
+4. **Too little data.** A class with less than ``MIN_CLASS_MI`` (2 miles) of windows keeps the
+   base vehicle's factor, and the result says so and why.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ._errors import VpcroError
+from .obd_log import (
+    BATTERY_CURRENT,
+    BATTERY_POWER,
+    BATTERY_VOLTAGE,
+    FUEL_RATE,
+    LITRES_PER_GALLON,
+    MAF,
+    MAX_STEP_S,
+    DriveLog,
+)
+from .traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
+from .vehicles import (
+    BATTERY_ELECTRIC,
+    CONVENTIONAL,
+    HYBRID,
+    PLUG_IN_HYBRID,
+    Vehicle,
+    vehicle_from_dict,
+)
+
+WINDOW_MI = 1.0
+MIN_CLASS_MI = 2.0
+#: Below this speed (km/h) the car is stopped: OBD-II reports whole km/h, so this is a 0.
+STOP_KPH = 1.0
+#: Energy content of gasoline, kWh per US gallon (EPA's MPGe convention, 33.705).
+GASOLINE_KWH_PER_GAL = 33.705
+CD_MIN_SHARE = 0.9
+CS_MAX_SHARE = 0.1
+#: Weights of average speed, stops per mile and idle share in the traffic index.
+INDEX_WEIGHTS = (2.0, 1.0, 1.0)
+#: Index cut points between low and average, and average and heavy.
+INDEX_CUTS = (0.5, 1.5)
+
+MI_PER_GAL = "mi_per_gal"
+MI_PER_KWH = "mi_per_kwh"
+_UNITS = {MI_PER_GAL: ("mi/gal", "gal"), MI_PER_KWH: ("mi/kWh", "kWh")}
+
+
+@dataclass(frozen=True)
+class CycleStats:
+    """Published statistics of a drive cycle."""
+
+    name: str
+    duration_s: float
+    distance_mi: float
+    average_mph: float
+    stops: int
+    idle_s: float
+
+    @property
+    def stops_per_mi(self) -> float:
+        return self.stops / self.distance_mi
+
+    @property
+    def idle_share(self) -> float:
+        return self.idle_s / self.duration_s
+
+
+#: The drive cycles that define the traffic classes, in class order (low, average, heavy).
+#: Duration and distance: EPA, "Dynamometer Drive Schedules" (HWFET 765 s, 10.26 mi; UDDS
+#: 1369 s, 7.45 mi; NYCC 598 s, 1.18 mi), from the speed-time traces of 40 CFR 86 App. I (UDDS),
+#: 40 CFR 600 App. I (HWFET) and EPA's NYCC schedule. Average speed: Table 5 of Qiao and
+#: Karabasoglu (the model's class speeds; EPA gives 48.3, 19.59 and 7.1 mph). Stops (changes
+#: from moving to 0 mph) and idle (1-s samples at 0 mph) are counted on those traces: HWFET
+#: stops once, at its end.
+CYCLES: tuple[CycleStats, ...] = (
+    CycleStats("HWFET", 765.0, 10.26, float(SPEED_MPH[0]), 1, 6.0),
+    CycleStats("UDDS", 1369.0, 7.45, float(SPEED_MPH[1]), 17, 259.0),
+    CycleStats("NYCC", 598.0, 1.18, float(SPEED_MPH[2]), 18, 210.0),
+)
+assert tuple(c.name for c in CYCLES) == DRIVE_CYCLES
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Per-window totals of a log, as arrays (one entry per window, in driving order)."""
+
+    miles: np.ndarray
+    seconds: np.ndarray
+    fuel_gal: np.ndarray | None
+    battery_kwh: np.ndarray | None
+    stops: np.ndarray
+    idle_s: np.ndarray
+    dropped_mi: float  # in gap-free stretches shorter than half a window
+
+    @property
+    def average_mph(self) -> np.ndarray:
+        return self.miles / (self.seconds / 3600.0)
+
+    @property
+    def stops_per_mi(self) -> np.ndarray:
+        return self.stops / self.miles
+
+    @property
+    def idle_share(self) -> np.ndarray:
+        return self.idle_s / self.seconds
+
+    def traffic_index(self) -> np.ndarray:
+        """Each window's traffic index (0 = HWFET, 1 = UDDS, 2 = NYCC)."""
+        return traffic_index(self.average_mph, self.stops_per_mi, self.idle_share)
+
+    def classes(self) -> np.ndarray:
+        """Each window's traffic class code (``traffic.CLASSES`` order)."""
+        return classify(self.traffic_index())
+
+
+def traffic_index(average_mph: np.ndarray, stops_per_mi: np.ndarray,
+                  idle_share: np.ndarray) -> np.ndarray:
+    """The traffic index of windows with these statistics: 0 at HWFET, 1 at UDDS, 2 at NYCC."""
+    # np.interp wants increasing x: list the cycles from NYCC (2) to HWFET (0) for speed.
+    rev = CYCLES[::-1]
+    speed = np.interp(np.log(np.maximum(average_mph, 1e-9)),
+                      np.log([c.average_mph for c in rev]), [2.0, 1.0, 0.0])
+    stops = np.interp(np.log1p(stops_per_mi), np.log1p([c.stops_per_mi for c in CYCLES]),
+                      [0.0, 1.0, 2.0])
+    idle = np.interp(idle_share, [c.idle_share for c in CYCLES], [0.0, 1.0, 2.0])
+    w = INDEX_WEIGHTS
+    return (w[0] * speed + w[1] * stops + w[2] * idle) / sum(w)
+
+
+def classify(index: np.ndarray) -> np.ndarray:
+    """Traffic class codes for traffic indices (cuts ``INDEX_CUTS``)."""
+    return np.searchsorted(np.asarray(INDEX_CUTS), np.asarray(index), side="right")
+
+
+def windows(log: DriveLog, *, window_mi: float = WINDOW_MI) -> Windows:
+    """Cut a log into windows of about ``window_mi`` miles of driving (never across a gap)."""
+    t, v = log.time_s, log.speed_kph
+    dt = np.diff(t)
+    ok = dt <= MAX_STEP_S
+    # Trapezoids: each time step gets the mean of its two samples.
+    miles = (v[:-1] + v[1:]) / 2 * dt * (1000.0 / METRES_PER_MILE / 3600.0)
+    stopped = v < STOP_KPH
+    idle = np.where(stopped[:-1] & stopped[1:], dt, 0.0)
+    stops = (~stopped[:-1] & stopped[1:]).astype(float)
+    fuel = None if log.fuel_lph is None else (
+        (log.fuel_lph[:-1] + log.fuel_lph[1:]) / 2 * dt / 3600.0 / LITRES_PER_GALLON)
+    kwh = None if log.battery_kw is None else (log.battery_kw[:-1] + log.battery_kw[1:]) / 2 * dt / 3600.0
+
+    # Stretches between gaps; a gap step itself belongs to none.
+    stretch = np.cumsum(~ok)[ok]
+    steps = np.flatnonzero(ok)
+    m = miles[steps]
+    n_stretch = int(stretch.max()) + 1 if stretch.size else 0
+    length = np.bincount(stretch, weights=m, minlength=n_stretch)
+    # Miles driven in the stretch before each step, by a cumulative sum reset at stretch starts.
+    cum = np.cumsum(m)
+    first_cum = np.concatenate([[0.0], np.cumsum(length)])[stretch]
+    before = cum - m - first_cum
+    count = np.rint(length / window_mi).astype(np.int64)  # windows per stretch
+    keep = count[stretch] >= 1
+    local = np.minimum((before / window_mi).astype(np.int64), count[stretch] - 1)
+    offsets = np.concatenate([[0], np.cumsum(count)])
+    wid = (offsets[stretch] + local)[keep]
+    n = int(offsets[-1])
+    sel = steps[keep]
+
+    def total(x: np.ndarray) -> np.ndarray:
+        return np.bincount(wid, weights=x[sel], minlength=n)
+
+    return Windows(miles=total(miles), seconds=total(dt), fuel_gal=None if fuel is None else total(fuel),
+                   battery_kwh=None if kwh is None else total(kwh), stops=total(stops),
+                   idle_s=total(idle), dropped_mi=float(m[~keep].sum()))
+
+
+@dataclass(frozen=True)
+class ClassFactor:
+    """One measured (or kept) conversion factor: ``factor`` for traffic class ``traffic``."""
+
+    factor: str  # mi_per_gal | mi_per_kwh
+    traffic: str
+    windows: int
+    miles: float
+    minutes: float
+    energy: float  # gallons or kWh used by those windows
+    measured: float | None
+    base: float
+    reason: str = ""  # why the base factor was kept; empty when measured
+
+    @property
+    def kept_from_base(self) -> bool:
+        return self.measured is None
+
+    @property
+    def value(self) -> float:
+        """The factor the calibrated vehicle uses."""
+        return self.base if self.measured is None else self.measured
+
+    @property
+    def cycle(self) -> str:
+        return DRIVE_CYCLES[CLASSES.index(self.traffic)]
+
+    def to_dict(self) -> dict[str, Any]:
+        unit, energy_unit = _UNITS[self.factor]
+        return {"factor": self.factor, "traffic": self.traffic, "cycle": self.cycle,
+                "unit": unit, "value": self.value, "measured": self.measured, "base": self.base,
+                "kept_from_base": self.kept_from_base, "reason": self.reason or None,
+                "windows": self.windows, "miles": self.miles, "minutes": self.minutes,
+                f"energy_{energy_unit.lower()}": self.energy}
+
+    def note(self, base_name: str) -> str:
+        """One line for a person: what was measured from how much, or why the base was kept."""
+        unit, energy_unit = _UNITS[self.factor]
+        support = (f"{self.miles:.2f} mi in {self.windows} window{'s' * (self.windows != 1)}, "
+                   f"{self.minutes:.1f} min, {self.energy:.4g} {energy_unit}")
+        if self.kept_from_base:
+            return f"kept from {base_name}: {self.reason}"
+        return f"measured from {support}"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The result of :func:`calibrate`: the calibrated vehicle and how each factor was found."""
+
+    vehicle: Vehicle
+    base: Vehicle
+    log: dict[str, Any]
+    factors: tuple[ClassFactor, ...]
+    windows: int
+    window_mi: float
+    min_class_mi: float
+    excluded: dict[str, int] = field(default_factory=dict)
+    dropped_mi: float = 0.0
+    notes: tuple[str, ...] = ()
+
+    @property
+    def dropouts(self) -> int:
+        return int(self.log["dropouts"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the vehicle, each factor with its support, and facts about the log."""
+        return {"vehicle": self.vehicle.to_dict(), "base": self.base.name,
+                "log": dict(self.log), "window_mi": self.window_mi,
+                "min_class_mi": self.min_class_mi, "windows": self.windows,
+                "excluded_windows": dict(self.excluded), "dropped_mi": self.dropped_mi,
+                "factors": [f.to_dict() for f in self.factors], "notes": list(self.notes)}
+
+    def summary_line(self) -> str:
+        """One line about the log and its windows."""
+        log = self.log
+        parts = [f"{log['log']}: {log['rows']} rows",
+                 f"{log['dropouts']} dropout{'s' * (log['dropouts'] != 1)} skipped"]
+        if log["gaps"]:
+            parts.append(f"{log['gaps']} gap{'s' * (log['gaps'] != 1)} split "
+                         f"({log['gap_minutes']:.1f} min not counted)")
+        parts.append(f"{self.windows} windows of about {self.window_mi:g} mi")
+        for what, k in self.excluded.items():
+            parts.append(f"{k} {what} window{'s' * (k != 1)} left out")
+        if self.dropped_mi > 0:
+            parts.append(f"{self.dropped_mi:.2f} mi in short stretches left out")
+        return ", ".join(parts)
+
+    def to_toml(self) -> str:
+        """A vehicle file (``[vehicles.NAME]``) that ``load_vehicles`` reads, with comments
+        saying which factors were measured, from how much data, and which were kept and why."""
+        v = self.vehicle
+        lines = [f"# {v.name}: conversion factors calibrated by `vpcro obd calibrate` from the",
+                 f"# OBD-II log {_comment(self.log['log'])}; base vehicle {_comment(self.base.name)} "
+                 f"({self.base.kind}).",
+                 f"# {_comment(self.summary_line())}.",
+                 "# Windows are classed by how they drive (average speed, stops per mile, idle "
+                 "share) against",
+                 "# HWFET (low), UDDS (average) and NYCC (heavy); a class needs at least "
+                 f"{self.min_class_mi:g} mi to be measured.",
+                 "# Use it with: vpcro route --vehicles THIS_FILE "
+                 f"--vehicle {_comment(v.name)} ..."]
+        for f in self.factors:
+            lines.append(f"#   {f.factor}.{f.traffic} ({f.cycle}) = {f.value:.4g}: "
+                         f"{_comment(f.note(self.base.name))}")
+        for note in self.notes:
+            lines.append(f"# note: {_comment(note)}")
+        lines.append("")
+        key = v.name if re.fullmatch(r"[A-Za-z0-9_-]+", v.name) else json.dumps(v.name)
+        lines.append(f"[vehicles.{key}]")
+        for k, value in v.to_dict().items():
+            if k == "name" or value in ("", None):
+                continue
+            lines.append(f"{k} = {_toml_value(value)}")
+        return "\n".join(lines) + "\n"
+
+
+def _comment(text: str) -> str:
+    # A comment ends at a line break: keep file names with odd characters on one line.
+    return re.sub(r"[\x00-\x1f\x7f]", "?", str(text))
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in value.items()) + " }"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
+    if isinstance(value, float):
+        return repr(round(value, 4))
+    return repr(value)
+
+
+def _needs(log: DriveLog, base: Vehicle) -> None:
+    missing = []
+    if base.kind in (CONVENTIONAL, HYBRID, PLUG_IN_HYBRID) and log.fuel_lph is None:
+        missing.append(f"a fuel column ({FUEL_RATE} or {MAF})")
+    if base.kind in (BATTERY_ELECTRIC, PLUG_IN_HYBRID) and log.battery_kw is None:
+        missing.append(f"a battery column ({BATTERY_POWER}, or {BATTERY_VOLTAGE} with "
+                       f"{BATTERY_CURRENT})")
+    if missing:
+        why = (" to tell charge-depleting from charge-sustaining driving"
+               if base.kind == PLUG_IN_HYBRID else "")
+        found = ", ".join(c for c in log.columns if c) or "none"
+        raise VpcroError(f"{log.name}: a {base.kind} vehicle ({base.name}) needs "
+                         f"{' and '.join(missing)}{why}; the log has none (found: {found})")
+
+
+def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
+              window_mi: float = WINDOW_MI, min_class_mi: float = MIN_CLASS_MI) -> Calibration:
+    """Measure a vehicle's conversion factors per traffic class from a driving log.
+
+    Parameters
+    ----------
+    log
+        A log from :func:`vpcro.obd_log.read_log`.
+    base
+        The vehicle whose kind, battery and specs the result takes, and whose factors it keeps
+        for classes the log has too little of.
+    name
+        The calibrated vehicle's name (default: ``<base>-obd``).
+    window_mi, min_class_mi
+        Window length, and the least distance of a class that is measured, in miles.
+
+    Returns
+    -------
+    Calibration
+    """
+    if not (window_mi > 0 and min_class_mi >= 0):
+        raise VpcroError("window_mi must be positive and min_class_mi not negative")
+    name = (name if name is not None else f"{base.name}-obd").strip()
+    if not name or re.search(r"[\x00-\x1f\x7f]", name):
+        raise VpcroError(f"vehicle name must be a non-empty line of text, got {name!r}")
+    _needs(log, base)
+    w = windows(log, window_mi=window_mi)
+    total_mi = float(w.miles.sum())
+    if w.miles.size == 0:
+        driven = total_mi + w.dropped_mi
+        raise VpcroError(f"{log.name}: too short to calibrate: {driven:.2f} mi driven; a window "
+                         f"is {window_mi:g} mi (at least {window_mi / 2:g} mi without a gap) and "
+                         f"a traffic class needs {min_class_mi:g} mi")
+    cls = w.classes()
+    excluded: dict[str, int] = {}
+    if base.kind in (CONVENTIONAL, HYBRID):
+        groups = {MI_PER_GAL: np.ones(cls.size, dtype=bool)}
+    elif base.kind == BATTERY_ELECTRIC:
+        groups = {MI_PER_KWH: np.ones(cls.size, dtype=bool)}
+    else:
+        fuel_kwh = w.fuel_gal * GASOLINE_KWH_PER_GAL
+        denom = np.abs(w.battery_kwh) + fuel_kwh
+        with np.errstate(invalid="ignore", divide="ignore"):
+            share = np.where(denom > 0, w.battery_kwh / denom, np.nan)
+        cd = share >= CD_MIN_SHARE
+        cs = (np.abs(share) <= CS_MAX_SHARE) & (w.fuel_gal > 0)
+        blended = int((~cd & ~cs & np.isfinite(share)).sum())
+        idle = int((~np.isfinite(share)).sum())
+        if blended:
+            excluded["blended"] = blended
+        if idle:
+            excluded["no-energy"] = idle
+        groups = {MI_PER_GAL: cs, MI_PER_KWH: cd}
+
+    factors = []
+    for factor, mask in groups.items():
+        energy = w.fuel_gal if factor == MI_PER_GAL else w.battery_kwh
+        base_arr = base.mi_per_gal if factor == MI_PER_GAL else base.mi_per_kwh
+        mode = {MI_PER_GAL: " in charge-sustaining driving",
+                MI_PER_KWH: " in charge-depleting driving"}[factor] if base.kind == PLUG_IN_HYBRID else ""
+        for code, traffic in enumerate(CLASSES):
+            sel = mask & (cls == code)
+            miles, used = float(w.miles[sel].sum()), float(energy[sel].sum())
+            reason = ""
+            if not sel.any():
+                reason = f"no {traffic} traffic{mode} in the log"
+            elif miles < min_class_mi:
+                reason = (f"only {miles:.2f} mi of {traffic} traffic{mode} "
+                          f"(at least {min_class_mi:g} mi needed)")
+            elif used <= 0:
+                reason = (f"the {miles:.2f} mi of {traffic} traffic used no net "
+                          f"{'fuel' if factor == MI_PER_GAL else 'battery energy'}")
+            factors.append(ClassFactor(
+                factor=factor, traffic=traffic, windows=int(sel.sum()), miles=miles,
+                minutes=float(w.seconds[sel].sum()) / 60.0, energy=used,
+                measured=None if reason else miles / used, base=float(base_arr[code]),
+                reason=reason))
+    if all(f.kept_from_base for f in factors):
+        by_class = ", ".join(f"{f.traffic} {f.miles:.2f} mi" for f in factors)
+        raise VpcroError(f"{log.name}: too little data to calibrate {base.name}: {by_class} "
+                         f"(a class needs at least {min_class_mi:g} mi)")
+    notes = tuple(
+        f"{f.factor}.{f.traffic} measured {f.measured:.3g} is {f.measured / f.base:.2f} times "
+        f"{base.name}'s {f.base:g}: check the log's units, or that it is this kind of vehicle"
+        for f in factors if f.measured is not None and not 0.5 <= f.measured / f.base <= 2.0)
+
+    raw = {k: val for k, val in base.to_dict().items() if k != "name"}
+    for factor in groups:
+        raw[factor] = {f.traffic: f.value for f in factors if f.factor == factor}
+    measured = [f"{f.factor}.{f.traffic}" for f in factors if not f.kept_from_base]
+    raw["description"] = f"{base.name} calibrated from OBD-II log {_comment(log.name)}"
+    raw["source"] = (f"vpcro obd calibrate: measured {', '.join(measured)}; other factors "
+                     f"from {base.name}")
+    vehicle = vehicle_from_dict(name, raw, where=f"calibrated vehicle {name!r}")
+    return Calibration(vehicle=vehicle, base=base, log=log.summary(), factors=tuple(factors),
+                       windows=int(w.miles.size), window_mi=window_mi,
+                       min_class_mi=min_class_mi, excluded=excluded, dropped_mi=w.dropped_mi,
+                       notes=notes)
