@@ -15,6 +15,7 @@ from rich.table import Table
 from ._errors import NoRouteError, VpcroError
 from ._io import atomic_write_text
 from .batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
+from .cli_obd import obd
 from .costs import OBJECTIVES
 from .network import (
     Network,
@@ -430,6 +431,9 @@ def _study_text(result, written) -> str:
     folder = next(iter(written.values())).parent
     lines.append(f"wrote {', '.join(sorted(p.name for p in written.values()))} to {folder}")
     return "\n".join(lines)
+
+
+cli.add_command(obd)
 
 
 def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
