@@ -17,7 +17,7 @@ import logging
 import os
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -44,7 +44,6 @@ class Recording:
     dropouts: int = 0  # empty cells: a PID that did not answer in time
     skipped: tuple[str, ...] = ()  # columns whose PID the car does not support
     stopped: str = "duration"  # duration | interrupted
-    notes: list[str] = field(default_factory=list)
 
 
 def _import_obd() -> Any:
