@@ -235,7 +235,6 @@ def test_windows_are_about_a_mile_and_never_span_a_gap(library):
     text, _ = log_text(gasoline(library["CV"], 6.0), FUEL, seed=9)
     w = windows(read_log(text=text))
     assert w.miles.min() >= 0.5 and w.miles.max() < 1.5
-    assert w.miles.sum() == pytest.approx(np.sum(w.miles))
     assert np.median(w.miles) == pytest.approx(1.0, abs=0.02)
 
 
