@@ -12,9 +12,12 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ._cli_common import CONTEXT, vehicles_option
 from ._errors import NoRouteError, VpcroError
 from ._io import atomic_write_text
 from .batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
+from .cli_obd import obd
+from .cli_serve import serve
 from .costs import OBJECTIVES
 from .network import (
     Network,
@@ -27,8 +30,6 @@ from .routes import STRATEGY_NAMES, Comparison, compare
 from .study import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
 from .traffic import CLASSES
 from .vehicles import KINDS, Prices, VehicleLibrary, load_vehicles
-
-_CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 
 def _network(path: str | None) -> Network:
@@ -52,9 +53,6 @@ def _emit(text: str, out: str | None) -> None:
         click.echo(text)
 
 
-vehicles_option = click.option(
-    "--vehicles", "vehicles_file", type=click.Path(dir_okay=False), default=None,
-    help="TOML file of vehicles to add to (or replace in) the shipped library.")
 price_options = [
     click.option("--electricity-price", type=float, default=None,
                  help=f"Electricity price in $/kWh [default: {Prices().electricity_usd_per_kwh}]."),
@@ -69,7 +67,7 @@ def _with_prices(f):
     return f
 
 
-@click.group(context_settings=_CONTEXT)
+@click.group(context_settings=CONTEXT)
 @click.version_option(package_name="vpcro")
 def cli() -> None:
     """vpcro: least-cost routes for a vehicle's powertrain, traffic and state of charge,
@@ -79,7 +77,7 @@ def cli() -> None:
     """
 
 
-@cli.command(context_settings=_CONTEXT)
+@cli.command(context_settings=CONTEXT)
 @click.argument("network", required=False, type=click.Path(dir_okay=False))
 @click.option("--from", "origin", required=True,
               help="Origin: a node id, or lon,lat (snapped to the nearest node).")
@@ -166,7 +164,7 @@ def _route_text(comparison: Comparison, net: Network) -> str:
     return buf.getvalue().rstrip("\n")
 
 
-@cli.command(context_settings=_CONTEXT)
+@cli.command(context_settings=CONTEXT)
 @click.argument("paths", nargs=-1, required=True, metavar="[NETWORK] QUERIES.csv")
 @click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl",
               show_default=True)
@@ -223,7 +221,7 @@ def _csv(results: Iterable[dict[str, Any]]) -> Iterator[str]:
         yield buf.getvalue()
 
 
-@cli.command(context_settings=_CONTEXT)
+@cli.command(context_settings=CONTEXT)
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True)
 @vehicles_option
@@ -254,12 +252,12 @@ def _vehicles_text(library: VehicleLibrary) -> str:
     return buf.getvalue().rstrip("\n")
 
 
-@cli.group(context_settings=_CONTEXT)
+@cli.group(context_settings=CONTEXT)
 def network() -> None:
     """Road network files."""
 
 
-@network.command("info", context_settings=_CONTEXT)
+@network.command("info", context_settings=CONTEXT)
 @click.argument("network_path", metavar="[NETWORK]", required=False,
                 type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
@@ -283,7 +281,7 @@ def network_info(network_path, fmt) -> None:
     click.echo("\n".join(lines))
 
 
-@network.command("import-osm", context_settings=_CONTEXT)
+@network.command("import-osm", context_settings=CONTEXT)
 @click.argument("osm_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The network GeoJSON to write.")
@@ -307,12 +305,12 @@ def network_import_osm(osm_file, output, bbox, all_components) -> None:
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 
-@cli.group(context_settings=_CONTEXT)
+@cli.group(context_settings=CONTEXT)
 def traffic() -> None:
     """Traffic data on networks."""
 
 
-@traffic.command("apply", context_settings=_CONTEXT)
+@traffic.command("apply", context_settings=CONTEXT)
 @click.argument("network_path", metavar="NETWORK", type=click.Path(dir_okay=False))
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
@@ -358,7 +356,7 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
     click.echo("\n".join([*report.lines(), f"wrote {output}"]))
 
 
-@cli.command(context_settings=_CONTEXT)
+@cli.command(context_settings=CONTEXT)
 @click.argument("network", required=False, type=click.Path(dir_okay=False))
 @click.option("--vehicles", "vehicle_names", default=",".join(DEFAULT_VEHICLES),
               show_default=True, help="Comma-separated vehicle names.")
@@ -445,8 +443,7 @@ def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
     return [f"{indent}{key}: {text}"]
 
 
-from .cli_serve import serve  # noqa: E402  (the command module imports this one's helpers)
-
+cli.add_command(obd)
 cli.add_command(serve)
 
 

@@ -8,11 +8,11 @@ import socket
 
 import click
 
+from ._cli_common import CONTEXT, vehicles_option
 from ._errors import VpcroError
-from .cli import _CONTEXT, vehicles_option
 
 
-@click.command(context_settings=_CONTEXT)
+@click.command(context_settings=CONTEXT)
 @click.argument("network", required=False, type=click.Path(dir_okay=False))
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to listen on (the default takes no connection from other machines).")
