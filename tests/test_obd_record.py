@@ -43,8 +43,10 @@ def _answering_at_once(messages: dict) -> dict:
 
 
 @pytest.fixture
-def emulator():
+def emulator(tmp_path_factory, monkeypatch):
     """An ELM327 adapter with a simulated car on a pseudo-terminal; yields (port, emulator)."""
+    # The emulator writes its log file, elm.log, to the working directory.
+    monkeypatch.chdir(tmp_path_factory.mktemp("emulator"))
     with elm.Elm() as emu:
         emu.ObdMessage = _answering_at_once(emu.ObdMessage)
         emu.set_sorted_obd_msg()
