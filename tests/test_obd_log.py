@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vpcro import VpcroError
 from vpcro.obd_log import (
@@ -168,3 +170,17 @@ def test_needs_exactly_one_of_path_and_text():
         read_log()
     with pytest.raises(VpcroError):
         read_log("a.csv", text=GOOD)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(st.one_of(st.sampled_from(["time_s", "speed_kph", "fuel_rate_lph",
+                                                    "maf_gps", "battery_power_kw", "", "nan",
+                                                    "inf", "-1", "1e400", "\x00", '"']),
+                                   st.floats(allow_nan=True).map(str), st.text(max_size=5)),
+                         max_size=5), max_size=8))
+def test_any_text_is_a_log_or_one_clear_error(rows):
+    text = "\n".join(",".join(r) for r in rows)
+    try:
+        read_log(text=text, name="fuzz.csv")
+    except VpcroError as exc:
+        assert str(exc).startswith("fuzz.csv") and "\n" not in str(exc), str(exc)

@@ -50,6 +50,7 @@ from .obd_log import (
     MAF,
     MAX_STEP_S,
     DriveLog,
+    column_list,
 )
 from .traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
 from .vehicles import (
@@ -347,7 +348,7 @@ def _needs(log: DriveLog, base: Vehicle) -> None:
     if missing:
         why = (" to tell charge-depleting from charge-sustaining driving"
                if base.kind == PLUG_IN_HYBRID else "")
-        found = ", ".join(c for c in log.columns if c) or "none"
+        found = column_list(log.columns)
         raise VpcroError(f"{log.name}: a {base.kind} vehicle ({base.name}) needs "
                          f"{' and '.join(missing)}{why}; the log has none (found: {found})")
 

@@ -144,6 +144,12 @@ def read_log(path: str | Path | None = None, *, text: str | None = None,
     return _parse(text, name)
 
 
+def column_list(columns: list[str] | tuple[str, ...]) -> str:
+    """Column names for a one-line message: a name with a line break or control character in it
+    (a quoted CSV header can have one) is shown escaped."""
+    return ", ".join(c if c.isprintable() else repr(c) for c in columns if c) or "none"
+
+
 def _parse(text: str, name: str) -> DriveLog:
     reader = csv.reader(io.StringIO(text, newline=""))
     try:
@@ -161,7 +167,7 @@ def _parse(text: str, name: str) -> DriveLog:
             lines.append(reader.line_num)
     except csv.Error as exc:
         raise VpcroError(f"{name}: line {reader.line_num}: not a readable CSV: {exc}") from None
-    found = ", ".join(h for h in header if h) or "none"
+    found = column_list(header)
     for col in (TIME, SPEED):
         if col not in header:
             raise VpcroError(f"{name}: missing column {col} (found: {found})")

@@ -27,6 +27,8 @@ from .schemas import (
     MAX_BATCH_ITEMS,
     BatchRequest,
     BatchResponse,
+    CalibrateRequest,
+    CalibrateResponse,
     ErrorBody,
     Health,
     RouteRequest,
@@ -99,6 +101,11 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
                          "its result, or its status and error.")
     async def batch(req: BatchRequest) -> Response:
         return _json(engine.batch(req))
+
+    @v1.post("/calibrate", response_model=CalibrateResponse)
+    async def calibrate(req: CalibrateRequest) -> dict[str, Any]:
+        """A vehicle's own conversion factors per traffic class from an OBD-II driving log."""
+        return engine.calibrate(req)
 
     @v1.get("/vehicles", response_model=VehiclesResponse)
     async def vehicles() -> dict[str, Any]:

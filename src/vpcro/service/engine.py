@@ -13,12 +13,14 @@ from pathlib import Path
 from typing import Any, Hashable
 
 from .._errors import NoRouteError, VpcroError
+from ..calibration import calibrate
 from ..network import Network
+from ..obd_log import read_log
 from ..routes import STRATEGY_NAMES, Route, compare
 from ..search import TreeCache
 from ..traffic import CLASSES
 from ..vehicles import BATTERY_ELECTRIC, Prices, Vehicle, VehicleLibrary
-from .schemas import BatchRequest, Endpoint, RouteRequest, VehicleSpec
+from .schemas import BatchRequest, CalibrateRequest, Endpoint, RouteRequest, VehicleSpec
 
 #: Network metadata the map and every answer carry: where the data came from, under what licence.
 PROVENANCE_KEYS = ("name", "description", "source", "attribution", "licence", "traffic")
@@ -89,6 +91,16 @@ class RoutingEngine:
                 results.append({"ok": False, "status": exc.status,
                                 "error": {"error": exc.code, "detail": exc.detail}})
         return {"results": results}
+
+    def calibrate(self, req: CalibrateRequest) -> dict[str, Any]:
+        """A vehicle's own conversion factors from a driving log (``schemas.CalibrateResponse``)."""
+        base = self._vehicle(req.base)
+        try:
+            result = calibrate(read_log(text=req.log, name="log"), base, name=req.name)
+        except VpcroError as exc:
+            raise ServiceError(422, "invalid_log", str(exc)) from None
+        return {"vehicle": result.vehicle.to_dict(), "calibration": result.to_dict(),
+                "toml": result.to_toml()}
 
     def vehicle_list(self) -> list[dict[str, Any]]:
         return [v.to_dict() for v in self.vehicles.values()]

@@ -14,6 +14,8 @@ from ..costs import OBJECTIVES
 
 #: The largest number of routes one ``POST /v1/batch`` may ask for.
 MAX_BATCH_ITEMS = 100
+#: The longest log ``POST /v1/calibrate`` takes, in characters (the body limit applies too).
+MAX_LOG_CHARS = 16 << 20
 
 Objective = Literal["distance", "time", "cost"]
 # Numbers are strict: a JSON string or boolean is refused, not read as a number.
@@ -52,6 +54,11 @@ class VehicleSpec(_Strict):
     target_soc: Annotated[float, Field(strict=True, ge=0, le=1)] | None = None
     mi_per_gal: Factors | None = Field(None, description="charge-sustaining miles per US gallon")
     mi_per_kwh: Factors | None = Field(None, description="charge-depleting miles per kWh")
+    # Descriptive fields, so that any vehicle this service answers with can be sent back.
+    engine_kw: Positive | None = None
+    motor_kw: Positive | None = None
+    mass_kg: Positive | None = None
+    source: Annotated[str, Field(max_length=500)] | None = None
 
 
 class PricesIn(_Strict):
@@ -70,6 +77,26 @@ class RouteRequest(_Strict):
                                  description="state of charge at the start")] = 0.9
     prices: PricesIn | None = None
     objectives: Annotated[list[Objective], Field(min_length=1, max_length=3)] = list(OBJECTIVES)
+
+
+class CalibrateRequest(_Strict):
+    """A driving log (the CSV of ``vpcro obd record``, columns in docs/obd.md) and the vehicle
+    whose kind and battery it is, and whose factors stay where the log has too little data."""
+
+    log: Annotated[str, Field(min_length=1, max_length=MAX_LOG_CHARS,
+                              description="the log's CSV text")]
+    base: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec]
+    name: Annotated[str, Field(min_length=1, max_length=100,
+                               pattern=r"^[A-Za-z0-9][A-Za-z0-9 _.+-]*$")] | None = None
+
+
+class CalibrateResponse(BaseModel):
+    """The calibrated vehicle, ready to send as ``vehicle`` in ``POST /v1/route``; each
+    factor with the data behind it (or why the base's was kept); the vehicle file's text."""
+
+    vehicle: dict[str, Any]
+    calibration: dict[str, Any]
+    toml: str
 
 
 class BatchRequest(_Strict):
