@@ -24,6 +24,7 @@ from vpcro.obd_record import choose_pids, record
 pytest.importorskip("obd")
 elm = pytest.importorskip("elm")
 from elm.obd_message import ST  # noqa: E402
+
 pytestmark = pytest.mark.skipif(os.name == "nt", reason="the emulator needs a pseudo-terminal")
 
 from test_cli import run  # noqa: E402
