@@ -63,7 +63,7 @@ def test_the_default_address_is_loopback_only(server):
     listening = [line.split()[1] for line in table.read_text().splitlines()[1:]
                  if line.split()[3] == "0A"]  # state LISTEN
     mine = [addr for addr in listening if int(addr.split(":")[1], 16) == port]
-    assert mine == ["0100007F:%04X" % port]  # 127.0.0.1, little-endian
+    assert mine and set(mine) == {"0100007F:%04X" % port}  # 127.0.0.1 (one socket a worker)
 
 
 def test_api_key_over_http():

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import errno
+import multiprocessing
+import multiprocessing.connection
 import os
+import signal
 import socket
 
 import click
@@ -53,6 +56,8 @@ def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins
         vehicles_file=vehicles_file,
         max_body_bytes=max_body_bytes, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
         tiles_url=tiles_url, tiles_attribution=tiles_attribution)
+    if workers > 1 and port == 0:
+        raise VpcroError("--port 0 (any free port) works with one worker only: name a port")
     app = create_app(config)  # a bad network or vehicle file fails here, in one line
     _check_port(host, port)
     engine = app.state.engine
@@ -61,11 +66,61 @@ def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins
                f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}",
                err=True)
     os.environ[CONFIG_ENV] = config.to_env()
-    # One worker runs the app already loaded; several each load their own from the settings.
-    target = app if workers == 1 else "vpcro.service.app:app_from_env"
-    uvicorn.run(target, factory=workers > 1, host=host, port=port, workers=workers,
-                access_log=access_log, log_level="info" if access_log else "warning",
-                server_header=False, timeout_graceful_shutdown=5)
+    options = dict(host=host, port=port, access_log=access_log,
+                   log_level="info" if access_log else "warning", server_header=False,
+                   timeout_graceful_shutdown=5)
+    if workers == 1:
+        uvicorn.run(app, **options)  # the app already loaded
+    elif hasattr(socket, "SO_REUSEPORT"):
+        _run_workers(workers, options)
+    else:  # no per-worker sockets here: uvicorn's workers share one
+        uvicorn.run("vpcro.service.app:app_from_env", factory=True, workers=workers, **options)
+
+
+def _run_workers(workers: int, options: dict) -> None:
+    """Run ``workers`` processes, each listening on its own SO_REUSEPORT socket.
+
+    uvicorn's own workers share one listening socket, and the first to wake takes every
+    connection that is waiting, so a few keep-alive clients can all land on one process. With
+    a socket each, the kernel spreads connections over the workers. Each worker loads its own
+    app; the first to exit stops the others.
+    """
+    context = multiprocessing.get_context("spawn")
+    procs = [context.Process(target=_worker, args=(options,), daemon=True)
+             for _ in range(workers)]
+    for proc in procs:
+        proc.start()
+
+    def stop(*_: object) -> None:
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()  # SIGTERM: uvicorn shuts down gracefully
+
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        sentinel_ready = multiprocessing.connection.wait([p.sentinel for p in procs])
+        code = next(p.exitcode for p in procs if p.sentinel in sentinel_ready)
+        stop()
+        for proc in procs:
+            proc.join(timeout=10)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if code not in (0, None, -signal.SIGTERM, -signal.SIGINT):
+        raise VpcroError(f"a worker exited with code {code}")
+
+
+def _worker(options: dict) -> None:
+    import uvicorn
+
+    family = socket.AF_INET6 if ":" in options["host"] else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    sock.bind((options["host"], options["port"]))
+    sock.listen(2048)
+    config = uvicorn.Config("vpcro.service.app:app_from_env", factory=True, **options)
+    uvicorn.Server(config).run(sockets=[sock])
 
 
 def _check_port(host: str, port: int) -> None:

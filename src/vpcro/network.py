@@ -130,14 +130,27 @@ class Network:
         return range(int(self.indptr[u]), int(self.indptr[u + 1]))
 
     def segment_geometry(self, s: int) -> list[list[float]]:
-        """The segment's coordinates in driving order (a straight line when none were given)."""
-        f = int(self.feature[s])
-        coords = self.geometries[f] if 0 <= f < len(self.geometries) else None
-        if coords is None:
-            u, v = int(self.tail[s]), int(self.head[s])
-            return [[float(self.lon[u]), float(self.lat[u])], [float(self.lon[v]), float(self.lat[v])]]
-        coords = [list(c) for c in coords]
-        return coords[::-1] if self.reversed[s] else coords
+        """The segment's coordinates in driving order (a straight line when none were given).
+
+        The outer list is the caller's; the ``[lon, lat]`` points are shared, not to be changed.
+        """
+        return list(self._segment_coords[s])
+
+    @cached_property
+    def _segment_coords(self) -> list[list[list[float]]]:
+        # Made once: routes are drawn from these on every request of the service.
+        out = []
+        for s in range(self.n_segments):
+            f = int(self.feature[s])
+            coords = self.geometries[f] if 0 <= f < len(self.geometries) else None
+            if coords is None:
+                u, v = int(self.tail[s]), int(self.head[s])
+                out.append([[float(self.lon[u]), float(self.lat[u])],
+                            [float(self.lon[v]), float(self.lat[v])]])
+                continue
+            points = [list(c) for c in coords]
+            out.append(points[::-1] if self.reversed[s] else points)
+        return out
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:
         """The pass-through properties of segment ``s``'s source feature."""

@@ -186,8 +186,12 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, soc: fl
         electricity_kwh=total_kwh, gasoline_gal=float(gal.sum()), usable_kwh=usable,
         feasible=vehicle.kind != BATTERY_ELECTRIC or total_kwh <= usable,
         switch_to_gasoline_mi=switch,
-        distance_by_traffic_mi={c: float(d[cls == i].sum()) for i, c in enumerate(CLASSES)},
-        time_by_traffic_h={c: float(t[cls == i].sum()) for i, c in enumerate(CLASSES)})
+        distance_by_traffic_mi=_by_class(cls, d), time_by_traffic_h=_by_class(cls, t))
+
+
+def _by_class(cls: np.ndarray, values: np.ndarray) -> dict[str, float]:
+    sums = np.bincount(cls, weights=values, minlength=len(CLASSES))
+    return dict(zip(CLASSES, sums.tolist()))
 
 
 @lru_cache(maxsize=1)

@@ -337,6 +337,6 @@ class TreeCache:
 
 
 def _vehicle_key(v: Vehicle, soc: float) -> tuple:
-    factors = tuple(tuple(a.tolist()) if a is not None else None for a in (v.mi_per_gal, v.mi_per_kwh))
+    factors = tuple(None if a is None else a.tobytes() for a in (v.mi_per_gal, v.mi_per_kwh))
     usable = v.usable_energy_kwh(soc) if v.kind == PLUG_IN_HYBRID else 0.0
     return (v.kind, factors, usable)

@@ -9,6 +9,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import orjson
 from fastapi import APIRouter, Depends, FastAPI, Request, Security
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
@@ -173,9 +174,10 @@ def _origin_of(url: str) -> str:
 
 def _json(content: Any) -> Response:
     # The engine builds these answers to the response models, which document them (and tests
-    # hold them to it); serialising the dicts directly skips a second validation per request.
-    return Response(json.dumps(content, ensure_ascii=False, allow_nan=False,
-                               separators=(",", ":")), media_type="application/json")
+    # hold them to it); serialising the dicts directly skips a second validation per request,
+    # and orjson writes the floats of a route's geometry several times faster than json.
+    return Response(orjson.dumps(content, option=orjson.OPT_SERIALIZE_NUMPY),
+                    media_type="application/json")
 
 
 def _is_field(part: object) -> bool:

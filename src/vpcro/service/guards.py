@@ -23,7 +23,7 @@ class ApiKeyCheck:
     def __init__(self, key: str | None):
         self._key = key.encode() if key else None
 
-    def __call__(self, request: Request) -> None:
+    async def __call__(self, request: Request) -> None:  # async: no thread hand-off per call
         if self._key is None:
             return
         given = request.headers.get(API_KEY_HEADER, "")
@@ -33,6 +33,10 @@ class ApiKeyCheck:
         if not given or not hmac.compare_digest(given.encode(), self._key):
             raise HTTPException(401, f"missing or wrong API key: send it in the {API_KEY_HEADER} "
                                      "header")
+
+
+#: How much of an oversized body is read and dropped so that the client gets its 413.
+DRAIN_BYTES = 64 << 20
 
 
 class BodyLimit:
@@ -48,7 +52,7 @@ class BodyLimit:
         headers = dict(scope.get("headers") or ())
         length = headers.get(b"content-length")
         if length is not None and (not length.isdigit() or int(length) > self.max_bytes):
-            return await self._refuse(send)
+            return await self._refuse(receive, send, int(length) if length.isdigit() else None)
         chunks, size = [], 0
         while True:
             message = await receive()
@@ -57,7 +61,8 @@ class BodyLimit:
                 break
             size += len(message.get("body", b""))
             if size > self.max_bytes:
-                return await self._refuse(send)
+                return await self._refuse(receive, send, None,
+                                          more=message.get("more_body", False))
             chunks.append(message)
             if not message.get("more_body"):
                 break
@@ -67,7 +72,17 @@ class BodyLimit:
 
         return await self.app(scope, replay, send)
 
-    async def _refuse(self, send) -> None:
+    async def _refuse(self, receive, send, length: int | None, *, more: bool = True) -> None:
+        # Read what the client is still sending (up to a bound) before answering: a client
+        # that is cut off mid-upload sees a broken pipe, not the 413.
+        if length is None or length <= DRAIN_BYTES:
+            drained = 0
+            while more and drained <= DRAIN_BYTES:
+                message = await receive()
+                if message["type"] != "http.request":
+                    break
+                drained += len(message.get("body", b""))
+                more = message.get("more_body", False)
         body = json.dumps({"error": "payload_too_large",
                            "detail": f"request body over {self.max_bytes} bytes"}).encode()
         await send({"type": "http.response.start", "status": 413,
