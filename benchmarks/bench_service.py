@@ -49,6 +49,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from collections import Counter
@@ -154,15 +155,16 @@ def describe_mix(bodies: list[str]) -> list[str]:
     points = sum(isinstance(d[k], list) for d in docs for k in ("origin", "destination"))
     prices = sum("prices" in d for d in docs)
     socs = np.array([d["soc"] for d in docs])
+    quartiles = np.quantile(socs, [0.25, 0.5, 0.75])
     sizes = np.array([len(b) for b in bodies])
     n = len(docs)
     return [
         "vehicles: " + ", ".join(f"{k} {100 * v / n:.1f}%" for k, v in
                                  sorted(vehicles.items(), key=lambda kv: -kv[1])),
-        f"ends given as [lon, lat]: {100 * points / (2 * n):.1f}% (else node ids); custom prices: "
-        f"{100 * prices / n:.1f}%",
-        f"soc: mean {socs.mean():.2f}, quartiles {' / '.join(f'{q:.2f}' for q in np.quantile(socs, [0.25, 0.5, 0.75]))}, "
-        f"min {socs.min():.2f}, max {socs.max():.2f}",
+        (f"ends given as [lon, lat]: {100 * points / (2 * n):.1f}% (else node ids); custom "
+         f"prices: {100 * prices / n:.1f}%"),
+        (f"soc: mean {socs.mean():.2f}, quartiles {' / '.join(f'{q:.2f}' for q in quartiles)}, "
+         f"min {socs.min():.2f}, max {socs.max():.2f}"),
         f"body size: mean {sizes.mean():.0f} B (min {sizes.min()}, max {sizes.max()})",
     ]
 
@@ -191,7 +193,7 @@ class Server:
     def start(self, timeout_s: float = 90.0) -> float:
         env = {k: v for k, v in os.environ.items()
                if k not in ("VPCRO_NETWORK", "VPCRO_API_KEY", "VPCRO_SERVE_CONFIG")}
-        self.log = open(self.log_dir / "server.log", "w+b")
+        self.log = open(self.log_dir / "server.log", "w+b")  # noqa: SIM115 (the server's life)
         cmd = [sys.executable, "-m", "vpcro", "serve", "--host", HOST, "--port", str(self.port),
                "--workers", str(self.workers)]
         t0 = time.perf_counter()
@@ -252,6 +254,7 @@ class Server:
 
 
 TICK = os.sysconf("SC_CLK_TCK")
+NCPU = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def _stat(pid: int) -> tuple[int, float] | None:
@@ -282,15 +285,51 @@ def cpu_seconds(root: int) -> dict[int, float]:
     return out
 
 
-def machine_busy() -> tuple[float, float]:
-    """(busy, total) jiffies of all CPUs so far, from /proc/stat."""
+def machine_cpu() -> float:
+    """CPU seconds all CPUs have been busy so far (everything but idle and iowait), from
+    /proc/stat; NaN without it."""
     try:
         fields = [int(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
     except OSError:
-        return 0.0, 0.0
-    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)
-    total = sum(fields[:8])
-    return float(total - idle), float(total)
+        return float("nan")
+    return (sum(fields[:8]) - fields[3] - fields[4]) / TICK
+
+
+def busy_before(seconds: float = 3.0) -> float:
+    """How busy the machine is without this benchmark: the share of all cores over ``seconds``."""
+    c0, t0 = machine_cpu(), time.perf_counter()
+    time.sleep(seconds)
+    return (machine_cpu() - c0) / ((time.perf_counter() - t0) * NCPU)
+
+
+def connections_by_pid(pids, port: int) -> dict[int, int]:
+    """Established TCP connections to ``port`` held by each of ``pids`` (from /proc/net/tcp and
+    the processes' file descriptors; empty when unreadable)."""
+    inodes = set()
+    try:
+        for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+            f = line.split()
+            if f[3] == "01" and int(f[1].rsplit(":", 1)[1], 16) == port:
+                inodes.add(f[9])
+    except (OSError, IndexError, ValueError):
+        return {}
+    out = {}
+    for pid in pids:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:
+            continue
+        n = 0
+        for fd in fds:
+            try:
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if link.startswith("socket:[") and link[8:-1] in inodes:
+                n += 1
+        if n:
+            out[pid] = n
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -334,7 +373,7 @@ def precheck(url: str, bodies: list[str], threads: int) -> tuple[list[str], Coun
     fatal = [f for r in results for f in r[3]]
     if fatal:
         raise SystemExit("pre-check: the server failed a request: " + fatal[0])
-    keep = set(b for r in results for b in r[0])
+    keep = {b for r in results for b in r[0]}
     dropped = sum((r[1] for r in results), Counter())
     sizes = [s for r in results for s in r[2]]
     return [b for b in bodies if b in keep], dropped, sizes
@@ -367,7 +406,9 @@ class WrkResult:
     extra: dict
     wrk_cpu_s: float
     server_cpu_s: dict[int, float]
-    machine_busy: float
+    #: Connections each server process held a few seconds into the load.
+    conns: dict[int, int]
+    machine_cpu_s: float
 
     @property
     def errors(self) -> int:
@@ -387,17 +428,17 @@ def parse_wrk(raw: str) -> dict:
     total = re.search(r"(\d+) requests in ([\d.]+\w+),", raw)
     if not rps or not total:
         raise SystemExit("cannot read wrk's output:\n" + raw)
-    dist = dict(re.findall(r"^\s+(50|75|90|99)%\s+([\d.]+\w+)\s*$", raw, re.M))
+    dist = dict(re.findall(r"^\s+(50|75|90|99)%\s+([\d.]+\w+)\s*$", raw, re.MULTILINE))
     if set(dist) != {"50", "75", "90", "99"}:
         raise SystemExit("wrk printed no latency distribution (--latency):\n" + raw)
     sock = re.search(r"Socket errors: connect (\d+), read (\d+), write (\d+), timeout (\d+)", raw)
     non2xx = re.search(r"Non-2xx or 3xx responses: (\d+)", raw)
-    extra = re.search(r"^bench_service: (\{.*\})$", raw, re.M)
+    extra = re.search(r"^bench_service: (\{.*\})$", raw, re.MULTILINE)
     return {
         "requests": int(total.group(1)),
         "duration_s": _ms(total.group(2)) / 1e3,
         "rps": float(rps.group(1)),
-        "percentiles_ms": {f"{k}%": _ms(v) for k, v in sorted(dist.items(), key=lambda kv: int(kv[0]))},
+        "percentiles_ms": {f"{k}%": _ms(dist[k]) for k in ("50", "75", "90", "99")},
         "non_2xx": int(non2xx.group(1)) if non2xx else 0,
         "socket_errors": dict(zip(("connect", "read", "write", "timeout"),
                                   (int(x) for x in sock.groups()))) if sock else {},
@@ -410,11 +451,21 @@ def run_wrk(label: str, server: Server, script_args: list[str], *, threads: int,
     cmd = ["wrk", f"-t{threads}", f"-c{connections}", f"-d{duration_s}s", "--latency",
            f"--timeout={timeout_s:g}s", "-s", str(LUA), server.url, "--", *script_args]
     cpu0 = cpu_seconds(server.proc.pid)
-    busy0 = machine_busy()
+    busy0 = machine_cpu()
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 60)
+    conns: dict[int, int] = {}
+
+    def sample() -> None:
+        time.sleep(min(3.0, duration_s / 3))
+        conns.update(connections_by_pid(list(cpu0), server.port))
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 60,
+                         check=False)
+    sampler.join()
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    busy1 = machine_busy()
+    busy1 = machine_cpu()
     cpu1 = cpu_seconds(server.proc.pid)
     if out.returncode != 0:
         raise SystemExit(f"wrk failed (status {out.returncode}): {' '.join(cmd)}\n"
@@ -424,13 +475,11 @@ def run_wrk(label: str, server: Server, script_args: list[str], *, threads: int,
     parsed = parse_wrk(out.stdout + out.stderr)
     server_cpu = {pid: cpu1[pid] - cpu0.get(pid, 0.0) for pid in cpu1}
     wrk_cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
-    d_total = busy1[1] - busy0[1]
-    busy = (busy1[0] - busy0[0]) / d_total if d_total > 0 else float("nan")
     return WrkResult(label, out.stdout, wrk_cpu_s=wrk_cpu, server_cpu_s=server_cpu,
-                     machine_busy=busy, **parsed)
+                     machine_cpu_s=busy1 - busy0, conns=conns, **parsed)
 
 
-def report(res: WrkResult, routes_per_request: int, ncpu: int) -> None:
+def report(res: WrkResult, routes_per_request: int) -> None:
     print(f"\n--- {res.label} ---")
     for line in res.raw.rstrip().splitlines():
         print("  | " + line)
@@ -449,10 +498,20 @@ def report(res: WrkResult, routes_per_request: int, ncpu: int) -> None:
     total = sum(res.server_cpu_s.values())
     if res.server_cpu_s:
         per = sorted(res.server_cpu_s.values(), reverse=True)
-        print(f"  CPU: server {total:.1f} s in {wall:.1f} s ({100 * total / wall:.0f}% of one "
-              f"core; by process {', '.join(f'{c:.1f}' for c in per)} s), wrk "
-              f"{res.wrk_cpu_s:.1f} s ({100 * res.wrk_cpu_s / wall:.0f}%); the whole machine "
-              f"{100 * res.machine_busy:.0f}% busy of {ncpu} cores")
+        other = res.machine_cpu_s - total - res.wrk_cpu_s
+        print(f"  CPU seconds in {wall:.1f} s on {NCPU} cores: server {total:.1f} "
+              f"({100 * total / wall:.0f}% of one core; by process "
+              f"{', '.join(f'{c:.1f}' for c in per)}), wrk {res.wrk_cpu_s:.1f} "
+              f"({100 * res.wrk_cpu_s / wall:.0f}%), the rest of the machine {other:.1f} "
+              f"(kernel network stack, other work); machine "
+              f"{100 * res.machine_cpu_s / (wall * NCPU):.0f}% busy")
+        if res.conns:
+            print("  connections by server process (a few s in): "
+                  + ", ".join(f"pid {p}: {n}" for p, n in sorted(res.conns.items())))
+        if len(per) > 1 and per[0] > 0.8 * total and total > 0.5 * wall:
+            print(f"  NOTE: one server process did {100 * per[0] / total:.0f}% of the work: the "
+                  f"workers share one listening socket, and one of them accepted (nearly) all "
+                  f"of wrk's keep-alive connections")
         if rps > 0:
             print(f"  server CPU per request {1e3 * total / res.requests:.2f} ms")
 
@@ -492,12 +551,13 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)
 
     t_start = time.perf_counter()
-    ncpu = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     print("machine:")
     for line in machine_state():
         print("  " + line)
-    wrk_version = subprocess.run(["wrk", "-v"], capture_output=True, text=True).stdout
+    wrk_version = subprocess.run(["wrk", "-v"], capture_output=True, text=True,
+                                 check=False).stdout
     print("  " + (wrk_version.splitlines() or ["wrk (version unknown)"])[0].strip())
+    print(f"  busy before the run (other work): {100 * busy_before():.0f}% of {NCPU} cores")
 
     env_net = os.environ.pop("VPCRO_NETWORK", None)  # the server's default network, ours too
     net = vpcro.load_network()
@@ -535,16 +595,16 @@ def main(argv: list[str] | None = None) -> int:
         bodies_file = tmp / "bodies.jsonl"
         bodies_file.write_text("\n".join(kept) + "\n")
 
-        wrk_opts = dict(threads=args.threads, connections=args.connections,
-                        timeout_s=args.timeout)
+        wrk_opts = {"threads": args.threads, "connections": args.connections,
+                    "timeout_s": args.timeout}
         base = None
         if args.baseline_duration > 0:
             base = run_wrk(f"baseline: GET /healthz, {args.baseline_duration} s", server,
                            ["GET:/healthz"], duration_s=args.baseline_duration, **wrk_opts)
-            report(base, 1, ncpu)
+            report(base, 1)
         load = run_wrk(f"load: POST /v1/route mix, {args.duration} s", server,
                        [str(bodies_file), "0"], duration_s=args.duration, **wrk_opts)
-        report(load, STRATEGIES, ncpu)
+        report(load, STRATEGIES)
     finally:
         server.stop()
         if not args.keep:
@@ -571,6 +631,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\nmachine after the run:")
     for line in machine_state()[1:2]:
         print("  " + line)
+    print(f"  busy after the run (other work): {100 * busy_before():.0f}% of {NCPU} cores")
     print(f"total run time {time.perf_counter() - t_start:.0f} s")
     return verdict(failures, no_fail=args.no_fail)
 
