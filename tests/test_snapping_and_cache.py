@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import gc
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -55,8 +53,7 @@ def test_cached_trees_equal_fresh_ones(library):
         got = cache(CITY, origin, objective, v, soc, prices)
         want = tree(CITY, origin, objective, v, soc, prices)
         assert np.array_equal(got.value, want.value, equal_nan=True)
-        del v
-        gc.collect()  # a freed vehicle's id is reused: the cache must not mistake it
+        del v  # freed at once (reference counting): its id may be reused by the next one
 
 
 def test_a_new_vehicle_never_gets_an_old_ones_tree(library):
@@ -67,7 +64,6 @@ def test_a_new_vehicle_never_gets_an_old_ones_tree(library):
         got = cache(CITY, o, "cost", v, 0.9)
         assert np.array_equal(got.value, tree(CITY, o, "cost", v, 0.9).value), name
         del v
-        gc.collect()
 
 
 def test_cache_size_zero_keeps_nothing(library):
