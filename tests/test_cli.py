@@ -570,3 +570,11 @@ def test_the_default_city_routes_and_shows_its_provenance():
         assert doc["routes"][name]["nodes"] == r.nodes
         assert doc["routes"][name]["cost_usd"] == r.cost_usd
     assert doc["attribution"] == "© OpenStreetMap contributors"
+
+
+def test_written_files_have_the_usual_mode(tmp_path):
+    out = tmp_path / "r.json"
+    run("route", "--from", "A1", "--to", "H8", "--vehicle", "CV", "--format", "json", "-o", out)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask

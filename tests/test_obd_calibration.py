@@ -33,7 +33,7 @@ from vpcro.obd_log import MAX_STEP_S, read_log
 from vpcro.traffic import CLASSES, METRES_PER_MILE
 
 sys.path.insert(0, str(Path(__file__).parent))
-from obd_synth import Block, log_text, micro_trips  # noqa: E402
+from vpcro.obd_synth import Block, log_text, micro_trips  # noqa: E402
 from test_cli import GRID, run  # noqa: E402
 
 TOLERANCE = 0.03
@@ -416,3 +416,19 @@ def test_no_output_file_when_the_output_folder_is_missing(tmp_path, phev_log):
                         "--base", "PHEV20", "-o", str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "cannot write" in r.stderr and not out.exists()
+
+
+def test_the_example_log_is_what_its_script_builds_and_calibrates():
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("build_example_drive",
+                                                  root / "scripts" / "build_example_drive.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    shipped = (root / "examples" / "synthetic-drive.csv").read_text()
+    assert script.build() == shipped
+    cal = calibrate(read_log(root / "examples" / "synthetic-drive.csv"),
+                    vpcro.load_vehicles()["CV"], name="MYCAR")
+    truth = np.array([script.MI_PER_GAL[c] for c in range(3)])
+    np.testing.assert_allclose(cal.vehicle.mi_per_gal, truth, rtol=0.08)  # as the README says

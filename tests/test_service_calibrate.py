@@ -8,7 +8,7 @@ import pytest
 
 pytest.importorskip("fastapi")
 from fastapi.testclient import TestClient  # noqa: E402
-from obd_synth import Block, log_text  # noqa: E402
+from vpcro.obd_synth import Block, log_text  # noqa: E402
 from test_service_api import assert_error, body, far_pair  # noqa: E402
 
 import vpcro  # noqa: E402

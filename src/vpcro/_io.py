@@ -11,6 +11,14 @@ from typing import Iterable
 from ._errors import VpcroError
 
 
+def give_normal_mode(path: str | Path, *, folder: bool = False) -> None:
+    """Give a file (or folder) made by ``tempfile``, which makes them private, the mode a plain
+    ``open`` (``mkdir``) would have given it under the process's umask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(path, (0o777 if folder else 0o666) & ~umask)
+
+
 def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
     """Write ``chunks`` to ``path`` through a temporary file in the same folder, renamed at the
     end, so an interrupted or failed write never leaves a partial file at ``path``."""
@@ -24,6 +32,7 @@ def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             for chunk in chunks:
                 fh.write(chunk)
+        give_normal_mode(tmp)
         os.replace(tmp, path)
     except BaseException as exc:
         try:

@@ -25,6 +25,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from ._errors import VpcroError
+from ._io import give_normal_mode
 from .network import Network
 from .routes import price_route, price_trees, tree_sums
 from .search import Trees, trees
@@ -391,9 +392,7 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
     try:
         parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the result is a normal folder
+        give_normal_mode(tmp, folder=True)
     except OSError as exc:
         raise VpcroError(f"{out}: cannot write the study: {exc.strerror or exc}") from None
     try:

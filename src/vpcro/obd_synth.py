@@ -1,4 +1,8 @@
-"""Synthetic OBD-II driving logs with known conversion factors, for the calibration tests.
+"""Synthetic (modelled, not measured) OBD-II driving logs with known conversion factors.
+
+They test calibration, whose answer is then known, and let a user try the whole loop (calibrate,
+route) without a car: ``scripts/build_example_drive.py`` makes ``examples/synthetic-drive.csv``
+with them.
 
 A traffic class is driven as micro-trips (idle, accelerate, cruise, decelerate to a stop) whose
 mean length, duration and idle time give the class's drive cycle its published average speed,
