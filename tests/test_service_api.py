@@ -315,3 +315,15 @@ def test_cors_is_off_unless_configured(client):
     assert allowed.headers["access-control-allow-origin"] == "http://map.example"
     assert "access-control-allow-origin" not in open_to.get("/v1/vehicles",
                                                             headers=origin).headers
+
+
+def test_tiles_are_allowed_only_from_the_configured_server():
+    app = create_app(ServiceConfig(tiles_url="https://{s}.tiles.example/{z}/{x}/{y}.png",
+                                   tiles_attribution="tiles: example"))
+    client = TestClient(app)
+    csp = client.get("/").headers["content-security-policy"]
+    assert "img-src 'self' data: https://*.tiles.example;" in csp
+    config = client.get("/config.json").json()
+    assert config["tiles_url"].startswith("https://{s}.tiles.example")
+    assert "img-src 'self' data:;" in TestClient(create_app(ServiceConfig())).get(
+        "/").headers["content-security-policy"]

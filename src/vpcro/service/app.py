@@ -168,8 +168,11 @@ def _page_headers(config: ServiceConfig) -> dict[str, str]:
 
 
 def _origin_of(url: str) -> str:
+    """The CSP source for a tile URL template: its scheme and host, ``{s}`` subdomains as ``*``."""
     scheme, _, rest = url.partition("://")
-    return f"{scheme}://{rest.split('/', 1)[0].split('{s}.')[-1]}" if rest else "'none'"
+    if not rest:
+        return "'none'"
+    return f"{scheme}://{rest.split('/', 1)[0].replace('{s}', '*')}"
 
 
 def _json(content: Any) -> Response:
