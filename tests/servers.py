@@ -28,11 +28,12 @@ class Server:
 
     def call(self, method: str, path: str, body: Any = None, *, raw: bytes | None = None,
              headers: dict[str, str] | None = None) -> tuple[int, Any]:
-        """``(status, parsed JSON body)`` of one request; errors are answers too."""
+        """``(status, parsed JSON body)`` of one request; errors are answers too. A header
+        given as None is not sent."""
         data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
+        sent = {"Content-Type": "application/json", **(headers or {})}
         req = urllib.request.Request(self.url + path, data=data, method=method,
-                                     headers={"Content-Type": "application/json",
-                                              **(headers or {})})
+                                     headers={k: v for k, v in sent.items() if v is not None})
         try:
             with urllib.request.urlopen(req, timeout=30) as resp:
                 status, payload = resp.status, resp.read()

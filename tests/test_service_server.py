@@ -38,7 +38,7 @@ def test_route_over_http_equals_the_library(server):
 def _http_args(kwargs: dict) -> dict:
     if "json" in kwargs:
         return {"raw": json.dumps(kwargs["json"]).encode()}
-    return {"raw": kwargs["content"], "headers": kwargs.get("headers")}
+    return {"raw": kwargs["content"], "headers": kwargs.get("headers", {"Content-Type": None})}
 
 
 @pytest.mark.parametrize("case", BAD)

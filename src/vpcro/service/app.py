@@ -23,7 +23,7 @@ from ..network import load_network
 from ..search import TreeCache
 from ..vehicles import load_vehicles
 from .engine import RoutingEngine, ServiceError
-from .guards import API_KEY_ENV, ApiKeyCheck, BodyLimit, api_key_header
+from .guards import API_KEY_ENV, ApiKeyCheck, BodyLimit, api_key_header, require_json
 from .schemas import (
     MAX_BATCH_ITEMS,
     BatchRequest,
@@ -43,7 +43,7 @@ WEB_DIR = Path(str(resources.files("vpcro").joinpath("service/web")))
 
 _CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found", 405: "method_not_allowed",
           413: "payload_too_large", 415: "unsupported_media_type", 422: "invalid_request"}
-_ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 413, 422)}
+_ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 413, 415, 422)}
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
                   docs_url=None, redoc_url=None)
     app.state.engine = engine
     _add_error_handlers(app)
-    guards = [Depends(ApiKeyCheck(api_key))]
+    guards = [Depends(ApiKeyCheck(api_key)), Depends(require_json)]
     if api_key:  # OpenAPI documents the key only where it is asked for
         guards.append(Security(api_key_header))
     v1 = APIRouter(prefix="/v1", dependencies=guards, responses=_ERRORS)

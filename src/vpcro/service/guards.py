@@ -39,6 +39,16 @@ class ApiKeyCheck:
 DRAIN_BYTES = 64 << 20
 
 
+async def require_json(request: Request) -> None:
+    """Refuse a POST whose body is not declared JSON (415), rather than failing to read it."""
+    if request.method != "POST":
+        return
+    mime = request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
+    if mime != "application/json" and not mime.endswith("+json"):
+        raise HTTPException(415, f"send the body as JSON with Content-Type: application/json "
+                                 f"(got {mime or 'no Content-Type'})")
+
+
 class BodyLimit:
     """ASGI middleware: a request body over ``max_bytes`` is answered 413 before any route reads
     it, whether its size is announced (Content-Length) or not (chunked)."""
