@@ -12,8 +12,10 @@ one cost model (Qiao and Karabasoglu).
 
 from ._errors import NoRouteError, VpcroError
 from .batch import run_batch
+from .calibration import Calibration, calibrate
 from .costs import OBJECTIVES
 from .network import Network, build_network, default_network_path, load_network
+from .obd_log import DriveLog, read_log
 from .routes import Comparison, Route, compare, price_route, price_trees, route
 from .search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
 from .study import make_cases, run_study, write_study
@@ -23,9 +25,11 @@ from .vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
 __version__ = "0.1.0"
 
 __all__ = [
-    "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Comparison", "Network",
+    "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Calibration", "Comparison",
+    "DriveLog", "Network",
     "NoRouteError", "Prices", "Route", "Tree", "Vehicle", "VehicleLibrary", "VpcroError",
-    "Trees", "build_network", "compare", "default_network_path", "least_cost_tree",
-    "load_network", "load_vehicles", "make_cases", "price_route", "price_trees", "route",
+    "Trees", "build_network", "calibrate", "compare", "default_network_path", "least_cost_tree",
+    "load_network", "load_vehicles", "make_cases", "price_route", "price_trees", "read_log",
+    "route",
     "run_batch", "run_study", "shortest_tree", "tree", "trees", "write_study",
 ]
