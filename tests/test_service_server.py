@@ -129,3 +129,26 @@ def test_fuzzed_over_http(server):
 
             check()
     assert calls >= 30
+
+
+def _workers_of(pid: int) -> list[int]:
+    children = Path(f"/proc/{pid}/task/{pid}/children")
+    if not children.exists():
+        pytest.skip("no /proc children list on this system")
+    return [int(c) for c in children.read_text().split()
+            if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+
+
+def test_a_worker_that_dies_young_stops_the_server_in_one_line():
+    import os
+    import signal
+
+    with serving("--workers", "2") as s:
+        workers = _workers_of(s.process.pid)
+        assert len(workers) == 2
+        os.kill(workers[0], signal.SIGKILL)
+        code = s.process.wait(timeout=20)
+        err = s.process.stderr.read()
+    assert code == 2, err
+    assert err.strip().splitlines()[-1] == "vpcro: error: a worker exited with code -9 as it started"
+    assert all(not Path(f"/proc/{w}").exists() for w in workers[1:])

@@ -8,6 +8,7 @@ import multiprocessing.connection
 import os
 import signal
 import socket
+import time
 
 import click
 
@@ -77,37 +78,61 @@ def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins
         uvicorn.run("vpcro.service.app:app_from_env", factory=True, workers=workers, **options)
 
 
+#: A worker that dies sooner than this after its start is not replaced: it would only die again.
+_MIN_WORKER_LIFE_S = 10.0
+
+
 def _run_workers(workers: int, options: dict) -> None:
     """Run ``workers`` processes, each listening on its own SO_REUSEPORT socket.
 
     uvicorn's own workers share one listening socket, and the first to wake takes every
     connection that is waiting, so a few keep-alive clients can all land on one process. With
     a socket each, the kernel spreads connections over the workers. Each worker loads its own
-    app; the first to exit stops the others.
+    app. A worker that dies is replaced, unless it died young (then all stop); SIGINT and
+    SIGTERM stop them all gracefully.
     """
     context = multiprocessing.get_context("spawn")
-    procs = [context.Process(target=_worker, args=(options,), daemon=True)
-             for _ in range(workers)]
-    for proc in procs:
+    started: dict[object, float] = {}
+
+    def start() -> multiprocessing.process.BaseProcess:
+        proc = context.Process(target=_worker, args=(options,), daemon=True)
         proc.start()
+        started[proc] = time.monotonic()
+        return proc
+
+    procs = [start() for _ in range(workers)]
+    stopping = False
 
     def stop(*_: object) -> None:
+        nonlocal stopping
+        stopping = True
         for proc in procs:
             if proc.is_alive():
                 proc.terminate()  # SIGTERM: uvicorn shuts down gracefully
 
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    failed = None
     try:
-        sentinel_ready = multiprocessing.connection.wait([p.sentinel for p in procs])
-        code = next(p.exitcode for p in procs if p.sentinel in sentinel_ready)
-        stop()
+        while not stopping:
+            ready = multiprocessing.connection.wait([p.sentinel for p in procs])
+            for k, proc in enumerate(procs):
+                if proc.sentinel not in ready or stopping:
+                    continue
+                proc.join()
+                if time.monotonic() - started.pop(proc) < _MIN_WORKER_LIFE_S:
+                    failed = proc.exitcode
+                    stop()
+                    break
+                click.echo(f"vpcro: a worker exited with code {proc.exitcode}; starting another",
+                           err=True)
+                procs[k] = start()
         for proc in procs:
             proc.join(timeout=10)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if code not in (0, None, -signal.SIGTERM, -signal.SIGINT):
-        raise VpcroError(f"a worker exited with code {code}")
+    if failed is not None:
+        raise VpcroError(f"a worker exited with code {failed} as it started")
 
 
 def _worker(options: dict) -> None:
