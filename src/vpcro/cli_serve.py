@@ -138,11 +138,7 @@ def _run_workers(workers: int, options: dict) -> None:
 def _worker(options: dict) -> None:
     import uvicorn
 
-    family = socket.AF_INET6 if ":" in options["host"] else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
-    sock.bind((options["host"], options["port"]))
+    sock = _bound_socket(options["host"], options["port"], reuse_port=True)
     sock.listen(2048)
     config = uvicorn.Config("vpcro.service.app:app_from_env", factory=True, **options)
     uvicorn.Server(config).run(sockets=[sock])
@@ -150,15 +146,23 @@ def _worker(options: dict) -> None:
 
 def _check_port(host: str, port: int) -> None:
     """Fail in one line, before any worker starts, when the address cannot be listened on."""
+    _bound_socket(host, port).close()
+
+
+def _bound_socket(host: str, port: int, *, reuse_port: bool = False) -> socket.socket:
+    """A TCP socket bound to ``host``:``port`` the way uvicorn binds one (IPv6 when the host has a
+    colon), or a one-line error."""
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    if reuse_port:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
     try:
-        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+        sock.bind((host, port))
     except socket.gaierror as exc:
+        sock.close()
         raise VpcroError(f"--host {host!r}: cannot resolve: {exc.strerror}") from None
-    family, _, _, _, address = infos[0]
-    with socket.socket(family, socket.SOCK_STREAM) as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind(address)
-        except OSError as exc:
-            reason = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
-            raise VpcroError(f"cannot listen on {host}:{port}: {reason}") from None
+    except OSError as exc:
+        sock.close()
+        reason = "address already in use" if exc.errno == errno.EADDRINUSE else exc.strerror
+        raise VpcroError(f"cannot listen on {host}:{port}: {reason}") from None
+    return sock
