@@ -59,6 +59,7 @@ from .vehicles import (
     HYBRID,
     PLUG_IN_HYBRID,
     Vehicle,
+    vehicle_fields,
     vehicle_from_dict,
 )
 
@@ -439,7 +440,7 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
         f"{base.name}'s {f.base:g}: check the log's units, or that it is this kind of vehicle"
         for f in factors if f.measured is not None and not 0.5 <= f.measured / f.base <= 2.0)
 
-    raw = {k: val for k, val in base.to_dict().items() if k != "name"}
+    raw = vehicle_fields(base)
     for factor in groups:
         raw[factor] = {f.traffic: f.value for f in factors if f.factor == factor}
     measured = [f"{f.factor}.{f.traffic}" for f in factors if not f.kept_from_base]

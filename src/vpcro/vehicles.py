@@ -208,7 +208,7 @@ class VehicleLibrary(Mapping[str, Vehicle]):
                     base = VehicleLibrary(out)[base_name]
                 except VpcroError as exc:
                     raise VpcroError(f"{spot}: base: {exc}") from None
-                raw = {**_vehicle_fields(base), **raw}
+                raw = {**vehicle_fields(base), **raw}
             # A user's vehicle replaces a library one of the same name, whatever its case.
             for existing in [k for k in out if k.lower() == name.lower()]:
                 del out[existing]
@@ -216,7 +216,9 @@ class VehicleLibrary(Mapping[str, Vehicle]):
         return VehicleLibrary(out)
 
 
-def _vehicle_fields(v: Vehicle) -> dict[str, Any]:
+def vehicle_fields(v: Vehicle) -> dict[str, Any]:
+    """The vehicle's fields in the vehicle file's schema, without its name (``to_dict`` less
+    ``name``): what ``vehicle_from_dict`` takes to rebuild it."""
     fields = v.to_dict()
     fields.pop("name")
     return fields
