@@ -180,9 +180,8 @@ def _parse(text: str, name: str) -> DriveLog:
             raise VpcroError(f"{name}: data row {i + 1} (line {lines[i]}): {len(record)} cells, "
                              f"but the header has {width} columns")
     # A short row (a logger cut off mid-line) reads as empty cells, i.e. a dropout.
-    cells = {col: [r[header.index(col)].strip() if header.index(col) < len(r) else ""
-                   for r in records]
-             for col in COLUMNS if col in header}
+    at = {col: header.index(col) for col in COLUMNS if col in header}
+    cells = {col: [r[j].strip() if j < len(r) else "" for r in records] for col, j in at.items()}
     present = {col for col, values in cells.items() if any(values)}
 
     fuel_column = FUEL_RATE if FUEL_RATE in present else MAF if MAF in present else None

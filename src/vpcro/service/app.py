@@ -131,10 +131,12 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
         return {"api_key_required": bool(api_key), "tiles_url": config.tiles_url,
                 "tiles_attribution": config.tiles_attribution, "max_batch": MAX_BATCH_ITEMS}
 
+    page = (WEB_DIR / "index.html").read_text(encoding="utf-8")
+    page_headers = _page_headers(config)
+
     @app.get("/", include_in_schema=False)
     async def index() -> HTMLResponse:
-        return HTMLResponse((WEB_DIR / "index.html").read_text(encoding="utf-8"),
-                            headers=_page_headers(config))
+        return HTMLResponse(page, headers=page_headers)
 
     @app.get("/docs", include_in_schema=False)
     async def docs() -> HTMLResponse:
