@@ -419,13 +419,10 @@ def test_no_output_file_when_the_output_folder_is_missing(tmp_path, phev_log):
 
 
 def test_the_example_log_is_what_its_script_builds_and_calibrates():
-    import importlib.util
+    from repo import ROOT as root
+    from repo import load_script
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("build_example_drive",
-                                                  root / "scripts" / "build_example_drive.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("build_example_drive")
     shipped = (root / "examples" / "synthetic-drive.csv").read_text()
     assert script.build() == shipped
     cal = calibrate(read_log(root / "examples" / "synthetic-drive.csv"),

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
-from pathlib import Path
 
 import pytest
+from repo import ROOT, load_script
 
-ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("vendor_web_assets",
-                                              ROOT / "scripts" / "vendor_web_assets.py")
-vendor = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(vendor)
+vendor = load_script("vendor_web_assets")
 
 
 def test_every_vendored_file_is_packaged_with_its_licence():
