@@ -47,10 +47,12 @@ import numpy as np
 import scipy
 
 import vpcro
-import vpcro.routes
-import vpcro.study
-from vpcro.network import shipped_network_path
-from vpcro.study import (
+import vpcro.core.routes
+import vpcro.study.run
+from vpcro.core.traffic import CLASSES, SPEED_MPH
+from vpcro.core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
+from vpcro.formats.geojson import shipped_network_path
+from vpcro.study.run import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
     DEFAULT_VEHICLES,
@@ -58,8 +60,6 @@ from vpcro.study import (
     run_study,
     write_study,
 )
-from vpcro.traffic import CLASSES, SPEED_MPH
-from vpcro.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 
 try:
     import networkx as nx
@@ -68,14 +68,14 @@ except ImportError:  # pragma: no cover - the script says what to install
     sys.exit("bench_study.py needs networkx and pyarrow: pip install '.[bench]'")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_trees import make_network  # the synthetic grid of the trees benchmark
 from bench_common import machine_state, verdict
+from bench_trees import make_network  # the synthetic grid of the trees benchmark
 from nx_reference import phev_label_setting
 
 MAX_STUDY_S = 2.0        # the ~350-node network's whole study
 MIN_SPEEDUP = 50.0       # networkx time per pair over vpcro's
 RTOL = 1e-9
-REL_TOL = 1e-9           # "changed": strictly cheaper by more than this fraction (vpcro.study)
+REL_TOL = 1e-9           # "changed": strictly cheaper by more than this fraction (vpcro.study.run)
 
 # docs/model.md, written out here rather than taken from vpcro
 P_ELE, P_GAS = 0.114, 2.75
@@ -177,7 +177,7 @@ def price(edges, vehicle, soc):
 
 
 def nx_study(g, net, origins, cases):
-    """The study for ``origins``: {(case label, origin, dest): figures}, as vpcro.study defines
+    """The study for ``origins``: {(case label, origin, dest): figures}, as vpcro.study.run defines
     them (changed when strictly cheaper by more than REL_TOL; saving over the other's cost)."""
     out = {}
     top = {}
@@ -288,13 +288,13 @@ def study_once(net, cases, out: Path):
     return result, t1 - t0, t2 - t1
 
 
-SPLITS = [(vpcro.study, "trees", "trees (all Dijkstra searches)"),
-          (vpcro.study, "tree_sums", "tree_sums (distance/time sums of the 2 static trees)"),
-          (vpcro.study, "price_trees", "price_trees (pricing every tree, incl. its path sums)"),
-          (vpcro.routes, "path_sums", "  of which path_sums (pointer jumping)"),
-          (vpcro.study, "summarize", "summarize (summary.json figures)"),
-          (vpcro.study, "_samples", "_samples (the report's map trips)"),
-          (vpcro.study, "_write_pairs", "_write_pairs (pairs.parquet)")]
+SPLITS = [(vpcro.study.run, "trees", "trees (all Dijkstra searches)"),
+          (vpcro.study.run, "tree_sums", "tree_sums (distance/time sums of the 2 static trees)"),
+          (vpcro.study.run, "price_trees", "price_trees (pricing every tree, incl. its path sums)"),
+          (vpcro.core.routes, "path_sums", "  of which path_sums (pointer jumping)"),
+          (vpcro.study.run, "summarize", "summarize (summary.json figures)"),
+          (vpcro.study.run, "_samples", "_samples (the report's map trips)"),
+          (vpcro.study.run, "_write_pairs", "_write_pairs (pairs.parquet)")]
 
 
 def splits(net, cases, out: Path, runs: int) -> dict[str, float]:

@@ -39,8 +39,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 import vpcro
-from vpcro.traffic import CLASSES, METRES_PER_MILE
-from vpcro.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
+from vpcro.core.traffic import CLASSES, METRES_PER_MILE
+from vpcro.core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_common import machine_state, verdict  # noqa: E402  (sibling benchmark modules)
@@ -131,7 +131,7 @@ def pick_origins(net: vpcro.Network, side: int) -> list[int]:
 
 
 # --------------------------------------------------------------------------------------------
-# The networkx reference (docs/model.md, written out independently of vpcro.costs)
+# The networkx reference (docs/model.md, written out independently of vpcro.core.costs)
 # --------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ about the same elsewhere (mi/gal: low 50.0, average 30.0, heavy 11.0, against th
 32.1 / 16.4). Its 40-odd miles alternate the three traffic classes as a day of errands would,
 each driven as micro-trips with the statistics of its drive cycle (HWFET, UDDS, NYCC), through
 simulated sensors (speed in whole km/h, fuel rate at PID 0x5E's resolution, 1.5% noise, a few
-dropouts). Everything comes from ``vpcro.obd_synth`` with a fixed seed, so the file is rebuilt
+dropouts). Everything comes from ``vpcro.obd.modelled`` with a fixed seed, so the file is rebuilt
 byte for byte:
 
     python scripts/build_example_drive.py
@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from vpcro._io import atomic_write_text
-from vpcro.obd_synth import Block, log_text
+from vpcro.obd.modelled import Block, log_text
 
 OUT = Path(__file__).resolve().parents[1] / "examples" / "synthetic-drive.csv"
 MI_PER_GAL = {0: 50.0, 1: 30.0, 2: 11.0}  # low, average, heavy

@@ -18,7 +18,7 @@ Pipeline
 --------
 1. **OSM XML.** netconvert reads OSM XML, not PBF, so pyosmium copies the extract to
    ``network.osm.xml``, keeping only what netconvert needs for cars: ways whose ``highway`` is
-   one of ``ROAD_TYPES`` (the drivable classes of ``vpcro.osm.DRIVABLE``; ``service`` and the
+   one of ``ROAD_TYPES`` (the drivable classes of ``vpcro.formats.osm.DRIVABLE``; ``service`` and the
    like are left out), the nodes they use (tags kept), and ``type=restriction`` relations whose
    ways are all kept. With ``bbox`` (W,S,E,N, degrees) a way is kept whole when one of its nodes
    lies inside (osmium's "complete ways" strategy). Tags of *uncontrolled* pedestrian crossings
@@ -100,7 +100,7 @@ How a SUMO edge maps to OSM
   roads (``--remove-edges.isolated``) and pieces that lose all nodes at the extract boundary.
   Roundabouts are closed one-way ways; their edges follow the way's node order around the ring.
 - Checked against ``vpcro network import-osm`` on the Helsinki extract (matching by from/to node
-  in a segment's ``osm_node_ids``, as ``vpcro.traffic_data`` does): 1299 of the 1411 edges
+  in a segment's ``osm_node_ids``, as ``vpcro.formats.traffic_data`` does): 1299 of the 1411 edges
   match a segment; the other 112 all have a junction that is not in the vpcro network, i.e. lie
   on the 31 small components the importer drops (it keeps the largest strongly connected one).
 
@@ -164,7 +164,7 @@ from typing import Any
 
 SUMO_VERSION = "1.28.0"
 
-#: Highway classes kept: vpcro.osm.DRIVABLE, kept in step by hand (no vpcro import here).
+#: Highway classes kept: vpcro.formats.osm.DRIVABLE, kept in step by hand (no vpcro import here).
 ROAD_TYPES: tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",
     "secondary", "secondary_link", "tertiary", "tertiary_link", "unclassified", "residential",
@@ -187,7 +187,7 @@ MIN_INNER_EDGE_M = 20.0
 FRINGE_CLASS_WEIGHT = {"motorway": 4.0, "trunk": 4.0, "primary": 4.0, "secondary": 3.0,
                        "tertiary": 2.0}
 
-#: Class thresholds on mean speed / free-flow speed (vpcro.traffic_data.DEFAULT_THRESHOLDS).
+#: Class thresholds on mean speed / free-flow speed (vpcro.formats.traffic_data.DEFAULT_THRESHOLDS).
 THRESHOLDS = (0.75, 0.5)
 
 _CLOCK = re.compile(r"^(\d{1,2}):([0-5]\d)(?::([0-5]\d))?$")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 import vpcro
-from vpcro.network import build_network
+from vpcro.core.network import build_network
 
 
 @pytest.fixture(scope="session")

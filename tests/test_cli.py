@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 
 import vpcro
-from vpcro.batch import QUERY_COLUMNS, RESULT_KEYS
 from vpcro.cli import cli as cli_group
+from vpcro.core.batch import QUERY_COLUMNS, RESULT_KEYS
 
 ROUTE_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
               "feasible")
@@ -33,13 +33,13 @@ def _command() -> list[str]:
     """The installed ``vpcro`` script next to this interpreter (or on PATH), else the module."""
     exe = (shutil.which("vpcro", path=str(Path(sys.executable).parent))
            or shutil.which("vpcro"))
-    return [exe] if exe else [sys.executable, "-m", "vpcro.cli"]
+    return [exe] if exe else [sys.executable, "-m", "vpcro"]
 
 
 VPCRO = _command()
 
 
-GRID = vpcro.network.shipped_network_path("example-grid")
+GRID = vpcro.formats.geojson.shipped_network_path("example-grid")
 
 
 def run(*args, cwd: Path | None = None, env_network: Path | None = GRID
@@ -47,9 +47,9 @@ def run(*args, cwd: Path | None = None, env_network: Path | None = GRID
     """Run the CLI; where NETWORK is left out it routes on ``env_network`` (the example grid,
     whose node ids A1..H8 these tests use), or on the shipped default when None."""
     env = {**os.environ, "COLUMNS": "120", "NO_COLOR": "1"}
-    env.pop(vpcro.network.DEFAULT_NETWORK_ENV, None)
+    env.pop(vpcro.formats.geojson.DEFAULT_NETWORK_ENV, None)
     if env_network is not None:
-        env[vpcro.network.DEFAULT_NETWORK_ENV] = str(env_network)
+        env[vpcro.formats.geojson.DEFAULT_NETWORK_ENV] = str(env_network)
     return subprocess.run([*VPCRO, *map(str, args)], capture_output=True, text=True, timeout=60,
                           cwd=cwd, env=env)
 

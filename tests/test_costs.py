@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import vpcro
-from vpcro.network import build_network
-from vpcro.routes import price_route
+from vpcro.core.network import build_network
+from vpcro.core.routes import price_route
 
 P_ELE, P_GAS = 0.114, 2.75
 

@@ -19,7 +19,7 @@ from pyproj import Geod
 
 import vpcro
 from vpcro import VpcroError, load_network
-from vpcro.traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
+from vpcro.core.traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 
 def point(node_id, lon=121.40, lat=31.20):
@@ -456,7 +456,7 @@ def test_arrays_are_read_only(tmp_path):
 
 def test_loading_does_not_change_the_document():
     # network_from_geojson must not mutate the caller's parsed document
-    from vpcro.network import network_from_geojson
+    from vpcro.formats.geojson import network_from_geojson
 
     doc = base_doc()
     doc["features"][3]["properties"].update(oneway=False, name="x")
@@ -505,7 +505,7 @@ def test_csr_invariants_on_unsorted_file(tmp_path):
 
 @pytest.mark.parametrize("name", ["example-grid", "default"])
 def test_shipped_network_is_valid(name):
-    net = load_network(None if name == "default" else vpcro.network.shipped_network_path(name))
+    net = load_network(None if name == "default" else vpcro.formats.geojson.shipped_network_path(name))
     _check_csr(net)
     assert net.n_nodes > 0 and net.n_segments > 0
     assert net.metadata.get("name")

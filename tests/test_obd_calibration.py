@@ -20,7 +20,8 @@ import pytest
 
 import vpcro
 from vpcro import VpcroError
-from vpcro.calibration import (
+from vpcro.core.traffic import CLASSES, METRES_PER_MILE
+from vpcro.obd.calibration import (
     CYCLES,
     INDEX_CUTS,
     MIN_CLASS_MI,
@@ -29,12 +30,12 @@ from vpcro.calibration import (
     traffic_index,
     windows,
 )
-from vpcro.obd_log import MAX_STEP_S, read_log
-from vpcro.traffic import CLASSES, METRES_PER_MILE
+from vpcro.obd.log import MAX_STEP_S, read_log
 
 sys.path.insert(0, str(Path(__file__).parent))
-from vpcro.obd_synth import Block, log_text, micro_trips  # noqa: E402
 from test_cli import GRID, run  # noqa: E402
+
+from vpcro.obd.modelled import Block, log_text, micro_trips  # noqa: E402
 
 TOLERANCE = 0.03
 MILES = 25.0  # per class: enough that the windows where traffic changes weigh little
@@ -412,7 +413,7 @@ def test_command_base_from_a_vehicle_file(tmp_path, phev_log):
 
 def test_no_output_file_when_the_output_folder_is_missing(tmp_path, phev_log):
     out = tmp_path / "missing" / "out.toml"
-    r = subprocess.run([sys.executable, "-m", "vpcro.cli", "obd", "calibrate", str(phev_log),
+    r = subprocess.run([sys.executable, "-m", "vpcro", "obd", "calibrate", str(phev_log),
                         "--base", "PHEV20", "-o", str(out)], capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "cannot write" in r.stderr and not out.exists()

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vpcro import VpcroError
-from vpcro.obd_log import (
+from vpcro.obd.log import (
     AFR_STOICH,
     GASOLINE_DENSITY_G_PER_L,
     MAX_STEP_S,

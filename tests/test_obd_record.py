@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from vpcro import VpcroError
-from vpcro.obd_log import read_log
-from vpcro.obd_record import choose_pids, record
+from vpcro.obd.log import read_log
+from vpcro.obd.record import choose_pids, record
 
 pytest.importorskip("obd")
 elm = pytest.importorskip("elm")

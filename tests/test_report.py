@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import vpcro
-from vpcro import report
-from vpcro.network import build_network
-from vpcro.routes import price_route
-from vpcro.study_types import PAPER, STRATEGIES, Case, Sample, StudyResult
-from vpcro.traffic import CLASSES
+from vpcro.core.network import build_network
+from vpcro.core.routes import price_route
+from vpcro.core.traffic import CLASSES
+from vpcro.study import report
+from vpcro.study.results import PAPER, STRATEGIES, Case, Sample, StudyResult
 
 mpl_image = pytest.importorskip("matplotlib.image")
 

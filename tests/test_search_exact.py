@@ -15,9 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vpcro
-from vpcro.network import build_network
-from vpcro.routes import price_route
-from vpcro.traffic import SPEED_MPH
+from vpcro.core.network import build_network
+from vpcro.core.routes import price_route
+from vpcro.core.traffic import SPEED_MPH
 
 SOCS = [0.9, 0.6, 0.4, 0.32, 0.2]
 PRICES = [vpcro.Prices(), vpcro.Prices(electricity_usd_per_kwh=0.60)]

@@ -8,12 +8,12 @@ import pytest
 
 pytest.importorskip("fastapi")
 from fastapi.testclient import TestClient  # noqa: E402
-from vpcro.obd_synth import Block, log_text  # noqa: E402
 from test_service_api import assert_error, body, far_pair  # noqa: E402
 
 import vpcro  # noqa: E402
+from vpcro.core.traffic import CLASSES  # noqa: E402
+from vpcro.obd.modelled import Block, log_text  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
-from vpcro.traffic import CLASSES  # noqa: E402
 
 CITY = vpcro.load_network()
 FUEL = ("time_s", "speed_kph", "fuel_rate_lph")

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 import vpcro
 from vpcro._geo import geod
-from vpcro.network import build_network
-from vpcro.search import TreeCache, tree
+from vpcro.core.network import build_network
+from vpcro.core.search import TreeCache, tree
 
 CITY = vpcro.load_network()
 

@@ -1,10 +1,10 @@
-"""The study (``vpcro.study``, ``vpcro study``) specified as tests.
+"""The study (``vpcro.study.run``, ``vpcro study``) specified as tests.
 
 * Batched trees and vectorised tree pricing equal one search and one ``price_route`` per route.
 * The metrics on hand-built networks whose answers are worked out below from Table 2's factors.
 * ``summary.json`` recomputed from the written pairs file by independent code.
 * Determinism, bad arguments through the real command, all-or-nothing outputs, the CLI end to
-  end (with the report when ``vpcro.report`` is there).
+  end (with the report when ``vpcro.study.report.document`` is there).
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vpcro
-from vpcro import study
-from vpcro.network import build_network
-from vpcro.routes import price_route, price_trees
-from vpcro.search import tree, trees
-from vpcro.study import make_cases, pick_origins, run_study, write_study
-from vpcro.traffic import CLASSES
+from vpcro.core.network import build_network
+from vpcro.core.routes import price_route, price_trees
+from vpcro.core.search import tree, trees
+from vpcro.core.traffic import CLASSES
+from vpcro.study import Case, make_cases, pick_origins, run_study, write_study
+from vpcro.study import output as study_output
 
 VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
 SOCS = (0.9, 0.4, 0.32, 0.2)
@@ -285,7 +285,7 @@ def test_soc_reference_is_the_highest_soc_in_any_order(library):
     """Cases given lowest SOC first still compare against the highest SOC's routes."""
     net = two_routes()
     phev = library["PHEV20"]
-    res = run_study(net, [study.Case(phev, 0.3), study.Case(phev, 0.9)])
+    res = run_study(net, [Case(phev, 0.3), Case(phev, 0.9)])
     assert res.summary["soc_study"]["PHEV20"] == {"reference_soc": 0.9,
                                                   "changed_pct": {"0.3": 20.0}}
     assert row(res, "PHEV20 @ 30%", "o", "t")["changed_vs_top_soc"]
@@ -366,7 +366,7 @@ def mean(xs) -> float:
 
 def recompute_summary(cols: dict[str, list]) -> dict:
     """The study's figures from the pairs alone, by the definitions in the docstring of
-    ``vpcro.study``, written out independently of it."""
+    ``vpcro.study.run``, written out independently of it."""
     n = len(cols["case"])
     by_case: dict[str, list[int]] = {}
     for i in range(n):
@@ -446,7 +446,7 @@ def assert_summary_matches(written: dict, mine: dict) -> None:
 
 @pytest.fixture(scope="module")
 def helsinki():
-    return vpcro.load_network(vpcro.network.shipped_network_path("helsinki"))
+    return vpcro.load_network(vpcro.formats.geojson.shipped_network_path("helsinki"))
 
 
 @pytest.fixture(scope="module")
@@ -608,7 +608,7 @@ def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, t
         (folder / "pairs.parquet").write_bytes(b"half a file")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(study, "_write_pairs", interrupted)
+    monkeypatch.setattr(study_output, "_write_pairs", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, tmp_path / "study", figures=False)
     assert list(tmp_path.iterdir()) == []
@@ -616,7 +616,7 @@ def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, t
 
     write_study(other_result, tmp_path / "study", figures=False)
     before = snapshot(tmp_path / "study")
-    monkeypatch.setattr(study, "_write_pairs", interrupted)
+    monkeypatch.setattr(study_output, "_write_pairs", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, tmp_path / "study", figures=False)
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
@@ -638,7 +638,7 @@ def test_interrupt_between_the_renames_puts_the_older_study_back(small_result, o
             raise KeyboardInterrupt
         return real_replace(src, dst)
 
-    monkeypatch.setattr(study.os, "replace", replace)
+    monkeypatch.setattr(study_output.os, "replace", replace)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, out, figures=False)
     monkeypatch.undo()
@@ -673,7 +673,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
 
 
 def test_cli_study_with_report(tmp_path, monkeypatch, capsys):
-    report = pytest.importorskip("vpcro.report")
+    report = pytest.importorskip("vpcro.study.report.document")
     out = tmp_path / "study"
     # SOC 0.2 makes the PHEV20's routes change, so both map samples exist.
     run_cli(["--origins", "20", "--socs", "0.9,0.2", "--out", str(out)], monkeypatch, capsys)

@@ -1,4 +1,4 @@
-"""Traffic data on networks (``vpcro.traffic_data``, ``vpcro traffic apply``).
+"""Traffic data on networks (``vpcro.formats.traffic_data``, ``vpcro traffic apply``).
 
 Small networks and data files are written in each test; expected classes come from the
 documented thresholds (observed / free-flow speed >= 0.75 low, >= 0.5 average, else heavy), and
@@ -22,9 +22,9 @@ from osmxml import write_osm_xml
 
 import vpcro
 from vpcro import VpcroError
-from vpcro.network import load_network_document, network_from_geojson
-from vpcro.traffic import METRES_PER_MILE, SPEED_MPH
-from vpcro.traffic_data import (
+from vpcro.core.traffic import METRES_PER_MILE, SPEED_MPH
+from vpcro.formats.geojson import load_network_document, network_from_geojson
+from vpcro.formats.traffic_data import (
     apply_traffic,
     parse_period,
     read_sumo_edgedata,
@@ -281,8 +281,8 @@ TOWN_WAYS = [(10, [1, 2], R30), (11, [2, 3], R30),
 @pytest.fixture(scope="module")
 def osm_town(tmp_path_factory):
     pytest.importorskip("osmium")
-    from vpcro.network import write_network_document
-    from vpcro.osm import import_osm
+    from vpcro.formats.geojson import write_network_document
+    from vpcro.formats.osm import import_osm
 
     folder = tmp_path_factory.mktemp("town")
     osm = write_osm_xml(folder / "town.osm", TOWN_NODES, TOWN_WAYS)
@@ -617,7 +617,7 @@ def test_bad_sumo_inputs(sumo_town, tmp_path):
 
 def _command() -> list[str]:
     exe = shutil.which("vpcro", path=str(Path(sys.executable).parent))
-    return [exe] if exe else [sys.executable, "-m", "vpcro.cli"]
+    return [exe] if exe else [sys.executable, "-m", "vpcro"]
 
 
 def run(*args) -> subprocess.CompletedProcess:

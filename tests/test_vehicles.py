@@ -11,8 +11,8 @@ import pytest
 
 import vpcro
 from vpcro import Prices, VpcroError, load_vehicles
-from vpcro.traffic import CLASSES
-from vpcro.vehicles import check_soc
+from vpcro.core.traffic import CLASSES
+from vpcro.core.vehicles import check_soc
 
 # model.md, Tables 1-2: battery kWh, mu_CS (mi/gal) and mu_CD (mi/kWh) for HWFET / UDDS / NYC,
 # which are the low / average / heavy traffic classes.
@@ -152,7 +152,7 @@ def test_unknown_vehicle_without_close_name(lib):
 
 
 def test_unknown_vehicle_in_the_route_api():
-    net = vpcro.load_network(vpcro.network.shipped_network_path("example-grid"))
+    net = vpcro.load_network(vpcro.formats.geojson.shipped_network_path("example-grid"))
     with pytest.raises(VpcroError, match="unknown vehicle 'PHEV2'.*did you mean 'PHEV20'"):
         vpcro.route(net, "A1", "B2", "PHEV2")
 
@@ -202,7 +202,7 @@ kind = "conventional"
 mi_per_gal = { low = 26.4, average = 16.05, heavy = 8.2 }
 """)
     mine = load_vehicles(path)
-    net = vpcro.load_network(vpcro.network.shipped_network_path("example-grid"))
+    net = vpcro.load_network(vpcro.formats.geojson.shipped_network_path("example-grid"))
     half = vpcro.route(net, "A1", "H8", "CV2", vehicles=mine)
     cv = vpcro.route(net, "A1", "H8", "CV")
     # half the mileage in every class: same least-cost route, twice the gasoline

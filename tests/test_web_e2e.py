@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 import vpcro
-from vpcro.network import shipped_network_path
-from vpcro.search import TreeCache
+from vpcro.core.search import TreeCache
+from vpcro.formats.geojson import shipped_network_path
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

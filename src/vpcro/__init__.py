@@ -11,18 +11,18 @@ one cost model (Qiao and Karabasoglu).
 """
 
 from ._errors import NoRouteError, VpcroError
-from .batch import run_batch
-from .calibration import Calibration, calibrate
-from .costs import OBJECTIVES
-from .network import Network, build_network, default_network_path, load_network
-from .obd_log import DriveLog, read_log
-from .routes import Comparison, Route, compare, price_route, price_trees, route
-from .search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
+from ._version import __version__  # noqa: F401  (vpcro.__version__)
+from .core.batch import run_batch
+from .core.costs import OBJECTIVES
+from .core.network import Network, build_network
+from .core.routes import Comparison, Route, compare, price_route, price_trees, route
+from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
+from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
+from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
+from .formats.geojson import default_network_path, load_network
+from .obd.calibration import Calibration, calibrate
+from .obd.log import DriveLog, read_log
 from .study import make_cases, run_study, write_study
-from .traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
-from .vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
-
-__version__ = "0.1.0"
 
 __all__ = [
     "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Calibration", "Comparison",

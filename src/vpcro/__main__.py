@@ -1,5 +1,5 @@
 """``python -m vpcro``: the same as the ``vpcro`` command."""
 
-from .cli import main
+from .cli.main import main
 
 main()

@@ -18,10 +18,10 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from .. import __version__
-from ..network import load_network
-from ..search import TreeCache
-from ..vehicles import load_vehicles
+from .._version import __version__
+from ..core.search import TreeCache
+from ..core.vehicles import load_vehicles
+from ..formats.geojson import load_network
 from .engine import RoutingEngine, ServiceError
 from .guards import API_KEY_ENV, ApiKeyCheck, BodyLimit, api_key_header, require_json
 from .schemas import (

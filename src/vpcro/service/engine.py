@@ -13,13 +13,13 @@ from pathlib import Path
 from typing import Any, Hashable
 
 from .._errors import NoRouteError, VpcroError
-from ..calibration import calibrate
-from ..network import Network
-from ..obd_log import read_log
-from ..routes import STRATEGY_NAMES, Route, compare
-from ..search import TreeCache
-from ..traffic import CLASSES
-from ..vehicles import BATTERY_ELECTRIC, Prices, Vehicle, VehicleLibrary
+from ..core.network import Network
+from ..core.routes import STRATEGY_NAMES, Route, compare
+from ..core.search import TreeCache
+from ..core.traffic import CLASSES
+from ..core.vehicles import BATTERY_ELECTRIC, Prices, Vehicle, VehicleLibrary
+from ..obd.calibration import calibrate
+from ..obd.log import read_log
 from .schemas import BatchRequest, CalibrateRequest, Endpoint, RouteRequest, VehicleSpec
 
 #: Network metadata the map and every answer carry: where the data came from, under what licence.

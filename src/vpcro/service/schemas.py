@@ -10,7 +10,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
 
-from ..costs import OBJECTIVES
+from ..core.costs import OBJECTIVES
 
 #: The largest number of routes one ``POST /v1/batch`` may ask for.
 MAX_BATCH_ITEMS = 100

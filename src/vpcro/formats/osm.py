@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import VpcroError
-from ._geo import geod
+from .._errors import VpcroError
+from .._geo import geod
 
 DRIVABLE: tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",

@@ -40,8 +40,18 @@ from typing import Any
 
 import numpy as np
 
-from ._errors import VpcroError
-from .obd_log import (
+from .._errors import VpcroError
+from ..core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
+from ..core.vehicles import (
+    BATTERY_ELECTRIC,
+    CONVENTIONAL,
+    HYBRID,
+    PLUG_IN_HYBRID,
+    Vehicle,
+    vehicle_fields,
+    vehicle_from_dict,
+)
+from .log import (
     BATTERY_CURRENT,
     BATTERY_POWER,
     BATTERY_VOLTAGE,
@@ -51,16 +61,6 @@ from .obd_log import (
     MAX_STEP_S,
     DriveLog,
     column_list,
-)
-from .traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
-from .vehicles import (
-    BATTERY_ELECTRIC,
-    CONVENTIONAL,
-    HYBRID,
-    PLUG_IN_HYBRID,
-    Vehicle,
-    vehicle_fields,
-    vehicle_from_dict,
 )
 
 WINDOW_MI = 1.0

@@ -55,7 +55,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ._errors import NoRouteError, VpcroError
+from .._errors import NoRouteError, VpcroError
 from .costs import (
     check_objective,
     electricity_kwh,

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._errors import VpcroError
+from .._errors import VpcroError
 
 TIME = "time_s"
 SPEED = "speed_kph"

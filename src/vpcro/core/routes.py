@@ -8,7 +8,7 @@ from typing import Any, Callable, Hashable, Iterable, Mapping
 
 import numpy as np
 
-from ._errors import VpcroError
+from .._errors import VpcroError
 from .costs import (
     OBJECTIVES,
     check_objective,

@@ -22,10 +22,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .routes import Route, price_route
-from .study_types import PAPER, STRATEGIES, Case, Sample, StudyResult
-from .traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
-from .vehicles import CONVENTIONAL
+from ...core.routes import Route, price_route
+from ...core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
+from ...core.vehicles import CONVENTIONAL
+from ..results import PAPER, STRATEGIES, Case, Sample, StudyResult
 
 __all__ = ["FIGURES", "render_html", "render_markdown", "write_figures"]
 

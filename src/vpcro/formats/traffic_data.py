@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ._checks import is_positive
-from ._errors import VpcroError
-from ._io import read_csv
-from .network import Network
-from .traffic import CLASSES
+from .._checks import is_positive
+from .._errors import VpcroError
+from .._io import read_csv
+from ..core.network import Network
+from ..core.traffic import CLASSES
 
 DEFAULT_THRESHOLDS = (0.75, 0.5)
 _TIME = re.compile(r"^([01]?[0-9]|2[0-4]):([0-5][0-9])(?::([0-5][0-9]))?$")

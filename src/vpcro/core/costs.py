@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._errors import VpcroError
+from .._errors import VpcroError
 from .network import Network
 from .vehicles import Prices, Vehicle
 

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vpcro.calibration import CYCLES
-from vpcro.obd_log import AFR_STOICH, GASOLINE_DENSITY_G_PER_L, LITRES_PER_GALLON
-from vpcro.traffic import METRES_PER_MILE
+from vpcro.core.traffic import METRES_PER_MILE
+from vpcro.obd.calibration import CYCLES
+from vpcro.obd.log import AFR_STOICH, GASOLINE_DENSITY_G_PER_L, LITRES_PER_GALLON
 
 ACCEL = {0: 0.5, 1: 1.0, 2: 1.2}  # m/s2, per class: gentle on the highway, brisk in the city
 

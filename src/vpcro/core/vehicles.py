@@ -25,8 +25,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._checks import is_finite_number, is_positive
-from ._errors import VpcroError
+from .._checks import is_finite_number, is_positive
+from .._errors import VpcroError
 from .traffic import CLASSES
 
 CONVENTIONAL = "conventional"

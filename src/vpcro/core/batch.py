@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping
 
-from ._errors import VpcroError
-from ._io import read_csv
+from .._errors import VpcroError
+from .._io import read_csv
 from .costs import OBJECTIVES
 from .network import Network
 from .routes import compare, resolve_vehicle

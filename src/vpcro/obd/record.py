@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from ._errors import VpcroError
-from .obd_log import FUEL_RATE, MAF, SPEED, TIME
+from .._errors import VpcroError
+from .log import FUEL_RATE, MAF, SPEED, TIME
 
 #: (log column, python-OBD command name, PID, unit to convert to, what it is).
 PIDS: tuple[tuple[str, str, int, str, str], ...] = (

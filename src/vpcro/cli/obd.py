@@ -9,11 +9,11 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from ._cli_common import CONTEXT, vehicles_option
-from ._io import atomic_write_text
-from .calibration import Calibration, calibrate
-from .obd_log import read_log
-from .vehicles import load_vehicles
+from .._io import atomic_write_text
+from ..core.vehicles import load_vehicles
+from ..obd.calibration import Calibration, calibrate
+from ..obd.log import read_log
+from .options import CONTEXT, vehicles_option
 
 
 @click.group(context_settings=CONTEXT)
@@ -91,7 +91,7 @@ def obd_record(port, duration, interval, baudrate, output) -> None:
 
     Needs python-OBD: pip install 'vpcro[obd]'. PIDs the car does not support are skipped.
     """
-    from .obd_record import record  # python-OBD is optional
+    from ..obd.record import record  # python-OBD is optional
 
     rec = record(port, output, duration_s=duration, interval_s=interval, baudrate=baudrate,
                  notify=lambda line: click.echo(line, err=True))

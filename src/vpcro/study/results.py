@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .network import Network
-from .routes import Route
-from .vehicles import Prices, Vehicle
+from ..core.network import Network
+from ..core.routes import Route
+from ..core.vehicles import Prices, Vehicle
 
 STRATEGIES: tuple[str, ...] = ("distance", "time", "cost")
 

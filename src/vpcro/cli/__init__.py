@@ -1,0 +1,5 @@
+"""The ``vpcro`` command line."""
+
+from .main import cli, main
+
+__all__ = ["cli", "main"]

@@ -1,0 +1,135 @@
+"""``vpcro network`` and ``vpcro traffic``: network files, their import and their traffic."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import click
+
+from .._errors import VpcroError
+from ..core.traffic import CLASSES
+from ..formats.geojson import (
+    load_network,
+    load_network_document,
+    network_from_geojson,
+    write_network_document,
+)
+from .options import CONTEXT, to_json
+
+
+@click.group(context_settings=CONTEXT)
+def network() -> None:
+    """Road network files."""
+
+
+@network.command("info", context_settings=CONTEXT)
+@click.argument("network_path", metavar="[NETWORK]", required=False,
+                type=click.Path(dir_okay=False))
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True)
+def network_info(network_path, fmt) -> None:
+    """Size, extent, traffic and provenance of a network."""
+    net = load_network(network_path)
+    info = {"file": net.source, **net.summary(), "metadata": dict(net.metadata)}
+    if fmt == "json":
+        click.echo(to_json(info))
+        return
+    lines = [f"file: {net.source}",
+             f"nodes: {info['nodes']}, segments: {info['segments']}, "
+             f"road: {info['road_mi']:.2f} mi ({info['road_mi'] * 1.609344:.2f} km)",
+             "bbox (W,S,E,N): " + (", ".join(f"{x:.5f}" for x in info["bbox"])
+                                   if info["bbox"] else "-"),
+             "traffic by distance: " + ", ".join(
+                 f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
+    for key, value in net.metadata.items():
+        lines.extend(_metadata_lines(key, value))
+    click.echo("\n".join(lines))
+
+
+@network.command("import-osm", context_settings=CONTEXT)
+@click.argument("osm_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The network GeoJSON to write.")
+@click.option("--bbox", default=None, metavar="W,S,E,N",
+              help="Keep only roads inside this box (degrees); ways are cut at its edge.")
+@click.option("--all-components", is_flag=True,
+              help="Keep every component, not only the largest strongly connected one.")
+def network_import_osm(osm_file, output, bbox, all_components) -> None:
+    """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
+
+    Keeps drivable highway classes, directions from oneway tags, one segment per chain of
+    degree-two nodes, and the largest strongly connected component; prints what was kept.
+    Map data: (c) OpenStreetMap contributors, ODbL.
+    """
+    from ..formats.osm import import_osm, parse_bbox  # needs the osm extra (pyosmium)
+
+    doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
+                             all_components=all_components)
+    write_network_document(doc, output)
+    click.echo("\n".join([*report.lines(), f"wrote {output}",
+                          f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
+
+
+@click.group(context_settings=CONTEXT)
+def traffic() -> None:
+    """Traffic data on networks."""
+
+
+@traffic.command("apply", context_settings=CONTEXT)
+@click.argument("network_path", metavar="NETWORK", type=click.Path(dir_okay=False))
+@click.argument("data", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The network GeoJSON to write, with traffic applied.")
+@click.option("--sumo-net", type=click.Path(dir_okay=False), default=None,
+              help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
+@click.option("--period", default=None, metavar="HH:MM-HH:MM",
+              help="Use the time bins inside this period (needed when DATA has several).")
+@click.option("--thresholds", default="0.75,0.5", show_default=True, metavar="LOW,AVERAGE",
+              help="Speed / free-flow ratios at or above which traffic is low, else average; "
+                   "below the second, heavy.")
+@click.option("--default-class", type=click.Choice(list(CLASSES)), default=None,
+              help="Class for segments without data [default: keep their class].")
+@click.option("--free-flow-kph", type=float, default=None,
+              help="Free-flow speed for segments that have no free_flow_kph property.")
+def traffic_apply(network_path, data, output, sumo_net, period, thresholds, default_class,
+                  free_flow_kph) -> None:
+    """Set each segment's traffic class from observed speeds or classes.
+
+    DATA is a CSV keyed by from,to or osm_way_id with traffic or speed_kph (optional begin,end
+    time bins), or SUMO edge data with --sumo-net.
+    """
+    from ..formats.traffic_data import (
+        apply_traffic,
+        parse_period,
+        read_sumo_edgedata,
+        read_traffic_csv,
+    )
+
+    try:
+        ratios = tuple(float(x) for x in thresholds.split(","))
+    except ValueError:
+        ratios = ()
+    if len(ratios) != 2:
+        raise VpcroError(f"--thresholds must be two ratios LOW,AVERAGE, got {thresholds!r}")
+    doc, net = load_network_document(network_path)
+    obs = (read_sumo_edgedata(data, sumo_net, net) if sumo_net else read_traffic_csv(data, net))
+    out, report = apply_traffic(doc, net, obs, period=parse_period(period) if period else None,
+                                thresholds=ratios, default_class=default_class,
+                                free_flow_kph=free_flow_kph)
+    network_from_geojson(out, source=str(output))  # what is written must load
+    write_network_document(out, output)
+    click.echo("\n".join([*report.lines(), f"wrote {output}"]))
+
+
+def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
+    """Provenance as readable lines: nested objects indented, lists one item a line."""
+    if isinstance(value, dict):
+        out = [f"{indent}{key}:"]
+        for k, v in value.items():
+            out.extend(_metadata_lines(k, v, indent + "  "))
+        return out
+    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        return [f"{indent}{key}:", *(f"{indent}  - {v}" for v in value)]
+    text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
+    return [f"{indent}{key}: {text}"]

@@ -1,0 +1,197 @@
+"""``vpcro route``, ``vpcro batch`` and ``vpcro vehicles``: routes from the library API."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from typing import Any, Iterable, Iterator
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from .._io import atomic_write_text
+from ..core.batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
+from ..core.costs import OBJECTIVES
+from ..core.network import Network
+from ..core.routes import STRATEGY_NAMES, Comparison, compare
+from ..core.traffic import CLASSES
+from ..core.vehicles import KINDS, VehicleLibrary, load_vehicles
+from ..formats.geojson import load_network
+from .options import CONTEXT, emit, prices_from, to_json, vehicles_option, with_prices
+
+
+@click.command(context_settings=CONTEXT)
+@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.option("--from", "origin", required=True,
+              help="Origin: a node id, or lon,lat (snapped to the nearest node).")
+@click.option("--to", "destination", required=True,
+              help="Destination: a node id, or lon,lat (snapped to the nearest node).")
+@click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
+@click.option("--soc", type=float, default=0.9, show_default=True,
+              help="State of charge at the start, a fraction in [0, 1].")
+@click.option("--objective", type=click.Choice([*OBJECTIVES, "all"]), default="all",
+              show_default=True, help="Which strategy's route to give; all compares the three.")
+@click.option("--format", "fmt", type=click.Choice(["text", "json", "geojson"]), default="text",
+              show_default=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write to this file instead of standard output.")
+@vehicles_option
+@with_prices
+def route(network, origin, destination, vehicle, soc, objective, fmt, output, vehicles_file,
+          electricity_price, gasoline_price) -> None:
+    """The shortest-distance, shortest-time and least-cost routes from one node to another."""
+    library = load_vehicles(vehicles_file)
+    prices = prices_from(electricity_price, gasoline_price)
+    net = load_network(network)
+    vehicle = library[vehicle]
+    (origin, snap_o), (destination, snap_d) = net.resolve_node(origin), net.resolve_node(destination)
+    objectives = OBJECTIVES if objective == "all" else (objective,)
+    comparison = compare(net, origin, destination, vehicle, soc, objectives=objectives,
+                         prices=prices)
+    for label, node, metres in (("origin", origin, snap_o), ("destination", destination, snap_d)):
+        if metres is not None:
+            click.echo(f"{label}: snapped to node {node} ({metres:.0f} m away)", err=True)
+    if fmt == "json":
+        doc = (comparison.to_dict() if objective == "all"
+               else comparison.routes[objective].to_dict())
+        doc.update(_provenance(net, ("attribution",)))
+        emit(to_json(doc), output)
+    elif fmt == "geojson":
+        emit(to_json(comparison.to_feature_collection(
+            _provenance(net, ("name", "attribution", "licence", "source", "traffic")))), output)
+    else:
+        emit(_route_text(comparison, net), output)
+
+
+def _provenance(net: Network, keys: tuple[str, ...]) -> dict[str, Any]:
+    """The network's provenance fields among ``keys`` (map outputs carry the attribution)."""
+    return {k: net.metadata[k] for k in keys if k in net.metadata}
+
+
+def _route_text(comparison: Comparison, net: Network) -> str:
+    first = next(iter(comparison.routes.values()))
+    v = first.vehicle
+    buf = io.StringIO()
+    console = Console(file=buf, width=110, color_system=None, highlight=False)
+    soc_text = f", SOC {first.soc:g} ({first.usable_kwh:.2f} kWh usable)" if v.uses_battery else ""
+    console.print(f"{first.origin} -> {first.destination}: {v.name} ({v.kind}){soc_text}; "
+                  f"electricity ${first.prices.electricity_usd_per_kwh:g}/kWh, gasoline "
+                  f"${first.prices.gasoline_usd_per_gal:g}/gal")
+    table = Table(show_edge=False, pad_edge=False)
+    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal",
+                "low/avg/heavy mi", "least cost saves"):
+        table.add_column(col, justify="left" if col == "strategy" else "right")
+    savings = comparison.savings()
+    for name, r in comparison.routes.items():
+        by = r.distance_by_traffic_mi
+        saving = savings.get(name)
+        table.add_row(STRATEGY_NAMES[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
+                      f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
+                      "/".join(f"{by[c]:.2f}" for c in CLASSES),
+                      "-" if saving is None else
+                      f"${saving['saving_usd']:.4f} ({saving['saving_pct']:.1f}%)")
+    console.print(table)
+    for name, r in comparison.routes.items():
+        notes = []
+        if r.switch_to_gasoline_mi is not None:
+            notes.append(f"switches to gasoline at {r.switch_to_gasoline_mi:.2f} mi")
+        if not r.feasible:
+            notes.append(f"NOT FEASIBLE: {r.message}")
+        path = " ".join(map(str, r.nodes))
+        suffix = f" [{'; '.join(notes)}]" if notes else ""
+        console.print(f"{STRATEGY_NAMES[name]}: {path}{suffix}", markup=False,
+                      soft_wrap=True)
+    attribution = net.metadata.get("attribution")
+    if attribution:
+        console.print(f"Map data: {attribution}", soft_wrap=True, markup=False)
+    return buf.getvalue().rstrip("\n")
+
+
+@click.command(context_settings=CONTEXT)
+@click.argument("paths", nargs=-1, required=True, metavar="[NETWORK] QUERIES.csv")
+@click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl",
+              show_default=True)
+@click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
+              help="Write to this file (whole, or not at all) instead of standard output.")
+@vehicles_option
+@with_prices
+def batch(paths, fmt, output, vehicles_file, electricity_price, gasoline_price) -> None:
+    """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
+
+    One result per query, in input order; a bad query gets an "error" in its result and the
+    batch goes on. The network is loaded once and trees are shared between queries.
+    """
+    if len(paths) > 2:
+        raise click.UsageError("give at most NETWORK and QUERIES.csv")
+    network, queries_path = (None, paths[0]) if len(paths) == 1 else paths
+    library = load_vehicles(vehicles_file)
+    prices = prices_from(electricity_price, gasoline_price)
+    queries = read_queries(queries_path)
+    net = load_network(network)
+    results = run_batch(net, queries, vehicles=library, prices=prices)
+    chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
+    if output:
+        atomic_write_text(output, chunks)
+    else:
+        for chunk in chunks:
+            click.echo(chunk, nl=False)
+
+
+def _jsonl(results: Iterable[dict[str, Any]]) -> Iterator[str]:
+    for r in results:
+        yield json.dumps(r, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+_CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
+
+
+def _csv(results: Iterable[dict[str, Any]]) -> Iterator[str]:
+    columns = [*QUERY_COLUMNS, *RESULT_KEYS, *_CSV_EXTRA]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in results:
+        row = dict(r)
+        if "nodes" in row:
+            row["nodes"] = " ".join(map(str, row["nodes"]))
+        for other, saving in row.pop("savings", {}).items():
+            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
+        writer.writerow(row)
+        yield buf.getvalue()
+        buf.seek(0)
+        buf.truncate()
+    if buf.getvalue():
+        yield buf.getvalue()
+
+
+@click.command(context_settings=CONTEXT)
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True)
+@vehicles_option
+def vehicles(fmt, vehicles_file) -> None:
+    """The vehicle library: powertrains and conversion factors per traffic class."""
+    library = load_vehicles(vehicles_file)
+    if fmt == "json":
+        click.echo(to_json([v.to_dict() for v in library.values()]))
+        return
+    click.echo(_vehicles_text(library))
+
+
+def _vehicles_text(library: VehicleLibrary) -> str:
+    buf = io.StringIO()
+    console = Console(file=buf, width=120, color_system=None, highlight=False)
+    table = Table(show_edge=False, pad_edge=False)
+    for col in ("name", "kind", "battery kWh", "target SOC", "mi/gal low/avg/heavy",
+                "mi/kWh low/avg/heavy"):
+        table.add_column(col)
+    for v in library.values():
+        table.add_row(v.name, v.kind, f"{v.battery_kwh:g}" if v.battery_kwh else "-",
+                      f"{v.target_soc:g}" if v.uses_battery else "-",
+                      "/".join(f"{x:g}" for x in v.mi_per_gal) if v.mi_per_gal is not None else "-",
+                      "/".join(f"{x:g}" for x in v.mi_per_kwh) if v.mi_per_kwh is not None else "-")
+    console.print(table)
+    console.print("Traffic classes are drive cycles: low = HWFET, average = UDDS, heavy = NYCC. "
+                  f"Kinds: {', '.join(KINDS)}.", soft_wrap=True)
+    return buf.getvalue().rstrip("\n")

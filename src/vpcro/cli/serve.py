@@ -1,0 +1,74 @@
+"""``vpcro serve``: the routing service and its web map on uvicorn."""
+
+from __future__ import annotations
+
+import os
+import socket
+
+import click
+
+from .._errors import VpcroError
+from .options import CONTEXT, vehicles_option
+
+
+@click.command(context_settings=CONTEXT)
+@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address to listen on (the default takes no connection from other machines).")
+@click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True)
+@click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="Worker processes, each with its own copy of the network.")
+@click.option("--max-body-bytes", type=click.IntRange(1024, 64 << 20), default=1 << 20,
+              show_default=True, help="Largest request body accepted (413 above).")
+@click.option("--max-snap-m", type=click.FloatRange(0, min_open=True), default=1000.0,
+              show_default=True,
+              help="A [lon, lat] farther than this from every node is refused (422).")
+@click.option("--cors-origin", "cors_origins", multiple=True,
+              help="Allow browser pages from this origin to call the API (repeatable); none by "
+                   "default.")
+@click.option("--tiles", "tiles_url", default=None,
+              help="XYZ tile URL template for the map's background, e.g. a local tile server's "
+                   "http://127.0.0.1:8080/{z}/{x}/{y}.png; none by default (the map draws the "
+                   "network itself).")
+@click.option("--tiles-attribution", default=None, help="Attribution text for --tiles.")
+@click.option("--access-log/--no-access-log", default=False, show_default=True)
+@vehicles_option
+def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins, tiles_url,
+          tiles_attribution, access_log, vehicles_file) -> None:
+    """Serve the routing API (/v1, docs at /docs) and the web map (/) for NETWORK.
+
+    Set $VPCRO_API_KEY to require that key (X-API-Key header) on every /v1 call.
+    """
+    try:
+        import uvicorn
+
+        from ..service.app import CONFIG_ENV, ServiceConfig, create_app
+        from ..service.guards import API_KEY_ENV
+        from ..service.workers import check_port, run_workers
+    except ImportError as exc:
+        raise VpcroError(f"vpcro serve needs FastAPI and uvicorn ({exc.name} is missing): "
+                         "pip install 'vpcro[serve]'") from None
+    config = ServiceConfig(
+        network=network,
+        vehicles_file=vehicles_file,
+        max_body_bytes=max_body_bytes, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
+        tiles_url=tiles_url, tiles_attribution=tiles_attribution)
+    if workers > 1 and port == 0:
+        raise VpcroError("--port 0 (any free port) works with one worker only: name a port")
+    app = create_app(config)  # a bad network or vehicle file fails here, in one line
+    check_port(host, port)
+    engine = app.state.engine
+    keyed = "; API key required" if os.environ.get(API_KEY_ENV) else ""
+    click.echo(f"vpcro: serving {engine.name} ({engine.net.n_nodes} nodes) at "
+               f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}",
+               err=True)
+    os.environ[CONFIG_ENV] = config.to_env()
+    options = dict(host=host, port=port, access_log=access_log,
+                   log_level="info" if access_log else "warning", server_header=False,
+                   timeout_graceful_shutdown=5)
+    if workers == 1:
+        uvicorn.run(app, **options)  # the app already loaded
+    elif hasattr(socket, "SO_REUSEPORT"):
+        run_workers(workers, options)
+    else:  # no per-worker sockets here: uvicorn's workers share one
+        uvicorn.run("vpcro.service.app:app_from_env", factory=True, workers=workers, **options)

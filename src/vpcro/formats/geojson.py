@@ -1,0 +1,215 @@
+"""Network files: GeoJSON read and write, and the networks shipped in the package.
+
+A network file is a GeoJSON FeatureCollection whose Point features are nodes
+(``properties.id``, a string or an integer) and whose LineString features are segments
+(``properties.from``, ``to``, ``traffic`` in ``low|average|heavy``, optional ``length_m`` and
+``oneway``, default true). Other segment properties are kept and passed through to outputs.
+A top-level ``metadata`` object (sources, licences, how the file was derived) is kept as the
+network's provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from importlib import resources
+from pathlib import Path
+from typing import Any, Hashable, Mapping
+
+from .._checks import is_finite_number, is_positive
+from .._errors import VpcroError
+from .._geo import geod
+from .._io import atomic_write_text
+from ..core.network import Network, build_network, id_key
+from ..core.traffic import CLASSES, METRES_PER_MILE
+
+_SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
+
+
+DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
+
+
+def shipped_network_path(name: str) -> Path:
+    """A network file shipped in the package: ``helsinki`` (the default) or ``example-grid``."""
+    return Path(str(resources.files("vpcro").joinpath(f"data/{name}.geojson")))
+
+
+def default_network_path() -> Path:
+    """The network used when a command is given none: ``$VPCRO_NETWORK`` if set, else the
+    shipped default city."""
+    env = os.environ.get(DEFAULT_NETWORK_ENV)
+    return Path(env) if env else shipped_network_path("helsinki")
+
+
+def load_network(path: str | Path | None = None) -> Network:
+    """Load and validate a GeoJSON network file (the shipped default when ``path`` is None).
+
+    Raises ``VpcroError`` with a one-line message naming the file, the feature index and the field
+    for every problem found.
+    """
+    return load_network_document(path)[1]
+
+
+def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any], Network]:
+    """The parsed GeoJSON document of a network file and the network built from it."""
+    path = default_network_path() if path is None else Path(path)
+    try:
+        with open(path, "rb") as fh:
+            doc = json.load(fh)
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read network file: {exc.strerror or exc}") from None
+    except (ValueError, RecursionError) as exc:
+        # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
+        # integer too long to convert; RecursionError for absurdly deep nesting.
+        raise VpcroError(f"{path}: not valid JSON: {exc}") from None
+    return doc, network_from_geojson(doc, source=str(path))
+
+
+def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
+    """Write a network GeoJSON document whole (through a temporary file) or not at all."""
+    atomic_write_text(path, [json.dumps(doc, ensure_ascii=False, allow_nan=False,
+                                        separators=(",", ":")), "\n"])
+
+
+def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
+    """Build a network from a parsed GeoJSON FeatureCollection (see the module docstring)."""
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
+        raise VpcroError(f"{source}: not a GeoJSON FeatureCollection")
+    features = doc.get("features")
+    if not isinstance(features, list):
+        raise VpcroError(f"{source}: 'features' must be a list")
+    metadata = doc.get("metadata", {})
+    if not isinstance(metadata, dict):
+        raise VpcroError(f"{source}: 'metadata' must be an object")
+
+    node_ids: list[Hashable] = []
+    lon: list[float] = []
+    lat: list[float] = []
+    index: dict[tuple[str, Any], int] = {}
+    segment_features: list[int] = []
+    for i, feat in enumerate(features):
+        where = f"{source}: feature {i}"
+        if not isinstance(feat, dict) or feat.get("type") != "Feature":
+            raise VpcroError(f"{where}: not a GeoJSON Feature")
+        geom = feat.get("geometry")
+        props = feat.get("properties")
+        if not isinstance(props, dict):
+            raise VpcroError(f"{where}: properties must be an object")
+        gtype = geom.get("type") if isinstance(geom, dict) else None
+        if gtype == "Point":
+            coords = geom.get("coordinates")
+            if not _is_position(coords):
+                raise VpcroError(f"{where}: geometry: a Point needs [lon, lat] with lon in "
+                                 f"[-180, 180] and lat in [-90, 90]")
+            if "id" not in props:
+                raise VpcroError(f"{where}: properties.id is missing for a node")
+            node_id = props["id"]
+            if isinstance(node_id, bool) or not isinstance(node_id, (str, int)):
+                raise VpcroError(f"{where}: properties.id must be a string or an integer, "
+                                 f"got {node_id!r}")
+            key = id_key(node_id)
+            if key in index:
+                raise VpcroError(f"{where}: properties.id {node_id!r} duplicates feature "
+                                 f"{_node_feature(features, index[key])}")
+            index[key] = len(node_ids)
+            node_ids.append(node_id)
+            lon.append(float(coords[0]))
+            lat.append(float(coords[1]))
+        elif gtype == "LineString":
+            segment_features.append(i)
+        else:
+            raise VpcroError(f"{where}: geometry must be a Point (node) or a LineString "
+                             f"(segment), got {gtype or geom!r}")
+
+    tails: list[int] = []
+    heads: list[int] = []
+    lengths: list[float] = []
+    classes: list[int] = []
+    feats: list[int] = []
+    revs: list[bool] = []
+    geometries: list[Any] = [None] * len(features)
+    properties: list[Mapping[str, Any]] = [{}] * len(features)
+    missing_length: list[tuple[int, int]] = []  # (position in lengths, feature index)
+    for i in segment_features:
+        feat = features[i]
+        where = f"{source}: feature {i}"
+        props = feat["properties"]
+        coords = feat["geometry"].get("coordinates")
+        if not (isinstance(coords, list) and len(coords) >= 2 and all(map(_is_position, coords))):
+            raise VpcroError(f"{where}: geometry: a LineString needs two or more [lon, lat] "
+                             f"positions with lon in [-180, 180] and lat in [-90, 90]")
+        ends = []
+        for key in ("from", "to"):
+            if key not in props:
+                raise VpcroError(f"{where}: properties.{key} is missing for a segment")
+            ref = props[key]
+            # Only a string or an integer can name a node (and a list or object is unhashable).
+            node = (index.get(id_key(ref))
+                    if isinstance(ref, (str, int)) and not isinstance(ref, bool) else None)
+            if node is None:
+                raise VpcroError(f"{where}: properties.{key} names unknown node {props[key]!r}")
+            ends.append(node)
+        cls = props.get("traffic")
+        if cls not in CLASSES:
+            got = "missing" if "traffic" not in props else f"got {cls!r}"
+            raise VpcroError(f"{where}: properties.traffic must be one of "
+                             f"{', '.join(CLASSES)}: {got}")
+        oneway = props.get("oneway", True)
+        if not isinstance(oneway, bool):
+            raise VpcroError(f"{where}: properties.oneway must be true or false, got {oneway!r}")
+        if "length_m" in props:
+            length_m = props["length_m"]
+            if not is_positive(length_m):
+                raise VpcroError(f"{where}: properties.length_m must be a positive number, "
+                                 f"got {length_m!r}")
+            miles = float(length_m) / METRES_PER_MILE
+        else:
+            miles = math.nan  # geodesic length, filled in below for both directions
+            missing_length.append((len(lengths), i))
+        geometries[i] = coords
+        properties[i] = {k: v for k, v in props.items() if k not in _SEGMENT_KEYS}
+        code = CLASSES.index(cls)
+        for rev in ((False,) if oneway else (False, True)):
+            u, v = (ends[1], ends[0]) if rev else (ends[0], ends[1])
+            tails.append(u)
+            heads.append(v)
+            lengths.append(miles)
+            classes.append(code)
+            feats.append(i)
+            revs.append(rev)
+
+    if missing_length:
+        ellipsoid = geod()
+        by_feature: dict[int, float] = {}
+        for _, i in missing_length:
+            coords = features[i]["geometry"]["coordinates"]
+            metres = ellipsoid.line_length([c[0] for c in coords], [c[1] for c in coords])
+            if not metres > 0:
+                raise VpcroError(f"{source}: feature {i}: geometry has zero length and no "
+                                 f"properties.length_m")
+            by_feature[i] = metres / METRES_PER_MILE
+        for k, i in enumerate(feats):
+            if math.isnan(lengths[k]):
+                lengths[k] = by_feature[i]
+
+    return build_network(node_ids, lon, lat, tails, heads, lengths, classes, feature=feats,
+                         reversed_=revs, geometries=geometries, properties=properties,
+                         metadata=metadata, source=source)
+
+
+def _node_feature(features: list, node_position: int) -> int:
+    count = -1
+    for i, feat in enumerate(features):
+        geom = feat.get("geometry") if isinstance(feat, dict) else None
+        if isinstance(geom, dict) and geom.get("type") == "Point":
+            count += 1
+            if count == node_position:
+                return i
+    return -1
+
+
+def _is_position(c: Any) -> bool:
+    return (isinstance(c, list) and len(c) in (2, 3)
+            and all(is_finite_number(x) for x in c)
+            and -180.0 <= c[0] <= 180.0 and -90.0 <= c[1] <= 90.0)
