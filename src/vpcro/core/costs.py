@@ -13,15 +13,7 @@ import numpy as np
 from .._errors import VpcroError
 from .network import Network
 from .vehicles import Prices, Vehicle
-
-OBJECTIVES: tuple[str, ...] = ("distance", "time", "cost")
-
-
-def check_objective(objective: object) -> str:
-    """Return ``objective`` if it is one of ``OBJECTIVES``, else raise ``VpcroError``."""
-    if objective not in OBJECTIVES:
-        raise VpcroError(f"unknown objective {objective!r} (expected one of {', '.join(OBJECTIVES)})")
-    return str(objective)
+from .vocabulary import OBJECTIVES, check_objective  # noqa: F401  (re-exported)
 
 
 def electricity_kwh(net: Network, vehicle: Vehicle) -> np.ndarray:

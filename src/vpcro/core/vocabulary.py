@@ -1,0 +1,49 @@
+"""The words every layer shares, each defined once: objectives, strategy labels, provenance keys.
+
+The CLI's choices, the service's schemas, the study's columns and the report's captions all
+derive from these; nothing else spells them out.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from .._errors import VpcroError
+
+#: The three routing objectives, in the order every output lists them.
+OBJECTIVES: tuple[str, ...] = ("distance", "time", "cost")
+
+#: The pseudo-objective that asks for every strategy's route side by side.
+ALL = "all"
+
+#: What a user may ask for where several strategies can be compared (CLI, batch).
+OBJECTIVE_CHOICES: tuple[str, ...] = (*OBJECTIVES, ALL)
+
+#: Each objective's name as a strategy, in prose and tables.
+STRATEGY_LABELS: Mapping[str, str] = {"distance": "shortest distance", "time": "shortest time",
+                                      "cost": "least cost"}
+
+#: The network metadata that says where the data came from and under what licence; every
+#: output that shows a network or a route on it carries those of these keys the network has.
+PROVENANCE_KEYS: tuple[str, ...] = ("name", "description", "source", "attribution", "licence",
+                                    "traffic")
+
+
+def check_objective(objective: object, *, allow_all: bool = False) -> str:
+    """Return ``objective`` if it is one of ``OBJECTIVES`` (or ``ALL`` with ``allow_all``).
+
+    Raises
+    ------
+    VpcroError
+        For anything else, naming the choices.
+    """
+    choices = OBJECTIVE_CHOICES if allow_all else OBJECTIVES
+    if objective not in choices:
+        raise VpcroError(f"unknown objective {objective!r} (expected one of {', '.join(choices)})")
+    return str(objective)
+
+
+def provenance(metadata: Mapping[str, Any],
+               keys: tuple[str, ...] = PROVENANCE_KEYS) -> dict[str, Any]:
+    """The provenance fields among ``keys`` that ``metadata`` has, in ``keys``' order."""
+    return {k: metadata[k] for k in keys if k in metadata}
