@@ -196,11 +196,11 @@ def main() -> None:
         print(json.dumps(worker(args.worker, args.path, args.trace, args.out_dir)))
         return
     if args.prepare:
-        from vpcro.formats.osm import _usable  # the way filter import_osm applies
+        from vpcro.formats.osm import is_drivable  # the way filter import_osm applies
 
         src, tmp = Path(args.prepare[0]), Path(args.prepare[1])
         to_xml(src, tmp / "all.osm")
-        to_xml(src, tmp / "drive.osm", keep_ways=_usable)
+        to_xml(src, tmp / "drive.osm", keep_ways=is_drivable)
         return
 
     # The driver imports nothing heavy: a child's ru_maxrss starts at its parent's RSS.

@@ -19,9 +19,10 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
   inline vehicle (``{"base": "PHEV20", "name": "mine", "mi_per_kwh": {...}}``) and custom prices,
   2% more with custom prices only. Objectives are left at the default, so every request asks for
   all three strategies: **one request = three routes**.
-* **A pre-check.** Every body is sent once; a body answered 4xx (no route, an infeasible battery
-  electric trip) is dropped and counted, so that an error during the load is a real error. Any
-  other failure stops the script. The pre-check also fills the workers' tree caches.
+* **A pre-check.** Every body is sent once; a body answered 4xx (no route) is dropped and
+  counted, so that an error during the load is a real error (a battery electric trip beyond its
+  charge is answered 200, its routes marked not feasible, and stays). Any other failure stops
+  the script. The pre-check also fills the workers' tree caches.
 * **The baseline.** ``wrk`` with the same threads and connections against ``GET /healthz`` for
   ``--baseline-duration`` seconds: the server's floor (uvicorn, FastAPI routing, one tiny JSON).
 * **The load.** ``wrk -t1 -c<C> -d<D>s --latency -s benchmarks/service_mix.lua`` cycling through

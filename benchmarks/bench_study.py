@@ -11,7 +11,8 @@ default, built with ``vpcro.build_network`` by ``bench_trees.make_network``), it
 
 * **vpcro**: the whole default study, as ``vpcro study --no-figures`` runs it: every ordered pair
   of distinct nodes, the six vehicles (PHEV20 at SOC 0.9, 0.6 and 0.4), three strategies, all
-  metrics. That is ``run_study`` (trees, pricing, metrics, ``summarize``, the map samples) plus
+  metrics. That is ``run_study`` (trees, pricing, ``summarize``, ``battery_reach``, the map
+  samples) plus
   ``write_study(..., figures=False)`` (``pairs.parquet`` and ``summary.json``). Median of
   ``--repeat`` runs after one warm-up run.
 * **networkx**: the same computation written plainly, for ``--nx-origins`` seeded origins (every
@@ -48,18 +49,13 @@ import scipy
 
 import vpcro
 import vpcro.core.routes
+import vpcro.study.output
 import vpcro.study.run
 from vpcro.core.traffic import CLASSES, SPEED_MPH
 from vpcro.core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 from vpcro.formats.geojson import shipped_network_path
-from vpcro.study.run import (
-    DEFAULT_SOC_VEHICLES,
-    DEFAULT_SOCS,
-    DEFAULT_VEHICLES,
-    make_cases,
-    run_study,
-    write_study,
-)
+from vpcro.study import make_cases, run_study, write_study
+from vpcro.study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
 
 try:
     import networkx as nx
@@ -288,13 +284,16 @@ def study_once(net, cases, out: Path):
     return result, t1 - t0, t2 - t1
 
 
+# Each function is patched in the module that calls it (where ``run_study`` and ``write_study``
+# look the name up), not where it is defined.
 SPLITS = [(vpcro.study.run, "trees", "trees (all Dijkstra searches)"),
           (vpcro.study.run, "tree_sums", "tree_sums (distance/time sums of the 2 static trees)"),
           (vpcro.study.run, "price_trees", "price_trees (pricing every tree, incl. its path sums)"),
           (vpcro.core.routes, "path_sums", "  of which path_sums (pointer jumping)"),
           (vpcro.study.run, "summarize", "summarize (summary.json figures)"),
-          (vpcro.study.run, "_samples", "_samples (the report's map trips)"),
-          (vpcro.study.run, "_write_pairs", "_write_pairs (pairs.parquet)")]
+          (vpcro.study.run, "battery_reach", "battery_reach (the report's SOC reach)"),
+          (vpcro.study.run, "pick_samples", "pick_samples (the report's map trips, repriced)"),
+          (vpcro.study.output, "_write_pairs", "_write_pairs (pairs.parquet)")]
 
 
 def splits(net, cases, out: Path, runs: int) -> dict[str, float]:
@@ -365,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
                 timing.run.append(run_s)
                 timing.write.append(write_s)
                 timing.total.append(run_s + write_s)
-            n_pairs = result.summary["pairs"]
+            n_pairs = result.summary.pairs
             size_mb = (out / "pairs.parquet").stat().st_size / 1e6
             print(f"  vpcro: {n_pairs} pairs x {len(cases)} cases = {len(result.pairs['case'])} "
                   f"rows; study {statistics.median(timing.total):.3f} s (run_study "

@@ -248,7 +248,8 @@ def check_priced_paths(net, tree, case: Case, prices, rng, k: int = 8) -> float:
     for node in rng.choice(reachable, size=min(k, len(reachable)), replace=False):
         if node == tree.origin:
             continue
-        priced = vpcro.price_route(net, tree.path(int(node)), case.vehicle, case.soc, prices)
+        priced = vpcro.price_route(net, tree.path(int(node)), case.vehicle, soc=case.soc,
+                                   prices=prices)
         expect = float(tree.value[node])
         rel = abs(priced.cost_usd - expect) / expect
         if not rel <= RTOL:
@@ -265,7 +266,7 @@ def profile_cases(net, origin, cases, prices, top: int = 12) -> None:
         prof = cProfile.Profile()
         prof.enable()
         for _ in range(5):
-            vpcro.least_cost_tree(net, origin, case.vehicle, case.soc, prices)
+            vpcro.least_cost_tree(net, origin, case.vehicle, soc=case.soc, prices=prices)
         prof.disable()
         print(f"\n--- profile: least_cost_tree {case.label}, 5 calls, origin {origin} ---")
         pstats.Stats(prof).sort_stats("tottime").print_stats(top)
@@ -316,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
     for o in origins:
         dijkstra(csr, indices=o, return_predecessors=True)
         for case in cases:
-            vpcro.least_cost_tree(net, o, case.vehicle, case.soc, prices)
+            vpcro.least_cost_tree(net, o, case.vehicle, soc=case.soc, prices=prices)
     base = {o: [] for o in origins}
     runs = {(c.label, o): [] for c in cases for o in origins}
     gc.collect()
@@ -327,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
                 base[o].append(timed(dijkstra, csr, indices=o, return_predecessors=True)[0])
                 for case in cases:
                     runs[case.label, o].append(timed(vpcro.least_cost_tree, net, o, case.vehicle,
-                                                     case.soc, prices)[0])
+                                                     soc=case.soc, prices=prices)[0])
     finally:
         gc.enable()
     base_med = [statistics.median(base[o]) for o in origins]
@@ -344,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     for case in cases:
         res = results[case.label]
         for o in origins:
-            tree = vpcro.least_cost_tree(net, o, case.vehicle, case.soc, prices)
+            tree = vpcro.least_cost_tree(net, o, case.vehicle, soc=case.soc, prices=prices)
             if tree.electric is not None:
                 res.electric_share.append(float(tree.electric.sum()
                                                 / np.isfinite(tree.value).sum()))

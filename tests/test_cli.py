@@ -169,7 +169,7 @@ def test_route_text_shows_the_three_strategies(net):
     proc = run("route", "--from", "A1", "--to", "H8", "--vehicle", "PHEV20", "--soc", "0.4")
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
-    comparison = vpcro.compare(net, "A1", "H8", "PHEV20", 0.4)
+    comparison = vpcro.compare(net, "A1", "H8", "PHEV20", soc=0.4)
     lines = proc.stdout.splitlines()
     assert "PHEV20" in lines[0] and "A1" in lines[0] and "H8" in lines[0]
     for key, label in (("distance", "shortest distance"), ("time", "shortest time"),
@@ -187,7 +187,7 @@ def test_route_json_equals_the_api(net, vehicle, soc):
     doc = ok_json(run("route", "--from", "A1", "--to", "H8", "--vehicle", vehicle, "--soc", soc,
                       "--objective", "cost", "--format", "json"))
     assert set(ROUTE_KEYS) <= set(doc)
-    api = vpcro.route(net, "A1", "H8", vehicle, soc)
+    api = vpcro.route(net, "A1", "H8", vehicle, soc=soc)
     assert {k: doc[k] for k in ROUTE_KEYS} == figures(api)
     assert doc["objective"] == "cost" and doc["vehicle"] == vehicle and doc["soc"] == soc
     # the per-segment rows add up to the totals
@@ -198,7 +198,7 @@ def test_route_json_equals_the_api(net, vehicle, soc):
 def test_route_all_json_has_every_strategy_and_savings(net):
     doc = ok_json(run("route", "--from", "B2", "--to", "G7", "--vehicle", "PHEV40", "--soc", "0.35",
                       "--objective", "all", "--format", "json"))
-    comparison = vpcro.compare(net, "B2", "G7", "PHEV40", 0.35)
+    comparison = vpcro.compare(net, "B2", "G7", "PHEV40", soc=0.35)
     assert set(doc["routes"]) == {"distance", "time", "cost"}
     for key, r in comparison.routes.items():
         assert {k: doc["routes"][key][k] for k in ROUTE_KEYS} == figures(r)
@@ -216,7 +216,7 @@ def test_route_geojson(net):
     doc = ok_json(run("route", "--from", "A1", "--to", "F6", "--vehicle", "BEV100",
                       "--format", "geojson"))
     assert doc["type"] == "FeatureCollection"
-    comparison = vpcro.compare(net, "A1", "F6", "BEV100", 0.9)
+    comparison = vpcro.compare(net, "A1", "F6", "BEV100", soc=0.9)
     assert [f["properties"]["objective"] for f in doc["features"]] == list(comparison.routes)
     a, f6 = net.node_index("A1"), net.node_index("F6")
     for feature, r in zip(doc["features"], comparison.routes.values()):
@@ -262,7 +262,7 @@ def test_route_with_a_user_vehicle(tmp_path, net):
     assert long_range["usable_kwh"] == pytest.approx(9.9 * 0.2)
     assert long_range["electricity_kwh"] > 0
     assert {k: long_range[k] for k in ROUTE_KEYS} == figures(
-        vpcro.route(net, "A1", "H8", "LongRange", 0.3, vehicles=lib))
+        vpcro.route(net, "A1", "H8", "LongRange", soc=0.3, vehicles=lib))
 
 
 def test_price_options(net):
@@ -277,7 +277,7 @@ def test_price_options(net):
     assert cv2["cost_usd"] == pytest.approx(2 * cv["cost_usd"], rel=1e-12)
     assert cv2["gasoline_gal"] == cv["gasoline_gal"]
     prices = vpcro.Prices(0.2, 4.0)
-    api = vpcro.route(net, "A1", "H8", "PHEV20", 0.4, prices=prices)
+    api = vpcro.route(net, "A1", "H8", "PHEV20", soc=0.4, prices=prices)
     assert {k: phev[k] for k in ROUTE_KEYS} == figures(api)
     assert phev["cost_usd"] == pytest.approx(0.2 * phev["electricity_kwh"]
                                              + 4 * phev["gasoline_gal"])
@@ -289,7 +289,7 @@ def test_battery_electric_beyond_its_charge_is_reported_infeasible(net):
          "--objective", "cost", "--format", "json"],
         ["route", "--from", "A1", "--to", "H8", "--vehicle", "BEV100", "--soc", "0.31"])
     doc = ok_json(as_json)
-    api = vpcro.route(net, "A1", "H8", "BEV100", 0.31)
+    api = vpcro.route(net, "A1", "H8", "BEV100", soc=0.31)
     assert {k: doc[k] for k in ROUTE_KEYS} == figures(api)
     assert doc["feasible"] is False
     assert doc["usable_kwh"] == pytest.approx(54.0 * 0.01)
@@ -306,6 +306,35 @@ def test_not_connected_exits_1(tiny):
     proc = run("route", tiny, "--from", "3", "--to", "1", "--vehicle", "CV")
     line = assert_one_line_error(proc, 1)
     assert "no route" in line and "3" in line and "1" in line
+
+
+def test_a_position_beyond_the_snap_limit_is_refused(net):
+    # 121.42,31.2 is 1.9 km west of A1 (121.44,31.2), the grid's south-west corner.
+    default, wider, far_limit = run_many(
+        ["route", "--from", "121.42,31.2", "--to", "H8", "--vehicle", "CV", "--format", "json"],
+        ["route", "--from", "121.42,31.2", "--to", "H8", "--vehicle", "CV", "--format", "json",
+         "--max-snap-m", "2500"],
+        ["route", "--from", "A1", "--to", "121.42,31.2", "--vehicle", "CV", "--max-snap-m", "100"])
+    line = assert_one_line_error(default, 2)
+    assert "origin: 121.42,31.2 is 1906 m from the nearest node" in line
+    assert "(at most 1000 m)" in line and "swapped" not in line
+    assert wider.returncode == 0, wider.stderr
+    assert wider.stderr.startswith("origin: snapped to node A1 (1906 m away)")
+    doc = json.loads(wider.stdout)
+    assert doc["routes"]["cost"]["nodes"] == vpcro.compare(net, "A1", "H8", "CV").routes[
+        "cost"].nodes
+    assert "destination:" in assert_one_line_error(far_limit, 2)
+
+
+def test_a_position_given_lat_first_gets_a_hint():
+    helsinki = run("route", "--from", "60.1643,24.9404", "--to", "24.9509,60.1699", "--vehicle",
+                   "CV", env_network=None)
+    grid = run("route", "--from", "31.2,121.44", "--to", "H8", "--vehicle", "CV")
+    line = assert_one_line_error(helsinki, 2)
+    assert "km from the nearest node" in line
+    assert "did you mean 24.9404,60.1643 (lat,lon swapped)?" in line
+    line = assert_one_line_error(grid, 2)
+    assert "out of range" in line and "did you mean 121.44,31.2 (lat,lon swapped)?" in line
 
 
 def test_output_file(tmp_path, net):
@@ -404,8 +433,8 @@ def _api(net, row):
     soc = float(soc) if soc else 0.9
     objective = objective or "cost"
     if objective == "all":
-        return vpcro.compare(net, origin, destination, vehicle, soc)
-    return vpcro.route(net, origin, destination, vehicle, soc, objective=objective)
+        return vpcro.compare(net, origin, destination, vehicle, soc=soc)
+    return vpcro.route(net, origin, destination, vehicle, soc=soc, objective=objective)
 
 
 def test_batch_jsonl_one_result_per_row_in_order(tmp_path, net):
@@ -499,6 +528,25 @@ def test_batch_on_a_file_network(tiny):
     results = [json.loads(line) for line in proc.stdout.splitlines()]
     assert [r.get("nodes") for r in results] == [[1, 2, 3], None, [4, 5], None]
     assert "no route" in results[1]["error"] and "no route" in results[3]["error"]
+
+
+def test_batch_rows_take_positions_within_the_snap_limit(tmp_path, net):
+    queries = tmp_path / "q.csv"
+    queries.write_text('origin,destination,vehicle\n"121.44,31.2",H8,CV\n"121.42,31.2",H8,CV\n'
+                       'A1,"31.2,121.44",CV\n', encoding="utf-8")
+    default, wider = run_many(["batch", queries], ["batch", queries, "--max-snap-m", "2500"])
+    assert default.returncode == 0 and default.stderr == "", default.stderr
+    at_a1, too_far, swapped = [json.loads(line) for line in default.stdout.splitlines()]
+    api = vpcro.route(net, "A1", "H8", "CV")
+    assert at_a1["origin"] == "121.44,31.2" and at_a1["nodes"] == api.nodes
+    assert {k: at_a1[k] for k in ROUTE_KEYS} == figures(api)
+    assert "nodes" not in too_far
+    assert too_far["error"].startswith("origin: 121.42,31.2 is 1906 m from the nearest node")
+    assert "did you mean 121.44,31.2 (lat,lon swapped)?" in swapped["error"]
+    assert swapped["error"].startswith("destination:")
+    results = [json.loads(line) for line in wider.stdout.splitlines()]
+    assert [r.get("nodes") for r in results[:2]] == [api.nodes, api.nodes]
+    assert "error" in results[2]
 
 
 def test_batch_accepts_a_utf8_bom(tmp_path, net):

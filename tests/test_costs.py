@@ -15,7 +15,8 @@ P_ELE, P_GAS = 0.114, 2.75
 
 
 def one_segment(miles: float, traffic: int) -> vpcro.Network:
-    return build_network(["a", "b"], [0.0, 0.01], [0.0, 0.0], [0], [1], [miles], [traffic])
+    return build_network(["a", "b"], [0.0, 0.01], [0.0, 0.0], tail=[0], head=[1],
+                         length_mi=[miles], traffic=[traffic])
 
 
 # (vehicle, traffic code, mi/gal or mi/kWh from Tables 2) for one 1.5-mile segment at SOC 0.9
@@ -71,7 +72,7 @@ def test_phev_at_or_below_target_soc_runs_on_gasoline(library, soc):
 
 
 def test_hev_cost_does_not_depend_on_soc(library, worked_example):
-    costs = {price_route(worked_example, [0, 1, 2], library["HEV"], s).cost_usd
+    costs = {price_route(worked_example, [0, 1, 2], library["HEV"], soc=s).cost_usd
              for s in (0.0, 0.3, 0.9, 1.0)}
     assert len(costs) == 1
 
@@ -97,7 +98,7 @@ WORKED = [("CV", 0.9, 0.52886, 0.0, 0.19231, True), ("HEV", 0.9, 0.26812, 0.0, 0
 
 @pytest.mark.parametrize("name,soc,cost,kwh,gal,feasible", WORKED)
 def test_worked_example(library, worked_example, name, soc, cost, kwh, gal, feasible):
-    r = price_route(worked_example, [0, 1, 2], library[name], soc)
+    r = price_route(worked_example, [0, 1, 2], library[name], soc=soc)
     assert round(r.cost_usd, 5) == cost
     assert round(r.electricity_kwh, 5) == kwh
     assert round(r.gasoline_gal, 5) == gal
@@ -108,7 +109,7 @@ def test_worked_example(library, worked_example, name, soc, cost, kwh, gal, feas
 
 
 def test_worked_example_switch_point(library, worked_example):
-    r = price_route(worked_example, [0, 1, 2], library["PHEV20"], 0.35)
+    r = price_route(worked_example, [0, 1, 2], library["PHEV20"], soc=0.35)
     # "battery runs out 0.6053 mi into B -> C", which starts 2 mi from A.
     assert r.switch_to_gasoline_mi == pytest.approx(2.0 + 0.6053, abs=5e-5)
     assert r.nodes == ["A", "B", "C", "D"]
@@ -116,7 +117,7 @@ def test_worked_example_switch_point(library, worked_example):
 
 def test_expensive_electricity_still_uses_the_battery_first(library, worked_example):
     prices = vpcro.Prices(electricity_usd_per_kwh=0.60)
-    r = price_route(worked_example, [0, 1, 2], library["PHEV20"], 0.9, prices)
+    r = price_route(worked_example, [0, 1, 2], library["PHEV20"], soc=0.9, prices=prices)
     assert r.gasoline_gal == 0.0
     assert r.cost_usd == pytest.approx(0.60 * (2 / 5.7 + 1 / 4.2 + 3 / 6.2), rel=1e-12)
 
@@ -124,7 +125,7 @@ def test_expensive_electricity_still_uses_the_battery_first(library, worked_exam
 def test_tree_value_matches_priced_route(library, worked_example):
     for name in library:
         for soc in (0.9, 0.35, 0.2):
-            t = vpcro.least_cost_tree(worked_example, 0, library[name], soc)
-            r = price_route(worked_example, t.path(3), library[name], soc)
+            t = vpcro.least_cost_tree(worked_example, 0, library[name], soc=soc)
+            r = price_route(worked_example, t.path(3), library[name], soc=soc)
             assert math.isclose(t.value[3], r.cost_usd, rel_tol=1e-12)
             assert np.array_equal(t.path(3), [0, 1, 2])

@@ -115,6 +115,8 @@ def test_conventional_car_recovers_its_factors(library):
     assert doc["log"]["dropouts"] == dropouts
     assert [f["kept_from_base"] for f in doc["factors"]] == [False] * 3
     assert {f["traffic"] for f in doc["factors"]} == set(CLASSES)
+    assert repr(cal) == (f"Calibration('MYCV' from 'CV', log 'cv.csv', {cal.windows} windows, "
+                         f"3 of 3 factors measured)")
 
 
 def test_maf_instead_of_fuel_rate_gives_the_same_factors(library):

@@ -44,6 +44,13 @@ def test_reads_columns_as_arrays_and_ignores_other_columns():
     assert log.rows == 4 and log.dropouts == 0 and log.gaps.size == 0
 
 
+def test_a_log_prints_as_one_short_line_not_its_arrays():
+    text = "time_s,speed_kph,fuel_rate_lph\n" + "".join(f"{t},30,2.0\n" for t in range(5000))
+    shown = repr(read_log(text=text, name="drive.csv"))
+    assert shown == ("DriveLog('drive.csv', 5000 samples over 83.3 min, fuel='fuel_rate_lph', "
+                     "battery=None, dropouts=0, gaps=0)")
+
+
 def test_reads_a_file_with_a_byte_order_mark_and_spaced_mixed_case_header(tmp_path):
     path = tmp_path / "log.csv"
     path.write_text("\ufeff Time_s , SPEED_KPH ,fuel_rate_lph\n0,0,1\n1,5,1\n", encoding="utf-8")

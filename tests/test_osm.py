@@ -647,8 +647,8 @@ def test_routes_on_the_import_equal_routes_on_the_hand_written_network(helsinki,
     compared = 0
     for vehicle, soc in (("CV", 0.9), ("HEV", 0.9), ("PHEV20", 0.05), ("BEV100", 0.9)):
         for o, d in pairs:
-            a = vpcro.compare(imported, o, d, vehicle, soc)
-            b = vpcro.compare(hand, o, d, vehicle, soc)
+            a = vpcro.compare(imported, o, d, vehicle, soc=soc)
+            b = vpcro.compare(hand, o, d, vehicle, soc=soc)
             for objective in ("distance", "time", "cost"):
                 ra, rb = a.routes[objective], b.routes[objective]
                 assert ra.nodes == rb.nodes

@@ -1,4 +1,5 @@
-"""The study report: figures, Markdown and self-contained HTML from a hand-made StudyResult."""
+"""The study report: figures, Markdown and self-contained HTML from a hand-made StudyResult
+(its summary typed by hand; its map trips and battery reach made by the study's own code)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import dataclasses
 import html
 import itertools
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +18,18 @@ from vpcro.core.network import build_network
 from vpcro.core.routes import price_route
 from vpcro.core.traffic import CLASSES
 from vpcro.study import report
-from vpcro.study.results import PAPER, STRATEGIES, Case, Sample, StudyResult
+from vpcro.study.cases import STRATEGIES, Case
+from vpcro.study.metrics import battery_reach
+from vpcro.study.results import StudyResult
+from vpcro.study.samples import make_sample
+from vpcro.study.summary import (
+    PAPER,
+    CaseSummary,
+    ChangedRoutes,
+    NetworkInfo,
+    SocStudy,
+    Summary,
+)
 
 mpl_image = pytest.importorskip("matplotlib.image")
 
@@ -47,7 +60,8 @@ def _grid_network(name: str = "Test grid (simulated traffic)"):
             traffic.append(cls)
     meta = {"name": name, "source": "hand-made test grid", "attribution": ATTRIBUTION,
             "licence": LICENCE, "traffic": TRAFFIC}
-    return build_network(ids, lon, lat, tail, head, length, traffic, metadata=meta)
+    return build_network(ids, lon, lat, tail=tail, head=head, length_mi=length,
+                         traffic=traffic, metadata=meta)
 
 
 def _route(net, nodes, vehicle, soc, objective="cost"):
@@ -55,25 +69,25 @@ def _route(net, nodes, vehicle, soc, objective="cost"):
     for a, b in itertools.pairwise(nodes):
         u, v = net.node_index(a), net.node_index(b)
         segs.append(next(s for s in net.segments_from(u) if int(net.head[s]) == v))
-    return price_route(net, segs, vehicle, soc, objective=objective)
+    return price_route(net, segs, vehicle, soc=soc, objective=objective)
 
 
-def _metrics(label: str, changed: float) -> dict:
+def _metrics(label: str, changed: float) -> CaseSummary:
     shares = {"low": 0.5, "average": 0.3, "heavy": 0.2}
-    return {
-        "label": label,
-        "vs_shortest_distance": {"changed_pct": changed, "avg_saving_pct": 6.4,
-                                 "max_saving_pct": 27.8},
-        "vs_shortest_time": {"changed_pct": changed / 2, "avg_saving_pct": 9.1,
-                             "max_saving_pct": 31.6},
-        "traffic_shares": {"distance": {s: dict(shares) for s in STRATEGIES},
-                           "time": {s: {"low": 0.2, "average": 0.35, "heavy": 0.45}
-                                    for s in STRATEGIES}},
-        "mean_distance_mi": {"distance": 0.61, "time": 0.72, "cost": 0.66},
-        "mean_time_h": {"distance": 0.040, "time": 0.035, "cost": 0.037},
-        "mean_cost_usd": {"distance": 0.051, "time": 0.053, "cost": 0.048},
-        "infeasible_pct": {s: 0.0 for s in STRATEGIES},
-    }
+    return CaseSummary(
+        label=label, pairs=2,
+        vs_shortest_distance=ChangedRoutes(changed_pct=changed, changed_pairs=1,
+                                           avg_saving_pct=6.4, max_saving_pct=27.8),
+        vs_shortest_time=ChangedRoutes(changed_pct=changed / 2, changed_pairs=1,
+                                       avg_saving_pct=9.1, max_saving_pct=31.6),
+        traffic_shares={"distance": {s: dict(shares) for s in STRATEGIES},
+                        "time": {s: {"low": 0.2, "average": 0.35, "heavy": 0.45}
+                                 for s in STRATEGIES}},
+        mean_distance_mi={"distance": 0.61, "time": 0.72, "cost": 0.66},
+        mean_time_h={"distance": 0.040, "time": 0.035, "cost": 0.037},
+        mean_cost_usd={"distance": 0.051, "time": 0.053, "cost": 0.048},
+        infeasible_pct={s: 0.0 for s in STRATEGIES},
+    )
 
 
 def _pairs(net, cases) -> dict[str, np.ndarray]:
@@ -120,38 +134,35 @@ def _result(net=None, *, samples=("cv_hev", "phev_soc")) -> StudyResult:
              Case(lib["PHEV20"], 0.4), Case(lib["BEV100"], 0.9)]
     vehicles: dict = {}
     for c in cases:
-        vehicles.setdefault(c.vehicle.name, {"soc": {}})["soc"][f"{c.soc:g}"] = _metrics(
-            c.label, CHANGED[c.label])
-    summary = {
-        "network": {"name": net.metadata["name"], "source": net.metadata["source"],
-                    "nodes": net.n_nodes, "segments": net.n_segments,
-                    "road_mi": float(net.length_mi.sum()), "attribution": ATTRIBUTION,
-                    "licence": LICENCE, "traffic": TRAFFIC},
-        "prices": {"electricity_usd_per_kwh": 0.114, "gasoline_usd_per_gal": 2.75},
-        "origins": 9, "pairs": 2, "sampled": False, "seed": None,
-        "definitions": {"changed_pct": "Share of pairs whose least-cost route is strictly cheaper.",
-                        "avg_saving_pct": "Mean saving over the changed pairs."},
-        "vehicles": vehicles,
-        "soc_study": {"PHEV20": {"reference_soc": 0.9,
-                                 "changed_pct": {"0.4": SOC_CHANGED_40}}},
-        "paper": PAPER,
-    }
+        vehicles.setdefault(c.vehicle.name, {})[c.soc] = _metrics(c.label, CHANGED[c.label])
+    summary = Summary(
+        network=NetworkInfo.from_network(net), prices=vpcro.Prices(), origins=9, pairs=2,
+        sampled=False, seed=None,
+        definitions={"changed_pct": "Share of pairs whose least-cost route is strictly cheaper.",
+                     "avg_saving_pct": "Mean saving over the changed pairs."},
+        vehicles=vehicles,
+        soc_study={"PHEV20": SocStudy(reference_soc=0.9, changed_pct={0.4: SOC_CHANGED_40})},
+        paper=PAPER,
+    )
     made = {
-        "cv_hev": Sample("CV and HEV least cost against shortest distance", "A1", "C3", {
+        "cv_hev": make_sample("CV and HEV least cost against shortest distance", {
             "shortest distance": _route(net, ["A1", "A2", "A3", "B3", "C3"], lib["CV"], 0.9,
                                         "distance"),
             "CV least cost": _route(net, ["A1", "B1", "C1", "C2", "C3"], lib["CV"], 0.9),
-            "HEV least cost": _route(net, ["A1", "A2", "B2", "C2", "C3"], lib["HEV"], 0.9)}),
-        "phev_soc": Sample("PHEV20 least cost at 90% and 31%", "A1", "C3", {
+            "HEV least cost": _route(net, ["A1", "A2", "B2", "C2", "C3"], lib["HEV"], 0.9)},
+            origin="A1", destination="C3"),
+        "phev_soc": make_sample("PHEV20 least cost at 90% and 31%", {
             "PHEV20 least cost @ 90%": _route(net, ["A1", "A2", "B2", "B3", "C3"],
                                               lib["PHEV20"], 0.9),
             # Low enough for the battery to run out on the way (a tick on the breakdown bar).
             "PHEV20 least cost @ 31%": _route(net, ["A1", "B1", "B2", "C2", "C3"],
-                                              lib["PHEV20"], 0.31)}),
+                                              lib["PHEV20"], 0.31)},
+            origin="A1", destination="C3"),
     }
+    pairs = _pairs(net, cases)
     return StudyResult(net=net, cases=cases, prices=vpcro.Prices(),
-                       origins=np.arange(net.n_nodes), pairs=_pairs(net, cases),
-                       summary=summary, samples={k: made[k] for k in samples})
+                       origins=np.arange(net.n_nodes), pairs=pairs, summary=summary,
+                       samples={k: made[k] for k in samples}, reach=battery_reach(pairs, cases))
 
 
 @pytest.fixture(scope="module")
@@ -253,12 +264,10 @@ def test_html_and_markdown_have_the_same_sections(rendered):
 
 def test_missing_sample_is_reported(tmp_path):
     result = _result(samples=("cv_hev",))
-    # Ids as a study may hand them over (numpy scalars read back from a column), and SOC keys
-    # spelt another way ("0.90"), are taken as well.
+    # Ids as a study may hand them over (numpy scalars read back from a column) are taken as
+    # well.
     s = result.samples["cv_hev"]
     result.samples["cv_hev"] = dataclasses.replace(s, origin=np.str_(s.origin))
-    phev = result.summary["vehicles"]["PHEV20"]["soc"]
-    phev["0.90"] = phev.pop("0.9")
     figures = report.write_figures(result, tmp_path)
     assert "map_phev_soc" not in figures and "map_cv_hev" in figures
     assert not (tmp_path / "map_phev_soc.png").exists()
@@ -278,10 +287,31 @@ def test_html_escapes_the_network_name(tmp_path):
     name = '<script>alert("x")</script> & Co'
     net = _grid_network(name)
     result = _result(net, samples=())
-    result.summary["definitions"]["<b>tag</b>"] = "a | pipe and *stars*"
+    result.summary.definitions["<b>tag</b>"] = "a | pipe and *stars*"
     page = report.render_html(result, {})
     assert "<script" not in page and "<b>" not in page
     assert "&lt;script&gt;alert(&quot;x&quot;)&lt;/script&gt; &amp; Co" in page
     md = report.render_markdown(result, {})
     assert "<script" not in md and "<b>" not in md
     assert "a \\| pipe and \\*stars\\*" in md
+
+
+def test_report_shows_the_studys_reach_and_repriced_routes(rendered):
+    """The battery's reach and each sample route priced for each vehicle state come from the
+    study (``StudyResult.reach``, ``Sample.repriced``); the report writes them out."""
+    result, _, _, md, page = rendered
+    (reach,) = result.reach
+    assert reach.case.label == "PHEV20 @ 40%"
+    repriced = result.samples["phev_soc"].repriced["PHEV20 least cost @ 90%"][1]
+    for text in (md, page):
+        assert f"At 40% the PHEV20 has {reach.usable_kwh:.2f} kWh usable" in text
+        assert f"longest is {reach.longest_trip_mi:.2f} mi" in text
+        assert text.count("Each route priced for each vehicle and state of charge") == 2
+        assert f"${repriced.cost_usd:.4f}" in text
+
+
+def test_the_report_prices_nothing():
+    """Every figure is the study's; no module of the report prices a route or a tree."""
+    for path in Path(report.__file__).parent.glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        assert "price_route" not in text and "price_trees" not in text, path.name

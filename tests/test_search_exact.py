@@ -34,7 +34,8 @@ def networks(draw):
     tail = [u for u, _ in chosen]
     head = [v for _, v in chosen]
     ids = [f"n{i}" for i in range(n)]
-    net = build_network(ids, np.linspace(0, 0.01, n), np.zeros(n), tail, head, lengths, classes)
+    net = build_network(ids, np.linspace(0, 0.01, n), np.zeros(n), tail=tail, head=head,
+                        length_mi=lengths, traffic=classes)
     origin = draw(st.integers(0, n - 1))
     return net, origin
 
@@ -119,11 +120,11 @@ def test_shortest_trees_are_exact(objective, case):
 def test_least_cost_trees_are_exact(library, name, prices, case, soc):
     net, origin = case
     vehicle = library[name]
-    t = vpcro.least_cost_tree(net, origin, vehicle, soc, prices)
+    t = vpcro.least_cost_tree(net, origin, vehicle, soc=soc, prices=prices)
     check_tree(net, origin, t, lambda segs: literal_cost(net, segs, vehicle, soc, prices)[0])
     for target in range(net.n_nodes):
         if t.reachable(target) and target != origin:
-            r = price_route(net, t.path(target), vehicle, soc, prices)
+            r = price_route(net, t.path(target), vehicle, soc=soc, prices=prices)
             assert math.isclose(r.cost_usd, t.value[target], rel_tol=1e-9)
             if vehicle.kind == "battery electric":
                 # The least-cost route is the least-energy one: infeasible only if all are.
@@ -166,7 +167,8 @@ def test_cv_and_hev_prefer_different_routes(library):
 
 def test_parallel_segments_use_the_cheapest(library):
     # Two segments a -> b: 1 mi heavy and 1.2 mi low. CV takes the low one, distance the short one.
-    net = build_network(["a", "b"], [0, 1], [0, 0], [0, 0], [1, 1], [1.0, 1.2], [2, 0])
+    net = build_network(["a", "b"], [0, 1], [0, 0], tail=[0, 0], head=[1, 1], length_mi=[1.0, 1.2],
+                        traffic=[2, 0])
     cv = vpcro.route(net, "a", "b", "CV")
     short = vpcro.route(net, "a", "b", "CV", objective="distance")
     assert cv.distance_mi == 1.2 and short.distance_mi == 1.0
@@ -174,6 +176,7 @@ def test_parallel_segments_use_the_cheapest(library):
 
 
 def test_unreachable_destination_raises(library):
-    net = build_network(["a", "b"], [0, 1], [0, 0], [0], [1], [1.0], [0])
+    net = build_network(["a", "b"], [0, 1], [0, 0], tail=[0], head=[1], length_mi=[1.0],
+                        traffic=[0])
     with pytest.raises(vpcro.NoRouteError, match="no route from 'b' to 'a'"):
         vpcro.route(net, "b", "a", "CV")

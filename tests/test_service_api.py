@@ -60,7 +60,7 @@ def test_route_equals_the_library(client, vehicle, soc):
     assert resp.status_code == 200, resp.text
     doc = RouteResponse.model_validate(resp.json()).model_dump()
     o, d = far_pair(CITY)
-    expected = vpcro.compare(CITY, o, d, vehicle, soc)
+    expected = vpcro.compare(CITY, o, d, vehicle, soc=soc)
     assert list(doc["routes"]) == ["distance", "time", "cost"]
     for name, route in expected.routes.items():
         got = doc["routes"][name]["properties"]
@@ -99,7 +99,7 @@ def test_inline_vehicle_with_measured_factors(client, library):
     assert doc["vehicle"]["name"] == "mine" and doc["vehicle"]["mi_per_kwh"] == measured
     mine = library.merged({"mine": {"base": "PHEV20", "mi_per_kwh": measured}}, where="t")["mine"]
     o, d = far_pair(CITY)
-    expected = vpcro.compare(CITY, o, d, mine, 0.4)
+    expected = vpcro.compare(CITY, o, d, mine, soc=0.4)
     assert doc["routes"]["cost"]["properties"]["cost_usd"] == expected.routes["cost"].cost_usd
 
 
@@ -132,6 +132,48 @@ def test_batch_answers_each_item_in_order(client):
     assert results[2].error.error == "unknown_node"
     single = client.post("/v1/route", json=items[3]).json()
     assert results[3].result.model_dump(mode="json")["routes"] == single["routes"]
+
+
+def test_a_battery_electric_trip_beyond_its_charge_is_answered_with_its_routes(client):
+    # Every route is answered, each marked not feasible and saying why, as the CLI does.
+    resp = client.post("/v1/route", json=body(vehicle={"base": "BEV100", "battery_kwh": 0.01}))
+    assert resp.status_code == 200, resp.text
+    doc = RouteResponse.model_validate(resp.json()).model_dump()
+    assert list(doc["routes"]) == ["distance", "time", "cost"]
+    for feature in doc["routes"].values():
+        props = feature["properties"]
+        assert props["feasible"] is False
+        assert "not feasible without charging" in props["message"]
+        assert props["electricity_kwh"] > props["usable_kwh"]
+    one = client.post("/v1/route", json=body(vehicle={"base": "BEV100", "battery_kwh": 0.01},
+                                             objectives=["distance"])).json()
+    assert list(one["routes"]) == ["distance"]
+    assert one["routes"]["distance"]["properties"]["feasible"] is False
+
+
+def test_batch_items_fail_as_single_requests_do(client):
+    # One batch loop, one error shape: each failed item carries what POST /v1/route answers.
+    items = [body(origin=[0.0, 0.0]), body(vehicle={"kind": "battery electric"}),
+             body(destination="somewhere"), body(vehicle={"base": "BEV100", "battery_kwh": 0.01})]
+    results = client.post("/v1/batch", json={"items": items}).json()["results"]
+    for item, result in zip(items[:3], results):
+        single = client.post("/v1/route", json=item)
+        assert result == {"ok": False, "status": single.status_code, "error": single.json()}
+    assert [r["error"]["error"] for r in results[:3]] == ["too_far", "invalid_vehicle",
+                                                          "unknown_node"]
+    assert results[3]["ok"] and not results[3]["result"]["routes"]["cost"]["properties"][
+        "feasible"]
+
+
+def test_a_position_with_its_numbers_swapped_is_refused_with_a_hint(client):
+    o, _ = far_pair(CITY)
+    i = CITY.node_index(o)
+    lon, lat = float(CITY.lon[i]), float(CITY.lat[i])
+    detail = assert_error(client.post("/v1/route", json=body(origin=[lat, lon])), 422, "too_far")
+    assert detail.startswith("origin:") and f"did you mean [{lon!r}, {lat!r}]" in detail
+    assert "swapped" in detail
+    assert "swapped" not in assert_error(
+        client.post("/v1/route", json=body(origin=[0.0, 0.0])), 422, "too_far")
 
 
 def test_vehicles_network_and_health(client, library):
@@ -209,8 +251,6 @@ BAD = {
     "unknown objective": (dict(json=body(objectives=["scenic"])), 422, "invalid_request"),
     "no objectives": (dict(json=body(objectives=[])), 422, "invalid_request"),
     "zero price": (dict(json=body(prices={"gasoline_usd_per_gal": 0})), 422, "invalid_request"),
-    "infeasible BEV": (dict(json=body(vehicle={"base": "BEV100", "battery_kwh": 0.01})), 422,
-                       "infeasible"),
     "oversized body": (dict(content=b"[" + b"0," * (1 << 20) + b"0]",
                             headers={"content-type": "application/json"}), 413,
                        "payload_too_large"),

@@ -49,7 +49,7 @@ def test_calibrate_then_route_with_the_result(client, drive):
     mine = vpcro.VehicleLibrary({}).merged({"MYCAR": {k: v for k, v in vehicle.items()
                                                       if k != "name"}}, where="t")["MYCAR"]
     o, d = far_pair(CITY)
-    want = vpcro.compare(CITY, o, d, mine, 0.4).routes["cost"].cost_usd
+    want = vpcro.compare(CITY, o, d, mine, soc=0.4).routes["cost"].cost_usd
     assert routed.json()["routes"]["cost"]["properties"]["cost_usd"] == want
 
 

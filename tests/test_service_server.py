@@ -29,7 +29,7 @@ def test_route_over_http_equals_the_library(server):
     status, doc = server.call("POST", "/v1/route", body())
     assert status == 200, doc
     o, d = far_pair(CITY)
-    expected = vpcro.compare(CITY, o, d, "PHEV20", 0.4)
+    expected = vpcro.compare(CITY, o, d, "PHEV20", soc=0.4)
     for name, route in expected.routes.items():
         assert doc["routes"][name]["properties"]["cost_usd"] == route.cost_usd
         assert doc["routes"][name]["properties"]["nodes"] == route.nodes

@@ -50,8 +50,8 @@ def test_cached_trees_equal_fresh_ones(library):
         v = _vehicle(library, str(rng.choice(names)), float(rng.choice([1.0, 0.5])))
         soc = float(rng.choice([0.2, 0.4, 0.9]))
         prices = vpcro.Prices(float(rng.choice([0.114, 0.6])), 2.75)
-        got = cache(CITY, origin, objective, v, soc, prices)
-        want = tree(CITY, origin, objective, v, soc, prices)
+        got = cache(CITY, origin, objective, vehicle=v, soc=soc, prices=prices)
+        want = tree(CITY, origin, objective, vehicle=v, soc=soc, prices=prices)
         assert np.array_equal(got.value, want.value, equal_nan=True)
         del v  # freed at once (reference counting): its id may be reused by the next one
 
@@ -61,8 +61,8 @@ def test_a_new_vehicle_never_gets_an_old_ones_tree(library):
     o = int(np.argmin(CITY.lon))
     for name in ["CV", "BEV100", "PHEV20", "HEV", "CV", "PHEV60", "BEV100"] * 3:
         v = _vehicle(library, name)  # likely at the address of the one freed just before
-        got = cache(CITY, o, "cost", v, 0.9)
-        assert np.array_equal(got.value, tree(CITY, o, "cost", v, 0.9).value), name
+        got = cache(CITY, o, "cost", vehicle=v, soc=0.9)
+        assert np.array_equal(got.value, tree(CITY, o, "cost", vehicle=v, soc=0.9).value), name
         del v
 
 

@@ -2,9 +2,10 @@
 
 * Batched trees and vectorised tree pricing equal one search and one ``price_route`` per route.
 * The metrics on hand-built networks whose answers are worked out below from Table 2's factors.
-* ``summary.json`` recomputed from the written pairs file by independent code.
+* ``summary.json`` recomputed from the written pairs file by independent code; the typed
+  ``Summary`` the study returns is what ``summary.json`` says.
 * Determinism, bad arguments through the real command, all-or-nothing outputs, the CLI end to
-  end (with the report when ``vpcro.study.report.document`` is there).
+  end (with the report when ``vpcro.study.report`` is there).
 """
 
 from __future__ import annotations
@@ -24,12 +25,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vpcro
+from vpcro._io import MARKER
 from vpcro.core.network import build_network
 from vpcro.core.routes import price_route, price_trees
 from vpcro.core.search import tree, trees
 from vpcro.core.traffic import CLASSES
 from vpcro.study import Case, make_cases, pick_origins, run_study, write_study
 from vpcro.study import output as study_output
+from vpcro.study.summary import ChangedRoutes, SocStudy
 
 VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
 SOCS = (0.9, 0.4, 0.32, 0.2)
@@ -54,7 +57,8 @@ def networks(draw):
     lengths = draw(st.lists(st.floats(0.05, 4.0), min_size=len(chosen), max_size=len(chosen)))
     classes = draw(st.lists(st.integers(0, 2), min_size=len(chosen), max_size=len(chosen)))
     net = build_network([f"n{i}" for i in range(n)], np.linspace(0, 0.01, n), np.zeros(n),
-                        [u for u, _ in chosen], [v for _, v in chosen], lengths, classes)
+                        tail=[u for u, _ in chosen], head=[v for _, v in chosen],
+                        length_mi=lengths, traffic=classes)
     origins = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=n + 1))
     return net, np.array(origins)
 
@@ -78,15 +82,16 @@ def route_figures(r) -> dict:
 def check_batched(net, origins, objective, vehicle, soc, prices, priced_for):
     """``trees`` equals one ``tree`` per origin; ``price_trees`` equals ``price_route`` on every
     tree path, for each (vehicle, soc, prices) of ``priced_for``."""
-    batch = trees(net, origins, objective, vehicle, soc, prices)
+    batch = trees(net, origins, objective, vehicle=vehicle, soc=soc, prices=prices)
     assert batch.value.shape == batch.pred.shape == (len(origins), net.n_nodes)
     for r, o in enumerate(origins):
-        one = tree(net, int(o), objective, vehicle, soc, prices)
+        one = tree(net, int(o), objective, vehicle=vehicle, soc=soc, prices=prices)
         np.testing.assert_allclose(batch.value[r], one.value, rtol=1e-12, atol=0)
         assert np.array_equal(batch.pred[r], one.pred), (objective, r)
     for v, s, p in priced_for:
-        priced = price_trees(batch, v, s, p)
-        assert set(priced) == set(route_figures(price_route(net, [], v, s, p, origin="n0")))
+        priced = price_trees(batch, v, soc=s, prices=p)
+        assert set(priced) == set(route_figures(price_route(net, [], v, soc=s, prices=p,
+                                                            origin="n0")))
         for r, o in enumerate(origins):
             t = batch.tree(r)
             for dest in range(net.n_nodes):
@@ -94,7 +99,7 @@ def check_batched(net, origins, objective, vehicle, soc, prices, priced_for):
                 if not t.reachable(dest):
                     assert not got["feasible"] and math.isnan(got["cost_usd"])
                     continue
-                want = route_figures(price_route(net, t.path(dest), v, s, p,
+                want = route_figures(price_route(net, t.path(dest), v, soc=s, prices=p,
                                                  origin=net.node_ids[int(o)]))
                 for k, w in want.items():
                     if k == "feasible":
@@ -149,7 +154,7 @@ def row(result, label, origin, destination) -> dict:
 
 
 def metrics(result, name, soc=0.9):
-    return result.summary["vehicles"][name]["soc"][f"{soc:g}"]
+    return result.summary.vehicles[name][soc]
 
 
 def test_cv_and_hev_prefer_different_routes(library):
@@ -193,15 +198,15 @@ def test_cv_and_hev_prefer_different_routes(library):
 
     # Every other pair has one route only: 1 changed pair of 5 for each vehicle.
     s_cv, s_hev = metrics(res, "CV"), metrics(res, "HEV")
-    assert res.summary["pairs"] == s_cv["pairs"] == 5
-    assert s_cv["vs_shortest_distance"] == {
-        "changed_pct": 20.0, "changed_pairs": 1,
-        "avg_saving_pct": pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12),
-        "max_saving_pct": pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12)}
-    assert s_cv["vs_shortest_time"]["changed_pct"] == 0.0
-    assert s_hev["vs_shortest_distance"]["changed_pct"] == 0.0
-    assert s_hev["vs_shortest_time"]["changed_pct"] == 20.0
-    assert s_hev["vs_shortest_time"]["avg_saving_pct"] == pytest.approx(
+    assert res.summary.pairs == s_cv.pairs == 5
+    assert s_cv.vs_shortest_distance == ChangedRoutes(
+        changed_pct=20.0, changed_pairs=1,
+        avg_saving_pct=pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12),
+        max_saving_pct=pytest.approx(100 * (cv_a - cv_b) / cv_a, rel=1e-12))
+    assert s_cv.vs_shortest_time.changed_pct == 0.0
+    assert s_hev.vs_shortest_distance.changed_pct == 0.0
+    assert s_hev.vs_shortest_time.changed_pct == 20.0
+    assert s_hev.vs_shortest_time.avg_saving_pct == pytest.approx(
         100 * (hev_b - hev_a) / hev_b, rel=1e-12)
     # The map sample: CV, HEV and the shortest route are not all different here.
     assert "cv_hev" not in res.samples
@@ -223,9 +228,9 @@ def test_exactly_equal_costs_are_not_changed(library):
     assert not r["changed_vs_distance"] and not r["changed_vs_time"]
     assert r["saving_vs_distance_pct"] == r["saving_vs_time_pct"] == 0.0
     m = metrics(res, "CV")
-    for key in ("vs_shortest_distance", "vs_shortest_time"):
-        assert m[key] == {"changed_pct": 0.0, "changed_pairs": 0, "avg_saving_pct": 0.0,
-                          "max_saving_pct": 0.0}
+    for other in ("distance", "time"):
+        assert m.vs(other) == ChangedRoutes(changed_pct=0.0, changed_pairs=0,
+                                            avg_saving_pct=0.0, max_saving_pct=0.0)
 
 
 def test_mirror_image_routes_tie(library):
@@ -243,10 +248,10 @@ def test_mirror_image_routes_tie(library):
     assert not res.pairs["changed_vs_time"].any()
     assert not res.pairs["changed_vs_top_soc"].any()
     assert not res.pairs["saving_vs_distance_pct"].any()
-    for entry in res.summary["vehicles"].values():
-        for m in entry["soc"].values():
-            assert m["vs_shortest_distance"]["changed_pct"] == 0.0
-            assert m["vs_shortest_time"]["changed_pct"] == 0.0
+    for socs in res.summary.vehicles.values():
+        for m in socs.values():
+            assert m.vs_shortest_distance.changed_pct == 0.0
+            assert m.vs_shortest_time.changed_pct == 0.0
 
 
 def test_phev_route_changes_with_soc(library):
@@ -273,12 +278,30 @@ def test_phev_route_changes_with_soc(library):
     assert empty["changed_vs_top_soc"]
     # Only o -> t has two routes.
     assert res.pairs["changed_vs_top_soc"].sum() == 1
-    assert res.summary["soc_study"] == {
+    assert res.summary.soc_study == {
+        "PHEV20": SocStudy(reference_soc=0.9, changed_pct={0.3: 20.0})}
+    assert res.summary.to_dict()["soc_study"] == {
         "PHEV20": {"reference_soc": 0.9, "changed_pct": {"0.3": 20.0}}}
     # The report's sample is this trip, with each SOC's own route.
     sample = res.samples["phev_soc"]
     assert (sample.origin, sample.destination) == ("o", "t")
     assert [r.nodes for r in sample.routes.values()] == [["o", "b", "t"], ["o", "a", "t"]]
+    # Each route priced at both SOCs: its own column repeats its cost, and at SOC 0.3 the SOC
+    # 0.9 route costs more than SOC 0.3's own (which is why the route changed).
+    assert [(c.vehicle.name, c.soc) for c in sample.states] == [("PHEV20", 0.9),
+                                                                 ("PHEV20", 0.3)]
+    for k, (label, r) in enumerate(sample.routes.items()):
+        assert sample.repriced[label][k].cost_usd == r.cost_usd
+    assert sample.repriced["PHEV20 @ 90%"][1].cost_usd > \
+        sample.repriced["PHEV20 @ 30%"][1].cost_usd
+    # The battery's reach at SOC 0.3: nothing usable, every trip on gasoline; the five pairs
+    # are 1, 1.32, 2 (o -> a -> t), 1 and 1.32 mi.
+    (reach,) = res.reach
+    assert reach.case is res.cases[1]
+    assert reach.usable_kwh == 0.0 and reach.electric_mi == (0.0, 0.0)
+    assert reach.gasoline_pct == 100.0
+    assert reach.longest_trip_mi == pytest.approx(2.0)
+    assert reach.mean_trip_mi == pytest.approx(6.64 / 5)
 
 
 def test_soc_reference_is_the_highest_soc_in_any_order(library):
@@ -286,8 +309,8 @@ def test_soc_reference_is_the_highest_soc_in_any_order(library):
     net = two_routes()
     phev = library["PHEV20"]
     res = run_study(net, [Case(phev, 0.3), Case(phev, 0.9)])
-    assert res.summary["soc_study"]["PHEV20"] == {"reference_soc": 0.9,
-                                                  "changed_pct": {"0.3": 20.0}}
+    assert res.summary.soc_study["PHEV20"] == SocStudy(reference_soc=0.9,
+                                                       changed_pct={0.3: 20.0})
     assert row(res, "PHEV20 @ 30%", "o", "t")["changed_vs_top_soc"]
 
 
@@ -298,12 +321,17 @@ def test_socs_that_do_not_print_short_stay_apart(library):
     labels = [c.label for c in cases]
     assert labels == ["PHEV20 @ 90%", "PHEV20 @ 32.4%", "PHEV20 @ 32.1%", "PHEV20 @ 12.3457%"]
     res = run_study(net, cases)
-    entry = res.summary["vehicles"]["PHEV20"]["soc"]
-    assert {float(k) for k in entry} == {0.9, 0.321, 0.324, 0.1234567}
-    assert all(m["pairs"] == 5 for m in entry.values())
-    assert {float(k) for k in res.summary["soc_study"]["PHEV20"]["changed_pct"]} == {
+    entry = res.summary.vehicles["PHEV20"]
+    assert set(entry) == {0.9, 0.321, 0.324, 0.1234567}
+    assert all(m.pairs == 5 for m in entry.values())
+    assert set(res.summary.soc_study["PHEV20"].changed_pct) == {0.321, 0.324, 0.1234567}
+    # summary.json's string keys read back as the same SOCs, none lost to another.
+    written = res.summary.to_dict()
+    assert {float(k) for k in written["vehicles"]["PHEV20"]["soc"]} == {
+        0.9, 0.321, 0.324, 0.1234567}
+    assert {float(k) for k in written["soc_study"]["PHEV20"]["changed_pct"]} == {
         0.321, 0.324, 0.1234567}
-    json.dumps(res.summary, allow_nan=False)
+    json.dumps(written, allow_nan=False)
 
 
 def test_no_pairs_gives_zeros_not_nan(library, tmp_path):
@@ -311,15 +339,25 @@ def test_no_pairs_gives_zeros_not_nan(library, tmp_path):
     net = two_routes()
     res = run_study(net, make_cases([library["CV"], library["PHEV20"]], [0.9, 0.3], ["PHEV20"]),
                     origins=np.array([3]))  # t has no outgoing segment
-    assert res.summary["pairs"] == 0
+    assert res.summary.pairs == 0
     write_study(res, tmp_path / "out", figures=False)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["pairs"] == 0
+    assert res.reach[0].mean_trip_mi is None and res.reach[0].gasoline_pct is None
+
+
+def test_study_result_repr_is_short(helsinki_sample):
+    """Not the network and the pair arrays: what the study is, in one line."""
+    name = helsinki_sample.summary.network.name
+    assert repr(helsinki_sample) == (
+        f"StudyResult(network={name!r}, cases={len(helsinki_sample.cases)}, origins=40, "
+        f"pairs={helsinki_sample.summary.pairs})")
+    assert len(repr(helsinki_sample)) < 200
 
 
 def test_mixed_integer_and_string_node_ids_are_written(library, tmp_path):
     pa = pytest.importorskip("pyarrow.parquet")
-    net = build_network(["a", 1, "b"], [0, 1, 2], [0, 0, 0], [0, 1, 2, 1], [1, 2, 0, 0],
-                        [1.0] * 4, [0] * 4)
+    net = build_network(["a", 1, "b"], [0, 1, 2], [0, 0, 0], tail=[0, 1, 2, 1],
+                        head=[1, 2, 0, 0], length_mi=[1.0] * 4, traffic=[0] * 4)
     res = run_study(net, make_cases([library["CV"]], [0.9], []))
     write_study(res, tmp_path / "out", figures=False)
     table = pa.read_table(tmp_path / "out" / "pairs.parquet")
@@ -468,7 +506,7 @@ def test_summary_recomputed_from_pairs_file_default_network(helsinki_sample, tmp
         monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
     written = write_study(helsinki_sample, tmp_path / "out", figures=False)
     assert written["pairs"].name == f"pairs.{fmt}"
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [f"pairs.{fmt}",
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MARKER, f"pairs.{fmt}",
                                                                       "summary.json"]
     summary = json.loads(written["summary"].read_text(encoding="utf-8"))
     assert summary["sampled"] is True and summary["seed"] == 3 and summary["origins"] == 40
@@ -623,22 +661,18 @@ def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, t
     assert snapshot(tmp_path / "study") == before
 
 
-def test_interrupt_between_the_renames_puts_the_older_study_back(small_result, other_result,
-                                                                 tmp_path, monkeypatch):
-    """The older study is moved aside before the new one is renamed in; an interrupt in between
-    must not lose it."""
+def test_interrupt_at_the_swap_keeps_the_older_study(small_result, other_result, tmp_path,
+                                                     monkeypatch):
+    """The new study takes the old one's place in one step; an interrupt there must not lose
+    it (tests/test_outputs.py kills the writer at every step)."""
     out = tmp_path / "study"
     write_study(other_result, out, figures=False)
     before = snapshot(out)
-    real_replace, calls = os.replace, []
 
-    def replace(src, dst):
-        calls.append((src, dst))
-        if len(calls) == 2:  # the new study's rename
-            raise KeyboardInterrupt
-        return real_replace(src, dst)
+    def exchange(a, b):
+        raise KeyboardInterrupt
 
-    monkeypatch.setattr(study_output.os, "replace", replace)
+    monkeypatch.setattr("vpcro._io.exchange", exchange)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, out, figures=False)
     monkeypatch.undo()
@@ -662,7 +696,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
     out = tmp_path / "study"
     got = run_cli(["--origins", "20", "--no-figures", "--out", str(out)], monkeypatch, capsys)
     names = sorted(p.name for p in out.iterdir())
-    assert names in (["pairs.parquet", "summary.json"], ["pairs.csv", "summary.json"])
+    assert names in ([MARKER, "pairs.parquet", "summary.json"], [MARKER, "pairs.csv", "summary.json"])
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["origins"] == 20 and summary["sampled"] and summary["seed"] == 0
     assert summary["network"]["nodes"] == 166
@@ -673,7 +707,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
 
 
 def test_cli_study_with_report(tmp_path, monkeypatch, capsys):
-    report = pytest.importorskip("vpcro.study.report.document")
+    report = pytest.importorskip("vpcro.study.report")
     out = tmp_path / "study"
     # SOC 0.2 makes the PHEV20's routes change, so both map samples exist.
     run_cli(["--origins", "20", "--socs", "0.9,0.2", "--out", str(out)], monkeypatch, capsys)

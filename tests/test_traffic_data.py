@@ -7,6 +7,7 @@ SUMO edge speeds are matched to segments here by reading the SUMO network's XML 
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import shutil
@@ -665,3 +666,23 @@ def test_cli_traffic_apply(tmp_path):
         lines = proc.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("vpcro:") and needle in lines[0], lines
     assert list(err_dir.iterdir()) == [] and list(period_dir.iterdir()) == []
+
+
+# --- the SUMO build script ----------------------------------------------------------------------
+
+def test_sumo_script_simulates_the_imported_roads_and_classes_by_the_same_rule():
+    # scripts/sumo_peak.py needs SUMO to run but not to load; its road filter and thresholds must
+    # be the importer's, or the simulated traffic lands on roads classed by another rule.
+    from repo import load_script
+
+    from vpcro.formats.osm import DRIVABLE
+    from vpcro.formats.traffic_data import DEFAULT_THRESHOLDS
+
+    script = load_script("sumo_peak")
+    defaults = {name: {k: p.default for k, p in inspect.signature(f).parameters.items()}
+                for name, f in (("simulate", script.simulate_peak),
+                                ("extract", script.extract_osm_xml),
+                                ("shares", script.class_shares))}
+    assert defaults["simulate"]["road_types"] == DRIVABLE
+    assert defaults["extract"]["road_types"] == DRIVABLE
+    assert defaults["shares"]["thresholds"] == DEFAULT_THRESHOLDS

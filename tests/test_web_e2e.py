@@ -78,7 +78,7 @@ def candidates() -> list[dict]:
                     for i in lonely for j in lonely if i != j), reverse=True)
     cache, found = TreeCache(1024), []
     for _, i, j in pairs[:600]:
-        routes = vpcro.compare(net, ids[i], ids[j], VEHICLE, SOC, tree_fn=cache).routes
+        routes = vpcro.compare(net, ids[i], ids[j], VEHICLE, soc=SOC, tree_fn=cache).routes
         if len({tuple(r.nodes) for r in routes.values()}) == 3:
             found.append({"origin": {"node": ids[i], "lat": float(net.lat[i]),
                                      "lon": float(net.lon[i])},
@@ -250,15 +250,17 @@ def test_errors_show_the_api_detail_and_clear(page, server, candidates):
     assert "m from the nearest node" in error.inner_text()
     assert page.locator("path.vpcro-route").count() == 0
 
-    # A battery electric vehicle at its target SOC cannot drive anywhere: 422 infeasible.
+    # A battery electric vehicle at its target SOC cannot drive anywhere: the routes are still
+    # drawn, each marked infeasible with the API's message.
     page.select_option("#vehicle", "BEV100")
     page.fill("#soc", "30")
     far = candidates[0]["destination"]
     page.evaluate(fire, [near["lat"], near["lon"]])  # a third click starts over
     page.evaluate(fire, [far["lat"], far["lon"]])
-    _wait_for(page, "() => document.body.dataset.state === 'error' && "
-                    "document.getElementById('error').textContent.includes('feasible')")
-    assert "not feasible without charging" in error.inner_text()
+    _wait_routed(page, "BEV100", 0.3)
+    assert error.is_hidden()
+    assert page.locator("#results tr.is-infeasible").count() == 3
+    assert "not feasible without charging" in page.inner_text("#route-notes")
 
     page.click("#clear")
     assert page.evaluate("document.body.dataset.state") == "ready"

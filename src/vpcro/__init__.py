@@ -10,26 +10,36 @@ one cost model (Qiao and Karabasoglu).
     >>> c = vpcro.compare(net, 25291550, 25469824, "CV")  # the three strategies side by side
 """
 
-from ._errors import NoRouteError, VpcroError
+from ._errors import (
+    InvalidVehicleError,
+    NoRouteError,
+    TooFarError,
+    UnknownNodeError,
+    UnknownVehicleError,
+    VpcroError,
+)
 from ._version import __version__  # noqa: F401  (vpcro.__version__)
-from .core.batch import run_batch
-from .core.costs import OBJECTIVES
+from .core.batch import Outcome, run_batch, run_queries
+from .core.endpoints import Endpoint, resolve_endpoint
 from .core.network import Network, build_network
+from .core.queries import Answer, Query, answer
 from .core.routes import Comparison, Route, compare, price_route, price_trees, route
 from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
 from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
+from .core.vocabulary import OBJECTIVES
 from .formats.geojson import default_network_path, load_network
 from .obd.calibration import Calibration, calibrate
 from .obd.log import DriveLog, read_log
 from .study import make_cases, run_study, write_study
 
 __all__ = [
-    "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Calibration", "Comparison",
-    "DriveLog", "Network",
-    "NoRouteError", "Prices", "Route", "Tree", "Vehicle", "VehicleLibrary", "VpcroError",
-    "Trees", "build_network", "calibrate", "compare", "default_network_path", "least_cost_tree",
-    "load_network", "load_vehicles", "make_cases", "price_route", "price_trees", "read_log",
-    "route",
-    "run_batch", "run_study", "shortest_tree", "tree", "trees", "write_study",
+    "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Answer", "Calibration",
+    "Comparison", "DriveLog", "Endpoint", "InvalidVehicleError", "Network", "NoRouteError",
+    "Outcome", "Prices", "Query", "Route", "TooFarError", "Tree", "Trees", "UnknownNodeError",
+    "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer", "build_network",
+    "calibrate", "compare", "default_network_path", "least_cost_tree", "load_network",
+    "load_vehicles", "make_cases", "price_route", "price_trees", "read_log", "resolve_endpoint",
+    "route", "run_batch", "run_queries", "run_study", "shortest_tree", "tree", "trees",
+    "write_study",
 ]

@@ -1,4 +1,4 @@
-"""The one exception type vpcro raises for bad input."""
+"""The one exception type vpcro raises for bad input, and its kinds, each with a machine code."""
 
 from __future__ import annotations
 
@@ -6,9 +6,40 @@ from __future__ import annotations
 class VpcroError(ValueError):
     """A bad input (file, argument, query) described in one line.
 
-    The CLI prints the message and exits 2; the batch runner records it in the row's result.
+    The CLI prints the message and exits 2; the batch runner records it in the row's result; the
+    service answers with ``code`` and the message. Subclasses name the kinds a caller may want to
+    tell apart.
     """
+
+    #: What kind of bad input this is, for machines (the service's ``error`` field).
+    code = "invalid_request"
 
 
 class NoRouteError(VpcroError):
     """The destination cannot be reached from the origin on the network's directed segments."""
+
+    code = "no_route"
+
+
+class UnknownNodeError(VpcroError):
+    """A node id the network does not have."""
+
+    code = "unknown_node"
+
+
+class TooFarError(VpcroError):
+    """A position farther from every node of the network than the snap limit."""
+
+    code = "too_far"
+
+
+class UnknownVehicleError(VpcroError):
+    """A vehicle name the vehicle library does not have."""
+
+    code = "unknown_vehicle"
+
+
+class InvalidVehicleError(VpcroError):
+    """A vehicle given by its fields that does not make a valid vehicle."""
+
+    code = "invalid_vehicle"

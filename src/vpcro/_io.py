@@ -1,14 +1,47 @@
-"""Writing output files whole or not at all."""
+"""Reading inputs within a size limit, and writing outputs whole or not at all.
+
+Every file or folder vpcro writes goes through here, so that three promises hold everywhere:
+
+- An output appears whole or not at all: it is written under a temporary name beside its place
+  and renamed over it at the end, so that a crash, an interrupt or a SIGKILL at any instant
+  leaves either the old output or the new one, never a part of one.
+- Nothing a user owns is destroyed: an output is refused when it is one of the command's inputs,
+  and a folder is replaced only when vpcro wrote it (a marker file inside says so).
+- What a killed run left behind (its temporary files and folders, named with its process id) is
+  removed by the next run that writes beside it.
+"""
 
 from __future__ import annotations
 
 import csv
+import ctypes
+import errno
+import io
+import json
 import os
+import re
+import shutil
+import stat
 import tempfile
+from functools import cache
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable
 
 from ._errors import VpcroError
+
+#: The file inside every folder vpcro writes; a folder without it is never replaced.
+MARKER = ".vpcro-output"
+#: Temporary names carry this and the writer's process id, so a later run can tell a dead
+#: run's leftovers (safe to remove) from a live one's.
+_TEMP_TAG = "vpcro-tmp"
+_LEFTOVER = re.compile(rf"^\.(?P<name>.+)\.{_TEMP_TAG}-(?P<pid>[0-9]+)-")
+
+#: The largest input file of each kind read whole into memory, in bytes.
+MAX_TEXT_BYTES = 64 << 20
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc)
 
 
 def give_normal_mode(path: str | Path, *, folder: bool = False) -> None:
@@ -19,19 +52,104 @@ def give_normal_mode(path: str | Path, *, folder: bool = False) -> None:
     os.chmod(path, (0o777 if folder else 0o666) & ~umask)
 
 
-def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
-    """Write ``chunks`` to ``path`` through a temporary file in the same folder, renamed at the
-    end, so an interrupted or failed write never leaves a partial file at ``path``."""
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}.{_TEMP_TAG}-{os.getpid()}-"
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # someone else's live process (or a pid we cannot ask about): keep
+    return True
+
+
+def remove_leftovers(path: str | Path) -> list[Path]:
+    """Remove the temporary files and folders that dead vpcro runs left beside ``path``.
+
+    Parameters
+    ----------
+    path
+        An output path; only leftovers of outputs of the same name, in the same folder, whose
+        writing process is no longer running, are removed.
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+    """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
+    removed = []
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _LEFTOVER.match(entry.name)
+        if not m or m["name"] != path.name or _alive(int(m["pid"])):
+            continue
+        target = Path(entry.path)
+        try:
+            if entry.is_dir(follow_symlinks=False):
+                if (target / MARKER).is_file() or not any(target.iterdir()):
+                    shutil.rmtree(target)
+                else:
+                    continue  # not what vpcro writes: leave it
+            else:
+                target.unlink()
+        except OSError:
+            continue
+        removed.append(target)
+    return removed
+
+
+def refuse_overwriting_inputs(output: str | Path | None, inputs: Iterable[str | Path | None]
+                              ) -> None:
+    """Raise ``VpcroError`` when ``output`` is one of ``inputs`` (the same file, also through
+    another name or a hard link), so a command never writes over what it reads."""
+    if output is None:
+        return
+    for given in inputs:
+        if given is None:
+            continue
+        try:
+            same = os.path.samefile(output, given)
+        except (OSError, ValueError):
+            continue  # one of them does not exist (yet): nothing to overwrite
+        if same:
+            raise VpcroError(f"{output}: is also an input ({given}); choose another output")
+
+
+def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
+    """Write ``chunks`` to ``path`` through a temporary file in the same folder, renamed at the
+    end, so an interrupted or failed write never leaves a partial file at ``path``.
+
+    Raises
+    ------
+    VpcroError
+        When the file cannot be written (naming it and the reason: no space, too large, no
+        permission...); ``path`` is then as it was.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise VpcroError(f"{path}: is a folder; give a file name")
+    remove_leftovers(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
+        raise VpcroError(f"{path}: cannot write: {_reason(exc)}") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             for chunk in chunks:
                 fh.write(chunk)
+            fh.flush()
+            os.fsync(fh.fileno())
         give_normal_mode(tmp)
         os.replace(tmp, path)
     except BaseException as exc:
@@ -40,24 +158,222 @@ def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
         except OSError:
             pass
         if isinstance(exc, OSError):
-            raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
+            raise VpcroError(f"{path}: cannot write: {_reason(exc)}") from None
         raise
 
 
-def read_csv(path: str | Path, what: str) -> tuple[list[str], list[dict[str, str]]]:
+# --- folders ---------------------------------------------------------------------------------
+
+_RENAME_EXCHANGE = 2  # linux/fs.h
+
+
+@cache
+def _renameat2() -> Callable[..., int] | None:
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def exchange(a: str | Path, b: str | Path) -> bool:
+    """Swap two paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where the system
+    or the file system cannot, and the caller falls back to two renames."""
+    fn = _renameat2()
+    if fn is None:
+        return False
+    at_cwd = -100  # AT_FDCWD
+    if fn(at_cwd, os.fsencode(a), at_cwd, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def check_output_folder(out: str | Path, *, kind: str,
+                        inputs: Iterable[str | Path | None] = ()) -> Path:
+    """Refuse an output folder that vpcro must not replace, with a one-line reason.
+
+    A folder may be written when it does not exist, is empty, or holds vpcro's marker (vpcro
+    wrote it). The file system root, the home folder, the current folder and its parents are
+    always refused, as is a folder holding one of ``inputs``.
+
+    Returns
+    -------
+    Path
+        ``out``, resolved.
+    """
+    given = Path(out)
+    path = Path(os.path.abspath(given))
+    here = Path(os.path.abspath(os.getcwd()))
+    home = Path(os.path.abspath(os.path.expanduser("~")))
+    if path == Path(path.anchor) or path == home or path == here or path in here.parents:
+        raise VpcroError(f"{given}: refusing to replace this folder (the root, your home, the "
+                         f"current folder or one of its parents); give a new folder for the {kind}")
+    if os.path.lexists(path) and not path.is_dir():
+        raise VpcroError(f"{given}: exists and is not a folder; give a folder for the {kind}")
+    for given_input in inputs:
+        if given_input is None:
+            continue
+        inp = Path(os.path.abspath(given_input))
+        if path == inp or path in inp.parents:
+            raise VpcroError(f"{given}: holds the input {given_input}; give another folder")
+    if path.is_dir() and not (path / MARKER).is_file():
+        try:
+            empty = not any(path.iterdir())
+        except OSError as exc:
+            raise VpcroError(f"{given}: cannot read: {_reason(exc)}") from None
+        if not empty:
+            raise VpcroError(f"{given}: is a folder vpcro did not write (no {MARKER} in it); "
+                             f"refusing to replace it: give a new or empty folder")
+    return path
+
+
+def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
+                 inputs: Iterable[str | Path | None] = ()) -> Path:
+    """Write a folder whole: ``fill`` writes into a temporary folder beside ``out``, which then
+    takes ``out``'s place in one step.
+
+    At every instant ``out`` is the complete old folder or the complete new one (an exchange of
+    the two where the system has it; elsewhere two renames, and a run killed between them is
+    put right by the next). The old folder is removed only once it has been moved aside.
+
+    Parameters
+    ----------
+    out
+        The folder to write; checked with ``check_output_folder``.
+    fill
+        Writes the folder's content into the folder it is given.
+    kind
+        What the folder holds, for messages and the marker ("study").
+    inputs
+        The command's input files, which ``out`` must not hold.
+
+    Raises
+    ------
+    VpcroError
+        For a refused folder or a failed write, naming the folder and the reason; ``out`` is
+        then as it was.
+    """
+    path = check_output_folder(out, kind=kind, inputs=inputs)
+    parent = path.parent
+    _restore_aside(path)
+    remove_leftovers(path)
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(path), dir=parent))
+        give_normal_mode(tmp, folder=True)
+    except OSError as exc:
+        raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
+    try:
+        # The marker first: a run killed while filling leaves a folder known to be vpcro's.
+        (tmp / MARKER).write_text(json.dumps({"written_by": "vpcro", "kind": kind}) + "\n",
+                                  encoding="utf-8")
+        fill(tmp)
+        _fsync_tree(tmp)
+        if os.path.lexists(path):
+            check_output_folder(out, kind=kind, inputs=inputs)  # still ours after the work
+            if not exchange(tmp, path):
+                aside = _aside(path)
+                os.rename(path, aside)
+                os.rename(tmp, path)
+                tmp = aside
+        else:
+            os.rename(tmp, path)
+            tmp = None
+    except OSError as exc:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
+    except BaseException:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if tmp is not None:  # now the old folder
+        shutil.rmtree(tmp, ignore_errors=True)
+    return path
+
+
+def _aside(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{_TEMP_TAG}-{os.getpid()}-aside")
+
+
+def _restore_aside(path: Path) -> None:
+    """Put back a folder that a run killed between its two renames left aside."""
+    if os.path.lexists(path):
+        return
+    for entry in path.parent.glob(f".{path.name}.{_TEMP_TAG}-*-aside"):
+        m = _LEFTOVER.match(entry.name)
+        if m and not _alive(int(m["pid"])) and (entry / MARKER).is_file():
+            os.rename(entry, path)
+            return
+
+
+def _fsync_tree(folder: Path) -> None:
+    # So that after a power cut the renamed folder holds what was written, not empty files.
+    for root, _, files in os.walk(folder):
+        for name in files:
+            fd = os.open(os.path.join(root, name), os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+
+# --- reading ---------------------------------------------------------------------------------
+
+def read_bytes(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -> bytes:
+    """The bytes of ``path``, refused when it is not a regular file or is larger than
+    ``max_bytes`` (so ``/dev/zero`` or a huge file is an error, not a memory exhaustion).
+
+    Raises
+    ------
+    VpcroError
+        Naming the file, what it should hold (``what``) and what is wrong.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            mode = os.fstat(fh.fileno()).st_mode
+            if not stat.S_ISREG(mode):
+                kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"
+                raise VpcroError(f"{path}: cannot read {what}: {kind}")
+            data = fh.read(max_bytes + 1)
+    except IsADirectoryError:
+        raise VpcroError(f"{path}: cannot read {what}: a folder") from None
+    except OSError as exc:
+        raise VpcroError(f"{path}: cannot read {what}: {_reason(exc)}") from None
+    if len(data) > max_bytes:
+        raise VpcroError(f"{path}: {what} larger than {max_bytes >> 20} MiB; refusing to read it")
+    return data
+
+
+def read_text(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -> str:
+    """The text of the UTF-8 file ``path`` (a leading byte-order mark dropped), within
+    ``max_bytes``; see ``read_bytes``."""
+    try:
+        # utf-8-sig: spreadsheets save "CSV UTF-8" with a byte-order mark before the header.
+        return read_bytes(path, what, max_bytes=max_bytes).decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise VpcroError(f"{path}: not UTF-8 text ({what}): {exc}") from None
+
+
+def read_csv(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES
+             ) -> tuple[list[str], list[dict[str, str]]]:
     """The header and rows of a CSV file, names and values stripped of spaces; ``what`` names
     the file's content in the error for an unreadable file."""
     path = Path(path)
+    data = read_bytes(path, what, max_bytes=max_bytes)
     try:
-        # utf-8-sig: spreadsheets save "CSV UTF-8" with a byte-order mark before the header.
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            reader = csv.DictReader(fh)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            reader.fieldnames = header
-            rows = [{k: (v or "").strip() for k, v in row.items() if k is not None}
-                    for row in reader]
-    except OSError as exc:
-        raise VpcroError(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+        text = data.decode("utf-8-sig")
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        reader.fieldnames = header
+        rows = [{k: (v or "").strip() for k, v in row.items() if k is not None}
+                for row in reader]
     except (UnicodeDecodeError, csv.Error) as exc:
         raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
     return header, rows

@@ -8,12 +8,20 @@ from typing import Any
 import click
 
 from .._errors import VpcroError
-from ..core.traffic import CLASSES
+from ..core.traffic import CLASSES, METRES_PER_MILE
 from ..formats.geojson import (
     load_network,
     load_network_document,
     network_from_geojson,
     write_network_document,
+)
+from ..formats.osm import import_osm, parse_bbox
+from ..formats.traffic_data import (
+    DEFAULT_THRESHOLDS,
+    apply_traffic,
+    parse_period,
+    read_sumo_edgedata,
+    read_traffic_csv,
 )
 from .options import CONTEXT, to_json
 
@@ -27,7 +35,7 @@ def network() -> None:
 @click.argument("network_path", metavar="[NETWORK]", required=False,
                 type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
-              show_default=True)
+              show_default=True, help="Lines for a person, or the same facts as JSON.")
 def network_info(network_path, fmt) -> None:
     """Size, extent, traffic and provenance of a network."""
     net = load_network(network_path)
@@ -37,7 +45,8 @@ def network_info(network_path, fmt) -> None:
         return
     lines = [f"file: {net.source}",
              f"nodes: {info['nodes']}, segments: {info['segments']}, "
-             f"road: {info['road_mi']:.2f} mi ({info['road_mi'] * 1.609344:.2f} km)",
+             f"road: {info['road_mi']:.2f} mi "
+             f"({info['road_mi'] * (METRES_PER_MILE / 1000):.2f} km)",
              "bbox (W,S,E,N): " + (", ".join(f"{x:.5f}" for x in info["bbox"])
                                    if info["bbox"] else "-"),
              "traffic by distance: " + ", ".join(
@@ -62,8 +71,6 @@ def network_import_osm(osm_file, output, bbox, all_components) -> None:
     degree-two nodes, and the largest strongly connected component; prints what was kept.
     Map data: (c) OpenStreetMap contributors, ODbL.
     """
-    from ..formats.osm import import_osm, parse_bbox  # needs the osm extra (pyosmium)
-
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
                              all_components=all_components)
     write_network_document(doc, output)
@@ -85,7 +92,8 @@ def traffic() -> None:
               help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
 @click.option("--period", default=None, metavar="HH:MM-HH:MM",
               help="Use the time bins inside this period (needed when DATA has several).")
-@click.option("--thresholds", default="0.75,0.5", show_default=True, metavar="LOW,AVERAGE",
+@click.option("--thresholds", default=",".join(map(str, DEFAULT_THRESHOLDS)), show_default=True,
+              metavar="LOW,AVERAGE",
               help="Speed / free-flow ratios at or above which traffic is low, else average; "
                    "below the second, heavy.")
 @click.option("--default-class", type=click.Choice(list(CLASSES)), default=None,
@@ -99,13 +107,6 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
     DATA is a CSV keyed by from,to or osm_way_id with traffic or speed_kph (optional begin,end
     time bins), or SUMO edge data with --sumo-net.
     """
-    from ..formats.traffic_data import (
-        apply_traffic,
-        parse_period,
-        read_sumo_edgedata,
-        read_traffic_csv,
-    )
-
     try:
         ratios = tuple(float(x) for x in thresholds.split(","))
     except ValueError:

@@ -61,10 +61,8 @@ def _text(cal: Calibration) -> str:
                 cal.base.name, "used"):
         table.add_column(col, justify="left" if col in ("factor", "traffic", "used") else "right")
     for f in cal.factors:
-        unit = "gal" if f.factor == "mi_per_gal" else "kWh"
-        table.add_row(f.factor.replace("_per_", "/").replace("kwh", "kWh"),
-                      f"{f.traffic} ({f.cycle})", str(f.windows), f"{f.miles:.2f}",
-                      f"{f.minutes:.1f}", f"{f.energy:.3f} {unit}",
+        table.add_row(f.unit, f"{f.traffic} ({f.cycle})", str(f.windows), f"{f.miles:.2f}",
+                      f"{f.minutes:.1f}", f"{f.energy:.3f} {f.energy_unit}",
                       "-" if f.measured is None else f"{f.measured:.2f}", f"{f.base:g}",
                       f"{f.value:.4g} measured" if not f.kept_from_base
                       else f"{f.value:g} kept: {f.reason}")

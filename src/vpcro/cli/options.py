@@ -8,6 +8,7 @@ from typing import Any
 import click
 
 from .._io import atomic_write_text
+from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.vehicles import Prices
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
@@ -15,6 +16,12 @@ CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 vehicles_option = click.option(
     "--vehicles", "vehicles_file", type=click.Path(dir_okay=False), default=None,
     help="TOML file of vehicles to add to (or replace in) the shipped library.")
+
+
+max_snap_option = click.option(
+    "--max-snap-m", type=click.FloatRange(0, min_open=True), default=DEFAULT_MAX_SNAP_M,
+    show_default=True,
+    help="A lon,lat farther than this (metres) from every node is refused, not snapped.")
 
 
 def prices_from(electricity: float | None, gasoline: float | None) -> Prices:

@@ -13,13 +13,28 @@ from rich.table import Table
 
 from .._io import atomic_write_text
 from ..core.batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
-from ..core.costs import OBJECTIVES
 from ..core.network import Network
-from ..core.routes import STRATEGY_NAMES, Comparison, compare
+from ..core.queries import Query, answer
+from ..core.routes import Comparison
 from ..core.traffic import CLASSES
-from ..core.vehicles import KINDS, VehicleLibrary, load_vehicles
+from ..core.vehicles import DEFAULT_SOC, KINDS, VehicleLibrary, load_vehicles
+from ..core.vocabulary import (
+    ALL,
+    OBJECTIVE_CHOICES,
+    STRATEGY_LABELS,
+    objectives_of,
+    provenance,
+)
 from ..formats.geojson import load_network
-from .options import CONTEXT, emit, prices_from, to_json, vehicles_option, with_prices
+from .options import (
+    CONTEXT,
+    emit,
+    max_snap_option,
+    prices_from,
+    to_json,
+    vehicles_option,
+    with_prices,
+)
 
 
 @click.command(context_settings=CONTEXT)
@@ -29,45 +44,40 @@ from .options import CONTEXT, emit, prices_from, to_json, vehicles_option, with_
 @click.option("--to", "destination", required=True,
               help="Destination: a node id, or lon,lat (snapped to the nearest node).")
 @click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
-@click.option("--soc", type=float, default=0.9, show_default=True,
+@click.option("--soc", type=float, default=DEFAULT_SOC, show_default=True,
               help="State of charge at the start, a fraction in [0, 1].")
-@click.option("--objective", type=click.Choice([*OBJECTIVES, "all"]), default="all",
+@click.option("--objective", type=click.Choice(OBJECTIVE_CHOICES), default=ALL,
               show_default=True, help="Which strategy's route to give; all compares the three.")
 @click.option("--format", "fmt", type=click.Choice(["text", "json", "geojson"]), default="text",
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file instead of standard output.")
+@max_snap_option
 @vehicles_option
 @with_prices
-def route(network, origin, destination, vehicle, soc, objective, fmt, output, vehicles_file,
-          electricity_price, gasoline_price) -> None:
+def route(network, origin, destination, vehicle, soc, objective, fmt, output, max_snap_m,
+          vehicles_file, electricity_price, gasoline_price) -> None:
     """The shortest-distance, shortest-time and least-cost routes from one node to another."""
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
     net = load_network(network)
-    vehicle = library[vehicle]
-    (origin, snap_o), (destination, snap_d) = net.resolve_node(origin), net.resolve_node(destination)
-    objectives = OBJECTIVES if objective == "all" else (objective,)
-    comparison = compare(net, origin, destination, vehicle, soc, objectives=objectives,
-                         prices=prices)
-    for label, node, metres in (("origin", origin, snap_o), ("destination", destination, snap_d)):
-        if metres is not None:
-            click.echo(f"{label}: snapped to node {node} ({metres:.0f} m away)", err=True)
+    query = Query(origin, destination, vehicle, soc=soc, objectives=objectives_of(objective),
+                  prices=prices)
+    found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
+    comparison = found.comparison
+    for label, end in (("origin", found.origin), ("destination", found.destination)):
+        if end.snapped_m is not None:
+            click.echo(f"{label}: snapped to node {end.node} ({end.snapped_m:.0f} m away)",
+                       err=True)
     if fmt == "json":
-        doc = (comparison.to_dict() if objective == "all"
-               else comparison.routes[objective].to_dict())
-        doc.update(_provenance(net, ("attribution",)))
+        doc = comparison.to_dict() if objective == ALL else comparison.routes[objective].to_dict()
+        # A route answer carries the attribution, as the service's does; a map all provenance.
+        doc.update(provenance(net.metadata, ("attribution",)))
         emit(to_json(doc), output)
     elif fmt == "geojson":
-        emit(to_json(comparison.to_feature_collection(
-            _provenance(net, ("name", "attribution", "licence", "source", "traffic")))), output)
+        emit(to_json(comparison.to_feature_collection(provenance(net.metadata))), output)
     else:
         emit(_route_text(comparison, net), output)
-
-
-def _provenance(net: Network, keys: tuple[str, ...]) -> dict[str, Any]:
-    """The network's provenance fields among ``keys`` (map outputs carry the attribution)."""
-    return {k: net.metadata[k] for k in keys if k in net.metadata}
 
 
 def _route_text(comparison: Comparison, net: Network) -> str:
@@ -87,7 +97,7 @@ def _route_text(comparison: Comparison, net: Network) -> str:
     for name, r in comparison.routes.items():
         by = r.distance_by_traffic_mi
         saving = savings.get(name)
-        table.add_row(STRATEGY_NAMES[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
+        table.add_row(STRATEGY_LABELS[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
                       f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
                       "/".join(f"{by[c]:.2f}" for c in CLASSES),
                       "-" if saving is None else
@@ -101,7 +111,7 @@ def _route_text(comparison: Comparison, net: Network) -> str:
             notes.append(f"NOT FEASIBLE: {r.message}")
         path = " ".join(map(str, r.nodes))
         suffix = f" [{'; '.join(notes)}]" if notes else ""
-        console.print(f"{STRATEGY_NAMES[name]}: {path}{suffix}", markup=False,
+        console.print(f"{STRATEGY_LABELS[name]}: {path}{suffix}", markup=False,
                       soft_wrap=True)
     attribution = net.metadata.get("attribution")
     if attribution:
@@ -115,13 +125,16 @@ def _route_text(comparison: Comparison, net: Network) -> str:
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file (whole, or not at all) instead of standard output.")
+@max_snap_option
 @vehicles_option
 @with_prices
-def batch(paths, fmt, output, vehicles_file, electricity_price, gasoline_price) -> None:
+def batch(paths, fmt, output, max_snap_m, vehicles_file, electricity_price,
+          gasoline_price) -> None:
     """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
-    One result per query, in input order; a bad query gets an "error" in its result and the
-    batch goes on. The network is loaded once and trees are shared between queries.
+    Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). One result
+    per query, in input order; a bad query gets an "error" in its result and the batch goes on.
+    The network is loaded once and trees are shared between queries.
     """
     if len(paths) > 2:
         raise click.UsageError("give at most NETWORK and QUERIES.csv")
@@ -130,7 +143,7 @@ def batch(paths, fmt, output, vehicles_file, electricity_price, gasoline_price) 
     prices = prices_from(electricity_price, gasoline_price)
     queries = read_queries(queries_path)
     net = load_network(network)
-    results = run_batch(net, queries, vehicles=library, prices=prices)
+    results = run_batch(net, queries, vehicles=library, prices=prices, max_snap_m=max_snap_m)
     chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
     if output:
         atomic_write_text(output, chunks)

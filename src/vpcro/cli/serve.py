@@ -8,7 +8,7 @@ import socket
 import click
 
 from .._errors import VpcroError
-from .options import CONTEXT, vehicles_option
+from .options import CONTEXT, max_snap_option, vehicles_option
 
 
 @click.command(context_settings=CONTEXT)
@@ -20,9 +20,7 @@ from .options import CONTEXT, vehicles_option
               help="Worker processes, each with its own copy of the network.")
 @click.option("--max-body-bytes", type=click.IntRange(1024, 64 << 20), default=1 << 20,
               show_default=True, help="Largest request body accepted (413 above).")
-@click.option("--max-snap-m", type=click.FloatRange(0, min_open=True), default=1000.0,
-              show_default=True,
-              help="A [lon, lat] farther than this from every node is refused (422).")
+@max_snap_option
 @click.option("--cors-origin", "cors_origins", multiple=True,
               help="Allow browser pages from this origin to call the API (repeatable); none by "
                    "default.")

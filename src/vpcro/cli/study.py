@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Mapping
+
 import click
 from rich.console import Console
 
 from .._errors import VpcroError
 from ..core.vehicles import load_vehicles
 from ..formats.geojson import load_network
-from ..study.run import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
+from ..study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
+from ..study.summary import soc_key
 from .options import CONTEXT, prices_from, with_prices
+
+if TYPE_CHECKING:
+    from ..study.results import StudyResult
 
 
 @click.command(context_settings=CONTEXT)
@@ -67,20 +74,20 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     click.echo(_study_text(result, written))
 
 
-def _study_text(result, written) -> str:
+def _study_text(result: StudyResult, written: Mapping[str, Path]) -> str:
     s = result.summary
-    lines = [f"{s['network']['name']}: {s['origins']} origins, {s['pairs']} pairs per case, "
+    lines = [f"{s.network.name}: {s.origins} origins, {s.pairs} pairs per case, "
              f"{len(result.cases)} cases"]
-    for name, entry in s["vehicles"].items():
-        for m in entry["soc"].values():
-            d, t = m["vs_shortest_distance"], m["vs_shortest_time"]
-            lines.append(f"  {m['label']:<14} changed vs shortest distance {d['changed_pct']:5.1f}% "
-                         f"(avg {d['avg_saving_pct']:.1f}%, max {d['max_saving_pct']:.1f}%); "
-                         f"vs shortest time {t['changed_pct']:5.1f}% "
-                         f"(avg {t['avg_saving_pct']:.1f}%, max {t['max_saving_pct']:.1f}%)")
-    for name, soc in s["soc_study"].items():
-        lines.append(f"  {name} routes changed from SOC {soc['reference_soc']:g}: " + ", ".join(
-            f"{k}: {v:.1f}%" for k, v in soc["changed_pct"].items()))
+    for socs in s.vehicles.values():
+        for m in socs.values():
+            d, t = m.vs_shortest_distance, m.vs_shortest_time
+            lines.append(f"  {m.label:<14} changed vs shortest distance {d.changed_pct:5.1f}% "
+                         f"(avg {d.avg_saving_pct:.1f}%, max {d.max_saving_pct:.1f}%); "
+                         f"vs shortest time {t.changed_pct:5.1f}% "
+                         f"(avg {t.avg_saving_pct:.1f}%, max {t.max_saving_pct:.1f}%)")
+    for name, soc in s.soc_study.items():
+        lines.append(f"  {name} routes changed from SOC {soc.reference_soc:g}: " + ", ".join(
+            f"{soc_key(k)}: {v:.1f}%" for k, v in soc.changed_pct.items()))
     folder = next(iter(written.values())).parent
     lines.append(f"wrote {', '.join(sorted(p.name for p in written.values()))} to {folder}")
     return "\n".join(lines)

@@ -1,33 +1,86 @@
-"""Many routes from one loaded network: a CSV of queries in, one result per query out."""
+"""Many queries on one loaded network: the one batch loop, and the query CSV's rows.
+
+``run_queries`` serves ``vpcro batch`` and ``POST /v1/batch`` alike: each query goes through
+``queries.answer`` and comes out as an ``Outcome``, its answer or its error, in input order. The
+CLI writes outcomes as the rows of ``run_batch``; the service as its JSON items.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping
+from typing import Any, Callable, Iterable, Iterator, Mapping
 
 from .._errors import VpcroError
 from .._io import read_csv
-from .costs import OBJECTIVES
+from .endpoints import DEFAULT_MAX_SNAP_M
 from .network import Network
-from .routes import compare, resolve_vehicle
-from .search import TreeCache
-from .vehicles import Prices, Vehicle
+from .queries import Answer, Query, answer
+from .search import Tree, TreeCache
+from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary
+from .vocabulary import ALL, objectives_of
 
+#: The query CSV's columns; the first three are required.
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
-DEFAULT_SOC = 0.9
+#: A batch result row's route figures, after the query's columns.
 RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
                "feasible", "message", "switch_to_gasoline_mi")
 
 
 def read_queries(path: str | Path) -> list[dict[str, str]]:
-    """Read a query CSV with columns ``origin,destination,vehicle`` and optional ``soc``
-    (default 0.9) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost)."""
+    """Read a query CSV.
+
+    Parameters
+    ----------
+    path
+        A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (default 0.9) and
+        ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost). Ends are node
+        ids or ``"lon,lat"``.
+
+    Returns
+    -------
+    list of dict
+        The rows, values as text.
+
+    Raises
+    ------
+    VpcroError
+        For a file that cannot be read, or lacks a required column.
+    """
     header, rows = read_csv(path, "queries")
     missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
     if missing:
         raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
                          f"{','.join(QUERY_COLUMNS)})")
     return rows
+
+
+def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Query:
+    """Read a query from a row with the ``QUERY_COLUMNS`` (values as text or as values).
+
+    Parameters
+    ----------
+    row
+        The row; ``soc`` and ``objective`` may be missing or empty.
+    prices
+        The prices the query is priced at.
+
+    Returns
+    -------
+    Query
+        For the row's objective, or every objective for ``all``.
+
+    Raises
+    ------
+    VpcroError
+        For a ``soc`` that is not a number or an unknown objective.
+    """
+    objectives = objectives_of(str(row.get("objective") or "cost"))
+    soc = row.get("soc")
+    return Query(origin=row.get("origin", ""), destination=row.get("destination", ""),
+                 vehicle=str(row.get("vehicle", "")),
+                 soc=_soc(soc) if isinstance(soc, str) or soc is None else soc,
+                 objectives=objectives, prices=prices)
 
 
 def _soc(text: str | None) -> float:
@@ -39,40 +92,126 @@ def _soc(text: str | None) -> float:
         raise VpcroError(f"soc must be a number, got {text!r}") from None
 
 
-def run_batch(net: Network, queries: Iterable[Mapping[str, Any]], *,
-              vehicles: Mapping[str, Vehicle] | None = None,
-              prices: Prices = Prices()) -> Iterator[dict[str, Any]]:
-    """Route each query (a mapping with the ``QUERY_COLUMNS``) and yield one result per query, in
-    order: the query's fields plus the route's figures, or ``error`` for a query that fails.
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """What became of one query of a batch: its answer, or its error.
 
-    An ``objective`` of ``all`` yields the least-cost route's figures plus ``routes`` (each
-    strategy's figures) and ``savings``.
+    Attributes
+    ----------
+    item
+        The query as given (a ``Query``, or a row mapping).
+    answer
+        The answer, or None when the query failed.
+    error
+        Why it failed (its ``code`` says what kind of failure), or None.
     """
-    cache = TreeCache()
-    for row in queries:
-        result: dict[str, Any] = {c: row.get(c, "") for c in QUERY_COLUMNS}
+
+    item: Query | Mapping[str, Any]
+    answer: Answer | None = None
+    error: VpcroError | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether the query was answered."""
+        return self.error is None
+
+
+def run_queries(net: Network, items: Iterable[Query | Mapping[str, Any]], *,
+                vehicles: VehicleLibrary | None = None, prices: Prices = Prices(),
+                max_snap_m: float = DEFAULT_MAX_SNAP_M,
+                tree_fn: Callable[..., Tree] | None = None) -> Iterator[Outcome]:
+    """Answer each query in order; a query that fails gets its error and the others go on.
+
+    Parameters
+    ----------
+    net
+        The network.
+    items
+        ``Query`` objects, or rows read by ``query_from_row``.
+    vehicles
+        The library vehicle names are looked up in (the shipped one by default).
+    prices
+        The prices of rows (a ``Query`` carries its own).
+    max_snap_m
+        The farthest a position may be from its nearest node, in metres.
+    tree_fn
+        Called as ``search.tree`` is (default: a ``search.TreeCache`` for this batch), so
+        queries that share an origin search once.
+
+    Yields
+    ------
+    Outcome
+        One per item, in order.
+    """
+    trees = tree_fn if tree_fn is not None else TreeCache()
+    for item in items:
         try:
-            objective = str(row.get("objective") or "cost")
-            if objective != "all" and objective not in OBJECTIVES:
-                raise VpcroError(f"unknown objective {objective!r} (expected one of "
-                                 f"{', '.join(OBJECTIVES)}, all)")
-            soc = row.get("soc")
-            soc = _soc(soc) if isinstance(soc, str) or soc is None else soc
-            vehicle = resolve_vehicle(str(row.get("vehicle", "")), vehicles)
-            comparison = compare(net, row.get("origin", ""), row.get("destination", ""), vehicle,
-                                 soc,
-                                 objectives=OBJECTIVES if objective == "all" else (objective,),
-                                 prices=prices, tree_fn=cache)
+            query = item if isinstance(item, Query) else query_from_row(item, prices=prices)
+            outcome = Outcome(item, answer=answer(net, query, vehicles=vehicles,
+                                                  max_snap_m=max_snap_m, tree_fn=trees))
         except VpcroError as exc:
-            result["error"] = str(exc)
-            yield result
-            continue
-        main = comparison.routes["cost" if objective == "all" else objective]
-        figures = main.to_dict(segments=False)
-        result.update(soc=main.soc, objective=objective)
-        result.update({k: figures[k] for k in RESULT_KEYS})
-        if objective == "all":
-            result["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}
-                                for k, r in comparison.routes.items()}
-            result["savings"] = comparison.savings()
-        yield result
+            outcome = Outcome(item, error=exc)
+        yield outcome
+
+
+def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
+              vehicles: VehicleLibrary | None = None, prices: Prices = Prices(),
+              max_snap_m: float = DEFAULT_MAX_SNAP_M) -> Iterator[dict[str, Any]]:
+    """Route each query and yield one result row per query, in order.
+
+    Parameters
+    ----------
+    net, rows, vehicles, prices, max_snap_m
+        As for ``run_queries``.
+
+    Yields
+    ------
+    dict
+        ``result_row`` of each outcome.
+    """
+    for outcome in run_queries(net, rows, vehicles=vehicles, prices=prices,
+                               max_snap_m=max_snap_m):
+        yield result_row(outcome)
+
+
+def result_row(outcome: Outcome) -> dict[str, Any]:
+    """A batch result row: the query's columns, then its route's figures or ``error``.
+
+    Parameters
+    ----------
+    outcome
+        The outcome of one query.
+
+    Returns
+    -------
+    dict
+        The ``QUERY_COLUMNS`` as given, then the ``RESULT_KEYS`` of the route of the query's
+        objective; for several objectives (``all``), the least-cost route's, plus ``routes``
+        (each strategy's figures) and ``savings``. A failed query has ``error`` instead.
+    """
+    row = _columns(outcome.item)
+    if outcome.error is not None:
+        row["error"] = str(outcome.error)
+        return row
+    routes = outcome.answer.comparison.routes
+    objective = next(iter(routes)) if len(routes) == 1 else ALL
+    main = routes["cost"] if "cost" in routes else next(iter(routes.values()))
+    figures = main.to_dict(segments=False)
+    row.update(soc=main.soc, objective=objective)
+    row.update({k: figures[k] for k in RESULT_KEYS})
+    if len(routes) > 1:
+        row["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}
+                         for k, r in routes.items()}
+        row["savings"] = outcome.answer.comparison.savings()
+    return row
+
+
+def _columns(item: Query | Mapping[str, Any]) -> dict[str, Any]:
+    """The ``QUERY_COLUMNS`` of a query as it was given."""
+    if not isinstance(item, Query):
+        return {c: item.get(c, "") for c in QUERY_COLUMNS}
+    vehicle = item.vehicle
+    return {"origin": item.origin, "destination": item.destination,
+            "vehicle": vehicle.name if isinstance(vehicle, Vehicle) else vehicle,
+            "soc": item.soc,
+            "objective": item.objectives[0] if len(item.objectives) == 1 else ALL}

@@ -9,11 +9,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from functools import cached_property
+from pathlib import Path
 from typing import Any, Hashable, Mapping, Sequence
 
 import numpy as np
 
-from .._errors import VpcroError
+from .._errors import UnknownNodeError, VpcroError
 from .._geo import geod, unit_vectors
 from .traffic import CLASSES, SPEED_MPH
 
@@ -28,13 +29,32 @@ def _frozen(arr: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Network:
-    """A directed road network, built once and read by everything.
+    """A directed road network, built once (by ``build_network``) and read by everything.
 
-    Segments are stored in CSR order: the segments leaving node ``u`` are
-    ``indptr[u]:indptr[u + 1]``; ``tail``/``head`` are node indices, ``length_mi`` and ``time_h``
-    per segment, ``traffic`` the class code (``traffic.CLASSES``). ``feature[s]`` is the index of
-    the source feature of segment ``s`` (or -1) and ``reversed[s]`` tells that ``s`` is the reverse
-    direction of a two-way feature.
+    Attributes
+    ----------
+    node_ids
+        The node ids, by node index.
+    lon, lat
+        Node coordinates in WGS84 degrees.
+    indptr
+        CSR offsets: the segments leaving node index ``u`` are ``indptr[u]:indptr[u + 1]``.
+    tail, head
+        Each segment's end node indices (``head`` is CSR's column indices).
+    length_mi, time_h, traffic
+        Each segment's length, travel time and traffic class code (``traffic.CLASSES``).
+    feature, reversed
+        The source feature of each segment (or -1), and whether the segment is the reverse
+        direction of a two-way feature.
+    geometries, properties, metadata, source
+        The source features' coordinates and pass-through properties, the network's provenance
+        and the file it was read from.
+    has_parallel
+        True when two segments join the same ordered pair of nodes.
+    csr_indices, csr_indptr
+        ``head`` and ``indptr`` as int32, the index type ``scipy.sparse.csgraph`` works in.
+
+    Every array is read-only.
     """
 
     node_ids: tuple[Hashable, ...]
@@ -53,21 +73,56 @@ class Network:
     metadata: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
     _index: dict = field(default_factory=dict, repr=False)
-    #: True when two segments join the same ordered pair of nodes.
     has_parallel: bool = False
-    # The CSR structure in the index type scipy.sparse.csgraph works in, made once.
+    # Made once by build_network: every search builds its scipy matrices on these.
     _csr32: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+    def __repr__(self) -> str:
+        source = f", source={self.label!r}" if self.source else ""
+        return f"Network({self.n_nodes} nodes, {self.n_segments} segments{source})"
 
     @property
     def n_nodes(self) -> int:
+        """The number of nodes."""
         return len(self.node_ids)
 
     @property
     def n_segments(self) -> int:
+        """The number of directed segments."""
         return len(self.head)
 
+    @property
+    def csr_indices(self) -> np.ndarray:
+        """Each segment's head node index as int32, in CSR order (scipy's ``indices``)."""
+        return self._csr32[0]
+
+    @property
+    def csr_indptr(self) -> np.ndarray:
+        """The CSR offsets as int32 (scipy's ``indptr``)."""
+        return self._csr32[1]
+
+    @property
+    def label(self) -> str:
+        """The network's file name (not its folder), to name it in a one-line message."""
+        return Path(self.source).name if self.source else "the network"
+
     def node_index(self, node_id: Any) -> int:
-        """The index of node ``node_id``; a string that spells an integer id also matches it."""
+        """The index of a node.
+
+        Parameters
+        ----------
+        node_id
+            A node id; a string that spells an integer id also matches it.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        UnknownNodeError
+            When the network has no such node.
+        """
         idx = self._index.get(id_key(node_id))
         if idx is None and isinstance(node_id, str):
             stripped = node_id.strip()
@@ -75,11 +130,29 @@ class Network:
                 idx = self._index.get(id_key(int(stripped)))
         if idx is None:
             where = f" in {self.source}" if self.source else ""
-            raise VpcroError(f"unknown node {node_id!r}{where}")
+            raise UnknownNodeError(f"unknown node {node_id!r}{where}")
         return idx
 
     def nearest_node(self, lon: float, lat: float) -> tuple[int, float]:
-        """The index of the node nearest to (``lon``, ``lat``) and its distance in metres."""
+        """The node nearest to a position.
+
+        Parameters
+        ----------
+        lon, lat
+            WGS84 degrees.
+
+        Returns
+        -------
+        index : int
+            The node's index.
+        metres : float
+            Its geodesic distance from the position.
+
+        Raises
+        ------
+        VpcroError
+            When the network has no nodes.
+        """
         if not self.n_nodes:
             raise VpcroError("the network has no nodes")
         # Nearest on the sphere (chord length orders points as arc length does); the ellipsoid
@@ -95,32 +168,34 @@ class Network:
 
         return cKDTree(unit_vectors(self.lon, self.lat))
 
-    def resolve_node(self, text: Any) -> tuple[Hashable, float | None]:
-        """A node id as given, or ``"lon,lat"`` snapped to the nearest node: ``(id, metres)``
-        (metres is None for an id)."""
-        try:
-            return self.node_ids[self.node_index(text)], None
-        except VpcroError:
-            parts = str(text).split(",") if isinstance(text, str) else []
-            try:
-                lon, lat = (float(p) for p in parts)
-            except ValueError:
-                raise VpcroError(f"unknown node {text!r}"
-                                 + (f" in {self.source}" if self.source else "")
-                                 + " (give a node id or lon,lat)") from None
-            if not (-180 <= lon <= 180 and -90 <= lat <= 90):
-                raise VpcroError(f"{text!r}: lon,lat out of range") from None
-            idx, metres = self.nearest_node(lon, lat)
-            return self.node_ids[idx], metres
-
     def segments_from(self, u: int) -> range:
-        """The segment indices leaving node index ``u``."""
+        """The segments leaving a node.
+
+        Parameters
+        ----------
+        u
+            A node index.
+
+        Returns
+        -------
+        range
+            Segment indices.
+        """
         return range(int(self.indptr[u]), int(self.indptr[u + 1]))
 
     def segment_geometry(self, s: int) -> list[list[float]]:
-        """The segment's coordinates in driving order (a straight line when none were given).
+        """A segment's coordinates in driving order (a straight line when none were given).
 
-        The outer list is the caller's; the ``[lon, lat]`` points are shared, not to be changed.
+        Parameters
+        ----------
+        s
+            A segment index.
+
+        Returns
+        -------
+        list
+            ``[lon, lat]`` points. The outer list is the caller's; the points are shared, not to
+            be changed.
         """
         return list(self._segment_coords[s])
 
@@ -141,12 +216,30 @@ class Network:
         return out
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:
-        """The pass-through properties of segment ``s``'s source feature."""
+        """The pass-through properties of a segment's source feature.
+
+        Parameters
+        ----------
+        s
+            A segment index.
+
+        Returns
+        -------
+        Mapping
+            The properties (empty when the segment has no source feature).
+        """
         f = int(self.feature[s])
         return self.properties[f] if 0 <= f < len(self.properties) else {}
 
     def summary(self) -> dict[str, Any]:
-        """Counts, extent and traffic shares, for ``vpcro network info``."""
+        """Counts, extent and traffic shares, for ``vpcro network info``.
+
+        Returns
+        -------
+        dict
+            ``nodes``, ``segments``, ``road_mi``, ``bbox`` (W, S, E, N, or None) and
+            ``traffic_share_by_distance`` (by class name).
+        """
         shares = {}
         total = float(self.length_mi.sum()) or 1.0
         for code, name in enumerate(CLASSES):
@@ -162,20 +255,56 @@ class Network:
 
 
 def id_key(node_id: Any) -> tuple[str, Any]:
-    # Keep 1 and "1" apart as the file does, but never let True pass for 1.
+    """The key a node id is looked up by.
+
+    Parameters
+    ----------
+    node_id
+        A node id.
+
+    Returns
+    -------
+    tuple
+        ``(type name, id)``: 1 and "1" stay apart as in the file, and True never passes for 1.
+    """
     return (type(node_id).__name__, node_id)
 
 
-def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Sequence[float],
+def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Sequence[float], *,
                   tail: Sequence[int], head: Sequence[int], length_mi: Sequence[float],
-                  traffic: Sequence[int], *, feature: Sequence[int] | None = None,
+                  traffic: Sequence[int], feature: Sequence[int] | None = None,
                   reversed_: Sequence[bool] | None = None, geometries: Sequence[Any] = (),
                   properties: Sequence[Mapping[str, Any]] = (),
                   metadata: Mapping[str, Any] | None = None, source: str = "") -> Network:
-    """Build a network from plain arrays: node ids and coordinates, and one entry per directed
-    segment (tail and head node indices, length in miles, traffic class code).
+    """Build a network from plain arrays.
 
-    Segments are reordered into CSR order; ``feature`` and ``reversed_`` follow them.
+    Parameters
+    ----------
+    node_ids, lon, lat
+        One entry per node: its id (unique) and WGS84 coordinates.
+    tail, head, length_mi, traffic
+        One entry per directed segment: its end node indices, length in miles (positive) and
+        traffic class code (``traffic.CLASSES``).
+    feature, reversed_
+        Per segment, the index of its source feature in ``geometries``/``properties`` (default:
+        the segment's own index) and whether it runs against that feature's coordinates.
+    geometries, properties
+        Per source feature, its coordinates (or None) and pass-through properties.
+    metadata
+        The network's provenance (``vocabulary.PROVENANCE_KEYS``).
+    source
+        The file the network was read from.
+
+    Returns
+    -------
+    Network
+        With the segments reordered into CSR order (``feature`` and ``reversed_`` follow them).
+
+    Raises
+    ------
+    VpcroError
+        For arrays of different lengths, endpoints that are not node indices, lengths that are
+        not positive, unknown traffic codes or repeated node ids.
     """
     n = len(node_ids)
     tail_a = np.asarray(tail, dtype=np.int64)

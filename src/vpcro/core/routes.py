@@ -8,36 +8,48 @@ from typing import Any, Callable, Hashable, Iterable, Mapping
 
 import numpy as np
 
-from .._errors import VpcroError
-from .costs import (
-    OBJECTIVES,
-    check_objective,
-    electricity_kwh,
-    gasoline_gal,
-    split_segment,
-)
+from .._errors import InvalidVehicleError, VpcroError
+from .costs import charge_depleting_kwh, segment_energy, within_charge
 from .network import Network
 from .search import Tree, Trees, tree
 from .traffic import CLASSES
 from .vehicles import (
-    BATTERY_ELECTRIC,
-    PLUG_IN_HYBRID,
+    DEFAULT_SOC,
     Prices,
     Vehicle,
     VehicleLibrary,
     check_soc,
     load_vehicles,
 )
+from .vocabulary import OBJECTIVES, check_objective
 
-STRATEGY_NAMES = {"distance": "shortest distance", "time": "shortest time", "cost": "least cost"}
+#: The name of a vehicle given by its fields without one.
+INLINE_VEHICLE_NAME = "custom"
 
 
 @dataclass(frozen=True, eq=False)
 class Route:
-    """A route priced for a vehicle and its starting state of charge.
+    """A route priced for a vehicle and its starting state of charge (made by ``price_route``).
 
-    ``segments`` are segment indices of ``net`` in driving order; the per-segment arrays
-    (``segment_kwh``, ``segment_gal``, ``segment_cost_usd``) follow them.
+    Attributes
+    ----------
+    net, objective, vehicle, soc, prices
+        What the route was found and priced on.
+    origin, destination
+        Node ids.
+    segments
+        Segment indices of ``net`` in driving order; ``segment_kwh``, ``segment_gal`` and
+        ``segment_cost_usd`` follow them.
+    distance_mi, time_h, cost_usd, electricity_kwh, gasoline_gal
+        The route's totals.
+    usable_kwh
+        The usable battery energy at the start.
+    feasible
+        False for a battery electric route that needs more than ``usable_kwh``.
+    switch_to_gasoline_mi
+        Where a plug-in hybrid's battery runs out, in miles from the origin, or None.
+    distance_by_traffic_mi, time_by_traffic_h
+        Miles and hours by traffic class name.
     """
 
     net: Network = field(repr=False)
@@ -73,7 +85,7 @@ class Route:
 
     @property
     def message(self) -> str | None:
-        """Why the route cannot be driven as planned, or None when it can."""
+        """Why the route cannot be driven as planned (one line), or None when it can."""
         if self.feasible:
             return None
         return (f"{self.vehicle.name} needs {self.electricity_kwh:.3f} kWh for this route but has "
@@ -81,7 +93,17 @@ class Route:
                 f"{self.vehicle.target_soc:g}): not feasible without charging")
 
     def to_dict(self, *, segments: bool = True) -> dict[str, Any]:
-        """The route's figures as JSON-ready values (segment details with ``segments``)."""
+        """The route's figures as JSON-ready values.
+
+        Parameters
+        ----------
+        segments
+            Whether to add ``segments``, one row per segment (``segment_rows``).
+
+        Returns
+        -------
+        dict
+        """
         out: dict[str, Any] = {
             "objective": self.objective,
             "vehicle": self.vehicle.name,
@@ -106,7 +128,13 @@ class Route:
         return out
 
     def segment_rows(self) -> list[dict[str, Any]]:
-        """One row per segment: ends, length, traffic, time, energy, cost, pass-through fields."""
+        """The route's segments as JSON-ready rows.
+
+        Returns
+        -------
+        list of dict
+            Per segment: its ends, length, traffic, time, energy, cost and pass-through fields.
+        """
         net = self.net
         rows = []
         for k, s in enumerate(self.segments):
@@ -122,13 +150,25 @@ class Route:
         return rows
 
     def to_feature(self) -> dict[str, Any]:
-        """The route as a GeoJSON Feature: its geometry, with its figures as properties."""
+        """The route as a GeoJSON Feature.
+
+        Returns
+        -------
+        dict
+            A LineString Feature with ``to_dict(segments=False)`` as its properties.
+        """
         props = self.to_dict(segments=False)
         return {"type": "Feature", "properties": props,
                 "geometry": {"type": "LineString", "coordinates": self.geometry()}}
 
     def geometry(self) -> list[list[float]]:
-        """The route's coordinates in driving order, as a GeoJSON LineString's positions."""
+        """The route's coordinates in driving order.
+
+        Returns
+        -------
+        list
+            ``[lon, lat]`` positions, as a GeoJSON LineString's (one for an empty route).
+        """
         coords: list[list[float]] = []
         for s in self.segments:
             part = self.net.segment_geometry(int(s))
@@ -139,14 +179,40 @@ class Route:
         return coords
 
 
-def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, soc: float,
-                prices: Prices = Prices(), *, objective: str = "cost",
+def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
+                soc: float = DEFAULT_SOC, prices: Prices = Prices(), objective: str = "cost",
                 origin: Hashable | None = None) -> Route:
-    """Price the route made of ``segments`` (indices, in driving order) with the cost model.
+    """Price a route with the cost model.
 
-    Battery electric vehicles use electricity on every segment and the route is feasible when the
-    total is within the usable energy; plug-in hybrids use the battery first, split the segment on
-    which it runs out and drive the rest on gasoline.
+    Each segment takes what ``costs.segment_energy`` says for the energy left as the vehicle
+    enters it: a plug-in hybrid uses the battery first and splits the segment on which it runs
+    out; a battery electric route is feasible when its total is within the usable energy.
+
+    Parameters
+    ----------
+    net
+        The network.
+    segments
+        Segment indices in driving order.
+    vehicle
+        The vehicle.
+    soc
+        The state of charge at the start.
+    prices
+        Energy prices.
+    objective
+        The objective the route was found for (recorded on the route).
+    origin
+        The origin's node id (needed for an empty route).
+
+    Returns
+    -------
+    Route
+
+    Raises
+    ------
+    VpcroError
+        For segments that do not join up, an invalid ``soc``, or an empty route without origin.
     """
     segs = np.asarray(list(segments) if not isinstance(segments, np.ndarray) else segments,
                       dtype=np.int64)
@@ -156,20 +222,14 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, soc: fl
     usable = vehicle.usable_energy_kwh(soc)
     d = net.length_mi[segs]
     cls = net.traffic[segs]
+    need = charge_depleting_kwh(vehicle, d, cls)
+    used_before = np.concatenate(([0.0], np.cumsum(need)[:-1]))
+    kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - used_before, kwh_needed=need)
     switch = None
-    if vehicle.kind == PLUG_IN_HYBRID:
-        need = electricity_kwh(net, vehicle)[segs]
-        used_before = np.concatenate(([0.0], np.cumsum(need)[:-1]))
-        kwh, gal = split_segment(d, need, vehicle.mi_per_kwh[cls], vehicle.mi_per_gal[cls],
-                                 usable - used_before)
-        short = np.flatnonzero(kwh < need)
-        if len(short):
-            k = int(short[0])
-            switch = float(d[:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
-    elif vehicle.kind == BATTERY_ELECTRIC:
-        kwh, gal = electricity_kwh(net, vehicle)[segs], np.zeros(len(segs))
-    else:
-        kwh, gal = np.zeros(len(segs)), gasoline_gal(net, vehicle)[segs]
+    short = np.flatnonzero(kwh < need)  # only where a plug-in hybrid's battery ran out
+    if len(short):
+        k = int(short[0])
+        switch = float(d[:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
     cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
     total_kwh = float(kwh.sum())
     t = net.time_h[segs]
@@ -184,7 +244,7 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, soc: fl
         segments=segs, segment_kwh=kwh, segment_gal=gal, segment_cost_usd=cost,
         distance_mi=float(d.sum()), time_h=float(t.sum()), cost_usd=float(cost.sum()),
         electricity_kwh=total_kwh, gasoline_gal=float(gal.sum()), usable_kwh=usable,
-        feasible=vehicle.kind != BATTERY_ELECTRIC or total_kwh <= usable,
+        feasible=bool(within_charge(vehicle, total_kwh, usable)),
         switch_to_gasoline_mi=switch,
         distance_by_traffic_mi=_by_class(cls, d), time_by_traffic_h=_by_class(cls, t))
 
@@ -196,38 +256,97 @@ def _by_class(cls: np.ndarray, values: np.ndarray) -> dict[str, float]:
 
 @lru_cache(maxsize=1)
 def default_vehicles() -> VehicleLibrary:
-    """The shipped vehicle library (read once)."""
+    """The shipped vehicle library, read once.
+
+    Returns
+    -------
+    VehicleLibrary
+    """
     return load_vehicles()
 
 
-def resolve_vehicle(vehicle: Vehicle | str, vehicles: Mapping[str, Vehicle] | None = None) -> Vehicle:
-    """A ``Vehicle`` as given, or looked up by name in ``vehicles`` (the shipped library by default)."""
+def resolve_vehicle(vehicle: Vehicle | str | Mapping[str, Any],
+                    vehicles: VehicleLibrary | None = None) -> Vehicle:
+    """The vehicle a query names.
+
+    Parameters
+    ----------
+    vehicle
+        A ``Vehicle``; a library name; or a vehicle's fields in the vehicle file's schema, with
+        its ``name`` (default ``INLINE_VEHICLE_NAME``) and optionally a library ``base``.
+    vehicles
+        The library (the shipped one by default).
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    UnknownVehicleError
+        For a name the library does not have.
+    InvalidVehicleError
+        For fields that do not make a valid vehicle.
+    """
     if isinstance(vehicle, Vehicle):
         return vehicle
-    return (vehicles if vehicles is not None else default_vehicles())[vehicle]
+    library = vehicles if vehicles is not None else default_vehicles()
+    if not isinstance(vehicle, Mapping):
+        return library[vehicle]
+    fields = dict(vehicle)
+    name = str(fields.pop("name", INLINE_VEHICLE_NAME))
+    try:
+        return library.merged({name: fields}, where="vehicle")[name]
+    except VpcroError as exc:
+        raise InvalidVehicleError(str(exc)) from None
 
 
-def route(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str,
-          soc: float = 0.9, *, objective: str = "cost", prices: Prices = Prices(),
+def route(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str, *,
+          soc: float = DEFAULT_SOC, objective: str = "cost", prices: Prices = Prices(),
           vehicles: Mapping[str, Vehicle] | None = None) -> Route:
-    """The route from node id ``origin`` to ``destination`` that minimises ``objective``,
-    priced for ``vehicle`` (a ``Vehicle`` or a library name) starting at state of charge ``soc``.
+    """The route between two nodes that minimises an objective, priced for a vehicle.
 
-    Raises ``NoRouteError`` when the destination cannot be reached.
+    Parameters
+    ----------
+    net, origin, destination, vehicle, soc, prices, vehicles
+        As for ``compare``.
+    objective
+        ``distance``, ``time`` or ``cost``.
+
+    Returns
+    -------
+    Route
+
+    Raises
+    ------
+    NoRouteError, VpcroError
+        As ``compare``.
     """
-    return compare(net, origin, destination, vehicle, soc, objectives=(objective,),
+    return compare(net, origin, destination, vehicle, soc=soc, objectives=(objective,),
                    prices=prices, vehicles=vehicles).routes[objective]
 
 
 @dataclass(frozen=True, eq=False)
 class Comparison:
-    """The strategies' routes between one origin and destination, all priced for one vehicle."""
+    """The strategies' routes between one origin and destination, all priced for one vehicle.
+
+    Attributes
+    ----------
+    routes
+        Route by objective, in the order asked for.
+    """
 
     routes: dict[str, Route]
 
     def savings(self) -> dict[str, dict[str, float]]:
-        """The least-cost route's saving against each other strategy's route, in $ and as a
-        fraction of that route's cost: ``(cost_other - cost_least) / cost_other``."""
+        """The least-cost route's saving against each other strategy's route.
+
+        Returns
+        -------
+        dict
+            By objective: ``saving_usd`` and ``saving_pct``, ``100 * (cost_other - cost_least)
+            / cost_other``; empty without a least-cost route.
+        """
         if "cost" not in self.routes:
             return {}
         best = self.routes["cost"].cost_usd
@@ -241,16 +360,38 @@ class Comparison:
         return out
 
     def to_dict(self, *, segments: bool = True) -> dict[str, Any]:
+        """The comparison as JSON-ready values.
+
+        Parameters
+        ----------
+        segments
+            Whether each route carries its segment rows.
+
+        Returns
+        -------
+        dict
+            The query (ends, vehicle, soc, prices), ``routes`` by objective and ``savings``.
+        """
         first = next(iter(self.routes.values()))
         return {"origin": first.origin, "destination": first.destination,
                 "vehicle": first.vehicle.name, "soc": first.soc,
-                "prices": {"electricity_usd_per_kwh": first.prices.electricity_usd_per_kwh,
-                           "gasoline_usd_per_gal": first.prices.gasoline_usd_per_gal},
+                "prices": first.prices.to_dict(),
                 "routes": {k: r.to_dict(segments=segments) for k, r in self.routes.items()},
                 "savings": self.savings()}
 
     def to_feature_collection(self, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        """Every strategy's route as a GeoJSON FeatureCollection (with the network's provenance)."""
+        """Every strategy's route as a GeoJSON FeatureCollection.
+
+        Parameters
+        ----------
+        metadata
+            The network's provenance, to carry along.
+
+        Returns
+        -------
+        dict
+            One Feature per route (``Route.to_feature``), the ``savings`` and the metadata.
+        """
         out: dict[str, Any] = {"type": "FeatureCollection",
                                "features": [r.to_feature() for r in self.routes.values()]}
         if self.savings():
@@ -260,29 +401,71 @@ class Comparison:
         return out
 
 
-def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str,
-            soc: float = 0.9, *, objectives: Iterable[str] = OBJECTIVES,
+def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str, *,
+            soc: float = DEFAULT_SOC, objectives: Iterable[str] = OBJECTIVES,
             prices: Prices = Prices(), vehicles: Mapping[str, Vehicle] | None = None,
             tree_fn: Callable[..., Tree] = tree) -> Comparison:
-    """The routes of each of ``objectives`` between two node ids, priced alike for ``vehicle``.
+    """The routes of several objectives between two nodes, priced alike for one vehicle.
 
-    ``tree_fn`` (same signature as ``search.tree``) lets a caller reuse trees across queries.
+    Parameters
+    ----------
+    net
+        The network.
+    origin, destination
+        Node ids.
+    vehicle
+        A ``Vehicle`` or a library name.
+    soc
+        The state of charge at the start.
+    objectives
+        Which strategies' routes, in the order wanted.
+    prices
+        Energy prices.
+    vehicles
+        The library names are looked up in (the shipped one by default).
+    tree_fn
+        Called as ``search.tree`` is; a ``search.TreeCache`` reuses trees across queries.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    NoRouteError
+        When the destination cannot be reached.
+    VpcroError
+        For an unknown node, vehicle or objective, or an invalid ``soc``.
     """
     v = resolve_vehicle(vehicle, vehicles)
     soc = check_soc(soc)
     o, d = net.node_index(origin), net.node_index(destination)
     routes = {}
     for objective in objectives:
-        t = tree_fn(net, o, check_objective(objective), v, soc, prices)
-        routes[objective] = price_route(net, t.path(d), v, soc, prices, objective=objective,
-                                        origin=net.node_ids[o])
+        t = tree_fn(net, o, check_objective(objective), vehicle=v, soc=soc, prices=prices)
+        routes[objective] = price_route(net, t.path(d), v, soc=soc, prices=prices,
+                                        objective=objective, origin=net.node_ids[o])
     return Comparison(routes)
 
 
 def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
-    """Sums along every tree path: ``out[q, r, v]`` adds ``edge_values[q, r, v]`` (the value of
-    the segment by which node ``v`` is reached in row ``r``) over the path from row ``r``'s origin
-    to ``v``. Pointer jumping: ``log2(depth)`` vectorised steps, no loop over nodes."""
+    """Sums along every tree path, by pointer jumping: ``log2(depth)`` vectorised steps, no loop
+    over nodes.
+
+    Parameters
+    ----------
+    trees
+        The trees.
+    edge_values
+        ``(layers, origins, nodes)``: in each layer, the value of the segment by which each node
+        is reached in each row (what is at the origin and unreached nodes is ignored).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shaped as ``edge_values``: each layer's sum over the path from the row's origin to each
+        node.
+    """
     k, n = trees.pred.shape
     has, steps = trees.jumps
     sums = np.where(has, edge_values, 0.0).reshape(len(edge_values), -1)
@@ -297,8 +480,19 @@ def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
 
 
 def tree_sums(trees: Trees) -> dict[str, np.ndarray]:
-    """The vehicle-independent sums along every route of ``trees``: ``distance_mi``, ``time_h``
-    and per class ``{class}_mi``, ``{class}_h`` (``(origins, nodes)`` arrays)."""
+    """The vehicle-independent sums along every route of some trees.
+
+    Parameters
+    ----------
+    trees
+        The trees.
+
+    Returns
+    -------
+    dict
+        ``distance_mi``, ``time_h`` and per class ``{class}_mi``, ``{class}_h``: ``(origins,
+        nodes)`` arrays, NaN where a node is unreachable.
+    """
     net = trees.net
     seg = np.maximum(trees.pred, 0)
     d, t, cls = net.length_mi[seg], net.time_h[seg], net.traffic[seg]
@@ -312,31 +506,52 @@ def tree_sums(trees: Trees) -> dict[str, np.ndarray]:
     return dict(zip(names, sums))
 
 
-def price_trees(trees: Trees, vehicle: Vehicle, soc: float, prices: Prices = Prices(), *,
+def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
+                prices: Prices = Prices(),
                 common: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
-    """Price every route of ``trees`` for ``vehicle`` at ``soc``, as ``price_route`` would one by
-    one: the ``tree_sums`` (pass ``common`` to reuse them) plus ``cost_usd``,
-    ``electricity_kwh``, ``gasoline_gal`` and ``feasible``, as ``(origins, nodes)`` arrays (NaN
-    where a node is unreachable)."""
+    """Price every route of some trees for a vehicle, as ``price_route`` would one by one.
+
+    Parameters
+    ----------
+    trees
+        The trees (of any objective).
+    vehicle, soc, prices
+        As for ``price_route``.
+    common
+        The trees' ``tree_sums``, when the caller has them already.
+
+    Returns
+    -------
+    dict
+        The ``tree_sums`` plus ``cost_usd``, ``electricity_kwh``, ``gasoline_gal`` and
+        ``feasible``: ``(origins, nodes)`` arrays (NaN, and not feasible, where a node is
+        unreachable).
+
+    Raises
+    ------
+    VpcroError
+        For an invalid ``soc``.
+    """
     net = trees.net
     seg = np.maximum(trees.pred, 0)
     usable = vehicle.usable_energy_kwh(soc)
-    if vehicle.kind == PLUG_IN_HYBRID:
+    if vehicle.switches_to_gasoline:
         d, cls = net.length_mi[seg], net.traffic[seg]
-        need = electricity_kwh(net, vehicle)[seg]
+        need = charge_depleting_kwh(vehicle, net.length_mi, net.traffic)[seg]
         to_here = path_sums(trees, need[None])[0]
-        kwh, gal = split_segment(d, need, vehicle.mi_per_kwh[cls], vehicle.mi_per_gal[cls],
-                                 usable - (to_here - need))
+        kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - (to_here - need),
+                                  kwh_needed=need)
         if np.array_equal(kwh, need):  # every route all-electric: the sums are those of need
             total_kwh, total_gal = to_here, np.zeros_like(to_here)
         else:
             total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
-    elif vehicle.kind == BATTERY_ELECTRIC:  # one energy only: the other sums to zero
-        total_kwh = path_sums(trees, electricity_kwh(net, vehicle)[seg][None])[0]
-        total_gal = np.zeros_like(total_kwh)
     else:
-        total_gal = path_sums(trees, gasoline_gal(net, vehicle)[seg][None])[0]
-        total_kwh = np.zeros_like(total_gal)
+        # A segment takes the same whatever charge is left: price the network's segments once,
+        # and sum along the paths only the energy the powertrain uses.
+        total_kwh, total_gal = (
+            path_sums(trees, per_segment[seg][None])[0] if per_segment.any()
+            else np.zeros(seg.shape)
+            for per_segment in segment_energy(vehicle, net.length_mi, net.traffic))
     unreachable = ~np.isfinite(trees.value)
     total_kwh[unreachable] = np.nan
     total_gal[unreachable] = np.nan
@@ -344,6 +559,6 @@ def price_trees(trees: Trees, vehicle: Vehicle, soc: float, prices: Prices = Pri
     out["electricity_kwh"], out["gasoline_gal"] = total_kwh, total_gal
     out["cost_usd"] = (prices.electricity_usd_per_kwh * total_kwh
                        + prices.gasoline_usd_per_gal * total_gal)
-    out["feasible"] = ((total_kwh <= usable) if vehicle.kind == BATTERY_ELECTRIC
-                       else ~unreachable)
+    out["feasible"] = ~unreachable & within_charge(vehicle, total_kwh, usable)
     return out
+

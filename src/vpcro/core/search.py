@@ -34,9 +34,9 @@ runs and no per-state labels:
    ``B`` nodes, on gasoline.
 4. So the least cost to ``t`` in ``B`` is ``p_e E`` plus a multi-source Dijkstra on gasoline cost
    over the segments inside ``B``, from a virtual source joined to each ``v`` by every crossing
-   segment ``(u, v)`` with the gasoline cost of its split (``costs.split_segment`` entered with
-   ``E - Emin(u)``). All weights are positive; the two runs settle ``A`` and ``B`` once each, so a
-   plug-in hybrid tree costs about one full Dijkstra plus array work.
+   segment ``(u, v)`` with the gasoline cost of its split (``costs.segment_energy`` entered
+   with ``E - Emin(u)``). All weights are positive; the two runs settle ``A`` and ``B`` once
+   each, so a plug-in hybrid tree costs about one full Dijkstra plus array work.
 
 The argument holds for any positive prices, including electricity dearer per mile than gasoline.
 Removing a cycle from a walk strictly lowers its cost (the cycle costs something and the rest of
@@ -57,26 +57,37 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
 from .costs import (
-    check_objective,
     electricity_kwh,
     first_mode_cost_usd,
     gasoline_gal,
-    split_segment,
+    segment_energy,
     static_weights,
 )
 from .network import Network
-from .vehicles import PLUG_IN_HYBRID, Prices, Vehicle
+from .vehicles import DEFAULT_SOC, Prices, Vehicle
+from .vocabulary import check_objective
 
 _NONE = -1
 
 
 @dataclass(frozen=True, eq=False)
 class Tree:
-    """A one-to-all tree from ``origin`` (a node index).
+    """A one-to-all tree from one origin.
 
-    ``value[v]`` is the objective at node ``v`` (miles, hours or US dollars; ``inf`` where
-    unreachable) and ``pred[v]`` the segment by which ``v`` is reached (-1 at the origin and where
-    unreachable). For a plug-in hybrid, ``electric[v]`` tells that ``v``'s route is all-electric.
+    Attributes
+    ----------
+    net
+        The network searched.
+    origin
+        The origin's node index.
+    objective
+        ``distance``, ``time`` or ``cost``.
+    value
+        The objective at each node (miles, hours or US dollars; ``inf`` where unreachable).
+    pred
+        The segment by which each node is reached (-1 at the origin and where unreachable).
+    electric
+        For a plug-in hybrid's cost tree, whether each node's route is all-electric; else None.
     """
 
     net: Network
@@ -86,11 +97,41 @@ class Tree:
     pred: np.ndarray
     electric: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        return f"Tree(origin={self.origin}, objective={self.objective!r}, {_reach(self.value)})"
+
     def reachable(self, node: int) -> bool:
+        """Whether the tree reaches a node.
+
+        Parameters
+        ----------
+        node
+            A node index.
+
+        Returns
+        -------
+        bool
+        """
         return bool(np.isfinite(self.value[node]))
 
     def path(self, node: int) -> np.ndarray:
-        """The segment indices of the tree's route from the origin to node index ``node``."""
+        """The tree's route from the origin to a node.
+
+        Parameters
+        ----------
+        node
+            A node index.
+
+        Returns
+        -------
+        numpy.ndarray
+            Segment indices in driving order (empty for the origin itself).
+
+        Raises
+        ------
+        NoRouteError
+            When the tree does not reach ``node``.
+        """
         if not self.reachable(node):
             raise NoRouteError(f"no route from {self.net.node_ids[self.origin]!r} to "
                                f"{self.net.node_ids[node]!r}: not connected by the network's "
@@ -107,8 +148,19 @@ class Tree:
 
 @dataclass(frozen=True, eq=False)
 class Trees:
-    """One-to-all trees from several origins at once: row ``r`` is the tree from
-    ``origins[r]``; ``value`` and ``pred`` are ``(len(origins), n_nodes)`` arrays as in ``Tree``."""
+    """One-to-all trees from several origins at once.
+
+    Attributes
+    ----------
+    net
+        The network searched.
+    origins
+        The origins' node indices; row ``r`` is the tree from ``origins[r]``.
+    objective
+        ``distance``, ``time`` or ``cost``.
+    value, pred, electric
+        ``(len(origins), n_nodes)`` arrays, each row as in ``Tree``.
+    """
 
     net: Network
     origins: np.ndarray
@@ -117,8 +169,22 @@ class Trees:
     pred: np.ndarray
     electric: np.ndarray | None = None
 
+    def __repr__(self) -> str:
+        return (f"Trees(origins={len(self.origins)}, objective={self.objective!r}, "
+                f"{_reach(self.value)})")
+
     def tree(self, row: int) -> Tree:
-        """Row ``row`` as a ``Tree``."""
+        """One row as a ``Tree``.
+
+        Parameters
+        ----------
+        row
+            A row index (not a node index).
+
+        Returns
+        -------
+        Tree
+        """
         return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
                     self.pred[row], None if self.electric is None else self.electric[row])
 
@@ -141,10 +207,14 @@ class Trees:
         return has, steps
 
 
+def _reach(value: np.ndarray) -> str:
+    """How many of the (origin, node) pairs a tree's values reach, for a repr."""
+    return f"reachable={int(np.isfinite(value).sum())}/{value.size}"
+
+
 def _graph(net: Network, weights: np.ndarray) -> csr_matrix:
     n = net.n_nodes
-    indices, indptr = net._csr32
-    return csr_matrix((weights, indices, indptr), shape=(n, n))
+    return csr_matrix((weights, net.csr_indices, net.csr_indptr), shape=(n, n))
 
 
 def _check_origins(net: Network, origins) -> np.ndarray:
@@ -198,8 +268,29 @@ def _preds_from_nodes(net: Network, pnode: np.ndarray,
     return _row_segment(_cols(pnode, net.head) == target)
 
 
-def weight_trees(net: Network, origins, weights: np.ndarray, objective: str) -> Trees:
-    """Dijkstra trees on fixed positive segment ``weights`` from every origin, in one call."""
+def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) -> Trees:
+    """Dijkstra trees on fixed segment weights from every origin, in one call.
+
+    Parameters
+    ----------
+    net
+        The network.
+    origins
+        Node indices.
+    weights
+        A positive weight per segment.
+    objective
+        The name the trees carry.
+
+    Returns
+    -------
+    Trees
+
+    Raises
+    ------
+    VpcroError
+        For an origin that is not a node index.
+    """
     origins = _check_origins(net, origins)
     k = len(origins)
     dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
@@ -210,28 +301,54 @@ def weight_trees(net: Network, origins, weights: np.ndarray, objective: str) -> 
     return Trees(net, origins, objective, dist, pred)
 
 
-def trees(net: Network, origins, objective: str, vehicle: Vehicle | None = None,
-          soc: float = 0.9, prices: Prices = Prices()) -> Trees:
-    """The trees of ``objective`` (``distance``, ``time`` or ``cost``) from every node index in
-    ``origins``, in a few compiled Dijkstra runs whatever the number of origins."""
+def trees(net: Network, origins, objective: str, *, vehicle: Vehicle | None = None,
+          soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Trees:
+    """The trees of an objective from several origins, in a few compiled Dijkstra runs whatever
+    the number of origins.
+
+    Parameters
+    ----------
+    net
+        The network.
+    origins
+        Node indices.
+    objective
+        ``distance``, ``time`` or ``cost``.
+    vehicle
+        The vehicle (the cost objective needs one).
+    soc
+        The state of charge at the start.
+    prices
+        Energy prices.
+
+    Returns
+    -------
+    Trees
+
+    Raises
+    ------
+    VpcroError
+        For an unknown objective, a cost objective without a vehicle, an invalid ``soc`` or an
+        origin that is not a node index.
+    """
     if check_objective(objective) != "cost":
-        return weight_trees(net, origins, static_weights(net, objective), objective)
+        return weight_trees(net, origins, static_weights(net, objective), objective=objective)
     if vehicle is None:
         raise VpcroError("the cost objective needs a vehicle")
-    if vehicle.kind != PLUG_IN_HYBRID:
-        vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
-        return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices), "cost")
-    return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, soc, prices)
+    budget = vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
+    if not vehicle.switches_to_gasoline:  # then every segment has one fixed cost
+        return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices),
+                            objective="cost")
+    return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, budget, prices)
 
 
-def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, soc: float,
+def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, budget: float,
                           prices: Prices) -> Trees:
     """The two-phase search of the module docstring for every origin at once: phase 1 is one
     multi-origin Dijkstra limited to the battery; phase 2 is one Dijkstra on a graph holding one
     copy of each origin's B set, all joined to a single virtual source (the copies share no
     segment, so their distances do not interact)."""
     k, n, m = len(origins), net.n_nodes, net.n_segments
-    budget = vehicle.usable_energy_kwh(soc)
     p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
     kwh = electricity_kwh(net, vehicle)
     tail, head = net.tail, net.head
@@ -248,9 +365,9 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, s
 
     rows, crossing = _row_segment(tail_a & ~head_a)
     if len(rows):
-        cls = net.traffic[crossing]
-        _, gal = split_segment(net.length_mi[crossing], kwh[crossing], vehicle.mi_per_kwh[cls],
-                               vehicle.mi_per_gal[cls], budget - emin[rows, tail[crossing]])
+        _, gal = segment_energy(vehicle, net.length_mi[crossing], net.traffic[crossing],
+                                energy_left=budget - emin[rows, tail[crossing]],
+                                kwh_needed=kwh[crossing])
         crossing_usd = p_g * gal
         gas_usd = p_g * gasoline_gal(net, vehicle)
         inside = ~(tail_a | head_a)
@@ -265,7 +382,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, s
         indptr[source] = kept[-1]
         indptr[source + 1] = kept[-1] + len(rows)
         b_rows, b_segs = _row_segment(inside)
-        head32 = net._csr32[0]
+        head32 = net.csr_indices
         graph_b = csr_matrix(
             (np.concatenate([gas_usd[b_segs], crossing_usd]),
              np.concatenate([head32[b_segs] + (b_rows * n if k > 1 else 0),
@@ -288,45 +405,115 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, s
     return Trees(net, origins, "cost", value, pred, electric=in_a)
 
 
-def tree(net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
-         soc: float = 0.9, prices: Prices = Prices()) -> Tree:
-    """The one-to-all tree of ``objective`` (``distance``, ``time`` or ``cost``) from node index
-    ``origin``."""
-    return trees(net, [origin], objective, vehicle, soc, prices).tree(0)
+def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None = None,
+         soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Tree:
+    """The one-to-all tree of an objective from one origin.
+
+    Parameters
+    ----------
+    net
+        The network.
+    origin
+        A node index.
+    objective
+        ``distance``, ``time`` or ``cost``.
+    vehicle, soc, prices
+        As for ``trees``.
+
+    Returns
+    -------
+    Tree
+
+    Raises
+    ------
+    VpcroError
+        As ``trees``.
+    """
+    return trees(net, [origin], objective, vehicle=vehicle, soc=soc, prices=prices).tree(0)
 
 
 def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
-    """The shortest-distance (miles) or shortest-time (hours) tree from node index ``origin``."""
+    """The shortest-distance (miles) or shortest-time (hours) tree from one origin.
+
+    Parameters
+    ----------
+    net, origin
+        As for ``tree``.
+    objective
+        ``distance`` or ``time``.
+
+    Returns
+    -------
+    Tree
+
+    Raises
+    ------
+    VpcroError
+        For another objective (cost needs a vehicle), or an origin that is not a node index.
+    """
     return tree(net, origin, objective)
 
 
-def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, soc: float,
+def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
                     prices: Prices = Prices()) -> Tree:
-    """The least-cost tree (US dollars) for ``vehicle`` starting with state of charge ``soc``."""
-    return tree(net, origin, "cost", vehicle, soc, prices)
+    """The least-cost tree (US dollars) for a vehicle from one origin.
+
+    Parameters
+    ----------
+    net, origin, vehicle, soc, prices
+        As for ``tree``.
+
+    Returns
+    -------
+    Tree
+
+    Raises
+    ------
+    VpcroError
+        For an invalid ``soc`` or an origin that is not a node index.
+    """
+    return tree(net, origin, "cost", vehicle=vehicle, soc=soc, prices=prices)
 
 
 class TreeCache:
-    """A bounded cache of one-origin trees with ``tree``'s signature, so queries that share an
+    """A bounded cache of one-origin trees, called as ``tree`` is, so queries that share an
     origin (a batch, a service's requests) search once.
 
     Trees are keyed by what they depend on, never by object identity: distance and time trees
     by origin alone; cost trees by the vehicle's conversion factors, the prices and, for a
     plug-in hybrid, the usable energy (other powertrains' trees do not depend on the charge).
+
+    Parameters
+    ----------
+    size
+        How many trees to keep (the least recently used go first); 0 keeps none.
     """
 
     def __init__(self, size: int = 256):
         self._trees: OrderedDict[tuple, Tree] = OrderedDict()
         self._size = size
 
-    def __call__(self, net: Network, origin: int, objective: str, vehicle: Vehicle | None = None,
-                 soc: float = 0.9, prices: Prices = Prices()) -> Tree:
+    def __call__(self, net: Network, origin: int, objective: str, *,
+                 vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
+                 prices: Prices = Prices()) -> Tree:
+        """The tree ``tree`` gives for these arguments, searched at most once.
+
+        Parameters
+        ----------
+        net, origin, objective, vehicle, soc, prices
+            As for ``tree``.
+
+        Returns
+        -------
+        Tree
+            Shared with every caller that asks for the same tree: not to be changed.
+        """
         key = (net, origin, objective)  # the key holds the network, so an id is never reused
         if objective == "cost" and vehicle is not None:
             key += (_vehicle_key(vehicle, soc), prices)
         hit = self._trees.get(key)
         if hit is None:
-            hit = tree(net, origin, objective, vehicle, soc, prices)
+            hit = tree(net, origin, objective, vehicle=vehicle, soc=soc, prices=prices)
             if self._size > 0:
                 self._trees[key] = hit
                 if len(self._trees) > self._size:
@@ -338,5 +525,5 @@ class TreeCache:
 
 def _vehicle_key(v: Vehicle, soc: float) -> tuple:
     factors = tuple(None if a is None else a.tobytes() for a in (v.mi_per_gal, v.mi_per_kwh))
-    usable = v.usable_energy_kwh(soc) if v.kind == PLUG_IN_HYBRID else 0.0
+    usable = v.usable_energy_kwh(soc) if v.switches_to_gasoline else 0.0
     return (v.kind, factors, usable)

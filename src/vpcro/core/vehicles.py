@@ -26,7 +26,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._checks import is_finite_number, is_positive
-from .._errors import VpcroError
+from .._errors import UnknownVehicleError, VpcroError
 from .traffic import CLASSES
 
 CONVENTIONAL = "conventional"
@@ -36,6 +36,8 @@ BATTERY_ELECTRIC = "battery electric"
 KINDS: tuple[str, ...] = (CONVENTIONAL, HYBRID, PLUG_IN_HYBRID, BATTERY_ELECTRIC)
 
 DEFAULT_TARGET_SOC = 0.30
+#: The state of charge a trip starts with where none is given.
+DEFAULT_SOC = 0.9
 
 _NEEDS_GAS = {CONVENTIONAL, HYBRID, PLUG_IN_HYBRID}
 _NEEDS_ELECTRIC = {PLUG_IN_HYBRID, BATTERY_ELECTRIC}
@@ -46,7 +48,20 @@ _FIELDS = {"base", "kind", "description", "target_soc", "mi_per_gal", "mi_per_kw
 
 @dataclass(frozen=True)
 class Prices:
-    """Energy prices: electricity in $/kWh and gasoline in $/US gallon (Table 4 by default)."""
+    """Energy prices (Table 4 by default); every default price in vpcro is read from here.
+
+    Parameters
+    ----------
+    electricity_usd_per_kwh
+        Electricity in US dollars per kWh.
+    gasoline_usd_per_gal
+        Gasoline in US dollars per US gallon.
+
+    Raises
+    ------
+    VpcroError
+        When a price is not a positive number.
+    """
 
     electricity_usd_per_kwh: float = 0.114
     gasoline_usd_per_gal: float = 2.75
@@ -57,13 +72,43 @@ class Prices:
             if not is_positive(value):
                 raise VpcroError(f"price {name} must be a positive number, got {value!r}")
 
+    def to_dict(self) -> dict[str, float]:
+        """The prices as JSON-ready values, under their field names.
+
+        Returns
+        -------
+        dict
+            ``{"electricity_usd_per_kwh": ..., "gasoline_usd_per_gal": ...}``.
+        """
+        return {"electricity_usd_per_kwh": self.electricity_usd_per_kwh,
+                "gasoline_usd_per_gal": self.gasoline_usd_per_gal}
+
 
 @dataclass(frozen=True)
 class Vehicle:
     """A powertrain and its conversion factors per traffic class.
 
-    ``mi_per_gal`` (charge sustaining) and ``mi_per_kwh`` (charge depleting) are arrays indexed by
-    traffic class code (``traffic.CLASSES``), or ``None`` where the powertrain has no such mode.
+    What each kind does with its energy is said once, by the properties ``uses_battery``,
+    ``switches_to_gasoline`` and ``limited_by_charge``; ``costs.segment_energy`` applies them.
+
+    Parameters
+    ----------
+    name
+        The vehicle's name in its library.
+    kind
+        One of ``KINDS``.
+    mi_per_gal, mi_per_kwh
+        Charge-sustaining miles per US gallon and charge-depleting miles per kWh, arrays indexed
+        by traffic class code (``traffic.CLASSES``), or ``None`` where the powertrain has no such
+        mode.
+    battery_kwh
+        Battery capacity (plug-in hybrids and battery electric vehicles).
+    target_soc
+        The state of charge below which the battery is not drawn on.
+    description
+        Free text.
+    specs
+        Descriptive figures (engine and motor power, mass, source) that no cost depends on.
     """
 
     name: str
@@ -80,15 +125,49 @@ class Vehicle:
         """True for plug-in hybrids and battery electric vehicles, whose SOC changes the cost."""
         return self.kind in _NEEDS_ELECTRIC
 
+    @property
+    def switches_to_gasoline(self) -> bool:
+        """True for plug-in hybrids: electricity until the usable energy is spent, then gasoline,
+        so what a segment takes depends on the energy left as the vehicle enters it."""
+        return self.kind == PLUG_IN_HYBRID
+
+    @property
+    def limited_by_charge(self) -> bool:
+        """True for battery electric vehicles: a trip that needs more than the usable energy
+        cannot be driven without charging."""
+        return self.kind == BATTERY_ELECTRIC
+
     def usable_energy_kwh(self, soc: float) -> float:
-        """Usable battery energy at the start of a trip: ``battery_kwh * max(0, soc - target)``."""
+        """Usable battery energy at the start of a trip: ``battery_kwh * max(0, soc - target)``.
+
+        Parameters
+        ----------
+        soc
+            The state of charge at the start, a fraction in [0, 1].
+
+        Returns
+        -------
+        float
+            kWh; 0 for a vehicle without a battery to draw on.
+
+        Raises
+        ------
+        VpcroError
+            When ``soc`` is not a fraction in [0, 1].
+        """
         check_soc(soc)
         if not self.uses_battery:
             return 0.0
         return self.battery_kwh * max(0.0, soc - self.target_soc)
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready description of the vehicle, in the vehicle file's field names."""
+        """A JSON-ready description of the vehicle.
+
+        Returns
+        -------
+        dict
+            The vehicle in the vehicle file's field names, with its name.
+        """
         out: dict[str, Any] = {"name": self.name, "kind": self.kind,
                                "description": self.description}
         if self.uses_battery or self.battery_kwh:
@@ -103,7 +182,25 @@ class Vehicle:
 
 
 def check_soc(soc: object, *, where: str = "soc") -> float:
-    """Return ``soc`` as a float, or raise ``VpcroError`` unless it is a fraction in [0, 1]."""
+    """Check a state of charge.
+
+    Parameters
+    ----------
+    soc
+        The value to check.
+    where
+        What to call it in the message.
+
+    Returns
+    -------
+    float
+        ``soc`` as a float.
+
+    Raises
+    ------
+    VpcroError
+        Unless ``soc`` is a fraction in [0, 1].
+    """
     if not is_finite_number(soc) or not 0.0 <= float(soc) <= 1.0:  # type: ignore[arg-type]
         raise VpcroError(f"{where} must be a fraction in [0, 1], got {soc!r}")
     return float(soc)
@@ -130,7 +227,26 @@ def _factors(raw: object, where: str, key: str) -> np.ndarray:
 
 
 def vehicle_from_dict(name: str, raw: Mapping[str, Any], *, where: str = "") -> Vehicle:
-    """Build and validate a vehicle from a mapping in the vehicle file's schema (no ``base``)."""
+    """Build and validate a vehicle from a mapping in the vehicle file's schema.
+
+    Parameters
+    ----------
+    name
+        The vehicle's name.
+    raw
+        Its fields, as in a ``[vehicles.NAME]`` table without ``base``.
+    where
+        What to call it in a message (default ``vehicle 'NAME'``).
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    VpcroError
+        For a missing, unknown or invalid field, naming it.
+    """
     where = where or f"vehicle {name!r}"
     unknown = set(raw) - _FIELDS
     if unknown:
@@ -171,7 +287,18 @@ def vehicle_from_dict(name: str, raw: Mapping[str, Any], *, where: str = "") -> 
 
 
 class VehicleLibrary(Mapping[str, Vehicle]):
-    """Vehicles by name; look-ups ignore case and suggest the closest name on a miss."""
+    """Vehicles by name; look-ups ignore case and suggest the closest name on a miss.
+
+    Parameters
+    ----------
+    vehicles
+        The vehicles, by name.
+
+    Raises
+    ------
+    UnknownVehicleError
+        From a look-up of a name the library does not have.
+    """
 
     def __init__(self, vehicles: Mapping[str, Vehicle]):
         self._by_name = dict(vehicles)
@@ -185,8 +312,8 @@ class VehicleLibrary(Mapping[str, Vehicle]):
             names = {k.lower(): k for k in self._by_name}
             close = difflib.get_close_matches(str(name).lower(), list(names), n=1)
             hint = f"; did you mean {names[close[0]]!r}?" if close else ""
-            raise VpcroError(f"unknown vehicle {name!r}{hint} (known: {', '.join(self._by_name)})"
-                             ) from None
+            raise UnknownVehicleError(
+                f"unknown vehicle {name!r}{hint} (known: {', '.join(self._by_name)})") from None
 
     def __iter__(self):
         return iter(self._by_name)
@@ -195,7 +322,24 @@ class VehicleLibrary(Mapping[str, Vehicle]):
         return len(self._by_name)
 
     def merged(self, raw_tables: Mapping[str, Any], *, where: str) -> "VehicleLibrary":
-        """A new library with the vehicles of ``raw_tables`` added or replacing these."""
+        """A new library with the vehicles of ``raw_tables`` added or replacing these.
+
+        Parameters
+        ----------
+        raw_tables
+            Vehicle tables by name, in the vehicle file's schema (``base`` allowed).
+        where
+            What to call their source in a message (a file name).
+
+        Returns
+        -------
+        VehicleLibrary
+
+        Raises
+        ------
+        VpcroError
+            For a table that is not a valid vehicle, or names an unknown ``base``.
+        """
         out = dict(self._by_name)
         for name, raw in raw_tables.items():
             spot = f"{where}: vehicle {name!r}"
@@ -217,8 +361,18 @@ class VehicleLibrary(Mapping[str, Vehicle]):
 
 
 def vehicle_fields(v: Vehicle) -> dict[str, Any]:
-    """The vehicle's fields in the vehicle file's schema, without its name (``to_dict`` less
-    ``name``): what ``vehicle_from_dict`` takes to rebuild it."""
+    """The vehicle's fields in the vehicle file's schema, without its name.
+
+    Parameters
+    ----------
+    v
+        The vehicle.
+
+    Returns
+    -------
+    dict
+        ``v.to_dict()`` less ``name``: what ``vehicle_from_dict`` takes to rebuild it.
+    """
     fields = v.to_dict()
     fields.pop("name")
     return fields
@@ -236,7 +390,22 @@ def _read_toml(text: str, where: str) -> dict[str, Any]:
 
 
 def load_vehicles(path: str | Path | None = None) -> VehicleLibrary:
-    """The shipped vehicle library, with the vehicles of the TOML file ``path`` added or replacing."""
+    """The shipped vehicle library, with a user's vehicles added or replacing.
+
+    Parameters
+    ----------
+    path
+        A vehicle TOML file (see the module docstring), or None for the shipped library alone.
+
+    Returns
+    -------
+    VehicleLibrary
+
+    Raises
+    ------
+    VpcroError
+        For a file that cannot be read or holds an invalid vehicle.
+    """
     text = resources.files("vpcro").joinpath("data/vehicles.toml").read_text(encoding="utf-8")
     library = VehicleLibrary({}).merged(_read_toml(text, "vehicles.toml"), where="vehicles.toml")
     if path is None:

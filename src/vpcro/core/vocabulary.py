@@ -30,7 +30,19 @@ PROVENANCE_KEYS: tuple[str, ...] = ("name", "description", "source", "attributio
 
 
 def check_objective(objective: object, *, allow_all: bool = False) -> str:
-    """Return ``objective`` if it is one of ``OBJECTIVES`` (or ``ALL`` with ``allow_all``).
+    """Check an objective.
+
+    Parameters
+    ----------
+    objective
+        The value to check.
+    allow_all
+        Whether ``ALL`` is a choice too.
+
+    Returns
+    -------
+    str
+        ``objective``, one of ``OBJECTIVES`` (or ``ALL``).
 
     Raises
     ------
@@ -43,7 +55,41 @@ def check_objective(objective: object, *, allow_all: bool = False) -> str:
     return str(objective)
 
 
+def objectives_of(choice: str) -> tuple[str, ...]:
+    """The objectives a choice stands for.
+
+    Parameters
+    ----------
+    choice
+        One of ``OBJECTIVE_CHOICES``.
+
+    Returns
+    -------
+    tuple of str
+        ``OBJECTIVES`` for ``ALL``, else the one objective.
+
+    Raises
+    ------
+    VpcroError
+        For anything else.
+    """
+    return OBJECTIVES if check_objective(choice, allow_all=True) == ALL else (choice,)
+
+
 def provenance(metadata: Mapping[str, Any],
                keys: tuple[str, ...] = PROVENANCE_KEYS) -> dict[str, Any]:
-    """The provenance fields among ``keys`` that ``metadata`` has, in ``keys``' order."""
+    """A network's provenance fields.
+
+    Parameters
+    ----------
+    metadata
+        The network's metadata.
+    keys
+        Which fields.
+
+    Returns
+    -------
+    dict
+        Those of ``keys`` that ``metadata`` has, in ``keys``' order.
+    """
     return {k: metadata[k] for k in keys if k in metadata}

@@ -26,33 +26,78 @@ from ..core.traffic import CLASSES, METRES_PER_MILE
 
 _SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
 
-
+#: The environment variable that names the network to use when a command is given none.
 DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
 
 
 def shipped_network_path(name: str) -> Path:
-    """A network file shipped in the package: ``helsinki`` (the default) or ``example-grid``."""
+    """The path of a network file shipped in the package.
+
+    Parameters
+    ----------
+    name
+        ``"helsinki"`` (the default city) or ``"example-grid"`` (a synthetic grid).
+
+    Returns
+    -------
+    Path
+        ``vpcro/data/<name>.geojson`` inside the installed package (whether or not it exists).
+    """
     return Path(str(resources.files("vpcro").joinpath(f"data/{name}.geojson")))
 
 
 def default_network_path() -> Path:
-    """The network used when a command is given none: ``$VPCRO_NETWORK`` if set, else the
-    shipped default city."""
+    """The network used when a command is given none.
+
+    Returns
+    -------
+    Path
+        The file ``$VPCRO_NETWORK`` names if it is set, else the shipped default city.
+    """
     env = os.environ.get(DEFAULT_NETWORK_ENV)
     return Path(env) if env else shipped_network_path("helsinki")
 
 
 def load_network(path: str | Path | None = None) -> Network:
-    """Load and validate a GeoJSON network file (the shipped default when ``path`` is None).
+    """Load and validate a GeoJSON network file.
 
-    Raises ``VpcroError`` with a one-line message naming the file, the feature index and the field
-    for every problem found.
+    Parameters
+    ----------
+    path
+        The network file (see the module docstring); ``None`` for :func:`default_network_path`.
+
+    Returns
+    -------
+    Network
+
+    Raises
+    ------
+    VpcroError
+        When the file cannot be read or is not a valid network: one line naming the file, the
+        feature index and the field.
     """
     return load_network_document(path)[1]
 
 
 def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any], Network]:
-    """The parsed GeoJSON document of a network file and the network built from it."""
+    """Load a network file, keeping its GeoJSON document beside the network built from it.
+
+    Parameters
+    ----------
+    path
+        As for :func:`load_network`.
+
+    Returns
+    -------
+    tuple of (dict, Network)
+        The parsed document (to transform and write again, as traffic import does) and the
+        network.
+
+    Raises
+    ------
+    VpcroError
+        As :func:`load_network`.
+    """
     path = default_network_path() if path is None else Path(path)
     try:
         with open(path, "rb") as fh:
@@ -67,13 +112,46 @@ def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any
 
 
 def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
-    """Write a network GeoJSON document whole (through a temporary file) or not at all."""
+    """Write a network GeoJSON document whole (through a temporary file) or not at all.
+
+    Parameters
+    ----------
+    doc
+        A GeoJSON FeatureCollection, e.g. from :func:`vpcro.formats.osm.import_osm` or
+        :func:`vpcro.formats.traffic_data.apply_traffic`.
+    path
+        The file to write (replaced).
+
+    Raises
+    ------
+    VpcroError
+        When the file cannot be written.
+    """
     atomic_write_text(path, [json.dumps(doc, ensure_ascii=False, allow_nan=False,
                                         separators=(",", ":")), "\n"])
 
 
 def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
-    """Build a network from a parsed GeoJSON FeatureCollection (see the module docstring)."""
+    """Build a network from a parsed GeoJSON FeatureCollection.
+
+    Parameters
+    ----------
+    doc
+        The parsed document (see the module docstring for its fields).
+    source
+        What messages call the document, and the network's ``source``.
+
+    Returns
+    -------
+    Network
+        Segment lengths are ``length_m`` or else the LineString's geodesic length (WGS84);
+        a two-way feature gives two directed segments.
+
+    Raises
+    ------
+    VpcroError
+        For the first problem found, naming ``source``, the feature index and the field.
+    """
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise VpcroError(f"{source}: not a GeoJSON FeatureCollection")
     features = doc.get("features")
@@ -193,7 +271,8 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             if math.isnan(lengths[k]):
                 lengths[k] = by_feature[i]
 
-    return build_network(node_ids, lon, lat, tails, heads, lengths, classes, feature=feats,
+    return build_network(node_ids, lon, lat, tail=tails, head=heads, length_mi=lengths,
+                         traffic=classes, feature=feats,
                          reversed_=revs, geometries=geometries, properties=properties,
                          metadata=metadata, source=source)
 

@@ -37,7 +37,9 @@ import numpy as np
 
 from .._errors import VpcroError
 from .._geo import geod
+from ..core.traffic import METRES_PER_MILE
 
+#: The ``highway`` classes a car may use, in the order the metadata lists them.
 DRIVABLE: tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",
     "secondary", "secondary_link", "tertiary", "tertiary_link", "unclassified", "residential",
@@ -55,17 +57,32 @@ DEFAULT_SPEED_KPH: dict[str, float] = {
 DEFAULT_TRAFFIC: dict[str, str] = {k: ("low" if k.startswith(("motorway", "trunk")) else "average")
                                    for k in DRIVABLE}
 
+#: What every network imported from OpenStreetMap must say about its data.
 ATTRIBUTION = "© OpenStreetMap contributors"
 LICENCE = "ODbL-1.0 (Open Database License), https://www.openstreetmap.org/copyright"
 
 _BARRED = {"no", "private"}
 _ALLOWED = {"yes", "permissive", "designated", "destination"}
-_MPH = 1.609344
+_KM_PER_MILE = METRES_PER_MILE / 1000.0
 
 
 @dataclass
 class ImportReport:
-    """Counts of what an import read, kept and dropped."""
+    """Counts of what an import read, kept and dropped.
+
+    Attributes
+    ----------
+    ways_read, ways_kept
+        Drivable ways in the extract, and those with a piece in the network.
+    missing_node_refs, pieces_dropped
+        Node references missing from the extract or outside the bbox; way pieces of one node.
+    nodes, segments, road_km
+        The network written (``road_km`` counts a two-way road once).
+    components_dropped, nodes_dropped, segments_dropped
+        What the largest strongly connected component left out.
+    free_flow_defaulted
+        Segments whose free-flow speed is the road-class default (no usable ``maxspeed``).
+    """
 
     ways_read: int = 0
     ways_kept: int = 0
@@ -80,6 +97,7 @@ class ImportReport:
     free_flow_defaulted: int = 0
 
     def lines(self) -> list[str]:
+        """The report as lines for a person (and for the network's metadata)."""
         return [
             f"ways: {self.ways_read} drivable read, {self.ways_kept} kept; "
             f"{self.missing_node_refs} node references missing from the extract or outside the "
@@ -94,14 +112,25 @@ class ImportReport:
 
 
 def parse_maxspeed(value: str | None) -> float | None:
-    """km/h from an OSM ``maxspeed`` value (``50``, ``30 mph``, ``50;30``); None if unusable
-    (``none``, ``signals``, country codes such as ``FI:urban``)."""
+    """The speed limit in km/h of an OSM ``maxspeed`` value.
+
+    Parameters
+    ----------
+    value
+        The tag's value: ``50``, ``30 mph``, ``50;30`` (the first counts).
+
+    Returns
+    -------
+    float or None
+        km/h; ``None`` where the value gives no number (``none``, ``signals``, country codes
+        such as ``FI:urban``) or is missing.
+    """
     if not value:
         return None
     m = re.match(r"\s*([0-9]+(?:\.[0-9]+)?)\s*(mph|km/h|kmh|kph)?\s*$", value.split(";")[0])
     if not m:
         return None
-    speed = float(m.group(1)) * (_MPH if m.group(2) == "mph" else 1.0)
+    speed = float(m.group(1)) * (_KM_PER_MILE if m.group(2) == "mph" else 1.0)
     return speed if speed > 0 else None
 
 
@@ -119,7 +148,19 @@ def _direction(tags: dict[str, str]) -> int:
     return 0
 
 
-def _usable(tags: dict[str, str]) -> bool:
+def is_drivable(tags: dict[str, str]) -> bool:
+    """Whether a way with these tags is imported (see "What is kept" in the module docstring).
+
+    Parameters
+    ----------
+    tags
+        The way's OSM tags.
+
+    Returns
+    -------
+    bool
+        True for a ``DRIVABLE`` highway that is not an area and not closed to motor vehicles.
+    """
     if tags.get("highway") not in DRIVABLE or tags.get("area") == "yes":
         return False
     verdict = True
@@ -165,7 +206,7 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
             if obj.tags.get("highway") not in DRIVABLE:  # most highway ways are footways
                 continue
             tags = {t.k: t.v for t in obj.tags}
-            if not _usable(tags):
+            if not is_drivable(tags):
                 continue
             report.ways_read += 1
             kept_any = False
@@ -294,10 +335,30 @@ def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
 
 def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | None = None,
                all_components: bool = False) -> tuple[dict[str, Any], ImportReport]:
-    """Read an OSM extract and return ``(GeoJSON network document, report)``.
+    """Import the drivable roads of an OpenStreetMap extract as a network document.
 
-    See the module docstring for what is kept. ``bbox`` is ``(west, south, east, north)`` in
-    degrees; ``all_components`` keeps every component instead of the largest strongly connected.
+    Parameters
+    ----------
+    path
+        An ``.osm.pbf`` or ``.osm`` XML file.
+    bbox
+        ``(west, south, east, north)`` in degrees: keep only what lies inside (ways are cut at
+        its edge).
+    all_components
+        Keep every component instead of the largest strongly connected one.
+
+    Returns
+    -------
+    tuple of (dict, ImportReport)
+        The GeoJSON network document (see the module docstring for what is kept and what each
+        segment carries; write it with :func:`vpcro.formats.geojson.write_network_document`)
+        and the counts of what was read, kept and dropped.
+
+    Raises
+    ------
+    VpcroError
+        When pyosmium is not installed, the file is missing or unreadable, the bbox is not
+        W < E and S < N, or no drivable road is left.
     """
     path = Path(path)
     if not path.is_file():
@@ -389,7 +450,22 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
 
 
 def parse_bbox(text: str) -> tuple[float, float, float, float]:
-    """``W,S,E,N`` as four floats, or ``VpcroError``."""
+    """Parse a bbox option.
+
+    Parameters
+    ----------
+    text
+        ``W,S,E,N`` in degrees.
+
+    Returns
+    -------
+    tuple of four floats
+
+    Raises
+    ------
+    VpcroError
+        Unless the text is four numbers separated by commas.
+    """
     parts = text.split(",")
     try:
         values = tuple(float(p) for p in parts)

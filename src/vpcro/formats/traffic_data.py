@@ -44,6 +44,8 @@ from .._io import read_csv
 from ..core.network import Network
 from ..core.traffic import CLASSES
 
+#: Speed / free-flow ratios at or above which a segment is low, else average; below the
+#: second, heavy.
 DEFAULT_THRESHOLDS = (0.75, 0.5)
 _TIME = re.compile(r"^([01]?[0-9]|2[0-4]):([0-5][0-9])(?::([0-5][0-9]))?$")
 
@@ -51,7 +53,24 @@ Bin = tuple[int, int]  # seconds since midnight, [begin, end)
 
 
 def parse_clock(text: str, where: str) -> int:
-    """Seconds since midnight of ``HH:MM`` or ``HH:MM:SS`` (``24:00`` is the end of the day)."""
+    """Seconds since midnight of a clock time.
+
+    Parameters
+    ----------
+    text
+        ``HH:MM`` or ``HH:MM:SS``; ``24:00`` is the end of the day.
+    where
+        What the message calls the value, e.g. ``"traffic.csv: row 3: begin"``.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    VpcroError
+        For anything else, or a time after 24:00.
+    """
     m = _TIME.match(text.strip())
     seconds = (int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0)) if m else -1
     if not 0 <= seconds <= 86400:  # the pattern alone lets 24:01 to 24:59 through
@@ -60,11 +79,39 @@ def parse_clock(text: str, where: str) -> int:
 
 
 def format_bin(b: Bin) -> str:
+    """A time bin for a person.
+
+    Parameters
+    ----------
+    b
+        ``(begin, end)`` in seconds since midnight.
+
+    Returns
+    -------
+    str
+        ``HH:MM-HH:MM``.
+    """
     return "-".join(f"{t // 3600:02d}:{t % 3600 // 60:02d}" for t in b)
 
 
 def parse_period(text: str) -> Bin:
-    """``HH:MM-HH:MM`` as a bin."""
+    """Parse a period option.
+
+    Parameters
+    ----------
+    text
+        ``HH:MM-HH:MM``.
+
+    Returns
+    -------
+    tuple of (int, int)
+        Begin and end in seconds since midnight.
+
+    Raises
+    ------
+    VpcroError
+        Unless the text is two clock times, the second after the first.
+    """
     parts = text.split("-")
     if len(parts) != 2:
         raise VpcroError(f"period must be HH:MM-HH:MM, got {text!r}")
@@ -76,15 +123,33 @@ def parse_period(text: str) -> Bin:
 
 @dataclass
 class Observations:
-    """What the data says about each segment: (bin, speed km/h or class, weight) entries."""
+    """What traffic data says about each segment of a network.
+
+    Attributes
+    ----------
+    source
+        The data file's name, for messages and metadata.
+    kind
+        ``"speed"`` (values in km/h) or ``"class"`` (values in ``CLASSES``).
+    by_segment
+        Segment index -> ``(bin or None, value, weight)`` entries.
+    unmatched
+        Data records that matched no segment (SUMO only; every CSV row must match).
+    """
 
     source: str
     kind: str  # "speed" or "class"
     by_segment: dict[int, list[tuple[Bin | None, Any, float]]] = field(
         default_factory=lambda: defaultdict(list))
-    unmatched: int = 0  # data records that matched no segment (SUMO only; CSV rows must match)
+    unmatched: int = 0
+
+    def __repr__(self) -> str:
+        return (f"Observations({self.source!r}, kind={self.kind!r}, "
+                f"{len(self.by_segment)} segments, {len(self.bins())} bins, "
+                f"unmatched={self.unmatched})")
 
     def bins(self) -> list[Bin]:
+        """The time bins the data has, in order."""
         return sorted({b for obs in self.by_segment.values() for b, _, _ in obs if b is not None})
 
 
@@ -104,7 +169,25 @@ def _way_lookup(net: Network) -> dict[int, list[int]]:
 
 
 def read_traffic_csv(path: str | Path, net: Network) -> Observations:
-    """Read a traffic CSV (see the module docstring); every row must match a segment."""
+    """Read a traffic CSV keyed by segment or by OSM way.
+
+    Parameters
+    ----------
+    path
+        The CSV (see the module docstring for its columns).
+    net
+        The network it describes; every row must match one of its segments.
+
+    Returns
+    -------
+    Observations
+
+    Raises
+    ------
+    VpcroError
+        For a file that cannot be read, a header without the key or value columns, and the
+        first bad row (named by its line).
+    """
     path = Path(path)
     header, rows = read_csv(path, "traffic data")
     by_pair = "from" in header and "to" in header
@@ -166,7 +249,30 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
 
 
 def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> Observations:
-    """Read SUMO edge data simulated on ``sumo_net`` and match it to the network's segments."""
+    """Read SUMO edge data and match its edges to the network's segments.
+
+    Parameters
+    ----------
+    path
+        SUMO ``edgeData`` (meanData) XML.
+    sumo_net
+        The SUMO network (``.net.xml``) the data was simulated on.
+    net
+        A network imported with ``vpcro network import-osm`` (its segments' ``osm_node_ids``
+        are what SUMO edges are matched by; see the module docstring).
+
+    Returns
+    -------
+    Observations
+        Speeds per segment and bin, weighted by sampled seconds; ``unmatched`` counts the SUMO
+        edges that match no segment.
+
+    Raises
+    ------
+    VpcroError
+        When sumolib is not installed, a file is missing or unreadable, the network has no
+        ``osm_node_ids``, or no edge speed matches the network.
+    """
     try:
         import sumolib
     except ImportError:
@@ -239,12 +345,16 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
 
 @dataclass
 class ApplyReport:
+    """Counts of what applying traffic data did: segments with and without data, segments by
+    class afterwards, and data records that matched no segment."""
+
     observed: int = 0
     defaulted: int = 0
     by_class: Counter = field(default_factory=Counter)
     unmatched_records: int = 0
 
     def lines(self) -> list[str]:
+        """The report as lines for a person (and for the network's metadata)."""
         shares = ", ".join(f"{c} {self.by_class[c]}" for c in CLASSES)
         return [f"segments with data: {self.observed}; without data (kept their class or the "
                 f"default): {self.defaulted}", f"segments by class: {shares}"] + (
@@ -252,9 +362,22 @@ class ApplyReport:
             if self.unmatched_records else [])
 
 
-def classify_speed(speed_kph: float, free_flow_kph: float,
+def classify_speed(speed_kph: float, free_flow_kph: float, *,
                    thresholds: tuple[float, float] = DEFAULT_THRESHOLDS) -> str:
-    """``low``, ``average`` or ``heavy`` from the ratio of observed to free-flow speed."""
+    """The traffic class of an observed speed.
+
+    Parameters
+    ----------
+    speed_kph, free_flow_kph
+        Observed and free-flow speed, in one unit (km/h on a network).
+    thresholds
+        The ratios at or above which traffic is low, else average; below the second, heavy.
+
+    Returns
+    -------
+    str
+        ``"low"``, ``"average"`` or ``"heavy"``.
+    """
     ratio = speed_kph / free_flow_kph
     return "low" if ratio >= thresholds[0] else "average" if ratio >= thresholds[1] else "heavy"
 
@@ -263,9 +386,38 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                   period: Bin | None = None, thresholds: tuple[float, float] = DEFAULT_THRESHOLDS,
                   default_class: str | None = None,
                   free_flow_kph: float | None = None) -> tuple[dict[str, Any], ApplyReport]:
-    """A copy of the network document ``doc`` (which ``net`` was loaded from) with the traffic of
-    ``obs`` applied. A two-way feature whose directions get different traffic becomes two
-    one-way features."""
+    """Apply traffic data to a network document.
+
+    Parameters
+    ----------
+    doc, net
+        The network document and the network loaded from it
+        (:func:`vpcro.formats.geojson.load_network_document`).
+    obs
+        The data, from :func:`read_traffic_csv` or :func:`read_sumo_edgedata`.
+    period
+        The bin ``(begin, end)`` in seconds whose data counts (:func:`parse_period`); needed
+        when the data has several bins.
+    thresholds
+        As for :func:`classify_speed`.
+    default_class
+        The class of segments without data; ``None`` keeps their class.
+    free_flow_kph
+        The free-flow speed of segments without a ``free_flow_kph`` property.
+
+    Returns
+    -------
+    tuple of (dict, ApplyReport)
+        A copy of ``doc`` with each segment's class, observed speed and ``traffic_source``, and
+        the provenance in its metadata; a two-way feature whose directions get different
+        traffic becomes two one-way features.
+
+    Raises
+    ------
+    VpcroError
+        For bad thresholds or default class, data with several bins and no period, a period
+        with no bin inside, and a segment with speed data but no free-flow speed.
+    """
     if not (1 > thresholds[0] > thresholds[1] > 0):
         raise VpcroError(f"thresholds must be two ratios with 1 > low > average > 0, got "
                          f"{thresholds}")
@@ -299,7 +451,7 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                     raise VpcroError(f"{net.source}: feature {int(net.feature[s])}: "
                                      f"properties.free_flow_kph is missing or not positive; "
                                      f"give --free-flow-kph")
-                props.update(traffic=classify_speed(speed, free, thresholds),
+                props.update(traffic=classify_speed(speed, free, thresholds=thresholds),
                              observed_speed_kph=round(speed, 3),
                              speed_ratio=round(speed / free, 4))
             else:

@@ -8,7 +8,7 @@ factors on the road:
    time, because a factor is miles per unit of energy: every mile then weighs the same, and a
    mile holds enough of any of the cycles to tell them apart (UDDS stops 2.3 times a mile, so
    a shorter window often holds no stop at all; NYCC's 15 stops a mile are a few minutes).
-   Windows never span a gap in the log (``obd_log.MAX_STEP_S``); the last window of each
+   Windows never span a gap in the log (``vpcro.obd.log.MAX_STEP_S``); the last window of each
    gap-free stretch takes its remainder, so windows are 0.5 to 1.5 miles, and a stretch shorter
    than half a window is left out.
 2. **Classes.** Each window is placed on a *traffic index* from 0 (HWFET) through 1 (UDDS) to 2
@@ -63,12 +63,16 @@ from .log import (
     column_list,
 )
 
+#: Length of a window, in miles of driving.
 WINDOW_MI = 1.0
+#: Least distance of a traffic class (per mode, for a plug-in hybrid) that is measured, miles.
 MIN_CLASS_MI = 2.0
 #: Below this speed (km/h) the car is stopped: OBD-II reports whole km/h, so this is a 0.
 STOP_KPH = 1.0
 #: Energy content of gasoline, kWh per US gallon (EPA's MPGe convention, 33.705).
 GASOLINE_KWH_PER_GAL = 33.705
+#: A plug-in hybrid's window is charge depleting when the battery's share of the energy it
+#: used is at least this, and charge sustaining when the share is within this of zero.
 CD_MIN_SHARE = 0.9
 CS_MAX_SHARE = 0.1
 #: Weights of average speed, stops per mile and idle share in the traffic index.
@@ -83,7 +87,8 @@ _UNITS = {MI_PER_GAL: ("mi/gal", "gal"), MI_PER_KWH: ("mi/kWh", "kWh")}
 
 @dataclass(frozen=True)
 class CycleStats:
-    """Published statistics of a drive cycle."""
+    """Published statistics of a drive cycle: its name, duration (s), distance (mi), average
+    speed (mph), stops (changes from moving to 0 mph) and idle time (s at 0 mph)."""
 
     name: str
     duration_s: float
@@ -94,10 +99,12 @@ class CycleStats:
 
     @property
     def stops_per_mi(self) -> float:
+        """Stops per mile."""
         return self.stops / self.distance_mi
 
     @property
     def idle_share(self) -> float:
+        """The share of the cycle's time spent at 0 mph."""
         return self.idle_s / self.duration_s
 
 
@@ -128,16 +135,23 @@ class Windows:
     idle_s: np.ndarray
     dropped_mi: float  # in gap-free stretches shorter than half a window
 
+    def __repr__(self) -> str:
+        return (f"Windows({self.miles.size} windows, {float(self.miles.sum()):.2f} mi, "
+                f"dropped_mi={self.dropped_mi:.2f})")
+
     @property
     def average_mph(self) -> np.ndarray:
+        """Each window's average speed, idle included."""
         return self.miles / (self.seconds / 3600.0)
 
     @property
     def stops_per_mi(self) -> np.ndarray:
+        """Each window's stops per mile."""
         return self.stops / self.miles
 
     @property
     def idle_share(self) -> np.ndarray:
+        """The share of each window's time spent stopped."""
         return self.idle_s / self.seconds
 
     def traffic_index(self) -> np.ndarray:
@@ -151,7 +165,18 @@ class Windows:
 
 def traffic_index(average_mph: np.ndarray, stops_per_mi: np.ndarray,
                   idle_share: np.ndarray) -> np.ndarray:
-    """The traffic index of windows with these statistics: 0 at HWFET, 1 at UDDS, 2 at NYCC."""
+    """The traffic index of windows with these statistics (step 2 of the module docstring).
+
+    Parameters
+    ----------
+    average_mph, stops_per_mi, idle_share
+        Each window's average speed (idle included), stops per mile and share of time stopped.
+
+    Returns
+    -------
+    numpy.ndarray
+        0 at HWFET's statistics, 1 at UDDS's, 2 at NYCC's; in [0, 2].
+    """
     # np.interp wants increasing x: list the cycles from NYCC (2) to HWFET (0) for speed.
     rev = CYCLES[::-1]
     speed = np.interp(np.log(np.maximum(average_mph, 1e-9)),
@@ -164,12 +189,36 @@ def traffic_index(average_mph: np.ndarray, stops_per_mi: np.ndarray,
 
 
 def classify(index: np.ndarray) -> np.ndarray:
-    """Traffic class codes for traffic indices (cuts ``INDEX_CUTS``)."""
+    """The traffic classes of traffic indices.
+
+    Parameters
+    ----------
+    index
+        Traffic indices, from :func:`traffic_index`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Class codes (``CLASSES`` order), cut at ``INDEX_CUTS``.
+    """
     return np.searchsorted(np.asarray(INDEX_CUTS), np.asarray(index), side="right")
 
 
 def windows(log: DriveLog, *, window_mi: float = WINDOW_MI) -> Windows:
-    """Cut a log into windows of about ``window_mi`` miles of driving (never across a gap)."""
+    """Cut a log into windows of driving (step 1 of the module docstring).
+
+    Parameters
+    ----------
+    log
+        The driving log.
+    window_mi
+        Window length in miles; the last window of each gap-free stretch takes its remainder.
+
+    Returns
+    -------
+    Windows
+        Per-window miles, seconds, energy, stops and idle time; no window spans a gap.
+    """
     t, v = log.time_s, log.speed_kph
     dt = np.diff(t)
     ok = dt <= MAX_STEP_S
@@ -210,7 +259,21 @@ def windows(log: DriveLog, *, window_mi: float = WINDOW_MI) -> Windows:
 
 @dataclass(frozen=True)
 class ClassFactor:
-    """One measured (or kept) conversion factor: ``factor`` for traffic class ``traffic``."""
+    """One conversion factor of the calibrated vehicle, with the data behind it.
+
+    Attributes
+    ----------
+    factor, traffic
+        Which factor (``mi_per_gal`` or ``mi_per_kwh``) for which traffic class.
+    windows, miles, minutes, energy
+        The windows of that class (and mode) and what they drove and used (gallons or kWh).
+    measured
+        ``miles / energy``, or ``None`` where the base's factor was kept.
+    base
+        The base vehicle's factor.
+    reason
+        Why the base's factor was kept; empty when measured.
+    """
 
     factor: str  # mi_per_gal | mi_per_kwh
     traffic: str
@@ -220,10 +283,11 @@ class ClassFactor:
     energy: float  # gallons or kWh used by those windows
     measured: float | None
     base: float
-    reason: str = ""  # why the base factor was kept; empty when measured
+    reason: str = ""
 
     @property
     def kept_from_base(self) -> bool:
+        """Whether the base vehicle's factor is used (too little data to measure)."""
         return self.measured is None
 
     @property
@@ -232,22 +296,43 @@ class ClassFactor:
         return self.base if self.measured is None else self.measured
 
     @property
+    def unit(self) -> str:
+        """The factor's unit: ``mi/gal`` or ``mi/kWh``."""
+        return _UNITS[self.factor][0]
+
+    @property
+    def energy_unit(self) -> str:
+        """The unit of ``energy``: ``gal`` or ``kWh``."""
+        return _UNITS[self.factor][1]
+
+    @property
     def cycle(self) -> str:
+        """The drive cycle that stands for the traffic class."""
         return DRIVE_CYCLES[CLASSES.index(self.traffic)]
 
     def to_dict(self) -> dict[str, Any]:
-        unit, energy_unit = _UNITS[self.factor]
+        """JSON-ready: the factor, its unit and cycle, the value used, and its support."""
         return {"factor": self.factor, "traffic": self.traffic, "cycle": self.cycle,
-                "unit": unit, "value": self.value, "measured": self.measured, "base": self.base,
+                "unit": self.unit, "value": self.value, "measured": self.measured, "base": self.base,
                 "kept_from_base": self.kept_from_base, "reason": self.reason or None,
                 "windows": self.windows, "miles": self.miles, "minutes": self.minutes,
-                f"energy_{energy_unit.lower()}": self.energy}
+                f"energy_{self.energy_unit.lower()}": self.energy}
 
     def note(self, base_name: str) -> str:
-        """One line for a person: what was measured from how much, or why the base was kept."""
-        unit, energy_unit = _UNITS[self.factor]
+        """One line for a person about the factor.
+
+        Parameters
+        ----------
+        base_name
+            What to call the base vehicle.
+
+        Returns
+        -------
+        str
+            What was measured from how much data, or why the base's factor was kept.
+        """
         support = (f"{self.miles:.2f} mi in {self.windows} window{'s' * (self.windows != 1)}, "
-                   f"{self.minutes:.1f} min, {self.energy:.4g} {energy_unit}")
+                   f"{self.minutes:.1f} min, {self.energy:.4g} {self.energy_unit}")
         if self.kept_from_base:
             return f"kept from {base_name}: {self.reason}"
         return f"measured from {support}"
@@ -255,7 +340,25 @@ class ClassFactor:
 
 @dataclass(frozen=True)
 class Calibration:
-    """The result of :func:`calibrate`: the calibrated vehicle and how each factor was found."""
+    """The result of :func:`calibrate`: the calibrated vehicle and how each factor was found.
+
+    Attributes
+    ----------
+    vehicle, base
+        The calibrated vehicle, and the vehicle it started from.
+    log
+        Facts about the log (:meth:`vpcro.obd.log.DriveLog.summary`).
+    factors
+        Every factor of the vehicle's kind, per traffic class, measured or kept.
+    windows, window_mi, min_class_mi
+        How many windows the log gave, their length, and the least miles a class needed.
+    excluded
+        Plug-in hybrid windows left out, by why (``blended``, ``no-energy``).
+    dropped_mi
+        Miles in gap-free stretches shorter than half a window.
+    notes
+        Warnings about measured factors far from the base's.
+    """
 
     vehicle: Vehicle
     base: Vehicle
@@ -268,8 +371,15 @@ class Calibration:
     dropped_mi: float = 0.0
     notes: tuple[str, ...] = ()
 
+    def __repr__(self) -> str:
+        measured = sum(not f.kept_from_base for f in self.factors)
+        return (f"Calibration({self.vehicle.name!r} from {self.base.name!r}, log "
+                f"{self.log['log']!r}, {self.windows} windows, {measured} of "
+                f"{len(self.factors)} factors measured)")
+
     @property
     def dropouts(self) -> int:
+        """Rows of the log skipped for an empty cell."""
         return int(self.log["dropouts"])
 
     def to_dict(self) -> dict[str, Any]:
@@ -361,7 +471,7 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
     Parameters
     ----------
     log
-        A log from :func:`vpcro.obd_log.read_log`.
+        A log from :func:`vpcro.obd.log.read_log`.
     base
         The vehicle whose kind, battery and specs the result takes, and whose factors it keeps
         for classes the log has too little of.
@@ -373,6 +483,12 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
     Returns
     -------
     Calibration
+
+    Raises
+    ------
+    VpcroError
+        For a bad name or window, a log without the columns the base's kind needs, and a log
+        too short, or with too little of every class, to measure anything.
     """
     if not (window_mi > 0 and min_class_mi >= 0):
         raise VpcroError("window_mi must be positive and min_class_mi not negative")

@@ -85,6 +85,12 @@ class DriveLog:
     rows: int
     dropouts: int
 
+    def __repr__(self) -> str:
+        minutes = float(self.time_s[-1] - self.time_s[0]) / 60.0 if self.time_s.size else 0.0
+        return (f"DriveLog({self.name!r}, {self.time_s.size} samples over {minutes:.1f} min, "
+                f"fuel={self.fuel_column!r}, battery={self.battery_column!r}, "
+                f"dropouts={self.dropouts}, gaps={self.gaps.size})")
+
     @property
     def gaps(self) -> np.ndarray:
         """Indices ``i`` of the time steps ``i -> i + 1`` longer than ``MAX_STEP_S``."""
@@ -106,7 +112,18 @@ class DriveLog:
 
 
 def maf_to_lph(maf_gps: np.ndarray) -> np.ndarray:
-    """Fuel rate in L/h of a gasoline engine at the stoichiometric ratio, from MAF in g/s."""
+    """The fuel rate of a gasoline engine at the stoichiometric air-fuel ratio.
+
+    Parameters
+    ----------
+    maf_gps
+        Mass air flow, g/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        Fuel rate, L/h (``maf / AFR_STOICH / GASOLINE_DENSITY_G_PER_L * 3600``).
+    """
     return np.asarray(maf_gps, dtype=float) / AFR_STOICH / GASOLINE_DENSITY_G_PER_L * 3600.0
 
 
@@ -126,6 +143,12 @@ def read_log(path: str | Path | None = None, *, text: str | None = None,
     Returns
     -------
     DriveLog
+
+    Raises
+    ------
+    VpcroError
+        For a log that cannot be read or is not valid (see the module docstring): one line
+        naming the log, the data row with its line in the file, and the column.
     """
     if (path is None) == (text is None):
         raise VpcroError("read_log needs a path or text, not both")
@@ -145,8 +168,19 @@ def read_log(path: str | Path | None = None, *, text: str | None = None,
 
 
 def column_list(columns: list[str] | tuple[str, ...]) -> str:
-    """Column names for a one-line message: a name with a line break or control character in it
-    (a quoted CSV header can have one) is shown escaped."""
+    """Column names for a one-line message.
+
+    Parameters
+    ----------
+    columns
+        The names, as read from a header.
+
+    Returns
+    -------
+    str
+        The non-empty names joined by commas, a name with a line break or control character in
+        it (a quoted CSV header can have one) shown escaped; ``"none"`` if there are none.
+    """
     return ", ".join(c if c.isprintable() else repr(c) for c in columns if c) or "none"
 
 

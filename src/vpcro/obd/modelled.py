@@ -6,7 +6,7 @@ with them.
 
 A traffic class is driven as micro-trips (idle, accelerate, cruise, decelerate to a stop) whose
 mean length, duration and idle time give the class's drive cycle its published average speed,
-stops per mile and idle share (``vpcro.calibration.CYCLES``); lengths vary from trip to trip.
+stops per mile and idle share (``vpcro.obd.calibration.CYCLES``); lengths vary from trip to trip.
 Fuel and battery power follow the speed trace in a plausible shape (idle burn, load rising with
 speed, acceleration; regenerative braking when slowing) and are scaled so that each block of a
 class uses exactly ``miles / factor``. Then the sensors: speed rounded to whole km/h as PID 0x0D
@@ -20,15 +20,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vpcro.core.traffic import METRES_PER_MILE
-from vpcro.obd.calibration import CYCLES
-from vpcro.obd.log import AFR_STOICH, GASOLINE_DENSITY_G_PER_L, LITRES_PER_GALLON
+from ..core.traffic import METRES_PER_MILE
+from .calibration import CYCLES
+from .log import AFR_STOICH, GASOLINE_DENSITY_G_PER_L, LITRES_PER_GALLON
 
 ACCEL = {0: 0.5, 1: 1.0, 2: 1.2}  # m/s2, per class: gentle on the highway, brisk in the city
 
 
 def micro_trips(code: int, miles: float, rng: np.random.Generator) -> np.ndarray:
-    """A 1 Hz speed trace (m/s) of about ``miles`` in traffic class ``code``."""
+    """A speed trace driven as the micro-trips of a traffic class.
+
+    Parameters
+    ----------
+    code
+        The traffic class code (``CLASSES`` order): 0 low, 1 average, 2 heavy.
+    miles
+        How far to drive; the trace ends with the first trip that reaches it.
+    rng
+        The random generator trip lengths are drawn from.
+
+    Returns
+    -------
+    numpy.ndarray
+        Speed in m/s at 1 Hz.
+    """
     c = CYCLES[code]
     mean_m = METRES_PER_MILE / c.stops_per_mi
     parts = []
@@ -51,16 +66,43 @@ def micro_trips(code: int, miles: float, rng: np.random.Generator) -> np.ndarray
 
 @dataclass
 class Block:
-    """A stretch of driving: traffic class code, miles, and which energy it uses."""
+    """A stretch of driving in one traffic class at a known conversion factor.
+
+    Attributes
+    ----------
+    code
+        The traffic class code (``CLASSES`` order).
+    miles
+        Its length.
+    mode
+        ``"fuel"`` (conventional, or charge sustaining) or ``"electric"`` (charge depleting).
+    factor
+        mi/gal for ``"fuel"``, mi/kWh for ``"electric"``: what the block uses exactly.
+    """
 
     code: int
     miles: float
-    mode: str  # "fuel" (charge sustaining / conventional) or "electric" (charge depleting)
-    factor: float  # mi/gal for "fuel", mi/kWh for "electric"
+    mode: str
+    factor: float
 
 
 def drive(blocks: list[Block], *, seed: int = 0, dt: float = 1.0) -> dict[str, np.ndarray]:
-    """True signals of a drive: time, speed, fuel rate (L/h) and battery power (kW)."""
+    """The true signals of a drive through ``blocks``, one after another.
+
+    Parameters
+    ----------
+    blocks
+        What to drive, in order.
+    seed
+        Seed of the trip lengths.
+    dt
+        Seconds per sample.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``time_s``, ``speed_ms``, ``fuel_lph`` and ``battery_kw`` (positive = discharge).
+    """
     rng = np.random.default_rng(seed)
     speeds, fuel, power = [], [], []
     for b in blocks:
@@ -89,7 +131,27 @@ def drive(blocks: list[Block], *, seed: int = 0, dt: float = 1.0) -> dict[str, n
 
 def sensors(true: dict[str, np.ndarray], *, columns: tuple[str, ...], seed: int = 1,
             noise: float = 0.015, dropouts: int = 5) -> tuple[str, int]:
-    """The CSV an OBD reader would write from ``true`` signals; returns (text, dropouts)."""
+    """The CSV an OBD reader would write from the true signals of a drive.
+
+    Parameters
+    ----------
+    true
+        Signals from :func:`drive`.
+    columns
+        The log's columns, in order: any of ``vpcro.obd.log.COLUMNS`` and ``rpm`` (a column
+        calibration ignores).
+    seed
+        Seed of the noise, jitter and dropouts.
+    noise
+        Relative standard deviation of fuel and battery readings.
+    dropouts
+        How many cells to leave empty.
+
+    Returns
+    -------
+    tuple of (str, int)
+        The CSV text and the number of dropouts in it.
+    """
     rng = np.random.default_rng(seed)
     n = true["time_s"].size
     jitter = rng.uniform(-0.05, 0.05, n)
@@ -119,5 +181,18 @@ def sensors(true: dict[str, np.ndarray], *, columns: tuple[str, ...], seed: int 
 
 def log_text(blocks: list[Block], columns: tuple[str, ...], *, seed: int = 0,
              dropouts: int = 5) -> tuple[str, int]:
-    """A synthetic log of ``blocks`` with these columns; returns (CSV text, dropouts)."""
+    """A synthetic log: :func:`drive` through :func:`sensors`.
+
+    Parameters
+    ----------
+    blocks, seed
+        As for :func:`drive`; the sensors are seeded with ``seed + 100``.
+    columns, dropouts
+        As for :func:`sensors`.
+
+    Returns
+    -------
+    tuple of (str, int)
+        As :func:`sensors`: the CSV text and its number of dropouts.
+    """
     return sensors(drive(blocks, seed=seed), columns=columns, seed=seed + 100, dropouts=dropouts)

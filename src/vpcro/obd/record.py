@@ -1,7 +1,7 @@
 """Recording a driving log live from an ELM327 OBD-II adapter, with python-OBD.
 
 The recorder polls vehicle speed (PID 0x0D), engine fuel rate (0x5E) and mass air flow (0x10)
-at a steady rate and writes the log of ``vpcro.obd_log`` as it goes: the header first, then one
+at a steady rate and writes the log of ``vpcro.obd.log`` as it goes: the header first, then one
 row per poll, flushed at once, so a lost connection keeps every row read so far. A PID the car
 does not support is skipped (and said so); recording fails only when speed, or every fuel PID,
 is unsupported. A PID that misses one poll leaves an empty cell, which calibration counts as a
@@ -36,7 +36,8 @@ SILENCE_S = 10.0
 
 @dataclass
 class Recording:
-    """What :func:`record` wrote."""
+    """What :func:`record` wrote: the log's path and columns, its rows and empty cells, the
+    columns skipped, and whether it stopped at ``duration`` or was interrupted."""
 
     path: Path
     columns: tuple[str, ...]
@@ -101,8 +102,25 @@ def _connect(obd: Any, port: str, baudrate: int | None, capture: _Capture) -> An
 
 
 def choose_pids(supported: Callable[[str], bool], port: str) -> tuple[list[tuple], list[str]]:
-    """The PIDs to poll and the columns skipped, given ``supported(command_name)``; raises when
-    speed, or every fuel PID, is unsupported."""
+    """Choose the PIDs to poll from those the car supports.
+
+    Parameters
+    ----------
+    supported
+        ``supported(command_name)``: whether the car answers the python-OBD command.
+    port
+        The adapter's port, for messages.
+
+    Returns
+    -------
+    tuple of (list, list of str)
+        The rows of ``PIDS`` to poll, and a description of each column skipped.
+
+    Raises
+    ------
+    VpcroError
+        When the car does not report speed, or reports neither fuel rate nor mass air flow.
+    """
     chosen = [p for p in PIDS if supported(p[1])]
     skipped = [p for p in PIDS if p not in chosen]
     if PIDS[0] not in chosen:
@@ -139,6 +157,13 @@ def record(port: str, output: str | Path, *, duration_s: float | None = None,
     Returns
     -------
     Recording
+
+    Raises
+    ------
+    VpcroError
+        When python-OBD is missing, the port or adapter does not answer, the car does not (or
+        lacks the PIDs a log needs), the log cannot be written, or the connection is lost or
+        silent during recording (the rows read so far are kept).
     """
     if not interval_s > 0:
         raise VpcroError(f"--interval must be a positive number of seconds, got {interval_s!r}")

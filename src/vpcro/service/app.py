@@ -19,6 +19,7 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .._version import __version__
+from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.search import TreeCache
 from ..core.vehicles import load_vehicles
 from ..formats.geojson import load_network
@@ -48,13 +49,31 @@ _ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 413, 415, 422)}
 
 @dataclass(frozen=True)
 class ServiceConfig:
-    """What a server is started with; nothing here can be changed by a request."""
+    """What a server is started with; nothing here can be changed by a request.
+
+    Parameters
+    ----------
+    network, vehicles_file
+        The network and vehicle files (None: the shipped ones).
+    api_key
+        The key every /v1 call must send (None: ``$VPCRO_API_KEY``, if set).
+    max_body_bytes
+        The largest request body accepted.
+    max_snap_m
+        A ``[lon, lat]`` farther than this from every node is refused.
+    cors_origins
+        The browser origins allowed to call the API.
+    tiles_url, tiles_attribution
+        An XYZ tile URL template for the map's background, and its attribution.
+    tree_cache
+        How many trees each worker keeps.
+    """
 
     network: str | None = None
     vehicles_file: str | None = None
     api_key: str | None = None
     max_body_bytes: int = 1 << 20
-    max_snap_m: float = 1000.0
+    max_snap_m: float = DEFAULT_MAX_SNAP_M
     cors_origins: tuple[str, ...] = ()
     #: An XYZ tile URL template for the map's background; none by default (the map draws the
     #: network itself, so it works offline).
@@ -63,18 +82,47 @@ class ServiceConfig:
     tree_cache: int = 4096
 
     def to_env(self) -> str:
+        """The configuration as text for ``$VPCRO_SERVE_CONFIG``.
+
+        Returns
+        -------
+        str
+            JSON.
+        """
         return json.dumps(asdict(self))
 
     @classmethod
     def from_env(cls) -> "ServiceConfig":
+        """The configuration a ``vpcro serve`` worker is started with.
+
+        Returns
+        -------
+        ServiceConfig
+            What ``$VPCRO_SERVE_CONFIG`` holds (the defaults where it is unset).
+        """
         raw = json.loads(os.environ.get(CONFIG_ENV, "{}"))
         raw["cors_origins"] = tuple(raw.get("cors_origins", ()))
         return cls(**raw)
 
 
 def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
-    """The routing service for ``config``: loads the network and vehicles once (raising
-    ``VpcroError`` for a bad file), then answers from memory."""
+    """The routing service: loads the network and vehicles once, then answers from memory.
+
+    Parameters
+    ----------
+    config
+        What to serve, and how.
+
+    Returns
+    -------
+    FastAPI
+        The app (its ``state.engine`` is the ``RoutingEngine``).
+
+    Raises
+    ------
+    VpcroError
+        For a network or vehicle file that cannot be loaded.
+    """
     api_key = config.api_key if config.api_key is not None else os.environ.get(API_KEY_ENV)
     engine = RoutingEngine(load_network(config.network), load_vehicles(config.vehicles_file),
                            max_snap_m=config.max_snap_m, cache=TreeCache(config.tree_cache))
@@ -93,7 +141,10 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
     # runs it without a thread hand-off (workers are processes, so cores are still used).
     @v1.post("/route", response_model=RouteResponse)
     async def route(req: RouteRequest) -> Response:
-        """The shortest-distance, shortest-time and least-cost routes for one vehicle."""
+        """The shortest-distance, shortest-time and least-cost routes for one vehicle.
+
+        A battery electric trip that no route makes on the usable charge is still answered
+        (200): each route has `feasible: false` and a `message` saying what it needs and has."""
         return _json(engine.route(req))
 
     @v1.post("/batch", response_model=BatchResponse,
@@ -155,7 +206,13 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
 
 
 def app_from_env() -> FastAPI:
-    """The app a ``vpcro serve`` worker runs, configured through ``$VPCRO_SERVE_CONFIG``."""
+    """The app a ``vpcro serve`` worker runs.
+
+    Returns
+    -------
+    FastAPI
+        ``create_app`` of the configuration in ``$VPCRO_SERVE_CONFIG``.
+    """
     return create_app(ServiceConfig.from_env())
 
 
@@ -202,7 +259,7 @@ def _error(status: int, code: str, detail: str, headers: dict[str, str] | None =
 def _add_error_handlers(app: FastAPI) -> None:
     @app.exception_handler(ServiceError)
     async def service_error(_: Request, exc: ServiceError) -> JSONResponse:
-        return _error(exc.status, exc.code, exc.detail)
+        return JSONResponse(exc.body, status_code=exc.status)
 
     @app.exception_handler(RequestValidationError)
     async def invalid(_: Request, exc: RequestValidationError) -> JSONResponse:

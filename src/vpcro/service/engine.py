@@ -9,110 +9,211 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
-from typing import Any, Hashable
+from typing import Any, Mapping
 
-from .._errors import NoRouteError, VpcroError
+from .._errors import VpcroError
+from ..core.batch import run_queries
+from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
-from ..core.routes import STRATEGY_NAMES, Route, compare
+from ..core.queries import Answer, Query, answer
+from ..core.routes import Route, resolve_vehicle
 from ..core.search import TreeCache
 from ..core.traffic import CLASSES
-from ..core.vehicles import BATTERY_ELECTRIC, Prices, Vehicle, VehicleLibrary
+from ..core.vehicles import Prices, VehicleLibrary
+from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
-from .schemas import BatchRequest, CalibrateRequest, Endpoint, RouteRequest, VehicleSpec
+from .schemas import BatchRequest, CalibrateRequest, RouteRequest, VehicleSpec
 
-#: Network metadata the map and every answer carry: where the data came from, under what licence.
-PROVENANCE_KEYS = ("name", "description", "source", "attribution", "licence", "traffic")
+#: The HTTP status of each error code; every code not listed is a 422 (the request is well
+#: formed, but cannot be answered as it stands).
+ERROR_STATUS: Mapping[str, int] = {
+    "invalid_request": 422, "unknown_node": 422, "too_far": 422, "no_route": 422,
+    "unknown_vehicle": 422, "invalid_vehicle": 422, "invalid_log": 422,
+}
 
 
 class ServiceError(Exception):
-    """A request the service cannot answer: an HTTP status, a short code and a one-line detail."""
+    """A request the service cannot answer: an HTTP status, a short code and a one-line detail.
+
+    Parameters
+    ----------
+    status
+        The HTTP status.
+    code
+        The machine-readable code (the body's ``error``).
+    detail
+        The one-line explanation.
+    """
 
     def __init__(self, status: int, code: str, detail: str):
         super().__init__(detail)
         self.status, self.code, self.detail = status, code, detail
 
+    @classmethod
+    def from_error(cls, exc: VpcroError, *, code: str | None = None) -> "ServiceError":
+        """The answer to a request that failed with ``exc``.
+
+        Parameters
+        ----------
+        exc
+            The error.
+        code
+            The code to answer with instead of ``exc.code``.
+
+        Returns
+        -------
+        ServiceError
+            With the status ``ERROR_STATUS`` gives the code.
+        """
+        code = code or exc.code
+        return cls(ERROR_STATUS.get(code, 422), code, str(exc))
+
+    @property
+    def body(self) -> dict[str, str]:
+        """The JSON error body: ``{"error": code, "detail": detail}``."""
+        return {"error": self.code, "detail": self.detail}
+
 
 @dataclass(eq=False)
 class RoutingEngine:
-    """Answers route, batch, vehicle and network requests on one loaded network."""
+    """Answers route, batch, vehicle and network requests on one loaded network.
+
+    Parameters
+    ----------
+    net
+        The network (read-only).
+    vehicles
+        The vehicle library a request can name.
+    max_snap_m
+        A ``[lon, lat]`` farther than this from every node is refused rather than snapped.
+    cache
+        The trees shared by every request.
+    """
 
     net: Network
     vehicles: VehicleLibrary
-    #: A ``[lon, lat]`` farther than this from every node is refused rather than snapped.
-    max_snap_m: float = 1000.0
+    max_snap_m: float = DEFAULT_MAX_SNAP_M
     cache: TreeCache = field(default_factory=lambda: TreeCache(4096))
 
     @property
     def name(self) -> str:
         """The network's name from its metadata, else its file's."""
-        return str(self.net.metadata.get("name") or self.label)
-
-    @property
-    def label(self) -> str:
-        """The network's file name, to name it in a one-line message."""
-        return Path(self.net.source).name if self.net.source else "the network"
+        return str(self.net.metadata.get("name") or self.net.label)
 
     def route(self, req: RouteRequest) -> dict[str, Any]:
-        """The routes of ``req.objectives`` for one query, as ``schemas.RouteResponse`` fields."""
-        origin = self._end("origin", req.origin)
-        destination = self._end("destination", req.destination)
-        vehicle = self._vehicle(req.vehicle)
-        prices = Prices(**req.prices.model_dump()) if req.prices else Prices()
+        """Answer one route request.
+
+        Parameters
+        ----------
+        req
+            The request.
+
+        Returns
+        -------
+        dict
+            ``schemas.RouteResponse``'s fields: every route asked for, feasible or not.
+
+        Raises
+        ------
+        ServiceError
+            When the query cannot be answered.
+        """
         try:
-            comparison = compare(self.net, origin["node"], destination["node"], vehicle, req.soc,
-                                 objectives=dict.fromkeys(req.objectives), prices=prices,
-                                 tree_fn=self.cache)
-        except NoRouteError as exc:
-            raise ServiceError(422, "no_route", str(exc)) from None
+            found = answer(self.net, _query(req), vehicles=self.vehicles,
+                           max_snap_m=self.max_snap_m, tree_fn=self.cache)
         except VpcroError as exc:
-            raise ServiceError(422, "invalid_request", str(exc)) from None
-        if vehicle.kind == BATTERY_ELECTRIC:
-            self._check_reachable(comparison.routes, origin["node"], destination["node"],
-                                  vehicle, req.soc, prices)
+            raise ServiceError.from_error(exc) from None
+        return self._route_doc(found)
+
+    def batch(self, req: BatchRequest) -> dict[str, Any]:
+        """Answer every item of a batch in order; an item that fails gets its error.
+
+        Parameters
+        ----------
+        req
+            The request.
+
+        Returns
+        -------
+        dict
+            ``schemas.BatchResponse``'s fields.
+        """
+        results = []
+        for outcome in run_queries(self.net, map(_query, req.items), vehicles=self.vehicles,
+                                   max_snap_m=self.max_snap_m, tree_fn=self.cache):
+            if outcome.ok:
+                results.append({"ok": True, "result": self._route_doc(outcome.answer)})
+            else:
+                error = ServiceError.from_error(outcome.error)
+                results.append({"ok": False, "status": error.status, "error": error.body})
+        return {"results": results}
+
+    def _route_doc(self, found: Answer) -> dict[str, Any]:
+        prices = found.query.prices
         return {
-            "origin": origin, "destination": destination, "vehicle": vehicle.to_dict(),
-            "soc": req.soc,
-            "prices": {"electricity_usd_per_kwh": prices.electricity_usd_per_kwh,
-                       "gasoline_usd_per_gal": prices.gasoline_usd_per_gal},
-            "routes": {k: _feature(r) for k, r in comparison.routes.items()},
-            "savings": comparison.savings(),
+            "origin": found.origin.to_dict(), "destination": found.destination.to_dict(),
+            "vehicle": found.vehicle.to_dict(), "soc": found.query.soc,
+            "prices": prices.to_dict(),
+            "routes": {k: _feature(r) for k, r in found.comparison.routes.items()},
+            "savings": found.comparison.savings(),
             "attribution": self.net.metadata.get("attribution"),
         }
 
-    def batch(self, req: BatchRequest) -> dict[str, Any]:
-        """Every item routed in order; an item that fails gets its error, the others go on."""
-        results = []
-        for item in req.items:
-            try:
-                results.append({"ok": True, "result": self.route(item)})
-            except ServiceError as exc:
-                results.append({"ok": False, "status": exc.status,
-                                "error": {"error": exc.code, "detail": exc.detail}})
-        return {"results": results}
-
     def calibrate(self, req: CalibrateRequest) -> dict[str, Any]:
-        """A vehicle's own conversion factors from a driving log (``schemas.CalibrateResponse``)."""
-        base = self._vehicle(req.base)
+        """A vehicle's own conversion factors from a driving log.
+
+        Parameters
+        ----------
+        req
+            The request.
+
+        Returns
+        -------
+        dict
+            ``schemas.CalibrateResponse``'s fields.
+
+        Raises
+        ------
+        ServiceError
+            For an unknown or invalid base vehicle, or a log that cannot be calibrated on
+            (``invalid_log``).
+        """
+        try:
+            base = resolve_vehicle(_vehicle(req.base), self.vehicles)
+        except VpcroError as exc:
+            raise ServiceError.from_error(exc) from None
         try:
             result = calibrate(read_log(text=req.log, name="log"), base, name=req.name)
         except VpcroError as exc:
-            raise ServiceError(422, "invalid_log", str(exc)) from None
+            raise ServiceError.from_error(exc, code="invalid_log") from None
         return {"vehicle": result.vehicle.to_dict(), "calibration": result.to_dict(),
                 "toml": result.to_toml()}
 
     def vehicle_list(self) -> list[dict[str, Any]]:
+        """The vehicle library, each vehicle as ``Vehicle.to_dict``.
+
+        Returns
+        -------
+        list of dict
+        """
         return [v.to_dict() for v in self.vehicles.values()]
 
     def health(self) -> dict[str, Any]:
+        """Liveness, and the network's size.
+
+        Returns
+        -------
+        dict
+            ``schemas.Health``'s fields.
+        """
         return {"status": "ok", "network": self.name, "nodes": self.net.n_nodes,
                 "segments": self.net.n_segments}
 
     @cached_property
     def network_geojson(self) -> bytes:
-        """The network for the map: one LineString per directed segment with its traffic class,
-        and the network's provenance, serialised once."""
+        """The network for the map, serialised once: one LineString per directed segment with its
+        traffic class, and the network's provenance."""
         net = self.net
         features = []
         ids = net.node_ids
@@ -127,55 +228,25 @@ class RoutingEngine:
             features.append({"type": "Feature", "properties": props,
                              "geometry": {"type": "LineString",
                                           "coordinates": net.segment_geometry(s)}})
-        meta = {k: net.metadata[k] for k in PROVENANCE_KEYS if k in net.metadata}
+        meta = provenance(net.metadata)
         meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"])
         doc = {"type": "FeatureCollection", "metadata": meta, "features": features}
         return json.dumps(doc, ensure_ascii=False, allow_nan=False,
                           separators=(",", ":")).encode()
 
-    def _end(self, name: str, value: Endpoint) -> dict[str, Any]:
-        net = self.net
-        if isinstance(value, (tuple, list)):
-            lon, lat = float(value[0]), float(value[1])
-            idx, metres = net.nearest_node(lon, lat)
-            if metres > self.max_snap_m:
-                raise ServiceError(422, "too_far",
-                                   f"{name}: [{lon:g}, {lat:g}] is {metres:.0f} m from the "
-                                   f"nearest node of {self.label} (at most {self.max_snap_m:g} m)")
-        else:
-            try:
-                idx = net.node_index(value)
-            except VpcroError:
-                raise ServiceError(422, "unknown_node",
-                                   f"{name}: unknown node {value!r} in {self.label} (give a node "
-                                   f"id, or [lon, lat])") from None
-            metres = None
-        return {"node": net.node_ids[idx], "lon": float(net.lon[idx]),
-                "lat": float(net.lat[idx]), "snapped_m": metres}
 
-    def _vehicle(self, given: str | VehicleSpec) -> Vehicle:
-        try:
-            if isinstance(given, str):
-                return self.vehicles[given]
-            raw = given.model_dump(exclude_none=True, exclude={"name"})
-            return self.vehicles.merged({given.name: raw}, where="vehicle")[given.name]
-        except VpcroError as exc:
-            code = "unknown_vehicle" if str(exc).startswith("unknown vehicle") else "invalid_vehicle"
-            detail = str(exc) if str(exc).startswith("vehicle") else f"vehicle: {exc}"
-            raise ServiceError(422, code, detail) from None
+def _vehicle(given: str | VehicleSpec) -> str | dict[str, Any]:
+    """A request's vehicle as the core takes it: a library name, or the vehicle's fields."""
+    return given if isinstance(given, str) else given.model_dump(exclude_none=True)
 
-    def _check_reachable(self, routes: dict[str, Route], origin: Hashable, destination: Hashable,
-                         vehicle: Vehicle, soc: float, prices: Prices) -> None:
-        # The least-cost route of a battery electric vehicle is its least-energy route: when even
-        # that one needs more than the battery holds, no route reaches the destination.
-        least = routes.get("cost") or compare(
-            self.net, origin, destination, vehicle, soc, objectives=("cost",), prices=prices,
-            tree_fn=self.cache).routes["cost"]
-        if not least.feasible:
-            raise ServiceError(422, "infeasible", str(least.message))
+
+def _query(req: RouteRequest) -> Query:
+    prices = Prices(**req.prices.model_dump()) if req.prices else Prices()
+    return Query(origin=req.origin, destination=req.destination, vehicle=_vehicle(req.vehicle),
+                 soc=req.soc, objectives=tuple(req.objectives), prices=prices)
 
 
 def _feature(r: Route) -> dict[str, Any]:
     feature = r.to_feature()
-    feature["properties"]["strategy"] = STRATEGY_NAMES[r.objective]
+    feature["properties"]["strategy"] = STRATEGY_LABELS[r.objective]
     return feature

@@ -18,12 +18,30 @@ api_key_header = APIKeyHeader(name=API_KEY_HEADER, auto_error=False,
 
 class ApiKeyCheck:
     """A dependency that refuses a /v1 request without the configured key (none configured: all
-    pass). The comparison takes the same time wherever the given key first differs."""
+    pass). The comparison takes the same time wherever the given key first differs.
+
+    Parameters
+    ----------
+    key
+        The key to ask for, or None.
+    """
 
     def __init__(self, key: str | None):
         self._key = key.encode() if key else None
 
     async def __call__(self, request: Request) -> None:  # async: no thread hand-off per call
+        """Check one request's key.
+
+        Parameters
+        ----------
+        request
+            The request (its ``X-API-Key`` or ``Authorization: Bearer`` header).
+
+        Raises
+        ------
+        HTTPException
+            401, when the key is missing or wrong.
+        """
         if self._key is None:
             return
         given = request.headers.get(API_KEY_HEADER, "")
@@ -40,7 +58,18 @@ DRAIN_BYTES = 64 << 20
 
 
 async def require_json(request: Request) -> None:
-    """Refuse a POST whose body is not declared JSON (415), rather than failing to read it."""
+    """Refuse a POST whose body is not declared JSON, rather than failing to read it.
+
+    Parameters
+    ----------
+    request
+        The request.
+
+    Raises
+    ------
+    HTTPException
+        415, for a POST without a JSON Content-Type.
+    """
     if request.method != "POST":
         return
     mime = request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
@@ -51,12 +80,27 @@ async def require_json(request: Request) -> None:
 
 class BodyLimit:
     """ASGI middleware: a request body over ``max_bytes`` is answered 413 before any route reads
-    it, whether its size is announced (Content-Length) or not (chunked)."""
+    it, whether its size is announced (Content-Length) or not (chunked).
+
+    Parameters
+    ----------
+    app
+        The ASGI app it stands in front of.
+    max_bytes
+        The largest body passed on.
+    """
 
     def __init__(self, app, max_bytes: int):
         self.app, self.max_bytes = app, max_bytes
 
     async def __call__(self, scope, receive, send):
+        """Pass an HTTP request on with its body read, unless the body is too large.
+
+        Parameters
+        ----------
+        scope, receive, send
+            The ASGI call.
+        """
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         headers = dict(scope.get("headers") or ())

@@ -1,7 +1,8 @@
 """The routing service's request and response bodies (pydantic models, so OpenAPI describes them).
 
 Requests are strict about what they accept (unknown fields, non-finite numbers, a state of
-charge outside [0, 1] are all 422s); responses carry the routing core's figures unchanged.
+charge outside [0, 1] are all 422s); responses carry the routing core's figures unchanged. The
+choices and defaults are the core's (``core.vocabulary``, ``core.vehicles``), never spelt here.
 """
 
 from __future__ import annotations
@@ -10,14 +11,18 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
 
-from ..core.costs import OBJECTIVES
+from ..core.routes import INLINE_VEHICLE_NAME
+from ..core.vehicles import DEFAULT_SOC, KINDS, Prices
+from ..core.vocabulary import OBJECTIVES
 
 #: The largest number of routes one ``POST /v1/batch`` may ask for.
 MAX_BATCH_ITEMS = 100
 #: The longest log ``POST /v1/calibrate`` takes, in characters (the body limit applies too).
 MAX_LOG_CHARS = 16 << 20
 
-Objective = Literal["distance", "time", "cost"]
+# Literal over a tuple is Literal over its items.
+Objective = Literal[OBJECTIVES]  # type: ignore[valid-type]
+Kind = Literal[KINDS]  # type: ignore[valid-type]
 # Numbers are strict: a JSON string or boolean is refused, not read as a number.
 Position = Annotated[
     tuple[Annotated[float, Field(strict=True, ge=-180, le=180)],
@@ -46,9 +51,9 @@ class VehicleSpec(_Strict):
     """A vehicle given in full (e.g. with measured conversion factors), in the vehicle file's
     schema; with ``base`` it takes every field it leaves out from that library vehicle."""
 
-    name: Annotated[str, Field(min_length=1, max_length=100)] = "custom"
+    name: Annotated[str, Field(min_length=1, max_length=100)] = INLINE_VEHICLE_NAME
     base: Annotated[str, Field(min_length=1, max_length=100)] | None = None
-    kind: Literal["conventional", "hybrid", "plug-in hybrid", "battery electric"] | None = None
+    kind: Kind | None = None
     description: Annotated[str, Field(max_length=500)] | None = None
     battery_kwh: Positive | None = None
     target_soc: Annotated[float, Field(strict=True, ge=0, le=1)] | None = None
@@ -62,8 +67,10 @@ class VehicleSpec(_Strict):
 
 
 class PricesIn(_Strict):
-    electricity_usd_per_kwh: Positive = 0.114
-    gasoline_usd_per_gal: Positive = 2.75
+    """Energy prices: electricity in $/kWh, gasoline in $/US gallon (Table 4's by default)."""
+
+    electricity_usd_per_kwh: Positive = Prices().electricity_usd_per_kwh
+    gasoline_usd_per_gal: Positive = Prices().gasoline_usd_per_gal
 
 
 class RouteRequest(_Strict):
@@ -74,9 +81,10 @@ class RouteRequest(_Strict):
     vehicle: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec] = Field(
         description="a library vehicle's name (GET /v1/vehicles), or a full definition")
     soc: Annotated[float, Field(strict=True, ge=0, le=1,
-                                 description="state of charge at the start")] = 0.9
+                                 description="state of charge at the start")] = DEFAULT_SOC
     prices: PricesIn | None = None
-    objectives: Annotated[list[Objective], Field(min_length=1, max_length=3)] = list(OBJECTIVES)
+    objectives: Annotated[list[Objective], Field(min_length=1, max_length=len(OBJECTIVES))] = (
+        list(OBJECTIVES))
 
 
 class CalibrateRequest(_Strict):
@@ -100,6 +108,8 @@ class CalibrateResponse(BaseModel):
 
 
 class BatchRequest(_Strict):
+    """Route queries, answered in order."""
+
     items: Annotated[list[RouteRequest], Field(min_length=1, max_length=MAX_BATCH_ITEMS)]
 
 
@@ -114,6 +124,8 @@ class Snap(BaseModel):
 
 
 class LineString(BaseModel):
+    """A route's geometry."""
+
     type: Literal["LineString"]
     coordinates: list[list[float]]
 
@@ -133,9 +145,11 @@ class RouteProperties(BaseModel):
     cost_usd: float
     electricity_kwh: float
     gasoline_gal: float
-    feasible: bool
+    feasible: bool = Field(description="false for a battery electric route that needs more than "
+                                       "the usable energy: it is still given, with a message")
     usable_kwh: float
-    message: str | None
+    message: str | None = Field(description="why the route cannot be driven as planned; null "
+                                            "when it can")
     switch_to_gasoline_mi: float | None = Field(
         description="where a plug-in hybrid's battery reaches its target SOC, in miles from the "
                     "origin; null when it does not")
@@ -144,12 +158,16 @@ class RouteProperties(BaseModel):
 
 
 class RouteFeature(BaseModel):
+    """A strategy's route as a GeoJSON Feature."""
+
     type: Literal["Feature"]
     properties: RouteProperties
     geometry: LineString
 
 
 class Saving(BaseModel):
+    """The least-cost route's saving against another strategy's route."""
+
     saving_usd: float
     saving_pct: float
 
@@ -184,14 +202,20 @@ class BatchItem(BaseModel):
 
 
 class BatchResponse(BaseModel):
+    """One answer per batch item, in order."""
+
     results: list[BatchItem]
 
 
 class VehiclesResponse(BaseModel):
+    """The vehicle library."""
+
     vehicles: list[dict[str, Any]]
 
 
 class Health(BaseModel):
+    """Liveness, and the network's size."""
+
     status: Literal["ok"]
     network: str
     nodes: int

@@ -24,6 +24,18 @@ def run_workers(workers: int, options: dict) -> None:
     a socket each, the kernel spreads connections over the workers. Each worker loads its own
     app. A worker that dies is replaced, unless it died young (then all stop); SIGINT and
     SIGTERM stop them all gracefully.
+
+    Parameters
+    ----------
+    workers
+        How many processes.
+    options
+        ``uvicorn.Config`` options, with ``host`` and ``port``.
+
+    Raises
+    ------
+    VpcroError
+        When a worker dies as it starts (then all are stopped).
     """
     context = multiprocessing.get_context("spawn")
     started: dict[object, float] = {}
@@ -79,7 +91,18 @@ def _worker(options: dict) -> None:
 
 
 def check_port(host: str, port: int) -> None:
-    """Fail in one line, before any worker starts, when the address cannot be listened on."""
+    """Fail in one line, before any worker starts, when the address cannot be listened on.
+
+    Parameters
+    ----------
+    host, port
+        The address.
+
+    Raises
+    ------
+    VpcroError
+        When it cannot be bound.
+    """
     _bound_socket(host, port).close()
 
 

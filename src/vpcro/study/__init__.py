@@ -1,8 +1,11 @@
 """The VPCRO study: every pair of a network, every vehicle and strategy, and its report."""
 
+from .cases import Case, make_cases
 from .output import write_study
-from .results import Case, Sample, StudyResult
-from .run import make_cases, pick_origins, run_study
+from .results import BatteryReach, Sample, StudyResult
+from .run import pick_origins, run_study
+from .samples import make_sample
+from .summary import Summary
 
-__all__ = ["Case", "Sample", "StudyResult", "make_cases", "pick_origins", "run_study",
-           "write_study"]
+__all__ = ["BatteryReach", "Case", "Sample", "StudyResult", "Summary", "make_cases",
+           "make_sample", "pick_origins", "run_study", "write_study"]

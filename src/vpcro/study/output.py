@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .._errors import VpcroError
-from .._io import give_normal_mode
+from .._io import write_folder
 from . import report
 from .results import StudyResult
 
@@ -41,46 +37,58 @@ def _write_pairs(pairs: dict[str, np.ndarray], folder: Path) -> Path:
 
 def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
                 fail_after: str | None = None) -> dict[str, Path]:
-    """Write ``pairs.parquet`` (or ``.csv``), ``summary.json``, the figures and
-    ``report.html``/``report.md`` into ``out``, all or nothing: everything is written into a
-    temporary folder beside ``out`` and renamed at the end, so an interrupted study leaves no
-    partial outputs (an older ``out`` is replaced only once the new one is complete)."""
-    out = Path(out)
-    parent = out.parent if str(out.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-        give_normal_mode(tmp, folder=True)
-    except OSError as exc:
-        raise VpcroError(f"{out}: cannot write the study: {exc.strerror or exc}") from None
-    try:
-        written = {"pairs": _write_pairs(result.pairs, tmp)}
-        summary_path = tmp / "summary.json"
-        summary_path.write_text(json.dumps(result.summary, indent=2, ensure_ascii=False,
-                                           allow_nan=False) + "\n", encoding="utf-8")
+    """Write a study's folder, all or nothing.
+
+    ``pairs.parquet`` (``pairs.csv`` without pyarrow), ``summary.json``, the figures and
+    ``report.html``/``report.md`` are written into a temporary folder beside ``out`` that then
+    takes its place in one step (``_io.write_folder``): at every instant ``out`` is the old study
+    or the new one. Only a folder vpcro wrote is replaced; any other non-empty folder, the
+    current folder, its parents and the home folder are refused.
+
+    Parameters
+    ----------
+    result : StudyResult
+        What ``run_study`` returned.
+    out : str or Path
+        The folder; replaced whole if vpcro wrote it.
+    figures : bool
+        Whether to draw the figures and write the report.
+    fail_after : str, optional
+        ``"summary"`` raises once ``summary.json`` is written (to test the clean-up).
+
+    Returns
+    -------
+    dict of str to Path
+        What was written, by kind (``"pairs"``, ``"summary"``, each figure's name,
+        ``"report_md"``, ``"report_html"``).
+
+    Raises
+    ------
+    VpcroError
+        When the folder is refused or cannot be written; ``out`` is then as it was.
+    """
+    written: dict[str, Path] = {}
+
+    def fill(folder: Path) -> None:
+        written["pairs"] = _write_pairs(result.pairs, folder)
+        summary_path = folder / "summary.json"
+        summary_path.write_text(json.dumps(result.summary.to_dict(), indent=2,
+                                           ensure_ascii=False, allow_nan=False) + "\n",
+                                encoding="utf-8")
         written["summary"] = summary_path
         if fail_after == "summary":
             raise RuntimeError("injected failure after summary.json")
         if figures:
-            figs = report.write_figures(result, tmp)
-            (tmp / "report.md").write_text(report.render_markdown(result, figs), encoding="utf-8")
-            (tmp / "report.html").write_text(report.render_html(result, figs), encoding="utf-8")
+            figs = report.write_figures(result, folder)
+            (folder / "report.md").write_text(report.render_markdown(result, figs),
+                                              encoding="utf-8")
+            (folder / "report.html").write_text(report.render_html(result, figs),
+                                                encoding="utf-8")
             written.update(figs)
-            written["report_md"], written["report_html"] = tmp / "report.md", tmp / "report.html"
-        old = None
-        try:
-            if out.exists():
-                old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-                os.replace(out, old / out.name)
-            os.replace(tmp, out)
-        except BaseException:
-            if old is not None and not out.exists() and (old / out.name).exists():
-                os.replace(old / out.name, out)  # the older study goes back in place
-            raise
-        finally:
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return {k: out / p.relative_to(tmp) for k, p in written.items()}
+            written["report_md"] = folder / "report.md"
+            written["report_html"] = folder / "report.html"
+
+    source = result.net.source
+    write_folder(out, fill, kind="study",
+                         inputs=[source] if source and Path(source).exists() else [])
+    return {k: Path(out) / p.name for k, p in written.items()}

@@ -1,0 +1,539 @@
+"""The report's figures: the counterparts of the paper's Section 4 figures, as PNG files.
+
+Figures are drawn with matplotlib's object-oriented API on the Agg canvas (no pyplot, no global
+backend switch) under matplotlib's default style, and saved without a ``Software`` tag, so the same
+result gives byte-identical PNG files with the same matplotlib and fonts.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ...core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
+from ...core.vocabulary import STRATEGY_LABELS
+from ..cases import BASELINES, STRATEGIES, Case, case_rows, reference_cases
+from ..results import Sample, StudyResult
+from .numbers import fixed, minutes, number
+from .prose import traffic_word
+
+if TYPE_CHECKING:
+    from ...core.routes import Route
+
+__all__ = ["FIGURES", "MAP_SAMPLES", "write_figures"]
+
+DPI = 120
+
+#: Figure names (file stem) in report order.
+FIGURES: tuple[str, ...] = ("changed_routes", "savings_vs_distance", "savings_vs_time",
+                            "traffic_composition", "travel_time", "map_cv_hev", "map_phev_soc")
+
+#: The sample each map figure draws (``StudyResult.samples`` key).
+MAP_SAMPLES = {"map_cv_hev": "cv_hev", "map_phev_soc": "phev_soc"}
+
+STRATEGY_COLOURS = {"distance": "#1f5fbf", "time": "#8e44ad", "cost": "#222222"}
+TRAFFIC_COLOURS = {"low": "#2e9e44", "average": "#f0a202", "heavy": "#d62728"}
+#: Route colours on the maps after the strategy ones: none of them is a traffic colour.
+ROUTE_COLOURS = ("#222222", "#d81b9a", "#00a0b0", "#7f5a2b", "#555555")
+PAPER_COLOUR = "#888888"
+_LABEL_BOX = {"facecolor": "white", "edgecolor": "none", "alpha": 0.75, "pad": 0.6}
+
+
+def _node_index(net, node_id: Any) -> int:
+    """``net.node_index``, also for a numpy scalar id (as read back from a pairs column)."""
+    if isinstance(node_id, np.generic):
+        node_id = node_id.item()
+    return net.node_index(node_id)
+
+
+def _changed_savings(result: StudyResult, other: str) -> list[np.ndarray]:
+    """Per case, the savings (%) over ``other``'s route on the pairs whose route changed."""
+    changed = result.pairs[f"changed_vs_{other}"]
+    saving = result.pairs[f"saving_vs_{other}_pct"]
+    out = []
+    for rows, _ in case_rows(result.pairs, result.cases):
+        values = saving[rows][changed[rows].astype(bool)].astype(float)
+        out.append(values[np.isfinite(values)])
+    return out
+
+
+def _style():
+    """matplotlib's default style (whatever the user's rc says) plus deterministic output."""
+    import matplotlib
+    import matplotlib.style
+
+    class _Ctx:
+        def __enter__(self):
+            self._style = matplotlib.style.context("default")
+            self._style.__enter__()
+            self._rc = matplotlib.rc_context({"svg.hashsalt": "vpcro", "font.size": 9.0,
+                                              "axes.titlesize": 10.5, "axes.labelsize": 9.0,
+                                              "legend.fontsize": 8.0, "figure.dpi": DPI,
+                                              "savefig.dpi": DPI, "axes.axisbelow": True})
+            self._rc.__enter__()
+            return self
+
+        def __exit__(self, *exc):
+            self._rc.__exit__(*exc)
+            self._style.__exit__(*exc)
+            return False
+
+    return _Ctx()
+
+
+def _new_figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, format="png", dpi=DPI, metadata={"Software": None}, facecolor="white")
+    return path
+
+
+def write_figures(result: StudyResult, folder: str | Path) -> dict[str, Path]:
+    """Draw the report's figures into ``folder`` as PNG files.
+
+    Parameters
+    ----------
+    result : StudyResult
+        The study.
+    folder : str or Path
+        Created if needed.
+
+    Returns
+    -------
+    dict of str to Path
+        Figure name (``FIGURES``) -> its file, in report order. A map whose sample is missing
+        from ``result.samples`` is not drawn (the report says so).
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out: dict[str, Path] = {}
+    with _style():
+        out["changed_routes"] = _save(_fig_changed_routes(result), folder / "changed_routes.png")
+        for other in BASELINES:
+            name = f"savings_vs_{other}"
+            out[name] = _save(_fig_savings(result, other), folder / f"{name}.png")
+        out["traffic_composition"] = _save(_fig_traffic_composition(result),
+                                           folder / "traffic_composition.png")
+        out["travel_time"] = _save(_fig_travel_time(result), folder / "travel_time.png")
+        for name, key in MAP_SAMPLES.items():
+            sample = result.samples.get(key)
+            if sample is not None and sample.routes:
+                out[name] = _save(_fig_map(result, sample), folder / f"{name}.png")
+    return out
+
+
+def _case_axis(ax, result: StudyResult, x: np.ndarray, extra: Sequence[str] | None = None) -> None:
+    labels = [c.label.replace(" @ ", "\n@ ") for c in result.cases]
+    if extra is not None:
+        labels = [f"{a}\n{b}" for a, b in zip(labels, extra)]
+    ax.set_xticks(x, labels)
+    ax.set_xlim(-0.6, len(result.cases) - 0.4)
+
+
+def _fig_changed_routes(result: StudyResult):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    cases = result.cases
+    n = len(cases)
+    x = np.arange(n)
+    paper = result.summary.paper
+    refs = set(reference_cases(cases).values())
+    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 7.4)
+    axes = fig.subplots(2, 1, sharex=False)
+    for ax, other in zip(axes, BASELINES):
+        m = [result.summary.for_case(c).vs(other) for c in cases]
+        changed = np.array([number(v.changed_pct) for v in m])
+        avg = np.array([number(v.avg_saving_pct) for v in m])
+        mx = np.array([number(v.max_saving_pct) for v in m])
+        colour = STRATEGY_COLOURS[other]
+        bars = ax.bar(x, np.nan_to_num(changed), width=0.6, color=colour, alpha=0.85,
+                      zorder=2)
+        for b, v in zip(bars, changed):
+            if math.isfinite(v):  # inside the bar's top, or above a short bar
+                inside = v >= 12
+                ax.annotate(f"{v:.0f}%", (b.get_x() + 0.03, v), xytext=(0, -2 if inside else 2),
+                            textcoords="offset points", ha="left",
+                            va="top" if inside else "bottom", fontsize=7.5,
+                            color="white" if inside else colour, fontweight="bold")
+        ax.plot(x, avg, ls="none", marker="D", ms=6.5, mfc="white", mec="black", mew=1.3,
+                zorder=4)
+        ax.plot(x, mx, ls="none", marker="^", ms=8, mfc="black", mec="black", zorder=4)
+        for xi, a, b in zip(x, avg, mx):
+            for v in (a, b):
+                if math.isfinite(v):
+                    ax.annotate(f"{v:.1f}", (xi, v), xytext=(7, -3), textcoords="offset points",
+                                fontsize=7, bbox=_LABEL_BOX)
+        # The paper's changed share, beside the cases it speaks of (each vehicle's top SOC).
+        px, py = [], []
+        for i, c in enumerate(cases):
+            if i not in refs:
+                continue
+            v = number(paper.changed_pct(other, c.vehicle))
+            if math.isfinite(v):
+                px.append(i)
+                py.append(v)
+        ax.plot(px, py, ls="none", marker="_", ms=26, mew=2.2, color=PAPER_COLOUR, zorder=3)
+        ax.set_ylim(0, 105)
+        ax.set_ylabel("percent")
+        ax.set_title(f"Least cost against the {STRATEGY_LABELS[other]} route", loc="left")
+        ax.grid(axis="y", color="#dddddd", lw=0.6)
+        _case_axis(ax, result, x)
+    handles = [Patch(color=STRATEGY_COLOURS["distance"], alpha=0.85,
+                     label="pairs changed vs shortest distance (% of pairs)"),
+               Patch(color=STRATEGY_COLOURS["time"], alpha=0.85,
+                     label="pairs changed vs shortest time (% of pairs)"),
+               Line2D([], [], ls="none", marker="D", mfc="white", mec="black", mew=1.3,
+                      label="average saving on changed pairs (% of cost)"),
+               Line2D([], [], ls="none", marker="^", mfc="black", mec="black", ms=8,
+                      label="maximum saving (% of cost)"),
+               Line2D([], [], ls="none", marker="_", ms=16, mew=2.2, color=PAPER_COLOUR,
+                      label="paper: pairs changed (%)")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle("Pairs whose least-cost route is strictly cheaper, and the savings",
+                 fontweight="bold")
+    return fig
+
+
+def _fig_savings(result: StudyResult, other: str):
+    cases = result.cases
+    n = len(cases)
+    data = _changed_savings(result, other)
+    counts = [count for _, count in case_rows(result.pairs, cases)]
+    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 4.8)
+    ax = fig.subplots()
+    colour = STRATEGY_COLOURS[other]
+    x = np.arange(n)
+    present = [i for i in range(n) if len(data[i])]
+    if present:
+        bp = ax.boxplot([data[i] for i in present], positions=[x[i] for i in present],
+                        widths=0.55, patch_artist=True, showmeans=True,
+                        medianprops={"color": "black", "lw": 1.4},
+                        meanprops={"marker": "D", "mfc": "white", "mec": "black", "ms": 5},
+                        flierprops={"marker": "o", "ms": 2.5, "mfc": colour, "mec": "none",
+                                    "alpha": 0.45},
+                        whiskerprops={"color": colour}, capprops={"color": colour})
+        for box in bp["boxes"]:
+            box.set_facecolor(colour)
+            box.set_alpha(0.45)
+            box.set_edgecolor(colour)
+    for i in range(n):
+        if not len(data[i]):
+            ax.text(x[i], 0.5, "no changed\npairs", ha="center", va="bottom", fontsize=7.5,
+                    color="#555555")
+    top = max((float(np.max(d)) for d in data if len(d)), default=1.0)
+    ax.set_ylim(0, max(1.0, top) * 1.08)
+    extra = []
+    for i in range(n):
+        total = counts[i]
+        share = f" ({100.0 * len(data[i]) / total:.0f}%)" if total else ""
+        extra.append(f"n = {len(data[i])}{share}")
+    _case_axis(ax, result, x, extra)
+    ax.set_ylabel("cost saving of the least-cost route (%)")
+    ax.grid(axis="y", color="#dddddd", lw=0.6)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig.legend(handles=[Patch(facecolor=colour, alpha=0.45, edgecolor=colour,
+                             label="middle half of the savings (box), median (line)"),
+                       Line2D([], [], ls="none", marker="D", mfc="white", mec="black", ms=5,
+                              label="mean saving"),
+                       Line2D([], [], ls="none", marker="o", ms=3, mfc=colour, mec="none",
+                              alpha=0.6, label="beyond 1.5 x box height")],
+              loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(f"Savings of the least-cost route over the {STRATEGY_LABELS[other]} route",
+                 fontweight="bold")
+    ax.set_title("on the pairs where it is strictly cheaper; n = pairs changed (share of pairs)",
+                 loc="left", fontsize=9)
+    return fig
+
+
+def _fig_traffic_composition(result: StudyResult):
+    from matplotlib.patches import Patch
+
+    cases = result.cases
+    rows: list[tuple[Case, str]] = [(c, s) for c in cases for s in STRATEGIES]
+    gap = 0.6
+    ypos = []
+    y = 0.0
+    for i, _ in enumerate(cases):
+        for _ in STRATEGIES:
+            ypos.append(y)
+            y += 1.0
+        y += gap
+    ypos_a = -np.array(ypos)
+    fig = _new_figure(11.5, max(4.0, 0.24 * len(rows) + 1.9))
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, by in zip(axes, ("distance", "time")):  # the shares' dimensions, not strategies
+        for (case, strategy), yy in zip(rows, ypos_a):
+            m = result.summary.for_case(case)
+            shares = m.traffic_shares[by][strategy]
+            left = 0.0
+            for cls in CLASSES:
+                v = 100.0 * number(shares.get(cls))
+                if not math.isfinite(v):
+                    continue
+                ax.barh(yy, v, left=left, height=0.78, color=TRAFFIC_COLOURS[cls],
+                        edgecolor="white", lw=0.5)
+                if v >= 9:
+                    ax.text(left + v / 2, yy, f"{v:.0f}", ha="center", va="center",
+                            fontsize=6.5, color="black" if cls == "average" else "white")
+                left += v
+            if by == "distance":
+                total = fixed(m.mean_distance_mi[strategy], 2, " mi")
+            else:
+                total = minutes(m.mean_time_h[strategy]) + " min"
+            ax.text(101.5, yy, total, va="center", fontsize=6.5, color="#333333")
+        ax.set_xlim(0, 117)
+        ax.set_xticks([0, 20, 40, 60, 80, 100])
+        ax.set_xlabel(f"share of the mean route's {'distance' if by == 'distance' else 'time'} "
+                      f"(%); mean route {'length' if by == 'distance' else 'time'} at the right")
+        ax.set_title(f"By {'distance' if by == 'distance' else 'travel time'}", loc="left")
+        ax.grid(axis="x", color="#dddddd", lw=0.6)
+    labels = [f"{c.label} · {STRATEGY_LABELS[s]}" for c, s in rows]
+    axes[0].set_yticks(ypos_a, labels)
+    if len(ypos_a):
+        axes[0].set_ylim(float(ypos_a.min()) - 0.7, 0.7)
+    for tick, (_, s) in zip(axes[0].get_yticklabels(), rows):
+        tick.set_color(STRATEGY_COLOURS[s])
+        tick.set_fontsize(7.5)
+    axes[0].tick_params(axis="y", length=0)
+    axes[1].tick_params(axis="y", length=0)
+    handles = [Patch(color=TRAFFIC_COLOURS[c], label=_traffic_label(c)) for c in CLASSES]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, frameon=False)
+    fig.suptitle(f"Traffic composition of the mean route per case and strategy "
+                 f"({traffic_word(result.summary.network.traffic)})", fontweight="bold")
+    return fig
+
+
+def _traffic_label(cls: str) -> str:
+    i = CLASSES.index(cls)
+    return f"{cls} traffic ({DRIVE_CYCLES[i]}, {SPEED_MPH[i]:g} mph)"
+
+
+def _fig_travel_time(result: StudyResult):
+    from matplotlib.patches import Patch
+
+    cases = result.cases
+    n = len(cases)
+    x = np.arange(n)
+    fig = _new_figure(max(8.0, 1.1 * n + 2.5), 7.4)
+    ax1, ax2 = fig.subplots(2, 1)
+    width = 0.26
+    times = {s: np.array([number(result.summary.for_case(c).mean_time_h[s]) * 60.0
+                          for c in cases])
+             for s in STRATEGIES}
+    for k, s in enumerate(STRATEGIES):
+        bars = ax1.bar(x + (k - 1) * width, np.nan_to_num(times[s]), width=width * 0.95,
+                       color=STRATEGY_COLOURS[s], label=STRATEGY_LABELS[s], zorder=2)
+        for b, v in zip(bars, times[s]):
+            if math.isfinite(v):
+                ax1.annotate(f"{v:.1f}", (b.get_x() + b.get_width() / 2, v), xytext=(0, 1.5),
+                             textcoords="offset points", ha="center", va="bottom", fontsize=6,
+                             rotation=90)
+    finite = [v for s in STRATEGIES for v in times[s] if math.isfinite(v)]
+    ax1.set_ylim(0, (max(finite) if finite else 1.0) * 1.22)
+    ax1.set_ylabel("mean travel time (min)")
+    ax1.set_title("Mean travel time per trip", loc="left")
+    ax1.legend(loc="upper left", ncol=3, frameon=False)
+    ax1.grid(axis="y", color="#dddddd", lw=0.6)
+    _case_axis(ax1, result, x)
+
+    for k, other in enumerate(BASELINES):
+        extra = times["cost"] - times[other]
+        rel = 100.0 * extra / times[other]
+        bars = ax2.bar(x + (k - 0.5) * 0.36, np.nan_to_num(extra), width=0.34,
+                       color=STRATEGY_COLOURS[other], zorder=2,
+                       label=f"least cost minus {STRATEGY_LABELS[other]}")
+        for b, v, r in zip(bars, extra, rel):
+            if math.isfinite(v) and math.isfinite(r):
+                ax2.annotate(f"{r:+.0f}%", (b.get_x() + b.get_width() / 2, v),
+                             xytext=(0, 2 if v >= 0 else -2), textcoords="offset points",
+                             ha="center", va="bottom" if v >= 0 else "top", fontsize=7)
+    ax2.axhline(0, color="black", lw=0.8)
+    lo, hi = ax2.get_ylim()
+    span = max(hi - lo, 0.1)
+    ax2.set_ylim(lo - 0.12 * span, hi + 0.15 * span)
+    ax2.set_ylabel("extra time per trip (min)")
+    ax2.set_title("Extra travel time of the least-cost route (mean; % of the other route's time)",
+                  loc="left")
+    ax2.legend(loc="upper left", ncol=2, frameon=False,
+               handles=[Patch(color=STRATEGY_COLOURS[o], label=f"least cost minus "
+                              f"{STRATEGY_LABELS[o]}") for o in BASELINES])
+    ax2.grid(axis="y", color="#dddddd", lw=0.6)
+    _case_axis(ax2, result, x)
+    fig.suptitle("Travel time of the three strategies", fontweight="bold")
+    return fig
+
+
+def _route_colours(labels: Iterable[str]) -> dict[str, str]:
+    """A shortest route in its strategy's colour, as in the other figures; the rest in turn."""
+    out: dict[str, str] = {}
+    rest = iter(ROUTE_COLOURS)
+    for label in labels:
+        low = label.lower()
+        strategy = next((s for s in BASELINES if low.startswith(STRATEGY_LABELS[s])), None)
+        out[label] = STRATEGY_COLOURS[strategy] if strategy else next(rest, "#444444")
+    return out
+
+
+def _nice_length(target: float) -> float:
+    for v in (0.05, 0.1, 0.2, 0.25, 0.5, 1, 2, 2.5, 5, 10, 20, 25, 50, 100, 200, 500):
+        if v >= target:
+            return float(v)
+    return 1000.0
+
+
+def _fig_map(result: StudyResult, sample: Sample):
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    net = result.net
+    routes = list(sample.routes.items())
+    colours = _route_colours(label for label, _ in routes)
+    if net.n_nodes:
+        xmin, xmax = float(np.min(net.lon)), float(np.max(net.lon))
+        ymin, ymax = float(np.min(net.lat)), float(np.max(net.lat))
+    else:
+        xmin = xmax = ymin = ymax = 0.0
+    lat0 = (ymin + ymax) / 2.0
+    coslat = max(math.cos(math.radians(lat0)), 1e-6)
+    padx = max((xmax - xmin) * 0.04, 1e-4)
+    pady = max((ymax - ymin) * 0.04, 1e-4)
+    # The map's height from the network's shape on an equal-distance (cos lat) scale.
+    ground_w = (xmax - xmin + 2 * padx) * coslat
+    ground_h = ymax - ymin + 3.5 * pady
+    map_w = 7.0
+    map_h = float(np.clip(map_w * ground_h / ground_w, 3.2, 9.0))
+    bar_h = 0.9 + 0.5 * len(routes)
+    fig = _new_figure(11.0, map_h + bar_h + 0.9)
+    gs = fig.add_gridspec(2, 1, height_ratios=[map_h, bar_h])
+    ax = fig.add_subplot(gs[0])
+    bx = fig.add_subplot(gs[1])
+
+    order = np.argsort(np.asarray(net.traffic), kind="stable")  # heavy drawn last, on top
+    lines = [np.asarray(net.segment_geometry(int(s)), dtype=float)[:, :2] for s in order]
+    ax.add_collection(LineCollection(
+        lines, colors=[TRAFFIC_COLOURS[CLASSES[int(net.traffic[s])]] for s in order],
+        linewidths=1.0, alpha=0.75, zorder=1))
+    # Routes nested where they overlap: the first widest, each next one narrower on top, all
+    # over one white underlay that lifts them off the network.
+    n = len(routes)
+    widths = [2.2 + 3.2 * (n - 1 - k) for k in range(n)]
+    geoms = [np.asarray(r.geometry(), dtype=float)[:, :2] for _, r in routes]
+    for xy, lw in zip(geoms, widths):
+        ax.plot(xy[:, 0], xy[:, 1], color="white", lw=lw + 2.5, solid_capstyle="round",
+                solid_joinstyle="round", zorder=2)
+    handles = []
+    for k, ((label, r), xy, lw) in enumerate(zip(routes, geoms, widths)):
+        ax.plot(xy[:, 0], xy[:, 1], color=colours[label], lw=lw, solid_capstyle="round",
+                solid_joinstyle="round", zorder=3 + k)
+        handles.append(Line2D([], [], color=colours[label], lw=min(lw, 5.0),
+                              label=f"{label}\n{r.distance_mi:.2f} mi, {60 * r.time_h:.1f} min, "
+                                    f"${r.cost_usd:.4f}"))
+    o = _node_index(net, sample.origin)
+    d = _node_index(net, sample.destination)
+    z = 4 + n
+    ax.plot(net.lon[o], net.lat[o], ls="none", marker="o", ms=12, mfc="white", mec="black",
+            mew=2.4, zorder=z)
+    ax.plot(net.lon[d], net.lat[d], ls="none", marker="s", ms=11, mfc="black", mec="white",
+            mew=1.5, zorder=z)
+    handles += [Line2D([], [], ls="none", marker="o", ms=9, mfc="white", mec="black", mew=2,
+                       label=f"origin (node {sample.origin})"),
+                Line2D([], [], ls="none", marker="s", ms=8, mfc="black", mec="white",
+                       label=f"destination (node {sample.destination})")]
+    traffic_handles = [Line2D([], [], color=TRAFFIC_COLOURS[c], lw=1.5, label=_traffic_label(c))
+                       for c in CLASSES]
+
+    ax.set_xlim(xmin - padx, xmax + padx)
+    ax.set_ylim(ymin - 2.5 * pady, ymax + pady)
+    ax.set_aspect(1.0 / coslat)
+    ax.set_anchor("NW")  # spare width goes to the right, where the legends are
+    ax.set_xlabel("longitude (degrees east)")
+    ax.set_ylabel("latitude (degrees north)")
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.yaxis.set_major_locator(MaxNLocator(6))
+    ax.ticklabel_format(useOffset=False, style="plain")
+    ax.tick_params(labelsize=7.5)
+    first = ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
+                      frameon=False, labelspacing=0.9, title="Routes", title_fontsize=8.5,
+                      alignment="left")
+    ax.add_artist(first)
+    ax.legend(handles=traffic_handles, loc="lower left", bbox_to_anchor=(1.02, 0.0), fontsize=8,
+              frameon=False, title=f"Network: {traffic_word(result.summary.network.traffic)}",
+              title_fontsize=8.5,
+              alignment="left")
+    ax.set_title(sample.title, loc="left", fontweight="bold")
+
+    # Scale bar (lower left) and attribution (lower right).
+    deg_per_mile_lat = METRES_PER_MILE / 111_320.0
+    bar_mi = _nice_length(ground_w / deg_per_mile_lat / 6.0)
+    bar_deg = bar_mi * deg_per_mile_lat / coslat
+    x0 = xmin - padx + 0.03 * (xmax - xmin + 2 * padx)
+    y0 = ymin - 1.7 * pady
+    ax.plot([x0, x0 + bar_deg], [y0, y0], color="black", lw=2.5, zorder=z,
+            solid_capstyle="butt")
+    ax.annotate(f"{bar_mi:g} mi", (x0 + bar_deg / 2, y0), xytext=(0, 3),
+                textcoords="offset points", ha="center", va="bottom", fontsize=7.5, zorder=z)
+    attribution = str(result.summary.network.attribution or "")
+    if attribution:
+        ax.text(0.995, 0.006, attribution, transform=ax.transAxes, ha="right", va="bottom",
+                fontsize=7, color="#333333", zorder=z,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.5})
+
+    _route_breakdown(bx, routes, colours)
+    return fig
+
+
+def _route_breakdown(ax, routes: Sequence[tuple[str, Route]], colours: Mapping[str, str]) -> None:
+    """Each route's segments in driving order, as a bar of their lengths by traffic class."""
+    from matplotlib.patches import Patch
+
+    longest = max((r.distance_mi for _, r in routes), default=1.0) or 1.0
+    ys = -np.arange(len(routes), dtype=float)
+    switch_drawn = False
+    for y, (label, r) in zip(ys, routes):
+        rows = r.segment_rows()
+        widths = np.array([row["distance_mi"] for row in rows], dtype=float)
+        lefts = np.concatenate(([0.0], np.cumsum(widths)[:-1])) if len(widths) else widths
+        cols = [TRAFFIC_COLOURS.get(row["traffic"], "#999999") for row in rows]
+        ax.barh(np.full(len(widths), y), widths, left=lefts, height=0.62, color=cols,
+                edgecolor="white", lw=0.6)
+        ax.text(r.distance_mi + longest * 0.015, y,
+                f"{r.distance_mi:.2f} mi · {60 * r.time_h:.1f} min · ${r.cost_usd:.4f}"
+                + ("" if r.feasible else " · infeasible"),
+                va="center", fontsize=7.5)
+        if r.switch_to_gasoline_mi is not None:
+            s = float(r.switch_to_gasoline_mi)
+            ax.plot([s, s], [y - 0.42, y + 0.42], color="black", lw=1.8)
+            switch_drawn = True
+    ax.set_yticks(ys, [label for label, _ in routes])
+    for tick, (label, _) in zip(ax.get_yticklabels(), routes):
+        tick.set_color(colours[label])
+        tick.set_fontweight("bold")
+    ax.set_xlim(0, longest * 1.42)
+    ax.set_ylim(ys[-1] - 0.6 if len(ys) else -0.6, 0.6)
+    ax.set_xlabel("distance along the route (mi); each block is one segment")
+    ax.grid(axis="x", color="#dddddd", lw=0.6)
+    ax.set_axisbelow(True)
+    handles = [Patch(color=TRAFFIC_COLOURS[c], label=f"{c}") for c in CLASSES]
+    if switch_drawn:
+        from matplotlib.lines import Line2D
+
+        handles.append(Line2D([], [], color="black", lw=1.8,
+                              label="battery spent (gasoline after)"))
+    ax.legend(handles=handles, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=len(handles),
+              fontsize=7, frameon=False, borderaxespad=0.2)
+    ax.set_title("Segments in driving order, coloured by traffic class", loc="left", fontsize=9)
+

@@ -1,0 +1,208 @@
+"""The report's words: headings, paragraphs, captions and the paper comparison, as templates.
+
+Each template is filled with ``str.format`` by ``document`` (and the figures take their words
+about traffic from ``traffic_kind``); nothing here computes a figure.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+TITLE = "VPCRO study: {name}"
+UNNAMED_NETWORK = "unnamed network"
+
+INTRO = (
+    "Least-cost routes (vehicle powertrain connected route optimisation, VPCRO) against the "
+    "shortest-distance and the shortest-time routes for every origin-destination pair of the "
+    "network and every vehicle, following Qiao and Karabasoglu, \"Vehicle Powertrain Connected "
+    "Route Optimization for Conventional, Hybrid and Plug-in Electric Vehicles\", Section 4. "
+    "Every route is priced with the same cost model (docs/model.md).")
+
+# --- Network and provenance
+
+NETWORK_HEADING = "Network and provenance"
+SIZE = ("Size: {nodes} nodes, {segments} directed segments, {road_mi} mi of road (each "
+        "direction counted)")
+TRAFFIC_UNRECORDED = "Traffic: provenance not recorded in the network's metadata"
+ROAD_BY_CLASS = "Road length by traffic class: {shares}"
+NOT_MEASURED = ("The traffic on this network is {kind}, not measured: every result below holds "
+                "for this {traffic}, not for observed traffic.")
+SCOPE_SAMPLED = ("Study: {pairs} ordered origin-destination pairs per case, from a random sample "
+                 "of {origins} origins (seed {seed}).")
+SCOPE_ALL = "Study: {pairs} ordered origin-destination pairs per case, from all {origins} origins."
+
+# --- Vehicles and prices
+
+VEHICLES_HEADING = "Vehicles and prices"
+PRICES = (
+    "Energy prices: electricity ${electricity:g}/kWh, gasoline ${gasoline:g}/US gal. Each "
+    "traffic class stands for a drive cycle that fixes its speed: {cycles}. Conversion factors "
+    "are given per class as low / average / heavy; those of the shipped vehicle library are the "
+    "paper's modelled values (Tables 1-3), not measurements of particular cars.")
+CYCLE = "{cls} = {cycle} {mph:g} mph"
+
+DEFINITIONS_HEADING = "Definitions"
+
+# --- Results
+
+CHANGED_HEADING = "Changed routes and savings"
+PER_CASE_HEADING = "Results per case"
+PER_CASE_KEY = (
+    "SD: shortest distance, ST: shortest time. Changed: share of pairs whose least-cost route is "
+    "strictly cheaper; savings in percent of the other route's cost, averaged over the changed "
+    "pairs.")
+MEANS_KEY = ("Mean route per strategy (SD shortest distance, ST shortest time, LC least cost): "
+             "length in miles, travel time in minutes, cost in US dollars.")
+INFEASIBLE = "Routes infeasible without charging (share of pairs): {cases}."
+INFEASIBLE_CASE = "{label} {strategy} {pct:.1f}%"
+ALL_FEASIBLE = ("Every route of every case is feasible (no battery electric route needs more "
+                "energy than the battery holds).")
+TRAFFIC_HEADING = "Traffic composition and travel time"
+
+# --- Sample trips
+
+SAMPLES_HEADING = "Sample trips"
+SAMPLE_HEADINGS = {"cv_hev": "Least-cost routes of different powertrains",
+                   "phev_soc": "Least-cost routes at different states of charge"}
+SAMPLE_ENDS = "{title}: from node {origin} to node {destination}."
+REPRICED = ("Each route priced for each vehicle and state of charge of the sample (a route's own "
+            "column repeats its cost above):")
+MISSING_CV_HEV = (
+    "No trip on this network has a least-cost route for the CV that differs from both the HEV's "
+    "least-cost route and the shortest-distance route, so there is no map for this comparison "
+    "(sample missing).")
+MISSING_SOC_VEHICLE = (
+    "No vehicle was studied at more than one state of charge, so there is no map of routes at "
+    "different states of charge (sample missing).")
+MISSING_SOC_TRIP = (
+    "No trip on this network has a {name} least-cost route at {hi:.0%} state of charge that "
+    "costs strictly more at {lo:.0%} than the least-cost route at {lo:.0%}, so there is no map "
+    "for this comparison (sample missing).")
+FIGURE_NOT_DRAWN = "Figure {name} was not drawn."
+
+# --- State of charge
+
+SOC_HEADING = "State of charge"
+SOC_STUDY = (
+    "For a plug-in vehicle studied at several initial states of charge, the share of pairs whose "
+    "least-cost route at the highest state of charge (the reference) costs strictly more at the "
+    "lower one than the lower one's own least-cost route: the route must change when the battery "
+    "holds less.")
+NO_SOC_STUDY = "No vehicle was studied at more than one state of charge."
+REACH = ("At {soc:.0%} the {vehicle} has {usable:.2f} kWh usable, {lo:.1f}–{hi:.1f} mi on "
+         "electricity (by traffic class)")
+REACH_TRIPS = ("; its least-cost trips here average {mean:.2f} mi and the longest is "
+               "{longest:.2f} mi")
+REACH_GASOLINE = ", and {pct:.1f}% of them need gasoline"
+
+# --- The paper
+
+PAPER_HEADING = "The paper's numbers beside the measured ones"
+PAPER_WHO = {"CV": "CV", "electrified": "electrified vehicles"}
+PAPER_VS_DISTANCE = (("changed_pct", "pairs changed"),
+                     ("avg_saving_pct", "average saving on changed pairs"),
+                     ("max_saving_pct", "maximum saving"))
+PAPER_ROW_DISTANCE = "{who}: {what}, against shortest distance"
+PAPER_ROW_TIME = "{who}: pairs changed, against shortest time"
+PAPER_ROW_SOC = "{vehicle}: pairs whose route changes, SOC {reference} → {soc}"
+PAPER_GROUPS = (
+    "The paper's electrified vehicles are compared with each electrified case here at its "
+    "highest state of charge ({cases}): the range over them, their mean and each value. The "
+    "paper gives one number per group (read from its Fig. 4 and text).")
+NO_CASES = "none"
+TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance above)"
+TRAFFIC_HERE_SOURCE = "traffic from {source}"
+TRAFFIC_UNKNOWN_SOURCE = "an unrecorded source"
+SAMPLED_ORIGINS = " and only a sample of origins"
+WHY_DIFFER = (
+    "Why they may differ: the paper's network is a part of Shanghai with 352 nodes and 615 "
+    "segments (61,776 origin-destination pairs), with traffic mapped from Google Maps' "
+    "historical data for one Monday morning; this study runs on {nodes} nodes and {segments} "
+    "segments with a different street pattern{sampled}, and with {traffic}. How many routes "
+    "change depends strongly on how much cheaper the alternatives in lighter or heavier traffic "
+    "are on a given street grid and on how the traffic classes are laid out on it. The "
+    "route-choice set differs too: here the least-cost route is the exact optimum over all "
+    "routes of the network, and a pair counts as changed only when that route is strictly "
+    "cheaper (relative tolerance 1e-9), so ties are not changes; the paper does not say how it "
+    "treated ties or equal-cost alternatives. Finally, the paper's numbers are rounded (its text "
+    "says about 80% and 60% where the figure reads 81% and 58%), and its electrified group pools "
+    "several vehicles.")
+
+# --- Figure captions (``{traffic}``: "simulated traffic" or the like; ``{soc_routes}``: whose
+# routes the SOC map shows)
+
+SOC_ROUTES = ("the {name}'s least-cost routes starting at {hi:.0%} and at {lo:.0%} state of "
+              "charge")
+SOC_ROUTES_UNKNOWN = ("the plug-in vehicle's least-cost routes at its highest and lowest state "
+                      "of charge")
+CAPTIONS = {
+    "changed_routes": (
+        "Share of origin-destination pairs whose least-cost route is strictly cheaper than the "
+        "shortest-distance route (top) and the shortest-time route (bottom), per case, with the "
+        "average saving on those pairs (diamonds) and the largest saving (triangles), in percent "
+        "of the other route's cost; grey dashes are the paper's shares (counterpart of the "
+        "paper's Fig. 4)."),
+    "savings_vs_distance": (
+        "Distribution of the least-cost route's saving over the shortest-distance route, on the "
+        "pairs where it is strictly cheaper, per case; n is the number of such pairs "
+        "(counterpart of Fig. 5a, and of Fig. 9a for the PHEV20 at several states of charge)."),
+    "savings_vs_time": (
+        "Distribution of the least-cost route's saving over the shortest-time route, on the "
+        "pairs where it is strictly cheaper, per case (counterpart of Fig. 5b and Fig. 9b)."),
+    "traffic_composition": (
+        "Traffic composition ({traffic}) of the mean route of each strategy per case: the share "
+        "of its distance (left) and of its travel time (right) in low, average and heavy "
+        "traffic, with the mean route's length and time at the right of each bar (counterpart "
+        "of Fig. 8)."),
+    "travel_time": (
+        "Mean travel time per trip of each strategy per case (top), and how much longer the "
+        "least-cost route takes than the shortest-distance and the shortest-time routes "
+        "(bottom; labels in percent) (counterpart of Fig. 13)."),
+    "map_cv_hev": (
+        "A sample trip: the shortest-distance route and the least-cost routes of the CV and the "
+        "HEV, over the network coloured by {traffic} class; below, each route's segments in "
+        "driving order, coloured by traffic class, with its length, time and cost for its "
+        "vehicle (counterpart of Figs. 2, 6 and 7)."),
+    "map_phev_soc": (
+        "A sample trip: {soc_routes}, over the network coloured by {traffic} class; below, each "
+        "route's segments with its length, time and cost (a black tick marks where the battery "
+        "is spent) (counterpart of Figs. 10 and 11; the cost table below is Fig. 12's)."),
+}
+
+
+def traffic_kind(traffic: Any) -> str | None:
+    """What the network's traffic provenance says its traffic is.
+
+    Parameters
+    ----------
+    traffic : Any
+        The metadata's ``traffic`` text (``NetworkInfo.traffic``).
+
+    Returns
+    -------
+    str or None
+        ``"simulated"`` or ``"modelled"`` when the text says so, else None.
+    """
+    text = str(traffic or "").lower()
+    if "simulat" in text:
+        return "simulated"
+    if re.search(r"\bmodel+ed\b|\bsynthetic\b", text):
+        return "modelled"
+    return None
+
+
+def traffic_word(traffic: Any) -> str:
+    """``"simulated traffic"``, ``"modelled traffic"`` or ``"traffic"``, for captions.
+
+    Parameters
+    ----------
+    traffic : Any
+        The metadata's ``traffic`` text.
+
+    Returns
+    -------
+    str
+    """
+    kind = traffic_kind(traffic)
+    return f"{kind} traffic" if kind else "traffic"
