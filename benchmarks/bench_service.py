@@ -29,6 +29,11 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
   the bodies. It reports requests/s and routes/s (3 x requests/s), latency percentiles, non-2xx
   responses and socket errors, the CPU seconds of the server's processes and of wrk (they share
   the machine's cores), and the route load as a share of the healthz rate.
+* **Slow clients** (``--slow-clients N``, e.g. 1000). N more connections to the server that
+  never finish their request (a third stop mid-headers, a third mid-body, a third send
+  nothing), held open during a second, shorter load; then a check that the server closed every
+  one of them within its ``--header-timeout``/``--body-timeout`` (``SLOW_TIMEOUT_S`` here). The
+  load beside them must see no errors.
 
 Targets (the issue's): >= 500 routes/s, p99 <= 50 ms, 0 errors. wrk is closed-loop: each
 connection sends its next request when the last is answered, so the latency it measures grows
@@ -74,6 +79,8 @@ STRATEGIES = 3  # default objectives: distance, time, cost
 MIN_ROUTES_PER_S = 500.0
 MAX_P99_MS = 50.0
 MAX_ERRORS = 0
+#: The header and body timeouts the server is started with when slow clients are held.
+SLOW_TIMEOUT_S = 3.0
 
 VEHICLE_MIX = {"CV": 0.35, "HEV": 0.20, "PHEV20": 0.10, "PHEV40": 0.10, "PHEV60": 0.10,
                "BEV100": 0.15}
@@ -186,6 +193,7 @@ class Server:
     log_dir: Path
     port: int = field(default_factory=free_port)
     proc: subprocess.Popen | None = None
+    extra_args: tuple[str, ...] = ()
 
     @property
     def url(self) -> str:
@@ -196,7 +204,7 @@ class Server:
                if k not in ("VPCRO_NETWORK", "VPCRO_API_KEY", "VPCRO_SERVE_CONFIG")}
         self.log = open(self.log_dir / "server.log", "w+b")  # noqa: SIM115 (the server's life)
         cmd = [sys.executable, "-m", "vpcro", "serve", "--host", HOST, "--port", str(self.port),
-               "--workers", str(self.workers)]
+               "--workers", str(self.workers), *self.extra_args]
         t0 = time.perf_counter()
         # Its own session: Ctrl-C reaches this script, which then stops the whole group.
         self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=self.log,
@@ -331,6 +339,70 @@ def connections_by_pid(pids, port: int) -> dict[int, int]:
         if n:
             out[pid] = n
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Slow clients
+# --------------------------------------------------------------------------------------------
+
+#: What each kind of slow client sends, and then never more.
+SLOW_REQUESTS = {
+    "headers": b"GET /healthz HTTP/1.1\r\nHost: bench\r\nX-Slow: ",  # unfinished headers
+    "body": (b"POST /v1/route HTTP/1.1\r\nHost: bench\r\nContent-Type: application/json\r\n"
+             b"Content-Length: 400\r\n\r\n{\"origin\": "),  # an unfinished body
+    "silent": b"",  # nothing at all
+}
+
+
+def hold_slow_clients(port: int, n: int) -> list[tuple[str, socket.socket]]:
+    """``n`` connections to the server on 127.0.0.1 that never finish their request, each with
+    its kind (``SLOW_REQUESTS``, in turn). Raises this process's open-files limit as needed."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft != resource.RLIM_INFINITY and soft < n + 256:
+        want = n + 256 if hard == resource.RLIM_INFINITY else min(hard, n + 256)
+        resource.setrlimit(resource.RLIMIT_NOFILE, (want, hard))
+    kinds = list(SLOW_REQUESTS)
+    socks: list[tuple[str, socket.socket]] = []
+    try:
+        for k in range(n):
+            kind = kinds[k % len(kinds)]
+            s = socket.create_connection((HOST, port), timeout=5)
+            socks.append((kind, s))
+            if SLOW_REQUESTS[kind]:
+                s.sendall(SLOW_REQUESTS[kind])
+    except BaseException:
+        for _, s in socks:
+            s.close()
+        raise
+    return socks
+
+
+def read_until_closed(socks: list[tuple[str, socket.socket]], within_s: float
+                      ) -> list[bytes | None]:
+    """For each socket, what the server sent before it closed the connection (``b""``: closed
+    without a word), or None when it was still open ``within_s`` seconds on."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    got: list[bytes | None] = [None] * len(socks)
+    for k, (_, s) in enumerate(socks):
+        s.setblocking(False)
+        sel.register(s, selectors.EVENT_READ, k)
+    received = [b""] * len(socks)
+    deadline = time.monotonic() + within_s
+    while sel.get_map() and time.monotonic() < deadline:
+        for key, _ in sel.select(timeout=0.2):
+            try:
+                data = key.fileobj.recv(65536)
+            except ConnectionError:
+                data = b""
+            if data:
+                received[key.data] += data
+            else:
+                got[key.data] = received[key.data]
+                sel.unregister(key.fileobj)
+    sel.close()
+    return got
 
 
 # --------------------------------------------------------------------------------------------
@@ -540,6 +612,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=2.0, help="wrk's request timeout, s")
     parser.add_argument("--keep", metavar="DIR", help="also write the bodies and logs to DIR")
     parser.add_argument("--no-fail", action="store_true", help="exit 0 when a target is missed")
+    parser.add_argument("--slow-clients", type=int, default=0, metavar="N",
+                        help="also hold N connections that never finish a request beside a "
+                             "second load, and check that the server closes them (0: skip)")
     args = parser.parse_args(argv)
     if args.quick:
         args.duration, args.baseline_duration = 10, 5
@@ -573,7 +648,10 @@ def main(argv: list[str] | None = None) -> int:
 
     tmp = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="vpcro-bench-"))
     tmp.mkdir(parents=True, exist_ok=True)
-    server = Server(args.workers, tmp)
+    timeouts = (("--header-timeout", str(SLOW_TIMEOUT_S), "--body-timeout", str(SLOW_TIMEOUT_S))
+                if args.slow_clients else ())
+    server = Server(args.workers, tmp, extra_args=timeouts)
+    slow = None
     failures: list[str] = []
     try:
         startup = server.start()
@@ -606,6 +684,28 @@ def main(argv: list[str] | None = None) -> int:
         load = run_wrk(f"load: POST /v1/route mix, {args.duration} s", server,
                        [str(bodies_file), "0"], duration_s=args.duration, **wrk_opts)
         report(load, STRATEGIES)
+        if args.slow_clients:
+            socks = hold_slow_clients(server.port, args.slow_clients)
+            try:
+                seconds = min(args.duration, 10)
+                slow = run_wrk(f"load beside {args.slow_clients} slow clients, {seconds} s",
+                               server, [str(bodies_file), "0"], duration_s=seconds,
+                               **wrk_opts)
+                report(slow, STRATEGIES)
+                got = read_until_closed(socks, within_s=SLOW_TIMEOUT_S + 5)
+            finally:
+                for _, s in socks:
+                    s.close()
+            still_open = got.count(None)
+            answers = Counter(a.split(b"\r\n", 1)[0].decode(errors="replace") or "closed silently"
+                              for a in got if a is not None)
+            print(f"  slow clients: {args.slow_clients - still_open} of {args.slow_clients} "
+                  f"closed by the server ({', '.join(f'{k}: {v}' for k, v in answers.items())})"
+                  f"; {still_open} still open {SLOW_TIMEOUT_S + 5:g} s after the load")
+            if still_open:
+                failures.append(f"slow clients: {still_open} connections still open")
+            if slow.errors > MAX_ERRORS:
+                failures.append(f"errors beside slow clients: {slow.errors} > {MAX_ERRORS}")
     finally:
         server.stop()
         if not args.keep:

@@ -512,3 +512,146 @@ def test_shipped_network_is_valid(name):
     assert np.all(net.length_mi > 0) and np.all(np.isfinite(net.length_mi))
     assert set(np.unique(net.traffic)) <= set(range(len(CLASSES)))
     assert all(math.isfinite(x) for x in net.summary()["bbox"])
+
+
+# --- ranges, empty networks, sizes: what would make a figure infinite or a load unbounded -------
+
+def test_lengths_at_the_ends_of_their_range_load(tmp_path):
+    low, high = vpcro._checks.SEGMENT_LENGTH_M.low, vpcro._checks.SEGMENT_LENGTH_M.high
+    doc = base_doc()
+    doc["features"][3]["properties"]["length_m"] = low
+    doc["features"][4]["properties"]["length_m"] = high
+    net = load_network(write(tmp_path, doc))
+    assert sorted(net.length_mi * METRES_PER_MILE) == pytest.approx([low, high])
+
+
+@pytest.mark.parametrize("value", [np.nextafter(0.001, 0), 5e-324, 1e-300,
+                                   np.nextafter(1e6, 2e6), 1e300])
+def test_length_m_outside_its_range(tmp_path, value):
+    doc = base_doc()
+    doc["features"][3]["properties"]["length_m"] = float(value)
+    message = rejected(write(tmp_path, doc), feature(3), field("properties.length_m"),
+                       re.escape("[0.001, 1000000] m"))
+    assert len(message) < 300
+
+
+def test_a_geometry_longer_than_any_segment_needs_a_length(tmp_path):
+    doc = base_doc()
+    del doc["features"][3]["properties"]["length_m"]
+    doc["features"][3]["geometry"]["coordinates"] = [A, [-58.0, -34.0], B]  # via Buenos Aires
+    rejected(write(tmp_path, doc), feature(3), field("geometry"), "1000000",
+             field("properties.length_m"))
+
+
+@pytest.mark.parametrize("features", [[], [point("a"), point("b")]],
+                         ids=["no features", "nodes only"])
+def test_a_network_without_segments_is_refused(tmp_path, features):
+    path = write(tmp_path, {"type": "FeatureCollection", "features": features})
+    rejected(path, "no segments")
+
+
+@pytest.mark.parametrize("nodes", [0, 2])
+def test_build_network_refuses_empty_segment_arrays(nodes):
+    with pytest.raises(VpcroError, match="no segments"):
+        vpcro.build_network([f"n{i}" for i in range(nodes)], [0.0] * nodes, [0.0] * nodes,
+                            tail=[], head=[], length_mi=[], traffic=[])
+
+
+@pytest.mark.parametrize("bad, needle", [
+    (dict(length_mi=[math.nan]), "segment 0: length_mi"),
+    (dict(length_mi=[1e-300]), "segment 0: length_mi"),
+    (dict(length_mi=[1e9]), "segment 0: length_mi"),
+    (dict(length_mi=["1.0"]), "length_mi must be a list of numbers"),
+    (dict(lon=[math.inf, 0.0]), "node 0: lon"),
+    (dict(lat=[0.0, 91.0]), "node 1: lat"),
+    (dict(lon=[0.0]), "one entry per node"),
+    (dict(node_ids=["a", "x" * 201]), "node 1: id"),
+    (dict(node_ids=["a", ""]), "node 1: id"),
+    (dict(node_ids=["a", 2 ** 63]), "node 1: id must be a 64-bit integer"),
+    (dict(tail=[0.5]), "tail must be a list of integers"),
+])
+def test_build_network_checks_what_the_loader_checks(bad, needle):
+    arrays = dict(node_ids=["a", "b"], lon=[0.0, 0.001], lat=[0.0, 0.0], tail=[0], head=[1],
+                  length_mi=[1.0], traffic=[0], **{})
+    arrays.update(bad)
+    node_ids, lon, lat = arrays.pop("node_ids"), arrays.pop("lon"), arrays.pop("lat")
+    with pytest.raises(VpcroError, match=re.escape(needle)) as info:
+        vpcro.build_network(node_ids, lon, lat, **arrays)
+    assert len(str(info.value)) < 300
+
+
+@pytest.mark.parametrize("node_id, needle", [
+    ("", "string of 1 to 200 characters"), ("x" * 201, "string of 1 to 200 characters"),
+    (2 ** 63, "64-bit integer"), (-(2 ** 63) - 1, "64-bit integer")])
+def test_node_ids_have_a_bounded_length(tmp_path, node_id, needle):
+    doc = base_doc()
+    doc["features"][0]["properties"]["id"] = node_id
+    message = rejected(write(tmp_path, doc), feature(0), field("properties.id"), needle)
+    assert len(message) < 300
+
+
+def test_the_longest_node_ids_load_and_route(tmp_path):
+    doc = base_doc()
+    doc["features"][0]["properties"]["id"] = "a" * 200
+    doc["features"][3]["properties"]["from"] = "a" * 200
+    doc["features"][1]["properties"]["id"] = 2 ** 63 - 1
+    doc["features"][3]["properties"]["to"] = 2 ** 63 - 1
+    doc["features"][4]["properties"]["from"] = 2 ** 63 - 1
+    net = load_network(write(tmp_path, doc))
+    assert vpcro.route(net, "a" * 200, "c", "CV").nodes == ["a" * 200, 2 ** 63 - 1, "c"]
+    assert net.node_index(str(2 ** 63 - 1)) == 1
+
+
+@pytest.mark.parametrize("text", ["NaN", '[1, {"y": Infinity}]', "-Infinity", "1e400",
+                                  "123456789012345678901234567890"])
+def test_passed_through_numbers_must_be_writable_again(tmp_path, text):
+    """Segment properties go into every route and network written: NaN, Infinity, 1e400 (read
+    as inf) and integers beyond 64 bits would break strict JSON or the service's writer."""
+    doc = base_doc()
+    doc["features"][3]["properties"]["x"] = "PLACEHOLDER"
+    raw = json.dumps(doc).replace('"PLACEHOLDER"', text)
+    rejected(write(tmp_path, raw), feature(3), re.escape("properties.x holds the number"))
+
+
+def test_metadata_numbers_must_be_writable_again(tmp_path):
+    text = json.dumps(base_doc())[:-1] + ', "metadata": {"name": "x", "scale": NaN}}'
+    rejected(write(tmp_path, text), re.escape("metadata.scale"))
+
+
+def test_a_third_coordinate_must_be_a_plain_number(tmp_path):
+    doc = base_doc()
+    doc["features"][3]["geometry"]["coordinates"] = [[*A, 10 ** 30], B]
+    rejected(write(tmp_path, doc), feature(3), field("geometry"))
+
+
+def test_a_device_is_not_read(tmp_path):
+    with pytest.raises(VpcroError, match=r"^/dev/zero: cannot read network file: not a regular"):
+        load_network("/dev/zero")
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(tmp_path, monkeypatch):
+    monkeypatch.setattr(vpcro.formats.geojson, "MAX_NETWORK_BYTES", 1 << 20)
+    path = write(tmp_path, json.dumps(base_doc()) + " " * (1 << 20))
+    rejected(path, "larger than 1 MiB")
+
+
+def test_a_failing_write_names_the_file_and_the_reason(tmp_path):
+    """A write that the file system refuses (here: beyond the process's file size limit, EFBIG)
+    is one line naming the file, and no partial file is left."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "big.geojson"
+    code = ("import resource, sys, vpcro\n"
+            "from vpcro.formats.geojson import write_network_document\n"
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))\n"
+            "doc = {'type': 'FeatureCollection', 'features': [], 'metadata': {'x': 'y' * 10000}}\n"
+            "try:\n"
+            "    write_network_document(doc, sys.argv[1])\n"
+            "except vpcro.VpcroError as exc:\n"
+            "    print(exc)\n")
+    proc = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0 and not proc.stderr, proc.stderr
+    assert proc.stdout.strip() == f"{out}: cannot write: File too large"
+    assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -33,7 +33,7 @@ from vpcro.obd.calibration import (
 from vpcro.obd.log import MAX_STEP_S, read_log
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_cli import GRID, run  # noqa: E402
+from test_cli import GRID, assert_one_line_error, run, run_many  # noqa: E402
 
 from vpcro.obd.modelled import Block, log_text, micro_trips  # noqa: E402
 
@@ -140,12 +140,13 @@ def test_battery_electric_from_voltage_and_current_counts_regeneration(library):
     text, _ = log_text(blocks, ("time_s", "speed_kph", "battery_voltage_v",
                                 "battery_current_a"), seed=3)
     log = read_log(text=text, name="bev.csv")
-    assert (log.battery_kw < 0).any()  # regenerative braking is in the log
+    battery_kw = log.read_samples().battery_kw
+    assert (battery_kw < 0).any()  # regenerative braking is in the log
     cal = calibrate(log, bev)
     assert_recovers(cal, "mi_per_kwh", truth)
     # Counting only discharge would overstate the energy used, so understate mi/kWh.
-    discharge_only = log.battery_kw.clip(min=0)
-    assert discharge_only.sum() > log.battery_kw.sum() * 1.05
+    discharge_only = battery_kw.clip(min=0)
+    assert discharge_only.sum() > battery_kw.sum() * 1.05
     assert cal.vehicle.mi_per_gal is None and cal.vehicle.battery_kwh == bev.battery_kwh
 
 
@@ -224,12 +225,12 @@ def test_gaps_split_the_log_and_are_not_driven(library):
         t, rest = row.split(",", 1)
         shifted.append(f"{float(t) + 600.0 * sum(i >= c for c in cuts):.3f},{rest}")
     log = read_log(text="\n".join([header, *shifted]) + "\n", name="paused.csv")
-    assert log.gaps.size == 2 and log.gap_s > 1200 - 2 * MAX_STEP_S
+    assert log.gaps == 2 and log.gap_s > 1200 - 2 * MAX_STEP_S
     cal = calibrate(log, cv)
     assert cal.log["gaps"] == 2 and "2 gaps split" in cal.summary_line()
     # Integrated across the pauses, each would add ~10 minutes of driving at speed.
     w = windows(log)
-    assert w.seconds.sum() == pytest.approx(log.time_s[-1] - log.time_s[0] - log.gap_s)
+    assert w.seconds.sum() == pytest.approx(log.end_s - log.start_s - log.gap_s)
     for f, mu in zip(cal.factors, truth):
         assert f.measured == pytest.approx(mu, rel=TOLERANCE)
 
@@ -374,7 +375,7 @@ def write(tmp_path: Path, name: str, text: str) -> Path:
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n2,5,1\n1,5,1\n",
      "data row 3 (line 4), column time_s: time goes backwards (1 s after 2 s)"),
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n1,5,-1\n",
-     "data row 2 (line 3), column fuel_rate_lph: negative value -1"),
+     "data row 2 (line 3), column fuel_rate_lph: '-1' is not a number in [0, 3276.75] L/h"),
     ("time_s,speed_kph,battery_power_kw\n0,0,1\n1,5,1\n",
      "a conventional vehicle (CV) needs a fuel column (fuel_rate_lph or maf_gps); the log has "
      "none (found: time_s, speed_kph, battery_power_kw)"),
@@ -432,3 +433,34 @@ def test_the_example_log_is_what_its_script_builds_and_calibrates():
                     vpcro.load_vehicles()["CV"], name="MYCAR")
     truth = np.array([script.MI_PER_GAL[c] for c in range(3)])
     np.testing.assert_allclose(cal.vehicle.mi_per_gal, truth, rtol=0.08)  # as the README says
+
+
+def test_command_refuses_what_is_not_a_log_in_one_line(tmp_path):
+    zeros = write(tmp_path, "zeros.csv", "time_s,speed_kph,fuel_rate_lph\n" + "0" * 300_000)
+    huge = write(tmp_path, "huge.csv", "time_s,speed_kph,fuel_rate_lph\n0,1e300,1\n1,1,1\n")
+    out = tmp_path / "x.toml"
+    want = {"/dev/zero": "vpcro: error: /dev/zero: cannot read log: not a regular file",
+            zeros: f"vpcro: error: {zeros}: line 2: longer than 65536 characters; not a "
+                   f"driving log",
+            huge: f"vpcro: error: {huge}: data row 1 (line 2), column speed_kph: '1e300' is not "
+                  f"a number in [0, 500] km/h"}
+    procs = run_many(*(("obd", "calibrate", log, "--base", "CV", "-o", out) for log in want))
+    for r, line in zip(procs, want.values()):
+        assert_one_line_error(r, 2)
+        assert r.stderr.strip() == line
+    assert not out.exists()
+
+
+def test_command_never_writes_over_its_inputs(phev_log, tmp_path):
+    log = tmp_path / "phev.csv"
+    log.write_bytes(phev_log.read_bytes())
+    (tmp_path / "link.csv").hardlink_to(log)
+    mine = write(tmp_path, "mine.toml", '[vehicles.OLD]\nbase = "PHEV20"\n')
+    before = {p: p.read_bytes() for p in (log, mine)}
+    argvs = [("obd", "calibrate", log, "--base", "PHEV20", "-o", log),
+             ("obd", "calibrate", log, "--base", "PHEV20", "-o", tmp_path / "link.csv"),
+             ("obd", "calibrate", log, "--base", "OLD", "--vehicles", mine, "-o", mine)]
+    for argv, r in zip(argvs, run_many(*argvs)):
+        message = assert_one_line_error(r, 2)
+        assert "is also an input" in message and "choose another output" in message, message
+    assert {p: p.read_bytes() for p in before} == before

@@ -37,11 +37,14 @@ def error(text: str, name: str = "drive.csv") -> str:
 def test_reads_columns_as_arrays_and_ignores_other_columns():
     log = read_log(text=GOOD, name="drive.csv")
     assert log.name == "drive.csv"
-    np.testing.assert_array_equal(log.time_s, [0, 1, 2, 3])
-    np.testing.assert_array_equal(log.speed_kph, [0, 10, 20, 30])
-    np.testing.assert_array_equal(log.fuel_lph, [0.8, 2.0, 3.0, 3.5])
-    assert log.fuel_column == "fuel_rate_lph" and log.battery_kw is None
-    assert log.rows == 4 and log.dropouts == 0 and log.gaps.size == 0
+    samples = log.read_samples()
+    np.testing.assert_array_equal(samples.time_s, [0, 1, 2, 3])
+    np.testing.assert_array_equal(samples.speed_kph, [0, 10, 20, 30])
+    np.testing.assert_array_equal(samples.fuel_lph, [0.8, 2.0, 3.0, 3.5])
+    assert log.fuel_column == "fuel_rate_lph" and samples.battery_kw is None
+    assert log.battery_column is None
+    assert log.rows == 4 and log.samples == 4 and log.dropouts == 0 and log.gaps == 0
+    assert (log.start_s, log.end_s) == (0.0, 3.0)
 
 
 def test_a_log_prints_as_one_short_line_not_its_arrays():
@@ -56,7 +59,7 @@ def test_reads_a_file_with_a_byte_order_mark_and_spaced_mixed_case_header(tmp_pa
     path.write_text("\ufeff Time_s , SPEED_KPH ,fuel_rate_lph\n0,0,1\n1,5,1\n", encoding="utf-8")
     log = read_log(path)
     assert log.name == str(path)
-    np.testing.assert_array_equal(log.speed_kph, [0, 5])
+    np.testing.assert_array_equal(log.read_samples().speed_kph, [0, 5])
 
 
 def test_maf_is_converted_with_the_stoichiometric_ratio_and_gasoline_density():
@@ -67,7 +70,7 @@ def test_maf_is_converted_with_the_stoichiometric_ratio_and_gasoline_density():
     log = read_log(text=f"time_s,speed_kph,maf_gps\n0,0,{grams_air_per_s}\n1,5,"
                         f"{2 * grams_air_per_s}\n")
     assert log.fuel_column == "maf_gps"
-    np.testing.assert_allclose(log.fuel_lph, [1.0, 2.0])
+    np.testing.assert_allclose(log.read_samples().fuel_lph, [1.0, 2.0])
 
 
 def test_fuel_rate_is_preferred_to_maf_unless_it_is_all_empty():
@@ -81,13 +84,14 @@ def test_battery_power_from_voltage_times_current_positive_is_discharge():
     log = read_log(text="time_s,speed_kph,battery_voltage_v,battery_current_a\n"
                         "0,0,350,20\n1,10,340,-30\n")
     assert log.battery_column == "battery_voltage_v*battery_current_a"
-    np.testing.assert_allclose(log.battery_kw, [7.0, -10.2])  # regeneration is negative
-    assert log.fuel_lph is None
+    samples = log.read_samples()
+    np.testing.assert_allclose(samples.battery_kw, [7.0, -10.2])  # regeneration is negative
+    assert samples.fuel_lph is None and log.fuel_column is None
 
 
 def test_battery_power_column_may_be_negative():
     log = read_log(text="time_s,speed_kph,battery_power_kw\n0,0,1.5\n1,10,-12\n")
-    np.testing.assert_array_equal(log.battery_kw, [1.5, -12])
+    np.testing.assert_array_equal(log.read_samples().battery_kw, [1.5, -12])
 
 
 def test_dropouts_are_skipped_and_counted():
@@ -96,18 +100,19 @@ def test_dropouts_are_skipped_and_counted():
     log = read_log(text=text)
     # Rows 2 and 3 lack a used cell, row 5 is cut short; row 4 lacks only the ignored rpm.
     assert log.dropouts == 3 and log.rows == 6
-    np.testing.assert_array_equal(log.time_s, [0, 3, 5])
+    np.testing.assert_array_equal(log.read_samples().time_s, [0, 3, 5])
+    assert log.samples == 3
 
 
 def test_a_long_time_step_is_a_gap_that_splits_the_log():
     log = read_log(text=f"time_s,speed_kph,fuel_rate_lph\n0,10,1\n1,10,1\n{1 + MAX_STEP_S + 0.5},"
                         f"10,1\n{2 + MAX_STEP_S + 0.5},10,1\n")
-    np.testing.assert_array_equal(log.gaps, [1])
+    assert log.gaps == 1
     assert log.gap_s == pytest.approx(MAX_STEP_S + 0.5)
     assert log.summary()["gaps"] == 1
     # A step of exactly the limit is not a gap.
     ok = read_log(text=f"time_s,speed_kph,fuel_rate_lph\n0,10,1\n{MAX_STEP_S},10,1\n")
-    assert ok.gaps.size == 0
+    assert ok.gaps == 0
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -118,13 +123,15 @@ def test_a_long_time_step_is_a_gap_that_splits_the_log():
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n1,5,1\n2,5,1\n1.5,5,1\n",
      "drive.csv: data row 4 (line 5), column time_s: time goes backwards (1.5 s after 2 s)"),
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n1,-3,1\n",
-     "drive.csv: data row 2 (line 3), column speed_kph: negative value -3"),
+     "drive.csv: data row 2 (line 3), column speed_kph: '-3' is not a number in [0, 500] km/h"),
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n1,5,1\n2,5,-0.2\n",
-     "drive.csv: data row 3 (line 4), column fuel_rate_lph: negative value -0.2"),
+     "drive.csv: data row 3 (line 4), column fuel_rate_lph: '-0.2' is not a number in "
+     "[0, 3276.75] L/h"),
     ("time_s,speed_kph,maf_gps\n0,0,1\n1,5,-1\n",
-     "drive.csv: data row 2 (line 3), column maf_gps: negative value -1"),
+     "drive.csv: data row 2 (line 3), column maf_gps: '-1' is not a number in [0, 2047.97] g/s"),
     ("time_s,speed_kph,battery_voltage_v,battery_current_a\n0,0,350,1\n1,5,-350,1\n",
-     "drive.csv: data row 2 (line 3), column battery_voltage_v: negative value -350"),
+     "drive.csv: data row 2 (line 3), column battery_voltage_v: '-350' is not a number in "
+     "[0, 2000] V"),
     # Line numbers count the header and skipped blank lines; data rows count the data only.
     ("time_s,speed_kph,fuel_rate_lph\n0,0,1\n\n1,x,1\n",
      "drive.csv: data row 2 (line 4), column speed_kph: 'x' is not a number"),
@@ -168,7 +175,7 @@ def test_unreadable_file_is_one_line(tmp_path):
         read_log(missing)
     binary = tmp_path / "bin.csv"
     binary.write_bytes(b"\xff\xfe\x00garbage")
-    with pytest.raises(VpcroError, match=r"bin\.csv: not a text CSV"):
+    with pytest.raises(VpcroError, match=r"^[^\n]*bin\.csv: not a text CSV \(not UTF-8\): "):
         read_log(binary)
 
 

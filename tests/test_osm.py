@@ -729,7 +729,7 @@ def test_cli_import_osm(tmp_path, helsinki, helsinki_osm):
     assert info.returncode == 0, info.stderr
     assert f"nodes: {report.nodes}, segments: {report.segments}" in info.stdout
     assert "attribution: © OpenStreetMap contributors" in info.stdout
-    km = float(info.stdout.split(" mi (")[1].split(" km)")[0])
+    km = float(info.stdout.split(" mi (")[1].split(" km")[0])
     # network info counts both directions of a two-way road.
     assert km == pytest.approx(sum(f["properties"]["length_m"] for f in segments(written)) / 1000,
                                abs=0.01)
@@ -755,3 +755,36 @@ def test_api_errors_are_vpcro_errors(tmp_path):
     only_paths = write_osm_xml(tmp_path / "paths.osm", ways=[(1, [1, 2], {"highway": "footway"})])
     with pytest.raises(VpcroError, match="no drivable roads"):
         import_osm(only_paths)
+
+
+@pytest.mark.parametrize("value, kph", [("50", 50.0), ("30 mph", 30 * 1.609344), ("0.1", 0.1),
+                                        ("400", 400.0), ("0", None), ("0.05", None),
+                                        ("5000", None), ("1" * 400, None), ("none", None),
+                                        ("FI:urban", None), (None, None)])
+def test_a_maxspeed_outside_the_road_speed_range_is_not_used(value, kph):
+    """A tagging slip (maxspeed=5000) would make every speed ratio on the road near 0; the road
+    class's default is used instead, as for a maxspeed that is no number."""
+    from vpcro.formats.osm import parse_maxspeed
+
+    assert parse_maxspeed(value) == (None if kph is None else pytest.approx(kph))
+
+
+def test_imported_lengths_are_at_least_the_shortest_a_network_may_have(tmp_path):
+    # Two distinct OSM nodes at one place make a segment of 0 m: written as the range's floor,
+    # so that the file loads (docs/limits.md, SEGMENT_LENGTH_M).
+    nodes = {1: (24.900, 60.1), 2: (24.901, 60.1), 3: (24.901, 60.1), 4: (24.902, 60.1),
+             5: (24.903, 60.1), 6: (24.901, 60.101), 7: (24.901, 60.099)}
+    road = {"highway": "residential"}
+    ways = [(1, [1, 2, 4], road), (2, [4, 5], road), (3, [2, 3], road), (4, [3, 6], road),
+            (5, [3, 7], road), (6, [1, 6], road), (7, [5, 7], road)]
+    doc, _ = import_osm(write_osm_xml(tmp_path / "same.osm", nodes, ways))
+    lengths = sorted(f["properties"]["length_m"] for f in segments(doc))
+    assert lengths[0] == vpcro._checks.SEGMENT_LENGTH_M.low
+    network_from_geojson(doc)
+
+
+@pytest.mark.parametrize("bbox", [(float("nan"), 60.0, 25.0, 61.0), (24.0, 60.0, 181.0, 61.0),
+                                  (24.0, -91.0, 25.0, 61.0)])
+def test_a_bbox_off_the_earth_is_refused(bbox):
+    with pytest.raises(VpcroError, match="bbox must be W,S,E,N"):
+        import_osm(HELSINKI, bbox=bbox)

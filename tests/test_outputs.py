@@ -144,6 +144,10 @@ def test_reading_refuses_devices_and_oversized_files(tmp_path):
         read_csv(big, "queries", max_bytes=1000)
     with pytest.raises(VpcroError, match="a folder"):
         read_bytes(tmp_path, "queries")
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(VpcroError, match="not a regular file"):  # and does not hang
+        read_bytes(fifo, "vehicle file")
 
 
 # --- SIGKILL at every step ----------------------------------------------------------------------

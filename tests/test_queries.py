@@ -107,6 +107,22 @@ BAD_QUERIES = [
     (Query("A1", "H8", "CV", objectives=("fastest",)), "invalid_request", "unknown objective"),
     ({"origin": "A1", "destination": "H8", "vehicle": "CV", "soc": "abc"}, "invalid_request",
      "soc must be a number"),
+    # What a hostile run sent: a 5,000-digit id, in a row among good ones, and values outside
+    # their ranges; each row gets its error and the batch goes on.
+    ({"origin": "9" * 5000, "destination": "H8", "vehicle": "CV"}, "unknown_node",
+     "origin: unknown node '99999"),
+    (Query("A1", "9" * 5000, "CV"), "unknown_node", "(5,000 characters)"),
+    (Query("A1", 10 ** 5000, "CV"), "unknown_node", "an integer of about 5,000 digits"),
+    (Query("A1", ["A1"], "CV"), "invalid_request", "is not [lon, lat]"),
+    (Query({"A1": 1}, "H8", "CV"), "unknown_node", "unknown node {'A1': 1}"),
+    (Query("A1", "H8", {"kind": "conventional",
+                        "mi_per_gal": {"low": 5e-324, "average": 30, "heavy": 20}}),
+     "invalid_vehicle", "mi_per_gal.low must be a number in [0.1, 1000] mi/gal, got 5e-324"),
+    (Query("A1", "H8", "CV", prices=vpcro.Prices(1e-4, 1e3)), None, None),
+    ({"origin": "A1", "destination": "H8", "vehicle": "X" * 100_000}, "unknown_vehicle",
+     "(100,000 characters)"),
+    ({"origin": "A1", "destination": "H8", "vehicle": "CV", "soc": "1e400"}, "invalid_request",
+     "soc must be a fraction in [0, 1], got inf"),
     ({"origin": "A1", "destination": "H8", "vehicle": "CV", "objective": "all"}, None, None),
 ]
 
@@ -121,12 +137,37 @@ def test_the_batch_loop_gives_one_outcome_per_query_with_one_error_shape():
             continue
         assert not outcome.ok and outcome.answer is None
         assert isinstance(outcome.error, vpcro.VpcroError)
-        assert outcome.error.code == code and text in str(outcome.error)
+        assert outcome.error.code == code and text in str(outcome.error), str(outcome.error)
+        assert len(str(outcome.error)) < 300
         # What a single query raises is what the loop records.
         if isinstance(query, Query):
             with pytest.raises(vpcro.VpcroError) as info:
                 answer(GRID, query)
             assert (info.value.code, str(info.value)) == (code, str(outcome.error))
+
+
+@pytest.mark.parametrize("value", ["9" * 5000, "-" + "1" * 4999, " " + "7" * 300 + " ",
+                                   pytest.param(10 ** 5000, id="huge-int"), 2 ** 63, ["A1"],
+                                   {"x": 1}, None, 1.5, True])
+def test_any_value_that_is_no_node_id_is_an_unknown_node(value):
+    with pytest.raises(vpcro.UnknownNodeError) as info:
+        GRID.node_index(value)
+    assert len(str(info.value)) < 200
+
+
+def test_a_long_position_text_is_no_position():
+    text = "121.44" + "0" * 300 + ",31.2"
+    with pytest.raises(vpcro.UnknownNodeError, match=r"\(311 characters\)"):
+        resolve_endpoint(GRID, text)
+
+
+@pytest.mark.parametrize("max_snap_m", [0.0, -1.0, math.nan, math.inf, 3e7])
+def test_the_snap_limit_has_a_range(max_snap_m):
+    with pytest.raises(vpcro.VpcroError, match="max_snap_m must be a number in"):
+        resolve_endpoint(GRID, "A1", max_snap_m=max_snap_m)
+    with pytest.raises(vpcro.VpcroError, match="max_snap_m"):
+        list(run_queries(GRID, [Query("A1", "H8", "CV")], max_snap_m=max_snap_m))
+    assert resolve_endpoint(GRID, (0.0, 0.0), max_snap_m=20_037_509).node in GRID.node_ids
 
 
 def test_no_route_has_its_code(tmp_path):
@@ -155,8 +196,9 @@ def test_a_battery_electric_trip_beyond_its_charge_is_an_answer_not_an_error():
 def test_reprs_are_short_and_say_what_they_hold(library):
     assert repr(CITY) == f"Network({CITY.n_nodes} nodes, {CITY.n_segments} segments, " \
                          "source='helsinki.geojson')"
-    bare = vpcro.build_network(["a"], [0.0], [0.0], tail=[], head=[], length_mi=[], traffic=[])
-    assert repr(bare) == "Network(1 nodes, 0 segments)"
+    bare = vpcro.build_network(["a"], [0.0], [0.0], tail=[0], head=[0], length_mi=[1.0],
+                               traffic=[0])
+    assert repr(bare) == "Network(1 nodes, 1 segments)"
     t = vpcro.tree(CITY, 3, "cost", vehicle=library["CV"])
     assert repr(t) == f"Tree(origin=3, objective='cost', reachable={CITY.n_nodes}/{CITY.n_nodes})"
     ts = vpcro.trees(GRID, [0, 1], "time")

@@ -315,3 +315,67 @@ def test_the_report_prices_nothing():
     for path in Path(report.__file__).parent.glob("*.py"):
         text = path.read_text(encoding="utf-8")
         assert "price_route" not in text and "price_trees" not in text, path.name
+
+
+def test_a_study_without_a_plug_in_hybrid_says_why_it_has_no_soc_study():
+    result = _result(samples=())
+    no_soc = dataclasses.replace(result.summary, soc_study={})
+    without_plug_in = dataclasses.replace(result, cases=result.cases[:2], summary=no_soc,
+                                          reach=())
+    with_plug_in = dataclasses.replace(result, summary=no_soc, reach=())
+    for text in (report.render_markdown(without_plug_in, {}),
+                 html.unescape(report.render_html(without_plug_in, {}))):
+        assert report.prose.NO_PLUG_IN_HYBRID in text
+    for text in (report.render_markdown(with_plug_in, {}),
+                 html.unescape(report.render_html(with_plug_in, {}))):
+        assert report.prose.NO_SOC_STUDY in text and report.prose.NO_PLUG_IN_HYBRID not in text
+
+
+def test_shifted_right_keeps_its_distance_from_every_piece():
+    from vpcro.study.report.figures import _shift_right
+
+    # East, then north, then a repeated point: right of east is south, right of north is east.
+    got = _shift_right(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [1.0, 1.0]]), 0.1)
+    np.testing.assert_allclose(got, [[0.0, -0.1], [1.1, -0.1], [1.1, 1.0]])
+    # A U-turn's point is moved at most twice the distance.
+    turn = _shift_right(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1e-9]]), 0.1)
+    assert np.all(np.hypot(*(turn - [[0.0, 0.0], [1.0, 0.0], [0.0, 1e-9]]).T) <= 0.2 + 1e-12)
+    one = np.array([[2.0, 3.0]])
+    np.testing.assert_array_equal(_shift_right(one, 0.1), one)
+
+
+def test_map_draws_the_two_directions_of_a_road_side_by_side():
+    """A two-way road west-east and a one-way road north from its east end: the eastbound
+    direction is drawn below the westbound one (each on its right), a fixed number of points
+    apart, and the one-way road on its centre line."""
+    from vpcro.study.report import figures
+
+    net = build_network(["w", "e", "n"], [24.940, 24.944, 24.944], [60.165, 60.165, 60.167],
+                        tail=[0, 1, 1], head=[1, 0, 2], length_mi=[0.14, 0.14, 0.14],
+                        traffic=[0, 2, 1])
+    with figures._style():
+        fig = figures._new_figure(4.0, 3.0)
+        ax = fig.subplots()
+        ax.set_xlim(24.939, 24.945)
+        ax.set_ylim(60.164, 60.168)
+        figures._draw_network(ax, net, fig)
+        fig.canvas.draw()
+    drawn = {}  # colour -> the drawn line's pixels
+    for coll in ax.collections:
+        colour = tuple(np.round(coll.get_edgecolor()[0][:3], 3))
+        (path,) = coll.get_paths()
+        drawn[colour] = coll.get_transform().transform_path(path).vertices
+
+    def rgb(cls):
+        import matplotlib.colors
+
+        return tuple(np.round(matplotlib.colors.to_rgb(figures.TRAFFIC_COLOURS[cls]), 3))
+
+    east, west, north = drawn[rgb("low")], drawn[rgb("heavy")], drawn[rgb("average")]
+    gap = figures.DIRECTION_GAP_PT * fig.dpi / 72.0
+    assert np.ptp(east[:, 1]) < 1e-9 and np.ptp(west[:, 1]) < 1e-9  # still straight
+    assert west[0, 1] - east[0, 1] == pytest.approx(gap)  # eastbound below, westbound above
+    centre = ax.transData.transform([[24.940, 60.165]])[0, 1]
+    assert east[0, 1] == pytest.approx(centre - gap / 2)
+    np.testing.assert_allclose(north, ax.transData.transform([[24.944, 60.165],
+                                                              [24.944, 60.167]]))

@@ -362,6 +362,37 @@ def test_cors_is_off_unless_configured(client):
                                                             headers=origin).headers
 
 
+def test_cors_preflight_allows_the_documented_headers_and_refuses_in_json():
+    client = TestClient(create_app(ServiceConfig(cors_origins=("http://map.example",),
+                                                 api_key="k")))
+    ours = {"Origin": "http://map.example", "Access-Control-Request-Method": "POST"}
+    # Both ways of sending the key, and the JSON body's type, may cross origins.
+    for headers in ("authorization", "x-api-key", "content-type",
+                    "Authorization, Content-Type, X-API-Key"):
+        pre = client.options("/v1/route",
+                             headers={**ours, "Access-Control-Request-Headers": headers})
+        assert pre.status_code == 200, pre.text
+        assert pre.headers["access-control-allow-origin"] == "http://map.example"
+        allowed = pre.headers["access-control-allow-headers"].lower().split(", ")
+        assert {h.strip().lower() for h in headers.split(",")} <= set(allowed)
+    call = client.get("/v1/vehicles", headers={"Origin": "http://map.example",
+                                               "Authorization": "Bearer k"})
+    assert call.status_code == 200
+    assert call.headers["access-control-allow-origin"] == "http://map.example"
+    refused = [
+        ({**ours, "Origin": "http://elsewhere.example"}, "origin 'http://elsewhere.example'"),
+        ({**ours, "Access-Control-Request-Method": "DELETE"}, "method 'DELETE'"),
+        ({**ours, "Access-Control-Request-Headers": "content-type, x-other"},
+         "header 'x-other'")]
+    for headers, named in refused:
+        pre = client.options("/v1/route", headers=headers)
+        assert named in assert_error(pre, 403, "cors_refused")
+        assert "access-control-allow-origin" not in pre.headers
+    # With no --cors-origin, every preflight is refused the same way, saying how to allow one.
+    closed = TestClient(create_app(ServiceConfig())).options("/v1/route", headers=ours)
+    assert "--cors-origin" in assert_error(closed, 403, "cors_refused")
+
+
 def test_tiles_are_allowed_only_from_the_configured_server():
     app = create_app(ServiceConfig(tiles_url="https://{s}.tiles.example/{z}/{x}/{y}.png",
                                    tiles_attribution="tiles: example"))

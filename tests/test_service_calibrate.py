@@ -3,11 +3,16 @@ with them."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("fastapi")
 from fastapi.testclient import TestClient  # noqa: E402
+from test_obd_hostile import logs  # noqa: E402
 from test_service_api import assert_error, body, far_pair  # noqa: E402
 
 import vpcro  # noqa: E402
@@ -91,3 +96,78 @@ def test_bad_calibrate_requests(client, drive):
     small = TestClient(create_app(ServiceConfig(max_body_bytes=64 << 10)))
     assert_error(small.post("/v1/calibrate", json={"log": drive, "base": "CV"}), 413,
                  "payload_too_large")
+
+
+# --- hostile logs: 422s, quickly, never a 500 -----------------------------------------------
+
+HEADER = "time_s,speed_kph,fuel_rate_lph\n"
+
+
+@pytest.mark.parametrize("log, where", [
+    # A 90-byte log with a speed of 1e11 km/h once made the server allocate 2.3 GB for 8.5 s.
+    (HEADER + "0,1e11,1\n1,1e11,1\n2,1e11,1\n3,1e11,1\n4,0,1\n", "column speed_kph"),
+    (HEADER + "0,1e12,1\n1,1e12,1\n", "column speed_kph"),
+    (HEADER + "0,1e300,1\n1,1e300,1\n", "column speed_kph"),
+    (HEADER + "0,1.8e308,1\n1,10,1\n", "column speed_kph"),
+    (HEADER + "0,10,1e308\n1,10,1\n", "column fuel_rate_lph"),
+    (HEADER + "1e300,10,1\n2e300,10,1\n", "column time_s"),
+    (HEADER + "0,10,-inf\n1,10,1\n", "column fuel_rate_lph"),
+    ("time_s,speed_kph,maf_gps\n0,10,1e9\n1,10,1\n", "column maf_gps"),
+    ("time_s,speed_kph,battery_power_kw\n0,10,-1e9\n1,10,1\n", "column battery_power_kw"),
+    ("time_s,speed_kph,battery_voltage_v,battery_current_a\n0,10,1e300,1e300\n1,10,1,1\n",
+     "column battery_voltage_v"),
+    ("time_s,speed_kph,battery_voltage_v,battery_current_a\n0,10,2000,-10000\n1,10,1,1\n",
+     "battery_voltage_v * battery_current_a"),
+    (HEADER + "0," + "9" * 5000 + ",1\n1,1,1\n", "column speed_kph"),
+    (HEADER + "0,1," + "0," * 40_000 + "\n", "cells, but the header has 3 columns"),
+])
+def test_hostile_logs_are_quick_422s_naming_the_row_and_column(client, log, where):
+    start = time.perf_counter()
+    resp = client.post("/v1/calibrate", json={"log": log, "base": "CV"})
+    took = time.perf_counter() - start
+    detail = assert_error(resp, 422, "invalid_log")
+    assert detail.startswith("log: data row 1 (line 2)") and where in detail, detail
+    assert took < 0.5, f"{took:.2f} s"
+
+
+def test_a_log_with_no_line_breaks_is_a_422():
+    # Within the server's body limit; the reader refuses its one line without holding it twice.
+    small = TestClient(create_app(ServiceConfig(max_body_bytes=1 << 20)))
+    detail = assert_error(small.post("/v1/calibrate", json={"log": HEADER + "0" * 500_000,
+                                                             "base": "CV"}),
+                          422, "invalid_log")
+    assert "longer than" in detail
+
+
+def test_an_implausible_class_keeps_the_base_and_the_answer_routes(client, library):
+    # The highway part on almost no fuel would measure 1.4e11 mi/gal; it keeps the CV's figure,
+    # so the answer routes (the /v1/route limit on a factor is far below such figures).
+    text, _ = log_text([Block(1, 25.0, "fuel", 30.0), Block(2, 25.0, "fuel", 12.0)], FUEL)
+    lines = text.splitlines()
+    t_end = float(lines[-1].split(",")[0])
+    highway = "".join(f"{t_end + 1 + t},90,1e-9\n" for t in range(600))
+    doc = client.post("/v1/calibrate", json={"log": text + highway, "base": "CV"}).json()
+    low = doc["calibration"]["factors"][0]
+    assert low["kept_from_base"] and "the measured" in low["reason"], low
+    assert doc["vehicle"]["mi_per_gal"]["low"] == library["CV"].mi_per_gal[0]
+    routed = client.post("/v1/route", json=body(vehicle=doc["vehicle"]))
+    assert routed.status_code == 200, routed.text
+
+
+#: Logs from anything: hostile cells and steps, and in-range runs long enough to measure.
+SERVICE_LOGS = logs(hostile=True)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(SERVICE_LOGS, st.sampled_from(["CV", "HEV", "PHEV40", "BEV100"]))
+def test_any_log_is_an_answer_that_routes_or_a_422_never_a_500(client, log, base):
+    header, text = log
+    resp = client.post("/v1/calibrate", json={"log": text, "base": base})
+    assert resp.status_code in (200, 422), resp.text
+    if resp.status_code == 422:
+        assert_error(resp, 422)
+        return
+    vehicle = resp.json()["vehicle"]
+    routed = client.post("/v1/route", json=body(vehicle=vehicle, soc=0.9))
+    assert routed.status_code == 200, (vehicle, routed.text)

@@ -32,6 +32,7 @@ from vpcro.core.search import tree, trees
 from vpcro.core.traffic import CLASSES
 from vpcro.study import Case, make_cases, pick_origins, run_study, write_study
 from vpcro.study import output as study_output
+from vpcro.study.cases import default_soc_vehicles
 from vpcro.study.summary import ChangedRoutes, SocStudy
 
 VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
@@ -369,6 +370,37 @@ def test_repeated_vehicle_is_refused(library):
         make_cases([library["CV"], library["cv"]], [0.9], [])
 
 
+def test_soc_vehicles_by_default_are_the_papers_or_the_smallest_plug_in(library):
+    """PHEV20 where it is studied; else the plug-in hybrid with the smallest battery (whose
+    routes depend the most on the SOC); else none. Named SOC vehicles must be studied."""
+    def soc_labels(names, **kw):
+        cases = make_cases([library[n] for n in names], [0.9, 0.4], **kw)
+        return [c.label for c in cases if c.soc != 0.9]
+
+    assert default_soc_vehicles([library[v] for v in VEHICLES]) == ("PHEV20",)
+    assert soc_labels(VEHICLES) == ["PHEV20 @ 40%"]
+    assert soc_labels(["CV", "PHEV60", "PHEV40", "BEV100"]) == ["PHEV40 @ 40%"]
+    assert soc_labels(["CV", "HEV", "BEV100"]) == []
+    with pytest.raises(vpcro.VpcroError, match="not among the study's vehicles"):
+        make_cases([library["CV"]], [0.9], ["PHEV20"])
+
+
+def test_a_summary_with_an_infinity_is_one_clear_error_and_writes_nothing(small_result,
+                                                                          tmp_path, monkeypatch):
+    """json.dumps(allow_nan=False) refuses NaN and infinities; the study says which number."""
+    monkeypatch.setattr(type(small_result.summary), "to_dict",
+                        lambda self: {"vehicles": {"CV": [1.0, float("inf")]}})
+    with pytest.raises(vpcro.VpcroError) as err:
+        write_study(small_result, tmp_path / "study", figures=False)
+    assert "summary.json cannot be written: vehicles/CV/1 is inf" in str(err.value)
+    assert "\n" not in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(type(small_result.summary), "to_dict",
+                        lambda self: {float("nan"): 1.0})  # a key: named by json's own words
+    with pytest.raises(vpcro.VpcroError, match="summary.json cannot be written: .*nan"):
+        write_study(small_result, tmp_path / "study", figures=False)
+
+
 # ---------------------------------------------------------------------------------------------
 # summary.json recomputed from the pairs file
 # ---------------------------------------------------------------------------------------------
@@ -581,6 +613,11 @@ BAD_ARGS = {
     "zero origins": ["--origins", "0"],
     "soc vehicle not studied": ["--vehicles", "CV,HEV", "--soc-vehicles", "PHEV20"],
     "repeated vehicle": ["--vehicles", "CV,HEV,cv"],
+    "negative seed": ["--seed", "-1"],
+    "no such vehicle file": ["--vehicles", "mine.toml"],
+    "infinite price": ["--gasoline-price", "inf"],
+    # Refused by the prices or, as an infinite cost, by the summary: one line either way.
+    "overflowing price": ["--gasoline-price", "1e308", "--origins", "2"],
 }
 
 
@@ -720,3 +757,135 @@ def test_cli_study_with_report(tmp_path, monkeypatch, capsys):
         data = base64.b64encode(png.read_bytes()).decode("ascii")
         assert f"data:image/png;base64,{data}" in html, fig
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
+
+
+def summary_of(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+
+
+def test_cli_soc_study_follows_the_vehicles(tmp_path, monkeypatch, capsys):
+    """Without PHEV20 the SOC study takes the smallest plug-in hybrid studied, or is skipped;
+    the printed text says which."""
+    got = run_cli(["--vehicles", "CV", "--origins", "3", "--no-figures", "--out",
+                   str(tmp_path / "cv")], monkeypatch, capsys)
+    assert summary_of(tmp_path / "cv")["soc_study"] == {}
+    assert "no SOC study: PHEV20 is not among the study's vehicles" in got.out
+    got = run_cli(["--vehicles", "CV,PHEV60,PHEV40", "--origins", "3", "--no-figures", "--out",
+                   str(tmp_path / "plug-ins")], monkeypatch, capsys)
+    assert list(summary_of(tmp_path / "plug-ins")["soc_study"]) == ["PHEV40"]
+    assert ("SOC study of PHEV40, the studied plug-in hybrid with the smallest battery: PHEV20 "
+            "is not among the study's vehicles") in got.out
+    assert "PHEV40 routes changed from SOC 0.9" in got.out
+    got = run_cli(["--origins", "3", "--no-figures", "--out", str(tmp_path / "default")],
+                  monkeypatch, capsys)
+    assert "SOC study of" not in got.out and "no SOC study" not in got.out
+
+
+MY_VEHICLES = """
+[vehicles.MYPHEV]
+base = "PHEV20"
+battery_kwh = 12.0
+
+[vehicles.MYCV]
+base = "CV"
+"""
+
+
+def test_cli_vehicles_takes_a_vehicle_file(tmp_path, monkeypatch, capsys):
+    """``--vehicles FILE`` studies the file's vehicles, in its order; names of the library win
+    over a file of the same name (``./CV`` names the file)."""
+    monkeypatch.chdir(tmp_path)
+    Path("mycar.toml").write_text(MY_VEHICLES, encoding="utf-8")
+    got = run_cli(["--vehicles", "mycar.toml", "--origins", "3", "--no-figures", "--out",
+                   "file"], monkeypatch, capsys)
+    summary = summary_of(tmp_path / "file")
+    assert list(summary["vehicles"]) == ["MYPHEV", "MYCV"]
+    assert set(summary["vehicles"]["MYPHEV"]["soc"]) == {"0.9", "0.6", "0.4"}
+    assert "SOC study of MYPHEV" in got.out
+    # The older spelling: the file adds to the library, --vehicles names what to study.
+    run_cli(["--vehicle-file", "mycar.toml", "--vehicles", "CV,MYCV", "--origins", "3",
+             "--no-figures", "--out", "names"], monkeypatch, capsys)
+    assert list(summary_of(tmp_path / "names")["vehicles"]) == ["CV", "MYCV"]
+    Path("CV").write_text("not a vehicle file", encoding="utf-8")
+    run_cli(["--vehicles", "CV", "--origins", "3", "--no-figures", "--out", "name"],
+            monkeypatch, capsys)
+    assert list(summary_of(tmp_path / "name")["vehicles"]) == ["CV"]
+    Path("other.toml").write_text(MY_VEHICLES, encoding="utf-8")
+    for args in (["--vehicles", "./CV"], ["--vehicles", "mycar.toml", "--vehicle-file",
+                                          "other.toml"]):
+        with pytest.raises(SystemExit) as exited:
+            run_cli([*args, "--origins", "3", "--no-figures", "--out", "bad"], monkeypatch,
+                    capsys)
+        assert exited.value.code == 2
+        err = capsys.readouterr().err
+        assert len(err.splitlines()) == 1 and err.startswith("vpcro: error:"), err
+    assert not Path("bad").exists()
+
+
+def test_cli_without_pyarrow_says_what_it_wrote_and_why(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    got = run_cli(["--origins", "3", "--no-figures", "--out", str(tmp_path / "study")],
+                  monkeypatch, capsys)
+    assert (tmp_path / "study" / "pairs.csv").exists()
+    note = got.out.splitlines()[-1]
+    assert note.startswith("note: pairs.csv (") and "not Parquet" in note
+    assert "because pyarrow cannot be imported (import of pyarrow halted" in note
+    assert "pip install pyarrow" in note
+
+
+# ---------------------------------------------------------------------------------------------
+# No user's file is lost: the real command against folders it must not replace
+# ---------------------------------------------------------------------------------------------
+
+def study_process(out: str, cwd: Path, **env: str) -> subprocess.Popen:
+    """``vpcro study --out OUT`` on two origins without figures, started in ``cwd``."""
+    environ = {k: v for k, v in os.environ.items() if k != "VPCRO_NETWORK"}
+    return subprocess.Popen([str(VPCRO), "study", "--origins", "2", "--no-figures", "--out",
+                             out], cwd=cwd, env={**environ, **env}, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_cli_refuses_folders_it_did_not_write(tmp_path):
+    """A folder holding a user's file, the current folder, its parent and the home folder
+    (``~`` as the shell expands it, and as given) are refused in one line, before the work."""
+    user = tmp_path / "work" / "thesis"
+    user.mkdir(parents=True)
+    (user / "thesis.docx").write_bytes(b"four years of work")
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".profile").write_text("# mine\n", encoding="utf-8")
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    runs = {"a user's folder": study_process("thesis", user.parent),
+            "the current folder": study_process(".", user),
+            "its parent": study_process("..", user),
+            "the home folder": study_process(str(home), user, HOME=str(home)),
+            "~ as given": study_process("~", user, HOME=str(home))}
+    for name, proc in runs.items():
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 2, (name, stdout, stderr)
+        assert len(stderr.splitlines()) == 1 and stderr.startswith("vpcro: error:"), stderr
+        assert "refusing" in stderr, (name, stderr)
+    assert (user / "thesis.docx").read_bytes() == b"four years of work"
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_cli_second_study_replaces_the_first_and_a_killed_ones_leftovers(tmp_path):
+    first = study_process("study", tmp_path)
+    assert first.communicate(timeout=60)[0] and first.returncode == 0
+    assert summary_of(tmp_path / "study")["origins"] == 2
+    (tmp_path / "study" / "summary.json").write_text("{}", encoding="utf-8")  # to tell apart
+    # What a study killed while filling leaves: a marked temporary folder with its pid.
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    leftover = tmp_path / f".study.vpcro-tmp-{dead.pid}-x1y2"
+    leftover.mkdir()
+    (leftover / MARKER).write_text("{}", encoding="utf-8")
+    (leftover / "pairs.parquet").write_bytes(b"half a file")
+    second = study_process("study", tmp_path)
+    stdout, stderr = second.communicate(timeout=60)
+    assert second.returncode == 0, stderr
+    assert summary_of(tmp_path / "study")["origins"] == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["study"]
+    assert sorted(p.name for p in (tmp_path / "study").iterdir()) == [
+        MARKER, "pairs.parquet", "summary.json"]

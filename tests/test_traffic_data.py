@@ -184,6 +184,29 @@ def test_speed_needs_a_free_flow_speed(tmp_path):
     assert props[(2, 3)]["traffic"] == "average"  # 30 / 60 from the fallback
 
 
+@pytest.mark.parametrize("free", [0, 0.05, 1e-320, 401.0, -40.0, "40", True])
+def test_free_flow_speeds_have_a_range(tmp_path, free):
+    """A free-flow speed of 1e-320 would make the speed ratio infinite (and the written network
+    not JSON): property or argument, it is refused naming where it is."""
+    doc = chain_network([40.0, free])
+    with pytest.raises(VpcroError, match=r"feature 4: properties.free_flow_kph must be a number "
+                                         r"in \[0.1, 400\] km/h") as info:
+        apply_csv(tmp_path, doc, "from,to,speed_kph\n1,2,30\n2,3,30\n")
+    assert "\n" not in str(info.value)
+    doc = chain_network([40.0, 40.0])
+    del doc["features"][-1]["properties"]["free_flow_kph"]
+    with pytest.raises(VpcroError, match=r"^free_flow_kph must be a number in \[0.1, 400\] km/h"):
+        apply_csv(tmp_path, doc, "from,to,speed_kph\n1,2,30\n2,3,30\n", free_flow_kph=free)
+
+
+def test_speeds_at_the_ends_of_their_range(tmp_path):
+    out, _, _ = apply_csv(tmp_path, chain_network([0.1, 400.0]),
+                          "from,to,speed_kph\n1,2,400\n2,3,0.1\n")
+    props = by_direction(out)
+    assert (props[(1, 2)]["traffic"], props[(2, 3)]["traffic"]) == ("low", "heavy")
+    json.dumps(out, allow_nan=False)
+
+
 # --- CSV by from,to with classes; segments without data ------------------------------------------
 
 def test_classes_by_node_pair_and_segments_without_data(tmp_path):
@@ -398,18 +421,23 @@ def test_bad_periods(text):
 
 # --- bad CSV input ------------------------------------------------------------------------------
 
+SPEED = r"row 2: speed_kph must be a number in \[0.1, 400\] km/h"  # _checks.ROAD_SPEED_KPH
 BAD_ROWS = [  # (CSV text, what the message must say besides the file name)
     ("osm_way_id,traffic\n500,low\n999,low\n", r"row 3: osm_way_id 999 is on no segment"),
     ("osm_way_id,traffic\nabc,low\n", r"row 2: osm_way_id must be an integer, got 'abc'"),
     ("from,to,traffic\nA,B,low\nA,Z,low\n", r"row 3: unknown node 'Z'"),
     ("from,to,traffic\nA,C,low\n", r"row 2: no segment from 'A' to 'C'"),
     ("from,to,traffic\nD,C,low\n", r"row 2: no segment from 'D' to 'C'"),  # against a one-way
-    ("from,to,speed_kph\nA,B,-5\n", r"row 2: speed_kph must be a positive number, got '-5'"),
-    ("from,to,speed_kph\nA,B,0\n", r"row 2: speed_kph must be a positive number, got '0'"),
-    ("from,to,speed_kph\nA,B,fast\n", r"row 2: speed_kph must be a positive number, got 'fast'"),
-    ("from,to,speed_kph\nA,B,\n", r"row 2: speed_kph must be a positive number, got ''"),
-    ("from,to,speed_kph\nA,B,nan\n", r"row 2: speed_kph must be a positive number"),
-    ("from,to,speed_kph\nA,B,inf\n", r"row 2: speed_kph must be a positive number"),
+    ("from,to,speed_kph\nA,B,-5\n", SPEED + r", got '-5'"),
+    ("from,to,speed_kph\nA,B,0\n", SPEED + r", got '0'"),
+    ("from,to,speed_kph\nA,B,fast\n", SPEED + r", got 'fast'"),
+    ("from,to,speed_kph\nA,B,\n", SPEED + r", got ''"),
+    ("from,to,speed_kph\nA,B,nan\n", SPEED),
+    ("from,to,speed_kph\nA,B,0.09\n", SPEED + r", got '0.09'"),
+    ("from,to,speed_kph\nA,B,1e-320\n", SPEED + r", got '1e-320'"),
+    ("from,to,speed_kph\nA,B,400.5\n", SPEED + r", got '400.5'"),
+    ("from,to,speed_kph\nA,B," + "9" * 5000 + "\n", SPEED + r", got '9999.*\(5,000 characters\)$"),
+    ("from,to,speed_kph\nA,B,inf\n", SPEED),
     ("from,to,traffic\nA,B,jammed\n",
      r"row 2: traffic must be one of low, average, heavy, got 'jammed'"),
     ("from,to,traffic\nA,B,Low\n", r"row 2: traffic must be one of"),
@@ -614,6 +642,21 @@ def test_bad_sumo_inputs(sumo_town, tmp_path):
         read_sumo_edgedata(other, sumo_net, hand_net)
 
 
+@pytest.mark.parametrize("speed, sampled, needle", [
+    (200.0, 10, r"speed \(in km/h\) must be a number in \[0.1, 400\] km/h, got 720"),
+    ("inf", 10, r"speed \(in km/h\) must be a number"),
+    ("nan", 10, r"speed \(in km/h\) must be a number"),
+    (-3.0, 10, r"speed \(in km/h\) must be a number"),
+    (5.0, "inf", r"sampledSeconds must be a positive number"),
+    (5.0, -1, r"sampledSeconds must be a positive number")])
+def test_sumo_speeds_have_a_range(sumo_town, tmp_path, speed, sampled, needle):
+    sumo_net, net_path, _ = sumo_town
+    _, net = load_network_document(net_path)
+    data = edgedata(tmp_path / "e.xml", [(0, 60, {"12": (5.0, 10), "11": (speed, sampled)})])
+    with pytest.raises(VpcroError, match=r"e\.xml: interval 00:00-00:01: edge '11': " + needle):
+        read_sumo_edgedata(data, sumo_net, net)
+
+
 # --- the command --------------------------------------------------------------------------------
 
 def _command() -> list[str]:
@@ -659,7 +702,7 @@ def test_cli_traffic_apply(tmp_path):
     assert vpcro.load_network(ok_dir / "out.geojson").n_segments == 7
     assert sorted(p.name for p in ok_dir.iterdir()) == ["out.geojson"]
 
-    for proc, needle in ((err, f"{bad}: row 3: speed_kph must be a positive number, got 'fast'"),
+    for proc, needle in ((err, f"{bad}: row 3: speed_kph must be a number in [0.1, 400] km/h, got 'fast'"),
                          (no_period, "has 2 time bins (07:00-08:00 to 08:00-09:00)")):
         assert proc.returncode == 2, (proc.stdout, proc.stderr)
         assert "Traceback" not in proc.stderr and proc.stdout == ""

@@ -302,7 +302,7 @@ def test_missing_file(tmp_path):
 def test_not_utf8(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_bytes(b"[vehicles.X]\nkind = \"\xff\xfe\"\n")
-    rejected(path, "cannot read")
+    rejected(path, "not UTF-8 text")
 
 
 @pytest.mark.parametrize("text", ["[vehicles.X\nkind = 1", "kind = ",
@@ -410,13 +410,14 @@ def test_gasoline_factors_on_a_battery_electric_vehicle(tmp_path):
     rejected(path, "vehicle 'X'", "mi_per_gal")
 
 
-@pytest.mark.parametrize("value", ["1.5", "-0.1", "nan", "true", '"0.3"'])
+# A target of 1 would leave no charge usable at any SOC: not the powertrain its kind says.
+@pytest.mark.parametrize("value", ["1.5", "-0.1", "nan", "true", '"0.3"', "1", "1.0"])
 def test_target_soc_outside_unit_interval(tmp_path, value):
     path = write(tmp_path, f"[vehicles.X]\n{GOOD_PHEV}target_soc = {value}\n")
-    rejected(path, "vehicle 'X'", "target_soc")
+    rejected(path, "vehicle 'X'", "target_soc must be a fraction in [0, 1)")
 
 
-@pytest.mark.parametrize("value", ["0", "1", "0.0", "1.0"])
+@pytest.mark.parametrize("value", ["0", "0.0", "0.999"])
 def test_target_soc_at_the_bounds(tmp_path, value):
     v = load_vehicles(write(tmp_path, f"[vehicles.X]\n{GOOD_PHEV}target_soc = {value}\n"))["X"]
     assert v.target_soc == float(value)
@@ -447,7 +448,8 @@ def test_default_prices_are_table_4():
 
 
 @pytest.mark.parametrize("value", [0, 0.0, -0.114, math.nan, math.inf, -math.inf, True, "0.114",
-                                   None])
+                                   None, 5e-324, 1e-300, 1e300, 1e308,
+                                   pytest.param(10 ** 400, id="huge-int")])
 @pytest.mark.parametrize("which", ["electricity", "gasoline"])
 def test_prices_reject_non_positive(value, which):
     kwargs = {"electricity_usd_per_kwh" if which == "electricity" else "gasoline_usd_per_gal":
@@ -460,6 +462,16 @@ def test_prices_reject_non_positive(value, which):
 def test_prices_accept_positive():
     p = Prices(0.3, 5)
     assert (p.electricity_usd_per_kwh, p.gasoline_usd_per_gal) == (0.3, 5)
+    assert type(p.gasoline_usd_per_gal) is float
+
+
+def test_prices_at_the_ends_of_their_ranges():
+    # _checks.ELECTRICITY_USD_PER_KWH and GASOLINE_USD_PER_GAL; docs/limits.md
+    Prices(1e-4, 1e-3)
+    Prices(100, 1000)
+    with pytest.raises(VpcroError, match=r"^price electricity_usd_per_kwh must be a number in "
+                                         r"\[0.0001, 100\] \$/kWh, got 100.00000000000001$"):
+        Prices(math.nextafter(100, math.inf), 2.75)
 
 
 @pytest.mark.parametrize("soc", [-0.1, 1.1, math.nan, math.inf, True, False, "0.5", None, -1e-12,
@@ -483,3 +495,68 @@ def test_check_soc_accepts(soc):
 def test_check_soc_names_the_place():
     with pytest.raises(VpcroError, match=r"^row 3: soc must"):
         check_soc(2, where="row 3: soc")
+
+
+# --- ranges and sizes: what would make a cost infinite or a read unbounded ----------------------
+
+@pytest.mark.parametrize("field, value, needle", [
+    ("mi_per_gal", "{ low = 5e-324, average = 30.0, heavy = 20.0 }",
+     "mi_per_gal.low must be a number in [0.1, 1000] mi/gal, got 5e-324"),
+    ("mi_per_gal", "{ low = 40.0, average = 1001.0, heavy = 20.0 }", "mi_per_gal.average"),
+    ("mi_per_kwh", "{ low = 5.0, average = 6.0, heavy = 1e300 }", "mi_per_kwh.heavy"),
+    ("mi_per_kwh", "{ low = 0.001, average = 6.0, heavy = 4.0 }", "mi_per_kwh.low"),
+    ("battery_kwh", "1e-320", "battery_kwh must be a number in [0.01, 2000] kWh"),
+    ("battery_kwh", "5000.0", "battery_kwh"),
+    ("battery_kwh", "0", "battery_kwh"),
+    ("engine_kw", "1e9", "engine_kw must be a number in [0.1, 5000] kW"),
+    ("motor_kw", "0.01", "motor_kw"),
+    ("mass_kg", "1", "mass_kg must be a number in [10, 100000] kg"),
+])
+def test_vehicle_fields_outside_their_ranges(tmp_path, field, value, needle):
+    lines = [line for line in GOOD_PHEV.splitlines() if not line.startswith(field)]
+    path = write(tmp_path, "[vehicles.X]\n" + "\n".join(lines) + f"\n{field} = {value}\n")
+    message = rejected(path, "vehicle 'X'", needle)
+    assert len(message) < 300
+
+
+def test_vehicle_fields_at_the_ends_of_their_ranges(tmp_path):
+    low = write(tmp_path, '[vehicles.LO]\nkind = "plug-in hybrid"\nbattery_kwh = 0.01\n'
+                          'target_soc = 0.0\nengine_kw = 0.1\nmass_kg = 10\n'
+                          'mi_per_gal = { low = 0.1, average = 0.1, heavy = 0.1 }\n'
+                          'mi_per_kwh = { low = 0.01, average = 0.01, heavy = 0.01 }\n'
+                          '[vehicles.HI]\nkind = "plug-in hybrid"\nbattery_kwh = 2000\n'
+                          'target_soc = 0.9999\nmotor_kw = 5000\nmass_kg = 100000\n'
+                          'mi_per_gal = { low = 1000, average = 1000, heavy = 1000 }\n'
+                          'mi_per_kwh = { low = 100, average = 100, heavy = 100 }\n')
+    lib = load_vehicles(low)
+    assert list(lib["LO"].mi_per_gal) == [0.1] * 3 and list(lib["HI"].mi_per_kwh) == [100.0] * 3
+
+
+def test_a_device_is_not_read_as_a_vehicle_file():
+    with pytest.raises(VpcroError, match=r"^/dev/zero: cannot read vehicle file: not a regular "
+                                         r"file$"):
+        load_vehicles("/dev/zero")
+
+
+def test_a_vehicle_file_over_its_size_limit_is_refused(tmp_path):
+    from vpcro.core.vehicles import MAX_VEHICLE_FILE_BYTES
+
+    path = write(tmp_path, "[vehicles.X]\n" + GOOD_CV + "#" * MAX_VEHICLE_FILE_BYTES + "\n")
+    rejected(path, "vehicle file larger than 1 MiB")
+
+
+@pytest.mark.parametrize("text", ["a = " + "[" * 3000 + "]" * 3000,
+                                  "a = " + "{ b = " * 3000 + "1" + " }" * 3000,
+                                  "a = " + "9" * 5000])
+def test_toml_the_parser_cannot_take_is_not_valid_toml(tmp_path, text):
+    rejected(write(tmp_path, text), "not valid TOML")
+
+
+def test_an_unknown_name_of_any_length_is_one_short_line(lib):
+    for name in ("X" * 100_000, 10 ** 5000, None, ["CV"]):
+        with pytest.raises(vpcro.UnknownVehicleError) as info:
+            lib[name]
+        assert len(str(info.value)) < 300
+    with pytest.raises(VpcroError, match="unknown kind") as info:
+        vpcro.core.vehicles.vehicle_from_dict("X", {"kind": 10 ** 5000})
+    assert len(str(info.value)) < 300

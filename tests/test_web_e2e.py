@@ -6,9 +6,11 @@ Skipped when Playwright or /usr/bin/chromium is missing, unless ``VPCRO_REQUIRE_
 
 from __future__ import annotations
 
+import colorsys
 import importlib.util
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -275,3 +277,75 @@ def test_api_error_body_is_what_the_page_shows(api):
                                                   "vehicle": "CV"})
     assert status == 422 and body["error"] == "too_far"
     assert "m from the nearest node" in body["detail"]
+
+
+def _hue(css_rgb: str) -> float:
+    """The hue, in degrees, of a computed ``rgb(r, g, b)`` colour."""
+    r, g, b = (int(x) / 255 for x in re.findall(r"\d+", css_rgb)[:3])
+    return 360 * colorsys.rgb_to_hls(r, g, b)[0]
+
+
+_TWO_WAY_GAPS = """() => {
+    // For each two-way road, how far apart (px) the middles of its two directions are drawn.
+    const byPair = new Map(), gaps = [];
+    window.vpcro.network.eachLayer((l) => {
+        byPair.set(`${l.feature.properties.from}>${l.feature.properties.to}`, l);
+    });
+    for (const [key, layer] of byPair) {
+        const [a, b] = key.split(">");
+        const back = byPair.get(`${b}>${a}`);
+        if (!back || a > b) continue;
+        const [e, f] = [layer.getElement(), back.getElement()];
+        // Lines out of view are clipped away (an empty path) at a high zoom.
+        if (e.getTotalLength() < 10 || f.getTotalLength() < 10) continue;
+        const p = e.getPointAtLength(e.getTotalLength() / 2);
+        const q = f.getPointAtLength(f.getTotalLength() / 2);
+        gaps.push(Math.hypot(p.x - q.x, p.y - q.y));
+    }
+    return gaps;
+}"""
+
+
+def test_two_way_roads_are_drawn_side_by_side_at_every_zoom(page):
+    gaps = page.evaluate(_TWO_WAY_GAPS)
+    assert len(gaps) > 10, "the shipped network has two-way roads"
+    # Each direction sits 2 px to its own right: 4 px apart on a straight road, never on top.
+    assert min(gaps) > 1.5 and sorted(gaps)[len(gaps) // 2] == pytest.approx(4, abs=0.5)
+    page.evaluate("window.vpcro.map.setZoom(window.vpcro.map.getZoom() + 2, {animate: false})")
+    page.wait_for_timeout(300)
+    zoomed = page.evaluate(_TWO_WAY_GAPS)
+    assert len(zoomed) > 3
+    assert sorted(zoomed)[len(zoomed) // 2] == pytest.approx(4, abs=0.5)  # pixels, not metres
+
+
+def test_the_least_cost_route_is_the_boldest_line_in_its_own_hue(page, candidates):
+    pair = candidates[0]
+    page.evaluate("""([a, b]) => { const m = window.vpcro.map;
+        m.fire('click', {latlng: L.latLng(a.lat, a.lon)});
+        m.fire('click', {latlng: L.latLng(b.lat, b.lon)}); }""",
+                  [pair["origin"], pair["destination"]])
+    _wait_routed(page, "CV", 0.9)
+    styles = page.evaluate("""() => {
+        const s = (sel) => { const el = document.querySelector(sel), c = getComputedStyle(el);
+            return {stroke: c.stroke, width: parseFloat(c.strokeWidth), opacity: parseFloat(c.strokeOpacity),
+                    dash: c.strokeDasharray}; };
+        const traffic = [...new Set([...document.querySelectorAll('path.vpcro-network')]
+            .map((el) => getComputedStyle(el).stroke))];
+        const order = [...document.querySelectorAll('path.vpcro-route, path.vpcro-route-casing')]
+            .map((el) => el.getAttribute('class').match(/vpcro-route-(\\w+)/)[1]);
+        return {cost: s('path.vpcro-route-cost'), time: s('path.vpcro-route-time'),
+                distance: s('path.vpcro-route-distance'), casing: s('path.vpcro-route-casing'),
+                traffic, order};
+    }""")
+    cost = styles["cost"]
+    # Not in a traffic class's hue (the old dark-green band was in the low-traffic roads' hue).
+    for colour in styles["traffic"]:
+        apart = abs(_hue(cost["stroke"]) - _hue(colour)) % 360
+        assert min(apart, 360 - apart) > 45, (cost["stroke"], colour)
+    assert cost["stroke"] not in (styles["time"]["stroke"], styles["distance"]["stroke"])
+    assert cost["opacity"] == 1 and cost["dash"] == "none"
+    assert cost["width"] >= max(styles["time"]["width"], styles["distance"]["width"]) + 3
+    assert styles["casing"]["stroke"] == "rgb(255, 255, 255)"
+    assert styles["casing"]["width"] > cost["width"]
+    assert styles["order"][-2:] == ["casing", "cost"], "drawn last, on its casing"
+    assert styles["distance"]["dash"] != "none"

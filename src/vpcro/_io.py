@@ -336,7 +336,10 @@ def read_bytes(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) 
     """
     path = Path(path)
     try:
-        with open(path, "rb") as fh:
+        # Non-blocking, so that opening a FIFO nobody writes to does not hang; the type check
+        # then refuses it.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb", closefd=True) as fh:
             mode = os.fstat(fh.fileno()).st_mode
             if not stat.S_ISREG(mode):
                 kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file"

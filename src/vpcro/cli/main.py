@@ -9,13 +9,13 @@ import click
 from .._errors import NoRouteError, VpcroError
 from .network import network, traffic
 from .obd import obd
-from .options import CONTEXT
+from .options import CONTEXT, HelpGroup
 from .route import batch, route, vehicles
 from .serve import serve
 from .study import study
 
 
-@click.group(context_settings=CONTEXT)
+@click.group(cls=HelpGroup, context_settings=CONTEXT)
 @click.version_option(package_name="vpcro")
 def cli() -> None:
     """vpcro: least-cost routes for a vehicle's powertrain, traffic and state of charge,
@@ -23,6 +23,7 @@ def cli() -> None:
 
     NETWORK is a GeoJSON network file; where it is left out, the shipped default network is used.
     """
+
 
 for command in (route, batch, vehicles, network, traffic, study, obd, serve):
     cli.add_command(command)

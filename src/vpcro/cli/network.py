@@ -7,7 +7,9 @@ from typing import Any
 
 import click
 
+from .._checks import ROAD_SPEED_KPH
 from .._errors import VpcroError
+from .._io import refuse_overwriting_inputs
 from ..core.traffic import CLASSES, METRES_PER_MILE
 from ..formats.geojson import (
     load_network,
@@ -23,10 +25,10 @@ from ..formats.traffic_data import (
     read_sumo_edgedata,
     read_traffic_csv,
 )
-from .options import CONTEXT, to_json
+from .options import CONTEXT, HelpGroup, InRange, to_json
 
 
-@click.group(context_settings=CONTEXT)
+@click.group(cls=HelpGroup, context_settings=CONTEXT)
 def network() -> None:
     """Road network files."""
 
@@ -46,13 +48,15 @@ def network_info(network_path, fmt) -> None:
     lines = [f"file: {net.source}",
              f"nodes: {info['nodes']}, segments: {info['segments']}, "
              f"road: {info['road_mi']:.2f} mi "
-             f"({info['road_mi'] * (METRES_PER_MILE / 1000):.2f} km)",
+             f"({info['road_mi'] * (METRES_PER_MILE / 1000):.2f} km; each direction of a "
+             f"two-way road counted)",
              "bbox (W,S,E,N): " + (", ".join(f"{x:.5f}" for x in info["bbox"])
                                    if info["bbox"] else "-"),
              "traffic by distance: " + ", ".join(
                  f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
+    lines.append("provenance:")
     for key, value in net.metadata.items():
-        lines.extend(_metadata_lines(key, value))
+        lines.extend(_metadata_lines(key, value, "  "))
     click.echo("\n".join(lines))
 
 
@@ -71,6 +75,7 @@ def network_import_osm(osm_file, output, bbox, all_components) -> None:
     degree-two nodes, and the largest strongly connected component; prints what was kept.
     Map data: (c) OpenStreetMap contributors, ODbL.
     """
+    refuse_overwriting_inputs(output, (osm_file,))
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
                              all_components=all_components)
     write_network_document(doc, output)
@@ -78,7 +83,7 @@ def network_import_osm(osm_file, output, bbox, all_components) -> None:
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 
-@click.group(context_settings=CONTEXT)
+@click.group(cls=HelpGroup, context_settings=CONTEXT)
 def traffic() -> None:
     """Traffic data on networks."""
 
@@ -98,7 +103,7 @@ def traffic() -> None:
                    "below the second, heavy.")
 @click.option("--default-class", type=click.Choice(list(CLASSES)), default=None,
               help="Class for segments without data [default: keep their class].")
-@click.option("--free-flow-kph", type=float, default=None,
+@click.option("--free-flow-kph", type=InRange(ROAD_SPEED_KPH), default=None,
               help="Free-flow speed for segments that have no free_flow_kph property.")
 def traffic_apply(network_path, data, output, sumo_net, period, thresholds, default_class,
                   free_flow_kph) -> None:
@@ -113,6 +118,7 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
         ratios = ()
     if len(ratios) != 2:
         raise VpcroError(f"--thresholds must be two ratios LOW,AVERAGE, got {thresholds!r}")
+    refuse_overwriting_inputs(output, (network_path, data, sumo_net))
     doc, net = load_network_document(network_path)
     obs = (read_sumo_edgedata(data, sumo_net, net) if sumo_net else read_traffic_csv(data, net))
     out, report = apply_traffic(doc, net, obs, period=parse_period(period) if period else None,
@@ -132,5 +138,8 @@ def _metadata_lines(key: str, value: Any, indent: str = "") -> list[str]:
         return out
     if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
         return [f"{indent}{key}:", *(f"{indent}  - {v}" for v in value)]
-    text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
+    if value is None:
+        text = "none"  # e.g. an import's bbox filter that was not given, not the network's extent
+    else:
+        text = value if isinstance(value, str) else json.dumps(value, ensure_ascii=False)
     return [f"{indent}{key}: {text}"]

@@ -9,14 +9,14 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, refuse_overwriting_inputs
 from ..core.vehicles import load_vehicles
 from ..obd.calibration import Calibration, calibrate
 from ..obd.log import read_log
-from .options import CONTEXT, vehicles_option
+from .options import CONTEXT, HelpGroup, vehicles_option
 
 
-@click.group(context_settings=CONTEXT)
+@click.group(cls=HelpGroup, context_settings=CONTEXT)
 def obd() -> None:
     """Vehicle efficiency from OBD-II data: record a driving log, calibrate a vehicle from it."""
 
@@ -39,6 +39,8 @@ def obd_calibrate(log_path, base, name, vehicles_file, output, fmt) -> None:
     (against HWFET, UDDS and NYCC); a class with at least 2 miles gets its own factor, the
     others keep the base vehicle's. See docs/obd.md.
     """
+    # Before any work: the vehicle file written must not replace the log or the vehicles read.
+    refuse_overwriting_inputs(output, [log_path, vehicles_file])
     library = load_vehicles(vehicles_file)
     base_vehicle = library[base]
     cal = calibrate(read_log(log_path), base_vehicle, name=name)
@@ -49,7 +51,7 @@ def obd_calibrate(log_path, base, name, vehicles_file, output, fmt) -> None:
         return
     click.echo(_text(cal))
     click.echo(f"wrote {output}: vehicle {cal.vehicle.name} ({cal.vehicle.kind}); route with "
-               f"vpcro route --vehicles {output} --vehicle {cal.vehicle.name} ...")
+               f"vpcro route --vehicle-file {output} --vehicle {cal.vehicle.name} ...")
 
 
 def _text(cal: Calibration) -> str:

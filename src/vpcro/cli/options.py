@@ -7,19 +7,68 @@ from typing import Any
 
 import click
 
-from .._io import atomic_write_text
+from .._checks import (
+    ELECTRICITY_USD_PER_KWH,
+    GASOLINE_USD_PER_GAL,
+    SNAP_DISTANCE_M,
+    SOC,
+    Range,
+)
+from .._errors import VpcroError
+from .._io import atomic_write_text, refuse_overwriting_inputs
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.vehicles import Prices
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
+
+class HelpGroup(click.Group):
+    """A command group whose help lists each command's whole first sentence, wrapped, where
+    click would cut it at the terminal's width with "..."."""
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = []
+        for name in self.list_commands(ctx):
+            command = self.get_command(ctx, name)
+            if command is not None and not command.hidden:
+                rows.append((name, command.get_short_help_str(limit=1000)))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+class InRange(click.ParamType):
+    """A number option checked against one of the documented physical ranges (docs/limits.md),
+    so that a flag and a file field take the same values."""
+
+    def __init__(self, limits: Range):
+        self.limits = limits
+        self.name = limits.interval()
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            number = value
+        else:
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+        try:
+            return self.limits.check(number, where=f"{param.opts[0] if param else 'value'}")
+        except VpcroError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+# One spelling in every command; ``--vehicles FILE`` was this option's name in route, batch, serve
+# and obd before ``study`` took ``--vehicles`` for its list of names, and still works there.
 vehicles_option = click.option(
-    "--vehicles", "vehicles_file", type=click.Path(dir_okay=False), default=None,
-    help="TOML file of vehicles to add to (or replace in) the shipped library.")
+    "--vehicle-file", "--vehicles", "vehicles_file", type=click.Path(dir_okay=False),
+    default=None,
+    help="TOML file of vehicles to add to (or replace in) the shipped library (--vehicles is "
+         "an older name for it).")
 
 
 max_snap_option = click.option(
-    "--max-snap-m", type=click.FloatRange(0, min_open=True), default=DEFAULT_MAX_SNAP_M,
+    "--max-snap-m", type=InRange(SNAP_DISTANCE_M), default=DEFAULT_MAX_SNAP_M,
     show_default=True,
     help="A lon,lat farther than this (metres) from every node is refused, not snapped.")
 
@@ -37,18 +86,20 @@ def to_json(value: Any) -> str:
     return json.dumps(value, indent=2, ensure_ascii=False, allow_nan=False)
 
 
-def emit(text: str, out: str | None) -> None:
-    """Print ``text``, or write it whole to the file ``out``."""
+def emit(text: str, out: str | None, *, inputs: tuple[str | None, ...] = ()) -> None:
+    """Print ``text``, or write it whole to the file ``out`` (refused when ``out`` is one of
+    the command's ``inputs``)."""
     if out:
+        refuse_overwriting_inputs(out, inputs)
         atomic_write_text(out, [text if text.endswith("\n") else text + "\n"])
     else:
         click.echo(text)
 
 
 price_options = [
-    click.option("--electricity-price", type=float, default=None,
+    click.option("--electricity-price", type=InRange(ELECTRICITY_USD_PER_KWH), default=None,
                  help=f"Electricity price in $/kWh [default: {Prices().electricity_usd_per_kwh}]."),
-    click.option("--gasoline-price", type=float, default=None,
+    click.option("--gasoline-price", type=InRange(GASOLINE_USD_PER_GAL), default=None,
                  help=f"Gasoline price in $/US gal [default: {Prices().gasoline_usd_per_gal}]."),
 ]
 
@@ -58,3 +109,6 @@ def with_prices(f):
     for option in reversed(price_options):
         f = option(f)
     return f
+
+
+soc_type = InRange(SOC)

@@ -11,7 +11,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from .._io import atomic_write_text
+from .._io import atomic_write_text, refuse_overwriting_inputs
 from ..core.batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
 from ..core.network import Network
 from ..core.queries import Query, answer
@@ -31,6 +31,7 @@ from .options import (
     emit,
     max_snap_option,
     prices_from,
+    soc_type,
     to_json,
     vehicles_option,
     with_prices,
@@ -44,8 +45,8 @@ from .options import (
 @click.option("--to", "destination", required=True,
               help="Destination: a node id, or lon,lat (snapped to the nearest node).")
 @click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
-@click.option("--soc", type=float, default=DEFAULT_SOC, show_default=True,
-              help="State of charge at the start, a fraction in [0, 1].")
+@click.option("--soc", type=soc_type, default=DEFAULT_SOC, show_default=True,
+              help="State of charge at the start, a fraction.")
 @click.option("--objective", type=click.Choice(OBJECTIVE_CHOICES), default=ALL,
               show_default=True, help="Which strategy's route to give; all compares the three.")
 @click.option("--format", "fmt", type=click.Choice(["text", "json", "geojson"]), default="text",
@@ -58,12 +59,14 @@ from .options import (
 def route(network, origin, destination, vehicle, soc, objective, fmt, output, max_snap_m,
           vehicles_file, electricity_price, gasoline_price) -> None:
     """The shortest-distance, shortest-time and least-cost routes from one node to another."""
+    refuse_overwriting_inputs(output, (network, vehicles_file))
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
     net = load_network(network)
     query = Query(origin, destination, vehicle, soc=soc, objectives=objectives_of(objective),
                   prices=prices)
     found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
+    inputs = (net.source, vehicles_file)
     comparison = found.comparison
     for label, end in (("origin", found.origin), ("destination", found.destination)):
         if end.snapped_m is not None:
@@ -73,11 +76,12 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, ma
         doc = comparison.to_dict() if objective == ALL else comparison.routes[objective].to_dict()
         # A route answer carries the attribution, as the service's does; a map all provenance.
         doc.update(provenance(net.metadata, ("attribution",)))
-        emit(to_json(doc), output)
+        emit(to_json(doc), output, inputs=inputs)
     elif fmt == "geojson":
-        emit(to_json(comparison.to_feature_collection(provenance(net.metadata))), output)
+        emit(to_json(comparison.to_feature_collection(provenance(net.metadata))), output,
+             inputs=inputs)
     else:
-        emit(_route_text(comparison, net), output)
+        emit(_route_text(comparison, net), output, inputs=inputs)
 
 
 def _route_text(comparison: Comparison, net: Network) -> str:
@@ -139,10 +143,12 @@ def batch(paths, fmt, output, max_snap_m, vehicles_file, electricity_price,
     if len(paths) > 2:
         raise click.UsageError("give at most NETWORK and QUERIES.csv")
     network, queries_path = (None, paths[0]) if len(paths) == 1 else paths
+    refuse_overwriting_inputs(output, (network, queries_path, vehicles_file))
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
     queries = read_queries(queries_path)
     net = load_network(network)
+    refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
     results = run_batch(net, queries, vehicles=library, prices=prices, max_snap_m=max_snap_m)
     chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
     if output:

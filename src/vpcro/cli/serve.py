@@ -15,11 +15,30 @@ from .options import CONTEXT, max_snap_option, vehicles_option
 @click.argument("network", required=False, type=click.Path(dir_okay=False))
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to listen on (the default takes no connection from other machines).")
-@click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True)
+@click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True,
+              help="TCP port to listen on (0: any free port, with one worker).")
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
               help="Worker processes, each with its own copy of the network.")
 @click.option("--max-body-bytes", type=click.IntRange(1024, 64 << 20), default=1 << 20,
               show_default=True, help="Largest request body accepted (413 above).")
+@click.option("--header-timeout", "header_timeout_s", type=click.FloatRange(0.1, 600),
+              default=10.0, show_default=True,
+              help="Seconds a request's headers may take to arrive (408 after).")
+@click.option("--body-timeout", "body_timeout_s", type=click.FloatRange(0.1, 3600),
+              default=20.0, show_default=True,
+              help="Seconds a request's body may take to arrive after its headers (408 after).")
+@click.option("--max-connections", type=click.IntRange(16, 1 << 20), default=4096,
+              show_default=True,
+              help="Connections each worker holds open at most; past it, the one waiting "
+                   "longest without a whole request is closed (503 when every one is being "
+                   "answered). Lowered to fit the open-files limit.")
+@click.option("--max-work", type=click.IntRange(1, None), default=10_000_000,
+              show_default=True,
+              help="Segment scans one request may ask for: its route searches (per item, 1 "
+                   "each for distance and time, 2 for cost) times the network's segments "
+                   "(413 above; a single route is always answered).")
+@click.option("--cache-mb", type=click.IntRange(0, 1 << 20), default=256, show_default=True,
+              help="MiB of search trees each worker keeps for requests that share an origin.")
 @max_snap_option
 @click.option("--cors-origin", "cors_origins", multiple=True,
               help="Allow browser pages from this origin to call the API (repeatable); none by "
@@ -31,7 +50,8 @@ from .options import CONTEXT, max_snap_option, vehicles_option
 @click.option("--tiles-attribution", default=None, help="Attribution text for --tiles.")
 @click.option("--access-log/--no-access-log", default=False, show_default=True)
 @vehicles_option
-def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins, tiles_url,
+def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_timeout_s,
+          max_connections, max_work, cache_mb, max_snap_m, cors_origins, tiles_url,
           tiles_attribution, access_log, vehicles_file) -> None:
     """Serve the routing API (/v1, docs at /docs) and the web map (/) for NETWORK.
 
@@ -42,14 +62,21 @@ def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins
 
         from ..service.app import CONFIG_ENV, ServiceConfig, create_app
         from ..service.guards import API_KEY_ENV
-        from ..service.workers import check_port, run_workers
+        from ..service.workers import (
+            ConnectionLimits,
+            check_port,
+            run_workers,
+            server_options,
+        )
     except ImportError as exc:
         raise VpcroError(f"vpcro serve needs FastAPI and uvicorn ({exc.name} is missing): "
                          "pip install 'vpcro[serve]'") from None
     config = ServiceConfig(
         network=network,
         vehicles_file=vehicles_file,
-        max_body_bytes=max_body_bytes, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
+        max_body_bytes=max_body_bytes, header_timeout_s=header_timeout_s,
+        body_timeout_s=body_timeout_s, max_connections=max_connections, max_work=max_work,
+        cache_mb=cache_mb, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
         tiles_url=tiles_url, tiles_attribution=tiles_attribution)
     if workers > 1 and port == 0:
         raise VpcroError("--port 0 (any free port) works with one worker only: name a port")
@@ -61,9 +88,12 @@ def serve(network, host, port, workers, max_body_bytes, max_snap_m, cors_origins
                f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}",
                err=True)
     os.environ[CONFIG_ENV] = config.to_env()
-    options = dict(host=host, port=port, access_log=access_log,
-                   log_level="info" if access_log else "warning", server_header=False,
-                   timeout_graceful_shutdown=5)
+    # The same guarded protocol and limits for one worker or N (each worker process has them).
+    limits = ConnectionLimits(header_timeout_s=config.header_timeout_s,
+                              max_connections=config.max_connections)
+    options = server_options(limits, host=host, port=port, access_log=access_log,
+                             log_level="info" if access_log else "warning", server_header=False,
+                             timeout_graceful_shutdown=5)
     if workers == 1:
         uvicorn.run(app, **options)  # the app already loaded
     elif hasattr(socket, "SO_REUSEPORT"):

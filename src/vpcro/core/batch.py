@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
+from .._checks import SNAP_DISTANCE_M, shown
 from .._errors import VpcroError
 from .._io import read_csv
 from .endpoints import DEFAULT_MAX_SNAP_M
@@ -89,7 +90,7 @@ def _soc(text: str | None) -> float:
     try:
         return float(text)
     except ValueError:
-        raise VpcroError(f"soc must be a number, got {text!r}") from None
+        raise VpcroError(f"soc must be a number, got {shown(text)}") from None
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,7 +143,14 @@ def run_queries(net: Network, items: Iterable[Query | Mapping[str, Any]], *,
     ------
     Outcome
         One per item, in order.
+
+    Raises
+    ------
+    VpcroError
+        Before the first outcome, for a ``max_snap_m`` outside its range: it is the batch's,
+        not one query's.
     """
+    SNAP_DISTANCE_M.check(max_snap_m, "max_snap_m")
     trees = tree_fn if tree_fn is not None else TreeCache()
     for item in items:
         try:

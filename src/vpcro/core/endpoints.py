@@ -10,9 +10,15 @@ import math
 from dataclasses import dataclass
 from typing import Any, Hashable
 
-from .._checks import is_finite_number
+from .._checks import (
+    LATITUDE_DEG,
+    LONGITUDE_DEG,
+    SNAP_DISTANCE_M,
+    is_finite_number,
+    shown,
+)
 from .._errors import TooFarError, UnknownNodeError, VpcroError
-from .network import Network
+from .network import MAX_NODE_ID_CHARS, Network
 
 #: A position farther than this from every node (metres) is refused rather than snapped.
 DEFAULT_MAX_SNAP_M = 1000.0
@@ -64,7 +70,8 @@ def resolve_endpoint(net: Network, value: Any, *, max_snap_m: float = DEFAULT_MA
         or a ``(lon, lat)`` pair; a string is a node id first, a position only when no node has
         that id.
     max_snap_m
-        The farthest a position may be from its nearest node, in metres.
+        The farthest a position may be from its nearest node, in metres
+        (``_checks.SNAP_DISTANCE_M``).
     name
         What the end is called in messages (``origin``, ``destination``).
 
@@ -80,8 +87,9 @@ def resolve_endpoint(net: Network, value: Any, *, max_snap_m: float = DEFAULT_MA
         For a position farther than ``max_snap_m`` from every node (saying so when the two
         numbers look swapped).
     VpcroError
-        For a position outside [-180, 180] x [-90, 90].
+        For a position outside [-180, 180] x [-90, 90], or a ``max_snap_m`` outside its range.
     """
+    SNAP_DISTANCE_M.check(max_snap_m, "max_snap_m")
     if isinstance(value, (tuple, list)):
         position = _pair(value)
     else:
@@ -90,8 +98,8 @@ def resolve_endpoint(net: Network, value: Any, *, max_snap_m: float = DEFAULT_MA
         except UnknownNodeError:
             position = _text_position(value)
         if position is None:
-            raise UnknownNodeError(f"{name}: unknown node {value!r} in {net.label} (give a node "
-                                   f"id, or a position lon,lat)") from None
+            raise UnknownNodeError(f"{name}: unknown node {shown(value)} in {net.label} (give a "
+                                   f"node id, or a position lon,lat)") from None
     lon, lat, (x, y) = position
     given = _written(value, x, y)
     if not _on_earth(lon, lat):
@@ -111,14 +119,15 @@ _Position = tuple[float, float, tuple[str, str]]
 
 def _pair(value: tuple | list) -> _Position:
     if len(value) != 2 or not all(is_finite_number(x) for x in value):
-        raise VpcroError(f"position {value!r} is not [lon, lat]")
+        raise VpcroError(f"position {shown(value)} is not [lon, lat]")
     lon, lat = (float(x) for x in value)
     return lon, lat, (repr(lon), repr(lat))
 
 
 def _text_position(value: Any) -> _Position | None:
-    """``"lon,lat"`` read as a position, or None when ``value`` is not one."""
-    parts = value.split(",") if isinstance(value, str) else []
+    """``"lon,lat"`` read as a position, or None when ``value`` is not one (also when it is
+    longer than any node id may be: no one writes a position's numbers to 200 digits)."""
+    parts = value.split(",") if isinstance(value, str) and len(value) <= MAX_NODE_ID_CHARS else []
     try:
         lon, lat = (float(p) for p in parts)
     except ValueError:
@@ -129,7 +138,7 @@ def _text_position(value: Any) -> _Position | None:
 
 
 def _on_earth(lon: float, lat: float) -> bool:
-    return -180 <= lon <= 180 and -90 <= lat <= 90
+    return LONGITUDE_DEG.contains(lon) and LATITUDE_DEG.contains(lat)
 
 
 def _swap_hint(net: Network, value: Any, position: _Position, max_snap_m: float) -> str:

@@ -14,11 +14,47 @@ from typing import Any, Hashable, Mapping, Sequence
 
 import numpy as np
 
+from .._checks import LATITUDE_DEG, LONGITUDE_DEG, SEGMENT_LENGTH_M, shown
 from .._errors import UnknownNodeError, VpcroError
 from .._geo import geod, unit_vectors
-from .traffic import CLASSES, SPEED_MPH
+from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 _INTEGER = re.compile(r"-?[0-9]+")  # how a string spells an integer node id (ASCII digits only)
+
+#: The longest node id text, in characters: far beyond any real id, and what the service's
+#: schema allows, so that a 5,000-digit id is an unknown node at once, never a 5,000-digit
+#: conversion.
+MAX_NODE_ID_CHARS = 200
+#: The range of an integer node id, and of every integer a network file may hold: the signed
+#: 64-bit integers (OpenStreetMap's ids are such), which every JSON writer and reader can carry.
+INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
+#: ``_checks.SEGMENT_LENGTH_M`` in miles, the unit of ``Network.length_mi``: a length in metres
+#: is inside it exactly when its conversion (``metres / METRES_PER_MILE``) is inside this.
+SEGMENT_LENGTH_MI = SEGMENT_LENGTH_M.divided(METRES_PER_MILE, "length_mi", "mi")
+
+
+def node_id_problem(node_id: Any) -> str | None:
+    """Why a value cannot be a node id of a network, or None when it can.
+
+    Parameters
+    ----------
+    node_id
+        The value.
+
+    Returns
+    -------
+    str or None
+        What is wrong, for a message: a node id is a string of 1 to ``MAX_NODE_ID_CHARS``
+        characters, or an integer (not a boolean) from ``INT64_MIN`` to ``INT64_MAX``.
+    """
+    if isinstance(node_id, bool) or not isinstance(node_id, (str, int)):
+        return f"must be a string or an integer, got {shown(node_id)}"
+    if isinstance(node_id, int) and not INT64_MIN <= node_id <= INT64_MAX:
+        return f"must be a 64-bit integer, got {shown(node_id)}"
+    if isinstance(node_id, str) and not 1 <= len(node_id) <= MAX_NODE_ID_CHARS:
+        return (f"must be a string of 1 to {MAX_NODE_ID_CHARS} characters, got "
+                f"{shown(node_id)}")
+    return None
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -121,16 +157,21 @@ class Network:
         Raises
         ------
         UnknownNodeError
-            When the network has no such node.
+            When the network has no such node (also for a value that cannot be an id at all:
+            too long, or not hashable).
         """
-        idx = self._index.get(id_key(node_id))
+        try:
+            idx = self._index.get(id_key(node_id))
+        except TypeError:  # unhashable: a list or a mapping is no node's id
+            idx = None
         if idx is None and isinstance(node_id, str):
             stripped = node_id.strip()
-            if _INTEGER.fullmatch(stripped):
+            # Bounded before the conversion, whose work grows with the square of the digits.
+            if len(stripped) <= MAX_NODE_ID_CHARS and _INTEGER.fullmatch(stripped):
                 idx = self._index.get(id_key(int(stripped)))
         if idx is None:
             where = f" in {self.source}" if self.source else ""
-            raise UnknownNodeError(f"unknown node {node_id!r}{where}")
+            raise UnknownNodeError(f"unknown node {shown(node_id)}{where}")
         return idx
 
     def nearest_node(self, lon: float, lat: float) -> tuple[int, float]:
@@ -270,6 +311,20 @@ def id_key(node_id: Any) -> tuple[str, Any]:
     return (type(node_id).__name__, node_id)
 
 
+def _numbers(values: Sequence[Any], name: str, dtype: type) -> np.ndarray:
+    """``values`` as a one-dimensional array of ``dtype``; refused unless they are numbers
+    (integers where ``dtype`` is, so that no index or code is silently truncated)."""
+    try:
+        arr = np.asarray(values)
+    except (ValueError, TypeError):  # ragged: lists of different lengths inside
+        arr = np.empty((0, 0))
+    kinds = "iu" if np.issubdtype(dtype, np.integer) else "fiu"
+    if arr.ndim != 1 or (arr.size and arr.dtype.kind not in kinds):
+        raise VpcroError(f"{name} must be a list of "
+                         f"{'integers' if kinds == 'iu' else 'numbers'}")
+    return arr.astype(dtype, copy=False)
+
+
 def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Sequence[float], *,
                   tail: Sequence[int], head: Sequence[int], length_mi: Sequence[float],
                   traffic: Sequence[int], feature: Sequence[int] | None = None,
@@ -303,22 +358,39 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     Raises
     ------
     VpcroError
-        For arrays of different lengths, endpoints that are not node indices, lengths that are
-        not positive, unknown traffic codes or repeated node ids.
+        For a network without segments, arrays of different lengths, endpoints that are not
+        node indices, lengths outside ``SEGMENT_LENGTH_MI``, coordinates off the earth, unknown
+        traffic codes, or string and integer node ids that are repeated or that
+        ``node_id_problem`` refuses.
     """
     n = len(node_ids)
-    tail_a = np.asarray(tail, dtype=np.int64)
-    head_a = np.asarray(head, dtype=np.int64)
-    length = np.asarray(length_mi, dtype=np.float64)
-    cls = np.asarray(traffic, dtype=np.intp)  # intp: indexing factor tables with it is cheapest
+    tail_a = _numbers(tail, "tail", np.int64)
+    head_a = _numbers(head, "head", np.int64)
+    length = _numbers(length_mi, "length_mi", np.float64)
+    cls = _numbers(traffic, "traffic", np.intp)  # intp: indexing factor tables with it is cheapest
+    lon_a = _numbers(lon, "lon", np.float64)
+    lat_a = _numbers(lat, "lat", np.float64)
     m = len(tail_a)
+    # Nothing to route on: every search, study and summary would be of nothing.
+    if not m:
+        raise VpcroError(f"{source or 'the network'}: no segments"
+                         + ("" if n else " and no nodes"))
     if not (len(head_a) == len(length) == len(cls) == m):
         raise VpcroError("segment arrays must have one entry per segment")
-    if m and (tail_a.min() < 0 or head_a.min() < 0 or tail_a.max() >= n or head_a.max() >= n):
+    if not (len(lon_a) == len(lat_a) == n):
+        raise VpcroError("node arrays must have one entry per node")
+    if tail_a.min() < 0 or head_a.min() < 0 or tail_a.max() >= n or head_a.max() >= n:
         raise VpcroError("segment endpoints must be node indices")
-    if m and not (np.all(np.isfinite(length)) and length.min() > 0):
-        raise VpcroError("segment lengths must be positive and finite")
-    if m and (cls.min() < 0 or cls.max() >= len(CLASSES)):
+    bad = SEGMENT_LENGTH_MI.first_outside(length)
+    if bad is not None:
+        raise VpcroError(f"segment {bad}: length_mi must be {SEGMENT_LENGTH_MI.describe()}, "
+                         f"got {shown(float(length[bad]))}")
+    for name, valid, values in (("lon", LONGITUDE_DEG, lon_a), ("lat", LATITUDE_DEG, lat_a)):
+        bad = valid.first_outside(values)
+        if bad is not None:
+            raise VpcroError(f"node {bad}: {name} must be {valid.describe()}, "
+                             f"got {shown(float(values[bad]))}")
+    if cls.min() < 0 or cls.max() >= len(CLASSES):
         raise VpcroError("traffic codes must index traffic.CLASSES")
     feat = np.arange(m) if feature is None else np.asarray(feature, dtype=np.int64)
     rev = np.zeros(m, bool) if reversed_ is None else np.asarray(reversed_, dtype=bool)
@@ -327,6 +399,10 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     np.cumsum(np.bincount(tail_a, minlength=n), out=indptr[1:])
     index = {}
     for i, node_id in enumerate(node_ids):
+        if isinstance(node_id, (str, int)):  # other hashable ids are the caller's affair
+            problem = node_id_problem(node_id)
+            if problem:
+                raise VpcroError(f"node {i}: id {problem}")
         index[id_key(node_id)] = i
     if len(index) != n:
         raise VpcroError("node ids must be unique")
@@ -336,8 +412,7 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     pair = np.sort(tail_a * max(n, 1) + head_a)
     has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
     return Network(
-        node_ids=tuple(node_ids), lon=_frozen(np.asarray(lon, dtype=np.float64)),
-        lat=_frozen(np.asarray(lat, dtype=np.float64)), indptr=_frozen(indptr),
+        node_ids=tuple(node_ids), lon=_frozen(lon_a), lat=_frozen(lat_a), indptr=_frozen(indptr),
         tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
         traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
         feature=_frozen(feat[order]), reversed=_frozen(rev[order]),

@@ -47,6 +47,7 @@ paths on random networks.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
@@ -475,28 +476,60 @@ def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, *, soc: float =
     return tree(net, origin, "cost", vehicle=vehicle, soc=soc, prices=prices)
 
 
+#: The bytes a ``TreeCache`` keeps by default. A tree holds a few numbers per node (about 0.6 MB
+#: for a plug-in hybrid's cost tree on a 40,000-node network), so a bound by count alone would
+#: let a service's memory grow with the network and with every distinct vehicle it is sent.
+DEFAULT_CACHE_BYTES = 256 << 20
+#: What one entry costs beyond its arrays (its key, the ``Tree`` and array objects, the dict's
+#: link), counted so that many small trees are bounded as surely as a few large ones.
+ENTRY_OVERHEAD_BYTES = 2048
+
+
 class TreeCache:
-    """A bounded cache of one-origin trees, called as ``tree`` is, so queries that share an
-    origin (a batch, a service's requests) search once.
+    """A cache of one-origin trees bounded in bytes (and count), called as ``tree`` is, so
+    queries that share an origin (a batch, a service's requests) search once.
 
     Trees are keyed by what they depend on, never by object identity: distance and time trees
     by origin alone; cost trees by the vehicle's conversion factors, the prices and, for a
     plug-in hybrid, the usable energy (other powertrains' trees do not depend on the charge).
+    The least recently used trees go first. Several threads may call one cache.
 
     Parameters
     ----------
     size
-        How many trees to keep (the least recently used go first); 0 keeps none.
+        How many trees to keep at most (None: no bound by count); 0 keeps none.
+    max_bytes
+        How many bytes of trees to keep at most (``tree_nbytes`` each: the ``value``, ``pred``
+        and ``electric`` arrays plus ``ENTRY_OVERHEAD_BYTES``). A tree larger than this
+        alone is returned but not kept.
     """
 
-    def __init__(self, size: int = 256):
-        self._trees: OrderedDict[tuple, Tree] = OrderedDict()
+    def __init__(self, size: int | None = 256, *, max_bytes: int = DEFAULT_CACHE_BYTES):
+        self._trees: OrderedDict[tuple, tuple[Tree, int]] = OrderedDict()
         self._size = size
+        self._max_bytes = max_bytes
+        self._bytes = 0
+        # The dict is changed in several steps per call (look up, move, add, evict); a lock keeps
+        # them whole when a service's threads share the cache. Searches run outside it.
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._trees)
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes the kept trees count for (at most ``max_bytes``)."""
+        return self._bytes
+
+    @property
+    def max_bytes(self) -> int:
+        """The bound on ``nbytes``."""
+        return self._max_bytes
 
     def __call__(self, net: Network, origin: int, objective: str, *,
                  vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
                  prices: Prices = Prices()) -> Tree:
-        """The tree ``tree`` gives for these arguments, searched at most once.
+        """The tree ``tree`` gives for these arguments, searched at most once while it is kept.
 
         Parameters
         ----------
@@ -511,16 +544,46 @@ class TreeCache:
         key = (net, origin, objective)  # the key holds the network, so an id is never reused
         if objective == "cost" and vehicle is not None:
             key += (_vehicle_key(vehicle, soc), prices)
-        hit = self._trees.get(key)
-        if hit is None:
-            hit = tree(net, origin, objective, vehicle=vehicle, soc=soc, prices=prices)
-            if self._size > 0:
-                self._trees[key] = hit
-                if len(self._trees) > self._size:
-                    self._trees.popitem(last=False)
-        else:
-            self._trees.move_to_end(key)
-        return hit
+        with self._lock:
+            hit = self._trees.get(key)
+            if hit is not None:
+                self._trees.move_to_end(key)
+                return hit[0]
+        found = tree(net, origin, objective, vehicle=vehicle, soc=soc, prices=prices)
+        self._keep(key, found)
+        return found
+
+    @staticmethod
+    def tree_nbytes(t: Tree) -> int:
+        """What a tree counts for in the cache: the bytes its arrays keep alive (a row of a
+        ``Trees`` keeps the whole block) and the entry's overhead.
+
+        Parameters
+        ----------
+        t
+            The tree.
+
+        Returns
+        -------
+        int
+        """
+        arrays = (t.value, t.pred) if t.electric is None else (t.value, t.pred, t.electric)
+        return ENTRY_OVERHEAD_BYTES + sum(
+            int((a.base if isinstance(a.base, np.ndarray) else a).nbytes) for a in arrays)
+
+    def _keep(self, key: tuple, found: Tree) -> None:
+        cost = self.tree_nbytes(found)
+        if self._size == 0 or cost > self._max_bytes:
+            return
+        with self._lock:
+            old = self._trees.pop(key, None)  # another thread searched the same tree meanwhile
+            if old is not None:
+                self._bytes -= old[1]
+            self._trees[key] = (found, cost)
+            self._bytes += cost
+            while self._bytes > self._max_bytes or (
+                    self._size is not None and len(self._trees) > self._size):
+                self._bytes -= self._trees.popitem(last=False)[1][1]
 
 
 def _vehicle_key(v: Vehicle, soc: float) -> tuple:

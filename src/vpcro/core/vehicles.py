@@ -25,8 +25,21 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .._checks import is_finite_number, is_positive
+from .._checks import (
+    BATTERY_KWH,
+    ELECTRICITY_USD_PER_KWH,
+    GASOLINE_USD_PER_GAL,
+    MASS_KG,
+    MI_PER_GAL,
+    MI_PER_KWH,
+    POWER_KW,
+    SOC,
+    TARGET_SOC,
+    Range,
+    shown,
+)
 from .._errors import UnknownVehicleError, VpcroError
+from .._io import read_text
 from .traffic import CLASSES
 
 CONVENTIONAL = "conventional"
@@ -41,7 +54,13 @@ DEFAULT_SOC = 0.9
 
 _NEEDS_GAS = {CONVENTIONAL, HYBRID, PLUG_IN_HYBRID}
 _NEEDS_ELECTRIC = {PLUG_IN_HYBRID, BATTERY_ELECTRIC}
-_NUMBER_FIELDS = ("battery_kwh", "engine_kw", "motor_kw", "mass_kg")
+#: The descriptive figures a vehicle may carry in ``specs``, and their ranges.
+_SPEC_RANGES: dict[str, Range] = {"engine_kw": POWER_KW, "motor_kw": POWER_KW,
+                                  "mass_kg": MASS_KG}
+_NUMBER_FIELDS = ("battery_kwh", *_SPEC_RANGES)
+#: The largest vehicle file read, in bytes: a library of thousands of vehicles is far smaller,
+#: and a file that is not a vehicle file (``/dev/zero``, a disk image) is refused at once.
+MAX_VEHICLE_FILE_BYTES = 1 << 20
 _FIELDS = {"base", "kind", "description", "target_soc", "mi_per_gal", "mi_per_kwh", "source",
            *_NUMBER_FIELDS}
 
@@ -60,17 +79,18 @@ class Prices:
     Raises
     ------
     VpcroError
-        When a price is not a positive number.
+        When a price is outside its range (``_checks.ELECTRICITY_USD_PER_KWH``,
+        ``GASOLINE_USD_PER_GAL``; docs/limits.md), naming it.
     """
 
     electricity_usd_per_kwh: float = 0.114
     gasoline_usd_per_gal: float = 2.75
 
     def __post_init__(self) -> None:
-        for name in ("electricity_usd_per_kwh", "gasoline_usd_per_gal"):
-            value = getattr(self, name)
-            if not is_positive(value):
-                raise VpcroError(f"price {name} must be a positive number, got {value!r}")
+        for name, valid in (("electricity_usd_per_kwh", ELECTRICITY_USD_PER_KWH),
+                            ("gasoline_usd_per_gal", GASOLINE_USD_PER_GAL)):
+            # As floats: prices given as integers still print and compare as the same prices.
+            object.__setattr__(self, name, valid.check(getattr(self, name), f"price {name}"))
 
     def to_dict(self) -> dict[str, float]:
         """The prices as JSON-ready values, under their field names.
@@ -108,7 +128,15 @@ class Vehicle:
     description
         Free text.
     specs
-        Descriptive figures (engine and motor power, mass, source) that no cost depends on.
+        Descriptive figures (``engine_kw``, ``motor_kw``, ``mass_kg``, ``source``) that no cost
+        depends on.
+
+    Raises
+    ------
+    VpcroError
+        For a field outside its range (``_checks``; docs/limits.md) or a kind without the
+        fields it needs, naming the vehicle and the field: a vehicle that exists prices every
+        route at a finite, positive cost, however it was made.
     """
 
     name: str
@@ -119,6 +147,12 @@ class Vehicle:
     target_soc: float = DEFAULT_TARGET_SOC
     description: str = ""
     specs: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        try:
+            _check_fields(self)
+        except VpcroError as exc:
+            raise _FieldError(f"vehicle {shown(self.name)}: {exc}", str(exc)) from None
 
     @property
     def uses_battery(self) -> bool:
@@ -181,6 +215,57 @@ class Vehicle:
         return out
 
 
+class _FieldError(VpcroError):
+    """A vehicle field out of its range; ``problem`` says which and why without naming the
+    vehicle, so ``vehicle_from_dict`` can name it its own way (file, table)."""
+
+    def __init__(self, message: str, problem: str):
+        super().__init__(message)
+        self.problem = problem
+
+
+def _check_fields(v: Vehicle) -> None:
+    """Check a vehicle's fields against their ranges and its kind, and freeze its factors as
+    float arrays; a ``VpcroError`` names the field."""
+    if v.kind not in KINDS:
+        raise VpcroError(f"unknown kind {shown(v.kind)} (expected one of {', '.join(KINDS)})")
+    # 0 is the dataclass's "no battery"; a kind that draws on one needs its capacity.
+    if v.uses_battery and v.battery_kwh == 0:
+        raise VpcroError(f"missing field 'battery_kwh' for a {v.kind} vehicle")
+    if v.uses_battery or v.battery_kwh != 0:
+        object.__setattr__(v, "battery_kwh", BATTERY_KWH.check(v.battery_kwh, "battery_kwh"))
+    for key, arr, valid, needed in (("mi_per_gal", v.mi_per_gal, MI_PER_GAL, v.kind in _NEEDS_GAS),
+                                    ("mi_per_kwh", v.mi_per_kwh, MI_PER_KWH,
+                                     v.kind in _NEEDS_ELECTRIC)):
+        if arr is None:
+            if needed:
+                raise VpcroError(f"missing conversion factors {key} for a {v.kind} vehicle")
+            continue
+        if not needed:
+            raise VpcroError(f"{key} is not used by a {v.kind} vehicle")
+        try:
+            values = np.asarray(arr, dtype=object).reshape(-1).tolist()
+        except (ValueError, TypeError):  # ragged: refused as not one factor per class
+            values = []
+        if len(values) != len(CLASSES):
+            raise VpcroError(f"{key} needs one factor per traffic class ({', '.join(CLASSES)})")
+        frozen = np.array([valid.check(x.item() if isinstance(x, np.generic) else x,
+                                       f"{key}.{cls}") for cls, x in zip(CLASSES, values)])
+        frozen.setflags(write=False)
+        object.__setattr__(v, key, frozen)
+    object.__setattr__(v, "target_soc", TARGET_SOC.check(v.target_soc, "target_soc"))
+    specs: dict[str, Any] = {}
+    for key, value in v.specs.items():
+        if key in _SPEC_RANGES:
+            specs[key] = _SPEC_RANGES[key].check(value, key)
+        elif key == "source":
+            specs[key] = str(value)
+        else:
+            raise VpcroError(f"unknown field {shown(key)} in specs (expected "
+                             f"{', '.join(_SPEC_RANGES)} or source)")
+    object.__setattr__(v, "specs", specs)
+
+
 def check_soc(soc: object, *, where: str = "soc") -> float:
     """Check a state of charge.
 
@@ -199,31 +284,23 @@ def check_soc(soc: object, *, where: str = "soc") -> float:
     Raises
     ------
     VpcroError
-        Unless ``soc`` is a fraction in [0, 1].
+        Unless ``soc`` is a fraction in [0, 1] (``_checks.SOC``).
     """
-    if not is_finite_number(soc) or not 0.0 <= float(soc) <= 1.0:  # type: ignore[arg-type]
-        raise VpcroError(f"{where} must be a fraction in [0, 1], got {soc!r}")
-    return float(soc)
+    return SOC.check(soc, where)
 
 
-def _factors(raw: object, where: str, key: str) -> np.ndarray:
+def _factors(raw: object, where: str, key: str) -> list[Any]:
+    """A factor table's values in ``CLASSES`` order (their ranges are the vehicle's check)."""
     if not isinstance(raw, Mapping):
         raise VpcroError(f"{where}: {key} must be a table {{low, average, heavy}}")
     unknown = set(raw) - set(CLASSES)
     if unknown:
-        raise VpcroError(f"{where}: {key} has unknown traffic class {sorted(unknown)[0]!r} "
+        raise VpcroError(f"{where}: {key} has unknown traffic class {shown(sorted(unknown)[0])} "
                          f"(expected {', '.join(CLASSES)})")
-    values = []
     for cls in CLASSES:
         if cls not in raw:
             raise VpcroError(f"{where}: missing conversion factor {key}.{cls}")
-        value = raw[cls]
-        if not is_positive(value):
-            raise VpcroError(f"{where}: {key}.{cls} must be a positive number, got {value!r}")
-        values.append(float(value))
-    arr = np.array(values)
-    arr.setflags(write=False)
-    return arr
+    return [raw[cls] for cls in CLASSES]
 
 
 def vehicle_from_dict(name: str, raw: Mapping[str, Any], *, where: str = "") -> Vehicle:
@@ -245,45 +322,37 @@ def vehicle_from_dict(name: str, raw: Mapping[str, Any], *, where: str = "") -> 
     Raises
     ------
     VpcroError
-        For a missing, unknown or invalid field, naming it.
+        For a missing, unknown or invalid field, naming it (the ranges are ``Vehicle``'s).
     """
-    where = where or f"vehicle {name!r}"
+    where = where or f"vehicle {shown(name)}"
     unknown = set(raw) - _FIELDS
     if unknown:
-        raise VpcroError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+        raise VpcroError(f"{where}: unknown field {shown(sorted(unknown, key=str)[0])}")
     kind = raw.get("kind")
     if kind is None:
         raise VpcroError(f"{where}: missing field 'kind' (one of {', '.join(KINDS)})")
-    norm = str(kind).strip().lower().replace("_", " ").replace("-", " ").replace("plug in", "plug-in")
+    norm = (kind.strip().lower().replace("_", " ").replace("-", " ").replace("plug in", "plug-in")
+            if isinstance(kind, str) else kind)
     if norm not in KINDS:
-        raise VpcroError(f"{where}: unknown kind {kind!r} (expected one of {', '.join(KINDS)})")
-    specs: dict[str, float] = {}
-    for key in _NUMBER_FIELDS:
-        if key in raw:
-            value = raw[key]
-            if not is_positive(value):
-                raise VpcroError(f"{where}: {key} must be a positive number, got {value!r}")
-            specs[key] = float(value)
-    battery = specs.pop("battery_kwh", 0.0)
-    if norm in _NEEDS_ELECTRIC and not battery:
-        raise VpcroError(f"{where}: missing field 'battery_kwh' for a {norm} vehicle")
-    target = raw.get("target_soc", DEFAULT_TARGET_SOC)
-    check_soc(target, where=f"{where}: target_soc")
-    mpg = _factors(raw["mi_per_gal"], where, "mi_per_gal") if "mi_per_gal" in raw else None
-    mpk = _factors(raw["mi_per_kwh"], where, "mi_per_kwh") if "mi_per_kwh" in raw else None
-    if norm in _NEEDS_GAS and mpg is None:
-        raise VpcroError(f"{where}: missing conversion factors mi_per_gal for a {norm} vehicle")
-    if norm in _NEEDS_ELECTRIC and mpk is None:
-        raise VpcroError(f"{where}: missing conversion factors mi_per_kwh for a {norm} vehicle")
-    if norm not in _NEEDS_GAS and mpg is not None:
-        raise VpcroError(f"{where}: mi_per_gal is not used by a {norm} vehicle")
-    if norm not in _NEEDS_ELECTRIC and mpk is not None:
-        raise VpcroError(f"{where}: mi_per_kwh is not used by a {norm} vehicle")
+        raise VpcroError(f"{where}: unknown kind {shown(kind)} (expected one of "
+                         f"{', '.join(KINDS)})")
+    if "battery_kwh" in raw:  # given, so 0 is a bad capacity, not "no battery"
+        BATTERY_KWH.check(raw["battery_kwh"], f"{where}: battery_kwh")
+    specs: dict[str, Any] = {key: raw[key] for key in _SPEC_RANGES if key in raw}
     if "source" in raw:
-        specs["source"] = str(raw["source"])  # type: ignore[assignment]
-    return Vehicle(name=name, kind=norm, mi_per_gal=mpg, mi_per_kwh=mpk, battery_kwh=battery,
-                   target_soc=float(target), description=str(raw.get("description", "")),
-                   specs=specs)
+        specs["source"] = str(raw["source"])
+    try:
+        return Vehicle(
+            name=name, kind=norm,
+            mi_per_gal=_factors(raw["mi_per_gal"], where, "mi_per_gal") if "mi_per_gal" in raw
+            else None,
+            mi_per_kwh=_factors(raw["mi_per_kwh"], where, "mi_per_kwh") if "mi_per_kwh" in raw
+            else None,
+            battery_kwh=raw.get("battery_kwh", 0.0),
+            target_soc=raw.get("target_soc", DEFAULT_TARGET_SOC),
+            description=str(raw.get("description", "")), specs=specs)
+    except _FieldError as exc:
+        raise VpcroError(f"{where}: {exc.problem}") from None
 
 
 class VehicleLibrary(Mapping[str, Vehicle]):
@@ -305,15 +374,16 @@ class VehicleLibrary(Mapping[str, Vehicle]):
         self._by_key = {name.lower(): v for name, v in self._by_name.items()}
 
     def __getitem__(self, name: str) -> Vehicle:
-        try:
-            return self._by_key[str(name).lower()]
-        except KeyError:
-            # Look-ups ignore case, so the hint does too.
-            names = {k.lower(): k for k in self._by_name}
-            close = difflib.get_close_matches(str(name).lower(), list(names), n=1)
-            hint = f"; did you mean {names[close[0]]!r}?" if close else ""
-            raise UnknownVehicleError(
-                f"unknown vehicle {name!r}{hint} (known: {', '.join(self._by_name)})") from None
+        key = name.lower() if isinstance(name, str) else None
+        if key in self._by_key:
+            return self._by_key[key]
+        # Look-ups ignore case, so the hint does too; a name far longer than any is no typo.
+        names = {k.lower(): k for k in self._by_name}
+        close = (difflib.get_close_matches(key, list(names), n=1)
+                 if key is not None and len(key) <= 100 else [])
+        hint = f"; did you mean {names[close[0]]!r}?" if close else ""
+        raise UnknownVehicleError(
+            f"unknown vehicle {shown(name)}{hint} (known: {', '.join(self._by_name)})")
 
     def __iter__(self):
         return iter(self._by_name)
@@ -342,7 +412,7 @@ class VehicleLibrary(Mapping[str, Vehicle]):
         """
         out = dict(self._by_name)
         for name, raw in raw_tables.items():
-            spot = f"{where}: vehicle {name!r}"
+            spot = f"{where}: vehicle {shown(name)}"
             if not isinstance(raw, Mapping):
                 raise VpcroError(f"{spot} must be a table")
             raw = dict(raw)
@@ -381,8 +451,12 @@ def vehicle_fields(v: Vehicle) -> dict[str, Any]:
 def _read_toml(text: str, where: str) -> dict[str, Any]:
     try:
         doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:
+        # TOMLDecodeError, and the plain ValueError of an integer of over 4,300 digits.
         raise VpcroError(f"{where}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise VpcroError(f"{where}: not valid TOML: arrays or tables nested too deeply"
+                         ) from None
     tables = doc.get("vehicles")
     if not isinstance(tables, dict) or not tables:
         raise VpcroError(f"{where}: expected one or more [vehicles.NAME] tables")
@@ -410,10 +484,5 @@ def load_vehicles(path: str | Path | None = None) -> VehicleLibrary:
     library = VehicleLibrary({}).merged(_read_toml(text, "vehicles.toml"), where="vehicles.toml")
     if path is None:
         return library
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise VpcroError(f"{path}: cannot read vehicle file: {getattr(exc, 'strerror', None) or exc}"
-                         ) from None
+    text = read_text(path, "vehicle file", max_bytes=MAX_VEHICLE_FILE_BYTES)
     return library.merged(_read_toml(text, str(path)), where=str(path))

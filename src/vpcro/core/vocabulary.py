@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from .._checks import shown
 from .._errors import VpcroError
 
 #: The three routing objectives, in the order every output lists them.
@@ -51,7 +52,8 @@ def check_objective(objective: object, *, allow_all: bool = False) -> str:
     """
     choices = OBJECTIVE_CHOICES if allow_all else OBJECTIVES
     if objective not in choices:
-        raise VpcroError(f"unknown objective {objective!r} (expected one of {', '.join(choices)})")
+        raise VpcroError(f"unknown objective {shown(objective)} (expected one of "
+                         f"{', '.join(choices)})")
     return str(objective)
 
 

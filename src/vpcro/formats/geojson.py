@@ -17,17 +17,34 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Hashable, Mapping
 
-from .._checks import is_finite_number, is_positive
+from .._checks import (
+    LATITUDE_DEG,
+    LONGITUDE_DEG,
+    SEGMENT_LENGTH_M,
+    is_finite_number,
+    shown,
+)
 from .._errors import VpcroError
 from .._geo import geod
-from .._io import atomic_write_text
-from ..core.network import Network, build_network, id_key
+from .._io import atomic_write_text, read_bytes
+from ..core.network import (
+    INT64_MAX,
+    INT64_MIN,
+    Network,
+    build_network,
+    id_key,
+    node_id_problem,
+)
 from ..core.traffic import CLASSES, METRES_PER_MILE
 
 _SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
 
 #: The environment variable that names the network to use when a command is given none.
 DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
+#: The largest network file read, in bytes. Parsed GeoJSON takes about ten times its size in
+#: memory, so this keeps a load within a large machine's memory; a whole country's roads as
+#: vpcro imports them is well under it.
+MAX_NETWORK_BYTES = 1 << 30
 
 
 def shipped_network_path(name: str) -> Path:
@@ -99,11 +116,9 @@ def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any
         As :func:`load_network`.
     """
     path = default_network_path() if path is None else Path(path)
+    data = read_bytes(path, "network file", max_bytes=MAX_NETWORK_BYTES)
     try:
-        with open(path, "rb") as fh:
-            doc = json.load(fh)
-    except OSError as exc:
-        raise VpcroError(f"{path}: cannot read network file: {exc.strerror or exc}") from None
+        doc = json.loads(data)
     except (ValueError, RecursionError) as exc:
         # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
         # integer too long to convert; RecursionError for absurdly deep nesting.
@@ -150,7 +165,8 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
     Raises
     ------
     VpcroError
-        For the first problem found, naming ``source``, the feature index and the field.
+        For the first problem found, naming ``source``, the feature index and the field; for a
+        document without segments; for a length outside ``_checks.SEGMENT_LENGTH_M``.
     """
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise VpcroError(f"{source}: not a GeoJSON FeatureCollection")
@@ -160,6 +176,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
     metadata = doc.get("metadata", {})
     if not isinstance(metadata, dict):
         raise VpcroError(f"{source}: 'metadata' must be an object")
+    _check_passed_through(metadata, f"{source}: metadata")
 
     node_ids: list[Hashable] = []
     lon: list[float] = []
@@ -183,12 +200,12 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             if "id" not in props:
                 raise VpcroError(f"{where}: properties.id is missing for a node")
             node_id = props["id"]
-            if isinstance(node_id, bool) or not isinstance(node_id, (str, int)):
-                raise VpcroError(f"{where}: properties.id must be a string or an integer, "
-                                 f"got {node_id!r}")
+            problem = node_id_problem(node_id)
+            if problem:
+                raise VpcroError(f"{where}: properties.id {problem}")
             key = id_key(node_id)
             if key in index:
-                raise VpcroError(f"{where}: properties.id {node_id!r} duplicates feature "
+                raise VpcroError(f"{where}: properties.id {shown(node_id)} duplicates feature "
                                  f"{_node_feature(features, index[key])}")
             index[key] = len(node_ids)
             node_ids.append(node_id)
@@ -198,7 +215,10 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             segment_features.append(i)
         else:
             raise VpcroError(f"{where}: geometry must be a Point (node) or a LineString "
-                             f"(segment), got {gtype or geom!r}")
+                             f"(segment), got {shown(gtype or geom)}")
+    if not segment_features:
+        raise VpcroError(f"{source}: no segments (LineString features)"
+                         + (" and no nodes" if not node_ids else "") + ": nothing to route on")
 
     tails: list[int] = []
     heads: list[int] = []
@@ -226,27 +246,27 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             node = (index.get(id_key(ref))
                     if isinstance(ref, (str, int)) and not isinstance(ref, bool) else None)
             if node is None:
-                raise VpcroError(f"{where}: properties.{key} names unknown node {props[key]!r}")
+                raise VpcroError(f"{where}: properties.{key} names unknown node "
+                                 f"{shown(props[key])}")
             ends.append(node)
         cls = props.get("traffic")
         if cls not in CLASSES:
-            got = "missing" if "traffic" not in props else f"got {cls!r}"
+            got = "missing" if "traffic" not in props else f"got {shown(cls)}"
             raise VpcroError(f"{where}: properties.traffic must be one of "
                              f"{', '.join(CLASSES)}: {got}")
         oneway = props.get("oneway", True)
         if not isinstance(oneway, bool):
-            raise VpcroError(f"{where}: properties.oneway must be true or false, got {oneway!r}")
+            raise VpcroError(f"{where}: properties.oneway must be true or false, got "
+                             f"{shown(oneway)}")
         if "length_m" in props:
-            length_m = props["length_m"]
-            if not is_positive(length_m):
-                raise VpcroError(f"{where}: properties.length_m must be a positive number, "
-                                 f"got {length_m!r}")
-            miles = float(length_m) / METRES_PER_MILE
+            miles = SEGMENT_LENGTH_M.check(props["length_m"], f"{where}: properties.length_m"
+                                           ) / METRES_PER_MILE
         else:
             miles = math.nan  # geodesic length, filled in below for both directions
             missing_length.append((len(lengths), i))
         geometries[i] = coords
         properties[i] = {k: v for k, v in props.items() if k not in _SEGMENT_KEYS}
+        _check_passed_through(properties[i], f"{where}: properties")
         code = CLASSES.index(cls)
         for rev in ((False,) if oneway else (False, True)):
             u, v = (ends[1], ends[0]) if rev else (ends[0], ends[1])
@@ -263,9 +283,10 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
         for _, i in missing_length:
             coords = features[i]["geometry"]["coordinates"]
             metres = ellipsoid.line_length([c[0] for c in coords], [c[1] for c in coords])
-            if not metres > 0:
-                raise VpcroError(f"{source}: feature {i}: geometry has zero length and no "
-                                 f"properties.length_m")
+            if not SEGMENT_LENGTH_M.contains(metres):
+                raise VpcroError(f"{source}: feature {i}: the geometry is {metres:g} m long, and "
+                                 f"a segment's length must be {SEGMENT_LENGTH_M.describe()}; "
+                                 f"give properties.length_m")
             by_feature[i] = metres / METRES_PER_MILE
         for k, i in enumerate(feats):
             if math.isnan(lengths[k]):
@@ -290,5 +311,30 @@ def _node_feature(features: list, node_position: int) -> int:
 
 def _is_position(c: Any) -> bool:
     return (isinstance(c, list) and len(c) in (2, 3)
-            and all(is_finite_number(x) for x in c)
-            and -180.0 <= c[0] <= 180.0 and -90.0 <= c[1] <= 90.0)
+            and LONGITUDE_DEG.contains(c[0]) and LATITUDE_DEG.contains(c[1])
+            and (len(c) == 2 or (is_finite_number(c[2]) and _outputs_can_carry(c[2]))))
+
+
+def _outputs_can_carry(x: Any) -> bool:
+    """Whether a number can go into every output as it is: Python's json reads NaN, Infinity,
+    1e400 (as inf) and integers of any size, which JSON outputs (``allow_nan=False``) and the
+    service's writer (64-bit integers) refuse."""
+    if isinstance(x, float):
+        return math.isfinite(x)
+    return not isinstance(x, int) or isinstance(x, bool) or INT64_MIN <= x <= INT64_MAX
+
+
+def _check_passed_through(values: Mapping[str, Any], where: str) -> None:
+    """Refuse, naming the key, a pass-through value (segment properties, metadata) holding a
+    number no output can carry: they go into every route and network written."""
+    for key, value in values.items():
+        stack = [value]
+        while stack:  # not recursive: the parser allows nesting deeper than Python's stack
+            v = stack.pop()
+            if isinstance(v, dict):
+                stack.extend(v.values())
+            elif isinstance(v, list):
+                stack.extend(v)
+            elif not _outputs_can_carry(v):
+                raise VpcroError(f"{where}.{key} holds the number {shown(v)}: only finite "
+                                 f"numbers and 64-bit integers can be written out again")

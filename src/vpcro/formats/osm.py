@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import LATITUDE_DEG, LONGITUDE_DEG, ROAD_SPEED_KPH, SEGMENT_LENGTH_M
 from .._errors import VpcroError
 from .._geo import geod
 from ..core.traffic import METRES_PER_MILE
@@ -123,7 +124,8 @@ def parse_maxspeed(value: str | None) -> float | None:
     -------
     float or None
         km/h; ``None`` where the value gives no number (``none``, ``signals``, country codes
-        such as ``FI:urban``) or is missing.
+        such as ``FI:urban``), a speed outside ``_checks.ROAD_SPEED_KPH`` (a tagging slip such
+        as ``maxspeed=5000``), or is missing.
     """
     if not value:
         return None
@@ -131,7 +133,7 @@ def parse_maxspeed(value: str | None) -> float | None:
     if not m:
         return None
     speed = float(m.group(1)) * (_KM_PER_MILE if m.group(2) == "mph" else 1.0)
-    return speed if speed > 0 else None
+    return speed if ROAD_SPEED_KPH.contains(speed) else None
 
 
 def _direction(tags: dict[str, str]) -> int:
@@ -365,7 +367,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         raise VpcroError(f"{path}: no such OSM file")
     if bbox is not None:
         w, s, e, n = bbox
-        if not (-180 <= w < e <= 180 and -90 <= s < n <= 90):
+        if not (LONGITUDE_DEG.contains(w) and LONGITUDE_DEG.contains(e) and w < e
+                and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
             raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
     report = ImportReport()
     chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report)))
@@ -424,7 +427,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
             report.road_km += float(lengths[i]) / 1000.0
         features.append({"type": "Feature", "properties": {
             "from": nodes[0], "to": nodes[-1],
-            "length_m": max(round(float(lengths[i]), 3), 0.001),  # > 0 for co-located nodes
+            # At least the shortest length a network may have, for co-located nodes.
+            "length_m": max(round(float(lengths[i]), 3), SEGMENT_LENGTH_M.low),
             "traffic": DEFAULT_TRAFFIC[c.highway], "oneway": True, "two_way_road": c.direction == 0,
             "highway": c.highway, "name": c.name, "osm_way_ids": c.ways,
             "osm_node_ids": nodes,

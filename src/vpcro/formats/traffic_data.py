@@ -32,13 +32,14 @@ Segments without data keep their class (or take ``default_class``) and are count
 
 from __future__ import annotations
 
+import math
 import re
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._checks import is_positive
+from .._checks import ROAD_SPEED_KPH, shown
 from .._errors import VpcroError
 from .._io import read_csv
 from ..core.network import Network
@@ -74,7 +75,7 @@ def parse_clock(text: str, where: str) -> int:
     m = _TIME.match(text.strip())
     seconds = (int(m.group(1)) * 3600 + int(m.group(2)) * 60 + int(m.group(3) or 0)) if m else -1
     if not 0 <= seconds <= 86400:  # the pattern alone lets 24:01 to 24:59 through
-        raise VpcroError(f"{where}: time must be HH:MM, got {text!r}")
+        raise VpcroError(f"{where}: time must be HH:MM, got {shown(text)}")
     return seconds
 
 
@@ -114,10 +115,10 @@ def parse_period(text: str) -> Bin:
     """
     parts = text.split("-")
     if len(parts) != 2:
-        raise VpcroError(f"period must be HH:MM-HH:MM, got {text!r}")
+        raise VpcroError(f"period must be HH:MM-HH:MM, got {shown(text)}")
     begin, end = (parse_clock(p, "period") for p in parts)
     if end <= begin:
-        raise VpcroError(f"period must end after it begins, got {text!r}")
+        raise VpcroError(f"period must end after it begins, got {shown(text)}")
     return begin, end
 
 
@@ -213,13 +214,14 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
                 raise VpcroError(f"{where}: {exc}") from None
             segs = pairs.get((u, v))
             if not segs:
-                raise VpcroError(f"{where}: no segment from {row['from']!r} to {row['to']!r}")
+                raise VpcroError(f"{where}: no segment from {shown(row['from'])} to "
+                                 f"{shown(row['to'])}")
         else:
             try:
                 way = int(row["osm_way_id"])
             except ValueError:
                 raise VpcroError(f"{where}: osm_way_id must be an integer, got "
-                                 f"{row['osm_way_id']!r}") from None
+                                 f"{shown(row['osm_way_id'])}") from None
             segs = ways.get(way)
             if not segs:
                 raise VpcroError(f"{where}: osm_way_id {way} is on no segment of the network")
@@ -227,15 +229,15 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
             try:
                 value: Any = float(row["speed_kph"])
             except ValueError:
-                value = None
-            if not is_positive(value):
-                raise VpcroError(f"{where}: speed_kph must be a positive number, got "
-                                 f"{row['speed_kph']!r}")
+                value = row["speed_kph"]  # not a number: refused below, as written
+            if not ROAD_SPEED_KPH.contains(value):
+                raise VpcroError(f"{where}: speed_kph must be {ROAD_SPEED_KPH.describe()}, got "
+                                 f"{shown(row['speed_kph'])}")
         else:
             value = row["traffic"]
             if value not in CLASSES:
                 raise VpcroError(f"{where}: traffic must be one of {', '.join(CLASSES)}, got "
-                                 f"{value!r}")
+                                 f"{shown(value)}")
         b = None
         if timed:
             b = (parse_clock(row["begin"], f"{where}: begin"), parse_clock(row["end"], f"{where}: end"))
@@ -327,13 +329,22 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
                     continue
                 speed = float(speed)
                 sampled = float(getattr(edge, "sampledSeconds", 0) or 0)
-                if not speed > 0 or not sampled > 0:
-                    continue
+                if speed == 0 or sampled == 0:
+                    continue  # no vehicle moved on the edge in the interval: no speed to use
+                # SUMO writes m/s; a speed outside the range is a broken file, not a jam.
+                ROAD_SPEED_KPH.check(3.6 * speed, f"{path}: interval {format_bin(b)}: edge "
+                                                  f"{shown(edge.id)}: speed (in km/h)")
+                if not 0 < sampled < math.inf:
+                    raise VpcroError(f"{path}: interval {format_bin(b)}: edge {shown(edge.id)}: "
+                                     f"sampledSeconds must be a positive number, got "
+                                     f"{shown(sampled)}")
                 s, length = hit
                 a = acc[(s, b)]
                 a[0] += length
                 a[1] += length / speed
                 a[2] += sampled
+    except VpcroError:
+        raise
     except Exception as exc:
         raise VpcroError(f"{path}: not readable SUMO edge data: {exc}") from None
     if not acc:
@@ -415,15 +426,18 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
     Raises
     ------
     VpcroError
-        For bad thresholds or default class, data with several bins and no period, a period
-        with no bin inside, and a segment with speed data but no free-flow speed.
+        For bad thresholds or default class, a ``free_flow_kph`` (argument or property) outside
+        ``_checks.ROAD_SPEED_KPH``, data with several bins and no period, a period with no bin
+        inside, and a segment with speed data but no free-flow speed.
     """
+    if free_flow_kph is not None:
+        ROAD_SPEED_KPH.check(free_flow_kph, "free_flow_kph")
     if not (1 > thresholds[0] > thresholds[1] > 0):
         raise VpcroError(f"thresholds must be two ratios with 1 > low > average > 0, got "
                          f"{thresholds}")
     if default_class is not None and default_class not in CLASSES:
         raise VpcroError(f"default class must be one of {', '.join(CLASSES)}, got "
-                         f"{default_class!r}")
+                         f"{shown(default_class)}")
     bins = obs.bins()
     if period is None and len(bins) > 1:
         raise VpcroError(f"{obs.source} has {len(bins)} time bins ({format_bin(bins[0])} to "
@@ -447,10 +461,12 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
             if obs.kind == "speed":
                 speed = sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
                 free = net.segment_properties(s).get("free_flow_kph", free_flow_kph)
-                if not is_positive(free):
+                if free is None:
                     raise VpcroError(f"{net.source}: feature {int(net.feature[s])}: "
-                                     f"properties.free_flow_kph is missing or not positive; "
-                                     f"give --free-flow-kph")
+                                     f"properties.free_flow_kph is missing; give "
+                                     f"--free-flow-kph")
+                ROAD_SPEED_KPH.check(free, f"{net.source}: feature {int(net.feature[s])}: "
+                                           f"properties.free_flow_kph")
                 props.update(traffic=classify_speed(speed, free, thresholds=thresholds),
                              observed_speed_kph=round(speed, 3),
                              speed_ratio=round(speed / free, 4))

@@ -10,7 +10,8 @@ factors on the road:
    a shorter window often holds no stop at all; NYCC's 15 stops a mile are a few minutes).
    Windows never span a gap in the log (``vpcro.obd.log.MAX_STEP_S``); the last window of each
    gap-free stretch takes its remainder, so windows are 0.5 to 1.5 miles, and a stretch shorter
-   than half a window is left out.
+   than half a window is left out. :func:`vpcro.obd.log.read_log` cuts the windows as it reads
+   (:class:`vpcro.obd.log.Windows`), so a log of any length takes the memory of its windows.
 2. **Classes.** Each window is placed on a *traffic index* from 0 (HWFET) through 1 (UDDS) to 2
    (NYCC) by three statistics, each interpolated linearly between the three cycles' values
    (``CYCLES``) and clipped to [0, 2]: average speed (on a log scale), stops per mile (on a
@@ -27,8 +28,11 @@ factors on the road:
    depleting and gives mi/kWh; within ``CS_MAX_SHARE`` (0.1) of zero, with fuel burned, is
    charge sustaining and gives mi/gal; in between (blended operation) the window is left out
    and counted.
-4. **Too little data.** A class with less than ``MIN_CLASS_MI`` (2 miles) of windows keeps the
-   base vehicle's factor, and the result says so and why.
+4. **Too little data, or a figure no vehicle has.** A class with less than ``MIN_CLASS_MI``
+   (2 miles) of windows, or whose measured factor (rounded to ``SIGNIFICANT_DIGITS``) is outside
+   the range vehicles are checked against (``vpcro._checks.MI_PER_GAL``, ``MI_PER_KWH``), keeps
+   the base vehicle's factor, and the result says so and why. So the calibrated vehicle, the
+   vehicle file written from it and the service's answer always load and route.
 """
 
 from __future__ import annotations
@@ -40,8 +44,11 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import MI_PER_GAL as MI_PER_GAL_RANGE
+from .._checks import MI_PER_KWH as MI_PER_KWH_RANGE
+from .._checks import Range
 from .._errors import VpcroError
-from ..core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
+from ..core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from ..core.vehicles import (
     BATTERY_ELECTRIC,
     CONVENTIONAL,
@@ -56,19 +63,20 @@ from .log import (
     BATTERY_POWER,
     BATTERY_VOLTAGE,
     FUEL_RATE,
-    LITRES_PER_GALLON,
     MAF,
-    MAX_STEP_S,
+    WINDOW_MI,
     DriveLog,
     column_list,
+    windows,
 )
 
-#: Length of a window, in miles of driving.
-WINDOW_MI = 1.0
 #: Least distance of a traffic class (per mode, for a plug-in hybrid) that is measured, miles.
 MIN_CLASS_MI = 2.0
-#: Below this speed (km/h) the car is stopped: OBD-II reports whole km/h, so this is a 0.
-STOP_KPH = 1.0
+#: The values of ``min_class_mi`` that :func:`calibrate` takes.
+MIN_CLASS_MI_RANGE = Range("min_class_mi", 0.0, 1e6, "mi")
+#: A measured factor is rounded to this many significant digits (sensor noise is far larger),
+#: so that the vehicle file shows it short; the rounded value is the one checked and used.
+SIGNIFICANT_DIGITS = 6
 #: Energy content of gasoline, kWh per US gallon (EPA's MPGe convention, 33.705).
 GASOLINE_KWH_PER_GAL = 33.705
 #: A plug-in hybrid's window is charge depleting when the battery's share of the energy it
@@ -83,6 +91,8 @@ INDEX_CUTS = (0.5, 1.5)
 MI_PER_GAL = "mi_per_gal"
 MI_PER_KWH = "mi_per_kwh"
 _UNITS = {MI_PER_GAL: ("mi/gal", "gal"), MI_PER_KWH: ("mi/kWh", "kWh")}
+#: The range each factor must be in: the one vehicle validation checks.
+FACTOR_RANGES: dict[str, Range] = {MI_PER_GAL: MI_PER_GAL_RANGE, MI_PER_KWH: MI_PER_KWH_RANGE}
 
 
 @dataclass(frozen=True)
@@ -121,46 +131,6 @@ CYCLES: tuple[CycleStats, ...] = (
     CycleStats("NYCC", 598.0, 1.18, float(SPEED_MPH[2]), 18, 210.0),
 )
 assert tuple(c.name for c in CYCLES) == DRIVE_CYCLES
-
-
-@dataclass(frozen=True)
-class Windows:
-    """Per-window totals of a log, as arrays (one entry per window, in driving order)."""
-
-    miles: np.ndarray
-    seconds: np.ndarray
-    fuel_gal: np.ndarray | None
-    battery_kwh: np.ndarray | None
-    stops: np.ndarray
-    idle_s: np.ndarray
-    dropped_mi: float  # in gap-free stretches shorter than half a window
-
-    def __repr__(self) -> str:
-        return (f"Windows({self.miles.size} windows, {float(self.miles.sum()):.2f} mi, "
-                f"dropped_mi={self.dropped_mi:.2f})")
-
-    @property
-    def average_mph(self) -> np.ndarray:
-        """Each window's average speed, idle included."""
-        return self.miles / (self.seconds / 3600.0)
-
-    @property
-    def stops_per_mi(self) -> np.ndarray:
-        """Each window's stops per mile."""
-        return self.stops / self.miles
-
-    @property
-    def idle_share(self) -> np.ndarray:
-        """The share of each window's time spent stopped."""
-        return self.idle_s / self.seconds
-
-    def traffic_index(self) -> np.ndarray:
-        """Each window's traffic index (0 = HWFET, 1 = UDDS, 2 = NYCC)."""
-        return traffic_index(self.average_mph, self.stops_per_mi, self.idle_share)
-
-    def classes(self) -> np.ndarray:
-        """Each window's traffic class code (``traffic.CLASSES`` order)."""
-        return classify(self.traffic_index())
 
 
 def traffic_index(average_mph: np.ndarray, stops_per_mi: np.ndarray,
@@ -202,59 +172,6 @@ def classify(index: np.ndarray) -> np.ndarray:
         Class codes (``CLASSES`` order), cut at ``INDEX_CUTS``.
     """
     return np.searchsorted(np.asarray(INDEX_CUTS), np.asarray(index), side="right")
-
-
-def windows(log: DriveLog, *, window_mi: float = WINDOW_MI) -> Windows:
-    """Cut a log into windows of driving (step 1 of the module docstring).
-
-    Parameters
-    ----------
-    log
-        The driving log.
-    window_mi
-        Window length in miles; the last window of each gap-free stretch takes its remainder.
-
-    Returns
-    -------
-    Windows
-        Per-window miles, seconds, energy, stops and idle time; no window spans a gap.
-    """
-    t, v = log.time_s, log.speed_kph
-    dt = np.diff(t)
-    ok = dt <= MAX_STEP_S
-    # Trapezoids: each time step gets the mean of its two samples.
-    miles = (v[:-1] + v[1:]) / 2 * dt * (1000.0 / METRES_PER_MILE / 3600.0)
-    stopped = v < STOP_KPH
-    idle = np.where(stopped[:-1] & stopped[1:], dt, 0.0)
-    stops = (~stopped[:-1] & stopped[1:]).astype(float)
-    fuel = None if log.fuel_lph is None else (
-        (log.fuel_lph[:-1] + log.fuel_lph[1:]) / 2 * dt / 3600.0 / LITRES_PER_GALLON)
-    kwh = None if log.battery_kw is None else (log.battery_kw[:-1] + log.battery_kw[1:]) / 2 * dt / 3600.0
-
-    # Stretches between gaps; a gap step itself belongs to none.
-    stretch = np.cumsum(~ok)[ok]
-    steps = np.flatnonzero(ok)
-    m = miles[steps]
-    n_stretch = int(stretch.max()) + 1 if stretch.size else 0
-    length = np.bincount(stretch, weights=m, minlength=n_stretch)
-    # Miles driven in the stretch before each step, by a cumulative sum reset at stretch starts.
-    cum = np.cumsum(m)
-    first_cum = np.concatenate([[0.0], np.cumsum(length)])[stretch]
-    before = cum - m - first_cum
-    count = np.rint(length / window_mi).astype(np.int64)  # windows per stretch
-    keep = count[stretch] >= 1
-    local = np.minimum((before / window_mi).astype(np.int64), count[stretch] - 1)
-    offsets = np.concatenate([[0], np.cumsum(count)])
-    wid = (offsets[stretch] + local)[keep]
-    n = int(offsets[-1])
-    sel = steps[keep]
-
-    def total(x: np.ndarray) -> np.ndarray:
-        return np.bincount(wid, weights=x[sel], minlength=n)
-
-    return Windows(miles=total(miles), seconds=total(dt), fuel_gal=None if fuel is None else total(fuel),
-                   battery_kwh=None if kwh is None else total(kwh), stops=total(stops),
-                   idle_s=total(idle), dropped_mi=float(m[~keep].sum()))
 
 
 @dataclass(frozen=True)
@@ -417,7 +334,7 @@ class Calibration:
                  "share) against",
                  "# HWFET (low), UDDS (average) and NYCC (heavy); a class needs at least "
                  f"{self.min_class_mi:g} mi to be measured.",
-                 "# Use it with: vpcro route --vehicles THIS_FILE "
+                 "# Use it with: vpcro route --vehicle-file THIS_FILE "
                  f"--vehicle {_comment(v.name)} ..."]
         for f in self.factors:
             lines.append(f"#   {f.factor}.{f.traffic} ({f.cycle}) = {f.value:.4g}: "
@@ -445,15 +362,23 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
     if isinstance(value, float):
-        return repr(round(value, 4))
+        # repr is the shortest text that reads back as the same float, so the file loads as
+        # exactly the vehicle calibrated (round(x, 4) made 0.0001 a 0.0, which does not load).
+        return repr(value)
     return repr(value)
+
+
+def _rounded(x: float) -> float:
+    """``x`` to ``SIGNIFICANT_DIGITS`` significant digits (relative, so a small factor keeps
+    its digits too)."""
+    return float(f"{x:.{SIGNIFICANT_DIGITS}g}")
 
 
 def _needs(log: DriveLog, base: Vehicle) -> None:
     missing = []
-    if base.kind in (CONVENTIONAL, HYBRID, PLUG_IN_HYBRID) and log.fuel_lph is None:
+    if base.kind in (CONVENTIONAL, HYBRID, PLUG_IN_HYBRID) and log.fuel_column is None:
         missing.append(f"a fuel column ({FUEL_RATE} or {MAF})")
-    if base.kind in (BATTERY_ELECTRIC, PLUG_IN_HYBRID) and log.battery_kw is None:
+    if base.kind in (BATTERY_ELECTRIC, PLUG_IN_HYBRID) and log.battery_column is None:
         missing.append(f"a battery column ({BATTERY_POWER}, or {BATTERY_VOLTAGE} with "
                        f"{BATTERY_CURRENT})")
     if missing:
@@ -478,7 +403,8 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
     name
         The calibrated vehicle's name (default: ``<base>-obd``).
     window_mi, min_class_mi
-        Window length, and the least distance of a class that is measured, in miles.
+        Window length (``vpcro.obd.log.WINDOW_MI_RANGE``; a length other than the log was read
+        with reads it again), and the least distance of a class that is measured, in miles.
 
     Returns
     -------
@@ -488,10 +414,10 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
     ------
     VpcroError
         For a bad name or window, a log without the columns the base's kind needs, and a log
-        too short, or with too little of every class, to measure anything.
+        too short, or with too little of every class (or only implausible figures), to measure
+        anything.
     """
-    if not (window_mi > 0 and min_class_mi >= 0):
-        raise VpcroError("window_mi must be positive and min_class_mi not negative")
+    min_class_mi = MIN_CLASS_MI_RANGE.check(min_class_mi, "min_class_mi")
     name = (name if name is not None else f"{base.name}-obd").strip()
     if not name or re.search(r"[\x00-\x1f\x7f]", name):
         raise VpcroError(f"vehicle name must be a non-empty line of text, got {name!r}")
@@ -503,7 +429,7 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
         raise VpcroError(f"{log.name}: too short to calibrate: {driven:.2f} mi driven; a window "
                          f"is {window_mi:g} mi (at least {window_mi / 2:g} mi without a gap) and "
                          f"a traffic class needs {min_class_mi:g} mi")
-    cls = w.classes()
+    cls = classify(traffic_index(w.average_mph, w.stops_per_mi, w.idle_share))
     excluded: dict[str, int] = {}
     if base.kind in (CONVENTIONAL, HYBRID):
         groups = {MI_PER_GAL: np.ones(cls.size, dtype=bool)}
@@ -525,6 +451,7 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
         groups = {MI_PER_GAL: cs, MI_PER_KWH: cd}
 
     factors = []
+    implausible = []
     for factor, mask in groups.items():
         energy = w.fuel_gal if factor == MI_PER_GAL else w.battery_kwh
         base_arr = base.mi_per_gal if factor == MI_PER_GAL else base.mi_per_kwh
@@ -534,23 +461,32 @@ def calibrate(log: DriveLog, base: Vehicle, *, name: str | None = None,
             sel = mask & (cls == code)
             miles, used = float(w.miles[sel].sum()), float(energy[sel].sum())
             reason = ""
+            measured = _rounded(miles / used) if used > 0 else None
             if not sel.any():
                 reason = f"no {traffic} traffic{mode} in the log"
             elif miles < min_class_mi:
                 reason = (f"only {miles:.2f} mi of {traffic} traffic{mode} "
                           f"(at least {min_class_mi:g} mi needed)")
-            elif used <= 0:
+            elif measured is None:
                 reason = (f"the {miles:.2f} mi of {traffic} traffic used no net "
                           f"{'fuel' if factor == MI_PER_GAL else 'battery energy'}")
+            elif not FACTOR_RANGES[factor].contains(measured):
+                # Kept out of the vehicle, which would not load (or route) with it.
+                reason = (f"the measured {measured:.4g} {_UNITS[factor][0]} is not "
+                          f"{FACTOR_RANGES[factor].describe()}, the range of a vehicle: check "
+                          f"the log's units")
+                implausible.append(f"{factor}.{traffic}: {reason}")
             factors.append(ClassFactor(
                 factor=factor, traffic=traffic, windows=int(sel.sum()), miles=miles,
                 minutes=float(w.seconds[sel].sum()) / 60.0, energy=used,
-                measured=None if reason else miles / used, base=float(base_arr[code]),
+                measured=None if reason else measured, base=float(base_arr[code]),
                 reason=reason))
     if all(f.kept_from_base for f in factors):
         by_class = ", ".join(f"{f.traffic} {f.miles:.2f} mi" for f in factors)
-        raise VpcroError(f"{log.name}: too little data to calibrate {base.name}: {by_class} "
-                         f"(a class needs at least {min_class_mi:g} mi)")
+        what = "no plausible figure" if implausible else "too little data"
+        raise VpcroError(f"{log.name}: {what} to calibrate {base.name}: {by_class} "
+                         f"(a class needs at least {min_class_mi:g} mi)"
+                         + "".join(f"; {x}" for x in implausible))
     notes = tuple(
         f"{f.factor}.{f.traffic} measured {f.measured:.3g} is {f.measured / f.base:.2f} times "
         f"{base.name}'s {f.base:g}: check the log's units, or that it is this kind of vehicle"

@@ -1,4 +1,9 @@
-"""The HTTP shell: FastAPI routes over ``RoutingEngine``, the web map's files, uniform errors."""
+"""The HTTP shell: FastAPI routes over ``RoutingEngine``, the web map's files, uniform errors.
+
+Route work runs on ``guards.ComputeLanes``' threads, never on the event loop, so one expensive
+request does not hold up the others; what one request may ask for is bounded by
+``RoutingEngine.check_work``.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,6 @@ from typing import Any
 import orjson
 from fastapi import APIRouter, Depends, FastAPI, Request, Security
 from fastapi.exceptions import RequestValidationError
-from fastapi.middleware.cors import CORSMiddleware
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
@@ -20,11 +24,26 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .._version import __version__
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
+from ..core.network import Network
 from ..core.search import TreeCache
 from ..core.vehicles import load_vehicles
 from ..formats.geojson import load_network
-from .engine import RoutingEngine, ServiceError
-from .guards import API_KEY_ENV, ApiKeyCheck, BodyLimit, api_key_header, require_json
+from .engine import (
+    DEFAULT_MAX_WORK,
+    INLINE_WORK,
+    LIGHT_WORK,
+    RoutingEngine,
+    ServiceError,
+)
+from .guards import (
+    API_KEY_ENV,
+    ApiKeyCheck,
+    BodyLimit,
+    ComputeLanes,
+    JsonCORS,
+    api_key_header,
+    require_json,
+)
 from .schemas import (
     MAX_BATCH_ITEMS,
     BatchRequest,
@@ -42,9 +61,10 @@ from .schemas import (
 CONFIG_ENV = "VPCRO_SERVE_CONFIG"
 WEB_DIR = Path(str(resources.files("vpcro").joinpath("service/web")))
 
-_CODES = {400: "bad_request", 401: "unauthorized", 404: "not_found", 405: "method_not_allowed",
-          413: "payload_too_large", 415: "unsupported_media_type", 422: "invalid_request"}
-_ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 413, 415, 422)}
+_CODES = {400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
+          405: "method_not_allowed", 408: "request_timeout", 413: "payload_too_large",
+          415: "unsupported_media_type", 422: "invalid_request", 503: "busy"}
+_ERRORS = {status: {"model": ErrorBody} for status in (400, 401, 408, 413, 415, 422, 503)}
 
 
 @dataclass(frozen=True)
@@ -58,28 +78,41 @@ class ServiceConfig:
     api_key
         The key every /v1 call must send (None: ``$VPCRO_API_KEY``, if set).
     max_body_bytes
-        The largest request body accepted.
+        The largest request body accepted (413 above).
+    header_timeout_s, body_timeout_s
+        How long a request's headers, and then its body, may take to arrive (408 after).
+    max_connections
+        The most connections each worker holds open (``workers.ConnectionLimits``; the worker
+        also keeps it under its open-files limit). This and ``header_timeout_s`` are the HTTP
+        protocol's, applied by ``workers.server_options`` (``vpcro serve``), not by the app.
+    max_work
+        The most segment scans one request may ask for (``RoutingEngine.check_work``; 413
+        above).
     max_snap_m
         A ``[lon, lat]`` farther than this from every node is refused.
     cors_origins
         The browser origins allowed to call the API.
     tiles_url, tiles_attribution
         An XYZ tile URL template for the map's background, and its attribution.
-    tree_cache
-        How many trees each worker keeps.
+    cache_mb
+        The MiB of trees each worker's cache keeps.
     """
 
     network: str | None = None
     vehicles_file: str | None = None
     api_key: str | None = None
     max_body_bytes: int = 1 << 20
+    header_timeout_s: float = 10.0
+    body_timeout_s: float = 20.0
+    max_connections: int = 4096
+    max_work: int = DEFAULT_MAX_WORK
     max_snap_m: float = DEFAULT_MAX_SNAP_M
     cors_origins: tuple[str, ...] = ()
     #: An XYZ tile URL template for the map's background; none by default (the map draws the
     #: network itself, so it works offline).
     tiles_url: str | None = None
     tiles_attribution: str | None = None
-    tree_cache: int = 4096
+    cache_mb: int = 256
 
     def to_env(self) -> str:
         """The configuration as text for ``$VPCRO_SERVE_CONFIG``.
@@ -105,13 +138,16 @@ class ServiceConfig:
         return cls(**raw)
 
 
-def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
+def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None = None
+               ) -> FastAPI:
     """The routing service: loads the network and vehicles once, then answers from memory.
 
     Parameters
     ----------
     config
         What to serve, and how.
+    net
+        A network already loaded, served instead of ``config.network``'s.
 
     Returns
     -------
@@ -124,39 +160,56 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
         For a network or vehicle file that cannot be loaded.
     """
     api_key = config.api_key if config.api_key is not None else os.environ.get(API_KEY_ENV)
-    engine = RoutingEngine(load_network(config.network), load_vehicles(config.vehicles_file),
-                           max_snap_m=config.max_snap_m, cache=TreeCache(config.tree_cache))
+    engine = RoutingEngine(net if net is not None else load_network(config.network),
+                           load_vehicles(config.vehicles_file), max_snap_m=config.max_snap_m,
+                           cache=TreeCache(None, max_bytes=config.cache_mb << 20),
+                           max_work=config.max_work)
+    # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
+    # do), and an idle pool's threads end when the app, and so the pool, is collected.
+    lanes = ComputeLanes()
     app = FastAPI(title="vpcro routing service", version=__version__,
                   description="Least-cost routes for a vehicle's powertrain, traffic and state "
                               "of charge, next to the shortest and fastest routes.",
                   docs_url=None, redoc_url=None)
     app.state.engine = engine
+    app.state.lanes = lanes
     _add_error_handlers(app)
     guards = [Depends(ApiKeyCheck(api_key)), Depends(require_json)]
     if api_key:  # OpenAPI documents the key only where it is asked for
         guards.append(Security(api_key_header))
     v1 = APIRouter(prefix="/v1", dependencies=guards, responses=_ERRORS)
 
-    # Handlers are async on purpose: each answer is a short computation, and the event loop
-    # runs it without a thread hand-off (workers are processes, so cores are still used).
+    # The work (and the answer's serialisation) runs on a lane's thread: on the event loop, a
+    # large batch on a large network held every other request (even /healthz) for seconds.
+    # Only a route too small to be worth the hand-off stays on the loop. Handlers stay async
+    # so that the hand-off is explicit and goes to the lanes, not to FastAPI's shared pool of
+    # 40 threads.
     @v1.post("/route", response_model=RouteResponse)
     async def route(req: RouteRequest) -> Response:
         """The shortest-distance, shortest-time and least-cost routes for one vehicle.
 
         A battery electric trip that no route makes on the usable charge is still answered
         (200): each route has `feasible: false` and a `message` saying what it needs and has."""
-        return _json(engine.route(req))
+        work = engine.work(req)
+        if work <= INLINE_WORK:
+            return _json(engine.route(req))
+        return await lanes.run(work > LIGHT_WORK, lambda: _json(engine.route(req)))
 
     @v1.post("/batch", response_model=BatchResponse,
              description=f"Up to {MAX_BATCH_ITEMS} route queries, answered in order: each with "
-                         "its result, or its status and error.")
+                         "its result, or its status and error. A batch whose route searches "
+                         "would scan more than the server's limit of segments (its items, "
+                         "times their objectives, times the network's size) is refused 413 "
+                         "`too_much_work`, with how many items fit.")
     async def batch(req: BatchRequest) -> Response:
-        return _json(engine.batch(req))
+        work = engine.check_work(req)  # refused before it queues for a thread
+        return await lanes.run(work > LIGHT_WORK, lambda: _json(engine.batch(req)))
 
     @v1.post("/calibrate", response_model=CalibrateResponse)
     async def calibrate(req: CalibrateRequest) -> dict[str, Any]:
         """A vehicle's own conversion factors per traffic class from an OBD-II driving log."""
-        return engine.calibrate(req)
+        # A log's work is bounded by the body limit, but can take a while: the heavy lane.
+        return await lanes.run(True, engine.calibrate, req)
 
     @v1.get("/vehicles", response_model=VehiclesResponse)
     async def vehicles() -> dict[str, Any]:
@@ -168,7 +221,10 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
     async def network() -> Response:
         """The network as GeoJSON (one LineString per directed segment with its traffic class),
         with its provenance and attribution."""
-        return Response(engine.network_geojson, media_type="application/geo+json",
+        # Built once, on first call (seconds for a large network): then kept on the engine.
+        doc = (engine.__dict__.get("network_geojson")
+               or await lanes.run(True, lambda: engine.network_geojson))
+        return Response(doc, media_type="application/geo+json",
                         headers={"Cache-Control": "max-age=300"})
 
     app.include_router(v1)
@@ -197,11 +253,11 @@ def create_app(config: ServiceConfig = ServiceConfig()) -> FastAPI:
                                    swagger_favicon_url="/static/favicon.svg")
 
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
-    if config.cors_origins:
-        app.add_middleware(CORSMiddleware, allow_origins=list(config.cors_origins),
-                           allow_methods=["GET", "POST"], allow_headers=["Content-Type",
-                                                                         "X-API-Key"])
-    app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes)
+    # Always there, so that a preflight the server does not allow (none, by default) is
+    # refused with the JSON error rather than falling through to a 405.
+    app.add_middleware(JsonCORS, allow_origins=config.cors_origins)
+    app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes,
+                       timeout_s=config.body_timeout_s)
     return app
 
 
@@ -273,6 +329,11 @@ def _add_error_handlers(app: FastAPI) -> None:
         first = max(errors, key=lambda e: len(e.get("loc", ()))) if errors else {}
         where = ".".join(str(p) for p in first.get("loc", ()) if _is_field(p)) or "body"
         return _error(422, "invalid_request", f"{where}: {first.get('msg', 'invalid')}")
+
+    @app.exception_handler(Exception)
+    async def failed(_: Request, exc: Exception) -> JSONResponse:
+        # A bug, never a bad request; Starlette logs the traceback, the client gets the shape.
+        return _error(500, "internal_error", "the server failed to answer this request")
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:

@@ -1,7 +1,9 @@
 """What the routing service does for a request, over the library API and free of HTTP.
 
 One ``RoutingEngine`` per worker holds the network (read-only), the vehicle library and a cache
-of trees; a request can name library vehicles and nodes but never a file.
+of trees bounded in bytes; a request can name library vehicles and nodes but never a file, and
+the work it may ask for is bounded by its size (items and objectives) and the network's, never
+by the values in it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.queries import Answer, Query, answer
 from ..core.routes import Route, resolve_vehicle
-from ..core.search import TreeCache
+from ..core.search import DEFAULT_CACHE_BYTES, TreeCache
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
@@ -29,8 +31,21 @@ from .schemas import BatchRequest, CalibrateRequest, RouteRequest, VehicleSpec
 #: formed, but cannot be answered as it stands).
 ERROR_STATUS: Mapping[str, int] = {
     "invalid_request": 422, "unknown_node": 422, "too_far": 422, "no_route": 422,
-    "unknown_vehicle": 422, "invalid_vehicle": 422, "invalid_log": 422,
+    "unknown_vehicle": 422, "invalid_vehicle": 422, "invalid_log": 422, "too_much_work": 413,
 }
+
+#: The route searches an objective may need per query: one Dijkstra, two for a plug-in hybrid's
+#: least cost (counted for every vehicle, so that the bound does not depend on which is named).
+SEARCHES: Mapping[str, int] = {"distance": 1, "time": 1, "cost": 2}
+#: The most segment scans one request may ask for (a search scans each of the network's
+#: segments once): about 0.4 s of one core at the ~35 ns a scan measured on a 40,000-node grid.
+DEFAULT_MAX_WORK = 10_000_000
+#: A route request estimated at most this many segment scans (about 2 ms, on a network of up
+#: to ~12,000 segments) is answered on the event loop: the hand-off to a thread would cost more
+#: than it saves, and under load the GIL's hand-backs add milliseconds to its answer.
+INLINE_WORK = 50_000
+#: Requests estimated above this many segment scans (about 35 ms) go to the heavy lane.
+LIGHT_WORK = 1_000_000
 
 
 class ServiceError(Exception):
@@ -88,18 +103,72 @@ class RoutingEngine:
     max_snap_m
         A ``[lon, lat]`` farther than this from every node is refused rather than snapped.
     cache
-        The trees shared by every request.
+        The trees shared by every request (bounded in bytes, not count: a tree's size grows
+        with the network).
+    max_work
+        The most segment scans one request may ask for (``work``); a request of one query is
+        always answered.
     """
 
     net: Network
     vehicles: VehicleLibrary
     max_snap_m: float = DEFAULT_MAX_SNAP_M
-    cache: TreeCache = field(default_factory=lambda: TreeCache(4096))
+    cache: TreeCache = field(
+        default_factory=lambda: TreeCache(None, max_bytes=DEFAULT_CACHE_BYTES))
+    max_work: int = DEFAULT_MAX_WORK
 
     @property
     def name(self) -> str:
         """The network's name from its metadata, else its file's."""
         return str(self.net.metadata.get("name") or self.net.label)
+
+    def work(self, req: RouteRequest | BatchRequest) -> int:
+        """The segment scans a request may cost: its route searches (``SEARCHES`` for each
+        distinct objective of each query) times the network's segments. Known from the
+        request's size alone, before any search, whatever its values; cached trees make the
+        real cost lower, never higher.
+
+        Parameters
+        ----------
+        req
+            A route or batch request.
+
+        Returns
+        -------
+        int
+        """
+        searches = sum(SEARCHES[o] for item in _items(req) for o in set(item.objectives))
+        return searches * max(self.net.n_segments, 1)
+
+    def check_work(self, req: RouteRequest | BatchRequest) -> int:
+        """The request's ``work`` when one request may ask for it (at most ``max_work``, or a
+        single query whatever its work), else the error.
+
+        Parameters
+        ----------
+        req
+            As for ``work``.
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ServiceError
+            413 ``too_much_work``, saying how many queries fit.
+        """
+        work = self.work(req)
+        if work <= self.max_work or len(_items(req)) == 1:
+            return work
+        segments = max(self.net.n_segments, 1)
+        full = sum(SEARCHES.values()) * segments
+        raise ServiceError(413, "too_much_work",
+                           f"this batch asks for {work // segments} route searches on a network "
+                           f"of {segments:,} segments ({work:,} segment scans), more than the "
+                           f"{self.max_work:,} one request may ask for: send at most "
+                           f"{max(1, self.max_work // full)} items of all three objectives a "
+                           f"request (vpcro serve --max-work)")
 
     def route(self, req: RouteRequest) -> dict[str, Any]:
         """Answer one route request.
@@ -138,15 +207,27 @@ class RoutingEngine:
         -------
         dict
             ``schemas.BatchResponse``'s fields.
+
+        Raises
+        ------
+        ServiceError
+            For a batch that asks for more work than one request may (``check_work``).
         """
-        results = []
-        for outcome in run_queries(self.net, map(_query, req.items), vehicles=self.vehicles,
-                                   max_snap_m=self.max_snap_m, tree_fn=self.cache):
-            if outcome.ok:
-                results.append({"ok": True, "result": self._route_doc(outcome.answer)})
-            else:
-                error = ServiceError.from_error(outcome.error)
-                results.append({"ok": False, "status": error.status, "error": error.body})
+        self.check_work(req)
+        results: list[dict[str, Any] | None] = [None] * len(req.items)
+        # Each item becomes its query first, so that one the core refuses as it is built (a
+        # price out of range, say) is that item's error, as in POST /v1/route, not a failure.
+        queries = []
+        for k, item in enumerate(req.items):
+            try:
+                queries.append((k, _query(item)))
+            except VpcroError as exc:
+                results[k] = _failed(exc)
+        outcomes = run_queries(self.net, (q for _, q in queries), vehicles=self.vehicles,
+                               max_snap_m=self.max_snap_m, tree_fn=self.cache)
+        for (k, _), outcome in zip(queries, outcomes):
+            results[k] = ({"ok": True, "result": self._route_doc(outcome.answer)}
+                          if outcome.ok else _failed(outcome.error))
         return {"results": results}
 
     def _route_doc(self, found: Answer) -> dict[str, Any]:
@@ -233,6 +314,16 @@ class RoutingEngine:
         doc = {"type": "FeatureCollection", "metadata": meta, "features": features}
         return json.dumps(doc, ensure_ascii=False, allow_nan=False,
                           separators=(",", ":")).encode()
+
+
+def _items(req: RouteRequest | BatchRequest) -> list[RouteRequest]:
+    return req.items if isinstance(req, BatchRequest) else [req]
+
+
+def _failed(exc: VpcroError) -> dict[str, Any]:
+    """A batch item's answer when it fails: what ``POST /v1/route`` would answer for it."""
+    error = ServiceError.from_error(exc)
+    return {"ok": False, "status": error.status, "error": error.body}
 
 
 def _vehicle(given: str | VehicleSpec) -> str | dict[str, Any]:

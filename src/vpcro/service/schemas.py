@@ -1,8 +1,10 @@
 """The routing service's request and response bodies (pydantic models, so OpenAPI describes them).
 
-Requests are strict about what they accept (unknown fields, non-finite numbers, a state of
-charge outside [0, 1] are all 422s); responses carry the routing core's figures unchanged. The
-choices and defaults are the core's (``core.vocabulary``, ``core.vehicles``), never spelt here.
+Requests are strict about what they accept (unknown fields, non-finite numbers, a number
+outside its physical range are all 422s); responses carry the routing core's figures unchanged.
+The choices, defaults and ranges are the core's (``core.vocabulary``, ``core.vehicles``, the
+``Range`` objects of ``_checks``, docs/limits.md), never spelt here: a value this service accepts
+is one the library accepts, and the other way round.
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
 
+from .. import _checks
+from .._checks import Range
+from ..core.network import MAX_NODE_ID_CHARS
 from ..core.routes import INLINE_VEHICLE_NAME
 from ..core.vehicles import DEFAULT_SOC, KINDS, Prices
 from ..core.vocabulary import OBJECTIVES
@@ -23,12 +28,36 @@ MAX_LOG_CHARS = 16 << 20
 # Literal over a tuple is Literal over its items.
 Objective = Literal[OBJECTIVES]  # type: ignore[valid-type]
 Kind = Literal[KINDS]  # type: ignore[valid-type]
-# Numbers are strict: a JSON string or boolean is refused, not read as a number.
+
+
+def ranged(valid: Range, description: str | None = None) -> Any:
+    """A request number checked against a ``_checks.Range``, its ends open or closed as the
+    range's are (so OpenAPI shows the documented range).
+
+    Parameters
+    ----------
+    valid
+        The range.
+    description
+        The field's description; by default the range's unit.
+
+    Returns
+    -------
+    typing.Annotated
+        A strict float (a JSON string or boolean is refused, not read as a number).
+    """
+    low = {"gt": valid.low} if valid.low_open else {"ge": valid.low}
+    high = {"lt": valid.high} if valid.high_open else {"le": valid.high}
+    return Annotated[float, Field(strict=True, **low, **high,
+                                  description=description or valid.unit or None)]
+
+
 Position = Annotated[
-    tuple[Annotated[float, Field(strict=True, ge=-180, le=180)],
-          Annotated[float, Field(strict=True, ge=-90, le=90)]],
+    tuple[ranged(_checks.LONGITUDE_DEG), ranged(_checks.LATITUDE_DEG)],
     Field(description="[lon, lat] in WGS84 degrees, snapped to the nearest node")]
-NodeId = Union[StrictInt, Annotated[StrictStr, Field(min_length=1, max_length=200)]]
+# A text id is at most as long as a network's may be (core.network.node_id_problem); an integer
+# of any length is looked up (JSON numbers stop at 4,300 digits) and answered "unknown node".
+NodeId = Union[StrictInt, Annotated[StrictStr, Field(min_length=1, max_length=MAX_NODE_ID_CHARS)]]
 Endpoint = Union[NodeId, Position]
 
 
@@ -36,15 +65,20 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-Positive = Annotated[float, Field(strict=True, gt=0, le=1e6)]
+class GasolineFactors(_Strict):
+    """Charge-sustaining miles per US gallon, per traffic class."""
+
+    low: ranged(_checks.MI_PER_GAL)
+    average: ranged(_checks.MI_PER_GAL)
+    heavy: ranged(_checks.MI_PER_GAL)
 
 
-class Factors(_Strict):
-    """A conversion factor per traffic class."""
+class ElectricFactors(_Strict):
+    """Charge-depleting miles per kWh, per traffic class."""
 
-    low: Positive
-    average: Positive
-    heavy: Positive
+    low: ranged(_checks.MI_PER_KWH)
+    average: ranged(_checks.MI_PER_KWH)
+    heavy: ranged(_checks.MI_PER_KWH)
 
 
 class VehicleSpec(_Strict):
@@ -55,22 +89,24 @@ class VehicleSpec(_Strict):
     base: Annotated[str, Field(min_length=1, max_length=100)] | None = None
     kind: Kind | None = None
     description: Annotated[str, Field(max_length=500)] | None = None
-    battery_kwh: Positive | None = None
-    target_soc: Annotated[float, Field(strict=True, ge=0, le=1)] | None = None
-    mi_per_gal: Factors | None = Field(None, description="charge-sustaining miles per US gallon")
-    mi_per_kwh: Factors | None = Field(None, description="charge-depleting miles per kWh")
+    battery_kwh: ranged(_checks.BATTERY_KWH) | None = None
+    target_soc: ranged(_checks.TARGET_SOC) | None = None
+    mi_per_gal: GasolineFactors | None = Field(None, description="charge-sustaining miles per "
+                                                                 "US gallon")
+    mi_per_kwh: ElectricFactors | None = Field(None, description="charge-depleting miles per kWh")
     # Descriptive fields, so that any vehicle this service answers with can be sent back.
-    engine_kw: Positive | None = None
-    motor_kw: Positive | None = None
-    mass_kg: Positive | None = None
+    engine_kw: ranged(_checks.POWER_KW) | None = None
+    motor_kw: ranged(_checks.POWER_KW) | None = None
+    mass_kg: ranged(_checks.MASS_KG) | None = None
     source: Annotated[str, Field(max_length=500)] | None = None
 
 
 class PricesIn(_Strict):
     """Energy prices: electricity in $/kWh, gasoline in $/US gallon (Table 4's by default)."""
 
-    electricity_usd_per_kwh: Positive = Prices().electricity_usd_per_kwh
-    gasoline_usd_per_gal: Positive = Prices().gasoline_usd_per_gal
+    electricity_usd_per_kwh: ranged(_checks.ELECTRICITY_USD_PER_KWH) = (
+        Prices().electricity_usd_per_kwh)
+    gasoline_usd_per_gal: ranged(_checks.GASOLINE_USD_PER_GAL) = Prices().gasoline_usd_per_gal
 
 
 class RouteRequest(_Strict):
@@ -80,8 +116,7 @@ class RouteRequest(_Strict):
     destination: Endpoint = Field(description="a node id, or [lon, lat]")
     vehicle: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec] = Field(
         description="a library vehicle's name (GET /v1/vehicles), or a full definition")
-    soc: Annotated[float, Field(strict=True, ge=0, le=1,
-                                 description="state of charge at the start")] = DEFAULT_SOC
+    soc: ranged(_checks.SOC, "state of charge at the start") = DEFAULT_SOC
     prices: PricesIn | None = None
     objectives: Annotated[list[Objective], Field(min_length=1, max_length=len(OBJECTIVES))] = (
         list(OBJECTIVES))

@@ -1,16 +1,320 @@
-"""Running the service's worker processes: one SO_REUSEPORT socket each, replaced if one dies."""
+"""Running the service on uvicorn: its worker processes (one SO_REUSEPORT socket each, replaced
+if one dies), and what each connection may hold: time limits on a request's headers and on a
+stalled answer, a cap on header bytes and on connections, under the process's open-files limit.
+"""
 
 from __future__ import annotations
 
+import asyncio
+import dataclasses
 import errno
+import functools
 import multiprocessing
 import multiprocessing.connection
+import resource
 import signal
 import socket
 import sys
 import time
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
+from .guards import error_body
+
+#: File descriptors kept free of connections for everything else a worker opens (its listening
+#: socket, the event loop's, the files StaticFiles is sending, log files).
+RESERVED_FILES = 64
+
+
+@dataclass(frozen=True)
+class ConnectionLimits:
+    """What one connection may hold of a worker.
+
+    Parameters
+    ----------
+    header_timeout_s
+        How long a request's headers may take to arrive, from the connection's start or the
+        request's first byte (408 after, or a plain close if nothing came).
+    max_connections
+        The most connections open at once, so that they cannot use up the open-files limit.
+        One more closes the connection that has waited longest with no whole request (idle, or
+        its headers or body unfinished), or, when every one is being answered, is itself
+        answered 503: slow clients past the cap make room for new ones rather than lock them
+        out.
+    max_header_bytes
+        The most bytes of request line and headers (431 above), counted after the read they
+        began in (one read is at most 256 KiB).
+    send_timeout_s
+        How long an answer may stay stalled on a client that does not read it (then the
+        connection is dropped).
+    """
+
+    header_timeout_s: float = 10.0
+    max_connections: int = 4096
+    max_header_bytes: int = 64 << 10
+    send_timeout_s: float = 30.0
+
+
+#: Per server, its connections with no whole request to answer, oldest first (the ones a new
+#: connection past the cap may close).
+_WAITING: weakref.WeakKeyDictionary[Any, OrderedDict] = weakref.WeakKeyDictionary()
+
+
+def _raw_response(status: int, reason: str, code: str, detail: str) -> bytes:
+    body = error_body(code, detail)
+    return (f"HTTP/1.1 {status} {reason}\r\ncontent-type: application/json\r\n"
+            f"content-length: {len(body)}\r\nconnection: close\r\n\r\n").encode() + body
+
+
+class GuardedHttpTools(HttpToolsProtocol):
+    """uvicorn's httptools protocol with the limits uvicorn lacks (``ConnectionLimits``): it
+    times out headers that never finish and answers stalled by a client that does not read,
+    caps header bytes and connections, and gives its own refusals the JSON error shape.
+
+    uvicorn has a keep-alive timeout (idle between requests) but none on a request in
+    progress, so a client that sends half a request line held its connection, and a file
+    descriptor, for ever. The body's time limit is ``guards.BodyLimit``'s (ASGI sees the body).
+
+    Parameters
+    ----------
+    limits
+        The limits.
+    **kwargs
+        As for ``HttpToolsProtocol``.
+    """
+
+    def __init__(self, limits: ConnectionLimits, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.limits = limits
+        self._header_timer: asyncio.TimerHandle | None = None
+        self._send_timer: asyncio.TimerHandle | None = None
+        self._in_headers = False  # between a request's first byte and its headers' end
+        self._in_body = False  # between the headers' end and the body's
+        self._header_bytes = 0  # of the unfinished headers, after the chunk they began in
+        self._began_here = False  # whether a request began in the chunk being read
+        self._waiting: OrderedDict = _WAITING.setdefault(self.server_state, OrderedDict())
+
+    # -- connections -----------------------------------------------------------------------
+
+    def connection_made(self, transport) -> None:  # type: ignore[override]
+        """Take a connection; past the cap, close the longest-waiting one to make room, or
+        answer this one 503 when none is waiting.
+
+        Parameters
+        ----------
+        transport
+            The connection.
+        """
+        super().connection_made(transport)
+        if len(self.connections) > self.limits.max_connections:
+            if self._waiting:
+                self._waiting.popitem(last=False)[0]._evict()
+            else:
+                self._refuse(503, "Service Unavailable", "busy",
+                             f"the server holds its most connections "
+                             f"({self.limits.max_connections}), all answering: retry shortly")
+                return
+        self._waiting[self] = None
+        self._arm_header_timer()  # a connection that never sends a byte is closed too
+
+    def connection_lost(self, exc: Exception | None) -> None:
+        """Forget a closed connection, and its timers.
+
+        Parameters
+        ----------
+        exc
+            Why, if not a clean close.
+        """
+        self._cancel_timers()
+        self._waiting.pop(self, None)
+        super().connection_lost(exc)
+
+    def data_received(self, data: bytes) -> None:
+        """Feed the parser, counting the bytes of headers still unfinished.
+
+        Parameters
+        ----------
+        data
+            What arrived.
+        """
+        if self.transport.is_closing():
+            return
+        self._began_here = False
+        super().data_received(data)
+        # Only what arrives after the chunk a request began in is counted: that chunk may hold
+        # whole requests before it (pipelined), and is at most one read long.
+        if self._in_headers and not self._began_here and not self.transport.is_closing():
+            self._header_bytes += len(data)
+            if self._header_bytes > self.limits.max_header_bytes:
+                self._refuse(431, "Request Header Fields Too Large", "headers_too_large",
+                             f"request line and headers over {self.limits.max_header_bytes} "
+                             "bytes")
+
+    # -- parser callbacks ------------------------------------------------------------------
+
+    def on_message_begin(self) -> None:
+        """A request's first byte: its headers' time starts, if it has not already."""
+        super().on_message_begin()
+        self._in_headers, self._header_bytes, self._began_here = True, 0, True
+        if self._header_timer is None:
+            self._arm_header_timer()
+
+    def on_headers_complete(self) -> None:
+        """The headers are in: the body's time limit is the app's (``BodyLimit``)."""
+        self._in_headers, self._in_body = False, True
+        if self._header_timer is not None:
+            self._header_timer.cancel()
+            self._header_timer = None
+        super().on_headers_complete()
+
+    def on_message_complete(self) -> None:
+        """The request is whole: it is being answered, and its connection is not closed for
+        another."""
+        self._in_body = False
+        self._waiting.pop(self, None)
+        super().on_message_complete()
+
+    def on_response_complete(self) -> None:
+        """An answer is sent: the connection waits (keep-alive) for its next request."""
+        super().on_response_complete()
+        if not self.transport.is_closing() and self.cycle.response_complete:
+            self._waiting[self] = None
+
+    def send_400_response(self, msg: str) -> None:
+        """Answer a request that is not HTTP with the JSON error.
+
+        Parameters
+        ----------
+        msg
+            uvicorn's reason.
+        """
+        self._refuse(400, "Bad Request", "bad_request", msg)
+
+    # -- a client that does not read -------------------------------------------------------
+
+    def pause_writing(self) -> None:
+        """The client is not reading: give it ``send_timeout_s`` to start again."""
+        super().pause_writing()
+        if self._send_timer is None:
+            self._send_timer = self.loop.call_later(self.limits.send_timeout_s, self._abort)
+
+    def resume_writing(self) -> None:
+        """The client reads again."""
+        if self._send_timer is not None:
+            self._send_timer.cancel()
+            self._send_timer = None
+        super().resume_writing()
+
+    # -- helpers ---------------------------------------------------------------------------
+
+    def _arm_header_timer(self) -> None:
+        self._header_timer = self.loop.call_later(self.limits.header_timeout_s,
+                                                  self._headers_timed_out)
+
+    def _headers_timed_out(self) -> None:
+        self._header_timer = None
+        if self.transport.is_closing():
+            return
+        if self._in_headers:
+            self._refuse(408, "Request Timeout", "request_timeout",
+                         f"the request's headers did not arrive within "
+                         f"{self.limits.header_timeout_s:g} s")
+        elif self.cycle is None or self.cycle.response_complete:
+            self.transport.close()  # nothing was asked: no answer is owed
+
+    def _refuse(self, status: int, reason: str, code: str, detail: str) -> None:
+        reading_body = self._in_body  # the app is only waiting for it: it will answer nothing
+        self._in_headers = self._in_body = False
+        self._cancel_timers()
+        self._waiting.pop(self, None)
+        if self.pipeline or (self.cycle is not None and not self.cycle.response_complete
+                             and not reading_body):
+            # An earlier (pipelined) request is being answered: an answer written now would
+            # land before or inside its. A client that pipelines a request it cannot finish
+            # gets the connection cut instead.
+            self.transport.abort()
+            return
+        self.transport.write(_raw_response(status, reason, code, detail))
+        self.transport.close()
+
+    def _evict(self) -> None:
+        if self._in_headers or self._in_body:
+            self._refuse(503, "Service Unavailable", "busy",
+                         "the server needed this connection for another: its request was "
+                         "unfinished while the server held its most connections")
+        else:  # idle: a client retries a request on a closed keep-alive connection
+            self._cancel_timers()
+            self.transport.close()
+
+    def _abort(self) -> None:
+        self._send_timer = None
+        self.transport.abort()  # close() would wait for the unread answer to be sent
+
+    def _cancel_timers(self) -> None:
+        for timer in (self._header_timer, self._send_timer):
+            if timer is not None:
+                timer.cancel()
+        self._header_timer = self._send_timer = None
+
+
+def open_files_limit() -> int:
+    """Raise this process's soft limit of open files to its hard limit (as far as the system
+    lets), so that connections, not the limit, are what is capped.
+
+    Returns
+    -------
+    int
+        The soft limit now.
+    """
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    if soft == resource.RLIM_INFINITY or soft == hard:
+        return soft
+    # An unlimited hard limit is not a value setrlimit takes for files on every system.
+    for target in (hard, 1 << 20, 1 << 16, 10240):
+        if target == resource.RLIM_INFINITY or target <= soft:
+            continue
+        try:
+            resource.setrlimit(resource.RLIMIT_NOFILE, (target, hard))
+            break
+        except (ValueError, OSError):
+            continue
+    return resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+
+
+def server_options(limits: ConnectionLimits, **options: Any) -> dict[str, Any]:
+    """The ``uvicorn.Config`` options every worker runs with, ``vpcro serve --workers 1`` or N.
+
+    Raises the open-files limit first, and lowers ``limits.max_connections`` to what it
+    leaves room for: each connection may need a second descriptor (a static file it is being
+    sent), and ``RESERVED_FILES`` stay free.
+
+    Parameters
+    ----------
+    limits
+        The connection limits.
+    **options
+        Other ``uvicorn.Config`` options (``host``, ``port``, logging).
+
+    Returns
+    -------
+    dict
+        With ``http`` the guarded protocol, no ``ws``, and ``timeout_keep_alive`` as uvicorn's
+        default (5 s idle between requests).
+    """
+    soft = open_files_limit()
+    room = max(16, (soft - RESERVED_FILES) // 2) if soft != resource.RLIM_INFINITY else None
+    if room is not None and room < limits.max_connections:
+        limits = dataclasses.replace(limits, max_connections=room)
+    # No WebSocket protocol: the service has no WebSocket routes, and an upgraded connection
+    # would leave the guarded protocol (and its limits) behind.
+    return {"http": functools.partial(GuardedHttpTools, limits), "ws": "none",
+            "timeout_keep_alive": 5, **options}
+
 
 #: A worker that dies sooner than this after its start is not replaced: it would only die again.
 _MIN_WORKER_LIFE_S = 10.0

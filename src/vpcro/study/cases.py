@@ -9,11 +9,13 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._errors import VpcroError
-from ..core.vehicles import Vehicle, check_soc
+from ..core.vehicles import PLUG_IN_HYBRID, Vehicle, check_soc
 from ..core.vocabulary import OBJECTIVES
 
 DEFAULT_VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
 DEFAULT_SOCS = (0.9, 0.6, 0.4)
+#: The vehicles studied at every SOC by default, as in the paper; where none of them is among
+#: the study's vehicles, ``default_soc_vehicles`` picks a plug-in hybrid that is.
 DEFAULT_SOC_VEHICLES = ("PHEV20",)
 
 #: The strategies every pair is routed by, in the order of the pairs' columns.
@@ -48,8 +50,33 @@ class Case:
         return f"{self.vehicle.name} @ {pct}"
 
 
+def default_soc_vehicles(vehicles: Sequence[Vehicle]) -> tuple[str, ...]:
+    """The vehicles to study at every SOC when none are named: the paper's.
+
+    Parameters
+    ----------
+    vehicles : sequence of Vehicle
+        The study's vehicles.
+
+    Returns
+    -------
+    tuple of str
+        The names of ``DEFAULT_SOC_VEHICLES`` that are among ``vehicles``; where none is, the
+        plug-in hybrid with the smallest battery (the first of equal ones), whose routes depend
+        the most on the SOC as the paper's PHEV20's do; and where there is no plug-in hybrid,
+        none (no SOC study).
+    """
+    names = {v.name.lower(): v.name for v in vehicles}
+    found = tuple(names[d.lower()] for d in DEFAULT_SOC_VEHICLES if d.lower() in names)
+    if found:
+        return found
+    plug_ins = [v for v in vehicles if v.kind == PLUG_IN_HYBRID]
+    # The smallest battery runs out on the shortest trips, so its routes change the most.
+    return (min(plug_ins, key=lambda v: v.battery_kwh).name,) if plug_ins else ()
+
+
 def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS,
-               soc_vehicles: Iterable[str] = DEFAULT_SOC_VEHICLES) -> list[Case]:
+               soc_vehicles: Iterable[str] | None = None) -> list[Case]:
     """The study's cases: each vehicle at the highest SOC, the SOC vehicles at every SOC.
 
     Parameters
@@ -58,8 +85,9 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
         The vehicles, each once.
     socs : sequence of float
         States of charge (0-1), none repeated; the highest is every vehicle's.
-    soc_vehicles : iterable of str
-        Names (any case) of the vehicles to study at every SOC, from highest to lowest.
+    soc_vehicles : iterable of str, optional
+        Names (any case) of the vehicles to study at every SOC, from highest to lowest; by
+        default ``default_soc_vehicles(vehicles)``.
 
     Returns
     -------
@@ -81,11 +109,14 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
     names = {v.name.lower() for v in vehicles}
     if len(names) != len(vehicles):
         raise VpcroError(f"--vehicles names a vehicle twice: {[v.name for v in vehicles]}")
+    if soc_vehicles is None:
+        soc_vehicles = default_soc_vehicles(vehicles)
+    soc_vehicles = list(soc_vehicles)
     wanted = {s.lower() for s in soc_vehicles}
-    missing = sorted(wanted - names)
+    missing = [s for s in soc_vehicles if s.lower() not in names]
     if missing:
         raise VpcroError(f"--soc-vehicles names {missing[0]!r}, which is not among the study's "
-                         f"vehicles")
+                         f"vehicles ({', '.join(v.name for v in vehicles)})")
     top = max(socs)
     cases = []
     for v in vehicles:

@@ -53,8 +53,10 @@ def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarra
     Raises
     ------
     VpcroError
-        When ``count`` is below 1 or above the number of nodes.
+        When ``count`` is below 1 or above the number of nodes, or ``seed`` is negative.
     """
+    if seed is not None and seed < 0:  # numpy's seeds are non-negative
+        raise VpcroError(f"--seed must be a whole number of 0 or more, got {seed}")
     if count is None:
         return np.arange(net.n_nodes)
     if count < 1:

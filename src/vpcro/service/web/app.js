@@ -13,14 +13,22 @@
   const TRAFFIC_LABELS = { low: "low", average: "average", heavy: "heavy" };
   const OBJECTIVES = ["distance", "time", "cost"];
   const LABELS = { distance: "Shortest distance", time: "Shortest time", cost: "Least cost" };
-  // The least-cost route is a wide translucent band under the other two, so that where the
-  // routes share roads all three stay visible (green band, purple core, blue dashes).
+  // The least-cost route is the answer: a thick solid line in a hue no traffic class uses
+  // (blue stays apart from red, orange and green for the common colour-vision deficiencies
+  // too), on a white casing that lifts it off the network, drawn on top. The other two are
+  // thinner and drawn beside it (`offset`, in screen pixels), so that where the routes share
+  // roads all three stay visible side by side rather than one hiding another.
   const ROUTE_STYLES = {
-    cost: { color: "#0b5d1e", weight: 11, opacity: 0.5 },
-    time: { color: "#8250df", weight: 5, opacity: 0.95 },
-    distance: { color: "#1f6feb", weight: 3, opacity: 1, dashArray: "7 6" },
+    cost: { color: "#1238d6", weight: 7, opacity: 1, offset: 0 },
+    time: { color: "#a4169a", weight: 3.5, opacity: 1, offset: 8 },
+    distance: { color: "#1d2430", weight: 3, opacity: 1, dashArray: "6 5", offset: -8 },
   };
-  const DRAW_ORDER = ["cost", "time", "distance"]; // bottom to top
+  const CASING = { color: "#ffffff", weight: 12, opacity: 0.95 };
+  const DRAW_ORDER = ["distance", "time", "cost"]; // bottom to top
+  // Each direction of a two-way road is drawn on its own side (the right of its direction of
+  // travel), this many pixels from the centre line at every zoom, so both traffic classes show.
+  const TWO_WAY_OFFSET_PX = 2;
+  const NETWORK_WEIGHT = 2.75;
   const NO_SOC_KINDS = new Set(["conventional", "hybrid"]); // SOC does not change their cost
   const KEY_STORAGE = "vpcro.apiKey";
   const DEFAULT_VEHICLE = "CV";
@@ -53,6 +61,7 @@
   // What the end-to-end tests (and a curious console user) can reach.
   window.vpcro = {
     map: null,
+    network: null, // the network's layer group: one line per direction, each with its `feature`
     ready: new Promise((resolve) => { resolveReady = resolve; }),
     lastResponse: null,
     lastError: null,
@@ -221,34 +230,92 @@
 
   // ---- the network ----------------------------------------------------------------------
 
+  // ---- lines drawn beside their centre line ----------------------------------------------
+
+  /** `points` (layer pixels) moved `offset` pixels to the right of the direction of travel
+   * (left when negative); at a bend the two segments' offsets meet at a mitre, capped at twice
+   * the offset so that a hairpin does not throw a spike. */
+  function offsetPoints(points, offset) {
+    const n = points.length;
+    if (!offset || n < 2) return points;
+    const normals = [];
+    for (let i = 0; i < n - 1; i++) {
+      const dx = points[i + 1].x - points[i].x, dy = points[i + 1].y - points[i].y;
+      const len = Math.hypot(dx, dy);
+      // Screen y points down: the right of (dx, dy) is (-dy, dx).
+      normals.push(len > 0 ? L.point(-dy / len, dx / len) : null);
+    }
+    // A zero-length segment borrows its neighbour's normal.
+    for (let i = 1; i < normals.length; i++) if (!normals[i]) normals[i] = normals[i - 1];
+    for (let i = normals.length - 2; i >= 0; i--) if (!normals[i]) normals[i] = normals[i + 1];
+    if (!normals[0]) return points;
+    return points.map((p, i) => {
+      const a = normals[Math.max(i - 1, 0)], b = normals[Math.min(i, n - 2)];
+      let mx = a.x + b.x, my = a.y + b.y;
+      const mlen = Math.hypot(mx, my);
+      if (mlen < 1e-9) { mx = b.x; my = b.y; } else { mx /= mlen; my /= mlen; }
+      const cos = mx * b.x + my * b.y;
+      const scale = offset / Math.max(cos, 0.5);
+      return L.point(p.x + mx * scale, p.y + my * scale);
+    });
+  }
+
+  /** A polyline drawn `options.offset` screen pixels beside its coordinates, at every zoom.
+   * Leaflet projects a line to pixels again at each zoom (`_projectLatlngs`); the offset is
+   * applied to those pixels, so it stays the same on screen. (Leaflet is pinned at 1.9.4 in
+   * package-lock.json; this is the one private method the page relies on.) */
+  const OffsetPolyline = L.Polyline.extend({
+    options: { offset: 0 },
+    _projectLatlngs(latlngs, result, projectedBounds) {
+      const start = result.length;
+      L.Polyline.prototype._projectLatlngs.call(this, latlngs, result, projectedBounds);
+      if (!this.options.offset) return;
+      for (let i = start; i < result.length; i++) {
+        result[i] = offsetPoints(result[i], this.options.offset);
+        for (const p of result[i]) projectedBounds.extend(p);
+      }
+    },
+  });
+
+  function latLngsOf(feature) {
+    return feature.geometry.coordinates.map(([lon, lat]) => [lat, lon]);
+  }
+
   function drawNetwork(doc) {
     if (app.networkLayer) app.networkLayer.remove();
     const meta = doc.metadata || {};
-    // Both directions of a two-way road share a line: a tooltip names the traffic each way.
+    // Each feature is one direction of a segment; a two-way road has both, each drawn on its
+    // own side so that neither hides the other's traffic.
     const byPair = new Map();
     for (const f of doc.features) {
       byPair.set(`${f.properties.from}>${f.properties.to}`, f.properties.traffic);
     }
-    app.networkLayer = L.geoJSON(doc, {
-      style: (f) => ({
-        color: TRAFFIC_COLORS[f.properties.traffic] || "#777",
-        weight: 3.5,
-        opacity: 0.85,
-        lineCap: "round",
-        className: `vpcro-network vpcro-traffic-${f.properties.traffic}`,
-      }),
-      onEachFeature: (f, layer) => {
-        const p = f.properties;
-        const back = byPair.get(`${p.to}>${p.from}`);
-        const traffic = back && back !== p.traffic
-          ? `traffic ${TRAFFIC_LABELS[p.traffic]} one way, ${TRAFFIC_LABELS[back]} the other`
-          : `traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic}${back ? " both ways" : " (one way)"}`;
-        layer.bindTooltip(
-          `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}<br>` +
-          `${(p.length_mi * 1609.344).toFixed(0)} m, ${(p.time_h * 3600).toFixed(0)} s`,
-          { sticky: true, direction: "top", opacity: 0.95 });
-      },
-    }).addTo(app.map);
+    app.networkLayer = L.featureGroup();
+    for (const f of doc.features) {
+      if (!f.geometry || f.geometry.type !== "LineString") continue;
+      const p = f.properties;
+      const back = byPair.get(`${p.to}>${p.from}`);
+      const layer = new OffsetPolyline(latLngsOf(f), {
+        color: TRAFFIC_COLORS[p.traffic] || "#777",
+        weight: NETWORK_WEIGHT,
+        opacity: 0.9,
+        lineCap: "butt",
+        offset: back ? TWO_WAY_OFFSET_PX : 0,
+        className: `vpcro-network vpcro-traffic-${p.traffic}${back ? " vpcro-two-way" : ""}`,
+      });
+      const traffic = back
+        ? `this way: traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic}; ` +
+          `the other way: ${TRAFFIC_LABELS[back] || back}`
+        : `traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic} (one way)`;
+      layer.bindTooltip(
+        `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}<br>` +
+        `${(p.length_mi * 1609.344).toFixed(0)} m, ${(p.time_h * 3600).toFixed(0)} s`,
+        { sticky: true, direction: "top", opacity: 0.95 });
+      layer.feature = f; // as L.geoJSON keeps it
+      app.networkLayer.addLayer(layer);
+    }
+    app.networkLayer.addTo(app.map);
+    window.vpcro.network = app.networkLayer;
     const bounds = app.networkLayer.getBounds();
     if (bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
 
@@ -299,10 +366,10 @@
       const box = h("details", { class: "vpcro-legend",
         open: !window.matchMedia("(max-width: 800px)").matches },
       h("summary", null, "Legend"),
-      h("h3", null, "Traffic"),
+      h("h3", null, "Traffic (each way of a two-way road on its own side)"),
       h("div", null, row("low", "low"), row("average", "average"), row("heavy", "heavy")),
       h("h3", null, "Routes"),
-      h("div", null, row("r-cost", LABELS.cost), row("r-time", LABELS.time),
+      h("div", null, row("r-cost", `${LABELS.cost} (the answer)`), row("r-time", LABELS.time),
         row("r-distance", LABELS.distance)));
       L.DomEvent.disableClickPropagation(box); // a click on the legend is not a route end
       return box;
@@ -409,6 +476,7 @@
       layer.setStyle({ weight: name === objective ? base.weight + 3 : base.weight,
         opacity: objective && name !== objective ? base.opacity * 0.35 : base.opacity });
     }
+    if (app.casing) app.casing.setStyle({ opacity: objective && objective !== "cost" ? 0.3 : CASING.opacity });
     if (objective && app.routeLayers[objective]) app.routeLayers[objective].bringToFront();
     else for (const name of DRAW_ORDER) if (app.routeLayers[name]) app.routeLayers[name].bringToFront();
   }
@@ -466,6 +534,8 @@
   function clearRoutes() {
     for (const layer of Object.values(app.routeLayers)) layer.remove();
     for (const layer of app.snapLayers) layer.remove();
+    if (app.casing) app.casing.remove();
+    app.casing = null;
     app.routeLayers = {};
     app.snapLayers = [];
     ui.map.classList.remove("has-routes");
@@ -535,18 +605,15 @@
   }
 
   function drawRoutes(answer) {
+    const line = (latlngs, style, className) => new OffsetPolyline(latlngs, {
+      ...style, pane: "routes", interactive: false, lineCap: "round", lineJoin: "round", className,
+    }).addTo(app.map);
     for (const name of DRAW_ORDER) {
       const feature = answer.routes[name];
       if (!feature) continue;
-      const latlngs = feature.geometry.coordinates.map(([lon, lat]) => [lat, lon]);
-      app.routeLayers[name] = L.polyline(latlngs, {
-        ...ROUTE_STYLES[name],
-        pane: "routes",
-        interactive: false,
-        lineCap: "round",
-        lineJoin: "round",
-        className: `vpcro-route vpcro-route-${name}`,
-      }).addTo(app.map);
+      if (name === "cost") app.casing = line(latLngsOf(feature), CASING, "vpcro-route-casing");
+      app.routeLayers[name] = line(latLngsOf(feature), ROUTE_STYLES[name],
+        `vpcro-route vpcro-route-${name}`);
     }
     ui.map.classList.add("has-routes");
     // The pins move to the nodes the service snapped to; a faint line shows how far they moved.

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from ...core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
-from ...core.vehicles import Vehicle
+from ...core.vehicles import PLUG_IN_HYBRID, Vehicle
 from ...core.vocabulary import STRATEGY_LABELS
 from ..cases import STRATEGIES, Case, reference_cases
 from ..results import Sample, StudyResult
@@ -229,7 +229,8 @@ def _soc_blocks(result: StudyResult) -> list[Block]:
                          paper_pct(paper.soc_changed_pct_for(vehicle, ref, soc))])
     out: list[Block] = [Heading(2, prose.SOC_HEADING), Paragraph(prose.SOC_STUDY)]
     if not rows:
-        return out + [Missing(prose.NO_SOC_STUDY)]
+        plug_in = any(c.vehicle.kind == PLUG_IN_HYBRID for c in result.cases)
+        return out + [Missing(prose.NO_SOC_STUDY if plug_in else prose.NO_PLUG_IN_HYBRID)]
     out.append(table(["vehicle", "reference SOC", "SOC", "pairs changed", "paper"], rows))
     for reach in result.reach:
         lo, hi = reach.electric_mi

@@ -39,6 +39,10 @@ TRAFFIC_COLOURS = {"low": "#2e9e44", "average": "#f0a202", "heavy": "#d62728"}
 #: Route colours on the maps after the strategy ones: none of them is a traffic colour.
 ROUTE_COLOURS = ("#222222", "#d81b9a", "#00a0b0", "#7f5a2b", "#555555")
 PAPER_COLOUR = "#888888"
+#: The map's network lines (points), and how far apart the two directions of a two-way road are
+#: drawn, centre to centre: a little more than a line, so each direction's colour shows.
+NETWORK_LINE_PT = 0.9
+DIRECTION_GAP_PT = 1.7
 _LABEL_BOX = {"facecolor": "white", "edgecolor": "none", "alpha": 0.75, "pad": 0.6}
 
 
@@ -394,8 +398,88 @@ def _nice_length(target: float) -> float:
     return 1000.0
 
 
-def _fig_map(result: StudyResult, sample: Sample):
+def _shift_right(xy: np.ndarray, by: float) -> np.ndarray:
+    """A polyline moved ``by`` to the right of its direction of travel (y pointing up).
+
+    Each point moves along the mitred normal of the pieces it joins, so that the shifted line
+    stays ``by`` from the original along every piece (at most ``2 * by`` at a U-turn's point).
+
+    Parameters
+    ----------
+    xy : numpy.ndarray
+        ``(n, 2)`` points, in drawing order.
+    by : float
+        The distance, in the points' units.
+
+    Returns
+    -------
+    numpy.ndarray
+        The moved points; repeated points are dropped, a line of one point is returned as given.
+    """
+    xy = np.asarray(xy, dtype=float)
+    if len(xy) > 1:
+        xy = xy[np.concatenate(([True], np.any(np.diff(xy, axis=0) != 0, axis=1)))]
+    if len(xy) < 2:
+        return xy
+    d = np.diff(xy, axis=0)
+    d /= np.hypot(d[:, 0], d[:, 1])[:, None]
+    normal = np.column_stack((d[:, 1], -d[:, 0]))  # the right-hand normal of each piece
+    at = np.vstack((normal[:1], normal[:-1] + normal[1:], normal[-1:]))
+    # An inner point's mitre: the two normals' sum over 1 + their dot product (the cosine of
+    # the turn), bounded where the line nearly doubles back.
+    cos = np.einsum("ij,ij->i", normal[:-1], normal[1:])
+    at[1:-1] /= np.maximum(1.0 + cos, 0.5)[:, None]
+    return xy + by * at
+
+
+def _driving_side(points: float, dpi_scale_trans):
+    """A transform that moves each line ``points`` to the right of its direction on the page.
+
+    Added after ``ax.transData``, it works on the drawn lines in pixels, so the two directions
+    of a road stay the same distance apart at any scale of the map and any DPI (``points``
+    read through ``dpi_scale_trans``, the figure's inches to pixels).
+    """
+    from matplotlib.path import Path as MplPath
+    from matplotlib.transforms import Transform
+
+    class DrivingSide(Transform):
+        input_dims = output_dims = 2
+
+        def transform_non_affine(self, values):
+            return values  # a lone point has no direction to move across
+
+        def transform_path_non_affine(self, path):
+            pixels = points * dpi_scale_trans.get_matrix()[0, 0] / 72.0
+            return MplPath(_shift_right(path.vertices, pixels))
+
+    return DrivingSide()
+
+
+def _draw_network(ax, net, fig) -> None:
+    """The network's segments coloured by traffic class, heavy on top; the two directions of a
+    two-way road side by side, each on its right as traffic drives (in Helsinki and in the
+    paper's Shanghai), so that each direction's class shows; a one-way road on its centre line.
+    """
     from matplotlib.collections import LineCollection
+
+    n = max(net.n_nodes, 1)
+    tail, head = np.asarray(net.tail, np.int64), np.asarray(net.head, np.int64)
+    two_way = np.isin(head * n + tail, tail * n + head)
+    beside = ax.transData + _driving_side(DIRECTION_GAP_PT / 2.0, fig.dpi_scale_trans)
+    traffic = np.asarray(net.traffic)
+    for code, cls in enumerate(CLASSES):  # heavy drawn last, on top
+        for shifted in (False, True):
+            segments = np.flatnonzero((traffic == code) & (two_way == shifted))
+            if not len(segments):
+                continue
+            lines = [np.asarray(net.segment_geometry(int(s)), dtype=float)[:, :2]
+                     for s in segments]
+            ax.add_collection(LineCollection(
+                lines, colors=TRAFFIC_COLOURS[cls], linewidths=NETWORK_LINE_PT, alpha=0.75,
+                zorder=1, transform=beside if shifted else ax.transData), autolim=False)
+
+
+def _fig_map(result: StudyResult, sample: Sample):
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
 
@@ -422,11 +506,7 @@ def _fig_map(result: StudyResult, sample: Sample):
     ax = fig.add_subplot(gs[0])
     bx = fig.add_subplot(gs[1])
 
-    order = np.argsort(np.asarray(net.traffic), kind="stable")  # heavy drawn last, on top
-    lines = [np.asarray(net.segment_geometry(int(s)), dtype=float)[:, :2] for s in order]
-    ax.add_collection(LineCollection(
-        lines, colors=[TRAFFIC_COLOURS[CLASSES[int(net.traffic[s])]] for s in order],
-        linewidths=1.0, alpha=0.75, zorder=1))
+    _draw_network(ax, net, fig)
     # Routes nested where they overlap: the first widest, each next one narrower on top, all
     # over one white underlay that lifts them off the network.
     n = len(routes)

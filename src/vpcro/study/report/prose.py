@@ -90,6 +90,9 @@ SOC_STUDY = (
     "lower one than the lower one's own least-cost route: the route must change when the battery "
     "holds less.")
 NO_SOC_STUDY = "No vehicle was studied at more than one state of charge."
+NO_PLUG_IN_HYBRID = ("No vehicle was studied at more than one state of charge: none of the "
+                     "study's vehicles is a plug-in hybrid, the kind the state-of-charge study "
+                     "takes when no vehicles are named for it.")
 REACH = ("At {soc:.0%} the {vehicle} has {usable:.2f} kWh usable, {lo:.1f}–{hi:.1f} mi on "
          "electricity (by traffic class)")
 REACH_TRIPS = ("; its least-cost trips here average {mean:.2f} mi and the longest is "
