@@ -8,7 +8,6 @@ import json
 import math
 import os
 import tempfile
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -268,19 +267,19 @@ def test_another_window_length_reads_the_log_again(paused_drive, tmp_path):
 
 
 def test_work_and_memory_do_not_grow_with_the_values(tmp_path):
-    # Every value at the top of its range: as fast as a log of zeros, and the windows (one a
-    # 0.43-mile step at 500 km/h) are the only thing that grows.
+    # Every value at the top of its range takes what a log of zeros takes: an allocation sized
+    # by a value (a bincount up to the speed, say) shows as a peak far above the zeros' one.
     rows = 20_000
     fast = "".join(f"{5 * t},500,3276.75\n" for t in range(rows))
     slow = "".join(f"{5 * t},0,0\n" for t in range(rows))
-    took = {}
+    peak = {}
     for what, body in (("fast", fast), ("slow", slow)):
-        start = time.perf_counter()
-        log = read_log(text="time_s,speed_kph,fuel_rate_lph\n" + body, name=what)
-        took[what] = time.perf_counter() - start
-        assert log.samples == rows
-    assert took["fast"] < 3 * took["slow"] + 0.2, took
-    assert log.windows.miles.size == 0
+        path = tmp_path / f"{what}.csv"
+        path.write_text("time_s,speed_kph,fuel_rate_lph\n" + body, encoding="utf-8")
+        peak[what] = peak_bytes(path)
+        assert read_log(path).samples == rows
+    assert peak["fast"] < 1.5 * peak["slow"] + (1 << 20), peak
+    assert read_log(tmp_path / "slow.csv").windows.miles.size == 0
 
 
 def peak_bytes(path: Path) -> int:

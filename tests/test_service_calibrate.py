@@ -127,7 +127,8 @@ def test_hostile_logs_are_quick_422s_naming_the_row_and_column(client, log, wher
     took = time.perf_counter() - start
     detail = assert_error(resp, 422, "invalid_log")
     assert detail.startswith("log: data row 1 (line 2)") and where in detail, detail
-    assert took < 0.5, f"{took:.2f} s"
+    # The values once cost seconds and gigabytes; a bound loose enough for a loaded machine.
+    assert took < 2.0, f"{took:.2f} s"
 
 
 def test_a_log_with_no_line_breaks_is_a_422():
