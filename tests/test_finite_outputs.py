@@ -17,6 +17,7 @@ import re
 
 import numpy as np
 import pytest
+from clirun import run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
@@ -382,18 +383,6 @@ def test_segment_lengths_in_miles_are_the_metre_range_converted():
 
 
 # --- the cases, through the command -----------------------------------------------------
-
-def run_cli(capsys, *argv) -> tuple[int, str, str]:
-    from vpcro.cli.main import main
-
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out, err = capsys.readouterr()
-    return code, out, err
-
 
 def one_error_line(code: int, err: str, *needles: str) -> None:
     lines = err.strip().splitlines()

@@ -15,9 +15,11 @@ from ..formats.geojson import (
     load_network,
     load_network_document,
     network_from_geojson,
+    period_label,
+    traffic_periods,
     write_network_document,
 )
-from ..formats.osm import import_osm, parse_bbox
+from ..formats.osm import ROADS, import_osm, parse_bbox, parse_highways
 from ..formats.traffic_data import (
     DEFAULT_THRESHOLDS,
     apply_traffic,
@@ -25,7 +27,7 @@ from ..formats.traffic_data import (
     read_sumo_edgedata,
     read_traffic_csv,
 )
-from .options import CONTEXT, HelpGroup, InRange, to_json
+from .options import CONTEXT, HelpGroup, InRange, period_option, to_json
 
 
 @click.group(cls=HelpGroup, context_settings=CONTEXT)
@@ -38,9 +40,10 @@ def network() -> None:
                 type=click.Path(dir_okay=False))
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="Lines for a person, or the same facts as JSON.")
-def network_info(network_path, fmt) -> None:
-    """Size, extent, traffic and provenance of a network."""
-    net = load_network(network_path)
+@period_option
+def network_info(network_path, fmt, period) -> None:
+    """Size, extent, traffic (in each named traffic period) and provenance of a network."""
+    net = load_network(network_path, period=period)
     info = {"file": net.source, **net.summary(), "metadata": dict(net.metadata)}
     if fmt == "json":
         click.echo(to_json(info))
@@ -54,9 +57,16 @@ def network_info(network_path, fmt) -> None:
                                    if info["bbox"] else "-"),
              "traffic by distance: " + ", ".join(
                  f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
+    periods = traffic_periods(net.metadata, source=net.source)
+    if periods:
+        chosen = net.metadata["period"]["name"]
+        lines.append("traffic periods (the first is the default; * the one shown):")
+        lines.extend(f"  {'*' if p['name'] == chosen else '-'} {period_label(p)}"
+                     for p in periods)
     lines.append("provenance:")
     for key, value in net.metadata.items():
-        lines.extend(_metadata_lines(key, value, "  "))
+        if key not in ("traffic_periods", "period"):  # listed above
+            lines.extend(_metadata_lines(key, value, "  "))
     click.echo("\n".join(lines))
 
 
@@ -68,16 +78,25 @@ def network_info(network_path, fmt) -> None:
               help="Keep only roads inside this box (degrees); ways are cut at its edge.")
 @click.option("--all-components", is_flag=True,
               help="Keep every component, not only the largest strongly connected one.")
-def network_import_osm(osm_file, output, bbox, all_components) -> None:
+@click.option("--roads", type=click.Choice(list(ROADS)), default=None,
+              help="main: motorway, trunk, primary and their links; all: every drivable class "
+                   "[default: all].")
+@click.option("--highway", "highway_list", default=None, metavar="LIST",
+              help="Keep only these highway classes (comma-separated, each a drivable class), "
+                   "instead of --roads.")
+def network_import_osm(osm_file, output, bbox, all_components, roads, highway_list) -> None:
     """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
 
-    Keeps drivable highway classes, directions from oneway tags, one segment per chain of
-    degree-two nodes, and the largest strongly connected component; prints what was kept.
-    Map data: (c) OpenStreetMap contributors, ODbL.
+    Keeps drivable highway classes (or those --roads or --highway choose), directions from
+    oneway tags, one segment per chain of degree-two nodes, and the largest strongly connected
+    component; prints what was kept. Map data: (c) OpenStreetMap contributors, ODbL.
     """
+    highways = parse_highways(highway_list) if highway_list is not None else None
+    if highways is not None and roads is not None:
+        raise VpcroError("give --roads or --highway, not both")
     refuse_overwriting_inputs(output, (osm_file,))
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
-                             all_components=all_components)
+                             all_components=all_components, roads=roads, highways=highways)
     write_network_document(doc, output)
     click.echo("\n".join([*report.lines(), f"wrote {output}",
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
@@ -97,6 +116,11 @@ def traffic() -> None:
               help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
 @click.option("--period", default=None, metavar="HH:MM-HH:MM",
               help="Use the time bins inside this period (needed when DATA has several).")
+@click.option("--as-period", default=None, metavar="NAME",
+              help="Store the classes as the network's traffic period NAME (with --period's "
+                   "times), added or replacing the one of that name, instead of as its traffic.")
+@click.option("--period-description", default=None, metavar="TEXT",
+              help="The description of --as-period's period.")
 @click.option("--thresholds", default=",".join(map(str, DEFAULT_THRESHOLDS)), show_default=True,
               metavar="LOW,AVERAGE",
               help="Speed / free-flow ratios at or above which traffic is low, else average; "
@@ -105,8 +129,8 @@ def traffic() -> None:
               help="Class for segments without data [default: keep their class].")
 @click.option("--free-flow-kph", type=InRange(ROAD_SPEED_KPH), default=None,
               help="Free-flow speed for segments that have no free_flow_kph property.")
-def traffic_apply(network_path, data, output, sumo_net, period, thresholds, default_class,
-                  free_flow_kph) -> None:
+def traffic_apply(network_path, data, output, sumo_net, period, as_period, period_description,
+                  thresholds, default_class, free_flow_kph) -> None:
     """Set each segment's traffic class from observed speeds or classes.
 
     DATA is a CSV keyed by from,to or osm_way_id with traffic or speed_kph (optional begin,end
@@ -118,12 +142,16 @@ def traffic_apply(network_path, data, output, sumo_net, period, thresholds, defa
         ratios = ()
     if len(ratios) != 2:
         raise VpcroError(f"--thresholds must be two ratios LOW,AVERAGE, got {thresholds!r}")
+    if period_description is not None and as_period is None:
+        raise VpcroError("--period-description goes with --as-period")
     refuse_overwriting_inputs(output, (network_path, data, sumo_net))
     doc, net = load_network_document(network_path)
+    refuse_overwriting_inputs(output, (net.source,))  # a shipped network, if named
     obs = (read_sumo_edgedata(data, sumo_net, net) if sumo_net else read_traffic_csv(data, net))
     out, report = apply_traffic(doc, net, obs, period=parse_period(period) if period else None,
                                 thresholds=ratios, default_class=default_class,
-                                free_flow_kph=free_flow_kph)
+                                free_flow_kph=free_flow_kph, as_period=as_period,
+                                period_description=period_description)
     network_from_geojson(out, source=str(output))  # what is written must load
     write_network_document(out, output)
     click.echo("\n".join([*report.lines(), f"wrote {output}"]))

@@ -67,6 +67,14 @@ vehicles_option = click.option(
          "an older name for it).")
 
 
+# Not the `traffic apply --period HH:MM-HH:MM` of the data's time bins: this one names a
+# period the network file already carries.
+period_option = click.option(
+    "--period", "period", default=None, metavar="NAME",
+    help="Use the network's traffic in this named period (see `vpcro network info`) "
+         "[default: the network's default period].")
+
+
 max_snap_option = click.option(
     "--max-snap-m", type=InRange(SNAP_DISTANCE_M), default=DEFAULT_MAX_SNAP_M,
     show_default=True,

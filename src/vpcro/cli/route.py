@@ -30,6 +30,7 @@ from .options import (
     CONTEXT,
     emit,
     max_snap_option,
+    period_option,
     prices_from,
     soc_type,
     to_json,
@@ -53,16 +54,17 @@ from .options import (
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file instead of standard output.")
+@period_option
 @max_snap_option
 @vehicles_option
 @with_prices
-def route(network, origin, destination, vehicle, soc, objective, fmt, output, max_snap_m,
-          vehicles_file, electricity_price, gasoline_price) -> None:
+def route(network, origin, destination, vehicle, soc, objective, fmt, output, period,
+          max_snap_m, vehicles_file, electricity_price, gasoline_price) -> None:
     """The shortest-distance, shortest-time and least-cost routes from one node to another."""
     refuse_overwriting_inputs(output, (network, vehicles_file))
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
-    net = load_network(network)
+    net = load_network(network, period=period)
     query = Query(origin, destination, vehicle, soc=soc, objectives=objectives_of(objective),
                   prices=prices)
     found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
@@ -129,10 +131,11 @@ def _route_text(comparison: Comparison, net: Network) -> str:
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file (whole, or not at all) instead of standard output.")
+@period_option
 @max_snap_option
 @vehicles_option
 @with_prices
-def batch(paths, fmt, output, max_snap_m, vehicles_file, electricity_price,
+def batch(paths, fmt, output, period, max_snap_m, vehicles_file, electricity_price,
           gasoline_price) -> None:
     """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
@@ -147,7 +150,7 @@ def batch(paths, fmt, output, max_snap_m, vehicles_file, electricity_price,
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
     queries = read_queries(queries_path)
-    net = load_network(network)
+    net = load_network(network, period=period)
     refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
     results = run_batch(net, queries, vehicles=library, prices=prices, max_snap_m=max_snap_m)
     chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)

@@ -8,7 +8,7 @@ import socket
 import click
 
 from .._errors import VpcroError
-from .options import CONTEXT, max_snap_option, vehicles_option
+from .options import CONTEXT, max_snap_option, period_option, vehicles_option
 
 
 @click.command(context_settings=CONTEXT)
@@ -49,10 +49,11 @@ from .options import CONTEXT, max_snap_option, vehicles_option
                    "network itself).")
 @click.option("--tiles-attribution", default=None, help="Attribution text for --tiles.")
 @click.option("--access-log/--no-access-log", default=False, show_default=True)
+@period_option
 @vehicles_option
 def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_timeout_s,
           max_connections, max_work, cache_mb, max_snap_m, cors_origins, tiles_url,
-          tiles_attribution, access_log, vehicles_file) -> None:
+          tiles_attribution, access_log, period, vehicles_file) -> None:
     """Serve the routing API (/v1, docs at /docs) and the web map (/) for NETWORK.
 
     Set $VPCRO_API_KEY to require that key (X-API-Key header) on every /v1 call.
@@ -73,6 +74,7 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
                          "pip install 'vpcro[serve]'") from None
     config = ServiceConfig(
         network=network,
+        period=period,
         vehicles_file=vehicles_file,
         max_body_bytes=max_body_bytes, header_timeout_s=header_timeout_s,
         body_timeout_s=body_timeout_s, max_connections=max_connections, max_work=max_work,

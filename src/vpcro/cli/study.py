@@ -22,7 +22,7 @@ from ..study.cases import (
     default_soc_vehicles,
 )
 from ..study.summary import soc_key
-from .options import CONTEXT, prices_from, with_prices
+from .options import CONTEXT, period_option, prices_from, with_prices
 
 if TYPE_CHECKING:
     from ..study.results import StudyResult
@@ -51,9 +51,10 @@ if TYPE_CHECKING:
 @click.option("--vehicle-file", type=click.Path(dir_okay=False), default=None,
               help="TOML file of vehicles to add to (or replace in) the shipped library.")
 @click.option("--no-figures", is_flag=True, help="Skip the figures and the report.")
+@period_option
 @with_prices
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, vehicle_file,
-          no_figures, electricity_price, gasoline_price) -> None:
+          no_figures, period, electricity_price, gasoline_price) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes pairs.parquet, summary.json, figures, report.html and report.md to --out, all at once
@@ -74,7 +75,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
         soc_names = tuple(library[x.strip()].name for x in soc_vehicles.split(",") if x.strip())
     cases = make_cases(vehicles, soc_values, soc_names)
     prices = prices_from(electricity_price, gasoline_price)
-    net = load_network(network)
+    net = load_network(network, period=period)
     # "--out '~'" as well as the home folder the shell makes of "--out ~" is refused.
     out_dir = os.path.expanduser(out_dir)
     inputs = [net.source, vehicle_file, vehicles_read]

@@ -25,9 +25,10 @@ STRATEGY_LABELS: Mapping[str, str] = {"distance": "shortest distance", "time": "
                                       "cost": "least cost"}
 
 #: The network metadata that says where the data came from and under what licence; every
-#: output that shows a network or a route on it carries those of these keys the network has.
+#: output that shows a network or a route on it carries those of these keys the network has
+#: (``period``: the traffic period it was loaded with, for a network that has periods).
 PROVENANCE_KEYS: tuple[str, ...] = ("name", "description", "source", "attribution", "licence",
-                                    "traffic")
+                                    "traffic", "period")
 
 
 def check_objective(objective: object, *, allow_all: bool = False) -> str:

@@ -6,13 +6,35 @@ A network file is a GeoJSON FeatureCollection whose Point features are nodes
 ``oneway``, default true). Other segment properties are kept and passed through to outputs.
 A top-level ``metadata`` object (sources, licences, how the file was derived) is kept as the
 network's provenance.
+
+Traffic periods
+---------------
+A network may carry traffic for several named periods of the day. ``metadata.traffic_periods``
+is a list of objects ``{"name": "am-peak", "begin": "07:30", "end": "09:30", "description":
+"..."}`` (``name``: ``[a-z0-9-]{1,40}``, unique; ``begin`` and ``end``: ``HH:MM``, the end
+after the begin; ``description`` optional text); the first is the default period. A segment
+feature may have ``traffic_by_period``, an object mapping period names to classes; its plain
+``traffic`` stays the default period's class, so readers that know no periods (and files
+without them) work as before. Loaded with a period, a segment takes that period's class, or
+keeps its ``traffic`` when ``traffic_by_period`` does not name the period. The period a network
+was loaded with (the default one when none is asked for) is in its ``metadata["period"]``, and
+its ``metadata["traffic"]`` is ``metadata.traffic_data_by_period[NAME].traffic`` where that is
+text (``vpcro traffic apply --as-period`` records it there).
+
+Shipped networks
+----------------
+Every ``vpcro/data/NAME.geojson`` is a shipped network; wherever a network file is taken, a
+value that is not an existing file but is such a NAME (``helsinki``, ``example-grid``) loads it.
+A path always wins over a name.
 """
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 import os
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any, Hashable, Mapping
@@ -36,8 +58,13 @@ from ..core.network import (
     node_id_problem,
 )
 from ..core.traffic import CLASSES, METRES_PER_MILE
+from .traffic_data import PERIOD_NAME, format_bin, parse_clock
 
-_SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway")
+# traffic_by_period is read here, not passed through: a route's rows carry the class it used.
+_SEGMENT_KEYS = ("from", "to", "traffic", "length_m", "oneway", "traffic_by_period")
+_PERIOD_KEYS = ("name", "begin", "end", "description")
+# What may name a shipped network (and so is not taken for a missing file with a typo'd path).
+_NETWORK_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 
 #: The environment variable that names the network to use when a command is given none.
 DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
@@ -63,25 +90,86 @@ def shipped_network_path(name: str) -> Path:
     return Path(str(resources.files("vpcro").joinpath(f"data/{name}.geojson")))
 
 
+def shipped_networks() -> tuple[str, ...]:
+    """The names of the networks shipped in the package.
+
+    Returns
+    -------
+    tuple of str
+        Every ``NAME`` of a ``vpcro/data/NAME.geojson``, sorted.
+    """
+    data = resources.files("vpcro").joinpath("data")
+    return tuple(sorted(entry.name[:-len(".geojson")] for entry in data.iterdir()
+                        if entry.name.endswith(".geojson")))
+
+
+def resolve_network_path(value: str | Path | None) -> Path:
+    """The file a network argument stands for: a path, or the name of a shipped network.
+
+    Parameters
+    ----------
+    value
+        A path; a shipped network's name (see :func:`shipped_networks`) that is not an
+        existing file; or ``None`` for the file ``$VPCRO_NETWORK`` names (a path or a name),
+        else the shipped default city.
+
+    Returns
+    -------
+    Path
+        ``value`` itself when it exists (a path always wins over a name), else the shipped
+        network's file. A value that cannot be a name (a folder in it, a suffix) is returned
+        as it is, for the reader to say what is wrong with it.
+
+    Raises
+    ------
+    VpcroError
+        For a value that is not an existing file and looks like a name, but names no shipped
+        network: the shipped names, and the closest.
+    """
+    if value is None:
+        value = os.environ.get(DEFAULT_NETWORK_ENV) or "helsinki"
+    path = Path(value)
+    text = str(value)
+    if os.path.lexists(path) or not _NETWORK_NAME.match(text):
+        return path
+    names = shipped_networks()
+    if text in names:
+        return shipped_network_path(text)
+    close = difflib.get_close_matches(text, names, n=1)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    raise VpcroError(f"{text}: no such network file, and no shipped network of that name "
+                     f"(shipped: {', '.join(names)}){hint}")
+
+
 def default_network_path() -> Path:
     """The network used when a command is given none.
 
     Returns
     -------
     Path
-        The file ``$VPCRO_NETWORK`` names if it is set, else the shipped default city.
+        The file ``$VPCRO_NETWORK`` names (a path or a shipped network's name) if it is set,
+        else the shipped default city.
+
+    Raises
+    ------
+    VpcroError
+        As :func:`resolve_network_path`.
     """
-    env = os.environ.get(DEFAULT_NETWORK_ENV)
-    return Path(env) if env else shipped_network_path("helsinki")
+    return resolve_network_path(None)
 
 
-def load_network(path: str | Path | None = None) -> Network:
+def load_network(path: str | Path | None = None, *, period: str | None = None) -> Network:
     """Load and validate a GeoJSON network file.
 
     Parameters
     ----------
     path
-        The network file (see the module docstring); ``None`` for :func:`default_network_path`.
+        The network file (see the module docstring), or a shipped network's name
+        (``"helsinki"``); ``None`` for :func:`default_network_path`.
+    period
+        The traffic period whose classes to use (see "Traffic periods" in the module
+        docstring); ``None`` for the default one (or the plain classes of a network without
+        periods).
 
     Returns
     -------
@@ -91,17 +179,18 @@ def load_network(path: str | Path | None = None) -> Network:
     ------
     VpcroError
         When the file cannot be read or is not a valid network: one line naming the file, the
-        feature index and the field.
+        feature index and the field; for an unknown name or period.
     """
-    return load_network_document(path)[1]
+    return load_network_document(path, period=period)[1]
 
 
-def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any], Network]:
+def load_network_document(path: str | Path | None = None, *, period: str | None = None
+                          ) -> tuple[dict[str, Any], Network]:
     """Load a network file, keeping its GeoJSON document beside the network built from it.
 
     Parameters
     ----------
-    path
+    path, period
         As for :func:`load_network`.
 
     Returns
@@ -115,7 +204,7 @@ def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any
     VpcroError
         As :func:`load_network`.
     """
-    path = default_network_path() if path is None else Path(path)
+    path = resolve_network_path(path)
     data = read_bytes(path, "network file", max_bytes=MAX_NETWORK_BYTES)
     try:
         doc = json.loads(data)
@@ -123,7 +212,7 @@ def load_network_document(path: str | Path | None = None) -> tuple[dict[str, Any
         # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
         # integer too long to convert; RecursionError for absurdly deep nesting.
         raise VpcroError(f"{path}: not valid JSON: {exc}") from None
-    return doc, network_from_geojson(doc, source=str(path))
+    return doc, network_from_geojson(doc, source=str(path), period=period)
 
 
 def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
@@ -146,7 +235,8 @@ def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
                                         separators=(",", ":")), "\n"])
 
 
-def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
+def network_from_geojson(doc: Any, *, source: str = "<geojson>",
+                         period: str | None = None) -> Network:
     """Build a network from a parsed GeoJSON FeatureCollection.
 
     Parameters
@@ -155,6 +245,8 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
         The parsed document (see the module docstring for its fields).
     source
         What messages call the document, and the network's ``source``.
+    period
+        As for :func:`load_network`.
 
     Returns
     -------
@@ -166,7 +258,8 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
     ------
     VpcroError
         For the first problem found, naming ``source``, the feature index and the field; for a
-        document without segments; for a length outside ``_checks.SEGMENT_LENGTH_M``.
+        document without segments; for a length outside ``_checks.SEGMENT_LENGTH_M``; for an
+        unknown period.
     """
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise VpcroError(f"{source}: not a GeoJSON FeatureCollection")
@@ -177,6 +270,14 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
     if not isinstance(metadata, dict):
         raise VpcroError(f"{source}: 'metadata' must be an object")
     _check_passed_through(metadata, f"{source}: metadata")
+    periods = traffic_periods(metadata, source=source)
+    chosen = _chosen_period(periods, period, source)
+    if chosen is not None:
+        # A copy: the document's own metadata is written out again by traffic import.
+        metadata = {**metadata, "period": dict(chosen)}
+        said = (metadata.get("traffic_data_by_period") or {}).get(chosen["name"])
+        if isinstance(said, dict) and isinstance(said.get("traffic"), str):
+            metadata["traffic"] = said["traffic"]  # where this period's classes came from
 
     node_ids: list[Hashable] = []
     lon: list[float] = []
@@ -254,6 +355,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
             got = "missing" if "traffic" not in props else f"got {shown(cls)}"
             raise VpcroError(f"{where}: properties.traffic must be one of "
                              f"{', '.join(CLASSES)}: {got}")
+        cls = _period_class(props, cls, periods, chosen, where)
         oneway = props.get("oneway", True)
         if not isinstance(oneway, bool):
             raise VpcroError(f"{where}: properties.oneway must be true or false, got "
@@ -296,6 +398,118 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>") -> Network:
                          traffic=classes, feature=feats,
                          reversed_=revs, geometries=geometries, properties=properties,
                          metadata=metadata, source=source)
+
+
+def traffic_periods(metadata: Mapping[str, Any], *, source: str = "<geojson>"
+                    ) -> list[dict[str, Any]]:
+    """The traffic periods of a network's metadata, checked.
+
+    Parameters
+    ----------
+    metadata
+        The network document's (or a network's) metadata.
+    source
+        What messages call the document.
+
+    Returns
+    -------
+    list of dict
+        ``metadata["traffic_periods"]`` (see the module docstring), the default first; empty
+        when the network has no periods.
+
+    Raises
+    ------
+    VpcroError
+        For the first bad field, naming ``source`` and the period.
+    """
+    raw = metadata.get("traffic_periods")
+    if raw is None:
+        return []
+    where = f"{source}: metadata.traffic_periods"
+    if not isinstance(raw, list) or not raw:
+        raise VpcroError(f"{where} must be a non-empty list of periods")
+    seen: set[str] = set()
+    for k, p in enumerate(raw):
+        at = f"{where}[{k}]"
+        if not isinstance(p, dict):
+            raise VpcroError(f"{at} must be an object with name, begin and end")
+        extra = sorted(set(p) - set(_PERIOD_KEYS))
+        if extra:
+            raise VpcroError(f"{at}: unknown field {shown(extra[0])} (fields: "
+                             f"{', '.join(_PERIOD_KEYS)})")
+        name = p.get("name")
+        if not isinstance(name, str) or not PERIOD_NAME.match(name):
+            raise VpcroError(f"{at}.name must be 1 to 40 of a-z, 0-9 and -, got {shown(name)}")
+        if name in seen:
+            raise VpcroError(f"{at}.name {shown(name)} is given twice")
+        seen.add(name)
+        for key in ("begin", "end"):
+            if not isinstance(p.get(key), str):
+                raise VpcroError(f"{at}.{key} must be a time HH:MM, got {shown(p.get(key))}")
+        if parse_clock(p["end"], f"{at}.end") <= parse_clock(p["begin"], f"{at}.begin"):
+            raise VpcroError(f"{at}: end {p['end']} must be after begin {p['begin']}")
+        if not isinstance(p.get("description", ""), str):
+            raise VpcroError(f"{at}.description must be text, got {shown(p['description'])}")
+    return [dict(p) for p in raw]
+
+
+def period_label(period: Mapping[str, Any]) -> str:
+    """A traffic period for a person.
+
+    Parameters
+    ----------
+    period
+        One of :func:`traffic_periods`.
+
+    Returns
+    -------
+    str
+        ``am-peak (07:30-09:30)``, with its description after a colon when it has one.
+    """
+    when = format_bin((parse_clock(period["begin"], "begin"), parse_clock(period["end"], "end")))
+    text = period.get("description")
+    return f"{period['name']} ({when})" + (f": {text}" if text else "")
+
+
+def _chosen_period(periods: list[dict[str, Any]], name: str | None,
+                   source: str) -> dict[str, Any] | None:
+    if name is None:
+        return periods[0] if periods else None
+    for p in periods:
+        if p["name"] == name:
+            return p
+    if not periods:
+        raise VpcroError(f"{source}: the network has no traffic periods, so no period "
+                         f"{shown(name)} can be chosen")
+    raise VpcroError(f"{source}: no traffic period {shown(name)} (periods: "
+                     f"{', '.join(p['name'] for p in periods)})")
+
+
+def _period_class(props: Mapping[str, Any], cls: str, periods: list[dict[str, Any]],
+                  chosen: Mapping[str, Any] | None, where: str) -> str:
+    """Check a segment's ``traffic_by_period`` and return its class in the chosen period."""
+    if "traffic_by_period" not in props:
+        return cls
+    by_period = props["traffic_by_period"]
+    if not periods:
+        raise VpcroError(f"{where}: properties.traffic_by_period needs metadata.traffic_periods")
+    if not isinstance(by_period, dict):
+        raise VpcroError(f"{where}: properties.traffic_by_period must be an object of period "
+                         f"names and classes, got {shown(by_period)}")
+    names = [p["name"] for p in periods]
+    for name, value in by_period.items():
+        if name not in names:
+            raise VpcroError(f"{where}: properties.traffic_by_period names unknown period "
+                             f"{shown(name)} (periods: {', '.join(names)})")
+        if value not in CLASSES:
+            raise VpcroError(f"{where}: properties.traffic_by_period.{name} must be one of "
+                             f"{', '.join(CLASSES)}, got {shown(value)}")
+    # Readers that know no periods take traffic as the default period's: they must agree.
+    default = by_period.get(names[0], cls)
+    if default != cls:
+        raise VpcroError(f"{where}: properties.traffic_by_period.{names[0]} is {default} but "
+                         f"properties.traffic (the default period's class) is {cls}")
+    return by_period.get(chosen["name"], cls) if chosen is not None else cls
 
 
 def _node_feature(features: list, node_position: int) -> int:

@@ -3,7 +3,8 @@
 What is kept
 ------------
 - Ways whose ``highway`` tag is one of ``DRIVABLE`` (the classes a car may use; ``service``,
-  tracks, paths and the like are left out), unless ``area=yes`` or motor vehicles are barred
+  tracks, paths and the like are left out), or of the classes chosen among them (``ROADS``:
+  ``main`` is motorway, trunk, primary and their links; or an explicit list), unless ``area=yes`` or motor vehicles are barred
   (``access``, ``motor_vehicle`` or ``motorcar`` is ``no`` or ``private``, and no later key of
   those says ``yes``, ``permissive``, ``designated`` or ``destination``).
 - Direction: ``oneway=yes|true|1`` forward, ``oneway=-1|reverse`` backward, ``oneway=no`` both
@@ -31,7 +32,7 @@ import re
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -45,6 +46,13 @@ DRIVABLE: tuple[str, ...] = (
     "motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link",
     "secondary", "secondary_link", "tertiary", "tertiary_link", "unclassified", "residential",
     "living_street", "road")
+
+#: The road selections ``import_osm`` knows by name: the main roads a metropolitan network
+#: needs, or every drivable class.
+ROADS: dict[str, tuple[str, ...]] = {
+    "main": ("motorway", "motorway_link", "trunk", "trunk_link", "primary", "primary_link"),
+    "all": DRIVABLE,
+}
 
 #: Free-flow speed (km/h) where a way has no usable ``maxspeed``; urban defaults by road class.
 DEFAULT_SPEED_KPH: dict[str, float] = {
@@ -191,7 +199,7 @@ class _Chain:
 
 
 def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
-               report: ImportReport) -> list[_Chain]:
+               report: ImportReport, highways: tuple[str, ...]) -> list[_Chain]:
     try:
         import osmium  # the OSM reader is only needed here
     except ImportError:
@@ -205,7 +213,7 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
         for obj in processor:
             if not obj.is_way():
                 continue
-            if obj.tags.get("highway") not in DRIVABLE:  # most highway ways are footways
+            if obj.tags.get("highway") not in highways:  # most highway ways are footways
                 continue
             tags = {t.k: t.v for t in obj.tags}
             if not is_drivable(tags):
@@ -336,7 +344,8 @@ def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
 
 
 def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | None = None,
-               all_components: bool = False) -> tuple[dict[str, Any], ImportReport]:
+               all_components: bool = False, roads: str | None = None,
+               highways: Sequence[str] | None = None) -> tuple[dict[str, Any], ImportReport]:
     """Import the drivable roads of an OpenStreetMap extract as a network document.
 
     Parameters
@@ -348,6 +357,11 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         its edge).
     all_components
         Keep every component instead of the largest strongly connected one.
+    roads
+        A selection of ``ROADS`` by name (``"main"`` or ``"all"``); ``None`` is ``"all"``
+        unless ``highways`` is given.
+    highways
+        The highway classes to keep, each one of ``DRIVABLE``, instead of ``roads``.
 
     Returns
     -------
@@ -360,8 +374,10 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     ------
     VpcroError
         When pyosmium is not installed, the file is missing or unreadable, the bbox is not
-        W < E and S < N, or no drivable road is left.
+        W < E and S < N, ``roads`` and ``highways`` are both given, ``roads`` is unknown, a
+        highway class is not drivable, or no road of the chosen classes is left.
     """
+    chosen, roads = _road_classes(roads, highways)
     path = Path(path)
     if not path.is_file():
         raise VpcroError(f"{path}: no such OSM file")
@@ -371,9 +387,10 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
                 and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
             raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
     report = ImportReport()
-    chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report)))
+    chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report, chosen)))
     if not chains:
         raise VpcroError(f"{path}: no drivable roads found"
+                         + (f" of the classes {', '.join(chosen)}" if roads != "all" else "")
                          + (" inside the bbox" if bbox else ""))
     lengths = _geodesic_lengths(chains)
 
@@ -445,12 +462,60 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         "imported_with": f"vpcro network import-osm (pyosmium "
                          f"{importlib.metadata.version('osmium')})",
         "bbox": list(bbox) if bbox else None,
-        "highway_filter": ", ".join(DRIVABLE),
+        "highway_filter": ", ".join(chosen),
+        "roads": roads,
         "traffic": "default by road class (motorway and trunk low, other roads average); "
                    "no traffic data applied",
         "import_report": report.lines(),
     }, "features": features}
     return doc, report
+
+
+def _road_classes(roads: str | None, highways: Sequence[str] | None
+                  ) -> tuple[tuple[str, ...], str]:
+    """The highway classes to keep, in ``DRIVABLE``'s order, and what the metadata calls the
+    selection (a ``ROADS`` name, or ``"custom"`` for a list)."""
+    if highways is not None:
+        if roads is not None:
+            raise VpcroError("give roads or highways, not both")
+        if isinstance(highways, str):  # a bare string would be taken letter by letter
+            highways = (highways,)
+        if not highways:
+            raise VpcroError("highways must name at least one drivable class")
+        for h in highways:
+            if h not in DRIVABLE:
+                raise VpcroError(f"highway {h!r} is not a drivable class (choose from "
+                                 f"{', '.join(DRIVABLE)})")
+        return tuple(h for h in DRIVABLE if h in highways), "custom"
+    roads = "all" if roads is None else roads
+    if roads not in ROADS:
+        raise VpcroError(f"roads must be one of {', '.join(ROADS)}, got {roads!r}")
+    return ROADS[roads], roads
+
+
+def parse_highways(text: str) -> tuple[str, ...]:
+    """Parse a highway list option.
+
+    Parameters
+    ----------
+    text
+        Comma-separated highway classes, e.g. ``primary,secondary``.
+
+    Returns
+    -------
+    tuple of str
+        The classes, as given.
+
+    Raises
+    ------
+    VpcroError
+        For an empty item, or a class that is not one of ``DRIVABLE``.
+    """
+    items = tuple(p.strip() for p in text.split(","))
+    if not all(items):
+        raise VpcroError(f"--highway must be comma-separated highway classes, got {text!r}")
+    _road_classes(None, items)  # the same check, and message, as the library's
+    return items
 
 
 def parse_bbox(text: str) -> tuple[float, float, float, float]:

@@ -28,6 +28,16 @@ Every bin's speed is kept on the segment (``observed_kph_by_bin``). The class co
 inside ``period`` (``HH:MM-HH:MM``): speeds are averaged (SUMO: weighted by sampled seconds),
 classes take the most frequent (on a tie the heavier). Data with several bins needs a period.
 Segments without data keep their class (or take ``default_class``) and are counted.
+
+Named periods
+-------------
+With ``as_period`` the classes are stored as that named traffic period (the network format's
+``metadata.traffic_periods`` and each segment's ``traffic_by_period``, see
+:mod:`vpcro.formats.geojson`), added to the network's periods or replacing the one of that
+name, and ``traffic`` is left as it is, unless the period is the network's first (its default),
+whose classes ``traffic`` always holds. A segment without data in the period has no class for it
+(it keeps its ``traffic`` there) unless ``default_class`` is given. Without ``as_period``, the
+classes are the default period's: ``traffic`` and the default's ``traffic_by_period`` entry.
 """
 
 from __future__ import annotations
@@ -51,6 +61,8 @@ DEFAULT_THRESHOLDS = (0.75, 0.5)
 _TIME = re.compile(r"^([01]?[0-9]|2[0-4]):([0-5][0-9])(?::([0-5][0-9]))?$")
 
 Bin = tuple[int, int]  # seconds since midnight, [begin, end)
+#: What a named traffic period may be called: short, and safe in file names and URLs.
+PERIOD_NAME = re.compile(r"^[a-z0-9-]{1,40}$")
 
 
 def parse_clock(text: str, where: str) -> int:
@@ -395,8 +407,9 @@ def classify_speed(speed_kph: float, free_flow_kph: float, *,
 
 def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                   period: Bin | None = None, thresholds: tuple[float, float] = DEFAULT_THRESHOLDS,
-                  default_class: str | None = None,
-                  free_flow_kph: float | None = None) -> tuple[dict[str, Any], ApplyReport]:
+                  default_class: str | None = None, free_flow_kph: float | None = None,
+                  as_period: str | None = None, period_description: str | None = None
+                  ) -> tuple[dict[str, Any], ApplyReport]:
     """Apply traffic data to a network document.
 
     Parameters
@@ -415,20 +428,26 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
         The class of segments without data; ``None`` keeps their class.
     free_flow_kph
         The free-flow speed of segments without a ``free_flow_kph`` property.
+    as_period
+        Store the classes as this named traffic period (see "Named periods" in the module
+        docstring) instead of as ``traffic``; needs ``period``, which becomes its begin and end.
+    period_description
+        The named period's description.
 
     Returns
     -------
     tuple of (dict, ApplyReport)
-        A copy of ``doc`` with each segment's class, observed speed and ``traffic_source``, and
-        the provenance in its metadata; a two-way feature whose directions get different
-        traffic becomes two one-way features.
+        A copy of ``doc`` with each segment's class, observed speed and ``traffic_source`` (with
+        ``as_period``: its class in the period), and the provenance in its metadata; a two-way
+        feature whose directions get different traffic becomes two one-way features.
 
     Raises
     ------
     VpcroError
         For bad thresholds or default class, a ``free_flow_kph`` (argument or property) outside
         ``_checks.ROAD_SPEED_KPH``, data with several bins and no period, a period with no bin
-        inside, and a segment with speed data but no free-flow speed.
+        inside, a segment with speed data but no free-flow speed, and an ``as_period`` without
+        ``period`` or with a name that is not 1 to 40 of ``a-z``, ``0-9`` and ``-``.
     """
     if free_flow_kph is not None:
         ROAD_SPEED_KPH.check(free_flow_kph, "free_flow_kph")
@@ -438,6 +457,13 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
     if default_class is not None and default_class not in CLASSES:
         raise VpcroError(f"default class must be one of {', '.join(CLASSES)}, got "
                          f"{shown(default_class)}")
+    if as_period is not None:
+        if not isinstance(as_period, str) or not PERIOD_NAME.match(as_period):
+            raise VpcroError(f"a period's name must be 1 to 40 of a-z, 0-9 and -, got "
+                             f"{shown(as_period)}")
+        if period is None:
+            raise VpcroError(f"storing traffic as period {as_period} needs its time: give "
+                             f"--period HH:MM-HH:MM")
     bins = obs.bins()
     if period is None and len(bins) > 1:
         raise VpcroError(f"{obs.source} has {len(bins)} time bins ({format_bin(bins[0])} to "
@@ -481,6 +507,20 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
             props["traffic_source"] = "default"
             report.defaulted += 1
         new_props.append({k: v for k, v in props.items() if v is not None})
+    for s in range(net.n_segments):
+        report.by_class[CLASSES[int(net.traffic[s])] if "traffic" not in new_props[s]
+                        else new_props[s]["traffic"]] += 1
+    metadata = dict(doc.get("metadata") or {})
+    if as_period is not None:
+        new_props, is_default = _as_period(doc, net, new_props, metadata, as_period, period,
+                                           period_description)
+    elif metadata.get("traffic_periods"):
+        # traffic is the default period's class, and its traffic_by_period entry must agree.
+        default = metadata["traffic_periods"][0]["name"]
+        for s, props in enumerate(new_props):
+            old = doc["features"][int(net.feature[s])]["properties"].get("traffic_by_period")
+            if "traffic" in props and isinstance(old, dict) and default in old:
+                props["traffic_by_period"] = {**old, default: props["traffic"]}
 
     features = list(doc["features"])
     out_features: list[dict[str, Any]] = []
@@ -495,11 +535,11 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
         segs.sort(key=lambda s: bool(net.reversed[s]))
         variants = [new_props[s] for s in segs]
         if len(segs) == 1 or variants[0] == variants[1]:
-            props = {**feat["properties"], **variants[0]}
+            props = _without_empty_periods({**feat["properties"], **variants[0]})
             out_features.append({**feat, "properties": props})
         else:
             for s, extra in zip(segs, variants):
-                props = {**feat["properties"], **extra, "oneway": True}
+                props = _without_empty_periods({**feat["properties"], **extra, "oneway": True})
                 geom = dict(feat["geometry"])
                 if net.reversed[s]:
                     props["from"], props["to"] = feat["properties"]["to"], feat["properties"]["from"]
@@ -507,21 +547,63 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
                         props["osm_node_ids"] = props["osm_node_ids"][::-1]
                     geom["coordinates"] = list(reversed(geom["coordinates"]))
                 out_features.append({**feat, "properties": props, "geometry": geom})
-    for s in range(net.n_segments):
-        report.by_class[CLASSES[int(net.traffic[s])] if "traffic" not in new_props[s]
-                        else new_props[s]["traffic"]] += 1
-
-    metadata = dict(doc.get("metadata") or {})
     applied = {"source": obs.source, "kind": obs.kind,
                "period": format_bin(period) if period else None,
                "thresholds": {"low_at_least": thresholds[0], "average_at_least": thresholds[1]}
                if obs.kind == "speed" else None,
                "report": report.lines()}
-    metadata["traffic_data"] = {k: v for k, v in applied.items() if v is not None}
+    applied = {k: v for k, v in applied.items() if v is not None}
     how = (f"speed / free-flow ratio >= {thresholds[0]:g} low, >= {thresholds[1]:g} average, "
            f"else heavy" if obs.kind == "speed" else "classes as given")
-    metadata["traffic"] = (f"from {obs.source}"
-                           + (f", {format_bin(period)}" if period else "") + f" ({how}); "
-                           f"{report.defaulted} segments without data kept their class"
-                           + (f" or took {default_class}" if default_class else ""))
+    said = (f"from {obs.source}" + (f", {format_bin(period)}" if period else "") + f" ({how}); "
+            f"{report.defaulted} segments without data kept their class"
+            + (f" or took {default_class}" if default_class else ""))
+    if as_period is not None:
+        # The period's own "traffic" line, which a network loaded in this period shows as its
+        # traffic (vpcro.formats.geojson).
+        metadata["traffic_data_by_period"] = {**(metadata.get("traffic_data_by_period") or {}),
+                                              as_period: {**applied, "traffic": said}}
+        if not is_default:  # traffic and its provenance stay the default period's
+            return {**doc, "metadata": metadata, "features": out_features}, report
+    else:
+        metadata["traffic_data"] = applied
+    metadata["traffic"] = said
     return {**doc, "metadata": metadata, "features": out_features}, report
+
+
+def _as_period(doc: dict[str, Any], net: Network, new_props: list[dict[str, Any]],
+               metadata: dict[str, Any], name: str, period: Bin,
+               description: str | None) -> tuple[list[dict[str, Any]], bool]:
+    """Turn each segment's new properties into its class in period ``name`` and add the period
+    to ``metadata`` (in place); also say whether it is the default (first) period."""
+    begin, end = format_bin(period).split("-")
+    entry = {"name": name, "begin": begin, "end": end,
+             **({"description": description} if description else {})}
+    periods = [dict(p) for p in metadata.get("traffic_periods") or () if isinstance(p, dict)]
+    names = [p.get("name") for p in periods]
+    if name in names:  # replaced where it stands, so a replaced default stays the default
+        periods[names.index(name)] = entry
+    else:
+        periods.append(entry)
+    metadata["traffic_periods"] = periods
+    is_default = periods[0]["name"] == name
+    features = doc["features"]
+    out = []
+    for s, props in enumerate(new_props):
+        old = features[int(net.feature[s])]["properties"].get("traffic_by_period")
+        # Replacing a period replaces all of its classes: a class from before is dropped.
+        by_period = {k: v for k, v in (old if isinstance(old, dict) else {}).items() if k != name}
+        if "traffic" in props:
+            by_period[name] = props["traffic"]
+        # None (no class in any period) drops the property when the feature is rebuilt.
+        extra: dict[str, Any] = {"traffic_by_period": by_period or None}
+        if is_default and "traffic" in props:
+            extra["traffic"] = props["traffic"]
+        out.append(extra)
+    return out, is_default
+
+
+def _without_empty_periods(props: dict[str, Any]) -> dict[str, Any]:
+    if "traffic_by_period" in props and props["traffic_by_period"] is None:
+        del props["traffic_by_period"]
+    return props

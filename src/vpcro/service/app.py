@@ -74,7 +74,9 @@ class ServiceConfig:
     Parameters
     ----------
     network, vehicles_file
-        The network and vehicle files (None: the shipped ones).
+        The network and vehicle files, or a shipped network's name (None: the shipped ones).
+    period
+        The network's traffic period (None: its default one).
     api_key
         The key every /v1 call must send (None: ``$VPCRO_API_KEY``, if set).
     max_body_bytes
@@ -99,6 +101,8 @@ class ServiceConfig:
     """
 
     network: str | None = None
+    #: The network's traffic period to serve (None: its default one).
+    period: str | None = None
     vehicles_file: str | None = None
     api_key: str | None = None
     max_body_bytes: int = 1 << 20
@@ -160,7 +164,8 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         For a network or vehicle file that cannot be loaded.
     """
     api_key = config.api_key if config.api_key is not None else os.environ.get(API_KEY_ENV)
-    engine = RoutingEngine(net if net is not None else load_network(config.network),
+    engine = RoutingEngine(net if net is not None
+                           else load_network(config.network, period=config.period),
                            load_vehicles(config.vehicles_file), max_snap_m=config.max_snap_m,
                            cache=TreeCache(None, max_bytes=config.cache_mb << 20),
                            max_work=config.max_work)

@@ -246,6 +246,12 @@ class NetworkInfo:
         """Where the traffic classes come from, or None when the metadata does not say."""
         return self.provenance.get("traffic")
 
+    @property
+    def period(self) -> Any:
+        """The traffic period the network was loaded with (its metadata's ``period``), or
+        None for a network without periods."""
+        return self.provenance.get("period")
+
     def to_dict(self) -> dict[str, Any]:
         """``summary.json``'s network block.
 

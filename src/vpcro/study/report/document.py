@@ -126,6 +126,12 @@ def _network_blocks(result: StudyResult, name: str) -> list[Block]:
     if info.attribution:
         items.append(f"Attribution: {info.attribution}")
     items.append(f"Traffic: {info.traffic}" if info.traffic else prose.TRAFFIC_UNRECORDED)
+    if isinstance(info.period, dict):
+        items.append(prose.TRAFFIC_PERIOD.format(
+            name=info.period.get("name"), begin=info.period.get("begin"),
+            end=info.period.get("end"),
+            description=f": {info.period['description']}" if info.period.get("description")
+            else ""))
     shares = result.net.summary()["traffic_share_by_distance"]
     items.append(prose.ROAD_BY_CLASS.format(
         shares=", ".join(f"{100 * shares[c]:.0f}% {c}" for c in CLASSES)))

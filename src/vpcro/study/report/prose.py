@@ -25,6 +25,7 @@ NETWORK_HEADING = "Network and provenance"
 SIZE = ("Size: {nodes} nodes, {segments} directed segments, {road_mi} mi of road (each "
         "direction counted)")
 TRAFFIC_UNRECORDED = "Traffic: provenance not recorded in the network's metadata"
+TRAFFIC_PERIOD = "Traffic period: {name}, {begin} to {end}{description}"
 ROAD_BY_CLASS = "Road length by traffic class: {shares}"
 NOT_MEASURED = ("The traffic on this network is {kind}, not measured: every result below holds "
                 "for this {traffic}, not for observed traffic.")
