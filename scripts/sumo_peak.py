@@ -1,7 +1,8 @@
 """Simulate a weekday morning peak with SUMO on an OpenStreetMap extract; write SUMO edge data.
 
-A build-time tool for the default network's traffic (``scripts/build_default_network.py`` calls
-:func:`simulate_peak`); SUMO is never a runtime dependency of vpcro. The pipeline (OSM XML,
+A build-time tool for the shipped networks' traffic (``scripts/build_default_network.py`` and
+``scripts/build_porto_network.py`` call :func:`simulate_peak`, the latter with its own span,
+demand and ``road_types``); SUMO is never a runtime dependency of vpcro. The pipeline (OSM XML,
 two netconvert runs for the signals, commuter demand, the simulation), how SUMO edges map to
 OSM, the Helsinki run's figures and why the demand is what it is: ``docs/traffic-simulation.md``.
 

@@ -18,8 +18,9 @@ feature may have ``traffic_by_period``, an object mapping period names to classe
 without them) work as before. Loaded with a period, a segment takes that period's class, or
 keeps its ``traffic`` when ``traffic_by_period`` does not name the period. The period a network
 was loaded with (the default one when none is asked for) is in its ``metadata["period"]``, and
-its ``metadata["traffic"]`` is ``metadata.traffic_data_by_period[NAME].traffic`` where that is
-text (``vpcro traffic apply --as-period`` records it there).
+its ``metadata["traffic"]`` is the network's own ``traffic`` text followed by
+``metadata.traffic_data_by_period[NAME].traffic`` where that is text (``vpcro traffic apply
+--as-period`` records it there).
 
 Shipped networks
 ----------------
@@ -277,7 +278,17 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
         metadata = {**metadata, "period": dict(chosen)}
         said = (metadata.get("traffic_data_by_period") or {}).get(chosen["name"])
         if isinstance(said, dict) and isinstance(said.get("traffic"), str):
-            metadata["traffic"] = said["traffic"]  # where this period's classes came from
+            # Where this period's classes came from, after what the network says of its traffic
+            # as a whole (that it is simulated, say), which must show wherever the traffic does.
+            # (Where ``traffic`` is itself one period's record, as traffic apply leaves it for
+            # the default period, the record alone is the whole story.)
+            whole = metadata.get("traffic")
+            records = [r.get("traffic") for r in metadata["traffic_data_by_period"].values()
+                       if isinstance(r, dict)]
+            metadata["traffic"] = (
+                f"{whole}; {chosen['name']}: {said['traffic']}"
+                if isinstance(whole, str) and whole and whole not in records
+                else said["traffic"])
 
     node_ids: list[Hashable] = []
     lon: list[float] = []
