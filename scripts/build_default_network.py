@@ -43,9 +43,10 @@ PINNED = {"pyrosm": "0.25.0", "eclipse-sumo": "1.28.0", "sumolib": "1.28.0", "os
 PERIOD = "08:00-08:30"
 
 
-def check_versions() -> dict[str, str]:
+def check_versions(pinned: dict[str, str] = PINNED) -> dict[str, str]:
+    """The pinned build tools' versions (exits unless each is the pinned one), and vpcro's."""
     found = {}
-    for name, want in PINNED.items():
+    for name, want in pinned.items():
         try:
             found[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:

@@ -38,9 +38,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import hashlib
-import importlib.metadata
 import json
-import subprocess
 import sys
 import tempfile
 import time
@@ -51,7 +49,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from sumo_peak import extract_osm_xml, simulate_peak  # noqa: E402  (a sibling build module)
+from build_default_network import check_versions, vpcro  # noqa: E402  (sibling build modules)
+from sumo_peak import extract_osm_xml, simulate_peak  # noqa: E402
 
 from vpcro.formats.osm import ATTRIBUTION, LICENCE  # noqa: E402
 from vpcro.formats.traffic_data import DEFAULT_THRESHOLDS  # noqa: E402
@@ -93,27 +92,6 @@ PERIODS: tuple[dict[str, str], ...] = (
     {"name": "off-peak", "begin": "09:45", "end": "10:30",
      "description": "weekday late morning, after the peak (simulated)"},
 )
-
-
-def check_versions() -> dict[str, str]:
-    found = {}
-    for name, want in PINNED.items():
-        try:
-            found[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            sys.exit(f"build needs {name}=={want}: pip install {name}=={want}")
-        if found[name] != want:
-            sys.exit(f"build is pinned to {name}=={want}, found {found[name]}")
-    found["vpcro"] = importlib.metadata.version("vpcro")
-    return found
-
-
-def vpcro(*args: str) -> str:
-    proc = subprocess.run([sys.executable, "-m", "vpcro", *args], capture_output=True, text=True,
-                          check=False)
-    if proc.returncode:
-        sys.exit(f"vpcro {' '.join(args)} failed: {proc.stderr.strip()}")
-    return proc.stdout
 
 
 def has_option(command: list[str], option: str) -> bool:
@@ -244,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("-o", "--output", type=Path, default=OUT)
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    versions = check_versions()
+    versions = check_versions(PINNED)
     digest = hashlib.sha256(PBF.read_bytes()).hexdigest()
     if digest != PBF_SHA256:
         sys.exit(f"{PBF}: sha256 {digest}, expected {PBF_SHA256} (see data/osm/README.md)")
