@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Sequence
 
@@ -12,8 +11,8 @@ import numpy as np
 from rich.console import Console
 
 from .._errors import VpcroError
-from .._io import check_output_folder, read_text
-from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicles
+from .._io import check_output_folder
+from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
 from ..formats.geojson import load_network
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
@@ -116,9 +115,7 @@ def _study_vehicles(value: str, vehicle_file: str | None
         if vehicle_file is not None and not os.path.samefile(value, vehicle_file):
             raise VpcroError(f"--vehicles {value} and --vehicle-file {vehicle_file}: give one "
                              f"vehicle file")
-        library = load_vehicles(value)
-        # load_vehicles has read and checked the file; its tables' names are what to study.
-        names = list(tomllib.loads(read_text(value, "vehicle file"))["vehicles"])
+        library, names = load_vehicle_file(value)
         read: str | None = value
     elif value.strip().lower().endswith(".toml"):
         raise VpcroError(f"--vehicles {value}: no such vehicle file")

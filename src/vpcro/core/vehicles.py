@@ -480,9 +480,30 @@ def load_vehicles(path: str | Path | None = None) -> VehicleLibrary:
     VpcroError
         For a file that cannot be read or holds an invalid vehicle.
     """
+    return load_vehicle_file(path)[0]
+
+
+def load_vehicle_file(path: str | Path | None) -> tuple[VehicleLibrary, list[str]]:
+    """``load_vehicles(path)``, and the names of the vehicles the file defines, in its order.
+
+    Parameters
+    ----------
+    path
+        A vehicle TOML file, or None for the shipped library alone (and no names).
+
+    Returns
+    -------
+    tuple of VehicleLibrary and list of str
+
+    Raises
+    ------
+    VpcroError
+        As ``load_vehicles``.
+    """
     text = resources.files("vpcro").joinpath("data/vehicles.toml").read_text(encoding="utf-8")
     library = VehicleLibrary({}).merged(_read_toml(text, "vehicles.toml"), where="vehicles.toml")
     if path is None:
-        return library
+        return library, []
     text = read_text(path, "vehicle file", max_bytes=MAX_VEHICLE_FILE_BYTES)
-    return library.merged(_read_toml(text, str(path)), where=str(path))
+    tables = _read_toml(text, str(path))
+    return library.merged(tables, where=str(path)), list(tables)
