@@ -13,7 +13,7 @@ default, built with ``vpcro.build_network`` by ``bench_trees.make_network``), it
   of distinct nodes, the six vehicles (PHEV20 at SOC 0.9, 0.6 and 0.4), three strategies, all
   metrics. That is ``run_study`` (trees, pricing, ``summarize``, ``battery_reach``, the map
   samples) plus
-  ``write_study(..., figures=False)`` (``pairs.parquet`` and ``summary.json``). Median of
+  ``write_study(..., figures=False)`` (the pairs dataset and ``summary.json``). Median of
   ``--repeat`` runs after one warm-up run.
 * **networkx**: the same computation written plainly, for ``--nx-origins`` seeded origins (every
   destination of each): ``nx.single_source_dijkstra`` for shortest distance, shortest time and
@@ -48,14 +48,14 @@ import numpy as np
 import scipy
 
 import vpcro
-import vpcro.core.routes
-import vpcro.study.output
+import vpcro.study.chunks
 import vpcro.study.run
 from vpcro.core.traffic import CLASSES, SPEED_MPH
 from vpcro.core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 from vpcro.formats.geojson import shipped_network_path
 from vpcro.study import make_cases, run_study, write_study
 from vpcro.study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
+from vpcro.study.dataset import dataset_bytes
 
 try:
     import networkx as nx
@@ -277,7 +277,7 @@ class Timing:
 
 def study_once(net, cases, out: Path):
     t0 = time.perf_counter()
-    result = run_study(net, cases)
+    result = run_study(net, cases, keep_pairs=True)
     t1 = time.perf_counter()
     write_study(result, out, figures=False)
     t2 = time.perf_counter()
@@ -286,14 +286,15 @@ def study_once(net, cases, out: Path):
 
 # Each function is patched in the module that calls it (where ``run_study`` and ``write_study``
 # look the name up), not where it is defined.
-SPLITS = [(vpcro.study.run, "trees", "trees (all Dijkstra searches)"),
-          (vpcro.study.run, "tree_sums", "tree_sums (distance/time sums of the 2 static trees)"),
-          (vpcro.study.run, "price_trees", "price_trees (pricing every tree, incl. its path sums)"),
-          (vpcro.core.routes, "path_sums", "  of which path_sums (pointer jumping)"),
+SPLITS = [(vpcro.study.run, "route_chunk", "route_chunk (trees, pricing, pairs of a chunk)"),
+          (vpcro.study.chunks, "trees", "  of which trees (all Dijkstra searches)"),
+          (vpcro.study.chunks, "level_energy", "  of which level_energy (kWh, gallons along "
+                                               "the trees)"),
+          (vpcro.study.chunks, "same_route", "  of which same_route (least-cost route = a "
+                                             "baseline's?)"),
           (vpcro.study.run, "summarize", "summarize (summary.json figures)"),
           (vpcro.study.run, "battery_reach", "battery_reach (the report's SOC reach)"),
-          (vpcro.study.run, "pick_samples", "pick_samples (the report's map trips, repriced)"),
-          (vpcro.study.output, "_write_pairs", "_write_pairs (pairs.parquet)")]
+          (vpcro.study.run, "pick_samples", "pick_samples (the report's map trips, repriced)")]
 
 
 def splits(net, cases, out: Path, runs: int) -> dict[str, float]:
@@ -365,11 +366,11 @@ def main(argv: list[str] | None = None) -> int:
                 timing.write.append(write_s)
                 timing.total.append(run_s + write_s)
             n_pairs = result.summary.pairs
-            size_mb = (out / "pairs.parquet").stat().st_size / 1e6
+            size_mb = dataset_bytes(out) / 1e6
             print(f"  vpcro: {n_pairs} pairs x {len(cases)} cases = {len(result.pairs['case'])} "
                   f"rows; study {statistics.median(timing.total):.3f} s (run_study "
                   f"{statistics.median(timing.run):.3f} s + write "
-                  f"{statistics.median(timing.write):.3f} s), pairs.parquet {size_mb:.0f} MB")
+                  f"{statistics.median(timing.write):.3f} s), pairs dataset {size_mb:.0f} MB")
 
             rng = np.random.default_rng(args.seed)
             origins = sorted(rng.choice(net.n_nodes, size=min(args.nx_origins, net.n_nodes),

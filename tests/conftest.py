@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 import vpcro
 from vpcro.core.network import build_network
+from vpcro.formats.geojson import DEFAULT_NETWORK_ENV
+
+# Tests route on the small Helsinki network where they name none (a service built with no
+# network, a command run in process); the default network, Porto, is tested by name and where a
+# test clears this variable.
+os.environ[DEFAULT_NETWORK_ENV] = "helsinki"
 
 
 @pytest.fixture(scope="session")

@@ -49,6 +49,7 @@ def serving(*args: str, env: dict[str, str] | None = None, timeout: float = 30.0
     port = free_port()
     child_env = {k: v for k, v in os.environ.items()
                  if k not in ("VPCRO_NETWORK", "VPCRO_API_KEY", "VPCRO_SERVE_CONFIG")}
+    child_env["VPCRO_NETWORK"] = "helsinki"  # the city the service tests' node ids are from
     child_env.update(env or {})
     proc = subprocess.Popen([sys.executable, "-m", "vpcro", "serve", "--port", str(port), *args],
                             env=child_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,

@@ -37,7 +37,8 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("formats, obd", ("vpcro.formats", "vpcro.formats.*", "vpcro.obd", "vpcro.obd.*")),
     ("study", ("vpcro.study.*",)),
     ("study.report", ("vpcro.study.report", "vpcro.study.report.*")),
-    ("study.output", ("vpcro.study.output", "vpcro.study")),
+    # The pairs dataset writes files, as the folder does.
+    ("study.output", ("vpcro.study.output", "vpcro.study.dataset", "vpcro.study")),
     ("service", ("vpcro.service", "vpcro.service.*")),
     ("cli", ("vpcro.cli", "vpcro.cli.*")),
     ("api", ("vpcro", "vpcro.__main__")),

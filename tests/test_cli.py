@@ -327,8 +327,8 @@ def test_a_position_beyond_the_snap_limit_is_refused(net):
 
 
 def test_a_position_given_lat_first_gets_a_hint():
-    helsinki = run("route", "--from", "60.1643,24.9404", "--to", "24.9509,60.1699", "--vehicle",
-                   "CV", env_network=None)
+    helsinki = run("route", "helsinki", "--from", "60.1643,24.9404", "--to", "24.9509,60.1699",
+                   "--vehicle", "CV", env_network=None)
     grid = run("route", "--from", "31.2,121.44", "--to", "H8", "--vehicle", "CV")
     line = assert_one_line_error(helsinki, 2)
     assert "km from the nearest node" in line
@@ -598,19 +598,30 @@ def test_network_info(net, tiny):
         {"low": 2 / road, "average": (1000 / 1609.344) / road, "heavy": 2 / road})
 
 
-def test_the_default_city_routes_and_shows_its_provenance():
-    """With no NETWORK and no $VPCRO_NETWORK, commands use the shipped Helsinki network."""
+def test_the_default_network_is_porto_and_helsinki_is_a_name_away():
+    """With no NETWORK and no $VPCRO_NETWORK, commands use the shipped Porto network; the
+    Helsinki city centre is still shipped, by name."""
     info = run("network", "info", env_network=None)
     assert info.returncode == 0, info.stderr
-    assert "helsinki.geojson" in info.stdout
+    assert "porto.geojson" in info.stdout and "nodes: 2717" in info.stdout
     assert "© OpenStreetMap contributors" in info.stdout and "ODbL" in info.stdout
     assert "SIMULATED, not measured" in info.stdout
-    proc = run("route", "--from", "24.9404,60.1643", "--to", "24.9509,60.1699", "--vehicle", "CV",
-               "--format", "json", env_network=None)
+    porto = vpcro.load_network("porto")
+    assert vpcro.load_network().source == porto.source
+    # Porto's Avenida dos Aliados to the airport, by position.
+    proc = run("route", "--from", "-8.6110,41.1480", "--to", "-8.6780,41.2370", "--vehicle",
+               "CV", "--format", "json", env_network=None)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    o = porto.node_ids[porto.nearest_node(-8.6110, 41.1480)[0]]
+    d = porto.node_ids[porto.nearest_node(-8.6780, 41.2370)[0]]
+    assert doc["routes"]["cost"]["nodes"] == vpcro.compare(porto, o, d, "CV").routes["cost"].nodes
+    proc = run("route", "helsinki", "--from", "24.9404,60.1643", "--to", "24.9509,60.1699",
+               "--vehicle", "CV", "--format", "json", env_network=None)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.count("snapped to node") == 2
     doc = json.loads(proc.stdout)
-    city = vpcro.load_network()
+    city = vpcro.load_network("helsinki")
     o = city.node_ids[city.nearest_node(24.9404, 60.1643)[0]]
     d = city.node_ids[city.nearest_node(24.9509, 60.1699)[0]]
     api = vpcro.compare(city, o, d, "CV")

@@ -125,7 +125,8 @@ def test_dead_runs_leftovers_are_removed_and_live_ones_kept(tmp_path):
     stale_file.write_text("partial")
     stale_dir.mkdir()
     (stale_dir / MARKER).write_text("{}")
-    (stale_dir / "pairs.parquet").write_bytes(b"199 MB")
+    (stale_dir / "routes").mkdir()  # a killed study's half-written pairs dataset
+    (stale_dir / "routes" / "part-00000.parquet").write_bytes(b"199 MB")
     live_file.write_text("being written")
     not_ours.mkdir()
     (not_ours / "thesis.docx").write_text("mine")

@@ -15,7 +15,7 @@ from vpcro.core.queries import Query, answer
 from vpcro.formats.geojson import shipped_network_path
 
 GRID = vpcro.load_network(shipped_network_path("example-grid"))
-CITY = vpcro.load_network()
+CITY = vpcro.load_network("helsinki")
 
 
 # --- endpoints ----------------------------------------------------------------------------------

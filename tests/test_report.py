@@ -20,8 +20,9 @@ from vpcro.core.traffic import CLASSES
 from vpcro.study import report
 from vpcro.study.cases import STRATEGIES, Case
 from vpcro.study.metrics import battery_reach
-from vpcro.study.results import StudyResult
+from vpcro.study.results import SAVING_BIN_PCT, SAVING_BINS, StudyResult, saving_bins
 from vpcro.study.samples import make_sample
+from vpcro.study.stats import CaseTally, Tally, fixed_sum
 from vpcro.study.summary import (
     PAPER,
     CaseSummary,
@@ -161,8 +162,35 @@ def _result(net=None, *, samples=("cv_hev", "phev_soc")) -> StudyResult:
     }
     pairs = _pairs(net, cases)
     return StudyResult(net=net, cases=cases, prices=vpcro.Prices(),
-                       origins=np.arange(net.n_nodes), pairs=pairs, summary=summary,
-                       samples={k: made[k] for k in samples}, reach=battery_reach(pairs, cases))
+                       origins=np.arange(net.n_nodes), summary=summary,
+                       samples={k: made[k] for k in samples},
+                       reach=battery_reach(_tally(pairs, cases), cases),
+                       saving_counts=_saving_counts(pairs, cases))
+
+
+def _tally(pairs, cases) -> Tally:
+    """The tallies the battery's reach is read from, of each case's pairs."""
+    out = []
+    for case in cases:
+        mine = pairs["case"] == case.label
+        trips = pairs["cost_distance_mi"][mine]
+        out.append(CaseTally(pairs=len(trips), sums={"cost_distance_mi": fixed_sum(trips)},
+                             counts={"gasoline": int(np.count_nonzero(pairs["cost_gal"][mine]))},
+                             maxima={"cost_distance_mi": float(trips.max())}))
+    return Tally(out)
+
+
+def _saving_counts(pairs, cases) -> dict[str, np.ndarray]:
+    """The changed pairs' savings histograms per case, as the study counts them."""
+    out = {}
+    for other in ("distance", "time"):
+        rows = []
+        for case in cases:
+            mine = (pairs["case"] == case.label) & pairs[f"changed_vs_{other}"]
+            rows.append(np.bincount(saving_bins(pairs[f"saving_vs_{other}_pct"][mine]),
+                                    minlength=SAVING_BINS))
+        out[other] = np.stack(rows)
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -379,3 +407,135 @@ def test_map_draws_the_two_directions_of_a_road_side_by_side():
     assert east[0, 1] == pytest.approx(centre - gap / 2)
     np.testing.assert_allclose(north, ax.transData.transform([[24.944, 60.165],
                                                               [24.944, 60.167]]))
+
+
+@pytest.mark.parametrize(("r", "shown"), [
+    (-0.0004, "0%"), (0.0004, "0%"), (-0.04, "0%"), (0.0, "0%"), (-0.0, "0%"),
+    (0.4, "+0.4%"), (0.004 * 100, "+0.4%"), (-0.3, "-0.3%"), (0.96, "+1%"), (-12.3, "-12%"),
+    (10.6, "+11%"), (float("nan"), "")])
+def test_relative_differences_never_read_minus_zero(r, shown):
+    from vpcro.study.report.figures import _signed_pct
+
+    assert _signed_pct(r) == shown
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_box_statistics_from_a_histogram_match_the_savings(seed):
+    """Quartiles within one bin of numpy's on the raw savings; whiskers where ``Axes.boxplot``
+    puts them on the raw savings, to a bin."""
+    from vpcro.study.report.figures import _saving_stats
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(50, 20_000))
+    savings = np.clip(rng.gamma(shape=1.0 + seed, scale=2.0, size=n), 0.0, 100.0)
+    if seed == 0:  # coarse: whole percents, so many savings share a bin
+        savings = np.round(savings)
+    got = _saving_stats(np.bincount(saving_bins(savings), minlength=SAVING_BINS))
+    q1, med, q3 = np.percentile(savings, [25, 50, 75])
+    for key, want in (("q1", q1), ("med", med), ("q3", q3)):
+        assert abs(got[key] - want) <= SAVING_BIN_PCT + 1e-12, key
+    iqr = q3 - q1
+    lo = savings[savings >= q1 - 1.5 * iqr].min()
+    hi = savings[savings <= q3 + 1.5 * iqr].max()
+    assert abs(got["whislo"] - lo) <= SAVING_BIN_PCT + 1e-9
+    assert abs(got["whishi"] - hi) <= SAVING_BIN_PCT + 1e-9
+    assert got["whislo"] <= got["q1"] <= got["med"] <= got["q3"] <= got["whishi"] <= got["max"]
+    assert savings.max() <= got["max"] <= savings.max() + SAVING_BIN_PCT
+
+
+def test_box_statistics_of_an_empty_or_single_bin_histogram():
+    from vpcro.study.report.figures import _saving_stats
+
+    assert _saving_stats(np.zeros(SAVING_BINS, dtype=np.int64)) is None
+    one = np.zeros(SAVING_BINS, dtype=np.int64)
+    one[500] = 7  # every saving 5.00-5.01 %
+    got = _saving_stats(one)
+    for key in ("q1", "med", "q3", "whislo", "whishi", "max"):
+        assert 5.0 - 1e-9 <= got[key] <= 5.01 + 1e-9, key
+    last = np.zeros(SAVING_BINS, dtype=np.int64)
+    last[-1] = 1  # a saving of 100 %
+    assert _saving_stats(last)["max"] == pytest.approx(100.0)
+
+
+def test_the_figures_read_no_pair_rows():
+    """At scale a study keeps no per-pair columns: the figures draw from the summary and the
+    savings histograms only."""
+    text = (Path(report.__file__).parent / "figures.py").read_text(encoding="utf-8")
+    assert "case_rows" not in text and ".pairs" not in text
+
+
+def test_savings_figures_are_drawn_without_pairs(tmp_path):
+    result = _result(samples=())
+    with pytest.raises(vpcro.VpcroError):
+        result.pairs  # noqa: B018  (a study at scale keeps none)
+    figures = report.write_figures(result, tmp_path)
+    for name in ("savings_vs_distance", "savings_vs_time", "travel_time"):
+        assert mpl_image.imread(figures[name]).ndim == 3, name
+
+
+def test_savings_boxes_come_from_the_histograms_and_the_summary():
+    from vpcro.study.report import figures
+
+    result = _result(samples=())
+    with figures._style():
+        fig = figures._fig_savings(result, "distance")
+    (ax,) = fig.axes
+    texts = [t.get_text() for t in ax.get_xticklabels()]
+    assert texts[0].endswith(f"n = 1 ({CHANGED['CV']:.0f}%)")
+    # The maximum marker is the summary's exact maximum, one per case with changed pairs.
+    (top,) = [line for line in ax.get_lines() if line.get_marker() == "v"]
+    np.testing.assert_allclose(top.get_ydata(), [27.8] * len(result.cases))
+    means = [line for line in ax.get_lines() if line.get_marker() == "D"]
+    assert [float(m.get_ydata()[0]) for m in means] == [6.4] * len(result.cases)
+
+
+def _text_extents(fig, ax):
+    renderer = fig.canvas.get_renderer()
+    return [t.get_window_extent(renderer) for t in ax.texts]
+
+
+def test_route_breakdown_axis_ends_at_the_longest_route_with_its_labels_beside_it(tmp_path):
+    from vpcro.study.report import figures
+
+    result = _result()
+    sample = result.samples["phev_soc"]
+    with figures._style():
+        fig = figures._fig_map(result, sample)
+        fig.canvas.draw()
+    bx = fig.axes[-1]
+    longest = max(r.distance_mi for r in sample.routes.values())
+    assert bx.get_xlim() == pytest.approx((0.0, longest))
+    assert all(0.0 <= t <= longest + 1e-12 for t in bx.get_xticks()
+               if bx.get_xlim()[0] <= t <= bx.get_xlim()[1])
+    box = bx.get_window_extent()
+    page = fig.bbox
+    labels = _text_extents(fig, bx)
+    assert len(labels) == len(sample.routes)
+    for ext in labels:  # right of the data area, inside the saved page, not on each other
+        assert ext.x0 >= box.x1 and ext.x1 <= page.x1 and ext.y0 >= page.y0
+    for a, b in itertools.combinations(labels, 2):
+        assert not a.overlaps(b)
+
+
+def test_travel_time_dots_sit_on_an_axis_around_the_times():
+    from vpcro.study.report import figures
+
+    result = _result(samples=())
+    with figures._style():
+        fig = figures._fig_travel_time(result)
+        fig.canvas.draw()
+    top, table, bottom = fig.axes
+    lo, hi = top.get_ylim()
+    assert lo > 0.5 * 60 * 0.035  # not from zero: 2.1-2.4 min apart shows
+    assert lo < 60 * 0.035 and hi > 60 * 0.040
+    assert not any(p.get_height() for p in top.patches)  # dots, not bars
+    # Every time written once, horizontally, and no two values on each other.
+    values = list(table.texts)
+    assert len(values) == len(STRATEGIES) * len(result.cases)
+    assert {t.get_rotation() for t in values} == {0.0}
+    assert {t.get_text() for t in values} == {"2.40", "2.10", "2.22"}
+    extents = _text_extents(fig, table)
+    for a, b in itertools.combinations(extents, 2):
+        assert not a.overlaps(b)
+    labels = {t.get_text() for t in bottom.texts}
+    assert not any(s.startswith(("+0%", "-0%")) for s in labels)

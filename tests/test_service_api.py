@@ -18,7 +18,7 @@ from vpcro._geo import geod  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
 from vpcro.service.schemas import MAX_BATCH_ITEMS, BatchResponse, RouteResponse  # noqa: E402
 
-CITY = vpcro.load_network()
+CITY = vpcro.load_network("helsinki")
 
 
 @pytest.fixture(scope="module")

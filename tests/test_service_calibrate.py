@@ -20,7 +20,7 @@ from vpcro.core.traffic import CLASSES  # noqa: E402
 from vpcro.obd.modelled import Block, log_text  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
 
-CITY = vpcro.load_network()
+CITY = vpcro.load_network("helsinki")
 FUEL = ("time_s", "speed_kph", "fuel_rate_lph")
 #: A car that does worse than the library CV in stop-and-go traffic and better on the highway.
 TRUE_MPG = np.array([55.0, 30.0, 12.0])

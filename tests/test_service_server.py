@@ -16,7 +16,7 @@ from test_service_api import BAD, assert_error_doc, body, far_pair  # noqa: E402
 
 import vpcro  # noqa: E402
 
-CITY = vpcro.load_network()
+CITY = vpcro.load_network("helsinki")
 
 
 @pytest.fixture(scope="module")

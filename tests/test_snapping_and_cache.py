@@ -15,7 +15,7 @@ from vpcro.core import search
 from vpcro.core.network import build_network
 from vpcro.core.search import TreeCache, tree
 
-CITY = vpcro.load_network()
+CITY = vpcro.load_network("helsinki")
 
 
 def grid_network(side: int, seed: int = 0):

@@ -2,8 +2,9 @@
 
 * Batched trees and vectorised tree pricing equal one search and one ``price_route`` per route.
 * The metrics on hand-built networks whose answers are worked out below from Table 2's factors.
-* ``summary.json`` recomputed from the written pairs file by independent code; the typed
-  ``Summary`` the study returns is what ``summary.json`` says.
+* ``summary.json`` recomputed from the written pairs dataset (``routes/`` joined with
+  ``cases/``) by independent code; the typed ``Summary`` the study returns is what
+  ``summary.json`` says.
 * Determinism, bad arguments through the real command, all-or-nothing outputs, the CLI end to
   end (with the report when ``vpcro.study.report`` is there).
 """
@@ -11,7 +12,6 @@
 from __future__ import annotations
 
 import base64
-import csv
 import json
 import math
 import os
@@ -31,8 +31,8 @@ from vpcro.core.routes import price_route, price_trees
 from vpcro.core.search import tree, trees
 from vpcro.core.traffic import CLASSES
 from vpcro.study import Case, make_cases, pick_origins, run_study, write_study
-from vpcro.study import output as study_output
 from vpcro.study.cases import default_soc_vehicles
+from vpcro.study.dataset import PairsWriter
 from vpcro.study.summary import ChangedRoutes, SocStudy
 
 VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
@@ -171,7 +171,7 @@ def test_cv_and_hev_prefer_different_routes(library):
     saving (0.12161 - 0.11458)/0.12161 = 5.78 %.
     """
     net = two_routes()
-    res = run_study(net, make_cases([library["CV"], library["HEV"]], [0.9], []))
+    res = run_study(net, make_cases([library["CV"], library["HEV"]], [0.9], []), keep_pairs=True)
     cv_a, cv_b = P_GAS * 2 / 16.4, P_GAS * 2.64 / 52.8
     hev_a, hev_b = P_GAS * 2 / 48.0, P_GAS * 2.64 / 59.7
     assert cv_b < cv_a and hev_a < hev_b  # the two vehicles disagree
@@ -221,7 +221,7 @@ def test_exactly_equal_costs_are_not_changed(library):
     other road at exactly the same cost, which is not a changed route and saves nothing."""
     net = build_network(["o", "t"], [0, 0.01], [0, 0], tail=[0, 0], head=[1, 1],
                         length_mi=[16.4, 52.8], traffic=[HEAVY, LOW])
-    res = run_study(net, make_cases([library["CV"]], [0.9], []))
+    res = run_study(net, make_cases([library["CV"]], [0.9], []), keep_pairs=True)
     r = row(res, "CV", "o", "t")
     assert r["distance_distance_mi"] == pytest.approx(16.4)
     assert r["time_distance_mi"] == pytest.approx(52.8)
@@ -244,7 +244,7 @@ def test_mirror_image_routes_tie(library):
         tail=[0, 1, 0, 2, 0, 3], head=[1, 4, 2, 4, 3, 4],
         length_mi=[1.0, 2.0, 2.0, 1.0, 1.0, 2.0 * (1 + 1e-12)],
         traffic=[HEAVY, AVERAGE, AVERAGE, HEAVY, HEAVY, AVERAGE])
-    res = run_study(net, make_cases([library[v] for v in VEHICLES], [0.9, 0.3], ["PHEV20"]))
+    res = run_study(net, make_cases([library[v] for v in VEHICLES], [0.9, 0.3], ["PHEV20"]), keep_pairs=True)
     assert not res.pairs["changed_vs_distance"].any()
     assert not res.pairs["changed_vs_time"].any()
     assert not res.pairs["changed_vs_top_soc"].any()
@@ -266,7 +266,7 @@ def test_phev_route_changes_with_soc(library):
     """
     net = two_routes()
     phev = library["PHEV20"]
-    res = run_study(net, make_cases([phev], [0.9, 0.3], ["PHEV20"]))
+    res = run_study(net, make_cases([phev], [0.9, 0.3], ["PHEV20"]), keep_pairs=True)
     assert [c.label for c in res.cases] == ["PHEV20 @ 90%", "PHEV20 @ 30%"]
     full, empty = row(res, "PHEV20 @ 90%", "o", "t"), row(res, "PHEV20 @ 30%", "o", "t")
     assert full["cost_distance_mi"] == pytest.approx(2.64)
@@ -309,7 +309,7 @@ def test_soc_reference_is_the_highest_soc_in_any_order(library):
     """Cases given lowest SOC first still compare against the highest SOC's routes."""
     net = two_routes()
     phev = library["PHEV20"]
-    res = run_study(net, [Case(phev, 0.3), Case(phev, 0.9)])
+    res = run_study(net, [Case(phev, 0.3), Case(phev, 0.9)], keep_pairs=True)
     assert res.summary.soc_study["PHEV20"] == SocStudy(reference_soc=0.9,
                                                        changed_pct={0.3: 20.0})
     assert row(res, "PHEV20 @ 30%", "o", "t")["changed_vs_top_soc"]
@@ -321,7 +321,7 @@ def test_socs_that_do_not_print_short_stay_apart(library):
     cases = make_cases([library["PHEV20"]], [0.9, 0.321, 0.324, 0.1234567], ["PHEV20"])
     labels = [c.label for c in cases]
     assert labels == ["PHEV20 @ 90%", "PHEV20 @ 32.4%", "PHEV20 @ 32.1%", "PHEV20 @ 12.3457%"]
-    res = run_study(net, cases)
+    res = run_study(net, cases, keep_pairs=True)
     entry = res.summary.vehicles["PHEV20"]
     assert set(entry) == {0.9, 0.321, 0.324, 0.1234567}
     assert all(m.pairs == 5 for m in entry.values())
@@ -339,7 +339,7 @@ def test_no_pairs_gives_zeros_not_nan(library, tmp_path):
     """A sample of origins with no way out: no pairs, and a summary that is still valid JSON."""
     net = two_routes()
     res = run_study(net, make_cases([library["CV"], library["PHEV20"]], [0.9, 0.3], ["PHEV20"]),
-                    origins=np.array([3]))  # t has no outgoing segment
+                    origins=np.array([3]), keep_pairs=True)  # t has no outgoing segment
     assert res.summary.pairs == 0
     write_study(res, tmp_path / "out", figures=False)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["pairs"] == 0
@@ -356,13 +356,16 @@ def test_study_result_repr_is_short(helsinki_sample):
 
 
 def test_mixed_integer_and_string_node_ids_are_written(library, tmp_path):
-    pa = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
+
     net = build_network(["a", 1, "b"], [0, 1, 2], [0, 0, 0], tail=[0, 1, 2, 1],
                         head=[1, 2, 0, 0], length_mi=[1.0] * 4, traffic=[0] * 4)
-    res = run_study(net, make_cases([library["CV"]], [0.9], []))
+    res = run_study(net, make_cases([library["CV"]], [0.9], []), keep_pairs=True)
     write_study(res, tmp_path / "out", figures=False)
-    table = pa.read_table(tmp_path / "out" / "pairs.parquet")
-    assert set(table.column("origin").to_pylist()) == {"a", "1", "b"}
+    for name in ("routes", "cases"):
+        table = pq.read_table(tmp_path / "out" / name)
+        assert set(table.column("origin").to_pylist()) == {"a", "1", "b"}, name
+        assert set(table.column("destination").to_pylist()) == {"a", "1", "b"}, name
 
 
 def test_repeated_vehicle_is_refused(library):
@@ -405,28 +408,82 @@ def test_a_summary_with_an_infinity_is_one_clear_error_and_writes_nothing(small_
 # summary.json recomputed from the pairs file
 # ---------------------------------------------------------------------------------------------
 
-def read_pairs(folder: Path) -> dict[str, list]:
-    """The written pairs as columns of plain Python values (parquet, else CSV)."""
-    if (folder / "pairs.parquet").exists():
-        import pyarrow.parquet as pq
+#: The pairs dataset's columns (``vpcro.study.dataset``): the routes that do not depend on the
+#: vehicle, once per pair, and each case's, partitioned by vehicle and SOC. Low traffic is the
+#: rest of the miles and hours, not stored.
+ROUTE_SUMS = ("mi", "h", "average_mi", "heavy_mi", "average_h", "heavy_h")
+ROUTE_COLUMNS = ["origin", "destination",
+                 *(f"{s}_{name}" for s in ("distance", "time") for name in ROUTE_SUMS)]
+CASE_COLUMNS = ["origin", "destination", "cost_route", *(f"cost_{n}" for n in ROUTE_SUMS),
+                *(f"{s}_usd" for s in STRATEGIES), "cost_kwh", "cost_gal",
+                *(f"{s}_feasible" for s in STRATEGIES), "changed_vs_distance",
+                "changed_vs_time", "changed_vs_top_soc"]
 
-        return pq.read_table(folder / "pairs.parquet").to_pydict()
-    with open(folder / "pairs.csv", newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    header, body = rows[0], rows[1:]
-    cols = {name: [r[i] for r in body] for i, name in enumerate(header)}
-    out = {}
-    for name, values in cols.items():
-        if name in ("vehicle", "case"):
-            out[name] = values
-        elif name in ("origin", "destination"):
-            out[name] = [int(x) if x.lstrip("-").isdigit() else x for x in values]
-        elif name.endswith("feasible") or name.startswith("changed"):
-            assert set(values) <= {"True", "False"}
-            out[name] = [x == "True" for x in values]
-        else:
-            out[name] = [float(x) for x in values]
+
+def read_dataset(folder: Path) -> tuple[dict[str, list], dict[str, list]]:
+    """The written routes and cases datasets as columns of plain Python values (the cases with
+    their Hive partition columns ``vehicle`` and ``soc``, as strings)."""
+    import pyarrow.dataset as ds
+
+    routes = ds.dataset(folder / "routes", format="parquet").to_table()
+    cases = ds.dataset(folder / "cases", format="parquet", partitioning="hive").to_table()
+    assert routes.column_names == ROUTE_COLUMNS
+    assert cases.column_names == [*CASE_COLUMNS, "vehicle", "soc"]
+    return routes.to_pydict(), cases.to_pydict()
+
+
+def route_sums(cols: dict[str, list], prefix: str, i: int) -> dict[str, float]:
+    """Row ``i``'s sums of one route (``{prefix}_mi``, ...) under the old names: miles, hours
+    and miles and hours by traffic class, low traffic being the rest."""
+    mi, h = cols[f"{prefix}_mi"][i], cols[f"{prefix}_h"][i]
+    avg_mi, heavy_mi = cols[f"{prefix}_average_mi"][i], cols[f"{prefix}_heavy_mi"][i]
+    avg_h, heavy_h = cols[f"{prefix}_average_h"][i], cols[f"{prefix}_heavy_h"][i]
+    return {"distance_mi": mi, "time_h": h, "low_mi": mi - avg_mi - heavy_mi,
+            "average_mi": avg_mi, "heavy_mi": heavy_mi, "low_h": h - avg_h - heavy_h,
+            "average_h": avg_h, "heavy_h": heavy_h}
+
+
+def read_pairs(folder: Path, label_of) -> dict[str, list]:
+    """The written pairs, one row per pair and case, with the old wide columns: each case row
+    joined to its pair's routes on (origin, destination); where ``cost_route`` names a
+    baseline, the least-cost route's sums are that route's in ``routes`` (null in ``cases``).
+    ``label_of(vehicle, soc)`` names a case."""
+    routes, cases = read_dataset(folder)
+    at = {(o, d): i for i, (o, d) in enumerate(zip(routes["origin"], routes["destination"]))}
+    assert len(at) == len(routes["origin"]), "a pair twice in routes/"
+    out: dict[str, list] = {k: [] for k in ("origin", "destination", "vehicle", "soc", "case")}
+    for i in range(len(cases["origin"])):
+        j = at[cases["origin"][i], cases["destination"][i]]
+        vehicle, soc = cases["vehicle"][i], float(cases["soc"][i])
+        row = {"origin": cases["origin"][i], "destination": cases["destination"][i],
+               "vehicle": vehicle, "soc": soc, "case": label_of(vehicle, soc)}
+        for s in ("distance", "time"):
+            row.update({f"{s}_{k}": v for k, v in route_sums(routes, s, j).items()})
+        own = [cases[f"cost_{n}"][i] for n in ROUTE_SUMS]
+        which = cases["cost_route"][i]
+        assert which in ("distance", "time", "own"), which
+        # The cost route's sums are stored exactly where it is its own route.
+        assert all(x is not None for x in own) if which == "own" else \
+            all(x is None for x in own), (which, own)
+        sums = route_sums(cases, "cost", i) if which == "own" else route_sums(routes, which, j)
+        row.update({f"cost_{k}": v for k, v in sums.items()})
+        for s in STRATEGIES:
+            row[f"{s}_cost_usd"] = cases[f"{s}_usd"][i]
+            row[f"{s}_feasible"] = cases[f"{s}_feasible"][i]
+        row["cost_kwh"], row["cost_gal"] = cases["cost_kwh"][i], cases["cost_gal"][i]
+        for k in ("changed_vs_distance", "changed_vs_time", "changed_vs_top_soc"):
+            row[k] = cases[k][i]
+        for k, v in row.items():
+            out.setdefault(k, []).append(v)
     return out
+
+
+#: Two float32 roundings apart at most, relative (2**-24 each), with room to spare.
+F32 = 2.5e-7
+#: summary.json's figures are float64 over float64 pairs; the recomputation reads float32.
+MEAN_REL, MEAN_ABS = 1e-5, 1e-6
+#: Figures counted from the stored flags alone, recomputed exactly.
+EXACT = {"pairs", "changed_pairs", "changed_pct", "infeasible_pct"}
 
 
 def mean(xs) -> float:
@@ -453,13 +510,14 @@ def recompute_summary(cols: dict[str, list]) -> dict:
         least = [cols["cost_cost_usd"][i] for i in idx]
         for other, key in (("distance", "vs_shortest_distance"), ("time", "vs_shortest_time")):
             theirs = [cols[f"{other}_cost_usd"][i] for i in idx]
-            flags = [a < b * (1 - 1e-9) for a, b in zip(least, theirs)]
-            assert flags == [cols[f"changed_vs_{other}"][i] for i in idx]
+            flags = [cols[f"changed_vs_{other}"][i] for i in idx]
+            # The flags were set in float64 (strictly cheaper beyond 1e-9); the costs are
+            # stored in float32: they agree beyond float32's rounding (F32).
+            for a, b, f in zip(least, theirs, flags):
+                assert a <= b * (1 + F32), (label, other, a, b)  # least cost is the cheapest
+                assert f or a >= b * (1 - F32), (label, other, a, b)  # cheaper: changed
             savings = [100 * (b - a) / b for a, b, f in zip(least, theirs, flags) if f]
-            stored = [cols[f"saving_vs_{other}_pct"][i] for i in idx]
-            assert all(s == 0.0 for s, f in zip(stored, flags) if not f)
-            assert [s for s, f in zip(stored, flags) if f] == pytest.approx(savings, rel=1e-12)
-            m[key] = {"changed_pct": 100 * sum(flags) / len(idx) if idx else 0.0,
+            m[key] = {"changed_pct": 100.0 * sum(flags) / len(idx) if idx else 0.0,
                       "changed_pairs": sum(flags), "avg_saving_pct": mean(savings),
                       "max_saving_pct": max(savings, default=0.0)}
         m["traffic_shares"] = {"distance": {}, "time": {}}
@@ -473,29 +531,31 @@ def recompute_summary(cols: dict[str, list]) -> dict:
         for key, col in (("mean_distance_mi", "distance_mi"), ("mean_time_h", "time_h"),
                          ("mean_cost_usd", "cost_usd")):
             m[key] = {s: mean(cols[f"{s}_{col}"][i] for i in idx) for s in STRATEGIES}
-        m["infeasible_pct"] = {s: 100 * mean(not cols[f"{s}_feasible"][i] for i in idx)
-                               for s in STRATEGIES}
+        m["infeasible_pct"] = {s: 100.0 * sum(not cols[f"{s}_feasible"][i] for i in idx)
+                               / len(idx) for s in STRATEGIES}
         out["vehicles"].setdefault(vehicle, {"soc": {}})["soc"][soc] = m
     for vehicle, socs in socs_of.items():
         if len(socs) > 1:
             top = max(socs)
             assert not any(cols["changed_vs_top_soc"][i] for i in socs[top])
             out["soc_study"][vehicle] = {"reference_soc": top, "changed_pct": {
-                s: 100 * mean(cols["changed_vs_top_soc"][i] for i in idx)
+                s: 100.0 * sum(cols["changed_vs_top_soc"][i] for i in idx) / len(idx)
                 for s, idx in socs.items() if s != top}}
     out["pairs"] = len(next(iter(by_case.values()))) if by_case else 0
     out["origins"] = len(set(cols["origin"]))
     return out
 
 
-def assert_close(got, want, where="summary") -> None:
-    """Nested dicts equal: the same keys, numbers to a relative 1e-9, the rest exactly."""
+def assert_close(got, want, where="summary", exact=False) -> None:
+    """Nested dicts equal: the same keys; counts and the percentages of flagged pairs (under an
+    ``EXACT`` key) exactly; other numbers (means, shares, savings: from float32 values) to a
+    relative ``MEAN_REL``; the rest exactly."""
     if isinstance(want, dict):
         assert isinstance(got, dict) and set(got) == set(want), (where, got, want)
         for k in want:
-            assert_close(got[k], want[k], f"{where}/{k}")
-    elif isinstance(want, float) or isinstance(got, float):
-        assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-12), (where, got, want)
+            assert_close(got[k], want[k], f"{where}/{k}", exact or k in EXACT)
+    elif (isinstance(want, float) or isinstance(got, float)) and not exact:
+        assert math.isclose(got, want, rel_tol=MEAN_REL, abs_tol=MEAN_ABS), (where, got, want)
     else:
         assert got == want, (where, got, want)
 
@@ -525,25 +585,43 @@ def helsinki_sample(helsinki, library):
     SOCs (the BEV100 at 0.301 runs out on some routes: infeasible ones are in the file)."""
     cases = make_cases([library[v] for v in ("CV", "HEV", "PHEV20", "PHEV60", "BEV100")],
                        [0.9, 0.301, 0.2], ["PHEV20", "BEV100"])
-    return run_study(helsinki, cases, origins=pick_origins(helsinki, 40, 3), seed=3)
+    return run_study(helsinki, cases, origins=pick_origins(helsinki, 40, 3), seed=3, keep_pairs=True)
 
 
-@pytest.mark.parametrize("fmt", ["parquet", "csv"])
-def test_summary_recomputed_from_pairs_file_default_network(helsinki_sample, tmp_path,
-                                                            monkeypatch, fmt):
-    if fmt == "parquet":
-        pytest.importorskip("pyarrow")
-    else:
-        monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
-        monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+def labels_of(cases):
+    """``read_pairs``' ``label_of`` for a study's cases (vehicle name, SOC) -> label."""
+    by = {(c.vehicle.name, c.soc): c.label for c in cases}
+    return lambda vehicle, soc: by[vehicle, soc]
+
+
+def assert_dataset_holds_the_pairs(cols: dict[str, list], pairs: dict[str, np.ndarray]):
+    """The dataset read back (``read_pairs``) is the study's kept pairs, row for row, numbers
+    to float32's rounding."""
+    key = list(zip(pairs["case"], pairs["origin"].tolist(), pairs["destination"].tolist()))
+    at = {k: i for i, k in enumerate(key)}
+    assert len(at) == len(key) == len(cols["case"])
+    rows = np.array([at[k] for k in zip(cols["case"], cols["origin"], cols["destination"])])
+    assert sorted(rows.tolist()) == list(range(len(key)))
+    for name, values in cols.items():
+        if name in ("case", "origin", "destination"):
+            continue
+        want = pairs[name][rows]
+        if want.dtype == bool or want.dtype == object:
+            assert np.array_equal(np.asarray(values, dtype=want.dtype), want), name
+        else:
+            np.testing.assert_allclose(np.asarray(values, dtype=float), want, rtol=F32,
+                                       atol=1e-6, err_msg=name)
+
+
+def test_summary_recomputed_from_pairs_file_default_network(helsinki_sample, tmp_path):
     written = write_study(helsinki_sample, tmp_path / "out", figures=False)
-    assert written["pairs"].name == f"pairs.{fmt}"
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MARKER, f"pairs.{fmt}",
+    assert written["routes"].name == "routes" and written["cases"].name == "cases"
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [MARKER, "cases", "routes",
                                                                       "summary.json"]
     summary = json.loads(written["summary"].read_text(encoding="utf-8"))
     assert summary["sampled"] is True and summary["seed"] == 3 and summary["origins"] == 40
-    cols = read_pairs(tmp_path / "out")
-    assert list(cols) == list(helsinki_sample.pairs)
+    cols = read_pairs(tmp_path / "out", labels_of(helsinki_sample.cases))
+    assert_dataset_holds_the_pairs(cols, helsinki_sample.pairs)
     mine = recompute_summary(cols)
     assert mine["origins"] == 40  # the network is strongly connected: every origin has pairs
     assert_summary_matches(summary, mine)
@@ -558,10 +636,10 @@ def test_summary_recomputed_from_pairs_file_default_network(helsinki_sample, tmp
 def test_summary_recomputed_from_pairs_file_hand_built(library, tmp_path):
     net = two_routes()
     res = run_study(net, make_cases([library[v] for v in VEHICLES], [0.9, 0.32, 0.3],
-                                    ["PHEV20", "BEV100"]))
+                                    ["PHEV20", "BEV100"]), keep_pairs=True)
     write_study(res, tmp_path / "out", figures=False)
     summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
-    mine = recompute_summary(read_pairs(tmp_path / "out"))
+    mine = recompute_summary(read_pairs(tmp_path / "out", labels_of(res.cases)))
     assert summary["sampled"] is False and summary["origins"] == 4
     assert mine["origins"] == 3  # t has no way out
     assert_summary_matches(summary, mine)
@@ -578,19 +656,24 @@ def test_summary_recomputed_from_pairs_file_hand_built(library, tmp_path):
 # ---------------------------------------------------------------------------------------------
 
 def test_same_seed_same_study_other_seed_other_sample(helsinki, library, tmp_path):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     cases = make_cases([library[v] for v in ("CV", "PHEV20")], [0.9, 0.2], ["PHEV20"])
 
     def once(seed, out):
-        res = run_study(helsinki, cases, origins=pick_origins(helsinki, 25, seed), seed=seed)
+        res = run_study(helsinki, cases, origins=pick_origins(helsinki, 25, seed), seed=seed, keep_pairs=True)
         write_study(res, tmp_path / out, figures=False)
         return res
 
     a, b, c = once(7, "a"), once(7, "b"), once(8, "c")
     assert (tmp_path / "a" / "summary.json").read_bytes() == \
         (tmp_path / "b" / "summary.json").read_bytes()
-    assert pq.read_table(tmp_path / "a" / "pairs.parquet").equals(
-        pq.read_table(tmp_path / "b" / "pairs.parquet"))
+    for name in ("routes", "cases"):
+        files = {p.relative_to(tmp_path / "a") for p in (tmp_path / "a" / name).rglob("*")}
+        assert files == {p.relative_to(tmp_path / "b")
+                         for p in (tmp_path / "b" / name).rglob("*")}, name
+        first = pq.read_table(tmp_path / "a" / name)
+        assert first.num_rows > 0, name
+        assert first.equals(pq.read_table(tmp_path / "b" / name)), name
     for key, col in a.pairs.items():
         assert np.array_equal(col, b.pairs[key]), key
     assert np.array_equal(a.origins, b.origins)
@@ -647,16 +730,18 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path):
 @pytest.fixture(scope="module")
 def small_result(library):
     return run_study(two_routes(), make_cases([library["CV"], library["PHEV20"]], [0.9, 0.3],
-                                              ["PHEV20"]))
+                                              ["PHEV20"]), keep_pairs=True)
 
 
 @pytest.fixture(scope="module")
 def other_result(library):
-    return run_study(two_routes(1.1, 1.3), make_cases([library["HEV"]], [0.9], []))
+    return run_study(two_routes(1.1, 1.3), make_cases([library["HEV"]], [0.9], []), keep_pairs=True)
 
 
-def snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+def snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every file and folder under ``folder`` (the datasets' parts too), by relative path."""
+    return {str(p.relative_to(folder)): None if p.is_dir() else p.read_bytes()
+            for p in sorted(folder.rglob("*"))}
 
 
 def test_failure_after_summary_leaves_nothing(small_result, tmp_path):
@@ -670,7 +755,7 @@ def test_failure_keeps_the_older_study(small_result, other_result, tmp_path):
     out = tmp_path / "study"
     write_study(other_result, out, figures=False)
     before = snapshot(out)
-    assert set(before) >= {"summary.json"}
+    assert set(before) >= {"summary.json", "routes", "routes/part-00000.parquet"}
     with pytest.raises(RuntimeError, match="injected"):
         write_study(small_result, out, figures=False, fail_after="summary")
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
@@ -679,11 +764,12 @@ def test_failure_keeps_the_older_study(small_result, other_result, tmp_path):
 
 def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, tmp_path,
                                                    monkeypatch):
-    def interrupted(pairs, folder):
-        (folder / "pairs.parquet").write_bytes(b"half a file")
+    def interrupted(self, columns, path):  # the first part of the pairs dataset, half written
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"half a file")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(study_output, "_write_pairs", interrupted)
+    monkeypatch.setattr(PairsWriter, "_write", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, tmp_path / "study", figures=False)
     assert list(tmp_path.iterdir()) == []
@@ -691,7 +777,7 @@ def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, t
 
     write_study(other_result, tmp_path / "study", figures=False)
     before = snapshot(tmp_path / "study")
-    monkeypatch.setattr(study_output, "_write_pairs", interrupted)
+    monkeypatch.setattr(PairsWriter, "_write", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_study(small_result, tmp_path / "study", figures=False)
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
@@ -733,13 +819,20 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
     out = tmp_path / "study"
     got = run_cli(["--origins", "20", "--no-figures", "--out", str(out)], monkeypatch, capsys)
     names = sorted(p.name for p in out.iterdir())
-    assert names in ([MARKER, "pairs.parquet", "summary.json"], [MARKER, "pairs.csv", "summary.json"])
+    assert names == [MARKER, "cases", "routes", "summary.json"]
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["origins"] == 20 and summary["sampled"] and summary["seed"] == 0
-    assert summary["network"]["nodes"] == 166
+    # The default network: Porto's main roads at the morning peak, and its other periods on the
+    # same sample (it is smaller than the comparison's default sample).
+    assert summary["network"]["nodes"] == 2717 and summary["network"]["period"]["name"] == "am-peak"
+    assert {name: (s["origins"], s["network"]["period"]["name"])
+            for name, s in summary["other_periods"].items()} == {
+        "early-morning": (20, "early-morning"), "off-peak": (20, "off-peak")}
     assert set(summary["vehicles"]) == set(VEHICLES)
     assert set(summary["vehicles"]["PHEV20"]["soc"]) == {"0.9", "0.6", "0.4"}
-    assert "20 origins" in got.out and "wrote pairs" in got.out
+    assert "20 origins" in got.out
+    assert f"wrote cases/, routes/, summary.json to {out}" in got.out
+    assert "pairs dataset: " in got.out and " MB of Parquet in " in got.out
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
 
 
@@ -822,18 +915,6 @@ def test_cli_vehicles_takes_a_vehicle_file(tmp_path, monkeypatch, capsys):
     assert not Path("bad").exists()
 
 
-def test_cli_without_pyarrow_says_what_it_wrote_and_why(tmp_path, monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
-    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
-    got = run_cli(["--origins", "3", "--no-figures", "--out", str(tmp_path / "study")],
-                  monkeypatch, capsys)
-    assert (tmp_path / "study" / "pairs.csv").exists()
-    note = got.out.splitlines()[-1]
-    assert note.startswith("note: pairs.csv (") and "not Parquet" in note
-    assert "because pyarrow cannot be imported (import of pyarrow halted" in note
-    assert "pip install pyarrow" in note
-
-
 # ---------------------------------------------------------------------------------------------
 # No user's file is lost: the real command against folders it must not replace
 # ---------------------------------------------------------------------------------------------
@@ -881,11 +962,12 @@ def test_cli_second_study_replaces_the_first_and_a_killed_ones_leftovers(tmp_pat
     leftover = tmp_path / f".study.vpcro-tmp-{dead.pid}-x1y2"
     leftover.mkdir()
     (leftover / MARKER).write_text("{}", encoding="utf-8")
-    (leftover / "pairs.parquet").write_bytes(b"half a file")
+    (leftover / "routes").mkdir()
+    (leftover / "routes" / "part-00000.parquet").write_bytes(b"half a file")
     second = study_process("study", tmp_path)
     stdout, stderr = second.communicate(timeout=60)
     assert second.returncode == 0, stderr
     assert summary_of(tmp_path / "study")["origins"] == 2
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
     assert sorted(p.name for p in (tmp_path / "study").iterdir()) == [
-        MARKER, "pairs.parquet", "summary.json"]
+        MARKER, "cases", "routes", "summary.json"]

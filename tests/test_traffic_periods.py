@@ -187,7 +187,7 @@ def test_the_report_shows_the_period(net_file, tmp_path):
     from vpcro.study.report.document import _network_blocks
 
     net = vpcro.load_network(net_file, period="pm-peak")
-    result = vpcro.run_study(net, vpcro.make_cases([vpcro.load_vehicles()["CV"]], [0.9], ()))
+    result = vpcro.run_study(net, vpcro.make_cases([vpcro.load_vehicles()["CV"]], [0.9], ()), keep_pairs=True)
     items = [item for block in _network_blocks(result, "periods")
              for item in getattr(block, "items", ())]
     assert "Traffic period: pm-peak, 16:30 to 18:30" in items

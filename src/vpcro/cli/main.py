@@ -21,7 +21,7 @@ def cli() -> None:
     """vpcro: least-cost routes for a vehicle's powertrain, traffic and state of charge,
     next to the shortest and fastest routes, all priced with the same cost model.
 
-    NETWORK is a GeoJSON network file or a shipped network's name (e.g. helsinki);
+    NETWORK is a GeoJSON network file or a shipped network's name (porto, the default; helsinki);
     where it is left out, the shipped default network is used.
     """
 

@@ -23,6 +23,12 @@ from ..study.cases import (
 from ..study.summary import soc_key
 from .options import CONTEXT, period_option, prices_from, with_prices
 
+#: More worker processes than this is a typo, not a machine.
+MAX_WORKERS = 1024
+#: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
+COMPARE_SHARE = 0.10
+COMPARE_MIN = 100
+
 if TYPE_CHECKING:
     from ..study.results import StudyResult
 
@@ -50,18 +56,38 @@ if TYPE_CHECKING:
 @click.option("--vehicle-file", type=click.Path(dir_okay=False), default=None,
               help="TOML file of vehicles to add to (or replace in) the shipped library.")
 @click.option("--no-figures", is_flag=True, help="Skip the figures and the report.")
+@click.option("--workers", type=click.IntRange(min=1, max=MAX_WORKERS), default=None,
+              show_default="one per CPU",
+              help="Processes computing the study's chunks of origins.")
 @period_option
+@click.option("--compare-periods", default=None, metavar="NAMES",
+              show_default="the network's other periods",
+              help="Also study these traffic periods (comma-separated; empty for none), for the "
+                   "report's side-by-side table.")
+@click.option("--compare-origins", type=click.IntRange(min=1), default=None,
+              show_default=f"{COMPARE_SHARE:.0%} of the nodes, at least {COMPARE_MIN}",
+              help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, vehicle_file,
-          no_figures, period, electricity_price, gasoline_price) -> None:
+          no_figures, workers, period, compare_periods, compare_origins, electricity_price,
+          gasoline_price) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
-    Writes pairs.parquet, summary.json, figures, report.html and report.md to --out, all at once
-    at the end (pairs.csv where pyarrow cannot be imported, and it says so).
+    Writes the pairs dataset (Parquet: routes/ and cases/), summary.json, figures, report.html
+    and report.md to --out; the folder appears whole at the end, or not at all.
     """
-    from rich.progress import Progress
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
-    from ..study import make_cases, pick_origins, run_study, write_study
+    from ..study import make_cases, pick_origins, run_and_write_study, run_study
+    from ..study.run import default_workers
 
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
     try:
@@ -74,30 +100,79 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
         soc_names = tuple(library[x.strip()].name for x in soc_vehicles.split(",") if x.strip())
     cases = make_cases(vehicles, soc_values, soc_names)
     prices = prices_from(electricity_price, gasoline_price)
-    net = load_network(network, period=period)
     # "--out '~'" as well as the home folder the shell makes of "--out ~" is refused.
     out_dir = os.path.expanduser(out_dir)
-    inputs = [net.source, vehicle_file, vehicles_read]
-    check_output_folder(out_dir, kind="study", inputs=inputs)  # before the work, not after
-    chosen = pick_origins(net, origins, seed)
     console = Console(stderr=True)
-    # Off a terminal the bar would leave an empty line on stderr, before any error's one line.
-    with Progress(console=console, transient=True, disable=not console.is_terminal) as bar:
-        task = bar.add_task("routing", total=len(cases) + 1)
+    # Off a terminal the bars would leave empty lines on stderr, before any error's one line.
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+               MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA"),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=True,
+                  disable=not console.is_terminal) as bar:
+        loading = bar.add_task("loading the network", total=None)
+        net = load_network(network, period=period)
+        bar.update(loading, total=1, completed=1)
+        inputs = [net.source, vehicle_file, vehicles_read]
+        check_output_folder(out_dir, kind="study", inputs=inputs)  # before the work, not after
+        chosen = pick_origins(net, origins, seed)
+        routing = bar.add_task(f"routing {len(chosen)} origins x {len(cases)} cases",
+                               total=None)
+        steps = {}
 
-        def step(label: str) -> None:
-            bar.update(task, advance=1, description=f"routing {label}")
+        def progress(done: int, total: int) -> None:
+            bar.update(routing, completed=done, total=total)
 
-        # A cost that overflows is an infinity, which write_study refuses in one line; numpy's
+        def stage(name: str, done: int, total: int) -> None:
+            if name not in steps:
+                for task in steps.values():  # the step before is over
+                    bar.update(task, total=1, completed=1)
+                steps[name] = bar.add_task(f"drawing the {name}" if name == "figures"
+                                           else f"writing the {name}", total=total)
+            bar.update(steps[name], completed=done, total=total)
+
+        others = _compared_periods(net, compare_periods)
+        n_compare = min(net.n_nodes, compare_origins or max(
+            COMPARE_MIN, round(COMPARE_SHARE * net.n_nodes)), len(chosen))
+        pool = workers or default_workers()
+
+        def compare() -> dict:
+            out = {}
+            sample = pick_origins(net, n_compare, seed) if n_compare < len(chosen) else chosen
+            for name in others:
+                other = load_network(network, period=name)
+                task = bar.add_task(f"routing the {name} period ({len(sample)} origins)",
+                                    total=None)
+                out[name] = run_study(
+                    other, cases, prices=prices, origins=sample, seed=seed, samples=False,
+                    workers=pool, progress=lambda d, t, task=task: bar.update(
+                        task, completed=d, total=t)).summary
+            return out
+
+        # A cost that overflows is an infinity, which the study refuses in one line; numpy's
         # warning about it would only be noise before that line.
         with np.errstate(over="ignore"):
-            result = run_study(net, cases, prices=prices, origins=chosen, seed=seed,
-                               progress=step)
-        bar.update(task, description="writing the report")
-        written = write_study(result, out_dir, figures=not no_figures, inputs=inputs)
-        bar.update(task, advance=1)
+            result, written, _ = run_and_write_study(
+                net, cases, out_dir, prices=prices, origins=chosen, seed=seed,
+                figures=not no_figures, inputs=inputs, progress=progress, stage=stage,
+                workers=pool, compare=compare if others else None)
     notes = [] if soc_vehicles is not None else _default_soc_note(soc_names)
     click.echo(_study_text(result, written, notes))
+
+
+def _compared_periods(net, value: str | None) -> list[str]:
+    """The periods ``--compare-periods`` names: by default every period of the network but the
+    studied one."""
+    names = [p["name"] for p in (net.metadata.get("traffic_periods") or [])]
+    studied = (net.metadata.get("period") or {}).get("name")
+    if value is None:
+        return [n for n in names if n != studied]
+    wanted = [x.strip() for x in value.split(",") if x.strip()]
+    for name in wanted:
+        if name not in names:
+            known = ", ".join(names) if names else "none: the network has no traffic periods"
+            raise VpcroError(f"--compare-periods: {net.source} has no traffic period {name!r} "
+                             f"(its periods: {known})")
+    return [n for n in wanted if n != studied]
 
 
 def _study_vehicles(value: str, vehicle_file: str | None
@@ -140,7 +215,7 @@ def _default_soc_note(soc_names: Sequence[str]) -> list[str]:
 
 def _study_text(result: StudyResult, written: Mapping[str, Path],
                 notes: Sequence[str] = ()) -> str:
-    from ..study.output import parquet_unavailable
+    from ..study.dataset import CASES, ROUTES, dataset_bytes
 
     s = result.summary
     lines = [f"{s.network.name}: {s.origins} origins, {s.pairs} pairs per case, "
@@ -156,13 +231,25 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
     for name, soc in s.soc_study.items():
         lines.append(f"  {name} routes changed from SOC {soc.reference_soc:g}: " + ", ".join(
             f"{soc_key(k)}: {v:.1f}%" for k, v in soc.changed_pct.items()))
+    if (s.network.period or {}).get("name"):
+        lines.insert(1, f"  traffic period: {s.network.period['name']} (SIMULATED traffic where "
+                        f"the network says so: `vpcro network info`)")
+    for name, other in result.periods.items():
+        by = {m.label: m for socs in other.vehicles.values() for m in socs.values()}
+        cv, bev = by.get("CV"), next((m for k, m in by.items() if k.startswith("BEV")), None)
+        bits = [f"{other.origins} sampled origins, {other.pairs} pairs per case"]
+        if cv is not None:
+            bits.append(f"CV changed vs shortest distance {cv.vs_shortest_distance.changed_pct:.1f}%"
+                        f", vs shortest time {cv.vs_shortest_time.changed_pct:.1f}%")
+        if bev is not None:
+            bits.append(f"{bev.label} {bev.vs_shortest_distance.changed_pct:.1f}% / "
+                        f"{bev.vs_shortest_time.changed_pct:.1f}%")
+        lines.append(f"  {name} period: " + "; ".join(bits))
     folder = next(iter(written.values())).parent
-    lines.append(f"wrote {', '.join(sorted(p.name for p in written.values()))} to {folder}")
-    pairs = written["pairs"]
-    if pairs.suffix == ".csv":
-        size = pairs.stat().st_size / 1e6
-        lines.append(f"note: {pairs.name} ({size:.1f} MB) is CSV, not Parquet, because pyarrow "
-                     f"cannot be imported ({parquet_unavailable()}); with pyarrow installed "
-                     f"(pip install pyarrow) the study writes pairs.parquet, several times "
-                     f"smaller")
+    names = sorted(p.name + ("/" if p.is_dir() else "") for p in written.values())
+    lines.append(f"wrote {', '.join(names)} to {folder}")
+    size = dataset_bytes(folder) / 1e6
+    lines.append(f"pairs dataset: {size:.1f} MB of Parquet in {folder / ROUTES} (the routes "
+                 f"that do not depend on the vehicle) and {folder / CASES} (per case), written "
+                 f"in {result.sink_seconds:.1f} s of worker time")
     return "\n".join(lines)

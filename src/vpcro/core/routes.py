@@ -10,6 +10,7 @@ import numpy as np
 
 from .._errors import InvalidVehicleError, VpcroError
 from .costs import charge_depleting_kwh, segment_energy, within_charge
+from .levels import Levels
 from .network import Network
 from .search import Tree, Trees, tree
 from .traffic import CLASSES
@@ -449,8 +450,7 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
 
 
 def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
-    """Sums along every tree path, by pointer jumping: ``log2(depth)`` vectorised steps, no loop
-    over nodes.
+    """Sums along every tree path, one breadth-first level at a time (``core.levels``).
 
     Parameters
     ----------
@@ -464,19 +464,38 @@ def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
     -------
     numpy.ndarray
         Shaped as ``edge_values``: each layer's sum over the path from the row's origin to each
-        node.
+        node (0 at the origin and where unreached).
     """
-    k, n = trees.pred.shape
-    has, steps = trees.jumps
-    sums = np.where(has, edge_values, 0.0).reshape(len(edge_values), -1)
-    spare = np.empty_like(sums)
-    # Roots (the origin, unreachable nodes) jump to themselves and hold 0, so adding them is
-    # harmless once a path is complete.
-    for jump in steps:
-        np.take(sums, jump, axis=1, out=spare, mode="clip")  # every index is valid
-        spare += sums
-        sums, spare = spare, sums
-    return sums.reshape(len(edge_values), k, n)
+    lv = trees.levels
+    layers = len(edge_values)
+    at = np.asarray(edge_values, dtype=float).reshape(layers, -1)[:, lv.flat].T
+    return lv.to_grid(lv.sums(at), unreached=0.0)
+
+
+#: The vehicle-independent sums along a route, in ``segment_layers`` order.
+SUM_NAMES: tuple[str, ...] = ("distance_mi", "time_h", *(f"{c}_mi" for c in CLASSES),
+                              *(f"{c}_h" for c in CLASSES))
+
+
+def segment_layers(net: Network) -> np.ndarray:
+    """Each segment's vehicle-independent values, the addends of ``SUM_NAMES``.
+
+    Parameters
+    ----------
+    net
+        The network.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(segments, len(SUM_NAMES))``: miles, hours, then miles and hours in each traffic
+        class (0 outside it).
+    """
+    d, t = net.length_mi, net.time_h
+    in_class = [net.traffic == c for c in range(len(CLASSES))]
+    return np.ascontiguousarray(np.column_stack(
+        [d, t, *(np.where(m, d, 0.0) for m in in_class),
+         *(np.where(m, t, 0.0) for m in in_class)]))
 
 
 def tree_sums(trees: Trees) -> dict[str, np.ndarray]:
@@ -491,19 +510,51 @@ def tree_sums(trees: Trees) -> dict[str, np.ndarray]:
     -------
     dict
         ``distance_mi``, ``time_h`` and per class ``{class}_mi``, ``{class}_h``: ``(origins,
-        nodes)`` arrays, NaN where a node is unreachable.
+        nodes)`` arrays, 0 at the origin and NaN where a node is unreachable.
     """
-    net = trees.net
-    seg = np.maximum(trees.pred, 0)
-    d, t, cls = net.length_mi[seg], net.time_h[seg], net.traffic[seg]
-    layers = [d, t]
-    names = ["distance_mi", "time_h"]
-    for c, name in enumerate(CLASSES):
-        layers += [np.where(cls == c, d, 0.0), np.where(cls == c, t, 0.0)]
-        names += [f"{name}_mi", f"{name}_h"]
-    sums = path_sums(trees, np.stack(layers))
-    sums[:, ~np.isfinite(trees.value)] = np.nan
-    return dict(zip(names, sums))
+    lv = trees.levels
+    grid = lv.to_grid(lv.segment_sums(segment_layers(trees.net)))
+    return dict(zip(SUM_NAMES, grid))
+
+
+def level_energy(levels: Levels, net: Network, vehicle: Vehicle,
+                 usable_kwh: float) -> tuple[np.ndarray, np.ndarray]:
+    """The electricity and gasoline along every path of some trees, as ``price_route`` prices
+    them one by one.
+
+    Parameters
+    ----------
+    levels
+        The trees' ``Levels``.
+    net
+        The network.
+    vehicle
+        The vehicle.
+    usable_kwh
+        The battery energy usable at the start.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        kWh and US gallons by position of ``levels``.
+    """
+    if vehicle.switches_to_gasoline:
+        seg = levels.seg
+        need_seg = charge_depleting_kwh(vehicle, net.length_mi, net.traffic)
+        need = need_seg[seg]
+        to_here = levels.sums(need)
+        kwh, gal = segment_energy(vehicle, net.length_mi[seg], net.traffic[seg],
+                                  energy_left=usable_kwh - (to_here - need), kwh_needed=need)
+        if np.array_equal(kwh, need):  # every route all-electric: the sums are those of need
+            return to_here, np.zeros_like(to_here)
+        both = levels.sums(np.column_stack([kwh, gal]))
+        return both[:, 0], both[:, 1]
+    # A segment takes the same whatever charge is left: price the network's segments once, and
+    # sum along the paths only the energy the powertrain uses.
+    per_kwh, per_gal = segment_energy(vehicle, net.length_mi, net.traffic)
+    zero = np.zeros(len(levels))
+    return (levels.segment_sums(per_kwh) if per_kwh.any() else zero,
+            levels.segment_sums(per_gal) if per_gal.any() else zero)
 
 
 def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
@@ -532,33 +583,14 @@ def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
     VpcroError
         For an invalid ``soc``.
     """
-    net = trees.net
-    seg = np.maximum(trees.pred, 0)
     usable = vehicle.usable_energy_kwh(soc)
-    if vehicle.switches_to_gasoline:
-        d, cls = net.length_mi[seg], net.traffic[seg]
-        need = charge_depleting_kwh(vehicle, net.length_mi, net.traffic)[seg]
-        to_here = path_sums(trees, need[None])[0]
-        kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - (to_here - need),
-                                  kwh_needed=need)
-        if np.array_equal(kwh, need):  # every route all-electric: the sums are those of need
-            total_kwh, total_gal = to_here, np.zeros_like(to_here)
-        else:
-            total_kwh, total_gal = path_sums(trees, np.stack([kwh, gal]))
-    else:
-        # A segment takes the same whatever charge is left: price the network's segments once,
-        # and sum along the paths only the energy the powertrain uses.
-        total_kwh, total_gal = (
-            path_sums(trees, per_segment[seg][None])[0] if per_segment.any()
-            else np.zeros(seg.shape)
-            for per_segment in segment_energy(vehicle, net.length_mi, net.traffic))
+    lv = trees.levels
+    kwh, gal = level_energy(lv, trees.net, vehicle, usable)
+    total_kwh, total_gal = lv.to_grid(kwh), lv.to_grid(gal)
     unreachable = ~np.isfinite(trees.value)
-    total_kwh[unreachable] = np.nan
-    total_gal[unreachable] = np.nan
     out = dict(common if common is not None else tree_sums(trees))
     out["electricity_kwh"], out["gasoline_gal"] = total_kwh, total_gal
     out["cost_usd"] = (prices.electricity_usd_per_kwh * total_kwh
                        + prices.gasoline_usd_per_gal * total_gal)
     out["feasible"] = ~unreachable & within_charge(vehicle, total_kwh, usable)
     return out
-

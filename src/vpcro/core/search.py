@@ -64,6 +64,7 @@ from .costs import (
     segment_energy,
     static_weights,
 )
+from .levels import Levels
 from .network import Network
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 from .vocabulary import check_objective
@@ -190,22 +191,10 @@ class Trees:
                     self.pred[row], None if self.electric is None else self.electric[row])
 
     @cached_property
-    def jumps(self) -> tuple[np.ndarray, list[np.ndarray]]:
-        """Which nodes have a predecessor, and the successive pointer-jumping arrays over the
-        flattened trees (``routes.path_sums`` sums along every path with them): step ``i`` maps
-        each node to its ``2**i``-th ancestor, roots to themselves."""
-        k, n = self.pred.shape
-        has = self.pred >= 0
-        parent = np.where(has, self.net.tail[np.maximum(self.pred, 0)], np.arange(n))
-        jump = (parent + np.arange(k)[:, None] * n).reshape(-1)
-        steps = []
-        while True:
-            steps.append(jump)
-            nxt = jump[jump]
-            if np.array_equal(nxt, jump):
-                break
-            jump = nxt
-        return has, steps
+    def levels(self) -> Levels:
+        """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
+        ``routes.path_sums`` sums."""
+        return Levels.of(self.pred, self.net.tail, self.origins)
 
 
 def _reach(value: np.ndarray) -> str:
@@ -260,13 +249,34 @@ def _row_segment(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.divmod(flat, mask.shape[1])
 
 
-def _preds_from_nodes(net: Network, pnode: np.ndarray,
-                      offset: np.ndarray | int = 0) -> tuple[np.ndarray, np.ndarray]:
+def lightest_parallel(net: Network, weights: np.ndarray) -> np.ndarray | None:
+    """The segments a tree on fixed weights uses between two nodes: of parallel segments (same
+    tail and head) the lightest, the first on a tie; None when the network has no parallel
+    segments (every segment then).
+
+    Choosing them once per weight vector, before matching scipy's predecessor nodes, leaves
+    one candidate segment per (row, node), so that no per-row sort is needed.
+    """
+    if not net.has_parallel:
+        return None
+    m = net.n_segments
+    order = np.lexsort((np.arange(m), weights, net.head, net.tail))
+    t, h = net.tail[order], net.head[order]
+    first = np.ones(m, dtype=bool)
+    first[1:] = (t[1:] != t[:-1]) | (h[1:] != h[:-1])
+    return np.sort(order[first])
+
+
+def _preds_from_nodes(net: Network, pnode: np.ndarray, offset: np.ndarray | int = 0,
+                      segments: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The (row, segment) pairs whose segment joins a node's Dijkstra predecessor to it.
     ``pnode`` holds scipy's predecessors (negative for none), numbered ``offset`` + node index
-    in each row."""
-    target = net.tail if isinstance(offset, int) and offset == 0 else net.tail + offset
-    return _row_segment(_cols(pnode, net.head) == target)
+    in each row; ``segments`` restricts the candidates (``lightest_parallel``)."""
+    tail, head = ((net.tail, net.head) if segments is None
+                  else (net.tail[segments], net.head[segments]))
+    target = tail if isinstance(offset, int) and offset == 0 else tail + offset
+    rows, idx = _row_segment(_cols(pnode, head) == target)
+    return rows, (idx if segments is None else segments[idx])
 
 
 def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) -> Trees:
@@ -297,8 +307,8 @@ def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) 
     dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
     dist, pnode = dist.reshape(k, -1), pnode.reshape(k, -1)
     pred = np.full(dist.shape, _NONE, dtype=np.int64)
-    rows, segs = _preds_from_nodes(net, pnode)
-    _set_preds(net, pred, rows, segs, weights[segs], repeats=net.has_parallel)
+    rows, segs = _preds_from_nodes(net, pnode, segments=lightest_parallel(net, weights))
+    _set_preds(net, pred, rows, segs, weights[segs], repeats=False)
     return Trees(net, origins, objective, dist, pred)
 
 
@@ -361,8 +371,8 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
     pred = np.full((k, n), _NONE, dtype=np.int64)
     tail_a, head_a = _cols(in_a, tail), _cols(in_a, head)  # (origins, segments)
     # scipy leaves nodes beyond the limit without predecessor, so these are A's segments.
-    rows, segs = _preds_from_nodes(net, pnode)
-    _set_preds(net, pred, rows, segs, kwh[segs], repeats=net.has_parallel)
+    rows, segs = _preds_from_nodes(net, pnode, segments=lightest_parallel(net, kwh))
+    _set_preds(net, pred, rows, segs, kwh[segs], repeats=False)
 
     rows, crossing = _row_segment(tail_a & ~head_a)
     if len(rows):
@@ -396,9 +406,9 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
         value[in_b] = p_e * budget + gdist[in_b]
         # Copy predecessors are numbered r * n + u; the source and "none" match no segment.
         inner_rows, inner_segs = _preds_from_nodes(
-            net, gpred, 0 if k == 1 else np.arange(k)[:, None] * n)
-        _set_preds(net, pred, inner_rows, inner_segs, gas_usd[inner_segs],
-                   repeats=net.has_parallel)
+            net, gpred, 0 if k == 1 else np.arange(k)[:, None] * n,
+            segments=lightest_parallel(net, gas_usd))
+        _set_preds(net, pred, inner_rows, inner_segs, gas_usd[inner_segs], repeats=False)
         # Nodes reached from the virtual source: the lightest crossing segment into each.
         seeded = gpred[rows, head[crossing]] == source
         _set_preds(net, pred, rows[seeded], crossing[seeded], crossing_usd[seeded], repeats=True)

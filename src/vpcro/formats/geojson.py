@@ -25,7 +25,8 @@ its ``metadata["traffic"]`` is the network's own ``traffic`` text followed by
 Shipped networks
 ----------------
 Every ``vpcro/data/NAME.geojson`` is a shipped network; wherever a network file is taken, a
-value that is not an existing file but is such a NAME (``helsinki``, ``example-grid``) loads it.
+value that is not an existing file but is such a NAME (``porto``, the default; ``helsinki``,
+``example-grid``) loads it.
 A path always wins over a name.
 """
 
@@ -69,6 +70,9 @@ _NETWORK_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 
 #: The environment variable that names the network to use when a command is given none.
 DEFAULT_NETWORK_ENV = "VPCRO_NETWORK"
+#: The shipped network used where none is named: Porto's main roads, a metropolitan network
+#: whose trips are long enough for the paper's findings to show.
+DEFAULT_NETWORK = "porto"
 #: The largest network file read, in bytes. Parsed GeoJSON takes about ten times its size in
 #: memory, so this keeps a load within a large machine's memory; a whole country's roads as
 #: vpcro imports them is well under it.
@@ -81,7 +85,8 @@ def shipped_network_path(name: str) -> Path:
     Parameters
     ----------
     name
-        ``"helsinki"`` (the default city) or ``"example-grid"`` (a synthetic grid).
+        ``"porto"`` (the default network), ``"helsinki"`` (a city centre) or
+        ``"example-grid"`` (a synthetic grid).
 
     Returns
     -------
@@ -112,7 +117,7 @@ def resolve_network_path(value: str | Path | None) -> Path:
     value
         A path; a shipped network's name (see :func:`shipped_networks`) that is not an
         existing file; or ``None`` for the file ``$VPCRO_NETWORK`` names (a path or a name),
-        else the shipped default city.
+        else the shipped default network (``DEFAULT_NETWORK``).
 
     Returns
     -------
@@ -128,7 +133,7 @@ def resolve_network_path(value: str | Path | None) -> Path:
         network: the shipped names, and the closest.
     """
     if value is None:
-        value = os.environ.get(DEFAULT_NETWORK_ENV) or "helsinki"
+        value = os.environ.get(DEFAULT_NETWORK_ENV) or DEFAULT_NETWORK
     path = Path(value)
     text = str(value)
     if os.path.lexists(path) or not _NETWORK_NAME.match(text):
@@ -149,7 +154,7 @@ def default_network_path() -> Path:
     -------
     Path
         The file ``$VPCRO_NETWORK`` names (a path or a shipped network's name) if it is set,
-        else the shipped default city.
+        else the shipped default network (``DEFAULT_NETWORK``).
 
     Raises
     ------

@@ -1,11 +1,11 @@
 """The VPCRO study: every pair of a network, every vehicle and strategy, and its report."""
 
 from .cases import Case, make_cases
-from .output import write_study
+from .output import run_and_write_study, write_study
 from .results import BatteryReach, Sample, StudyResult
 from .run import pick_origins, run_study
 from .samples import make_sample
 from .summary import Summary
 
 __all__ = ["BatteryReach", "Case", "Sample", "StudyResult", "Summary", "make_cases",
-           "make_sample", "pick_origins", "run_study", "write_study"]
+           "make_sample", "pick_origins", "run_and_write_study", "run_study", "write_study"]

@@ -1,16 +1,18 @@
-"""The study's figures, computed from its pairs alone: the summary and each battery's reach."""
+"""The study's figures, computed from its merged tally alone: the summary and each battery's
+reach."""
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from ..core.network import Network
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
-from .cases import BASELINES, STRATEGIES, Case, case_rows, reference_cases
+from .cases import BASELINES, STRATEGIES, Case, reference_cases
 from .results import BatteryReach
+from .stats import CaseTally, Tally, from_fixed
 from .summary import (
     DEFINITIONS,
     CaseSummary,
@@ -21,46 +23,37 @@ from .summary import (
 )
 
 
-def _mean(values: np.ndarray) -> float:
-    return float(values.mean()) if len(values) else 0.0
-
-
-def _case_summary(pairs: Mapping[str, np.ndarray], rows: slice | np.ndarray, count: int,
-                  label: str) -> CaseSummary:
+def _case_summary(t: CaseTally, label: str) -> CaseSummary:
     versus = {}
     for other in BASELINES:
-        changed = pairs[f"changed_vs_{other}"][rows]
-        saving = pairs[f"saving_vs_{other}_pct"][rows][changed]
+        moved = t.counts[f"changed_vs_{other}"]
         versus[other] = ChangedRoutes(
-            changed_pct=100.0 * _mean(changed), changed_pairs=int(changed.sum()),
-            avg_saving_pct=_mean(saving),
-            max_saving_pct=float(saving.max()) if len(saving) else 0.0)
+            changed_pct=t.pct(f"changed_vs_{other}"), changed_pairs=moved,
+            avg_saving_pct=from_fixed(t.sums[f"saving_vs_{other}_pct"]) / moved if moved else 0.0,
+            max_saving_pct=t.maxima[f"saving_vs_{other}_pct"])
     shares: dict[str, dict[str, dict[str, float]]] = {"distance": {}, "time": {}}
     for s in STRATEGIES:
-        for dim, total_col, unit in (("distance", "distance_mi", "mi"), ("time", "time_h", "h")):
-            total = _mean(pairs[f"{s}_{total_col}"][rows])
-            shares[dim][s] = {c: _mean(pairs[f"{s}_{c}_{unit}"][rows]) / total
-                              if total else 0.0 for c in CLASSES}
-
-    def means(col: str) -> dict[str, float]:
-        return {s: _mean(pairs[f"{s}_{col}"][rows]) for s in STRATEGIES}
-
+        for dim, total_key, unit in (("distance", "distance_mi", "mi"), ("time", "time_h", "h")):
+            total = t.sums[f"{s}_{total_key}"]
+            shares[dim][s] = {c: t.sums[f"{s}_{c}_{unit}"] / total if total else 0.0
+                              for c in CLASSES}
     return CaseSummary(
-        label=label, pairs=count, vs_shortest_distance=versus["distance"],
+        label=label, pairs=t.pairs, vs_shortest_distance=versus["distance"],
         vs_shortest_time=versus["time"], traffic_shares=shares,
-        mean_distance_mi=means("distance_mi"), mean_time_h=means("time_h"),
-        mean_cost_usd=means("cost_usd"),
-        infeasible_pct={s: 100.0 * _mean(~pairs[f"{s}_feasible"][rows]) for s in STRATEGIES})
+        mean_distance_mi={s: t.mean(f"{s}_distance_mi") for s in STRATEGIES},
+        mean_time_h={s: t.mean(f"{s}_time_h") for s in STRATEGIES},
+        mean_cost_usd={s: t.mean(f"{s}_cost_usd") for s in STRATEGIES},
+        infeasible_pct={s: t.pct(f"infeasible_{s}") for s in STRATEGIES})
 
 
-def summarize(pairs: Mapping[str, np.ndarray], cases: Sequence[Case], *, net: Network,
-              prices: Prices, origins: int, sampled: bool, seed: int | None) -> Summary:
-    """Every figure of the study, computed from ``pairs``.
+def summarize(tally: Tally, cases: Sequence[Case], *, net: Network, prices: Prices,
+              origins: int, sampled: bool, seed: int | None) -> Summary:
+    """Every figure of the study, computed from its merged tally.
 
     Parameters
     ----------
-    pairs : mapping of str to numpy.ndarray
-        The pairs' columns, as ``run_study`` writes them.
+    tally : Tally
+        The tallies of all the study's chunks, merged.
     cases : sequence of Case
         The study's cases.
     net : Network
@@ -80,31 +73,27 @@ def summarize(pairs: Mapping[str, np.ndarray], cases: Sequence[Case], *, net: Ne
         ``summary.json``'s content (``Summary.to_dict``).
     """
     vehicles: dict[str, dict[float, CaseSummary]] = {}
-    selected = case_rows(pairs, cases)
-    for case, (rows, count) in zip(cases, selected):
-        vehicles.setdefault(case.vehicle.name, {})[case.soc] = _case_summary(
-            pairs, rows, count, case.label)
+    for case, t in zip(cases, tally.cases):
+        vehicles.setdefault(case.vehicle.name, {})[case.soc] = _case_summary(t, case.label)
     soc_study: dict[str, SocStudy] = {}
     for name, ref in reference_cases(cases).items():
         lower = sorted((i for i, c in enumerate(cases) if c.vehicle.name == name and i != ref),
                        key=lambda i: -cases[i].soc)
         if lower:
             soc_study[name] = SocStudy(reference_soc=cases[ref].soc, changed_pct={
-                cases[i].soc: 100.0 * _mean(pairs["changed_vs_top_soc"][selected[i][0]])
-                for i in lower})
+                cases[i].soc: tally.cases[i].pct("changed_vs_top_soc") for i in lower})
     return Summary(network=NetworkInfo.from_network(net), prices=prices, origins=origins,
-                   pairs=selected[0][1] if cases else 0, sampled=sampled, seed=seed,
+                   pairs=tally.cases[0].pairs if cases else 0, sampled=sampled, seed=seed,
                    definitions=dict(DEFINITIONS), vehicles=vehicles, soc_study=soc_study)
 
 
-def battery_reach(pairs: Mapping[str, np.ndarray],
-                  cases: Sequence[Case]) -> tuple[BatteryReach, ...]:
+def battery_reach(tally: Tally, cases: Sequence[Case]) -> tuple[BatteryReach, ...]:
     """How far each plug-in case's battery reaches, below its vehicle's highest SOC.
 
     Parameters
     ----------
-    pairs : mapping of str to numpy.ndarray
-        The pairs' columns, as ``run_study`` writes them.
+    tally : Tally
+        The study's merged tally.
     cases : sequence of Case
         The study's cases.
 
@@ -115,18 +104,16 @@ def battery_reach(pairs: Mapping[str, np.ndarray],
     """
     refs = set(reference_cases(cases).values())
     out = []
-    for i, (case, (rows, count)) in enumerate(zip(cases, case_rows(pairs, cases))):
+    for i, (case, t) in enumerate(zip(cases, tally.cases)):
         v = case.vehicle
         if not v.uses_battery or i in refs or v.mi_per_kwh is None:
             continue
         usable = v.usable_energy_kwh(case.soc)
         reach = (usable * float(np.min(v.mi_per_kwh)), usable * float(np.max(v.mi_per_kwh)))
-        if not count:
+        if not t.pairs:
             out.append(BatteryReach(case, usable, reach))
             continue
-        trips = pairs["cost_distance_mi"][rows].astype(float)
         out.append(BatteryReach(
-            case, usable, reach, mean_trip_mi=float(np.mean(trips)),
-            longest_trip_mi=float(np.max(trips)),
-            gasoline_pct=100.0 * float(np.mean(pairs["cost_gal"][rows].astype(float) > 0))))
+            case, usable, reach, mean_trip_mi=t.mean("cost_distance_mi"),
+            longest_trip_mi=t.maxima["cost_distance_mi"], gasoline_pct=t.pct("gasoline")))
     return tuple(out)

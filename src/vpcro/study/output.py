@@ -1,60 +1,26 @@
-"""Writing a study's folder whole or not at all: the pairs, the summary, figures and report."""
+"""Writing a study's folder whole or not at all: the pairs dataset, the summary, figures and
+report."""
 
 from __future__ import annotations
 
 import json
 import math
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
 from .._errors import VpcroError
 from .._io import write_folder
+from ..core.network import Network
+from ..core.vehicles import Prices
 from . import report
+from .cases import Case
+from .chunks import PAIRS_PER_CHUNK
+from .dataset import CASES, ROUTES, PairsWriter
 from .results import StudyResult
-
-
-def parquet_unavailable() -> str | None:
-    """Why the pairs cannot be written as Parquet here, or None when they can.
-
-    pyarrow is a dependency, but an environment may lack it or hold a broken build; the study
-    then writes ``pairs.csv`` and says so with this reason.
-
-    Returns
-    -------
-    str or None
-        pyarrow's import error, or None when pyarrow and its Parquet module import.
-    """
-    try:
-        import pyarrow  # noqa: F401
-        import pyarrow.parquet  # noqa: F401
-    except ImportError as exc:
-        return str(exc) or "pyarrow cannot be imported"
-    return None
-
-
-def _write_pairs(pairs: dict[str, np.ndarray], folder: Path) -> Path:
-    if parquet_unavailable() is not None:
-        import csv
-
-        path = folder / "pairs.csv"
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(pairs)
-            writer.writerows(zip(*(col.tolist() for col in pairs.values())))
-        return path
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    path = folder / "pairs.parquet"
-    try:
-        table = pa.table({k: (v.tolist() if v.dtype == object else v) for k, v in pairs.items()})
-    except (pa.ArrowTypeError, pa.ArrowInvalid):  # node ids mixing strings and integers
-        table = pa.table({k: ([str(x) for x in v.tolist()] if v.dtype == object else v)
-                          for k, v in pairs.items()})
-    pq.write_table(table, path, compression="zstd")
-    return path
+from .run import Progress, Sink, run_study
+from .summary import Summary
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -88,6 +54,11 @@ def summary_json(result: StudyResult) -> str:
         costs overflow would give one), naming the first.
     """
     doc = result.summary.to_dict()
+    if result.periods:
+        # The same study at other periods: its figures, without what the main one says already.
+        doc["other_periods"] = {name: {k: v for k, v in s.to_dict().items()
+                                       if k not in ("definitions", "paper", "prices")}
+                                for name, s in result.periods.items()}
     try:
         return json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     except ValueError as exc:
@@ -100,19 +71,18 @@ def summary_json(result: StudyResult) -> str:
 def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
                 inputs: Iterable[str | Path | None] = (),
                 fail_after: str | None = None) -> dict[str, Path]:
-    """Write a study's folder, all or nothing.
+    """Write the folder of a study that kept its pairs, all or nothing.
 
-    ``pairs.parquet`` (``pairs.csv`` where pyarrow cannot be imported: see
-    ``parquet_unavailable``), ``summary.json``, the figures and
-    ``report.html``/``report.md`` are written into a temporary folder beside ``out`` that then
-    takes its place in one step (``_io.write_folder``): at every instant ``out`` is the old study
-    or the new one. Only a folder vpcro wrote is replaced; any other non-empty folder, the
-    current folder, its parents and the home folder are refused.
+    The pairs dataset (``study.dataset``: ``routes/`` and ``cases/``), ``summary.json``, the
+    figures and ``report.html``/``report.md`` are written into a temporary folder beside
+    ``out`` that then takes its place in one step (``_io.write_folder``): at every instant
+    ``out`` is the old study or the new one. Only a folder vpcro wrote is replaced; any other
+    non-empty folder, the current folder, its parents and the home folder are refused.
 
     Parameters
     ----------
     result : StudyResult
-        What ``run_study`` returned.
+        What ``run_study(..., keep_pairs=True)`` returned.
     out : str or Path
         The folder; replaced whole if vpcro wrote it.
     figures : bool
@@ -125,27 +95,102 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
     Returns
     -------
     dict of str to Path
-        What was written, by kind (``"pairs"``, ``"summary"``, each figure's name,
-        ``"report_md"``, ``"report_html"``).
+        What was written, by kind (``"routes"``, ``"cases"``, ``"summary"``, each figure's
+        name, ``"report_md"``, ``"report_html"``).
 
     Raises
     ------
     VpcroError
-        When the folder is refused or cannot be written, or the summary holds a NaN or an
-        infinity (``summary_json``); ``out`` is then as it was.
+        When the study did not keep its pairs, the folder is refused or cannot be written, or
+        the summary holds a NaN or an infinity (``summary_json``); ``out`` is then as it was.
     """
+    if result.chunks is None:
+        raise VpcroError("write_study needs the study's pairs: run it with keep_pairs=True, "
+                         "or use run_and_write_study")
+    chunks = result.chunks
+
+    def replay(sink: Sink) -> StudyResult:
+        for number, chunk in enumerate(chunks):
+            sink(number, chunk)
+        return result
+
+    return _write(out, replay, result.net, result.cases, figures=figures, inputs=inputs,
+                  fail_after=fail_after)[1]
+
+
+def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
+                        prices: Prices = Prices(), origins: np.ndarray | None = None,
+                        seed: int | None = None, figures: bool = True,
+                        compare: Callable[[], dict[str, Summary]] | None = None,
+                        inputs: Iterable[str | Path | None] = (),
+                        progress: Progress | None = None, workers: int = 1,
+                        pairs_per_chunk: int = PAIRS_PER_CHUNK,
+                        stage: Callable[[str, int, int], None] | None = None
+                        ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
+    """Run a study and write its folder as it goes, all or nothing (``write_study``'s folder).
+
+    Each chunk's pairs go to the dataset as soon as they are computed, so memory stays that of
+    one chunk whatever the network.
+
+    Parameters
+    ----------
+    net, cases, prices, origins, seed, progress, workers, pairs_per_chunk
+        As for ``run_study``.
+    out, figures, inputs
+        As for ``write_study``.
+    compare : callable, optional
+        Run after the study and before its report: the same study at other traffic periods
+        (``StudyResult.periods``).
+    stage : callable, optional
+        Called as the steps after the routing go, with (step, done, total): ("figures", figures
+        drawn, figures to draw), then ("report", 0, 1).
+
+    Returns
+    -------
+    (StudyResult, dict of str to Path, PairsWriter)
+        The result, what was written (as ``write_study``) and the dataset's writer (its size and
+        write time).
+    """
+    def run(sink: Sink) -> StudyResult:
+        result = run_study(net, cases, prices=prices, origins=origins, seed=seed,
+                           progress=progress, sink=sink, workers=workers,
+                           pairs_per_chunk=pairs_per_chunk)
+        if compare is not None:
+            result.periods.update(compare())
+        return result
+
+    return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage)
+
+
+def _write(out: str | Path, produce: Callable[[Sink], StudyResult], net: Network,
+           cases: Sequence[Case], *, figures: bool, inputs: Iterable[str | Path | None],
+           fail_after: str | None = None,
+           stage: Callable[[str, int, int], None] | None = None
+           ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
     written: dict[str, Path] = {}
-    summary = summary_json(result)  # first, so that a summary JSON cannot hold writes nothing
+    done: list[StudyResult] = []
+    writer_box: list[PairsWriter] = []
 
     def fill(folder: Path) -> None:
-        written["pairs"] = _write_pairs(result.pairs, folder)
+        writer = PairsWriter(folder, net, cases)
+        writer_box.append(writer)
+        result = produce(writer)
+        done.append(result)
+        summary = summary_json(result)
+        for name in (ROUTES, CASES):
+            (folder / name).mkdir(exist_ok=True)  # a study without pairs has empty datasets
+            written[name] = folder / name
         summary_path = folder / "summary.json"
         summary_path.write_text(summary, encoding="utf-8")
         written["summary"] = summary_path
         if fail_after == "summary":
             raise RuntimeError("injected failure after summary.json")
         if figures:
-            figs = report.write_figures(result, folder)
+            figs = report.write_figures(result, folder,
+                                        progress=(lambda d, t: stage("figures", d, t))
+                                        if stage else None)
+            if stage:
+                stage("report", 0, 1)
             (folder / "report.md").write_text(report.render_markdown(result, figs),
                                               encoding="utf-8")
             (folder / "report.html").write_text(report.render_html(result, figs),
@@ -154,7 +199,7 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
             written["report_md"] = folder / "report.md"
             written["report_html"] = folder / "report.html"
 
-    source = result.net.source
+    source = net.source
     write_folder(out, fill, kind="study",
                  inputs=[*([source] if source and Path(source).exists() else []), *inputs])
-    return {k: Path(out) / p.name for k, p in written.items()}
+    return done[0], {k: Path(out) / p.name for k, p in written.items()}, writer_box[0]

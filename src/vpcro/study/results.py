@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._errors import VpcroError
 from ..core.network import Network
 from ..core.vehicles import Prices
 from .cases import Case
+from .chunks import Chunk, wide_pairs
 from .summary import Summary
 
 if TYPE_CHECKING:
@@ -67,6 +70,29 @@ class BatteryReach:
     gasoline_pct: float | None = None
 
 
+#: The savings histograms' bins: ``SAVING_BINS`` bins of ``SAVING_BIN_PCT`` percent from 0 to
+#: 100 %, the last one closed (a saving of exactly 100 % is in it). Counts merge exactly, so the
+#: savings' quartiles come out the same whatever the chunking of the study.
+SAVING_BIN_PCT = 0.01
+SAVING_BINS = 10_000
+
+
+def saving_bins(saving_pct: np.ndarray) -> np.ndarray:
+    """The histogram bin of each saving (in percent, 0-100).
+
+    Parameters
+    ----------
+    saving_pct : numpy.ndarray
+
+    Returns
+    -------
+    numpy.ndarray
+        Bin indices, 0 to ``SAVING_BINS - 1``.
+    """
+    return np.minimum((np.asarray(saving_pct) / SAVING_BIN_PCT).astype(np.int64),
+                      SAVING_BINS - 1)
+
+
 @dataclass
 class StudyResult:
     """Everything a study computed.
@@ -78,24 +104,51 @@ class StudyResult:
     prices : Prices
     origins : numpy.ndarray
         Node indices of the origins.
-    pairs : dict of str to numpy.ndarray
-        One row per pair x case, as columns (case by case, in ``cases``' order).
     summary : Summary
         Every figure of ``summary.json``.
     samples : dict of str to Sample
         The report's map trips, by key (``"cv_hev"``, ``"phev_soc"``).
     reach : tuple of BatteryReach
         Each plug-in case below its vehicle's highest SOC.
+    chunks : tuple of Chunk or None
+        Every chunk of pairs (``study.chunks``), when the study kept them
+        (``run_study(..., keep_pairs=True)``); else None.
+    periods : dict of str to Summary
+        The same study at other traffic periods of the network (period name -> its summary;
+        often on a sample of the origins: each summary says), for the report's comparison.
+    sink_seconds : float
+        Seconds the study's sink spent on its chunks (writing the pairs dataset), over all
+        processes.
+    saving_counts : dict of str to numpy.ndarray
+        Baseline strategy (``"distance"``, ``"time"``) -> ``(cases, SAVING_BINS)`` counts of the
+        changed pairs' savings by bin (``saving_bins``), per case in ``cases``' order.
     """
 
     net: Network
     cases: list[Case]
     prices: Prices
     origins: np.ndarray
-    pairs: dict[str, np.ndarray]
     summary: Summary
     samples: dict[str, Sample] = field(default_factory=dict)
     reach: tuple[BatteryReach, ...] = ()
+    saving_counts: dict[str, np.ndarray] = field(default_factory=dict)
+    chunks: tuple[Chunk, ...] | None = None
+    sink_seconds: float = 0.0
+    periods: dict[str, Summary] = field(default_factory=dict)
+
+    @cached_property
+    def pairs(self) -> dict[str, np.ndarray]:
+        """Every pair kept, one row per pair and case (``chunks.wide_pairs``).
+
+        Raises
+        ------
+        VpcroError
+            When the study did not keep its pairs.
+        """
+        if self.chunks is None:
+            raise VpcroError("this study did not keep its pairs: run it with keep_pairs=True, "
+                             "or read the pairs dataset it wrote")
+        return wide_pairs(self.net, self.cases, self.chunks)
 
     def __repr__(self) -> str:
         return (f"StudyResult(network={self.summary.network.name!r}, cases={len(self.cases)}, "

@@ -15,22 +15,22 @@ Definitions (also written into the summary and the report):
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .._errors import VpcroError
 from ..core.network import Network
-from ..core.routes import price_trees, tree_sums
-from ..core.search import Trees, trees
-from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
-from .cases import BASELINES, STRATEGIES, Case, reference_cases
+from .cases import BASELINES, Case
+from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk
 from .metrics import battery_reach, summarize
-from .results import StudyResult
+from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
-
-REL_TOL = 1e-9
+from .stats import Tally
 
 
 def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarray:
@@ -67,14 +67,24 @@ def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarra
     return np.sort(rng.choice(net.n_nodes, size=count, replace=False))
 
 
-def _changed(least: np.ndarray, other: np.ndarray) -> np.ndarray:
-    return least < other * (1.0 - REL_TOL)
+#: Called as a study goes: ``(chunks done, chunks in all)``.
+Progress = Callable[[int, int], None]
+#: Given each chunk as it is computed: ``(chunk number, chunk)``; returns the seconds it spent
+#: (or None), which the result adds up (``StudyResult.sink_seconds``).
+Sink = Callable[[int, Chunk], "float | None"]
 
 
 def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
               origins: np.ndarray | None = None, seed: int | None = None,
-              progress: Callable[[str], None] | None = None) -> StudyResult:
+              progress: Progress | None = None, sink: Sink | None = None,
+              keep_pairs: bool = False, pairs_per_chunk: int = PAIRS_PER_CHUNK,
+              workers: int = 1, samples: bool = True) -> StudyResult:
     """Route every pair from ``origins`` for every case and strategy, and sum it all up.
+
+    The origins are taken in chunks (``chunks.route_chunk``); each chunk is tallied
+    (``stats.Tally``), handed to ``sink`` and dropped, so that memory is bounded by a chunk
+    unless ``keep_pairs`` asks for every pair. Tallies merge exactly in any order, so the
+    summary does not depend on the chunking or on which process computed what.
 
     Parameters
     ----------
@@ -89,114 +99,128 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
     seed : int, optional
         The seed ``origins`` were drawn with, recorded in the summary when they are a sample.
     progress : callable, optional
-        Called with each case's label before it is routed.
+        Called with (chunks done, chunks in all) before the first chunk and after each.
+    sink : callable, optional
+        Called with (chunk number, chunk) for each chunk, in order (the pairs dataset's writer).
+    keep_pairs : bool
+        Keep every chunk in the result (``StudyResult.chunks``, ``StudyResult.pairs``), so that
+        ``write_study`` can write it later; for small networks.
+    pairs_per_chunk : int
+        About how many pairs a chunk has.
+    workers : int
+        Processes to compute chunks in (``default_workers()`` uses every CPU); with more than
+        one, each process hands its chunks to its own copy of ``sink``, which must therefore be
+        picklable and write chunk by chunk (as ``study.dataset.PairsWriter`` does). The result
+        is the same for any number.
+    samples : bool
+        Pick the report's map trips (``study.samples``); a study that only gives numbers (a
+        comparison at another traffic period) need not.
 
     Returns
     -------
     StudyResult
-        The pairs (one row per pair of distinct nodes with a route, per case), the summary,
-        each plug-in case's battery reach and the report's map trips.
+        The summary, each plug-in case's battery reach, the savings histograms and the report's
+        map trips; and the pairs when ``keep_pairs``.
     """
     origins = np.arange(net.n_nodes) if origins is None else np.asarray(origins)
+    parts = chunk_origins(origins, net.n_nodes, pairs_per_chunk)
+    tally = Tally.empty(len(cases))
+    kept: list[Chunk] = []
+    sink_seconds = 0.0
+    if progress:
+        progress(0, len(parts))
+    workers = 1 if keep_pairs else max(1, min(int(workers), len(parts)))
+    if workers > 1:
+        with _pool(workers, net, cases, prices, sink) as pool:
+            futures = [pool.submit(_chunk_task, number, part)
+                       for number, part in enumerate(parts)]
+            for done, future in enumerate(as_completed(futures), start=1):
+                part_tally, seconds = future.result()
+                tally = tally.merge(part_tally)  # tallies merge alike in any order
+                sink_seconds += seconds or 0.0
+                if progress:
+                    progress(done, len(parts))
+    else:
+        for number, part in enumerate(parts):
+            chunk = route_chunk(net, cases, part, prices=prices)
+            tally = tally.merge(Tally.of(chunk, cases))
+            if sink is not None:
+                sink_seconds += sink(number, chunk) or 0.0
+            if keep_pairs:
+                kept.append(chunk)
+            del chunk
+            if progress:
+                progress(number + 1, len(parts))
+    result = finish_study(net, cases, tally, prices=prices, origins=origins, seed=seed,
+                          kept=tuple(kept) if keep_pairs else None, samples=samples)
+    result.sink_seconds = sink_seconds
+    return result
+
+
+# A worker process's study: set once per process by the pool's initializer, so that the network
+# and the cases cross to each worker once, not with every chunk.
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(net: Network, cases: Sequence[Case], prices: Prices,
+                  sink: Sink | None) -> None:
+    _WORKER.update(net=net, cases=list(cases), prices=prices, sink=sink)
+
+
+def _chunk_task(number: int, origins: np.ndarray) -> tuple[Tally, float | None]:
+    w = _WORKER
+    chunk = route_chunk(w["net"], w["cases"], origins, prices=w["prices"])
+    # The worker writes its own parts: pairs never cross back, only the tally.
+    seconds = w["sink"](number, chunk) if w["sink"] is not None else None
+    return Tally.of(chunk, w["cases"]), seconds
+
+
+def _pool(workers: int, net: Network, cases: Sequence[Case], prices: Prices,
+          sink: Sink | None) -> ProcessPoolExecutor:
+    # Fresh interpreters (spawn): a forked copy of a process with threads (a progress bar's)
+    # can deadlock.
+    return ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                               initializer=_start_worker, initargs=(net, cases, prices, sink))
+
+
+def default_workers() -> int:
+    """The study's worker processes by default: one per CPU this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def finish_study(net: Network, cases: Sequence[Case], tally: Tally, *, prices: Prices,
+                 origins: np.ndarray, seed: int | None,
+                 kept: tuple[Chunk, ...] | None = None, samples: bool = True) -> StudyResult:
+    """The study's result from its merged tally: the summary, battery reach and map trips.
+
+    Parameters
+    ----------
+    net, cases, prices, origins, seed
+        As for ``run_study``.
+    tally : Tally
+        Every chunk's tally, merged.
+    kept : tuple of Chunk, optional
+        Every chunk, when the result keeps its pairs.
+    samples : bool
+        Pick the report's map trips.
+
+    Returns
+    -------
+    StudyResult
+    """
     k, n = len(origins), net.n_nodes
-    static = {s: trees(net, origins, s) for s in BASELINES}
-    common = {s: tree_sums(t) for s, t in static.items()}
-    pair = (np.arange(n)[None, :] != origins[:, None]) & np.isfinite(static["distance"].value)
-    rows, dests = np.nonzero(pair)
-    flat = np.flatnonzero(pair)  # rows * n + dests, the pairs' places in the (k, n) arrays
-    m, q = len(rows), len(cases)
-
-    top = reference_cases(cases)
-    several = {c.vehicle.name for i, c in enumerate(cases) if top[c.vehicle.name] != i}
-    cost_trees: list[Trees | None] = [None] * q
-    top_priced: dict[int, dict[str, np.ndarray]] = {}
-
-    def least(i: int) -> Trees:
-        if cost_trees[i] is None:
-            c = cases[i]
-            cost_trees[i] = trees(net, origins, "cost", vehicle=c.vehicle, soc=c.soc,
-                                  prices=prices)
-        return cost_trees[i]
-
-    # Tree sums (distances, times) of the cost trees priced so far, by predecessor array: a
-    # vehicle's trees are often the same at several SOCs (all-electric routes).
-    tree_sums_by_pred: list[tuple[np.ndarray, dict[str, np.ndarray]]] = []
-
-    def priced_least(i: int) -> dict[str, np.ndarray]:
-        if i in top_priced:
-            return top_priced[i]
-        c, t = cases[i], least(i)
-        same = next((s for p, s in tree_sums_by_pred if np.array_equal(p, t.pred)), None)
-        out = price_trees(t, c.vehicle, soc=c.soc, prices=prices, common=same)
-        if same is None:
-            tree_sums_by_pred.append((t.pred, {key: out[key] for key in common["distance"]}))
-        if c.vehicle.name in several and top[c.vehicle.name] == i:
-            top_priced[i] = out  # kept for re-pricing its routes at the vehicle's other SOCs
-        return out
-
-    # The pair columns, filled case by case (block i holds case i's m pairs).
-    names: list[tuple[str, str, str]] = []  # (column, strategy, key in the priced arrays)
-    for s in STRATEGIES:
-        names += [(f"{s}_{col}", s, key) for col, key in (
-            ("distance_mi", "distance_mi"), ("time_h", "time_h"), ("cost_usd", "cost_usd"),
-            ("kwh", "electricity_kwh"), ("gal", "gasoline_gal"), ("feasible", "feasible"))]
-        for c in CLASSES:
-            names += [(f"{s}_{c}_mi", s, f"{c}_mi"), (f"{s}_{c}_h", s, f"{c}_h")]
-    columns = {col: np.empty(q * m, dtype=bool if key == "feasible" else float)
-               for col, _, key in names}
-    for other in BASELINES:
-        columns[f"changed_vs_{other}"] = np.empty(q * m, dtype=bool)
-        columns[f"saving_vs_{other}_pct"] = np.empty(q * m)
-    columns["changed_vs_top_soc"] = np.zeros(q * m, dtype=bool)
-
-    def gather(values: np.ndarray, out: np.ndarray) -> None:
-        np.take(values.reshape(-1), flat, out=out, mode="clip")  # every index is valid
-
-    for i, case in enumerate(cases):
-        if progress:
-            progress(case.label)
-        v, soc = case.vehicle, case.soc
-        block = slice(i * m, (i + 1) * m)
-        priced = {s: price_trees(static[s], v, soc=soc, prices=prices, common=common[s])
-                  for s in static}
-        priced["cost"] = priced_least(i)
-        for col, s, key in names:
-            gather(priced[s][key], columns[col][block])
-        del priced
-        best = columns["cost_cost_usd"][block]
-        for other in BASELINES:
-            theirs = columns[f"{other}_cost_usd"][block]
-            changed = _changed(best, theirs)
-            columns[f"changed_vs_{other}"][block] = changed
-            columns[f"saving_vs_{other}_pct"][block] = np.where(
-                changed, 100.0 * (theirs - best) / theirs, 0.0)
-        ref = top[v.name]
-        if ref != i and not np.array_equal(least(ref).pred, least(i).pred):
-            # The reference case's routes, priced at this SOC (their distances and times are
-            # the same at every SOC, so the reference's sums are reused). Where the routes are
-            # the reference's own, none has changed and the column stays False.
-            at_this_soc = price_trees(least(ref), v, soc=soc, prices=prices,
-                                      common=priced_least(ref))["cost_usd"]
-            theirs = np.empty(m)
-            gather(at_this_soc, theirs)
-            columns["changed_vs_top_soc"][block] = _changed(best, theirs) & (
-                soc < cases[ref].soc)
-
-    ids = np.asarray(net.node_ids, dtype=object)
-    if all(isinstance(x, int) for x in net.node_ids):
-        ids = np.asarray(net.node_ids, dtype=np.int64)
-    pairs: dict[str, np.ndarray] = {
-        "origin": np.tile(ids[origins[rows]], q),
-        "destination": np.tile(ids[dests], q),
-        "vehicle": np.repeat(np.array([c.vehicle.name for c in cases], dtype=object), m),
-        "soc": np.repeat(np.array([c.soc for c in cases]), m),
-        "case": np.repeat(np.array([c.label for c in cases], dtype=object), m),
-    }
-    pairs.update(columns)
-    summary = summarize(pairs, cases, net=net, prices=prices, origins=k, sampled=k < n,
+    summary = summarize(tally, cases, net=net, prices=prices, origins=k, sampled=k < n,
                         seed=seed if k < n else None)
+    counts = {other: (np.stack([t.savings[other] if t.savings else np.zeros(SAVING_BINS, int)
+                                for t in tally.cases]) if cases
+                      else np.zeros((0, SAVING_BINS), dtype=np.int64))
+              for other in BASELINES}
     result = StudyResult(net=net, cases=list(cases), prices=prices, origins=origins,
-                         pairs=pairs, summary=summary, reach=battery_reach(pairs, cases))
-    result.samples.update(pick_samples(result, static, [least(i) for i in range(q)],
-                                       rows=rows, dests=dests))
+                         summary=summary, reach=battery_reach(tally, cases),
+                         saving_counts=counts, chunks=kept)
+    if samples:
+        result.samples.update(pick_samples(net, cases, tally.candidates, prices=prices))
     return result

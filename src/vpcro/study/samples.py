@@ -1,21 +1,20 @@
-"""The report's map trips: chosen from a study's trees and pairs, each route priced for every
+"""The report's map trips: chosen from a study's candidate pairs, each route priced for every
 vehicle state of its trip."""
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..core.network import Network
 from ..core.routes import Route, price_route
-from ..core.search import Trees
+from ..core.search import tree, trees
+from ..core.vehicles import Prices
 from ..core.vocabulary import STRATEGY_LABELS
-from .cases import Case
-from .results import Sample, StudyResult
-
-#: How many of the CV's largest savings are tried for a trip where its route, the HEV's and the
-#: shortest one all differ.
-CANDIDATES = 200
+from .cases import Case, reference_cases
+from .results import Sample
+from .stats import Candidates, sample_cases
 
 
 def make_sample(title: str, routes: Mapping[str, Route], *, origin: Any,
@@ -54,81 +53,86 @@ def make_sample(title: str, routes: Mapping[str, Route], *, origin: Any,
     return Sample(title, origin, destination, dict(routes), tuple(states), repriced)
 
 
-def _path(t: Trees, row: int, dest: int) -> tuple[int, ...]:
-    return tuple(t.tree(row).path(dest).tolist())
+#: Candidates whose trees are searched together (one batched search per strategy).
+_BATCH = 32
 
 
-def pick_samples(result: StudyResult, static: Mapping[str, Trees], cost_trees: list[Trees], *,
-                 rows: np.ndarray, dests: np.ndarray) -> dict[str, Sample]:
-    """The report's map trips.
+def _first_three_way(net: Network, rows: np.ndarray, c_cv: Case, c_hev: Case, prices: Prices
+                     ) -> tuple[int, int, tuple, tuple, tuple] | None:
+    """The first candidate (origin, destination) whose shortest route, CV least-cost route and
+    HEV least-cost route all differ, with the three routes; None when none does."""
+    pairs = rows[:, 1:].astype(np.int64).tolist() if len(rows) else []
+    for start in range(0, len(pairs), _BATCH):
+        block = pairs[start:start + _BATCH]
+        origins = sorted({o for o, _ in block})
+        row = {o: r for r, o in enumerate(origins)}
+        found = [trees(net, origins, "distance"),
+                 *(trees(net, origins, "cost", vehicle=c.vehicle, soc=c.soc, prices=prices)
+                   for c in (c_cv, c_hev))]
+        for o, d in block:
+            paths = [tuple(t.tree(row[o]).path(d).tolist()) for t in found]
+            if len(set(paths)) == 3:
+                return (o, d, *paths)
+    return None
 
-    One where the CV's least-cost route, the HEV's and the shortest route all differ (among the
-    CV's largest savings), and one where the first SOC vehicle's least-cost route differs
-    between its highest and lowest SOC.
+
+def pick_samples(net: Network, cases: Sequence[Case], candidates: Candidates, *,
+                 prices: Prices) -> dict[str, Sample]:
+    """The report's map trips, from the study's merged candidates.
+
+    One where the CV's least-cost route, the HEV's and the shortest route all differ (the
+    first, by largest CV saving, of the candidates), and one where the first SOC vehicle's
+    least-cost route differs between its highest and lowest SOC. Each candidate's routes are
+    read off fresh one-origin trees (the same as the study's, which are gone by now).
 
     Parameters
     ----------
-    result : StudyResult
-        The study so far (its pairs and summary).
-    static : mapping of str to Trees
-        The shortest-distance and shortest-time trees.
-    cost_trees : list of Trees
-        Each case's least-cost trees.
-    rows, dests : numpy.ndarray
-        Each pair's tree row and destination node, in the pairs' order.
+    net : Network
+    cases : sequence of Case
+    candidates : Candidates
+        The study's merged ``stats.Candidates``.
+    prices : Prices
 
     Returns
     -------
     dict of str to Sample
         ``"cv_hev"`` and ``"phev_soc"``, those that exist on this network.
     """
-    net, cases, pairs, prices = result.net, result.cases, result.pairs, result.prices
-    m = len(rows)
     out: dict[str, Sample] = {}
+    cv, hev, low = sample_cases(cases)
 
-    def ends(j: int) -> tuple[int, int, Any, Any]:
-        r, d = int(rows[j]), int(dests[j])
-        return r, d, net.node_ids[int(result.origins[r])], net.node_ids[d]
+    def path(o: int, d: int, objective: str, case: Case | None = None) -> tuple[int, ...]:
+        kw = {} if case is None else {"vehicle": case.vehicle, "soc": case.soc,
+                                      "prices": prices}
+        return tuple(tree(net, o, objective, **kw).path(d).tolist())
 
-    by_name = {c.vehicle.name: i for i, c in reversed(list(enumerate(cases)))}
-    cv, hev = by_name.get("CV"), by_name.get("HEV")
     if cv is not None and hev is not None:
-        block = slice(cv * m, (cv + 1) * m)
-        saving = np.where(pairs["changed_vs_distance"][block],
-                          pairs["saving_vs_distance_pct"][block], -1.0)
-        for j in np.argsort(-saving, kind="stable")[:CANDIDATES]:
-            if saving[j] <= 0:
-                break
-            r, d, o_id, d_id = ends(j)
-            sd, p_cv, p_hev = (_path(static["distance"], r, d), _path(cost_trees[cv], r, d),
-                               _path(cost_trees[hev], r, d))
-            if len({sd, p_cv, p_hev}) == 3:
-                v_cv, v_hev = cases[cv], cases[hev]
-                out["cv_hev"] = make_sample(
-                    f"A trip where CV, HEV and the shortest route differ ({o_id} to {d_id})", {
-                        STRATEGY_LABELS["distance"]: price_route(
-                            net, sd, v_cv.vehicle, soc=v_cv.soc, prices=prices,
-                            objective="distance"),
-                        f"CV {STRATEGY_LABELS['cost']}": price_route(
-                            net, p_cv, v_cv.vehicle, soc=v_cv.soc, prices=prices),
-                        f"HEV {STRATEGY_LABELS['cost']}": price_route(
-                            net, p_hev, v_hev.vehicle, soc=v_hev.soc, prices=prices)},
-                    origin=o_id, destination=d_id)
-                break
-    for name in result.summary.soc_study:
-        socs = sorted((c.soc for c in cases if c.vehicle.name == name), reverse=True)
-        hi, lo = (next(i for i, c in enumerate(cases) if c.vehicle.name == name and c.soc == s)
-                  for s in (socs[0], socs[-1]))
-        candidates = np.flatnonzero(pairs["changed_vs_top_soc"][lo * m:(lo + 1) * m])
-        if len(candidates):
-            r, d, o_id, d_id = ends(int(candidates[0]))
-            c_hi, c_lo = cases[hi], cases[lo]
-            out["phev_soc"] = make_sample(
-                f"A trip where {name}'s least-cost route changes with SOC ({o_id} to {d_id})", {
-                    c_hi.label: price_route(net, _path(cost_trees[hi], r, d), c_hi.vehicle,
-                                            soc=c_hi.soc, prices=prices),
-                    c_lo.label: price_route(net, _path(cost_trees[lo], r, d), c_lo.vehicle,
-                                            soc=c_lo.soc, prices=prices)},
+        c_cv, c_hev = cases[cv], cases[hev]
+        found = _first_three_way(net, candidates.cv, c_cv, c_hev, prices)
+        if found is not None:
+            o, d, sd, p_cv, p_hev = found
+            o_id, d_id = net.node_ids[o], net.node_ids[d]
+            out["cv_hev"] = make_sample(
+                f"A trip where CV, HEV and the shortest route differ ({o_id} to {d_id})", {
+                    STRATEGY_LABELS["distance"]: price_route(
+                        net, sd, c_cv.vehicle, soc=c_cv.soc, prices=prices,
+                        objective="distance"),
+                    f"CV {STRATEGY_LABELS['cost']}": price_route(
+                        net, p_cv, c_cv.vehicle, soc=c_cv.soc, prices=prices),
+                    f"HEV {STRATEGY_LABELS['cost']}": price_route(
+                        net, p_hev, c_hev.vehicle, soc=c_hev.soc, prices=prices)},
                 origin=o_id, destination=d_id)
-        break  # one SOC vehicle's sample is enough for the report
+    if low is not None and candidates.soc is not None:
+        o, d = candidates.soc
+        name = cases[low].vehicle.name
+        hi = reference_cases(cases)[name]
+        c_hi, c_lo = cases[hi], cases[low]
+        o_id, d_id = net.node_ids[o], net.node_ids[d]
+        out["phev_soc"] = make_sample(
+            f"A trip where {name}'s least-cost route changes with SOC ({o_id} to {d_id})", {
+                c_hi.label: price_route(net, path(o, d, "cost", c_hi), c_hi.vehicle,
+                                        soc=c_hi.soc, prices=prices),
+                c_lo.label: price_route(net, path(o, d, "cost", c_lo), c_lo.vehicle,
+                                        soc=c_lo.soc, prices=prices)},
+            origin=o_id, destination=d_id)
     return out

@@ -8,13 +8,15 @@ road shares and usable energies it shows are the network's and the vehicles' own
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from ...core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
-from ...core.vehicles import PLUG_IN_HYBRID, Vehicle
+from ...core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID, Vehicle
 from ...core.vocabulary import STRATEGY_LABELS
 from ..cases import STRATEGIES, Case, reference_cases
 from ..results import Sample, StudyResult
+from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
 from .figures import MAP_SAMPLES
@@ -251,45 +253,197 @@ def _soc_blocks(result: StudyResult) -> list[Block]:
     return out
 
 
-def _paper_blocks(result: StudyResult) -> list[Block]:
-    s = result.summary
-    paper, info = s.paper, s.network
+def _paper_groups(result: StudyResult) -> dict[str, list[Case]]:
+    """The paper's groups ("CV", "electrified") of the study's reference cases (each vehicle at
+    its highest SOC), in the cases' order."""
+    paper = result.summary.paper
     refs = set(reference_cases(result.cases).values())
     groups: dict[str, list[Case]] = {"CV": [], "electrified": []}
     for i, c in enumerate(result.cases):
         if i in refs:
             groups[paper.group(c.vehicle)].append(c)
+    return groups
 
-    def measured(group: str, other: str, key: str) -> str:
-        return spread([(c.label, getattr(s.for_case(c).vs(other), key))
-                       for c in groups[group]])
+
+def _case_summary(summary: Summary, case: Case) -> CaseSummary | None:
+    """The figures of ``case`` in ``summary``, or None when that study has no such case (a
+    compared period's study need not have them all)."""
+    return summary.vehicles.get(case.vehicle.name, {}).get(case.soc)
+
+
+def _changed(summary: Summary, case: Case, other: str, key: str = "changed_pct") -> float | None:
+    m = _case_summary(summary, case)
+    return None if m is None else getattr(m.vs(other), key)
+
+
+def measured(summary: Summary, cases: list[Case], other: str, key: str) -> str:
+    """One group's measured value in one study: ``key`` of the comparison with ``other``'s
+    route, over ``cases`` (``numbers.spread``)."""
+    return spread([(c.label, _changed(summary, c, other, key)) for c in cases])
+
+
+def _soc_changed(summary: Summary, lower: float) -> float | None:
+    """The paper's SOC vehicle's share of changed routes at ``lower`` in ``summary``."""
+    soc = summary.soc_study.get(summary.paper.SOC_VEHICLE)
+    return soc.changed_pct_at(lower) if soc is not None else None
+
+
+def _period_name(summary: Summary, fallback: str | None = None) -> str | None:
+    """A study's traffic period as a column header reads it: ``"off-peak 09:45-10:30"``; its
+    name in ``periods`` (``fallback``) when its network does not say; None when neither."""
+    period = summary.network.period
+    if isinstance(period, dict) and period.get("name"):
+        if period.get("begin") and period.get("end"):
+            return prose.PERIOD_SPAN.format(name=period["name"], begin=period["begin"],
+                                            end=period["end"])
+        return str(period["name"])
+    return fallback
+
+
+def _column(summary: Summary, period: str | None) -> str:
+    """A measured column's header: the study's period and its origins."""
+    scope = (prose.COLUMN_SAMPLED.format(origins=summary.origins, seed=summary.seed)
+             if summary.sampled else prose.COLUMN_ALL_PAIRS)
+    if period is None:
+        return prose.MEASURED_COLUMN_HERE.format(scope=scope)
+    return prose.MEASURED_COLUMN.format(period=period, scope=scope)
+
+
+def _scope(summary: Summary, period: str | None) -> str:
+    """A study's pairs and origins, after its period when it has one."""
+    text = prose.PAIRS_SAMPLED if summary.sampled else prose.PAIRS_ALL
+    pairs = text.format(pairs=summary.pairs, origins=summary.origins, seed=summary.seed)
+    return pairs if period is None else prose.PERIOD_PAIRS.format(period=period, pairs=pairs)
+
+
+def _paper_blocks(result: StudyResult) -> list[Block]:
+    s = result.summary
+    paper, info = s.paper, s.network
+    groups = _paper_groups(result)
+    # The main study first, then each other period's: (header's period, summary).
+    studies: list[tuple[str | None, Summary]] = [(_period_name(s), s)]
+    studies += [(_period_name(other, name), other) for name, other in result.periods.items()]
 
     rows = []
     for group, who in prose.PAPER_WHO.items():
         for key, what in prose.PAPER_VS_DISTANCE:
             rows.append([prose.PAPER_ROW_DISTANCE.format(who=who, what=what),
                          paper_pct(getattr(paper.vs_shortest_distance[group], key)),
-                         measured(group, "distance", key)])
+                         *(measured(x, groups[group], "distance", key) for _, x in studies)])
     for group, who in prose.PAPER_WHO.items():
         rows.append([prose.PAPER_ROW_TIME.format(who=who),
                      paper_pct(paper.vs_shortest_time_changed_pct[group]),
-                     measured(group, "time", "changed_pct")])
+                     *(measured(x, groups[group], "time", "changed_pct") for _, x in studies)])
     soc = s.soc_study.get(paper.SOC_VEHICLE)
     reference = soc_pct(soc.reference_soc if soc is not None else paper.SOC_REFERENCE)
     for lower, value in paper.soc_changed_pct.items():
         rows.append([prose.PAPER_ROW_SOC.format(vehicle=paper.SOC_VEHICLE, reference=reference,
                                                 soc=soc_pct(lower)),
-                     paper_pct(value), pct(soc.changed_pct_at(lower) if soc else None)])
+                     paper_pct(value), *(pct(_soc_changed(x, lower)) for _, x in studies)])
     kind = prose.traffic_kind(info.traffic)
     traffic_here = (prose.TRAFFIC_HERE_KNOWN.format(kind=kind) if kind else
                     prose.TRAFFIC_HERE_SOURCE.format(
                         source=info.traffic or prose.TRAFFIC_UNKNOWN_SOURCE))
-    return [
+    if result.periods:
+        headers = [_column(x, period) for period, x in studies]
+    else:
+        headers = [prose.MEASURED_HERE]
+    out: list[Block] = [
         Heading(2, prose.PAPER_HEADING),
-        table(["quantity", "paper (Shanghai)", "measured (this network)"], rows),
-        Paragraph(prose.PAPER_GROUPS.format(
-            cases=", ".join(c.label for c in groups["electrified"]) or prose.NO_CASES)),
-        Paragraph(prose.WHY_DIFFER.format(
-            nodes=info.nodes, segments=info.segments,
-            sampled=prose.SAMPLED_ORIGINS if s.sampled else "", traffic=traffic_here)),
-    ]
+        table(["quantity", "paper (Shanghai)", *headers], rows)]
+    if result.periods:
+        out.append(Paragraph(prose.PERIODS_NOTE.format(
+            kind=prose.PERIODS_KIND.format(kind=kind) if kind else "",
+            others="; ".join(_scope(x, period) for period, x in studies[1:]),
+            main=_scope(s, studies[0][0]))))
+    out.append(Paragraph(prose.PAPER_GROUPS.format(
+        cases=", ".join(c.label for c in groups["electrified"]) or prose.NO_CASES)))
+    periods_why = ""
+    if result.periods:
+        out += _findings_blocks(result, groups, studies)
+        periods_why = prose.PERIODS_WHY.format(
+            traffic=prose.traffic_word(info.traffic),
+            sampled=prose.PERIODS_SAMPLED if any(x.sampled for x in result.periods.values())
+            else "")
+    out.append(Paragraph(prose.WHY_DIFFER.format(
+        nodes=info.nodes, segments=info.segments,
+        sampled=prose.SAMPLED_ORIGINS if s.sampled else "", traffic=traffic_here,
+        periods=periods_why)))
+    return out
+
+
+def _shown(x: float | None) -> float | None:
+    """A percentage as the report shows it (``numbers.pct``: one decimal), so that a finding's
+    words agree with its numbers."""
+    v = number(x)
+    return round(v, 1) if math.isfinite(v) else None
+
+
+def _paper_changed(paper: PaperNumbers, group: str, other: str) -> float:
+    """The paper's share of changed pairs for ``group`` against ``other``'s route."""
+    if other == "distance":
+        return paper.vs_shortest_distance[group].changed_pct
+    return paper.vs_shortest_time_changed_pct[group]
+
+
+def _findings_blocks(result: StudyResult, groups: dict[str, list[Case]],
+                     studies: list[tuple[str | None, Summary]]) -> list[Block]:
+    """The paper's directional findings, checked on each study's numbers: whether the CV
+    changes more routes than an electrified vehicle against the shortest-distance route and
+    fewer against the shortest-time route, and whether the paper's SOC vehicle changes more
+    routes as its SOC falls."""
+    paper = result.summary.paper
+    cv = groups["CV"][0] if groups["CV"] else None
+    # The paper's electrified group, as one vehicle: the first battery electric case, else the
+    # first electrified one.
+    ev = next((c for c in groups["electrified"] if c.vehicle.kind == BATTERY_ELECTRIC),
+              groups["electrified"][0] if groups["electrified"] else None)
+    cv_label = cv.label if cv else prose.FINDING_NO_CV
+    ev_label = ev.label if ev else prose.FINDING_NO_EV
+    lowers = sorted(paper.soc_changed_pct, reverse=True)
+    socs = prose.SOC_ARROW.join(soc_pct(x) for x in (paper.SOC_REFERENCE, *lowers))
+    verdicts: dict[str, set[bool]] = {"distance": set(), "time": set(), "soc": set()}
+    items = []
+    for period, x in studies:
+        found = []
+        for other, template, more in (("distance", prose.FINDING_DISTANCE, True),
+                                      ("time", prose.FINDING_TIME, False)):
+            a = _shown(_changed(x, cv, other)) if cv else None
+            b = _shown(_changed(x, ev, other)) if ev else None
+            holds = None if a is None or b is None else (a > b if more else a < b)
+            if holds is not None:
+                verdicts[other].add(holds)
+            found.append(template.format(
+                cv=cv_label, ev=ev_label,
+                cv_pct=pct(a), ev_pct=pct(b), verdict=prose.VERDICTS[holds],
+                paper_cv=paper_pct(_paper_changed(paper, "CV", other)),
+                paper_ev=paper_pct(_paper_changed(paper, "electrified", other))))
+        values = [_shown(_soc_changed(x, lower)) for lower in lowers]
+        soc_study = x.soc_study.get(paper.SOC_VEHICLE)
+        holds = None
+        if (soc_study is not None and abs(soc_study.reference_soc - paper.SOC_REFERENCE) < 1e-9
+                and all(v is not None for v in values)):
+            # From the reference, where no route has changed, each lower SOC changes more.
+            seq = [0.0, *values]
+            holds = all(b > a for a, b in itertools.pairwise(seq))
+            verdicts["soc"].add(holds)
+        found.append(prose.FINDING_SOC.format(
+            vehicle=paper.SOC_VEHICLE, socs=socs, verdict=prose.VERDICTS[holds],
+            values=prose.SOC_AND.join(prose.FINDING_SOC_VALUE.format(pct=pct(v), soc=soc_pct(lo))
+                                      for v, lo in zip(values, lowers)),
+            paper=prose.SOC_AND.join(paper_pct(paper.soc_changed_pct[lo]) for lo in lowers)))
+        items.append(prose.FINDINGS_PERIOD.format(
+            period=period or prose.MAIN_UNNAMED,
+            findings=prose.FINDING_SEPARATOR.join(found)))
+    varying = [prose.FINDING_NAMES[k].format(cv=cv_label, ev=ev_label, vehicle=paper.SOC_VEHICLE)
+               for k, v in verdicts.items() if len(v) > 1]
+    out: list[Block] = [Heading(3, prose.DIFFER_HEADING), Paragraph(prose.FINDINGS_INTRO),
+                        Bullets(tuple(items))]
+    if varying:
+        out.append(Paragraph(prose.FINDINGS_VARY.format(
+            names=prose.FINDING_NAMES_JOIN.join(
+                [prose.FINDING_NAMES_COMMA.join(varying[:-1]), varying[-1]] if len(varying) > 1
+                else varying))))
+    elif any(verdicts.values()):
+        out.append(Paragraph(prose.FINDINGS_SAME))
+    return out

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from ...core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
 from ...core.vocabulary import STRATEGY_LABELS
-from ..cases import BASELINES, STRATEGIES, Case, case_rows, reference_cases
-from ..results import Sample, StudyResult
+from ..cases import BASELINES, STRATEGIES, Case, reference_cases
+from ..results import SAVING_BIN_PCT, SAVING_BINS, Sample, StudyResult
 from .numbers import fixed, minutes, number
 from .prose import traffic_word
 
@@ -53,15 +53,50 @@ def _node_index(net, node_id: Any) -> int:
     return net.node_index(node_id)
 
 
-def _changed_savings(result: StudyResult, other: str) -> list[np.ndarray]:
-    """Per case, the savings (%) over ``other``'s route on the pairs whose route changed."""
-    changed = result.pairs[f"changed_vs_{other}"]
-    saving = result.pairs[f"saving_vs_{other}_pct"]
-    out = []
-    for rows, _ in case_rows(result.pairs, result.cases):
-        values = saving[rows][changed[rows].astype(bool)].astype(float)
-        out.append(values[np.isfinite(values)])
-    return out
+def _saving_stats(counts: np.ndarray, bin_pct: float = SAVING_BIN_PCT) -> dict[str, float] | None:
+    """A box plot's statistics from a histogram of savings (``bin_pct`` wide bins from 0).
+
+    Quartiles are read off the histogram with the savings spread evenly within their bin, so
+    they are exact to a bin's width; each whisker ends at the centre of the furthest non-empty
+    bin within 1.5 box heights of the box (``Axes.bxp``'s rule on the raw savings).
+
+    Parameters
+    ----------
+    counts : numpy.ndarray
+        Count per bin.
+    bin_pct : float
+        The bins' width, in percent.
+
+    Returns
+    -------
+    dict of str to float or None
+        ``q1``, ``med``, ``q3``, ``whislo``, ``whishi`` and ``max`` (the top of the highest
+        non-empty bin), in percent; None when every bin is empty.
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    total = float(counts.sum())
+    if not total > 0:
+        return None
+    upper = np.cumsum(counts)  # savings up to the top of each bin
+    lower = upper - counts
+
+    def quantile(p: float) -> float:
+        rank = p * total
+        i = min(int(np.searchsorted(upper, rank, side="left")), len(counts) - 1)
+        inside = (rank - lower[i]) / counts[i] if counts[i] else 0.0
+        return (i + float(np.clip(inside, 0.0, 1.0))) * bin_pct
+
+    q1, med, q3 = quantile(0.25), quantile(0.5), quantile(0.75)
+    iqr = q3 - q1
+    filled = np.flatnonzero(counts)
+    centres = (filled + 0.5) * bin_pct
+    low = centres[centres >= q1 - 1.5 * iqr]
+    high = centres[centres <= q3 + 1.5 * iqr]
+    return {"q1": q1, "med": med, "q3": q3,
+            # A whisker never inside the box (a box within one bin has its bin's centre there).
+            "whislo": min(float(low[0]) if len(low) else q1, q1),
+            "whishi": max(float(high[-1]) if len(high) else q3, q3),
+            "max": float(filled[-1] + 1) * bin_pct}
 
 
 def _style():
@@ -102,7 +137,8 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def write_figures(result: StudyResult, folder: str | Path) -> dict[str, Path]:
+def write_figures(result: StudyResult, folder: str | Path, *,
+                  progress: Callable[[int, int], None] | None = None) -> dict[str, Path]:
     """Draw the report's figures into ``folder`` as PNG files.
 
     Parameters
@@ -111,6 +147,8 @@ def write_figures(result: StudyResult, folder: str | Path) -> dict[str, Path]:
         The study.
     folder : str or Path
         Created if needed.
+    progress : callable, optional
+        Called with (figures drawn, figures to draw) before the first and after each.
 
     Returns
     -------
@@ -120,19 +158,24 @@ def write_figures(result: StudyResult, folder: str | Path) -> dict[str, Path]:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    drawings: list[tuple[str, Callable[[], Any]]] = [
+        ("changed_routes", lambda: _fig_changed_routes(result)),
+        *((f"savings_vs_{other}", lambda other=other: _fig_savings(result, other))
+          for other in BASELINES),
+        ("traffic_composition", lambda: _fig_traffic_composition(result)),
+        ("travel_time", lambda: _fig_travel_time(result))]
+    for name, key in MAP_SAMPLES.items():
+        sample = result.samples.get(key)
+        if sample is not None and sample.routes:
+            drawings.append((name, lambda sample=sample: _fig_map(result, sample)))
     out: dict[str, Path] = {}
     with _style():
-        out["changed_routes"] = _save(_fig_changed_routes(result), folder / "changed_routes.png")
-        for other in BASELINES:
-            name = f"savings_vs_{other}"
-            out[name] = _save(_fig_savings(result, other), folder / f"{name}.png")
-        out["traffic_composition"] = _save(_fig_traffic_composition(result),
-                                           folder / "traffic_composition.png")
-        out["travel_time"] = _save(_fig_travel_time(result), folder / "travel_time.png")
-        for name, key in MAP_SAMPLES.items():
-            sample = result.samples.get(key)
-            if sample is not None and sample.routes:
-                out[name] = _save(_fig_map(result, sample), folder / f"{name}.png")
+        for done, (name, draw) in enumerate(drawings):
+            if progress:
+                progress(done, len(drawings))
+            out[name] = _save(draw(), folder / f"{name}.png")
+    if progress:
+        progress(len(drawings), len(drawings))
     return out
 
 
@@ -210,55 +253,71 @@ def _fig_changed_routes(result: StudyResult):
 
 
 def _fig_savings(result: StudyResult, other: str):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     cases = result.cases
     n = len(cases)
-    data = _changed_savings(result, other)
-    counts = [count for _, count in case_rows(result.pairs, cases)]
+    # The savings histograms, not the pairs: a study at scale keeps no per-pair savings.
+    hist = result.saving_counts.get(other)
+    if hist is None or len(hist) != n:
+        hist = np.zeros((n, SAVING_BINS), dtype=np.int64)
+    m = [result.summary.for_case(c).vs(other) for c in cases]
     fig = _new_figure(max(7.5, 1.0 * n + 2.5), 4.8)
     ax = fig.subplots()
     colour = STRATEGY_COLOURS[other]
     x = np.arange(n)
-    present = [i for i in range(n) if len(data[i])]
-    if present:
-        bp = ax.boxplot([data[i] for i in present], positions=[x[i] for i in present],
-                        widths=0.55, patch_artist=True, showmeans=True,
-                        medianprops={"color": "black", "lw": 1.4},
-                        meanprops={"marker": "D", "mfc": "white", "mec": "black", "ms": 5},
-                        flierprops={"marker": "o", "ms": 2.5, "mfc": colour, "mec": "none",
-                                    "alpha": 0.45},
-                        whiskerprops={"color": colour}, capprops={"color": colour})
+    stats, at = [], []
+    for i in range(n):
+        st = _saving_stats(hist[i])
+        if st is None:
+            continue
+        top = number(m[i].max_saving_pct)
+        st["max"] = top if math.isfinite(top) else st["max"]  # the summary's is exact
+        st["mean"] = number(m[i].avg_saving_pct)
+        st["fliers"] = []
+        stats.append(st)
+        at.append(i)
+    if stats:
+        bp = ax.bxp(stats, positions=[x[i] for i in at], widths=0.55, patch_artist=True,
+                    showmeans=True, showfliers=False, manage_ticks=False,
+                    medianprops={"color": "black", "lw": 1.4},
+                    meanprops={"marker": "D", "mfc": "white", "mec": "black", "ms": 5},
+                    whiskerprops={"color": colour}, capprops={"color": colour})
         for box in bp["boxes"]:
             box.set_facecolor(colour)
             box.set_alpha(0.45)
             box.set_edgecolor(colour)
+        ax.plot([x[i] for i in at], [st["max"] for st in stats], ls="none", marker="v", ms=5,
+                mfc=colour, mec=colour, zorder=4)
     for i in range(n):
-        if not len(data[i]):
-            ax.text(x[i], 0.5, "no changed\npairs", ha="center", va="bottom", fontsize=7.5,
-                    color="#555555")
-    top = max((float(np.max(d)) for d in data if len(d)), default=1.0)
+        if i not in at:  # a result made without the histograms should not claim no pairs
+            why = "no savings\nhistogram" if m[i].changed_pairs else "no changed\npairs"
+            ax.text(x[i], 0.5, why, ha="center", va="bottom", fontsize=7.5, color="#555555")
+    top = max((st["max"] for st in stats), default=1.0)
     ax.set_ylim(0, max(1.0, top) * 1.08)
     extra = []
-    for i in range(n):
-        total = counts[i]
-        share = f" ({100.0 * len(data[i]) / total:.0f}%)" if total else ""
-        extra.append(f"n = {len(data[i])}{share}")
+    for v in m:
+        share = number(v.changed_pct)
+        extra.append(f"n = {v.changed_pairs}" + (f" ({share:.0f}%)" if math.isfinite(share)
+                                                  else ""))
     _case_axis(ax, result, x, extra)
     ax.set_ylabel("cost saving of the least-cost route (%)")
     ax.grid(axis="y", color="#dddddd", lw=0.6)
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     fig.legend(handles=[Patch(facecolor=colour, alpha=0.45, edgecolor=colour,
-                             label="middle half of the savings (box), median (line)"),
-                       Line2D([], [], ls="none", marker="D", mfc="white", mec="black", ms=5,
-                              label="mean saving"),
-                       Line2D([], [], ls="none", marker="o", ms=3, mfc=colour, mec="none",
-                              alpha=0.6, label="beyond 1.5 x box height")],
-              loc="outside lower center", ncol=3, frameon=False)
+                              label="middle half of the savings (box), median (line)"),
+                        Line2D([], [], color=colour,
+                               label="whiskers: furthest within 1.5 x box height"),
+                        Line2D([], [], ls="none", marker="D", mfc="white", mec="black", ms=5,
+                               label="mean saving"),
+                        Line2D([], [], ls="none", marker="v", ms=5, mfc=colour, mec=colour,
+                               label="maximum saving")],
+               # One row where the figure is wide enough for it (eight cases and more).
+               loc="outside lower center", ncol=4 if n >= 8 else 2, frameon=False)
     fig.suptitle(f"Savings of the least-cost route over the {STRATEGY_LABELS[other]} route",
                  fontweight="bold")
-    ax.set_title("on the pairs where it is strictly cheaper; n = pairs changed (share of pairs)",
-                 loc="left", fontsize=9)
+    ax.set_title("on the pairs where it is strictly cheaper; n = pairs changed (share of pairs); "
+                 f"quartiles to {SAVING_BIN_PCT:g}%", loc="left", fontsize=9)
     return fig
 
 
@@ -325,33 +384,79 @@ def _traffic_label(cls: str) -> str:
     return f"{cls} traffic ({DRIVE_CYCLES[i]}, {SPEED_MPH[i]:g} mph)"
 
 
+def _signed_pct(r: float) -> str:
+    """A relative difference in percent as a bar's label: ``-12.3`` -> ``"-12%"``, ``0.4`` ->
+    ``"+0.4%"``, and anything that rounds to zero -> ``"0%"`` (never ``"-0%"``).
+
+    One decimal below 1 %, so a small difference still shows; whole percent above.
+    """
+    r = number(r)
+    if not math.isfinite(r):
+        return ""
+    digits = 1 if round(abs(r), 1) < 1.0 else 0
+    if round(r, digits) == 0:
+        return "0%"
+    return f"{r:+.{digits}f}%"
+
+
+#: The top panel's marker per strategy: shapes as well as colours, for a grey print.
+_STRATEGY_MARKERS = {"distance": "o", "time": "s", "cost": "D"}
+
+
 def _fig_travel_time(result: StudyResult):
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     cases = result.cases
     n = len(cases)
     x = np.arange(n)
-    fig = _new_figure(max(8.0, 1.1 * n + 2.5), 7.4)
-    ax1, ax2 = fig.subplots(2, 1)
-    width = 0.26
+    fig = _new_figure(max(8.0, 1.1 * n + 2.5), 8.2)
+    ax1, table, ax2 = fig.subplots(3, 1, height_ratios=[3.0, 0.62, 3.0])
     times = {s: np.array([number(result.summary.for_case(c).mean_time_h[s]) * 60.0
                           for c in cases])
              for s in STRATEGIES}
-    for k, s in enumerate(STRATEGIES):
-        bars = ax1.bar(x + (k - 1) * width, np.nan_to_num(times[s]), width=width * 0.95,
-                       color=STRATEGY_COLOURS[s], label=STRATEGY_LABELS[s], zorder=2)
-        for b, v in zip(bars, times[s]):
-            if math.isfinite(v):
-                ax1.annotate(f"{v:.1f}", (b.get_x() + b.get_width() / 2, v), xytext=(0, 1.5),
-                             textcoords="offset points", ha="center", va="bottom", fontsize=6,
-                             rotation=90)
+
+    # Top: dots, not bars, on an axis around the times, so tenths of a minute apart show.
+    offset = {s: (k - 1) * 0.2 for k, s in enumerate(STRATEGIES)}
+    for i in range(n):
+        xs = [x[i] + offset[s] for s in STRATEGIES]
+        ax1.plot(xs, [times[s][i] for s in STRATEGIES], color="#999999", lw=0.8, zorder=2)
+    for s in STRATEGIES:
+        ax1.plot(x + offset[s], times[s], ls="none", marker=_STRATEGY_MARKERS[s], ms=6,
+                 color=STRATEGY_COLOURS[s], zorder=3)
     finite = [v for s in STRATEGIES for v in times[s] if math.isfinite(v)]
-    ax1.set_ylim(0, (max(finite) if finite else 1.0) * 1.22)
-    ax1.set_ylabel("mean travel time (min)")
+    if finite:
+        lo, hi = min(finite), max(finite)
+        pad = max(0.15 * (hi - lo), 0.02 * max(hi, 1e-3))
+        ax1.set_ylim(lo - pad, hi + pad)
+    ax1.set_ylabel("mean travel time (min)\naxis not from zero")
     ax1.set_title("Mean travel time per trip", loc="left")
-    ax1.legend(loc="upper left", ncol=3, frameon=False)
+    ax1.legend(handles=[Line2D([], [], ls="none", marker=_STRATEGY_MARKERS[s], ms=6,
+                               color=STRATEGY_COLOURS[s], label=STRATEGY_LABELS[s])
+                        for s in STRATEGIES],
+               loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=3, frameon=False,
+               borderaxespad=0.2)
     ax1.grid(axis="y", color="#dddddd", lw=0.6)
-    _case_axis(ax1, result, x)
+    ax1.grid(axis="x", color="#f0f0f0", lw=0.6)
+    ax1.set_xticks(x)
+    ax1.set_xlim(-0.6, n - 0.4)
+    ax1.tick_params(axis="x", labelbottom=False)
+
+    # The values as a table under the dots, a row per strategy: legible at any number of cases.
+    rows = -np.arange(len(STRATEGIES), dtype=float)
+    for y, s in zip(rows, STRATEGIES):
+        for i in range(n):
+            table.text(x[i], y, fixed(times[s][i], 2), ha="center", va="center", fontsize=7.5,
+                       color=STRATEGY_COLOURS[s])
+    table.set_ylim(rows[-1] - 0.6, 0.6)
+    table.set_yticks(rows, [f"{STRATEGY_LABELS[s]} (min)" for s in STRATEGIES])
+    for tick, s in zip(table.get_yticklabels(), STRATEGIES):
+        tick.set_color(STRATEGY_COLOURS[s])
+        tick.set_fontsize(7.5)
+    table.tick_params(length=0)
+    for spine in table.spines.values():
+        spine.set_visible(False)
+    _case_axis(table, result, x)
 
     for k, other in enumerate(BASELINES):
         extra = times["cost"] - times[other]
@@ -361,7 +466,7 @@ def _fig_travel_time(result: StudyResult):
                        label=f"least cost minus {STRATEGY_LABELS[other]}")
         for b, v, r in zip(bars, extra, rel):
             if math.isfinite(v) and math.isfinite(r):
-                ax2.annotate(f"{r:+.0f}%", (b.get_x() + b.get_width() / 2, v),
+                ax2.annotate(_signed_pct(r), (b.get_x() + b.get_width() / 2, v),
                              xytext=(0, 2 if v >= 0 else -2), textcoords="offset points",
                              ha="center", va="bottom" if v >= 0 else "top", fontsize=7)
     ax2.axhline(0, color="black", lw=0.8)
@@ -590,10 +695,12 @@ def _route_breakdown(ax, routes: Sequence[tuple[str, Route]], colours: Mapping[s
         cols = [TRAFFIC_COLOURS.get(row["traffic"], "#999999") for row in rows]
         ax.barh(np.full(len(widths), y), widths, left=lefts, height=0.62, color=cols,
                 edgecolor="white", lw=0.6)
-        ax.text(r.distance_mi + longest * 0.015, y,
+        # Right of the axes (x in axes units), so the distance axis ends at the longest route.
+        ax.text(1.012, y,
                 f"{r.distance_mi:.2f} mi · {60 * r.time_h:.1f} min · ${r.cost_usd:.4f}"
                 + ("" if r.feasible else " · infeasible"),
-                va="center", fontsize=7.5)
+                transform=ax.get_yaxis_transform(), ha="left", va="center", fontsize=7.5,
+                clip_on=False)
         if r.switch_to_gasoline_mi is not None:
             s = float(r.switch_to_gasoline_mi)
             ax.plot([s, s], [y - 0.42, y + 0.42], color="black", lw=1.8)
@@ -602,7 +709,7 @@ def _route_breakdown(ax, routes: Sequence[tuple[str, Route]], colours: Mapping[s
     for tick, (label, _) in zip(ax.get_yticklabels(), routes):
         tick.set_color(colours[label])
         tick.set_fontweight("bold")
-    ax.set_xlim(0, longest * 1.42)
+    ax.set_xlim(0, longest)
     ax.set_ylim(ys[-1] - 0.6 if len(ys) else -0.6, 0.6)
     ax.set_xlabel("distance along the route (mi); each block is one segment")
     ax.grid(axis="x", color="#dddddd", lw=0.6)

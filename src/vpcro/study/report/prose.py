@@ -119,13 +119,68 @@ TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance above)"
 TRAFFIC_HERE_SOURCE = "traffic from {source}"
 TRAFFIC_UNKNOWN_SOURCE = "an unrecorded source"
 SAMPLED_ORIGINS = " and only a sample of origins"
+# The measured columns when the study was also run at other traffic periods (``periods``).
+MEASURED_HERE = "measured (this network)"
+MEASURED_COLUMN = "measured, {period}, {scope}"
+MEASURED_COLUMN_HERE = "measured (this network), {scope}"
+MAIN_UNNAMED = "this study"
+PERIOD_SPAN = "{name} {begin}-{end}"
+COLUMN_ALL_PAIRS = "all pairs"
+COLUMN_SAMPLED = "{origins} sampled origins (seed {seed})"
+PAIRS_SAMPLED = "{pairs} pairs per case from {origins} sampled origins (seed {seed})"
+PAIRS_ALL = "{pairs} pairs per case from all {origins} origins"
+PERIOD_PAIRS = "{period}, {pairs}"
+PERIODS_NOTE = (
+    "The columns after the first measured one are the same cases on the same network at its "
+    "other traffic periods{kind}, each routed over all pairs from its origins: {others}. "
+    "The first measured column is the study above: {main}.")
+# "What differs from the paper, and why": the paper's directional findings, each checked on the
+# numbers of each period. ``{verdict}`` is one of the VERDICTS.
+DIFFER_HEADING = "What differs from the paper, and why"
+FINDINGS_INTRO = (
+    "The paper's directional findings, checked on each traffic period's numbers as the table "
+    "rounds them:")
+FINDINGS_PERIOD = "{period}: {findings}."
+FINDING_SEPARATOR = "; "
+VERDICTS = {True: "holds", False: "does not hold", None: "cannot be checked (not studied)"}
+FINDING_DISTANCE = (
+    "the {cv} changes more routes than the {ev} against the shortest-distance route: {verdict} "
+    "({cv} {cv_pct}, {ev} {ev_pct}; paper: CV {paper_cv}, electrified {paper_ev})")
+FINDING_TIME = (
+    "the {cv} changes fewer routes than the {ev} against the shortest-time route: {verdict} "
+    "({cv} {cv_pct}, {ev} {ev_pct}; paper: about {paper_cv} and {paper_ev})")
+FINDING_SOC = (
+    "the {vehicle} changes more routes as its SOC falls {socs}: {verdict} ({values}; paper: "
+    "{paper})")
+FINDING_SOC_VALUE = "{pct} at {soc}"
+FINDING_NO_CV = "CV"
+FINDING_NO_EV = "electrified vehicle"
+FINDING_NAMES = {"distance": "the {cv} changing more routes than the {ev} against the "
+                             "shortest-distance route",
+                 "time": "the {cv} changing fewer routes than the {ev} against the shortest-time "
+                         "route",
+                 "soc": "the {vehicle} changing more routes as its SOC falls"}
+FINDING_NAMES_JOIN = " and "
+FINDING_NAMES_COMMA = ", "
+SOC_ARROW = " → "
+SOC_AND = " and "
+FINDINGS_SAME = (
+    "Each finding that could be checked comes out the same at every period: on this network "
+    "the time of day's traffic does not turn it.")
+FINDINGS_VARY = (
+    "The verdict differs between periods for {names}: on this network the time of day's "
+    "traffic decides it, and the paper measured one period only (one Monday morning).")
+PERIODS_WHY = (" The other periods' columns price the same streets with each period's own "
+               "{traffic} classes{sampled}.")
+PERIODS_SAMPLED = ", on a sample of origins"
+PERIODS_KIND = " ({kind} traffic)"
 WHY_DIFFER = (
     "Why they may differ: the paper's network is a part of Shanghai with 352 nodes and 615 "
     "segments (61,776 origin-destination pairs), with traffic mapped from Google Maps' "
     "historical data for one Monday morning; this study runs on {nodes} nodes and {segments} "
-    "segments with a different street pattern{sampled}, and with {traffic}. How many routes "
-    "change depends strongly on how much cheaper the alternatives in lighter or heavier traffic "
-    "are on a given street grid and on how the traffic classes are laid out on it. The "
+    "segments with a different street pattern{sampled}, and with {traffic}.{periods} How many "
+    "routes change depends strongly on how much cheaper the alternatives in lighter or heavier "
+    "traffic are on a given street grid and on how the traffic classes are laid out on it. The "
     "route-choice set differs too: here the least-cost route is the exact optimum over all "
     "routes of the network, and a pair counts as changed only when that route is strictly "
     "cheaper (relative tolerance 1e-9), so ties are not changes; the paper does not say how it "

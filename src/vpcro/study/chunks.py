@@ -1,0 +1,264 @@
+"""One chunk of the study: some origins to every destination, for every case and strategy.
+
+The study is a sequence of chunks of origins, each computed on its own (in this process, or on a
+worker), so that memory is bounded by the chunk and not by the network's pairs. A chunk's trees
+are priced with ``core.levels``: one breadth-first pass per tree and set of sums, all values of a
+pair side by side (position-major), then put in the chunk's pair order, origin by origin and
+destination by destination, as in the pairs dataset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..core.costs import within_charge
+from ..core.levels import Levels
+from ..core.network import Network
+from ..core.routes import SUM_NAMES, level_energy, segment_layers
+from ..core.search import Trees, trees
+from ..core.traffic import CLASSES
+from ..core.vehicles import Prices
+from .cases import BASELINES, STRATEGIES, Case, reference_cases
+
+#: Two costs closer than this (relative) are a tie: a route is changed only when strictly
+#: cheaper beyond it.
+REL_TOL = 1e-9
+
+#: About this many pairs per chunk: big enough that the per-chunk steps (a few per tree level)
+#: cost little, small enough that a chunk's columns stay in a few hundred MB.
+PAIRS_PER_CHUNK = 250_000
+
+
+def chunk_origins(origins: np.ndarray, n_nodes: int,
+                  pairs_per_chunk: int = PAIRS_PER_CHUNK) -> list[np.ndarray]:
+    """The study's origins cut into chunks of about ``pairs_per_chunk`` pairs, in order.
+
+    Parameters
+    ----------
+    origins : numpy.ndarray
+        Node indices, ascending.
+    n_nodes : int
+        The network's nodes (each origin's pairs at most).
+    pairs_per_chunk : int
+        The target size.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Consecutive runs of ``origins``; their concatenation is ``origins``.
+    """
+    per = max(1, pairs_per_chunk // max(1, n_nodes))
+    return [origins[i:i + per] for i in range(0, len(origins), per)]
+
+
+def changed(least: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Whether the least-cost route is strictly cheaper than the other one (``REL_TOL``)."""
+    return least < other * (1.0 - REL_TOL)
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """What one chunk of origins computed, pair by pair.
+
+    Attributes
+    ----------
+    origins : numpy.ndarray
+        The chunk's origins (node indices).
+    origin, destination : numpy.ndarray
+        Each pair's nodes (indices), origin by origin, destination by destination; the pairs
+        are those of distinct nodes joined by a route.
+    routes : dict of str to numpy.ndarray
+        The vehicle-independent sums of the shortest-distance and shortest-time routes:
+        ``{strategy}_{name}`` for ``name`` in ``core.routes.SUM_NAMES``.
+    cases : list of dict of str to numpy.ndarray
+        Per case (in the study's order): the least-cost route's sums ``cost_{name}`` and
+        whether it is the very route of a baseline strategy, ``cost_is_{baseline}``; per
+        strategy the route's ``{strategy}_cost_usd``, ``_kwh``, ``_gal`` and ``_feasible`` for
+        the case's vehicle; ``changed_vs_{baseline}`` and ``saving_vs_{baseline}_pct``; and
+        ``changed_vs_top_soc``.
+    tree_case : list of int
+        Per case, the first case with the same least-cost routes (itself, mostly).
+    """
+
+    origins: np.ndarray
+    origin: np.ndarray
+    destination: np.ndarray
+    routes: dict[str, np.ndarray]
+    cases: list[dict[str, np.ndarray]]
+    tree_case: list[int]
+
+    def __len__(self) -> int:
+        return len(self.origin)
+
+
+def same_route(t: Trees, other: Trees) -> np.ndarray:
+    """Whether each route of ``t`` is the very route of ``other`` (the same segments), by
+    position of ``t.levels``: no node on the way is reached by another segment."""
+    lv = t.levels
+    differs = t.pred.reshape(-1)[lv.flat] != other.pred.reshape(-1)[lv.flat]
+    return lv.sums(differs.astype(float)) == 0
+
+
+def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
+                prices: Prices = Prices()) -> Chunk:
+    """Route and price every pair from ``origins`` for every case and strategy.
+
+    Parameters
+    ----------
+    net : Network
+    cases : sequence of Case
+    origins : numpy.ndarray
+        Node indices.
+    prices : Prices
+
+    Returns
+    -------
+    Chunk
+    """
+    origins = np.asarray(origins, dtype=np.int64)
+    k, n = len(origins), net.n_nodes
+    layers = segment_layers(net)
+    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+    static = {s: trees(net, origins, s) for s in BASELINES}
+    pair_flat = np.sort(static["distance"].levels.flat)
+    place = np.empty(k * n, dtype=np.int64)
+    place[pair_flat] = np.arange(len(pair_flat))
+
+    gathers: dict[int, np.ndarray] = {}
+
+    def on_pairs(lv: Levels, values: np.ndarray) -> np.ndarray:
+        # Every tree of the chunk reaches the same nodes (they search the same graph): each
+        # pair's position in the tree's order, once per tree, then a gather of rows per use.
+        if id(lv) not in gathers:
+            at = np.empty(len(lv), dtype=np.int64)
+            at[place[lv.flat]] = np.arange(len(lv))
+            gathers[id(lv)] = at
+        return np.take(values, gathers[id(lv)], axis=0)
+
+    routes: dict[str, np.ndarray] = {}
+    for s, t in static.items():
+        sums = on_pairs(t.levels, t.levels.segment_sums(layers))
+        routes.update({f"{s}_{name}": sums[:, j] for j, name in enumerate(SUM_NAMES)})
+
+    top = reference_cases(cases)
+    cost_trees: dict[int, Trees] = {}
+    same_as: dict[int, int] = {}  # case -> the earlier case with the same least-cost trees
+
+    def least(i: int) -> Trees:
+        if i not in cost_trees:
+            c = cases[i]
+            t = trees(net, origins, "cost", vehicle=c.vehicle, soc=c.soc, prices=prices)
+            twin = next((j for j, u in cost_trees.items() if np.array_equal(u.pred, t.pred)),
+                        None)
+            if twin is not None:  # a vehicle's trees are often the same at several SOCs
+                same_as[i] = twin
+                t = cost_trees[twin]
+            cost_trees[i] = t
+        return cost_trees[i]
+
+    least_sums: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
+    energy: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+    def priced(i: int, strategy: str, tree_case: int | None = None) -> tuple[np.ndarray, ...]:
+        """kWh and gallons of ``strategy``'s routes (a case's least-cost routes when
+        ``tree_case`` is given) for case ``i``'s vehicle and SOC, on the pairs."""
+        c = cases[i]
+        v = c.vehicle
+        # A powertrain that never switches takes the same energy at any SOC.
+        soc_key = c.soc if v.switches_to_gasoline else None
+        tree_key = id(least(tree_case)) if tree_case is not None else strategy
+        key = (tree_key, v.name, id(v), soc_key)
+        if key not in energy:
+            t = least(tree_case) if tree_case is not None else static[strategy]
+            kwh, gal = level_energy(t.levels, net, v, v.usable_energy_kwh(c.soc))
+            energy[key] = (on_pairs(t.levels, kwh), on_pairs(t.levels, gal))
+        return energy[key]
+
+    out_cases: list[dict[str, np.ndarray]] = []
+    for i, case in enumerate(cases):
+        v = case.vehicle
+        usable = v.usable_energy_kwh(case.soc)
+        t = least(i)
+        j = same_as.get(i, i)
+        if j not in least_sums:
+            least_sums[j] = (on_pairs(t.levels, t.levels.segment_sums(layers)),
+                             {s: on_pairs(t.levels, same_route(t, static[s]))
+                              for s in BASELINES})
+        sums, same = least_sums[j]
+        cols: dict[str, np.ndarray] = {f"cost_{name}": sums[:, c] for c, name in
+                                       enumerate(SUM_NAMES)}
+        cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
+        for s in STRATEGIES:
+            kwh, gal = priced(i, s, i if s == "cost" else None)
+            cols[f"{s}_cost_usd"] = p_e * kwh + p_g * gal
+            cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
+            cols[f"{s}_feasible"] = np.asarray(within_charge(v, kwh, usable))
+        best = cols["cost_cost_usd"]
+        for other in BASELINES:
+            theirs = cols[f"{other}_cost_usd"]
+            moved = changed(best, theirs)
+            cols[f"changed_vs_{other}"] = moved
+            cols[f"saving_vs_{other}_pct"] = np.where(moved, 100.0 * (theirs - best) / theirs,
+                                                      0.0)
+        ref = top[v.name]
+        soc_changed = np.zeros(len(best), dtype=bool)
+        if ref != i and cases[ref].soc > case.soc and least(ref) is not t:
+            # The reference case's routes priced at this SOC: where they are this case's own
+            # routes, none has changed.
+            kwh, gal = priced(i, "cost", ref)
+            soc_changed = changed(best, p_e * kwh + p_g * gal)
+        cols["changed_vs_top_soc"] = soc_changed
+        out_cases.append(cols)
+    rows, dests = np.divmod(pair_flat, n)
+    return Chunk(origins, origins[rows], dests, routes, out_cases,
+                 [same_as.get(i, i) for i in range(len(cases))])
+
+
+def wide_pairs(net: Network, cases: Sequence[Case], chunks: Sequence[Chunk]
+               ) -> dict[str, np.ndarray]:
+    """The pairs of some chunks as one table, one row per pair and case (case by case).
+
+    Parameters
+    ----------
+    net : Network
+    cases : sequence of Case
+    chunks : sequence of Chunk
+        In origin order.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``origin``, ``destination`` (node ids), ``vehicle``, ``soc``, ``case``, then per strategy
+        ``{strategy}_distance_mi``, ``_time_h``, ``_cost_usd``, ``_kwh``, ``_gal``,
+        ``_feasible``, ``_{class}_mi``, ``_{class}_h``; ``changed_vs_{baseline}``,
+        ``saving_vs_{baseline}_pct`` and ``changed_vs_top_soc``.
+    """
+    ids = np.asarray(net.node_ids, dtype=object)
+    if all(isinstance(x, int) for x in net.node_ids):
+        ids = np.asarray(net.node_ids, dtype=np.int64)
+    origin = np.concatenate([c.origin for c in chunks]) if chunks else np.zeros(0, np.int64)
+    dest = np.concatenate([c.destination for c in chunks]) if chunks else np.zeros(0, np.int64)
+    m, q = len(origin), len(cases)
+    names = [f"{s}_{col}" for s in STRATEGIES
+             for col in ("distance_mi", "time_h", "cost_usd", "kwh", "gal", "feasible",
+                         *(f"{c}_{u}" for c in CLASSES for u in ("mi", "h")))]
+    names += [f"{k}_vs_{o}" + ("_pct" if k == "saving" else "")
+              for o in BASELINES for k in ("changed", "saving")] + ["changed_vs_top_soc"]
+
+    def column(name: str, i: int) -> np.ndarray:
+        parts = [c.cases[i].get(name, c.routes.get(name)) for c in chunks]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    pairs: dict[str, np.ndarray] = {
+        "origin": np.tile(ids[origin], q), "destination": np.tile(ids[dest], q),
+        "vehicle": np.repeat(np.array([c.vehicle.name for c in cases], dtype=object), m),
+        "soc": np.repeat(np.array([c.soc for c in cases], dtype=float), m),
+        "case": np.repeat(np.array([c.label for c in cases], dtype=object), m),
+    }
+    for name in names:
+        pairs[name] = (np.concatenate([column(name, i) for i in range(q)]) if q
+                       else np.zeros(0))
+    return pairs

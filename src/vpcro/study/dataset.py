@@ -1,0 +1,140 @@
+"""The study's pairs dataset: Parquet files, normalized, one part per chunk of origins.
+
+A study folder holds two datasets:
+
+- ``routes/part-NNNNN.parquet``: the routes that do not depend on the vehicle, once per pair:
+  ``origin``, ``destination`` and, for the shortest-distance and shortest-time strategies,
+  ``{strategy}_mi``, ``_h``, ``_average_mi``, ``_heavy_mi``, ``_average_h`` and ``_heavy_h``
+  (low traffic is the rest: ``mi - average_mi - heavy_mi``);
+- ``cases/vehicle=NAME/soc=SOC/part-NNNNN.parquet`` (Hive partitions): per case and pair,
+  ``cost_route`` (``distance`` or ``time`` where the least-cost route is that strategy's very
+  route, else ``own``), the least-cost route's own sums where it is ``own`` (``cost_mi``,
+  ``cost_h``, ``cost_average_mi``, ... ; null elsewhere: they are the route's in ``routes``),
+  what each strategy's route costs the vehicle (``distance_usd``, ``time_usd``, ``cost_usd``),
+  the least-cost route's ``cost_kwh`` and ``cost_gal``, each strategy's ``_feasible`` and the
+  ``changed_vs_distance``, ``changed_vs_time`` and ``changed_vs_top_soc`` flags.
+
+Numbers are float32 (7 significant digits: far finer than any figure of the study, which is
+computed in float64 before anything is written, and than the data's own precision); flags are
+booleans. Each part is written to a temporary name and renamed, so a part is whole or absent.
+
+Read it with one line: ``pandas.read_parquet("vpcro-study/cases")`` (the partition columns
+``vehicle`` and ``soc`` come back as columns), or with DuckDB, ``SELECT * FROM
+read_parquet('vpcro-study/cases/*/*/*.parquet', hive_partitioning = true)``; join ``routes`` on
+``origin, destination``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any, Sequence
+from urllib.parse import quote
+
+import numpy as np
+
+from ..core.network import Network
+from ..core.routes import SUM_NAMES
+from .cases import BASELINES, STRATEGIES, Case
+from .chunks import Chunk
+from .summary import soc_key
+
+ROUTES = "routes"
+CASES = "cases"
+
+#: The routes dataset's name for each of ``SUM_NAMES`` after the strategy's prefix.
+_SHORT = {"distance_mi": "mi", "time_h": "h"}
+#: The sums written: the low-traffic miles and hours are the rest (``mi - average_mi -
+#: heavy_mi``), so they are not.
+KEPT_SUMS = tuple(n for n in SUM_NAMES if not n.startswith("low_"))
+#: ``cost_route``'s values: the least-cost route is the shortest-distance route, the
+#: shortest-time route, or neither.
+COST_ROUTES = ("distance", "time", "own")
+_DICTIONARY = ("origin", "destination", "cost_route")
+
+
+def _short(name: str) -> str:
+    return _SHORT.get(name, name)
+
+
+def part_name(number: int) -> str:
+    """The file name of chunk ``number``'s part."""
+    return f"part-{number:05d}.parquet"
+
+
+def case_folder(case: Case) -> str:
+    """A case's partition folder, relative to ``cases/``: ``vehicle=CV/soc=0.9``."""
+    # Hive partition values are percent-encoded (pyarrow and DuckDB decode them).
+    return f"vehicle={quote(case.vehicle.name, safe='')}/soc={soc_key(case.soc)}"
+
+
+def _ids(net: Network) -> np.ndarray:
+    if all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in net.node_ids):
+        return np.asarray(net.node_ids, dtype=np.int64)
+    return np.asarray([str(x) for x in net.node_ids], dtype=object)
+
+
+def _f32(values: np.ndarray) -> np.ndarray:
+    return np.asarray(values, dtype=np.float32)
+
+
+class PairsWriter:
+    """Writes each chunk of a study into the pairs dataset of ``folder`` (a ``run_study`` sink).
+
+    Called with a chunk, it writes the chunk's parts and returns the seconds that took.
+    """
+
+    def __init__(self, folder: str | Path, net: Network, cases: Sequence[Case]):
+        self.folder = Path(folder)
+        self.cases = list(cases)
+        self._ids = _ids(net)
+
+    def _write(self, columns: dict[str, Any], path: Path) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        table = pa.table({k: (pa.array(v.tolist(), type=pa.string())
+                              if isinstance(v, np.ndarray) and v.dtype == object else v)
+                          for k, v in columns.items()})
+        # Dictionaries only where values repeat: on unique floats they cost time and space.
+        pq.write_table(table, tmp, compression="zstd", row_group_size=1 << 20,
+                       use_dictionary=[k for k in _DICTIONARY if k in columns])
+        os.replace(tmp, path)
+
+    def __call__(self, number: int, chunk: Chunk) -> float:
+        import pyarrow as pa
+
+        start = time.perf_counter()
+        ends = {"origin": self._ids[chunk.origin], "destination": self._ids[chunk.destination]}
+        routes = dict(ends)
+        for s in BASELINES:
+            routes.update({f"{s}_{_short(n)}": _f32(chunk.routes[f"{s}_{n}"])
+                           for n in KEPT_SUMS})
+        self._write(routes, self.folder / ROUTES / part_name(number))
+        for case, cols in zip(self.cases, chunk.cases):
+            table = dict(ends)
+            same = {s: cols[f"cost_is_{s}"] for s in BASELINES}
+            code = np.where(same["distance"], 0, np.where(same["time"], 1, 2)).astype(np.int8)
+            table["cost_route"] = pa.DictionaryArray.from_arrays(
+                code, pa.array(COST_ROUTES, type=pa.string()))
+            own = code == 2
+            # Where the least-cost route is a baseline's, its sums are that route's, in routes/.
+            table.update({f"cost_{_short(n)}": pa.array(_f32(cols[f"cost_{n}"]), mask=~own)
+                          for n in KEPT_SUMS})
+            table.update({f"{s}_usd": _f32(cols[f"{s}_cost_usd"]) for s in STRATEGIES})
+            table["cost_kwh"], table["cost_gal"] = _f32(cols["cost_kwh"]), _f32(cols["cost_gal"])
+            table.update({f"{s}_feasible": cols[f"{s}_feasible"] for s in STRATEGIES})
+            table.update({f"changed_vs_{o}": cols[f"changed_vs_{o}"] for o in BASELINES})
+            table["changed_vs_top_soc"] = cols["changed_vs_top_soc"]
+            self._write(table, self.folder / CASES / case_folder(case) / part_name(number))
+        return time.perf_counter() - start
+
+
+def dataset_bytes(folder: str | Path) -> int:
+    """The size of a study folder's pairs datasets, in bytes."""
+    folder = Path(folder)
+    return sum(p.stat().st_size for name in (ROUTES, CASES)
+               for p in (folder / name).rglob("*.parquet"))

@@ -1,0 +1,245 @@
+"""The study's figures as exactly mergeable tallies: counts, fixed-point sums, maxima and
+histograms per case, plus the candidates for the report's map trips.
+
+A chunk of pairs gives a ``Tally``; tallies of any chunking merge (``Tally.merge``) into the same
+one, bit for bit, because nothing in them depends on the order of the pairs: counts and maxima
+do not, and sums are of integers, each value rounded once to a multiple of ``2**-FIXED_BITS``
+(``fixed_sum``). The summary (``study.metrics``) is computed from the merged tally alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .._errors import VpcroError
+from ..core.routes import SUM_NAMES
+from .cases import BASELINES, STRATEGIES, Case, reference_cases
+from .results import SAVING_BINS, saving_bins
+
+#: Sums are kept in units of ``2**-FIXED_BITS``: below float64's resolution for any value from
+#: 2**-4 up, so a mean is what float64 arithmetic gives, to its last digit or so.
+FIXED_BITS = 56
+_HIGH_BITS = 24  # the whole units of 2**-24 in one limb, the rest (32 bits) in the other
+_BLOCK = 1 << 16  # values per int64 partial sum (fewer where values are large)
+
+
+#: How many of the CV's largest savings are kept as candidates for the map trip where its
+#: route, the HEV's and the shortest one all differ.
+CANDIDATES = 200
+
+
+def fixed_sum(values: np.ndarray) -> int:
+    """The sum of ``values`` in units of ``2**-FIXED_BITS``, exactly (as a Python int).
+
+    Each value is first rounded to a whole number of units, on its own, so the sum does not
+    depend on which other values it is summed with, nor in what order: a chunked study's sums
+    merge into the same total.
+    """
+    y = np.asarray(values, dtype=float).reshape(-1) * float(2 ** _HIGH_BITS)  # exact
+    if not len(y):
+        return 0
+    if not np.isfinite(y).all():
+        raise VpcroError("a study figure is not a finite number (are the prices within "
+                         "range?)")
+    high = np.floor(y)
+    low = np.rint((y - high) * float(2 ** (FIXED_BITS - _HIGH_BITS))).astype(np.int64)
+    # Partial sums stay within int64: fewer values a block where they are large.
+    block = int(min(_BLOCK, max(1.0, 2.0 ** 62 / (float(np.abs(high).max()) + 1.0))))
+    high = high.astype(np.int64)
+    total = 0
+    for start in range(0, len(y), block):
+        total += (int(high[start:start + block].sum()) << (FIXED_BITS - _HIGH_BITS)) + int(
+            low[start:start + block].sum())
+    return total
+
+
+def from_fixed(total: int) -> float:
+    """A ``fixed_sum`` back in its unit (correctly rounded)."""
+    return total / (1 << FIXED_BITS)
+
+
+@dataclass
+class CaseTally:
+    """One case's tallies over some pairs.
+
+    Attributes
+    ----------
+    pairs : int
+    sums : dict of str to int
+        Fixed-point sums: ``{strategy}_{name}`` (``SUM_NAMES``), ``{strategy}_cost_usd``, and
+        ``saving_vs_{baseline}_pct`` over the changed pairs.
+    counts : dict of str to int
+        ``changed_vs_{baseline}``, ``infeasible_{strategy}``, ``changed_vs_top_soc`` and
+        ``gasoline`` (least-cost routes that burn gasoline).
+    maxima : dict of str to float
+        ``saving_vs_{baseline}_pct`` (0 with no changed pair) and ``cost_distance_mi`` (the
+        longest least-cost trip; 0 with no pair).
+    savings : dict of str to numpy.ndarray
+        Baseline -> counts of the changed pairs' savings by bin (``results.saving_bins``).
+    """
+
+    pairs: int = 0
+    sums: dict[str, int] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    maxima: dict[str, float] = field(default_factory=dict)
+    savings: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, cols: Mapping[str, np.ndarray], route_sums: Mapping[str, int]) -> CaseTally:
+        """The tally of one case's columns of a chunk (``chunks.Chunk``).
+
+        Parameters
+        ----------
+        cols : mapping of str to numpy.ndarray
+            The case's columns (``Chunk.cases[i]``).
+        route_sums : mapping of str to int
+            The fixed-point sums ``{strategy}_{name}`` of every strategy's routes (those of the
+            least-cost routes are the case's).
+
+        Returns
+        -------
+        CaseTally
+        """
+        pairs = len(cols["cost_cost_usd"])
+        sums = dict(route_sums)
+        sums.update({f"{s}_cost_usd": fixed_sum(cols[f"{s}_cost_usd"]) for s in STRATEGIES})
+        counts = {f"infeasible_{s}": int(pairs - np.count_nonzero(cols[f"{s}_feasible"]))
+                  for s in STRATEGIES}
+        maxima: dict[str, float] = {}
+        savings: dict[str, np.ndarray] = {}
+        for other in BASELINES:
+            moved = cols[f"changed_vs_{other}"]
+            saving = cols[f"saving_vs_{other}_pct"][moved]
+            sums[f"saving_vs_{other}_pct"] = fixed_sum(saving)
+            counts[f"changed_vs_{other}"] = int(np.count_nonzero(moved))
+            maxima[f"saving_vs_{other}_pct"] = float(saving.max()) if len(saving) else 0.0
+            savings[other] = np.bincount(saving_bins(saving), minlength=SAVING_BINS)
+        counts["changed_vs_top_soc"] = int(np.count_nonzero(cols["changed_vs_top_soc"]))
+        counts["gasoline"] = int(np.count_nonzero(cols["cost_gal"] > 0))
+        trips = cols["cost_distance_mi"]
+        maxima["cost_distance_mi"] = float(trips.max()) if len(trips) else 0.0
+        return cls(pairs, sums, counts, maxima, savings)
+
+    def merge(self, other: CaseTally) -> CaseTally:
+        """The tally of both sets of pairs."""
+        if not self.sums:
+            return other
+        if not other.sums:
+            return self
+        return CaseTally(
+            self.pairs + other.pairs,
+            {k: v + other.sums[k] for k, v in self.sums.items()},
+            {k: v + other.counts[k] for k, v in self.counts.items()},
+            {k: max(v, other.maxima[k]) for k, v in self.maxima.items()},
+            {k: v + other.savings[k] for k, v in self.savings.items()})
+
+    def mean(self, key: str) -> float:
+        """A sum's mean over the pairs (0 with no pair)."""
+        return from_fixed(self.sums[key]) / self.pairs if self.pairs else 0.0
+
+    def pct(self, key: str) -> float:
+        """A count's share of the pairs, in percent (0 with no pair)."""
+        return 100.0 * self.counts[key] / self.pairs if self.pairs else 0.0
+
+
+@dataclass
+class Candidates:
+    """Pairs the report's map trips are chosen from, kept so that they merge exactly.
+
+    Attributes
+    ----------
+    cv : numpy.ndarray
+        ``(m, 3)``: saving (%), origin and destination node of the CV's pairs with the largest
+        savings against the shortest route, at most ``CANDIDATES``, largest first (then by
+        origin, destination).
+    soc : tuple of int or None
+        The first pair (by origin, destination) whose least-cost route changes at the SOC
+        vehicle's lowest SOC, or None.
+    """
+
+    cv: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    soc: tuple[int, int] | None = None
+
+    @staticmethod
+    def _top(rows: np.ndarray) -> np.ndarray:
+        order = np.lexsort((rows[:, 2], rows[:, 1], -rows[:, 0]))
+        return rows[order[:CANDIDATES]]
+
+    def merge(self, other: Candidates) -> Candidates:
+        """The candidates of both sets of pairs."""
+        socs = [s for s in (self.soc, other.soc) if s is not None]
+        return Candidates(self._top(np.concatenate([self.cv, other.cv])),
+                          min(socs) if socs else None)
+
+
+def sample_cases(cases: Sequence[Case]) -> tuple[int | None, int | None, int | None]:
+    """The cases the map trips come from: the CV's and the HEV's (first of each), and the
+    lowest SOC of the first vehicle studied at several SOCs (None where absent)."""
+    by_name = {c.vehicle.name: i for i, c in reversed(list(enumerate(cases)))}
+    low = None
+    for name, ref in reference_cases(cases).items():
+        mine = [i for i, c in enumerate(cases) if c.vehicle.name == name and i != ref]
+        if mine:
+            socs = sorted((cases[i].soc for i in mine))
+            low = next(i for i in mine if cases[i].soc == socs[0])
+            break
+    return by_name.get("CV"), by_name.get("HEV"), low
+
+
+@dataclass
+class Tally:
+    """Every case's tally and the map candidates, over some chunks.
+
+    Attributes
+    ----------
+    cases : list of CaseTally
+        In the study's case order.
+    candidates : Candidates
+    chunks : int
+        How many chunks were merged.
+    """
+
+    cases: list[CaseTally]
+    candidates: Candidates = field(default_factory=Candidates)
+    chunks: int = 0
+
+    @classmethod
+    def empty(cls, n_cases: int) -> Tally:
+        """The tally of no pairs."""
+        return cls([CaseTally() for _ in range(n_cases)])
+
+    @classmethod
+    def of(cls, chunk, cases: Sequence[Case]) -> Tally:
+        """The tally of one ``chunks.Chunk``."""
+        cv, _, low = sample_cases(cases)
+        cand = Candidates()
+        if cv is not None:
+            cols = chunk.cases[cv]
+            moved = np.flatnonzero(cols["changed_vs_distance"])
+            rows = np.column_stack([cols["saving_vs_distance_pct"][moved],
+                                    chunk.origin[moved], chunk.destination[moved]])
+            cand.cv = Candidates._top(rows.astype(float))
+        if low is not None:
+            hit = np.flatnonzero(chunk.cases[low]["changed_vs_top_soc"])
+            if len(hit):  # the chunk's pairs are in (origin, destination) order
+                cand.soc = (int(chunk.origin[hit[0]]), int(chunk.destination[hit[0]]))
+        # The sums of the shortest routes are every case's; the least-cost ones, every case's
+        # with the same trees.
+        shared = {key: fixed_sum(col) for key, col in chunk.routes.items()}
+        cost_names = [f"cost_{name}" for name in SUM_NAMES]
+        least: dict[int, dict[str, int]] = {}
+        tallies = []
+        for i, cols in enumerate(chunk.cases):
+            j = chunk.tree_case[i]
+            if j not in least:
+                least[j] = {c: fixed_sum(cols[c]) for c in cost_names}
+            tallies.append(CaseTally.of(cols, {**shared, **least[j]}))
+        return cls(tallies, cand, 1)
+
+    def merge(self, other: Tally) -> Tally:
+        """The tally of both sets of chunks."""
+        return Tally([a.merge(b) for a, b in zip(self.cases, other.cases)],
+                     self.candidates.merge(other.candidates), self.chunks + other.chunks)
