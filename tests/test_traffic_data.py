@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -197,6 +198,24 @@ def test_free_flow_speeds_have_a_range(tmp_path, free):
     del doc["features"][-1]["properties"]["free_flow_kph"]
     with pytest.raises(VpcroError, match=r"^free_flow_kph must be a number in \[0.1, 400\] km/h"):
         apply_csv(tmp_path, doc, "from,to,speed_kph\n1,2,30\n2,3,30\n", free_flow_kph=free)
+
+
+def test_a_standing_queue_is_heavy_traffic(sumo_town, tmp_path):
+    """A SUMO mean speed of 0 (or of a crawl) with vehicles on the edge is a jam: heavy, where
+    it used to be refused (below 0.1 km/h) or taken for no data (0); every figure stays
+    finite."""
+    sumo_net, net_path, _ = sumo_town
+    doc, net = load_network_document(net_path)
+    for speed in (0.0, 0.02):
+        data = edgedata(tmp_path / "jam.xml", [(0, 3600, {"11": (speed, 600)})])
+        out, _ = apply_traffic(doc, net, read_sumo_edgedata(data, sumo_net, net),
+                               period=parse_period("00:00-01:00"))
+        jam = [f["properties"] for f in out["features"]
+               if f["geometry"]["type"] == "LineString"
+               and tuple(f["properties"]["osm_node_ids"]) == (2, 3)]
+        assert [p["traffic"] for p in jam] == ["heavy"], speed
+        assert 0 <= jam[0]["observed_speed_kph"] < 0.1
+        assert math.isfinite(jam[0]["speed_ratio"])
 
 
 def test_speeds_at_the_ends_of_their_range(tmp_path):
@@ -421,7 +440,7 @@ def test_bad_periods(text):
 
 # --- bad CSV input ------------------------------------------------------------------------------
 
-SPEED = r"row 2: speed_kph must be a number in \[0.1, 400\] km/h"  # _checks.ROAD_SPEED_KPH
+SPEED = r"row 2: speed_kph must be a number in \[0, 400\] km/h"  # _checks.OBSERVED_SPEED_KPH
 BAD_ROWS = [  # (CSV text, what the message must say besides the file name)
     ("osm_way_id,traffic\n500,low\n999,low\n", r"row 3: osm_way_id 999 is on no segment"),
     ("osm_way_id,traffic\nabc,low\n", r"row 2: osm_way_id must be an integer, got 'abc'"),
@@ -429,12 +448,10 @@ BAD_ROWS = [  # (CSV text, what the message must say besides the file name)
     ("from,to,traffic\nA,C,low\n", r"row 2: no segment from 'A' to 'C'"),
     ("from,to,traffic\nD,C,low\n", r"row 2: no segment from 'D' to 'C'"),  # against a one-way
     ("from,to,speed_kph\nA,B,-5\n", SPEED + r", got '-5'"),
-    ("from,to,speed_kph\nA,B,0\n", SPEED + r", got '0'"),
+    ("from,to,speed_kph\nA,B,-0.01\n", SPEED + r", got '-0.01'"),  # 0 is a standing queue
     ("from,to,speed_kph\nA,B,fast\n", SPEED + r", got 'fast'"),
     ("from,to,speed_kph\nA,B,\n", SPEED + r", got ''"),
     ("from,to,speed_kph\nA,B,nan\n", SPEED),
-    ("from,to,speed_kph\nA,B,0.09\n", SPEED + r", got '0.09'"),
-    ("from,to,speed_kph\nA,B,1e-320\n", SPEED + r", got '1e-320'"),
     ("from,to,speed_kph\nA,B,400.5\n", SPEED + r", got '400.5'"),
     ("from,to,speed_kph\nA,B," + "9" * 5000 + "\n", SPEED + r", got '9999.*\(5,000 characters\)$"),
     ("from,to,speed_kph\nA,B,inf\n", SPEED),
@@ -643,7 +660,7 @@ def test_bad_sumo_inputs(sumo_town, tmp_path):
 
 
 @pytest.mark.parametrize("speed, sampled, needle", [
-    (200.0, 10, r"speed \(in km/h\) must be a number in \[0.1, 400\] km/h, got 720"),
+    (200.0, 10, r"speed \(in km/h\) must be a number in \[0, 400\] km/h, got 720"),
     ("inf", 10, r"speed \(in km/h\) must be a number"),
     ("nan", 10, r"speed \(in km/h\) must be a number"),
     (-3.0, 10, r"speed \(in km/h\) must be a number"),
@@ -702,7 +719,7 @@ def test_cli_traffic_apply(tmp_path):
     assert vpcro.load_network(ok_dir / "out.geojson").n_segments == 7
     assert sorted(p.name for p in ok_dir.iterdir()) == ["out.geojson"]
 
-    for proc, needle in ((err, f"{bad}: row 3: speed_kph must be a number in [0.1, 400] km/h, got 'fast'"),
+    for proc, needle in ((err, f"{bad}: row 3: speed_kph must be a number in [0, 400] km/h, got 'fast'"),
                          (no_period, "has 2 time bins (07:00-08:00 to 08:00-09:00)")):
         assert proc.returncode == 2, (proc.stdout, proc.stderr)
         assert "Traceback" not in proc.stderr and proc.stdout == ""

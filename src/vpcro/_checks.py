@@ -140,8 +140,11 @@ TARGET_SOC = Range("target_soc", 0.0, 1.0, "", high_open=True, noun="a fraction"
 #: Segment length: 1 mm (the floor ``vpcro network import-osm`` writes for nodes at one place)
 #: to 1,000 km (no road goes that far without a junction).
 SEGMENT_LENGTH_M = Range("length_m", 0.001, 1_000_000.0, "m")
-#: Observed and free-flow road speeds: a tenth of walking pace in a jam to beyond any car.
+#: Free-flow road speeds (and OSM ``maxspeed``): a tenth of walking pace to beyond any car.
 ROAD_SPEED_KPH = Range("speed_kph", 0.1, 400.0, "km/h")
+#: Observed mean road speeds: from a standing queue (0: nobody moved all period) to beyond any
+#: car. A jam is real data, not a slip.
+OBSERVED_SPEED_KPH = Range("speed_kph", 0.0, 400.0, "km/h")
 #: WGS84 longitude and latitude of nodes, positions and bounding boxes.
 LONGITUDE_DEG = Range("lon", -180.0, 180.0, "degrees")
 LATITUDE_DEG = Range("lat", -90.0, 90.0, "degrees")

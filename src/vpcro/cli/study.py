@@ -26,7 +26,7 @@ from .options import CONTEXT, period_option, prices_from, with_prices
 #: More worker processes than this is a typo, not a machine.
 MAX_WORKERS = 1024
 #: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
-COMPARE_SHARE = 0.10
+COMPARE_SHARE = 0.05
 COMPARE_MIN = 100
 
 if TYPE_CHECKING:

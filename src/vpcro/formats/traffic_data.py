@@ -49,7 +49,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .._checks import ROAD_SPEED_KPH, shown
+from .._checks import OBSERVED_SPEED_KPH, ROAD_SPEED_KPH, shown
+
+#: The speed a standing queue (SUMO mean speed 0 with vehicles on the edge) is counted at:
+#: 0.01 km/h, far below the heavy threshold at any free-flow speed in range.
+STANDING_MPS = 0.01 / 3.6
 from .._errors import VpcroError
 from .._io import read_csv
 from ..core.network import Network
@@ -242,9 +246,9 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
                 value: Any = float(row["speed_kph"])
             except ValueError:
                 value = row["speed_kph"]  # not a number: refused below, as written
-            if not ROAD_SPEED_KPH.contains(value):
-                raise VpcroError(f"{where}: speed_kph must be {ROAD_SPEED_KPH.describe()}, got "
-                                 f"{shown(row['speed_kph'])}")
+            if not OBSERVED_SPEED_KPH.contains(value):
+                raise VpcroError(f"{where}: speed_kph must be {OBSERVED_SPEED_KPH.describe()}, "
+                                 f"got {shown(row['speed_kph'])}")
         else:
             value = row["traffic"]
             if value not in CLASSES:
@@ -341,11 +345,12 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
                     continue
                 speed = float(speed)
                 sampled = float(getattr(edge, "sampledSeconds", 0) or 0)
-                if speed == 0 or sampled == 0:
-                    continue  # no vehicle moved on the edge in the interval: no speed to use
-                # SUMO writes m/s; a speed outside the range is a broken file, not a jam.
-                ROAD_SPEED_KPH.check(3.6 * speed, f"{path}: interval {format_bin(b)}: edge "
-                                                  f"{shown(edge.id)}: speed (in km/h)")
+                if sampled == 0:
+                    continue  # no vehicle on the edge in the interval: no speed to use
+                # SUMO writes m/s; 0 with vehicles on the edge is a standing queue, a speed
+                # outside the range a broken file.
+                OBSERVED_SPEED_KPH.check(3.6 * speed, f"{path}: interval {format_bin(b)}: edge "
+                                                      f"{shown(edge.id)}: speed (in km/h)")
                 if not 0 < sampled < math.inf:
                     raise VpcroError(f"{path}: interval {format_bin(b)}: edge {shown(edge.id)}: "
                                      f"sampledSeconds must be a positive number, got "
@@ -353,7 +358,9 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
                 s, length = hit
                 a = acc[(s, b)]
                 a[0] += length
-                a[1] += length / speed
+                # A standing queue's time over the edge is unbounded: counted at a crawl, which
+                # is heavy traffic at any free-flow speed, and keeps every figure finite.
+                a[1] += length / max(speed, STANDING_MPS)
                 a[2] += sampled
     except VpcroError:
         raise

@@ -100,8 +100,10 @@ class PairsWriter:
                               if isinstance(v, np.ndarray) and v.dtype == object else v)
                           for k, v in columns.items()})
         # Dictionaries only where values repeat: on unique floats they cost time and space.
+        # Statistics (min and max per row group) where a reader filters: the pair's ends.
         pq.write_table(table, tmp, compression="zstd", row_group_size=1 << 20,
-                       use_dictionary=[k for k in _DICTIONARY if k in columns])
+                       use_dictionary=[k for k in _DICTIONARY if k in columns],
+                       write_statistics=["origin", "destination"])
         os.replace(tmp, path)
 
     def __call__(self, number: int, chunk: Chunk) -> float:

@@ -45,10 +45,13 @@ def fixed_sum(values: np.ndarray) -> int:
         raise VpcroError("a study figure is not a finite number (are the prices within "
                          "range?)")
     high = np.floor(y)
-    low = np.rint((y - high) * float(2 ** (FIXED_BITS - _HIGH_BITS))).astype(np.int64)
-    # Partial sums stay within int64: fewer values a block where they are large.
-    block = int(min(_BLOCK, max(1.0, 2.0 ** 62 / (float(np.abs(high).max()) + 1.0))))
-    high = high.astype(np.int64)
+    low = y - high  # exact, in [0, 1)
+    low *= float(2 ** (FIXED_BITS - _HIGH_BITS))
+    np.rint(low, out=low)
+    # Both limbs are whole numbers held as floats: their sums are exact while every partial
+    # sum stays below 2**53, which the block size sees to (fewer values where they are large).
+    largest = max(float(np.abs(high).max()), float(2 ** (FIXED_BITS - _HIGH_BITS)))
+    block = int(min(_BLOCK, max(1.0, 2.0 ** 52 / (largest + 1.0))))
     total = 0
     for start in range(0, len(y), block):
         total += (int(high[start:start + block].sum()) << (FIXED_BITS - _HIGH_BITS)) + int(
