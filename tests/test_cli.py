@@ -598,7 +598,7 @@ def test_network_info(net, tiny):
         {"low": 2 / road, "average": (1000 / 1609.344) / road, "heavy": 2 / road})
 
 
-def test_the_default_network_is_porto_and_helsinki_is_a_name_away():
+def test_the_default_network_is_porto_and_helsinki_is_a_name_away(monkeypatch):
     """With no NETWORK and no $VPCRO_NETWORK, commands use the shipped Porto network; the
     Helsinki city centre is still shipped, by name."""
     info = run("network", "info", env_network=None)
@@ -607,6 +607,7 @@ def test_the_default_network_is_porto_and_helsinki_is_a_name_away():
     assert "© OpenStreetMap contributors" in info.stdout and "ODbL" in info.stdout
     assert "SIMULATED, not measured" in info.stdout
     porto = vpcro.load_network("porto")
+    monkeypatch.delenv(vpcro.formats.geojson.DEFAULT_NETWORK_ENV)
     assert vpcro.load_network().source == porto.source
     # Porto's Avenida dos Aliados to the airport, by position.
     proc = run("route", "--from", "-8.6110,41.1480", "--to", "-8.6780,41.2370", "--vehicle",

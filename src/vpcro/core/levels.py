@@ -79,15 +79,21 @@ class Levels:
                                    ).reshape(values.shape)
         flat_input = values.ndim == 1
         p = len(self.flat)
-        out = np.empty((p + 1, 1 if flat_input else values.shape[1]))
-        out[:p] = values.reshape(p, out.shape[1])
+        out = np.empty((p + 1,) if flat_input else (p + 1, values.shape[1]))
+        out[:p] = values
+        return self._accumulate(out)
+
+    def _accumulate(self, out: np.ndarray) -> np.ndarray:
+        """Sum ``out``'s rows (one per position, then a spare row) along the paths, in place;
+        returns the positions' rows."""
+        p = len(self.flat)
         out[p] = 0.0  # the origin's row: what its children add to
         parent = self.parent
         bounds = self.bounds.tolist()
         for a, b in zip(bounds[:-1], bounds[1:]):
             # Parents sit on earlier levels, whose sums are final.
             out[a:b] += out[parent[a:b]]
-        return out[:p, 0] if flat_input else out[:p]
+        return out[:p]
 
     def segment_sums(self, per_segment: np.ndarray) -> np.ndarray:
         """Sums along every path of values given per segment of the network.
@@ -102,7 +108,13 @@ class Levels:
         numpy.ndarray
             ``(positions,)`` or ``(positions, layers)``, as ``sums``.
         """
-        return self.sums(np.take(per_segment, self.seg, axis=0))
+        per_segment = np.asarray(per_segment, dtype=float)
+        if per_segment.ndim == 2 and per_segment.shape[1] <= _NARROW:
+            return self.sums(np.take(per_segment, self.seg, axis=0))
+        p = len(self.flat)
+        out = np.empty((p + 1, *per_segment.shape[1:]))
+        np.take(per_segment, self.seg, axis=0, out=out[:p])  # gathered where it is summed
+        return self._accumulate(out)
 
     def to_grid(self, values: np.ndarray, *, origin: float = 0.0,
                 unreached: float = np.nan) -> np.ndarray:
