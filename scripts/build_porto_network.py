@@ -30,7 +30,8 @@
    small.
 
 SUMO is needed only here, never by vpcro at run time. Same versions and seed give the same file
-apart from its ``built`` date. The build takes a few minutes on 2 cores (most of it in sumo).
+apart from its ``built`` date. The build takes about two hours on 2 cores (almost all of it in
+sumo, which slows down as the queues of the peak form).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ MAIN_ROADS: tuple[str, ...] = ("motorway", "motorway_link", "trunk", "trunk_link
 BEGIN, END, BIN_MINUTES, WARMUP_MINUTES = "06:00", "10:30", 15, 30
 
 #: Trips per hour at profile factor 1.0 (the one number calibrated, see the docs).
-PEAK_RATE_VPH = 12000.0
+PEAK_RATE_VPH = 30000.0
 #: Demand profile over the morning: (clock time, factor of the peak rate), linear in between.
 PROFILE: tuple[tuple[str, float], ...] = (
     ("06:00", 0.35), ("06:30", 0.50), ("07:00", 0.65), ("07:30", 0.85), ("07:45", 0.95),

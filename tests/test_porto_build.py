@@ -19,9 +19,9 @@ PBF = ROOT / "data" / "osm" / "porto_portugal.osm.pbf"
 NODES, SEGMENTS = 2717, 4289
 #: Share of road length by class per period, as the build measured (low, average, heavy).
 SHARES = {
-    "am-peak": (0.960, 0.025, 0.015),
-    "early-morning": (0.978, 0.018, 0.004),
-    "off-peak": (0.978, 0.018, 0.004),
+    "am-peak": (0.884, 0.031, 0.084),
+    "early-morning": (0.959, 0.023, 0.017),
+    "off-peak": (0.897, 0.033, 0.070),
 }
 
 @pytest.fixture(scope="module")
