@@ -13,7 +13,7 @@ from rich.console import Console
 from .._errors import VpcroError
 from .._io import check_output_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
-from ..formats.geojson import load_network
+from ..formats.geojson import load_network_document, network_from_geojson
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
@@ -110,7 +110,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     with Progress(*columns, console=console, transient=True,
                   disable=not console.is_terminal) as bar:
         loading = bar.add_task("loading the network", total=None)
-        net = load_network(network, period=period)
+        doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
         inputs = [net.source, vehicle_file, vehicles_read]
         check_output_folder(out_dir, kind="study", inputs=inputs)  # before the work, not after
@@ -139,7 +139,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
             out = {}
             sample = pick_origins(net, n_compare, seed) if n_compare < len(chosen) else chosen
             for name in others:
-                other = load_network(network, period=name)
+                # The same file read once: each period is the document with other classes.
+                other = network_from_geojson(doc, source=net.source, period=name)
                 task = bar.add_task(f"routing the {name} period ({len(sample)} origins)",
                                     total=None)
                 out[name] = run_study(

@@ -142,10 +142,9 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
                     progress(done, len(parts))
     else:
         for number, part in enumerate(parts):
-            chunk = route_chunk(net, cases, part, prices=prices)
-            tally = tally.merge(Tally.of(chunk, cases))
-            if sink is not None:
-                sink_seconds += sink(number, chunk) or 0.0
+            chunk, part_tally, seconds = _compute(net, cases, prices, sink, number, part)
+            tally = tally.merge(part_tally)
+            sink_seconds += seconds or 0.0
             if keep_pairs:
                 kept.append(chunk)
             del chunk
@@ -167,12 +166,19 @@ def _start_worker(net: Network, cases: Sequence[Case], prices: Prices,
     _WORKER.update(net=net, cases=list(cases), prices=prices, sink=sink)
 
 
+def _compute(net: Network, cases: Sequence[Case], prices: Prices, sink: Sink | None,
+             number: int, origins: np.ndarray) -> tuple[Chunk, Tally, float | None]:
+    """One chunk: its pairs, handed to ``sink``, and its tally."""
+    chunk = route_chunk(net, cases, origins, prices=prices)
+    seconds = sink(number, chunk) if sink is not None else None
+    return chunk, Tally.of(chunk, cases), seconds
+
+
 def _chunk_task(number: int, origins: np.ndarray) -> tuple[Tally, float | None]:
     w = _WORKER
-    chunk = route_chunk(w["net"], w["cases"], origins, prices=w["prices"])
     # The worker writes its own parts: pairs never cross back, only the tally.
-    seconds = w["sink"](number, chunk) if w["sink"] is not None else None
-    return Tally.of(chunk, w["cases"]), seconds
+    _, tally, seconds = _compute(w["net"], w["cases"], w["prices"], w["sink"], number, origins)
+    return tally, seconds
 
 
 def _pool(workers: int, net: Network, cases: Sequence[Case], prices: Prices,
