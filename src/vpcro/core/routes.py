@@ -449,29 +449,6 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     return Comparison(routes)
 
 
-def path_sums(trees: Trees, edge_values: np.ndarray) -> np.ndarray:
-    """Sums along every tree path, one breadth-first level at a time (``core.levels``).
-
-    Parameters
-    ----------
-    trees
-        The trees.
-    edge_values
-        ``(layers, origins, nodes)``: in each layer, the value of the segment by which each node
-        is reached in each row (what is at the origin and unreached nodes is ignored).
-
-    Returns
-    -------
-    numpy.ndarray
-        Shaped as ``edge_values``: each layer's sum over the path from the row's origin to each
-        node (0 at the origin and where unreached).
-    """
-    lv = trees.levels
-    layers = len(edge_values)
-    at = np.asarray(edge_values, dtype=float).reshape(layers, -1)[:, lv.flat].T
-    return lv.to_grid(lv.sums(at), unreached=0.0)
-
-
 #: The vehicle-independent sums along a route, in ``segment_layers`` order.
 SUM_NAMES: tuple[str, ...] = ("distance_mi", "time_h", *(f"{c}_mi" for c in CLASSES),
                               *(f"{c}_h" for c in CLASSES))

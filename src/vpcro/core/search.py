@@ -193,7 +193,7 @@ class Trees:
     @cached_property
     def levels(self) -> Levels:
         """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
-        ``routes.path_sums`` sums."""
+        ``routes.tree_sums`` and ``routes.price_trees`` sum."""
         return Levels.of(self.pred, self.net.tail, self.origins)
 
 
