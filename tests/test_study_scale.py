@@ -10,8 +10,10 @@ specified as tests.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
+from fractions import Fraction
 from itertools import pairwise
 
 import numpy as np
@@ -20,6 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vpcro
+from vpcro._errors import VpcroError
 from vpcro.core.levels import Levels
 from vpcro.core.network import build_network
 from vpcro.core.search import trees, weight_trees
@@ -27,7 +30,8 @@ from vpcro.study import make_cases, pick_origins, run_study
 from vpcro.study.chunks import chunk_origins, route_chunk
 from vpcro.study.dataset import PairsWriter, dataset_bytes
 from vpcro.study.output import run_and_write_study
-from vpcro.study.stats import fixed_sum, from_fixed
+from vpcro.study.run import StudyJob, run_studies, worker_pool
+from vpcro.study.stats import FIXED_BITS, fixed_sum, from_fixed
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -188,6 +192,21 @@ def test_fixed_sum_of_many_values_across_blocks():
     assert fixed_sum(np.zeros(0)) == 0 and from_fixed(0) == 0.0
 
 
+def test_fixed_sum_is_exact_for_any_magnitude_and_sign():
+    """Values from 2**-4 up are whole units already: the sum is their exact rational sum, also
+    where a partial sum in floats would lose digits (values up to 1e300, both signs)."""
+    rng = np.random.default_rng(8)
+    x = rng.choice([-1.0, 1.0], size=40_000) * 2.0 ** rng.uniform(-4, 997, size=40_000)
+    x[::7] = rng.uniform(2.0 ** -4, 1e3, size=len(x[::7]))  # small ones beside the huge
+    exact = sum(Fraction(v) for v in x.tolist()) * 2 ** FIXED_BITS
+    assert fixed_sum(x) == exact
+    y = x[np.abs(x) < 1e30][:5_000].astype(np.float32)  # as the dataset's columns are
+    assert fixed_sum(y) == sum(Fraction(float(v)) for v in y) * 2 ** FIXED_BITS
+    for bad in (np.nan, np.inf, -np.inf):
+        with pytest.raises(VpcroError, match="not a finite number"):
+            fixed_sum(np.r_[x[:20_000], bad])
+
+
 # ---------------------------------------------------------------------------------------------
 # Chunks and workers change nothing
 # ---------------------------------------------------------------------------------------------
@@ -268,6 +287,50 @@ def test_workers_do_not_change_the_study_or_its_dataset(helsinki, cases, tmp_pat
     for name in tables1:
         assert tables1[name].num_rows > 0
         assert tables1[name].equals(tables2[name]), name
+
+
+def test_periods_share_the_workers_and_give_their_own_studies(helsinki, cases, tmp_path):
+    """A study and its compared periods in one pool of processes, which then draws the figures:
+    each period's summary is that period's own study, and every figure is the one drawn here."""
+    from vpcro.study import report
+
+    traffic = np.roll(helsinki.traffic, 3)  # another traffic period
+    traffic.flags.writeable = False
+    off = dataclasses.replace(helsinki, traffic=traffic, _index={})
+    main_origins, off_origins = pick_origins(helsinki, 20, 4), pick_origins(helsinki, 9, 5)
+    seen = {"main": [], "off": []}
+    result, written, _ = run_and_write_study(
+        helsinki, cases, tmp_path / "pooled", origins=main_origins, seed=4, workers=2,
+        pairs_per_chunk=600, periods={"off": (off, off_origins)},
+        progress=lambda d, t: seen["main"].append((d, t)),
+        period_progress={"off": lambda d, t: seen["off"].append((d, t))})
+    alone = run_study(helsinki, cases, origins=main_origins, seed=4)
+    assert_same_study(result, alone)
+    off_alone = run_study(off, cases, origins=off_origins, seed=4, samples=False)
+    assert result.periods["off"].to_dict() == off_alone.summary.to_dict()
+    assert result.periods["off"].to_dict() != result.summary.to_dict()
+    for name, calls in seen.items():
+        assert calls[0][0] == 0 and calls[-1][0] == calls[-1][1] >= 2, name
+    # The figures the workers drew are those drawn in this process, byte for byte.
+    here = report.write_figures(result, tmp_path / "here")
+    assert set(here) == {k for k in written if k in report.FIGURES} and len(here) >= 5
+    for name, path in here.items():
+        assert path.read_bytes() == written[name].read_bytes(), name
+
+
+def test_several_jobs_in_one_queue_equal_each_run_alone(helsinki, cases):
+    """``run_studies`` in this process: each job's result is that job's ``run_study``."""
+    a = StudyJob(helsinki, cases, origins=pick_origins(helsinki, 6, 1), seed=1)
+    b = StudyJob(helsinki, cases[:2], vpcro.Prices(gasoline_usd_per_gal=1.0),
+                 origins=pick_origins(helsinki, 4, 2), seed=2, samples=False)
+    with worker_pool(1, [a, b]) as pool:
+        assert pool is None  # one worker: this process
+        got = run_studies([a, b], pool=pool, pairs_per_chunk=500)
+    assert_same_study(got[0], run_study(helsinki, cases, origins=a.origins, seed=1))
+    assert got[1].summary.to_dict() == run_study(
+        helsinki, cases[:2], prices=b.prices, origins=b.origins, seed=2,
+        samples=False).summary.to_dict()
+    assert not got[1].samples
 
 
 # ---------------------------------------------------------------------------------------------

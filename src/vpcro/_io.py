@@ -312,15 +312,20 @@ def _restore_aside(path: Path) -> None:
             return
 
 
+def fsync_file(path: str | Path) -> None:
+    """Wait until ``path``'s content is on the disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def _fsync_tree(folder: Path) -> None:
     # So that after a power cut the renamed folder holds what was written, not empty files.
     for root, _, files in os.walk(folder):
         for name in files:
-            fd = os.open(os.path.join(root, name), os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+            fsync_file(os.path.join(root, name))
 
 
 # --- reading ---------------------------------------------------------------------------------

@@ -86,7 +86,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
         TimeRemainingColumn,
     )
 
-    from ..study import make_cases, pick_origins, run_and_write_study, run_study
+    from ..study import make_cases, pick_origins, run_and_write_study
     from ..study.run import default_workers
 
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
@@ -135,19 +135,12 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
             COMPARE_MIN, round(COMPARE_SHARE * net.n_nodes)), len(chosen))
         pool = workers or default_workers()
 
-        def compare() -> dict:
-            out = {}
-            sample = pick_origins(net, n_compare, seed) if n_compare < len(chosen) else chosen
-            for name in others:
-                # The same file read once: each period is the document with other classes.
-                other = network_from_geojson(doc, source=net.source, period=name)
-                task = bar.add_task(f"routing the {name} period ({len(sample)} origins)",
-                                    total=None)
-                out[name] = run_study(
-                    other, cases, prices=prices, origins=sample, seed=seed, samples=False,
-                    workers=pool, progress=lambda d, t, task=task: bar.update(
-                        task, completed=d, total=t)).summary
-            return out
+        sample = pick_origins(net, n_compare, seed) if n_compare < len(chosen) else chosen
+        # The same file read once: each period is the document with other classes.
+        periods = {name: (network_from_geojson(doc, source=net.source, period=name), sample)
+                   for name in others}
+        period_bars = {name: bar.add_task(f"routing the {name} period ({len(sample)} origins)",
+                                          total=None) for name in others}
 
         # A cost that overflows is an infinity, which the study refuses in one line; numpy's
         # warning about it would only be noise before that line.
@@ -155,7 +148,9 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
             result, written, _ = run_and_write_study(
                 net, cases, out_dir, prices=prices, origins=chosen, seed=seed,
                 figures=not no_figures, inputs=inputs, progress=progress, stage=stage,
-                workers=pool, compare=compare if others else None)
+                workers=pool, periods=periods,
+                period_progress={name: (lambda d, t, task=task: bar.update(
+                    task, completed=d, total=t)) for name, task in period_bars.items()})
     notes = [] if soc_vehicles is not None else _default_soc_note(soc_names)
     click.echo(_study_text(result, written, notes))
 

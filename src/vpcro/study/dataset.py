@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Sequence
 from urllib.parse import quote
 
 import numpy as np
 
+from .._io import fsync_file
 from ..core.network import Network
 from ..core.routes import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case
@@ -89,6 +91,18 @@ class PairsWriter:
         self.folder = Path(folder)
         self.cases = list(cases)
         self._ids = _ids(net)
+        self._flusher: ThreadPoolExecutor | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_flusher": None}  # each process flushes its own parts
+
+    def _flush(self, path: Path) -> None:
+        # The study's folder is synced to the disk before it takes its place; a part handed to
+        # a thread of its own as soon as it is written is mostly there by then, and the thread
+        # waits on the disk while this one computes.
+        if self._flusher is None:
+            self._flusher = ThreadPoolExecutor(1, thread_name_prefix="vpcro-flush")
+        self._flusher.submit(fsync_file, path)
 
     def _write(self, columns: dict[str, Any], path: Path) -> None:
         import pyarrow as pa
@@ -105,6 +119,7 @@ class PairsWriter:
                        use_dictionary=[k for k in _DICTIONARY if k in columns],
                        write_statistics=["origin", "destination"])
         os.replace(tmp, path)
+        self._flush(path)
 
     def __call__(self, number: int, chunk: Chunk) -> float:
         import pyarrow as pa
@@ -122,10 +137,14 @@ class PairsWriter:
             code = np.where(same["distance"], 0, np.where(same["time"], 1, 2)).astype(np.int8)
             table["cost_route"] = pa.DictionaryArray.from_arrays(
                 code, pa.array(COST_ROUTES, type=pa.string()))
+            # Where the least-cost route is a baseline's, its sums are that route's, in routes/:
+            # null here, by one validity bitmap for all of them.
             own = code == 2
-            # Where the least-cost route is a baseline's, its sums are that route's, in routes/.
-            table.update({f"cost_{_short(n)}": pa.array(_f32(cols[f"cost_{n}"]), mask=~own)
-                          for n in KEPT_SUMS})
+            valid = pa.array(own).buffers()[1]
+            nulls = len(own) - int(np.count_nonzero(own))
+            table.update({f"cost_{_short(n)}": pa.Array.from_buffers(
+                pa.float32(), len(own), [valid, pa.py_buffer(_f32(cols[f"cost_{n}"]))], nulls)
+                for n in KEPT_SUMS})
             table.update({f"{s}_usd": _f32(cols[f"{s}_cost_usd"]) for s in STRATEGIES})
             table["cost_kwh"], table["cost_gal"] = _f32(cols["cost_kwh"]), _f32(cols["cost_gal"])
             table.update({f"{s}_feasible": cols[f"{s}_feasible"] for s in STRATEGIES})

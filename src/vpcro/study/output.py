@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import Executor
+from contextlib import nullcontext
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, ContextManager, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -19,8 +21,7 @@ from .cases import Case
 from .chunks import PAIRS_PER_CHUNK
 from .dataset import CASES, ROUTES, PairsWriter
 from .results import StudyResult
-from .run import Progress, Sink, run_study
-from .summary import Summary
+from .run import Progress, Sink, StudyJob, run_studies, worker_pool
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -109,7 +110,7 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
                          "or use run_and_write_study")
     chunks = result.chunks
 
-    def replay(sink: Sink) -> StudyResult:
+    def replay(sink: Sink, pool: Executor | None) -> StudyResult:
         for number, chunk in enumerate(chunks):
             sink(number, chunk)
         return result
@@ -121,7 +122,8 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
 def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
                         prices: Prices = Prices(), origins: np.ndarray | None = None,
                         seed: int | None = None, figures: bool = True,
-                        compare: Callable[[], dict[str, Summary]] | None = None,
+                        periods: Mapping[str, tuple[Network, np.ndarray | None]] | None = None,
+                        period_progress: Mapping[str, Progress] | None = None,
                         inputs: Iterable[str | Path | None] = (),
                         progress: Progress | None = None, workers: int = 1,
                         pairs_per_chunk: int = PAIRS_PER_CHUNK,
@@ -130,7 +132,8 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
     """Run a study and write its folder as it goes, all or nothing (``write_study``'s folder).
 
     Each chunk's pairs go to the dataset as soon as they are computed, so memory stays that of
-    one chunk whatever the network.
+    one chunk whatever the network. The same worker processes compute the study, then the
+    studies at other ``periods``, then draw the figures.
 
     Parameters
     ----------
@@ -138,9 +141,12 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
         As for ``run_study``.
     out, figures, inputs
         As for ``write_study``.
-    compare : callable, optional
-        Run after the study and before its report: the same study at other traffic periods
-        (``StudyResult.periods``).
+    periods : mapping, optional
+        Other traffic periods to study too, for the report's comparison: period name ->
+        (the network at that period, its origins or None for every node); their summaries are
+        ``StudyResult.periods`` and their pairs are not written.
+    period_progress : mapping of str to callable, optional
+        Period name -> its progress callback (as ``progress``).
     stage : callable, optional
         Called as the steps after the routing go, with (step, done, total): ("figures", figures
         drawn, figures to draw), then ("report", 0, 1).
@@ -151,21 +157,29 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
         The result, what was written (as ``write_study``) and the dataset's writer (its size and
         write time).
     """
-    def run(sink: Sink) -> StudyResult:
-        result = run_study(net, cases, prices=prices, origins=origins, seed=seed,
-                           progress=progress, sink=sink, workers=workers,
-                           pairs_per_chunk=pairs_per_chunk)
-        if compare is not None:
-            result.periods.update(compare())
+    periods = dict(periods or {})
+    period_progress = dict(period_progress or {})
+
+    def jobs(sink: Sink) -> list[StudyJob]:
+        return [StudyJob(net, cases, prices, origins, seed, sink, progress=progress),
+                *(StudyJob(other, cases, prices, at, seed, samples=False,
+                           progress=period_progress.get(name))
+                  for name, (other, at) in periods.items())]
+
+    def run(sink: Sink, pool: Executor | None) -> StudyResult:
+        result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=pairs_per_chunk)
+        result.periods.update({name: other.summary for name, other in zip(periods, others)})
         return result
 
-    return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage)
+    return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage,
+                  pool=lambda sink: worker_pool(workers, jobs(sink)))
 
 
-def _write(out: str | Path, produce: Callable[[Sink], StudyResult], net: Network,
-           cases: Sequence[Case], *, figures: bool, inputs: Iterable[str | Path | None],
-           fail_after: str | None = None,
-           stage: Callable[[str, int, int], None] | None = None
+def _write(out: str | Path, produce: Callable[[Sink, Executor | None], StudyResult],
+           net: Network, cases: Sequence[Case], *, figures: bool,
+           inputs: Iterable[str | Path | None], fail_after: str | None = None,
+           stage: Callable[[str, int, int], None] | None = None,
+           pool: Callable[[Sink], ContextManager[Executor | None]] = lambda sink: nullcontext()
            ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
     written: dict[str, Path] = {}
     done: list[StudyResult] = []
@@ -174,21 +188,23 @@ def _write(out: str | Path, produce: Callable[[Sink], StudyResult], net: Network
     def fill(folder: Path) -> None:
         writer = PairsWriter(folder, net, cases)
         writer_box.append(writer)
-        result = produce(writer)
-        done.append(result)
-        summary = summary_json(result)
-        for name in (ROUTES, CASES):
-            (folder / name).mkdir(exist_ok=True)  # a study without pairs has empty datasets
-            written[name] = folder / name
-        summary_path = folder / "summary.json"
-        summary_path.write_text(summary, encoding="utf-8")
-        written["summary"] = summary_path
-        if fail_after == "summary":
-            raise RuntimeError("injected failure after summary.json")
+        with pool(writer) as workers:
+            result = produce(writer, workers)
+            done.append(result)
+            summary = summary_json(result)
+            for name in (ROUTES, CASES):
+                (folder / name).mkdir(exist_ok=True)  # a study without pairs has empty datasets
+                written[name] = folder / name
+            summary_path = folder / "summary.json"
+            summary_path.write_text(summary, encoding="utf-8")
+            written["summary"] = summary_path
+            if fail_after == "summary":
+                raise RuntimeError("injected failure after summary.json")
+            if figures:
+                figs = report.write_figures(result, folder, pool=workers,
+                                            progress=(lambda d, t: stage("figures", d, t))
+                                            if stage else None)
         if figures:
-            figs = report.write_figures(result, folder,
-                                        progress=(lambda d, t: stage("figures", d, t))
-                                        if stage else None)
             if stage:
                 stage("report", 0, 1)
             (folder / "report.md").write_text(report.render_markdown(result, figs),

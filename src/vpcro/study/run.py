@@ -16,9 +16,11 @@ Definitions (also written into the summary and the report):
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
-from typing import Any, Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -74,6 +76,28 @@ Progress = Callable[[int, int], None]
 Sink = Callable[[int, Chunk], "float | None"]
 
 
+@dataclass(frozen=True)
+class StudyJob:
+    """One study of ``run_studies``: a network at one traffic period, its cases and origins.
+
+    Attributes
+    ----------
+    net, cases, prices, origins, seed, sink, samples
+        As for ``run_study`` (``origins`` None for every node).
+    progress : callable, optional
+        Called with (chunks done, chunks in all) before the job's first chunk and after each.
+    """
+
+    net: Network
+    cases: Sequence[Case]
+    prices: Prices = Prices()
+    origins: np.ndarray | None = None
+    seed: int | None = None
+    sink: Sink | None = None
+    samples: bool = True
+    progress: Progress | None = None
+
+
 def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
               origins: np.ndarray | None = None, seed: int | None = None,
               progress: Progress | None = None, sink: Sink | None = None,
@@ -122,71 +146,130 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
         The summary, each plug-in case's battery reach, the savings histograms and the report's
         map trips; and the pairs when ``keep_pairs``.
     """
-    origins = np.arange(net.n_nodes) if origins is None else np.asarray(origins)
-    parts = chunk_origins(origins, net.n_nodes, pairs_per_chunk)
-    tally = Tally.empty(len(cases))
-    kept: list[Chunk] = []
-    sink_seconds = 0.0
-    if progress:
-        progress(0, len(parts))
-    workers = 1 if keep_pairs else max(1, min(int(workers), len(parts)))
-    if workers > 1:
-        with _pool(workers, net, cases, prices, sink) as pool:
-            futures = [pool.submit(_chunk_task, number, part)
-                       for number, part in enumerate(parts)]
-            for done, future in enumerate(as_completed(futures), start=1):
-                part_tally, seconds = future.result()
-                tally = tally.merge(part_tally)  # tallies merge alike in any order
-                sink_seconds += seconds or 0.0
-                if progress:
-                    progress(done, len(parts))
+    job = StudyJob(net, cases, prices, origins, seed, sink, samples, progress)
+    if keep_pairs:
+        return run_studies([job], pairs_per_chunk=pairs_per_chunk, keep_pairs=True)[0]
+    with worker_pool(workers, [job]) as pool:
+        return run_studies([job], pairs_per_chunk=pairs_per_chunk, pool=pool)[0]
+
+
+def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
+                pairs_per_chunk: int = PAIRS_PER_CHUNK,
+                keep_pairs: bool = False) -> list[StudyResult]:
+    """Several studies at once (a network's traffic periods), their chunks in one queue.
+
+    With a ``pool``, every job's chunks are submitted at once, in job order, so that no worker
+    waits between one study and the next.
+
+    Parameters
+    ----------
+    jobs : sequence of StudyJob
+        The studies.
+    pool : Executor, optional
+        ``worker_pool(workers, jobs)``, whose processes hold the jobs; None to run in this
+        process.
+    pairs_per_chunk : int
+        As for ``run_study``.
+    keep_pairs : bool
+        As for ``run_study``; in this process only.
+
+    Returns
+    -------
+    list of StudyResult
+        One per job, in order.
+    """
+    origins = [np.arange(j.net.n_nodes) if j.origins is None else np.asarray(j.origins)
+               for j in jobs]
+    parts = [chunk_origins(o, j.net.n_nodes, pairs_per_chunk) for j, o in zip(jobs, origins)]
+    tallies = [Tally.empty(len(j.cases)) for j in jobs]
+    done = [0] * len(jobs)
+    sink_seconds = [0.0] * len(jobs)
+    kept: list[list[Chunk]] = [[] for _ in jobs]
+
+    def tally(index: int, part_tally: Tally, seconds: float | None) -> None:
+        tallies[index] = tallies[index].merge(part_tally)  # tallies merge alike in any order
+        sink_seconds[index] += seconds or 0.0
+        done[index] += 1
+        if jobs[index].progress:
+            jobs[index].progress(done[index], len(parts[index]))
+
+    for job, job_parts in zip(jobs, parts):
+        if job.progress:
+            job.progress(0, len(job_parts))
+    if pool is not None and not keep_pairs:
+        futures = {pool.submit(_chunk_task, index, number, part): index
+                   for index, job_parts in enumerate(parts)
+                   for number, part in enumerate(job_parts)}
+        for future in as_completed(futures):
+            tally(futures[future], *future.result())
     else:
-        for number, part in enumerate(parts):
-            chunk, part_tally, seconds = _compute(net, cases, prices, sink, number, part)
-            tally = tally.merge(part_tally)
-            sink_seconds += seconds or 0.0
-            if keep_pairs:
-                kept.append(chunk)
-            del chunk
-            if progress:
-                progress(number + 1, len(parts))
-    result = finish_study(net, cases, tally, prices=prices, origins=origins, seed=seed,
-                          kept=tuple(kept) if keep_pairs else None, samples=samples)
-    result.sink_seconds = sink_seconds
-    return result
+        for index, (job, job_parts) in enumerate(zip(jobs, parts)):
+            for number, part in enumerate(job_parts):
+                chunk, part_tally, seconds = _compute(job, number, part)
+                if keep_pairs:
+                    kept[index].append(chunk)
+                del chunk
+                tally(index, part_tally, seconds)
+    results = []
+    for index, job in enumerate(jobs):
+        result = finish_study(job.net, job.cases, tallies[index], prices=job.prices,
+                              origins=origins[index], seed=job.seed,
+                              kept=tuple(kept[index]) if keep_pairs else None,
+                              samples=job.samples)
+        result.sink_seconds = sink_seconds[index]
+        results.append(result)
+    return results
 
 
-# A worker process's study: set once per process by the pool's initializer, so that the network
-# and the cases cross to each worker once, not with every chunk.
-_WORKER: dict[str, Any] = {}
+# A worker process's studies: set once per process by the pool's initializer, so that the
+# networks and the cases cross to each worker once, not with every chunk.
+_WORKER: list[StudyJob] = []
 
 
-def _start_worker(net: Network, cases: Sequence[Case], prices: Prices,
-                  sink: Sink | None) -> None:
-    _WORKER.update(net=net, cases=list(cases), prices=prices, sink=sink)
+def _start_worker(jobs: Sequence[StudyJob]) -> None:
+    _WORKER[:] = jobs
 
 
-def _compute(net: Network, cases: Sequence[Case], prices: Prices, sink: Sink | None,
-             number: int, origins: np.ndarray) -> tuple[Chunk, Tally, float | None]:
-    """One chunk: its pairs, handed to ``sink``, and its tally."""
-    chunk = route_chunk(net, cases, origins, prices=prices)
-    seconds = sink(number, chunk) if sink is not None else None
-    return chunk, Tally.of(chunk, cases), seconds
+def _compute(job: StudyJob, number: int, origins: np.ndarray
+             ) -> tuple[Chunk, Tally, float | None]:
+    """One chunk: its pairs, handed to the job's sink, and its tally."""
+    chunk = route_chunk(job.net, job.cases, origins, prices=job.prices)
+    seconds = job.sink(number, chunk) if job.sink is not None else None
+    return chunk, Tally.of(chunk, job.cases), seconds
 
 
-def _chunk_task(number: int, origins: np.ndarray) -> tuple[Tally, float | None]:
-    w = _WORKER
+def _chunk_task(index: int, number: int, origins: np.ndarray) -> tuple[Tally, float | None]:
     # The worker writes its own parts: pairs never cross back, only the tally.
-    _, tally, seconds = _compute(w["net"], w["cases"], w["prices"], w["sink"], number, origins)
+    _, tally, seconds = _compute(_WORKER[index], number, origins)
     return tally, seconds
 
 
-def _pool(workers: int, net: Network, cases: Sequence[Case], prices: Prices,
-          sink: Sink | None) -> ProcessPoolExecutor:
+@contextmanager
+def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[Executor | None]:
+    """The processes a study's chunks (and then its figures) are computed in.
+
+    Parameters
+    ----------
+    workers : int
+        How many; with 1, no pool (None): everything runs in this process.
+    jobs : sequence of StudyJob
+        The studies whose chunks the pool will compute (``run_studies``); each process gets
+        them once, as it starts, with their sinks (picklable, as ``PairsWriter`` is) but not
+        their progress callbacks, which stay in this process.
+
+    Yields
+    ------
+    Executor or None
+    """
+    if workers <= 1:
+        yield None
+        return
     # Fresh interpreters (spawn): a forked copy of a process with threads (a progress bar's)
     # can deadlock.
-    return ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                               initializer=_start_worker, initargs=(net, cases, prices, sink))
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
+                             initializer=_start_worker,
+                             initargs=([replace(j, progress=None) for j in jobs],)) as pool:
+        yield pool
 
 
 def default_workers() -> int:

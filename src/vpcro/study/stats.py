@@ -23,7 +23,7 @@ from .results import SAVING_BINS, saving_bins
 #: 2**-4 up, so a mean is what float64 arithmetic gives, to its last digit or so.
 FIXED_BITS = 56
 _HIGH_BITS = 24  # the whole units of 2**-24 in one limb, the rest (32 bits) in the other
-_BLOCK = 1 << 16  # values per int64 partial sum (fewer where values are large)
+_BLOCK = 1 << 14  # values summed at a time
 
 
 #: How many of the CV's largest savings are kept as candidates for the map trip where its
@@ -38,24 +38,29 @@ def fixed_sum(values: np.ndarray) -> int:
     depend on which other values it is summed with, nor in what order: a chunked study's sums
     merge into the same total.
     """
-    y = np.asarray(values, dtype=float).reshape(-1) * float(2 ** _HIGH_BITS)  # exact
-    if not len(y):
-        return 0
-    if not np.isfinite(y).all():
-        raise VpcroError("a study figure is not a finite number (are the prices within "
-                         "range?)")
-    high = np.floor(y)
-    low = y - high  # exact, in [0, 1)
-    low *= float(2 ** (FIXED_BITS - _HIGH_BITS))
-    np.rint(low, out=low)
-    # Both limbs are whole numbers held as floats: their sums are exact while every partial
-    # sum stays below 2**53, which the block size sees to (fewer values where they are large).
-    largest = max(float(np.abs(high).max()), float(2 ** (FIXED_BITS - _HIGH_BITS)))
-    block = int(min(_BLOCK, max(1.0, 2.0 ** 52 / (largest + 1.0))))
+    x = np.asarray(values).reshape(-1)
+    shift = FIXED_BITS - _HIGH_BITS
     total = 0
-    for start in range(0, len(y), block):
-        total += (int(high[start:start + block].sum()) << (FIXED_BITS - _HIGH_BITS)) + int(
-            low[start:start + block].sum())
+    # Block by block, so that the scratch arrays stay in the cache: fresh arrays the size of a
+    # chunk's column cost more in page faults than the arithmetic.
+    for start in range(0, len(x), _BLOCK):
+        y = np.multiply(x[start:start + _BLOCK], float(2 ** _HIGH_BITS), dtype=float)  # exact
+        high = np.floor(y)
+        with np.errstate(invalid="ignore"):  # infinities are refused below
+            y -= high  # exact, in [0, 1)
+        y *= float(2 ** shift)
+        np.rint(y, out=y)
+        largest = max(float(high.max()), -float(high.min()))  # NaN if any is
+        if not np.isfinite(largest):
+            raise VpcroError("a study figure is not a finite number (are the prices within "
+                             "range?)")
+        # Both limbs are whole numbers held as floats: their sums are exact while every
+        # partial sum stays below 2**53; larger values are summed as Python ints.
+        if largest < 2.0 ** 52 / _BLOCK:
+            total += int(high.sum()) << shift
+        else:
+            total += sum(int(h) for h in high) << shift
+        total += int(y.sum())
     return total
 
 

@@ -8,6 +8,7 @@ result gives byte-identical PNG files with the same matplotlib and fonts.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
@@ -138,7 +139,8 @@ def _save(fig, path: Path) -> Path:
 
 
 def write_figures(result: StudyResult, folder: str | Path, *,
-                  progress: Callable[[int, int], None] | None = None) -> dict[str, Path]:
+                  progress: Callable[[int, int], None] | None = None,
+                  pool: Executor | None = None) -> dict[str, Path]:
     """Draw the report's figures into ``folder`` as PNG files.
 
     Parameters
@@ -149,6 +151,9 @@ def write_figures(result: StudyResult, folder: str | Path, *,
         Created if needed.
     progress : callable, optional
         Called with (figures drawn, figures to draw) before the first and after each.
+    pool : Executor, optional
+        Processes to draw the figures in, side by side (the study's workers); each figure is
+        the same whichever process draws it.
 
     Returns
     -------
@@ -158,25 +163,45 @@ def write_figures(result: StudyResult, folder: str | Path, *,
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    drawings: list[tuple[str, Callable[[], Any]]] = [
-        ("changed_routes", lambda: _fig_changed_routes(result)),
-        *((f"savings_vs_{other}", lambda other=other: _fig_savings(result, other))
-          for other in BASELINES),
-        ("traffic_composition", lambda: _fig_traffic_composition(result)),
-        ("travel_time", lambda: _fig_travel_time(result))]
-    for name, key in MAP_SAMPLES.items():
-        sample = result.samples.get(key)
-        if sample is not None and sample.routes:
-            drawings.append((name, lambda sample=sample: _fig_map(result, sample)))
-    out: dict[str, Path] = {}
-    with _style():
-        for done, (name, draw) in enumerate(drawings):
-            if progress:
-                progress(done, len(drawings))
-            out[name] = _save(draw(), folder / f"{name}.png")
+    names = [name for name in FIGURES
+             if name not in MAP_SAMPLES or _map_sample(result, name) is not None]
     if progress:
-        progress(len(drawings), len(drawings))
-    return out
+        progress(0, len(names))
+    if pool is None:
+        paths = {}
+        for done, name in enumerate(names, start=1):
+            paths[name] = draw_figure(result, name, folder)
+            if progress:
+                progress(done, len(names))
+    else:
+        # The maps take longest: first, so that the others fill in beside them.
+        order = sorted(names, key=lambda name: name not in MAP_SAMPLES)
+        futures = {pool.submit(draw_figure, result, name, folder): name for name in order}
+        paths = {}
+        for done, future in enumerate(as_completed(futures), start=1):
+            paths[futures[future]] = future.result()
+            if progress:
+                progress(done, len(names))
+    return {name: paths[name] for name in names}
+
+
+def _map_sample(result: StudyResult, name: str) -> Sample | None:
+    sample = result.samples.get(MAP_SAMPLES[name])
+    return sample if sample is not None and sample.routes else None
+
+
+def draw_figure(result: StudyResult, name: str, folder: str | Path) -> Path:
+    """Draw one of the report's figures (``FIGURES``) into ``folder``, as ``{name}.png``."""
+    drawings: dict[str, Callable[[], Any]] = {
+        "changed_routes": lambda: _fig_changed_routes(result),
+        **{f"savings_vs_{other}": (lambda other=other: _fig_savings(result, other))
+           for other in BASELINES},
+        "traffic_composition": lambda: _fig_traffic_composition(result),
+        "travel_time": lambda: _fig_travel_time(result),
+        **{map_name: (lambda map_name=map_name: _fig_map(result, _map_sample(result, map_name)))
+           for map_name in MAP_SAMPLES}}
+    with _style():
+        return _save(drawings[name](), Path(folder) / f"{name}.png")
 
 
 def _case_axis(ax, result: StudyResult, x: np.ndarray, extra: Sequence[str] | None = None) -> None:
