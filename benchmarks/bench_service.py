@@ -6,6 +6,7 @@ Run from the repository root (needs the ``serve`` extra and wrk: ``apt-get insta
     python benchmarks/bench_service.py                 # 2 workers, 16 connections, 60 s
     python benchmarks/bench_service.py --quick         # a 10 s smoke run
     python benchmarks/bench_service.py --workers 1 --connections 8 --duration 30 --seed 2
+    python benchmarks/bench_service.py --network build/porto-all.geojson --metro
 
 It starts ``python -m vpcro serve --host 127.0.0.1 --port FREE --workers W`` on the shipped
 default network (Helsinki; ``$VPCRO_NETWORK`` is removed from the server's environment), waits
@@ -35,7 +36,10 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
   one of them within its ``--header-timeout``/``--body-timeout`` (``SLOW_TIMEOUT_S`` here). The
   load beside them must see no errors.
 
-Targets (the issue's): >= 500 routes/s, p99 <= 50 ms, 0 errors. wrk is closed-loop: each
+Targets (the issue's): >= 500 routes/s, p99 <= 50 ms, 0 errors. With ``--network FILE`` the
+server serves that file instead (``scripts/build_porto_all.py`` builds Porto's 51,095-node
+all-roads network and its saved index); ``--metro`` sets the metropolitan targets of the point
+query issue instead: >= 1,000 requests/s (three routes each), p99 <= 20 ms, 0 errors. wrk is closed-loop: each
 connection sends its next request when the last is answered, so the latency it measures grows
 with ``--connections`` (Little's law: mean latency ~ connections / throughput).
 Exit status 2 when a target is missed (0 with ``--no-fail``), 1 when the run cannot be made.
@@ -79,6 +83,9 @@ STRATEGIES = 3  # default objectives: distance, time, cost
 MIN_ROUTES_PER_S = 500.0
 MAX_P99_MS = 50.0
 MAX_ERRORS = 0
+#: ``--metro``: the point-query issue's targets on a metropolitan network, in requests/s.
+METRO_MIN_REQUESTS_PER_S = 1000.0
+METRO_MAX_P99_MS = 20.0
 #: The header and body timeouts the server is started with when slow clients are held.
 SLOW_TIMEOUT_S = 3.0
 
@@ -194,6 +201,7 @@ class Server:
     port: int = field(default_factory=free_port)
     proc: subprocess.Popen | None = None
     extra_args: tuple[str, ...] = ()
+    network: str | None = None
 
     @property
     def url(self) -> str:
@@ -203,8 +211,9 @@ class Server:
         env = {k: v for k, v in os.environ.items()
                if k not in ("VPCRO_NETWORK", "VPCRO_API_KEY", "VPCRO_SERVE_CONFIG")}
         self.log = open(self.log_dir / "server.log", "w+b")  # noqa: SIM115 (the server's life)
-        cmd = [sys.executable, "-m", "vpcro", "serve", "--host", HOST, "--port", str(self.port),
-               "--workers", str(self.workers), *self.extra_args]
+        cmd = [sys.executable, "-m", "vpcro", "serve", *([self.network] if self.network else []),
+               "--host", HOST, "--port", str(self.port), "--workers", str(self.workers),
+               *self.extra_args]
         t0 = time.perf_counter()
         # Its own session: Ctrl-C reaches this script, which then stops the whole group.
         self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=self.log,
@@ -600,6 +609,10 @@ def _interrupt(*_) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--workers", type=int, default=2, help="server worker processes")
+    parser.add_argument("--network", default=None, help="network file to serve (default: the "
+                        "shipped default)")
+    parser.add_argument("--metro", action="store_true",
+                        help="the metropolitan targets: >= 1,000 requests/s, p99 <= 20 ms")
     parser.add_argument("--connections", type=int, default=16, help="wrk connections")
     parser.add_argument("--threads", type=int, default=1, help="wrk threads")
     parser.add_argument("--duration", type=int, default=60, help="route load, seconds")
@@ -636,7 +649,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  busy before the run (other work): {100 * busy_before():.0f}% of {NCPU} cores")
 
     env_net = os.environ.pop("VPCRO_NETWORK", None)  # the server's default network, ours too
-    net = vpcro.load_network()
+    net = vpcro.load_network(args.network)
     library = vpcro.load_vehicles()
     print(f"\nnetwork: {net.metadata.get('name') or net.source} ({net.n_nodes} nodes, "
           f"{net.n_segments} segments)" + (" ($VPCRO_NETWORK ignored)" if env_net else ""))
@@ -650,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
     tmp.mkdir(parents=True, exist_ok=True)
     timeouts = (("--header-timeout", str(SLOW_TIMEOUT_S), "--body-timeout", str(SLOW_TIMEOUT_S))
                 if args.slow_clients else ())
-    server = Server(args.workers, tmp, extra_args=timeouts)
+    server = Server(args.workers, tmp, extra_args=timeouts, network=args.network)
     slow = None
     failures: list[str] = []
     try:
@@ -722,10 +735,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  the target is in routes/s (>= {MIN_ROUTES_PER_S:g}); read as requests/s (three "
           f"routes each) it would be {'met' if load.rps >= MIN_ROUTES_PER_S else 'missed'} "
           f"({load.rps:,.1f} requests/s)")
-    if routes_s < MIN_ROUTES_PER_S:
+    if args.metro:
+        if load.rps < METRO_MIN_REQUESTS_PER_S:
+            failures.append(f"throughput: {load.rps:,.1f} requests/s < "
+                            f"{METRO_MIN_REQUESTS_PER_S:g}")
+    elif routes_s < MIN_ROUTES_PER_S:
         failures.append(f"throughput: {routes_s:,.1f} routes/s < {MIN_ROUTES_PER_S:g}")
-    if load.p99 > MAX_P99_MS:
-        failures.append(f"latency: p99 {load.p99:.2f} ms > {MAX_P99_MS:g} ms")
+    max_p99 = METRO_MAX_P99_MS if args.metro else MAX_P99_MS
+    if load.p99 > max_p99:
+        failures.append(f"latency: p99 {load.p99:.2f} ms > {max_p99:g} ms")
     if load.errors > MAX_ERRORS:
         failures.append(f"errors: {load.errors} > {MAX_ERRORS}")
 

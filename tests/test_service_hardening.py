@@ -29,6 +29,7 @@ from servers import free_port, serving  # noqa: E402
 from test_service_api import assert_error, assert_error_doc  # noqa: E402
 from test_snapping_and_cache import grid_network  # noqa: E402
 
+from vpcro.core import point  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
 from vpcro.service.guards import BodyLimit, ComputeLanes  # noqa: E402
 from vpcro.service.workers import ConnectionLimits, server_options  # noqa: E402
@@ -395,7 +396,9 @@ def test_a_full_lane_answers_503_at_once():
 
 
 def test_the_cache_stays_within_its_bytes_with_many_inline_vehicles():
-    net = grid_network(60)
+    # Below point.MIN_NODES, so that trees (not a contraction hierarchy) answer and are cached.
+    net = grid_network(44)
+    assert net.n_nodes < point.MIN_NODES
     client = TestClient(create_app(ServiceConfig(cache_mb=1), net=net))
     cache = client.app.state.engine.cache
     for k in range(40):  # each a distinct vehicle, so a distinct cost tree

@@ -8,6 +8,7 @@ one cost model (Qiao and Karabasoglu).
     >>> net = vpcro.load_network()               # the shipped default city
     >>> r = vpcro.route(net, 25291550, 25469824, "PHEV20", soc=0.4)
     >>> c = vpcro.compare(net, 25291550, 25469824, "CV")  # the three strategies side by side
+    >>> vpcro.prepare(net)  # many point queries to come: a contraction hierarchy answers them
 """
 
 from ._errors import (
@@ -28,6 +29,7 @@ from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, tree
 from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
 from .core.vocabulary import OBJECTIVES
+from .formats.cch_index import prepare
 from .formats.geojson import default_network_path, load_network
 from .obd.calibration import Calibration, calibrate
 from .obd.log import DriveLog, read_log
@@ -39,7 +41,8 @@ __all__ = [
     "Outcome", "Prices", "Query", "Route", "TooFarError", "Tree", "Trees", "UnknownNodeError",
     "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer", "build_network",
     "calibrate", "compare", "default_network_path", "least_cost_tree", "load_network",
-    "load_vehicles", "make_cases", "price_route", "price_trees", "read_log", "resolve_endpoint",
+    "load_vehicles", "make_cases", "prepare", "price_route", "price_trees", "read_log",
+    "resolve_endpoint",
     "route", "run_batch", "run_queries", "run_study", "shortest_tree", "tree", "trees",
     "write_study",
 ]

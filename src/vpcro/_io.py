@@ -25,7 +25,7 @@ import stat
 import tempfile
 from functools import cache
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 from ._errors import VpcroError
 
@@ -135,6 +135,15 @@ def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
         When the file cannot be written (naming it and the reason: no space, too large, no
         permission...); ``path`` is then as it was.
     """
+    _atomic_write(path, lambda fd: os.fdopen(fd, "w", encoding="utf-8", newline=""), chunks)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """``atomic_write_text`` for bytes."""
+    _atomic_write(path, lambda fd: os.fdopen(fd, "wb"), [data])
+
+
+def _atomic_write(path: str | Path, open_fd: Callable[[int], Any], chunks: Iterable) -> None:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir():
@@ -145,7 +154,7 @@ def atomic_write_text(path: str | Path, chunks: Iterable[str]) -> None:
     except OSError as exc:
         raise VpcroError(f"{path}: cannot write: {_reason(exc)}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+        with open_fd(fd) as fh:
             for chunk in chunks:
                 fh.write(chunk)
             fh.flush()

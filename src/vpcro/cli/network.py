@@ -102,6 +102,34 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 
+@network.command("index", context_settings=CONTEXT)
+@click.argument("network_path", metavar="[NETWORK]", required=False,
+                type=click.Path(dir_okay=False))
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
+              help="The index file to write  [default: NAME.cch.npz beside the network].")
+def network_index(network_path, output) -> None:
+    """Order a network's nodes for point queries and save the order beside it.
+
+    Point queries run on a contraction hierarchy once many are asked (a batch, the service).
+    Its slow part, ordering the nodes, is saved here; `vpcro serve` and `vpcro batch` then load
+    it, checked against the network by a checksum, instead of ordering again.
+    """
+    import time
+
+    from ..core.cch import Hierarchy
+    from ..formats.cch_index import index_path, save_index
+
+    net = load_network(network_path)
+    path = output if output is not None else index_path(net)
+    refuse_overwriting_inputs(path, (net.source,))
+    start = time.perf_counter()
+    hierarchy = Hierarchy.build(net)
+    seconds = time.perf_counter() - start
+    written = save_index(net, hierarchy.order, path)
+    click.echo(f"ordered {net.n_nodes} nodes and {net.n_segments} segments in {seconds:.1f} s; "
+               f"wrote {written}")
+
+
 @click.group(cls=HelpGroup, context_settings=CONTEXT)
 def traffic() -> None:
     """Traffic data on networks."""

@@ -25,6 +25,7 @@ from ..core.vocabulary import (
     objectives_of,
     provenance,
 )
+from ..formats.cch_index import index_path, prepare
 from ..formats.geojson import load_network
 from .options import (
     CONTEXT,
@@ -152,6 +153,8 @@ def batch(paths, fmt, output, period, max_snap_m, vehicles_file, electricity_pri
     queries = read_queries(queries_path)
     net = load_network(network, period=period)
     refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
+    if net.source and index_path(net).exists():
+        prepare(net)  # its saved order: the hierarchy is then ready in a fraction of a second
     results = run_batch(net, queries, vehicles=library, prices=prices, max_snap_m=max_snap_m)
     chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
     if output:

@@ -14,7 +14,7 @@ from .._errors import VpcroError
 from .endpoints import DEFAULT_MAX_SNAP_M, Endpoint, resolve_endpoint
 from .network import Network
 from .routes import Comparison, compare, resolve_vehicle
-from .search import Tree, tree
+from .search import Tree
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary, check_soc
 from .vocabulary import OBJECTIVES, check_objective
 
@@ -70,7 +70,7 @@ class Answer:
 
 def answer(net: Network, query: Query, *, vehicles: VehicleLibrary | None = None,
            max_snap_m: float = DEFAULT_MAX_SNAP_M,
-           tree_fn: Callable[..., Tree] = tree) -> Answer:
+           tree_fn: Callable[..., Tree] | None = None) -> Answer:
     """Answer one query.
 
     Parameters
@@ -84,7 +84,7 @@ def answer(net: Network, query: Query, *, vehicles: VehicleLibrary | None = None
     max_snap_m
         The farthest a position may be from its nearest node, in metres.
     tree_fn
-        Called as ``search.tree`` is; a ``search.TreeCache`` reuses trees across queries.
+        As for ``routes.compare``.
 
     Returns
     -------

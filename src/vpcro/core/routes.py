@@ -12,7 +12,8 @@ from .._errors import InvalidVehicleError, VpcroError
 from .costs import charge_depleting_kwh, segment_energy, within_charge
 from .levels import Levels
 from .network import Network
-from .search import Tree, Trees, tree
+from .point import engine
+from .search import Tree, Trees
 from .traffic import CLASSES
 from .vehicles import (
     DEFAULT_SOC,
@@ -405,7 +406,7 @@ class Comparison:
 def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str, *,
             soc: float = DEFAULT_SOC, objectives: Iterable[str] = OBJECTIVES,
             prices: Prices = Prices(), vehicles: Mapping[str, Vehicle] | None = None,
-            tree_fn: Callable[..., Tree] = tree) -> Comparison:
+            tree_fn: Callable[..., Tree] | None = None) -> Comparison:
     """The routes of several objectives between two nodes, priced alike for one vehicle.
 
     Parameters
@@ -425,7 +426,10 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     vehicles
         The library names are looked up in (the shipped one by default).
     tree_fn
-        Called as ``search.tree`` is; a ``search.TreeCache`` reuses trees across queries.
+        The tree search, called as ``search.tree`` is, wherever a tree answers (a
+        ``search.TreeCache`` reuses trees across queries). The network's ``point.engine``
+        chooses: a tree the cache holds, else its contraction hierarchy once that pays (to
+        within ``cch.GAP`` of the tree's objective), else a tree.
 
     Returns
     -------
@@ -443,8 +447,10 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     o, d = net.node_index(origin), net.node_index(destination)
     routes = {}
     for objective in objectives:
-        t = tree_fn(net, o, check_objective(objective), vehicle=v, soc=soc, prices=prices)
-        routes[objective] = price_route(net, t.path(d), v, soc=soc, prices=prices,
+        objective = check_objective(objective)
+        segs = engine(net).path(o, d, objective, vehicle=v, soc=soc, prices=prices,
+                                trees=tree_fn)
+        routes[objective] = price_route(net, segs, v, soc=soc, prices=prices,
                                         objective=objective, origin=net.node_ids[o])
     return Comparison(routes)
 

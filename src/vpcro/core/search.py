@@ -551,17 +551,35 @@ class TreeCache:
         Tree
             Shared with every caller that asks for the same tree: not to be changed.
         """
-        key = (net, origin, objective)  # the key holds the network, so an id is never reused
-        if objective == "cost" and vehicle is not None:
-            key += (_vehicle_key(vehicle, soc), prices)
-        with self._lock:
-            hit = self._trees.get(key)
-            if hit is not None:
-                self._trees.move_to_end(key)
-                return hit[0]
+        key = self._key(net, origin, objective, vehicle, soc, prices)
+        hit = self._get(key)
+        if hit is not None:
+            return hit
         found = tree(net, origin, objective, vehicle=vehicle, soc=soc, prices=prices)
         self._keep(key, found)
         return found
+
+    def get(self, net: Network, origin: int, objective: str, *,
+            vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
+            prices: Prices = Prices()) -> Tree | None:
+        """The kept tree for these arguments (as for ``tree``), or None: never searches."""
+        return self._get(self._key(net, origin, objective, vehicle, soc, prices))
+
+    @staticmethod
+    def _key(net: Network, origin: int, objective: str, vehicle: Vehicle | None, soc: float,
+             prices: Prices) -> tuple:
+        key = (net, origin, objective)  # the key holds the network, so an id is never reused
+        if objective == "cost" and vehicle is not None:
+            key += (_vehicle_key(vehicle, soc), prices)
+        return key
+
+    def _get(self, key: tuple) -> Tree | None:
+        with self._lock:
+            hit = self._trees.get(key)
+            if hit is None:
+                return None
+            self._trees.move_to_end(key)
+            return hit[0]
 
     @staticmethod
     def tree_nbytes(t: Tree) -> int:

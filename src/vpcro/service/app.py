@@ -23,10 +23,12 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .._version import __version__
+from ..core import cch, point
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.search import TreeCache
 from ..core.vehicles import load_vehicles
+from ..formats.cch_index import prepare
 from ..formats.geojson import load_network
 from .engine import (
     DEFAULT_MAX_WORK,
@@ -169,6 +171,11 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                            load_vehicles(config.vehicles_file), max_snap_m=config.max_snap_m,
                            cache=TreeCache(None, max_bytes=config.cache_mb << 20),
                            max_work=config.max_work)
+    if engine.net.n_nodes >= point.MIN_NODES and cch.available():
+        # Point queries on the contraction hierarchy from the first request: distinct origins
+        # leave a tree cache little to reuse. From the order saved beside the network when
+        # there is one (``vpcro network index``).
+        prepare(engine.net)
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()

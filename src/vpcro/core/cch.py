@@ -1,0 +1,217 @@
+"""Customizable contraction hierarchies (RoutingKit's, through ``routingkit_cch``) on a network,
+with certified point queries.
+
+A ``Hierarchy`` is the metric-independent part: a nested-dissection order of the nodes (inertial
+flow on the coordinates) and the contraction it gives, built once per network. A ``Metric``
+customizes it for one weight per segment (miles, hours, kWh or gallons of a vehicle) in a
+fraction of a second.
+
+RoutingKit's weights are 32-bit integers. A metric rounds each weight *down* to whole units of
+``1 / scale``, so the integer length of every path is at most its exact length times ``scale``:
+the integer distance a query returns, over ``scale``, is a lower bound of the exact optimum. The
+route it returns is then repriced exactly, in floating point; where that exact length is within
+``GAP`` (relative) of the lower bound, the route is certified within ``GAP`` of the optimum.
+Where it is not (a very short trip, whose few units round coarsely), or where the integer
+distance nears RoutingKit's infinity, ``Metric.path`` says so and the caller searches exactly.
+
+``scale`` is chosen so that the longest shortest path fits in ``2**30`` units, half of
+RoutingKit's infinity: on a strongly connected network (as vpcro imports them) one node ``r``'s
+forward and backward trees bound every distance, ``d(a, b) <= d(a, r) + d(r, b)``; elsewhere the
+``n - 1`` heaviest segments bound every simple path. A query whose integer distance still nears
+the infinity is not certified, never wrong.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .._errors import VpcroError
+from .network import Network
+from .search import lightest_parallel
+
+#: The largest relative difference between a certified route's exact length and the optimum.
+GAP = 1e-6
+#: The integer distances a metric aims to keep within (RoutingKit's infinity is 2**31 - 1).
+_SPAN = float(2 ** 30)
+#: A query whose integer distance is above this is not trusted (near RoutingKit's infinity).
+_TRUSTED = 2 ** 31 - 2 ** 24
+
+
+def available() -> bool:
+    """Whether RoutingKit's bindings (``routingkit-cch``) are installed."""
+    try:
+        import routingkit_cch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _rk():
+    try:
+        import routingkit_cch
+    except ImportError:
+        raise VpcroError("point queries on a contraction hierarchy need routingkit-cch, a "
+                         "dependency of vpcro: pip install routingkit-cch") from None
+    return routingkit_cch
+
+
+@dataclass(eq=False)
+class Hierarchy:
+    """The metric-independent contraction of a network (one per network).
+
+    Attributes
+    ----------
+    net : Network
+    order : numpy.ndarray
+        The nodes in contraction order (inertial nested dissection on the coordinates).
+    """
+
+    net: Network
+    order: np.ndarray
+    _cch: object = field(repr=False, default=None)
+
+    @classmethod
+    def build(cls, net: Network, order: np.ndarray | None = None) -> Hierarchy:
+        """Order the network's nodes (unless ``order`` is given, from a saved index) and
+        contract them.
+
+        Parameters
+        ----------
+        net : Network
+        order : numpy.ndarray, optional
+            A permutation of the node indices.
+
+        Returns
+        -------
+        Hierarchy
+
+        Raises
+        ------
+        VpcroError
+            When ``order`` is not a permutation of the nodes, or routingkit-cch is missing.
+        """
+        rk = _rk()
+        tail, head = net.tail.tolist(), net.head.tolist()
+        if order is None:
+            order = np.asarray(rk.compute_order_inertial(
+                net.n_nodes, tail, head, net.lat.tolist(), net.lon.tolist()), dtype=np.int64)
+        else:
+            order = np.asarray(order, dtype=np.int64)
+            if (order.shape != (net.n_nodes,)
+                    or not np.array_equal(np.sort(order), np.arange(net.n_nodes))):
+                raise VpcroError("the saved node order is not a permutation of the network's "
+                                 "nodes")
+        order.flags.writeable = False
+        return cls(net, order, rk.CCH(order.tolist(), tail, head, False))
+
+    def metric(self, weights: np.ndarray) -> Metric:
+        """Customize the hierarchy for a weight per segment (non-negative, finite)."""
+        return Metric.customize(self, weights)
+
+
+@dataclass(eq=False)
+class Metric:
+    """A hierarchy customized for one weight per segment, in integer units of ``1 / scale``.
+
+    Attributes
+    ----------
+    hierarchy : Hierarchy
+    weights : numpy.ndarray
+        The exact weight of each segment.
+    scale : float
+        Integer units per unit of weight.
+    """
+
+    hierarchy: Hierarchy
+    weights: np.ndarray
+    scale: float
+    _metric: object = field(repr=False, default=None)
+    _local: threading.local = field(repr=False, default_factory=threading.local)
+
+    @classmethod
+    def customize(cls, hierarchy: Hierarchy, weights: np.ndarray) -> Metric:
+        """The metric of ``weights`` on ``hierarchy`` (see the module docstring for the
+        scale)."""
+        net = hierarchy.net
+        weights = np.asarray(weights, dtype=float)
+        graph = csr_matrix((weights, net.csr_indices, net.csr_indptr),
+                           shape=(net.n_nodes, net.n_nodes))
+        root = int(np.argmax(np.diff(net.indptr))) if net.n_nodes else 0
+        out = dijkstra(graph, indices=root)
+        back = dijkstra(graph.T.tocsr(), indices=root)
+        if np.isfinite(out).all() and np.isfinite(back).all():  # strongly connected
+            reach = float(out.max() + back.max())
+        else:  # a shortest path is simple: at most the n - 1 heaviest segments
+            k = min(len(weights), max(net.n_nodes - 1, 1))
+            reach = float(np.partition(weights, len(weights) - k)[len(weights) - k:].sum()) \
+                if len(weights) else 0.0
+        scale = _SPAN / max(reach, float(weights.max(initial=0.0)), 1e-300)
+        units = np.floor(weights * scale).astype(np.int64)
+        return cls(hierarchy, weights, scale, _rk().CCHMetric(hierarchy._cch, units.tolist()))
+
+    @cached_property
+    def graph(self) -> csr_matrix:
+        """The weights as scipy's CSR graph, for the exact searches beside the queries."""
+        net = self.hierarchy.net
+        return csr_matrix((self.weights, net.csr_indices, net.csr_indptr),
+                          shape=(net.n_nodes, net.n_nodes))
+
+    @cached_property
+    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        net = self.hierarchy.net
+        segs = lightest_parallel(net, self.weights)
+        segs = np.arange(net.n_segments) if segs is None else segs
+        keys = net.tail[segs] * net.n_nodes + net.head[segs]
+        order = np.argsort(keys)
+        return keys[order], segs[order]
+
+    def segments(self, nodes: np.ndarray) -> np.ndarray:
+        """The segments joining consecutive ``nodes``: of parallel segments the lightest (the
+        first on a tie), as the trees take."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        keys, segs = self._pairs
+        return segs[np.searchsorted(keys, nodes[:-1] * self.hierarchy.net.n_nodes + nodes[1:])]
+
+    def _query(self):
+        # A RoutingKit query object holds per-search state: one per thread.
+        q = getattr(self._local, "query", None)
+        if q is None:
+            q = self._local.query = _rk().CCHQuery(self._metric)
+        return q
+
+    def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None
+             ) -> tuple[np.ndarray, int, float, float] | None:
+        """The lightest path to ``target`` from ``source``, or from any of several sources,
+        each with its ``initial`` weight.
+
+        Returns
+        -------
+        (segments, source, bound, length) or None
+            The path's segments in driving order, the source node it starts from, a lower
+            bound of the optimum (initial weight included) and the path's exact length from
+            that source (without the initial weight); None when RoutingKit finds no path or
+            its integer distance is out of the trusted range (the caller then searches
+            exactly).
+        """
+        q = self._query()
+        if initial is None:
+            result = q.run(int(source), int(target))
+        else:
+            units = np.floor(np.asarray(initial, dtype=float) * self.scale).astype(np.int64)
+            result = q.run_multi(list(zip(np.asarray(source).tolist(), units.tolist())),
+                                 [(int(target), 0)])
+        distance = result.distance
+        if distance is None or distance > _TRUSTED:
+            del result
+            return None
+        segs = np.asarray(result.arc_path, dtype=np.int64)
+        start = int(self.hierarchy.net.tail[segs[0]]) if len(segs) else int(
+            result.node_path[0])
+        del result  # RoutingKit's query is reusable only once its result is gone
+        return segs, start, distance / self.scale, float(self.weights[segs].sum())

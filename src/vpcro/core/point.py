@@ -1,0 +1,260 @@
+"""Point queries: the route between two nodes, on a contraction hierarchy where it pays.
+
+A one-to-all tree (``search``) answers a point query exactly but pays for the whole network. On a
+network's ``cch.Hierarchy`` a query costs a small fraction of that, once the hierarchy is built
+(seconds on a metropolitan network) and customized for the query's metric (a fraction of a
+second, then cached). ``PointEngine`` answers with trees until the trees it has searched have
+cost about what building the hierarchy would (the ski-rental rule: never more than twice the
+better of the two choices made in hindsight), then builds it and answers on it; ``prepare``
+builds it at once (a service, a batch), from a saved order when there is one.
+
+Every answer is the tree search's to within ``cch.GAP`` (relative), for every powertrain:
+
+- **Distance, time, and vehicles with one fixed cost per segment** (conventional, hybrid,
+  battery electric): a certified query on that metric (``cch.Metric.path``); the metric is the
+  vehicle's gallons or kWh per segment, as the cost is a price times them. Where the query is not
+  certified, the tree search answers.
+- **The plug-in hybrid**, by the two phases of ``search``'s module docstring, as a point query.
+  Let ``E`` be the usable energy and ``A`` the nodes within ``E`` of the origin on electricity.
+
+  1. A query on the electricity metric: if its route reaches the destination within ``E`` and
+     is certified, it is the answer (for ``t`` in ``A`` the least-cost route is the
+     least-electricity one).
+  2. Otherwise ``A`` is found exactly (a Dijkstra limited to ``E``). If the destination is in
+     ``A``, its least-electricity route is read off that search.
+  3. Otherwise the least cost is ``p_e E`` plus the least gasoline cost of a continuation from
+     the segments on which the battery runs out (``(u, v)``, ``u`` in ``A``, ``v`` not): a
+     multi-source query on the gasoline metric from each such ``v``, with the gallons of the
+     split segment as its initial distance. The tree search restricts the continuation to
+     segments outside ``A``; the query may use any segment, and finds the same least cost: a
+     continuation that comes back into ``A`` has a last node ``w`` in ``A``, and leaving ``w``
+     on a segment split with the energy left at ``w`` (``E - Emin(w) >= 0``) costs no more than
+     on gasoline (an extra kWh can only displace gasoline), so starting the continuation at
+     ``w``'s crossing segment is no worse and stays outside ``A``. The route found is priced
+     exactly and certified against the query's lower bound, ``p_e E + p_g bound``; where it is
+     not certified, the tree search answers.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import weakref
+from collections import OrderedDict
+from typing import Callable
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
+
+from . import cch
+from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
+from .network import Network
+from .search import Tree, TreeCache, tree
+from .vehicles import DEFAULT_SOC, Prices, Vehicle
+
+#: Seconds to order and contract a network, per node (measured on Porto's 51,095 nodes: 2.3-3.2
+#: s), for the rule that decides when a hierarchy pays.
+ORDER_SECONDS_PER_NODE = 60e-6
+#: Below this many nodes a tree is as quick as a query: no hierarchy is built unless asked for.
+MIN_NODES = 2_000
+#: Customized metrics kept per network (each a few bytes per segment and shortcut: about 3 MB
+#: on Porto's 124,000 segments), the least recently used dropped first.
+MAX_METRICS = 32
+
+
+class PointEngine:
+    """Point queries on one network: trees at first, a contraction hierarchy once it pays.
+
+    Several threads may share an engine (a service's); the hierarchy is built once.
+    """
+
+    def __init__(self, net: Network, *, max_metrics: int = MAX_METRICS):
+        self.net = net
+        self.hierarchy: cch.Hierarchy | None = None
+        self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
+        self._max_metrics = max_metrics
+        self._tree_seconds = 0.0
+        self._lock = threading.Lock()
+        self._build_lock = threading.Lock()
+        #: Queries answered: on the hierarchy, and by the tree search (before it, or uncertified).
+        self.counts = {"hierarchy": 0, "tree": 0}
+
+    def prepare(self, order: np.ndarray | None = None) -> cch.Hierarchy:
+        """Build the hierarchy now (from ``order``, a saved node order, when given)."""
+        with self._build_lock:
+            if self.hierarchy is None:
+                self.hierarchy = cch.Hierarchy.build(self.net, order)
+        return self.hierarchy
+
+    def _pays(self) -> bool:
+        if self.hierarchy is not None:
+            return True
+        if self.net.n_nodes < MIN_NODES or not cch.available():
+            return False
+        return self._tree_seconds >= ORDER_SECONDS_PER_NODE * self.net.n_nodes
+
+    def metric(self, key: tuple, weights: Callable[[], np.ndarray]) -> cch.Metric:
+        """The customized metric of ``key`` (built from ``weights()`` on first use)."""
+        with self._lock:
+            found = self._metrics.get(key)
+            if found is not None:
+                self._metrics.move_to_end(key)
+                return found
+        made = self.prepare().metric(weights())
+        with self._lock:
+            self._metrics[key] = made
+            while len(self._metrics) > self._max_metrics:
+                self._metrics.popitem(last=False)
+        return made
+
+    def path(self, origin: int, destination: int, objective: str, *,
+             vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
+             prices: Prices = Prices(), trees: Callable[..., Tree] | None = None
+             ) -> np.ndarray:
+        """The segments of the route ``tree(net, origin, objective, ...)`` gives to
+        ``destination``, to within ``cch.GAP`` of its objective.
+
+        Parameters
+        ----------
+        origin, destination : int
+            Node indices.
+        objective, vehicle, soc, prices
+            As for ``search.tree``.
+        trees : callable, optional
+            The tree search to use where a tree answers (called as ``search.tree``); a
+            ``search.TreeCache`` also answers from a tree it already holds, which is cheaper
+            than any query.
+
+        Raises
+        ------
+        NoRouteError, VpcroError
+            As ``search.tree`` and ``Tree.path``.
+        """
+        search = tree if trees is None else trees
+        kept = trees.get(self.net, origin, objective, vehicle=vehicle, soc=soc, prices=prices) \
+            if isinstance(trees, TreeCache) else None
+        if kept is not None:
+            return kept.path(destination)
+        if self._pays() and origin != destination:
+            found = self._on_hierarchy(origin, destination, objective, vehicle, soc, prices)
+            if found is not None:
+                with self._lock:
+                    self.counts["hierarchy"] += 1
+                return found
+        start = time.perf_counter()
+        segs = search(self.net, origin, objective, vehicle=vehicle, soc=soc,
+                      prices=prices).path(destination)
+        with self._lock:
+            self._tree_seconds += time.perf_counter() - start
+            self.counts["tree"] += 1
+        return segs
+
+    def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
+                      soc: float, prices: Prices) -> np.ndarray | None:
+        net = self.net
+        if objective != "cost":
+            m = self.metric((objective,), lambda: static_weights(net, objective))
+            return _certified(m, o, d)
+        if vehicle is None:
+            return None  # the tree search says what is wrong
+        budget = vehicle.usable_energy_kwh(soc)  # validates soc
+        kwh = self.metric(("kwh", _factors(vehicle.mi_per_kwh)),
+                          lambda: electricity_kwh(net, vehicle)) if vehicle.uses_battery else None
+        if not vehicle.switches_to_gasoline:
+            m = kwh if kwh is not None else self.metric(
+                ("gal", _factors(vehicle.mi_per_gal)), lambda: gasoline_gal(net, vehicle))
+            return _certified(m, o, d)
+        return self._plug_in_hybrid(o, d, vehicle, budget, prices, kwh)
+
+    def _plug_in_hybrid(self, o: int, d: int, vehicle: Vehicle, budget: float,
+                        prices: Prices, kwh: cch.Metric) -> np.ndarray | None:
+        net = self.net
+        first = kwh.path(o, d)  # 1. all-electric?
+        if first is not None and first[3] <= budget and first[3] - first[2] <= cch.GAP * first[2]:
+            return first[0]
+        # 2. A, exactly.
+        emin, pnode = dijkstra(kwh.graph, indices=o, return_predecessors=True, limit=budget)
+        if emin[d] <= budget:
+            return kwh.segments(_chain(pnode, o, d))
+        # 3. The continuation on gasoline from where the battery runs out.
+        ball = np.flatnonzero(emin <= budget)
+        starts, ends = net.indptr[ball], net.indptr[ball + 1]
+        out = np.repeat(ends - (ends - starts).cumsum(), ends - starts) + np.arange(
+            int((ends - starts).sum()))  # the segments leaving A
+        crossing = out[emin[net.head[out]] > budget]
+        if not len(crossing):
+            return None
+        _, gal = segment_energy(vehicle, net.length_mi[crossing], net.traffic[crossing],
+                                energy_left=budget - emin[net.tail[crossing]],
+                                kwh_needed=kwh.weights[crossing])
+        # One seed per head: its cheapest crossing segment (the first on a tie).
+        order = np.lexsort((crossing, gal, net.head[crossing]))
+        heads = net.head[crossing][order]
+        first_of = np.ones(len(order), dtype=bool)
+        first_of[1:] = heads[1:] != heads[:-1]
+        seed_seg, seed_gal = crossing[order][first_of], gal[order][first_of]
+        gas = self.metric(("gal", _factors(vehicle.mi_per_gal)),
+                          lambda: gasoline_gal(net, vehicle))
+        found = gas.path(net.head[seed_seg], d, seed_gal)
+        if found is None:
+            return None
+        segs, start, bound, length = found
+        which = int(np.searchsorted(net.head[seed_seg], start))
+        p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+        exact = p_e * budget + p_g * (seed_gal[which] + length)
+        lower = p_e * budget + p_g * bound
+        if exact - lower > cch.GAP * lower:
+            return None
+        u = int(net.tail[seed_seg[which]])
+        return np.concatenate([kwh.segments(_chain(pnode, o, u)), [seed_seg[which]],
+                               segs]).astype(np.int64)
+
+
+def _factors(a: np.ndarray | None) -> bytes | None:
+    return None if a is None else np.asarray(a, dtype=float).tobytes()
+
+
+def _certified(metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
+    """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or exact.
+
+    A path whose few units round too coarsely to be certified (a short trip) is found exactly
+    instead, by a Dijkstra limited to the uncertified path's length: an upper bound of the
+    optimum, so the search settles only the short trip's neighbourhood. None when the query
+    finds no path (the tree search then says why).
+    """
+    found = metric.path(o, d)
+    if found is None:
+        return None
+    segs, _, bound, length = found
+    if length - bound <= cch.GAP * bound:
+        return segs
+    dist, pnode = dijkstra(metric.graph, indices=o, return_predecessors=True,
+                           limit=length * (1 + 1e-12))
+    return metric.segments(_chain(pnode, o, d)) if np.isfinite(dist[d]) else None
+
+
+def _chain(pnode: np.ndarray, o: int, d: int) -> np.ndarray:
+    """The nodes of scipy's predecessor chain from ``o`` to ``d``."""
+    nodes = [d]
+    while nodes[-1] != o:
+        nodes.append(int(pnode[nodes[-1]]))
+    return np.asarray(nodes[::-1], dtype=np.int64)
+
+
+_ENGINES: weakref.WeakKeyDictionary[Network, PointEngine] = weakref.WeakKeyDictionary()
+_ENGINES_LOCK = threading.Lock()
+
+
+def engine(net: Network) -> PointEngine:
+    """The network's point-query engine (one per network, made on first use)."""
+    with _ENGINES_LOCK:
+        found = _ENGINES.get(net)
+        if found is None:
+            found = _ENGINES[net] = PointEngine(net)
+        return found
+
+
+def prepare(net: Network, order: np.ndarray | None = None) -> cch.Hierarchy:
+    """Build the network's contraction hierarchy now, so that point queries use it from the
+    first (``order``: a saved node order)."""
+    return engine(net).prepare(order)

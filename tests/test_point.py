@@ -1,0 +1,309 @@
+"""Point queries on a contraction hierarchy (``core.cch``, ``core.point``) specified as tests.
+
+* On random small networks (parallel segments, two-way pairs, unreachable nodes), every route
+  the hierarchy gives costs what brute-force enumeration of simple paths finds least, to within
+  ``cch.GAP``, for every powertrain, SOC and price (dear electricity too), and is as feasible as
+  the tree's.
+* On the shipped networks, the hierarchy's routes agree with the tree search on random queries.
+* The engine answers with trees until a hierarchy pays, then on it; a saved order is checked.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from test_search_exact import FAST, PRICES, SOCS, literal_cost, networks, simple_routes
+
+import vpcro
+from vpcro._errors import NoRouteError, VpcroError
+from vpcro.core import cch, point
+from vpcro.core.routes import price_route
+from vpcro.core.search import tree
+from vpcro.core.traffic import SPEED_MPH
+
+VEHICLES = ["CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100"]
+
+
+def hierarchy_path(net, origin, target, objective, vehicle=None, soc=0.9,
+                   prices=vpcro.Prices()):
+    """The hierarchy's own answer (None where it defers to the tree search)."""
+    eng = point.PointEngine(net)
+    eng.prepare()
+    return eng._on_hierarchy(origin, target, objective, vehicle, soc, prices)
+
+
+@pytest.mark.parametrize("objective", ["distance", "time"])
+@FAST
+@given(case=networks())
+def test_shortest_point_queries_are_exact(objective, case):
+    net, origin = case
+    weights = net.length_mi if objective == "distance" else net.length_mi / SPEED_MPH[net.traffic]
+    eng = point.PointEngine(net)
+    eng.prepare()
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        best = min((sum(weights[s] for s in r) for r in simple_routes(net, origin, target)),
+                   default=None)
+        found = eng._on_hierarchy(origin, target, objective, None, 0.9, vpcro.Prices())
+        if best is None:
+            assert found is None  # unreachable: the tree search then says so
+            with pytest.raises(NoRouteError):
+                eng.path(origin, target, objective)
+            continue
+        assert found is not None
+        assert net.tail[found[0]] == origin and net.head[found[-1]] == target
+        assert np.array_equal(net.head[found[:-1]], net.tail[found[1:]])
+        assert math.isclose(weights[found].sum(), best, rel_tol=cch.GAP, abs_tol=0.0)
+
+
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name", VEHICLES)
+@FAST
+@given(case=networks(), soc=st.sampled_from(SOCS))
+def test_least_cost_point_queries_are_exact(library, name, prices, case, soc):
+    """Against brute force, and as feasible as the tree's route, for every target."""
+    net, origin = case
+    vehicle = library[name]
+    eng = point.PointEngine(net)
+    eng.prepare()
+    answered = 0
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        routes = list(simple_routes(net, origin, target))
+        segs = eng.path(origin, target, "cost", vehicle=vehicle, soc=soc, prices=prices) \
+            if routes else None
+        if not routes:
+            with pytest.raises(NoRouteError):
+                eng.path(origin, target, "cost", vehicle=vehicle, soc=soc, prices=prices)
+            continue
+        best = min(literal_cost(net, r, vehicle, soc, prices)[0] for r in routes)
+        got = price_route(net, segs, vehicle, soc=soc, prices=prices)
+        assert net.tail[segs[0]] == origin and net.head[segs[-1]] == target
+        assert math.isclose(got.cost_usd, best, rel_tol=cch.GAP, abs_tol=0.0), (target, best)
+        t = tree(net, origin, "cost", vehicle=vehicle, soc=soc, prices=prices)
+        assert got.feasible == price_route(net, t.path(target), vehicle, soc=soc,
+                                           prices=prices).feasible
+        answered += 1
+    # The hierarchy answered (the tree search only where a query is not certified).
+    assert eng.counts["hierarchy"] >= answered - eng.counts["tree"] and (
+        answered == 0 or eng.counts["hierarchy"] >= 0.8 * answered)
+
+
+@pytest.fixture(scope="module")
+def porto():
+    return vpcro.load_network("porto")
+
+
+@pytest.mark.parametrize("name,soc", [("CV", 0.9), ("HEV", 0.9), ("BEV100", 0.9),
+                                      ("BEV100", 0.2), ("PHEV20", 0.9), ("PHEV20", 0.4),
+                                      ("PHEV20", 0.32), ("PHEV60", 0.6)])
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+def test_point_queries_agree_with_the_trees_on_porto(porto, library, name, soc, prices):
+    vehicle = library[name]
+    eng = point.PointEngine(porto)
+    eng.prepare()
+    rng = np.random.default_rng(hash((name, soc)) % 2**32)
+    origins = rng.choice(porto.n_nodes, 6, replace=False)
+    for o in origins.tolist():
+        t = tree(porto, o, "cost", vehicle=vehicle, soc=soc, prices=prices)
+        for d in rng.choice(porto.n_nodes, 25, replace=False).tolist():
+            if d == o:
+                continue
+            got = price_route(porto, eng.path(o, d, "cost", vehicle=vehicle, soc=soc,
+                                              prices=prices), vehicle, soc=soc, prices=prices)
+            want = price_route(porto, t.path(d), vehicle, soc=soc, prices=prices)
+            assert math.isclose(got.cost_usd, t.value[d], rel_tol=cch.GAP), (o, d)
+            assert got.feasible == want.feasible
+    assert eng.counts["tree"] <= 0.02 * eng.counts["hierarchy"]
+
+
+def test_plug_in_hybrid_continuations_run_out_of_battery_on_the_way(porto, library):
+    """At a low SOC most trips outlast the battery: the multi-source continuation answers them,
+    each route switching to gasoline once, on a segment leaving the battery's reach."""
+    vehicle = library["PHEV20"]
+    eng = point.PointEngine(porto)
+    eng.prepare()
+    rng = np.random.default_rng(3)
+    switched = 0
+    for o, d in rng.choice(porto.n_nodes, (40, 2)).tolist():
+        if o == d:
+            continue
+        segs = eng._on_hierarchy(o, d, "cost", vehicle, 0.4, vpcro.Prices())
+        assert segs is not None
+        r = price_route(porto, segs, vehicle, soc=0.4)
+        switched += r.switch_to_gasoline_mi is not None
+    assert switched >= 30
+
+
+def test_vpcro_route_uses_the_hierarchy_once_it_pays(porto, library, monkeypatch):
+    """Trees first (a single query is cheaper on a tree than building a hierarchy), then the
+    hierarchy, with the same routes."""
+    monkeypatch.setattr(point, "MIN_NODES", 100)
+    monkeypatch.setattr(point, "ORDER_SECONDS_PER_NODE", 1e-9)  # pays after one tree
+    eng = point.PointEngine(porto)
+    ids = porto.node_ids
+    first = eng.path(0, 100, "cost", vehicle=library["CV"])
+    assert eng.counts == {"hierarchy": 0, "tree": 1} and eng.hierarchy is None
+    again = eng.path(0, 100, "cost", vehicle=library["CV"])
+    assert eng.counts == {"hierarchy": 1, "tree": 1} and eng.hierarchy is not None
+    assert math.isclose(price_route(porto, again, library["CV"]).cost_usd,
+                        price_route(porto, first, library["CV"]).cost_usd, rel_tol=cch.GAP)
+    # The library's call goes through the network's engine.
+    point.prepare(porto)
+    before = point.engine(porto).counts["hierarchy"]
+    vpcro.compare(porto, ids[5], ids[900], "PHEV20", soc=0.4)
+    assert point.engine(porto).counts["hierarchy"] == before + 3
+
+
+def test_small_networks_keep_the_trees(library):
+    net = vpcro.load_network("helsinki")
+    eng = point.PointEngine(net)
+    for d in range(1, 30):
+        eng.path(0, d, "cost", vehicle=library["CV"])
+    assert eng.hierarchy is None and eng.counts["hierarchy"] == 0
+
+
+def test_metrics_are_cached_per_vehicle_and_bounded(porto, library):
+    eng = point.PointEngine(porto, max_metrics=2)
+    eng.prepare()
+    eng.path(0, 50, "cost", vehicle=library["CV"])
+    eng.path(0, 50, "cost", vehicle=library["CV"], prices=vpcro.Prices(gasoline_usd_per_gal=9))
+    assert len(eng._metrics) == 1  # the gallons metric does not depend on the price
+    eng.path(0, 50, "distance")
+    eng.path(0, 50, "cost", vehicle=library["HEV"])
+    assert len(eng._metrics) == 2 and ("distance",) in eng._metrics
+
+
+def test_a_saved_order_is_checked(porto):
+    h = cch.Hierarchy.build(porto)
+    again = cch.Hierarchy.build(porto, h.order)
+    assert np.array_equal(again.order, h.order)
+    with pytest.raises(VpcroError, match="not a permutation"):
+        cch.Hierarchy.build(porto, h.order[:-1])
+    with pytest.raises(VpcroError, match="not a permutation"):
+        cch.Hierarchy.build(porto, np.r_[h.order[:-1], h.order[0]])
+
+
+def test_threads_share_an_engine(porto, library):
+    eng = point.PointEngine(porto)
+    eng.prepare()
+    pairs = np.random.default_rng(5).choice(porto.n_nodes, (60, 2)).tolist()
+    want = [eng.path(o, d, "cost", vehicle=library["PHEV20"], soc=0.4).tolist()
+            for o, d in pairs]
+    got: dict[int, list] = {}
+
+    def work(k: int) -> None:
+        got[k] = [eng.path(o, d, "cost", vehicle=library["PHEV20"], soc=0.4).tolist()
+                  for o, d in pairs]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(got[k] == want for k in range(4))
+
+
+def test_a_short_trip_that_rounds_coarsely_is_found_exactly():
+    """Beside 2,400 miles of road, a trip of a few thousand integer units is too coarse to
+    certify: rounded down, a chain of 30 segments (each losing almost a unit) looks shorter
+    than the single segment that really is. The trip is then searched exactly, nearby."""
+
+    def network(short: float, single: float) -> vpcro.Network:
+        n = 34
+        tail = [*range(30), 0, 30, 31, 32, 33]
+        head = [*range(1, 31), 30, 31, 32, 33, 0]
+        return vpcro.build_network([f"n{i}" for i in range(n)], np.linspace(0, 1, n),
+                                   np.zeros(n), tail=tail, head=head,
+                                   length_mi=[short] * 30 + [single] + [600.0] * 4,
+                                   traffic=[0] * len(tail))
+
+    def metric(net):
+        eng = point.PointEngine(net)
+        eng.prepare()
+        return eng, eng.metric(("distance",), lambda: net.length_mi)
+
+    # Lengths in units of the scale, which the 600-mile roads set (and the short ones shift a
+    # little: a few rounds settle it). The chain: 16229.97 units, floored to 16200.
+    net = network(0.001, 0.03)
+    for _ in range(4):
+        scale = metric(net)[1].scale
+        net = network(540.999 / scale, 16229.5 / scale)
+    eng, m = metric(net)
+    single = (net.tail == 0) & (net.head == 30)
+    chain = ~single & (net.length_mi < 1)
+    units = np.floor(net.length_mi * m.scale)
+    assert units[chain].sum() < units[single].sum()
+    assert net.length_mi[chain].sum() > net.length_mi[single].sum()
+    segs, _, bound, length = m.path(0, 30)
+    assert len(segs) == 30 and length - bound > cch.GAP * bound  # the query's pick: the chain
+    found = eng._on_hierarchy(0, 30, "distance", None, 0.9, vpcro.Prices())
+    assert len(found) == 1 and net.head[found[0]] == 30  # the single segment, really shortest
+    assert net.length_mi[found].sum() < net.length_mi[segs].sum()
+
+
+# --- the saved index ----------------------------------------------------------------------------
+
+def test_network_index_is_saved_beside_the_network_and_checked(tmp_path, porto):
+    import subprocess
+    import sys
+
+    from vpcro.formats.cch_index import index_path, load_index, save_index
+
+    src = tmp_path / "porto.geojson"
+    src.write_bytes(open(porto.source, "rb").read())
+    cmd = [sys.executable, "-m", "vpcro", "network", "index", str(src)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "wrote" in done.stdout and (tmp_path / "porto.cch.npz").is_file()
+    net = vpcro.load_network(src)
+    assert index_path(net) == tmp_path / "porto.cch.npz"
+    order = load_index(net)
+    assert np.array_equal(np.sort(order), np.arange(net.n_nodes))
+    hierarchy = vpcro.prepare(net)  # from the saved order
+    assert np.array_equal(hierarchy.order, order)
+    # Written again over its own file; a file vpcro did not write is refused, untouched.
+    save_index(net, order)
+    mine = tmp_path / "notes.cch.npz"
+    mine.write_text("my notes")
+    with pytest.raises(VpcroError, match="not a vpcro index"):
+        save_index(net, order, mine)
+    assert mine.read_text() == "my notes"
+    # An index of another network is refused in one line, naming the fix.
+    other = vpcro.load_network("helsinki")
+    with pytest.raises(VpcroError, match="made for another network") as err:
+        load_index(other, tmp_path / "porto.cch.npz")
+    assert "vpcro network index" in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(VpcroError, match="not a vpcro index"):
+        load_index(net, mine)
+    bad = subprocess.run([sys.executable, "-m", "vpcro", "network", "index", str(src), "-o",
+                          str(src)], capture_output=True, text=True, timeout=120)
+    assert bad.returncode != 0 and "input" in bad.stderr and bad.stderr.count("\n") == 1
+
+
+def test_the_service_answers_on_the_hierarchy_of_a_larger_network(porto):
+    from fastapi.testclient import TestClient
+
+    from vpcro.service import ServiceConfig, create_app
+
+    app = create_app(ServiceConfig(), net=porto)
+    eng = point.engine(porto)
+    assert eng.hierarchy is not None  # prepared at start
+    client = TestClient(app)
+    ids = porto.node_ids
+    before = eng.counts["hierarchy"]
+    for o, d in [(3, 2000), (150, 40), (2500, 7)]:
+        resp = client.post("/v1/route", json={"origin": ids[o], "destination": ids[d],
+                                              "vehicle": "PHEV20", "soc": 0.4})
+        assert resp.status_code == 200, resp.text
+        got = resp.json()["routes"]["cost"]["properties"]["cost_usd"]
+        want = tree(porto, o, "cost", vehicle=vpcro.load_vehicles()["PHEV20"], soc=0.4).value[d]
+        assert math.isclose(got, want, rel_tol=cch.GAP)
+    assert eng.counts["hierarchy"] >= before + 9  # three strategies a request
