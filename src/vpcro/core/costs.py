@@ -189,7 +189,9 @@ def segment_energy(vehicle: Vehicle, length_mi: np.ndarray, traffic: np.ndarray,
                              mi_per_gal=np.take(vehicle.mi_per_gal, traffic),
                              energy_left=energy_left)
     if vehicle.uses_battery:
-        return _per_class(length_mi, vehicle.mi_per_kwh, traffic), np.zeros(np.shape(length_mi))
+        kwh = _per_class(length_mi, vehicle.mi_per_kwh, traffic) if kwh_needed is None \
+            else np.asarray(kwh_needed, dtype=float)
+        return kwh, np.zeros(np.shape(length_mi))
     return np.zeros(np.shape(length_mi)), _per_class(length_mi, vehicle.mi_per_gal, traffic)
 
 

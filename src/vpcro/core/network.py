@@ -9,6 +9,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from functools import cached_property
+from itertools import chain
 from pathlib import Path
 from typing import Any, Hashable, Mapping, Sequence
 
@@ -239,6 +240,29 @@ class Network:
             be changed.
         """
         return list(self._segment_coords[s])
+
+    def path_geometry(self, segments: np.ndarray) -> list[list[float]]:
+        """The coordinates of consecutive segments in driving order, each joint once.
+
+        Parameters
+        ----------
+        segments
+            Segment indices in driving order (not empty).
+
+        Returns
+        -------
+        list
+            ``[lon, lat]`` points; the outer list is the caller's, the points are shared.
+        """
+        idx = np.asarray(segments).tolist()
+        out = list(self._segment_coords[idx[0]])
+        out.extend(chain.from_iterable(map(self._segment_rest.__getitem__, idx[1:])))
+        return out
+
+    @cached_property
+    def _segment_rest(self) -> list[list[list[float]]]:
+        # Each segment's points but its first (the previous segment's last), for path_geometry.
+        return [c[1:] for c in self._segment_coords]
 
     @cached_property
     def _segment_coords(self) -> list[list[list[float]]]:

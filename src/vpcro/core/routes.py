@@ -83,7 +83,7 @@ class Route:
         if len(self.segments) == 0:
             return [self.origin]
         return [ids[int(self.net.tail[self.segments[0]])],
-                *(ids[int(h)] for h in self.net.head[self.segments])]
+                *map(ids.__getitem__, self.net.head[self.segments].tolist())]
 
     @property
     def message(self) -> str | None:
@@ -171,14 +171,10 @@ class Route:
         list
             ``[lon, lat]`` positions, as a GeoJSON LineString's (one for an empty route).
         """
-        coords: list[list[float]] = []
-        for s in self.segments:
-            part = self.net.segment_geometry(int(s))
-            coords.extend(part if not coords else part[1:])
-        if not coords:
-            i = self.net.node_index(self.origin)
-            coords = [[float(self.net.lon[i]), float(self.net.lat[i])]]
-        return coords
+        if len(self.segments):
+            return self.net.path_geometry(self.segments)
+        i = self.net.node_index(self.origin)
+        return [[float(self.net.lon[i]), float(self.net.lat[i])]]
 
 
 def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
