@@ -4,6 +4,7 @@
 Run from the repository root (needs networkx, the ``bench`` extra)::
 
     python benchmarks/bench_trees.py [--nodes 100000] [--repeat 5] [--seed 1]
+    python benchmarks/bench_trees.py --network build/porto-all.geojson   # a real network
 
 It measures, in one run on one graph:
 
@@ -275,6 +276,9 @@ def profile_cases(net, origin, cases, prices, top: int = 12) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--nodes", type=int, default=100_000, help="about how many nodes")
+    parser.add_argument("--network", default=None,
+                        help="a network file instead of the synthetic grid (three seeded "
+                             "origins; a real network has parallel segments and hubs)")
     parser.add_argument("--repeat", type=int, default=5, help="timed runs per origin (vpcro, "
                         "scipy)")
     parser.add_argument("--nx-repeat", type=int, default=2, help="timed runs per origin "
@@ -292,13 +296,22 @@ def main(argv: list[str] | None = None) -> int:
         print("  " + line)
     print(f"  networkx {nx.__version__}")
 
-    build_s, (net, side) = timed(make_network, args.nodes, args.seed)
+    if args.network:
+        build_s, net = timed(vpcro.load_network, args.network)
+        print(f"\nnetwork: {args.network}, {net.n_nodes} nodes, {net.n_segments} segments "
+              f"({'with' if net.has_parallel else 'without'} parallel segments), "
+              f"{net.length_mi.sum():.0f} road miles, loaded in {build_s:.1f} s")
+        origins = sorted(np.random.default_rng(args.seed).choice(net.n_nodes, 3,
+                                                                 replace=False).tolist())
+    else:
+        build_s, (net, side) = timed(make_network, args.nodes, args.seed)
+        print(f"\nnetwork: {side} x {side} perturbed grid, {net.n_nodes} nodes, "
+              f"{net.n_segments} segments, {net.length_mi.sum():.0f} road miles, built in "
+              f"{build_s:.1f} s")
+        origins = pick_origins(net, side)
     share = net.summary()["traffic_share_by_distance"]
-    print(f"\nnetwork: {side} x {side} perturbed grid, {net.n_nodes} nodes, {net.n_segments} "
-          f"segments, {net.length_mi.sum():.0f} road miles, built in {build_s:.1f} s")
     print("  traffic share by distance: "
           + ", ".join(f"{k} {100 * v:.1f}%" for k, v in share.items()))
-    origins = pick_origins(net, side)
     print(f"  origins (node index): {origins}")
 
     prices = vpcro.Prices()
@@ -336,45 +349,59 @@ def main(argv: list[str] | None = None) -> int:
     results = {c.label: Result(c, vpcro_s=[statistics.median(runs[c.label, o]) for o in origins])
                for c in cases}
 
-    # The networkx reference: time it and check its costs against vpcro's trees.
-    nx_build_s, g = timed(to_networkx, net, vehicles, prices)
-    print(f"  networkx DiGraph built in {nx_build_s:.1f} s")
-    rng = np.random.default_rng(args.seed)
+    # The networkx reference: time it and check its costs against vpcro's trees. A DiGraph
+    # holds one segment per pair of nodes: on a network with parallel segments there is none.
+    with_nx = not net.has_parallel
     worst_nx = worst_priced = 0.0
-    gc.collect()
-    for case in cases:
-        res = results[case.label]
-        for o in origins:
-            tree = vpcro.least_cost_tree(net, o, case.vehicle, soc=case.soc, prices=prices)
-            if tree.electric is not None:
-                res.electric_share.append(float(tree.electric.sum()
-                                                / np.isfinite(tree.value).sum()))
-            times, times_dist = [], []
-            gc.disable()
-            try:
-                for _ in range(args.nx_repeat):
-                    if case.is_phev:
-                        dt, ref = timed(nx_phev, g, o, case.vehicle, case.soc, prices)
-                        times.append(dt)
-                        times_dist.append(dt)  # it computes costs only, no paths
-                    else:
-                        dt, ref = timed(nx_fixed_cost, g, o, case.vehicle, paths=True)
-                        times.append(dt)
-                        del ref
-                        dt, ref = timed(nx_fixed_cost, g, o, case.vehicle, paths=False)
-                        times_dist.append(dt)
-            finally:
-                gc.enable()
-            res.nx_s.append(statistics.median(times))
-            res.nx_dist_s.append(statistics.median(times_dist))
-            worst_nx = max(worst_nx, check_equal(f"{case.label}, origin {o}", ref, tree.value))
-            worst_priced = max(worst_priced, check_priced_paths(net, tree, case, prices, rng))
-            del ref
-    del g
-    gc.collect()
-    print(f"  correctness: networkx costs equal tree.value at every node of every tree "
-          f"(largest relative difference {worst_nx:.1e}); price_route matches sampled tree "
-          f"paths (largest relative difference {worst_priced:.1e})")
+    rng = np.random.default_rng(args.seed)
+    if not with_nx:
+        print("  networkx reference skipped: the network has parallel segments, which a "
+              "DiGraph cannot hold; price_route is still checked on sampled tree paths")
+        for case in cases:
+            for o in origins:
+                tree = vpcro.least_cost_tree(net, o, case.vehicle, soc=case.soc, prices=prices)
+                worst_priced = max(worst_priced,
+                                   check_priced_paths(net, tree, case, prices, rng))
+                if tree.electric is not None:
+                    results[case.label].electric_share.append(float(
+                        tree.electric.sum() / np.isfinite(tree.value).sum()))
+    else:
+        nx_build_s, g = timed(to_networkx, net, vehicles, prices)
+        print(f"  networkx DiGraph built in {nx_build_s:.1f} s")
+        gc.collect()
+        for case in cases:
+            res = results[case.label]
+            for o in origins:
+                tree = vpcro.least_cost_tree(net, o, case.vehicle, soc=case.soc, prices=prices)
+                if tree.electric is not None:
+                    res.electric_share.append(float(tree.electric.sum()
+                                                    / np.isfinite(tree.value).sum()))
+                times, times_dist = [], []
+                gc.disable()
+                try:
+                    for _ in range(args.nx_repeat):
+                        if case.is_phev:
+                            dt, ref = timed(nx_phev, g, o, case.vehicle, case.soc, prices)
+                            times.append(dt)
+                            times_dist.append(dt)  # it computes costs only, no paths
+                        else:
+                            dt, ref = timed(nx_fixed_cost, g, o, case.vehicle, paths=True)
+                            times.append(dt)
+                            del ref
+                            dt, ref = timed(nx_fixed_cost, g, o, case.vehicle, paths=False)
+                            times_dist.append(dt)
+                finally:
+                    gc.enable()
+                res.nx_s.append(statistics.median(times))
+                res.nx_dist_s.append(statistics.median(times_dist))
+                worst_nx = max(worst_nx, check_equal(f"{case.label}, origin {o}", ref, tree.value))
+                worst_priced = max(worst_priced, check_priced_paths(net, tree, case, prices, rng))
+                del ref
+        del g
+        gc.collect()
+        print(f"  correctness: networkx costs equal tree.value at every node of every tree "
+              f"(largest relative difference {worst_nx:.1e}); price_route matches sampled tree "
+              f"paths (largest relative difference {worst_priced:.1e})")
 
     # The table.
     print(f"\nbaseline: one plain scipy dijkstra(csr, indices=origin, return_predecessors=True) "
@@ -391,15 +418,15 @@ def main(argv: list[str] | None = None) -> int:
     for case in cases:
         res = results[case.label]
         v_ms = 1e3 * statistics.fmean(res.vpcro_s)
-        nx_ms = 1e3 * statistics.fmean(res.nx_s)
-        nxd_ms = 1e3 * statistics.fmean(res.nx_dist_s)
+        nx_ms = 1e3 * statistics.fmean(res.nx_s) if res.nx_s else math.nan
+        nxd_ms = 1e3 * statistics.fmean(res.nx_dist_s) if res.nx_dist_s else math.nan
         ratio = v_ms / base_ms
         limit = PHEV_MAX_RATIO if case.is_phev else FIXED_COST_MAX_RATIO
         speedup, speedup_dist = nx_ms / v_ms, nxd_ms / v_ms
         missed = []
         if ratio > limit:
             missed.append(f"{ratio:.2f}x scipy > {limit}x")
-        if speedup < MIN_SPEEDUP:
+        if with_nx and speedup < MIN_SPEEDUP:
             missed.append(f"{speedup:.1f}x networkx < {MIN_SPEEDUP:g}x")
         if missed:
             failures.append(f"{case.label}: " + "; ".join(missed))

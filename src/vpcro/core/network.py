@@ -241,6 +241,29 @@ class Network:
         """
         return list(self._segment_coords[s])
 
+    @cached_property
+    def parallel_groups(self) -> tuple[np.ndarray, np.ndarray]:
+        """The segments that share their tail and head with another, and their groups.
+
+        Returns
+        -------
+        (segments, group) : numpy.ndarray
+            The segments, ascending within each group, and each one's group number (groups in
+            (tail, head) order); both empty without parallel segments.
+        """
+        if not self.has_parallel:
+            empty = np.zeros(0, dtype=np.int64)
+            return empty, empty
+        key = self.tail * self.n_nodes + self.head
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        start = np.r_[True, k[1:] != k[:-1]]
+        size = np.diff(np.r_[np.flatnonzero(start), len(k)])
+        group = np.repeat(np.arange(len(size)), size)
+        shared = size[group] > 1
+        segs, group = order[shared], group[shared]
+        return _frozen(segs), _frozen(np.unique(group, return_inverse=True)[1])
+
     def path_geometry(self, segments: np.ndarray) -> list[list[float]]:
         """The coordinates of consecutive segments in driving order, each joint once.
 

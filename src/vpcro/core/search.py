@@ -259,12 +259,13 @@ def lightest_parallel(net: Network, weights: np.ndarray) -> np.ndarray | None:
     """
     if not net.has_parallel:
         return None
-    m = net.n_segments
-    order = np.lexsort((np.arange(m), weights, net.head, net.tail))
-    t, h = net.tail[order], net.head[order]
-    first = np.ones(m, dtype=bool)
-    first[1:] = (t[1:] != t[:-1]) | (h[1:] != h[:-1])
-    return np.sort(order[first])
+    # Only the segments that have a parallel one are sorted (a few hundred on a city).
+    segs, group = net.parallel_groups
+    order = np.lexsort((segs, weights[segs], group))
+    first = np.r_[True, group[order][1:] != group[order][:-1]]
+    keep = np.ones(net.n_segments, dtype=bool)
+    keep[segs[order][~first]] = False
+    return np.flatnonzero(keep)
 
 
 def _preds_from_nodes(net: Network, pnode: np.ndarray, offset: np.ndarray | int = 0,
