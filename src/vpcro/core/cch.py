@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError
 from .network import Network
-from .search import lightest_parallel
+from .search import _graph, lightest_parallel
 
 #: The largest relative difference between a certified route's exact length and the optimum.
 GAP = 1e-6
@@ -126,11 +126,14 @@ class Metric:
         The exact weight of each segment.
     scale : float
         Integer units per unit of weight.
+    graph : scipy.sparse.csr_matrix
+        The weights as scipy's CSR graph, for the exact searches beside the queries.
     """
 
     hierarchy: Hierarchy
     weights: np.ndarray
     scale: float
+    graph: csr_matrix = field(repr=False, default=None)
     _metric: object = field(repr=False, default=None)
     _local: threading.local = field(repr=False, default_factory=threading.local)
 
@@ -140,8 +143,7 @@ class Metric:
         scale)."""
         net = hierarchy.net
         weights = np.asarray(weights, dtype=float)
-        graph = csr_matrix((weights, net.csr_indices, net.csr_indptr),
-                           shape=(net.n_nodes, net.n_nodes))
+        graph = _graph(net, weights)
         root = int(np.argmax(np.diff(net.indptr))) if net.n_nodes else 0
         out = dijkstra(graph, indices=root)
         back = dijkstra(graph.T.tocsr(), indices=root)
@@ -153,14 +155,8 @@ class Metric:
                 if len(weights) else 0.0
         scale = _SPAN / max(reach, float(weights.max(initial=0.0)), 1e-300)
         units = np.floor(weights * scale).astype(np.int64)
-        return cls(hierarchy, weights, scale, _rk().CCHMetric(hierarchy._cch, units.tolist()))
-
-    @cached_property
-    def graph(self) -> csr_matrix:
-        """The weights as scipy's CSR graph, for the exact searches beside the queries."""
-        net = self.hierarchy.net
-        return csr_matrix((self.weights, net.csr_indices, net.csr_indptr),
-                          shape=(net.n_nodes, net.n_nodes))
+        return cls(hierarchy, weights, scale, graph,
+                   _rk().CCHMetric(hierarchy._cch, units.tolist()))
 
     @cached_property
     def _pairs(self) -> tuple[np.ndarray, np.ndarray]:

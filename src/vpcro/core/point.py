@@ -49,7 +49,7 @@ from scipy.sparse.csgraph import dijkstra
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network
-from .search import Tree, TreeCache, tree
+from .search import Tree, TreeCache, lightest_per_key, tree
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 
 #: Seconds to order and contract a network, per node (measured on Porto's 51,095 nodes: 2.3-3.2
@@ -187,12 +187,10 @@ class PointEngine:
         _, gal = segment_energy(vehicle, net.length_mi[crossing], net.traffic[crossing],
                                 energy_left=budget - emin[net.tail[crossing]],
                                 kwh_needed=kwh.weights[crossing])
-        # One seed per head: its cheapest crossing segment (the first on a tie).
-        order = np.lexsort((crossing, gal, net.head[crossing]))
-        heads = net.head[crossing][order]
-        first_of = np.ones(len(order), dtype=bool)
-        first_of[1:] = heads[1:] != heads[:-1]
-        seed_seg, seed_gal = crossing[order][first_of], gal[order][first_of]
+        # One seed per head, in ascending order of head: its cheapest crossing segment (the
+        # first on a tie).
+        pick = lightest_per_key(net.head[crossing], gal, crossing)
+        seed_seg, seed_gal = crossing[pick], gal[pick]
         gas = self.metric(("gal", _factors(vehicle.mi_per_gal)),
                           lambda: gasoline_gal(net, vehicle))
         found = gas.path(net.head[seed_seg], d, seed_gal)

@@ -229,11 +229,18 @@ def _set_preds(net: Network, pred: np.ndarray, rows: np.ndarray, segs: np.ndarra
     if not repeats:
         flat[key] = segs
         return
+    pick = lightest_per_key(key, weight, segs)
+    flat[key[pick]] = segs[pick]
+
+
+def lightest_per_key(key: np.ndarray, weight: np.ndarray, segs: np.ndarray) -> np.ndarray:
+    """For each distinct ``key``, the position of its lightest ``weight`` (the smallest ``segs``
+    on a tie), in ascending order of key."""
     order = np.lexsort((segs, weight, key))
-    key_sorted = key[order]
+    sorted_key = key[order]
     first = np.ones(len(order), dtype=bool)
-    first[1:] = key_sorted[1:] != key_sorted[:-1]
-    flat[key_sorted[first]] = segs[order][first]
+    first[1:] = sorted_key[1:] != sorted_key[:-1]
+    return order[first]
 
 
 def _cols(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -261,10 +268,9 @@ def lightest_parallel(net: Network, weights: np.ndarray) -> np.ndarray | None:
         return None
     # Only the segments that have a parallel one are sorted (a few hundred on a city).
     segs, group = net.parallel_groups
-    order = np.lexsort((segs, weights[segs], group))
-    first = np.r_[True, group[order][1:] != group[order][:-1]]
     keep = np.ones(net.n_segments, dtype=bool)
-    keep[segs[order][~first]] = False
+    keep[segs] = False
+    keep[segs[lightest_per_key(group, weights[segs], segs)]] = True
     return np.flatnonzero(keep)
 
 
