@@ -1,9 +1,14 @@
-"""What every benchmark script prints alike: the machine's state and the verdict on its targets."""
+"""What benchmark scripts share: the machine's state, commands run with their memory sampled, and
+the table and verdict of their targets."""
 
 from __future__ import annotations
 
 import os
 import platform
+import subprocess
+import sys
+import threading
+import time
 
 import numpy as np
 import scipy
@@ -33,3 +38,61 @@ def verdict(failures: list[str], *, no_fail: bool) -> int:
         return 0 if no_fail else 2
     print("\nall targets met")
     return 0
+
+
+def process_rss(pid: int) -> dict[int, int]:
+    """Resident bytes of a process and of each of its descendants, by pid, from /proc."""
+    found, todo = {}, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open(f"/proc/{p}/status") as fh:
+                for line in fh:
+                    if line.startswith("VmRSS:"):
+                        found[p] = int(line.split()[1]) * 1024
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as fh:
+                    todo += [int(c) for c in fh.read().split()]
+        except (FileNotFoundError, ProcessLookupError, PermissionError):
+            continue
+    return found
+
+
+def run_sampled(cmd: list[str]) -> tuple[float, int, dict[int, int], str]:
+    """Run a command, sampling the resident memory of it and its descendants every 50 ms: its
+    wall seconds, the peak of their sum, each process's own peak by pid (the command's under
+    ``-1``) and its stdout; exits naming the command when it fails."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    peaks: dict[int, int] = {}
+    totals = [0]
+
+    def sample() -> None:
+        while proc.poll() is None:
+            now = process_rss(proc.pid)
+            for pid, rss in now.items():
+                peaks[pid] = max(peaks.get(pid, 0), rss)
+            totals[0] = max(totals[0], sum(now.values()))
+            time.sleep(0.05)
+
+    watcher = threading.Thread(target=sample, daemon=True)
+    watcher.start()
+    out, err = proc.communicate()
+    wall = time.perf_counter() - start
+    watcher.join()
+    if proc.returncode:
+        sys.exit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{err}")
+    peaks[-1] = peaks.pop(proc.pid, 0)
+    return wall, totals[0], peaks, out
+
+
+def print_targets(rows: list[tuple[str, str, str, bool]]) -> list[str]:
+    """Print (target, measured, goal, met) rows as a Markdown table; the missed ones, as
+    ``verdict`` takes them."""
+    print("\n| target | measured | goal | verdict |\n|---|---|---|---|")
+    failures = []
+    for name, got, goal, ok in rows:
+        print(f"| {name} | {got} | {goal} | {'PASS' if ok else 'missed'} |")
+        if not ok:
+            failures.append(f"{name}: {got} (goal {goal})")
+    return failures

@@ -30,12 +30,9 @@ Targets (issue "a metropolitan default"): whole command <= 60 s wall and <= 4 GB
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -44,7 +41,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_common import machine_state, verdict  # noqa: E402
+from bench_common import machine_state, print_targets, run_sampled, verdict  # noqa: E402
 
 import vpcro  # noqa: E402
 from vpcro.core.routes import segment_layers  # noqa: E402
@@ -56,45 +53,6 @@ from vpcro.study.chunks import chunk_origins  # noqa: E402
 MAX_WALL_S = 60.0
 MAX_RSS_GB = 4.0
 MIN_SPEEDUP = 50.0
-
-
-def _tree_rss(pid: int) -> int:
-    """Resident bytes of a process and all its descendants, from /proc."""
-    total, todo = 0, [pid]
-    while todo:
-        p = todo.pop()
-        try:
-            with open(f"/proc/{p}/status") as fh:
-                for line in fh:
-                    if line.startswith("VmRSS:"):
-                        total += int(line.split()[1]) * 1024
-            for task in os.listdir(f"/proc/{p}/task"):
-                with open(f"/proc/{p}/task/{task}/children") as fh:
-                    todo += [int(c) for c in fh.read().split()]
-        except (FileNotFoundError, ProcessLookupError, PermissionError):
-            continue
-    return total
-
-
-def run_command(cmd: list[str]) -> tuple[float, int, str]:
-    """Run a command; its wall seconds, peak tree RSS (bytes) and stdout."""
-    start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    peak = [0]
-
-    def sample() -> None:
-        while proc.poll() is None:
-            peak[0] = max(peak[0], _tree_rss(proc.pid))
-            time.sleep(0.05)
-
-    watcher = threading.Thread(target=sample, daemon=True)
-    watcher.start()
-    out, err = proc.communicate()
-    wall = time.perf_counter() - start
-    watcher.join()
-    if proc.returncode:
-        sys.exit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{err}")
-    return wall, peak[0], out
 
 
 def pointer_jumping_sums(t, values: np.ndarray) -> np.ndarray:
@@ -150,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(tmp) / "study"
         vpcro_cmd = [str(Path(sys.executable).with_name("vpcro")), "study", args.network,
                      "--out", str(out)]
-        wall, rss, text = run_command(vpcro_cmd)
+        wall, rss, _, text = run_sampled(vpcro_cmd)
         summary_line = text.splitlines()[0]
         pairs = int(re.search(r"(\d+) pairs per case", summary_line).group(1))
         cases = int(re.search(r"(\d+) cases", summary_line).group(1))
@@ -190,11 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"path sums of one chunk ({positions} nodes, depth {depth}, 8 layers): by level "
           f"{1e3 * lv_s:.1f} ms, by pointer jumping {1e3 * pj_s:.1f} ms "
           f"({pj_s / lv_s:.1f}x)")
-    print("\n| target | measured | goal | verdict |\n|---|---|---|---|")
-    for name, got, goal, ok in rows:
-        print(f"| {name} | {got} | {goal} | {'PASS' if ok else 'missed'} |")
-        if not ok:
-            failures.append(f"{name}: {got} (goal {goal})")
+    failures += print_targets(rows)
     return verdict(failures, no_fail=args.no_fail)
 
 

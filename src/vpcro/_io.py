@@ -34,6 +34,8 @@ MARKER = ".vpcro-output"
 #: Temporary names carry this and the writer's process id, so a later run can tell a dead
 #: run's leftovers (safe to remove) from a live one's.
 _TEMP_TAG = "vpcro-tmp"
+#: The name of a resumable output's work folder (``work_folder``) carries this instead.
+_WORK_TAG = "vpcro-work"
 _LEFTOVER = re.compile(rf"^\.(?P<name>.+)\.{_TEMP_TAG}-(?P<pid>[0-9]+)-")
 
 #: The largest input file of each kind read whole into memory, in bytes.
@@ -241,14 +243,25 @@ def check_output_folder(out: str | Path, *, kind: str,
     return path
 
 
+def work_folder(out: str | Path) -> Path:
+    """The folder a resumable output is written in (``write_folder(..., resumable=True)``):
+    beside ``out``, hidden, and the same on every run, so that a killed run's work is found."""
+    path = Path(os.path.abspath(out))
+    return path.with_name(f".{path.name}.{_WORK_TAG}")
+
+
 def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
-                 inputs: Iterable[str | Path | None] = ()) -> Path:
+                 inputs: Iterable[str | Path | None] = (), resumable: bool = False) -> Path:
     """Write a folder whole: ``fill`` writes into a temporary folder beside ``out``, which then
     takes ``out``'s place in one step.
 
     At every instant ``out`` is the complete old folder or the complete new one (an exchange of
     the two where the system has it; elsewhere two renames, and a run killed between them is
     put right by the next). The old folder is removed only once it has been moved aside.
+
+    A ``resumable`` folder is written in ``work_folder(out)``, which a failed, interrupted or
+    killed run leaves as it was, so that ``fill`` finds there what the earlier run finished; it
+    is locked while a run writes it, so that two runs never write one folder.
 
     Parameters
     ----------
@@ -271,12 +284,27 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
     parent = path.parent
     _restore_aside(path)
     remove_leftovers(path)
+    lock = None
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(path), dir=parent))
-        give_normal_mode(tmp, folder=True)
+        if resumable:
+            tmp, lock = _open_work_folder(path, kind)
+        else:
+            tmp = Path(tempfile.mkdtemp(prefix=_temp_prefix(path), dir=parent))
+            give_normal_mode(tmp, folder=True)
     except OSError as exc:
         raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
+    try:
+        return _fill_and_swap(path, tmp, fill, out=out, kind=kind, inputs=inputs,
+                              keep=resumable)
+    finally:
+        if lock is not None:
+            os.close(lock)
+
+
+def _fill_and_swap(path: Path, tmp: Path | None, fill: Callable[[Path], None], *,
+                   out: str | Path, kind: str, inputs: Iterable[str | Path | None],
+                   keep: bool) -> Path:
     try:
         # The marker first: a run killed while filling leaves a folder known to be vpcro's.
         (tmp / MARKER).write_text(json.dumps({"written_by": "vpcro", "kind": kind}) + "\n",
@@ -294,16 +322,41 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
             os.rename(tmp, path)
             tmp = None
     except OSError as exc:
-        if tmp is not None:
+        if tmp is not None and not keep:
             shutil.rmtree(tmp, ignore_errors=True)
         raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
     except BaseException:
-        if tmp is not None:
+        if tmp is not None and not keep:
             shutil.rmtree(tmp, ignore_errors=True)
         raise
     if tmp is not None:  # now the old folder
         shutil.rmtree(tmp, ignore_errors=True)
     return path
+
+
+def _open_work_folder(path: Path, kind: str) -> tuple[Path, int | None]:
+    """``work_folder(path)``, made or found again, and locked (the lock's descriptor)."""
+    work = work_folder(path)
+    if os.path.lexists(work):
+        # Empty: a run killed before it wrote the marker made it.
+        if work.is_symlink() or not work.is_dir() or not (
+                (work / MARKER).is_file() or not any(work.iterdir())):
+            raise VpcroError(f"{work}: is not the unfinished {kind} vpcro writes there (no "
+                             f"{MARKER} in it); move it away")
+    else:
+        work.mkdir(exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not on a POSIX system: no lock
+        return work, None
+    fd = os.open(work, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise VpcroError(f"{path}: another vpcro run is writing this {kind} (it holds the lock "
+                         f"of {work}); wait for it to end") from None
+    return work, fd
 
 
 def _aside(path: Path) -> Path:

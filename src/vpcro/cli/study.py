@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import os
+import sys
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Iterator, Mapping, Sequence
 
 import click
 import numpy as np
 from rich.console import Console
 
 from .._errors import VpcroError
-from .._io import check_output_folder
+from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
 from ..formats.geojson import load_network_document, network_from_geojson
 from ..study.cases import (
@@ -59,6 +61,17 @@ if TYPE_CHECKING:
 @click.option("--workers", type=click.IntRange(min=1, max=MAX_WORKERS), default=None,
               show_default="one per CPU",
               help="Processes computing the study's chunks of origins.")
+@click.option("--cluster", default=None, metavar="local[:N]|tcp://HOST:PORT",
+              help="Compute the chunks on a Dask cluster: N worker processes on this machine "
+                   "(local:N; local for one per CPU), or the scheduler at an address. Needs "
+                   "vpcro[cluster]; the --out folder must be on a file system every worker "
+                   "shares.")
+@click.option("--resume", "resume", flag_value="require", default=None,
+              help="Go on with the unfinished run of this same study (killed or failed), and "
+                   "fail if there is none. Without --resume or --restart, an unfinished run of "
+                   "the same study is taken up too.")
+@click.option("--restart", "resume", flag_value="never",
+              help="Start over, discarding the finished chunks of an unfinished run.")
 @period_option
 @click.option("--compare-periods", default=None, metavar="NAMES",
               show_default="the network's other periods",
@@ -69,8 +82,8 @@ if TYPE_CHECKING:
               help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, vehicle_file,
-          no_figures, workers, period, compare_periods, compare_origins, electricity_price,
-          gasoline_price) -> None:
+          no_figures, workers, cluster, resume, period, compare_periods, compare_origins,
+          electricity_price, gasoline_price) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/), summary.json, figures, report.html
@@ -89,6 +102,12 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     from ..study import make_cases, pick_origins, run_and_write_study
     from ..study.run import default_workers
 
+    if cluster is not None:
+        from ..study.cluster import parse_cluster
+        parse_cluster(cluster)  # a typo fails before the network is read
+        if workers is not None:
+            raise click.UsageError("give --workers or --cluster, not both (--cluster local:N "
+                                   "starts N workers)")
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
     try:
         soc_values = [float(x) for x in socs.split(",") if x.strip()]
@@ -144,15 +163,26 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
 
         # A cost that overflows is an infinity, which the study refuses in one line; numpy's
         # warning about it would only be noise before that line.
-        with np.errstate(over="ignore"):
+        with np.errstate(over="ignore"), _resumable(out_dir):
             result, written, _ = run_and_write_study(
                 net, cases, out_dir, prices=prices, origins=chosen, seed=seed,
                 figures=not no_figures, inputs=inputs, progress=progress, stage=stage,
-                workers=pool, periods=periods,
+                workers=pool, cluster=cluster, resume=resume or "auto", periods=periods,
                 period_progress={name: (lambda d, t, task=task: bar.update(
                     task, completed=d, total=t)) for name, task in period_bars.items()})
     notes = [] if soc_vehicles is not None else _default_soc_note(soc_names)
     click.echo(_study_text(result, written, notes))
+
+
+@contextmanager
+def _resumable(out_dir: str) -> Iterator[None]:
+    """Say, when the study is interrupted, that its finished chunks wait for the same command."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        click.echo(f"vpcro: interrupted; the finished chunks are kept in {work_folder(out_dir)}: "
+                   f"the same command resumes the study", err=True)
+        sys.exit(130)
 
 
 def _compared_periods(net, value: str | None) -> list[str]:
@@ -216,6 +246,9 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
     s = result.summary
     lines = [f"{s.network.name}: {s.origins} origins, {s.pairs} pairs per case, "
              f"{len(result.cases)} cases"]
+    if result.chunks_resumed:
+        lines.append(f"  resumed: {result.chunks_resumed} chunks of the study from the "
+                     f"unfinished run's checkpoint, {result.chunks_computed} computed now")
     for socs in s.vehicles.values():
         for m in socs.values():
             d, t = m.vs_shortest_distance, m.vs_shortest_time

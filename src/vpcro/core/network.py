@@ -7,7 +7,7 @@ arrays already in memory.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from itertools import chain
 from pathlib import Path
@@ -117,6 +117,13 @@ class Network:
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""
         return f"Network({self.n_nodes} nodes, {self.n_segments} segments{source})"
+
+    def for_search(self) -> Network:
+        """The same network without its features' coordinates and properties, which only
+        routes shown to a user need: what worker processes that search and price are sent
+        (Porto's all-roads network is then 9 MB to send instead of 38, and 0.05 s to unpack
+        instead of 4.5)."""
+        return replace(self, geometries=(), properties=())
 
     @property
     def n_nodes(self) -> int:

@@ -540,6 +540,12 @@ def _node_feature(features: list, node_position: int) -> int:
 
 
 def _is_position(c: Any) -> bool:
+    # The common case first (two floats from the parser; a NaN or an infinity fails the range
+    # comparisons), then the whole rule; the two accept the same positions.
+    if type(c) is list and len(c) == 2:
+        x, y = c
+        if type(x) is float and type(y) is float and -180.0 <= x <= 180.0 and -90.0 <= y <= 90.0:
+            return True
     return (isinstance(c, list) and len(c) in (2, 3)
             and LONGITUDE_DEG.contains(c[0]) and LATITUDE_DEG.contains(c[1])
             and (len(c) == 2 or (is_finite_number(c[2]) and _outputs_can_carry(c[2]))))
@@ -558,6 +564,13 @@ def _check_passed_through(values: Mapping[str, Any], where: str) -> None:
     """Refuse, naming the key, a pass-through value (segment properties, metadata) holding a
     number no output can carry: they go into every route and network written."""
     for key, value in values.items():
+        kind = type(value)
+        if kind is str or kind is bool or value is None or (
+                kind is float and math.isfinite(value)) or (
+                kind is int and INT64_MIN <= value <= INT64_MAX) or (
+                kind is list and all(type(v) is int and INT64_MIN <= v <= INT64_MAX
+                                     for v in value)):
+            continue  # the common cases (OpenStreetMap ids among them): nothing to look into
         stack = [value]
         while stack:  # not recursive: the parser allows nesting deeper than Python's stack
             v = stack.pop()

@@ -154,6 +154,29 @@ class PairsWriter:
         return time.perf_counter() - start
 
 
+    def parts(self, number: int) -> list[Path]:
+        """The files of chunk ``number``: its routes part, then one part per case."""
+        return [self.folder / ROUTES / part_name(number),
+                *(self.folder / CASES / case_folder(c) / part_name(number) for c in self.cases)]
+
+    def complete(self, number: int, pairs: int) -> bool:
+        """Whether chunk ``number``'s parts are all in place and whole, ``pairs`` rows each (a
+        checkpoint's chunk is taken only then)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        try:
+            return all(pq.read_metadata(p).num_rows == pairs for p in self.parts(number))
+        except (OSError, pa.ArrowException):
+            return False
+
+    def tidy(self) -> None:
+        """Remove the temporary parts that killed writers left (their chunks were written
+        again)."""
+        for name in (ROUTES, CASES):
+            for leftover in (self.folder / name).rglob(".part-*.tmp-*"):
+                leftover.unlink(missing_ok=True)
+
+
 def dataset_bytes(folder: str | Path) -> int:
     """The size of a study folder's pairs datasets, in bytes."""
     folder = Path(folder)

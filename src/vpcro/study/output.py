@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from concurrent.futures import Executor
 from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Callable, ContextManager, Iterable, Mapping, Sequence
@@ -18,10 +17,11 @@ from ..core.network import Network
 from ..core.vehicles import Prices
 from . import report
 from .cases import Case
+from .checkpoint import Checkpoint, run_key
 from .chunks import PAIRS_PER_CHUNK
 from .dataset import CASES, ROUTES, PairsWriter
 from .results import StudyResult
-from .run import Progress, Sink, StudyJob, run_studies, worker_pool
+from .run import Progress, Sink, StudyJob, StudyPool, run_studies, worker_pool
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -110,7 +110,8 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
                          "or use run_and_write_study")
     chunks = result.chunks
 
-    def replay(sink: Sink, pool: Executor | None) -> StudyResult:
+    def replay(sink: Sink, pool: StudyPool | None, checkpoint: Checkpoint | None
+               ) -> StudyResult:
         for number, chunk in enumerate(chunks):
             sink(number, chunk)
         return result
@@ -126,6 +127,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
                         period_progress: Mapping[str, Progress] | None = None,
                         inputs: Iterable[str | Path | None] = (),
                         progress: Progress | None = None, workers: int = 1,
+                        cluster: str | None = None, resume: str = "auto",
                         pairs_per_chunk: int = PAIRS_PER_CHUNK,
                         stage: Callable[[str, int, int], None] | None = None
                         ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
@@ -134,6 +136,10 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
     Each chunk's pairs go to the dataset as soon as they are computed, so memory stays that of
     one chunk whatever the network. The same worker processes compute the study, then the
     studies at other ``periods``, then draw the figures.
+
+    The folder is written in its work folder (``_io.work_folder``) with a checkpoint
+    (``study.checkpoint``): after a run was killed or failed, the same call computes only the
+    chunks that run did not finish, and writes the same folder an uninterrupted run writes.
 
     Parameters
     ----------
@@ -147,6 +153,12 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
         ``StudyResult.periods`` and their pairs are not written.
     period_progress : mapping of str to callable, optional
         Period name -> its progress callback (as ``progress``).
+    cluster : str, optional
+        Compute the chunks on a Dask cluster instead (``cluster.cluster_pool``: ``local``,
+        ``local:N`` or a scheduler's address); ``workers`` is then unused.
+    resume : str
+        ``"auto"``: take the finished chunks of an earlier run of the same study, if any;
+        ``"require"``: the same, and fail if there is none; ``"never"``: start over.
     stage : callable, optional
         Called as the steps after the routing go, with (step, done, total): ("figures", figures
         drawn, figures to draw), then ("report", 0, 1).
@@ -156,45 +168,78 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
     (StudyResult, dict of str to Path, PairsWriter)
         The result, what was written (as ``write_study``) and the dataset's writer (its size and
         write time).
+
+    Raises
+    ------
+    VpcroError
+        As ``write_study``; for ``resume="require"`` without an earlier run of this study; for a
+        cluster that cannot be reached.
     """
+    if resume not in RESUME:
+        raise VpcroError(f"resume must be one of {', '.join(RESUME)}, got {resume!r}")
     periods = dict(periods or {})
     period_progress = dict(period_progress or {})
 
-    def jobs(sink: Sink) -> list[StudyJob]:
+    def jobs(sink: Sink | None) -> list[StudyJob]:
         return [StudyJob(net, cases, prices, origins, seed, sink, progress=progress),
                 *(StudyJob(other, cases, prices, at, seed, samples=False,
                            progress=period_progress.get(name))
                   for name, (other, at) in periods.items())]
 
-    def run(sink: Sink, pool: Executor | None) -> StudyResult:
-        result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=pairs_per_chunk)
+    def run(sink: Sink, pool: StudyPool | None, checkpoint: Checkpoint | None) -> StudyResult:
+        result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=pairs_per_chunk,
+                                      checkpoint=checkpoint)
         result.periods.update({name: other.summary for name, other in zip(periods, others)})
         return result
 
+    def pool(sink: Sink, folder: Path) -> ContextManager[StudyPool | None]:
+        if cluster is not None:
+            from .cluster import cluster_pool
+            return cluster_pool(cluster, jobs(sink), folder=folder)
+        return worker_pool(workers, jobs(sink))
+
+    # The key leaves out the sink's folder (the work folder, the same on every run).
+    key = run_key(jobs(PairsWriter(Path(out), net, cases)), pairs_per_chunk)
     return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage,
-                  pool=lambda sink: worker_pool(workers, jobs(sink)))
+                  pool=pool, checkpoint=(key, resume))
 
 
-def _write(out: str | Path, produce: Callable[[Sink, Executor | None], StudyResult],
+#: ``run_and_write_study``'s ``resume`` values.
+RESUME = ("auto", "require", "never")
+
+
+def _open_checkpoint(folder: Path, out: str | Path, key: str, resume: str) -> Checkpoint:
+    if resume == "require" and not Checkpoint.matches(folder, key):
+        raise VpcroError(f"{out}: no unfinished run of this study to resume (none, or one with "
+                         f"other inputs, in {folder}); run it without --resume")
+    return Checkpoint.open(folder, key, fresh=resume == "never")
+
+
+def _write(out: str | Path,
+           produce: Callable[[Sink, StudyPool | None, Checkpoint | None], StudyResult],
            net: Network, cases: Sequence[Case], *, figures: bool,
            inputs: Iterable[str | Path | None], fail_after: str | None = None,
            stage: Callable[[str, int, int], None] | None = None,
-           pool: Callable[[Sink], ContextManager[Executor | None]] = lambda sink: nullcontext()
+           pool: Callable[[Sink, Path], ContextManager[StudyPool | None]] = (
+               lambda sink, folder: nullcontext()),
+           checkpoint: tuple[str, str] | None = None
            ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
     written: dict[str, Path] = {}
     done: list[StudyResult] = []
     writer_box: list[PairsWriter] = []
 
     def fill(folder: Path) -> None:
+        marks = _open_checkpoint(folder, out, *checkpoint) if checkpoint else None
         writer = PairsWriter(folder, net, cases)
         writer_box.append(writer)
-        with pool(writer) as workers:
-            result = produce(writer, workers)
+        with pool(writer, folder) as workers:
+            result = produce(writer, workers, marks)
             done.append(result)
             summary = summary_json(result)
             for name in (ROUTES, CASES):
                 (folder / name).mkdir(exist_ok=True)  # a study without pairs has empty datasets
                 written[name] = folder / name
+            writer.tidy()
             summary_path = folder / "summary.json"
             summary_path.write_text(summary, encoding="utf-8")
             written["summary"] = summary_path
@@ -214,8 +259,10 @@ def _write(out: str | Path, produce: Callable[[Sink, Executor | None], StudyResu
             written.update(figs)
             written["report_md"] = folder / "report.md"
             written["report_html"] = folder / "report.html"
+        if marks is not None:
+            marks.remove()  # the study is whole: nothing left to resume
 
     source = net.source
-    write_folder(out, fill, kind="study",
+    write_folder(out, fill, kind="study", resumable=checkpoint is not None,
                  inputs=[*([source] if source and Path(source).exists() else []), *inputs])
     return done[0], {k: Path(out) / p.name for k, p in written.items()}, writer_box[0]

@@ -118,7 +118,9 @@ class StudyResult:
         often on a sample of the origins: each summary says), for the report's comparison.
     sink_seconds : float
         Seconds the study's sink spent on its chunks (writing the pairs dataset), over all
-        processes.
+        processes (those of chunks resumed from a checkpoint included).
+    chunks_resumed, chunks_computed : int
+        Chunks taken from an earlier run's checkpoint (``study.checkpoint``), and computed.
     saving_counts : dict of str to numpy.ndarray
         Baseline strategy (``"distance"``, ``"time"``) -> ``(cases, SAVING_BINS)`` counts of the
         changed pairs' savings by bin (``saving_bins``), per case in ``cases``' order.
@@ -135,6 +137,8 @@ class StudyResult:
     chunks: tuple[Chunk, ...] | None = None
     sink_seconds: float = 0.0
     periods: dict[str, Summary] = field(default_factory=dict)
+    chunks_resumed: int = 0
+    chunks_computed: int = 0
 
     @cached_property
     def pairs(self) -> dict[str, np.ndarray]:

@@ -16,7 +16,8 @@ Definitions (also written into the summary and the report):
 from __future__ import annotations
 
 import os
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+import uuid
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
@@ -28,6 +29,7 @@ from .._errors import VpcroError
 from ..core.network import Network
 from ..core.vehicles import Prices
 from .cases import BASELINES, Case
+from .checkpoint import Checkpoint
 from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk
 from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
@@ -153,9 +155,9 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
         return run_studies([job], pairs_per_chunk=pairs_per_chunk, pool=pool)[0]
 
 
-def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
-                pairs_per_chunk: int = PAIRS_PER_CHUNK,
-                keep_pairs: bool = False) -> list[StudyResult]:
+def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
+                pairs_per_chunk: int = PAIRS_PER_CHUNK, keep_pairs: bool = False,
+                checkpoint: Checkpoint | None = None) -> list[StudyResult]:
     """Several studies at once (a network's traffic periods), their chunks in one queue.
 
     With a ``pool``, every job's chunks are submitted at once, in job order, so that no worker
@@ -165,13 +167,17 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
     ----------
     jobs : sequence of StudyJob
         The studies.
-    pool : Executor, optional
-        ``worker_pool(workers, jobs)``, whose processes hold the jobs; None to run in this
-        process.
+    pool : StudyPool, optional
+        ``worker_pool(workers, jobs)`` or ``cluster.cluster_pool(...)``, whose processes hold
+        the jobs; None to run in this process.
     pairs_per_chunk : int
         As for ``run_study``.
     keep_pairs : bool
         As for ``run_study``; in this process only.
+    checkpoint : Checkpoint, optional
+        Where finished chunks are recorded as they come in, and taken from instead of being
+        computed again (``study.checkpoint``); a recorded chunk of a job with a sink is taken
+        only if the sink says its parts are whole (``PairsWriter.complete``).
 
     Returns
     -------
@@ -183,6 +189,7 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
     parts = [chunk_origins(o, j.net.n_nodes, pairs_per_chunk) for j, o in zip(jobs, origins)]
     tallies = [Tally.empty(len(j.cases)) for j in jobs]
     done = [0] * len(jobs)
+    resumed = [0] * len(jobs)
     sink_seconds = [0.0] * len(jobs)
     kept: list[list[Chunk]] = [[] for _ in jobs]
 
@@ -193,23 +200,37 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
         if jobs[index].progress:
             jobs[index].progress(done[index], len(parts[index]))
 
+    def computed(index: int, number: int, part_tally: Tally, seconds: float | None) -> None:
+        if checkpoint is not None:
+            checkpoint.record(index, number, part_tally, seconds)
+        tally(index, part_tally, seconds)
+
     for job, job_parts in zip(jobs, parts):
         if job.progress:
             job.progress(0, len(job_parts))
+    todo = []
+    for index, job_parts in enumerate(parts):
+        for number, part in enumerate(job_parts):
+            found = None if checkpoint is None or keep_pairs else checkpoint.finished(
+                index, number)
+            complete = getattr(jobs[index].sink, "complete", None)
+            if found is not None and (complete is None or complete(number, found[0].pairs)):
+                resumed[index] += 1
+                tally(index, *found)
+            else:
+                todo.append((index, number, part))
     if pool is not None and not keep_pairs:
-        futures = {pool.submit(_chunk_task, index, number, part): index
-                   for index, job_parts in enumerate(parts)
-                   for number, part in enumerate(job_parts)}
+        futures = {pool.chunk(index, number, part): (index, number)
+                   for index, number, part in todo}
         for future in as_completed(futures):
-            tally(futures[future], *future.result())
+            computed(*futures[future], *future.result())
     else:
-        for index, (job, job_parts) in enumerate(zip(jobs, parts)):
-            for number, part in enumerate(job_parts):
-                chunk, part_tally, seconds = _compute(job, number, part)
-                if keep_pairs:
-                    kept[index].append(chunk)
-                del chunk
-                tally(index, part_tally, seconds)
+        for index, number, part in todo:
+            chunk, part_tally, seconds = _compute(jobs[index], number, part)
+            if keep_pairs:
+                kept[index].append(chunk)
+            del chunk
+            computed(index, number, part_tally, seconds)
     results = []
     for index, job in enumerate(jobs):
         result = finish_study(job.net, job.cases, tallies[index], prices=job.prices,
@@ -217,17 +238,24 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: Executor | None = None,
                               kept=tuple(kept[index]) if keep_pairs else None,
                               samples=job.samples)
         result.sink_seconds = sink_seconds[index]
+        result.chunks_resumed = resumed[index]
+        result.chunks_computed = len(parts[index]) - resumed[index]
         results.append(result)
     return results
 
 
-# A worker process's studies: set once per process by the pool's initializer, so that the
-# networks and the cases cross to each worker once, not with every chunk.
-_WORKER: list[StudyJob] = []
+# The studies each worker process holds, by the token of their run: installed once per process
+# (by the pool's initializer, or a Dask worker plugin), so that the networks and the cases
+# cross to each worker once, not with every chunk.
+_WORKERS: dict[str, Sequence[StudyJob]] = {}
 
 
-def _start_worker(jobs: Sequence[StudyJob]) -> None:
-    _WORKER[:] = jobs
+def install_jobs(token: str, jobs: Sequence[StudyJob] | None) -> None:
+    """Hold a run's studies in this process (None: drop them)."""
+    if jobs is None:
+        _WORKERS.pop(token, None)
+    else:
+        _WORKERS[token] = jobs
 
 
 def _compute(job: StudyJob, number: int, origins: np.ndarray
@@ -238,15 +266,54 @@ def _compute(job: StudyJob, number: int, origins: np.ndarray
     return chunk, Tally.of(chunk, job.cases), seconds
 
 
-def _chunk_task(index: int, number: int, origins: np.ndarray) -> tuple[Tally, float | None]:
+def _chunk_task(token: str, index: int, number: int, origins: np.ndarray
+                ) -> tuple[Tally, float | None]:
     # The worker writes its own parts: pairs never cross back, only the tally.
-    _, tally, seconds = _compute(_WORKER[index], number, origins)
+    _, tally, seconds = _compute(_WORKERS[token][index], number, origins)
     return tally, seconds
 
 
+class StudyPool(Executor):
+    """Worker processes that hold a run's studies (``install_jobs``): a chunk is submitted by
+    its job and number, anything else (a figure) as to any executor.
+
+    Attributes
+    ----------
+    executor : Executor
+        The processes' executor (a process pool's, or a Dask client's).
+    token : str
+        The run's token, under which the workers hold its studies.
+    """
+
+    def __init__(self, executor: Executor, token: str):
+        self.executor = executor
+        self.token = token
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        return self.executor.submit(fn, *args, **kwargs)
+
+    def chunk(self, index: int, number: int, origins: np.ndarray) -> Future:
+        """Compute chunk ``number`` of study ``index`` on a worker: (its tally, sink seconds)."""
+        return self.executor.submit(_chunk_task, self.token, index, number, origins)
+
+    def share(self, value):
+        """``value`` as tasks submitted to this pool should be given it: itself here; on a
+        cluster, a handle to one copy held by the cluster, so it is sent once, not per task."""
+        return value
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        pass  # whoever made the executor shuts it down
+
+
+def worker_jobs(jobs: Sequence[StudyJob]) -> list[StudyJob]:
+    """The studies as the workers get them: without their progress callbacks, which stay in
+    this process, and with their networks as searches need them (``Network.for_search``)."""
+    return [replace(j, net=j.net.for_search(), progress=None) for j in jobs]
+
+
 @contextmanager
-def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[Executor | None]:
-    """The processes a study's chunks (and then its figures) are computed in.
+def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[StudyPool | None]:
+    """The processes of this machine a study's chunks (and then its figures) are computed in.
 
     Parameters
     ----------
@@ -254,22 +321,22 @@ def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[Executor | N
         How many; with 1, no pool (None): everything runs in this process.
     jobs : sequence of StudyJob
         The studies whose chunks the pool will compute (``run_studies``); each process gets
-        them once, as it starts, with their sinks (picklable, as ``PairsWriter`` is) but not
-        their progress callbacks, which stay in this process.
+        them once, as it starts, with their sinks (picklable, as ``PairsWriter`` is).
 
     Yields
     ------
-    Executor or None
+    StudyPool or None
     """
     if workers <= 1:
         yield None
         return
+    token = uuid.uuid4().hex
     # Fresh interpreters (spawn): a forked copy of a process with threads (a progress bar's)
     # can deadlock.
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                             initializer=_start_worker,
-                             initargs=([replace(j, progress=None) for j in jobs],)) as pool:
-        yield pool
+                             initializer=install_jobs,
+                             initargs=(token, worker_jobs(jobs))) as pool:
+        yield StudyPool(pool, token)
 
 
 def default_workers() -> int:

@@ -144,6 +144,20 @@ class CaseTally:
             {k: max(v, other.maxima[k]) for k, v in self.maxima.items()},
             {k: v + other.savings[k] for k, v in self.savings.items()})
 
+    def to_dict(self) -> dict:
+        """The tally as JSON values (exact: sums are integers, maxima finite floats)."""
+        return {"pairs": self.pairs, "sums": self.sums, "counts": self.counts,
+                "maxima": self.maxima,
+                "savings": {k: v.tolist() for k, v in self.savings.items()}}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping) -> CaseTally:
+        """The tally ``to_dict`` gave."""
+        return cls(int(doc["pairs"]), {k: int(v) for k, v in doc["sums"].items()},
+                   {k: int(v) for k, v in doc["counts"].items()},
+                   {k: float(v) for k, v in doc["maxima"].items()},
+                   {k: np.asarray(v, dtype=np.int64) for k, v in doc["savings"].items()})
+
     def mean(self, key: str) -> float:
         """A sum's mean over the pairs (0 with no pair)."""
         return from_fixed(self.sums[key]) / self.pairs if self.pairs else 0.0
@@ -246,6 +260,27 @@ class Tally:
                 least[j] = {c: fixed_sum(cols[c]) for c in cost_names}
             tallies.append(CaseTally.of(cols, {**shared, **least[j]}))
         return cls(tallies, cand, 1)
+
+    @property
+    def pairs(self) -> int:
+        """The pairs tallied (per case)."""
+        return self.cases[0].pairs if self.cases else 0
+
+    def to_dict(self) -> dict:
+        """The tally as JSON values, from which ``from_dict`` makes it again, bit for bit."""
+        soc = self.candidates.soc
+        return {"cases": [c.to_dict() for c in self.cases], "chunks": self.chunks,
+                "candidates": {"cv": self.candidates.cv.tolist(),
+                               "soc": list(soc) if soc is not None else None}}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping) -> Tally:
+        """The tally ``to_dict`` gave."""
+        cand = doc["candidates"]
+        cv = np.asarray(cand["cv"], dtype=float).reshape(-1, 3)
+        soc = tuple(int(x) for x in cand["soc"]) if cand["soc"] is not None else None
+        return cls([CaseTally.from_dict(c) for c in doc["cases"]], Candidates(cv, soc),
+                   int(doc["chunks"]))
 
     def merge(self, other: Tally) -> Tally:
         """The tally of both sets of chunks."""

@@ -18,6 +18,7 @@ from ...core.traffic import CLASSES, DRIVE_CYCLES, METRES_PER_MILE, SPEED_MPH
 from ...core.vocabulary import STRATEGY_LABELS
 from ..cases import BASELINES, STRATEGIES, Case, reference_cases
 from ..results import SAVING_BIN_PCT, SAVING_BINS, Sample, StudyResult
+from ..run import StudyPool
 from .numbers import fixed, minutes, number
 from .prose import traffic_word
 
@@ -176,7 +177,10 @@ def write_figures(result: StudyResult, folder: str | Path, *,
     else:
         # The maps take longest: first, so that the others fill in beside them.
         order = sorted(names, key=lambda name: name not in MAP_SAMPLES)
-        futures = {pool.submit(draw_figure, result, name, folder): name for name in order}
+        # Sent once where the pool can hold it for its workers (a Dask cluster's), not with
+        # each figure.
+        shared = pool.share(result) if isinstance(pool, StudyPool) else result
+        futures = {pool.submit(draw_figure, shared, name, folder): name for name in order}
         paths = {}
         for done, future in enumerate(as_completed(futures), start=1):
             paths[futures[future]] = future.result()

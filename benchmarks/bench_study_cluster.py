@@ -1,0 +1,192 @@
+#!/usr/bin/env python
+"""Benchmark the study on a Dask cluster: scale-out over worker processes, and resume after kill.
+
+Run from the repository root, after ``python scripts/build_porto_all.py`` (needs the
+``cluster`` extra)::
+
+    python benchmarks/bench_study_cluster.py [--network build/porto-all.geojson]
+                                             [--origins 200] [--kills 0.3,0.6,0.9] [--no-fail]
+
+On Porto's all-roads network, ``--origins`` seeded origins to every destination (200 x 51,094 =
+10.2 million pairs per case), the default 8 cases, without figures (the figures are drawn once
+at the end, whatever the number of workers), it runs ``vpcro study`` as a subprocess:
+
+* **in process** (``--workers 1``), then on a Dask ``LocalCluster`` of **one** and of **two**
+  worker processes (``--cluster local:1``, ``local:2``): the wall time of each whole command;
+  the **parallel efficiency** ``T1 / (2 T2)``; the **peak resident memory of each worker
+  process**, sampled from ``/proc`` every 50 ms; the **per-pair throughput** of one Dask worker
+  against the in-process study on the same work;
+* **resume**: the two-worker run again, killed with SIGKILL (the whole process group: the
+  command and its workers) once ``--kills`` of its chunks are recorded in its checkpoint, then
+  started again, killed again at the next share, and so on to the end; the last run's summary
+  and every file of its dataset must equal the uninterrupted two-worker run's (sha256); the last
+  run must take exactly the chunks recorded before its kill from the checkpoint and compute the
+  others (the command prints both counts), and no part of a chunk recorded before any of the
+  kills may be written again by a later run (its inode and modification time are unchanged).
+
+Targets (issue "the study beyond one machine"): parallel efficiency >= 85%; peak memory per
+worker <= 2 GB; resumed folder identical, no finished chunk computed again. A missed target exits
+2 (0 with ``--no-fail``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from bench_common import machine_state, print_targets, run_sampled, verdict  # noqa: E402
+
+import vpcro  # noqa: E402
+from vpcro._io import work_folder  # noqa: E402
+from vpcro.study import pick_origins  # noqa: E402
+from vpcro.study.checkpoint import CHECKPOINT  # noqa: E402
+from vpcro.study.chunks import PAIRS_PER_CHUNK, chunk_origins  # noqa: E402
+
+MIN_EFFICIENCY = 0.85
+MAX_WORKER_GB = 2.0
+
+
+def run_study(cmd: list[str]) -> tuple[float, int, int, str]:
+    """Run ``vpcro study``: its wall seconds, the command's peak RSS, the largest peak RSS of
+    one of its worker processes (bytes; 0 with none) and its stdout."""
+    wall, _, peaks, out = run_sampled(cmd)
+    main = peaks.pop(-1)
+    return wall, main, max(peaks.values(), default=0), out
+
+
+def killed_at(cmd: list[str], marks: Path, count: int) -> int:
+    """Start ``cmd`` in a session of its own, SIGKILL the session once ``marks`` holds ``count``
+    chunk records; how many it held then."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    while len(list(marks.glob("job-*-chunk-*.json"))) < count:
+        if proc.poll() is not None:
+            sys.exit(f"the run ended before it was killed ({proc.returncode}):\n"
+                     f"{proc.stderr.read().decode()}")
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    time.sleep(0.5)  # the session's processes are gone
+    return len(list(marks.glob("job-*-chunk-*.json")))
+
+
+def recorded_parts(work: Path) -> dict[str, tuple[int, int]]:
+    """The parts of the chunks a work folder's checkpoint records, by path relative to it:
+    (inode, modification time in ns), which a part written again would change."""
+    numbers = {int(m.group(1)) for p in (work / CHECKPOINT).glob("job-0-chunk-*.json")
+               if (m := re.search(r"chunk-(\d+)", p.name))}
+    found = {}
+    for p in work.rglob("part-*.parquet"):
+        if int(p.stem.split("-")[1]) in numbers:
+            st = p.stat()
+            found[str(p.relative_to(work))] = (st.st_ino, st.st_mtime_ns)
+    return found
+
+
+def digests(folder: Path) -> dict[str, str]:
+    """sha256 of every file of a study folder, by relative path."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--network", default="build/porto-all.geojson")
+    parser.add_argument("--origins", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--kills", default="0.3,0.6,0.9")
+    parser.add_argument("--no-fail", action="store_true")
+    args = parser.parse_args(argv)
+    if not Path(args.network).exists():
+        sys.exit(f"{args.network}: not found; build it with python scripts/build_porto_all.py")
+    print("\n".join(machine_state()))
+    net = vpcro.load_network(args.network)
+    origins = pick_origins(net, args.origins, args.seed)
+    chunks = len(chunk_origins(origins, net.n_nodes, PAIRS_PER_CHUNK))
+    print(f"\n{args.network}: {net.n_nodes} nodes, {net.n_segments} segments; "
+          f"{args.origins} origins x {net.n_nodes - 1} destinations = "
+          f"{args.origins * (net.n_nodes - 1)} pairs per case, in {chunks} chunks")
+    vpcro_bin = str(Path(sys.executable).with_name("vpcro"))
+    failures: list[str] = []
+    with tempfile.TemporaryDirectory(prefix="bench-cluster-") as tmp:
+        def study(out: str, *extra: str) -> list[str]:
+            return [vpcro_bin, "study", args.network, "--origins", str(args.origins),
+                    "--seed", str(args.seed), "--no-figures", "--compare-periods", "",
+                    "--out", str(Path(tmp) / out), *extra]
+
+        runs = {}
+        for label, extra in (("in process", ("--workers", "1")),
+                             ("Dask, 1 worker", ("--cluster", "local:1")),
+                             ("Dask, 2 workers", ("--cluster", "local:2"))):
+            out = label.replace(" ", "").replace(",", "")
+            wall, main_rss, worker_rss, text = run_study(study(out, *extra))
+            runs[label] = (wall, main_rss, worker_rss, text, Path(tmp) / out)
+            pairs = int(re.search(r"(\d+) pairs per case", text).group(1))
+            n_cases = int(re.search(r"(\d+) cases", text).group(1))
+            print(f"\n{label}: {wall:.1f} s wall, {pairs * n_cases / wall / 1e6:.2f} M rows/s; "
+                  f"peak RSS: command {main_rss / 1e9:.2f} GB"
+                  + (f", largest worker {worker_rss / 1e9:.2f} GB" if worker_rss else ""))
+        summaries = {label: (r[4] / "summary.json").read_bytes() for label, r in runs.items()}
+        same = len(set(summaries.values())) == 1
+        print(f"summary.json identical in the three runs: {same}")
+        t0, t1, t2 = (runs[k][0] for k in runs)
+        efficiency = t1 / (2 * t2)
+        worker_gb = max(runs["Dask, 1 worker"][2], runs["Dask, 2 workers"][2]) / 1e9
+
+        # Resume: killed at each share of the chunks, then started again.
+        shares = [float(x) for x in args.kills.split(",") if x.strip()]
+        cmd = study("resumed", "--cluster", "local:2")
+        marks = work_folder(Path(tmp) / "resumed") / CHECKPOINT
+        kills, untouched = [], {}
+        for share in shares:
+            held = killed_at(cmd, marks, max(1, math.ceil(share * chunks)))
+            kills.append(held)
+            # Every part of a chunk finished so far; none may be written again by a later run.
+            untouched.update(recorded_parts(marks.parent))
+        wall_r, _, _, text = run_study(cmd)
+        print(f"\nresume: killed with {', '.join(map(str, kills))} of {chunks} chunks recorded "
+              f"(at {', '.join(f'{s:.0%}' for s in shares)}); the last run {wall_r:.1f} s")
+        print("\n".join(line for line in text.splitlines() if "resumed:" in line))
+        m = re.search(r"resumed: (\d+) chunks .*?, (\d+) computed now", text)
+        resumed, computed = (int(m.group(1)), int(m.group(2))) if m else (0, chunks)
+        final = Path(tmp) / "resumed"
+        rewritten = [k for k, v in untouched.items()
+                     if not (final / k).exists()
+                     or ((final / k).stat().st_ino, (final / k).stat().st_mtime_ns) != v]
+        print(f"parts of chunks finished before a kill: {len(untouched)}, written again by a "
+              f"later run: {len(rewritten)}")
+        counts_ok = resumed == kills[-1] and computed == chunks - kills[-1] and not rewritten
+        identical = digests(Path(tmp) / "resumed") == digests(runs["Dask, 2 workers"][4])
+        print(f"every file of the resumed folder equals the uninterrupted run's: {identical}")
+
+    print(f"machine after: {machine_state()[1]}")
+    rows = [
+        ("parallel efficiency T1 / (2 T2)", f"{efficiency:.0%} (T1 {t1:.1f} s, T2 {t2:.1f} s)",
+         f">= {MIN_EFFICIENCY:.0%}", efficiency >= MIN_EFFICIENCY),
+        ("peak memory per worker", f"{worker_gb:.2f} GB", f"<= {MAX_WORKER_GB:g} GB",
+         worker_gb <= MAX_WORKER_GB),
+        ("one Dask worker vs in process, per pair", f"{t0 / t1:.2f}x the throughput "
+         f"({t1:.1f} s vs {t0:.1f} s)", "report", True),
+        ("summary the same in process and on Dask", str(same), "True", same),
+        ("resumed folder identical to uninterrupted", str(identical), "True", identical),
+        ("finished chunks computed again", f"{len(rewritten)} parts rewritten of "
+         f"{len(untouched)}; last run took {resumed}, computed {computed}", "0", counts_ok),
+    ]
+    failures += print_targets(rows)
+    return verdict(failures, no_fail=args.no_fail)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

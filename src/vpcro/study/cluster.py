@@ -1,0 +1,226 @@
+"""The study on a Dask cluster (``vpcro study --cluster``): its chunks of origins computed by
+the workers of ``dask.distributed``, which schedules them, moves them off a lost worker and
+retries them there.
+
+``cluster_pool`` gives ``run.run_studies`` a ``run.StudyPool`` on a cluster: a
+``distributed.LocalCluster`` of worker processes on this machine (``local`` or ``local:N``),
+or the scheduler at an address (``tcp://HOST:8786``). The studies (networks, cases and the
+dataset's writer) reach each worker once, in a worker plugin that Dask also hands to every
+worker that joins later, a restarted one included; a task names only its chunk.
+
+Each worker writes its chunks' parts into the study's folder itself, so the folder must be on a
+file system that every worker sees at the same path (on one machine it is; on a cluster, a
+shared one such as NFS): ``cluster_pool`` checks that it is before the first chunk.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+import uuid
+from concurrent.futures import Future
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator, Sequence
+
+from .._errors import VpcroError
+from .run import StudyJob, StudyPool, default_workers, install_jobs, worker_jobs
+
+#: The most worker processes ``local:N`` starts (more is a typo, not a machine).
+MAX_LOCAL_WORKERS = 1024
+#: Seconds to wait for a scheduler to answer.
+CONNECT_TIMEOUT_S = 20
+_LOCAL = re.compile(r"^local(?::(?P<n>[0-9]+))?$")
+_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
+
+
+def parse_cluster(spec: str) -> tuple[str, int | str]:
+    """What ``--cluster`` names: ``("local", workers)`` or ``("address", address)``.
+
+    Raises
+    ------
+    VpcroError
+        For anything else, saying what is accepted.
+    """
+    text = spec.strip()
+    m = _LOCAL.match(text)
+    if m:
+        n = int(m["n"]) if m["n"] is not None else default_workers()
+        if not 1 <= n <= MAX_LOCAL_WORKERS:
+            raise VpcroError(f"--cluster {spec}: the number of local workers must be 1 to "
+                             f"{MAX_LOCAL_WORKERS}")
+        return "local", n
+    if _ADDRESS.match(text):
+        return "address", text
+    raise VpcroError(f"--cluster {spec!r}: give local, local:N (N worker processes on this "
+                     f"machine) or a scheduler's address such as tcp://HOST:8786")
+
+
+try:
+    from distributed import WorkerPlugin as _WorkerPlugin
+except ImportError:  # cluster_pool says what to install
+    _WorkerPlugin = object
+
+
+#: glibc's ``mallopt`` parameters, and the values its dynamic thresholds reach on 64-bit.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 << 20
+
+
+def keep_malloc_dynamic() -> bool:
+    """Undo, in this process, what Dask's ``MALLOC_TRIM_THRESHOLD_`` does to a study.
+
+    Dask starts its workers with that variable set (so that they give memory back to the
+    system eagerly); glibc then also fixes its mmap threshold at 128 KiB, so that every array
+    of a chunk (a few MB each) is mapped afresh and faults in page by page: a chunk took 2.5x
+    its time in process. Setting the thresholds to where glibc's own dynamic ones end up gives
+    the in-process speed back; memory is given back at the end of a chunk, not array by array.
+    True when it was done (glibc, with the variable set).
+    """
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        return False
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+                and mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX))
+
+
+class _StudyPlugin(_WorkerPlugin):
+    """Holds a run's studies on every worker, those that join later included."""
+
+    def __init__(self, token: str, jobs: Sequence[StudyJob]):
+        self.token = token
+        self.jobs = list(jobs)
+
+    def setup(self, worker) -> None:
+        keep_malloc_dynamic()
+        install_jobs(self.token, self.jobs)
+
+    def teardown(self, worker) -> None:
+        install_jobs(self.token, None)
+
+
+class _DaskPool(StudyPool):
+    """A ``StudyPool`` on a Dask client, whose chunks fail in one line when the cluster does."""
+
+    def __init__(self, client, token: str, spec: str):
+        super().__init__(client.get_executor(pure=False), token)
+        self.client = client
+        self.spec = spec
+
+    def share(self, value):
+        return self.client.scatter(value, hash=False)
+
+    def chunk(self, index: int, number: int, origins) -> Future:
+        inner = super().chunk(index, number, origins)
+        outer: Future = Future()
+
+        def done(f: Future) -> None:
+            try:
+                outer.set_result(f.result())
+            except Exception as exc:
+                outer.set_exception(self._failure(exc, number))
+            except BaseException as exc:  # cancelled: the scheduler went away
+                outer.set_exception(self._failure(exc, number))
+
+        inner.add_done_callback(done)
+        return outer
+
+    def _failure(self, exc: BaseException, number: int) -> BaseException:
+        name = type(exc).__name__
+        if name == "KilledWorker":
+            return VpcroError(f"--cluster {self.spec}: Dask gave up on chunk {number}: the "
+                              f"workers it was given to died each time (out of memory? each "
+                              f"worker needs about 2 GB); the finished chunks are kept: the "
+                              f"same command resumes")
+        if name in ("CancelledError", "CommClosedError", "FutureCancelledError"):
+            return VpcroError(f"--cluster {self.spec}: lost the Dask scheduler; the finished "
+                              f"chunks are kept: the same command resumes")
+        return exc  # an error of the study itself: as it would be in process
+
+
+def _sees(path: str, marker: str) -> bool:
+    return os.path.isfile(os.path.join(path, marker))
+
+
+@contextmanager
+def cluster_pool(spec: str, jobs: Sequence[StudyJob], *, folder: str | Path | None = None
+                 ) -> Iterator[StudyPool]:
+    """A Dask cluster's workers, holding ``jobs``, as a ``run.StudyPool``.
+
+    Parameters
+    ----------
+    spec : str
+        ``local``, ``local:N`` or a scheduler's address (``parse_cluster``).
+    jobs : sequence of StudyJob
+        The studies the workers will compute chunks of.
+    folder : str or Path, optional
+        The folder the workers write into; each must see it (and the vpcro marker in it).
+
+    Yields
+    ------
+    StudyPool
+
+    Raises
+    ------
+    VpcroError
+        When Dask is not installed, the scheduler cannot be reached, or a worker cannot see
+        ``folder``.
+    """
+    kind, where = parse_cluster(spec)
+    try:
+        import dask
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise VpcroError("--cluster needs Dask's distributed scheduler: pip install "
+                         "'vpcro[cluster]'") from None
+    cluster = None
+    try:
+        if kind == "local":
+            # Processes with one thread each: a chunk is numpy and scipy work that holds the GIL
+            # for much of its time.
+            # Without MALLOC_TRIM_THRESHOLD_ (see keep_malloc_dynamic), and without the
+            # statistical profiler, which samples the task's stack every 10 ms (8% of a chunk).
+            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_":
+                                  None, "distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(n_workers=int(where), threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
+            client = Client(cluster)
+        else:
+            client = Client(str(where), timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise VpcroError(f"--cluster {spec}: cannot reach the Dask scheduler: "
+                         f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                         ) from None
+    token = uuid.uuid4().hex
+    name = f"vpcro-study-{token}"
+    try:
+        if folder is not None and kind == "address":
+            from .._io import MARKER
+            seen = client.run(_sees, str(Path(folder).resolve()), MARKER)
+            blind = sorted(w for w, ok in seen.items() if not ok)
+            if blind:
+                raise VpcroError(f"--cluster {spec}: {len(blind)} of {len(seen)} workers "
+                                 f"(first {blind[0]}) cannot see {folder}: the study folder "
+                                 f"must be on a file system every worker shares, at the same "
+                                 f"path")
+        client.register_plugin(_StudyPlugin(token, worker_jobs(jobs)), name=name)
+        try:
+            yield _DaskPool(client, token, spec)
+        finally:
+            try:
+                client.unregister_worker_plugin(name)
+            except Exception:  # a cluster gone away has nothing left to drop
+                pass
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,323 @@
+"""The study beyond one process (``study.checkpoint``, ``study.cluster``) specified as tests.
+
+* A tally written to a checkpoint and read back merges to the very same tally.
+* A study that is interrupted, or killed with SIGKILL, resumes: the same call computes only the
+  chunks the run did not finish (counted) and writes the very folder an uninterrupted run
+  writes, byte for byte; a run with other inputs starts over.
+* On a Dask ``LocalCluster`` of worker processes talking over TCP, the study, its dataset and its
+  figures are those of the in-process run; a worker killed in the middle of a chunk is replaced,
+  its chunk computed again, and the run completes with the same study.
+* Two runs never write one folder; a bad ``--cluster`` or a ``--resume`` with nothing to resume
+  is one line.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from clirun import run_cli
+
+import vpcro
+from vpcro._errors import VpcroError
+from vpcro._io import work_folder
+from vpcro.study import make_cases, pick_origins, run_study
+from vpcro.study.checkpoint import CHECKPOINT, Checkpoint
+from vpcro.study.dataset import PairsWriter
+from vpcro.study.output import run_and_write_study
+from vpcro.study.run import StudyJob, run_studies
+from vpcro.study.stats import Tally
+
+CHUNK = 600  # pairs per chunk
+CHUNKS = 10  # Helsinki's 30 origins make so many chunks of CHUNK pairs
+
+
+@pytest.fixture(scope="module")
+def helsinki():
+    return vpcro.load_network("helsinki")
+
+
+@pytest.fixture(scope="module")
+def cases(library):
+    return make_cases([library[v] for v in ("CV", "HEV", "PHEV20", "BEV100")], [0.9, 0.3],
+                      ["PHEV20"])
+
+
+@pytest.fixture(scope="module")
+def origins(helsinki):
+    return pick_origins(helsinki, 30, 3)
+
+
+def digests(folder: Path) -> dict[str, str]:
+    """Every file of a folder, by relative path: its sha256."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(helsinki, cases, origins, tmp_path_factory):
+    out = tmp_path_factory.mktemp("whole") / "study"
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       pairs_per_chunk=CHUNK)
+    assert result.chunks_computed == CHUNKS and result.chunks_resumed == 0
+    return out, result
+
+
+def interrupted(net, cases, out, origins, after: int, **kwargs) -> None:
+    """Run the study and interrupt it (Ctrl-C) once ``after`` chunks are done."""
+    def stop(done, total):
+        if done == after:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_and_write_study(net, cases, out, origins=origins, seed=3, pairs_per_chunk=CHUNK,
+                            progress=stop, **kwargs)
+
+
+def test_a_tally_reads_back_from_its_checkpoint_record_bit_for_bit(helsinki, cases, origins,
+                                                                  tmp_path):
+    from vpcro.study.chunks import route_chunk
+
+    chunk = route_chunk(helsinki, cases, origins[:4])
+    tally = Tally.of(chunk, cases)
+    mark = Checkpoint.open(tmp_path, "key")
+    mark.record(0, 7, tally, 1.25)
+    back, seconds = mark.finished(0, 7)
+    assert seconds == 1.25 and mark.finished(0, 6) is None and mark.count() == 1
+    assert back.to_dict() == tally.to_dict()
+    other = Tally.of(route_chunk(helsinki, cases, origins[4:9]), cases)
+    assert back.merge(other).to_dict() == tally.merge(other).to_dict()
+    assert back.candidates.cv.shape == tally.candidates.cv.shape
+    assert back.cases[0].sums == tally.cases[0].sums  # integers, not rounded floats
+
+
+def test_an_interrupted_study_resumes_where_it_stopped(helsinki, cases, origins, tmp_path,
+                                                       uninterrupted):
+    out = tmp_path / "study"
+
+    interrupted(helsinki, cases, out, origins, 3)
+    assert not out.exists()  # the folder appears whole, or not at all
+    assert Checkpoint(work_folder(out), "", True).count() == 3
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       pairs_per_chunk=CHUNK)
+    assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
+    assert result.summary.to_dict() == uninterrupted[1].summary.to_dict()
+    assert digests(out) == digests(uninterrupted[0])  # dataset, summary, figures, report
+    assert not work_folder(out).exists() and not (out / CHECKPOINT).exists()
+
+
+def test_a_chunk_whose_parts_are_damaged_is_computed_again(helsinki, cases, origins, tmp_path,
+                                                           uninterrupted):
+    out = tmp_path / "study"
+
+    interrupted(helsinki, cases, out, origins, 4, figures=False)
+    work = work_folder(out)
+    victim = sorted((work / "cases").rglob("part-*.parquet"))[0]
+    victim.write_bytes(victim.read_bytes()[:100])  # as a crash of the system might leave it
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       figures=False, pairs_per_chunk=CHUNK)
+    assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
+    whole = {k: v for k, v in digests(uninterrupted[0]).items()
+             if k.startswith(("routes/", "cases/")) or k == "summary.json"}
+    assert {k: v for k, v in digests(out).items() if k in whole} == whole
+
+
+def test_other_inputs_start_over_and_resume_or_restart_say_so(helsinki, cases, origins,
+                                                              tmp_path):
+    out = tmp_path / "study"
+
+    interrupted(helsinki, cases, out, origins, 2, figures=False)
+    with pytest.raises(VpcroError, match="no unfinished run of this study to resume"):
+        run_and_write_study(helsinki, cases, out, origins=origins[:-1], seed=3, figures=False,
+                            pairs_per_chunk=CHUNK, resume="require")
+    restarted, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                          figures=False, pairs_per_chunk=CHUNK,
+                                          resume="never")
+    assert (restarted.chunks_resumed, restarted.chunks_computed) == (0, CHUNKS)
+    interrupted(helsinki, cases, out, origins, 2, figures=False)
+    other = run_and_write_study(helsinki, cases, out, origins=origins,
+                                prices=vpcro.Prices(gasoline_usd_per_gal=2.5), seed=3,
+                                figures=False, pairs_per_chunk=CHUNK)[0]
+    assert (other.chunks_resumed, other.chunks_computed) == (0, CHUNKS)
+    assert other.summary.to_dict() == run_study(
+        helsinki, cases, origins=origins, seed=3,
+        prices=vpcro.Prices(gasoline_usd_per_gal=2.5)).summary.to_dict()
+
+
+_CHILD = textwrap.dedent("""
+    import sys, time
+    import vpcro
+    from vpcro.study import make_cases, pick_origins
+    from vpcro.study.output import run_and_write_study
+    net = vpcro.load_network("helsinki")
+    lib = vpcro.load_vehicles()
+    cases = make_cases([lib[v] for v in ("CV", "HEV", "PHEV20", "BEV100")], [0.9, 0.3],
+                       ["PHEV20"])
+    def slow(done, total):
+        time.sleep(float(sys.argv[2]))
+    run_and_write_study(net, cases, sys.argv[1], origins=pick_origins(net, 30, 3), seed=3,
+                        pairs_per_chunk=%d, progress=slow)
+""" % CHUNK)
+
+
+def test_a_study_killed_with_sigkill_resumes_to_the_same_folder(helsinki, cases, origins,
+                                                                tmp_path, uninterrupted):
+    out = tmp_path / "study"
+    child = subprocess.Popen([sys.executable, "-c", _CHILD, str(out), "0.4"])
+    marks = work_folder(out) / CHECKPOINT
+    deadline = time.monotonic() + 120
+    while len(list(marks.glob("job-*.json"))) < 4 and time.monotonic() < deadline:
+        assert child.poll() is None, "the run ended before it was killed"
+        time.sleep(0.02)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    finished = len(list(marks.glob("job-*.json")))
+    assert 4 <= finished < CHUNKS and not out.exists()
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       pairs_per_chunk=CHUNK)
+    assert (result.chunks_resumed, result.chunks_computed) == (finished, CHUNKS - finished)
+    assert digests(out) == digests(uninterrupted[0])
+
+
+def test_two_runs_never_write_one_folder(helsinki, cases, origins, tmp_path):
+    import fcntl
+
+    out = tmp_path / "study"
+    work = work_folder(out)
+    work.mkdir()
+    fd = os.open(work, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # as a live run holds it
+        with pytest.raises(VpcroError, match="another vpcro run is writing this study"):
+            run_and_write_study(helsinki, cases, out, origins=origins[:2], figures=False)
+    finally:
+        os.close(fd)
+    assert not out.exists()
+
+
+def test_a_folder_vpcro_did_not_make_is_never_taken_as_its_work(helsinki, cases, tmp_path):
+    out = tmp_path / "study"
+    work = work_folder(out)
+    work.mkdir()
+    (work / "mine.txt").write_text("a user's file")
+    with pytest.raises(VpcroError, match="is not the unfinished study vpcro writes there"):
+        run_and_write_study(helsinki, cases, out, origins=np.arange(2), figures=False)
+    assert (work / "mine.txt").read_text() == "a user's file"
+
+
+# ---------------------------------------------------------------------------------------------
+# On a Dask cluster
+# ---------------------------------------------------------------------------------------------
+
+def test_a_local_dask_cluster_gives_the_in_process_study(helsinki, cases, origins, tmp_path,
+                                                         uninterrupted):
+    pytest.importorskip("distributed")
+    out = tmp_path / "study"
+    seen = []
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       pairs_per_chunk=CHUNK, cluster="local:2",
+                                       progress=lambda d, t: seen.append((d, t)))
+    assert result.chunks_computed == CHUNKS and seen[-1] == (CHUNKS, CHUNKS)
+    assert result.summary.to_dict() == uninterrupted[1].summary.to_dict()
+    assert digests(out) == digests(uninterrupted[0])  # figures drawn on the workers too
+
+
+class KillOnce:
+    """A sink that kills its worker process in the middle of chunk ``number`` before handing
+    the chunk to the dataset's writer: once (``flag``, a file, says it happened), or on every
+    try (no ``flag``)."""
+
+    def __init__(self, writer: PairsWriter, number: int, flag: Path | None):
+        self.writer, self.number, self.flag = writer, number, flag
+
+    def __call__(self, number, chunk):
+        if number == self.number and not (self.flag and self.flag.exists()):
+            if self.flag:
+                self.flag.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return self.writer(number, chunk)
+
+    def complete(self, number, pairs):
+        return self.writer.complete(number, pairs)
+
+
+def _parts_folder(tmp_path: Path) -> Path:
+    from vpcro._io import MARKER
+
+    folder = tmp_path / "parts"
+    folder.mkdir()
+    (folder / MARKER).write_text("{}")  # the workers check that they see the study's folder
+    return folder
+
+
+def test_a_killed_dask_worker_is_replaced_and_the_study_completes(helsinki, cases, origins,
+                                                                  tmp_path, uninterrupted):
+    """On a cluster of worker processes that talk over TCP, as a real one does."""
+    distributed = pytest.importorskip("distributed")
+    from vpcro.study.cluster import cluster_pool
+
+    folder = _parts_folder(tmp_path)
+    flag = tmp_path / "killed"
+    writer = PairsWriter(folder, helsinki, cases)
+    job = StudyJob(helsinki, cases, origins=origins, seed=3, sink=KillOnce(writer, 2, flag))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        with cluster_pool(cluster.scheduler_address, [job], folder=folder) as pool:
+            got = run_studies([job], pool=pool, pairs_per_chunk=CHUNK)[0]
+    assert flag.exists()  # a worker died in chunk 2
+    assert got.summary.to_dict() == uninterrupted[1].summary.to_dict()
+    writer.tidy()
+    mine = {k: v for k, v in digests(folder).items() if k.startswith(("routes/", "cases/"))}
+    theirs = {k: v for k, v in digests(uninterrupted[0]).items()
+              if k.startswith(("routes/", "cases/"))}
+    assert mine == theirs
+
+
+def test_a_chunk_that_kills_every_worker_is_one_line(helsinki, cases, origins, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import dask
+
+    from vpcro.study.cluster import cluster_pool
+
+    folder = _parts_folder(tmp_path)
+    always = KillOnce(PairsWriter(folder, helsinki, cases), 1, None)
+    job = StudyJob(helsinki, cases, origins=origins, seed=3, sink=always)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                     dashboard_address=None) as cluster:
+        with cluster_pool(cluster.scheduler_address, [job], folder=folder) as pool:
+            with pytest.raises(VpcroError, match=r"Dask gave up on chunk \d+: the workers it was "
+                                                 r"given to died each time"):
+                run_studies([job], pool=pool, pairs_per_chunk=CHUNK)
+
+
+def test_cluster_and_resume_mistakes_are_one_line(capsys, tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    from vpcro.study import cluster
+
+    code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                             "--cluster", "lokal:2")
+    assert code != 0 and "--cluster 'lokal:2': give local, local:N" in err
+    assert len(err.strip().splitlines()) == 1
+    code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                             "--cluster", "local:2", "--workers", "2")
+    assert code == 2 and "--workers or --cluster, not both" in err
+    code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                             "--resume", "--no-figures")
+    assert code != 0 and "no unfinished run of this study to resume" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "s").exists()
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1)
+    code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                             "--origins", "3", "--no-figures", "--cluster",
+                             "tcp://127.0.0.1:9")
+    assert code != 0 and "cannot reach the Dask scheduler" in err
+    assert len(err.strip().splitlines()) == 1
