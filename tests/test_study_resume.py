@@ -130,6 +130,16 @@ def test_a_chunk_whose_parts_are_damaged_is_computed_again(helsinki, cases, orig
     assert {k: v for k, v in digests(out).items() if k in whole} == whole
 
 
+def test_the_figures_are_not_an_input_of_the_chunks(helsinki, cases, origins, tmp_path):
+    """A study killed while it would have drawn figures resumes without them, and back."""
+    out = tmp_path / "study"
+    interrupted(helsinki, cases, out, origins, 3)
+    result = run_and_write_study(helsinki, cases, out, origins=origins, seed=3, figures=False,
+                                 pairs_per_chunk=CHUNK)[0]
+    assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
+    assert not result.samples  # the map trips are for the figures only
+
+
 def test_other_inputs_start_over_and_resume_or_restart_say_so(helsinki, cases, origins,
                                                               tmp_path):
     out = tmp_path / "study"
@@ -315,6 +325,7 @@ def test_cluster_and_resume_mistakes_are_one_line(capsys, tmp_path, monkeypatch)
                              "--resume", "--no-figures")
     assert code != 0 and "no unfinished run of this study to resume" in err
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "s").exists()
+    assert not work_folder(tmp_path / "s").exists()  # nothing made for nothing to resume
     monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1)
     code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
                              "--origins", "3", "--no-figures", "--cluster",

@@ -46,7 +46,8 @@ def network_digest(net: Network) -> str:
 
 
 def run_key(jobs: Sequence, pairs_per_chunk: int) -> str:
-    """The key of a run of ``run.run_studies(jobs)``: equal keys, equal chunks.
+    """The key of a run of ``run.run_studies(jobs)``: equal keys, equal chunks (whether the
+    report's map trips are picked, which happens after the chunks, does not count).
 
     Parameters
     ----------
@@ -65,7 +66,7 @@ def run_key(jobs: Sequence, pairs_per_chunk: int) -> str:
          "origins": hashlib.sha256(np.asarray(
              np.arange(j.net.n_nodes) if j.origins is None else j.origins,
              dtype=np.int64).tobytes()).hexdigest(),
-         "seed": j.seed, "pairs": j.sink is not None, "samples": j.samples} for j in jobs]}
+         "seed": j.seed, "pairs": j.sink is not None} for j in jobs]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 

@@ -12,7 +12,7 @@ from typing import Any, Callable, ContextManager, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._errors import VpcroError
-from .._io import write_folder
+from .._io import work_folder, write_folder
 from ..core.network import Network
 from ..core.vehicles import Prices
 from . import report
@@ -181,7 +181,9 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
     period_progress = dict(period_progress or {})
 
     def jobs(sink: Sink | None) -> list[StudyJob]:
-        return [StudyJob(net, cases, prices, origins, seed, sink, progress=progress),
+        # The map trips are re-searched for the figures only (1.4 s on Porto's all roads).
+        return [StudyJob(net, cases, prices, origins, seed, sink, samples=figures,
+                         progress=progress),
                 *(StudyJob(other, cases, prices, at, seed, samples=False,
                            progress=period_progress.get(name))
                   for name, (other, at) in periods.items())]
@@ -200,6 +202,9 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
 
     # The key leaves out the sink's folder (the work folder, the same on every run).
     key = run_key(jobs(PairsWriter(Path(out), net, cases)), pairs_per_chunk)
+    if resume == "require" and not Checkpoint.matches(work_folder(out), key):
+        raise VpcroError(f"{out}: no unfinished run of this study to resume (none, or one with "
+                         f"other inputs, in {work_folder(out)}); run it without --resume")
     return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage,
                   pool=pool, checkpoint=(key, resume))
 
@@ -208,11 +213,6 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
 RESUME = ("auto", "require", "never")
 
 
-def _open_checkpoint(folder: Path, out: str | Path, key: str, resume: str) -> Checkpoint:
-    if resume == "require" and not Checkpoint.matches(folder, key):
-        raise VpcroError(f"{out}: no unfinished run of this study to resume (none, or one with "
-                         f"other inputs, in {folder}); run it without --resume")
-    return Checkpoint.open(folder, key, fresh=resume == "never")
 
 
 def _write(out: str | Path,
@@ -229,7 +229,8 @@ def _write(out: str | Path,
     writer_box: list[PairsWriter] = []
 
     def fill(folder: Path) -> None:
-        marks = _open_checkpoint(folder, out, *checkpoint) if checkpoint else None
+        marks = Checkpoint.open(folder, checkpoint[0], fresh=checkpoint[1] == "never") \
+            if checkpoint else None
         writer = PairsWriter(folder, net, cases)
         writer_box.append(writer)
         with pool(writer, folder) as workers:
