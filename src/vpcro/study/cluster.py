@@ -123,9 +123,7 @@ class _DaskPool(StudyPool):
         def done(f: Future) -> None:
             try:
                 outer.set_result(f.result())
-            except Exception as exc:
-                outer.set_exception(self._failure(exc, number))
-            except BaseException as exc:  # cancelled: the scheduler went away
+            except BaseException as exc:  # a CancelledError too: the scheduler went away
                 outer.set_exception(self._failure(exc, number))
 
         inner.add_done_callback(done)
