@@ -58,10 +58,10 @@ def process_rss(pid: int) -> dict[int, int]:
     return found
 
 
-def run_sampled(cmd: list[str]) -> tuple[float, int, dict[int, int], str]:
+def run_sampled(cmd: list[str]) -> tuple[float, int, int, list[int], str]:
     """Run a command, sampling the resident memory of it and its descendants every 50 ms: its
-    wall seconds, the peak of their sum, each process's own peak by pid (the command's under
-    ``-1``) and its stdout; exits naming the command when it fails."""
+    wall seconds, the peak of their sum, the command's own peak, each descendant's peak and its
+    stdout; exits naming the command when it fails."""
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     peaks: dict[int, int] = {}
@@ -82,8 +82,8 @@ def run_sampled(cmd: list[str]) -> tuple[float, int, dict[int, int], str]:
     watcher.join()
     if proc.returncode:
         sys.exit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{err}")
-    peaks[-1] = peaks.pop(proc.pid, 0)
-    return wall, totals[0], peaks, out
+    own = peaks.pop(proc.pid, 0)
+    return wall, totals[0], own, list(peaks.values()), out
 
 
 def print_targets(rows: list[tuple[str, str, str, bool]]) -> list[str]:

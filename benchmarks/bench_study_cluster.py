@@ -61,9 +61,8 @@ MAX_WORKER_GB = 2.0
 def run_study(cmd: list[str]) -> tuple[float, int, int, str]:
     """Run ``vpcro study``: its wall seconds, the command's peak RSS, the largest peak RSS of
     one of its worker processes (bytes; 0 with none) and its stdout."""
-    wall, _, peaks, out = run_sampled(cmd)
-    main = peaks.pop(-1)
-    return wall, main, max(peaks.values(), default=0), out
+    wall, _, own, workers, out = run_sampled(cmd)
+    return wall, own, max(workers, default=0), out
 
 
 def killed_at(cmd: list[str], marks: Path, count: int) -> int:

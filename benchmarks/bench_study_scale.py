@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(tmp) / "study"
         vpcro_cmd = [str(Path(sys.executable).with_name("vpcro")), "study", args.network,
                      "--out", str(out)]
-        wall, rss, _, text = run_sampled(vpcro_cmd)
+        wall, rss, _, _, text = run_sampled(vpcro_cmd)
         summary_line = text.splitlines()[0]
         pairs = int(re.search(r"(\d+) pairs per case", summary_line).group(1))
         cases = int(re.search(r"(\d+) cases", summary_line).group(1))

@@ -105,7 +105,7 @@ def test_an_interrupted_study_resumes_where_it_stopped(helsinki, cases, origins,
 
     interrupted(helsinki, cases, out, origins, 3)
     assert not out.exists()  # the folder appears whole, or not at all
-    assert Checkpoint(work_folder(out), "", True).count() == 3
+    assert Checkpoint(work_folder(out)).count() == 3
     result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
                                        pairs_per_chunk=CHUNK)
     assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)

@@ -77,19 +77,14 @@ class Checkpoint:
     ----------
     folder : Path
         The work folder.
-    key : str
-        The run's key (``run_key``).
-    found : bool
-        Whether the folder held this run's checkpoint (with or without finished chunks).
     """
 
-    def __init__(self, folder: Path, key: str, found: bool):
-        self.folder = folder
-        self.key = key
-        self.found = found
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
 
     @property
     def path(self) -> Path:
+        """The checkpoint's own folder, inside the work folder."""
         return self.folder / CHECKPOINT
 
     @staticmethod
@@ -109,7 +104,7 @@ class Checkpoint:
         folder = Path(folder)
         manifest = folder / CHECKPOINT / MANIFEST
         if not fresh and cls.matches(folder, key):
-            return cls(folder, key, True)
+            return cls(folder)
         for entry in folder.iterdir():
             if entry.name == MARKER:
                 continue
@@ -119,7 +114,7 @@ class Checkpoint:
                 entry.unlink()
         (folder / CHECKPOINT).mkdir()
         atomic_write_text(manifest, [json.dumps({"written_by": "vpcro", "key": key}) + "\n"])
-        return cls(folder, key, False)
+        return cls(folder)
 
     def _record(self, job: int, number: int) -> Path:
         return self.path / f"job-{job}-chunk-{number:05d}.json"

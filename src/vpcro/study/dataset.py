@@ -54,6 +54,8 @@ KEPT_SUMS = tuple(n for n in SUM_NAMES if not n.startswith("low_"))
 #: shortest-time route, or neither.
 COST_ROUTES = ("distance", "time", "own")
 _DICTIONARY = ("origin", "destination", "cost_route")
+#: A part is written as ``.NAME.tmp-PID`` and renamed: a killed writer leaves only that.
+_TMP = ".tmp-"
 
 
 def _short(name: str) -> str:
@@ -109,7 +111,7 @@ class PairsWriter:
         import pyarrow.parquet as pq
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        tmp = path.with_name(f".{path.name}{_TMP}{os.getpid()}")
         table = pa.table({k: (pa.array(v.tolist(), type=pa.string())
                               if isinstance(v, np.ndarray) and v.dtype == object else v)
                           for k, v in columns.items()})
@@ -130,8 +132,9 @@ class PairsWriter:
         for s in BASELINES:
             routes.update({f"{s}_{_short(n)}": _f32(chunk.routes[f"{s}_{n}"])
                            for n in KEPT_SUMS})
-        self._write(routes, self.folder / ROUTES / part_name(number))
-        for case, cols in zip(self.cases, chunk.cases):
+        paths = self.parts(number)
+        self._write(routes, paths[0])
+        for case, cols, path in zip(self.cases, chunk.cases, paths[1:]):
             table = dict(ends)
             same = {s: cols[f"cost_is_{s}"] for s in BASELINES}
             code = np.where(same["distance"], 0, np.where(same["time"], 1, 2)).astype(np.int8)
@@ -150,9 +153,8 @@ class PairsWriter:
             table.update({f"{s}_feasible": cols[f"{s}_feasible"] for s in STRATEGIES})
             table.update({f"changed_vs_{o}": cols[f"changed_vs_{o}"] for o in BASELINES})
             table["changed_vs_top_soc"] = cols["changed_vs_top_soc"]
-            self._write(table, self.folder / CASES / case_folder(case) / part_name(number))
+            self._write(table, path)
         return time.perf_counter() - start
-
 
     def parts(self, number: int) -> list[Path]:
         """The files of chunk ``number``: its routes part, then one part per case."""
@@ -173,7 +175,7 @@ class PairsWriter:
         """Remove the temporary parts that killed writers left (their chunks were written
         again)."""
         for name in (ROUTES, CASES):
-            for leftover in (self.folder / name).rglob(".part-*.tmp-*"):
+            for leftover in (self.folder / name).rglob(f".part-*{_TMP}*"):
                 leftover.unlink(missing_ok=True)
 
 

@@ -120,6 +120,10 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
                   fail_after=fail_after)[1]
 
 
+#: ``run_and_write_study``'s ``resume`` values.
+RESUME = ("auto", "require", "never")
+
+
 def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
                         prices: Prices = Prices(), origins: np.ndarray | None = None,
                         seed: int | None = None, figures: bool = True,
@@ -206,13 +210,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
         raise VpcroError(f"{out}: no unfinished run of this study to resume (none, or one with "
                          f"other inputs, in {work_folder(out)}); run it without --resume")
     return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage,
-                  pool=pool, checkpoint=(key, resume))
-
-
-#: ``run_and_write_study``'s ``resume`` values.
-RESUME = ("auto", "require", "never")
-
-
+                  pool=pool, checkpoint=(key, resume == "never"))
 
 
 def _write(out: str | Path,
@@ -222,15 +220,16 @@ def _write(out: str | Path,
            stage: Callable[[str, int, int], None] | None = None,
            pool: Callable[[Sink, Path], ContextManager[StudyPool | None]] = (
                lambda sink, folder: nullcontext()),
-           checkpoint: tuple[str, str] | None = None
+           checkpoint: tuple[str, bool] | None = None
            ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
     written: dict[str, Path] = {}
     done: list[StudyResult] = []
     writer_box: list[PairsWriter] = []
 
     def fill(folder: Path) -> None:
-        marks = Checkpoint.open(folder, checkpoint[0], fresh=checkpoint[1] == "never") \
-            if checkpoint else None
+        # checkpoint: (the run's key, whether to start over)
+        marks = Checkpoint.open(folder, checkpoint[0], fresh=checkpoint[1]) if checkpoint \
+            else None
         writer = PairsWriter(folder, net, cases)
         writer_box.append(writer)
         with pool(writer, folder) as workers:
