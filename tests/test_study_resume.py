@@ -332,3 +332,11 @@ def test_cluster_and_resume_mistakes_are_one_line(capsys, tmp_path, monkeypatch)
                              "tcp://127.0.0.1:9")
     assert code != 0 and "cannot reach the Dask scheduler" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_cluster_without_dask_fails_before_any_work(helsinki, cases, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if it were not installed
+    out = tmp_path / "study"
+    with pytest.raises(VpcroError, match=r"pip install 'vpcro\[cluster\]'"):
+        run_and_write_study(helsinki, cases, out, origins=np.arange(2), cluster="local:2")
+    assert not out.exists() and not work_folder(out).exists()

@@ -103,8 +103,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     from ..study.run import default_workers
 
     if cluster is not None:
-        from ..study.cluster import parse_cluster
-        parse_cluster(cluster)  # a typo fails before the network is read
+        from ..study.cluster import check_cluster
+        check_cluster(cluster)  # a typo, or Dask missing, fails before the network is read
         if workers is not None:
             raise click.UsageError("give --workers or --cluster, not both (--cluster local:N "
                                    "starts N workers)")

@@ -57,6 +57,17 @@ def parse_cluster(spec: str) -> tuple[str, int | str]:
                      f"machine) or a scheduler's address such as tcp://HOST:8786")
 
 
+def check_cluster(spec: str) -> tuple[str, int | str]:
+    """``parse_cluster(spec)``, once Dask is known to be installed: before any work."""
+    parsed = parse_cluster(spec)
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise VpcroError("--cluster needs Dask's distributed scheduler: pip install "
+                         "'vpcro[cluster]'") from None
+    return parsed
+
+
 try:
     from distributed import WorkerPlugin as _WorkerPlugin
 except ImportError:  # cluster_pool says what to install
@@ -170,13 +181,10 @@ def cluster_pool(spec: str, jobs: Sequence[StudyJob], *, folder: str | Path | No
         When Dask is not installed, the scheduler cannot be reached, or a worker cannot see
         ``folder``.
     """
-    kind, where = parse_cluster(spec)
-    try:
-        import dask
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise VpcroError("--cluster needs Dask's distributed scheduler: pip install "
-                         "'vpcro[cluster]'") from None
+    kind, where = check_cluster(spec)
+    import dask
+    from distributed import Client, LocalCluster
+
     cluster = None
     try:
         if kind == "local":

@@ -181,6 +181,9 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
     """
     if resume not in RESUME:
         raise VpcroError(f"resume must be one of {', '.join(RESUME)}, got {resume!r}")
+    if cluster is not None:
+        from .cluster import check_cluster
+        check_cluster(cluster)  # before the work folder is made
     periods = dict(periods or {})
     period_progress = dict(period_progress or {})
 
