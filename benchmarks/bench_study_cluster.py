@@ -5,7 +5,8 @@ Run from the repository root, after ``python scripts/build_porto_all.py`` (needs
 ``cluster`` extra)::
 
     python benchmarks/bench_study_cluster.py [--network build/porto-all.geojson]
-                                             [--origins 200] [--kills 0.3,0.6,0.9] [--no-fail]
+                                             [--origins 200] [--kills 0.3,0.6,0.9]
+                                             [--repeat 2] [--no-fail]
 
 On Porto's all-roads network, ``--origins`` seeded origins to every destination (200 x 51,094 =
 10.2 million pairs per case), the default 8 cases, without figures (the figures are drawn once
@@ -15,7 +16,13 @@ at the end, whatever the number of workers), it runs ``vpcro study`` as a subpro
   worker processes (``--cluster local:1``, ``local:2``): the wall time of each whole command;
   the **parallel efficiency** ``T1 / (2 T2)``; the **peak resident memory of each worker
   process**, sampled from ``/proc`` every 50 ms; the **per-pair throughput** of one Dask worker
-  against the in-process study on the same work;
+  against the in-process study on the same work. The one- and two-worker runs alternate
+  ``--repeat`` times and the best of each counts (as ``timeit`` takes the best: on a shared
+  machine a slow run measures the neighbours, not the code);
+* **the machine's own ceiling**, in the same run: the efficiency of two processes that each
+  run the study's kernel (scipy Dijkstra trees on this network) at once, against one alone,
+  also best of ``--repeat``. No study can scale better than that; a machine whose ceiling is
+  below the target cannot show it;
 * **resume**: the two-worker run again, killed with SIGKILL (the whole process group: the
   command and its workers) once ``--kills`` of its chunks are recorded in its checkpoint, then
   started again, killed again at the next share, and so on to the end; the last run's summary
@@ -41,7 +48,11 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
+from scipy.sparse.csgraph import dijkstra
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -50,12 +61,33 @@ from bench_common import machine_state, print_targets, run_sampled, verdict  # n
 
 import vpcro  # noqa: E402
 from vpcro._io import work_folder  # noqa: E402
+from vpcro.core.search import _graph  # noqa: E402
 from vpcro.study import pick_origins  # noqa: E402
 from vpcro.study.checkpoint import CHECKPOINT  # noqa: E402
 from vpcro.study.chunks import PAIRS_PER_CHUNK, chunk_origins  # noqa: E402
 
 MIN_EFFICIENCY = 0.85
 MAX_WORKER_GB = 2.0
+
+
+def _kernel(graph, origins: np.ndarray) -> float:
+    """Seconds for a scipy Dijkstra tree (with predecessors) from each origin."""
+    start = time.perf_counter()
+    for o in origins:
+        dijkstra(graph, indices=int(o), return_predecessors=True)
+    return time.perf_counter() - start
+
+
+def machine_ceiling(graph, origins: np.ndarray, repeat: int) -> tuple[float, float, float]:
+    """The machine's two-process efficiency on the study's kernel: (best seconds alone, best
+    seconds of the slower of two at once, their ratio over 1), alternating ``repeat`` times."""
+    alone, both = [], []
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_kernel, [graph] * 2, [origins[:2]] * 2))  # start both workers
+        for _ in range(repeat):
+            alone.append(pool.submit(_kernel, graph, origins).result())
+            both.append(max(pool.map(_kernel, [graph] * 2, [origins] * 2)))
+    return min(alone), min(both), min(alone) / min(both)
 
 
 def run_study(cmd: list[str]) -> tuple[float, int, int, str]:
@@ -106,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--origins", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--kills", default="0.3,0.6,0.9")
+    parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--no-fail", action="store_true")
     args = parser.parse_args(argv)
     if not Path(args.network).exists():
@@ -125,24 +158,36 @@ def main(argv: list[str] | None = None) -> int:
                     "--seed", str(args.seed), "--no-figures", "--compare-periods", "",
                     "--out", str(Path(tmp) / out), *extra]
 
-        runs = {}
-        for label, extra in (("in process", ("--workers", "1")),
-                             ("Dask, 1 worker", ("--cluster", "local:1")),
-                             ("Dask, 2 workers", ("--cluster", "local:2"))):
-            out = label.replace(" ", "").replace(",", "")
-            wall, main_rss, worker_rss, text = run_study(study(out, *extra))
-            runs[label] = (wall, main_rss, worker_rss, text, Path(tmp) / out)
+        walls: dict[str, list[float]] = {}
+        worker_peak: dict[str, int] = {}
+        folders: dict[str, Path] = {}  # each label's best run's
+        plan = [("in process", ("--workers", "1"))] + [
+            (label, extra) for _ in range(max(args.repeat, 1))
+            for label, extra in (("Dask, 1 worker", ("--cluster", "local:1")),
+                                 ("Dask, 2 workers", ("--cluster", "local:2")))]
+        for k, (label, extra) in enumerate(plan):
+            out = Path(tmp) / f"run-{k}"
+            wall, main_rss, worker_rss, text = run_study(study(out.name, *extra))
             pairs = int(re.search(r"(\d+) pairs per case", text).group(1))
             n_cases = int(re.search(r"(\d+) cases", text).group(1))
             print(f"\n{label}: {wall:.1f} s wall, {pairs * n_cases / wall / 1e6:.2f} M rows/s; "
                   f"peak RSS: command {main_rss / 1e9:.2f} GB"
                   + (f", largest worker {worker_rss / 1e9:.2f} GB" if worker_rss else ""))
-        summaries = {label: (r[4] / "summary.json").read_bytes() for label, r in runs.items()}
+            walls.setdefault(label, []).append(wall)
+            worker_peak[label] = max(worker_peak.get(label, 0), worker_rss)
+            if wall == min(walls[label]):
+                folders[label] = out
+        summaries = {str(p): (p / "summary.json").read_bytes()
+                     for p in Path(tmp).iterdir() if (p / "summary.json").exists()}
         same = len(set(summaries.values())) == 1
-        print(f"summary.json identical in the three runs: {same}")
-        t0, t1, t2 = (runs[k][0] for k in runs)
+        print(f"summary.json identical in the {len(summaries)} runs: {same}")
+        t0, t1, t2 = (min(walls[k]) for k in ("in process", "Dask, 1 worker", "Dask, 2 workers"))
         efficiency = t1 / (2 * t2)
-        worker_gb = max(runs["Dask, 1 worker"][2], runs["Dask, 2 workers"][2]) / 1e9
+        worker_gb = max(worker_peak.values()) / 1e9
+        alone, both, ceiling = machine_ceiling(_graph(net, net.length_mi), origins,
+                                               max(args.repeat, 1))
+        print(f"\nthe machine's ceiling: {len(origins)} trees in {alone:.2f} s alone, "
+              f"{both:.2f} s each with two at once: {ceiling:.0%}")
 
         # Resume: killed at each share of the chunks, then started again.
         shares = [float(x) for x in args.kills.split(",") if x.strip()]
@@ -167,13 +212,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"parts of chunks finished before a kill: {len(untouched)}, written again by a "
               f"later run: {len(rewritten)}")
         counts_ok = resumed == kills[-1] and computed == chunks - kills[-1] and not rewritten
-        identical = digests(Path(tmp) / "resumed") == digests(runs["Dask, 2 workers"][4])
+        identical = digests(Path(tmp) / "resumed") == digests(folders["Dask, 2 workers"])
         print(f"every file of the resumed folder equals the uninterrupted run's: {identical}")
 
     print(f"machine after: {machine_state()[1]}")
     rows = [
-        ("parallel efficiency T1 / (2 T2)", f"{efficiency:.0%} (T1 {t1:.1f} s, T2 {t2:.1f} s)",
-         f">= {MIN_EFFICIENCY:.0%}", efficiency >= MIN_EFFICIENCY),
+        ("parallel efficiency T1 / (2 T2)", f"{efficiency:.0%} (best of {args.repeat}: T1 "
+         f"{t1:.1f} s, T2 {t2:.1f} s)", f">= {MIN_EFFICIENCY:.0%}", efficiency >= MIN_EFFICIENCY),
+        ("the machine's two-process ceiling, same run", f"{ceiling:.0%}; the study reaches "
+         f"{efficiency / ceiling:.0%} of it", "report", True),
         ("peak memory per worker", f"{worker_gb:.2f} GB", f"<= {MAX_WORKER_GB:g} GB",
          worker_gb <= MAX_WORKER_GB),
         ("one Dask worker vs in process, per pair", f"{t0 / t1:.2f}x the throughput "

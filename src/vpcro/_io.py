@@ -16,6 +16,7 @@ from __future__ import annotations
 import csv
 import ctypes
 import errno
+import gc
 import io
 import json
 import os
@@ -23,9 +24,10 @@ import re
 import shutil
 import stat
 import tempfile
+from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 from ._errors import VpcroError
 
@@ -391,6 +393,23 @@ def _fsync_tree(folder: Path) -> None:
 
 
 # --- reading ---------------------------------------------------------------------------------
+
+@contextmanager
+def paused_gc() -> Iterator[None]:
+    """Run a block with the cyclic garbage collector paused (it is restored after).
+
+    Parsing a large document makes millions of objects that all live on; the collector would
+    scan them again and again and free nothing (Porto all-roads parses in 1.5 s instead of
+    3.5 s). Any cycles the block makes are collected once the collector runs again.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
 
 def read_bytes(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -> bytes:
     """The bytes of ``path``, refused when it is not a regular file or is larger than

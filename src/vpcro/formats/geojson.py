@@ -50,7 +50,7 @@ from .._checks import (
 )
 from .._errors import VpcroError
 from .._geo import geod
-from .._io import atomic_write_text, read_bytes
+from .._io import atomic_write_text, paused_gc, read_bytes
 from ..core.network import (
     INT64_MAX,
     INT64_MIN,
@@ -212,13 +212,14 @@ def load_network_document(path: str | Path | None = None, *, period: str | None 
     """
     path = resolve_network_path(path)
     data = read_bytes(path, "network file", max_bytes=MAX_NETWORK_BYTES)
-    try:
-        doc = json.loads(data)
-    except (ValueError, RecursionError) as exc:
-        # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
-        # integer too long to convert; RecursionError for absurdly deep nesting.
-        raise VpcroError(f"{path}: not valid JSON: {exc}") from None
-    return doc, network_from_geojson(doc, source=str(path), period=period)
+    with paused_gc():
+        try:
+            doc = json.loads(data)
+        except (ValueError, RecursionError) as exc:
+            # JSONDecodeError, UnicodeDecodeError, and the plain ValueError json raises for an
+            # integer too long to convert; RecursionError for absurdly deep nesting.
+            raise VpcroError(f"{path}: not valid JSON: {exc}") from None
+        return doc, network_from_geojson(doc, source=str(path), period=period)
 
 
 def write_network_document(doc: dict[str, Any], path: str | Path) -> None:
