@@ -20,6 +20,8 @@ from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.vehicles import Prices
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+#: More worker processes than this is a typo, not a machine.
+MAX_WORKERS = 1024
 
 
 class HelpGroup(click.Group):

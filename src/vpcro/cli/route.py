@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import csv
 import io
-import json
-from typing import Any, Iterable, Iterator
 
 import click
 from rich.console import Console
 from rich.table import Table
 
 from .._io import atomic_write_text, refuse_overwriting_inputs
-from ..core.batch import QUERY_COLUMNS, RESULT_KEYS, read_queries, run_batch
+from .._processes import usable_cpus
+from ..core.batch import batch_text, read_queries
 from ..core.network import Network
 from ..core.queries import Query, answer
 from ..core.routes import Comparison
@@ -29,6 +27,7 @@ from ..formats.cch_index import index_path, prepare
 from ..formats.geojson import load_network
 from .options import (
     CONTEXT,
+    MAX_WORKERS,
     emit,
     max_snap_option,
     period_option,
@@ -132,17 +131,21 @@ def _route_text(comparison: Comparison, net: Network) -> str:
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file (whole, or not at all) instead of standard output.")
+@click.option("--workers", type=click.IntRange(min=1, max=MAX_WORKERS), default=None,
+              show_default="one per CPU",
+              help="Processes answering the queries (a batch of a few thousand or less is "
+                   "answered in one).")
 @period_option
 @max_snap_option
 @vehicles_option
 @with_prices
-def batch(paths, fmt, output, period, max_snap_m, vehicles_file, electricity_price,
+def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electricity_price,
           gasoline_price) -> None:
     """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
     Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). One result
     per query, in input order; a bad query gets an "error" in its result and the batch goes on.
-    The network is loaded once and trees are shared between queries.
+    The network is loaded once; a big batch is answered on its contraction hierarchy.
     """
     if len(paths) > 2:
         raise click.UsageError("give at most NETWORK and QUERIES.csv")
@@ -155,40 +158,13 @@ def batch(paths, fmt, output, period, max_snap_m, vehicles_file, electricity_pri
     refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
     if net.source and index_path(net).exists():
         prepare(net)  # its saved order: the hierarchy is then ready in a fraction of a second
-    results = run_batch(net, queries, vehicles=library, prices=prices, max_snap_m=max_snap_m)
-    chunks = _jsonl(results) if fmt == "jsonl" else _csv(results)
+    chunks = batch_text(net, queries, fmt, workers=workers or usable_cpus(), vehicles=library,
+                        prices=prices, max_snap_m=max_snap_m)
     if output:
         atomic_write_text(output, chunks)
     else:
         for chunk in chunks:
             click.echo(chunk, nl=False)
-
-
-def _jsonl(results: Iterable[dict[str, Any]]) -> Iterator[str]:
-    for r in results:
-        yield json.dumps(r, ensure_ascii=False, allow_nan=False) + "\n"
-
-
-_CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
-
-
-def _csv(results: Iterable[dict[str, Any]]) -> Iterator[str]:
-    columns = [*QUERY_COLUMNS, *RESULT_KEYS, *_CSV_EXTRA]
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
-    writer.writeheader()
-    for r in results:
-        row = dict(r)
-        if "nodes" in row:
-            row["nodes"] = " ".join(map(str, row["nodes"]))
-        for other, saving in row.pop("savings", {}).items():
-            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
-        writer.writerow(row)
-        yield buf.getvalue()
-        buf.seek(0)
-        buf.truncate()
-    if buf.getvalue():
-        yield buf.getvalue()
 
 
 @click.command(context_settings=CONTEXT)

@@ -23,10 +23,8 @@ from ..study.cases import (
     default_soc_vehicles,
 )
 from ..study.summary import soc_key
-from .options import CONTEXT, period_option, prices_from, with_prices
+from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
 
-#: More worker processes than this is a typo, not a machine.
-MAX_WORKERS = 1024
 #: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
 COMPARE_SHARE = 0.05
 COMPARE_MIN = 100

@@ -110,6 +110,14 @@ class Hierarchy:
         order.flags.writeable = False
         return cls(net, order, rk.CCH(order.tolist(), tail, head, False))
 
+    @cached_property
+    def rank(self) -> np.ndarray:
+        """Each node's place in ``order``."""
+        rank = np.empty(len(self.order), dtype=np.int64)
+        rank[self.order] = np.arange(len(self.order))
+        rank.flags.writeable = False
+        return rank
+
     def metric(self, weights: np.ndarray) -> Metric:
         """Customize the hierarchy for a weight per segment (non-negative, finite)."""
         return Metric.customize(self, weights)

@@ -125,6 +125,21 @@ class Network:
         instead of 4.5)."""
         return replace(self, geometries=(), properties=())
 
+    @cached_property
+    def node_id_array(self) -> np.ndarray:
+        """``node_ids`` as an array (int64 when every id is an integer that fits, else
+        objects), for reading many ids at once: ``node_id_array[indices].tolist()``."""
+        ids = self.node_ids
+        try:
+            arr = np.array(ids, dtype=np.int64) if all(type(i) is int for i in ids) else None
+        except OverflowError:
+            arr = None
+        if arr is None:
+            arr = np.empty(len(ids), dtype=object)
+            arr[:] = ids
+        arr.setflags(write=False)
+        return arr
+
     @property
     def n_nodes(self) -> int:
         """The number of nodes."""

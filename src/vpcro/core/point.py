@@ -55,6 +55,8 @@ from .vehicles import DEFAULT_SOC, Prices, Vehicle
 #: Seconds to order and contract a network, per node (measured on Porto's 51,095 nodes: 2.3-3.2
 #: s), for the rule that decides when a hierarchy pays.
 ORDER_SECONDS_PER_NODE = 60e-6
+#: Seconds of one tree search, per node (Porto's 51,095 nodes: 5-15 ms a tree), for the same rule.
+TREE_SECONDS_PER_NODE = 0.25e-6
 #: Below this many nodes a tree is as quick as a query: no hierarchy is built unless asked for.
 MIN_NODES = 2_000
 #: Customized metrics kept per network (each a few bytes per segment and shortcut: about 3 MB
@@ -85,6 +87,13 @@ class PointEngine:
             if self.hierarchy is None:
                 self.hierarchy = cch.Hierarchy.build(self.net, order)
         return self.hierarchy
+
+    def expect(self, queries: int) -> None:
+        """Build the hierarchy now if ``queries`` point queries to come would pay for it (a
+        batch's): answering them with trees would cost more than building it."""
+        if (self.hierarchy is None and self.net.n_nodes >= MIN_NODES and cch.available()
+                and queries * TREE_SECONDS_PER_NODE >= ORDER_SECONDS_PER_NODE):
+            self.prepare()
 
     def _pays(self) -> bool:
         if self.hierarchy is not None:
@@ -158,11 +167,11 @@ class PointEngine:
         if vehicle is None:
             return None  # the tree search says what is wrong
         budget = vehicle.usable_energy_kwh(soc)  # validates soc
-        kwh = self.metric(("kwh", _factors(vehicle.mi_per_kwh)),
+        kwh = self.metric(("kwh", vehicle.energy_key[2]),
                           lambda: electricity_kwh(net, vehicle)) if vehicle.uses_battery else None
         if not vehicle.switches_to_gasoline:
             m = kwh if kwh is not None else self.metric(
-                ("gal", _factors(vehicle.mi_per_gal)), lambda: gasoline_gal(net, vehicle))
+                ("gal", vehicle.energy_key[1]), lambda: gasoline_gal(net, vehicle))
             return _certified(m, o, d)
         return self._plug_in_hybrid(o, d, vehicle, budget, prices, kwh)
 
@@ -191,7 +200,7 @@ class PointEngine:
         # first on a tie).
         pick = lightest_per_key(net.head[crossing], gal, crossing)
         seed_seg, seed_gal = crossing[pick], gal[pick]
-        gas = self.metric(("gal", _factors(vehicle.mi_per_gal)),
+        gas = self.metric(("gal", vehicle.energy_key[1]),
                           lambda: gasoline_gal(net, vehicle))
         found = gas.path(net.head[seed_seg], d, seed_gal)
         if found is None:
@@ -206,10 +215,6 @@ class PointEngine:
         u = int(net.tail[seed_seg[which]])
         return np.concatenate([kwh.segments(_chain(pnode, o, u)), [seed_seg[which]],
                                segs]).astype(np.int64)
-
-
-def _factors(a: np.ndarray | None) -> bytes | None:
-    return None if a is None else np.asarray(a, dtype=float).tobytes()
 
 
 def _certified(metric: cch.Metric, o: int, d: int) -> np.ndarray | None:

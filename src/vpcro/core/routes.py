@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any, Callable, Hashable, Iterable, Mapping
@@ -79,11 +82,11 @@ class Route:
     @property
     def nodes(self) -> list[Hashable]:
         """Node ids in driving order, origin first."""
-        ids = self.net.node_ids
         if len(self.segments) == 0:
             return [self.origin]
-        return [ids[int(self.net.tail[self.segments[0]])],
-                *map(ids.__getitem__, self.net.head[self.segments].tolist())]
+        net = self.net
+        ends = np.concatenate((net.tail[self.segments[:1]], net.head[self.segments]))
+        return net.node_id_array[ends].tolist()
 
     @property
     def message(self) -> str | None:
@@ -220,14 +223,19 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
     usable = vehicle.usable_energy_kwh(soc)
     d = net.length_mi[segs]
     cls = net.traffic[segs]
-    need = charge_depleting_kwh(vehicle, d, cls)
-    used_before = np.concatenate(([0.0], np.cumsum(need)[:-1]))
-    kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - used_before, kwh_needed=need)
     switch = None
-    short = np.flatnonzero(kwh < need)  # only where a plug-in hybrid's battery ran out
-    if len(short):
-        k = int(short[0])
-        switch = float(d[:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
+    if vehicle.switches_to_gasoline:
+        need = charge_depleting_kwh(vehicle, d, cls)
+        used_before = np.concatenate(([0.0], np.cumsum(need)[:-1]))
+        kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - used_before,
+                                  kwh_needed=need)
+        short = np.flatnonzero(kwh < need)  # where the battery ran out, if it did
+        if len(short):
+            k = int(short[0])
+            switch = float(d[:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
+    else:  # a segment takes the same whatever charge is left: read it off the network's
+        per_kwh, per_gal = network_energy(net, vehicle)
+        kwh, gal = per_kwh[segs], per_gal[segs]
     cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
     total_kwh = float(kwh.sum())
     t = net.time_h[segs]
@@ -245,6 +253,37 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
         feasible=bool(within_charge(vehicle, total_kwh, usable)),
         switch_to_gasoline_mi=switch,
         distance_by_traffic_mi=_by_class(cls, d), time_by_traffic_h=_by_class(cls, t))
+
+
+#: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
+#: segment each: 2 MB on Porto's 124,000 segments), the least recently used dropped first.
+MAX_KEPT_ENERGY = 16
+_ENERGY: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
+_ENERGY_LOCK = threading.Lock()
+
+
+def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """kWh and gallons each segment of ``net`` takes the vehicle (``costs.segment_energy``),
+    kept for the vehicles priced most recently.
+
+    Only for a vehicle that does not ``switch_to_gasoline``: what its segments take does not
+    depend on the charge left.
+    """
+    key = vehicle.energy_key
+    with _ENERGY_LOCK:
+        kept = _ENERGY.setdefault(net, OrderedDict())
+        found = kept.get(key)
+        if found is not None:
+            kept.move_to_end(key)
+            return found
+    found = segment_energy(vehicle, net.length_mi, net.traffic)
+    for a in found:
+        a.flags.writeable = False
+    with _ENERGY_LOCK:
+        kept[key] = found
+        while len(kept) > MAX_KEPT_ENERGY:
+            kept.popitem(last=False)
+    return found
 
 
 def _by_class(cls: np.ndarray, values: np.ndarray) -> dict[str, float]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import difflib
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -154,6 +155,12 @@ class Vehicle:
         except VpcroError as exc:
             raise _FieldError(f"vehicle {shown(self.name)}: {exc}", str(exc)) from None
 
+    @cached_property
+    def energy_key(self) -> tuple[str, bytes | None, bytes | None]:
+        """What the energy a segment takes depends on: the kind and both factor arrays (as
+        bytes), a key for caches of per-segment weights."""
+        return (self.kind, _key(self.mi_per_gal), _key(self.mi_per_kwh))
+
     @property
     def uses_battery(self) -> bool:
         """True for plug-in hybrids and battery electric vehicles, whose SOC changes the cost."""
@@ -222,6 +229,10 @@ class _FieldError(VpcroError):
     def __init__(self, message: str, problem: str):
         super().__init__(message)
         self.problem = problem
+
+
+def _key(factors: np.ndarray | None) -> bytes | None:
+    return None if factors is None else np.asarray(factors, dtype=float).tobytes()
 
 
 def _check_fields(v: Vehicle) -> None:

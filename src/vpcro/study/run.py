@@ -15,7 +15,6 @@ Definitions (also written into the summary and the report):
 
 from __future__ import annotations
 
-import os
 import uuid
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -26,6 +25,7 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from .._errors import VpcroError
+from .._processes import usable_cpus
 from ..core.network import Network
 from ..core.vehicles import Prices
 from .cases import BASELINES, Case
@@ -341,10 +341,7 @@ def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[StudyPool | 
 
 def default_workers() -> int:
     """The study's worker processes by default: one per CPU this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    return usable_cpus()
 
 
 def finish_study(net: Network, cases: Sequence[Case], tally: Tally, *, prices: Prices,

@@ -1,0 +1,161 @@
+"""A batch answered by several processes, in blocks answered out of order, reads exactly as one
+process answering query by query; a worker that dies is a clean error."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+
+import numpy as np
+import pytest
+from clirun import run_cli
+
+import vpcro
+from vpcro._processes import ordered_map
+from vpcro.core import batch, point, routes
+from vpcro.core.batch import batch_text, csv_lines, jsonl_lines, run_batch
+from vpcro.core.costs import segment_energy
+from vpcro.core.routes import MAX_KEPT_ENERGY, network_energy, price_route
+
+VEHICLES = ("CV", "HEV", "BEV100", "PHEV20", "PHEV60")
+
+
+@pytest.fixture(scope="module")
+def porto():
+    net = vpcro.load_network("porto")
+    vpcro.prepare(net)  # its rank orders the blocks
+    return net
+
+
+def random_rows(net: vpcro.Network, count: int, seed: int = 0) -> list[dict[str, str]]:
+    """Random queries, with some positions, bad ends, bad SOCs and ``all`` among them."""
+    rng = np.random.default_rng(seed)
+    ids = net.node_ids
+    rows = []
+    for k in range(count):
+        o, d = (str(ids[i]) for i in rng.integers(net.n_nodes, size=2))
+        if k % 11 == 3:  # a position, snapped when answered
+            i = int(rng.integers(net.n_nodes))
+            o = f"{net.lon[i] + 1e-5:.6f},{net.lat[i]:.6f}"
+        rows.append({"origin": o, "destination": d,
+                     "vehicle": VEHICLES[int(rng.integers(len(VEHICLES)))],
+                     "soc": ("0.9", "0.4", "0.25", "")[int(rng.integers(4))],
+                     "objective": "all" if k % 7 == 0 else "cost"})
+    rows[5]["origin"] = "no-such-node"
+    rows[9]["soc"] = "1.5"
+    rows[12]["vehicle"] = "PHEV99"
+    return rows
+
+
+def one_by_one(net, rows, fmt: str) -> str:
+    """The text of each row answered alone, in input order: what a batch must read as."""
+    return "".join(batch.FORMATS[fmt](run_batch(net, rows)))
+
+
+@pytest.mark.parametrize("fmt", ["csv", "jsonl"])
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_batch_in_blocks_reads_as_its_queries_one_by_one(porto, monkeypatch, fmt, workers):
+    monkeypatch.setattr(batch, "BLOCK", 23)  # several blocks, the last one short
+    rows = random_rows(porto, 120)
+    expected = one_by_one(porto, rows, fmt)
+    assert "".join(batch_text(porto, rows, fmt, workers=workers)) == expected
+    if fmt == "jsonl":
+        parsed = [json.loads(line) for line in expected.splitlines()]
+        assert [p["origin"] for p in parsed] == [r["origin"] for r in rows]
+        assert "error" in parsed[5] and "error" in parsed[9] and "error" in parsed[12]
+        assert sum("error" in p for p in parsed) == 3
+        assert all("routes" in p for k, p in enumerate(parsed) if k % 7 == 0 and "error" not in p)
+
+
+def test_csv_text_has_one_header_and_a_line_a_query(porto, monkeypatch):
+    monkeypatch.setattr(batch, "BLOCK", 10)
+    rows = random_rows(porto, 45, seed=3)
+    text = "".join(batch_text(porto, rows, "csv", workers=2))
+    read = list(csv.DictReader(io.StringIO(text)))
+    assert len(read) == len(rows)
+    assert [r["origin"] for r in read] == [r["origin"] for r in rows]
+    assert text.count("origin,destination,vehicle") == 1
+
+
+def test_an_empty_batch_is_only_a_header():
+    net = vpcro.load_network("porto")
+    assert "".join(batch_text(net, [], "csv")) == "".join(csv_lines([]))
+    assert "".join(batch_text(net, [], "jsonl")) == "".join(jsonl_lines([])) == ""
+
+
+def test_a_batch_has_one_snap_limit_checked_before_any_query(porto):
+    with pytest.raises(vpcro.VpcroError, match="max_snap_m"):
+        list(batch_text(porto, random_rows(porto, 20), "csv", max_snap_m=-1.0))
+
+
+def test_a_big_batch_builds_the_hierarchy_first(library):
+    net = vpcro.load_network("porto")
+    eng = point.engine(net)
+    eng.expect(10)  # ten trees cost less than ordering 2,717 nodes
+    assert eng.hierarchy is None
+    eng.expect(10_000)
+    assert eng.hierarchy is not None
+
+
+def _die(_: int) -> int:
+    os._exit(3)
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def test_work_mapped_over_processes_comes_back_in_order():
+    assert list(ordered_map(_square, range(25), 2)) == [x * x for x in range(25)]
+
+
+def test_a_worker_that_dies_is_a_clean_error():
+    with pytest.raises(vpcro.VpcroError, match="a batch worker process died"):
+        list(ordered_map(_die, range(4), 2, what="a batch worker"))
+
+
+@pytest.mark.parametrize("name", ["CV", "HEV", "BEV100"])
+def test_fixed_cost_vehicles_are_priced_off_the_networks_segment_energy(porto, library, name):
+    vehicle = library[name]
+    route = vpcro.route(porto, porto.node_ids[0], porto.node_ids[-1], vehicle)
+    segs = route.segments
+    kwh, gal = segment_energy(vehicle, porto.length_mi[segs], porto.traffic[segs])
+    assert np.array_equal(route.segment_kwh, kwh) and np.array_equal(route.segment_gal, gal)
+    p = route.prices
+    assert route.cost_usd == float((p.electricity_usd_per_kwh * kwh
+                                    + p.gasoline_usd_per_gal * gal).sum())
+
+
+def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library):
+    cv = library["CV"]
+    twin = vpcro.Vehicle("twin", cv.kind, cv.mi_per_gal, cv.mi_per_kwh)
+    assert network_energy(porto, twin) is network_energy(porto, cv)
+    for k in range(MAX_KEPT_ENERGY + 3):
+        other = vpcro.Vehicle(f"v{k}", cv.kind, cv.mi_per_gal * (1 + k / 100), None)
+        price_route(porto, vpcro.route(porto, porto.node_ids[0], porto.node_ids[9], cv).segments,
+                    other)
+    assert len(routes._ENERGY[porto]) == MAX_KEPT_ENERGY
+
+
+def test_cli_batch_with_workers_writes_what_one_process_writes(tmp_path, capsys, porto,
+                                                               monkeypatch):
+    monkeypatch.setattr(batch, "BLOCK", 40)
+    queries = tmp_path / "queries.csv"
+    rows = random_rows(porto, 150, seed=5)
+    with open(queries, "w", newline="") as fh:
+        out = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        out.writeheader()
+        out.writerows(rows)
+    texts = []
+    for workers in ("1", "2"):
+        target = tmp_path / f"out{workers}.csv"
+        code, _, err = run_cli(capsys, "batch", "porto", str(queries), "--format", "csv",
+                               "-o", str(target), "--workers", workers)
+        assert code == 0, err
+        texts.append(target.read_text())
+    assert texts[0] == texts[1]
+    assert len(list(csv.DictReader(io.StringIO(texts[0])))) == len(rows)
+    code, _, err = run_cli(capsys, "batch", "porto", str(queries), "--workers", "0")
+    assert code == 2 and "--workers" in err and "Traceback" not in err
