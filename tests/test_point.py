@@ -32,7 +32,7 @@ VEHICLES = ["CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100"]
 def hierarchy_path(net, origin, target, objective, vehicle=None, soc=0.9,
                    prices=vpcro.Prices()):
     """The hierarchy's own answer (None where it defers to the tree search)."""
-    eng = point.PointEngine(net)
+    eng = point.PointEngine(net, customize_after=0.0)
     eng.prepare()
     return eng._on_hierarchy(origin, target, objective, vehicle, soc, prices)
 
@@ -43,7 +43,7 @@ def hierarchy_path(net, origin, target, objective, vehicle=None, soc=0.9,
 def test_shortest_point_queries_are_exact(objective, case):
     net, origin = case
     weights = net.length_mi if objective == "distance" else net.length_mi / SPEED_MPH[net.traffic]
-    eng = point.PointEngine(net)
+    eng = point.PointEngine(net, customize_after=0.0)
     eng.prepare()
     for target in range(net.n_nodes):
         if target == origin:
@@ -70,7 +70,7 @@ def test_least_cost_point_queries_are_exact(library, name, prices, case, soc):
     """Against brute force, and as feasible as the tree's route, for every target."""
     net, origin = case
     vehicle = library[name]
-    eng = point.PointEngine(net)
+    eng = point.PointEngine(net, customize_after=0.0)
     eng.prepare()
     answered = 0
     for target in range(net.n_nodes):
@@ -107,7 +107,7 @@ def porto():
 @pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
 def test_point_queries_agree_with_the_trees_on_porto(porto, library, name, soc, prices):
     vehicle = library[name]
-    eng = point.PointEngine(porto)
+    eng = point.PointEngine(porto, customize_after=0.0)
     eng.prepare()
     rng = np.random.default_rng(hash((name, soc)) % 2**32)
     origins = rng.choice(porto.n_nodes, 6, replace=False)
@@ -128,7 +128,7 @@ def test_plug_in_hybrid_continuations_run_out_of_battery_on_the_way(porto, libra
     """At a low SOC most trips outlast the battery: the multi-source continuation answers them,
     each route switching to gasoline once, on a segment leaving the battery's reach."""
     vehicle = library["PHEV20"]
-    eng = point.PointEngine(porto)
+    eng = point.PointEngine(porto, customize_after=0.0)
     eng.prepare()
     rng = np.random.default_rng(3)
     switched = 0
@@ -147,7 +147,7 @@ def test_vpcro_route_uses_the_hierarchy_once_it_pays(porto, library, monkeypatch
     hierarchy, with the same routes."""
     monkeypatch.setattr(point, "MIN_NODES", 100)
     monkeypatch.setattr(point, "ORDER_SECONDS_PER_NODE", 1e-9)  # pays after one tree
-    eng = point.PointEngine(porto)
+    eng = point.PointEngine(porto, customize_after=0.0)
     ids = porto.node_ids
     first = eng.path(0, 100, "cost", vehicle=library["CV"])
     assert eng.counts == {"hierarchy": 0, "tree": 1} and eng.hierarchy is None
@@ -155,8 +155,8 @@ def test_vpcro_route_uses_the_hierarchy_once_it_pays(porto, library, monkeypatch
     assert eng.counts == {"hierarchy": 1, "tree": 1} and eng.hierarchy is not None
     assert math.isclose(price_route(porto, again, library["CV"]).cost_usd,
                         price_route(porto, first, library["CV"]).cost_usd, rel_tol=cch.GAP)
-    # The library's call goes through the network's engine.
-    point.prepare(porto)
+    # The library's call goes through the network's engine, here with the vehicle's metrics.
+    point.prepare(porto, vehicles=[library["PHEV20"]])
     before = point.engine(porto).counts["hierarchy"]
     vpcro.compare(porto, ids[5], ids[900], "PHEV20", soc=0.4)
     assert point.engine(porto).counts["hierarchy"] == before + 3
@@ -164,14 +164,14 @@ def test_vpcro_route_uses_the_hierarchy_once_it_pays(porto, library, monkeypatch
 
 def test_small_networks_keep_the_trees(library):
     net = vpcro.load_network("helsinki")
-    eng = point.PointEngine(net)
+    eng = point.PointEngine(net, customize_after=0.0)
     for d in range(1, 30):
         eng.path(0, d, "cost", vehicle=library["CV"])
     assert eng.hierarchy is None and eng.counts["hierarchy"] == 0
 
 
 def test_metrics_are_cached_per_vehicle_and_bounded(porto, library):
-    eng = point.PointEngine(porto, max_metrics=2)
+    eng = point.PointEngine(porto, max_metrics=2, customize_after=0.0)
     eng.prepare()
     eng.path(0, 50, "cost", vehicle=library["CV"])
     eng.path(0, 50, "cost", vehicle=library["CV"], prices=vpcro.Prices(gasoline_usd_per_gal=9))
@@ -192,7 +192,7 @@ def test_a_saved_order_is_checked(porto):
 
 
 def test_threads_share_an_engine(porto, library):
-    eng = point.PointEngine(porto)
+    eng = point.PointEngine(porto, customize_after=0.0)
     eng.prepare()
     pairs = np.random.default_rng(5).choice(porto.n_nodes, (60, 2)).tolist()
     want = [eng.path(o, d, "cost", vehicle=library["PHEV20"], soc=0.4).tolist()
@@ -226,7 +226,7 @@ def test_a_short_trip_that_rounds_coarsely_is_found_exactly():
                                    traffic=[0] * len(tail))
 
     def metric(net):
-        eng = point.PointEngine(net)
+        eng = point.PointEngine(net, customize_after=0.0)
         eng.prepare()
         return eng, eng.metric(("distance",), lambda: net.length_mi)
 
@@ -307,3 +307,45 @@ def test_the_service_answers_on_the_hierarchy_of_a_larger_network(porto):
         want = tree(porto, o, "cost", vehicle=vpcro.load_vehicles()["PHEV20"], soc=0.4).value[d]
         assert math.isclose(got, want, rel_tol=cch.GAP)
     assert eng.counts["hierarchy"] >= before + 9  # three strategies a request
+
+
+def test_a_vehicle_gets_its_metric_once_its_trees_have_cost_a_customization(porto, library):
+    """A vehicle asked for once (a user's own, sent inline) costs a tree, not a customization;
+    one asked for again and again gets its metric, with the same routes."""
+    eng = point.PointEngine(porto, customize_after=0.002)  # a few trees here
+    eng.prepare()
+    own = vpcro.Vehicle("mine", library["HEV"].kind, library["HEV"].mi_per_gal * 1.1, None)
+    pairs = np.random.default_rng(2).choice(porto.n_nodes, (40, 2)).tolist()
+    routes = []
+    for k, (o, d) in enumerate(pairs):
+        routes.append(eng.path(o, d, "cost", vehicle=own))
+        if k == 0:
+            assert eng.counts == {"hierarchy": 0, "tree": 1} and not eng._metrics
+    key = ("gal", own.energy_key[1])
+    assert key in eng._metrics and key not in eng._pending
+    assert eng.counts["tree"] >= 1 and eng.counts["hierarchy"] >= 1
+    for (o, d), segs in zip(pairs, routes):
+        want = tree(porto, o, "cost", vehicle=own).value[d]
+        assert math.isclose(price_route(porto, segs, own).cost_usd, want, rel_tol=cch.GAP)
+
+
+def test_one_off_vehicles_cannot_grow_the_engines_counts_without_bound(porto, library,
+                                                                        monkeypatch):
+    monkeypatch.setattr(point, "MAX_PENDING", 5)
+    eng = point.PointEngine(porto, customize_after=1e9)
+    eng.prepare()
+    for k in range(12):
+        own = vpcro.Vehicle(f"v{k}", library["CV"].kind, library["CV"].mi_per_gal * (1 + k / 50), None)
+        eng.path(0, 40, "cost", vehicle=own)
+    assert len(eng._pending) == 5 and not eng._metrics and eng.counts["hierarchy"] == 0
+
+
+def test_prepare_with_vehicles_customizes_their_metrics_now(porto, library):
+    eng = point.PointEngine(porto)
+    eng.prepare(vehicles=[library["CV"], library["PHEV20"]])
+    assert set(eng._metrics) == {("distance",), ("time",), ("gal", library["CV"].energy_key[1]),
+                                 ("kwh", library["PHEV20"].energy_key[2]),
+                                 ("gal", library["PHEV20"].energy_key[1])}
+    eng.path(3, 900, "cost", vehicle=library["PHEV20"], soc=0.4)
+    eng.path(3, 900, "time")
+    assert eng.counts == {"hierarchy": 2, "tree": 0}

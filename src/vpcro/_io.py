@@ -394,6 +394,19 @@ def _fsync_tree(folder: Path) -> None:
 
 # --- reading ---------------------------------------------------------------------------------
 
+def keep_loaded() -> None:
+    """Take everything alive now out of the cyclic collector's scans (``gc.freeze``), for a
+    process that goes on to serve what it has loaded.
+
+    A loaded network is a million objects that live as long as the process; every full
+    collection would scan them all again (0.6 s on Porto all-roads, with every request of the
+    process waiting), and in a forked worker it would write to the pages it shares with its
+    parent. Objects made later are collected as ever.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """Run a block with the cyclic garbage collector paused (it is restored after).

@@ -8,7 +8,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from .._io import atomic_write_text, refuse_overwriting_inputs
+from .._io import atomic_write_text, keep_loaded, refuse_overwriting_inputs
 from .._processes import usable_cpus
 from ..core.batch import batch_text, read_queries
 from ..core.network import Network
@@ -158,6 +158,7 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
     refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
     if net.source and index_path(net).exists():
         prepare(net)  # its saved order: the hierarchy is then ready in a fraction of a second
+    keep_loaded()  # the network lives to the end: no collection (in a worker too) scans it
     chunks = batch_text(net, queries, fmt, workers=workers or usable_cpus(), vehicles=library,
                         prices=prices, max_snap_m=max_snap_m)
     if output:

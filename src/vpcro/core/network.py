@@ -9,7 +9,6 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from itertools import chain
 from pathlib import Path
 from typing import Any, Hashable, Mapping, Sequence
 
@@ -258,10 +257,11 @@ class Network:
         Returns
         -------
         list
-            ``[lon, lat]`` points. The outer list is the caller's; the points are shared, not to
-            be changed.
+            ``[lon, lat]`` points (``[lon, lat, altitude]`` where every position of the
+            network's file has one), the caller's.
         """
-        return list(self._segment_coords[s])
+        coords, start = self._coordinates
+        return coords[start[s]:start[s + 1]].tolist()
 
     @cached_property
     def parallel_groups(self) -> tuple[np.ndarray, np.ndarray]:
@@ -297,33 +297,45 @@ class Network:
         Returns
         -------
         list
-            ``[lon, lat]`` points; the outer list is the caller's, the points are shared.
+            ``[lon, lat]`` points, as ``segment_geometry``'s; ``path_coordinates`` as lists.
         """
-        idx = np.asarray(segments).tolist()
-        out = list(self._segment_coords[idx[0]])
-        out.extend(chain.from_iterable(map(self._segment_rest.__getitem__, idx[1:])))
-        return out
+        return self.path_coordinates(segments).tolist()
+
+    def path_coordinates(self, segments: np.ndarray) -> np.ndarray:
+        """``path_geometry`` as an array, one row a point (for a serializer that writes
+        arrays: the service's)."""
+        coords, start = self._coordinates
+        segs = np.asarray(segments, dtype=np.int64)
+        first, end = start[segs], start[segs + 1]
+        first[1:] += 1  # each later segment's first point is the previous one's last
+        count = end - first
+        at = np.repeat(end - np.cumsum(count), count) + np.arange(int(count.sum()))
+        return coords[at]
 
     @cached_property
-    def _segment_rest(self) -> list[list[list[float]]]:
-        # Each segment's points but its first (the previous segment's last), for path_geometry.
-        return [c[1:] for c in self._segment_coords]
-
-    @cached_property
-    def _segment_coords(self) -> list[list[list[float]]]:
-        # Made once: routes are drawn from these on every request of the service.
-        out = []
+    def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        # Made once: routes are drawn from these on every request of the service. Every
+        # segment's points in driving order, end to end, and where each one's begin.
+        geoms = self.geometries
+        lines = [None] * self.n_segments
         for s in range(self.n_segments):
             f = int(self.feature[s])
-            coords = self.geometries[f] if 0 <= f < len(self.geometries) else None
-            if coords is None:
+            coords = geoms[f] if 0 <= f < len(geoms) else None
+            if coords is not None:
+                lines[s] = coords[::-1] if self.reversed[s] else coords
+        with_altitude = all(c is not None and all(len(p) == 3 for p in c) for c in lines)
+        width = 3 if with_altitude and lines else 2
+        points = []
+        for s, c in enumerate(lines):
+            if c is None:
                 u, v = int(self.tail[s]), int(self.head[s])
-                out.append([[float(self.lon[u]), float(self.lat[u])],
-                            [float(self.lon[v]), float(self.lat[v])]])
-                continue
-            points = [list(c) for c in coords]
-            out.append(points[::-1] if self.reversed[s] else points)
-        return out
+                points += ((self.lon[u], self.lat[u]), (self.lon[v], self.lat[v]))
+            else:
+                points += (p[:width] for p in c)
+        start = np.zeros(self.n_segments + 1, dtype=np.int64)
+        start[1:] = np.cumsum([2 if c is None else len(c) for c in lines])
+        coords = np.array(points, dtype=float).reshape(-1, width)
+        return _frozen(coords), _frozen(start)
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:
         """The pass-through properties of a segment's source feature.

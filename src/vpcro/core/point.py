@@ -41,7 +41,7 @@ import threading
 import time
 import weakref
 from collections import OrderedDict
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -62,30 +62,54 @@ MIN_NODES = 2_000
 #: Customized metrics kept per network (each a few bytes per segment and shortcut: about 3 MB
 #: on Porto's 124,000 segments), the least recently used dropped first.
 MAX_METRICS = 32
+#: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
+#: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
+CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
+#: Metrics not yet customized whose tree seconds are counted (the least recently asked for
+#: forgotten first): a service's one-off vehicles cannot grow the count without bound.
+MAX_PENDING = 1024
 
 
 class PointEngine:
     """Point queries on one network: trees at first, a contraction hierarchy once it pays.
 
-    Several threads may share an engine (a service's); the hierarchy is built once.
+    The same rule holds for each metric on the hierarchy: the queries that need a metric not
+    yet customized (a vehicle's first, a user's own vehicle sent inline) are answered with trees
+    until those have cost what customizing it would, so that a vehicle asked for once costs one
+    tree (5-15 ms on Porto), not a customization (45-70 ms). Several threads may share an engine
+    (a service's); the hierarchy is built once.
     """
 
-    def __init__(self, net: Network, *, max_metrics: int = MAX_METRICS):
+    def __init__(self, net: Network, *, max_metrics: int = MAX_METRICS,
+                 customize_after: float | None = None):
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
         self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
         self._max_metrics = max_metrics
         self._tree_seconds = 0.0
+        self._pending: OrderedDict[tuple, float] = OrderedDict()
+        self._customize_seconds = CUSTOMIZE_SECONDS_PER_SEGMENT * net.n_segments
+        #: Tree seconds after which a metric is customized (None: what customizing costs).
+        self.customize_after = customize_after
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
         #: Queries answered: on the hierarchy, and by the tree search (before it, or uncertified).
         self.counts = {"hierarchy": 0, "tree": 0}
 
-    def prepare(self, order: np.ndarray | None = None) -> cch.Hierarchy:
-        """Build the hierarchy now (from ``order``, a saved node order, when given)."""
+    def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
+                ) -> cch.Hierarchy:
+        """Build the hierarchy now (from ``order``, a saved node order, when given), and with
+        ``vehicles`` the metrics of distance, time and each vehicle's cost, so that their
+        queries use it from the first."""
         with self._build_lock:
             if self.hierarchy is None:
                 self.hierarchy = cch.Hierarchy.build(self.net, order)
+        vehicles = list(vehicles)
+        if vehicles:
+            keys = {k: None for o in ("distance", "time") for k in _metric_keys(o, None)}
+            keys.update((k, v) for v in vehicles for k in _metric_keys("cost", v))
+            for key, v in keys.items():
+                self.metric(key, lambda key=key, v=v: _weights(self.net, key, v))
         return self.hierarchy
 
     def expect(self, queries: int) -> None:
@@ -109,8 +133,13 @@ class PointEngine:
             if found is not None:
                 self._metrics.move_to_end(key)
                 return found
-        made = self.prepare().metric(weights())
+        hierarchy = self.prepare()  # built before the clock starts: only customizing counts
+        start = time.perf_counter()
+        made = hierarchy.metric(weights())
+        took = time.perf_counter() - start
         with self._lock:
+            self._customize_seconds = took
+            self._pending.pop(key, None)
             self._metrics[key] = made
             while len(self._metrics) > self._max_metrics:
                 self._metrics.popitem(last=False)
@@ -144,8 +173,11 @@ class PointEngine:
             if isinstance(trees, TreeCache) else None
         if kept is not None:
             return kept.path(destination)
+        unpaid: list[tuple] = []
         if self._pays() and origin != destination:
-            found = self._on_hierarchy(origin, destination, objective, vehicle, soc, prices)
+            unpaid = self._unpaid(_metric_keys(objective, vehicle))
+            found = None if unpaid else self._on_hierarchy(origin, destination, objective,
+                                                           vehicle, soc, prices)
             if found is not None:
                 with self._lock:
                     self.counts["hierarchy"] += 1
@@ -153,16 +185,32 @@ class PointEngine:
         start = time.perf_counter()
         segs = search(self.net, origin, objective, vehicle=vehicle, soc=soc,
                       prices=prices).path(destination)
+        took = time.perf_counter() - start
         with self._lock:
-            self._tree_seconds += time.perf_counter() - start
+            self._tree_seconds += took
             self.counts["tree"] += 1
+            for key in unpaid:
+                self._pending[key] = self._pending.pop(key, 0.0) + took
+            while len(self._pending) > MAX_PENDING:
+                self._pending.popitem(last=False)
         return segs
+
+    def _unpaid(self, keys: tuple[tuple, ...]) -> list[tuple]:
+        """Of the metrics a query needs, those not customized whose trees have not yet cost
+        what customizing would: while there is one, the query is answered with a tree."""
+        with self._lock:
+            missing = [k for k in keys if k not in self._metrics]
+            after = self._customize_seconds if self.customize_after is None \
+                else self.customize_after
+            if all(self._pending.get(k, 0.0) >= after for k in missing):
+                return []
+            return missing
 
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
                       soc: float, prices: Prices) -> np.ndarray | None:
         net = self.net
         if objective != "cost":
-            m = self.metric((objective,), lambda: static_weights(net, objective))
+            m = self.metric((objective,), lambda: _weights(net, (objective,), None))
             return _certified(m, o, d)
         if vehicle is None:
             return None  # the tree search says what is wrong
@@ -217,6 +265,27 @@ class PointEngine:
                                segs]).astype(np.int64)
 
 
+def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
+    """The weights of the metric ``key`` names (``_metric_keys``)."""
+    if key[0] == "kwh":
+        return electricity_kwh(net, vehicle)
+    if key[0] == "gal":
+        return gasoline_gal(net, vehicle)
+    return static_weights(net, key[0])
+
+
+def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
+    """The keys of the metrics ``PointEngine._on_hierarchy`` asks for (as it names them)."""
+    if objective != "cost":
+        return ((objective,),)
+    if vehicle is None:
+        return ()
+    kwh, gal = ("kwh", vehicle.energy_key[2]), ("gal", vehicle.energy_key[1])
+    if vehicle.switches_to_gasoline:
+        return kwh, gal
+    return (kwh,) if vehicle.uses_battery else (gal,)
+
+
 def _certified(metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
     """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or exact.
 
@@ -257,7 +326,8 @@ def engine(net: Network) -> PointEngine:
         return found
 
 
-def prepare(net: Network, order: np.ndarray | None = None) -> cch.Hierarchy:
+def prepare(net: Network, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
+            ) -> cch.Hierarchy:
     """Build the network's contraction hierarchy now, so that point queries use it from the
-    first (``order``: a saved node order)."""
-    return engine(net).prepare(order)
+    first (``order``: a saved node order), and the metrics of ``vehicles``."""
+    return engine(net).prepare(order, vehicles)

@@ -154,8 +154,14 @@ class Route:
             rows.append(row)
         return rows
 
-    def to_feature(self) -> dict[str, Any]:
+    def to_feature(self, *, array: bool = False) -> dict[str, Any]:
         """The route as a GeoJSON Feature.
+
+        Parameters
+        ----------
+        array
+            Whether the coordinates are a numpy array (one row a point), for a serializer
+            that writes arrays, rather than lists.
 
         Returns
         -------
@@ -163,8 +169,9 @@ class Route:
             A LineString Feature with ``to_dict(segments=False)`` as its properties.
         """
         props = self.to_dict(segments=False)
+        coords = self.coordinates() if array else self.geometry()
         return {"type": "Feature", "properties": props,
-                "geometry": {"type": "LineString", "coordinates": self.geometry()}}
+                "geometry": {"type": "LineString", "coordinates": coords}}
 
     def geometry(self) -> list[list[float]]:
         """The route's coordinates in driving order.
@@ -174,10 +181,14 @@ class Route:
         list
             ``[lon, lat]`` positions, as a GeoJSON LineString's (one for an empty route).
         """
+        return self.coordinates().tolist()
+
+    def coordinates(self) -> np.ndarray:
+        """``geometry`` as an array, one row a point."""
         if len(self.segments):
-            return self.net.path_geometry(self.segments)
+            return self.net.path_coordinates(self.segments)
         i = self.net.node_index(self.origin)
-        return [[float(self.net.lon[i]), float(self.net.lat[i])]]
+        return np.array([[self.net.lon[i], self.net.lat[i]]], dtype=float)
 
 
 def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,

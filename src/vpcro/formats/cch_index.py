@@ -13,12 +13,14 @@ import hashlib
 import io
 import zipfile
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
 from .._errors import VpcroError
 from .._io import atomic_write_bytes
 from ..core.network import Network
+from ..core.vehicles import Vehicle
 
 #: What an index file holds besides the order, so that vpcro knows its own files.
 KIND = "vpcro contraction order"
@@ -101,10 +103,13 @@ def _read(path: Path, limit: int) -> tuple[str, np.ndarray] | None:
         return None
 
 
-def prepare(net: Network, *, saved: bool = True):
+def prepare(net: Network, *, saved: bool = True, vehicles: Iterable[Vehicle] = ()):
     """Build the network's contraction hierarchy now, so that point queries (``vpcro.route``,
     ``vpcro.compare``, batches, the service) use it from the first: from the order saved
-    beside the network's file when there is one (``saved``), else ordering the nodes.
+    beside the network's file when there is one (``saved``), else ordering the nodes. With
+    ``vehicles``, also the metrics of their costs and of distance and time (about 50 ms each
+    on Porto all-roads); any other vehicle's queries are answered with trees until those have
+    cost what customizing its metric would.
 
     Returns
     -------
@@ -118,4 +123,4 @@ def prepare(net: Network, *, saved: bool = True):
     from ..core import point
 
     order = load_index(net) if saved and net.source else None
-    return point.prepare(net, order)
+    return point.prepare(net, order, vehicles)

@@ -22,6 +22,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from .._io import keep_loaded
 from .._version import __version__
 from ..core import cch, point
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
@@ -175,7 +176,9 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         # Point queries on the contraction hierarchy from the first request: distinct origins
         # leave a tree cache little to reuse. From the order saved beside the network when
         # there is one (``vpcro network index``).
-        prepare(engine.net)
+        # The library's metrics too: inline vehicles are answered with trees until they
+        # would have paid for their own.
+        prepare(engine.net, vehicles=engine.vehicles.values())
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()
@@ -281,7 +284,9 @@ def app_from_env() -> FastAPI:
     FastAPI
         ``create_app`` of the configuration in ``$VPCRO_SERVE_CONFIG``.
     """
-    return create_app(ServiceConfig.from_env())
+    app = create_app(ServiceConfig.from_env())
+    keep_loaded()  # the network stays for the worker's life: no collection scans it again
+    return app
 
 
 def _page_headers(config: ServiceConfig) -> dict[str, str]:

@@ -338,6 +338,6 @@ def _query(req: RouteRequest) -> Query:
 
 
 def _feature(r: Route) -> dict[str, Any]:
-    feature = r.to_feature()
+    feature = r.to_feature(array=True)  # orjson writes the array (app._json)
     feature["properties"]["strategy"] = STRATEGY_LABELS[r.objective]
     return feature
