@@ -13,7 +13,8 @@ For each network (the Porto all-roads network, then synthetic perturbed grids fr
 * **preprocessing**: ordering the nodes (inertial nested dissection) and contracting them;
   **customization** of one metric; the process's resident memory before and after;
 * **per query**, through the library call a user makes (``vpcro.route(net, o, d, vehicle, soc=...)``,
-  objective cost, the route priced as always) with the hierarchy prepared (``vpcro.prepare``):
+  objective cost, the route priced as always) with the hierarchy and the cases' metrics prepared
+  (``vpcro.prepare(net, vehicles=...)``):
   p50 and p99 over ``--queries`` random pairs with distinct origins, for CV, HEV, BEV100 and
   PHEV20 at SOC 0.9 and 0.4; against the **tree-based answer** to the same queries (the
   least-cost tree from the origin, the route read off it and priced alike), in the same run;
@@ -84,7 +85,8 @@ def bench_network(label: str, net: vpcro.Network, args, rng: np.random.Generator
     start = time.perf_counter()
     again.metric(net.length_mi)
     customize_s = time.perf_counter() - start
-    point.prepare(net, hierarchy.order)
+    # The cases' metrics too, as a service does at start: the queries timed are the hierarchy's.
+    point.prepare(net, hierarchy.order, [resolve_vehicle(name) for name, _ in CASES])
     print(f"preprocessing: ordering {order_s:.2f} s, contraction {contract_s:.3f} s; one "
           f"customization {customize_s * 1e3:.0f} ms")
     ids = net.node_ids

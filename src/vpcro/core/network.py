@@ -57,6 +57,17 @@ def node_id_problem(node_id: Any) -> str | None:
     return None
 
 
+def _points(coords: Any) -> np.ndarray | None:
+    """A feature's positions as an ``(n, 2)`` or ``(n, 3)`` array (``[lon, lat]`` where their
+    lengths differ), or None for a feature without them."""
+    if not coords:
+        return None
+    try:
+        return np.asarray(coords, dtype=float)
+    except ValueError:  # positions of two and three numbers mixed
+        return np.asarray([p[:2] for p in coords], dtype=float)
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -123,6 +134,14 @@ class Network:
         (Porto's all-roads network is then 9 MB to send instead of 38, and 0.05 s to unpack
         instead of 4.5)."""
         return replace(self, geometries=(), properties=())
+
+    def warm(self) -> Network:
+        """Build now what answering routes reads (every segment's coordinates, the index of
+        nearest nodes, the ids as an array), so that no request pays for it: a server's,
+        before it serves (on Porto all-roads about 1 s, and half a million temporary objects
+        that would otherwise be made during a request). Returns the network."""
+        self._coordinates, self._spatial_index, self.node_id_array  # noqa: B018
+        return self
 
     @cached_property
     def node_id_array(self) -> np.ndarray:
@@ -315,26 +334,25 @@ class Network:
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:
         # Made once: routes are drawn from these on every request of the service. Every
-        # segment's points in driving order, end to end, and where each one's begin.
+        # segment's points in driving order, end to end, and where each one's begin. A
+        # position keeps its altitude only where every position of the network has one.
         geoms = self.geometries
-        lines = [None] * self.n_segments
+        arrays = [_points(c) for c in geoms]
+        width = 3 if arrays and all(a is not None and a.shape[1] == 3 for a in arrays) else 2
+        lines = []
         for s in range(self.n_segments):
             f = int(self.feature[s])
-            coords = geoms[f] if 0 <= f < len(geoms) else None
-            if coords is not None:
-                lines[s] = coords[::-1] if self.reversed[s] else coords
-        with_altitude = all(c is not None and all(len(p) == 3 for p in c) for c in lines)
-        width = 3 if with_altitude and lines else 2
-        points = []
-        for s, c in enumerate(lines):
-            if c is None:
+            a = arrays[f] if 0 <= f < len(arrays) else None
+            if a is None:
                 u, v = int(self.tail[s]), int(self.head[s])
-                points += ((self.lon[u], self.lat[u]), (self.lon[v], self.lat[v]))
-            else:
-                points += (p[:width] for p in c)
+                a = np.array([[self.lon[u], self.lat[u]], [self.lon[v], self.lat[v]]])
+                if width == 3:  # a node has no altitude: the network's positions go without
+                    width = 2
+            lines.append(a[::-1] if self.reversed[s] else a)
         start = np.zeros(self.n_segments + 1, dtype=np.int64)
-        start[1:] = np.cumsum([2 if c is None else len(c) for c in lines])
-        coords = np.array(points, dtype=float).reshape(-1, width)
+        start[1:] = np.cumsum([len(a) for a in lines])
+        coords = (np.concatenate([a[:, :width] for a in lines]) if lines
+                  else np.zeros((0, width)))
         return _frozen(coords), _frozen(start)
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:

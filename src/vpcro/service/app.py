@@ -179,6 +179,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         # The library's metrics too: inline vehicles are answered with trees until they
         # would have paid for their own.
         prepare(engine.net, vehicles=engine.vehicles.values())
+    engine.net.warm()
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()
