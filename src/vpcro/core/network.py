@@ -68,6 +68,13 @@ def _points(coords: Any) -> np.ndarray | None:
         return np.asarray([p[:2] for p in coords], dtype=float)
 
 
+def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """The indices ``starts[0]:ends[0]``, then ``starts[1]:ends[1]``, ..., in one array (the
+    segments leaving some nodes, from ``indptr``; the points of some segments)."""
+    count = np.asarray(ends) - np.asarray(starts)
+    return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -138,7 +145,7 @@ class Network:
     def warm(self) -> Network:
         """Build now what answering routes reads (every segment's coordinates, the index of
         nearest nodes, the ids as an array), so that no request pays for it: a server's,
-        before it serves (on Porto all-roads about 1 s, and half a million temporary objects
+        before it serves (on Porto all-roads 1.6 s, and half a million temporary objects
         that would otherwise be made during a request). Returns the network."""
         self._coordinates, self._spatial_index, self.node_id_array  # noqa: B018
         return self
@@ -327,9 +334,7 @@ class Network:
         segs = np.asarray(segments, dtype=np.int64)
         first, end = start[segs], start[segs + 1]
         first[1:] += 1  # each later segment's first point is the previous one's last
-        count = end - first
-        at = np.repeat(end - np.cumsum(count), count) + np.arange(int(count.sum()))
-        return coords[at]
+        return coords[index_ranges(first, end)]
 
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:

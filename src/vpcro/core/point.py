@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
-from .network import Network
+from .network import Network, index_ranges
 from .search import Tree, TreeCache, lightest_per_key, tree
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 
@@ -109,7 +109,7 @@ class PointEngine:
             keys = {k: None for o in ("distance", "time") for k in _metric_keys(o, None)}
             keys.update((k, v) for v in vehicles for k in _metric_keys("cost", v))
             for key, v in keys.items():
-                self.metric(key, lambda key=key, v=v: _weights(self.net, key, v))
+                self._metric_of(key, v)
         return self.hierarchy
 
     def expect(self, queries: int) -> None:
@@ -206,22 +206,22 @@ class PointEngine:
                 return []
             return missing
 
+    def _metric_of(self, key: tuple, vehicle: Vehicle | None) -> cch.Metric:
+        """``metric`` of a key of ``_metric_keys``, its weights made by ``_weights``."""
+        return self.metric(key, lambda: _weights(self.net, key, vehicle))
+
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
                       soc: float, prices: Prices) -> np.ndarray | None:
-        net = self.net
         if objective != "cost":
-            m = self.metric((objective,), lambda: _weights(net, (objective,), None))
-            return _certified(m, o, d)
+            return _certified(self._metric_of((objective,), None), o, d)
         if vehicle is None:
             return None  # the tree search says what is wrong
         budget = vehicle.usable_energy_kwh(soc)  # validates soc
-        kwh = self.metric(("kwh", vehicle.energy_key[2]),
-                          lambda: electricity_kwh(net, vehicle)) if vehicle.uses_battery else None
         if not vehicle.switches_to_gasoline:
-            m = kwh if kwh is not None else self.metric(
-                ("gal", vehicle.energy_key[1]), lambda: gasoline_gal(net, vehicle))
-            return _certified(m, o, d)
-        return self._plug_in_hybrid(o, d, vehicle, budget, prices, kwh)
+            (key,) = _metric_keys(objective, vehicle)
+            return _certified(self._metric_of(key, vehicle), o, d)
+        return self._plug_in_hybrid(o, d, vehicle, budget, prices,
+                                    self._metric_of(_kwh_key(vehicle), vehicle))
 
     def _plug_in_hybrid(self, o: int, d: int, vehicle: Vehicle, budget: float,
                         prices: Prices, kwh: cch.Metric) -> np.ndarray | None:
@@ -235,9 +235,7 @@ class PointEngine:
             return kwh.segments(_chain(pnode, o, d))
         # 3. The continuation on gasoline from where the battery runs out.
         ball = np.flatnonzero(emin <= budget)
-        starts, ends = net.indptr[ball], net.indptr[ball + 1]
-        out = np.repeat(ends - (ends - starts).cumsum(), ends - starts) + np.arange(
-            int((ends - starts).sum()))  # the segments leaving A
+        out = index_ranges(net.indptr[ball], net.indptr[ball + 1])  # the segments leaving A
         crossing = out[emin[net.head[out]] > budget]
         if not len(crossing):
             return None
@@ -248,8 +246,7 @@ class PointEngine:
         # first on a tie).
         pick = lightest_per_key(net.head[crossing], gal, crossing)
         seed_seg, seed_gal = crossing[pick], gal[pick]
-        gas = self.metric(("gal", vehicle.energy_key[1]),
-                          lambda: gasoline_gal(net, vehicle))
+        gas = self._metric_of(_gal_key(vehicle), vehicle)
         found = gas.path(net.head[seed_seg], d, seed_gal)
         if found is None:
             return None
@@ -274,16 +271,24 @@ def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
     return static_weights(net, key[0])
 
 
+def _kwh_key(vehicle: Vehicle) -> tuple:
+    return ("kwh", vehicle.energy_key[2])  # the kWh metric depends on mi/kWh alone
+
+
+def _gal_key(vehicle: Vehicle) -> tuple:
+    return ("gal", vehicle.energy_key[1])
+
+
 def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
-    """The keys of the metrics ``PointEngine._on_hierarchy`` asks for (as it names them)."""
+    """The keys of the metrics a query on the hierarchy needs (``PointEngine._on_hierarchy``
+    asks for these)."""
     if objective != "cost":
         return ((objective,),)
     if vehicle is None:
         return ()
-    kwh, gal = ("kwh", vehicle.energy_key[2]), ("gal", vehicle.energy_key[1])
     if vehicle.switches_to_gasoline:
-        return kwh, gal
-    return (kwh,) if vehicle.uses_battery else (gal,)
+        return _kwh_key(vehicle), _gal_key(vehicle)
+    return (_kwh_key(vehicle),) if vehicle.uses_battery else (_gal_key(vehicle),)
 
 
 def _certified(metric: cch.Metric, o: int, d: int) -> np.ndarray | None:

@@ -580,7 +580,7 @@ def level_energy(levels: Levels, net: Network, vehicle: Vehicle,
         return both[:, 0], both[:, 1]
     # A segment takes the same whatever charge is left: price the network's segments once, and
     # sum along the paths only the energy the powertrain uses.
-    per_kwh, per_gal = segment_energy(vehicle, net.length_mi, net.traffic)
+    per_kwh, per_gal = network_energy(net, vehicle)
     zero = np.zeros(len(levels))
     return (levels.segment_sums(per_kwh) if per_kwh.any() else zero,
             levels.segment_sums(per_gal) if per_gal.any() else zero)
