@@ -79,6 +79,20 @@ def test_csv_text_has_one_header_and_a_line_a_query(porto, monkeypatch):
     assert text.count("origin,destination,vehicle") == 1
 
 
+@pytest.mark.parametrize("nodes", [[12, 345, 6], ["a,b", 'say "c"', "d\ne"], "12 345 6", []])
+def test_csv_lines_write_what_the_csv_module_writes(nodes):
+    row = {"origin": '-8.61,41.15', "destination": 'x "y"', "vehicle": "CV", "soc": 0.4,
+           "objective": "all", "nodes": nodes, "distance_mi": 1.25, "time_h": None,
+           "feasible": True, "message": "a\nb", "savings": {"distance": {"saving_pct": 2.5}}}
+    want = io.StringIO()
+    writer = csv.DictWriter(want, fieldnames=batch.CSV_COLUMNS, extrasaction="ignore",
+                            lineterminator="\n")
+    writer.writeheader()
+    writer.writerow({**row, "saving_vs_distance_pct": 2.5,
+                     "nodes": nodes if isinstance(nodes, str) else " ".join(map(str, nodes))})
+    assert "".join(csv_lines([row])) == want.getvalue()
+
+
 def test_an_empty_batch_is_only_a_header():
     net = vpcro.load_network("porto")
     assert "".join(batch_text(net, [], "csv")) == "".join(csv_lines([]))

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import threading
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -179,6 +180,14 @@ def test_metrics_are_cached_per_vehicle_and_bounded(porto, library):
     eng.path(0, 50, "distance")
     eng.path(0, 50, "cost", vehicle=library["HEV"])
     assert len(eng._metrics) == 2 and ("distance",) in eng._metrics
+
+
+def test_the_metrics_kept_fill_a_memory_budget(porto):
+    one = point.METRIC_BYTES_PER_SEGMENT * porto.n_segments
+    kept = point.PointEngine(porto).max_metrics
+    assert kept * one <= point.MAX_METRIC_BYTES < (kept + 1) * one
+    continent = SimpleNamespace(n_segments=10**8)  # a few metrics, however big the network
+    assert point.PointEngine(continent).max_metrics == point.MIN_METRICS
 
 
 def test_a_saved_order_is_checked(porto):

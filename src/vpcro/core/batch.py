@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
@@ -36,6 +37,11 @@ RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", 
                "feasible", "message", "switch_to_gasoline_mi")
 #: A CSV result row's columns after the ``RESULT_KEYS``: the savings of ``all``, or the error.
 CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
+#: A CSV result's columns.
+CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
+_NODES_AT = CSV_COLUMNS.index("nodes")
+#: What makes the csv module quote a field (its delimiter, quote character and line ends).
+_NEEDS_QUOTES = re.compile(r'[,"\r\n]')
 #: Queries a worker process answers at a time, when several answer a batch: enough that
 #: handing a block over costs little beside answering it, few enough that the workers finish
 #: together.
@@ -178,13 +184,16 @@ def run_queries(net: Network, items: Iterable[Query | Mapping[str, Any]], *,
 
 def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
               vehicles: VehicleLibrary | None = None, prices: Prices = Prices(),
-              max_snap_m: float = DEFAULT_MAX_SNAP_M) -> Iterator[dict[str, Any]]:
+              max_snap_m: float = DEFAULT_MAX_SNAP_M, nodes_text: bool = False
+              ) -> Iterator[dict[str, Any]]:
     """Route each query and yield one result row per query, in order.
 
     Parameters
     ----------
     net, rows, vehicles, prices, max_snap_m
         As for ``run_queries``.
+    nodes_text
+        As for ``result_row``.
 
     Yields
     ------
@@ -193,16 +202,18 @@ def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
     """
     for outcome in run_queries(net, rows, vehicles=vehicles, prices=prices,
                                max_snap_m=max_snap_m):
-        yield result_row(outcome)
+        yield result_row(outcome, nodes_text=nodes_text)
 
 
-def result_row(outcome: Outcome) -> dict[str, Any]:
+def result_row(outcome: Outcome, *, nodes_text: bool = False) -> dict[str, Any]:
     """A batch result row: the query's columns, then its route's figures or ``error``.
 
     Parameters
     ----------
     outcome
         The outcome of one query.
+    nodes_text
+        Whether ``nodes`` is the ids as one text, joined by spaces (a CSV's), not a list.
 
     Returns
     -------
@@ -221,6 +232,8 @@ def result_row(outcome: Outcome) -> dict[str, Any]:
     figures = main.to_dict(segments=False)
     row.update(soc=main.soc, objective=objective)
     row.update({k: figures[k] for k in RESULT_KEYS})
+    if nodes_text:
+        row["nodes"] = main.nodes_text()
     if len(routes) > 1:
         row["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}
                          for k, r in routes.items()}
@@ -248,24 +261,34 @@ def jsonl_lines(results: Iterable[dict[str, Any]], *, header: bool = True) -> It
 
 def csv_lines(results: Iterable[dict[str, Any]], *, header: bool = True) -> Iterator[str]:
     """Result rows as CSV text: the header (unless ``header`` is false), then one line a row,
-    ``nodes`` joined by spaces and the savings of ``all`` as ``CSV_EXTRA`` columns."""
+    ``nodes`` joined by spaces (a list, or already text) and the savings of ``all`` as
+    ``CSV_EXTRA`` columns."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=[*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA],
-                            extrasaction="ignore", lineterminator="\n")
-    if header:
-        writer.writeheader()
-    for r in results:
-        row = dict(r)
-        if "nodes" in row:
-            row["nodes"] = " ".join(map(str, row["nodes"]))
-        for other, saving in row.pop("savings", {}).items():
-            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
-        writer.writerow(row)
-        yield buf.getvalue()
+    writer = csv.writer(buf, lineterminator="\n")
+
+    def line(values: list) -> str:
+        writer.writerow(values)
+        text = buf.getvalue()
         buf.seek(0)
         buf.truncate()
-    if buf.getvalue():
-        yield buf.getvalue()
+        return text
+
+    if header:
+        yield line(list(CSV_COLUMNS))
+    for r in results:
+        row = dict(r)
+        nodes = row.get("nodes", "")
+        if not isinstance(nodes, str):
+            nodes = " ".join(map(str, nodes))
+        for other, saving in row.pop("savings", {}).items():
+            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
+        values = [row.get(k, "") for k in CSV_COLUMNS]
+        if _NEEDS_QUOTES.search(nodes):
+            values[_NODES_AT] = nodes
+            yield line(values)
+        else:  # the csv module takes 45 us to scan a route's 1.5 KB of ids that need no quotes
+            yield (line(values[:_NODES_AT])[:-1] + "," + nodes + ","
+                   + line(values[_NODES_AT + 1:]))
 
 
 #: The text formats of ``batch_text``.
@@ -335,7 +358,8 @@ def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) ->
     rank = None if hierarchy is None else hierarchy.rank
     order = sorted(range(len(block)), key=lambda k: _locality(net, block[k], rank))
     rows: list[dict[str, Any] | None] = [None] * len(block)
-    for k, row in zip(order, run_batch(net, [block[k] for k in order], **options)):
+    for k, row in zip(order, run_batch(net, [block[k] for k in order],
+                                       nodes_text=fmt == "csv", **options)):
         rows[k] = row
     return "".join(FORMATS[fmt](rows, header=False))
 

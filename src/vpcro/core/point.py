@@ -59,9 +59,14 @@ ORDER_SECONDS_PER_NODE = 60e-6
 TREE_SECONDS_PER_NODE = 0.25e-6
 #: Below this many nodes a tree is as quick as a query: no hierarchy is built unless asked for.
 MIN_NODES = 2_000
-#: Customized metrics kept per network (each a few bytes per segment and shortcut: about 3 MB
-#: on Porto's 124,000 segments), the least recently used dropped first.
-MAX_METRICS = 32
+#: Memory the customized metrics of one network may take, the least recently used dropped first:
+#: a service's users' own vehicles stay customized instead of being customized again and again.
+MAX_METRIC_BYTES = 1 << 30
+#: What one customized metric takes, per segment: its weights, the scipy graph beside it,
+#: RoutingKit's metric and a query's state (measured on Porto's 123,562 segments: 5.8 MB).
+METRIC_BYTES_PER_SEGMENT = 48
+#: Metrics kept whatever the network's size (distance, time and a few vehicles').
+MIN_METRICS = 8
 #: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
 #: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
 CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
@@ -80,12 +85,14 @@ class PointEngine:
     (a service's); the hierarchy is built once.
     """
 
-    def __init__(self, net: Network, *, max_metrics: int = MAX_METRICS,
+    def __init__(self, net: Network, *, max_metrics: int | None = None,
                  customize_after: float | None = None):
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
         self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
-        self._max_metrics = max_metrics
+        #: Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds).
+        self.max_metrics = max_metrics if max_metrics is not None else max(
+            MIN_METRICS, MAX_METRIC_BYTES // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
         self._tree_seconds = 0.0
         self._pending: OrderedDict[tuple, float] = OrderedDict()
         self._customize_seconds = CUSTOMIZE_SECONDS_PER_SEGMENT * net.n_segments
@@ -141,7 +148,7 @@ class PointEngine:
             self._customize_seconds = took
             self._pending.pop(key, None)
             self._metrics[key] = made
-            while len(self._metrics) > self._max_metrics:
+            while len(self._metrics) > self.max_metrics:
                 self._metrics.popitem(last=False)
         return made
 

@@ -85,8 +85,17 @@ class Route:
         if len(self.segments) == 0:
             return [self.origin]
         net = self.net
-        ends = np.concatenate((net.tail[self.segments[:1]], net.head[self.segments]))
-        return net.node_id_array[ends].tolist()
+        return net.node_id_array[self._node_indices()].tolist()
+
+    def nodes_text(self, sep: str = " ") -> str:
+        """``nodes`` as text, the ids joined by ``sep`` (a CSV's column)."""
+        if len(self.segments) == 0:
+            return str(self.origin)
+        return sep.join(self.net.node_id_texts[self._node_indices()].tolist())
+
+    def _node_indices(self) -> np.ndarray:
+        net = self.net
+        return np.concatenate((net.tail[self.segments[:1]], net.head[self.segments]))
 
     @property
     def message(self) -> str | None:
