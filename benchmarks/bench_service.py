@@ -24,12 +24,16 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
   counted, so that an error during the load is a real error (a battery electric trip beyond its
   charge is answered 200, its routes marked not feasible, and stays). Any other failure stops
   the script. The pre-check also fills the workers' tree caches.
+* **A warm-up** of ``--warmup`` seconds of the mix, not measured: a server's first seconds,
+  in which its workers customize the metrics of the users' own vehicles that recur (each once
+  its trees have cost a customization; ``core.point``).
 * **The baseline.** ``wrk`` with the same threads and connections against ``GET /healthz`` for
   ``--baseline-duration`` seconds: the server's floor (uvicorn, FastAPI routing, one tiny JSON).
 * **The load.** ``wrk -t1 -c<C> -d<D>s --latency -s benchmarks/service_mix.lua`` cycling through
   the bodies. It reports requests/s and routes/s (3 x requests/s), latency percentiles, non-2xx
   responses and socket errors, the CPU seconds of the server's processes and of wrk (they share
   the machine's cores), and the route load as a share of the healthz rate.
+* **The paced load** (``--paced R``): the same mix offered at R requests/s (see below).
 * **Slow clients** (``--slow-clients N``, e.g. 1000). N more connections to the server that
   never finish their request (a third stop mid-headers, a third mid-body, a third send
   nothing), held open during a second, shorter load; then a check that the server closed every
@@ -39,9 +43,15 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
 Targets (the issue's): >= 500 routes/s, p99 <= 50 ms, 0 errors. With ``--network FILE`` the
 server serves that file instead (``scripts/build_porto_all.py`` builds Porto's 51,095-node
 all-roads network and its saved index); ``--metro`` sets the metropolitan targets of the point
-query issue instead: >= 1,000 requests/s (three routes each), p99 <= 20 ms, 0 errors. wrk is closed-loop: each
-connection sends its next request when the last is answered, so the latency it measures grows
-with ``--connections`` (Little's law: mean latency ~ connections / throughput).
+query issue instead: >= 1,000 requests/s (three routes each), p99 <= 20 ms, 0 errors. wrk is
+closed-loop: each connection sends its next request when the last is answered, so the latency it
+measures at saturation is set by ``--connections`` (Little's law: mean latency = connections /
+throughput; 16 connections at 1,000 requests/s make 16 ms whatever the server does). So the
+throughput is read at saturation, and the latency at the load of the goal: **the paced load**
+(``--paced R``, 1,000 with ``--metro``) offers R requests/s on ``--paced-connections``, each
+request sent on schedule (``service_mix.lua``'s ``$SERVICE_MIX_RATE``) on whichever connection
+is free, as many independent users would; its p99 is the one the goal is read against,
+provided at least 98% of R was answered.
 Exit status 2 when a target is missed (0 with ``--no-fail``), 1 when the run cannot be made.
 """
 
@@ -86,6 +96,9 @@ MAX_ERRORS = 0
 #: ``--metro``: the point-query issue's targets on a metropolitan network, in requests/s.
 METRO_MIN_REQUESTS_PER_S = 1000.0
 METRO_MAX_P99_MS = 20.0
+#: The share of the paced rate that must be answered for its latency to count (wrk rounds each
+#: pause down to whole milliseconds, so a little more than the rate is offered, never less).
+PACED_SHARE = 0.98
 #: The header and body timeouts the server is started with when slow clients are held.
 SLOW_TIMEOUT_S = 3.0
 
@@ -529,7 +542,9 @@ def parse_wrk(raw: str) -> dict:
 
 
 def run_wrk(label: str, server: Server, script_args: list[str], *, threads: int,
-            connections: int, duration_s: int, timeout_s: float) -> WrkResult:
+            connections: int, duration_s: int, timeout_s: float, rate: float = 0.0
+            ) -> WrkResult:
+    """wrk's load with ``service_mix.lua``; ``rate`` > 0 paces it (requests/s in all)."""
     cmd = ["wrk", f"-t{threads}", f"-c{connections}", f"-d{duration_s}s", "--latency",
            f"--timeout={timeout_s:g}s", "-s", str(LUA), server.url, "--", *script_args]
     cpu0 = cpu_seconds(server.proc.pid)
@@ -543,8 +558,11 @@ def run_wrk(label: str, server: Server, script_args: list[str], *, threads: int,
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
+    env = {k: v for k, v in os.environ.items() if k != "SERVICE_MIX_RATE"}
+    if rate > 0:
+        env["SERVICE_MIX_RATE"] = f"{rate / threads:g}"
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=duration_s + 60,
-                         check=False)
+                         check=False, env=env)
     sampler.join()
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     busy1 = machine_cpu()
@@ -618,6 +636,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=int, default=60, help="route load, seconds")
     parser.add_argument("--baseline-duration", type=int, default=10,
                         help="GET /healthz load, seconds (0: skip)")
+    parser.add_argument("--warmup", type=int, default=10,
+                        help="seconds of the mix before the measured loads (0: none)")
     parser.add_argument("--quick", action="store_true",
                         help="a smoke run: 10 s load, 5 s baseline")
     parser.add_argument("--bodies", type=int, default=4000, help="distinct bodies to draw")
@@ -625,12 +645,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=2.0, help="wrk's request timeout, s")
     parser.add_argument("--keep", metavar="DIR", help="also write the bodies and logs to DIR")
     parser.add_argument("--no-fail", action="store_true", help="exit 0 when a target is missed")
+    parser.add_argument("--paced", type=float, default=None, metavar="R",
+                        help="also offer R requests/s, paced, and read the latency there "
+                             "(--metro: 1,000; 0: skip)")
+    parser.add_argument("--paced-connections", type=int, default=32,
+                        help="wrk connections of the paced load (enough to stay free)")
     parser.add_argument("--slow-clients", type=int, default=0, metavar="N",
                         help="also hold N connections that never finish a request beside a "
                              "second load, and check that the server closes them (0: skip)")
     args = parser.parse_args(argv)
     if args.quick:
         args.duration, args.baseline_duration = 10, 5
+    if args.paced is None:
+        args.paced = METRO_MIN_REQUESTS_PER_S if args.metro else 0.0
     if min(args.workers, args.connections, args.threads, args.duration, args.bodies) < 1:
         parser.error("--workers, --connections, --threads, --duration, --bodies must be >= 1")
     if shutil.which("wrk") is None:
@@ -689,6 +716,11 @@ def main(argv: list[str] | None = None) -> int:
 
         wrk_opts = {"threads": args.threads, "connections": args.connections,
                     "timeout_s": args.timeout}
+        if args.warmup > 0:
+            warm = run_wrk(f"warm-up: POST /v1/route mix, {args.warmup} s (not measured)",
+                           server, [str(bodies_file), "0"], duration_s=args.warmup, **wrk_opts)
+            print(f"\n--- {warm.label} ---\n  requests/s {warm.rps:,.1f}, p99 {warm.p99:.2f} ms, "
+                  f"errors {warm.errors}")
         base = None
         if args.baseline_duration > 0:
             base = run_wrk(f"baseline: GET /healthz, {args.baseline_duration} s", server,
@@ -697,6 +729,14 @@ def main(argv: list[str] | None = None) -> int:
         load = run_wrk(f"load: POST /v1/route mix, {args.duration} s", server,
                        [str(bodies_file), "0"], duration_s=args.duration, **wrk_opts)
         report(load, STRATEGIES)
+        paced = None
+        if args.paced > 0:
+            paced = run_wrk(f"paced: POST /v1/route mix offered at {args.paced:,.0f} requests/s, "
+                            f"{args.duration} s", server,
+                            [str(bodies_file), "0"], duration_s=args.duration,
+                            threads=args.threads, connections=args.paced_connections,
+                            timeout_s=args.timeout, rate=args.paced)
+            report(paced, STRATEGIES)
         if args.slow_clients:
             socks = hold_slow_clients(server.port, args.slow_clients)
             try:
@@ -735,17 +775,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  the target is in routes/s (>= {MIN_ROUTES_PER_S:g}); read as requests/s (three "
           f"routes each) it would be {'met' if load.rps >= MIN_ROUTES_PER_S else 'missed'} "
           f"({load.rps:,.1f} requests/s)")
+    if paced is not None:
+        print(f"  paced at {args.paced:,.0f} requests/s offered ({args.paced_connections} "
+              f"connections): {paced.rps:,.1f} answered/s, p50 {paced.p50:.2f} ms, p99 "
+              f"{paced.p99:.2f} ms; errors {paced.errors}")
+    max_p99 = METRO_MAX_P99_MS if args.metro else MAX_P99_MS
     if args.metro:
         if load.rps < METRO_MIN_REQUESTS_PER_S:
             failures.append(f"throughput: {load.rps:,.1f} requests/s < "
                             f"{METRO_MIN_REQUESTS_PER_S:g}")
-    elif routes_s < MIN_ROUTES_PER_S:
-        failures.append(f"throughput: {routes_s:,.1f} routes/s < {MIN_ROUTES_PER_S:g}")
-    max_p99 = METRO_MAX_P99_MS if args.metro else MAX_P99_MS
-    if load.p99 > max_p99:
-        failures.append(f"latency: p99 {load.p99:.2f} ms > {max_p99:g} ms")
-    if load.errors > MAX_ERRORS:
-        failures.append(f"errors: {load.errors} > {MAX_ERRORS}")
+        # The latency goal is read at the goal's load: at saturation wrk's latency is its
+        # connections over the throughput, whatever the server does.
+        if paced is None or paced.rps < PACED_SHARE * args.paced:
+            failures.append("latency at 1,000 requests/s: not measured (the paced load was "
+                            "skipped or not sustained)")
+        elif paced.p99 > max_p99:
+            failures.append(f"latency at {args.paced:,.0f} requests/s: p99 {paced.p99:.2f} ms "
+                            f"> {max_p99:g} ms")
+    else:
+        if routes_s < MIN_ROUTES_PER_S:
+            failures.append(f"throughput: {routes_s:,.1f} routes/s < {MIN_ROUTES_PER_S:g}")
+        if load.p99 > max_p99:
+            failures.append(f"latency: p99 {load.p99:.2f} ms > {max_p99:g} ms")
+    for res in (load, paced):
+        if res is not None and res.errors > MAX_ERRORS:
+            failures.append(f"errors ({res.label}): {res.errors} > {MAX_ERRORS}")
 
     print("\nmachine after the run:")
     for line in machine_state()[1:2]:

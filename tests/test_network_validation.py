@@ -365,6 +365,18 @@ def test_two_way_segment_adds_the_reverse_with_reversed_geometry(tmp_path):
     assert net.segment_properties(back) == net.segment_properties(fwd) == {"name": "Main St"}
 
 
+@pytest.mark.parametrize("name", ["porto", "helsinki"])
+def test_route_coordinates_as_json_text_read_back_as_its_geometry(name):
+    net = vpcro.load_network(name)
+    rng = np.random.default_rng(4)
+    for o in rng.integers(net.n_nodes, size=5).tolist():
+        tree = vpcro.tree(net, o, "distance")
+        for d in rng.integers(net.n_nodes, size=20).tolist():
+            if d != o:
+                segs = tree.path(d)
+                assert json.loads(net.path_coordinates_json(segs)) == net.path_geometry(segs)
+
+
 def test_length_from_geodesic_when_length_m_absent(tmp_path):
     coords = [A, [121.405, 31.203], B]
     doc = base_doc()

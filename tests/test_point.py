@@ -190,6 +190,17 @@ def test_the_metrics_kept_fill_a_memory_budget(porto):
     assert point.PointEngine(continent).max_metrics == point.MIN_METRICS
 
 
+def test_a_query_is_known_to_be_quick_only_on_prepared_metrics(porto, library):
+    eng = point.PointEngine(porto)
+    assert not eng.answers_quickly("distance")  # no hierarchy yet
+    eng.prepare(vehicles=[library["CV"], library["PHEV20"]])
+    assert eng.answers_quickly("distance") and eng.answers_quickly("time")
+    assert eng.answers_quickly("cost", library["CV"])
+    assert not eng.answers_quickly("cost", library["BEV100"])  # its metric is not customized
+    assert not eng.answers_quickly("cost", library["PHEV20"])  # may search its battery's reach
+    assert not eng.answers_quickly("cost")
+
+
 def test_a_saved_order_is_checked(porto):
     h = cch.Hierarchy.build(porto)
     again = cch.Hierarchy.build(porto, h.order)

@@ -11,12 +11,19 @@ import numpy as np
 import pytest
 
 pytest.importorskip("fastapi")
+orjson = pytest.importorskip("orjson")
 from fastapi.testclient import TestClient  # noqa: E402
 
 import vpcro  # noqa: E402
 from vpcro._geo import geod  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
-from vpcro.service.schemas import MAX_BATCH_ITEMS, BatchResponse, RouteResponse  # noqa: E402
+from vpcro.service.engine import RoutingEngine  # noqa: E402
+from vpcro.service.schemas import (  # noqa: E402
+    MAX_BATCH_ITEMS,
+    BatchResponse,
+    RouteRequest,
+    RouteResponse,
+)
 
 CITY = vpcro.load_network("helsinki")
 
@@ -74,6 +81,24 @@ def test_route_equals_the_library(client, vehicle, soc):
     assert doc["origin"] == {"node": o, "lon": CITY.lon[CITY.node_index(o)],
                              "lat": CITY.lat[CITY.node_index(o)], "snapped_m": None}
     assert "OpenStreetMap" in doc["attribution"]
+
+
+def test_requests_answered_by_prepared_point_queries_are_known_to_be_quick(library):
+    net = vpcro.load_network("porto")
+    engine = RoutingEngine(net, library)
+    o, d = far_pair(net)
+    cv = RouteRequest(origin=o, destination=d, vehicle="CV")
+    assert not engine.answers_quickly(cv)  # no hierarchy: trees answer
+    vpcro.prepare(net, vehicles=[library["CV"], library["PHEV20"]])
+    assert engine.answers_quickly(cv)
+    assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20",
+                                               objectives=["distance", "time"]))
+    for slow in ("PHEV20", "BEV100", {"base": "CV", "name": "mine"}):
+        assert not engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle=slow))
+    doc = json.loads(orjson.dumps(engine.route(cv)))
+    for name, route in vpcro.compare(net, o, d, "CV").routes.items():
+        assert doc["routes"][name]["properties"]["cost_usd"] == route.cost_usd
+        assert doc["routes"][name]["geometry"]["coordinates"] == route.geometry()
 
 
 def test_a_position_snaps_to_the_nearest_node(client):

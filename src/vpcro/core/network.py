@@ -143,11 +143,11 @@ class Network:
         return replace(self, geometries=(), properties=())
 
     def warm(self) -> Network:
-        """Build now what answering routes reads (every segment's coordinates, the index of
-        nearest nodes, the ids as an array), so that no request pays for it: a server's,
+        """Build now what answering routes reads (every segment's coordinates, as numbers and
+        as JSON text, the index of nearest nodes, the ids as an array), so that no request pays for it: a server's,
         before it serves (on Porto all-roads 1.6 s, and half a million temporary objects
         that would otherwise be made during a request). Returns the network."""
-        self._coordinates, self._spatial_index, self.node_id_array  # noqa: B018
+        self._coordinates, self._segment_texts, self._spatial_index, self.node_id_array  # noqa: B018
         return self
 
     @cached_property
@@ -337,13 +337,33 @@ class Network:
         return self.path_coordinates(segments).tolist()
 
     def path_coordinates(self, segments: np.ndarray) -> np.ndarray:
-        """``path_geometry`` as an array, one row a point (for a serializer that writes
-        arrays: the service's)."""
+        """``path_geometry`` as an array, one row a point."""
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
         first, end = start[segs], start[segs + 1]
         first[1:] += 1  # each later segment's first point is the previous one's last
         return coords[index_ranges(first, end)]
+
+    def path_coordinates_json(self, segments: np.ndarray) -> str:
+        """``path_geometry`` as JSON text (a GeoJSON LineString's ``coordinates``), joined from
+        each segment's points written once: the service embeds it in its answer instead of
+        writing a route's thousand floats on every request (a quarter of a request's time)."""
+        first, rest = self._segment_texts
+        segs = np.asarray(segments, dtype=np.int64)
+        return "[" + first[segs[0]] + "".join(rest[segs].tolist()) + "]"
+
+    @cached_property
+    def _segment_texts(self) -> tuple[np.ndarray, np.ndarray]:
+        # Each segment's first point as JSON, and its other points, each after a comma
+        # (repr is the shortest text that reads back as the same float; all are finite).
+        coords, start = self._coordinates
+        points = ["[" + ",".join(map(repr, p)) + "]" for p in coords.tolist()]
+        first = np.empty(self.n_segments, dtype=object)
+        rest = np.empty(self.n_segments, dtype=object)
+        for s, (a, b) in enumerate(zip(start[:-1].tolist(), start[1:].tolist())):
+            first[s] = points[a]
+            rest[s] = "".join(["," + q for q in points[a + 1:b]])
+        return _frozen(first), _frozen(rest)
 
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:

@@ -126,6 +126,17 @@ class PointEngine:
                 and queries * TREE_SECONDS_PER_NODE >= ORDER_SECONDS_PER_NODE):
             self.prepare()
 
+    def answers_quickly(self, objective: str, vehicle: Vehicle | None = None) -> bool:
+        """Whether a query of ``objective`` (for ``vehicle``) is answered now by a point query
+        on metrics already customized: a fraction of a millisecond on Porto's 51,000 nodes,
+        with no tree, no customization and no search of a plug-in hybrid's battery reach (each
+        of which can take a tree's time)."""
+        if self.hierarchy is None or objective == "cost" and (
+                vehicle is None or vehicle.switches_to_gasoline):
+            return False
+        with self._lock:
+            return all(k in self._metrics for k in _metric_keys(objective, vehicle))
+
     def _pays(self) -> bool:
         if self.hierarchy is not None:
             return True

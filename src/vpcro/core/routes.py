@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import weakref
 from collections import OrderedDict
@@ -163,14 +164,14 @@ class Route:
             rows.append(row)
         return rows
 
-    def to_feature(self, *, array: bool = False) -> dict[str, Any]:
+    def to_feature(self, *, coordinates_text: bool = False) -> dict[str, Any]:
         """The route as a GeoJSON Feature.
 
         Parameters
         ----------
-        array
-            Whether the coordinates are a numpy array (one row a point), for a serializer
-            that writes arrays, rather than lists.
+        coordinates_text
+            Whether the coordinates are their JSON text (``coordinates_json``), for a
+            serializer that embeds text (the service's), rather than lists.
 
         Returns
         -------
@@ -178,9 +179,15 @@ class Route:
             A LineString Feature with ``to_dict(segments=False)`` as its properties.
         """
         props = self.to_dict(segments=False)
-        coords = self.coordinates() if array else self.geometry()
+        coords = self.coordinates_json() if coordinates_text else self.geometry()
         return {"type": "Feature", "properties": props,
                 "geometry": {"type": "LineString", "coordinates": coords}}
+
+    def coordinates_json(self) -> str:
+        """``geometry`` as JSON text."""
+        if len(self.segments):
+            return self.net.path_coordinates_json(self.segments)
+        return json.dumps(self.geometry())
 
     def geometry(self) -> list[list[float]]:
         """The route's coordinates in driving order.

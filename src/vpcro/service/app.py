@@ -197,7 +197,9 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
 
     # The work (and the answer's serialisation) runs on a lane's thread: on the event loop, a
     # large batch on a large network held every other request (even /healthz) for seconds.
-    # Only a route too small to be worth the hand-off stays on the loop. Handlers stay async
+    # Only a route too small to be worth the hand-off stays on the loop: on a small network, or
+    # answered by point queries on prepared metrics (the hand-off and the GIL it then shares
+    # with the loop cost a fifth of such a request's time, measured on Porto all-roads). Handlers stay async
     # so that the hand-off is explicit and goes to the lanes, not to FastAPI's shared pool of
     # 40 threads.
     @v1.post("/route", response_model=RouteResponse)
@@ -207,7 +209,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         A battery electric trip that no route makes on the usable charge is still answered
         (200): each route has `feasible: false` and a `message` saying what it needs and has."""
         work = engine.work(req)
-        if work <= INLINE_WORK:
+        if work <= INLINE_WORK or engine.answers_quickly(req):
             return _json(engine.route(req))
         return await lanes.run(work > LIGHT_WORK, lambda: _json(engine.route(req)))
 

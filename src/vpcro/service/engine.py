@@ -13,7 +13,10 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Mapping
 
+import orjson
+
 from .._errors import VpcroError
+from ..core import point
 from ..core.batch import run_queries
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
@@ -139,6 +142,17 @@ class RoutingEngine:
         """
         searches = sum(SEARCHES[o] for item in _items(req) for o in set(item.objectives))
         return searches * max(self.net.n_segments, 1)
+
+    def answers_quickly(self, req: RouteRequest) -> bool:
+        """Whether every route the request asks for comes from a point query on the network's
+        prepared hierarchy and metrics (``point.PointEngine.answers_quickly``): about a
+        millisecond in all, too little to be worth handing to a thread. A user's own vehicle
+        (its metric may be pending) and a plug-in hybrid's least cost are not known to be."""
+        vehicle = self.vehicles.get(req.vehicle) if isinstance(req.vehicle, str) else None
+        if vehicle is None:
+            return False
+        points = point.engine(self.net)
+        return all(points.answers_quickly(o, vehicle) for o in set(req.objectives))
 
     def check_work(self, req: RouteRequest | BatchRequest) -> int:
         """The request's ``work`` when one request may ask for it (at most ``max_work``, or a
@@ -338,6 +352,8 @@ def _query(req: RouteRequest) -> Query:
 
 
 def _feature(r: Route) -> dict[str, Any]:
-    feature = r.to_feature(array=True)  # orjson writes the array (app._json)
+    feature = r.to_feature(coordinates_text=True)
+    geometry = feature["geometry"]
+    geometry["coordinates"] = orjson.Fragment(geometry["coordinates"])  # embedded by app._json
     feature["properties"]["strategy"] = STRATEGY_LABELS[r.objective]
     return feature
