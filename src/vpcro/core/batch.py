@@ -20,7 +20,7 @@ import numpy as np
 
 from .._checks import SNAP_DISTANCE_M, shown
 from .._errors import VpcroError
-from .._io import read_csv
+from .._io import paused_gc, read_csv
 from .._processes import ordered_map
 from . import point
 from .endpoints import DEFAULT_MAX_SNAP_M
@@ -358,10 +358,14 @@ def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) ->
     rank = None if hierarchy is None else hierarchy.rank
     order = sorted(range(len(block)), key=lambda k: _locality(net, block[k], rank))
     rows: list[dict[str, Any] | None] = [None] * len(block)
-    for k, row in zip(order, run_batch(net, [block[k] for k in order],
-                                       nodes_text=fmt == "csv", **options)):
-        rows[k] = row
-    return "".join(FORMATS[fmt](rows, header=False))
+    # A block's queries make a few dozen short-lived containers each and hardly a cycle: the
+    # collector's young collections would take a quarter of the time (measured on Porto
+    # all-roads). It runs again after the block, bounded by the block's size.
+    with paused_gc():
+        for k, row in zip(order, run_batch(net, [block[k] for k in order],
+                                           nodes_text=fmt == "csv", **options)):
+            rows[k] = row
+        return "".join(FORMATS[fmt](rows, header=False))
 
 
 def _locality(net: Network, item: Query | Mapping[str, Any], rank: np.ndarray | None
