@@ -124,8 +124,12 @@ def bench_network(label: str, net: vpcro.Network, args, rng: np.random.Generator
             if disagree:
                 failures.append(f"{label_case}: {disagree} of {checked} queries disagree")
     gc.collect()
+    counts = point.engine(net).counts
     print(f"memory: {before:.0f} MB before the hierarchy, {rss_mb():.0f} MB with it and "
           f"{len(point.engine(net)._metrics)} metrics")
+    print(f"queries answered on the hierarchy {counts['hierarchy']:,} (of which searched exactly "
+          f"within the query's length, being uncertified: {counts['exact']:,}), by a tree "
+          f"{counts['tree']:,}")
     print("\n| case | p50 ms | p99 ms | tree p50 ms | speed-up | agreement (worst rel. diff.) "
           "| hierarchy pays after |")
     print("|---|---|---|---|---|---|---|")

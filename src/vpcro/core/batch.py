@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
@@ -41,7 +40,7 @@ CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
 CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
 _NODES_AT = CSV_COLUMNS.index("nodes")
 #: What makes the csv module quote a field (its delimiter, quote character and line ends).
-_NEEDS_QUOTES = re.compile(r'[,"\r\n]')
+_QUOTED = (",", '"', "\r", "\n")
 #: Queries a worker process answers at a time, when several answer a batch: enough that
 #: handing a block over costs little beside answering it, few enough that the workers finish
 #: together.
@@ -283,7 +282,7 @@ def csv_lines(results: Iterable[dict[str, Any]], *, header: bool = True) -> Iter
         for other, saving in row.pop("savings", {}).items():
             row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
         values = [row.get(k, "") for k in CSV_COLUMNS]
-        if _NEEDS_QUOTES.search(nodes):
+        if any(c in nodes for c in _QUOTED):
             values[_NODES_AT] = nodes
             yield line(values)
         else:  # the csv module takes 45 us to scan a route's 1.5 KB of ids that need no quotes

@@ -100,8 +100,10 @@ class PointEngine:
         self.customize_after = customize_after
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
-        #: Queries answered: on the hierarchy, and by the tree search (before it, or uncertified).
-        self.counts = {"hierarchy": 0, "tree": 0}
+        #: Queries answered: on the hierarchy (``exact``: of those, uncertified and searched
+        #: exactly within the query's length), and by the tree search (before it pays, or where
+        #: the hierarchy cannot answer).
+        self.counts = {"hierarchy": 0, "tree": 0, "exact": 0}
 
     def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
                 ) -> cch.Hierarchy:
@@ -231,13 +233,13 @@ class PointEngine:
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
                       soc: float, prices: Prices) -> np.ndarray | None:
         if objective != "cost":
-            return _certified(self._metric_of((objective,), None), o, d)
+            return self._certified(self._metric_of((objective,), None), o, d)
         if vehicle is None:
             return None  # the tree search says what is wrong
         budget = vehicle.usable_energy_kwh(soc)  # validates soc
         if not vehicle.switches_to_gasoline:
             (key,) = _metric_keys(objective, vehicle)
-            return _certified(self._metric_of(key, vehicle), o, d)
+            return self._certified(self._metric_of(key, vehicle), o, d)
         return self._plug_in_hybrid(o, d, vehicle, budget, prices,
                                     self._metric_of(_kwh_key(vehicle), vehicle))
 
@@ -309,20 +311,30 @@ def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
     return (_kwh_key(vehicle),) if vehicle.uses_battery else (_gal_key(vehicle),)
 
 
-def _certified(metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
-    """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or exact.
+    def _certified(self, metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
+        """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or
+        exact.
 
-    A path whose few units round too coarsely to be certified (a short trip) is found exactly
-    instead, by a Dijkstra limited to the uncertified path's length: an upper bound of the
-    optimum, so the search settles only the short trip's neighbourhood. None when the query
-    finds no path (the tree search then says why).
-    """
-    found = metric.path(o, d)
-    if found is None:
-        return None
-    segs, _, bound, length = found
-    if length - bound <= cch.GAP * bound:
-        return segs
+        A path whose units round too coarsely to be certified (a short trip; on a network whose
+        routes have thousands of segments, a long one too: each rounds by up to a unit) is found
+        exactly instead, by a Dijkstra limited to the uncertified path's length: an upper bound
+        of the optimum, so the search settles only the trip's neighbourhood (counted as
+        ``counts["exact"]``). None when the query finds no path (the tree search then says
+        why).
+        """
+        found = metric.path(o, d)
+        if found is None:
+            return None
+        segs, _, bound, length = found
+        if length - bound <= cch.GAP * bound:
+            return segs
+        with self._lock:
+            self.counts["exact"] += 1
+        return _exactly(metric, o, d, length)
+
+
+def _exactly(metric: cch.Metric, o: int, d: int, length: float) -> np.ndarray | None:
+    """The lightest path from ``o`` to ``d``, by a Dijkstra limited to ``length``."""
     dist, pnode = dijkstra(metric.graph, indices=o, return_predecessors=True,
                            limit=length * (1 + 1e-12))
     return metric.segments(_chain(pnode, o, d)) if np.isfinite(dist[d]) else None
