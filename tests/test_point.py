@@ -151,9 +151,9 @@ def test_vpcro_route_uses_the_hierarchy_once_it_pays(porto, library, monkeypatch
     eng = point.PointEngine(porto, customize_after=0.0)
     ids = porto.node_ids
     first = eng.path(0, 100, "cost", vehicle=library["CV"])
-    assert eng.counts == {"hierarchy": 0, "tree": 1} and eng.hierarchy is None
+    assert eng.counts == {"hierarchy": 0, "tree": 1, "exact": 0} and eng.hierarchy is None
     again = eng.path(0, 100, "cost", vehicle=library["CV"])
-    assert eng.counts == {"hierarchy": 1, "tree": 1} and eng.hierarchy is not None
+    assert eng.counts == {"hierarchy": 1, "tree": 1, "exact": 0} and eng.hierarchy is not None
     assert math.isclose(price_route(porto, again, library["CV"]).cost_usd,
                         price_route(porto, first, library["CV"]).cost_usd, rel_tol=cch.GAP)
     # The library's call goes through the network's engine, here with the vehicle's metrics.
@@ -340,7 +340,7 @@ def test_a_vehicle_gets_its_metric_once_its_trees_have_cost_a_customization(port
     for k, (o, d) in enumerate(pairs):
         routes.append(eng.path(o, d, "cost", vehicle=own))
         if k == 0:
-            assert eng.counts == {"hierarchy": 0, "tree": 1} and not eng._metrics
+            assert eng.counts == {"hierarchy": 0, "tree": 1, "exact": 0} and not eng._metrics
     key = ("gal", own.energy_key[1])
     assert key in eng._metrics and key not in eng._pending
     assert eng.counts["tree"] >= 1 and eng.counts["hierarchy"] >= 1
@@ -368,4 +368,4 @@ def test_prepare_with_vehicles_customizes_their_metrics_now(porto, library):
                                  ("gal", library["PHEV20"].energy_key[1])}
     eng.path(3, 900, "cost", vehicle=library["PHEV20"], soc=0.4)
     eng.path(3, 900, "time")
-    assert eng.counts == {"hierarchy": 2, "tree": 0}
+    assert eng.counts == {"hierarchy": 2, "tree": 0, "exact": 0}

@@ -243,6 +243,27 @@ class PointEngine:
         return self._plug_in_hybrid(o, d, vehicle, budget, prices,
                                     self._metric_of(_kwh_key(vehicle), vehicle))
 
+    def _certified(self, metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
+        """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or
+        exact.
+
+        A path whose units round too coarsely to be certified (a short trip; on a network whose
+        routes have thousands of segments, a long one too: each rounds by up to a unit) is found
+        exactly instead, by a Dijkstra limited to the uncertified path's length: an upper bound
+        of the optimum, so the search settles only the trip's neighbourhood (counted as
+        ``counts["exact"]``). None when the query finds no path (the tree search then says
+        why).
+        """
+        found = metric.path(o, d)
+        if found is None:
+            return None
+        segs, _, bound, length = found
+        if length - bound <= cch.GAP * bound:
+            return segs
+        with self._lock:
+            self.counts["exact"] += 1
+        return _exactly(metric, o, d, length)
+
     def _plug_in_hybrid(self, o: int, d: int, vehicle: Vehicle, budget: float,
                         prices: Prices, kwh: cch.Metric) -> np.ndarray | None:
         net = self.net
@@ -309,28 +330,6 @@ def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
     if vehicle.switches_to_gasoline:
         return _kwh_key(vehicle), _gal_key(vehicle)
     return (_kwh_key(vehicle),) if vehicle.uses_battery else (_gal_key(vehicle),)
-
-
-    def _certified(self, metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
-        """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or
-        exact.
-
-        A path whose units round too coarsely to be certified (a short trip; on a network whose
-        routes have thousands of segments, a long one too: each rounds by up to a unit) is found
-        exactly instead, by a Dijkstra limited to the uncertified path's length: an upper bound
-        of the optimum, so the search settles only the trip's neighbourhood (counted as
-        ``counts["exact"]``). None when the query finds no path (the tree search then says
-        why).
-        """
-        found = metric.path(o, d)
-        if found is None:
-            return None
-        segs, _, bound, length = found
-        if length - bound <= cch.GAP * bound:
-            return segs
-        with self._lock:
-            self.counts["exact"] += 1
-        return _exactly(metric, o, d, length)
 
 
 def _exactly(metric: cch.Metric, o: int, d: int, length: float) -> np.ndarray | None:
