@@ -302,9 +302,9 @@ def batch_text(net: Network, rows: list[Query | Mapping[str, Any]], fmt: str, *,
 
     The network's contraction hierarchy is built first when the batch is big enough to pay for it
     (``point.PointEngine.expect``). With more than one worker and more than one ``BLOCK`` of
-    queries, each worker answers whole blocks and writes their text; where the platform allows (``_processes.start_method``) the
-    workers are forked, sharing the loaded network and its prepared hierarchy instead of
-    copying them.
+    queries, each worker answers whole blocks and writes their text; where the platform allows
+    (``_processes.start_method``) the workers are forked, sharing the loaded network and its
+    prepared hierarchy instead of copying them.
 
     Parameters
     ----------

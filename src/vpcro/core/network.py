@@ -144,10 +144,12 @@ class Network:
 
     def warm(self) -> Network:
         """Build now what answering routes reads (every segment's coordinates, as numbers and
-        as JSON text, the index of nearest nodes, the ids as an array), so that no request pays for it: a server's,
-        before it serves (on Porto all-roads 1.6 s, and half a million temporary objects
-        that would otherwise be made during a request). Returns the network."""
-        self._coordinates, self._segment_texts, self._spatial_index, self.node_id_array  # noqa: B018
+        as JSON text, the index of nearest nodes, the ids as an array), so that no request
+        pays for it: a server's, before it serves (on Porto all-roads about 2 s, and a million
+        temporary objects that would otherwise be made during a request). Returns the
+        network."""
+        self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
+        self.node_id_array  # noqa: B018
         return self
 
     @cached_property

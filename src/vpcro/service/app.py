@@ -199,9 +199,9 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
     # large batch on a large network held every other request (even /healthz) for seconds.
     # Only a route too small to be worth the hand-off stays on the loop: on a small network, or
     # answered by point queries on prepared metrics (the hand-off and the GIL it then shares
-    # with the loop cost a fifth of such a request's time, measured on Porto all-roads). Handlers stay async
-    # so that the hand-off is explicit and goes to the lanes, not to FastAPI's shared pool of
-    # 40 threads.
+    # with the loop cost a fifth of such a request's time, measured on Porto all-roads).
+    # Handlers stay async so that the hand-off is explicit and goes to the lanes, not to
+    # FastAPI's shared pool of 40 threads.
     @v1.post("/route", response_model=RouteResponse)
     async def route(req: RouteRequest) -> Response:
         """The shortest-distance, shortest-time and least-cost routes for one vehicle.
