@@ -377,6 +377,19 @@ def test_route_coordinates_as_json_text_read_back_as_its_geometry(name):
                 assert json.loads(net.path_coordinates_json(segs)) == net.path_geometry(segs)
 
 
+def test_route_coordinates_as_json_text_keep_altitudes(tmp_path):
+    doc = base_doc()
+    for f, z in zip(doc["features"][:3], (10.0, 11.0, 9.25)):  # every position has an altitude
+        f["geometry"]["coordinates"].append(z)
+    doc["features"][3] = line("a", "b", [[*A, 10.0], [121.405, 31.2, 12.5], [*B, 11.0]],
+                              length_m=1000.0)
+    doc["features"][4] = line("b", "c", [[*B, 11.0], [*C, 9.25]], length_m=1200.0)
+    net = load_network(write(tmp_path, doc))
+    segs = vpcro.tree(net, net.node_index("a"), "distance").path(net.node_index("c"))
+    got = json.loads(net.path_coordinates_json(segs))
+    assert got == net.path_geometry(segs) and [p[2] for p in got] == [10.0, 12.5, 11.0, 9.25]
+
+
 def test_length_from_geodesic_when_length_m_absent(tmp_path):
     coords = [A, [121.405, 31.203], B]
     doc = base_doc()

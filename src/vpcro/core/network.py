@@ -68,6 +68,12 @@ def _points(coords: Any) -> np.ndarray | None:
         return np.asarray([p[:2] for p in coords], dtype=float)
 
 
+def _point_json(point: Any) -> str:
+    """A position as JSON text: repr is the shortest text that reads back as the same float
+    (every coordinate is finite)."""
+    return "[" + ",".join(map(repr, point)) + "]"
+
+
 def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """The indices ``starts[0]:ends[0]``, then ``starts[1]:ends[1]``, ..., in one array (the
     segments leaving some nodes, from ``indptr``; the points of some segments)."""
@@ -350,40 +356,39 @@ class Network:
         """``path_geometry`` as JSON text (a GeoJSON LineString's ``coordinates``), joined from
         each segment's points written once: the service embeds it in its answer instead of
         writing a route's thousand floats on every request (a quarter of a request's time)."""
-        first, rest = self._segment_texts
+        coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
-        return "[" + first[segs[0]] + "".join(rest[segs].tolist()) + "]"
+        return ("[" + _point_json(coords[start[segs[0]]].tolist())
+                + "".join(self._segment_texts[segs].tolist()) + "]")
 
     @cached_property
-    def _segment_texts(self) -> tuple[np.ndarray, np.ndarray]:
-        # Each segment's first point as JSON, and its other points, each after a comma
-        # (repr is the shortest text that reads back as the same float; all are finite).
+    def _segment_texts(self) -> np.ndarray:
+        # Each segment's points after its first as JSON, each after a comma (18 MB on Porto
+        # all-roads' 123,562 segments); a route's first point is written when asked for.
         coords, start = self._coordinates
-        points = ["[" + ",".join(map(repr, p)) + "]" for p in coords.tolist()]
-        first = np.empty(self.n_segments, dtype=object)
+        points = ([f",[{x!r},{y!r}]" for x, y in coords.tolist()] if coords.shape[1] == 2
+                  else ["," + _point_json(p) for p in coords.tolist()])
+        at = np.zeros(len(points) + 1, dtype=np.int64)
+        at[1:] = np.cumsum([len(p) for p in points])
+        text = "".join(points)
         rest = np.empty(self.n_segments, dtype=object)
-        for s, (a, b) in enumerate(zip(start[:-1].tolist(), start[1:].tolist())):
-            first[s] = points[a]
-            rest[s] = "".join(["," + q for q in points[a + 1:b]])
-        return _frozen(first), _frozen(rest)
+        rest[:] = [text[at[a + 1]:at[b]] for a, b in zip(start[:-1].tolist(), start[1:].tolist())]
+        return _frozen(rest)
 
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:
         # Made once: routes are drawn from these on every request of the service. Every
         # segment's points in driving order, end to end, and where each one's begin. A
-        # position keeps its altitude only where every position of the network has one.
-        geoms = self.geometries
-        arrays = [_points(c) for c in geoms]
-        width = 3 if arrays and all(a is not None and a.shape[1] == 3 for a in arrays) else 2
+        # position keeps its altitude only where every segment's positions have one (a segment
+        # without its own geometry runs between its nodes, which have none).
+        arrays = [_points(c) for c in self.geometries]
+        own = [arrays[f] if 0 <= f < len(arrays) else None for f in self.feature.tolist()]
+        width = 3 if own and all(a is not None and a.shape[1] == 3 for a in own) else 2
         lines = []
-        for s in range(self.n_segments):
-            f = int(self.feature[s])
-            a = arrays[f] if 0 <= f < len(arrays) else None
+        for s, a in enumerate(own):
             if a is None:
                 u, v = int(self.tail[s]), int(self.head[s])
                 a = np.array([[self.lon[u], self.lat[u]], [self.lon[v], self.lat[v]]])
-                if width == 3:  # a node has no altitude: the network's positions go without
-                    width = 2
             lines.append(a[::-1] if self.reversed[s] else a)
         start = np.zeros(self.n_segments + 1, dtype=np.int64)
         start[1:] = np.cumsum([len(a) for a in lines])
