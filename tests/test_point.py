@@ -201,6 +201,27 @@ def test_a_query_is_known_to_be_quick_only_on_prepared_metrics(porto, library):
     assert not eng.answers_quickly("cost")
 
 
+def test_trees_answer_a_plug_in_hybrid_where_the_hierarchy_cannot_certify(porto, library,
+                                                                           monkeypatch):
+    phev = library["PHEV20"]
+    pairs = np.random.default_rng(8).choice(porto.n_nodes, (120, 2)).tolist()
+    certifying = point.PointEngine(porto, customize_after=0.0)
+    certifying.prepare(vehicles=[phev])
+    for o, d in pairs:
+        certifying.path(o, d, "cost", vehicle=phev, soc=0.2)
+    assert certifying.continuations[0] > point.JUDGE_AFTER and certifying.continuations[1] == 0
+
+    monkeypatch.setattr(cch, "GAP", 0.0)  # no rounded answer is certified
+    eng = point.PointEngine(porto, customize_after=0.0)
+    eng.prepare(vehicles=[phev])
+    for o, d in pairs:
+        got = price_route(porto, eng.path(o, d, "cost", vehicle=phev, soc=0.2), phev, soc=0.2)
+        want = price_route(porto, tree(porto, o, "cost", vehicle=phev, soc=0.2).path(d), phev,
+                           soc=0.2)
+        assert got.cost_usd == pytest.approx(want.cost_usd, rel=1e-9)
+    assert eng.continuations == [point.JUDGE_AFTER, point.JUDGE_AFTER]  # then trees from the start
+
+
 def test_a_saved_order_is_checked(porto):
     h = cch.Hierarchy.build(porto)
     again = cch.Hierarchy.build(porto, h.order)

@@ -32,7 +32,8 @@ Every answer is the tree search's to within ``cch.GAP`` (relative), for every po
      on gasoline (an extra kWh can only displace gasoline), so starting the continuation at
      ``w``'s crossing segment is no worse and stays outside ``A``. The route found is priced
      exactly and certified against the query's lower bound, ``p_e E + p_g bound``; where it is
-     not certified, the tree search answers.
+     not certified, the tree search answers. Where most continuations are not certified (after
+     ``JUDGE_AFTER``), trees answer the plug-in hybrid's queries from the start.
 """
 
 from __future__ import annotations
@@ -70,6 +71,10 @@ MIN_METRICS = 8
 #: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
 #: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
 CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
+#: Plug-in hybrid continuations tried before the engine judges whether the hierarchy certifies
+#: them; where most are not (routes of thousands of segments round too coarsely in RoutingKit's
+#: 32-bit units), each attempt costs more than the tree that then answers, so trees answer.
+JUDGE_AFTER = 50
 #: Metrics not yet customized whose tree seconds are counted (the least recently asked for
 #: forgotten first): a service's one-off vehicles cannot grow the count without bound.
 MAX_PENDING = 1024
@@ -104,6 +109,8 @@ class PointEngine:
         #: exactly within the query's length), and by the tree search (before it pays, or where
         #: the hierarchy cannot answer).
         self.counts = {"hierarchy": 0, "tree": 0, "exact": 0}
+        #: Plug-in hybrid continuations on the hierarchy: tried, and not certified.
+        self.continuations = [0, 0]
 
     def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
                 ) -> cch.Hierarchy:
@@ -267,6 +274,9 @@ class PointEngine:
     def _plug_in_hybrid(self, o: int, d: int, vehicle: Vehicle, budget: float,
                         prices: Prices, kwh: cch.Metric) -> np.ndarray | None:
         net = self.net
+        tried, failed = self.continuations
+        if tried >= JUDGE_AFTER and 2 * failed > tried:
+            return None  # the hierarchy does not certify this network's continuations
         first = kwh.path(o, d)  # 1. all-electric?
         if first is not None and first[3] <= budget and first[3] - first[2] <= cch.GAP * first[2]:
             return first[0]
@@ -289,14 +299,18 @@ class PointEngine:
         seed_seg, seed_gal = crossing[pick], gal[pick]
         gas = self._metric_of(_gal_key(vehicle), vehicle)
         found = gas.path(net.head[seed_seg], d, seed_gal)
-        if found is None:
-            return None
-        segs, start, bound, length = found
-        which = int(np.searchsorted(net.head[seed_seg], start))
-        p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-        exact = p_e * budget + p_g * (seed_gal[which] + length)
-        lower = p_e * budget + p_g * bound
-        if exact - lower > cch.GAP * lower:
+        certified = found is not None
+        if certified:
+            segs, start, bound, length = found
+            which = int(np.searchsorted(net.head[seed_seg], start))
+            p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+            exact = p_e * budget + p_g * (seed_gal[which] + length)
+            lower = p_e * budget + p_g * bound
+            certified = exact - lower <= cch.GAP * lower
+        with self._lock:
+            self.continuations[0] += 1
+            self.continuations[1] += not certified
+        if not certified:
             return None
         u = int(net.tail[seed_seg[which]])
         return np.concatenate([kwh.segments(_chain(pnode, o, u)), [seed_seg[which]],
