@@ -17,6 +17,7 @@ import numpy as np
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, SEGMENT_LENGTH_M, shown
 from .._errors import UnknownNodeError, VpcroError
 from .._geo import geod, unit_vectors
+from .._io import paused_gc
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 _INTEGER = re.compile(r"-?[0-9]+")  # how a string spells an integer node id (ASCII digits only)
@@ -154,8 +155,9 @@ class Network:
         pays for it: a server's, before it serves (on Porto all-roads about 2 s, and a million
         temporary objects that would otherwise be made during a request). Returns the
         network."""
-        self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
-        self.node_id_array  # noqa: B018
+        with paused_gc():  # what it makes all lives on: the collector would rescan the network
+            self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
+            self.node_id_array  # noqa: B018
         return self
 
     @cached_property
