@@ -43,6 +43,12 @@ _SPAN = float(2 ** 30)
 _TRUSTED = 2 ** 31 - 2 ** 24
 
 
+def certified(length: float, bound: float) -> bool:
+    """Whether a route's exact ``length`` is within ``GAP`` (relative) of ``bound``, a lower
+    bound of the optimum: the route is then certified."""
+    return length - bound <= GAP * bound
+
+
 def available() -> bool:
     """Whether RoutingKit's bindings (``routingkit-cch``) are installed."""
     try:

@@ -265,7 +265,7 @@ class PointEngine:
         if found is None:
             return None
         segs, _, bound, length = found
-        if length - bound <= cch.GAP * bound:
+        if cch.certified(length, bound):
             return segs
         with self._lock:
             self.counts["exact"] += 1
@@ -278,7 +278,7 @@ class PointEngine:
         if tried >= JUDGE_AFTER and 2 * failed > tried:
             return None  # the hierarchy does not certify this network's continuations
         first = kwh.path(o, d)  # 1. all-electric?
-        if first is not None and first[3] <= budget and first[3] - first[2] <= cch.GAP * first[2]:
+        if first is not None and first[3] <= budget and cch.certified(first[3], first[2]):
             return first[0]
         # 2. A, exactly.
         emin, pnode = dijkstra(kwh.graph, indices=o, return_predecessors=True, limit=budget)
@@ -306,7 +306,7 @@ class PointEngine:
             p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
             exact = p_e * budget + p_g * (seed_gal[which] + length)
             lower = p_e * budget + p_g * bound
-            certified = exact - lower <= cch.GAP * lower
+            certified = cch.certified(exact, lower)
         with self._lock:
             self.continuations[0] += 1
             self.continuations[1] += not certified

@@ -197,14 +197,10 @@ class Route:
         list
             ``[lon, lat]`` positions, as a GeoJSON LineString's (one for an empty route).
         """
-        return self.coordinates().tolist()
-
-    def coordinates(self) -> np.ndarray:
-        """``geometry`` as an array, one row a point."""
         if len(self.segments):
-            return self.net.path_coordinates(self.segments)
+            return self.net.path_geometry(self.segments)
         i = self.net.node_index(self.origin)
-        return np.array([[self.net.lon[i], self.net.lat[i]]], dtype=float)
+        return [[float(self.net.lon[i]), float(self.net.lat[i])]]
 
 
 def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,

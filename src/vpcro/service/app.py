@@ -312,7 +312,8 @@ def _origin_of(url: str) -> str:
 def _json(content: Any) -> Response:
     # The engine builds these answers to the response models, which document them (and tests
     # hold them to it); serialising the dicts directly skips a second validation per request,
-    # and orjson writes the floats of a route's geometry several times faster than json.
+    # and orjson embeds each route's geometry as the JSON text it was joined from
+    # (``Network.path_coordinates_json``).
     return Response(orjson.dumps(content, option=orjson.OPT_SERIALIZE_NUMPY),
                     media_type="application/json")
 
