@@ -138,8 +138,10 @@ def test_fixed_cost_vehicles_are_priced_off_the_networks_segment_energy(porto, l
     kwh, gal = segment_energy(vehicle, porto.length_mi[segs], porto.traffic[segs])
     assert np.array_equal(route.segment_kwh, kwh) and np.array_equal(route.segment_gal, gal)
     p = route.prices
-    assert route.cost_usd == float((p.electricity_usd_per_kwh * kwh
-                                    + p.gasoline_usd_per_gal * gal).sum())
+    # The totals are sums over the segments in driving order (not numpy's pairwise order).
+    assert route.cost_usd == pytest.approx(float((p.electricity_usd_per_kwh * kwh
+                                                  + p.gasoline_usd_per_gal * gal).sum()),
+                                           rel=1e-13)
 
 
 def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library):

@@ -1,7 +1,9 @@
 """Many queries on one loaded network: the one batch loop, and the query CSV's rows.
 
-``run_queries`` serves ``vpcro batch`` and ``POST /v1/batch`` alike: each query goes through
-``queries.answer`` and comes out as an ``Outcome``, its answer or its error, in input order. The
+``run_queries`` serves ``vpcro batch`` and ``POST /v1/batch`` alike: the queries go through
+``queries.answer_many`` (those of one vehicle, state of charge and objective routed and priced
+together, each answered as ``queries.answer`` answers it alone) and come out as ``Outcome``
+objects, each its answer or its error, in input order. The
 CLI writes outcomes as the rows of ``run_batch``, as text (``batch_text``: JSON lines or CSV,
 answered by several processes for a big batch); the service as its JSON items.
 """
@@ -12,6 +14,7 @@ import csv
 import io
 import json
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
@@ -24,7 +27,7 @@ from .._processes import ordered_map
 from . import point
 from .endpoints import DEFAULT_MAX_SNAP_M
 from .network import Network
-from .queries import Answer, Query, answer
+from .queries import Answer, Query, answer_many
 from .search import Tree, TreeCache
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary
 from .vocabulary import ALL, objectives_of
@@ -41,6 +44,10 @@ CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
 _NODES_AT = CSV_COLUMNS.index("nodes")
 #: What makes the csv module quote a field (its delimiter, quote character and line ends).
 _QUOTED = (",", '"', "\r", "\n")
+#: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
+#: state of charge and objective is routed and priced in one pass, few enough that outcomes
+#: come out as they are answered.
+CHUNK = 500
 #: Queries a worker process answers at a time, when several answer a batch: enough that
 #: handing a block over costs little beside answering it, few enough that the workers finish
 #: together.
@@ -171,14 +178,22 @@ def run_queries(net: Network, items: Iterable[Query | Mapping[str, Any]], *,
     """
     SNAP_DISTANCE_M.check(max_snap_m, "max_snap_m")
     trees = tree_fn if tree_fn is not None else TreeCache()
-    for item in items:
-        try:
-            query = item if isinstance(item, Query) else query_from_row(item, prices=prices)
-            outcome = Outcome(item, answer=answer(net, query, vehicles=vehicles,
-                                                  max_snap_m=max_snap_m, tree_fn=trees))
-        except VpcroError as exc:
-            outcome = Outcome(item, error=exc)
-        yield outcome
+    items = iter(items)
+    while chunk := list(islice(items, CHUNK)):
+        read: list[Query | VpcroError] = []
+        for item in chunk:
+            try:
+                read.append(item if isinstance(item, Query)
+                            else query_from_row(item, prices=prices))
+            except VpcroError as exc:
+                read.append(exc)
+        queries = [q for q in read if isinstance(q, Query)]
+        found = iter(answer_many(net, queries, vehicles=vehicles, max_snap_m=max_snap_m,
+                                 tree_fn=trees))
+        for item, query in zip(chunk, read):
+            result = query if isinstance(query, VpcroError) else next(found)
+            yield Outcome(item, error=result) if isinstance(result, VpcroError) \
+                else Outcome(item, answer=result)
 
 
 def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
@@ -212,7 +227,8 @@ def result_row(outcome: Outcome, *, nodes_text: bool = False) -> dict[str, Any]:
     outcome
         The outcome of one query.
     nodes_text
-        Whether ``nodes`` is the ids as one text, joined by spaces (a CSV's), not a list.
+        Whether ``nodes`` is the ids as one text, joined by spaces (a CSV's), not a list; the
+        ``routes`` of ``all`` then hold no ids (``nodes`` None), as a CSV row does not show them.
 
     Returns
     -------
@@ -228,14 +244,13 @@ def result_row(outcome: Outcome, *, nodes_text: bool = False) -> dict[str, Any]:
     routes = outcome.answer.comparison.routes
     objective = next(iter(routes)) if len(routes) == 1 else ALL
     main = routes["cost"] if "cost" in routes else next(iter(routes.values()))
-    figures = main.to_dict(segments=False)
+    figures = {k: r.to_dict(segments=False, nodes=not nodes_text) for k, r in routes.items()}
     row.update(soc=main.soc, objective=objective)
-    row.update({k: figures[k] for k in RESULT_KEYS})
+    row.update({k: figures[main.objective][k] for k in RESULT_KEYS})
     if nodes_text:
         row["nodes"] = main.nodes_text()
     if len(routes) > 1:
-        row["routes"] = {k: {key: r.to_dict(segments=False)[key] for key in RESULT_KEYS}
-                         for k, r in routes.items()}
+        row["routes"] = {k: {key: f[key] for key in RESULT_KEYS} for k, f in figures.items()}
         row["savings"] = outcome.answer.comparison.savings()
     return row
 

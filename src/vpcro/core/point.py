@@ -47,6 +47,7 @@ from typing import Callable, Iterable
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+from .._errors import VpcroError
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network, index_ranges
@@ -195,6 +196,51 @@ class PointEngine:
         NoRouteError, VpcroError
             As ``search.tree`` and ``Tree.path``.
         """
+        (found,) = self.paths([(origin, destination)], objective, vehicle=vehicle, soc=soc,
+                              prices=prices, trees=trees)
+        if isinstance(found, VpcroError):
+            raise found
+        return found
+
+    def paths(self, pairs: Iterable[tuple[int, int]], objective: str, *,
+              vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
+              prices: Prices = Prices(), trees: Callable[..., Tree] | None = None
+              ) -> list[np.ndarray | VpcroError]:
+        """``path`` of each ``(origin, destination)`` pair, or the error it raised.
+
+        Where one customized metric answers every pair (distance, time, a vehicle with a fixed
+        cost per segment), it is looked up once for them all.
+        """
+        if vehicle is not None:
+            vehicle.usable_energy_kwh(soc)  # validates soc, for all the pairs alike
+        metric = self._fixed_metric(objective, vehicle)
+        out: list[np.ndarray | VpcroError] = []
+        on_metric = 0
+        for o, d in pairs:
+            try:
+                segs = self._certified(metric, o, d) if metric is not None and o != d else None
+                if segs is None:
+                    segs = self._path(o, d, objective, vehicle, soc, prices, trees)
+                else:
+                    on_metric += 1
+            except VpcroError as exc:
+                segs = exc
+            out.append(segs)
+        if on_metric:
+            with self._lock:
+                self.counts["hierarchy"] += on_metric
+        return out
+
+    def _fixed_metric(self, objective: str, vehicle: Vehicle | None) -> cch.Metric | None:
+        """The customized metric that answers every query of ``objective`` (for ``vehicle``)
+        alone, once it pays; None for a plug-in hybrid's cost, which needs two."""
+        keys = _metric_keys(objective, vehicle)
+        if len(keys) != 1 or not self._pays() or self._unpaid(keys):
+            return None
+        return self._metric_of(keys[0], vehicle)
+
+    def _path(self, origin: int, destination: int, objective: str, vehicle: Vehicle | None,
+              soc: float, prices: Prices, trees: Callable[..., Tree] | None) -> np.ndarray:
         search = tree if trees is None else trees
         kept = trees.get(self.net, origin, objective, vehicle=vehicle, soc=soc, prices=prices) \
             if isinstance(trees, TreeCache) else None

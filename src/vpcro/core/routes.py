@@ -8,7 +8,7 @@ import weakref
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Callable, Hashable, Iterable, Mapping
+from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -107,13 +107,16 @@ class Route:
                 f"{self.usable_kwh:.3f} kWh usable at SOC {self.soc:g} (target "
                 f"{self.vehicle.target_soc:g}): not feasible without charging")
 
-    def to_dict(self, *, segments: bool = True) -> dict[str, Any]:
+    def to_dict(self, *, segments: bool = True, nodes: bool = True) -> dict[str, Any]:
         """The route's figures as JSON-ready values.
 
         Parameters
         ----------
         segments
             Whether to add ``segments``, one row per segment (``segment_rows``).
+        nodes
+            Whether ``nodes`` holds the node ids (else None: for a caller that writes them
+            otherwise, as ``nodes_text``).
 
         Returns
         -------
@@ -125,7 +128,7 @@ class Route:
             "soc": self.soc,
             "origin": self.origin,
             "destination": self.destination,
-            "nodes": self.nodes,
+            "nodes": self.nodes if nodes else None,
             "distance_mi": self.distance_mi,
             "time_h": self.time_h,
             "cost_usd": self.cost_usd,
@@ -238,44 +241,111 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
     VpcroError
         For segments that do not join up, an invalid ``soc``, or an empty route without origin.
     """
-    segs = np.asarray(list(segments) if not isinstance(segments, np.ndarray) else segments,
-                      dtype=np.int64)
-    if len(segs) and np.any(net.head[segs[:-1]] != net.tail[segs[1:]]):
+    return price_routes(net, [segments], vehicle, soc=soc, prices=prices, objective=objective,
+                        origins=[origin])[0]
+
+
+def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle, *,
+                 soc: float = DEFAULT_SOC, prices: Prices = Prices(),
+                 objective: str | Sequence[str] = "cost",
+                 origins: Sequence[Hashable | None] | None = None) -> list[Route]:
+    """Price many routes of one vehicle, state of charge and prices, as ``price_route`` prices
+    each, in one pass over all their segments.
+
+    A route's figures do not depend on the others priced with it: each total is summed over
+    the route's own segments in driving order (``numpy.bincount``), and a plug-in hybrid's
+    charge is used up along each route separately.
+
+    Parameters
+    ----------
+    net, vehicle, soc, prices
+        As for ``price_route``.
+    paths
+        Each route's segment indices in driving order.
+    objective
+        The objective the routes were found for, or each route's.
+    origins
+        Each route's origin node id, or None (needed for an empty route).
+
+    Returns
+    -------
+    list of Route
+        In the order of ``paths``.
+
+    Raises
+    ------
+    VpcroError
+        As ``price_route``, for the first route that fails.
+    """
+    paths = [np.asarray(p if isinstance(p, np.ndarray) else list(p), dtype=np.int64)
+             for p in paths]
+    n = len(paths)
+    objectives = [objective] * n if isinstance(objective, str) else list(objective)
+    origins = [None] * n if origins is None else list(origins)
+    lengths = np.fromiter(map(len, paths), dtype=np.int64, count=n)
+    starts = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(lengths, out=starts[1:])
+    segs = np.concatenate(paths) if n > 1 else paths[0] if n else np.empty(0, dtype=np.int64)
+    route_of = np.repeat(np.arange(n), lengths)
+    # Consecutive segments of one route must join; a route's last and the next one's first need
+    # not.
+    broken = net.head[segs[:-1]] != net.tail[segs[1:]]
+    if n > 1:
+        broken &= route_of[:-1] == route_of[1:]
+    if broken.any():
         raise VpcroError("segments do not form a connected route")
     check_soc(soc)
     usable = vehicle.usable_energy_kwh(soc)
     d = net.length_mi[segs]
     cls = net.traffic[segs]
-    switch = None
+    switch: list[float | None] = [None] * n
     if vehicle.switches_to_gasoline:
         need = charge_depleting_kwh(vehicle, d, cls)
-        used_before = np.concatenate(([0.0], np.cumsum(need)[:-1]))
+        used_before = np.zeros(len(segs))
+        for a, b in zip(starts[:-1].tolist(), starts[1:].tolist()):
+            if b - a > 1:
+                np.cumsum(need[a:b - 1], out=used_before[a + 1:b])
         kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - used_before,
                                   kwh_needed=need)
-        short = np.flatnonzero(kwh < need)  # where the battery ran out, if it did
-        if len(short):
-            k = int(short[0])
-            switch = float(d[:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
+        short = np.flatnonzero(kwh < need)  # where a battery ran out, if it did
+        on = route_of[short]
+        first = np.flatnonzero(np.diff(on, prepend=-1))  # each route's first, in order
+        for r, k in zip(on[first].tolist(), short[first].tolist()):
+            switch[r] = float(d[starts[r]:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
     else:  # a segment takes the same whatever charge is left: read it off the network's
         per_kwh, per_gal = network_energy(net, vehicle)
         kwh, gal = per_kwh[segs], per_gal[segs]
     cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
-    total_kwh = float(kwh.sum())
     t = net.time_h[segs]
+    # Every sum in one bincount, which adds each slot's values in the order given: a route's
+    # totals, then its miles and hours per traffic class.
+    c = len(CLASSES)
+    by_class = route_of * c + cls
+    slots = np.concatenate([route_of + k * n for k in range(5)]
+                           + [by_class + 5 * n, by_class + (5 + c) * n])
+    sums = np.bincount(slots, weights=np.concatenate([d, t, cost, gal, kwh, d, t]),
+                       minlength=(5 + 2 * c) * n)
+    distance, time_h, cost_usd, gasoline, total_kwh = sums[:5 * n].reshape(5, n).tolist()
+    mi, hours = (sums[k * n:(k + c) * n].reshape(n, c).tolist() for k in (5, 5 + c))
+    feasible = np.asarray(within_charge(vehicle, np.asarray(total_kwh), usable)).tolist()
     ids = net.node_ids
-    if origin is None:
-        if not len(segs):
-            raise VpcroError("an empty route needs its origin")
-        origin = ids[int(net.tail[segs[0]])]
-    return Route(
-        net=net, objective=objective, vehicle=vehicle, soc=float(soc), prices=prices,
-        origin=origin, destination=ids[int(net.head[segs[-1]])] if len(segs) else origin,
-        segments=segs, segment_kwh=kwh, segment_gal=gal, segment_cost_usd=cost,
-        distance_mi=float(d.sum()), time_h=float(t.sum()), cost_usd=float(cost.sum()),
-        electricity_kwh=total_kwh, gasoline_gal=float(gal.sum()), usable_kwh=usable,
-        feasible=bool(within_charge(vehicle, total_kwh, usable)),
-        switch_to_gasoline_mi=switch,
-        distance_by_traffic_mi=_by_class(cls, d), time_by_traffic_h=_by_class(cls, t))
+    out = []
+    for r, (a, b) in enumerate(zip(starts[:-1].tolist(), starts[1:].tolist())):
+        origin = origins[r]
+        if origin is None:
+            if b == a:
+                raise VpcroError("an empty route needs its origin")
+            origin = ids[int(net.tail[segs[a]])]
+        out.append(Route(
+            net=net, objective=objectives[r], vehicle=vehicle, soc=float(soc), prices=prices,
+            origin=origin, destination=ids[int(net.head[segs[b - 1]])] if b > a else origin,
+            segments=segs[a:b], segment_kwh=kwh[a:b], segment_gal=gal[a:b],
+            segment_cost_usd=cost[a:b], distance_mi=distance[r], time_h=time_h[r],
+            cost_usd=cost_usd[r], electricity_kwh=total_kwh[r], gasoline_gal=gasoline[r],
+            usable_kwh=usable, feasible=bool(feasible[r]), switch_to_gasoline_mi=switch[r],
+            distance_by_traffic_mi=dict(zip(CLASSES, mi[r])),
+            time_by_traffic_h=dict(zip(CLASSES, hours[r]))))
+    return out
 
 
 #: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
@@ -307,11 +377,6 @@ def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarr
         while len(kept) > MAX_KEPT_ENERGY:
             kept.popitem(last=False)
     return found
-
-
-def _by_class(cls: np.ndarray, values: np.ndarray) -> dict[str, float]:
-    sums = np.bincount(cls, weights=values, minlength=len(CLASSES))
-    return dict(zip(CLASSES, sums.tolist()))
 
 
 @lru_cache(maxsize=1)
@@ -500,17 +565,59 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     VpcroError
         For an unknown node, vehicle or objective, or an invalid ``soc``.
     """
+    (found,) = compare_many(net, [(origin, destination)], vehicle, soc=soc,
+                            objectives=objectives, prices=prices, vehicles=vehicles,
+                            tree_fn=tree_fn)
+    if isinstance(found, VpcroError):
+        raise found
+    return found
+
+
+def compare_many(net: Network, pairs: Iterable[tuple[Hashable, Hashable]],
+                 vehicle: Vehicle | str, *, soc: float = DEFAULT_SOC,
+                 objectives: Iterable[str] = OBJECTIVES, prices: Prices = Prices(),
+                 vehicles: Mapping[str, Vehicle] | None = None,
+                 tree_fn: Callable[..., Tree] | None = None
+                 ) -> list[Comparison | VpcroError]:
+    """``compare`` of each ``(origin, destination)`` pair of node ids, or the error it raised
+    (an unknown node, no route), for one vehicle, state of charge and prices: each objective's
+    routes found together (``point.PointEngine.paths``) and priced together
+    (``price_routes``).
+
+    Raises
+    ------
+    VpcroError
+        For an unknown vehicle or objective, or an invalid ``soc``: every pair's.
+    """
     v = resolve_vehicle(vehicle, vehicles)
     soc = check_soc(soc)
-    o, d = net.node_index(origin), net.node_index(destination)
-    routes = {}
+    objectives = [check_objective(o) for o in objectives]
+    out: list[Any] = []
+    for origin, destination in pairs:
+        try:
+            out.append((net.node_index(origin), net.node_index(destination)))
+        except VpcroError as exc:
+            out.append(exc)
+    pending = [k for k, pair in enumerate(out) if not isinstance(pair, VpcroError)]
+    pairs_of = {k: out[k] for k in pending}
+    found: dict[int, list[tuple[str, np.ndarray]]] = {k: [] for k in pending}
     for objective in objectives:
-        objective = check_objective(objective)
-        segs = engine(net).path(o, d, objective, vehicle=v, soc=soc, prices=prices,
-                                trees=tree_fn)
-        routes[objective] = price_route(net, segs, v, soc=soc, prices=prices,
-                                        objective=objective, origin=net.node_ids[o])
-    return Comparison(routes)
+        paths = engine(net).paths([pairs_of[k] for k in pending], objective, vehicle=v,
+                                  soc=soc, prices=prices, trees=tree_fn)
+        for k, segs in zip(pending, paths):
+            if isinstance(segs, VpcroError):
+                out[k] = segs
+            else:
+                found[k].append((objective, segs))
+        pending = [k for k in pending if not isinstance(out[k], VpcroError)]
+    # Every route of every objective priced in one pass.
+    each = [(k, objective, segs) for k in pending for objective, segs in found[k]]
+    priced = iter(price_routes(net, [segs for _, _, segs in each], v, soc=soc, prices=prices,
+                               objective=[objective for _, objective, _ in each],
+                               origins=[net.node_ids[pairs_of[k][0]] for k, _, _ in each]))
+    for k in pending:
+        out[k] = Comparison({objective: next(priced) for objective, _ in found[k]})
+    return out
 
 
 #: The vehicle-independent sums along a route, in ``segment_layers`` order.
