@@ -23,8 +23,17 @@ from ._version import __version__  # noqa: F401  (vpcro.__version__)
 from .core.batch import Outcome, run_batch, run_queries
 from .core.endpoints import Endpoint, resolve_endpoint
 from .core.network import Network, build_network
-from .core.queries import Answer, Query, answer
-from .core.routes import Comparison, Route, compare, price_route, price_trees, route
+from .core.queries import Answer, Query, answer, answer_many
+from .core.routes import (
+    Comparison,
+    Route,
+    compare,
+    compare_many,
+    price_route,
+    price_routes,
+    price_trees,
+    route,
+)
 from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
 from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
@@ -39,9 +48,10 @@ __all__ = [
     "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Answer", "Calibration",
     "Comparison", "DriveLog", "Endpoint", "InvalidVehicleError", "Network", "NoRouteError",
     "Outcome", "Prices", "Query", "Route", "TooFarError", "Tree", "Trees", "UnknownNodeError",
-    "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer", "build_network",
-    "calibrate", "compare", "default_network_path", "least_cost_tree", "load_network",
-    "load_vehicles", "make_cases", "prepare", "price_route", "price_trees", "read_log",
+    "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer", "answer_many",
+    "build_network", "calibrate", "compare", "compare_many", "default_network_path", "least_cost_tree", "load_network",
+    "load_vehicles", "make_cases", "prepare", "price_route", "price_routes", "price_trees",
+    "read_log",
     "resolve_endpoint",
     "route", "run_batch", "run_queries", "run_study", "shortest_tree", "tree", "trees",
     "write_study",

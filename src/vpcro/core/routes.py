@@ -8,6 +8,7 @@ import weakref
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import lru_cache
+from itertools import accumulate
 from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -282,11 +283,9 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
     n = len(paths)
     objectives = [objective] * n if isinstance(objective, str) else list(objective)
     origins = [None] * n if origins is None else list(origins)
-    lengths = np.fromiter(map(len, paths), dtype=np.int64, count=n)
-    starts = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(lengths, out=starts[1:])
+    starts = np.array([0, *accumulate(map(len, paths))], dtype=np.int64)
     segs = np.concatenate(paths) if n > 1 else paths[0] if n else np.empty(0, dtype=np.int64)
-    route_of = np.repeat(np.arange(n), lengths)
+    route_of = np.repeat(np.arange(n), np.diff(starts)) if n > 1 else None
     # Consecutive segments of one route must join; a route's last and the next one's first need
     # not.
     broken = net.head[segs[:-1]] != net.tail[segs[1:]]
@@ -308,25 +307,22 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
         kwh, gal = segment_energy(vehicle, d, cls, energy_left=usable - used_before,
                                   kwh_needed=need)
         short = np.flatnonzero(kwh < need)  # where a battery ran out, if it did
-        on = route_of[short]
-        first = np.flatnonzero(np.diff(on, prepend=-1))  # each route's first, in order
-        for r, k in zip(on[first].tolist(), short[first].tolist()):
+        if n > 1:  # each route's first, in order
+            on = route_of[short]
+            first = np.ones(len(short), dtype=bool)
+            np.not_equal(on[1:], on[:-1], out=first[1:])
+            ran_out = zip(on[first].tolist(), short[first].tolist())
+        else:
+            ran_out = zip([0], short[:1].tolist())
+        for r, k in ran_out:
             switch[r] = float(d[starts[r]:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
     else:  # a segment takes the same whatever charge is left: read it off the network's
         per_kwh, per_gal = network_energy(net, vehicle)
         kwh, gal = per_kwh[segs], per_gal[segs]
     cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
     t = net.time_h[segs]
-    # Every sum in one bincount, which adds each slot's values in the order given: a route's
-    # totals, then its miles and hours per traffic class.
-    c = len(CLASSES)
-    by_class = route_of * c + cls
-    slots = np.concatenate([route_of + k * n for k in range(5)]
-                           + [by_class + 5 * n, by_class + (5 + c) * n])
-    sums = np.bincount(slots, weights=np.concatenate([d, t, cost, gal, kwh, d, t]),
-                       minlength=(5 + 2 * c) * n)
-    distance, time_h, cost_usd, gasoline, total_kwh = sums[:5 * n].reshape(5, n).tolist()
-    mi, hours = (sums[k * n:(k + c) * n].reshape(n, c).tolist() for k in (5, 5 + c))
+    distance, time_h, cost_usd, gasoline, total_kwh, mi, hours = _route_sums(
+        starts, route_of, cls, (d, t, cost, gal, kwh), (d, t))
     feasible = np.asarray(within_charge(vehicle, np.asarray(total_kwh), usable)).tolist()
     ids = net.node_ids
     out = []
@@ -346,6 +342,36 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
             distance_by_traffic_mi=dict(zip(CLASSES, mi[r])),
             time_by_traffic_h=dict(zip(CLASSES, hours[r]))))
     return out
+
+
+def _route_sums(starts: np.ndarray, route_of: np.ndarray | None, cls: np.ndarray,
+                totals: tuple[np.ndarray, ...], by_class: tuple[np.ndarray, ...]
+                ) -> tuple[list, ...]:
+    """Per route (its segments ``starts[r]:starts[r + 1]``; ``route_of``: each segment's route,
+    None for one route), the sum of each of ``totals``, then of each of ``by_class`` per
+    traffic class (lists of one value a route, or of one list of class sums a route).
+
+    Every sum adds the route's values in driving order from zero, so that a route's sums do not
+    depend on the routes summed with it: ``numpy.bincount`` adds each slot's values in the order
+    given, as a running sum (``cumsum``) does.
+    """
+    c = len(CLASSES)
+    n = len(starts) - 1
+    m = int(starts[-1])
+    if route_of is None:
+        stacked = np.empty((len(totals), m))
+        for k, v in enumerate(totals):
+            stacked[k] = v
+        ends = stacked.cumsum(axis=1)[:, -1].tolist() if m else [0.0] * len(totals)
+        return (*([x] for x in ends),
+                *([np.bincount(cls, weights=v, minlength=c).tolist()] for v in by_class))
+    slots = np.concatenate([route_of + k * n for k in range(len(totals))]
+                           + [route_of * c + cls + (len(totals) + k * c) * n
+                              for k in range(len(by_class))])
+    sums = np.bincount(slots, weights=np.concatenate(totals + by_class),
+                       minlength=(len(totals) + c * len(by_class)) * n)
+    head = sums[:len(totals) * n].reshape(len(totals), n).tolist()
+    return (*head, *sums[len(totals) * n:].reshape(len(by_class), n, c).tolist())
 
 
 #: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
