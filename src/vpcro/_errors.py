@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+T = TypeVar("T")
+
 
 class VpcroError(ValueError):
     """A bad input (file, argument, query) described in one line.
@@ -43,3 +47,11 @@ class InvalidVehicleError(VpcroError):
     """A vehicle given by its fields that does not make a valid vehicle."""
 
     code = "invalid_vehicle"
+
+
+def raised(found: T | VpcroError) -> T:
+    """``found``, raised when it is an error: one query's answer from a function that answers
+    many at once and returns each query's error in its place."""
+    if isinstance(found, VpcroError):
+        raise found
+    return found

@@ -47,7 +47,7 @@ from typing import Callable, Iterable
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from .._errors import VpcroError
+from .._errors import VpcroError, raised
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network, index_ranges
@@ -198,9 +198,7 @@ class PointEngine:
         """
         (found,) = self.paths([(origin, destination)], objective, vehicle=vehicle, soc=soc,
                               prices=prices, trees=trees)
-        if isinstance(found, VpcroError):
-            raise found
-        return found
+        return raised(found)
 
     def paths(self, pairs: Iterable[tuple[int, int]], objective: str, *,
               vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
@@ -218,9 +216,11 @@ class PointEngine:
         on_metric = 0
         for o, d in pairs:
             try:
-                segs = self._certified(metric, o, d) if metric is not None and o != d else None
-                if segs is None:
-                    segs = self._path(o, d, objective, vehicle, soc, prices, trees)
+                asked = metric is not None and o != d
+                segs = self._certified(metric, o, d) if asked else None
+                if segs is None:  # the hierarchy, asked already, is not asked again
+                    segs = self._path(o, d, objective, vehicle, soc, prices, trees,
+                                      ask_hierarchy=not asked)
                 else:
                     on_metric += 1
             except VpcroError as exc:
@@ -240,14 +240,15 @@ class PointEngine:
         return self._metric_of(keys[0], vehicle)
 
     def _path(self, origin: int, destination: int, objective: str, vehicle: Vehicle | None,
-              soc: float, prices: Prices, trees: Callable[..., Tree] | None) -> np.ndarray:
+              soc: float, prices: Prices, trees: Callable[..., Tree] | None, *,
+              ask_hierarchy: bool = True) -> np.ndarray:
         search = tree if trees is None else trees
         kept = trees.get(self.net, origin, objective, vehicle=vehicle, soc=soc, prices=prices) \
             if isinstance(trees, TreeCache) else None
         if kept is not None:
             return kept.path(destination)
         unpaid: list[tuple] = []
-        if self._pays() and origin != destination:
+        if ask_hierarchy and self._pays() and origin != destination:
             unpaid = self._unpaid(_metric_keys(objective, vehicle))
             found = None if unpaid else self._on_hierarchy(origin, destination, objective,
                                                            vehicle, soc, prices)

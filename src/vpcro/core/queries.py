@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
-from .._errors import VpcroError
+from .._errors import VpcroError, raised
 from .endpoints import DEFAULT_MAX_SNAP_M, Endpoint, resolve_endpoint
 from .network import Network
 from .routes import Comparison, compare_many, resolve_vehicle
@@ -100,9 +100,7 @@ def answer(net: Network, query: Query, *, vehicles: VehicleLibrary | None = None
     """
     (found,) = answer_many(net, [query], vehicles=vehicles, max_snap_m=max_snap_m,
                            tree_fn=tree_fn)
-    if isinstance(found, VpcroError):
-        raise found
-    return found
+    return raised(found)
 
 
 def answer_many(net: Network, queries: Sequence[Query], *,

@@ -13,7 +13,7 @@ from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .._errors import InvalidVehicleError, VpcroError
+from .._errors import InvalidVehicleError, VpcroError, raised
 from .costs import charge_depleting_kwh, segment_energy, within_charge
 from .levels import Levels
 from .network import Network
@@ -594,9 +594,7 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
     (found,) = compare_many(net, [(origin, destination)], vehicle, soc=soc,
                             objectives=objectives, prices=prices, vehicles=vehicles,
                             tree_fn=tree_fn)
-    if isinstance(found, VpcroError):
-        raise found
-    return found
+    return raised(found)
 
 
 def compare_many(net: Network, pairs: Iterable[tuple[Hashable, Hashable]],
