@@ -22,7 +22,10 @@ For each network (the Porto all-roads network, then synthetic perturbed grids fr
   destinations each) whose cost is within ``cch.GAP`` (1e-6) relative of the tree's and whose
   feasibility is the same, with the worst relative difference seen;
 * **when the hierarchy pays**: how many point queries its preprocessing costs, at the tree's
-  per-query time; the engine (``core.point``) builds it after about that many.
+  per-query time; the engine (``core.point``) builds it after about that many;
+* **a user's own vehicle**, its first query (a new vehicle each query, so no metric of its is
+  customized: an HEV with its own gallons, a PHEV20 with its own kWh, per mile scaled by
+  0.8-1.1), p50 and p99 over ``--own`` queries, against the tree-based answer.
 
 Targets (issue "point queries at contraction-hierarchy speed", on Porto all-roads): p50 <= 0.3 ms
 and p99 <= 2 ms for CV, HEV and BEV100; PHEV20 at SOC 0.9 and 0.4 p50 <= 0.6 ms; each >= 20x the
@@ -33,6 +36,7 @@ A missed target exits 2 (0 with ``--no-fail``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import resource
 import sys
@@ -137,6 +141,36 @@ def bench_network(label: str, net: vpcro.Network, args, rng: np.random.Generator
         pays = (order_s + contract_s + 2 * customize_s) / max(t50 / 1e3 - p50 / 1e3, 1e-9)
         print(f"| {name} @ {soc:g} | {p50:.3f} | {p99:.3f} | {t50:.2f} | {t50 / p50:.0f}x | "
               f"{checked - disagree}/{checked} ({worst:.1e}) | {pays:.0f} queries |")
+    own_vehicles(net, origins[:args.own], dests[:args.own], rng)
+
+
+def own_vehicles(net: vpcro.Network, origins: np.ndarray, dests: np.ndarray,
+                 rng: np.random.Generator) -> None:
+    """The first query of a user's own vehicle (a new one each query), against the tree."""
+    print("\n| a user's own vehicle, first query | p50 ms | p99 ms | tree p50 ms | speed-up | "
+          "answered by |\n|---|---|---|---|---|---|")
+    counts = point.engine(net).counts
+    for name, soc, field in (("HEV", 0.9, "mi_per_gal"), ("PHEV20", 0.9, "mi_per_kwh"),
+                             ("PHEV20", 0.4, "mi_per_kwh")):
+        base = resolve_vehicle(name)
+        before = dict(counts)
+        times, tree_times = [], []
+        for k, (o, d) in enumerate(zip(origins.tolist(), dests.tolist())):
+            own = dataclasses.replace(base, name=f"own{k}", **{
+                field: getattr(base, field) * float(rng.uniform(0.8, 1.1))})
+            t0 = time.perf_counter()
+            vpcro.route(net, net.node_ids[o], net.node_ids[d], own, soc=soc)
+            times.append(time.perf_counter() - t0)
+            if k < 100:
+                t0 = time.perf_counter()
+                price_route(net, tree(net, o, "cost", vehicle=own, soc=soc).path(d), own,
+                            soc=soc)
+                tree_times.append(time.perf_counter() - t0)
+        p50, p99 = percentiles(times)
+        t50, _ = percentiles(tree_times)
+        by = ", ".join(f"{k} {counts[k] - before[k]}" for k in counts)
+        print(f"| {name} ({field} x 0.8-1.1) @ {soc:g} | {p50:.2f} | {p99:.2f} | {t50:.2f} | "
+              f"{t50 / p50:.1f}x | {by} |")
 
 
 def agreement(net, vehicle, soc, count: int, rng) -> tuple[float, int, int]:
@@ -164,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--network", type=Path, default=Path("build/porto-all.geojson"))
     parser.add_argument("--queries", type=int, default=2000)
     parser.add_argument("--tree-queries", type=int, default=200)
+    parser.add_argument("--own", type=int, default=300,
+                        help="first queries of users' own vehicles, per case")
     parser.add_argument("--agree", type=int, default=10_000)
     parser.add_argument("--grids", default="100000",
                         help="comma-separated grid sizes (nodes); empty for none")

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from types import SimpleNamespace
@@ -95,6 +96,79 @@ def test_least_cost_point_queries_are_exact(library, name, prices, case, soc):
     # The hierarchy answered (the tree search only where a query is not certified).
     assert eng.counts["hierarchy"] >= answered - eng.counts["tree"] and (
         answered == 0 or eng.counts["hierarchy"] >= 0.8 * answered)
+
+
+@FAST
+@given(case=networks())
+def test_plain_weights_take_the_segments_a_metric_takes(case):
+    """Between two nodes with parallel segments, the lightest (the first on a tie), whether
+    read off a customized metric's table or resolved for the route alone."""
+    net, origin = case
+    weights = np.round(net.length_mi * 4) / 4 + 0.25  # ties between parallel segments too
+    metric = cch.Hierarchy.build(net).metric(weights)
+    plain = cch.Weights.of(net, weights)
+    t = tree(net, origin, "distance")
+    for target in range(net.n_nodes):
+        if target != origin and np.isfinite(t.value[target]):
+            segs = t.path(target)
+            nodes = np.r_[net.tail[segs[0]], net.head[segs]]
+            assert np.array_equal(plain.segments(nodes), metric.segments(nodes))
+
+
+@pytest.mark.parametrize("slack", [1.0, 2.5])
+@FAST
+@given(case=networks())
+def test_a_search_within_a_known_length_is_exact(slack, case):
+    """Given the length of any route (here the optimum, or 2.5 times it), a Dijkstra limited to
+    it finds a lightest path."""
+    net, origin = case
+    weights = cch.Weights.of(net, net.length_mi / SPEED_MPH[net.traffic])
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        routes = map(list, simple_routes(net, origin, target))
+        best = min((weights.weights[r].sum() for r in routes), default=None)
+        if best is None:
+            continue
+        found = point.within(weights, origin, target, best * slack)
+        assert found is not None
+        assert net.tail[found[0]] == origin and net.head[found[-1]] == target
+        assert np.array_equal(net.head[found[:-1]], net.tail[found[1:]])
+        assert math.isclose(weights.weights[found].sum(), best, rel_tol=1e-12, abs_tol=0.0)
+
+
+@pytest.mark.parametrize("proxy", [False, True], ids=["whole-reach", "within-shortest"])
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name", ["PHEV20", "PHEV60"])
+@FAST
+@given(case=networks(), soc=st.sampled_from(SOCS))
+def test_a_plug_in_hybrid_without_its_electricity_metric_is_exact(library, name, prices, proxy,
+                                                                  case, soc):
+    """A user's own battery: its reach searched on the plain kWh weights (as far as the
+    shortest route's kWh where that is within the battery), the continuation on the hierarchy;
+    the least cost is brute force's."""
+    net, origin = case
+    vehicle = library[name]
+    eng = point.PointEngine(net, customize_after=0.0)
+    eng.prepare()
+    if proxy:
+        eng._metric_of(("distance",), None)
+    kwh_key = point._kwh_key(vehicle)
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        routes = list(simple_routes(net, origin, target))
+        found = eng._on_hierarchy(origin, target, "cost", vehicle, soc, prices, [kwh_key])
+        if not routes:
+            assert found is None
+            continue
+        if found is None:  # not certified: the tree search answers
+            continue
+        best = min(literal_cost(net, r, vehicle, soc, prices)[0] for r in routes)
+        assert net.tail[found[0]] == origin and net.head[found[-1]] == target
+        got = price_route(net, found, vehicle, soc=soc, prices=prices).cost_usd
+        assert math.isclose(got, best, rel_tol=cch.GAP, abs_tol=0.0), (target, best)
+    assert kwh_key not in eng._metrics
 
 
 @pytest.fixture(scope="module")
@@ -197,8 +271,12 @@ def test_a_query_is_known_to_be_quick_only_on_prepared_metrics(porto, library):
     assert eng.answers_quickly("distance") and eng.answers_quickly("time")
     assert eng.answers_quickly("cost", library["CV"])
     assert not eng.answers_quickly("cost", library["BEV100"])  # its metric is not customized
-    assert not eng.answers_quickly("cost", library["PHEV20"])  # may search its battery's reach
+    # Its battery's reach is searched at most once: quick on a network this size, not beyond.
+    assert eng.answers_quickly("cost", library["PHEV20"])
     assert not eng.answers_quickly("cost")
+    eng.net = SimpleNamespace(n_segments=point.QUICK_REACH_SEGMENTS + 1)
+    assert not eng.answers_quickly("cost", library["PHEV20"])
+    assert eng.answers_quickly("cost", library["CV"])
 
 
 def test_trees_answer_a_plug_in_hybrid_where_the_hierarchy_cannot_certify(porto, library,
@@ -368,6 +446,51 @@ def test_a_vehicle_gets_its_metric_once_its_trees_have_cost_a_customization(port
     for (o, d), segs in zip(pairs, routes):
         want = tree(porto, o, "cost", vehicle=own).value[d]
         assert math.isclose(price_route(porto, segs, own).cost_usd, want, rel_tol=cch.GAP)
+
+
+def test_a_users_own_vehicle_is_searched_within_the_shortest_routes_length(porto, library):
+    """Before its metric pays, a user's own vehicle needs no tree: its route is searched
+    exactly within the length (in its gallons) of the shortest route."""
+    hev = library["HEV"]
+    own = dataclasses.replace(hev, name="mine", mi_per_gal=hev.mi_per_gal * 1.1)
+    eng = point.PointEngine(porto, customize_after=1e9)
+    eng.prepare(vehicles=[library["CV"]])  # distance, time and the CV's gallons
+    rng = np.random.default_rng(8)
+    for o, d in rng.choice(porto.n_nodes, (20, 2)).tolist():
+        if o == d:
+            continue
+        segs = eng.path(o, d, "cost", vehicle=own)
+        want = tree(porto, o, "cost", vehicle=own).value[d]
+        assert math.isclose(price_route(porto, segs, own).cost_usd, want, rel_tol=1e-12)
+    assert eng.counts["tree"] == 0 and eng.counts["exact"] == eng.counts["hierarchy"] >= 15
+    assert ("gal", own.energy_key[1]) not in eng._metrics
+
+
+def test_a_users_own_battery_is_answered_on_the_library_vehicles_gasoline_metric(porto,
+                                                                                 library):
+    """A plug-in hybrid whose battery alone differs from a library vehicle's needs no tree:
+    its gasoline metric is customized, its reach is searched on plain weights; its routes are
+    the tree's, and what they cost counts towards customizing its electricity metric."""
+    base = library["PHEV20"]
+    eng = point.PointEngine(porto, customize_after=1e9)
+    eng.prepare(vehicles=[base])
+    own = dataclasses.replace(base, name="mine", mi_per_kwh=base.mi_per_kwh * 0.9)
+    rng = np.random.default_rng(5)
+    for soc in (0.9, 0.4):
+        for o, d in rng.choice(porto.n_nodes, (15, 2)).tolist():
+            if o == d:
+                continue
+            segs = eng.path(o, d, "cost", vehicle=own, soc=soc)
+            want = tree(porto, o, "cost", vehicle=own, soc=soc).value[d]
+            assert math.isclose(price_route(porto, segs, own, soc=soc).cost_usd, want,
+                                rel_tol=cch.GAP)
+    assert eng.counts["tree"] <= 1 and eng.counts["hierarchy"] >= 25
+    kwh_key = point._kwh_key(own)
+    assert kwh_key not in eng._metrics and eng._pending[kwh_key] > 0
+    # Another gasoline economy too: no metric of the vehicle's is customized, trees answer.
+    other = dataclasses.replace(own, name="other", mi_per_gal=base.mi_per_gal * 1.1)
+    eng.path(3, 900, "cost", vehicle=other, soc=0.4)
+    assert eng.counts["tree"] >= 1
 
 
 def test_one_off_vehicles_cannot_grow_the_engines_counts_without_bound(porto, library,

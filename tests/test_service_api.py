@@ -93,7 +93,8 @@ def test_requests_answered_by_prepared_point_queries_are_known_to_be_quick(libra
     assert engine.answers_quickly(cv)
     assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20",
                                                objectives=["distance", "time"]))
-    for slow in ("PHEV20", "BEV100", {"base": "CV", "name": "mine"}):
+    assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20"))
+    for slow in ("BEV100", {"base": "CV", "name": "mine"}):
         assert not engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle=slow))
     doc = json.loads(orjson.dumps(engine.route(cv)))
     for name, route in vpcro.compare(net, o, d, "CV").routes.items():

@@ -130,26 +130,77 @@ class Hierarchy:
 
 
 @dataclass(eq=False)
-class Metric:
+class Weights:
+    """One weight per segment as scipy's CSR graph, for the exact searches beside the queries:
+    what a metric is without (or before) its customization.
+
+    Attributes
+    ----------
+    net : Network
+    weights : numpy.ndarray
+        The exact weight of each segment.
+    graph : scipy.sparse.csr_matrix
+        The weights as scipy's CSR graph.
+    """
+
+    net: Network
+    weights: np.ndarray
+    graph: csr_matrix = field(repr=False, default=None)
+
+    @classmethod
+    def of(cls, net: Network, weights: np.ndarray) -> Weights:
+        """The weights (non-negative, finite) with their graph."""
+        weights = np.asarray(weights, dtype=float)
+        return cls(net, weights, _graph(net, weights))
+
+    def segments(self, nodes: np.ndarray) -> np.ndarray:
+        """The segments joining consecutive ``nodes``: of parallel segments the lightest (the
+        first on a tie), as the trees take (``Metric`` reads them off a table of every pair's
+        lightest, made once for the many routes it gives)."""
+        nodes = np.asarray(nodes, dtype=np.int64)
+        keys, order = self.net.pair_order
+        want = nodes[:-1] * self.net.n_nodes + nodes[1:]
+        first = np.searchsorted(keys, want)
+        segs = order[first]
+        if self.net.has_parallel:  # only the route's own pairs are resolved, not the network's
+            for i in np.flatnonzero(self.net.pair_shared[first]).tolist():
+                end = np.searchsorted(keys, want[i], side="right")
+                among = order[first[i]:end]  # ascending: argmin takes the first on a tie
+                segs[i] = among[np.argmin(self.weights[among])]
+        return segs
+
+
+@dataclass(eq=False)
+class Metric(Weights):
     """A hierarchy customized for one weight per segment, in integer units of ``1 / scale``.
 
     Attributes
     ----------
     hierarchy : Hierarchy
-    weights : numpy.ndarray
-        The exact weight of each segment.
     scale : float
         Integer units per unit of weight.
-    graph : scipy.sparse.csr_matrix
-        The weights as scipy's CSR graph, for the exact searches beside the queries.
     """
 
-    hierarchy: Hierarchy
-    weights: np.ndarray
-    scale: float
-    graph: csr_matrix = field(repr=False, default=None)
+    hierarchy: Hierarchy = field(repr=False, default=None)
+    scale: float = 1.0
     _metric: object = field(repr=False, default=None)
     _local: threading.local = field(repr=False, default_factory=threading.local)
+
+    @cached_property
+    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        keys, order = self.net.pair_order
+        segs = lightest_parallel(self.net, self.weights)
+        if segs is None:
+            return keys, order
+        keep = np.zeros(self.net.n_segments, dtype=bool)
+        keep[segs] = True
+        keep = keep[order]
+        return keys[keep], order[keep]
+
+    def segments(self, nodes: np.ndarray) -> np.ndarray:
+        nodes = np.asarray(nodes, dtype=np.int64)
+        keys, segs = self._pairs
+        return segs[np.searchsorted(keys, nodes[:-1] * self.net.n_nodes + nodes[1:])]
 
     @classmethod
     def customize(cls, hierarchy: Hierarchy, weights: np.ndarray) -> Metric:
@@ -169,24 +220,8 @@ class Metric:
                 if len(weights) else 0.0
         scale = _SPAN / max(reach, float(weights.max(initial=0.0)), 1e-300)
         units = np.floor(weights * scale).astype(np.int64)
-        return cls(hierarchy, weights, scale, graph,
+        return cls(net, weights, graph, hierarchy, scale,
                    _rk().CCHMetric(hierarchy._cch, units.tolist()))
-
-    @cached_property
-    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        net = self.hierarchy.net
-        segs = lightest_parallel(net, self.weights)
-        segs = np.arange(net.n_segments) if segs is None else segs
-        keys = net.tail[segs] * net.n_nodes + net.head[segs]
-        order = np.argsort(keys)
-        return keys[order], segs[order]
-
-    def segments(self, nodes: np.ndarray) -> np.ndarray:
-        """The segments joining consecutive ``nodes``: of parallel segments the lightest (the
-        first on a tie), as the trees take."""
-        nodes = np.asarray(nodes, dtype=np.int64)
-        keys, segs = self._pairs
-        return segs[np.searchsorted(keys, nodes[:-1] * self.hierarchy.net.n_nodes + nodes[1:])]
 
     def _query(self):
         # A RoutingKit query object holds per-search state: one per thread.
@@ -221,7 +256,7 @@ class Metric:
             del result
             return None
         segs = np.asarray(result.arc_path, dtype=np.int64)
-        start = int(self.hierarchy.net.tail[segs[0]]) if len(segs) else int(
+        start = int(self.net.tail[segs[0]]) if len(segs) else int(
             result.node_path[0])
         del result  # RoutingKit's query is reusable only once its result is gone
         return segs, start, distance / self.scale, float(self.weights[segs].sum())

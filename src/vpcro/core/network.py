@@ -16,7 +16,7 @@ import numpy as np
 
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, SEGMENT_LENGTH_M, shown
 from .._errors import UnknownNodeError, VpcroError
-from .._geo import geod, unit_vectors
+from .._geo import geod, unit_vector, unit_vectors
 from .._io import paused_gc
 from .traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
@@ -151,13 +151,14 @@ class Network:
 
     def warm(self) -> Network:
         """Build now what answering routes reads (every segment's coordinates, as numbers and
-        as JSON text, the index of nearest nodes, the ids as an array), so that no request
+        as JSON text, the index of nearest nodes, the ids as an array, the segments by their
+        ends), so that no request
         pays for it: a server's, before it serves (on Porto all-roads about 2 s, and a million
         temporary objects that would otherwise be made during a request). Returns the
         network."""
         with paused_gc():  # what it makes all lives on: the collector would rescan the network
             self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
-            self.node_id_array  # noqa: B018
+            self.node_id_array, self.pair_order, self.pair_shared  # noqa: B018
         return self
 
     @cached_property
@@ -265,7 +266,7 @@ class Network:
             raise VpcroError("the network has no nodes")
         # Nearest on the sphere (chord length orders points as arc length does); the ellipsoid
         # gives the reported distance.
-        _, idx = self._spatial_index.query(unit_vectors(np.array([lon]), np.array([lat]))[0])
+        _, idx = self._spatial_index.query(unit_vector(lon, lat))
         idx = int(idx)
         _, _, metres = geod().inv(lon, lat, float(self.lon[idx]), float(self.lat[idx]))
         return idx, float(metres)
@@ -309,6 +310,24 @@ class Network:
         return coords[start[s]:start[s + 1]].tolist()
 
     @cached_property
+    def pair_order(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each segment's key ``tail * n_nodes + head``, ascending, and the segments in that
+        order (parallel segments in index order): for finding the segments between nodes."""
+        key = self.tail * self.n_nodes + self.head
+        order = np.argsort(key, kind="stable")
+        return _frozen(key[order]), _frozen(order)
+
+    @cached_property
+    def pair_shared(self) -> np.ndarray:
+        """For each place in ``pair_order``, whether its segment has a parallel one."""
+        keys, _ = self.pair_order
+        same = keys[1:] == keys[:-1]
+        shared = np.zeros(len(keys), dtype=bool)
+        shared[1:] |= same
+        shared[:-1] |= same
+        return _frozen(shared)
+
+    @cached_property
     def parallel_groups(self) -> tuple[np.ndarray, np.ndarray]:
         """The segments that share their tail and head with another, and their groups.
 
@@ -321,9 +340,7 @@ class Network:
         if not self.has_parallel:
             empty = np.zeros(0, dtype=np.int64)
             return empty, empty
-        key = self.tail * self.n_nodes + self.head
-        order = np.argsort(key, kind="stable")
-        k = key[order]
+        k, order = self.pair_order
         start = np.r_[True, k[1:] != k[:-1]]
         size = np.diff(np.r_[np.flatnonzero(start), len(k)])
         group = np.repeat(np.arange(len(size)), size)

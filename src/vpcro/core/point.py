@@ -13,13 +13,16 @@ Every answer is the tree search's to within ``cch.GAP`` (relative), for every po
 - **Distance, time, and vehicles with one fixed cost per segment** (conventional, hybrid,
   battery electric): a certified query on that metric (``cch.Metric.path``); the metric is the
   vehicle's gallons or kWh per segment, as the cost is a price times them. Where the query is not
-  certified, the tree search answers.
+  certified, or the metric not yet customized, the route is searched exactly within the length
+  of one the hierarchy gives (``within``).
 - **The plug-in hybrid**, by the two phases of ``search``'s module docstring, as a point query.
   Let ``E`` be the usable energy and ``A`` the nodes within ``E`` of the origin on electricity.
 
-  1. A query on the electricity metric: if its route reaches the destination within ``E`` and
-     is certified, it is the answer (for ``t`` in ``A`` the least-cost route is the
-     least-electricity one).
+  1. A query on the electricity metric (while that is not customized, a user's own battery at
+     first, the shortest route priced in kWh): if its route reaches the destination within
+     ``E`` and is certified, it is the answer (for ``t`` in ``A`` the least-cost route is the
+     least-electricity one). If it reaches it within ``E`` uncertified, the destination is in
+     ``A``: its least-electricity route is searched exactly within that route's kWh.
   2. Otherwise ``A`` is found exactly (a Dijkstra limited to ``E``). If the destination is in
      ``A``, its least-electricity route is read off that search.
   3. Otherwise the least cost is ``p_e E`` plus the least gasoline cost of a continuation from
@@ -76,6 +79,15 @@ CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
 #: them; where most are not (routes of thousands of segments round too coarsely in RoutingKit's
 #: 32-bit units), each attempt costs more than the tree that then answers, so trees answer.
 JUDGE_AFTER = 50
+#: The most segments a network may have for a plug-in hybrid's point query to count as quick
+#: (``PointEngine.answers_quickly``): its search of the battery's reach settles at most the
+#: whole network, 5-15 ms on Porto's 123,562 segments; the service answers such a query on its
+#: event loop, where handing it to a thread cost more (the GIL then shared with the loop) than
+#: the search (measured on Porto all-roads: 6% fewer requests/s, a higher p99).
+QUICK_REACH_SEGMENTS = 250_000
+#: Weights of metrics not yet customized kept for the searches that use them plain (a plug-in
+#: hybrid's reach on electricity): 2-3 MB each on Porto's 123,562 segments.
+MAX_UNCUSTOMIZED = 16
 #: Metrics not yet customized whose tree seconds are counted (the least recently asked for
 #: forgotten first): a service's one-off vehicles cannot grow the count without bound.
 MAX_PENDING = 1024
@@ -84,10 +96,14 @@ MAX_PENDING = 1024
 class PointEngine:
     """Point queries on one network: trees at first, a contraction hierarchy once it pays.
 
-    The same rule holds for each metric on the hierarchy: the queries that need a metric not
-    yet customized (a vehicle's first, a user's own vehicle sent inline) are answered with trees
-    until those have cost what customizing it would, so that a vehicle asked for once costs one
-    tree (5-15 ms on Porto), not a customization (45-70 ms). Several threads may share an engine
+    The same rule holds for each metric on the hierarchy: a metric not yet customized (a
+    vehicle's first queries, a user's own vehicle sent inline) is customized once going without
+    it has cost what customizing it would, so that a vehicle asked for once costs one search,
+    not a customization (45-70 ms on Porto). Meanwhile its queries are searched exactly on its
+    plain weights within the length of the shortest route (``within``: 3-8 ms on Porto, a
+    tree's 5-15 ms at most); a plug-in hybrid's reach is searched so, and its continuation
+    queried on the hierarchy where its gasoline metric is customized (a library vehicle's whose
+    battery alone a user changed), else a tree answers. Several threads may share an engine
     (a service's); the hierarchy is built once.
     """
 
@@ -96,6 +112,7 @@ class PointEngine:
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
         self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
+        self._uncustomized: OrderedDict[tuple, cch.Weights] = OrderedDict()
         #: Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds).
         self.max_metrics = max_metrics if max_metrics is not None else max(
             MIN_METRICS, MAX_METRIC_BYTES // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
@@ -106,9 +123,9 @@ class PointEngine:
         self.customize_after = customize_after
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
-        #: Queries answered: on the hierarchy (``exact``: of those, uncertified and searched
-        #: exactly within the query's length), and by the tree search (before it pays, or where
-        #: the hierarchy cannot answer).
+        #: Queries answered: on the hierarchy (``exact``: of those, searched exactly within a
+        #: route's length, being uncertified or on a metric not customized), and by the tree
+        #: search (before it pays, or where the hierarchy cannot answer).
         self.counts = {"hierarchy": 0, "tree": 0, "exact": 0}
         #: Plug-in hybrid continuations on the hierarchy: tried, and not certified.
         self.continuations = [0, 0]
@@ -137,12 +154,14 @@ class PointEngine:
             self.prepare()
 
     def answers_quickly(self, objective: str, vehicle: Vehicle | None = None) -> bool:
-        """Whether a query of ``objective`` (for ``vehicle``) is answered now by a point query
-        on metrics already customized: a fraction of a millisecond on Porto's 51,000 nodes,
-        with no tree, no customization and no search of a plug-in hybrid's battery reach (each
-        of which can take a tree's time)."""
+        """Whether a query of ``objective`` (for ``vehicle``) is answered now by point queries
+        on metrics already customized, with no tree and no customization: a fraction of a
+        millisecond on Porto's 51,000 nodes; a plug-in hybrid's may also search its battery's
+        reach, at most one limited search, so only on a network of at most
+        ``QUICK_REACH_SEGMENTS``."""
         if self.hierarchy is None or objective == "cost" and (
-                vehicle is None or vehicle.switches_to_gasoline):
+                vehicle is None or vehicle.switches_to_gasoline
+                and self.net.n_segments > QUICK_REACH_SEGMENTS):
             return False
         with self._lock:
             return all(k in self._metrics for k in _metric_keys(objective, vehicle))
@@ -168,6 +187,7 @@ class PointEngine:
         with self._lock:
             self._customize_seconds = took
             self._pending.pop(key, None)
+            self._uncustomized.pop(key, None)
             self._metrics[key] = made
             while len(self._metrics) > self.max_metrics:
                 self._metrics.popitem(last=False)
@@ -250,11 +270,15 @@ class PointEngine:
         unpaid: list[tuple] = []
         if ask_hierarchy and self._pays() and origin != destination:
             unpaid = self._unpaid(_metric_keys(objective, vehicle))
-            found = None if unpaid else self._on_hierarchy(origin, destination, objective,
-                                                           vehicle, soc, prices)
+            start = time.perf_counter()
+            found = self._on_hierarchy(origin, destination, objective, vehicle, soc, prices,
+                                       unpaid)
             if found is not None:
+                took = time.perf_counter() - start
                 with self._lock:
                     self.counts["hierarchy"] += 1
+                    for key in unpaid:  # what going without the metric cost, towards it
+                        self._pending[key] = self._pending.pop(key, 0.0) + took
                 return found
         start = time.perf_counter()
         segs = search(self.net, origin, objective, vehicle=vehicle, soc=soc,
@@ -284,18 +308,51 @@ class PointEngine:
         """``metric`` of a key of ``_metric_keys``, its weights made by ``_weights``."""
         return self.metric(key, lambda: _weights(self.net, key, vehicle))
 
+    def _weights_of(self, key: tuple, vehicle: Vehicle | None) -> cch.Weights:
+        """The weights of a key of ``_metric_keys``, customized or not (the latter kept, the
+        least recently used dropped first, until the metric is customized)."""
+        with self._lock:
+            found = self._metrics.get(key) or self._uncustomized.get(key)
+            if found is not None:
+                return found
+        made = cch.Weights.of(self.net, _weights(self.net, key, vehicle))
+        with self._lock:
+            self._uncustomized[key] = made
+            while len(self._uncustomized) > MAX_UNCUSTOMIZED:
+                self._uncustomized.popitem(last=False)
+        return made
+
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
-                      soc: float, prices: Prices) -> np.ndarray | None:
-        if objective != "cost":
-            return self._certified(self._metric_of((objective,), None), o, d)
-        if vehicle is None:
+                      soc: float, prices: Prices, unpaid: list[tuple] = ()
+                      ) -> np.ndarray | None:
+        """The route on the hierarchy, or None where a tree must answer. Of the metrics
+        ``_metric_keys`` names, those ``unpaid`` are not customized: the query is then searched
+        exactly on their plain weights, within the length of a route the hierarchy gives
+        (``_bounded``); a plug-in hybrid's continuation needs its gasoline metric."""
+        if vehicle is None and objective == "cost":
             return None  # the tree search says what is wrong
+        keys = _metric_keys(objective, vehicle)
+        if len(keys) == 1:
+            if unpaid:
+                return self._bounded(self._weights_of(keys[0], vehicle), keys[0][0], o, d)
+            return self._certified(self._metric_of(keys[0], vehicle), o, d)
         budget = vehicle.usable_energy_kwh(soc)  # validates soc
-        if not vehicle.switches_to_gasoline:
-            (key,) = _metric_keys(objective, vehicle)
-            return self._certified(self._metric_of(key, vehicle), o, d)
-        return self._plug_in_hybrid(o, d, vehicle, budget, prices,
-                                    self._metric_of(_kwh_key(vehicle), vehicle))
+        if _gal_key(vehicle) in unpaid:
+            return None
+        kwh = self._weights_of(_kwh_key(vehicle), vehicle) if unpaid else \
+            self._metric_of(_kwh_key(vehicle), vehicle)
+        return self._plug_in_hybrid(o, d, vehicle, budget, prices, kwh)
+
+    def _bounded(self, weights: cch.Weights, kind: str, o: int, d: int) -> np.ndarray | None:
+        """The lightest path on weights not customized (of ``kind``: a ``_metric_keys``
+        key's first part), searched exactly within the length (in those weights) of a route a
+        customized metric gives (``_proxy``); None without one."""
+        found = self._proxy(o, d, weights, kind)
+        if found is None:
+            return None
+        with self._lock:
+            self.counts["exact"] += 1
+        return within(weights, o, d, found[3])
 
     def _certified(self, metric: cch.Metric, o: int, d: int) -> np.ndarray | None:
         """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or
@@ -303,8 +360,8 @@ class PointEngine:
 
         A path whose units round too coarsely to be certified (a short trip; on a network whose
         routes have thousands of segments, a long one too: each rounds by up to a unit) is found
-        exactly instead, by a Dijkstra limited to the uncertified path's length: an upper bound
-        of the optimum, so the search settles only the trip's neighbourhood (counted as
+        exactly instead, within the uncertified path's length (an upper bound of the optimum:
+        ``within``), so the search settles only the trip's neighbourhood (counted as
         ``counts["exact"]``). None when the query finds no path (the tree search then says
         why).
         """
@@ -316,17 +373,23 @@ class PointEngine:
             return segs
         with self._lock:
             self.counts["exact"] += 1
-        return _exactly(metric, o, d, length)
+        return within(metric, o, d, length)
 
     def _plug_in_hybrid(self, o: int, d: int, vehicle: Vehicle, budget: float,
-                        prices: Prices, kwh: cch.Metric) -> np.ndarray | None:
+                        prices: Prices, kwh: cch.Weights) -> np.ndarray | None:
         net = self.net
         tried, failed = self.continuations
         if tried >= JUDGE_AFTER and 2 * failed > tried:
             return None  # the hierarchy does not certify this network's continuations
-        first = kwh.path(o, d)  # 1. all-electric?
-        if first is not None and first[3] <= budget and cch.certified(first[3], first[2]):
-            return first[0]
+        first = kwh.path(o, d) if isinstance(kwh, cch.Metric) else self._proxy(o, d, kwh, "kwh")
+        if first is not None and first[3] <= budget:
+            if cch.certified(first[3], first[2]):
+                return first[0]  # 1. all-electric
+            # A route within E reaches the destination, so it is in A: its least-electricity
+            # route is within that route's kWh.
+            found = within(kwh, o, d, first[3])
+            if found is not None:
+                return found
         # 2. A, exactly.
         emin, pnode = dijkstra(kwh.graph, indices=o, return_predecessors=True, limit=budget)
         if emin[d] <= budget:
@@ -364,6 +427,20 @@ class PointEngine:
                                segs]).astype(np.int64)
 
 
+    def _proxy(self, o: int, d: int, weights: cch.Weights, kind: str) -> tuple | None:
+        """A route from ``o`` to ``d`` as ``cch.Metric.path`` gives one, uncertified (bound
+        0), with its length in ``weights``: on the customized metric of the same ``kind`` used
+        last (another vehicle's gallons or kWh: its route is near the lightest, and the search
+        within its length small), else the shortest or the fastest; None without any."""
+        with self._lock:
+            metric = next((m for k, m in reversed(self._metrics.items()) if k[0] == kind),
+                          None) or self._metrics.get(("distance",)) or self._metrics.get(("time",))
+        found = None if metric is None else metric.path(o, d)
+        if found is None:
+            return None
+        return found[0], found[1], 0.0, float(weights.weights[found[0]].sum())
+
+
 def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
     """The weights of the metric ``key`` names (``_metric_keys``)."""
     if key[0] == "kwh":
@@ -393,11 +470,15 @@ def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
     return (_kwh_key(vehicle),) if vehicle.uses_battery else (_gal_key(vehicle),)
 
 
-def _exactly(metric: cch.Metric, o: int, d: int, length: float) -> np.ndarray | None:
-    """The lightest path from ``o`` to ``d``, by a Dijkstra limited to ``length``."""
-    dist, pnode = dijkstra(metric.graph, indices=o, return_predecessors=True,
-                           limit=length * (1 + 1e-12))
-    return metric.segments(_chain(pnode, o, d)) if np.isfinite(dist[d]) else None
+def within(weights: cch.Weights, o: int, d: int, upper: float) -> np.ndarray | None:
+    """The lightest path from ``o`` to ``d``, given ``upper``, the length of some path between
+    them: a Dijkstra limited to ``upper`` settles ``d`` and only the trip's neighbourhood. (One
+    from each end, each limited to half, settles 40% fewer nodes on Porto, but with the
+    meeting of the two was measured only 6-8% quicker.) None when ``d`` is not within ``upper``.
+    """
+    dist, pnode = dijkstra(weights.graph, indices=o, return_predecessors=True,
+                           limit=upper * (1 + 1e-12))
+    return weights.segments(_chain(pnode, o, d)) if np.isfinite(dist[d]) else None
 
 
 def _chain(pnode: np.ndarray, o: int, d: int) -> np.ndarray:

@@ -199,7 +199,8 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
     # large batch on a large network held every other request (even /healthz) for seconds.
     # Only a route too small to be worth the hand-off stays on the loop: on a small network, or
     # answered by point queries on prepared metrics (the hand-off and the GIL it then shares
-    # with the loop cost a fifth of such a request's time, measured on Porto all-roads).
+    # with the loop cost a fifth of such a request's time, measured on Porto all-roads), a
+    # plug-in hybrid's search of its battery's reach included where the network is not large.
     # Handlers stay async so that the hand-off is explicit and goes to the lanes, not to
     # FastAPI's shared pool of 40 threads.
     @v1.post("/route", response_model=RouteResponse)

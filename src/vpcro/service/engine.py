@@ -146,8 +146,9 @@ class RoutingEngine:
     def answers_quickly(self, req: RouteRequest) -> bool:
         """Whether every route the request asks for comes from a point query on the network's
         prepared hierarchy and metrics (``point.PointEngine.answers_quickly``): about a
-        millisecond in all, too little to be worth handing to a thread. A user's own vehicle
-        (its metric may be pending) and a plug-in hybrid's least cost are not known to be."""
+        millisecond in all, too little to be worth handing to a thread (a plug-in hybrid's
+        search of its battery's reach only on a network of ``point.QUICK_REACH_SEGMENTS``). A
+        user's own vehicle (its metric may be pending) is not known to be."""
         vehicle = self.vehicles.get(req.vehicle) if isinstance(req.vehicle, str) else None
         if vehicle is None:
             return False
