@@ -300,6 +300,16 @@ def test_trees_answer_a_plug_in_hybrid_where_the_hierarchy_cannot_certify(porto,
     assert eng.continuations == [point.JUDGE_AFTER, point.JUDGE_AFTER]  # then trees from the start
 
 
+def test_a_query_with_a_limit_gives_no_path_beyond_it(porto):
+    """A plug-in hybrid's all-electric check: a route whose lower bound is over the battery is
+    not unpacked."""
+    metric = cch.Hierarchy.build(porto).metric(porto.length_mi)
+    segs, _, bound, length = metric.path(3, 900)
+    assert metric.path(3, 900, limit=bound * 0.999) is None
+    again = metric.path(3, 900, limit=bound * 1.001)
+    assert again is not None and np.array_equal(again[0], segs) and again[3] == length
+
+
 def test_a_saved_order_is_checked(porto):
     h = cch.Hierarchy.build(porto)
     again = cch.Hierarchy.build(porto, h.order)

@@ -230,8 +230,8 @@ class Metric(Weights):
             q = self._local.query = _rk().CCHQuery(self._metric)
         return q
 
-    def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None
-             ) -> tuple[np.ndarray, int, float, float] | None:
+    def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None,
+             *, limit: float | None = None) -> tuple[np.ndarray, int, float, float] | None:
         """The lightest path to ``target`` from ``source``, or from any of several sources,
         each with its ``initial`` weight.
 
@@ -242,7 +242,8 @@ class Metric(Weights):
             bound of the optimum (initial weight included) and the path's exact length from
             that source (without the initial weight); None when RoutingKit finds no path or
             its integer distance is out of the trusted range (the caller then searches
-            exactly).
+            exactly), and when the lower bound is above ``limit`` (the path is then not
+            unpacked: a plug-in hybrid's trip beyond its battery needs no all-electric route).
         """
         q = self._query()
         if initial is None:
@@ -252,7 +253,8 @@ class Metric(Weights):
             result = q.run_multi(list(zip(np.asarray(source).tolist(), units.tolist())),
                                  [(int(target), 0)])
         distance = result.distance
-        if distance is None or distance > _TRUSTED:
+        if distance is None or distance > _TRUSTED or (
+                limit is not None and distance / self.scale > limit):
             del result
             return None
         segs = np.asarray(result.arc_path, dtype=np.int64)

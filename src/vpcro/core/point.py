@@ -381,7 +381,8 @@ class PointEngine:
         tried, failed = self.continuations
         if tried >= JUDGE_AFTER and 2 * failed > tried:
             return None  # the hierarchy does not certify this network's continuations
-        first = kwh.path(o, d) if isinstance(kwh, cch.Metric) else self._proxy(o, d, kwh, "kwh")
+        first = kwh.path(o, d, limit=budget) if isinstance(kwh, cch.Metric) else \
+            self._proxy(o, d, kwh, "kwh")
         if first is not None and first[3] <= budget:
             if cch.certified(first[3], first[2]):
                 return first[0]  # 1. all-electric
