@@ -14,10 +14,10 @@ from clirun import run_cli
 
 import vpcro
 from vpcro._processes import ordered_map
-from vpcro.core import batch, point, routes
+from vpcro.core import batch, costs, point
 from vpcro.core.batch import batch_text, csv_lines, jsonl_lines, run_batch
-from vpcro.core.costs import segment_energy
-from vpcro.core.routes import MAX_KEPT_ENERGY, network_energy, price_route
+from vpcro.core.costs import MAX_KEPT_ENERGY, network_energy, segment_energy
+from vpcro.core.routes import price_route
 
 VEHICLES = ("CV", "HEV", "BEV100", "PHEV20", "PHEV60")
 
@@ -152,7 +152,7 @@ def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library):
         other = vpcro.Vehicle(f"v{k}", cv.kind, cv.mi_per_gal * (1 + k / 100), None)
         price_route(porto, vpcro.route(porto, porto.node_ids[0], porto.node_ids[9], cv).segments,
                     other)
-    assert len(routes._ENERGY[porto]) == MAX_KEPT_ENERGY
+    assert len(costs._ENERGY[porto]) == MAX_KEPT_ENERGY
 
 
 def test_cli_batch_with_workers_writes_what_one_process_writes(tmp_path, capsys, porto,

@@ -3,10 +3,15 @@
 ``segment_energy`` is the one statement of each powertrain's rule (model.md, "Segment costs");
 search (finding routes) and routes (pricing them) both apply it, so that a route's searched and
 priced costs agree to the last bit. The other functions give per-segment weight arrays over a
-whole network.
+whole network (``network_energy`` keeps those of the vehicles used last, as every tree and
+every priced route of a fixed-cost vehicle reads them).
 """
 
 from __future__ import annotations
+
+import threading
+import weakref
+from collections import OrderedDict
 
 import numpy as np
 
@@ -121,9 +126,11 @@ def first_mode_cost_usd(net: Network, vehicle: Vehicle, prices: Prices) -> np.nd
     numpy.ndarray
         US dollars per segment.
     """
-    if vehicle.uses_battery:
-        return prices.electricity_usd_per_kwh * electricity_kwh(net, vehicle)
-    return prices.gasoline_usd_per_gal * gasoline_gal(net, vehicle)
+    if not vehicle.switches_to_gasoline:  # its energy is kept: one product a tree
+        kwh, gal = network_energy(net, vehicle)
+        return prices.electricity_usd_per_kwh * kwh if vehicle.uses_battery else \
+            prices.gasoline_usd_per_gal * gal
+    return prices.electricity_usd_per_kwh * electricity_kwh(net, vehicle)
 
 
 def charge_depleting_kwh(vehicle: Vehicle, length_mi: np.ndarray,
@@ -248,3 +255,34 @@ def within_charge(vehicle: Vehicle, kwh: np.ndarray | float,
     if vehicle.limited_by_charge:
         return np.asarray(kwh) <= usable_kwh
     return np.ones(np.shape(kwh), dtype=bool)
+
+
+#: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
+#: segment each: 2 MB on Porto's 124,000 segments), the least recently used dropped first.
+MAX_KEPT_ENERGY = 16
+_ENERGY: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
+_ENERGY_LOCK = threading.Lock()
+
+
+def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """kWh and gallons each segment of ``net`` takes the vehicle (``costs.segment_energy``),
+    kept for the vehicles priced most recently.
+
+    Only for a vehicle that does not ``switch_to_gasoline``: what its segments take does not
+    depend on the charge left.
+    """
+    key = vehicle.energy_key
+    with _ENERGY_LOCK:
+        kept = _ENERGY.setdefault(net, OrderedDict())
+        found = kept.get(key)
+        if found is not None:
+            kept.move_to_end(key)
+            return found
+    found = segment_energy(vehicle, net.length_mi, net.traffic)
+    for a in found:
+        a.flags.writeable = False
+    with _ENERGY_LOCK:
+        kept[key] = found
+        while len(kept) > MAX_KEPT_ENERGY:
+            kept.popitem(last=False)
+    return found

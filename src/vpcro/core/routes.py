@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import threading
-import weakref
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from functools import lru_cache
 from itertools import accumulate
@@ -14,7 +11,7 @@ from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._errors import InvalidVehicleError, VpcroError, raised
-from .costs import charge_depleting_kwh, segment_energy, within_charge
+from .costs import charge_depleting_kwh, network_energy, segment_energy, within_charge
 from .levels import Levels
 from .network import Network
 from .point import engine
@@ -372,37 +369,6 @@ def _route_sums(starts: np.ndarray, route_of: np.ndarray | None, cls: np.ndarray
                        minlength=(len(totals) + c * len(by_class)) * n)
     head = sums[:len(totals) * n].reshape(len(totals), n).tolist()
     return (*head, *sums[len(totals) * n:].reshape(len(by_class), n, c).tolist())
-
-
-#: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
-#: segment each: 2 MB on Porto's 124,000 segments), the least recently used dropped first.
-MAX_KEPT_ENERGY = 16
-_ENERGY: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
-_ENERGY_LOCK = threading.Lock()
-
-
-def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
-    """kWh and gallons each segment of ``net`` takes the vehicle (``costs.segment_energy``),
-    kept for the vehicles priced most recently.
-
-    Only for a vehicle that does not ``switch_to_gasoline``: what its segments take does not
-    depend on the charge left.
-    """
-    key = vehicle.energy_key
-    with _ENERGY_LOCK:
-        kept = _ENERGY.setdefault(net, OrderedDict())
-        found = kept.get(key)
-        if found is not None:
-            kept.move_to_end(key)
-            return found
-    found = segment_energy(vehicle, net.length_mi, net.traffic)
-    for a in found:
-        a.flags.writeable = False
-    with _ENERGY_LOCK:
-        kept[key] = found
-        while len(kept) > MAX_KEPT_ENERGY:
-            kept.popitem(last=False)
-    return found
 
 
 @lru_cache(maxsize=1)

@@ -275,15 +275,21 @@ def lightest_parallel(net: Network, weights: np.ndarray) -> np.ndarray | None:
 
 
 def _preds_from_nodes(net: Network, pnode: np.ndarray, offset: np.ndarray | int = 0,
-                      segments: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The (row, segment) pairs whose segment joins a node's Dijkstra predecessor to it.
     ``pnode`` holds scipy's predecessors (negative for none), numbered ``offset`` + node index
-    in each row; ``segments`` restricts the candidates (``lightest_parallel``)."""
-    tail, head = ((net.tail, net.head) if segments is None
-                  else (net.tail[segments], net.head[segments]))
-    target = tail if isinstance(offset, int) and offset == 0 else tail + offset
-    rows, idx = _row_segment(_cols(pnode, head) == target)
-    return rows, (idx if segments is None else segments[idx])
+    in each row; of parallel segments only the lightest by ``weights`` (the first on a tie)
+    counts, as ``lightest_parallel`` chooses, so that each node has one."""
+    target = net.tail if isinstance(offset, int) and offset == 0 else net.tail + offset
+    match = _cols(pnode, net.head) == target
+    if net.has_parallel and weights is not None:
+        # Every segment is matched and the parallel ones not the lightest are then dropped:
+        # quicker than gathering the ends of the segments lightest_parallel keeps.
+        segs, group = net.parallel_groups
+        drop = np.ones(len(segs), dtype=bool)
+        drop[lightest_per_key(group, weights[segs], segs)] = False
+        match[:, segs[drop]] = False
+    return _row_segment(match)
 
 
 def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) -> Trees:
@@ -314,7 +320,7 @@ def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) 
     dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
     dist, pnode = dist.reshape(k, -1), pnode.reshape(k, -1)
     pred = np.full(dist.shape, _NONE, dtype=np.int64)
-    rows, segs = _preds_from_nodes(net, pnode, segments=lightest_parallel(net, weights))
+    rows, segs = _preds_from_nodes(net, pnode, weights=weights)
     _set_preds(net, pred, rows, segs, weights[segs], repeats=False)
     return Trees(net, origins, objective, dist, pred)
 
@@ -378,7 +384,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
     pred = np.full((k, n), _NONE, dtype=np.int64)
     tail_a, head_a = _cols(in_a, tail), _cols(in_a, head)  # (origins, segments)
     # scipy leaves nodes beyond the limit without predecessor, so these are A's segments.
-    rows, segs = _preds_from_nodes(net, pnode, segments=lightest_parallel(net, kwh))
+    rows, segs = _preds_from_nodes(net, pnode, weights=kwh)
     _set_preds(net, pred, rows, segs, kwh[segs], repeats=False)
 
     rows, crossing = _row_segment(tail_a & ~head_a)
@@ -414,7 +420,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
         # Copy predecessors are numbered r * n + u; the source and "none" match no segment.
         inner_rows, inner_segs = _preds_from_nodes(
             net, gpred, 0 if k == 1 else np.arange(k)[:, None] * n,
-            segments=lightest_parallel(net, gas_usd))
+            weights=gas_usd)
         _set_preds(net, pred, inner_rows, inner_segs, gas_usd[inner_segs], repeats=False)
         # Nodes reached from the virtual source: the lightest crossing segment into each.
         seeded = gpred[rows, head[crossing]] == source
