@@ -432,9 +432,12 @@ def main(argv: list[str] | None = None) -> int:
             failures.append(f"{case.label}: " + "; ".join(missed))
         energy = case.vehicle.usable_energy_kwh(case.soc)
         elec = f"{100 * statistics.fmean(res.electric_share):.1f}" if res.electric_share else "-"
+        if with_nx:
+            nx_cols = (f"{nx_ms:>9.0f} {speedup:>7.1f}x {nxd_ms:>11.0f} {speedup_dist:>7.1f}x")
+        else:  # no networkx reference on this network: say so rather than print nan
+            nx_cols = f"{'-':>9} {'-':>8} {'-':>11} {'-':>8}"
         print(f"{case.vehicle.name:<8} {case.soc:>4.2f} {energy:>6.2f} {elec:>6} {v_ms:>9.2f} "
-              f"{ratio:>7.2f}x {'<=' + str(limit):>7} {nx_ms:>9.0f} {speedup:>7.1f}x "
-              f"{nxd_ms:>11.0f} {speedup_dist:>7.1f}x  {'FAIL' if missed else 'PASS'}")
+              f"{ratio:>7.2f}x {'<=' + str(limit):>7} {nx_cols}  {'FAIL' if missed else 'PASS'}")
 
     print("\nper origin (vpcro ms / ratio to that origin's baseline):")
     for case in cases:

@@ -16,7 +16,7 @@ import vpcro
 from vpcro._processes import ordered_map
 from vpcro.core import batch, costs, point
 from vpcro.core.batch import batch_text, csv_lines, jsonl_lines, run_batch
-from vpcro.core.costs import MAX_KEPT_ENERGY, network_energy, segment_energy
+from vpcro.core.costs import network_energy, segment_energy
 from vpcro.core.routes import price_route
 
 VEHICLES = ("CV", "HEV", "BEV100", "PHEV20", "PHEV60")
@@ -144,15 +144,25 @@ def test_fixed_cost_vehicles_are_priced_off_the_networks_segment_energy(porto, l
                                            rel=1e-13)
 
 
-def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library):
+def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library, monkeypatch):
     cv = library["CV"]
     twin = vpcro.Vehicle("twin", cv.kind, cv.mi_per_gal, cv.mi_per_kwh)
     assert network_energy(porto, twin) is network_energy(porto, cv)
-    for k in range(MAX_KEPT_ENERGY + 3):
-        other = vpcro.Vehicle(f"v{k}", cv.kind, cv.mi_per_gal * (1 + k / 100), None)
-        price_route(porto, vpcro.route(porto, porto.node_ids[0], porto.node_ids[9], cv).segments,
-                    other)
-    assert len(costs._ENERGY[porto]) == MAX_KEPT_ENERGY
+    one = sum(a.nbytes for a in network_energy(porto, cv))
+    monkeypatch.setattr(costs, "MAX_KEPT_BYTES", 3 * one)
+    others = [vpcro.Vehicle(f"v{k}", cv.kind, cv.mi_per_gal * (1 + k / 100), None)
+              for k in range(6)]
+    segments = vpcro.route(porto, porto.node_ids[0], porto.node_ids[9], cv).segments
+    for other in others:  # pricing a route keeps the vehicle's energy
+        price_route(porto, segments, other)
+    held = costs._KEPT[porto]
+    assert list(held) == [("energy", v.energy_key) for v in others[-3:]]  # the last three
+    monkeypatch.setattr(costs, "MAX_KEPT_BYTES", 1)
+    assert network_energy(porto, cv) is held[("energy", cv.energy_key)]  # the last, whatever
+    assert len(held) == 1
+    phev = library["PHEV20"]
+    assert costs.plug_in_weights(porto, phev) is costs.plug_in_weights(porto, phev)
+    assert not costs.plug_in_weights(porto, phev)[0].flags.writeable
 
 
 def test_cli_batch_with_workers_writes_what_one_process_writes(tmp_path, capsys, porto,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import threading
 import weakref
 from collections import OrderedDict
+from typing import Callable, Hashable
 
 import numpy as np
 
@@ -257,32 +258,47 @@ def within_charge(vehicle: Vehicle, kwh: np.ndarray | float,
     return np.ones(np.shape(kwh), dtype=bool)
 
 
-#: Vehicles whose per-segment energy ``network_energy`` keeps per network (2 arrays of 8 bytes a
-#: segment each: 2 MB on Porto's 124,000 segments), the least recently used dropped first.
-MAX_KEPT_ENERGY = 16
-_ENERGY: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
-_ENERGY_LOCK = threading.Lock()
+#: What ``kept`` holds per network at most, in bytes, the least recently used dropped first: 32
+#: vehicles' energy (2 arrays of 8 bytes a segment) on Porto's 123,562 segments, a few on a
+#: network of millions of segments, and always the last one made.
+MAX_KEPT_BYTES = 64 << 20
+_KEPT: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
+_KEPT_LOCK = threading.Lock()
+
+
+def kept(net: Network, key: Hashable, make: Callable[[], tuple[np.ndarray, ...]]
+         ) -> tuple[np.ndarray, ...]:
+    """``make()``, per-segment arrays of ``net`` (made read-only), kept under ``key`` for the
+    keys used most recently (``MAX_KEPT_BYTES``): what every tree and every priced route of a
+    vehicle reads again."""
+    with _KEPT_LOCK:
+        held = _KEPT.setdefault(net, OrderedDict())
+        found = held.get(key)
+        if found is not None:
+            held.move_to_end(key)
+            return found
+    found = tuple(make())
+    for a in found:
+        a.flags.writeable = False
+    with _KEPT_LOCK:
+        held[key] = found
+        while len(held) > 1 and sum(a.nbytes for v in held.values() for a in v) > MAX_KEPT_BYTES:
+            held.popitem(last=False)
+    return found
 
 
 def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
-    """kWh and gallons each segment of ``net`` takes the vehicle (``costs.segment_energy``),
-    kept for the vehicles priced most recently.
+    """kWh and gallons each segment of ``net`` takes the vehicle (``segment_energy``), kept.
 
     Only for a vehicle that does not ``switch_to_gasoline``: what its segments take does not
     depend on the charge left.
     """
-    key = vehicle.energy_key
-    with _ENERGY_LOCK:
-        kept = _ENERGY.setdefault(net, OrderedDict())
-        found = kept.get(key)
-        if found is not None:
-            kept.move_to_end(key)
-            return found
-    found = segment_energy(vehicle, net.length_mi, net.traffic)
-    for a in found:
-        a.flags.writeable = False
-    with _ENERGY_LOCK:
-        kept[key] = found
-        while len(kept) > MAX_KEPT_ENERGY:
-            kept.popitem(last=False)
-    return found
+    return kept(net, ("energy", vehicle.energy_key),
+                lambda: segment_energy(vehicle, net.length_mi, net.traffic))
+
+
+def plug_in_weights(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """A plug-in hybrid's kWh per segment on electricity and gallons on gasoline
+    (``electricity_kwh``, ``gasoline_gal``), kept: its trees search on both."""
+    return kept(net, ("plug-in", vehicle.energy_key),
+                lambda: (electricity_kwh(net, vehicle), gasoline_gal(net, vehicle)))

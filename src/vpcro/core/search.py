@@ -57,13 +57,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
-from .costs import (
-    electricity_kwh,
-    first_mode_cost_usd,
-    gasoline_gal,
-    segment_energy,
-    static_weights,
-)
+from .costs import first_mode_cost_usd, plug_in_weights, segment_energy, static_weights
 from .levels import Levels
 from .network import Network
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
@@ -374,7 +368,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
     segment, so their distances do not interact)."""
     k, n, m = len(origins), net.n_nodes, net.n_segments
     p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-    kwh = electricity_kwh(net, vehicle)
+    kwh, gal_per_seg = plug_in_weights(net, vehicle)
     tail, head = net.tail, net.head
     emin, pnode = dijkstra(_graph(net, kwh), indices=origins, return_predecessors=True,
                            limit=budget)
@@ -393,7 +387,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
                                 energy_left=budget - emin[rows, tail[crossing]],
                                 kwh_needed=kwh[crossing])
         crossing_usd = p_g * gal
-        gas_usd = p_g * gasoline_gal(net, vehicle)
+        gas_usd = p_g * gal_per_seg
         inside = ~(tail_a | head_a)
         # Copy r of node u is node r * n + u; copies keep B's segments in CSR order, and the
         # virtual source (the last node) has one edge per crossing segment.
