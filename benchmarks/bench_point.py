@@ -138,9 +138,11 @@ def bench_network(label: str, net: vpcro.Network, args, rng: np.random.Generator
           "| hierarchy pays after |")
     print("|---|---|---|---|---|---|---|")
     for name, soc, p50, p99, t50, worst, disagree, checked in rows:
-        pays = (order_s + contract_s + 2 * customize_s) / max(t50 / 1e3 - p50 / 1e3, 1e-9)
-        print(f"| {name} @ {soc:g} | {p50:.3f} | {p99:.3f} | {t50:.2f} | {t50 / p50:.0f}x | "
-              f"{checked - disagree}/{checked} ({worst:.1e}) | {pays:.0f} queries |")
+        saved_s = t50 / 1e3 - p50 / 1e3  # what a query on the hierarchy saves over a tree
+        pays = f"{(order_s + contract_s + 2 * customize_s) / saved_s:.0f} queries" \
+            if saved_s > 0 else "never (no quicker than the tree)"
+        print(f"| {name} @ {soc:g} | {p50:.3f} | {p99:.3f} | {t50:.2f} | {_times(t50 / p50)} | "
+              f"{checked - disagree}/{checked} ({worst:.1e}) | {pays} |")
     own_vehicles(net, origins[:args.own], dests[:args.own], rng)
 
 
@@ -191,6 +193,11 @@ def agreement(net, vehicle, soc, count: int, rng) -> tuple[float, int, int]:
             bad += rel > cch.GAP or got.feasible != want.feasible
             checked += 1
     return worst, bad, checked
+
+
+def _times(ratio: float) -> str:
+    """A speed-up as printed: a decimal below 10x, where the rounding would hide it."""
+    return f"{ratio:.1f}x" if ratio < 10 else f"{ratio:.0f}x"
 
 
 def main(argv: list[str] | None = None) -> int:

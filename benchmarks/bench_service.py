@@ -772,9 +772,14 @@ def main(argv: list[str] | None = None) -> int:
     if base is not None:
         print(f"  healthz baseline: requests/s {base.rps:,.1f}, p50 {base.p50:.2f} ms, p99 "
               f"{base.p99:.2f} ms; route requests/s = {100 * load.rps / base.rps:.1f}% of it")
-    print(f"  the target is in routes/s (>= {MIN_ROUTES_PER_S:g}); read as requests/s (three "
-          f"routes each) it would be {'met' if load.rps >= MIN_ROUTES_PER_S else 'missed'} "
-          f"({load.rps:,.1f} requests/s)")
+    if args.metro:
+        print(f"  targets: >= {METRO_MIN_REQUESTS_PER_S:,.0f} requests/s at saturation, p99 <= "
+              f"{METRO_MAX_P99_MS:g} ms at {args.paced:,.0f} requests/s offered, "
+              f"{MAX_ERRORS} errors")
+    else:
+        print(f"  the target is in routes/s (>= {MIN_ROUTES_PER_S:g}); read as requests/s (three "
+              f"routes each) it would be {'met' if load.rps >= MIN_ROUTES_PER_S else 'missed'} "
+              f"({load.rps:,.1f} requests/s)")
     if paced is not None:
         print(f"  paced at {args.paced:,.0f} requests/s offered ({args.paced_connections} "
               f"connections): {paced.rps:,.1f} answered/s, p50 {paced.p50:.2f} ms, p99 "

@@ -333,14 +333,25 @@ def _batch(net, items: int, seed: int = 5) -> dict:
                        "vehicle": "PHEV20", "soc": 0.4} for _ in range(items)]}
 
 
+def _own_gasoline_batch(net, items: int) -> dict:
+    """A batch whose every item is a plug-in hybrid with its own gasoline economy, a new
+    vehicle each: no metric can answer it, so each item is a tree (the slowest there is)."""
+    body = _batch(net, items)
+    for k, item in enumerate(body["items"]):
+        mpg = 50.0 + k / 10
+        item["vehicle"] = {"base": "PHEV20",
+                           "mi_per_gal": {"low": mpg, "average": mpg, "heavy": mpg}}
+    return body
+
+
 def test_a_slow_request_does_not_hold_up_a_fast_one(big_grid):
     app = create_app(ServiceConfig(max_work=10**9), net=big_grid)
     with thread_server(app) as url:
         warm = _post(url + "/v1/route", {"origin": 0, "destination": 1, "vehicle": "CV"})
         assert warm[0] == 200, warm[1]
         slow: dict = {}
-        thread = threading.Thread(target=lambda: slow.update(r=_post(url + "/v1/batch",
-                                                                     _batch(big_grid, 40))))
+        body = _own_gasoline_batch(big_grid, 100)
+        thread = threading.Thread(target=lambda: slow.update(r=_post(url + "/v1/batch", body)))
         thread.start()
         time.sleep(0.2)  # the batch is running
         health = _get_seconds(url + "/healthz")
