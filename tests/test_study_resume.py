@@ -97,6 +97,15 @@ def test_a_tally_reads_back_from_its_checkpoint_record_bit_for_bit(helsinki, cas
     assert back.merge(other).to_dict() == tally.merge(other).to_dict()
     assert back.candidates.cv.shape == tally.candidates.cv.shape
     assert back.cases[0].sums == tally.cases[0].sums  # integers, not rounded floats
+    for was, now in zip(tally.cases, back.cases):
+        for k in was.savings:
+            assert now.savings[k].dtype == np.int64
+            np.testing.assert_array_equal(now.savings[k], was.savings[k])
+    # A record whose histograms are plain lists (as vpcro wrote them before) reads the same.
+    doc = tally.to_dict()
+    for case_doc, case in zip(doc["cases"], tally.cases):
+        case_doc["savings"] = {k: v.tolist() for k, v in case.savings.items()}
+    assert Tally.from_dict(doc).to_dict() == tally.to_dict()
 
 
 def test_an_interrupted_study_resumes_where_it_stopped(helsinki, cases, origins, tmp_path,

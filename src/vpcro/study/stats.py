@@ -9,6 +9,8 @@ do not, and sums are of integers, each value rounded once to a multiple of ``2**
 
 from __future__ import annotations
 
+import base64
+import zlib
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
@@ -67,6 +69,25 @@ def fixed_sum(values: np.ndarray) -> int:
 def from_fixed(total: int) -> float:
     """A ``fixed_sum`` back in its unit (correctly rounded)."""
     return total / (1 << FIXED_BITS)
+
+
+def _packed(counts: np.ndarray) -> str:
+    """A histogram's counts as text: little-endian int64, deflated, in base64. A checkpoint
+    record holds every case's, for every chunk; as a JSON list they were five times the size
+    and took the run's own process 10 ms a chunk to write."""
+    raw = np.ascontiguousarray(counts, dtype="<i8").tobytes()
+    return base64.b64encode(zlib.compress(raw, 1)).decode("ascii")
+
+
+def _unpacked(text: str | list) -> np.ndarray:
+    """The counts ``_packed`` wrote (or a plain list of them)."""
+    if isinstance(text, list):
+        return np.asarray(text, dtype=np.int64)
+    try:
+        raw = zlib.decompress(base64.b64decode(text, validate=True))
+    except zlib.error as exc:
+        raise ValueError(f"a histogram's counts do not inflate: {exc}") from None
+    return np.frombuffer(raw, dtype="<i8").astype(np.int64)
 
 
 @dataclass
@@ -148,7 +169,7 @@ class CaseTally:
         """The tally as JSON values (exact: sums are integers, maxima finite floats)."""
         return {"pairs": self.pairs, "sums": self.sums, "counts": self.counts,
                 "maxima": self.maxima,
-                "savings": {k: v.tolist() for k, v in self.savings.items()}}
+                "savings": {k: _packed(v) for k, v in self.savings.items()}}
 
     @classmethod
     def from_dict(cls, doc: Mapping) -> CaseTally:
@@ -156,7 +177,7 @@ class CaseTally:
         return cls(int(doc["pairs"]), {k: int(v) for k, v in doc["sums"].items()},
                    {k: int(v) for k, v in doc["counts"].items()},
                    {k: float(v) for k, v in doc["maxima"].items()},
-                   {k: np.asarray(v, dtype=np.int64) for k, v in doc["savings"].items()})
+                   {k: _unpacked(v) for k, v in doc["savings"].items()})
 
     def mean(self, key: str) -> float:
         """A sum's mean over the pairs (0 with no pair)."""
