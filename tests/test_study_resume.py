@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import os
 import signal
@@ -20,6 +21,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +108,14 @@ def test_a_tally_reads_back_from_its_checkpoint_record_bit_for_bit(helsinki, cas
     for case_doc, case in zip(doc["cases"], tally.cases):
         case_doc["savings"] = {k: v.tolist() for k, v in case.savings.items()}
     assert Tally.from_dict(doc).to_dict() == tally.to_dict()
+    # A histogram that does not inflate to its bins is refused (the chunk is computed again).
+    doc = tally.to_dict()
+    key = next(iter(doc["cases"][0]["savings"]))
+    for bad in (base64.b64encode(zlib.compress(b"\0" * 80)).decode(),
+                base64.b64encode(zlib.compress(b"\0" * 10**7)).decode(), "not base64!"):
+        doc["cases"][0]["savings"][key] = bad
+        with pytest.raises(ValueError):
+            Tally.from_dict(doc)
 
 
 def test_an_interrupted_study_resumes_where_it_stopped(helsinki, cases, origins, tmp_path,

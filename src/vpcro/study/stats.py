@@ -83,10 +83,13 @@ def _unpacked(text: str | list) -> np.ndarray:
     """The counts ``_packed`` wrote (or a plain list of them)."""
     if isinstance(text, list):
         return np.asarray(text, dtype=np.int64)
-    try:
-        raw = zlib.decompress(base64.b64decode(text, validate=True))
+    inflate = zlib.decompressobj()
+    try:  # at most the bins a histogram has: a record cannot inflate to more
+        raw = inflate.decompress(base64.b64decode(text, validate=True), 8 * SAVING_BINS)
     except zlib.error as exc:
         raise ValueError(f"a histogram's counts do not inflate: {exc}") from None
+    if len(raw) != 8 * SAVING_BINS or inflate.unconsumed_tail or not inflate.eof:
+        raise ValueError(f"a histogram holds {SAVING_BINS} counts")
     return np.frombuffer(raw, dtype="<i8").astype(np.int64)
 
 
