@@ -131,7 +131,7 @@ def test_a_worker_that_dies_is_a_clean_error():
 
 
 @pytest.mark.parametrize("name", ["CV", "HEV", "BEV100"])
-def test_fixed_cost_vehicles_are_priced_off_the_networks_segment_energy(porto, library, name):
+def test_fixed_cost_vehicles_are_priced_by_their_segments_energy(porto, library, name):
     vehicle = library[name]
     route = vpcro.route(porto, porto.node_ids[0], porto.node_ids[-1], vehicle)
     segs = route.segments
@@ -153,8 +153,12 @@ def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library, m
     others = [vpcro.Vehicle(f"v{k}", cv.kind, cv.mi_per_gal * (1 + k / 100), None)
               for k in range(6)]
     segments = vpcro.route(porto, porto.node_ids[0], porto.node_ids[9], cv).segments
-    for other in others:  # pricing a route keeps the vehicle's energy
+    before = list(costs._KEPT[porto])
+    for other in others:  # a route is priced on its own segments: nothing kept for it
         price_route(porto, segments, other)
+    assert list(costs._KEPT[porto]) == before
+    for other in others:
+        network_energy(porto, other)
     held = costs._KEPT[porto]
     assert list(held) == [("energy", v.energy_key) for v in others[-3:]]  # the last three
     monkeypatch.setattr(costs, "MAX_KEPT_BYTES", 1)

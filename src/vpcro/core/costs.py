@@ -3,8 +3,8 @@
 ``segment_energy`` is the one statement of each powertrain's rule (model.md, "Segment costs");
 search (finding routes) and routes (pricing them) both apply it, so that a route's searched and
 priced costs agree to the last bit. The other functions give per-segment weight arrays over a
-whole network (``network_energy`` keeps those of the vehicles used last, as every tree and
-every priced route of a fixed-cost vehicle reads them).
+whole network (``network_energy`` and ``plug_in_weights`` keep those of the vehicles used
+last, as every tree of a vehicle reads them again).
 """
 
 from __future__ import annotations
@@ -269,8 +269,7 @@ _KEPT_LOCK = threading.Lock()
 def kept(net: Network, key: Hashable, make: Callable[[], tuple[np.ndarray, ...]]
          ) -> tuple[np.ndarray, ...]:
     """``make()``, per-segment arrays of ``net`` (made read-only), kept under ``key`` for the
-    keys used most recently (``MAX_KEPT_BYTES``): what every tree and every priced route of a
-    vehicle reads again."""
+    keys used most recently (``MAX_KEPT_BYTES``): what every tree of a vehicle reads again."""
     with _KEPT_LOCK:
         held = _KEPT.setdefault(net, OrderedDict())
         found = held.get(key)

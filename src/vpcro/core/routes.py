@@ -313,9 +313,9 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
             ran_out = zip([0], short[:1].tolist())
         for r, k in ran_out:
             switch[r] = float(d[starts[r]:k].sum() + vehicle.mi_per_kwh[cls[k]] * kwh[k])
-    else:  # a segment takes the same whatever charge is left: read it off the network's
-        per_kwh, per_gal = network_energy(net, vehicle)
-        kwh, gal = per_kwh[segs], per_gal[segs]
+    else:  # a segment takes the same whatever charge is left (computed for these segments
+        # alone: as quick as reading kept arrays, and a vehicle priced once keeps nothing)
+        kwh, gal = segment_energy(vehicle, d, cls)
     cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
     t = net.time_h[segs]
     distance, time_h, cost_usd, gasoline, total_kwh, mi, hours = _route_sums(
