@@ -100,19 +100,22 @@ def test_least_cost_point_queries_are_exact(library, name, prices, case, soc):
 
 @FAST
 @given(case=networks())
-def test_plain_weights_take_the_segments_a_metric_takes(case):
-    """Between two nodes with parallel segments, the lightest (the first on a tie), whether
-    read off a customized metric's table or resolved for the route alone."""
+def test_plain_weights_and_metrics_take_the_segments_the_trees_take(case):
+    """Between two nodes with parallel segments, the lightest (the first on a tie): a route's
+    nodes give back the segments of the tree on the same weights, customized or not."""
+    from vpcro.core.search import weight_trees
+
     net, origin = case
     weights = np.round(net.length_mi * 4) / 4 + 0.25  # ties between parallel segments too
     metric = cch.Hierarchy.build(net).metric(weights)
     plain = cch.Weights.of(net, weights)
-    t = tree(net, origin, "distance")
+    t = weight_trees(net, [origin], weights, objective="distance").tree(0)
     for target in range(net.n_nodes):
         if target != origin and np.isfinite(t.value[target]):
             segs = t.path(target)
             nodes = np.r_[net.tail[segs[0]], net.head[segs]]
-            assert np.array_equal(plain.segments(nodes), metric.segments(nodes))
+            assert np.array_equal(plain.segments(nodes), segs)
+            assert np.array_equal(metric.segments(nodes), segs)
 
 
 @pytest.mark.parametrize("slack", [1.0, 2.5])

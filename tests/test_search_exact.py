@@ -184,19 +184,17 @@ def test_unreachable_destination_raises(library):
 
 @FAST
 @given(case=networks(), data=st.data())
-def test_lightest_parallel_keeps_the_lightest_of_each_pair_of_nodes(case, data):
+def test_the_segment_between_two_nodes_is_the_lightest_of_their_parallel_ones(case, data):
     """Of the segments joining one ordered pair of nodes, the lightest (the first on a tie)."""
-    from vpcro.core.search import lightest_parallel
+    from vpcro.core.cch import Weights
 
     net, _ = case
     weights = np.array(data.draw(st.lists(st.sampled_from([0.5, 1.0, 2.0]),
                                           min_size=net.n_segments, max_size=net.n_segments)))
-    kept = lightest_parallel(net, weights)
     pairs: dict[tuple[int, int], list[int]] = {}
     for s in range(net.n_segments):
         pairs.setdefault((int(net.tail[s]), int(net.head[s])), []).append(s)
-    if not net.has_parallel:
-        assert kept is None
-        return
-    want = sorted(min(segs, key=lambda s: (weights[s], s)) for segs in pairs.values())
-    assert kept.tolist() == want
+    plain = Weights.of(net, weights)
+    for (u, v), segs in pairs.items():
+        want = min(segs, key=lambda s: (weights[s], s))
+        assert plain.segments(np.array([u, v])).tolist() == [want]

@@ -33,7 +33,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError
 from .network import Network
-from .search import _graph, lightest_parallel
+from .search import _graph
 
 #: The largest relative difference between a certified route's exact length and the optimum.
 GAP = 1e-6
@@ -155,8 +155,7 @@ class Weights:
 
     def segments(self, nodes: np.ndarray) -> np.ndarray:
         """The segments joining consecutive ``nodes``: of parallel segments the lightest (the
-        first on a tie), as the trees take (``Metric`` reads them off a table of every pair's
-        lightest, made once for the many routes it gives)."""
+        first on a tie), as the trees take."""
         nodes = np.asarray(nodes, dtype=np.int64)
         keys, order = self.net.pair_order
         want = nodes[:-1] * self.net.n_nodes + nodes[1:]
@@ -185,22 +184,6 @@ class Metric(Weights):
     scale: float = 1.0
     _metric: object = field(repr=False, default=None)
     _local: threading.local = field(repr=False, default_factory=threading.local)
-
-    @cached_property
-    def _pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        keys, order = self.net.pair_order
-        segs = lightest_parallel(self.net, self.weights)
-        if segs is None:
-            return keys, order
-        keep = np.zeros(self.net.n_segments, dtype=bool)
-        keep[segs] = True
-        keep = keep[order]
-        return keys[keep], order[keep]
-
-    def segments(self, nodes: np.ndarray) -> np.ndarray:
-        nodes = np.asarray(nodes, dtype=np.int64)
-        keys, segs = self._pairs
-        return segs[np.searchsorted(keys, nodes[:-1] * self.net.n_nodes + nodes[1:])]
 
     @classmethod
     def customize(cls, hierarchy: Hierarchy, weights: np.ndarray) -> Metric:

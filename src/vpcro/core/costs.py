@@ -110,8 +110,8 @@ def first_mode_cost_usd(net: Network, vehicle: Vehicle, prices: Prices) -> np.nd
 
     This is the exact segment cost of every vehicle that does not ``switches_to_gasoline``, and
     the plug-in hybrid's cost while its battery lasts. (It is ``segment_energy`` priced with an
-    unlimited battery, computed without the arrays of the mode that is not used: search pays for
-    this on every tree.)
+    unlimited battery, read off the vehicle's kept per-segment energy: search pays for this on
+    every tree.)
 
     Parameters
     ----------
@@ -127,11 +127,11 @@ def first_mode_cost_usd(net: Network, vehicle: Vehicle, prices: Prices) -> np.nd
     numpy.ndarray
         US dollars per segment.
     """
-    if not vehicle.switches_to_gasoline:  # its energy is kept: one product a tree
-        kwh, gal = network_energy(net, vehicle)
-        return prices.electricity_usd_per_kwh * kwh if vehicle.uses_battery else \
-            prices.gasoline_usd_per_gal * gal
-    return prices.electricity_usd_per_kwh * electricity_kwh(net, vehicle)
+    # The energy is kept per vehicle: one product a tree.
+    kwh, gal = network_energy(net, vehicle) if not vehicle.switches_to_gasoline else \
+        plug_in_weights(net, vehicle)
+    return prices.electricity_usd_per_kwh * kwh if vehicle.uses_battery else \
+        prices.gasoline_usd_per_gal * gal
 
 
 def charge_depleting_kwh(vehicle: Vehicle, length_mi: np.ndarray,

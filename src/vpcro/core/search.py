@@ -250,35 +250,19 @@ def _row_segment(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.divmod(flat, mask.shape[1])
 
 
-def lightest_parallel(net: Network, weights: np.ndarray) -> np.ndarray | None:
-    """The segments a tree on fixed weights uses between two nodes: of parallel segments (same
-    tail and head) the lightest, the first on a tie; None when the network has no parallel
-    segments (every segment then).
-
-    Choosing them once per weight vector, before matching scipy's predecessor nodes, leaves
-    one candidate segment per (row, node), so that no per-row sort is needed.
-    """
-    if not net.has_parallel:
-        return None
-    # Only the segments that have a parallel one are sorted (a few hundred on a city).
-    segs, group = net.parallel_groups
-    keep = np.ones(net.n_segments, dtype=bool)
-    keep[segs] = False
-    keep[segs[lightest_per_key(group, weights[segs], segs)]] = True
-    return np.flatnonzero(keep)
-
-
 def _preds_from_nodes(net: Network, pnode: np.ndarray, offset: np.ndarray | int = 0,
                       weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The (row, segment) pairs whose segment joins a node's Dijkstra predecessor to it.
     ``pnode`` holds scipy's predecessors (negative for none), numbered ``offset`` + node index
     in each row; of parallel segments only the lightest by ``weights`` (the first on a tie)
-    counts, as ``lightest_parallel`` chooses, so that each node has one."""
+    counts (as ``cch.Weights.segments`` chooses between two nodes), so that each node has
+    one."""
     target = net.tail if isinstance(offset, int) and offset == 0 else net.tail + offset
     match = _cols(pnode, net.head) == target
     if net.has_parallel and weights is not None:
-        # Every segment is matched and the parallel ones not the lightest are then dropped:
-        # quicker than gathering the ends of the segments lightest_parallel keeps.
+        # Every segment is matched and the parallel ones not the lightest are then dropped
+        # (only those are sorted: a few hundred on a city): quicker than gathering the ends of
+        # the segments kept.
         segs, group = net.parallel_groups
         drop = np.ones(len(segs), dtype=bool)
         drop[lightest_per_key(group, weights[segs], segs)] = False
