@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import json
 import os
 import signal
 import subprocess
@@ -147,6 +148,85 @@ def test_a_chunk_whose_parts_are_damaged_is_computed_again(helsinki, cases, orig
     whole = {k: v for k, v in digests(uninterrupted[0]).items()
              if k.startswith(("routes/", "cases/")) or k == "summary.json"}
     assert {k: v for k, v in digests(out).items() if k in whole} == whole
+
+
+def _tamper(work: Path) -> None:
+    """Damage an interrupted run's work folder (4 chunks done) as the hostile cases did: chunk
+    0's routes part overwritten in the middle (its size and footer intact), two cases' parts of
+    chunk 1 swapped, a count edited in chunk 2's record; chunk 3 is left as it was."""
+    routes = work / "routes" / "part-00000.parquet"
+    data = bytearray(routes.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 256] = np.random.default_rng(0).bytes(256)
+    routes.write_bytes(bytes(data))
+    one, two = sorted((work / "cases").rglob("part-00001.parquet"))[:2]
+    a, b = one.read_bytes(), two.read_bytes()
+    assert a != b
+    one.write_bytes(b)
+    two.write_bytes(a)
+    record = work / CHECKPOINT / "job-0-chunk-00002.json"
+    doc = json.loads(record.read_text())
+    tally = doc.get("record", doc)["tally"]
+    tally["cases"][0]["counts"]["changed_vs_distance"] += 7
+    record.write_text(json.dumps(doc))
+
+
+def test_a_part_or_record_that_does_not_check_out_is_computed_again(
+        helsinki, cases, origins, tmp_path, uninterrupted):
+    from vpcro.cli.study import _study_text
+
+    out = tmp_path / "study"
+    interrupted(helsinki, cases, out, origins, 4, figures=False)
+    _tamper(work_folder(out))
+    result, written, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                             figures=False, pairs_per_chunk=CHUNK)
+    assert (result.chunks_resumed, result.chunks_computed) == (1, CHUNKS - 1)
+    assert sum(result.chunks_redone.values()) == 3
+    assert any("hash" in why for why in result.chunks_redone)
+    assert any("checksum" in why for why in result.chunks_redone)
+    whole = {k: v for k, v in digests(uninterrupted[0]).items()
+             if k.startswith(("routes/", "cases/")) or k == "summary.json"}
+    assert {k: v for k, v in digests(out).items() if k in whole} == whole
+    # The run says so, in one line: how many chunks, and why.
+    said = [line for line in _study_text(result, written).splitlines()
+            if "did not check out" in line]
+    assert len(said) == 1 and said[0].strip().startswith("3 recorded chunks")
+
+
+def test_a_record_too_deep_too_large_or_not_json_is_a_chunk_computed_again(
+        helsinki, cases, origins, tmp_path, uninterrupted):
+    out = tmp_path / "study"
+    interrupted(helsinki, cases, out, origins, 4, figures=False)
+    marks = work_folder(out) / CHECKPOINT
+    (marks / "job-0-chunk-00000.json").write_text("[" * 100000 + "]" * 100000)
+    (marks / "job-0-chunk-00001.json").write_text(" " * (1 << 25) + "{}")
+    (marks / "job-0-chunk-00002.json").write_bytes(b"\xff\xfe{")
+    mark = Checkpoint(work_folder(out))
+    assert [mark.finished(0, n) for n in (0, 1, 2, 9)] == [None] * 4  # never a traceback
+    assert mark.read(0, 0) == (None, "its record is damaged")
+    assert mark.read(0, 1) == (None, "its record is too large")
+    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
+                                       figures=False, pairs_per_chunk=CHUNK)
+    assert (result.chunks_resumed, result.chunks_computed) == (1, CHUNKS - 1)
+    assert result.chunks_redone == {"its record is damaged": 2, "its record is too large": 1}
+    assert (out / "summary.json").read_bytes() == (uninterrupted[0] / "summary.json").read_bytes()
+
+
+def test_a_part_is_recorded_with_the_size_and_hash_of_its_bytes(helsinki, cases, origins,
+                                                                 tmp_path):
+    from vpcro.study.chunks import route_chunk
+    from vpcro.study.dataset import file_digest
+
+    writer = PairsWriter(tmp_path, helsinki, cases)
+    written = writer(3, route_chunk(helsinki, cases, origins[:2]))
+    names = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.parquet"))
+    assert sorted(written.parts) == names and len(names) == 1 + len(cases)
+    for name, (size, digest) in written.parts.items():
+        path = tmp_path / name
+        assert size == path.stat().st_size and digest == file_digest(path)
+        assert digest == hashlib.blake2b(path.read_bytes(), digest_size=32).hexdigest()
+    assert writer.check(3, written.parts) is None
+    assert writer.check(2, written.parts) is not None  # another chunk's parts
 
 
 def test_the_figures_are_not_an_input_of_the_chunks(helsinki, cases, origins, tmp_path):

@@ -247,6 +247,10 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
     if result.chunks_resumed:
         lines.append(f"  resumed: {result.chunks_resumed} chunks of the study from the "
                      f"unfinished run's checkpoint, {result.chunks_computed} computed now")
+    if result.chunks_redone:
+        lines.append(f"  {sum(result.chunks_redone.values())} recorded chunks did not check out "
+                     f"and were computed again: " + "; ".join(
+                         f"{n} as {why}" for why, n in result.chunks_redone.items()))
     for socs in s.vehicles.values():
         for m in socs.values():
             d, t = m.vs_shortest_distance, m.vs_shortest_time

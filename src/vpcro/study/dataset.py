@@ -16,7 +16,9 @@ A study folder holds two datasets:
 
 Numbers are float32 (7 significant digits: far finer than any figure of the study, which is
 computed in float64 before anything is written, and than the data's own precision); flags are
-booleans. Each part is written to a temporary name and renamed, so a part is whole or absent.
+booleans. Each part is written to a temporary name and renamed, so a part is whole or absent;
+its size and BLAKE2b hash, taken from the bytes as they are written, go to the study's
+checkpoint (``study.checkpoint``), which takes a part on resume only if it still has both.
 
 Read it with one line: ``pandas.read_parquet("vpcro-study/cases")`` (the partition columns
 ``vehicle`` and ``soc`` come back as columns), or with DuckDB, ``SELECT * FROM
@@ -26,6 +28,7 @@ read_parquet('vpcro-study/cases/*/*/*.parquet', hive_partitioning = true)``; joi
 
 from __future__ import annotations
 
+import hashlib
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -39,6 +42,7 @@ from .._io import fsync_file
 from ..core.network import Network
 from ..core.routes import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case
+from .checkpoint import Written
 from .chunks import Chunk
 from .summary import soc_key
 
@@ -56,6 +60,17 @@ COST_ROUTES = ("distance", "time", "own")
 _DICTIONARY = ("origin", "destination", "cost_route")
 #: A part is written as ``.NAME.tmp-PID`` and renamed: a killed writer leaves only that.
 _TMP = ".tmp-"
+
+
+def part_digest(data) -> str:
+    """The hash a part is recorded with: BLAKE2b (32 bytes) of its bytes, in hexadecimal."""
+    return hashlib.blake2b(data, digest_size=32).hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    """``part_digest`` of a file's bytes, read in blocks."""
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, lambda: hashlib.blake2b(digest_size=32)).hexdigest()
 
 
 def _short(name: str) -> str:
@@ -106,7 +121,8 @@ class PairsWriter:
             self._flusher = ThreadPoolExecutor(1, thread_name_prefix="vpcro-flush")
         self._flusher.submit(fsync_file, path)
 
-    def _write(self, columns: dict[str, Any], path: Path) -> None:
+    def _write(self, columns: dict[str, Any], path: Path) -> tuple[int, str]:
+        """Write one part (through a temporary name); its size and ``part_digest``."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -117,13 +133,20 @@ class PairsWriter:
                           for k, v in columns.items()})
         # Dictionaries only where values repeat: on unique floats they cost time and space.
         # Statistics (min and max per row group) where a reader filters: the pair's ends.
-        pq.write_table(table, tmp, compression="zstd", row_group_size=1 << 20,
+        # Into memory first, so that the hash is of the very bytes written (a part is a few
+        # MB: hashing it costs a millisecond or two, against the chunk's seconds).
+        buffer = pa.BufferOutputStream()
+        pq.write_table(table, buffer, compression="zstd", row_group_size=1 << 20,
                        use_dictionary=[k for k in _DICTIONARY if k in columns],
                        write_statistics=["origin", "destination"])
+        data = memoryview(buffer.getvalue())
+        with open(tmp, "wb") as f:
+            f.write(data)
         os.replace(tmp, path)
         self._flush(path)
+        return len(data), part_digest(data)
 
-    def __call__(self, number: int, chunk: Chunk) -> float:
+    def __call__(self, number: int, chunk: Chunk) -> Written:
         import pyarrow as pa
 
         start = time.perf_counter()
@@ -133,7 +156,7 @@ class PairsWriter:
             routes.update({f"{s}_{_short(n)}": _f32(chunk.routes[f"{s}_{n}"])
                            for n in KEPT_SUMS})
         paths = self.parts(number)
-        self._write(routes, paths[0])
+        files = {self._name(paths[0]): self._write(routes, paths[0])}
         for case, cols, path in zip(self.cases, chunk.cases, paths[1:]):
             table = dict(ends)
             same = {s: cols[f"cost_is_{s}"] for s in BASELINES}
@@ -153,8 +176,11 @@ class PairsWriter:
             table.update({f"{s}_feasible": cols[f"{s}_feasible"] for s in STRATEGIES})
             table.update({f"changed_vs_{o}": cols[f"changed_vs_{o}"] for o in BASELINES})
             table["changed_vs_top_soc"] = cols["changed_vs_top_soc"]
-            self._write(table, path)
-        return time.perf_counter() - start
+            files[self._name(path)] = self._write(table, path)
+        return Written(time.perf_counter() - start, files)
+
+    def _name(self, path: Path) -> str:
+        return path.relative_to(self.folder).as_posix()
 
     def parts(self, number: int) -> list[Path]:
         """The files of chunk ``number``: its routes part, then one part per case."""
@@ -170,6 +196,24 @@ class PairsWriter:
             return all(pq.read_metadata(p).num_rows == pairs for p in self.parts(number))
         except (OSError, pa.ArrowException):
             return False
+
+    def check(self, number: int, parts: dict[str, tuple[int, str]]) -> str | None:
+        """Why chunk ``number``'s parts are not those a checkpoint recorded (``parts``, as
+        ``Written.parts``), or None when every one is in place with its size and hash."""
+        names = [self._name(p) for p in self.parts(number)]
+        if sorted(parts) != sorted(names):
+            return "its record names other parts than the chunk's"
+        for name in names:
+            path = self.folder / name
+            size, digest = parts[name]
+            try:
+                if path.stat().st_size != size:
+                    return "a part is not the size its record says"
+                if file_digest(path) != digest:
+                    return "a part's bytes are not those recorded (its hash differs)"
+            except OSError:
+                return "a part is missing or cannot be read"
+        return None
 
     def tidy(self) -> None:
         """Remove the temporary parts that killed writers left (their chunks were written

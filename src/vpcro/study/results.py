@@ -121,6 +121,9 @@ class StudyResult:
         processes (those of chunks resumed from a checkpoint included).
     chunks_resumed, chunks_computed : int
         Chunks taken from an earlier run's checkpoint (``study.checkpoint``), and computed.
+    chunks_redone : dict of str to int
+        Chunks the checkpoint recorded that were computed again since their record or parts did
+        not check out, by reason.
     saving_counts : dict of str to numpy.ndarray
         Baseline strategy (``"distance"``, ``"time"``) -> ``(cases, SAVING_BINS)`` counts of the
         changed pairs' savings by bin (``saving_bins``), per case in ``cases``' order.
@@ -139,6 +142,7 @@ class StudyResult:
     periods: dict[str, Summary] = field(default_factory=dict)
     chunks_resumed: int = 0
     chunks_computed: int = 0
+    chunks_redone: dict[str, int] = field(default_factory=dict)
 
     @cached_property
     def pairs(self) -> dict[str, np.ndarray]:

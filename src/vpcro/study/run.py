@@ -29,7 +29,7 @@ from .._processes import usable_cpus
 from ..core.network import Network
 from ..core.vehicles import Prices
 from .cases import BASELINES, Case
-from .checkpoint import Checkpoint
+from .checkpoint import Checkpoint, Written, sink_seconds
 from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk
 from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
@@ -74,8 +74,9 @@ def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarra
 #: Called as a study goes: ``(chunks done, chunks in all)``.
 Progress = Callable[[int, int], None]
 #: Given each chunk as it is computed: ``(chunk number, chunk)``; returns the seconds it spent
-#: (or None), which the result adds up (``StudyResult.sink_seconds``).
-Sink = Callable[[int, Chunk], "float | None"]
+#: (or None), which the result adds up (``StudyResult.sink_seconds``), or a
+#: ``checkpoint.Written`` with them and the files written, which a checkpoint records.
+Sink = Callable[[int, Chunk], "Written | float | None"]
 
 
 @dataclass(frozen=True)
@@ -176,8 +177,10 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
         As for ``run_study``; in this process only.
     checkpoint : Checkpoint, optional
         Where finished chunks are recorded as they come in, and taken from instead of being
-        computed again (``study.checkpoint``); a recorded chunk of a job with a sink is taken
-        only if the sink says its parts are whole (``PairsWriter.complete``).
+        computed again (``study.checkpoint``); a recorded chunk is taken only if its record
+        checks out and, for a job with a sink, the sink finds the parts it names
+        (``Checkpoint.resume``); the others are computed again, counted by reason
+        (``StudyResult.chunks_redone``).
 
     Returns
     -------
@@ -190,17 +193,19 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
     tallies = [Tally.empty(len(j.cases)) for j in jobs]
     done = [0] * len(jobs)
     resumed = [0] * len(jobs)
-    sink_seconds = [0.0] * len(jobs)
+    redone: list[dict[str, int]] = [{} for _ in jobs]
+    spent = [0.0] * len(jobs)
     kept: list[list[Chunk]] = [[] for _ in jobs]
 
-    def tally(index: int, part_tally: Tally, seconds: float | None) -> None:
+    def tally(index: int, part_tally: Tally, seconds: Written | float | None) -> None:
         tallies[index] = tallies[index].merge(part_tally)  # tallies merge alike in any order
-        sink_seconds[index] += seconds or 0.0
+        spent[index] += sink_seconds(seconds)
         done[index] += 1
         if jobs[index].progress:
             jobs[index].progress(done[index], len(parts[index]))
 
-    def computed(index: int, number: int, part_tally: Tally, seconds: float | None) -> None:
+    def computed(index: int, number: int, part_tally: Tally,
+                 seconds: Written | float | None) -> None:
         if checkpoint is not None:
             checkpoint.record(index, number, part_tally, seconds)
         tally(index, part_tally, seconds)
@@ -211,13 +216,14 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
     todo = []
     for index, job_parts in enumerate(parts):
         for number, part in enumerate(job_parts):
-            found = None if checkpoint is None or keep_pairs else checkpoint.finished(
-                index, number)
-            complete = getattr(jobs[index].sink, "complete", None)
-            if found is not None and (complete is None or complete(number, found[0].pairs)):
+            found, why = (None, None) if checkpoint is None or keep_pairs else \
+                checkpoint.resume(index, number, jobs[index].sink)
+            if found is not None:
                 resumed[index] += 1
-                tally(index, *found)
+                tally(index, found.tally, found.written)
             else:
+                if why is not None:
+                    redone[index][why] = redone[index].get(why, 0) + 1
                 todo.append((index, number, part))
     if pool is not None and not keep_pairs:
         futures = {pool.chunk(index, number, part): (index, number)
@@ -237,7 +243,8 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
                               origins=origins[index], seed=job.seed,
                               kept=tuple(kept[index]) if keep_pairs else None,
                               samples=job.samples)
-        result.sink_seconds = sink_seconds[index]
+        result.sink_seconds = spent[index]
+        result.chunks_redone = redone[index]
         result.chunks_resumed = resumed[index]
         result.chunks_computed = len(parts[index]) - resumed[index]
         results.append(result)
