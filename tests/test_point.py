@@ -526,3 +526,68 @@ def test_prepare_with_vehicles_customizes_their_metrics_now(porto, library):
     eng.path(3, 900, "cost", vehicle=library["PHEV20"], soc=0.4)
     eng.path(3, 900, "time")
     assert eng.counts == {"hierarchy": 2, "tree": 0, "exact": 0}
+
+
+def _index_file(path, members):
+    """An index file made by hand: ``members`` maps a member's name to an array, or to a raw
+    ``.npy`` header dictionary (with a few bytes after it)."""
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, value in members.items():
+            buf = io.BytesIO()
+            if isinstance(value, dict):
+                np.lib.format.write_array_header_1_0(buf, value)
+                buf.write(b"\0" * 64)
+            else:
+                np.lib.format.write_array(buf, np.asarray(value), allow_pickle=False)
+            zf.writestr(f"{name}.npy", buf.getvalue())
+
+
+def test_a_tampered_or_hand_made_index_is_refused_in_one_line(tmp_path, capsys):
+    from clirun import run_cli
+
+    from vpcro.formats.cch_index import KIND, fingerprint, load_index, save_index, seal
+
+    src = tmp_path / "net.geojson"
+    src.write_bytes(open(vpcro.load_network("helsinki").source, "rb").read())
+    net = vpcro.load_network(src)
+    n, stamp = net.n_nodes, fingerprint(net)
+    good = cch.Hierarchy.build(net).order
+    path = tmp_path / "net.cch.npz"
+    shuffled = np.random.default_rng(1).permutation(n).astype(np.int32)
+    kind = np.array(KIND)
+    cases = {
+        # A header claiming 10^12 nodes (3.64 TiB): refused from its header, nothing allocated.
+        "huge": {"kind": kind, "fingerprint": np.array(stamp),
+                 "order": {"descr": "<i4", "fortran_order": False, "shape": (10 ** 12,)}},
+        "float": {"kind": kind, "fingerprint": np.array(stamp),
+                  "order": good.astype(np.float64)},
+        # A valid-looking permutation put in by hand, as an index of an older vpcro holds it.
+        "hand-made": {"kind": kind, "fingerprint": np.array(stamp), "order": shuffled},
+        # The same, under the seal of the order vpcro wrote.
+        "tampered": {"kind": kind, "fingerprint": np.array(stamp), "order": shuffled,
+                     "seal": np.array(seal(stamp, good))},
+    }
+    said = {}
+    for name, members in cases.items():
+        _index_file(path, members)
+        with pytest.raises(VpcroError) as err:
+            load_index(net, path)
+        said[name] = str(err.value)
+        assert str(path) in said[name] and "\n" not in said[name], said[name]
+        assert "vpcro network index" in said[name], said[name]
+    assert "int32" in said["huge"] and "int32" in said["float"]
+    assert "older vpcro" in said["hand-made"] and "checksum differs" in said["tampered"]
+    # `vpcro batch` says it in one line too (it had failed allocating 3.64 TiB).
+    _index_file(path, cases["huge"])
+    queries = tmp_path / "q.csv"
+    queries.write_text(f"origin,destination,vehicle\n{net.node_ids[0]},{net.node_ids[5]},CV\n")
+    code, _, err = run_cli(capsys, "batch", src, queries)
+    assert code != 0 and str(path) in err and err.count("\n") == 1, err
+    assert "Traceback" not in err and "MemoryError" not in err
+    # An index of an older vpcro is replaced by `vpcro network index`, as any of vpcro's.
+    _index_file(path, cases["hand-made"])
+    save_index(net, good, path)
+    assert np.array_equal(load_index(net, path), good)
