@@ -250,7 +250,7 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
     if result.chunks_redone:
         lines.append(f"  {sum(result.chunks_redone.values())} recorded chunks did not check out "
                      f"and were computed again: " + "; ".join(
-                         f"{n} as {why}" for why, n in result.chunks_redone.items()))
+                         f"{why} ({n})" for why, n in result.chunks_redone.items()))
     for socs in s.vehicles.values():
         for m in socs.values():
             d, t = m.vs_shortest_distance, m.vs_shortest_time
