@@ -50,7 +50,7 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from build_default_network import check_versions, vpcro  # noqa: E402  (sibling build modules)
+from build_tools import check_versions, vpcro  # noqa: E402  (sibling build modules)
 from sumo_peak import extract_osm_xml, simulate_peak  # noqa: E402
 
 from vpcro.formats.osm import ATTRIBUTION, LICENCE  # noqa: E402

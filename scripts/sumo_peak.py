@@ -1,6 +1,6 @@
 """Simulate a weekday morning peak with SUMO on an OpenStreetMap extract; write SUMO edge data.
 
-A build-time tool for the shipped networks' traffic (``scripts/build_default_network.py`` and
+A build-time tool for the shipped networks' traffic (``scripts/build_helsinki_network.py`` and
 ``scripts/build_porto_network.py`` call :func:`simulate_peak`, the latter with its own span,
 demand and ``road_types``); SUMO is never a runtime dependency of vpcro. The pipeline (OSM XML,
 two netconvert runs for the signals, commuter demand, the simulation), how SUMO edges map to
