@@ -9,7 +9,8 @@ Run from the repository root (needs the ``serve`` extra and wrk: ``apt-get insta
     python benchmarks/bench_service.py --network build/porto-all.geojson --metro
 
 It starts ``python -m vpcro serve --host 127.0.0.1 --port FREE --workers W`` on the shipped
-default network (Helsinki; ``$VPCRO_NETWORK`` is removed from the server's environment), waits
+default network (Porto's main roads; ``$VPCRO_NETWORK`` is removed from the server's
+environment) or on ``--network`` (a file or a shipped name, e.g. ``helsinki``), waits
 for ``/healthz``, and always stops the server at the end (also on Ctrl-C and errors). Then:
 
 * **The mix.** ``--bodies`` distinct ``POST /v1/route`` bodies, generated from ``--seed``:

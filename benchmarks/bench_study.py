@@ -5,7 +5,7 @@ Run from the repository root (needs networkx and pyarrow, the ``bench`` extra)::
 
     python benchmarks/bench_study.py [--repeat 5] [--nx-origins 8] [--grid-nodes 350] [--seed 1]
 
-For each of two networks, the shipped default (central Helsinki, 166 nodes) and a synthetic
+For each of two networks, the shipped central Helsinki (166 nodes) and a synthetic
 perturbed grid of about ``--grid-nodes`` intersections with mixed traffic (19 x 19 = 361 nodes by
 default, built with ``vpcro.build_network`` by ``bench_trees.make_network``), it times:
 
@@ -347,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = make_cases(vehicles, DEFAULT_SOCS, DEFAULT_SOC_VEHICLES)
     print(f"cases: {', '.join(c.label for c in cases)}")
     grid, side = make_network(args.grid_nodes, args.seed)
-    networks = [("Helsinki (default)", vpcro.load_network(shipped_network_path("helsinki"))),
+    networks = [("Helsinki", vpcro.load_network(shipped_network_path("helsinki"))),
                 (f"grid {side}x{side}", grid)]
 
     rows, failures, where = [], [], {}
