@@ -5,10 +5,16 @@ battery electric, at its state of charge) next to the shortest and fastest route
 one cost model (Qiao and Karabasoglu).
 
     >>> import vpcro
-    >>> net = vpcro.load_network()               # the shipped default city
-    >>> r = vpcro.route(net, 25291550, 25469824, "PHEV20", soc=0.4)
-    >>> c = vpcro.compare(net, 25291550, 25469824, "CV")  # the three strategies side by side
-    >>> vpcro.prepare(net)  # many point queries to come: a contraction hierarchy answers them
+    >>> net = vpcro.load_network()      # the shipped default network, Porto's main roads
+    >>> net
+    Network(2717 nodes, 4289 segments, source='porto.geojson')
+    >>> r = vpcro.route(net, 25632422, 90378710, "PHEV20", soc=0.4)  # two node ids
+    >>> round(r.distance_mi, 2), round(r.cost_usd, 4), r.feasible
+    (4.99, 0.1012, True)
+    >>> c = vpcro.compare(net, 25632422, 90378710, "CV")  # the three strategies side by side
+    >>> sorted(c.routes)
+    ['cost', 'distance', 'time']
+    >>> hierarchy = vpcro.prepare(net)  # many point queries to come: a hierarchy answers them
 """
 
 from ._errors import (
