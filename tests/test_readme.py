@@ -85,3 +85,13 @@ def test_the_readme_examples_run_and_print_what_they_show(tmp_path):
         runner.close()
     assert not runner.failures, "\n\n".join(runner.failures)
     assert runner.compared >= 5  # route tables, the OSM import, the library's doctest lines
+
+
+def test_the_readme_opens_on_two_commands_then_one_trip_within_a_screen():
+    found = blocks(README.read_text(encoding="utf-8"))
+    first = found[0]
+    assert [s for s in first.text.splitlines() if s.strip()] == [
+        "python3 -m venv .venv && .venv/bin/pip install . && .venv/bin/vpcro study",
+        "bash .ci/run"]
+    trip = next(b for b in found if "$ vpcro route" in b.text)
+    assert trip.line - first.line < 40, "routing one trip is more than a screen below"
