@@ -26,7 +26,11 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-backg
                  "--disable-quic", "--no-first-run", "--disable-component-update",
                  "--disable-sync"]
 SCREENSHOT = Path("/tmp/vpcro-web.png")
+PHONE_SCREENSHOT = Path("/tmp/vpcro-web-phone.png")
 VEHICLE, SOC = "PHEV20", 0.4
+PHONE = {"width": 390, "height": 844}
+# Metres per degree of latitude, near enough for placing a test click at a given distance.
+M_PER_DEG_LAT = 111_195
 
 
 def _missing() -> str | None:
@@ -63,6 +67,12 @@ def server(api) -> str:
 
 
 # ---- the route to click --------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def net():
+    """The shipped network the server routes on."""
+    return vpcro.load_network(shipped_network_path("helsinki"))
+
 
 @pytest.fixture(scope="module")
 def candidates() -> list[dict]:
@@ -127,9 +137,9 @@ def browser():
             b.close()
 
 
-@pytest.fixture
-def page(browser, server):
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
+def _open(browser, server, viewport: dict, **options):
+    """A new page on the map, ready to click, recording what it does (``page.record``)."""
+    context = browser.new_context(viewport=viewport, **options)
     p = context.new_page()
     p.set_default_timeout(10_000)
     record = Record()
@@ -141,10 +151,26 @@ def page(browser, server):
     p.goto(server + "/")
     _wait_for(p, "() => document.body.dataset.state === 'ready'")
     p.evaluate("window.vpcro.ready")
+    return p
+
+
+@pytest.fixture
+def page(browser, server):
+    p = _open(browser, server, {"width": 1280, "height": 800})
     try:
         yield p
     finally:
-        context.close()
+        p.context.close()
+
+
+@pytest.fixture
+def phone(browser, server):
+    """The map on a phone-sized touch screen."""
+    p = _open(browser, server, PHONE, is_mobile=True, has_touch=True, device_scale_factor=2)
+    try:
+        yield p
+    finally:
+        p.context.close()
 
 
 def _wait_for(page, predicate: str, arg=None, timeout: float = 10.0) -> None:
@@ -349,3 +375,258 @@ def test_the_least_cost_route_is_the_boldest_line_in_its_own_hue(page, candidate
     assert styles["casing"]["width"] > cost["width"]
     assert styles["order"][-2:] == ["casing", "cost"], "drawn last, on its casing"
     assert styles["distance"]["dash"] != "none"
+
+
+# ---- clicks, snapping and the view ---------------------------------------------------------
+
+_FIRE = "([lat, lon]) => { window.vpcro.map.fire('click', {latlng: L.latLng(lat, lon)}); }"
+
+
+def _click_at(page, lat: float, lon: float) -> None:
+    """One click at a position, as Leaflet reports it, then the pause a person leaves before the
+    next one (longer than the page waits to tell a click from a double click)."""
+    page.evaluate(_FIRE, [lat, lon])
+    page.wait_for_timeout(450)
+
+
+def _node(net, index: int) -> dict:
+    return {"node": net.node_ids[index], "lat": float(net.lat[index]), "lon": float(net.lon[index])}
+
+
+def _route_requests(page) -> list[str]:
+    return [u for u in page.record.requests if u.endswith("/v1/route")]
+
+
+def _tooltips_open(page) -> int:
+    """Road tooltips on screen (not the labels of the snapping lines)."""
+    return page.locator(".leaflet-tooltip:not(.vpcro-snap-label)").count()
+
+
+def test_a_double_click_zooms_and_sets_no_point(page, server, candidates):
+    points = next(pts for c in candidates if (pts := _screen_points(page, c)) is not None)
+    zoom = page.evaluate("window.vpcro.map.getZoom()")
+    page.mouse.dblclick(points[0], points[1])
+    page.wait_for_timeout(900)
+    assert page.evaluate("window.vpcro.map.getZoom()") == pytest.approx(zoom + 1)
+    assert page.locator(".vpcro-pin").count() == 0, "a double click set a route's end"
+    assert page.evaluate("document.body.dataset.state") == "ready"
+    assert _route_requests(page) == []
+    # The map zoomed about the double click, so the same pixel is still on the node: a single
+    # click there sets A (after the wait that tells it from a double click), and only A.
+    page.mouse.click(points[0], points[1])
+    page.wait_for_timeout(450)
+    assert page.locator(".vpcro-pin-a").count() == 1 and page.locator(".vpcro-pin-b").count() == 0
+    page.record.check_clean(server)
+
+
+def test_a_and_b_on_one_node_say_so_instead_of_a_table_of_zeros(page, server, candidates):
+    a, b = candidates[0]["origin"], candidates[0]["destination"]
+    _click_at(page, a["lat"], a["lon"])
+    _click_at(page, a["lat"] + 1e-6, a["lon"])  # a second single click on the same node
+    _wait_for(page, "() => document.body.dataset.state === 'error'")
+    message = page.inner_text("#error")
+    assert f"both on node {a['node']}" in message and "no route to compare" in message
+    assert page.locator("#result").is_hidden(), "no table of zero costs"
+    assert page.locator("path.vpcro-route").count() == 0
+    assert page.locator(".vpcro-pin-a").count() == 1 and page.locator(".vpcro-pin-b").count() == 0
+    # A stays; the next click is the destination.
+    assert "destination" in page.inner_text("#instructions")
+    _click_at(page, b["lat"], b["lon"])
+    answer = _wait_routed(page, "CV", 0.9)
+    assert answer["origin"]["node"] == a["node"] and answer["destination"]["node"] == b["node"]
+    assert page.locator("#error").is_hidden()
+    page.record.check_clean(server)
+
+
+_SEGMENT_MIDDLES = """() => {
+    // Page pixels of the middles of long road lines, where the pointer is over that line.
+    const out = [];
+    window.vpcro.network.eachLayer((l) => {
+        const e = l.getElement(), len = e.getTotalLength();
+        if (len < 60) return;
+        const p = e.getPointAtLength(len / 2);
+        const q = new DOMPoint(p.x, p.y).matrixTransform(e.getScreenCTM());
+        if (document.elementFromPoint(q.x, q.y) === e) out.push([q.x, q.y]);
+    });
+    return out;
+}"""
+
+
+def test_a_road_tooltip_closes_when_a_point_is_set_on_it(page, server):
+    middles = page.evaluate(_SEGMENT_MIDDLES)
+    assert len(middles) > 2
+    first = middles[0]
+    last = max(middles, key=lambda m: math.hypot(m[0] - first[0], m[1] - first[1]))
+    for x, y in (first, last):
+        page.mouse.move(x, y)
+        _wait_for(page, "() => document.querySelectorAll('.leaflet-tooltip').length > 0")
+        page.mouse.click(x, y)
+        page.wait_for_timeout(450)
+        assert _tooltips_open(page) == 0, "the road's tooltip stays open over the new pin"
+    _wait_for(page, "() => document.body.dataset.state === 'routed'")
+    assert _tooltips_open(page) == 0
+    page.record.check_clean(server)
+
+
+_ROUTES_IN_VIEW = """() => {
+    // Whether every route line lies in the map, clear of the legend, and fills it well.
+    const map = window.vpcro.map.getContainer().getBoundingClientRect();
+    const legend = document.querySelector('.vpcro-legend').getBoundingClientRect();
+    const paths = [...document.querySelectorAll('path.vpcro-route')].map((p) => p.getBoundingClientRect());
+    if (!paths.length) return false;
+    const box = {left: Math.min(...paths.map((r) => r.left)), right: Math.max(...paths.map((r) => r.right)),
+                 top: Math.min(...paths.map((r) => r.top)), bottom: Math.max(...paths.map((r) => r.bottom))};
+    const inside = box.left >= map.left && box.right <= map.right && box.top >= map.top
+        && box.bottom <= map.bottom;
+    const clearOfLegend = box.bottom <= legend.top || box.left >= legend.right;
+    const fills = (box.right - box.left) > 0.4 * map.width || (box.bottom - box.top) > 0.4 * map.height;
+    return inside && clearOfLegend && fills;
+}"""
+
+
+def test_the_map_zooms_to_the_route(page, candidates):
+    a, b = candidates[0]["origin"], candidates[0]["destination"]
+    # Zoomed in on A, B far off the screen (as after zooming in to place A precisely).
+    page.evaluate("([lat, lon]) => window.vpcro.map.setView([lat, lon], 18, {animate: false})",
+                  [a["lat"], a["lon"]])
+    _click_at(page, a["lat"], a["lon"])
+    _click_at(page, b["lat"], b["lon"])
+    _wait_routed(page, "CV", 0.9)
+    _wait_for(page, _ROUTES_IN_VIEW)
+    page.screenshot(path="/tmp/vpcro-web-fit.png")
+
+
+def _north_of(net, metres: float) -> tuple[dict, float, float]:
+    """The northernmost node, and a position ``metres`` due north of it: no node is nearer to it
+    (every other node is at least as far south)."""
+    top = _node(net, int(net.lat.argmax()))
+    return top, top["lat"] + metres / M_PER_DEG_LAT, top["lon"]
+
+
+def test_a_click_far_from_a_road_shows_the_jump_and_how_long_it_is(page, server, net, candidates):
+    top, lat, lon = _north_of(net, 876)
+    far = next(c["destination"] for c in candidates if c["destination"]["node"] != top["node"])
+    _click_at(page, lat, lon)
+    _click_at(page, far["lat"], far["lon"])
+    answer = _wait_routed(page, "CV", 0.9)
+    assert answer["origin"]["node"] == top["node"]
+    metres = answer["origin"]["snapped_m"]
+    assert metres == pytest.approx(876, abs=10)
+    # A dashed line from the click to the node, labelled with its length, on the map...
+    line = page.locator("path.vpcro-snap-origin")
+    assert line.count() == 1
+    assert page.evaluate("getComputedStyle(document.querySelector('path.vpcro-snap-origin'))"
+                         ".strokeDasharray") != "none"
+    assert page.inner_text(".vpcro-snap-label-origin").strip() == f"{round(metres)} m to the road"
+    assert page.locator(".vpcro-snap-label-origin").is_visible()
+    drawn, wanted = page.evaluate("""([lat, lon, nlat, nlon]) => {
+        const m = window.vpcro.map, e = document.querySelector('path.vpcro-snap-origin');
+        return [e.getTotalLength(), m.latLngToLayerPoint([lat, lon]).distanceTo(
+            m.latLngToLayerPoint([nlat, nlon]))]; }""", [lat, lon, top["lat"], top["lon"]])
+    assert drawn == pytest.approx(wanted, abs=2)
+    # ...and in the panel, flagged as a long way.
+    snaps = page.locator("#snaps span.is-far")
+    assert snaps.count() == 1 and f"snapped {round(metres)} m from the click" in snaps.inner_text()
+    page.record.check_clean(server)
+
+
+def test_a_tap_beside_a_road_at_city_zoom_is_placed_on_it(page, server, net):
+    top, lat, lon = _north_of(net, 2600)
+    south = _node(net, int(net.lat.argmin()))
+    # A city-wide zoom, where 2.6 km is a few pixels on the screen.
+    page.evaluate("([lat, lon]) => window.vpcro.map.setView([lat, lon], 9, {animate: false})",
+                  [top["lat"], top["lon"]])
+    px = page.evaluate("""([lat, lon, nlat, nlon]) => { const m = window.vpcro.map;
+        return m.latLngToContainerPoint([lat, lon]).distanceTo(m.latLngToContainerPoint([nlat, nlon])); }""",
+                       [lat, lon, top["lat"], top["lon"]])
+    assert px < 20, "the tap is beside the road on the screen"
+    _click_at(page, lat, lon)
+    _click_at(page, south["lat"], south["lon"])
+    answer = _wait_routed(page, "CV", 0.9)
+    assert answer["origin"]["node"] == top["node"]
+    assert "A node %s, snapped 2.6 km from the click" % top["node"] in page.inner_text("#snaps")
+    assert page.inner_text(".vpcro-snap-label-origin").strip() == "2.6 km to the road"
+
+    # Far from every road on the screen too: refused, with what to do about it.
+    _click_at(page, top["lat"] + 60_000 / M_PER_DEG_LAT, top["lon"])
+    _click_at(page, south["lat"], south["lon"])
+    _wait_for(page, "() => document.body.dataset.state === 'error'")
+    message = page.inner_text("#error")
+    assert "from the nearest node" in message and "Click on or next to a road" in message
+    assert "km to the nearest road" in page.inner_text(".vpcro-snap-label-origin")
+    page.record.check_clean(server, allowed_statuses=(422,))
+
+
+# ---- a phone-sized screen ------------------------------------------------------------------
+
+_PHONE_LAYOUT = """() => {
+    const wrap = document.querySelector('.table-wrap'), table = document.getElementById('results');
+    const t = table.getBoundingClientRect();
+    const cell = document.querySelector('#results tbody tr:last-child td:last-child').getBoundingClientRect();
+    const hit = document.elementFromPoint(cell.left + cell.width / 2, cell.top + cell.height / 2);
+    const select = document.getElementById('vehicle'), cs = getComputedStyle(select);
+    const ctx = document.createElement('canvas').getContext('2d');
+    ctx.font = cs.font;
+    const room = select.clientWidth - parseFloat(cs.paddingLeft) - parseFloat(cs.paddingRight) - 20;
+    const widest = Math.max(...[...select.options].map((o) => ctx.measureText(o.text).width));
+    const map = window.vpcro.map.getContainer().getBoundingClientRect();
+    const panel = document.getElementById('panel').getBoundingClientRect();
+    const routes = [...document.querySelectorAll('path.vpcro-route')].map((p) => p.getBoundingClientRect());
+    return {
+        wrapScroll: wrap.scrollWidth, wrapClient: wrap.clientWidth,
+        pageHeight: document.scrollingElement.scrollHeight, pageWidth: document.scrollingElement.scrollWidth,
+        tableTop: t.top, tableBottom: t.bottom, savingVisible: !!hit && hit.closest('td') !== null
+            && table.contains(hit),
+        optionRoom: room, widestOption: widest,
+        mapTop: map.top, mapBottom: map.bottom, panelTop: panel.top,
+        routesInMap: routes.every((r) => r.top >= map.top && r.bottom <= map.bottom
+            && r.left >= map.left && r.right <= map.right),
+    };
+}"""
+
+
+def test_on_a_phone_the_results_fit_the_screen_without_scrolling(phone, server, candidates):
+    pair = candidates[0]
+    phone.select_option("#vehicle", VEHICLE)
+    phone.fill("#soc", str(round(SOC * 100)))
+    phone.evaluate(_FIRE, [pair["origin"]["lat"], pair["origin"]["lon"]])
+    phone.wait_for_timeout(450)
+    phone.evaluate(_FIRE, [pair["destination"]["lat"], pair["destination"]["lon"]])
+    _wait_routed(phone, VEHICLE, SOC)
+    phone.wait_for_timeout(600)  # the zoom to the route
+    phone.screenshot(path=str(PHONE_SCREENSHOT))
+    got = phone.evaluate(_PHONE_LAYOUT)
+    inner_h, inner_w = PHONE["height"], PHONE["width"]
+    assert got["wrapScroll"] <= got["wrapClient"], f"the results table overflows: {got}"
+    assert got["pageHeight"] <= inner_h and got["pageWidth"] <= inner_w, f"the page scrolls: {got}"
+    assert 0 <= got["tableTop"] and got["tableBottom"] <= inner_h, f"results off screen: {got}"
+    assert got["savingVisible"], "the Saving column is covered or cut off"
+    assert got["widestOption"] <= got["optionRoom"], f"a vehicle's name is cut off: {got}"
+    assert got["mapBottom"] <= got["panelTop"] + 1 and got["mapBottom"] - got["mapTop"] > 250
+    assert got["routesInMap"], "the routes are not all in the map's part of the screen"
+
+    # The sheet folds down to its header for more map, and opens again.
+    phone.click("#sheet-toggle")
+    assert phone.locator("#results").is_hidden()
+    folded = phone.evaluate("""() => ({panelTop: document.getElementById('panel').getBoundingClientRect().top,
+        pageHeight: document.scrollingElement.scrollHeight})""")
+    assert folded["panelTop"] > inner_h - 120 and folded["pageHeight"] <= inner_h
+    assert phone.get_attribute("#sheet-toggle", "aria-expanded") == "false"
+    phone.click("#sheet-toggle")
+    assert phone.locator("#results").is_visible()
+    phone.record.check_clean(server)
+
+
+def test_the_state_of_charge_reads_as_a_percentage_everywhere(page, candidates):
+    page.select_option("#vehicle", VEHICLE)
+    assert "(%)" in page.inner_text('label[for="soc"]')
+    assert "%" in page.inner_text("#soc-hint")
+    page.fill("#soc", "140")
+    assert page.get_attribute("#soc", "aria-invalid") == "true"
+    assert "%" in page.inner_text("#soc-hint")
+    page.fill("#soc", "40")
+    pair = candidates[0]
+    _click_at(page, pair["origin"]["lat"], pair["origin"]["lon"])
+    _click_at(page, pair["destination"]["lat"], pair["destination"]["lon"])
+    _wait_routed(page, VEHICLE, 0.4)
+    assert "40% charge" in page.inner_text("#results-caption")

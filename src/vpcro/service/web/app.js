@@ -32,6 +32,19 @@
   const NO_SOC_KINDS = new Set(["conventional", "hybrid"]); // SOC does not change their cost
   const KEY_STORAGE = "vpcro.apiKey";
   const DEFAULT_VEHICLE = "CV";
+  // A double click zooms, as on every web map: a click waits this long for a second one before
+  // it sets a route's end, and a second click this close to the first is part of the double
+  // click, not the other end.
+  const DOUBLE_CLICK_MS = 280;
+  const DOUBLE_CLICK_PX = 24; // a finger's two taps land farther apart than a mouse's clicks
+  // A click this close to a node on screen is on that road whatever the zoom: at a city-wide
+  // zoom a few pixels are kilometres, farther than the service snaps a position, so the page
+  // then names the node itself.
+  const TAP_TOLERANCE_PX = 30;
+  const SNAP_LABEL_MIN_M = 100; // a shorter jump needs no label on the map (the panel says it)
+  const NARROW = "(max-width: 800px)"; // keep in step with app.css
+  // State of charge is a percentage on the page (the API takes a fraction of one).
+  const SOC_HINT = "Charge at the origin, in % of capacity.";
 
   const $ = (id) => document.getElementById(id);
   const ui = {
@@ -41,7 +54,8 @@
     instructions: $("instructions"), error: $("error"), result: $("result"),
     snaps: $("snaps"), table: $("results"), caption: $("results-caption"),
     notes: $("route-notes"), prices: $("prices"), networkName: $("network-name"),
-    trafficNote: $("traffic-note"), about: $("about"),
+    trafficNote: $("traffic-note"), about: $("about"), panel: $("panel"),
+    sheetToggle: $("sheet-toggle"),
   };
 
   let resolveReady;
@@ -51,7 +65,11 @@
     vehicles: new Map(),
     networkLayer: null,
     loaded: false,
-    points: { origin: null, destination: null }, // each {latlng, marker}
+    // Each {latlng (the click), near (the page's nearest node: id, latlng, metres), px (the
+    // click's distance to it on screen), byNode (send the node, not the position), marker}.
+    points: { origin: null, destination: null },
+    nodes: [], // {id, latlng} of every node, for the nearest one to a click
+    pendingClick: null, // a click waiting to be told apart from a double click
     routeLayers: {},
     snapLayers: [],
     requestSeq: 0, // answers to superseded requests are dropped
@@ -174,7 +192,6 @@
     if (ui.key.value) showKeyField(false);
     const map = L.map(ui.map, {
       zoomControl: true,
-      doubleClickZoom: false, // clicks set the route's ends; a double click would set both
       minZoom: 2,
       maxZoom: 19,
       zoomSnap: 0.25,
@@ -185,6 +202,10 @@
       '<a href="https://leafletjs.com" title="A JavaScript library for interactive maps">Leaflet</a>');
     map.setView([0, 0], 2);
     map.on("click", onMapClick);
+    map.on("dblclick", cancelPendingClick);
+    // The map's box changes with the panel on a narrow screen (a bottom sheet that grows with
+    // the results); Leaflet only notices the window's size by itself.
+    if (window.ResizeObserver) new ResizeObserver(() => map.invalidateSize({ pan: false })).observe(ui.map);
     bindControls();
 
     try {
@@ -291,9 +312,15 @@
       byPair.set(`${f.properties.from}>${f.properties.to}`, f.properties.traffic);
     }
     app.networkLayer = L.featureGroup();
+    const nodes = new Map();
     for (const f of doc.features) {
       if (!f.geometry || f.geometry.type !== "LineString") continue;
       const p = f.properties;
+      // A segment's line runs from its tail node to its head node.
+      const coords = f.geometry.coordinates;
+      for (const [id, [lon, lat]] of [[p.from, coords[0]], [p.to, coords[coords.length - 1]]]) {
+        if (!nodes.has(id)) nodes.set(id, { id, latlng: L.latLng(lat, lon) });
+      }
       const back = byPair.get(`${p.to}>${p.from}`);
       const layer = new OffsetPolyline(latLngsOf(f), {
         color: TRAFFIC_COLORS[p.traffic] || "#777",
@@ -315,6 +342,7 @@
       app.networkLayer.addLayer(layer);
     }
     app.networkLayer.addTo(app.map);
+    app.nodes = [...nodes.values()];
     window.vpcro.network = app.networkLayer;
     const bounds = app.networkLayer.getBounds();
     if (bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
@@ -425,7 +453,7 @@
     }
     const ok = socFraction() !== null;
     if (ok) ui.soc.removeAttribute("aria-invalid"); else ui.soc.setAttribute("aria-invalid", "true");
-    ui.socHint.textContent = ok ? "Battery charge at the origin." : "Enter a whole percentage, 0 to 100.";
+    ui.socHint.textContent = ok ? SOC_HINT : "Enter a percentage from 0 to 100 (%).";
     return ok;
   }
 
@@ -450,6 +478,9 @@
       if (!app.loaded) loadData(); else rerouteIfReady();
     });
     ui.clear.addEventListener("click", clearAll);
+    ui.sheetToggle.addEventListener("click", () => {
+      setSheetOpen(ui.panel.classList.contains("is-collapsed"));
+    });
     document.getElementById("controls").addEventListener("submit", (e) => e.preventDefault());
     // Highlight a strategy's route while its table row is hovered or focused.
     for (const type of ["mouseover", "focusin"]) {
@@ -482,22 +513,58 @@
   }
 
   function rerouteIfReady() {
-    if (app.points.origin && app.points.destination) route();
+    if (app.points.origin && app.points.destination) route(false);
   }
 
   // ---- clicks and markers ---------------------------------------------------------------
 
+  /** A click on the map, told apart from a double click (which zooms and sets nothing). */
   function onMapClick(e) {
     if (!app.loaded) return;
+    closeTooltips(); // a road's tooltip would stay open over the new pin
+    const at = e.containerPoint || app.map.latLngToContainerPoint(e.latlng);
+    const pending = app.pendingClick;
+    const count = e.originalEvent && e.originalEvent.detail;
+    if (count >= 2 || (pending && pending.at.distanceTo(at) <= DOUBLE_CLICK_PX)) {
+      cancelPendingClick();
+      return;
+    }
+    if (pending) placePendingClick(); // two quick clicks far apart are two ends
+    app.pendingClick = { latlng: e.latlng, at, timer: setTimeout(placePendingClick, DOUBLE_CLICK_MS) };
+  }
+
+  function cancelPendingClick() {
+    if (app.pendingClick) clearTimeout(app.pendingClick.timer);
+    app.pendingClick = null;
+  }
+
+  function placePendingClick() {
+    const click = app.pendingClick;
+    cancelPendingClick();
+    if (!click) return;
     const { origin, destination } = app.points;
     if (!origin || destination) {
       clearAll();
-      setPoint("origin", e.latlng);
+      setPoint("origin", click.latlng, click.at);
     } else {
-      setPoint("destination", e.latlng);
-      route();
+      setPoint("destination", click.latlng, click.at);
+      route(true);
     }
     updateInstructions();
+  }
+
+  function closeTooltips() {
+    if (app.networkLayer) app.networkLayer.eachLayer((layer) => layer.closeTooltip());
+  }
+
+  /** The node nearest to `latlng`: {id, latlng, metres}, or null on an empty network. */
+  function nearestNode(latlng) {
+    let best = null, bestM = Infinity;
+    for (const node of app.nodes) {
+      const m = latlng.distanceTo(node.latlng);
+      if (m < bestM) { best = node; bestM = m; }
+    }
+    return best ? { id: best.id, latlng: best.latlng, metres: bestM } : null;
   }
 
   function pinIcon(which, pending) {
@@ -510,9 +577,11 @@
     });
   }
 
-  function setPoint(which, latlng) {
+  function setPoint(which, latlng, at) {
     const old = app.points[which];
     if (old) old.marker.remove();
+    const near = nearestNode(latlng);
+    const px = near ? at.distanceTo(app.map.latLngToContainerPoint(near.latlng)) : Infinity;
     const marker = L.marker(latlng, {
       icon: pinIcon(which, true),
       interactive: false, // clicks on a pin still reach the map
@@ -520,7 +589,7 @@
       title: which,
       alt: which === "origin" ? "Origin A" : "Destination B",
     }).addTo(app.map);
-    app.points[which] = { latlng, marker };
+    app.points[which] = { latlng, near, px, byNode: false, marker };
   }
 
   function updateInstructions() {
@@ -546,6 +615,7 @@
 
   function clearAll() {
     app.requestSeq += 1; // an answer still on its way is no longer wanted
+    cancelPendingClick();
     for (const which of ["origin", "destination"]) {
       if (app.points[which]) app.points[which].marker.remove();
       app.points[which] = null;
@@ -559,7 +629,15 @@
 
   // ---- routing --------------------------------------------------------------------------
 
-  async function route() {
+  /** What the API is sent for one end: the clicked position, which the service snaps to its
+   * nearest node, or that node's id when the page placed the click itself. */
+  function endpointOf(point) {
+    return point.byNode ? point.near.id : [round6(point.latlng.lng), round6(point.latlng.lat)];
+  }
+
+  /** Route between the two points; `reveal` (new points, not a new setting) also brings the
+   * results into sight and the map to the routes. */
+  async function route(reveal) {
     const { origin, destination } = app.points;
     const vehicle = currentVehicle();
     if (!origin || !destination || !vehicle) return;
@@ -571,8 +649,8 @@
     }
     const seq = ++app.requestSeq;
     const body = {
-      origin: [round6(origin.latlng.lng), round6(origin.latlng.lat)],
-      destination: [round6(destination.latlng.lng), round6(destination.latlng.lat)],
+      origin: endpointOf(origin),
+      destination: endpointOf(destination),
       vehicle: vehicle.name,
       soc,
     };
@@ -586,7 +664,17 @@
       if (seq !== app.requestSeq) return;
       clearRoutes();
       window.vpcro.lastResponse = null;
-      fail(err.message);
+      if (err.code === "too_far" && placeOnScreen()) {
+        route(reveal);
+        return;
+      }
+      if (err.code === "too_far") {
+        drawSnaps(null);
+        fail(`${err.message}. Click on or next to a road (within ${TAP_TOLERANCE_PX} px of ` +
+          "one on the screen), or zoom in to find one.");
+      } else {
+        fail(err.message);
+      }
       return;
     } finally {
       ui.result.removeAttribute("aria-busy");
@@ -594,9 +682,39 @@
     if (seq !== app.requestSeq) return; // superseded by a newer click or setting
     window.vpcro.lastResponse = answer;
     clearRoutes();
+    if (String(answer.origin.node) === String(answer.destination.node)) {
+      sameNode(answer);
+      return;
+    }
     drawRoutes(answer);
     renderResults(answer);
+    if (reveal) showResults();
     setState("routed");
+  }
+
+  /** After the service refused a position as too far from every node: the ends that were
+   * clicked within TAP_TOLERANCE_PX of a node on screen go to that node. Whether any did. */
+  function placeOnScreen() {
+    let placed = false;
+    for (const point of Object.values(app.points)) {
+      if (point && !point.byNode && point.near && point.px <= TAP_TOLERANCE_PX) {
+        point.byNode = true;
+        placed = true;
+      }
+    }
+    return placed;
+  }
+
+  /** Both ends on one node: there is no trip to compare, so say so and ask for another B. */
+  function sameNode(answer) {
+    const { origin } = app.points;
+    origin.marker.setLatLng(L.latLng(answer.origin.lat, answer.origin.lon));
+    origin.marker.setIcon(pinIcon("origin", false));
+    app.points.destination.marker.remove();
+    app.points.destination = null;
+    updateInstructions();
+    fail(`A and B are both on node ${answer.origin.node}, so there is no route to compare: ` +
+      "click the destination B farther from A.");
   }
 
   // Six decimals of a degree is about 0.1 m: plenty for snapping, and a tidy request body.
@@ -616,34 +734,110 @@
         `vpcro-route vpcro-route-${name}`);
     }
     ui.map.classList.add("has-routes");
-    // The pins move to the nodes the service snapped to; a faint line shows how far they moved.
+    drawSnaps(answer);
+    closeTooltips();
+  }
+
+  /** How far each end is from the node it was placed on, in metres (null: a node was given). */
+  function snapMetres(which, answer) {
+    const point = app.points[which];
+    if (answer && answer[which].snapped_m !== null && answer[which].snapped_m !== undefined) {
+      return answer[which].snapped_m;
+    }
+    return point && point.near && (point.byNode || !answer) ? point.near.metres : null;
+  }
+
+  /** A dashed line from each click to the node it was placed on (or, when the service refused
+   * it, to the nearest node), labelled with the distance when the jump is worth a look. */
+  function drawSnaps(answer) {
+    for (const layer of app.snapLayers) layer.remove();
+    app.snapLayers = [];
     for (const which of ["origin", "destination"]) {
-      const snap = answer[which];
       const point = app.points[which];
-      const node = L.latLng(snap.lat, snap.lon);
-      if (snap.snapped_m > 1) {
-        app.snapLayers.push(L.polyline([point.latlng, node], {
-          color: "#1d2430", weight: 1.5, opacity: 0.6, dashArray: "2 4", interactive: false,
-          className: "vpcro-snap", pane: "routes",
+      if (!point) continue;
+      const metres = snapMetres(which, answer);
+      const node = answer ? L.latLng(answer[which].lat, answer[which].lon)
+        : point.near && point.near.latlng;
+      if (!node) continue;
+      if (metres !== null && metres > 1) {
+        const line = L.polyline([point.latlng, node], {
+          color: "#1d2430", weight: 2.5, opacity: 0.9, dashArray: "5 5", interactive: false,
+          className: `vpcro-snap vpcro-snap-${which}`, pane: "routes",
+        }).addTo(app.map);
+        if (metres >= SNAP_LABEL_MIN_M) {
+          line.bindTooltip(`${formatDistance(metres)} to the ${answer ? "road" : "nearest road"}`, {
+            permanent: true, direction: "auto", className: `vpcro-snap-label vpcro-snap-label-${which}`,
+          }).openTooltip();
+        }
+        app.snapLayers.push(line, L.circleMarker(point.latlng, {
+          radius: 4, color: "#1d2430", weight: 2, fillColor: "#ffffff", fillOpacity: 1,
+          interactive: false, pane: "routes", className: "vpcro-click",
         }).addTo(app.map));
       }
-      point.marker.setLatLng(node);
-      point.marker.setIcon(pinIcon(which, false));
+      if (answer) {
+        point.marker.setLatLng(node);
+        point.marker.setIcon(pinIcon(which, false));
+      }
     }
   }
 
-  function formatMetres(m) {
-    return m === null || m === undefined ? "node given" : `snapped ${Math.round(m)} m`;
+  /** New results in sight: the panel opened and scrolled to them (on a narrow screen they sit
+   * first in a bottom sheet), then the map zoomed to the routes in what is left of the screen. */
+  function showResults() {
+    setSheetOpen(true);
+    if (window.matchMedia(NARROW).matches) ui.panel.scrollTop = 0;
+    else ui.result.scrollIntoView({ block: "nearest" });
+    fitRoutes();
+  }
+
+  /** The panel's contents shown or folded down to its header (narrow screens only). */
+  function setSheetOpen(open) {
+    ui.panel.classList.toggle("is-collapsed", !open);
+    ui.sheetToggle.setAttribute("aria-expanded", String(open));
+    ui.sheetToggle.textContent = open ? "Hide" : "Show";
+  }
+
+  /** A state of charge (a fraction, as the API has it) as the page shows it: a percentage. */
+  function percent(fraction) {
+    return `${Number((fraction * 100).toFixed(1))}%`;
+  }
+
+  function formatDistance(m) {
+    return m < 1000 ? `${Math.round(m)} m` : `${(m / 1000).toFixed(1)} km`;
+  }
+
+  /** The map zooms to the routes, both clicks and both nodes, clear of the map's own controls. */
+  function fitRoutes() {
+    const bounds = L.latLngBounds([]);
+    for (const layer of Object.values(app.routeLayers)) bounds.extend(layer.getBounds());
+    for (const point of Object.values(app.points)) if (point) bounds.extend(point.latlng);
+    for (const layer of app.snapLayers) if (layer.getBounds) bounds.extend(layer.getBounds());
+    if (!bounds.isValid()) return;
+    app.map.invalidateSize({ pan: false }); // the panel may just have changed the map's box
+    const legend = app.legend && app.legend.getContainer();
+    const below = legend ? legend.getBoundingClientRect().height + 10 : 0;
+    app.map.fitBounds(bounds, { paddingTopLeft: [56, 48], paddingBottomRight: [56, 48 + below],
+      maxZoom: 17 });
+  }
+
+  /** Where an end went: its node, and how far the click was moved to reach it. */
+  function snapText(which, answer) {
+    const point = app.points[which], metres = snapMetres(which, answer);
+    const letter = which === "origin" ? "A" : "B";
+    let how = "node given";
+    if (metres !== null) {
+      how = `snapped ${formatDistance(metres)} from the click`;
+      if (point && point.byNode) how += " (the nearest road on the screen)";
+    }
+    return h("span", { class: metres !== null && metres >= SNAP_LABEL_MIN_M ? "is-far" : null },
+      h("b", { class: `pin-inline pin-${letter.toLowerCase()}` }, letter),
+      ` node ${answer[which].node}, ${how}`);
   }
 
   function renderResults(answer) {
-    const { origin, destination, vehicle } = answer;
-    ui.snaps.replaceChildren(
-      h("span", null, h("b", { class: "pin-inline pin-a" }, "A"),
-        ` node ${origin.node}, ${formatMetres(origin.snapped_m)}`),
-      h("span", null, h("b", { class: "pin-inline pin-b" }, "B"),
-        ` node ${destination.node}, ${formatMetres(destination.snapped_m)}`));
-    const socText = NO_SOC_KINDS.has(vehicle.kind) ? "" : ` from ${Math.round(answer.soc * 100)}% SOC`;
+    const { vehicle } = answer;
+    ui.snaps.replaceChildren(snapText("origin", answer), snapText("destination", answer));
+    const socText = NO_SOC_KINDS.has(vehicle.kind) ? "" : `, starting at ${percent(answer.soc)} charge`;
     ui.caption.textContent = `${vehicle.name} (${vehicle.kind})${socText}`;
 
     const tbody = ui.table.tBodies[0];
@@ -662,6 +856,15 @@
 
   function numberCell(field, value, text) {
     return h("td", { class: "num", dataset: { field, value: String(value) } }, text);
+  }
+
+  /** Electricity and gasoline in one cell, one line each: a column apiece would not fit a phone. */
+  function energyCell(p) {
+    const part = (field, value, text, unit) => h("span", { class: "energy", dataset: { field, value: String(value) } },
+      text, h("span", { class: "unit" }, ` ${unit}`));
+    return h("td", { class: "num" },
+      part("electricity_kwh", p.electricity_kwh, p.electricity_kwh.toFixed(3), "kWh"),
+      part("gasoline_gal", p.gasoline_gal, p.gasoline_gal.toFixed(4), "gal"));
   }
 
   function resultRow(name, p, answer) {
@@ -684,7 +887,7 @@
     const savingCell = saving
       ? h("td", { class: "num", dataset: { field: "saving_usd", value: String(saving.saving_usd),
         pct: String(saving.saving_pct) } },
-      `$${saving.saving_usd.toFixed(4)}`, h("span", { class: "saving-pct" }, `${saving.saving_pct.toFixed(1)}%`))
+      saving.saving_usd.toFixed(4), h("span", { class: "saving-pct" }, `${saving.saving_pct.toFixed(1)}%`))
       : h("td", { class: "num", title: "The least-cost route is the reference" }, "—");
     return h("tr", { dataset: { objective: name, feasible: String(p.feasible) }, tabindex: "0",
       class: p.feasible ? null : "is-infeasible" },
@@ -692,8 +895,7 @@
     numberCell("distance_mi", p.distance_mi, p.distance_mi.toFixed(2)),
     numberCell("time_h", p.time_h, (p.time_h * 60).toFixed(1)),
     numberCell("cost_usd", p.cost_usd, p.cost_usd.toFixed(4)),
-    numberCell("electricity_kwh", p.electricity_kwh, p.electricity_kwh.toFixed(3)),
-    numberCell("gasoline_gal", p.gasoline_gal, p.gasoline_gal.toFixed(4)),
+    energyCell(p),
     savingCell);
   }
 
@@ -715,7 +917,7 @@
     if (p.switch_to_gasoline_mi !== null && p.switch_to_gasoline_mi !== undefined) {
       const target = answer.vehicle.target_soc;
       parts.push(`. Switches to gasoline after ${p.switch_to_gasoline_mi.toFixed(2)} mi` +
-        (typeof target === "number" ? ` (battery at its ${Math.round(target * 100)}% target)` : ""));
+        (typeof target === "number" ? ` (battery at its ${percent(target)} target)` : ""));
     }
     if (!p.feasible) parts.push(". Not feasible: ", p.message || "not enough charge");
     return h("li", { class: `note-${name}${p.feasible ? "" : " is-warning"}` }, parts);
