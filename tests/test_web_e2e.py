@@ -544,16 +544,27 @@ def test_a_tap_beside_a_road_at_city_zoom_is_placed_on_it(page, server, net):
     _click_at(page, south["lat"], south["lon"])
     answer = _wait_routed(page, "CV", 0.9)
     assert answer["origin"]["node"] == top["node"]
-    assert "A node %s, snapped 2.6 km from the click" % top["node"] in page.inner_text("#snaps")
+    a_text, b_text = page.locator("#snaps > span").all_inner_texts()
+    assert a_text.strip() == (f"A node {top['node']}, snapped 2.6 km from the click, to the "
+                              "nearest road on the screen")
+    assert "on the screen" not in b_text, "only the end the service refused is placed by the page"
     assert page.inner_text(".vpcro-snap-label-origin").strip() == "2.6 km to the road"
 
     # Far from every road on the screen too: refused, with what to do about it.
-    _click_at(page, top["lat"] + 60_000 / M_PER_DEG_LAT, top["lon"])
+    page.evaluate("([lat, lon]) => window.vpcro.map.setView([lat, lon], 9, {animate: false})",
+                  [top["lat"], top["lon"]])
+    _click_at(page, top["lat"] + 30_000 / M_PER_DEG_LAT, top["lon"])
     _click_at(page, south["lat"], south["lon"])
     _wait_for(page, "() => document.body.dataset.state === 'error'")
     message = page.inner_text("#error")
     assert "from the nearest node" in message and "Click on or next to a road" in message
-    assert "km to the nearest road" in page.inner_text(".vpcro-snap-label-origin")
+    label = page.locator(".vpcro-snap-label-origin")
+    assert "km to the nearest road" in label.inner_text()
+    # The distance is written beside the click, in view.
+    inside = page.evaluate("""() => { const m = window.vpcro.map.getContainer().getBoundingClientRect(),
+        r = document.querySelector('.vpcro-snap-label-origin').getBoundingClientRect();
+        return r.left >= m.left && r.right <= m.right && r.top >= m.top && r.bottom <= m.bottom; }""")
+    assert inside, "the distance to the nearest road is out of view"
     page.record.check_clean(server, allowed_statuses=(422,))
 
 

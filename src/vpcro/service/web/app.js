@@ -664,7 +664,7 @@
       if (seq !== app.requestSeq) return;
       clearRoutes();
       window.vpcro.lastResponse = null;
-      if (err.code === "too_far" && placeOnScreen()) {
+      if (err.code === "too_far" && placeOnScreen(err.message)) {
         route(reveal);
         return;
       }
@@ -692,11 +692,13 @@
     setState("routed");
   }
 
-  /** After the service refused a position as too far from every node: the ends that were
-   * clicked within TAP_TOLERANCE_PX of a node on screen go to that node. Whether any did. */
-  function placeOnScreen() {
+  /** After the service refused a position as too far from every node (its message starts with
+   * the end's name): that end goes to its nearest node if it was clicked within
+   * TAP_TOLERANCE_PX of it on the screen. Whether it did. */
+  function placeOnScreen(message) {
     let placed = false;
-    for (const point of Object.values(app.points)) {
+    for (const [which, point] of Object.entries(app.points)) {
+      if (!message.startsWith(`${which}:`)) continue;
       if (point && !point.byNode && point.near && point.px <= TAP_TOLERANCE_PX) {
         point.byNode = true;
         placed = true;
@@ -764,15 +766,17 @@
           color: "#1d2430", weight: 2.5, opacity: 0.9, dashArray: "5 5", interactive: false,
           className: `vpcro-snap vpcro-snap-${which}`, pane: "routes",
         }).addTo(app.map);
+        const click = L.circleMarker(point.latlng, {
+          radius: 4, color: "#1d2430", weight: 2, fillColor: "#ffffff", fillOpacity: 1,
+          interactive: false, pane: "routes", className: "vpcro-click",
+        }).addTo(app.map);
+        // At the click, which is in view where the far end of the line may not be.
         if (metres >= SNAP_LABEL_MIN_M) {
-          line.bindTooltip(`${formatDistance(metres)} to the ${answer ? "road" : "nearest road"}`, {
+          click.bindTooltip(`${formatDistance(metres)} to the ${answer ? "road" : "nearest road"}`, {
             permanent: true, direction: "auto", className: `vpcro-snap-label vpcro-snap-label-${which}`,
           }).openTooltip();
         }
-        app.snapLayers.push(line, L.circleMarker(point.latlng, {
-          radius: 4, color: "#1d2430", weight: 2, fillColor: "#ffffff", fillOpacity: 1,
-          interactive: false, pane: "routes", className: "vpcro-click",
-        }).addTo(app.map));
+        app.snapLayers.push(line, click);
       }
       if (answer) {
         point.marker.setLatLng(node);
@@ -827,7 +831,7 @@
     let how = "node given";
     if (metres !== null) {
       how = `snapped ${formatDistance(metres)} from the click`;
-      if (point && point.byNode) how += " (the nearest road on the screen)";
+      if (point && point.byNode) how += ", to the nearest road on the screen";
     }
     return h("span", { class: metres !== null && metres >= SNAP_LABEL_MIN_M ? "is-far" : null },
       h("b", { class: `pin-inline pin-${letter.toLowerCase()}` }, letter),
