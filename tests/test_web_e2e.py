@@ -414,14 +414,16 @@ def test_a_double_click_zooms_and_sets_no_point(page, server, candidates):
     # The map zoomed about the double click, so the same pixel is still on the node: a single
     # click there sets A (after the wait that tells it from a double click), and only A.
     page.mouse.click(points[0], points[1])
-    page.wait_for_timeout(450)
-    assert page.locator(".vpcro-pin-a").count() == 1 and page.locator(".vpcro-pin-b").count() == 0
+    _wait_for(page, "() => document.querySelectorAll('.vpcro-pin-a').length === 1")
+    page.wait_for_timeout(300)
+    assert page.locator(".vpcro-pin-b").count() == 0
     page.record.check_clean(server)
 
 
 def test_a_and_b_on_one_node_say_so_instead_of_a_table_of_zeros(page, server, candidates):
     a, b = candidates[0]["origin"], candidates[0]["destination"]
     _click_at(page, a["lat"], a["lon"])
+    _wait_for(page, "() => document.querySelectorAll('.vpcro-pin-a').length === 1")
     _click_at(page, a["lat"] + 1e-6, a["lon"])  # a second single click on the same node
     _wait_for(page, "() => document.body.dataset.state === 'error'")
     message = page.inner_text("#error")
