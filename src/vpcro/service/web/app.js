@@ -545,9 +545,9 @@
     const { origin, destination } = app.points;
     if (!origin || destination) {
       clearAll();
-      setPoint("origin", click.latlng, click.at);
+      setPoint("origin", click.latlng);
     } else {
-      setPoint("destination", click.latlng, click.at);
+      setPoint("destination", click.latlng);
       route(true);
     }
     updateInstructions();
@@ -577,11 +577,12 @@
     });
   }
 
-  function setPoint(which, latlng, at) {
+  function setPoint(which, latlng) {
     const old = app.points[which];
     if (old) old.marker.remove();
     const near = nearestNode(latlng);
-    const px = near ? at.distanceTo(app.map.latLngToContainerPoint(near.latlng)) : Infinity;
+    const px = near ? app.map.latLngToContainerPoint(latlng)
+      .distanceTo(app.map.latLngToContainerPoint(near.latlng)) : Infinity;
     const marker = L.marker(latlng, {
       icon: pinIcon(which, true),
       interactive: false, // clicks on a pin still reach the map
