@@ -821,7 +821,9 @@
     app.map.invalidateSize({ pan: false }); // the panel may just have changed the map's box
     const legend = app.legend && app.legend.getContainer();
     const below = legend ? legend.getBoundingClientRect().height + 10 : 0;
-    app.map.fitBounds(bounds, { paddingTopLeft: [56, 48], paddingBottomRight: [56, 48 + below],
+    const size = app.map.getSize();
+    const pad = Math.round(Math.min(56, 0.1 * Math.min(size.x, size.y))); // less on a phone's small map
+    app.map.fitBounds(bounds, { paddingTopLeft: [pad, pad], paddingBottomRight: [pad, pad + below],
       maxZoom: 17 });
   }
 
