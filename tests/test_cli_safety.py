@@ -115,3 +115,29 @@ def test_network_info_says_each_direction_is_counted(capsys):
     assert code == 0
     assert "each direction of a two-way road counted" in out
     assert "\nbbox: null" not in out and "provenance:" in out
+
+
+def test_an_output_name_too_long_for_the_file_system_is_one_line(grid, capsys, tmp_path):
+    """Every command that writes a file or a folder refuses, before any work, a name the file
+    system cannot hold (its own or vpcro's temporary name beside it)."""
+    queries = tmp_path / "queries.csv"
+    queries.write_text("origin,destination,vehicle\nA1,H8,CV\n")
+    log = tmp_path / "drive.csv"
+    log.write_text("t_s,speed_mph,fuel_gph\n0,10,0.1\n")
+    extract = tmp_path / "city.osm"
+    extract.write_text("<osm version='0.6'></osm>\n")
+    data = tmp_path / "speeds.csv"
+    data.write_text("from,to,traffic\nA1,A2,heavy\n")
+    for length in (256, 240):  # too long for any name; too long with vpcro's temporary name
+        long = tmp_path / ("x" * length)
+        for args in (["study", grid, "--vehicles", "CV", "--no-figures", "--out", long],
+                     ["batch", grid, queries, "-o", long],
+                     ["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "CV", "-o", long],
+                     ["network", "import-osm", extract, "-o", long],
+                     ["traffic", "apply", grid, data, "-o", long],
+                     ["obd", "calibrate", log, "--base", "CV", "-o", long]):
+            code, _, err = invoke(args, capsys)
+            one_line_error(code, err, f"is {length} bytes long")
+            assert "give a shorter name" in err, args
+        assert sorted(p.name for p in tmp_path.iterdir()) == [
+            "city.osm", "drive.csv", "grid.geojson", "queries.csv", "speeds.csv"]

@@ -112,12 +112,66 @@ def remove_leftovers(path: str | Path) -> list[Path]:
     return removed
 
 
+#: What vpcro's temporary names add to an output's name at most (``.NAME.vpcro-tmp-PID-XXXXXXXX
+#: .tmp``, with a pid of up to 7 digits), which the file system must allow too.
+_TEMP_NAME_EXTRA = len(f"..{_TEMP_TAG}-1234567-12345678.tmp")
+#: The longest path Linux takes (``PATH_MAX``), with its final NUL.
+_PATH_MAX = 4096
+
+
+def _name_max(path: Path) -> int:
+    """The longest file name the file system holding ``path`` (or its nearest existing parent)
+    allows."""
+    for folder in (path, *path.parents):
+        try:
+            return os.pathconf(folder, "PC_NAME_MAX")
+        except (OSError, ValueError, AttributeError):
+            continue
+    return 255
+
+
+def check_output_name(output: str | Path) -> None:
+    """Refuse an output path the file system cannot hold, before any work: a name longer than
+    it allows (less what vpcro's temporary name beside it adds), or a path longer than the
+    system's limit.
+
+    Raises
+    ------
+    VpcroError
+        Naming the output, the name that is too long and the limit.
+    """
+    path = Path(os.path.abspath(output))
+    limit = _name_max(path.parent)
+    parts = path.parts[1:]
+    for i, part in enumerate(parts):
+        allowed = limit - (_TEMP_NAME_EXTRA if i == len(parts) - 1 else 0)
+        if len(os.fsencode(part)) > allowed:
+            raise VpcroError(f"{_short_path(output)}: the name {_short_path(part)} is "
+                             f"{len(os.fsencode(part))} bytes long; this file system allows "
+                             f"{allowed} for an output (vpcro writes it under a longer "
+                             f"temporary name first): give a shorter name")
+    size = len(os.fsencode(str(path)))
+    if size + _TEMP_NAME_EXTRA >= _PATH_MAX:
+        raise VpcroError(f"{_short_path(output)}: the path is {size} bytes long; the system "
+                         f"allows less than {_PATH_MAX - _TEMP_NAME_EXTRA} for an output: give "
+                         f"a shorter path")
+
+
+def _short_path(text: str | Path, keep: int = 40) -> str:
+    """A long path or name as its start and end, so that an error about it stays one line."""
+    text = str(text)
+    return text if len(text) <= 2 * keep else f"{text[:keep]}...{text[-keep:]}"
+
+
 def refuse_overwriting_inputs(output: str | Path | None, inputs: Iterable[str | Path | None]
                               ) -> None:
     """Raise ``VpcroError`` when ``output`` is one of ``inputs`` (the same file, also through
-    another name or a hard link), so a command never writes over what it reads."""
+    another name or a hard link), so a command never writes over what it reads; or when the
+    file system cannot hold its name (``check_output_name``). Every command that writes a file
+    calls it before the work."""
     if output is None:
         return
+    check_output_name(output)
     for given in inputs:
         if given is None:
             continue
@@ -150,6 +204,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def _atomic_write(path: str | Path, open_fd: Callable[[int], Any], chunks: Iterable) -> None:
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
+    check_output_name(path)
     if path.is_dir():
         raise VpcroError(f"{path}: is a folder; give a file name")
     remove_leftovers(path)
@@ -206,23 +261,72 @@ def exchange(a: str | Path, b: str | Path) -> bool:
     raise OSError(err, os.strerror(err), str(b))
 
 
+def _marker(folder: Path) -> dict[str, Any] | None:
+    """What vpcro's marker in ``folder`` says (an empty dict for an unreadable one), or None
+    when there is no marker."""
+    try:
+        doc = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, RecursionError):
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def _listing(folder: Path) -> list[str]:
+    """Every file below ``folder`` but the marker, as sorted relative POSIX paths."""
+    out = []
+    for root, dirs, files in os.walk(folder):
+        dirs.sort()
+        for name in files:
+            rel = Path(root, name).relative_to(folder).as_posix()
+            if rel != MARKER:
+                out.append(rel)
+    return sorted(out)
+
+
+def _write_marker(folder: Path, kind: str, identity: dict[str, str] | None,
+                  files: list[str] | None = None) -> None:
+    doc: dict[str, Any] = {"written_by": "vpcro", "kind": kind}
+    if identity:
+        doc["identity"] = identity
+    if files is not None:
+        doc["files"] = files  # what vpcro wrote: anything else in the folder is someone's
+    (folder / MARKER).write_text(json.dumps(doc) + "\n", encoding="utf-8")
+
+
 def check_output_folder(out: str | Path, *, kind: str,
-                        inputs: Iterable[str | Path | None] = ()) -> Path:
+                        inputs: Iterable[str | Path | None] = (),
+                        identity: dict[str, str] | None = None, force: bool = False) -> Path:
     """Refuse an output folder that vpcro must not replace, with a one-line reason.
 
     A folder may be written when it does not exist, is empty, or holds vpcro's marker (vpcro
     wrote it). The file system root, the home folder, the current folder and its parents are
-    always refused, as is a folder holding one of ``inputs``.
+    always refused, as is a folder holding one of ``inputs``, and a name the file system cannot
+    hold (``check_output_name``). Unless ``force``, a folder vpcro wrote is refused too when it
+    holds a file vpcro did not write there, or an output of another ``identity``.
+
+    A symbolic link is followed: the folder it names is the one written (the link stays).
+
+    Parameters
+    ----------
+    identity : dict of str to str, optional
+        ``{"key": ..., "about": ...}``: what the new output is an output of (``key``), and how
+        to name it to a person (``about``); a folder whose marker names another key is refused.
+    force : bool
+        Replace a folder vpcro wrote even when it holds files of someone else or another
+        identity.
 
     Returns
     -------
     Path
-        ``out``, resolved.
+        ``out``, resolved (links followed).
     """
     given = Path(out)
-    path = Path(os.path.abspath(given))
-    here = Path(os.path.abspath(os.getcwd()))
-    home = Path(os.path.abspath(os.path.expanduser("~")))
+    check_output_name(given)
+    path = Path(os.path.realpath(given))
+    here = Path(os.path.realpath(os.getcwd()))
+    home = Path(os.path.realpath(os.path.expanduser("~")))
     if path == Path(path.anchor) or path == home or path == here or path in here.parents:
         raise VpcroError(f"{given}: refusing to replace this folder (the root, your home, the "
                          f"current folder or one of its parents); give a new folder for the {kind}")
@@ -231,10 +335,13 @@ def check_output_folder(out: str | Path, *, kind: str,
     for given_input in inputs:
         if given_input is None:
             continue
-        inp = Path(os.path.abspath(given_input))
+        inp = Path(os.path.realpath(given_input))
         if path == inp or path in inp.parents:
             raise VpcroError(f"{given}: holds the input {given_input}; give another folder")
-    if path.is_dir() and not (path / MARKER).is_file():
+    if not path.is_dir():
+        return path
+    marker = _marker(path)
+    if marker is None:
         try:
             empty = not any(path.iterdir())
         except OSError as exc:
@@ -242,18 +349,38 @@ def check_output_folder(out: str | Path, *, kind: str,
         if not empty:
             raise VpcroError(f"{given}: is a folder vpcro did not write (no {MARKER} in it); "
                              f"refusing to replace it: give a new or empty folder")
+        return path
+    if force:
+        return path
+    old = marker.get("identity")
+    if identity and isinstance(old, dict) and old.get("key") != identity.get("key"):
+        raise VpcroError(f"{given}: holds a {kind} of other inputs ({old.get('about', '?')}), "
+                         f"not of {identity.get('about', 'these')}; give --force to replace it, "
+                         f"or another folder")
+    listed = marker.get("files")
+    if isinstance(listed, list):
+        ours = set(listed)
+        try:
+            extra = next((f for f in _listing(path) if f not in ours), None)
+        except OSError as exc:
+            raise VpcroError(f"{given}: cannot read: {_reason(exc)}") from None
+        if extra is not None:
+            raise VpcroError(f"{given}: holds {extra}, which vpcro did not write; refusing to "
+                             f"replace the folder: move the file away, or give --force to "
+                             f"replace it anyway")
     return path
 
 
 def work_folder(out: str | Path) -> Path:
     """The folder a resumable output is written in (``write_folder(..., resumable=True)``):
     beside ``out``, hidden, and the same on every run, so that a killed run's work is found."""
-    path = Path(os.path.abspath(out))
+    path = Path(os.path.realpath(out))  # a link's target is the folder written
     return path.with_name(f".{path.name}.{_WORK_TAG}")
 
 
 def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
-                 inputs: Iterable[str | Path | None] = (), resumable: bool = False) -> Path:
+                 inputs: Iterable[str | Path | None] = (), resumable: bool = False,
+                 identity: dict[str, str] | None = None, force: bool = False) -> Path:
     """Write a folder whole: ``fill`` writes into a temporary folder beside ``out``, which then
     takes ``out``'s place in one step.
 
@@ -275,6 +402,9 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
         What the folder holds, for messages and the marker ("study").
     inputs
         The command's input files, which ``out`` must not hold.
+    identity, force
+        As for ``check_output_folder``; the marker of the new folder records ``identity`` and
+        every file ``fill`` wrote.
 
     Raises
     ------
@@ -282,7 +412,7 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
         For a refused folder or a failed write, naming the folder and the reason; ``out`` is
         then as it was.
     """
-    path = check_output_folder(out, kind=kind, inputs=inputs)
+    path = check_output_folder(out, kind=kind, inputs=inputs, identity=identity, force=force)
     parent = path.parent
     _restore_aside(path)
     remove_leftovers(path)
@@ -298,7 +428,7 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
         raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
     try:
         return _fill_and_swap(path, tmp, fill, out=out, kind=kind, inputs=inputs,
-                              keep=resumable)
+                              keep=resumable, identity=identity, force=force)
     finally:
         if lock is not None:
             os.close(lock)
@@ -306,15 +436,17 @@ def write_folder(out: str | Path, fill: Callable[[Path], None], *, kind: str,
 
 def _fill_and_swap(path: Path, tmp: Path | None, fill: Callable[[Path], None], *,
                    out: str | Path, kind: str, inputs: Iterable[str | Path | None],
-                   keep: bool) -> Path:
+                   keep: bool, identity: dict[str, str] | None = None,
+                   force: bool = False) -> Path:
     try:
         # The marker first: a run killed while filling leaves a folder known to be vpcro's.
-        (tmp / MARKER).write_text(json.dumps({"written_by": "vpcro", "kind": kind}) + "\n",
-                                  encoding="utf-8")
+        _write_marker(tmp, kind, identity)
         fill(tmp)
+        _write_marker(tmp, kind, identity, _listing(tmp))
         _fsync_tree(tmp)
         if os.path.lexists(path):
-            check_output_folder(out, kind=kind, inputs=inputs)  # still ours after the work
+            # Still ours after the work.
+            check_output_folder(out, kind=kind, inputs=inputs, identity=identity, force=force)
             if not exchange(tmp, path):
                 aside = _aside(path)
                 os.rename(path, aside)
