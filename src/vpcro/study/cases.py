@@ -99,7 +99,7 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
     VpcroError
         When ``socs`` is empty, repeats a value, holds one outside 0-1 or two too close to tell
         apart in the labels; when ``vehicles`` names a vehicle twice; or when ``soc_vehicles``
-        names one that is not among ``vehicles``.
+        names one that is not among ``vehicles`` or one without a battery (a CV: it has no SOC).
     """
     socs = [check_soc(s, where="--socs") for s in socs]
     if not socs:
@@ -117,6 +117,11 @@ def make_cases(vehicles: Sequence[Vehicle], socs: Sequence[float] = DEFAULT_SOCS
     if missing:
         raise VpcroError(f"--soc-vehicles names {missing[0]!r}, which is not among the study's "
                          f"vehicles ({', '.join(v.name for v in vehicles)})")
+    flat = next((v for v in vehicles if v.name.lower() in wanted and not v.uses_battery), None)
+    if flat is not None and len(socs) > 1:
+        raise VpcroError(f"--soc-vehicles names {flat.name}, a {flat.kind} vehicle: it runs on "
+                         f"no battery, so its routes do not depend on a state of charge; name "
+                         f"plug-in vehicles only")
     top = max(socs)
     cases = []
     for v in vehicles:
