@@ -757,7 +757,7 @@ def test_failure_keeps_the_older_study(small_result, other_result, tmp_path):
     before = snapshot(out)
     assert set(before) >= {"summary.json", "routes", "routes/part-00000.parquet"}
     with pytest.raises(RuntimeError, match="injected"):
-        write_study(small_result, out, figures=False, fail_after="summary")
+        write_study(small_result, out, figures=False, fail_after="summary", force=True)
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
     assert snapshot(out) == before
 
@@ -778,8 +778,8 @@ def test_keyboard_interrupt_mid_way_leaves_nothing(small_result, other_result, t
     write_study(other_result, tmp_path / "study", figures=False)
     before = snapshot(tmp_path / "study")
     monkeypatch.setattr(PairsWriter, "_write", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        write_study(small_result, tmp_path / "study", figures=False)
+    with pytest.raises(KeyboardInterrupt):  # another study: replaced only when forced
+        write_study(small_result, tmp_path / "study", figures=False, force=True)
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
     assert snapshot(tmp_path / "study") == before
 
@@ -797,7 +797,7 @@ def test_interrupt_at_the_swap_keeps_the_older_study(small_result, other_result,
 
     monkeypatch.setattr("vpcro._io.exchange", exchange)
     with pytest.raises(KeyboardInterrupt):
-        write_study(small_result, out, figures=False)
+        write_study(small_result, out, figures=False, force=True)
     monkeypatch.undo()
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
     assert snapshot(out) == before
@@ -832,7 +832,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
     assert set(summary["vehicles"]["PHEV20"]["soc"]) == {"0.9", "0.6", "0.4"}
     assert "20 origins" in got.out
     assert f"wrote cases/, routes/, summary.json to {out}" in got.out
-    assert "pairs dataset: " in got.out and " MB of Parquet in " in got.out
+    assert "pairs dataset: " in got.out and " MB of Parquet, every pair, in " in got.out
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
 
 

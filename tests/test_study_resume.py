@@ -34,7 +34,7 @@ from vpcro._io import work_folder
 from vpcro.study import make_cases, pick_origins, run_study
 from vpcro.study.checkpoint import CHECKPOINT, Checkpoint
 from vpcro.study.dataset import PairsWriter
-from vpcro.study.output import run_and_write_study
+from vpcro.study.output import StudyCallbacks, StudyOptions, run_and_write_study
 from vpcro.study.run import StudyJob, run_studies
 from vpcro.study.stats import Tally
 
@@ -67,8 +67,8 @@ def digests(folder: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def uninterrupted(helsinki, cases, origins, tmp_path_factory):
     out = tmp_path_factory.mktemp("whole") / "study"
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       pairs_per_chunk=CHUNK)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, pairs_per_chunk=CHUNK)).result
     assert result.chunks_computed == CHUNKS and result.chunks_resumed == 0
     return out, result
 
@@ -80,8 +80,9 @@ def interrupted(net, cases, out, origins, after: int, **kwargs) -> None:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_and_write_study(net, cases, out, origins=origins, seed=3, pairs_per_chunk=CHUNK,
-                            progress=stop, **kwargs)
+        run_and_write_study(net, cases, out, StudyOptions(
+            origins=origins, seed=3, pairs_per_chunk=CHUNK, **kwargs),
+            callbacks=StudyCallbacks(routing=stop))
 
 
 def test_a_tally_reads_back_from_its_checkpoint_record_bit_for_bit(helsinki, cases, origins,
@@ -125,8 +126,8 @@ def test_an_interrupted_study_resumes_where_it_stopped(helsinki, cases, origins,
     interrupted(helsinki, cases, out, origins, 3)
     assert not out.exists()  # the folder appears whole, or not at all
     assert Checkpoint(work_folder(out)).count() == 3
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       pairs_per_chunk=CHUNK)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, pairs_per_chunk=CHUNK)).result
     assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
     assert result.summary.to_dict() == uninterrupted[1].summary.to_dict()
     assert digests(out) == digests(uninterrupted[0])  # dataset, summary, figures, report
@@ -141,8 +142,8 @@ def test_a_chunk_whose_parts_are_damaged_is_computed_again(helsinki, cases, orig
     work = work_folder(out)
     victim = sorted((work / "cases").rglob("part-*.parquet"))[0]
     victim.write_bytes(victim.read_bytes()[:100])  # as a crash of the system might leave it
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       figures=False, pairs_per_chunk=CHUNK)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, figures=False, pairs_per_chunk=CHUNK)).result
     assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
     whole = {k: v for k, v in digests(uninterrupted[0]).items()
              if k.startswith(("routes/", "cases/")) or k == "summary.json"}
@@ -153,8 +154,8 @@ def test_the_figures_are_not_an_input_of_the_chunks(helsinki, cases, origins, tm
     """A study killed while it would have drawn figures resumes without them, and back."""
     out = tmp_path / "study"
     interrupted(helsinki, cases, out, origins, 3)
-    result = run_and_write_study(helsinki, cases, out, origins=origins, seed=3, figures=False,
-                                 pairs_per_chunk=CHUNK)[0]
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, figures=False, pairs_per_chunk=CHUNK)).result
     assert (result.chunks_resumed, result.chunks_computed) == (3, CHUNKS - 3)
     assert not result.samples  # the map trips are for the figures only
 
@@ -165,17 +166,21 @@ def test_other_inputs_start_over_and_resume_or_restart_say_so(helsinki, cases, o
 
     interrupted(helsinki, cases, out, origins, 2, figures=False)
     with pytest.raises(VpcroError, match="no unfinished run of this study to resume"):
-        run_and_write_study(helsinki, cases, out, origins=origins[:-1], seed=3, figures=False,
-                            pairs_per_chunk=CHUNK, resume="require")
-    restarted, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                          figures=False, pairs_per_chunk=CHUNK,
-                                          resume="never")
+        run_and_write_study(helsinki, cases, out, StudyOptions(
+            origins=origins[:-1], seed=3, figures=False, pairs_per_chunk=CHUNK,
+            resume="require"))
+    restarted = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, figures=False, pairs_per_chunk=CHUNK, resume="never")).result
     assert (restarted.chunks_resumed, restarted.chunks_computed) == (0, CHUNKS)
     interrupted(helsinki, cases, out, origins, 2, figures=False)
-    other = run_and_write_study(helsinki, cases, out, origins=origins,
-                                prices=vpcro.Prices(gasoline_usd_per_gal=2.5), seed=3,
-                                figures=False, pairs_per_chunk=CHUNK)[0]
+    notes = []
+    # The finished study at ``out`` is of other prices: replaced only when forced.
+    other = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, prices=vpcro.Prices(gasoline_usd_per_gal=2.5), seed=3,
+        figures=False, pairs_per_chunk=CHUNK, force=True),
+        callbacks=StudyCallbacks(note=notes.append)).result
     assert (other.chunks_resumed, other.chunks_computed) == (0, CHUNKS)
+    assert len(notes) == 1 and "unfinished run of other inputs; starting over" in notes[0]
     assert other.summary.to_dict() == run_study(
         helsinki, cases, origins=origins, seed=3,
         prices=vpcro.Prices(gasoline_usd_per_gal=2.5)).summary.to_dict()
@@ -185,15 +190,16 @@ _CHILD = textwrap.dedent("""
     import sys, time
     import vpcro
     from vpcro.study import make_cases, pick_origins
-    from vpcro.study.output import run_and_write_study
+    from vpcro.study.output import StudyCallbacks, StudyOptions, run_and_write_study
     net = vpcro.load_network("helsinki")
     lib = vpcro.load_vehicles()
     cases = make_cases([lib[v] for v in ("CV", "HEV", "PHEV20", "BEV100")], [0.9, 0.3],
                        ["PHEV20"])
     def slow(done, total):
         time.sleep(float(sys.argv[2]))
-    run_and_write_study(net, cases, sys.argv[1], origins=pick_origins(net, 30, 3), seed=3,
-                        pairs_per_chunk=%d, progress=slow)
+    run_and_write_study(net, cases, sys.argv[1], StudyOptions(
+        origins=pick_origins(net, 30, 3), seed=3, pairs_per_chunk=%d),
+        callbacks=StudyCallbacks(routing=slow))
 """ % CHUNK)
 
 
@@ -210,8 +216,8 @@ def test_a_study_killed_with_sigkill_resumes_to_the_same_folder(helsinki, cases,
     child.wait()
     finished = len(list(marks.glob("job-*.json")))
     assert 4 <= finished < CHUNKS and not out.exists()
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       pairs_per_chunk=CHUNK)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, pairs_per_chunk=CHUNK)).result
     assert (result.chunks_resumed, result.chunks_computed) == (finished, CHUNKS - finished)
     assert digests(out) == digests(uninterrupted[0])
 
@@ -226,7 +232,8 @@ def test_two_runs_never_write_one_folder(helsinki, cases, origins, tmp_path):
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)  # as a live run holds it
         with pytest.raises(VpcroError, match="another vpcro run is writing this study"):
-            run_and_write_study(helsinki, cases, out, origins=origins[:2], figures=False)
+            run_and_write_study(helsinki, cases, out, StudyOptions(origins=origins[:2],
+                                                                   figures=False))
     finally:
         os.close(fd)
     assert not out.exists()
@@ -238,7 +245,8 @@ def test_a_folder_vpcro_did_not_make_is_never_taken_as_its_work(helsinki, cases,
     work.mkdir()
     (work / "mine.txt").write_text("a user's file")
     with pytest.raises(VpcroError, match="is not the unfinished study vpcro writes there"):
-        run_and_write_study(helsinki, cases, out, origins=np.arange(2), figures=False)
+        run_and_write_study(helsinki, cases, out, StudyOptions(origins=np.arange(2),
+                                                               figures=False))
     assert (work / "mine.txt").read_text() == "a user's file"
 
 
@@ -251,9 +259,9 @@ def test_a_local_dask_cluster_gives_the_in_process_study(helsinki, cases, origin
     pytest.importorskip("distributed")
     out = tmp_path / "study"
     seen = []
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       pairs_per_chunk=CHUNK, cluster="local:2",
-                                       progress=lambda d, t: seen.append((d, t)))
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, pairs_per_chunk=CHUNK, cluster="local:2"),
+        callbacks=StudyCallbacks(routing=lambda d, t: seen.append((d, t)))).result
     assert result.chunks_computed == CHUNKS and seen[-1] == (CHUNKS, CHUNKS)
     assert result.summary.to_dict() == uninterrupted[1].summary.to_dict()
     assert digests(out) == digests(uninterrupted[0])  # figures drawn on the workers too
@@ -357,5 +365,6 @@ def test_a_cluster_without_dask_fails_before_any_work(helsinki, cases, tmp_path,
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if it were not installed
     out = tmp_path / "study"
     with pytest.raises(VpcroError, match=r"pip install 'vpcro\[cluster\]'"):
-        run_and_write_study(helsinki, cases, out, origins=np.arange(2), cluster="local:2")
+        run_and_write_study(helsinki, cases, out, StudyOptions(origins=np.arange(2),
+                                                               cluster="local:2"))
     assert not out.exists() and not work_folder(out).exists()

@@ -29,7 +29,7 @@ from vpcro.core.search import trees, weight_trees
 from vpcro.study import make_cases, pick_origins, run_study
 from vpcro.study.chunks import chunk_origins, route_chunk
 from vpcro.study.dataset import PairsWriter, dataset_bytes
-from vpcro.study.output import run_and_write_study
+from vpcro.study.output import StudyCallbacks, StudyOptions, run_and_write_study
 from vpcro.study.run import StudyJob, run_studies, worker_pool
 from vpcro.study.stats import FIXED_BITS, fixed_sum, from_fixed
 
@@ -271,10 +271,11 @@ def test_workers_do_not_change_the_study_or_its_dataset(helsinki, cases, tmp_pat
     runs = {}
     for workers in (1, 2):
         seen = []
-        result, _, _ = run_and_write_study(
-            helsinki, cases, tmp_path / f"w{workers}", origins=origins, seed=2, figures=False,
-            pairs_per_chunk=800,
-            workers=workers, progress=lambda d, t, seen=seen: seen.append((d, t)))
+        result = run_and_write_study(
+            helsinki, cases, tmp_path / f"w{workers}", StudyOptions(
+                origins=origins, seed=2, figures=False, pairs_per_chunk=800, workers=workers),
+            callbacks=StudyCallbacks(routing=lambda d, t, seen=seen: seen.append((d, t)))
+        ).result
         assert seen[-1] == (len(seen) - 1, len(seen) - 1) and len(seen) - 1 >= 4
         assert result.sink_seconds > 0
         runs[workers] = result
@@ -299,11 +300,13 @@ def test_periods_share_the_workers_and_give_their_own_studies(helsinki, cases, t
     off = dataclasses.replace(helsinki, traffic=traffic, _index={})
     main_origins, off_origins = pick_origins(helsinki, 20, 4), pick_origins(helsinki, 9, 5)
     seen = {"main": [], "off": []}
-    result, written, _ = run_and_write_study(
-        helsinki, cases, tmp_path / "pooled", origins=main_origins, seed=4, workers=2,
-        pairs_per_chunk=600, periods={"off": (off, off_origins)},
-        progress=lambda d, t: seen["main"].append((d, t)),
-        period_progress={"off": lambda d, t: seen["off"].append((d, t))})
+    done = run_and_write_study(
+        helsinki, cases, tmp_path / "pooled", StudyOptions(
+            origins=main_origins, seed=4, workers=2, pairs_per_chunk=600,
+            periods={"off": (off, off_origins)}),
+        callbacks=StudyCallbacks(routing=lambda d, t: seen["main"].append((d, t)),
+                                 periods={"off": lambda d, t: seen["off"].append((d, t))}))
+    result, written = done.result, done.files
     alone = run_study(helsinki, cases, origins=main_origins, seed=4)
     assert_same_study(result, alone)
     off_alone = run_study(off, cases, origins=off_origins, seed=4, samples=False)
@@ -340,9 +343,8 @@ def test_several_jobs_in_one_queue_equal_each_run_alone(helsinki, cases):
 @pytest.fixture(scope="module")
 def written(helsinki, cases, tmp_path_factory):
     out = tmp_path_factory.mktemp("dataset") / "study"
-    result, _, _ = run_and_write_study(helsinki, cases, out,
-                                       origins=pick_origins(helsinki, 12, 9), seed=9,
-                                       figures=False)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=pick_origins(helsinki, 12, 9), seed=9, figures=False)).result
     return out, result
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from contextlib import contextmanager
-from pathlib import Path
-from typing import TYPE_CHECKING, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
 import click
 import numpy as np
@@ -15,22 +15,20 @@ from rich.console import Console
 from .._errors import VpcroError
 from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
-from ..formats.geojson import load_network_document, network_from_geojson
+from ..formats.geojson import load_network_document
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
     DEFAULT_VEHICLES,
     default_soc_vehicles,
 )
+from ..study.output import DATASET_SAMPLE_ORIGINS, DATASETS, StudyCallbacks, StudyOptions
+from ..study.periods import COMPARE_MIN, COMPARE_SHARE, compared_periods
 from ..study.summary import soc_key
 from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
 
-#: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
-COMPARE_SHARE = 0.05
-COMPARE_MIN = 100
-
 if TYPE_CHECKING:
-    from ..study.results import StudyResult
+    from ..study.output import WrittenStudy
 
 
 @click.command(context_settings=CONTEXT)
@@ -48,7 +46,15 @@ if TYPE_CHECKING:
 @click.option("--out", "out_dir", default="vpcro-study", show_default=True,
               type=click.Path(file_okay=False),
               help="Folder for the outputs, replaced whole (only if it is new, empty or "
-                   "written by vpcro).")
+                   "written by vpcro; a study of other inputs, or one holding files vpcro did "
+                   "not write, only with --force).")
+@click.option("--force", is_flag=True,
+              help="Replace the --out folder even when it holds a study of other inputs or "
+                   "files vpcro did not write there (never a folder vpcro did not write).")
+@click.option("--dataset", type=click.Choice(DATASETS), default="all", show_default=True,
+              help=f"The pairs dataset (Parquet) to write: every pair, the pairs of a seeded "
+                   f"sample of {DATASET_SAMPLE_ORIGINS} origins, or none. The summary, figures "
+                   f"and report are of every pair whatever it is.")
 @click.option("--origins", type=int, default=None,
               help="Study a seeded sample of this many origins instead of every node.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
@@ -64,11 +70,11 @@ if TYPE_CHECKING:
                    "(local:N; local for one per CPU), or the scheduler at an address. Needs "
                    "vpcro[cluster]; the --out folder must be on a file system every worker "
                    "shares.")
-@click.option("--resume", "resume", flag_value="require", default=None,
+@click.option("--resume", is_flag=True,
               help="Go on with the unfinished run of this same study (killed or failed), and "
                    "fail if there is none. Without --resume or --restart, an unfinished run of "
                    "the same study is taken up too.")
-@click.option("--restart", "resume", flag_value="never",
+@click.option("--restart", is_flag=True,
               help="Start over, discarding the finished chunks of an unfinished run.")
 @period_option
 @click.option("--compare-periods", default=None, metavar="NAMES",
@@ -79,13 +85,13 @@ if TYPE_CHECKING:
               show_default=f"{COMPARE_SHARE:.0%} of the nodes, at least {COMPARE_MIN}",
               help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
-def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, vehicle_file,
-          no_figures, workers, cluster, resume, period, compare_periods, compare_origins,
-          electricity_price, gasoline_price) -> None:
+def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
+          vehicle_file, no_figures, workers, cluster, resume, restart, period, compare_periods,
+          compare_origins, electricity_price, gasoline_price) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
-    Writes the pairs dataset (Parquet: routes/ and cases/), summary.json, figures, report.html
-    and report.md to --out; the folder appears whole at the end, or not at all.
+    Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
+    report.html and report.md to --out; the folder appears whole at the end, or not at all.
     """
     from rich.progress import (
         BarColumn,
@@ -100,6 +106,9 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     from ..study import make_cases, pick_origins, run_and_write_study
     from ..study.run import default_workers
 
+    if resume and restart:
+        raise VpcroError("give --resume or --restart, not both (--resume goes on with the "
+                         "unfinished run, --restart discards it)")
     if cluster is not None:
         from ..study.cluster import check_cluster
         check_cluster(cluster)  # a typo, or Dask missing, fails before the network is read
@@ -120,7 +129,9 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     # "--out '~'" as well as the home folder the shell makes of "--out ~" is refused.
     out_dir = os.path.expanduser(out_dir)
     console = Console(stderr=True)
-    # Off a terminal the bars would leave empty lines on stderr, before any error's one line.
+    # Off a terminal the bars would leave empty lines on stderr, before any error's one line:
+    # a log line now and then says instead that the work goes on.
+    log = None if console.is_terminal else _LogLines()
     columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA"),
                TimeRemainingColumn())
@@ -129,15 +140,22 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
         loading = bar.add_task("loading the network", total=None)
         doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
-        inputs = [net.source, vehicle_file, vehicles_read]
-        check_output_folder(out_dir, kind="study", inputs=inputs)  # before the work, not after
+        inputs = (net.source, vehicle_file, vehicles_read)
+        # Before the work, not after (the study itself is compared once its inputs are known).
+        check_output_folder(out_dir, kind="study", inputs=inputs, force=force)
         chosen = pick_origins(net, origins, seed)
-        routing = bar.add_task(f"routing {len(chosen)} origins x {len(cases)} cases",
-                               total=None)
+        names = None if compare_periods is None else [
+            x.strip() for x in compare_periods.split(",") if x.strip()]
+        periods = compared_periods(doc, net, chosen, names=names, count=compare_origins,
+                                   seed=seed)
+        what = f"routing {len(chosen)} origins x {len(cases)} cases"
+        routing = bar.add_task(what, total=None)
         steps = {}
 
         def progress(done: int, total: int) -> None:
             bar.update(routing, completed=done, total=total)
+            if log:
+                log.step(what, done, total, "chunks")
 
         def stage(name: str, done: int, total: int) -> None:
             if name not in steps:
@@ -146,30 +164,66 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
                 steps[name] = bar.add_task(f"drawing the {name}" if name == "figures"
                                            else f"writing the {name}", total=total)
             bar.update(steps[name], completed=done, total=total)
+            if log:
+                log.step(f"drawing the {name}" if name == "figures" else f"writing the {name}",
+                         done, total, name if name == "figures" else None)
 
-        others = _compared_periods(net, compare_periods)
-        n_compare = min(net.n_nodes, compare_origins or max(
-            COMPARE_MIN, round(COMPARE_SHARE * net.n_nodes)), len(chosen))
-        pool = workers or default_workers()
+        def period_progress(name: str) -> Callable[[int, int], None]:
+            label = f"routing the {name} period ({len(periods[name][1])} origins)"
+            task = bar.add_task(label, total=None)
 
-        sample = pick_origins(net, n_compare, seed) if n_compare < len(chosen) else chosen
-        # The same file read once: each period is the document with other classes.
-        periods = {name: (network_from_geojson(doc, source=net.source, period=name), sample)
-                   for name in others}
-        period_bars = {name: bar.add_task(f"routing the {name} period ({len(sample)} origins)",
-                                          total=None) for name in others}
+            def update(done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total)
+                if log:
+                    log.step(label, done, total, "chunks")
+            return update
 
+        options = StudyOptions(
+            prices=prices, origins=chosen, seed=seed, figures=not no_figures, dataset=dataset,
+            periods=periods, inputs=inputs, workers=workers or default_workers(),
+            cluster=cluster, force=force,
+            resume="require" if resume else "never" if restart else "auto")
+        callbacks = StudyCallbacks(
+            routing=progress, stage=stage,
+            periods={name: period_progress(name) for name in periods},
+            note=lambda line: console.print(f"vpcro: {line}", markup=False, highlight=False,
+                                            soft_wrap=True))
         # A cost that overflows is an infinity, which the study refuses in one line; numpy's
         # warning about it would only be noise before that line.
         with np.errstate(over="ignore"), _resumable(out_dir):
-            result, written, _ = run_and_write_study(
-                net, cases, out_dir, prices=prices, origins=chosen, seed=seed,
-                figures=not no_figures, inputs=inputs, progress=progress, stage=stage,
-                workers=pool, cluster=cluster, resume=resume or "auto", periods=periods,
-                period_progress={name: (lambda d, t, task=task: bar.update(
-                    task, completed=d, total=t)) for name, task in period_bars.items()})
+            written = run_and_write_study(net, cases, out_dir, options, callbacks=callbacks)
     notes = [] if soc_vehicles is not None else _default_soc_note(soc_names)
-    click.echo(_study_text(result, written, notes))
+    click.echo(_study_text(written, notes))
+
+
+class _LogLines:
+    """Log lines on stderr as a long step goes, for an output that is not a terminal (a log
+    file, CI): one when a step starts, then one each tenth of it or each ``every`` seconds,
+    whichever comes first, and one when it ends."""
+
+    def __init__(self, every: float = 10.0):
+        self.every = every
+        self.start = time.monotonic()
+        self.last: dict[str, tuple[float, int]] = {}
+
+    def step(self, what: str, done: int, total: int, unit: str | None) -> None:
+        """Log step ``what`` at ``done`` of ``total`` ``unit`` (None: a step of one piece,
+        logged once)."""
+        now = time.monotonic()
+        seen = self.last.get(what)
+        tenth = 10 * done // max(1, total)
+        if seen is not None and done < total and tenth == seen[1] and now - seen[0] < self.every:
+            return
+        if seen is not None and seen[1] == 11:
+            return  # its end was logged
+        if unit is None:
+            self.last[what] = (now, 11)
+            click.echo(f"vpcro study: {what}, {now - self.start:.0f} s", err=True)
+            return
+        self.last[what] = (now, 11 if done >= total else tenth)
+        share = f" ({done / total:.0%})" if total else ""
+        click.echo(f"vpcro study: {what}: {done}/{total} {unit}{share}, "
+                   f"{now - self.start:.0f} s", err=True)
 
 
 @contextmanager
@@ -181,22 +235,6 @@ def _resumable(out_dir: str) -> Iterator[None]:
         click.echo(f"vpcro: interrupted; the finished chunks are kept in {work_folder(out_dir)}: "
                    f"the same command resumes the study", err=True)
         sys.exit(130)
-
-
-def _compared_periods(net, value: str | None) -> list[str]:
-    """The periods ``--compare-periods`` names: by default every period of the network but the
-    studied one."""
-    names = [p["name"] for p in (net.metadata.get("traffic_periods") or [])]
-    studied = (net.metadata.get("period") or {}).get("name")
-    if value is None:
-        return [n for n in names if n != studied]
-    wanted = [x.strip() for x in value.split(",") if x.strip()]
-    for name in wanted:
-        if name not in names:
-            known = ", ".join(names) if names else "none: the network has no traffic periods"
-            raise VpcroError(f"--compare-periods: {net.source} has no traffic period {name!r} "
-                             f"(its periods: {known})")
-    return [n for n in wanted if n != studied]
 
 
 def _study_vehicles(value: str, vehicle_file: str | None
@@ -237,10 +275,10 @@ def _default_soc_note(soc_names: Sequence[str]) -> list[str]:
             f"smallest battery: {default} is not among the study's vehicles"]
 
 
-def _study_text(result: StudyResult, written: Mapping[str, Path],
-                notes: Sequence[str] = ()) -> str:
-    from ..study.dataset import CASES, ROUTES, dataset_bytes
+def _study_text(written: WrittenStudy, notes: Sequence[str] = ()) -> str:
+    from ..study.dataset import CASES, ROUTES
 
+    result = written.result
     s = result.summary
     lines = [f"{s.network.name}: {s.origins} origins, {s.pairs} pairs per case, "
              f"{len(result.cases)} cases"]
@@ -272,11 +310,25 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
             bits.append(f"{bev.label} {bev.vs_shortest_distance.changed_pct:.1f}% / "
                         f"{bev.vs_shortest_time.changed_pct:.1f}%")
         lines.append(f"  {name} period: " + "; ".join(bits))
-    folder = next(iter(written.values())).parent
-    names = sorted(p.name + ("/" if p.is_dir() else "") for p in written.values())
+    folder = written.folder
+    names = sorted(p.name + ("/" if p.is_dir() else "") for p in written.files.values())
     lines.append(f"wrote {', '.join(names)} to {folder}")
-    size = dataset_bytes(folder) / 1e6
-    lines.append(f"pairs dataset: {size:.1f} MB of Parquet in {folder / ROUTES} (the routes "
+    size = _megabytes(written.dataset_bytes)
+    if written.dataset == "none":
+        lines.append("pairs dataset: not written (--dataset none); --dataset all writes every "
+                     "pair, --dataset sample those of a sample of origins")
+        return "\n".join(lines)
+    what = ("every pair" if written.dataset == "all" else
+            f"the pairs of a seeded sample of {len(written.dataset_origins)} origins (listed in "
+            f"summary.json)")
+    lines.append(f"pairs dataset: {size} of Parquet, {what}, in {folder / ROUTES} (the routes "
                  f"that do not depend on the vehicle) and {folder / CASES} (per case), written "
                  f"in {result.sink_seconds:.1f} s of worker time")
+    if written.dataset == "all":
+        lines.append("  --dataset sample writes the pairs of a sample of origins only, "
+                     "--dataset none no dataset")
     return "\n".join(lines)
+
+
+def _megabytes(size: int) -> str:
+    return f"{size / 1e9:.2f} GB" if size >= 1e9 else f"{size / 1e6:.1f} MB"

@@ -1,11 +1,19 @@
 """The VPCRO study: every pair of a network, every vehicle and strategy, and its report."""
 
 from .cases import Case, make_cases
-from .output import run_and_write_study, write_study
+from .output import (
+    StudyCallbacks,
+    StudyOptions,
+    WrittenStudy,
+    run_and_write_study,
+    write_study,
+)
+from .periods import compared_periods
 from .results import BatteryReach, Sample, StudyResult
 from .run import pick_origins, run_study
 from .samples import make_sample
 from .summary import Summary
 
-__all__ = ["BatteryReach", "Case", "Sample", "StudyResult", "Summary", "make_cases",
-           "make_sample", "pick_origins", "run_and_write_study", "run_study", "write_study"]
+__all__ = ["BatteryReach", "Case", "Sample", "StudyCallbacks", "StudyOptions", "StudyResult",
+           "Summary", "WrittenStudy", "compared_periods", "make_cases", "make_sample",
+           "pick_origins", "run_and_write_study", "run_study", "write_study"]

@@ -3,9 +3,11 @@ report."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from contextlib import nullcontext
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, ContextManager, Iterable, Mapping, Sequence
 
@@ -17,9 +19,9 @@ from ..core.network import Network
 from ..core.vehicles import Prices
 from . import report
 from .cases import Case
-from .checkpoint import Checkpoint, run_key
-from .chunks import PAIRS_PER_CHUNK
-from .dataset import CASES, ROUTES, PairsWriter
+from .checkpoint import CHECKPOINT, Checkpoint, network_digest, run_key
+from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins
+from .dataset import CASES, ROUTES, PairsWriter, dataset_bytes
 from .results import StudyResult
 from .run import Progress, Sink, StudyJob, StudyPool, run_studies, worker_pool
 
@@ -37,12 +39,14 @@ def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
     return None
 
 
-def summary_json(result: StudyResult) -> str:
+def summary_json(result: StudyResult, dataset: Mapping[str, Any] | None = None) -> str:
     """The text of ``summary.json``: the summary as indented JSON, every number finite.
 
     Parameters
     ----------
     result : StudyResult
+    dataset : mapping, optional
+        What the folder's pairs dataset holds (``dataset`` in the document).
 
     Returns
     -------
@@ -55,6 +59,8 @@ def summary_json(result: StudyResult) -> str:
         costs overflow would give one), naming the first.
     """
     doc = result.summary.to_dict()
+    if dataset is not None:
+        doc["dataset"] = dict(dataset)
     if result.periods:
         # The same study at other periods: its figures, without what the main one says already.
         doc["other_periods"] = {name: {k: v for k, v in s.to_dict().items()
@@ -70,7 +76,7 @@ def summary_json(result: StudyResult) -> str:
 
 
 def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
-                inputs: Iterable[str | Path | None] = (),
+                inputs: Iterable[str | Path | None] = (), force: bool = False,
                 fail_after: str | None = None) -> dict[str, Path]:
     """Write the folder of a study that kept its pairs, all or nothing.
 
@@ -90,6 +96,8 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
         Whether to draw the figures and write the report.
     inputs : iterable of str or Path, optional
         Files the study read besides its network (a vehicle file): ``out`` must not hold one.
+    force : bool
+        As ``StudyOptions.force``.
     fail_after : str, optional
         ``"summary"`` raises once ``summary.json`` is written (to test the clean-up).
 
@@ -116,133 +124,322 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
             sink(number, chunk)
         return result
 
+    identity = study_identity([StudyJob(result.net, result.cases, result.prices,
+                                        result.origins)])
     return _write(out, replay, result.net, result.cases, figures=figures, inputs=inputs,
-                  fail_after=fail_after)[1]
+                  fail_after=fail_after, identity=identity, force=force)[1]
 
 
-#: ``run_and_write_study``'s ``resume`` values.
+#: ``StudyOptions.resume``'s values.
 RESUME = ("auto", "require", "never")
+#: ``StudyOptions.dataset``'s values: every pair, the pairs of a sample of origins, none.
+DATASETS = ("all", "sample", "none")
+#: The origins of ``dataset="sample"``: a seeded sample of this many of the study's origins
+#: (all of them when it has no more), each to every destination.
+DATASET_SAMPLE_ORIGINS = 100
 
 
-def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path, *,
-                        prices: Prices = Prices(), origins: np.ndarray | None = None,
-                        seed: int | None = None, figures: bool = True,
-                        periods: Mapping[str, tuple[Network, np.ndarray | None]] | None = None,
-                        period_progress: Mapping[str, Progress] | None = None,
-                        inputs: Iterable[str | Path | None] = (),
-                        progress: Progress | None = None, workers: int = 1,
-                        cluster: str | None = None, resume: str = "auto",
-                        pairs_per_chunk: int = PAIRS_PER_CHUNK,
-                        stage: Callable[[str, int, int], None] | None = None
-                        ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
-    """Run a study and write its folder as it goes, all or nothing (``write_study``'s folder).
+@dataclass(frozen=True)
+class StudyOptions:
+    """What a study is, and how its folder is written (``run_and_write_study``).
 
-    Each chunk's pairs go to the dataset as soon as they are computed, so memory stays that of
-    one chunk whatever the network. The same worker processes compute the study, then the
-    studies at other ``periods``, then draw the figures.
-
-    The folder is written in its work folder (``_io.work_folder``) with a checkpoint
-    (``study.checkpoint``): after a run was killed or failed, the same call computes only the
-    chunks that run did not finish, and writes the same folder an uninterrupted run writes.
-
-    Parameters
+    Attributes
     ----------
-    net, cases, prices, origins, seed, progress, workers, pairs_per_chunk
-        As for ``run_study``.
-    out, figures, inputs
-        As for ``write_study``.
+    prices, origins, seed, workers, pairs_per_chunk
+        As for ``run_study`` (``origins`` None for every node; ``seed`` the one they were
+        drawn with).
+    figures : bool
+        Draw the figures and write the report.
+    dataset : str
+        Which pairs the folder's Parquet dataset holds (``DATASETS``): ``"all"``;
+        ``"sample"``, the pairs of a seeded sample of ``DATASET_SAMPLE_ORIGINS`` of the origins
+        (drawn with ``seed``, 0 when None; ``summary.json``'s ``dataset`` names them);
+        ``"none"``, no dataset. The summary, figures and report are of every pair whatever it
+        is.
     periods : mapping, optional
         Other traffic periods to study too, for the report's comparison: period name ->
-        (the network at that period, its origins or None for every node); their summaries are
+        (the network at that period, its origins or None for every node), as
+        ``study.periods.compared_periods`` gives them; their summaries are
         ``StudyResult.periods`` and their pairs are not written.
-    period_progress : mapping of str to callable, optional
-        Period name -> its progress callback (as ``progress``).
+    inputs : tuple of str or Path
+        Files the study read besides its network (a vehicle file): ``out`` must not hold one.
     cluster : str, optional
         Compute the chunks on a Dask cluster instead (``cluster.cluster_pool``: ``local``,
         ``local:N`` or a scheduler's address); ``workers`` is then unused.
     resume : str
         ``"auto"``: take the finished chunks of an earlier run of the same study, if any;
         ``"require"``: the same, and fail if there is none; ``"never"``: start over.
+    force : bool
+        Replace the folder even when it holds a study of other inputs, or files vpcro did not
+        write in it (never a folder vpcro did not write).
+    """
+
+    prices: Prices = Prices()
+    origins: np.ndarray | None = None
+    seed: int | None = None
+    figures: bool = True
+    dataset: str = "all"
+    periods: Mapping[str, tuple[Network, np.ndarray | None]] = field(default_factory=dict)
+    inputs: tuple[str | Path | None, ...] = ()
+    workers: int = 1
+    cluster: str | None = None
+    resume: str = "auto"
+    force: bool = False
+    pairs_per_chunk: int = PAIRS_PER_CHUNK
+
+
+@dataclass(frozen=True)
+class StudyCallbacks:
+    """What a running study tells its caller (``run_and_write_study``).
+
+    Attributes
+    ----------
+    routing : callable, optional
+        Called with (chunks done, chunks in all) as the study's chunks go.
+    periods : mapping of str to callable
+        Period name -> its progress callback (as ``routing``).
     stage : callable, optional
         Called as the steps after the routing go, with (step, done, total): ("figures", figures
         drawn, figures to draw), then ("report", 0, 1).
+    note : callable, optional
+        Called with a line to show the user (an unfinished run of other inputs discarded).
+    """
+
+    routing: Progress | None = None
+    periods: Mapping[str, Progress] = field(default_factory=dict)
+    stage: Callable[[str, int, int], None] | None = None
+    note: Callable[[str], None] | None = None
+
+
+@dataclass(frozen=True)
+class WrittenStudy:
+    """What ``run_and_write_study`` wrote.
+
+    Attributes
+    ----------
+    result : StudyResult
+        The study (without its pairs).
+    files : dict of str to Path
+        What was written, by kind (as ``write_study``).
+    folder : Path
+        The study's folder.
+    dataset : str
+        Which pairs the dataset holds (``StudyOptions.dataset``).
+    dataset_origins : numpy.ndarray, optional
+        The origins (node indices) whose pairs a ``"sample"`` dataset holds.
+    dataset_bytes : int
+        The size of the pairs dataset on disk.
+    """
+
+    result: StudyResult
+    files: dict[str, Path]
+    folder: Path
+    dataset: str
+    dataset_origins: np.ndarray | None
+    dataset_bytes: int
+
+
+def dataset_sample(net: Network, origins: np.ndarray | None, seed: int | None) -> np.ndarray:
+    """The origins of a ``"sample"`` dataset: ``DATASET_SAMPLE_ORIGINS`` of the study's
+    ``origins`` (every node when None), drawn with ``seed`` (0 when None), ascending."""
+    chosen = np.arange(net.n_nodes) if origins is None else np.asarray(origins)
+    if len(chosen) <= DATASET_SAMPLE_ORIGINS:
+        return np.sort(chosen)
+    rng = np.random.default_rng(0 if seed is None else seed)
+    return np.sort(rng.choice(chosen, size=DATASET_SAMPLE_ORIGINS, replace=False))
+
+
+def study_identity(jobs: Sequence[StudyJob]) -> dict[str, str]:
+    """What a study folder is the study of, for ``_io.check_output_folder``: a key of the
+    inputs that decide its numbers (networks, cases, prices, origins; not the version of vpcro,
+    the chunking or which pairs the dataset keeps) and a short description."""
+    doc = [{"network": network_digest(j.net),
+            "cases": [{"vehicle": c.vehicle.to_dict(), "soc": c.soc} for c in j.cases],
+            "prices": j.prices.to_dict(),
+            "origins": hashlib.sha256(np.asarray(
+                np.arange(j.net.n_nodes) if j.origins is None else j.origins,
+                dtype=np.int64).tobytes()).hexdigest()} for j in jobs]
+    main = jobs[0]
+    name = Path(main.net.source).name if main.net.source else "a network"
+    n = main.net.n_nodes if main.origins is None else len(main.origins)
+    about = f"{name}, {n} origins, {len(main.cases)} cases"
+    return {"key": hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest(),
+            "about": about}
+
+
+def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
+                        options: StudyOptions = StudyOptions(), *,
+                        callbacks: StudyCallbacks = StudyCallbacks()) -> WrittenStudy:
+    """Run a study and write its folder as it goes, all or nothing (``write_study``'s folder).
+
+    Each chunk's pairs go to the dataset as soon as they are computed, so memory stays that of
+    one chunk whatever the network. The same worker processes compute the study, then the
+    studies at other ``options.periods``, then draw the figures.
+
+    The folder is written in its work folder (``_io.work_folder``) with a checkpoint
+    (``study.checkpoint``): after a run was killed or failed, the same call computes only the
+    chunks that run did not finish, and writes the same folder an uninterrupted run writes.
+    The unfinished run of other inputs a work folder may hold is discarded (it is no one's
+    result yet, and ``callbacks.note`` says so); a finished study of other inputs at ``out`` is
+    refused unless ``options.force``.
+
+    Parameters
+    ----------
+    net, cases
+        As for ``run_study``.
+    out
+        The folder; replaced whole if vpcro wrote it (as for ``write_study``).
+    options : StudyOptions
+        The study's origins, prices, periods, dataset, workers, ...
+    callbacks : StudyCallbacks
+        Progress and notes.
 
     Returns
     -------
-    (StudyResult, dict of str to Path, PairsWriter)
-        The result, what was written (as ``write_study``) and the dataset's writer (its size and
-        write time).
+    WrittenStudy
 
     Raises
     ------
     VpcroError
-        As ``write_study``; for ``resume="require"`` without an earlier run of this study; for a
+        As ``write_study``; for ``resume="require"`` without an earlier run of this study; for
+        a folder of another study or with someone else's files (without ``force``); for a
         cluster that cannot be reached.
     """
-    if resume not in RESUME:
-        raise VpcroError(f"resume must be one of {', '.join(RESUME)}, got {resume!r}")
-    if cluster is not None:
+    o = options
+    if o.resume not in RESUME:
+        raise VpcroError(f"resume must be one of {', '.join(RESUME)}, got {o.resume!r}")
+    if o.dataset not in DATASETS:
+        raise VpcroError(f"dataset must be one of {', '.join(DATASETS)}, got {o.dataset!r}")
+    if o.cluster is not None:
         from .cluster import check_cluster
-        check_cluster(cluster)  # before the work folder is made
-    periods = dict(periods or {})
-    period_progress = dict(period_progress or {})
+        check_cluster(o.cluster)  # before the work folder is made
+    periods = dict(o.periods)
+    kept = dataset_sample(net, o.origins, o.seed) if o.dataset == "sample" else None
+
+    def writer(folder: Path) -> PairsWriter | None:
+        if o.dataset == "none":
+            return None
+        if kept is None:
+            return PairsWriter(folder, net, cases)
+        return SampledPairsWriter(folder, net, cases, kept, chunk_origins(
+            np.arange(net.n_nodes) if o.origins is None else np.asarray(o.origins),
+            net.n_nodes, o.pairs_per_chunk))
 
     def jobs(sink: Sink | None) -> list[StudyJob]:
         # The map trips are re-searched for the figures only (1.4 s on Porto's all roads).
-        return [StudyJob(net, cases, prices, origins, seed, sink, samples=figures,
-                         progress=progress),
-                *(StudyJob(other, cases, prices, at, seed, samples=False,
-                           progress=period_progress.get(name))
+        return [StudyJob(net, cases, o.prices, o.origins, o.seed, sink, samples=o.figures,
+                         progress=callbacks.routing),
+                *(StudyJob(other, cases, o.prices, at, o.seed, samples=False,
+                           progress=callbacks.periods.get(name))
                   for name, (other, at) in periods.items())]
 
-    def run(sink: Sink, pool: StudyPool | None, checkpoint: Checkpoint | None) -> StudyResult:
-        result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=pairs_per_chunk,
+    def run(sink: Sink | None, pool: StudyPool | None, checkpoint: Checkpoint | None
+            ) -> StudyResult:
+        result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=o.pairs_per_chunk,
                                       checkpoint=checkpoint)
         result.periods.update({name: other.summary for name, other in zip(periods, others)})
         return result
 
-    def pool(sink: Sink, folder: Path) -> ContextManager[StudyPool | None]:
-        if cluster is not None:
+    def pool(sink: Sink | None, folder: Path) -> ContextManager[StudyPool | None]:
+        if o.cluster is not None:
             from .cluster import cluster_pool
-            return cluster_pool(cluster, jobs(sink), folder=folder)
-        return worker_pool(workers, jobs(sink))
+            return cluster_pool(o.cluster, jobs(sink), folder=folder)
+        return worker_pool(o.workers, jobs(sink))
 
-    # The key leaves out the sink's folder (the work folder, the same on every run).
-    key = run_key(jobs(PairsWriter(Path(out), net, cases)), pairs_per_chunk)
-    if resume == "require" and not Checkpoint.matches(work_folder(out), key):
+    # The key leaves out the sink's folder (the work folder, the same on every run), not which
+    # pairs it keeps: a part of another dataset choice is not this run's.
+    key = run_key(jobs(writer(Path(out))), o.pairs_per_chunk)
+    if kept is not None:
+        key = hashlib.sha256(f"{key} sample {kept.tolist()}".encode()).hexdigest()
+    work = work_folder(out)
+    if o.resume == "require" and not Checkpoint.matches(work, key):
         raise VpcroError(f"{out}: no unfinished run of this study to resume (none, or one with "
-                         f"other inputs, in {work_folder(out)}); run it without --resume")
-    return _write(out, run, net, cases, figures=figures, inputs=inputs, stage=stage,
-                  pool=pool, checkpoint=(key, resume == "never"))
+                         f"other inputs, in {work}); run it without --resume")
+    if (o.resume == "auto" and callbacks.note is not None and (work / CHECKPOINT).is_dir()
+            and not Checkpoint.matches(work, key)):
+        callbacks.note(f"{work}: holds an unfinished run of other inputs; starting over")
+    identity = study_identity(jobs(None))
+    result, files, size = _write(out, run, net, cases, figures=o.figures, inputs=o.inputs,
+                                 stage=callbacks.stage, pool=pool, sink=writer,
+                                 checkpoint=(key, o.resume == "never"), identity=identity,
+                                 force=o.force, dataset=(o.dataset, kept))
+    return WrittenStudy(result=result, files=files, folder=Path(out), dataset=o.dataset,
+                        dataset_origins=kept, dataset_bytes=size)
+
+
+class SampledPairsWriter(PairsWriter):
+    """A ``PairsWriter`` that writes the pairs of some origins only (``dataset="sample"``).
+
+    A chunk without any of them writes no part.
+    """
+
+    def __init__(self, folder: str | Path, net: Network, cases: Sequence[Case],
+                 kept: np.ndarray, chunks: Sequence[np.ndarray]):
+        super().__init__(folder, net, cases)
+        self.kept = np.asarray(kept)
+        # The chunks (by number) that hold a kept origin, so that a resumed run knows which
+        # chunks have parts to check.
+        self.with_parts = frozenset(i for i, c in enumerate(chunks)
+                                    if np.isin(c, self.kept).any())
+
+    def __call__(self, number: int, chunk: Chunk) -> float:
+        keep = np.isin(chunk.origin, self.kept)
+        if not keep.any():
+            return 0.0
+        return super().__call__(number, replace(
+            chunk, origins=chunk.origins[np.isin(chunk.origins, self.kept)],
+            origin=chunk.origin[keep], destination=chunk.destination[keep],
+            routes={k: v[keep] for k, v in chunk.routes.items()},
+            cases=[{k: v[keep] for k, v in cols.items()} for cols in chunk.cases]))
+
+    def complete(self, number: int, pairs: int) -> bool:
+        """Whether chunk ``number``'s parts are in place: none for a chunk without a kept
+        origin, else all of them, whole and of as many rows each."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        if number not in self.with_parts:
+            return True
+        try:
+            rows = {pq.read_metadata(p).num_rows for p in self.parts(number)}
+        except (OSError, pa.ArrowException):
+            return False
+        return len(rows) == 1 and 0 < rows.pop() <= pairs
 
 
 def _write(out: str | Path,
-           produce: Callable[[Sink, StudyPool | None, Checkpoint | None], StudyResult],
+           produce: Callable[[Sink | None, StudyPool | None, Checkpoint | None], StudyResult],
            net: Network, cases: Sequence[Case], *, figures: bool,
            inputs: Iterable[str | Path | None], fail_after: str | None = None,
            stage: Callable[[str, int, int], None] | None = None,
-           pool: Callable[[Sink, Path], ContextManager[StudyPool | None]] = (
+           pool: Callable[[Sink | None, Path], ContextManager[StudyPool | None]] = (
                lambda sink, folder: nullcontext()),
-           checkpoint: tuple[str, bool] | None = None
-           ) -> tuple[StudyResult, dict[str, Path], PairsWriter]:
+           sink: Callable[[Path], PairsWriter | None] | None = None,
+           checkpoint: tuple[str, bool] | None = None,
+           identity: dict[str, str] | None = None, force: bool = False,
+           dataset: tuple[str, np.ndarray | None] = ("all", None)
+           ) -> tuple[StudyResult, dict[str, Path], int]:
     written: dict[str, Path] = {}
     done: list[StudyResult] = []
-    writer_box: list[PairsWriter] = []
+    size: list[int] = [0]
+    if sink is None:
+        def sink(folder: Path) -> PairsWriter:
+            return PairsWriter(folder, net, cases)
 
     def fill(folder: Path) -> None:
         # checkpoint: (the run's key, whether to start over)
         marks = Checkpoint.open(folder, checkpoint[0], fresh=checkpoint[1]) if checkpoint \
             else None
-        writer = PairsWriter(folder, net, cases)
-        writer_box.append(writer)
+        writer = sink(folder)
         with pool(writer, folder) as workers:
             result = produce(writer, workers, marks)
             done.append(result)
-            summary = summary_json(result)
-            for name in (ROUTES, CASES):
-                (folder / name).mkdir(exist_ok=True)  # a study without pairs has empty datasets
-                written[name] = folder / name
-            writer.tidy()
+            summary = summary_json(result, dataset=_dataset_doc(net, *dataset))
+            if writer is not None:
+                for name in (ROUTES, CASES):
+                    (folder / name).mkdir(exist_ok=True)  # a study without pairs: empty ones
+                    written[name] = folder / name
+                writer.tidy()
+                size[0] = dataset_bytes(folder)
             summary_path = folder / "summary.json"
             summary_path.write_text(summary, encoding="utf-8")
             written["summary"] = summary_path
@@ -267,5 +464,21 @@ def _write(out: str | Path,
 
     source = net.source
     write_folder(out, fill, kind="study", resumable=checkpoint is not None,
-                 inputs=[*([source] if source and Path(source).exists() else []), *inputs])
-    return done[0], {k: Path(out) / p.name for k, p in written.items()}, writer_box[0]
+                 inputs=[*([source] if source and Path(source).exists() else []), *inputs],
+                 identity=identity, force=force)
+    return done[0], {k: Path(out) / p.name for k, p in written.items()}, size[0]
+
+
+def _dataset_doc(net: Network, which: str, kept: np.ndarray | None) -> dict[str, Any]:
+    """``summary.json``'s ``dataset``: which pairs the folder's Parquet dataset holds."""
+    doc: dict[str, Any] = {"pairs": which}
+    if kept is not None:
+        doc["origins"] = [int(x) if isinstance(x, (int, np.integer)) else str(x)
+                          for x in (net.node_ids[i] for i in kept.tolist())]
+        doc["about"] = (f"the pairs of a seeded sample of {len(kept)} of the study's origins, "
+                        f"each to every destination")
+    elif which == "none":
+        doc["about"] = "no pairs dataset was written (--dataset none)"
+    else:
+        doc["about"] = "every pair of the study"
+    return doc
