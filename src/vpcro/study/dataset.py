@@ -18,8 +18,10 @@ Numbers are float32 (7 significant digits: far finer than any figure of the stud
 computed in float64 before anything is written, and than the data's own precision); flags are
 booleans. Each part is written to a temporary name and renamed, so a part is whole or absent.
 
-Read it with one line: ``pandas.read_parquet("vpcro-study/cases")`` (the partition columns
-``vehicle`` and ``soc`` come back as columns), or with DuckDB, ``SELECT * FROM
+Read the columns and cases needed: ``pyarrow.dataset.dataset("vpcro-study/cases",
+partitioning="hive").to_table(columns=[...], filter=...)`` (the partition columns ``vehicle``
+and ``soc`` are strings; a large study read whole needs gigabytes), or with DuckDB,
+``SELECT * FROM
 read_parquet('vpcro-study/cases/*/*/*.parquet', hive_partitioning = true)``; join ``routes`` on
 ``origin, destination``.
 """
