@@ -110,8 +110,10 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
     Raises
     ------
     VpcroError
-        When the study did not keep its pairs, the folder is refused or cannot be written, or
-        the summary holds a NaN or an infinity (``summary_json``); ``out`` is then as it was.
+        When the study did not keep its pairs, the folder is refused (also a study of other
+        inputs, or one holding a file vpcro did not write, unless ``force``) or cannot be
+        written, or the summary holds a NaN or an infinity (``summary_json``); ``out`` is then
+        as it was.
     """
     if result.chunks is None:
         raise VpcroError("write_study needs the study's pairs: run it with keep_pairs=True, "
@@ -139,7 +141,8 @@ DATASETS = ("all", "sample", "none")
 DATASET_SAMPLE_ORIGINS = 100
 
 
-@dataclass(frozen=True)
+# eq=False: options and results hold arrays, which have no single truth value to compare by.
+@dataclass(frozen=True, eq=False)
 class StudyOptions:
     """What a study is, and how its folder is written (``run_and_write_study``).
 
@@ -211,7 +214,7 @@ class StudyCallbacks:
     note: Callable[[str], None] | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class WrittenStudy:
     """What ``run_and_write_study`` wrote.
 
