@@ -70,9 +70,17 @@ def test_a_file_the_user_added_in_a_study_folder_is_never_deleted_without_force(
     code, _, err = invoke(capsys, "study", *GRID, "--origins", "4", "--out", out)
     one_line_error(code, err, "holds routes/notes.txt, which vpcro did not write")
     assert mine.read_text() == "my notes"
+    mine.unlink()
+    (out / "mine").mkdir()  # an empty folder is someone's too
+    code, _, err = invoke(capsys, "study", *GRID, "--origins", "4", "--out", out)
+    one_line_error(code, err, "holds mine/, which vpcro did not write")
+    mine.write_text("my notes")
     code, _, err = invoke(capsys, "study", *GRID, "--origins", "4", "--out", out, "--force")
     assert code == 0, err
     assert not mine.exists() and (out / "summary.json").is_file()
+    # Nothing of the user's left: the same study again replaces its folder without a word.
+    code, _, err = invoke(capsys, "study", *GRID, "--origins", "4", "--out", out)
+    assert code == 0, err
 
 
 def test_an_out_link_to_a_folder_is_followed_on_every_run(capsys, tmp_path):

@@ -180,7 +180,8 @@ def test_other_inputs_start_over_and_resume_or_restart_say_so(helsinki, cases, o
         figures=False, pairs_per_chunk=CHUNK, force=True),
         callbacks=StudyCallbacks(note=notes.append)).result
     assert (other.chunks_resumed, other.chunks_computed) == (0, CHUNKS)
-    assert len(notes) == 1 and "unfinished run of other inputs; starting over" in notes[0]
+    assert len(notes) == 1 and "unfinished run of other inputs" in notes[0]
+    assert "starting over" in notes[0]
     assert other.summary.to_dict() == run_study(
         helsinki, cases, origins=origins, seed=3,
         prices=vpcro.Prices(gasoline_usd_per_gal=2.5)).summary.to_dict()

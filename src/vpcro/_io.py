@@ -274,10 +274,12 @@ def _marker(folder: Path) -> dict[str, Any] | None:
 
 
 def _listing(folder: Path) -> list[str]:
-    """Every file below ``folder`` but the marker, as sorted relative POSIX paths."""
+    """Every file and folder below ``folder`` but the marker, as sorted relative POSIX paths
+    (a folder's with a final ``/``: an empty one someone made counts too)."""
     out = []
     for root, dirs, files in os.walk(folder):
-        dirs.sort()
+        for name in dirs:
+            out.append(Path(root, name).relative_to(folder).as_posix() + "/")
         for name in files:
             rel = Path(root, name).relative_to(folder).as_posix()
             if rel != MARKER:

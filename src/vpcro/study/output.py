@@ -360,7 +360,8 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
                          f"other inputs, in {work}); run it without --resume")
     if (o.resume == "auto" and callbacks.note is not None and (work / CHECKPOINT).is_dir()
             and not Checkpoint.matches(work, key)):
-        callbacks.note(f"{work}: holds an unfinished run of other inputs; starting over")
+        callbacks.note(f"{work}: holds an unfinished run of other inputs (or another "
+                       f"dataset choice); starting over")
     identity = study_identity(jobs(None))
     result, files, size = _write(out, run, net, cases, figures=o.figures, inputs=o.inputs,
                                  stage=callbacks.stage, pool=pool, sink=writer,
