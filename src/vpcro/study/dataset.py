@@ -20,8 +20,10 @@ booleans. Each part is written to a temporary name and renamed, so a part is who
 its size and BLAKE2b hash, taken from the bytes as they are written, go to the study's
 checkpoint (``study.checkpoint``), which takes a part on resume only if it still has both.
 
-Read it with one line: ``pandas.read_parquet("vpcro-study/cases")`` (the partition columns
-``vehicle`` and ``soc`` come back as columns), or with DuckDB, ``SELECT * FROM
+Read the columns and cases needed: ``pyarrow.dataset.dataset("vpcro-study/cases",
+partitioning="hive").to_table(columns=[...], filter=...)`` (the partition columns ``vehicle``
+and ``soc`` are strings; a large study read whole needs gigabytes), or with DuckDB,
+``SELECT * FROM
 read_parquet('vpcro-study/cases/*/*/*.parquet', hive_partitioning = true)``; join ``routes`` on
 ``origin, destination``.
 """
