@@ -174,7 +174,7 @@ def test_a_sampled_dataset_resumes_to_the_folder_an_uninterrupted_run_writes(tmp
         run_and_write_study(net, cases, tmp_path / "resumed", options,
                             callbacks=StudyCallbacks(routing=stop))
     resumed = run_and_write_study(net, cases, tmp_path / "resumed", options)
-    assert resumed.result.chunks_resumed == 6
+    assert resumed.result.chunks_resumed == 6, resumed.result.chunks_redone
     assert len(whole.dataset_origins) == 5 and whole.dataset_bytes > 0
 
     def files(folder):

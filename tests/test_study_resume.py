@@ -179,8 +179,9 @@ def test_a_part_or_record_that_does_not_check_out_is_computed_again(
     out = tmp_path / "study"
     interrupted(helsinki, cases, out, origins, 4, figures=False)
     _tamper(work_folder(out))
-    result, written, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                             figures=False, pairs_per_chunk=CHUNK)
+    written = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, figures=False, pairs_per_chunk=CHUNK))
+    result = written.result
     assert (result.chunks_resumed, result.chunks_computed) == (1, CHUNKS - 1)
     assert sum(result.chunks_redone.values()) == 3
     assert any("hash" in why for why in result.chunks_redone)
@@ -189,7 +190,7 @@ def test_a_part_or_record_that_does_not_check_out_is_computed_again(
              if k.startswith(("routes/", "cases/")) or k == "summary.json"}
     assert {k: v for k, v in digests(out).items() if k in whole} == whole
     # The run says so, in one line: how many chunks, and why.
-    said = [line for line in _study_text(result, written).splitlines()
+    said = [line for line in _study_text(written).splitlines()
             if "did not check out" in line]
     assert len(said) == 1 and said[0].strip().startswith("3 recorded chunks")
 
@@ -206,8 +207,8 @@ def test_a_record_too_deep_too_large_or_not_json_is_a_chunk_computed_again(
     assert [mark.finished(0, n) for n in (0, 1, 2, 9)] == [None] * 4  # never a traceback
     assert mark.read(0, 0) == (None, "its record is damaged")
     assert mark.read(0, 1) == (None, "its record is too large")
-    result, _, _ = run_and_write_study(helsinki, cases, out, origins=origins, seed=3,
-                                       figures=False, pairs_per_chunk=CHUNK)
+    result = run_and_write_study(helsinki, cases, out, StudyOptions(
+        origins=origins, seed=3, figures=False, pairs_per_chunk=CHUNK)).result
     assert (result.chunks_resumed, result.chunks_computed) == (1, CHUNKS - 1)
     assert result.chunks_redone == {"its record is damaged": 2, "its record is too large": 1}
     assert (out / "summary.json").read_bytes() == (uninterrupted[0] / "summary.json").read_bytes()

@@ -396,6 +396,12 @@ class SampledPairsWriter(PairsWriter):
             routes={k: v[keep] for k, v in chunk.routes.items()},
             cases=[{k: v[keep] for k, v in cols.items()} for cols in chunk.cases]))
 
+    def check(self, number: int, parts: dict[str, tuple[int, str]]) -> str | None:
+        """As ``PairsWriter.check``; a chunk without a kept origin has no part to name."""
+        if number not in self.with_parts:
+            return None if not parts else "its record names other parts than the chunk's"
+        return super().check(number, parts)
+
     def complete(self, number: int, pairs: int) -> bool:
         """Whether chunk ``number``'s parts are in place: none for a chunk without a kept
         origin, else all of them, whole and of as many rows each."""
