@@ -47,7 +47,7 @@ from bench_common import machine_state, print_targets, verdict  # noqa: E402
 import vpcro  # noqa: E402
 from vpcro.core import point  # noqa: E402
 from vpcro.core.costs import electricity_kwh, gasoline_gal  # noqa: E402
-from vpcro.core.routes import resolve_vehicle  # noqa: E402
+from vpcro.core.vehicles import resolve_vehicle  # noqa: E402
 
 MIXES = {
     "fixed-cost": [("CV", 0.9), ("HEV", 0.9), ("BEV100", 0.9)],

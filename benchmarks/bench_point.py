@@ -53,7 +53,8 @@ from bench_trees import make_network  # noqa: E402
 
 import vpcro  # noqa: E402
 from vpcro.core import cch, point  # noqa: E402
-from vpcro.core.routes import price_route, resolve_vehicle  # noqa: E402
+from vpcro.core.pricing import price_route  # noqa: E402
+from vpcro.core.vehicles import resolve_vehicle  # noqa: E402
 from vpcro.core.search import tree  # noqa: E402
 
 CASES = [("CV", 0.9), ("HEV", 0.9), ("BEV100", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.4)]

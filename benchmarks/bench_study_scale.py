@@ -44,7 +44,7 @@ sys.path.insert(0, str(HERE))
 from bench_common import machine_state, print_targets, run_sampled, verdict  # noqa: E402
 
 import vpcro  # noqa: E402
-from vpcro.core.routes import segment_layers  # noqa: E402
+from vpcro.study.pricing import segment_layers  # noqa: E402
 from vpcro.core.search import trees  # noqa: E402
 from vpcro.study import make_cases, pick_origins, run_study  # noqa: E402
 from vpcro.study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES  # noqa: E402

@@ -17,7 +17,7 @@ from vpcro._processes import ordered_map
 from vpcro.core import batch, costs, point
 from vpcro.core.batch import batch_text, csv_lines, jsonl_lines, run_batch
 from vpcro.core.costs import network_energy, segment_energy
-from vpcro.core.routes import price_route
+from vpcro.core.pricing import price_route
 
 VEHICLES = ("CV", "HEV", "BEV100", "PHEV20", "PHEV60")
 

@@ -9,7 +9,7 @@ import pytest
 
 import vpcro
 from vpcro.core.network import build_network
-from vpcro.core.routes import price_route
+from vpcro.core.pricing import price_route
 
 P_ELE, P_GAS = 0.114, 2.75
 

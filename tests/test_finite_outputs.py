@@ -30,7 +30,9 @@ from vpcro.core.batch import run_batch
 from vpcro.core.endpoints import resolve_endpoint
 from vpcro.core.network import SEGMENT_LENGTH_MI, build_network
 from vpcro.core.queries import Query
-from vpcro.core.routes import compare, price_trees, resolve_vehicle
+from vpcro.core.compare import compare
+from vpcro.core.vehicles import resolve_vehicle
+from vpcro.study.pricing import price_trees
 from vpcro.core.search import trees
 from vpcro.core.traffic import CLASSES, METRES_PER_MILE
 from vpcro.core.vehicles import KINDS, Vehicle, check_soc, vehicle_from_dict

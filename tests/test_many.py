@@ -21,7 +21,8 @@ import vpcro
 from vpcro._errors import NoRouteError, UnknownNodeError, VpcroError
 from vpcro.core import batch, point
 from vpcro.core.queries import Query, answer, answer_many
-from vpcro.core.routes import compare, compare_many, price_route, price_routes
+from vpcro.core.compare import compare, compare_many
+from vpcro.core.pricing import price_route, price_routes
 
 VEHICLES = ["CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100"]
 FIGURES = ("objective", "origin", "destination", "distance_mi", "time_h", "cost_usd",

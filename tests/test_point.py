@@ -24,7 +24,7 @@ from test_search_exact import FAST, PRICES, SOCS, literal_cost, networks, simple
 import vpcro
 from vpcro._errors import NoRouteError, VpcroError
 from vpcro.core import cch, point
-from vpcro.core.routes import price_route
+from vpcro.core.pricing import price_route
 from vpcro.core.search import tree
 from vpcro.core.traffic import SPEED_MPH
 

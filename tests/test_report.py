@@ -15,7 +15,7 @@ import pytest
 
 import vpcro
 from vpcro.core.network import build_network
-from vpcro.core.routes import price_route
+from vpcro.core.pricing import price_route
 from vpcro.core.traffic import CLASSES
 from vpcro.study import report
 from vpcro.study.cases import STRATEGIES, Case

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 import vpcro
 from vpcro.core.network import build_network
-from vpcro.core.routes import price_route
+from vpcro.core.pricing import price_route
 from vpcro.core.traffic import SPEED_MPH
 
 SOCS = [0.9, 0.6, 0.4, 0.32, 0.2]

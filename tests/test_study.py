@@ -27,7 +27,8 @@ from hypothesis import strategies as st
 import vpcro
 from vpcro._io import MARKER
 from vpcro.core.network import build_network
-from vpcro.core.routes import price_route, price_trees
+from vpcro.core.pricing import price_route
+from vpcro.study.pricing import price_trees
 from vpcro.core.search import tree, trees
 from vpcro.core.traffic import CLASSES
 from vpcro.study import Case, make_cases, pick_origins, run_study, write_study

@@ -24,16 +24,9 @@ from .core.batch import Outcome, run_batch, run_queries
 from .core.endpoints import Endpoint, resolve_endpoint
 from .core.network import Network, build_network
 from .core.queries import Answer, Query, answer, answer_many
-from .core.routes import (
-    Comparison,
-    Route,
-    compare,
-    compare_many,
-    price_route,
-    price_routes,
-    price_trees,
-    route,
-)
+from .core.compare import compare, compare_many, route
+from .core.pricing import price_route, price_routes
+from .core.results import Comparison, Route
 from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
 from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
@@ -43,6 +36,7 @@ from .formats.geojson import default_network_path, load_network
 from .obd.calibration import Calibration, calibrate
 from .obd.log import DriveLog, read_log
 from .study import make_cases, run_study, write_study
+from .study.pricing import price_trees
 
 __all__ = [
     "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Answer", "Calibration",

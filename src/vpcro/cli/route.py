@@ -13,7 +13,7 @@ from .._processes import usable_cpus
 from ..core.batch import batch_text, read_queries
 from ..core.network import Network
 from ..core.queries import Query, answer
-from ..core.routes import Comparison
+from ..core.results import Comparison
 from ..core.traffic import CLASSES
 from ..core.vehicles import DEFAULT_SOC, KINDS, VehicleLibrary, load_vehicles
 from ..core.vocabulary import (

@@ -14,9 +14,10 @@ from typing import Any, Callable, Mapping, Sequence
 from .._errors import VpcroError, raised
 from .endpoints import DEFAULT_MAX_SNAP_M, Endpoint, resolve_endpoint
 from .network import Network
-from .routes import Comparison, compare_many, resolve_vehicle
+from .compare import compare_many
+from .results import Comparison
 from .search import Tree
-from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary, check_soc
+from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary, check_soc, resolve_vehicle
 from .vocabulary import OBJECTIVES, check_objective
 
 
@@ -29,7 +30,7 @@ class Query:
     origin, destination
         Node ids, ``"lon,lat"`` strings or ``(lon, lat)`` pairs (``endpoints.resolve_endpoint``).
     vehicle
-        A ``Vehicle``, a library name, or a vehicle's fields (``routes.resolve_vehicle``).
+        A ``Vehicle``, a library name, or a vehicle's fields (``vehicles.resolve_vehicle``).
     soc
         The state of charge at the start.
     objectives
@@ -85,7 +86,7 @@ def answer(net: Network, query: Query, *, vehicles: VehicleLibrary | None = None
     max_snap_m
         The farthest a position may be from its nearest node, in metres.
     tree_fn
-        As for ``routes.compare``.
+        As for ``compare.compare``.
 
     Returns
     -------
@@ -110,7 +111,7 @@ def answer_many(net: Network, queries: Sequence[Query], *,
     """``answer`` of each query, or the error it raised, in order.
 
     The queries of one vehicle, state of charge, objectives and prices are routed and priced
-    together (``routes.compare_many``), each answered as ``answer`` answers it alone.
+    together (``compare.compare_many``), each answered as ``answer`` answers it alone.
     """
     out: list[Answer | VpcroError | None] = [None] * len(queries)
     groups: dict[tuple, list[int]] = {}

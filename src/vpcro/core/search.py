@@ -187,7 +187,7 @@ class Trees:
     @cached_property
     def levels(self) -> Levels:
         """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
-        ``routes.tree_sums`` and ``routes.price_trees`` sum."""
+        ``study.pricing.tree_sums`` and ``price_trees`` sum."""
         return Levels.of(self.pred, self.net.tail, self.origins)
 
 

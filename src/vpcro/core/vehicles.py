@@ -1,4 +1,5 @@
-"""Powertrains, the vehicle library (``data/vehicles.toml``) and energy prices.
+"""Powertrains, the vehicle library (``data/vehicles.toml``), energy prices, and the vehicle a
+query names (``resolve_vehicle``).
 
 A vehicle file is TOML with one table per vehicle under ``[vehicles.NAME]``::
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 import difflib
 import tomllib
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -39,7 +40,7 @@ from .._checks import (
     Range,
     shown,
 )
-from .._errors import UnknownVehicleError, VpcroError
+from .._errors import InvalidVehicleError, UnknownVehicleError, VpcroError
 from .._io import read_text
 from .traffic import CLASSES
 
@@ -518,3 +519,54 @@ def load_vehicle_file(path: str | Path | None) -> tuple[VehicleLibrary, list[str
     text = read_text(path, "vehicle file", max_bytes=MAX_VEHICLE_FILE_BYTES)
     tables = _read_toml(text, str(path))
     return library.merged(tables, where=str(path)), list(tables)
+
+
+#: The name of a vehicle given by its fields without one.
+INLINE_VEHICLE_NAME = "custom"
+
+
+@lru_cache(maxsize=1)
+def default_vehicles() -> VehicleLibrary:
+    """The shipped vehicle library, read once.
+
+    Returns
+    -------
+    VehicleLibrary
+    """
+    return load_vehicles()
+
+
+def resolve_vehicle(vehicle: Vehicle | str | Mapping[str, Any],
+                    vehicles: VehicleLibrary | None = None) -> Vehicle:
+    """The vehicle a query names.
+
+    Parameters
+    ----------
+    vehicle
+        A ``Vehicle``; a library name; or a vehicle's fields in the vehicle file's schema, with
+        its ``name`` (default ``INLINE_VEHICLE_NAME``) and optionally a library ``base``.
+    vehicles
+        The library (the shipped one by default).
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    UnknownVehicleError
+        For a name the library does not have.
+    InvalidVehicleError
+        For fields that do not make a valid vehicle.
+    """
+    if isinstance(vehicle, Vehicle):
+        return vehicle
+    library = vehicles if vehicles is not None else default_vehicles()
+    if not isinstance(vehicle, Mapping):
+        return library[vehicle]
+    fields = dict(vehicle)
+    name = str(fields.pop("name", INLINE_VEHICLE_NAME))
+    try:
+        return library.merged({name: fields}, where="vehicle")[name]
+    except VpcroError as exc:
+        raise InvalidVehicleError(str(exc)) from None

@@ -21,7 +21,8 @@ from ..core.batch import run_queries
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.queries import Answer, Query, answer
-from ..core.routes import Route, resolve_vehicle
+from ..core.results import Route
+from ..core.vehicles import resolve_vehicle
 from ..core.search import DEFAULT_CACHE_BYTES, TreeCache
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices, VehicleLibrary

@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
 from .. import _checks
 from .._checks import Range
 from ..core.network import MAX_NODE_ID_CHARS
-from ..core.routes import INLINE_VEHICLE_NAME
+from ..core.vehicles import INLINE_VEHICLE_NAME
 from ..core.vehicles import DEFAULT_SOC, KINDS, Prices
 from ..core.vocabulary import OBJECTIVES
 

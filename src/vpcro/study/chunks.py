@@ -2,9 +2,10 @@
 
 The study is a sequence of chunks of origins, each computed on its own (in this process, or on a
 worker), so that memory is bounded by the chunk and not by the network's pairs. A chunk's trees
-are priced with ``core.levels``: one breadth-first pass per tree and set of sums, all values of a
-pair side by side (position-major), then put in the chunk's pair order, origin by origin and
-destination by destination, as in the pairs dataset.
+are priced by ``study.pricing``, as ``price_trees`` prices them, on ``core.levels``: one
+breadth-first pass per tree and set of sums, all values of a pair side by side
+(position-major), then put in the chunk's pair order, origin by origin and destination by
+destination, as in the pairs dataset.
 """
 
 from __future__ import annotations
@@ -14,14 +15,13 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.costs import within_charge
 from ..core.levels import Levels
 from ..core.network import Network
-from ..core.routes import SUM_NAMES, level_energy, segment_layers
 from ..core.search import Trees, trees
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
 from .cases import BASELINES, STRATEGIES, Case, reference_cases
+from .pricing import SUM_NAMES, energy_figures, level_energy, segment_layers
 
 #: Two costs closer than this (relative) are a tie: a route is changed only when strictly
 #: cheaper beyond it.
@@ -72,7 +72,7 @@ class Chunk:
         are those of distinct nodes joined by a route.
     routes : dict of str to numpy.ndarray
         The vehicle-independent sums of the shortest-distance and shortest-time routes:
-        ``{strategy}_{name}`` for ``name`` in ``core.routes.SUM_NAMES``.
+        ``{strategy}_{name}`` for ``name`` in ``pricing.SUM_NAMES``.
     cases : list of dict of str to numpy.ndarray
         Per case (in the study's order): the least-cost route's sums ``cost_{name}`` and
         whether it is the very route of a baseline strategy, ``cost_is_{baseline}``; per
@@ -193,9 +193,10 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
         for s in STRATEGIES:
             kwh, gal = priced(i, s, i if s == "cost" else None)
-            cols[f"{s}_cost_usd"] = p_e * kwh + p_g * gal
+            figures = energy_figures(v, usable, kwh, gal, prices)
+            cols[f"{s}_cost_usd"] = figures["cost_usd"]
             cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
-            cols[f"{s}_feasible"] = np.asarray(within_charge(v, kwh, usable))
+            cols[f"{s}_feasible"] = figures["feasible"]
         best = cols["cost_cost_usd"]
         for other in BASELINES:
             theirs = cols[f"{other}_cost_usd"]

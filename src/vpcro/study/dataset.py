@@ -37,7 +37,7 @@ import numpy as np
 
 from .._io import fsync_file
 from ..core.network import Network
-from ..core.routes import SUM_NAMES
+from .pricing import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case
 from .chunks import Chunk
 from .summary import soc_key

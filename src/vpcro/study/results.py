@@ -16,7 +16,7 @@ from .chunks import Chunk, wide_pairs
 from .summary import Summary
 
 if TYPE_CHECKING:
-    from ..core.routes import Route
+    from ..core.results import Route
 
 
 @dataclass(frozen=True)

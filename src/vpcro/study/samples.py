@@ -8,7 +8,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..core.network import Network
-from ..core.routes import Route, price_route
+from ..core.pricing import price_route
+from ..core.results import Route
 from ..core.search import tree, trees
 from ..core.vehicles import Prices
 from ..core.vocabulary import STRATEGY_LABELS

@@ -17,7 +17,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .._errors import VpcroError
-from ..core.routes import SUM_NAMES
+from .pricing import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case, reference_cases
 from .results import SAVING_BINS, saving_bins
 

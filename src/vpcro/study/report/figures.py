@@ -23,7 +23,7 @@ from .numbers import fixed, minutes, number
 from .prose import traffic_word
 
 if TYPE_CHECKING:
-    from ...core.routes import Route
+    from ...core.results import Route
 
 __all__ = ["FIGURES", "MAP_SAMPLES", "write_figures"]
 
