@@ -7,6 +7,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import vpcro
@@ -463,6 +464,22 @@ def test_prices_accept_positive():
     p = Prices(0.3, 5)
     assert (p.electricity_usd_per_kwh, p.gasoline_usd_per_gal) == (0.3, 5)
     assert type(p.gasoline_usd_per_gal) is float
+
+
+def test_prices_cost_is_the_cost_model_on_numbers_and_arrays(lib, worked_example):
+    p = Prices(0.3, 5.25)
+    rng = np.random.default_rng(7)
+    kwh, gal = rng.uniform(0, 3, 200), rng.uniform(0, 0.5, 200)
+    got = p.cost(kwh, gal)
+    assert got.shape == (200,)
+    # Bit for bit the formula, element by element, as Python's floats compute it.
+    assert got.tolist() == [0.3 * k + 5.25 * g for k, g in zip(kwh.tolist(), gal.tolist())]
+    assert p.cost(2.0, 0.1) == 0.3 * 2.0 + 5.25 * 0.1
+    assert p.cost(kwh[:, None], gal[None, :3]).shape == (200, 3)  # broadcasts
+    # A priced route's segments cost what Prices.cost says of their energy.
+    r = vpcro.route(worked_example, "A", "D", lib["PHEV20"], soc=0.35, prices=p)
+    assert r.gasoline_gal > 0 < r.electricity_kwh  # the battery runs out on the way
+    assert np.array_equal(r.segment_cost_usd, p.cost(r.segment_kwh, r.segment_gal))
 
 
 def test_prices_at_the_ends_of_their_ranges():

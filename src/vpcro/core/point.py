@@ -414,9 +414,8 @@ class PointEngine:
         if certified:
             segs, start, bound, length = found
             which = int(np.searchsorted(net.head[seed_seg], start))
-            p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-            exact = p_e * budget + p_g * (seed_gal[which] + length)
-            lower = p_e * budget + p_g * bound
+            exact = prices.cost(budget, seed_gal[which] + length)
+            lower = prices.cost(budget, bound)
             certified = cch.certified(exact, lower)
         with self._lock:
             self.continuations[0] += 1

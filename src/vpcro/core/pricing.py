@@ -128,7 +128,7 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
     else:  # a segment takes the same whatever charge is left (computed for these segments
         # alone: as quick as reading kept arrays, and a vehicle priced once keeps nothing)
         kwh, gal = segment_energy(vehicle, d, cls)
-    cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
+    cost = prices.cost(kwh, gal)
     t = net.time_h[segs]
     distance, time_h, cost_usd, gasoline, total_kwh, mi, hours = _route_sums(
         starts, route_of, cls, (d, t, cost, gal, kwh), (d, t))

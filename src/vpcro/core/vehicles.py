@@ -94,6 +94,24 @@ class Prices:
             # As floats: prices given as integers still print and compare as the same prices.
             object.__setattr__(self, name, valid.check(getattr(self, name), f"price {name}"))
 
+    def cost(self, kwh: Any, gal: Any) -> Any:
+        """What energy costs at these prices, ``p_e * kwh + p_g * gal``: the cost model's one
+        statement of it, so that every figure adds the same terms in the same order.
+
+        Parameters
+        ----------
+        kwh
+            Electricity in kWh: a number or an array.
+        gal
+            Gasoline in US gallons, shaped as ``kwh`` (or broadcasting with it).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            US dollars, shaped as ``kwh * gal``.
+        """
+        return self.electricity_usd_per_kwh * kwh + self.gasoline_usd_per_gal * gal
+
     def to_dict(self) -> dict[str, float]:
         """The prices as JSON-ready values, under their field names.
 

@@ -121,7 +121,6 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
     origins = np.asarray(origins, dtype=np.int64)
     k, n = len(origins), net.n_nodes
     layers = segment_layers(net)
-    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
     static = {s: trees(net, origins, s) for s in BASELINES}
     pair_flat = np.sort(static["distance"].levels.flat)
     place = np.empty(k * n, dtype=np.int64)
@@ -210,7 +209,7 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
             # The reference case's routes priced at this SOC: where they are this case's own
             # routes, none has changed.
             kwh, gal = priced(i, "cost", ref)
-            soc_changed = changed(best, p_e * kwh + p_g * gal)
+            soc_changed = changed(best, prices.cost(kwh, gal))
         cols["changed_vs_top_soc"] = soc_changed
         out_cases.append(cols)
     rows, dests = np.divmod(pair_flat, n)

@@ -158,6 +158,5 @@ def energy_figures(vehicle: Vehicle, usable_kwh: float, kwh: np.ndarray, gal: np
         ``feasible``, shaped as ``kwh``.
     """
     return {"electricity_kwh": kwh, "gasoline_gal": gal,
-            "cost_usd": (prices.electricity_usd_per_kwh * kwh
-                         + prices.gasoline_usd_per_gal * gal),
+            "cost_usd": prices.cost(kwh, gal),
             "feasible": np.asarray(within_charge(vehicle, kwh, usable_kwh))}
