@@ -28,12 +28,12 @@ import vpcro
 from vpcro._io import MARKER
 from vpcro.core.network import build_network
 from vpcro.core.pricing import price_route
-from vpcro.study.pricing import price_trees
 from vpcro.core.search import tree, trees
 from vpcro.core.traffic import CLASSES
 from vpcro.study import Case, make_cases, pick_origins, run_study, write_study
 from vpcro.study.cases import default_soc_vehicles
 from vpcro.study.dataset import PairsWriter
+from vpcro.study.pricing import price_trees
 from vpcro.study.summary import ChangedRoutes, SocStudy
 
 VEHICLES = ("CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100")
@@ -972,3 +972,31 @@ def test_cli_second_study_replaces_the_first_and_a_killed_ones_leftovers(tmp_pat
     assert [p.name for p in tmp_path.iterdir()] == ["study"]
     assert sorted(p.name for p in (tmp_path / "study").iterdir()) == [
         MARKER, "cases", "routes", "summary.json"]
+
+
+# ---------------------------------------------------------------------------------------------
+# The study's one tolerance
+# ---------------------------------------------------------------------------------------------
+
+def test_the_study_states_its_tolerance_once_and_every_use_reads_it(monkeypatch):
+    from vpcro.study import cases, chunks, summary
+    from vpcro.study.report import prose
+
+    tol = cases.TOLERANCE
+    assert float(cases.TOLERANCE_TEXT) == tol
+    other = np.array([1.0, 1.0])
+    assert chunks.changed(other * (1 - 2 * tol), other).all()  # cheaper beyond it: changed
+    assert not chunks.changed(other * (1 - tol / 2), other).any()  # within it: a tie
+    # The words that define "changed" cite it.
+    assert f"(1 - {cases.TOLERANCE_TEXT})" in summary.DEFINITIONS["changed"]
+    assert f"relative tolerance {cases.TOLERANCE_TEXT}" in prose.WHY_DIFFER
+    # Two SOCs within it are one (the paper's nominal SOC is the study's).
+    assert summary._at_soc({0.6: 12.5}, 0.6 + tol / 2) == 12.5
+    assert summary._at_soc({0.6: 12.5}, 0.6 + 2 * tol) is None
+    monkeypatch.setattr(chunks, "TOLERANCE", 0.5)  # the rule reads the named constant
+    assert chunks.changed(np.array([0.6]), np.array([1.0])).tolist() == [False]
+    # No other module of the study writes the number itself.
+    root = Path(vpcro.__file__).parent / "study"
+    stated = [str(f.relative_to(root)) for f in sorted(root.rglob("*.py"))
+              if f.name != "cases.py" and "1e-9" in f.read_text(encoding="utf-8")]
+    assert not stated, stated

@@ -3,6 +3,7 @@ pairs."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -23,6 +24,14 @@ STRATEGIES: tuple[str, ...] = OBJECTIVES
 
 #: The strategies the least-cost route is compared with.
 BASELINES: tuple[str, ...] = tuple(s for s in STRATEGIES if s != "cost")
+
+#: The study's one tolerance. Two costs within it (relative) are a tie, so a route is changed
+#: only when strictly cheaper beyond it (``cost_least < cost_other * (1 - TOLERANCE)``); two
+#: states of charge within it (absolute) are the same one (the paper's nominal 0.6 is the
+#: study's 0.6).
+TOLERANCE = 1e-9
+#: ``TOLERANCE`` as the summary and the report write it.
+TOLERANCE_TEXT = f"1e{round(math.log10(TOLERANCE))}"
 
 
 @dataclass(frozen=True)

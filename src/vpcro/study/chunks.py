@@ -20,12 +20,8 @@ from ..core.network import Network
 from ..core.search import Trees, trees
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
-from .cases import BASELINES, STRATEGIES, Case, reference_cases
+from .cases import BASELINES, STRATEGIES, TOLERANCE, Case, reference_cases
 from .pricing import SUM_NAMES, energy_figures, level_energy, segment_layers
-
-#: Two costs closer than this (relative) are a tie: a route is changed only when strictly
-#: cheaper beyond it.
-REL_TOL = 1e-9
 
 #: About this many pairs per chunk: big enough that the per-chunk steps (a few per tree level)
 #: cost little, small enough that a chunk's columns stay in a few hundred MB.
@@ -55,8 +51,9 @@ def chunk_origins(origins: np.ndarray, n_nodes: int,
 
 
 def changed(least: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """Whether the least-cost route is strictly cheaper than the other one (``REL_TOL``)."""
-    return least < other * (1.0 - REL_TOL)
+    """Whether the least-cost route is strictly cheaper than the other one beyond
+    ``cases.TOLERANCE``."""
+    return least < other * (1.0 - TOLERANCE)
 
 
 @dataclass(frozen=True)

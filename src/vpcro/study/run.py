@@ -4,7 +4,8 @@ vehicle and strategy, from one-to-all trees priced with vectorised code.
 Definitions (also written into the summary and the report):
 
 - A pair's least-cost route is *changed* against another strategy's route when it is strictly
-  cheaper for the vehicle: ``cost_least < cost_other * (1 - 1e-9)``; ties never count.
+  cheaper for the vehicle: ``cost_least < cost_other * (1 - TOLERANCE)`` (``cases.TOLERANCE``);
+  ties never count.
 - The *saving* is ``(cost_other - cost_least) / cost_other``; averages and maxima are over the
   changed pairs, as in the paper.
 - Traffic shares are those of the mean route: the mean miles (hours) per class over the mean

@@ -16,7 +16,7 @@ from typing import Any, ClassVar, Mapping
 from ..core.network import Network
 from ..core.vehicles import CONVENTIONAL, Prices, Vehicle
 from ..core.vocabulary import PROVENANCE_KEYS, provenance
-from .cases import Case
+from .cases import TOLERANCE, TOLERANCE_TEXT, Case
 
 #: The provenance ``summary.json``'s network block has after the sizes: its name and source come
 #: first (with fallbacks when the metadata has none), and it never had the description.
@@ -26,7 +26,8 @@ SUMMARY_PROVENANCE: tuple[str, ...] = tuple(
 #: How the study's figures are defined, written into ``summary.json`` and the report.
 DEFINITIONS: Mapping[str, str] = {
     "changed": "the least-cost route is strictly cheaper for the vehicle than the other "
-               "strategy's route (cost_least < cost_other * (1 - 1e-9)); ties never count",
+               f"strategy's route (cost_least < cost_other * (1 - {TOLERANCE_TEXT})); ties "
+               "never count",
     "saving": "(cost_other - cost_least) / cost_other, in percent; averages and maxima are over "
               "changed pairs only, as in the paper",
     "pairs": "every ordered origin-destination pair of distinct nodes (origins sampled with a "
@@ -39,10 +40,6 @@ DEFINITIONS: Mapping[str, str] = {
             "(plug-in hybrids use the battery first; battery electric routes beyond the usable "
             "energy are priced and counted as infeasible)",
 }
-
-# Two SOCs closer than this are the same one (the paper's nominal 0.6 is the study's 0.6).
-_SOC_TOL = 1e-9
-
 
 def soc_key(soc: float) -> str:
     """A state of charge as a ``summary.json`` key: ``0.9`` -> ``"0.9"``.
@@ -67,7 +64,7 @@ def _at_soc(values: Mapping[float, float], soc: float) -> float | None:
     if hit is not None:
         return hit
     return next((v for s, v in values.items() if math.isclose(s, soc, rel_tol=0.0,
-                                                              abs_tol=_SOC_TOL)), None)
+                                                              abs_tol=TOLERANCE)), None)
 
 
 @dataclass(frozen=True)
@@ -154,7 +151,8 @@ class SocStudy:
     changed_pct: dict[float, float]
 
     def changed_pct_at(self, soc: float) -> float | None:
-        """The share of routes changed at ``soc`` (within 1e-9), or None when not studied.
+        """The share of routes changed at ``soc`` (within ``TOLERANCE``), or None when not
+        studied.
 
         Parameters
         ----------
@@ -350,9 +348,9 @@ class PaperNumbers:
         -------
         float or None
             In percent, or None unless the paper studied ``vehicle`` from ``reference_soc``
-            down to ``soc`` (SOCs within 1e-9).
+            down to ``soc`` (SOCs within ``TOLERANCE``).
         """
-        if vehicle != self.SOC_VEHICLE or abs(reference_soc - self.SOC_REFERENCE) >= _SOC_TOL:
+        if vehicle != self.SOC_VEHICLE or abs(reference_soc - self.SOC_REFERENCE) >= TOLERANCE:
             return None
         return _at_soc(self.soc_changed_pct, soc)
 

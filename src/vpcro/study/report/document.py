@@ -14,7 +14,7 @@ import math
 from ...core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from ...core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID, Vehicle
 from ...core.vocabulary import STRATEGY_LABELS
-from ..cases import STRATEGIES, Case, reference_cases
+from ..cases import STRATEGIES, TOLERANCE, Case, reference_cases
 from ..results import Sample, StudyResult
 from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
@@ -421,7 +421,8 @@ def _findings_blocks(result: StudyResult, groups: dict[str, list[Case]],
         values = [_shown(_soc_changed(x, lower)) for lower in lowers]
         soc_study = x.soc_study.get(paper.SOC_VEHICLE)
         holds = None
-        if (soc_study is not None and abs(soc_study.reference_soc - paper.SOC_REFERENCE) < 1e-9
+        if (soc_study is not None
+                and abs(soc_study.reference_soc - paper.SOC_REFERENCE) < TOLERANCE
                 and all(v is not None for v in values)):
             # From the reference, where no route has changed, each lower SOC changes more.
             seq = [0.0, *values]

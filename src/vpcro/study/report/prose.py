@@ -9,6 +9,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from ..cases import TOLERANCE_TEXT
+
 TITLE = "VPCRO study: {name}"
 UNNAMED_NETWORK = "unnamed network"
 
@@ -183,7 +185,8 @@ WHY_DIFFER = (
     "traffic are on a given street grid and on how the traffic classes are laid out on it. The "
     "route-choice set differs too: here the least-cost route is the exact optimum over all "
     "routes of the network, and a pair counts as changed only when that route is strictly "
-    "cheaper (relative tolerance 1e-9), so ties are not changes; the paper does not say how it "
+    f"cheaper (relative tolerance {TOLERANCE_TEXT}), so ties are not changes; the paper does "
+    "not say how it "
     "treated ties or equal-cost alternatives. Finally, the paper's numbers are rounded (its text "
     "says about 80% and 60% where the figure reads 81% and 58%), and its electrified group pools "
     "several vehicles.")
