@@ -138,5 +138,5 @@ def test_threads_share_one_cache(library):
     for t in threads:
         t.join(timeout=60)
     assert not failures
-    kept = sum(TreeCache.tree_nbytes(t) for t, _ in cache._trees.values())
+    kept = sum(TreeCache.tree_nbytes(t) for t in cache._trees.values())
     assert cache.nbytes == kept <= cache.max_bytes

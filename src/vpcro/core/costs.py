@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import threading
 import weakref
-from collections import OrderedDict
 from typing import Callable, Hashable
 
 import numpy as np
 
 from .._errors import VpcroError
+from .._lru import LRU
 from .network import Network
 from .vehicles import Prices, Vehicle
 
@@ -262,7 +262,7 @@ def within_charge(vehicle: Vehicle, kwh: np.ndarray | float,
 #: vehicles' energy (2 arrays of 8 bytes a segment) on Porto's 123,562 segments, a few on a
 #: network of millions of segments, and always the last one made.
 MAX_KEPT_BYTES = 64 << 20
-_KEPT: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
+_KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
 _KEPT_LOCK = threading.Lock()
 
 
@@ -271,19 +271,21 @@ def kept(net: Network, key: Hashable, make: Callable[[], tuple[np.ndarray, ...]]
     """``make()``, per-segment arrays of ``net`` (made read-only), kept under ``key`` for the
     keys used most recently (``MAX_KEPT_BYTES``): what every tree of a vehicle reads again."""
     with _KEPT_LOCK:
-        held = _KEPT.setdefault(net, OrderedDict())
+        held = _KEPT.setdefault(net, LRU(nbytes=_nbytes, max_bytes=MAX_KEPT_BYTES))
         found = held.get(key)
         if found is not None:
-            held.move_to_end(key)
             return found
     found = tuple(make())
     for a in found:
         a.flags.writeable = False
     with _KEPT_LOCK:
-        held[key] = found
-        while len(held) > 1 and sum(a.nbytes for v in held.values() for a in v) > MAX_KEPT_BYTES:
-            held.popitem(last=False)
+        held.max_bytes = MAX_KEPT_BYTES  # the bound as it is now, for every network's table
+        held.put(key, found)
     return found
+
+
+def _nbytes(arrays: tuple[np.ndarray, ...]) -> int:
+    return sum(a.nbytes for a in arrays)
 
 
 def network_energy(net: Network, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:

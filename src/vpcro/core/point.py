@@ -44,13 +44,13 @@ from __future__ import annotations
 import threading
 import time
 import weakref
-from collections import OrderedDict
 from typing import Callable, Iterable
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError, raised
+from .._lru import LRU
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network, index_ranges
@@ -111,13 +111,13 @@ class PointEngine:
                  customize_after: float | None = None):
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
-        self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
-        self._uncustomized: OrderedDict[tuple, cch.Weights] = OrderedDict()
-        #: Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds).
-        self.max_metrics = max_metrics if max_metrics is not None else max(
-            MIN_METRICS, MAX_METRIC_BYTES // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
+        if max_metrics is None:
+            max_metrics = max(MIN_METRICS, MAX_METRIC_BYTES
+                              // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
+        self._metrics: LRU[tuple, cch.Metric] = LRU(max_metrics)
+        self._uncustomized: LRU[tuple, cch.Weights] = LRU(MAX_UNCUSTOMIZED)
         self._tree_seconds = 0.0
-        self._pending: OrderedDict[tuple, float] = OrderedDict()
+        self._pending: LRU[tuple, float] = LRU(MAX_PENDING)
         self._customize_seconds = CUSTOMIZE_SECONDS_PER_SEGMENT * net.n_segments
         #: Tree seconds after which a metric is customized (None: what customizing costs).
         self.customize_after = customize_after
@@ -129,6 +129,16 @@ class PointEngine:
         self.counts = {"hierarchy": 0, "tree": 0, "exact": 0}
         #: Plug-in hybrid continuations on the hierarchy: tried, and not certified.
         self.continuations = [0, 0]
+
+    @property
+    def max_metrics(self) -> int:
+        """Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds), the least
+        recently used dropped first."""
+        return self._metrics.max_items
+
+    @max_metrics.setter
+    def max_metrics(self, value: int) -> None:
+        self._metrics.max_items = value
 
     def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
                 ) -> cch.Hierarchy:
@@ -178,7 +188,6 @@ class PointEngine:
         with self._lock:
             found = self._metrics.get(key)
             if found is not None:
-                self._metrics.move_to_end(key)
                 return found
         hierarchy = self.prepare()  # built before the clock starts: only customizing counts
         start = time.perf_counter()
@@ -188,9 +197,7 @@ class PointEngine:
             self._customize_seconds = took
             self._pending.pop(key, None)
             self._uncustomized.pop(key, None)
-            self._metrics[key] = made
-            while len(self._metrics) > self.max_metrics:
-                self._metrics.popitem(last=False)
+            self._metrics.put(key, made)
         return made
 
     def path(self, origin: int, destination: int, objective: str, *,
@@ -278,7 +285,7 @@ class PointEngine:
                 with self._lock:
                     self.counts["hierarchy"] += 1
                     for key in unpaid:  # what going without the metric cost, towards it
-                        self._pending[key] = self._pending.pop(key, 0.0) + took
+                        self._pending.put(key, self._pending.pop(key, 0.0) + took)
                 return found
         start = time.perf_counter()
         segs = search(self.net, origin, objective, vehicle=vehicle, soc=soc,
@@ -288,9 +295,7 @@ class PointEngine:
             self._tree_seconds += took
             self.counts["tree"] += 1
             for key in unpaid:
-                self._pending[key] = self._pending.pop(key, 0.0) + took
-            while len(self._pending) > MAX_PENDING:
-                self._pending.popitem(last=False)
+                self._pending.put(key, self._pending.pop(key, 0.0) + took)
         return segs
 
     def _unpaid(self, keys: tuple[tuple, ...]) -> list[tuple]:
@@ -300,7 +305,7 @@ class PointEngine:
             missing = [k for k in keys if k not in self._metrics]
             after = self._customize_seconds if self.customize_after is None \
                 else self.customize_after
-            if all(self._pending.get(k, 0.0) >= after for k in missing):
+            if all(self._pending.peek(k, 0.0) >= after for k in missing):
                 return []
             return missing
 
@@ -312,14 +317,12 @@ class PointEngine:
         """The weights of a key of ``_metric_keys``, customized or not (the latter kept, the
         least recently used dropped first, until the metric is customized)."""
         with self._lock:
-            found = self._metrics.get(key) or self._uncustomized.get(key)
+            found = self._metrics.peek(key) or self._uncustomized.peek(key)
             if found is not None:
                 return found
         made = cch.Weights.of(self.net, _weights(self.net, key, vehicle))
         with self._lock:
-            self._uncustomized[key] = made
-            while len(self._uncustomized) > MAX_UNCUSTOMIZED:
-                self._uncustomized.popitem(last=False)
+            self._uncustomized.put(key, made)
         return made
 
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
@@ -433,8 +436,8 @@ class PointEngine:
         last (another vehicle's gallons or kWh: its route is near the lightest, and the search
         within its length small), else the shortest or the fastest; None without any."""
         with self._lock:
-            metric = next((m for k, m in reversed(self._metrics.items()) if k[0] == kind),
-                          None) or self._metrics.get(("distance",)) or self._metrics.get(("time",))
+            metric = (next((m for k, m in reversed(self._metrics.items()) if k[0] == kind), None)
+                      or self._metrics.peek(("distance",)) or self._metrics.peek(("time",)))
         found = None if metric is None else metric.path(o, d)
         if found is None:
             return None

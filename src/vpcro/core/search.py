@@ -48,7 +48,6 @@ paths on random networks.
 from __future__ import annotations
 
 import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -57,6 +56,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
+from .._lru import LRU
 from .costs import first_mode_cost_usd, plug_in_weights, segment_energy, static_weights
 from .levels import Levels
 from .network import Network
@@ -506,12 +506,9 @@ class TreeCache:
     """
 
     def __init__(self, size: int | None = 256, *, max_bytes: int = DEFAULT_CACHE_BYTES):
-        self._trees: OrderedDict[tuple, tuple[Tree, int]] = OrderedDict()
-        self._size = size
-        self._max_bytes = max_bytes
-        self._bytes = 0
-        # The dict is changed in several steps per call (look up, move, add, evict); a lock keeps
-        # them whole when a service's threads share the cache. Searches run outside it.
+        self._trees: LRU[tuple, Tree] = LRU(size, max_bytes=max_bytes, nbytes=self.tree_nbytes)
+        # The table is changed in several steps per call (look up, move, add, evict); a lock
+        # keeps them whole when a service's threads share the cache. Searches run outside it.
         self._lock = threading.Lock()
 
     def __len__(self) -> int:
@@ -520,12 +517,12 @@ class TreeCache:
     @property
     def nbytes(self) -> int:
         """The bytes the kept trees count for (at most ``max_bytes``)."""
-        return self._bytes
+        return self._trees.nbytes
 
     @property
     def max_bytes(self) -> int:
         """The bound on ``nbytes``."""
-        return self._max_bytes
+        return self._trees.max_bytes
 
     def __call__(self, net: Network, origin: int, objective: str, *,
                  vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
@@ -566,11 +563,7 @@ class TreeCache:
 
     def _get(self, key: tuple) -> Tree | None:
         with self._lock:
-            hit = self._trees.get(key)
-            if hit is None:
-                return None
-            self._trees.move_to_end(key)
-            return hit[0]
+            return self._trees.get(key)
 
     @staticmethod
     def tree_nbytes(t: Tree) -> int:
@@ -591,18 +584,11 @@ class TreeCache:
             int((a.base if isinstance(a.base, np.ndarray) else a).nbytes) for a in arrays)
 
     def _keep(self, key: tuple, found: Tree) -> None:
-        cost = self.tree_nbytes(found)
-        if self._size == 0 or cost > self._max_bytes:
+        if self._trees.max_items == 0 or self.tree_nbytes(found) > self._trees.max_bytes:
             return
         with self._lock:
-            old = self._trees.pop(key, None)  # another thread searched the same tree meanwhile
-            if old is not None:
-                self._bytes -= old[1]
-            self._trees[key] = (found, cost)
-            self._bytes += cost
-            while self._bytes > self._max_bytes or (
-                    self._size is not None and len(self._trees) > self._size):
-                self._bytes -= self._trees.popitem(last=False)[1][1]
+            # Another thread may have searched the same tree meanwhile: this one replaces it.
+            self._trees.put(key, found)
 
 
 def _vehicle_key(v: Vehicle, soc: float) -> tuple:

@@ -17,13 +17,13 @@ import socket
 import sys
 import time
 import weakref
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
 from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
+from .._lru import LRU
 from .guards import error_body
 
 #: File descriptors kept free of connections for everything else a worker opens (its listening
@@ -62,7 +62,7 @@ class ConnectionLimits:
 
 #: Per server, its connections with no whole request to answer, oldest first (the ones a new
 #: connection past the cap may close).
-_WAITING: weakref.WeakKeyDictionary[Any, OrderedDict] = weakref.WeakKeyDictionary()
+_WAITING: weakref.WeakKeyDictionary[Any, LRU] = weakref.WeakKeyDictionary()
 
 
 def _raw_response(status: int, reason: str, code: str, detail: str) -> bytes:
@@ -97,7 +97,7 @@ class GuardedHttpTools(HttpToolsProtocol):
         self._in_body = False  # between the headers' end and the body's
         self._header_bytes = 0  # of the unfinished headers, after the chunk they began in
         self._began_here = False  # whether a request began in the chunk being read
-        self._waiting: OrderedDict = _WAITING.setdefault(self.server_state, OrderedDict())
+        self._waiting: LRU = _WAITING.setdefault(self.server_state, LRU())
 
     # -- connections -----------------------------------------------------------------------
 
@@ -113,13 +113,13 @@ class GuardedHttpTools(HttpToolsProtocol):
         super().connection_made(transport)
         if len(self.connections) > self.limits.max_connections:
             if self._waiting:
-                self._waiting.popitem(last=False)[0]._evict()
+                self._waiting.pop_oldest()[0]._evict()
             else:
                 self._refuse(503, "Service Unavailable", "busy",
                              f"the server holds its most connections "
                              f"({self.limits.max_connections}), all answering: retry shortly")
                 return
-        self._waiting[self] = None
+        self._waiting.put(self, None)
         self._arm_header_timer()  # a connection that never sends a byte is closed too
 
     def connection_lost(self, exc: Exception | None) -> None:
@@ -182,8 +182,9 @@ class GuardedHttpTools(HttpToolsProtocol):
     def on_response_complete(self) -> None:
         """An answer is sent: the connection waits (keep-alive) for its next request."""
         super().on_response_complete()
-        if not self.transport.is_closing() and self.cycle.response_complete:
-            self._waiting[self] = None
+        if (not self.transport.is_closing() and self.cycle.response_complete
+                and self not in self._waiting):  # waiting since it was first put there
+            self._waiting.put(self, None)
 
     def send_400_response(self, msg: str) -> None:
         """Answer a request that is not HTTP with the JSON error.
