@@ -577,3 +577,23 @@ def test_an_unknown_name_of_any_length_is_one_short_line(lib):
     with pytest.raises(VpcroError, match="unknown kind") as info:
         vpcro.core.vehicles.vehicle_from_dict("X", {"kind": 10 ** 5000})
     assert len(str(info.value)) < 300
+
+
+# --- equality -------------------------------------------------------------------------------------
+
+def test_a_vehicle_equals_a_copy_of_itself_and_hashes_alike(lib):
+    from dataclasses import replace
+
+    for v in lib.values():
+        twin = replace(v)
+        assert twin is not v and twin == v and not (twin != v)
+        assert hash(twin) == hash(v)
+        assert {v: 1}[twin] == 1 and len({v, twin}) == 1
+    cv = lib["CV"]
+    assert load_vehicles()["CV"] == cv  # read again, the same vehicle
+    assert replace(cv, name="other") != cv
+    assert replace(cv, mi_per_gal=cv.mi_per_gal * 1.01) != cv
+    assert replace(lib["PHEV20"], battery_kwh=12.0) != lib["PHEV20"]
+    assert replace(lib["PHEV20"], target_soc=0.25) != lib["PHEV20"]
+    assert cv != lib["HEV"] and cv != "CV"
+    assert vpcro.make_cases([cv], [0.9]) == vpcro.make_cases([replace(cv)], [0.9])

@@ -124,12 +124,15 @@ class Prices:
                 "gasoline_usd_per_gal": self.gasoline_usd_per_gal}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Vehicle:
     """A powertrain and its conversion factors per traffic class.
 
     What each kind does with its energy is said once, by the properties ``uses_battery``,
     ``switches_to_gasoline`` and ``limited_by_charge``; ``costs.segment_energy`` applies them.
+
+    Two vehicles are equal, and hash alike, when every field is (``key``: the factor arrays
+    by their values), so a vehicle can key a dict or be compared with a copy of itself.
 
     Parameters
     ----------
@@ -173,6 +176,20 @@ class Vehicle:
             _check_fields(self)
         except VpcroError as exc:
             raise _FieldError(f"vehicle {shown(self.name)}: {exc}", str(exc)) from None
+
+    @cached_property
+    def key(self) -> tuple:
+        """Every field, the factor arrays as bytes: what ``==`` and ``hash`` compare."""
+        return (self.name, *self.energy_key, self.battery_kwh, self.target_soc,
+                self.description, tuple(sorted(self.specs.items())))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Vehicle):
+            return NotImplemented
+        return self is other or self.key == other.key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
 
     @cached_property
     def energy_key(self) -> tuple[str, bytes | None, bytes | None]:
