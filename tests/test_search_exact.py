@@ -1,7 +1,7 @@
 """Exactness: every tree equals brute-force enumeration of simple paths on random small networks.
 
 The brute force prices each simple path with its own literal reading of model.md (a loop over
-segments carrying the remaining battery energy), independent of ``costs`` and ``routes``.
+segments carrying the remaining battery energy), independent of ``costs`` and ``pricing``.
 """
 
 from __future__ import annotations
@@ -198,3 +198,26 @@ def test_the_segment_between_two_nodes_is_the_lightest_of_their_parallel_ones(ca
     for (u, v), segs in pairs.items():
         want = min(segs, key=lambda s: (weights[s], s))
         assert plain.segments(np.array([u, v])).tolist() == [want]
+
+
+def test_searches_name_a_node_index_apart_from_a_node_id(worked_example, library):
+    """``route`` and ``compare`` take node ids (``origin``); a tree search and a point query
+    take node indices, and say so (``origin_index``)."""
+    import inspect
+
+    from vpcro.core import point, search
+
+    net, cv = worked_example, library["CV"]
+    for fn in (search.tree, search.shortest_tree, search.least_cost_tree,
+               search.TreeCache.__call__, search.TreeCache.get, point.PointEngine.path):
+        names = list(inspect.signature(fn).parameters)
+        assert "origin_index" in names and "origin" not in names, fn.__qualname__
+    for fn in (search.trees, search.weight_trees):
+        names = list(inspect.signature(fn).parameters)
+        assert "origin_indices" in names and "origins" not in names, fn.__qualname__
+    assert "origin" in inspect.signature(vpcro.route).parameters  # a node id there
+    a, d = net.node_index("A"), net.node_index("D")
+    by_keyword = vpcro.least_cost_tree(net, origin_index=a, vehicle=cv)
+    assert by_keyword.value[d] == vpcro.route(net, "A", "D", cv).cost_usd
+    assert np.array_equal(search.TreeCache()(net, origin_index=a, objective="time").pred,
+                          vpcro.shortest_tree(net, a, "time").pred)

@@ -200,17 +200,17 @@ class PointEngine:
             self._metrics.put(key, made)
         return made
 
-    def path(self, origin: int, destination: int, objective: str, *,
+    def path(self, origin_index: int, destination_index: int, objective: str, *,
              vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
              prices: Prices = Prices(), trees: Callable[..., Tree] | None = None
              ) -> np.ndarray:
-        """The segments of the route ``tree(net, origin, objective, ...)`` gives to
-        ``destination``, to within ``cch.GAP`` of its objective.
+        """The segments of the route ``tree(net, origin_index, objective, ...)`` gives
+        to ``destination_index``, to within ``cch.GAP`` of its objective.
 
         Parameters
         ----------
-        origin, destination : int
-            Node indices.
+        origin_index, destination_index : int
+            Node indices (``Network.node_index``; ``compare`` takes node ids).
         objective, vehicle, soc, prices
             As for ``search.tree``.
         trees : callable, optional
@@ -223,8 +223,8 @@ class PointEngine:
         NoRouteError, VpcroError
             As ``search.tree`` and ``Tree.path``.
         """
-        (found,) = self.paths([(origin, destination)], objective, vehicle=vehicle, soc=soc,
-                              prices=prices, trees=trees)
+        (found,) = self.paths([(origin_index, destination_index)], objective, vehicle=vehicle,
+                              soc=soc, prices=prices, trees=trees)
         return raised(found)
 
     def paths(self, pairs: Iterable[tuple[int, int]], objective: str, *,

@@ -270,15 +270,15 @@ def _preds_from_nodes(net: Network, pnode: np.ndarray, offset: np.ndarray | int 
     return _row_segment(match)
 
 
-def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) -> Trees:
+def weight_trees(net: Network, origin_indices, weights: np.ndarray, *, objective: str) -> Trees:
     """Dijkstra trees on fixed segment weights from every origin, in one call.
 
     Parameters
     ----------
     net
         The network.
-    origins
-        Node indices.
+    origin_indices
+        The origins' node indices (``Network.node_index``).
     weights
         A positive weight per segment.
     objective
@@ -293,7 +293,7 @@ def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) 
     VpcroError
         For an origin that is not a node index.
     """
-    origins = _check_origins(net, origins)
+    origins = _check_origins(net, origin_indices)
     k = len(origins)
     dist, pnode = dijkstra(_graph(net, weights), indices=origins, return_predecessors=True)
     dist, pnode = dist.reshape(k, -1), pnode.reshape(k, -1)
@@ -303,7 +303,7 @@ def weight_trees(net: Network, origins, weights: np.ndarray, *, objective: str) 
     return Trees(net, origins, objective, dist, pred)
 
 
-def trees(net: Network, origins, objective: str, *, vehicle: Vehicle | None = None,
+def trees(net: Network, origin_indices, objective: str, *, vehicle: Vehicle | None = None,
           soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Trees:
     """The trees of an objective from several origins, in a few compiled Dijkstra runs whatever
     the number of origins.
@@ -312,8 +312,8 @@ def trees(net: Network, origins, objective: str, *, vehicle: Vehicle | None = No
     ----------
     net
         The network.
-    origins
-        Node indices.
+    origin_indices
+        The origins' node indices (``Network.node_index``).
     objective
         ``distance``, ``time`` or ``cost``.
     vehicle
@@ -334,14 +334,16 @@ def trees(net: Network, origins, objective: str, *, vehicle: Vehicle | None = No
         origin that is not a node index.
     """
     if check_objective(objective) != "cost":
-        return weight_trees(net, origins, static_weights(net, objective), objective=objective)
+        return weight_trees(net, origin_indices, static_weights(net, objective),
+                            objective=objective)
     if vehicle is None:
         raise VpcroError("the cost objective needs a vehicle")
     budget = vehicle.usable_energy_kwh(soc)  # validates soc for every powertrain
     if not vehicle.switches_to_gasoline:  # then every segment has one fixed cost
-        return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices),
+        return weight_trees(net, origin_indices, first_mode_cost_usd(net, vehicle, prices),
                             objective="cost")
-    return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, budget, prices)
+    return _plug_in_hybrid_trees(net, _check_origins(net, origin_indices), vehicle, budget,
+                                 prices)
 
 
 def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, budget: float,
@@ -407,7 +409,7 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
     return Trees(net, origins, "cost", value, pred, electric=in_a)
 
 
-def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None = None,
+def tree(net: Network, origin_index: int, objective: str, *, vehicle: Vehicle | None = None,
          soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Tree:
     """The one-to-all tree of an objective from one origin.
 
@@ -415,8 +417,9 @@ def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None =
     ----------
     net
         The network.
-    origin
-        A node index.
+    origin_index
+        The origin's node index (``Network.node_index``; ``compare`` and ``route`` take
+        node ids).
     objective
         ``distance``, ``time`` or ``cost``.
     vehicle, soc, prices
@@ -431,15 +434,16 @@ def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None =
     VpcroError
         As ``trees``.
     """
-    return trees(net, [origin], objective, vehicle=vehicle, soc=soc, prices=prices).tree(0)
+    return trees(net, [origin_index], objective, vehicle=vehicle, soc=soc,
+                 prices=prices).tree(0)
 
 
-def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
+def shortest_tree(net: Network, origin_index: int, objective: str) -> Tree:
     """The shortest-distance (miles) or shortest-time (hours) tree from one origin.
 
     Parameters
     ----------
-    net, origin
+    net, origin_index
         As for ``tree``.
     objective
         ``distance`` or ``time``.
@@ -453,16 +457,16 @@ def shortest_tree(net: Network, origin: int, objective: str) -> Tree:
     VpcroError
         For another objective (cost needs a vehicle), or an origin that is not a node index.
     """
-    return tree(net, origin, objective)
+    return tree(net, origin_index, objective)
 
 
-def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
-                    prices: Prices = Prices()) -> Tree:
+def least_cost_tree(net: Network, origin_index: int, vehicle: Vehicle, *,
+                    soc: float = DEFAULT_SOC, prices: Prices = Prices()) -> Tree:
     """The least-cost tree (US dollars) for a vehicle from one origin.
 
     Parameters
     ----------
-    net, origin, vehicle, soc, prices
+    net, origin_index, vehicle, soc, prices
         As for ``tree``.
 
     Returns
@@ -474,7 +478,7 @@ def least_cost_tree(net: Network, origin: int, vehicle: Vehicle, *, soc: float =
     VpcroError
         For an invalid ``soc`` or an origin that is not a node index.
     """
-    return tree(net, origin, "cost", vehicle=vehicle, soc=soc, prices=prices)
+    return tree(net, origin_index, "cost", vehicle=vehicle, soc=soc, prices=prices)
 
 
 #: The bytes a ``TreeCache`` keeps by default. A tree holds a few numbers per node (about 0.6 MB
@@ -524,14 +528,14 @@ class TreeCache:
         """The bound on ``nbytes``."""
         return self._trees.max_bytes
 
-    def __call__(self, net: Network, origin: int, objective: str, *,
+    def __call__(self, net: Network, origin_index: int, objective: str, *,
                  vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
                  prices: Prices = Prices()) -> Tree:
         """The tree ``tree`` gives for these arguments, searched at most once while it is kept.
 
         Parameters
         ----------
-        net, origin, objective, vehicle, soc, prices
+        net, origin_index, objective, vehicle, soc, prices
             As for ``tree``.
 
         Returns
@@ -539,24 +543,25 @@ class TreeCache:
         Tree
             Shared with every caller that asks for the same tree: not to be changed.
         """
-        key = self._key(net, origin, objective, vehicle, soc, prices)
+        key = self._key(net, origin_index, objective, vehicle, soc, prices)
         hit = self._get(key)
         if hit is not None:
             return hit
-        found = tree(net, origin, objective, vehicle=vehicle, soc=soc, prices=prices)
+        found = tree(net, origin_index, objective, vehicle=vehicle, soc=soc, prices=prices)
         self._keep(key, found)
         return found
 
-    def get(self, net: Network, origin: int, objective: str, *,
+    def get(self, net: Network, origin_index: int, objective: str, *,
             vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
             prices: Prices = Prices()) -> Tree | None:
         """The kept tree for these arguments (as for ``tree``), or None: never searches."""
-        return self._get(self._key(net, origin, objective, vehicle, soc, prices))
+        return self._get(self._key(net, origin_index, objective, vehicle, soc, prices))
 
     @staticmethod
-    def _key(net: Network, origin: int, objective: str, vehicle: Vehicle | None, soc: float,
-             prices: Prices) -> tuple:
-        key = (net, origin, objective)  # the key holds the network, so an id is never reused
+    def _key(net: Network, origin_index: int, objective: str, vehicle: Vehicle | None,
+             soc: float, prices: Prices) -> tuple:
+        # The key holds the network, so an id is never reused.
+        key = (net, origin_index, objective)
         if objective == "cost" and vehicle is not None:
             key += (_vehicle_key(vehicle, soc), prices)
         return key
