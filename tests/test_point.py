@@ -526,3 +526,44 @@ def test_prepare_with_vehicles_customizes_their_metrics_now(porto, library):
     eng.path(3, 900, "cost", vehicle=library["PHEV20"], soc=0.4)
     eng.path(3, 900, "time")
     assert eng.counts == {"hierarchy": 2, "tree": 0, "exact": 0}
+
+
+def _grid(n: int = 10) -> vpcro.Network:
+    """An n x n grid of two-way segments of one length and class: ties everywhere."""
+    ids = [f"{r}-{c}" for r in range(n) for c in range(n)]
+    tail, head = [], []
+    for r in range(n):
+        for c in range(n):
+            for rr, cc in ((r, c + 1), (r + 1, c), (r, c - 1), (r - 1, c)):
+                if 0 <= rr < n and 0 <= cc < n:
+                    tail.append(r * n + c)
+                    head.append(rr * n + cc)
+    return vpcro.build_network(ids, np.tile(np.arange(n) * 1e-3, n),
+                               np.repeat(np.arange(n) * 1e-3, n), tail=tail, head=head,
+                               length_mi=[0.25] * len(tail), traffic=[1] * len(tail))
+
+
+@pytest.mark.skipif(not cch.available(), reason="routingkit-cch is not installed")
+def test_a_tie_may_be_settled_by_earlier_queries_but_never_the_cost(monkeypatch):
+    """README (The model) and ``point``'s docstring: among routes of equal cost, which one a
+    query gets may depend on the queries asked before it in the process; the cost may not."""
+    monkeypatch.setattr(point, "MIN_NODES", 10)
+    monkeypatch.setattr(point, "ORDER_SECONDS_PER_NODE", 1e-12)  # pays after one tree
+    used = _grid()
+    point.engine(used).customize_after = 0.0  # and so does each metric
+    ids = used.node_ids
+    pairs = [(ids[0], ids[-1]), (ids[90], ids[9]), (ids[3], ids[77]), (ids[12], ids[95])]
+    for _ in range(2):  # earlier queries, after which the hierarchy pays
+        vpcro.route(used, ids[50], ids[51], "CV")
+    before = point.engine(used).counts["tree"]
+    differ = 0
+    for o, d in pairs:
+        first = vpcro.compare(_grid(), o, d, "CV")  # a network's first query: a tree
+        later = vpcro.compare(used, o, d, "CV")
+        for name, r in first.routes.items():
+            s = later.routes[name]
+            value = {"distance": "distance_mi", "time": "time_h", "cost": "cost_usd"}[name]
+            assert math.isclose(getattr(s, value), getattr(r, value), rel_tol=cch.GAP), (o, d)
+            differ += s.nodes != r.nodes
+    assert point.engine(used).counts["tree"] == before  # every later one on the hierarchy
+    assert differ, "no tie settled differently: the docs say it may be"

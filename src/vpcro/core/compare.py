@@ -22,6 +22,9 @@ def route(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicl
           vehicles: Mapping[str, Vehicle] | None = None) -> Route:
     """The route between two nodes that minimises an objective, priced for a vehicle.
 
+    Of several routes with the least value, which one is returned may depend on the queries
+    asked before in the process (``compare``'s ``tree_fn``); that value does not.
+
     Parameters
     ----------
     net, origin, destination, vehicle, soc, prices, vehicles
@@ -68,7 +71,8 @@ def compare(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehi
         The tree search, called as ``search.tree`` is, wherever a tree answers (a
         ``search.TreeCache`` reuses trees across queries). The network's ``point.engine``
         chooses: a tree the cache holds, else its contraction hierarchy once that pays (to
-        within ``cch.GAP`` of the tree's objective), else a tree.
+        within ``cch.GAP`` of the tree's objective), else a tree. So among routes of equal
+        cost, which one is returned may depend on the queries asked before; the cost does not.
 
     Returns
     -------

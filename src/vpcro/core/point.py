@@ -8,6 +8,10 @@ cost about what building the hierarchy would (the ski-rental rule: never more th
 better of the two choices made in hindsight), then builds it and answers on it; ``prepare``
 builds it at once (a service, a batch), from a saved order when there is one.
 
+So which of several routes of equal cost (to within ``cch.GAP``) a query returns may depend on the
+queries asked before it in the process: a tree and the hierarchy settle a tie differently, and
+which one answers depends on what the engine has searched so far. The cost does not.
+
 Every answer is the tree search's to within ``cch.GAP`` (relative), for every powertrain:
 
 - **Distance, time, and vehicles with one fixed cost per segment** (conventional, hybrid,
