@@ -7,6 +7,7 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import vpcro
@@ -465,6 +466,22 @@ def test_prices_accept_positive():
     assert type(p.gasoline_usd_per_gal) is float
 
 
+def test_prices_cost_is_the_cost_model_on_numbers_and_arrays(lib, worked_example):
+    p = Prices(0.3, 5.25)
+    rng = np.random.default_rng(7)
+    kwh, gal = rng.uniform(0, 3, 200), rng.uniform(0, 0.5, 200)
+    got = p.cost(kwh, gal)
+    assert got.shape == (200,)
+    # Bit for bit the formula, element by element, as Python's floats compute it.
+    assert got.tolist() == [0.3 * k + 5.25 * g for k, g in zip(kwh.tolist(), gal.tolist())]
+    assert p.cost(2.0, 0.1) == 0.3 * 2.0 + 5.25 * 0.1
+    assert p.cost(kwh[:, None], gal[None, :3]).shape == (200, 3)  # broadcasts
+    # A priced route's segments cost what Prices.cost says of their energy.
+    r = vpcro.route(worked_example, "A", "D", lib["PHEV20"], soc=0.35, prices=p)
+    assert r.gasoline_gal > 0 < r.electricity_kwh  # the battery runs out on the way
+    assert np.array_equal(r.segment_cost_usd, p.cost(r.segment_kwh, r.segment_gal))
+
+
 def test_prices_at_the_ends_of_their_ranges():
     # _checks.ELECTRICITY_USD_PER_KWH and GASOLINE_USD_PER_GAL; docs/limits.md
     Prices(1e-4, 1e-3)
@@ -560,3 +577,23 @@ def test_an_unknown_name_of_any_length_is_one_short_line(lib):
     with pytest.raises(VpcroError, match="unknown kind") as info:
         vpcro.core.vehicles.vehicle_from_dict("X", {"kind": 10 ** 5000})
     assert len(str(info.value)) < 300
+
+
+# --- equality -------------------------------------------------------------------------------------
+
+def test_a_vehicle_equals_a_copy_of_itself_and_hashes_alike(lib):
+    from dataclasses import replace
+
+    for v in lib.values():
+        twin = replace(v)
+        assert twin is not v and twin == v and not (twin != v)
+        assert hash(twin) == hash(v)
+        assert {v: 1}[twin] == 1 and len({v, twin}) == 1
+    cv = lib["CV"]
+    assert load_vehicles()["CV"] == cv  # read again, the same vehicle
+    assert replace(cv, name="other") != cv
+    assert replace(cv, mi_per_gal=cv.mi_per_gal * 1.01) != cv
+    assert replace(lib["PHEV20"], battery_kwh=12.0) != lib["PHEV20"]
+    assert replace(lib["PHEV20"], target_soc=0.25) != lib["PHEV20"]
+    assert cv != lib["HEV"] and cv != "CV"
+    assert vpcro.make_cases([cv], [0.9]) == vpcro.make_cases([replace(cv)], [0.9])

@@ -8,6 +8,10 @@ cost about what building the hierarchy would (the ski-rental rule: never more th
 better of the two choices made in hindsight), then builds it and answers on it; ``prepare``
 builds it at once (a service, a batch), from a saved order when there is one.
 
+So which of several routes of equal cost (to within ``cch.GAP``) a query returns may depend on the
+queries asked before it in the process: a tree and the hierarchy settle a tie differently, and
+which one answers depends on what the engine has searched so far. The cost does not.
+
 Every answer is the tree search's to within ``cch.GAP`` (relative), for every powertrain:
 
 - **Distance, time, and vehicles with one fixed cost per segment** (conventional, hybrid,
@@ -44,13 +48,13 @@ from __future__ import annotations
 import threading
 import time
 import weakref
-from collections import OrderedDict
 from typing import Callable, Iterable
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError, raised
+from .._lru import LRU
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network, index_ranges
@@ -111,13 +115,13 @@ class PointEngine:
                  customize_after: float | None = None):
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
-        self._metrics: OrderedDict[tuple, cch.Metric] = OrderedDict()
-        self._uncustomized: OrderedDict[tuple, cch.Weights] = OrderedDict()
-        #: Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds).
-        self.max_metrics = max_metrics if max_metrics is not None else max(
-            MIN_METRICS, MAX_METRIC_BYTES // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
+        if max_metrics is None:
+            max_metrics = max(MIN_METRICS, MAX_METRIC_BYTES
+                              // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
+        self._metrics: LRU[tuple, cch.Metric] = LRU(max_metrics)
+        self._uncustomized: LRU[tuple, cch.Weights] = LRU(MAX_UNCUSTOMIZED)
         self._tree_seconds = 0.0
-        self._pending: OrderedDict[tuple, float] = OrderedDict()
+        self._pending: LRU[tuple, float] = LRU(MAX_PENDING)
         self._customize_seconds = CUSTOMIZE_SECONDS_PER_SEGMENT * net.n_segments
         #: Tree seconds after which a metric is customized (None: what customizing costs).
         self.customize_after = customize_after
@@ -129,6 +133,16 @@ class PointEngine:
         self.counts = {"hierarchy": 0, "tree": 0, "exact": 0}
         #: Plug-in hybrid continuations on the hierarchy: tried, and not certified.
         self.continuations = [0, 0]
+
+    @property
+    def max_metrics(self) -> int:
+        """Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds), the least
+        recently used dropped first."""
+        return self._metrics.max_items
+
+    @max_metrics.setter
+    def max_metrics(self, value: int) -> None:
+        self._metrics.max_items = value
 
     def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
                 ) -> cch.Hierarchy:
@@ -178,7 +192,6 @@ class PointEngine:
         with self._lock:
             found = self._metrics.get(key)
             if found is not None:
-                self._metrics.move_to_end(key)
                 return found
         hierarchy = self.prepare()  # built before the clock starts: only customizing counts
         start = time.perf_counter()
@@ -188,22 +201,20 @@ class PointEngine:
             self._customize_seconds = took
             self._pending.pop(key, None)
             self._uncustomized.pop(key, None)
-            self._metrics[key] = made
-            while len(self._metrics) > self.max_metrics:
-                self._metrics.popitem(last=False)
+            self._metrics.put(key, made)
         return made
 
-    def path(self, origin: int, destination: int, objective: str, *,
+    def path(self, origin_index: int, destination_index: int, objective: str, *,
              vehicle: Vehicle | None = None, soc: float = DEFAULT_SOC,
              prices: Prices = Prices(), trees: Callable[..., Tree] | None = None
              ) -> np.ndarray:
-        """The segments of the route ``tree(net, origin, objective, ...)`` gives to
-        ``destination``, to within ``cch.GAP`` of its objective.
+        """The segments of the route ``tree(net, origin_index, objective, ...)`` gives
+        to ``destination_index``, to within ``cch.GAP`` of its objective.
 
         Parameters
         ----------
-        origin, destination : int
-            Node indices.
+        origin_index, destination_index : int
+            Node indices (``Network.node_index``; ``compare`` takes node ids).
         objective, vehicle, soc, prices
             As for ``search.tree``.
         trees : callable, optional
@@ -216,8 +227,8 @@ class PointEngine:
         NoRouteError, VpcroError
             As ``search.tree`` and ``Tree.path``.
         """
-        (found,) = self.paths([(origin, destination)], objective, vehicle=vehicle, soc=soc,
-                              prices=prices, trees=trees)
+        (found,) = self.paths([(origin_index, destination_index)], objective, vehicle=vehicle,
+                              soc=soc, prices=prices, trees=trees)
         return raised(found)
 
     def paths(self, pairs: Iterable[tuple[int, int]], objective: str, *,
@@ -278,7 +289,7 @@ class PointEngine:
                 with self._lock:
                     self.counts["hierarchy"] += 1
                     for key in unpaid:  # what going without the metric cost, towards it
-                        self._pending[key] = self._pending.pop(key, 0.0) + took
+                        self._pending.put(key, self._pending.pop(key, 0.0) + took)
                 return found
         start = time.perf_counter()
         segs = search(self.net, origin, objective, vehicle=vehicle, soc=soc,
@@ -288,9 +299,7 @@ class PointEngine:
             self._tree_seconds += took
             self.counts["tree"] += 1
             for key in unpaid:
-                self._pending[key] = self._pending.pop(key, 0.0) + took
-            while len(self._pending) > MAX_PENDING:
-                self._pending.popitem(last=False)
+                self._pending.put(key, self._pending.pop(key, 0.0) + took)
         return segs
 
     def _unpaid(self, keys: tuple[tuple, ...]) -> list[tuple]:
@@ -300,7 +309,7 @@ class PointEngine:
             missing = [k for k in keys if k not in self._metrics]
             after = self._customize_seconds if self.customize_after is None \
                 else self.customize_after
-            if all(self._pending.get(k, 0.0) >= after for k in missing):
+            if all(self._pending.peek(k, 0.0) >= after for k in missing):
                 return []
             return missing
 
@@ -312,14 +321,12 @@ class PointEngine:
         """The weights of a key of ``_metric_keys``, customized or not (the latter kept, the
         least recently used dropped first, until the metric is customized)."""
         with self._lock:
-            found = self._metrics.get(key) or self._uncustomized.get(key)
+            found = self._metrics.peek(key) or self._uncustomized.peek(key)
             if found is not None:
                 return found
         made = cch.Weights.of(self.net, _weights(self.net, key, vehicle))
         with self._lock:
-            self._uncustomized[key] = made
-            while len(self._uncustomized) > MAX_UNCUSTOMIZED:
-                self._uncustomized.popitem(last=False)
+            self._uncustomized.put(key, made)
         return made
 
     def _on_hierarchy(self, o: int, d: int, objective: str, vehicle: Vehicle | None,
@@ -414,9 +421,8 @@ class PointEngine:
         if certified:
             segs, start, bound, length = found
             which = int(np.searchsorted(net.head[seed_seg], start))
-            p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
-            exact = p_e * budget + p_g * (seed_gal[which] + length)
-            lower = p_e * budget + p_g * bound
+            exact = prices.cost(budget, seed_gal[which] + length)
+            lower = prices.cost(budget, bound)
             certified = cch.certified(exact, lower)
         with self._lock:
             self.continuations[0] += 1
@@ -434,8 +440,8 @@ class PointEngine:
         last (another vehicle's gallons or kWh: its route is near the lightest, and the search
         within its length small), else the shortest or the fastest; None without any."""
         with self._lock:
-            metric = next((m for k, m in reversed(self._metrics.items()) if k[0] == kind),
-                          None) or self._metrics.get(("distance",)) or self._metrics.get(("time",))
+            metric = (next((m for k, m in reversed(self._metrics.items()) if k[0] == kind), None)
+                      or self._metrics.peek(("distance",)) or self._metrics.peek(("time",)))
         found = None if metric is None else metric.path(o, d)
         if found is None:
             return None

@@ -1,4 +1,5 @@
-"""Powertrains, the vehicle library (``data/vehicles.toml``) and energy prices.
+"""Powertrains, the vehicle library (``data/vehicles.toml``), energy prices, and the vehicle a
+query names (``resolve_vehicle``).
 
 A vehicle file is TOML with one table per vehicle under ``[vehicles.NAME]``::
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 import difflib
 import tomllib
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -39,7 +40,7 @@ from .._checks import (
     Range,
     shown,
 )
-from .._errors import UnknownVehicleError, VpcroError
+from .._errors import InvalidVehicleError, UnknownVehicleError, VpcroError
 from .._io import read_text
 from .traffic import CLASSES
 
@@ -93,6 +94,24 @@ class Prices:
             # As floats: prices given as integers still print and compare as the same prices.
             object.__setattr__(self, name, valid.check(getattr(self, name), f"price {name}"))
 
+    def cost(self, kwh: Any, gal: Any) -> Any:
+        """What energy costs at these prices, ``p_e * kwh + p_g * gal``: the cost model's one
+        statement of it, so that every figure adds the same terms in the same order.
+
+        Parameters
+        ----------
+        kwh
+            Electricity in kWh: a number or an array.
+        gal
+            Gasoline in US gallons, shaped as ``kwh`` (or broadcasting with it).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            US dollars, shaped as ``kwh * gal``.
+        """
+        return self.electricity_usd_per_kwh * kwh + self.gasoline_usd_per_gal * gal
+
     def to_dict(self) -> dict[str, float]:
         """The prices as JSON-ready values, under their field names.
 
@@ -105,12 +124,15 @@ class Prices:
                 "gasoline_usd_per_gal": self.gasoline_usd_per_gal}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Vehicle:
     """A powertrain and its conversion factors per traffic class.
 
     What each kind does with its energy is said once, by the properties ``uses_battery``,
     ``switches_to_gasoline`` and ``limited_by_charge``; ``costs.segment_energy`` applies them.
+
+    Two vehicles are equal, and hash alike, when every field is (``key``: the factor arrays
+    by their values), so a vehicle can key a dict or be compared with a copy of itself.
 
     Parameters
     ----------
@@ -154,6 +176,20 @@ class Vehicle:
             _check_fields(self)
         except VpcroError as exc:
             raise _FieldError(f"vehicle {shown(self.name)}: {exc}", str(exc)) from None
+
+    @cached_property
+    def key(self) -> tuple:
+        """Every field, the factor arrays as bytes: what ``==`` and ``hash`` compare."""
+        return (self.name, *self.energy_key, self.battery_kwh, self.target_soc,
+                self.description, tuple(sorted(self.specs.items())))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Vehicle):
+            return NotImplemented
+        return self is other or self.key == other.key
+
+    def __hash__(self) -> int:
+        return hash(self.key)
 
     @cached_property
     def energy_key(self) -> tuple[str, bytes | None, bytes | None]:
@@ -518,3 +554,54 @@ def load_vehicle_file(path: str | Path | None) -> tuple[VehicleLibrary, list[str
     text = read_text(path, "vehicle file", max_bytes=MAX_VEHICLE_FILE_BYTES)
     tables = _read_toml(text, str(path))
     return library.merged(tables, where=str(path)), list(tables)
+
+
+#: The name of a vehicle given by its fields without one.
+INLINE_VEHICLE_NAME = "custom"
+
+
+@lru_cache(maxsize=1)
+def default_vehicles() -> VehicleLibrary:
+    """The shipped vehicle library, read once.
+
+    Returns
+    -------
+    VehicleLibrary
+    """
+    return load_vehicles()
+
+
+def resolve_vehicle(vehicle: Vehicle | str | Mapping[str, Any],
+                    vehicles: VehicleLibrary | None = None) -> Vehicle:
+    """The vehicle a query names.
+
+    Parameters
+    ----------
+    vehicle
+        A ``Vehicle``; a library name; or a vehicle's fields in the vehicle file's schema, with
+        its ``name`` (default ``INLINE_VEHICLE_NAME``) and optionally a library ``base``.
+    vehicles
+        The library (the shipped one by default).
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    UnknownVehicleError
+        For a name the library does not have.
+    InvalidVehicleError
+        For fields that do not make a valid vehicle.
+    """
+    if isinstance(vehicle, Vehicle):
+        return vehicle
+    library = vehicles if vehicles is not None else default_vehicles()
+    if not isinstance(vehicle, Mapping):
+        return library[vehicle]
+    fields = dict(vehicle)
+    name = str(fields.pop("name", INLINE_VEHICLE_NAME))
+    try:
+        return library.merged({name: fields}, where="vehicle")[name]
+    except VpcroError as exc:
+        raise InvalidVehicleError(str(exc)) from None

@@ -2,9 +2,10 @@
 
 The study is a sequence of chunks of origins, each computed on its own (in this process, or on a
 worker), so that memory is bounded by the chunk and not by the network's pairs. A chunk's trees
-are priced with ``core.levels``: one breadth-first pass per tree and set of sums, all values of a
-pair side by side (position-major), then put in the chunk's pair order, origin by origin and
-destination by destination, as in the pairs dataset.
+are priced by ``study.pricing``, as ``price_trees`` prices them, on ``core.levels``: one
+breadth-first pass per tree and set of sums, all values of a pair side by side
+(position-major), then put in the chunk's pair order, origin by origin and destination by
+destination, as in the pairs dataset.
 """
 
 from __future__ import annotations
@@ -14,18 +15,13 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.costs import within_charge
 from ..core.levels import Levels
 from ..core.network import Network
-from ..core.routes import SUM_NAMES, level_energy, segment_layers
 from ..core.search import Trees, trees
 from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
-from .cases import BASELINES, STRATEGIES, Case, reference_cases
-
-#: Two costs closer than this (relative) are a tie: a route is changed only when strictly
-#: cheaper beyond it.
-REL_TOL = 1e-9
+from .cases import BASELINES, STRATEGIES, TOLERANCE, Case, reference_cases
+from .pricing import SUM_NAMES, energy_figures, level_energy, segment_layers
 
 #: About this many pairs per chunk: big enough that the per-chunk steps (a few per tree level)
 #: cost little, small enough that a chunk's columns stay in a few hundred MB.
@@ -55,8 +51,9 @@ def chunk_origins(origins: np.ndarray, n_nodes: int,
 
 
 def changed(least: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """Whether the least-cost route is strictly cheaper than the other one (``REL_TOL``)."""
-    return least < other * (1.0 - REL_TOL)
+    """Whether the least-cost route is strictly cheaper than the other one beyond
+    ``cases.TOLERANCE``."""
+    return least < other * (1.0 - TOLERANCE)
 
 
 @dataclass(frozen=True)
@@ -72,7 +69,7 @@ class Chunk:
         are those of distinct nodes joined by a route.
     routes : dict of str to numpy.ndarray
         The vehicle-independent sums of the shortest-distance and shortest-time routes:
-        ``{strategy}_{name}`` for ``name`` in ``core.routes.SUM_NAMES``.
+        ``{strategy}_{name}`` for ``name`` in ``pricing.SUM_NAMES``.
     cases : list of dict of str to numpy.ndarray
         Per case (in the study's order): the least-cost route's sums ``cost_{name}`` and
         whether it is the very route of a baseline strategy, ``cost_is_{baseline}``; per
@@ -121,7 +118,6 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
     origins = np.asarray(origins, dtype=np.int64)
     k, n = len(origins), net.n_nodes
     layers = segment_layers(net)
-    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
     static = {s: trees(net, origins, s) for s in BASELINES}
     pair_flat = np.sort(static["distance"].levels.flat)
     place = np.empty(k * n, dtype=np.int64)
@@ -193,9 +189,10 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
         for s in STRATEGIES:
             kwh, gal = priced(i, s, i if s == "cost" else None)
-            cols[f"{s}_cost_usd"] = p_e * kwh + p_g * gal
+            figures = energy_figures(v, usable, kwh, gal, prices)
+            cols[f"{s}_cost_usd"] = figures["cost_usd"]
             cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
-            cols[f"{s}_feasible"] = np.asarray(within_charge(v, kwh, usable))
+            cols[f"{s}_feasible"] = figures["feasible"]
         best = cols["cost_cost_usd"]
         for other in BASELINES:
             theirs = cols[f"{other}_cost_usd"]
@@ -209,7 +206,7 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
             # The reference case's routes priced at this SOC: where they are this case's own
             # routes, none has changed.
             kwh, gal = priced(i, "cost", ref)
-            soc_changed = changed(best, p_e * kwh + p_g * gal)
+            soc_changed = changed(best, prices.cost(kwh, gal))
         cols["changed_vs_top_soc"] = soc_changed
         out_cases.append(cols)
     rows, dests = np.divmod(pair_flat, n)

@@ -42,7 +42,7 @@ import numpy as np
 
 from .._io import fsync_file
 from ..core.network import Network
-from ..core.routes import SUM_NAMES
+from .pricing import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case
 from .checkpoint import Written
 from .chunks import Chunk
