@@ -28,8 +28,8 @@ _HIGH_BITS = 24  # the whole units of 2**-24 in one limb, the rest (32 bits) in 
 _BLOCK = 1 << 14  # values summed at a time
 
 
-#: How many of the CV's largest savings are kept as candidates for the map trip where its
-#: route, the HEV's and the shortest one all differ.
+#: How many pairs, of the CV's largest savings where its route, the HEV's and the shortest one
+#: are three routes, are kept as candidates for that map trip.
 CANDIDATES = 200
 
 
@@ -199,8 +199,9 @@ class Candidates:
     ----------
     cv : numpy.ndarray
         ``(m, 3)``: saving (%), origin and destination node of the CV's pairs with the largest
-        savings against the shortest route, at most ``CANDIDATES``, largest first (then by
-        origin, destination).
+        savings against the shortest route among those where the HEV's least-cost route is
+        neither the CV's nor the shortest one (any changed pair without an HEV), at most
+        ``CANDIDATES``, largest first (then by origin, destination).
     soc : tuple of int or None
         The first pair (by origin, destination) whose least-cost route changes at the SOC
         vehicle's lowest SOC, or None.
@@ -235,6 +236,29 @@ def sample_cases(cases: Sequence[Case]) -> tuple[int | None, int | None, int | N
     return by_name.get("CV"), by_name.get("HEV"), low
 
 
+def _three_way_rows(chunk, cv: int, hev: int | None) -> np.ndarray:
+    """The map candidates of one chunk: (CV saving %, origin, destination) of the pairs where
+    the CV's least-cost route, the HEV's and the shortest route are three routes.
+
+    The CV's largest savings alone are no such pairs on a network where the CV gains most by
+    a motorway the HEV has no use for: there the HEV's route is the shortest one on all of
+    them (Porto all roads: the 200 largest of 60 origins). So the HEV's route must not be the
+    shortest one, nor the CV's (a difference in any of the route's sums tells them apart).
+    Without an HEV, the pairs whose CV route changed.
+    """
+    cols = chunk.cases[cv]
+    keep = cols["changed_vs_distance"].copy()
+    if hev is not None:
+        other = chunk.cases[hev]
+        apart = np.zeros(len(keep), dtype=bool)
+        for name in SUM_NAMES:
+            apart |= cols[f"cost_{name}"] != other[f"cost_{name}"]
+        keep = ~cols["cost_is_distance"] & ~other["cost_is_distance"] & apart
+    at = np.flatnonzero(keep)
+    return np.column_stack([cols["saving_vs_distance_pct"][at], chunk.origin[at],
+                            chunk.destination[at]]).astype(float)
+
+
 @dataclass
 class Tally:
     """Every case's tally and the map candidates, over some chunks.
@@ -260,14 +284,10 @@ class Tally:
     @classmethod
     def of(cls, chunk, cases: Sequence[Case]) -> Tally:
         """The tally of one ``chunks.Chunk``."""
-        cv, _, low = sample_cases(cases)
+        cv, hev, low = sample_cases(cases)
         cand = Candidates()
         if cv is not None:
-            cols = chunk.cases[cv]
-            moved = np.flatnonzero(cols["changed_vs_distance"])
-            rows = np.column_stack([cols["saving_vs_distance_pct"][moved],
-                                    chunk.origin[moved], chunk.destination[moved]])
-            cand.cv = Candidates._top(rows.astype(float))
+            cand.cv = Candidates._top(_three_way_rows(chunk, cv, hev))
         if low is not None:
             hit = np.flatnonzero(chunk.cases[low]["changed_vs_top_soc"])
             if len(hit):  # the chunk's pairs are in (origin, destination) order

@@ -70,7 +70,7 @@ SAMPLE_ENDS = "{title}: from node {origin} to node {destination}."
 REPRICED = ("Each route priced for each vehicle and state of charge of the sample (a route's own "
             "column repeats its cost above):")
 MISSING_CV_HEV = (
-    "No trip on this network has a least-cost route for the CV that differs from both the HEV's "
+    "No pair of this study has a least-cost route for the CV that differs from both the HEV's "
     "least-cost route and the shortest-distance route, so there is no map for this comparison "
     "(sample missing).")
 MISSING_SOC_VEHICLE = (
