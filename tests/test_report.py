@@ -252,7 +252,8 @@ def test_report_holds_measured_and_paper_numbers(rendered):
         assert "Share of pairs whose least-cost route is strictly cheaper." in text
         assert "simulated, not measured" in text
         assert ATTRIBUTION in text and "openstreetmap.org/copyright" in text
-    # The paper's numbers beside the measured ones, row by row.
+    # The paper's numbers beside the measured ones, row by row (each cell names its column).
+    page = re.sub(r"<td[^>]*>", "<td>", page)
     cell = "</td><td>"
     assert f"CV: pairs changed, against shortest distance{cell}81%{cell}72.4%" in page
     assert f"CV: average saving on changed pairs, against shortest distance{cell}15%{cell}6.4%" \
@@ -480,8 +481,10 @@ def test_savings_boxes_come_from_the_histograms_and_the_summary():
     with figures._style():
         fig = figures._fig_savings(result, "distance")
     (ax,) = fig.axes
-    texts = [t.get_text() for t in ax.get_xticklabels()]
-    assert texts[0].endswith(f"n = 1 ({CHANGED['CV']:.0f}%)")
+    assert [t.get_text() for t in ax.get_xticklabels()][0] == "CV"
+    (counts,) = ax.child_axes  # the pairs behind each box, along the top
+    texts = [t.get_text() for t in counts.get_xticklabels()]
+    assert texts[0] == f"n = 1\n({CHANGED['CV']:.0f}%)"
     # The maximum marker is the summary's exact maximum, one per case with changed pairs.
     (top,) = [line for line in ax.get_lines() if line.get_marker() == "v"]
     np.testing.assert_allclose(top.get_ydata(), [27.8] * len(result.cases))

@@ -216,6 +216,11 @@ def _case_axis(ax, result: StudyResult, x: np.ndarray, extra: Sequence[str] | No
     ax.set_xlim(-0.6, len(result.cases) - 0.4)
 
 
+#: Where a case's bars sit on its tick: the measured share left, the paper's narrower one right.
+_MEASURED_AT, _MEASURED_WIDTH = -0.12, 0.5
+_PAPER_AT, _PAPER_WIDTH = 0.27, 0.24
+
+
 def _fig_changed_routes(result: StudyResult):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -225,65 +230,83 @@ def _fig_changed_routes(result: StudyResult):
     x = np.arange(n)
     paper = result.summary.paper
     refs = set(reference_cases(cases).values())
-    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 7.4)
-    axes = fig.subplots(2, 1, sharex=False)
-    for ax, other in zip(axes, BASELINES):
+    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 10.0)
+    # Per baseline, the share of pairs (% of pairs) above and the savings (% of cost) below:
+    # one unit per axis.
+    axes = fig.subplots(4, 1, height_ratios=[3.0, 2.0, 3.0, 2.0])
+    for k, other in enumerate(BASELINES):
+        ax, sx = axes[2 * k], axes[2 * k + 1]
         m = [result.summary.for_case(c).vs(other) for c in cases]
         changed = np.array([number(v.changed_pct) for v in m])
         avg = np.array([number(v.avg_saving_pct) for v in m])
         mx = np.array([number(v.max_saving_pct) for v in m])
         colour = STRATEGY_COLOURS[other]
-        bars = ax.bar(x, np.nan_to_num(changed), width=0.6, color=colour, alpha=0.85,
-                      zorder=2)
+        bars = ax.bar(x + _MEASURED_AT, np.nan_to_num(changed), width=_MEASURED_WIDTH,
+                      color=colour, alpha=0.85, zorder=2)
         for b, v in zip(bars, changed):
-            if math.isfinite(v):  # inside the bar's top, or above a short bar
-                inside = v >= 12
-                ax.annotate(f"{v:.0f}%", (b.get_x() + 0.03, v), xytext=(0, -2 if inside else 2),
-                            textcoords="offset points", ha="left",
-                            va="top" if inside else "bottom", fontsize=7.5,
-                            color="white" if inside else colour, fontweight="bold")
-        ax.plot(x, avg, ls="none", marker="D", ms=6.5, mfc="white", mec="black", mew=1.3,
-                zorder=4)
-        ax.plot(x, mx, ls="none", marker="^", ms=8, mfc="black", mec="black", zorder=4)
-        for xi, a, b in zip(x, avg, mx):
-            for v in (a, b):
-                if math.isfinite(v):
-                    ax.annotate(f"{v:.1f}", (xi, v), xytext=(7, -3), textcoords="offset points",
-                                fontsize=7, bbox=_LABEL_BOX)
-        # The paper's changed share, beside the cases it speaks of (each vehicle's top SOC).
-        px, py = [], []
+            if math.isfinite(v):
+                ax.annotate(f"{v:.0f}%", (b.get_x() + b.get_width() / 2, v), xytext=(0, 2),
+                            textcoords="offset points", ha="center", va="bottom", fontsize=7.5,
+                            color=colour, fontweight="bold")
+        # The paper's changed share beside the cases it speaks of (each vehicle's top SOC), a
+        # bar of its own so that neither covers the other's label.
         for i, c in enumerate(cases):
             if i not in refs:
                 continue
             v = number(paper.changed_pct(other, c.vehicle))
             if math.isfinite(v):
-                px.append(i)
-                py.append(v)
-        ax.plot(px, py, ls="none", marker="_", ms=26, mew=2.2, color=PAPER_COLOUR, zorder=3)
-        ax.set_ylim(0, 105)
-        ax.set_ylabel("percent")
+                (b,) = ax.bar([x[i] + _PAPER_AT], [v], width=_PAPER_WIDTH, color=PAPER_COLOUR,
+                              alpha=0.55, zorder=2)
+                ax.annotate(f"{v:.0f}", (x[i] + _PAPER_AT, v), xytext=(0, 2),
+                            textcoords="offset points", ha="center", va="bottom", fontsize=6.5,
+                            color="#555555")
+        ax.set_ylim(0, 112)
+        ax.set_yticks([0, 20, 40, 60, 80, 100])
+        ax.set_ylabel("pairs changed\n(% of pairs)")
         ax.set_title(f"Least cost against the {STRATEGY_LABELS[other]} route", loc="left")
         ax.grid(axis="y", color="#dddddd", lw=0.6)
         _case_axis(ax, result, x)
+        ax.tick_params(axis="x", labelbottom=False)
+
+        sx.plot(x, avg, ls="none", marker="D", ms=6.5, mfc="white", mec="black", mew=1.3,
+                zorder=4)
+        sx.plot(x, mx, ls="none", marker="^", ms=8, mfc="black", mec="black", zorder=4)
+        # The average's value left of its marker, the maximum's right: apart however close.
+        for xi, a, b in zip(x, avg, mx):
+            for v, dx, ha in ((a, -7, "right"), (b, 7, "left")):
+                if math.isfinite(v):
+                    sx.annotate(f"{v:.1f}", (xi, v), xytext=(dx, -3), textcoords="offset points",
+                                ha=ha, fontsize=7, bbox=_LABEL_BOX)
+        finite = [v for v in (*avg, *mx) if math.isfinite(v)]
+        top = max(1.0, max(finite, default=1.0)) * 1.25
+        sx.set_ylim(-0.08 * top, top)  # a saving near 0 drawn whole, above the axis' edge
+        sx.set_ylabel("saving\n(% of cost)")
+        sx.grid(axis="y", color="#dddddd", lw=0.6)
+        _case_axis(sx, result, x)
     handles = [Patch(color=STRATEGY_COLOURS["distance"], alpha=0.85,
                      label="pairs changed vs shortest distance (% of pairs)"),
                Patch(color=STRATEGY_COLOURS["time"], alpha=0.85,
                      label="pairs changed vs shortest time (% of pairs)"),
+               Patch(color=PAPER_COLOUR, alpha=0.55, label="paper: pairs changed (% of pairs)"),
                Line2D([], [], ls="none", marker="D", mfc="white", mec="black", mew=1.3,
                       label="average saving on changed pairs (% of cost)"),
                Line2D([], [], ls="none", marker="^", mfc="black", mec="black", ms=8,
-                      label="maximum saving (% of cost)"),
-               Line2D([], [], ls="none", marker="_", ms=16, mew=2.2, color=PAPER_COLOUR,
-                      label="paper: pairs changed (%)")]
+                      label="maximum saving (% of cost)")]
     fig.legend(handles=handles, loc="outside lower center", ncol=3, frameon=False)
     fig.suptitle("Pairs whose least-cost route is strictly cheaper, and the savings",
                  fontweight="bold")
     return fig
 
 
+#: The savings axis' lowest value (%): half a histogram bin, where the first bin's quartiles
+#: sit, so that a log axis has a floor.
+_SAVING_FLOOR_PCT = SAVING_BIN_PCT / 2.0
+
+
 def _fig_savings(result: StudyResult, other: str):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     cases = result.cases
     n = len(cases)
@@ -292,7 +315,7 @@ def _fig_savings(result: StudyResult, other: str):
     if hist is None or len(hist) != n:
         hist = np.zeros((n, SAVING_BINS), dtype=np.int64)
     m = [result.summary.for_case(c).vs(other) for c in cases]
-    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 4.8)
+    fig = _new_figure(max(7.5, 1.0 * n + 2.5), 5.2)
     ax = fig.subplots()
     colour = STRATEGY_COLOURS[other]
     x = np.arange(n)
@@ -305,8 +328,15 @@ def _fig_savings(result: StudyResult, other: str):
         st["max"] = top if math.isfinite(top) else st["max"]  # the summary's is exact
         st["mean"] = number(m[i].avg_saving_pct)
         st["fliers"] = []
+        # A log axis has no zero: the first bin's quartiles sit at its floor.
+        for key in ("q1", "med", "q3", "whislo", "whishi", "max", "mean"):
+            if math.isfinite(st[key]):
+                st[key] = max(st[key], _SAVING_FLOOR_PCT)
         stats.append(st)
         at.append(i)
+    # Logarithmic: one case's savings (the CV's, mostly) are often ten times the others', whose
+    # boxes a linear axis would press into its bottom few percent.
+    ax.set_yscale("log")
     if stats:
         bp = ax.bxp(stats, positions=[x[i] for i in at], widths=0.55, patch_artist=True,
                     showmeans=True, showfliers=False, manage_ticks=False,
@@ -322,17 +352,29 @@ def _fig_savings(result: StudyResult, other: str):
     for i in range(n):
         if i not in at:  # a result made without the histograms should not claim no pairs
             why = "no savings\nhistogram" if m[i].changed_pairs else "no changed\npairs"
-            ax.text(x[i], 0.5, why, ha="center", va="bottom", fontsize=7.5, color="#555555")
+            ax.text(x[i], 0.04, why, ha="center", va="bottom", fontsize=7.5, color="#555555",
+                    transform=ax.get_xaxis_transform())
     top = max((st["max"] for st in stats), default=1.0)
-    ax.set_ylim(0, max(1.0, top) * 1.08)
-    extra = []
+    low = min((st["whislo"] for st in stats), default=0.1)
+    ax.set_ylim(max(_SAVING_FLOOR_PCT, low / 1.6), max(1.0, top) * 1.6)
+    ax.yaxis.set_major_locator(LogLocator(base=10.0))
+    ax.yaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    _case_axis(ax, result, x)
+    # The pairs each box is drawn from, on a row of their own along the top: under the case
+    # names they ran into each other.
+    counts = ax.secondary_xaxis("top")
+    labels = []
     for v in m:
         share = number(v.changed_pct)
-        extra.append(f"n = {v.changed_pairs}" + (f" ({share:.0f}%)" if math.isfinite(share)
-                                                  else ""))
-    _case_axis(ax, result, x, extra)
-    ax.set_ylabel("cost saving of the least-cost route (%)")
-    ax.grid(axis="y", color="#dddddd", lw=0.6)
+        labels.append(f"n = {v.changed_pairs:,}" + (f"\n({share:.0f}%)" if math.isfinite(share)
+                                                    else ""))
+    counts.set_xticks(x, labels)
+    counts.tick_params(axis="x", length=0, labelsize=7.5, colors="#333333")
+    ax.set_ylabel("cost saving of the least-cost route (%, log scale)")
+    ax.grid(axis="y", which="major", color="#dddddd", lw=0.6)
+    ax.grid(axis="y", which="minor", color="#f0f0f0", lw=0.5)
     fig.legend(handles=[Patch(facecolor=colour, alpha=0.45, edgecolor=colour,
                               label="middle half of the savings (box), median (line)"),
                         Line2D([], [], color=colour,
@@ -613,6 +655,26 @@ def _draw_network(ax, net, fig) -> None:
                 zorder=1, transform=beside if shifted else ax.transData), autolim=False)
 
 
+#: The map's route lines (points), and how far apart, centre to centre, routes that share a
+#: road are drawn: a little more than a line, so each route's colour shows beside the other.
+ROUTE_LINE_PT = 2.6
+ROUTE_GAP_PT = 3.4
+
+
+def _trip_extent(lines: Sequence[np.ndarray]) -> tuple[float, float, float, float]:
+    """The map's view of a trip: (xmin, xmax, ymin, ymax), degrees, around every point of
+    ``lines`` with a margin, no narrower across than half its length along (a straight trip is
+    still a map) and at least about half a mile wide."""
+    pts = np.vstack([np.asarray(xy, dtype=float)[:, :2] for xy in lines if len(xy)])
+    (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+    coslat = max(math.cos(math.radians((y0 + y1) / 2.0)), 1e-6)
+    w, h = (x1 - x0) * coslat, y1 - y0  # ground degrees of latitude
+    side = max(w, h, 0.5 * METRES_PER_MILE / 111_320.0)
+    w, h = max(w, 0.5 * side) * 1.16, max(h, 0.5 * side) * 1.16
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    return cx - w / coslat / 2.0, cx + w / coslat / 2.0, cy - h / 2.0, cy + h / 2.0
+
+
 def _fig_map(result: StudyResult, sample: Sample):
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
@@ -620,16 +682,18 @@ def _fig_map(result: StudyResult, sample: Sample):
     net = result.net
     routes = list(sample.routes.items())
     colours = _route_colours(label for label, _ in routes)
-    if net.n_nodes:
-        xmin, xmax = float(np.min(net.lon)), float(np.max(net.lon))
-        ymin, ymax = float(np.min(net.lat)), float(np.max(net.lat))
-    else:
-        xmin = xmax = ymin = ymax = 0.0
+    geoms = [np.asarray(r.geometry(), dtype=float)[:, :2] for _, r in routes]
+    o = _node_index(net, sample.origin)
+    d = _node_index(net, sample.destination)
+    # The trip's own extent, not the network's: a trip of a few miles is a speck on a
+    # metropolitan map.
+    xmin, xmax, ymin, ymax = _trip_extent(
+        [*geoms, np.array([[net.lon[o], net.lat[o]], [net.lon[d], net.lat[d]]], dtype=float)])
     lat0 = (ymin + ymax) / 2.0
     coslat = max(math.cos(math.radians(lat0)), 1e-6)
-    padx = max((xmax - xmin) * 0.04, 1e-4)
-    pady = max((ymax - ymin) * 0.04, 1e-4)
-    # The map's height from the network's shape on an equal-distance (cos lat) scale.
+    padx = (xmax - xmin) * 0.04
+    pady = (ymax - ymin) * 0.04
+    # The map's height from the view's shape on an equal-distance (cos lat) scale.
     ground_w = (xmax - xmin + 2 * padx) * coslat
     ground_h = ymax - ymin + 3.5 * pady
     map_w = 7.0
@@ -641,23 +705,23 @@ def _fig_map(result: StudyResult, sample: Sample):
     bx = fig.add_subplot(gs[1])
 
     _draw_network(ax, net, fig)
-    # Routes nested where they overlap: the first widest, each next one narrower on top, all
-    # over one white underlay that lifts them off the network.
+    # Routes side by side where they share a road (each moved across its direction of travel by
+    # its own offset), so that none hides another, each over a white underlay that lifts it off
+    # the network.
     n = len(routes)
-    widths = [2.2 + 3.2 * (n - 1 - k) for k in range(n)]
-    geoms = [np.asarray(r.geometry(), dtype=float)[:, :2] for _, r in routes]
-    for xy, lw in zip(geoms, widths):
-        ax.plot(xy[:, 0], xy[:, 1], color="white", lw=lw + 2.5, solid_capstyle="round",
-                solid_joinstyle="round", zorder=2)
+    shifted = [ax.transData + _driving_side((k - (n - 1) / 2.0) * ROUTE_GAP_PT,
+                                            fig.dpi_scale_trans) for k in range(n)]
+    for xy, transform in zip(geoms, shifted):
+        ax.plot(xy[:, 0], xy[:, 1], color="white", lw=ROUTE_LINE_PT + 2.0,
+                solid_capstyle="round", solid_joinstyle="round", zorder=2, transform=transform)
     handles = []
-    for k, ((label, r), xy, lw) in enumerate(zip(routes, geoms, widths)):
-        ax.plot(xy[:, 0], xy[:, 1], color=colours[label], lw=lw, solid_capstyle="round",
-                solid_joinstyle="round", zorder=3 + k)
-        handles.append(Line2D([], [], color=colours[label], lw=min(lw, 5.0),
+    for k, ((label, r), xy, transform) in enumerate(zip(routes, geoms, shifted)):
+        ax.plot(xy[:, 0], xy[:, 1], color=colours[label], lw=ROUTE_LINE_PT,
+                solid_capstyle="round", solid_joinstyle="round", zorder=3 + k,
+                transform=transform, gid=f"route:{label}")
+        handles.append(Line2D([], [], color=colours[label], lw=ROUTE_LINE_PT,
                               label=f"{label}\n{r.distance_mi:.2f} mi, {60 * r.time_h:.1f} min, "
                                     f"${r.cost_usd:.4f}"))
-    o = _node_index(net, sample.origin)
-    d = _node_index(net, sample.destination)
     z = 4 + n
     ax.plot(net.lon[o], net.lat[o], ls="none", marker="o", ms=12, mfc="white", mec="black",
             mew=2.4, zorder=z)
@@ -699,7 +763,8 @@ def _fig_map(result: StudyResult, sample: Sample):
     ax.plot([x0, x0 + bar_deg], [y0, y0], color="black", lw=2.5, zorder=z,
             solid_capstyle="butt")
     ax.annotate(f"{bar_mi:g} mi", (x0 + bar_deg / 2, y0), xytext=(0, 3),
-                textcoords="offset points", ha="center", va="bottom", fontsize=7.5, zorder=z)
+                textcoords="offset points", ha="center", va="bottom", fontsize=7.5, zorder=z,
+                bbox=_LABEL_BOX)
     attribution = str(result.summary.network.attribution or "")
     if attribution:
         ax.text(0.995, 0.006, attribution, transform=ax.transAxes, ha="right", va="bottom",
