@@ -542,3 +542,22 @@ def test_travel_time_dots_sit_on_an_axis_around_the_times():
         assert not a.overlaps(b)
     labels = {t.get_text() for t in bottom.texts}
     assert not any(s.startswith(("+0%", "-0%")) for s in labels)
+
+
+def test_findings_come_first_and_provenance_after(rendered):
+    """The first section is the headline numbers beside the paper's; the network, vehicles and
+    definitions come after every result."""
+    _, _, _, md, page = rendered
+    heads = re.findall(r"^## (.*)$", md, flags=re.MULTILINE)
+    assert heads[0] == "At a glance"
+    results = next(i for i, h in enumerate(heads) if h.startswith("The paper"))
+    for provenance in ("Network and provenance", "Vehicles and prices", "Definitions"):
+        assert heads.index(provenance) > results
+    glance = md[md.index("## At a glance"):md.index("## ", md.index("## At a glance") + 3)]
+    assert "| finding | paper (Shanghai) | measured here |" in glance
+    assert f"| CV: pairs changed, against shortest distance | 81% | {CHANGED['CV']:.1f}% |" \
+        in glance
+    assert f"| CV: pairs changed, against shortest time | 45% | {CHANGED['CV'] / 2:.1f}% |" \
+        in glance
+    assert f"SOC 90% → 40% | 10% | {SOC_CHANGED_40:.1f}% |" in glance
+    assert "simulated, not measured" in glance  # the caveat before any number it qualifies

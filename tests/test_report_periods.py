@@ -132,8 +132,10 @@ def test_html_has_the_same_columns_and_sections(porto):
     assert (f"<th>measured, off-peak 09:45-10:30, {OTHER_ORIGINS} sampled origins (seed 0)</th>"
             in page)
     assert f"<h3>{DIFFER}</h3>" in page
+    # The comparison in full (the glance at the top has the main study's column only).
+    cells = re.sub(r"<td[^>]*>", "<td>", page[page.index("<h2>The paper&#x27;s numbers"):])
     row = re.search(r"<tr><td>CV: pairs changed, against shortest time</td>((?:<td>[^<]*</td>)*)"
-                    r"</tr>", page)
+                    r"</tr>", cells)
     assert row and row.group(1).count("<td>") == 3
     assert f"{_changed(other, 'CV', 'time'):.1f}%" in row.group(1)
     md_heads = [h.replace("\\", "") for h in re.findall(r"^#+ (.*)$", md, flags=re.MULTILINE)]
@@ -197,7 +199,7 @@ def test_without_periods_nothing_about_periods_appears(porto, helsinki):
             assert "sampled origins (seed" not in text and "does not hold" not in text
         # The reasons paragraph reads as before, without the periods' sentence.
         assert "Why they may differ" in md
-        assert "(see the network's provenance above). How many routes change" in md
+        assert "(see the network's provenance below). How many routes change" in md
         # Adding periods changes only the comparison with the paper.
         added = render_markdown(_with_periods(result, {"other": other}), {})
         cut = "## The paper's numbers"

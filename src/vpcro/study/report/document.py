@@ -79,19 +79,17 @@ def build_document(result: StudyResult) -> list[Block]:
     Returns
     -------
     list of Block
-        A title, then the network and its provenance, vehicles and prices, definitions,
-        figures with their captions, results per case, the sample trips, the state-of-charge
-        study and the paper's numbers beside the measured ones.
+        A title, then the headline numbers beside the paper's, figures with their captions,
+        results per case, the sample trips, the state-of-charge study, the paper's numbers
+        beside the measured ones in full; then the provenance: the network, vehicles and
+        prices, definitions.
     """
     s = result.summary
     info = s.network
     name = str(info.name or prose.UNNAMED_NETWORK)
     out: list[Block] = [Heading(1, prose.TITLE.format(name=name)), Paragraph(prose.INTRO)]
-    out += _network_blocks(result, name)
-    out += _vehicle_blocks(result)
-    if s.definitions:
-        out += [Heading(2, prose.DEFINITIONS_HEADING),
-                Bullets(tuple(f"{k}: {v}" for k, v in s.definitions.items()))]
+    # What was found first; where it comes from (network, vehicles, definitions) last.
+    out += _glance_blocks(result)
     captions = _captions(result)
     out += _result_blocks(result, captions)
     out += [Heading(2, prose.SAMPLES_HEADING)]
@@ -108,12 +106,46 @@ def build_document(result: StudyResult) -> list[Block]:
         out += _sample_blocks(sample)
     out += _soc_blocks(result)
     out += _paper_blocks(result)
+    out += _network_blocks(result, name)
+    out += _vehicle_blocks(result)
+    if s.definitions:
+        out += [Heading(2, prose.DEFINITIONS_HEADING),
+                Bullets(tuple(f"{k}: {v}" for k, v in s.definitions.items()))]
+    return out
+
+
+def _glance_blocks(result: StudyResult) -> list[Block]:
+    """The headline numbers of this study beside the paper's (shares of changed pairs against
+    each baseline, and the SOC vehicle's), its scope, and whether its traffic was measured."""
+    s = result.summary
+    paper, info = s.paper, s.network
+    groups = _paper_groups(result)
+    rows = []
+    for other, template in (("distance", prose.PAPER_ROW_DISTANCE), ("time", None)):
+        for group, who in prose.PAPER_WHO.items():
+            what = (template.format(who=who, what=prose.PAPER_VS_DISTANCE[0][1]) if template
+                    else prose.PAPER_ROW_TIME.format(who=who))
+            rows.append([what, paper_pct(_paper_changed(paper, group, other)),
+                         measured(s, groups[group], other, "changed_pct")])
+    soc = s.soc_study.get(paper.SOC_VEHICLE)
+    reference = soc_pct(soc.reference_soc if soc is not None else paper.SOC_REFERENCE)
+    for lower, value in paper.soc_changed_pct.items():
+        rows.append([prose.PAPER_ROW_SOC.format(vehicle=paper.SOC_VEHICLE, reference=reference,
+                                                soc=soc_pct(lower)),
+                     paper_pct(value), pct(_soc_changed(s, lower))])
+    scope = prose.SCOPE_SAMPLED if s.sampled else prose.SCOPE_ALL
+    out: list[Block] = [Heading(2, prose.GLANCE_HEADING),
+                        table(prose.GLANCE_COLUMNS, rows), Paragraph(prose.GLANCE_KEY),
+                        Paragraph(scope.format(pairs=s.pairs, origins=s.origins, seed=s.seed))]
+    kind = prose.traffic_kind(info.traffic)
+    if kind:
+        out.append(Note(prose.NOT_MEASURED.format(kind=kind,
+                                                  traffic=prose.traffic_word(info.traffic))))
     return out
 
 
 def _network_blocks(result: StudyResult, name: str) -> list[Block]:
     s, info = result.summary, result.summary.network
-    kind = prose.traffic_kind(info.traffic)
     items = [f"Name: {name}"]
     if info.description:
         items.append(f"Description: {info.description}")
@@ -137,13 +169,9 @@ def _network_blocks(result: StudyResult, name: str) -> list[Block]:
     shares = result.net.summary()["traffic_share_by_distance"]
     items.append(prose.ROAD_BY_CLASS.format(
         shares=", ".join(f"{100 * shares[c]:.0f}% {c}" for c in CLASSES)))
-    out: list[Block] = [Heading(2, prose.NETWORK_HEADING), Bullets(tuple(items))]
-    if kind:
-        out.append(Note(prose.NOT_MEASURED.format(kind=kind,
-                                                  traffic=prose.traffic_word(info.traffic))))
     scope = prose.SCOPE_SAMPLED if s.sampled else prose.SCOPE_ALL
-    out.append(Paragraph(scope.format(pairs=s.pairs, origins=s.origins, seed=s.seed)))
-    return out
+    items.append(scope.format(pairs=s.pairs, origins=s.origins, seed=s.seed))
+    return [Heading(2, prose.NETWORK_HEADING), Bullets(tuple(items))]
 
 
 def _vehicle_blocks(result: StudyResult) -> list[Block]:

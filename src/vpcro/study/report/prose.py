@@ -19,6 +19,14 @@ INTRO = (
     "Route Optimization for Conventional, Hybrid and Plug-in Electric Vehicles\", Section 4. "
     "Every route is priced with the same cost model (docs/model.md).")
 
+# --- At a glance: the headline numbers beside the paper's, before anything else
+
+GLANCE_HEADING = "At a glance"
+GLANCE_COLUMNS = ("finding", "paper (Shanghai)", "measured here")
+GLANCE_KEY = ("Changed: the share of pairs whose least-cost route is strictly cheaper than the "
+              "other route. The comparison in full, the figures and the network's provenance "
+              "follow.")
+
 # --- Network and provenance
 
 NETWORK_HEADING = "Network and provenance"
@@ -115,7 +123,7 @@ PAPER_GROUPS = (
     "highest state of charge ({cases}): the range over them, their mean and each value. The "
     "paper gives one number per group (read from its Fig. 4 and text).")
 NO_CASES = "none"
-TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance above)"
+TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance below)"
 TRAFFIC_HERE_SOURCE = "traffic from {source}"
 TRAFFIC_UNKNOWN_SOURCE = "an unrecorded source"
 SAMPLED_ORIGINS = " and only a sample of origins"

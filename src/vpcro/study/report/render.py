@@ -112,6 +112,20 @@ figcaption { font-size: 0.9rem; color: #444; margin-top: 0.3rem; }
 .note { background: #fff4d6; border-left: 4px solid #f0a202; padding: 0.5rem 0.8rem;
         font-weight: 600; }
 .missing { background: #f3f3f3; border-left: 4px solid #999; padding: 0.5rem 0.8rem; }
+p, li, td, th, figcaption, h1, h2, h3 { overflow-wrap: anywhere; }
+@media (max-width: 40rem) {
+  body { margin: 1rem auto; padding: 0 0.75rem; }
+  h1 { font-size: 1.35rem; } h2 { font-size: 1.25rem; }
+  table, tbody, tr, td { display: block; }
+  table { border: none; font-size: 0.88rem; }
+  thead { position: absolute; width: 1px; height: 1px; overflow: hidden;
+          clip-path: inset(50%); white-space: nowrap; }
+  tr { border: 1px solid #ccc; margin: 0 0 0.6rem; }
+  td { border: none; border-top: 1px solid #eee; display: flex; gap: 0.6rem; }
+  td::before { content: attr(data-label); flex: 0 0 42%; color: #555; }
+  td:first-child { border-top: none; background: #f3f3f3; font-weight: 600; }
+  td:first-child::before { content: none; }
+}
 """.strip()
 
 _UNTITLED = "VPCRO study"
@@ -153,9 +167,12 @@ def html_page(blocks: Sequence[Block], figures: Mapping[str, Path]) -> str:
             case Bullets(items):
                 parts.append("<ul>" + "".join(f"<li>{_h(i)}</li>" for i in items) + "</ul>")
             case Table(headers, rows):
+                # Each cell names its column, which a narrow screen shows beside it: there a
+                # row is a card of its cells, one under another, instead of a line too wide.
                 parts.append("<table><thead><tr>" + "".join(f"<th>{_h(x)}</th>" for x in headers)
                              + "</tr></thead><tbody>"
-                             + "".join("<tr>" + "".join(f"<td>{_h(c)}</td>" for c in row)
+                             + "".join("<tr>" + "".join(f'<td data-label="{_h(h)}">{_h(c)}</td>'
+                                                        for h, c in zip(headers, row))
                                        + "</tr>" for row in rows)
                              + "</tbody></table>")
             case Figure(name, caption):
