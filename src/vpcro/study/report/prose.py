@@ -206,17 +206,19 @@ SOC_ROUTES_UNKNOWN = ("the plug-in vehicle's least-cost routes at its highest an
 CAPTIONS = {
     "changed_routes": (
         "Share of origin-destination pairs whose least-cost route is strictly cheaper than the "
-        "shortest-distance route (top) and the shortest-time route (bottom), per case, with the "
-        "average saving on those pairs (diamonds) and the largest saving (triangles), in percent "
-        "of the other route's cost; grey dashes are the paper's shares (counterpart of the "
-        "paper's Fig. 4)."),
+        "shortest-distance route (top two panels) and the shortest-time route (bottom two), per "
+        "case, in percent of the pairs, the paper's share in grey beside each vehicle's; under "
+        "each, the average saving on those pairs (diamonds) and the largest saving (triangles), "
+        "in percent of the other route's cost (counterpart of the paper's Fig. 4)."),
     "savings_vs_distance": (
         "Distribution of the least-cost route's saving over the shortest-distance route, on the "
-        "pairs where it is strictly cheaper, per case; n is the number of such pairs "
-        "(counterpart of Fig. 5a, and of Fig. 9a for the PHEV20 at several states of charge)."),
+        "pairs where it is strictly cheaper, per case, on a logarithmic axis; n (along the top) "
+        "is the number of such pairs (counterpart of Fig. 5a, and of Fig. 9a for the PHEV20 at "
+        "several states of charge)."),
     "savings_vs_time": (
         "Distribution of the least-cost route's saving over the shortest-time route, on the "
-        "pairs where it is strictly cheaper, per case (counterpart of Fig. 5b and Fig. 9b)."),
+        "pairs where it is strictly cheaper, per case, on a logarithmic axis (counterpart of "
+        "Fig. 5b and Fig. 9b)."),
     "traffic_composition": (
         "Traffic composition ({traffic}) of the mean route of each strategy per case: the share "
         "of its distance (left) and of its travel time (right) in low, average and heavy "
@@ -228,11 +230,13 @@ CAPTIONS = {
         "(bottom; labels in percent) (counterpart of Fig. 13)."),
     "map_cv_hev": (
         "A sample trip: the shortest-distance route and the least-cost routes of the CV and the "
-        "HEV, over the network coloured by {traffic} class; below, each route's segments in "
+        "HEV, over the network around the trip coloured by {traffic} class (where routes share a "
+        "road, they are drawn side by side); below, each route's segments in "
         "driving order, coloured by traffic class, with its length, time and cost for its "
         "vehicle (counterpart of Figs. 2, 6 and 7)."),
     "map_phev_soc": (
-        "A sample trip: {soc_routes}, over the network coloured by {traffic} class; below, each "
+        "A sample trip: {soc_routes}, over the network around the trip coloured by {traffic} "
+        "class (routes that share a road side by side); below, each "
         "route's segments with its length, time and cost (a black tick marks where the battery "
         "is spent) (counterpart of Figs. 10 and 11; the cost table below is Fig. 12's)."),
 }
