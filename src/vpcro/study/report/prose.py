@@ -21,6 +21,14 @@ INTRO = (
     "Route Optimization for Conventional, Hybrid and Plug-in Electric Vehicles\", Section 4. "
     "Every route is priced with the same cost model (docs/model.md).")
 
+# --- At a glance: the headline numbers beside the paper's, before anything else
+
+GLANCE_HEADING = "At a glance"
+GLANCE_COLUMNS = ("finding", "paper (Shanghai)", "measured here")
+GLANCE_KEY = ("Changed: the share of pairs whose least-cost route is strictly cheaper than the "
+              "other route. The comparison in full, the figures and the network's provenance "
+              "follow.")
+
 # --- Network and provenance
 
 NETWORK_HEADING = "Network and provenance"
@@ -72,7 +80,7 @@ SAMPLE_ENDS = "{title}: from node {origin} to node {destination}."
 REPRICED = ("Each route priced for each vehicle and state of charge of the sample (a route's own "
             "column repeats its cost above):")
 MISSING_CV_HEV = (
-    "No trip on this network has a least-cost route for the CV that differs from both the HEV's "
+    "No pair of this study has a least-cost route for the CV that differs from both the HEV's "
     "least-cost route and the shortest-distance route, so there is no map for this comparison "
     "(sample missing).")
 MISSING_SOC_VEHICLE = (
@@ -117,7 +125,7 @@ PAPER_GROUPS = (
     "highest state of charge ({cases}): the range over them, their mean and each value. The "
     "paper gives one number per group (read from its Fig. 4 and text).")
 NO_CASES = "none"
-TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance above)"
+TRAFFIC_HERE_KNOWN = "{kind} traffic (see the network's provenance below)"
 TRAFFIC_HERE_SOURCE = "traffic from {source}"
 TRAFFIC_UNKNOWN_SOURCE = "an unrecorded source"
 SAMPLED_ORIGINS = " and only a sample of origins"
@@ -201,17 +209,19 @@ SOC_ROUTES_UNKNOWN = ("the plug-in vehicle's least-cost routes at its highest an
 CAPTIONS = {
     "changed_routes": (
         "Share of origin-destination pairs whose least-cost route is strictly cheaper than the "
-        "shortest-distance route (top) and the shortest-time route (bottom), per case, with the "
-        "average saving on those pairs (diamonds) and the largest saving (triangles), in percent "
-        "of the other route's cost; grey dashes are the paper's shares (counterpart of the "
-        "paper's Fig. 4)."),
+        "shortest-distance route (top two panels) and the shortest-time route (bottom two), per "
+        "case, in percent of the pairs, the paper's share in grey beside each vehicle's; under "
+        "each, the average saving on those pairs (diamonds) and the largest saving (triangles), "
+        "in percent of the other route's cost (counterpart of the paper's Fig. 4)."),
     "savings_vs_distance": (
         "Distribution of the least-cost route's saving over the shortest-distance route, on the "
-        "pairs where it is strictly cheaper, per case; n is the number of such pairs "
-        "(counterpart of Fig. 5a, and of Fig. 9a for the PHEV20 at several states of charge)."),
+        "pairs where it is strictly cheaper, per case, on a logarithmic axis; n (along the top) "
+        "is the number of such pairs (counterpart of Fig. 5a, and of Fig. 9a for the PHEV20 at "
+        "several states of charge)."),
     "savings_vs_time": (
         "Distribution of the least-cost route's saving over the shortest-time route, on the "
-        "pairs where it is strictly cheaper, per case (counterpart of Fig. 5b and Fig. 9b)."),
+        "pairs where it is strictly cheaper, per case, on a logarithmic axis (counterpart of "
+        "Fig. 5b and Fig. 9b)."),
     "traffic_composition": (
         "Traffic composition ({traffic}) of the mean route of each strategy per case: the share "
         "of its distance (left) and of its travel time (right) in low, average and heavy "
@@ -223,11 +233,13 @@ CAPTIONS = {
         "(bottom; labels in percent) (counterpart of Fig. 13)."),
     "map_cv_hev": (
         "A sample trip: the shortest-distance route and the least-cost routes of the CV and the "
-        "HEV, over the network coloured by {traffic} class; below, each route's segments in "
+        "HEV, over the network around the trip coloured by {traffic} class (where routes share a "
+        "road, they are drawn side by side); below, each route's segments in "
         "driving order, coloured by traffic class, with its length, time and cost for its "
         "vehicle (counterpart of Figs. 2, 6 and 7)."),
     "map_phev_soc": (
-        "A sample trip: {soc_routes}, over the network coloured by {traffic} class; below, each "
+        "A sample trip: {soc_routes}, over the network around the trip coloured by {traffic} "
+        "class (routes that share a road side by side); below, each "
         "route's segments with its length, time and cost (a black tick marks where the battery "
         "is spent) (counterpart of Figs. 10 and 11; the cost table below is Fig. 12's)."),
 }
