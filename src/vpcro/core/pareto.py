@@ -1,0 +1,904 @@
+"""Money against time for one trip, exactly: the Pareto set of (money, time), the least
+generalized cost (money + value of time x hours) and the cheapest route at most some minutes (or
+percent) slower than the fastest (model.md, "Tolls, value of time and the money/time
+trade-off").
+
+The searches
+------------
+All are best-first label searches over the network's arrays, guided by exact lower bounds to the
+destination (one reverse Dijkstra, in scipy, per bound: the time, and the money of each segment's
+cheapest mode) and bounded by the fastest route, whose point no route beats in time:
+
+- **Fixed-cost vehicles** (conventional, hybrid, battery electric): labels ``(money, time)``
+  popped in lexicographic order of their bounds, a label dropped when its time is no less than
+  that of the last label settled at its node or at the destination (bi-objective A*, Hernandez
+  et al. 2020): every label popped at the destination is a new Pareto point. A battery electric
+  label is also dropped when its kWh plus the least kWh to the destination exceeds the usable
+  energy, and a route counts only when ``costs.within_charge``: with no tolls its money is
+  proportional to its kWh, so a label that beats another in money also has used less energy.
+- **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
+  node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
+  s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
+  one kept.
+- **Least generalized cost** ``money + v * hours``: for a fixed-cost vehicle one Dijkstra on
+  ``money + v * time`` (``search.weight_trees``), exact; a battery electric route outside its
+  charge then gives way to the least generalized cost over the Pareto set of routes within it
+  (every such route is weakly beaten by one of them). For a plug-in hybrid, labels ``(generalized
+  cost, energy left)`` with the same rule without its time condition, popped by A*: the first
+  label popped at the destination is the answer.
+- **The cheapest route at most X slower**: the Pareto search with every label whose time bound
+  passes the limit dropped; the first label at the destination is the answer.
+
+Every Pareto-optimal point is reached by a simple path (a cycle costs time and, in money, no
+less than the energy it takes is worth later), so the sets match brute force over simple paths.
+Each route is returned priced by ``routes.price_routes`` (the search's sums are the same float
+additions in the same order, so the figures agree to the last bit).
+
+Ties: two routes whose money and time agree within a relative ``TIE`` are one point (the first
+found is kept), and a route within ``TIE`` of another's money and slower, or of its time and
+dearer, is not in the set.
+
+Bounds on work and output: at most ``max_labels_per_node`` labels are settled at one node (the
+set says ``truncated`` when a label was dropped for that, and the single-route answers raise),
+so a search settles at most that many times the network's nodes whatever its values; at most
+``max_routes`` routes are returned (``ParetoSet.thin`` says how they are chosen).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import threading
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass, field, replace
+from typing import Any, Hashable, Mapping, Sequence
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .._errors import NoRouteError, VpcroError
+from .costs import charge_depleting_kwh, segment_energy
+from .network import Network, index_ranges
+from .routes import Route, price_routes, resolve_vehicle
+from .search import lightest_per_key, weight_trees
+from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc
+
+#: Relative tolerance within which two routes' money (or time) count as equal.
+TIE = 1e-9
+#: Routes a Pareto set returns by default (the cheapest and the fastest always among them).
+DEFAULT_MAX_ROUTES = 12
+#: Labels settled at one node at most, by default: far above the Pareto sets of a city's trips
+#: (tens of points), and what keeps a search within this many times the network's nodes.
+DEFAULT_MAX_LABELS_PER_NODE = 256
+#: The highest value of time accepted, in US dollars per hour.
+MAX_VALUE_OF_TIME = 100_000.0
+#: The objectives the routes of this module carry (``Route.objective``).
+PARETO_OBJECTIVE = "pareto"
+GENERALIZED_OBJECTIVE = "generalized"
+WITHIN_OBJECTIVE = "within"
+
+_INF = math.inf
+
+
+@dataclass(frozen=True, eq=False)
+class ParetoSet:
+    """The routes of one trip that no other route beats in both money and time.
+
+    Attributes
+    ----------
+    routes
+        Priced routes, cheapest first (so time falls along them): all the Pareto points, or
+        ``max_routes`` of them chosen by ``thin``.
+    size
+        How many Pareto points the search found (``len(routes)`` unless thinned).
+    truncated
+        True when a node's label cap dropped a label: the set may then miss points (each route
+        is still a real, priced route).
+    feasible
+        False for a battery electric vehicle that has no route within its charge: ``routes``
+        then holds the least-energy route alone, not feasible (as ``vpcro.route`` returns it).
+    labels
+        Labels the search settled (its work).
+    """
+
+    routes: tuple[Route, ...]
+    size: int
+    truncated: bool
+    feasible: bool
+    labels: int
+    # Every point found, as (money, time, segments), cheapest first: what the exact choices
+    # below pick from, whatever was thinned.
+    _points: tuple[tuple[float, float, np.ndarray], ...] = field(repr=False, default=())
+    _context: tuple = field(repr=False, default=())
+    _kept: tuple[int, ...] = field(repr=False, default=())  # the points ``routes`` are
+
+    @property
+    def cheapest(self) -> Route:
+        """The least-cost route (the least generalized cost at a value of time of 0)."""
+        return self.routes[0]
+
+    @property
+    def fastest(self) -> Route:
+        """The fastest route (the cheapest of the fastest)."""
+        return self.routes[-1]
+
+    @property
+    def thinned(self) -> bool:
+        """Whether ``routes`` holds fewer than all the points found."""
+        return len(self.routes) < self.size
+
+    def for_value_of_time(self, value_of_time: float) -> Route:
+        """The route of least ``money + value_of_time * hours``, picked from the set without a
+        new search (from every point found, not only those returned).
+
+        Parameters
+        ----------
+        value_of_time
+            US dollars per hour, ``>= 0``.
+
+        Returns
+        -------
+        Route
+            Of all the points found, the one of least generalized cost (the cheaper on a tie).
+        """
+        v = check_value_of_time(value_of_time)
+        best = min(range(len(self._points)),
+                   key=lambda k: (self._points[k][0] + v * self._points[k][1], k))
+        return self._route_of(best, GENERALIZED_OBJECTIVE)
+
+    def within(self, *, extra_minutes: float | None = None,
+               extra_percent: float | None = None) -> Route:
+        """The cheapest route at most ``extra_minutes`` (or ``extra_percent``) slower than the
+        fastest, picked from every point found.
+
+        Exact unless ``truncated``: the cheapest route within a time limit is the slowest
+        Pareto point within it.
+
+        Returns
+        -------
+        Route
+        """
+        limit = _time_limit(self._points[-1][1], extra_minutes, extra_percent)
+        k = next(k for k, p in enumerate(self._points) if p[1] <= limit)
+        return self._route_of(k, WITHIN_OBJECTIVE)
+
+    def _route_of(self, k: int, objective: str) -> Route:
+        if k in self._kept:
+            return _retitled(self.routes[self._kept.index(k)], objective)
+        net, vehicle, soc, prices, origin = self._context
+        return price_routes(net, [self._points[k][2]], vehicle, soc=soc, prices=prices,
+                            objective=objective, origins=[origin])[0]
+
+    def to_dict(self, *, segments: bool = False) -> dict[str, Any]:
+        """The set as JSON-ready values: its flags and each route's ``to_dict``."""
+        return {"size": self.size, "thinned": self.thinned, "truncated": self.truncated,
+                "feasible": self.feasible,
+                "routes": [r.to_dict(segments=segments) for r in self.routes]}
+
+
+def _retitled(r: Route, objective: str) -> Route:
+    return r if r.objective == objective else replace(r, objective=objective)
+
+
+def check_value_of_time(value: object, *, where: str = "value_of_time") -> float:
+    """A value of time in US dollars per hour, checked.
+
+    Raises
+    ------
+    VpcroError
+        Unless a finite number from 0 to ``MAX_VALUE_OF_TIME``.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise VpcroError(f"{where} must be a number of US dollars per hour, got {value!r}")
+    v = float(value)
+    if not 0.0 <= v <= MAX_VALUE_OF_TIME:
+        raise VpcroError(f"{where} must be from 0 to {MAX_VALUE_OF_TIME:g} $/h, got {value!r}")
+    return v
+
+
+def _time_limit(fastest_h: float, extra_minutes: float | None,
+                extra_percent: float | None) -> float:
+    """The latest arrival allowed, in hours, ``TIE`` included."""
+    if (extra_minutes is None) == (extra_percent is None):
+        raise VpcroError("give exactly one of extra_minutes and extra_percent")
+    name, value = (("extra_minutes", extra_minutes) if extra_minutes is not None
+                   else ("extra_percent", extra_percent))
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not 0.0 <= float(value) < _INF:
+        raise VpcroError(f"{name} must be a finite number >= 0, got {value!r}")
+    limit = fastest_h + float(value) / 60.0 if extra_minutes is not None \
+        else fastest_h * (1.0 + float(value) / 100.0)
+    return limit * (1.0 + TIE)
+
+
+def _check_count(value: object, name: str, least: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise VpcroError(f"{name} must be an integer >= {least}, got {value!r}")
+    return int(value)
+
+
+# --- what a search reads: the network's arrays and a vehicle's weights, as Python lists ------
+
+@dataclass(frozen=True, eq=False)
+class _Graph:
+    """The network as lists (a label search reads single elements: lists are several times
+    quicker to index than arrays) and its reverse CSR, for the bounds to a destination."""
+
+    indptr: list
+    head: list
+    time: list
+    rev_order: np.ndarray
+    rev_indptr: np.ndarray
+    rev_indices: np.ndarray
+    rev_time: csr_matrix
+
+    def reverse(self, weights: np.ndarray) -> csr_matrix:
+        """The reverse graph weighted by ``weights`` (one per segment, in ``net``'s order)."""
+        n = len(self.indptr) - 1
+        # Built as CSR directly: a COO matrix would add parallel segments' weights together.
+        return csr_matrix((np.ascontiguousarray(weights[self.rev_order]), self.rev_indices,
+                           self.rev_indptr), shape=(n, n))
+
+
+@dataclass(frozen=True, eq=False)
+class _Weights:
+    """A vehicle's per-segment figures under some prices, by ``costs.segment_energy``.
+
+    ``money`` is each segment's cost in the vehicle's first mode (for a plug-in hybrid, on
+    electricity), ``gas`` a plug-in hybrid's on gasoline, ``kwh`` the electricity a segment
+    takes on electricity alone; ``lower`` (an array) a lower bound on a segment's money, the
+    money itself for a fixed-cost vehicle. ``rev_*`` are the reverse graphs on ``lower``,
+    ``gas`` and ``kwh``; ``s_up``, ``s_down`` the slopes of model.md's dominance rule, and
+    ``length``, ``mi_per_kwh``, ``mi_per_gal`` each segment's, for a plug-in hybrid's split.
+    """
+
+    money: list
+    lower: np.ndarray
+    rev_lower: csr_matrix
+    kwh: list | None = None
+    kwh_array: np.ndarray | None = None
+    rev_kwh: csr_matrix | None = None
+    gas: list | None = None
+    gas_array: np.ndarray | None = None
+    rev_gas: csr_matrix | None = None
+    s_up: float = 0.0
+    s_down: float = 0.0
+    length: list | None = None
+    mi_per_kwh: list | None = None
+    mi_per_gal: list | None = None
+
+
+_KEPT: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
+_LOCK = threading.Lock()
+_KEEP = 16  # vehicles and prices kept per network
+
+
+def _kept(net: Network, key: Hashable, make):
+    with _LOCK:
+        held = _KEPT.setdefault(net, OrderedDict())
+        if key in held:
+            held.move_to_end(key)
+            return held[key]
+    made = make()
+    with _LOCK:
+        held[key] = made
+        while len(held) > _KEEP + 1:
+            held.popitem(last=False)
+    return made
+
+
+def _graph(net: Network) -> _Graph:
+    def make() -> _Graph:
+        order = np.argsort(net.head, kind="stable")
+        counts = np.bincount(net.head, minlength=net.n_nodes)
+        indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int32)
+        indices = net.tail[order].astype(np.int32)
+        n = net.n_nodes
+        rev_time = csr_matrix((np.ascontiguousarray(net.time_h[order]), indices, indptr),
+                              shape=(n, n))
+        return _Graph(net.indptr.tolist(), net.head.tolist(), net.time_h.tolist(), order,
+                      indptr, indices, rev_time)
+    return _kept(net, "graph", make)
+
+
+def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
+    def make() -> _Weights:
+        graph = _graph(net)
+        p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+        d, cls = net.length_mi, net.traffic
+        if not vehicle.switches_to_gasoline:
+            kwh, gal = segment_energy(vehicle, d, cls)
+            # The same expression as routes.price_routes, so that the sums agree to the bit.
+            money = p_e * kwh + p_g * gal
+            if not vehicle.limited_by_charge:
+                return _Weights(money.tolist(), money, graph.reverse(money))
+            return _Weights(money.tolist(), money, graph.reverse(money), kwh.tolist(), kwh,
+                            graph.reverse(kwh))
+        need = charge_depleting_kwh(vehicle, d, cls)
+        e_kwh, e_gal = segment_energy(vehicle, d, cls, energy_left=np.inf, kwh_needed=need)
+        g_kwh, g_gal = segment_energy(vehicle, d, cls, energy_left=0.0, kwh_needed=need)
+        electric = p_e * e_kwh + p_g * e_gal
+        gas = p_e * g_kwh + p_g * g_gal
+        # A split segment costs between the two (its money is linear in the energy left).
+        lower = np.minimum(electric, gas)
+        rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
+        return _Weights(
+            electric.tolist(), lower, graph.reverse(lower), need.tolist(), need, None,
+            gas.tolist(), gas, graph.reverse(gas),
+            s_up=max(0.0, float(np.max(p_e - p_g * rho))),
+            s_down=max(0.0, float(np.max(p_g * rho - p_e))),
+            length=d.tolist(), mi_per_kwh=vehicle.mi_per_kwh[cls].tolist(),
+            mi_per_gal=vehicle.mi_per_gal[cls].tolist())
+    return _kept(net, ("weights", vehicle.energy_key, prices), make)
+
+
+def split_money(length_mi: float, mi_per_kwh: float, mi_per_gal: float, energy_left: float,
+                prices: Prices) -> float:
+    """A plug-in hybrid's money on a segment entered with ``0 < energy_left < e`` kWh.
+
+    ``costs.split_segment``'s rule on one segment in plain floats (the search calls it for
+    every label that runs out of charge on a segment; numpy's per-call cost would be most of
+    the search's time), priced as ``routes.price_routes`` prices it; the tests hold it equal to
+    ``split_segment`` to the bit.
+    """
+    gas_miles = length_mi - mi_per_kwh * energy_left
+    gal = (gas_miles if gas_miles > 0.0 else 0.0) / mi_per_gal
+    return prices.electricity_usd_per_kwh * energy_left + prices.gasoline_usd_per_gal * gal
+
+
+def _bound(matrix: csr_matrix, destination: int, *, predecessors: bool = False,
+           limit: float = _INF):
+    """The least weight from every node to ``destination`` on a reverse graph (inf where it
+    cannot be reached, or is beyond ``limit``), and with ``predecessors`` each node's next node
+    on such a route."""
+    return dijkstra(matrix, indices=destination, return_predecessors=predecessors,
+                    limit=limit)
+
+
+def _above(x: float) -> float:
+    """A Dijkstra limit that keeps every node within ``x``, rounding included."""
+    return x * (1.0 + 4 * TIE) + 1e-300
+
+
+def _next_segments(net: Network, weights: np.ndarray, nxt: np.ndarray, origin: int,
+                   destination: int) -> np.ndarray:
+    """The route from ``origin`` along ``nxt`` (a reverse tree's predecessors), each step on
+    the lightest of its parallel segments by ``weights`` (the first on a tie)."""
+    nodes = [origin]
+    u = origin
+    while u != destination:
+        u = int(nxt[u])
+        nodes.append(u)
+        if len(nodes) > net.n_nodes:  # a reverse tree is acyclic: a guard, not a case
+            raise VpcroError("internal error: a route through the reverse tree loops")
+    at = np.asarray(nodes, dtype=np.int64)
+    tails, heads = at[:-1], at[1:]
+    starts, ends = net.indptr[tails], net.indptr[tails + 1]
+    segs = index_ranges(starts, ends)
+    step = np.repeat(np.arange(len(tails)), ends - starts)
+    joins = net.head[segs] == heads[step]
+    segs, step = segs[joins], step[joins]
+    return segs[lightest_per_key(step, weights[segs], segs)].astype(np.int64)
+
+
+# --- the searches -----------------------------------------------------------------------------
+
+@dataclass
+class _Found:
+    """A search's labels (each one's parent label and segment; label 0 is the origin) and the
+    destination labels it kept, as (money, time, label) in the order found."""
+
+    points: list = field(default_factory=list)
+    par: list = field(default_factory=lambda: [-1])
+    seg: list = field(default_factory=lambda: [-1])
+    truncated: bool = False
+    settled: int = 0
+
+    def path(self, label: int) -> np.ndarray:
+        out = []
+        while label > 0:
+            out.append(self.seg[label])
+            label = self.par[label]
+        out.reverse()
+        return np.asarray(out, dtype=np.int64)
+
+    def add(self, segs: np.ndarray, money: float, time_h: float) -> None:
+        """Keep a route found otherwise (the fastest, which bounds the search and so may not be
+        found again) as a point."""
+        lab = 0
+        for s in segs.tolist():
+            self.par.append(lab)
+            self.seg.append(s)
+            lab = len(self.par) - 1
+        self.points.append((money, time_h, lab))
+
+
+def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget: float,
+                  hk, fast: tuple[float, float], time_limit: float, first_only: bool,
+                  cap: int) -> _Found:
+    """Bi-objective A* over (money, time) for a vehicle with one cost per segment; ``hk`` (the
+    least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy."""
+    indptr, head, time, money = graph.indptr, graph.head, graph.time, w.money
+    kwh = w.kwh if hk is not None else None
+    c_f, t_f = fast
+    n = len(indptr) - 1
+    tmin = [_INF] * n
+    count = [0] * n
+    found = _Found()
+    par, seg, points = found.par, found.seg, found.points
+    # (money bound, time bound, money, time, kWh, node, label)
+    heap = [(hc[o], ht[o], 0.0, 0.0, 0.0, o, 0)]
+    pop, push = heapq.heappop, heapq.heappush
+    tmin_d = _INF
+    while heap:
+        fc, ft, gc, gt, gk, u, lab = pop(heap)
+        if fc >= c_f:
+            break  # every label left is beaten by the fastest route (its time bound >= t_f)
+        if gt >= tmin[u] or ft >= tmin_d:
+            continue
+        if count[u] >= cap:
+            found.truncated = True
+            continue
+        count[u] += 1
+        tmin[u] = gt
+        found.settled += 1
+        if u == d:
+            if kwh is not None and gk > budget:
+                continue
+            points.append((gc, gt, lab))
+            tmin_d = gt
+            if first_only:
+                break
+            continue
+        for s in range(indptr[u], indptr[u + 1]):
+            v = head[s]
+            gt2 = gt + time[s]
+            if gt2 >= tmin[v]:
+                continue
+            ft2 = gt2 + ht[v]
+            if ft2 >= tmin_d or ft2 > time_limit:
+                continue
+            gc2 = gc + money[s]
+            fc2 = gc2 + hc[v]
+            if fc2 >= c_f and ft2 >= t_f:
+                continue
+            if kwh is not None:
+                gk2 = gk + kwh[s]
+                if gk2 + hk[v] > budget:
+                    continue
+            else:
+                gk2 = 0.0
+            par.append(lab)
+            seg.append(s)
+            push(heap, (fc2, ft2, gc2, gt2, gk2, v, len(par) - 1))
+    return found
+
+
+def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
+                    usable: float, h_charged, h_depleted, ht, *, value_of_time: float | None,
+                    fast: tuple[float, float], time_limit: float, first_only: bool,
+                    cap: int) -> _Found:
+    """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule.
+
+    With ``value_of_time`` None the search is over (money, time), the time condition in the
+    rule, popped by (money bound, time bound); else over the generalized cost alone, popped by
+    its bound (``h_*`` bound it, and ``fast`` is (the fastest route's, 0)). A label with charge
+    left is bounded by ``h_charged``, one without by ``h_depleted``; labels without charge at a
+    node are popped in the order of their key, so one settled earlier beats a later one as soon
+    as it is no slower (in a value-of-time search, always).
+    """
+    indptr, head, time = graph.indptr, graph.head, graph.time
+    electric, gas, need = w.money, w.gas, w.kwh
+    length, mu_cd, mu_cs = w.length, w.mi_per_kwh, w.mi_per_gal
+    s_up, s_down = w.s_up, w.s_down
+    pareto = value_of_time is None
+    vt = 0.0 if pareto else value_of_time
+    c_f, t_f = fast
+    n = len(indptr) - 1
+    charged: list = [None] * n  # settled labels with charge left: (key, time, kWh left)
+    depleted: list = [None] * n  # settled labels without: (key, time)
+    t_charged = [_INF] * n
+    t_depleted = [_INF] * n
+    count = [0] * n
+    found = _Found()
+    par, seg, points = found.par, found.seg, found.points
+    h0 = h_charged[o] if usable > 0.0 else h_depleted[o]
+    # (key bound, time bound, money, time, kWh used, node, label); key: money, or generalized
+    heap = [(h0, ht[o], 0.0, 0.0, 0.0, o, 0)]
+    pop, push = heapq.heappop, heapq.heappush
+    tmin_d = _INF
+    while heap:
+        fk, ft, gc, gt, used, u, lab = pop(heap)
+        if fk >= c_f:
+            break  # beaten by the fastest route
+        if pareto and ft >= tmin_d:
+            continue
+        left = usable - used
+        key = gc + vt * gt
+        if left > 0.0:
+            if charged[u] is not None and (not pareto or gt >= t_charged[u]):
+                if any((not pareto or t1 <= gt)
+                       and k1 + (s_up * (e1 - left) if e1 > left else s_down * (left - e1))
+                       <= key for k1, t1, e1 in charged[u]):
+                    continue
+            if depleted[u] is not None and (not pareto or gt >= t_depleted[u]):
+                if any((not pareto or t1 <= gt) and k1 + s_down * left <= key
+                       for k1, t1 in depleted[u]):
+                    continue
+        else:
+            left = 0.0
+            if depleted[u] is not None and (not pareto or gt >= t_depleted[u]):
+                continue
+            if charged[u] is not None and (not pareto or gt >= t_charged[u]):
+                if any((not pareto or t1 <= gt) and k1 + s_up * e1 <= key
+                       for k1, t1, e1 in charged[u]):
+                    continue
+        if count[u] >= cap:
+            found.truncated = True
+            continue
+        count[u] += 1
+        found.settled += 1
+        if left > 0.0:
+            if charged[u] is None:
+                charged[u] = []
+            charged[u].append((key, gt, left))
+            if gt < t_charged[u]:
+                t_charged[u] = gt
+        else:
+            if depleted[u] is None:
+                depleted[u] = []
+            depleted[u].append((key, gt))
+            if gt < t_depleted[u]:
+                t_depleted[u] = gt
+        if u == d:
+            points.append((gc, gt, lab))
+            tmin_d = gt
+            if first_only:
+                break
+            continue
+        for s in range(indptr[u], indptr[u + 1]):
+            nd = need[s]
+            if left >= nd:
+                m = electric[s]
+            elif left <= 0.0:
+                m = gas[s]
+            else:
+                m = split_money(length[s], mu_cd[s], mu_cs[s], left, prices)
+            v = head[s]
+            gt2 = gt + time[s]
+            ft2 = gt2 + ht[v]
+            if pareto and (ft2 >= tmin_d or ft2 > time_limit):
+                continue
+            used2 = used + nd
+            gc2 = gc + m
+            if usable - used2 > 0.0:
+                fk2 = gc2 + vt * gt2 + h_charged[v]
+            else:
+                if depleted[v] is not None and (not pareto or gt2 >= t_depleted[v]):
+                    continue  # an earlier label without charge has a lower key
+                fk2 = gc2 + vt * gt2 + h_depleted[v]
+            if fk2 >= c_f and (not pareto or ft2 >= t_f):
+                continue
+            par.append(lab)
+            seg.append(s)
+            push(heap, (fk2, ft2, gc2, gt2, used2, v, len(par) - 1))
+    return found
+
+
+# --- one trip ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class _Trip:
+    net: Network
+    vehicle: Vehicle
+    soc: float
+    prices: Prices
+    o: int
+    d: int
+    usable: float
+    graph: _Graph
+    weights: _Weights
+
+    @property
+    def origin_id(self) -> Hashable:
+        return self.net.node_ids[self.o]
+
+    def priced(self, paths: Sequence[np.ndarray], objective: str) -> list[Route]:
+        return price_routes(self.net, list(paths), self.vehicle, soc=self.soc,
+                            prices=self.prices, objective=objective,
+                            origins=[self.origin_id] * len(paths))
+
+    def no_route(self) -> NoRouteError:
+        ids = self.net.node_ids
+        return NoRouteError(f"no route from {ids[self.o]!r} to {ids[self.d]!r}: not connected "
+                            f"by the network's directed segments")
+
+
+def _trip(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicle | str,
+          soc: float, prices: Prices, vehicles: Mapping[str, Vehicle] | None) -> _Trip:
+    v = resolve_vehicle(vehicle, vehicles)
+    soc = check_soc(soc)
+    o, d = net.node_index(origin), net.node_index(destination)
+    return _Trip(net, v, soc, prices, o, d, v.usable_energy_kwh(soc), _graph(net),
+                 _weights(net, v, prices))
+
+
+@dataclass
+class _Outcome:
+    """A Pareto search's result: what it found (None when no route is within a battery
+    electric vehicle's charge; ``least_energy`` is then that vehicle's least-energy route)."""
+
+    found: _Found | None
+    fastest: Route | None = None
+    least_energy: np.ndarray | None = None
+
+
+def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = None,
+            first_only: bool = False, cap: int) -> _Outcome:
+    """The Pareto search of a trip (``o != d``), the fastest route among its points; with
+    ``extra`` (minutes, percent) only routes within that of the fastest."""
+    w, graph, o, d, net = trip.weights, trip.graph, trip.o, trip.d, trip.net
+    if trip.vehicle.switches_to_gasoline:
+        ht, nt = _bound(graph.rev_time, d, predecessors=True)
+        if not ht[o] < _INF:
+            raise trip.no_route()
+        (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], PARETO_OBJECTIVE)
+        limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+        hc = _bound(w.rev_lower, d, limit=_above(fast.cost_usd))
+        hg = _bound(w.rev_gas, d, limit=_above(fast.cost_usd))
+        found = _plug_in_search(graph, w, trip.prices, o, d, trip.usable, memoryview(hc),
+                                memoryview(hg), memoryview(ht), value_of_time=None,
+                                fast=(fast.cost_usd, fast.time_h), time_limit=limit,
+                                first_only=first_only, cap=cap)
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+        return _Outcome(found, fast)
+    hc, nc = _bound(w.rev_lower, d, predecessors=True)
+    if not hc[o] < _INF:
+        raise trip.no_route()
+    (cheap,) = trip.priced([_next_segments(net, w.lower, nc, o, d)], PARETO_OBJECTIVE)
+    if not cheap.feasible:  # the least-cost route is the least-energy one: none is feasible
+        return _Outcome(None, None, cheap.segments)
+    ht, nt = _bound(graph.rev_time, d, predecessors=True, limit=_above(cheap.time_h))
+    (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], PARETO_OBJECTIVE)
+    limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+    hk, budget = None, _INF
+    c_f, t_f = fast.cost_usd, fast.time_h
+    if trip.vehicle.limited_by_charge:
+        budget = trip.usable
+        hk = memoryview(_bound(w.rev_kwh, d, limit=_above(budget)))
+        if not fast.feasible:
+            c_f = t_f = _INF
+    found = _fixed_search(graph, w, o, d, memoryview(hc), memoryview(ht), budget=budget,
+                          hk=hk, fast=(c_f, t_f), time_limit=limit, first_only=first_only,
+                          cap=cap)
+    if fast.feasible:
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+    return _Outcome(found, fast if fast.feasible else None)
+
+
+def _front(points: list[tuple[float, float, int]]) -> list[tuple[float, float, int]]:
+    """The points no other beats (``TIE`` counting as equal), cheapest first."""
+    out: list[tuple[float, float, int]] = []
+    for c, t, lab in sorted(points, key=lambda p: (p[0], p[1])):
+        # ``out``'s times fall: its last is its fastest.
+        if out and t >= out[-1][1] * (1.0 - TIE):
+            continue  # no faster (within TIE) than a route no dearer
+        while out and c <= out[-1][0] * (1.0 + TIE):
+            out.pop()  # as cheap (within TIE) and slower
+        out.append((c, t, lab))
+    return out
+
+
+def thin(points: Sequence[tuple[float, float]], max_routes: int | None) -> list[int]:
+    """Which of a Pareto set's points (money, time; cheapest first) to return, at most
+    ``max_routes``.
+
+    The cheapest and the fastest always; then the corners of the set's lower convex hull (the
+    routes a value of time can pick, so that a slider over the returned routes gives every
+    answer it would over the whole set), evenly spread in time if they are too many; then the
+    other points nearest to times evenly spread between the fastest and the cheapest.
+
+    Returns
+    -------
+    list of int
+        Positions in ``points``, ascending.
+    """
+    n = len(points)
+    if max_routes is None or n <= max_routes:
+        return list(range(n))
+    hull: list[int] = []
+    for k in range(n):  # the lower hull in (money, time), money ascending
+        while len(hull) >= 2:
+            (x1, y1), (x2, y2), (x3, y3) = points[hull[-2]], points[hull[-1]], points[k]
+            if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) <= 0:
+                hull.pop()
+            else:
+                break
+        hull.append(k)
+    chosen = {0, n - 1}
+    _spread(points, [k for k in hull if k not in chosen], max_routes - 2, chosen)
+    _spread(points, [k for k in range(n) if k not in chosen], max_routes - len(chosen), chosen)
+    return sorted(chosen)
+
+
+def _spread(points: Sequence[tuple[float, float]], pool: list[int], room: int,
+            chosen: set[int]) -> None:
+    """Add to ``chosen`` up to ``room`` of ``pool``, nearest to evenly spread times."""
+    if room <= 0 or not pool:
+        return
+    if len(pool) <= room:
+        chosen.update(pool)
+        return
+    t_fast, t_slow = points[-1][1], points[0][1]
+    left = list(pool)
+    for j in range(1, room + 1):
+        target = t_fast + (t_slow - t_fast) * j / (room + 1)
+        k = min(left, key=lambda k: (abs(points[k][1] - target), k))
+        chosen.add(k)
+        left.remove(k)
+
+
+# --- the public queries ------------------------------------------------------------------------
+
+def pareto_routes(net: Network, origin: Hashable, destination: Hashable,
+                  vehicle: Vehicle | str, *, soc: float = DEFAULT_SOC, prices: Prices = Prices(),
+                  max_routes: int | None = DEFAULT_MAX_ROUTES,
+                  max_labels_per_node: int = DEFAULT_MAX_LABELS_PER_NODE,
+                  vehicles: Mapping[str, Vehicle] | None = None) -> ParetoSet:
+    """Every route of a trip that no other beats in both money and time, exactly.
+
+    >>> s = vpcro.pareto_routes(net, 25291550, 25469824, "PHEV20", soc=0.35)
+    >>> [(round(r.cost_usd, 3), round(60 * r.time_h, 1)) for r in s.routes]  # doctest: +SKIP
+    >>> s.for_value_of_time(15.0)  # a value-of-time slider, without a new search  # doctest: +SKIP
+
+    Parameters
+    ----------
+    net, origin, destination, vehicle, soc, prices, vehicles
+        As for ``vpcro.route``.
+    max_routes
+        The most routes returned (at least 2; None for all): ``thin`` chooses them, the cheapest
+        and the fastest always among them.
+    max_labels_per_node
+        The most labels settled at one node; beyond it the set says ``truncated``.
+
+    Returns
+    -------
+    ParetoSet
+
+    Raises
+    ------
+    NoRouteError
+        When the destination cannot be reached.
+    VpcroError
+        For an unknown node or vehicle, an invalid ``soc`` or count.
+    """
+    if max_routes is not None:
+        max_routes = _check_count(max_routes, "max_routes", 2)
+    cap = _check_count(max_labels_per_node, "max_labels_per_node", 1)
+    trip = _trip(net, origin, destination, vehicle, soc, prices, vehicles)
+    context = (net, trip.vehicle, trip.soc, prices, trip.origin_id)
+    if trip.o == trip.d:
+        return _single(trip, np.empty(0, dtype=np.int64), True, context)
+    out = _search(trip, cap=cap)
+    if out.found is None:
+        return _single(trip, out.least_energy, False, context)
+    found = out.found
+    front = _front(found.points)
+    points = tuple((c, t, found.path(lab)) for c, t, lab in front)
+    keep = thin([(c, t) for c, t, _ in points], max_routes)
+    routes = trip.priced([points[k][2] for k in keep], PARETO_OBJECTIVE)
+    return ParetoSet(tuple(routes), len(points), found.truncated, True, found.settled, points,
+                     context, tuple(keep))
+
+
+def _single(trip: _Trip, segs: np.ndarray, feasible: bool, context: tuple) -> ParetoSet:
+    (r,) = trip.priced([segs], PARETO_OBJECTIVE)
+    return ParetoSet((r,), 1, False, feasible, 0, ((r.cost_usd, r.time_h, r.segments),),
+                     context, (0,))
+
+
+def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
+                        vehicle: Vehicle | str, *, value_of_time: float,
+                        soc: float = DEFAULT_SOC, prices: Prices = Prices(),
+                        max_labels_per_node: int = DEFAULT_MAX_LABELS_PER_NODE,
+                        vehicles: Mapping[str, Vehicle] | None = None) -> Route:
+    """The route of least generalized cost, money + ``value_of_time`` x hours, exactly.
+
+    At a value of time of 0 it costs what ``vpcro.route(..., objective="cost")`` costs. A
+    battery electric vehicle's route is the best within its charge; with none, the least-energy
+    route, not feasible (as ``vpcro.route`` gives it).
+
+    >>> r = vpcro.value_of_time_route(net, 25291550, 25469824, "PHEV20", soc=0.35,
+    ...                               value_of_time=15.0)
+    >>> r.cost_usd + 15.0 * r.time_h  # doctest: +SKIP
+
+    Raises
+    ------
+    NoRouteError, VpcroError
+        As ``pareto_routes``; also for a value of time outside 0 to ``MAX_VALUE_OF_TIME``, and
+        when the search reaches ``max_labels_per_node`` at a node.
+    """
+    v = check_value_of_time(value_of_time)
+    cap = _check_count(max_labels_per_node, "max_labels_per_node", 1)
+    trip = _trip(net, origin, destination, vehicle, soc, prices, vehicles)
+    if trip.o == trip.d:
+        return trip.priced([np.empty(0, dtype=np.int64)], GENERALIZED_OBJECTIVE)[0]
+    w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
+    if not trip.vehicle.switches_to_gasoline:
+        weights = w.lower + v * net.time_h  # ``lower`` is the segment's money here
+        segs = weight_trees(net, [o], weights, objective=GENERALIZED_OBJECTIVE).tree(0).path(d)
+        (r,) = trip.priced([segs], GENERALIZED_OBJECTIVE)
+        if r.feasible:
+            return r
+        # Beyond the charge: the best within it is on the Pareto set of routes within it.
+        pareto = pareto_routes(net, origin, destination, trip.vehicle, soc=trip.soc,
+                               prices=prices, max_routes=2, max_labels_per_node=cap)
+        if not pareto.feasible:
+            return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
+        _raise_if_truncated(pareto.truncated, cap)
+        return pareto.for_value_of_time(v)
+    ht, nt = _bound(graph.rev_time, d, predecessors=True)
+    if not ht[o] < _INF:
+        raise trip.no_route()
+    (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], GENERALIZED_OBJECTIVE)
+    g_f = fast.cost_usd + v * fast.time_h
+    hc = _bound(graph.reverse(w.lower + v * net.time_h), d, limit=_above(g_f))
+    hg = _bound(graph.reverse(w.gas_array + v * net.time_h), d, limit=_above(g_f))
+    found = _plug_in_search(graph, w, prices, o, d, trip.usable, memoryview(hc),
+                            memoryview(hg), memoryview(ht), value_of_time=v, fast=(g_f, 0.0),
+                            time_limit=_INF, first_only=True, cap=cap)
+    _raise_if_truncated(found.truncated, cap)
+    if not found.points:
+        return fast  # nothing beat the fastest route
+    return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
+
+
+def _raise_if_truncated(truncated: bool, cap: int) -> None:
+    if truncated:
+        raise VpcroError(f"the search needed more than max_labels_per_node={cap} labels at a "
+                         f"node: raise it for an exact answer")
+
+
+def cheapest_within(net: Network, origin: Hashable, destination: Hashable,
+                    vehicle: Vehicle | str, *, extra_minutes: float | None = None,
+                    extra_percent: float | None = None, soc: float = DEFAULT_SOC,
+                    prices: Prices = Prices(),
+                    max_labels_per_node: int = DEFAULT_MAX_LABELS_PER_NODE,
+                    vehicles: Mapping[str, Vehicle] | None = None) -> Route:
+    """The cheapest route at most ``extra_minutes`` (or ``extra_percent``) slower than the
+    fastest, exactly (the rule of consumer eco-routing). Give one of the two.
+
+    A battery electric vehicle's fastest and cheapest are those within its charge; with no
+    route within it, the answer is the least-energy route, not feasible.
+
+    >>> r = vpcro.cheapest_within(net, 25291550, 25469824, "CV", extra_minutes=5)
+    >>> r.time_h  # doctest: +SKIP
+
+    Raises
+    ------
+    NoRouteError, VpcroError
+        As ``pareto_routes``; also for a bad limit, and when the search reaches
+        ``max_labels_per_node`` at a node.
+    """
+    cap = _check_count(max_labels_per_node, "max_labels_per_node", 1)
+    _time_limit(0.0, extra_minutes, extra_percent)  # checks the limit before any search
+    trip = _trip(net, origin, destination, vehicle, soc, prices, vehicles)
+    if trip.o == trip.d:
+        return trip.priced([np.empty(0, dtype=np.int64)], WITHIN_OBJECTIVE)[0]
+    out = _search(trip, extra=(extra_minutes, extra_percent), first_only=True, cap=cap)
+    if out.found is not None and out.fastest is None:
+        # A battery electric vehicle whose fastest route is beyond its charge: the limit is
+        # from the fastest within it, the last point of the whole set.
+        pareto = pareto_routes(net, origin, destination, trip.vehicle, soc=trip.soc,
+                               prices=prices, max_routes=2, max_labels_per_node=cap)
+        _raise_if_truncated(pareto.truncated, cap)
+        return pareto.within(extra_minutes=extra_minutes, extra_percent=extra_percent)
+    if out.found is None:
+        segs = out.least_energy
+    else:
+        _raise_if_truncated(out.found.truncated, cap)
+        best = min(out.found.points, key=lambda p: (p[0], p[1]))
+        segs = out.found.path(best[2])
+    return trip.priced([segs], WITHIN_OBJECTIVE)[0]

@@ -1,0 +1,356 @@
+"""Money against time, exactly: the Pareto set, the least generalized cost and the cheapest route
+at most X slower than the fastest, against brute force over every simple path of small random
+networks (priced by model.md's literal rules, ``test_search_exact.literal_cost``), for every
+powertrain, low charge and dear electricity included."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_search_exact import literal_cost, networks, simple_routes
+
+import vpcro
+from vpcro.core import pareto
+from vpcro.core.costs import split_segment
+from vpcro.core.network import build_network
+from vpcro.core.routes import price_route
+
+TOL = 1e-9
+DEAR = vpcro.Prices(electricity_usd_per_kwh=0.60)  # electricity dearer per mile than gasoline
+PRICES = [vpcro.Prices(), DEAR]
+#: (vehicle, SOC): every powertrain; a plug-in hybrid full, part-charged, at its target, with a
+#: few hundredths of a kWh; a battery electric vehicle full and all but empty (often infeasible).
+CASES = [("CV", 0.9), ("HEV", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.35), ("PHEV20", 0.2),
+         ("PHEV20", 0.302), ("BEV100", 0.9), ("BEV100", 0.305)]
+QUICK = settings(max_examples=25, deadline=None,
+                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+def brute(net, origin, target, vehicle, soc, prices):
+    """(money, time, feasible, segments) of every simple route, by the literal rules."""
+    out = []
+    for segs in simple_routes(net, origin, target):
+        cost, feasible = literal_cost(net, segs, vehicle, soc, prices)
+        out.append((cost, float(sum(net.time_h[s] for s in segs)), feasible, segs))
+    return out
+
+
+def beats(a, b) -> bool:
+    """Whether point ``a`` (money, time) beats ``b`` by more than the tolerance."""
+    no_worse = a[0] <= b[0] * (1 + TOL) + 1e-15 and a[1] <= b[1] * (1 + TOL) + 1e-15
+    better = a[0] < b[0] * (1 - TOL) - 1e-15 or a[1] < b[1] * (1 - TOL) - 1e-15
+    return no_worse and better
+
+
+def matches(a, b) -> bool:
+    """Whether ``a`` is as good as ``b`` in both, within the tolerance."""
+    return a[0] <= b[0] * (1 + TOL) + 1e-15 and a[1] <= b[1] * (1 + TOL) + 1e-15
+
+
+def check_route(net, r, vehicle, soc, prices):
+    """A returned route is a simple path whose figures are what pricing and the literal rules
+    give it."""
+    nodes = r.nodes
+    assert len(set(nodes)) == len(nodes), "a Pareto route is a simple path"
+    again = price_route(net, r.segments, vehicle, soc=soc, prices=prices)
+    assert (again.cost_usd, again.time_h, again.feasible) == (r.cost_usd, r.time_h, r.feasible)
+    cost, _ = literal_cost(net, r.segments.tolist(), vehicle, soc, prices)
+    assert math.isclose(r.cost_usd, cost, rel_tol=TOL, abs_tol=1e-15)
+
+
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name,soc", CASES)
+@QUICK
+@given(case=networks())
+def test_the_pareto_set_is_that_of_all_simple_paths(library, name, soc, prices, case):
+    net, origin = case
+    vehicle = library[name]
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        routes = brute(net, origin, target, vehicle, soc, prices)
+        if not routes:
+            with pytest.raises(vpcro.NoRouteError):
+                pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                     prices=prices)
+            continue
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                 prices=prices, max_routes=None)
+        assert not s.truncated and s.size == len(s.routes)
+        for r in s.routes:
+            check_route(net, r, vehicle, soc, prices)
+        feasible = [(c, t) for c, t, ok, _ in routes if ok]
+        if not feasible:  # a battery electric vehicle beyond its charge on every route
+            assert not s.feasible and len(s.routes) == 1 and not s.routes[0].feasible
+            assert math.isclose(s.routes[0].cost_usd, min(c for c, _, _, _ in routes),
+                                rel_tol=TOL)
+            continue
+        mine = [(r.cost_usd, r.time_h) for r in s.routes]
+        assert s.feasible and all(r.feasible for r in s.routes)
+        assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
+        for p in mine:
+            assert not any(beats(q, p) for q in feasible), (p, "is beaten")
+        for q in feasible:
+            assert any(matches(p, q) for p in mine), (q, "is not matched")
+        # The set has no two points that are one within the tolerance.
+        assert not any(matches(a, b) for a in mine for b in mine if a is not b)
+
+
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name,soc", CASES)
+@QUICK
+@given(case=networks(), value=st.sampled_from([0.0, 0.05, 0.3, 2.0, 15.0, 60.0, 900.0]))
+def test_the_least_generalized_cost_is_that_of_all_simple_paths(library, name, soc, prices,
+                                                               case, value):
+    net, origin = case
+    vehicle = library[name]
+    for target in range(net.n_nodes):
+        routes = brute(net, origin, target, vehicle, soc, prices) if target != origin else []
+        if not routes:
+            continue
+        r = pareto.value_of_time_route(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                       prices=prices, value_of_time=value)
+        check_route(net, r, vehicle, soc, prices)
+        feasible = [c + value * t for c, t, ok, _ in routes if ok]
+        if not feasible:
+            assert not r.feasible
+            assert math.isclose(r.cost_usd, min(c for c, *_ in routes), rel_tol=TOL)
+            continue
+        assert r.feasible
+        best = min(feasible)
+        assert math.isclose(r.cost_usd + value * r.time_h, best, rel_tol=TOL, abs_tol=1e-15)
+        # On the Pareto set: no route beats it, and the set's own choice costs the same.
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                 prices=prices, max_routes=2)
+        point = (r.cost_usd, r.time_h)
+        assert not any(beats((c, t), point) for c, t, ok, _ in routes if ok)
+        assert any(matches(p, point) and matches(point, p) for p in
+                   ((c, t) for c, t, _ in s._points))
+        picked = s.for_value_of_time(value)
+        assert math.isclose(picked.cost_usd + value * picked.time_h, best, rel_tol=TOL,
+                            abs_tol=1e-15)
+        if value == 0.0:
+            plain = vpcro.route(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                prices=prices)
+            assert math.isclose(r.cost_usd, plain.cost_usd, rel_tol=TOL)
+
+
+@pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
+@pytest.mark.parametrize("name,soc", CASES)
+@QUICK
+@given(case=networks(), limit=st.sampled_from([("extra_minutes", 0.0), ("extra_minutes", 1.5),
+                                               ("extra_minutes", 20.0), ("extra_percent", 10.0),
+                                               ("extra_percent", 80.0)]))
+def test_the_cheapest_route_within_a_time_limit_is_that_of_all_simple_paths(
+        library, name, soc, prices, case, limit):
+    net, origin = case
+    vehicle = library[name]
+    kind, x = limit
+    for target in range(net.n_nodes):
+        routes = brute(net, origin, target, vehicle, soc, prices) if target != origin else []
+        if not routes:
+            continue
+        r = pareto.cheapest_within(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                   prices=prices, **{kind: x})
+        check_route(net, r, vehicle, soc, prices)
+        feasible = [(c, t) for c, t, ok, _ in routes if ok]
+        if not feasible:
+            assert not r.feasible
+            continue
+        fastest = min(t for _, t in feasible)
+        most = fastest + x / 60.0 if kind == "extra_minutes" else fastest * (1 + x / 100.0)
+        best = min(c for c, t in feasible if t <= most * (1 + TOL))
+        assert r.feasible and r.time_h <= most * (1 + TOL)
+        assert math.isclose(r.cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                 prices=prices, max_routes=2)
+        assert math.isclose(s.within(**{kind: x}).cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+
+
+def ladder(rungs: int) -> vpcro.Network:
+    """``rungs`` routes from ``s`` to ``t`` through ``m0``, ``m1``, ...: route ``k`` drives
+    ``0.4 - 0.01 k`` miles of heavy traffic and ``1 + sum of steps`` miles of low traffic, each
+    step between 3.5 and 6.5 times the heavy mile it replaces, so that for a conventional car
+    (a low mile costs 0.31 of a heavy one in money, 0.15 in time) each route is dearer and
+    quicker than the last: ``rungs`` Pareto points, not all on the set's convex hull."""
+    tail, head, length, traffic = [], [], [], []
+    ids = ["s", "t"] + [f"m{k}" for k in range(rungs)]
+    rng = random.Random(7)
+    low = 1.0
+    for k in range(rungs):
+        m = 2 + k
+        tail += [0, m]
+        head += [m, 1]
+        length += [low, 0.4 - 0.01 * k]
+        traffic += [0, 2]
+        low += 0.01 * rng.uniform(3.5, 6.5)
+    n = len(ids)
+    return build_network(ids, np.linspace(0, 0.01, n), np.zeros(n), tail=tail, head=head,
+                         length_mi=length, traffic=traffic)
+
+
+def test_a_thinned_set_keeps_the_cheapest_the_fastest_and_every_value_of_times_route(library):
+    net = ladder(30)
+    full = pareto.pareto_routes(net, "s", "t", "CV", max_routes=None)
+    assert full.size == len(full.routes) > 8
+    thin = pareto.pareto_routes(net, "s", "t", "CV", max_routes=8)
+    assert len(thin.routes) == 8 and thin.size == full.size and thin.thinned
+    assert thin.cheapest.cost_usd == full.cheapest.cost_usd
+    assert thin.fastest.time_h == full.fastest.time_h
+    kept = {(r.cost_usd, r.time_h) for r in thin.routes}
+    for v in (0.0, 1.0, 5.0, 20.0, 100.0, 1e4):
+        best = full.for_value_of_time(v)
+        assert thin.for_value_of_time(v).cost_usd == best.cost_usd
+        exact = pareto.value_of_time_route(net, "s", "t", "CV", value_of_time=v)
+        assert math.isclose(exact.cost_usd + v * exact.time_h,
+                            best.cost_usd + v * best.time_h, rel_tol=TOL)
+        # The hull fits in 8 here: the slider's every answer is among the routes returned.
+        assert (best.cost_usd, best.time_h) in kept
+
+
+def test_thin_keeps_ends_and_hull_corners_then_spreads_in_time():
+    # money ascending, time descending; 2 and 4 lie above the hull of the others
+    points = [(1.0, 10.0), (2.0, 7.0), (2.9, 6.9), (4.0, 4.0), (5.5, 3.9), (7.0, 2.0),
+              (9.0, 1.5), (12.0, 1.0)]
+    assert pareto.thin(points, None) == list(range(8))
+    assert pareto.thin(points, 8) == list(range(8))
+    chosen = pareto.thin(points, 6)
+    assert chosen == [0, 1, 3, 5, 6, 7]  # all hull corners
+    two = pareto.thin(points, 2)
+    assert two == [0, 7]
+    three = pareto.thin(points, 3)
+    assert three[0] == 0 and three[-1] == 7 and three[1] in (1, 3, 5, 6)
+
+
+def test_a_label_cap_says_the_set_was_truncated(library):
+    net = ladder(12)
+    # Going on from ``t`` to ``x``, every route shares ``t``, which then holds one label per
+    # Pareto point.
+    n = net.n_nodes
+    merged = build_network([*net.node_ids, "x"], np.linspace(0, 0.01, n + 1), np.zeros(n + 1),
+                           tail=[*net.tail.tolist(), 1], head=[*net.head.tolist(), n],
+                           length_mi=[*net.length_mi.tolist(), 0.5],
+                           traffic=[*net.traffic.tolist(), 0])
+    full = pareto.pareto_routes(merged, "s", "x", "CV", max_routes=None)
+    assert not full.truncated and full.size == 12
+    s = pareto.pareto_routes(merged, "s", "x", "CV", max_routes=None, max_labels_per_node=1)
+    assert s.truncated and s.size < 12
+    for r in s.routes:  # still real, priced routes
+        again = price_route(merged, r.segments, library["CV"])
+        assert (again.cost_usd, again.time_h) == (r.cost_usd, r.time_h)
+
+
+def test_split_money_is_split_segment_priced(library):
+    rng = np.random.default_rng(3)
+    phev = library["PHEV20"]
+    for prices in PRICES:
+        for _ in range(300):
+            c = int(rng.integers(0, 3))
+            d = float(rng.uniform(0.01, 5.0))
+            mu = float(phev.mi_per_kwh[c])
+            left = float(rng.uniform(0.0, d / mu))
+            kwh, gal = split_segment(np.array([d]), np.array([d]) / mu, mi_per_kwh=np.array([mu]),
+                                     mi_per_gal=np.array([phev.mi_per_gal[c]]),
+                                     energy_left=left)
+            want = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
+            got = pareto.split_money(d, mu, float(phev.mi_per_gal[c]), left, prices)
+            assert got == float(want[0])
+
+
+def test_a_plug_in_hybrid_set_needs_its_energy_in_the_labels(library):
+    """With electricity dearer per mile than gasoline, reaching ``m`` cheaply on gasoline would
+    seem to beat reaching it on electricity, but the charge left then buys a dear
+    continuation; plain (money, time) labels would lose a Pareto point here."""
+    net = build_network(["o", "a", "b", "m", "t", "f"], np.linspace(0, 0.01, 6), np.zeros(6),
+                        tail=[0, 1, 0, 2, 3, 3, 4], head=[1, 3, 2, 3, 4, 5, 5],
+                        length_mi=[0.3, 0.3, 0.5, 0.5, 1.0, 1.0, 0.2],
+                        traffic=[2, 2, 0, 0, 0, 2, 0])
+    phev = library["PHEV20"]
+    for prices in PRICES:
+        for soc in (0.9, 0.35, 0.31):
+            routes = brute(net, 0, 5, phev, soc, prices)
+            s = pareto.pareto_routes(net, "o", "f", phev, soc=soc, prices=prices,
+                                     max_routes=None)
+            mine = [(r.cost_usd, r.time_h) for r in s.routes]
+            for q in ((c, t) for c, t, _, _ in routes):
+                assert any(matches(p, q) for p in mine)
+                assert not any(beats(q, p) for p in mine)
+
+
+def test_a_value_of_time_search_needs_the_energy_in_its_labels(library):
+    """Reaching ``m`` by 2 mi of low traffic is quicker and, at 0.2 $/h, of lower generalized
+    cost than by 1 mi of heavy traffic, but leaves 0.113 kWh less for the 10 mi after it, on
+    which the battery runs out: each kWh more there displaces 0.15 $ of gasoline net, more than
+    the 0.007 $ the quicker start saves. A label of lower generalized cost that has less energy
+    left does not make the other unnecessary (model.md's rule, with ``s_down``)."""
+    net = build_network(["o", "m", "t"], [0, 0.005, 0.01], [0, 0, 0], tail=[0, 0, 1],
+                        head=[1, 1, 2], length_mi=[2.0, 1.0, 10.0], traffic=[0, 2, 0])
+    phev = library["PHEV20"]
+    soc = 0.3 + 1.0 / phev.battery_kwh  # 1 kWh usable
+    r = pareto.value_of_time_route(net, "o", "t", phev, soc=soc, value_of_time=0.2)
+    routes = brute(net, 0, 2, phev, soc, vpcro.Prices())
+    best = min(routes, key=lambda x: x[0] + 0.2 * x[1])
+    assert r.segments.tolist() == best[3] == [1, 2]
+    assert r.cost_usd + 0.2 * r.time_h == pytest.approx(best[0] + 0.2 * best[1], rel=TOL)
+
+
+def test_bad_arguments_are_one_line_errors(library, worked_example):
+    net = worked_example
+    for bad in (-1.0, math.nan, math.inf, "5", True, 1e9):
+        with pytest.raises(vpcro.VpcroError, match="value_of_time"):
+            pareto.value_of_time_route(net, "A", "D", "CV", value_of_time=bad)
+    with pytest.raises(vpcro.VpcroError, match="exactly one of extra_minutes"):
+        pareto.cheapest_within(net, "A", "D", "CV")
+    with pytest.raises(vpcro.VpcroError, match="exactly one of extra_minutes"):
+        pareto.cheapest_within(net, "A", "D", "CV", extra_minutes=1, extra_percent=1)
+    with pytest.raises(vpcro.VpcroError, match="extra_percent"):
+        pareto.cheapest_within(net, "A", "D", "CV", extra_percent=-5)
+    for bad in (1, 0, 2.5, "3"):
+        with pytest.raises(vpcro.VpcroError, match="max_routes"):
+            pareto.pareto_routes(net, "A", "D", "CV", max_routes=bad)
+    with pytest.raises(vpcro.VpcroError, match="max_labels_per_node"):
+        pareto.pareto_routes(net, "A", "D", "CV", max_labels_per_node=0)
+    with pytest.raises(vpcro.UnknownNodeError):
+        pareto.pareto_routes(net, "A", "Z", "CV")
+    with pytest.raises(vpcro.NoRouteError, match="no route from 'D' to 'A'"):
+        pareto.pareto_routes(net, "D", "A", "CV")
+    for e in (pareto.pareto_routes(net, "A", "A", "CV").routes[0],
+              pareto.value_of_time_route(net, "A", "A", "CV", value_of_time=3),
+              pareto.cheapest_within(net, "A", "A", "CV", extra_minutes=3)):
+        assert e.nodes == ["A"] and e.cost_usd == 0.0
+
+
+def test_the_worked_example_has_one_point(worked_example):
+    s = pareto.pareto_routes(worked_example, "A", "D", "PHEV20", soc=0.35)
+    assert s.size == 1
+    assert s.cheapest.cost_usd == pytest.approx(0.19906, abs=1e-5)
+    assert s.cheapest.time_h == pytest.approx(0.33649, abs=1e-5)
+
+
+def test_on_the_default_network_the_ends_are_the_strategies_routes(library):
+    net = vpcro.load_network()
+    rng = np.random.default_rng(11)
+    ids = net.node_ids
+    for name, soc in (("CV", 0.9), ("PHEV20", 0.35), ("BEV100", 0.9)):
+        for _ in range(4):
+            o, d = (ids[int(k)] for k in rng.integers(0, net.n_nodes, 2))
+            s = pareto.pareto_routes(net, o, d, name, soc=soc)
+            c = vpcro.compare(net, o, d, name, soc=soc, objectives=("cost", "time"))
+            assert not s.truncated
+            if not c.routes["cost"].feasible:
+                assert not s.feasible
+                continue
+            assert math.isclose(s.cheapest.cost_usd, c.routes["cost"].cost_usd, rel_tol=1e-9)
+            if c.routes["time"].feasible:
+                assert math.isclose(s.fastest.time_h, c.routes["time"].time_h, rel_tol=1e-9)
+            pts = [(r.cost_usd, r.time_h) for r in s.routes]
+            assert not any(beats(a, b) for a in pts for b in pts)
+            v = pareto.value_of_time_route(net, o, d, name, soc=soc, value_of_time=20.0)
+            picked = s.for_value_of_time(20.0)
+            assert math.isclose(v.cost_usd + 20 * v.time_h,
+                                picked.cost_usd + 20 * picked.time_h, rel_tol=1e-9)
