@@ -13,15 +13,19 @@ cheapest mode) and bounded by the fastest route, whose point no route beats in t
   popped in lexicographic order of their bounds, a label dropped when its time is no less than
   that of the last label settled at its node or at the destination (bi-objective A*, Hernandez
   et al. 2020): every label popped at the destination is a new Pareto point. A battery electric
-  label is also dropped when its kWh plus the least kWh to the destination exceeds the usable
-  energy, and a route counts only when ``costs.within_charge``: with no tolls its money is
-  proportional to its kWh, so a label that beats another in money also has used less energy.
+  vehicle's money is a price times its kWh (there are no tolls yet), so a label that beats
+  another in money has also used less energy, and when the fastest route is within the charge
+  so is every route not beaten by it; when it is not, a label is also dropped when its kWh plus
+  the least kWh to the destination exceed the usable energy, and a route counts only within
+  it. (Tolls would make the energy a third label value.)
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
   one kept.
-- **Least generalized cost** ``money + v * hours``: for a fixed-cost vehicle one Dijkstra on
-  ``money + v * time`` (``search.weight_trees``), exact; a battery electric route outside its
+- **Least generalized cost** ``money + v * hours``: for a fixed-cost vehicle the lightest
+  route on ``money + v * time`` (``point.PointEngine.weighted_path``: a Dijkstra tree, or on a
+  network whose hierarchy pays, that metric customized once it is asked for often enough,
+  within ``cch.GAP`` as every point query); a battery electric route outside its
   charge then gives way to the least generalized cost over the Pareto set of routes within it
   (every such route is weakly beaten by one of them). For a plug-in hybrid, labels ``(generalized
   cost, energy left)`` with the same rule without its time condition, popped by A*: the first
@@ -62,7 +66,8 @@ from .._errors import NoRouteError, VpcroError
 from .costs import charge_depleting_kwh, segment_energy
 from .network import Network, index_ranges
 from .routes import Route, price_routes, resolve_vehicle
-from .search import lightest_per_key, weight_trees
+from .point import engine
+from .search import lightest_per_key
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc
 
 #: Relative tolerance within which two routes' money (or time) count as equal.
@@ -368,10 +373,11 @@ def _next_segments(net: Network, weights: np.ndarray, nxt: np.ndarray, origin: i
     the lightest of its parallel segments by ``weights`` (the first on a tie)."""
     nodes = [origin]
     u = origin
+    most = net.n_nodes
     while u != destination:
         u = int(nxt[u])
         nodes.append(u)
-        if len(nodes) > net.n_nodes:  # a reverse tree is acyclic: a guard, not a case
+        if len(nodes) > most:  # a reverse tree is acyclic: a guard, not a case
             raise VpcroError("internal error: a route through the reverse tree loops")
     at = np.asarray(nodes, dtype=np.int64)
     tails, heads = at[:-1], at[1:]
@@ -484,10 +490,13 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
 
     With ``value_of_time`` None the search is over (money, time), the time condition in the
     rule, popped by (money bound, time bound); else over the generalized cost alone, popped by
-    its bound (``h_*`` bound it, and ``fast`` is (the fastest route's, 0)). A label with charge
-    left is bounded by ``h_charged``, one without by ``h_depleted``; labels without charge at a
-    node are popped in the order of their key, so one settled earlier beats a later one as soon
-    as it is no slower (in a value-of-time search, always).
+    its bound (``h_*`` bound it, and ``fast`` is (the fastest route's, 0)). ``h_charged``
+    bounds the rest of any route from a node, ``h_depleted`` the rest of a route on gasoline;
+    by the rule, ``E`` kWh left lower the latter by at most ``s_down * E``, so a label with
+    ``E`` left is bounded by ``max(h_charged, h_depleted - s_down * E)`` (consistent, as both
+    parts are). Labels without charge at a node share a bound, so they are popped in the order
+    of their key and one settled earlier beats a later one as soon as it is no slower (in a
+    value-of-time search, always).
     """
     indptr, head, time = graph.indptr, graph.head, graph.time
     electric, gas, need = w.money, w.gas, w.kwh
@@ -504,7 +513,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
     count = [0] * n
     found = _Found()
     par, seg, points = found.par, found.seg, found.points
-    h0 = h_charged[o] if usable > 0.0 else h_depleted[o]
+    h0 = max(h_charged[o], h_depleted[o] - s_down * usable)
     # (key bound, time bound, money, time, kWh used, node, label); key: money, or generalized
     heap = [(h0, ht[o], 0.0, 0.0, 0.0, o, 0)]
     pop, push = heapq.heappop, heapq.heappush
@@ -573,8 +582,10 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
                 continue
             used2 = used + nd
             gc2 = gc + m
-            if usable - used2 > 0.0:
-                fk2 = gc2 + vt * gt2 + h_charged[v]
+            left2 = usable - used2
+            if left2 > 0.0:
+                h = h_depleted[v] - s_down * left2
+                fk2 = gc2 + vt * gt2 + (h if h > h_charged[v] else h_charged[v])
             else:
                 if depleted[v] is not None and (not pareto or gt2 >= t_depleted[v]):
                     continue  # an earlier label without charge has a lower key
@@ -646,8 +657,9 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
             raise trip.no_route()
         (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], PARETO_OBJECTIVE)
         limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+        # Beyond these limits a label cannot beat the fastest route (its charge included).
         hc = _bound(w.rev_lower, d, limit=_above(fast.cost_usd))
-        hg = _bound(w.rev_gas, d, limit=_above(fast.cost_usd))
+        hg = _bound(w.rev_gas, d, limit=_above(fast.cost_usd + w.s_down * trip.usable))
         found = _plug_in_search(graph, w, trip.prices, o, d, trip.usable, memoryview(hc),
                                 memoryview(hg), memoryview(ht), value_of_time=None,
                                 fast=(fast.cost_usd, fast.time_h), time_limit=limit,
@@ -665,11 +677,13 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     hk, budget = None, _INF
     c_f, t_f = fast.cost_usd, fast.time_h
-    if trip.vehicle.limited_by_charge:
+    if not fast.feasible:
+        # Only then can a route the search reaches be beyond the charge: every label beaten by
+        # a feasible fastest route is dropped, and one that is not costs less, so (its money
+        # being a price times its kWh) takes less energy than that route.
         budget = trip.usable
         hk = memoryview(_bound(w.rev_kwh, d, limit=_above(budget)))
-        if not fast.feasible:
-            c_f = t_f = _INF
+        c_f = t_f = _INF
     found = _fixed_search(graph, w, o, d, memoryview(hc), memoryview(ht), budget=budget,
                           hk=hk, fast=(c_f, t_f), time_limit=limit, first_only=first_only,
                           cap=cap)
@@ -827,8 +841,10 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
         return trip.priced([np.empty(0, dtype=np.int64)], GENERALIZED_OBJECTIVE)[0]
     w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
     if not trip.vehicle.switches_to_gasoline:
-        weights = w.lower + v * net.time_h  # ``lower`` is the segment's money here
-        segs = weight_trees(net, [o], weights, objective=GENERALIZED_OBJECTIVE).tree(0).path(d)
+        # ``lower`` is the segment's money here.
+        segs = engine(net).weighted_path(
+            (GENERALIZED_OBJECTIVE, trip.vehicle.energy_key, prices, v),
+            lambda: w.lower + v * net.time_h, o, d)
         (r,) = trip.priced([segs], GENERALIZED_OBJECTIVE)
         if r.feasible:
             return r
@@ -845,7 +861,8 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
     (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], GENERALIZED_OBJECTIVE)
     g_f = fast.cost_usd + v * fast.time_h
     hc = _bound(graph.reverse(w.lower + v * net.time_h), d, limit=_above(g_f))
-    hg = _bound(graph.reverse(w.gas_array + v * net.time_h), d, limit=_above(g_f))
+    hg = _bound(graph.reverse(w.gas_array + v * net.time_h), d,
+                limit=_above(g_f + w.s_down * trip.usable))
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, memoryview(hc),
                             memoryview(hg), memoryview(ht), value_of_time=v, fast=(g_f, 0.0),
                             time_limit=_INF, first_only=True, cap=cap)

@@ -54,7 +54,7 @@ from .._errors import VpcroError, raised
 from . import cch
 from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
 from .network import Network, index_ranges
-from .search import Tree, TreeCache, lightest_per_key, tree
+from .search import Tree, TreeCache, lightest_per_key, tree, weight_trees
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 
 #: Seconds to order and contract a network, per node (measured on Porto's 51,095 nodes: 2.3-3.2
@@ -250,6 +250,46 @@ class PointEngine:
             with self._lock:
                 self.counts["hierarchy"] += on_metric
         return out
+
+    def weighted_path(self, key: tuple, weights: Callable[[], np.ndarray], origin: int,
+                      destination: int) -> np.ndarray:
+        """The lightest route on a metric of the caller's (a value of time's generalized cost),
+        by the rule every metric follows: a tree until the trees of ``key`` have cost what
+        customizing its metric would, then on the hierarchy (certified within ``cch.GAP``, or
+        searched exactly), so that a metric asked for again and again (a study's, a
+        service's value-of-time levels) costs what a least-cost query does.
+
+        Parameters
+        ----------
+        key
+            Names the metric among the engine's (include everything the weights depend on).
+        weights
+            Gives its positive weight per segment (called only when needed).
+        origin, destination
+            Node indices.
+
+        Raises
+        ------
+        NoRouteError
+            As ``search.Tree.path``.
+        """
+        if origin != destination and self._pays() and not self._unpaid((key,)):
+            segs = self._certified(self.metric(key, weights), origin, destination)
+            if segs is not None:
+                with self._lock:
+                    self.counts["hierarchy"] += 1
+                return segs
+        start = time.perf_counter()
+        segs = weight_trees(self.net, [origin], weights(), objective="weighted"
+                            ).tree(0).path(destination)
+        took = time.perf_counter() - start
+        with self._lock:
+            self._tree_seconds += took
+            self.counts["tree"] += 1
+            self._pending[key] = self._pending.pop(key, 0.0) + took
+            while len(self._pending) > MAX_PENDING:
+                self._pending.popitem(last=False)
+        return segs
 
     def _fixed_metric(self, objective: str, vehicle: Vehicle | None) -> cch.Metric | None:
         """The customized metric that answers every query of ``objective`` (for ``vehicle``)

@@ -1,0 +1,130 @@
+#!/usr/bin/env python
+"""Benchmark money against time through the library: the Pareto set and the value-of-time route.
+
+Run from the repository root::
+
+    python benchmarks/bench_pareto.py [--network PATH] [--queries 300] [--value-of-time 15]
+                                      [--no-fail]
+
+On the network (the shipped default, Porto main roads, unless ``--network`` names another) and
+``--queries`` random pairs of distinct nodes (seeded), for CV, BEV100 and PHEV20 at SOC 0.9 and
+0.4, it prints:
+
+* **the Pareto set** (``vpcro.pareto_routes``, default ``max_routes``): p50 and p99 of a query,
+  the set's size (median, p99, largest), the labels settled, and how many sets were truncated;
+* **the value-of-time route** (``vpcro.value_of_time_route`` at ``--value-of-time`` $/h): p50
+  and p99, against a least-cost query of the same vehicle and pairs in the same run, timed
+  alternately: ``vpcro.route(..., objective="cost")`` with the network prepared
+  (``vpcro.prepare``: contraction hierarchy and the vehicles' metrics, as a service runs), and
+  the tree-based answer (``vpcro.least_cost_tree``, the route read off it and priced).
+
+Targets (issue "money against time"): on the default network a Pareto query's p50 <= 2 ms; a
+value-of-time query's p50 <= 1.5x a least-cost query's (``vpcro.route``, prepared). A missed
+target exits 2 (0 with ``--no-fail``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from bench_common import machine_state, verdict  # noqa: E402
+
+import vpcro  # noqa: E402
+from vpcro.core.routes import price_route, resolve_vehicle  # noqa: E402
+
+CASES = [("CV", 0.9), ("BEV100", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.4)]
+TARGET_PARETO_P50_MS = 2.0
+TARGET_RATIO = 1.5
+
+
+def timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def pct(xs: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(xs) * 1e3, q))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--network", default=None, help="a network file (default: the shipped one)")
+    ap.add_argument("--queries", type=int, default=300)
+    ap.add_argument("--value-of-time", type=float, default=15.0)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-fail", action="store_true")
+    args = ap.parse_args(argv)
+
+    print("\n".join(machine_state()))
+    net = vpcro.load_network(args.network) if args.network else vpcro.load_network()
+    default = args.network is None
+    print(f"network: {net.label} ({net.n_nodes} nodes, {net.n_segments} segments)")
+    rng = np.random.default_rng(args.seed)
+    ids = net.node_ids
+    pairs = []
+    while len(pairs) < args.queries:
+        o, d = (int(k) for k in rng.integers(0, net.n_nodes, 2))
+        if o != d:
+            pairs.append((ids[o], ids[d]))
+    vehicles = [resolve_vehicle(name) for name in {n for n, _ in CASES}]
+    vpcro.prepare(net, vehicles=vehicles)
+    v = args.value_of_time
+    failures: list[str] = []
+
+    print(f"\nPareto set (vpcro.pareto_routes), {len(pairs)} queries")
+    print(f"{'case':<14}{'p50 ms':>9}{'p99 ms':>9}{'size p50':>10}{'p99':>6}{'max':>6}"
+          f"{'labels p50':>12}{'p99':>8}{'truncated':>11}")
+    for name, soc in CASES:
+        vpcro.pareto_routes(net, *pairs[0], name, soc=soc)  # the vehicle's weights, once
+        times, sizes, labels, truncated = [], [], [], 0
+        for o, d in pairs:
+            start = time.perf_counter()
+            s = vpcro.pareto_routes(net, o, d, name, soc=soc)
+            times.append(time.perf_counter() - start)
+            sizes.append(s.size)
+            labels.append(s.labels)
+            truncated += s.truncated
+        p50 = pct(times, 50)
+        print(f"{name + ' ' + str(soc):<14}{p50:>9.3f}{pct(times, 99):>9.3f}"
+              f"{np.median(sizes):>10.0f}{np.percentile(sizes, 99):>6.0f}{max(sizes):>6}"
+              f"{np.median(labels):>12.0f}{np.percentile(labels, 99):>8.0f}{truncated:>11}")
+        if default and name in ("CV", "BEV100") and p50 > TARGET_PARETO_P50_MS:
+            failures.append(f"Pareto {name} {soc}: p50 {p50:.3f} ms > {TARGET_PARETO_P50_MS} ms")
+
+    print(f"\nValue of time {v:g} $/h (vpcro.value_of_time_route) against least cost, "
+          f"{len(pairs)} queries each, alternately")
+    print(f"{'case':<14}{'VoT p50':>9}{'p99':>8}{'route p50':>11}{'p99':>8}{'tree p50':>10}"
+          f"{'VoT/route':>11}{'VoT/tree':>10}")
+    for name, soc in CASES:
+        vehicle = resolve_vehicle(name)
+        vot, plain, tree = [], [], []
+        for o, d in pairs:
+            vot.append(timed(lambda: vpcro.value_of_time_route(net, o, d, vehicle, soc=soc,
+                                                               value_of_time=v)))
+            plain.append(timed(lambda: vpcro.route(net, o, d, vehicle, soc=soc)))
+
+            def by_tree() -> None:
+                t = vpcro.least_cost_tree(net, net.node_index(o), vehicle, soc=soc)
+                price_route(net, t.path(net.node_index(d)), vehicle, soc=soc)
+            tree.append(timed(by_tree))
+        ratio = pct(vot, 50) / pct(plain, 50)
+        print(f"{name + ' ' + str(soc):<14}{pct(vot, 50):>9.3f}{pct(vot, 99):>8.3f}"
+              f"{pct(plain, 50):>11.3f}{pct(plain, 99):>8.3f}{pct(tree, 50):>10.3f}"
+              f"{ratio:>11.2f}{pct(vot, 50) / pct(tree, 50):>10.2f}")
+        if ratio > TARGET_RATIO:
+            failures.append(f"value of time {name} {soc}: p50 {ratio:.2f}x a least-cost query "
+                            f"> {TARGET_RATIO}x")
+    return verdict(failures, no_fail=args.no_fail)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
