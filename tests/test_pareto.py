@@ -91,6 +91,7 @@ def test_the_pareto_set_is_that_of_all_simple_paths(library, name, soc, prices, 
                                 rel_tol=TOL)
             continue
         mine = [(r.cost_usd, r.time_h) for r in s.routes]
+        assert mine == [(c, t) for c, t, _ in s.points]  # the search's sums are the prices'
         assert s.feasible and all(r.feasible for r in s.routes)
         assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
         for p in mine:
@@ -130,7 +131,7 @@ def test_the_least_generalized_cost_is_that_of_all_simple_paths(library, name, s
         point = (r.cost_usd, r.time_h)
         assert not any(beats((c, t), point) for c, t, ok, _ in routes if ok)
         assert any(matches(p, point) and matches(point, p) for p in
-                   ((c, t) for c, t, _ in s._points))
+                   ((c, t) for c, t, _ in s.points))
         picked = s.for_value_of_time(value)
         assert math.isclose(picked.cost_usd + value * picked.time_h, best, rel_tol=TOL,
                             abs_tol=1e-15)

@@ -45,7 +45,7 @@ dearer, is not in the set.
 Bounds on work and output: at most ``max_labels_per_node`` labels are settled at one node (the
 set says ``truncated`` when a label was dropped for that, and the single-route answers raise),
 so a search settles at most that many times the network's nodes whatever its values; at most
-``max_routes`` routes are returned (``ParetoSet.thin`` says how they are chosen).
+``max_routes`` routes are returned (``thin`` says how they are chosen).
 """
 
 from __future__ import annotations
@@ -65,8 +65,8 @@ from scipy.sparse.csgraph import dijkstra
 from .._errors import NoRouteError, VpcroError
 from .costs import charge_depleting_kwh, segment_energy
 from .network import Network, index_ranges
-from .routes import Route, price_routes, resolve_vehicle
 from .point import engine
+from .routes import Route, price_routes, resolve_vehicle
 from .search import lightest_per_key
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc
 
@@ -106,6 +106,10 @@ class ParetoSet:
         then holds the least-energy route alone, not feasible (as ``vpcro.route`` returns it).
     labels
         Labels the search settled (its work).
+    points
+        Every point found, cheapest first, as (money, time, segments): what
+        ``for_value_of_time`` and ``within`` choose from, whatever was thinned (the money and
+        time are the search's sums, those of the routes priced from them).
     """
 
     routes: tuple[Route, ...]
@@ -113,9 +117,7 @@ class ParetoSet:
     truncated: bool
     feasible: bool
     labels: int
-    # Every point found, as (money, time, segments), cheapest first: what the exact choices
-    # below pick from, whatever was thinned.
-    _points: tuple[tuple[float, float, np.ndarray], ...] = field(repr=False, default=())
+    points: tuple[tuple[float, float, np.ndarray], ...] = field(repr=False, default=())
     _context: tuple = field(repr=False, default=())
     _kept: tuple[int, ...] = field(repr=False, default=())  # the points ``routes`` are
 
@@ -149,8 +151,8 @@ class ParetoSet:
             Of all the points found, the one of least generalized cost (the cheaper on a tie).
         """
         v = check_value_of_time(value_of_time)
-        best = min(range(len(self._points)),
-                   key=lambda k: (self._points[k][0] + v * self._points[k][1], k))
+        best = min(range(len(self.points)),
+                   key=lambda k: (self.points[k][0] + v * self.points[k][1], k))
         return self._route_of(best, GENERALIZED_OBJECTIVE)
 
     def within(self, *, extra_minutes: float | None = None,
@@ -165,15 +167,15 @@ class ParetoSet:
         -------
         Route
         """
-        limit = _time_limit(self._points[-1][1], extra_minutes, extra_percent)
-        k = next(k for k, p in enumerate(self._points) if p[1] <= limit)
+        limit = _time_limit(self.points[-1][1], extra_minutes, extra_percent)
+        k = next(k for k, p in enumerate(self.points) if p[1] <= limit)
         return self._route_of(k, WITHIN_OBJECTIVE)
 
     def _route_of(self, k: int, objective: str) -> Route:
         if k in self._kept:
             return _retitled(self.routes[self._kept.index(k)], objective)
         net, vehicle, soc, prices, origin = self._context
-        return price_routes(net, [self._points[k][2]], vehicle, soc=soc, prices=prices,
+        return price_routes(net, [self.points[k][2]], vehicle, soc=soc, prices=prices,
                             objective=objective, origins=[origin])[0]
 
     def to_dict(self, *, segments: bool = False) -> dict[str, Any]:
