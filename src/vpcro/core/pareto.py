@@ -492,7 +492,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
 
     With ``value_of_time`` None the search is over (money, time), the time condition in the
     rule, popped by (money bound, time bound); else over the generalized cost alone, popped by
-    its bound (``h_*`` bound it, and ``fast`` is (the fastest route's, 0)). ``h_charged``
+    its bound (``h_*`` bound it, and ``fast`` is (a route's, 0)). ``h_charged``
     bounds the rest of any route from a node, ``h_depleted`` the rest of a route on gasoline;
     by the rule, ``E`` kWh left lower the latter by at most ``s_down * E``, so a label with
     ``E`` left is bounded by ``max(h_charged, h_depleted - s_down * E)`` (consistent, as both
@@ -857,20 +857,21 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
             return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
         _raise_if_truncated(pareto.truncated, cap)
         return pareto.for_value_of_time(v)
-    ht, nt = _bound(graph.rev_time, d, predecessors=True)
-    if not ht[o] < _INF:
-        raise trip.no_route()
-    (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], GENERALIZED_OBJECTIVE)
-    g_f = fast.cost_usd + v * fast.time_h
-    hc = _bound(graph.reverse(w.lower + v * net.time_h), d, limit=_above(g_f))
+    # The least-cost route (a point query, as vpcro.route answers it) bounds the search: what
+    # cannot beat its generalized cost is dropped, and the bounds are searched only that far.
+    (seed,) = trip.priced([engine(net).path(o, d, "cost", vehicle=trip.vehicle, soc=trip.soc,
+                                            prices=prices)], GENERALIZED_OBJECTIVE)
+    g_seed = seed.cost_usd + v * seed.time_h
+    hc = _bound(graph.reverse(w.lower + v * net.time_h), d, limit=_above(g_seed))
     hg = _bound(graph.reverse(w.gas_array + v * net.time_h), d,
-                limit=_above(g_f + w.s_down * trip.usable))
+                limit=_above(g_seed + w.s_down * trip.usable))
+    no_time = memoryview(np.zeros(net.n_nodes))  # the time bound only orders ties here
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, memoryview(hc),
-                            memoryview(hg), memoryview(ht), value_of_time=v, fast=(g_f, 0.0),
+                            memoryview(hg), no_time, value_of_time=v, fast=(g_seed, 0.0),
                             time_limit=_INF, first_only=True, cap=cap)
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
-        return fast  # nothing beat the fastest route
+        return seed  # nothing beat the least-cost route
     return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
 
 
