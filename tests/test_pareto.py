@@ -300,6 +300,33 @@ def test_a_value_of_time_search_needs_the_energy_in_its_labels(library):
     assert r.cost_usd + 0.2 * r.time_h == pytest.approx(best[0] + 0.2 * best[1], rel=TOL)
 
 
+@QUICK
+@given(case=networks(), value=st.sampled_from([0.0, 3.0, 40.0]))
+def test_a_value_of_times_metric_is_exact_on_trees_and_on_the_hierarchy(library, case, value):
+    """``PointEngine.weighted_path``: a tree at first, the customized metric once it pays (here
+    at once), the same least generalized cost either way."""
+    from vpcro.core import cch, point
+
+    if not cch.available():
+        pytest.skip("the contraction hierarchy's library is not installed")
+    net, origin = case
+    cv = library["CV"]
+    money = 2.75 * net.length_mi / cv.mi_per_gal[net.traffic]
+    weights = money + value * net.time_h
+    eager = point.PointEngine(net, customize_after=0.0)
+    eager.prepare()
+    lazy = point.PointEngine(net)
+    for target in range(net.n_nodes):
+        routes = list(simple_routes(net, origin, target)) if target != origin else []
+        if not routes:
+            continue
+        best = min(float(weights[r].sum()) for r in routes)
+        for eng in (eager, lazy):
+            segs = eng.weighted_path(("test", value), lambda: weights, origin, target)
+            assert math.isclose(float(weights[segs].sum()), best, rel_tol=1e-6)
+    assert lazy.counts["hierarchy"] == 0 and eager.counts["tree"] == 0
+
+
 def test_bad_arguments_are_one_line_errors(library, worked_example):
     net = worked_example
     for bad in (-1.0, math.nan, math.inf, "5", True, 1e9):
