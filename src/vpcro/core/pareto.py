@@ -272,14 +272,17 @@ class _Weights:
     rev_gas: csr_matrix | None = None
     s_up: float = 0.0
     s_down: float = 0.0
-    length: list | None = None
-    mi_per_kwh: list | None = None
-    mi_per_gal: list | None = None
+    length: memoryview | None = None
+    mi_per_kwh: memoryview | None = None
+    mi_per_gal: memoryview | None = None
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, OrderedDict] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
-_KEEP = 16  # vehicles and prices kept per network
+#: Vehicles (with their prices) whose figures are kept per network, the least recently used
+#: dropped first: as lists they take about 32 bytes a value, 4 MB a list on Porto all roads'
+#: 123,562 segments, a plug-in hybrid's three lists 12 MB.
+_KEEP = 4
 
 
 def _kept(net: Network, key: Hashable, make):
@@ -336,8 +339,10 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
             gas.tolist(), gas, graph.reverse(gas),
             s_up=max(0.0, float(np.max(p_e - p_g * rho))),
             s_down=max(0.0, float(np.max(p_g * rho - p_e))),
-            length=d.tolist(), mi_per_kwh=vehicle.mi_per_kwh[cls].tolist(),
-            mi_per_gal=vehicle.mi_per_gal[cls].tolist())
+            # Read only where a battery runs out: arrays (as memoryviews, whose items are floats).
+            length=memoryview(np.ascontiguousarray(d, dtype=float)),
+            mi_per_kwh=memoryview(np.ascontiguousarray(vehicle.mi_per_kwh[cls], dtype=float)),
+            mi_per_gal=memoryview(np.ascontiguousarray(vehicle.mi_per_gal[cls], dtype=float)))
     return _kept(net, ("weights", vehicle.energy_key, prices), make)
 
 
