@@ -15,6 +15,17 @@ one cost model (Qiao and Karabasoglu).
     >>> sorted(c.routes)
     ['cost', 'distance', 'time']
     >>> hierarchy = vpcro.prepare(net)  # many point queries to come: a hierarchy answers them
+    >>> a, b = 1218949616, 26122781
+    >>> s = vpcro.pareto_routes(net, a, b, "PHEV20", soc=0.35)  # money against time
+    >>> [(round(r.cost_usd, 3), round(r.time_h * 60, 1)) for r in s.routes]  # $, minutes
+    [(0.581, 30.0), (0.67, 24.3), (0.672, 23.6)]
+    >>> r = s.for_value_of_time(15.0)  # least money + 15 $/h x hours, picked from the set
+    >>> r.cost_usd == vpcro.value_of_time_route(net, a, b, "PHEV20", soc=0.35,
+    ...                                         value_of_time=15.0).cost_usd
+    True
+    >>> r = vpcro.cheapest_within(net, a, b, "PHEV20", soc=0.35, extra_minutes=5)
+    >>> round(r.cost_usd, 3), round(r.time_h * 60, 1)  # at most 5 minutes over the fastest
+    (0.67, 24.3)
 """
 
 from ._errors import (
@@ -33,6 +44,7 @@ from .core.queries import Answer, Query, answer, answer_many
 from .core.compare import compare, compare_many, route
 from .core.pricing import price_route, price_routes
 from .core.results import Comparison, Route
+from .core.pareto import ParetoSet, cheapest_within, pareto_routes, value_of_time_route
 from .core.search import Tree, Trees, least_cost_tree, shortest_tree, tree, trees
 from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
@@ -47,10 +59,11 @@ from .study.pricing import price_trees
 __all__ = [
     "CLASSES", "DRIVE_CYCLES", "KINDS", "OBJECTIVES", "SPEED_MPH", "Answer", "Calibration",
     "Comparison", "DriveLog", "Endpoint", "InvalidVehicleError", "Network", "NoRouteError",
-    "Outcome", "Prices", "Query", "Route", "TooFarError", "Tree", "Trees", "UnknownNodeError",
-    "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer", "answer_many",
-    "build_network", "calibrate", "compare", "compare_many", "default_network_path",
-    "least_cost_tree", "load_network", "load_vehicles", "make_cases", "prepare", "price_route",
-    "price_routes", "price_trees", "read_log", "resolve_endpoint", "route", "run_batch",
-    "run_queries", "run_study", "shortest_tree", "tree", "trees", "write_study",
+    "Outcome", "ParetoSet", "Prices", "Query", "Route", "TooFarError", "Tree", "Trees",
+    "UnknownNodeError", "UnknownVehicleError", "Vehicle", "VehicleLibrary", "VpcroError", "answer",
+    "answer_many", "build_network", "calibrate", "cheapest_within", "compare", "compare_many",
+    "default_network_path", "least_cost_tree", "load_network", "load_vehicles", "make_cases",
+    "pareto_routes", "prepare", "price_route", "price_routes", "price_trees", "read_log",
+    "resolve_endpoint", "route", "run_batch", "run_queries", "run_study", "shortest_tree", "tree",
+    "trees", "value_of_time_route", "write_study",
 ]
