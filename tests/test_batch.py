@@ -125,8 +125,8 @@ def test_work_mapped_over_processes_comes_back_in_order():
     assert list(ordered_map(_square, range(25), 2)) == [x * x for x in range(25)]
 
 
-def test_a_worker_that_dies_is_a_clean_error():
-    with pytest.raises(vpcro.VpcroError, match="a batch worker process died"):
+def test_a_worker_that_dies_every_time_is_a_clean_error():
+    with pytest.raises(vpcro.VpcroError, match="a batch worker process died .* times in a row"):
         list(ordered_map(_die, range(4), 2, what="a batch worker"))
 
 

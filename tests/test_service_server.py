@@ -139,16 +139,28 @@ def _workers_of(pid: int) -> list[int]:
             if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
 
 
-def test_a_worker_that_dies_young_stops_the_server_in_one_line():
+def test_a_worker_that_dies_young_is_started_again_and_the_server_serves_on():
     import os
     import signal
+    import time
 
     with serving("--workers", "2") as s:
         workers = _workers_of(s.process.pid)
         assert len(workers) == 2
-        os.kill(workers[0], signal.SIGKILL)
-        code = s.process.wait(timeout=20)
+        os.kill(workers[0], signal.SIGKILL)  # well inside its first 10 s
+        deadline = time.monotonic() + 20
+        while True:
+            now = _workers_of(s.process.pid)
+            if len(now) == 2 and workers[0] not in now:
+                break
+            assert s.process.poll() is None, s.process.stderr.read()
+            assert time.monotonic() < deadline, f"no new worker: {now}"
+            time.sleep(0.1)
+        for _ in range(20):  # every answer comes from a live worker
+            assert s.call("GET", "/healthz")[0] == 200
+        assert s.process.poll() is None
+        s.process.terminate()
+        assert s.process.wait(timeout=20) == 0
         err = s.process.stderr.read()
-    assert code == 2, err
-    assert err.strip().splitlines()[-1] == "vpcro: error: a worker exited with code -9 as it started"
-    assert all(not Path(f"/proc/{w}").exists() for w in workers[1:])
+    assert "vpcro: a worker exited with code -9 as it started; starting another in 0.5 s" in err
+    assert "Traceback" not in err and "error" not in err

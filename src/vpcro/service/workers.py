@@ -11,6 +11,7 @@ import errno
 import functools
 import multiprocessing
 import multiprocessing.connection
+import os
 import resource
 import signal
 import socket
@@ -24,6 +25,7 @@ from typing import Any
 from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
+from .._processes import die_with_parent
 from .guards import error_body
 
 #: File descriptors kept free of connections for everything else a worker opens (its listening
@@ -316,8 +318,14 @@ def server_options(limits: ConnectionLimits, **options: Any) -> dict[str, Any]:
             "timeout_keep_alive": 5, **options}
 
 
-#: A worker that dies sooner than this after its start is not replaced: it would only die again.
+#: A worker that dies sooner than this after its start died starting: it is started again after
+#: a pause that doubles with each such death in a row, and the service gives up after
+#: ``MAX_START_RETRIES`` in a row (a worker that cannot start would only die again).
 _MIN_WORKER_LIFE_S = 10.0
+#: Starts again, in a row, of a worker slot whose worker keeps dying as it starts.
+MAX_START_RETRIES = 5
+#: The pause before the first start again, in seconds; it doubles each time.
+START_BACKOFF_S = 0.5
 
 
 def run_workers(workers: int, options: dict) -> None:
@@ -326,8 +334,9 @@ def run_workers(workers: int, options: dict) -> None:
     uvicorn's own workers share one listening socket, and the first to wake takes every
     connection that is waiting, so a few keep-alive clients can all land on one process. With
     a socket each, the kernel spreads connections over the workers. Each worker loads its own
-    app. A worker that dies is replaced, unless it died young (then all stop); SIGINT and
-    SIGTERM stop them all gracefully.
+    app, and ends with this process (``_processes.die_with_parent``). A worker that dies is
+    replaced: at once if it had been running, after a growing pause if it died starting (the
+    others serve meanwhile); SIGINT and SIGTERM stop them all gracefully.
 
     Parameters
     ----------
@@ -339,53 +348,76 @@ def run_workers(workers: int, options: dict) -> None:
     Raises
     ------
     VpcroError
-        When a worker dies as it starts (then all are stopped).
+        When one worker slot's worker dies as it starts ``MAX_START_RETRIES`` + 1 times in a
+        row (then all are stopped).
     """
     context = multiprocessing.get_context("spawn")
-    started: dict[object, float] = {}
+    parent = os.getpid()
+    procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
+    started = [0.0] * workers
+    young_deaths = [0] * workers  # in a row, per slot
+    due: dict[int, float] = {}  # slot -> when its worker is started again
 
-    def start() -> multiprocessing.process.BaseProcess:
-        proc = context.Process(target=_worker, args=(options,), daemon=True)
+    def start(k: int) -> None:
+        proc = context.Process(target=_worker, args=(options, parent), daemon=True)
         proc.start()
-        started[proc] = time.monotonic()
-        return proc
+        procs[k], started[k] = proc, time.monotonic()
 
-    procs = [start() for _ in range(workers)]
+    for k in range(workers):
+        start(k)
     stopping = False
 
     def stop(*_: object) -> None:
         nonlocal stopping
         stopping = True
         for proc in procs:
-            if proc.is_alive():
+            if proc is not None and proc.is_alive():
                 proc.terminate()  # SIGTERM: uvicorn shuts down gracefully
 
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     failed = None
     try:
         while not stopping:
-            ready = multiprocessing.connection.wait([p.sentinel for p in procs])
+            now = time.monotonic()
+            for k in [k for k, when in due.items() if when <= now]:
+                del due[k]
+                start(k)
+            live = [p for p in procs if p is not None]
+            timeout = max(0.0, min(due.values()) - now) if due else None
+            ready = multiprocessing.connection.wait([p.sentinel for p in live], timeout)
             for k, proc in enumerate(procs):
-                if proc.sentinel not in ready or stopping:
+                if proc is None or proc.sentinel not in ready or stopping:
                     continue
                 proc.join()
-                if time.monotonic() - started.pop(proc) < _MIN_WORKER_LIFE_S:
+                procs[k] = None
+                if time.monotonic() - started[k] >= _MIN_WORKER_LIFE_S:
+                    young_deaths[k] = 0
+                    print(f"vpcro: a worker exited with code {proc.exitcode}; starting another",
+                          file=sys.stderr, flush=True)
+                    start(k)
+                    continue
+                young_deaths[k] += 1
+                if young_deaths[k] > MAX_START_RETRIES:
                     failed = proc.exitcode
                     stop()
                     break
-                print(f"vpcro: a worker exited with code {proc.exitcode}; starting another",
-                      file=sys.stderr, flush=True)
-                procs[k] = start()
+                pause = START_BACKOFF_S * 2 ** (young_deaths[k] - 1)
+                print(f"vpcro: a worker exited with code {proc.exitcode} as it started; "
+                      f"starting another in {pause:g} s", file=sys.stderr, flush=True)
+                due[k] = time.monotonic() + pause
         for proc in procs:
-            proc.join(timeout=10)
+            if proc is not None:
+                proc.join(timeout=10)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     if failed is not None:
-        raise VpcroError(f"a worker exited with code {failed} as it started")
+        raise VpcroError(f"a worker exited with code {failed} as it started, "
+                         f"{MAX_START_RETRIES + 1} times in a row")
 
 
-def _worker(options: dict) -> None:
+def _worker(options: dict, parent: int) -> None:
+    die_with_parent(parent)
     import uvicorn
 
     sock = _bound_socket(options["host"], options["port"], reuse_port=True)

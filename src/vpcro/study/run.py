@@ -15,17 +15,18 @@ Definitions (also written into the summary and the report):
 
 from __future__ import annotations
 
+import functools
 import uuid
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
-from typing import Callable, Iterator, Sequence
+from typing import Callable, Hashable, Iterable, Iterator, Mapping, Sequence, TypeVar
 
 import numpy as np
 
 from .._errors import VpcroError
-from .._processes import usable_cpus
+from .._processes import WorkerPool, usable_cpus
 from ..core.network import Network
 from ..core.vehicles import Prices
 from .cases import BASELINES, Case
@@ -35,6 +36,9 @@ from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
 from .stats import Tally
+
+
+K = TypeVar("K", bound=Hashable)
 
 
 def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarray:
@@ -220,10 +224,8 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
             else:
                 todo.append((index, number, part))
     if pool is not None and not keep_pairs:
-        futures = {pool.chunk(index, number, part): (index, number)
-                   for index, number, part in todo}
-        for future in as_completed(futures):
-            computed(*futures[future], *future.result())
+        for (index, number), (part_tally, seconds) in pool.chunks(todo):
+            computed(index, number, part_tally, seconds)
     else:
         for index, number, part in todo:
             chunk, part_tally, seconds = _compute(jobs[index], number, part)
@@ -296,6 +298,21 @@ class StudyPool(Executor):
         """Compute chunk ``number`` of study ``index`` on a worker: (its tally, sink seconds)."""
         return self.executor.submit(_chunk_task, self.token, index, number, origins)
 
+    def chunks(self, todo: Iterable[tuple[int, int, np.ndarray]]
+               ) -> Iterator[tuple[tuple[int, int], tuple[Tally, float | None]]]:
+        """Compute chunks ``(index, number, origins)`` on the workers: each one's
+        ``((index, number), (tally, sink seconds))`` as it is done."""
+        futures = {self.chunk(index, number, part): (index, number)
+                   for index, number, part in todo}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
+    def completed(self, tasks: Mapping[K, tuple[Callable, tuple]]) -> Iterator[tuple[K, object]]:
+        """Each task ``{key: (fn, args)}`` on the workers: ``(key, result)`` as it is done."""
+        futures = {self.submit(fn, *args): key for key, (fn, args) in tasks.items()}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+
     def share(self, value):
         """``value`` as tasks submitted to this pool should be given it: itself here; on a
         cluster, a handle to one copy held by the cluster, so it is sent once, not per task."""
@@ -333,10 +350,34 @@ def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[StudyPool | 
     token = uuid.uuid4().hex
     # Fresh interpreters (spawn): a forked copy of a process with threads (a progress bar's)
     # can deadlock.
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"),
-                             initializer=install_jobs,
-                             initargs=(token, worker_jobs(jobs))) as pool:
-        yield StudyPool(pool, token)
+    with WorkerPool(workers, context=get_context("spawn"), initializer=install_jobs,
+                    initargs=(token, worker_jobs(jobs)), what="a study worker") as pool:
+        yield _LocalPool(pool, token)
+
+
+class _LocalPool(StudyPool):
+    """A ``StudyPool`` on this machine's processes (``_processes.WorkerPool``): a worker that
+    dies is replaced and the chunks (or figures) it took with it computed again, as a Dask
+    cluster does; the workers end with this process."""
+
+    def __init__(self, pool: WorkerPool, token: str):
+        super().__init__(pool.executor, token)
+        self.pool = pool
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        return self.pool.submit(functools.partial(fn, **kwargs) if kwargs else fn, *args)
+
+    def chunk(self, index: int, number: int, origins: np.ndarray) -> Future:
+        return self.pool.submit(_chunk_task, self.token, index, number, origins)
+
+    def chunks(self, todo: Iterable[tuple[int, int, np.ndarray]]
+               ) -> Iterator[tuple[tuple[int, int], tuple[Tally, float | None]]]:
+        return self.pool.as_completed({(index, number): (_chunk_task, (self.token, index,
+                                                                       number, part))
+                                       for index, number, part in todo})
+
+    def completed(self, tasks: Mapping[K, tuple[Callable, tuple]]) -> Iterator[tuple[K, object]]:
+        return self.pool.as_completed(tasks)
 
 
 def default_workers() -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import Executor, as_completed
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -180,13 +180,21 @@ def write_figures(result: StudyResult, folder: str | Path, *,
         # Sent once where the pool can hold it for its workers (a Dask cluster's), not with
         # each figure.
         shared = pool.share(result) if isinstance(pool, StudyPool) else result
-        futures = {pool.submit(draw_figure, shared, name, folder): name for name in order}
+        tasks = {name: (draw_figure, (shared, name, folder)) for name in order}
+        # A study pool draws a figure again when the worker drawing it dies.
+        drawn = pool.completed(tasks) if isinstance(pool, StudyPool) else _completed(pool, tasks)
         paths = {}
-        for done, future in enumerate(as_completed(futures), start=1):
-            paths[futures[future]] = future.result()
+        for done, (name, path) in enumerate(drawn, start=1):
+            paths[name] = path
             if progress:
                 progress(done, len(names))
     return {name: paths[name] for name in names}
+
+
+def _completed(pool: Executor, tasks: dict) -> Iterator[tuple[str, Path]]:
+    futures = {pool.submit(fn, *args): name for name, (fn, args) in tasks.items()}
+    for future in as_completed(futures):
+        yield futures[future], future.result()
 
 
 def _map_sample(result: StudyResult, name: str) -> Sample | None:

@@ -1,0 +1,55 @@
+"""Worker pools that outlive a dead worker (``_processes.WorkerPool``, ``ordered_map``)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+import vpcro
+from vpcro._processes import MAX_RESTARTS, WorkerPool, ordered_map
+
+
+def _die_once(arg: tuple[str, int]) -> int:
+    """The square of ``x``, but the first call for 3 kills its own process."""
+    marker, x = arg
+    if x == 3:
+        try:
+            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            pass
+        else:
+            os.close(fd)
+            os._exit(9)
+    return x * x
+
+
+def _die(_: object) -> int:
+    os._exit(3)
+
+
+def test_a_worker_that_dies_has_its_items_computed_again_in_order(tmp_path, capfd):
+    marker = str(tmp_path / "died")
+    got = list(ordered_map(_die_once, [(marker, x) for x in range(20)], 2, what="a test worker"))
+    assert got == [x * x for x in range(20)]
+    assert Path(marker).exists()  # it did die
+    err = capfd.readouterr().err
+    assert err.count("vpcro: a test worker process died (killed, or out of memory); computing "
+                     "its work again in new processes") == 1, err
+
+
+def test_a_pool_computes_the_tasks_of_a_dead_worker_again(tmp_path, capfd):
+    marker = str(tmp_path / "died")
+    with WorkerPool(2, what="a test worker") as pool:
+        got = dict(pool.as_completed({x: (_die_once, ((marker, x),)) for x in range(10)}))
+    assert got == {x: x * x for x in range(10)} and Path(marker).exists()
+    assert "a test worker process died" in capfd.readouterr().err
+
+
+def test_workers_that_die_every_time_end_in_one_error():
+    with pytest.raises(vpcro.VpcroError,
+                       match=f"a test worker process died {MAX_RESTARTS + 1} times in a row"):
+        list(ordered_map(_die, range(4), 2, what="a test worker"))
+    with WorkerPool(2, what="a test worker") as pool, pytest.raises(vpcro.VpcroError):
+        dict(pool.as_completed({x: (_die, (x,)) for x in range(4)}))
