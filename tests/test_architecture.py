@@ -34,7 +34,10 @@ PACKAGE = "vpcro"
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("base", ("vpcro._*",)),
     ("core", ("vpcro.core", "vpcro.core.*")),
-    ("formats, obd", ("vpcro.formats", "vpcro.formats.*", "vpcro.obd", "vpcro.obd.*")),
+    # A batch's result text and the processes that answer a big one are not the core's
+    # (CORE_FORBIDDEN): they sit on it, with the other formats.
+    ("formats, obd", ("vpcro.formats", "vpcro.formats.*", "vpcro.formats.batch_output",
+                      "vpcro.formats.batch_workers", "vpcro.obd", "vpcro.obd.*")),
     ("study", ("vpcro.study.*",)),
     ("study.report", ("vpcro.study.report", "vpcro.study.report.*")),
     # The pairs dataset writes files, as the folder does.
@@ -43,6 +46,13 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("cli", ("vpcro.cli", "vpcro.cli.*")),
     ("api", ("vpcro", "vpcro.__main__")),
 )
+
+#: What the routing core (``vpcro.core.*``) never imports: it starts no processes and writes no
+#: output format (``formats.batch_output`` writes a batch's text, ``formats.batch_workers``
+#: answers it on worker processes); it may read its inputs (``_io.read_csv``).
+CORE_FORBIDDEN = ("csv", "multiprocessing", "concurrent.futures", "subprocess",
+                  "vpcro._processes")
+CORE_FORBIDDEN_NAMES = {"vpcro._io": ("atomic_write_text", "atomic_write_bytes", "write_folder")}
 
 #: The CSR arrays a search runs on are the network's business; everything else uses its
 #: public attributes.
@@ -178,6 +188,31 @@ def test_no_import_cycles():
             steps.append(f"{_where(i)}: {importer} imports {imported}"
                          + (" (inside a function)" if i.deferred else ""))
         raise AssertionError("import cycle:\n" + "\n".join(steps)) from None
+
+
+def test_the_routing_core_starts_no_process_and_writes_no_output_format():
+    found = []
+    for name, module in modules().items():
+        if layer_of(name) != layer_of("vpcro.core"):
+            continue
+        for i in _imports_of(module, modules()):
+            if any(i.imported == f or i.imported.startswith(f + ".") for f in CORE_FORBIDDEN):
+                found.append(f"{_where(i)} imports {i.imported}")
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                names = [node.module or ""]
+            else:
+                names = []
+            found += [f"{module.path.relative_to(ROOT)}:{node.lineno} imports {n}" for n in names
+                      if any(n == f or n.startswith(f + ".") for f in CORE_FORBIDDEN)]
+            if isinstance(node, ast.ImportFrom) and node.level:
+                for source, banned in CORE_FORBIDDEN_NAMES.items():
+                    if source.rpartition(".")[2] == (node.module or ""):
+                        found += [f"{module.path.relative_to(ROOT)}:{node.lineno} imports "
+                                  f"{source}.{a.name}" for a in node.names if a.name in banned]
+    assert not found, "the routing core starts processes or writes outputs:\n" + "\n".join(found)
 
 
 def test_private_network_arrays_are_read_only_by_the_network():

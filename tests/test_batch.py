@@ -14,10 +14,13 @@ from clirun import run_cli
 
 import vpcro
 from vpcro._processes import ordered_map
-from vpcro.core import batch, costs, point
-from vpcro.core.batch import batch_text, csv_lines, jsonl_lines, run_batch
+from vpcro.core import costs, point
+from vpcro.core.batch import run_batch
 from vpcro.core.costs import network_energy, segment_energy
 from vpcro.core.routes import price_route
+from vpcro.formats import batch_output, batch_workers
+from vpcro.formats.batch_output import csv_lines, jsonl_lines
+from vpcro.formats.batch_workers import batch_text
 
 VEHICLES = ("CV", "HEV", "BEV100", "PHEV20", "PHEV60")
 
@@ -51,13 +54,13 @@ def random_rows(net: vpcro.Network, count: int, seed: int = 0) -> list[dict[str,
 
 def one_by_one(net, rows, fmt: str) -> str:
     """The text of each row answered alone, in input order: what a batch must read as."""
-    return "".join(batch.FORMATS[fmt](run_batch(net, rows)))
+    return "".join(batch_output.FORMATS[fmt](run_batch(net, rows)))
 
 
 @pytest.mark.parametrize("fmt", ["csv", "jsonl"])
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_batch_in_blocks_reads_as_its_queries_one_by_one(porto, monkeypatch, fmt, workers):
-    monkeypatch.setattr(batch, "BLOCK", 23)  # several blocks, the last one short
+    monkeypatch.setattr(batch_workers, "BLOCK", 23)  # several blocks, the last one short
     rows = random_rows(porto, 120)
     expected = one_by_one(porto, rows, fmt)
     assert "".join(batch_text(porto, rows, fmt, workers=workers)) == expected
@@ -70,7 +73,7 @@ def test_a_batch_in_blocks_reads_as_its_queries_one_by_one(porto, monkeypatch, f
 
 
 def test_csv_text_has_one_header_and_a_line_a_query(porto, monkeypatch):
-    monkeypatch.setattr(batch, "BLOCK", 10)
+    monkeypatch.setattr(batch_workers, "BLOCK", 10)
     rows = random_rows(porto, 45, seed=3)
     text = "".join(batch_text(porto, rows, "csv", workers=2))
     read = list(csv.DictReader(io.StringIO(text)))
@@ -85,7 +88,7 @@ def test_csv_lines_write_what_the_csv_module_writes(nodes):
            "objective": "all", "nodes": nodes, "distance_mi": 1.25, "time_h": None,
            "feasible": True, "message": "a\nb", "savings": {"distance": {"saving_pct": 2.5}}}
     want = io.StringIO()
-    writer = csv.DictWriter(want, fieldnames=batch.CSV_COLUMNS, extrasaction="ignore",
+    writer = csv.DictWriter(want, fieldnames=batch_output.CSV_COLUMNS, extrasaction="ignore",
                             lineterminator="\n")
     writer.writeheader()
     writer.writerow({**row, "saving_vs_distance_pct": 2.5,
@@ -171,7 +174,7 @@ def test_segment_energy_is_kept_per_set_of_factors_and_bounded(porto, library, m
 
 def test_cli_batch_with_workers_writes_what_one_process_writes(tmp_path, capsys, porto,
                                                                monkeypatch):
-    monkeypatch.setattr(batch, "BLOCK", 40)
+    monkeypatch.setattr(batch_workers, "BLOCK", 40)
     queries = tmp_path / "queries.csv"
     rows = random_rows(porto, 150, seed=5)
     with open(queries, "w", newline="") as fh:

@@ -22,6 +22,8 @@ from vpcro._errors import NoRouteError, UnknownNodeError, VpcroError
 from vpcro.core import batch, point
 from vpcro.core.queries import Query, answer, answer_many
 from vpcro.core.routes import compare, compare_many, price_route, price_routes
+from vpcro.formats.batch_output import FORMATS
+from vpcro.formats.batch_workers import batch_text
 
 VEHICLES = ["CV", "HEV", "PHEV20", "PHEV40", "PHEV60", "BEV100"]
 FIGURES = ("objective", "origin", "destination", "distance_mi", "time_h", "cost_usd",
@@ -180,7 +182,7 @@ def test_batch_rows_are_each_query_answered_alone(porto, fmt):
              "objective": ["cost", "all", "time"][k % 3]}
             for k, (o, d) in enumerate(rng.integers(porto.n_nodes, size=(120, 2)))]
     rows[7]["destination"] = "no such node"
-    text = "".join(batch.batch_text(porto, rows, fmt))
+    text = "".join(batch_text(porto, rows, fmt))
     alone = []
     for row in rows:
         try:
@@ -188,6 +190,6 @@ def test_batch_rows_are_each_query_answered_alone(porto, fmt):
         except VpcroError as exc:
             outcome = batch.Outcome(row, error=exc)
         alone.append(batch.result_row(outcome, nodes_text=fmt == "csv"))
-    write = batch.FORMATS[fmt]
+    write = FORMATS[fmt]
     assert text == "".join(write(alone, header=True))
     assert "unknown node" in text

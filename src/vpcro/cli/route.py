@@ -10,7 +10,7 @@ from rich.table import Table
 
 from .._io import atomic_write_text, keep_loaded, refuse_overwriting_inputs
 from .._processes import usable_cpus
-from ..core.batch import batch_text, read_queries
+from ..core.batch import read_queries
 from ..core.network import Network
 from ..core.queries import Query, answer
 from ..core.routes import Comparison
@@ -23,6 +23,7 @@ from ..core.vocabulary import (
     objectives_of,
     provenance,
 )
+from ..formats.batch_workers import batch_text
 from ..formats.cch_index import index_path, prepare
 from ..formats.geojson import load_network
 from .options import (

@@ -4,27 +4,20 @@
 ``queries.answer_many`` (those of one vehicle, state of charge and objective routed and priced
 together, each answered as ``queries.answer`` answers it alone) and come out as ``Outcome``
 objects, each its answer or its error, in input order. The
-CLI writes outcomes as the rows of ``run_batch``, as text (``batch_text``: JSON lines or CSV,
-answered by several processes for a big batch); the service as its JSON items.
+CLI writes outcomes as the rows of ``run_batch``, as text (``formats.batch_output``: JSON lines
+or CSV, answered by several processes for a big batch); the service as its JSON items.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 from dataclasses import dataclass
 from itertools import islice
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
-import numpy as np
-
 from .._checks import SNAP_DISTANCE_M, shown
 from .._errors import VpcroError
-from .._io import paused_gc, read_csv
-from .._processes import ordered_map
-from . import point
+from .._io import read_csv
 from .endpoints import DEFAULT_MAX_SNAP_M
 from .network import Network
 from .queries import Answer, Query, answer_many
@@ -37,21 +30,10 @@ QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
 #: A batch result row's route figures, after the query's columns.
 RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
                "feasible", "message", "switch_to_gasoline_mi")
-#: A CSV result row's columns after the ``RESULT_KEYS``: the savings of ``all``, or the error.
-CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
-#: A CSV result's columns.
-CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
-_NODES_AT = CSV_COLUMNS.index("nodes")
-#: What makes the csv module quote a field (its delimiter, quote character and line ends).
-_QUOTED = (",", '"', "\r", "\n")
 #: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
 #: state of charge and objective is routed and priced in one pass, few enough that outcomes
 #: come out as they are answered.
 CHUNK = 500
-#: Queries a worker process answers at a time, when several answer a batch: enough that
-#: handing a block over costs little beside answering it, few enough that the workers finish
-#: together.
-BLOCK = 2_000
 
 
 def read_queries(path: str | Path) -> list[dict[str, str]]:
@@ -264,151 +246,3 @@ def _columns(item: Query | Mapping[str, Any]) -> dict[str, Any]:
             "vehicle": vehicle.name if isinstance(vehicle, Vehicle) else vehicle,
             "soc": item.soc,
             "objective": item.objectives[0] if len(item.objectives) == 1 else ALL}
-
-
-def jsonl_lines(results: Iterable[dict[str, Any]], *, header: bool = True) -> Iterator[str]:
-    """Result rows as JSON lines (``header`` is for symmetry with ``csv_lines``: there is none).
-    """
-    for r in results:
-        yield json.dumps(r, ensure_ascii=False, allow_nan=False) + "\n"
-
-
-def csv_lines(results: Iterable[dict[str, Any]], *, header: bool = True) -> Iterator[str]:
-    """Result rows as CSV text: the header (unless ``header`` is false), then one line a row,
-    ``nodes`` joined by spaces (a list, or already text) and the savings of ``all`` as
-    ``CSV_EXTRA`` columns."""
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-
-    def line(values: list) -> str:
-        writer.writerow(values)
-        text = buf.getvalue()
-        buf.seek(0)
-        buf.truncate()
-        return text
-
-    if header:
-        yield line(list(CSV_COLUMNS))
-    for r in results:
-        row = dict(r)
-        nodes = row.get("nodes", "")
-        if not isinstance(nodes, str):
-            nodes = " ".join(map(str, nodes))
-        for other, saving in row.pop("savings", {}).items():
-            row[f"saving_vs_{other}_pct"] = saving["saving_pct"]
-        values = [row.get(k, "") for k in CSV_COLUMNS]
-        if any(c in nodes for c in _QUOTED):
-            values[_NODES_AT] = nodes
-            yield line(values)
-        else:  # the csv module takes 45 us to scan a route's 1.5 KB of ids that need no quotes
-            yield (line(values[:_NODES_AT])[:-1] + "," + nodes + ","
-                   + line(values[_NODES_AT + 1:]))
-
-
-#: The text formats of ``batch_text``.
-FORMATS: dict[str, Callable[..., Iterator[str]]] = {"jsonl": jsonl_lines, "csv": csv_lines}
-
-
-def batch_text(net: Network, rows: list[Query | Mapping[str, Any]], fmt: str, *,
-               workers: int = 1, vehicles: VehicleLibrary | None = None,
-               prices: Prices = Prices(), max_snap_m: float = DEFAULT_MAX_SNAP_M
-               ) -> Iterator[str]:
-    """A batch's result rows as text, in input order, answered by up to ``workers`` processes.
-
-    The network's contraction hierarchy is built first when the batch is big enough to pay for it
-    (``point.PointEngine.expect``). With more than one worker and more than one ``BLOCK`` of
-    queries, each worker answers whole blocks and writes their text; where the platform allows
-    (``_processes.start_method``) the workers are forked, sharing the loaded network and its
-    prepared hierarchy instead of copying them.
-
-    Parameters
-    ----------
-    net, vehicles, prices, max_snap_m
-        As for ``run_queries``.
-    rows
-        The queries.
-    fmt
-        A key of ``FORMATS``.
-    workers
-        The most processes to answer in.
-
-    Yields
-    ------
-    str
-        Pieces of the text, to be written in order.
-
-    Raises
-    ------
-    VpcroError
-        As ``run_queries``, and when a worker process dies.
-    """
-    write = FORMATS[fmt]
-    options = {"vehicles": vehicles, "prices": prices, "max_snap_m": max_snap_m}
-    SNAP_DISTANCE_M.check(max_snap_m, "max_snap_m")  # the batch's, before any query
-    engine = point.engine(net)
-    engine.expect(len(rows))
-    blocks = [rows[i:i + BLOCK] for i in range(0, len(rows), BLOCK)]
-    yield from write((), header=True)
-    if workers <= 1 or len(blocks) <= 1:
-        for block in blocks:
-            yield _block_text(net, block, fmt, options)
-        return
-    hierarchy = engine.hierarchy
-    state = (net, None if hierarchy is None else hierarchy.order, fmt, options)
-    yield from ordered_map(_answer_block, blocks, min(workers, len(blocks)),
-                           initializer=_start_worker, initargs=(state,),
-                           what="a batch worker")
-
-
-def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) -> str:
-    """A block's result rows as text (no header), in the block's order.
-
-    The block is answered in another order: the queries of one vehicle, state of charge and
-    objective together, each group's by the contraction order of its origins, so that
-    consecutive queries search overlapping parts of one metric (measured on Porto all-roads:
-    about a quarter less time a query than in random order).
-    """
-    hierarchy = point.engine(net).hierarchy
-    rank = None if hierarchy is None else hierarchy.rank
-    order = sorted(range(len(block)), key=lambda k: _locality(net, block[k], rank))
-    rows: list[dict[str, Any] | None] = [None] * len(block)
-    # A block's queries make a few dozen short-lived containers each and hardly a cycle: the
-    # collector's young collections would take a quarter of the time (measured on Porto
-    # all-roads). It runs again after the block, bounded by the block's size.
-    with paused_gc():
-        for k, row in zip(order, run_batch(net, [block[k] for k in order],
-                                           nodes_text=fmt == "csv", **options)):
-            rows[k] = row
-        return "".join(FORMATS[fmt](rows, header=False))
-
-
-def _locality(net: Network, item: Query | Mapping[str, Any], rank: np.ndarray | None
-              ) -> tuple[str, str, str, int]:
-    if isinstance(item, Query):
-        vehicle, soc, objective, origin = item.vehicle, item.soc, item.objectives, item.origin
-    else:
-        vehicle, soc, objective, origin = (item.get(c) for c in
-                                           ("vehicle", "soc", "objective", "origin"))
-    where = -1
-    if rank is not None:
-        try:
-            where = int(rank[net.node_index(origin)])
-        except VpcroError:  # a position, or no node: placed when answered
-            pass
-    return repr(vehicle), repr(soc), repr(objective), where
-
-
-_WORKER: tuple | None = None
-
-
-def _start_worker(state: tuple) -> None:
-    global _WORKER
-    _WORKER = state
-    net, order = state[0], state[1]
-    if order is not None:  # forked, the hierarchy came along and this is a no-op
-        point.prepare(net, order)
-
-
-def _answer_block(block: list) -> str:
-    net, _, fmt, options = _WORKER
-    return _block_text(net, block, fmt, options)
