@@ -164,3 +164,23 @@ def test_a_worker_that_dies_young_is_started_again_and_the_server_serves_on():
         err = s.process.stderr.read()
     assert "vpcro: a worker exited with code -9 as it started; starting another in 0.5 s" in err
     assert "Traceback" not in err and "error" not in err
+
+
+def test_a_worker_that_cannot_start_stops_the_server_after_its_retries(monkeypatch, capfd):
+    from vpcro.service import workers as service_workers
+
+    monkeypatch.setattr(service_workers, "START_BACKOFF_S", 0.01)
+    monkeypatch.setattr(service_workers, "MAX_START_RETRIES", 2)
+    with socket.socket() as taken:  # no SO_REUSEPORT: every worker's bind fails
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        options = service_workers.server_options(service_workers.ConnectionLimits(),
+                                                 host="127.0.0.1",
+                                                 port=taken.getsockname()[1])
+        tries = service_workers.MAX_START_RETRIES + 1
+        with pytest.raises(vpcro.VpcroError,
+                           match=f"a worker exited with code 1 as it started, {tries} times"):
+            service_workers.run_workers(1, options)
+    err = capfd.readouterr().err
+    assert err.count("as it started; starting another") == tries - 1, err
+    assert "Traceback" not in err, err

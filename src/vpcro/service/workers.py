@@ -420,7 +420,11 @@ def _worker(options: dict, parent: int) -> None:
     die_with_parent(parent)
     import uvicorn
 
-    sock = _bound_socket(options["host"], options["port"], reuse_port=True)
+    try:
+        sock = _bound_socket(options["host"], options["port"], reuse_port=True)
+    except VpcroError as exc:  # one line, and the parent starts it again
+        print(f"vpcro: error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(1)
     sock.listen(2048)
     config = uvicorn.Config("vpcro.service.app:app_from_env", factory=True, **options)
     uvicorn.Server(config).run(sockets=[sock])
