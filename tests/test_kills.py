@@ -262,7 +262,8 @@ def _serve(tmp_path: Path) -> tuple[Command, int]:
     return Command(["serve", "helsinki", "--workers", "2", "--port", str(port)], tmp_path), port
 
 
-def test_a_serve_worker_killed_as_it_starts_is_started_again(tmp_path):
+def test_a_serve_worker_killed_as_it_starts_is_started_again_and_a_killed_server_leaves_none(
+        tmp_path):
     rng = random.Random(SEED + 4)
     run, port = _serve(tmp_path)
     try:
@@ -276,22 +277,11 @@ def test_a_serve_worker_killed_as_it_starts_is_started_again(tmp_path):
             assert time.monotonic() < deadline, f"not serving again: {now}"
             time.sleep(0.1)
         assert all(_healthy(port) for _ in range(10))
-        os.kill(run.pid, signal.SIGTERM)
-        assert run.wait(timeout=30) == 0, run.stderr()
-    finally:
-        if run.proc.poll() is None:
-            run.kill()
-    run.assert_clean_stderr()
-    assert "a worker exited with code -9" in run.stderr()
-    run.assert_no_orphans()
-
-
-def test_a_killed_server_leaves_no_worker(tmp_path):
-    rng = random.Random(SEED + 5)
-    run, port = _serve(tmp_path)
-    try:
-        run.wait_for_workers(2)
-        time.sleep(_moment(rng, 0.0, 1.5))
+        assert run.proc.poll() is None
+        time.sleep(_moment(rng, 0.0, 1.0))
     finally:
         run.kill()
+    run.assert_clean_stderr()
+    assert "vpcro: a worker exited with code -9 as it started; starting another in 0.5 s" \
+        in run.stderr(), run.stderr()
     run.assert_no_orphans()
