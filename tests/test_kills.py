@@ -78,7 +78,8 @@ class Command:
         return now
 
     def kill(self) -> None:
-        os.kill(self.pid, signal.SIGKILL)
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
         self.proc.wait()
 
     def group(self) -> list[int]:
