@@ -242,6 +242,23 @@ def test_a_killed_batch_leaves_no_process_and_a_run_again_tidies_its_leftovers(
     assert not list(tmp_path.glob(".out.jsonl.vpcro-tmp-*")), list(tmp_path.iterdir())
 
 
+def test_a_killed_runs_partial_file_is_tidied_by_the_next_write_in_its_folder(tmp_path):
+    from vpcro._io import atomic_write_text
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    partial = tmp_path / f".answers.jsonl.vpcro-tmp-{dead}-k1ll3d.tmp"  # a killed batch's
+    partial.write_text('{"origin": ')
+    aside = tmp_path / f".study.vpcro-tmp-{dead}-aside"  # another output's old folder
+    aside.mkdir()
+    live = tmp_path / f".other.jsonl.vpcro-tmp-{os.getpid()}-busy.tmp"  # being written
+    live.write_text("")
+    atomic_write_text(tmp_path / "again.jsonl", ["{}\n"])
+    assert not partial.exists()
+    assert aside.is_dir() and live.exists()
+    assert (tmp_path / "again.jsonl").read_text() == "{}\n"
+
+
 # --- serve --------------------------------------------------------------------------------
 
 def _free_port() -> int:

@@ -36,6 +36,8 @@ MARKER = ".vpcro-output"
 #: Temporary names carry this and the writer's process id, so a later run can tell a dead
 #: run's leftovers (safe to remove) from a live one's.
 _TEMP_TAG = "vpcro-tmp"
+#: The end of a temporary file's name (``atomic_write_text``).
+_TEMP_SUFFIX = ".tmp"
 #: The name of a resumable output's work folder (``work_folder``) carries this instead.
 _WORK_TAG = "vpcro-work"
 _LEFTOVER = re.compile(rf"^\.(?P<name>.+)\.{_TEMP_TAG}-(?P<pid>[0-9]+)-")
@@ -78,8 +80,11 @@ def remove_leftovers(path: str | Path) -> list[Path]:
     Parameters
     ----------
     path
-        An output path; only leftovers of outputs of the same name, in the same folder, whose
-        writing process is no longer running, are removed.
+        An output path. Removed are the leftovers, in its folder, whose writing process is no
+        longer running: of an output of the same name, its temporary files and folders; of
+        any other output, its temporary files (a killed run's partial output, which a run
+        written under another name would otherwise never tidy). Another output's folders are
+        left to it: one may be its old folder, set aside, that its next run puts back.
 
     Returns
     -------
@@ -95,7 +100,10 @@ def remove_leftovers(path: str | Path) -> list[Path]:
         return removed
     for entry in entries:
         m = _LEFTOVER.match(entry.name)
-        if not m or m["name"] != path.name or _alive(int(m["pid"])):
+        if not m or _alive(int(m["pid"])):
+            continue
+        if m["name"] != path.name and not (entry.name.endswith(_TEMP_SUFFIX)
+                                           and entry.is_file(follow_symlinks=False)):
             continue
         target = Path(entry.path)
         try:
@@ -154,7 +162,7 @@ def _atomic_write(path: str | Path, open_fd: Callable[[int], Any], chunks: Itera
         raise VpcroError(f"{path}: is a folder; give a file name")
     remove_leftovers(path)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=".tmp", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=_TEMP_SUFFIX, dir=folder)
     except OSError as exc:
         raise VpcroError(f"{path}: cannot write: {_reason(exc)}") from None
     try:
