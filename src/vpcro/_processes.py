@@ -25,6 +25,8 @@ K = TypeVar("K", bound=Hashable)
 #: in between, before the run gives up (a worker that dies every time is out of memory, or
 #: being killed by something that will go on killing it).
 MAX_RESTARTS = 3
+#: The most seconds a broken pool is given to stop its processes before a new one starts.
+RESTART_WAIT_S = 10.0
 #: Seconds between two looks at the parent, where the system cannot signal its end.
 PARENT_WATCH_S = 1.0
 _PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -109,6 +111,7 @@ class WorkerPool:
                  initializer: Callable[..., Any] | None = None, initargs: tuple = (),
                  what: str = "a worker"):
         self.workers = workers
+        self.given_context = context
         self.context = context or multiprocessing.get_context(start_method())
         self.initargs = (os.getpid(), initializer, initargs)
         self.what = what
@@ -141,7 +144,14 @@ class WorkerPool:
         VpcroError
             After ``MAX_RESTARTS`` in a row with no work finished between them.
         """
+        manager = getattr(self.executor, "_executor_manager_thread", None)
         self.executor.shutdown(wait=False, cancel_futures=True)
+        if manager is not None:
+            # It ends once it has stopped the broken pool's processes; a fork while it runs
+            # could copy a lock it holds.
+            manager.join(timeout=RESTART_WAIT_S)
+        if self.given_context is None:
+            self.context = multiprocessing.get_context(start_method())
         self.restarts += 1
         if self.restarts > MAX_RESTARTS:
             raise VpcroError(f"{self.what} process died {self.restarts} times in a row (killed, "

@@ -277,7 +277,9 @@ def _chunk_task(token: str, index: int, number: int, origins: np.ndarray
 
 class StudyPool(Executor):
     """Worker processes that hold a run's studies (``install_jobs``): a chunk is submitted by
-    its job and number, anything else (a figure) as to any executor.
+    its job and number, anything else (a figure) as to any executor. ``chunks`` and
+    ``completed`` give results as they come in; work a dead worker took with it is computed
+    again (by Dask on a cluster, by ``_processes.WorkerPool`` here).
 
     Attributes
     ----------
