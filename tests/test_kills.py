@@ -188,32 +188,31 @@ def test_a_killed_study_leaves_no_process_and_a_run_again_completes(tmp_path, st
 # --- batch --------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def batch_reference(tmp_path_factory) -> tuple[Path, bytes, float]:
-    """A query file big enough for two workers, and its uninterrupted answer and seconds."""
+def batch_reference(tmp_path_factory) -> tuple[Path, bytes]:
+    """A query file big enough for two workers, and its uninterrupted answer."""
     folder = tmp_path_factory.mktemp("batch-reference")
     net = vpcro.load_network("helsinki")
     rng = random.Random(SEED)
     ids = [str(i) for i in net.node_ids]
     lines = ["origin,destination,vehicle"] + [
         f"{rng.choice(ids)},{rng.choice(ids)},{rng.choice(['CV', 'PHEV20', 'BEV100'])}"
-        for _ in range(8000)]
+        for _ in range(16_000)]
     queries = folder / "queries.csv"
     queries.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    begun = time.monotonic()
     run = Command(["batch", "helsinki", str(queries), "--workers", "1", "-o", "out.jsonl"],
                   folder)
     assert run.wait() == 0, run.stderr()
-    return queries, (folder / "out.jsonl").read_bytes(), time.monotonic() - begun
+    return queries, (folder / "out.jsonl").read_bytes()
 
 
 def test_a_killed_batch_worker_is_one_line_and_its_blocks_are_answered_again(
         tmp_path, batch_reference):
-    queries, answer, seconds = batch_reference
+    queries, answer = batch_reference
     rng = random.Random(SEED + 2)
     run = Command(["batch", "helsinki", str(queries), "--workers", "2", "-o", "out.jsonl"],
                   tmp_path)
     workers = run.wait_for_workers(2)
-    time.sleep(_moment(rng, 0.0, 0.2) * seconds)
+    time.sleep(_moment(rng, 0.0, 0.3))  # the workers answer 8 blocks: a second or more
     os.kill(workers[0], signal.SIGKILL)
     assert run.wait() == 0, run.stderr()
     run.assert_clean_stderr()
@@ -224,12 +223,12 @@ def test_a_killed_batch_worker_is_one_line_and_its_blocks_are_answered_again(
 
 def test_a_killed_batch_leaves_no_process_and_a_run_again_tidies_its_leftovers(
         tmp_path, batch_reference):
-    queries, answer, seconds = batch_reference
+    queries, answer = batch_reference
     rng = random.Random(SEED + 3)
     run = Command(["batch", "helsinki", str(queries), "--workers", "2", "-o", "out.jsonl"],
                   tmp_path)
     run.wait_for_workers(2)
-    time.sleep(_moment(rng, 0.0, 0.2) * seconds)
+    time.sleep(_moment(rng, 0.0, 0.3))  # the workers answer 8 blocks: a second or more
     run.kill()
     run.assert_no_orphans()
     out = tmp_path / "out.jsonl"
