@@ -53,3 +53,59 @@ def test_workers_that_die_every_time_end_in_one_error():
         list(ordered_map(_die, range(4), 2, what="a test worker"))
     with WorkerPool(2, what="a test worker") as pool, pytest.raises(vpcro.VpcroError):
         dict(pool.as_completed({x: (_die, (x,)) for x in range(4)}))
+
+
+_ORPHAN = """
+import os, signal, sys, time
+from pathlib import Path
+from vpcro import _processes
+if sys.argv[1] == "watch":  # as where the system cannot signal a parent's end
+    _processes._signal_on_parent_death = lambda: False
+
+def nap(x):
+    time.sleep(60)
+    return x
+
+def vanish(*_):
+    tasks = Path("/proc/self/task").glob("*")
+    kids = [c for t in tasks for c in (t / "children").read_text().split()]
+    print(" ".join(kids), flush=True)
+    os._exit(0)  # dies without a word to its workers, as kill -9 would
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGALRM, vanish)
+    signal.alarm(2)
+    list(_processes.ordered_map(nap, range(2), 2))
+"""
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
+@pytest.mark.parametrize("how", ["signal", "watch"])
+def test_a_worker_ends_with_its_parent(tmp_path, how):
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "orphan.py"
+    script.write_text(_ORPHAN, encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script), how], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                              [str(Path(vpcro.__file__).parents[1]),
+                               os.environ.get("PYTHONPATH", "")])})
+    workers = [int(c) for c in done.stdout.split()]
+    assert len(workers) == 2, (done.stdout, done.stderr)
+    deadline = time.monotonic() + 5
+    while any(map(_running, workers)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    alive = [w for w in workers if _running(w)]
+    for w in alive:
+        os.kill(w, 9)
+    assert not alive, f"workers outlived their parent ({how}): {alive}"
