@@ -69,7 +69,7 @@ def nap(x):
 def vanish(*_):
     tasks = Path("/proc/self/task").glob("*")
     kids = [c for t in tasks for c in (t / "children").read_text().split()]
-    print(" ".join(kids), flush=True)
+    Path(sys.argv[2]).write_text(" ".join(kids))
     os._exit(0)  # dies without a word to its workers, as kill -9 would
 
 if __name__ == "__main__":
@@ -96,12 +96,14 @@ def test_a_worker_ends_with_its_parent(tmp_path, how):
 
     script = tmp_path / "orphan.py"
     script.write_text(_ORPHAN, encoding="utf-8")
-    done = subprocess.run([sys.executable, str(script), how], capture_output=True, text=True,
-                          timeout=60, env={**os.environ, "PYTHONPATH": os.pathsep.join(
-                              [str(Path(vpcro.__file__).parents[1]),
-                               os.environ.get("PYTHONPATH", "")])})
-    workers = [int(c) for c in done.stdout.split()]
-    assert len(workers) == 2, (done.stdout, done.stderr)
+    # Its workers' output is not piped here: a worker left alive would hold the pipe open.
+    listed = tmp_path / "workers"
+    subprocess.run([sys.executable, str(script), how, str(listed)], timeout=60,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                       [str(Path(vpcro.__file__).parents[1]), os.environ.get("PYTHONPATH", "")])})
+    workers = [int(c) for c in listed.read_text().split()]
+    assert len(workers) == 2, workers
     deadline = time.monotonic() + 5
     while any(map(_running, workers)) and time.monotonic() < deadline:
         time.sleep(0.05)
