@@ -359,3 +359,79 @@ def test_a_cluster_without_dask_fails_before_any_work(helsinki, cases, tmp_path,
     with pytest.raises(VpcroError, match=r"pip install 'vpcro\[cluster\]'"):
         run_and_write_study(helsinki, cases, out, origins=np.arange(2), cluster="local:2")
     assert not out.exists() and not work_folder(out).exists()
+
+
+class _OtherProtocol:
+    """A server on 127.0.0.1 that speaks something other than Dask: it sends ``greeting`` to
+    each connection (or nothing) and keeps it open, as sshd and an HTTP server do."""
+
+    def __init__(self, greeting: bytes):
+        import socket
+        import threading
+
+        self.greeting = greeting
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(8)
+        self.port = self.sock.getsockname()[1]
+        self.held: list = []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            self.held.append(conn)
+            if self.greeting:
+                conn.sendall(self.greeting)
+
+    def close(self) -> None:
+        self.sock.close()
+        for conn in self.held:
+            conn.close()
+
+
+@pytest.mark.parametrize("greeting, says", [
+    (b"SSH-2.0-OpenSSH_9.6p1 Ubuntu-3ubuntu13\r\n", "not a Dask scheduler (it began with 'SSH-2.0-"),
+    (b"", "sent nothing in 1 s, where a Dask scheduler greets at once"),
+])
+def test_a_port_of_another_protocol_is_one_line_within_the_timeout(capsys, tmp_path,
+                                                                   monkeypatch, greeting, says):
+    """An sshd-like banner was read as a 2.82 EiB frame; an HTTP port (which waits for a
+    request) hung for minutes."""
+    pytest.importorskip("distributed")
+    from vpcro.study import cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(cluster, "GREETING_TIMEOUT_S", 1)
+    server = _OtherProtocol(greeting)
+    try:
+        start = time.monotonic()
+        code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                                 "--origins", "3", "--no-figures", "--cluster",
+                                 f"tcp://127.0.0.1:{server.port}")
+        took = time.monotonic() - start
+    finally:
+        server.close()
+    assert code != 0 and says in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert took < 30
+
+
+@pytest.mark.parametrize("address, says", [
+    ("tcp://[::1", "not an address (Invalid IPv6 URL)"),
+    ("tcp://127.0.0.1:99999", "not an address (Port out of range"),
+    ("tcp://127.0.0.1:eighty", "not an address (Port could not be cast"),
+    ("tcp://:8786", "not an address of the form tcp://HOST:PORT"),
+    ("tcp://host:8786/path", "not an address of the form tcp://HOST:PORT"),
+    ("http://127.0.0.1:8787", "give local, local:N"),
+])
+def test_a_malformed_cluster_address_is_one_line_before_any_work(capsys, tmp_path, address,
+                                                                 says):
+    pytest.importorskip("distributed")
+    code, out, err = run_cli(capsys, "study", "helsinki", "--out", tmp_path / "s",
+                             "--cluster", address)
+    assert code != 0 and f"--cluster {address!r}: {says}" in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "s").exists()

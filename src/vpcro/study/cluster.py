@@ -18,6 +18,9 @@ from __future__ import annotations
 import logging
 import os
 import re
+import socket
+import struct
+import time
 import uuid
 from concurrent.futures import Future
 from contextlib import contextmanager
@@ -31,8 +34,16 @@ from .run import StudyJob, StudyPool, default_workers, install_jobs, worker_jobs
 MAX_LOCAL_WORKERS = 1024
 #: Seconds to wait for a scheduler to answer.
 CONNECT_TIMEOUT_S = 20
+#: Seconds a scheduler may take to send its greeting once connected (it sends one at once).
+GREETING_TIMEOUT_S = 10
+#: The port a Dask scheduler listens on unless told otherwise.
+DEFAULT_SCHEDULER_PORT = 8786
+#: The largest greeting frame a scheduler sends (its handshake is a few hundred bytes).
+_MAX_GREETING_BYTES = 1 << 20
 _LOCAL = re.compile(r"^local(?::(?P<n>[0-9]+))?$")
-_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
+_SCHEMES = ("tcp", "tls", "inproc", "ucx")
+_ACCEPTED = "give local, local:N (N worker processes on this machine) or a scheduler's " \
+            "address such as tcp://HOST:8786"
 
 
 def parse_cluster(spec: str) -> tuple[str, int | str]:
@@ -51,10 +62,89 @@ def parse_cluster(spec: str) -> tuple[str, int | str]:
             raise VpcroError(f"--cluster {spec}: the number of local workers must be 1 to "
                              f"{MAX_LOCAL_WORKERS}")
         return "local", n
-    if _ADDRESS.match(text):
+    if "://" in text:
+        _host_port(spec, text)  # a malformed address fails here, not inside Dask
         return "address", text
-    raise VpcroError(f"--cluster {spec!r}: give local, local:N (N worker processes on this "
-                     f"machine) or a scheduler's address such as tcp://HOST:8786")
+    raise VpcroError(f"--cluster {spec!r}: {_ACCEPTED}")
+
+
+def _host_port(spec: str, text: str) -> tuple[str, int] | None:
+    """The host and port of a ``tcp://`` or ``tls://`` address (None for other schemes)."""
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(text)
+        port = parts.port
+        host = parts.hostname
+    except ValueError as exc:  # "[::1" without its bracket, a port that is not a number
+        raise VpcroError(f"--cluster {spec!r}: not an address ({exc}): {_ACCEPTED}") from None
+    if parts.scheme not in _SCHEMES or any(c.isspace() for c in text):
+        raise VpcroError(f"--cluster {spec!r}: {_ACCEPTED}")
+    if parts.scheme not in ("tcp", "tls"):
+        return None
+    if not host or parts.path not in ("", "/") or parts.query or parts.fragment \
+            or parts.username is not None:
+        raise VpcroError(f"--cluster {spec!r}: not an address of the form "
+                         f"{parts.scheme}://HOST:PORT: {_ACCEPTED}")
+    return host, DEFAULT_SCHEDULER_PORT if port is None else port
+
+
+def probe_scheduler(spec: str, host: str, port: int) -> None:
+    """Check that a Dask scheduler listens at ``host:port`` before Dask's client connects.
+
+    A scheduler greets a new connection at once with a frame whose first 8 bytes are its
+    length; Dask's client believes any 8 bytes (an sshd banner reads as exabytes) and waits on
+    a server that says nothing (an HTTP port) for minutes. Here both are one line within
+    ``CONNECT_TIMEOUT_S`` and ``GREETING_TIMEOUT_S``.
+
+    Raises
+    ------
+    VpcroError
+        When nothing listens there, or what does is not a Dask scheduler.
+    """
+    where = f"--cluster {spec}"
+    try:
+        sock = socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S)
+    except socket.timeout:
+        raise VpcroError(f"{where}: cannot reach the Dask scheduler: no answer in "
+                         f"{CONNECT_TIMEOUT_S} s") from None
+    except OSError as exc:
+        raise VpcroError(f"{where}: cannot reach the Dask scheduler: "
+                         f"{exc.strerror or type(exc).__name__}") from None
+    got = b""
+    try:
+        deadline = time.monotonic() + GREETING_TIMEOUT_S
+        while len(got) < 8:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            sock.settimeout(left)
+            try:
+                more = sock.recv(8 - len(got))
+            except socket.timeout:
+                break
+            except OSError:
+                more = b""
+            if not more:
+                if not got:
+                    raise VpcroError(f"{where}: the server there closed the connection "
+                                     f"without a word: not a Dask scheduler (whose port is "
+                                     f"usually {DEFAULT_SCHEDULER_PORT})")
+                break
+            got += more
+    finally:
+        sock.close()
+    if not got:
+        raise VpcroError(f"{where}: the server there sent nothing in {GREETING_TIMEOUT_S} s, "
+                         f"where a Dask scheduler greets at once: not a Dask scheduler (a web "
+                         f"server, such as the dashboard? the scheduler's port is usually "
+                         f"{DEFAULT_SCHEDULER_PORT})")
+    size = struct.unpack("Q", got)[0] if len(got) == 8 else None
+    if size is None or not 0 < size <= _MAX_GREETING_BYTES:
+        shown = got.decode("ascii", "replace").strip() or got.hex()
+        raise VpcroError(f"{where}: the server there is not a Dask scheduler (it began with "
+                         f"{shown[:40]!r}; the scheduler's port is usually "
+                         f"{DEFAULT_SCHEDULER_PORT})")
 
 
 def check_cluster(spec: str) -> tuple[str, int | str]:
@@ -199,8 +289,11 @@ def cluster_pool(spec: str, jobs: Sequence[StudyJob], *, folder: str | Path | No
                                        silence_logs=logging.ERROR)
             client = Client(cluster)
         else:
+            address = _host_port(spec, str(where))
+            if address is not None and str(where).startswith("tcp://"):
+                probe_scheduler(spec, *address)
             client = Client(str(where), timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         if cluster is not None:
             cluster.close()
         raise VpcroError(f"--cluster {spec}: cannot reach the Dask scheduler: "
