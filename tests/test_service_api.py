@@ -243,6 +243,14 @@ def too_many_items() -> dict:
 BAD = {
     "bad JSON": (dict(content=b'{"origin": 1,', headers={"content-type": "application/json"}),
                  400, "invalid_json"),
+    "nested too deeply": (dict(content=b'{"origin": ' + b"[" * 100000 + b"]" * 100000 + b"}",
+                               headers={"content-type": "application/json"}),
+                          400, "invalid_json"),
+    "a number of 5000 digits": (dict(content=b'{"origin": ' + b"1" * 5000 + b"}",
+                                     headers={"content-type": "application/json"}),
+                                400, "invalid_json"),
+    "not UTF-8": (dict(content=b'{"origin": "\xff\xfe", "destination": 1, "vehicle": "CV"}',
+                       headers={"content-type": "application/json"}), 400, "invalid_json"),
     "not an object": (dict(json=[1, 2]), 422, "invalid_request"),
     "not declared JSON": (dict(content=json.dumps(body()).encode(),
                                headers={"content-type": "application/x-www-form-urlencoded"}),
@@ -287,6 +295,21 @@ BAD = {
 def test_bad_route_requests(client, case):
     kwargs, status, code = BAD[case]
     assert_error(client.post("/v1/route", **kwargs), status, code)
+
+
+@pytest.mark.parametrize("raw, says", [
+    (b"[" * 100000 + b"]" * 100000, "nested too deeply"),
+    (b'{"items": [' + b"7" * 4301 + b"]}", "a number of more than 4300 digits"),
+    (b'{"log": "\xc3\x28"}', "not UTF-8 (byte 0xc3 at position 9)"),
+])
+@pytest.mark.parametrize("path", ["/v1/route", "/v1/batch", "/v1/calibrate"])
+def test_json_that_python_cannot_read_is_invalid_json_on_every_endpoint(client, path, raw,
+                                                                        says):
+    """Malformed beyond a syntax error: FastAPI's generic 400 ``bad_request`` before."""
+    detail = assert_error(client.post(path, content=raw,
+                                      headers={"content-type": "application/json"}),
+                          400, "invalid_json")
+    assert detail == f"request body is not valid JSON: {says}"
 
 
 def test_too_many_batch_items(client):

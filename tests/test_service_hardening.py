@@ -302,6 +302,28 @@ def test_a_body_that_never_ends_is_answered_408():
     assert json.loads(sent[1]["body"])["error"] == "request_timeout"
 
 
+@pytest.mark.parametrize("expect", [b"", b"Expect: 100-continue\r\n"])
+def test_a_body_announced_over_the_limit_is_answered_413_at_once(expect):
+    """From its Content-Length, not after the body's 20 s (docs/limits.md): the client that
+    announced 2 MiB and waits (or asked to be told first) has its answer within a second."""
+    app = create_app(ServiceConfig(max_body_bytes=1 << 20, body_timeout_s=20.0))
+    with thread_server(app) as url:
+        with socket.create_connection((HOST, int(url.rsplit(":", 1)[1])), timeout=10) as s:
+            s.sendall(b"POST /v1/route HTTP/1.1\r\nHost: x\r\nContent-Type: application/json"
+                      b"\r\nContent-Length: " + str(2 << 20).encode() + b"\r\n" + expect
+                      + b"\r\n" + (b"" if expect else b'{"origin": [' + b"0," * 1000))
+            t0 = time.monotonic()
+            answer = b""
+            with contextlib.suppress(ConnectionError):
+                while chunk := s.recv(65536):
+                    answer += chunk
+            took = time.monotonic() - t0
+    assert not answer.startswith(b"HTTP/1.1 100"), answer  # the body was not invited
+    status, doc = _status_and_error(answer)
+    assert_error_doc(status, doc, 413, "payload_too_large")
+    assert took < 2, took
+
+
 def test_the_open_files_limit_is_raised_and_bounds_the_connection_cap(monkeypatch):
     import vpcro.service.workers as workers
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
@@ -329,6 +330,23 @@ def _is_field(part: object) -> bool:
             and text.isidentifier() and not text[:1].isupper())
 
 
+def _unreadable_json(cause: BaseException | None) -> str | None:
+    """What is wrong with a body that FastAPI could not parse for another reason than a syntax
+    error (which it reports as ``json_invalid``): None when ``cause`` is not such a reason.
+
+    FastAPI answers these with a generic 400; they are malformed JSON all the same.
+    """
+    if isinstance(cause, RecursionError):
+        return "nested too deeply"
+    if isinstance(cause, UnicodeDecodeError):
+        return (f"not UTF-8 (byte 0x{cause.object[cause.start]:02x} at position "
+                f"{cause.start})")
+    if isinstance(cause, ValueError) and "digits" in str(cause):
+        limit = sys.get_int_max_str_digits()
+        return f"a number of more than {limit} digits"
+    return None
+
+
 def _error(status: int, code: str, detail: str, headers: dict[str, str] | None = None
            ) -> JSONResponse:
     return JSONResponse({"error": code, "detail": detail}, status_code=status, headers=headers)
@@ -359,5 +377,8 @@ def _add_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        why = _unreadable_json(exc.__cause__) if exc.status_code == 400 else None
+        if why is not None:
+            return _error(400, "invalid_json", f"request body is not valid JSON: {why}")
         return _error(exc.status_code, _CODES.get(exc.status_code, "error"), str(exc.detail),
                       headers=getattr(exc, "headers", None))

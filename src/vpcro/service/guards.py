@@ -63,6 +63,8 @@ class ApiKeyCheck:
 
 #: How much of an oversized body is read and dropped so that the client gets its 413.
 DRAIN_BYTES = 64 << 20
+#: How long a pause in an oversized body ends that reading (and the 413 is sent).
+DRAIN_IDLE_S = 0.25
 
 
 async def require_json(request: Request) -> None:
@@ -145,7 +147,10 @@ class BodyLimit:
         headers = dict(scope.get("headers") or ())
         length = headers.get(b"content-length")
         if length is not None and (not length.isdigit() or int(length) > self.max_bytes):
-            return await self._refuse(receive, send, int(length) if length.isdigit() else None)
+            # Refused from the announced size alone, before any of the body is waited for.
+            expects = headers.get(b"expect", b"").strip().lower() == b"100-continue"
+            return await self._refuse(receive, send, int(length) if length.isdigit() else None,
+                                      expects_continue=expects)
         chunks, size = [], 0
         deadline = asyncio.get_running_loop().time() + self.timeout_s
         while True:
@@ -172,15 +177,21 @@ class BodyLimit:
 
         return await self.app(scope, replay, send)
 
-    async def _refuse(self, receive, send, length: int | None, *, more: bool = True) -> None:
-        # Read what the client is still sending (up to a bound in bytes and time) before
-        # answering: a client that is cut off mid-upload sees a broken pipe, not the 413.
-        if length is None or length <= DRAIN_BYTES:
+    async def _refuse(self, receive, send, length: int | None, *, more: bool = True,
+                      expects_continue: bool = False) -> None:
+        # Read what the client is still sending (up to a bound in bytes) before answering: a
+        # client that is cut off mid-upload sees a broken pipe, not the 413. Only while it
+        # keeps coming, though: a client that announced its size and waits (or trickles) is
+        # answered within DRAIN_IDLE_S, not after the body's whole time. One that asked to be
+        # told before it sends (Expect: 100-continue) is answered at once: reading would
+        # invite the body.
+        if not expects_continue and (length is None or length <= DRAIN_BYTES):
             drained = 0
             deadline = asyncio.get_running_loop().time() + self.timeout_s
             while more and drained <= DRAIN_BYTES:
+                idle = asyncio.get_running_loop().time() + DRAIN_IDLE_S
                 try:
-                    async with asyncio.timeout_at(deadline):
+                    async with asyncio.timeout_at(min(deadline, idle)):
                         message = await receive()
                 except TimeoutError:
                     break
