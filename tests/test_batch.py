@@ -189,3 +189,27 @@ def test_cli_batch_with_workers_writes_what_one_process_writes(tmp_path, capsys,
     assert len(list(csv.DictReader(io.StringIO(texts[0])))) == len(rows)
     code, _, err = run_cli(capsys, "batch", "porto", str(queries), "--workers", "0")
     assert code == 2 and "--workers" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("column", ["origin", "destination", "vehicle", "soc", "objective"])
+def test_one_huge_field_is_its_rows_error_and_the_others_are_answered(tmp_path, capsys, porto,
+                                                                      column):
+    """A 200 kB field (over csv's 128 KiB field limit) refused the whole file without naming
+    the row; now that row gets its error and every other row its answer."""
+    rows = random_rows(porto, 120, seed=7)
+    rows = [r for k, r in enumerate(rows) if k not in (5, 9, 12)]  # only answerable rows
+    rows[60][column] = "9" * 200_000
+    queries = tmp_path / "queries.csv"
+    with open(queries, "w", newline="") as fh:
+        out = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        out.writeheader()
+        out.writerows(rows)
+    code, text, err = run_cli(capsys, "batch", "porto", str(queries), "--workers", "1")
+    assert code == 0, err
+    results = [json.loads(line) for line in text.splitlines()]
+    assert len(results) == len(rows)
+    assert results[60]["error"] == (f"{column} is 200,000 characters long, more than the 1,000 "
+                                    f"a query's field may hold")
+    assert all("error" not in r for k, r in enumerate(results) if k != 60)
+    # The csv module's own limit is the process's: it is as it was.
+    assert csv.field_size_limit() == 131072

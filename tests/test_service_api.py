@@ -191,6 +191,25 @@ def test_batch_items_fail_as_single_requests_do(client):
         "feasible"]
 
 
+@pytest.mark.parametrize("bad", [{"origin": "9" * 200_000}, {"vehicle": "x" * 200_000},
+                                 {"soc": "high"}, {"color": "red"}, "not an object"])
+def test_an_item_the_schema_refuses_is_its_own_422_and_the_others_are_answered(client, bad):
+    """One 200 kB field in item 50 refused the whole batch; now that item has the 422 that
+    POST /v1/route answers for it, and the other items their results."""
+    wrong = {**body(), **bad} if isinstance(bad, dict) else bad
+    items = [body()] * 50 + [wrong] + [body()] * 49
+    resp = client.post("/v1/batch", json={"items": items})
+    assert resp.status_code == 200, resp.text
+    results = resp.json()["results"]
+    assert len(results) == 100 and all(r["ok"] for k, r in enumerate(results) if k != 50)
+    single = client.post("/v1/route", json=wrong)
+    assert single.status_code == 422
+    if isinstance(bad, dict):
+        assert results[50] == {"ok": False, "status": 422, "error": single.json()}
+    detail = assert_error_doc(422, results[50]["error"], 422, "invalid_request")
+    assert detail.split(":")[0] == single.json()["detail"].split(":")[0]
+
+
 def test_a_position_with_its_numbers_swapped_is_refused_with_a_hint(client):
     o, _ = far_pair(CITY)
     i = CITY.node_index(o)

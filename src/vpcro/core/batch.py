@@ -13,6 +13,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from itertools import islice
 from pathlib import Path
@@ -22,7 +24,7 @@ import numpy as np
 
 from .._checks import SNAP_DISTANCE_M, shown
 from .._errors import VpcroError
-from .._io import paused_gc, read_csv
+from .._io import MAX_TEXT_BYTES, paused_gc, read_csv
 from .._processes import ordered_map
 from . import point
 from .endpoints import DEFAULT_MAX_SNAP_M
@@ -42,6 +44,9 @@ CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
 #: A CSV result's columns.
 CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
 _NODES_AT = CSV_COLUMNS.index("nodes")
+#: The longest value a query's field may hold, in characters (a node id is at most 200, a
+#: "lon,lat" a few dozen): a longer one is its query's error, not the batch's.
+MAX_FIELD_CHARS = 1_000
 #: What makes the csv module quote a field (its delimiter, quote character and line ends).
 _QUOTED = (",", '"', "\r", "\n")
 #: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
@@ -67,19 +72,38 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     Returns
     -------
     list of dict
-        The rows, values as text.
+        The rows, values as text; a field of any length is read (``query_from_row`` refuses
+        one over ``MAX_FIELD_CHARS`` for its row alone).
 
     Raises
     ------
     VpcroError
         For a file that cannot be read, or lacks a required column.
     """
-    header, rows = read_csv(path, "queries")
+    with _fields_of_any_size():
+        header, rows = read_csv(path, "queries")
     missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
     if missing:
         raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
                          f"{','.join(QUERY_COLUMNS)})")
     return rows
+
+
+#: csv's field size limit is the process's: raised for one read at a time, then restored.
+_FIELD_LIMIT_LOCK = threading.Lock()
+
+
+@contextmanager
+def _fields_of_any_size() -> Iterator[None]:
+    """csv's per-field limit (128 KiB) out of the way while a query file is read, so that one
+    long field fails its own row, not the whole file (whose size is bounded already)."""
+    with _FIELD_LIMIT_LOCK:
+        before = csv.field_size_limit()
+        csv.field_size_limit(max(before, MAX_TEXT_BYTES + 1))
+        try:
+            yield
+        finally:
+            csv.field_size_limit(before)
 
 
 def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Query:
@@ -100,8 +124,14 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Raises
     ------
     VpcroError
-        For a ``soc`` that is not a number or an unknown objective.
+        For a field over ``MAX_FIELD_CHARS``, a ``soc`` that is not a number or an unknown
+        objective.
     """
+    for column in QUERY_COLUMNS:
+        value = row.get(column)
+        if isinstance(value, str) and len(value) > MAX_FIELD_CHARS:
+            raise VpcroError(f"{column} is {len(value):,} characters long, more than the "
+                             f"{MAX_FIELD_CHARS:,} a query's field may hold")
     objectives = objectives_of(str(row.get("objective") or "cost"))
     soc = row.get("soc")
     return Query(origin=row.get("origin", ""), destination=row.get("destination", ""),

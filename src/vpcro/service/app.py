@@ -59,6 +59,7 @@ from .schemas import (
     RouteRequest,
     RouteResponse,
     VehiclesResponse,
+    validation_detail,
 )
 
 #: How ``vpcro serve`` hands its settings to each worker process.
@@ -320,16 +321,6 @@ def _json(content: Any) -> Response:
                     media_type="application/json")
 
 
-def _is_field(part: object) -> bool:
-    """Whether a pydantic error location part names a field or an index (not ``body`` or the
-    tag of a union member such as ``constrained-str`` or ``VehicleSpec``)."""
-    if isinstance(part, int):
-        return True
-    text = str(part)
-    return (text != "body" and text not in {"str", "int", "float", "bool", "list", "dict"}
-            and text.isidentifier() and not text[:1].isupper())
-
-
 def _unreadable_json(cause: BaseException | None) -> str | None:
     """What is wrong with a body that FastAPI could not parse for another reason than a syntax
     error (which it reports as ``json_invalid``): None when ``cause`` is not such a reason.
@@ -364,11 +355,7 @@ def _add_error_handlers(app: FastAPI) -> None:
             first = next(e for e in errors if e.get("type") == "json_invalid")
             return _error(400, "invalid_json", f"request body is not valid JSON: "
                                                f"{first.get('ctx', {}).get('error', 'parse error')}")
-        # A value that fits no member of a union fails once per member: the deepest failure is
-        # the one that says what is wrong.
-        first = max(errors, key=lambda e: len(e.get("loc", ()))) if errors else {}
-        where = ".".join(str(p) for p in first.get("loc", ()) if _is_field(p)) or "body"
-        return _error(422, "invalid_request", f"{where}: {first.get('msg', 'invalid')}")
+        return _error(422, "invalid_request", validation_detail(errors))
 
     @app.exception_handler(Exception)
     async def failed(_: Request, exc: Exception) -> JSONResponse:

@@ -28,7 +28,7 @@ from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
-from .schemas import BatchRequest, CalibrateRequest, RouteRequest, VehicleSpec
+from .schemas import BatchRequest, CalibrateRequest, InvalidItem, RouteRequest, VehicleSpec
 
 #: The HTTP status of each error code; every code not listed is a 422 (the request is well
 #: formed, but cannot be answered as it stands).
@@ -234,6 +234,10 @@ class RoutingEngine:
         # price out of range, say) is that item's error, as in POST /v1/route, not a failure.
         queries = []
         for k, item in enumerate(req.items):
+            if isinstance(item, InvalidItem):
+                results[k] = {"ok": False, "status": 422,
+                              "error": {"error": "invalid_request", "detail": item.detail}}
+                continue
             try:
                 queries.append((k, _query(item)))
             except VpcroError as exc:
@@ -332,7 +336,10 @@ class RoutingEngine:
 
 
 def _items(req: RouteRequest | BatchRequest) -> list[RouteRequest]:
-    return req.items if isinstance(req, BatchRequest) else [req]
+    """The route requests of a request (a batch's invalid items ask for no work)."""
+    if not isinstance(req, BatchRequest):
+        return [req]
+    return [item for item in req.items if isinstance(item, RouteRequest)]
 
 
 def _failed(exc: VpcroError) -> dict[str, Any]:

@@ -9,9 +9,18 @@ is one the library accepts, and the other way round.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, Union
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal, Mapping, Sequence, Union
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    StrictStr,
+    ValidationError,
+    WrapValidator,
+)
 
 from .. import _checks
 from .._checks import Range
@@ -142,10 +151,58 @@ class CalibrateResponse(BaseModel):
     toml: str
 
 
-class BatchRequest(_Strict):
-    """Route queries, answered in order."""
+def _is_field(part: object) -> bool:
+    """Whether a pydantic error location part names a field or an index (not ``body`` or the
+    tag of a union member such as ``constrained-str`` or ``VehicleSpec``)."""
+    if isinstance(part, int):
+        return True
+    text = str(part)
+    return (text != "body" and text not in {"str", "int", "float", "bool", "list", "dict"}
+            and text.isidentifier() and not text[:1].isupper())
 
-    items: Annotated[list[RouteRequest], Field(min_length=1, max_length=MAX_BATCH_ITEMS)]
+
+def validation_detail(errors: Sequence[Mapping[str, Any]]) -> str:
+    """The one line a 422 ``invalid_request`` says for pydantic's ``errors``: the field, then
+    what is wrong with it.
+
+    A value that fits no member of a union fails once per member: a member of the value's own
+    type says what is wrong (a text too long) where the others only say "not an integer", so
+    such an error is preferred, then the deepest.
+    """
+    if not errors:
+        return "body: invalid"
+    first = max(errors, key=lambda e: (not str(e.get("type", "")).endswith("_type"),
+                                       len(e.get("loc", ()))))
+    where = ".".join(str(p) for p in first.get("loc", ()) if _is_field(p)) or "body"
+    return f"{where}: {first.get('msg', 'invalid')}"
+
+
+@dataclass(frozen=True)
+class InvalidItem:
+    """A batch item that is not a valid route request: answered with its own 422, as
+    ``POST /v1/route`` would answer it, while the other items are answered."""
+
+    detail: str
+
+
+def _item_or_its_error(value: Any, handler: Any) -> RouteRequest | InvalidItem:
+    # Validated alone, so that its error is its own (as POST /v1/route would answer it).
+    try:
+        return RouteRequest.model_validate(value)
+    except ValidationError as exc:
+        return InvalidItem(validation_detail(exc.errors()))
+
+
+#: A batch item: a route request, or why it is not one. Any value is an item (the schema says
+#: so, beside the route request it should be); one that is not a route request is answered 422.
+BatchItemIn = Annotated[Union[RouteRequest, Any], WrapValidator(_item_or_its_error)]
+
+
+class BatchRequest(_Strict):
+    """Route queries, answered in order; an item that is not a valid route request is answered
+    with its 422, the others with their results."""
+
+    items: Annotated[list[BatchItemIn], Field(min_length=1, max_length=MAX_BATCH_ITEMS)]
 
 
 class Snap(BaseModel):
