@@ -251,9 +251,9 @@ def test_route_with_a_user_vehicle(tmp_path, net):
     lib = vpcro.load_vehicles(vehicles)
     got = run_many(
         ["route", "--from", "A1", "--to", "H8", "--vehicle", "guzzler", "--objective", "cost",
-         "--format", "json", "--vehicles", vehicles],
+         "--format", "json", "--vehicle-file", vehicles],
         ["route", "--from", "A1", "--to", "H8", "--vehicle", "LongRange", "--soc", "0.3",
-         "--objective", "cost", "--format", "json", "--vehicles", vehicles])
+         "--objective", "cost", "--format", "json", "--vehicle-file", vehicles])
     guzzler, long_range = map(ok_json, got)
     assert {k: guzzler[k] for k in ROUTE_KEYS} == figures(
         vpcro.route(net, "A1", "H8", "Guzzler", vehicles=lib))
@@ -377,7 +377,7 @@ ERROR_CASES = {
     "missing option": (["route", "--to", "H8", "--vehicle", "CV"], "--from"),
     "bad format": ([*R, "--format", "xml"], "xml"),
     "negative price": ([*R, "--gasoline-price", "-1"], "gasoline"),
-    "bad vehicles file": ([*R, "--vehicles", "{bad-vehicles.toml}"], "mi_per_gal.heavy"),
+    "bad vehicles file": ([*R, "--vehicle-file", "{bad-vehicles.toml}"], "mi_per_gal.heavy"),
     "batch missing vehicle column": (["batch", "{no-vehicle-column.csv}"], "'vehicle'"),
     "batch missing queries": (["batch", "/no/such/queries.csv"], "/no/such/queries.csv"),
     "batch too many paths": (["batch", "{queries.csv}", "{queries.csv}", "{queries.csv}"],

@@ -86,18 +86,28 @@ def test_import_osm_output_that_is_its_extract_is_refused(capsys, tmp_path):
     assert extract.read_text() == "<osm version='0.6'></osm>\n"
 
 
-def test_the_vehicle_file_flag_is_one_spelling_with_the_old_one_kept(grid, capsys, tmp_path):
+def test_the_vehicle_file_flag_has_one_spelling_and_the_old_one_says_so(grid, capsys,
+                                                                        tmp_path):
+    """``--vehicles`` names vehicles in ``study``; elsewhere it was an old name of the file,
+    now refused in one line that gives the spelling to use."""
     mine = tmp_path / "mine.toml"
     mine.write_text('[vehicles.MINE]\nbase = "HEV"\ndescription = "my car"\n')
-    outs = []
-    for flag in ("--vehicle-file", "--vehicles"):
-        code, out, err = invoke(["route", grid, "--from", "A1", "--to", "H8", "--vehicle",
-                                 "MINE", "--format", "json", flag, mine], capsys)
-        assert code == 0, err
-        outs.append(out)
-    assert outs[0] == outs[1] and '"vehicle": "MINE"' in outs[0]
+    code, out, err = invoke(["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "MINE",
+                             "--format", "json", "--vehicle-file", mine], capsys)
+    assert code == 0 and '"vehicle": "MINE"' in out, err
     code, out, err = invoke(["vehicles", "--vehicle-file", mine], capsys)
     assert code == 0 and "MINE" in out, err
+    queries = tmp_path / "q.csv"
+    queries.write_text("origin,destination,vehicle\nA1,H8,MINE\n")
+    for command in (["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "MINE"],
+                    ["batch", grid, queries], ["vehicles"], ["serve", grid],
+                    ["obd", "calibrate", queries, "--base", "MINE", "-o", tmp_path / "o.toml"]):
+        code, out, err = invoke([*command, "--vehicles", mine], capsys)
+        name = " ".join(str(c) for c in command[:2 if command[0] == "obd" else 1])
+        one_line_error(code, err, f"--vehicles is not an option of `vpcro {name}`: give the "
+                                  f"vehicle file as --vehicle-file {mine}")
+        assert "--help" not in out
+    assert "--vehicles" not in invoke(["route", "--help"], capsys)[1]
 
 
 def test_help_gives_each_command_its_whole_summary(capsys):

@@ -330,12 +330,12 @@ def test_command_writes_a_vehicle_file_that_routes(phev_log, tmp_path):
     assert mine["mi_per_kwh"]["average"] == pytest.approx(6.2 * 1.3, rel=TOLERANCE)
 
     # vpcro vehicles and vpcro route accept it; priced with the calibrated factors.
-    listing = run("vehicles", "--vehicles", out, "--format", "json")
+    listing = run("vehicles", "--vehicle-file", out, "--format", "json")
     assert listing.returncode == 0, listing.stderr
     assert "MYCAR" in [v["name"] for v in json.loads(listing.stdout)]
     routes = {}
     for name in ("PHEV20", "MYCAR"):
-        r = run("route", "--vehicles", out, "--vehicle", name, "--from", "A1", "--to", "H8",
+        r = run("route", "--vehicle-file", out, "--vehicle", name, "--from", "A1", "--to", "H8",
                 "--soc", "0.9", "--format", "json")
         assert r.returncode == 0, r.stderr
         routes[name] = json.loads(r.stdout)
@@ -407,7 +407,7 @@ def test_command_base_from_a_vehicle_file(tmp_path, phev_log):
     mine = write(tmp_path, "mine.toml",
                  '[vehicles.OLDPHEV]\nbase = "PHEV20"\nbattery_kwh = 8.0\n')
     out = tmp_path / "new.toml"
-    r = run("obd", "calibrate", phev_log, "--base", "OLDPHEV", "--vehicles", mine, "-o", out)
+    r = run("obd", "calibrate", phev_log, "--base", "OLDPHEV", "--vehicle-file", mine, "-o", out)
     assert r.returncode == 0, r.stderr
     # The written file stands alone: it loads without the file its base came from.
     v = vpcro.load_vehicles(out)["OLDPHEV-obd"]
@@ -459,7 +459,7 @@ def test_command_never_writes_over_its_inputs(phev_log, tmp_path):
     before = {p: p.read_bytes() for p in (log, mine)}
     argvs = [("obd", "calibrate", log, "--base", "PHEV20", "-o", log),
              ("obd", "calibrate", log, "--base", "PHEV20", "-o", tmp_path / "link.csv"),
-             ("obd", "calibrate", log, "--base", "OLD", "--vehicles", mine, "-o", mine)]
+             ("obd", "calibrate", log, "--base", "OLD", "--vehicle-file", mine, "-o", mine)]
     for argv, r in zip(argvs, run_many(*argvs)):
         message = assert_one_line_error(r, 2)
         assert "is also an input" in message and "choose another output" in message, message

@@ -24,7 +24,7 @@ def obd() -> None:
 @obd.command("calibrate", context_settings=CONTEXT)
 @click.argument("log_path", metavar="LOG.csv", type=click.Path(dir_okay=False))
 @click.option("--base", required=True,
-              help="Library (or --vehicles) vehicle to start from: its kind, battery and the "
+              help="Library (or --vehicle-file) vehicle to start from: its kind, battery and the "
                    "factors the log has too little data for.")
 @click.option("--name", default=None, help="Name of the calibrated vehicle [default: BASE-obd].")
 @vehicles_option

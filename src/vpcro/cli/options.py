@@ -60,13 +60,25 @@ class InRange(click.ParamType):
             self.fail(str(exc), param, ctx)
 
 
-# One spelling in every command; ``--vehicles FILE`` was this option's name in route, batch, serve
-# and obd before ``study`` took ``--vehicles`` for its list of names, and still works there.
-vehicles_option = click.option(
-    "--vehicle-file", "--vehicles", "vehicles_file", type=click.Path(dir_okay=False),
-    default=None,
-    help="TOML file of vehicles to add to (or replace in) the shipped library (--vehicles is "
-         "an older name for it).")
+def _retired_vehicles(ctx: click.Context, param: click.Parameter, value: str | None) -> None:
+    if value is not None:
+        raise click.UsageError(f"--vehicles is not an option of `{ctx.command_path}`: give the "
+                               f"vehicle file as --vehicle-file {value} (--vehicles is the list "
+                               f"of vehicle names of `vpcro study`)", ctx)
+
+
+def vehicles_option(f):
+    """Add ``--vehicle-file FILE`` to a command, and refuse the retired ``--vehicles FILE``.
+
+    ``--vehicles`` was this option's other name in route, batch, vehicles, serve and obd; in
+    ``study`` it is a list of names. One meaning for one name: elsewhere it is refused in one
+    line that gives the spelling to use.
+    """
+    f = click.option("--vehicles", "retired_vehicles", default=None, hidden=True,
+                     expose_value=False, callback=_retired_vehicles)(f)
+    return click.option(
+        "--vehicle-file", "vehicles_file", type=click.Path(dir_okay=False), default=None,
+        help="TOML file of vehicles to add to (or replace in) the shipped library.")(f)
 
 
 # Not the `traffic apply --period HH:MM-HH:MM` of the data's time bins: this one names a
