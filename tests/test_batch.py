@@ -208,8 +208,9 @@ def test_one_huge_field_is_its_rows_error_and_the_others_are_answered(tmp_path, 
     assert code == 0, err
     results = [json.loads(line) for line in text.splitlines()]
     assert len(results) == len(rows)
-    assert results[60]["error"] == (f"{column} is 200,000 characters long, more than the 1,000 "
-                                    f"a query's field may hold")
+    error = results[60]["error"]
+    assert column in error and len(error) < 300, error  # which field, in one short line
     assert all("error" not in r for k, r in enumerate(results) if k != 60)
     # The csv module's own limit is the process's: it is as it was.
     assert csv.field_size_limit() == 131072
+

@@ -44,9 +44,6 @@ CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
 #: A CSV result's columns.
 CSV_COLUMNS = (*QUERY_COLUMNS, *RESULT_KEYS, *CSV_EXTRA)
 _NODES_AT = CSV_COLUMNS.index("nodes")
-#: The longest value a query's field may hold, in characters (a node id is at most 200, a
-#: "lon,lat" a few dozen): a longer one is its query's error, not the batch's.
-MAX_FIELD_CHARS = 1_000
 #: What makes the csv module quote a field (its delimiter, quote character and line ends).
 _QUOTED = (",", '"', "\r", "\n")
 #: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
@@ -72,8 +69,9 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     Returns
     -------
     list of dict
-        The rows, values as text; a field of any length is read (``query_from_row`` refuses
-        one over ``MAX_FIELD_CHARS`` for its row alone).
+        The rows, values as text; a field of any length is read, so that a long one is its
+        row's error (an unknown node, vehicle or objective, a SOC that is not a number), not
+        the file's.
 
     Raises
     ------
@@ -124,14 +122,8 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Raises
     ------
     VpcroError
-        For a field over ``MAX_FIELD_CHARS``, a ``soc`` that is not a number or an unknown
-        objective.
+        For a ``soc`` that is not a number or an unknown objective.
     """
-    for column in QUERY_COLUMNS:
-        value = row.get(column)
-        if isinstance(value, str) and len(value) > MAX_FIELD_CHARS:
-            raise VpcroError(f"{column} is {len(value):,} characters long, more than the "
-                             f"{MAX_FIELD_CHARS:,} a query's field may hold")
     objectives = objectives_of(str(row.get("objective") or "cost"))
     soc = row.get("soc")
     return Query(origin=row.get("origin", ""), destination=row.get("destination", ""),
