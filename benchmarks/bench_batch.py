@@ -73,9 +73,11 @@ def write_queries(path: Path, net: vpcro.Network, mix: list[tuple[str, float]], 
     ids = net.node_ids
     with open(path, "w", newline="") as fh:
         out = csv.writer(fh)
-        out.writerow(["origin", "destination", "vehicle", "soc"])
+        # The least-cost route alone, as measured against the bare query (a row without an
+        # objective asks for all three).
+        out.writerow(["origin", "destination", "vehicle", "soc", "objective"])
         for (o, d), c in zip(pairs.tolist(), cases.tolist()):
-            out.writerow([ids[o], ids[d], mix[c][0], mix[c][1]])
+            out.writerow([ids[o], ids[d], mix[c][0], mix[c][1], "cost"])
     return np.column_stack([pairs, cases])
 
 

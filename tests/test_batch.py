@@ -214,3 +214,23 @@ def test_one_huge_field_is_its_rows_error_and_the_others_are_answered(tmp_path, 
     # The csv module's own limit is the process's: it is as it was.
     assert csv.field_size_limit() == 131072
 
+
+def test_a_row_without_an_objective_asks_what_route_gives_by_default(tmp_path, capsys, porto):
+    """``vpcro route`` compared the three strategies by default, a batch row gave only the
+    least-cost route: one default now, ``all``, said in both commands' help."""
+    o, d = str(porto.node_ids[10]), str(porto.node_ids[2000])
+    queries = tmp_path / "q.csv"
+    queries.write_text(f"origin,destination,vehicle\n{o},{d},PHEV20\n")
+    code, text, err = run_cli(capsys, "batch", "porto", str(queries), "--workers", "1")
+    assert code == 0, err
+    row = json.loads(text)
+    code, text, err = run_cli(capsys, "route", "porto", "--from", o, "--to", d, "--vehicle",
+                              "PHEV20", "--format", "json")
+    assert code == 0, err
+    alone = json.loads(text)
+    assert row["objective"] == "all" and set(row["routes"]) == set(alone["routes"])
+    assert row["savings"] == alone["savings"]
+    for command in ("route", "batch"):
+        code, text, _ = run_cli(capsys, command, "--help")
+        flat = " ".join(text.split())
+        assert "all (the default" in flat or "[default: all]" in flat

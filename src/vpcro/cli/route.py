@@ -18,6 +18,7 @@ from ..core.traffic import CLASSES
 from ..core.vehicles import DEFAULT_SOC, KINDS, VehicleLibrary, load_vehicles
 from ..core.vocabulary import (
     ALL,
+    DEFAULT_OBJECTIVE,
     OBJECTIVE_CHOICES,
     STRATEGY_LABELS,
     objectives_of,
@@ -48,8 +49,11 @@ from .options import (
 @click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
 @click.option("--soc", type=soc_type, default=DEFAULT_SOC, show_default=True,
               help="State of charge at the start, a fraction.")
-@click.option("--objective", type=click.Choice(OBJECTIVE_CHOICES), default=ALL,
-              show_default=True, help="Which strategy's route to give; all compares the three.")
+@click.option("--objective", type=click.Choice(OBJECTIVE_CHOICES), default=DEFAULT_OBJECTIVE,
+              show_default=True,
+              help="Which strategy's route to give: all gives the least-cost route beside the "
+                   "shortest-distance and shortest-time ones (as a batch row without an "
+                   "objective does).")
 @click.option("--format", "fmt", type=click.Choice(["text", "json", "geojson"]), default="text",
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
@@ -143,7 +147,10 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
           gasoline_price) -> None:
     """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
-    Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). One result
+    Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). A row's
+    objective is cost, distance, time or all (the default, as in `vpcro route`: the least-cost
+    route's figures, and its savings against the other two; cost alone is about half the
+    work). One result
     per query, in input order; a bad query gets an "error" in its result and the batch goes on.
     The network is loaded once; a big batch is answered on its contraction hierarchy.
     """

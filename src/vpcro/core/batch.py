@@ -32,7 +32,7 @@ from .network import Network
 from .queries import Answer, Query, answer_many
 from .search import Tree, TreeCache
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary
-from .vocabulary import ALL, objectives_of
+from .vocabulary import ALL, DEFAULT_OBJECTIVE, objectives_of
 
 #: The query CSV's columns; the first three are required.
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
@@ -63,8 +63,8 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     ----------
     path
         A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (default 0.9) and
-        ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost). Ends are node
-        ids or ``"lon,lat"``.
+        ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default all, as in
+        ``vpcro route``). Ends are node ids or ``"lon,lat"``.
 
     Returns
     -------
@@ -110,7 +110,8 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Parameters
     ----------
     row
-        The row; ``soc`` and ``objective`` may be missing or empty.
+        The row; ``soc`` and ``objective`` may be missing or empty (``DEFAULT_SOC``; all
+        objectives, ``vocabulary.DEFAULT_OBJECTIVE``).
     prices
         The prices the query is priced at.
 
@@ -124,7 +125,7 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     VpcroError
         For a ``soc`` that is not a number or an unknown objective.
     """
-    objectives = objectives_of(str(row.get("objective") or "cost"))
+    objectives = objectives_of(str(row.get("objective") or DEFAULT_OBJECTIVE))
     soc = row.get("soc")
     return Query(origin=row.get("origin", ""), destination=row.get("destination", ""),
                  vehicle=str(row.get("vehicle", "")),

@@ -20,6 +20,11 @@ ALL = "all"
 #: What a user may ask for where several strategies can be compared (CLI, batch).
 OBJECTIVE_CHOICES: tuple[str, ...] = (*OBJECTIVES, ALL)
 
+#: What ``vpcro route`` and a batch row without an objective ask for: the least-cost route
+#: beside the shortest and fastest, which is what the tool is for (and what the service's
+#: ``objectives`` default to); one strategy alone is a choice.
+DEFAULT_OBJECTIVE = ALL
+
 #: Each objective's name as a strategy, in prose and tables.
 STRATEGY_LABELS: Mapping[str, str] = {"distance": "shortest distance", "time": "shortest time",
                                       "cost": "least cost"}
