@@ -120,8 +120,8 @@ def test_help_gives_each_command_its_whole_summary(capsys):
     assert "origin,destination,vehicle[,soc][,objective])" in commands
 
 
-def test_network_info_says_each_direction_is_counted(capsys):
+def test_network_info_says_how_each_length_counts_two_way_roads(capsys):
     code, out, _ = invoke(["network", "info"], capsys)
     assert code == 0
-    assert "each direction of a two-way road counted" in out
+    assert "a two-way road counted once; segments: " in out and "each direction counted" in out
     assert "\nbbox: null" not in out and "provenance:" in out

@@ -729,8 +729,9 @@ def test_cli_import_osm(tmp_path, helsinki, helsinki_osm):
     assert info.returncode == 0, info.stderr
     assert f"nodes: {report.nodes}, segments: {report.segments}" in info.stdout
     assert "attribution: © OpenStreetMap contributors" in info.stdout
-    km = float(info.stdout.split(" mi (")[1].split(" km")[0])
-    # network info counts both directions of a two-way road.
+    # network info states the road as the import does, and its segments' total beside it.
+    assert f"road: {report.road_km:.2f} km (" in info.stdout
+    km = float(info.stdout.split("segments: ")[2].split(" km")[0])
     assert km == pytest.approx(sum(f["properties"]["length_m"] for f in segments(written)) / 1000,
                                abs=0.01)
 

@@ -110,3 +110,37 @@ def test_cli_bad_selection(osm, tmp_path, capsys, args, message):
     assert code == 2
     assert message in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_the_import_and_network_info_state_one_length_of_road(tmp_path, capsys):
+    """The import said 1,418 km of Porto's road (a two-way road once), `network info` 1,874 km
+    (each direction): now both state the road the same way, and info gives the segments'
+    total beside it, labelled."""
+    import re
+
+    osm = osmxml.write_osm_xml(tmp_path / "mixed.osm", NODES, [
+        *WAYS, (15, [5, 3], {"highway": "residential", "oneway": "yes"})])
+    out = tmp_path / "mixed.geojson"
+    code, text, err = run(capsys, "network", "import-osm", osm, "-o", out, "--all-components")
+    assert code == 0, err
+    imported = re.search(r"([0-9.]+) km of road \(a two-way road counted once\)", text)
+    assert imported, text
+    code, text, err = run(capsys, "network", "info", out)
+    assert code == 0, err
+    road = re.search(r"road: ([0-9.]+) km \([0-9.]+ mi\), a two-way road counted once; "
+                     r"segments: ([0-9.]+) km \([0-9.]+ mi\), each direction counted", text)
+    assert road, text
+    assert road[1] == imported[1]
+    doc = json.loads(out.read_text())
+    lengths = [f["properties"]["length_m"] for f in doc["features"]
+               if f["geometry"]["type"] == "LineString"]
+    one_way = [f["properties"]["length_m"] for f in doc["features"]
+               if f["geometry"]["type"] == "LineString"
+               and 15 in f["properties"]["osm_way_ids"]]
+    assert len(one_way) == 1  # the one-way road is one segment, counted once either way
+    assert float(road[2]) == pytest.approx(sum(lengths) / 1000, abs=0.01)
+    assert float(road[1]) == pytest.approx((sum(lengths) + one_way[0]) / 2000, abs=0.01)
+    code, text, err = run(capsys, "network", "info", out, "--format", "json")
+    info = json.loads(text)
+    assert info["road_km"] == pytest.approx(float(imported[1]), abs=0.005)
+    assert info["segments_km"] == pytest.approx(info["road_mi"] * 1.609344)

@@ -10,7 +10,8 @@ import click
 from .._checks import ROAD_SPEED_KPH
 from .._errors import VpcroError
 from .._io import refuse_overwriting_inputs
-from ..core.traffic import CLASSES, METRES_PER_MILE
+from ..core.network import KM_PER_MILE, ROAD_COUNTED
+from ..core.traffic import CLASSES
 from ..formats.geojson import (
     load_network,
     load_network_document,
@@ -49,10 +50,10 @@ def network_info(network_path, fmt, period) -> None:
         click.echo(to_json(info))
         return
     lines = [f"file: {net.source}",
-             f"nodes: {info['nodes']}, segments: {info['segments']}, "
-             f"road: {info['road_mi']:.2f} mi "
-             f"({info['road_mi'] * (METRES_PER_MILE / 1000):.2f} km; each direction of a "
-             f"two-way road counted)",
+             f"nodes: {info['nodes']}, segments: {info['segments']} (one a direction)",
+             f"road: {info['road_km']:.2f} km ({info['road_km'] / KM_PER_MILE:.2f} mi), "
+             f"{ROAD_COUNTED}; segments: {info['segments_km']:.2f} km "
+             f"({info['road_mi']:.2f} mi), each direction counted",
              "bbox (W,S,E,N): " + (", ".join(f"{x:.5f}" for x in info["bbox"])
                                    if info["bbox"] else "-"),
              "traffic by distance: " + ", ".join(

@@ -32,6 +32,10 @@ INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
 #: ``_checks.SEGMENT_LENGTH_M`` in miles, the unit of ``Network.length_mi``: a length in metres
 #: is inside it exactly when its conversion (``metres / METRES_PER_MILE``) is inside this.
 SEGMENT_LENGTH_MI = SEGMENT_LENGTH_M.divided(METRES_PER_MILE, "length_mi", "mi")
+#: Kilometres in a mile, for the lengths a person reads in km.
+KM_PER_MILE = METRES_PER_MILE / 1000
+#: How a length of road counts a two-way road, in every line that states one.
+ROAD_COUNTED = "a two-way road counted once"
 
 
 def node_id_problem(node_id: Any) -> str | None:
@@ -431,13 +435,44 @@ class Network:
         f = int(self.feature[s])
         return self.properties[f] if 0 <= f < len(self.properties) else {}
 
+    def road_length_mi(self) -> float:
+        """The length of road, in miles, a two-way road counted once.
+
+        A two-way road is two segments, one each way between the same nodes and of the same
+        length; the segments of one pair of nodes are matched that way as far as they go, and
+        what is left (one-way roads) counts whole. This is what ``vpcro network import-osm``
+        reports as the km of road; the segments' own total counts each direction.
+
+        Returns
+        -------
+        float
+        """
+        if not self.n_segments:
+            return 0.0
+        tail, head = self.tail.astype(np.int64), self.head.astype(np.int64)
+        # The two directions of one road have one length (one file value): match it to the
+        # micromile, so that the conversion's last bits do not part them.
+        length = np.round(self.length_mi * 1e6).astype(np.int64)
+        key = np.column_stack([np.minimum(tail, head), np.maximum(tail, head), length])
+        _, group = np.unique(key, axis=0, return_inverse=True)
+        group = group.ravel()
+        forward = tail <= head
+        ways = np.maximum(np.bincount(group[forward], minlength=group.max() + 1),
+                          np.bincount(group[~forward], minlength=group.max() + 1))
+        per_group = np.zeros(len(ways))
+        per_group[group] = self.length_mi
+        return float((per_group * ways).sum())
+
     def summary(self) -> dict[str, Any]:
         """Counts, extent and traffic shares, for ``vpcro network info``.
 
         Returns
         -------
         dict
-            ``nodes``, ``segments``, ``road_mi``, ``bbox`` (W, S, E, N, or None) and
+            ``nodes``, ``segments``; ``road_km`` (the length of road, a two-way road counted
+            once, as ``vpcro network import-osm`` reports it) and ``segments_km`` and
+            ``road_mi`` (the length of the directed segments, in km and in miles: each
+            direction of a two-way road counted); ``bbox`` (W, S, E, N, or None) and
             ``traffic_share_by_distance`` (by class name).
         """
         shares = {}
@@ -447,6 +482,8 @@ class Network:
         return {
             "nodes": self.n_nodes,
             "segments": self.n_segments,
+            "road_km": self.road_length_mi() * KM_PER_MILE,
+            "segments_km": float(self.length_mi.sum()) * KM_PER_MILE,
             "road_mi": float(self.length_mi.sum()),
             "bbox": [float(self.lon.min()), float(self.lat.min()),
                      float(self.lon.max()), float(self.lat.max())] if self.n_nodes else None,

@@ -39,6 +39,7 @@ import numpy as np
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, ROAD_SPEED_KPH, SEGMENT_LENGTH_M
 from .._errors import VpcroError
 from .._geo import geod
+from ..core.network import ROAD_COUNTED
 from ..core.traffic import METRES_PER_MILE
 
 #: The ``highway`` classes a car may use, in the order the metadata lists them.
@@ -112,7 +113,7 @@ class ImportReport:
             f"{self.missing_node_refs} node references missing from the extract or outside the "
             f"bbox, {self.pieces_dropped} way pieces too short to use dropped",
             f"network: {self.nodes} nodes, {self.segments} segments, {self.road_km:.2f} km of "
-            f"road (both directions counted once)",
+            f"road ({ROAD_COUNTED})",
             f"largest strongly connected component kept: {self.components_dropped} other "
             f"components dropped ({self.nodes_dropped} nodes, {self.segments_dropped} segments)",
             f"free-flow speed from road-class defaults on {self.free_flow_defaulted} segments "
