@@ -411,7 +411,7 @@ QUERIES = [
     ("A1", "H8", "PHEV20", "abc", "", "soc"),
     ("A1", "ZZ", "CV", "0.9", "", "unknown node 'ZZ'"),
     ("B2", "G7", "BEV100", "0.31", "all", None),
-    ("A1", "H8", "PHEV20", "1.5", "cost", "soc must be a fraction"),
+    ("A1", "H8", "PHEV20", "1.5", "cost", "soc 1.5: a state of charge is a fraction"),
     ("C3", "F6", "phev40", "0.5", "time", None),
     ("A1", "H8", "CV", "0.9", "fastest", "unknown objective"),
     ("A1", "H8", "PHEV20", "0.4", "distance", None),

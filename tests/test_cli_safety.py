@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -125,3 +126,40 @@ def test_network_info_says_how_each_length_counts_two_way_roads(capsys):
     assert code == 0
     assert "a two-way road counted once; segments: " in out and "each direction counted" in out
     assert "\nbbox: null" not in out and "provenance:" in out
+
+
+def test_a_state_of_charge_is_written_and_shown_as_people_write_it(grid, capsys, tmp_path):
+    """The page showed SOC in percent, the command line took a fraction: now ``--soc``,
+    ``--socs`` and a batch row take ``0.4`` or ``40%``, refuse ``40`` naming both spellings,
+    and printed lines say "SOC 40%"."""
+    route = ["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "PHEV20"]
+    code, fraction, err = invoke([*route, "--soc", "0.4", "--format", "json"], capsys)
+    assert code == 0, err
+    code, percent, err = invoke([*route, "--soc", "40%", "--format", "json"], capsys)
+    assert code == 0, err
+    assert percent == fraction and '"soc": 0.4' in percent  # JSON keeps the fraction
+    code, text, err = invoke([*route, "--soc", "40%"], capsys)
+    assert code == 0 and "SOC 40% (" in text and "SOC 0.4" not in text, err
+    for bad, hint in (("40", "; for 40 percent, write 40%"), ("140%", ""), ("-0.1", ""),
+                      ("half", "")):
+        code, _, err = invoke([*route, "--soc", bad], capsys)
+        one_line_error(code, err, f"--soc {bad if bad != 'half' else repr(bad)}: ")
+        assert "a fraction from 0 to 1 (0.9) or a percentage (90%)" in err and hint in err
+    code, _, err = invoke(["study", grid, "--socs", "90,60", "--out", tmp_path / "s"], capsys)
+    one_line_error(code, err, "--socs 90: a state of charge is a fraction from 0 to 1 (0.9) or a "
+                              "percentage (90%); for 90 percent, write 90%")
+    assert not (tmp_path / "s").exists()
+    queries = tmp_path / "q.csv"
+    queries.write_text("origin,destination,vehicle,soc\nA1,H8,PHEV20,40%\nA1,H8,PHEV20,0.4\n"
+                       "A1,H8,PHEV20,40\n")
+    code, out, err = invoke(["batch", grid, queries], capsys)
+    assert code == 0, err
+    rows = [json.loads(line) for line in out.splitlines()]
+    assert rows[0] == rows[1] and rows[0]["soc"] == 0.4
+    assert "for 40 percent, write 40%" in rows[2]["error"]
+    for command, option in (("route", "--soc"), ("study", "--socs")):
+        code, text, _ = invoke([command, "--help"], capsys)
+        flat = " ".join(text.split())
+        assert "a percentage (90%) or a fraction (0.9)" in flat, (command, flat)
+    code, text, _ = invoke(["vehicles"], capsys)
+    assert "30%" in text  # the target SOC, as people read it

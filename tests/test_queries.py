@@ -106,7 +106,7 @@ BAD_QUERIES = [
     (Query("A1", "H8", "CV", soc=1.5), "invalid_request", "soc must be a fraction"),
     (Query("A1", "H8", "CV", objectives=("fastest",)), "invalid_request", "unknown objective"),
     ({"origin": "A1", "destination": "H8", "vehicle": "CV", "soc": "abc"}, "invalid_request",
-     "soc must be a number"),
+     "soc 'abc': not a state of charge: give a fraction from 0 to 1 (0.9) or a percentage"),
     # What a hostile run sent: a 5,000-digit id, in a row among good ones, and values outside
     # their ranges; each row gets its error and the batch goes on.
     ({"origin": "9" * 5000, "destination": "H8", "vehicle": "CV"}, "unknown_node",
@@ -122,7 +122,7 @@ BAD_QUERIES = [
     ({"origin": "A1", "destination": "H8", "vehicle": "X" * 100_000}, "unknown_vehicle",
      "(100,000 characters)"),
     ({"origin": "A1", "destination": "H8", "vehicle": "CV", "soc": "1e400"}, "invalid_request",
-     "soc must be a fraction in [0, 1], got inf"),
+     "soc 1e400: a state of charge is a fraction from 0 to 1 (0.9) or a percentage (90%)"),
     ({"origin": "A1", "destination": "H8", "vehicle": "CV", "objective": "all"}, None, None),
 ]
 

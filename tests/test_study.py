@@ -691,6 +691,7 @@ BAD_ARGS = {
     "soc above 1": ["--socs", "0.9,1.5"],
     "soc below 0": ["--socs", "0.9,-0.1"],
     "soc not a number": ["--socs", "0.9,half"],
+    "soc in percent without its %": ["--socs", "90,60"],
     "repeated soc": ["--socs", "0.9,0.4,0.9"],
     "too many origins": ["--origins", "100000"],
     "zero origins": ["--origins", "0"],
@@ -868,7 +869,7 @@ def test_cli_soc_study_follows_the_vehicles(tmp_path, monkeypatch, capsys):
     assert list(summary_of(tmp_path / "plug-ins")["soc_study"]) == ["PHEV40"]
     assert ("SOC study of PHEV40, the studied plug-in hybrid with the smallest battery: PHEV20 "
             "is not among the study's vehicles") in got.out
-    assert "PHEV40 routes changed from SOC 0.9" in got.out
+    assert "PHEV40 routes changed from SOC 90%: at 60% " in got.out
     got = run_cli(["--origins", "3", "--no-figures", "--out", str(tmp_path / "default")],
                   monkeypatch, capsys)
     assert "SOC study of" not in got.out and "no SOC study" not in got.out

@@ -134,6 +134,62 @@ ELECTRICITY_USD_PER_KWH = Range("electricity_usd_per_kwh", 1e-4, 100.0, "$/kWh")
 GASOLINE_USD_PER_GAL = Range("gasoline_usd_per_gal", 1e-3, 1000.0, "$/gal")
 #: State of charge at the start of a trip.
 SOC = Range("soc", 0.0, 1.0, "", noun="a fraction")
+#: How a person may write a state of charge, in every message that asks for one.
+SOC_SPELLINGS = "a fraction from 0 to 1 (0.9) or a percentage (90%)"
+
+
+def soc_percent(soc: float) -> str:
+    """A state of charge as a person reads it: ``0.9`` -> ``"90%"``, ``0.301`` -> ``"30.1%"``.
+
+    Every printed line shows a state of charge so (files and the API keep the fraction).
+    """
+    return f"{soc:.0%}" if round(soc, 2) == soc else f"{100 * soc:.6g}%"
+
+
+def parse_soc(text: object, where: str) -> float:
+    """A state of charge as a person writes it, ``0.9`` or ``90%``, as the fraction it is.
+
+    Parameters
+    ----------
+    text
+        The text given (a number is taken as a fraction).
+    where
+        What to call it in the message (``--soc``, a column).
+
+    Returns
+    -------
+    float
+        In [0, 1].
+
+    Raises
+    ------
+    VpcroError
+        One line giving both spellings; for a number over 1 without ``%`` (``90``), also the
+        percentage it may have meant.
+    """
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        number, raw, percent = float(text), f"{text:g}", False
+    else:
+        raw = str(text).strip()
+        percent = raw.endswith("%")
+        digits = raw[:-1].strip() if percent else raw
+        try:
+            # Decimal, so that 30.1% is the very fraction 0.301 is.
+            from decimal import Decimal, InvalidOperation
+
+            exact = Decimal(digits) / (100 if percent else 1)
+            number = float(exact)
+        except (InvalidOperation, ValueError, OverflowError):
+            raise VpcroError(f"{where} {shown(raw)}: not a state of charge: give "
+                             f"{SOC_SPELLINGS}") from None
+    if not (math.isfinite(number) and 0.0 <= number <= 1.0):
+        hint = (f"; for {raw} percent, write {raw}%"
+                if not percent and math.isfinite(number) and 1 < number <= 100 else "")
+        raise VpcroError(f"{where} {shown(raw) if len(raw) > 60 else raw}: a state of charge is "
+                         f"{SOC_SPELLINGS}{hint}")
+    return number
+
+
 #: The state of charge below which the battery is not drawn on: below 1, or no charge would
 #: ever be usable and the vehicle would not be the powertrain its kind says.
 TARGET_SOC = Range("target_soc", 0.0, 1.0, "", high_open=True, noun="a fraction")

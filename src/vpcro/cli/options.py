@@ -11,8 +11,8 @@ from .._checks import (
     ELECTRICITY_USD_PER_KWH,
     GASOLINE_USD_PER_GAL,
     SNAP_DISTANCE_M,
-    SOC,
     Range,
+    parse_soc,
 )
 from .._errors import VpcroError
 from .._io import atomic_write_text, refuse_overwriting_inputs
@@ -133,4 +133,17 @@ def with_prices(f):
     return f
 
 
-soc_type = InRange(SOC)
+class StateOfCharge(click.ParamType):
+    """A state of charge as a person writes it: a fraction (``0.9``) or a percentage
+    (``90%``), taken as the fraction (``_checks.parse_soc``)."""
+
+    name = "0.9|90%"
+
+    def convert(self, value, param, ctx):
+        try:
+            return parse_soc(value, param.opts[0] if param else "soc")
+        except VpcroError as exc:  # the message names the option already
+            raise click.UsageError(str(exc), ctx) from None
+
+
+soc_type = StateOfCharge()

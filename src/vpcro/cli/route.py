@@ -8,6 +8,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from .._checks import soc_percent
 from .._io import atomic_write_text, keep_loaded, refuse_overwriting_inputs
 from .._processes import usable_cpus
 from ..core.batch import batch_text, read_queries
@@ -47,8 +48,9 @@ from .options import (
 @click.option("--to", "destination", required=True,
               help="Destination: a node id, or lon,lat (snapped to the nearest node).")
 @click.option("--vehicle", required=True, help="Vehicle name (see `vpcro vehicles`).")
-@click.option("--soc", type=soc_type, default=DEFAULT_SOC, show_default=True,
-              help="State of charge at the start, a fraction.")
+@click.option("--soc", type=soc_type, default=DEFAULT_SOC,
+              help=f"State of charge at the start: a percentage (90%) or a fraction (0.9) "
+                   f"[default: {soc_percent(DEFAULT_SOC)}].")
 @click.option("--objective", type=click.Choice(OBJECTIVE_CHOICES), default=DEFAULT_OBJECTIVE,
               show_default=True,
               help="Which strategy's route to give: all gives the least-cost route beside the "
@@ -95,7 +97,8 @@ def _route_text(comparison: Comparison, net: Network) -> str:
     v = first.vehicle
     buf = io.StringIO()
     console = Console(file=buf, width=110, color_system=None, highlight=False)
-    soc_text = f", SOC {first.soc:g} ({first.usable_kwh:.2f} kWh usable)" if v.uses_battery else ""
+    soc_text = (f", SOC {soc_percent(first.soc)} ({first.usable_kwh:.2f} kWh usable)"
+                if v.uses_battery else "")
     console.print(f"{first.origin} -> {first.destination}: {v.name} ({v.kind}){soc_text}; "
                   f"electricity ${first.prices.electricity_usd_per_kwh:g}/kWh, gasoline "
                   f"${first.prices.gasoline_usd_per_gal:g}/gal")
@@ -197,7 +200,7 @@ def _vehicles_text(library: VehicleLibrary) -> str:
         table.add_column(col)
     for v in library.values():
         table.add_row(v.name, v.kind, f"{v.battery_kwh:g}" if v.battery_kwh else "-",
-                      f"{v.target_soc:g}" if v.uses_battery else "-",
+                      soc_percent(v.target_soc) if v.uses_battery else "-",
                       "/".join(f"{x:g}" for x in v.mi_per_gal) if v.mi_per_gal is not None else "-",
                       "/".join(f"{x:g}" for x in v.mi_per_kwh) if v.mi_per_kwh is not None else "-")
     console.print(table)

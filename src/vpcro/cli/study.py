@@ -12,6 +12,7 @@ import click
 import numpy as np
 from rich.console import Console
 
+from .._checks import parse_soc, soc_percent
 from .._errors import VpcroError
 from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
@@ -22,7 +23,6 @@ from ..study.cases import (
     DEFAULT_VEHICLES,
     default_soc_vehicles,
 )
-from ..study.summary import soc_key
 from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
 
 #: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
@@ -39,8 +39,10 @@ if TYPE_CHECKING:
               show_default=True, metavar="NAMES|FILE",
               help="Comma-separated vehicle names, or a vehicle file (TOML) to study all of its "
                    "vehicles.")
-@click.option("--socs", default=",".join(f"{s:g}" for s in DEFAULT_SOCS), show_default=True,
-              help="States of charge for the SOC vehicles; the highest is every vehicle's.")
+@click.option("--socs", default=",".join(soc_percent(s) for s in DEFAULT_SOCS),
+              show_default=True,
+              help="States of charge for the SOC vehicles, each a percentage (90%) or a "
+                   "fraction (0.9); the highest is every vehicle's.")
 @click.option("--soc-vehicles", default=None,
               show_default=f"{','.join(DEFAULT_SOC_VEHICLES)}, else the studied plug-in hybrid "
                            f"with the smallest battery",
@@ -107,10 +109,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
             raise click.UsageError("give --workers or --cluster, not both (--cluster local:N "
                                    "starts N workers)")
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
-    try:
-        soc_values = [float(x) for x in socs.split(",") if x.strip()]
-    except ValueError:
-        raise VpcroError(f"--socs must be comma-separated fractions, got {socs!r}") from None
+    soc_values = [parse_soc(x, "--socs") for x in socs.split(",") if x.strip()]
     if soc_vehicles is None:
         soc_names = default_soc_vehicles(vehicles)
     else:
@@ -256,8 +255,9 @@ def _study_text(result: StudyResult, written: Mapping[str, Path],
                          f"(avg {t.avg_saving_pct:.1f}%, max {t.max_saving_pct:.1f}%)")
     lines += notes
     for name, soc in s.soc_study.items():
-        lines.append(f"  {name} routes changed from SOC {soc.reference_soc:g}: " + ", ".join(
-            f"{soc_key(k)}: {v:.1f}%" for k, v in soc.changed_pct.items()))
+        lines.append(f"  {name} routes changed from SOC {soc_percent(soc.reference_soc)}: "
+                     + ", ".join(f"at {soc_percent(k)} {v:.1f}%"
+                                 for k, v in soc.changed_pct.items()))
     if (s.network.period or {}).get("name"):
         lines.insert(1, f"  traffic period: {s.network.period['name']} (SIMULATED traffic where "
                         f"the network says so: `vpcro network info`)")

@@ -22,7 +22,7 @@ from typing import Any, Callable, Iterable, Iterator, Mapping
 
 import numpy as np
 
-from .._checks import SNAP_DISTANCE_M, shown
+from .._checks import SNAP_DISTANCE_M, parse_soc
 from .._errors import VpcroError
 from .._io import MAX_TEXT_BYTES, paused_gc, read_csv
 from .._processes import ordered_map
@@ -62,9 +62,9 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     Parameters
     ----------
     path
-        A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (default 0.9) and
-        ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default all, as in
-        ``vpcro route``). Ends are node ids or ``"lon,lat"``.
+        A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (``0.9`` or
+        ``90%``; default 90%) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``;
+        default all, as in ``vpcro route``). Ends are node ids or ``"lon,lat"``.
 
     Returns
     -------
@@ -123,7 +123,8 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Raises
     ------
     VpcroError
-        For a ``soc`` that is not a number or an unknown objective.
+        For a ``soc`` that is not a state of charge (``0.9`` or ``90%``) or an unknown
+        objective.
     """
     objectives = objectives_of(str(row.get("objective") or DEFAULT_OBJECTIVE))
     soc = row.get("soc")
@@ -134,12 +135,9 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
 
 
 def _soc(text: str | None) -> float:
-    if text is None or text == "":  # no soc column, or an empty cell
+    if text is None or text.strip() == "":  # no soc column, or an empty cell
         return DEFAULT_SOC
-    try:
-        return float(text)
-    except ValueError:
-        raise VpcroError(f"soc must be a number, got {shown(text)}") from None
+    return parse_soc(text, "soc")  # 0.9 or 90%, as on the command line
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,7 @@ from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._checks import soc_percent
 from .._errors import InvalidVehicleError, VpcroError, raised
 from .costs import charge_depleting_kwh, network_energy, segment_energy, within_charge
 from .levels import Levels
@@ -102,8 +103,8 @@ class Route:
         if self.feasible:
             return None
         return (f"{self.vehicle.name} needs {self.electricity_kwh:.3f} kWh for this route but has "
-                f"{self.usable_kwh:.3f} kWh usable at SOC {self.soc:g} (target "
-                f"{self.vehicle.target_soc:g}): not feasible without charging")
+                f"{self.usable_kwh:.3f} kWh usable at SOC {soc_percent(self.soc)} (target "
+                f"{soc_percent(self.vehicle.target_soc)}): not feasible without charging")
 
     def to_dict(self, *, segments: bool = True, nodes: bool = True) -> dict[str, Any]:
         """The route's figures as JSON-ready values.
