@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from decimal import Decimal, InvalidOperation
 
 import numpy as np
 
@@ -175,8 +176,6 @@ def parse_soc(text: object, where: str) -> float:
         digits = raw[:-1].strip() if percent else raw
         try:
             # Decimal, so that 30.1% is the very fraction 0.301 is.
-            from decimal import Decimal, InvalidOperation
-
             exact = Decimal(digits) / (100 if percent else 1)
             number = float(exact)
         except (InvalidOperation, ValueError, OverflowError):

@@ -26,6 +26,7 @@ from concurrent.futures import Future
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
+from urllib.parse import urlsplit
 
 from .._errors import VpcroError
 from .run import StudyJob, StudyPool, default_workers, install_jobs, worker_jobs
@@ -70,8 +71,6 @@ def parse_cluster(spec: str) -> tuple[str, int | str]:
 
 def _host_port(spec: str, text: str) -> tuple[str, int] | None:
     """The host and port of a ``tcp://`` or ``tls://`` address (None for other schemes)."""
-    from urllib.parse import urlsplit
-
     try:
         parts = urlsplit(text)
         port = parts.port
