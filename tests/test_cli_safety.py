@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -86,18 +87,28 @@ def test_import_osm_output_that_is_its_extract_is_refused(capsys, tmp_path):
     assert extract.read_text() == "<osm version='0.6'></osm>\n"
 
 
-def test_the_vehicle_file_flag_is_one_spelling_with_the_old_one_kept(grid, capsys, tmp_path):
+def test_the_vehicle_file_flag_has_one_spelling_and_the_old_one_says_so(grid, capsys,
+                                                                        tmp_path):
+    """``--vehicles`` names vehicles in ``study``; elsewhere it was an old name of the file,
+    now refused in one line that gives the spelling to use."""
     mine = tmp_path / "mine.toml"
     mine.write_text('[vehicles.MINE]\nbase = "HEV"\ndescription = "my car"\n')
-    outs = []
-    for flag in ("--vehicle-file", "--vehicles"):
-        code, out, err = invoke(["route", grid, "--from", "A1", "--to", "H8", "--vehicle",
-                                 "MINE", "--format", "json", flag, mine], capsys)
-        assert code == 0, err
-        outs.append(out)
-    assert outs[0] == outs[1] and '"vehicle": "MINE"' in outs[0]
+    code, out, err = invoke(["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "MINE",
+                             "--format", "json", "--vehicle-file", mine], capsys)
+    assert code == 0 and '"vehicle": "MINE"' in out, err
     code, out, err = invoke(["vehicles", "--vehicle-file", mine], capsys)
     assert code == 0 and "MINE" in out, err
+    queries = tmp_path / "q.csv"
+    queries.write_text("origin,destination,vehicle\nA1,H8,MINE\n")
+    for command in (["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "MINE"],
+                    ["batch", grid, queries], ["vehicles"], ["serve", grid],
+                    ["obd", "calibrate", queries, "--base", "MINE", "-o", tmp_path / "o.toml"]):
+        code, out, err = invoke([*command, "--vehicles", mine], capsys)
+        name = " ".join(str(c) for c in command[:2 if command[0] == "obd" else 1])
+        one_line_error(code, err, f"--vehicles is not an option of `vpcro {name}`: give the "
+                                  f"vehicle file as --vehicle-file {mine}")
+        assert "--help" not in out
+    assert "--vehicles" not in invoke(["route", "--help"], capsys)[1]
 
 
 def test_help_gives_each_command_its_whole_summary(capsys):
@@ -110,10 +121,10 @@ def test_help_gives_each_command_its_whole_summary(capsys):
     assert "origin,destination,vehicle[,soc][,objective])" in commands
 
 
-def test_network_info_says_each_direction_is_counted(capsys):
+def test_network_info_says_how_each_length_counts_two_way_roads(capsys):
     code, out, _ = invoke(["network", "info"], capsys)
     assert code == 0
-    assert "each direction of a two-way road counted" in out
+    assert "a two-way road counted once; segments: " in out and "each direction counted" in out
     assert "\nbbox: null" not in out and "provenance:" in out
 
 
@@ -141,3 +152,40 @@ def test_an_output_name_too_long_for_the_file_system_is_one_line(grid, capsys, t
             assert "give a shorter name" in err, args
         assert sorted(p.name for p in tmp_path.iterdir()) == [
             "city.osm", "drive.csv", "grid.geojson", "queries.csv", "speeds.csv"]
+
+
+def test_a_state_of_charge_is_written_and_shown_as_people_write_it(grid, capsys, tmp_path):
+    """The page showed SOC in percent, the command line took a fraction: now ``--soc``,
+    ``--socs`` and a batch row take ``0.4`` or ``40%``, refuse ``40`` naming both spellings,
+    and printed lines say "SOC 40%"."""
+    route = ["route", grid, "--from", "A1", "--to", "H8", "--vehicle", "PHEV20"]
+    code, fraction, err = invoke([*route, "--soc", "0.4", "--format", "json"], capsys)
+    assert code == 0, err
+    code, percent, err = invoke([*route, "--soc", "40%", "--format", "json"], capsys)
+    assert code == 0, err
+    assert percent == fraction and '"soc": 0.4' in percent  # JSON keeps the fraction
+    code, text, err = invoke([*route, "--soc", "40%"], capsys)
+    assert code == 0 and "SOC 40% (" in text and "SOC 0.4" not in text, err
+    for bad, hint in (("40", "; for 40 percent, write 40%"), ("140%", ""), ("-0.1", ""),
+                      ("half", "")):
+        code, _, err = invoke([*route, "--soc", bad], capsys)
+        one_line_error(code, err, f"--soc {bad if bad != 'half' else repr(bad)}: ")
+        assert "a fraction from 0 to 1 (0.9) or a percentage (90%)" in err and hint in err
+    code, _, err = invoke(["study", grid, "--socs", "90,60", "--out", tmp_path / "s"], capsys)
+    one_line_error(code, err, "--socs 90: a state of charge is a fraction from 0 to 1 (0.9) or a "
+                              "percentage (90%); for 90 percent, write 90%")
+    assert not (tmp_path / "s").exists()
+    queries = tmp_path / "q.csv"
+    queries.write_text("origin,destination,vehicle,soc\nA1,H8,PHEV20,40%\nA1,H8,PHEV20,0.4\n"
+                       "A1,H8,PHEV20,40\n")
+    code, out, err = invoke(["batch", grid, queries], capsys)
+    assert code == 0, err
+    rows = [json.loads(line) for line in out.splitlines()]
+    assert rows[0] == rows[1] and rows[0]["soc"] == 0.4
+    assert "for 40 percent, write 40%" in rows[2]["error"]
+    for command, option in (("route", "--soc"), ("study", "--socs")):
+        code, text, _ = invoke([command, "--help"], capsys)
+        flat = " ".join(text.split())
+        assert "a percentage (90%) or a fraction (0.9)" in flat, (command, flat)
+    code, text, _ = invoke(["vehicles"], capsys)
+    assert "30%" in text  # the target SOC, as people read it

@@ -191,6 +191,25 @@ def test_batch_items_fail_as_single_requests_do(client):
         "feasible"]
 
 
+@pytest.mark.parametrize("bad", [{"origin": "9" * 200_000}, {"vehicle": "x" * 200_000},
+                                 {"soc": "high"}, {"color": "red"}, "not an object"])
+def test_an_item_the_schema_refuses_is_its_own_422_and_the_others_are_answered(client, bad):
+    """One 200 kB field in item 50 refused the whole batch; now that item has the 422 that
+    POST /v1/route answers for it, and the other items their results."""
+    wrong = {**body(), **bad} if isinstance(bad, dict) else bad
+    items = [body()] * 50 + [wrong] + [body()] * 49
+    resp = client.post("/v1/batch", json={"items": items})
+    assert resp.status_code == 200, resp.text
+    results = resp.json()["results"]
+    assert len(results) == 100 and all(r["ok"] for k, r in enumerate(results) if k != 50)
+    single = client.post("/v1/route", json=wrong)
+    assert single.status_code == 422
+    if isinstance(bad, dict):
+        assert results[50] == {"ok": False, "status": 422, "error": single.json()}
+    detail = assert_error_doc(422, results[50]["error"], 422, "invalid_request")
+    assert detail.split(":")[0] == single.json()["detail"].split(":")[0]
+
+
 def test_a_position_with_its_numbers_swapped_is_refused_with_a_hint(client):
     o, _ = far_pair(CITY)
     i = CITY.node_index(o)
@@ -243,6 +262,14 @@ def too_many_items() -> dict:
 BAD = {
     "bad JSON": (dict(content=b'{"origin": 1,', headers={"content-type": "application/json"}),
                  400, "invalid_json"),
+    "nested too deeply": (dict(content=b'{"origin": ' + b"[" * 100000 + b"]" * 100000 + b"}",
+                               headers={"content-type": "application/json"}),
+                          400, "invalid_json"),
+    "a number of 5000 digits": (dict(content=b'{"origin": ' + b"1" * 5000 + b"}",
+                                     headers={"content-type": "application/json"}),
+                                400, "invalid_json"),
+    "not UTF-8": (dict(content=b'{"origin": "\xff\xfe", "destination": 1, "vehicle": "CV"}',
+                       headers={"content-type": "application/json"}), 400, "invalid_json"),
     "not an object": (dict(json=[1, 2]), 422, "invalid_request"),
     "not declared JSON": (dict(content=json.dumps(body()).encode(),
                                headers={"content-type": "application/x-www-form-urlencoded"}),
@@ -287,6 +314,21 @@ BAD = {
 def test_bad_route_requests(client, case):
     kwargs, status, code = BAD[case]
     assert_error(client.post("/v1/route", **kwargs), status, code)
+
+
+@pytest.mark.parametrize("raw, says", [
+    (b"[" * 100000 + b"]" * 100000, "nested too deeply"),
+    (b'{"items": [' + b"7" * 4301 + b"]}", "a number of more than 4300 digits"),
+    (b'{"log": "\xc3\x28"}', "not UTF-8 (byte 0xc3 at position 9)"),
+])
+@pytest.mark.parametrize("path", ["/v1/route", "/v1/batch", "/v1/calibrate"])
+def test_json_that_python_cannot_read_is_invalid_json_on_every_endpoint(client, path, raw,
+                                                                        says):
+    """Malformed beyond a syntax error: FastAPI's generic 400 ``bad_request`` before."""
+    detail = assert_error(client.post(path, content=raw,
+                                      headers={"content-type": "application/json"}),
+                          400, "invalid_json")
+    assert detail == f"request body is not valid JSON: {says}"
 
 
 def test_too_many_batch_items(client):

@@ -24,6 +24,7 @@ import re
 import shutil
 import stat
 import tempfile
+import threading
 from contextlib import contextmanager
 from functools import cache
 from pathlib import Path
@@ -605,19 +606,42 @@ def read_text(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -
         raise VpcroError(f"{path}: not UTF-8 text ({what}): {exc}") from None
 
 
-def read_csv(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES
-             ) -> tuple[list[str], list[dict[str, str]]]:
+def read_csv(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES,
+             any_field_size: bool = False) -> tuple[list[str], list[dict[str, str]]]:
     """The header and rows of a CSV file, names and values stripped of spaces; ``what`` names
-    the file's content in the error for an unreadable file."""
+    the file's content in the error for an unreadable file. ``any_field_size`` reads a field
+    of any length (the file's size is bounded already), so that a long one is its row's
+    error, not the file's."""
     path = Path(path)
     data = read_bytes(path, what, max_bytes=max_bytes)
     try:
         text = data.decode("utf-8-sig")
-        reader = csv.DictReader(io.StringIO(text, newline=""))
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        reader.fieldnames = header
-        rows = [{k: (v or "").strip() for k, v in row.items() if k is not None}
-                for row in reader]
+        with _csv_fields_up_to(max_bytes + 1 if any_field_size else None):
+            reader = csv.DictReader(io.StringIO(text, newline=""))
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            reader.fieldnames = header
+            rows = [{k: (v or "").strip() for k, v in row.items() if k is not None}
+                    for row in reader]
     except (UnicodeDecodeError, csv.Error) as exc:
         raise VpcroError(f"{path}: not a readable CSV: {exc}") from None
     return header, rows
+
+
+#: csv's field size limit is the process's: raised for one read at a time, then restored.
+_FIELD_LIMIT_LOCK = threading.Lock()
+
+
+@contextmanager
+def _csv_fields_up_to(limit: int | None) -> Iterator[None]:
+    """csv's per-field limit (128 KiB) raised to ``limit`` while one file is read (None: as
+    it is)."""
+    if limit is None:
+        yield
+        return
+    with _FIELD_LIMIT_LOCK:
+        before = csv.field_size_limit()
+        csv.field_size_limit(max(before, limit))
+        try:
+            yield
+        finally:
+            csv.field_size_limit(before)

@@ -15,7 +15,7 @@ from itertools import islice
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
-from .._checks import SNAP_DISTANCE_M, shown
+from .._checks import SNAP_DISTANCE_M, parse_soc
 from .._errors import VpcroError
 from .._io import read_csv
 from .endpoints import DEFAULT_MAX_SNAP_M
@@ -23,7 +23,7 @@ from .network import Network
 from .queries import Answer, Query, answer_many
 from .search import Tree, TreeCache
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary
-from .vocabulary import ALL, objectives_of
+from .vocabulary import ALL, DEFAULT_OBJECTIVE, objectives_of
 
 #: The query CSV's columns; the first three are required.
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
@@ -42,21 +42,23 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
     Parameters
     ----------
     path
-        A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (default 0.9) and
-        ``objective`` (``cost``, ``distance``, ``time`` or ``all``; default cost). Ends are node
-        ids or ``"lon,lat"``.
+        A CSV with columns ``origin,destination,vehicle`` and optional ``soc`` (``0.9`` or
+        ``90%``; default 90%) and ``objective`` (``cost``, ``distance``, ``time`` or ``all``;
+        default all, as in ``vpcro route``). Ends are node ids or ``"lon,lat"``.
 
     Returns
     -------
     list of dict
-        The rows, values as text.
+        The rows, values as text; a field of any length is read, so that a long one is its
+        row's error (an unknown node, vehicle or objective, a SOC that is not a number), not
+        the file's.
 
     Raises
     ------
     VpcroError
         For a file that cannot be read, or lacks a required column.
     """
-    header, rows = read_csv(path, "queries")
+    header, rows = read_csv(path, "queries", any_field_size=True)
     missing = [c for c in QUERY_COLUMNS[:3] if c not in header]
     if missing:
         raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
@@ -70,7 +72,8 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Parameters
     ----------
     row
-        The row; ``soc`` and ``objective`` may be missing or empty.
+        The row; ``soc`` and ``objective`` may be missing or empty (``DEFAULT_SOC``; all
+        objectives, ``vocabulary.DEFAULT_OBJECTIVE``).
     prices
         The prices the query is priced at.
 
@@ -82,9 +85,10 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
     Raises
     ------
     VpcroError
-        For a ``soc`` that is not a number or an unknown objective.
+        For a ``soc`` that is not a state of charge (``0.9`` or ``90%``) or an unknown
+        objective.
     """
-    objectives = objectives_of(str(row.get("objective") or "cost"))
+    objectives = objectives_of(str(row.get("objective") or DEFAULT_OBJECTIVE))
     soc = row.get("soc")
     return Query(origin=row.get("origin", ""), destination=row.get("destination", ""),
                  vehicle=str(row.get("vehicle", "")),
@@ -93,12 +97,9 @@ def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Quer
 
 
 def _soc(text: str | None) -> float:
-    if text is None or text == "":  # no soc column, or an empty cell
+    if text is None or text.strip() == "":  # no soc column, or an empty cell
         return DEFAULT_SOC
-    try:
-        return float(text)
-    except ValueError:
-        raise VpcroError(f"soc must be a number, got {shown(text)}") from None
+    return parse_soc(text, "soc")  # 0.9 or 90%, as on the command line
 
 
 @dataclass(frozen=True, eq=False)

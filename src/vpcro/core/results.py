@@ -9,6 +9,7 @@ from typing import Any, Hashable, Mapping
 
 import numpy as np
 
+from .._checks import soc_percent
 from .network import Network
 from .traffic import CLASSES
 from .vehicles import Prices, Vehicle
@@ -85,8 +86,8 @@ class Route:
         if self.feasible:
             return None
         return (f"{self.vehicle.name} needs {self.electricity_kwh:.3f} kWh for this route but has "
-                f"{self.usable_kwh:.3f} kWh usable at SOC {self.soc:g} (target "
-                f"{self.vehicle.target_soc:g}): not feasible without charging")
+                f"{self.usable_kwh:.3f} kWh usable at SOC {soc_percent(self.soc)} (target "
+                f"{soc_percent(self.vehicle.target_soc)}): not feasible without charging")
 
     def to_dict(self, *, segments: bool = True, nodes: bool = True) -> dict[str, Any]:
         """The route's figures as JSON-ready values.

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
@@ -58,6 +59,7 @@ from .schemas import (
     RouteRequest,
     RouteResponse,
     VehiclesResponse,
+    validation_detail,
 )
 
 #: How ``vpcro serve`` hands its settings to each worker process.
@@ -319,14 +321,21 @@ def _json(content: Any) -> Response:
                     media_type="application/json")
 
 
-def _is_field(part: object) -> bool:
-    """Whether a pydantic error location part names a field or an index (not ``body`` or the
-    tag of a union member such as ``constrained-str`` or ``VehicleSpec``)."""
-    if isinstance(part, int):
-        return True
-    text = str(part)
-    return (text != "body" and text not in {"str", "int", "float", "bool", "list", "dict"}
-            and text.isidentifier() and not text[:1].isupper())
+def _unreadable_json(cause: BaseException | None) -> str | None:
+    """What is wrong with a body that FastAPI could not parse for another reason than a syntax
+    error (which it reports as ``json_invalid``): None when ``cause`` is not such a reason.
+
+    FastAPI answers these with a generic 400; they are malformed JSON all the same.
+    """
+    if isinstance(cause, RecursionError):
+        return "nested too deeply"
+    if isinstance(cause, UnicodeDecodeError):
+        return (f"not UTF-8 (byte 0x{cause.object[cause.start]:02x} at position "
+                f"{cause.start})")
+    if isinstance(cause, ValueError) and "digits" in str(cause):
+        limit = sys.get_int_max_str_digits()
+        return f"a number of more than {limit} digits"
+    return None
 
 
 def _error(status: int, code: str, detail: str, headers: dict[str, str] | None = None
@@ -346,11 +355,7 @@ def _add_error_handlers(app: FastAPI) -> None:
             first = next(e for e in errors if e.get("type") == "json_invalid")
             return _error(400, "invalid_json", f"request body is not valid JSON: "
                                                f"{first.get('ctx', {}).get('error', 'parse error')}")
-        # A value that fits no member of a union fails once per member: the deepest failure is
-        # the one that says what is wrong.
-        first = max(errors, key=lambda e: len(e.get("loc", ()))) if errors else {}
-        where = ".".join(str(p) for p in first.get("loc", ()) if _is_field(p)) or "body"
-        return _error(422, "invalid_request", f"{where}: {first.get('msg', 'invalid')}")
+        return _error(422, "invalid_request", validation_detail(errors))
 
     @app.exception_handler(Exception)
     async def failed(_: Request, exc: Exception) -> JSONResponse:
@@ -359,5 +364,8 @@ def _add_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        why = _unreadable_json(exc.__cause__) if exc.status_code == 400 else None
+        if why is not None:
+            return _error(400, "invalid_json", f"request body is not valid JSON: {why}")
         return _error(exc.status_code, _CODES.get(exc.status_code, "error"), str(exc.detail),
                       headers=getattr(exc, "headers", None))
