@@ -292,6 +292,17 @@ class Network:
         """
         return range(int(self.indptr[u]), int(self.indptr[u + 1]))
 
+    def segment_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every segment's points in driving order, end to end, and where each one's begin.
+
+        Returns
+        -------
+        (coords, start) : numpy.ndarray
+            ``coords[start[s]:start[s + 1]]`` are segment ``s``'s points (``[lon, lat]`` rows,
+            ``[lon, lat, altitude]`` as ``segment_geometry``'s), read-only.
+        """
+        return self._coordinates
+
     def segment_geometry(self, s: int) -> list[list[float]]:
         """A segment's coordinates in driving order (a straight line when none were given).
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from .network import Network
 from .traffic import CLASSES
+from .turns import Turn, turn_dicts, turn_list
 from .vehicles import Prices, Vehicle
 
 
@@ -88,7 +89,13 @@ class Route:
                 f"{self.usable_kwh:.3f} kWh usable at SOC {self.soc:g} (target "
                 f"{self.vehicle.target_soc:g}): not feasible without charging")
 
-    def to_dict(self, *, segments: bool = True, nodes: bool = True) -> dict[str, Any]:
+    def turns(self) -> list[Turn]:
+        """The route's turn list (``core.turns.turn_list``): manoeuvre, street and distance of
+        each instruction, "depart" first and "arrive" last."""
+        return turn_list(self.net, self.segments)
+
+    def to_dict(self, *, segments: bool = True, nodes: bool = True,
+                units: str | None = None) -> dict[str, Any]:
         """The route's figures as JSON-ready values.
 
         Parameters
@@ -98,6 +105,9 @@ class Route:
         nodes
             Whether ``nodes`` holds the node ids (else None: for a caller that writes them
             otherwise, as ``nodes_text``).
+        units
+            With one of ``core.turns.UNITS``, add ``units`` and ``turns``, the turn list
+            (``core.turns.turn_dicts``) in those units.
 
         Returns
         -------
@@ -122,6 +132,9 @@ class Route:
             "distance_by_traffic_mi": self.distance_by_traffic_mi,
             "time_by_traffic_h": self.time_by_traffic_h,
         }
+        if units is not None:
+            out["units"] = units
+            out["turns"] = turn_dicts(self.turns(), units)
         if segments:
             out["segments"] = self.segment_rows()
         return out
@@ -148,7 +161,8 @@ class Route:
             rows.append(row)
         return rows
 
-    def to_feature(self, *, coordinates_text: bool = False) -> dict[str, Any]:
+    def to_feature(self, *, coordinates_text: bool = False,
+                   units: str | None = None) -> dict[str, Any]:
         """The route as a GeoJSON Feature.
 
         Parameters
@@ -156,13 +170,16 @@ class Route:
         coordinates_text
             Whether the coordinates are their JSON text (``coordinates_json``), for a
             serializer that embeds text (the service's), rather than lists.
+        units
+            As for ``to_dict``: with units, the properties carry the turn list.
 
         Returns
         -------
         dict
-            A LineString Feature with ``to_dict(segments=False)`` as its properties.
+            A LineString Feature with ``to_dict(segments=False, units=units)`` as its
+            properties.
         """
-        props = self.to_dict(segments=False)
+        props = self.to_dict(segments=False, units=units)
         coords = self.coordinates_json() if coordinates_text else self.geometry()
         return {"type": "Feature", "properties": props,
                 "geometry": {"type": "LineString", "coordinates": coords}}
@@ -220,13 +237,15 @@ class Comparison:
                          "saving_pct": 100.0 * saved / other.cost_usd if other.cost_usd else 0.0}
         return out
 
-    def to_dict(self, *, segments: bool = True) -> dict[str, Any]:
+    def to_dict(self, *, segments: bool = True, units: str | None = None) -> dict[str, Any]:
         """The comparison as JSON-ready values.
 
         Parameters
         ----------
         segments
             Whether each route carries its segment rows.
+        units
+            With one of ``core.turns.UNITS``, each route carries its turn list in them.
 
         Returns
         -------
@@ -237,16 +256,20 @@ class Comparison:
         return {"origin": first.origin, "destination": first.destination,
                 "vehicle": first.vehicle.name, "soc": first.soc,
                 "prices": first.prices.to_dict(),
-                "routes": {k: r.to_dict(segments=segments) for k, r in self.routes.items()},
+                "routes": {k: r.to_dict(segments=segments, units=units)
+                           for k, r in self.routes.items()},
                 "savings": self.savings()}
 
-    def to_feature_collection(self, metadata: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    def to_feature_collection(self, metadata: Mapping[str, Any] | None = None, *,
+                              units: str | None = None) -> dict[str, Any]:
         """Every strategy's route as a GeoJSON FeatureCollection.
 
         Parameters
         ----------
         metadata
             The network's provenance, to carry along.
+        units
+            As for ``Route.to_dict``: with units, each route carries its turn list.
 
         Returns
         -------
@@ -254,7 +277,7 @@ class Comparison:
             One Feature per route (``Route.to_feature``), the ``savings`` and the metadata.
         """
         out: dict[str, Any] = {"type": "FeatureCollection",
-                               "features": [r.to_feature() for r in self.routes.values()]}
+                               "features": [r.to_feature(units=units) for r in self.routes.values()]}
         if self.savings():
             out["savings"] = self.savings()
         if metadata:

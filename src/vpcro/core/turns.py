@@ -1,0 +1,491 @@
+"""A route a driver can follow: its turn list (manoeuvre, street, distance), from the network's
+street names and segment geometry.
+
+Streets
+-------
+A segment's street is its feature's ``name``, else its ``ref`` (``A28``), else its road class
+(``highway``, ``motorway_link`` as "motorway link"), else "unnamed road". The texts are held
+once, in a table; each segment holds indices into it (``Streets``), never a Python object of
+its own. A segment is on a roundabout when its ``junction`` is ``roundabout`` or ``circular``.
+
+Manoeuvres
+----------
+At each node where a route goes from segment ``a`` onto segment ``b``, the turn angle is the
+bearing leaving the node along ``b`` less the bearing arriving along ``a``, in (-180, 180]
+degrees, positive to the right. A bearing is taken from the node to the first point of the
+segment's geometry at least ``BEARING_REACH_M`` away (the far end if none is), so that a
+kink of a metre at the junction does not decide it. The manoeuvre by the angle's size:
+under ``STRAIGHT_DEG`` continue, under ``SLIGHT_DEG`` slight, under ``SHARP_DEG`` left or
+right, under ``UTURN_DEG`` sharp, else a U-turn.
+
+Consecutive segments are one instruction while they are on the same street and the route
+either goes straight on (continue) or has no other way to go there (a bend, not a turn:
+the node has no other exit but back). A change of street is always an instruction, "continue"
+when straight on. Entering a roundabout is one instruction, "roundabout", with the number of
+the exit taken (the exits passed are counted at the roundabout's nodes that have a way out),
+and it covers the roundabout and the street it leaves by. Each instruction's distance is what
+is driven from it to the next, so that they add up to the route's length; the last is
+"arrive", of no distance.
+
+Units
+-----
+``metric``: under 1 km, metres rounded to the nearest 10 m (whole metres under 10 m); else
+kilometres to one decimal. ``imperial``: under 0.1 mi, feet rounded to the nearest 10 ft (whole
+feet under 10 ft); else miles to one decimal. A network's own ``metadata.units`` is its
+default, else imperial (the paper's units).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .._errors import VpcroError
+from .network import Network
+from .traffic import METRES_PER_MILE
+
+#: The unit systems a turn list can be given in.
+UNITS: tuple[str, ...] = ("metric", "imperial")
+#: The units of a network that says nothing of its own: the paper's.
+DEFAULT_UNITS = "imperial"
+#: Turn angles (degrees, either side) below which a manoeuvre is straight on, slight, plain
+#: and sharp; at or above ``UTURN_DEG`` it is a U-turn.
+STRAIGHT_DEG, SLIGHT_DEG, SHARP_DEG, UTURN_DEG = 20.0, 45.0, 120.0, 165.0
+#: How far from a junction (metres along the segment) its bearing is taken.
+BEARING_REACH_M = 15.0
+#: Every manoeuvre a turn list may hold.
+MANOEUVRES: tuple[str, ...] = (
+    "depart", "continue", "slight-left", "left", "sharp-left", "slight-right", "right",
+    "sharp-right", "uturn", "roundabout", "arrive")
+
+_ROUNDABOUT = ("roundabout", "circular")
+_FEET_PER_METRE = 1 / 0.3048
+_EARTH_RADIUS_M = 6_371_008.8
+_COMPASS = ("north", "northeast", "east", "southeast", "south", "southwest", "west",
+            "northwest")
+
+
+@dataclass(frozen=True, eq=False)
+class Streets:
+    """The network's street texts, once each, and every segment's indices into them.
+
+    Attributes
+    ----------
+    texts
+        The unique texts; ``texts[0]`` is the empty text.
+    name, ref, label
+        Per segment, the index in ``texts`` of its name, its ref (0 for none) and its street
+        (name, else ref, else road class).
+    roundabout
+        Per segment, whether it is on a roundabout.
+    """
+
+    texts: tuple[str, ...]
+    name: np.ndarray
+    ref: np.ndarray
+    label: np.ndarray
+    roundabout: np.ndarray
+
+
+@dataclass(frozen=True)
+class Turn:
+    """One instruction of a turn list.
+
+    Attributes
+    ----------
+    maneuver
+        One of ``MANOEUVRES``.
+    street, name, ref
+        The street driven after it (see the module docstring), and its own name and ref
+        ("" for none).
+    distance_m
+        What is driven from it to the next instruction.
+    first
+        The position, in the route's segments, of its first segment (the route's length for
+        "arrive").
+    lon, lat
+        Where it is: the node it is given at.
+    angle_deg
+        The turn angle (positive right), None for depart and arrive.
+    exit
+        The roundabout exit taken, for "roundabout" (None when the route ends on it).
+    bearing_deg
+        The bearing leaving the node, for "depart".
+    """
+
+    maneuver: str
+    street: str
+    name: str
+    ref: str
+    distance_m: float
+    first: int
+    lon: float
+    lat: float
+    angle_deg: float | None = None
+    exit: int | None = None
+    bearing_deg: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    streets: Streets
+    bearing_out: np.ndarray  # per segment, degrees leaving its tail
+    bearing_in: np.ndarray   # per segment, degrees arriving at its head
+
+
+_CACHE: "weakref.WeakKeyDictionary[Network, _Prepared]" = weakref.WeakKeyDictionary()
+
+
+def check_units(units: str) -> str:
+    """``units`` when it is one of ``UNITS``.
+
+    Raises
+    ------
+    VpcroError
+        Naming the choices.
+    """
+    if units not in UNITS:
+        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    return units
+
+
+def network_units(metadata: Mapping[str, Any]) -> str:
+    """The units a network's turn lists are given in unless asked otherwise.
+
+    Parameters
+    ----------
+    metadata
+        The network's metadata.
+
+    Returns
+    -------
+    str
+        Its ``units`` when that is one of ``UNITS``, else ``DEFAULT_UNITS``.
+    """
+    units = metadata.get("units")
+    return units if units in UNITS else DEFAULT_UNITS
+
+
+def streets(net: Network) -> Streets:
+    """The network's streets (made once per network, then kept while it lives).
+
+    Parameters
+    ----------
+    net
+        The network (with its features' properties: ``Network.for_search`` drops them).
+
+    Returns
+    -------
+    Streets
+    """
+    return _prepared(net).streets
+
+
+def prepare(net: Network) -> Network:
+    """Make now what turn lists of ``net`` read (streets and bearings), so that no request pays
+    for it. Returns the network."""
+    _prepared(net)
+    return net
+
+
+def _prepared(net: Network) -> _Prepared:
+    found = _CACHE.get(net)
+    if found is None:
+        out, into = _bearings(net)
+        found = _Prepared(_streets(net), out, into)
+        _CACHE[net] = found
+    return found
+
+
+def _text(value: Any) -> str:
+    return value.strip() if isinstance(value, str) else ""
+
+
+def _streets(net: Network) -> Streets:
+    texts: dict[str, int] = {"": 0}
+    n_features = len(net.properties)
+    f_name = np.zeros(n_features + 1, dtype=np.int32)  # the last entry: no feature
+    f_ref = np.zeros(n_features + 1, dtype=np.int32)
+    f_label = np.zeros(n_features + 1, dtype=np.int32)
+    f_round = np.zeros(n_features + 1, dtype=bool)
+    for f, props in enumerate(net.properties):
+        name, ref = _text(props.get("name")), _text(props.get("ref"))
+        road = _text(props.get("highway")).replace("_", " ")
+        label = name or ref or road or "unnamed road"
+        f_name[f] = texts.setdefault(name, len(texts))
+        f_ref[f] = texts.setdefault(ref, len(texts))
+        f_label[f] = texts.setdefault(label, len(texts))
+        f_round[f] = props.get("junction") in _ROUNDABOUT
+    f_label[n_features] = texts.setdefault("unnamed road", len(texts))
+    feature = np.where((net.feature >= 0) & (net.feature < n_features), net.feature, n_features)
+
+    def frozen(a: np.ndarray) -> np.ndarray:
+        a = np.ascontiguousarray(a[feature])
+        a.setflags(write=False)
+        return a
+
+    return Streets(tuple(texts), frozen(f_name), frozen(f_ref), frozen(f_label), frozen(f_round))
+
+
+def _bearing(lon1, lat1, lon2, lat2) -> np.ndarray:
+    """Initial great-circle bearings from points 1 to points 2, degrees clockwise from north."""
+    p1, p2 = np.radians(lat1), np.radians(lat2)
+    dl = np.radians(np.asarray(lon2) - np.asarray(lon1))
+    y = np.sin(dl) * np.cos(p2)
+    x = np.cos(p1) * np.sin(p2) - np.sin(p1) * np.cos(p2) * np.cos(dl)
+    return np.degrees(np.arctan2(y, x)) % 360.0
+
+
+def _bearings(net: Network) -> tuple[np.ndarray, np.ndarray]:
+    """Every segment's bearing leaving its tail and arriving at its head (see the module
+    docstring), for the whole network at once."""
+    coords, start = net.segment_coordinates()
+    first, end = start[:-1], start[1:]
+    count = end - first
+    seg = np.repeat(np.arange(len(first)), count)
+    lon, lat = coords[:, 0], coords[:, 1]
+    scale = np.cos(np.radians(lat))
+
+    def reach(anchor: np.ndarray) -> np.ndarray:
+        # Equirectangular distance of every point from its segment's anchor point: metres-exact
+        # enough for a threshold of a few metres.
+        a = anchor[seg]
+        dx = np.radians(lon - lon[a]) * scale
+        dy = np.radians(lat - lat[a])
+        return np.flatnonzero(np.hypot(dx, dy) * _EARTH_RADIUS_M >= BEARING_REACH_M)
+
+    far = reach(first)
+    j = np.searchsorted(far, first)
+    cand = far[np.minimum(j, len(far) - 1)] if len(far) else np.zeros_like(first)
+    ahead = np.where((j < len(far)) & (cand < end), cand, end - 1)
+    near = reach(end - 1)
+    j = np.searchsorted(near, end) - 1
+    cand = near[np.maximum(j, 0)] if len(near) else np.zeros_like(first)
+    behind = np.where((j >= 0) & (cand >= first), cand, first)
+    out = _bearing(lon[first], lat[first], lon[ahead], lat[ahead])
+    into = _bearing(lon[behind], lat[behind], lon[end - 1], lat[end - 1])
+    for a in (out, into):
+        a.setflags(write=False)
+    return out, into
+
+
+def manoeuvre(angle_deg: float) -> str:
+    """The manoeuvre of a turn angle (see the module docstring for the thresholds).
+
+    Parameters
+    ----------
+    angle_deg
+        Degrees in (-180, 180], positive to the right.
+
+    Returns
+    -------
+    str
+        ``continue``, ``slight-left`` ... ``sharp-right`` or ``uturn``.
+    """
+    size = abs(angle_deg)
+    if size < STRAIGHT_DEG:
+        return "continue"
+    if size >= UTURN_DEG:
+        return "uturn"
+    side = "right" if angle_deg > 0 else "left"
+    if size < SLIGHT_DEG:
+        return f"slight-{side}"
+    return side if size < SHARP_DEG else f"sharp-{side}"
+
+
+def turn_angle(bearing_in: float, bearing_out: float) -> float:
+    """The turn from arriving at ``bearing_in`` to leaving at ``bearing_out``, in (-180, 180]
+    degrees, positive to the right."""
+    d = (bearing_out - bearing_in) % 360.0
+    return d - 360.0 if d > 180.0 else d
+
+
+def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
+    """A route's turn list (see the module docstring for the rules).
+
+    Parameters
+    ----------
+    net
+        The network the route is on.
+    segments
+        The route's segment indices in driving order.
+
+    Returns
+    -------
+    list of Turn
+        "depart" first and "arrive" last; only "arrive" for a route of no segments.
+    """
+    prep = _prepared(net)
+    st = prep.streets
+    segs = np.asarray(segments, dtype=np.int64)
+    if not len(segs):
+        return [Turn("arrive", "", "", "", 0.0, 0, math.nan, math.nan)]
+    texts = st.texts
+    seg_list = segs.tolist()
+    label = st.label[segs].tolist()
+    rb = st.roundabout[segs].tolist()
+    metres = (net.length_mi[segs] * METRES_PER_MILE).tolist()
+    b_out = prep.bearing_out[segs].tolist()
+    b_in = prep.bearing_in[segs].tolist()
+    tail = net.tail[segs].tolist()
+    head = net.head[segs].tolist()
+    lon, lat, indptr, heads = net.lon, net.lat, net.indptr, net.head
+
+    def make(kind: str, k: int, **extra: Any) -> dict[str, Any]:
+        s = seg_list[k]
+        node = tail[k]
+        return {"maneuver": kind, "label": label[k], "name": int(st.name[s]),
+                "ref": int(st.ref[s]), "distance_m": 0.0, "first": k,
+                "lon": float(lon[node]), "lat": float(lat[node]), **extra}
+
+    def other_exits(k: int) -> int:
+        """The ways out of segment k's tail besides segment k and back where the route came
+        from."""
+        node = tail[k]
+        exits = heads[indptr[node]:indptr[node + 1]]
+        return int(np.count_nonzero(exits != tail[k - 1])) - (head[k] != tail[k - 1])
+
+    steps = [make("depart", 0, bearing_deg=b_out[0])]
+    steps[0]["distance_m"] = metres[0]
+    k = 1
+    n = len(seg_list)
+    while k < n:
+        angle = turn_angle(b_in[k - 1], b_out[k])
+        kind = manoeuvre(angle)
+        if head[k] == tail[k - 1] and tail[k] == head[k - 1] and kind != "uturn" and (
+                other_exits(k) == 0):
+            kind = "uturn"  # the only way on is back: whatever the geometry's angle says
+        if rb[k] and not rb[k - 1]:
+            # Into a roundabout: one instruction to the street it is left by.
+            j, exits = k, 0
+            while j < n and rb[j]:
+                j += 1
+                if j < n:
+                    node = tail[j]
+                    # A node of the roundabout with a way out of it (the one taken included).
+                    exits += bool(not rb[j] or not st.roundabout[indptr[node]:indptr[node + 1]]
+                                  .all())
+            step = make("roundabout", k, angle_deg=angle, exit=exits if j < n else None)
+            if j < n:
+                step.update(label=label[j], name=int(st.name[seg_list[j]]),
+                            ref=int(st.ref[seg_list[j]]))
+                j += 1
+            step["distance_m"] = sum(metres[k:j])
+            steps.append(step)
+            k = j
+            continue
+        same = label[k] == steps[-1]["label"] and not rb[k - 1]
+        if same and (kind == "continue" or (kind != "uturn" and other_exits(k) == 0)):
+            steps[-1]["distance_m"] += metres[k]
+        else:
+            step = make(kind, k, angle_deg=angle)
+            step["distance_m"] = metres[k]
+            steps.append(step)
+        k += 1
+    last = head[-1]
+    steps.append({"maneuver": "arrive", "label": steps[-1]["label"], "name": steps[-1]["name"],
+                  "ref": steps[-1]["ref"], "distance_m": 0.0, "first": n,
+                  "lon": float(lon[last]), "lat": float(lat[last])})
+    return [Turn(s["maneuver"], texts[s["label"]], texts[s["name"]], texts[s["ref"]],
+                 s["distance_m"], s["first"], s["lon"], s["lat"], s.get("angle_deg"),
+                 s.get("exit"), s.get("bearing_deg")) for s in steps]
+
+
+def format_distance(metres: float, units: str) -> tuple[float, str]:
+    """A distance as a driver reads it (see "Units" in the module docstring).
+
+    Parameters
+    ----------
+    metres
+        The distance.
+    units
+        One of ``UNITS``.
+
+    Returns
+    -------
+    (float, str)
+        The rounded number and its unit: ``m`` or ``km``, ``ft`` or ``mi``.
+    """
+    check_units(units)
+    if units == "metric":
+        small, big, per_big, small_unit, big_unit = metres, metres / 1000.0, 1000.0, "m", "km"
+    else:
+        small = metres * _FEET_PER_METRE
+        big, per_big, small_unit, big_unit = metres / METRES_PER_MILE, 5280.0 * 0.1, "ft", "mi"
+    if small < 9.5:
+        return float(round(small)), small_unit
+    tens = round(small / 10.0) * 10.0
+    limit = 1000.0 if units == "metric" else per_big  # 1 km, or 0.1 mi in feet
+    if tens < limit:
+        return float(tens), small_unit
+    return round(big, 1), big_unit
+
+
+def distance_text(metres: float, units: str) -> str:
+    """``format_distance`` as text: ``350 m``, ``1.4 km``, ``520 ft``, ``0.8 mi``."""
+    value, unit = format_distance(metres, units)
+    return f"{value:.0f} {unit}" if unit in ("m", "ft") else f"{value:.1f} {unit}"
+
+
+def compass(bearing_deg: float) -> str:
+    """The nearest of eight compass points to a bearing (``north``, ``northeast``, ...)."""
+    return _COMPASS[int(((bearing_deg % 360.0) + 22.5) // 45.0) % 8]
+
+
+def instruction(turn: Turn) -> str:
+    """A turn as a sentence for a driver: ``Turn left onto Rua de Santa Catarina``."""
+    onto = f" onto {turn.street}" if turn.street else ""
+    kind = turn.maneuver
+    if kind == "depart":
+        return f"Head {compass(turn.bearing_deg or 0.0)} on {turn.street}"
+    if kind == "arrive":
+        return "Arrive at the destination" + (f" on {turn.street}" if turn.street else "")
+    if kind == "continue":
+        return f"Continue{onto}"
+    if kind == "uturn":
+        return f"Make a U-turn{onto}"
+    if kind == "roundabout":
+        if turn.exit is None:
+            return f"Enter the roundabout{onto}"
+        return f"At the roundabout, take exit {turn.exit}{onto}"
+    how, _, side = kind.rpartition("-")
+    adverb = {"slight": "slightly ", "sharp": "sharp ", "": ""}[how]
+    return f"Turn {adverb}{side}{onto}"
+
+
+def turn_dicts(turns: Sequence[Turn], units: str) -> list[dict[str, Any]]:
+    """A turn list as JSON-ready rows.
+
+    Parameters
+    ----------
+    turns
+        From ``turn_list``.
+    units
+        One of ``UNITS``: the units of ``distance`` and ``distance_text``.
+
+    Returns
+    -------
+    list of dict
+        Per instruction: ``maneuver``, ``instruction``, ``street``, ``name``, ``ref``,
+        ``distance_m`` and ``distance_mi`` (exact), ``distance``, ``distance_unit`` and
+        ``distance_text`` (rounded, in ``units``), ``angle_deg``, ``exit``, ``location``
+        (``[lon, lat]``) and ``first_segment`` (its position in the route's segments).
+    """
+    check_units(units)
+    rows = []
+    for t in turns:
+        value, unit = format_distance(t.distance_m, units)
+        rows.append({
+            "maneuver": t.maneuver, "instruction": instruction(t), "street": t.street,
+            "name": t.name, "ref": t.ref, "distance_m": t.distance_m,
+            "distance_mi": t.distance_m / METRES_PER_MILE, "distance": value,
+            "distance_unit": unit, "distance_text": distance_text(t.distance_m, units),
+            "angle_deg": None if t.angle_deg is None else round(t.angle_deg, 1),
+            "exit": t.exit,
+            "location": None if math.isnan(t.lon) else [t.lon, t.lat],
+            "first_segment": t.first})
+    return rows

@@ -1,0 +1,220 @@
+"""The turn list of a route: manoeuvres on hand-made junctions, streets, merging, units, and a
+real route of the shipped Porto network."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import vpcro
+from vpcro.core import turns as T
+from vpcro.core.traffic import METRES_PER_MILE
+from vpcro.formats.geojson import load_network, network_from_geojson
+
+# Near Porto: 0.001 degrees of longitude is about 84 m, of latitude about 111 m.
+LON0, LAT0 = -8.60, 41.15
+
+
+def _net(nodes: dict, segments: list, metadata: dict | None = None):
+    """A network of ``nodes`` ({id: (dx, dy)} in thousandths of a degree) and ``segments``
+    ([(from, to, properties, via)], ``via`` extra points, one-way)."""
+    feats = [{"type": "Feature", "properties": {"id": i},
+              "geometry": {"type": "Point",
+                           "coordinates": [LON0 + x / 1000, LAT0 + y / 1000]}}
+             for i, (x, y) in nodes.items()]
+    for a, b, props, *via in segments:
+        pts = [nodes[a], *(via[0] if via else []), nodes[b]]
+        feats.append({"type": "Feature",
+                      "properties": {"from": a, "to": b, "traffic": "low", **props},
+                      "geometry": {"type": "LineString",
+                                   "coordinates": [[LON0 + x / 1000, LAT0 + y / 1000]
+                                                   for x, y in pts]}})
+    return network_from_geojson({"type": "FeatureCollection", "metadata": metadata or {},
+                                 "features": feats})
+
+
+def _segments(net, *node_ids):
+    """The segments joining consecutive nodes."""
+    out = []
+    for u, v in zip(node_ids, node_ids[1:]):
+        ui, vi = net.node_index(u), net.node_index(v)
+        out.append(next(s for s in net.segments_from(ui) if net.head[s] == vi))
+    return out
+
+
+def _kinds(turns):
+    return [(t.maneuver, t.street) for t in turns]
+
+
+# A T junction at B: Main St comes from the west; North Rd goes north, South Rd south; High
+# St goes on east (Main St changes its name at B).
+T_NODES = {"A": (0, 0), "B": (2, 0), "C": (2, 2), "D": (2, -2), "E": (4, 0), "F": (6, 0)}
+T_SEGS = [("A", "B", {"name": "Main St", "oneway": False}),
+          ("B", "C", {"name": "North Rd", "oneway": False}),
+          ("B", "D", {"name": "South Rd", "oneway": False}),
+          ("B", "E", {"name": "High St", "oneway": False}),
+          ("E", "F", {"name": "High St", "oneway": False})]
+
+
+def test_t_junction_left_and_right():
+    net = _net(T_NODES, T_SEGS)
+    left = T.turn_list(net, _segments(net, "A", "B", "C"))
+    assert _kinds(left) == [("depart", "Main St"), ("left", "North Rd"), ("arrive", "North Rd")]
+    assert left[1].angle_deg == pytest.approx(-90, abs=2)
+    right = T.turn_list(net, _segments(net, "A", "B", "D"))
+    assert _kinds(right) == [("depart", "Main St"), ("right", "South Rd"),
+                             ("arrive", "South Rd")]
+    assert T.instruction(right[0]) == "Head east on Main St"
+    assert T.instruction(right[1]) == "Turn right onto South Rd"
+    # Coming down North Rd, High St is to the left.
+    down = T.turn_list(net, _segments(net, "C", "B", "E"))
+    assert _kinds(down)[1] == ("left", "High St")
+
+
+def test_straight_on_where_the_name_changes_and_one_street_is_one_instruction():
+    net = _net(T_NODES, T_SEGS)
+    segs = _segments(net, "A", "B", "E", "F")
+    turns = T.turn_list(net, segs)
+    # Main St to High St is straight on; High St's two segments are one instruction.
+    assert _kinds(turns) == [("depart", "Main St"), ("continue", "High St"),
+                             ("arrive", "High St")]
+    assert T.instruction(turns[1]) == "Continue onto High St"
+    metres = net.length_mi[segs] * METRES_PER_MILE
+    assert turns[0].distance_m == pytest.approx(metres[0])
+    assert turns[1].distance_m == pytest.approx(metres[1] + metres[2])
+    assert [t.first for t in turns] == [0, 1, 3]
+
+
+def test_a_bend_of_one_street_is_no_instruction_but_a_turn_at_a_junction_is():
+    nodes = {"A": (0, 0), "B": (2, 0), "C": (2, 2), "D": (4, 0)}
+    bend = _net(nodes, [("A", "B", {"name": "Rua X"}), ("B", "C", {"name": "Rua X"})])
+    assert _kinds(T.turn_list(bend, _segments(bend, "A", "B", "C"))) == [
+        ("depart", "Rua X"), ("arrive", "Rua X")]
+    fork = _net(nodes, [("A", "B", {"name": "Rua X"}), ("B", "C", {"name": "Rua X"}),
+                        ("B", "D", {"name": "Rua Y"})])
+    assert _kinds(T.turn_list(fork, _segments(fork, "A", "B", "C"))) == [
+        ("depart", "Rua X"), ("left", "Rua X"), ("arrive", "Rua X")]
+
+
+def test_slight_and_sharp_turns_by_the_stated_thresholds():
+    # Out of B at 30 degrees right of straight on (slight), and 150 degrees left (sharp).
+    d30 = (2 + 2 * math.cos(math.radians(30)), -2 * math.sin(math.radians(30)))
+    d150 = (2 - 2 * math.cos(math.radians(30)), 2 * math.sin(math.radians(30)))
+    nodes = {"A": (0, 0), "B": (2, 0), "S": d30, "H": d150, "E": (4, 0)}
+    # Degrees of longitude are shorter than of latitude here: place by metres instead.
+    scale = math.cos(math.radians(LAT0))
+    nodes = {k: (x / scale if k != "A" else x, y) for k, (x, y) in nodes.items()}
+    nodes["A"] = (0, 0)
+    net = _net(nodes, [("A", "B", {"name": "P"}), ("B", "S", {"name": "Q"}),
+                       ("B", "H", {"name": "R"}), ("B", "E", {"name": "P"})])
+    assert T.turn_list(net, _segments(net, "A", "B", "S"))[1].maneuver == "slight-right"
+    assert T.turn_list(net, _segments(net, "A", "B", "H"))[1].maneuver == "sharp-left"
+    assert [T.manoeuvre(a) for a in (0, 19.9, 20, -44.9, 45, 119.9, -120, 164.9, 165, -180)] \
+        == ["continue", "continue", "slight-right", "slight-left", "right", "right",
+            "sharp-left", "sharp-right", "uturn", "uturn"]
+
+
+def test_u_turn_at_a_dead_end():
+    net = _net({"A": (0, 0), "B": (2, 0), "C": (4, 0)},
+               [("A", "B", {"name": "Rua X", "oneway": False}),
+                ("B", "C", {"name": "Beco", "oneway": False})])
+    turns = T.turn_list(net, _segments(net, "A", "B", "C", "B", "A"))
+    assert _kinds(turns) == [("depart", "Rua X"), ("continue", "Beco"), ("uturn", "Beco"),
+                             ("continue", "Rua X"), ("arrive", "Rua X")]
+    assert T.instruction(turns[2]) == "Make a U-turn onto Beco"
+
+
+def _roundabout():
+    # A one-way ring, anticlockwise as where traffic drives on the right: W, S, E, N; a
+    # two-way approach at each of W, S and E, none at N.
+    ring = {"rW": (-1, 0), "rS": (0, -1), "rE": (1, 0), "rN": (0, 1)}
+    nodes = {**ring, "W": (-4, 0), "S": (0, -4), "E": (4, 0)}
+    rb = {"name": "Rotunda", "junction": "roundabout"}
+    segs = [("rW", "rS", rb, [(-0.7, -0.7)]), ("rS", "rE", rb, [(0.7, -0.7)]),
+            ("rE", "rN", rb, [(0.7, 0.7)]), ("rN", "rW", rb, [(-0.7, 0.7)]),
+            ("W", "rW", {"name": "Rua Oeste", "oneway": False}),
+            ("S", "rS", {"name": "Rua Sul", "oneway": False}),
+            ("E", "rE", {"ref": "N13", "oneway": False})]
+    return _net(nodes, segs)
+
+
+def test_roundabout_exit_numbers():
+    net = _roundabout()
+    east = T.turn_list(net, _segments(net, "W", "rW", "rS", "rE", "E"))
+    # The street of a way without a name is its ref.
+    assert _kinds(east) == [("depart", "Rua Oeste"), ("roundabout", "N13"), ("arrive", "N13")]
+    assert east[1].exit == 2 and east[1].ref == "N13" and east[1].name == ""
+    assert T.instruction(east[1]) == "At the roundabout, take exit 2 onto N13"
+    south = T.turn_list(net, _segments(net, "W", "rW", "rS", "S"))
+    assert south[1].exit == 1
+    # Round to the start (past the north node, which has no way out): exit 3.
+    back = T.turn_list(net, _segments(net, "S", "rS", "rE", "rN", "rW", "W"))
+    assert (back[1].maneuver, back[1].exit, back[1].street) == ("roundabout", 2, "Rua Oeste")
+    segs = _segments(net, "W", "rW", "rS", "rE", "E")
+    assert sum(t.distance_m for t in east) == pytest.approx(
+        float(net.length_mi[segs].sum()) * METRES_PER_MILE)
+
+
+def test_street_falls_back_to_the_road_class_and_names_are_held_as_indices():
+    net = _net({"A": (0, 0), "B": (2, 0), "C": (4, 0)},
+               [("A", "B", {"highway": "motorway_link"}),
+                ("B", "C", {"name": "Via Norte", "ref": "N14", "highway": "trunk"})])
+    st = T.streets(net)
+    assert st.label.dtype.kind == "i" and st.name.dtype.kind == "i"
+    assert [st.texts[i] for i in st.label] == ["motorway link", "Via Norte"]
+    assert [st.texts[i] for i in st.ref] == ["", "N14"]
+    turns = T.turn_list(net, _segments(net, "A", "B", "C"))
+    assert _kinds(turns) == [("depart", "motorway link"), ("continue", "Via Norte"),
+                             ("arrive", "Via Norte")]
+    assert (turns[1].name, turns[1].ref) == ("Via Norte", "N14")
+
+
+@pytest.mark.parametrize("metres, units, text", [
+    (4.4, "metric", "4 m"), (354.9, "metric", "350 m"), (995.0, "metric", "1.0 km"),
+    (1449.0, "metric", "1.4 km"), (12_345.0, "metric", "12.3 km"),
+    (2.0, "imperial", "7 ft"), (100.0, "imperial", "330 ft"), (160.0, "imperial", "520 ft"), (162.0, "imperial", "0.1 mi"),
+    (1609.344 * 2.46, "imperial", "2.5 mi"),
+])
+def test_units_and_rounding(metres, units, text):
+    assert T.distance_text(metres, units) == text
+
+
+def test_turn_rows_carry_exact_and_rounded_distances():
+    net = _net(T_NODES, T_SEGS)
+    turns = T.turn_list(net, _segments(net, "A", "B", "C"))
+    metric = T.turn_dicts(turns, "metric")
+    imperial = T.turn_dicts(turns, "imperial")
+    assert [r["distance_m"] for r in metric] == [r["distance_m"] for r in imperial]
+    first = metric[0]
+    assert first["distance_unit"] == "m" and first["distance"] == round(
+        first["distance_m"], -1)
+    assert (imperial[0]["distance_unit"], imperial[0]["distance"]) == (
+        "mi", round(first["distance_m"] / METRES_PER_MILE, 1))  # 168 m: 550 ft is over 0.1 mi
+    assert imperial[0]["distance_mi"] == pytest.approx(first["distance_m"] / METRES_PER_MILE)
+    with pytest.raises(vpcro.VpcroError, match="units must be one of metric, imperial"):
+        T.turn_dicts(turns, "furlongs")
+
+
+def test_network_units_default():
+    assert T.network_units({"units": "metric"}) == "metric"
+    assert T.network_units({}) == "imperial"
+
+
+def test_a_real_porto_route_names_its_streets_and_adds_up():
+    net = load_network("porto")
+    a, _ = net.nearest_node(-8.6110, 41.1496)  # Avenida dos Aliados
+    b, _ = net.nearest_node(-8.5800, 41.1780)  # towards the Circunvalação
+    r = vpcro.route(net, net.node_ids[a], net.node_ids[b], "CV", objective="distance")
+    turns = r.turns()
+    assert turns[0].maneuver == "depart" and turns[-1].maneuver == "arrive"
+    assert sum(t.distance_m for t in turns) == pytest.approx(r.distance_mi * METRES_PER_MILE)
+    names = {t.name for t in turns if t.name}
+    route_names = {net.segment_properties(int(s)).get("name") for s in r.segments}
+    assert names and names <= route_names
+    # Every instruction but the first and last is a change of street or a real turn.
+    assert len(turns) < len(r.segments) + 2
+    assert all(t.maneuver in T.MANOEUVRES for t in turns)
+    firsts = [t.first for t in turns]
+    assert firsts == sorted(firsts) and firsts[-1] == len(r.segments)
