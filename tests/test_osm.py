@@ -462,7 +462,7 @@ def check_degree_two(doc) -> None:
 
 def mergeable_degree_two(doc) -> list:
     """Nodes where exactly two roads meet (a one-way road in and another out, or two two-way
-    roads) and both have the same class, speed limit and direction."""
+    roads) and both have the same class, speed limit, name, ref, roundabout and direction."""
     roads: dict[tuple, dict] = {}  # a one-way segment, or both directions of a two-way road
     for k, f in enumerate(segments(doc)):
         p = f["properties"]
@@ -487,8 +487,8 @@ def mergeable_degree_two(doc) -> list:
         (ka, da), (kb, db) = inc
         same_flow = {da, db} == {"in", "out"} or da == db == "both"
         pa, pb = roads[ka], roads[kb]
-        same = ((pa["highway"], pa["free_flow_kph"], pa["free_flow_source"])
-                == (pb["highway"], pb["free_flow_kph"], pb["free_flow_source"]))
+        keys = ("highway", "free_flow_kph", "free_flow_source", "name", "ref", "junction")
+        same = [pa.get(k) for k in keys] == [pb.get(k) for k in keys]
         if same_flow and same:
             found.append(node)
     return found

@@ -218,3 +218,69 @@ def test_a_real_porto_route_names_its_streets_and_adds_up():
     assert all(t.maneuver in T.MANOEUVRES for t in turns)
     firsts = [t.first for t in turns]
     assert firsts == sorted(firsts) and firsts[-1] == len(r.segments)
+
+
+# --- names, refs and units from OpenStreetMap -------------------------------------------------
+
+def _osm_doc(tmp_path, ways, **kwargs):
+    pytest.importorskip("osmium")
+    import osmxml
+
+    from vpcro.formats.osm import import_osm
+
+    nodes = {i: (LON0 + 0.001 * i, LAT0) for i in range(1, 6)}
+    nodes[6] = (LON0 + 0.003, LAT0 + 0.001)
+    path = osmxml.write_osm_xml(tmp_path / "x.osm", nodes, ways)
+    return import_osm(path, all_components=True, **kwargs)[0]
+
+
+def _by_way(doc):
+    return {w: f["properties"] for f in doc["features"] if "osm_way_ids" in f["properties"]
+            for w in f["properties"]["osm_way_ids"]}
+
+
+def test_import_keeps_names_and_refs_and_splits_where_they_change(tmp_path):
+    doc = _osm_doc(tmp_path, [
+        (1, [1, 2], {"highway": "primary", "name": "Rua A", "ref": "N12", "maxspeed": "50"}),
+        (2, [2, 3], {"highway": "primary", "name": "Rua B", "ref": "N12", "maxspeed": "50"}),
+        (3, [3, 4], {"highway": "primary", "name": "Rua B", "ref": "N13", "maxspeed": "50"}),
+        (4, [4, 5], {"highway": "primary", "name": "Rua B", "ref": "N13", "maxspeed": "50"}),
+        (5, [5, 6], {"highway": "primary", "junction": "roundabout", "oneway": "yes"})])
+    props = _by_way(doc)
+    assert (props[1]["name"], props[1]["ref"]) == ("Rua A", "N12")
+    assert (props[3]["name"], props[3]["ref"]) == ("Rua B", "N13")
+    # Of the degree-two nodes, 2 (the name changes) and 3 (the ref does) stay; 4 (nothing
+    # changes) is merged away.
+    ids = {f["properties"]["id"] for f in doc["features"] if "id" in f["properties"]}
+    assert {1, 2, 3, 5} <= ids and 4 not in ids
+    assert props[3]["osm_way_ids"] == [3, 4] and props[3]["name"] == "Rua B"
+    assert props[5]["junction"] == "roundabout" and "junction" not in props[1]
+    # Every name is one street's: none joined with another's.
+    assert not any(";" in p["name"] for p in props.values())
+    net = network_from_geojson(doc)
+    turns = T.turn_list(net, _segments(net, 1, 2, 3, 5))
+    # A named street is its name: the change of ref on Rua B is no new instruction.
+    assert _kinds(turns) == [("depart", "Rua A"), ("continue", "Rua B"), ("arrive", "Rua B")]
+    assert (turns[0].ref, turns[1].ref, turns[1].name) == ("N12", "N12", "Rua B")
+
+
+@pytest.mark.parametrize("speeds, given, units", [
+    (["50", "90"], None, "metric"), (["30 mph", "50", "40 mph"], None, "imperial"),
+    (["GB:nsl_single"], None, "imperial"), (["PT:urban"], None, "metric"),
+    (["30 mph"], "metric", "metric"), ([None], None, None), ([None], "imperial", "imperial")])
+def test_import_units_from_the_option_or_the_speed_limits(tmp_path, speeds, given, units):
+    ways = [(k + 1, [k + 1, k + 2], {"highway": "primary", "name": f"R{k}",
+                                     **({"maxspeed": v} if v else {})})
+            for k, v in enumerate(speeds)]
+    meta = _osm_doc(tmp_path, ways, units=given)["metadata"]
+    assert meta.get("units") == units
+    if units:
+        assert meta["units_source"]
+        assert T.network_units(meta) == units
+    else:
+        assert T.network_units(meta) == "imperial"
+
+
+def test_import_refuses_unknown_units(tmp_path):
+    with pytest.raises(vpcro.VpcroError, match="units must be one of metric, imperial"):
+        _osm_doc(tmp_path, [(1, [1, 2], {"highway": "primary"})], units="cubits")

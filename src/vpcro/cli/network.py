@@ -19,7 +19,7 @@ from ..formats.geojson import (
     traffic_periods,
     write_network_document,
 )
-from ..formats.osm import ROADS, import_osm, parse_bbox, parse_highways
+from ..formats.osm import ROADS, UNITS, import_osm, parse_bbox, parse_highways
 from ..formats.traffic_data import (
     DEFAULT_THRESHOLDS,
     apply_traffic,
@@ -84,7 +84,11 @@ def network_info(network_path, fmt, period) -> None:
 @click.option("--highway", "highway_list", default=None, metavar="LIST",
               help="Keep only these highway classes (comma-separated, each a drivable class), "
                    "instead of --roads.")
-def network_import_osm(osm_file, output, bbox, all_components, roads, highway_list) -> None:
+@click.option("--units", type=click.Choice(list(UNITS)), default=None,
+              help="The network's units for turn lists (metadata.units) [default: from the "
+                   "extract's speed limits, mph or km/h; none if it has none].")
+def network_import_osm(osm_file, output, bbox, all_components, roads, highway_list,
+                       units) -> None:
     """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
 
     Keeps drivable highway classes (or those --roads or --highway choose), directions from
@@ -96,7 +100,8 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
         raise VpcroError("give --roads or --highway, not both")
     refuse_overwriting_inputs(output, (osm_file,))
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
-                             all_components=all_components, roads=roads, highways=highways)
+                             all_components=all_components, roads=roads, highways=highways,
+                             units=units)
     write_network_document(doc, output)
     click.echo("\n".join([*report.lines(), f"wrote {output}",
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))

@@ -13,16 +13,26 @@ What is kept
   traffic can differ by direction.
 - Nodes are OSM nodes where ways meet or end; chains of nodes of degree two are one segment that
   keeps its full geometry and summed geodesic length (WGS84). A degree-two node stays where the
-  two chains differ in road class, speed limit or direction.
+  two chains differ in road class, speed limit, direction, name, ref or roundabout (so that a
+  turn list can say where a street changes its name, and where a roundabout begins).
 - The largest strongly connected component (every node reaches every other), unless told to keep
   all; what was dropped is counted.
 - Clipped extracts: a way whose nodes are missing from the file (or outside ``bbox``) is cut
   there and its remaining pieces are kept; pieces of fewer than two nodes are dropped and counted.
 
 Each segment carries ``osm_way_ids``, ``osm_node_ids`` (every OSM node along it, in driving
-order), ``highway``, ``name``, ``free_flow_kph`` (from ``maxspeed``, else ``DEFAULT_SPEED_KPH``
+order), ``highway``, ``name``, ``ref`` (the road's number, ``A28``; "" for none), ``junction``
+where it is ``roundabout`` or ``circular``, ``free_flow_kph`` (from ``maxspeed``, else ``DEFAULT_SPEED_KPH``
 of its road class) with ``free_flow_source``, and a default traffic class by road class
 (``DEFAULT_TRAFFIC``) until traffic data is applied.
+
+Units
+-----
+The network's ``metadata.units`` (``metric`` or ``imperial``: how its turn lists give
+distances unless asked otherwise) is the import's ``units`` when given; else what the extract's
+speed limits say of its country: imperial where most ``maxspeed`` values are in mph or name a
+country that signs miles (``US:``, ``GB:``, ``LR:``, ``MM:``), metric where most are in km/h;
+none when no way has a usable one. ``metadata.units_source`` says which.
 """
 
 from __future__ import annotations
@@ -70,6 +80,11 @@ DEFAULT_TRAFFIC: dict[str, str] = {k: ("low" if k.startswith(("motorway", "trunk
 ATTRIBUTION = "© OpenStreetMap contributors"
 LICENCE = "ODbL-1.0 (Open Database License), https://www.openstreetmap.org/copyright"
 
+#: The unit systems a network's metadata may name (``core.turns.UNITS``).
+UNITS: tuple[str, ...] = ("metric", "imperial")
+# Countries whose road signs give miles, by the ISO code a maxspeed zone names (GB:nsl_single).
+_MILES_COUNTRIES = {"US", "GB", "LR", "MM"}
+_ROUNDABOUT = ("roundabout", "circular")
 _BARRED = {"no", "private"}
 _ALLOWED = {"yes", "permissive", "designated", "destination"}
 _KM_PER_MILE = METRES_PER_MILE / 1000.0
@@ -104,6 +119,9 @@ class ImportReport:
     nodes_dropped: int = 0
     segments_dropped: int = 0
     free_flow_defaulted: int = 0
+    # Ways whose maxspeed is in mph (or names a country that signs miles), and in km/h.
+    maxspeed_mph: int = 0
+    maxspeed_kmh: int = 0
 
     def lines(self) -> list[str]:
         """The report as lines for a person (and for the network's metadata)."""
@@ -191,11 +209,13 @@ class _Chain:
     way_id: int
     highway: str
     name: str
+    ref: str
+    junction: str
     maxspeed: float | None
     ways: list[int] = field(default_factory=list)
 
-    def key(self) -> tuple[str, float | None]:
-        return (self.highway, self.maxspeed)
+    def key(self) -> tuple[str, float | None, str, str, str]:
+        return (self.highway, self.maxspeed, self.name, self.ref, self.junction)
 
 
 def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
@@ -219,6 +239,7 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
             if not is_drivable(tags):
                 continue
             report.ways_read += 1
+            _count_speed_unit(tags.get("maxspeed"), report)
             kept_any = False
             run_nodes: list[int] = []
             run_coords: list[tuple[float, float]] = []
@@ -235,9 +256,11 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                     report.missing_node_refs += 1
                 if not ok:
                     if len(run_nodes) >= 2:
-                        pieces.append(_Chain(run_nodes, run_coords, _direction(tags), obj.id,
-                                             tags["highway"], tags.get("name", ""),
-                                             parse_maxspeed(tags.get("maxspeed"))))
+                        pieces.append(_Chain(
+                            run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
+                            tags.get("name", "").strip(), tags.get("ref", "").strip(),
+                            tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
+                            else "", parse_maxspeed(tags.get("maxspeed"))))
                         kept_any = True
                     elif run_nodes:
                         report.pieces_dropped += 1
@@ -260,7 +283,8 @@ def _split_at_junctions(pieces: list[_Chain]) -> list[_Chain]:
         for i in range(1, len(p.nodes)):
             if i == len(p.nodes) - 1 or uses[p.nodes[i]] > 1:
                 chains.append(_Chain(p.nodes[start:i + 1], p.coords[start:i + 1], p.direction,
-                                     p.way_id, p.highway, p.name, p.maxspeed, [p.way_id]))
+                                     p.way_id, p.highway, p.name, p.ref, p.junction,
+                                     p.maxspeed, [p.way_id]))
                 start = i
     return chains
 
@@ -275,7 +299,7 @@ def _oriented(chain: _Chain, at_start: int) -> tuple[list[int], list, int]:
 
 def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
     """Join chains through nodes where exactly two chains meet end to end and agree in road
-    class, speed limit and direction of flow."""
+    class, speed limit, name, ref, roundabout and direction of flow."""
     ends: dict[int, list[int]] = defaultdict(list)
     for i, c in enumerate(chains):
         ends[c.nodes[0]].append(i)
@@ -300,7 +324,6 @@ def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
         nodes, coords, flow = _oriented(chains[first], start_node)
         nodes, coords = list(nodes), list(coords)
         ways = list(chains[first].ways)
-        names = [chains[first].name]
         used[first] = True
         current = first
         while through(nodes[-1]):
@@ -311,13 +334,11 @@ def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
             nodes.extend(more_nodes[1:])
             coords.extend(more_coords[1:])
             ways.extend(w for w in chains[nxt].ways if w not in ways)
-            if chains[nxt].name and chains[nxt].name not in names:
-                names.append(chains[nxt].name)
             used[nxt] = True
             current = nxt
-        c = chains[first]
-        return _Chain(nodes, coords, flow, c.way_id, c.highway,
-                      "; ".join(n for n in names if n), c.maxspeed, ways)
+        c = chains[first]  # every chain merged has its name, ref and roundabout (key())
+        return _Chain(nodes, coords, flow, c.way_id, c.highway, c.name, c.ref, c.junction,
+                      c.maxspeed, ways)
 
     for node, inc in ends.items():
         if through(node):
@@ -345,7 +366,8 @@ def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
 
 def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | None = None,
                all_components: bool = False, roads: str | None = None,
-               highways: Sequence[str] | None = None) -> tuple[dict[str, Any], ImportReport]:
+               highways: Sequence[str] | None = None, units: str | None = None
+               ) -> tuple[dict[str, Any], ImportReport]:
     """Import the drivable roads of an OpenStreetMap extract as a network document.
 
     Parameters
@@ -362,6 +384,9 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         unless ``highways`` is given.
     highways
         The highway classes to keep, each one of ``DRIVABLE``, instead of ``roads``.
+    units
+        The network's ``metadata.units`` (one of ``UNITS``); ``None`` to take it from the
+        extract's speed limits (see "Units" in the module docstring).
 
     Returns
     -------
@@ -375,9 +400,12 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     VpcroError
         When pyosmium is not installed, the file is missing or unreadable, the bbox is not
         W < E and S < N, ``roads`` and ``highways`` are both given, ``roads`` is unknown, a
-        highway class is not drivable, or no road of the chosen classes is left.
+        highway class is not drivable, ``units`` is not one of ``UNITS``, or no road of the
+        chosen classes is left.
     """
     chosen, roads = _road_classes(roads, highways)
+    if units is not None and units not in UNITS:
+        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
     path = Path(path)
     if not path.is_file():
         raise VpcroError(f"{path}: no such OSM file")
@@ -442,16 +470,20 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         if i not in counted_chains:
             counted_chains.add(i)
             report.road_km += float(lengths[i]) / 1000.0
-        features.append({"type": "Feature", "properties": {
+        props = {
             "from": nodes[0], "to": nodes[-1],
             # At least the shortest length a network may have, for co-located nodes.
             "length_m": max(round(float(lengths[i]), 3), SEGMENT_LENGTH_M.low),
             "traffic": DEFAULT_TRAFFIC[c.highway], "oneway": True, "two_way_road": c.direction == 0,
-            "highway": c.highway, "name": c.name, "osm_way_ids": c.ways,
+            "highway": c.highway, "name": c.name, "ref": c.ref, "osm_way_ids": c.ways,
             "osm_node_ids": nodes,
             "free_flow_kph": speed if speed is not None else DEFAULT_SPEED_KPH[c.highway],
-            "free_flow_source": "maxspeed" if speed is not None else "default"},
-            "geometry": {"type": "LineString", "coordinates": [list(p) for p in coords]}})
+            "free_flow_source": "maxspeed" if speed is not None else "default"}
+        if c.junction:
+            props["junction"] = c.junction
+        features.append({"type": "Feature", "properties": props,
+                         "geometry": {"type": "LineString",
+                                      "coordinates": [list(p) for p in coords]}})
     report.nodes = int(keep_node.sum())
     report.segments = int(keep_seg.sum())
     doc = {"type": "FeatureCollection", "metadata": {
@@ -467,8 +499,37 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         "traffic": "default by road class (motorway and trunk low, other roads average); "
                    "no traffic data applied",
         "import_report": report.lines(),
+        **_units_metadata(units, report),
     }, "features": features}
     return doc, report
+
+
+def _count_speed_unit(value: str | None, report: ImportReport) -> None:
+    """Tally what a way's ``maxspeed`` says of the country's unit of distance."""
+    if not value:
+        return
+    first = value.split(";")[0].strip()
+    zone = re.match(r"([A-Z]{2}):", first)
+    if zone:
+        if zone.group(1) in _MILES_COUNTRIES:
+            report.maxspeed_mph += 1
+        else:
+            report.maxspeed_kmh += 1
+    elif first.endswith("mph"):
+        report.maxspeed_mph += parse_maxspeed(first) is not None
+    else:
+        report.maxspeed_kmh += parse_maxspeed(first) is not None
+
+
+def _units_metadata(units: str | None, report: ImportReport) -> dict[str, str]:
+    """The network's ``units`` and ``units_source`` (see "Units" in the module docstring)."""
+    if units is not None:
+        return {"units": units, "units_source": "given to the import"}
+    mph, kmh = report.maxspeed_mph, report.maxspeed_kmh
+    if not mph + kmh:
+        return {}
+    return {"units": "imperial" if mph > kmh else "metric",
+            "units_source": f"the extract's speed limits: {mph} ways in mph, {kmh} in km/h"}
 
 
 def _road_classes(roads: str | None, highways: Sequence[str] | None
