@@ -3,10 +3,11 @@ real route of the shipped Porto network."""
 
 from __future__ import annotations
 
+import json
 import math
 
-import numpy as np
 import pytest
+from clirun import run_cli
 
 import vpcro
 from vpcro.core import turns as T
@@ -20,6 +21,11 @@ LON0, LAT0 = -8.60, 41.15
 def _net(nodes: dict, segments: list, metadata: dict | None = None):
     """A network of ``nodes`` ({id: (dx, dy)} in thousandths of a degree) and ``segments``
     ([(from, to, properties, via)], ``via`` extra points, one-way)."""
+    return network_from_geojson(_doc(nodes, segments, metadata))
+
+
+def _doc(nodes: dict, segments: list, metadata: dict | None = None) -> dict:
+    """``_net``'s GeoJSON document."""
     feats = [{"type": "Feature", "properties": {"id": i},
               "geometry": {"type": "Point",
                            "coordinates": [LON0 + x / 1000, LAT0 + y / 1000]}}
@@ -31,8 +37,7 @@ def _net(nodes: dict, segments: list, metadata: dict | None = None):
                       "geometry": {"type": "LineString",
                                    "coordinates": [[LON0 + x / 1000, LAT0 + y / 1000]
                                                    for x, y in pts]}})
-    return network_from_geojson({"type": "FeatureCollection", "metadata": metadata or {},
-                                 "features": feats})
+    return {"type": "FeatureCollection", "metadata": metadata or {}, "features": feats}
 
 
 def _segments(net, *node_ids):
@@ -284,3 +289,63 @@ def test_import_units_from_the_option_or_the_speed_limits(tmp_path, speeds, give
 def test_import_refuses_unknown_units(tmp_path):
     with pytest.raises(vpcro.VpcroError, match="units must be one of metric, imperial"):
         _osm_doc(tmp_path, [(1, [1, 2], {"highway": "primary"})], units="cubits")
+
+
+# --- the CLI ------------------------------------------------------------------------------------
+
+HELSINKI_TRIP = ("route", "helsinki", "--from", "25291550", "--to", "25469824", "--vehicle", "CV")
+
+
+def test_cli_text_has_the_least_cost_routes_turn_list(capsys):
+    code, out, err = run_cli(capsys, *HELSINKI_TRIP)
+    assert code == 0, err
+    net = load_network("helsinki")
+    turns = vpcro.route(net, 25291550, 25469824, "CV").turns()
+    lines = out.splitlines()
+    at = lines.index("least cost, turn by turn (imperial):")
+    shown = lines[at + 1:at + 1 + len(turns)]
+    for k, (line, turn) in enumerate(zip(shown, turns), 1):
+        assert line.lstrip().startswith(f"{k}. {T.instruction(turn)}")
+        if turn.maneuver != "arrive":
+            assert line.endswith(T.distance_text(turn.distance_m, "imperial"))
+    assert any("Fabianinkatu" in line for line in shown)
+    code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--units", "metric", "--objective", "time")
+    assert "shortest time, turn by turn (metric):" in out
+    assert " m" in out and " ft" not in out
+
+
+def test_cli_json_and_geojson_carry_every_routes_turn_list(capsys):
+    code, out, err = run_cli(capsys, *HELSINKI_TRIP, "--format", "json", "--units", "metric")
+    assert code == 0, err
+    doc = json.loads(out)
+    for r in doc["routes"].values():
+        assert r["units"] == "metric"
+        assert r["turns"][0]["maneuver"] == "depart" and r["turns"][-1]["maneuver"] == "arrive"
+        assert math.fsum(t["distance_mi"] for t in r["turns"]) == pytest.approx(r["distance_mi"])
+        assert {t["distance_unit"] for t in r["turns"]} <= {"m", "km"}
+        # Additive: every figure of before is still there.
+        assert {"nodes", "distance_mi", "cost_usd", "segments"} <= set(r)
+    code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--format", "json", "--objective", "cost")
+    one = json.loads(out)
+    assert one["units"] == "imperial" and one["turns"] == json.loads(json.dumps(
+        T.turn_dicts(vpcro.route(load_network("helsinki"), 25291550, 25469824, "CV").turns(),
+                     "imperial")))
+    code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--format", "geojson")
+    for feature in json.loads(out)["features"]:
+        assert feature["properties"]["turns"][-1]["maneuver"] == "arrive"
+
+
+def test_cli_units_default_to_the_networks_and_bad_units_are_refused(capsys, tmp_path):
+    path = tmp_path / "t.geojson"
+    path.write_text(json.dumps(_doc(T_NODES, T_SEGS, {"units": "metric"})), encoding="utf-8")
+    code, out, err = run_cli(capsys, "route", path, "--from", "A", "--to", "C", "--vehicle", "CV",
+                             "--objective", "distance")
+    assert code == 0, err
+    assert "shortest distance, turn by turn (metric):" in out
+    assert "Turn left onto North Rd" in out
+    code, out, err = run_cli(capsys, "route", path, "--from", "A", "--to", "C", "--vehicle", "CV",
+                             "--units", "imperial", "--format", "json", "--objective", "distance")
+    assert json.loads(out)["units"] == "imperial"
+    code, out, err = run_cli(capsys, "route", path, "--from", "A", "--to", "C", "--vehicle", "CV",
+                             "--units", "parsecs")
+    assert code == 2 and out == "" and "--units" in err

@@ -15,6 +15,7 @@ from ..core.network import Network
 from ..core.queries import Query, answer
 from ..core.results import Comparison
 from ..core.traffic import CLASSES
+from ..core.turns import UNITS, distance_text, instruction, network_units
 from ..core.vehicles import DEFAULT_SOC, KINDS, VehicleLibrary, load_vehicles
 from ..core.vocabulary import (
     ALL,
@@ -54,17 +55,22 @@ from .options import (
               show_default=True)
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
               help="Write to this file instead of standard output.")
+@click.option("--units", type=click.Choice(UNITS), default=None,
+              help="Units of the turn list's distances  [default: the network's metadata.units, "
+                   "else imperial].")
 @period_option
 @max_snap_option
 @vehicles_option
 @with_prices
-def route(network, origin, destination, vehicle, soc, objective, fmt, output, period,
+def route(network, origin, destination, vehicle, soc, objective, fmt, output, units, period,
           max_snap_m, vehicles_file, electricity_price, gasoline_price) -> None:
-    """The shortest-distance, shortest-time and least-cost routes from one node to another."""
+    """The shortest-distance, shortest-time and least-cost routes from one node to another,
+    with the turn list of each (the text shows the least-cost route's, or the one asked for)."""
     refuse_overwriting_inputs(output, (network, vehicles_file))
     library = load_vehicles(vehicles_file)
     prices = prices_from(electricity_price, gasoline_price)
     net = load_network(network, period=period)
+    units = units or network_units(net.metadata)
     query = Query(origin, destination, vehicle, soc=soc, objectives=objectives_of(objective),
                   prices=prices)
     found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
@@ -75,18 +81,19 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, pe
             click.echo(f"{label}: snapped to node {end.node} ({end.snapped_m:.0f} m away)",
                        err=True)
     if fmt == "json":
-        doc = comparison.to_dict() if objective == ALL else comparison.routes[objective].to_dict()
+        doc = (comparison.to_dict(units=units) if objective == ALL
+               else comparison.routes[objective].to_dict(units=units))
         # A route answer carries the attribution, as the service's does; a map all provenance.
         doc.update(provenance(net.metadata, ("attribution",)))
         emit(to_json(doc), output, inputs=inputs)
     elif fmt == "geojson":
-        emit(to_json(comparison.to_feature_collection(provenance(net.metadata))), output,
-             inputs=inputs)
+        emit(to_json(comparison.to_feature_collection(provenance(net.metadata), units=units)),
+             output, inputs=inputs)
     else:
-        emit(_route_text(comparison, net), output, inputs=inputs)
+        emit(_route_text(comparison, net, units), output, inputs=inputs)
 
 
-def _route_text(comparison: Comparison, net: Network) -> str:
+def _route_text(comparison: Comparison, net: Network, units: str) -> str:
     first = next(iter(comparison.routes.values()))
     v = first.vehicle
     buf = io.StringIO()
@@ -118,6 +125,17 @@ def _route_text(comparison: Comparison, net: Network) -> str:
         path = " ".join(map(str, r.nodes))
         suffix = f" [{'; '.join(notes)}]" if notes else ""
         console.print(f"{STRATEGY_LABELS[name]}: {path}{suffix}", markup=False,
+                      soft_wrap=True)
+    # The route a driver is sent on: the least-cost one, or the one strategy asked for.
+    name, shown_route = next(((k, r) for k, r in comparison.routes.items() if k == "cost"),
+                             next(iter(comparison.routes.items())))
+    console.print(f"{STRATEGY_LABELS[name]}, turn by turn ({units}):", soft_wrap=True)
+    turns = shown_route.turns()
+    said = [instruction(t) for t in turns]
+    width = min(max(map(len, said)), 72)  # distances in a column, unless a name is very long
+    for k, (turn, text) in enumerate(zip(turns, said), 1):
+        far = "" if turn.maneuver == "arrive" else distance_text(turn.distance_m, units)
+        console.print(f"{k:>3}. {text:<{width}}  {far:>7}".rstrip(), markup=False,
                       soft_wrap=True)
     attribution = net.metadata.get("attribution")
     if attribution:
