@@ -349,3 +349,38 @@ def test_cli_units_default_to_the_networks_and_bad_units_are_refused(capsys, tmp
     code, out, err = run_cli(capsys, "route", path, "--from", "A", "--to", "C", "--vehicle", "CV",
                              "--units", "parsecs")
     assert code == 2 and out == "" and "--units" in err
+
+
+# --- the service --------------------------------------------------------------------------------
+
+def test_service_route_response_carries_the_turn_list():
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from vpcro.service import ServiceConfig, create_app
+    from vpcro.service.schemas import RouteResponse
+
+    client = TestClient(create_app(ServiceConfig(network="helsinki")))
+    base = {"origin": 25291550, "destination": 25469824, "vehicle": "CV"}
+    doc = client.post("/v1/route", json=base).json()
+    RouteResponse.model_validate(doc)
+    net = load_network("helsinki")
+    for name, r in vpcro.compare(net, 25291550, 25469824, "CV").routes.items():
+        props = doc["routes"][name]["properties"]
+        assert props["units"] == "imperial"  # the shipped Helsinki network names none
+        assert props["turns"] == json.loads(json.dumps(T.turn_dicts(r.turns(), "imperial")))
+        assert math.fsum(t["distance_mi"] for t in props["turns"]) == pytest.approx(
+            props["distance_mi"])
+    metric = client.post("/v1/route", json={**base, "units": "metric",
+                                            "objectives": ["cost"]}).json()
+    turns = metric["routes"]["cost"]["properties"]["turns"]
+    assert {t["distance_unit"] for t in turns} <= {"m", "km"}
+    assert any(t["street"] == "Fabianinkatu" for t in turns)
+    batch = client.post("/v1/batch", json={"items": [{**base, "units": "metric",
+                                                       "objectives": ["cost"]}]}).json()
+    assert batch["results"][0]["result"]["routes"]["cost"]["properties"]["turns"] == turns
+    bad = client.post("/v1/route", json={**base, "units": "leagues"})
+    assert bad.status_code == 422 and set(bad.json()) == {"error", "detail"}
+    assert "units" in bad.json()["detail"] and "\n" not in bad.json()["detail"]
+    schema = client.get("/openapi.json").json()["components"]["schemas"]
+    assert "TurnOut" in schema and "units" in schema["RouteRequest"]["properties"]

@@ -24,7 +24,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .._io import keep_loaded
 from .._version import __version__
-from ..core import cch, point
+from ..core import cch, point, turns
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.search import TreeCache
@@ -180,6 +180,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         # would have paid for their own.
         prepare(engine.net, vehicles=engine.vehicles.values())
     engine.net.warm()
+    turns.prepare(engine.net)  # the streets and bearings every answer's turn list reads
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()

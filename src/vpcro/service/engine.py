@@ -25,6 +25,7 @@ from ..core.results import Route
 from ..core.vehicles import resolve_vehicle
 from ..core.search import DEFAULT_CACHE_BYTES, TreeCache
 from ..core.traffic import CLASSES
+from ..core.turns import network_units
 from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
@@ -209,7 +210,7 @@ class RoutingEngine:
                            max_snap_m=self.max_snap_m, tree_fn=self.cache)
         except VpcroError as exc:
             raise ServiceError.from_error(exc) from None
-        return self._route_doc(found)
+        return self._route_doc(found, req.units)
 
     def batch(self, req: BatchRequest) -> dict[str, Any]:
         """Answer every item of a batch in order; an item that fails gets its error.
@@ -242,17 +243,19 @@ class RoutingEngine:
         outcomes = run_queries(self.net, (q for _, q in queries), vehicles=self.vehicles,
                                max_snap_m=self.max_snap_m, tree_fn=self.cache)
         for (k, _), outcome in zip(queries, outcomes):
-            results[k] = ({"ok": True, "result": self._route_doc(outcome.answer)}
+            results[k] = ({"ok": True,
+                           "result": self._route_doc(outcome.answer, req.items[k].units)}
                           if outcome.ok else _failed(outcome.error))
         return {"results": results}
 
-    def _route_doc(self, found: Answer) -> dict[str, Any]:
+    def _route_doc(self, found: Answer, units: str | None) -> dict[str, Any]:
         prices = found.query.prices
+        units = units or network_units(self.net.metadata)
         return {
             "origin": found.origin.to_dict(), "destination": found.destination.to_dict(),
             "vehicle": found.vehicle.to_dict(), "soc": found.query.soc,
             "prices": prices.to_dict(),
-            "routes": {k: _feature(r) for k, r in found.comparison.routes.items()},
+            "routes": {k: _feature(r, units) for k, r in found.comparison.routes.items()},
             "savings": found.comparison.savings(),
             "attribution": self.net.metadata.get("attribution"),
         }
@@ -353,8 +356,8 @@ def _query(req: RouteRequest) -> Query:
                  soc=req.soc, objectives=tuple(req.objectives), prices=prices)
 
 
-def _feature(r: Route) -> dict[str, Any]:
-    feature = r.to_feature(coordinates_text=True)
+def _feature(r: Route, units: str) -> dict[str, Any]:
+    feature = r.to_feature(coordinates_text=True, units=units)
     geometry = feature["geometry"]
     geometry["coordinates"] = orjson.Fragment(geometry["coordinates"])  # embedded by app._json
     feature["properties"]["strategy"] = STRATEGY_LABELS[r.objective]

@@ -18,6 +18,7 @@ from .._checks import Range
 from ..core.network import MAX_NODE_ID_CHARS
 from ..core.vehicles import INLINE_VEHICLE_NAME
 from ..core.vehicles import DEFAULT_SOC, KINDS, Prices
+from ..core.turns import MANOEUVRES, UNITS
 from ..core.vocabulary import OBJECTIVES
 
 #: The largest number of routes one ``POST /v1/batch`` may ask for.
@@ -28,6 +29,8 @@ MAX_LOG_CHARS = 16 << 20
 # Literal over a tuple is Literal over its items.
 Objective = Literal[OBJECTIVES]  # type: ignore[valid-type]
 Kind = Literal[KINDS]  # type: ignore[valid-type]
+Units = Literal[UNITS]  # type: ignore[valid-type]
+Manoeuvre = Literal[MANOEUVRES]  # type: ignore[valid-type]
 
 
 def ranged(valid: Range, description: str | None = None) -> Any:
@@ -120,6 +123,9 @@ class RouteRequest(_Strict):
     prices: PricesIn | None = None
     objectives: Annotated[list[Objective], Field(min_length=1, max_length=len(OBJECTIVES))] = (
         list(OBJECTIVES))
+    units: Units | None = Field(None, description="units of the turn lists' distances; by "
+                                                  "default the network's (metadata.units), "
+                                                  "else imperial")
 
 
 class CalibrateRequest(_Strict):
@@ -165,6 +171,27 @@ class LineString(BaseModel):
     coordinates: list[list[float]]
 
 
+class TurnOut(BaseModel):
+    """One instruction of a route's turn list (``core.turns``)."""
+
+    maneuver: Manoeuvre
+    instruction: str = Field(description="the instruction as a sentence")
+    street: str = Field(description="the street driven after it: its name, else its ref, else "
+                                    "its road class")
+    name: str
+    ref: str
+    distance_m: float = Field(description="driven from here to the next instruction, exact")
+    distance_mi: float
+    distance: float = Field(description="distance_m rounded as a driver reads it, in "
+                                        "distance_unit")
+    distance_unit: Literal["m", "km", "ft", "mi"]
+    distance_text: str
+    angle_deg: float | None = Field(description="the turn angle, positive to the right")
+    exit: int | None = Field(description="the roundabout exit taken")
+    location: list[float] | None = Field(description="[lon, lat] of the node it is given at")
+    first_segment: int = Field(description="its first segment's position in the route")
+
+
 class RouteProperties(BaseModel):
     """A strategy's route and the core's figures for it."""
 
@@ -190,6 +217,8 @@ class RouteProperties(BaseModel):
                     "origin; null when it does not")
     distance_by_traffic_mi: dict[str, float]
     time_by_traffic_h: dict[str, float]
+    units: Units | None = None
+    turns: list[TurnOut] | None = Field(None, description="the turn list, depart to arrive")
 
 
 class RouteFeature(BaseModel):
