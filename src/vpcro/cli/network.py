@@ -103,7 +103,10 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
                              all_components=all_components, roads=roads, highways=highways,
                              units=units)
     write_network_document(doc, output)
-    click.echo("\n".join([*report.lines(), f"wrote {output}",
+    meta = doc["metadata"]
+    said = ([f"units: {meta['units']} ({meta['units_source']})"] if "units" in meta
+            else ["units: none recorded (no usable maxspeed; turn lists default to imperial)"])
+    click.echo("\n".join([*report.lines(), *said, f"wrote {output}",
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 

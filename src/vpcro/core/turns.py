@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -65,6 +65,9 @@ MANOEUVRES: tuple[str, ...] = (
 _ROUNDABOUT = ("roundabout", "circular")
 _FEET_PER_METRE = 1 / 0.3048
 _EARTH_RADIUS_M = 6_371_008.8
+# The manoeuvre of each angle band (searchsorted over the thresholds), left and right.
+_KIND_BY_CODE = (("continue", "continue"), ("slight-left", "slight-right"), ("left", "right"),
+                 ("sharp-left", "sharp-right"), ("uturn", "uturn"))
 _COMPASS = ("north", "northeast", "east", "southeast", "south", "southwest", "west",
             "northwest")
 
@@ -91,8 +94,7 @@ class Streets:
     roundabout: np.ndarray
 
 
-@dataclass(frozen=True)
-class Turn:
+class Turn(NamedTuple):
     """One instruction of a turn list.
 
     Attributes
@@ -322,25 +324,26 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
     prep = _prepared(net)
     st = prep.streets
     segs = np.asarray(segments, dtype=np.int64)
-    if not len(segs):
+    n = len(segs)
+    if not n:
         return [Turn("arrive", "", "", "", 0.0, 0, math.nan, math.nan)]
     texts = st.texts
-    seg_list = segs.tolist()
     label = st.label[segs].tolist()
     rb = st.roundabout[segs].tolist()
     metres = (net.length_mi[segs] * METRES_PER_MILE).tolist()
-    b_out = prep.bearing_out[segs].tolist()
-    b_in = prep.bearing_in[segs].tolist()
     tail = net.tail[segs].tolist()
     head = net.head[segs].tolist()
-    lon, lat, indptr, heads = net.lon, net.lat, net.indptr, net.head
-
-    def make(kind: str, k: int, **extra: Any) -> dict[str, Any]:
-        s = seg_list[k]
-        node = tail[k]
-        return {"maneuver": kind, "label": label[k], "name": int(st.name[s]),
-                "ref": int(st.ref[s]), "distance_m": 0.0, "first": k,
-                "lon": float(lon[node]), "lat": float(lat[node]), **extra}
+    indptr, heads = net.indptr, net.head
+    # Every joint's angle and manoeuvre at once; the loop below only decides what to say.
+    turn = (prep.bearing_out[segs[1:]] - prep.bearing_in[segs[:-1]]) % 360.0
+    turn[turn > 180.0] -= 360.0
+    size = np.abs(turn)
+    code = np.searchsorted(np.array([STRAIGHT_DEG, SLIGHT_DEG, SHARP_DEG, UTURN_DEG]), size,
+                           side="right")
+    right = turn > 0
+    named = [_KIND_BY_CODE[c][r] for c, r in zip(code.tolist(), right.tolist())]
+    angles = [0.0, *turn.tolist()]
+    kinds = ["depart", *named]
 
     def other_exits(k: int) -> int:
         """The ways out of segment k's tail besides segment k and back where the route came
@@ -349,13 +352,12 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
         exits = heads[indptr[node]:indptr[node + 1]]
         return int(np.count_nonzero(exits != tail[k - 1])) - (head[k] != tail[k - 1])
 
-    steps = [make("depart", 0, bearing_deg=b_out[0])]
-    steps[0]["distance_m"] = metres[0]
+    # Each step: [manoeuvre, position of the segment whose street it names, metres, first
+    # position, angle, exit].
+    steps: list[list[Any]] = [["depart", 0, metres[0], 0, None, None]]
     k = 1
-    n = len(seg_list)
     while k < n:
-        angle = turn_angle(b_in[k - 1], b_out[k])
-        kind = manoeuvre(angle)
+        kind = kinds[k]
         if head[k] == tail[k - 1] and tail[k] == head[k - 1] and kind != "uturn" and (
                 other_exits(k) == 0):
             kind = "uturn"  # the only way on is back: whatever the geometry's angle says
@@ -369,30 +371,29 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
                     # A node of the roundabout with a way out of it (the one taken included).
                     exits += bool(not rb[j] or not st.roundabout[indptr[node]:indptr[node + 1]]
                                   .all())
-            step = make("roundabout", k, angle_deg=angle, exit=exits if j < n else None)
-            if j < n:
-                step.update(label=label[j], name=int(st.name[seg_list[j]]),
-                            ref=int(st.ref[seg_list[j]]))
-                j += 1
-            step["distance_m"] = sum(metres[k:j])
-            steps.append(step)
+            at = j if j < n else k
+            j = min(j + 1, n)
+            steps.append(["roundabout", at, sum(metres[k:j]), k, angles[k],
+                          exits if at != k else None])
             k = j
             continue
-        same = label[k] == steps[-1]["label"] and not rb[k - 1]
-        if same and (kind == "continue" or (kind != "uturn" and other_exits(k) == 0)):
-            steps[-1]["distance_m"] += metres[k]
+        if label[k] == label[steps[-1][1]] and not rb[k - 1] and (
+                kind == "continue" or (kind != "uturn" and other_exits(k) == 0)):
+            steps[-1][2] += metres[k]
         else:
-            step = make(kind, k, angle_deg=angle)
-            step["distance_m"] = metres[k]
-            steps.append(step)
+            steps.append([kind, k, metres[k], k, angles[k], None])
         k += 1
-    last = head[-1]
-    steps.append({"maneuver": "arrive", "label": steps[-1]["label"], "name": steps[-1]["name"],
-                  "ref": steps[-1]["ref"], "distance_m": 0.0, "first": n,
-                  "lon": float(lon[last]), "lat": float(lat[last])})
-    return [Turn(s["maneuver"], texts[s["label"]], texts[s["name"]], texts[s["ref"]],
-                 s["distance_m"], s["first"], s["lon"], s["lat"], s.get("angle_deg"),
-                 s.get("exit"), s.get("bearing_deg")) for s in steps]
+    at = [st_[1] for st_ in steps]
+    where = [tail[st_[3]] for st_ in steps] + [head[-1]]
+    lons, lats = net.lon[where].tolist(), net.lat[where].tolist()
+    names, refs = st.name[segs[at]].tolist(), st.ref[segs[at]].tolist()
+    out = [Turn(kind, texts[label[a]], texts[name], texts[ref], far, first, x, y, angle, ex)
+           for (kind, a, far, first, angle, ex), name, ref, x, y
+           in zip(steps, names, refs, lons, lats)]
+    out[0] = out[0]._replace(bearing_deg=float(prep.bearing_out[segs[0]]))
+    last = out[-1]
+    out.append(Turn("arrive", last.street, last.name, last.ref, 0.0, n, lons[-1], lats[-1]))
+    return out
 
 
 def format_distance(metres: float, units: str) -> tuple[float, str]:
@@ -410,16 +411,16 @@ def format_distance(metres: float, units: str) -> tuple[float, str]:
     (float, str)
         The rounded number and its unit: ``m`` or ``km``, ``ft`` or ``mi``.
     """
-    check_units(units)
     if units == "metric":
-        small, big, per_big, small_unit, big_unit = metres, metres / 1000.0, 1000.0, "m", "km"
+        small, big, limit, small_unit, big_unit = metres, metres / 1000.0, 1000.0, "m", "km"
+    elif units == "imperial":  # 0.1 mi is 528 ft
+        small, big, limit, small_unit, big_unit = (metres * _FEET_PER_METRE,
+                                                   metres / METRES_PER_MILE, 528.0, "ft", "mi")
     else:
-        small = metres * _FEET_PER_METRE
-        big, per_big, small_unit, big_unit = metres / METRES_PER_MILE, 5280.0 * 0.1, "ft", "mi"
+        check_units(units)
     if small < 9.5:
         return float(round(small)), small_unit
     tens = round(small / 10.0) * 10.0
-    limit = 1000.0 if units == "metric" else per_big  # 1 km, or 0.1 mi in feet
     if tens < limit:
         return float(tens), small_unit
     return round(big, 1), big_unit
@@ -479,11 +480,12 @@ def turn_dicts(turns: Sequence[Turn], units: str) -> list[dict[str, Any]]:
     rows = []
     for t in turns:
         value, unit = format_distance(t.distance_m, units)
+        text = f"{value:.0f} {unit}" if unit in ("m", "ft") else f"{value:.1f} {unit}"
         rows.append({
             "maneuver": t.maneuver, "instruction": instruction(t), "street": t.street,
             "name": t.name, "ref": t.ref, "distance_m": t.distance_m,
             "distance_mi": t.distance_m / METRES_PER_MILE, "distance": value,
-            "distance_unit": unit, "distance_text": distance_text(t.distance_m, units),
+            "distance_unit": unit, "distance_text": text,
             "angle_deg": None if t.angle_deg is None else round(t.angle_deg, 1),
             "exit": t.exit,
             "location": None if math.isnan(t.lon) else [t.lon, t.lat],
