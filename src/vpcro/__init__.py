@@ -38,7 +38,8 @@ from .core.traffic import CLASSES, DRIVE_CYCLES, SPEED_MPH
 from .core.vehicles import KINDS, Prices, Vehicle, VehicleLibrary, load_vehicles
 from .core.vocabulary import OBJECTIVES
 from .formats.cch_index import prepare
-from .formats.geojson import default_network_path, load_network
+from .formats.geojson import default_network_path
+from .formats.network_files import load_network
 from .obd.calibration import Calibration, calibrate
 from .obd.log import DriveLog, read_log
 from .study import make_cases, run_study, write_study

@@ -11,13 +11,18 @@ from .._checks import ROAD_SPEED_KPH
 from .._errors import VpcroError
 from .._io import refuse_overwriting_inputs
 from ..core.traffic import CLASSES, METRES_PER_MILE
+from ..formats.binary import check_binary_network, is_binary_network
 from ..formats.geojson import (
-    load_network,
-    load_network_document,
     network_from_geojson,
     period_label,
     traffic_periods,
     write_network_document,
+)
+from ..formats.network_files import (
+    is_binary_output,
+    load_network,
+    load_network_document,
+    write_network,
 )
 from ..formats.osm import ROADS, import_osm, parse_bbox, parse_highways
 from ..formats.traffic_data import (
@@ -36,8 +41,7 @@ def network() -> None:
 
 
 @network.command("info", context_settings=CONTEXT)
-@click.argument("network_path", metavar="[NETWORK]", required=False,
-                type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="Lines for a person, or the same facts as JSON.")
 @period_option
@@ -72,8 +76,11 @@ def network_info(network_path, fmt, period) -> None:
 
 @network.command("import-osm", context_settings=CONTEXT)
 @click.argument("osm_file", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The network GeoJSON to write.")
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="The network to write: GeoJSON, or the binary format for a NAME.vpcro "
+                   "folder (or --format binary).")
+@click.option("--format", "fmt", type=click.Choice(["geojson", "binary"]), default=None,
+              help="The output's format  [default: by its suffix: binary for .vpcro].")
 @click.option("--bbox", default=None, metavar="W,S,E,N",
               help="Keep only roads inside this box (degrees); ways are cut at its edge.")
 @click.option("--all-components", is_flag=True,
@@ -84,7 +91,8 @@ def network_info(network_path, fmt, period) -> None:
 @click.option("--highway", "highway_list", default=None, metavar="LIST",
               help="Keep only these highway classes (comma-separated, each a drivable class), "
                    "instead of --roads.")
-def network_import_osm(osm_file, output, bbox, all_components, roads, highway_list) -> None:
+def network_import_osm(osm_file, output, fmt, bbox, all_components, roads,
+                       highway_list) -> None:
     """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
 
     Keeps drivable highway classes (or those --roads or --highway choose), directions from
@@ -97,14 +105,44 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
     refuse_overwriting_inputs(output, (osm_file,))
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
                              all_components=all_components, roads=roads, highways=highways)
-    write_network_document(doc, output)
+    write_network(doc, output, fmt=fmt)
     click.echo("\n".join([*report.lines(), f"wrote {output}",
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 
+@network.command("convert", context_settings=CONTEXT)
+@click.argument("input_path", metavar="IN", type=click.Path())
+@click.argument("output", metavar="OUT", type=click.Path())
+@click.option("--format", "fmt", type=click.Choice(["geojson", "binary"]), default=None,
+              help="OUT's format  [default: by its suffix: binary for .vpcro, else GeoJSON].")
+def network_convert(input_path, output, fmt) -> None:
+    """Convert a network between GeoJSON and the binary format (a NAME.vpcro folder of arrays,
+    mapped at load), either way, without loss."""
+    refuse_overwriting_inputs(output, (input_path,))
+    if is_binary_network(input_path):
+        check_binary_network(input_path)  # every array's hash: what is converted is whole
+    doc, net = load_network_document(input_path)
+    refuse_overwriting_inputs(output, (net.source,))  # a shipped network, if named
+    write_network(doc, output, fmt=fmt, net=net)
+    kind = "binary" if is_binary_output(output, fmt) else "GeoJSON"
+    click.echo(f"wrote {output} ({kind}: {net.n_nodes} nodes, {net.n_segments} segments)")
+
+
+@network.command("check", context_settings=CONTEXT)
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
+def network_check(network_path) -> None:
+    """Check a network whole: a binary network's every array against its recorded sha256
+    (a load checks headers, sizes and indices, not hashes); a GeoJSON network by loading it."""
+    if network_path is not None and is_binary_network(network_path):
+        count = check_binary_network(network_path)
+        click.echo(f"{network_path}: ok ({count} arrays, every sha256 as recorded)")
+        return
+    net = load_network(network_path)
+    click.echo(f"{net.source}: ok ({net.n_nodes} nodes, {net.n_segments} segments)")
+
+
 @network.command("index", context_settings=CONTEXT)
-@click.argument("network_path", metavar="[NETWORK]", required=False,
-                type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="The index file to write  [default: NAME.cch.npz beside the network].")
 def network_index(network_path, output) -> None:
@@ -136,7 +174,7 @@ def traffic() -> None:
 
 
 @traffic.command("apply", context_settings=CONTEXT)
-@click.argument("network_path", metavar="NETWORK", type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="NETWORK", type=click.Path())
 @click.argument("data", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The network GeoJSON to write, with traffic applied.")

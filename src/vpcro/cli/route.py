@@ -24,7 +24,7 @@ from ..core.vocabulary import (
     provenance,
 )
 from ..formats.cch_index import index_path, prepare
-from ..formats.geojson import load_network
+from ..formats.network_files import load_network
 from .options import (
     CONTEXT,
     MAX_WORKERS,
@@ -40,7 +40,7 @@ from .options import (
 
 
 @click.command(context_settings=CONTEXT)
-@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.argument("network", required=False, type=click.Path())
 @click.option("--from", "origin", required=True,
               help="Origin: a node id, or lon,lat (snapped to the nearest node).")
 @click.option("--to", "destination", required=True,

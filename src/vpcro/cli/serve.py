@@ -12,7 +12,7 @@ from .options import CONTEXT, max_snap_option, period_option, vehicles_option
 
 
 @click.command(context_settings=CONTEXT)
-@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.argument("network", required=False, type=click.Path())
 @click.option("--host", default="127.0.0.1", show_default=True,
               help="Address to listen on (the default takes no connection from other machines).")
 @click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True,

@@ -15,7 +15,7 @@ from rich.console import Console
 from .._errors import VpcroError
 from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
-from ..formats.geojson import load_network_document
+from ..formats.network_files import load_network_document
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 
 
 @click.command(context_settings=CONTEXT)
-@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.argument("network", required=False, type=click.Path())
 @click.option("--vehicles", "vehicle_names", default=",".join(DEFAULT_VEHICLES),
               show_default=True, metavar="NAMES|FILE",
               help="Comma-separated vehicle names, or a vehicle file (TOML) to study all of its "

@@ -82,6 +82,43 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
 
 
+#: The network's per-segment arrays (one entry per directed segment, in CSR order) that a saved
+#: network carries as they are: a new per-segment property is saved and read back by naming it
+#: here. ``traffic`` and ``time_h`` depend on the traffic period and are saved per period.
+SEGMENT_ARRAYS = ("tail", "head", "length_mi", "feature", "reversed")
+#: The per-segment arrays that depend on the traffic period the network was loaded with.
+PERIOD_ARRAYS = ("traffic", "time_h")
+
+
+class NodeIds(Sequence):
+    """Integer node ids held as one int64 array (a saved network's, mapped), read one at a
+    time as Python ints: a network of millions of nodes keeps no object per node."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray) -> None:
+        self.array = array
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self.array[i].tolist())
+        return int(self.array[i])
+
+    def __iter__(self):
+        return iter(self.array.tolist())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, (tuple, NodeIds)) and tuple(self) == tuple(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"NodeIds({len(self)} ids)"
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -137,6 +174,13 @@ class Network:
     has_parallel: bool = False
     # Made once by build_network: every search builds its scipy matrices on these.
     _csr32: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    # A saved network's: every source feature's positions end to end (one row a position) and
+    # where each feature's begin (one more entry than features), from which segments' points
+    # are read without a Python list per feature.
+    _geometry_buffer: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    # For int64 ids held in node_id_array (a NodeIds): the node indices in ascending id order,
+    # looked up by binary search instead of a dict of every id.
+    _id_order: np.ndarray | None = field(default=None, repr=False)
 
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""
@@ -147,7 +191,7 @@ class Network:
         routes shown to a user need: what worker processes that search and price are sent
         (Porto's all-roads network is then 9 MB to send instead of 38, and 0.05 s to unpack
         instead of 4.5)."""
-        return replace(self, geometries=(), properties=())
+        return replace(self, geometries=(), properties=(), _geometry_buffer=None)
 
     def warm(self) -> Network:
         """Build now what answering routes reads (every segment's coordinates, as numbers and
@@ -166,6 +210,8 @@ class Network:
         """``node_ids`` as an array (int64 when every id is an integer that fits, else
         objects), for reading many ids at once: ``node_id_array[indices].tolist()``."""
         ids = self.node_ids
+        if isinstance(ids, NodeIds):
+            return ids.array
         try:
             arr = np.array(ids, dtype=np.int64) if all(type(i) is int for i in ids) else None
         except OverflowError:
@@ -229,18 +275,30 @@ class Network:
             too long, or not hashable).
         """
         try:
-            idx = self._index.get(id_key(node_id))
+            idx = self._lookup(node_id)
         except TypeError:  # unhashable: a list or a mapping is no node's id
             idx = None
         if idx is None and isinstance(node_id, str):
             stripped = node_id.strip()
             # Bounded before the conversion, whose work grows with the square of the digits.
             if len(stripped) <= MAX_NODE_ID_CHARS and _INTEGER.fullmatch(stripped):
-                idx = self._index.get(id_key(int(stripped)))
+                idx = self._lookup(int(stripped))
         if idx is None:
             where = f" in {self.source}" if self.source else ""
             raise UnknownNodeError(f"unknown node {shown(node_id)}{where}")
         return idx
+
+    def _lookup(self, node_id: Any) -> int | None:
+        """The index of the node whose id is exactly ``node_id`` (type included), or None."""
+        if self._id_order is None:
+            return self._index.get(id_key(node_id))
+        if type(node_id) is not int or not INT64_MIN <= node_id <= INT64_MAX:
+            return None
+        ids = self.node_id_array
+        at = int(np.searchsorted(ids, node_id, sorter=self._id_order))
+        if at < len(ids) and int(ids[self._id_order[at]]) == node_id:
+            return int(self._id_order[at])
+        return None
 
     def nearest_node(self, lon: float, lat: float) -> tuple[int, float]:
         """The node nearest to a position.
@@ -400,6 +458,8 @@ class Network:
         # segment's points in driving order, end to end, and where each one's begin. A
         # position keeps its altitude only where every segment's positions have one (a segment
         # without its own geometry runs between its nodes, which have none).
+        if self._geometry_buffer is not None:
+            return self._buffer_coordinates()
         arrays = [_points(c) for c in self.geometries]
         own = [arrays[f] if 0 <= f < len(arrays) else None for f in self.feature.tolist()]
         width = 3 if own and all(a is not None and a.shape[1] == 3 for a in own) else 2
@@ -413,6 +473,35 @@ class Network:
         start[1:] = np.cumsum([len(a) for a in lines])
         coords = (np.concatenate([a[:, :width] for a in lines]) if lines
                   else np.zeros((0, width)))
+        return _frozen(coords), _frozen(start)
+
+    def _buffer_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """``_coordinates`` read off ``_geometry_buffer`` with whole-array operations."""
+        positions, offsets = self._geometry_buffer
+        feat = self.feature
+        own = (feat >= 0) & (feat < len(offsets) - 1)
+        f = np.where(own, feat, 0)
+        first = np.where(own, offsets[f], 0)
+        count = np.where(own, offsets[f + 1] - first, 2)
+        own &= count > 0
+        count = np.where(own, count, 2)
+        start = np.zeros(self.n_segments + 1, dtype=np.int64)
+        np.cumsum(count, out=start[1:])
+        seg = np.repeat(np.arange(self.n_segments), count)
+        k = np.arange(int(start[-1])) - start[seg]  # each point's place in its segment
+        k = np.where(self.reversed[seg], count[seg] - 1 - k, k)
+        mine = own[seg]
+        at = first[seg[mine]] + k[mine]
+        width = 3 if positions.shape[1] == 3 and bool(own.all()) and not bool(
+            np.isnan(positions[at, 2]).any()) else 2
+        coords = np.empty((int(start[-1]), width))
+        coords[mine] = positions[at, :width]
+        # A segment without its own positions runs straight between its nodes (reversed, as
+        # the features' lists are, when it is the reverse direction).
+        other = seg[~mine]
+        ends = np.where(k[~mine] == 0, self.tail[other], self.head[other])
+        coords[~mine, 0] = self.lon[ends]
+        coords[~mine, 1] = self.lat[ends]
         return _frozen(coords), _frozen(start)
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:

@@ -279,22 +279,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
     _check_passed_through(metadata, f"{source}: metadata")
     periods = traffic_periods(metadata, source=source)
     chosen = _chosen_period(periods, period, source)
-    if chosen is not None:
-        # A copy: the document's own metadata is written out again by traffic import.
-        metadata = {**metadata, "period": dict(chosen)}
-        said = (metadata.get("traffic_data_by_period") or {}).get(chosen["name"])
-        if isinstance(said, dict) and isinstance(said.get("traffic"), str):
-            # Where this period's classes came from, after what the network says of its traffic
-            # as a whole (that it is simulated, say), which must show wherever the traffic does.
-            # (Where ``traffic`` is itself one period's record, as traffic apply leaves it for
-            # the default period, the record alone is the whole story.)
-            whole = metadata.get("traffic")
-            records = [r.get("traffic") for r in metadata["traffic_data_by_period"].values()
-                       if isinstance(r, dict)]
-            metadata["traffic"] = (
-                f"{whole}; {chosen['name']}: {said['traffic']}"
-                if isinstance(whole, str) and whole and whole not in records
-                else said["traffic"])
+    metadata = period_metadata(metadata, chosen)
 
     node_ids: list[Hashable] = []
     lon: list[float] = []
@@ -415,6 +400,31 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
                          traffic=classes, feature=feats,
                          reversed_=revs, geometries=geometries, properties=properties,
                          metadata=metadata, source=source)
+
+
+def period_metadata(metadata: Mapping[str, Any], chosen: Mapping[str, Any] | None
+                    ) -> dict[str, Any]:
+    """A network's metadata as loaded with a traffic period (see "Traffic periods" in the
+    module docstring): ``period`` set, and ``traffic`` saying where the period's classes came
+    from; the metadata itself (a copy) for a network without periods."""
+    # A copy: the document's own metadata is written out again by traffic import.
+    metadata = dict(metadata)
+    if chosen is not None:
+        metadata["period"] = dict(chosen)
+        said = (metadata.get("traffic_data_by_period") or {}).get(chosen["name"])
+        if isinstance(said, dict) and isinstance(said.get("traffic"), str):
+            # Where this period's classes came from, after what the network says of its traffic
+            # as a whole (that it is simulated, say), which must show wherever the traffic does.
+            # (Where ``traffic`` is itself one period's record, as traffic apply leaves it for
+            # the default period, the record alone is the whole story.)
+            whole = metadata.get("traffic")
+            records = [r.get("traffic") for r in metadata["traffic_data_by_period"].values()
+                       if isinstance(r, dict)]
+            metadata["traffic"] = (
+                f"{whole}; {chosen['name']}: {said['traffic']}"
+                if isinstance(whole, str) and whole and whole not in records
+                else said["traffic"])
+    return metadata
 
 
 def traffic_periods(metadata: Mapping[str, Any], *, source: str = "<geojson>"

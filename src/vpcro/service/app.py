@@ -30,7 +30,7 @@ from ..core.network import Network
 from ..core.search import TreeCache
 from ..core.vehicles import load_vehicles
 from ..formats.cch_index import prepare
-from ..formats.geojson import load_network
+from ..formats.network_files import load_network
 from .engine import (
     DEFAULT_MAX_WORK,
     INLINE_WORK,
