@@ -80,7 +80,8 @@ def test_missing_file(tmp_path):
 
 
 def test_directory_instead_of_file(tmp_path):
-    rejected(tmp_path, "cannot read")
+    # A folder is read as a binary network (formats.binary): one without its metadata is not.
+    rejected(tmp_path, "not a vpcro network folder")
 
 
 @pytest.mark.parametrize("text", ["", "{not json", '{"type": "FeatureCollection", "features": [',

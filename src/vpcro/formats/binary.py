@@ -397,7 +397,9 @@ class _Folder:
             arr = np.zeros(want_shape, dtype=dtype)
             arr.setflags(write=False)
         else:
-            arr = np.load(file, mmap_mode="r", allow_pickle=False)
+            # A plain array on the mapped pages: numpy.memmap's subclass hooks would run on
+            # every operation a search makes with it.
+            arr = np.load(file, mmap_mode="r", allow_pickle=False).view(np.ndarray)
         self.arrays[name] = arr
         return arr
 

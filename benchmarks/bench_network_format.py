@@ -1,0 +1,173 @@
+#!/usr/bin/env python
+"""Benchmark loading a network from GeoJSON against the binary format (a mapped ``.vpcro``
+folder), and a route answered on each.
+
+Run from the repository root, after ``python scripts/build_porto_all.py``::
+
+    python benchmarks/bench_network_format.py [--network porto] [--network build/porto-all.geojson]
+                                              [--no-fail]
+
+For each network (the shipped Porto main roads, and Porto all roads when it is built) the
+binary folder is written beside the GeoJSON (``build/NAME.vpcro``, with ``vpcro network
+convert``'s function, timed) when it is missing; then, each in a fresh process (so neither
+load profits from the other's):
+
+* **load**: the wall time of ``vpcro.load_network(path)``, the median of ``--binary-loads``
+  (7) fresh processes for the folder, ``--geojson-loads`` (1) for the GeoJSON, and the fastest;
+* **memory** of the loaded network: the process's private memory added by the load (``RssAnon``
+  from ``/proc/self/status``: what every extra process pays again; the mapped arrays' pages are
+  file pages, one copy in the page cache for every process), and its resident memory added
+  (``VmRSS``: private pages and the mapped pages the load read);
+* **a route**: ``vpcro.route`` between two fixed nodes for a CV, with both networks loaded in
+  one process and their routes timed in turn (the same machine load for both): the first
+  answer (which builds what the network makes on first use) and the median of ``--routes``
+  (15) more; the binary's over the GeoJSON's.
+
+Targets (Porto all roads, the issue "a network format built for millions of nodes"): load
+<= 0.2 s, private memory of the loaded network <= 60 MB, a route answered as fast as from
+GeoJSON (median ratio <= 1.1). The shipped network has no target. A missed target exits 2 (0
+with ``--no-fail``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from bench_common import machine_state, print_targets, verdict  # noqa: E402
+
+ROOT = HERE.parent
+PORTO_ALL = ROOT / "build" / "porto-all.geojson"
+
+# Run in a fresh interpreter: the load and the memory it adds.
+_LOAD = r"""
+import json, sys, time
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+    return 0
+import vpcro
+anon, rss = status("RssAnon"), status("VmRSS")
+start = time.perf_counter()
+net = vpcro.load_network(sys.argv[1])
+load = time.perf_counter() - start
+print(json.dumps({"load_s": load, "anon": status("RssAnon") - anon,
+                  "rss": status("VmRSS") - rss}))
+"""
+
+# Both networks in one process, their routes timed in turn (the same machine load for both).
+_ROUTES = r"""
+import json, statistics, sys, time
+import vpcro
+vehicle = vpcro.load_vehicles()["CV"]
+nets = [vpcro.load_network(p) for p in sys.argv[1:3]]
+o, d = nets[0].node_ids[0], nets[0].node_ids[nets[0].n_nodes // 2]
+first, times, costs = [], [[], []], []
+for net in nets:
+    start = time.perf_counter()
+    route = vpcro.route(net, o, d, vehicle)
+    first.append(time.perf_counter() - start)
+    costs.append([route.cost_usd, len(route.segments)])
+for _ in range(int(sys.argv[3])):
+    for k, net in enumerate(nets):
+        start = time.perf_counter()
+        vpcro.route(net, o, d, vehicle)
+        times[k].append(time.perf_counter() - start)
+print(json.dumps({"first_s": first, "route_s": [statistics.median(t) for t in times],
+                  "costs": costs}))
+"""
+
+
+def fresh(code: str, *args: object) -> dict:
+    """What ``code`` prints as JSON, run in a fresh interpreter with ``args``."""
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                         text=True, check=True, timeout=900)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def loads(path: Path, times: int) -> dict:
+    """The median load of ``times`` fresh processes (the machine may be shared), its memory."""
+    runs = sorted((fresh(_LOAD, path) for _ in range(times)), key=lambda r: r["load_s"])
+    median = runs[len(runs) // 2]
+    return {**median, "min_s": runs[0]["load_s"], "runs": times}
+
+
+def binary_beside(network: str) -> tuple[Path, Path, float | None]:
+    """The GeoJSON file, its binary folder (written when missing) and the conversion's time."""
+    from vpcro.formats.geojson import resolve_network_path
+    from vpcro.formats.network_files import load_network_document, write_network
+
+    src = resolve_network_path(network)
+    folder = ROOT / "build" / (src.stem + ".vpcro")
+    if folder.exists():
+        return src, folder, None
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    doc, net = load_network_document(src)
+    write_network(doc, folder, net=net)
+    return src, folder, time.perf_counter() - start
+
+
+def mb(x: float) -> str:
+    """Bytes in MB, for the tables."""
+    return f"{x / 1e6:.1f} MB"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--network", action="append", default=None,
+                        help="A GeoJSON network (or shipped name); repeatable.")
+    parser.add_argument("--binary-loads", type=int, default=7,
+                        help="Fresh processes loading the binary folder (the median is kept).")
+    parser.add_argument("--geojson-loads", type=int, default=1,
+                        help="Fresh processes loading the GeoJSON file.")
+    parser.add_argument("--routes", type=int, default=15, help="Timed routes on each.")
+    parser.add_argument("--no-fail", action="store_true")
+    args = parser.parse_args(argv)
+    networks = args.network or ["porto", *([str(PORTO_ALL)] if PORTO_ALL.exists() else [])]
+    print("\n".join(machine_state()))
+    if not PORTO_ALL.exists() and args.network is None:
+        print(f"({PORTO_ALL} is not built: python scripts/build_porto_all.py; no target checked)")
+    rows = []
+    for network in networks:
+        src, folder, convert_s = binary_beside(network)
+        geo, bin_ = loads(src, args.geojson_loads), loads(folder, args.binary_loads)
+        routes = fresh(_ROUTES, src, folder, args.routes)
+        size = sum(p.stat().st_size for p in folder.iterdir())
+        print(f"\n## {src.name} ({src.stat().st_size / 1e6:.1f} MB GeoJSON) vs {folder.name} "
+              f"({size / 1e6:.1f} MB of arrays)"
+              + (f"; converted in {convert_s:.1f} s" if convert_s is not None else ""))
+        print("| | load (median) | fastest | private memory | resident | first route | "
+              f"route (median of {args.routes}) |\n|---|---|---|---|---|---|---|")
+        for k, (label, r) in enumerate((("GeoJSON", geo), ("binary", bin_))):
+            print(f"| {label} | {r['load_s']:.3f} s of {r['runs']} | {r['min_s']:.3f} s | "
+                  f"{mb(r['anon'])} | {mb(r['rss'])} | {1000 * routes['first_s'][k]:.1f} ms | "
+                  f"{1000 * routes['route_s'][k]:.2f} ms |")
+        ratio = routes["route_s"][1] / routes["route_s"][0]
+        print(f"load {geo['load_s'] / bin_['load_s']:.0f}x faster; route time binary / GeoJSON "
+              f"= {ratio:.2f} (same process, in turn)")
+        same = routes["costs"][0] == routes["costs"][1]
+        rows.append((f"{src.stem}: the same route from either", "same" if same else "differs",
+                     "same", same))
+        if Path(src).resolve() == PORTO_ALL.resolve():
+            rows += [
+                ("Porto all roads: load", f"{bin_['load_s']:.3f} s", "<= 0.2 s",
+                 bin_["load_s"] <= 0.2),
+                ("Porto all roads: private memory of the loaded network", mb(bin_["anon"]),
+                 "<= 60 MB", bin_["anon"] <= 60e6),
+                ("Porto all roads: route time, binary / GeoJSON", f"{ratio:.2f}", "<= 1.1",
+                 ratio <= 1.1),
+            ]
+    return verdict(print_targets(rows), no_fail=args.no_fail)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
