@@ -202,3 +202,36 @@ def test_only_vpcro_folders_are_replaced(tmp_path):
         write_binary_network(doc, net, theirs)
     assert (theirs / "keep.txt").read_text(encoding="utf-8") == "x"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.vpcro", "theirs.vpcro"]
+
+
+def test_the_service_answers_from_a_folder_as_from_geojson(tmp_path):
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from vpcro.service import ServiceConfig, create_app
+
+    folder = tmp_path / "helsinki.vpcro"
+    doc, net = load_network_document("helsinki")
+    write_binary_network(doc, net, folder)
+    ids = net.node_ids
+    request = {"origin": ids[0], "destination": ids[-1], "vehicle": "PHEV20", "soc": 0.4}
+    answers = []
+    for network in ("helsinki", str(folder)):
+        client = TestClient(create_app(ServiceConfig(network=network)))
+        route = client.post("/v1/route", json=request)
+        assert route.status_code == 200, route.text
+        shown = client.get("/v1/network").json()
+        answers.append((route.json()["routes"], shown["features"]))
+    assert answers[0] == answers[1]
+
+
+def test_import_osm_writes_the_binary_format(tmp_path):
+    pytest.importorskip("osmium")
+    from test_osm import HELSINKI
+
+    geo, folder = tmp_path / "hel.geojson", tmp_path / "hel.vpcro"
+    done = run_many(("network", "import-osm", HELSINKI, "-o", geo),
+                    ("network", "import-osm", HELSINKI, "-o", folder))
+    assert [p.returncode for p in done] == [0, 0], [p.stderr for p in done]
+    assert binary_document(folder) == json.loads(geo.read_text(encoding="utf-8"))
+    assert_same_network(load_network(geo), load_network(folder))

@@ -15,7 +15,9 @@ from rich.console import Console
 from .._errors import VpcroError
 from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
-from ..formats.network_files import load_network_document
+from ..formats.binary import is_binary_network
+from ..formats.geojson import resolve_network_path
+from ..formats.network_files import load_network, load_network_document
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
@@ -138,7 +140,11 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
     with Progress(*columns, console=console, transient=True,
                   disable=not console.is_terminal) as bar:
         loading = bar.add_task("loading the network", total=None)
-        doc, net = load_network_document(network, period=period)
+        if is_binary_network(resolve_network_path(network)):
+            # Its periods are arrays of its own: no document to rebuild.
+            doc, net = None, load_network(network, period=period)
+        else:
+            doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
         inputs = (net.source, vehicle_file, vehicles_read)
         # Before the work, not after (the study itself is compared once its inputs are known).

@@ -10,6 +10,7 @@ import numpy as np
 from .._errors import VpcroError
 from ..core.network import Network
 from ..formats.geojson import network_from_geojson
+from ..formats.network_files import load_network
 from .run import pick_origins
 
 #: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
@@ -48,16 +49,17 @@ def compare_origins(net: Network, chosen: np.ndarray, count: int | None = None,
     return pick_origins(net, n, seed) if n < len(chosen) else np.asarray(chosen)
 
 
-def compared_periods(doc: Mapping[str, Any], net: Network, chosen: np.ndarray, *,
+def compared_periods(doc: Mapping[str, Any] | None, net: Network, chosen: np.ndarray, *,
                      names: Sequence[str] | None = None, count: int | None = None,
                      seed: int | None = 0) -> dict[str, tuple[Network, np.ndarray]]:
     """The other periods to study beside ``net``, as ``run_and_write_study``'s ``periods``.
 
     Parameters
     ----------
-    doc : mapping
+    doc : mapping or None
         The network's GeoJSON document (``formats.geojson.load_network_document``): each
-        period is the same document with other traffic classes.
+        period is the same document with other traffic classes; None to load each period
+        from ``net.source`` (a binary network, whose periods are arrays of its own).
     net : Network
         The studied network, at its period.
     chosen : numpy.ndarray
@@ -72,5 +74,6 @@ def compared_periods(doc: Mapping[str, Any], net: Network, chosen: np.ndarray, *
     """
     others = period_names(net, names)
     sample = compare_origins(net, chosen, count, seed)
-    return {name: (network_from_geojson(doc, source=net.source, period=name), sample)
+    return {name: (network_from_geojson(doc, source=net.source, period=name) if doc is not None
+                   else load_network(net.source, period=name), sample)
             for name in others}
