@@ -235,3 +235,32 @@ def test_import_osm_writes_the_binary_format(tmp_path):
     assert [p.returncode for p in done] == [0, 0], [p.stderr for p in done]
     assert binary_document(folder) == json.loads(geo.read_text(encoding="utf-8"))
     assert_same_network(load_network(geo), load_network(folder))
+
+
+def retained_bytes(load) -> int:
+    """What a loaded network keeps of Python's allocations (the parse's garbage collected)."""
+    import gc
+    import tracemalloc
+
+    gc.collect()
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        net = load()
+        gc.collect()
+        return tracemalloc.get_traced_memory()[0] - before if net is not None else 0
+    finally:
+        tracemalloc.stop()
+
+
+def test_a_loaded_network_is_arrays_not_objects_per_node_or_position(tmp_path):
+    from vpcro.core.network import BufferGeometries
+
+    net = load_network("porto")
+    assert isinstance(net.node_ids, NodeIds) and isinstance(net.geometries, BufferGeometries)
+    # Porto's main roads: 2,717 nodes, 48,786 positions. A dict of ids and a list per position
+    # held 13 MB; the id array, the coordinate buffer and the segments' property dicts hold 6.
+    assert retained_bytes(lambda: load_network("porto")) < 8e6
+    doc, net = load_network_document("porto")
+    write_binary_network(doc, net, tmp_path / "p.vpcro")
+    assert retained_bytes(lambda: load_network(tmp_path / "p.vpcro")) < 0.5e6  # mapped

@@ -119,6 +119,29 @@ class NodeIds(Sequence):
         return f"NodeIds({len(self)} ids)"
 
 
+class BufferGeometries(Sequence):
+    """Features' coordinates read from one buffer of positions and each feature's offsets, as
+    ``Network.geometries`` holds them (a feature's list of positions; None for a feature
+    without any): a list is made only when one is asked for."""
+
+    __slots__ = ("positions", "offsets")
+
+    def __init__(self, positions: np.ndarray, offsets: np.ndarray) -> None:
+        self.positions, self.offsets = positions, offsets
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i):
+        a, b = int(self.offsets[i]), int(self.offsets[i + 1])
+        if a == b:
+            return None
+        block = self.positions[a:b].tolist()
+        if self.positions.shape[1] == 2:
+            return block
+        return [p[:2] if p[2] != p[2] else p for p in block]  # NaN: no altitude
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -578,7 +601,8 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
                   traffic: Sequence[int], feature: Sequence[int] | None = None,
                   reversed_: Sequence[bool] | None = None, geometries: Sequence[Any] = (),
                   properties: Sequence[Mapping[str, Any]] = (),
-                  metadata: Mapping[str, Any] | None = None, source: str = "") -> Network:
+                  metadata: Mapping[str, Any] | None = None, source: str = "",
+                  geometry_buffer: tuple[np.ndarray, np.ndarray] | None = None) -> Network:
     """Build a network from plain arrays.
 
     Parameters
@@ -597,6 +621,11 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         The network's provenance (``vocabulary.PROVENANCE_KEYS``).
     source
         The file the network was read from.
+    geometry_buffer
+        Instead of ``geometries``: every feature's positions end to end (one row a position,
+        ``[lon, lat]``, or ``[lon, lat, altitude]`` with NaN where a position has none) and
+        where each feature's begin (one more entry than features; a feature without
+        coordinates has none), so that the network holds no list per feature.
 
     Returns
     -------
@@ -645,6 +674,48 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     order = np.argsort(tail_a, kind="stable")
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(tail_a, minlength=n), out=indptr[1:])
+    ids_held, index, id_order = _id_index(node_ids)
+    length = length[order]
+    cls = cls[order]
+    tail_a, head_a = tail_a[order], head_a[order]
+    pair = np.sort(tail_a * max(n, 1) + head_a)
+    has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
+    if geometry_buffer is not None:
+        positions, offsets = geometry_buffer
+        geometry_buffer = (_frozen(positions), _frozen(offsets))
+        geometries = BufferGeometries(geometry_buffer[0], geometry_buffer[1])
+    return Network(
+        node_ids=ids_held, lon=_frozen(lon_a), lat=_frozen(lat_a), indptr=_frozen(indptr),
+        tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
+        traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
+        feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
+        geometries=geometries if isinstance(geometries, BufferGeometries) else tuple(geometries),
+        properties=tuple(properties),
+        metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
+        _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))),
+        _geometry_buffer=geometry_buffer, _id_order=id_order)
+
+
+def _id_index(node_ids: Sequence[Hashable]) -> tuple[Sequence[Hashable], dict,
+                                                     np.ndarray | None]:
+    """The ids as the network holds them, and how they are looked up: integer ids (all of
+    them; OpenStreetMap's) as one int64 array searched in sorted order, other ids by a dict.
+
+    Raises
+    ------
+    VpcroError
+        For an id ``node_id_problem`` refuses, or one given twice.
+    """
+    if node_ids and all(type(i) is int for i in node_ids):
+        try:
+            arr = np.array(node_ids, dtype=np.int64)
+        except OverflowError:
+            arr = None  # the loop below names the id
+        if arr is not None:
+            order = np.argsort(arr, kind="stable")
+            if len(arr) > 1 and bool(np.any(arr[order[1:]] == arr[order[:-1]])):
+                raise VpcroError("node ids must be unique")
+            return NodeIds(_frozen(arr)), {}, _frozen(order)
     index = {}
     for i, node_id in enumerate(node_ids):
         if isinstance(node_id, (str, int)):  # other hashable ids are the caller's affair
@@ -652,18 +723,6 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
             if problem:
                 raise VpcroError(f"node {i}: id {problem}")
         index[id_key(node_id)] = i
-    if len(index) != n:
+    if len(index) != len(node_ids):
         raise VpcroError("node ids must be unique")
-    length = length[order]
-    cls = cls[order]
-    tail_a, head_a = tail_a[order], head_a[order]
-    pair = np.sort(tail_a * max(n, 1) + head_a)
-    has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
-    return Network(
-        node_ids=tuple(node_ids), lon=_frozen(lon_a), lat=_frozen(lat_a), indptr=_frozen(indptr),
-        tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
-        traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
-        feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
-        geometries=tuple(geometries), properties=tuple(properties),
-        metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
-        _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))))
+    return tuple(node_ids), index, None

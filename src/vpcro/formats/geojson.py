@@ -38,8 +38,11 @@ import math
 import os
 import re
 from importlib import resources
+from itertools import chain
 from pathlib import Path
 from typing import Any, Hashable, Mapping
+
+import numpy as np
 
 from .._checks import (
     LATITUDE_DEG,
@@ -329,7 +332,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
     classes: list[int] = []
     feats: list[int] = []
     revs: list[bool] = []
-    geometries: list[Any] = [None] * len(features)
+    lines: list[Any] = []  # each segment feature's positions, in segment_features' order
     properties: list[Mapping[str, Any]] = [{}] * len(features)
     missing_length: list[tuple[int, int]] = []  # (position in lengths, feature index)
     for i in segment_features:
@@ -368,7 +371,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
         else:
             miles = math.nan  # geodesic length, filled in below for both directions
             missing_length.append((len(lengths), i))
-        geometries[i] = coords
+        lines.append(coords)
         properties[i] = {k: v for k, v in props.items() if k not in _SEGMENT_KEYS}
         _check_passed_through(properties[i], f"{where}: properties")
         code = CLASSES.index(cls)
@@ -398,8 +401,29 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
 
     return build_network(node_ids, lon, lat, tail=tails, head=heads, length_mi=lengths,
                          traffic=classes, feature=feats,
-                         reversed_=revs, geometries=geometries, properties=properties,
-                         metadata=metadata, source=source)
+                         reversed_=revs, properties=properties, metadata=metadata,
+                         source=source,
+                         geometry_buffer=_geometry_buffer(len(features), segment_features,
+                                                          lines))
+
+
+def _geometry_buffer(count: int, segment_features: list[int], lines: list[list]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The segments' (checked) positions as one array and each feature's offsets into it
+    (``build_network``'s ``geometry_buffer``): the network keeps no list per position."""
+    offsets = np.zeros(count + 1, dtype=np.int64)
+    sizes = np.zeros(count, dtype=np.int64)
+    sizes[segment_features] = [len(c) for c in lines]
+    np.cumsum(sizes, out=offsets[1:])
+    total = int(offsets[-1])
+    flat = np.fromiter(chain.from_iterable(chain.from_iterable(lines)), dtype=np.float64)
+    if len(flat) == 2 * total:  # every position [lon, lat]: the common case, one pass
+        return flat.reshape(total, 2), offsets
+    positions = np.full((total, 3), math.nan)  # some with an altitude: NaN where none is
+    points = [p for c in lines for p in c]
+    positions[:, :2] = [p[:2] for p in points]
+    positions[:, 2] = [p[2] if len(p) == 3 else math.nan for p in points]
+    return positions, offsets
 
 
 def period_metadata(metadata: Mapping[str, Any], chosen: Mapping[str, Any] | None
