@@ -138,6 +138,8 @@ def damage(folder: Path, name: str) -> Path:
     ("index", "entries must be from"),
     ("meta", "not valid JSON"),
     ("foreign", "not a vpcro network's metadata"),
+    ("shape", "has no shape"),
+    ("columns", "lacks its counts, columns or manifest"),
     ("empty", "no network.json"),
 ])
 def test_damaged_folders_are_refused_in_one_line(tmp_path, how, needle):
@@ -165,6 +167,13 @@ def test_damaged_folders_are_refused_in_one_line(tmp_path, how, needle):
         np.save(head, arr)
     elif how == "meta":
         (folder / "network.json").write_text("{", encoding="utf-8")
+    elif how in ("shape", "columns"):
+        meta = json.loads((folder / "network.json").read_text(encoding="utf-8"))
+        if how == "shape":
+            meta["arrays"]["segment.head"]["shape"] = 5
+        else:
+            meta["columns"]["properties"][0] = ["id"]
+        (folder / "network.json").write_text(json.dumps(meta), encoding="utf-8")
     elif how == "foreign":
         (folder / "network.json").write_text('{"format": "other"}', encoding="utf-8")
     else:

@@ -350,6 +350,10 @@ class _Folder:
                             for g in ("properties", "feature", "geometry")}
             self.periods = list(self.meta["periods"])
             self.document = dict(self.meta["document"])
+            if not all(len(c) == 3 and all(isinstance(x, str) for x in c)
+                       for g in self.columns.values() for c in g) or not isinstance(
+                    self.document.get("metadata", {}), dict):
+                raise ValueError
         except (KeyError, TypeError, ValueError):
             raise VpcroError(f"{path / META}: the metadata lacks its counts, columns or "
                              f"manifest") from None
@@ -366,7 +370,11 @@ class _Folder:
         file = self.path / str(entry.get("file", ""))
         if file.parent != self.path:
             raise VpcroError(f"{self.path / META}: array {name} is not in the folder")
-        want_shape, want_dtype = tuple(entry.get("shape") or ()), entry.get("dtype")
+        want_shape, want_dtype = entry.get("shape"), entry.get("dtype")
+        if not (isinstance(want_shape, list)
+                and all(type(x) is int and x >= 0 for x in want_shape)):
+            raise VpcroError(f"{self.path / META}: array {name} has no shape")
+        want_shape = tuple(want_shape)
         if want_dtype not in _DTYPES or (shape is not None and (
                 len(shape) != len(want_shape)
                 or any(s not in (-1, w) for s, w in zip(shape, want_shape)))):
@@ -389,7 +397,7 @@ class _Folder:
         if tuple(got_shape) != want_shape or dtype.str != want_dtype or fortran:
             raise VpcroError(f"{file}: holds {dtype.str} {list(got_shape)}, and the manifest "
                              f"says {want_dtype} {list(want_shape)}")
-        nbytes = int(np.prod(want_shape, dtype=np.int64)) * dtype.itemsize
+        nbytes = math.prod(want_shape) * dtype.itemsize  # exact: no overflow to fool it
         if size != offset + nbytes or size != entry.get("bytes"):
             raise VpcroError(f"{file}: {size} bytes, and its header and the manifest say "
                              f"{offset + nbytes}: truncated or damaged")
