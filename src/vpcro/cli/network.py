@@ -16,7 +16,6 @@ from ..formats.geojson import (
     network_from_geojson,
     period_label,
     traffic_periods,
-    write_network_document,
 )
 from ..formats.network_files import (
     is_binary_output,
@@ -176,8 +175,9 @@ def traffic() -> None:
 @traffic.command("apply", context_settings=CONTEXT)
 @click.argument("network_path", metavar="NETWORK", type=click.Path())
 @click.argument("data", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The network GeoJSON to write, with traffic applied.")
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="The network to write, with traffic applied: GeoJSON, or the binary format "
+                   "for a NAME.vpcro folder.")
 @click.option("--sumo-net", type=click.Path(dir_okay=False), default=None,
               help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
 @click.option("--period", default=None, metavar="HH:MM-HH:MM",
@@ -218,8 +218,8 @@ def traffic_apply(network_path, data, output, sumo_net, period, as_period, perio
                                 thresholds=ratios, default_class=default_class,
                                 free_flow_kph=free_flow_kph, as_period=as_period,
                                 period_description=period_description)
-    network_from_geojson(out, source=str(output))  # what is written must load
-    write_network_document(out, output)
+    written = network_from_geojson(out, source=str(output))  # what is written must load
+    write_network(out, output, net=written)
     click.echo("\n".join([*report.lines(), f"wrote {output}"]))
 
 

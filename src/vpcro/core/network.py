@@ -155,7 +155,8 @@ class Network:
     Attributes
     ----------
     node_ids
-        The node ids, by node index.
+        The node ids, by node index: a tuple, or, where every id is an integer, a ``NodeIds``
+        (one int64 array, read an id at a time).
     lon, lat
         Node coordinates in WGS84 degrees.
     indptr
@@ -168,8 +169,10 @@ class Network:
         The source feature of each segment (or -1), and whether the segment is the reverse
         direction of a two-way feature.
     geometries, properties, metadata, source
-        The source features' coordinates and pass-through properties, the network's provenance
-        and the file it was read from.
+        The source features' coordinates and pass-through properties (sequences by feature;
+        a network read from a file reads its coordinates, and a mapped one its properties, from
+        arrays when one is asked for), the network's provenance and the file it was read
+        from.
     has_parallel
         True when two segments join the same ordered pair of nodes.
     csr_indices, csr_indptr
