@@ -273,3 +273,66 @@ def test_a_loaded_network_is_arrays_not_objects_per_node_or_position(tmp_path):
     doc, net = load_network_document("porto")
     write_binary_network(doc, net, tmp_path / "p.vpcro")
     assert retained_bytes(lambda: load_network(tmp_path / "p.vpcro")) < 0.5e6  # mapped
+
+
+_TOUCH = r"""
+import json, sys
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+from vpcro.formats.network_files import load_network
+anon, file = status("RssAnon"), status("RssFile")
+net = load_network(sys.argv[1])
+touched = sum(float(getattr(net, a).sum()) for a in
+              ("lon", "lat", "indptr", "tail", "head", "length_mi", "time_h", "feature"))
+print(json.dumps([status("RssAnon") - anon, status("RssFile") - file]))
+"""
+
+
+def grid_document(side: int) -> dict:
+    """A side x side grid of two-way streets 100 m long (as big as a test needs)."""
+    step = 0.0009
+    features = [{"type": "Feature", "properties": {"id": i * side + j},
+                 "geometry": {"type": "Point", "coordinates": [j * step, i * step]}}
+                for i in range(side) for j in range(side)]
+    for i in range(side):
+        for j in range(side):
+            for di, dj in ((0, 1), (1, 0)):
+                if i + di < side and j + dj < side:
+                    features.append({"type": "Feature", "properties": {
+                        "from": i * side + j, "to": (i + di) * side + j + dj, "traffic": "low",
+                        "length_m": 100.0, "oneway": False},
+                        "geometry": {"type": "LineString", "coordinates": [
+                            [j * step, i * step], [(j + dj) * step, (i + di) * step]]}})
+    return {"type": "FeatureCollection", "features": features}
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+def test_a_mapped_network_is_file_pages_that_processes_share(tmp_path):
+    import subprocess
+    import sys
+
+    doc = grid_document(150)  # 22,500 nodes, 89,400 segments: 4.5 MB of these arrays
+    net = network_from_geojson(doc)
+    folder = tmp_path / "grid.vpcro"
+    write_binary_network(doc, net, folder)
+    arrays = sum(getattr(net, a).nbytes for a in ("lon", "lat", "indptr", "tail", "head",
+                                                  "length_mi", "time_h", "feature"))
+    out = subprocess.run([sys.executable, "-c", _TOUCH, str(folder)], capture_output=True,
+                         text=True, check=True, timeout=120)
+    anon, file = json.loads(out.stdout)
+    # What the process read is the page cache's (one copy for every process), not its own:
+    # arrays read into the process would add their size to its private memory.
+    assert file >= 0.5 * arrays and anon < 0.25 * arrays, (anon, file, arrays)
+
+
+def test_traffic_apply_writes_a_folder(tmp_path):
+    doc, net = load_network_document("example-grid")
+    data = tmp_path / "t.csv"
+    data.write_text("from,to,traffic\nA1,A2,heavy\n", encoding="utf-8")
+    folder, geo = tmp_path / "t.vpcro", tmp_path / "t.geojson"
+    done = run_many(("traffic", "apply", "example-grid", data, "-o", folder),
+                    ("traffic", "apply", "example-grid", data, "-o", geo))
+    assert [p.returncode for p in done] == [0, 0], [p.stderr for p in done]
+    assert binary_document(folder) == json.loads(geo.read_text(encoding="utf-8"))
