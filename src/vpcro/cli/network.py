@@ -12,13 +12,17 @@ from .._errors import VpcroError
 from .._io import refuse_overwriting_inputs
 from ..core.network import KM_PER_MILE, ROAD_COUNTED
 from ..core.traffic import CLASSES
+from ..formats.binary import check_binary_network, is_binary_network
 from ..formats.geojson import (
-    load_network,
-    load_network_document,
     network_from_geojson,
     period_label,
     traffic_periods,
-    write_network_document,
+)
+from ..formats.network_files import (
+    is_binary_output,
+    load_network,
+    load_network_document,
+    write_network,
 )
 from ..formats.osm import ROADS, UNITS, import_osm, parse_bbox, parse_highways
 from ..formats.traffic_data import (
@@ -37,8 +41,7 @@ def network() -> None:
 
 
 @network.command("info", context_settings=CONTEXT)
-@click.argument("network_path", metavar="[NETWORK]", required=False,
-                type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="Lines for a person, or the same facts as JSON.")
 @period_option
@@ -73,8 +76,11 @@ def network_info(network_path, fmt, period) -> None:
 
 @network.command("import-osm", context_settings=CONTEXT)
 @click.argument("osm_file", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The network GeoJSON to write.")
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="The network to write: GeoJSON, or the binary format for a NAME.vpcro "
+                   "folder (or --format binary).")
+@click.option("--format", "fmt", type=click.Choice(["geojson", "binary"]), default=None,
+              help="The output's format  [default: by its suffix: binary for .vpcro].")
 @click.option("--bbox", default=None, metavar="W,S,E,N",
               help="Keep only roads inside this box (degrees); ways are cut at its edge.")
 @click.option("--all-components", is_flag=True,
@@ -88,7 +94,7 @@ def network_info(network_path, fmt, period) -> None:
 @click.option("--units", type=click.Choice(list(UNITS)), default=None,
               help="The network's units for turn lists (metadata.units) [default: from the "
                    "extract's speed limits, mph or km/h; none if it has none].")
-def network_import_osm(osm_file, output, bbox, all_components, roads, highway_list,
+def network_import_osm(osm_file, output, fmt, bbox, all_components, roads, highway_list,
                        units) -> None:
     """Import drivable roads from an OpenStreetMap extract (.osm.pbf or .osm).
 
@@ -103,7 +109,7 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
     doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
                              all_components=all_components, roads=roads, highways=highways,
                              units=units)
-    write_network_document(doc, output)
+    write_network(doc, output, fmt=fmt)
     meta = doc["metadata"]
     said = ([f"units: {meta['units']} ({meta['units_source']})"] if "units" in meta
             else ["units: none recorded (no usable maxspeed; turn lists default to imperial)"])
@@ -111,9 +117,39 @@ def network_import_osm(osm_file, output, bbox, all_components, roads, highway_li
                           f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
 
 
+@network.command("convert", context_settings=CONTEXT)
+@click.argument("input_path", metavar="IN", type=click.Path())
+@click.argument("output", metavar="OUT", type=click.Path())
+@click.option("--format", "fmt", type=click.Choice(["geojson", "binary"]), default=None,
+              help="OUT's format  [default: by its suffix: binary for .vpcro, else GeoJSON].")
+def network_convert(input_path, output, fmt) -> None:
+    """Convert a network between GeoJSON and the binary format (a NAME.vpcro folder of arrays,
+    mapped at load), either way, without loss."""
+    refuse_overwriting_inputs(output, (input_path,))
+    if is_binary_network(input_path):
+        check_binary_network(input_path)  # every array's hash: what is converted is whole
+    doc, net = load_network_document(input_path)
+    refuse_overwriting_inputs(output, (net.source,))  # a shipped network, if named
+    write_network(doc, output, fmt=fmt, net=net)
+    kind = "binary" if is_binary_output(output, fmt) else "GeoJSON"
+    click.echo(f"wrote {output} ({kind}: {net.n_nodes} nodes, {net.n_segments} segments)")
+
+
+@network.command("check", context_settings=CONTEXT)
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
+def network_check(network_path) -> None:
+    """Check a network whole: a binary network's every array against its recorded sha256
+    (a load checks headers, sizes and indices, not hashes); a GeoJSON network by loading it."""
+    if network_path is not None and is_binary_network(network_path):
+        count = check_binary_network(network_path)
+        click.echo(f"{network_path}: ok ({count} arrays, every sha256 as recorded)")
+        return
+    net = load_network(network_path)
+    click.echo(f"{net.source}: ok ({net.n_nodes} nodes, {net.n_segments} segments)")
+
+
 @network.command("index", context_settings=CONTEXT)
-@click.argument("network_path", metavar="[NETWORK]", required=False,
-                type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="[NETWORK]", required=False, type=click.Path())
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="The index file to write  [default: NAME.cch.npz beside the network].")
 def network_index(network_path, output) -> None:
@@ -145,10 +181,11 @@ def traffic() -> None:
 
 
 @traffic.command("apply", context_settings=CONTEXT)
-@click.argument("network_path", metavar="NETWORK", type=click.Path(dir_okay=False))
+@click.argument("network_path", metavar="NETWORK", type=click.Path())
 @click.argument("data", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The network GeoJSON to write, with traffic applied.")
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="The network to write, with traffic applied: GeoJSON, or the binary format "
+                   "for a NAME.vpcro folder.")
 @click.option("--sumo-net", type=click.Path(dir_okay=False), default=None,
               help="DATA is SUMO edge data simulated on this SUMO network (.net.xml).")
 @click.option("--period", default=None, metavar="HH:MM-HH:MM",
@@ -189,8 +226,8 @@ def traffic_apply(network_path, data, output, sumo_net, period, as_period, perio
                                 thresholds=ratios, default_class=default_class,
                                 free_flow_kph=free_flow_kph, as_period=as_period,
                                 period_description=period_description)
-    network_from_geojson(out, source=str(output))  # what is written must load
-    write_network_document(out, output)
+    written = network_from_geojson(out, source=str(output))  # what is written must load
+    write_network(out, output, net=written)
     click.echo("\n".join([*report.lines(), f"wrote {output}"]))
 
 

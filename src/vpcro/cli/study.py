@@ -16,7 +16,9 @@ from .._checks import parse_soc, soc_percent
 from .._errors import VpcroError
 from .._io import check_output_folder, work_folder
 from ..core.vehicles import Vehicle, VehicleLibrary, load_vehicle_file, load_vehicles
-from ..formats.geojson import load_network_document
+from ..formats.binary import is_binary_network
+from ..formats.geojson import resolve_network_path
+from ..formats.network_files import load_network, load_network_document
 from ..study.cases import (
     DEFAULT_SOC_VEHICLES,
     DEFAULT_SOCS,
@@ -32,7 +34,7 @@ if TYPE_CHECKING:
 
 
 @click.command(context_settings=CONTEXT)
-@click.argument("network", required=False, type=click.Path(dir_okay=False))
+@click.argument("network", required=False, type=click.Path())
 @click.option("--vehicles", "vehicle_names", default=",".join(DEFAULT_VEHICLES),
               show_default=True, metavar="NAMES|FILE",
               help="Comma-separated vehicle names, or a vehicle file (TOML) to study all of its "
@@ -137,7 +139,11 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
     with Progress(*columns, console=console, transient=True,
                   disable=not console.is_terminal) as bar:
         loading = bar.add_task("loading the network", total=None)
-        doc, net = load_network_document(network, period=period)
+        if is_binary_network(resolve_network_path(network)):
+            # Its periods are arrays of its own: no document to rebuild.
+            doc, net = None, load_network(network, period=period)
+        else:
+            doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
         inputs = (net.source, vehicle_file, vehicles_read)
         # Before the work, not after (the study itself is compared once its inputs are known).

@@ -86,6 +86,66 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
 
 
+#: The network's per-segment arrays (one entry per directed segment, in CSR order) that a saved
+#: network carries as they are: a new per-segment property is saved and read back by naming it
+#: here. ``traffic`` and ``time_h`` depend on the traffic period and are saved per period.
+SEGMENT_ARRAYS = ("tail", "head", "length_mi", "feature", "reversed")
+#: The per-segment arrays that depend on the traffic period the network was loaded with.
+PERIOD_ARRAYS = ("traffic", "time_h")
+
+
+class NodeIds(Sequence):
+    """Integer node ids held as one int64 array (a saved network's, mapped), read one at a
+    time as Python ints: a network of millions of nodes keeps no object per node."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray) -> None:
+        self.array = array
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self.array[i].tolist())
+        return int(self.array[i])
+
+    def __iter__(self):
+        return iter(self.array.tolist())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, (tuple, NodeIds)) and tuple(self) == tuple(other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"NodeIds({len(self)} ids)"
+
+
+class BufferGeometries(Sequence):
+    """Features' coordinates read from one buffer of positions and each feature's offsets, as
+    ``Network.geometries`` holds them (a feature's list of positions; None for a feature
+    without any): a list is made only when one is asked for."""
+
+    __slots__ = ("positions", "offsets")
+
+    def __init__(self, positions: np.ndarray, offsets: np.ndarray) -> None:
+        self.positions, self.offsets = positions, offsets
+
+    def __len__(self) -> int:
+        return len(self.offsets) - 1
+
+    def __getitem__(self, i):
+        a, b = int(self.offsets[i]), int(self.offsets[i + 1])
+        if a == b:
+            return None
+        block = self.positions[a:b].tolist()
+        if self.positions.shape[1] == 2:
+            return block
+        return [p[:2] if p[2] != p[2] else p for p in block]  # NaN: no altitude
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -99,7 +159,8 @@ class Network:
     Attributes
     ----------
     node_ids
-        The node ids, by node index.
+        The node ids, by node index: a tuple, or, where every id is an integer, a ``NodeIds``
+        (one int64 array, read an id at a time).
     lon, lat
         Node coordinates in WGS84 degrees.
     indptr
@@ -112,8 +173,10 @@ class Network:
         The source feature of each segment (or -1), and whether the segment is the reverse
         direction of a two-way feature.
     geometries, properties, metadata, source
-        The source features' coordinates and pass-through properties, the network's provenance
-        and the file it was read from.
+        The source features' coordinates and pass-through properties (sequences by feature;
+        a network read from a file reads its coordinates, and a mapped one its properties, from
+        arrays when one is asked for), the network's provenance and the file it was read
+        from.
     has_parallel
         True when two segments join the same ordered pair of nodes.
     csr_indices, csr_indptr
@@ -141,6 +204,13 @@ class Network:
     has_parallel: bool = False
     # Made once by build_network: every search builds its scipy matrices on these.
     _csr32: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    # A saved network's: every source feature's positions end to end (one row a position) and
+    # where each feature's begin (one more entry than features), from which segments' points
+    # are read without a Python list per feature.
+    _geometry_buffer: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    # For int64 ids held in node_id_array (a NodeIds): the node indices in ascending id order,
+    # looked up by binary search instead of a dict of every id.
+    _id_order: np.ndarray | None = field(default=None, repr=False)
 
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""
@@ -151,7 +221,7 @@ class Network:
         routes shown to a user need: what worker processes that search and price are sent
         (Porto's all-roads network is then 9 MB to send instead of 38, and 0.05 s to unpack
         instead of 4.5)."""
-        return replace(self, geometries=(), properties=())
+        return replace(self, geometries=(), properties=(), _geometry_buffer=None)
 
     def warm(self) -> Network:
         """Build now what answering routes reads (every segment's coordinates, as numbers and
@@ -170,6 +240,8 @@ class Network:
         """``node_ids`` as an array (int64 when every id is an integer that fits, else
         objects), for reading many ids at once: ``node_id_array[indices].tolist()``."""
         ids = self.node_ids
+        if isinstance(ids, NodeIds):
+            return ids.array
         try:
             arr = np.array(ids, dtype=np.int64) if all(type(i) is int for i in ids) else None
         except OverflowError:
@@ -233,18 +305,30 @@ class Network:
             too long, or not hashable).
         """
         try:
-            idx = self._index.get(id_key(node_id))
+            idx = self._lookup(node_id)
         except TypeError:  # unhashable: a list or a mapping is no node's id
             idx = None
         if idx is None and isinstance(node_id, str):
             stripped = node_id.strip()
             # Bounded before the conversion, whose work grows with the square of the digits.
             if len(stripped) <= MAX_NODE_ID_CHARS and _INTEGER.fullmatch(stripped):
-                idx = self._index.get(id_key(int(stripped)))
+                idx = self._lookup(int(stripped))
         if idx is None:
             where = f" in {self.source}" if self.source else ""
             raise UnknownNodeError(f"unknown node {shown(node_id)}{where}")
         return idx
+
+    def _lookup(self, node_id: Any) -> int | None:
+        """The index of the node whose id is exactly ``node_id`` (type included), or None."""
+        if self._id_order is None:
+            return self._index.get(id_key(node_id))
+        if type(node_id) is not int or not INT64_MIN <= node_id <= INT64_MAX:
+            return None
+        ids = self.node_id_array
+        at = int(np.searchsorted(ids, node_id, sorter=self._id_order))
+        if at < len(ids) and int(ids[self._id_order[at]]) == node_id:
+            return int(self._id_order[at])
+        return None
 
     def nearest_node(self, lon: float, lat: float) -> tuple[int, float]:
         """The node nearest to a position.
@@ -415,6 +499,8 @@ class Network:
         # segment's points in driving order, end to end, and where each one's begin. A
         # position keeps its altitude only where every segment's positions have one (a segment
         # without its own geometry runs between its nodes, which have none).
+        if self._geometry_buffer is not None:
+            return self._buffer_coordinates()
         arrays = [_points(c) for c in self.geometries]
         own = [arrays[f] if 0 <= f < len(arrays) else None for f in self.feature.tolist()]
         width = 3 if own and all(a is not None and a.shape[1] == 3 for a in own) else 2
@@ -428,6 +514,35 @@ class Network:
         start[1:] = np.cumsum([len(a) for a in lines])
         coords = (np.concatenate([a[:, :width] for a in lines]) if lines
                   else np.zeros((0, width)))
+        return _frozen(coords), _frozen(start)
+
+    def _buffer_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """``_coordinates`` read off ``_geometry_buffer`` with whole-array operations."""
+        positions, offsets = self._geometry_buffer
+        feat = self.feature
+        own = (feat >= 0) & (feat < len(offsets) - 1)
+        f = np.where(own, feat, 0)
+        first = np.where(own, offsets[f], 0)
+        count = np.where(own, offsets[f + 1] - first, 2)
+        own &= count > 0
+        count = np.where(own, count, 2)
+        start = np.zeros(self.n_segments + 1, dtype=np.int64)
+        np.cumsum(count, out=start[1:])
+        seg = np.repeat(np.arange(self.n_segments), count)
+        k = np.arange(int(start[-1])) - start[seg]  # each point's place in its segment
+        k = np.where(self.reversed[seg], count[seg] - 1 - k, k)
+        mine = own[seg]
+        at = first[seg[mine]] + k[mine]
+        width = 3 if positions.shape[1] == 3 and bool(own.all()) and not bool(
+            np.isnan(positions[at, 2]).any()) else 2
+        coords = np.empty((int(start[-1]), width))
+        coords[mine] = positions[at, :width]
+        # A segment without its own positions runs straight between its nodes (reversed, as
+        # the features' lists are, when it is the reverse direction).
+        other = seg[~mine]
+        ends = np.where(k[~mine] == 0, self.tail[other], self.head[other])
+        coords[~mine, 0] = self.lon[ends]
+        coords[~mine, 1] = self.lat[ends]
         return _frozen(coords), _frozen(start)
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:
@@ -537,7 +652,8 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
                   traffic: Sequence[int], feature: Sequence[int] | None = None,
                   reversed_: Sequence[bool] | None = None, geometries: Sequence[Any] = (),
                   properties: Sequence[Mapping[str, Any]] = (),
-                  metadata: Mapping[str, Any] | None = None, source: str = "") -> Network:
+                  metadata: Mapping[str, Any] | None = None, source: str = "",
+                  geometry_buffer: tuple[np.ndarray, np.ndarray] | None = None) -> Network:
     """Build a network from plain arrays.
 
     Parameters
@@ -556,6 +672,11 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         The network's provenance (``vocabulary.PROVENANCE_KEYS``).
     source
         The file the network was read from.
+    geometry_buffer
+        Instead of ``geometries``: every feature's positions end to end (one row a position,
+        ``[lon, lat]``, or ``[lon, lat, altitude]`` with NaN where a position has none) and
+        where each feature's begin (one more entry than features; a feature without
+        coordinates has none), so that the network holds no list per feature.
 
     Returns
     -------
@@ -604,6 +725,48 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     order = np.argsort(tail_a, kind="stable")
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(tail_a, minlength=n), out=indptr[1:])
+    ids_held, index, id_order = _id_index(node_ids)
+    length = length[order]
+    cls = cls[order]
+    tail_a, head_a = tail_a[order], head_a[order]
+    pair = np.sort(tail_a * max(n, 1) + head_a)
+    has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
+    if geometry_buffer is not None:
+        positions, offsets = geometry_buffer
+        geometry_buffer = (_frozen(positions), _frozen(offsets))
+        geometries = BufferGeometries(geometry_buffer[0], geometry_buffer[1])
+    return Network(
+        node_ids=ids_held, lon=_frozen(lon_a), lat=_frozen(lat_a), indptr=_frozen(indptr),
+        tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
+        traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
+        feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
+        geometries=geometries if isinstance(geometries, BufferGeometries) else tuple(geometries),
+        properties=tuple(properties),
+        metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
+        _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))),
+        _geometry_buffer=geometry_buffer, _id_order=id_order)
+
+
+def _id_index(node_ids: Sequence[Hashable]) -> tuple[Sequence[Hashable], dict,
+                                                     np.ndarray | None]:
+    """The ids as the network holds them, and how they are looked up: integer ids (all of
+    them; OpenStreetMap's) as one int64 array searched in sorted order, other ids by a dict.
+
+    Raises
+    ------
+    VpcroError
+        For an id ``node_id_problem`` refuses, or one given twice.
+    """
+    if node_ids and all(type(i) is int for i in node_ids):
+        try:
+            arr = np.array(node_ids, dtype=np.int64)
+        except OverflowError:
+            arr = None  # the loop below names the id
+        if arr is not None:
+            order = np.argsort(arr, kind="stable")
+            if len(arr) > 1 and bool(np.any(arr[order[1:]] == arr[order[:-1]])):
+                raise VpcroError("node ids must be unique")
+            return NodeIds(_frozen(arr)), {}, _frozen(order)
     index = {}
     for i, node_id in enumerate(node_ids):
         if isinstance(node_id, (str, int)):  # other hashable ids are the caller's affair
@@ -611,18 +774,6 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
             if problem:
                 raise VpcroError(f"node {i}: id {problem}")
         index[id_key(node_id)] = i
-    if len(index) != n:
+    if len(index) != len(node_ids):
         raise VpcroError("node ids must be unique")
-    length = length[order]
-    cls = cls[order]
-    tail_a, head_a = tail_a[order], head_a[order]
-    pair = np.sort(tail_a * max(n, 1) + head_a)
-    has_parallel = bool(np.any(pair[1:] == pair[:-1])) if m > 1 else False
-    return Network(
-        node_ids=tuple(node_ids), lon=_frozen(lon_a), lat=_frozen(lat_a), indptr=_frozen(indptr),
-        tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
-        traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
-        feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
-        geometries=tuple(geometries), properties=tuple(properties),
-        metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
-        _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))))
+    return tuple(node_ids), index, None
