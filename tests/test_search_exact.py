@@ -198,3 +198,85 @@ def test_the_segment_between_two_nodes_is_the_lightest_of_their_parallel_ones(ca
     for (u, v), segs in pairs.items():
         want = min(segs, key=lambda s: (weights[s], s))
         assert plain.segments(np.array([u, v])).tolist() == [want]
+
+
+@st.composite
+def tolled_networks(draw):
+    """A random network of ``networks`` whose segments may be tolled: by the rate, or by a toll
+    of their own."""
+    net, origin = draw(networks())
+    m = net.n_segments
+    toll = draw(st.lists(st.booleans(), min_size=m, max_size=m))
+    own = draw(st.lists(st.one_of(st.just(math.nan), st.floats(0.0, 0.5)), min_size=m,
+                        max_size=m))
+    net = build_network(list(net.node_ids), net.lon, net.lat, tail=net.tail, head=net.head,
+                        length_mi=net.length_mi, traffic=net.traffic, toll=toll, toll_usd=own)
+    return net, origin
+
+
+def literal_toll(net, segs, prices):
+    """The tolls of a route by model.md's rule: a segment's own toll, else the rate per mile
+    on a tolled segment."""
+    total = 0.0
+    for s in segs:
+        if not net.toll[s]:
+            continue
+        own = float(net.toll_usd[s])
+        total += own if not math.isnan(own) else prices.toll_rate_usd_per_mi * float(
+            net.length_mi[s])
+    return total
+
+
+TOLL_PRICES = [vpcro.Prices(toll_rate_usd_per_mi=0.17),
+               vpcro.Prices(electricity_usd_per_kwh=0.60, toll_rate_usd_per_mi=0.05),
+               vpcro.Prices(toll_rate_usd_per_mi=2.0)]
+
+
+@pytest.mark.parametrize("prices", TOLL_PRICES, ids=["porto", "dear-electricity", "dear-toll"])
+@pytest.mark.parametrize("name", ["CV", "HEV", "PHEV20", "PHEV40", "BEV100"])
+@FAST
+@given(case=tolled_networks(), soc=st.sampled_from(SOCS))
+def test_least_cost_trees_with_tolls_are_exact(library, name, prices, case, soc):
+    net, origin = case
+    vehicle = library[name]
+
+    def money(segs):
+        return literal_cost(net, segs, vehicle, soc, prices)[0] + literal_toll(net, segs, prices)
+
+    t = vpcro.least_cost_tree(net, origin, vehicle, soc=soc, prices=prices)
+    check_tree(net, origin, t, money)
+    for target in range(net.n_nodes):
+        if t.reachable(target) and target != origin:
+            r = price_route(net, t.path(target), vehicle, soc=soc, prices=prices)
+            assert math.isclose(r.cost_usd, t.value[target], rel_tol=1e-9)
+            assert math.isclose(r.toll_usd, literal_toll(net, t.path(target), prices),
+                                rel_tol=1e-9, abs_tol=1e-15)
+            # The point query (the engine every route goes through) agrees with the tree.
+            q = vpcro.route(net, net.node_ids[origin], net.node_ids[target], vehicle, soc=soc,
+                            prices=prices)
+            assert math.isclose(q.cost_usd, t.value[target], rel_tol=1e-9)
+
+
+def toll_trap() -> vpcro.Network:
+    """o -> t directly on a 1 mi tolled motorway, or by o -> a -> t, 1.3 mi untolled."""
+    return build_network(["o", "a", "t"], [0, 1, 2], [0, 1, 0], tail=[0, 0, 1],
+                         head=[2, 1, 2], length_mi=[1.0, 0.65, 0.65], traffic=[0, 0, 0],
+                         toll=[True, False, False])
+
+
+@pytest.mark.parametrize("name", ["CV", "PHEV20", "BEV100"])
+def test_the_least_cost_route_avoids_a_toll_when_it_pays(library, name):
+    net = toll_trap()
+    vehicle = library[name]
+    free = vpcro.route(net, "o", "t", vehicle)
+    tolled = vpcro.route(net, "o", "t", vehicle, prices=vpcro.Prices(toll_rate_usd_per_mi=0.17))
+    assert free.nodes == ["o", "t"] and free.toll_usd == 0.0
+    assert tolled.nodes == ["o", "a", "t"] and tolled.toll_usd == 0.0
+    # The shortest route keeps the motorway, and pays its toll in its cost.
+    short = vpcro.route(net, "o", "t", vehicle, objective="distance",
+                        prices=vpcro.Prices(toll_rate_usd_per_mi=0.17))
+    assert short.nodes == ["o", "t"]
+    assert short.toll_usd == pytest.approx(0.17)
+    assert short.cost_usd == pytest.approx(free.cost_usd + 0.17)
+    assert short.segment_rows()[0]["toll_usd"] == pytest.approx(0.17)
+    assert short.to_dict()["toll_usd"] == pytest.approx(0.17)

@@ -132,6 +132,11 @@ MASS_KG = Range("mass_kg", 10.0, 100_000.0, "kg")
 ELECTRICITY_USD_PER_KWH = Range("electricity_usd_per_kwh", 1e-4, 100.0, "$/kWh")
 #: Gasoline price: a tenth of a cent to hundreds of times any pump price.
 GASOLINE_USD_PER_GAL = Range("gasoline_usd_per_gal", 1e-3, 1000.0, "$/gal")
+#: Toll rate per mile of tolled road: 0 (no tolls, the paper's study) to 5 $/mi, about thirty
+#: times Portugal's motorway tolls (about $0.17/mi) and above any urban toll road's per-mile rate.
+TOLL_RATE_USD_PER_MI = Range("toll_rate_usd_per_mi", 0.0, 5.0, "$/mi")
+#: A segment's own toll, in a network file: 0 to 1000 $, far above any single toll plaza's.
+TOLL_USD = Range("toll_usd", 0.0, 1000.0, "$")
 #: State of charge at the start of a trip.
 SOC = Range("soc", 0.0, 1.0, "", noun="a fraction")
 #: The state of charge below which the battery is not drawn on: below 1, or no charge would

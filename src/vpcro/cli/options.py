@@ -12,11 +12,13 @@ from .._checks import (
     GASOLINE_USD_PER_GAL,
     SNAP_DISTANCE_M,
     SOC,
+    TOLL_RATE_USD_PER_MI,
     Range,
 )
 from .._errors import VpcroError
 from .._io import atomic_write_text, refuse_overwriting_inputs
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
+from ..core.network import Network
 from ..core.vehicles import Prices
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
@@ -83,12 +85,28 @@ max_snap_option = click.option(
     help="A lon,lat farther than this (metres) from every node is refused, not snapped.")
 
 
-def prices_from(electricity: float | None, gasoline: float | None) -> Prices:
-    """The prices of the ``--electricity-price`` / ``--gasoline-price`` options (Table 4's
-    where one is left out)."""
+def prices_from(electricity: float | None, gasoline: float | None,
+                toll_rate: float | None = None) -> Prices:
+    """The prices of the ``--electricity-price`` / ``--gasoline-price`` / ``--toll-rate``
+    options (Table 4's where one is left out, and no tolls)."""
     base = Prices()
     return Prices(base.electricity_usd_per_kwh if electricity is None else electricity,
-                  base.gasoline_usd_per_gal if gasoline is None else gasoline)
+                  base.gasoline_usd_per_gal if gasoline is None else gasoline,
+                  base.toll_rate_usd_per_mi if toll_rate is None else toll_rate)
+
+
+def driver_toll_rate(net: Network, toll_rate: float | None) -> tuple[float, str]:
+    """The toll rate a driver's routes are priced at, and where it comes from: ``--toll-rate``
+    when given, else the network's own (``Network.toll_rate``, with its source), else 0."""
+    if toll_rate is not None:
+        return toll_rate, "--toll-rate"
+    own = net.toll_rate
+    return own if own is not None else (0.0, "")
+
+
+def toll_text(rate: float, source: str) -> str:
+    """A toll rate as every output that uses one states it: ``tolls $0.166/mi (source: ...)``."""
+    return f"tolls ${rate:g}/mi" + (f" (source: {source})" if source else "")
 
 
 def to_json(value: Any) -> str:
@@ -119,6 +137,19 @@ def with_prices(f):
     for option in reversed(price_options):
         f = option(f)
     return f
+
+
+def toll_option(default_help: str):
+    """The ``--toll-rate`` option, its default said by ``default_help``."""
+    return click.option(
+        "--toll-rate", type=InRange(TOLL_RATE_USD_PER_MI), default=None,
+        help="Toll in $ per mile of every segment the network flags as tolled (a segment's "
+             f"own toll_usd wins) [default: {default_help}].")
+
+
+#: ``--toll-rate`` of the commands a driver uses: the network's own rate by default.
+driver_toll_option = toll_option("the network's own rate (Porto: 0.166, from the A2's 2019 "
+                                 "car toll), else 0")
 
 
 soc_type = InRange(SOC)

@@ -28,12 +28,15 @@ from ..formats.geojson import load_network
 from .options import (
     CONTEXT,
     MAX_WORKERS,
+    driver_toll_option,
+    driver_toll_rate,
     emit,
     max_snap_option,
     period_option,
     prices_from,
     soc_type,
     to_json,
+    toll_text,
     vehicles_option,
     with_prices,
 )
@@ -58,13 +61,15 @@ from .options import (
 @max_snap_option
 @vehicles_option
 @with_prices
+@driver_toll_option
 def route(network, origin, destination, vehicle, soc, objective, fmt, output, period,
-          max_snap_m, vehicles_file, electricity_price, gasoline_price) -> None:
+          max_snap_m, vehicles_file, electricity_price, gasoline_price, toll_rate) -> None:
     """The shortest-distance, shortest-time and least-cost routes from one node to another."""
     refuse_overwriting_inputs(output, (network, vehicles_file))
     library = load_vehicles(vehicles_file)
-    prices = prices_from(electricity_price, gasoline_price)
     net = load_network(network, period=period)
+    rate, rate_source = driver_toll_rate(net, toll_rate)
+    prices = prices_from(electricity_price, gasoline_price, rate)
     query = Query(origin, destination, vehicle, soc=soc, objectives=objectives_of(objective),
                   prices=prices)
     found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
@@ -76,17 +81,21 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, pe
                        err=True)
     if fmt == "json":
         doc = comparison.to_dict() if objective == ALL else comparison.routes[objective].to_dict()
+        doc["prices"] = prices.to_dict()
+        doc["toll_rate_source"] = rate_source
         # A route answer carries the attribution, as the service's does; a map all provenance.
         doc.update(provenance(net.metadata, ("attribution",)))
         emit(to_json(doc), output, inputs=inputs)
     elif fmt == "geojson":
-        emit(to_json(comparison.to_feature_collection(provenance(net.metadata))), output,
-             inputs=inputs)
+        doc = comparison.to_feature_collection(provenance(net.metadata))
+        doc["prices"] = prices.to_dict()
+        doc["toll_rate_source"] = rate_source
+        emit(to_json(doc), output, inputs=inputs)
     else:
-        emit(_route_text(comparison, net), output, inputs=inputs)
+        emit(_route_text(comparison, net, rate_source), output, inputs=inputs)
 
 
-def _route_text(comparison: Comparison, net: Network) -> str:
+def _route_text(comparison: Comparison, net: Network, rate_source: str = "") -> str:
     first = next(iter(comparison.routes.values()))
     v = first.vehicle
     buf = io.StringIO()
@@ -94,9 +103,12 @@ def _route_text(comparison: Comparison, net: Network) -> str:
     soc_text = f", SOC {first.soc:g} ({first.usable_kwh:.2f} kWh usable)" if v.uses_battery else ""
     console.print(f"{first.origin} -> {first.destination}: {v.name} ({v.kind}){soc_text}; "
                   f"electricity ${first.prices.electricity_usd_per_kwh:g}/kWh, gasoline "
-                  f"${first.prices.gasoline_usd_per_gal:g}/gal")
+                  f"${first.prices.gasoline_usd_per_gal:g}/gal"
+                  + (f", {toll_text(first.prices.toll_rate_usd_per_mi, rate_source)}"
+                     if net.has_tolls or first.prices.toll_rate_usd_per_mi else ""),
+                  soft_wrap=True)
     table = Table(show_edge=False, pad_edge=False)
-    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal",
+    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal", "toll $",
                 "low/avg/heavy mi", "least cost saves"):
         table.add_column(col, justify="left" if col == "strategy" else "right")
     savings = comparison.savings()
@@ -105,6 +117,7 @@ def _route_text(comparison: Comparison, net: Network) -> str:
         saving = savings.get(name)
         table.add_row(STRATEGY_LABELS[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
                       f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
+                      f"{r.toll_usd:.2f}",
                       "/".join(f"{by[c]:.2f}" for c in CLASSES),
                       "-" if saving is None else
                       f"${saving['saving_usd']:.4f} ({saving['saving_pct']:.1f}%)")
@@ -139,8 +152,9 @@ def _route_text(comparison: Comparison, net: Network) -> str:
 @max_snap_option
 @vehicles_option
 @with_prices
+@driver_toll_option
 def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electricity_price,
-          gasoline_price) -> None:
+          gasoline_price, toll_rate) -> None:
     """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
     Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). One result
@@ -152,9 +166,12 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
     network, queries_path = (None, paths[0]) if len(paths) == 1 else paths
     refuse_overwriting_inputs(output, (network, queries_path, vehicles_file))
     library = load_vehicles(vehicles_file)
-    prices = prices_from(electricity_price, gasoline_price)
     queries = read_queries(queries_path)
     net = load_network(network, period=period)
+    rate, rate_source = driver_toll_rate(net, toll_rate)
+    prices = prices_from(electricity_price, gasoline_price, rate)
+    if net.has_tolls or rate:  # the rows' toll_usd are priced at this rate: say which
+        click.echo(f"{net.label}: {toll_text(rate, rate_source)}", err=True)
     refuse_overwriting_inputs(output, (net.source,))  # the default network, if it was that
     if net.source and index_path(net).exists():
         prepare(net)  # its saved order: the hierarchy is then ready in a fraction of a second

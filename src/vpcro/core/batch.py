@@ -36,7 +36,7 @@ from .vocabulary import ALL, objectives_of
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
 #: A batch result row's route figures, after the query's columns.
 RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
-               "feasible", "message", "switch_to_gasoline_mi")
+               "toll_usd", "feasible", "message", "switch_to_gasoline_mi")
 #: A CSV result row's columns after the ``RESULT_KEYS``: the savings of ``all``, or the error.
 CSV_EXTRA = ("saving_vs_distance_pct", "saving_vs_time_pct", "error")
 #: A CSV result's columns.

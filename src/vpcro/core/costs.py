@@ -125,13 +125,50 @@ def first_mode_cost_usd(net: Network, vehicle: Vehicle, prices: Prices) -> np.nd
     Returns
     -------
     numpy.ndarray
-        US dollars per segment.
+        US dollars per segment, its toll included (``segment_toll_usd``).
     """
     # The energy is kept per vehicle: one product a tree.
     kwh, gal = network_energy(net, vehicle) if not vehicle.switches_to_gasoline else \
         plug_in_weights(net, vehicle)
-    return prices.electricity_usd_per_kwh * kwh if vehicle.uses_battery else \
+    usd = prices.electricity_usd_per_kwh * kwh if vehicle.uses_battery else \
         prices.gasoline_usd_per_gal * gal
+    return usd + segment_toll_usd(net, prices) if tolls_apply(net, prices) else usd
+
+
+def segment_toll_usd(net: Network, prices: Prices,
+                     segments: np.ndarray | None = None) -> np.ndarray:
+    """The toll of each segment, the same for every vehicle (model.md, "Tolls"): its own
+    ``toll_usd`` where the network gives one, else ``toll_rate_usd_per_mi * d`` on a tolled
+    segment, 0 elsewhere.
+
+    Parameters
+    ----------
+    net
+        The network.
+    prices
+        The prices (their toll rate).
+    segments
+        The segments to price (default: every segment, in ``net``'s order).
+
+    Returns
+    -------
+    numpy.ndarray
+        US dollars per segment.
+    """
+    segs = slice(None) if segments is None else segments
+    toll, own = net.toll[segs], net.toll_usd[segs]
+    if not net.has_tolls:
+        return np.zeros(len(toll))
+    by_rate = prices.toll_rate_usd_per_mi * net.length_mi[segs]
+    return np.where(toll, np.where(np.isnan(own), by_rate, own), 0.0)
+
+
+def tolls_apply(net: Network, prices: Prices) -> bool:
+    """Whether some segment of ``net`` costs a toll at these prices: where none does, every
+    search and price is the paper's, tolls aside."""
+    if not net.has_tolls:
+        return False
+    return bool(prices.toll_rate_usd_per_mi > 0 or (net.toll_usd[net.toll] > 0).any())
 
 
 def charge_depleting_kwh(vehicle: Vehicle, length_mi: np.ndarray,

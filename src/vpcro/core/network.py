@@ -14,7 +14,7 @@ from typing import Any, Hashable, Mapping, Sequence
 
 import numpy as np
 
-from .._checks import LATITUDE_DEG, LONGITUDE_DEG, SEGMENT_LENGTH_M, shown
+from .._checks import LATITUDE_DEG, LONGITUDE_DEG, SEGMENT_LENGTH_M, TOLL_USD, shown
 from .._errors import UnknownNodeError, VpcroError
 from .._geo import geod, unit_vector, unit_vectors
 from .._io import paused_gc
@@ -107,6 +107,10 @@ class Network:
     feature, reversed
         The source feature of each segment (or -1), and whether the segment is the reverse
         direction of a two-way feature.
+    toll, toll_usd
+        Whether each segment is tolled, and its own toll in US dollars where the network gives
+        one (NaN where the toll is the prices' rate per mile, and on untolled segments):
+        ``costs.segment_toll_usd`` prices them.
     geometries, properties, metadata, source
         The source features' coordinates and pass-through properties, the network's provenance
         and the file it was read from.
@@ -129,6 +133,8 @@ class Network:
     time_h: np.ndarray
     feature: np.ndarray
     reversed: np.ndarray
+    toll: np.ndarray = field(default=None)  # type: ignore[assignment]  (build_network sets it)
+    toll_usd: np.ndarray = field(default=None)  # type: ignore[assignment]
     geometries: tuple[Any, ...] = ()
     properties: tuple[Mapping[str, Any], ...] = ()
     metadata: Mapping[str, Any] = field(default_factory=dict)
@@ -184,6 +190,20 @@ class Network:
         arr[:] = [str(i) for i in self.node_ids]
         arr.setflags(write=False)
         return arr
+
+    @cached_property
+    def has_tolls(self) -> bool:
+        """Whether any segment is tolled."""
+        return bool(self.toll.any())
+
+    @property
+    def toll_rate(self) -> tuple[float, str] | None:
+        """The network's own toll rate for a driver's routes, ``(usd_per_mi, source)``, from
+        its ``metadata["toll_rate"]`` (checked when the file is read), or None."""
+        rate = self.metadata.get("toll_rate")
+        if not isinstance(rate, Mapping):
+            return None
+        return float(rate["usd_per_mi"]), str(rate.get("source", ""))
 
     @property
     def n_nodes(self) -> int:
@@ -487,7 +507,8 @@ def _numbers(values: Sequence[Any], name: str, dtype: type) -> np.ndarray:
 def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Sequence[float], *,
                   tail: Sequence[int], head: Sequence[int], length_mi: Sequence[float],
                   traffic: Sequence[int], feature: Sequence[int] | None = None,
-                  reversed_: Sequence[bool] | None = None, geometries: Sequence[Any] = (),
+                  reversed_: Sequence[bool] | None = None, toll: Sequence[bool] | None = None,
+                  toll_usd: Sequence[float] | None = None, geometries: Sequence[Any] = (),
                   properties: Sequence[Mapping[str, Any]] = (),
                   metadata: Mapping[str, Any] | None = None, source: str = "") -> Network:
     """Build a network from plain arrays.
@@ -502,6 +523,10 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     feature, reversed_
         Per segment, the index of its source feature in ``geometries``/``properties`` (default:
         the segment's own index) and whether it runs against that feature's coordinates.
+    toll, toll_usd
+        Per segment, whether it is tolled (default: none is) and its own toll in US dollars,
+        NaN where the prices' rate per mile applies (default: everywhere); a segment with a
+        toll of its own is tolled.
     geometries, properties
         Per source feature, its coordinates (or None) and pass-through properties.
     metadata
@@ -519,8 +544,8 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
     VpcroError
         For a network without segments, arrays of different lengths, endpoints that are not
         node indices, lengths outside ``SEGMENT_LENGTH_MI``, coordinates off the earth, unknown
-        traffic codes, or string and integer node ids that are repeated or that
-        ``node_id_problem`` refuses.
+        traffic codes, tolls outside ``_checks.TOLL_USD``, or string and integer node ids
+        that are repeated or that ``node_id_problem`` refuses.
     """
     n = len(node_ids)
     tail_a = _numbers(tail, "tail", np.int64)
@@ -553,6 +578,18 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         raise VpcroError("traffic codes must index traffic.CLASSES")
     feat = np.arange(m) if feature is None else np.asarray(feature, dtype=np.int64)
     rev = np.zeros(m, bool) if reversed_ is None else np.asarray(reversed_, dtype=bool)
+    own_toll = (np.full(m, np.nan) if toll_usd is None
+                else _numbers(toll_usd, "toll_usd", np.float64).copy())
+    tolled = np.zeros(m, bool) if toll is None else np.asarray(toll, dtype=bool)
+    if not (len(own_toll) == len(tolled) == m):
+        raise VpcroError("segment arrays must have one entry per segment")
+    given = ~np.isnan(own_toll)
+    bad = TOLL_USD.first_outside(own_toll[given])
+    if bad is not None:
+        bad = int(np.flatnonzero(given)[bad])
+        raise VpcroError(f"segment {bad}: toll_usd must be {TOLL_USD.describe()}, "
+                         f"got {shown(float(own_toll[bad]))}")
+    tolled = tolled | given
     order = np.argsort(tail_a, kind="stable")
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(tail_a, minlength=n), out=indptr[1:])
@@ -575,6 +612,7 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         tail=_frozen(tail_a), head=_frozen(head_a), length_mi=_frozen(length),
         traffic=_frozen(cls), time_h=_frozen(length / SPEED_MPH[cls]),
         feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
+        toll=_frozen(tolled[order]), toll_usd=_frozen(own_toll[order]),
         geometries=tuple(geometries), properties=tuple(properties),
         metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
         _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))))

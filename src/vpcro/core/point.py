@@ -1,5 +1,8 @@
 """Point queries: the route between two nodes, on a contraction hierarchy where it pays.
 
+Where segments cost tolls (``costs.tolls_apply``), a least-cost query is answered by the exact
+tree search: the hierarchy's metrics are a vehicle's energy, which tolls do not follow.
+
 A one-to-all tree (``search``) answers a point query exactly but pays for the whole network. On a
 network's ``cch.Hierarchy`` a query costs a small fraction of that, once the hierarchy is built
 (seconds on a metropolitan network) and customized for the query's metric (a fraction of a
@@ -52,7 +55,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError, raised
 from . import cch
-from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights
+from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights, tolls_apply
 from .network import Network, index_ranges
 from .search import Tree, TreeCache, lightest_per_key, tree
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
@@ -231,6 +234,10 @@ class PointEngine:
         """
         if vehicle is not None:
             vehicle.usable_energy_kwh(soc)  # validates soc, for all the pairs alike
+        if objective == "cost" and tolls_apply(self.net, prices):
+            # The hierarchy's metrics are energy, not money: with tolls a tree answers.
+            return [self._tree_path(o, d, objective, vehicle, soc, prices, trees)
+                    for o, d in pairs]
         metric = self._fixed_metric(objective, vehicle)
         out: list[np.ndarray | VpcroError] = []
         on_metric = 0
@@ -250,6 +257,15 @@ class PointEngine:
             with self._lock:
                 self.counts["hierarchy"] += on_metric
         return out
+
+    def _tree_path(self, o: int, d: int, objective: str, vehicle: Vehicle | None, soc: float,
+                   prices: Prices, trees: Callable[..., Tree] | None
+                   ) -> np.ndarray | VpcroError:
+        """``_path`` answered by a tree alone (or the error it raised)."""
+        try:
+            return self._path(o, d, objective, vehicle, soc, prices, trees, ask_hierarchy=False)
+        except VpcroError as exc:
+            return exc
 
     def _fixed_metric(self, objective: str, vehicle: Vehicle | None) -> cch.Metric | None:
         """The customized metric that answers every query of ``objective`` (for ``vehicle``)

@@ -11,7 +11,14 @@ from typing import Any, Callable, Hashable, Iterable, Mapping, Sequence
 import numpy as np
 
 from .._errors import InvalidVehicleError, VpcroError, raised
-from .costs import charge_depleting_kwh, network_energy, segment_energy, within_charge
+from .costs import (
+    charge_depleting_kwh,
+    network_energy,
+    segment_energy,
+    segment_toll_usd,
+    tolls_apply,
+    within_charge,
+)
 from .levels import Levels
 from .network import Network
 from .point import engine
@@ -54,6 +61,8 @@ class Route:
         Where a plug-in hybrid's battery runs out, in miles from the origin, or None.
     distance_by_traffic_mi, time_by_traffic_h
         Miles and hours by traffic class name.
+    toll_usd, segment_toll_usd
+        The tolls the route pays (part of ``cost_usd``), in total and per segment.
     """
 
     net: Network = field(repr=False)
@@ -77,6 +86,8 @@ class Route:
     switch_to_gasoline_mi: float | None
     distance_by_traffic_mi: dict[str, float]
     time_by_traffic_h: dict[str, float]
+    toll_usd: float = 0.0
+    segment_toll_usd: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def nodes(self) -> list[Hashable]:
@@ -132,6 +143,7 @@ class Route:
             "cost_usd": self.cost_usd,
             "electricity_kwh": self.electricity_kwh,
             "gasoline_gal": self.gasoline_gal,
+            "toll_usd": self.toll_usd,
             "feasible": self.feasible,
             "usable_kwh": self.usable_kwh,
             "message": self.message,
@@ -160,7 +172,9 @@ class Route:
                    "traffic": CLASSES[int(net.traffic[s])], "time_h": float(net.time_h[s]),
                    "electricity_kwh": float(self.segment_kwh[k]),
                    "gasoline_gal": float(self.segment_gal[k]),
-                   "cost_usd": float(self.segment_cost_usd[k])}
+                   "cost_usd": float(self.segment_cost_usd[k]),
+                   "toll_usd": (0.0 if self.segment_toll_usd is None
+                                else float(self.segment_toll_usd[k]))}
             row.update({k2: v for k2, v in net.segment_properties(s).items() if k2 not in row})
             rows.append(row)
         return rows
@@ -316,10 +330,11 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
     else:  # a segment takes the same whatever charge is left (computed for these segments
         # alone: as quick as reading kept arrays, and a vehicle priced once keeps nothing)
         kwh, gal = segment_energy(vehicle, d, cls)
-    cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal
+    toll = segment_toll_usd(net, prices, segs)
+    cost = prices.electricity_usd_per_kwh * kwh + prices.gasoline_usd_per_gal * gal + toll
     t = net.time_h[segs]
-    distance, time_h, cost_usd, gasoline, total_kwh, mi, hours = _route_sums(
-        starts, route_of, cls, (d, t, cost, gal, kwh), (d, t))
+    distance, time_h, cost_usd, gasoline, total_kwh, tolls, mi, hours = _route_sums(
+        starts, route_of, cls, (d, t, cost, gal, kwh, toll), (d, t))
     feasible = np.asarray(within_charge(vehicle, np.asarray(total_kwh), usable)).tolist()
     ids = net.node_ids
     out = []
@@ -337,7 +352,8 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
             cost_usd=cost_usd[r], electricity_kwh=total_kwh[r], gasoline_gal=gasoline[r],
             usable_kwh=usable, feasible=bool(feasible[r]), switch_to_gasoline_mi=switch[r],
             distance_by_traffic_mi=dict(zip(CLASSES, mi[r])),
-            time_by_traffic_h=dict(zip(CLASSES, hours[r]))))
+            time_by_traffic_h=dict(zip(CLASSES, hours[r])), toll_usd=tolls[r],
+            segment_toll_usd=toll[a:b]))
     return out
 
 
@@ -712,9 +728,9 @@ def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
     Returns
     -------
     dict
-        The ``tree_sums`` plus ``cost_usd``, ``electricity_kwh``, ``gasoline_gal`` and
-        ``feasible``: ``(origins, nodes)`` arrays (NaN, and not feasible, where a node is
-        unreachable).
+        The ``tree_sums`` plus ``cost_usd`` (tolls included), ``toll_usd``,
+        ``electricity_kwh``, ``gasoline_gal`` and ``feasible``: ``(origins, nodes)`` arrays
+        (NaN, and not feasible, where a node is unreachable).
 
     Raises
     ------
@@ -728,7 +744,9 @@ def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
     unreachable = ~np.isfinite(trees.value)
     out = dict(common if common is not None else tree_sums(trees))
     out["electricity_kwh"], out["gasoline_gal"] = total_kwh, total_gal
+    out["toll_usd"] = (lv.to_grid(lv.segment_sums(segment_toll_usd(trees.net, prices)))
+                       if tolls_apply(trees.net, prices) else np.where(unreachable, np.nan, 0.0))
     out["cost_usd"] = (prices.electricity_usd_per_kwh * total_kwh
-                       + prices.gasoline_usd_per_gal * total_gal)
+                       + prices.gasoline_usd_per_gal * total_gal + out["toll_usd"])
     out["feasible"] = ~unreachable & within_charge(vehicle, total_kwh, usable)
     return out

@@ -47,6 +47,7 @@ paths on random networks.
 
 from __future__ import annotations
 
+import heapq
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -57,7 +58,14 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
-from .costs import first_mode_cost_usd, plug_in_weights, segment_energy, static_weights
+from .costs import (
+    first_mode_cost_usd,
+    plug_in_weights,
+    segment_energy,
+    segment_toll_usd,
+    static_weights,
+    tolls_apply,
+)
 from .levels import Levels
 from .network import Network
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
@@ -84,6 +92,11 @@ class Tree:
         The segment by which each node is reached (-1 at the origin and where unreachable).
     electric
         For a plug-in hybrid's cost tree, whether each node's route is all-electric; else None.
+    labels
+        Where the least-cost routes do not form a tree (a plug-in hybrid's with tolls:
+        ``plug_in_hybrid_labels``), ``(segment, parent, best)``: each label's segment and
+        parent label (-1 at the origin), and each node's best label (-1 where unreached);
+        ``path`` follows them. Else None.
     """
 
     net: Network
@@ -92,6 +105,7 @@ class Tree:
     value: np.ndarray
     pred: np.ndarray
     electric: np.ndarray | None = None
+    labels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __repr__(self) -> str:
         return f"Tree(origin={self.origin}, objective={self.objective!r}, {_reach(self.value)})"
@@ -133,6 +147,13 @@ class Tree:
                                f"{self.net.node_ids[node]!r}: not connected by the network's "
                                f"directed segments")
         segs = []
+        if self.labels is not None:
+            seg, parent, best = self.labels
+            k = int(best[node])
+            while k >= 0 and seg[k] >= 0:
+                segs.append(int(seg[k]))
+                k = int(parent[k])
+            return np.array(segs[::-1], dtype=np.int64)
         pred = self.pred
         tail = self.net.tail
         while node != self.origin:
@@ -156,6 +177,8 @@ class Trees:
         ``distance``, ``time`` or ``cost``.
     value, pred, electric
         ``(len(origins), n_nodes)`` arrays, each row as in ``Tree``.
+    labels
+        Per row, ``Tree.labels`` (None for a row whose routes form a tree), or None.
     """
 
     net: Network
@@ -164,6 +187,7 @@ class Trees:
     value: np.ndarray
     pred: np.ndarray
     electric: np.ndarray | None = None
+    labels: tuple | None = None
 
     def __repr__(self) -> str:
         return (f"Trees(origins={len(self.origins)}, objective={self.objective!r}, "
@@ -182,12 +206,23 @@ class Trees:
         Tree
         """
         return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
-                    self.pred[row], None if self.electric is None else self.electric[row])
+                    self.pred[row], None if self.electric is None else self.electric[row],
+                    None if self.labels is None else self.labels[row])
 
     @cached_property
     def levels(self) -> Levels:
         """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
-        ``routes.tree_sums`` and ``routes.price_trees`` sum."""
+        ``routes.tree_sums`` and ``routes.price_trees`` sum.
+
+        Raises
+        ------
+        VpcroError
+            Where some row's least-cost routes form no tree (``labels``): a plug-in hybrid's
+            with tolls, whose routes are read one by one (``Tree.path``).
+        """
+        if self.labels is not None and any(r is not None for r in self.labels):
+            raise VpcroError("with tolls, this plug-in hybrid's least-cost routes from one "
+                             "origin form no tree: they are priced one route at a time")
         return Levels.of(self.pred, self.net.tail, self.origins)
 
 
@@ -341,6 +376,9 @@ def trees(net: Network, origins, objective: str, *, vehicle: Vehicle | None = No
     if not vehicle.switches_to_gasoline:  # then every segment has one fixed cost
         return weight_trees(net, origins, first_mode_cost_usd(net, vehicle, prices),
                             objective="cost")
+    if tolls_apply(net, prices):  # the two phases' argument needs no tolls: labels
+        return plug_in_hybrid_labels(net, _check_origins(net, origins), vehicle, budget,
+                                     prices)
     return _plug_in_hybrid_trees(net, _check_origins(net, origins), vehicle, budget, prices)
 
 
@@ -405,6 +443,85 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
         _set_preds(net, pred, rows[seeded], crossing[seeded], crossing_usd[seeded], repeats=True)
     pred[np.arange(k), origins] = _NONE
     return Trees(net, origins, "cost", value, pred, electric=in_a)
+
+
+def energy_slopes(vehicle: Vehicle, prices: Prices) -> tuple[float, float]:
+    """``(s_up, s_down)`` of model.md's dominance rule for a plug-in hybrid's labels: the most
+    a kWh more left can add to the rest of a route's money, and the most it can save."""
+    rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons one kWh displaces, by class
+    change = prices.electricity_usd_per_kwh - prices.gasoline_usd_per_gal * rho
+    return max(0.0, float(change.max())), max(0.0, float(-change.min()))
+
+
+def plug_in_hybrid_labels(net: Network, origins: np.ndarray, vehicle: Vehicle, budget: float,
+                          prices: Prices) -> Trees:
+    """A plug-in hybrid's least-cost trees where segments cost tolls, by labels.
+
+    With tolls the cheaper way to a node need not leave more energy, so the two phases of the
+    module docstring do not hold. Each label is a route's (cost, energy left) at a node; labels
+    are settled in order of cost (every segment costs something) and one is dropped when a
+    settled label at its node makes it unnecessary by model.md's rule, ``c1 + s_up * max(0,
+    E1 - E2) + s_down * max(0, E2 - E1) <= c2`` (``energy_slopes``): for any continuation,
+    the settled one's total is then no more. Hence each node's first settled label is its
+    least cost, and its route (followed through the labels) a simple path, as a cycle costs
+    something and gives back at most what its energy is worth. Routes that do not extend one
+    another's are kept as labels (``Tree.labels``).
+    """
+    k, n = len(origins), net.n_nodes
+    p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
+    kwh_seg, _ = plug_in_weights(net, vehicle)
+    toll = segment_toll_usd(net, prices).tolist()
+    mu_cd = np.take(vehicle.mi_per_kwh, net.traffic)
+    mu_cs = np.take(vehicle.mi_per_gal, net.traffic)
+    d_l, e_l, cd_l, cs_l = (a.tolist() for a in (net.length_mi, kwh_seg, mu_cd, mu_cs))
+    head, indptr = net.head.tolist(), net.indptr.tolist()
+    s_up, s_down = energy_slopes(vehicle, prices)
+    value = np.full((k, n), np.inf)
+    pred = np.full((k, n), _NONE, dtype=np.int64)
+    electric = np.zeros((k, n), dtype=bool)
+    rows: list = []
+    for r, origin in enumerate(origins.tolist()):
+        lab_seg, lab_parent, lab_cost = [-1], [-1], [0.0]
+        kept: list[list[tuple[float, float]]] = [[] for _ in range(n)]
+        best = [-1] * n
+        heap = [(0.0, -budget, 0, origin, True)]  # (cost, -energy left, label, node, electric)
+        while heap:
+            c, neg_e, lab, u, elec = heapq.heappop(heap)
+            e = -neg_e
+            here = kept[u]
+            if any(c1 + s_up * max(0.0, e1 - e) + s_down * max(0.0, e - e1) <= c
+                   for c1, e1 in here):
+                continue
+            here.append((c, e))
+            if best[u] < 0:
+                best[u] = lab
+                value[r, u] = c
+                electric[r, u] = elec
+                pred[r, u] = lab_seg[lab]
+            for s in range(indptr[u], indptr[u + 1]):
+                need = e_l[s]
+                if e >= need:
+                    kwh, gal, left = need, 0.0, e - need
+                else:  # costs.split_segment's arithmetic, on one segment
+                    kwh, left = max(e, 0.0), 0.0
+                    gal = max(d_l[s] - cd_l[s] * kwh, 0.0) / cs_l[s]
+                lab_seg.append(s)
+                lab_parent.append(lab)
+                cost = c + p_e * kwh + p_g * gal + toll[s]
+                lab_cost.append(cost)
+                heapq.heappush(heap, (cost, -left, len(lab_seg) - 1, head[s],
+                                      elec and gal == 0.0))
+        seg_a, parent_a, best_a = (np.asarray(x, dtype=np.int64)
+                                   for x in (lab_seg, lab_parent, best))
+        # Where every best route extends the best route to the node before it, the routes form
+        # a tree and ``pred`` alone holds them.
+        reached = np.flatnonzero(best_a >= 0)
+        reached = reached[seg_a[best_a[reached]] >= 0]
+        tail_best = best_a[net.tail[seg_a[best_a[reached]]]]
+        is_tree = bool(np.array_equal(parent_a[best_a[reached]], tail_best))
+        rows.append(None if is_tree else (seg_a, parent_a, best_a))
+    return Trees(net, origins, "cost", value, pred, electric=electric,
+                 labels=None if all(x is None for x in rows) else tuple(rows))
 
 
 def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None = None,

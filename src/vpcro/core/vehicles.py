@@ -36,6 +36,7 @@ from .._checks import (
     POWER_KW,
     SOC,
     TARGET_SOC,
+    TOLL_RATE_USD_PER_MI,
     Range,
     shown,
 )
@@ -76,6 +77,9 @@ class Prices:
         Electricity in US dollars per kWh.
     gasoline_usd_per_gal
         Gasoline in US dollars per US gallon.
+    toll_rate_usd_per_mi
+        The toll per mile of every segment a network flags as tolled (where the segment gives
+        no toll of its own): 0 by default, as in the paper's study, which has no tolls.
 
     Raises
     ------
@@ -86,10 +90,12 @@ class Prices:
 
     electricity_usd_per_kwh: float = 0.114
     gasoline_usd_per_gal: float = 2.75
+    toll_rate_usd_per_mi: float = 0.0
 
     def __post_init__(self) -> None:
         for name, valid in (("electricity_usd_per_kwh", ELECTRICITY_USD_PER_KWH),
-                            ("gasoline_usd_per_gal", GASOLINE_USD_PER_GAL)):
+                            ("gasoline_usd_per_gal", GASOLINE_USD_PER_GAL),
+                            ("toll_rate_usd_per_mi", TOLL_RATE_USD_PER_MI)):
             # As floats: prices given as integers still print and compare as the same prices.
             object.__setattr__(self, name, valid.check(getattr(self, name), f"price {name}"))
 
@@ -99,10 +105,12 @@ class Prices:
         Returns
         -------
         dict
-            ``{"electricity_usd_per_kwh": ..., "gasoline_usd_per_gal": ...}``.
+            ``{"electricity_usd_per_kwh": ..., "gasoline_usd_per_gal": ...,
+            "toll_rate_usd_per_mi": ...}``.
         """
         return {"electricity_usd_per_kwh": self.electricity_usd_per_kwh,
-                "gasoline_usd_per_gal": self.gasoline_usd_per_gal}
+                "gasoline_usd_per_gal": self.gasoline_usd_per_gal,
+                "toll_rate_usd_per_mi": self.toll_rate_usd_per_mi}
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,15 @@ A network file is a GeoJSON FeatureCollection whose Point features are nodes
 A top-level ``metadata`` object (sources, licences, how the file was derived) is kept as the
 network's provenance.
 
+Tolls
+-----
+A segment feature may say ``toll: true`` (a tolled road: it costs the prices' toll rate per
+mile) and may give its own toll, ``toll_usd`` (US dollars, in ``_checks.TOLL_USD``; such a
+segment is tolled, so ``toll: false`` beside it is refused). ``metadata.toll_rate``,
+``{"usd_per_mi": R, "source": "..."}`` (R in ``_checks.TOLL_RATE_USD_PER_MI``), is the
+network's own rate for a driver's routes (``vpcro route``, the service), stated with its
+source wherever it is used; the study does not use it (its default rate is 0).
+
 Traffic periods
 ---------------
 A network may carry traffic for several named periods of the day. ``metadata.traffic_periods``
@@ -45,6 +54,8 @@ from .._checks import (
     LATITUDE_DEG,
     LONGITUDE_DEG,
     SEGMENT_LENGTH_M,
+    TOLL_RATE_USD_PER_MI,
+    TOLL_USD,
     is_finite_number,
     shown,
 )
@@ -338,8 +349,11 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
         raise VpcroError(f"{source}: no segments (LineString features)"
                          + (" and no nodes" if not node_ids else "") + ": nothing to route on")
 
+    toll_rate(metadata, source)
     tails: list[int] = []
     heads: list[int] = []
+    tolled: list[bool] = []
+    own_tolls: list[float] = []
     lengths: list[float] = []
     classes: list[int] = []
     feats: list[int] = []
@@ -377,6 +391,7 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
         if not isinstance(oneway, bool):
             raise VpcroError(f"{where}: properties.oneway must be true or false, got "
                              f"{shown(oneway)}")
+        toll, toll_usd = _segment_toll(props, where)
         if "length_m" in props:
             miles = SEGMENT_LENGTH_M.check(props["length_m"], f"{where}: properties.length_m"
                                            ) / METRES_PER_MILE
@@ -395,6 +410,8 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
             classes.append(code)
             feats.append(i)
             revs.append(rev)
+            tolled.append(toll)
+            own_tolls.append(toll_usd)
 
     if missing_length:
         ellipsoid = geod()
@@ -412,9 +429,46 @@ def network_from_geojson(doc: Any, *, source: str = "<geojson>",
                 lengths[k] = by_feature[i]
 
     return build_network(node_ids, lon, lat, tail=tails, head=heads, length_mi=lengths,
-                         traffic=classes, feature=feats,
-                         reversed_=revs, geometries=geometries, properties=properties,
+                         traffic=classes, feature=feats, reversed_=revs, toll=tolled,
+                         toll_usd=own_tolls, geometries=geometries, properties=properties,
                          metadata=metadata, source=source)
+
+
+def _segment_toll(props: Mapping[str, Any], where: str) -> tuple[bool, float]:
+    """A segment's ``toll`` flag and own ``toll_usd`` (NaN when it gives none), checked."""
+    toll = props.get("toll", False)
+    if not isinstance(toll, bool):
+        raise VpcroError(f"{where}: properties.toll must be true or false, got {shown(toll)}")
+    if "toll_usd" not in props:
+        return toll, math.nan
+    own = TOLL_USD.check(props["toll_usd"], f"{where}: properties.toll_usd")
+    if "toll" in props and not toll:
+        raise VpcroError(f"{where}: properties.toll_usd is given but properties.toll is false")
+    return True, own
+
+
+def toll_rate(metadata: Mapping[str, Any], source: str = "<geojson>"
+              ) -> tuple[float, str] | None:
+    """A network's own toll rate, ``metadata.toll_rate`` (see "Tolls" in the module
+    docstring), checked: ``(usd_per_mi, source)``, or None when it gives none.
+
+    Raises
+    ------
+    VpcroError
+        For a rate that is not an object with a number ``usd_per_mi`` in range and a text
+        ``source``.
+    """
+    raw = metadata.get("toll_rate")
+    if raw is None:
+        return None
+    where = f"{source}: metadata.toll_rate"
+    if not isinstance(raw, dict):
+        raise VpcroError(f"{where} must be an object with usd_per_mi and source")
+    rate = TOLL_RATE_USD_PER_MI.check(raw.get("usd_per_mi"), f"{where}.usd_per_mi")
+    said = raw.get("source", "")
+    if not isinstance(said, str):
+        raise VpcroError(f"{where}.source must be text, got {shown(said)}")
+    return rate, said
 
 
 def traffic_periods(metadata: Mapping[str, Any], *, source: str = "<geojson>"

@@ -13,7 +13,10 @@ What is kept
   traffic can differ by direction.
 - Nodes are OSM nodes where ways meet or end; chains of nodes of degree two are one segment that
   keeps its full geometry and summed geodesic length (WGS84). A degree-two node stays where the
-  two chains differ in road class, speed limit or direction.
+  two chains differ in road class, speed limit, direction or toll.
+- Tolls: a way is tolled for a car when ``toll:motorcar`` is ``yes``, or when it has no
+  ``toll:motorcar`` of ``yes`` or ``no`` and ``toll`` is ``yes`` (``toll:motorcar=no`` frees a
+  car from a ``toll=yes``); its segments carry ``toll: true``.
 - The largest strongly connected component (every node reaches every other), unless told to keep
   all; what was dropped is counted.
 - Clipped extracts: a way whose nodes are missing from the file (or outside ``bbox``) is cut
@@ -144,6 +147,25 @@ def parse_maxspeed(value: str | None) -> float | None:
     return speed if ROAD_SPEED_KPH.contains(speed) else None
 
 
+def is_tolled(tags: dict[str, str]) -> bool:
+    """Whether a car pays a toll on a way with these tags (see "Tolls" in the module
+    docstring).
+
+    Parameters
+    ----------
+    tags
+        The way's OSM tags.
+
+    Returns
+    -------
+    bool
+    """
+    motorcar = tags.get("toll:motorcar")
+    if motorcar in ("yes", "no"):  # the more specific key wins
+        return motorcar == "yes"
+    return tags.get("toll") == "yes"
+
+
 def _direction(tags: dict[str, str]) -> int:
     """+1 one-way forward, -1 one-way against the way's node order, 0 both ways."""
     oneway = tags.get("oneway")
@@ -193,9 +215,10 @@ class _Chain:
     name: str
     maxspeed: float | None
     ways: list[int] = field(default_factory=list)
+    toll: bool = False
 
-    def key(self) -> tuple[str, float | None]:
-        return (self.highway, self.maxspeed)
+    def key(self) -> tuple[str, float | None, bool]:
+        return (self.highway, self.maxspeed, self.toll)
 
 
 def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
@@ -237,7 +260,8 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                     if len(run_nodes) >= 2:
                         pieces.append(_Chain(run_nodes, run_coords, _direction(tags), obj.id,
                                              tags["highway"], tags.get("name", ""),
-                                             parse_maxspeed(tags.get("maxspeed"))))
+                                             parse_maxspeed(tags.get("maxspeed")),
+                                             toll=is_tolled(tags)))
                         kept_any = True
                     elif run_nodes:
                         report.pieces_dropped += 1
@@ -260,7 +284,8 @@ def _split_at_junctions(pieces: list[_Chain]) -> list[_Chain]:
         for i in range(1, len(p.nodes)):
             if i == len(p.nodes) - 1 or uses[p.nodes[i]] > 1:
                 chains.append(_Chain(p.nodes[start:i + 1], p.coords[start:i + 1], p.direction,
-                                     p.way_id, p.highway, p.name, p.maxspeed, [p.way_id]))
+                                     p.way_id, p.highway, p.name, p.maxspeed, [p.way_id],
+                                     p.toll))
                 start = i
     return chains
 
@@ -275,7 +300,7 @@ def _oriented(chain: _Chain, at_start: int) -> tuple[list[int], list, int]:
 
 def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
     """Join chains through nodes where exactly two chains meet end to end and agree in road
-    class, speed limit and direction of flow."""
+    class, speed limit, toll and direction of flow."""
     ends: dict[int, list[int]] = defaultdict(list)
     for i, c in enumerate(chains):
         ends[c.nodes[0]].append(i)
@@ -317,7 +342,7 @@ def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
             current = nxt
         c = chains[first]
         return _Chain(nodes, coords, flow, c.way_id, c.highway,
-                      "; ".join(n for n in names if n), c.maxspeed, ways)
+                      "; ".join(n for n in names if n), c.maxspeed, ways, c.toll)
 
     for node, inc in ends.items():
         if through(node):
@@ -450,10 +475,12 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
             "highway": c.highway, "name": c.name, "osm_way_ids": c.ways,
             "osm_node_ids": nodes,
             "free_flow_kph": speed if speed is not None else DEFAULT_SPEED_KPH[c.highway],
-            "free_flow_source": "maxspeed" if speed is not None else "default"},
+            "free_flow_source": "maxspeed" if speed is not None else "default",
+            **({"toll": True} if c.toll else {})},
             "geometry": {"type": "LineString", "coordinates": [list(p) for p in coords]}})
     report.nodes = int(keep_node.sum())
     report.segments = int(keep_seg.sum())
+    tolled = sum(1 for f in features if f["properties"].get("toll") is True)
     doc = {"type": "FeatureCollection", "metadata": {
         "name": path.name.split(".")[0],
         "source": f"OpenStreetMap extract {path.name}",
@@ -466,6 +493,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         "roads": roads,
         "traffic": "default by road class (motorway and trunk low, other roads average); "
                    "no traffic data applied",
+        "tolls": f"toll: true on the {tolled} segments of ways tagged toll=yes or "
+                 "toll:motorcar=yes (toll:motorcar=no overrides) in the OpenStreetMap extract",
         "import_report": report.lines(),
     }, "features": features}
     return doc, report
