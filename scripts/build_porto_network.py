@@ -29,6 +29,13 @@
    Coordinates are rounded to 6 decimals (about 0.1 m) and lengths to 0.1 m to keep the file
    small.
 
+5. Tolls: the import flags the segments of ways tagged ``toll=yes`` (or ``toll:motorcar=yes``)
+   as ``toll: true``, and the file's ``metadata.toll_rate`` is ``TOLL_RATE_USD_PER_MI``, the
+   rate a driver's routes on Porto are priced at by default (its source: ``TOLL_RATE_SOURCE``).
+   ``--traffic-from FILE`` (a file this script built) skips SUMO: the roads are imported again
+   and each segment takes the traffic of the segment of FILE it is part of (matched by the OSM
+   nodes along it), which is how the tolls were added to the shipped file.
+
 SUMO is needed only here, never by vpcro at run time. Same versions and seed give the same file
 apart from its ``built`` date. The build takes about two hours on 2 cores (almost all of it in
 sumo, which slows down as the queues of the peak form).
@@ -83,6 +90,14 @@ MIN_DISTANCE_M = 2000.0           # shorter trips would hardly use the main road
 #: this network SUMO's periodic rerouting of thousands of long trips is most of the run time,
 #: so vehicles keep the fastest route chosen when they depart.
 REROUTING_PROBABILITY = 0.0
+
+#: Porto's tolled motorways (A41, A7, A4, A3, A32, A42, A28, A1) are tolled by distance: a car
+#: paid 22.15 EUR for Lisbon-Faro on the A2 in 2019 (ZDF), about 240 km, so 0.0923 EUR/km;
+#: at the ECB's 2019 average reference rate, 1.1195 USD per EUR, that is 0.1033 $/km, 0.166 $/mi.
+TOLL_RATE_USD_PER_MI = 0.166
+TOLL_RATE_SOURCE = ("Portuguese motorway tolls for a car (class 1): Lisbon-Faro on the A2 cost "
+                    "22.15 EUR in 2019 as ZDF reported, about 240 km (0.0923 EUR/km); at the "
+                    "ECB's 2019 average of 1.1195 USD/EUR, 0.166 $/mi")
 
 #: Traffic periods (first = default); each is classed on the mean speed over its 15-min bins.
 PERIODS: tuple[dict[str, str], ...] = (
@@ -199,6 +214,37 @@ def compact(doc: dict) -> None:
                                             for k, v in props["observed_kph_by_bin"].items()}
 
 
+#: What the import writes of a segment: everything else is the traffic, carried over.
+IMPORTED = ("from", "to", "length_m", "traffic", "oneway", "two_way_road", "highway", "name",
+            "osm_way_ids", "osm_node_ids", "free_flow_kph", "free_flow_source", "toll")
+
+
+def carry_traffic(doc: dict, built: dict) -> int:
+    """Give each segment of ``doc`` (a fresh import) the traffic of the segment of ``built`` (a
+    file this script built from the same extract) it is part of, matched by its first pair of
+    consecutive OSM nodes; returns how many segments matched none (they keep the import's)."""
+    by_pair = {}
+    for f in built["features"]:
+        props = f["properties"]
+        if "from" in props:
+            ids = props["osm_node_ids"]
+            for pair in zip(ids[:-1], ids[1:]):
+                by_pair[pair] = props
+    missing = 0
+    for f in doc["features"]:
+        props = f["properties"]
+        if "from" not in props:
+            continue
+        ids = props["osm_node_ids"]
+        old = by_pair.get((ids[0], ids[1]))
+        if old is None or any(by_pair.get(p) is not old for p in zip(ids[:-1], ids[1:])):
+            missing += 1
+            continue
+        props.update({k: v for k, v in old.items() if k not in IMPORTED})
+        props["traffic"] = old["traffic"]
+    return missing
+
+
 def shares_by_period(doc: dict) -> dict[str, dict[str, float]]:
     """Share of road length (directed segments) in each class, per period."""
     out = {}
@@ -212,6 +258,47 @@ def shares_by_period(doc: dict) -> dict[str, dict[str, float]]:
     return out
 
 
+def add_toll_metadata(meta: dict) -> None:
+    """Say where the tolls come from, and the rate a driver's routes are priced at."""
+    meta["toll_rate"] = {"usd_per_mi": TOLL_RATE_USD_PER_MI, "source": TOLL_RATE_SOURCE}
+
+
+def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None) -> None:
+    """The roads imported again (``import_main_roads``), with the traffic of ``traffic_from``
+    carried over (``carry_traffic``) and its metadata kept, written to ``output``."""
+    built = json.loads(traffic_from.read_text(encoding="utf-8"))
+    with tempfile.TemporaryDirectory() as tmp:
+        work = workdir or Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        roads, _ = import_main_roads(work)
+        doc = json.loads(roads.read_text(encoding="utf-8"))
+    missing = carry_traffic(doc, built)
+    if missing:
+        sys.exit(f"{missing} segments of the import are not part of one segment of "
+                 f"{traffic_from}: build it again with SUMO")
+    compact(doc)
+    meta = dict(built["metadata"])
+    fresh = doc["metadata"]
+    meta["import_report"] = fresh["import_report"]
+    meta["imported_with"] = fresh["imported_with"]
+    meta["tolls"] = (f"{fresh['tolls']}; roads imported again with them and each segment's "
+                     f"simulated traffic carried over from the previous build (built "
+                     f"{built['metadata'].get('built', '?')}), matched by OSM nodes")
+    meta["traffic_shares_by_period"] = shares_by_period(doc)
+    add_toll_metadata(meta)
+    doc["metadata"] = meta
+    doc["features"].sort(key=lambda f: "from" in f["properties"])  # nodes first, as built
+    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
+    tmp_out = output.with_name(output.name + ".tmp")
+    tmp_out.write_text(text, encoding="utf-8")
+    tmp_out.replace(output)
+    segs = [f["properties"] for f in doc["features"] if "from" in f["properties"]]
+    print(f"wrote {output} ({len(text.encode()) / 1e6:.2f} MB): "
+          f"{sum('id' in f['properties'] for f in doc['features'])} nodes, {len(segs)} segments, "
+          f"{sum(1 for s in segs if s.get('toll'))} tolled")
+    print(vpcro("network", "info", str(output)), end="")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workdir", type=Path, default=None)
@@ -221,12 +308,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rerouting", type=float, default=REROUTING_PROBABILITY,
                         help="share of vehicles rerouting while driving (default: %(default)g)")
     parser.add_argument("-o", "--output", type=Path, default=OUT)
+    parser.add_argument("--traffic-from", type=Path, default=None, metavar="FILE",
+                        help="re-import the roads (with their tolls) and take each segment's "
+                             "traffic from FILE, a network this script built, instead of "
+                             "simulating it again")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    versions = check_versions(PINNED)
     digest = hashlib.sha256(PBF.read_bytes()).hexdigest()
     if digest != PBF_SHA256:
         sys.exit(f"{PBF}: sha256 {digest}, expected {PBF_SHA256} (see data/osm/README.md)")
+    if args.traffic_from is not None:
+        rebuild_roads(args.traffic_from, args.output, args.workdir)
+        print(f"build took {time.perf_counter() - t0:.0f} s")
+        return
+    versions = check_versions(PINNED)
 
     with tempfile.TemporaryDirectory() as tmp:
         work = args.workdir or Path(tmp)
@@ -289,6 +384,7 @@ def main(argv: list[str] | None = None) -> None:
         "built": dt.date.today().isoformat(),
         "versions": versions,
     })
+    add_toll_metadata(meta)
     text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
     if len(text.encode()) > MAX_BYTES:  # the per-bin speeds are the bulk: keep the periods' only
         for f in doc["features"]:

@@ -15,8 +15,8 @@ from vpcro.formats.geojson import network_from_geojson, traffic_periods
 PORTO = ROOT / "src" / "vpcro" / "data" / "porto.geojson"
 PBF = ROOT / "data" / "osm" / "porto_portugal.osm.pbf"
 
-#: What the build printed (2717 nodes, 4289 directed segments); the file may drift by 10%.
-NODES, SEGMENTS = 2717, 4289
+#: What the build printed (2820 nodes, 4392 directed segments); the file may drift by 10%.
+NODES, SEGMENTS = 2820, 4392
 #: Share of road length by class per period, as the build measured (low, average, heavy).
 SHARES = {
     "am-peak": (0.884, 0.031, 0.084),
