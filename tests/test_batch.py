@@ -107,7 +107,7 @@ def test_a_batch_has_one_snap_limit_checked_before_any_query(porto):
 def test_a_big_batch_builds_the_hierarchy_first(library):
     net = vpcro.load_network("porto")
     eng = point.engine(net)
-    eng.expect(10)  # ten trees cost less than ordering 2,717 nodes
+    eng.expect(10)  # ten trees cost less than ordering 2,820 nodes
     assert eng.hierarchy is None
     eng.expect(10_000)
     assert eng.hierarchy is not None

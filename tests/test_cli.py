@@ -209,7 +209,8 @@ def test_route_all_json_has_every_strategy_and_savings(net):
         assert doc["savings"][key]["saving_usd"] >= 0  # the least-cost route is never dearer
     assert doc["routes"]["distance"]["distance_mi"] <= doc["routes"]["cost"]["distance_mi"]
     assert doc["routes"]["time"]["time_h"] <= doc["routes"]["cost"]["time_h"]
-    assert doc["prices"] == {"electricity_usd_per_kwh": 0.114, "gasoline_usd_per_gal": 2.75}
+    assert doc["prices"] == {"electricity_usd_per_kwh": 0.114, "gasoline_usd_per_gal": 2.75,
+                             "toll_rate_usd_per_mi": 0.0}
 
 
 def test_route_geojson(net):
@@ -603,7 +604,7 @@ def test_the_default_network_is_porto_and_helsinki_is_a_name_away(monkeypatch):
     Helsinki city centre is still shipped, by name."""
     info = run("network", "info", env_network=None)
     assert info.returncode == 0, info.stderr
-    assert "porto.geojson" in info.stdout and "nodes: 2717" in info.stdout
+    assert "porto.geojson" in info.stdout and "nodes: 2820" in info.stdout
     assert "© OpenStreetMap contributors" in info.stdout and "ODbL" in info.stdout
     assert "SIMULATED, not measured" in info.stdout
     porto = vpcro.load_network("porto")

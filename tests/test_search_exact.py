@@ -280,3 +280,69 @@ def test_the_least_cost_route_avoids_a_toll_when_it_pays(library, name):
     assert short.cost_usd == pytest.approx(free.cost_usd + 0.17)
     assert short.segment_rows()[0]["toll_usd"] == pytest.approx(0.17)
     assert short.to_dict()["toll_usd"] == pytest.approx(0.17)
+
+
+@pytest.mark.parametrize("name", ["PHEV20", "PHEV40", "CV"])
+@FAST
+@given(case=tolled_networks(), soc=st.sampled_from(SOCS))
+def test_trees_with_tolls_price_every_route_as_it_is_priced_alone(library, name, case, soc):
+    """Every origin's trees at once, priced along their routes (``price_trees``, as the study
+    prices them), against each route priced alone: a plug-in hybrid's routes with tolls may
+    form no tree, and are summed along their labels."""
+    from vpcro.core.routes import price_trees
+    from vpcro.core.search import trees
+
+    net, _ = case
+    vehicle = library[name]
+    prices = vpcro.Prices(toll_rate_usd_per_mi=0.3)
+    t = trees(net, range(net.n_nodes), "cost", vehicle=vehicle, soc=soc, prices=prices)
+    priced = price_trees(t, vehicle, soc=soc, prices=prices)
+    for row in range(net.n_nodes):
+        one = t.tree(row)
+        for target in range(net.n_nodes):
+            if target == row or not one.reachable(target):
+                continue
+            r = price_route(net, one.path(target), vehicle, soc=soc, prices=prices)
+            assert math.isclose(priced["cost_usd"][row, target], r.cost_usd, rel_tol=1e-9)
+            assert math.isclose(priced["cost_usd"][row, target], t.value[row, target],
+                                rel_tol=1e-9)
+            assert math.isclose(priced["toll_usd"][row, target], r.toll_usd, rel_tol=1e-9,
+                                abs_tol=1e-15)
+            assert math.isclose(priced["distance_mi"][row, target], r.distance_mi,
+                                rel_tol=1e-9)
+
+
+def test_a_plug_in_hybrids_routes_with_tolls_that_form_no_tree_are_exact(library):
+    """Random tolled networks (seeded) until the least-cost routes of some origin form no
+    tree (the cheaper way to a node leaves less energy for the rest of another node's route),
+    then each route against brute force and against ``price_trees``."""
+    from vpcro.core.routes import price_trees
+    from vpcro.core.search import trees
+
+    vehicle = library["PHEV20"]
+    prices = vpcro.Prices(toll_rate_usd_per_mi=0.3)
+    rng = np.random.default_rng(1)
+    found = 0
+    for _ in range(3000):
+        n, m = int(rng.integers(3, 8)), int(rng.integers(3, 18))
+        tail = rng.integers(0, n, m)
+        head = (tail + rng.integers(1, n, m)) % n
+        net = build_network([f"n{i}" for i in range(n)], np.linspace(0, 0.01, n), np.zeros(n),
+                            tail=tail, head=head, length_mi=rng.uniform(0.05, 4, m),
+                            traffic=rng.integers(0, 3, m), toll=rng.random(m) < 0.5)
+        soc = float(rng.choice([0.9, 0.6, 0.4, 0.32]))
+        t = trees(net, range(n), "cost", vehicle=vehicle, soc=soc, prices=prices)
+        if t.labels is None:
+            continue
+        found += 1
+        priced = price_trees(t, vehicle, soc=soc, prices=prices)
+        for row in range(n):
+            check_tree(net, row, t.tree(row), lambda segs: literal_cost(
+                net, segs, vehicle, soc, prices)[0] + literal_toll(net, segs, prices))
+            for target in range(n):
+                if target != row and t.tree(row).reachable(target):
+                    assert math.isclose(priced["cost_usd"][row, target], t.value[row, target],
+                                        rel_tol=1e-9)
+        if found == 5:
+            break
+    assert found == 5

@@ -824,7 +824,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
     assert summary["origins"] == 20 and summary["sampled"] and summary["seed"] == 0
     # The default network: Porto's main roads at the morning peak, and its other periods on the
     # same sample (it is smaller than the comparison's default sample).
-    assert summary["network"]["nodes"] == 2717 and summary["network"]["period"]["name"] == "am-peak"
+    assert summary["network"]["nodes"] == 2820 and summary["network"]["period"]["name"] == "am-peak"
     assert {name: (s["origins"], s["network"]["period"]["name"])
             for name, s in summary["other_periods"].items()} == {
         "early-morning": (20, "early-morning"), "off-peak": (20, "off-peak")}

@@ -180,3 +180,26 @@ def test_osm_toll_tags_make_tolled_segments_and_split_chains(tmp_path):
     assert "toll=yes" in doc["metadata"]["tolls"]
     net = network_from_geojson(doc)
     assert int(net.toll.sum()) == 4  # two tolled chains, both directions
+
+
+def test_the_service_prices_tolls_at_the_network_rate_or_the_requests(toll_file):
+    pytest.importorskip("fastapi")
+    from fastapi.testclient import TestClient
+
+    from vpcro.service import ServiceConfig, create_app
+
+    client = TestClient(create_app(ServiceConfig(network=str(toll_file))))
+    ask = {"origin": "o", "destination": "t", "vehicle": "CV", "objectives": ["distance"]}
+    doc = client.post("/v1/route", json=ask).json()
+    assert doc["prices"]["toll_rate_usd_per_mi"] == 0.25
+    assert doc["toll_rate_source"] == "a test rate"
+    props = doc["routes"]["distance"]["properties"]
+    assert props["toll_usd"] == pytest.approx(0.25 * 1200 / 1609.344)
+    doc = client.post("/v1/route", json={**ask, "prices": {"toll_rate_usd_per_mi": 0}}).json()
+    assert doc["routes"]["distance"]["properties"]["toll_usd"] == 0.0
+    assert doc["toll_rate_source"] == "the request"
+    bad = client.post("/v1/route", json={**ask, "prices": {"toll_rate_usd_per_mi": 7}})
+    assert bad.status_code == 422 and "toll_rate_usd_per_mi" in bad.text
+    network = client.get("/v1/network").json()
+    assert network["metadata"]["toll_rate"]["usd_per_mi"] == 0.25
+    assert sum(1 for f in network["features"] if f["properties"].get("toll")) == 1

@@ -7,7 +7,7 @@ one cost model (Qiao and Karabasoglu).
     >>> import vpcro
     >>> net = vpcro.load_network()      # the shipped default network, Porto's main roads
     >>> net
-    Network(2717 nodes, 4289 segments, source='porto.geojson')
+    Network(2820 nodes, 4392 segments, source='porto.geojson')
     >>> r = vpcro.route(net, 25632422, 90378710, "PHEV20", soc=0.4)  # two node ids
     >>> round(r.distance_mi, 2), round(r.cost_usd, 4), r.feasible
     (4.99, 0.1012, True)

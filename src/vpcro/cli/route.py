@@ -101,15 +101,16 @@ def _route_text(comparison: Comparison, net: Network, rate_source: str = "") -> 
     buf = io.StringIO()
     console = Console(file=buf, width=110, color_system=None, highlight=False)
     soc_text = f", SOC {first.soc:g} ({first.usable_kwh:.2f} kWh usable)" if v.uses_battery else ""
+    # Tolls are stated, and shown, on a network that has them or at a rate asked for.
+    tolls = net.has_tolls or bool(first.prices.toll_rate_usd_per_mi)
     console.print(f"{first.origin} -> {first.destination}: {v.name} ({v.kind}){soc_text}; "
                   f"electricity ${first.prices.electricity_usd_per_kwh:g}/kWh, gasoline "
                   f"${first.prices.gasoline_usd_per_gal:g}/gal"
                   + (f", {toll_text(first.prices.toll_rate_usd_per_mi, rate_source)}"
-                     if net.has_tolls or first.prices.toll_rate_usd_per_mi else ""),
-                  soft_wrap=True)
+                     if tolls else ""), soft_wrap=True)
     table = Table(show_edge=False, pad_edge=False)
-    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal", "toll $",
-                "low/avg/heavy mi", "least cost saves"):
+    for col in ("strategy", "miles", "minutes", "cost $", "kWh", "gal",
+                *(("toll $",) if tolls else ()), "low/avg/heavy mi", "least cost saves"):
         table.add_column(col, justify="left" if col == "strategy" else "right")
     savings = comparison.savings()
     for name, r in comparison.routes.items():
@@ -117,7 +118,7 @@ def _route_text(comparison: Comparison, net: Network, rate_source: str = "") -> 
         saving = savings.get(name)
         table.add_row(STRATEGY_LABELS[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
                       f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
-                      f"{r.toll_usd:.2f}",
+                      *((f"{r.toll_usd:.2f}",) if tolls else ()),
                       "/".join(f"{by[c]:.2f}" for c in CLASSES),
                       "-" if saving is None else
                       f"${saving['saving_usd']:.4f} ({saving['saving_pct']:.1f}%)")

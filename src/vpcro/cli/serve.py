@@ -8,7 +8,14 @@ import socket
 import click
 
 from .._errors import VpcroError
-from .options import CONTEXT, max_snap_option, period_option, vehicles_option
+from .options import (
+    CONTEXT,
+    driver_toll_option,
+    max_snap_option,
+    period_option,
+    toll_text,
+    vehicles_option,
+)
 
 
 @click.command(context_settings=CONTEXT)
@@ -51,9 +58,10 @@ from .options import CONTEXT, max_snap_option, period_option, vehicles_option
 @click.option("--access-log/--no-access-log", default=False, show_default=True)
 @period_option
 @vehicles_option
+@driver_toll_option
 def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_timeout_s,
           max_connections, max_work, cache_mb, max_snap_m, cors_origins, tiles_url,
-          tiles_attribution, access_log, period, vehicles_file) -> None:
+          tiles_attribution, access_log, period, vehicles_file, toll_rate) -> None:
     """Serve the routing API (/v1, docs at /docs) and the web map (/) for NETWORK.
 
     Set $VPCRO_API_KEY to require that key (X-API-Key header) on every /v1 call.
@@ -79,7 +87,7 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
         max_body_bytes=max_body_bytes, header_timeout_s=header_timeout_s,
         body_timeout_s=body_timeout_s, max_connections=max_connections, max_work=max_work,
         cache_mb=cache_mb, max_snap_m=max_snap_m, cors_origins=tuple(cors_origins),
-        tiles_url=tiles_url, tiles_attribution=tiles_attribution)
+        tiles_url=tiles_url, tiles_attribution=tiles_attribution, toll_rate=toll_rate)
     if workers > 1 and port == 0:
         raise VpcroError("--port 0 (any free port) works with one worker only: name a port")
     app = create_app(config)  # a bad network or vehicle file fails here, in one line
@@ -87,8 +95,9 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
     engine = app.state.engine
     keyed = "; API key required" if os.environ.get(API_KEY_ENV) else ""
     click.echo(f"vpcro: serving {engine.name} ({engine.net.n_nodes} nodes) at "
-               f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}",
-               err=True)
+               f"http://{host}:{port}/ with {workers} worker{'s' * (workers > 1)}{keyed}"
+               + (f"; {toll_text(*engine.toll_rate)}" if engine.net.has_tolls
+                  or engine.toll_rate[0] else ""), err=True)
     os.environ[CONFIG_ENV] = config.to_env()
     # The same guarded protocol and limits for one worker or N (each worker process has them).
     limits = ConnectionLimits(header_timeout_s=config.header_timeout_s,

@@ -23,7 +23,14 @@ from ..study.cases import (
     default_soc_vehicles,
 )
 from ..study.summary import soc_key
-from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
+from .options import (
+    CONTEXT,
+    MAX_WORKERS,
+    period_option,
+    prices_from,
+    toll_option,
+    with_prices,
+)
 
 #: The compared periods' origins by default: this share of the nodes, at least COMPARE_MIN.
 COMPARE_SHARE = 0.05
@@ -79,9 +86,10 @@ if TYPE_CHECKING:
               show_default=f"{COMPARE_SHARE:.0%} of the nodes, at least {COMPARE_MIN}",
               help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
+@toll_option("0: the paper's study has no tolls")
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, vehicle_file,
           no_figures, workers, cluster, resume, period, compare_periods, compare_origins,
-          electricity_price, gasoline_price) -> None:
+          electricity_price, gasoline_price, toll_rate) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/), summary.json, figures, report.html
@@ -116,7 +124,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, origins, seed, ve
     else:
         soc_names = tuple(library[x.strip()].name for x in soc_vehicles.split(",") if x.strip())
     cases = make_cases(vehicles, soc_values, soc_names)
-    prices = prices_from(electricity_price, gasoline_price)
+    prices = prices_from(electricity_price, gasoline_price, toll_rate)
     # "--out '~'" as well as the home folder the shell makes of "--out ~" is refused.
     out_dir = os.path.expanduser(out_dir)
     console = Console(stderr=True)

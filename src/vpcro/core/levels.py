@@ -40,6 +40,10 @@ class Levels:
         ``(k, n)``: the trees' grid.
     origins : numpy.ndarray
         Each row's origin node.
+    shown : numpy.ndarray or None
+        Where a node is reached by several positions (``of_labels``: a route that is no
+        node's least-cost route passes it), which position is the node's own route; None when
+        each node has one position.
     """
 
     flat: np.ndarray
@@ -48,6 +52,7 @@ class Levels:
     bounds: np.ndarray
     shape: tuple[int, int]
     origins: np.ndarray
+    shown: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.flat)
@@ -139,7 +144,10 @@ class Levels:
                        dtype=np.result_type(values.dtype, type(unreached)))
         roots = np.arange(k) * n + self.origins
         grid[roots] = origin
-        grid[self.flat] = values
+        if self.shown is None:
+            grid[self.flat] = values
+        else:
+            grid[self.flat[self.shown]] = values[self.shown]
         if layered:
             return np.ascontiguousarray(grid.T).reshape(values.shape[1], k, n)
         return grid.reshape(k, n)
@@ -191,3 +199,63 @@ class Levels:
         bounds = np.concatenate(([0], np.cumsum(np.bincount(d, minlength=1)[1:])))
         return cls(flat, flat_pred[flat], parent, np.asarray(bounds, dtype=np.int64), (k, n),
                    roots - np.arange(k, dtype=np.int64) * n)
+
+    @classmethod
+    def of_labels(cls, labels: tuple, head: np.ndarray, origins: np.ndarray, n: int) -> Levels:
+        """The levels of routes given by labels (``search.Tree.labels``, one per row): every
+        label on a node's route is a position, in breadth-first order, and ``shown`` marks
+        each node's own.
+
+        Parameters
+        ----------
+        labels : tuple
+            Per row, ``(segment, parent, best)`` arrays: each label's segment (-1 at the origin)
+            and parent label, and each node's label (-1 where unreached).
+        head : numpy.ndarray
+            Each segment's head node.
+        origins : numpy.ndarray
+            Each row's origin node.
+        n : int
+            The number of nodes.
+
+        Returns
+        -------
+        Levels
+        """
+        k = len(labels)
+        flats, segs, depths, shown, keys, parent_keys = [], [], [], [], [], []
+        offset = 0
+        for r, (seg, parent, best) in enumerate(labels):
+            used = np.zeros(len(seg), dtype=bool)
+            front = best[best >= 0]
+            while len(front):  # every label on a node's route, back to the origin's
+                used[front] = True
+                front = parent[front]
+                front = front[front >= 0]
+                front = front[~used[front]]
+            used[seg < 0] = False  # the origin's label is no position
+            lab = np.flatnonzero(used)
+            depth = np.zeros(len(seg), dtype=np.int64)
+            for label, up in zip(lab.tolist(), parent[lab].tolist()):
+                depth[label] = depth[up] + 1  # a parent label is made before its children
+            node = head[seg[lab]]
+            flats.append(r * n + node)
+            segs.append(seg[lab])
+            depths.append(depth[lab])
+            shown.append(best[node] == lab)
+            keys.append(offset + lab)
+            up = parent[lab]
+            parent_keys.append(np.where(seg[up] < 0, -1, offset + up))
+            offset += len(seg)
+        flat, seg, depth, shown_a, key, parent_key = (np.concatenate(x) if x else
+                                                      np.zeros(0, dtype=np.int64)
+                                                      for x in (flats, segs, depths, shown, keys,
+                                                                parent_keys))
+        order = np.argsort(depth, kind="stable")
+        p = len(order)
+        position = np.full(offset + 1, p, dtype=np.int64)  # -1, the origins: row p
+        position[key[order]] = np.arange(p)
+        parent_pos = position[parent_key[order]]
+        bounds = np.concatenate(([0], np.cumsum(np.bincount(depth, minlength=1)[1:])))
+        return cls(flat[order], seg[order], parent_pos, np.asarray(bounds, dtype=np.int64),
+                   (k, n), np.asarray(origins, dtype=np.int64), shown_a[order].astype(bool))

@@ -178,7 +178,7 @@ class Trees:
     value, pred, electric
         ``(len(origins), n_nodes)`` arrays, each row as in ``Tree``.
     labels
-        Per row, ``Tree.labels`` (None for a row whose routes form a tree), or None.
+        Per row, ``Tree.labels``, where some row's routes form no tree; else None.
     """
 
     net: Network
@@ -212,17 +212,10 @@ class Trees:
     @cached_property
     def levels(self) -> Levels:
         """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
-        ``routes.tree_sums`` and ``routes.price_trees`` sum.
-
-        Raises
-        ------
-        VpcroError
-            Where some row's least-cost routes form no tree (``labels``): a plug-in hybrid's
-            with tolls, whose routes are read one by one (``Tree.path``).
-        """
-        if self.labels is not None and any(r is not None for r in self.labels):
-            raise VpcroError("with tolls, this plug-in hybrid's least-cost routes from one "
-                             "origin form no tree: they are priced one route at a time")
+        ``routes.tree_sums`` and ``routes.price_trees`` sum (over ``labels`` where the routes
+        form no tree: ``Levels.of_labels``)."""
+        if self.labels is not None:
+            return Levels.of_labels(self.labels, self.net.head, self.origins, self.net.n_nodes)
         return Levels.of(self.pred, self.net.tail, self.origins)
 
 
@@ -519,9 +512,9 @@ def plug_in_hybrid_labels(net: Network, origins: np.ndarray, vehicle: Vehicle, b
         reached = reached[seg_a[best_a[reached]] >= 0]
         tail_best = best_a[net.tail[seg_a[best_a[reached]]]]
         is_tree = bool(np.array_equal(parent_a[best_a[reached]], tail_best))
-        rows.append(None if is_tree else (seg_a, parent_a, best_a))
+        rows.append(((seg_a, parent_a, best_a), is_tree))
     return Trees(net, origins, "cost", value, pred, electric=electric,
-                 labels=None if all(x is None for x in rows) else tuple(rows))
+                 labels=None if all(t for _, t in rows) else tuple(x for x, _ in rows))
 
 
 def tree(net: Network, origin: int, objective: str, *, vehicle: Vehicle | None = None,

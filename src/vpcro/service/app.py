@@ -101,6 +101,8 @@ class ServiceConfig:
         An XYZ tile URL template for the map's background, and its attribution.
     cache_mb
         The MiB of trees each worker's cache keeps.
+    toll_rate
+        The toll rate ($/mi) of requests that give none (None: the network's own rate).
     """
 
     network: str | None = None
@@ -120,6 +122,7 @@ class ServiceConfig:
     tiles_url: str | None = None
     tiles_attribution: str | None = None
     cache_mb: int = 256
+    toll_rate: float | None = None
 
     def to_env(self) -> str:
         """The configuration as text for ``$VPCRO_SERVE_CONFIG``.
@@ -171,7 +174,9 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                            else load_network(config.network, period=config.period),
                            load_vehicles(config.vehicles_file), max_snap_m=config.max_snap_m,
                            cache=TreeCache(None, max_bytes=config.cache_mb << 20),
-                           max_work=config.max_work)
+                           max_work=config.max_work,
+                           toll_rate=None if config.toll_rate is None
+                           else (config.toll_rate, "--toll-rate"))
     if engine.net.n_nodes >= point.MIN_NODES and cch.available():
         # Point queries on the contraction hierarchy from the first request: distinct origins
         # leave a tree cache little to reuse. From the order saved beside the network when

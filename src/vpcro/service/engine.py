@@ -111,6 +111,9 @@ class RoutingEngine:
     max_work
         The most segment scans one request may ask for (``work``); a request of one query is
         always answered.
+    toll_rate
+        The toll rate of requests that give none, and its source: by default the network's
+        own (``Network.toll_rate``), else none.
     """
 
     net: Network
@@ -119,6 +122,11 @@ class RoutingEngine:
     cache: TreeCache = field(
         default_factory=lambda: TreeCache(None, max_bytes=DEFAULT_CACHE_BYTES))
     max_work: int = DEFAULT_MAX_WORK
+    toll_rate: tuple[float, str] | None = None
+
+    def __post_init__(self) -> None:
+        if self.toll_rate is None:
+            self.toll_rate = self.net.toll_rate or (0.0, "")
 
     @property
     def name(self) -> str:
@@ -204,7 +212,7 @@ class RoutingEngine:
             When the query cannot be answered.
         """
         try:
-            found = answer(self.net, _query(req), vehicles=self.vehicles,
+            found = answer(self.net, self._query(req), vehicles=self.vehicles,
                            max_snap_m=self.max_snap_m, tree_fn=self.cache)
         except VpcroError as exc:
             raise ServiceError.from_error(exc) from None
@@ -235,7 +243,7 @@ class RoutingEngine:
         queries = []
         for k, item in enumerate(req.items):
             try:
-                queries.append((k, _query(item)))
+                queries.append((k, self._query(item)))
             except VpcroError as exc:
                 results[k] = _failed(exc)
         outcomes = run_queries(self.net, (q for _, q in queries), vehicles=self.vehicles,
@@ -245,12 +253,21 @@ class RoutingEngine:
                           if outcome.ok else _failed(outcome.error))
         return {"results": results}
 
+    def _query(self, req: RouteRequest) -> Query:
+        """A request's query, priced at the service's toll rate where it gives none."""
+        given = req.prices.model_dump() if req.prices else {}
+        if given.get("toll_rate_usd_per_mi") is None:
+            given["toll_rate_usd_per_mi"] = self.toll_rate[0]
+        return _query(req, Prices(**given))
+
     def _route_doc(self, found: Answer) -> dict[str, Any]:
         prices = found.query.prices
         return {
             "origin": found.origin.to_dict(), "destination": found.destination.to_dict(),
             "vehicle": found.vehicle.to_dict(), "soc": found.query.soc,
             "prices": prices.to_dict(),
+            "toll_rate_source": (self.toll_rate[1] if prices.toll_rate_usd_per_mi
+                                 == self.toll_rate[0] else "the request"),
             "routes": {k: _feature(r) for k, r in found.comparison.routes.items()},
             "savings": found.comparison.savings(),
             "attribution": self.net.metadata.get("attribution"),
@@ -321,11 +338,14 @@ class RoutingEngine:
             name = net.segment_properties(s).get("name")
             if name:
                 props["name"] = name
+            if net.toll[s]:  # for the map to show the tolled roads
+                props["toll"] = True
             features.append({"type": "Feature", "properties": props,
                              "geometry": {"type": "LineString",
                                           "coordinates": net.segment_geometry(s)}})
         meta = provenance(net.metadata)
-        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"])
+        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"],
+                    toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]})
         doc = {"type": "FeatureCollection", "metadata": meta, "features": features}
         return json.dumps(doc, ensure_ascii=False, allow_nan=False,
                           separators=(",", ":")).encode()
@@ -346,8 +366,7 @@ def _vehicle(given: str | VehicleSpec) -> str | dict[str, Any]:
     return given if isinstance(given, str) else given.model_dump(exclude_none=True)
 
 
-def _query(req: RouteRequest) -> Query:
-    prices = Prices(**req.prices.model_dump()) if req.prices else Prices()
+def _query(req: RouteRequest, prices: Prices) -> Query:
     return Query(origin=req.origin, destination=req.destination, vehicle=_vehicle(req.vehicle),
                  soc=req.soc, objectives=tuple(req.objectives), prices=prices)
 

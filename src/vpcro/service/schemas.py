@@ -102,11 +102,15 @@ class VehicleSpec(_Strict):
 
 
 class PricesIn(_Strict):
-    """Energy prices: electricity in $/kWh, gasoline in $/US gallon (Table 4's by default)."""
+    """Energy prices: electricity in $/kWh, gasoline in $/US gallon (Table 4's by default), and
+    the toll per mile of tolled road (by default the service's rate: ``GET /v1/network``'s
+    ``toll_rate``)."""
 
     electricity_usd_per_kwh: ranged(_checks.ELECTRICITY_USD_PER_KWH) = (
         Prices().electricity_usd_per_kwh)
     gasoline_usd_per_gal: ranged(_checks.GASOLINE_USD_PER_GAL) = Prices().gasoline_usd_per_gal
+    toll_rate_usd_per_mi: ranged(_checks.TOLL_RATE_USD_PER_MI,
+                                 "$ per mile of tolled road") | None = None
 
 
 class RouteRequest(_Strict):
@@ -215,6 +219,7 @@ class RouteResponse(BaseModel):
     vehicle: dict[str, Any]
     soc: float
     prices: PricesIn
+    toll_rate_source: str = Field("", description="where the toll rate comes from")
     routes: dict[str, RouteFeature]
     savings: dict[str, Saving]
     attribution: str | None = None

@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..core.costs import within_charge
+from ..core.costs import segment_toll_usd, tolls_apply, within_charge
 from ..core.levels import Levels
 from ..core.network import Network
 from ..core.routes import SUM_NAMES, level_energy, segment_layers
@@ -98,7 +98,7 @@ def same_route(t: Trees, other: Trees) -> np.ndarray:
     """Whether each route of ``t`` is the very route of ``other`` (the same segments), by
     position of ``t.levels``: no node on the way is reached by another segment."""
     lv = t.levels
-    differs = t.pred.reshape(-1)[lv.flat] != other.pred.reshape(-1)[lv.flat]
+    differs = lv.seg != other.pred.reshape(-1)[lv.flat]
     return lv.sums(differs.astype(float)) == 0
 
 
@@ -133,8 +133,11 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         # Every tree of the chunk reaches the same nodes (they search the same graph): each
         # pair's position in the tree's order, once per tree, then a gather of rows per use.
         if id(lv) not in gathers:
-            at = np.empty(len(lv), dtype=np.int64)
-            at[place[lv.flat]] = np.arange(len(lv))
+            # Each pair's own position (a plug-in hybrid's routes with tolls may pass a node
+            # by another route than its own: ``Levels.shown``).
+            own = np.arange(len(lv)) if lv.shown is None else np.flatnonzero(lv.shown)
+            at = np.empty(len(pair_flat), dtype=np.int64)
+            at[place[lv.flat[own]]] = own
             gathers[id(lv)] = at
         return np.take(values, gathers[id(lv)], axis=0)
 
@@ -151,8 +154,8 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         if i not in cost_trees:
             c = cases[i]
             t = trees(net, origins, "cost", vehicle=c.vehicle, soc=c.soc, prices=prices)
-            twin = next((j for j, u in cost_trees.items() if np.array_equal(u.pred, t.pred)),
-                        None)
+            twin = next((j for j, u in cost_trees.items() if np.array_equal(u.pred, t.pred)
+                         and u.labels is None and t.labels is None), None)
             if twin is not None:  # a vehicle's trees are often the same at several SOCs
                 same_as[i] = twin
                 t = cost_trees[twin]
@@ -161,6 +164,16 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
 
     least_sums: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
     energy: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    toll = segment_toll_usd(net, prices) if tolls_apply(net, prices) else None
+    tolls: dict[int, np.ndarray | float] = {}
+
+    def tolled(t: Trees) -> np.ndarray | float:
+        """The tolls along a tree's routes, on the pairs (0 without tolls)."""
+        if toll is None:
+            return 0.0
+        if id(t) not in tolls:
+            tolls[id(t)] = on_pairs(t.levels, t.levels.segment_sums(toll))
+        return tolls[id(t)]
 
     def priced(i: int, strategy: str, tree_case: int | None = None) -> tuple[np.ndarray, ...]:
         """kWh and gallons of ``strategy``'s routes (a case's least-cost routes when
@@ -193,7 +206,8 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
         for s in STRATEGIES:
             kwh, gal = priced(i, s, i if s == "cost" else None)
-            cols[f"{s}_cost_usd"] = p_e * kwh + p_g * gal
+            cols[f"{s}_cost_usd"] = p_e * kwh + p_g * gal + tolled(t if s == "cost"
+                                                                   else static[s])
             cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
             cols[f"{s}_feasible"] = np.asarray(within_charge(v, kwh, usable))
         best = cols["cost_cost_usd"]
@@ -209,7 +223,7 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
             # The reference case's routes priced at this SOC: where they are this case's own
             # routes, none has changed.
             kwh, gal = priced(i, "cost", ref)
-            soc_changed = changed(best, p_e * kwh + p_g * gal)
+            soc_changed = changed(best, p_e * kwh + p_g * gal + tolled(least(ref)))
         cols["changed_vs_top_soc"] = soc_changed
         out_cases.append(cols)
     rows, dests = np.divmod(pair_flat, n)

@@ -444,7 +444,8 @@ class Summary:
         return {
             "network": self.network.to_dict(),
             "prices": {"electricity_usd_per_kwh": self.prices.electricity_usd_per_kwh,
-                       "gasoline_usd_per_gal": self.prices.gasoline_usd_per_gal},
+                       "gasoline_usd_per_gal": self.prices.gasoline_usd_per_gal,
+                       "toll_rate_usd_per_mi": self.prices.toll_rate_usd_per_mi},
             "origins": self.origins,
             "pairs": self.pairs,
             "sampled": self.sampled, "seed": self.seed,

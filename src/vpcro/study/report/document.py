@@ -161,6 +161,8 @@ def _vehicle_blocks(result: StudyResult) -> list[Block]:
             Paragraph(prose.PRICES.format(electricity=number(prices.electricity_usd_per_kwh),
                                           gasoline=number(prices.gasoline_usd_per_gal),
                                           cycles=cycles)),
+            *([Paragraph(prose.TOLLS.format(rate=prices.toll_rate_usd_per_mi))]
+              if prices.toll_rate_usd_per_mi else []),
             table(["case", "powertrain", "battery (kWh)", "initial SOC", "usable energy (kWh)",
                    "mi/gal (low / avg / heavy)", "mi/kWh (low / avg / heavy)"], rows)]
 

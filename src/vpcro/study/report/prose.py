@@ -42,6 +42,9 @@ PRICES = (
     "are given per class as low / average / heavy; those of the shipped vehicle library are the "
     "paper's modelled values (Tables 1-3), not measurements of particular cars.")
 CYCLE = "{cls} = {cycle} {mph:g} mph"
+TOLLS = (
+    "Tolls: ${rate:g} per mile of tolled road (a segment's own toll where the network gives "
+    "one), part of every strategy's cost. The paper's study has no tolls.")
 
 DEFINITIONS_HEADING = "Definitions"
 
