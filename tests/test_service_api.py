@@ -89,15 +89,19 @@ def test_requests_answered_by_prepared_point_queries_are_known_to_be_quick(libra
     o, d = far_pair(net)
     cv = RouteRequest(origin=o, destination=d, vehicle="CV")
     assert not engine.answers_quickly(cv)  # no hierarchy: trees answer
-    vpcro.prepare(net, vehicles=[library["CV"], library["PHEV20"]])
+    tolls = vpcro.Prices(toll_rate_usd_per_mi=net.toll_rate[0])  # Porto's own, the service's
+    vpcro.prepare(net, vehicles=[library["CV"], library["PHEV20"]], prices=tolls)
     assert engine.answers_quickly(cv)
     assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20",
                                                objectives=["distance", "time"]))
-    assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20"))
+    # A plug-in hybrid's least cost with tolls is searched by labels; without, it is quick.
+    assert not engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20"))
+    assert engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle="PHEV20",
+                                               prices={"toll_rate_usd_per_mi": 0}))
     for slow in ("BEV100", {"base": "CV", "name": "mine"}):
         assert not engine.answers_quickly(RouteRequest(origin=o, destination=d, vehicle=slow))
     doc = json.loads(orjson.dumps(engine.route(cv)))
-    for name, route in vpcro.compare(net, o, d, "CV").routes.items():
+    for name, route in vpcro.compare(net, o, d, "CV", prices=tolls).routes.items():
         assert doc["routes"][name]["properties"]["cost_usd"] == route.cost_usd
         assert doc["routes"][name]["geometry"]["coordinates"] == route.geometry()
 
@@ -145,7 +149,8 @@ def test_objectives_and_prices(client):
         prices={"electricity_usd_per_kwh": 0.3, "gasoline_usd_per_gal": 5.5})).json()
     assert dear["routes"]["cost"]["properties"]["cost_usd"] == pytest.approx(
         2 * one["routes"]["cost"]["properties"]["cost_usd"])
-    assert dear["prices"] == {"electricity_usd_per_kwh": 0.3, "gasoline_usd_per_gal": 5.5}
+    assert dear["prices"] == {"electricity_usd_per_kwh": 0.3, "gasoline_usd_per_gal": 5.5,
+                              "toll_rate_usd_per_mi": 0.0}
 
 
 def test_batch_answers_each_item_in_order(client):

@@ -73,7 +73,7 @@ def route_figures(r) -> dict:
     """``price_route``'s figures under ``price_trees``' keys."""
     out = {"distance_mi": r.distance_mi, "time_h": r.time_h, "cost_usd": r.cost_usd,
            "electricity_kwh": r.electricity_kwh, "gasoline_gal": r.gasoline_gal,
-           "feasible": r.feasible}
+           "toll_usd": r.toll_usd, "feasible": r.feasible}
     for c in CLASSES:
         out[f"{c}_mi"] = r.distance_by_traffic_mi[c]
         out[f"{c}_h"] = r.time_by_traffic_h[c]

@@ -7,6 +7,7 @@ import io
 import json
 import math
 
+import numpy as np
 import pytest
 from clirun import run_cli
 
@@ -134,13 +135,20 @@ def test_route_states_the_toll_rate_and_shows_the_toll_column(capsys, toll_file)
     assert json.loads(out)["toll_usd"] == pytest.approx(1200 / 1609.344)
 
 
-@pytest.mark.parametrize("value", ["5.5", "-1", "nan", "inf", "cheap"])
-def test_a_bad_toll_rate_option_is_one_line_error(capsys, toll_file, value):
-    code, out, err = run_cli(capsys, "route", toll_file, "--from", "o", "--to", "t",
-                             "--vehicle", "CV", "--toll-rate", value)
-    assert code == 2 and not out
-    assert "--toll-rate" in err and "Traceback" not in err
-    assert [line for line in err.splitlines() if "--toll-rate" in line]
+@pytest.mark.parametrize("command", ["route", "batch", "serve", "study"])
+@pytest.mark.parametrize("value, says", [
+    ("5.5", "must be a number in [0, 5] $/mi, got 5.5"),
+    ("-1", "must be a number in [0, 5] $/mi, got -1.0"),
+    ("nan", "must be a number in [0, 5] $/mi, got nan"),
+    ("inf", "must be a number in [0, 5] $/mi, got inf"),
+    ("cheap", "'cheap' is not a number")])
+def test_a_bad_toll_rate_option_is_one_line_error(capsys, toll_file, command, value, says):
+    args = {"route": ["--from", "o", "--to", "t", "--vehicle", "CV"], "batch": ["q.csv"],
+            "serve": [], "study": []}[command]
+    code, out, err = run_cli(capsys, command, toll_file, *args, "--toll-rate", value)
+    assert code == 2 and not out and "Traceback" not in err
+    said = [line for line in err.splitlines() if says in line]
+    assert said and "--toll-rate" in said[0]
 
 
 def test_batch_has_a_toll_column(capsys, toll_file, tmp_path):
@@ -203,3 +211,31 @@ def test_the_service_prices_tolls_at_the_network_rate_or_the_requests(toll_file)
     network = client.get("/v1/network").json()
     assert network["metadata"]["toll_rate"]["usd_per_mi"] == 0.25
     assert sum(1 for f in network["features"] if f["properties"].get("toll")) == 1
+
+
+def test_point_queries_with_tolls_on_the_hierarchy_are_the_trees(library):
+    """On Porto's hierarchy, a least-cost query with tolls is the tree's route to within
+    ``cch.GAP``: on its money metric for a car and an electric car, by labels for a plug-in
+    hybrid."""
+    from vpcro.core import cch, point
+    from vpcro.core.routes import price_route
+    from vpcro.core.search import tree
+
+    if not cch.available():
+        pytest.skip("no contraction hierarchy here")
+    net = vpcro.load_network("porto")
+    prices = vpcro.Prices(toll_rate_usd_per_mi=net.toll_rate[0])
+    engine = point.PointEngine(net)
+    vehicles = [library[n] for n in ("CV", "BEV100", "PHEV20")]
+    engine.prepare(vehicles=vehicles, prices=prices)
+    assert engine.answers_quickly("cost", library["CV"], prices)
+    assert not engine.answers_quickly("cost", library["PHEV20"], prices)
+    rng = np.random.default_rng(5)
+    starts = np.unique(net.tail[net.toll])  # trips that may pay a toll, or avoid one
+    for o, d in zip(rng.choice(starts, 12).tolist(), rng.integers(0, net.n_nodes, 12).tolist()):
+        for v in vehicles:
+            segs = engine.path(o, d, "cost", vehicle=v, soc=0.4, prices=prices)
+            best = tree(net, o, "cost", vehicle=v, soc=0.4, prices=prices).value[d]
+            got = price_route(net, segs, v, soc=0.4, prices=prices, origin=net.node_ids[o])
+            assert got.cost_usd <= best * (1 + cch.GAP) + 1e-12
+    assert engine.counts["hierarchy"] > 0

@@ -1,7 +1,9 @@
 """Point queries: the route between two nodes, on a contraction hierarchy where it pays.
 
-Where segments cost tolls (``costs.tolls_apply``), a least-cost query is answered by the exact
-tree search: the hierarchy's metrics are a vehicle's energy, which tolls do not follow.
+Where segments cost tolls (``costs.tolls_apply``), a vehicle with one fixed cost per segment is
+queried on a metric of its money (energy priced, plus tolls: ``costs.first_mode_cost_usd``),
+one per vehicle and prices; a plug-in hybrid's least-cost query is answered by the exact tree
+search (labels: ``search.plug_in_hybrid_labels``), as its two phases below assume no tolls.
 
 A one-to-all tree (``search``) answers a point query exactly but pays for the whole network. On a
 network's ``cch.Hierarchy`` a query costs a small fraction of that, once the hierarchy is built
@@ -55,7 +57,14 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError, raised
 from . import cch
-from .costs import electricity_kwh, gasoline_gal, segment_energy, static_weights, tolls_apply
+from .costs import (
+    electricity_kwh,
+    first_mode_cost_usd,
+    gasoline_gal,
+    segment_energy,
+    static_weights,
+    tolls_apply,
+)
 from .network import Network, index_ranges
 from .search import Tree, TreeCache, lightest_per_key, tree
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
@@ -133,18 +142,20 @@ class PointEngine:
         #: Plug-in hybrid continuations on the hierarchy: tried, and not certified.
         self.continuations = [0, 0]
 
-    def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
-                ) -> cch.Hierarchy:
+    def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = (),
+                prices: Prices | None = None) -> cch.Hierarchy:
         """Build the hierarchy now (from ``order``, a saved node order, when given), and with
-        ``vehicles`` the metrics of distance, time and each vehicle's cost, so that their
-        queries use it from the first."""
+        ``vehicles`` the metrics of distance, time and each vehicle's cost (at ``prices``,
+        where those make tolls cost something), so that their queries use it from the
+        first."""
         with self._build_lock:
             if self.hierarchy is None:
                 self.hierarchy = cch.Hierarchy.build(self.net, order)
         vehicles = list(vehicles)
         if vehicles:
             keys = {k: None for o in ("distance", "time") for k in _metric_keys(o, None)}
-            keys.update((k, v) for v in vehicles for k in _metric_keys("cost", v))
+            tolled = self._tolled(prices or Prices())
+            keys.update((k, v) for v in vehicles for k in _metric_keys("cost", v, tolled))
             for key, v in keys.items():
                 self._metric_of(key, v)
         return self.hierarchy
@@ -156,18 +167,24 @@ class PointEngine:
                 and queries * TREE_SECONDS_PER_NODE >= ORDER_SECONDS_PER_NODE):
             self.prepare()
 
-    def answers_quickly(self, objective: str, vehicle: Vehicle | None = None) -> bool:
+    def answers_quickly(self, objective: str, vehicle: Vehicle | None = None,
+                        prices: Prices = Prices()) -> bool:
         """Whether a query of ``objective`` (for ``vehicle``) is answered now by point queries
         on metrics already customized, with no tree and no customization: a fraction of a
         millisecond on Porto's 51,000 nodes; a plug-in hybrid's may also search its battery's
         reach, at most one limited search, so only on a network of at most
         ``QUICK_REACH_SEGMENTS``."""
+        tolled = self._tolled(prices)
         if self.hierarchy is None or objective == "cost" and (
                 vehicle is None or vehicle.switches_to_gasoline
-                and self.net.n_segments > QUICK_REACH_SEGMENTS):
+                and (tolled is not None or self.net.n_segments > QUICK_REACH_SEGMENTS)):
             return False
         with self._lock:
-            return all(k in self._metrics for k in _metric_keys(objective, vehicle))
+            return all(k in self._metrics for k in _metric_keys(objective, vehicle, tolled))
+
+    def _tolled(self, prices: Prices) -> Prices | None:
+        """``prices`` where they make the network's tolls cost something, else None."""
+        return prices if tolls_apply(self.net, prices) else None
 
     def _pays(self) -> bool:
         if self.hierarchy is not None:
@@ -234,11 +251,13 @@ class PointEngine:
         """
         if vehicle is not None:
             vehicle.usable_energy_kwh(soc)  # validates soc, for all the pairs alike
-        if objective == "cost" and tolls_apply(self.net, prices):
-            # The hierarchy's metrics are energy, not money: with tolls a tree answers.
+        tolled = self._tolled(prices)
+        if (objective == "cost" and tolled is not None and vehicle is not None
+                and vehicle.switches_to_gasoline):
+            # The two phases assume no tolls: a tree (of labels) answers.
             return [self._tree_path(o, d, objective, vehicle, soc, prices, trees)
                     for o, d in pairs]
-        metric = self._fixed_metric(objective, vehicle)
+        metric = self._fixed_metric(objective, vehicle, tolled)
         out: list[np.ndarray | VpcroError] = []
         on_metric = 0
         for o, d in pairs:
@@ -267,10 +286,11 @@ class PointEngine:
         except VpcroError as exc:
             return exc
 
-    def _fixed_metric(self, objective: str, vehicle: Vehicle | None) -> cch.Metric | None:
+    def _fixed_metric(self, objective: str, vehicle: Vehicle | None,
+                      tolled: Prices | None = None) -> cch.Metric | None:
         """The customized metric that answers every query of ``objective`` (for ``vehicle``)
         alone, once it pays; None for a plug-in hybrid's cost, which needs two."""
-        keys = _metric_keys(objective, vehicle)
+        keys = _metric_keys(objective, vehicle, tolled)
         if len(keys) != 1 or not self._pays() or self._unpaid(keys):
             return None
         return self._metric_of(keys[0], vehicle)
@@ -285,7 +305,7 @@ class PointEngine:
             return kept.path(destination)
         unpaid: list[tuple] = []
         if ask_hierarchy and self._pays() and origin != destination:
-            unpaid = self._unpaid(_metric_keys(objective, vehicle))
+            unpaid = self._unpaid(_metric_keys(objective, vehicle, self._tolled(prices)))
             start = time.perf_counter()
             found = self._on_hierarchy(origin, destination, objective, vehicle, soc, prices,
                                        unpaid)
@@ -347,7 +367,7 @@ class PointEngine:
         (``_bounded``); a plug-in hybrid's continuation needs its gasoline metric."""
         if vehicle is None and objective == "cost":
             return None  # the tree search says what is wrong
-        keys = _metric_keys(objective, vehicle)
+        keys = _metric_keys(objective, vehicle, self._tolled(prices))
         if len(keys) == 1:
             if unpaid:
                 return self._bounded(self._weights_of(keys[0], vehicle), keys[0][0], o, d)
@@ -464,6 +484,8 @@ def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
         return electricity_kwh(net, vehicle)
     if key[0] == "gal":
         return gasoline_gal(net, vehicle)
+    if key[0] == "usd":
+        return first_mode_cost_usd(net, vehicle, key[2])
     return static_weights(net, key[0])
 
 
@@ -475,13 +497,17 @@ def _gal_key(vehicle: Vehicle) -> tuple:
     return ("gal", vehicle.energy_key[1])
 
 
-def _metric_keys(objective: str, vehicle: Vehicle | None) -> tuple[tuple, ...]:
+def _metric_keys(objective: str, vehicle: Vehicle | None,
+                 tolled: Prices | None = None) -> tuple[tuple, ...]:
     """The keys of the metrics a query on the hierarchy needs (``PointEngine._on_hierarchy``
-    asks for these)."""
+    asks for these); ``tolled``: the prices, where they make tolls cost something (a vehicle
+    with one fixed cost per segment is then queried on its money)."""
     if objective != "cost":
         return ((objective,),)
     if vehicle is None:
         return ()
+    if tolled is not None and not vehicle.switches_to_gasoline:
+        return (("usd", vehicle.energy_key, tolled),)
     if vehicle.switches_to_gasoline:
         return _kwh_key(vehicle), _gal_key(vehicle)
     return (_kwh_key(vehicle),) if vehicle.uses_battery else (_gal_key(vehicle),)
@@ -519,8 +545,8 @@ def engine(net: Network) -> PointEngine:
         return found
 
 
-def prepare(net: Network, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = ()
-            ) -> cch.Hierarchy:
+def prepare(net: Network, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = (),
+            prices: Prices | None = None) -> cch.Hierarchy:
     """Build the network's contraction hierarchy now, so that point queries use it from the
-    first (``order``: a saved node order), and the metrics of ``vehicles``."""
-    return engine(net).prepare(order, vehicles)
+    first (``order``: a saved node order), and the metrics of ``vehicles`` (at ``prices``)."""
+    return engine(net).prepare(order, vehicles, prices)

@@ -43,6 +43,15 @@ Removing a cycle from a walk strictly lowers its cost (the cycle costs something
 the walk keeps at least as much energy, worth at most ``p_e`` a kWh), so the least-cost walk the
 search finds is a simple path. Tests check all of this against brute-force enumeration of simple
 paths on random networks.
+
+Tolls
+-----
+A toll (``costs.segment_toll_usd``) is a fixed cost per segment, added to every search's weights:
+for conventional, hybrid and battery electric vehicles the one Dijkstra stays exact. For the
+plug-in hybrid it breaks step 3 (the cheaper label at a node may have less energy left, so it
+is not better for every continuation), and ``plug_in_hybrid_labels`` searches labels of (cost,
+energy left) instead, pruned by model.md's dominance rule; its routes need not form a tree
+(``Tree.labels``).
 """
 
 from __future__ import annotations
@@ -697,6 +706,8 @@ class TreeCache:
         int
         """
         arrays = (t.value, t.pred) if t.electric is None else (t.value, t.pred, t.electric)
+        if t.labels is not None:
+            arrays += tuple(t.labels)
         return ENTRY_OVERHEAD_BYTES + sum(
             int((a.base if isinstance(a.base, np.ndarray) else a).nbytes) for a in arrays)
 

@@ -29,7 +29,7 @@ import numpy as np
 from .._errors import VpcroError
 from .._io import atomic_write_bytes
 from ..core.network import Network
-from ..core.vehicles import Vehicle
+from ..core.vehicles import Prices, Vehicle
 
 #: What an index file holds besides the order, so that vpcro knows its own files.
 KIND = "vpcro contraction order"
@@ -190,7 +190,8 @@ def _read(path: Path, net: Network) -> _Found | None:
         return None
 
 
-def prepare(net: Network, *, saved: bool = True, vehicles: Iterable[Vehicle] = ()):
+def prepare(net: Network, *, saved: bool = True, vehicles: Iterable[Vehicle] = (),
+            prices: Prices | None = None):
     """Build the network's contraction hierarchy now, so that point queries (``vpcro.route``,
     ``vpcro.compare``, batches, the service) use it from the first: from the order saved
     beside the network's file when there is one (``saved``), else ordering the nodes. With
@@ -210,4 +211,4 @@ def prepare(net: Network, *, saved: bool = True, vehicles: Iterable[Vehicle] = (
     from ..core import point
 
     order = load_index(net) if saved and net.source else None
-    return point.prepare(net, order, vehicles)
+    return point.prepare(net, order, vehicles, prices)

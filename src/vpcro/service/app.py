@@ -28,7 +28,7 @@ from ..core import cch, point
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.search import TreeCache
-from ..core.vehicles import load_vehicles
+from ..core.vehicles import Prices, load_vehicles
 from ..formats.cch_index import prepare
 from ..formats.geojson import load_network
 from .engine import (
@@ -183,7 +183,8 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         # there is one (``vpcro network index``).
         # The library's metrics too: inline vehicles are answered with trees until they
         # would have paid for their own.
-        prepare(engine.net, vehicles=engine.vehicles.values())
+        prepare(engine.net, vehicles=engine.vehicles.values(),
+                prices=Prices(toll_rate_usd_per_mi=engine.toll_rate[0]))
     engine.net.warm()
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.

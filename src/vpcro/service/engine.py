@@ -161,7 +161,8 @@ class RoutingEngine:
         if vehicle is None:
             return False
         points = point.engine(self.net)
-        return all(points.answers_quickly(o, vehicle) for o in set(req.objectives))
+        prices = self._query(req).prices
+        return all(points.answers_quickly(o, vehicle, prices) for o in set(req.objectives))
 
     def check_work(self, req: RouteRequest | BatchRequest) -> int:
         """The request's ``work`` when one request may ask for it (at most ``max_work``, or a

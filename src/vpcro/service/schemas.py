@@ -184,6 +184,7 @@ class RouteProperties(BaseModel):
     cost_usd: float
     electricity_kwh: float
     gasoline_gal: float
+    toll_usd: float = Field(0.0, description="the tolls the route pays, part of cost_usd")
     feasible: bool = Field(description="false for a battery electric route that needs more than "
                                        "the usable energy: it is still given, with a message")
     usable_kwh: float
