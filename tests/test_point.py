@@ -277,7 +277,7 @@ def test_a_query_is_known_to_be_quick_only_on_prepared_metrics(porto, library):
     # Its battery's reach is searched at most once: quick on a network this size, not beyond.
     assert eng.answers_quickly("cost", library["PHEV20"])
     assert not eng.answers_quickly("cost")
-    eng.net = SimpleNamespace(n_segments=point.QUICK_REACH_SEGMENTS + 1)
+    eng.net = SimpleNamespace(n_segments=point.QUICK_REACH_SEGMENTS + 1, has_tolls=False)
     assert not eng.answers_quickly("cost", library["PHEV20"])
     assert eng.answers_quickly("cost", library["CV"])
 
@@ -432,8 +432,10 @@ def test_the_service_answers_on_the_hierarchy_of_a_larger_network(porto):
     ids = porto.node_ids
     before = eng.counts["hierarchy"]
     for o, d in [(3, 2000), (150, 40), (2500, 7)]:
+        # Without tolls (Porto's own rate would send a plug-in hybrid to labels' trees).
         resp = client.post("/v1/route", json={"origin": ids[o], "destination": ids[d],
-                                              "vehicle": "PHEV20", "soc": 0.4})
+                                              "vehicle": "PHEV20", "soc": 0.4,
+                                              "prices": {"toll_rate_usd_per_mi": 0}})
         assert resp.status_code == 200, resp.text
         got = resp.json()["routes"]["cost"]["properties"]["cost_usd"]
         want = tree(porto, o, "cost", vehicle=vpcro.load_vehicles()["PHEV20"], soc=0.4).value[d]
