@@ -239,3 +239,11 @@ def test_point_queries_with_tolls_on_the_hierarchy_are_the_trees(library):
             got = price_route(net, segs, v, soc=0.4, prices=prices, origin=net.node_ids[o])
             assert got.cost_usd <= best * (1 + cch.GAP) + 1e-12
     assert engine.counts["hierarchy"] > 0
+
+
+def test_network_info_counts_the_tolled_segments(capsys, toll_file):
+    code, out, err = run_cli(capsys, "network", "info", toll_file)
+    assert code == 0, err
+    assert f"tolls: 1 segments, {1200 / 1609.344:.2f} mi; the network's own rate $0.25/mi" in out
+    code, out, err = run_cli(capsys, "network", "info", toll_file, "--format", "json")
+    assert json.loads(out)["tolled_segments"] == 1

@@ -57,6 +57,10 @@ def network_info(network_path, fmt, period) -> None:
                                    if info["bbox"] else "-"),
              "traffic by distance: " + ", ".join(
                  f"{k} {100 * s:.1f}%" for k, s in info["traffic_share_by_distance"].items())]
+    if net.has_tolls:
+        rate = net.toll_rate
+        lines.append(f"tolls: {info['tolled_segments']} segments, {info['tolled_mi']:.2f} mi"
+                     + (f"; the network's own rate ${rate[0]:g}/mi" if rate else ""))
     periods = traffic_periods(net.metadata, source=net.source)
     if periods:
         chosen = net.metadata["period"]["name"]

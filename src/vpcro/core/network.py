@@ -457,8 +457,9 @@ class Network:
         Returns
         -------
         dict
-            ``nodes``, ``segments``, ``road_mi``, ``bbox`` (W, S, E, N, or None) and
-            ``traffic_share_by_distance`` (by class name).
+            ``nodes``, ``segments``, ``road_mi``, ``bbox`` (W, S, E, N, or None),
+            ``traffic_share_by_distance`` (by class name), and ``tolled_segments`` and
+            ``tolled_mi``.
         """
         shares = {}
         total = float(self.length_mi.sum()) or 1.0
@@ -471,6 +472,8 @@ class Network:
             "bbox": [float(self.lon.min()), float(self.lat.min()),
                      float(self.lon.max()), float(self.lat.max())] if self.n_nodes else None,
             "traffic_share_by_distance": shares,
+            "tolled_segments": int(self.toll.sum()),
+            "tolled_mi": float(self.length_mi[self.toll].sum()),
         }
 
 
