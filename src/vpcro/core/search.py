@@ -482,17 +482,22 @@ def plug_in_hybrid_labels(net: Network, origins: np.ndarray, vehicle: Vehicle, b
     pred = np.full((k, n), _NONE, dtype=np.int64)
     electric = np.zeros((k, n), dtype=bool)
     rows: list = []
+    push, pop = heapq.heappush, heapq.heappop
+
+    def dominated(here: list[tuple[float, float]], c: float, e: float) -> bool:
+        return any(c1 + s_up * max(0.0, e1 - e) + s_down * max(0.0, e - e1) <= c
+                   for c1, e1 in here)
+
     for r, origin in enumerate(origins.tolist()):
-        lab_seg, lab_parent, lab_cost = [-1], [-1], [0.0]
+        lab_seg, lab_parent = [-1], [-1]
         kept: list[list[tuple[float, float]]] = [[] for _ in range(n)]
         best = [-1] * n
         heap = [(0.0, -budget, 0, origin, True)]  # (cost, -energy left, label, node, electric)
         while heap:
-            c, neg_e, lab, u, elec = heapq.heappop(heap)
+            c, neg_e, lab, u, elec = pop(heap)
             e = -neg_e
             here = kept[u]
-            if any(c1 + s_up * max(0.0, e1 - e) + s_down * max(0.0, e - e1) <= c
-                   for c1, e1 in here):
+            if here and dominated(here, c, e):
                 continue
             here.append((c, e))
             if best[u] < 0:
@@ -507,12 +512,13 @@ def plug_in_hybrid_labels(net: Network, origins: np.ndarray, vehicle: Vehicle, b
                 else:  # costs.split_segment's arithmetic, on one segment
                     kwh, left = max(e, 0.0), 0.0
                     gal = max(d_l[s] - cd_l[s] * kwh, 0.0) / cs_l[s]
+                cost = c + p_e * kwh + p_g * gal + toll[s]
+                v = head[s]
+                if kept[v] and dominated(kept[v], cost, left):  # settled labels are final
+                    continue
                 lab_seg.append(s)
                 lab_parent.append(lab)
-                cost = c + p_e * kwh + p_g * gal + toll[s]
-                lab_cost.append(cost)
-                heapq.heappush(heap, (cost, -left, len(lab_seg) - 1, head[s],
-                                      elec and gal == 0.0))
+                push(heap, (cost, -left, len(lab_seg) - 1, v, elec and gal == 0.0))
         seg_a, parent_a, best_a = (np.asarray(x, dtype=np.int64)
                                    for x in (lab_seg, lab_parent, best))
         # Where every best route extends the best route to the node before it, the routes form
