@@ -74,7 +74,7 @@ def route_figures(r) -> dict:
     """``price_route``'s figures under ``price_trees``' keys."""
     out = {"distance_mi": r.distance_mi, "time_h": r.time_h, "cost_usd": r.cost_usd,
            "electricity_kwh": r.electricity_kwh, "gasoline_gal": r.gasoline_gal,
-           "feasible": r.feasible}
+           "toll_usd": r.toll_usd, "feasible": r.feasible}
     for c in CLASSES:
         out[f"{c}_mi"] = r.distance_by_traffic_mi[c]
         out[f"{c}_h"] = r.time_by_traffic_h[c]
@@ -826,7 +826,7 @@ def test_cli_study_without_figures(tmp_path, monkeypatch, capsys):
     assert summary["origins"] == 20 and summary["sampled"] and summary["seed"] == 0
     # The default network: Porto's main roads at the morning peak, and its other periods on the
     # same sample (it is smaller than the comparison's default sample).
-    assert summary["network"]["nodes"] == 2717 and summary["network"]["period"]["name"] == "am-peak"
+    assert summary["network"]["nodes"] == 2820 and summary["network"]["period"]["name"] == "am-peak"
     assert {name: (s["origins"], s["network"]["period"]["name"])
             for name, s in summary["other_periods"].items()} == {
         "early-morning": (20, "early-morning"), "off-peak": (20, "off-peak")}

@@ -9,7 +9,7 @@ from typing import Hashable, Iterable, Sequence
 import numpy as np
 
 from .._errors import VpcroError
-from .costs import charge_depleting_kwh, segment_energy, within_charge
+from .costs import charge_depleting_kwh, segment_energy, segment_toll_usd, within_charge
 from .network import Network
 from .results import Route
 from .traffic import CLASSES
@@ -36,7 +36,7 @@ def price_route(net: Network, segments: Iterable[int], vehicle: Vehicle, *,
     soc
         The state of charge at the start.
     prices
-        Energy prices.
+        Energy prices and the toll rate (``costs.segment_toll_usd``).
     objective
         The objective the route was found for (recorded on the route).
     origin
@@ -128,10 +128,13 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
     else:  # a segment takes the same whatever charge is left (computed for these segments
         # alone: as quick as reading kept arrays, and a vehicle priced once keeps nothing)
         kwh, gal = segment_energy(vehicle, d, cls)
-    cost = prices.cost(kwh, gal)
+    # The energy's cost (``Prices.cost``) and the segment's toll beside it, the same for every
+    # vehicle (0 where the network has no tolls, so that the sums are the paper's).
+    toll = segment_toll_usd(net, prices, segs)
+    cost = prices.cost(kwh, gal) + toll
     t = net.time_h[segs]
-    distance, time_h, cost_usd, gasoline, total_kwh, mi, hours = _route_sums(
-        starts, route_of, cls, (d, t, cost, gal, kwh), (d, t))
+    distance, time_h, cost_usd, gasoline, total_kwh, tolls, mi, hours = _route_sums(
+        starts, route_of, cls, (d, t, cost, gal, kwh, toll), (d, t))
     feasible = np.asarray(within_charge(vehicle, np.asarray(total_kwh), usable)).tolist()
     ids = net.node_ids
     out = []
@@ -149,7 +152,8 @@ def price_routes(net: Network, paths: Sequence[Iterable[int]], vehicle: Vehicle,
             cost_usd=cost_usd[r], electricity_kwh=total_kwh[r], gasoline_gal=gasoline[r],
             usable_kwh=usable, feasible=bool(feasible[r]), switch_to_gasoline_mi=switch[r],
             distance_by_traffic_mi=dict(zip(CLASSES, mi[r])),
-            time_by_traffic_h=dict(zip(CLASSES, hours[r]))))
+            time_by_traffic_h=dict(zip(CLASSES, hours[r])), toll_usd=tolls[r],
+            segment_toll_usd=toll[a:b]))
     return out
 
 

@@ -43,10 +43,20 @@ Removing a cycle from a walk strictly lowers its cost (the cycle costs something
 the walk keeps at least as much energy, worth at most ``p_e`` a kWh), so the least-cost walk the
 search finds is a simple path. Tests check all of this against brute-force enumeration of simple
 paths on random networks.
+
+Tolls
+-----
+A toll (``costs.segment_toll_usd``) is a fixed cost per segment, added to every search's weights:
+for conventional, hybrid and battery electric vehicles the one Dijkstra stays exact. For the
+plug-in hybrid it breaks step 3 (the cheaper label at a node may have less energy left, so it
+is not better for every continuation), and ``plug_in_hybrid_labels`` searches labels of (cost,
+energy left) instead, pruned by model.md's dominance rule; its routes need not form a tree
+(``Tree.labels``).
 """
 
 from __future__ import annotations
 
+import heapq
 import threading
 from dataclasses import dataclass
 from functools import cached_property
@@ -57,7 +67,14 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
 from .._lru import LRU
-from .costs import first_mode_cost_usd, plug_in_weights, segment_energy, static_weights
+from .costs import (
+    first_mode_cost_usd,
+    plug_in_weights,
+    segment_energy,
+    segment_toll_usd,
+    static_weights,
+    tolls_apply,
+)
 from .levels import Levels
 from .network import Network
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
@@ -84,6 +101,11 @@ class Tree:
         The segment by which each node is reached (-1 at the origin and where unreachable).
     electric
         For a plug-in hybrid's cost tree, whether each node's route is all-electric; else None.
+    labels
+        Where the least-cost routes do not form a tree (a plug-in hybrid's with tolls:
+        ``plug_in_hybrid_labels``), ``(segment, parent, best)``: each label's segment and
+        parent label (-1 at the origin), and each node's best label (-1 where unreached);
+        ``path`` follows them. Else None.
     """
 
     net: Network
@@ -92,6 +114,7 @@ class Tree:
     value: np.ndarray
     pred: np.ndarray
     electric: np.ndarray | None = None
+    labels: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __repr__(self) -> str:
         return f"Tree(origin={self.origin}, objective={self.objective!r}, {_reach(self.value)})"
@@ -133,6 +156,13 @@ class Tree:
                                f"{self.net.node_ids[node]!r}: not connected by the network's "
                                f"directed segments")
         segs = []
+        if self.labels is not None:
+            seg, parent, best = self.labels
+            k = int(best[node])
+            while k >= 0 and seg[k] >= 0:
+                segs.append(int(seg[k]))
+                k = int(parent[k])
+            return np.array(segs[::-1], dtype=np.int64)
         pred = self.pred
         tail = self.net.tail
         while node != self.origin:
@@ -156,6 +186,8 @@ class Trees:
         ``distance``, ``time`` or ``cost``.
     value, pred, electric
         ``(len(origins), n_nodes)`` arrays, each row as in ``Tree``.
+    labels
+        Per row, ``Tree.labels``, where some row's routes form no tree; else None.
     """
 
     net: Network
@@ -164,6 +196,7 @@ class Trees:
     value: np.ndarray
     pred: np.ndarray
     electric: np.ndarray | None = None
+    labels: tuple | None = None
 
     def __repr__(self) -> str:
         return (f"Trees(origins={len(self.origins)}, objective={self.objective!r}, "
@@ -182,12 +215,16 @@ class Trees:
         Tree
         """
         return Tree(self.net, int(self.origins[row]), self.objective, self.value[row],
-                    self.pred[row], None if self.electric is None else self.electric[row])
+                    self.pred[row], None if self.electric is None else self.electric[row],
+                    None if self.labels is None else self.labels[row])
 
     @cached_property
     def levels(self) -> Levels:
         """The trees' reached nodes in breadth-first levels (``core.levels``), along whose paths
-        ``study.pricing.tree_sums`` and ``price_trees`` sum."""
+        ``study.pricing.tree_sums`` and ``price_trees`` sum (over ``labels`` where the routes
+        form no tree: ``Levels.of_labels``)."""
+        if self.labels is not None:
+            return Levels.of_labels(self.labels, self.net.head, self.origins, self.net.n_nodes)
         return Levels.of(self.pred, self.net.tail, self.origins)
 
 
@@ -342,6 +379,9 @@ def trees(net: Network, origin_indices, objective: str, *, vehicle: Vehicle | No
     if not vehicle.switches_to_gasoline:  # then every segment has one fixed cost
         return weight_trees(net, origin_indices, first_mode_cost_usd(net, vehicle, prices),
                             objective="cost")
+    if tolls_apply(net, prices):  # the two phases' argument needs no tolls: labels
+        return plug_in_hybrid_labels(net, _check_origins(net, origin_indices), vehicle, budget,
+                                     prices)
     return _plug_in_hybrid_trees(net, _check_origins(net, origin_indices), vehicle, budget,
                                  prices)
 
@@ -407,6 +447,91 @@ def _plug_in_hybrid_trees(net: Network, origins: np.ndarray, vehicle: Vehicle, b
         _set_preds(net, pred, rows[seeded], crossing[seeded], crossing_usd[seeded], repeats=True)
     pred[np.arange(k), origins] = _NONE
     return Trees(net, origins, "cost", value, pred, electric=in_a)
+
+
+def energy_slopes(vehicle: Vehicle, prices: Prices) -> tuple[float, float]:
+    """``(s_up, s_down)`` of model.md's dominance rule for a plug-in hybrid's labels: the most
+    a kWh more left can add to the rest of a route's money, and the most it can save."""
+    rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons one kWh displaces, by class
+    change = prices.electricity_usd_per_kwh - prices.gasoline_usd_per_gal * rho
+    return max(0.0, float(change.max())), max(0.0, float(-change.min()))
+
+
+def plug_in_hybrid_labels(net: Network, origins: np.ndarray, vehicle: Vehicle, budget: float,
+                          prices: Prices) -> Trees:
+    """A plug-in hybrid's least-cost trees where segments cost tolls, by labels.
+
+    With tolls the cheaper way to a node need not leave more energy, so the two phases of the
+    module docstring do not hold. Each label is a route's (cost, energy left) at a node; labels
+    are settled in order of cost (every segment costs something) and one is dropped when a
+    settled label at its node makes it unnecessary by model.md's rule, ``c1 + s_up * max(0,
+    E1 - E2) + s_down * max(0, E2 - E1) <= c2`` (``energy_slopes``): for any continuation,
+    the settled one's total is then no more. Hence each node's first settled label is its
+    least cost, and its route (followed through the labels) a simple path, as a cycle costs
+    something and gives back at most what its energy is worth. Routes that do not extend one
+    another's are kept as labels (``Tree.labels``).
+    """
+    k, n = len(origins), net.n_nodes
+    energy_cost = prices.cost  # the cost model's one statement of energy's cost
+    kwh_seg, _ = plug_in_weights(net, vehicle)
+    toll = segment_toll_usd(net, prices).tolist()
+    mu_cd = np.take(vehicle.mi_per_kwh, net.traffic)
+    mu_cs = np.take(vehicle.mi_per_gal, net.traffic)
+    d_l, e_l, cd_l, cs_l = (a.tolist() for a in (net.length_mi, kwh_seg, mu_cd, mu_cs))
+    head, indptr = net.head.tolist(), net.indptr.tolist()
+    s_up, s_down = energy_slopes(vehicle, prices)
+    value = np.full((k, n), np.inf)
+    pred = np.full((k, n), _NONE, dtype=np.int64)
+    electric = np.zeros((k, n), dtype=bool)
+    rows: list = []
+    push, pop = heapq.heappush, heapq.heappop
+
+    def dominated(here: list[tuple[float, float]], c: float, e: float) -> bool:
+        return any(c1 + s_up * max(0.0, e1 - e) + s_down * max(0.0, e - e1) <= c
+                   for c1, e1 in here)
+
+    for r, origin in enumerate(origins.tolist()):
+        lab_seg, lab_parent = [-1], [-1]
+        kept: list[list[tuple[float, float]]] = [[] for _ in range(n)]
+        best = [-1] * n
+        heap = [(0.0, -budget, 0, origin, True)]  # (cost, -energy left, label, node, electric)
+        while heap:
+            c, neg_e, lab, u, elec = pop(heap)
+            e = -neg_e
+            here = kept[u]
+            if here and dominated(here, c, e):
+                continue
+            here.append((c, e))
+            if best[u] < 0:
+                best[u] = lab
+                value[r, u] = c
+                electric[r, u] = elec
+                pred[r, u] = lab_seg[lab]
+            for s in range(indptr[u], indptr[u + 1]):
+                need = e_l[s]
+                if e >= need:
+                    kwh, gal, left = need, 0.0, e - need
+                else:  # costs.split_segment's arithmetic, on one segment
+                    kwh, left = max(e, 0.0), 0.0
+                    gal = max(d_l[s] - cd_l[s] * kwh, 0.0) / cs_l[s]
+                cost = c + energy_cost(kwh, gal) + toll[s]
+                v = head[s]
+                if kept[v] and dominated(kept[v], cost, left):  # settled labels are final
+                    continue
+                lab_seg.append(s)
+                lab_parent.append(lab)
+                push(heap, (cost, -left, len(lab_seg) - 1, v, elec and gal == 0.0))
+        seg_a, parent_a, best_a = (np.asarray(x, dtype=np.int64)
+                                   for x in (lab_seg, lab_parent, best))
+        # Where every best route extends the best route to the node before it, the routes form
+        # a tree and ``pred`` alone holds them.
+        reached = np.flatnonzero(best_a >= 0)
+        reached = reached[seg_a[best_a[reached]] >= 0]
+        tail_best = best_a[net.tail[seg_a[best_a[reached]]]]
+        is_tree = bool(np.array_equal(parent_a[best_a[reached]], tail_best))
+        rows.append(((seg_a, parent_a, best_a), is_tree))
+    return Trees(net, origins, "cost", value, pred, electric=electric,
+                 labels=None if all(t for _, t in rows) else tuple(x for x, _ in rows))
 
 
 def tree(net: Network, origin_index: int, objective: str, *, vehicle: Vehicle | None = None,
@@ -585,6 +710,8 @@ class TreeCache:
         int
         """
         arrays = (t.value, t.pred) if t.electric is None else (t.value, t.pred, t.electric)
+        if t.labels is not None:
+            arrays += tuple(t.labels)
         return ENTRY_OVERHEAD_BYTES + sum(
             int((a.base if isinstance(a.base, np.ndarray) else a).nbytes) for a in arrays)
 
