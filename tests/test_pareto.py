@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_search_exact import literal_cost, networks, simple_routes
+from test_search_exact import literal_cost, networks, simple_routes, tolled_networks
 
 import vpcro
 from vpcro.core import pareto
@@ -382,3 +382,71 @@ def test_on_the_default_network_the_ends_are_the_strategies_routes(library):
             picked = s.for_value_of_time(20.0)
             assert math.isclose(v.cost_usd + 20 * v.time_h,
                                 picked.cost_usd + 20 * picked.time_h, rel_tol=1e-9)
+
+
+TOLLED_CASES = [("CV", 0.9), ("HEV", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.35), ("PHEV20", 0.302)]
+
+
+def literal_money(net, segs, vehicle, soc, prices):
+    """A route's energy cost by the literal rules plus its tolls (a segment's own, else the
+    rate per mile on a tolled segment)."""
+    cost, _ = literal_cost(net, segs, vehicle, soc, prices)
+    for s in segs:
+        if net.toll[s]:
+            own = float(net.toll_usd[s])
+            cost += own if not math.isnan(own) else prices.toll_rate_usd_per_mi * float(
+                net.length_mi[s])
+    return cost
+
+
+@pytest.mark.parametrize("name,soc", TOLLED_CASES)
+@QUICK
+@given(case=tolled_networks(), value=st.sampled_from([0.0, 3.0, 40.0]))
+def test_with_tolls_the_pareto_set_and_value_of_time_are_those_of_all_simple_paths(
+        library, name, soc, case, value):
+    """Tolls are part of every route's money: the set the search finds is the brute-force set
+    of money (tolls included) and time, and its sums are the prices' to the bit."""
+    net, origin = case
+    vehicle = library[name]
+    prices = vpcro.Prices(toll_rate_usd_per_mi=0.4)
+    for target in range(net.n_nodes):
+        if target == origin:
+            continue
+        routes = [(literal_money(net, segs, vehicle, soc, prices),
+                   float(sum(net.time_h[s] for s in segs))) for segs in
+                  simple_routes(net, origin, target)]
+        if not routes:
+            continue
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                 prices=prices, max_routes=None)
+        mine = [(r.cost_usd, r.time_h) for r in s.routes]
+        assert mine == [(c, t) for c, t, _ in s.points]
+        for p in mine:
+            assert not any(beats(q, p) for q in routes), (p, "is beaten")
+        for q in routes:
+            assert any(matches(p, q) for p in mine), (q, "is not matched")
+        best = min(c + value * t for c, t in routes)
+        r = pareto.value_of_time_route(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                       prices=prices, value_of_time=value)
+        assert math.isclose(r.cost_usd + value * r.time_h, best, rel_tol=TOL, abs_tol=1e-12)
+
+
+def test_a_battery_electric_search_refuses_tolls_that_cost_something(library):
+    """A battery electric vehicle's money is no longer a price times its kWh where tolls cost
+    something: its searches say so instead of answering wrongly; at a rate of 0 they answer."""
+    net = build_network(["o", "a", "t"], [0, 1, 2], [0, 1, 0], tail=[0, 0, 1], head=[2, 1, 2],
+                        length_mi=[1.0, 0.65, 0.65], traffic=[0, 0, 0],
+                        toll=[True, False, False])
+    tolled = vpcro.Prices(toll_rate_usd_per_mi=0.17)
+    for search in (lambda **k: pareto.pareto_routes(net, "o", "t", "BEV100", **k),
+                   lambda **k: pareto.value_of_time_route(net, "o", "t", "BEV100",
+                                                          value_of_time=10.0, **k),
+                   lambda **k: pareto.cheapest_within(net, "o", "t", "BEV100",
+                                                      extra_minutes=5.0, **k)):
+        with pytest.raises(vpcro.VpcroError, match="take no tolls") as err:
+            search(prices=tolled)
+        assert "\n" not in str(err.value)
+        search(prices=vpcro.Prices())
+    # The other powertrains avoid the toll where it pays, as vpcro.route does.
+    assert pareto.pareto_routes(net, "o", "t", "CV", prices=tolled).cheapest.nodes == \
+        vpcro.route(net, "o", "t", "CV", prices=tolled).nodes

@@ -13,11 +13,12 @@ cheapest mode) and bounded by the fastest route, whose point no route beats in t
   popped in lexicographic order of their bounds, a label dropped when its time is no less than
   that of the last label settled at its node or at the destination (bi-objective A*, Hernandez
   et al. 2020): every label popped at the destination is a new Pareto point. A battery electric
-  vehicle's money is a price times its kWh (there are no tolls yet), so a label that beats
-  another in money has also used less energy, and when the fastest route is within the charge
-  so is every route not beaten by it; when it is not, a label is also dropped when its kWh plus
-  the least kWh to the destination exceed the usable energy, and a route counts only within
-  it. (Tolls would make the energy a third label value.)
+  vehicle's money is a price times its kWh, so a label that beats another in money has also
+  used less energy, and when the fastest route is within the charge so is every route not
+  beaten by it; when it is not, a label is also dropped when its kWh plus the least kWh to the
+  destination exceed the usable energy, and a route counts only within it. Tolls would make
+  the energy a third label value: a battery electric vehicle's searches refuse prices at which
+  the network's tolls cost something (``costs.tolls_apply``).
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
@@ -33,9 +34,14 @@ cheapest mode) and bounded by the fastest route, whose point no route beats in t
 - **The cheapest route at most X slower**: the Pareto search with every label whose time bound
   passes the limit dropped; the first label at the destination is the answer.
 
+Tolls (``costs.segment_toll_usd``) are a fixed sum per segment, the same for every vehicle: a
+conventional or hybrid vehicle's money per segment and a plug-in hybrid's on either mode include
+the segment's toll, which leaves every argument above as it is (a plug-in hybrid's rule is the
+one ``search.plug_in_hybrid_labels`` searches with tolls).
+
 Every Pareto-optimal point is reached by a simple path (a cycle costs time and, in money, no
 less than the energy it takes is worth later), so the sets match brute force over simple paths.
-Each route is returned priced by ``routes.price_routes`` (the search's sums are the same float
+Each route is returned priced by ``pricing.price_routes`` (the search's sums are the same float
 additions in the same order, so the figures agree to the last bit).
 
 Ties: two routes whose money and time agree within a relative ``TIE`` are one point (the first
@@ -63,7 +69,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
 from .._lru import LRU
-from .costs import charge_depleting_kwh, segment_energy
+from .costs import charge_depleting_kwh, segment_energy, segment_toll_usd, tolls_apply
 from .network import Network, index_ranges
 from .point import engine
 from .pricing import price_routes
@@ -259,7 +265,8 @@ class _Weights:
     takes on electricity alone; ``lower`` (an array) a lower bound on a segment's money, the
     money itself for a fixed-cost vehicle. ``rev_*`` are the reverse graphs on ``lower``,
     ``gas`` and ``kwh``; ``s_up``, ``s_down`` the slopes of model.md's dominance rule, and
-    ``length``, ``mi_per_kwh``, ``mi_per_gal`` each segment's, for a plug-in hybrid's split.
+    ``length``, ``mi_per_kwh``, ``mi_per_gal``, ``toll`` each segment's, for a plug-in hybrid's
+    split. Every money includes the segment's toll.
     """
 
     money: list
@@ -276,6 +283,7 @@ class _Weights:
     length: memoryview | None = None
     mi_per_kwh: memoryview | None = None
     mi_per_gal: memoryview | None = None
+    toll: memoryview | None = None
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
@@ -316,10 +324,12 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         graph = _graph(net)
         p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
         d, cls = net.length_mi, net.traffic
+        # Each segment's toll, added to its energy's cost as ``pricing.price_routes`` adds it.
+        toll = segment_toll_usd(net, prices)
         if not vehicle.switches_to_gasoline:
             kwh, gal = segment_energy(vehicle, d, cls)
-            # The same expression as routes.price_routes, so that the sums agree to the bit.
-            money = p_e * kwh + p_g * gal
+            # The same expression as pricing.price_routes, so that the sums agree to the bit.
+            money = prices.cost(kwh, gal) + toll
             if not vehicle.limited_by_charge:
                 return _Weights(money.tolist(), money, graph.reverse(money))
             return _Weights(money.tolist(), money, graph.reverse(money), kwh.tolist(), kwh,
@@ -327,8 +337,8 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         need = charge_depleting_kwh(vehicle, d, cls)
         e_kwh, e_gal = segment_energy(vehicle, d, cls, energy_left=np.inf, kwh_needed=need)
         g_kwh, g_gal = segment_energy(vehicle, d, cls, energy_left=0.0, kwh_needed=need)
-        electric = p_e * e_kwh + p_g * e_gal
-        gas = p_e * g_kwh + p_g * g_gal
+        electric = prices.cost(e_kwh, e_gal) + toll
+        gas = prices.cost(g_kwh, g_gal) + toll
         # A split segment costs between the two (its money is linear in the energy left).
         lower = np.minimum(electric, gas)
         rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
@@ -340,7 +350,8 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
             # Read only where a battery runs out: arrays (as memoryviews, whose items are floats).
             length=memoryview(np.ascontiguousarray(d, dtype=float)),
             mi_per_kwh=memoryview(np.ascontiguousarray(vehicle.mi_per_kwh[cls], dtype=float)),
-            mi_per_gal=memoryview(np.ascontiguousarray(vehicle.mi_per_gal[cls], dtype=float)))
+            mi_per_gal=memoryview(np.ascontiguousarray(vehicle.mi_per_gal[cls], dtype=float)),
+            toll=memoryview(np.ascontiguousarray(toll, dtype=float)))
     return _kept(net, ("weights", vehicle.energy_key, prices), make)
 
 
@@ -350,7 +361,7 @@ def split_money(length_mi: float, mi_per_kwh: float, mi_per_gal: float, energy_l
 
     ``costs.split_segment``'s rule on one segment in plain floats (the search calls it for
     every label that runs out of charge on a segment; numpy's per-call cost would be most of
-    the search's time), priced as ``routes.price_routes`` prices it; the tests hold it equal to
+    the search's time), priced as ``pricing.price_routes`` prices it; the tests hold it equal to
     ``split_segment`` to the bit.
     """
     gas_miles = length_mi - mi_per_kwh * energy_left
@@ -505,7 +516,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
     """
     indptr, head, time = graph.indptr, graph.head, graph.time
     electric, gas, need = w.money, w.gas, w.kwh
-    length, mu_cd, mu_cs = w.length, w.mi_per_kwh, w.mi_per_gal
+    length, mu_cd, mu_cs, toll = w.length, w.mi_per_kwh, w.mi_per_gal, w.toll
     s_up, s_down = w.s_up, w.s_down
     pareto = value_of_time is None
     vt = 0.0 if pareto else value_of_time
@@ -579,7 +590,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
             elif left <= 0.0:
                 m = gas[s]
             else:
-                m = split_money(length[s], mu_cd[s], mu_cs[s], left, prices)
+                m = split_money(length[s], mu_cd[s], mu_cs[s], left, prices) + toll[s]
             v = head[s]
             gt2 = gt + time[s]
             ft2 = gt2 + ht[v]
@@ -636,6 +647,10 @@ def _trip(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicl
           soc: float, prices: Prices, vehicles: Mapping[str, Vehicle] | None) -> _Trip:
     v = resolve_vehicle(vehicle, vehicles)
     soc = check_soc(soc)
+    if v.limited_by_charge and tolls_apply(net, prices):
+        raise VpcroError(f"the money/time searches of a battery electric vehicle ({v.name}) "
+                         f"take no tolls: price it with toll_rate_usd_per_mi=0 on a network "
+                         f"whose segments give no toll_usd of their own")
     o, d = net.node_index(origin), net.node_index(destination)
     return _Trip(net, v, soc, prices, o, d, v.usable_energy_kwh(soc), _graph(net),
                  _weights(net, v, prices))
@@ -795,7 +810,8 @@ def pareto_routes(net: Network, origin: Hashable, destination: Hashable,
     NoRouteError
         When the destination cannot be reached.
     VpcroError
-        For an unknown node or vehicle, an invalid ``soc`` or count.
+        For an unknown node or vehicle, an invalid ``soc`` or count, or a battery electric
+        vehicle at prices at which the network's tolls cost something.
     """
     if max_routes is not None:
         max_routes = _check_count(max_routes, "max_routes", 2)
