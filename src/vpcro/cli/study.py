@@ -27,7 +27,14 @@ from ..study.cases import (
 )
 from ..study.output import DATASET_SAMPLE_ORIGINS, DATASETS, StudyCallbacks, StudyOptions
 from ..study.periods import COMPARE_MIN, COMPARE_SHARE, compared_periods
-from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
+from .options import (
+    CONTEXT,
+    MAX_WORKERS,
+    period_option,
+    prices_from,
+    toll_option,
+    with_prices,
+)
 
 if TYPE_CHECKING:
     from ..study.output import WrittenStudy
@@ -89,9 +96,10 @@ if TYPE_CHECKING:
               show_default=f"{COMPARE_SHARE:.0%} of the nodes, at least {COMPARE_MIN}",
               help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
+@toll_option("0: the paper's study has no tolls")
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
           vehicle_file, no_figures, workers, cluster, resume, restart, period, compare_periods,
-          compare_origins, electricity_price, gasoline_price) -> None:
+          compare_origins, electricity_price, gasoline_price, toll_rate) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
@@ -126,7 +134,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
     else:
         soc_names = tuple(library[x.strip()].name for x in soc_vehicles.split(",") if x.strip())
     cases = make_cases(vehicles, soc_values, soc_names)
-    prices = prices_from(electricity_price, gasoline_price)
+    prices = prices_from(electricity_price, gasoline_price, toll_rate)
     # "--out '~'" as well as the home folder the shell makes of "--out ~" is refused.
     out_dir = os.path.expanduser(out_dir)
     console = Console(stderr=True)

@@ -29,7 +29,7 @@ from .vocabulary import ALL, DEFAULT_OBJECTIVE, objectives_of
 QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
 #: A batch result row's route figures, after the query's columns.
 RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
-               "feasible", "message", "switch_to_gasoline_mi")
+               "toll_usd", "feasible", "message", "switch_to_gasoline_mi")
 #: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
 #: state of charge and objective is routed and priced in one pass, few enough that outcomes
 #: come out as they are answered.

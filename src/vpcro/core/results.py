@@ -39,6 +39,8 @@ class Route:
         Where a plug-in hybrid's battery runs out, in miles from the origin, or None.
     distance_by_traffic_mi, time_by_traffic_h
         Miles and hours by traffic class name.
+    toll_usd, segment_toll_usd
+        The tolls the route pays (part of ``cost_usd``), in total and per segment.
     """
 
     net: Network = field(repr=False)
@@ -62,6 +64,8 @@ class Route:
     switch_to_gasoline_mi: float | None
     distance_by_traffic_mi: dict[str, float]
     time_by_traffic_h: dict[str, float]
+    toll_usd: float = 0.0
+    segment_toll_usd: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def nodes(self) -> list[Hashable]:
@@ -126,6 +130,7 @@ class Route:
             "cost_usd": self.cost_usd,
             "electricity_kwh": self.electricity_kwh,
             "gasoline_gal": self.gasoline_gal,
+            "toll_usd": self.toll_usd,
             "feasible": self.feasible,
             "usable_kwh": self.usable_kwh,
             "message": self.message,
@@ -157,7 +162,9 @@ class Route:
                    "traffic": CLASSES[int(net.traffic[s])], "time_h": float(net.time_h[s]),
                    "electricity_kwh": float(self.segment_kwh[k]),
                    "gasoline_gal": float(self.segment_gal[k]),
-                   "cost_usd": float(self.segment_cost_usd[k])}
+                   "cost_usd": float(self.segment_cost_usd[k]),
+                   "toll_usd": (0.0 if self.segment_toll_usd is None
+                                else float(self.segment_toll_usd[k]))}
             row.update({k2: v for k2, v in net.segment_properties(s).items() if k2 not in row})
             rows.append(row)
         return rows

@@ -44,8 +44,16 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._checks import LATITUDE_DEG, LONGITUDE_DEG, TOLL_USD, Range
 from .._errors import VpcroError
-from ..core.network import PERIOD_ARRAYS, SEGMENT_ARRAYS, Network, NodeIds, id_key
+from ..core.network import (
+    PERIOD_ARRAYS,
+    SEGMENT_ARRAYS,
+    SEGMENT_LENGTH_MI,
+    Network,
+    NodeIds,
+    id_key,
+)
 from ..core.traffic import CLASSES, SPEED_MPH
 from .geojson import _SEGMENT_KEYS, _chosen_period, period_metadata, traffic_periods
 
@@ -424,6 +432,14 @@ def _offsets(folder: _Folder, name: str, count: int, total: int) -> np.ndarray:
     return arr
 
 
+def _in_range(folder: _Folder, name: str, arr: np.ndarray, valid: Range) -> None:
+    """Refuse an array with a value outside ``valid`` (NaN included)."""
+    bad = valid.first_outside(arr)
+    if bad is not None:
+        raise folder.fail(name, f"values must be {valid.describe()}, got {float(arr[bad])!r} "
+                                f"at {bad}")
+
+
 def _within(folder: _Folder, name: str, arr: np.ndarray, low: int, high: int) -> None:
     """Refuse an index array with an entry outside ``low .. high - 1``."""
     if arr.size and (int(arr.min()) < low or int(arr.max()) >= high):
@@ -621,6 +637,16 @@ def load_binary_network(path: str | Path, *, period: str | None = None) -> Netwo
         _within(folder, f"segment.{name}", seg[name], 0, n)
     _within(folder, "segment.feature", seg["feature"], -1, folder.f)
     _within(folder, f"period{k}.traffic", seg["traffic"], 0, len(CLASSES))
+    lon, lat = folder.array("node.lon", (n,)), folder.array("node.lat", (n,))
+    # Numbers from outside, checked as a GeoJSON file's are (one pass over each array, no copy).
+    for name, arr, valid in (("segment.length_mi", seg["length_mi"], SEGMENT_LENGTH_MI),
+                             ("node.lon", lon, LONGITUDE_DEG), ("node.lat", lat, LATITUDE_DEG)):
+        _in_range(folder, name, arr, valid)
+    own = seg["toll_usd"]
+    _in_range(folder, "segment.toll_usd", own[~np.isnan(own)], TOLL_USD)
+    time = seg["time_h"]
+    if not np.allclose(time, seg["length_mi"] / SPEED_MPH[seg["traffic"]], rtol=1e-12, atol=0):
+        raise folder.fail(f"period{k}.time_h", "hours differ from length / class speed")
     csr = (folder.array("csr.indices", (m,)), folder.array("csr.indptr", (n + 1,)))
     if not (np.array_equal(csr[0], seg["head"]) and np.array_equal(csr[1], indptr)):
         raise folder.fail("csr.indices", "the int32 CSR arrays differ from heads and offsets")
@@ -642,7 +668,7 @@ def load_binary_network(path: str | Path, *, period: str | None = None) -> Netwo
     props = [(key, _Column(folder, kind, name, strings))
              for key, kind, name in folder.columns["properties"]]
     return Network(
-        node_ids=node_ids, lon=folder.array("node.lon", (n,)), lat=folder.array("node.lat", (n,)),
+        node_ids=node_ids, lon=lon, lat=lat,
         indptr=indptr, **seg,
         geometries=FeatureGeometries(kinds, positions, offsets),
         properties=FeatureProperties(kinds, props),

@@ -13,8 +13,12 @@ What is kept
   traffic can differ by direction.
 - Nodes are OSM nodes where ways meet or end; chains of nodes of degree two are one segment that
   keeps its full geometry and summed geodesic length (WGS84). A degree-two node stays where the
-  two chains differ in road class, speed limit, direction, name, ref or roundabout (so that a
-  turn list can say where a street changes its name, and where a roundabout begins).
+  two chains differ in road class, speed limit, direction, name, ref, roundabout or toll (so
+  that a turn list can say where a street changes its name, and where a roundabout begins, and
+  a route's tolls are on its tolled roads alone).
+- Tolls: a way is tolled for a car when ``toll:motorcar`` is ``yes``, or when it has no
+  ``toll:motorcar`` of ``yes`` or ``no`` and ``toll`` is ``yes`` (``toll:motorcar=no`` frees a
+  car from a ``toll=yes``); its segments carry ``toll: true``.
 - The largest strongly connected component (every node reaches every other), unless told to keep
   all; what was dropped is counted.
 - Clipped extracts: a way whose nodes are missing from the file (or outside ``bbox``) is cut
@@ -163,6 +167,25 @@ def parse_maxspeed(value: str | None) -> float | None:
     return speed if ROAD_SPEED_KPH.contains(speed) else None
 
 
+def is_tolled(tags: dict[str, str]) -> bool:
+    """Whether a car pays a toll on a way with these tags (see "Tolls" in the module
+    docstring).
+
+    Parameters
+    ----------
+    tags
+        The way's OSM tags.
+
+    Returns
+    -------
+    bool
+    """
+    motorcar = tags.get("toll:motorcar")
+    if motorcar in ("yes", "no"):  # the more specific key wins
+        return motorcar == "yes"
+    return tags.get("toll") == "yes"
+
+
 def _direction(tags: dict[str, str]) -> int:
     """+1 one-way forward, -1 one-way against the way's node order, 0 both ways."""
     oneway = tags.get("oneway")
@@ -214,9 +237,10 @@ class _Chain:
     junction: str
     maxspeed: float | None
     ways: list[int] = field(default_factory=list)
+    toll: bool = False
 
-    def key(self) -> tuple[str, float | None, str, str, str]:
-        return (self.highway, self.maxspeed, self.name, self.ref, self.junction)
+    def key(self) -> tuple[str, float | None, str, str, str, bool]:
+        return (self.highway, self.maxspeed, self.name, self.ref, self.junction, self.toll)
 
 
 def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
@@ -261,7 +285,8 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                             run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
                             tags.get("name", "").strip(), tags.get("ref", "").strip(),
                             tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
-                            else "", parse_maxspeed(tags.get("maxspeed"))))
+                            else "", parse_maxspeed(tags.get("maxspeed")),
+                            toll=is_tolled(tags)))
                         kept_any = True
                     elif run_nodes:
                         report.pieces_dropped += 1
@@ -285,7 +310,7 @@ def _split_at_junctions(pieces: list[_Chain]) -> list[_Chain]:
             if i == len(p.nodes) - 1 or uses[p.nodes[i]] > 1:
                 chains.append(_Chain(p.nodes[start:i + 1], p.coords[start:i + 1], p.direction,
                                      p.way_id, p.highway, p.name, p.ref, p.junction,
-                                     p.maxspeed, [p.way_id]))
+                                     p.maxspeed, [p.way_id], p.toll))
                 start = i
     return chains
 
@@ -300,7 +325,7 @@ def _oriented(chain: _Chain, at_start: int) -> tuple[list[int], list, int]:
 
 def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
     """Join chains through nodes where exactly two chains meet end to end and agree in road
-    class, speed limit, name, ref, roundabout and direction of flow."""
+    class, speed limit, name, ref, roundabout, toll and direction of flow."""
     ends: dict[int, list[int]] = defaultdict(list)
     for i, c in enumerate(chains):
         ends[c.nodes[0]].append(i)
@@ -337,9 +362,9 @@ def _merge_degree_two(chains: list[_Chain]) -> list[_Chain]:
             ways.extend(w for w in chains[nxt].ways if w not in ways)
             used[nxt] = True
             current = nxt
-        c = chains[first]  # every chain merged has its name, ref and roundabout (key())
+        c = chains[first]  # every chain merged has its name, ref, roundabout and toll (key())
         return _Chain(nodes, coords, flow, c.way_id, c.highway, c.name, c.ref, c.junction,
-                      c.maxspeed, ways)
+                      c.maxspeed, ways, c.toll)
 
     for node, inc in ends.items():
         if through(node):
@@ -479,7 +504,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
             "highway": c.highway, "name": c.name, "ref": c.ref, "osm_way_ids": c.ways,
             "osm_node_ids": nodes,
             "free_flow_kph": speed if speed is not None else DEFAULT_SPEED_KPH[c.highway],
-            "free_flow_source": "maxspeed" if speed is not None else "default"}
+            "free_flow_source": "maxspeed" if speed is not None else "default",
+            **({"toll": True} if c.toll else {})}
         if c.junction:
             props["junction"] = c.junction
         features.append({"type": "Feature", "properties": props,
@@ -487,6 +513,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
                                       "coordinates": [list(p) for p in coords]}})
     report.nodes = int(keep_node.sum())
     report.segments = int(keep_seg.sum())
+    tolled = sum(1 for f in features if f["properties"].get("toll") is True)
     doc = {"type": "FeatureCollection", "metadata": {
         "name": path.name.split(".")[0],
         "source": f"OpenStreetMap extract {path.name}",
@@ -499,6 +526,8 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         "roads": roads,
         "traffic": "default by road class (motorway and trunk low, other roads average); "
                    "no traffic data applied",
+        "tolls": f"toll: true on the {tolled} segments of ways tagged toll=yes or "
+                 "toll:motorcar=yes (toll:motorcar=no overrides) in the OpenStreetMap extract",
         "import_report": report.lines(),
         **_units_metadata(units, report),
     }, "features": features}

@@ -29,7 +29,7 @@ from ..core import cch, point, turns
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.search import TreeCache
-from ..core.vehicles import load_vehicles
+from ..core.vehicles import Prices, load_vehicles
 from ..formats.cch_index import prepare
 from ..formats.network_files import load_network
 from .engine import (
@@ -103,6 +103,8 @@ class ServiceConfig:
         An XYZ tile URL template for the map's background, and its attribution.
     cache_mb
         The MiB of trees each worker's cache keeps.
+    toll_rate
+        The toll rate ($/mi) of requests that give none (None: the network's own rate).
     """
 
     network: str | None = None
@@ -122,6 +124,7 @@ class ServiceConfig:
     tiles_url: str | None = None
     tiles_attribution: str | None = None
     cache_mb: int = 256
+    toll_rate: float | None = None
 
     def to_env(self) -> str:
         """The configuration as text for ``$VPCRO_SERVE_CONFIG``.
@@ -173,14 +176,17 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                            else load_network(config.network, period=config.period),
                            load_vehicles(config.vehicles_file), max_snap_m=config.max_snap_m,
                            cache=TreeCache(None, max_bytes=config.cache_mb << 20),
-                           max_work=config.max_work)
+                           max_work=config.max_work,
+                           toll_rate=None if config.toll_rate is None
+                           else (config.toll_rate, "--toll-rate"))
     if engine.net.n_nodes >= point.MIN_NODES and cch.available():
         # Point queries on the contraction hierarchy from the first request: distinct origins
         # leave a tree cache little to reuse. From the order saved beside the network when
         # there is one (``vpcro network index``).
         # The library's metrics too: inline vehicles are answered with trees until they
         # would have paid for their own.
-        prepare(engine.net, vehicles=engine.vehicles.values())
+        prepare(engine.net, vehicles=engine.vehicles.values(),
+                prices=Prices(toll_rate_usd_per_mi=engine.toll_rate[0]))
     engine.net.warm()
     turns.prepare(engine.net)  # the streets and bearings every answer's turn list reads
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests

@@ -6,7 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.costs import charge_depleting_kwh, network_energy, segment_energy, within_charge
+from ..core.costs import (
+    charge_depleting_kwh,
+    network_energy,
+    segment_energy,
+    segment_toll_usd,
+    tolls_apply,
+    within_charge,
+)
 from ..core.levels import Levels
 from ..core.network import Network
 from ..core.search import Trees
@@ -116,9 +123,9 @@ def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
     Returns
     -------
     dict
-        The ``tree_sums`` plus ``cost_usd``, ``electricity_kwh``, ``gasoline_gal`` and
-        ``feasible``: ``(origins, nodes)`` arrays (NaN, and not feasible, where a node is
-        unreachable).
+        The ``tree_sums`` plus ``cost_usd`` (tolls included), ``toll_usd``,
+        ``electricity_kwh``, ``gasoline_gal`` and ``feasible``: ``(origins, nodes)`` arrays
+        (NaN, and not feasible, where a node is unreachable).
 
     Raises
     ------
@@ -133,6 +140,10 @@ def price_trees(trees: Trees, vehicle: Vehicle, *, soc: float = DEFAULT_SOC,
     out = dict(common if common is not None else tree_sums(trees))
     out.update(energy_figures(vehicle, usable, total_kwh, total_gal, prices))
     out["feasible"] &= ~unreachable
+    # The tolls beside the energy's cost (``Prices.cost``), the same for every vehicle.
+    out["toll_usd"] = (lv.to_grid(lv.segment_sums(segment_toll_usd(trees.net, prices)))
+                       if tolls_apply(trees.net, prices) else np.where(unreachable, np.nan, 0.0))
+    out["cost_usd"] = out["cost_usd"] + out["toll_usd"]
     return out
 
 
