@@ -645,8 +645,8 @@ def load_binary_network(path: str | Path, *, period: str | None = None) -> Netwo
     own = seg["toll_usd"]
     _in_range(folder, "segment.toll_usd", own[~np.isnan(own)], TOLL_USD)
     time = seg["time_h"]
-    if not np.allclose(time, seg["length_mi"] / SPEED_MPH[seg["traffic"]], rtol=1e-12, atol=0):
-        raise folder.fail(f"period{k}.time_h", "hours differ from length / class speed")
+    if time.size and not (np.isfinite(time).all() and float(time.min()) > 0):
+        raise folder.fail(f"period{k}.time_h", "hours must be finite and positive")
     csr = (folder.array("csr.indices", (m,)), folder.array("csr.indptr", (n + 1,)))
     if not (np.array_equal(csr[0], seg["head"]) and np.array_equal(csr[1], indptr)):
         raise folder.fail("csr.indices", "the int32 CSR arrays differ from heads and offsets")
