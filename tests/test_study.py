@@ -566,7 +566,10 @@ def assert_summary_matches(written: dict, mine: dict) -> None:
     assert written["pairs"] == mine["pairs"]
     assert set(written["vehicles"]) == set(mine["vehicles"])
     for vehicle, entry in written["vehicles"].items():
-        assert_close({float(k): v for k, v in entry["soc"].items()},
+        # Money against time is checked against its own reference (test_study_timevalue).
+        assert_close({float(k): {f: x for f, x in v.items()
+                                 if f not in ("minutes_per_usd_saved", "value_of_time")}
+                      for k, v in entry["soc"].items()},
                      mine["vehicles"][vehicle]["soc"], f"vehicles/{vehicle}")
     assert set(written["soc_study"]) == set(mine["soc_study"])
     for vehicle, s in written["soc_study"].items():

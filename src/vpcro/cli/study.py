@@ -25,6 +25,7 @@ from ..study.cases import (
 from ..study.output import DATASET_SAMPLE_ORIGINS, DATASETS, StudyCallbacks, StudyOptions
 from ..study.periods import COMPARE_MIN, COMPARE_SHARE, compared_periods
 from ..study.summary import soc_key
+from ..study.timevalue import parse_values_of_time
 from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
 
 if TYPE_CHECKING:
@@ -76,6 +77,11 @@ if TYPE_CHECKING:
                    "the same study is taken up too.")
 @click.option("--restart", is_flag=True,
               help="Start over, discarding the finished chunks of an unfinished run.")
+@click.option("--values-of-time", "values_of_time", default="", show_default="none",
+              metavar="USD_PER_H,...",
+              help="Value-of-time levels ($/h, each 0 to 200; e.g. 0,5,10,20,30): the share of "
+                   "routes that change against the fastest route at each, per case, in the "
+                   "summary and the report.")
 @period_option
 @click.option("--compare-periods", default=None, metavar="NAMES",
               show_default="the network's other periods",
@@ -86,8 +92,8 @@ if TYPE_CHECKING:
               help="Seeded sample of origins for the compared periods (all pairs from each).")
 @with_prices
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
-          vehicle_file, no_figures, workers, cluster, resume, restart, period, compare_periods,
-          compare_origins, electricity_price, gasoline_price) -> None:
+          vehicle_file, no_figures, workers, cluster, resume, restart, values_of_time, period,
+          compare_periods, compare_origins, electricity_price, gasoline_price) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
@@ -115,6 +121,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
         if workers is not None:
             raise click.UsageError("give --workers or --cluster, not both (--cluster local:N "
                                    "starts N workers)")
+    levels = parse_values_of_time(values_of_time)  # a typo fails before the network is read
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
     try:
         soc_values = [float(x) for x in socs.split(",") if x.strip()]
@@ -181,7 +188,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
         options = StudyOptions(
             prices=prices, origins=chosen, seed=seed, figures=not no_figures, dataset=dataset,
             periods=periods, inputs=inputs, workers=workers or default_workers(),
-            cluster=cluster, force=force,
+            cluster=cluster, force=force, values_of_time=levels,
             resume="require" if resume else "never" if restart else "auto")
         callbacks = StudyCallbacks(
             routing=progress, stage=stage,
@@ -300,6 +307,14 @@ def _study_text(written: WrittenStudy, notes: Sequence[str] = ()) -> str:
     for name, soc in s.soc_study.items():
         lines.append(f"  {name} routes changed from SOC {soc.reference_soc:g}: " + ", ".join(
             f"{soc_key(k)}: {v:.1f}%" for k, v in soc.changed_pct.items()))
+    if s.values_of_time:
+        lines.append("  changed vs shortest time as the value of time rises ($/h: %; ~ where a "
+                     "plug-in hybrid's share is estimated from a sample):")
+        for socs in s.vehicles.values():
+            for m in socs.values():
+                lines.append(f"    {m.label:<14} " + ", ".join(
+                    f"{k}: {'' if x['exact'] else '~'}{x['changed_pct']:.1f}%"
+                    for k, x in m.value_of_time.items()))
     if (s.network.period or {}).get("name"):
         lines.insert(1, f"  traffic period: {s.network.period['name']} (SIMULATED traffic where "
                         f"the network says so: `vpcro network info`)")

@@ -110,7 +110,10 @@ def run_key(jobs: Sequence, pairs_per_chunk: int) -> str:
          "origins": hashlib.sha256(np.asarray(
              np.arange(j.net.n_nodes) if j.origins is None else j.origins,
              dtype=np.int64).tobytes()).hexdigest(),
-         "seed": j.seed, "pairs": j.sink is not None} for j in jobs]}
+         "seed": j.seed, "pairs": j.sink is not None,
+         # Only when asked for, so that the key of a study without them is as it was.
+         **({"values_of_time": list(j.values_of_time)} if j.values_of_time else {})}
+        for j in jobs]}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 

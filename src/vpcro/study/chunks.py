@@ -22,6 +22,7 @@ from ..core.traffic import CLASSES
 from ..core.vehicles import Prices
 from .cases import BASELINES, STRATEGIES, TOLERANCE, Case, reference_cases
 from .pricing import SUM_NAMES, energy_figures, level_energy, segment_layers
+from .timevalue import MINUTES_COLUMN, LevelSearch, minutes_per_usd
 
 #: About this many pairs per chunk: big enough that the per-chunk steps (a few per tree level)
 #: cost little, small enough that a chunk's columns stay in a few hundred MB.
@@ -75,7 +76,8 @@ class Chunk:
         whether it is the very route of a baseline strategy, ``cost_is_{baseline}``; per
         strategy the route's ``{strategy}_cost_usd``, ``_kwh``, ``_gal`` and ``_feasible`` for
         the case's vehicle; ``changed_vs_{baseline}`` and ``saving_vs_{baseline}_pct``; and
-        ``changed_vs_top_soc``.
+        ``changed_vs_top_soc``; ``timevalue.MINUTES_COLUMN`` and the value-of-time levels'
+        columns (``timevalue.LevelSearch.columns``).
     tree_case : list of int
         Per case, the first case with the same least-cost routes (itself, mostly).
     """
@@ -100,7 +102,7 @@ def same_route(t: Trees, other: Trees) -> np.ndarray:
 
 
 def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
-                prices: Prices = Prices()) -> Chunk:
+                prices: Prices = Prices(), values_of_time: Sequence[float] = ()) -> Chunk:
     """Route and price every pair from ``origins`` for every case and strategy.
 
     Parameters
@@ -110,6 +112,9 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
     origins : numpy.ndarray
         Node indices.
     prices : Prices
+    values_of_time : sequence of float
+        Checked value-of-time levels ($/h, ``timevalue.check_values_of_time``): each case's
+        columns then also hold ``timevalue.changed_key(v)`` and ``searched_key(v)``.
 
     Returns
     -------
@@ -173,6 +178,7 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
             energy[key] = (on_pairs(t.levels, kwh), on_pairs(t.levels, gal))
         return energy[key]
 
+    levels = LevelSearch(net, origins, prices, on_pairs, pair_flat, routes["time_time_h"])
     out_cases: list[dict[str, np.ndarray]] = []
     for i, case in enumerate(cases):
         v = case.vehicle
@@ -208,6 +214,8 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
             kwh, gal = priced(i, "cost", ref)
             soc_changed = changed(best, prices.cost(kwh, gal))
         cols["changed_vs_top_soc"] = soc_changed
+        cols[MINUTES_COLUMN] = minutes_per_usd(cols, routes["time_time_h"])
+        cols.update(levels.columns(case, cols, values_of_time))
         out_cases.append(cols)
     rows, dests = np.divmod(pair_flat, n)
     return Chunk(origins, origins[rows], dests, routes, out_cases,

@@ -13,6 +13,7 @@ from ..core.vehicles import Prices
 from .cases import BASELINES, STRATEGIES, Case, reference_cases
 from .results import BatteryReach
 from .stats import CaseTally, Tally, from_fixed
+from .timevalue import bin_quantile, level_share, levels_of
 from .summary import (
     DEFINITIONS,
     CaseSummary,
@@ -43,7 +44,11 @@ def _case_summary(t: CaseTally, label: str) -> CaseSummary:
         mean_distance_mi={s: t.mean(f"{s}_distance_mi") for s in STRATEGIES},
         mean_time_h={s: t.mean(f"{s}_time_h") for s in STRATEGIES},
         mean_cost_usd={s: t.mean(f"{s}_cost_usd") for s in STRATEGIES},
-        infeasible_pct={s: t.pct(f"infeasible_{s}") for s in STRATEGIES})
+        infeasible_pct={s: t.pct(f"infeasible_{s}") for s in STRATEGIES},
+        minutes_per_usd_saved={"pairs": int(t.minutes.sum()),
+                               **{k: bin_quantile(t.minutes, q) for k, q in
+                                  (("p25", 0.25), ("median", 0.5), ("p75", 0.75))}},
+        value_of_time={f"{v:g}": level_share(t.counts, t.pairs, v) for v in levels_of(t.counts)})
 
 
 def summarize(tally: Tally, cases: Sequence[Case], *, net: Network, prices: Prices,
@@ -84,7 +89,8 @@ def summarize(tally: Tally, cases: Sequence[Case], *, net: Network, prices: Pric
                 cases[i].soc: tally.cases[i].pct("changed_vs_top_soc") for i in lower})
     return Summary(network=NetworkInfo.from_network(net), prices=prices, origins=origins,
                    pairs=tally.cases[0].pairs if cases else 0, sampled=sampled, seed=seed,
-                   definitions=dict(DEFINITIONS), vehicles=vehicles, soc_study=soc_study)
+                   definitions=dict(DEFINITIONS), vehicles=vehicles, soc_study=soc_study,
+                   values_of_time=levels_of(tally.cases[0].counts) if cases else ())
 
 
 def battery_reach(tally: Tally, cases: Sequence[Case]) -> tuple[BatteryReach, ...]:

@@ -24,6 +24,7 @@ from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins
 from .dataset import CASES, ROUTES, PairsWriter, dataset_bytes
 from .results import StudyResult
 from .run import Progress, Sink, StudyJob, StudyPool, run_studies, worker_pool
+from .timevalue import check_values_of_time
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -127,7 +128,8 @@ def write_study(result: StudyResult, out: str | Path, *, figures: bool = True,
         return result
 
     identity = study_identity([StudyJob(result.net, result.cases, result.prices,
-                                        result.origins)])
+                                        result.origins,
+                                        values_of_time=result.summary.values_of_time)])
     return _write(out, replay, result.net, result.cases, figures=figures, inputs=inputs,
                   fail_after=fail_after, identity=identity, force=force)[1]
 
@@ -175,6 +177,10 @@ class StudyOptions:
     force : bool
         Replace the folder even when it holds a study of other inputs, or files vpcro did not
         write in it (never a folder vpcro did not write).
+    values_of_time : tuple of float
+        Value-of-time levels ($/h, each 0 to 200) whose share of routes changed against the
+        fastest route the summary and the report give (``study.timevalue``), for the study's
+        own period; none by default.
     """
 
     prices: Prices = Prices()
@@ -189,6 +195,7 @@ class StudyOptions:
     resume: str = "auto"
     force: bool = False
     pairs_per_chunk: int = PAIRS_PER_CHUNK
+    values_of_time: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -261,7 +268,9 @@ def study_identity(jobs: Sequence[StudyJob]) -> dict[str, str]:
             "prices": j.prices.to_dict(),
             "origins": hashlib.sha256(np.asarray(
                 np.arange(j.net.n_nodes) if j.origins is None else j.origins,
-                dtype=np.int64).tobytes()).hexdigest()} for j in jobs]
+                dtype=np.int64).tobytes()).hexdigest(),
+            **({"values_of_time": list(j.values_of_time)} if j.values_of_time else {})}
+           for j in jobs]
     main = jobs[0]
     name = Path(main.net.source).name if main.net.source else "a network"
     n = main.net.n_nodes if main.origins is None else len(main.origins)
@@ -318,6 +327,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
         check_cluster(o.cluster)  # before the work folder is made
     periods = dict(o.periods)
     kept = dataset_sample(net, o.origins, o.seed) if o.dataset == "sample" else None
+    levels = check_values_of_time(o.values_of_time, where="values_of_time")
 
     def writer(folder: Path) -> PairsWriter | None:
         if o.dataset == "none":
@@ -331,7 +341,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
     def jobs(sink: Sink | None) -> list[StudyJob]:
         # The map trips are re-searched for the figures only (1.4 s on Porto's all roads).
         return [StudyJob(net, cases, o.prices, o.origins, o.seed, sink, samples=o.figures,
-                         progress=callbacks.routing),
+                         progress=callbacks.routing, values_of_time=levels),
                 *(StudyJob(other, cases, o.prices, at, o.seed, samples=False,
                            progress=callbacks.periods.get(name))
                   for name, (other, at) in periods.items())]

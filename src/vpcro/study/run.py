@@ -36,6 +36,7 @@ from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
 from .stats import Tally
+from .timevalue import check_values_of_time
 
 
 def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarray:
@@ -90,6 +91,8 @@ class StudyJob:
         As for ``run_study`` (``origins`` None for every node).
     progress : callable, optional
         Called with (chunks done, chunks in all) before the job's first chunk and after each.
+    values_of_time : tuple of float
+        The value-of-time levels to study ($/h, checked; ``study.timevalue``), none by default.
     """
 
     net: Network
@@ -100,13 +103,15 @@ class StudyJob:
     sink: Sink | None = None
     samples: bool = True
     progress: Progress | None = None
+    values_of_time: tuple[float, ...] = ()
 
 
 def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
               origins: np.ndarray | None = None, seed: int | None = None,
               progress: Progress | None = None, sink: Sink | None = None,
               keep_pairs: bool = False, pairs_per_chunk: int = PAIRS_PER_CHUNK,
-              workers: int = 1, samples: bool = True) -> StudyResult:
+              workers: int = 1, samples: bool = True,
+              values_of_time: Sequence[float] = ()) -> StudyResult:
     """Route every pair from ``origins`` for every case and strategy, and sum it all up.
 
     The origins are taken in chunks (``chunks.route_chunk``); each chunk is tallied
@@ -149,8 +154,12 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
     StudyResult
         The summary, each plug-in case's battery reach, the savings histograms and the report's
         map trips; and the pairs when ``keep_pairs``.
+    values_of_time : sequence of float
+        Value-of-time levels ($/h) whose share of routes changed against the fastest route
+        the summary gives (``study.timevalue``); none by default.
     """
-    job = StudyJob(net, cases, prices, origins, seed, sink, samples, progress)
+    job = StudyJob(net, cases, prices, origins, seed, sink, samples, progress,
+                   check_values_of_time(values_of_time, where="values_of_time"))
     if keep_pairs:
         return run_studies([job], pairs_per_chunk=pairs_per_chunk, keep_pairs=True)[0]
     with worker_pool(workers, [job]) as pool:
@@ -269,7 +278,8 @@ def install_jobs(token: str, jobs: Sequence[StudyJob] | None) -> None:
 def _compute(job: StudyJob, number: int, origins: np.ndarray
              ) -> tuple[Chunk, Tally, float | None]:
     """One chunk: its pairs, handed to the job's sink, and its tally."""
-    chunk = route_chunk(job.net, job.cases, origins, prices=job.prices)
+    chunk = route_chunk(job.net, job.cases, origins, prices=job.prices,
+                        values_of_time=job.values_of_time)
     seconds = job.sink(number, chunk) if job.sink is not None else None
     return chunk, Tally.of(chunk, job.cases), seconds
 

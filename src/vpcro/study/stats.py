@@ -20,6 +20,7 @@ from .._errors import VpcroError
 from .pricing import SUM_NAMES
 from .cases import BASELINES, STRATEGIES, Case, reference_cases
 from .results import SAVING_BINS, saving_bins
+from .timevalue import MINUTE_BINS, MINUTES_COLUMN, minute_bins, tally_counts
 
 #: Sums are kept in units of ``2**-FIXED_BITS``: below float64's resolution for any value from
 #: 2**-4 up, so a mean is what float64 arithmetic gives, to its last digit or so.
@@ -79,17 +80,17 @@ def _packed(counts: np.ndarray) -> str:
     return base64.b64encode(zlib.compress(raw, 1)).decode("ascii")
 
 
-def _unpacked(text: str | list) -> np.ndarray:
-    """The counts ``_packed`` wrote (or a plain list of them)."""
+def _unpacked(text: str | list, bins: int = SAVING_BINS) -> np.ndarray:
+    """The counts ``_packed`` wrote (or a plain list of them), ``bins`` of them."""
     if isinstance(text, list):
         return np.asarray(text, dtype=np.int64)
     inflate = zlib.decompressobj()
     try:  # at most the bins a histogram has: a record cannot inflate to more
-        raw = inflate.decompress(base64.b64decode(text, validate=True), 8 * SAVING_BINS)
+        raw = inflate.decompress(base64.b64decode(text, validate=True), 8 * bins)
     except zlib.error as exc:
         raise ValueError(f"a histogram's counts do not inflate: {exc}") from None
-    if len(raw) != 8 * SAVING_BINS or inflate.unconsumed_tail or not inflate.eof:
-        raise ValueError(f"a histogram holds {SAVING_BINS} counts")
+    if len(raw) != 8 * bins or inflate.unconsumed_tail or not inflate.eof:
+        raise ValueError(f"a histogram holds {bins} counts")
     return np.frombuffer(raw, dtype="<i8").astype(np.int64)
 
 
@@ -104,13 +105,17 @@ class CaseTally:
         Fixed-point sums: ``{strategy}_{name}`` (``SUM_NAMES``), ``{strategy}_cost_usd``, and
         ``saving_vs_{baseline}_pct`` over the changed pairs.
     counts : dict of str to int
-        ``changed_vs_{baseline}``, ``infeasible_{strategy}``, ``changed_vs_top_soc`` and
-        ``gasoline`` (least-cost routes that burn gasoline).
+        ``changed_vs_{baseline}``, ``infeasible_{strategy}``, ``changed_vs_top_soc``,
+        ``gasoline`` (least-cost routes that burn gasoline) and the value-of-time levels'
+        (``timevalue.tally_counts``).
     maxima : dict of str to float
         ``saving_vs_{baseline}_pct`` (0 with no changed pair) and ``cost_distance_mi`` (the
         longest least-cost trip; 0 with no pair).
     savings : dict of str to numpy.ndarray
         Baseline -> counts of the changed pairs' savings by bin (``results.saving_bins``).
+    minutes : numpy.ndarray
+        Counts of the pairs changed against the fastest route by their minutes per dollar saved
+        (``timevalue.minute_bins``).
     """
 
     pairs: int = 0
@@ -118,6 +123,7 @@ class CaseTally:
     counts: dict[str, int] = field(default_factory=dict)
     maxima: dict[str, float] = field(default_factory=dict)
     savings: dict[str, np.ndarray] = field(default_factory=dict)
+    minutes: np.ndarray = field(default_factory=lambda: np.zeros(MINUTE_BINS, dtype=np.int64))
 
     @classmethod
     def of(cls, cols: Mapping[str, np.ndarray], route_sums: Mapping[str, int]) -> CaseTally:
@@ -151,9 +157,12 @@ class CaseTally:
             savings[other] = np.bincount(saving_bins(saving), minlength=SAVING_BINS)
         counts["changed_vs_top_soc"] = int(np.count_nonzero(cols["changed_vs_top_soc"]))
         counts["gasoline"] = int(np.count_nonzero(cols["cost_gal"] > 0))
+        counts.update(tally_counts(cols))
         trips = cols["cost_distance_mi"]
         maxima["cost_distance_mi"] = float(trips.max()) if len(trips) else 0.0
-        return cls(pairs, sums, counts, maxima, savings)
+        per_usd = cols[MINUTES_COLUMN][cols["changed_vs_time"]]
+        minutes = np.bincount(minute_bins(per_usd), minlength=MINUTE_BINS)
+        return cls(pairs, sums, counts, maxima, savings, minutes)
 
     def merge(self, other: CaseTally) -> CaseTally:
         """The tally of both sets of pairs."""
@@ -166,13 +175,15 @@ class CaseTally:
             {k: v + other.sums[k] for k, v in self.sums.items()},
             {k: v + other.counts[k] for k, v in self.counts.items()},
             {k: max(v, other.maxima[k]) for k, v in self.maxima.items()},
-            {k: v + other.savings[k] for k, v in self.savings.items()})
+            {k: v + other.savings[k] for k, v in self.savings.items()},
+            self.minutes + other.minutes)
 
     def to_dict(self) -> dict:
         """The tally as JSON values (exact: sums are integers, maxima finite floats)."""
         return {"pairs": self.pairs, "sums": self.sums, "counts": self.counts,
                 "maxima": self.maxima,
-                "savings": {k: _packed(v) for k, v in self.savings.items()}}
+                "savings": {k: _packed(v) for k, v in self.savings.items()},
+                "minutes": _packed(self.minutes)}
 
     @classmethod
     def from_dict(cls, doc: Mapping) -> CaseTally:
@@ -180,7 +191,8 @@ class CaseTally:
         return cls(int(doc["pairs"]), {k: int(v) for k, v in doc["sums"].items()},
                    {k: int(v) for k, v in doc["counts"].items()},
                    {k: float(v) for k, v in doc["maxima"].items()},
-                   {k: _unpacked(v) for k, v in doc["savings"].items()})
+                   {k: _unpacked(v) for k, v in doc["savings"].items()},
+                   _unpacked(doc["minutes"], MINUTE_BINS))
 
     def mean(self, key: str) -> float:
         """A sum's mean over the pairs (0 with no pair)."""

@@ -36,6 +36,19 @@ DEFINITIONS: Mapping[str, str] = {
                       "over mean miles (hours), per strategy",
     "soc_changed": "the route that is least cost at the highest SOC costs strictly more at the "
                    "lower SOC than the lower SOC's least-cost route",
+    "minutes_per_usd_saved": "over the pairs whose least-cost route is changed against the "
+                             "shortest-time route: the least-cost route's extra minutes over "
+                             "the shortest-time route's, per dollar it saves; quartiles read "
+                             "off fixed bins 1.2 % wide (exact whatever the chunking)",
+    "changed_at_value_of_time": "at a value of time v ($/h), the route of least money + v x "
+                                "hours is strictly below the shortest-time route's money + v x "
+                                "hours (within the same tolerance), or is within a battery "
+                                "electric vehicle's charge where that route is not; at v = 0 "
+                                "it is the changed share against the shortest-time route. Exact "
+                                "for fixed-cost vehicles; a plug-in hybrid's pairs are decided "
+                                "by exact bounds, those they leave open by the exact search on "
+                                "a hashed sample of them (low_pct and high_pct bound the share "
+                                "exactly; exact is true when every open pair was searched)",
     "cost": "electricity and gasoline at the given prices, by the model of docs/model.md "
             "(plug-in hybrids use the battery first; battery electric routes beyond the usable "
             "energy are priced and counted as infeasible)",
@@ -106,6 +119,13 @@ class CaseSummary:
     mean_distance_mi, mean_time_h, mean_cost_usd, infeasible_pct : dict
         Strategy -> the mean route's miles, hours and dollars, and the percentage of its routes
         that cannot be driven without charging.
+    minutes_per_usd_saved : dict
+        Over the pairs changed against the fastest route: ``pairs`` and the ``p25``,
+        ``median`` and ``p75`` of the least-cost route's extra minutes per dollar saved (None
+        with no such pair).
+    value_of_time : dict of str to dict
+        Value of time (``"5"``, $/h) -> the share of pairs changed against the fastest route
+        (``timevalue.level_share``); empty when the study has no levels.
     """
 
     label: str
@@ -117,6 +137,8 @@ class CaseSummary:
     mean_time_h: dict[str, float]
     mean_cost_usd: dict[str, float]
     infeasible_pct: dict[str, float]
+    minutes_per_usd_saved: dict[str, Any] = field(default_factory=dict)
+    value_of_time: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def vs(self, other: str) -> ChangedRoutes:
         """The comparison with the ``"distance"`` or ``"time"`` strategy's route.
@@ -401,6 +423,8 @@ class Summary:
         The vehicles studied at more than one SOC.
     paper : PaperNumbers
         The paper's numbers to compare with.
+    values_of_time : tuple of float
+        The value-of-time levels studied ($/h; ``CaseSummary.value_of_time``), ascending.
     """
 
     network: NetworkInfo
@@ -413,6 +437,7 @@ class Summary:
     vehicles: dict[str, dict[float, CaseSummary]]
     soc_study: dict[str, SocStudy]
     paper: PaperNumbers = PAPER
+    values_of_time: tuple[float, ...] = ()
 
     def for_case(self, case: Case) -> CaseSummary:
         """The figures of ``case``.
@@ -452,4 +477,5 @@ class Summary:
                          for name, socs in self.vehicles.items()},
             "soc_study": {name: s.to_dict() for name, s in self.soc_study.items()},
             "paper": self.paper.to_dict(),
+            "values_of_time_usd_per_h": list(self.values_of_time),
         }

@@ -19,7 +19,7 @@ from ..results import Sample, StudyResult
 from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
-from .figures import MAP_SAMPLES
+from .figures import LEVEL_FIGURE, MAP_SAMPLES
 from .numbers import (
     factors,
     fixed,
@@ -229,9 +229,62 @@ def _result_blocks(result: StudyResult, captions: dict[str, str]) -> list[Block]
         out.append(Paragraph(prose.INFEASIBLE.format(cases="; ".join(infeasible))))
     elif not unknown_feasibility:
         out.append(Paragraph(prose.ALL_FEASIBLE))
+    out += _time_blocks(result, captions)
     out += [Heading(2, prose.TRAFFIC_HEADING),
             Figure("traffic_composition", captions["traffic_composition"]),
             Figure("travel_time", captions["travel_time"])]
+    return out
+
+
+def _time_blocks(result: StudyResult, captions: dict[str, str]) -> list[Block]:
+    """What a saving costs in minutes, and the shares changed as the value of time rises."""
+    from ..timevalue import SEARCH_EVERY
+
+    s = result.summary
+    rows = []
+    for c in result.cases:
+        m = s.for_case(c).minutes_per_usd_saved
+        if not m:
+            continue
+        rows.append([c.label, str(m["pairs"]),
+                     *(fixed(m[k], 1) if m[k] is not None else "-"
+                       for k in ("p25", "median", "p75"))])
+    out: list[Block] = [Heading(2, prose.TIME_HEADING), Paragraph(prose.TIME_COST)]
+    if rows:
+        out.append(table(list(prose.TIME_COST_COLUMNS), rows))
+    levels = list(s.values_of_time)
+    if not levels:
+        return out + [Missing(prose.LEVELS_NONE)]
+    refs = [result.cases[i] for i in reference_cases(result.cases).values()]
+    first = s.for_case(refs[0]).value_of_time if refs else {}
+    reading = ""
+    if first and len(levels) > 1:
+        at0 = first[f"{levels[0]:g}"]["changed_pct"]
+        atmax = first[f"{levels[-1]:g}"]["changed_pct"]
+        reading = prose.LEVELS_READING.format(
+            vehicle=refs[0].label, at0=at0, atmax=atmax, vmax=levels[-1],
+            meaning=prose.LEVELS_MOST if atmax < at0 / 2 else prose.LEVELS_MANY)
+    out += [Paragraph(prose.LEVELS.format(reading=reading)),
+            Figure(LEVEL_FIGURE, captions[LEVEL_FIGURE])]
+    rows = []
+    exact = True
+    for c in result.cases:
+        shares = s.for_case(c).value_of_time
+        cells = []
+        for v in levels:
+            x = shares[f"{v:g}"]
+            if x["exact"]:
+                cells.append(pct(x["changed_pct"]))
+            else:
+                exact = False
+                cells.append(f"~{pct(x['changed_pct'])} [{pct(x['low_pct'])}-"
+                             f"{pct(x['high_pct'])}]")
+        rows.append([c.label, *cells])
+    out.append(table(["case", *(f"${v:g}/h" for v in levels)], rows))
+    out.append(Paragraph(prose.LEVELS_METHOD.format(every=SEARCH_EVERY) if not exact
+                         else prose.LEVELS_EXACT))
+    if not exact:
+        out.append(Paragraph(prose.LEVELS_COLUMNS_KEY))
     return out
 
 

@@ -32,6 +32,9 @@ DPI = 120
 #: Figure names (file stem) in report order.
 FIGURES: tuple[str, ...] = ("changed_routes", "savings_vs_distance", "savings_vs_time",
                             "traffic_composition", "travel_time", "map_cv_hev", "map_phev_soc")
+#: The figure of a study with value-of-time levels (``has_figure``), after the savings ones.
+LEVEL_FIGURE = "value_of_time"
+_ORDER = (*FIGURES[:3], LEVEL_FIGURE, *FIGURES[3:])
 
 #: The sample each map figure draws (``StudyResult.samples`` key).
 MAP_SAMPLES = {"map_cv_hev": "cv_hev", "map_phev_soc": "phev_soc"}
@@ -159,13 +162,13 @@ def write_figures(result: StudyResult, folder: str | Path, *,
     Returns
     -------
     dict of str to Path
-        Figure name (``FIGURES``) -> its file, in report order. A map whose sample is missing
+        Figure name (``FIGURES``, and ``LEVEL_FIGURE`` with value-of-time levels) -> its file,
+        in report order. A map whose sample is missing
         from ``result.samples`` is not drawn (the report says so).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    names = [name for name in FIGURES
-             if name not in MAP_SAMPLES or _map_sample(result, name) is not None]
+    names = [name for name in _ORDER if has_figure(result, name)]
     if progress:
         progress(0, len(names))
     if pool is None:
@@ -189,6 +192,16 @@ def write_figures(result: StudyResult, folder: str | Path, *,
     return {name: paths[name] for name in names}
 
 
+def has_figure(result: StudyResult, name: str) -> bool:
+    """Whether the report has figure ``name``: a map only with its sample, the value-of-time
+    curves only when the study has value-of-time levels."""
+    if name in MAP_SAMPLES:
+        return _map_sample(result, name) is not None
+    if name == LEVEL_FIGURE:
+        return bool(result.summary.values_of_time)
+    return True
+
+
 def _map_sample(result: StudyResult, name: str) -> Sample | None:
     sample = result.samples.get(MAP_SAMPLES[name])
     return sample if sample is not None and sample.routes else None
@@ -200,6 +213,7 @@ def draw_figure(result: StudyResult, name: str, folder: str | Path) -> Path:
         "changed_routes": lambda: _fig_changed_routes(result),
         **{f"savings_vs_{other}": (lambda other=other: _fig_savings(result, other))
            for other in BASELINES},
+        LEVEL_FIGURE: lambda: _fig_value_of_time(result),
         "traffic_composition": lambda: _fig_traffic_composition(result),
         "travel_time": lambda: _fig_travel_time(result),
         **{map_name: (lambda map_name=map_name: _fig_map(result, _map_sample(result, map_name)))
@@ -389,6 +403,42 @@ def _fig_savings(result: StudyResult, other: str):
                  fontweight="bold")
     ax.set_title("on the pairs where it is strictly cheaper; n = pairs changed (share of pairs); "
                  f"quartiles to {SAVING_BIN_PCT:g}%", loc="left", fontsize=9)
+    return fig
+
+
+def _fig_value_of_time(result: StudyResult):
+    """One curve per powertrain (each vehicle at its highest SOC): the share of pairs whose
+    least-generalized-cost route is changed against the fastest route, against the value of
+    time; estimated points (a plug-in hybrid's sample) hollow; the paper's shares at $0 in
+    grey."""
+    cases = result.cases
+    s = result.summary
+    levels = list(s.values_of_time)
+    fig = _new_figure(7.5, 4.6)
+    ax = fig.subplots()
+    for k, i in enumerate(reference_cases(cases).values()):
+        c = cases[i]
+        shares = s.for_case(c).value_of_time
+        y = [number(shares[f"{v:g}"]["changed_pct"]) for v in levels]
+        exact = [bool(shares[f"{v:g}"]["exact"]) for v in levels]
+        line, = ax.plot(levels, y, "-", color=f"C{k % 10}", label=c.label, lw=1.6)
+        for v, yy, ok in zip(levels, y, exact):
+            ax.plot([v], [yy], "o", color=line.get_color(),
+                    markerfacecolor=line.get_color() if ok else "white", ms=5)
+    paper = s.paper
+    for group, share in paper.vs_shortest_time_changed_pct.items():
+        ax.plot([0], [share], marker="_", ms=18, mew=2.5, color=PAPER_COLOUR, ls="none")
+        ax.annotate(f"paper, {group}: {share:.0f}%", (0, share), xytext=(8, 0),
+                    textcoords="offset points", va="center", color=PAPER_COLOUR, fontsize=8)
+    ax.set_xlabel("value of time ($/h)")
+    ax.set_ylabel("pairs changed vs the shortest-time route (%)")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(min(levels) - 0.5, max(levels) + 0.5)
+    ax.set_xticks(levels)
+    ax.grid(True, color="#dddddd", lw=0.6)
+    ax.legend(loc="upper right", ncols=2)
+    ax.set_title("Least generalized cost (money + value of time x hours) against the fastest "
+                 "route")
     return fig
 
 

@@ -71,6 +71,44 @@ ALL_FEASIBLE = ("Every route of every case is feasible (no battery electric rout
                 "energy than the battery holds).")
 TRAFFIC_HEADING = "Traffic composition and travel time"
 
+# --- Money against time
+
+TIME_HEADING = "Money against time"
+TIME_COST = (
+    "What a saving costs in time: over the pairs whose least-cost route is strictly cheaper than "
+    "the shortest-time route, the least-cost route's extra minutes per dollar it saves against "
+    "it (quartiles, read off fixed bins 1.2 % wide). A driver who values an hour at $v would "
+    "take the least-cost route only where it costs fewer than 60 / v minutes per dollar "
+    "saved: 12 minutes at $5/h, 2 minutes at $30/h.")
+TIME_COST_COLUMNS = ("case", "pairs changed vs ST", "p25 min/$", "median min/$", "p75 min/$")
+LEVELS_NONE = ("The share of routes that change as the value of time rises is not computed: "
+               "run the study with --values-of-time (e.g. 0,5,10,20,30).")
+LEVELS = (
+    "The share of pairs whose route of least generalized cost (money + value of time x hours, "
+    "docs/model.md) is strictly cheaper, so weighed, than the shortest-time route, as the value "
+    "of time rises. At $0/h it is the least-cost route's share against the shortest-time route, "
+    "the paper's comparison (the paper's least-cost routes ignore time: its 45% for the CV and "
+    "85% for electrified vehicles are shares at a value of time of $0/h). {reading}")
+LEVELS_READING = (
+    "Here the {vehicle}'s share falls from {at0:.1f}% at $0/h to {atmax:.1f}% at "
+    "${vmax:g}/h: {meaning}")
+LEVELS_MOST = ("most of the changed routes save too little to be worth their extra minutes to a "
+               "driver who values time at all, so the paper's finding holds for a driver who "
+               "counts money alone, and shrinks for one who counts time.")
+LEVELS_MANY = ("many of the changed routes stay worth their extra minutes even to a driver who "
+               "counts time, so the paper's finding holds beyond a driver who counts money "
+               "alone.")
+LEVELS_METHOD = (
+    "Exact for the conventional, hybrid and battery electric vehicles (one tree per origin on "
+    "money + v x time, per-pair searches where a battery electric route runs beyond its "
+    "charge). A plug-in hybrid's pairs are decided exactly by bounds where they suffice; the "
+    "pairs they leave open are decided by the exact search on a hashed sample of about 1 in "
+    "{every} of them, so its shares marked ~ are estimates, exact only between the bounds "
+    "given (all open pairs unchanged, all changed).")
+LEVELS_EXACT = ("Every share is exact (every open pair of a plug-in hybrid searched).")
+LEVELS_COLUMNS_KEY = ("~: estimated from the sample of open pairs, with the exact bounds in "
+                      "brackets.")
+
 # --- Sample trips
 
 SAMPLES_HEADING = "Sample trips"
@@ -222,6 +260,12 @@ CAPTIONS = {
         "Distribution of the least-cost route's saving over the shortest-time route, on the "
         "pairs where it is strictly cheaper, per case, on a logarithmic axis (counterpart of "
         "Fig. 5b and Fig. 9b)."),
+    "value_of_time": (
+        "Share of pairs whose route of least money + value of time x hours is strictly cheaper, "
+        "so weighed, than the shortest-time route, against the value of time, one curve per "
+        "vehicle at its highest state of charge (hollow points: estimated from a sample of a "
+        "plug-in hybrid's open pairs); in grey at $0/h, the paper's shares against the "
+        "shortest-time route, whose least-cost routes ignore time."),
     "traffic_composition": (
         "Traffic composition ({traffic}) of the mean route of each strategy per case: the share "
         "of its distance (left) and of its travel time (right) in low, average and heavy "
