@@ -309,14 +309,17 @@ def test_periods_share_the_workers_and_give_their_own_studies(helsinki, cases, t
     result, written = done.result, done.files
     alone = run_study(helsinki, cases, origins=main_origins, seed=4)
     assert_same_study(result, alone)
-    off_alone = run_study(off, cases, origins=off_origins, seed=4, samples=False)
+    # The compared periods are studied without value-of-time levels.
+    off_alone = run_study(off, cases, origins=off_origins, seed=4, samples=False,
+                          values_of_time=())
     assert result.periods["off"].to_dict() == off_alone.summary.to_dict()
     assert result.periods["off"].to_dict() != result.summary.to_dict()
     for name, calls in seen.items():
         assert calls[0][0] == 0 and calls[-1][0] == calls[-1][1] >= 2, name
     # The figures the workers drew are those drawn in this process, byte for byte.
     here = report.write_figures(result, tmp_path / "here")
-    assert set(here) == {k for k in written if k in report.FIGURES} and len(here) >= 5
+    assert set(here) == {k for k in written if k in (*report.FIGURES, report.LEVEL_FIGURE)}
+    assert len(here) >= 5 and report.LEVEL_FIGURE in here
     for name, path in here.items():
         assert path.read_bytes() == written[name].read_bytes(), name
 

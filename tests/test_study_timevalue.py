@@ -12,6 +12,7 @@ import pytest
 
 import vpcro
 from vpcro._errors import VpcroError
+from vpcro.core.network import build_network
 from vpcro.study import StudyOptions, make_cases, pick_origins, run_and_write_study, run_study
 from vpcro.study import timevalue
 from vpcro.study.cases import TOLERANCE
@@ -35,8 +36,9 @@ def helsinki():
 
 @pytest.fixture(scope="module")
 def cases(library):
-    return make_cases([library[v] for v in ("CV", "HEV", "PHEV20", "BEV100")], [0.9, 0.2],
-                      ["PHEV20"])
+    # BEV100 at 0.2 and 0.1: routes beyond the charge, and pairs with none within it.
+    return make_cases([library[v] for v in ("CV", "HEV", "PHEV20", "BEV100")], [0.9, 0.2, 0.1],
+                      ["PHEV20", "BEV100"])
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +136,49 @@ def test_shares_match_one_exact_search_per_pair(studied, helsinki):
     assert checked > 0  # some routes change at some level
 
 
+def grid(seed: int, k: int = 6) -> vpcro.Network:
+    """A k x k two-way grid of random lengths (0.3-3 mi) and traffic classes: trips long enough
+    for a PHEV20 at SOC 0.5 to run out (its bounds leave pairs open) and a BEV100 at 0.33 to
+    run beyond its charge on some of them."""
+    rng = np.random.default_rng(seed)
+    tail, head = [], []
+    for r in range(k):
+        for c in range(k):
+            for w in ((r * k + c + 1) if c + 1 < k else None, ((r + 1) * k + c) if r + 1 < k
+                      else None):
+                if w is not None:
+                    tail += [r * k + c, w]
+                    head += [w, r * k + c]
+    m = len(tail)
+    return build_network([f"g{i}" for i in range(k * k)], np.repeat(np.arange(k), k) * 0.01,
+                         np.tile(np.arange(k), k) * 0.01, tail=tail, head=head,
+                         length_mi=rng.uniform(0.3, 3.0, m), traffic=rng.integers(0, 3, m))
+
+
+def test_open_pairs_and_routes_beyond_the_charge_against_exact_searches(library, exact_levels):
+    net = grid(1)
+    cases = make_cases([library[v] for v in ("CV", "PHEV20", "BEV100")], [0.9, 0.5, 0.33],
+                       ["PHEV20", "BEV100"])
+    result = run_study(net, cases, values_of_time=(10.0, 30.0), keep_pairs=True)
+    s = result.summary
+    assert s.vehicles["PHEV20"][0.5].value_of_time["10"]["open_pairs"] > 100
+    assert 0 < s.vehicles["BEV100"][0.33].infeasible_pct["cost"] < 100
+    pairs = result.pairs
+    for case in cases:
+        rows = np.flatnonzero(pairs["case"] == case.label)
+        for v in (10.0, 30.0):
+            moved = 0
+            for r in rows:
+                best = vpcro.value_of_time_route(net, pairs["origin"][r], pairs["destination"][r],
+                                                 case.vehicle, value_of_time=v, soc=case.soc)
+                g_fast = pairs["time_cost_usd"][r] + v * pairs["time_time_h"][r]
+                moved += bool(best.cost_usd + v * best.time_h < g_fast * (1 - TOLERANCE)
+                              or (best.feasible and not pairs["time_feasible"][r]))
+            share = s.for_case(case).value_of_time[f"{v:g}"]
+            assert share["exact"] and share["changed_pct"] == pytest.approx(
+                100 * moved / len(rows), abs=1e-9), (case.label, v)
+
+
 def test_shares_fall_as_time_is_worth_more(studied):
     cv = studied.summary.vehicles["CV"][0.9].value_of_time
     shares = [cv[f"{v:g}"]["changed_pct"] for v in LEVELS]
@@ -144,7 +189,7 @@ def test_shares_fall_as_time_is_worth_more(studied):
 def test_sampled_shares_are_within_exact_bounds(helsinki, cases):
     origins = pick_origins(helsinki, 12, 5)
     r = run_study(helsinki, cases, origins=origins, values_of_time=(0.0, 20.0))
-    phev = r.summary.vehicles["PHEV20"][0.2].value_of_time["20"]
+    phev = r.summary.vehicles["PHEV20"][0.1].value_of_time["20"]
     assert phev["low_pct"] <= phev["changed_pct"] <= phev["high_pct"]
     assert phev["searched_pairs"] <= phev["open_pairs"]
 
@@ -157,6 +202,10 @@ def test_values_of_time_are_checked(bad, says):
     with pytest.raises(VpcroError, match="--values-of-time") as err:
         parse_values_of_time(bad)
     assert says in str(err.value) and "\n" not in str(err.value)
+
+
+def test_levels_are_on_by_default():
+    assert StudyOptions().values_of_time == LEVELS == timevalue.DEFAULT_VALUES_OF_TIME
 
 
 def test_values_of_time_sorted_and_empty_allowed():
@@ -205,7 +254,7 @@ def test_summary_json_and_report_with_levels(helsinki, cases, tmp_path, exact_le
 def test_without_levels_the_summary_says_none(helsinki, cases, tmp_path):
     out = tmp_path / "study"
     run_and_write_study(helsinki, cases, out, StudyOptions(
-        origins=pick_origins(helsinki, 5, 1), seed=1, dataset="none"))
+        origins=pick_origins(helsinki, 5, 1), seed=1, dataset="none", values_of_time=()))
     doc = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert doc["values_of_time_usd_per_h"] == []
     assert doc["vehicles"]["CV"]["soc"]["0.9"]["value_of_time"] == {}

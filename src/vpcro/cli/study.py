@@ -25,7 +25,7 @@ from ..study.cases import (
 from ..study.output import DATASET_SAMPLE_ORIGINS, DATASETS, StudyCallbacks, StudyOptions
 from ..study.periods import COMPARE_MIN, COMPARE_SHARE, compared_periods
 from ..study.summary import soc_key
-from ..study.timevalue import parse_values_of_time
+from ..study.timevalue import DEFAULT_VALUES_OF_TIME, parse_values_of_time
 from .options import CONTEXT, MAX_WORKERS, period_option, prices_from, with_prices
 
 if TYPE_CHECKING:
@@ -77,9 +77,10 @@ if TYPE_CHECKING:
                    "the same study is taken up too.")
 @click.option("--restart", is_flag=True,
               help="Start over, discarding the finished chunks of an unfinished run.")
-@click.option("--values-of-time", "values_of_time", default="", show_default="none",
+@click.option("--values-of-time", "values_of_time",
+              default=",".join(f"{v:g}" for v in DEFAULT_VALUES_OF_TIME), show_default=True,
               metavar="USD_PER_H,...",
-              help="Value-of-time levels ($/h, each 0 to 200; e.g. 0,5,10,20,30): the share of "
+              help="Value-of-time levels ($/h, each 0 to 200; empty for none): the share of "
                    "routes that change against the fastest route at each, per case, in the "
                    "summary and the report.")
 @period_option

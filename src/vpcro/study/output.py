@@ -24,7 +24,7 @@ from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins
 from .dataset import CASES, ROUTES, PairsWriter, dataset_bytes
 from .results import StudyResult
 from .run import Progress, Sink, StudyJob, StudyPool, run_studies, worker_pool
-from .timevalue import check_values_of_time
+from .timevalue import DEFAULT_VALUES_OF_TIME, check_values_of_time
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -180,7 +180,8 @@ class StudyOptions:
     values_of_time : tuple of float
         Value-of-time levels ($/h, each 0 to 200) whose share of routes changed against the
         fastest route the summary and the report give (``study.timevalue``), for the study's
-        own period; none by default.
+        own period; ``timevalue.DEFAULT_VALUES_OF_TIME`` by default (they cost the default
+        study on the default network about half its time again), ``()`` for none.
     """
 
     prices: Prices = Prices()
@@ -195,7 +196,7 @@ class StudyOptions:
     resume: str = "auto"
     force: bool = False
     pairs_per_chunk: int = PAIRS_PER_CHUNK
-    values_of_time: tuple[float, ...] = ()
+    values_of_time: tuple[float, ...] = DEFAULT_VALUES_OF_TIME
 
 
 @dataclass(frozen=True)
@@ -343,7 +344,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
         return [StudyJob(net, cases, o.prices, o.origins, o.seed, sink, samples=o.figures,
                          progress=callbacks.routing, values_of_time=levels),
                 *(StudyJob(other, cases, o.prices, at, o.seed, samples=False,
-                           progress=callbacks.periods.get(name))
+                           progress=callbacks.periods.get(name), values_of_time=())
                   for name, (other, at) in periods.items())]
 
     def run(sink: Sink | None, pool: StudyPool | None, checkpoint: Checkpoint | None

@@ -36,7 +36,7 @@ from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
 from .stats import Tally
-from .timevalue import check_values_of_time
+from .timevalue import DEFAULT_VALUES_OF_TIME, check_values_of_time
 
 
 def pick_origins(net: Network, count: int | None, seed: int | None) -> np.ndarray:
@@ -92,7 +92,8 @@ class StudyJob:
     progress : callable, optional
         Called with (chunks done, chunks in all) before the job's first chunk and after each.
     values_of_time : tuple of float
-        The value-of-time levels to study ($/h, checked; ``study.timevalue``), none by default.
+        The value-of-time levels to study ($/h, checked; ``study.timevalue``), as
+        ``run_study``'s; ``()`` for none.
     """
 
     net: Network
@@ -103,7 +104,7 @@ class StudyJob:
     sink: Sink | None = None
     samples: bool = True
     progress: Progress | None = None
-    values_of_time: tuple[float, ...] = ()
+    values_of_time: tuple[float, ...] = DEFAULT_VALUES_OF_TIME
 
 
 def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
@@ -111,7 +112,7 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
               progress: Progress | None = None, sink: Sink | None = None,
               keep_pairs: bool = False, pairs_per_chunk: int = PAIRS_PER_CHUNK,
               workers: int = 1, samples: bool = True,
-              values_of_time: Sequence[float] = ()) -> StudyResult:
+              values_of_time: Sequence[float] = DEFAULT_VALUES_OF_TIME) -> StudyResult:
     """Route every pair from ``origins`` for every case and strategy, and sum it all up.
 
     The origins are taken in chunks (``chunks.route_chunk``); each chunk is tallied
@@ -156,7 +157,8 @@ def run_study(net: Network, cases: Sequence[Case], *, prices: Prices = Prices(),
         map trips; and the pairs when ``keep_pairs``.
     values_of_time : sequence of float
         Value-of-time levels ($/h) whose share of routes changed against the fastest route
-        the summary gives (``study.timevalue``); none by default.
+        the summary gives (``study.timevalue``), as ``StudyOptions`` has them by default;
+        ``()`` for none.
     """
     job = StudyJob(net, cases, prices, origins, seed, sink, samples, progress,
                    check_values_of_time(values_of_time, where="values_of_time"))

@@ -21,8 +21,10 @@ Every level is exact:
 - A fixed-cost vehicle's (conventional, hybrid, battery electric) generalized cost is additive
   per segment: one tree per origin on ``cost + v * time`` (``search.weight_trees``) gives every
   pair's best route, priced as the study prices every route (``pricing.level_energy``). Where a
-  battery electric route of that tree is beyond the charge, the pair is decided by the exact
-  per-pair search (``pareto.value_of_time_route``), which takes the best route within it.
+  battery electric route of that tree is beyond the charge, the best route within it lies
+  between that tree's and the least-cost route's (and the fastest's, when within): the pairs
+  those bounds do not decide are decided by the exact per-pair search
+  (``pareto.value_of_time_route``), every one of them.
 - A plug-in hybrid's battery term is not additive. Each pair is decided by bounds when they
   suffice: the tree on each segment's cheaper mode plus ``v * time`` is a lower bound on every
   route's generalized cost (a segment costs at least its cheaper mode, a split one between the
@@ -265,12 +267,27 @@ class LevelSearch:
                 money, hours, kwh = _priced(t, net, vehicle, usable, prices, self.on_pairs)
                 g = money + v * hours
                 ok = np.asarray(within_charge(vehicle, kwh, usable))
-                beyond = np.flatnonzero(~ok)
-                if len(beyond):  # a battery electric route beyond the charge
-                    g[beyond], ok[beyond] = self._exact(case, v, beyond)
-                searched[beyond] = True
-                is_open = searched
                 moved = (g < threshold) | (ok & ~fast_ok)
+                # A battery electric route beyond the charge. With no route within it (the
+                # least-energy route beyond it too) the answer is the least-energy route, not
+                # feasible; else the best within it is feasible, below the least-cost route's
+                # and the fastest's (when within) and above the tree's: the search only where
+                # those bounds leave it open.
+                beyond = ~ok & cols["cost_feasible"]
+                least_g = cols["cost_cost_usd"] + v * cols["cost_time_h"]
+                none_within = ~ok & ~cols["cost_feasible"]
+                moved[none_within] = least_g[none_within] < threshold[none_within]
+                moved[beyond & ~fast_ok] = True
+                upper = np.minimum(least_g,
+                                   np.where(fast_ok, threshold / (1.0 - TOLERANCE), np.inf))
+                moved[beyond & fast_ok & (upper < threshold)] = True
+                at = np.flatnonzero(beyond & fast_ok & (upper >= threshold)
+                                    & (g * (1.0 - 1e-12) < threshold))
+                if len(at):
+                    best, _ = self._exact(case, v, at)
+                    moved[at] = best < threshold[at]
+                searched[at] = True
+                is_open = searched
             else:
                 kwh_seg, gal_seg = plug_in_weights(net, vehicle)
                 e_money, g_money = prices.cost(kwh_seg, 0.0), prices.cost(0.0, gal_seg)

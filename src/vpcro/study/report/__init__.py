@@ -5,7 +5,7 @@ report as ``blocks`` from the study's typed result, in the words of ``prose`` an
 formats of ``numbers``; ``render`` writes those blocks as Markdown or as one HTML page.
 """
 
-from .figures import FIGURES, write_figures
+from .figures import FIGURES, LEVEL_FIGURE, write_figures
 from .render import render_html, render_markdown
 
-__all__ = ["FIGURES", "render_html", "render_markdown", "write_figures"]
+__all__ = ["FIGURES", "LEVEL_FIGURE", "render_html", "render_markdown", "write_figures"]
