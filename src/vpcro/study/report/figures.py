@@ -427,13 +427,17 @@ def _fig_value_of_time(result: StudyResult):
                     markerfacecolor=line.get_color() if ok else "white", ms=5)
     paper = s.paper
     for group, share in paper.vs_shortest_time_changed_pct.items():
-        ax.plot([0], [share], marker="_", ms=18, mew=2.5, color=PAPER_COLOUR, ls="none")
-        ax.annotate(f"paper, {group}: {share:.0f}%", (0, share), xytext=(8, 0),
-                    textcoords="offset points", va="center", color=PAPER_COLOUR, fontsize=8)
+        ax.plot([min(levels)], [share], marker="_", ms=18, mew=2.5, color=PAPER_COLOUR,
+                ls="none")
+        # Left of $0/h, clear of the curves.
+        ax.annotate(f"paper, {group}: {share:.0f}%", (min(levels), share), xytext=(-10, 0),
+                    textcoords="offset points", va="center", ha="right", color=PAPER_COLOUR,
+                    fontsize=8)
     ax.set_xlabel("value of time ($/h)")
     ax.set_ylabel("pairs changed vs the shortest-time route (%)")
     ax.set_ylim(0, 100)
-    ax.set_xlim(min(levels) - 0.5, max(levels) + 0.5)
+    span = max(max(levels) - min(levels), 1.0)
+    ax.set_xlim(min(levels) - 0.3 * span, max(levels) + 0.03 * span)
     ax.set_xticks(levels)
     ax.grid(True, color="#dddddd", lw=0.6)
     ax.legend(loc="upper right", ncols=2)
