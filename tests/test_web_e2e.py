@@ -206,7 +206,8 @@ def _screen_points(page, pair: dict) -> list[float] | None:
 def _wait_routed(page, vehicle: str, soc: float) -> dict:
     _wait_for(page, """([vehicle, soc]) => document.body.dataset.state === 'routed'
         && window.vpcro.lastResponse && window.vpcro.lastResponse.vehicle.name === vehicle
-        && Math.abs(window.vpcro.lastResponse.soc - soc) < 1e-12""", [vehicle, soc])
+        && Math.abs(window.vpcro.lastResponse.soc - soc) < 1e-12
+        && document.body.dataset.view !== 'moving'""", [vehicle, soc])
     return page.evaluate("window.vpcro.lastResponse")
 
 

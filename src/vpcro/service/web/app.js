@@ -823,6 +823,12 @@
     const below = legend ? legend.getBoundingClientRect().height + 10 : 0;
     const size = app.map.getSize();
     const pad = Math.round(Math.min(56, 0.1 * Math.min(size.x, size.y))); // less on a phone's small map
+    // body[data-view] is "moving" until the zoom to the routes has ended, so that what reads the
+    // map's geometry (a test, a screenshot) reads the view the driver ends up with.
+    document.body.dataset.view = "moving";
+    const still = () => { document.body.dataset.view = "still"; };
+    app.map.once("moveend", still);
+    setTimeout(still, 2000); // a fit that moves nothing may end without a moveend
     app.map.fitBounds(bounds, { paddingTopLeft: [pad, pad], paddingBottomRight: [pad, pad + below],
       maxZoom: 17 });
   }
