@@ -44,6 +44,7 @@ from .options import (
     vehicles_option,
     with_prices,
 )
+from .tradeoffs import Tradeoffs, pareto_lines, pareto_rows, tradeoff_options, tradeoffs
 
 
 @click.command(context_settings=CONTEXT)
@@ -73,10 +74,19 @@ from .options import (
 @vehicles_option
 @with_prices
 @driver_toll_option
+@tradeoff_options
 def route(network, origin, destination, vehicle, soc, objective, fmt, output, units, period,
-          max_snap_m, vehicles_file, electricity_price, gasoline_price, toll_rate) -> None:
+          max_snap_m, vehicles_file, electricity_price, gasoline_price, toll_rate,
+          value_of_time, max_extra_minutes, show_pareto) -> None:
     """The shortest-distance, shortest-time and least-cost routes from one node to another,
-    with the turn list of each (the text shows the least-cost route's, or the one asked for)."""
+    with the turn list of each (the text shows the least-cost route's, or the one asked for).
+
+    --value-of-time and --max-extra-minutes add a route each to the table; --pareto lists
+    every route that no other beats in both money and time."""
+    asked = bool(value_of_time) or max_extra_minutes is not None or show_pareto
+    if asked and fmt == "geojson":
+        raise click.UsageError("--value-of-time, --max-extra-minutes and --pareto are for "
+                               "--format text or json")
     refuse_overwriting_inputs(output, (network, vehicles_file))
     library = load_vehicles(vehicles_file)
     net = load_network(network, period=period)
@@ -88,6 +98,10 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, un
     found = answer(net, query, vehicles=library, max_snap_m=max_snap_m)
     inputs = (net.source, vehicles_file)
     comparison = found.comparison
+    more = tradeoffs(net, found.origin.node, found.destination.node,
+                     next(iter(comparison.routes.values())), value_of_time=value_of_time,
+                     max_extra_minutes=max_extra_minutes, show_pareto=show_pareto,
+                     prices=prices)
     for label, end in (("origin", found.origin), ("destination", found.destination)):
         if end.snapped_m is not None:
             click.echo(f"{label}: snapped to node {end.node} ({end.snapped_m:.0f} m away)",
@@ -95,6 +109,17 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, un
     if fmt == "json":
         doc = (comparison.to_dict(units=units) if objective == ALL
                else comparison.routes[objective].to_dict(units=units))
+        if more.extra:
+            routes = doc.setdefault("routes", {})
+            routes.update({key: r.to_dict(units=units) for key, _, r in more.extra})
+        if value_of_time:
+            doc["value_of_time_usd_per_h"] = value_of_time
+        if max_extra_minutes is not None:
+            doc["max_extra_minutes"] = max_extra_minutes
+        if more.pareto is not None:
+            doc["pareto"] = pareto_rows(more.pareto)
+            doc["pareto_size"] = more.pareto.size
+            doc["pareto_truncated"] = more.pareto.truncated
         doc["prices"] = prices.to_dict()
         doc["toll_rate_source"] = rate_source
         # A route answer carries the attribution, as the service's does; a map all provenance.
@@ -106,10 +131,11 @@ def route(network, origin, destination, vehicle, soc, objective, fmt, output, un
         doc["toll_rate_source"] = rate_source
         emit(to_json(doc), output, inputs=inputs)
     else:
-        emit(_route_text(comparison, net, units, rate_source), output, inputs=inputs)
+        emit(_route_text(comparison, net, units, rate_source, more), output, inputs=inputs)
 
 
-def _route_text(comparison: Comparison, net: Network, units: str, rate_source: str = "") -> str:
+def _route_text(comparison: Comparison, net: Network, units: str, rate_source: str = "",
+                more: Tradeoffs = Tradeoffs((), None)) -> str:
     first = next(iter(comparison.routes.values()))
     v = first.vehicle
     buf = io.StringIO()
@@ -128,17 +154,23 @@ def _route_text(comparison: Comparison, net: Network, units: str, rate_source: s
                 *(("toll $",) if tolls else ()), "low/avg/heavy mi", "least cost saves"):
         table.add_column(col, justify="left" if col == "strategy" else "right")
     savings = comparison.savings()
-    for name, r in comparison.routes.items():
+    # The options' routes follow the strategies', each under its own label.
+    rows = [(STRATEGY_LABELS[name], name, r) for name, r in comparison.routes.items()]
+    rows += [(label, key, r) for key, label, r in more.extra]
+    for label, name, r in rows:
         by = r.distance_by_traffic_mi
-        saving = savings.get(name)
-        table.add_row(STRATEGY_LABELS[name], f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
+        saving = savings.get(name) if name in comparison.routes else None
+        table.add_row(label, f"{r.distance_mi:.2f}", f"{60 * r.time_h:.1f}",
                       f"{r.cost_usd:.4f}", f"{r.electricity_kwh:.3f}", f"{r.gasoline_gal:.4f}",
                       *((f"{r.toll_usd:.2f}",) if tolls else ()),
                       "/".join(f"{by[c]:.2f}" for c in CLASSES),
                       "-" if saving is None else
                       f"${saving['saving_usd']:.4f} ({saving['saving_pct']:.1f}%)")
     console.print(table)
-    for name, r in comparison.routes.items():
+    if more.pareto is not None:
+        for line in pareto_lines(more.pareto):
+            console.print(line, markup=False, soft_wrap=True)
+    for label, _, r in rows:
         notes = []
         if r.switch_to_gasoline_mi is not None:
             notes.append(f"switches to gasoline at {r.switch_to_gasoline_mi:.2f} mi")
@@ -146,7 +178,7 @@ def _route_text(comparison: Comparison, net: Network, units: str, rate_source: s
             notes.append(f"NOT FEASIBLE: {r.message}")
         path = " ".join(map(str, r.nodes))
         suffix = f" [{'; '.join(notes)}]" if notes else ""
-        console.print(f"{STRATEGY_LABELS[name]}: {path}{suffix}", markup=False,
+        console.print(f"{label}: {path}{suffix}", markup=False,
                       soft_wrap=True)
     # The route a driver is sent on: the least-cost one, or the one strategy asked for.
     name, shown_route = next(((k, r) for k, r in comparison.routes.items() if k == "cost"),
