@@ -149,3 +149,17 @@ def test_geojson_refuses_the_options_in_one_line(capsys):
     code, out, err = run_cli(capsys, "route", GRID, *TRIP, "--format", "geojson", "--pareto")
     assert code == 2 and out == "" and len(err.splitlines()) == 1
     assert "--pareto" in err
+
+
+def test_on_helsinki_from_positions_the_set_is_that_of_the_snapped_nodes(capsys):
+    code, out, err = run_cli(capsys, "route", "helsinki", "--from", "24.9404,60.1643",
+                             "--to", "24.9509,60.1699", "--vehicle", "PHEV20", "--soc", "31%",
+                             "--format", "json", "--pareto", "--value-of-time", 30)
+    assert code == 0, err
+    doc = json.loads(out)
+    s = vpcro.pareto_routes(vpcro.load_network("helsinki"), 25291550, 25469824, "PHEV20",
+                            soc=0.31)
+    assert [p["nodes"] for p in doc["pareto"]] == [r.nodes for r in s.routes]
+    r = doc["routes"]["value_of_time"]
+    assert r["cost_usd"] + 30 * r["time_h"] == pytest.approx(
+        min(p.cost_usd + 30 * p.time_h for p in s.routes), rel=1e-12)
