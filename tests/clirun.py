@@ -14,3 +14,14 @@ def run_cli(capsys, *argv) -> tuple[int, str, str]:
         code = exc.code or 0
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def one_line_error(code: int, err: str, needle: str) -> str:
+    """Assert that a command failed as a usage error should (exit 2, one line on stderr that
+    starts ``vpcro: error:`` and says ``needle``, no traceback); the line."""
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vpcro: error:"), err
+    assert needle in lines[0], lines[0]
+    assert "Traceback" not in err
+    return lines[0]

@@ -6,6 +6,7 @@ import json
 import shutil
 
 import pytest
+from clirun import one_line_error
 
 import vpcro
 from vpcro import cli
@@ -22,14 +23,6 @@ def invoke(args, capsys) -> tuple[int, str, str]:
         code = int(exc.code or 0)
     got = capsys.readouterr()
     return code, got.out, got.err
-
-
-def one_line_error(code: int, err: str, needle: str) -> None:
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("vpcro: error:"), err
-    assert needle in lines[0], lines[0]
-    assert "Traceback" not in err
 
 
 @pytest.fixture

@@ -8,29 +8,11 @@ Skipped when Playwright or /usr/bin/chromium is missing, unless ``VPCRO_REQUIRE_
 
 from __future__ import annotations
 
-import importlib.util
-import os
-
 import pytest
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--no-first-run", "--disable-component-update", "--disable-sync"]
+from browser import CHROMIUM, CHROMIUM_ARGS, require_browser
 
-
-def _missing() -> str | None:
-    if importlib.util.find_spec("playwright") is None:
-        return "the playwright package is not installed"
-    if not os.access(CHROMIUM, os.X_OK):
-        return f"{CHROMIUM} is missing"
-    return None
-
-
-_REASON = _missing()
-if _REASON:
-    if os.environ.get("VPCRO_REQUIRE_BROWSER") == "1":
-        pytest.fail(f"VPCRO_REQUIRE_BROWSER=1 but {_REASON}", pytrace=False)
-    pytest.skip(f"browser test needs Playwright and Chromium: {_REASON}", allow_module_level=True)
+require_browser()
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 from test_report import _result  # noqa: E402

@@ -11,32 +11,15 @@ import os
 import numpy as np
 import pytest
 
+from clirun import one_line_error
+from clirun import run_cli as invoke
+
 import vpcro
-from vpcro import cli
 from vpcro.study import make_cases, pick_origins
 from vpcro.study import output as study_output
 from vpcro.study.output import StudyCallbacks, StudyOptions, run_and_write_study
 
 GRID = ["example-grid", "--vehicles", "CV,BEV100", "--socs", "0.9", "--no-figures"]
-
-
-def invoke(capsys, *args) -> tuple[int, str, str]:
-    """Run ``vpcro ARGS`` in this process: (exit status, stdout, stderr)."""
-    try:
-        cli.main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    got = capsys.readouterr()
-    return code, got.out, got.err
-
-
-def one_line_error(code: int, err: str, needle: str) -> str:
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("vpcro: error:"), err
-    assert needle in lines[0], lines[0]
-    return lines[0]
 
 
 def summary(folder) -> dict:

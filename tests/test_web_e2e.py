@@ -7,9 +7,7 @@ Skipped when Playwright or /usr/bin/chromium is missing, unless ``VPCRO_REQUIRE_
 from __future__ import annotations
 
 import colorsys
-import importlib.util
 import math
-import os
 import re
 import time
 from dataclasses import dataclass, field
@@ -21,10 +19,8 @@ import vpcro
 from vpcro.core.search import TreeCache
 from vpcro.formats.geojson import shipped_network_path
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-quic", "--no-first-run", "--disable-component-update",
-                 "--disable-sync"]
+from browser import CHROMIUM, CHROMIUM_ARGS, require_browser
+
 SCREENSHOT = Path("/tmp/vpcro-web.png")
 PHONE_SCREENSHOT = Path("/tmp/vpcro-web-phone.png")
 VEHICLE, SOC = "PHEV20", 0.4
@@ -33,20 +29,7 @@ PHONE = {"width": 390, "height": 844}
 M_PER_DEG_LAT = 111_195
 
 
-def _missing() -> str | None:
-    for module in ("playwright", "fastapi", "uvicorn"):
-        if importlib.util.find_spec(module) is None:
-            return f"the {module} package is not installed"
-    if not os.access(CHROMIUM, os.X_OK):
-        return f"{CHROMIUM} is missing"
-    return None
-
-
-_REASON = _missing()
-if _REASON:
-    if os.environ.get("VPCRO_REQUIRE_BROWSER") == "1":
-        pytest.fail(f"VPCRO_REQUIRE_BROWSER=1 but {_REASON}", pytrace=False)
-    pytest.skip(f"browser test needs Playwright and Chromium: {_REASON}", allow_module_level=True)
+require_browser("fastapi", "uvicorn")
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 from servers import serving  # noqa: E402
