@@ -826,7 +826,8 @@
     // body[data-view] is "moving" until the zoom to the routes has ended, so that what reads the
     // map's geometry (a test, a screenshot) reads the view the driver ends up with.
     document.body.dataset.view = "moving";
-    const still = () => { document.body.dataset.view = "still"; };
+    const fit = (app.fits = (app.fits || 0) + 1); // only the latest fit says when it has ended
+    const still = () => { if (app.fits === fit) document.body.dataset.view = "still"; };
     app.map.once("moveend", still);
     setTimeout(still, 2000); // a fit that moves nothing may end without a moveend
     app.map.fitBounds(bounds, { paddingTopLeft: [pad, pad], paddingBottomRight: [pad, pad + below],
