@@ -34,11 +34,13 @@ from .options import (
     period_option,
     prices_from,
     toll_option,
+    toll_text,
     with_prices,
 )
 
 if TYPE_CHECKING:
     from ..study.output import WrittenStudy
+    from ..study.results import StudyResult
 
 
 @click.command(context_settings=CONTEXT)
@@ -101,13 +103,19 @@ if TYPE_CHECKING:
                    "report's side-by-side table.")
 @click.option("--compare-origins", type=click.IntRange(min=1), default=None,
               show_default=f"{COMPARE_SHARE:.0%} of the nodes, at least {COMPARE_MIN}",
-              help="Seeded sample of origins for the compared periods (all pairs from each).")
+              help="Seeded sample of origins for the compared periods and toll rate (all pairs "
+                   "from each).")
 @with_prices
 @toll_option("0: the paper's study has no tolls")
+@click.option("--compare-toll-rate", default=None, metavar="USD_PER_MI",
+              show_default="the network's own rate (Porto: 0.166) when it has tolled segments",
+              help="Also study at this toll rate ($ per tolled mile, 0 to 5; empty for none) "
+                   "from the --compare-origins sample, for the report's side by side with the "
+                   "study at --toll-rate.")
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
           vehicle_file, no_figures, workers, cluster, resume, restart, values_of_time, period,
           compare_periods, compare_origins, electricity_price, gasoline_price,
-          toll_rate) -> None:
+          toll_rate, compare_toll_rate) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
@@ -123,7 +131,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
         TimeRemainingColumn,
     )
 
-    from ..study import make_cases, pick_origins, run_and_write_study
+    from ..study import compared_tolls, make_cases, pick_origins, run_and_write_study
     from ..study.run import default_workers
 
     if resume and restart:
@@ -136,6 +144,7 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
             raise click.UsageError("give --workers or --cluster, not both (--cluster local:N "
                                    "starts N workers)")
     levels = parse_values_of_time(values_of_time)  # a typo fails before the network is read
+    other_rate = _compare_toll_rate(compare_toll_rate)
     library, vehicles, vehicles_read = _study_vehicles(vehicle_names, vehicle_file)
     soc_values = [parse_soc(x, "--socs") for x in socs.split(",") if x.strip()]
     if soc_vehicles is None:
@@ -170,6 +179,9 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
             x.strip() for x in compare_periods.split(",") if x.strip()]
         periods = compared_periods(doc, net, chosen, names=names, count=compare_origins,
                                    seed=seed)
+        tolls = None if other_rate is False else compared_tolls(
+            net, prices, chosen, rate=other_rate, source="--compare-toll-rate",
+            count=compare_origins, seed=seed)
         what = f"routing {len(chosen)} origins x {len(cases)} cases"
         routing = bar.add_task(what, total=None)
         steps = {}
@@ -200,14 +212,25 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
                     log.step(label, done, total, "chunks")
             return update
 
+        def tolls_progress() -> Callable[[int, int], None]:
+            label = f"routing at tolls ${tolls.rate:g}/mi ({len(tolls.origins)} origins)"
+            task = bar.add_task(label, total=None)
+
+            def update(done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total)
+                if log:
+                    log.step(label, done, total, "chunks")
+            return update
+
         options = StudyOptions(
             prices=prices, origins=chosen, seed=seed, figures=not no_figures, dataset=dataset,
             periods=periods, inputs=inputs, workers=workers or default_workers(),
-            cluster=cluster, force=force, values_of_time=levels,
+            cluster=cluster, force=force, values_of_time=levels, tolls=tolls,
             resume="require" if resume else "never" if restart else "auto")
         callbacks = StudyCallbacks(
             routing=progress, stage=stage,
             periods={name: period_progress(name) for name in periods},
+            tolls=tolls_progress() if tolls is not None else None,
             note=lambda line: console.print(f"vpcro: {line}", markup=False, highlight=False,
                                             soft_wrap=True))
         # A cost that overflows is an infinity, which the study refuses in one line; numpy's
@@ -257,6 +280,20 @@ def _resumable(out_dir: str) -> Iterator[None]:
         click.echo(f"vpcro: interrupted; the finished chunks are kept in {work_folder(out_dir)}: "
                    f"the same command resumes the study", err=True)
         sys.exit(130)
+
+
+def _compare_toll_rate(value: str | None) -> float | None | bool:
+    """``--compare-toll-rate``: a rate ($/mi, range-checked by ``study.tolls``), None for the
+    network's own by default, False for none (an empty value)."""
+    if value is None:
+        return None
+    if not value.strip():
+        return False
+    try:
+        return float(value)
+    except ValueError:
+        raise VpcroError(f"--compare-toll-rate must be a toll in $ per mile (0 to 5), or empty "
+                         f"for none, got {value!r}") from None
 
 
 def _study_vehicles(value: str, vehicle_file: str | None
@@ -345,6 +382,8 @@ def _study_text(written: WrittenStudy, notes: Sequence[str] = ()) -> str:
             bits.append(f"{bev.label} {bev.vs_shortest_distance.changed_pct:.1f}% / "
                         f"{bev.vs_shortest_time.changed_pct:.1f}%")
         lines.append(f"  {name} period: " + "; ".join(bits))
+    if result.tolls is not None:
+        lines += _tolls_text(result)
     folder = written.folder
     names = sorted(p.name + ("/" if p.is_dir() else "") for p in written.files.values())
     lines.append(f"wrote {', '.join(names)} to {folder}")
@@ -363,6 +402,30 @@ def _study_text(written: WrittenStudy, notes: Sequence[str] = ()) -> str:
         lines.append("  --dataset sample writes the pairs of a sample of origins only, "
                      "--dataset none no dataset")
     return "\n".join(lines)
+
+
+def _tolls_text(result: StudyResult) -> list[str]:
+    """The study at the other toll rate, each case beside the main study's figures."""
+    t = result.tolls
+    other = t.summary
+    main_rate = result.summary.prices.toll_rate_usd_per_mi
+    lines = [f"  {toll_text(t.rate, t.source)} on {t.tolled_segments} tolled segments, "
+             f"{other.origins} {'sampled ' if other.sampled else ''}origins, {other.pairs} pairs "
+             f"per case (in brackets: the study at "
+             f"{'no tolls' if not main_rate else f'tolls ${main_rate:g}/mi'}):"]
+    for name, socs in result.summary.vehicles.items():
+        for soc, m in socs.items():
+            x = other.vehicles.get(name, {}).get(soc)
+            if x is None:
+                continue
+            d, t_ = x.vs_shortest_distance, x.vs_shortest_time
+            lines.append(f"    {m.label:<14} changed vs shortest distance {d.changed_pct:5.1f}% "
+                         f"({m.vs_shortest_distance.changed_pct:.1f}%), avg saving "
+                         f"{d.avg_saving_pct:.1f}% ({m.vs_shortest_distance.avg_saving_pct:.1f}%);"
+                         f" vs shortest time {t_.changed_pct:5.1f}% "
+                         f"({m.vs_shortest_time.changed_pct:.1f}%), avg saving "
+                         f"{t_.avg_saving_pct:.1f}% ({m.vs_shortest_time.avg_saving_pct:.1f}%)")
+    return lines
 
 
 def _megabytes(size: int) -> str:

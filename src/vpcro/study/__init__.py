@@ -9,11 +9,13 @@ from .output import (
     write_study,
 )
 from .periods import compared_periods
-from .results import BatteryReach, Sample, StudyResult
+from .results import BatteryReach, Sample, StudyResult, TollStudy
 from .run import pick_origins, run_study
 from .samples import make_sample
 from .summary import Summary
+from .tolls import CompareTolls, compared_tolls
 
-__all__ = ["BatteryReach", "Case", "Sample", "StudyCallbacks", "StudyOptions", "StudyResult",
-           "Summary", "WrittenStudy", "compared_periods", "make_cases", "make_sample",
-           "pick_origins", "run_and_write_study", "run_study", "write_study"]
+__all__ = ["BatteryReach", "Case", "CompareTolls", "Sample", "StudyCallbacks", "StudyOptions",
+           "StudyResult", "Summary", "TollStudy", "WrittenStudy", "compared_periods",
+           "compared_tolls", "make_cases", "make_sample", "pick_origins", "run_and_write_study",
+           "run_study", "write_study"]

@@ -22,9 +22,10 @@ from .cases import Case
 from .checkpoint import CHECKPOINT, Checkpoint, network_digest, run_key
 from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins
 from .dataset import CASES, ROUTES, PairsWriter, dataset_bytes
-from .results import StudyResult
+from .results import StudyResult, TollStudy
 from .run import Progress, Sink, StudyJob, StudyPool, run_studies, worker_pool
 from .timevalue import DEFAULT_VALUES_OF_TIME, check_values_of_time
+from .tolls import CompareTolls
 
 
 def _first_non_finite(value: Any, where: str = "") -> tuple[str, float] | None:
@@ -67,6 +68,8 @@ def summary_json(result: StudyResult, dataset: Mapping[str, Any] | None = None) 
         doc["other_periods"] = {name: {k: v for k, v in s.to_dict().items()
                                        if k not in ("definitions", "paper", "prices")}
                                 for name, s in result.periods.items()}
+    if result.tolls is not None:
+        doc["compared_tolls"] = result.tolls.to_dict()
     try:
         return json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
     except ValueError as exc:
@@ -180,8 +183,13 @@ class StudyOptions:
     values_of_time : tuple of float
         Value-of-time levels ($/h, each 0 to 200) whose share of routes changed against the
         fastest route the summary and the report give (``study.timevalue``), for the study's
-        own period; ``timevalue.DEFAULT_VALUES_OF_TIME`` by default (they cost the default
-        study on the default network about half its time again), ``()`` for none.
+        own period and its other toll rate; ``timevalue.DEFAULT_VALUES_OF_TIME`` by default
+        (they cost the default study on the default network about half its time again),
+        ``()`` for none.
+    tolls : CompareTolls, optional
+        The same study at another toll rate too, on its own origins, for the report's side by
+        side (``study.tolls.compared_tolls`` gives the default); its summary is
+        ``StudyResult.tolls`` and its pairs are not written.
     """
 
     prices: Prices = Prices()
@@ -197,6 +205,7 @@ class StudyOptions:
     force: bool = False
     pairs_per_chunk: int = PAIRS_PER_CHUNK
     values_of_time: tuple[float, ...] = DEFAULT_VALUES_OF_TIME
+    tolls: CompareTolls | None = None
 
 
 @dataclass(frozen=True)
@@ -209,6 +218,8 @@ class StudyCallbacks:
         Called with (chunks done, chunks in all) as the study's chunks go.
     periods : mapping of str to callable
         Period name -> its progress callback (as ``routing``).
+    tolls : callable, optional
+        The progress callback of the study at the other toll rate (as ``routing``).
     stage : callable, optional
         Called as the steps after the routing go, with (step, done, total): ("figures", figures
         drawn, figures to draw), then ("report", 0, 1).
@@ -218,6 +229,7 @@ class StudyCallbacks:
 
     routing: Progress | None = None
     periods: Mapping[str, Progress] = field(default_factory=dict)
+    tolls: Progress | None = None
     stage: Callable[[str, int, int], None] | None = None
     note: Callable[[str], None] | None = None
 
@@ -345,13 +357,20 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
                          progress=callbacks.routing, values_of_time=levels),
                 *(StudyJob(other, cases, o.prices, at, o.seed, samples=False,
                            progress=callbacks.periods.get(name), values_of_time=())
-                  for name, (other, at) in periods.items())]
+                  for name, (other, at) in periods.items()),
+                # Last, so that a checkpoint's records of the others keep their job numbers.
+                *([StudyJob(net, cases, o.tolls.prices(o.prices), o.tolls.origins, o.seed,
+                            samples=False, progress=callbacks.tolls, values_of_time=levels)]
+                  if o.tolls is not None else [])]
 
     def run(sink: Sink | None, pool: StudyPool | None, checkpoint: Checkpoint | None
             ) -> StudyResult:
         result, *others = run_studies(jobs(sink), pool=pool, pairs_per_chunk=o.pairs_per_chunk,
                                       checkpoint=checkpoint)
         result.periods.update({name: other.summary for name, other in zip(periods, others)})
+        if o.tolls is not None:
+            result.tolls = TollStudy(o.tolls.rate, o.tolls.source, int(net.toll.sum()),
+                                     others[-1].summary)
         return result
 
     def pool(sink: Sink | None, folder: Path) -> ContextManager[StudyPool | None]:

@@ -70,6 +70,36 @@ class BatteryReach:
     gasoline_pct: float | None = None
 
 
+@dataclass(frozen=True)
+class TollStudy:
+    """The same study at another toll rate (``study.tolls``), for the report's side by side.
+
+    Attributes
+    ----------
+    rate : float
+        Its toll rate, $ per tolled mile.
+    source : str
+        Where the rate comes from.
+    tolled_segments : int
+        How many of the network's segments are tolled.
+    summary : Summary
+        Its figures (often on a sample of the origins: the summary says).
+    """
+
+    rate: float
+    source: str
+    tolled_segments: int
+    summary: Summary
+
+    def to_dict(self) -> dict[str, Any]:
+        """``summary.json``'s ``compared_tolls``: the rate, its source, and the study's figures
+        without what the main study's say already."""
+        return {"toll_rate_usd_per_mi": self.rate, "toll_rate_source": self.source,
+                "tolled_segments": self.tolled_segments,
+                **{k: v for k, v in self.summary.to_dict().items()
+                   if k not in ("definitions", "paper")}}
+
+
 #: The savings histograms' bins: ``SAVING_BINS`` bins of ``SAVING_BIN_PCT`` percent from 0 to
 #: 100 %, the last one closed (a saving of exactly 100 % is in it). Counts merge exactly, so the
 #: savings' quartiles come out the same whatever the chunking of the study.
@@ -116,6 +146,8 @@ class StudyResult:
     periods : dict of str to Summary
         The same study at other traffic periods of the network (period name -> its summary;
         often on a sample of the origins: each summary says), for the report's comparison.
+    tolls : TollStudy or None
+        The same study at another toll rate (``study.tolls``), when one was asked for.
     sink_seconds : float
         Seconds the study's sink spent on its chunks (writing the pairs dataset), over all
         processes (those of chunks resumed from a checkpoint included).
@@ -140,6 +172,7 @@ class StudyResult:
     chunks: tuple[Chunk, ...] | None = None
     sink_seconds: float = 0.0
     periods: dict[str, Summary] = field(default_factory=dict)
+    tolls: TollStudy | None = None
     chunks_resumed: int = 0
     chunks_computed: int = 0
     chunks_redone: dict[str, int] = field(default_factory=dict)
