@@ -19,7 +19,7 @@ from ..results import Sample, StudyResult
 from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
-from .figures import LEVEL_FIGURE, MAP_SAMPLES
+from .figures import LEVEL_FIGURE, MAP_SAMPLES, tolls_curves
 from .numbers import (
     factors,
     fixed,
@@ -64,8 +64,14 @@ def _captions(result: StudyResult) -> dict[str, str]:
     soc_routes = (prose.SOC_ROUTES_UNKNOWN if found is None
                   else prose.SOC_ROUTES.format(name=found[0], hi=found[1], lo=found[2]))
     traffic = prose.traffic_word(result.summary.network.traffic)
-    return {name: text.format(traffic=traffic, soc_routes=soc_routes)
-            for name, text in prose.CAPTIONS.items()}
+    out = {name: text.format(traffic=traffic, soc_routes=soc_routes)
+           for name, text in prose.CAPTIONS.items()}
+    if tolls_curves(result):
+        t = result.tolls.summary
+        out[LEVEL_FIGURE] += prose.CAPTION_TOLLS.format(
+            other=prose.toll_label(result.tolls.rate),
+            scope=_scope(t, None))
+    return out
 
 
 def build_document(result: StudyResult) -> list[Block]:
@@ -232,6 +238,7 @@ def _result_blocks(result: StudyResult, captions: dict[str, str]) -> list[Block]
     elif not unknown_feasibility:
         out.append(Paragraph(prose.ALL_FEASIBLE))
     out += _time_blocks(result, captions)
+    out += _toll_blocks(result)
     out += [Heading(2, prose.TRAFFIC_HEADING),
             Figure("traffic_composition", captions["traffic_composition"]),
             Figure("travel_time", captions["travel_time"])]
@@ -287,6 +294,61 @@ def _time_blocks(result: StudyResult, captions: dict[str, str]) -> list[Block]:
                          else prose.LEVELS_EXACT))
     if not exact:
         out.append(Paragraph(prose.LEVELS_COLUMNS_KEY))
+    return out
+
+
+def _toll_blocks(result: StudyResult) -> list[Block]:
+    """The study beside the same study at another toll rate (``StudyResult.tolls``): each
+    case's changed shares and savings at both, what the tolls do to the CV's and an
+    electrified vehicle's, and whether the paper's findings hold at both."""
+    t = result.tolls
+    if t is None:
+        return []
+    s, x = result.summary, t.summary
+    main, other = prose.toll_label(s.prices.toll_rate_usd_per_mi), prose.toll_label(t.rate)
+    out: list[Block] = [Heading(2, prose.TOLLS_HEADING), Paragraph(prose.TOLLS_INTRO.format(
+        other=other, main=main, segments=t.tolled_segments, all_segments=s.network.segments,
+        rate=t.rate, source=t.source or prose.TOLLS_SOURCE_UNKNOWN,
+        main_scope=_scope(s, None), other_scope=_scope(x, None)))]
+    rows = []
+    for c in result.cases:
+        m, y = s.for_case(c), _case_summary(x, c)
+        if y is None:
+            continue
+        rows.append([c.label, *(pct(getattr(z.vs(other_route), key))
+                                for other_route in ("distance", "time")
+                                for key in ("changed_pct", "avg_saving_pct")
+                                for z in (m, y))])
+    out += [table([h.format(main=main, other=other) for h in prose.TOLLS_COLUMNS], rows),
+            Paragraph(prose.TOLLS_KEY)]
+    groups = _paper_groups(result)
+    ev = next((c for c in groups["electrified"] if c.vehicle.kind == BATTERY_ELECTRIC),
+              groups["electrified"][0] if groups["electrified"] else None)
+    readers = [c for c in (*groups["CV"][:1], ev) if c is not None
+               and _case_summary(x, c) is not None]
+    if readers:
+        out.append(Paragraph(" ".join(prose.TOLLS_READING.format(
+            other=other, main=main, vehicle=c.label,
+            st_other=pct(_changed(x, c, "time")), st_main=pct(_changed(s, c, "time")),
+            save_other=pct(_changed(x, c, "time", "avg_saving_pct")),
+            save_main=pct(_changed(s, c, "time", "avg_saving_pct")),
+            sd_other=pct(_changed(x, c, "distance")), sd_main=pct(_changed(s, c, "distance")))
+            for c in readers)))
+    items, varying, checked = _findings(result, groups, [(main, s), (other, x)])
+    out += [Paragraph(prose.TOLLS_FINDINGS), Bullets(tuple(items))]
+    if varying:
+        out.append(Paragraph(prose.TOLLS_TURN.format(names=_names(varying))))
+    elif checked:
+        out.append(Paragraph(prose.TOLLS_SAME))
+    levels = [v for v in s.values_of_time if v in x.values_of_time]
+    if readers and len(levels) > 1:
+        c, key = readers[0], f"{levels[-1]:g}"
+        out.append(Paragraph(prose.TOLLS_LEVELS.format(
+            other=other, main=main, vmax=levels[-1], vehicle=c.label,
+            other_pct=pct(_case_summary(x, c).value_of_time[key]["changed_pct"]),
+            main_pct=pct(s.for_case(c).value_of_time[key]["changed_pct"]))))
+    if (x.origins, x.sampled, x.seed) != (s.origins, s.sampled, s.seed):
+        out.append(Paragraph(prose.TOLLS_SAMPLED.format(other=other)))
     return out
 
 
@@ -471,10 +533,37 @@ def _paper_changed(paper: PaperNumbers, group: str, other: str) -> float:
 
 def _findings_blocks(result: StudyResult, groups: dict[str, list[Case]],
                      studies: list[tuple[str | None, Summary]]) -> list[Block]:
+    """The paper's directional findings, checked on each study's numbers (``_findings``)."""
+    items, varying, checked = _findings(result, groups, studies)
+    out: list[Block] = [Heading(3, prose.DIFFER_HEADING), Paragraph(prose.FINDINGS_INTRO),
+                        Bullets(tuple(items))]
+    if varying:
+        out.append(Paragraph(prose.FINDINGS_VARY.format(names=_names(varying))))
+    elif checked:
+        out.append(Paragraph(prose.FINDINGS_SAME))
+    return out
+
+
+def _names(varying: list[str]) -> str:
+    """Findings' names as one phrase: "a, b and c"."""
+    return prose.FINDING_NAMES_JOIN.join(
+        [prose.FINDING_NAMES_COMMA.join(varying[:-1]), varying[-1]] if len(varying) > 1
+        else varying)
+
+
+def _findings(result: StudyResult, groups: dict[str, list[Case]],
+              studies: list[tuple[str | None, Summary]]) -> tuple[list[str], list[str], bool]:
     """The paper's directional findings, checked on each study's numbers: whether the CV
     changes more routes than an electrified vehicle against the shortest-distance route and
     fewer against the shortest-time route, and whether the paper's SOC vehicle changes more
-    routes as its SOC falls."""
+    routes as its SOC falls.
+
+    Returns
+    -------
+    tuple
+        One line per study; the names of the findings whose verdict differs between studies;
+        whether any finding could be checked.
+    """
     paper = result.summary.paper
     cv = groups["CV"][0] if groups["CV"] else None
     # The paper's electrified group, as one vehicle: the first battery electric case, else the
@@ -521,13 +610,4 @@ def _findings_blocks(result: StudyResult, groups: dict[str, list[Case]],
             findings=prose.FINDING_SEPARATOR.join(found)))
     varying = [prose.FINDING_NAMES[k].format(cv=cv_label, ev=ev_label, vehicle=paper.SOC_VEHICLE)
                for k, v in verdicts.items() if len(v) > 1]
-    out: list[Block] = [Heading(3, prose.DIFFER_HEADING), Paragraph(prose.FINDINGS_INTRO),
-                        Bullets(tuple(items))]
-    if varying:
-        out.append(Paragraph(prose.FINDINGS_VARY.format(
-            names=prose.FINDING_NAMES_JOIN.join(
-                [prose.FINDING_NAMES_COMMA.join(varying[:-1]), varying[-1]] if len(varying) > 1
-                else varying))))
-    elif any(verdicts.values()):
-        out.append(Paragraph(prose.FINDINGS_SAME))
-    return out
+    return items, varying, any(verdicts.values())

@@ -20,7 +20,7 @@ from ..cases import BASELINES, STRATEGIES, Case, reference_cases
 from ..results import SAVING_BIN_PCT, SAVING_BINS, Sample, StudyResult
 from ..run import StudyPool
 from .numbers import fixed, minutes, number
-from .prose import traffic_word
+from .prose import toll_label, traffic_word
 
 if TYPE_CHECKING:
     from ...core.results import Route
@@ -424,15 +424,27 @@ def _fig_value_of_time(result: StudyResult):
     levels = list(s.values_of_time)
     fig = _new_figure(7.5, 4.6)
     ax = fig.subplots()
+    tolled = result.tolls.summary if tolls_curves(result) else None
     for k, i in enumerate(reference_cases(cases).values()):
         c = cases[i]
-        shares = s.for_case(c).value_of_time
-        y = [number(shares[f"{v:g}"]["changed_pct"]) for v in levels]
-        exact = [bool(shares[f"{v:g}"]["exact"]) for v in levels]
-        line, = ax.plot(levels, y, "-", color=f"C{k % 10}", label=c.label, lw=1.6)
-        for v, yy, ok in zip(levels, y, exact):
-            ax.plot([v], [yy], "o", color=line.get_color(),
-                    markerfacecolor=line.get_color() if ok else "white", ms=5)
+        studies = [(s, "-", c.label)]
+        other = tolled.vehicles.get(c.vehicle.name, {}).get(c.soc) if tolled else None
+        if other is not None:
+            studies.append((tolled, "--", None))
+        for study, style, label in studies:
+            shares = study.for_case(c).value_of_time
+            at = [v for v in levels if f"{v:g}" in shares]
+            y = [number(shares[f"{v:g}"]["changed_pct"]) for v in at]
+            exact = [bool(shares[f"{v:g}"]["exact"]) for v in at]
+            line, = ax.plot(at, y, style, color=f"C{k % 10}", label=label, lw=1.6)
+            for v, yy, ok in zip(at, y, exact):
+                ax.plot([v], [yy], "o", color=line.get_color(),
+                        markerfacecolor=line.get_color() if ok else "white", ms=5)
+    if tolled is not None:
+        # The line styles' key, in the legend after the powertrains.
+        for style, rate in (("-", s.prices.toll_rate_usd_per_mi),
+                            ("--", result.tolls.rate)):
+            ax.plot([], [], style, color="#555555", lw=1.6, label=toll_label(rate))
     paper = s.paper
     for group, share in paper.vs_shortest_time_changed_pct.items():
         ax.plot([min(levels)], [share], marker="_", ms=18, mew=2.5, color=PAPER_COLOUR,
@@ -452,6 +464,14 @@ def _fig_value_of_time(result: StudyResult):
     ax.set_title("Least generalized cost (money + value of time x hours) against the fastest "
                  "route")
     return fig
+
+
+def tolls_curves(result: StudyResult) -> bool:
+    """Whether the value-of-time figure has dashed curves: the study at another toll rate
+    (``StudyResult.tolls``) has value-of-time levels of the main study's."""
+    t = result.tolls
+    return (t is not None and bool(result.summary.values_of_time)
+            and bool(set(t.summary.values_of_time) & set(result.summary.values_of_time)))
 
 
 def _fig_traffic_composition(result: StudyResult):

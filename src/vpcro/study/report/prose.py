@@ -112,6 +112,47 @@ LEVELS_EXACT = ("Every share is exact (every open pair of a plug-in hybrid searc
 LEVELS_COLUMNS_KEY = ("~: estimated from the sample of open pairs, with the exact bounds in "
                       "brackets.")
 
+# --- With and without tolls (the study at another toll rate: ``StudyResult.tolls``)
+
+TOLLS_HEADING = "With and without tolls"
+TOLLS_NONE_LABEL = "no tolls"
+TOLLS_LABEL = "tolls ${rate:g}/mi"
+TOLLS_INTRO = (
+    "The same cases on the same network priced at {other} as well as at {main}: {segments} of "
+    "its {all_segments} directed segments are tolled, and a tolled segment costs its miles "
+    "times the rate (or its own toll where the network gives one) on every strategy's route "
+    "that takes it. The rate: ${rate:g} per mile ({source}). The study at {main} is the one "
+    "above ({main_scope}); the study at {other} is routed over all pairs from its own "
+    "origins ({other_scope}).")
+TOLLS_SOURCE_UNKNOWN = "source not recorded"
+TOLLS_COLUMNS = ("case", "changed vs SD, {main}", "changed vs SD, {other}",
+                 "avg saving vs SD, {main}", "avg saving vs SD, {other}",
+                 "changed vs ST, {main}", "changed vs ST, {other}",
+                 "avg saving vs ST, {main}", "avg saving vs ST, {other}")
+TOLLS_KEY = (
+    "Changed: share of pairs whose least-cost route is strictly cheaper than the shortest-"
+    "distance (SD) or shortest-time (ST) route, each priced at the same tolls; savings in "
+    "percent of the other route's cost, averaged over the changed pairs.")
+TOLLS_READING = (
+    "At {other} the {vehicle}'s least-cost route is strictly cheaper than the shortest-time "
+    "route on {st_other} of the pairs ({st_main} at {main}), saving {save_other} on average "
+    "({save_main}); against the shortest-distance route on {sd_other} ({sd_main}).")
+TOLLS_FINDINGS = "The paper's directional findings, checked at each toll rate:"
+TOLLS_SAME = (
+    "Each finding that could be checked comes out the same at both toll rates: on this network "
+    "tolls change how many routes change and by how much, but they do not turn the paper's "
+    "findings.")
+TOLLS_TURN = (
+    "Tolls turn the verdict on {names}: on this network the paper's finding does not survive tolls, which its "
+    "study did not have.")
+TOLLS_LEVELS = (
+    "In the value-of-time figure the dashed curves are the study at {other}: at ${vmax:g}/h the "
+    "{vehicle}'s share is {other_pct} ({main_pct} at {main}).")
+TOLLS_SAMPLED = (
+    "The two studies are of different origins (the study at {other} of a sample): a difference "
+    "of a point or two between their columns may be the sample's, not the tolls'.")
+CAPTION_TOLLS = " Dashed, in the same colour: the same at {other} ({scope})."
+
 # --- Sample trips
 
 SAMPLES_HEADING = "Sample trips"
@@ -327,3 +368,19 @@ def traffic_word(traffic: Any) -> str:
     """
     kind = traffic_kind(traffic)
     return f"{kind} traffic" if kind else "traffic"
+
+
+def toll_label(rate: float) -> str:
+    """A study's toll rate as a column header or legend reads it: ``"no tolls"``,
+    ``"tolls $0.166/mi"``.
+
+    Parameters
+    ----------
+    rate : float
+        $ per tolled mile.
+
+    Returns
+    -------
+    str
+    """
+    return TOLLS_LABEL.format(rate=rate) if rate else TOLLS_NONE_LABEL
