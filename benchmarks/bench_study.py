@@ -28,6 +28,17 @@ to rtol 1e-9): otherwise the script prints ``CORRECTNESS FAILURE`` and exits 1. 
 ~350-node study in at most 2 s, and at least 50x networkx per pair; a missed target exits 2 (0
 with ``--no-fail``). The script also prints where vpcro's time goes (``time.perf_counter``
 splits of ``run_study``).
+
+Then, on the shipped default network (Porto, 2,820 nodes), money against time and tolls, from a
+seeded sample of ``--default-origins`` origins (the whole default study takes about 2 min and
+1.2 GB; the ratios are per origin, so a sample gives them): the default study (its eight cases,
+its pairs dataset, no figures; ``run_and_write_study`` in this process) with the value-of-time
+levels 0,5,10,20,30 against the same study without them (``--values-of-time ''``): target at
+most ``MAX_LEVELS_RATIO`` (2x), median of ``--repeat`` runs each. And the study at the
+network's toll rate that the default study adds (``study.tolls``: the value-of-time levels, no
+dataset, from ``COMPARE_SHARE`` of the nodes): its time per origin times its default number of
+origins, as a share of the default study's, reported (no target). ``--only-default`` runs this
+part alone; ``--default-origins 0`` skips it.
 """
 
 from __future__ import annotations
@@ -56,6 +67,9 @@ from vpcro.formats.geojson import shipped_network_path
 from vpcro.study import make_cases, run_study, write_study
 from vpcro.study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
 from vpcro.study.dataset import dataset_bytes
+from vpcro.study.output import StudyOptions, run_and_write_study
+from vpcro.study.periods import compare_origins
+from vpcro.study.timevalue import DEFAULT_VALUES_OF_TIME
 
 try:
     import networkx as nx
@@ -70,6 +84,7 @@ from nx_reference import phev_label_setting
 
 MAX_STUDY_S = 2.0        # the ~350-node network's whole study
 MIN_SPEEDUP = 50.0       # networkx time per pair over vpcro's
+MAX_LEVELS_RATIO = 2.0   # the default study with its value-of-time levels over it without
 RTOL = 1e-9
 REL_TOL = 1e-9           # "changed": strictly cheaper by more than this fraction (vpcro.study.run)
 
@@ -324,6 +339,56 @@ def splits(net, cases, out: Path, runs: int) -> dict[str, float]:
     return {k: v / runs for k, v in acc.items()}
 
 
+def time_and_tolls(origins: int, repeat: int, tmp: Path) -> list[str]:
+    """The value-of-time levels' and the tolled study's cost on the default network, from a
+    sample of ``origins`` origins (see the module docstring); the missed targets."""
+    net = vpcro.load_network(shipped_network_path("porto"))
+    library = vpcro.load_vehicles()
+    cases = make_cases([library[v] for v in DEFAULT_VEHICLES], DEFAULT_SOCS,
+                       DEFAULT_SOC_VEHICLES)
+    chosen = vpcro.pick_origins(net, min(origins, net.n_nodes), 0)
+    rate, _ = net.toll_rate
+    tolled = vpcro.Prices(toll_rate_usd_per_mi=rate)
+    n_tolls = len(compare_origins(net, np.arange(net.n_nodes)))  # the default study's
+    print(f"\nPorto (the default network): {net.n_nodes} nodes, {int(net.toll.sum())} tolled "
+          f"segments at ${rate:g}/mi; {len(chosen)} sampled origins of the default study's "
+          f"{net.n_nodes}, {len(cases)} cases, one process; median of {repeat}")
+
+    def main_study(levels) -> float:
+        t = time.perf_counter()
+        run_and_write_study(net, cases, tmp / "porto", StudyOptions(
+            origins=chosen, seed=0, figures=False, values_of_time=levels, resume="never",
+            force=True))
+        return time.perf_counter() - t
+
+    def tolls_study() -> float:
+        t = time.perf_counter()
+        run_study(net, cases, prices=tolled, origins=chosen, seed=0, samples=False)
+        return time.perf_counter() - t
+
+    main_study(())  # warm-up
+    plain = statistics.median(main_study(()) for _ in range(repeat))
+    levels = statistics.median(main_study(DEFAULT_VALUES_OF_TIME) for _ in range(repeat))
+    toll = statistics.median(tolls_study() for _ in range(repeat))
+    ratio = levels / plain
+    # Per origin, scaled to the default study's origins: the tolled study runs from n_tolls.
+    added = toll / len(chosen) * n_tolls / (levels / len(chosen) * net.n_nodes)
+    levels_text = ",".join(f"{v:g}" for v in DEFAULT_VALUES_OF_TIME)
+    print(f"  without value-of-time levels: {plain:.2f} s ({1e3 * plain / len(chosen):.0f} ms "
+          f"per origin; all {net.n_nodes} origins ~{plain / len(chosen) * net.n_nodes:.0f} s)")
+    print(f"  with levels {levels_text}: {levels:.2f} s "
+          f"({1e3 * levels / len(chosen):.0f} ms per origin)")
+    print(f"  the study at tolls ${rate:g}/mi (levels, no dataset): {toll:.2f} s "
+          f"({1e3 * toll / len(chosen):.0f} ms per origin), from {n_tolls} origins by default: "
+          f"~{toll / len(chosen) * n_tolls:.1f} s added")
+    ok = ratio <= MAX_LEVELS_RATIO
+    print(f"  value-of-time levels: {ratio:.2f}x the study without them (target <= "
+          f"{MAX_LEVELS_RATIO:g}x): {'PASS' if ok else 'missed'}")
+    print(f"  the tolled study adds {100 * added:.1f}% to the default study's routing "
+          f"(no target)")
+    return [] if ok else [f"Porto: value-of-time levels {ratio:.2f}x > {MAX_LEVELS_RATIO:g}x"]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=5, help="timed vpcro studies per network")
@@ -332,9 +397,20 @@ def main(argv: list[str] | None = None) -> int:
                         help="about how many nodes in the synthetic grid")
     parser.add_argument("--seed", type=int, default=1, help="grid and networkx origin seed")
     parser.add_argument("--no-fail", action="store_true", help="exit 0 when a target is missed")
+    parser.add_argument("--default-origins", type=int, default=100,
+                        help="sampled origins of the default network for the value-of-time "
+                             "and toll costs (0 to skip)")
+    parser.add_argument("--only-default", action="store_true",
+                        help="measure the value-of-time and toll costs only")
     args = parser.parse_args(argv)
-    if args.repeat < 1 or args.nx_origins < 1:
-        parser.error("--repeat and --nx-origins must be at least 1")
+    if args.repeat < 1 or args.nx_origins < 1 or args.default_origins < 0:
+        parser.error("--repeat and --nx-origins must be at least 1, --default-origins 0 or more")
+    if args.only_default:
+        print("machine before: " + "; ".join(machine_state()[:2]))
+        with tempfile.TemporaryDirectory(prefix="bench-study-") as tmp:
+            failures = time_and_tolls(max(args.default_origins, 1), args.repeat, Path(tmp))
+        print("machine after: " + machine_state()[1])
+        return verdict(failures, no_fail=args.no_fail)
 
     t_start = time.perf_counter()
     print(f"python {platform.python_version()} on {platform.machine()} ({platform.system()}), "
@@ -402,6 +478,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((name, net.n_nodes, n_pairs, timing, vp_pair, nx_pair, nx_s * n_pairs
                          / nx_pairs, speedup, speedup_run, big, missed))
             where[name] = splits(net, cases, out, args.repeat)
+        if args.default_origins:
+            failures += time_and_tolls(args.default_origins, args.repeat, Path(tmp))
 
     print("\nmachine after: " + machine_state()[1])
     print(f"\n| network | nodes | pairs | vpcro study s (median of {args.repeat}) | min-max s | "
