@@ -64,7 +64,7 @@ import vpcro.study.run
 from vpcro.core.traffic import CLASSES, SPEED_MPH
 from vpcro.core.vehicles import BATTERY_ELECTRIC, PLUG_IN_HYBRID
 from vpcro.formats.geojson import shipped_network_path
-from vpcro.study import make_cases, run_study, write_study
+from vpcro.study import make_cases, pick_origins, run_study, write_study
 from vpcro.study.cases import DEFAULT_SOC_VEHICLES, DEFAULT_SOCS, DEFAULT_VEHICLES
 from vpcro.study.dataset import dataset_bytes
 from vpcro.study.output import StudyOptions, run_and_write_study
@@ -346,7 +346,7 @@ def time_and_tolls(origins: int, repeat: int, tmp: Path) -> list[str]:
     library = vpcro.load_vehicles()
     cases = make_cases([library[v] for v in DEFAULT_VEHICLES], DEFAULT_SOCS,
                        DEFAULT_SOC_VEHICLES)
-    chosen = vpcro.pick_origins(net, min(origins, net.n_nodes), 0)
+    chosen = pick_origins(net, min(origins, net.n_nodes), 0)
     rate, _ = net.toll_rate
     tolled = vpcro.Prices(toll_rate_usd_per_mi=rate)
     n_tolls = len(compare_origins(net, np.arange(net.n_nodes)))  # the default study's

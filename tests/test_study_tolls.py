@@ -239,9 +239,9 @@ def test_the_cli_studies_the_network_rate_by_default_and_none_when_asked(capsys,
     code, text, err = run_cli(capsys, "study", "porto", "--vehicles", "CV", "--origins", 3,
                               "--compare-periods", "", "--compare-toll-rate", "",
                               "--values-of-time", "", "--dataset", "none", "--no-figures",
-                              "--out", out, "--workers", 1)
+                              "--out", tmp_path / "none", "--workers", 1)
     assert code == 0, err
-    assert "compared_tolls" not in json.loads((out / "summary.json").read_text())
+    assert "compared_tolls" not in json.loads((tmp_path / "none" / "summary.json").read_text())
     assert "tolled segments" not in text
 
 
