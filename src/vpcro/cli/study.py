@@ -202,18 +202,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
                 log.step(f"drawing the {name}" if name == "figures" else f"writing the {name}",
                          done, total, name if name == "figures" else None)
 
-        def period_progress(name: str) -> Callable[[int, int], None]:
-            label = f"routing the {name} period ({len(periods[name][1])} origins)"
-            task = bar.add_task(label, total=None)
-
-            def update(done: int, total: int) -> None:
-                bar.update(task, completed=done, total=total)
-                if log:
-                    log.step(label, done, total, "chunks")
-            return update
-
-        def tolls_progress() -> Callable[[int, int], None]:
-            label = f"routing at tolls ${tolls.rate:g}/mi ({len(tolls.origins)} origins)"
+        def routing_progress(label: str) -> Callable[[int, int], None]:
+            """A compared study's bar (a period's, the other toll rate's)."""
             task = bar.add_task(label, total=None)
 
             def update(done: int, total: int) -> None:
@@ -229,8 +219,11 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
             resume="require" if resume else "never" if restart else "auto")
         callbacks = StudyCallbacks(
             routing=progress, stage=stage,
-            periods={name: period_progress(name) for name in periods},
-            tolls=tolls_progress() if tolls is not None else None,
+            periods={name: routing_progress(f"routing the {name} period "
+                                                f"({len(periods[name][1])} origins)")
+                     for name in periods},
+            tolls=None if tolls is None else routing_progress(
+                f"routing at tolls ${tolls.rate:g}/mi ({len(tolls.origins)} origins)"),
             note=lambda line: console.print(f"vpcro: {line}", markup=False, highlight=False,
                                             soft_wrap=True))
         # A cost that overflows is an infinity, which the study refuses in one line; numpy's
