@@ -50,6 +50,7 @@ from .guards import (
 )
 from .schemas import (
     MAX_BATCH_ITEMS,
+    MAX_LOG_CHARS,
     BatchRequest,
     BatchResponse,
     CalibrateRequest,
@@ -263,8 +264,10 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
 
     @app.get("/config.json", include_in_schema=False)
     async def page_config() -> dict[str, Any]:
+        # The page checks a driving log against both limits before it sends one.
         return {"api_key_required": bool(api_key), "tiles_url": config.tiles_url,
-                "tiles_attribution": config.tiles_attribution, "max_batch": MAX_BATCH_ITEMS}
+                "tiles_attribution": config.tiles_attribution, "max_batch": MAX_BATCH_ITEMS,
+                "max_log_chars": MAX_LOG_CHARS, "max_body_bytes": config.max_body_bytes}
 
     page = (WEB_DIR / "index.html").read_text(encoding="utf-8")
     page_headers = _page_headers(config)

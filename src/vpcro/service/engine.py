@@ -14,6 +14,7 @@ from functools import cached_property
 from typing import Any, Mapping
 
 import orjson
+from pydantic import ValidationError
 
 from .._errors import VpcroError
 from ..core import point
@@ -30,7 +31,14 @@ from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
-from .schemas import BatchRequest, CalibrateRequest, InvalidItem, RouteRequest, VehicleSpec
+from .schemas import (
+    BatchRequest,
+    CalibrateRequest,
+    InvalidItem,
+    RouteRequest,
+    VehicleSpec,
+    validation_detail,
+)
 
 #: The HTTP status of each error code; every code not listed is a 422 (the request is well
 #: formed, but cannot be answered as it stands).
@@ -306,11 +314,20 @@ class RoutingEngine:
         except VpcroError as exc:
             raise ServiceError.from_error(exc) from None
         try:
-            result = calibrate(read_log(text=req.log, name="log"), base, name=req.name)
+            result = calibrate(read_log(text=req.log, name=req.log_name or "log"), base, name=req.name)
         except VpcroError as exc:
             raise ServiceError.from_error(exc, code="invalid_log") from None
-        return {"vehicle": result.vehicle.to_dict(), "calibration": result.to_dict(),
-                "toml": result.to_toml()}
+        vehicle = result.vehicle.to_dict()
+        try:
+            # The answer's vehicle is sent back as POST /v1/route's `vehicle`: make sure it is
+            # one (a base whose name is near the limit would make `<base>-obd` too long).
+            VehicleSpec.model_validate(vehicle)
+        except ValidationError as exc:
+            raise ServiceError(422, "invalid_vehicle",
+                               "the calibrated vehicle would not route: "
+                               f"{validation_detail(exc.errors())} (give a shorter name)"
+                               ) from None
+        return {"vehicle": vehicle, "calibration": result.to_dict(), "toml": result.to_toml()}
 
     def vehicle_list(self) -> list[dict[str, Any]]:
         """The vehicle library, each vehicle as ``Vehicle.to_dict``.

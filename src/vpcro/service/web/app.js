@@ -416,6 +416,7 @@
       app.vehicles.set(v.name, v);
       ui.vehicle.append(h("option", { value: v.name }, `${v.name} — ${v.kind}`));
     }
+    addOwnVehicleOptions();
     const wanted = [previous, DEFAULT_VEHICLE].find((name) => app.vehicles.has(name));
     if (wanted) ui.vehicle.value = wanted;
     ui.vehicle.disabled = list.length === 0;
@@ -652,7 +653,7 @@
     const body = {
       origin: endpointOf(origin),
       destination: endpointOf(destination),
-      vehicle: vehicle.name,
+      vehicle: vehicleRequest(),
       soc,
     };
     setState("routing");
@@ -936,6 +937,67 @@
     if (!p.feasible) parts.push(". Not feasible: ", p.message || "not enough charge");
     return h("li", { class: `note-${name}${p.feasible ? "" : " is-warning"}` }, parts);
   }
+
+  // ---- hooks for the page's other scripts (myvehicle.js: the driver's own vehicle) --------
+
+  // Vehicles of the page's own rather than the server's library, by their menu value: each is
+  // listed first and sent to the API as its full definition (POST /v1/route takes one).
+  const ownVehicles = new Map(); // key -> {vehicle, label}
+
+  function addOwnVehicleOptions() {
+    for (const [key, own] of [...ownVehicles].reverse()) {
+      ui.vehicle.querySelector(`option[value="${CSS.escape(key)}"]`)?.remove();
+      app.vehicles.set(key, own.vehicle);
+      ui.vehicle.prepend(h("option", { value: key, class: "own-vehicle" }, own.label));
+    }
+    if (ownVehicles.size) ui.vehicle.disabled = false;
+  }
+
+  /** The chosen vehicle as a request's `vehicle`: a library name, or an own vehicle's fields. */
+  function vehicleRequest() {
+    const own = ownVehicles.get(ui.vehicle.value);
+    return own ? own.vehicle : ui.vehicle.value;
+  }
+
+  /** The menu now on `key` (else the default vehicle), and the routes in step with it. */
+  function chooseVehicle(key) {
+    const wanted = [key, DEFAULT_VEHICLE].find((name) => app.vehicles.has(name));
+    if (wanted && wanted !== ui.vehicle.value) {
+      ui.vehicle.value = wanted;
+      ui.vehicle.dispatchEvent(new Event("change")); // as a driver's choice: route again
+    }
+  }
+
+  Object.assign(window.vpcro, {
+    api, h, showError, clearError,
+    config: () => app.config,
+    vehicleRequest,
+    /** Add or replace an own vehicle (`vehicle` in the vehicle file's schema) under `key`,
+     * then choose it when `select` (else the menu keeps its choice, and routes again if it is
+     * this one). */
+    setOwnVehicle(key, vehicle, label, select) {
+      const chosen = ui.vehicle.value === key;
+      ownVehicles.set(key, { vehicle, label });
+      addOwnVehicleOptions();
+      if (chosen) {
+        ui.vehicle.value = key;
+        ui.vehicle.dispatchEvent(new Event("change")); // the same choice, a new vehicle
+      } else if (select) {
+        chooseVehicle(key);
+      }
+    },
+    /** Remove an own vehicle; if it was chosen, the menu goes to `fallback` (a library name). */
+    removeOwnVehicle(key, fallback) {
+      const chosen = ui.vehicle.value === key;
+      ownVehicles.delete(key);
+      app.vehicles.delete(key);
+      ui.vehicle.querySelector(`option[value="${CSS.escape(key)}"]`)?.remove();
+      if (chosen) {
+        ui.vehicle.value = "";
+        chooseVehicle(fallback);
+      }
+    },
+  });
 
   // Scripts are deferred, so the DOM is parsed by now.
   init().catch((err) => fail(`The page failed to start: ${err && err.message ? err.message : err}`));
