@@ -19,6 +19,7 @@ import vpcro  # noqa: E402
 from vpcro.core.traffic import CLASSES  # noqa: E402
 from vpcro.obd.modelled import Block, log_text  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
+from vpcro.service.schemas import MAX_LOG_CHARS  # noqa: E402
 
 CITY = vpcro.load_network("helsinki")
 FUEL = ("time_s", "speed_kph", "fuel_rate_lph")
@@ -172,3 +173,44 @@ def test_any_log_is_an_answer_that_routes_or_a_422_never_a_500(client, log, base
     vehicle = resp.json()["vehicle"]
     routed = client.post("/v1/route", json=body(vehicle=vehicle, soc=0.9))
     assert routed.status_code == 200, (vehicle, routed.text)
+
+
+# --- what the web map's "my vehicle" relies on ------------------------------------------------
+
+def test_the_log_name_is_in_the_errors_and_the_vehicle(client, drive):
+    detail = assert_error(client.post("/v1/calibrate", json={
+        "log": "time_s,speed_kph,fuel_rate_lph\n0,10,1\n1,x,1\n", "base": "CV",
+        "log_name": "Monday drive.csv"}), 422, "invalid_log")
+    assert detail.startswith("Monday drive.csv: data row 2") and "column speed_kph" in detail
+    doc = client.post("/v1/calibrate", json={"log": drive, "base": "CV",
+                                             "log_name": "Monday drive.csv"}).json()
+    assert doc["vehicle"]["description"] == "CV calibrated from OBD-II log Monday drive.csv"
+    assert "Monday drive.csv" in doc["toml"]
+    # A name that would break the vehicle file's comments (a line break) is refused.
+    assert_error(client.post("/v1/calibrate", json={"log": drive, "base": "CV",
+                                                    "log_name": "a\nb.csv"}), 422,
+                 "invalid_request")
+
+
+def test_a_calibrated_vehicle_is_always_one_that_routes(client, drive):
+    # A base whose name leaves no room for the default "-obd": refused with a way out, never a
+    # vehicle that POST /v1/route would then refuse.
+    long_base = {"name": "B" * 100, "base": "CV"}
+    detail = assert_error(client.post("/v1/calibrate", json={"log": drive, "base": long_base}),
+                          422, "invalid_vehicle")
+    assert "name" in detail and "shorter name" in detail
+    doc = client.post("/v1/calibrate", json={"log": drive, "base": long_base,
+                                             "name": "MINE"}).json()
+    routed = client.post("/v1/route", json=body(vehicle=doc["vehicle"]))
+    assert routed.status_code == 200, routed.text
+    # Calibrating an already calibrated vehicle (sent inline, as the page does) routes too.
+    again = client.post("/v1/calibrate", json={"log": drive, "base": doc["vehicle"],
+                                               "name": "MINE"}).json()
+    assert again["calibration"]["base"] == "MINE"
+    assert client.post("/v1/route", json=body(vehicle=again["vehicle"])).status_code == 200
+
+
+def test_the_page_is_told_the_log_limits():
+    small = TestClient(create_app(ServiceConfig(max_body_bytes=64 << 10)))
+    doc = small.get("/config.json").json()
+    assert doc["max_body_bytes"] == 64 << 10 and doc["max_log_chars"] == MAX_LOG_CHARS
