@@ -7,7 +7,6 @@ Skipped when Playwright or /usr/bin/chromium is missing, unless ``VPCRO_REQUIRE_
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -19,13 +18,22 @@ from vpcro.formats.geojson import shipped_network_path
 from vpcro.obd.modelled import Block, log_text
 from vpcro.service.schemas import MAX_LOG_CHARS
 
-from browser import CHROMIUM, CHROMIUM_ARGS, require_browser
+from browser import require_browser
 
 require_browser("fastapi", "uvicorn")
 
-from playwright.sync_api import sync_playwright  # noqa: E402
-from servers import serving  # noqa: E402
-from test_web_e2e import PHONE, _open, _wait_for, _wait_routed  # noqa: E402
+# The map's server (``vpcro serve`` on the shipped network, its default 1 MiB body limit), the
+# browser and its desktop and phone pages, as the map's own tests have them.
+from test_web_e2e import (  # noqa: E402,F401
+    PHONE,
+    _wait_for,
+    _wait_routed,
+    api,
+    browser,
+    page,
+    phone,
+    server,
+)
 
 FUEL = ("time_s", "speed_kph", "fuel_rate_lph")
 #: The modelled car's mi/gal per traffic class: unlike the library CV's 52.8, 32.1 and 16.4.
@@ -33,41 +41,6 @@ TRUE_MPG = (55.0, 30.0, 12.0)
 MY_VEHICLE = "vpcro:my-vehicle"  # its value in the vehicle menu
 SCREENSHOT = Path("/tmp/vpcro-web-my-vehicle.png")
 PHONE_SCREENSHOT = Path("/tmp/vpcro-web-my-vehicle-phone.png")
-
-
-@pytest.fixture(scope="module")
-def api():
-    """A ``vpcro serve`` on the shipped network, with its default body limit (1 MiB)."""
-    with serving() as s:
-        yield s
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
-
-
-@pytest.fixture
-def page(browser, api):
-    p = _open(browser, api.url, {"width": 1280, "height": 800}, accept_downloads=True)
-    try:
-        yield p
-    finally:
-        p.context.close()
-
-
-@pytest.fixture
-def phone(browser, api):
-    p = _open(browser, api.url, PHONE, is_mobile=True, has_touch=True, device_scale_factor=2)
-    try:
-        yield p
-    finally:
-        p.context.close()
 
 
 @pytest.fixture(scope="module")
@@ -271,12 +244,24 @@ def test_a_log_over_the_servers_limit_is_refused_before_it_is_sent(page, api):
 
 
 def test_on_a_phone_the_control_is_in_reach_and_usable(phone, api, drive):
-    phone.click("#my-vehicle-title")
-    box = phone.locator("#obd-log").bounding_box()
-    assert box and box["x"] >= 0 and box["x"] + box["width"] <= PHONE["width"]
+    title = phone.locator("#my-vehicle-title")
+    title.scroll_into_view_if_needed()
+    assert title.bounding_box()["height"] >= 32  # a finger's target
+    phone.tap("#my-vehicle-title")
+    for sel in ("#my-vehicle-name", "#obd-log"):
+        field = phone.locator(sel)
+        field.scroll_into_view_if_needed()
+        box = field.bounding_box()
+        assert box and box["x"] >= 0 and box["x"] + box["width"] <= PHONE["width"], sel
+        assert box["y"] >= 0 and box["y"] + box["height"] <= PHONE["height"], sel
+        assert phone.evaluate("([x, y, sel]) => document.elementFromPoint(x, y)"
+                              ".closest(sel) !== null",
+                              [box["x"] + box["width"] / 2, box["y"] + box["height"] / 2, sel]), sel
+    phone.screenshot(path="/tmp/vpcro-web-my-vehicle-phone-open.png")
     upload(phone, "drive.csv", drive)
     wait_calibrated(phone, "CV-obd")
     assert phone.input_value("#vehicle") == MY_VEHICLE
+    assert "your vehicle CV-obd" in phone.inner_text("#obd-log-hint")
     for sel in ("#my-vehicle-download", "#my-vehicle-forget"):
         target = phone.locator(sel)
         target.scroll_into_view_if_needed()

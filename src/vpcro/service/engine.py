@@ -314,7 +314,8 @@ class RoutingEngine:
         except VpcroError as exc:
             raise ServiceError.from_error(exc) from None
         try:
-            result = calibrate(read_log(text=req.log, name=req.log_name or "log"), base, name=req.name)
+            log = read_log(text=req.log, name=req.log_name or "log")
+            result = calibrate(log, base, name=req.name)
         except VpcroError as exc:
             raise ServiceError.from_error(exc, code="invalid_log") from None
         vehicle = result.vehicle.to_dict()

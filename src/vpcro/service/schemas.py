@@ -150,10 +150,10 @@ class CalibrateRequest(_Strict):
     base: Union[Annotated[str, Field(min_length=1, max_length=100)], VehicleSpec]
     name: Annotated[str, Field(min_length=1, max_length=100,
                                pattern=r"^[A-Za-z0-9][A-Za-z0-9 _.+-]*$")] | None = None
-    log_name: Annotated[str, Field(min_length=1, max_length=200,
-                                   pattern=r"^[^\x00-\x1f\x7f]+$",
-                                   description="the log's file name, for its errors and the "
-                                               "vehicle's description (default: log)")] | None = None
+    log_name: Annotated[str, Field(
+        min_length=1, max_length=200, pattern=r"^[^\x00-\x1f\x7f]+$",
+        description="the log's file name, for its errors and the vehicle's description "
+                    "(default: log)")] | None = None
 
 
 class CalibrateResponse(BaseModel):

@@ -187,9 +187,11 @@
 
   function updateHint() {
     const base = page.vehicleRequest();
-    const baseName = typeof base === "string" ? base : base && base.name;
+    const own = typeof base !== "string";
+    const baseName = own ? base && base.name : base;
     const { chars, body } = limits();
-    ui.hint.replaceChildren("Calibrated against ", h("b", { id: "my-vehicle-base" }, baseName || "—"),
+    ui.hint.replaceChildren("Calibrated against ", own ? "your vehicle " : "",
+      h("b", { id: "my-vehicle-base" }, baseName || "—"),
       " (the menu's choice): its kind and battery, and its factors where the log is too short. " +
       (Number.isFinite(Math.min(chars, body)) ? `At most ${bytes(Math.min(chars, body))}.` : ""));
   }
@@ -285,7 +287,6 @@
     ui.file.disabled = false;
     const record = stored();
     if (record) use(record, true);
-    else store(null); // an unreadable record is not kept
     updateHint();
   });
 })();
