@@ -450,3 +450,61 @@ def test_a_battery_electric_search_refuses_tolls_that_cost_something(library):
     # The other powertrains avoid the toll where it pays, as vpcro.route does.
     assert pareto.pareto_routes(net, "o", "t", "CV", prices=tolled).cheapest.nodes == \
         vpcro.route(net, "o", "t", "CV", prices=tolled).nodes
+
+
+def probe_values(ranges) -> list[float]:
+    """Values of time inside every range (its start, just above, its middle) and beyond."""
+    out = []
+    for a, b, _ in ranges:
+        out += [a * (1 + 1e-7) + 1e-12, a + (((b - a) / 2) if b is not None else 1.0)]
+        if b is not None:
+            out.append(b * (1 - 1e-7))
+    last = ranges[-1][0]
+    return out + [last * 3 + 50.0, 1e4]
+
+
+@pytest.mark.parametrize("name,soc", [("CV", 0.9), ("BEV100", 0.305), ("PHEV20", 0.302),
+                                      ("PHEV20", 0.2)])
+@QUICK
+@given(case=networks(), values=st.lists(st.floats(0.0, 500.0), min_size=5, max_size=5))
+def test_value_of_time_ranges_pick_what_for_value_of_time_picks(library, name, soc, case,
+                                                               values):
+    net, origin = case
+    vehicle = library[name]
+    for target in range(net.n_nodes):
+        routes = brute(net, origin, target, vehicle, soc, vpcro.Prices()) \
+            if target != origin else []
+        if not routes:
+            continue
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc)
+        ranges = s.value_of_time_ranges()
+        assert ranges[0][0] == 0.0 and ranges[-1][1] is None
+        assert all(a[1] == b[0] and a[0] < a[1] and a[2] != b[2]
+                   for a, b in zip(ranges, ranges[1:]))
+        feasible = [(c, t) for c, t, ok, _ in routes if ok]
+        for v in [*values, *probe_values(ranges)]:
+            k = next(k for a, b, k in ranges if a <= v and (b is None or v < b))
+            picked = s.for_value_of_time(v)
+            assert (s.routes[k].cost_usd, s.routes[k].time_h) == (picked.cost_usd,
+                                                                 picked.time_h), v
+            if feasible:  # and it is the least generalized cost of every simple route
+                best = min(c + v * t for c, t in feasible)
+                got = picked.cost_usd + v * picked.time_h
+                assert math.isclose(got, best, rel_tol=TOL, abs_tol=1e-12), (v, got, best)
+        for a, _, k in ranges[1:]:  # at a breakpoint the two routes cost the same
+            before = next(r for r in ranges if r[1] == a)[2]
+            g = [s.routes[j].cost_usd + a * s.routes[j].time_h for j in (before, k)]
+            assert math.isclose(g[0], g[1], rel_tol=1e-9)
+
+
+def test_when_the_hull_does_not_fit_a_range_names_the_nearest_route_kept(library):
+    net = ladder(30)
+    full = pareto.pareto_routes(net, "s", "t", "CV", max_routes=None)
+    corners = pareto.lower_hull(full.points)
+    assert len(corners) > 4
+    s = pareto.pareto_routes(net, "s", "t", "CV", max_routes=4)
+    ranges = s.value_of_time_ranges()
+    assert [k for _, _, k in ranges] == sorted({k for _, _, k in ranges})
+    assert ranges[0][2] == 0 and ranges[-1][2] == len(s.routes) - 1
+    # Over the whole set the ranges are the hull's, one a corner.
+    assert len(full.value_of_time_ranges()) == len(corners)

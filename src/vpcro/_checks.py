@@ -140,6 +140,13 @@ TOLL_RATE_USD_PER_MI = Range("toll_rate_usd_per_mi", 0.0, 5.0, "$/mi")
 TOLL_USD = Range("toll_usd", 0.0, 1000.0, "$")
 #: State of charge at the start of a trip.
 SOC = Range("soc", 0.0, 1.0, "", noun="a fraction")
+#: A value of time, money + this x hours (route, batch, service and study alike): 0 to 200 $/h,
+#: beyond any driver's value of time in the studies the model cites (a few to tens of $/h).
+VALUE_OF_TIME = Range("value_of_time", 0.0, 200.0, "$/h")
+#: A time allowance over the fastest route: up to ten hours slower (beyond is a slip of units).
+EXTRA_MINUTES = Range("max_extra_minutes", 0.0, 600.0, "min")
+#: A time allowance over the fastest route in percent of its time: up to eleven times as long.
+EXTRA_PERCENT = Range("max_extra_percent", 0.0, 1000.0, "%")
 #: How a person may write a state of charge, in every message that asks for one.
 SOC_SPELLINGS = "a fraction from 0 to 1 (0.9) or a percentage (90%)"
 

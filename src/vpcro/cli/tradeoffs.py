@@ -1,5 +1,6 @@
 """``vpcro route``'s money-against-time options: a value of time, a time allowance and the
-Pareto set, each from ``core.pareto`` (one search serves all three)."""
+Pareto set, each from ``core.tradeoffs`` (one search serves all three); ``vpcro batch`` takes
+the first two."""
 
 from __future__ import annotations
 
@@ -8,30 +9,24 @@ from typing import Any, Hashable
 
 import click
 
+from .. import _checks
 from .._checks import Range
+from ..core import tradeoffs as core
 from ..core.network import Network
-from ..core.pareto import ParetoSet, cheapest_within, pareto_routes, value_of_time_route
+from ..core.pareto import ParetoSet
 from ..core.results import Route
+from ..core.tradeoffs import VALUE_OF_TIME_KEY, WITHIN_KEY, versus_fastest
 from ..core.vehicles import Prices
-from ..study.timevalue import MAX_STUDY_VALUE_OF_TIME
 from .options import InRange
 
-#: ``--value-of-time``: the study's range of values of time, so that a route and a study take
-#: the same values.
-VALUE_OF_TIME = Range("--value-of-time", 0.0, MAX_STUDY_VALUE_OF_TIME, "$/h")
+#: ``--value-of-time``: the range of every front end's value of time (``_checks``), so that a
+#: route, a batch, the service and a study take the same values.
+VALUE_OF_TIME: Range = _checks.VALUE_OF_TIME
 #: ``--max-extra-minutes``: up to ten hours slower than the fastest (beyond is a typing slip).
-EXTRA_MINUTES = Range("--max-extra-minutes", 0.0, 600.0, "min")
+EXTRA_MINUTES: Range = _checks.EXTRA_MINUTES
 
-#: The keys of the extra routes in ``--format json``'s ``routes``.
-VALUE_OF_TIME_KEY = "value_of_time"
-WITHIN_KEY = "within"
-
-
-def tradeoff_options(f):
-    """Add ``--value-of-time``, ``--max-extra-minutes`` and ``--pareto`` to a command."""
-    f = click.option("--pareto", "show_pareto", is_flag=True, default=False,
-                     help="Also give the Pareto set of money against time: every route no "
-                          "other is both cheaper and faster than.")(f)
+def value_of_time_options(f):
+    """Add ``--value-of-time`` and ``--max-extra-minutes`` to a command."""
     f = click.option("--max-extra-minutes", type=InRange(EXTRA_MINUTES), default=None,
                      help="Also give the cheapest route at most this many minutes slower than "
                           "the fastest.")(f)
@@ -39,6 +34,14 @@ def tradeoff_options(f):
                         show_default=True,
                         help="Also give the route of least money + this many $/h x hours "
                              "(0: none beside the least-cost route).")(f)
+
+
+def tradeoff_options(f):
+    """Add ``--value-of-time``, ``--max-extra-minutes`` and ``--pareto`` to a command."""
+    f = click.option("--pareto", "show_pareto", is_flag=True, default=False,
+                     help="Also give the Pareto set of money against time: every route no "
+                          "other is both cheaper and faster than.")(f)
+    return value_of_time_options(f)
 
 
 @dataclass(frozen=True)
@@ -53,37 +56,27 @@ def tradeoffs(net: Network, origin: Hashable, destination: Hashable, route: Rout
               value_of_time: float, max_extra_minutes: float | None, show_pareto: bool,
               prices: Prices) -> Tradeoffs:
     """The routes the options ask for, on the trip (and vehicle, charge) of ``route``."""
-    if not value_of_time and max_extra_minutes is None and not show_pareto:
+    if not core.asks_for_tradeoffs(value_of_time, max_extra_minutes, pareto=show_pareto):
         return Tradeoffs((), None)
-    vehicle, soc = route.vehicle, route.soc
-    s = pareto_routes(net, origin, destination, vehicle, soc=soc, prices=prices)
+    found = core.tradeoffs(net, origin, destination, route.vehicle, soc=route.soc,
+                           prices=prices, value_of_time=value_of_time,
+                           extra_minutes=max_extra_minutes)
     extra: list[tuple[str, str, Route]] = []
-    if value_of_time:
-        # From the set's points without a new search, unless a label cap may have cut them:
-        # the exact search then answers (or says it needs a higher cap).
-        r = (value_of_time_route(net, origin, destination, vehicle, soc=soc, prices=prices,
-                                 value_of_time=value_of_time) if s.truncated
-             else s.for_value_of_time(value_of_time))
-        extra.append((VALUE_OF_TIME_KEY, f"value of time ${value_of_time:g}/h", r))
-    if max_extra_minutes is not None:
-        r = (cheapest_within(net, origin, destination, vehicle, soc=soc, prices=prices,
-                             extra_minutes=max_extra_minutes) if s.truncated
-             else s.within(extra_minutes=max_extra_minutes))
-        extra.append((WITHIN_KEY, f"within {max_extra_minutes:g} min", r))
-    return Tradeoffs(tuple(extra), s if show_pareto else None)
+    if found.value_of_time is not None:
+        extra.append((VALUE_OF_TIME_KEY, f"value of time ${value_of_time:g}/h",
+                      found.value_of_time))
+    if found.within is not None:
+        extra.append((WITHIN_KEY, f"within {max_extra_minutes:g} min", found.within))
+    return Tradeoffs(tuple(extra), found.pareto if show_pareto else None)
 
 
 def pareto_rows(s: ParetoSet) -> list[dict[str, Any]]:
     """Each route of the set (cheapest first) as JSON-ready figures, with its extra minutes
-    and its saving against the fastest, and whether it is the cheapest or the fastest."""
-    fastest = s.fastest
-    last = len(s.routes) - 1
-    return [{**r.to_dict(segments=False),
-             "minutes": 60.0 * r.time_h,
-             "extra_minutes": 60.0 * (r.time_h - fastest.time_h),
-             "saving_usd": fastest.cost_usd - r.cost_usd,
-             "cheapest": k == 0, "fastest": k == last}
-            for k, r in enumerate(s.routes)]
+    and its saving against the fastest, and whether it is the cheapest or the fastest
+    (``core.tradeoffs.versus_fastest``)."""
+    return [{**r.to_dict(segments=False), "minutes": 60.0 * r.time_h,
+             **{k: v for k, v in row.items() if k != "label"}}
+            for r, row in zip(s.routes, versus_fastest(s))]
 
 
 def pareto_lines(s: ParetoSet) -> list[str]:

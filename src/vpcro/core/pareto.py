@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from fractions import Fraction
 import threading
 import weakref
 from dataclasses import dataclass, field, replace
@@ -177,6 +178,38 @@ class ParetoSet:
         limit = _time_limit(self.points[-1][1], extra_minutes, extra_percent)
         k = next(k for k, p in enumerate(self.points) if p[1] <= limit)
         return self._route_of(k, WITHIN_OBJECTIVE)
+
+    def value_of_time_ranges(self) -> tuple[tuple[float, float | None, int], ...]:
+        """Which of ``routes`` each value of time picks, as ``for_value_of_time`` does (over all
+        the points found, a tie to the cheaper): ``(from, to, k)`` says that for every value
+        of time ``v`` with ``from <= v < to`` (to None: no end), in $/h, the least generalized
+        cost route is ``routes[k]``. The ends are the breakpoints of the points' lower convex
+        hull (``lower_hull``), computed exactly and rounded once to floats; at an end itself
+        the two routes' generalized costs are equal (``for_value_of_time`` then picks the
+        cheaper).
+
+        Every hull corner is among ``routes`` unless the hull has more than ``max_routes``
+        corners (``thin``); a corner left out is then given as the returned route nearest to
+        it in time, so a range may name a route that is not the exact answer.
+
+        Returns
+        -------
+        tuple of (float, float or None, int)
+            From 0 up, contiguous; consecutive ranges name different routes.
+        """
+        hull = lower_hull(self.points)
+        ends = [0.0, *(float(b) for b in _breakpoints(self.points, hull)), None]
+        kept = self._kept or tuple(range(len(self.routes)))
+        out: list[tuple[float, float | None, int]] = []
+        for i, h in enumerate(hull):
+            k = kept.index(h) if h in kept else min(
+                range(len(kept)), key=lambda j: (abs(self.points[kept[j]][1]
+                                                     - self.points[h][1]), j))
+            if out and out[-1][2] == k:
+                out[-1] = (out[-1][0], ends[i + 1], k)
+            else:
+                out.append((ends[i], ends[i + 1], k))
+        return tuple(out)
 
     def _route_of(self, k: int, objective: str) -> Route:
         if k in self._kept:
@@ -732,7 +765,10 @@ def thin(points: Sequence[tuple[float, float]], max_routes: int | None) -> list[
     The cheapest and the fastest always; then the corners of the set's lower convex hull (the
     routes a value of time can pick, so that a slider over the returned routes gives every
     answer it would over the whole set), evenly spread in time if they are too many; then the
-    other points nearest to times evenly spread between the fastest and the cheapest.
+    other points nearest to times evenly spread between the fastest and the cheapest. So
+    every hull corner is returned whenever the hull fits in ``max_routes``; when it does not,
+    some value of time picks a route that is not returned, and
+    ``ParetoSet.value_of_time_ranges`` names the nearest one returned instead.
 
     Returns
     -------
@@ -742,19 +778,48 @@ def thin(points: Sequence[tuple[float, float]], max_routes: int | None) -> list[
     n = len(points)
     if max_routes is None or n <= max_routes:
         return list(range(n))
-    hull: list[int] = []
-    for k in range(n):  # the lower hull in (money, time), money ascending
-        while len(hull) >= 2:
-            (x1, y1), (x2, y2), (x3, y3) = points[hull[-2]], points[hull[-1]], points[k]
-            if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) <= 0:
-                hull.pop()
-            else:
-                break
-        hull.append(k)
+    hull = lower_hull(points)
     chosen = {0, n - 1}
     _spread(points, [k for k in hull if k not in chosen], max_routes - 2, chosen)
     _spread(points, [k for k in range(n) if k not in chosen], max_routes - len(chosen), chosen)
     return sorted(chosen)
+
+
+def lower_hull(points: Sequence[tuple[float, ...]]) -> list[int]:
+    """The corners of a Pareto set's lower convex hull in (money, time), cheapest first: the
+    points some value of time makes the least generalized cost (a point on a hull edge between
+    two corners is never picked, a tie going to the cheaper). Exact: the turns are computed
+    in rational arithmetic from the floats.
+
+    Parameters
+    ----------
+    points
+        (money, time, ...) of a Pareto set, cheapest first (so time falls along them).
+
+    Returns
+    -------
+    list of int
+        Positions in ``points``, ascending: the first and the last always among them.
+    """
+    exact = [(Fraction(p[0]), Fraction(p[1])) for p in points]
+    hull: list[int] = []
+    for k in range(len(points)):
+        while len(hull) >= 2:
+            (x1, y1), (x2, y2), (x3, y3) = exact[hull[-2]], exact[hull[-1]], exact[k]
+            if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) <= 0:
+                hull.pop()  # on or above the line from the corner before to this point
+            else:
+                break
+        hull.append(k)
+    return hull
+
+
+def _breakpoints(points: Sequence[tuple[float, ...]], hull: Sequence[int]) -> list[Fraction]:
+    """The values of time, in $/h, at which the least generalized cost passes from one hull
+    corner to the next (increasing along the hull), exactly."""
+    return [(Fraction(points[j][0]) - Fraction(points[i][0]))
+            / (Fraction(points[i][1]) - Fraction(points[j][1]))
+            for i, j in zip(hull, hull[1:])]
 
 
 def _spread(points: Sequence[tuple[float, float]], pool: list[int], room: int,

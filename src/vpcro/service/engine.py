@@ -20,14 +20,17 @@ from ..core import point
 from ..core.batch import run_queries
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
+from ..core.pareto import DEFAULT_MAX_LABELS_PER_NODE, PARETO_OBJECTIVE
 from ..core.queries import Answer, Query, answer
 from ..core.results import Route
 from ..core.vehicles import resolve_vehicle
 from ..core.search import DEFAULT_CACHE_BYTES, TreeCache
 from ..core.traffic import CLASSES
+from ..core.tradeoffs import STRATEGY_LABELS as TRADEOFF_LABELS
+from ..core.tradeoffs import Tradeoffs, tradeoffs, versus_fastest
 from ..core.turns import network_units
 from ..core.vehicles import Prices, VehicleLibrary
-from ..core.vocabulary import STRATEGY_LABELS, provenance
+from ..core.vocabulary import OBJECTIVES, STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
 from .schemas import BatchRequest, CalibrateRequest, InvalidItem, RouteRequest, VehicleSpec
@@ -41,7 +44,10 @@ ERROR_STATUS: Mapping[str, int] = {
 
 #: The route searches an objective may need per query: one Dijkstra, two for a plug-in hybrid's
 #: least cost (counted for every vehicle, so that the bound does not depend on which is named).
-SEARCHES: Mapping[str, int] = {"distance": 1, "time": 1, "cost": 2}
+SEARCHES: Mapping[str, int] = {"distance": 1, "time": 1, "cost": 2,
+                               # A Pareto search settles at most its label cap times the
+                               # network's nodes (``core.pareto``), whatever the values.
+                               PARETO_OBJECTIVE: DEFAULT_MAX_LABELS_PER_NODE}
 #: The most segment scans one request may ask for (a search scans each of the network's
 #: segments once): about 0.4 s of one core at the ~35 ns a scan measured on a 40,000-node grid.
 DEFAULT_MAX_WORK = 10_000_000
@@ -137,7 +143,8 @@ class RoutingEngine:
 
     def work(self, req: RouteRequest | BatchRequest) -> int:
         """The segment scans a request may cost: its route searches (``SEARCHES`` for each
-        distinct objective of each query) times the network's segments. Known from the
+        distinct objective of each query, and for each Pareto search its money-against-time
+        fields ask for: ``_pareto_searches``) times the network's segments. Known from the
         request's size alone, before any search, whatever its values; cached trees make the
         real cost lower, never higher.
 
@@ -150,7 +157,9 @@ class RoutingEngine:
         -------
         int
         """
-        searches = sum(SEARCHES[o] for item in _items(req) for o in set(item.objectives))
+        searches = sum(SEARCHES[o] for item in _items(req) for o in set(_objectives(item)))
+        searches += sum(SEARCHES[PARETO_OBJECTIVE] * _pareto_searches(item)
+                        for item in _items(req))
         return searches * max(self.net.n_segments, 1)
 
     def answers_quickly(self, req: RouteRequest) -> bool:
@@ -158,9 +167,13 @@ class RoutingEngine:
         prepared hierarchy and metrics (``point.PointEngine.answers_quickly``): about a
         millisecond in all, too little to be worth handing to a thread (a plug-in hybrid's
         search of its battery's reach only on a network of ``point.QUICK_REACH_SEGMENTS``). A
-        user's own vehicle (its metric may be pending) is not known to be."""
-        vehicle = self.vehicles.get(req.vehicle) if isinstance(req.vehicle, str) else None
-        if vehicle is None:
+        user's own vehicle (its metric may be pending) is not known to be, nor is a Pareto
+        search (a label search, bounded by its label cap)."""
+        if req.asks_for_tradeoffs or not isinstance(req.vehicle, str):
+            return False
+        try:
+            vehicle = self.vehicles[req.vehicle]
+        except VpcroError:  # an unknown vehicle: answered (422) where it is looked up
             return False
         points = point.engine(self.net)
         prices = self._query(req).prices
@@ -188,7 +201,7 @@ class RoutingEngine:
         if work <= self.max_work or len(_items(req)) == 1:
             return work
         segments = max(self.net.n_segments, 1)
-        full = sum(SEARCHES.values()) * segments
+        full = sum(SEARCHES[o] for o in OBJECTIVES) * segments
         raise ServiceError(413, "too_much_work",
                            f"this batch asks for {work // segments} route searches on a network "
                            f"of {segments:,} segments ({work:,} segment scans), more than the "
@@ -217,9 +230,10 @@ class RoutingEngine:
         try:
             found = answer(self.net, self._query(req), vehicles=self.vehicles,
                            max_snap_m=self.max_snap_m, tree_fn=self.cache)
+            more = self._tradeoffs(found, req)
         except VpcroError as exc:
             raise ServiceError.from_error(exc) from None
-        return self._route_doc(found, req.units)
+        return self._route_doc(found, req, more)
 
     def batch(self, req: BatchRequest) -> dict[str, Any]:
         """Answer every item of a batch in order; an item that fails gets its error.
@@ -256,9 +270,16 @@ class RoutingEngine:
         outcomes = run_queries(self.net, (q for _, q in queries), vehicles=self.vehicles,
                                max_snap_m=self.max_snap_m, tree_fn=self.cache)
         for (k, _), outcome in zip(queries, outcomes):
-            results[k] = ({"ok": True,
-                           "result": self._route_doc(outcome.answer, req.items[k].units)}
-                          if outcome.ok else _failed(outcome.error))
+            if not outcome.ok:
+                results[k] = _failed(outcome.error)
+                continue
+            try:
+                more = self._tradeoffs(outcome.answer, req.items[k])
+            except VpcroError as exc:
+                results[k] = _failed(exc)
+                continue
+            results[k] = {"ok": True,
+                          "result": self._route_doc(outcome.answer, req.items[k], more)}
         return {"results": results}
 
     def _query(self, req: RouteRequest) -> Query:
@@ -268,17 +289,41 @@ class RoutingEngine:
             given["toll_rate_usd_per_mi"] = self.toll_rate[0]
         return _query(req, Prices(**given))
 
-    def _route_doc(self, found: Answer, units: str | None) -> dict[str, Any]:
+    def _tradeoffs(self, found: Answer, req: RouteRequest) -> Tradeoffs | None:
+        """The money-against-time answers a request asks for, on its placed trip."""
+        if not req.asks_for_tradeoffs:
+            return None
+        return tradeoffs(self.net, found.origin.node, found.destination.node, found.vehicle,
+                         soc=found.query.soc, prices=found.query.prices,
+                         value_of_time=req.value_of_time,
+                         extra_minutes=req.max_extra_time_min,
+                         extra_percent=req.max_extra_time_pct)
+
+    def _route_doc(self, found: Answer, req: RouteRequest,
+                   more: Tradeoffs | None = None) -> dict[str, Any]:
         prices = found.query.prices
-        units = units or network_units(self.net.metadata)
+        units = req.units or network_units(self.net.metadata)
+        asked = set(req.objectives)
+        # Only what was asked for: a request for the Pareto set alone was answered with the
+        # least-cost route, for its ends and vehicle.
+        routes = {k: _feature(r, units) for k, r in found.comparison.routes.items()
+                  if k in asked}
+        savings = {k: v for k, v in found.comparison.savings().items() if k in asked}
+        pareto = None
+        if more is not None:
+            routes.update({k: _feature(r, units, k) for k, r in more.routes().items()})
+            if PARETO_OBJECTIVE in asked:
+                pareto = _pareto_doc(more, units)
         return {
             "origin": found.origin.to_dict(), "destination": found.destination.to_dict(),
             "vehicle": found.vehicle.to_dict(), "soc": found.query.soc,
             "prices": prices.to_dict(),
             "toll_rate_source": (self.toll_rate[1] if prices.toll_rate_usd_per_mi
                                  == self.toll_rate[0] else "the request"),
-            "routes": {k: _feature(r, units) for k, r in found.comparison.routes.items()},
-            "savings": found.comparison.savings(),
+            "routes": routes,
+            "savings": savings,
+            "value_of_time": req.value_of_time,
+            "pareto": pareto,
             "attribution": self.net.metadata.get("attribution"),
         }
 
@@ -378,14 +423,49 @@ def _vehicle(given: str | VehicleSpec) -> str | dict[str, Any]:
     return given if isinstance(given, str) else given.model_dump(exclude_none=True)
 
 
+def _objectives(req: RouteRequest) -> tuple[str, ...]:
+    """The strategies a request's query is routed for: those asked, else (the Pareto set
+    alone) the least-cost route, which places the trip and names its vehicle."""
+    return tuple(o for o in req.objectives if o in OBJECTIVES) or ("cost",)
+
+
+def _pareto_searches(req: RouteRequest) -> int:
+    """The Pareto searches a request may cost: one for the set, and one more for each route
+    picked from it (searched again, exactly, when a label cap cut the set)."""
+    if not req.asks_for_tradeoffs:
+        return 0
+    return 1 + (req.value_of_time > 0) + (req.max_extra_time_min is not None
+                                          or req.max_extra_time_pct is not None)
+
+
 def _query(req: RouteRequest, prices: Prices) -> Query:
     return Query(origin=req.origin, destination=req.destination, vehicle=_vehicle(req.vehicle),
-                 soc=req.soc, objectives=tuple(req.objectives), prices=prices)
+                 soc=req.soc, objectives=_objectives(req), prices=prices)
 
 
-def _feature(r: Route, units: str) -> dict[str, Any]:
+def _feature(r: Route, units: str, objective: str | None = None) -> dict[str, Any]:
+    """A route as the answer's Feature; ``objective`` names a money-against-time route."""
     feature = r.to_feature(coordinates_text=True, units=units)
     geometry = feature["geometry"]
     geometry["coordinates"] = orjson.Fragment(geometry["coordinates"])  # embedded by app._json
-    feature["properties"]["strategy"] = STRATEGY_LABELS[r.objective]
+    props = feature["properties"]
+    if objective is None:
+        props["strategy"] = STRATEGY_LABELS[r.objective]
+    else:
+        props["objective"], props["strategy"] = objective, TRADEOFF_LABELS[objective]
     return feature
+
+
+def _pareto_doc(more: Tradeoffs, units: str) -> dict[str, Any]:
+    """``schemas.ParetoOut``'s fields: the set's flags, each route's Feature with its figures
+    against the fastest, and which route each value of time picks."""
+    s = more.pareto
+    features = []
+    for r, extra in zip(s.routes, versus_fastest(s)):
+        feature = _feature(r, units, PARETO_OBJECTIVE)
+        feature["properties"].update(extra)
+        features.append(feature)
+    return {"size": s.size, "thinned": s.thinned, "truncated": s.truncated,
+            "feasible": s.feasible, "routes": features,
+            "value_of_time_ranges": [{"from_usd_per_h": a, "to_usd_per_h": b, "route": k}
+                                     for a, b, k in s.value_of_time_ranges()]}

@@ -20,11 +20,15 @@ from pydantic import (
     StrictStr,
     ValidationError,
     WrapValidator,
+    model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from .. import _checks
 from .._checks import Range
 from ..core.network import MAX_NODE_ID_CHARS
+from ..core.pareto import PARETO_OBJECTIVE
+from ..core.tradeoffs import VALUE_OF_TIME_KEY, WITHIN_KEY, asks_for_tradeoffs
 from ..core.vehicles import INLINE_VEHICLE_NAME
 from ..core.vehicles import DEFAULT_SOC, KINDS, Prices
 from ..core.turns import MANOEUVRES, UNITS
@@ -37,6 +41,13 @@ MAX_LOG_CHARS = 16 << 20
 
 # Literal over a tuple is Literal over its items.
 Objective = Literal[OBJECTIVES]  # type: ignore[valid-type]
+#: What a request may ask for: the strategies' routes, and the Pareto set of money against time.
+REQUEST_OBJECTIVES: tuple[str, ...] = (*OBJECTIVES, PARETO_OBJECTIVE)
+RequestObjective = Literal[REQUEST_OBJECTIVES]  # type: ignore[valid-type]
+#: What an answer's route is: a strategy's, a money-against-time option's or a Pareto route.
+ROUTE_OBJECTIVES: tuple[str, ...] = (*OBJECTIVES, VALUE_OF_TIME_KEY, WITHIN_KEY,
+                                     PARETO_OBJECTIVE)
+RouteObjective = Literal[ROUTE_OBJECTIVES]  # type: ignore[valid-type]
 Kind = Literal[KINDS]  # type: ignore[valid-type]
 Units = Literal[UNITS]  # type: ignore[valid-type]
 Manoeuvre = Literal[MANOEUVRES]  # type: ignore[valid-type]
@@ -134,11 +145,38 @@ class RouteRequest(_Strict):
         description="a library vehicle's name (GET /v1/vehicles), or a full definition")
     soc: ranged(_checks.SOC, "state of charge at the start") = DEFAULT_SOC
     prices: PricesIn | None = None
-    objectives: Annotated[list[Objective], Field(min_length=1, max_length=len(OBJECTIVES))] = (
-        list(OBJECTIVES))
+    objectives: Annotated[list[RequestObjective], Field(
+        min_length=1, max_length=len(REQUEST_OBJECTIVES),
+        description="the strategies whose routes to give; \"pareto\" also gives the Pareto "
+                    "set of money against time (`pareto` in the answer)")] = list(OBJECTIVES)
     units: Units | None = Field(None, description="units of the turn lists' distances; by "
                                                   "default the network's (metadata.units), "
                                                   "else imperial")
+    value_of_time: ranged(_checks.VALUE_OF_TIME,
+                          "US dollars per hour: above 0, `routes.value_of_time` is the route "
+                          "of least money + value_of_time x hours") = 0.0
+    max_extra_time_min: ranged(_checks.EXTRA_MINUTES,
+                               "minutes: `routes.within` is the cheapest route at most this "
+                               "much slower than the fastest") | None = None
+    max_extra_time_pct: ranged(_checks.EXTRA_PERCENT,
+                               "percent of the fastest route's time: `routes.within` is the "
+                               "cheapest route at most this much slower than the fastest; "
+                               "give at most one of max_extra_time_min and "
+                               "max_extra_time_pct") | None = None
+
+    @model_validator(mode="after")
+    def _one_allowance(self) -> "RouteRequest":
+        if self.max_extra_time_min is not None and self.max_extra_time_pct is not None:
+            raise PydanticCustomError(
+                "one_allowance", "give at most one of max_extra_time_min and "
+                                 "max_extra_time_pct")
+        return self
+
+    @property
+    def asks_for_tradeoffs(self) -> bool:
+        """Whether the request asks for a Pareto search (the set, or a route picked from it)."""
+        return asks_for_tradeoffs(self.value_of_time, self.max_extra_time_min,
+                                  self.max_extra_time_pct, PARETO_OBJECTIVE in self.objectives)
 
 
 class CalibrateRequest(_Strict):
@@ -256,7 +294,7 @@ class TurnOut(BaseModel):
 class RouteProperties(BaseModel):
     """A strategy's route and the core's figures for it."""
 
-    objective: Objective
+    objective: RouteObjective
     strategy: str
     vehicle: str
     soc: float
@@ -291,6 +329,50 @@ class RouteFeature(BaseModel):
     geometry: LineString
 
 
+class ParetoRouteProperties(RouteProperties):
+    """A Pareto route's figures, and its place on the set against the fastest route."""
+
+    extra_minutes: float = Field(description="minutes slower than the fastest route")
+    saving_usd: float = Field(description="money saved against the fastest route")
+    cheapest: bool = Field(description="whether it is the set's cheapest route")
+    fastest: bool = Field(description="whether it is the set's fastest route")
+    label: str = Field(description='a short label: "+4 min, -$0.31", or "fastest"')
+
+
+class ParetoFeature(BaseModel):
+    """A Pareto route as a GeoJSON Feature."""
+
+    type: Literal["Feature"]
+    properties: ParetoRouteProperties
+    geometry: LineString
+
+
+class ValueOfTimeRange(BaseModel):
+    """The values of time at which one route of the set is the least generalized cost."""
+
+    from_usd_per_h: float = Field(description="the lowest value of time, in $/h, included")
+    to_usd_per_h: float | None = Field(description="the highest, left out; null for no end")
+    route: int = Field(description="the route's position in `pareto.routes`")
+
+
+class ParetoOut(BaseModel):
+    """The Pareto set of money against time: every route no other is both cheaper and faster
+    than (at most 12, the cheapest and the fastest always among them)."""
+
+    size: int = Field(description="how many Pareto routes the search found")
+    thinned: bool = Field(description="whether `routes` holds fewer than all of them")
+    truncated: bool = Field(description="whether a node's label cap cut the search: the set "
+                                        "may then miss routes")
+    feasible: bool = Field(description="false for a battery electric trip with no route "
+                                       "within its charge: `routes` is then the least-energy "
+                                       "route alone")
+    routes: list[ParetoFeature] = Field(description="cheapest first, so time falls along them")
+    value_of_time_ranges: list[ValueOfTimeRange] = Field(
+        description="for each value of time in [from_usd_per_h, to_usd_per_h), the route of "
+                    "least money + value of time x hours (as the library picks it from every "
+                    "route found: a slider needs no new request); from 0 up, contiguous")
+
+
 class Saving(BaseModel):
     """The least-cost route's saving against another strategy's route."""
 
@@ -307,8 +389,12 @@ class RouteResponse(BaseModel):
     soc: float
     prices: PricesIn
     toll_rate_source: str = Field("", description="where the toll rate comes from")
-    routes: dict[str, RouteFeature]
+    routes: dict[str, RouteFeature] = Field(
+        description="by objective, and `value_of_time` and `within` where asked for")
     savings: dict[str, Saving]
+    value_of_time: float = Field(0.0, description="the request's value of time, $/h")
+    pareto: ParetoOut | None = Field(None, description='the Pareto set when "pareto" is among '
+                                                       'the objectives, else null')
     attribution: str | None = None
 
 

@@ -45,6 +45,7 @@ from typing import Callable, Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from .._checks import VALUE_OF_TIME
 from .._errors import VpcroError
 from ..core.costs import first_mode_cost_usd, plug_in_weights, within_charge
 from ..core.levels import Levels
@@ -57,8 +58,8 @@ from .pricing import level_energy
 
 #: The study's value-of-time levels by default, in US dollars per hour.
 DEFAULT_VALUES_OF_TIME: tuple[float, ...] = (0.0, 5.0, 10.0, 20.0, 30.0)
-#: The highest value of time a study takes, in US dollars per hour.
-MAX_STUDY_VALUE_OF_TIME = 200.0
+#: The highest value of time a study takes, in US dollars per hour (any front end's).
+MAX_STUDY_VALUE_OF_TIME = VALUE_OF_TIME.high
 
 #: Minutes per dollar saved are counted in ``MINUTE_BINS`` bins: bin 0 holds values below
 #: ``MINUTE_LOW`` (0 included: a cheaper route as fast as the fastest), then

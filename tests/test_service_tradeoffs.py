@@ -1,0 +1,224 @@
+"""Money against time in the routing service: ``POST /v1/route`` and ``POST /v1/batch`` give the
+library's Pareto set, value-of-time route and cheapest route within a time allowance, to the
+last bit; which route each value of time picks; the fields' ranges and their 422s; the work a
+Pareto search is counted as; the OpenAPI document."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fastapi")
+from fastapi.testclient import TestClient  # noqa: E402
+
+import vpcro  # noqa: E402
+from vpcro import _checks  # noqa: E402
+from vpcro.core import pareto  # noqa: E402
+from vpcro.service import ServiceConfig, create_app  # noqa: E402
+from vpcro.service.engine import SEARCHES, RoutingEngine  # noqa: E402
+from vpcro.service.schemas import RouteRequest, RouteResponse  # noqa: E402
+
+CITY = vpcro.load_network("helsinki")  # the tests' service network (conftest)
+FIGURES = ("cost_usd", "time_h", "distance_mi", "electricity_kwh", "gasoline_gal", "toll_usd",
+           "feasible", "nodes")
+
+
+@pytest.fixture(scope="module")
+def client() -> TestClient:
+    return TestClient(create_app(ServiceConfig()))
+
+
+def far_pair(net: vpcro.Network) -> tuple:
+    i, j = int(np.argmin(net.lon + net.lat)), int(np.argmax(net.lon + net.lat))
+    return net.node_ids[i], net.node_ids[j]
+
+
+def body(**fields) -> dict:
+    o, d = far_pair(CITY)
+    return {"origin": o, "destination": d, "vehicle": "PHEV20", "soc": 0.3, **fields}
+
+
+def same_route(props: dict, route: vpcro.Route) -> None:
+    for key in FIGURES:
+        assert props[key] == getattr(route, key), key
+
+
+def one_line_422(resp) -> str:
+    assert resp.status_code == 422, resp.text
+    doc = resp.json()
+    assert set(doc) == {"error", "detail"} and "\n" not in doc["detail"], doc
+    return doc["detail"]
+
+
+@pytest.mark.parametrize("vehicle,soc", [("CV", 0.9), ("PHEV20", 0.3), ("BEV100", 0.9)])
+def test_the_pareto_set_and_the_picked_routes_are_the_librarys(client, vehicle, soc):
+    resp = client.post("/v1/route", json=body(
+        vehicle=vehicle, soc=soc, objectives=["cost", "pareto"], value_of_time=15.0,
+        max_extra_time_min=4.0, units="metric"))
+    assert resp.status_code == 200, resp.text
+    doc = resp.json()
+    RouteResponse.model_validate(doc)
+    o, d = far_pair(CITY)
+    s = pareto.pareto_routes(CITY, o, d, vehicle, soc=soc)
+    assert list(doc["routes"]) == ["cost", "value_of_time", "within"]
+    assert doc["value_of_time"] == 15.0
+    vot, within = doc["routes"]["value_of_time"], doc["routes"]["within"]
+    assert vot["properties"]["objective"] == "value_of_time"
+    assert within["properties"]["objective"] == "within"
+    same_route(vot["properties"], s.for_value_of_time(15.0))
+    same_route(within["properties"], s.within(extra_minutes=4.0))
+    same_route(within["properties"],
+               pareto.cheapest_within(CITY, o, d, vehicle, soc=soc, extra_minutes=4.0))
+    got = doc["pareto"]
+    assert (got["size"], got["thinned"], got["truncated"], got["feasible"]) == (
+        s.size, s.thinned, s.truncated, s.feasible)
+    assert len(got["routes"]) == len(s.routes)
+    fastest = s.fastest
+    for k, (feature, route) in enumerate(zip(got["routes"], s.routes)):
+        props = feature["properties"]
+        same_route(props, route)
+        assert props["objective"] == "pareto" and props["turns"]  # the usual properties
+        assert props["extra_minutes"] == 60.0 * (route.time_h - fastest.time_h)
+        assert props["saving_usd"] == fastest.cost_usd - route.cost_usd
+        assert (props["cheapest"], props["fastest"]) == (k == 0, k == len(s.routes) - 1)
+        assert props["label"] == ("fastest" if props["fastest"] else
+                                  f"+{props['extra_minutes']:.0f} min, "
+                                  f"-${props['saving_usd']:.2f}"
+                                  if props["extra_minutes"] >= 0.95 else props["label"])
+        assert feature["geometry"]["coordinates"] == route.geometry()
+    assert [[r["from_usd_per_h"], r["to_usd_per_h"], r["route"]]
+            for r in got["value_of_time_ranges"]] == [list(r) for r in
+                                                       s.value_of_time_ranges()]
+
+
+def test_a_slider_over_the_ranges_picks_what_the_library_picks(client):
+    doc = client.post("/v1/route", json=body(objectives=["pareto"])).json()
+    o, d = far_pair(CITY)
+    s = pareto.pareto_routes(CITY, o, d, "PHEV20", soc=0.3)
+    ranges = doc["pareto"]["value_of_time_ranges"]
+    assert ranges[0]["from_usd_per_h"] == 0.0 and ranges[-1]["to_usd_per_h"] is None
+    for v in np.linspace(0.0, _checks.VALUE_OF_TIME.high, 401):
+        k = next(r["route"] for r in ranges if r["from_usd_per_h"] <= v
+                 and (r["to_usd_per_h"] is None or v < r["to_usd_per_h"]))
+        picked = s.for_value_of_time(float(v))
+        same_route(doc["pareto"]["routes"][k]["properties"], picked)
+
+
+def test_the_pareto_set_alone_gives_no_strategy_route(client):
+    doc = client.post("/v1/route", json=body(objectives=["pareto"])).json()
+    assert doc["routes"] == {} and doc["savings"] == {} and doc["pareto"]["routes"]
+    assert doc["value_of_time"] == 0.0
+
+
+def test_without_the_fields_the_answer_is_as_before(client):
+    doc = client.post("/v1/route", json=body()).json()
+    assert list(doc["routes"]) == ["distance", "time", "cost"]
+    assert doc["pareto"] is None and doc["value_of_time"] == 0.0
+
+
+def test_an_allowance_in_percent(client):
+    doc = client.post("/v1/route", json=body(max_extra_time_pct=10.0)).json()
+    o, d = far_pair(CITY)
+    same_route(doc["routes"]["within"]["properties"],
+               pareto.cheapest_within(CITY, o, d, "PHEV20", soc=0.3, extra_percent=10.0))
+    assert "value_of_time" not in doc["routes"] and doc["pareto"] is None
+
+
+def test_batch_items_take_the_same_fields(client):
+    items = [body(vehicle="CV", soc=0.9, value_of_time=30.0),
+             body(objectives=["pareto"], max_extra_time_min=2.0),
+             body(value_of_time=500.0)]
+    resp = client.post("/v1/batch", json={"items": items})
+    assert resp.status_code == 200, resp.text
+    first, second, third = resp.json()["results"]
+    alone = [client.post("/v1/route", json=item).json() for item in items[:2]]
+    for got, expected in zip((first, second), alone):
+        assert got["ok"]
+        assert {k: f["properties"]["cost_usd"] for k, f in got["result"]["routes"].items()} \
+            == {k: f["properties"]["cost_usd"] for k, f in expected["routes"].items()}
+    assert second["result"]["pareto"]["size"] == alone[1]["pareto"]["size"]
+    assert not third["ok"] and third["status"] == 422
+    assert third["error"]["detail"].startswith("value_of_time:")
+
+
+@pytest.mark.parametrize("fields, named", [
+    ({"value_of_time": 200.5}, "value_of_time"),
+    ({"value_of_time": -1}, "value_of_time"),
+    ({"value_of_time": "15"}, "value_of_time"),
+    ({"max_extra_time_min": 601}, "max_extra_time_min"),
+    ({"max_extra_time_min": -0.5}, "max_extra_time_min"),
+    ({"max_extra_time_pct": 1000.5}, "max_extra_time_pct"),
+    ({"objectives": ["pareto", "money"]}, "objectives"),
+])
+def test_a_bad_value_is_a_one_line_422_naming_its_field(client, fields, named):
+    detail = one_line_422(client.post("/v1/route", json=body(**fields)))
+    assert detail.startswith(f"{named}") and named in detail, detail
+
+
+def test_both_allowances_are_a_422_naming_both(client):
+    detail = one_line_422(client.post("/v1/route", json=body(max_extra_time_min=3.0,
+                                                             max_extra_time_pct=5.0)))
+    assert "max_extra_time_min" in detail and "max_extra_time_pct" in detail
+
+
+def test_the_ranges_are_the_cli_s():
+    from vpcro.cli.tradeoffs import EXTRA_MINUTES, VALUE_OF_TIME
+    from vpcro.study.timevalue import MAX_STUDY_VALUE_OF_TIME
+
+    assert VALUE_OF_TIME is _checks.VALUE_OF_TIME and EXTRA_MINUTES is _checks.EXTRA_MINUTES
+    assert VALUE_OF_TIME.high == MAX_STUDY_VALUE_OF_TIME
+    for value in (0.0, 200.0, 600.0):
+        for field, valid in (("value_of_time", _checks.VALUE_OF_TIME),
+                             ("max_extra_time_min", _checks.EXTRA_MINUTES),
+                             ("max_extra_time_pct", _checks.EXTRA_PERCENT)):
+            try:
+                RouteRequest(**body(**{field: value}))
+                accepted = True
+            except ValueError:
+                accepted = False
+            assert accepted == valid.contains(value), (field, value)
+
+
+def test_a_pareto_search_counts_as_its_label_cap(library):
+    engine = RoutingEngine(CITY, library)
+    plain = RouteRequest(**body(objectives=["cost"]))
+    assert engine.work(plain) == SEARCHES["cost"] * CITY.n_segments
+    cap = pareto.DEFAULT_MAX_LABELS_PER_NODE
+    assert SEARCHES["pareto"] == cap
+    for fields, searches in (({"objectives": ["cost", "pareto"]}, 1),
+                             ({"objectives": ["cost"], "value_of_time": 5.0}, 2),
+                             ({"objectives": ["cost", "pareto"], "value_of_time": 5.0,
+                               "max_extra_time_pct": 5.0}, 3)):
+        req = RouteRequest(**body(**fields))
+        assert engine.work(req) == (SEARCHES["cost"] + searches * cap) * CITY.n_segments
+        assert not engine.answers_quickly(req)
+
+
+def test_a_batch_of_pareto_searches_beyond_the_work_limit_is_a_413(library):
+    app = create_app(ServiceConfig(max_work=2 * SEARCHES["pareto"] * CITY.n_segments))
+    with TestClient(app) as c:
+        resp = c.post("/v1/batch", json={"items": [body(objectives=["pareto"])] * 3})
+        assert resp.status_code == 413 and resp.json()["error"] == "too_much_work"
+        assert "\n" not in resp.json()["detail"]
+        ok = c.post("/v1/batch", json={"items": [body(objectives=["cost"])] * 3})
+        assert ok.status_code == 200
+
+
+def test_the_openapi_document_describes_the_fields(client):
+    spec = client.get("/openapi.json").json()
+    schemas = spec["components"]["schemas"]
+    req = schemas["RouteRequest"]["properties"]
+    for field, valid in (("value_of_time", _checks.VALUE_OF_TIME),
+                         ("max_extra_time_min", _checks.EXTRA_MINUTES),
+                         ("max_extra_time_pct", _checks.EXTRA_PERCENT)):
+        number = next(o for o in [req[field], *req[field].get("anyOf", ())]
+                      if o.get("type") == "number")
+        assert (number["minimum"], number["maximum"]) == (valid.low, valid.high), field
+        assert req[field].get("description") or number.get("description"), field
+    assert "pareto" in str(req["objectives"])
+    out = schemas["RouteResponse"]["properties"]
+    assert {"pareto", "value_of_time"} <= set(out)
+    assert {"size", "thinned", "truncated", "feasible", "routes", "value_of_time_ranges"} <= set(
+        schemas["ParetoOut"]["properties"])
+    assert {"extra_minutes", "saving_usd", "cheapest", "fastest", "label"} <= set(
+        schemas["ParetoRouteProperties"]["properties"])
