@@ -237,3 +237,142 @@ def test_a_row_without_an_objective_asks_what_route_gives_by_default(tmp_path, c
         code, text, _ = run_cli(capsys, command, "--help")
         flat = " ".join(text.split())
         assert "all (the default" in flat or "[default: all]" in flat
+
+
+# --- money against time ------------------------------------------------------------------------
+
+def write_queries(path, rows) -> None:
+    with open(path, "w", newline="") as fh:
+        out = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        out.writeheader()
+        out.writerows(rows)
+
+
+def porto_tolls(net) -> vpcro.Prices:
+    """The prices ``vpcro batch`` routes at by default: the network's own toll rate."""
+    return vpcro.Prices(toll_rate_usd_per_mi=net.toll_rate[0])
+
+
+def tradeoff_rows(net) -> list[dict[str, str]]:
+    ids = net.node_ids
+    return [{"origin": str(ids[10]), "destination": str(ids[2000]), "vehicle": "PHEV20",
+             "soc": "0.3", "objective": "cost", "value_of_time": ""},
+            {"origin": str(ids[10]), "destination": str(ids[2000]), "vehicle": "CV",
+             "soc": "", "objective": "all", "value_of_time": "25"},
+            {"origin": str(ids[300]), "destination": str(ids[1500]), "vehicle": "HEV",
+             "soc": "", "objective": "time", "value_of_time": "0"}]
+
+
+def test_batch_rows_give_the_librarys_value_of_time_and_within_routes(porto):
+    rows = tradeoff_rows(porto)
+    results = list(run_batch(porto, [dict(r) for r in rows], value_of_time=10.0,
+                             max_extra_minutes=3.0))
+    for row, got, v in zip(rows, results, (10.0, 25.0, 0.0)):  # an empty cell: the flag's
+        assert got["value_of_time"] == v and got["max_extra_minutes"] == 3.0
+        soc = float(row["soc"] or 0.9)
+        s = vpcro.pareto_routes(porto, row["origin"], row["destination"], row["vehicle"],
+                                soc=soc)
+        within = vpcro.cheapest_within(porto, row["origin"], row["destination"],
+                                       row["vehicle"], soc=soc, extra_minutes=3.0)
+        expected = {"within": within}
+        if v:
+            expected["value_of_time"] = vpcro.value_of_time_route(
+                porto, row["origin"], row["destination"], row["vehicle"], soc=soc,
+                value_of_time=v)
+            assert expected["value_of_time"].cost_usd == s.for_value_of_time(v).cost_usd
+        assert {"value_of_time", "within"} & set(got["routes"]) == set(expected)
+        for key, r in expected.items():
+            figures = got["routes"][key]
+            assert (figures["cost_usd"], figures["time_h"], figures["nodes"]) == (
+                r.cost_usd, r.time_h, r.nodes), key
+
+
+def test_without_the_options_a_batch_makes_no_pareto_search(porto, monkeypatch):
+    from vpcro.core import batch as core_batch
+
+    def refused(*args, **kwargs):
+        raise AssertionError("a Pareto search was made")
+
+    monkeypatch.setattr(core_batch, "tradeoffs", refused)
+    rows = random_rows(porto, 30, seed=3)
+    for row in run_batch(porto, rows):
+        assert "value_of_time" not in row and not {"value_of_time", "within"} & set(
+            row.get("routes", {}))
+    text = "".join(csv_lines(run_batch(porto, rows, nodes_text=True)))
+    assert text.splitlines()[0] == ",".join(batch_output.CSV_COLUMNS)
+
+
+def test_cli_batch_csv_has_prefixed_columns_and_rows_override_the_flag(tmp_path, capsys, porto):
+    queries = tmp_path / "q.csv"
+    rows = tradeoff_rows(porto)
+    write_queries(queries, rows)
+    code, text, err = run_cli(capsys, "batch", "porto", str(queries), "--format", "csv",
+                              "--value-of-time", "10", "--max-extra-minutes", "3",
+                              "--workers", "1")
+    assert code == 0, err
+    header = text.splitlines()[0].split(",")
+    assert header[:len(batch_output.CSV_COLUMNS)] == list(batch_output.CSV_COLUMNS)
+    assert header[len(batch_output.CSV_COLUMNS):] == list(
+        batch_output.tradeoff_columns(True, True))
+    assert "value_of_time_cost_usd" in header and "within_time_h" in header
+    got = list(csv.DictReader(io.StringIO(text)))
+    assert [g["value_of_time"] for g in got] == ["10.0", "25.0", "0.0"]
+    assert got[2]["value_of_time_cost_usd"] == ""  # 0 $/h: the least-cost route is that one
+    jsonl = [json.loads(line) for line in
+             "".join(batch_output.jsonl_lines(run_batch(porto, [dict(r) for r in rows],
+                                                        value_of_time=10.0,
+                                                        max_extra_minutes=3.0,
+                                                        nodes_text=True,
+                                                        prices=porto_tolls(porto)))
+             ).splitlines()]
+    for g, j in zip(got, jsonl):
+        for key in ("value_of_time", "within"):
+            if key in j["routes"]:
+                assert float(g[f"{key}_cost_usd"]) == j["routes"][key]["cost_usd"]
+                assert g[f"{key}_nodes"] == j["routes"][key]["nodes"]
+    # Only the rows' own values of time: the columns are there, the allowance's are not.
+    code, text, err = run_cli(capsys, "batch", "porto", str(queries), "--format", "csv",
+                              "--workers", "1")
+    assert code == 0, err
+    assert text.splitlines()[0].split(",")[len(batch_output.CSV_COLUMNS):] == list(
+        batch_output.tradeoff_columns(True, False))
+
+
+def test_cli_batch_with_workers_gives_the_tradeoffs_one_process_gives(tmp_path, capsys, porto,
+                                                                      monkeypatch):
+    monkeypatch.setattr(batch_workers, "BLOCK", 1)
+    queries = tmp_path / "q.csv"
+    write_queries(queries, tradeoff_rows(porto))
+    texts = []
+    for workers in ("1", "2"):
+        code, text, err = run_cli(capsys, "batch", "porto", str(queries), "--format", "csv",
+                                  "--value-of-time", "5", "--max-extra-minutes", "2",
+                                  "--workers", workers)
+        assert code == 0, err
+        texts.append(text)
+    assert texts[0] == texts[1]
+
+
+@pytest.mark.parametrize("value", ["500", "-1", "nan", "inf", "fast", "1e999"])
+def test_a_bad_value_of_time_in_a_row_is_the_files_error_naming_its_row(tmp_path, capsys,
+                                                                         porto, value):
+    queries = tmp_path / "q.csv"
+    rows = tradeoff_rows(porto)
+    rows[1]["value_of_time"] = value
+    write_queries(queries, rows)
+    out = tmp_path / "out.csv"
+    code, _, err = run_cli(capsys, "batch", "porto", str(queries), "-o", str(out))
+    assert code == 2 and "Traceback" not in err and not out.exists()
+    line = err.strip().splitlines()[-1]
+    assert "q.csv: row 3: value_of_time must be a number in [0, 200] $/h" in line, err
+
+
+@pytest.mark.parametrize("option, value", [("--value-of-time", "201"),
+                                           ("--value-of-time", "-5"),
+                                           ("--max-extra-minutes", "601"),
+                                           ("--max-extra-minutes", "x")])
+def test_bad_tradeoff_options_are_one_line_errors(tmp_path, capsys, porto, option, value):
+    queries = tmp_path / "q.csv"
+    write_queries(queries, tradeoff_rows(porto))
+    code, _, err = run_cli(capsys, "batch", "porto", str(queries), option, value)
+    assert code == 2 and option in err and "Traceback" not in err

@@ -11,7 +11,7 @@ from rich.table import Table
 from .._checks import soc_percent
 from .._io import atomic_write_text, keep_loaded, refuse_overwriting_inputs
 from .._processes import usable_cpus
-from ..core.batch import read_queries
+from ..core.batch import read_queries, read_values_of_time
 from ..core.network import Network
 from ..core.queries import Query, answer
 from ..core.results import Comparison
@@ -44,7 +44,14 @@ from .options import (
     vehicles_option,
     with_prices,
 )
-from .tradeoffs import Tradeoffs, pareto_lines, pareto_rows, tradeoff_options, tradeoffs
+from .tradeoffs import (
+    Tradeoffs,
+    pareto_lines,
+    pareto_rows,
+    tradeoff_options,
+    tradeoffs,
+    value_of_time_options,
+)
 
 
 @click.command(context_settings=CONTEXT)
@@ -212,9 +219,11 @@ def _route_text(comparison: Comparison, net: Network, units: str, rate_source: s
 @vehicles_option
 @with_prices
 @driver_toll_option
+@value_of_time_options
 def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electricity_price,
-          gasoline_price, toll_rate) -> None:
-    """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
+          gasoline_price, toll_rate, value_of_time, max_extra_minutes) -> None:
+    """Route every query of a CSV (columns
+    origin,destination,vehicle[,soc][,objective][,value_of_time]).
 
     Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). A row's
     objective is cost, distance, time or all (the default, as in `vpcro route`: the least-cost
@@ -222,6 +231,11 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
     work). One result
     per query, in input order; a bad query gets an "error" in its result and the batch goes on.
     The network is loaded once; a big batch is answered on its contraction hierarchy.
+
+    --value-of-time (or a row's value_of_time, which overrides it) and --max-extra-minutes add
+    each row's least generalized-cost route and cheapest route within the allowance, from one
+    Pareto search a row: in JSON under routes.value_of_time and routes.within, in CSV as
+    columns value_of_time_* and within_*.
     """
     if len(paths) > 2:
         raise click.UsageError("give at most NETWORK and QUERIES.csv")
@@ -229,6 +243,8 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
     refuse_overwriting_inputs(output, (network, queries_path, vehicles_file))
     library = load_vehicles(vehicles_file)
     queries = read_queries(queries_path)
+    # Every row's value of time is checked before any is answered: a bad one is the file's.
+    given = read_values_of_time(queries, queries_path)
     net = load_network(network, period=period)
     rate, rate_source = driver_toll_rate(net, toll_rate)
     prices = prices_from(electricity_price, gasoline_price, rate)
@@ -239,7 +255,8 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
         prepare(net)  # its saved order: the hierarchy is then ready in a fraction of a second
     keep_loaded()  # the network lives to the end: no collection (in a worker too) scans it
     chunks = batch_text(net, queries, fmt, workers=workers or usable_cpus(), vehicles=library,
-                        prices=prices, max_snap_m=max_snap_m)
+                        prices=prices, max_snap_m=max_snap_m, value_of_time=value_of_time,
+                        max_extra_minutes=max_extra_minutes, values_of_time_given=given)
     if output:
         atomic_write_text(output, chunks)
     else:

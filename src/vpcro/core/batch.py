@@ -15,13 +15,14 @@ from itertools import islice
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Mapping
 
-from .._checks import SNAP_DISTANCE_M, parse_soc
+from .._checks import SNAP_DISTANCE_M, VALUE_OF_TIME, is_finite_number, parse_soc, shown
 from .._errors import VpcroError
 from .._io import read_csv
 from .endpoints import DEFAULT_MAX_SNAP_M
 from .network import Network
 from .queries import Answer, Query, answer_many
 from .search import Tree, TreeCache
+from .tradeoffs import tradeoffs
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, VehicleLibrary
 from .vocabulary import ALL, DEFAULT_OBJECTIVE, objectives_of
 
@@ -30,6 +31,8 @@ QUERY_COLUMNS = ("origin", "destination", "vehicle", "soc", "objective")
 #: A batch result row's route figures, after the query's columns.
 RESULT_KEYS = ("nodes", "distance_mi", "time_h", "cost_usd", "electricity_kwh", "gasoline_gal",
                "toll_usd", "feasible", "message", "switch_to_gasoline_mi")
+#: The query CSV's optional column of each row's value of time ($/h; the batch's when empty).
+VALUE_OF_TIME_COLUMN = "value_of_time"
 #: Queries answered together (``queries.answer_many``): enough that each group of one vehicle,
 #: state of charge and objective is routed and priced in one pass, few enough that outcomes
 #: come out as they are answered.
@@ -64,6 +67,49 @@ def read_queries(path: str | Path) -> list[dict[str, str]]:
         raise VpcroError(f"{path}: missing column {missing[0]!r} (header needs "
                          f"{','.join(QUERY_COLUMNS)})")
     return rows
+
+
+def read_values_of_time(rows: list[dict[str, Any]], where: str) -> bool:
+    """Check the rows' ``value_of_time`` column before any query, each value as a float in
+    place (an empty cell stays empty: the batch's value).
+
+    Parameters
+    ----------
+    rows
+        The rows of ``read_queries``.
+    where
+        The file, for the message.
+
+    Returns
+    -------
+    bool
+        Whether the rows have the column.
+
+    Raises
+    ------
+    VpcroError
+        Naming the file, the row (its line: the header is line 1) and the range.
+    """
+    if not rows or VALUE_OF_TIME_COLUMN not in rows[0]:
+        return False
+    for line, row in enumerate(rows, start=2):
+        row[VALUE_OF_TIME_COLUMN] = _value_of_time(row.get(VALUE_OF_TIME_COLUMN),
+                                                   f"{where}: row {line}: ")
+    return True
+
+
+def _value_of_time(raw: object, where: str = "") -> float | str:
+    """A row's value of time as a float, or ``""`` for an empty cell (the batch's)."""
+    if raw is None or (isinstance(raw, str) and raw.strip() == ""):
+        return ""
+    try:
+        number = float(raw) if isinstance(raw, str) else raw
+    except ValueError:
+        number = raw
+    if not is_finite_number(number) or not VALUE_OF_TIME.contains(number):
+        raise VpcroError(f"{where}{VALUE_OF_TIME_COLUMN} must be {VALUE_OF_TIME.describe()}, "
+                         f"got {shown(raw)}")
+    return float(number)
 
 
 def query_from_row(row: Mapping[str, Any], *, prices: Prices = Prices()) -> Query:
@@ -181,7 +227,8 @@ def run_queries(net: Network, items: Iterable[Query | Mapping[str, Any]], *,
 
 def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
               vehicles: VehicleLibrary | None = None, prices: Prices = Prices(),
-              max_snap_m: float = DEFAULT_MAX_SNAP_M, nodes_text: bool = False
+              max_snap_m: float = DEFAULT_MAX_SNAP_M, nodes_text: bool = False,
+              value_of_time: float = 0.0, max_extra_minutes: float | None = None
               ) -> Iterator[dict[str, Any]]:
     """Route each query and yield one result row per query, in order.
 
@@ -191,6 +238,13 @@ def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
         As for ``run_queries``.
     nodes_text
         As for ``result_row``.
+    value_of_time
+        US dollars per hour (a row's ``value_of_time``, checked by ``read_values_of_time``,
+        overrides it): above 0, each row also gives the route of least money + value of
+        time x hours (``add_tradeoffs``).
+    max_extra_minutes
+        Each row also gives the cheapest route at most this many minutes slower than the
+        fastest. With neither, no Pareto search is made.
 
     Yields
     ------
@@ -199,7 +253,47 @@ def run_batch(net: Network, rows: Iterable[Query | Mapping[str, Any]], *,
     """
     for outcome in run_queries(net, rows, vehicles=vehicles, prices=prices,
                                max_snap_m=max_snap_m):
-        yield result_row(outcome, nodes_text=nodes_text)
+        row = result_row(outcome, nodes_text=nodes_text)
+        try:
+            given = "" if isinstance(outcome.item, Query) else _value_of_time(
+                outcome.item.get(VALUE_OF_TIME_COLUMN))
+        except VpcroError as exc:  # checked already where the rows came from a file
+            row["error"] = str(exc)
+            continue
+        v = value_of_time if given == "" else given
+        if v or max_extra_minutes is not None:
+            add_tradeoffs(row, net, outcome, value_of_time=v,
+                          max_extra_minutes=max_extra_minutes, nodes_text=nodes_text)
+        yield row
+
+
+def add_tradeoffs(row: dict[str, Any], net: Network, outcome: Outcome, *, value_of_time: float,
+                  max_extra_minutes: float | None, nodes_text: bool = False) -> None:
+    """Add to a result row its trip's money-against-time routes (``tradeoffs.tradeoffs``):
+    ``value_of_time`` and ``max_extra_minutes`` as asked, and in ``routes`` (beside the
+    strategies') the ``RESULT_KEYS`` of ``tradeoffs.VALUE_OF_TIME_KEY``'s route and of
+    ``tradeoffs.WITHIN_KEY``'s. A failed query is left as it is; a search that fails gives the
+    row its ``error``, its strategies' figures kept."""
+    row["value_of_time"] = value_of_time
+    if max_extra_minutes is not None:
+        row["max_extra_minutes"] = max_extra_minutes
+    if outcome.answer is None:
+        return
+    found = outcome.answer
+    main = next(iter(found.comparison.routes.values()))
+    try:
+        more = tradeoffs(net, found.origin.node, found.destination.node, found.vehicle,
+                         soc=main.soc, prices=main.prices, value_of_time=value_of_time,
+                         extra_minutes=max_extra_minutes)
+    except VpcroError as exc:
+        row["error"] = f"money against time: {exc}"
+        return
+    routes = row.setdefault("routes", {})
+    for key, r in more.routes().items():
+        figures = r.to_dict(segments=False, nodes=not nodes_text)
+        routes[key] = {k: figures[k] for k in RESULT_KEYS}
+        if nodes_text:
+            routes[key]["nodes"] = r.nodes_text()
 
 
 def result_row(outcome: Outcome, *, nodes_text: bool = False) -> dict[str, Any]:

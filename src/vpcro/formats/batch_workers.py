@@ -22,7 +22,7 @@ from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.queries import Query
 from ..core.vehicles import Prices, VehicleLibrary
-from .batch_output import FORMATS
+from .batch_output import FORMATS, tradeoff_columns
 
 #: Queries a worker process answers at a time, when several answer a batch: enough that
 #: handing a block over costs little beside answering it, few enough that the workers finish
@@ -32,8 +32,9 @@ BLOCK = 2_000
 
 def batch_text(net: Network, rows: list[Query | Mapping[str, Any]], fmt: str, *,
                workers: int = 1, vehicles: VehicleLibrary | None = None,
-               prices: Prices = Prices(), max_snap_m: float = DEFAULT_MAX_SNAP_M
-               ) -> Iterator[str]:
+               prices: Prices = Prices(), max_snap_m: float = DEFAULT_MAX_SNAP_M,
+               value_of_time: float = 0.0, max_extra_minutes: float | None = None,
+               values_of_time_given: bool = False) -> Iterator[str]:
     """A batch's result rows as text, in input order, answered by up to ``workers`` processes.
 
     The network's contraction hierarchy is built first when the batch is big enough to pay for it
@@ -47,6 +48,11 @@ def batch_text(net: Network, rows: list[Query | Mapping[str, Any]], fmt: str, *,
     ----------
     net, vehicles, prices, max_snap_m
         As for ``core.batch.run_queries``.
+    value_of_time, max_extra_minutes
+        As for ``core.batch.run_batch``.
+    values_of_time_given
+        Whether the rows have their own ``value_of_time`` (``core.batch.read_values_of_time``):
+        a CSV then has the value-of-time columns whatever ``value_of_time`` is.
     rows
         The queries.
     fmt
@@ -65,24 +71,28 @@ def batch_text(net: Network, rows: list[Query | Mapping[str, Any]], fmt: str, *,
         As ``run_queries``, and when worker processes die again and again.
     """
     write = FORMATS[fmt]
-    options = {"vehicles": vehicles, "prices": prices, "max_snap_m": max_snap_m}
+    options = {"vehicles": vehicles, "prices": prices, "max_snap_m": max_snap_m,
+               "value_of_time": value_of_time, "max_extra_minutes": max_extra_minutes}
+    extra = tradeoff_columns(bool(value_of_time) or values_of_time_given,
+                             max_extra_minutes is not None)
     SNAP_DISTANCE_M.check(max_snap_m, "max_snap_m")  # the batch's, before any query
     engine = point.engine(net)
     engine.expect(len(rows))
     blocks = [rows[i:i + BLOCK] for i in range(0, len(rows), BLOCK)]
-    yield from write((), header=True)
+    yield from write((), header=True, extra=extra)
     if workers <= 1 or len(blocks) <= 1:
         for block in blocks:
-            yield _block_text(net, block, fmt, options)
+            yield _block_text(net, block, (fmt, extra), options)
         return
     hierarchy = engine.hierarchy
-    state = (net, None if hierarchy is None else hierarchy.order, fmt, options)
+    state = (net, None if hierarchy is None else hierarchy.order, (fmt, extra), options)
     yield from ordered_map(_answer_block, blocks, min(workers, len(blocks)),
                            initializer=_start_worker, initargs=(state,),
                            what="a batch worker")
 
 
-def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) -> str:
+def _block_text(net: Network, block: list, layout: tuple[str, tuple[str, ...]],
+                options: dict[str, Any]) -> str:
     """A block's result rows as text (no header), in the block's order.
 
     The block is answered in another order: the queries of one vehicle, state of charge and
@@ -90,6 +100,7 @@ def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) ->
     consecutive queries search overlapping parts of one metric (measured on Porto all-roads:
     about a quarter less time a query than in random order).
     """
+    fmt, extra = layout
     hierarchy = point.engine(net).hierarchy
     rank = None if hierarchy is None else hierarchy.rank
     order = sorted(range(len(block)), key=lambda k: _locality(net, block[k], rank))
@@ -101,7 +112,7 @@ def _block_text(net: Network, block: list, fmt: str, options: dict[str, Any]) ->
         for k, row in zip(order, run_batch(net, [block[k] for k in order],
                                            nodes_text=fmt == "csv", **options)):
             rows[k] = row
-        return "".join(FORMATS[fmt](rows, header=False))
+        return "".join(FORMATS[fmt](rows, header=False, extra=extra))
 
 
 def _locality(net: Network, item: Query | Mapping[str, Any], rank: np.ndarray | None
@@ -132,5 +143,5 @@ def _start_worker(state: tuple) -> None:
 
 
 def _answer_block(block: list) -> str:
-    net, _, fmt, options = _WORKER
-    return _block_text(net, block, fmt, options)
+    net, _, layout, options = _WORKER
+    return _block_text(net, block, layout, options)
