@@ -18,19 +18,10 @@ from vpcro.service import ServiceConfig, create_app  # noqa: E402
 from vpcro.service.engine import SEARCHES, RoutingEngine  # noqa: E402
 from vpcro.service.schemas import RouteRequest, RouteResponse  # noqa: E402
 
-CITY = vpcro.load_network("helsinki")  # the tests' service network (conftest)
+from test_service_api import CITY, client, far_pair  # noqa: E402,F401 (the fixture)
+
 FIGURES = ("cost_usd", "time_h", "distance_mi", "electricity_kwh", "gasoline_gal", "toll_usd",
            "feasible", "nodes")
-
-
-@pytest.fixture(scope="module")
-def client() -> TestClient:
-    return TestClient(create_app(ServiceConfig()))
-
-
-def far_pair(net: vpcro.Network) -> tuple:
-    i, j = int(np.argmin(net.lon + net.lat)), int(np.argmax(net.lon + net.lat))
-    return net.node_ids[i], net.node_ids[j]
 
 
 def body(**fields) -> dict:

@@ -217,7 +217,12 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         """The shortest-distance, shortest-time and least-cost routes for one vehicle.
 
         A battery electric trip that no route makes on the usable charge is still answered
-        (200): each route has `feasible: false` and a `message` saying what it needs and has."""
+        (200): each route has `feasible: false` and a `message` saying what it needs and has.
+
+        Money against time, from one Pareto search (counted as its label cap of searches):
+        `"pareto"` among the objectives adds `pareto`, the set with each route against the
+        fastest and the route each value of time picks; `value_of_time` adds
+        `routes.value_of_time`, `max_extra_time_min` or `max_extra_time_pct` `routes.within`."""
         work = engine.work(req)
         if work <= INLINE_WORK or engine.answers_quickly(req):
             return _json(engine.route(req))
