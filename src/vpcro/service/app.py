@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import orjson
-from fastapi import APIRouter, Depends, FastAPI, Request, Security
+from fastapi import APIRouter, Depends, FastAPI, Path as PathParam, Query, Request, Security
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse, Response
@@ -56,8 +56,10 @@ from .schemas import (
     CalibrateResponse,
     ErrorBody,
     Health,
+    NetworkMeta,
     RouteRequest,
     RouteResponse,
+    Snap,
     VehiclesResponse,
     validation_detail,
 )
@@ -189,6 +191,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                 prices=Prices(toll_rate_usd_per_mi=engine.toll_rate[0]))
     engine.net.warm()
     turns.prepare(engine.net)  # the streets and bearings every answer's turn list reads
+    engine.tiles.warm()  # the map's lines and their index, before the first page asks
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()
@@ -253,6 +256,35 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
         doc = (engine.__dict__.get("network_geojson")
                or await lanes.run(True, lambda: engine.network_geojson))
         return Response(doc, media_type="application/geo+json",
+                        headers={"Cache-Control": "max-age=300"})
+
+    @v1.get("/network/meta", response_model=NetworkMeta)
+    async def network_meta() -> dict[str, Any]:
+        """The network's name, provenance, attribution, size, extent (`bbox`: W, S, E, N) and
+        toll rate: `GET /v1/network`'s metadata without its features, for a map that draws
+        the network from its tiles."""
+        return engine.network_meta()
+
+    @v1.get("/network/nearest", response_model=Snap)
+    async def network_nearest(
+            lon: float = Query(ge=-180, le=180, description="WGS84 longitude, degrees"),
+            lat: float = Query(ge=-90, le=90, description="WGS84 latitude, degrees")
+    ) -> dict[str, Any]:
+        """The node nearest a position, however far from it (a route's ends are refused
+        `too_far` beyond the server's snapping distance)."""
+        return engine.nearest(lon, lat)
+
+    @v1.get("/network/tiles/{z}/{x}/{y}", response_class=Response,
+            responses={200: {"content": {"application/json": {}}}, 404: {"model": ErrorBody}})
+    async def network_tile(z: int = PathParam(description="zoom, 0 to 16"),
+                           x: int = PathParam(description="column from the west, 0 to 2^z - 1"),
+                           y: int = PathParam(description="row from the north, 0 to 2^z - 1")
+                           ) -> Response:
+        """One web-mercator tile of the network for the map: its lines (a two-way road's
+        two directions as one line with both traffic classes), only the major roads at a low
+        zoom, simplified for the zoom, as columns of JSON (`tiles.NetworkTiles.tile`)."""
+        body = await lanes.run(False, engine.tile, z, x, y)
+        return Response(body, media_type="application/json",
                         headers={"Cache-Control": "max-age=300"})
 
     app.include_router(v1)

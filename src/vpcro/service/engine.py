@@ -30,6 +30,7 @@ from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
+from .tiles import NetworkTiles, TileError
 from .schemas import BatchRequest, CalibrateRequest, InvalidItem, RouteRequest, VehicleSpec
 
 #: The HTTP status of each error code; every code not listed is a 422 (the request is well
@@ -333,6 +334,74 @@ class RoutingEngine:
                 "segments": self.net.n_segments}
 
     @cached_property
+    def tiles(self) -> NetworkTiles:
+        """The network's map tiles (``tiles.NetworkTiles``), built on first use."""
+        return NetworkTiles(self.net)
+
+    def tile(self, z: int, x: int, y: int) -> bytes:
+        """One map tile of the network (``NetworkTiles.tile``).
+
+        Parameters
+        ----------
+        z, x, y
+            The tile's zoom, column and row.
+
+        Returns
+        -------
+        bytes
+            The tile's JSON.
+
+        Raises
+        ------
+        ServiceError
+            404 ``not_found`` for a tile that does not exist.
+        """
+        try:
+            return self.tiles.tile(z, x, y)
+        except TileError as exc:
+            raise ServiceError(404, "not_found", str(exc)) from None
+
+    def network_meta(self) -> dict[str, Any]:
+        """The network's provenance, size, extent and toll rate: the metadata of
+        ``network_geojson`` without its features, and where its tiles are.
+
+        Returns
+        -------
+        dict
+        """
+        net = self.net
+        meta = provenance(net.metadata)
+        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"],
+                    toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]})
+        return meta
+
+    def nearest(self, lon: float, lat: float) -> dict[str, Any]:
+        """The node nearest a position, however far (the page decides whether a click that
+        the service would not snap was on a road on the screen).
+
+        Parameters
+        ----------
+        lon, lat
+            WGS84 degrees (in range: the request's schema checks them).
+
+        Returns
+        -------
+        dict
+            ``node``, ``lon``, ``lat`` and ``snapped_m``, as a route's ``origin``.
+
+        Raises
+        ------
+        ServiceError
+            On a network without nodes.
+        """
+        try:
+            idx, metres = self.net.nearest_node(lon, lat)
+        except VpcroError as exc:
+            raise ServiceError.from_error(exc) from None
+        return {"node": self.net.node_ids[idx], "lon": float(self.net.lon[idx]),
+                "lat": float(self.net.lat[idx]), "snapped_m": float(metres)}
+
+    @cached_property
     def network_geojson(self) -> bytes:
         """The network for the map, serialised once: one LineString per directed segment with its
         traffic class, and the network's provenance."""
@@ -352,10 +421,8 @@ class RoutingEngine:
             features.append({"type": "Feature", "properties": props,
                              "geometry": {"type": "LineString",
                                           "coordinates": net.segment_geometry(s)}})
-        meta = provenance(net.metadata)
-        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"],
-                    toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]})
-        doc = {"type": "FeatureCollection", "metadata": meta, "features": features}
+        doc = {"type": "FeatureCollection", "metadata": self.network_meta(),
+               "features": features}
         return json.dumps(doc, ensure_ascii=False, allow_nan=False,
                           separators=(",", ":")).encode()
 

@@ -347,3 +347,23 @@ class Health(BaseModel):
     network: str
     nodes: int
     segments: int
+
+
+class TollRate(BaseModel):
+    """The toll rate of requests that give none, and where it comes from."""
+
+    usd_per_mi: float
+    source: str
+
+
+class NetworkMeta(BaseModel):
+    """The served network's metadata: its provenance (``name``, ``source``, ``attribution``,
+    ``licence``, ``traffic`` and the like, as its file gives them), size and extent."""
+
+    model_config = ConfigDict(extra="allow")
+
+    name: str | None = None
+    nodes: int
+    segments: int
+    bbox: list[float] | None = Field(description="W, S, E, N in WGS84 degrees")
+    toll_rate: TollRate
