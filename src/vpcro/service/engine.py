@@ -30,7 +30,7 @@ from ..core.vehicles import Prices, VehicleLibrary
 from ..core.vocabulary import STRATEGY_LABELS, provenance
 from ..obd.calibration import calibrate
 from ..obd.log import read_log
-from .tiles import NetworkTiles, TileError
+from .tiles import MAX_ZOOM, NetworkTiles, TileError
 from .schemas import BatchRequest, CalibrateRequest, InvalidItem, RouteRequest, VehicleSpec
 
 #: The HTTP status of each error code; every code not listed is a 422 (the request is well
@@ -372,7 +372,8 @@ class RoutingEngine:
         net = self.net
         meta = provenance(net.metadata)
         meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"],
-                    toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]})
+                    toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]},
+                    tiles={"url": "/v1/network/tiles/{z}/{x}/{y}", "max_zoom": MAX_ZOOM})
         return meta
 
     def nearest(self, lon: float, lat: float) -> dict[str, Any]:

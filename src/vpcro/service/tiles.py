@@ -204,7 +204,8 @@ class NetworkTiles:
             every tile), ``from`` and ``to`` (its first and last nodes' ids), ``traffic`` (its
             class code), ``back`` (the other direction's class code, -1 on a one-way road),
             ``toll`` (1 where either direction is tolled), ``name`` (or null), ``m`` and ``s``
-            (its direction's length in metres and free-flow time in seconds) and ``coords``
+            (its direction's length in metres and time in seconds), ``sb`` (the other
+            direction's time, or null) and ``coords``
             (each line's ``lon, lat, lon, lat, ...``).
 
         Raises
@@ -313,6 +314,8 @@ class NetworkTiles:
                 "toll": toll.astype(np.int8).tolist(), "name": name,
                 "m": np.round(net.length_mi[seg] * METRES_PER_MILE, 1).tolist(),
                 "s": np.round(net.time_h[seg] * 3600, 1).tolist(),
+                "sb": [None if b < 0 else t for b, t in zip(
+                    back.tolist(), np.round(net.time_h[np.maximum(back, 0)] * 3600, 1).tolist())],
                 "coords": coords,
             },
         }

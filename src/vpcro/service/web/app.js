@@ -3,7 +3,7 @@
  *
  * Plain browser JavaScript with no build step. Everything comes from this server (the page's
  * CSP allows nothing else), so the map has no tiles unless the server names a tile URL: it
- * draws the road network itself, coloured by traffic class.
+ * draws the road network itself, coloured by traffic class, from the network's tiles (tiles.js).
  */
 (function () {
   "use strict";
@@ -68,7 +68,7 @@
     // Each {latlng (the click), near (the page's nearest node: id, latlng, metres), px (the
     // click's distance to it on screen), byNode (send the node, not the position), marker}.
     points: { origin: null, destination: null },
-    nodes: [], // {id, latlng} of every node, for the nearest one to a click
+    networkTiles: null, // tiles.js's view of the network: what it draws, and when it has
     pendingClick: null, // a click waiting to be told apart from a double click
     routeLayers: {},
     snapLayers: [],
@@ -79,7 +79,7 @@
   // What the end-to-end tests (and a curious console user) can reach.
   window.vpcro = {
     map: null,
-    network: null, // the network's layer group: one line per direction, each with its `feature`
+    network: null, // the network's lines in view: one per direction, each with its `feature`
     ready: new Promise((resolve) => { resolveReady = resolve; }),
     lastResponse: null,
     lastError: null,
@@ -110,12 +110,14 @@
     } catch (_) { /* storage may be disabled; the key then lives in the input only */ }
   }
 
-  /** GET or POST JSON; any non-2xx answer becomes an ApiError carrying the API's `detail`. */
-  async function api(path, body) {
+  /** GET or POST JSON; any non-2xx answer becomes an ApiError carrying the API's `detail`.
+   * `cache`: the fetch's cache mode (a tile, the same for the server's life, may come from the
+   * browser's cache). */
+  async function api(path, body, cache = "no-cache") {
     const headers = { Accept: "application/json" };
     const key = ui.key.value.trim();
     if (key && path.startsWith("/v1/")) headers["X-API-Key"] = key;
-    const init = { headers, cache: "no-cache" };
+    const init = { headers, cache };
     if (body !== undefined) {
       init.method = "POST";
       headers["Content-Type"] = "application/json";
@@ -224,18 +226,20 @@
     await loadData();
   }
 
-  /** The network and the vehicles; run again after the user enters an API key. */
+  /** The network and the vehicles; run again after the user enters an API key. The page is
+   * ready once the network's lines in view are drawn. */
   async function loadData() {
     setState("loading");
     clearError();
     let network, vehicles;
     try {
-      [network, vehicles] = await Promise.all([api("/v1/network"), api("/v1/vehicles")]);
+      [network, vehicles] = await Promise.all([api("/v1/network/meta"), api("/v1/vehicles")]);
+      drawNetwork(network);
+      await app.networkTiles.drawn();
     } catch (err) {
       fail(err.status === 401 ? `${err.message}. Enter the key above to load the map.` : err.message);
       return;
     }
-    drawNetwork(network);
     fillVehicles(vehicles.vehicles || []);
     app.loaded = true;
     setState("ready");
@@ -302,50 +306,49 @@
     return feature.geometry.coordinates.map(([lon, lat]) => [lat, lon]);
   }
 
-  function drawNetwork(doc) {
-    if (app.networkLayer) app.networkLayer.remove();
-    const meta = doc.metadata || {};
-    // Each feature is one direction of a segment; a two-way road has both, each drawn on its
-    // own side so that neither hides the other's traffic.
-    const byPair = new Map();
-    for (const f of doc.features) {
-      byPair.set(`${f.properties.from}>${f.properties.to}`, f.properties.traffic);
-    }
-    app.networkLayer = L.featureGroup();
-    const nodes = new Map();
-    for (const f of doc.features) {
-      if (!f.geometry || f.geometry.type !== "LineString") continue;
-      const p = f.properties;
-      // A segment's line runs from its tail node to its head node.
-      const coords = f.geometry.coordinates;
-      for (const [id, [lon, lat]] of [[p.from, coords[0]], [p.to, coords[coords.length - 1]]]) {
-        if (!nodes.has(id)) nodes.set(id, { id, latlng: L.latLng(lat, lon) });
-      }
-      const back = byPair.get(`${p.to}>${p.from}`);
-      const layer = new OffsetPolyline(latLngsOf(f), {
-        color: TRAFFIC_COLORS[p.traffic] || "#777",
+  /** The layers of one road line: a one-way road's, or a two-way road's two directions, each
+   * drawn on its own side so that neither hides the other's traffic. */
+  function networkLines(latlngs, p, back) {
+    const one = (points, q, other) => {
+      const layer = new OffsetPolyline(points, {
+        color: TRAFFIC_COLORS[q.traffic] || "#777",
         weight: NETWORK_WEIGHT,
         opacity: 0.9,
         lineCap: "butt",
-        offset: back ? TWO_WAY_OFFSET_PX : 0,
-        className: `vpcro-network vpcro-traffic-${p.traffic}${back ? " vpcro-two-way" : ""}`,
+        offset: other ? TWO_WAY_OFFSET_PX : 0,
+        className: `vpcro-network vpcro-traffic-${q.traffic}${other ? " vpcro-two-way" : ""}`,
       });
-      const traffic = back
-        ? `this way: traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic}; ` +
-          `the other way: ${TRAFFIC_LABELS[back] || back}`
-        : `traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic} (one way)`;
+      const traffic = other
+        ? `this way: traffic ${TRAFFIC_LABELS[q.traffic] || q.traffic}; ` +
+          `the other way: ${TRAFFIC_LABELS[other.traffic] || other.traffic}`
+        : `traffic ${TRAFFIC_LABELS[q.traffic] || q.traffic} (one way)`;
       layer.bindTooltip(
-        `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}<br>` +
-        `${(p.length_mi * 1609.344).toFixed(0)} m, ${(p.time_h * 3600).toFixed(0)} s`,
+        `${q.name ? `<b>${escapeHtml(q.name)}</b><br>` : ""}${traffic}<br>` +
+        `${(q.length_mi * 1609.344).toFixed(0)} m, ${(q.time_h * 3600).toFixed(0)} s`,
         { sticky: true, direction: "top", opacity: 0.95 });
-      layer.feature = f; // as L.geoJSON keeps it
-      app.networkLayer.addLayer(layer);
-    }
-    app.networkLayer.addTo(app.map);
-    app.nodes = [...nodes.values()];
-    window.vpcro.network = app.networkLayer;
-    const bounds = app.networkLayer.getBounds();
-    if (bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
+      layer.feature = { type: "Feature", properties: q }; // as L.geoJSON keeps it
+      return layer;
+    };
+    if (!back) return [one(latlngs, p, null)];
+    return [one(latlngs, p, back), one(latlngs.slice().reverse(), back, p)];
+  }
+
+  /** The map fitted to the network's extent, and its lines drawn from its tiles (tiles.js). */
+  function drawNetwork(meta) {
+    if (app.networkTiles) app.networkTiles.remove();
+    const bbox = meta.bbox;
+    const bounds = bbox ? L.latLngBounds([bbox[1], bbox[0]], [bbox[3], bbox[2]]) : null;
+    if (bounds && bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
+    const tiles = meta.tiles || {};
+    app.networkTiles = window.vpcroTiles.create(app.map, {
+      url: tiles.url || "/v1/network/tiles/{z}/{x}/{y}",
+      maxZoom: tiles.max_zoom ?? 16,
+      bounds,
+      fetch: (path) => api(path, undefined, "default"),
+      lines: networkLines,
+      onError: (err) => fail(err.message),
+    });
+    app.networkLayer = window.vpcro.network = app.networkTiles.layer;
 
     describeNetwork(meta);
     addLegend();
@@ -557,14 +560,15 @@
     if (app.networkLayer) app.networkLayer.eachLayer((layer) => layer.closeTooltip());
   }
 
-  /** The node nearest to `latlng`: {id, latlng, metres}, or null on an empty network. */
-  function nearestNode(latlng) {
-    let best = null, bestM = Infinity;
-    for (const node of app.nodes) {
-      const m = latlng.distanceTo(node.latlng);
-      if (m < bestM) { best = node; bestM = m; }
+  /** The node nearest to `latlng`, however far, as the service finds it: {id, latlng,
+   * metres}, or null when it cannot say. */
+  async function nearestNode(latlng) {
+    try {
+      const n = await api(`/v1/network/nearest?lon=${round6(latlng.lng)}&lat=${round6(latlng.lat)}`);
+      return { id: n.node, latlng: L.latLng(n.lat, n.lon), metres: n.snapped_m };
+    } catch (_) {
+      return null;
     }
-    return best ? { id: best.id, latlng: best.latlng, metres: bestM } : null;
   }
 
   function pinIcon(which, pending) {
@@ -580,9 +584,6 @@
   function setPoint(which, latlng) {
     const old = app.points[which];
     if (old) old.marker.remove();
-    const near = nearestNode(latlng);
-    const px = near ? app.map.latLngToContainerPoint(latlng)
-      .distanceTo(app.map.latLngToContainerPoint(near.latlng)) : Infinity;
     const marker = L.marker(latlng, {
       icon: pinIcon(which, true),
       interactive: false, // clicks on a pin still reach the map
@@ -590,7 +591,8 @@
       title: which,
       alt: which === "origin" ? "Origin A" : "Destination B",
     }).addTo(app.map);
-    app.points[which] = { latlng, near, px, byNode: false, marker };
+    // `near` (and its distance on the screen, `px`) only once the service refused the click.
+    app.points[which] = { latlng, near: null, px: Infinity, byNode: false, marker };
   }
 
   function updateInstructions() {
@@ -663,12 +665,13 @@
       answer = await api("/v1/route", body);
     } catch (err) {
       if (seq !== app.requestSeq) return;
-      clearRoutes();
-      window.vpcro.lastResponse = null;
-      if (err.code === "too_far" && placeOnScreen(err.message)) {
+      if (err.code === "too_far" && await placeOnScreen(err.message, seq)) {
         route(reveal);
         return;
       }
+      if (seq !== app.requestSeq) return;
+      clearRoutes();
+      window.vpcro.lastResponse = null;
       if (err.code === "too_far") {
         drawSnaps(null);
         fail(`${err.message}. Click on or next to a road (within ${TAP_TOLERANCE_PX} px of ` +
@@ -694,13 +697,18 @@
   }
 
   /** After the service refused a position as too far from every node (its message starts with
-   * the end's name): that end goes to its nearest node if it was clicked within
+   * the end's name): that end goes to its nearest node (the service's) if it was clicked within
    * TAP_TOLERANCE_PX of it on the screen. Whether it did. */
-  function placeOnScreen(message) {
+  async function placeOnScreen(message, seq) {
     let placed = false;
     for (const [which, point] of Object.entries(app.points)) {
-      if (!message.startsWith(`${which}:`)) continue;
-      if (point && !point.byNode && point.near && point.px <= TAP_TOLERANCE_PX) {
+      if (!message.startsWith(`${which}:`) || !point || point.byNode) continue;
+      const near = await nearestNode(point.latlng);
+      if (seq !== app.requestSeq || !near) return false;
+      point.near = near;
+      point.px = app.map.latLngToContainerPoint(point.latlng)
+        .distanceTo(app.map.latLngToContainerPoint(near.latlng));
+      if (point.px <= TAP_TOLERANCE_PX) {
         point.byNode = true;
         placed = true;
       }
