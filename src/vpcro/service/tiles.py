@@ -236,22 +236,8 @@ class NetworkTiles:
         (lines, truncated)
         """
         check_tile(z, x, y)
-        rank, key, line = self._index
-        shown = [r for r, zoom in enumerate(RANK_MIN_ZOOM) if zoom <= z]
-        if z >= INDEX_ZOOM:
-            shift = z - INDEX_ZOOM
-            lo = hi = int(_morton(np.array([x >> shift]), np.array([y >> shift]))[0])
-        else:
-            shift = 2 * (INDEX_ZOOM - z)
-            lo = int(_morton(np.array([x]), np.array([y]))[0]) << shift
-            hi = lo + (1 << shift) - 1
-        picked = []
-        for r in shown:
-            a = np.searchsorted(rank, r, side="left")
-            b = np.searchsorted(rank, r, side="right")
-            i = a + np.searchsorted(key[a:b], lo, side="left")
-            j = a + np.searchsorted(key[a:b], hi, side="right")
-            picked.append(line[i:j])
+        line = self._index[2]
+        picked = [line[i:j] for i, j in self.runs(z, x, y)]
         found = np.unique(np.concatenate(picked)) if picked else np.zeros(0, dtype=np.int64)
         if z > INDEX_ZOOM and len(found):
             found = found[self._touches(found, z, x, y)]
@@ -261,6 +247,39 @@ class NetworkTiles:
             keep = np.lexsort((-lines.length[found], lines.rank[found]))[:MAX_TILE_LINES]
             found = np.sort(found[keep])
         return found, bool(truncated)
+
+    def runs(self, z: int, x: int, y: int) -> list[tuple[int, int]]:
+        """The runs of the index a tile reads: for each road class its zoom shows, the entries
+        of the index cells inside the tile (of the one cell holding it, past ``INDEX_ZOOM``),
+        found by binary search; what a tile costs is what these hold.
+
+        Parameters
+        ----------
+        z, x, y
+            A tile (already checked).
+
+        Returns
+        -------
+        list of (start, end)
+            Slices of the index's arrays.
+        """
+        rank, key, _ = self._index
+        if z >= INDEX_ZOOM:
+            shift = z - INDEX_ZOOM
+            lo = hi = int(_morton(np.array([x >> shift]), np.array([y >> shift]))[0])
+        else:
+            shift = 2 * (INDEX_ZOOM - z)
+            lo = int(_morton(np.array([x]), np.array([y]))[0]) << shift
+            hi = lo + (1 << shift) - 1
+        out = []
+        for r, zoom in enumerate(RANK_MIN_ZOOM):
+            if zoom > z:
+                continue
+            a = int(np.searchsorted(rank, r, side="left"))
+            b = int(np.searchsorted(rank, r, side="right"))
+            out.append((a + int(np.searchsorted(key[a:b], lo, side="left")),
+                        a + int(np.searchsorted(key[a:b], hi, side="right"))))
+        return out
 
     def _touches(self, found: np.ndarray, z: int, x: int, y: int) -> np.ndarray:
         """Which of the lines have a box that touches tile ``z/x/y`` (one cell of the index
