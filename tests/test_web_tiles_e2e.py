@@ -77,15 +77,13 @@ def test_the_map_draws_the_network_from_the_tiles_of_its_view(page, server, net)
     zoom = page.evaluate("window.vpcro.map.getZoom()")
     assert tiles and {z for z, _, _ in tiles} == {round(zoom)}
     assert len(tiles) == len(set(tiles)), "a tile was fetched twice"
-    count = """() => [new Set(Object.keys(window.vpcro.network._layers)).size,
-        document.querySelectorAll('path.vpcro-network').length]"""
-    lines, paths = page.evaluate(count)
-    assert lines == paths > 100, "each direction drawn once, as an SVG path"
-    # Zoomed out to a region: its motorways and trunk roads only, fewer lines.
+    count = "() => window.vpcro.networkTiles.roads()"
+    roads = page.evaluate(count)
+    assert roads > 100
+    # Zoomed out to a region: its motorways and trunk roads only, fewer roads.
     page.evaluate("window.vpcro.map.setZoom(8, {animate: false})")
     _wait_for(page, "() => document.body.dataset.network === 'drawn'")
-    fewer, _ = page.evaluate(count)
-    assert 0 < fewer < lines
+    assert 0 < page.evaluate(count) < roads
 
     # Zoomed in, the deeper zoom's tiles replace the city's.
     page.evaluate("""() => { const m = window.vpcro.map;
@@ -93,6 +91,12 @@ def test_the_map_draws_the_network_from_the_tiles_of_its_view(page, server, net)
     _wait_for(page, "() => document.body.dataset.network === 'drawn'")
     deeper = page.evaluate("Math.round(window.vpcro.map.getZoom())")
     assert any(z == deeper for z, _, _ in _tiles(page))
+    # A street's zoom: each direction of each road its own SVG path, once.
+    page.evaluate("window.vpcro.map.setZoom(16, {animate: false})")
+    _wait_for(page, "() => document.body.dataset.network === 'drawn'")
+    lines, paths = page.evaluate("""() => [Object.keys(window.vpcro.network._layers).length,
+        document.querySelectorAll('path.vpcro-network').length]""")
+    assert lines == paths > 0
     assert not page.errors
 
 

@@ -44,9 +44,9 @@ INDEX_ZOOM = 14
 #: Web mercator's latitude limit (degrees): the square world of the XYZ tiles.
 MAX_LAT = 85.0511287798
 #: The road class ranks, major first, and the least zoom at which each is drawn: motorways
-#: and trunk roads at every zoom, primary roads from a region's, secondary from a city's,
-#: tertiary from a district's, every other road from a neighbourhood's.
-RANK_MIN_ZOOM = (0, 9, 11, 12, 14)
+#: and trunk roads at every zoom, primary roads from a region's, secondary and tertiary from a
+#: city district's, every other road from a neighbourhood's.
+RANK_MIN_ZOOM = (0, 9, 12, 13, 14)
 #: A ``highway`` class's rank (a link has its road's); a class not listed is a minor road.
 HIGHWAY_RANK = {
     "motorway": 0, "motorway_link": 0, "trunk": 0, "trunk_link": 0,

@@ -29,6 +29,12 @@
   // travel), this many pixels from the centre line at every zoom, so both traffic classes show.
   const TWO_WAY_OFFSET_PX = 2;
   const NETWORK_WEIGHT = 2.75;
+  // Below this zoom the roads of a tile are a few canvas lines, one per traffic class (a
+  // two-way road in its worse direction's): a city's thousands of roads as SVG paths, two for
+  // a two-way road, took seconds to draw. From it on, each direction of each road has its own
+  // SVG path on its own side, with its tooltip.
+  const DETAIL_ZOOM = 14;
+  const TRAFFIC_ORDER = ["low", "average", "heavy"];
   const NO_SOC_KINDS = new Set(["conventional", "hybrid"]); // SOC does not change their cost
   const KEY_STORAGE = "vpcro.apiKey";
   const DEFAULT_VEHICLE = "CV";
@@ -306,6 +312,26 @@
     return feature.geometry.coordinates.map(([lon, lat]) => [lat, lon]);
   }
 
+  /** A tile's roads below DETAIL_ZOOM: one canvas line for each traffic class, a two-way road
+   * in its worse direction's (an overview: no road's own tooltip, and thousands of roads drawn
+   * at once); null from DETAIL_ZOOM on, where each road has its own lines (networkLines). */
+  function networkOverview(roads, z) {
+    if (z >= DETAIL_ZOOM) return null;
+    if (!app.networkCanvas) app.networkCanvas = L.canvas({ padding: 0.3 });
+    const byClass = new Map();
+    for (const { latlngs, props, back } of roads) {
+      const worse = back && TRAFFIC_ORDER.indexOf(back.traffic) > TRAFFIC_ORDER.indexOf(props.traffic)
+        ? back.traffic : props.traffic;
+      if (!byClass.has(worse)) byClass.set(worse, []);
+      byClass.get(worse).push(latlngs);
+    }
+    // Heavier traffic drawn last, on top, where roads meet.
+    return TRAFFIC_ORDER.filter((c) => byClass.has(c)).map((c) => L.polyline(byClass.get(c), {
+      color: TRAFFIC_COLORS[c] || "#777", weight: NETWORK_WEIGHT, opacity: 0.9, lineCap: "butt",
+      renderer: app.networkCanvas, interactive: false, className: `vpcro-traffic-${c}`,
+    }));
+  }
+
   /** The layers of one road line: a one-way road's, or a two-way road's two directions, each
    * drawn on its own side so that neither hides the other's traffic. */
   function networkLines(latlngs, p, back) {
@@ -346,9 +372,11 @@
       bounds,
       fetch: (path) => api(path, undefined, "default"),
       lines: networkLines,
+      overview: networkOverview,
       onError: (err) => fail(err.message),
     });
     app.networkLayer = window.vpcro.network = app.networkTiles.layer;
+    window.vpcro.networkTiles = app.networkTiles;
 
     describeNetwork(meta);
     addLegend();

@@ -26,11 +26,13 @@
    *
    * options: url (a template with {z}, {x}, {y}), maxZoom (the deepest tile zoom), bounds (the
    * network's L.LatLngBounds: no tile is asked for outside them), fetch(path) (a promise of the
-   * tile's JSON), lines(latlngs, properties, back) (the layers of one line: `properties` of its
-   * direction, `back` of the other direction of a two-way road or null) and onError(error).
+   * tile's JSON), lines(latlngs, properties, back) (the layers of one road: `properties` of its
+   * direction, `back` of the other direction of a two-way road or null), overview(roads, z)
+   * (the layers of all a tile's roads, [{latlngs, props, back}], or null to draw each with
+   * `lines`) and onError(error).
    *
-   * Returns {layer (an L.FeatureGroup of every line drawn), drawn() (a promise of the moment
-   * the view's lines are all drawn), remove()}.
+   * Returns {layer (an L.FeatureGroup of every line drawn), roads() (how many roads the tiles
+   * drawn hold), drawn() (a promise of the moment the view's lines are all drawn), remove()}.
    */
   function create(map, options) {
     const layer = L.featureGroup().addTo(map);
@@ -52,12 +54,8 @@
     }
 
     function add(entry, doc) {
-      const c = doc.lines, classes = doc.classes;
+      const c = doc.lines, classes = doc.classes, roads = [];
       for (let i = 0; i < c.id.length; i++) {
-        const key = `${doc.z}:${c.id[i]}`;
-        entry.keys.push(key);
-        const known = lines.get(key);
-        if (known) { known.count += 1; continue; }
         const flat = c.coords[i], latlngs = [];
         for (let j = 0; j + 1 < flat.length; j += 2) latlngs.push([flat[j + 1], flat[j]]);
         const props = { from: c.from[i], to: c.to[i], traffic: classes[c.traffic[i]],
@@ -65,6 +63,21 @@
           toll: Boolean(c.toll[i]) };
         const back = c.back[i] < 0 ? null : { ...props, from: c.to[i], to: c.from[i],
           traffic: classes[c.back[i]], time_h: c.sb[i] / 3600 };
+        roads.push({ key: `${doc.z}:${c.id[i]}`, latlngs, props, back });
+      }
+      entry.roads = roads.length;
+      // The whole tile's roads as a few layers, when the page draws this zoom that way (a
+      // road in two tiles is then drawn twice, in one place and one style).
+      const whole = options.overview ? options.overview(roads, doc.z) : null;
+      if (whole) {
+        entry.layers = whole;
+        for (const l of whole) layer.addLayer(l);
+        return;
+      }
+      for (const { key, latlngs, props, back } of roads) {
+        entry.keys.push(key);
+        const known = lines.get(key);
+        if (known) { known.count += 1; continue; }
         const drawn = options.lines(latlngs, props, back);
         for (const l of drawn) layer.addLayer(l);
         lines.set(key, { layers: drawn, count: 1 });
@@ -75,6 +88,7 @@
       const entry = tiles.get(key);
       tiles.delete(key);
       if (!entry) return;
+      for (const l of entry.layers) layer.removeLayer(l);
       for (const k of entry.keys) {
         const line = lines.get(k);
         if (!line || --line.count > 0) continue;
@@ -86,7 +100,7 @@
     function load(key) {
       const known = tiles.get(key);
       if (known) return known.promise;
-      const entry = { keys: [], promise: null };
+      const entry = { keys: [], layers: [], roads: 0, promise: null };
       tiles.set(key, entry);
       entry.promise = options.fetch(options.url.replace("{z}", key.split("/")[0])
         .replace("{x}", key.split("/")[1]).replace("{y}", key.split("/")[2]))
@@ -114,6 +128,7 @@
     update();
     return {
       layer,
+      roads: () => [...tiles.values()].reduce((n, t) => n + t.roads, 0),
       drawn: () => (done ? Promise.resolve() : new Promise((r) => { waiting.push(r); })),
       remove() {
         map.off("moveend", update);
