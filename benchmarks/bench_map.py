@@ -18,6 +18,9 @@ server, in this order:
 3. **The tiles, over HTTP.** The same tile URLs fetched one after another from Python (warm).
 4. **The document.** ``GET /v1/network`` twice, what the page fetched before its tiles: the first
    builds it (as a server's first page view did), the second is served from memory.
+5. **The floor.** The page, cold, on a server of the shipped Helsinki network (166 nodes): what
+   the page costs whatever the network (its scripts, the map, the vehicles), on this machine
+   in this run; on a shared machine the Porto page's time is read against it.
 
 Targets: the page usable in at most 3 s (cold), and its first view in at most a tenth of the
 document's bytes. Exit status 2 when a target is missed (0 with ``--no-fail``).
@@ -136,9 +139,21 @@ def main(argv: list[str] | None = None) -> int:
             proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             proc.kill()
+    proc, small = start_server("helsinki")
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            floor_s, _, _, floor_state = page_view(browser, small)
+            browser.close()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
     zooms = sorted({int(t.rsplit("/", 3)[1]) for t in tiles})
     print(f"\nfirst view: {len(tiles)} tiles of zoom {zooms}, {tile_bytes / 1e6:.2f} MB")
-    print(f"| what | bytes | seconds |\n|---|---|---|")
+    print("| what | bytes | seconds |\n|---|---|---|")
     print(f"| page usable, cold (Chromium, tiles made on request) | {tile_bytes:,} in tiles | "
           f"{cold_s:.2f} |")
     print(f"| page usable, warm (tiles from the server's cache) | {tile_bytes:,} in tiles | "
@@ -147,8 +162,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{fetch_s:.2f} |")
     print(f"| GET /v1/network, first (built) | {doc_bytes:,} | {doc_cold_s:.2f} |")
     print(f"| GET /v1/network, again (from memory) | {doc_bytes:,} | {doc_warm_s:.2f} |")
+    print(f"| the floor: page usable, cold, on Helsinki ({floor_state}) | | {floor_s:.2f} |")
     print(f"\nbytes: tiles / document = {tile_bytes / doc_bytes:.3f}; time: page usable (cold) / "
-          f"document first fetch = {cold_s / doc_cold_s:.3f}")
+          f"document first fetch = {cold_s / doc_cold_s:.3f}; page usable (cold) / the floor = "
+          f"{cold_s / floor_s:.2f}")
     failures = print_targets([
         ("page usable (cold), s", f"{cold_s:.2f}", f"<= {USABLE_S:g}", cold_s <= USABLE_S),
         ("first view's bytes / document's", f"{tile_bytes / doc_bytes:.3f}",
