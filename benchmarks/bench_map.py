@@ -29,6 +29,7 @@ document's bytes. Exit status 2 when a target is missed (0 with ``--no-fail``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import socket
@@ -37,6 +38,7 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+from typing import Iterator
 
 from bench_common import machine_state, print_targets, verdict
 
@@ -63,25 +65,35 @@ def get(url: str) -> tuple[float, int]:
     return time.perf_counter() - start, size
 
 
-def start_server(network: str) -> tuple[subprocess.Popen, str]:
+@contextlib.contextmanager
+def serving(network: str) -> Iterator[str]:
+    """``vpcro serve NETWORK`` (one worker) on a free port until the block ends: its URL."""
     port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("VPCRO_")}
     proc = subprocess.Popen([sys.executable, "-m", "vpcro", "serve", network, "--port", str(port),
                              "--workers", "1"], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
     url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 600
-    while True:
-        if proc.poll() is not None:
-            sys.exit(f"vpcro serve exited {proc.returncode}: {proc.stderr.read()}")
+    try:
+        deadline = time.monotonic() + 600
+        while True:
+            if proc.poll() is not None:
+                sys.exit(f"vpcro serve exited {proc.returncode}: {proc.stderr.read()}")
+            try:
+                get(url + "/healthz")
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    sys.exit("vpcro serve did not answer /healthz in 600 s")
+                time.sleep(0.2)
+        yield url
+    finally:
+        proc.terminate()
         try:
-            get(url + "/healthz")
-            return proc, url
-        except OSError:
-            if time.monotonic() > deadline:
-                proc.kill()
-                sys.exit("vpcro serve did not answer /healthz in 600 s")
-            time.sleep(0.2)
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def page_view(browser, url: str) -> tuple[float, list[str], int, str]:
@@ -119,9 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     from playwright.sync_api import sync_playwright
 
     start = time.perf_counter()
-    proc, url = start_server(args.network)
-    print(f"server on {args.network} up in {time.perf_counter() - start:.1f} s")
-    try:
+    with serving(args.network) as url:
+        print(f"server on {args.network} up in {time.perf_counter() - start:.1f} s")
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             cold_s, tiles, tile_bytes, state = page_view(browser, url)
@@ -133,24 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         fetch_s = sum(get(t)[0] for t in tiles)
         doc_cold_s, doc_bytes = get(url + "/v1/network")
         doc_warm_s, _ = get(url + "/v1/network")
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-    proc, small = start_server("helsinki")
-    try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            floor_s, _, _, floor_state = page_view(browser, small)
-            browser.close()
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+    with serving("helsinki") as small, sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        floor_s, _, _, floor_state = page_view(browser, small)
+        browser.close()
     zooms = sorted({int(t.rsplit("/", 3)[1]) for t in tiles})
     print(f"\nfirst view: {len(tiles)} tiles of zoom {zooms}, {tile_bytes / 1e6:.2f} MB")
     print("| what | bytes | seconds |\n|---|---|---|")

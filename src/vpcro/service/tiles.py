@@ -13,9 +13,9 @@ never by the network's size.
 
 A tile is compact JSON of columns rather than GeoJSON: a line's points as one flat array of
 numbers rounded to a fraction of the tile's pixel (not nested ``[lon, lat]`` pairs), and its
-properties as one array per property, not one object per feature: on Porto a third of the
-bytes of the same lines as GeoJSON features, which is what decides how soon a phone shows the
-map. Lines are not cut at the tile's edges: one that crosses into a neighbour is in both, under
+properties as one array per property, not one object per feature: on Porto's all-roads network
+0.42 to 0.54 of the bytes of the same lines as GeoJSON features (zooms 11 to 16), and bytes are
+what decide how soon a phone shows the map. Lines are not cut at the tile's edges: one that crosses into a neighbour is in both, under
 the same ``id`` and with the same points at one zoom, and the page draws it once.
 """
 
