@@ -295,3 +295,19 @@ def test_the_nearest_node_is_the_networks(client, helsinki):
     assert got["node"] == helsinki.node_ids[idx]
     assert got["snapped_m"] == pytest.approx(metres)
     assert (got["lon"], got["lat"]) == (float(helsinki.lon[idx]), float(helsinki.lat[idx]))
+
+
+def test_a_mapped_network_has_the_same_tiles(porto, tmp_path):
+    # Read from the binary format's columns (the road classes and names) instead of per feature.
+    from vpcro.formats.binary import write_binary_network
+    from vpcro.formats.geojson import load_network_document
+
+    doc, net = load_network_document(shipped_network_path("porto"))
+    write_binary_network(doc, net, tmp_path / "porto.vpcro")
+    mapped = NetworkTiles(vpcro.load_network(tmp_path / "porto.vpcro"))
+    loaded = NetworkTiles(porto)
+    assert np.array_equal(mapped.lines.rank, loaded.lines.rank)
+    middle = (np.array([float(np.median(porto.lon))]), np.array([float(np.median(porto.lat))]))
+    for z in (8, 12, MAX_ZOOM):
+        x, y = (int(v[0]) for v in _tile_xy(*middle, z))
+        assert mapped.tile(z, x, y) == loaded.tile(z, x, y)
