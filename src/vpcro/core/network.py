@@ -609,6 +609,14 @@ class Network:
         per_group[group] = self.length_mi
         return float((per_group * ways).sum())
 
+    @property
+    def bbox(self) -> list[float] | None:
+        """The nodes' extent: W, S, E, N in degrees (None without nodes)."""
+        if not self.n_nodes:
+            return None
+        return [float(self.lon.min()), float(self.lat.min()), float(self.lon.max()),
+                float(self.lat.max())]
+
     def summary(self) -> dict[str, Any]:
         """Counts, extent and traffic shares, for ``vpcro network info``.
 
@@ -632,8 +640,7 @@ class Network:
             "road_km": self.road_length_mi() * KM_PER_MILE,
             "segments_km": float(self.length_mi.sum()) * KM_PER_MILE,
             "road_mi": float(self.length_mi.sum()),
-            "bbox": [float(self.lon.min()), float(self.lat.min()),
-                     float(self.lon.max()), float(self.lat.max())] if self.n_nodes else None,
+            "bbox": self.bbox,
             "traffic_share_by_distance": shares,
             "tolled_segments": int(self.toll.sum()),
             "tolled_mi": float(self.length_mi[self.toll].sum()),

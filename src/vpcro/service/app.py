@@ -192,6 +192,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
     engine.net.warm()
     turns.prepare(engine.net)  # the streets and bearings every answer's turn list reads
     engine.tiles.warm()  # the map's lines and their index, before the first page asks
+    engine.network_meta()
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
     lanes = ComputeLanes()

@@ -368,10 +368,16 @@ class RoutingEngine:
         Returns
         -------
         dict
+            The caller's copy.
         """
+        return dict(self._network_meta)
+
+    @cached_property
+    def _network_meta(self) -> dict[str, Any]:
+        # Made once: every page view asks for it first, and the extent reads every node.
         net = self.net
         meta = provenance(net.metadata)
-        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.summary()["bbox"],
+        meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.bbox,
                     toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]},
                     tiles={"url": "/v1/network/tiles/{z}/{x}/{y}", "max_zoom": MAX_ZOOM})
         return meta
