@@ -12,7 +12,8 @@
   const TRAFFIC_COLORS = { low: "#2e9e4f", average: "#f08c00", heavy: "#d62828" };
   const TRAFFIC_LABELS = { low: "low", average: "average", heavy: "heavy" };
   const OBJECTIVES = ["distance", "time", "cost"];
-  const LABELS = { distance: "Shortest distance", time: "Shortest time", cost: "Least cost" };
+  const LABELS = { distance: "Shortest distance", time: "Shortest time", cost: "Least cost",
+    choice: "Your pick" };
   // The least-cost route is the answer: a thick solid line in a hue no traffic class uses
   // (blue stays apart from red, orange and green for the common colour-vision deficiencies
   // too), on a white casing that lifts it off the network, drawn on top. The other two are
@@ -56,6 +57,10 @@
     notes: $("route-notes"), prices: $("prices"), networkName: $("network-name"),
     trafficNote: $("traffic-note"), about: $("about"), panel: $("panel"),
     sheetToggle: $("sheet-toggle"),
+    tradeoff: $("tradeoff"), valueOfTime: $("value-of-time"), valueOfTimeText: $("value-of-time-text"),
+    valueOfTimeHint: $("value-of-time-hint"), alternatives: $("alternatives"), choice: $("choice"),
+    turns: $("turns"), turnList: $("turn-list"), turnsTitle: $("turns-title"), tolls: $("tolls"),
+    distanceUnit: $("distance-unit"), unitRadios: [...document.querySelectorAll('input[name="units"]')],
   };
 
   let resolveReady;
@@ -335,7 +340,7 @@
           `the other way: ${TRAFFIC_LABELS[back] || back}`
         : `traffic ${TRAFFIC_LABELS[p.traffic] || p.traffic} (one way)`;
       layer.bindTooltip(
-        `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}<br>` +
+        `${p.name ? `<b>${escapeHtml(p.name)}</b><br>` : ""}${traffic}${p.toll ? "; toll road" : ""}<br>` +
         `${(p.length_mi * 1609.344).toFixed(0)} m, ${(p.time_h * 3600).toFixed(0)} s`,
         { sticky: true, direction: "top", opacity: 0.95 });
       layer.feature = f; // as L.geoJSON keeps it
@@ -343,6 +348,7 @@
     }
     app.networkLayer.addTo(app.map);
     app.nodes = [...nodes.values()];
+    noteTolls(doc);
     window.vpcro.network = app.networkLayer;
     const bounds = app.networkLayer.getBounds();
     if (bounds.isValid()) app.map.fitBounds(bounds, { padding: [24, 24] });
@@ -379,7 +385,8 @@
     const rows = [["Network", meta.name], ["Description", meta.description],
       ["Size", meta.nodes ? `${meta.nodes} nodes, ${meta.segments} directed segments` : null],
       ["Source", meta.source], ["Attribution", meta.attribution], ["Licence", licence],
-      ["Traffic", meta.traffic]];
+      ["Traffic", meta.traffic],
+      ["Tolls", meta.toll_rate ? `$${meta.toll_rate.usd_per_mi}/mi: ${meta.toll_rate.source || ""}` : null]];
     for (const [term, value] of rows) {
       if (value) ui.about.append(h("dt", null, term), h("dd", null, value));
     }
@@ -398,7 +405,8 @@
       h("div", null, row("low", "low"), row("average", "average"), row("heavy", "heavy")),
       h("h3", null, "Routes"),
       h("div", null, row("r-cost", `${LABELS.cost} (the answer)`), row("r-time", LABELS.time),
-        row("r-distance", LABELS.distance)));
+        row("r-distance", LABELS.distance), row("r-choice", "Your pick (value of time)"),
+        row("r-alt", "Other routes, money against time"), row("r-toll", "Tolled, on your pick")));
       L.DomEvent.disableClickPropagation(box); // a click on the legend is not a route end
       return box;
     };
@@ -482,6 +490,7 @@
       setSheetOpen(ui.panel.classList.contains("is-collapsed"));
     });
     document.getElementById("controls").addEventListener("submit", (e) => e.preventDefault());
+    bindTradeoffControls();
     // Highlight a strategy's route while its table row is hovered or focused.
     for (const type of ["mouseover", "focusin"]) {
       ui.table.tBodies[0].addEventListener(type, (e) => highlight(rowObjective(e.target)));
@@ -612,6 +621,7 @@
     ui.result.hidden = true;
     ui.table.tBodies[0].replaceChildren();
     ui.notes.replaceChildren();
+    clearTradeoffs();
   }
 
   function clearAll() {
@@ -654,7 +664,11 @@
       destination: endpointOf(destination),
       vehicle: vehicle.name,
       soc,
+      // The Pareto set of money against time comes too: the value of time picks from it here.
+      objectives: [...OBJECTIVES, "pareto"],
     };
+    const units = storedUnits() || app.unitsChosen;
+    if (units) body.units = units;
     setState("routing");
     clearError();
     ui.result.setAttribute("aria-busy", "true");
@@ -689,6 +703,7 @@
     }
     drawRoutes(answer);
     renderResults(answer);
+    showTradeoffs(answer);
     if (reveal) showResults();
     setState("routed");
   }
@@ -815,6 +830,7 @@
   function fitRoutes() {
     const bounds = L.latLngBounds([]);
     for (const layer of Object.values(app.routeLayers)) bounds.extend(layer.getBounds());
+    if (app.trade) for (const layer of app.trade.lines) bounds.extend(layer.getBounds());
     for (const point of Object.values(app.points)) if (point) bounds.extend(point.latlng);
     for (const layer of app.snapLayers) if (layer.getBounds) bounds.extend(layer.getBounds());
     if (!bounds.isValid()) return;
@@ -881,8 +897,27 @@
       part("gasoline_gal", p.gasoline_gal, p.gasoline_gal.toFixed(4), "gal"));
   }
 
-  function resultRow(name, p, answer) {
-    const saving = answer.savings && answer.savings[name];
+  /** What the least-cost route saves against a route, as the API's `savings` has it. */
+  function savingAgainst(p, answer) {
+    const best = answer.routes.cost && answer.routes.cost.properties;
+    if (!best || !(p.cost_usd > 0)) return null;
+    const usd = Math.max(0, p.cost_usd - best.cost_usd);
+    return { saving_usd: usd, saving_pct: 100 * usd / p.cost_usd };
+  }
+
+  /** A route's cost, and under it the toll it includes. */
+  function costCell(p) {
+    const cell = numberCell("cost_usd", p.cost_usd, p.cost_usd.toFixed(4));
+    if (p.toll_usd > 0) {
+      cell.append(h("span", { class: "toll", dataset: { field: "toll_usd", value: String(p.toll_usd) },
+        title: "Tolls, included in the cost" }, `toll ${p.toll_usd.toFixed(2)}`));
+    }
+    return cell;
+  }
+
+  /** One route's row; `extra.note` (the choice's row) says which route it is. */
+  function resultRow(name, p, answer, extra) {
+    const saving = name === "choice" ? savingAgainst(p, answer) : answer.savings && answer.savings[name];
     const traffic = p.distance_by_traffic_mi || {};
     const total = Object.values(traffic).reduce((a, b) => a + b, 0);
     const mixText = ["low", "average", "heavy"]
@@ -896,6 +931,7 @@
     const head = h("th", { scope: "row" },
       h("span", { class: `swatch swatch-${name}`, "aria-hidden": "true" }),
       LABELS[name] || p.strategy,
+      extra && extra.note ? h("span", { class: "choice-note" }, extra.note) : null,
       p.feasible ? null : h("span", { class: "badge badge-infeasible", title: p.message || "" }, "infeasible"),
       mix);
     const savingCell = saving
@@ -903,12 +939,16 @@
         pct: String(saving.saving_pct) } },
       saving.saving_usd.toFixed(4), h("span", { class: "saving-pct" }, `${saving.saving_pct.toFixed(1)}%`))
       : h("td", { class: "num", title: "The least-cost route is the reference" }, "—");
+    if (saving && name === "choice" && saving.saving_usd === 0) {
+      savingCell.replaceChildren("—");
+      savingCell.title = "As cheap as the least-cost route";
+    }
     return h("tr", { dataset: { objective: name, feasible: String(p.feasible) }, tabindex: "0",
       class: p.feasible ? null : "is-infeasible" },
     head,
-    numberCell("distance_mi", p.distance_mi, p.distance_mi.toFixed(2)),
+    numberCell("distance_mi", p.distance_mi, tableDistance(p.distance_mi)),
     numberCell("time_h", p.time_h, (p.time_h * 60).toFixed(1)),
-    numberCell("cost_usd", p.cost_usd, p.cost_usd.toFixed(4)),
+    costCell(p),
     energyCell(p),
     savingCell);
   }
@@ -935,6 +975,356 @@
     }
     if (!p.feasible) parts.push(". Not feasible: ", p.message || "not enough charge");
     return h("li", { class: `note-${name}${p.feasible ? "" : " is-warning"}` }, parts);
+  }
+
+  // ---- money against time: the alternatives, the value of time, tolls and turns ----------
+  //
+  // The service answers with the Pareto set of money against time (`answer.pareto`, cheapest
+  // first): every route no other beats in both. Each is drawn as an alternative, labelled with
+  // what it costs in time and saves in money against the fastest. The value-of-time slider picks
+  // among them in the page, with no new request: the route of least money + v × hours, read
+  // from the service's `value_of_time_ranges`. The route picked (the "choice") is shown in the
+  // table's last row, with its tolled stretches on the map and its turn list.
+
+  const UNITS_STORAGE = "vpcro.units";
+  const UNIT_SYSTEMS = ["metric", "imperial"];
+  const METRES_PER_MILE = 1609.344;
+  const FEET_PER_METRE = 1 / 0.3048;
+  // Keep in step with --alt and --choice in app.css. The alternatives lie under the three
+  // strategies' lines; the choice is a wide soft band under them, so the line it follows stays
+  // visible; its tolls are dashes on top of everything.
+  const ALT_STYLE = { color: "#6b7380", weight: 5, opacity: 0.7 };
+  const ALT_CHOSEN_STYLE = { color: "#0b7285", weight: 6, opacity: 1 };
+  const CHOICE_STYLE = { color: "#15aabf", weight: 18, opacity: 0.4 };
+  const TOLL_STYLE = { color: "#ffd43b", weight: 4, opacity: 1, dashArray: "9 7" };
+  const TOLL_CASING = { color: "#1d2430", weight: 7, opacity: 0.9 };
+
+  /** The routes to choose from: the Pareto set, else the least-cost route alone. */
+  function alternativesOf(answer) {
+    const set = answer.pareto;
+    if (set && Array.isArray(set.routes) && set.routes.length) return set.routes;
+    return answer.routes.cost ? [answer.routes.cost] : [];
+  }
+
+  function generalizedCost(feature, v) {
+    return feature.properties.cost_usd + v * feature.properties.time_h;
+  }
+
+  /** The index of the route of least money + `v` $/h × hours: from the service's ranges when
+   * it gave them, else by comparing every route (the cheaper, that is the first, on a tie). */
+  function pickForValueOfTime(answer, routes, v) {
+    const ranges = answer.pareto && answer.pareto.value_of_time_ranges;
+    if (Array.isArray(ranges)) {
+      const hit = ranges.find((r) => r.from_usd_per_h <= v
+        && (r.to_usd_per_h === null || r.to_usd_per_h === undefined || v < r.to_usd_per_h));
+      if (hit && Number.isInteger(hit.route) && hit.route >= 0 && hit.route < routes.length) {
+        return hit.route;
+      }
+    }
+    let best = 0;
+    routes.forEach((f, k) => { if (generalizedCost(f, v) < generalizedCost(routes[best], v)) best = k; });
+    return best;
+  }
+
+  /** The values of time ($/h) at which route `k` is the one picked, or null. */
+  function rangeOf(answer, k) {
+    const ranges = answer.pareto && answer.pareto.value_of_time_ranges;
+    return Array.isArray(ranges) ? ranges.find((r) => r.route === k) || null : null;
+  }
+
+  /** "+4 min, -$0.31": what a route costs in time and saves in money against the fastest. */
+  function alternativeLabel(p) {
+    if (typeof p.label === "string" && p.label) return p.label;
+    if (p.fastest) return "fastest";
+    const minutes = p.extra_minutes || 0;
+    return `+${minutes < 10 ? minutes.toFixed(1) : Math.round(minutes)} min, ` +
+      `-$${(p.saving_usd || 0).toFixed(2)}`;
+  }
+
+  /** Where a route's label goes: the middle of the stretch it has to itself (none of the
+   * other alternatives uses those nodes), else of what it does not share with the fastest,
+   * else of the whole route. */
+  function labelAnchor(routes, k) {
+    const nodes = routes[k].properties.nodes || [];
+    const others = new Set();
+    routes.forEach((f, i) => { if (i !== k) for (const n of f.properties.nodes || []) others.add(String(n)); });
+    const fastest = new Set((routes[routes.length - 1].properties.nodes || []).map(String));
+    for (const taken of [others, fastest]) {
+      const own = nodes.filter((n) => !taken.has(String(n)) && app.nodeById.has(String(n)));
+      if (own.length) return app.nodeById.get(String(own[Math.floor(own.length / 2)]));
+    }
+    const line = latLngsOf(routes[k]);
+    return line.length ? L.latLng(line[Math.floor(line.length / 2)]) : null;
+  }
+
+  /** The tolled segments of the network (the network layer's `toll: true`), by node pair, and
+   * each node's position: what the choice's tolled stretches are drawn from. */
+  function noteTolls(doc) {
+    app.tollLines = new Map();
+    for (const f of doc.features) {
+      if (f.properties && f.properties.toll && f.geometry && f.geometry.type === "LineString") {
+        app.tollLines.set(`${f.properties.from}>${f.properties.to}`, latLngsOf(f));
+      }
+    }
+    app.nodeById = new Map(app.nodes.map((n) => [String(n.id), n.latlng]));
+    app.tollRate = (doc.metadata && doc.metadata.toll_rate) || null;
+  }
+
+  /** A route's tolled stretches: runs of consecutive tolled segments, each one line. */
+  function tollRuns(feature) {
+    const nodes = feature.properties.nodes || [], runs = [];
+    let run = null;
+    for (let i = 1; i < nodes.length; i++) {
+      const line = app.tollLines && app.tollLines.get(`${nodes[i - 1]}>${nodes[i]}`);
+      if (!line) { run = null; continue; }
+      if (!run) runs.push(run = [...line]); else run.push(...line.slice(1));
+    }
+    return runs;
+  }
+
+  function clearTradeoffs() {
+    const t = app.trade;
+    if (t) for (const layer of [...t.lines, ...t.labels, ...t.tolls, t.band]) if (layer) layer.remove();
+    app.trade = null;
+    window.vpcro.choice = null;
+    delete document.body.dataset.choice;
+    ui.tradeoff.hidden = true;
+    ui.alternatives.replaceChildren();
+    ui.choice.replaceChildren();
+    ui.turnList.replaceChildren();
+    ui.tolls.textContent = "";
+  }
+
+  /** The alternatives of a new answer drawn and listed, and the slider's pick shown. */
+  function showTradeoffs(answer) {
+    clearTradeoffs();
+    const routes = alternativesOf(answer);
+    if (!routes.length) return;
+    const t = app.trade = { answer, routes, index: -1, lines: [], labels: [], tolls: [], band: null };
+    const several = routes.length > 1;
+    t.band = L.polyline([], { ...CHOICE_STYLE, pane: "routes", interactive: false,
+      lineCap: "round", lineJoin: "round", className: "vpcro-choice" }).addTo(app.map);
+    if (several) {
+      routes.forEach((f, k) => {
+        const line = L.polyline(latLngsOf(f), { ...ALT_STYLE, pane: "routes", lineCap: "round",
+          lineJoin: "round", bubblingMouseEvents: false, className: `vpcro-alt vpcro-alt-${k}` })
+          .addTo(app.map);
+        line.on("click", () => chooseOnMap(k));
+        t.lines.push(line);
+        const at = labelAnchor(routes, k);
+        if (!at) return;
+        const text = alternativeLabel(f.properties);
+        const label = L.marker(at, {
+          icon: L.divIcon({ className: "vpcro-alt-label-anchor", iconSize: null,
+            html: `<span class="vpcro-alt-label" data-index="${k}">${escapeHtml(text)}</span>` }),
+          title: `${text}: pick this route`, alt: text, riseOnHover: true, keyboard: true,
+        }).addTo(app.map);
+        label.on("click", () => chooseOnMap(k));
+        t.labels.push(label);
+      });
+      for (const line of [...t.lines].reverse()) line.bringToBack();
+    }
+    t.band.bringToBack();
+    ui.alternatives.replaceChildren(...(several ? routes.map((f, k) => h("li", null,
+      h("button", { type: "button", class: "alt", dataset: { index: String(k) }, "aria-pressed": "false" },
+        h("b", null, alternativeLabel(f.properties)),
+        ` ${(f.properties.time_h * 60).toFixed(1)} min · $${f.properties.cost_usd.toFixed(2)}`))) : []));
+    ui.tradeoff.hidden = !several;
+    ui.valueOfTimeHint.textContent = several ? tradeoffHint(answer, routes) : "";
+    showUnitsChoice(answer);
+    ui.tolls.replaceChildren(...tollText(answer));
+    choose(pickForValueOfTime(answer, routes, valueOfTime()), "slider");
+    declutterLabels();
+  }
+
+  function tradeoffHint(answer, routes) {
+    const set = answer.pareto;
+    const shown = set && set.thinned ? `${routes.length} of the ${set.size}` : `the ${routes.length}`;
+    return `Picks, of ${shown} routes no other beats in both money and time, the one of least ` +
+      "money + your time's worth × hours. Or click a route or its label on the map." +
+      (set && set.truncated ? " (The search reached its limit: there may be more.)" : "");
+  }
+
+  function valueOfTime() {
+    return Number(ui.valueOfTime.value) || 0;
+  }
+
+  /** The route `k` chosen: drawn on the map, and in the table, list and turn list. */
+  function choose(k, how) {
+    const t = app.trade;
+    if (!t || k < 0 || k >= t.routes.length) return;
+    t.index = k;
+    const feature = t.routes[k];
+    t.band.setLatLngs(latLngsOf(feature));
+    t.lines.forEach((line, i) => {
+      line.setStyle(i === k ? ALT_CHOSEN_STYLE : ALT_STYLE);
+      const el = line.getElement();
+      if (el) el.classList.toggle("is-chosen", i === k);
+    });
+    for (const label of t.labels) {
+      const el = label.getElement() && label.getElement().querySelector(".vpcro-alt-label");
+      if (el) el.classList.toggle("is-chosen", el.dataset.index === String(k));
+    }
+    for (const button of ui.alternatives.querySelectorAll("button.alt")) {
+      button.setAttribute("aria-pressed", String(button.dataset.index === String(k)));
+    }
+    for (const layer of t.tolls) layer.remove();
+    t.tolls = [];
+    for (const run of tollRuns(feature)) {
+      for (const [style, cls] of [[TOLL_CASING, "vpcro-toll-casing"], [TOLL_STYLE, "vpcro-toll"]]) {
+        t.tolls.push(L.polyline(run, { ...style, pane: "routes", interactive: false,
+          lineCap: "butt", className: cls }).addTo(app.map));
+      }
+    }
+    const v = valueOfTime();
+    ui.valueOfTimeText.textContent = how === "map" && pickForValueOfTime(t.answer, t.routes, v) !== k
+      ? `$${v}/h (route picked on the map)` : `$${v}/h`;
+    ui.choice.replaceChildren(resultRow("choice", feature.properties, t.answer,
+      { note: t.routes.length > 1 ? alternativeLabel(feature.properties) : "least cost" }));
+    renderTurns(feature);
+    window.vpcro.choice = { index: k, valueOfTime: v, how };
+    document.body.dataset.choice = String(k);
+  }
+
+  /** A route clicked on the map: chosen, and the slider moved to the least value of time (in
+   * its whole dollars) at which it is the pick, when there is one. */
+  function chooseOnMap(k) {
+    const t = app.trade;
+    if (!t) return;
+    const range = rangeOf(t.answer, k);
+    if (range) {
+      const v = Math.ceil(range.from_usd_per_h);
+      if (v <= Number(ui.valueOfTime.max) && pickForValueOfTime(t.answer, t.routes, v) === k) {
+        ui.valueOfTime.value = String(v);
+      }
+    }
+    choose(k, "map");
+  }
+
+  /** Labels that would cover one another: only the first (the chosen one first) is shown. */
+  function declutterLabels() {
+    const t = app.trade;
+    if (!t || !t.labels.length) return;
+    const order = [...t.labels].sort((a, b) => Number(isChosen(b)) - Number(isChosen(a)));
+    const shown = [];
+    for (const label of order) {
+      const el = label.getElement();
+      if (!el) continue;
+      el.classList.remove("is-covered");
+      const box = el.firstElementChild.getBoundingClientRect();
+      const overlaps = shown.some((o) => box.left < o.right && o.left < box.right
+        && box.top < o.bottom && o.top < box.bottom);
+      if (overlaps) el.classList.add("is-covered"); else shown.push(box);
+    }
+  }
+
+  function isChosen(label) {
+    const el = label.getElement();
+    return !!(el && el.querySelector(".vpcro-alt-label.is-chosen"));
+  }
+
+  // ---- tolls --------------------------------------------------------------------------------
+
+  /** The toll rate and where it comes from, as the answer (else the network) gives them. */
+  function tollText(answer) {
+    const rate = answer.prices && typeof answer.prices.toll_rate_usd_per_mi === "number"
+      ? answer.prices.toll_rate_usd_per_mi : app.tollRate && app.tollRate.usd_per_mi;
+    const source = answer.toll_rate_source || (app.tollRate && app.tollRate.source) || "";
+    if (!app.tollLines || !app.tollLines.size) return ["No tolled roads on this network."];
+    if (typeof rate !== "number") return [];
+    return [h("b", null, "Tolls: "), `$${rate}/mi on tolled roads (dashed on the map for the ` +
+      "route picked), part of each route's cost.", source ? h("span", { class: "toll-source" }, ` Source: ${source}`) : null];
+  }
+
+  // ---- units and the turn list -----------------------------------------------------------
+
+  function storedUnits() {
+    try {
+      const u = localStorage.getItem(UNITS_STORAGE);
+      return UNIT_SYSTEMS.includes(u) ? u : null;
+    } catch (_) { return null; }
+  }
+
+  /** The units distances are shown in: the driver's choice, else the network's (the units
+   * the service answered in), else imperial. */
+  function currentUnits() {
+    const last = window.vpcro.lastResponse, any = last && Object.values(last.routes || {})[0];
+    const answered = any && any.properties.units;
+    return storedUnits() || app.unitsChosen
+      || (UNIT_SYSTEMS.includes(answered) ? answered : "imperial");
+  }
+
+  function showUnitsChoice() {
+    const units = currentUnits();
+    for (const radio of ui.unitRadios) radio.checked = radio.value === units;
+    ui.distanceUnit.textContent = units === "metric" ? "km" : "mi";
+    for (const cell of ui.table.querySelectorAll('td[data-field="distance_mi"]')) {
+      cell.textContent = tableDistance(Number(cell.dataset.value));
+    }
+  }
+
+  function setUnits(units) {
+    try { localStorage.setItem(UNITS_STORAGE, units); } catch (_) { /* kept for this page only */ }
+    app.unitsChosen = units;
+    showUnitsChoice();
+    if (app.trade && app.trade.index >= 0) renderTurns(app.trade.routes[app.trade.index]);
+  }
+
+  /** A route's length in the table's column (miles as the API gives them, or kilometres). */
+  function tableDistance(mi) {
+    return currentUnits() === "metric" ? (mi * METRES_PER_MILE / 1000).toFixed(2) : mi.toFixed(2);
+  }
+
+  // Python's round(): halves to even, so that the page writes what the service does.
+  function roundHalfEven(x) {
+    const r = Math.round(x);
+    return Math.abs(x % 1) === 0.5 && r % 2 !== 0 ? r - 1 : r;
+  }
+
+  /** A turn's distance as a driver reads it, as the service writes it (`distance_text`):
+   * metres to the nearest 10 under 1 km, else km to one decimal; feet to the nearest 10 under
+   * 0.1 mi, else miles to one decimal. */
+  function turnDistanceText(metres, units) {
+    const metric = units === "metric";
+    const small = metric ? metres : metres * FEET_PER_METRE;
+    const big = metric ? metres / 1000 : metres / METRES_PER_MILE;
+    const [limit, smallUnit, bigUnit] = metric ? [1000, "m", "km"] : [528, "ft", "mi"];
+    if (small < 9.5) return `${roundHalfEven(small)} ${smallUnit}`;
+    const tens = roundHalfEven(small / 10) * 10;
+    if (tens < limit) return `${tens} ${smallUnit}`;
+    return `${(roundHalfEven(big * 10) / 10).toFixed(1)} ${bigUnit}`;
+  }
+
+  function renderTurns(feature) {
+    const p = feature.properties, units = currentUnits();
+    const turns = Array.isArray(p.turns) ? p.turns : [];
+    ui.turnList.replaceChildren(...turns.map((turn) => {
+      const text = turn.maneuver === "arrive" ? null
+        : units === p.units && turn.distance_text ? turn.distance_text
+          : turnDistanceText(turn.distance_m, units);
+      return h("li", { class: "turn", dataset: { maneuver: turn.maneuver, distanceM: String(turn.distance_m) } },
+        h("span", { class: "turn-text" }, turn.instruction),
+        text ? h("span", { class: "turn-distance" }, text) : null);
+    }));
+    ui.turnsTitle.textContent = app.trade && app.trade.routes.length > 1
+      ? `Turn by turn: ${alternativeLabel(p)}` : "Turn by turn: the least-cost route";
+    ui.turns.hidden = turns.length === 0;
+  }
+
+  function bindTradeoffControls() {
+    ui.valueOfTime.addEventListener("input", () => {
+      const t = app.trade;
+      if (t) choose(pickForValueOfTime(t.answer, t.routes, valueOfTime()), "slider");
+      else ui.valueOfTimeText.textContent = `$${valueOfTime()}/h`;
+    });
+    ui.alternatives.addEventListener("click", (e) => {
+      const button = e.target instanceof Element ? e.target.closest("button.alt") : null;
+      if (button) chooseOnMap(Number(button.dataset.index));
+    });
+    for (const radio of ui.unitRadios) {
+      radio.addEventListener("change", () => { if (radio.checked) setUnits(radio.value); });
+    }
+    app.map.on("zoomend", declutterLabels);
   }
 
   // Scripts are deferred, so the DOM is parsed by now.
