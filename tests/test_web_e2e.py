@@ -271,7 +271,8 @@ def test_errors_show_the_api_detail_and_clear(page, server, candidates):
     page.evaluate(fire, [far["lat"], far["lon"]])
     _wait_routed(page, "BEV100", 0.3)
     assert error.is_hidden()
-    assert page.locator("#results tr.is-infeasible").count() == 3
+    assert page.locator("#results tbody tr.is-infeasible").count() == 3
+    assert page.locator("#choice tr.is-infeasible").count() == 1, "and the route picked"
     assert "not feasible without charging" in page.inner_text("#route-notes")
 
     page.click("#clear")

@@ -1128,13 +1128,13 @@
     ui.alternatives.replaceChildren(...(several ? routes.map((f, k) => h("li", null,
       h("button", { type: "button", class: "alt", dataset: { index: String(k) }, "aria-pressed": "false" },
         h("b", null, alternativeLabel(f.properties)),
-        ` ${(f.properties.time_h * 60).toFixed(1)} min · $${f.properties.cost_usd.toFixed(2)}`))) : []));
+        ` ${(f.properties.time_h * 60).toFixed(1)} min · $${f.properties.cost_usd.toFixed(4)}`))) : []));
     ui.tradeoff.hidden = !several;
     ui.valueOfTimeHint.textContent = several ? tradeoffHint(answer, routes) : "";
     showUnitsChoice(answer);
     ui.tolls.replaceChildren(...tollText(answer));
     choose(pickForValueOfTime(answer, routes, valueOfTime()), "slider");
-    declutterLabels();
+    requestAnimationFrame(declutterLabels);
   }
 
   function tradeoffHint(answer, routes) {
@@ -1182,6 +1182,7 @@
     ui.choice.replaceChildren(resultRow("choice", feature.properties, t.answer,
       { note: t.routes.length > 1 ? alternativeLabel(feature.properties) : "least cost" }));
     renderTurns(feature);
+    requestAnimationFrame(declutterLabels); // the chosen route's label is always shown
     window.vpcro.choice = { index: k, valueOfTime: v, how };
     document.body.dataset.choice = String(k);
   }
@@ -1201,7 +1202,9 @@
     choose(k, "map");
   }
 
-  /** Labels that would cover one another: only the first (the chosen one first) is shown. */
+  /** Labels that would cover one another: only the first (the chosen one first) is shown.
+   * Their boxes are worked out from where the map puts them, not read from the screen, which
+   * lags behind during a zoom's animation. */
   function declutterLabels() {
     const t = app.trade;
     if (!t || !t.labels.length) return;
@@ -1211,7 +1214,9 @@
       const el = label.getElement();
       if (!el) continue;
       el.classList.remove("is-covered");
-      const box = el.firstElementChild.getBoundingClientRect();
+      const at = app.map.latLngToContainerPoint(label.getLatLng());
+      const w = el.firstElementChild.offsetWidth, ht = el.firstElementChild.offsetHeight;
+      const box = { left: at.x - w / 2, right: at.x + w / 2, top: at.y - ht / 2, bottom: at.y + ht / 2 };
       const overlaps = shown.some((o) => box.left < o.right && o.left < box.right
         && box.top < o.bottom && o.top < box.bottom);
       if (overlaps) el.classList.add("is-covered"); else shown.push(box);
@@ -1324,6 +1329,7 @@
     for (const radio of ui.unitRadios) {
       radio.addEventListener("change", () => { if (radio.checked) setUnits(radio.value); });
     }
+    // After a zoom has ended and the labels have moved to their new places.
     app.map.on("zoomend", declutterLabels);
   }
 
