@@ -20,7 +20,7 @@ from browser import require_browser
 require_browser("fastapi", "uvicorn")
 
 from servers import serving  # noqa: E402
-from test_web_e2e import PHONE, _open, _wait_for, _wait_routed, browser  # noqa: E402,F401
+from test_web_e2e import PHONE, _wait_for, _wait_routed, browser, page, phone  # noqa: E402,F401
 
 VEHICLE = "CV"
 SCREENSHOT = Path("/tmp/vpcro-web-tradeoffs.png")
@@ -66,22 +66,10 @@ def trip(porto, network) -> dict:
     pytest.fail("no trip of the Porto network has a toll-free cheapest route and a tolled faster one")
 
 
-@pytest.fixture
-def page(browser, porto):
-    p = _open(browser, porto.url, {"width": 1280, "height": 800})
-    try:
-        yield p
-    finally:
-        p.context.close()
-
-
-@pytest.fixture
-def phone(browser, porto):
-    p = _open(browser, porto.url, PHONE, is_mobile=True, has_touch=True, device_scale_factor=2)
-    try:
-        yield p
-    finally:
-        p.context.close()
+@pytest.fixture(scope="module")
+def server(porto) -> str:
+    """The origin the map's ``page`` and ``phone`` (from test_web_e2e) open: Porto's server."""
+    return porto.url
 
 
 _FIRE = "([lat, lon]) => { window.vpcro.map.fire('click', {latlng: L.latLng(lat, lon)}); }"
