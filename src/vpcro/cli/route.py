@@ -222,8 +222,7 @@ def _route_text(comparison: Comparison, net: Network, units: str, rate_source: s
 @value_of_time_options
 def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electricity_price,
           gasoline_price, toll_rate, value_of_time, max_extra_minutes) -> None:
-    """Route every query of a CSV (columns
-    origin,destination,vehicle[,soc][,objective][,value_of_time]).
+    """Route every query of a CSV (columns origin,destination,vehicle[,soc][,objective]).
 
     Origins and destinations are node ids or "lon,lat" (snapped to the nearest node). A row's
     objective is cost, distance, time or all (the default, as in `vpcro route`: the least-cost
@@ -232,7 +231,8 @@ def batch(paths, fmt, output, workers, period, max_snap_m, vehicles_file, electr
     per query, in input order; a bad query gets an "error" in its result and the batch goes on.
     The network is loaded once; a big batch is answered on its contraction hierarchy.
 
-    --value-of-time (or a row's value_of_time, which overrides it) and --max-extra-minutes add
+    --value-of-time (or a row's value_of_time column, which overrides it) and
+    --max-extra-minutes add
     each row's least generalized-cost route and cheapest route within the allowance, from one
     Pareto search a row: in JSON under routes.value_of_time and routes.within, in CSV as
     columns value_of_time_* and within_*.
