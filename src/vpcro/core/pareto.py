@@ -56,7 +56,6 @@ so a search settles at most that many times the network's nodes whatever its val
 
 from __future__ import annotations
 
-import heapq
 import math
 import threading
 import weakref
@@ -64,17 +63,15 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Hashable, Mapping, Sequence
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from .._errors import NoRouteError, VpcroError
 from .._lru import LRU
 from .costs import charge_depleting_kwh, segment_energy, segment_toll_usd, tolls_apply
-from .network import Network, index_ranges
+from . import kernels
+from .network import Network
 from .point import engine
 from .pricing import price_routes
 from .results import Route
-from .search import lightest_per_key
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc, resolve_vehicle
 
 #: Relative tolerance within which two routes' money (or time) count as equal.
@@ -92,6 +89,7 @@ GENERALIZED_OBJECTIVE = "generalized"
 WITHIN_OBJECTIVE = "within"
 
 _INF = math.inf
+_NONE = np.empty(0)  # an array a kernel is given where it reads none
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,27 +231,19 @@ def _check_count(value: object, name: str, least: int) -> int:
     return int(value)
 
 
-# --- what a search reads: the network's arrays and a vehicle's weights, as Python lists ------
+# --- what a search reads: the network's arrays and a vehicle's weights --------------------------
 
 @dataclass(frozen=True, eq=False)
 class _Graph:
-    """The network as lists (a label search reads single elements: lists are several times
-    quicker to index than arrays) and its reverse CSR, for the bounds to a destination."""
+    """The network's CSR as the kernels read it (int64 and float64 arrays), and its reverse:
+    for each node the tails of the segments into it and those segments' numbers."""
 
-    indptr: list
-    head: list
-    time: list
-    rev_order: np.ndarray
+    indptr: np.ndarray
+    head: np.ndarray
+    time: np.ndarray
     rev_indptr: np.ndarray
-    rev_indices: np.ndarray
-    rev_time: csr_matrix
-
-    def reverse(self, weights: np.ndarray) -> csr_matrix:
-        """The reverse graph weighted by ``weights`` (one per segment, in ``net``'s order)."""
-        n = len(self.indptr) - 1
-        # Built as CSR directly: a COO matrix would add parallel segments' weights together.
-        return csr_matrix((np.ascontiguousarray(weights[self.rev_order]), self.rev_indices,
-                           self.rev_indptr), shape=(n, n))
+    rev_tail: np.ndarray
+    rev_seg: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -262,35 +252,30 @@ class _Weights:
 
     ``money`` is each segment's cost in the vehicle's first mode (for a plug-in hybrid, on
     electricity), ``gas`` a plug-in hybrid's on gasoline, ``kwh`` the electricity a segment
-    takes on electricity alone; ``lower`` (an array) a lower bound on a segment's money, the
-    money itself for a fixed-cost vehicle. ``rev_*`` are the reverse graphs on ``lower``,
-    ``gas`` and ``kwh``; ``s_up``, ``s_down`` the slopes of model.md's dominance rule, and
-    ``length``, ``mi_per_kwh``, ``mi_per_gal``, ``toll`` each segment's, for a plug-in hybrid's
-    split. Every money includes the segment's toll.
+    takes on electricity alone (a battery electric vehicle's or a plug-in hybrid's); ``lower``
+    a lower bound on a segment's money, the money itself for a fixed-cost vehicle. ``s_up``,
+    ``s_down`` are the slopes of model.md's dominance rule, and ``length``, ``mi_per_kwh``,
+    ``mi_per_gal``, ``toll`` each segment's, for a plug-in hybrid's split. Every money includes
+    the segment's toll.
     """
 
-    money: list
+    money: np.ndarray
     lower: np.ndarray
-    rev_lower: csr_matrix
-    kwh: list | None = None
-    kwh_array: np.ndarray | None = None
-    rev_kwh: csr_matrix | None = None
-    gas: list | None = None
-    gas_array: np.ndarray | None = None
-    rev_gas: csr_matrix | None = None
+    kwh: np.ndarray | None = None
+    gas: np.ndarray | None = None
     s_up: float = 0.0
     s_down: float = 0.0
-    length: memoryview | None = None
-    mi_per_kwh: memoryview | None = None
-    mi_per_gal: memoryview | None = None
-    toll: memoryview | None = None
+    length: np.ndarray | None = None
+    mi_per_kwh: np.ndarray | None = None
+    mi_per_gal: np.ndarray | None = None
+    toll: np.ndarray | None = None
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 #: Vehicles (with their prices) whose figures are kept per network, the least recently used
-#: dropped first: as lists they take about 32 bytes a value, 4 MB a list on Porto all roads'
-#: 123,562 segments, a plug-in hybrid's three lists 12 MB.
+#: dropped first: 8 bytes a value, 1 MB an array on Porto all roads' 125,137 segments, a
+#: plug-in hybrid's nine arrays 9 MB.
 _KEEP = 4
 
 
@@ -305,23 +290,30 @@ def _kept(net: Network, key: Hashable, make):
     return made
 
 
+def _floats(x: np.ndarray) -> np.ndarray:
+    return _own(x, np.float64)
+
+
+def _own(x: np.ndarray, dtype) -> np.ndarray:
+    """``x`` as a contiguous writeable array of ``dtype`` (a copy where it is not: the kernels
+    are compiled once, for writeable arrays, whatever the network's arrays are)."""
+    a = np.ascontiguousarray(x, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 def _graph(net: Network) -> _Graph:
     def make() -> _Graph:
         order = np.argsort(net.head, kind="stable")
         counts = np.bincount(net.head, minlength=net.n_nodes)
-        indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int32)
-        indices = net.tail[order].astype(np.int32)
-        n = net.n_nodes
-        rev_time = csr_matrix((np.ascontiguousarray(net.time_h[order]), indices, indptr),
-                              shape=(n, n))
-        return _Graph(net.indptr.tolist(), net.head.tolist(), net.time_h.tolist(), order,
-                      indptr, indices, rev_time)
+        rev_indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+        return _Graph(_own(net.indptr, np.int64), _own(net.head, np.int64),
+                      _floats(net.time_h), rev_indptr, _own(net.tail[order], np.int64),
+                      _own(order, np.int64))
     return _kept(net, "graph", make)
 
 
 def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
     def make() -> _Weights:
-        graph = _graph(net)
         p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
         d, cls = net.length_mi, net.traffic
         # Each segment's toll, added to its energy's cost as ``pricing.price_routes`` adds it.
@@ -329,29 +321,23 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         if not vehicle.switches_to_gasoline:
             kwh, gal = segment_energy(vehicle, d, cls)
             # The same expression as pricing.price_routes, so that the sums agree to the bit.
-            money = prices.cost(kwh, gal) + toll
+            money = _floats(prices.cost(kwh, gal) + toll)
             if not vehicle.limited_by_charge:
-                return _Weights(money.tolist(), money, graph.reverse(money))
-            return _Weights(money.tolist(), money, graph.reverse(money), kwh.tolist(), kwh,
-                            graph.reverse(kwh))
+                return _Weights(money, money)
+            return _Weights(money, money, kwh=_floats(kwh))
         need = charge_depleting_kwh(vehicle, d, cls)
         e_kwh, e_gal = segment_energy(vehicle, d, cls, energy_left=np.inf, kwh_needed=need)
         g_kwh, g_gal = segment_energy(vehicle, d, cls, energy_left=0.0, kwh_needed=need)
-        electric = prices.cost(e_kwh, e_gal) + toll
-        gas = prices.cost(g_kwh, g_gal) + toll
-        # A split segment costs between the two (its money is linear in the energy left).
-        lower = np.minimum(electric, gas)
+        electric = _floats(prices.cost(e_kwh, e_gal) + toll)
+        gas = _floats(prices.cost(g_kwh, g_gal) + toll)
         rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
         return _Weights(
-            electric.tolist(), lower, graph.reverse(lower), need.tolist(), need, None,
-            gas.tolist(), gas, graph.reverse(gas),
+            # A split segment costs between the two (its money is linear in the energy left).
+            electric, np.minimum(electric, gas), kwh=_floats(need), gas=gas,
             s_up=max(0.0, float(np.max(p_e - p_g * rho))),
             s_down=max(0.0, float(np.max(p_g * rho - p_e))),
-            # Read only where a battery runs out: arrays (as memoryviews, whose items are floats).
-            length=memoryview(np.ascontiguousarray(d, dtype=float)),
-            mi_per_kwh=memoryview(np.ascontiguousarray(vehicle.mi_per_kwh[cls], dtype=float)),
-            mi_per_gal=memoryview(np.ascontiguousarray(vehicle.mi_per_gal[cls], dtype=float)),
-            toll=memoryview(np.ascontiguousarray(toll, dtype=float)))
+            length=_floats(d), mi_per_kwh=_floats(vehicle.mi_per_kwh[cls]),
+            mi_per_gal=_floats(vehicle.mi_per_gal[cls]), toll=_floats(toll))
     return _kept(net, ("weights", vehicle.energy_key, prices), make)
 
 
@@ -359,50 +345,28 @@ def split_money(length_mi: float, mi_per_kwh: float, mi_per_gal: float, energy_l
                 prices: Prices) -> float:
     """A plug-in hybrid's money on a segment entered with ``0 < energy_left < e`` kWh.
 
-    ``costs.split_segment``'s rule on one segment in plain floats (the search calls it for
-    every label that runs out of charge on a segment; numpy's per-call cost would be most of
-    the search's time), priced as ``pricing.price_routes`` prices it; the tests hold it equal to
+    ``costs.split_segment``'s rule on one segment in plain floats, priced as
+    ``pricing.price_routes`` prices it: the rule the search applies (``kernels.split_money``)
+    to every label that runs out of charge on a segment; the tests hold it equal to
     ``split_segment`` to the bit.
     """
-    gas_miles = length_mi - mi_per_kwh * energy_left
-    gal = (gas_miles if gas_miles > 0.0 else 0.0) / mi_per_gal
-    return prices.electricity_usd_per_kwh * energy_left + prices.gasoline_usd_per_gal * gal
+    return kernels.split_money(float(length_mi), float(mi_per_kwh), float(mi_per_gal),
+                               float(energy_left), float(prices.electricity_usd_per_kwh),
+                               float(prices.gasoline_usd_per_gal))
 
 
-def _bound(matrix: csr_matrix, destination: int, *, predecessors: bool = False,
-           limit: float = _INF):
-    """The least weight from every node to ``destination`` on a reverse graph (inf where it
-    cannot be reached, or is beyond ``limit``), and with ``predecessors`` each node's next node
-    on such a route."""
-    return dijkstra(matrix, indices=destination, return_predecessors=predecessors,
-                    limit=limit)
+def _bound(graph: _Graph, weights: np.ndarray, destination: int, *,
+           extra: np.ndarray | None = None, scale: float = 0.0) -> kernels.Bound:
+    """The reverse Dijkstra of the least weight from every node to ``destination``, a
+    segment's weight being ``weights + scale * extra`` (``kernels.Bound``: run as far as
+    needed, then ``finish``ed)."""
+    return kernels.Bound(graph.rev_indptr, graph.rev_tail, graph.rev_seg, weights,
+                         weights if extra is None else extra, scale, destination)
 
 
 def _above(x: float) -> float:
     """A Dijkstra limit that keeps every node within ``x``, rounding included."""
     return x * (1.0 + 4 * TIE) + 1e-300
-
-
-def _next_segments(net: Network, weights: np.ndarray, nxt: np.ndarray, origin: int,
-                   destination: int) -> np.ndarray:
-    """The route from ``origin`` along ``nxt`` (a reverse tree's predecessors), each step on
-    the lightest of its parallel segments by ``weights`` (the first on a tie)."""
-    nodes = [origin]
-    u = origin
-    most = net.n_nodes
-    while u != destination:
-        u = int(nxt[u])
-        nodes.append(u)
-        if len(nodes) > most:  # a reverse tree is acyclic: a guard, not a case
-            raise VpcroError("internal error: a route through the reverse tree loops")
-    at = np.asarray(nodes, dtype=np.int64)
-    tails, heads = at[:-1], at[1:]
-    starts, ends = net.indptr[tails], net.indptr[tails + 1]
-    segs = index_ranges(starts, ends)
-    step = np.repeat(np.arange(len(tails)), ends - starts)
-    joins = net.head[segs] == heads[step]
-    segs, step = segs[joins], step[joins]
-    return segs[lightest_per_key(step, weights[segs], segs)].astype(np.int64)
 
 
 # --- the searches -----------------------------------------------------------------------------
@@ -412,90 +376,54 @@ class _Found:
     """A search's labels (each one's parent label and segment; label 0 is the origin) and the
     destination labels it kept, as (money, time, label) in the order found."""
 
-    points: list = field(default_factory=list)
-    par: list = field(default_factory=lambda: [-1])
-    seg: list = field(default_factory=lambda: [-1])
+    points: list
+    par: np.ndarray
+    seg: np.ndarray
     truncated: bool = False
     settled: int = 0
 
+    @classmethod
+    def of(cls, found: tuple) -> _Found:
+        """A kernel's answer (``kernels.fixed_search``'s)."""
+        par, seg, pts, labs, truncated, settled = found
+        points = [(c, t, lab) for (c, t), lab in zip(pts.tolist(), labs.tolist())]
+        return cls(points, par, seg, bool(truncated), int(settled))
+
     def path(self, label: int) -> np.ndarray:
         out = []
+        par, seg = self.par, self.seg
         while label > 0:
-            out.append(self.seg[label])
-            label = self.par[label]
+            out.append(seg[label])
+            label = par[label]
         out.reverse()
         return np.asarray(out, dtype=np.int64)
 
     def add(self, segs: np.ndarray, money: float, time_h: float) -> None:
         """Keep a route found otherwise (the fastest, which bounds the search and so may not be
         found again) as a point."""
-        lab = 0
-        for s in segs.tolist():
-            self.par.append(lab)
-            self.seg.append(s)
-            lab = len(self.par) - 1
-        self.points.append((money, time_h, lab))
+        first = len(self.par)
+        k = len(segs)
+        self.par = np.concatenate([self.par, [0], np.arange(first, first + k - 1)])[:first + k]
+        self.seg = np.concatenate([self.seg, segs])
+        self.points.append((money, time_h, first + k - 1 if k else 0))
 
 
 def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget: float,
                   hk, fast: tuple[float, float], time_limit: float, first_only: bool,
                   cap: int) -> _Found:
     """Bi-objective A* over (money, time) for a vehicle with one cost per segment; ``hk`` (the
-    least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy."""
-    indptr, head, time, money = graph.indptr, graph.head, graph.time, w.money
-    kwh = w.kwh if hk is not None else None
-    c_f, t_f = fast
-    n = len(indptr) - 1
-    tmin = [_INF] * n
-    count = [0] * n
-    found = _Found()
-    par, seg, points = found.par, found.seg, found.points
-    # (money bound, time bound, money, time, kWh, node, label)
-    heap = [(hc[o], ht[o], 0.0, 0.0, 0.0, o, 0)]
-    pop, push = heapq.heappop, heapq.heappush
-    tmin_d = _INF
-    while heap:
-        fc, ft, gc, gt, gk, u, lab = pop(heap)
-        if fc >= c_f:
-            break  # every label left is beaten by the fastest route (its time bound >= t_f)
-        if gt >= tmin[u] or ft >= tmin_d:
-            continue
-        if count[u] >= cap:
-            found.truncated = True
-            continue
-        count[u] += 1
-        tmin[u] = gt
-        found.settled += 1
-        if u == d:
-            if kwh is not None and gk > budget:
-                continue
-            points.append((gc, gt, lab))
-            tmin_d = gt
-            if first_only:
-                break
-            continue
-        for s in range(indptr[u], indptr[u + 1]):
-            v = head[s]
-            gt2 = gt + time[s]
-            if gt2 >= tmin[v]:
-                continue
-            ft2 = gt2 + ht[v]
-            if ft2 >= tmin_d or ft2 > time_limit:
-                continue
-            gc2 = gc + money[s]
-            fc2 = gc2 + hc[v]
-            if fc2 >= c_f and ft2 >= t_f:
-                continue
-            if kwh is not None:
-                gk2 = gk + kwh[s]
-                if gk2 + hk[v] > budget:
-                    continue
-            else:
-                gk2 = 0.0
-            par.append(lab)
-            seg.append(s)
-            push(heap, (fc2, ft2, gc2, gt2, gk2, v, len(par) - 1))
-    return found
+    least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy.
+
+    Labels are popped in lexicographic order of (money bound, time bound, money, time, kWh);
+    one is dropped when its time is no less than that of the last label settled at its node
+    or its time bound no less than the last settled at the destination, and the search ends
+    at the first label whose money bound reaches the fastest route's money (every label left
+    is beaten by that route)."""
+    energy = hk is not None
+    return _Found.of(kernels.fixed_search(
+        graph.indptr, graph.head, graph.time, w.money, w.kwh if energy else _NONE, hc, ht,
+        hk if energy else _NONE, o, d, float(budget) if energy else _INF, float(fast[0]),
+        float(fast[1]), float(time_limit), bool(first_only), int(cap)))
 
 
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
@@ -514,104 +442,13 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
     of their key and one settled earlier beats a later one as soon as it is no slower (in a
     value-of-time search, always).
     """
-    indptr, head, time = graph.indptr, graph.head, graph.time
-    electric, gas, need = w.money, w.gas, w.kwh
-    length, mu_cd, mu_cs, toll = w.length, w.mi_per_kwh, w.mi_per_gal, w.toll
-    s_up, s_down = w.s_up, w.s_down
     pareto = value_of_time is None
-    vt = 0.0 if pareto else value_of_time
-    c_f, t_f = fast
-    n = len(indptr) - 1
-    charged: list = [None] * n  # settled labels with charge left: (key, time, kWh left)
-    depleted: list = [None] * n  # settled labels without: (key, time)
-    t_charged = [_INF] * n
-    t_depleted = [_INF] * n
-    count = [0] * n
-    found = _Found()
-    par, seg, points = found.par, found.seg, found.points
-    h0 = max(h_charged[o], h_depleted[o] - s_down * usable)
-    # (key bound, time bound, money, time, kWh used, node, label); key: money, or generalized
-    heap = [(h0, ht[o], 0.0, 0.0, 0.0, o, 0)]
-    pop, push = heapq.heappop, heapq.heappush
-    tmin_d = _INF
-    while heap:
-        fk, ft, gc, gt, used, u, lab = pop(heap)
-        if fk >= c_f:
-            break  # beaten by the fastest route
-        if pareto and ft >= tmin_d:
-            continue
-        left = usable - used
-        key = gc + vt * gt
-        if left > 0.0:
-            if charged[u] is not None and (not pareto or gt >= t_charged[u]):
-                if any((not pareto or t1 <= gt)
-                       and k1 + (s_up * (e1 - left) if e1 > left else s_down * (left - e1))
-                       <= key for k1, t1, e1 in charged[u]):
-                    continue
-            if depleted[u] is not None and (not pareto or gt >= t_depleted[u]):
-                if any((not pareto or t1 <= gt) and k1 + s_down * left <= key
-                       for k1, t1 in depleted[u]):
-                    continue
-        else:
-            left = 0.0
-            if depleted[u] is not None and (not pareto or gt >= t_depleted[u]):
-                continue
-            if charged[u] is not None and (not pareto or gt >= t_charged[u]):
-                if any((not pareto or t1 <= gt) and k1 + s_up * e1 <= key
-                       for k1, t1, e1 in charged[u]):
-                    continue
-        if count[u] >= cap:
-            found.truncated = True
-            continue
-        count[u] += 1
-        found.settled += 1
-        if left > 0.0:
-            if charged[u] is None:
-                charged[u] = []
-            charged[u].append((key, gt, left))
-            if gt < t_charged[u]:
-                t_charged[u] = gt
-        else:
-            if depleted[u] is None:
-                depleted[u] = []
-            depleted[u].append((key, gt))
-            if gt < t_depleted[u]:
-                t_depleted[u] = gt
-        if u == d:
-            points.append((gc, gt, lab))
-            tmin_d = gt
-            if first_only:
-                break
-            continue
-        for s in range(indptr[u], indptr[u + 1]):
-            nd = need[s]
-            if left >= nd:
-                m = electric[s]
-            elif left <= 0.0:
-                m = gas[s]
-            else:
-                m = split_money(length[s], mu_cd[s], mu_cs[s], left, prices) + toll[s]
-            v = head[s]
-            gt2 = gt + time[s]
-            ft2 = gt2 + ht[v]
-            if pareto and (ft2 >= tmin_d or ft2 > time_limit):
-                continue
-            used2 = used + nd
-            gc2 = gc + m
-            left2 = usable - used2
-            if left2 > 0.0:
-                h = h_depleted[v] - s_down * left2
-                fk2 = gc2 + vt * gt2 + (h if h > h_charged[v] else h_charged[v])
-            else:
-                if depleted[v] is not None and (not pareto or gt2 >= t_depleted[v]):
-                    continue  # an earlier label without charge has a lower key
-                fk2 = gc2 + vt * gt2 + h_depleted[v]
-            if fk2 >= c_f and (not pareto or ft2 >= t_f):
-                continue
-            par.append(lab)
-            seg.append(s)
-            push(heap, (fk2, ft2, gc2, gt2, used2, v, len(par) - 1))
-    return found
+    return _Found.of(kernels.plug_in_search(
+        graph.indptr, graph.head, graph.time, w.money, w.gas, w.kwh, w.length, w.mi_per_kwh,
+        w.mi_per_gal, w.toll, float(prices.electricity_usd_per_kwh),
+        float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
+        h_charged, h_depleted, ht, o, d, pareto, 0.0 if pareto else float(value_of_time),
+        float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap)))
 
 
 # --- one trip ----------------------------------------------------------------------------------
@@ -670,30 +507,34 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
             first_only: bool = False, cap: int) -> _Outcome:
     """The Pareto search of a trip (``o != d``), the fastest route among its points; with
     ``extra`` (minutes, percent) only routes within that of the fastest."""
-    w, graph, o, d, net = trip.weights, trip.graph, trip.o, trip.d, trip.net
+    w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
     if trip.vehicle.switches_to_gasoline:
-        ht, nt = _bound(graph.rev_time, d, predecessors=True)
+        ht, nt = _bound(graph, graph.time, d).finish()
         if not ht[o] < _INF:
             raise trip.no_route()
-        (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], PARETO_OBJECTIVE)
+        (fast,) = trip.priced([kernels.follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
         limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
         # Beyond these limits a label cannot beat the fastest route (its charge included).
-        hc = _bound(w.rev_lower, d, limit=_above(fast.cost_usd))
-        hg = _bound(w.rev_gas, d, limit=_above(fast.cost_usd + w.s_down * trip.usable))
-        found = _plug_in_search(graph, w, trip.prices, o, d, trip.usable, memoryview(hc),
-                                memoryview(hg), memoryview(ht), value_of_time=None,
-                                fast=(fast.cost_usd, fast.time_h), time_limit=limit,
-                                first_only=first_only, cap=cap)
+        hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
+        hg, _ = _bound(graph, w.gas, d).finish(
+            limit=_above(fast.cost_usd + w.s_down * trip.usable))
+        found = _plug_in_search(graph, w, trip.prices, o, d, trip.usable, hc, hg, ht,
+                                value_of_time=None, fast=(fast.cost_usd, fast.time_h),
+                                time_limit=limit, first_only=first_only, cap=cap)
         found.add(fast.segments, fast.cost_usd, fast.time_h)
         return _Outcome(found, fast)
-    hc, nc = _bound(w.rev_lower, d, predecessors=True)
-    if not hc[o] < _INF:
+    # The money bound is run until the origin is settled (which gives the cheapest route),
+    # then as far as the fastest route's money: a label beyond that is beaten by the fastest
+    # route whatever its bound, and is dropped or never popped (the search ends first).
+    money = _bound(graph, w.lower, d)
+    money.run(stop=o)
+    if not money.dist[o] < _INF:
         raise trip.no_route()
-    (cheap,) = trip.priced([_next_segments(net, w.lower, nc, o, d)], PARETO_OBJECTIVE)
+    (cheap,) = trip.priced([kernels.follow(money.nxt, graph.head, o, d)], PARETO_OBJECTIVE)
     if not cheap.feasible:  # the least-cost route is the least-energy one: none is feasible
         return _Outcome(None, None, cheap.segments)
-    ht, nt = _bound(graph.rev_time, d, predecessors=True, limit=_above(cheap.time_h))
-    (fast,) = trip.priced([_next_segments(net, net.time_h, nt, o, d)], PARETO_OBJECTIVE)
+    ht, nt = _bound(graph, graph.time, d).finish(limit=_above(cheap.time_h))
+    (fast,) = trip.priced([kernels.follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
     limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     hk, budget = None, _INF
     c_f, t_f = fast.cost_usd, fast.time_h
@@ -702,11 +543,11 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
         # a feasible fastest route is dropped, and one that is not costs less, so (its money
         # being a price times its kWh) takes less energy than that route.
         budget = trip.usable
-        hk = memoryview(_bound(w.rev_kwh, d, limit=_above(budget)))
+        hk, _ = _bound(graph, w.kwh, d).finish(limit=_above(budget))
         c_f = t_f = _INF
-    found = _fixed_search(graph, w, o, d, memoryview(hc), memoryview(ht), budget=budget,
-                          hk=hk, fast=(c_f, t_f), time_limit=limit, first_only=first_only,
-                          cap=cap)
+    hc, _ = money.finish(limit=_above(c_f))
+    found = _fixed_search(graph, w, o, d, hc, ht, budget=budget, hk=hk, fast=(c_f, t_f),
+                          time_limit=limit, first_only=first_only, cap=cap)
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
     return _Outcome(found, fast if fast.feasible else None)
@@ -883,21 +724,16 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
             return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
         _raise_if_truncated(pareto.truncated, cap)
         return pareto.for_value_of_time(v)
-    # The least-cost route (a point query, as vpcro.route answers it) bounds the search: what
-    # cannot beat its generalized cost is dropped, and the bounds are searched only that far.
-    (seed,) = trip.priced([engine(net).path(o, d, "cost", vehicle=trip.vehicle, soc=trip.soc,
-                                            prices=prices)], GENERALIZED_OBJECTIVE)
-    g_seed = seed.cost_usd + v * seed.time_h
-    hc = _bound(graph.reverse(w.lower + v * net.time_h), d, limit=_above(g_seed))
-    hg = _bound(graph.reverse(w.gas_array + v * net.time_h), d,
-                limit=_above(g_seed + w.s_down * trip.usable))
-    no_time = memoryview(np.zeros(net.n_nodes))  # the time bound only orders ties here
-    found = _plug_in_search(graph, w, prices, o, d, trip.usable, memoryview(hc),
-                            memoryview(hg), no_time, value_of_time=v, fast=(g_seed, 0.0),
-                            time_limit=_INF, first_only=True, cap=cap)
+    # Best-first on the generalized cost itself (no bound to the destination: the reverse
+    # Dijkstra runs a bound takes cost as much as the search they would guide), so the first
+    # label settled at the destination is the answer.
+    no_bound = np.zeros(net.n_nodes)
+    found = _plug_in_search(graph, w, prices, o, d, trip.usable, no_bound, no_bound, no_bound,
+                            value_of_time=v, fast=(_INF, 0.0), time_limit=_INF,
+                            first_only=True, cap=cap)
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
-        return seed  # nothing beat the least-cost route
+        raise trip.no_route()
     return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
 
 

@@ -1,0 +1,494 @@
+"""Compiled loops of the money-against-time searches (``pareto``): the bounds to a destination
+(a reverse Dijkstra) and the label searches, over a network's CSR arrays.
+
+They are numba's ``@njit`` functions, compiled on first use and cached on disk
+(``cache=True``), so a process pays the compilation once per machine and the loading of the
+cached code (a fraction of a second) once per process. They do in the same order the same float
+operations as the rules ``pareto``'s docstring states, so their sums are the ones
+``pricing.price_routes`` gives the same routes, to the bit.
+
+A label search's labels are numbered in the order they are made (0: the origin's), each with
+its parent label and its segment; the heap pops them in lexicographic order of (key bound, time
+bound, money, time, energy, node, label), a total order, so which labels a search settles does
+not depend on how the heap is laid out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_INF = np.inf
+
+
+# --- the heap: label numbers, ordered by their rows of F (five floats), node and number --------
+
+@njit(cache=True, inline="always")
+def _before(F, node, a, b):
+    """Whether label ``a`` comes before label ``b``: the tuples (F[a], node[a], a) compared."""
+    for j in range(5):
+        x, y = F[a, j], F[b, j]
+        if x != y:
+            return x < y
+    if node[a] != node[b]:
+        return node[a] < node[b]
+    return a < b
+
+
+@njit(cache=True, inline="always")
+def _push(heap, key, size, F, node, lab):
+    """Add ``lab`` to the heap of ``size`` entries (``heap`` and ``key``, each entry's first
+    float beside it so that most comparisons read only ``key``, have room); the new size."""
+    k = size
+    x = F[lab, 0]
+    while k > 0:
+        up = (k - 1) >> 1
+        y = key[up]
+        if x < y or x == y and _before(F, node, lab, heap[up]):
+            heap[k] = heap[up]
+            key[k] = y
+            k = up
+        else:
+            break
+    heap[k] = lab
+    key[k] = x
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _pop(heap, key, size, F, node):
+    """Remove the first label of a heap of ``size >= 1`` entries; it, and the new size."""
+    top = heap[0]
+    size -= 1
+    if size > 0:
+        last = heap[size]
+        x = key[size]
+        k = 0
+        while True:
+            c = 2 * k + 1
+            if c >= size:
+                break
+            if c + 1 < size:
+                y0, y1 = key[c], key[c + 1]
+                if y1 < y0 or y1 == y0 and _before(F, node, heap[c + 1], heap[c]):
+                    c += 1
+            y = key[c]
+            if y < x or y == x and _before(F, node, heap[c], last):
+                heap[k] = heap[c]
+                key[k] = y
+                k = c
+            else:
+                break
+        heap[k] = last
+        key[k] = x
+    return top, size
+
+
+@njit(cache=True)
+def _grow_f(a, n):
+    out = np.empty((n, a.shape[1]), dtype=a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
+@njit(cache=True)
+def _grow_i(a, n):
+    out = np.empty(n, dtype=a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
+# --- bounds ------------------------------------------------------------------------------------
+
+class Bound:
+    """A reverse Dijkstra to one destination that can be run further: ``run`` settles nodes
+    until a given node is settled or the next is beyond a limit, ``finish`` gives the
+    distances (inf beyond the last limit) and each node's first segment towards the
+    destination.
+
+    ``rev_indptr``, ``rev_tail``, ``rev_seg``: the reverse CSR (for each node, the tails of the
+    segments into it and those segments' numbers, in the order of their numbers); a segment's
+    weight is ``weight[s] + scale * extra[s]`` (``extra`` read only when ``scale != 0``).
+
+    The distances are those of any exact Dijkstra (each the least over a node's segments of
+    its head's distance plus the weight, in floats: the same float additions whichever order
+    the nodes are settled in), so they are scipy's to the bit; of a node's segments that give
+    its distance, the first relaxed is its next (of parallel segments, the first).
+    """
+
+    def __init__(self, rev_indptr, rev_tail, rev_seg, weight, extra, scale, destination):
+        self.graph = (rev_indptr, rev_tail, rev_seg, weight, extra, float(scale))
+        n = rev_indptr.shape[0] - 1
+        self.dist = np.full(n, _INF)
+        self.nxt = np.full(n, -1, dtype=np.int64)
+        self.done = np.zeros(n, dtype=np.bool_)
+        self.dist[destination] = 0.0
+        self.heap = (np.zeros(64), np.full(64, destination, dtype=np.int64), 1)
+
+    def run(self, *, stop: int = -1, limit: float = _INF) -> None:
+        """Settle nodes until ``stop`` is settled or the next is beyond ``limit``."""
+        self.heap = _dijkstra_run(*self.graph, self.dist, self.nxt, self.done, *self.heap,
+                                  int(stop), float(limit))
+
+    def finish(self, *, limit: float = _INF) -> tuple[np.ndarray, np.ndarray]:
+        """Run to ``limit``; the distances (inf where beyond it or unreachable) and next
+        segments (-1 there and at the destination)."""
+        self.run(limit=limit)
+        _unsettled_to_inf(self.dist, self.nxt, self.done)
+        return self.dist, self.nxt
+
+
+def reverse_dijkstra(rev_indptr, rev_tail, rev_seg, weight, extra, scale, destination,
+                     limit=_INF):
+    """``Bound``'s distances and next segments, run to ``limit`` at once."""
+    return Bound(rev_indptr, rev_tail, rev_seg, weight, extra, scale,
+                 destination).finish(limit=limit)
+
+
+@njit(cache=True)
+def _unsettled_to_inf(dist, nxt, done):
+    for u in range(dist.shape[0]):
+        if not done[u]:
+            dist[u] = _INF
+            nxt[u] = -1
+
+
+@njit(cache=True)
+def _dijkstra_run(rev_indptr, rev_tail, rev_seg, weight, extra, scale, dist, nxt, done, hd,
+                  hn, size, stop, limit):
+    """``Bound.run``: a binary heap of (distance, node), stale entries skipped; returns the
+    heap (its arrays grown where needed) and its size."""
+    cap = hd.shape[0]
+    while size > 0:
+        if hd[0] > limit:
+            break
+        du, u = hd[0], hn[0]
+        size -= 1
+        if size > 0:
+            ld, ln = hd[size], hn[size]
+            k = 0
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hd[c + 1] < hd[c]:
+                    c += 1
+                if hd[c] < ld:
+                    hd[k], hn[k] = hd[c], hn[c]
+                    k = c
+                else:
+                    break
+            hd[k], hn[k] = ld, ln
+        if done[u]:
+            continue
+        done[u] = True
+        for j in range(rev_indptr[u], rev_indptr[u + 1]):
+            x = rev_tail[j]
+            if done[x]:
+                continue
+            s = rev_seg[j]
+            w = weight[s] + scale * extra[s] if scale != 0.0 else weight[s]
+            dx = du + w
+            if dx < dist[x]:
+                dist[x] = dx
+                nxt[x] = s
+                if size == cap:
+                    cap *= 2
+                    hd = _grow_i(hd, cap)
+                    hn = _grow_i(hn, cap)
+                k = size
+                while k > 0:
+                    up = (k - 1) >> 1
+                    if dx < hd[up]:
+                        hd[k], hn[k] = hd[up], hn[up]
+                        k = up
+                    else:
+                        break
+                hd[k], hn[k] = dx, x
+                size += 1
+        if u == stop:
+            break
+    return hd, hn, size
+
+
+@njit(cache=True)
+def follow(nxt, head, origin, destination):
+    """The segments from ``origin`` along ``nxt`` (``reverse_dijkstra``'s) to ``destination``
+    (empty when ``origin`` has none)."""
+    count = 0
+    u = origin
+    while u != destination and nxt[u] >= 0 and count <= nxt.shape[0]:
+        u = head[nxt[u]]
+        count += 1
+    out = np.empty(count, dtype=np.int64)
+    u = origin
+    for k in range(count):
+        out[k] = nxt[u]
+        u = head[nxt[u]]
+    return out
+
+
+# --- the label searches -------------------------------------------------------------------------
+
+@njit(cache=True)
+def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, t_f,
+                 time_limit, first_only, cap):
+    """Bi-objective A* over (money, time) for a vehicle of one cost per segment
+    (``pareto._fixed_search`` states the rules); ``kwh``/``hk`` are read only when ``budget``
+    is finite.
+
+    Returns
+    -------
+    par, seg : int64 arrays
+        Each label's parent label and segment (label 0: the origin's, -1 and -1).
+    points : float64 array (k, 2), labs : int64 array (k,)
+        The destination labels settled, as (money, time) and label, in the order found.
+    truncated : bool
+    settled : int
+    """
+    n = indptr.shape[0] - 1
+    energy = budget < _INF
+    tmin = np.full(n, _INF)
+    count = np.zeros(n, dtype=np.int64)
+    room = 1024
+    F = np.empty((room, 5))  # fc, ft, gc, gt, gk
+    node = np.empty(room, dtype=np.int64)
+    par = np.empty(room, dtype=np.int64)
+    seg = np.empty(room, dtype=np.int64)
+    heap = np.empty(room, dtype=np.int64)
+    hkey = np.empty(room)
+    F[0, 0], F[0, 1], F[0, 2], F[0, 3], F[0, 4] = hc[o], ht[o], 0.0, 0.0, 0.0
+    node[0], par[0], seg[0] = o, -1, -1
+    labels = 1
+    size = _push(heap, hkey, 0, F, node, 0)
+    pts = np.empty((16, 2))
+    labs = np.empty(16, dtype=np.int64)
+    found = 0
+    truncated = False
+    settled = 0
+    tmin_d = _INF
+    while size > 0:
+        lab, size = _pop(heap, hkey, size, F, node)
+        fc, ft, gc, gt, gk = F[lab, 0], F[lab, 1], F[lab, 2], F[lab, 3], F[lab, 4]
+        u = node[lab]
+        if fc >= c_f:
+            break  # every label left is beaten by the fastest route (its time bound >= t_f)
+        if gt >= tmin[u] or ft >= tmin_d:
+            continue
+        if count[u] >= cap:
+            truncated = True
+            continue
+        count[u] += 1
+        tmin[u] = gt
+        settled += 1
+        if u == d:
+            if energy and gk > budget:
+                continue
+            if found == labs.shape[0]:
+                pts = _grow_f(pts, 2 * found)
+                labs = _grow_i(labs, 2 * found)
+            pts[found, 0], pts[found, 1], labs[found] = gc, gt, lab
+            found += 1
+            tmin_d = gt
+            if first_only:
+                break
+            continue
+        for s in range(indptr[u], indptr[u + 1]):
+            v = head[s]
+            gt2 = gt + time[s]
+            if gt2 >= tmin[v]:
+                continue
+            ft2 = gt2 + ht[v]
+            if ft2 >= tmin_d or ft2 > time_limit:
+                continue
+            gc2 = gc + money[s]
+            fc2 = gc2 + hc[v]
+            if fc2 >= c_f and ft2 >= t_f:
+                continue
+            gk2 = 0.0
+            if energy:
+                gk2 = gk + kwh[s]
+                if gk2 + hk[v] > budget:
+                    continue
+            if labels == room:
+                room *= 2
+                F = _grow_f(F, room)
+                node = _grow_i(node, room)
+                par = _grow_i(par, room)
+                seg = _grow_i(seg, room)
+                heap = _grow_i(heap, room)
+                hkey = _grow_i(hkey, room)
+            F[labels, 0], F[labels, 1], F[labels, 2] = fc2, ft2, gc2
+            F[labels, 3], F[labels, 4] = gt2, gk2
+            node[labels], par[labels], seg[labels] = v, lab, s
+            size = _push(heap, hkey, size, F, node, labels)
+            labels += 1
+    return par[:labels], seg[:labels], pts[:found], labs[:found], truncated, settled
+
+
+@njit(cache=True)
+def split_money(length_mi, mi_per_kwh, mi_per_gal, energy_left, p_e, p_g):
+    """A plug-in hybrid's money (before tolls) on a segment entered with ``0 < energy_left <
+    e`` kWh: ``costs.split_segment``'s rule on one segment, priced as ``pricing.price_routes``
+    prices it (``p_e`` $/kWh, ``p_g`` $/gal)."""
+    gas_miles = length_mi - mi_per_kwh * energy_left
+    gal = (gas_miles if gas_miles > 0.0 else 0.0) / mi_per_gal
+    return p_e * energy_left + p_g * gal
+
+
+@njit(cache=True)
+def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs, toll,
+                   p_e, p_g, s_up, s_down, usable, h_charged, h_depleted, ht, o, d, pareto,
+                   vt, c_f, t_f, time_limit, first_only, cap):
+    """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule
+    (``pareto._plug_in_search`` states the rules); returns as ``fixed_search``."""
+    n = indptr.shape[0] - 1
+    # The labels settled at each node, as linked lists: with charge left (key, time, kWh left)
+    # and without (key, time).
+    ch_first = np.full(n, -1, dtype=np.int64)
+    dp_first = np.full(n, -1, dtype=np.int64)
+    t_charged = np.full(n, _INF)
+    t_depleted = np.full(n, _INF)
+    count = np.zeros(n, dtype=np.int64)
+    kept = 1024
+    ch = np.empty((kept, 3))
+    ch_next = np.empty(kept, dtype=np.int64)
+    dp = np.empty((kept, 2))
+    dp_next = np.empty(kept, dtype=np.int64)
+    n_ch = 0
+    n_dp = 0
+    room = 1024
+    F = np.empty((room, 5))  # fk, ft, gc, gt, used
+    node = np.empty(room, dtype=np.int64)
+    par = np.empty(room, dtype=np.int64)
+    seg = np.empty(room, dtype=np.int64)
+    heap = np.empty(room, dtype=np.int64)
+    hkey = np.empty(room)
+    h0a = h_charged[o]
+    h0b = h_depleted[o] - s_down * usable
+    F[0, 0] = h0a if h0a >= h0b else h0b  # Python's max keeps its first on a tie
+    F[0, 1], F[0, 2], F[0, 3], F[0, 4] = ht[o], 0.0, 0.0, 0.0
+    node[0], par[0], seg[0] = o, -1, -1
+    labels = 1
+    size = _push(heap, hkey, 0, F, node, 0)
+    pts = np.empty((16, 2))
+    labs = np.empty(16, dtype=np.int64)
+    found = 0
+    truncated = False
+    settled = 0
+    tmin_d = _INF
+    while size > 0:
+        lab, size = _pop(heap, hkey, size, F, node)
+        fk, ft, gc, gt, used = F[lab, 0], F[lab, 1], F[lab, 2], F[lab, 3], F[lab, 4]
+        u = node[lab]
+        if fk >= c_f:
+            break  # beaten by the fastest route
+        if pareto and ft >= tmin_d:
+            continue
+        left = usable - used
+        key = gc + vt * gt
+        beaten = False
+        if left > 0.0:
+            if ch_first[u] >= 0 and (not pareto or gt >= t_charged[u]):
+                j = ch_first[u]
+                while j >= 0:
+                    k1, t1, e1 = ch[j, 0], ch[j, 1], ch[j, 2]
+                    if (not pareto or t1 <= gt) and k1 + (
+                            s_up * (e1 - left) if e1 > left else s_down * (left - e1)) <= key:
+                        beaten = True
+                        break
+                    j = ch_next[j]
+            if not beaten and dp_first[u] >= 0 and (not pareto or gt >= t_depleted[u]):
+                j = dp_first[u]
+                while j >= 0:
+                    if (not pareto or dp[j, 1] <= gt) and dp[j, 0] + s_down * left <= key:
+                        beaten = True
+                        break
+                    j = dp_next[j]
+        else:
+            left = 0.0
+            if dp_first[u] >= 0 and (not pareto or gt >= t_depleted[u]):
+                beaten = True
+            elif ch_first[u] >= 0 and (not pareto or gt >= t_charged[u]):
+                j = ch_first[u]
+                while j >= 0:
+                    if (not pareto or ch[j, 1] <= gt) and ch[j, 0] + s_up * ch[j, 2] <= key:
+                        beaten = True
+                        break
+                    j = ch_next[j]
+        if beaten:
+            continue
+        if count[u] >= cap:
+            truncated = True
+            continue
+        count[u] += 1
+        settled += 1
+        if left > 0.0:
+            if n_ch == ch.shape[0]:
+                ch = _grow_f(ch, 2 * n_ch)
+                ch_next = _grow_i(ch_next, 2 * n_ch)
+            ch[n_ch, 0], ch[n_ch, 1], ch[n_ch, 2] = key, gt, left
+            ch_next[n_ch] = ch_first[u]
+            ch_first[u] = n_ch
+            n_ch += 1
+            if gt < t_charged[u]:
+                t_charged[u] = gt
+        else:
+            if n_dp == dp.shape[0]:
+                dp = _grow_f(dp, 2 * n_dp)
+                dp_next = _grow_i(dp_next, 2 * n_dp)
+            dp[n_dp, 0], dp[n_dp, 1] = key, gt
+            dp_next[n_dp] = dp_first[u]
+            dp_first[u] = n_dp
+            n_dp += 1
+            if gt < t_depleted[u]:
+                t_depleted[u] = gt
+        if u == d:
+            if found == labs.shape[0]:
+                pts = _grow_f(pts, 2 * found)
+                labs = _grow_i(labs, 2 * found)
+            pts[found, 0], pts[found, 1], labs[found] = gc, gt, lab
+            found += 1
+            tmin_d = gt
+            if first_only:
+                break
+            continue
+        for s in range(indptr[u], indptr[u + 1]):
+            nd = need[s]
+            if left >= nd:
+                m = electric[s]
+            elif left <= 0.0:
+                m = gas[s]
+            else:
+                m = split_money(length[s], mu_cd[s], mu_cs[s], left, p_e, p_g) + toll[s]
+            v = head[s]
+            gt2 = gt + time[s]
+            ft2 = gt2 + ht[v]
+            if pareto and (ft2 >= tmin_d or ft2 > time_limit):
+                continue
+            used2 = used + nd
+            gc2 = gc + m
+            left2 = usable - used2
+            if left2 > 0.0:
+                h = h_depleted[v] - s_down * left2
+                fk2 = gc2 + vt * gt2 + (h if h > h_charged[v] else h_charged[v])
+            else:
+                if dp_first[v] >= 0 and (not pareto or gt2 >= t_depleted[v]):
+                    continue  # an earlier label without charge has a lower key
+                fk2 = gc2 + vt * gt2 + h_depleted[v]
+            if fk2 >= c_f and (not pareto or ft2 >= t_f):
+                continue
+            if labels == room:
+                room *= 2
+                F = _grow_f(F, room)
+                node = _grow_i(node, room)
+                par = _grow_i(par, room)
+                seg = _grow_i(seg, room)
+                heap = _grow_i(heap, room)
+                hkey = _grow_i(hkey, room)
+            F[labels, 0], F[labels, 1], F[labels, 2] = fk2, ft2, gc2
+            F[labels, 3], F[labels, 4] = gt2, used2
+            node[labels], par[labels], seg[labels] = v, lab, s
+            size = _push(heap, hkey, size, F, node, labels)
+            labels += 1
+    return par[:labels], seg[:labels], pts[:found], labs[:found], truncated, settled
