@@ -18,15 +18,24 @@ On the network (the shipped default, Porto main roads, unless ``--network`` name
   (``vpcro.prepare``: contraction hierarchy and the vehicles' metrics, as a service runs), and
   the tree-based answer (``vpcro.least_cost_tree``, the route read off it and priced).
 
-Targets (issue "money against time"): on the default network a Pareto query's p50 <= 2 ms; a
-value-of-time query's p50 <= 1.5x a least-cost query's (``vpcro.route``, prepared). A missed
-target exits 2 (0 with ``--no-fail``).
+Then the cold start of the compiled searches (``core.kernels``): ``vpcro route --pareto`` on the
+default network in a fresh process with numba's cache empty (a new ``NUMBA_CACHE_DIR``: every
+kernel compiled), again with it filled, and ``vpcro route`` without ``--pareto`` (no kernel),
+each the median of ``--cold-runs`` (``0``: not measured).
+
+Targets (issue "money against time"): on the default network a Pareto query's p50 <= 2 ms; on a
+network of at least ``METRO_NODES`` nodes (Porto all roads) p50 <= 20 ms and p99 <= 300 ms for
+CV and BEV100; a value-of-time query's p50 <= 1.5x a least-cost query's (``vpcro.route``,
+prepared). A missed target exits 2 (0 with ``--no-fail``).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,7 +52,14 @@ from vpcro.core.vehicles import resolve_vehicle  # noqa: E402
 
 CASES = [("CV", 0.9), ("BEV100", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.4)]
 TARGET_PARETO_P50_MS = 2.0
+#: Networks of at least this many nodes are held to the metropolitan targets.
+METRO_NODES = 40_000
+TARGET_METRO_P50_MS = 20.0
+TARGET_METRO_P99_MS = 300.0
 TARGET_RATIO = 1.5
+#: ``vpcro route --pareto`` on the default network, for the cold start.
+COLD_COMMAND = ["route", "--from", "1218949616", "--to", "26122781", "--vehicle", "PHEV20",
+                "--soc", "0.35", "--objective", "cost"]
 
 
 def timed(fn) -> float:
@@ -62,12 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--queries", type=int, default=300)
     ap.add_argument("--value-of-time", type=float, default=15.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cold-runs", type=int, default=3)
     ap.add_argument("--no-fail", action="store_true")
     args = ap.parse_args(argv)
 
     print("\n".join(machine_state()))
     net = vpcro.load_network(args.network) if args.network else vpcro.load_network()
     default = args.network is None
+    metro = net.n_nodes >= METRO_NODES
     print(f"network: {net.label} ({net.n_nodes} nodes, {net.n_segments} segments)")
     rng = np.random.default_rng(args.seed)
     ids = net.node_ids
@@ -94,12 +112,19 @@ def main(argv: list[str] | None = None) -> int:
             sizes.append(s.size)
             labels.append(s.labels)
             truncated += s.truncated
-        p50 = pct(times, 50)
-        print(f"{name + ' ' + str(soc):<14}{p50:>9.3f}{pct(times, 99):>9.3f}"
+        p50, p99 = pct(times, 50), pct(times, 99)
+        print(f"{name + ' ' + str(soc):<14}{p50:>9.3f}{p99:>9.3f}"
               f"{np.median(sizes):>10.0f}{np.percentile(sizes, 99):>6.0f}{max(sizes):>6}"
               f"{np.median(labels):>12.0f}{np.percentile(labels, 99):>8.0f}{truncated:>11}")
         if default and name in ("CV", "BEV100") and p50 > TARGET_PARETO_P50_MS:
             failures.append(f"Pareto {name} {soc}: p50 {p50:.3f} ms > {TARGET_PARETO_P50_MS} ms")
+        if metro and name in ("CV", "BEV100"):
+            if p50 > TARGET_METRO_P50_MS:
+                failures.append(f"Pareto {name} {soc}: p50 {p50:.1f} ms > "
+                                f"{TARGET_METRO_P50_MS} ms")
+            if p99 > TARGET_METRO_P99_MS:
+                failures.append(f"Pareto {name} {soc}: p99 {p99:.1f} ms > "
+                                f"{TARGET_METRO_P99_MS} ms")
 
     print(f"\nValue of time {v:g} $/h (vpcro.value_of_time_route) against least cost, "
           f"{len(pairs)} queries each, alternately")
@@ -124,7 +149,31 @@ def main(argv: list[str] | None = None) -> int:
         if ratio > TARGET_RATIO:
             failures.append(f"value of time {name} {soc}: p50 {ratio:.2f}x a least-cost query "
                             f"> {TARGET_RATIO}x")
+    if args.cold_runs > 0:
+        cold_start(args.cold_runs)
     return verdict(failures, no_fail=args.no_fail)
+
+
+def cold_start(runs: int) -> None:
+    """Print the wall seconds of ``vpcro route --pareto`` in a fresh process, numba's cache
+    empty and then filled, against ``vpcro route`` alone (medians of ``runs``)."""
+    cmd = [sys.executable, "-m", "vpcro", *COLD_COMMAND]
+
+    def wall(extra: list[str], env: dict[str, str]) -> float:
+        start = time.perf_counter()
+        subprocess.run(cmd + extra, check=True, stdout=subprocess.DEVNULL, env=env)
+        return time.perf_counter() - start
+
+    plain, cold, warm = [], [], []
+    for _ in range(runs):
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            plain.append(wall([], env))
+            cold.append(wall(["--pareto"], env))
+            warm.append(wall(["--pareto"], env))
+    p, c, w = (float(np.median(x)) for x in (plain, cold, warm))
+    print(f"\ncold start, {runs} runs (median wall s): vpcro route {p:.2f}; with --pareto, "
+          f"numba's cache empty {c:.2f} (+{c - p:.2f}), filled {w:.2f} (+{w - p:.2f})")
 
 
 if __name__ == "__main__":

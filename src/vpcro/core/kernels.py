@@ -492,3 +492,20 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
             size = _push(heap, hkey, size, F, node, labels)
             labels += 1
     return par[:labels], seg[:labels], pts[:found], labs[:found], truncated, settled
+
+
+@njit(cache=True)
+def label_path(par, seg, label):
+    """The segments of a label search's ``label``, from the origin (``par``, ``seg``: each
+    label's parent label and segment; label 0 is the origin's)."""
+    count = 0
+    k = label
+    while k > 0:
+        count += 1
+        k = par[k]
+    out = np.empty(count, dtype=np.int64)
+    k = label
+    for i in range(count - 1, -1, -1):
+        out[i] = seg[k]
+        k = par[k]
+    return out

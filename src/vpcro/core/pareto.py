@@ -5,9 +5,10 @@ trade-off").
 
 The searches
 ------------
-All are best-first label searches over the network's arrays, guided by exact lower bounds to the
-destination (one reverse Dijkstra, in scipy, per bound: the time, and the money of each segment's
-cheapest mode) and bounded by the fastest route, whose point no route beats in time:
+All are best-first label searches over the network's arrays, compiled (``kernels``), guided by
+exact lower bounds to the destination (one reverse Dijkstra per bound: the time, and the money of
+each segment's cheapest mode) and bounded by the fastest route, whose point no route beats in
+time:
 
 - **Fixed-cost vehicles** (conventional, hybrid, battery electric): labels ``(money, time)``
   popped in lexicographic order of their bounds, a label dropped when its time is no less than
@@ -29,8 +30,9 @@ cheapest mode) and bounded by the fastest route, whose point no route beats in t
   within ``cch.GAP`` as every point query); a battery electric route outside its
   charge then gives way to the least generalized cost over the Pareto set of routes within it
   (every such route is weakly beaten by one of them). For a plug-in hybrid, labels ``(generalized
-  cost, energy left)`` with the same rule without its time condition, popped by A*: the first
-  label popped at the destination is the answer.
+  cost, energy left)`` with the same rule without its time condition, popped in order of their
+  generalized cost (Dijkstra's order: the bounds would cost as much as the search they would
+  guide): the first label popped at the destination is the answer.
 - **The cheapest route at most X slower**: the Pareto search with every label whose time bound
   passes the limit dropped; the first label at the destination is the answer.
 
@@ -60,19 +62,21 @@ import math
 import threading
 import weakref
 from dataclasses import dataclass, field, replace
-from typing import Any, Hashable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Hashable, Mapping, Sequence
 
 import numpy as np
 
 from .._errors import NoRouteError, VpcroError
 from .._lru import LRU
 from .costs import charge_depleting_kwh, segment_energy, segment_toll_usd, tolls_apply
-from . import kernels
 from .network import Network
 from .point import engine
 from .pricing import price_routes
 from .results import Route
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc, resolve_vehicle
+
+if TYPE_CHECKING:
+    from . import kernels
 
 #: Relative tolerance within which two routes' money (or time) count as equal.
 TIE = 1e-9
@@ -90,6 +94,13 @@ WITHIN_OBJECTIVE = "within"
 
 _INF = math.inf
 _NONE = np.empty(0)  # an array a kernel is given where it reads none
+
+
+def _kernels():
+    """``kernels``, imported on first use: importing numba takes most of a second, which a
+    process that asks for no money-against-time search should not pay."""
+    from . import kernels
+    return kernels
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +247,12 @@ def _check_count(value: object, name: str, least: int) -> int:
 @dataclass(frozen=True, eq=False)
 class _Graph:
     """The network's CSR as the kernels read it (int64 and float64 arrays), and its reverse:
-    for each node the tails of the segments into it and those segments' numbers."""
+    for each node the tails of the segments into it and those segments' numbers.
+
+    ``x``, ``y`` place the nodes on a plane (radians, longitude scaled by the cosine of the
+    mean latitude), where the straight line between two nodes is a metric; ``crow`` is each
+    segment's straight line there, and ``time_per_crow`` the least hours per unit of it over
+    the segments (``_per_crow``)."""
 
     indptr: np.ndarray
     head: np.ndarray
@@ -244,6 +260,14 @@ class _Graph:
     rev_indptr: np.ndarray
     rev_tail: np.ndarray
     rev_seg: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    crow: np.ndarray
+    time_per_crow: float
+
+    def crow_to(self, destination: int) -> np.ndarray:
+        """Every node's straight line to ``destination`` on the plane."""
+        return np.hypot(self.x - self.x[destination], self.y - self.y[destination])
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,6 +293,8 @@ class _Weights:
     mi_per_kwh: np.ndarray | None = None
     mi_per_gal: np.ndarray | None = None
     toll: np.ndarray | None = None
+    lower_per_crow: float = 0.0
+    gas_per_crow: float = 0.0
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
@@ -306,10 +332,25 @@ def _graph(net: Network) -> _Graph:
         order = np.argsort(net.head, kind="stable")
         counts = np.bincount(net.head, minlength=net.n_nodes)
         rev_indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
+        lat = np.radians(np.asarray(net.lat, dtype=np.float64))
+        x = np.radians(np.asarray(net.lon, dtype=np.float64)) * math.cos(float(lat.mean()))
+        crow = np.hypot(x[net.head] - x[net.tail], lat[net.head] - lat[net.tail])
         return _Graph(_own(net.indptr, np.int64), _own(net.head, np.int64),
                       _floats(net.time_h), rev_indptr, _own(net.tail[order], np.int64),
-                      _own(order, np.int64))
+                      _own(order, np.int64), x, lat, crow, _per_crow(net.time_h, crow))
     return _kept(net, "graph", make)
+
+
+def _per_crow(weights: np.ndarray, crow: np.ndarray) -> float:
+    """The least weight per unit of straight line over the segments that have one, lowered by
+    a millionth so that rounding cannot make a bound from it exceed a route's weight: times a
+    node's straight line to the destination it bounds any route's weight from there, and it
+    is consistent (the straight line is a metric, and no segment is lighter than its line
+    times the rate)."""
+    has = crow > 0
+    if not has.any():
+        return 0.0
+    return float(np.min(weights[has] / crow[has])) * (1.0 - 1e-6)
 
 
 def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
@@ -331,9 +372,12 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         electric = _floats(prices.cost(e_kwh, e_gal) + toll)
         gas = _floats(prices.cost(g_kwh, g_gal) + toll)
         rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
+        # A split segment costs between the two (its money is linear in the energy left).
+        lower = np.minimum(electric, gas)
+        crow = _graph(net).crow
         return _Weights(
-            # A split segment costs between the two (its money is linear in the energy left).
-            electric, np.minimum(electric, gas), kwh=_floats(need), gas=gas,
+            electric, lower, kwh=_floats(need), gas=gas,
+            lower_per_crow=_per_crow(lower, crow), gas_per_crow=_per_crow(gas, crow),
             s_up=max(0.0, float(np.max(p_e - p_g * rho))),
             s_down=max(0.0, float(np.max(p_g * rho - p_e))),
             length=_floats(d), mi_per_kwh=_floats(vehicle.mi_per_kwh[cls]),
@@ -350,7 +394,7 @@ def split_money(length_mi: float, mi_per_kwh: float, mi_per_gal: float, energy_l
     to every label that runs out of charge on a segment; the tests hold it equal to
     ``split_segment`` to the bit.
     """
-    return kernels.split_money(float(length_mi), float(mi_per_kwh), float(mi_per_gal),
+    return _kernels().split_money(float(length_mi), float(mi_per_kwh), float(mi_per_gal),
                                float(energy_left), float(prices.electricity_usd_per_kwh),
                                float(prices.gasoline_usd_per_gal))
 
@@ -360,7 +404,7 @@ def _bound(graph: _Graph, weights: np.ndarray, destination: int, *,
     """The reverse Dijkstra of the least weight from every node to ``destination``, a
     segment's weight being ``weights + scale * extra`` (``kernels.Bound``: run as far as
     needed, then ``finish``ed)."""
-    return kernels.Bound(graph.rev_indptr, graph.rev_tail, graph.rev_seg, weights,
+    return _kernels().Bound(graph.rev_indptr, graph.rev_tail, graph.rev_seg, weights,
                          weights if extra is None else extra, scale, destination)
 
 
@@ -390,13 +434,7 @@ class _Found:
         return cls(points, par, seg, bool(truncated), int(settled))
 
     def path(self, label: int) -> np.ndarray:
-        out = []
-        par, seg = self.par, self.seg
-        while label > 0:
-            out.append(seg[label])
-            label = par[label]
-        out.reverse()
-        return np.asarray(out, dtype=np.int64)
+        return _kernels().label_path(self.par, self.seg, int(label))
 
     def add(self, segs: np.ndarray, money: float, time_h: float) -> None:
         """Keep a route found otherwise (the fastest, which bounds the search and so may not be
@@ -420,7 +458,7 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
     at the first label whose money bound reaches the fastest route's money (every label left
     is beaten by that route)."""
     energy = hk is not None
-    return _Found.of(kernels.fixed_search(
+    return _Found.of(_kernels().fixed_search(
         graph.indptr, graph.head, graph.time, w.money, w.kwh if energy else _NONE, hc, ht,
         hk if energy else _NONE, o, d, float(budget) if energy else _INF, float(fast[0]),
         float(fast[1]), float(time_limit), bool(first_only), int(cap)))
@@ -443,7 +481,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
     value-of-time search, always).
     """
     pareto = value_of_time is None
-    return _Found.of(kernels.plug_in_search(
+    return _Found.of(_kernels().plug_in_search(
         graph.indptr, graph.head, graph.time, w.money, w.gas, w.kwh, w.length, w.mi_per_kwh,
         w.mi_per_gal, w.toll, float(prices.electricity_usd_per_kwh),
         float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
@@ -512,7 +550,7 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
         ht, nt = _bound(graph, graph.time, d).finish()
         if not ht[o] < _INF:
             raise trip.no_route()
-        (fast,) = trip.priced([kernels.follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+        (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
         limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
         # Beyond these limits a label cannot beat the fastest route (its charge included).
         hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
@@ -530,11 +568,12 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     money.run(stop=o)
     if not money.dist[o] < _INF:
         raise trip.no_route()
-    (cheap,) = trip.priced([kernels.follow(money.nxt, graph.head, o, d)], PARETO_OBJECTIVE)
+    cheapest = _kernels().follow(money.nxt, graph.head, o, d)
+    (cheap,) = trip.priced([cheapest], PARETO_OBJECTIVE)
     if not cheap.feasible:  # the least-cost route is the least-energy one: none is feasible
         return _Outcome(None, None, cheap.segments)
     ht, nt = _bound(graph, graph.time, d).finish(limit=_above(cheap.time_h))
-    (fast,) = trip.priced([kernels.follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
     limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     hk, budget = None, _INF
     c_f, t_f = fast.cost_usd, fast.time_h
@@ -724,13 +763,14 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
             return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
         _raise_if_truncated(pareto.truncated, cap)
         return pareto.for_value_of_time(v)
-    # Best-first on the generalized cost itself (no bound to the destination: the reverse
-    # Dijkstra runs a bound takes cost as much as the search they would guide), so the first
-    # label settled at the destination is the answer.
-    no_bound = np.zeros(net.n_nodes)
-    found = _plug_in_search(graph, w, prices, o, d, trip.usable, no_bound, no_bound, no_bound,
-                            value_of_time=v, fast=(_INF, 0.0), time_limit=_INF,
-                            first_only=True, cap=cap)
+    # A* on straight-line bounds (reverse Dijkstra runs to the destination would cost as much
+    # as the search they guide): the first label settled at the destination is the answer.
+    crow = graph.crow_to(d)
+    h_charged = crow * (w.lower_per_crow + v * graph.time_per_crow)
+    h_depleted = crow * (w.gas_per_crow + v * graph.time_per_crow)
+    found = _plug_in_search(graph, w, prices, o, d, trip.usable, h_charged, h_depleted,
+                            np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
+                            time_limit=_INF, first_only=True, cap=cap)
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
         raise trip.no_route()
