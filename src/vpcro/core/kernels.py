@@ -98,6 +98,60 @@ def _grow_i(a, n):
     return out
 
 
+@njit(cache=True, inline="always")
+def _labels_from(origin, f0, f1):
+    """A label search's store (its labels' floats, nodes, parents, segments, and its heap)
+    holding the origin's label (0), of bounds ``f0``, ``f1`` and nothing spent; and the
+    arrays of its destination points (``_add_point``)."""
+    room = 1024
+    store = (np.empty((room, 5)), np.empty(room, dtype=np.int64),
+             np.empty(room, dtype=np.int64), np.empty(room, dtype=np.int64),
+             np.empty(room, dtype=np.int64), np.empty(room))
+    F, node, par, seg, heap, hkey = store
+    F[0, 0], F[0, 1], F[0, 2], F[0, 3], F[0, 4] = f0, f1, 0.0, 0.0, 0.0
+    node[0], par[0], seg[0] = origin, -1, -1
+    _push(heap, hkey, 0, F, node, 0)
+    return store, np.empty((16, 2)), np.empty(16, dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _next_label(store, size):
+    """Pop the first label: it, the heap's new size, its five floats and its node."""
+    F, node, _, _, heap, hkey = store
+    lab, size = _pop(heap, hkey, size, F, node)
+    return lab, size, F[lab, 0], F[lab, 1], F[lab, 2], F[lab, 3], F[lab, 4], node[lab]
+
+
+@njit(cache=True, inline="always")
+def _add_label(store, labels, size, f0, f1, f2, f3, f4, v, lab, s):
+    """Make label number ``labels`` (at node ``v``, from ``lab`` by segment ``s``) and push it;
+    the store (its arrays grown where full) and the heap's new size."""
+    F, node, par, seg, heap, hkey = store
+    if labels == F.shape[0]:
+        room = 2 * labels
+        F, node, par = _grow_f(F, room), _grow_i(node, room), _grow_i(par, room)
+        seg, heap, hkey = _grow_i(seg, room), _grow_i(heap, room), _grow_i(hkey, room)
+    F[labels, 0], F[labels, 1], F[labels, 2], F[labels, 3], F[labels, 4] = f0, f1, f2, f3, f4
+    node[labels], par[labels], seg[labels] = v, lab, s
+    size = _push(heap, hkey, size, F, node, labels)
+    return (F, node, par, seg, heap, hkey), size
+
+
+@njit(cache=True, inline="always")
+def _add_point(pts, labs, found, money, time, lab):
+    """Record a destination label; the arrays (grown where full) and the new count."""
+    if found == labs.shape[0]:
+        pts, labs = _grow_f(pts, 2 * found), _grow_i(labs, 2 * found)
+    pts[found, 0], pts[found, 1], labs[found] = money, time, lab
+    return pts, labs, found + 1
+
+
+@njit(cache=True, inline="always")
+def _answer(store, labels, pts, labs, found, truncated, settled):
+    """A search's answer, as ``fixed_search`` returns it."""
+    return store[2][:labels], store[3][:labels], pts[:found], labs[:found], truncated, settled
+
+
 # --- bounds ------------------------------------------------------------------------------------
 
 class Bound:
@@ -250,27 +304,10 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
     energy = budget < _INF
     tmin = np.full(n, _INF)
     count = np.zeros(n, dtype=np.int64)
-    room = 1024
-    F = np.empty((room, 5))  # fc, ft, gc, gt, gk
-    node = np.empty(room, dtype=np.int64)
-    par = np.empty(room, dtype=np.int64)
-    seg = np.empty(room, dtype=np.int64)
-    heap = np.empty(room, dtype=np.int64)
-    hkey = np.empty(room)
-    F[0, 0], F[0, 1], F[0, 2], F[0, 3], F[0, 4] = hc[o], ht[o], 0.0, 0.0, 0.0
-    node[0], par[0], seg[0] = o, -1, -1
-    labels = 1
-    size = _push(heap, hkey, 0, F, node, 0)
-    pts = np.empty((16, 2))
-    labs = np.empty(16, dtype=np.int64)
-    found = 0
-    truncated = False
-    settled = 0
-    tmin_d = _INF
+    store, pts, labs = _labels_from(o, hc[o], ht[o])  # floats: fc, ft, gc, gt, gk
+    labels, size, found, settled, truncated, tmin_d = 1, 1, 0, 0, False, _INF
     while size > 0:
-        lab, size = _pop(heap, hkey, size, F, node)
-        fc, ft, gc, gt, gk = F[lab, 0], F[lab, 1], F[lab, 2], F[lab, 3], F[lab, 4]
-        u = node[lab]
+        lab, size, fc, ft, gc, gt, gk, u = _next_label(store, size)
         if fc >= c_f:
             break  # every label left is beaten by the fastest route (its time bound >= t_f)
         if gt >= tmin[u] or ft >= tmin_d:
@@ -284,11 +321,7 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
         if u == d:
             if energy and gk > budget:
                 continue
-            if found == labs.shape[0]:
-                pts = _grow_f(pts, 2 * found)
-                labs = _grow_i(labs, 2 * found)
-            pts[found, 0], pts[found, 1], labs[found] = gc, gt, lab
-            found += 1
+            pts, labs, found = _add_point(pts, labs, found, gc, gt, lab)
             tmin_d = gt
             if first_only:
                 break
@@ -310,20 +343,9 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
                 gk2 = gk + kwh[s]
                 if gk2 + hk[v] > budget:
                     continue
-            if labels == room:
-                room *= 2
-                F = _grow_f(F, room)
-                node = _grow_i(node, room)
-                par = _grow_i(par, room)
-                seg = _grow_i(seg, room)
-                heap = _grow_i(heap, room)
-                hkey = _grow_i(hkey, room)
-            F[labels, 0], F[labels, 1], F[labels, 2] = fc2, ft2, gc2
-            F[labels, 3], F[labels, 4] = gt2, gk2
-            node[labels], par[labels], seg[labels] = v, lab, s
-            size = _push(heap, hkey, size, F, node, labels)
+            store, size = _add_label(store, labels, size, fc2, ft2, gc2, gt2, gk2, v, lab, s)
             labels += 1
-    return par[:labels], seg[:labels], pts[:found], labs[:found], truncated, settled
+    return _answer(store, labels, pts, labs, found, truncated, settled)
 
 
 @njit(cache=True)
@@ -357,30 +379,13 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
     dp_next = np.empty(kept, dtype=np.int64)
     n_ch = 0
     n_dp = 0
-    room = 1024
-    F = np.empty((room, 5))  # fk, ft, gc, gt, used
-    node = np.empty(room, dtype=np.int64)
-    par = np.empty(room, dtype=np.int64)
-    seg = np.empty(room, dtype=np.int64)
-    heap = np.empty(room, dtype=np.int64)
-    hkey = np.empty(room)
     h0a = h_charged[o]
     h0b = h_depleted[o] - s_down * usable
-    F[0, 0] = h0a if h0a >= h0b else h0b  # Python's max keeps its first on a tie
-    F[0, 1], F[0, 2], F[0, 3], F[0, 4] = ht[o], 0.0, 0.0, 0.0
-    node[0], par[0], seg[0] = o, -1, -1
-    labels = 1
-    size = _push(heap, hkey, 0, F, node, 0)
-    pts = np.empty((16, 2))
-    labs = np.empty(16, dtype=np.int64)
-    found = 0
-    truncated = False
-    settled = 0
-    tmin_d = _INF
+    # Floats: fk, ft, gc, gt, used; Python's max keeps its first on a tie.
+    store, pts, labs = _labels_from(o, h0a if h0a >= h0b else h0b, ht[o])
+    labels, size, found, settled, truncated, tmin_d = 1, 1, 0, 0, False, _INF
     while size > 0:
-        lab, size = _pop(heap, hkey, size, F, node)
-        fk, ft, gc, gt, used = F[lab, 0], F[lab, 1], F[lab, 2], F[lab, 3], F[lab, 4]
-        u = node[lab]
+        lab, size, fk, ft, gc, gt, used, u = _next_label(store, size)
         if fk >= c_f:
             break  # beaten by the fastest route
         if pareto and ft >= tmin_d:
@@ -444,11 +449,7 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
             if gt < t_depleted[u]:
                 t_depleted[u] = gt
         if u == d:
-            if found == labs.shape[0]:
-                pts = _grow_f(pts, 2 * found)
-                labs = _grow_i(labs, 2 * found)
-            pts[found, 0], pts[found, 1], labs[found] = gc, gt, lab
-            found += 1
+            pts, labs, found = _add_point(pts, labs, found, gc, gt, lab)
             tmin_d = gt
             if first_only:
                 break
@@ -478,20 +479,9 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
                 fk2 = gc2 + vt * gt2 + h_depleted[v]
             if fk2 >= c_f and (not pareto or ft2 >= t_f):
                 continue
-            if labels == room:
-                room *= 2
-                F = _grow_f(F, room)
-                node = _grow_i(node, room)
-                par = _grow_i(par, room)
-                seg = _grow_i(seg, room)
-                heap = _grow_i(heap, room)
-                hkey = _grow_i(hkey, room)
-            F[labels, 0], F[labels, 1], F[labels, 2] = fk2, ft2, gc2
-            F[labels, 3], F[labels, 4] = gt2, used2
-            node[labels], par[labels], seg[labels] = v, lab, s
-            size = _push(heap, hkey, size, F, node, labels)
+            store, size = _add_label(store, labels, size, fk2, ft2, gc2, gt2, used2, v, lab, s)
             labels += 1
-    return par[:labels], seg[:labels], pts[:found], labs[:found], truncated, settled
+    return _answer(store, labels, pts, labs, found, truncated, settled)
 
 
 @njit(cache=True)
