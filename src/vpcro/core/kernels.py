@@ -499,3 +499,18 @@ def label_path(par, seg, label):
         out[i] = seg[k]
         k = par[k]
     return out
+
+
+@njit(cache=True)
+def crow_bounds(x, y, destination, rate_a, rate_b):
+    """Every node's straight line to ``destination`` on the plane of ``x``, ``y``, times
+    ``rate_a`` and times ``rate_b``: two bounds in one pass."""
+    n = x.shape[0]
+    a = np.empty(n)
+    b = np.empty(n)
+    xd, yd = x[destination], y[destination]
+    for u in range(n):
+        c = np.hypot(x[u] - xd, y[u] - yd)
+        a[u] = c * rate_a
+        b[u] = c * rate_b
+    return a, b

@@ -265,10 +265,6 @@ class _Graph:
     crow: np.ndarray
     time_per_crow: float
 
-    def crow_to(self, destination: int) -> np.ndarray:
-        """Every node's straight line to ``destination`` on the plane."""
-        return np.hypot(self.x - self.x[destination], self.y - self.y[destination])
-
 
 @dataclass(frozen=True, eq=False)
 class _Weights:
@@ -765,9 +761,9 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
         return pareto.for_value_of_time(v)
     # A* on straight-line bounds (reverse Dijkstra runs to the destination would cost as much
     # as the search they guide): the first label settled at the destination is the answer.
-    crow = graph.crow_to(d)
-    h_charged = crow * (w.lower_per_crow + v * graph.time_per_crow)
-    h_depleted = crow * (w.gas_per_crow + v * graph.time_per_crow)
+    h_charged, h_depleted = _kernels().crow_bounds(
+        graph.x, graph.y, d, w.lower_per_crow + v * graph.time_per_crow,
+        w.gas_per_crow + v * graph.time_per_crow)
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, h_charged, h_depleted,
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
                             time_limit=_INF, first_only=True, cap=cap)
