@@ -361,10 +361,16 @@ def split_money(length_mi, mi_per_kwh, mi_per_gal, energy_left, p_e, p_g):
 @njit(cache=True)
 def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs, toll,
                    p_e, p_g, s_up, s_down, usable, h_charged, h_depleted, ht, o, d, pareto,
-                   vt, c_f, t_f, time_limit, first_only, cap):
+                   vt, c_f, t_f, time_limit, first_only, cap, marks, shrink):
     """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule
-    (``pareto._plug_in_search`` states the rules); returns as ``fixed_search``."""
+    (``pareto._plug_in_search`` states the rules); returns as ``fixed_search``.
+
+    With ``marks`` (``_landmark_fill``'s six tables; empty ones else) the bounds
+    ``h_charged``, ``h_depleted`` are given as NaN and made where the search first reads them,
+    by ``_landmark_fill``'s rule (with ``vt`` and ``shrink``).
+    """
     n = indptr.shape[0] - 1
+    lazy = marks[0].shape[0] > 0
     # The labels settled at each node, as linked lists: with charge left (key, time, kWh left)
     # and without (key, time).
     ch_first = np.full(n, -1, dtype=np.int64)
@@ -379,6 +385,8 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
     dp_next = np.empty(kept, dtype=np.int64)
     n_ch = 0
     n_dp = 0
+    if lazy:
+        _landmark_fill(marks, h_charged, h_depleted, o, d, vt, shrink)
     h0a = h_charged[o]
     h0b = h_depleted[o] - s_down * usable
     # Floats: fk, ft, gc, gt, used; Python's max keeps its first on a tie.
@@ -470,6 +478,8 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
             used2 = used + nd
             gc2 = gc + m
             left2 = usable - used2
+            if lazy:
+                _landmark_fill(marks, h_charged, h_depleted, v, d, vt, shrink)
             if left2 > 0.0:
                 h = h_depleted[v] - s_down * left2
                 fk2 = gc2 + vt * gt2 + (h if h > h_charged[v] else h_charged[v])
@@ -501,16 +511,34 @@ def label_path(par, seg, label):
     return out
 
 
-@njit(cache=True)
-def crow_bounds(x, y, destination, rate_a, rate_b):
-    """Every node's straight line to ``destination`` on the plane of ``x``, ``y``, times
-    ``rate_a`` and times ``rate_b``: two bounds in one pass."""
-    n = x.shape[0]
-    a = np.empty(n)
-    b = np.empty(n)
-    xd, yd = x[destination], y[destination]
-    for u in range(n):
-        c = np.hypot(x[u] - xd, y[u] - yd)
-        a[u] = c * rate_a
-        b[u] = c * rate_b
-    return a, b
+@njit(cache=True, inline="always")
+def _landmark_bound(to, frm, u, d):
+    """The landmarks' lower bound on a metric from ``u`` to ``d`` (``to[k]``: every node's
+    distance to landmark ``k``, ``frm[k]``: from it): by the triangle inequality each of
+    ``to[k, u] - to[k, d]`` and ``frm[k, d] - frm[k, u]`` is at most the distance; terms that
+    are not finite are passed over."""
+    best = 0.0
+    for k in range(to.shape[0]):
+        x = to[k, u] - to[k, d]
+        if x > best and x < _INF:
+            best = x
+        y = frm[k, d] - frm[k, u]
+        if y > best and y < _INF:
+            best = y
+    return best
+
+
+@njit(cache=True, inline="always")
+def _landmark_fill(marks, a, b, u, destination, scale, shrink):
+    """``u``'s lower bounds to ``destination`` on the metrics ``ma + scale * t`` and ``mb +
+    scale * t`` into ``a[u]``, ``b[u]`` where not made yet (NaN): each the sum of the
+    landmarks' bounds on its two parts (``_landmark_bound``; ``marks``: to and from the
+    landmarks on ``t``, ``ma`` and ``mb``), times ``shrink`` (just under 1, so that rounding
+    cannot make them exceed a route's weight). Each is consistent, as the landmarks' bound on
+    one metric is."""
+    if a[u] == a[u]:
+        return
+    to_t, from_t, to_a, from_a, to_b, from_b = marks
+    ht = scale * _landmark_bound(to_t, from_t, u, destination)
+    a[u] = (_landmark_bound(to_a, from_a, u, destination) + ht) * shrink
+    b[u] = (_landmark_bound(to_b, from_b, u, destination) + ht) * shrink

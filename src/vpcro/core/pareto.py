@@ -94,6 +94,9 @@ WITHIN_OBJECTIVE = "within"
 
 _INF = math.inf
 _NONE = np.empty(0)  # an array a kernel is given where it reads none
+_NO_MARKS = (np.empty((0, 0)),) * 6  # no landmarks: the bounds are given
+#: What landmark bounds are scaled by, so that rounding cannot make one exceed a route's weight.
+_SHRINK = 1.0 - 1e-9
 
 
 def _kernels():
@@ -247,12 +250,8 @@ def _check_count(value: object, name: str, least: int) -> int:
 @dataclass(frozen=True, eq=False)
 class _Graph:
     """The network's CSR as the kernels read it (int64 and float64 arrays), and its reverse:
-    for each node the tails of the segments into it and those segments' numbers.
-
-    ``x``, ``y`` place the nodes on a plane (radians, longitude scaled by the cosine of the
-    mean latitude), where the straight line between two nodes is a metric; ``crow`` is each
-    segment's straight line there, and ``time_per_crow`` the least hours per unit of it over
-    the segments (``_per_crow``)."""
+    for each node the tails of the segments into it and those segments' numbers;
+    ``seg`` numbers the segments (the forward CSR as a reverse one, for ``kernels.Bound``)."""
 
     indptr: np.ndarray
     head: np.ndarray
@@ -260,10 +259,7 @@ class _Graph:
     rev_indptr: np.ndarray
     rev_tail: np.ndarray
     rev_seg: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    crow: np.ndarray
-    time_per_crow: float
+    seg: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -289,21 +285,22 @@ class _Weights:
     mi_per_kwh: np.ndarray | None = None
     mi_per_gal: np.ndarray | None = None
     toll: np.ndarray | None = None
-    lower_per_crow: float = 0.0
-    gas_per_crow: float = 0.0
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 #: Vehicles (with their prices) whose figures are kept per network, the least recently used
 #: dropped first: 8 bytes a value, 1 MB an array on Porto all roads' 125,137 segments, a
-#: plug-in hybrid's nine arrays 9 MB.
+#: plug-in hybrid's nine arrays 9 MB, and its landmark distances on money (``LANDMARKS`` x 2
+#: x 2 a node) 3.3 MB on its 52,035 nodes.
 _KEEP = 4
 
 
 def _kept(net: Network, key: Hashable, make):
     with _LOCK:
-        held = _KEPT.setdefault(net, LRU(_KEEP + 1))
+        # Per vehicle its figures and two landmark tables; the graph, landmarks and their
+        # times once.
+        held = _KEPT.setdefault(net, LRU(3 * _KEEP + 3))
         if key in held:
             return held.get(key)
     made = make()
@@ -328,25 +325,44 @@ def _graph(net: Network) -> _Graph:
         order = np.argsort(net.head, kind="stable")
         counts = np.bincount(net.head, minlength=net.n_nodes)
         rev_indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
-        lat = np.radians(np.asarray(net.lat, dtype=np.float64))
-        x = np.radians(np.asarray(net.lon, dtype=np.float64)) * math.cos(float(lat.mean()))
-        crow = np.hypot(x[net.head] - x[net.tail], lat[net.head] - lat[net.tail])
         return _Graph(_own(net.indptr, np.int64), _own(net.head, np.int64),
                       _floats(net.time_h), rev_indptr, _own(net.tail[order], np.int64),
-                      _own(order, np.int64), x, lat, crow, _per_crow(net.time_h, crow))
+                      _own(order, np.int64), np.arange(net.n_segments, dtype=np.int64))
     return _kept(net, "graph", make)
 
 
-def _per_crow(weights: np.ndarray, crow: np.ndarray) -> float:
-    """The least weight per unit of straight line over the segments that have one, lowered by
-    a millionth so that rounding cannot make a bound from it exceed a route's weight: times a
-    node's straight line to the destination it bounds any route's weight from there, and it
-    is consistent (the straight line is a metric, and no segment is lighter than its line
-    times the rate)."""
-    has = crow > 0
-    if not has.any():
-        return 0.0
-    return float(np.min(weights[has] / crow[has])) * (1.0 - 1e-6)
+#: Landmarks of a plug-in hybrid's value-of-time bounds (ALT, Goldberg and Harrelson 2005):
+#: each costs two Dijkstra runs on each of three metrics, once per network and vehicle, and
+#: keeps six floats a node.
+LANDMARKS = 4
+
+
+def _landmark_nodes(net: Network) -> np.ndarray:
+    """``LANDMARKS`` nodes spread over the network: the node farthest from the centre, then
+    each time the one farthest from those chosen (on a plane of longitude and latitude)."""
+    lat = np.radians(np.asarray(net.lat, dtype=np.float64))
+    x = np.radians(np.asarray(net.lon, dtype=np.float64)) * math.cos(float(lat.mean()))
+    near = np.hypot(x - x.mean(), lat - lat.mean())
+    chosen: list[int] = []
+    for _ in range(min(LANDMARKS, net.n_nodes)):
+        k = int(np.argmax(near))
+        chosen.append(k)
+        near = np.minimum(near, np.hypot(x - x[k], lat - lat[k]))
+    return np.asarray(chosen, dtype=np.int64)
+
+
+def _landmark_distances(net: Network, key: Hashable, weights) -> tuple[np.ndarray, np.ndarray]:
+    """Every node's distance to each landmark and from it on ``weights()`` (rows by landmark),
+    kept per network under ``key``."""
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        g, w = _graph(net), weights()
+        marks = _kept(net, "landmarks", lambda: _landmark_nodes(net))
+        k = _kernels()
+        to = [k.Bound(g.rev_indptr, g.rev_tail, g.rev_seg, w, w, 0.0, int(m)).finish()[0]
+              for m in marks]
+        frm = [k.Bound(g.indptr, g.head, g.seg, w, w, 0.0, int(m)).finish()[0] for m in marks]
+        return np.array(to), np.array(frm)
+    return _kept(net, key, make)
 
 
 def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
@@ -369,11 +385,8 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         gas = _floats(prices.cost(g_kwh, g_gal) + toll)
         rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
         # A split segment costs between the two (its money is linear in the energy left).
-        lower = np.minimum(electric, gas)
-        crow = _graph(net).crow
         return _Weights(
-            electric, lower, kwh=_floats(need), gas=gas,
-            lower_per_crow=_per_crow(lower, crow), gas_per_crow=_per_crow(gas, crow),
+            electric, np.minimum(electric, gas), kwh=_floats(need), gas=gas,
             s_up=max(0.0, float(np.max(p_e - p_g * rho))),
             s_down=max(0.0, float(np.max(p_g * rho - p_e))),
             length=_floats(d), mi_per_kwh=_floats(vehicle.mi_per_kwh[cls]),
@@ -463,7 +476,7 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
                     usable: float, h_charged, h_depleted, ht, *, value_of_time: float | None,
                     fast: tuple[float, float], time_limit: float, first_only: bool,
-                    cap: int) -> _Found:
+                    cap: int, marks: tuple = _NO_MARKS) -> _Found:
     """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule.
 
     With ``value_of_time`` None the search is over (money, time), the time condition in the
@@ -482,7 +495,8 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
         w.mi_per_gal, w.toll, float(prices.electricity_usd_per_kwh),
         float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
         h_charged, h_depleted, ht, o, d, pareto, 0.0 if pareto else float(value_of_time),
-        float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap)))
+        float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap), marks,
+        _SHRINK))
 
 
 # --- one trip ----------------------------------------------------------------------------------
@@ -759,14 +773,17 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
             return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
         _raise_if_truncated(pareto.truncated, cap)
         return pareto.for_value_of_time(v)
-    # A* on straight-line bounds (reverse Dijkstra runs to the destination would cost as much
-    # as the search they guide): the first label settled at the destination is the answer.
-    h_charged, h_depleted = _kernels().crow_bounds(
-        graph.x, graph.y, d, w.lower_per_crow + v * graph.time_per_crow,
-        w.gas_per_crow + v * graph.time_per_crow)
-    found = _plug_in_search(graph, w, prices, o, d, trip.usable, h_charged, h_depleted,
+    # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as much
+    # as the search they guide), on money and on time apart, so that they serve every value of
+    # time: the first label settled at the destination is the answer.
+    ekey = trip.vehicle.energy_key
+    marks = (*_landmark_distances(net, ("landmarks", "time"), lambda: graph.time),
+             *_landmark_distances(net, ("landmarks", "lower", ekey, prices), lambda: w.lower),
+             *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas))
+    unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
+    found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
-                            time_limit=_INF, first_only=True, cap=cap)
+                            time_limit=_INF, first_only=True, cap=cap, marks=marks)
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
         raise trip.no_route()
