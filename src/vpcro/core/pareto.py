@@ -30,9 +30,11 @@ time:
   within ``cch.GAP`` as every point query); a battery electric route outside its
   charge then gives way to the least generalized cost over the Pareto set of routes within it
   (every such route is weakly beaten by one of them). For a plug-in hybrid, labels ``(generalized
-  cost, energy left)`` with the same rule without its time condition, popped in order of their
-  generalized cost (Dijkstra's order: the bounds would cost as much as the search they would
-  guide): the first label popped at the destination is the answer.
+  cost, energy left)`` with the same rule without its time condition, popped by A* on landmark
+  bounds (``LANDMARKS`` nodes' distances on time and on each mode's money, once per network
+  and vehicle, summed as ``money + v * time``: the reverse Dijkstra runs of exact bounds would
+  cost as much as the search they would guide): the first label popped at the destination is
+  the answer.
 - **The cheapest route at most X slower**: the Pareto search with every label whose time bound
   passes the limit dropped; the first label at the destination is the answer.
 
