@@ -450,3 +450,33 @@ def test_a_battery_electric_search_refuses_tolls_that_cost_something(library):
     # The other powertrains avoid the toll where it pays, as vpcro.route does.
     assert pareto.pareto_routes(net, "o", "t", "CV", prices=tolled).cheapest.nodes == \
         vpcro.route(net, "o", "t", "CV", prices=tolled).nodes
+
+
+@QUICK
+@given(case=networks(), data=st.data())
+def test_the_compiled_bounds_are_scipys_dijkstra_to_the_bit(case, data):
+    """The reverse Dijkstra of the bounds gives scipy's distances exactly, run at once or first
+    to a node and then to a limit; its next segments lead along such a least route."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    net, _ = case
+    graph = pareto._graph(net)
+    n = net.n_nodes
+    weights = net.length_mi * np.asarray(data.draw(st.lists(
+        st.floats(0.5, 2.0), min_size=net.n_segments, max_size=net.n_segments)))
+    d = data.draw(st.integers(0, n - 1))
+    stop = data.draw(st.integers(0, n - 1))
+    reverse = csr_matrix((weights[graph.rev_seg], graph.rev_tail, graph.rev_indptr),
+                         shape=(n, n))
+    expected = dijkstra(reverse, indices=d)
+    bound = pareto._bound(graph, weights, d)
+    bound.run(stop=stop)
+    limit = data.draw(st.sampled_from([math.inf, float(np.nanmax(
+        np.where(np.isfinite(expected), expected, np.nan)) / 2)]))
+    dist, nxt = bound.finish(limit=limit)
+    assert np.array_equal(dist, dijkstra(reverse, indices=d, limit=limit))
+    for u in np.flatnonzero(np.isfinite(dist)):
+        segs = pareto._kernels().follow(nxt, graph.head, int(u), d)
+        assert math.isclose(float(weights[segs].sum()), dist[u], rel_tol=1e-12)
+        assert (int(net.head[segs[-1]]) if len(segs) else int(u)) == d

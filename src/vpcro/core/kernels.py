@@ -188,7 +188,7 @@ class Bound:
         """Run to ``limit``; the distances (inf where beyond it or unreachable) and next
         segments (-1 there and at the destination)."""
         self.run(limit=limit)
-        _unsettled_to_inf(self.dist, self.nxt, self.done)
+        _beyond_to_inf(self.dist, self.nxt, self.done, float(limit))
         return self.dist, self.nxt
 
 
@@ -200,9 +200,11 @@ def reverse_dijkstra(rev_indptr, rev_tail, rev_seg, weight, extra, scale, destin
 
 
 @njit(cache=True)
-def _unsettled_to_inf(dist, nxt, done):
+def _beyond_to_inf(dist, nxt, done, limit):
+    """Nodes not settled, or settled beyond ``limit`` (by an earlier ``run``): inf, as scipy
+    gives them."""
     for u in range(dist.shape[0]):
-        if not done[u]:
+        if not done[u] or dist[u] > limit:
             dist[u] = _INF
             nxt[u] = -1
 
