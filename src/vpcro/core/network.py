@@ -217,6 +217,31 @@ class Network:
     # For int64 ids held in node_id_array (a NodeIds): the node indices in ascending id order,
     # looked up by binary search instead of a dict of every id.
     _id_order: np.ndarray | None = field(default=None, repr=False)
+    # A mapped network's: ``(loader, args)`` that map the same files again in another process,
+    # so that pickling it sends its folder's path, not its arrays (``__reduce_ex__``).
+    _mapped: tuple[Any, tuple] | None = field(default=None, repr=False)
+
+    def __reduce_ex__(self, protocol):
+        """Pickle a mapped network as the path of its folder (``loader(*args, search)``), so that
+        a worker process maps the same files (one copy in the page cache for every process)
+        instead of unpickling a copy of its arrays; any other network as its arrays."""
+        if self._mapped is None:
+            return object.__reduce_ex__(self, protocol)
+        loader, args = self._mapped
+        search = isinstance(self.properties, tuple) and not self.properties \
+            and self._geometry_buffer is None
+        return loader, (*args, search)
+
+    @property
+    def is_mapped(self) -> bool:
+        """Whether the network's arrays are mapped from a folder's files (and it pickles as
+        the folder's path)."""
+        return self._mapped is not None
+
+    def in_memory(self) -> Network:
+        """The same network, pickled as its arrays even where it is mapped: for a process on
+        another machine, which cannot map this machine's files."""
+        return replace(self, _mapped=None) if self._mapped is not None else self
 
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""

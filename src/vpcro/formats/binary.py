@@ -39,6 +39,7 @@ import math
 import os
 import shutil
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -46,6 +47,7 @@ import numpy as np
 
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, TOLL_USD, Range
 from .._errors import VpcroError
+from .._lru import LRU
 from ..core.network import (
     PERIOD_ARRAYS,
     SEGMENT_ARRAYS,
@@ -247,30 +249,45 @@ def write_binary_network(doc: Mapping[str, Any], net: Network, path: str | Path)
     periods = traffic_periods(doc.get("metadata") or {}, source=str(path))
     specs, arrays = _document_arrays(doc)
     classes = _period_classes(doc, periods)
-    for name in SEGMENT_ARRAYS:
-        arrays[f"segment.{name}"] = np.asarray(getattr(net, name))
+    periods_arrays = []
     for k in range(len(classes)):
         cls = classes[k][net.feature]
-        arrays[f"period{k}.traffic"] = cls
-        arrays[f"period{k}.time_h"] = net.length_mi / SPEED_MPH[cls]
+        periods_arrays.append((cls, net.length_mi / SPEED_MPH[cls]))
+    head = {k: v for k, v in doc.items() if k != "features"}
+    meta = _network_meta(net, arrays, periods_arrays, head, len(doc["features"]))
+    meta.update({"periods": [p["name"] for p in periods], "columns": specs})
+    _write_folder(path, arrays, meta)
+    return path
+
+
+def _network_meta(net: Network, arrays: dict[str, np.ndarray], periods: list[tuple],
+                  head: Mapping[str, Any], features: int) -> dict[str, Any]:
+    """Add the network's own arrays to ``arrays`` (each period's ``(traffic, time_h)`` from
+    ``periods``): the folder's metadata, but its periods and columns."""
+    for name in SEGMENT_ARRAYS:
+        arrays[f"segment.{name}"] = np.asarray(getattr(net, name))
+    for k, (traffic, time_h) in enumerate(periods):
+        arrays[f"period{k}.traffic"] = traffic
+        arrays[f"period{k}.time_h"] = time_h
     arrays.update({"node.lon": net.lon, "node.lat": net.lat, "indptr": net.indptr,
                    "csr.indices": net.csr_indices, "csr.indptr": net.csr_indptr})
     ids = net.node_id_array
+    meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
+            "counts": {"nodes": net.n_nodes, "segments": net.n_segments, "features": features},
+            "has_parallel": net.has_parallel, "arrays": {}}
     if ids.dtype == np.int64:
         arrays["node.id"] = ids
         arrays["node.order"] = np.argsort(ids, kind="stable")
-        node_ids = "int64"
+        meta["node_ids"] = "int64"
     else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
-        arrays["node.id_json"] = np.array([_json_text(i) for i in ids], dtype=object)
-        node_ids = "json"
-    head = {k: v for k, v in doc.items() if k != "features"}
-    meta = {"format": FORMAT, "version": VERSION, "document": head,
-            "counts": {"nodes": net.n_nodes, "segments": net.n_segments,
-                       "features": len(doc["features"])},
-            "periods": [p["name"] for p in periods], "has_parallel": net.has_parallel,
-            "node_ids": node_ids, "columns": specs, "arrays": {}}
-    if node_ids == "json":
-        meta["node_id_json"] = arrays.pop("node.id_json").tolist()
+        meta["node_ids"] = "json"
+        meta["node_id_json"] = [_json_text(i) for i in ids]
+    return meta
+
+
+def _write_folder(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
+    """Write the arrays and ``network.json`` (with their manifest) to a folder beside ``path``,
+    then put it in place of ``path``: whole or not at all."""
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     try:
@@ -290,7 +307,50 @@ def write_binary_network(doc: Mapping[str, Any], net: Network, path: str | Path)
     except OSError as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    return path
+
+
+def write_search_copy(net: Network, path: str | Path) -> Network:
+    """Write a network as searches need it (``Network.for_search``: no coordinates or
+    properties of its features) to a new folder in this format, and map it: what worker
+    processes are given of a network read from GeoJSON, so that they map one copy of its arrays
+    instead of each unpickling its own.
+
+    Parameters
+    ----------
+    net
+        The network, at its traffic period (the copy holds that period only).
+    path
+        The folder to write, which must not exist (the caller's private folder).
+
+    Returns
+    -------
+    Network
+        The copy, mapped: it pickles as its path, and unpickles with ``net``'s source and
+        metadata.
+
+    Raises
+    ------
+    VpcroError
+        When ``path`` exists or cannot be written.
+    """
+    path = Path(path)
+    if path.exists() or path.is_symlink():
+        raise VpcroError(f"{path}: exists; refusing to replace it")
+    features = max(len(net.properties), len(net.geometries),
+                   int(net.feature.max()) + 1 if net.n_segments else 0)
+    # Features without positions or properties: the folder says what searches read, no more.
+    arrays: dict[str, np.ndarray] = {
+        "feature.kind": np.ones(features, dtype=np.int8), "positions": np.zeros((0, 2)),
+        "positions.offsets": np.zeros(features + 1, dtype=np.int64),
+        **_Strings().arrays()}
+    meta = _network_meta(net, arrays, [(net.traffic, net.time_h)],
+                         {"type": "FeatureCollection"}, features)
+    meta.update({"periods": [], "columns": {"properties": [], "feature": [], "geometry": []}})
+    _write_folder(path, arrays, meta)
+    copy = load_binary_network(path)
+    loader, (where, period, digest, _, _) = copy._mapped
+    return replace(copy.for_search(), source=net.source, metadata=dict(net.metadata),
+                   _mapped=(loader, (where, period, digest, net.source, dict(net.metadata))))
 
 
 def _replace(tmp: Path, path: Path) -> None:
@@ -323,12 +383,19 @@ def _is_ours(path: Path) -> bool:
 # --- reading -----------------------------------------------------------------------------
 
 def _read_meta(path: Path) -> dict:
+    return _read_meta_digest(path)[0]
+
+
+def _read_meta_digest(path: Path) -> tuple[dict, str]:
+    """The folder's checked metadata, and the sha256 of ``network.json`` (which holds every
+    array's sha256: it names the folder's contents)."""
     file = path / META
     try:
         size = file.stat().st_size
         if size > MAX_META_BYTES:
             raise VpcroError(f"{file}: {size} bytes, more than a network's metadata can be")
-        meta = json.loads(file.read_bytes())
+        raw = file.read_bytes()
+        meta = json.loads(raw)
     except FileNotFoundError:
         raise VpcroError(f"{path}: not a vpcro network folder (no {META})") from None
     except OSError as exc:
@@ -340,7 +407,7 @@ def _read_meta(path: Path) -> dict:
     if meta.get("version") != VERSION:
         raise VpcroError(f"{file}: format version {meta.get('version')!r}, and this vpcro "
                          f"reads version {VERSION}")
-    return meta
+    return meta, hashlib.sha256(raw).hexdigest()
 
 
 class _Folder:
@@ -348,7 +415,7 @@ class _Folder:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        self.meta = _read_meta(path)
+        self.meta, self.digest = _read_meta_digest(path)
         try:
             counts = self.meta["counts"]
             self.n, self.m, self.f = (int(counts["nodes"]), int(counts["segments"]),
@@ -674,7 +741,55 @@ def load_binary_network(path: str | Path, *, period: str | None = None) -> Netwo
         properties=FeatureProperties(kinds, props),
         metadata=period_metadata(metadata, chosen), source=source, _index=index,
         has_parallel=bool(folder.meta.get("has_parallel")), _csr32=csr,
-        _geometry_buffer=(positions, offsets), _id_order=order)
+        _geometry_buffer=(positions, offsets), _id_order=order,
+        _mapped=(mapped_network, (str(path.resolve()), period, folder.digest, source, None)))
+
+
+#: The networks this process has mapped for ``mapped_network``: a worker given a network many
+#: times (each chunk's task, each traffic period's job) maps its folder once.
+_MAPPED: LRU[tuple, Network] = LRU(8)
+
+
+def mapped_network(path: str, period: str | None, digest: str, source: str | None = None,
+                   metadata: Mapping[str, Any] | None = None, search: bool = False) -> Network:
+    """A mapped network as a pickled one is unpickled (``Network.__reduce_ex__``): its folder
+    mapped again in this process, once it is known to hold what it held when the network was
+    pickled.
+
+    Parameters
+    ----------
+    path, period
+        The folder (absolute) and the traffic period it was loaded with.
+    digest
+        The sha256 of its ``network.json`` then (whose manifest holds every array's sha256).
+    source, metadata
+        What the network said of itself, where not its folder's (a private copy of a network
+        read from GeoJSON: ``shared_copy``); None for the folder's own.
+    search
+        Whether it was the network as searches need it (``Network.for_search``).
+
+    Raises
+    ------
+    VpcroError
+        When the folder cannot be mapped, or its manifest has changed since (the network was
+        written again in between): one line naming it.
+    """
+    key = (path, period, digest, source, search)
+    net = _MAPPED.get(key)
+    if net is None:
+        net = load_binary_network(path, period=period)
+        if net._mapped[1][2] != digest:
+            raise VpcroError(f"{Path(path) / META}: the network changed since it was sent to "
+                             f"this process (its manifest's sha256 differs): start again")
+        changes: dict[str, Any] = {"_mapped": (mapped_network,
+                                               (path, period, digest, source, metadata))}
+        if source is not None:
+            changes["source"] = source
+        if metadata is not None:
+            changes["metadata"] = dict(metadata)
+        net = replace(net.for_search() if search else net, **changes)
+        _MAPPED.put(key, net)
+    return net
 
 
 def binary_document(path: str | Path) -> dict[str, Any]:

@@ -29,7 +29,7 @@ from typing import Iterator, Sequence
 from urllib.parse import urlsplit
 
 from .._errors import VpcroError
-from .run import StudyJob, StudyPool, default_workers, install_jobs, worker_jobs
+from .run import StudyJob, StudyPool, default_workers, install_jobs, shared_jobs
 
 #: The most worker processes ``local:N`` starts (more is a typo, not a machine).
 MAX_LOCAL_WORKERS = 1024
@@ -310,14 +310,17 @@ def cluster_pool(spec: str, jobs: Sequence[StudyJob], *, folder: str | Path | No
                                  f"(first {blind[0]}) cannot see {folder}: the study folder "
                                  f"must be on a file system every worker shares, at the same "
                                  f"path")
-        client.register_plugin(_StudyPlugin(token, worker_jobs(jobs)), name=name)
-        try:
-            yield _DaskPool(client, token, spec)
-        finally:
+        # Local workers map the networks' files (``run.shared_jobs``); a scheduler's may be on
+        # other machines, which cannot map this one's: they are sent the arrays.
+        with shared_jobs(jobs, by_path=kind == "local") as sent:
+            client.register_plugin(_StudyPlugin(token, sent), name=name)
             try:
-                client.unregister_worker_plugin(name)
-            except Exception:  # a cluster gone away has nothing left to drop
-                pass
+                yield _DaskPool(client, token, spec)
+            finally:
+                try:
+                    client.unregister_worker_plugin(name)
+                except Exception:  # a cluster gone away has nothing left to drop
+                    pass
     finally:
         client.close()
         if cluster is not None:

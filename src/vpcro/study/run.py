@@ -17,11 +17,13 @@ Definitions (also written into the summary and the report):
 from __future__ import annotations
 
 import functools
+import tempfile
 import uuid
 from concurrent.futures import Executor, Future, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
+from pathlib import Path
 from typing import Callable, Hashable, Iterable, Iterator, Mapping, Sequence, TypeVar
 
 import numpy as np
@@ -30,6 +32,7 @@ from .._errors import VpcroError
 from .._processes import WorkerPool, usable_cpus
 from ..core.network import Network
 from ..core.vehicles import Prices
+from ..formats.binary import write_search_copy
 from .cases import BASELINES, Case
 from .checkpoint import Checkpoint, Written, sink_seconds
 from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk
@@ -351,6 +354,49 @@ def worker_jobs(jobs: Sequence[StudyJob]) -> list[StudyJob]:
 
 
 @contextmanager
+def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[list[StudyJob]]:
+    """The studies as the workers get them (``worker_jobs``), their networks sent as the path
+    of files that every worker maps, not as copies of their arrays.
+
+    A network mapped from a folder (``formats.binary``) pickles as its folder's path: each
+    worker maps the same files, one copy in the page cache whatever the number of workers. A
+    network read from GeoJSON is written once, as searches need it, to a private folder of
+    this process's (``binary.write_search_copy``; under the system's temporary folder, removed
+    when the block ends), and sent the same way: the copy costs a few hundredths of a second
+    on Porto all-roads, where each worker unpickling its own copy of the arrays held them once
+    per worker. (Forking the workers would share the parent's pages too, but the study's
+    workers are spawned: a fork of a process with threads can deadlock.)
+
+    Parameters
+    ----------
+    jobs : sequence of StudyJob
+        The studies.
+    by_path : bool
+        False for workers that may be on other machines (a Dask scheduler's), which cannot map
+        this machine's files: the arrays are sent, as they always were.
+
+    Yields
+    ------
+    list of StudyJob
+    """
+    if not by_path:
+        yield [replace(j, net=j.net.in_memory()) for j in worker_jobs(jobs)]
+        return
+    with tempfile.TemporaryDirectory(prefix="vpcro-shared-") as folder:
+        copies: dict[int, Network] = {}
+        out = []
+        for job in jobs:
+            net = job.net
+            if not net.is_mapped:
+                if id(net) not in copies:
+                    copies[id(net)] = write_search_copy(
+                        net, Path(folder) / f"network-{len(copies)}.vpcro")
+                net = copies[id(net)]
+            out.append(replace(job, net=net))
+        yield worker_jobs(out)
+
+
+@contextmanager
 def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[StudyPool | None]:
     """The processes of this machine a study's chunks (and then its figures) are computed in.
 
@@ -371,9 +417,10 @@ def worker_pool(workers: int, jobs: Sequence[StudyJob]) -> Iterator[StudyPool | 
         return
     token = uuid.uuid4().hex
     # Fresh interpreters (spawn): a forked copy of a process with threads (a progress bar's)
-    # can deadlock.
-    with WorkerPool(workers, context=get_context("spawn"), initializer=install_jobs,
-                    initargs=(token, worker_jobs(jobs)), what="a study worker") as pool:
+    # can deadlock. Each maps the networks' files (``shared_jobs``).
+    with shared_jobs(jobs) as sent, WorkerPool(
+            workers, context=get_context("spawn"), initializer=install_jobs,
+            initargs=(token, sent), what="a study worker") as pool:
         yield _LocalPool(pool, token)
 
 
