@@ -108,6 +108,6 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
     if workers == 1:
         uvicorn.run(app, **options)  # the app already loaded
     elif hasattr(socket, "SO_REUSEPORT"):
-        run_workers(workers, options)
+        run_workers(workers, options, app)
     else:  # no per-worker sockets here: uvicorn's workers share one
         uvicorn.run("vpcro.service.app:app_from_env", factory=True, workers=workers, **options)

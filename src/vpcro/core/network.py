@@ -521,22 +521,24 @@ class Network:
         writing a route's thousand floats on every request (a quarter of a request's time)."""
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
-        return ("[" + _point_json(coords[start[segs[0]]].tolist())
-                + "".join(self._segment_texts[segs].tolist()) + "]")
+        text, first, end = self._segment_texts
+        joined = text[index_ranges(first[segs], end[segs])].tobytes().decode("ascii")
+        return "[" + _point_json(coords[start[segs[0]]].tolist()) + joined + "]"
 
     @cached_property
-    def _segment_texts(self) -> np.ndarray:
+    def _segment_texts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # Each segment's points after its first as JSON, each after a comma (18 MB on Porto
-        # all-roads' 123,562 segments); a route's first point is written when asked for.
+        # all-roads' 123,562 segments), in one buffer of bytes, and where each segment's begin
+        # and end; a route's first point is written when asked for. One buffer, not a string
+        # per segment: a forked worker reads it without writing to the pages it shares with
+        # its parent (a string's reference count is written each time it is used).
         coords, start = self._coordinates
         points = ([f",[{x!r},{y!r}]" for x, y in coords.tolist()] if coords.shape[1] == 2
                   else ["," + _point_json(p) for p in coords.tolist()])
         at = np.zeros(len(points) + 1, dtype=np.int64)
         at[1:] = np.cumsum([len(p) for p in points])
-        text = "".join(points)
-        rest = np.empty(self.n_segments, dtype=object)
-        rest[:] = [text[at[a + 1]:at[b]] for a, b in zip(start[:-1].tolist(), start[1:].tolist())]
-        return _frozen(rest)
+        text = np.frombuffer("".join(points).encode("ascii"), dtype=np.uint8)
+        return _frozen(text), _frozen(at[start[:-1] + 1]), _frozen(at[start[1:]])
 
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,8 @@ from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
 from .._lru import LRU
-from .._processes import die_with_parent
+from .._io import keep_loaded
+from .._processes import die_with_parent, start_method
 from .guards import error_body
 
 #: File descriptors kept free of connections for everything else a worker opens (its listening
@@ -329,15 +330,21 @@ MAX_START_RETRIES = 5
 START_BACKOFF_S = 0.5
 
 
-def run_workers(workers: int, options: dict) -> None:
+def run_workers(workers: int, options: dict, app: Any = None) -> None:
     """Run ``workers`` processes, each listening on its own SO_REUSEPORT socket.
 
     uvicorn's own workers share one listening socket, and the first to wake takes every
     connection that is waiting, so a few keep-alive clients can all land on one process. With
-    a socket each, the kernel spreads connections over the workers. Each worker loads its own
-    app, and ends with this process (``_processes.die_with_parent``). A worker that dies is
-    replaced: at once if it had been running, after a growing pause if it died starting (the
-    others serve meanwhile); SIGINT and SIGTERM stop them all gracefully.
+    a socket each, the kernel spreads connections over the workers. Given this process's
+    ``app`` (its network loaded, its hierarchy and metrics prepared, warmed), the workers are
+    forked from it where that is safe (``_processes.start_method``: no other thread), and share
+    every page of it with this process instead of each building its own (on Porto all-roads,
+    150 MB a worker; ``keep_loaded`` first, so that no collection writes to those pages);
+    otherwise each worker is a fresh interpreter that loads its own app (its network mapped,
+    for a folder in the binary format, but its hierarchy and metrics its own). Each ends with
+    this process (``_processes.die_with_parent``). A worker that dies is replaced: at once if
+    it had been running, after a growing pause if it died starting (the others serve
+    meanwhile); SIGINT and SIGTERM stop them all gracefully.
 
     Parameters
     ----------
@@ -345,6 +352,8 @@ def run_workers(workers: int, options: dict) -> None:
         How many processes.
     options
         ``uvicorn.Config`` options, with ``host`` and ``port``.
+    app
+        The app already loaded in this process, for forked workers to serve.
 
     Raises
     ------
@@ -352,7 +361,16 @@ def run_workers(workers: int, options: dict) -> None:
         When one worker slot's worker dies as it starts ``MAX_START_RETRIES`` + 1 times in a
         row (then all are stopped).
     """
-    context = multiprocessing.get_context("spawn")
+    forked = app is not None and start_method() == "fork"
+    context = multiprocessing.get_context("fork" if forked else "spawn")
+    if forked:
+        import uvicorn
+
+        # Loaded here, its protocol and middleware made once: what every worker would make
+        # again at its start is shared too.
+        app = uvicorn.Config(app, **options)
+        app.load()
+        keep_loaded()
     parent = os.getpid()
     procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
     started = [0.0] * workers
@@ -360,7 +378,8 @@ def run_workers(workers: int, options: dict) -> None:
     due: dict[int, float] = {}  # slot -> when its worker is started again
 
     def start(k: int) -> None:
-        proc = context.Process(target=_worker, args=(options, parent), daemon=True)
+        proc = context.Process(target=_worker, args=(options, parent, app if forked else None),
+                               daemon=True)
         proc.start()
         procs[k], started[k] = proc, time.monotonic()
 
@@ -417,7 +436,11 @@ def run_workers(workers: int, options: dict) -> None:
                          f"{MAX_START_RETRIES + 1} times in a row")
 
 
-def _worker(options: dict, parent: int) -> None:
+def _worker(options: dict, parent: int, app: Any = None) -> None:
+    # A forked worker has its parent's handlers (which stop the parent's workers) until
+    # uvicorn installs its own.
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
     die_with_parent(parent)
     import uvicorn
 
@@ -427,7 +450,8 @@ def _worker(options: dict, parent: int) -> None:
         print(f"vpcro: error: {exc}", file=sys.stderr, flush=True)
         sys.exit(1)
     sock.listen(2048)
-    config = uvicorn.Config("vpcro.service.app:app_from_env", factory=True, **options)
+    config = app if app is not None else uvicorn.Config("vpcro.service.app:app_from_env",
+                                                        factory=True, **options)
     uvicorn.Server(config).run(sockets=[sock])
 
 
