@@ -92,6 +92,9 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
 SEGMENT_ARRAYS = ("tail", "head", "length_mi", "feature", "reversed", "toll", "toll_usd")
 #: The per-segment arrays that depend on the traffic period the network was loaded with.
 PERIOD_ARRAYS = ("traffic", "time_h")
+#: What a mapped network's files hold, checked (by identity) before it is pickled as their path.
+_MAPPED_FIELDS = ("node_ids", "lon", "lat", "indptr", *SEGMENT_ARRAYS, *PERIOD_ARRAYS,
+                  "metadata", "source", "_csr32")
 
 
 class NodeIds(Sequence):
@@ -219,7 +222,7 @@ class Network:
     _id_order: np.ndarray | None = field(default=None, repr=False)
     # A mapped network's: ``(loader, args)`` that map the same files again in another process,
     # so that pickling it sends its folder's path, not its arrays (``__reduce_ex__``).
-    _mapped: tuple[Any, tuple] | None = field(default=None, repr=False)
+    _mapped: tuple[Any, tuple, tuple] | None = field(default=None, repr=False)
 
     def __reduce_ex__(self, protocol):
         """Pickle a mapped network as the path of its folder (``loader(*args, search)``), so that
@@ -227,21 +230,35 @@ class Network:
         instead of unpickling a copy of its arrays; any other network as its arrays."""
         if self._mapped is None:
             return object.__reduce_ex__(self, protocol)
-        loader, args = self._mapped
+        if not self.is_mapped:
+            # Made from a mapped network with other arrays or metadata (by
+            # ``dataclasses.replace``): the files no longer say what it holds.
+            return replace(self, _mapped=None).__reduce_ex__(protocol)
+        loader, args, _ = self._mapped
         search = isinstance(self.properties, tuple) and not self.properties \
             and self._geometry_buffer is None
         return loader, (*args, search)
+
+    def _held(self) -> tuple[int, ...]:
+        """The identities of what a mapped network's files hold: its arrays, ids, metadata."""
+        return tuple(id(getattr(self, name)) for name in _MAPPED_FIELDS)
+
+    def mapped_as(self, loader: Any, args: tuple) -> Network:
+        """The same network, pickled as ``loader(*args, search)`` (``search``: whether it is
+        ``for_search``'s) for as long as its arrays and metadata are these: what a reader of
+        mapped files (``formats.binary``) marks its networks with."""
+        return replace(self, _mapped=(loader, args, self._held()))
 
     @property
     def is_mapped(self) -> bool:
         """Whether the network's arrays are mapped from a folder's files (and it pickles as
         the folder's path)."""
-        return self._mapped is not None
+        return self._mapped is not None and self._mapped[2] == self._held()
 
     def in_memory(self) -> Network:
         """The same network, pickled as its arrays even where it is mapped: for a process on
         another machine, which cannot map this machine's files."""
-        return replace(self, _mapped=None) if self._mapped is not None else self
+        return replace(self, _mapped=None) if self.is_mapped else self
 
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""

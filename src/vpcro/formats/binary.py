@@ -348,9 +348,10 @@ def write_search_copy(net: Network, path: str | Path) -> Network:
     meta.update({"periods": [], "columns": {"properties": [], "feature": [], "geometry": []}})
     _write_folder(path, arrays, meta)
     copy = load_binary_network(path)
-    loader, (where, period, digest, _, _) = copy._mapped
-    return replace(copy.for_search(), source=net.source, metadata=dict(net.metadata),
-                   _mapped=(loader, (where, period, digest, net.source, dict(net.metadata))))
+    loader, (where, period, digest, _, _), _ = copy._mapped
+    metadata = dict(net.metadata)
+    return replace(copy.for_search(), source=net.source, metadata=metadata).mapped_as(
+        loader, (where, period, digest, net.source, metadata))
 
 
 def _replace(tmp: Path, path: Path) -> None:
@@ -734,15 +735,16 @@ def load_binary_network(path: str | Path, *, period: str | None = None) -> Netwo
         order = None
     props = [(key, _Column(folder, kind, name, strings))
              for key, kind, name in folder.columns["properties"]]
-    return Network(
+    net = Network(
         node_ids=node_ids, lon=lon, lat=lat,
         indptr=indptr, **seg,
         geometries=FeatureGeometries(kinds, positions, offsets),
         properties=FeatureProperties(kinds, props),
         metadata=period_metadata(metadata, chosen), source=source, _index=index,
         has_parallel=bool(folder.meta.get("has_parallel")), _csr32=csr,
-        _geometry_buffer=(positions, offsets), _id_order=order,
-        _mapped=(mapped_network, (str(path.resolve()), period, folder.digest, source, None)))
+        _geometry_buffer=(positions, offsets), _id_order=order)
+    return net.mapped_as(mapped_network, (str(path.resolve()), period, folder.digest, source,
+                                          None))
 
 
 #: The networks this process has mapped for ``mapped_network``: a worker given a network many
@@ -781,13 +783,13 @@ def mapped_network(path: str, period: str | None, digest: str, source: str | Non
         if net._mapped[1][2] != digest:
             raise VpcroError(f"{Path(path) / META}: the network changed since it was sent to "
                              f"this process (its manifest's sha256 differs): start again")
-        changes: dict[str, Any] = {"_mapped": (mapped_network,
-                                               (path, period, digest, source, metadata))}
+        changes: dict[str, Any] = {}
         if source is not None:
             changes["source"] = source
         if metadata is not None:
             changes["metadata"] = dict(metadata)
-        net = replace(net.for_search() if search else net, **changes)
+        net = replace(net.for_search() if search else net, **changes).mapped_as(
+            mapped_network, (path, period, digest, source, metadata))
         _MAPPED.put(key, net)
     return net
 
