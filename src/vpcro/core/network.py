@@ -149,6 +149,80 @@ class BufferGeometries(Sequence):
         return [p[:2] if p[2] != p[2] else p for p in block]  # NaN: no altitude
 
 
+_ABSENT = object()  # a feature without the key
+
+
+class ColumnProperties(Sequence):
+    """Features' pass-through properties held key by key, as ``Network.properties`` holds them
+    (a feature's dict, made when one is asked for): strings as indices into one table of the
+    distinct ones (a street's name, its ``ref``), numbers and flags as arrays, anything else
+    (lists, objects; rare) as the values themselves, so that a network read from GeoJSON keeps
+    no dict per feature.
+
+    Parameters
+    ----------
+    rows
+        Each feature's properties.
+    """
+
+    __slots__ = ("count", "columns", "texts")
+
+    def __init__(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        n = self.count = len(rows)
+        values: dict[str, list] = {}
+        for i, row in enumerate(rows):
+            for key, value in row.items():
+                col = values.get(key)
+                if col is None:
+                    col = values[key] = [_ABSENT] * n
+                col[i] = value
+        texts: dict[str, int] = {}
+        self.columns: list[tuple[str, str, Any, np.ndarray | None]] = []
+        for key, col in values.items():
+            present = np.array([v is not _ABSENT for v in col], dtype=bool)
+            kinds = {type(v) for v in col if v is not _ABSENT}
+            if kinds == {str}:
+                held = _frozen(np.array([texts.setdefault(v, len(texts)) if v is not _ABSENT
+                                         else -1 for v in col], dtype=np.int32))
+                self.columns.append((key, "str", held, None))
+                continue
+            kind, dtype, blank = {frozenset({bool}): ("bool", bool, False),
+                                  frozenset({float}): ("float", np.float64, 0.0),
+                                  frozenset({int}): ("int", np.int64, 0)}.get(
+                frozenset(kinds), ("object", None, None))
+            if kind == "object":
+                self.columns.append((key, kind, tuple(col), None))
+            else:
+                held = _frozen(np.array([blank if v is _ABSENT else v for v in col],
+                                        dtype=dtype))
+                self.columns.append((key, kind, held, _frozen(present)))
+        self.texts = tuple(texts)
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(self.count)))
+        if not -self.count <= i < self.count:
+            raise IndexError("feature index out of range")
+        out: dict[str, Any] = {}
+        for key, kind, held, present in self.columns:
+            if kind == "str":
+                k = int(held[i])
+                if k >= 0:
+                    out[key] = self.texts[k]
+            elif kind == "object":
+                if held[i] is not _ABSENT:
+                    out[key] = held[i]
+            elif present[i]:
+                out[key] = held[i].item()
+        return out
+
+    def __repr__(self) -> str:
+        return f"ColumnProperties({self.count} features, {len(self.columns)} keys)"
+
+
 def _frozen(arr: np.ndarray) -> np.ndarray:
     arr = np.ascontiguousarray(arr)
     arr.setflags(write=False)
@@ -826,10 +900,19 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
         toll=_frozen(tolled[order]), toll_usd=_frozen(own_toll[order]),
         geometries=geometries if isinstance(geometries, BufferGeometries) else tuple(geometries),
-        properties=tuple(properties),
+        properties=_held_properties(properties),
         metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
         _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))),
         _geometry_buffer=geometry_buffer, _id_order=id_order)
+
+
+def _held_properties(properties: Sequence[Mapping[str, Any]]) -> Sequence[Mapping[str, Any]]:
+    """Features' properties as a network holds them: by key (``ColumnProperties``) where there
+    are any, else as given."""
+    if isinstance(properties, Sequence) and not isinstance(properties, (str, bytes)) and \
+            all(isinstance(p, Mapping) for p in properties) and any(properties):
+        return ColumnProperties(properties)
+    return tuple(properties)
 
 
 def _id_index(node_ids: Sequence[Hashable]) -> tuple[Sequence[Hashable], dict,
