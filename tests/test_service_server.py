@@ -135,8 +135,9 @@ def _workers_of(pid: int) -> list[int]:
     children = Path(f"/proc/{pid}/task/{pid}/children")
     if not children.exists():
         pytest.skip("no /proc children list on this system")
+    # Forked from the server (its command line), or spawned: not multiprocessing's helper.
     return [int(c) for c in children.read_text().split()
-            if "spawn_main" in Path(f"/proc/{c}/cmdline").read_text()]
+            if "resource_tracker" not in Path(f"/proc/{c}/cmdline").read_text()]
 
 
 def test_a_worker_that_dies_young_is_started_again_and_the_server_serves_on():

@@ -8,6 +8,12 @@ or the scheduler at an address (``tcp://HOST:8786``). The studies (networks, cas
 dataset's writer) reach each worker once, in a worker plugin that Dask also hands to every
 worker that joins later, a restarted one included; a task names only its chunk.
 
+On a ``LocalCluster`` the networks travel as paths (``run.shared_jobs``): each worker maps the
+folder a network was loaded from (or the private folder a GeoJSON network is written to once),
+so that the workers share one copy of its arrays in the page cache and none unpickles its own.
+The workers of a scheduler's address may be on other machines, which cannot map this one's
+files: they are sent the arrays, as before (``Network.in_memory``).
+
 Each worker writes its chunks' parts into the study's folder itself, so the folder must be on a
 file system that every worker sees at the same path (on one machine it is; on a cluster, a
 shared one such as NFS): ``cluster_pool`` checks that it is before the first chunk.
