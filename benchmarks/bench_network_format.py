@@ -23,10 +23,24 @@ load profits from the other's):
   answer (which builds what the network makes on first use) and the median of ``--routes``
   (15) more; the binary's over the GeoJSON's.
 
+Then, on Porto all roads' folder, **the service's workers** (``--serve-workers`` 2): ``vpcro
+serve build/porto-all.vpcro --workers 2`` is started (as ``bench_service.py`` starts it), sent
+``--warmup-requests`` (400) distinct ``POST /v1/route`` bodies of ``bench_service.py``'s mix on
+8 connections (which the kernel spreads over the workers), and each process's private memory is
+read from ``/proc/PID/smaps_rollup`` (``Private_Clean + Private_Dirty``: what that process alone
+holds; pages it shares with the others, the mapped files' and the forked app's, are not
+counted), idle and after the warm-up. Twice: with the mix's library vehicles only (what every
+worker answers from the shared network, hierarchy and metrics), and with the whole mix (users'
+own vehicles and prices too, whose trees and metrics each worker makes and caches for itself,
+up to ``--cache-mb``). The server's own process holds the one full copy of the app (its
+resident memory, ``Rss``); the ratio of a worker's private memory to it says how much of the
+app a worker holds again (a worker that loaded its own held about as much as the app).
+
 Targets (Porto all roads, the issue "a network format built for millions of nodes"): load
 <= 0.2 s, private memory of the loaded network <= 60 MB, a route answered as fast as from
-GeoJSON (median ratio <= 1.1). The shipped network has no target. A missed target exits 2 (0
-with ``--no-fail``).
+GeoJSON (median ratio <= 1.1); each extra ``vpcro serve`` worker <= 30 MB of private memory
+after the library vehicles' warm-up (the issue "a loaded network is arrays shared by every
+worker"). The shipped network has no target. A missed target exits 2 (0 with ``--no-fail``).
 """
 
 from __future__ import annotations
@@ -116,6 +130,50 @@ def binary_beside(network: str) -> tuple[Path, Path, float | None]:
     return src, folder, time.perf_counter() - start
 
 
+def private_bytes(pid: int, fields: tuple[str, ...] = ("Private_Clean:", "Private_Dirty:")
+                  ) -> int:
+    """A process's private memory: ``Private_Clean + Private_Dirty`` of its smaps_rollup (or
+    the sum of other ``fields``)."""
+    with open(f"/proc/{pid}/smaps_rollup") as fh:
+        return sum(int(line.split()[1]) * 1024 for line in fh if line.startswith(fields))
+
+
+def serve_memory(folder: Path, workers: int, requests: int, library_only: bool
+                 ) -> tuple[int, list[int], list[int], int]:
+    """Start ``vpcro serve FOLDER --workers N``, warm it with ``requests`` bodies of the
+    service benchmark's mix: the server process's resident bytes (the whole app), each
+    worker's private bytes idle and after the warm-up, and the requests answered."""
+    import tempfile
+
+    import bench_service
+
+    import vpcro
+
+    net = vpcro.load_network(folder)
+    bodies, _ = bench_service.make_bodies(net, vpcro.load_vehicles(), 2 * requests, 1)
+    if library_only:
+        bodies = [b for b in bodies if '"base"' not in b and '"prices"' not in b]
+    bodies = bodies[:requests]
+    with tempfile.TemporaryDirectory(prefix="bench-serve-") as logs:
+        server = bench_service.Server(workers, Path(logs), network=str(folder))
+        try:
+            server.start(timeout_s=300)
+            kids = [p for p in bench_service.cpu_seconds(server.proc.pid)
+                    if p != server.proc.pid and _is_worker(p)]
+            idle = [private_bytes(p) for p in kids]
+            ok = bench_service.precheck(server.url, bodies, 8)[0]
+            warm = [private_bytes(p) for p in kids]
+            return private_bytes(server.proc.pid, ("Rss:",)), idle, warm, len(ok)
+        finally:
+            server.stop()
+
+
+def _is_worker(pid: int) -> bool:
+    """Whether a child of the server is one of its workers (not multiprocessing's helper)."""
+    with open(f"/proc/{pid}/cmdline", "rb") as fh:
+        return b"resource_tracker" not in fh.read()
+
+
 def mb(x: float) -> str:
     """Bytes in MB, for the tables."""
     return f"{x / 1e6:.1f} MB"
@@ -130,6 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--geojson-loads", type=int, default=1,
                         help="Fresh processes loading the GeoJSON file.")
     parser.add_argument("--routes", type=int, default=15, help="Timed routes on each.")
+    parser.add_argument("--serve-workers", type=int, default=2,
+                        help="Workers of the service whose memory is read (0: not measured).")
+    parser.add_argument("--warmup-requests", type=int, default=400,
+                        help="Route requests sent to the service before its memory is read.")
     parser.add_argument("--no-fail", action="store_true")
     args = parser.parse_args(argv)
     networks = args.network or ["porto", *([str(PORTO_ALL)] if PORTO_ALL.exists() else [])]
@@ -166,7 +228,30 @@ def main(argv: list[str] | None = None) -> int:
                 ("Porto all roads: route time, binary / GeoJSON", f"{ratio:.2f}", "<= 1.1",
                  ratio <= 1.1),
             ]
+            if args.serve_workers > 1:
+                rows += serve_rows(folder, args.serve_workers, args.warmup_requests)
     return verdict(print_targets(rows), no_fail=args.no_fail)
+
+
+def serve_rows(folder: Path, workers: int, requests: int) -> list[tuple[str, str, str, bool]]:
+    """The service's workers' private memory (see the module docstring): printed, and the
+    target's row."""
+    print(f"\n## vpcro serve {folder.name} --workers {workers}: private memory "
+          f"(Private_Clean + Private_Dirty)\n| warm-up | the app (server process, resident) | "
+          f"each worker, idle | each worker, after | worker / app |\n|---|---|---|---|---|")
+    rows = []
+    for library_only in (True, False):
+        server, idle, warm, answered = serve_memory(folder, workers, requests, library_only)
+        label = "library vehicles" if library_only else "the whole mix"
+        print(f"| {answered} requests, {label} | {mb(server)} | "
+              f"{', '.join(mb(x) for x in idle)} | {', '.join(mb(x) for x in warm)} | "
+              f"{max(warm) / server:.2f} |")
+        if library_only:
+            rows.append((f"Porto all roads: private memory of each extra serve worker "
+                         f"({answered} requests)", mb(max(warm)), "<= 30 MB",
+                         max(warm) <= 30e6))
+    print(f"machine: {machine_state()[1]}")
+    return rows
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@
 Run from the repository root, after ``python scripts/build_porto_all.py`` (needs the
 ``cluster`` extra)::
 
-    python benchmarks/bench_study_cluster.py [--network build/porto-all.geojson]
+    python benchmarks/bench_study_cluster.py [--network build/porto-all.vpcro]
                                              [--origins 200] [--kills 0.3,0.6,0.9]
                                              [--repeat 2] [--no-fail]
 
@@ -58,6 +58,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from bench_common import machine_state, print_targets, run_sampled, verdict  # noqa: E402
+from bench_network_format import PORTO_ALL, binary_beside  # noqa: E402
 
 import vpcro  # noqa: E402
 from vpcro._io import work_folder  # noqa: E402
@@ -134,17 +135,26 @@ def digests(folder: Path) -> dict[str, str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--network", default="build/porto-all.geojson")
+    parser.add_argument("--network", default=None,
+                        help="default: build/porto-all.vpcro (mapped), written from "
+                             "build/porto-all.geojson when missing")
     parser.add_argument("--origins", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--kills", default="0.3,0.6,0.9")
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--no-fail", action="store_true")
     args = parser.parse_args(argv)
+    if args.network is None:
+        if not PORTO_ALL.exists():
+            sys.exit(f"{PORTO_ALL}: not found; build it with python scripts/build_porto_all.py")
+        args.network = str(binary_beside(str(PORTO_ALL))[1].relative_to(Path.cwd()))
     if not Path(args.network).exists():
         sys.exit(f"{args.network}: not found; build it with python scripts/build_porto_all.py")
     print("\n".join(machine_state()))
+    start = time.perf_counter()
     net = vpcro.load_network(args.network)
+    print(f"\nloading {args.network} (what each command does before its first chunk): "
+          f"{time.perf_counter() - start:.2f} s")
     origins = pick_origins(net, args.origins, args.seed)
     chunks = len(chunk_origins(origins, net.n_nodes, PAIRS_PER_CHUNK))
     print(f"\n{args.network}: {net.n_nodes} nodes, {net.n_segments} segments; "
@@ -189,32 +199,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nthe machine's ceiling: {len(origins)} trees in {alone:.2f} s alone, "
               f"{both:.2f} s each with two at once: {ceiling:.0%}")
 
-        # Resume: killed at each share of the chunks, then started again.
+        # Resume: killed at each share of the chunks, then started again (none: not measured).
         shares = [float(x) for x in args.kills.split(",") if x.strip()]
-        cmd = study("resumed", "--cluster", "local:2")
-        marks = work_folder(Path(tmp) / "resumed") / CHECKPOINT
-        kills, untouched = [], {}
-        for share in shares:
-            held = killed_at(cmd, marks, max(1, math.ceil(share * chunks)))
-            kills.append(held)
-            # Every part of a chunk finished so far; none may be written again by a later run.
-            untouched.update(recorded_parts(marks.parent))
-        wall_r, _, _, text = run_study(cmd)
-        print(f"\nresume: killed with {', '.join(map(str, kills))} of {chunks} chunks recorded "
-              f"(at {', '.join(f'{s:.0%}' for s in shares)}); the last run {wall_r:.1f} s")
-        print("\n".join(line for line in text.splitlines() if "resumed:" in line))
-        m = re.search(r"resumed: (\d+) chunks .*?, (\d+) computed now", text)
-        resumed, computed = (int(m.group(1)), int(m.group(2))) if m else (0, chunks)
-        final = Path(tmp) / "resumed"
-        rewritten = [k for k, v in untouched.items()
-                     if not (final / k).exists()
-                     or ((final / k).stat().st_ino, (final / k).stat().st_mtime_ns) != v]
-        print(f"parts of chunks finished before a kill: {len(untouched)}, written again by a "
-              f"later run: {len(rewritten)}")
-        counts_ok = resumed == kills[-1] and computed == chunks - kills[-1] and not rewritten
-        identical = digests(Path(tmp) / "resumed") == digests(folders["Dask, 2 workers"])
-        print(f"every file of the resumed folder equals the uninterrupted run's: {identical}")
-
+        if not shares:
+            resume_rows: list = []
+        else:
+            resume_rows = resume(study, shares, chunks, Path(tmp), folders)
     print(f"machine after: {machine_state()[1]}")
     rows = [
         ("parallel efficiency T1 / (2 T2)", f"{efficiency:.0%} (best of {args.repeat}: T1 "
@@ -226,12 +216,44 @@ def main(argv: list[str] | None = None) -> int:
         ("one Dask worker vs in process, per pair", f"{t0 / t1:.2f}x the throughput "
          f"({t1:.1f} s vs {t0:.1f} s)", "report", True),
         ("summary the same in process and on Dask", str(same), "True", same),
+        *resume_rows,
+    ]
+    failures += print_targets(rows)
+    return verdict(failures, no_fail=args.no_fail)
+
+
+def resume(study, shares: list[float], chunks: int, tmp: Path, folders: dict[str, Path]
+           ) -> list[tuple[str, str, str, bool]]:
+    """The two-worker run killed at each of ``shares`` of its chunks and started again: its
+    target rows."""
+    cmd = study("resumed", "--cluster", "local:2")
+    marks = work_folder(Path(tmp) / "resumed") / CHECKPOINT
+    kills, untouched = [], {}
+    for share in shares:
+        held = killed_at(cmd, marks, max(1, math.ceil(share * chunks)))
+        kills.append(held)
+        # Every part of a chunk finished so far; none may be written again by a later run.
+        untouched.update(recorded_parts(marks.parent))
+    wall_r, _, _, text = run_study(cmd)
+    print(f"\nresume: killed with {', '.join(map(str, kills))} of {chunks} chunks recorded "
+          f"(at {', '.join(f'{s:.0%}' for s in shares)}); the last run {wall_r:.1f} s")
+    print("\n".join(line for line in text.splitlines() if "resumed:" in line))
+    m = re.search(r"resumed: (\d+) chunks .*?, (\d+) computed now", text)
+    resumed, computed = (int(m.group(1)), int(m.group(2))) if m else (0, chunks)
+    final = Path(tmp) / "resumed"
+    rewritten = [k for k, v in untouched.items()
+                 if not (final / k).exists()
+                 or ((final / k).stat().st_ino, (final / k).stat().st_mtime_ns) != v]
+    print(f"parts of chunks finished before a kill: {len(untouched)}, written again by a "
+          f"later run: {len(rewritten)}")
+    counts_ok = resumed == kills[-1] and computed == chunks - kills[-1] and not rewritten
+    identical = digests(Path(tmp) / "resumed") == digests(folders["Dask, 2 workers"])
+    print(f"every file of the resumed folder equals the uninterrupted run's: {identical}")
+    return [
         ("resumed folder identical to uninterrupted", str(identical), "True", identical),
         ("finished chunks computed again", f"{len(rewritten)} parts rewritten of "
          f"{len(untouched)}; last run took {resumed}, computed {computed}", "0", counts_ok),
     ]
-    failures += print_targets(rows)
-    return verdict(failures, no_fail=args.no_fail)
 
 
 if __name__ == "__main__":
