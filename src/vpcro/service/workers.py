@@ -363,13 +363,14 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
     """
     forked = app is not None and start_method() == "fork"
     context = multiprocessing.get_context("fork" if forked else "spawn")
+    config = None
     if forked:
         import uvicorn
 
         # Loaded here, its protocol and middleware made once: what every worker would make
         # again at its start is shared too.
-        app = uvicorn.Config(app, **options)
-        app.load()
+        config = uvicorn.Config(app, **options)
+        config.load()
         keep_loaded()
     parent = os.getpid()
     procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
@@ -378,8 +379,7 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
     due: dict[int, float] = {}  # slot -> when its worker is started again
 
     def start(k: int) -> None:
-        proc = context.Process(target=_worker, args=(options, parent, app if forked else None),
-                               daemon=True)
+        proc = context.Process(target=_worker, args=(options, parent, config), daemon=True)
         proc.start()
         procs[k], started[k] = proc, time.monotonic()
 
@@ -436,7 +436,7 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
                          f"{MAX_START_RETRIES + 1} times in a row")
 
 
-def _worker(options: dict, parent: int, app: Any = None) -> None:
+def _worker(options: dict, parent: int, config: Any = None) -> None:
     # A forked worker has its parent's handlers (which stop the parent's workers) until
     # uvicorn installs its own.
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -450,8 +450,8 @@ def _worker(options: dict, parent: int, app: Any = None) -> None:
         print(f"vpcro: error: {exc}", file=sys.stderr, flush=True)
         sys.exit(1)
     sock.listen(2048)
-    config = app if app is not None else uvicorn.Config("vpcro.service.app:app_from_env",
-                                                        factory=True, **options)
+    if config is None:  # spawned: the app is loaded here
+        config = uvicorn.Config("vpcro.service.app:app_from_env", factory=True, **options)
     uvicorn.Server(config).run(sockets=[sock])
 
 
