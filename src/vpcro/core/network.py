@@ -92,6 +92,9 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
 SEGMENT_ARRAYS = ("tail", "head", "length_mi", "feature", "reversed", "toll", "toll_usd")
 #: The per-segment arrays that depend on the traffic period the network was loaded with.
 PERIOD_ARRAYS = ("traffic", "time_h")
+#: What a mapped network's files hold, checked (by identity) before it is pickled as their path.
+_MAPPED_FIELDS = ("node_ids", "lon", "lat", "indptr", *SEGMENT_ARRAYS, *PERIOD_ARRAYS,
+                  "metadata", "source", "_csr32")
 
 
 class NodeIds(Sequence):
@@ -144,6 +147,80 @@ class BufferGeometries(Sequence):
         if self.positions.shape[1] == 2:
             return block
         return [p[:2] if p[2] != p[2] else p for p in block]  # NaN: no altitude
+
+
+_ABSENT = object()  # a feature without the key
+
+
+class ColumnProperties(Sequence):
+    """Features' pass-through properties held key by key, as ``Network.properties`` holds them
+    (a feature's dict, made when one is asked for): strings as indices into one table of the
+    distinct ones (a street's name, its ``ref``), numbers and flags as arrays, anything else
+    (lists, objects; rare) as the values themselves, so that a network read from GeoJSON keeps
+    no dict per feature.
+
+    Parameters
+    ----------
+    rows
+        Each feature's properties.
+    """
+
+    __slots__ = ("count", "columns", "texts")
+
+    def __init__(self, rows: Sequence[Mapping[str, Any]]) -> None:
+        n = self.count = len(rows)
+        values: dict[str, list] = {}
+        for i, row in enumerate(rows):
+            for key, value in row.items():
+                col = values.get(key)
+                if col is None:
+                    col = values[key] = [_ABSENT] * n
+                col[i] = value
+        texts: dict[str, int] = {}
+        self.columns: list[tuple[str, str, Any, np.ndarray | None]] = []
+        for key, col in values.items():
+            present = np.array([v is not _ABSENT for v in col], dtype=bool)
+            kinds = {type(v) for v in col if v is not _ABSENT}
+            if kinds == {str}:
+                held = _frozen(np.array([texts.setdefault(v, len(texts)) if v is not _ABSENT
+                                         else -1 for v in col], dtype=np.int32))
+                self.columns.append((key, "str", held, None))
+                continue
+            kind, dtype, blank = {frozenset({bool}): ("bool", bool, False),
+                                  frozenset({float}): ("float", np.float64, 0.0),
+                                  frozenset({int}): ("int", np.int64, 0)}.get(
+                frozenset(kinds), ("object", None, None))
+            if kind == "object":
+                self.columns.append((key, kind, tuple(col), None))
+            else:
+                held = _frozen(np.array([blank if v is _ABSENT else v for v in col],
+                                        dtype=dtype))
+                self.columns.append((key, kind, held, _frozen(present)))
+        self.texts = tuple(texts)
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(self.count)))
+        if not -self.count <= i < self.count:
+            raise IndexError("feature index out of range")
+        out: dict[str, Any] = {}
+        for key, kind, held, present in self.columns:
+            if kind == "str":
+                k = int(held[i])
+                if k >= 0:
+                    out[key] = self.texts[k]
+            elif kind == "object":
+                if held[i] is not _ABSENT:
+                    out[key] = held[i]
+            elif present[i]:
+                out[key] = held[i].item()
+        return out
+
+    def __repr__(self) -> str:
+        return f"ColumnProperties({self.count} features, {len(self.columns)} keys)"
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -217,6 +294,45 @@ class Network:
     # For int64 ids held in node_id_array (a NodeIds): the node indices in ascending id order,
     # looked up by binary search instead of a dict of every id.
     _id_order: np.ndarray | None = field(default=None, repr=False)
+    # A mapped network's: ``(loader, args)`` that map the same files again in another process,
+    # so that pickling it sends its folder's path, not its arrays (``__reduce_ex__``).
+    _mapped: tuple[Any, tuple, tuple] | None = field(default=None, repr=False)
+
+    def __reduce_ex__(self, protocol):
+        """Pickle a mapped network as the path of its folder (``loader(*args, search)``), so that
+        a worker process maps the same files (one copy in the page cache for every process)
+        instead of unpickling a copy of its arrays; any other network as its arrays."""
+        if self._mapped is None:
+            return object.__reduce_ex__(self, protocol)
+        if not self.is_mapped:
+            # Made from a mapped network with other arrays or metadata (by
+            # ``dataclasses.replace``): the files no longer say what it holds.
+            return replace(self, _mapped=None).__reduce_ex__(protocol)
+        loader, args, _ = self._mapped
+        search = isinstance(self.properties, tuple) and not self.properties \
+            and self._geometry_buffer is None
+        return loader, (*args, search)
+
+    def _held(self) -> tuple[int, ...]:
+        """The identities of what a mapped network's files hold: its arrays, ids, metadata."""
+        return tuple(id(getattr(self, name)) for name in _MAPPED_FIELDS)
+
+    def mapped_as(self, loader: Any, args: tuple) -> Network:
+        """The same network, pickled as ``loader(*args, search)`` (``search``: whether it is
+        ``for_search``'s) for as long as its arrays and metadata are these: what a reader of
+        mapped files (``formats.binary``) marks its networks with."""
+        return replace(self, _mapped=(loader, args, self._held()))
+
+    @property
+    def is_mapped(self) -> bool:
+        """Whether the network's arrays are mapped from a folder's files (and it pickles as
+        the folder's path)."""
+        return self._mapped is not None and self._mapped[2] == self._held()
+
+    def in_memory(self) -> Network:
+        """The same network, pickled as its arrays even where it is mapped: for a process on
+        another machine, which cannot map this machine's files."""
+        return replace(self, _mapped=None) if self.is_mapped else self
 
     def __repr__(self) -> str:
         source = f", source={self.label!r}" if self.source else ""
@@ -496,22 +612,24 @@ class Network:
         writing a route's thousand floats on every request (a quarter of a request's time)."""
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
-        return ("[" + _point_json(coords[start[segs[0]]].tolist())
-                + "".join(self._segment_texts[segs].tolist()) + "]")
+        text, first, end = self._segment_texts
+        joined = text[index_ranges(first[segs], end[segs])].tobytes().decode("ascii")
+        return "[" + _point_json(coords[start[segs[0]]].tolist()) + joined + "]"
 
     @cached_property
-    def _segment_texts(self) -> np.ndarray:
+    def _segment_texts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # Each segment's points after its first as JSON, each after a comma (18 MB on Porto
-        # all-roads' 123,562 segments); a route's first point is written when asked for.
+        # all-roads' 123,562 segments), in one buffer of bytes, and where each segment's begin
+        # and end; a route's first point is written when asked for. One buffer, not a string
+        # per segment: a forked worker reads it without writing to the pages it shares with
+        # its parent (a string's reference count is written each time it is used).
         coords, start = self._coordinates
         points = ([f",[{x!r},{y!r}]" for x, y in coords.tolist()] if coords.shape[1] == 2
                   else ["," + _point_json(p) for p in coords.tolist()])
         at = np.zeros(len(points) + 1, dtype=np.int64)
         at[1:] = np.cumsum([len(p) for p in points])
-        text = "".join(points)
-        rest = np.empty(self.n_segments, dtype=object)
-        rest[:] = [text[at[a + 1]:at[b]] for a, b in zip(start[:-1].tolist(), start[1:].tolist())]
-        return _frozen(rest)
+        text = np.frombuffer("".join(points).encode("ascii"), dtype=np.uint8)
+        return _frozen(text), _frozen(at[start[:-1] + 1]), _frozen(at[start[1:]])
 
     @cached_property
     def _coordinates(self) -> tuple[np.ndarray, np.ndarray]:
@@ -789,10 +907,19 @@ def build_network(node_ids: Sequence[Hashable], lon: Sequence[float], lat: Seque
         feature=_frozen(feat[order]), reversed=_frozen(rev[order]),
         toll=_frozen(tolled[order]), toll_usd=_frozen(own_toll[order]),
         geometries=geometries if isinstance(geometries, BufferGeometries) else tuple(geometries),
-        properties=tuple(properties),
+        properties=_held_properties(properties),
         metadata=dict(metadata or {}), source=source, _index=index, has_parallel=has_parallel,
         _csr32=(_frozen(head_a.astype(np.int32)), _frozen(indptr.astype(np.int32))),
         _geometry_buffer=geometry_buffer, _id_order=id_order)
+
+
+def _held_properties(properties: Sequence[Mapping[str, Any]]) -> Sequence[Mapping[str, Any]]:
+    """Features' properties as a network holds them: by key (``ColumnProperties``) where there
+    are any, else as given."""
+    if isinstance(properties, Sequence) and not isinstance(properties, (str, bytes)) and \
+            all(isinstance(p, Mapping) for p in properties) and any(properties):
+        return ColumnProperties(properties)
+    return tuple(properties)
 
 
 def _id_index(node_ids: Sequence[Hashable]) -> tuple[Sequence[Hashable], dict,

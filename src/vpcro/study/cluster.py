@@ -8,6 +8,12 @@ or the scheduler at an address (``tcp://HOST:8786``). The studies (networks, cas
 dataset's writer) reach each worker once, in a worker plugin that Dask also hands to every
 worker that joins later, a restarted one included; a task names only its chunk.
 
+On a ``LocalCluster`` the networks travel as paths (``run.shared_jobs``): each worker maps the
+folder a network was loaded from (or the private folder a GeoJSON network is written to once),
+so that the workers share one copy of its arrays in the page cache and none unpickles its own.
+The workers of a scheduler's address may be on other machines, which cannot map this one's
+files: they are sent the arrays, as before (``Network.in_memory``).
+
 Each worker writes its chunks' parts into the study's folder itself, so the folder must be on a
 file system that every worker sees at the same path (on one machine it is; on a cluster, a
 shared one such as NFS): ``cluster_pool`` checks that it is before the first chunk.
@@ -29,7 +35,7 @@ from typing import Iterator, Sequence
 from urllib.parse import urlsplit
 
 from .._errors import VpcroError
-from .run import StudyJob, StudyPool, default_workers, install_jobs, worker_jobs
+from .run import StudyJob, StudyPool, default_workers, install_jobs, shared_jobs
 
 #: The most worker processes ``local:N`` starts (more is a typo, not a machine).
 MAX_LOCAL_WORKERS = 1024
@@ -310,14 +316,17 @@ def cluster_pool(spec: str, jobs: Sequence[StudyJob], *, folder: str | Path | No
                                  f"(first {blind[0]}) cannot see {folder}: the study folder "
                                  f"must be on a file system every worker shares, at the same "
                                  f"path")
-        client.register_plugin(_StudyPlugin(token, worker_jobs(jobs)), name=name)
-        try:
-            yield _DaskPool(client, token, spec)
-        finally:
+        # Local workers map the networks' files (``run.shared_jobs``); a scheduler's may be on
+        # other machines, which cannot map this one's: they are sent the arrays.
+        with shared_jobs(jobs, by_path=kind == "local") as sent:
+            client.register_plugin(_StudyPlugin(token, sent), name=name)
             try:
-                client.unregister_worker_plugin(name)
-            except Exception:  # a cluster gone away has nothing left to drop
-                pass
+                yield _DaskPool(client, token, spec)
+            finally:
+                try:
+                    client.unregister_worker_plugin(name)
+                except Exception:  # a cluster gone away has nothing left to drop
+                    pass
     finally:
         client.close()
         if cluster is not None:
