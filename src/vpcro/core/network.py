@@ -219,6 +219,20 @@ class ColumnProperties(Sequence):
                 out[key] = held[i].item()
         return out
 
+    def column(self, key: str) -> list[Any] | None:
+        """Every feature's value of ``key`` (None where a feature has none), or None when no
+        feature has it: one key read whole, without a dict per feature."""
+        for name, kind, held, present in self.columns:
+            if name != key:
+                continue
+            if kind == "str":
+                texts = self.texts
+                return [texts[k] if k >= 0 else None for k in held.tolist()]
+            if kind == "object":
+                return [None if v is _ABSENT else v for v in held]
+            return [v if ok else None for v, ok in zip(held.tolist(), present.tolist())]
+        return None
+
     def __repr__(self) -> str:
         return f"ColumnProperties({self.count} features, {len(self.columns)} keys)"
 

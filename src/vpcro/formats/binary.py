@@ -621,6 +621,15 @@ class FeatureProperties(Sequence):
     def __len__(self) -> int:
         return len(self.kinds)
 
+    def column(self, key: str) -> list[Any] | None:
+        """Every feature's value of ``key`` (None where a feature has none), or None when no
+        column holds it: one column read whole."""
+        col = dict(self.columns).get(key)
+        if col is None:
+            return None
+        return [None if v is _ABSENT or k != 1 else v
+                for v, k in zip(col.all(), self.kinds.tolist())]
+
     def __getitem__(self, i: int) -> dict[str, Any]:  # type: ignore[override]
         if self.kinds[i] != 1:
             return {}

@@ -364,10 +364,9 @@ def _feature_values(net: Network, key: str) -> list[Any] | None:
     props = net.properties
     if not len(props):
         return None
-    columns = getattr(props, "columns", None)  # formats.binary.FeatureProperties
-    if columns is not None:
-        col = dict(columns).get(key)
-        return None if col is None else col.all()
+    column = getattr(props, "column", None)  # the network's columns, read one key whole
+    if column is not None:
+        return column(key)
     values = [p.get(key) for p in props]
     return values if any(v is not None for v in values) else None
 
