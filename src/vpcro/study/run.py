@@ -20,7 +20,7 @@ import functools
 import tempfile
 import uuid
 from concurrent.futures import Executor, Future, as_completed
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
@@ -382,15 +382,19 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
     if not by_path:
         yield [replace(j, net=j.net.in_memory()) for j in worker_jobs(jobs)]
         return
-    with tempfile.TemporaryDirectory(prefix="vpcro-shared-") as folder:
+    with ExitStack() as stack:
+        folder: Path | None = None  # made only for a network that is not mapped already
         copies: dict[int, Network] = {}
         out = []
         for job in jobs:
             net = job.net
             if not net.is_mapped:
+                if folder is None:
+                    folder = Path(stack.enter_context(
+                        tempfile.TemporaryDirectory(prefix="vpcro-shared-")))
                 if id(net) not in copies:
                     copies[id(net)] = write_search_copy(
-                        net, Path(folder) / f"network-{len(copies)}.vpcro")
+                        net, folder / f"network-{len(copies)}.vpcro")
                 net = copies[id(net)]
             out.append(replace(job, net=net))
         yield worker_jobs(out)
