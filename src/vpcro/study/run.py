@@ -362,7 +362,7 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
     worker maps the same files, one copy in the page cache whatever the number of workers. A
     network read from GeoJSON is written once, as searches need it, to a private folder of
     this process's (``binary.write_search_copy``; under the system's temporary folder, removed
-    when the block ends), and sent the same way: the copy costs a few hundredths of a second
+    when the block ends, or left there by a process killed outright), and sent the same way: the copy costs a few hundredths of a second
     on Porto all-roads, where each worker unpickling its own copy of the arrays held them once
     per worker. (Forking the workers would share the parent's pages too, but the study's
     workers are spawned: a fork of a process with threads can deadlock.)
