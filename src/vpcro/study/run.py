@@ -20,7 +20,7 @@ import functools
 import tempfile
 import uuid
 from concurrent.futures import Executor, Future, as_completed
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
@@ -362,7 +362,7 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
     worker maps the same files, one copy in the page cache whatever the number of workers. A
     network read from GeoJSON is written once, as searches need it, to a private folder of
     this process's (``binary.write_search_copy``; under the system's temporary folder, removed
-    when the block ends), and sent the same way: the copy costs a few hundredths of a second
+    when the block ends, or left there by a process killed outright), and sent the same way: the copy costs a few hundredths of a second
     on Porto all-roads, where each worker unpickling its own copy of the arrays held them once
     per worker. (Forking the workers would share the parent's pages too, but the study's
     workers are spawned: a fork of a process with threads can deadlock.)
@@ -382,15 +382,19 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
     if not by_path:
         yield [replace(j, net=j.net.in_memory()) for j in worker_jobs(jobs)]
         return
-    with tempfile.TemporaryDirectory(prefix="vpcro-shared-") as folder:
+    with ExitStack() as stack:
+        folder: Path | None = None  # made only for a network that is not mapped already
         copies: dict[int, Network] = {}
         out = []
         for job in jobs:
             net = job.net
             if not net.is_mapped:
+                if folder is None:
+                    folder = Path(stack.enter_context(
+                        tempfile.TemporaryDirectory(prefix="vpcro-shared-")))
                 if id(net) not in copies:
                     copies[id(net)] = write_search_copy(
-                        net, Path(folder) / f"network-{len(copies)}.vpcro")
+                        net, folder / f"network-{len(copies)}.vpcro")
                 net = copies[id(net)]
             out.append(replace(job, net=net))
         yield worker_jobs(out)
