@@ -247,3 +247,62 @@ def test_network_info_counts_the_tolled_segments(capsys, toll_file):
     assert f"tolls: 1 segments, {1200 / 1609.344:.2f} mi; the network's own rate $0.25/mi" in out
     code, out, err = run_cli(capsys, "network", "info", toll_file, "--format", "json")
     assert json.loads(out)["tolled_segments"] == 1
+
+
+def _chain(rng: np.random.Generator, n: int):
+    """A chain of ``n`` nodes, one segment each way between neighbours, each pair's feature
+    bent through up to three random points, each segment tolled at random: the network, and
+    the route from the first node to the last."""
+    lon, lat = np.cumsum(rng.uniform(1e-3, 2e-3, n)), rng.uniform(0, 1e-3, n)
+    tail, head, feature, reversed_, toll, geoms = [], [], [], [], [], []
+    for i in range(n - 1):
+        bends = [[float(x), float(y)] for x, y in zip(
+            rng.uniform(lon[i], lon[i + 1], rng.integers(0, 4)), rng.uniform(0, 1e-3, 3))]
+        geoms.append([[lon[i], lat[i]], *sorted(bends), [lon[i + 1], lat[i + 1]]])
+        for a, b, back in ((i, i + 1, False), (i + 1, i, True)):
+            tail.append(a), head.append(b), feature.append(i), reversed_.append(back)
+            toll.append(bool(rng.random() < 0.4))
+    net = vpcro.build_network([f"n{i}" for i in range(n)], lon.tolist(), lat.tolist(),
+                              tail=tail, head=head, length_mi=[0.1] * len(tail),
+                              traffic=[0] * len(tail), feature=feature, reversed_=reversed_,
+                              toll=toll, geometries=geoms)
+    return net, list(range(0, 2 * (n - 1), 2))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_routes_tolled_stretches_are_its_runs_of_tolled_segments(library, seed):
+    rng = np.random.default_rng(seed)
+    net, path = _chain(rng, int(rng.integers(2, 12)))
+    route = vpcro.price_route(net, path, library["CV"])
+    stretches = route.toll_stretches()
+    # Brute force: the tolled positions, and each maximal run of them.
+    tolled = [bool(net.toll[s]) for s in path]
+    runs, k = [], 0
+    while k < len(path):
+        if tolled[k]:
+            end = k
+            while end + 1 < len(path) and tolled[end + 1]:
+                end += 1
+            runs.append([k, end])
+            k = end
+        k += 1
+    assert [r["segments"] for r in stretches] == runs
+    line = route.geometry()
+    for r in stretches:
+        a, b = r["segments"]
+        want = net.segment_geometry(path[a])
+        for s in path[a + 1:b + 1]:
+            want += net.segment_geometry(s)[1:]
+        first, last = r["coordinates"]
+        assert line[first:last + 1] == want
+    assert route.to_dict(segments=False)["toll_stretches"] == stretches
+    assert route.to_feature()["properties"]["toll_stretches"] == stretches
+
+
+def test_route_geojson_gives_the_tolled_stretches(capsys, toll_file):
+    code, out, err = run_cli(capsys, "route", toll_file, "--from", "o", "--to", "t",
+                             "--vehicle", "CV", "--objective", "time", "--format", "geojson")
+    assert code == 0, err
+    (feature,) = json.loads(out)["features"]
+    assert feature["properties"]["toll_stretches"] == [{"segments": [0, 0],
+                                                        "coordinates": [0, 1]}]

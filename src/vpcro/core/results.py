@@ -131,6 +131,7 @@ class Route:
             "electricity_kwh": self.electricity_kwh,
             "gasoline_gal": self.gasoline_gal,
             "toll_usd": self.toll_usd,
+            "toll_stretches": self.toll_stretches(),
             "feasible": self.feasible,
             "usable_kwh": self.usable_kwh,
             "message": self.message,
@@ -144,6 +145,33 @@ class Route:
         if segments:
             out["segments"] = self.segment_rows()
         return out
+
+    def toll_stretches(self) -> list[dict[str, list[int]]]:
+        """The route's tolled stretches: its runs of consecutive tolled segments, in driving
+        order.
+
+        Returns
+        -------
+        list of dict
+            Per run, ``segments``: its first and last segment's positions in the route, and
+            ``coordinates``: its first and last point's positions in ``geometry()`` (both
+            inclusive; joints are shared, so a stretch ends where the next untolled segment
+            begins). Empty for a route without tolls.
+        """
+        segs = np.asarray(self.segments, dtype=np.int64)
+        tolled = self.net.toll[segs] if len(segs) else np.zeros(0, dtype=bool)
+        if not tolled.any():
+            return []
+        edge = np.diff(np.r_[0, tolled.astype(np.int8), 0])
+        first, last = np.flatnonzero(edge == 1), np.flatnonzero(edge == -1) - 1
+        # Where each segment's points begin in geometry(): every segment after the first adds
+        # its points but the first (the previous one's last).
+        _, start = self.net.segment_coordinates()
+        points = start[segs + 1] - start[segs]
+        begin = np.r_[0, np.cumsum(points - 1)[:-1]]
+        end = begin + points - 1
+        return [{"segments": [int(a), int(b)], "coordinates": [int(begin[a]), int(end[b])]}
+                for a, b in zip(first.tolist(), last.tolist())]
 
     def segment_rows(self) -> list[dict[str, Any]]:
         """The route's segments as JSON-ready rows.

@@ -441,6 +441,7 @@ class RoutingEngine:
         net = self.net
         meta = provenance(net.metadata)
         meta.update(nodes=net.n_nodes, segments=net.n_segments, bbox=net.bbox,
+                    tolled_segments=int(net.toll.sum()),
                     toll_rate={"usd_per_mi": self.toll_rate[0], "source": self.toll_rate[1]},
                     tiles={"url": "/v1/network/tiles/{z}/{x}/{y}", "max_zoom": MAX_ZOOM})
         return meta

@@ -295,6 +295,18 @@ class TurnOut(BaseModel):
     first_segment: int = Field(description="its first segment's position in the route")
 
 
+class TollStretch(BaseModel):
+    """A run of consecutive tolled segments of a route, for a map to mark."""
+
+    segments: list[int] = Field(min_length=2, max_length=2,
+                                description="its first and last segment's positions in the "
+                                            "route (0-based, inclusive)")
+    coordinates: list[int] = Field(min_length=2, max_length=2,
+                                   description="its first and last point's positions in the "
+                                               "route's geometry coordinates (0-based, "
+                                               "inclusive)")
+
+
 class RouteProperties(BaseModel):
     """A strategy's route and the core's figures for it."""
 
@@ -311,6 +323,9 @@ class RouteProperties(BaseModel):
     electricity_kwh: float
     gasoline_gal: float
     toll_usd: float = Field(0.0, description="the tolls the route pays, part of cost_usd")
+    toll_stretches: list[TollStretch] = Field(
+        default_factory=list, description="the route's tolled stretches in driving order; "
+                                          "empty without tolls")
     feasible: bool = Field(description="false for a battery electric route that needs more than "
                                        "the usable energy: it is still given, with a message")
     usable_kwh: float
@@ -456,4 +471,5 @@ class NetworkMeta(BaseModel):
     nodes: int
     segments: int
     bbox: list[float] | None = Field(description="W, S, E, N in WGS84 degrees")
+    tolled_segments: int = Field(0, description="how many of its segments are tolled")
     toll_rate: TollRate

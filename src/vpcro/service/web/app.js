@@ -383,6 +383,7 @@
     app.networkLayer = window.vpcro.network = app.networkTiles.layer;
     window.vpcro.networkTiles = app.networkTiles;
     app.tollRate = meta.toll_rate || null;
+    app.tolledSegments = meta.tolled_segments || 0;
 
     describeNetwork(meta);
     addLegend();
@@ -1140,44 +1141,33 @@
   }
 
   /** Where a route's label goes: the middle of the stretch it has to itself (none of the
-   * other alternatives uses those nodes), else of what it does not share with the fastest,
-   * else of the whole route. */
+   * other alternatives passes those points), else of what it does not share with the fastest,
+   * else of the whole route. Routes on shared roads share those roads' points exactly (the
+   * service draws every route from the network's own). */
   function labelAnchor(routes, k) {
-    const nodes = routes[k].properties.nodes || [];
+    const key = ([lon, lat]) => `${lon},${lat}`;
+    const points = routes[k].geometry.coordinates;
     const others = new Set();
-    routes.forEach((f, i) => { if (i !== k) for (const n of f.properties.nodes || []) others.add(String(n)); });
-    const fastest = new Set((routes[routes.length - 1].properties.nodes || []).map(String));
+    routes.forEach((f, i) => { if (i !== k) for (const p of f.geometry.coordinates) others.add(key(p)); });
+    const fastest = new Set(routes[routes.length - 1].geometry.coordinates.map(key));
     for (const taken of [others, fastest]) {
-      const own = nodes.filter((n) => !taken.has(String(n)) && app.nodeById.has(String(n)));
-      if (own.length) return app.nodeById.get(String(own[Math.floor(own.length / 2)]));
+      const own = points.filter((p) => !taken.has(key(p)));
+      if (own.length) {
+        const [lon, lat] = own[Math.floor(own.length / 2)];
+        return L.latLng(lat, lon);
+      }
     }
     const line = latLngsOf(routes[k]);
     return line.length ? L.latLng(line[Math.floor(line.length / 2)]) : null;
   }
 
-  /** The tolled segments of the network (the network layer's `toll: true`), by node pair, and
-   * each node's position: what the choice's tolled stretches are drawn from. */
-  function noteTolls(doc) {
-    app.tollLines = new Map();
-    for (const f of doc.features) {
-      if (f.properties && f.properties.toll && f.geometry && f.geometry.type === "LineString") {
-        app.tollLines.set(`${f.properties.from}>${f.properties.to}`, latLngsOf(f));
-      }
-    }
-    app.nodeById = new Map(app.nodes.map((n) => [String(n.id), n.latlng]));
-    app.tollRate = (doc.metadata && doc.metadata.toll_rate) || null;
-  }
-
-  /** A route's tolled stretches: runs of consecutive tolled segments, each one line. */
+  /** A route's tolled stretches, as the service gives them (`toll_stretches`: runs of
+   * consecutive tolled segments, each a range of the route's points), each one line. */
   function tollRuns(feature) {
-    const nodes = feature.properties.nodes || [], runs = [];
-    let run = null;
-    for (let i = 1; i < nodes.length; i++) {
-      const line = app.tollLines && app.tollLines.get(`${nodes[i - 1]}>${nodes[i]}`);
-      if (!line) { run = null; continue; }
-      if (!run) runs.push(run = [...line]); else run.push(...line.slice(1));
-    }
-    return runs;
+    const line = latLngsOf(feature);
+    return (feature.properties.toll_stretches || [])
+      .map(({ coordinates: [first, last] }) => line.slice(first, last + 1))
+      .filter((run) => run.length > 1);
   }
 
   function clearTradeoffs() {
@@ -1333,7 +1323,7 @@
     const rate = answer.prices && typeof answer.prices.toll_rate_usd_per_mi === "number"
       ? answer.prices.toll_rate_usd_per_mi : app.tollRate && app.tollRate.usd_per_mi;
     const source = answer.toll_rate_source || (app.tollRate && app.tollRate.source) || "";
-    if (!app.tollLines || !app.tollLines.size) return ["No tolled roads on this network."];
+    if (!app.tolledSegments) return ["No tolled roads on this network."];
     if (typeof rate !== "number") return [];
     return [h("b", null, "Tolls: "), `$${rate}/mi on tolled roads (dashed on the map for the ` +
       "route picked), part of each route's cost.", source ? h("span", { class: "toll-source" }, ` Source: ${source}`) : null];
