@@ -21,6 +21,7 @@ require_browser("fastapi", "uvicorn")
 
 from servers import serving  # noqa: E402
 from test_web_e2e import PHONE, _wait_for, _wait_routed, browser, page, phone  # noqa: E402,F401
+from test_web_my_vehicle import drive, upload, wait_calibrated  # noqa: E402,F401
 
 VEHICLE = "CV"
 SCREENSHOT = Path("/tmp/vpcro-web-tradeoffs.png")
@@ -221,10 +222,16 @@ def test_tolls_are_in_the_cost_on_the_map_and_sourced(page, porto, network, trip
     assert page.locator("path.vpcro-toll").count() == 0
     k = next(k for k, f in enumerate(routes) if f["properties"]["toll_usd"] > 0)
     page.click(f'#alternatives button[data-index="{k}"]')
+    # The service's stretches are the route's runs of the network's tolled segments, and the
+    # page draws each one, over the route's own points.
+    stretches = routes[k]["properties"]["toll_stretches"]
     want = _toll_runs(network, routes[k]["properties"]["nodes"])
-    assert want > 0
+    assert want > 0 and len(stretches) == want
     assert page.locator("path.vpcro-toll").count() == want
     assert page.locator("path.vpcro-toll-casing").count() == want
+    drawn = page.evaluate("window.vpcro.tollLines()")
+    line = [[lat, lon] for lon, lat, *_ in routes[k]["geometry"]["coordinates"]]
+    assert drawn == [line[a:b + 1] for a, b in (r["coordinates"] for r in stretches)]
     assert _choice_row(page)["toll"] == pytest.approx(routes[k]["properties"]["toll_usd"])
     dash = page.evaluate("getComputedStyle(document.querySelector('path.vpcro-toll')).strokeDasharray")
     assert dash != "none"
@@ -323,3 +330,48 @@ def test_on_a_phone_the_choice_fits_and_every_part_is_reachable(phone, porto, tr
     se = phone.evaluate("[document.scrollingElement.scrollWidth, document.scrollingElement.scrollHeight]")
     assert se[0] <= PHONE["width"] and se[1] <= PHONE["height"], "the page itself scrolls"
     phone.record.check_clean(porto.url)
+
+
+#: The page's panels, one above the other in the sidebar (or the phone's sheet).
+PANELS = ("#controls", "#my-vehicle", "#results", "#tradeoff", "#turns", "#tolls")
+
+
+def _boxes(page) -> dict:
+    """Each shown panel's box in the panel's scrolled content (its position as laid out)."""
+    return page.evaluate("""(sels) => { const panel = document.getElementById('panel');
+        const top = panel.getBoundingClientRect().top - panel.scrollTop;
+        return Object.fromEntries(sels.map((s) => [s, document.querySelector(s)])
+          .filter(([, el]) => el && el.offsetParent !== null)
+          .map(([s, el]) => { const r = el.getBoundingClientRect();
+            return [s, {left: r.left, right: r.right, top: r.top - top, bottom: r.bottom - top}]; })); }""",
+        list(PANELS))
+
+
+@pytest.mark.parametrize("screen", ["page", "phone"])
+def test_my_vehicle_the_choice_and_the_tiles_share_the_page(screen, request, porto, trip):
+    tab = request.getfixturevalue(screen)
+    upload(tab, "drive.csv", request.getfixturevalue("drive"))
+    wait_calibrated(tab, "CV-obd")
+    for end in ("origin", "destination"):
+        tab.evaluate(_FIRE, [trip[end]["lat"], trip[end]["lon"]])
+        tab.wait_for_timeout(450)
+    answer = _wait_routed(tab, "CV-obd", 0.9)
+    assert not any(u.endswith("/v1/network") for u in tab.record.requests)
+    routes = answer["pareto"]["routes"]
+    tolled = [k for k, f in enumerate(routes) if f["properties"]["toll_stretches"]]
+    assert tolled and len(routes) > 1  # the calibrated car's choice has a tolled route too
+    tab.click(f'#alternatives button[data-index="{tolled[0]}"]')
+    assert tab.locator("path.vpcro-toll").count() == len(
+        routes[tolled[0]]["properties"]["toll_stretches"])
+    assert "Tolls:" in tab.inner_text("#tolls")
+    # The panels follow one another without covering each other, within the screen's width.
+    boxes = sorted(_boxes(tab).values(), key=lambda b: b["top"])
+    assert len(boxes) >= 5
+    for upper, lower in zip(boxes, boxes[1:]):
+        assert upper["bottom"] <= lower["top"] + 0.5
+    width = tab.evaluate("document.documentElement.clientWidth")
+    assert all(b["left"] >= 0 and b["right"] <= width + 0.5 for b in boxes)
+    tab.screenshot(path=f"/tmp/vpcro-web-together-{screen}.png")
+    tab.evaluate("document.getElementById('my-vehicle').scrollIntoView()")
+    tab.screenshot(path=f"/tmp/vpcro-web-together-{screen}-vehicle.png")
+    tab.record.check_clean(porto.url)

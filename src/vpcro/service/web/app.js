@@ -1049,6 +1049,10 @@
     api, h, showError, clearError,
     config: () => app.config,
     vehicleRequest,
+    /** The picked route's tolled stretches as drawn: each one's [lat, lng] points. */
+    tollLines: () => (app.trade ? app.trade.tolls : [])
+      .filter((layer) => layer.options.className === "vpcro-toll")
+      .map((layer) => layer.getLatLngs().map((p) => [p.lat, p.lng])),
     /** Add or replace an own vehicle (`vehicle` in the vehicle file's schema) under `key`,
      * then choose it when `select` (else the menu keeps its choice, and routes again if it is
      * this one). */
