@@ -241,6 +241,11 @@ def test_click_two_points_compares_the_three_routes(page, api, server, candidate
     saving = page.locator('#results tr[data-objective="time"] td[data-field="saving_usd"]')
     assert float(saving.get_attribute("data-value")) == pytest.approx(
         direct["savings"]["time"]["saving_usd"], rel=1e-9, abs=1e-15)
+    # The network's metadata counts no tolled segment: the page says so, and draws none.
+    status, meta = api.call("GET", "/v1/network/meta")
+    assert status == 200 and meta["tolled_segments"] == 0
+    assert page.inner_text("#tolls") == "No tolled roads on this network."
+    assert page.locator("path.vpcro-toll").count() == 0
 
     attribution = page.inner_text(".leaflet-control-attribution")
     assert "OpenStreetMap" in attribution and "traffic: simulated" in attribution

@@ -235,6 +235,9 @@ def test_tolls_are_in_the_cost_on_the_map_and_sourced(page, porto, network, trip
     assert _choice_row(page)["toll"] == pytest.approx(routes[k]["properties"]["toll_usd"])
     dash = page.evaluate("getComputedStyle(document.querySelector('path.vpcro-toll')).strokeDasharray")
     assert dash != "none"
+    # The network's metadata counts its tolled segments, as its features mark them.
+    assert network["metadata"]["tolled_segments"] == sum(
+        bool(f["properties"].get("toll")) for f in network["features"]) > 0
     # The rate and where it comes from, as the network and the answer say.
     rate = network["metadata"]["toll_rate"]
     text = page.inner_text("#tolls")
