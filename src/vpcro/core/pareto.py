@@ -908,3 +908,23 @@ def cheapest_within(net: Network, origin: Hashable, destination: Hashable,
         best = min(out.found.points, key=lambda p: (p[0], p[1]))
         segs = out.found.path(best[2])
     return trip.priced([segs], WITHIN_OBJECTIVE)[0]
+
+
+def warm_up() -> None:
+    """Compile the searches' kernels now rather than on a user's first request: every search
+    of this module on a four-node network, for each kind of powertrain, with and without
+    tolls. A long-running front end (the service) calls it once at start; the compiled code is
+    also cached on disk (``kernels``), so that later processes only load it."""
+    from .network import build_network
+
+    # Two ways from 0 to 3: a short, slow one, and a longer, fast and tolled one.
+    net = build_network([0, 1, 2, 3], [0.0, 0.01, 0.01, 0.02], [0.0, 0.01, -0.01, 0.0],
+                        tail=[0, 1, 0, 2], head=[1, 3, 2, 3], length_mi=[1.0, 1.0, 1.5, 1.5],
+                        traffic=[2, 2, 0, 0], toll=[False, False, True, True])
+    for prices in (Prices(), Prices(toll_rate_usd_per_mi=0.1)):
+        for name, soc in (("CV", DEFAULT_SOC), ("BEV100", DEFAULT_SOC), ("PHEV20", 0.4)):
+            if name == "BEV100" and tolls_apply(net, prices):
+                continue  # a battery electric vehicle's searches refuse tolls
+            pareto_routes(net, 0, 3, name, soc=soc, prices=prices)
+            value_of_time_route(net, 0, 3, name, soc=soc, prices=prices, value_of_time=10.0)
+            cheapest_within(net, 0, 3, name, soc=soc, prices=prices, extra_minutes=1.0)

@@ -25,7 +25,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from .._io import keep_loaded
 from .._version import __version__
-from ..core import cch, point, turns
+from ..core import cch, pareto, point, turns
 from ..core.endpoints import DEFAULT_MAX_SNAP_M
 from ..core.network import Network
 from ..core.search import TreeCache
@@ -193,6 +193,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
     engine.net.warm()
     turns.prepare(engine.net)  # the streets and bearings every answer's turn list reads
     engine.tiles.warm()  # the map's lines and their index, before the first page asks
+    pareto.warm_up()  # the money-against-time searches compiled (or loaded from disk) now
     engine.network_meta()
     # No shutdown hook stops the lanes' threads: an app may be started more than once (tests
     # do), and an idle pool's threads end when the app, and so the pool, is collected.
