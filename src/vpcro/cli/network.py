@@ -25,6 +25,7 @@ from ..formats.network_files import (
     write_network,
 )
 from ..formats.osm import ROADS, UNITS, import_osm, parse_bbox, parse_highways
+from ..formats.osm_stream import import_osm_binary
 from ..formats.traffic_data import (
     DEFAULT_THRESHOLDS,
     apply_traffic,
@@ -110,15 +111,18 @@ def network_import_osm(osm_file, output, fmt, bbox, all_components, roads, highw
     if highways is not None and roads is not None:
         raise VpcroError("give --roads or --highway, not both")
     refuse_overwriting_inputs(output, (osm_file,))
-    doc, report = import_osm(osm_file, bbox=parse_bbox(bbox) if bbox else None,
-                             all_components=all_components, roads=roads, highways=highways,
-                             units=units)
-    write_network(doc, output, fmt=fmt)
-    meta = doc["metadata"]
+    options = {"bbox": parse_bbox(bbox) if bbox else None, "all_components": all_components,
+               "roads": roads, "highways": highways, "units": units}
+    if is_binary_output(output, fmt):  # streamed into arrays: a region fits in memory
+        meta, report = import_osm_binary(osm_file, output, **options)
+    else:
+        doc, report = import_osm(osm_file, **options)
+        write_network(doc, output, fmt=fmt)
+        meta = doc["metadata"]
     said = ([f"units: {meta['units']} ({meta['units_source']})"] if "units" in meta
             else ["units: none recorded (no usable maxspeed; turn lists default to imperial)"])
     click.echo("\n".join([*report.lines(), *said, f"wrote {output}",
-                          f"Map data: {doc['metadata']['attribution']}, {doc['metadata']['licence']}"]))
+                          f"Map data: {meta['attribution']}, {meta['licence']}"]))
 
 
 @network.command("convert", context_settings=CONTEXT)

@@ -240,13 +240,58 @@ def write_binary_network(doc: Mapping[str, Any], net: Network, path: str | Path)
         When ``path`` exists and is not a vpcro network folder, or cannot be written.
     """
     path = Path(path)
+    check_replaceable(path)
+    periods = traffic_periods(doc.get("metadata") or {}, source=str(path))
+    specs, arrays = _document_arrays(doc)
+    classes = _period_classes(doc, periods)
+    head = {k: v for k, v in doc.items() if k != "features"}
+    return write_binary_arrays(path, head, specs, arrays, classes,
+                               [p["name"] for p in periods], net, len(doc["features"]))
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse a folder to write that exists and is not a network in this format.
+
+    Raises
+    ------
+    VpcroError
+        Naming the path.
+    """
     if path.exists() or path.is_symlink():
         if not (path.is_dir() and _is_ours(path)):
             raise VpcroError(f"{path}: exists and is not a vpcro network folder; refusing to "
                              f"replace it")
-    periods = traffic_periods(doc.get("metadata") or {}, source=str(path))
-    specs, arrays = _document_arrays(doc)
-    classes = _period_classes(doc, periods)
+
+
+def write_binary_arrays(path: Path, head: Mapping[str, Any], specs: dict, arrays: dict,
+                        classes: np.ndarray, periods: list, net: Network, features: int
+                        ) -> Path:
+    """Write a network folder from its document's columns already encoded (as
+    ``_document_arrays`` encodes them: ``specs`` and ``arrays``, which this fills further),
+    each feature's traffic class code in each period (rows; -1 for nodes) and the network.
+
+    Parameters
+    ----------
+    path
+        The folder (see :func:`write_binary_network`).
+    head
+        The document's members but its features.
+    periods
+        The names of the network's traffic periods (none, or one a row of ``classes``).
+    features
+        How many features the document has.
+
+    Returns
+    -------
+    Path
+        The folder written.
+
+    Raises
+    ------
+    VpcroError
+        As :func:`write_binary_network`.
+    """
+    check_replaceable(path)
     for name in SEGMENT_ARRAYS:
         arrays[f"segment.{name}"] = np.asarray(getattr(net, name))
     for k in range(len(classes)):
@@ -263,11 +308,10 @@ def write_binary_network(doc: Mapping[str, Any], net: Network, path: str | Path)
     else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
         arrays["node.id_json"] = np.array([_json_text(i) for i in ids], dtype=object)
         node_ids = "json"
-    head = {k: v for k, v in doc.items() if k != "features"}
-    meta = {"format": FORMAT, "version": VERSION, "document": head,
+    meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
             "counts": {"nodes": net.n_nodes, "segments": net.n_segments,
-                       "features": len(doc["features"])},
-            "periods": [p["name"] for p in periods], "has_parallel": net.has_parallel,
+                       "features": features},
+            "periods": list(periods), "has_parallel": net.has_parallel,
             "node_ids": node_ids, "columns": specs, "arrays": {}}
     if node_ids == "json":
         meta["node_id_json"] = arrays.pop("node.id_json").tolist()

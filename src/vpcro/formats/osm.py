@@ -382,6 +382,12 @@ def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
     lon = np.concatenate([np.array([c[0] for c in ch.coords]) for ch in chains])
     lat = np.concatenate([np.array([c[1] for c in ch.coords]) for ch in chains])
     sizes = np.array([len(ch.coords) for ch in chains])
+    return geodesic_lengths(lon, lat, sizes)
+
+
+def geodesic_lengths(lon: np.ndarray, lat: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The geodesic length (WGS84, metres) of each of the lines held end to end in ``lon`` and
+    ``lat``, ``sizes`` positions each (two or more)."""
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     _, _, dist = geod().inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     dist = np.concatenate((dist, [0.0]))
@@ -429,23 +435,11 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         highway class is not drivable, ``units`` is not one of ``UNITS``, or no road of the
         chosen classes is left.
     """
-    chosen, roads = _road_classes(roads, highways)
-    if units is not None and units not in UNITS:
-        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise VpcroError(f"{path}: no such OSM file")
-    if bbox is not None:
-        w, s, e, n = bbox
-        if not (LONGITUDE_DEG.contains(w) and LONGITUDE_DEG.contains(e) and w < e
-                and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
-            raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
+    path, chosen, roads = check_arguments(path, bbox, roads, highways, units)
     report = ImportReport()
     chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report, chosen)))
     if not chains:
-        raise VpcroError(f"{path}: no drivable roads found"
-                         + (f" of the classes {', '.join(chosen)}" if roads != "all" else "")
-                         + (" inside the bbox" if bbox else ""))
+        raise no_roads(path, bbox, chosen, roads)
     lengths = _geodesic_lengths(chains)
 
     directed: list[tuple[int, bool]] = []  # (chain index, reversed)
@@ -514,7 +508,44 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     report.nodes = int(keep_node.sum())
     report.segments = int(keep_seg.sum())
     tolled = sum(1 for f in features if f["properties"].get("toll") is True)
-    doc = {"type": "FeatureCollection", "metadata": {
+    doc = {"type": "FeatureCollection",
+           "metadata": import_metadata(path, bbox, chosen, roads, tolled, report, units),
+           "features": features}
+    return doc, report
+
+
+def check_arguments(path: str | Path, bbox: tuple[float, float, float, float] | None,
+                    roads: str | None, highways: Sequence[str] | None, units: str | None
+                    ) -> tuple[Path, tuple[str, ...], str]:
+    """An import's arguments checked (as :func:`import_osm` documents): the path, the highway
+    classes kept and the name of the selection."""
+    chosen, roads = _road_classes(roads, highways)
+    if units is not None and units not in UNITS:
+        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise VpcroError(f"{path}: no such OSM file")
+    if bbox is not None:
+        w, s, e, n = bbox
+        if not (LONGITUDE_DEG.contains(w) and LONGITUDE_DEG.contains(e) and w < e
+                and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
+            raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
+    return path, chosen, roads
+
+
+def no_roads(path: Path, bbox: tuple[float, float, float, float] | None,
+             chosen: tuple[str, ...], roads: str) -> VpcroError:
+    """The error of an import that found no road to keep."""
+    return VpcroError(f"{path}: no drivable roads found"
+                      + (f" of the classes {', '.join(chosen)}" if roads != "all" else "")
+                      + (" inside the bbox" if bbox else ""))
+
+
+def import_metadata(path: Path, bbox: tuple[float, float, float, float] | None,
+                    chosen: tuple[str, ...], roads: str, tolled: int, report: ImportReport,
+                    units: str | None) -> dict[str, Any]:
+    """An imported network's ``metadata``: provenance, licence, what was kept and the report."""
+    return {
         "name": path.name.split(".")[0],
         "source": f"OpenStreetMap extract {path.name}",
         "attribution": ATTRIBUTION,
@@ -530,8 +561,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
                  "toll:motorcar=yes (toll:motorcar=no overrides) in the OpenStreetMap extract",
         "import_report": report.lines(),
         **_units_metadata(units, report),
-    }, "features": features}
-    return doc, report
+    }
 
 
 def _count_speed_unit(value: str | None, report: ImportReport) -> None:

@@ -1,0 +1,179 @@
+#!/usr/bin/env python
+"""Benchmark vpcro at region scale on a SYNTHETIC region: a grid of shifted copies of the Porto
+extract (``scripts/build_region.py``; no real place has these roads).
+
+Run from the repository root::
+
+    python benchmarks/bench_region.py [--rows 2 --cols 2] [--cache build/region] [--queries 200]
+                                      [--no-fail]
+    nice -n 10 python benchmarks/bench_region.py --rows 10 --cols 10     # the full target
+
+It builds ``region-RxC.osm.pbf`` into the cache folder (once; reused when there), then, each
+in a fresh process:
+
+* **import**: ``vpcro network import-osm REGION --roads all -o region-RxC.vpcro`` (the
+  streaming import of ``formats.osm_stream``): wall time and the child's peak resident memory
+  (``os.wait4``'s rusage);
+* **load**: ``vpcro.load_network`` of the folder, wall time; the **loaded size**: the folder's
+  bytes (every page a loaded network can map) and the process's private memory added by the
+  load (``RssAnon``);
+* **point queries**, in one process: ordering the nodes and contracting them
+  (``core.cch.Hierarchy.build``), one customization (a metric of segment lengths), and
+  ``vpcro.route(net, o, d, "CV")`` over ``--queries`` random pairs once the CV metric is
+  prepared: p50 and p99; the process's peak memory.
+
+Targets (region of 10 x 10 copies, about 5 million nodes): import <= 10 min and <= 6 GB peak
+memory; loaded network <= 2.5 GB; load <= 2 s. Ordering, customization and queries have no
+target (reported). A smaller grid is measured against the same targets scaled by its copies
+(the ratio is printed): it is how a quick run says whether the full one can meet them. A
+missed target exits 2 (0 with ``--no-fail``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from bench_common import machine_state, print_targets, verdict  # noqa: E402
+
+ROOT = HERE.parent
+FULL_COPIES = 100
+TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0}
+
+_LOAD = r"""
+import json, sys, time
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+    return 0
+import vpcro
+anon = status("RssAnon")
+start = time.perf_counter()
+net = vpcro.load_network(sys.argv[1])
+print(json.dumps({"load_s": time.perf_counter() - start, "anon": status("RssAnon") - anon,
+                  "nodes": net.n_nodes, "segments": net.n_segments}))
+"""
+
+_QUERIES = r"""
+import json, resource, sys, time
+import numpy as np
+import vpcro
+from vpcro.core import cch, point
+from vpcro.core.vehicles import resolve_vehicle
+net = vpcro.load_network(sys.argv[1])
+start = time.perf_counter()
+hierarchy = cch.Hierarchy.build(net)
+order_s = time.perf_counter() - start
+start = time.perf_counter()
+hierarchy.metric(np.asarray(net.length_mi))
+custom_s = time.perf_counter() - start
+point.prepare(net, hierarchy.order, [resolve_vehicle("CV")])
+rng = np.random.default_rng(7)
+pairs = rng.integers(0, net.n_nodes, size=(int(sys.argv[2]) + 1, 2))
+ids = net.node_ids
+vpcro.route(net, ids[int(pairs[0, 0])], ids[int(pairs[0, 1])], "CV")  # first use
+times = []
+for o, d in pairs[1:].tolist():
+    t = time.perf_counter()
+    vpcro.route(net, ids[o], ids[d], "CV")
+    times.append(time.perf_counter() - t)
+print(json.dumps({"order_s": order_s, "custom_s": custom_s,
+                  "p50_ms": 1e3 * float(np.percentile(times, 50)),
+                  "p99_ms": 1e3 * float(np.percentile(times, 99)),
+                  "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def _run_measured(argv: list[str]) -> tuple[float, int]:
+    """Run a command; its wall time and peak resident bytes (this child's alone)."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(argv)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f"{' '.join(argv)}: exit {proc.returncode}")
+    return time.perf_counter() - start, usage.ru_maxrss * 1024
+
+
+def _json_run(code: str, *args: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True,
+                         text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _folder_bytes(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.iterdir() if p.is_file())
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rows", type=int, default=2)
+    parser.add_argument("--cols", type=int, default=2)
+    parser.add_argument("--cache", type=Path, default=ROOT / "build" / "region")
+    parser.add_argument("--queries", type=int, default=200)
+    parser.add_argument("--skip-import", action="store_true",
+                        help="reuse the imported folder when it is there")
+    parser.add_argument("--no-fail", action="store_true")
+    args = parser.parse_args(argv)
+    print("\n".join(machine_state()))
+    copies = args.rows * args.cols
+    scale = copies / FULL_COPIES
+    args.cache.mkdir(parents=True, exist_ok=True)
+    name = f"region-{args.rows}x{args.cols}"
+    pbf, folder = args.cache / f"{name}.osm.pbf", args.cache / f"{name}.vpcro"
+    env_python = [sys.executable]
+    if not pbf.exists():
+        build_s, _ = _run_measured([*env_python, str(ROOT / "scripts" / "build_region.py"),
+                                    "--rows", str(args.rows), "--cols", str(args.cols),
+                                    "--out", str(pbf)])
+        print(f"built {pbf} (SYNTHETIC: {copies} copies of Porto) in {build_s:.0f} s")
+    print(f"region: {pbf.name}, {pbf.stat().st_size / 1e6:.0f} MB, {copies} copies")
+
+    if args.skip_import and folder.exists():
+        import_s = import_rss = float("nan")
+        print("import: skipped (--skip-import), folder reused")
+    else:
+        import_s, import_rss = _run_measured([*env_python, "-m", "vpcro", "network",
+                                              "import-osm", str(pbf), "--roads", "all",
+                                              "-o", str(folder)])
+    load = min((_json_run(_LOAD, str(folder)) for _ in range(3)), key=lambda r: r["load_s"])
+    size = _folder_bytes(folder)
+    queries = _json_run(_QUERIES, str(folder), str(args.queries))
+    print(f"\nnetwork: {load['nodes']} nodes, {load['segments']} segments "
+          f"({load['nodes'] / copies:.0f} nodes a copy)")
+    print(f"import: {import_s:.1f} s, peak RSS {import_rss / 1e9:.2f} GB")
+    print(f"load: {load['load_s']:.3f} s (fastest of 3 fresh processes), private memory added "
+          f"{load['anon'] / 1e6:.0f} MB; folder {size / 1e9:.2f} GB")
+    print(f"point queries: ordering and contraction {queries['order_s']:.1f} s, one "
+          f"customization {queries['custom_s']:.2f} s, CV route p50 {queries['p50_ms']:.2f} ms "
+          f"p99 {queries['p99_ms']:.2f} ms over {args.queries} random pairs; peak RSS "
+          f"{queries['peak_rss'] / 1e9:.2f} GB (no targets)")
+
+    note = "" if copies == FULL_COPIES else f" (the target x {scale:g}: {copies} copies of 100)"
+    # Import time and memory grow with the region; a load maps, so its goal is not scaled.
+    rows = [
+        ("import time" + note, f"{import_s:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
+         not import_s > TARGETS["import_s"] * scale),
+        ("import peak RSS" + note, f"{import_rss / 1e9:.2f} GB",
+         f"<= {TARGETS['import_rss'] * scale / 1e9:.2f} GB",
+         not import_rss > TARGETS["import_rss"] * scale),
+        ("loaded network (folder bytes)" + note, f"{size / 1e9:.2f} GB",
+         f"<= {TARGETS['loaded_bytes'] * scale / 1e9:.2f} GB",
+         size <= TARGETS["loaded_bytes"] * scale),
+        ("load", f"{load['load_s']:.3f} s", f"<= {TARGETS['load_s']:g} s",
+         load["load_s"] <= TARGETS["load_s"]),
+    ]
+    return verdict(print_targets(rows), no_fail=args.no_fail)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
