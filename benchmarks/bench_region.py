@@ -70,12 +70,12 @@ import vpcro
 from vpcro.core import cch, point
 from vpcro.core.vehicles import resolve_vehicle
 net = vpcro.load_network(sys.argv[1])
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 hierarchy = cch.Hierarchy.build(net)
-order_s = time.perf_counter() - start
-start = time.perf_counter()
+order_s, order_cpu = time.perf_counter() - start, time.process_time() - cpu
+start, cpu = time.perf_counter(), time.process_time()
 hierarchy.metric(np.asarray(net.length_mi))
-custom_s = time.perf_counter() - start
+custom_s, custom_cpu = time.perf_counter() - start, time.process_time() - cpu
 point.prepare(net, hierarchy.order, [resolve_vehicle("CV")])
 rng = np.random.default_rng(7)
 pairs = rng.integers(0, net.n_nodes, size=(int(sys.argv[2]) + 1, 2))
@@ -86,22 +86,24 @@ for o, d in pairs[1:].tolist():
     t = time.perf_counter()
     vpcro.route(net, ids[o], ids[d], "CV")
     times.append(time.perf_counter() - t)
-print(json.dumps({"order_s": order_s, "custom_s": custom_s,
+print(json.dumps({"order_s": order_s, "custom_s": custom_s, "order_cpu": order_cpu,
+                  "custom_cpu": custom_cpu,
                   "p50_ms": 1e3 * float(np.percentile(times, 50)),
                   "p99_ms": 1e3 * float(np.percentile(times, 99)),
                   "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
 
-def _run_measured(argv: list[str]) -> tuple[float, int]:
-    """Run a command; its wall time and peak resident bytes (this child's alone)."""
+def _run_measured(argv: list[str]) -> tuple[float, int, float]:
+    """Run a command; its wall time, peak resident bytes and CPU seconds (user and system:
+    what the wall time would be on an idle core), this child's alone."""
     start = time.perf_counter()
     proc = subprocess.Popen(argv)
     _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode:
         raise SystemExit(f"{' '.join(argv)}: exit {proc.returncode}")
-    return time.perf_counter() - start, usage.ru_maxrss * 1024
+    return time.perf_counter() - start, usage.ru_maxrss * 1024, usage.ru_utime + usage.ru_stime
 
 
 def _json_run(code: str, *args: str) -> dict:
@@ -132,17 +134,18 @@ def main(argv: list[str] | None = None) -> int:
     pbf, folder = args.cache / f"{name}.osm.pbf", args.cache / f"{name}.vpcro"
     env_python = [sys.executable]
     if not pbf.exists():
-        build_s, _ = _run_measured([*env_python, str(ROOT / "scripts" / "build_region.py"),
+        build_s, _, build_cpu = _run_measured([*env_python, str(ROOT / "scripts" / "build_region.py"),
                                     "--rows", str(args.rows), "--cols", str(args.cols),
                                     "--out", str(pbf)])
-        print(f"built {pbf} (SYNTHETIC: {copies} copies of Porto) in {build_s:.0f} s")
+        print(f"built {pbf} (SYNTHETIC: {copies} copies of Porto) in {build_s:.0f} s "
+              f"({build_cpu:.0f} s of CPU)")
     print(f"region: {pbf.name}, {pbf.stat().st_size / 1e6:.0f} MB, {copies} copies")
 
     if args.skip_import and folder.exists():
-        import_s = import_rss = float("nan")
+        import_s = import_rss = import_cpu = float("nan")
         print("import: skipped (--skip-import), folder reused")
     else:
-        import_s, import_rss = _run_measured([*env_python, "-m", "vpcro", "network",
+        import_s, import_rss, import_cpu = _run_measured([*env_python, "-m", "vpcro", "network",
                                               "import-osm", str(pbf), "--roads", "all",
                                               "-o", str(folder)])
     load = min((_json_run(_LOAD, str(folder)) for _ in range(3)), key=lambda r: r["load_s"])
@@ -150,19 +153,24 @@ def main(argv: list[str] | None = None) -> int:
     queries = _json_run(_QUERIES, str(folder), str(args.queries))
     print(f"\nnetwork: {load['nodes']} nodes, {load['segments']} segments "
           f"({load['nodes'] / copies:.0f} nodes a copy)")
-    print(f"import: {import_s:.1f} s, peak RSS {import_rss / 1e9:.2f} GB")
+    print(f"import: {import_s:.1f} s ({import_cpu:.1f} s of CPU), peak RSS "
+          f"{import_rss / 1e9:.2f} GB")
     print(f"load: {load['load_s']:.3f} s (fastest of 3 fresh processes), private memory added "
           f"{load['anon'] / 1e6:.0f} MB; folder {size / 1e9:.2f} GB")
-    print(f"point queries: ordering and contraction {queries['order_s']:.1f} s, one "
-          f"customization {queries['custom_s']:.2f} s, CV route p50 {queries['p50_ms']:.2f} ms "
+    print(f"point queries: ordering and contraction {queries['order_s']:.1f} s "
+          f"({queries['order_cpu']:.1f} s of CPU), one customization {queries['custom_s']:.2f} s "
+          f"({queries['custom_cpu']:.2f} s of CPU), CV route p50 {queries['p50_ms']:.2f} ms "
           f"p99 {queries['p99_ms']:.2f} ms over {args.queries} random pairs; peak RSS "
           f"{queries['peak_rss'] / 1e9:.2f} GB (no targets)")
 
     note = "" if copies == FULL_COPIES else f" (the target x {scale:g}: {copies} copies of 100)"
     # Import time and memory grow with the region; a load maps, so its goal is not scaled.
     rows = [
-        ("import time" + note, f"{import_s:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
+        ("import wall time" + note, f"{import_s:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
          not import_s > TARGETS["import_s"] * scale),
+        ("import CPU time, user + system (the wall time on an idle core)" + note,
+         f"{import_cpu:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
+         not import_cpu > TARGETS["import_s"] * scale),
         ("import peak RSS" + note, f"{import_rss / 1e9:.2f} GB",
          f"<= {TARGETS['import_rss'] * scale / 1e9:.2f} GB",
          not import_rss > TARGETS["import_rss"] * scale),

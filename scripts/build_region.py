@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -216,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gap", type=float, default=DEFAULT_GAP_DEG,
                         help=f"degrees between copies [{DEFAULT_GAP_DEG}]")
     args = parser.parse_args(argv)
+    # Ended by a signal, the temporary file is removed as on an error.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     if not (0 < args.gap <= 10 and math.isfinite(args.gap)):
         raise SystemExit("--gap must be more than 0 and at most 10 degrees")
     if not args.source.is_file():
