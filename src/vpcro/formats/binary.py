@@ -267,8 +267,8 @@ def write_binary_arrays(path: Path, head: Mapping[str, Any], specs: dict, arrays
                         classes: np.ndarray, periods: list, net: Network, features: int
                         ) -> Path:
     """Write a network folder from its document's columns already encoded (as
-    ``_document_arrays`` encodes them: ``specs`` and ``arrays``, which this fills further),
-    each feature's traffic class code in each period (rows; -1 for nodes) and the network.
+    ``_document_arrays`` encodes them: ``specs`` and ``arrays``), each feature's traffic class
+    code in each period (rows; -1 for nodes) and the network.
 
     Parameters
     ----------
@@ -291,50 +291,97 @@ def write_binary_arrays(path: Path, head: Mapping[str, Any], specs: dict, arrays
     VpcroError
         As :func:`write_binary_network`.
     """
-    check_replaceable(path)
-    for name in SEGMENT_ARRAYS:
-        arrays[f"segment.{name}"] = np.asarray(getattr(net, name))
-    for k in range(len(classes)):
-        cls = classes[k][net.feature]
-        arrays[f"period{k}.traffic"] = cls
-        arrays[f"period{k}.time_h"] = net.length_mi / SPEED_MPH[cls]
-    arrays.update({"node.lon": net.lon, "node.lat": net.lat, "indptr": net.indptr,
-                   "csr.indices": net.csr_indices, "csr.indptr": net.csr_indptr})
-    ids = net.node_id_array
-    if ids.dtype == np.int64:
-        arrays["node.id"] = ids
-        arrays["node.order"] = np.argsort(ids, kind="stable")
-        node_ids = "int64"
-    else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
-        arrays["node.id_json"] = np.array([_json_text(i) for i in ids], dtype=object)
-        node_ids = "json"
-    meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
-            "counts": {"nodes": net.n_nodes, "segments": net.n_segments,
-                       "features": features},
-            "periods": list(periods), "has_parallel": net.has_parallel,
-            "node_ids": node_ids, "columns": specs, "arrays": {}}
-    if node_ids == "json":
-        meta["node_id_json"] = arrays.pop("node.id_json").tolist()
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    try:
-        tmp.mkdir(parents=True)
+    with FolderWriter(path) as writer:
         for name, arr in arrays.items():
-            arr = np.ascontiguousarray(arr)
-            if arr.dtype == np.intp or arr.dtype.kind in "iu" and arr.dtype.itemsize == 8:
-                arr = arr.astype("<i8", copy=False)
-            file = f"{name}.npy"
-            with open(tmp / file, "wb") as fh:
-                np.save(fh, arr, allow_pickle=False)
-            meta["arrays"][name] = {"file": file, "dtype": arr.dtype.str,
-                                    "shape": list(arr.shape), "bytes": (tmp / file).stat().st_size,
-                                    "sha256": _file_sha256(tmp / file)}
-        (tmp / META).write_text(_json_text(meta) + "\n", encoding="utf-8")
-        _replace(tmp, path)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
+            writer.add(name, arr)
+        writer.add_network(net, classes)
+        writer.finish(head, specs, periods, net, features)
     return path
+
+
+class FolderWriter:
+    """A network folder written array by array, each saved and hashed as it is given (so that
+    the caller can let it go: a region's arrays need not all be in memory at once), into a
+    temporary folder put in place whole by :meth:`finish`; removed if anything fails.
+
+    Raises
+    ------
+    VpcroError
+        When the folder exists and is not a network in this format, or cannot be written.
+    """
+
+    def __init__(self, path: Path) -> None:
+        check_replaceable(path)
+        self.path = path
+        self.tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        self.manifest: dict[str, dict] = {}
+        self.node_ids, self.node_id_json = "int64", None
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        self._io(lambda: self.tmp.mkdir(parents=True))
+
+    def __enter__(self) -> FolderWriter:
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def _io(self, action):
+        try:
+            return action()
+        except OSError as exc:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise VpcroError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
+
+    def add(self, name: str, arr: np.ndarray) -> None:
+        """Save one array (as little-endian int64 where it is an 8-byte integer)."""
+        arr = np.ascontiguousarray(arr)
+        if arr.dtype == np.intp or arr.dtype.kind in "iu" and arr.dtype.itemsize == 8:
+            arr = arr.astype("<i8", copy=False)
+        file = f"{name}.npy"
+
+        def save() -> None:
+            with open(self.tmp / file, "wb") as fh:
+                np.save(fh, arr, allow_pickle=False)
+            self.manifest[name] = {"file": file, "dtype": arr.dtype.str,
+                                   "shape": list(arr.shape),
+                                   "bytes": (self.tmp / file).stat().st_size,
+                                   "sha256": _file_sha256(self.tmp / file)}
+        self._io(save)
+
+    def add_network(self, net: Network, classes: np.ndarray) -> None:
+        """Save the network's arrays, and its traffic per period (``classes``: each feature's
+        class code in each period, a row a period)."""
+        for name in SEGMENT_ARRAYS:
+            self.add(f"segment.{name}", np.asarray(getattr(net, name)))
+        for k in range(len(classes)):
+            cls = classes[k][net.feature]
+            self.add(f"period{k}.traffic", cls)
+            self.add(f"period{k}.time_h", net.length_mi / SPEED_MPH[cls])
+        for name, arr in (("node.lon", net.lon), ("node.lat", net.lat), ("indptr", net.indptr),
+                          ("csr.indices", net.csr_indices), ("csr.indptr", net.csr_indptr)):
+            self.add(name, arr)
+        ids = net.node_id_array
+        if ids.dtype == np.int64:
+            self.add("node.id", ids)
+            self.add("node.order", np.argsort(ids, kind="stable"))
+        else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
+            self.node_ids, self.node_id_json = "json", [_json_text(i) for i in ids]
+
+    def finish(self, head: Mapping[str, Any], specs: dict, periods: list, net: Network,
+               features: int) -> None:
+        """Write ``network.json`` (the manifest lists the arrays as they came) and put the
+        folder in place."""
+        meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
+                "counts": {"nodes": net.n_nodes, "segments": net.n_segments,
+                           "features": features},
+                "periods": list(periods), "has_parallel": net.has_parallel,
+                "node_ids": self.node_ids, "columns": specs, "arrays": self.manifest}
+        if self.node_id_json is not None:
+            meta["node_id_json"] = self.node_id_json
+        self._io(lambda: (self.tmp / META).write_text(_json_text(meta) + "\n",
+                                                      encoding="utf-8"))
+        self._io(lambda: _replace(self.tmp, self.path))
 
 
 def _replace(tmp: Path, path: Path) -> None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from array import array
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -402,6 +403,7 @@ def import_osm_binary(path: str | Path, output: str | Path, *,
 
     seg_chain, seg_rev = seg_chain[keep_seg], seg_rev[keep_seg]
     from_id, to_id = from_id[keep_seg], to_id[keep_seg]
+    del tails, heads, keep_seg
     w_speed = np.array([math.nan if v is None else v for v in ways.speeds.values()])
     speed = w_speed[_np(ways.maxspeed, np.int32)[way]]
     defaulted = np.isnan(speed)
@@ -423,47 +425,113 @@ def import_osm_binary(path: str | Path, output: str | Path, *,
                                report, units)
     head = {"type": "FeatureCollection", "metadata": metadata}
 
-    # The features: the kept nodes in id order, then the kept segments.
+    # The features: the kept nodes in id order, then the kept segments. Each array is saved
+    # as soon as it is made, and let go.
+    made = _Features(
+        node_ids=node_ids, ends_id=ends_id, first_ref=first_ref, last_ref=last_ref,
+        offsets=offsets, sizes=sizes, seg_chain=seg_chain, seg_rev=seg_rev, from_id=from_id,
+        to_id=to_id, lengths=lengths, twice=twice, way=way, highway=highway, speed=speed,
+        defaulted=defaulted, tolled=tolled, junction=junction, wvalues=wvalues,
+        way_offsets=way_offsets)
+    with binary.FolderWriter(Path(output)) as writer:
+        specs = _write_features(writer, made, ways, m_lon, m_lat, m_ref)
+        del m_lon, m_lat, m_ref
+        k, m = len(node_ids), len(seg_chain)
+        seg_class = np.array([CLASSES.index(DEFAULT_TRAFFIC[h]) for h in DRIVABLE])[
+            highway[seg_chain]]
+        net = build_network(
+            node_ids.tolist(), made.node_xy[:, 0], made.node_xy[:, 1],
+            tail=np.searchsorted(node_ids, from_id), head=np.searchsorted(node_ids, to_id),
+            length_mi=made.chain_m[seg_chain] / METRES_PER_MILE, traffic=seg_class,
+            feature=np.arange(k, k + m), reversed_=np.zeros(m, dtype=bool),
+            toll=tolled[seg_chain], toll_usd=np.full(m, math.nan), metadata=metadata,
+            source=str(output))
+        classes = np.concatenate((np.full(k, -1, np.intp), seg_class))[None, :]
+        writer.add_network(net, classes)
+        writer.finish(head, specs, [], net, k + m)
+    return metadata, report
+
+
+@dataclass
+class _Features:
+    """What the features' columns are made from (see ``import_osm_binary``)."""
+
+    node_ids: np.ndarray
+    ends_id: np.ndarray
+    first_ref: np.ndarray
+    last_ref: np.ndarray
+    offsets: np.ndarray
+    sizes: np.ndarray
+    seg_chain: np.ndarray
+    seg_rev: np.ndarray
+    from_id: np.ndarray
+    to_id: np.ndarray
+    lengths: np.ndarray
+    twice: np.ndarray
+    way: np.ndarray
+    highway: np.ndarray
+    speed: np.ndarray
+    defaulted: np.ndarray
+    tolled: np.ndarray
+    junction: np.ndarray
+    wvalues: np.ndarray
+    way_offsets: np.ndarray
+    node_xy: np.ndarray | None = None
+    chain_m: np.ndarray | None = None
+
+
+def _write_features(writer: binary.FolderWriter, x: _Features, ways: _Ways,
+                    m_lon: np.ndarray, m_lat: np.ndarray, m_ref: np.ndarray) -> dict:
+    """Save the document's arrays (``formats.binary``'s layout, in its order: feature kinds,
+    positions, each property column, the string table); the column specs. Sets ``x.node_xy``
+    and ``x.chain_m``, which the network is built from."""
+    node_ids, seg_chain, offsets = x.node_ids, x.seg_chain, x.offsets
     k, m = len(node_ids), len(seg_chain)
     f = k + m
-    node_pos = np.searchsorted(ends_id, node_ids)
+    n = len(x.ends_id)
     node_xy = np.empty((n, 2))
-    node_xy[np.searchsorted(ends_id, first_ref)] = np.column_stack(
+    node_xy[np.searchsorted(x.ends_id, x.first_ref)] = np.column_stack(
         (m_lon[offsets[:-1]], m_lat[offsets[:-1]]))
-    node_xy[np.searchsorted(ends_id, last_ref)] = np.column_stack(
+    node_xy[np.searchsorted(x.ends_id, x.last_ref)] = np.column_stack(
         (m_lon[offsets[1:] - 1], m_lat[offsets[1:] - 1]))
-    node_xy = node_xy[node_pos]
-    seg_sizes = sizes[seg_chain]
-    pos_offsets = np.zeros(f + 1, dtype=np.int64)
-    pos_offsets[1:k + 1] = np.arange(1, k + 1)
-    pos_offsets[k + 1:] = k + np.cumsum(seg_sizes)
+    x.node_xy = node_xy = node_xy[np.searchsorted(x.ends_id, node_ids)]
+    writer.add("feature.kind", np.concatenate((np.zeros(k, np.int8), np.ones(m, np.int8))))
+    seg_sizes = x.sizes[seg_chain]
+    ends = np.cumsum(seg_sizes)
     group = np.repeat(np.arange(m), seg_sizes)
-    step = np.arange(int(seg_sizes.sum())) - (pos_offsets[k + 1:][group] - seg_sizes[group] - k)
-    at = np.where(seg_rev[group], offsets[1:][seg_chain][group] - 1 - step,
+    step = np.arange(int(ends[-1]) if m else 0) - (ends - seg_sizes)[group]
+    at = np.where(x.seg_rev[group], offsets[1:][seg_chain][group] - 1 - step,
                   offsets[:-1][seg_chain][group] + step)
     del group, step
     coords = np.empty((k + len(at), 2))
     coords[:k] = node_xy
     coords[k:, 0], coords[k:, 1] = m_lon[at], m_lat[at]
-    seg_node_ids = m_ref[at]
-    del at, m_lon, m_lat
+    writer.add("positions", coords)
+    del coords
+    pos_offsets = np.zeros(f + 1, dtype=np.int64)
+    pos_offsets[1:k + 1] = np.arange(1, k + 1)
+    pos_offsets[k + 1:] = k + ends
+    writer.add("positions.offsets", pos_offsets)
+    del pos_offsets
 
     strings = binary._Strings()
-    columns: list[tuple[str, str, dict[str, np.ndarray]]] = []
+    specs: list[list[str]] = []
 
     def add(key: str, kind: str, parts: dict[str, np.ndarray]) -> None:
-        name = f"p{len(columns)}"
-        columns.append((key, kind, {f"{name}.{p}": a for p, a in parts.items()}))
+        name = f"p{len(specs)}"
+        specs.append([key, kind, name])
+        for part, arr in parts.items():
+            writer.add(f"{name}.{part}", arr)
 
     is_node = np.zeros(f, dtype=bool)
     is_node[:k] = True
     add("id", "int", {"values": np.concatenate((node_ids, np.zeros(m, np.int64))),
                       "present": is_node})
-    for key, ids in (("from", from_id), ("to", to_id)):
+    for key, ids in (("from", x.from_id), ("to", x.to_id)):
         add(key, "int", {"values": np.concatenate((np.zeros(k, np.int64), ids)),
                          "present": ~is_node})
     low = SEGMENT_LENGTH_M.low
-    chain_m = np.array([max(round(x, 3), low) for x in lengths.tolist()])
+    x.chain_m = chain_m = np.array([max(round(v, 3), low) for v in x.lengths.tolist()])
     add("length_m", "float", {"values": np.concatenate((np.full(k, math.nan),
                                                         chain_m[seg_chain]))})
 
@@ -475,30 +543,31 @@ def import_osm_binary(path: str | Path, output: str | Path, *,
         return {"values": np.concatenate((np.full(k, -1, np.int8),
                                           values_by_segment.astype(np.int8)))}
 
+    highway = x.highway
     traffic_names = sorted(set(DEFAULT_TRAFFIC.values()))
     traffic = np.array([traffic_names.index(DEFAULT_TRAFFIC[h]) for h in DRIVABLE])[highway]
     add("traffic", "str", strs(traffic, traffic_names))
     add("oneway", "bool", flags(np.ones(m, dtype=bool)))
-    add("two_way_road", "bool", flags(twice[seg_chain]))
+    add("two_way_road", "bool", flags(x.twice[seg_chain]))
     add("highway", "str", strs(highway.astype(np.int64), DRIVABLE))
-    add("name", "str", strs(_np(ways.name, np.int32)[way], ways.names.values()))
-    add("ref", "str", strs(_np(ways.ref, np.int32)[way], ways.road_refs.values()))
+    add("name", "str", strs(_np(ways.name, np.int32)[x.way], ways.names.values()))
+    add("ref", "str", strs(_np(ways.ref, np.int32)[x.way], ways.road_refs.values()))
     add("osm_way_ids", "intlist", {
-        "values": _repeat_lists(wvalues, way_offsets, seg_chain),
-        "offsets": _list_offsets(np.diff(way_offsets)[seg_chain], k),
+        "values": _repeat_lists(x.wvalues, x.way_offsets, seg_chain),
+        "offsets": _list_offsets(np.diff(x.way_offsets)[seg_chain], k),
         "present": ~is_node})
-    add("osm_node_ids", "intlist", {"values": seg_node_ids,
-                                    "offsets": np.concatenate(([0], np.zeros(k, np.int64),
-                                                               np.cumsum(seg_sizes))),
+    add("osm_node_ids", "intlist", {"values": m_ref[at],
+                                    "offsets": _list_offsets(seg_sizes, k),
                                     "present": ~is_node})
+    del at
     default_kph = np.array([DEFAULT_SPEED_KPH[h] for h in DRIVABLE])[highway]
     add("free_flow_kph", "float", {"values": np.concatenate((
-        np.full(k, math.nan), np.where(defaulted, default_kph, speed)[seg_chain]))})
-    add("free_flow_source", "str", strs(defaulted.astype(np.int64), ("maxspeed", "default")))
+        np.full(k, math.nan), np.where(x.defaulted, default_kph, x.speed)[seg_chain]))})
+    add("free_flow_source", "str", strs(x.defaulted.astype(np.int64), ("maxspeed", "default")))
     # toll and junction: present on some segments only; a column where the first feature
     # that has the key puts it (toll before junction within a feature).
-    seg_toll = tolled[seg_chain]
-    seg_junction = junction[seg_chain]
+    seg_toll = x.tolled[seg_chain]
+    seg_junction = x.junction[seg_chain]
     junction_texts = ways.junctions.values()
     has_junction = np.array([bool(t) for t in junction_texts])[seg_junction]
     later = []
@@ -513,29 +582,9 @@ def import_osm_binary(path: str | Path, output: str | Path, *,
         else:
             codes = np.concatenate((np.full(k, -1), np.where(has_junction, seg_junction, -1)))
             add("junction", "str", {"index": _str_column(codes, junction_texts, strings)})
-
-    specs = {"properties": [[key, kind, f"p{i}"] for i, (key, kind, _) in enumerate(columns)],
-             "feature": [], "geometry": []}
-    arrays: dict[str, np.ndarray] = {
-        "feature.kind": np.concatenate((np.zeros(k, np.int8), np.ones(m, np.int8))),
-        "positions": coords, "positions.offsets": pos_offsets}
-    for _, _, parts in columns:
-        arrays.update(parts)
-    arrays.update(strings.arrays())
-    del columns
-
-    seg_length_mi = chain_m[seg_chain] / METRES_PER_MILE
-    seg_class = np.array([CLASSES.index(DEFAULT_TRAFFIC[h]) for h in DRIVABLE])[
-        highway[seg_chain]]
-    net = build_network(
-        node_ids.tolist(), node_xy[:, 0], node_xy[:, 1],
-        tail=np.searchsorted(node_ids, from_id), head=np.searchsorted(node_ids, to_id),
-        length_mi=seg_length_mi, traffic=seg_class, feature=np.arange(k, f),
-        reversed_=np.zeros(m, dtype=bool), toll=seg_toll, toll_usd=np.full(m, math.nan),
-        metadata=metadata, source=str(output))
-    classes = np.concatenate((np.full(k, -1, np.intp), seg_class))[None, :]
-    binary.write_binary_arrays(Path(output), head, specs, arrays, classes, [], net, f)
-    return metadata, report
+    for name, arr in strings.arrays().items():
+        writer.add(name, arr)
+    return {"properties": specs, "feature": [], "geometry": []}
 
 
 def _list_offsets(sizes: np.ndarray, k: int) -> np.ndarray:
