@@ -206,3 +206,12 @@ def test_cli_import_to_a_folder_streams(tiny, tmp_path, capsys):
     assert f"{report.nodes} nodes, {report.segments} segments" in text and f"wrote {out}" in text
     net = vpcro.load_network(out)
     assert net.n_nodes == report.nodes and not math.isnan(float(np.sum(net.length_mi)))
+
+
+def test_positions_gathered_in_blocks_are_those_gathered_at_once(tiny, tmp_path, monkeypatch):
+    import vpcro.formats.osm_stream as stream
+
+    import_osm_binary(tiny, tmp_path / "once.vpcro")
+    monkeypatch.setattr(stream, "_BLOCK", 3)  # the tiny network's segments, three at a time
+    import_osm_binary(tiny, tmp_path / "blocks.vpcro")
+    _same_folders(tmp_path / "once.vpcro", tmp_path / "blocks.vpcro")

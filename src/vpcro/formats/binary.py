@@ -38,7 +38,7 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -345,6 +345,28 @@ class FolderWriter:
                 np.save(fh, arr, allow_pickle=False)
             self.manifest[name] = {"file": file, "dtype": arr.dtype.str,
                                    "shape": list(arr.shape),
+                                   "bytes": (self.tmp / file).stat().st_size,
+                                   "sha256": _file_sha256(self.tmp / file)}
+        self._io(save)
+
+    def add_blocks(self, name: str, dtype: str, shape: tuple[int, ...],
+                   blocks: Iterable[np.ndarray]) -> None:
+        """Save an array given as consecutive blocks of its rows, never whole in memory (the
+        same file as saving it whole)."""
+        file = f"{name}.npy"
+
+        def save() -> None:
+            rows = 0
+            with open(self.tmp / file, "wb") as fh:
+                np.lib.format.write_array_header_1_0(fh, {
+                    "descr": dtype, "fortran_order": False, "shape": tuple(shape)})
+                for block in blocks:
+                    block = np.ascontiguousarray(block, dtype=dtype)
+                    fh.write(block.tobytes())
+                    rows += len(block)
+            if rows != shape[0]:
+                raise ValueError(f"{name}: {rows} rows given for {shape[0]}")
+            self.manifest[name] = {"file": file, "dtype": dtype, "shape": list(shape),
                                    "bytes": (self.tmp / file).stat().st_size,
                                    "sha256": _file_sha256(self.tmp / file)}
         self._io(save)

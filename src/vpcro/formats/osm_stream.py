@@ -27,6 +27,7 @@ of pyosmium: 16 bytes per node of the file).
 
 from __future__ import annotations
 
+import itertools
 import math
 from array import array
 from dataclasses import dataclass
@@ -56,6 +57,10 @@ from .osm import (
     no_roads,
     parse_maxspeed,
 )
+
+
+#: Segments whose positions are gathered at once.
+_BLOCK = 1 << 18
 
 
 class _Codes:
@@ -232,12 +237,16 @@ def _merge(first: np.ndarray, last: np.ndarray, direction: np.ndarray, key: np.n
     visit = named[np.argsort(order[begin[named]], kind="stable")]
     visit = visit[~through[visit]]
 
+    # The walk reads single entries: array.array's are read faster than numpy's, and the
+    # numpy temporaries go first (a region's walk is where the import's memory peaks).
     F, L = array("q", first.tobytes()), array("q", last.tobytes())
     T0, T1 = array("q", t0.tobytes()), array("q", t1.tobytes())
     thru = bytearray(through.tobytes())
+    order_l, begin_l = array("q", order.tobytes()), array("q", begin.tobytes())
+    visit_l = array("q", visit.tobytes())
+    del ends, order, count, begin, two, a, b, flow_a, flow_b, through, t0, t1, named, visit
     used = bytearray(c)
     parts, revs, bounds = array("q"), array("b"), array("q", [0])
-    order_l = array("q", order.tobytes())
 
     def walk(start: int, chain: int) -> None:
         rev = F[chain] != start
@@ -258,8 +267,7 @@ def _merge(first: np.ndarray, last: np.ndarray, direction: np.ndarray, key: np.n
             current = nxt
         bounds.append(len(parts))
 
-    begin_l = array("q", begin.tobytes())
-    for node in visit.tolist():
+    for node in visit_l:
         for e in range(begin_l[node], begin_l[node + 1]):
             chain = order_l[e] // 2
             if not used[chain]:
@@ -498,16 +506,22 @@ def _write_features(writer: binary.FolderWriter, x: _Features, ways: _Ways,
     writer.add("feature.kind", np.concatenate((np.zeros(k, np.int8), np.ones(m, np.int8))))
     seg_sizes = x.sizes[seg_chain]
     ends = np.cumsum(seg_sizes)
-    group = np.repeat(np.arange(m), seg_sizes)
-    step = np.arange(int(ends[-1]) if m else 0) - (ends - seg_sizes)[group]
-    at = np.where(x.seg_rev[group], offsets[1:][seg_chain][group] - 1 - step,
-                  offsets[:-1][seg_chain][group] + step)
-    del group, step
-    coords = np.empty((k + len(at), 2))
-    coords[:k] = node_xy
-    coords[k:, 0], coords[k:, 1] = m_lon[at], m_lat[at]
-    writer.add("positions", coords)
-    del coords
+    total = int(ends[-1]) if m else 0
+
+    def blocks():
+        """Each segment's positions among the merged chains' (backwards for a reversed one),
+        a block of segments at a time: one block's temporaries, never the region's."""
+        for lo in range(0, m, _BLOCK):
+            hi = min(lo + _BLOCK, m)
+            group = np.repeat(np.arange(lo, hi), seg_sizes[lo:hi])
+            step = np.arange(int(ends[lo] - seg_sizes[lo]), int(ends[hi - 1]))
+            step -= (ends - seg_sizes)[group]
+            chains = seg_chain[group]
+            yield np.where(x.seg_rev[group], offsets[1:][chains] - 1 - step,
+                           offsets[:-1][chains] + step)
+
+    writer.add_blocks("positions", "<f8", (k + total, 2), itertools.chain(
+        [node_xy], (np.column_stack((m_lon[at], m_lat[at])) for at in blocks())))
     pos_offsets = np.zeros(f + 1, dtype=np.int64)
     pos_offsets[1:k + 1] = np.arange(1, k + 1)
     pos_offsets[k + 1:] = k + ends
@@ -556,10 +570,11 @@ def _write_features(writer: binary.FolderWriter, x: _Features, ways: _Ways,
         "values": _repeat_lists(x.wvalues, x.way_offsets, seg_chain),
         "offsets": _list_offsets(np.diff(x.way_offsets)[seg_chain], k),
         "present": ~is_node})
-    add("osm_node_ids", "intlist", {"values": m_ref[at],
-                                    "offsets": _list_offsets(seg_sizes, k),
-                                    "present": ~is_node})
-    del at
+    name = f"p{len(specs)}"
+    specs.append(["osm_node_ids", "intlist", name])
+    writer.add_blocks(f"{name}.values", "<i8", (total,), (m_ref[at] for at in blocks()))
+    writer.add(f"{name}.offsets", _list_offsets(seg_sizes, k))
+    writer.add(f"{name}.present", ~is_node)
     default_kph = np.array([DEFAULT_SPEED_KPH[h] for h in DRIVABLE])[highway]
     add("free_flow_kph", "float", {"values": np.concatenate((
         np.full(k, math.nan), np.where(x.defaulted, default_kph, x.speed)[seg_chain]))})
