@@ -452,21 +452,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     index = {n: k for k, n in enumerate(node_ids)}
     tails = np.array([index[chains[i].nodes[-1 if r else 0]] for i, r in directed])
     heads = np.array([index[chains[i].nodes[0 if r else -1]] for i, r in directed])
-    keep_seg = np.ones(len(directed), dtype=bool)
-    keep_node = np.ones(len(node_ids), dtype=bool)
-    if not all_components:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n = len(node_ids)
-        graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
-        count, labels = connected_components(graph, directed=True, connection="strong")
-        largest = np.argmax(np.bincount(labels))
-        keep_node = labels == largest
-        keep_seg = keep_node[tails] & keep_node[heads]
-        report.components_dropped = int(count - 1)
-        report.nodes_dropped = int((~keep_node).sum())
-        report.segments_dropped = int((~keep_seg).sum())
+    keep_node, keep_seg = kept_component(tails, heads, len(node_ids), all_components, report)
 
     features: list[dict[str, Any]] = []
     coords_of = {}
@@ -512,6 +498,26 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
            "metadata": import_metadata(path, bbox, chosen, roads, tolled, report, units),
            "features": features}
     return doc, report
+
+
+def kept_component(tails: np.ndarray, heads: np.ndarray, n: int, all_components: bool,
+                   report: ImportReport) -> tuple[np.ndarray, np.ndarray]:
+    """The nodes and directed segments kept: the largest strongly connected component's
+    (counted in ``report``), or all of them with ``all_components``."""
+    if all_components:
+        return np.ones(n, dtype=bool), np.ones(len(tails), dtype=bool)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
+    count, labels = connected_components(graph, directed=True, connection="strong")
+    largest = np.argmax(np.bincount(labels))
+    keep_node = labels == largest
+    keep_seg = keep_node[tails] & keep_node[heads]
+    report.components_dropped = int(count - 1)
+    report.nodes_dropped = int((~keep_node).sum())
+    report.segments_dropped = int((~keep_seg).sum())
+    return keep_node, keep_seg
 
 
 def check_arguments(path: str | Path, bbox: tuple[float, float, float, float] | None,

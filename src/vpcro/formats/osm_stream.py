@@ -54,6 +54,7 @@ from .osm import (
     import_metadata,
     is_drivable,
     is_tolled,
+    kept_component,
     no_roads,
     parse_maxspeed,
 )
@@ -393,21 +394,7 @@ def import_osm_binary(path: str | Path, output: str | Path, *,
     to_id = np.where(seg_rev, first_ref[seg_chain], last_ref[seg_chain])
     tails, heads = np.searchsorted(ends_id, from_id), np.searchsorted(ends_id, to_id)
     n = len(ends_id)
-    keep_node = np.ones(n, dtype=bool)
-    keep_seg = np.ones(len(tails), dtype=bool)
-    if not all_components:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
-        count, labels = connected_components(graph, directed=True, connection="strong")
-        largest = np.argmax(np.bincount(labels))
-        keep_node = labels == largest
-        keep_seg = keep_node[tails] & keep_node[heads]
-        report.components_dropped = int(count - 1)
-        report.nodes_dropped = int((~keep_node).sum())
-        report.segments_dropped = int((~keep_seg).sum())
-        del graph, labels
+    keep_node, keep_seg = kept_component(tails, heads, n, all_components, report)
 
     seg_chain, seg_rev = seg_chain[keep_seg], seg_rev[keep_seg]
     from_id, to_id = from_id[keep_seg], to_id[keep_seg]
