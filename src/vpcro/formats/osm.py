@@ -46,7 +46,7 @@ import re
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -243,15 +243,21 @@ class _Chain:
         return (self.highway, self.maxspeed, self.name, self.ref, self.junction, self.toll)
 
 
-def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
-               report: ImportReport, highways: tuple[str, ...]) -> list[_Chain]:
+def drivable_ways(path: Path, report: ImportReport, highways: tuple[str, ...]
+                  ) -> Iterator[tuple[Any, dict[str, str]]]:
+    """The extract's drivable ways of the classes ``highways``, with their node locations, and
+    each way's tags (counted in ``report``: ways read, and their speed limits' units).
+
+    Raises
+    ------
+    VpcroError
+        When pyosmium is missing, or the file cannot be read as OSM data.
+    """
     try:
         import osmium  # the OSM reader is only needed here
     except ImportError:
         raise VpcroError("importing OpenStreetMap data needs pyosmium: pip install 'vpcro[osm]'"
                          ) from None
-
-    pieces: list[_Chain] = []
     try:
         processor = (osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY)
                      .with_locations().with_filter(osmium.filter.KeyFilter("highway")))
@@ -265,35 +271,42 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                 continue
             report.ways_read += 1
             _count_speed_unit(tags.get("maxspeed"), report)
-            kept_any = False
-            run_nodes: list[int] = []
-            run_coords: list[tuple[float, float]] = []
-            refs = list(obj.nodes)
-            for nd in refs + [None]:  # None closes the last run
-                ok = False
-                if nd is not None and nd.location.valid():
-                    lon, lat = nd.location.lon, nd.location.lat
-                    ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
-                    if ok and not (run_nodes and run_nodes[-1] == nd.ref):  # a repeated ref
-                        run_nodes.append(nd.ref)                           # adds nothing
-                        run_coords.append((lon, lat))
-                if nd is not None and not ok:
-                    report.missing_node_refs += 1
-                if not ok:
-                    if len(run_nodes) >= 2:
-                        pieces.append(_Chain(
-                            run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
-                            tags.get("name", "").strip(), tags.get("ref", "").strip(),
-                            tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
-                            else "", parse_maxspeed(tags.get("maxspeed")),
-                            toll=is_tolled(tags)))
-                        kept_any = True
-                    elif run_nodes:
-                        report.pieces_dropped += 1
-                    run_nodes, run_coords = [], []
-            report.ways_kept += kept_any
+            yield obj, tags
     except RuntimeError as exc:  # osmium reports unreadable and malformed files this way
         raise VpcroError(f"{path}: cannot read OSM data: {exc}") from None
+
+
+def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
+               report: ImportReport, highways: tuple[str, ...]) -> list[_Chain]:
+    pieces: list[_Chain] = []
+    for obj, tags in drivable_ways(path, report, highways):
+        kept_any = False
+        run_nodes: list[int] = []
+        run_coords: list[tuple[float, float]] = []
+        refs = list(obj.nodes)
+        for nd in refs + [None]:  # None closes the last run
+            ok = False
+            if nd is not None and nd.location.valid():
+                lon, lat = nd.location.lon, nd.location.lat
+                ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
+                if ok and not (run_nodes and run_nodes[-1] == nd.ref):  # a repeated ref
+                    run_nodes.append(nd.ref)                           # adds nothing
+                    run_coords.append((lon, lat))
+            if nd is not None and not ok:
+                report.missing_node_refs += 1
+            if not ok:
+                if len(run_nodes) >= 2:
+                    pieces.append(_Chain(
+                        run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
+                        tags.get("name", "").strip(), tags.get("ref", "").strip(),
+                        tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
+                        else "", parse_maxspeed(tags.get("maxspeed")),
+                        toll=is_tolled(tags)))
+                    kept_any = True
+                elif run_nodes:
+                    report.pieces_dropped += 1
+                run_nodes, run_coords = [], []
+        report.ways_kept += kept_any
     return pieces
 
 

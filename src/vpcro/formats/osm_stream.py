@@ -47,12 +47,11 @@ from .osm import (
     DEFAULT_TRAFFIC,
     DRIVABLE,
     ImportReport,
-    _count_speed_unit,
     _direction,
     check_arguments,
+    drivable_ways,
     geodesic_lengths,
     import_metadata,
-    is_drivable,
     is_tolled,
     kept_component,
     no_roads,
@@ -103,57 +102,38 @@ class _Ways:
 
 
 def _read(path: Path, report: ImportReport, highways: tuple[str, ...]) -> _Ways:
-    try:
-        import osmium  # the OSM reader is only needed here
-    except ImportError:
-        raise VpcroError("importing OpenStreetMap data needs pyosmium: pip install 'vpcro[osm]'"
-                         ) from None
     ways = _Ways()
     nan = math.nan
     refs, lons, lats, owner = ways.refs, ways.lon, ways.lat, ways.way_of_ref
-    try:
-        processor = (osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY)
-                     .with_locations().with_filter(osmium.filter.KeyFilter("highway")))
-        for obj in processor:
-            if not obj.is_way():
-                continue
-            if obj.tags.get("highway") not in highways:
-                continue
-            tags = {t.k: t.v for t in obj.tags}
-            if not is_drivable(tags):
-                continue
-            report.ways_read += 1
-            _count_speed_unit(tags.get("maxspeed"), report)
-            k = len(ways.way_id)
-            for nd in obj.nodes:
-                loc = nd.location
-                refs.append(nd.ref)
-                if loc.valid():
-                    lons.append(loc.lon)
-                    lats.append(loc.lat)
-                else:
-                    lons.append(nan)
-                    lats.append(nan)
-                owner.append(k)
-            highway = tags["highway"]
-            junction = tags.get("junction", "")
-            codes = (DRIVABLE.index(highway),
-                     ways.speeds.code(parse_maxspeed(tags.get("maxspeed"))),
-                     ways.names.code(tags.get("name", "").strip()),
-                     ways.road_refs.code(tags.get("ref", "").strip()),
-                     ways.junctions.code(junction if junction in _ROUNDABOUT else ""),
-                     int(is_tolled(tags)))
-            ways.way_id.append(obj.id)
-            ways.direction.append(_direction(tags))
-            ways.highway.append(codes[0])
-            ways.maxspeed.append(codes[1])
-            ways.name.append(codes[2])
-            ways.ref.append(codes[3])
-            ways.junction.append(codes[4])
-            ways.toll.append(codes[5])
-            ways.key.append(ways.keys.code(codes))  # chains merge only with equal keys
-    except RuntimeError as exc:  # osmium reports unreadable and malformed files this way
-        raise VpcroError(f"{path}: cannot read OSM data: {exc}") from None
+    for obj, tags in drivable_ways(path, report, highways):
+        k = len(ways.way_id)
+        for nd in obj.nodes:
+            loc = nd.location
+            refs.append(nd.ref)
+            if loc.valid():
+                lons.append(loc.lon)
+                lats.append(loc.lat)
+            else:
+                lons.append(nan)
+                lats.append(nan)
+            owner.append(k)
+        highway = tags["highway"]
+        junction = tags.get("junction", "")
+        codes = (DRIVABLE.index(highway),
+                 ways.speeds.code(parse_maxspeed(tags.get("maxspeed"))),
+                 ways.names.code(tags.get("name", "").strip()),
+                 ways.road_refs.code(tags.get("ref", "").strip()),
+                 ways.junctions.code(junction if junction in _ROUNDABOUT else ""),
+                 int(is_tolled(tags)))
+        ways.way_id.append(obj.id)
+        ways.direction.append(_direction(tags))
+        ways.highway.append(codes[0])
+        ways.maxspeed.append(codes[1])
+        ways.name.append(codes[2])
+        ways.ref.append(codes[3])
+        ways.junction.append(codes[4])
+        ways.toll.append(codes[5])
+        ways.key.append(ways.keys.code(codes))  # chains merge only with equal keys
     return ways
 
 
