@@ -26,9 +26,11 @@ in a fresh process:
 
 Targets (region of 10 x 10 copies, about 5 million nodes): import <= 10 min and <= 6 GB peak
 memory; loaded network <= 2.5 GB; load <= 2 s. Ordering, customization and queries have no
-target (reported). A smaller grid is measured against the same targets scaled by its copies
-(the ratio is printed): it is how a quick run says whether the full one can meet them. A
-missed target exits 2 (0 with ``--no-fail``).
+target (reported). A smaller grid is judged by the full region's figures EXTRAPOLATED from it
+and from one copy imported in the same run (linear in copies beyond the first; the load is
+judged as measured): it is how a quick run says whether the full one can meet them. The wall
+time is judged only on the full region; on a shared machine its CPU time is the figure to
+read. A missed target exits 2 (0 with ``--no-fail``).
 """
 
 from __future__ import annotations
@@ -126,6 +128,17 @@ def _folder_bytes(path: Path) -> tuple[int, int]:
             sum(p.stat().st_size for p in files if p.name.startswith(_ROUTING)))
 
 
+def _one_copy(cache: Path, python: list[str]) -> tuple[float, int, float]:
+    """The import of one copy (the extract itself, built as a 1 x 1 region): wall time, peak
+    RSS and CPU time."""
+    pbf, folder = cache / "region-1x1.osm.pbf", cache / "region-1x1.vpcro"
+    if not pbf.exists():
+        _run_measured([*python, str(ROOT / "scripts" / "build_region.py"), "--rows", "1",
+                       "--cols", "1", "--out", str(pbf)])
+    return _run_measured([*python, "-m", "vpcro", "network", "import-osm", str(pbf),
+                          "--roads", "all", "-o", str(folder)])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=2)
@@ -174,24 +187,34 @@ def main(argv: list[str] | None = None) -> int:
           f"p99 {queries['p99_ms']:.2f} ms over {args.queries} random pairs; peak RSS "
           f"{queries['peak_rss'] / 1e9:.2f} GB (no targets)")
 
-    note = "" if copies == FULL_COPIES else f" (the target x {scale:g}: {copies} copies of 100)"
-    # Import time and memory grow with the region; a load maps, so its goal is not scaled.
+    if copies == FULL_COPIES:
+        cpu, rss, routing_full = import_cpu, import_rss, routing + load["anon"]
+        note = ""
+    else:
+        # The full region's figures from this grid's and one copy's, measured in the same run:
+        # linear in copies beyond the first (a process's own libraries are in the first).
+        one_s, one_rss, one_cpu = _one_copy(args.cache, env_python)
+        per = (copies - 1) or 1
+        cpu = one_cpu + (import_cpu - one_cpu) / per * (FULL_COPIES - 1)
+        rss = one_rss + (import_rss - one_rss) / per * (FULL_COPIES - 1)
+        routing_full = routing / copies * FULL_COPIES + load["anon"]
+        print(f"one copy (the same run): import {one_s:.1f} s ({one_cpu:.1f} s of CPU), peak "
+              f"RSS {one_rss / 1e9:.2f} GB")
+        note = f" (EXTRAPOLATED to {FULL_COPIES} copies from {copies} and 1)"
     rows = [
-        ("import wall time" + note, f"{import_s:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
-         not import_s > TARGETS["import_s"] * scale),
         ("import CPU time, user + system (the wall time on an idle core)" + note,
-         f"{import_cpu:.1f} s", f"<= {TARGETS['import_s'] * scale:.0f} s",
-         not import_cpu > TARGETS["import_s"] * scale),
-        ("import peak RSS" + note, f"{import_rss / 1e9:.2f} GB",
-         f"<= {TARGETS['import_rss'] * scale / 1e9:.2f} GB",
-         not import_rss > TARGETS["import_rss"] * scale),
+         f"{cpu:.0f} s", f"<= {TARGETS['import_s']:.0f} s", not cpu > TARGETS["import_s"]),
+        ("import peak RSS" + note, f"{rss / 1e9:.2f} GB",
+         f"<= {TARGETS['import_rss'] / 1e9:.0f} GB", not rss > TARGETS["import_rss"]),
         ("loaded network: routing arrays mapped + private memory" + note,
-         f"{(routing + load['anon']) / 1e9:.2f} GB",
-         f"<= {TARGETS['loaded_bytes'] * scale / 1e9:.2f} GB",
-         routing + load["anon"] <= TARGETS["loaded_bytes"] * scale),
-        ("load", f"{load['load_s']:.3f} s", f"<= {TARGETS['load_s']:g} s",
-         load["load_s"] <= TARGETS["load_s"]),
+         f"{routing_full / 1e9:.2f} GB", f"<= {TARGETS['loaded_bytes'] / 1e9:.1f} GB",
+         routing_full <= TARGETS["loaded_bytes"]),
+        (f"load ({copies} copies, measured)", f"{load['load_s']:.3f} s",
+         f"<= {TARGETS['load_s']:g} s", load["load_s"] <= TARGETS["load_s"]),
     ]
+    if copies == FULL_COPIES:
+        rows.insert(0, ("import wall time", f"{import_s:.0f} s",
+                        f"<= {TARGETS['import_s']:.0f} s", not import_s > TARGETS["import_s"]))
     return verdict(print_targets(rows), no_fail=args.no_fail)
 
 

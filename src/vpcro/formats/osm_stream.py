@@ -19,10 +19,12 @@ How
    (chain, reversed) it is made of; its nodes and coordinates are then gathered in one
    indexing operation.
 4. Lengths, directions, the component filter, the network's arrays (``core.network
-   .build_network``) and the document's columns (``formats.binary``'s layout) from arrays.
+   .build_network``) and the document's columns (``formats.binary``'s layout) from arrays,
+   each saved as soon as it is made (``binary.FolderWriter``); the segments' positions and
+   OSM node ids, the largest, block by block, never whole in memory.
 
-Peak memory is a few hundred bytes per OSM node reference of a drivable way (the location index
-of pyosmium: 16 bytes per node of the file).
+Measured on copies of the Porto extract (``benchmarks/bench_region.py``): about 42 MB of peak
+memory and 3.7 s of CPU per copy of its 52,035 nodes, beyond 0.18 GB for the first.
 """
 
 from __future__ import annotations
