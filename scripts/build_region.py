@@ -27,7 +27,8 @@ this script wrote it (its header's ``generator`` says so), and refused otherwise
 
 With the default extract, ``data/osm/porto_portugal.osm.pbf`` (provenance in
 ``data/osm/README.md``; © OpenStreetMap contributors, ODbL 1.0), 10 x 10 copies give about
-5.1 million network nodes on all roads once imported (``vpcro network import-osm --roads all``).
+5.2 million network nodes on all roads once imported with ``vpcro network import-osm --roads
+all`` (52,035 a copy), from 35 million OSM nodes and 5.1 million ways.
 """
 
 from __future__ import annotations
