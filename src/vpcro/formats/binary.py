@@ -38,7 +38,7 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Mapping
@@ -242,71 +242,63 @@ def write_binary_network(doc: Mapping[str, Any], net: Network, path: str | Path)
         When ``path`` exists and is not a vpcro network folder, or cannot be written.
     """
     path = Path(path)
+    check_replaceable(path)
+    periods = traffic_periods(doc.get("metadata") or {}, source=str(path))
+    specs, arrays = _document_arrays(doc)
+    classes = _period_classes(doc, periods)
+    head = {k: v for k, v in doc.items() if k != "features"}
+    return write_binary_arrays(path, head, specs, arrays, classes,
+                               [p["name"] for p in periods], net, len(doc["features"]))
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse a folder to write that exists and is not a network in this format.
+
+    Raises
+    ------
+    VpcroError
+        Naming the path.
+    """
     if path.exists() or path.is_symlink():
         if not (path.is_dir() and _is_ours(path)):
             raise VpcroError(f"{path}: exists and is not a vpcro network folder; refusing to "
                              f"replace it")
-    periods = traffic_periods(doc.get("metadata") or {}, source=str(path))
-    specs, arrays = _document_arrays(doc)
-    classes = _period_classes(doc, periods)
-    periods_arrays = []
-    for k in range(len(classes)):
-        cls = classes[k][net.feature]
-        periods_arrays.append((cls, net.length_mi / SPEED_MPH[cls]))
-    head = {k: v for k, v in doc.items() if k != "features"}
-    meta = _network_meta(net, arrays, periods_arrays, head, len(doc["features"]))
-    meta.update({"periods": [p["name"] for p in periods], "columns": specs})
-    _write_folder(path, arrays, meta)
-    return path
 
 
-def _network_meta(net: Network, arrays: dict[str, np.ndarray], periods: list[tuple],
-                  head: Mapping[str, Any], features: int) -> dict[str, Any]:
-    """Add the network's own arrays to ``arrays`` (each period's ``(traffic, time_h)`` from
-    ``periods``): the folder's metadata, but its periods and columns."""
-    for name in SEGMENT_ARRAYS:
-        arrays[f"segment.{name}"] = np.asarray(getattr(net, name))
-    for k, (traffic, time_h) in enumerate(periods):
-        arrays[f"period{k}.traffic"] = traffic
-        arrays[f"period{k}.time_h"] = time_h
-    arrays.update({"node.lon": net.lon, "node.lat": net.lat, "indptr": net.indptr,
-                   "csr.indices": net.csr_indices, "csr.indptr": net.csr_indptr})
-    ids = net.node_id_array
-    meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
-            "counts": {"nodes": net.n_nodes, "segments": net.n_segments, "features": features},
-            "has_parallel": net.has_parallel, "arrays": {}}
-    if ids.dtype == np.int64:
-        arrays["node.id"] = ids
-        arrays["node.order"] = np.argsort(ids, kind="stable")
-        meta["node_ids"] = "int64"
-    else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
-        meta["node_ids"] = "json"
-        meta["node_id_json"] = [_json_text(i) for i in ids]
-    return meta
+def write_binary_arrays(path: Path, head: Mapping[str, Any], specs: dict, arrays: dict,
+                        classes: np.ndarray, periods: list, net: Network, features: int
+                        ) -> Path:
+    """Write a network folder from its document's columns already encoded (as
+    ``_document_arrays`` encodes them: ``specs`` and ``arrays``), each feature's traffic class
+    code in each period (rows; -1 for nodes) and the network.
 
+    Parameters
+    ----------
+    path
+        The folder (see :func:`write_binary_network`).
+    head
+        The document's members but its features.
+    periods
+        The names of the network's traffic periods (none, or one a row of ``classes``).
+    features
+        How many features the document has.
 
-def _write_folder(path: Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
-    """Write the arrays and ``network.json`` (with their manifest) to a folder beside ``path``,
-    then put it in place of ``path``: whole or not at all."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    try:
-        tmp.mkdir(parents=True)
+    Returns
+    -------
+    Path
+        The folder written.
+
+    Raises
+    ------
+    VpcroError
+        As :func:`write_binary_network`.
+    """
+    with FolderWriter(path) as writer:
         for name, arr in arrays.items():
-            arr = np.ascontiguousarray(arr)
-            if arr.dtype == np.intp or arr.dtype.kind in "iu" and arr.dtype.itemsize == 8:
-                arr = arr.astype("<i8", copy=False)
-            file = f"{name}.npy"
-            with open(tmp / file, "wb") as fh:
-                np.save(fh, arr, allow_pickle=False)
-            meta["arrays"][name] = {"file": file, "dtype": arr.dtype.str,
-                                    "shape": list(arr.shape), "bytes": (tmp / file).stat().st_size,
-                                    "sha256": _file_sha256(tmp / file)}
-        (tmp / META).write_text(_json_text(meta) + "\n", encoding="utf-8")
-        _replace(tmp, path)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise VpcroError(f"{path}: cannot write: {exc.strerror or exc}") from None
+            writer.add(name, arr)
+        writer.add_network(net, classes)
+        writer.finish(head, specs, periods, net, features)
+    return path
 
 
 def write_search_copy(net: Network, path: str | Path) -> Network:
@@ -343,15 +335,127 @@ def write_search_copy(net: Network, path: str | Path) -> Network:
         "feature.kind": np.ones(features, dtype=np.int8), "positions": np.zeros((0, 2)),
         "positions.offsets": np.zeros(features + 1, dtype=np.int64),
         **_Strings().arrays()}
-    meta = _network_meta(net, arrays, [(net.traffic, net.time_h)],
-                         {"type": "FeatureCollection"}, features)
-    meta.update({"periods": [], "columns": {"properties": [], "feature": [], "geometry": []}})
-    _write_folder(path, arrays, meta)
+    with FolderWriter(path) as writer:
+        for name, arr in arrays.items():
+            writer.add(name, arr)
+        writer.add_network(net, np.empty((0, features), dtype=np.int8))
+        # The network's own period as it is (its times may not be its classes' speeds).
+        writer.add("period0.traffic", net.traffic)
+        writer.add("period0.time_h", net.time_h)
+        writer.finish({"type": "FeatureCollection"},
+                      {"properties": [], "feature": [], "geometry": []}, [], net, features)
     copy = load_binary_network(path)
     loader, (where, period, digest, _, _), _ = copy._mapped
     metadata = dict(net.metadata)
     return replace(copy.for_search(), source=net.source, metadata=metadata).mapped_as(
         loader, (where, period, digest, net.source, metadata))
+
+
+class FolderWriter:
+    """A network folder written array by array, each saved and hashed as it is given (so that
+    the caller can let it go: a region's arrays need not all be in memory at once), into a
+    temporary folder put in place whole by :meth:`finish`; removed if anything fails.
+
+    Raises
+    ------
+    VpcroError
+        When the folder exists and is not a network in this format, or cannot be written.
+    """
+
+    def __init__(self, path: Path) -> None:
+        check_replaceable(path)
+        self.path = path
+        self.tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        self.manifest: dict[str, dict] = {}
+        self.node_ids, self.node_id_json = "int64", None
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        self._io(lambda: self.tmp.mkdir(parents=True))
+
+    def __enter__(self) -> FolderWriter:
+        return self
+
+    def __exit__(self, kind, exc, tb) -> None:
+        if kind is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def _io(self, action):
+        try:
+            return action()
+        except OSError as exc:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise VpcroError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
+
+    def add(self, name: str, arr: np.ndarray) -> None:
+        """Save one array (as little-endian int64 where it is an 8-byte integer)."""
+        arr = np.ascontiguousarray(arr)
+        if arr.dtype == np.intp or arr.dtype.kind in "iu" and arr.dtype.itemsize == 8:
+            arr = arr.astype("<i8", copy=False)
+        file = f"{name}.npy"
+
+        def save() -> None:
+            with open(self.tmp / file, "wb") as fh:
+                np.save(fh, arr, allow_pickle=False)
+            self.manifest[name] = {"file": file, "dtype": arr.dtype.str,
+                                   "shape": list(arr.shape),
+                                   "bytes": (self.tmp / file).stat().st_size,
+                                   "sha256": _file_sha256(self.tmp / file)}
+        self._io(save)
+
+    def add_blocks(self, name: str, dtype: str, shape: tuple[int, ...],
+                   blocks: Iterable[np.ndarray]) -> None:
+        """Save an array given as consecutive blocks of its rows, never whole in memory (the
+        same file as saving it whole)."""
+        file = f"{name}.npy"
+
+        def save() -> None:
+            rows = 0
+            with open(self.tmp / file, "wb") as fh:
+                np.lib.format.write_array_header_1_0(fh, {
+                    "descr": dtype, "fortran_order": False, "shape": tuple(shape)})
+                for block in blocks:
+                    block = np.ascontiguousarray(block, dtype=dtype)
+                    fh.write(block.tobytes())
+                    rows += len(block)
+            if rows != shape[0]:
+                raise ValueError(f"{name}: {rows} rows given for {shape[0]}")
+            self.manifest[name] = {"file": file, "dtype": dtype, "shape": list(shape),
+                                   "bytes": (self.tmp / file).stat().st_size,
+                                   "sha256": _file_sha256(self.tmp / file)}
+        self._io(save)
+
+    def add_network(self, net: Network, classes: np.ndarray) -> None:
+        """Save the network's arrays, and its traffic per period (``classes``: each feature's
+        class code in each period, a row a period)."""
+        for name in SEGMENT_ARRAYS:
+            self.add(f"segment.{name}", np.asarray(getattr(net, name)))
+        for k in range(len(classes)):
+            cls = classes[k][net.feature]
+            self.add(f"period{k}.traffic", cls)
+            self.add(f"period{k}.time_h", net.length_mi / SPEED_MPH[cls])
+        for name, arr in (("node.lon", net.lon), ("node.lat", net.lat), ("indptr", net.indptr),
+                          ("csr.indices", net.csr_indices), ("csr.indptr", net.csr_indptr)):
+            self.add(name, arr)
+        ids = net.node_id_array
+        if ids.dtype == np.int64:
+            self.add("node.id", ids)
+            self.add("node.order", np.argsort(ids, kind="stable"))
+        else:  # strings, or strings and integers: their JSON texts (rare, and small networks)
+            self.node_ids, self.node_id_json = "json", [_json_text(i) for i in ids]
+
+    def finish(self, head: Mapping[str, Any], specs: dict, periods: list, net: Network,
+               features: int) -> None:
+        """Write ``network.json`` (the manifest lists the arrays as they came) and put the
+        folder in place."""
+        meta = {"format": FORMAT, "version": VERSION, "document": dict(head),
+                "counts": {"nodes": net.n_nodes, "segments": net.n_segments,
+                           "features": features},
+                "periods": list(periods), "has_parallel": net.has_parallel,
+                "node_ids": self.node_ids, "columns": specs, "arrays": self.manifest}
+        if self.node_id_json is not None:
+            meta["node_id_json"] = self.node_id_json
+        self._io(lambda: (self.tmp / META).write_text(_json_text(meta) + "\n",
+                                                      encoding="utf-8"))
+        self._io(lambda: _replace(self.tmp, self.path))
 
 
 def _replace(tmp: Path, path: Path) -> None:

@@ -46,7 +46,7 @@ import re
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -243,15 +243,21 @@ class _Chain:
         return (self.highway, self.maxspeed, self.name, self.ref, self.junction, self.toll)
 
 
-def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
-               report: ImportReport, highways: tuple[str, ...]) -> list[_Chain]:
+def drivable_ways(path: Path, report: ImportReport, highways: tuple[str, ...]
+                  ) -> Iterator[tuple[Any, dict[str, str]]]:
+    """The extract's drivable ways of the classes ``highways``, with their node locations, and
+    each way's tags (counted in ``report``: ways read, and their speed limits' units).
+
+    Raises
+    ------
+    VpcroError
+        When pyosmium is missing, or the file cannot be read as OSM data.
+    """
     try:
         import osmium  # the OSM reader is only needed here
     except ImportError:
         raise VpcroError("importing OpenStreetMap data needs pyosmium: pip install 'vpcro[osm]'"
                          ) from None
-
-    pieces: list[_Chain] = []
     try:
         processor = (osmium.FileProcessor(str(path), osmium.osm.NODE | osmium.osm.WAY)
                      .with_locations().with_filter(osmium.filter.KeyFilter("highway")))
@@ -265,35 +271,42 @@ def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
                 continue
             report.ways_read += 1
             _count_speed_unit(tags.get("maxspeed"), report)
-            kept_any = False
-            run_nodes: list[int] = []
-            run_coords: list[tuple[float, float]] = []
-            refs = list(obj.nodes)
-            for nd in refs + [None]:  # None closes the last run
-                ok = False
-                if nd is not None and nd.location.valid():
-                    lon, lat = nd.location.lon, nd.location.lat
-                    ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
-                    if ok and not (run_nodes and run_nodes[-1] == nd.ref):  # a repeated ref
-                        run_nodes.append(nd.ref)                           # adds nothing
-                        run_coords.append((lon, lat))
-                if nd is not None and not ok:
-                    report.missing_node_refs += 1
-                if not ok:
-                    if len(run_nodes) >= 2:
-                        pieces.append(_Chain(
-                            run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
-                            tags.get("name", "").strip(), tags.get("ref", "").strip(),
-                            tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
-                            else "", parse_maxspeed(tags.get("maxspeed")),
-                            toll=is_tolled(tags)))
-                        kept_any = True
-                    elif run_nodes:
-                        report.pieces_dropped += 1
-                    run_nodes, run_coords = [], []
-            report.ways_kept += kept_any
+            yield obj, tags
     except RuntimeError as exc:  # osmium reports unreadable and malformed files this way
         raise VpcroError(f"{path}: cannot read OSM data: {exc}") from None
+
+
+def _read_ways(path: Path, bbox: tuple[float, float, float, float] | None,
+               report: ImportReport, highways: tuple[str, ...]) -> list[_Chain]:
+    pieces: list[_Chain] = []
+    for obj, tags in drivable_ways(path, report, highways):
+        kept_any = False
+        run_nodes: list[int] = []
+        run_coords: list[tuple[float, float]] = []
+        refs = list(obj.nodes)
+        for nd in refs + [None]:  # None closes the last run
+            ok = False
+            if nd is not None and nd.location.valid():
+                lon, lat = nd.location.lon, nd.location.lat
+                ok = bbox is None or (bbox[0] <= lon <= bbox[2] and bbox[1] <= lat <= bbox[3])
+                if ok and not (run_nodes and run_nodes[-1] == nd.ref):  # a repeated ref
+                    run_nodes.append(nd.ref)                           # adds nothing
+                    run_coords.append((lon, lat))
+            if nd is not None and not ok:
+                report.missing_node_refs += 1
+            if not ok:
+                if len(run_nodes) >= 2:
+                    pieces.append(_Chain(
+                        run_nodes, run_coords, _direction(tags), obj.id, tags["highway"],
+                        tags.get("name", "").strip(), tags.get("ref", "").strip(),
+                        tags.get("junction", "") if tags.get("junction") in _ROUNDABOUT
+                        else "", parse_maxspeed(tags.get("maxspeed")),
+                        toll=is_tolled(tags)))
+                    kept_any = True
+                elif run_nodes:
+                    report.pieces_dropped += 1
+                run_nodes, run_coords = [], []
+        report.ways_kept += kept_any
     return pieces
 
 
@@ -382,6 +395,12 @@ def _geodesic_lengths(chains: list[_Chain]) -> np.ndarray:
     lon = np.concatenate([np.array([c[0] for c in ch.coords]) for ch in chains])
     lat = np.concatenate([np.array([c[1] for c in ch.coords]) for ch in chains])
     sizes = np.array([len(ch.coords) for ch in chains])
+    return geodesic_lengths(lon, lat, sizes)
+
+
+def geodesic_lengths(lon: np.ndarray, lat: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """The geodesic length (WGS84, metres) of each of the lines held end to end in ``lon`` and
+    ``lat``, ``sizes`` positions each (two or more)."""
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     _, _, dist = geod().inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
     dist = np.concatenate((dist, [0.0]))
@@ -429,23 +448,11 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
         highway class is not drivable, ``units`` is not one of ``UNITS``, or no road of the
         chosen classes is left.
     """
-    chosen, roads = _road_classes(roads, highways)
-    if units is not None and units not in UNITS:
-        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
-    path = Path(path)
-    if not path.is_file():
-        raise VpcroError(f"{path}: no such OSM file")
-    if bbox is not None:
-        w, s, e, n = bbox
-        if not (LONGITUDE_DEG.contains(w) and LONGITUDE_DEG.contains(e) and w < e
-                and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
-            raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
+    path, chosen, roads = check_arguments(path, bbox, roads, highways, units)
     report = ImportReport()
     chains = _merge_degree_two(_split_at_junctions(_read_ways(path, bbox, report, chosen)))
     if not chains:
-        raise VpcroError(f"{path}: no drivable roads found"
-                         + (f" of the classes {', '.join(chosen)}" if roads != "all" else "")
-                         + (" inside the bbox" if bbox else ""))
+        raise no_roads(path, bbox, chosen, roads)
     lengths = _geodesic_lengths(chains)
 
     directed: list[tuple[int, bool]] = []  # (chain index, reversed)
@@ -458,21 +465,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     index = {n: k for k, n in enumerate(node_ids)}
     tails = np.array([index[chains[i].nodes[-1 if r else 0]] for i, r in directed])
     heads = np.array([index[chains[i].nodes[0 if r else -1]] for i, r in directed])
-    keep_seg = np.ones(len(directed), dtype=bool)
-    keep_node = np.ones(len(node_ids), dtype=bool)
-    if not all_components:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n = len(node_ids)
-        graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
-        count, labels = connected_components(graph, directed=True, connection="strong")
-        largest = np.argmax(np.bincount(labels))
-        keep_node = labels == largest
-        keep_seg = keep_node[tails] & keep_node[heads]
-        report.components_dropped = int(count - 1)
-        report.nodes_dropped = int((~keep_node).sum())
-        report.segments_dropped = int((~keep_seg).sum())
+    keep_node, keep_seg = kept_component(tails, heads, len(node_ids), all_components, report)
 
     features: list[dict[str, Any]] = []
     coords_of = {}
@@ -514,7 +507,64 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
     report.nodes = int(keep_node.sum())
     report.segments = int(keep_seg.sum())
     tolled = sum(1 for f in features if f["properties"].get("toll") is True)
-    doc = {"type": "FeatureCollection", "metadata": {
+    doc = {"type": "FeatureCollection",
+           "metadata": import_metadata(path, bbox, chosen, roads, tolled, report, units),
+           "features": features}
+    return doc, report
+
+
+def kept_component(tails: np.ndarray, heads: np.ndarray, n: int, all_components: bool,
+                   report: ImportReport) -> tuple[np.ndarray, np.ndarray]:
+    """The nodes and directed segments kept: the largest strongly connected component's
+    (counted in ``report``), or all of them with ``all_components``."""
+    if all_components:
+        return np.ones(n, dtype=bool), np.ones(len(tails), dtype=bool)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(tails)), (tails, heads)), shape=(n, n)).tocsr()
+    count, labels = connected_components(graph, directed=True, connection="strong")
+    largest = np.argmax(np.bincount(labels))
+    keep_node = labels == largest
+    keep_seg = keep_node[tails] & keep_node[heads]
+    report.components_dropped = int(count - 1)
+    report.nodes_dropped = int((~keep_node).sum())
+    report.segments_dropped = int((~keep_seg).sum())
+    return keep_node, keep_seg
+
+
+def check_arguments(path: str | Path, bbox: tuple[float, float, float, float] | None,
+                    roads: str | None, highways: Sequence[str] | None, units: str | None
+                    ) -> tuple[Path, tuple[str, ...], str]:
+    """An import's arguments checked (as :func:`import_osm` documents): the path, the highway
+    classes kept and the name of the selection."""
+    chosen, roads = _road_classes(roads, highways)
+    if units is not None and units not in UNITS:
+        raise VpcroError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise VpcroError(f"{path}: no such OSM file")
+    if bbox is not None:
+        w, s, e, n = bbox
+        if not (LONGITUDE_DEG.contains(w) and LONGITUDE_DEG.contains(e) and w < e
+                and LATITUDE_DEG.contains(s) and LATITUDE_DEG.contains(n) and s < n):
+            raise VpcroError(f"bbox must be W,S,E,N with W < E and S < N in degrees, got {bbox}")
+    return path, chosen, roads
+
+
+def no_roads(path: Path, bbox: tuple[float, float, float, float] | None,
+             chosen: tuple[str, ...], roads: str) -> VpcroError:
+    """The error of an import that found no road to keep."""
+    return VpcroError(f"{path}: no drivable roads found"
+                      + (f" of the classes {', '.join(chosen)}" if roads != "all" else "")
+                      + (" inside the bbox" if bbox else ""))
+
+
+def import_metadata(path: Path, bbox: tuple[float, float, float, float] | None,
+                    chosen: tuple[str, ...], roads: str, tolled: int, report: ImportReport,
+                    units: str | None) -> dict[str, Any]:
+    """An imported network's ``metadata``: provenance, licence, what was kept and the report."""
+    return {
         "name": path.name.split(".")[0],
         "source": f"OpenStreetMap extract {path.name}",
         "attribution": ATTRIBUTION,
@@ -530,8 +580,7 @@ def import_osm(path: str | Path, *, bbox: tuple[float, float, float, float] | No
                  "toll:motorcar=yes (toll:motorcar=no overrides) in the OpenStreetMap extract",
         "import_report": report.lines(),
         **_units_metadata(units, report),
-    }, "features": features}
-    return doc, report
+    }
 
 
 def _count_speed_unit(value: str | None, report: ImportReport) -> None:
