@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_search_exact import literal_cost, networks, simple_routes, tolled_networks
+from test_search_exact import (TOLL_PRICES, literal_cost, literal_toll, networks, simple_routes,
+                               tolled_networks)
 
 import vpcro
 from vpcro.core import pareto
@@ -431,25 +432,165 @@ def test_with_tolls_the_pareto_set_and_value_of_time_are_those_of_all_simple_pat
         assert math.isclose(r.cost_usd + value * r.time_h, best, rel_tol=TOL, abs_tol=1e-12)
 
 
-def test_a_battery_electric_search_refuses_tolls_that_cost_something(library):
-    """A battery electric vehicle's money is no longer a price times its kWh where tolls cost
-    something: its searches say so instead of answering wrongly; at a rate of 0 they answer."""
+#: A battery electric vehicle where tolls cost something: full, and at charges where a toll
+#: route within the charge competes with a cheaper detour beyond it.
+TOLLED_SOCS = [0.9, 0.305, 0.31]
+
+
+def tolled_brute(net, origin, target, vehicle, soc, prices):
+    """(money, time, feasible, segments, kWh) of every simple route by the literal rules, its
+    tolls included."""
+    out = []
+    for c, t, ok, segs in brute(net, origin, target, vehicle, soc, prices):
+        kwh = sum(float(net.length_mi[s]) / vehicle.mi_per_kwh[int(net.traffic[s])]
+                  for s in segs)
+        out.append((c + literal_toll(net, segs, prices), t, ok, segs, kwh))
+    return out
+
+
+def check_tolled_route(net, r, vehicle, soc, prices, routes):
+    """A returned route is a simple path priced as pricing and the literal rules price it; with
+    no route within the charge, it is the least-energy route, not feasible."""
+    assert len(set(r.nodes)) == len(r.nodes), "a route is a simple path"
+    again = price_route(net, r.segments, vehicle, soc=soc, prices=prices)
+    assert (again.cost_usd, again.time_h, again.feasible) == (r.cost_usd, r.time_h, r.feasible)
+    cost, _ = literal_cost(net, r.segments.tolist(), vehicle, soc, prices)
+    assert math.isclose(r.cost_usd, cost + literal_toll(net, r.segments.tolist(), prices),
+                        rel_tol=TOL, abs_tol=1e-15)
+    if not any(ok for _, _, ok, _, _ in routes):
+        assert not r.feasible
+        assert math.isclose(r.electricity_kwh, min(k for *_, k in routes), rel_tol=TOL)
+
+
+@pytest.mark.parametrize("prices", TOLL_PRICES, ids=["toll", "dear-electricity", "dear-toll"])
+@pytest.mark.parametrize("soc", TOLLED_SOCS)
+@QUICK
+@given(case=tolled_networks())
+def test_a_battery_electric_pareto_set_with_tolls_is_that_of_all_simple_paths(
+        library, soc, prices, case):
+    net, origin = case
+    vehicle = library["BEV100"]
+    for target in range(net.n_nodes):
+        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
+            if target != origin else []
+        if not routes:
+            continue
+        s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                 prices=prices, max_routes=None)
+        assert not s.truncated and s.size == len(s.routes)
+        for r in s.routes:
+            check_tolled_route(net, r, vehicle, soc, prices, routes)
+        feasible = [(c, t) for c, t, ok, _, _ in routes if ok]
+        if not feasible:
+            assert not s.feasible and len(s.routes) == 1
+            continue
+        mine = [(r.cost_usd, r.time_h) for r in s.routes]
+        assert mine == [(c, t) for c, t, _ in s.points]
+        assert s.feasible and all(r.feasible for r in s.routes)
+        assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
+        for p in mine:
+            assert not any(beats(q, p) for q in feasible), (p, "is beaten")
+        for q in feasible:
+            assert any(matches(p, q) for p in mine), (q, "is not matched")
+
+
+@pytest.mark.parametrize("prices", TOLL_PRICES, ids=["toll", "dear-electricity", "dear-toll"])
+@pytest.mark.parametrize("soc", TOLLED_SOCS)
+@QUICK
+@given(case=tolled_networks(), value=st.sampled_from([0.0, 0.3, 2.0, 15.0, 60.0, 900.0]))
+def test_a_battery_electric_value_of_time_route_with_tolls_is_that_of_all_simple_paths(
+        library, soc, prices, case, value):
+    net, origin = case
+    vehicle = library["BEV100"]
+    for target in range(net.n_nodes):
+        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
+            if target != origin else []
+        if not routes:
+            continue
+        r = pareto.value_of_time_route(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                       prices=prices, value_of_time=value)
+        check_tolled_route(net, r, vehicle, soc, prices, routes)
+        feasible = [c + value * t for c, t, ok, _, _ in routes if ok]
+        if feasible:
+            assert r.feasible
+            assert math.isclose(r.cost_usd + value * r.time_h, min(feasible), rel_tol=TOL,
+                                abs_tol=1e-15)
+
+
+@pytest.mark.parametrize("prices", TOLL_PRICES, ids=["toll", "dear-electricity", "dear-toll"])
+@pytest.mark.parametrize("soc", TOLLED_SOCS)
+@QUICK
+@given(case=tolled_networks(), limit=st.sampled_from([("extra_minutes", 0.0),
+                                                      ("extra_minutes", 1.5),
+                                                      ("extra_percent", 10.0),
+                                                      ("extra_percent", 80.0)]))
+def test_a_battery_electric_route_within_a_time_limit_with_tolls_is_that_of_all_simple_paths(
+        library, soc, prices, case, limit):
+    net, origin = case
+    vehicle = library["BEV100"]
+    kind, x = limit
+    for target in range(net.n_nodes):
+        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
+            if target != origin else []
+        if not routes:
+            continue
+        r = pareto.cheapest_within(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
+                                   prices=prices, **{kind: x})
+        check_tolled_route(net, r, vehicle, soc, prices, routes)
+        feasible = [(c, t) for c, t, ok, _, _ in routes if ok]
+        if not feasible:
+            continue
+        fastest = min(t for _, t in feasible)
+        most = fastest + x / 60.0 if kind == "extra_minutes" else fastest * (1 + x / 100.0)
+        best = min(c for c, t in feasible if t <= most * (1 + TOL))
+        assert r.feasible and r.time_h <= most * (1 + TOL)
+        assert math.isclose(r.cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+
+
+def test_a_battery_electric_vehicle_takes_the_toll_its_charge_needs(library):
+    """Where the cheap detour round a toll is beyond the charge, the tolled road within it is
+    the whole Pareto set; with charge enough, the detour is its cheapest point."""
     net = build_network(["o", "a", "t"], [0, 1, 2], [0, 1, 0], tail=[0, 0, 1], head=[2, 1, 2],
                         length_mi=[1.0, 0.65, 0.65], traffic=[0, 0, 0],
                         toll=[True, False, False])
     tolled = vpcro.Prices(toll_rate_usd_per_mi=0.17)
-    for search in (lambda **k: pareto.pareto_routes(net, "o", "t", "BEV100", **k),
-                   lambda **k: pareto.value_of_time_route(net, "o", "t", "BEV100",
-                                                          value_of_time=10.0, **k),
-                   lambda **k: pareto.cheapest_within(net, "o", "t", "BEV100",
-                                                      extra_minutes=5.0, **k)):
-        with pytest.raises(vpcro.VpcroError, match="take no tolls") as err:
-            search(prices=tolled)
-        assert "\n" not in str(err.value)
-        search(prices=vpcro.Prices())
+    bev = library["BEV100"]
+    # Between the direct road's 1.0 mi and the detour's 1.3 mi of charge.
+    low = bev.target_soc + 1.15 / bev.mi_per_kwh[0] / bev.battery_kwh
+    full = pareto.pareto_routes(net, "o", "t", bev, prices=tolled)
+    assert [r.nodes for r in full.routes] == [["o", "a", "t"], ["o", "t"]]
+    short = pareto.pareto_routes(net, "o", "t", bev, soc=low, prices=tolled)
+    assert short.feasible and [r.nodes for r in short.routes] == [["o", "t"]]
+    for r in (pareto.value_of_time_route(net, "o", "t", bev, soc=low, prices=tolled,
+                                         value_of_time=0.0),
+              pareto.cheapest_within(net, "o", "t", bev, soc=low, prices=tolled,
+                                     extra_percent=80.0)):
+        assert r.feasible and r.nodes == ["o", "t"] and r.toll_usd > 0
     # The other powertrains avoid the toll where it pays, as vpcro.route does.
     assert pareto.pareto_routes(net, "o", "t", "CV", prices=tolled).cheapest.nodes == \
         vpcro.route(net, "o", "t", "CV", prices=tolled).nodes
+
+
+def test_a_battery_electric_label_cheaper_and_faster_does_not_hide_one_using_less_energy(
+        library):
+    """At ``u`` the untolled road is cheaper and faster than the tolled one but takes more
+    energy: only the tolled one leaves charge for the fast road on, so its route is the fastest
+    within the charge, which a search on money and time alone would drop at ``u``."""
+    net = build_network(["o", "u", "t"], [0, 1, 2], [0, 0, 0], tail=[0, 0, 1, 1],
+                        head=[1, 1, 2, 2], length_mi=[1.3, 0.9, 1.0, 0.4],
+                        traffic=[0, 1, 0, 2], toll=[False, True, False, False])
+    bev = library["BEV100"]
+    soc = bev.target_soc + 0.42 / bev.battery_kwh
+    tolled = vpcro.Prices(toll_rate_usd_per_mi=0.17)
+    s = pareto.pareto_routes(net, "o", "t", bev, soc=soc, prices=tolled, max_routes=None)
+    assert s.feasible
+    assert [r.segments.tolist() for r in s.routes] == [[0, 3], [1, 2]]
+    fast = pareto.cheapest_within(net, "o", "t", bev, soc=soc, prices=tolled,
+                                  extra_minutes=0.0)
+    assert fast.segments.tolist() == [1, 2] and fast.feasible
+    r = pareto.value_of_time_route(net, "o", "t", bev, soc=soc, prices=tolled,
+                                   value_of_time=1000.0)
+    assert r.segments.tolist() == [1, 2] and r.feasible
 
 
 def probe_values(ranges) -> list[float]:

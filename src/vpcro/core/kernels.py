@@ -286,12 +286,26 @@ def follow(nxt, head, origin, destination):
 
 # --- the label searches -------------------------------------------------------------------------
 
+@njit(cache=True, inline="always")
+def _covered(first, nxt, kept, u, c, t, k):
+    """Whether a label (money ``c``, time ``t``, kWh ``k``) at ``u`` is no better in any of
+    the three than one settled there (``first[u]``: its list in ``kept``, linked by ``nxt``)."""
+    j = first[u]
+    while j >= 0:
+        if kept[j, 0] <= c and kept[j, 1] <= t and kept[j, 2] <= k:
+            return True
+        j = nxt[j]
+    return False
+
+
 @njit(cache=True)
 def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, t_f,
-                 time_limit, first_only, cap):
+                 time_limit, first_only, cap, three):
     """Bi-objective A* over (money, time) for a vehicle of one cost per segment
     (``pareto._fixed_search`` states the rules); ``kwh``/``hk`` are read only when ``budget``
-    is finite.
+    is finite. With ``three`` (a battery electric vehicle where tolls cost something) the labels
+    settled at a node are kept as (money, time, kWh), and a label is dropped at a node only
+    when one of them is no worse in all three.
 
     Returns
     -------
@@ -306,19 +320,41 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
     energy = budget < _INF
     tmin = np.full(n, _INF)
     count = np.zeros(n, dtype=np.int64)
+    # The labels settled at each node as (money, time, kWh), linked lists (``three`` only).
+    first = np.full(n if three else 0, -1, dtype=np.int64)
+    kept = np.empty((1024 if three else 0, 3))
+    nxt = np.empty(kept.shape[0], dtype=np.int64)
+    n_kept = 0
     store, pts, labs = _labels_from(o, hc[o], ht[o])  # floats: fc, ft, gc, gt, gk
     labels, size, found, settled, truncated, tmin_d = 1, 1, 0, 0, False, _INF
     while size > 0:
         lab, size, fc, ft, gc, gt, gk, u = _next_label(store, size)
         if fc >= c_f:
             break  # every label left is beaten by the fastest route (its time bound >= t_f)
-        if gt >= tmin[u] or ft >= tmin_d:
+        if ft >= tmin_d:
+            continue
+        if three:
+            # ``tmin[u]`` is the least time settled at ``u``: a label faster is not covered.
+            if gt >= tmin[u] and _covered(first, nxt, kept, u, gc, gt, gk):
+                continue
+        elif gt >= tmin[u]:
             continue
         if count[u] >= cap:
             truncated = True
             continue
         count[u] += 1
-        tmin[u] = gt
+        if three:
+            if n_kept == kept.shape[0]:
+                kept = _grow_f(kept, 2 * n_kept)
+                nxt = _grow_i(nxt, 2 * n_kept)
+            kept[n_kept, 0], kept[n_kept, 1], kept[n_kept, 2] = gc, gt, gk
+            nxt[n_kept] = first[u]
+            first[u] = n_kept
+            n_kept += 1
+            if gt < tmin[u]:
+                tmin[u] = gt
+        else:
+            tmin[u] = gt
         settled += 1
         if u == d:
             if energy and gk > budget:
@@ -331,7 +367,7 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
         for s in range(indptr[u], indptr[u + 1]):
             v = head[s]
             gt2 = gt + time[s]
-            if gt2 >= tmin[v]:
+            if gt2 >= tmin[v] and not three:
                 continue
             ft2 = gt2 + ht[v]
             if ft2 >= tmin_d or ft2 > time_limit:
@@ -345,6 +381,8 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
                 gk2 = gk + kwh[s]
                 if gk2 + hk[v] > budget:
                     continue
+            if three and gt2 >= tmin[v] and _covered(first, nxt, kept, v, gc2, gt2, gk2):
+                continue
             store, size = _add_label(store, labels, size, fc2, ft2, gc2, gt2, gk2, v, lab, s)
             labels += 1
     return _answer(store, labels, pts, labs, found, truncated, settled)

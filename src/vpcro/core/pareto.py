@@ -492,7 +492,7 @@ class _Found:
 
 def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget: float,
                   hk, fast: tuple[float, float], time_limit: float, first_only: bool,
-                  cap: int) -> _Found:
+                  cap: int, three: bool = False) -> _Found:
     """Bi-objective A* over (money, time) for a vehicle with one cost per segment; ``hk`` (the
     least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy.
 
@@ -500,12 +500,14 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
     one is dropped when its time is no less than that of the last label settled at its node
     or its time bound no less than the last settled at the destination, and the search ends
     at the first label whose money bound reaches the fastest route's money (every label left
-    is beaten by that route)."""
+    is beaten by that route). With ``three`` (a battery electric vehicle where tolls cost
+    something) a label is dropped at its node only when one settled there is no worse in
+    money, time and kWh."""
     energy = hk is not None
     return _Found.of(_kernels().fixed_search(
         graph.indptr, graph.head, graph.time, w.money, w.kwh if energy else _NONE, hc, ht,
         hk if energy else _NONE, o, d, float(budget) if energy else _INF, float(fast[0]),
-        float(fast[1]), float(time_limit), bool(first_only), int(cap)))
+        float(fast[1]), float(time_limit), bool(first_only), int(cap), bool(three)))
 
 
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
@@ -547,6 +549,7 @@ class _Trip:
     usable: float
     graph: _Graph
     weights: _Weights
+    tolled: bool = False  # a battery electric vehicle whose tolls cost something
 
     @property
     def origin_id(self) -> Hashable:
@@ -567,13 +570,9 @@ def _trip(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicl
           soc: float, prices: Prices, vehicles: Mapping[str, Vehicle] | None) -> _Trip:
     v = resolve_vehicle(vehicle, vehicles)
     soc = check_soc(soc)
-    if v.limited_by_charge and tolls_apply(net, prices):
-        raise VpcroError(f"the money/time searches of a battery electric vehicle ({v.name}) "
-                         f"take no tolls: price it with toll_rate_usd_per_mi=0 on a network "
-                         f"whose segments give no toll_usd of their own")
     o, d = net.node_index(origin), net.node_index(destination)
     return _Trip(net, v, soc, prices, o, d, v.usable_energy_kwh(soc), _graph(net),
-                 _weights(net, v, prices))
+                 _weights(net, v, prices), v.limited_by_charge and tolls_apply(net, prices))
 
 
 @dataclass
@@ -606,6 +605,8 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
                                 time_limit=limit, first_only=first_only, cap=cap)
         found.add(fast.segments, fast.cost_usd, fast.time_h)
         return _Outcome(found, fast)
+    if trip.tolled:
+        return _tolled_search(trip, extra=extra, first_only=first_only, cap=cap)
     # The money bound is run until the origin is settled (which gives the cheapest route),
     # then as far as the fastest route's money: a label beyond that is beaten by the fastest
     # route whatever its bound, and is dropped or never popped (the search ends first).
@@ -632,6 +633,37 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     hc, _ = money.finish(limit=_above(c_f))
     found = _fixed_search(graph, w, o, d, hc, ht, budget=budget, hk=hk, fast=(c_f, t_f),
                           time_limit=limit, first_only=first_only, cap=cap)
+    if fast.feasible:
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+    return _Outcome(found, fast if fast.feasible else None)
+
+
+def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | None,
+                   first_only: bool, cap: int) -> _Outcome:
+    """``_search`` for a battery electric vehicle where tolls cost something: labels (money,
+    time, kWh), pruned by the least kWh to the destination; with no route within the charge,
+    the least-energy route."""
+    w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
+    energy = _bound(graph, w.kwh, d)
+    energy.run(stop=o)
+    if not energy.dist[o] < _INF:
+        raise trip.no_route()
+    (least,) = trip.priced([_kernels().follow(energy.nxt, graph.head, o, d)],
+                           PARETO_OBJECTIVE)
+    if not least.feasible:
+        return _Outcome(None, None, least.segments)
+    # No limit on the time bound: the cheapest route within the charge may be slower than the
+    # cheapest route.
+    ht, nt = _bound(graph, graph.time, d).finish()
+    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+    limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+    # A fastest route within the charge beats every label it is no better than; one beyond it
+    # bounds nothing.
+    c_f, t_f = (fast.cost_usd, fast.time_h) if fast.feasible else (_INF, _INF)
+    hc, _ = _bound(graph, w.lower, d).finish(limit=_above(c_f))
+    hk, _ = energy.finish(limit=_above(trip.usable))
+    found = _fixed_search(graph, w, o, d, hc, ht, budget=trip.usable, hk=hk, fast=(c_f, t_f),
+                          time_limit=limit, first_only=first_only, cap=cap, three=True)
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
     return _Outcome(found, fast if fast.feasible else None)
