@@ -213,3 +213,36 @@ def test_the_openapi_document_describes_the_fields(client):
         schemas["ParetoOut"]["properties"])
     assert {"extra_minutes", "saving_usd", "cheapest", "fastest", "label"} <= set(
         schemas["ParetoRouteProperties"]["properties"])
+
+
+@pytest.fixture(scope="module")
+def porto_client() -> TestClient:
+    return TestClient(create_app(ServiceConfig(network="porto")))
+
+
+@pytest.mark.parametrize("soc", [0.9, 0.33])
+def test_a_battery_electric_pareto_set_on_porto_with_its_tolls_is_the_librarys(porto_client,
+                                                                               soc):
+    """Porto's tolls are priced by default: a battery electric vehicle's Pareto set and picked
+    routes are answered, the library's at the network's toll rate."""
+    o, d = 1218949616, 26122781
+    resp = porto_client.post("/v1/route", json={
+        "origin": o, "destination": d, "vehicle": "BEV100", "soc": soc,
+        "objectives": ["cost", "pareto"], "value_of_time": 15.0, "max_extra_time_min": 4.0})
+    assert resp.status_code == 200, resp.text
+    doc = resp.json()
+    RouteResponse.model_validate(doc)
+    net = vpcro.load_network("porto")
+    prices = vpcro.Prices(toll_rate_usd_per_mi=net.toll_rate[0])
+    assert prices.toll_rate_usd_per_mi > 0
+    s = pareto.pareto_routes(net, o, d, "BEV100", soc=soc, prices=prices)
+    got = doc["pareto"]
+    assert (got["size"], got["feasible"]) == (s.size, s.feasible)
+    for feature, route in zip(got["routes"], s.routes, strict=True):
+        same_route(feature["properties"], route)
+    same_route(doc["routes"]["value_of_time"]["properties"],
+               pareto.value_of_time_route(net, o, d, "BEV100", soc=soc, prices=prices,
+                                          value_of_time=15.0))
+    same_route(doc["routes"]["within"]["properties"],
+               pareto.cheapest_within(net, o, d, "BEV100", soc=soc, prices=prices,
+                                      extra_minutes=4.0))

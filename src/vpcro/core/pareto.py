@@ -17,9 +17,19 @@ time:
   vehicle's money is a price times its kWh, so a label that beats another in money has also
   used less energy, and when the fastest route is within the charge so is every route not
   beaten by it; when it is not, a label is also dropped when its kWh plus the least kWh to the
-  destination exceed the usable energy, and a route counts only within it. Tolls would make
-  the energy a third label value: a battery electric vehicle's searches refuse prices at which
-  the network's tolls cost something (``costs.tolls_apply``).
+  destination exceed the usable energy, and a route counts only within it.
+- **Battery electric vehicles where tolls cost something** (``costs.tolls_apply``): money is
+  then a price times the kWh plus the tolls, so it no longer orders the energy, and the labels
+  are ``(money, time, kWh used)``. A label is dropped at its node only when one settled there
+  is no worse in all three (each segment adds the same money, time and kWh to both, so every
+  continuation of the dropped one is matched by the same continuation of the other, in money
+  and time, within the charge whenever it is; the rule is transitive, so a label dropped is
+  covered by one kept), or when its bounds are no better than a point settled at the
+  destination (a point within the charge: energy no longer matters there). Every label whose
+  kWh plus the least kWh to the destination exceed the usable energy is dropped, so a route
+  counts only within the charge; with none within it (the least kWh from the origin beyond
+  it) the answer is the least-energy route, not feasible. The fastest route bounds the search
+  only when it is within the charge.
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
@@ -125,7 +135,8 @@ class ParetoSet:
         is still a real, priced route).
     feasible
         False for a battery electric vehicle that has no route within its charge: ``routes``
-        then holds the least-energy route alone, not feasible (as ``vpcro.route`` returns it).
+        then holds the least-energy route alone, not feasible (without tolls, the least-cost
+        route ``vpcro.route`` returns).
     labels
         Labels the search settled (its work).
     points
@@ -799,8 +810,7 @@ def pareto_routes(net: Network, origin: Hashable, destination: Hashable,
     NoRouteError
         When the destination cannot be reached.
     VpcroError
-        For an unknown node or vehicle, an invalid ``soc`` or count, or a battery electric
-        vehicle at prices at which the network's tolls cost something.
+        For an unknown node or vehicle, or an invalid ``soc`` or count.
     """
     if max_routes is not None:
         max_routes = _check_count(max_routes, "max_routes", 2)
