@@ -220,7 +220,7 @@ def porto_client() -> TestClient:
     return TestClient(create_app(ServiceConfig(network="porto")))
 
 
-@pytest.mark.parametrize("soc", [0.9, 0.33])
+@pytest.mark.parametrize("soc", [0.9, 0.36, 0.33])  # within, fastest beyond, none within
 def test_a_battery_electric_pareto_set_on_porto_with_its_tolls_is_the_librarys(porto_client,
                                                                                soc):
     """Porto's tolls are priced by default: a battery electric vehicle's Pareto set and picked

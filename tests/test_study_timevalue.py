@@ -179,6 +179,41 @@ def test_open_pairs_and_routes_beyond_the_charge_against_exact_searches(library,
                 100 * moved / len(rows), abs=1e-9), (case.label, v)
 
 
+def test_levels_with_tolls_against_exact_searches(library, exact_levels):
+    """Tolls are part of every route's generalized cost; and for a battery electric vehicle
+    the least-cost route beyond the charge leaves open whether another is within it: every
+    pair's level is still that of the exact search."""
+    base = grid(2)
+    rng = np.random.default_rng(3)
+    net = build_network(list(base.node_ids), base.lon, base.lat, tail=base.tail, head=base.head,
+                        length_mi=base.length_mi, traffic=base.traffic,
+                        toll=rng.random(base.n_segments) < 0.4)
+    prices = vpcro.Prices(toll_rate_usd_per_mi=0.5)
+    cases = [c for c in make_cases([library[v] for v in ("CV", "PHEV20", "BEV100")],
+                                   [0.9, 0.5, 0.33, 0.31], ["PHEV20", "BEV100"])
+             if c.soc != 0.5 or c.vehicle.name == "PHEV20"]
+    result = run_study(net, cases, prices=prices, values_of_time=(10.0, 30.0),
+                       keep_pairs=True)
+    s, pairs = result.summary, result.pairs
+    searched = 0
+    for case in cases:
+        rows = np.flatnonzero(pairs["case"] == case.label)
+        for v in (10.0, 30.0):
+            moved = 0
+            for r in rows:
+                best = vpcro.value_of_time_route(net, pairs["origin"][r], pairs["destination"][r],
+                                                 case.vehicle, value_of_time=v, soc=case.soc,
+                                                 prices=prices)
+                g_fast = pairs["time_cost_usd"][r] + v * pairs["time_time_h"][r]
+                moved += bool(best.cost_usd + v * best.time_h < g_fast * (1 - TOLERANCE)
+                              or (best.feasible and not pairs["time_feasible"][r]))
+            share = s.for_case(case).value_of_time[f"{v:g}"]
+            searched += share["open_pairs"] if case.vehicle.name == "BEV100" else 0
+            assert share["exact"] and share["changed_pct"] == pytest.approx(
+                100 * moved / len(rows), abs=1e-9), (case.label, v)
+    assert searched > 0  # some pairs were left to the search
+
+
 def test_shares_fall_as_time_is_worth_more(studied):
     cv = studied.summary.vehicles["CV"][0.9].value_of_time
     shares = [cv[f"{v:g}"]["changed_pct"] for v in LEVELS]

@@ -24,7 +24,10 @@ Every level is exact:
   battery electric route of that tree is beyond the charge, the best route within it lies
   between that tree's and the least-cost route's (and the fastest's, when within): the pairs
   those bounds do not decide are decided by the exact per-pair search
-  (``pareto.value_of_time_route``), every one of them.
+  (``pareto.value_of_time_route``), every one of them. Where tolls cost something the
+  least-cost route is not the least-energy one, so one beyond the charge does not put every
+  route beyond it: those pairs go to the exact search too (a route within the charge where the
+  fastest is not is a change; with none within, the least-energy route is the answer).
 - A plug-in hybrid's battery term is not additive. Each pair is decided by bounds when they
   suffice: the tree on each segment's cheaper mode plus ``v * time`` is a lower bound on every
   route's generalized cost (a segment costs at least its cheaper mode, a split one between the
@@ -47,7 +50,13 @@ import numpy as np
 
 from .._checks import VALUE_OF_TIME
 from .._errors import VpcroError
-from ..core.costs import first_mode_cost_usd, plug_in_weights, within_charge
+from ..core.costs import (
+    first_mode_cost_usd,
+    plug_in_weights,
+    segment_toll_usd,
+    tolls_apply,
+    within_charge,
+)
 from ..core.levels import Levels
 from ..core.network import Network
 from ..core.pareto import value_of_time_route
@@ -184,11 +193,15 @@ OnPairs = Callable[[Levels, np.ndarray], np.ndarray]
 
 def _priced(t: Trees, net: Network, vehicle: Vehicle, usable: float, prices: Prices,
             on_pairs: OnPairs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Money, hours and kWh of every route of ``t`` on the chunk's pairs."""
+    """Money (tolls included, as ``pricing.price_routes`` adds them), hours and kWh of every
+    route of ``t`` on the chunk's pairs."""
     lv = t.levels
     kwh, gal = level_energy(lv, net, vehicle, usable)
     hours = lv.segment_sums(net.time_h)
-    return (on_pairs(lv, prices.cost(kwh, gal)), on_pairs(lv, hours), on_pairs(lv, kwh))
+    money = prices.cost(kwh, gal)
+    if tolls_apply(net, prices):
+        money = money + lv.segment_sums(segment_toll_usd(net, prices))
+    return (on_pairs(lv, money), on_pairs(lv, hours), on_pairs(lv, kwh))
 
 
 class LevelSearch:
@@ -277,6 +290,11 @@ class LevelSearch:
                 beyond = ~ok & cols["cost_feasible"]
                 least_g = cols["cost_cost_usd"] + v * cols["cost_time_h"]
                 none_within = ~ok & ~cols["cost_feasible"]
+                unsure = np.zeros_like(none_within)
+                if tolls_apply(net, prices):
+                    # With tolls the least-cost route is not the least-energy one: beyond the
+                    # charge, it leaves open whether any route is within it.
+                    unsure, none_within = none_within, unsure
                 moved[none_within] = least_g[none_within] < threshold[none_within]
                 moved[beyond & ~fast_ok] = True
                 upper = np.minimum(least_g,
@@ -288,10 +306,21 @@ class LevelSearch:
                     best, _ = self._exact(case, v, at)
                     moved[at] = best < threshold[at]
                 searched[at] = True
+                # A fastest route within the charge whose generalized cost the tree's does not
+                # beat: unchanged whatever the search finds; else the search decides.
+                unsure &= ~(fast_ok & (g * (1.0 - 1e-12) >= threshold))
+                at = np.flatnonzero(unsure)
+                if len(at):
+                    best, within = self._exact(case, v, at)
+                    moved[at] = (best < threshold[at]) | (within & ~fast_ok[at])
+                searched[at] = True
                 is_open = searched
             else:
                 kwh_seg, gal_seg = plug_in_weights(net, vehicle)
-                e_money, g_money = prices.cost(kwh_seg, 0.0), prices.cost(0.0, gal_seg)
+                # A segment's toll is the same in either mode.
+                toll = segment_toll_usd(net, prices) if tolls_apply(net, prices) else 0.0
+                e_money = prices.cost(kwh_seg, 0.0) + toll
+                g_money = prices.cost(0.0, gal_seg) + toll
                 cheaper = self._tree(("lower", vehicle.energy_key, v), lambda: (
                     np.minimum(e_money, g_money) + v * net.time_h))
                 gas = self._tree(("gas", vehicle.energy_key, v), lambda: (
