@@ -18,6 +18,10 @@ On the network (the shipped default, Porto main roads, unless ``--network`` name
   (``vpcro.prepare``: contraction hierarchy and the vehicles' metrics, as a service runs), and
   the tree-based answer (``vpcro.least_cost_tree``, the route read off it and priced).
 
+With tolls (the network's own rate, else Portugal's motorway rate ``TOLL_RATE``): for CV and
+BEV100 (whose labels then carry the kWh as a third value) the Pareto set and the value-of-time
+route against the same query without tolls, timed alternately on the same pairs (ratios).
+
 Then the cold start of the compiled searches (``core.kernels``): ``vpcro route --pareto`` on the
 default network in a fresh process with numba's cache empty (a new ``NUMBA_CACHE_DIR``: every
 kernel compiled), again with it filled, and ``vpcro route`` without ``--pareto`` (no kernel),
@@ -51,6 +55,9 @@ from vpcro.core.pricing import price_route  # noqa: E402
 from vpcro.core.vehicles import resolve_vehicle  # noqa: E402
 
 CASES = [("CV", 0.9), ("BEV100", 0.9), ("PHEV20", 0.9), ("PHEV20", 0.4)]
+TOLL_CASES = [("CV", 0.9), ("BEV100", 0.9), ("BEV100", 0.4)]
+#: Portugal's motorway tolls per mile, where the network gives no rate of its own.
+TOLL_RATE = 0.166
 TARGET_PARETO_P50_MS = 2.0
 #: Networks of at least this many nodes are held to the metropolitan targets.
 METRO_NODES = 40_000
@@ -149,9 +156,37 @@ def main(argv: list[str] | None = None) -> int:
         if ratio > TARGET_RATIO:
             failures.append(f"value of time {name} {soc}: p50 {ratio:.2f}x a least-cost query "
                             f"> {TARGET_RATIO}x")
+    tolls(net, pairs, v)
     if args.cold_runs > 0:
         cold_start(args.cold_runs)
     return verdict(failures, no_fail=args.no_fail)
+
+
+def tolls(net: vpcro.Network, pairs: list, v: float) -> None:
+    """Print the Pareto set's and the value-of-time route's p50 with tolls against the same
+    queries without, timed alternately."""
+    rate = net.toll_rate[0] if net.toll_rate else TOLL_RATE
+    tolled = vpcro.Prices(toll_rate_usd_per_mi=rate)
+    print(f"\nWith tolls at {rate:g} $/mi against none, {len(pairs)} queries each, alternately")
+    print(f"{'case':<14}{'Pareto p50':>11}{'p99':>8}{'untolled':>10}{'ratio':>7}"
+          f"{'labels p50':>12}{'VoT p50':>9}{'untolled':>10}{'ratio':>7}")
+    for name, soc in TOLL_CASES:
+        vpcro.pareto_routes(net, *pairs[0], name, soc=soc, prices=tolled)  # weights, once
+        with_t, without, labels, vot_t, vot = [], [], [], [], []
+        for o, d in pairs:
+            start = time.perf_counter()
+            s = vpcro.pareto_routes(net, o, d, name, soc=soc, prices=tolled)
+            with_t.append(time.perf_counter() - start)
+            labels.append(s.labels)
+            without.append(timed(lambda: vpcro.pareto_routes(net, o, d, name, soc=soc)))
+            vot_t.append(timed(lambda: vpcro.value_of_time_route(
+                net, o, d, name, soc=soc, prices=tolled, value_of_time=v)))
+            vot.append(timed(lambda: vpcro.value_of_time_route(net, o, d, name, soc=soc,
+                                                               value_of_time=v)))
+        print(f"{name + ' ' + str(soc):<14}{pct(with_t, 50):>11.3f}{pct(with_t, 99):>8.3f}"
+              f"{pct(without, 50):>10.3f}{pct(with_t, 50) / pct(without, 50):>7.2f}"
+              f"{np.median(labels):>12.0f}{pct(vot_t, 50):>9.3f}{pct(vot, 50):>10.3f}"
+              f"{pct(vot_t, 50) / pct(vot, 50):>7.2f}")
 
 
 def cold_start(runs: int) -> None:

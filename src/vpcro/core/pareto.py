@@ -29,7 +29,11 @@ time:
   kWh plus the least kWh to the destination exceed the usable energy is dropped, so a route
   counts only within the charge; with none within it (the least kWh from the origin beyond
   it) the answer is the least-energy route, not feasible. The fastest route bounds the search
-  only when it is within the charge.
+  only when it is within the charge; when it also costs less than the usable energy's worth
+  (price x usable kWh), the search is the two-value one above without the energy: a route not
+  beaten by the fastest costs less than that, so its kWh, at most its money over the price,
+  are within the charge, and a label dropped for one no worse in money and time is matched by
+  that one's continuations, each within the charge or beaten by the fastest route.
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
@@ -653,21 +657,32 @@ def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | No
                    first_only: bool, cap: int) -> _Outcome:
     """``_search`` for a battery electric vehicle where tolls cost something: labels (money,
     time, kWh), pruned by the least kWh to the destination; with no route within the charge,
-    the least-energy route."""
+    the least-energy route. When the fastest route is within the charge and costs no more than
+    the usable energy's worth, the search is on (money, time) alone: a route not beaten by
+    the fastest costs less, so (its money being at least a price times its kWh) is within the
+    charge, and so is every continuation of a label that beats another."""
     w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
+    # No limit on the time bound: the cheapest route within the charge may be slower than the
+    # cheapest route.
+    ht, nt = _bound(graph, graph.time, d).finish()
+    if not ht[o] < _INF:
+        raise trip.no_route()
+    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+    limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+    p_e = trip.prices.electricity_usd_per_kwh
+    if fast.feasible and fast.cost_usd * (1.0 + 4 * TIE) < p_e * trip.usable:
+        hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
+        found = _fixed_search(graph, w, o, d, hc, ht, budget=_INF, hk=None,
+                              fast=(fast.cost_usd, fast.time_h), time_limit=limit,
+                              first_only=first_only, cap=cap)
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+        return _Outcome(found, fast)
     energy = _bound(graph, w.kwh, d)
     energy.run(stop=o)
-    if not energy.dist[o] < _INF:
-        raise trip.no_route()
     (least,) = trip.priced([_kernels().follow(energy.nxt, graph.head, o, d)],
                            PARETO_OBJECTIVE)
     if not least.feasible:
         return _Outcome(None, None, least.segments)
-    # No limit on the time bound: the cheapest route within the charge may be slower than the
-    # cheapest route.
-    ht, nt = _bound(graph, graph.time, d).finish()
-    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
-    limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     # A fastest route within the charge beats every label it is no better than; one beyond it
     # bounds nothing.
     c_f, t_f = (fast.cost_usd, fast.time_h) if fast.feasible else (_INF, _INF)
