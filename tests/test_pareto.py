@@ -64,6 +64,20 @@ def check_route(net, r, vehicle, soc, prices):
     assert math.isclose(r.cost_usd, cost, rel_tol=TOL, abs_tol=1e-15)
 
 
+def check_front(s, feasible) -> None:
+    """A whole Pareto set (feasible) is the front of the brute-force points ``feasible``: each
+    of its points unbeaten, each of theirs matched, none two within the tolerance."""
+    mine = [(r.cost_usd, r.time_h) for r in s.routes]
+    assert mine == [(c, t) for c, t, _ in s.points]  # the search's sums are the prices'
+    assert s.feasible and all(r.feasible for r in s.routes)
+    assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
+    for p in mine:
+        assert not any(beats(q, p) for q in feasible), (p, "is beaten")
+    for q in feasible:
+        assert any(matches(p, q) for p in mine), (q, "is not matched")
+    assert not any(matches(a, b) for a in mine for b in mine if a is not b)
+
+
 @pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
 @pytest.mark.parametrize("name,soc", CASES)
 @QUICK
@@ -91,16 +105,7 @@ def test_the_pareto_set_is_that_of_all_simple_paths(library, name, soc, prices, 
             assert math.isclose(s.routes[0].cost_usd, min(c for c, _, _, _ in routes),
                                 rel_tol=TOL)
             continue
-        mine = [(r.cost_usd, r.time_h) for r in s.routes]
-        assert mine == [(c, t) for c, t, _ in s.points]  # the search's sums are the prices'
-        assert s.feasible and all(r.feasible for r in s.routes)
-        assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
-        for p in mine:
-            assert not any(beats(q, p) for q in feasible), (p, "is beaten")
-        for q in feasible:
-            assert any(matches(p, q) for p in mine), (q, "is not matched")
-        # The set has no two points that are one within the tolerance.
-        assert not any(matches(a, b) for a in mine for b in mine if a is not b)
+        check_front(s, feasible)
 
 
 @pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
@@ -142,6 +147,17 @@ def test_the_least_generalized_cost_is_that_of_all_simple_paths(library, name, s
             assert math.isclose(r.cost_usd, plain.cost_usd, rel_tol=TOL)
 
 
+def check_within(r, feasible, kind: str, x: float) -> float:
+    """Route ``r`` is the cheapest of the brute-force points ``feasible`` (money, time) within
+    ``x`` minutes or percent (``kind``) of their fastest; that money."""
+    fastest = min(t for _, t in feasible)
+    most = fastest + x / 60.0 if kind == "extra_minutes" else fastest * (1 + x / 100.0)
+    best = min(c for c, t in feasible if t <= most * (1 + TOL))
+    assert r.feasible and r.time_h <= most * (1 + TOL)
+    assert math.isclose(r.cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+    return best
+
+
 @pytest.mark.parametrize("prices", PRICES, ids=["table4", "dear-electricity"])
 @pytest.mark.parametrize("name,soc", CASES)
 @QUICK
@@ -164,11 +180,7 @@ def test_the_cheapest_route_within_a_time_limit_is_that_of_all_simple_paths(
         if not feasible:
             assert not r.feasible
             continue
-        fastest = min(t for _, t in feasible)
-        most = fastest + x / 60.0 if kind == "extra_minutes" else fastest * (1 + x / 100.0)
-        best = min(c for c, t in feasible if t <= most * (1 + TOL))
-        assert r.feasible and r.time_h <= most * (1 + TOL)
-        assert math.isclose(r.cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+        best = check_within(r, feasible, kind, x)
         s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
                                  prices=prices, max_routes=2)
         assert math.isclose(s.within(**{kind: x}).cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
@@ -448,6 +460,15 @@ def tolled_brute(net, origin, target, vehicle, soc, prices):
     return out
 
 
+def tolled_trips(net, origin, vehicle, soc, prices):
+    """Every destination reachable from ``origin`` and its ``tolled_brute`` routes."""
+    for target in range(net.n_nodes):
+        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
+            if target != origin else []
+        if routes:
+            yield target, routes
+
+
 def check_tolled_route(net, r, vehicle, soc, prices, routes):
     """A returned route is a simple path priced as pricing and the literal rules price it; with
     no route within the charge, it is the least-energy route, not feasible."""
@@ -470,11 +491,7 @@ def test_a_battery_electric_pareto_set_with_tolls_is_that_of_all_simple_paths(
         library, soc, prices, case):
     net, origin = case
     vehicle = library["BEV100"]
-    for target in range(net.n_nodes):
-        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
-            if target != origin else []
-        if not routes:
-            continue
+    for target, routes in tolled_trips(net, origin, vehicle, soc, prices):
         s = pareto.pareto_routes(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
                                  prices=prices, max_routes=None)
         assert not s.truncated and s.size == len(s.routes)
@@ -484,14 +501,7 @@ def test_a_battery_electric_pareto_set_with_tolls_is_that_of_all_simple_paths(
         if not feasible:
             assert not s.feasible and len(s.routes) == 1
             continue
-        mine = [(r.cost_usd, r.time_h) for r in s.routes]
-        assert mine == [(c, t) for c, t, _ in s.points]
-        assert s.feasible and all(r.feasible for r in s.routes)
-        assert mine == sorted(mine) and all(a[1] > b[1] for a, b in zip(mine, mine[1:]))
-        for p in mine:
-            assert not any(beats(q, p) for q in feasible), (p, "is beaten")
-        for q in feasible:
-            assert any(matches(p, q) for p in mine), (q, "is not matched")
+        check_front(s, feasible)
 
 
 @pytest.mark.parametrize("prices", TOLL_PRICES, ids=["toll", "dear-electricity", "dear-toll"])
@@ -502,11 +512,7 @@ def test_a_battery_electric_value_of_time_route_with_tolls_is_that_of_all_simple
         library, soc, prices, case, value):
     net, origin = case
     vehicle = library["BEV100"]
-    for target in range(net.n_nodes):
-        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
-            if target != origin else []
-        if not routes:
-            continue
+    for target, routes in tolled_trips(net, origin, vehicle, soc, prices):
         r = pareto.value_of_time_route(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
                                        prices=prices, value_of_time=value)
         check_tolled_route(net, r, vehicle, soc, prices, routes)
@@ -529,22 +535,14 @@ def test_a_battery_electric_route_within_a_time_limit_with_tolls_is_that_of_all_
     net, origin = case
     vehicle = library["BEV100"]
     kind, x = limit
-    for target in range(net.n_nodes):
-        routes = tolled_brute(net, origin, target, vehicle, soc, prices) \
-            if target != origin else []
-        if not routes:
-            continue
+    for target, routes in tolled_trips(net, origin, vehicle, soc, prices):
         r = pareto.cheapest_within(net, f"n{origin}", f"n{target}", vehicle, soc=soc,
                                    prices=prices, **{kind: x})
         check_tolled_route(net, r, vehicle, soc, prices, routes)
         feasible = [(c, t) for c, t, ok, _, _ in routes if ok]
         if not feasible:
             continue
-        fastest = min(t for _, t in feasible)
-        most = fastest + x / 60.0 if kind == "extra_minutes" else fastest * (1 + x / 100.0)
-        best = min(c for c, t in feasible if t <= most * (1 + TOL))
-        assert r.feasible and r.time_h <= most * (1 + TOL)
-        assert math.isclose(r.cost_usd, best, rel_tol=TOL, abs_tol=1e-15)
+        check_within(r, feasible, kind, x)
 
 
 def test_a_battery_electric_vehicle_takes_the_toll_its_charge_needs(library):

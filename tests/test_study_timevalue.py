@@ -155,6 +155,21 @@ def grid(seed: int, k: int = 6) -> vpcro.Network:
                          length_mi=rng.uniform(0.3, 3.0, m), traffic=rng.integers(0, 3, m))
 
 
+def exact_share(net, pairs, case, v, prices=vpcro.Prices()) -> float:
+    """The percentage of a case's pairs whose route at value of time ``v`` is changed against
+    the fastest, by one exact search each."""
+    rows = np.flatnonzero(pairs["case"] == case.label)
+    moved = 0
+    for r in rows:
+        best = vpcro.value_of_time_route(net, pairs["origin"][r], pairs["destination"][r],
+                                         case.vehicle, value_of_time=v, soc=case.soc,
+                                         prices=prices)
+        g_fast = pairs["time_cost_usd"][r] + v * pairs["time_time_h"][r]
+        moved += bool(best.cost_usd + v * best.time_h < g_fast * (1 - TOLERANCE)
+                      or (best.feasible and not pairs["time_feasible"][r]))
+    return 100 * moved / len(rows)
+
+
 def test_open_pairs_and_routes_beyond_the_charge_against_exact_searches(library, exact_levels):
     net = grid(1)
     cases = make_cases([library[v] for v in ("CV", "PHEV20", "BEV100")], [0.9, 0.5, 0.33],
@@ -165,18 +180,10 @@ def test_open_pairs_and_routes_beyond_the_charge_against_exact_searches(library,
     assert 0 < s.vehicles["BEV100"][0.33].infeasible_pct["cost"] < 100
     pairs = result.pairs
     for case in cases:
-        rows = np.flatnonzero(pairs["case"] == case.label)
         for v in (10.0, 30.0):
-            moved = 0
-            for r in rows:
-                best = vpcro.value_of_time_route(net, pairs["origin"][r], pairs["destination"][r],
-                                                 case.vehicle, value_of_time=v, soc=case.soc)
-                g_fast = pairs["time_cost_usd"][r] + v * pairs["time_time_h"][r]
-                moved += bool(best.cost_usd + v * best.time_h < g_fast * (1 - TOLERANCE)
-                              or (best.feasible and not pairs["time_feasible"][r]))
             share = s.for_case(case).value_of_time[f"{v:g}"]
             assert share["exact"] and share["changed_pct"] == pytest.approx(
-                100 * moved / len(rows), abs=1e-9), (case.label, v)
+                exact_share(net, pairs, case, v), abs=1e-9), (case.label, v)
 
 
 def test_levels_with_tolls_against_exact_searches(library, exact_levels):
@@ -197,20 +204,11 @@ def test_levels_with_tolls_against_exact_searches(library, exact_levels):
     s, pairs = result.summary, result.pairs
     searched = 0
     for case in cases:
-        rows = np.flatnonzero(pairs["case"] == case.label)
         for v in (10.0, 30.0):
-            moved = 0
-            for r in rows:
-                best = vpcro.value_of_time_route(net, pairs["origin"][r], pairs["destination"][r],
-                                                 case.vehicle, value_of_time=v, soc=case.soc,
-                                                 prices=prices)
-                g_fast = pairs["time_cost_usd"][r] + v * pairs["time_time_h"][r]
-                moved += bool(best.cost_usd + v * best.time_h < g_fast * (1 - TOLERANCE)
-                              or (best.feasible and not pairs["time_feasible"][r]))
             share = s.for_case(case).value_of_time[f"{v:g}"]
             searched += share["open_pairs"] if case.vehicle.name == "BEV100" else 0
             assert share["exact"] and share["changed_pct"] == pytest.approx(
-                100 * moved / len(rows), abs=1e-9), (case.label, v)
+                exact_share(net, pairs, case, v, prices), abs=1e-9), (case.label, v)
     assert searched > 0  # some pairs were left to the search
 
 

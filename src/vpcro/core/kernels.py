@@ -287,6 +287,20 @@ def follow(nxt, head, origin, destination):
 # --- the label searches -------------------------------------------------------------------------
 
 @njit(cache=True, inline="always")
+def _settle3(kept, nxt, first, n_kept, u, x0, x1, x2):
+    """Add (``x0``, ``x1``, ``x2``) to the list of node ``u`` (``first[u]``: its latest entry
+    in ``kept``, each linked to the one before by ``nxt``); the arrays (grown where full) and
+    the new count."""
+    if n_kept == kept.shape[0]:
+        kept = _grow_f(kept, 2 * n_kept)
+        nxt = _grow_i(nxt, 2 * n_kept)
+    kept[n_kept, 0], kept[n_kept, 1], kept[n_kept, 2] = x0, x1, x2
+    nxt[n_kept] = first[u]
+    first[u] = n_kept
+    return kept, nxt, n_kept + 1
+
+
+@njit(cache=True, inline="always")
 def _covered(first, nxt, kept, u, c, t, k):
     """Whether a label (money ``c``, time ``t``, kWh ``k``) at ``u`` is no better in any of
     the three than one settled there (``first[u]``: its list in ``kept``, linked by ``nxt``)."""
@@ -344,13 +358,7 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
             continue
         count[u] += 1
         if three:
-            if n_kept == kept.shape[0]:
-                kept = _grow_f(kept, 2 * n_kept)
-                nxt = _grow_i(nxt, 2 * n_kept)
-            kept[n_kept, 0], kept[n_kept, 1], kept[n_kept, 2] = gc, gt, gk
-            nxt[n_kept] = first[u]
-            first[u] = n_kept
-            n_kept += 1
+            kept, nxt, n_kept = _settle3(kept, nxt, first, n_kept, u, gc, gt, gk)
             if gt < tmin[u]:
                 tmin[u] = gt
         else:
@@ -477,13 +485,7 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
         count[u] += 1
         settled += 1
         if left > 0.0:
-            if n_ch == ch.shape[0]:
-                ch = _grow_f(ch, 2 * n_ch)
-                ch_next = _grow_i(ch_next, 2 * n_ch)
-            ch[n_ch, 0], ch[n_ch, 1], ch[n_ch, 2] = key, gt, left
-            ch_next[n_ch] = ch_first[u]
-            ch_first[u] = n_ch
-            n_ch += 1
+            ch, ch_next, n_ch = _settle3(ch, ch_next, ch_first, n_ch, u, key, gt, left)
             if gt < t_charged[u]:
                 t_charged[u] = gt
         else:
