@@ -314,12 +314,14 @@ def _covered(first, nxt, kept, u, c, t, k):
 
 @njit(cache=True)
 def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, t_f,
-                 time_limit, first_only, cap, three):
+                 time_limit, first_only, cap, three, price):
     """Bi-objective A* over (money, time) for a vehicle of one cost per segment
     (``pareto._fixed_search`` states the rules); ``kwh``/``hk`` are read only when ``budget``
     is finite. With ``three`` (a battery electric vehicle where tolls cost something) the labels
     settled at a node are kept as (money, time, kWh), and a label is dropped at a node only
-    when one of them is no worse in all three.
+    when one of them is no worse in all three; a label with so much charge left that every
+    continuation cheaper than the fastest route (``c_f``) is within it is kept with a kWh of
+    -inf (``price``: the electricity's $/kWh, which bounds a continuation's kWh by its money).
 
     Returns
     -------
@@ -358,7 +360,10 @@ def fixed_search(indptr, head, time, money, kwh, hc, ht, hk, o, d, budget, c_f, 
             continue
         count[u] += 1
         if three:
-            kept, nxt, n_kept = _settle3(kept, nxt, first, n_kept, u, gc, gt, gk)
+            ek = gk
+            if price > 0.0 and gk + (c_f - gc) * (1.0 + 1e-8) / price < budget * (1.0 - 1e-12):
+                ek = -_INF  # the charge cannot bind on any continuation that counts
+            kept, nxt, n_kept = _settle3(kept, nxt, first, n_kept, u, gc, gt, ek)
             if gt < tmin[u]:
                 tmin[u] = gt
         else:

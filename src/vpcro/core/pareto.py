@@ -33,7 +33,12 @@ time:
   (price x usable kWh), the search is the two-value one above without the energy: a route not
   beaten by the fastest costs less than that, so its kWh, at most its money over the price,
   are within the charge, and a label dropped for one no worse in money and time is matched by
-  that one's continuations, each within the charge or beaten by the fastest route.
+  that one's continuations, each within the charge or beaten by the fastest route. The same
+  holds label by label: a settled label of money ``c`` and ``k`` kWh with ``k + (c_f - c) /
+  p_ele`` within the charge (``c_f`` the fastest route's money, within the charge) drops any
+  label no better in money and time, whatever its kWh (a continuation that keeps the dropped
+  one's route below ``c_f`` costs less than ``c_f - c``, so takes less than ``(c_f - c) /
+  p_ele`` kWh).
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
@@ -507,7 +512,7 @@ class _Found:
 
 def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget: float,
                   hk, fast: tuple[float, float], time_limit: float, first_only: bool,
-                  cap: int, three: bool = False) -> _Found:
+                  cap: int, three: bool = False, price: float = 0.0) -> _Found:
     """Bi-objective A* over (money, time) for a vehicle with one cost per segment; ``hk`` (the
     least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy.
 
@@ -517,12 +522,15 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
     at the first label whose money bound reaches the fastest route's money (every label left
     is beaten by that route). With ``three`` (a battery electric vehicle where tolls cost
     something) a label is dropped at its node only when one settled there is no worse in
-    money, time and kWh."""
+    money, time and kWh, a settled label whose charge left covers the kWh of any continuation
+    cheaper than the fastest route (at most its money over ``price``) counting as no worse in
+    kWh."""
     energy = hk is not None
     return _Found.of(_kernels().fixed_search(
         graph.indptr, graph.head, graph.time, w.money, w.kwh if energy else _NONE, hc, ht,
         hk if energy else _NONE, o, d, float(budget) if energy else _INF, float(fast[0]),
-        float(fast[1]), float(time_limit), bool(first_only), int(cap), bool(three)))
+        float(fast[1]), float(time_limit), bool(first_only), int(cap), bool(three),
+        float(price)))
 
 
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
@@ -689,7 +697,8 @@ def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | No
     hc, _ = _bound(graph, w.lower, d).finish(limit=_above(c_f))
     hk, _ = energy.finish(limit=_above(trip.usable))
     found = _fixed_search(graph, w, o, d, hc, ht, budget=trip.usable, hk=hk, fast=(c_f, t_f),
-                          time_limit=limit, first_only=first_only, cap=cap, three=True)
+                          time_limit=limit, first_only=first_only, cap=cap, three=True,
+                          price=p_e)
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
     return _Outcome(found, fast if fast.feasible else None)
