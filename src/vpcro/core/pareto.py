@@ -17,9 +17,28 @@ time:
   vehicle's money is a price times its kWh, so a label that beats another in money has also
   used less energy, and when the fastest route is within the charge so is every route not
   beaten by it; when it is not, a label is also dropped when its kWh plus the least kWh to the
-  destination exceed the usable energy, and a route counts only within it. Tolls would make
-  the energy a third label value: a battery electric vehicle's searches refuse prices at which
-  the network's tolls cost something (``costs.tolls_apply``).
+  destination exceed the usable energy, and a route counts only within it.
+- **Battery electric vehicles where tolls cost something** (``costs.tolls_apply``): money is
+  then a price times the kWh plus the tolls, so it no longer orders the energy, and the labels
+  are ``(money, time, kWh used)``. A label is dropped at its node only when one settled there
+  is no worse in all three (each segment adds the same money, time and kWh to both, so every
+  continuation of the dropped one is matched by the same continuation of the other, in money
+  and time, within the charge whenever it is; the rule is transitive, so a label dropped is
+  covered by one kept), or when its bounds are no better than a point settled at the
+  destination (a point within the charge: energy no longer matters there). Every label whose
+  kWh plus the least kWh to the destination exceed the usable energy is dropped, so a route
+  counts only within the charge; with none within it (the least kWh from the origin beyond
+  it) the answer is the least-energy route, not feasible. The fastest route bounds the search
+  only when it is within the charge; when it also costs less than the usable energy's worth
+  (price x usable kWh), the search is the two-value one above without the energy: a route not
+  beaten by the fastest costs less than that, so its kWh, at most its money over the price,
+  are within the charge, and a label dropped for one no worse in money and time is matched by
+  that one's continuations, each within the charge or beaten by the fastest route. The same
+  holds label by label: a settled label of money ``c`` and ``k`` kWh with ``k + (c_f - c) /
+  p_ele`` within the charge (``c_f`` the fastest route's money, within the charge) drops any
+  label no better in money and time, whatever its kWh (a continuation that keeps the dropped
+  one's route below ``c_f`` costs less than ``c_f - c``, so takes less than ``(c_f - c) /
+  p_ele`` kWh).
 - **Plug-in hybrids**: labels ``(money, time, energy left)``, a label dropped when another at its
   node makes it unnecessary by model.md's rule (``t1 <= t2`` and ``c1 + s_up max(0, E1 - E2) +
   s_down max(0, E2 - E1) <= c2``), which is transitive, so a label dropped is always covered by
@@ -125,7 +144,8 @@ class ParetoSet:
         is still a real, priced route).
     feasible
         False for a battery electric vehicle that has no route within its charge: ``routes``
-        then holds the least-energy route alone, not feasible (as ``vpcro.route`` returns it).
+        then holds the least-energy route alone, not feasible (without tolls, the least-cost
+        route ``vpcro.route`` returns).
     labels
         Labels the search settled (its work).
     points
@@ -492,7 +512,7 @@ class _Found:
 
 def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget: float,
                   hk, fast: tuple[float, float], time_limit: float, first_only: bool,
-                  cap: int) -> _Found:
+                  cap: int, three: bool = False, price: float = 0.0) -> _Found:
     """Bi-objective A* over (money, time) for a vehicle with one cost per segment; ``hk`` (the
     least kWh to the destination) and ``budget`` bound a battery electric vehicle's energy.
 
@@ -500,12 +520,17 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
     one is dropped when its time is no less than that of the last label settled at its node
     or its time bound no less than the last settled at the destination, and the search ends
     at the first label whose money bound reaches the fastest route's money (every label left
-    is beaten by that route)."""
+    is beaten by that route). With ``three`` (a battery electric vehicle where tolls cost
+    something) a label is dropped at its node only when one settled there is no worse in
+    money, time and kWh, a settled label whose charge left covers the kWh of any continuation
+    cheaper than the fastest route (at most its money over ``price``) counting as no worse in
+    kWh."""
     energy = hk is not None
     return _Found.of(_kernels().fixed_search(
         graph.indptr, graph.head, graph.time, w.money, w.kwh if energy else _NONE, hc, ht,
         hk if energy else _NONE, o, d, float(budget) if energy else _INF, float(fast[0]),
-        float(fast[1]), float(time_limit), bool(first_only), int(cap)))
+        float(fast[1]), float(time_limit), bool(first_only), int(cap), bool(three),
+        float(price)))
 
 
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
@@ -547,6 +572,7 @@ class _Trip:
     usable: float
     graph: _Graph
     weights: _Weights
+    tolled: bool = False  # a battery electric vehicle whose tolls cost something
 
     @property
     def origin_id(self) -> Hashable:
@@ -567,13 +593,9 @@ def _trip(net: Network, origin: Hashable, destination: Hashable, vehicle: Vehicl
           soc: float, prices: Prices, vehicles: Mapping[str, Vehicle] | None) -> _Trip:
     v = resolve_vehicle(vehicle, vehicles)
     soc = check_soc(soc)
-    if v.limited_by_charge and tolls_apply(net, prices):
-        raise VpcroError(f"the money/time searches of a battery electric vehicle ({v.name}) "
-                         f"take no tolls: price it with toll_rate_usd_per_mi=0 on a network "
-                         f"whose segments give no toll_usd of their own")
     o, d = net.node_index(origin), net.node_index(destination)
     return _Trip(net, v, soc, prices, o, d, v.usable_energy_kwh(soc), _graph(net),
-                 _weights(net, v, prices))
+                 _weights(net, v, prices), v.limited_by_charge and tolls_apply(net, prices))
 
 
 @dataclass
@@ -606,6 +628,8 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
                                 time_limit=limit, first_only=first_only, cap=cap)
         found.add(fast.segments, fast.cost_usd, fast.time_h)
         return _Outcome(found, fast)
+    if trip.tolled:
+        return _tolled_search(trip, extra=extra, first_only=first_only, cap=cap)
     # The money bound is run until the origin is settled (which gives the cheapest route),
     # then as far as the fastest route's money: a label beyond that is beaten by the fastest
     # route whatever its bound, and is dropped or never popped (the search ends first).
@@ -632,6 +656,49 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     hc, _ = money.finish(limit=_above(c_f))
     found = _fixed_search(graph, w, o, d, hc, ht, budget=budget, hk=hk, fast=(c_f, t_f),
                           time_limit=limit, first_only=first_only, cap=cap)
+    if fast.feasible:
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+    return _Outcome(found, fast if fast.feasible else None)
+
+
+def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | None,
+                   first_only: bool, cap: int) -> _Outcome:
+    """``_search`` for a battery electric vehicle where tolls cost something: labels (money,
+    time, kWh), pruned by the least kWh to the destination; with no route within the charge,
+    the least-energy route. When the fastest route is within the charge and costs no more than
+    the usable energy's worth, the search is on (money, time) alone: a route not beaten by
+    the fastest costs less, so (its money being at least a price times its kWh) is within the
+    charge, and so is every continuation of a label that beats another."""
+    w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
+    # No limit on the time bound: the cheapest route within the charge may be slower than the
+    # cheapest route.
+    ht, nt = _bound(graph, graph.time, d).finish()
+    if not ht[o] < _INF:
+        raise trip.no_route()
+    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+    limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
+    p_e = trip.prices.electricity_usd_per_kwh
+    if fast.feasible and fast.cost_usd * (1.0 + 4 * TIE) < p_e * trip.usable:
+        hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
+        found = _fixed_search(graph, w, o, d, hc, ht, budget=_INF, hk=None,
+                              fast=(fast.cost_usd, fast.time_h), time_limit=limit,
+                              first_only=first_only, cap=cap)
+        found.add(fast.segments, fast.cost_usd, fast.time_h)
+        return _Outcome(found, fast)
+    energy = _bound(graph, w.kwh, d)
+    energy.run(stop=o)
+    (least,) = trip.priced([_kernels().follow(energy.nxt, graph.head, o, d)],
+                           PARETO_OBJECTIVE)
+    if not least.feasible:
+        return _Outcome(None, None, least.segments)
+    # A fastest route within the charge beats every label it is no better than; one beyond it
+    # bounds nothing.
+    c_f, t_f = (fast.cost_usd, fast.time_h) if fast.feasible else (_INF, _INF)
+    hc, _ = _bound(graph, w.lower, d).finish(limit=_above(c_f))
+    hk, _ = energy.finish(limit=_above(trip.usable))
+    found = _fixed_search(graph, w, o, d, hc, ht, budget=trip.usable, hk=hk, fast=(c_f, t_f),
+                          time_limit=limit, first_only=first_only, cap=cap, three=True,
+                          price=p_e)
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
     return _Outcome(found, fast if fast.feasible else None)
@@ -767,8 +834,7 @@ def pareto_routes(net: Network, origin: Hashable, destination: Hashable,
     NoRouteError
         When the destination cannot be reached.
     VpcroError
-        For an unknown node or vehicle, an invalid ``soc`` or count, or a battery electric
-        vehicle at prices at which the network's tolls cost something.
+        For an unknown node or vehicle, or an invalid ``soc`` or count.
     """
     if max_routes is not None:
         max_routes = _check_count(max_routes, "max_routes", 2)
