@@ -989,8 +989,6 @@ def warm_up() -> None:
                         traffic=[2, 2, 0, 0], toll=[False, False, True, True])
     for prices in (Prices(), Prices(toll_rate_usd_per_mi=0.1)):
         for name, soc in (("CV", DEFAULT_SOC), ("BEV100", DEFAULT_SOC), ("PHEV20", 0.4)):
-            if name == "BEV100" and tolls_apply(net, prices):
-                continue  # a battery electric vehicle's searches refuse tolls
             pareto_routes(net, 0, 3, name, soc=soc, prices=prices)
             value_of_time_route(net, 0, 3, name, soc=soc, prices=prices, value_of_time=10.0)
             cheapest_within(net, 0, 3, name, soc=soc, prices=prices, extra_minutes=1.0)
