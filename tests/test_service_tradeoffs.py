@@ -16,6 +16,7 @@ from vpcro import _checks  # noqa: E402
 from vpcro.core import pareto  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
 from vpcro.service.engine import SEARCHES, RoutingEngine  # noqa: E402
+from vpcro.core.tradeoffs import minutes_and_money_text  # noqa: E402
 from vpcro.service.schemas import RouteRequest, RouteResponse  # noqa: E402
 
 from test_service_api import CITY, client, far_pair  # noqa: E402,F401 (the fixture)
@@ -72,10 +73,8 @@ def test_the_pareto_set_and_the_picked_routes_are_the_librarys(client, vehicle, 
         assert props["extra_minutes"] == 60.0 * (route.time_h - fastest.time_h)
         assert props["saving_usd"] == fastest.cost_usd - route.cost_usd
         assert (props["cheapest"], props["fastest"]) == (k == 0, k == len(s.routes) - 1)
-        assert props["label"] == ("fastest" if props["fastest"] else
-                                  f"+{props['extra_minutes']:.0f} min, "
-                                  f"-${props['saving_usd']:.2f}"
-                                  if props["extra_minutes"] >= 0.95 else props["label"])
+        assert props["label"] == ("fastest" if props["fastest"] else minutes_and_money_text(
+            props["extra_minutes"], props["saving_usd"]))
         assert feature["geometry"]["coordinates"] == route.geometry()
     assert [[r["from_usd_per_h"], r["to_usd_per_h"], r["route"]]
             for r in got["value_of_time_ranges"]] == [list(r) for r in
@@ -246,3 +245,10 @@ def test_a_battery_electric_pareto_set_on_porto_with_its_tolls_is_the_librarys(p
     same_route(doc["routes"]["within"]["properties"],
                pareto.cheapest_within(net, o, d, "BEV100", soc=soc, prices=prices,
                                       extra_minutes=4.0))
+
+
+@pytest.mark.parametrize("minutes,usd,label", [
+    (4.2, 0.314, "+4 min, -$0.31"), (0.96, 1.0, "+1 min, -$1.00"), (0.5, 0.02, "+0.5 min, -$0.02"),
+    (0.05, 0.004, "+3 s, -$0.0040"), (0.001, 0.00003, "+1 s, -$0.0000")])
+def test_a_pareto_label_never_reads_as_no_difference_in_time(minutes, usd, label):
+    assert minutes_and_money_text(minutes, usd) == label

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 from pathlib import Path
 
 import pytest
@@ -131,7 +132,7 @@ def test_the_alternatives_are_drawn_labelled_and_the_value_of_time_picks_among_t
     assert page.locator("path.vpcro-alt").count() == n
     labels = page.locator(".vpcro-alt-label").all_inner_texts()
     assert labels == [f["properties"]["label"] for f in routes]
-    assert labels[-1] == "fastest" and all(t.startswith("+") and "min, -$" in t for t in labels[:-1])
+    assert labels[-1] == "fastest" and all(re.fullmatch(r"\+[0-9.]+ (min|s), -\$[0-9.]+", t) for t in labels[:-1])
     assert page.locator("#alternatives button.alt").count() == n
     # The labels on the map never cover one another; the chosen route's is always shown.
     _wait_for(page, _LABELS_APART)

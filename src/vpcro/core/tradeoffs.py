@@ -99,10 +99,23 @@ def tradeoffs(net: Network, origin: Hashable, destination: Hashable, vehicle: Ve
 
 
 def minutes_and_money_text(extra_minutes: float, saving_usd: float) -> str:
-    """A Pareto route's short label against the fastest: ``"+4 min, -$0.31"`` (minutes whole
-    from 1 up, to a tenth below)."""
-    minutes = f"{extra_minutes:.0f}" if extra_minutes >= 0.95 else f"{extra_minutes:.1f}"
-    return f"+{minutes} min, -${saving_usd:.2f}"
+    """A Pareto route's short label against the fastest: ``"+4 min, -$0.31"``.
+
+    Minutes are whole from 1 up and to a tenth from 0.1 up; below that the label gives seconds
+    (``"+4 s"``), so that no label reads as no difference. Dollars are to the cent from half a
+    cent up, else to a hundredth of a cent, as the command's tables give them.
+
+    >>> minutes_and_money_text(4.2, 0.314), minutes_and_money_text(0.03, 0.0004)
+    ('+4 min, -$0.31', '+2 s, -$0.0004')
+    """
+    if extra_minutes >= 0.95:
+        time = f"{extra_minutes:.0f} min"
+    elif extra_minutes >= 0.095:
+        time = f"{extra_minutes:.1f} min"
+    else:
+        time = f"{max(1, round(60.0 * extra_minutes))} s"
+    money = f"{saving_usd:.2f}" if saving_usd >= 0.005 else f"{saving_usd:.4f}"
+    return f"+{time}, -${money}"
 
 
 def versus_fastest(s: ParetoSet) -> list[dict[str, Any]]:
