@@ -3,6 +3,7 @@ the table and verdict of their targets."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import subprocess
@@ -96,3 +97,30 @@ def print_targets(rows: list[tuple[str, str, str, bool]]) -> list[str]:
         if not ok:
             failures.append(f"{name}: {got} (goal {goal})")
     return failures
+
+
+#: Run in a fresh interpreter (``fresh``) with a network's path: how long the load takes, the
+#: anonymous and resident memory it adds, and the network's size.
+LOAD_SCRIPT = r"""
+import json, sys, time
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+    return 0
+import vpcro
+anon, rss = status("RssAnon"), status("VmRSS")
+start = time.perf_counter()
+net = vpcro.load_network(sys.argv[1])
+load = time.perf_counter() - start
+print(json.dumps({"load_s": load, "anon": status("RssAnon") - anon,
+                  "rss": status("VmRSS") - rss, "nodes": net.n_nodes,
+                  "segments": net.n_segments}))
+"""
+
+
+def fresh(code: str, *args: object, timeout: float | None = 900) -> dict:
+    """What ``code`` prints as JSON (its last line), run in a fresh interpreter with ``args``."""
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                         text=True, check=True, timeout=timeout)
+    return json.loads(out.stdout.strip().splitlines()[-1])

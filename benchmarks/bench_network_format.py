@@ -46,8 +46,6 @@ worker"). The shipped network has no target. A missed target exits 2 (0 with ``-
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -55,27 +53,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_common import machine_state, print_targets, verdict  # noqa: E402
+from bench_common import LOAD_SCRIPT, fresh, machine_state, print_targets, verdict  # noqa: E402
 
 ROOT = HERE.parent
 PORTO_ALL = ROOT / "build" / "porto-all.geojson"
-
-# Run in a fresh interpreter: the load and the memory it adds.
-_LOAD = r"""
-import json, sys, time
-def status(key):
-    for line in open("/proc/self/status"):
-        if line.startswith(key + ":"):
-            return int(line.split()[1]) * 1024
-    return 0
-import vpcro
-anon, rss = status("RssAnon"), status("VmRSS")
-start = time.perf_counter()
-net = vpcro.load_network(sys.argv[1])
-load = time.perf_counter() - start
-print(json.dumps({"load_s": load, "anon": status("RssAnon") - anon,
-                  "rss": status("VmRSS") - rss}))
-"""
 
 # Both networks in one process, their routes timed in turn (the same machine load for both).
 _ROUTES = r"""
@@ -100,16 +81,9 @@ print(json.dumps({"first_s": first, "route_s": [statistics.median(t) for t in ti
 """
 
 
-def fresh(code: str, *args: object) -> dict:
-    """What ``code`` prints as JSON, run in a fresh interpreter with ``args``."""
-    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
-                         text=True, check=True, timeout=900)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def loads(path: Path, times: int) -> dict:
     """The median load of ``times`` fresh processes (the machine may be shared), its memory."""
-    runs = sorted((fresh(_LOAD, path) for _ in range(times)), key=lambda r: r["load_s"])
+    runs = sorted((fresh(LOAD_SCRIPT, path) for _ in range(times)), key=lambda r: r["load_s"])
     median = runs[len(runs) // 2]
     return {**median, "min_s": runs[0]["load_s"], "runs": times}
 

@@ -36,7 +36,6 @@ read. A missed target exits 2 (0 with ``--no-fail``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -46,26 +45,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_common import machine_state, print_targets, verdict  # noqa: E402
+from bench_common import LOAD_SCRIPT, fresh, machine_state, print_targets, verdict  # noqa: E402
 
 ROOT = HERE.parent
 FULL_COPIES = 100
 TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0}
-
-_LOAD = r"""
-import json, sys, time
-def status(key):
-    for line in open("/proc/self/status"):
-        if line.startswith(key + ":"):
-            return int(line.split()[1]) * 1024
-    return 0
-import vpcro
-anon = status("RssAnon")
-start = time.perf_counter()
-net = vpcro.load_network(sys.argv[1])
-print(json.dumps({"load_s": time.perf_counter() - start, "anon": status("RssAnon") - anon,
-                  "nodes": net.n_nodes, "segments": net.n_segments}))
-"""
 
 _QUERIES = r"""
 import json, resource, sys, time
@@ -108,12 +92,6 @@ def _run_measured(argv: list[str]) -> tuple[float, int, float]:
     if proc.returncode:
         raise SystemExit(f"{' '.join(argv)}: exit {proc.returncode}")
     return time.perf_counter() - start, usage.ru_maxrss * 1024, usage.ru_utime + usage.ru_stime
-
-
-def _json_run(code: str, *args: str) -> dict:
-    out = subprocess.run([sys.executable, "-c", code, *args], check=True, capture_output=True,
-                         text=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 #: The arrays a route is searched on (the rest, the document's columns, are read only for the
@@ -171,9 +149,9 @@ def main(argv: list[str] | None = None) -> int:
         import_s, import_rss, import_cpu = _run_measured([*env_python, "-m", "vpcro", "network",
                                               "import-osm", str(pbf), "--roads", "all",
                                               "-o", str(folder)])
-    load = min((_json_run(_LOAD, str(folder)) for _ in range(3)), key=lambda r: r["load_s"])
+    load = min((fresh(LOAD_SCRIPT, folder, timeout=None) for _ in range(3)), key=lambda r: r["load_s"])
     size, routing = _folder_bytes(folder)
-    queries = _json_run(_QUERIES, str(folder), str(args.queries))
+    queries = fresh(_QUERIES, folder, args.queries, timeout=None)
     print(f"\nnetwork: {load['nodes']} nodes, {load['segments']} segments "
           f"({load['nodes'] / copies:.0f} nodes a copy)")
     print(f"import: {import_s:.1f} s ({import_cpu:.1f} s of CPU), peak RSS "
