@@ -232,22 +232,18 @@ def _merge(first: np.ndarray, last: np.ndarray, direction: np.ndarray, key: np.n
     parts, revs, bounds = array("q"), array("b"), array("q", [0])
 
     def walk(start: int, chain: int) -> None:
-        rev = F[chain] != start
-        parts.append(chain)
-        revs.append(rev)
-        used[chain] = 1
-        end = F[chain] if rev else L[chain]
-        current = chain
-        while thru[end]:
-            nxt = T1[end] if T0[end] == current else T0[end]
-            if used[nxt]:
-                break
-            rev = F[nxt] != end
-            parts.append(nxt)
+        end = start
+        while True:
+            rev = F[chain] != end
+            parts.append(chain)
             revs.append(rev)
-            used[nxt] = 1
-            end = F[nxt] if rev else L[nxt]
-            current = nxt
+            used[chain] = 1
+            end = F[chain] if rev else L[chain]
+            if not thru[end]:
+                break
+            chain = T1[end] if T0[end] == chain else T0[end]
+            if used[chain]:
+                break
         bounds.append(len(parts))
 
     for node in visit_l:
