@@ -266,7 +266,121 @@ def read_traffic_csv(path: str | Path, net: Network) -> Observations:
     return obs
 
 
-def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> Observations:
+@dataclass(frozen=True)
+class SumoMatch:
+    """Which vpcro segment each SUMO edge runs along (see the module docstring).
+
+    Attributes
+    ----------
+    edges
+        SUMO edge id -> ``(segment, length_m, first, last)``: the segment, the edge's length,
+        and the positions of its from- and to-junction in the segment's ``osm_node_ids``.
+    unmatched
+        How many SUMO edges match no segment.
+    """
+
+    edges: dict[str, tuple[int, float, int, int]]
+    unmatched: int
+
+    def segment_edges(self) -> dict[int, list[str]]:
+        """Each matched segment's SUMO edges in driving order.
+
+        Returns
+        -------
+        dict of int to list of str
+            Segment index -> edge ids, by their position along the segment.
+        """
+        chains: dict[int, list[tuple[int, str]]] = defaultdict(list)
+        for edge_id, (s, _, first, _) in self.edges.items():
+            chains[s].append((first, edge_id))
+        return {s: [e for _, e in sorted(chain)] for s, chain in chains.items()}
+
+
+def read_sumo_net(sumo_net: str | Path) -> Any:
+    """Read a SUMO network with sumolib (no internal edges).
+
+    Parameters
+    ----------
+    sumo_net
+        The SUMO network (``.net.xml``, or ``.net.xml.gz``).
+
+    Returns
+    -------
+    sumolib.net.Net
+
+    Raises
+    ------
+    VpcroError
+        When sumolib is not installed, or the file is missing or not a SUMO network.
+    """
+    try:
+        import sumolib
+    except ImportError:
+        raise VpcroError("reading SUMO data needs sumolib: pip install 'vpcro[sumo]'") from None
+    sumo_net = Path(sumo_net)
+    if not sumo_net.is_file():
+        raise VpcroError(f"{sumo_net}: no such file")
+    try:
+        return sumolib.net.readNet(str(sumo_net), withInternal=False)
+    except Exception as exc:  # sumolib raises whatever its XML parser raises
+        raise VpcroError(f"{sumo_net}: not a readable SUMO network: {exc}") from None
+
+
+def match_sumo_edges(snet: Any, net: Network) -> SumoMatch:
+    """Match a SUMO network's edges to a network's segments by their OSM junction ids.
+
+    Parameters
+    ----------
+    snet
+        A SUMO network (:func:`read_sumo_net`).
+    net
+        A network imported with ``vpcro network import-osm`` (its segments'
+        ``osm_node_ids``).
+
+    Returns
+    -------
+    SumoMatch
+
+    Raises
+    ------
+    VpcroError
+        When the network's segments have no ``osm_node_ids``.
+    """
+    # Where each OSM node sits on each segment, in driving order.
+    position: dict[str, list[tuple[int, int]]] = defaultdict(list)
+    nodes_of: list[list[Any]] = []
+    for s in range(net.n_segments):
+        nodes = net.segment_properties(s).get("osm_node_ids") or ()
+        nodes_of.append(list(nodes))
+        for k, node in enumerate(nodes):
+            position[str(node)].append((s, k))
+    if not position:
+        raise VpcroError(f"{net.source}: segments have no osm_node_ids (import the network "
+                         f"with 'vpcro network import-osm' to match SUMO data)")
+    edges: dict[str, tuple[int, float, int, int]] = {}
+    unmatched = 0
+    junctions = {node.getID() for node in snet.getNodes()}
+    for edge in snet.getEdges():
+        a, b = edge.getFromNode().getID(), edge.getToNode().getID()
+        at_b = dict(position.get(b, ()))
+        # A SUMO edge joins two junctions with none between them: a segment that passes another
+        # junction between a and b runs along a different road from a to b.
+        match, span, first = None, 0, 0
+        for s, k in position.get(a, ()):
+            j = at_b.get(s, -1)
+            between = nodes_of[s][k + 1:j]
+            if j > k and (match is None or j - k < span) and not any(
+                    str(n) in junctions for n in between):
+                match, span, first = s, j - k, k
+        if match is None:
+            unmatched += 1
+        else:
+            edges[edge.getID()] = (match, edge.getLength(), first, first + span)
+    return SumoMatch(edges, unmatched)
+
+
+def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network, *,
+                       match: SumoMatch | None = None) -> Observations:
     """Read SUMO edge data and match its edges to the network's segments.
 
     Parameters
@@ -278,6 +392,9 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
     net
         A network imported with ``vpcro network import-osm`` (its segments' ``osm_node_ids``
         are what SUMO edges are matched by; see the module docstring).
+    match
+        The SUMO network's edges matched to ``net`` (:func:`match_sumo_edges`), when already
+        made: ``sumo_net`` is then not read again.
 
     Returns
     -------
@@ -296,43 +413,13 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
     except ImportError:
         raise VpcroError("reading SUMO data needs sumolib: pip install 'vpcro[sumo]'") from None
     path, sumo_net = Path(path), Path(sumo_net)
-    for p in (path, sumo_net):
-        if not p.is_file():
-            raise VpcroError(f"{p}: no such file")
-    try:
-        snet = sumolib.net.readNet(str(sumo_net), withInternal=False)
-    except Exception as exc:  # sumolib raises whatever its XML parser raises
-        raise VpcroError(f"{sumo_net}: not a readable SUMO network: {exc}") from None
+    if not path.is_file():
+        raise VpcroError(f"{path}: no such file")
+    if match is None:
+        match = match_sumo_edges(read_sumo_net(sumo_net), net)
+    edge_match = match.edges
 
-    # Where each OSM node sits on each segment, in driving order.
-    position: dict[str, list[tuple[int, int]]] = defaultdict(list)
-    for s in range(net.n_segments):
-        for k, node in enumerate(net.segment_properties(s).get("osm_node_ids") or ()):
-            position[str(node)].append((s, k))
-    if not position:
-        raise VpcroError(f"{net.source}: segments have no osm_node_ids (import the network "
-                         f"with 'vpcro network import-osm' to match SUMO data)")
-    edge_match: dict[str, tuple[int, float]] = {}
-    unmatched_edges = 0
-    junctions = {node.getID() for node in snet.getNodes()}
-    for edge in snet.getEdges():
-        a, b = edge.getFromNode().getID(), edge.getToNode().getID()
-        at_b = dict(position.get(b, ()))
-        # A SUMO edge joins two junctions with none between them: a segment that passes another
-        # junction between a and b runs along a different road from a to b.
-        match, span = None, 0
-        for s, k in position.get(a, ()):
-            j = at_b.get(s, -1)
-            between = net.segment_properties(s)["osm_node_ids"][k + 1:j]
-            if j > k and (match is None or j - k < span) and not any(
-                    str(n) in junctions for n in between):
-                match, span = s, j - k
-        if match is None:
-            unmatched_edges += 1
-        else:
-            edge_match[edge.getID()] = (match, edge.getLength())
-
-    obs = Observations(source=path.name, kind="speed", unmatched=unmatched_edges)
+    obs = Observations(source=path.name, kind="speed", unmatched=match.unmatched)
     # Per segment and bin: matched length and travel time, and sampled seconds as the weight.
     acc: dict[tuple[int, Bin], list[float]] = defaultdict(lambda: [0.0, 0.0, 0.0])
     try:
@@ -355,7 +442,7 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
                     raise VpcroError(f"{path}: interval {format_bin(b)}: edge {shown(edge.id)}: "
                                      f"sampledSeconds must be a positive number, got "
                                      f"{shown(sampled)}")
-                s, length = hit
+                s, length = hit[0], hit[1]
                 a = acc[(s, b)]
                 a[0] += length
                 # A standing queue's time over the edge is unbounded: counted at a crawl, which
@@ -371,6 +458,22 @@ def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network) -> 
     for (s, b), (length, seconds, sampled) in acc.items():
         obs.by_segment[s].append((b, 3.6 * length / seconds, sampled))
     return obs
+
+
+def in_period(b: Bin | None, period: Bin | None) -> bool:
+    """Whether a data entry's bin counts for a period (an entry without a bin, or no period,
+    always does)."""
+    return b is None or period is None or (period[0] <= b[0] and b[1] <= period[1])
+
+
+def period_speed(entries: list[tuple[Bin | None, Any, float]], period: Bin | None
+                 ) -> float | None:
+    """A segment's observed speed in a period: its bins' speeds inside the period, averaged
+    by their weights (SUMO: sampled seconds); None without data there."""
+    chosen = [(v, w) for b, v, w in entries if in_period(b, period)]
+    if not chosen:
+        return None
+    return sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
 
 
 @dataclass
@@ -485,14 +588,13 @@ def apply_traffic(doc: dict[str, Any], net: Network, obs: Observations, *,
     for s in range(net.n_segments):
         props: dict[str, Any] = {}
         entries = obs.by_segment.get(s, [])
-        chosen = [(v, w) for b, v, w in entries
-                  if b is None or period is None or (period[0] <= b[0] and b[1] <= period[1])]
+        chosen = [(v, w) for b, v, w in entries if in_period(b, period)]
         if obs.kind == "speed" and entries:
             props["observed_kph_by_bin"] = {format_bin(b): round(v, 3) for b, v, _ in entries
                                             if b is not None} or None
         if chosen:
             if obs.kind == "speed":
-                speed = sum(v * w for v, w in chosen) / sum(w for _, w in chosen)
+                speed = period_speed(entries, period)
                 free = net.segment_properties(s).get("free_flow_kph", free_flow_kph)
                 if free is None:
                     raise VpcroError(f"{net.source}: feature {int(net.feature[s])}: "
