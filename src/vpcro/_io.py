@@ -382,6 +382,44 @@ def check_output_folder(out: str | Path, *, kind: str,
     return path
 
 
+def open_output_folder(out: str | Path, *, kind: str, inputs: Iterable[str | Path | None] = (),
+                       identity: dict[str, str] | None = None, force: bool = False) -> Path:
+    """Make, or take up again, an output folder written in place a piece at a time (each piece
+    whole, by ``atomic_write_text`` or ``write_folder``): a resumable output whose finished
+    pieces a rerun finds where they are.
+
+    The folder is checked as ``check_output_folder`` checks it, made if new, and marked as
+    vpcro's (with ``identity``) before anything is written in it; ``close_output_folder``
+    records what it holds at the end.
+
+    Returns
+    -------
+    Path
+        The folder, resolved.
+    """
+    path = check_output_folder(out, kind=kind, inputs=inputs, identity=identity, force=force)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path / MARKER, [json.dumps(
+            {"written_by": "vpcro", "kind": kind, **({"identity": identity} if identity else {})})
+            + "\n"])
+    except OSError as exc:
+        raise VpcroError(f"{out}: cannot write the {kind}: {_reason(exc)}") from None
+    return path
+
+
+def close_output_folder(path: str | Path, *, kind: str,
+                        identity: dict[str, str] | None = None) -> None:
+    """Record in the marker of a folder made by ``open_output_folder`` every file it now holds
+    (anything added later is someone else's)."""
+    path = Path(path)
+    doc: dict[str, Any] = {"written_by": "vpcro", "kind": kind}
+    if identity:
+        doc["identity"] = identity
+    doc["files"] = [f for f in _listing(path) if not _LEFTOVER.match(Path(f).name)]
+    atomic_write_text(path / MARKER, [json.dumps(doc) + "\n"])
+
+
 def work_folder(out: str | Path) -> Path:
     """The folder a resumable output is written in (``write_folder(..., resumable=True)``):
     beside ``out``, hidden, and the same on every run, so that a killed run's work is found."""

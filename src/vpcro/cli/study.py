@@ -43,7 +43,18 @@ if TYPE_CHECKING:
     from ..study.results import StudyResult
 
 
-@click.command(context_settings=CONTEXT)
+class _StudyCommand(click.Command):
+    """``vpcro study``, whose first argument may also be ``adoption``: the adoption study."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        if args and args[0] == "adoption":
+            return adoption.make_context("adoption", list(args[1:]), parent=parent, **extra)
+        return super().make_context(info_name, args, parent=parent, **extra)
+
+
+@click.command(context_settings=CONTEXT, cls=_StudyCommand,
+               epilog="vpcro study adoption --help: the adoption study (many drivers on "
+                      "vpcro's routes, simulated with SUMO).")
 @click.argument("network", required=False, type=click.Path())
 @click.option("--vehicles", "vehicle_names", default=",".join(DEFAULT_VEHICLES),
               show_default=True, metavar="NAMES|FILE",
@@ -423,3 +434,141 @@ def _tolls_text(result: StudyResult) -> list[str]:
 
 def _megabytes(size: int) -> str:
     return f"{size / 1e9:.2f} GB" if size >= 1e9 else f"{size / 1e6:.1f} MB"
+
+
+# --------------------------------------------------------------------------------------------
+# vpcro study adoption
+
+
+@click.command(context_settings=CONTEXT)
+@click.argument("network", required=False, type=click.Path())
+@click.option("--scenario", "scenario_dir", default=None, type=click.Path(),
+              show_default="the shipped Porto scenario (porto-sumo)",
+              help="The SUMO scenario folder (scenario.json, its SUMO network and trips) tied "
+                   "to the network.")
+@click.option("--levels", default="0,10,25,50,100", show_default=True, metavar="PCT,...",
+              help="Adoption levels, percent of the simulated trips (0, the baseline, always "
+                   "runs).")
+@click.option("--fleet", "fleet_file", default=None, type=click.Path(dir_okay=False),
+              show_default="CV 60%, HEV 20%, PHEV20/40/60 and BEV100 5% each at SOC 90% "
+                           "(assumed)",
+              help="The fleet mix: CSV (vehicle,share,soc) or TOML ([[fleet]] tables).")
+@click.option("--vehicle-file", type=click.Path(dir_okay=False), default=None,
+              help="TOML file of vehicles the fleet may name, beside the shipped library.")
+@click.option("--seed", type=click.IntRange(0, 2 ** 32 - 1), default=42, show_default=True,
+              help="Seed of the draw (vehicles, adopters) and of SUMO.")
+@click.option("--period", default=None, show_default="the scenario's (am-peak)",
+              help="The traffic period whose shipped classes the study starts from.")
+@click.option("--tolerance", type=float, default=0.01, show_default=True,
+              help="Converged when at most this share of the adopters changed route.")
+@click.option("--max-iterations", type=int, default=6, show_default=True,
+              help="Simulations per level at most (1 to 50).")
+@click.option("--out", "out_dir", default="vpcro-adoption", show_default=True,
+              type=click.Path(file_okay=False),
+              help="Folder for summary.json and the checkpoints (new, empty or written by "
+                   "vpcro; a rerun of the same study takes up its finished iterations).")
+@click.option("--force", is_flag=True,
+              help="Take the --out folder even when it holds a study of other inputs (never a "
+                   "folder vpcro did not write).")
+@with_prices
+@toll_option("0: the paper's study has no tolls")
+def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, period, tolerance,
+             max_iterations, out_dir, force, electricity_price, gasoline_price,
+             toll_rate) -> None:
+    """The adoption study: congestion and savings when a share of the fleet follows vpcro.
+
+    For each adoption level the adopters take vpcro's least-cost routes, the others SUMO's; the
+    traffic is simulated, re-classed and routed again until the routes settle. Writes
+    summary.json (and the report, where vpcro has it) to --out.
+    """
+    import importlib
+    import importlib.util
+
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, \
+        TextColumn, TimeElapsedColumn
+
+    from ..study.adoption import (
+        DEFAULT_SCENARIO,
+        AdoptionOptions,
+        Callbacks,
+        default_fleet,
+        finish_study,
+        load_fleet,
+        open_study,
+        parse_levels,
+        run_adoption_study,
+    )
+    from ..study.adoption.loop import check_options
+
+    chosen_levels = parse_levels(levels)
+    fleet = (load_fleet(fleet_file, vehicle_file) if fleet_file is not None
+             else default_fleet(load_vehicles(vehicle_file)))
+    options = AdoptionOptions(fleet=fleet, levels=chosen_levels, seed=seed, period=period,
+                              tolerance=tolerance, max_iterations=max_iterations,
+                              prices=prices_from(electricity_price, gasoline_price, toll_rate))
+    check_options(options)
+    folder = DEFAULT_SCENARIO if scenario_dir is None else scenario_dir
+    if scenario_dir is None and not os.path.isdir(folder):
+        raise VpcroError(f"the shipped SUMO scenario ({folder}) is not installed; give "
+                         f"--scenario DIR")
+    out_dir = os.path.expanduser(out_dir)
+    console = Console(stderr=True)
+    log = None if console.is_terminal else _LogLines()
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+               MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=True,
+                  disable=not console.is_terminal) as bar:
+        loading = bar.add_task("loading the scenario and the network", total=None)
+        scenario, net_path, net = open_study(folder, network, options)
+        bar.update(loading, total=1, completed=1)
+        task = bar.add_task("levels", total=len(chosen_levels))
+        seen: list[float] = []
+
+        def step(level: float, k: int, what: str) -> None:
+            if level not in seen:
+                seen.append(level)
+            bar.update(task, completed=len(seen) - 1,
+                       description=f"level {level:g}%: iteration {k}: {what}")
+            if log:
+                log.step(f"level {level:g}%: iteration {k}: {what}", 0, 0, None)
+
+        callbacks = Callbacks(step=step, note=lambda line: console.print(
+            f"vpcro: {line}", markup=False, highlight=False, soft_wrap=True))
+        try:
+            out, summary = run_adoption_study(scenario, net_path, net, out_dir, options,
+                                              callbacks=callbacks, force=force)
+        except KeyboardInterrupt:
+            click.echo(f"vpcro: interrupted; the finished iterations are kept in {out_dir}: "
+                       f"the same command resumes the study", err=True)
+            sys.exit(130)
+        bar.update(task, completed=len(chosen_levels))
+    # The report is another module's; written only where this vpcro has it.
+    if importlib.util.find_spec("vpcro.study.report.adoption") is not None:
+        report = importlib.import_module("vpcro.study.report.adoption")
+        report.write_report(out, summary, net)
+    finish_study(out, scenario, net_path, options)
+    click.echo(_adoption_text(out, summary))
+
+
+def _adoption_text(out, summary: dict) -> str:
+    lines = [f"{summary['network']['name']}: {summary['scenario']['trips']} simulated trips "
+             f"({summary['scenario']['name']}), period {summary['period']}, seed "
+             f"{summary['seed']}"]
+    for e in summary["per_level"]:
+        fleet, sav = e["fleet"], e["adopter_savings"]
+        bits = [f"level {e['level']:>5g}%: {e['adopters_count']} adopters of {e['trips']}",
+                f"{e['iterations']} iterations (residual {e['residual']:.3f}"
+                f"{'' if e['converged'] else ', not converged'})",
+                f"fleet ${fleet['money_usd']:.2f}, {fleet['time_h']:.1f} h"
+                if fleet["trips"] else "no trips"]
+        if sav["survives_pct"] is not None:
+            bits.append(f"adopters save {sav['pct']:.1f}% ({sav['survives_pct']:.0f}% of the "
+                        f"one-driver saving)")
+        bits.append(f"{len(e['changed_segments'])} segments changed class")
+        lines.append("  " + "; ".join(bits))
+    sim = sum(e["seconds"]["simulation"] for e in summary["per_level"])
+    routing = sum(e["seconds"]["routing"] for e in summary["per_level"])
+    lines.append(f"  time: simulation {sim:.1f} s, routing {routing:.1f} s, total "
+                 f"{summary['seconds']['total']:.1f} s")
+    lines.append(f"wrote summary.json to {out}")
+    return "\n".join(lines)
