@@ -48,7 +48,8 @@ class _StudyCommand(click.Command):
 
     def make_context(self, info_name, args, parent=None, **extra):
         if args and args[0] == "adoption":
-            return adoption.make_context("adoption", list(args[1:]), parent=parent, **extra)
+            return adoption.make_context(f"{info_name} adoption", list(args[1:]), parent=parent,
+                                         **extra)
         return super().make_context(info_name, args, parent=parent, **extra)
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +29,9 @@ from .loop import (
     AdoptionOptions,
     Callbacks,
     parse_levels,
-    run_adoption,
+    run_levels,
 )
+from .summary import build_summary
 from .scenario import Scenario, load_scenario, scenario_network
 
 #: What the output folder's marker calls it.
@@ -41,7 +43,8 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "data" / "porto-sumo"
 __all__ = ["DEFAULT_FLEET_SOC", "DEFAULT_LEVELS", "DEFAULT_MAX_ITERATIONS", "DEFAULT_SCENARIO",
            "DEFAULT_TOLERANCE", "KIND", "SUMMARY", "AdoptionOptions", "Callbacks", "Fleet",
            "FleetShare", "Scenario", "default_fleet", "draw", "load_fleet", "load_scenario",
-           "open_study", "parse_levels", "run_adoption_study", "scenario_network"]
+           "finish_study", "open_study", "parse_levels", "run_adoption_study",
+           "scenario_network"]
 
 
 def study_identity(net_path: Path, scenario: Scenario, options: AdoptionOptions
@@ -84,7 +87,7 @@ def run_adoption_study(scenario: Scenario, net_path: Path, net: Network, out: st
         The output folder: new, empty, or one vpcro wrote (a study of other inputs only with
         ``force``); its checkpoints are taken up.
     options, callbacks
-        As for ``loop.run_adoption``.
+        As for ``loop.run_levels``.
 
     Returns
     -------
@@ -94,7 +97,10 @@ def run_adoption_study(scenario: Scenario, net_path: Path, net: Network, out: st
     identity = study_identity(net_path, scenario, options)
     folder = open_output_folder(out, kind=KIND, inputs=(net_path, scenario.folder),
                                 identity=identity, force=force)
-    summary = run_adoption(net, net_path, scenario, folder, options, callbacks)
+    t_start = time.perf_counter()
+    callbacks = callbacks or Callbacks()
+    study, results = run_levels(net, net_path, scenario, folder, options, callbacks)
+    summary = build_summary(study, results, callbacks, t_start)
     atomic_write_text(folder / SUMMARY, [json.dumps(summary, indent=1) + "\n"])
     return folder, summary
 

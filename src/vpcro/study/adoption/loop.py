@@ -465,10 +465,10 @@ def run_level(out: Path, study: Study, level: float, baseline: np.ndarray | None
     return done
 
 
-def run_adoption(net: Network, net_path: Path, scenario: Scenario, out: Path,
-                 options: AdoptionOptions, callbacks: Callbacks | None = None
-                 ) -> dict[str, Any]:
-    """Run every level (level 0 first: the baseline) and return the summary.
+def run_levels(net: Network, net_path: Path, scenario: Scenario, out: Path,
+               options: AdoptionOptions, callbacks: Callbacks | None = None
+               ) -> tuple[Study, dict[float, list[Iteration]]]:
+    """Run (or read back) every level, level 0 (the baseline) first.
 
     Parameters
     ----------
@@ -478,7 +478,7 @@ def run_adoption(net: Network, net_path: Path, scenario: Scenario, out: Path,
     scenario
         The SUMO scenario.
     out
-        The output folder, already checked and made (``study.adoption.open_output``): the
+        The output folder, already checked and made (``_io.open_output_folder``): the
         checkpoints go in its ``levels/``.
     options
         The study's options.
@@ -487,13 +487,11 @@ def run_adoption(net: Network, net_path: Path, scenario: Scenario, out: Path,
 
     Returns
     -------
-    dict
-        ``summary.json``'s document (``summary.build_summary``).
+    tuple of (Study, dict)
+        What the levels share, and each level's iterations (the last is its result), which
+        ``summary.build_summary`` turns into the summary.
     """
-    from .summary import build_summary
-
     callbacks = callbacks or Callbacks()
-    t_start = time.perf_counter()
     study = prepare_study(net, net_path, scenario, options)
     results: dict[float, list[Iteration]] = {}
     baseline = None
@@ -501,5 +499,4 @@ def run_adoption(net: Network, net_path: Path, scenario: Scenario, out: Path,
         results[level] = run_level(out, study, level, baseline, callbacks)
         if level == 0:
             baseline = results[level][-1].speeds
-    return build_summary(study, results, callbacks, t_start)
-
+    return study, results
