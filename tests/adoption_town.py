@@ -44,6 +44,7 @@ def build_town(folder: Path, n_trips: int = 1200, seed: int = 7) -> dict:
     sumolib = pytest.importorskip("sumolib")
     from vpcro.formats.geojson import write_network_document
     from vpcro.formats.osm import import_osm
+    from vpcro.study.adoption.simulate import installed_version
 
     home = Path(sumo.SUMO_HOME)
     netconvert = shutil.which("netconvert", path=str(home / "bin"))
@@ -96,7 +97,7 @@ def build_town(folder: Path, n_trips: int = 1200, seed: int = 7) -> dict:
                 "network": "town.geojson", "network_sha256": sha, "sumo_net": "net.xml.gz",
                 "trips": "trips.xml.gz", "begin": "07:00", "end": "07:30",
                 "period": "am-peak", "bin_minutes": 5, "seed": seed,
-                "sumo_version": "test", "sumo_options": ["--mesosim", "true",
+                "sumo_version": installed_version(), "sumo_options": ["--mesosim", "true",
                                                          "--time-to-teleport", "300",
                                                          "--meso-junction-control", "true"],
                 "trips_count": n_trips, "modelled": True, "provenance": {"source": "a test"}}

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from adoption_town import build_town
+from clirun import one_line_error, run_cli
 
 from vpcro import VpcroError
 from vpcro.core.pricing import price_route
@@ -376,16 +377,25 @@ def test_resume_after_a_kill(reference, town, tmp_path):
     assert not list(out.glob("levels/*/.*vpcro-tmp*"))  # the killed run's leftovers are gone
 
 
-def test_the_command_refuses_bad_folders(town, tmp_path):
+def refused(capsys, *args) -> str:
+    """Run ``vpcro ARGS[:-1]`` in this process and check it fails in one line saying
+    ``ARGS[-1]``."""
+    code, _, err = run_cli(capsys, *args[:-1])
+    return one_line_error(code, err, args[-1])
+
+
+def test_the_command_refuses_bad_inputs_in_one_line(town, tmp_path, capsys):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("mine")
-    proc = cli(*study_args(town, mine))
-    assert proc.returncode != 0 and "vpcro did not write" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-    proc = cli(str(town["network"]), "--scenario", str(tmp_path / "none"), "--out",
-               str(tmp_path / "o"))
-    assert proc.returncode != 0 and "no such scenario folder" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-    proc = cli("--fleet", str(tmp_path / "missing.csv"), "--scenario", str(town["scenario"]))
-    assert proc.returncode != 0 and "missing.csv" in proc.stderr
+    refused(capsys, "study", "adoption", *study_args(town, mine), "vpcro did not write")
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    scenario = ("--scenario", town["scenario"])
+    refused(capsys, "study", "adoption", town["network"], "--scenario", tmp_path / "none",
+            "--out", tmp_path / "o", "no such scenario folder")
+    refused(capsys, "study", "adoption", "--fleet", tmp_path / "missing.csv", *scenario,
+            "missing.csv")
+    refused(capsys, "study", "adoption", "--levels", "0,101", *scenario, "--levels")
+    refused(capsys, "study", "adoption", "--max-iterations", "0", *scenario,
+            "--max-iterations must be 1 to 50")
+    assert not (tmp_path / "o").exists()

@@ -500,6 +500,7 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
         run_adoption_study,
     )
     from ..study.adoption.loop import check_options
+    from ..study.adoption.simulate import installed_version
 
     chosen_levels = parse_levels(levels)
     fleet = (load_fleet(fleet_file, vehicle_file) if fleet_file is not None
@@ -522,6 +523,12 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
         loading = bar.add_task("loading the scenario and the network", total=None)
         scenario, net_path, net = open_study(folder, network, options)
         bar.update(loading, total=1, completed=1)
+        installed = installed_version()
+        if scenario.sumo_version and installed and installed != scenario.sumo_version:
+            console.print(f"vpcro: note: the scenario was built with SUMO "
+                          f"{scenario.sumo_version}, this is SUMO {installed}: the simulated "
+                          f"traffic may differ from the scenario's own", markup=False,
+                          highlight=False, soft_wrap=True)
         task = bar.add_task("levels", total=len(chosen_levels))
         seen: list[float] = []
 

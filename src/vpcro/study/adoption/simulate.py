@@ -14,6 +14,7 @@ SUMO is the ``sumo`` binary of ``$SUMO_HOME``, else of the ``eclipse-sumo`` whee
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -77,6 +78,17 @@ def sumo_binary(name: str = "sumo") -> str:
 def sumo_env() -> dict[str, str]:
     """The environment SUMO runs in: this one with ``SUMO_HOME`` set."""
     return {**os.environ, "SUMO_HOME": str(sumo_home())}
+
+
+def installed_version() -> str:
+    """The version ``sumo --version`` reports (empty when it says none)."""
+    try:
+        out = subprocess.run([sumo_binary(), "--version"], capture_output=True, text=True,
+                             env=sumo_env(), timeout=60, check=False).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    m = re.search(r"Eclipse SUMO sumo (?:Version )?v?(\S+)", out)
+    return m.group(1) if m else ""
 
 
 @dataclass

@@ -7,12 +7,18 @@ the route SUMO's own routing stands for. The adopters are also priced on their f
 (their savings), and on the shipped classes (level 0's: traffic that does not answer to them),
 whose savings are the one-driver study's; ``survives_pct`` is the first over the second. A group
 without trips has ``trips: 0`` and null figures; every figure is finite.
+
+Beside the figures, a level says how many adopters it had (``adopters_count``; ``adopters`` is
+their group of figures, as ``fleet`` and ``others`` are) and how many of their SUMO routes had to
+be given as edges to pass through (``via_routes``, summed over the iterations: where the edges
+of consecutive segments do not join up in the SUMO network, e.g. a U-turn SUMO does not allow).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
@@ -162,7 +168,8 @@ def build_summary(study: Study, results: dict[float, list[Iteration]], callbacks
     meta = net.metadata or {}
     doc = {
         "format": FORMAT, "version": VERSION,
-        "network": {"name": meta.get("name") or net.source, "source": net.source,
+        "network": {"name": meta.get("name") or Path(net.source).stem,
+                    "source": Path(net.source).name,
                     "sha256": s.network_sha256},
         "scenario": s.to_summary(len(study.trips)),
         "period": study.period, "seed": study.options.seed,
