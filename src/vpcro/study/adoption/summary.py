@@ -90,9 +90,11 @@ def powertrain_labels(study: Study) -> list[str]:
             for n, s in zip(names, study.options.fleet.shares)]
 
 
-def level_summary(study: Study, level: float, its: list[Iteration], base: Iteration
-                  ) -> dict[str, Any]:
-    """One level's entry of ``per_level`` (see the module docstring)."""
+def level_summary(study: Study, level: float, its: list[Iteration], base: Iteration,
+                  shipped: tuple[list[np.ndarray], np.ndarray, np.ndarray]) -> dict[str, Any]:
+    """One level's entry of ``per_level`` (see the module docstring); ``shipped`` is every
+    eligible trip's fastest route on the shipped classes, and its money and time
+    (``fastest_on``), the same for every level."""
     t0 = time.perf_counter()
     final = its[-1]
     net = study.net
@@ -102,17 +104,15 @@ def level_summary(study: Study, level: float, its: list[Iteration], base: Iterat
     rows = np.flatnonzero(study.eligible)
     adopters = study.adopters(level)
     is_adopter = np.isin(rows, adopters)
-    fastest = route_trips(study, net_l, rows, "time")
-    routes = list(fastest)
-    for j, r in zip(np.flatnonzero(is_adopter), final.routes):
-        routes[j] = r
-    money, hours = _price(study, net_l, rows, routes)
-    fast_money, _ = _price(study, net_l, adopters,
-                           [fastest[j] for j in np.flatnonzero(is_adopter)])
+    _, fast_money_all, fast_hours_all = shipped if net_l is net else fastest_on(study, net_l)
+    least_money, least_hours = _price(study, net_l, adopters, final.routes)
+    money, hours = fast_money_all.copy(), fast_hours_all.copy()
+    money[is_adopter], hours[is_adopter] = least_money, least_hours
+    fast_money = fast_money_all[is_adopter]
     # On fixed traffic (the shipped classes): the adopters' routes of iteration 0, which were
     # found on them, against their fastest routes there.
     fixed_least, _ = _price(study, net, adopters, its[0].routes)
-    fixed_fast, _ = _price(study, net, adopters, route_trips(study, net, adopters, "time"))
+    fixed_fast = shipped[1][is_adopter]
 
     labels = powertrain_labels(study)
     entry = study.draw.entry[rows]
@@ -156,14 +156,23 @@ def level_summary(study: Study, level: float, its: list[Iteration], base: Iterat
     }
 
 
+def fastest_on(study: Study, net) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Every eligible trip's fastest route on ``net``, priced for its vehicle: the routes,
+    their money and their time."""
+    rows = np.flatnonzero(study.eligible)
+    routes = route_trips(study, net, rows, "time")
+    return (routes, *_price(study, net, rows, routes))
+
+
 def build_summary(study: Study, results: dict[float, list[Iteration]], callbacks: Callbacks,
                   t_start: float) -> dict[str, Any]:
-    """``summary.json``'s document (the format of docs/adoption.md)."""
+    """``summary.json``'s document (the format of docs/adoption-method.md)."""
     zero = results[0.0]
     per_level = []
+    shipped = fastest_on(study, study.net)
     for level, its in results.items():
         callbacks.step(level, len(its) - 1, "pricing")
-        per_level.append(level_summary(study, level, its, zero[-1]))
+        per_level.append(level_summary(study, level, its, zero[-1], shipped))
     net, s = study.net, study.scenario
     meta = net.metadata or {}
     doc = {
