@@ -26,7 +26,7 @@ from clirun import one_line_error, run_cli
 from vpcro import VpcroError
 from vpcro.core.pricing import price_route
 from vpcro.core.search import shortest_tree
-from vpcro.formats.traffic_data import classify_speed
+from vpcro.formats.traffic_data import classify_speed, read_sumo_edgedata
 from vpcro.study.adoption import (
     AdoptionOptions,
     default_fleet,
@@ -235,6 +235,12 @@ def test_re_classing_from_given_edge_data(town, tmp_path):
         assert ratios[s] == pytest.approx(expected, rel=1e-9)
         assert classes[s] == ("low", "average", "heavy").index(
             classify_speed(expected, 1.0, thresholds=study.thresholds))
+    # The edge data read with the study's matching are those read with the SUMO network.
+    alone = read_sumo_edgedata(tmp_path / "l.xml", scenario.sumo_net, net)
+    matched = read_sumo_edgedata(tmp_path / "l.xml", scenario.sumo_net, net,
+                                 match=study.sumo.match)
+    assert dict(alone.by_segment) == dict(matched.by_segment) and alone.by_segment
+    assert alone.unmatched == matched.unmatched
     # The baseline against itself is the shipped classes, to the bit.
     same = pivot(study.shipped_ratio, base, base, study.free_kph)
     assert (same == study.shipped_ratio).all()

@@ -50,7 +50,8 @@ __all__ = ["DEFAULT_FLEET_SOC", "DEFAULT_LEVELS", "DEFAULT_MAX_ITERATIONS", "DEF
 def study_identity(net_path: Path, scenario: Scenario, options: AdoptionOptions
                    ) -> dict[str, str]:
     """The output folder's identity: the inputs its checkpoints depend on (not the levels)."""
-    doc = {"network": str(Path(net_path).resolve()), "scenario": scenario.digest,
+    # The network by its content (checked against the scenario's): a moved copy is the same.
+    doc = {"network": scenario.network_sha256, "scenario": scenario.digest,
            "fleet": options.fleet.key(), "seed": options.seed,
            "period": options.period or scenario.period, "prices": repr(options.prices)}
     key = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
