@@ -286,12 +286,12 @@ def _fig_map(summary: Mapping[str, Any], net):
              else f"Only level {base:g}%: nothing to compare")
     ax.set_title(title, loc="left", fontweight="bold")
     heavier, lighter = changed_by_level(top) if top is not None else ([], [])
-    ax.legend(handles=[Line2D([], [], color=HEAVIER_COLOUR, lw=2.5,
+    fig.legend(handles=[Line2D([], [], color=HEAVIER_COLOUR, lw=2.5,
                               label=f"heavier ({len(heavier)} segments)"),
                        Line2D([], [], color=LIGHTER_COLOUR, lw=2.5,
                               label=f"lighter ({len(lighter)} segments)"),
                        Line2D([], [], color=NETWORK_GREY, lw=1.2, label="unchanged")],
-              loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+               loc="outside lower center", ncol=3, frameon=False)
     attribution = str((net.metadata or {}).get("attribution") or "")
     if attribution:
         ax.text(0.995, 0.006, attribution, transform=ax.transAxes, ha="right", va="bottom",
@@ -300,7 +300,7 @@ def _fig_map(summary: Mapping[str, Any], net):
     if small:
         for k, entry in enumerate(later):
             sub = fig.add_subplot(gs[1, k])
-            _draw_changes(sub, net, fig, entry, lw=0.7)
+            _draw_changes(sub, net, fig, entry, lw=0.9)
             _map_view(sub, net, coslat)
             h, low = changed_by_level(entry)
             sub.set_title(f"{number(entry['level']):g}%: {len(h)} heavier, {len(low)} lighter",

@@ -17,7 +17,7 @@ INTRO = (
     "changing. Every trip is then priced with the cost model (docs/model.md): money in US "
     "dollars, time from the model's speed per traffic class.")
 SCOPE = (
-    "Scenario: {scenario} ({trips} trips, simulated {begin} to {end} with SUMO {sumo}); traffic "
+    "Scenario: {scenario}, {trips} trips, simulated {begin} to {end} with SUMO {sumo}; traffic "
     "period {period}; levels {levels} of the trips; seed {seed}; fleet {fleet_source}.")
 NOT_MEASURED = (
     "The demand and the traffic here are simulated, not measured: every number below holds for "
@@ -104,12 +104,12 @@ PAPER_ANSWER = (
     "Here, on this simulated city: at {low} adoption the adopters keep {survives_low} of the "
     "saving each would have alone, at {top} {survives_top}; the segments whose class changes "
     "number {changed_low} at {low} and {changed_top} at {top}, and the fleet's mean trip "
-    "costs {fleet_change} at {top} against {base}.")
+    "cost changes by {fleet_change} from {base} to {top}.")
 PAPER_NO_ADOPTERS = "No level with adopters was computed, so the question is not answered here."
 
 LIMITS_HEADING = "Honest limits"
 LIMITS = (
-    "Simulated, not measured: the trips are a synthetic demand ({scenario}) and the traffic is "
+    "Simulated, not measured: the trips are a synthetic demand, {scenario}, and the traffic is "
     "SUMO's simulation of it; neither is calibrated to counts or speeds observed in the city. "
     "The numbers say what this model of the city does, not what its streets would.",
     "Mesoscopic simulation: SUMO's queue model of each edge (options {sumo_options}), not a "
