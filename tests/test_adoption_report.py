@@ -90,7 +90,7 @@ def make_summary(net, *, levels=LEVELS, seed: int = 7, converge_all: bool = Fals
                        "fixed_traffic_pct": None, "survives_pct": None}
         converged = converge_all or k != len(levels) - 1
         per_level.append({
-            "level": level, "trips": TRIPS,
+            "level": level, "adopters_count": adopters["trips"], "trips": TRIPS,
             "iterations": 1 if level == 0 else int(rng.integers(2, 7)),
             "residual": 0.0 if level == 0 else float(rng.uniform(0, 0.01 if converged else 0.05)),
             "converged": converged,
@@ -144,7 +144,8 @@ def test_the_report_and_its_figures_are_written_beside_the_summary_and_nothing_e
     assert [p.name for p in paths[2:]] == [f"{n}.png" for n in ADOPTION_FIGURES]
     assert all(p.parent == out and p.is_file() for p in paths)
     # Written through temporary files renamed into place: none left behind.
-    assert sorted(p.name for p in out.iterdir()) == sorted(["summary.json", *(p.name for p in paths)])
+    assert sorted(p.name for p in out.iterdir()) == sorted(["summary.json",
+                                                            *(p.name for p in paths)])
 
 
 def test_a_second_report_replaces_the_first_whole(written, grid, tmp_path):
@@ -154,6 +155,23 @@ def test_a_second_report_replaces_the_first_whole(written, grid, tmp_path):
     assert (tmp_path / "report.md").read_text(encoding="utf-8") == md
     assert (tmp_path / "report.html").read_text(encoding="utf-8") == page
     assert not [p for p in tmp_path.iterdir() if "tmp" in p.name]
+
+
+def test_a_write_that_fails_leaves_the_files_as_they_were(written, grid, tmp_path,
+                                                         monkeypatch):
+    _, summary, _, _, _ = written
+    (tmp_path / "report.md").write_text("the report before\n", encoding="utf-8")
+    (tmp_path / "adoption_map.png").write_bytes(b"the map before")
+
+    def no_space(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("vpcro._io.os.fsync", no_space)
+    with pytest.raises(vpcro.VpcroError, match="No space left on device"):
+        adoption.write_report(tmp_path, summary, grid)
+    assert (tmp_path / "report.md").read_text(encoding="utf-8") == "the report before\n"
+    assert (tmp_path / "adoption_map.png").read_bytes() == b"the map before"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adoption_map.png", "report.md"]
 
 
 def test_every_figure_is_a_real_png_embedded_in_the_page(written):
@@ -167,8 +185,8 @@ def test_every_figure_is_a_real_png_embedded_in_the_page(written):
         assert float(np.var(pixels[..., :3])) > 0, f"{path.name} is blank"
         assert "data:image/png;base64," + base64.b64encode(data).decode("ascii") in page
         assert f"]({path.name})" in md
-    assert "<script" not in page and "http" not in re.sub(r"data:image/png;base64,[^\"]+", "",
-                                                           page).split("<body>")[0]
+    # One page that loads nothing from anywhere else.
+    assert "<script" not in page and not re.search(r'(src|href)="(?!data:)', page)
 
 
 def test_the_figures_are_the_same_bytes_every_time(written, grid, tmp_path):

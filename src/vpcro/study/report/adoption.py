@@ -24,6 +24,7 @@ from .adoption_figures import (
     adopter_count,
     changed_by_level,
     group_value,
+    powertrains,
     write_adoption_figures,
 )
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
@@ -275,9 +276,7 @@ def _money_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
 
 def _powertrain_blocks(summary: Mapping[str, Any],
                        entries: Sequence[Mapping[str, Any]]) -> list[Block]:
-    vehicles = [f["vehicle"] for f in summary.get("fleet") or ()]
-    for e in entries:
-        vehicles += [v for v in e.get("by_powertrain") or {} if v not in vehicles]
+    vehicles = powertrains(summary)
     rows = []
     for e in entries:
         for v in vehicles:

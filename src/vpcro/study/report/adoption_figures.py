@@ -29,7 +29,8 @@ from .figures import (
 )
 from .numbers import number
 
-__all__ = ["ADOPTION_FIGURES", "adopter_count", "changed_by_level", "group_value", "write_adoption_figures"]
+__all__ = ["ADOPTION_FIGURES", "adopter_count", "changed_by_level", "group_value", "powertrains",
+           "write_adoption_figures"]
 
 #: Figure names (file stem) in report order.
 ADOPTION_FIGURES: tuple[str, ...] = ("adoption_money_time", "adoption_powertrains",
@@ -70,6 +71,15 @@ def adopter_count(entry: Mapping[str, Any]) -> Any:
     if isinstance(group, Mapping):
         return group.get("trips")
     return entry.get("adopters_count", group)
+
+
+def powertrains(summary: Mapping[str, Any]) -> list[str]:
+    """The names ``by_powertrain`` uses, in the order of the levels' entries (the fleet's
+    vehicle names where no level has any)."""
+    names: list[str] = []
+    for e in summary["per_level"]:
+        names += [v for v in e.get("by_powertrain") or {} if v not in names]
+    return names or [str(f["vehicle"]) for f in summary.get("fleet") or ()]
 
 
 def changed_by_level(entry: Mapping[str, Any]) -> tuple[list[dict], list[dict]]:
@@ -128,9 +138,7 @@ def _fig_powertrains(summary: Mapping[str, Any]):
     from matplotlib.lines import Line2D
 
     entries, levels = _levels(summary)
-    vehicles = [f["vehicle"] for f in summary.get("fleet") or ()]
-    for e in entries:
-        vehicles += [v for v in e.get("by_powertrain") or {} if v not in vehicles]
+    vehicles = powertrains(summary)
     colours = {v: POWERTRAIN_COLOURS[i % len(POWERTRAIN_COLOURS)] for i, v in enumerate(vehicles)}
     fig = _new_figure(11.0, 4.2)
     axes = fig.subplots(1, 3, sharey=True)
