@@ -200,13 +200,13 @@ def test_each_level_reads_as_the_summary_has_it(written):
     _, summary, _, md, page = written
     glance = {row[0]: row for row in _md_rows(md, "level | adopters | fleet mean cost")}
     converge = {row[0]: row for row in _md_rows(md, "level | iterations")}
-    savings = {row[0]: row for row in _md_rows(md, "level | adopters | saving (USD)")}
+    savings = {row[0]: row for row in _md_rows(md, "level | adopters | saving |")}
     for e in summary["per_level"]:
         key = f"{e['level']:g}%"
         row = glance[key]
         assert row[1] == str(e["adopters"]["trips"])
         assert row[2] == f"${e['fleet']['mean_money_usd']:.4f}"
-        assert row[3] == f"{e['fleet']['mean_time_min']:.1f}"
+        assert row[3] == f"{e['fleet']['mean_time_min']:.2f}"
         assert row[7] == f"{e['classes']['heavy']:.1f}"
         assert row[8] == str(len(e["changed_segments"]))
         c = converge[key]
@@ -216,7 +216,7 @@ def test_each_level_reads_as_the_summary_has_it(written):
         if e["adopters"]["trips"]:
             assert row[4:7] == [f"{s['pct']:.1f}%", f"{s['fixed_traffic_pct']:.1f}%",
                                 f"{s['survives_pct']:.1f}%"]
-            assert savings[key][2] == f"{s['usd']:.2f}"
+            assert savings[key][2:4] == [f"${s['usd']:.4f}", f"{s['pct']:.1f}%"]
         for cell in row[1:]:
             assert html_cell(cell) in page
 

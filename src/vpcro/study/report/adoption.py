@@ -162,6 +162,11 @@ def _count(x: Any) -> str:
     return f"{v:.0f}" if math.isfinite(v) else DASH
 
 
+def _minutes(x: Any) -> str:
+    """Mean minutes per trip to a hundredth: levels differ by seconds."""
+    return fixed(x, 2)
+
+
 def _residual(x: Any) -> str:
     """A share (0-1) as a percentage to a hundredth: the tolerance is a percent or so."""
     v = number(x)
@@ -227,7 +232,7 @@ def _glance_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
         s = _savings(e)
         rows.append([_level(e["level"]), _count(adopter_count(e)),
                      _cell(e["fleet"], "mean_money_usd", usd),
-                     _cell(e["fleet"], "mean_time_min", lambda x: fixed(x, 1)),
+                     _cell(e["fleet"], "mean_time_min", _minutes),
                      _cell(s, "pct", pct), _cell(s, "fixed_traffic_pct", pct),
                      _cell(s, "survives_pct", pct),
                      fixed(e["classes"]["heavy"], 1),
@@ -248,8 +253,8 @@ def _glance_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
         money_top=_cell(ft, "mean_money_usd", usd), money_base=_cell(fb, "mean_money_usd", usd),
         money_change=_signed_pct(group_value(ft, "mean_money_usd"),
                                  group_value(fb, "mean_money_usd")),
-        time_top=_cell(ft, "mean_time_min", lambda x: fixed(x, 1)),
-        time_base=_cell(fb, "mean_time_min", lambda x: fixed(x, 1)),
+        time_top=_cell(ft, "mean_time_min", _minutes),
+        time_base=_cell(fb, "mean_time_min", _minutes),
         time_change=_signed_pct(group_value(ft, "mean_time_min"),
                                 group_value(fb, "mean_time_min")),
         saving=saving, heavy_top=fixed(top["classes"]["heavy"], 1),
@@ -263,7 +268,7 @@ def _group_cells(group: Mapping[str, Any] | None) -> list[str]:
             _cell(group, "money_usd", lambda x: fixed(x, 2)),
             _cell(group, "mean_money_usd", usd),
             _cell(group, "time_h", lambda x: fixed(x, 1)),
-            _cell(group, "mean_time_min", lambda x: fixed(x, 1))]
+            _cell(group, "mean_time_min", _minutes)]
 
 
 def _money_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
@@ -296,8 +301,8 @@ def _savings_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
     for e in entries:
         s = _savings(e)
         rows.append([_level(e["level"]), _count(adopter_count(e)),
-                     _cell(s, "usd", lambda x: fixed(x, 2)), _cell(s, "pct", pct),
-                     _cell(s, "fixed_traffic_usd", lambda x: fixed(x, 2)),
+                     _cell(s, "usd", usd), _cell(s, "pct", pct),
+                     _cell(s, "fixed_traffic_usd", usd),
                      _cell(s, "fixed_traffic_pct", pct), _cell(s, "survives_pct", pct)])
     return [Heading(2, prose.SAVINGS_HEADING),
             Figure("adoption_savings", prose.CAPTIONS["adoption_savings"]),

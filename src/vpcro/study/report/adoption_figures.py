@@ -239,7 +239,6 @@ def _draw_changes(ax, net, fig, entry: Mapping[str, Any] | None, lw: float) -> N
     n = max(net.n_nodes, 1)
     tail, head = np.asarray(net.tail, np.int64), np.asarray(net.head, np.int64)
     two_way = np.isin(head * n + tail, tail * n + head)
-    beside = ax.transData + _driving_side(DIRECTION_GAP_PT / 2.0, fig.dpi_scale_trans)
     everything = np.arange(net.n_segments)
     layers = [(everything, NETWORK_GREY, 0.5 * lw, 1)]
     if entry is not None:
@@ -248,6 +247,10 @@ def _draw_changes(ax, net, fig, entry: Mapping[str, Any] | None, lw: float) -> N
             layers.append((np.array([c["segment"] for c in found], dtype=np.int64), colour,
                            1.8 * lw, z))
     for segments, colour, width, z in layers:
+        # A changed line is wide: each direction a little more than half its width off the
+        # centre line, so that a road heavier one way and lighter the other shows both.
+        beside = ax.transData + _driving_side(max(DIRECTION_GAP_PT / 2.0, 0.6 * width),
+                                              fig.dpi_scale_trans)
         for shifted in (False, True):
             chosen = segments[two_way[segments] == shifted] if len(segments) else segments
             if not len(chosen):

@@ -60,12 +60,12 @@ POWERTRAIN_COLUMNS = ("level", "vehicle", "trips", "fleet mean", "adopters' trip
                       "adopters' mean", "others' mean")
 
 SAVINGS_HEADING = "How much of the one-driver saving survives"
-SAVINGS_COLUMNS = ("level", "adopters", "saving (USD)", "saving (%)",
-                   "one driver, fixed traffic (USD)", "one driver, fixed traffic (%)",
+SAVINGS_COLUMNS = ("level", "adopters", "saving", "saving (%)",
+                   "one driver, fixed traffic", "one driver, fixed traffic (%)",
                    "survives")
 SAVINGS_KEY = (
-    "Saving: the adopters' trips together, least cost against shortest time on the level's "
-    "own traffic; one driver, fixed traffic: the same trips on level 0's traffic, as if each "
+    "Saving: the adopters' trips together, in US dollars and in percent of their "
+    "shortest-time routes' cost, least cost against shortest time on the level's own traffic; one driver, fixed traffic: the same trips on level 0's traffic, as if each "
     "adopter drove alone. Survives: 100 x saving / one-driver saving (in US dollars).")
 
 CONGESTION_HEADING = "Where congestion moves"
