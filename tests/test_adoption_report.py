@@ -315,3 +315,12 @@ def test_one_level_only_is_reported_without_comparisons(grid, tmp_path):
     assert "one adoption level only" in md
     assert all(p.is_file() for p in paths)
     assert not re.search(r"\bnan\b", md, re.IGNORECASE)
+
+
+def test_a_level_where_no_segment_changed_class_says_so(grid, tmp_path):
+    summary = make_summary(grid, levels=(0, 50), converge_all=True)
+    summary["per_level"][1]["changed_segments"] = []
+    adoption.write_report(tmp_path, summary, grid)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "> No segment is in another class at 50% than at 0%." in md
+    assert "| segment | from node" not in md

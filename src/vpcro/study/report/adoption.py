@@ -337,7 +337,8 @@ def _congestion_blocks(entries: Sequence[Mapping[str, Any]], net) -> list[Block]
     changed = sorted(top.get("changed_segments") or (),
                      key=lambda c: (-number(c.get("length_m")), c["segment"]))
     if not changed:
-        return out + [Missing(prose.NO_CHANGED)]
+        return out + [Missing(prose.NO_CHANGED.format(level=_level(top["level"]),
+                                                      base=_level(entries[0]["level"])))]
     out += [Paragraph(prose.CHANGED_TOP.format(level=_level(top["level"]))),
             table(prose.CHANGED_COLUMNS,
                   ([str(c["segment"]), _node(net, c["segment"], "tail"),

@@ -76,7 +76,7 @@ CLASSES_KEY = ("Kilometres of directed road in each traffic class (each directio
 CHANGED_TOP = "The longest segments that changed class at {level}:"
 CHANGED_COLUMNS = ("segment", "from node", "to node", "street", "class at 0%", "class here",
                    "length (m)")
-NO_CHANGED = "No segment changed class at any level."
+NO_CHANGED = "No segment is in another class at {level} than at {base}."
 
 CONVERGENCE_HEADING = "Convergence"
 CONVERGENCE = (
