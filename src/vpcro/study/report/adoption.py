@@ -19,6 +19,7 @@ from ..._errors import VpcroError
 from ..._io import atomic_write_text, read_text
 from ...core.traffic import CLASSES
 from ...formats.traffic_data import DEFAULT_THRESHOLDS
+from ..adoption.summary import FORMAT, VERSION
 from . import adoption_prose as prose
 from .adoption_figures import (
     adopter_count,
@@ -34,9 +35,6 @@ from .render import html_page, markdown
 __all__ = ["FORMAT", "VERSION", "build_adoption_document", "check_summary", "load_summary",
            "write_report"]
 
-#: What an adoption study's ``summary.json`` says it is.
-FORMAT = "vpcro-adoption-study"
-VERSION = 1
 #: How many of the highest level's changed segments the report lists.
 CHANGED_LISTED = 12
 
