@@ -32,9 +32,22 @@
 5. Tolls: the import flags the segments of ways tagged ``toll=yes`` (or ``toll:motorcar=yes``)
    as ``toll: true``, and the file's ``metadata.toll_rate`` is ``TOLL_RATE_USD_PER_MI``, the
    rate a driver's routes on Porto are priced at by default (its source: ``TOLL_RATE_SOURCE``).
-   ``--traffic-from FILE`` (a file this script built) skips SUMO: the roads are imported again
-   and each segment takes the traffic of the segment of FILE it is part of (matched by the OSM
-   nodes along it), which is how the tolls were added to the shipped file.
+6. Turn lists: each segment's ``ref`` (the road's number, ``A 28``, "" for none) and ``junction``
+   (on roundabouts), and ``metadata.units`` = ``UNITS`` (Portugal signs kilometres).
+
+``--traffic-from FILE`` (a file this script built) skips SUMO: the roads are imported again and
+FILE's segments are kept as they are, in their order, with their geometry, traffic and every
+other property; each only gains what the import has and FILE lacks (``ADDED``: ``ref``,
+``junction``), from the import's segments along it (matched by OSM nodes), and the metadata
+gains ``units``. Every segment must be made up of the import's segments with the same road
+class, speed, direction, toll, ways, name and geometry, else the build stops. Where the import
+splits one of FILE's segments (it has split at a change of name or ref since FILE was built,
+when the names of one segment's ways were joined with "; "), the segment stays one and its
+refs are joined the same way (each of a tag's own "IC 1;IC 23" once). So the segments'
+indices stay those of the SUMO-simulated build, and the file differs from FILE only by the
+added keys (``scripts/compare_networks.py`` prints the differences; the build checks them).
+With ``--resegment`` the import's segments are taken instead, each with the traffic of the
+segment of FILE it is part of: how the tolls were added to the shipped file.
 
 SUMO is needed only here, never by vpcro at run time. Same versions and seed give the same file
 apart from its ``built`` date. The build takes about two hours on 2 cores (almost all of it in
@@ -57,7 +70,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
-from build_tools import check_versions, vpcro  # noqa: E402  (sibling build modules)
+import compare_networks  # noqa: E402  (sibling build modules)
+from build_tools import check_versions, vpcro  # noqa: E402
 from sumo_peak import extract_osm_xml, simulate_peak  # noqa: E402
 
 from vpcro.formats.osm import ATTRIBUTION, LICENCE  # noqa: E402
@@ -99,6 +113,10 @@ TOLL_RATE_SOURCE = ("Portuguese motorway tolls for a car (class 1): Lisbon-Faro 
                     "22.15 EUR in 2019 as ZDF reported, about 240 km (0.0923 EUR/km); at the "
                     "ECB's 2019 average of 1.1195 USD/EUR, 0.166 $/mi")
 
+#: How the turn lists of Porto give distances unless asked otherwise, and why.
+UNITS = "metric"
+UNITS_SOURCE = "Portugal signs distances in kilometres and speeds in km/h"
+
 #: Traffic periods (first = default); each is classed on the mean speed over its 15-min bins.
 PERIODS: tuple[dict[str, str], ...] = (
     {"name": "am-peak", "begin": "07:45", "end": "08:45",
@@ -119,8 +137,10 @@ def import_main_roads(work: Path) -> tuple[Path, str]:
     """The main-road network of the extract; returns its path and how it was imported."""
     roads = work / "porto-roads.geojson"
     if has_option(["network", "import-osm"], "--roads"):
-        print(vpcro("network", "import-osm", str(PBF), "--roads", "main", "-o", str(roads)),
-              end="")
+        units = (["--units", UNITS] if has_option(["network", "import-osm"], "--units")
+                 else [])
+        print(vpcro("network", "import-osm", str(PBF), "--roads", "main", *units,
+                    "-o", str(roads)), end="")
         return roads, "vpcro network import-osm --roads main"
     # Fallback: the installed vpcro imports every drivable class; give it the main roads only.
     osm_xml = work / "porto-main-roads.osm"
@@ -263,39 +283,159 @@ def add_toll_metadata(meta: dict) -> None:
     meta["toll_rate"] = {"usd_per_mi": TOLL_RATE_USD_PER_MI, "source": TOLL_RATE_SOURCE}
 
 
-def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None) -> None:
-    """The roads imported again (``import_main_roads``), with the traffic of ``traffic_from``
-    carried over (``carry_traffic``) and its metadata kept, written to ``output``."""
+def add_units_metadata(meta: dict) -> None:
+    """The units of the network's turn lists, and why."""
+    meta["units"] = UNITS
+    meta["units_source"] = UNITS_SOURCE
+
+
+#: What a rebuild that keeps the segments adds to them from the import.
+ADDED = ("ref", "junction")
+#: What the import and the kept segment must agree on: every piece has the segment's value.
+AGREED = ("highway", "oneway", "two_way_road", "free_flow_kph", "free_flow_source", "toll")
+
+
+def joined(values) -> str:
+    """The distinct non-empty texts in order, joined with "; " (how the import joined the names
+    of the ways one segment was merged from before it split at a change of name)."""
+    return "; ".join(dict.fromkeys(v for v in values if v))
+
+
+def pieces_along(props: dict, by_start: dict) -> list[dict] | None:
+    """The import's segments that make up one segment (its OSM nodes, in driving order, end to
+    end), or None when they do not."""
+    ids, out, at = props["osm_node_ids"], [], 0
+    while at < len(ids) - 1:
+        piece = by_start.get((ids[at], ids[at + 1]))
+        if piece is None or ids[at:at + len(piece["osm_node_ids"])] != piece["osm_node_ids"]:
+            return None
+        out.append(piece)
+        at += len(piece["osm_node_ids"]) - 1
+    return out
+
+
+def add_from_import(built: dict, doc: dict) -> list[str]:
+    """Give each segment of ``built`` (in place) the ``ADDED`` properties of the import ``doc``'s
+    segments along it, keeping everything else; returns what does not match, a line each."""
+    by_start, geometry = {}, {}
+    for f in doc["features"]:
+        props = f["properties"]
+        if "from" in props:
+            by_start[tuple(props["osm_node_ids"][:2])] = props
+            geometry[id(props)] = [[round(x, 6), round(y, 6)]
+                                   for x, y in f["geometry"]["coordinates"]]
+    problems = []
+    for i, f in enumerate(built["features"]):
+        props = f["properties"]
+        if "from" not in props:
+            continue
+        where = f"feature {i} ({props['from']} -> {props['to']})"
+        pieces = pieces_along(props, by_start)
+        if pieces is None:
+            problems.append(f"{where}: not made up of segments of the import")
+            continue
+        wrong = [k for k in AGREED if any(p.get(k) != props.get(k) for p in pieces)]
+        # The import listed a segment's ways, and joined their names, in the order it walked
+        # the road's chain, which may be against the driving order: the segment's first way
+        # tells which.
+        ways = [w for p in pieces for w in p["osm_way_ids"]]
+        if sorted(set(ways)) != sorted(props["osm_way_ids"]):
+            wrong.append("osm_way_ids")
+        first_way = props["osm_way_ids"][0] if props["osm_way_ids"] else None
+        chain = (pieces[::-1] if first_way not in pieces[0]["osm_way_ids"]
+                 and first_way in pieces[-1]["osm_way_ids"] else pieces)
+        if joined(p["name"] for p in chain) != props["name"]:
+            wrong.append("name")
+        coords = [geometry[id(pieces[0])][0]] + [c for p in pieces for c in geometry[id(p)][1:]]
+        if coords != f["geometry"]["coordinates"]:
+            wrong.append("geometry")
+        if abs(sum(p["length_m"] for p in pieces) - props["length_m"]) > 0.051 * len(pieces):
+            wrong.append("length_m")
+        junctions = {p.get("junction") for p in pieces}
+        if len(junctions) > 1:
+            wrong.append("junction (a roundabout and not)")
+        # A ref tag may hold several (OSM's "IC 1;IC 23"): each once, in the same list.
+        added = {"ref": joined(r.strip() for p in chain for r in p.get("ref", "").split(";")),
+                 "junction": junctions.pop()}
+        wrong += [k for k in ADDED if k in props and props[k] != added[k]]
+        if wrong:
+            problems.append(f"{where}: differs from the import in {', '.join(wrong)}")
+            continue
+        out = {}
+        for key, value in props.items():
+            if key not in ADDED:
+                out[key] = value
+            if key == "name":
+                out["ref"] = added["ref"]
+        if added["junction"]:
+            out["junction"] = added["junction"]
+        f["properties"] = out
+    return problems
+
+
+def write_document(doc: dict, output: Path) -> str:
+    """Write ``doc`` compactly (temporary file, then renamed); returns its text."""
+    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
+    tmp_out = output.with_name(output.name + ".tmp")
+    tmp_out.write_text(text, encoding="utf-8")
+    tmp_out.replace(output)
+    return text
+
+
+def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
+                  resegment: bool = False) -> None:
+    """The roads imported again (``import_main_roads``) onto the segments of ``traffic_from``
+    (``add_from_import``), or with ``resegment`` the import's segments with the traffic of
+    ``traffic_from`` carried over (``carry_traffic``); written to ``output``."""
     built = json.loads(traffic_from.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp:
         work = workdir or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
         roads, _ = import_main_roads(work)
         doc = json.loads(roads.read_text(encoding="utf-8"))
-    missing = carry_traffic(doc, built)
-    if missing:
-        sys.exit(f"{missing} segments of the import are not part of one segment of "
-                 f"{traffic_from}: build it again with SUMO")
-    compact(doc)
-    meta = dict(built["metadata"])
-    fresh = doc["metadata"]
-    meta["import_report"] = fresh["import_report"]
-    meta["imported_with"] = fresh["imported_with"]
-    meta["tolls"] = (f"{fresh['tolls']}; roads imported again with them and each segment's "
-                     f"simulated traffic carried over from the previous build (built "
-                     f"{built['metadata'].get('built', '?')}), matched by OSM nodes")
-    meta["traffic_shares_by_period"] = shares_by_period(doc)
-    add_toll_metadata(meta)
-    doc["metadata"] = meta
-    doc["features"].sort(key=lambda f: "from" in f["properties"])  # nodes first, as built
-    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
-    tmp_out = output.with_name(output.name + ".tmp")
-    tmp_out.write_text(text, encoding="utf-8")
-    tmp_out.replace(output)
+    if not resegment:
+        before = json.loads(json.dumps(built))
+        problems = add_from_import(built, doc)
+        if problems:
+            sys.exit(f"{len(problems)} segments of {traffic_from} differ from the import "
+                     f"(build it again with SUMO, or --resegment): {problems[0]}")
+        meta = built["metadata"]
+        meta["refs"] = (f"ref and junction of every segment from the OpenStreetMap extract "
+                        f"({doc['metadata']['imported_with']}), added to the segments of the "
+                        f"build of {meta.get('built', '?')} without changing them: the refs of "
+                        "a segment made of several ways are joined with '; ', as its name")
+        add_units_metadata(meta)
+        diff = compare_networks.differences(before, built)
+        print(f"against {traffic_from}:", *compare_networks.report(diff), sep="\n  ")
+        if not compare_networks.only_added(diff, (*ADDED, "refs", "units", "units_source")):
+            sys.exit(f"the rebuild differs from {traffic_from} beyond the added keys")
+        text = write_document(built, output)
+        doc = built
+    else:
+        missing = carry_traffic(doc, built)
+        if missing:
+            sys.exit(f"{missing} segments of the import are not part of one segment of "
+                     f"{traffic_from}: build it again with SUMO")
+        compact(doc)
+        meta = dict(built["metadata"])
+        fresh = doc["metadata"]
+        meta["import_report"] = fresh["import_report"]
+        meta["imported_with"] = fresh["imported_with"]
+        meta["tolls"] = (f"{fresh['tolls']}; roads imported again with them and each segment's "
+                         f"simulated traffic carried over from the previous build (built "
+                         f"{built['metadata'].get('built', '?')}), matched by OSM nodes")
+        meta["traffic_shares_by_period"] = shares_by_period(doc)
+        add_toll_metadata(meta)
+        add_units_metadata(meta)
+        doc["metadata"] = meta
+        doc["features"].sort(key=lambda f: "from" in f["properties"])  # nodes first, as built
+        text = write_document(doc, output)
     segs = [f["properties"] for f in doc["features"] if "from" in f["properties"]]
-    print(f"wrote {output} ({len(text.encode()) / 1e6:.2f} MB): "
+    print(f"wrote {output} ({len(text.encode()) / 1e6:.2f} MB, sha256 "
+          f"{hashlib.sha256(text.encode()).hexdigest()}): "
           f"{sum('id' in f['properties'] for f in doc['features'])} nodes, {len(segs)} segments, "
-          f"{sum(1 for s in segs if s.get('toll'))} tolled")
+          f"{sum(1 for s in segs if s.get('toll'))} tolled, "
+          f"{sum(1 for s in segs if s.get('ref'))} with a ref")
     print(vpcro("network", "info", str(output)), end="")
 
 
@@ -309,16 +449,19 @@ def main(argv: list[str] | None = None) -> None:
                         help="share of vehicles rerouting while driving (default: %(default)g)")
     parser.add_argument("-o", "--output", type=Path, default=OUT)
     parser.add_argument("--traffic-from", type=Path, default=None, metavar="FILE",
-                        help="re-import the roads (with their tolls) and take each segment's "
-                             "traffic from FILE, a network this script built, instead of "
-                             "simulating it again")
+                        help="re-import the roads onto the segments of FILE, a network this "
+                             "script built, instead of simulating the traffic again: FILE's "
+                             "segments kept, with what the import adds (ref, junction)")
+    parser.add_argument("--resegment", action="store_true",
+                        help="with --traffic-from: the import's segments instead, each with "
+                             "the traffic of the segment of FILE it is part of")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     digest = hashlib.sha256(PBF.read_bytes()).hexdigest()
     if digest != PBF_SHA256:
         sys.exit(f"{PBF}: sha256 {digest}, expected {PBF_SHA256} (see data/osm/README.md)")
     if args.traffic_from is not None:
-        rebuild_roads(args.traffic_from, args.output, args.workdir)
+        rebuild_roads(args.traffic_from, args.output, args.workdir, args.resegment)
         print(f"build took {time.perf_counter() - t0:.0f} s")
         return
     versions = check_versions(PINNED)
@@ -385,6 +528,7 @@ def main(argv: list[str] | None = None) -> None:
         "versions": versions,
     })
     add_toll_metadata(meta)
+    add_units_metadata(meta)
     text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
     if len(text.encode()) > MAX_BYTES:  # the per-bin speeds are the bulk: keep the periods' only
         for f in doc["features"]:
