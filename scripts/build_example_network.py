@@ -94,6 +94,8 @@ def build() -> dict:
                 "traffic": "modelled, not measured: ring road low, core heavy, other streets "
                            "average, with seeded random exceptions",
                 "node_ids": "row letter A-H (south to north) and column number 1-8 (west to east)",
+                "units": "imperial",
+                "units_source": "not a real place, so no country's: the paper's units (miles)",
             },
             "features": features}
 

@@ -71,6 +71,7 @@ REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import compare_networks  # noqa: E402  (sibling build modules)
+import keep_segments  # noqa: E402
 from build_tools import check_versions, vpcro  # noqa: E402
 from sumo_peak import extract_osm_xml, simulate_peak  # noqa: E402
 
@@ -289,103 +290,10 @@ def add_units_metadata(meta: dict) -> None:
     meta["units_source"] = UNITS_SOURCE
 
 
-#: What a rebuild that keeps the segments adds to them from the import.
-ADDED = ("ref", "junction")
-#: What the import and the kept segment must agree on: every piece has the segment's value.
-AGREED = ("highway", "oneway", "two_way_road", "free_flow_kph", "free_flow_source", "toll")
-
-
-def joined(values) -> str:
-    """The distinct non-empty texts in order, joined with "; " (how the import joined the names
-    of the ways one segment was merged from before it split at a change of name)."""
-    return "; ".join(dict.fromkeys(v for v in values if v))
-
-
-def pieces_along(props: dict, by_start: dict) -> list[dict] | None:
-    """The import's segments that make up one segment (its OSM nodes, in driving order, end to
-    end), or None when they do not."""
-    ids, out, at = props["osm_node_ids"], [], 0
-    while at < len(ids) - 1:
-        piece = by_start.get((ids[at], ids[at + 1]))
-        if piece is None or ids[at:at + len(piece["osm_node_ids"])] != piece["osm_node_ids"]:
-            return None
-        out.append(piece)
-        at += len(piece["osm_node_ids"]) - 1
-    return out
-
-
-def add_from_import(built: dict, doc: dict) -> list[str]:
-    """Give each segment of ``built`` (in place) the ``ADDED`` properties of the import ``doc``'s
-    segments along it, keeping everything else; returns what does not match, a line each."""
-    by_start, geometry = {}, {}
-    for f in doc["features"]:
-        props = f["properties"]
-        if "from" in props:
-            by_start[tuple(props["osm_node_ids"][:2])] = props
-            geometry[id(props)] = [[round(x, 6), round(y, 6)]
-                                   for x, y in f["geometry"]["coordinates"]]
-    problems = []
-    for i, f in enumerate(built["features"]):
-        props = f["properties"]
-        if "from" not in props:
-            continue
-        where = f"feature {i} ({props['from']} -> {props['to']})"
-        pieces = pieces_along(props, by_start)
-        if pieces is None:
-            problems.append(f"{where}: not made up of segments of the import")
-            continue
-        wrong = [k for k in AGREED if any(p.get(k) != props.get(k) for p in pieces)]
-        # The import listed a segment's ways, and joined their names, in the order it walked
-        # the road's chain, which may be against the driving order: the segment's first way
-        # tells which.
-        ways = [w for p in pieces for w in p["osm_way_ids"]]
-        if sorted(set(ways)) != sorted(props["osm_way_ids"]):
-            wrong.append("osm_way_ids")
-        first_way = props["osm_way_ids"][0] if props["osm_way_ids"] else None
-        chain = (pieces[::-1] if first_way not in pieces[0]["osm_way_ids"]
-                 and first_way in pieces[-1]["osm_way_ids"] else pieces)
-        if joined(p["name"] for p in chain) != props["name"]:
-            wrong.append("name")
-        coords = [geometry[id(pieces[0])][0]] + [c for p in pieces for c in geometry[id(p)][1:]]
-        if coords != f["geometry"]["coordinates"]:
-            wrong.append("geometry")
-        if abs(sum(p["length_m"] for p in pieces) - props["length_m"]) > 0.051 * len(pieces):
-            wrong.append("length_m")
-        junctions = {p.get("junction") for p in pieces}
-        if len(junctions) > 1:
-            wrong.append("junction (a roundabout and not)")
-        # A ref tag may hold several (OSM's "IC 1;IC 23"): each once, in the same list.
-        added = {"ref": joined(r.strip() for p in chain for r in p.get("ref", "").split(";")),
-                 "junction": junctions.pop()}
-        wrong += [k for k in ADDED if k in props and props[k] != added[k]]
-        if wrong:
-            problems.append(f"{where}: differs from the import in {', '.join(wrong)}")
-            continue
-        out = {}
-        for key, value in props.items():
-            if key not in ADDED:
-                out[key] = value
-            if key == "name":
-                out["ref"] = added["ref"]
-        if added["junction"]:
-            out["junction"] = added["junction"]
-        f["properties"] = out
-    return problems
-
-
-def write_document(doc: dict, output: Path) -> str:
-    """Write ``doc`` compactly (temporary file, then renamed); returns its text."""
-    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")) + "\n"
-    tmp_out = output.with_name(output.name + ".tmp")
-    tmp_out.write_text(text, encoding="utf-8")
-    tmp_out.replace(output)
-    return text
-
-
 def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
                   resegment: bool = False) -> None:
     """The roads imported again (``import_main_roads``) onto the segments of ``traffic_from``
-    (``add_from_import``), or with ``resegment`` the import's segments with the traffic of
+    (``keep_segments.add_from_import``), or with ``resegment`` the import's segments with the traffic of
     ``traffic_from`` carried over (``carry_traffic``); written to ``output``."""
     built = json.loads(traffic_from.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp:
@@ -395,21 +303,16 @@ def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
         doc = json.loads(roads.read_text(encoding="utf-8"))
     if not resegment:
         before = json.loads(json.dumps(built))
-        problems = add_from_import(built, doc)
+        problems = keep_segments.add_from_import(built, doc)
         if problems:
             sys.exit(f"{len(problems)} segments of {traffic_from} differ from the import "
                      f"(build it again with SUMO, or --resegment): {problems[0]}")
         meta = built["metadata"]
-        meta["refs"] = (f"ref and junction of every segment from the OpenStreetMap extract "
-                        f"({doc['metadata']['imported_with']}), added to the segments of the "
-                        f"build of {meta.get('built', '?')} without changing them: the refs of "
-                        "a segment made of several ways are joined with '; ', as its name")
+        meta["refs"] = keep_segments.refs_note(doc["metadata"]["imported_with"],
+                                               meta.get("built", "?"))
         add_units_metadata(meta)
-        diff = compare_networks.differences(before, built)
-        print(f"against {traffic_from}:", *compare_networks.report(diff), sep="\n  ")
-        if not compare_networks.only_added(diff, (*ADDED, "refs", "units", "units_source")):
-            sys.exit(f"the rebuild differs from {traffic_from} beyond the added keys")
-        text = write_document(built, output)
+        keep_segments.check_only_added(before, built, traffic_from)
+        text = keep_segments.write_document(built, output)
         doc = built
     else:
         missing = carry_traffic(doc, built)
@@ -429,7 +332,7 @@ def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
         add_units_metadata(meta)
         doc["metadata"] = meta
         doc["features"].sort(key=lambda f: "from" in f["properties"])  # nodes first, as built
-        text = write_document(doc, output)
+        text = keep_segments.write_document(doc, output)
     segs = [f["properties"] for f in doc["features"] if "from" in f["properties"]]
     print(f"wrote {output} ({len(text.encode()) / 1e6:.2f} MB, sha256 "
           f"{hashlib.sha256(text.encode()).hexdigest()}): "

@@ -207,6 +207,14 @@ def test_network_units_default():
     assert T.network_units({}) == "imperial"
 
 
+@pytest.mark.parametrize("name, units", [
+    ("porto", "metric"), ("helsinki", "metric"), ("example-grid", "imperial")])
+def test_every_shipped_network_says_its_units(name, units):
+    meta = load_network(name).metadata
+    assert meta["units"] == units and meta["units_source"]
+    assert T.network_units(meta) == units
+
+
 def test_a_real_porto_route_names_its_streets_and_adds_up():
     net = load_network("porto")
     a, _ = net.nearest_node(-8.6110, 41.1496)  # Avenida dos Aliados
@@ -302,34 +310,35 @@ def test_cli_text_has_the_least_cost_routes_turn_list(capsys):
     net = load_network("helsinki")
     turns = vpcro.route(net, 25291550, 25469824, "CV").turns()
     lines = out.splitlines()
-    at = lines.index("least cost, turn by turn (imperial):")
+    # Helsinki's own units: Finland's.
+    at = lines.index("least cost, turn by turn (metric):")
     shown = lines[at + 1:at + 1 + len(turns)]
     for k, (line, turn) in enumerate(zip(shown, turns), 1):
         assert line.lstrip().startswith(f"{k}. {T.instruction(turn)}")
         if turn.maneuver != "arrive":
-            assert line.endswith(T.distance_text(turn.distance_m, "imperial"))
+            assert line.endswith(T.distance_text(turn.distance_m, "metric"))
     assert any("Fabianinkatu" in line for line in shown)
-    code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--units", "metric", "--objective", "time")
-    assert "shortest time, turn by turn (metric):" in out
-    assert " m" in out and " ft" not in out
+    code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--units", "imperial", "--objective", "time")
+    assert "shortest time, turn by turn (imperial):" in out
+    assert " ft" in out and " km" not in out
 
 
 def test_cli_json_and_geojson_carry_every_routes_turn_list(capsys):
-    code, out, err = run_cli(capsys, *HELSINKI_TRIP, "--format", "json", "--units", "metric")
+    code, out, err = run_cli(capsys, *HELSINKI_TRIP, "--format", "json", "--units", "imperial")
     assert code == 0, err
     doc = json.loads(out)
     for r in doc["routes"].values():
-        assert r["units"] == "metric"
+        assert r["units"] == "imperial"
         assert r["turns"][0]["maneuver"] == "depart" and r["turns"][-1]["maneuver"] == "arrive"
         assert math.fsum(t["distance_mi"] for t in r["turns"]) == pytest.approx(r["distance_mi"])
-        assert {t["distance_unit"] for t in r["turns"]} <= {"m", "km"}
+        assert {t["distance_unit"] for t in r["turns"]} <= {"ft", "mi"}
         # Additive: every figure of before is still there.
         assert {"nodes", "distance_mi", "cost_usd", "segments"} <= set(r)
     code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--format", "json", "--objective", "cost")
     one = json.loads(out)
-    assert one["units"] == "imperial" and one["turns"] == json.loads(json.dumps(
+    assert one["units"] == "metric" and one["turns"] == json.loads(json.dumps(
         T.turn_dicts(vpcro.route(load_network("helsinki"), 25291550, 25469824, "CV").turns(),
-                     "imperial")))
+                     "metric")))
     code, out, _ = run_cli(capsys, *HELSINKI_TRIP, "--format", "geojson")
     for feature in json.loads(out)["features"]:
         assert feature["properties"]["turns"][-1]["maneuver"] == "arrive"
@@ -367,16 +376,16 @@ def test_service_route_response_carries_the_turn_list():
     net = load_network("helsinki")
     for name, r in vpcro.compare(net, 25291550, 25469824, "CV").routes.items():
         props = doc["routes"][name]["properties"]
-        assert props["units"] == "imperial"  # the shipped Helsinki network names none
-        assert props["turns"] == json.loads(json.dumps(T.turn_dicts(r.turns(), "imperial")))
+        assert props["units"] == "metric"  # the shipped Helsinki network's own
+        assert props["turns"] == json.loads(json.dumps(T.turn_dicts(r.turns(), "metric")))
         assert math.fsum(t["distance_mi"] for t in props["turns"]) == pytest.approx(
             props["distance_mi"])
-    metric = client.post("/v1/route", json={**base, "units": "metric",
-                                            "objectives": ["cost"]}).json()
-    turns = metric["routes"]["cost"]["properties"]["turns"]
-    assert {t["distance_unit"] for t in turns} <= {"m", "km"}
+    imperial = client.post("/v1/route", json={**base, "units": "imperial",
+                                              "objectives": ["cost"]}).json()
+    turns = imperial["routes"]["cost"]["properties"]["turns"]
+    assert {t["distance_unit"] for t in turns} <= {"ft", "mi"}
     assert any(t["street"] == "Fabianinkatu" for t in turns)
-    batch = client.post("/v1/batch", json={"items": [{**base, "units": "metric",
+    batch = client.post("/v1/batch", json={"items": [{**base, "units": "imperial",
                                                        "objectives": ["cost"]}]}).json()
     assert batch["results"][0]["result"]["routes"]["cost"]["properties"]["turns"] == turns
     bad = client.post("/v1/route", json={**base, "units": "leagues"})
