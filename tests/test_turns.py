@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 from clirun import run_cli
 
@@ -168,12 +169,94 @@ def test_street_falls_back_to_the_road_class_and_names_are_held_as_indices():
                 ("B", "C", {"name": "Via Norte", "ref": "N14", "highway": "trunk"})])
     st = T.streets(net)
     assert st.label.dtype.kind == "i" and st.name.dtype.kind == "i"
-    assert [st.texts[i] for i in st.label] == ["motorway link", "Via Norte"]
+    assert [st.texts[i] for i in st.label] == ["the motorway link", "Via Norte (N14)"]
     assert [st.texts[i] for i in st.ref] == ["", "N14"]
     turns = T.turn_list(net, _segments(net, "A", "B", "C"))
-    assert _kinds(turns) == [("depart", "motorway link"), ("continue", "Via Norte"),
-                             ("arrive", "Via Norte")]
+    assert _kinds(turns) == [("depart", "the motorway link"), ("continue", "Via Norte (N14)"),
+                             ("arrive", "Via Norte (N14)")]
+    assert T.instruction(turns[0]) == "Head east on the motorway link"
     assert (turns[1].name, turns[1].ref) == ("Via Norte", "N14")
+
+
+@pytest.mark.parametrize("names, refs, highway, text", [
+    (("Via Norte",), ("N 13",), "trunk", "Via Norte (N 13)"),
+    (("Autoestrada do Norte",), ("A 1",), "motorway", "A 1"),  # a motorway by its number
+    (("Via de Cintura Interna",), ("VCI",), "motorway", "Via de Cintura Interna (VCI)"),
+    ((), ("A 28",), "motorway", "A 28"), ((), ("IC 1", "IC 23"), "trunk", "IC 1"),
+    (("Rua A", "Rua B"), (), "primary", "Rua A / Rua B"), (("N 13",), ("N 13",), "trunk", "N 13"),
+    ((), (), "motorway_link", "the motorway link"), ((), (), "trunk", "the trunk road"),
+    ((), (), "busway", "the busway"), ((), (), "", "an unnamed road"),
+])
+def test_street_texts_as_osrm_gives_them(names, refs, highway, text):
+    assert T.street(names, refs, highway) == text
+
+
+# A straight road west to east, A-B-C-D-E, whose segments are given their tags.
+LINE = {"A": (0, 0), "B": (2, 0), "C": (4, 0), "D": (6, 0), "E": (8, 0)}
+
+
+def _line(*tags):
+    net = _net(LINE, [(a, b, t) for a, b, t in zip("ABCD", "BCDE", tags)])
+    return T.turn_list(net, _segments(net, *"ABCDE"[:len(tags) + 1]))
+
+
+def test_a_segment_of_two_streets_and_the_next_of_one_are_one_instruction():
+    # The names of the ways a segment was merged from, and OSM's own multiple values.
+    turns = _line({"name": "Rua A; Rua B"}, {"name": "Rua B"}, {"name": "Rua B;Rua C"},
+                  {"name": "Rua D"})
+    assert _kinds(turns) == [("depart", "Rua A / Rua B"), ("continue", "Rua D"),
+                             ("arrive", "Rua D")]
+    assert turns[0].name == "Rua A / Rua B" and ";" not in T.instruction(turns[0])
+    # Where the street the instruction is on ends, the next one is said, once.
+    turns = _line({"name": "Rua A"}, {"name": "Rua A; Rua B"}, {"name": "Rua B"},
+                  {"name": "Rua B"})
+    assert _kinds(turns) == [("depart", "Rua A"), ("continue", "Rua B"), ("arrive", "Rua B")]
+    assert [t.first for t in turns] == [0, 2, 4]
+
+
+def test_a_ref_carries_a_street_where_its_name_is_missing():
+    turns = _line({"name": "Via Norte", "ref": "N 14", "highway": "trunk"},
+                  {"ref": "N 14", "highway": "trunk"},
+                  {"ref": "N 14;N 13", "highway": "trunk"},
+                  {"ref": "N 13", "highway": "trunk"})
+    assert _kinds(turns) == [("depart", "Via Norte (N 14)"), ("continue", "N 13"),
+                             ("arrive", "N 13")]
+    assert turns[1].ref == "N 13" and turns[0].ref == "N 14"
+    turns = _line({"ref": "IC 1;IC 23", "highway": "trunk"}, {"ref": "IC 23", "highway": "trunk"})
+    assert _kinds(turns) == [("depart", "IC 1"), ("arrive", "IC 1")]
+    assert turns[0].ref == "IC 1 / IC 23"
+    # A motorway is said by its number: a tunnel's name on it is no new instruction.
+    turns = _line({"ref": "A 41", "highway": "motorway"},
+                  {"name": "Túnel de Covelo", "ref": "A 41", "highway": "motorway"},
+                  {"name": "Rua X", "highway": "primary"})
+    assert _kinds(turns) == [("depart", "A 41"), ("continue", "Rua X"), ("arrive", "Rua X")]
+
+
+def test_unnamed_roads_are_their_road_class_and_one_class_is_one_instruction():
+    turns = _line({"highway": "motorway_link"}, {"highway": "motorway_link"},
+                  {"highway": "motorway"}, {"name": "Rua X", "highway": "primary"})
+    assert _kinds(turns) == [("depart", "the motorway link"), ("continue", "the motorway"),
+                             ("continue", "Rua X"), ("arrive", "Rua X")]
+    assert T.instruction(turns[1]) == "Continue onto the motorway"
+    assert _kinds(_line({}, {}))[0] == ("depart", "an unnamed road")
+
+
+def test_no_shipped_porto_route_says_continue_onto_the_street_it_is_on():
+    net = load_network("porto")
+    rng = np.random.default_rng(7)
+    pairs = rng.choice(net.n_nodes, size=(25, 2))
+    said = 0
+    for a, b in pairs:
+        r = vpcro.route(net, net.node_ids[a], net.node_ids[b], "CV", objective="time")
+        if not r.feasible:
+            continue
+        turns = r.turns()
+        for before, turn in zip(turns, turns[1:-1]):
+            assert not (turn.maneuver == "continue" and turn.street == before.street), (
+                a, b, turn)
+            assert ";" not in turn.street and turn.street
+        said += len(turns)
+    assert said > 100
 
 
 @pytest.mark.parametrize("metres, units, text", [
@@ -223,8 +306,9 @@ def test_a_real_porto_route_names_its_streets_and_adds_up():
     turns = r.turns()
     assert turns[0].maneuver == "depart" and turns[-1].maneuver == "arrive"
     assert sum(t.distance_m for t in turns) == pytest.approx(r.distance_mi * METRES_PER_MILE)
-    names = {t.name for t in turns if t.name}
-    route_names = {net.segment_properties(int(s)).get("name") for s in r.segments}
+    names = {n for t in turns for n in t.name.split(" / ") if n}
+    route_names = {n.strip() for s in r.segments
+                   for n in net.segment_properties(int(s)).get("name", "").split(";")}
     assert names and names <= route_names
     # Every instruction but the first and last is a change of street or a real turn.
     assert len(turns) < len(r.segments) + 2
@@ -273,7 +357,8 @@ def test_import_keeps_names_and_refs_and_splits_where_they_change(tmp_path):
     net = network_from_geojson(doc)
     turns = T.turn_list(net, _segments(net, 1, 2, 3, 5))
     # A named street is its name: the change of ref on Rua B is no new instruction.
-    assert _kinds(turns) == [("depart", "Rua A"), ("continue", "Rua B"), ("arrive", "Rua B")]
+    assert _kinds(turns) == [("depart", "Rua A (N12)"), ("continue", "Rua B (N12)"),
+                             ("arrive", "Rua B (N12)")]
     assert (turns[0].ref, turns[1].ref, turns[1].name) == ("N12", "N12", "Rua B")
 
 

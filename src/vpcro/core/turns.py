@@ -3,10 +3,16 @@ street names and segment geometry.
 
 Streets
 -------
-A segment's street is its feature's ``name``, else its ``ref`` (``A28``), else its road class
-(``highway``, ``motorway_link`` as "motorway link"), else "unnamed road". The texts are held
-once, in a table; each segment holds indices into it (``Streets``), never a Python object of
-its own. A segment is on a roundabout when its ``junction`` is ``roundabout`` or ``circular``.
+A segment's ``name`` and ``ref`` may each hold several, separated by ";" (OpenStreetMap's
+multiple values, ``IC 1;IC 23``, or the names of the ways one segment was merged from,
+``Rua A; Rua B``): each is split there, and each part is kept once. A turn's ``name`` is its
+names joined with " / " (``Rua A / Rua B``), its ``ref`` its refs joined the same way. Its
+street, as OSRM's instruction texts give a way: the name and the first ref, ``Via Norte
+(N 13)``, but the first ref alone on a motorway (``A 28``, when it holds a digit); the name
+alone, or the first ref alone, when there is only one; else what the road is, by its class
+(``ROAD_CLASSES``: "the motorway link"), or "an unnamed road". The texts are held once, in a
+table; each segment holds indices into it (``Streets``), never a Python object of its own. A
+segment is on a roundabout when its ``junction`` is ``roundabout`` or ``circular``.
 
 Manoeuvres
 ----------
@@ -20,8 +26,11 @@ right, under ``UTURN_DEG`` sharp, else a U-turn.
 
 Consecutive segments are one instruction while they are on the same street and the route
 either goes straight on (continue) or has no other way to go there (a bend, not a turn:
-the node has no other exit but back). A change of street is always an instruction, "continue"
-when straight on. Entering a roundabout is one instruction, "roundabout", with the number of
+the node has no other exit but back). Segments are on the same street while their street
+is said alike (``A 41`` on a motorway, whatever its name), or they share a name (of the names
+every segment of the instruction so far has); where either has none, while they share a ref;
+where neither has a name or a ref, while their road class is the same. So a change of ref on
+a named street, or a segment that also bears the next street's name, is no new instruction. A change of street is always an instruction, "continue" when straight on. Entering a roundabout is one instruction, "roundabout", with the number of
 the exit taken (the exits passed are counted at the roundabout's nodes that have a way out),
 and it covers the roundabout and the street it leaves by. Each instruction's distance is what
 is driven from it to the next, so that they add up to the route's length; the last is
@@ -62,6 +71,18 @@ MANOEUVRES: tuple[str, ...] = (
     "depart", "continue", "slight-left", "left", "sharp-left", "slight-right", "right",
     "sharp-right", "uturn", "roundabout", "arrive")
 
+#: What an unnamed road without a ref is called, by its OSM ``highway`` class (any other class
+#: is "the" and its class, "an unnamed road" when it has none).
+ROAD_CLASSES: dict[str, str] = {
+    "motorway": "the motorway", "motorway_link": "the motorway link",
+    "trunk": "the trunk road", "trunk_link": "the trunk road link",
+    "primary": "the primary road", "primary_link": "the primary road link",
+    "secondary": "the secondary road", "secondary_link": "the secondary road link",
+    "tertiary": "the tertiary road", "tertiary_link": "the tertiary road link",
+    "unclassified": "the minor road", "residential": "the residential street",
+    "living_street": "the living street", "service": "the service road", "road": "the road"}
+UNNAMED = "an unnamed road"
+
 _ROUNDABOUT = ("roundabout", "circular")
 _FEET_PER_METRE = 1 / 0.3048
 _EARTH_RADIUS_M = 6_371_008.8
@@ -81,8 +102,14 @@ class Streets:
     texts
         The unique texts; ``texts[0]`` is the empty text.
     name, ref, label
-        Per segment, the index in ``texts`` of its name, its ref (0 for none) and its street
-        (name, else ref, else road class).
+        Per segment, the index in ``texts`` of its names (" / "), its refs (" / "; 0 for
+        none) and its street (see the module docstring).
+    names, refs
+        Per segment, an index into ``parts``: its names, its refs.
+    road
+        Per segment, an index into ``texts`` of its road class (``highway``).
+    parts
+        The distinct sets of names or refs (``parts[0]`` is the empty set).
     roundabout
         Per segment, whether it is on a roundabout.
     """
@@ -91,6 +118,10 @@ class Streets:
     name: np.ndarray
     ref: np.ndarray
     label: np.ndarray
+    names: np.ndarray
+    refs: np.ndarray
+    road: np.ndarray
+    parts: tuple[frozenset, ...]
     roundabout: np.ndarray
 
 
@@ -203,26 +234,60 @@ def _prepared(net: Network) -> _Prepared:
     return found
 
 
-def _text(value: Any) -> str:
-    return value.strip() if isinstance(value, str) else ""
+def _split(value: Any) -> tuple[str, ...]:
+    """The distinct parts of a ";"-separated text, in order."""
+    if not isinstance(value, str):
+        return ()
+    return tuple(dict.fromkeys(p for p in (q.strip() for q in value.split(";")) if p))
+
+
+def street(names: Sequence[str], refs: Sequence[str], highway: str = "") -> str:
+    """A street as a turn list names it (see "Streets" in the module docstring).
+
+    Parameters
+    ----------
+    names, refs
+        Its names and refs, each once (empty for none).
+    highway
+        Its OSM road class.
+
+    Returns
+    -------
+    str
+        ``Via Norte (N 13)``, ``A 28``, ``Rua A / Rua B``, ``the motorway link`` ...
+    """
+    name = " / ".join(names)
+    ref = refs[0] if refs else ""
+    if name and ref and name != ref:
+        if highway in ("motorway", "motorway_link") and any(c.isdigit() for c in ref):
+            return ref
+        return f"{name} ({ref})"
+    if name or ref:
+        return name or ref
+    if not highway:
+        return UNNAMED
+    return ROAD_CLASSES.get(highway, f"the {highway.replace('_', ' ')}")
 
 
 def _streets(net: Network) -> Streets:
     texts: dict[str, int] = {"": 0}
+    parts: dict[frozenset, int] = {frozenset(): 0}
     n_features = len(net.properties)
-    f_name = np.zeros(n_features + 1, dtype=np.int32)  # the last entry: no feature
-    f_ref = np.zeros(n_features + 1, dtype=np.int32)
-    f_label = np.zeros(n_features + 1, dtype=np.int32)
+    columns = {k: np.zeros(n_features + 1, dtype=np.int32)  # the last entry: no feature
+               for k in ("name", "ref", "label", "names", "refs", "road")}
     f_round = np.zeros(n_features + 1, dtype=bool)
     for f, props in enumerate(net.properties):
-        name, ref = _text(props.get("name")), _text(props.get("ref"))
-        road = _text(props.get("highway")).replace("_", " ")
-        label = name or ref or road or "unnamed road"
-        f_name[f] = texts.setdefault(name, len(texts))
-        f_ref[f] = texts.setdefault(ref, len(texts))
-        f_label[f] = texts.setdefault(label, len(texts))
+        names, refs = _split(props.get("name")), _split(props.get("ref"))
+        road = props.get("highway")
+        road = road.strip() if isinstance(road, str) else ""
+        row = {"name": " / ".join(names), "ref": " / ".join(refs), "road": road,
+               "label": street(names, refs, road)}
+        for key, text in row.items():
+            columns[key][f] = texts.setdefault(text, len(texts))
+        columns["names"][f] = parts.setdefault(frozenset(names), len(parts))
+        columns["refs"][f] = parts.setdefault(frozenset(refs), len(parts))
         f_round[f] = props.get("junction") in _ROUNDABOUT
-    f_label[n_features] = texts.setdefault("unnamed road", len(texts))
+    columns["label"][n_features] = texts.setdefault(UNNAMED, len(texts))
     feature = np.where((net.feature >= 0) & (net.feature < n_features), net.feature, n_features)
 
     def frozen(a: np.ndarray) -> np.ndarray:
@@ -230,7 +295,38 @@ def _streets(net: Network) -> Streets:
         a.setflags(write=False)
         return a
 
-    return Streets(tuple(texts), frozen(f_name), frozen(f_ref), frozen(f_label), frozen(f_round))
+    c = {k: frozen(v) for k, v in columns.items()}
+    return Streets(tuple(texts), c["name"], c["ref"], c["label"], c["names"], c["refs"],
+                   c["road"], tuple(parts), frozen(f_round))
+
+
+class _Street:
+    """The street an instruction is on so far, as the next segment is compared with it."""
+
+    __slots__ = ("label", "names", "refs", "road")
+
+    def __init__(self, label: int, names: frozenset, refs: frozenset, road: int) -> None:
+        self.label, self.names, self.refs, self.road = label, names, refs, road
+
+    def goes_on(self, label: int, names: frozenset, refs: frozenset, road: int) -> bool:
+        """Whether a segment of these continues it; if so it is narrowed to what they share
+        (see the module docstring)."""
+        if label == self.label:
+            return True
+        if self.names and names:
+            shared = self.names & names
+            if not shared:
+                return False
+            self.names = shared
+            self.refs = self.refs & refs if self.refs and refs else self.refs | refs
+            return True
+        if self.refs or refs:
+            shared = self.refs & refs
+            if not shared:
+                return False
+            self.names, self.refs = self.names | names, shared
+            return True
+        return not self.names and not names and self.road == road
 
 
 def _bearing(lon1, lat1, lon2, lat2) -> np.ndarray:
@@ -327,8 +423,11 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
     n = len(segs)
     if not n:
         return [Turn("arrive", "", "", "", 0.0, 0, math.nan, math.nan)]
-    texts = st.texts
+    texts, parts = st.texts, st.parts
     label = st.label[segs].tolist()
+    seg_names = [parts[i] for i in st.names[segs].tolist()]
+    seg_refs = [parts[i] for i in st.refs[segs].tolist()]
+    road = st.road[segs].tolist()
     rb = st.roundabout[segs].tolist()
     metres = (net.length_mi[segs] * METRES_PER_MILE).tolist()
     tail = net.tail[segs].tolist()
@@ -355,6 +454,7 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
     # Each step: [manoeuvre, position of the segment whose street it names, metres, first
     # position, angle, exit].
     steps: list[list[Any]] = [["depart", 0, metres[0], 0, None, None]]
+    on = _Street(label[0], seg_names[0], seg_refs[0], road[0])
     k = 1
     while k < n:
         kind = kinds[k]
@@ -375,13 +475,15 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
             j = min(j + 1, n)
             steps.append(["roundabout", at, sum(metres[k:j]), k, angles[k],
                           exits if at != k else None])
+            on = _Street(label[at], seg_names[at], seg_refs[at], road[at])
             k = j
             continue
-        if label[k] == label[steps[-1][1]] and not rb[k - 1] and (
-                kind == "continue" or (kind != "uturn" and other_exits(k) == 0)):
+        if not rb[k - 1] and (kind == "continue" or (kind != "uturn" and other_exits(k) == 0)) \
+                and on.goes_on(label[k], seg_names[k], seg_refs[k], road[k]):
             steps[-1][2] += metres[k]
         else:
             steps.append([kind, k, metres[k], k, angles[k], None])
+            on = _Street(label[k], seg_names[k], seg_refs[k], road[k])
         k += 1
     at = [st_[1] for st_ in steps]
     where = [tail[st_[3]] for st_ in steps] + [head[-1]]
