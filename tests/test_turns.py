@@ -223,7 +223,8 @@ def test_a_ref_carries_a_street_where_its_name_is_missing():
                              ("arrive", "N 13")]
     assert turns[1].ref == "N 13" and turns[0].ref == "N 14"
     turns = _line({"ref": "IC 1;IC 23", "highway": "trunk"}, {"ref": "IC 23", "highway": "trunk"})
-    assert _kinds(turns) == [("depart", "IC 1"), ("arrive", "IC 1")]
+    # Arriving is on the last segment's street.
+    assert _kinds(turns) == [("depart", "IC 1"), ("arrive", "IC 23")]
     assert turns[0].ref == "IC 1 / IC 23"
     # A motorway is said by its number: a tunnel's name on it is no new instruction.
     turns = _line({"ref": "A 41", "highway": "motorway"},
@@ -358,7 +359,7 @@ def test_import_keeps_names_and_refs_and_splits_where_they_change(tmp_path):
     turns = T.turn_list(net, _segments(net, 1, 2, 3, 5))
     # A named street is its name: the change of ref on Rua B is no new instruction.
     assert _kinds(turns) == [("depart", "Rua A (N12)"), ("continue", "Rua B (N12)"),
-                             ("arrive", "Rua B (N12)")]
+                             ("arrive", "Rua B (N13)")]
     assert (turns[0].ref, turns[1].ref, turns[1].name) == ("N12", "N12", "Rua B")
 
 

@@ -193,7 +193,9 @@ def _route_text(comparison: Comparison, net: Network, units: str, rate_source: s
     console.print(f"{STRATEGY_LABELS[name]}, turn by turn ({units}):", soft_wrap=True)
     turns = shown_route.turns()
     said = [instruction(t) for t in turns]
-    width = min(max(map(len, said)), 72)  # distances in a column, unless a name is very long
+    # Distances in a column, unless a name is very long ("arrive" has none).
+    width = min(max(len(text) for turn, text in zip(turns, said) if turn.maneuver != "arrive")
+                if len(turns) > 1 else 0, 72)
     for k, (turn, text) in enumerate(zip(turns, said), 1):
         far = "" if turn.maneuver == "arrive" else distance_text(turn.distance_m, units)
         console.print(f"{k:>3}. {text:<{width}}  {far:>7}".rstrip(), markup=False,

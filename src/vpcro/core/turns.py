@@ -34,7 +34,7 @@ a named street, or a segment that also bears the next street's name, is no new i
 the exit taken (the exits passed are counted at the roundabout's nodes that have a way out),
 and it covers the roundabout and the street it leaves by. Each instruction's distance is what
 is driven from it to the next, so that they add up to the route's length; the last is
-"arrive", of no distance.
+"arrive", of no distance, on the street of the route's last segment.
 
 Units
 -----
@@ -493,8 +493,10 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
            for (kind, a, far, first, angle, ex), name, ref, x, y
            in zip(steps, names, refs, lons, lats)]
     out[0] = out[0]._replace(bearing_deg=float(prep.bearing_out[segs[0]]))
-    last = out[-1]
-    out.append(Turn("arrive", last.street, last.name, last.ref, 0.0, n, lons[-1], lats[-1]))
+    # Arriving is on the last segment's own street (its instruction's may name more).
+    end = segs[-1]
+    out.append(Turn("arrive", texts[label[-1]], texts[st.name[end]], texts[st.ref[end]], 0.0, n,
+                    lons[-1], lats[-1]))
     return out
 
 
