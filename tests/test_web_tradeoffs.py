@@ -253,40 +253,40 @@ def test_the_turn_list_follows_the_units_switch_and_remembers_it(page, porto, tr
             if r.url.endswith("/v1/route") else None)
     answer = _route(page, trip)
     cheapest = answer["pareto"]["routes"][0]
-    # The network's own units (Porto names none: imperial) until the driver picks others.
-    assert cheapest["properties"]["units"] == "imperial"
-    assert page.is_checked('input[name="units"][value="imperial"]')
+    # The network's own units (Porto's: metric) until the driver picks others.
+    assert cheapest["properties"]["units"] == "metric"
+    assert page.is_checked('input[name="units"][value="metric"]')
     assert "units" not in posts[-1]
     assert _turns_shown(page) == _want_turns(cheapest)
-    assert page.inner_text("#distance-unit") == "mi"
-    miles = page.inner_text('#results tr[data-objective="cost"] td[data-field="distance_mi"]')
-    assert miles == f"{answer['routes']['cost']['properties']['distance_mi']:.2f}"
-
-    count = len(posts)
-    page.check('input[name="units"][value="metric"]')
-    assert len(posts) == count, "the units switch sent a request: the page reformats"
-    status, metric = page.evaluate("""(body) => fetch('/v1/route', {method: 'POST',
-        headers: {'Content-Type': 'application/json'}, body: JSON.stringify(body)})
-        .then(async (r) => [r.status, await r.json()])""", {
-        "origin": answer["origin"]["node"], "destination": answer["destination"]["node"],
-        "vehicle": VEHICLE, "objectives": OBJECTIVES, "units": "metric"})
-    assert status == 200
-    assert _turns_shown(page) == _want_turns(metric["pareto"]["routes"][0])
-    assert any(d.endswith(" km") for _, d in _turns_shown(page))
     assert page.inner_text("#distance-unit") == "km"
     km = page.inner_text('#results tr[data-objective="cost"] td[data-field="distance_mi"]')
     assert km == f"{answer['routes']['cost']['properties']['distance_mi'] * 1.609344:.2f}"
 
-    # Remembered: a new visit shows metric and asks the service for it.
+    count = len(posts)
+    page.check('input[name="units"][value="imperial"]')
+    assert len(posts) == count, "the units switch sent a request: the page reformats"
+    status, imperial = page.evaluate("""(body) => fetch('/v1/route', {method: 'POST',
+        headers: {'Content-Type': 'application/json'}, body: JSON.stringify(body)})
+        .then(async (r) => [r.status, await r.json()])""", {
+        "origin": answer["origin"]["node"], "destination": answer["destination"]["node"],
+        "vehicle": VEHICLE, "objectives": OBJECTIVES, "units": "imperial"})
+    assert status == 200
+    assert _turns_shown(page) == _want_turns(imperial["pareto"]["routes"][0])
+    assert any(d.endswith(" mi") for _, d in _turns_shown(page))
+    assert page.inner_text("#distance-unit") == "mi"
+    miles = page.inner_text('#results tr[data-objective="cost"] td[data-field="distance_mi"]')
+    assert miles == f"{answer['routes']['cost']['properties']['distance_mi']:.2f}"
+
+    # Remembered: a new visit shows imperial and asks the service for it.
     page.reload()
     _wait_for(page, "() => document.body.dataset.state === 'ready'")
     posts.clear()
     _route(page, trip)
-    assert posts[-1]["units"] == "metric"
-    assert page.is_checked('input[name="units"][value="metric"]')
+    assert posts[-1]["units"] == "imperial"
+    assert page.is_checked('input[name="units"][value="imperial"]')
     chosen = page.evaluate("window.vpcro.choice.index")
     shown = page.evaluate("window.vpcro.lastResponse")["pareto"]["routes"][chosen]
-    assert shown["properties"]["units"] == "metric"
+    assert shown["properties"]["units"] == "imperial"
     assert _turns_shown(page) == _want_turns(shown)
 
 
@@ -328,8 +328,9 @@ def test_on_a_phone_the_choice_fits_and_every_part_is_reachable(phone, porto, tr
     assert int(phone.input_value("#value-of-time")) > 40
     phone.locator('#alternatives button.alt[data-index="0"]').tap()
     assert phone.evaluate("window.vpcro.choice.index") == 0
-    phone.locator('input[name="units"][value="metric"]').tap()
-    assert phone.inner_text("#distance-unit") == "km"
+    assert phone.inner_text("#distance-unit") == "km"  # Porto's own units
+    phone.locator('input[name="units"][value="imperial"]').tap()
+    assert phone.inner_text("#distance-unit") == "mi"
     assert phone.locator("#alternatives button.alt").count() == n
     se = phone.evaluate("[document.scrollingElement.scrollWidth, document.scrollingElement.scrollHeight]")
     assert se[0] <= PHONE["width"] and se[1] <= PHONE["height"], "the page itself scrolls"
