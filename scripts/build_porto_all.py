@@ -10,7 +10,9 @@ on a metropolitan network (not shipped in the package: 67 MB of GeoJSON).
    directed segments in the largest strongly connected component. Free-flow speeds come from
    the road classes (the extract has few usable ``maxspeed`` tags), and traffic classes are
    the import's defaults by road class (low on motorways and trunk roads, average elsewhere):
-   no traffic data is applied, as none covers the minor roads.
+   no traffic data is applied, as none covers the minor roads. Each segment has its street's
+   ``name``, ``ref`` (the road's number, ``A 28``) and ``junction`` (roundabouts), for turn
+   lists, and the network's ``units`` are Porto's (``build_porto_network.UNITS``: metric).
 2. The index: ``vpcro network index``, which orders the nodes for the contraction hierarchy
    and saves the order beside the network (``porto-all.cch.npz``, tied to it by a checksum).
 
@@ -27,6 +29,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 EXTRACT = ROOT / "data" / "osm" / "porto_portugal.osm.pbf"
+#: Porto's units, as the main-road network's (``scripts/build_porto_network.py``).
+UNITS = "metric"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     args.output.parent.mkdir(parents=True, exist_ok=True)
     vpcro = [sys.executable, "-m", "vpcro"]
     subprocess.run([*vpcro, "network", "import-osm", str(EXTRACT), "--roads", "all",
-                    "-o", str(args.output)], check=True)
+                    "--units", UNITS, "-o", str(args.output)], check=True)
     subprocess.run([*vpcro, "network", "index", str(args.output)], check=True)
     return 0
 

@@ -108,6 +108,14 @@ def test_shipped_networks_round_trip_and_route_alike(tmp_path, name, library):
         a = vpcro.compare(net, o, d, library["CV"])
         b = vpcro.compare(mapped, o, d, library["CV"])
         assert json.dumps(a.to_dict()) == json.dumps(b.to_dict()).replace(str(folder), net.source)
+        assert a.routes["cost"].turns() == b.routes["cost"].turns()
+    # What a turn list reads: the streets' names, refs and roundabouts, and the units.
+    assert mapped.metadata["units"] == net.metadata["units"] == "metric"
+    for key in ("name", "ref", "junction"):
+        assert [mapped.segment_properties(s).get(key) for s in range(net.n_segments)] == [
+            net.segment_properties(s).get(key) for s in range(net.n_segments)]
+    if name == "porto":  # central Helsinki's streets have no road numbers
+        assert any(net.segment_properties(s)["ref"] for s in range(net.n_segments))
 
 
 def test_convert_both_ways_and_commands_read_either(tmp_path):
