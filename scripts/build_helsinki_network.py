@@ -62,7 +62,7 @@ def add_units_metadata(meta: dict) -> None:
 
 def rebuild_roads(pbf: Path, traffic_from: Path, output: Path, workdir: Path | None) -> None:
     """The roads imported again onto the segments of ``traffic_from``
-    (``keep_segments.add_from_import``), written to ``output``."""
+    (``keep_segments.rebuild``), written to ``output``."""
     built = json.loads(traffic_from.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp:
         work = workdir or Path(tmp)
@@ -71,17 +71,9 @@ def rebuild_roads(pbf: Path, traffic_from: Path, output: Path, workdir: Path | N
         print(vpcro("network", "import-osm", str(pbf), "--units", UNITS, "-o", str(roads)),
               end="")
         doc = json.loads(roads.read_text(encoding="utf-8"))
-    before = json.loads(json.dumps(built))
-    problems = keep_segments.add_from_import(built, doc)
-    if problems:
-        sys.exit(f"{len(problems)} segments of {traffic_from} differ from the import (build it "
-                 f"again with SUMO): {problems[0]}")
-    meta = built["metadata"]
-    meta["refs"] = keep_segments.refs_note(doc["metadata"]["imported_with"],
-                                           meta.get("built", "?"))
-    add_units_metadata(meta)
-    keep_segments.check_only_added(before, built, traffic_from)
-    keep_segments.write_document(built, output)
+    keep_segments.rebuild(built, doc, traffic_from, output,
+                          {"units": UNITS, "units_source": UNITS_SOURCE},
+                          "build it again with SUMO")
     print(f"wrote {output}")
     print(vpcro("network", "info", str(output)), end="")
 

@@ -293,8 +293,8 @@ def add_units_metadata(meta: dict) -> None:
 def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
                   resegment: bool = False) -> None:
     """The roads imported again (``import_main_roads``) onto the segments of ``traffic_from``
-    (``keep_segments.add_from_import``), or with ``resegment`` the import's segments with the traffic of
-    ``traffic_from`` carried over (``carry_traffic``); written to ``output``."""
+    (``keep_segments.rebuild``), or with ``resegment`` the import's segments with the traffic
+    of ``traffic_from`` carried over (``carry_traffic``); written to ``output``."""
     built = json.loads(traffic_from.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory() as tmp:
         work = workdir or Path(tmp)
@@ -302,17 +302,9 @@ def rebuild_roads(traffic_from: Path, output: Path, workdir: Path | None,
         roads, _ = import_main_roads(work)
         doc = json.loads(roads.read_text(encoding="utf-8"))
     if not resegment:
-        before = json.loads(json.dumps(built))
-        problems = keep_segments.add_from_import(built, doc)
-        if problems:
-            sys.exit(f"{len(problems)} segments of {traffic_from} differ from the import "
-                     f"(build it again with SUMO, or --resegment): {problems[0]}")
-        meta = built["metadata"]
-        meta["refs"] = keep_segments.refs_note(doc["metadata"]["imported_with"],
-                                               meta.get("built", "?"))
-        add_units_metadata(meta)
-        keep_segments.check_only_added(before, built, traffic_from)
-        text = keep_segments.write_document(built, output)
+        text = keep_segments.rebuild(built, doc, traffic_from, output,
+                                     {"units": UNITS, "units_source": UNITS_SOURCE},
+                                     "build it again with SUMO, or --resegment")
         doc = built
     else:
         missing = carry_traffic(doc, built)

@@ -133,3 +133,22 @@ def check_only_added(before: dict, after: dict, source: Path) -> None:
     print(f"against {source}:", *compare_networks.report(diff), sep="\n  ")
     if not compare_networks.only_added(diff, MAY_ADD):
         sys.exit(f"the rebuild differs from {source} beyond the keys it may add")
+
+
+def rebuild(built: dict, doc: dict, source: Path, output: Path, units: dict[str, str],
+            otherwise: str) -> str:
+    """``built`` (read from ``source``) with what the import ``doc`` adds to its segments, the
+    metadata's ``refs`` note and ``units``, checked (``check_only_added``) and written to
+    ``output``; returns the text. Exits naming the first segment that does not match, and
+    ``otherwise``, what to do instead."""
+    before = json.loads(json.dumps(built))
+    problems = add_from_import(built, doc)
+    if problems:
+        sys.exit(f"{len(problems)} segments of {source} differ from the import ({otherwise}): "
+                 f"{problems[0]}")
+    meta = built["metadata"]
+    meta["refs"] = refs_note(doc["metadata"]["imported_with"], meta.get("built", "?"))
+    meta.update(units)
+    check_only_added(before, built, source)
+    return write_document(built, output)
+

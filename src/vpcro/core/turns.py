@@ -133,8 +133,8 @@ class Turn(NamedTuple):
     maneuver
         One of ``MANOEUVRES``.
     street, name, ref
-        The street driven after it (see the module docstring), and its own name and ref
-        ("" for none).
+        The street driven after it (see "Streets" in the module docstring), and its names and
+        its refs, each joined with " / " ("" for none).
     distance_m
         What is driven from it to the next instruction.
     first
