@@ -279,10 +279,11 @@ class TurnOut(BaseModel):
 
     maneuver: Manoeuvre
     instruction: str = Field(description="the instruction as a sentence")
-    street: str = Field(description="the street driven after it: its name, else its ref, else "
-                                    "its road class")
-    name: str
-    ref: str
+    street: str = Field(description="the street driven after it, as OSRM's instructions say "
+                                    "it: 'Via Norte (EN 14)', a motorway's number 'A 28', "
+                                    "'Rua A / Rua B', else its road class 'the motorway link'")
+    name: str = Field(description="its names, joined with ' / ' ('' for none)")
+    ref: str = Field(description="its road numbers, joined with ' / ' ('' for none)")
     distance_m: float = Field(description="driven from here to the next instruction, exact")
     distance_mi: float
     distance: float = Field(description="distance_m rounded as a driver reads it, in "
