@@ -30,9 +30,11 @@ the node has no other exit but back). Segments are on the same street while thei
 is said alike (``A 41`` on a motorway, whatever its name), or they share a name (of the names
 every segment of the instruction so far has); where either has none, while they share a ref;
 where neither has a name or a ref, while their road class is the same. So a change of ref on
-a named street, or a segment that also bears the next street's name, is no new instruction. A change of street is always an instruction, "continue" when straight on. Entering a roundabout is one instruction, "roundabout", with the number of
-the exit taken (the exits passed are counted at the roundabout's nodes that have a way out),
-and it covers the roundabout and the street it leaves by. Each instruction's distance is what
+a named street, or a segment that also bears the next street's name, is no new instruction. A
+change of street is always an instruction, "continue" when straight on. Entering a roundabout
+is one instruction, "roundabout", with the number of the exit taken (the exits passed are
+counted at the roundabout's nodes that have a way out), and it covers the roundabout and the
+street it leaves by. Each instruction's distance is what
 is driven from it to the next, so that they add up to the route's length; the last is
 "arrive", of no distance, on the street of the route's last segment.
 
