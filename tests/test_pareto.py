@@ -313,6 +313,87 @@ def test_a_value_of_time_search_needs_the_energy_in_its_labels(library):
     assert r.cost_usd + 0.2 * r.time_h == pytest.approx(best[0] + 0.2 * best[1], rel=TOL)
 
 
+@pytest.mark.parametrize("prices", [*PRICES, vpcro.Prices(electricity_usd_per_kwh=0.26)],
+                         ids=["table4", "dear-electricity", "dear-in-town"])
+@pytest.mark.parametrize("soc", [0.9, 0.35, 0.302])
+@QUICK
+@given(case=networks(), value=st.sampled_from([0.0, 0.3, 15.0, 900.0]))
+def test_a_plug_in_hybrids_all_electric_answer_is_that_of_all_simple_paths(library, soc, prices,
+                                                                          case, value):
+    """Where the one additive query answers (``_all_electric_route``: its route all on
+    electricity, each segment's cheaper mode electricity), the route is a least generalized
+    cost route of all simple paths, and the label search it spares finds the same cost."""
+    net, origin = case
+    phev = library["PHEV20"]
+    for target in range(net.n_nodes):
+        routes = brute(net, origin, target, phev, soc, prices) if target != origin else []
+        if not routes:
+            continue
+        trip = pareto._trip(net, f"n{origin}", f"n{target}", phev, soc, prices, None)
+        r = pareto._all_electric_route(trip, value)
+        if r is None:
+            continue
+        assert r.gasoline_gal == 0.0 and r.electricity_kwh <= trip.usable
+        check_route(net, r, phev, soc, prices)
+        best = min(c + value * t for c, t, _, _ in routes)
+        assert math.isclose(r.cost_usd + value * r.time_h, best, rel_tol=TOL, abs_tol=1e-15)
+        searched = pareto._plug_in_value_of_time(trip, value, pareto.DEFAULT_MAX_LABELS_PER_NODE)
+        assert math.isclose(searched.cost_usd + value * searched.time_h, best, rel_tol=TOL,
+                            abs_tol=1e-15)
+
+
+def test_a_plug_in_hybrid_searches_labels_only_where_its_battery_or_prices_say_so(
+        library, worked_example, monkeypatch):
+    """On model.md's worked example the battery covers the trip at SOC 0.9: the additive query
+    answers, no label search. At 0.35 the battery runs out on the way, and with electricity
+    dearer per mile than gasoline in town (0.26 $/kWh: dearer on the heavy and average
+    classes, not the low one) the cheaper mode of the town segments is gasoline: the label
+    search answers both, as it does a trip with no charge to use (SOC 0.2). A trip on low
+    traffic alone at 0.26 $/kWh is again one query."""
+    net, phev = worked_example, library["PHEV20"]
+    searched = []
+    search = pareto._plug_in_value_of_time
+    monkeypatch.setattr(pareto, "_plug_in_value_of_time",
+                        lambda *a: searched.append(a[0].soc) or search(*a))
+    in_town = vpcro.Prices(electricity_usd_per_kwh=0.26)
+    for soc, prices, to, labels in [(0.9, vpcro.Prices(), "D", False),
+                                    (0.35, vpcro.Prices(), "D", True),
+                                    (0.2, vpcro.Prices(), "D", True),
+                                    (0.9, in_town, "D", True), (0.9, in_town, "B", False)]:
+        searched.clear()
+        r = pareto.value_of_time_route(net, "A", to, phev, soc=soc, prices=prices,
+                                       value_of_time=15.0)
+        assert bool(searched) == labels, (soc, prices, to)
+        plain = vpcro.route(net, "A", to, phev, soc=soc, prices=prices)
+        assert (r.cost_usd, r.time_h) == (plain.cost_usd, plain.time_h)  # one route each
+
+
+@pytest.mark.parametrize("soc", [0.9, 0.4])
+def test_the_all_electric_answer_is_the_label_searchs_on_real_trips(library, soc):
+    """On Porto's main roads, with the hierarchy prepared (so the additive query is answered on
+    its customized metric once that pays): every answer, taken by the additive query or not,
+    is the label search's route to the bit, and the additive query answers most trips at
+    SOC 0.9."""
+    net = vpcro.load_network()
+    vpcro.prepare(net, vehicles=[library["PHEV20"]])
+    rng = np.random.default_rng(7)
+    ids, quick, trips = net.node_ids, 0, 0
+    for value in (5.0, 15.0, 60.0):
+        for _ in range(40):
+            o, d = (ids[int(k)] for k in rng.integers(0, net.n_nodes, 2))
+            if o == d:
+                continue
+            trip = pareto._trip(net, o, d, "PHEV20", soc, vpcro.Prices(), None)
+            r = pareto.value_of_time_route(net, o, d, "PHEV20", soc=soc, value_of_time=value)
+            old = pareto._plug_in_value_of_time(trip, value, pareto.DEFAULT_MAX_LABELS_PER_NODE)
+            assert r.segments.tolist() == old.segments.tolist()
+            assert (r.cost_usd, r.time_h) == (old.cost_usd, old.time_h)
+            quick += pareto._all_electric_route(trip, value) is not None
+            trips += 1
+    if soc == 0.9:
+        assert quick > trips / 2
+
+
 @QUICK
 @given(case=networks(), value=st.sampled_from([0.0, 3.0, 40.0]))
 def test_a_value_of_times_metric_is_exact_on_trees_and_on_the_hierarchy(library, case, value):

@@ -48,7 +48,11 @@ time:
   network whose hierarchy pays, that metric customized once it is asked for often enough,
   within ``cch.GAP`` as every point query); a battery electric route outside its
   charge then gives way to the least generalized cost over the Pareto set of routes within it
-  (every such route is weakly beaten by one of them). For a plug-in hybrid, labels ``(generalized
+  (every such route is weakly beaten by one of them). For a plug-in hybrid, first the same
+  query on the cheaper mode's money (``lower``) plus ``v * time``, a lower bound of its
+  generalized cost on every path: when the battery covers the route it gives, all of it priced
+  on electricity, that route is the answer (``_all_electric_route`` proves it; as exact as a
+  least-cost point query, whose all-electric phase it mirrors). Otherwise labels ``(generalized
   cost, energy left)`` with the same rule without its time condition, popped by A* on landmark
   bounds (``LANDMARKS`` nodes' distances on time and on each mode's money, once per network
   and vehicle, summed as ``money + v * time``: the reverse Dijkstra runs of exact bounds would
@@ -890,13 +894,9 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
     trip = _trip(net, origin, destination, vehicle, soc, prices, vehicles)
     if trip.o == trip.d:
         return trip.priced([np.empty(0, dtype=np.int64)], GENERALIZED_OBJECTIVE)[0]
-    w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
     if not trip.vehicle.switches_to_gasoline:
         # ``lower`` is the segment's money here.
-        segs = engine(net).weighted_path(
-            (GENERALIZED_OBJECTIVE, trip.vehicle.energy_key, prices, v),
-            lambda: w.lower + v * net.time_h, o, d)
-        (r,) = trip.priced([segs], GENERALIZED_OBJECTIVE)
+        (r,) = trip.priced([_generalized_lower(trip, v)], GENERALIZED_OBJECTIVE)
         if r.feasible:
             return r
         # Beyond the charge: the best within it is on the Pareto set of routes within it.
@@ -906,6 +906,56 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
             return _retitled(pareto.routes[0], GENERALIZED_OBJECTIVE)
         _raise_if_truncated(pareto.truncated, cap)
         return pareto.for_value_of_time(v)
+    electric = _all_electric_route(trip, v)
+    if electric is not None:
+        return electric
+    return _plug_in_value_of_time(trip, v, cap)
+
+
+def _generalized_lower(trip: _Trip, v: float) -> np.ndarray:
+    """The lightest route on ``lower + v * hours`` per segment (``point.PointEngine.
+    weighted_path``: a tree, or the metric customized once it pays, within ``cch.GAP``): for a
+    fixed-cost vehicle its least generalized cost, for a plug-in hybrid a lower bound of it."""
+    net, w = trip.net, trip.weights
+    return engine(net).weighted_path(
+        (GENERALIZED_OBJECTIVE, trip.vehicle.energy_key, trip.prices, v),
+        lambda: w.lower + v * net.time_h, trip.o, trip.d)
+
+
+def _all_electric_route(trip: _Trip, v: float) -> Route | None:
+    """A plug-in hybrid's least generalized cost route when it is found by one additive query,
+    else None (the label search then answers).
+
+    Let ``L(P) = sum over P of (lower + v * hours)``, ``lower`` each segment's money on the
+    cheaper of its two modes (``_Weights``), and ``G(P)`` the plug-in hybrid's generalized cost
+    (money by model.md's rules, plus ``v`` times the hours). On every path ``G(P) >= L(P)``:
+    each segment costs its money on electricity, on gasoline, or (where the battery runs out
+    on it) ``p_e E + p_g (d - mu_CD E) / mu_CS`` plus its toll, linear in the energy ``E`` left
+    from ``E = 0`` (gasoline) to ``E = e`` (electricity), so between the two, and no less than
+    ``lower``; the hours are the same. Let ``P*`` be the lightest path on ``L`` (within
+    ``cch.GAP`` of it on the hierarchy, exactly on a tree). If the battery covers the whole of
+    ``P*`` (no gasoline) and each of its segments' ``lower`` is its money on electricity (always,
+    unless electricity is dearer per mile than gasoline on its traffic class), then ``G(P*) =
+    L(P*) <= L(P) <= G(P)`` for every path ``P`` (``L(P*)`` within ``cch.GAP`` of the least,
+    on the hierarchy): ``P*`` is the answer. Else nothing is known, and the answer is None.
+    The battery then covers the trip on the route of least electric money plus time, the
+    analogue of a least-cost query's all-electric first phase (``point``).
+    """
+    w, usable = trip.weights, trip.usable
+    if not usable > 0.0:
+        return None
+    segs = _generalized_lower(trip, v)
+    # Cheap tests first; the priced route's gallons decide whether the battery covers it.
+    if float(w.kwh[segs].sum()) > usable * (1.0 + 1e-9) \
+            or not np.array_equal(w.money[segs], w.lower[segs]):
+        return None
+    (r,) = trip.priced([segs], GENERALIZED_OBJECTIVE)
+    return r if r.gasoline_gal == 0.0 else None
+
+
+def _plug_in_value_of_time(trip: _Trip, v: float, cap: int) -> Route:
+    """A plug-in hybrid's least generalized cost route by the label search (``o != d``)."""
+    net, w, graph, o, d, prices = trip.net, trip.weights, trip.graph, trip.o, trip.d, trip.prices
     # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as much
     # as the search they guide), on money and on time apart, so that they serve every value of
     # time: the first label settled at the destination is the answer.
