@@ -343,6 +343,64 @@ def test_threads_share_an_engine(porto, library):
     assert all(got[k] == want for k in range(4))
 
 
+@FAST
+@given(case=networks(), limits=st.lists(st.floats(0.0, 6.0), min_size=1, max_size=4),
+       origins=st.lists(st.integers(0, 6), min_size=1, max_size=4))
+def test_a_battery_reach_is_scipys_limited_dijkstra(case, limits, origins):
+    """``PointEngine.reach`` (a compiled Dijkstra on arrays kept from one search to the next):
+    for any origin and limit in any order, the distances are scipy's to the bit, each path's
+    weight is its node's distance, the crossing segments are those leaving the reach, and a
+    search stopped at a destination within the limit has that destination's distance."""
+    from scipy.sparse.csgraph import dijkstra
+
+    net, _ = case
+    weights = net.length_mi / 3.0
+    graph = cch.Weights.of(net, weights).graph
+    eng = point.PointEngine(net)
+    for o, limit in zip(origins, limits):
+        o %= net.n_nodes
+        want = dijkstra(graph, indices=o, limit=limit)
+        for to in range(-1, net.n_nodes):
+            reach = eng.reach(weights, o, to, limit)
+            if to >= 0 and want[to] <= limit:
+                assert reach.dist[to] == want[to]
+                assert math.isclose(float(weights[reach.path(to)].sum()), want[to],
+                                    rel_tol=1e-12, abs_tol=1e-15)
+                continue
+            assert reach.dist.tolist() == want.tolist()
+            inside = want <= limit
+            for u in np.flatnonzero(inside):
+                segs = reach.path(u)
+                assert net.tail[segs[0]] == o if len(segs) else u == o
+                assert math.isclose(float(weights[segs].sum()), want[u], rel_tol=1e-12,
+                                    abs_tol=1e-15)
+            leaving = [s for s in range(net.n_segments)
+                       if inside[net.tail[s]] and not inside[net.head[s]]]
+            assert reach.crossing().tolist() == leaving
+
+
+def test_threads_keep_their_own_battery_reach(porto, library):
+    """Each thread searches on its own arrays: reaches of different origins at once give each
+    thread its own distances."""
+    eng = point.PointEngine(porto)
+    kwh = point.electricity_kwh(porto, library["PHEV20"])
+    origins = np.random.default_rng(9).choice(porto.n_nodes, 12).tolist()
+    want = {o: eng.reach(kwh, o, -1, 1.0).dist.copy() for o in origins}
+    bad: list[int] = []
+
+    def work(k: int) -> None:
+        for o in origins[k::3] * 5:
+            if not np.array_equal(eng.reach(kwh, o, -1, 1.0).dist, want[o]):
+                bad.append(o)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not bad
+
+
 def test_a_short_trip_that_rounds_coarsely_is_found_exactly():
     """Beside 2,400 miles of road, a trip of a few thousand integer units is too coarse to
     certify: rounded down, a chain of 30 segments (each losing almost a unit) looks shorter

@@ -284,6 +284,106 @@ def follow(nxt, head, origin, destination):
     return out
 
 
+# --- a plug-in hybrid's battery reach (``point``) ------------------------------------------------
+
+@njit(cache=True)
+def reach(indptr, head, weight, origin, target, limit, dist, pred, touched, n_touched, hd, hn):
+    """A forward Dijkstra from ``origin`` limited to ``limit`` (a node farther than that is
+    never reached), stopped once ``target`` is settled, on workspace arrays kept from one call
+    to the next, so that a call costs the nodes it reaches, not the network's size.
+
+    ``dist`` (inf) and ``pred`` (-1) hold, per node, the distance and the segment that gives it;
+    ``touched[:n_touched]`` the nodes the previous call reached, which are reset first;
+    ``hd``, ``hn`` a heap's room, one entry per segment and one more (a node enters it only
+    when its distance falls, at most once per segment into it). Returns how many nodes this
+    call reached (``touched[:returned]``, in the order reached): each within ``limit``, and
+    all of them settled unless ``target`` stopped the search. The distances are scipy's to the
+    bit (each the least over a node's segments of its tail's distance plus the weight, the same
+    float additions in any settling order).
+    """
+    for i in range(n_touched):
+        u = touched[i]
+        dist[u] = _INF
+        pred[u] = -1
+    dist[origin] = 0.0
+    touched[0] = origin
+    n = 1
+    hd[0], hn[0] = 0.0, origin
+    size = 1
+    while size > 0:
+        du, u = hd[0], hn[0]
+        size -= 1
+        if size > 0:
+            ld, ln = hd[size], hn[size]
+            k = 0
+            while True:
+                c = 2 * k + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hd[c + 1] < hd[c]:
+                    c += 1
+                if hd[c] < ld:
+                    hd[k], hn[k] = hd[c], hn[c]
+                    k = c
+                else:
+                    break
+            hd[k], hn[k] = ld, ln
+        if du > dist[u]:
+            continue  # stale: the node was settled nearer
+        if u == target:
+            break
+        for s in range(indptr[u], indptr[u + 1]):
+            x = head[s]
+            dx = du + weight[s]
+            if dx <= limit and dx < dist[x]:
+                if dist[x] == _INF:
+                    touched[n] = x
+                    n += 1
+                dist[x] = dx
+                pred[x] = s
+                k = size
+                while k > 0:
+                    up = (k - 1) >> 1
+                    if dx < hd[up]:
+                        hd[k], hn[k] = hd[up], hn[up]
+                        k = up
+                    else:
+                        break
+                hd[k], hn[k] = dx, x
+                size += 1
+    return n
+
+
+@njit(cache=True)
+def reach_crossing(indptr, head, dist, touched, n, limit, out):
+    """The segments leaving the nodes ``touched[:n]`` (``reach``'s, all settled) for nodes
+    beyond ``limit``, ascending; ``out`` has room for them (one per segment)."""
+    count = 0
+    for i in range(n):
+        u = touched[i]
+        for s in range(indptr[u], indptr[u + 1]):
+            if dist[head[s]] > limit:
+                out[count] = s
+                count += 1
+    return np.sort(out[:count])
+
+
+@njit(cache=True)
+def reach_path(pred, tail, origin, node):
+    """The segments from ``origin`` to ``node`` along ``reach``'s ``pred``."""
+    count = 0
+    u = node
+    while u != origin:
+        u = tail[pred[u]]
+        count += 1
+    out = np.empty(count, dtype=np.int64)
+    u = node
+    for k in range(count - 1, -1, -1):
+        out[k] = pred[u]
+        u = tail[pred[u]]
+    return out
+
+
 # --- the label searches -------------------------------------------------------------------------
 
 @njit(cache=True, inline="always")

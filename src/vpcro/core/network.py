@@ -402,6 +402,11 @@ class Network:
         """Whether any segment is tolled."""
         return bool(self.toll.any())
 
+    @cached_property
+    def has_own_tolls(self) -> bool:
+        """Whether any tolled segment has a toll of its own above 0 (``toll_usd``)."""
+        return bool((self.toll_usd[self.toll] > 0).any())
+
     @property
     def toll_rate(self) -> tuple[float, str] | None:
         """The network's own toll rate for a driver's routes, ``(usd_per_mi, source)``, from

@@ -96,7 +96,7 @@ from .._errors import NoRouteError, VpcroError
 from .._lru import LRU
 from .costs import charge_depleting_kwh, segment_energy, segment_toll_usd, tolls_apply
 from .network import Network
-from .point import engine
+from .point import _own, engine
 from .pricing import price_routes
 from .results import Route
 from .vehicles import DEFAULT_SOC, Prices, Vehicle, check_soc, resolve_vehicle
@@ -370,13 +370,6 @@ def _kept(net: Network, key: Hashable, make):
 
 def _floats(x: np.ndarray) -> np.ndarray:
     return _own(x, np.float64)
-
-
-def _own(x: np.ndarray, dtype) -> np.ndarray:
-    """``x`` as a contiguous writeable array of ``dtype`` (a copy where it is not: the kernels
-    are compiled once, for writeable arrays, whatever the network's arrays are)."""
-    a = np.ascontiguousarray(x, dtype=dtype)
-    return a if a.flags.writeable else a.copy()
 
 
 def _graph(net: Network) -> _Graph:
@@ -1029,7 +1022,7 @@ def cheapest_within(net: Network, origin: Hashable, destination: Hashable,
 def warm_up() -> None:
     """Compile the searches' kernels now rather than on a user's first request: every search
     of this module on a four-node network, for each kind of powertrain, with and without
-    tolls. A long-running front end (the service) calls it once at start; the compiled code is
+    tolls, and a plug-in hybrid point query's search of its battery's reach. A long-running front end (the service) calls it once at start; the compiled code is
     also cached on disk (``kernels``), so that later processes only load it."""
     from .network import build_network
 
@@ -1042,3 +1035,9 @@ def warm_up() -> None:
             pareto_routes(net, 0, 3, name, soc=soc, prices=prices)
             value_of_time_route(net, 0, 3, name, soc=soc, prices=prices, value_of_time=10.0)
             cheapest_within(net, 0, 3, name, soc=soc, prices=prices, extra_minutes=1.0)
+    # A plug-in hybrid's battery reach in its point queries (``point.PointEngine.reach``),
+    # stopped at the destination, and beyond it.
+    for to in (3, -1):
+        reach = engine(net).reach(np.ones(net.n_segments), 0, to, 1.5)
+        reach.path(1)
+    reach.crossing()

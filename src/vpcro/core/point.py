@@ -69,7 +69,7 @@ from .costs import (
     static_weights,
     tolls_apply,
 )
-from .network import Network, index_ranges
+from .network import Network
 from .search import Tree, TreeCache, lightest_per_key, tree, weight_trees
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 
@@ -139,6 +139,7 @@ class PointEngine:
         self.customize_after = customize_after
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
+        self._workspace = threading.local()  # ``reach``'s arrays, one set per thread
         #: Queries answered: on the hierarchy (``exact``: of those, searched exactly within a
         #: route's length, being uncertified or on a metric not customized), and by the tree
         #: search (before it pays, or where the hierarchy cannot answer).
@@ -473,13 +474,12 @@ class PointEngine:
             if found is not None:
                 return found
         # 2. A, exactly.
-        emin, pnode = dijkstra(kwh.graph, indices=o, return_predecessors=True, limit=budget)
+        reach = self.reach(kwh.weights, o, d, budget)
+        emin = reach.dist
         if emin[d] <= budget:
-            return kwh.segments(_chain(pnode, o, d))
+            return reach.path(d)
         # 3. The continuation on gasoline from where the battery runs out.
-        ball = np.flatnonzero(emin <= budget)
-        out = index_ranges(net.indptr[ball], net.indptr[ball + 1])  # the segments leaving A
-        crossing = out[emin[net.head[out]] > budget]
+        crossing = reach.crossing()  # the segments leaving A, ascending
         if not len(crossing):
             return None
         _, gal = segment_energy(vehicle, net.length_mi[crossing], net.traffic[crossing],
@@ -504,8 +504,28 @@ class PointEngine:
         if not certified:
             return None
         u = int(net.tail[seed_seg[which]])
-        return np.concatenate([kwh.segments(_chain(pnode, o, u)), [seed_seg[which]],
-                               segs]).astype(np.int64)
+        return np.concatenate([reach.path(u), [seed_seg[which]], segs]).astype(np.int64)
+
+    def reach(self, weights: np.ndarray, origin: int, destination: int,
+              limit: float) -> Reach:
+        """The nodes within ``limit`` of ``origin`` on ``weights`` (a plug-in hybrid's battery
+        reach on its kWh), exactly, searched no farther than ``destination`` where that is
+        within it (``kernels.reach``, compiled: on workspace arrays kept per thread, so that it
+        costs the nodes it reaches; scipy's Dijkstra costs the whole network's size on every
+        call besides)."""
+        from . import kernels  # numba: imported by the first search that needs it
+
+        ws = getattr(self._workspace, "arrays", None)
+        if ws is None:
+            net, n, m = self.net, self.net.n_nodes, self.net.n_segments
+            ws = self._workspace.arrays = _Workspace(
+                _own(net.indptr, np.int64), _own(net.head, np.int64), _own(net.tail, np.int64),
+                np.full(n, np.inf), np.full(n, -1, dtype=np.int64),
+                np.zeros(n, dtype=np.int64), np.zeros(m + 1), np.zeros(m + 1, dtype=np.int64))
+        ws.reached = kernels.reach(ws.indptr, ws.head, _own(weights, np.float64), int(origin),
+                                   int(destination), float(limit), ws.dist, ws.pred,
+                                   ws.touched, ws.reached, ws.hd, ws.hn)
+        return Reach(ws, int(origin), float(limit))
 
 
     def _proxy(self, o: int, d: int, weights: cch.Weights, kind: str) -> tuple | None:
@@ -520,6 +540,52 @@ class PointEngine:
         if found is None:
             return None
         return found[0], found[1], 0.0, float(weights.weights[found[0]].sum())
+
+
+class _Workspace:
+    """``PointEngine.reach``'s arrays (``kernels.reach``'s): the network's CSR as int64, and
+    per node its distance, segment in and the nodes the last search reached."""
+
+    def __init__(self, indptr, head, tail, dist, pred, touched, hd, hn):
+        self.indptr, self.head, self.tail = indptr, head, tail
+        self.dist, self.pred, self.touched, self.hd, self.hn = dist, pred, touched, hd, hn
+        self.reached = 0
+
+
+class Reach:
+    """A battery reach (``PointEngine.reach``), valid until the thread's next one.
+
+    Attributes
+    ----------
+    dist
+        Each node's least weight from the origin, inf beyond the limit (or where the search
+        stopped at the destination, possibly beyond the destination's).
+    """
+
+    def __init__(self, ws: _Workspace, origin: int, limit: float):
+        self._ws, self._origin, self._limit = ws, origin, limit
+        self.dist = ws.dist
+
+    def path(self, node: int) -> np.ndarray:
+        """The segments of the lightest route from the origin to ``node`` (reached)."""
+        from . import kernels
+        return kernels.reach_path(self._ws.pred, self._ws.tail, self._origin, int(node))
+
+    def crossing(self) -> np.ndarray:
+        """The segments from a node within the limit to one beyond it, ascending (when the
+        search was not stopped at its destination)."""
+        from . import kernels
+        ws = self._ws
+        # The heap's room is free once the search is done.
+        return kernels.reach_crossing(ws.indptr, ws.head, ws.dist, ws.touched, ws.reached,
+                                      self._limit, ws.hn)
+
+
+def _own(x: np.ndarray, dtype) -> np.ndarray:
+    """``x`` as a contiguous writeable array of ``dtype`` (a copy where it is not: the kernels
+    are compiled for writeable arrays)."""
+    a = np.ascontiguousarray(x, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
 
 
 def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
