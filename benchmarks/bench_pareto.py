@@ -4,7 +4,7 @@
 Run from the repository root::
 
     python benchmarks/bench_pareto.py [--network PATH] [--queries 300] [--value-of-time 15]
-                                      [--no-fail]
+                                      [--sections pareto,value-of-time,tolls] [--no-fail]
 
 On the network (the shipped default, Porto main roads, unless ``--network`` names another) and
 ``--queries`` random pairs of distinct nodes (seeded), for CV, BEV100 and PHEV20 at SOC 0.9 and
@@ -86,8 +86,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--value-of-time", type=float, default=15.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--cold-runs", type=int, default=3)
+    ap.add_argument("--sections", default="pareto,value-of-time,tolls",
+                    help="which to run, comma-separated (default: all three)")
     ap.add_argument("--no-fail", action="store_true")
     args = ap.parse_args(argv)
+    sections = {x.strip() for x in args.sections.split(",") if x.strip()}
+    unknown = sections - {"pareto", "value-of-time", "tolls"}
+    if unknown:
+        ap.error(f"--sections: unknown {', '.join(sorted(unknown))}")
 
     print("\n".join(machine_state()))
     net = vpcro.load_network(args.network) if args.network else vpcro.load_network()
@@ -106,6 +112,20 @@ def main(argv: list[str] | None = None) -> int:
     v = args.value_of_time
     failures: list[str] = []
 
+    if "pareto" in sections:
+        pareto_section(net, pairs, default, metro, failures)
+    if "value-of-time" in sections:
+        value_of_time_section(net, pairs, v, failures)
+    if "tolls" in sections:
+        tolls(net, pairs, v)
+    if args.cold_runs > 0:
+        cold_start(args.cold_runs)
+    return verdict(failures, no_fail=args.no_fail)
+
+
+def pareto_section(net: vpcro.Network, pairs: list, default: bool, metro: bool,
+                   failures: list[str]) -> None:
+    """Print the Pareto set's p50, p99, sizes and labels per case, and note missed targets."""
     print(f"\nPareto set (vpcro.pareto_routes), {len(pairs)} queries")
     print(f"{'case':<14}{'p50 ms':>9}{'p99 ms':>9}{'size p50':>10}{'p99':>6}{'max':>6}"
           f"{'labels p50':>12}{'p99':>8}{'truncated':>11}")
@@ -133,6 +153,11 @@ def main(argv: list[str] | None = None) -> int:
                 failures.append(f"Pareto {name} {soc}: p99 {p99:.1f} ms > "
                                 f"{TARGET_METRO_P99_MS} ms")
 
+
+def value_of_time_section(net: vpcro.Network, pairs: list, v: float,
+                          failures: list[str]) -> None:
+    """Print the value-of-time query against least-cost queries per case (ratios), and note a
+    missed target."""
     print(f"\nValue of time {v:g} $/h (vpcro.value_of_time_route) against least cost, "
           f"{len(pairs)} queries each, alternately")
     print(f"{'case':<14}{'VoT p50':>9}{'p99':>8}{'route p50':>11}{'p99':>8}{'tree p50':>10}"
@@ -156,10 +181,6 @@ def main(argv: list[str] | None = None) -> int:
         if ratio > TARGET_RATIO:
             failures.append(f"value of time {name} {soc}: p50 {ratio:.2f}x a least-cost query "
                             f"> {TARGET_RATIO}x")
-    tolls(net, pairs, v)
-    if args.cold_runs > 0:
-        cold_start(args.cold_runs)
-    return verdict(failures, no_fail=args.no_fail)
 
 
 def tolls(net: vpcro.Network, pairs: list, v: float) -> None:

@@ -199,6 +199,45 @@ def reverse_dijkstra(rev_indptr, rev_tail, rev_seg, weight, extra, scale, destin
                  destination).finish(limit=limit)
 
 
+@njit(cache=True, inline="always")
+def _heap_pop(hd, hn, size):
+    """Remove the least entry of a binary heap of (distance ``hd``, node ``hn``) of ``size >=
+    1`` entries: its distance, node and the new size."""
+    du, u = hd[0], hn[0]
+    size -= 1
+    if size > 0:
+        ld, ln = hd[size], hn[size]
+        k = 0
+        while True:
+            c = 2 * k + 1
+            if c >= size:
+                break
+            if c + 1 < size and hd[c + 1] < hd[c]:
+                c += 1
+            if hd[c] < ld:
+                hd[k], hn[k] = hd[c], hn[c]
+                k = c
+            else:
+                break
+        hd[k], hn[k] = ld, ln
+    return du, u, size
+
+
+@njit(cache=True, inline="always")
+def _heap_push(hd, hn, size, dx, x):
+    """Add (``dx``, ``x``) to the heap of ``size`` entries (which has room); the new size."""
+    k = size
+    while k > 0:
+        up = (k - 1) >> 1
+        if dx < hd[up]:
+            hd[k], hn[k] = hd[up], hn[up]
+            k = up
+        else:
+            break
+    hd[k], hn[k] = dx, x
+    return size + 1
+
+
 @njit(cache=True)
 def _beyond_to_inf(dist, nxt, done, limit):
     """Nodes not settled, or settled beyond ``limit`` (by an earlier ``run``): inf, as scipy
@@ -218,23 +257,7 @@ def _dijkstra_run(rev_indptr, rev_tail, rev_seg, weight, extra, scale, dist, nxt
     while size > 0:
         if hd[0] > limit:
             break
-        du, u = hd[0], hn[0]
-        size -= 1
-        if size > 0:
-            ld, ln = hd[size], hn[size]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= size:
-                    break
-                if c + 1 < size and hd[c + 1] < hd[c]:
-                    c += 1
-                if hd[c] < ld:
-                    hd[k], hn[k] = hd[c], hn[c]
-                    k = c
-                else:
-                    break
-            hd[k], hn[k] = ld, ln
+        du, u, size = _heap_pop(hd, hn, size)
         if done[u]:
             continue
         done[u] = True
@@ -252,16 +275,7 @@ def _dijkstra_run(rev_indptr, rev_tail, rev_seg, weight, extra, scale, dist, nxt
                     cap *= 2
                     hd = _grow_i(hd, cap)
                     hn = _grow_i(hn, cap)
-                k = size
-                while k > 0:
-                    up = (k - 1) >> 1
-                    if dx < hd[up]:
-                        hd[k], hn[k] = hd[up], hn[up]
-                        k = up
-                    else:
-                        break
-                hd[k], hn[k] = dx, x
-                size += 1
+                size = _heap_push(hd, hn, size, dx, x)
         if u == stop:
             break
     return hd, hn, size
@@ -311,23 +325,7 @@ def reach(indptr, head, weight, origin, target, limit, dist, pred, touched, n_to
     hd[0], hn[0] = 0.0, origin
     size = 1
     while size > 0:
-        du, u = hd[0], hn[0]
-        size -= 1
-        if size > 0:
-            ld, ln = hd[size], hn[size]
-            k = 0
-            while True:
-                c = 2 * k + 1
-                if c >= size:
-                    break
-                if c + 1 < size and hd[c + 1] < hd[c]:
-                    c += 1
-                if hd[c] < ld:
-                    hd[k], hn[k] = hd[c], hn[c]
-                    k = c
-                else:
-                    break
-            hd[k], hn[k] = ld, ln
+        du, u, size = _heap_pop(hd, hn, size)
         if du > dist[u]:
             continue  # stale: the node was settled nearer
         if u == target:
@@ -341,16 +339,7 @@ def reach(indptr, head, weight, origin, target, limit, dist, pred, touched, n_to
                     n += 1
                 dist[x] = dx
                 pred[x] = s
-                k = size
-                while k > 0:
-                    up = (k - 1) >> 1
-                    if dx < hd[up]:
-                        hd[k], hn[k] = hd[up], hn[up]
-                        k = up
-                    else:
-                        break
-                hd[k], hn[k] = dx, x
-                size += 1
+                size = _heap_push(hd, hn, size, dx, x)
     return n
 
 
