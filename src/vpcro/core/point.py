@@ -32,8 +32,9 @@ Every answer is the tree search's to within ``cch.GAP`` (relative), for every po
      ``E`` and is certified, it is the answer (for ``t`` in ``A`` the least-cost route is the
      least-electricity one). If it reaches it within ``E`` uncertified, the destination is in
      ``A``: its least-electricity route is searched exactly within that route's kWh.
-  2. Otherwise ``A`` is found exactly (a Dijkstra limited to ``E``). If the destination is in
-     ``A``, its least-electricity route is read off that search.
+  2. Otherwise ``A`` is found exactly (a Dijkstra limited to ``E``, compiled, on arrays kept
+     per thread: ``PointEngine.reach``). If the destination is in ``A``, its
+     least-electricity route is read off that search.
   3. Otherwise the least cost is ``p_e E`` plus the least gasoline cost of a continuation from
      the segments on which the battery runs out (``(u, v)``, ``u`` in ``A``, ``v`` not): a
      multi-source query on the gasoline metric from each such ``v``, with the gallons of the
@@ -511,8 +512,8 @@ class PointEngine:
         """The nodes within ``limit`` of ``origin`` on ``weights`` (a plug-in hybrid's battery
         reach on its kWh), exactly, searched no farther than ``destination`` where that is
         within it (``kernels.reach``, compiled: on workspace arrays kept per thread, so that it
-        costs the nodes it reaches; scipy's Dijkstra costs the whole network's size on every
-        call besides)."""
+        costs the nodes it reaches; scipy's Dijkstra allocates and fills arrays of the whole
+        network on every call besides)."""
         from . import kernels  # numba: imported by the first search that needs it
 
         ws = getattr(self._workspace, "arrays", None)
