@@ -322,7 +322,8 @@ def test_a_plug_in_hybrids_all_electric_answer_is_that_of_all_simple_paths(libra
                                                                           case, value):
     """Where the one additive query answers (``_all_electric_route``: its route all on
     electricity, each segment's cheaper mode electricity), the route is a least generalized
-    cost route of all simple paths, and the label search it spares finds the same cost."""
+    cost route of all simple paths, and the label search it spares finds the same cost; the
+    landmarks' kWh bound that skips the query is never above the least kWh."""
     net, origin = case
     phev = library["PHEV20"]
     for target in range(net.n_nodes):
@@ -330,6 +331,8 @@ def test_a_plug_in_hybrids_all_electric_answer_is_that_of_all_simple_paths(libra
         if not routes:
             continue
         trip = pareto._trip(net, f"n{origin}", f"n{target}", phev, soc, prices, None)
+        least_kwh = min(float(trip.weights.kwh[segs].sum()) for *_, segs in routes)
+        assert pareto._least_kwh_bound(trip) <= least_kwh * (1 + TOL)
         r = pareto._all_electric_route(trip, value)
         if r is None:
             continue

@@ -52,7 +52,8 @@ time:
   query on the cheaper mode's money (``lower``) plus ``v * time``, a lower bound of its
   generalized cost on every path: when the battery covers the route it gives, all of it priced
   on electricity, that route is the answer (``_all_electric_route`` proves it; as exact as a
-  least-cost point query, whose all-electric phase it mirrors). Otherwise labels ``(generalized
+  least-cost point query, whose all-electric phase it mirrors). The query is skipped where
+  landmark bounds on kWh say that no route is within the charge. Otherwise labels ``(generalized
   cost, energy left)`` with the same rule without its time condition, popped by A* on landmark
   bounds (``LANDMARKS`` nodes' distances on time and on each mode's money, once per network
   and vehicle, summed as ``money + v * time``: the reverse Dijkstra runs of exact bounds would
@@ -350,16 +351,16 @@ _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 #: Vehicles (with their prices) whose figures are kept per network, the least recently used
 #: dropped first: 8 bytes a value, 1 MB an array on Porto all roads' 125,137 segments, a
-#: plug-in hybrid's nine arrays 9 MB, and its landmark distances on money (``LANDMARKS`` x 2
-#: x 2 a node) 3.3 MB on its 52,035 nodes.
+#: plug-in hybrid's nine arrays 9 MB, and its landmark distances on money and on kWh
+#: (``LANDMARKS`` x 2 x 3 a node) 5 MB on its 52,035 nodes.
 _KEEP = 4
 
 
 def _kept(net: Network, key: Hashable, make):
     with _LOCK:
-        # Per vehicle its figures and two landmark tables; the graph, landmarks and their
+        # Per vehicle its figures and three landmark tables; the graph, landmarks and their
         # times once.
-        held = _KEPT.setdefault(net, LRU(3 * _KEEP + 3))
+        held = _KEPT.setdefault(net, LRU(4 * _KEEP + 3))
         if key in held:
             return held.get(key)
     made = make()
@@ -384,8 +385,8 @@ def _graph(net: Network) -> _Graph:
 
 
 #: Landmarks of a plug-in hybrid's value-of-time bounds (ALT, Goldberg and Harrelson 2005):
-#: each costs two Dijkstra runs on each of three metrics, once per network and vehicle, and
-#: keeps six floats a node.
+#: each costs two Dijkstra runs on each of four metrics (time, each mode's money, kWh), once
+#: per network and vehicle, and keeps eight floats a node.
 LANDMARKS = 4
 
 
@@ -935,8 +936,8 @@ def _all_electric_route(trip: _Trip, v: float) -> Route | None:
     analogue of a least-cost query's all-electric first phase (``point``).
     """
     w, usable = trip.weights, trip.usable
-    if not usable > 0.0:
-        return None
+    if not usable > 0.0 or _least_kwh_bound(trip) > usable:
+        return None  # no route is all on electricity: the query would be in vain
     segs = _generalized_lower(trip, v)
     # Cheap tests first; the priced route's gallons decide whether the battery covers it.
     if float(w.kwh[segs].sum()) > usable * (1.0 + 1e-9) \
@@ -944,6 +945,15 @@ def _all_electric_route(trip: _Trip, v: float) -> Route | None:
         return None
     (r,) = trip.priced([segs], GENERALIZED_OBJECTIVE)
     return r if r.gasoline_gal == 0.0 else None
+
+
+def _least_kwh_bound(trip: _Trip) -> float:
+    """A lower bound of the least kWh from the trip's origin to its destination on electricity
+    (``LANDMARKS`` nodes' distances on kWh, once per network and vehicle), for a quick no to a
+    trip the battery cannot cover: it decides only which exact search answers."""
+    to, frm = _landmark_distances(trip.net, ("landmarks", "kwh", trip.vehicle.energy_key[2]),
+                                  lambda: trip.weights.kwh)
+    return float(_kernels()._landmark_bound(to, frm, trip.o, trip.d))
 
 
 def _plug_in_value_of_time(trip: _Trip, v: float, cap: int) -> Route:
