@@ -522,9 +522,10 @@ class PointEngine:
             ws = self._workspace.arrays = _Workspace(
                 _own(net.indptr, np.int64), _own(net.head, np.int64), _own(net.tail, np.int64),
                 np.full(n, np.inf), np.full(n, -1, dtype=np.int64),
-                np.zeros(n, dtype=np.int64), np.zeros(m + 1), np.zeros(m + 1, dtype=np.int64))
+                np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros(n),
+                np.zeros(max(n, m), dtype=np.int64))
         ws.reached = kernels.reach(ws.indptr, ws.head, _own(weights, np.float64), int(origin),
-                                   int(destination), float(limit), ws.dist, ws.pred,
+                                   int(destination), float(limit), ws.dist, ws.pred, ws.pos,
                                    ws.touched, ws.reached, ws.hd, ws.hn)
         return Reach(ws, int(origin), float(limit))
 
@@ -544,12 +545,14 @@ class PointEngine:
 
 
 class _Workspace:
-    """``PointEngine.reach``'s arrays (``kernels.reach``'s): the network's CSR as int64, and
-    per node its distance, segment in and the nodes the last search reached."""
+    """``PointEngine.reach``'s arrays (``kernels.reach``'s): the network's CSR as int64, per
+    node its distance, segment in, place in the heap and the nodes the last search reached,
+    and the heap (its nodes' array long enough for the crossing segments too)."""
 
-    def __init__(self, indptr, head, tail, dist, pred, touched, hd, hn):
+    def __init__(self, indptr, head, tail, dist, pred, pos, touched, hd, hn):
         self.indptr, self.head, self.tail = indptr, head, tail
-        self.dist, self.pred, self.touched, self.hd, self.hn = dist, pred, touched, hd, hn
+        self.dist, self.pred, self.pos, self.touched = dist, pred, pos, touched
+        self.hd, self.hn = hd, hn
         self.reached = 0
 
 
