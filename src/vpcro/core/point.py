@@ -141,6 +141,7 @@ class PointEngine:
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
         self._workspace = threading.local()  # ``reach``'s arrays, one set per thread
+        self._csr: tuple[np.ndarray, ...] | None = None  # the network's CSR, for ``reach``
         #: Queries answered: on the hierarchy (``exact``: of those, searched exactly within a
         #: route's length, being uncertified or on a metric not customized), and by the tree
         #: search (before it pays, or where the hierarchy cannot answer).
@@ -519,9 +520,12 @@ class PointEngine:
         ws = getattr(self._workspace, "arrays", None)
         if ws is None:
             net, n, m = self.net, self.net.n_nodes, self.net.n_segments
+            with self._lock:
+                if self._csr is None:  # read only: one copy for every thread
+                    self._csr = (_own(net.indptr, np.int64), _own(net.head, np.int64),
+                                 _own(net.tail, np.int64))
             ws = self._workspace.arrays = _Workspace(
-                _own(net.indptr, np.int64), _own(net.head, np.int64), _own(net.tail, np.int64),
-                np.full(n, np.inf), np.full(n, -1, dtype=np.int64),
+                *self._csr, np.full(n, np.inf), np.full(n, -1, dtype=np.int64),
                 np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros(n),
                 np.zeros(max(n, m), dtype=np.int64))
         ws.reached = kernels.reach(ws.indptr, ws.head, _own(weights, np.float64), int(origin),
