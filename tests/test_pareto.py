@@ -761,3 +761,22 @@ def test_the_compiled_bounds_are_scipys_dijkstra_to_the_bit(case, data):
         segs = pareto._kernels().follow(nxt, graph.head, int(u), d)
         assert math.isclose(float(weights[segs].sum()), dist[u], rel_tol=1e-12)
         assert (int(net.head[segs[-1]]) if len(segs) else int(u)) == d
+
+
+def test_warm_up_compiles_every_kernel_a_query_calls():
+    """``warm_up`` (a service's start) leaves no kernel that a query calls from Python to be
+    compiled on a user's request: in a fresh process, each has a compiled signature after it,
+    the plug-in hybrid point query's battery reach included."""
+    import subprocess
+    import sys
+
+    script = ("from numba.core.registry import CPUDispatcher\n"
+              "from vpcro.core import kernels, pareto\n"
+              "pareto.warm_up()\n"
+              "print(' '.join(n for n, f in vars(kernels).items() if isinstance(f, CPUDispatcher)"
+              " and f.signatures))\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True).stdout.split()
+    called = {"reach", "reach_crossing", "reach_path", "_landmark_bound", "fixed_search",
+              "plug_in_search", "label_path", "follow", "_dijkstra_run", "_beyond_to_inf"}
+    assert called <= set(out), called - set(out)
