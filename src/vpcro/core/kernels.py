@@ -1,5 +1,6 @@
 """Compiled loops of the money-against-time searches (``pareto``): the bounds to a destination
-(a reverse Dijkstra) and the label searches, over a network's CSR arrays.
+(a reverse Dijkstra) and the label searches, over a network's CSR arrays; and a plug-in
+hybrid point query's battery reach (``point.PointEngine.reach``).
 
 They are numba's ``@njit`` functions, compiled on first use and cached on disk
 (``cache=True``), so a process pays the compilation once per machine and the loading of the
