@@ -1,5 +1,6 @@
 """Compiled loops of the money-against-time searches (``pareto``): the bounds to a destination
-(a reverse Dijkstra) and the label searches, over a network's CSR arrays.
+(a reverse Dijkstra) and the label searches, over a network's CSR arrays; and a plug-in
+hybrid point query's battery reach (``point.PointEngine.reach``).
 
 They are numba's ``@njit`` functions, compiled on first use and cached on disk
 (``cache=True``), so a process pays the compilation once per machine and the loading of the
@@ -281,6 +282,117 @@ def follow(nxt, head, origin, destination):
     for k in range(count):
         out[k] = nxt[u]
         u = head[nxt[u]]
+    return out
+
+
+# --- a plug-in hybrid's battery reach (``point``) ------------------------------------------------
+
+@njit(cache=True)
+def reach(indptr, head, weight, origin, target, limit, dist, pred, pos, touched, n_touched,
+          hd, hn):
+    """A forward Dijkstra from ``origin`` limited to ``limit`` (a node farther than that is
+    never reached), stopped once ``target`` is settled, on workspace arrays kept from one call
+    to the next, so that a call costs the nodes it reaches, not the network's size.
+
+    ``dist`` (inf) and ``pred`` (-1) hold, per node, the distance and the segment that gives it,
+    ``pos`` (-1) its place in the heap; ``touched[:n_touched]`` the nodes the previous call
+    reached, whose ``dist`` and ``pred`` are reset first; ``hd``, ``hn`` the heap's distances
+    and nodes, room for every node. The heap is 4-ary and indexed (a node's distance falls in
+    place), which was measured 1.5x quicker than a binary heap with stale entries on Porto's
+    battery reaches. Returns how many nodes this call reached (``touched[:returned]``, in the
+    order reached): each within ``limit``, and all of them settled unless ``target`` stopped
+    the search. The distances are scipy's to the bit (each the least over a node's segments of
+    its tail's distance plus the weight, the same float additions in any settling order).
+    """
+    for i in range(n_touched):
+        u = touched[i]
+        dist[u] = _INF
+        pred[u] = -1
+    dist[origin] = 0.0
+    touched[0] = origin
+    n = 1
+    hd[0], hn[0], pos[origin] = 0.0, origin, 0
+    size = 1
+    while size > 0:
+        du, u = hd[0], hn[0]
+        pos[u] = -1
+        size -= 1
+        if size > 0:
+            ld, ln = hd[size], hn[size]
+            k = 0
+            while True:
+                c = 4 * k + 1
+                if c >= size:
+                    break
+                best, bd = c, hd[c]
+                for j in range(c + 1, min(c + 4, size)):
+                    if hd[j] < bd:
+                        best, bd = j, hd[j]
+                if bd < ld:
+                    hd[k], hn[k] = bd, hn[best]
+                    pos[hn[best]] = k
+                    k = best
+                else:
+                    break
+            hd[k], hn[k] = ld, ln
+            pos[ln] = k
+        if u == target:
+            break
+        for s in range(indptr[u], indptr[u + 1]):
+            x = head[s]
+            dx = du + weight[s]
+            if dx <= limit and dx < dist[x]:
+                if dist[x] == _INF:
+                    touched[n] = x
+                    n += 1
+                    k = size
+                    size += 1
+                else:
+                    k = pos[x]  # in the heap: a settled node's distance cannot fall
+                dist[x] = dx
+                pred[x] = s
+                while k > 0:
+                    up = (k - 1) >> 2
+                    if dx < hd[up]:
+                        hd[k], hn[k] = hd[up], hn[up]
+                        pos[hn[up]] = k
+                        k = up
+                    else:
+                        break
+                hd[k], hn[k] = dx, x
+                pos[x] = k
+    for i in range(n):
+        pos[touched[i]] = -1  # those left in the heap by a stop at ``target``
+    return n
+
+
+@njit(cache=True)
+def reach_crossing(indptr, head, dist, touched, n, limit, out):
+    """The segments leaving the nodes ``touched[:n]`` (``reach``'s, all settled) for nodes
+    beyond ``limit``, ascending; ``out`` has room for them (one per segment)."""
+    count = 0
+    for i in range(n):
+        u = touched[i]
+        for s in range(indptr[u], indptr[u + 1]):
+            if dist[head[s]] > limit:
+                out[count] = s
+                count += 1
+    return np.sort(out[:count])
+
+
+@njit(cache=True)
+def reach_path(pred, tail, origin, node):
+    """The segments from ``origin`` to ``node`` along ``reach``'s ``pred``."""
+    count = 0
+    u = node
+    while u != origin:
+        u = tail[pred[u]]
+        count += 1
+    out = np.empty(count, dtype=np.int64)
+    u = node
+    for k in range(count - 1, -1, -1):
+        out[k] = pred[u]
+        u = tail[pred[u]]
     return out
 
 
