@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import random
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -677,3 +678,80 @@ def test_the_compiled_bounds_are_scipys_dijkstra_to_the_bit(case, data):
         segs = pareto._kernels().follow(nxt, graph.head, int(u), d)
         assert math.isclose(float(weights[segs].sum()), dist[u], rel_tol=1e-12)
         assert (int(net.head[segs[-1]]) if len(segs) else int(u)) == d
+
+
+def random_network(seed: int, n: int = 60):
+    """A random strongly connected-ish road-like network: a ring both ways and random chords,
+    node positions on a plane (for the landmarks)."""
+    rng = np.random.default_rng(seed)
+    tail = [*range(n), *((k + 1) % n for k in range(n))]
+    head = [*((k + 1) % n for k in range(n)), *range(n)]
+    for _ in range(2 * n):
+        u, v = (int(x) for x in rng.integers(0, n, 2))
+        if u != v:
+            tail.append(u)
+            head.append(v)
+    m = len(tail)
+    return build_network(list(range(n)), rng.uniform(0, 0.1, n), rng.uniform(0, 0.1, n),
+                         tail=tail, head=head, length_mi=rng.uniform(0.05, 3.0, m),
+                         traffic=rng.integers(0, 3, m))
+
+
+def check_guided(net, weights, o, d, limit):
+    """A guided bound (an A* towards ``o`` on landmarks) gives the plain run's distance
+    wherever it gives one, gives one at every node a route from ``o`` within ``limit``
+    passes, and its run to ``o`` gives ``o``'s least route."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    graph = pareto._graph(net)
+    n = net.n_nodes
+    key = ("test landmarks", weights.tobytes())
+    plain = pareto._bound(graph, weights, d).finish(limit=limit)[0]
+    guided = pareto._bound(graph, weights, d, guide=pareto._guide(net, key, lambda: weights, o))
+    guided.run(stop=o)
+    if np.isfinite(plain[o]):
+        assert guided.dist[o] == plain[o]
+        segs = pareto._kernels().follow(guided.nxt, graph.head, o, d)
+        assert math.isclose(float(weights[segs].sum()), guided.dist[o], rel_tol=1e-12)
+    dist, _ = guided.finish(limit=limit)
+    given = np.isfinite(dist)
+    assert np.array_equal(dist[given], plain[given])
+    forward = dijkstra(csr_matrix((weights, net.head, net.indptr), shape=(n, n)), indices=o)
+    assert given[np.isfinite(plain) & (forward + plain <= limit)].all()
+
+
+@QUICK
+@given(case=networks(), data=st.data())
+def test_a_guided_bound_is_the_plain_one_where_a_route_from_the_origin_can_read_it(case, data):
+    net, o = case
+    weights = net.length_mi * np.asarray(data.draw(st.lists(
+        st.floats(0.5, 2.0), min_size=net.n_segments, max_size=net.n_segments)))
+    d = data.draw(st.integers(0, net.n_nodes - 1))
+    limit = data.draw(st.sampled_from([math.inf, float(weights.sum()) / 4,
+                                       float(weights.min()) * 2]))
+    check_guided(net, weights, o, d, limit)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_guided_bound_on_a_larger_network_gives_the_plain_ones(seed):
+    net = random_network(seed)
+    rng = np.random.default_rng(seed)
+    weights = net.length_mi * rng.uniform(0.5, 2.0, net.n_segments)
+    for _ in range(10):
+        o, d = (int(x) for x in rng.integers(0, net.n_nodes, 2))
+        for limit in (math.inf, float(np.median(weights)) * 6):
+            check_guided(net, weights, o, d, limit)
+
+
+def test_the_hulls_turns_are_exact_near_a_line():
+    rng = random.Random(3)
+    for _ in range(20_000):
+        p1, p3 = (rng.random(), rng.random()), (rng.random(), rng.random())
+        t = rng.random()
+        p2 = (p1[0] + t * (p3[0] - p1[0]), p1[1] + t * (p3[1] - p1[1]))  # on it, but rounded
+        exact = [(Fraction(x), Fraction(y)) for x, y in (p1, p2, p3)]
+        (x1, y1), (x2, y2), (x3, y3) = exact
+        det = (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1)
+        turn = pareto._turn(p1, p2, p3)
+        assert (turn > 0) - (turn < 0) == (det > 0) - (det < 0)

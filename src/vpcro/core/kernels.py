@@ -19,6 +19,8 @@ import numpy as np
 from numba import njit
 
 _INF = np.inf
+#: What landmark bounds are scaled by, so that rounding cannot make one exceed a route's weight.
+SHRINK = 1.0 - 1e-9
 
 
 # --- the heap: label numbers, ordered by their rows of F (five floats), node and number --------
@@ -161,107 +163,197 @@ class Bound:
     destination.
 
     ``rev_indptr``, ``rev_tail``, ``rev_seg``: the reverse CSR (for each node, the tails of the
-    segments into it and those segments' numbers, in the order of their numbers); a segment's
-    weight is ``weight[s] + scale * extra[s]`` (``extra`` read only when ``scale != 0``).
+    segments into it and those segments' numbers, in the order of their numbers);
+    ``rev_weight``: each of those segments' weight, in the same order (so that the loop reads
+    the weights in sequence, not scattered by segment number).
 
     The distances are those of any exact Dijkstra (each the least over a node's segments of
     its head's distance plus the weight, in floats: the same float additions whichever order
     the nodes are settled in), so they are scipy's to the bit; of a node's segments that give
-    its distance, the first relaxed is its next (of parallel segments, the first).
+    its distance, the first relaxed is its next (of parallel segments, the first). The queue is
+    a four-ary heap of the nodes reached, each once (its key lowered in place), so a run does
+    at most one push and one pop a node.
+
+    **Guided** (``guide``: the landmark table of the same weights, as ``landmark_table``
+    makes it, ``M`` its largest finite entry, and an ``origin``): where the distances are read only at nodes a route from ``origin`` passes
+    within the limit, the run is an A* towards ``origin``: nodes are popped in the order of
+    their distance plus ``p(u)``, the landmarks' lower bound on the weight from ``origin`` to
+    ``u`` (times ``1 - 1e-9``), a node whose distance falls after it was popped is put back,
+    and ``run``'s limit is on that key. ``finish(limit=L)`` gives a node's distance where it
+    is within ``L`` and its key within ``L + 1e-13 M`` (inf elsewhere), and these are the plain
+    run's to the bit: the run goes on to the key ``L' = L (1 + 1e-8) + 1e-12 M``; along the
+    least route from such a node ``x`` to the destination the keys are at most ``x``'s (``p``
+    is consistent: the landmarks' bound changes along a segment by at most its weight) plus
+    the rounding of the bounds (a few units in the last place of ``M``), so within ``L'``:
+    every node of that route was popped after its distance was last lowered, so relaxed the
+    next with its least distance, and ``x``'s distance is the least (the same float sums as
+    any exact run). A node that a route from ``origin`` of weight at most ``L`` passes has a
+    key within ``L + 1e-13 M`` (``p`` is a lower bound, but for rounding), so is given its
+    distance; a node given one is given the plain run's, within ``L``. ``run(stop=u)`` goes
+    on past ``u`` to the key ``dist[u]`` so adjusted, which makes ``u``'s distance and next
+    segments the least.
     """
 
-    def __init__(self, rev_indptr, rev_tail, rev_seg, weight, extra, scale, destination):
-        self.graph = (rev_indptr, rev_tail, rev_seg, weight, extra, float(scale))
+    def __init__(self, rev_indptr, rev_tail, rev_seg, rev_weight, destination, guide=None):
+        self.graph = (rev_indptr, rev_tail, rev_seg, rev_weight)
         n = rev_indptr.shape[0] - 1
-        self.dist = np.full(n, _INF)
-        self.nxt = np.full(n, -1, dtype=np.int64)
-        self.done = np.zeros(n, dtype=np.bool_)
-        self.dist[destination] = 0.0
-        self.heap = (np.zeros(64), np.full(64, destination, dtype=np.int64), 1)
+        if guide is None:
+            self.guide, self.scale = (_NO_TABLE, _NO_ROW, -1), 0.0
+        else:
+            table, scale, origin = guide
+            first = table[int(origin)].copy()
+            self.guide, self.scale = (table, first, int(origin)), float(scale)
+        self.dist, self.nxt, self.pos, self.pot, self.heap = _dijkstra_start(
+            n, int(destination), self.guide[2] >= 0)
+
+    def _outer(self, limit: float) -> float:
+        """The key a guided run goes on to for distances within ``limit`` (``limit``
+        unguided)."""
+        if self.guide[2] < 0:
+            return limit
+        return limit * (1.0 + 1e-8) + 1e-12 * self.scale
+
+    def _run(self, stop: int, limit: float) -> None:
+        self.heap = _dijkstra_run(*self.graph, self.dist, self.nxt, self.pos, self.pot,
+                                  *self.guide, self.heap, int(stop), float(limit))
 
     def run(self, *, stop: int = -1, limit: float = _INF) -> None:
         """Settle nodes until ``stop`` is settled or the next is beyond ``limit``."""
-        self.heap = _dijkstra_run(*self.graph, self.dist, self.nxt, self.done, *self.heap,
-                                  int(stop), float(limit))
+        self._run(stop, self._outer(limit))
+        if stop >= 0 and self.guide[2] >= 0 and self.pos[stop] == _SETTLED:
+            self._run(-1, self._outer(float(self.dist[stop])))
 
     def finish(self, *, limit: float = _INF) -> tuple[np.ndarray, np.ndarray]:
         """Run to ``limit``; the distances (inf where beyond it or unreachable) and next
         segments (-1 there and at the destination)."""
-        self.run(limit=limit)
-        _beyond_to_inf(self.dist, self.nxt, self.done, float(limit))
+        self._run(-1, self._outer(limit))
+        _beyond_to_inf(self.dist, self.nxt, self.pos, self.pot, float(limit),
+                       1e-13 * self.scale)
         return self.dist, self.nxt
 
 
-def reverse_dijkstra(rev_indptr, rev_tail, rev_seg, weight, extra, scale, destination,
-                     limit=_INF):
+def reverse_dijkstra(rev_indptr, rev_tail, rev_seg, rev_weight, destination, limit=_INF):
     """``Bound``'s distances and next segments, run to ``limit`` at once."""
-    return Bound(rev_indptr, rev_tail, rev_seg, weight, extra, scale,
-                 destination).finish(limit=limit)
+    return Bound(rev_indptr, rev_tail, rev_seg, rev_weight, destination).finish(limit=limit)
+
+
+_SETTLED = -2  # ``Bound.pos`` of a settled node (-1: not reached; else its place in the heap)
+_NO_TABLE = np.empty((0, 0))
+_NO_ROW = np.empty(0)
+
+
+def landmark_table(to: np.ndarray, frm: np.ndarray) -> np.ndarray:
+    """Landmark distances (``to[k]``: every node's distance to landmark ``k``, ``frm[k]``: from
+    it) as one row a node, ``to`` then ``frm``: what a guided ``Bound`` reads of a node at
+    once."""
+    return np.ascontiguousarray(np.concatenate([to, frm]).T)
+
+
+@njit(cache=True, inline="always")
+def _landmark_lower(table, first, x):
+    """The landmarks' lower bound on the weight from the node of row ``first`` of ``table``
+    (``landmark_table``) to ``x``, as ``_landmark_bound`` gives it."""
+    m = first.shape[0] // 2
+    best = 0.0
+    for k in range(m):
+        a = first[k] - table[x, k]
+        if a > best and a < _INF:
+            best = a
+        b = table[x, m + k] - first[m + k]
+        if b > best and b < _INF:
+            best = b
+    return best
 
 
 @njit(cache=True)
-def _beyond_to_inf(dist, nxt, done, limit):
-    """Nodes not settled, or settled beyond ``limit`` (by an earlier ``run``): inf, as scipy
-    gives them."""
+def _dijkstra_start(n, destination, guided):
+    """A reverse Dijkstra's arrays: distances, next segments, each node's place in the heap,
+    each node's lower bound from the origin (NaN until read; zeros unguided), and the heap
+    (keys, nodes, size) holding the destination."""
+    dist = np.full(n, _INF)
+    nxt = np.full(n, -1, dtype=np.int64)
+    pos = np.full(n, -1, dtype=np.int64)
+    pot = np.full(n, np.nan) if guided else np.zeros(n)
+    pot[destination] = 0.0  # popped first, at its distance
+    hd = np.empty(n)
+    hn = np.empty(n, dtype=np.int64)
+    dist[destination] = 0.0
+    hd[0], hn[0], pos[destination] = 0.0, destination, 0
+    return dist, nxt, pos, pot, (hd, hn, 1)
+
+
+@njit(cache=True)
+def _beyond_to_inf(dist, nxt, pos, pot, limit, slack):
+    """Nodes not settled, or settled beyond ``limit`` (by an earlier ``run``), or (guided)
+    whose key is beyond ``limit + slack``: inf, as scipy gives them."""
     for u in range(dist.shape[0]):
-        if not done[u] or dist[u] > limit:
+        if pos[u] != _SETTLED or dist[u] > limit or dist[u] + pot[u] > limit + slack:
             dist[u] = _INF
             nxt[u] = -1
 
 
 @njit(cache=True)
-def _dijkstra_run(rev_indptr, rev_tail, rev_seg, weight, extra, scale, dist, nxt, done, hd,
-                  hn, size, stop, limit):
-    """``Bound.run``: a binary heap of (distance, node), stale entries skipped; returns the
-    heap (its arrays grown where needed) and its size."""
-    cap = hd.shape[0]
+def _dijkstra_run(rev_indptr, rev_tail, rev_seg, rev_weight, dist, nxt, pos, pot, table,
+                  first, origin, heap, stop, limit):
+    """``Bound.run`` on a four-ary heap (``heap``: keys, nodes, size; ``pos``: each node's
+    place in it) of keys ``dist + pot``; ``origin >= 0``: guided, ``pot`` made where first
+    read from the landmark ``table`` (``first``: the origin's row), and a settled node whose
+    distance falls is put back. Returns the heap."""
+    guided = origin >= 0
+    hd, hn, size = heap
     while size > 0:
         if hd[0] > limit:
             break
-        du, u = hd[0], hn[0]
+        u = hn[0]
+        du = dist[u]
+        pos[u] = _SETTLED
         size -= 1
         if size > 0:
+            # The last entry sifted down from the root.
             ld, ln = hd[size], hn[size]
             k = 0
             while True:
-                c = 2 * k + 1
+                c = 4 * k + 1
                 if c >= size:
                     break
-                if c + 1 < size and hd[c + 1] < hd[c]:
-                    c += 1
-                if hd[c] < ld:
-                    hd[k], hn[k] = hd[c], hn[c]
-                    k = c
+                best, bd = c, hd[c]
+                end = c + 4 if c + 4 < size else size
+                for i in range(c + 1, end):
+                    if hd[i] < bd:
+                        best, bd = i, hd[i]
+                if bd < ld:
+                    hd[k], hn[k] = bd, hn[best]
+                    pos[hn[best]] = k
+                    k = best
                 else:
                     break
             hd[k], hn[k] = ld, ln
-        if done[u]:
-            continue
-        done[u] = True
+            pos[ln] = k
         for j in range(rev_indptr[u], rev_indptr[u + 1]):
             x = rev_tail[j]
-            if done[x]:
+            p = pos[x]
+            if p == _SETTLED and not guided:
                 continue
-            s = rev_seg[j]
-            w = weight[s] + scale * extra[s] if scale != 0.0 else weight[s]
-            dx = du + w
+            dx = du + rev_weight[j]
             if dx < dist[x]:
                 dist[x] = dx
-                nxt[x] = s
-                if size == cap:
-                    cap *= 2
-                    hd = _grow_i(hd, cap)
-                    hn = _grow_i(hn, cap)
-                k = size
-                while k > 0:
-                    up = (k - 1) >> 1
-                    if dx < hd[up]:
-                        hd[k], hn[k] = hd[up], hn[up]
-                        k = up
+                nxt[x] = rev_seg[j]
+                if p < 0:  # not in the heap (never, or popped before): a new last entry
+                    p = size
+                    size += 1
+                if guided and pot[x] != pot[x]:
+                    pot[x] = _landmark_lower(table, first, x) * SHRINK
+                key = dx + pot[x]
+                while p > 0:  # sifted up
+                    up = (p - 1) >> 2
+                    if key < hd[up]:
+                        hd[p], hn[p] = hd[up], hn[up]
+                        pos[hn[p]] = p
+                        p = up
                     else:
                         break
-                hd[k], hn[k] = dx, x
-                size += 1
+                hd[p], hn[p] = key, x
+                pos[x] = p
         if u == stop:
             break
     return hd, hn, size

@@ -8,7 +8,9 @@ The searches
 All are best-first label searches over the network's arrays, compiled (``kernels``), guided by
 exact lower bounds to the destination (one reverse Dijkstra per bound: the time, and the money of
 each segment's cheapest mode) and bounded by the fastest route, whose point no route beats in
-time:
+time. A fixed-cost vehicle's two bounds (without tolls on a battery electric one) are each an A*
+towards the origin on landmarks (``kernels.Bound``, guided): it settles only about the nodes a
+route within the bound's limit can pass, and gives each the whole run's distance, to the bit:
 
 - **Fixed-cost vehicles** (conventional, hybrid, battery electric): labels ``(money, time)``
   popped in lexicographic order of their bounds, a label dropped when its time is no less than
@@ -117,8 +119,6 @@ WITHIN_OBJECTIVE = "within"
 _INF = math.inf
 _NONE = np.empty(0)  # an array a kernel is given where it reads none
 _NO_MARKS = (np.empty((0, 0)),) * 6  # no landmarks: the bounds are given
-#: What landmark bounds are scaled by, so that rounding cannot make one exceed a route's weight.
-_SHRINK = 1.0 - 1e-9
 
 
 def _kernels():
@@ -305,8 +305,9 @@ def _check_count(value: object, name: str, least: int) -> int:
 @dataclass(frozen=True, eq=False)
 class _Graph:
     """The network's CSR as the kernels read it (int64 and float64 arrays), and its reverse:
-    for each node the tails of the segments into it and those segments' numbers;
-    ``seg`` numbers the segments (the forward CSR as a reverse one, for ``kernels.Bound``)."""
+    for each node the tails of the segments into it and those segments' numbers, and
+    ``rev_time`` their times in that order; ``seg`` numbers the segments (the forward CSR as a
+    reverse one, for ``kernels.Bound``)."""
 
     indptr: np.ndarray
     head: np.ndarray
@@ -315,6 +316,7 @@ class _Graph:
     rev_tail: np.ndarray
     rev_seg: np.ndarray
     seg: np.ndarray
+    rev_time: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -327,7 +329,8 @@ class _Weights:
     a lower bound on a segment's money, the money itself for a fixed-cost vehicle. ``s_up``,
     ``s_down`` are the slopes of model.md's dominance rule, and ``length``, ``mi_per_kwh``,
     ``mi_per_gal``, ``toll`` each segment's, for a plug-in hybrid's split. Every money includes
-    the segment's toll.
+    the segment's toll. ``rev_lower``, ``rev_kwh``, ``rev_gas``: ``lower``, ``kwh``, ``gas`` in
+    the order of the reverse CSR (``_Graph.rev_seg``), as the bounds read them.
     """
 
     money: np.ndarray
@@ -340,14 +343,18 @@ class _Weights:
     mi_per_kwh: np.ndarray | None = None
     mi_per_gal: np.ndarray | None = None
     toll: np.ndarray | None = None
+    rev_lower: np.ndarray | None = None
+    rev_kwh: np.ndarray | None = None
+    rev_gas: np.ndarray | None = None
 
 
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()
 _LOCK = threading.Lock()
 #: Vehicles (with their prices) whose figures are kept per network, the least recently used
 #: dropped first: 8 bytes a value, 1 MB an array on Porto all roads' 125,137 segments, a
-#: plug-in hybrid's nine arrays 9 MB, and its landmark distances on money (``LANDMARKS`` x 2
-#: x 2 a node) 3.3 MB on its 52,035 nodes.
+#: plug-in hybrid's eleven arrays 11 MB, and a vehicle's landmark distances on money
+#: (``LANDMARKS`` x 2 a node, twice: by landmark and by node) 3.3 MB each on its 52,035
+#: nodes.
 _KEEP = 4
 
 
@@ -380,9 +387,10 @@ def _graph(net: Network) -> _Graph:
         order = np.argsort(net.head, kind="stable")
         counts = np.bincount(net.head, minlength=net.n_nodes)
         rev_indptr = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
-        return _Graph(_own(net.indptr, np.int64), _own(net.head, np.int64),
-                      _floats(net.time_h), rev_indptr, _own(net.tail[order], np.int64),
-                      _own(order, np.int64), np.arange(net.n_segments, dtype=np.int64))
+        time = _floats(net.time_h)
+        return _Graph(_own(net.indptr, np.int64), _own(net.head, np.int64), time, rev_indptr,
+                      _own(net.tail[order], np.int64), _own(order, np.int64),
+                      np.arange(net.n_segments, dtype=np.int64), time[order])
     return _kept(net, "graph", make)
 
 
@@ -406,17 +414,21 @@ def _landmark_nodes(net: Network) -> np.ndarray:
     return np.asarray(chosen, dtype=np.int64)
 
 
-def _landmark_distances(net: Network, key: Hashable, weights) -> tuple[np.ndarray, np.ndarray]:
+def _landmark_distances(net: Network, key: Hashable,
+                        weights) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Every node's distance to each landmark and from it on ``weights()`` (rows by landmark),
-    kept per network under ``key``."""
-    def make() -> tuple[np.ndarray, np.ndarray]:
+    the same as ``kernels.landmark_table``, and the largest finite one (0 with none), kept
+    per network under ``key``."""
+    def make() -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         g, w = _graph(net), weights()
         marks = _kept(net, "landmarks", lambda: _landmark_nodes(net))
         k = _kernels()
-        to = [k.Bound(g.rev_indptr, g.rev_tail, g.rev_seg, w, w, 0.0, int(m)).finish()[0]
-              for m in marks]
-        frm = [k.Bound(g.indptr, g.head, g.seg, w, w, 0.0, int(m)).finish()[0] for m in marks]
-        return np.array(to), np.array(frm)
+        # The forward CSR is a reverse one in segment order (``_Graph.seg``).
+        to = np.array([_bound(g, w, int(m)).finish()[0] for m in marks])
+        frm = np.array([k.Bound(g.indptr, g.head, g.seg, w, int(m)).finish()[0]
+                        for m in marks])
+        finite = np.concatenate([to[np.isfinite(to)], frm[np.isfinite(frm)], [0.0]])
+        return to, frm, k.landmark_table(to, frm), float(finite.max())
     return _kept(net, key, make)
 
 
@@ -424,6 +436,7 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
     def make() -> _Weights:
         p_e, p_g = prices.electricity_usd_per_kwh, prices.gasoline_usd_per_gal
         d, cls = net.length_mi, net.traffic
+        order = _graph(net).rev_seg
         # Each segment's toll, added to its energy's cost as ``pricing.price_routes`` adds it.
         toll = segment_toll_usd(net, prices)
         if not vehicle.switches_to_gasoline:
@@ -431,8 +444,9 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
             # The same expression as pricing.price_routes, so that the sums agree to the bit.
             money = _floats(prices.cost(kwh, gal) + toll)
             if not vehicle.limited_by_charge:
-                return _Weights(money, money)
-            return _Weights(money, money, kwh=_floats(kwh))
+                return _Weights(money, money, rev_lower=money[order])
+            kwh = _floats(kwh)
+            return _Weights(money, money, kwh=kwh, rev_lower=money[order], rev_kwh=kwh[order])
         need = charge_depleting_kwh(vehicle, d, cls)
         e_kwh, e_gal = segment_energy(vehicle, d, cls, energy_left=np.inf, kwh_needed=need)
         g_kwh, g_gal = segment_energy(vehicle, d, cls, energy_left=0.0, kwh_needed=need)
@@ -440,8 +454,10 @@ def _weights(net: Network, vehicle: Vehicle, prices: Prices) -> _Weights:
         gas = _floats(prices.cost(g_kwh, g_gal) + toll)
         rho = vehicle.mi_per_kwh / vehicle.mi_per_gal  # gallons a kWh displaces, per class
         # A split segment costs between the two (its money is linear in the energy left).
+        lower = np.minimum(electric, gas)
         return _Weights(
-            electric, np.minimum(electric, gas), kwh=_floats(need), gas=gas,
+            electric, lower, kwh=_floats(need), gas=gas, rev_lower=lower[order],
+            rev_gas=gas[order],
             s_up=max(0.0, float(np.max(p_e - p_g * rho))),
             s_down=max(0.0, float(np.max(p_g * rho - p_e))),
             length=_floats(d), mi_per_kwh=_floats(vehicle.mi_per_kwh[cls]),
@@ -464,12 +480,20 @@ def split_money(length_mi: float, mi_per_kwh: float, mi_per_gal: float, energy_l
 
 
 def _bound(graph: _Graph, weights: np.ndarray, destination: int, *,
-           extra: np.ndarray | None = None, scale: float = 0.0) -> kernels.Bound:
-    """The reverse Dijkstra of the least weight from every node to ``destination``, a
-    segment's weight being ``weights + scale * extra`` (``kernels.Bound``: run as far as
-    needed, then ``finish``ed)."""
-    return _kernels().Bound(graph.rev_indptr, graph.rev_tail, graph.rev_seg, weights,
-                         weights if extra is None else extra, scale, destination)
+           rev: np.ndarray | None = None, guide: tuple | None = None) -> kernels.Bound:
+    """The reverse Dijkstra of the least ``weights`` (by segment) from every node to
+    ``destination`` (``kernels.Bound``: run as far as needed, then ``finish``ed); ``rev``:
+    the same weights in the reverse CSR's order, where they are kept so; ``guide``: an A*
+    towards an origin (``_guide``)."""
+    return _kernels().Bound(graph.rev_indptr, graph.rev_tail, graph.rev_seg,
+                            weights[graph.rev_seg] if rev is None else rev, destination,
+                            guide)
+
+
+def _guide(net: Network, key: Hashable, weights, origin: int) -> tuple:
+    """A ``kernels.Bound``'s guide towards ``origin`` on ``weights()``: the landmark table
+    kept under ``key`` (``_landmark_distances``), its largest entry, and ``origin``."""
+    return (*_landmark_distances(net, key, weights)[2:], origin)
 
 
 def _above(x: float) -> float:
@@ -556,7 +580,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
         float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
         h_charged, h_depleted, ht, o, d, pareto, 0.0 if pareto else float(value_of_time),
         float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap), marks,
-        _SHRINK))
+        _kernels().SHRINK))
 
 
 # --- one trip ----------------------------------------------------------------------------------
@@ -606,6 +630,7 @@ class _Outcome:
     found: _Found | None
     fastest: Route | None = None
     least_energy: np.ndarray | None = None
+    priced: tuple[Route, ...] = ()  # routes the search priced, which need not be again
 
 
 def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = None,
@@ -614,14 +639,14 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     ``extra`` (minutes, percent) only routes within that of the fastest."""
     w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
     if trip.vehicle.switches_to_gasoline:
-        ht, nt = _bound(graph, graph.time, d).finish()
+        ht, nt = _bound(graph, graph.time, d, rev=graph.rev_time).finish()
         if not ht[o] < _INF:
             raise trip.no_route()
         (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
         limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
         # Beyond these limits a label cannot beat the fastest route (its charge included).
-        hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
-        hg, _ = _bound(graph, w.gas, d).finish(
+        hc, _ = _bound(graph, w.lower, d, rev=w.rev_lower).finish(limit=_above(fast.cost_usd))
+        hg, _ = _bound(graph, w.gas, d, rev=w.rev_gas).finish(
             limit=_above(fast.cost_usd + w.s_down * trip.usable))
         found = _plug_in_search(graph, w, trip.prices, o, d, trip.usable, hc, hg, ht,
                                 value_of_time=None, fast=(fast.cost_usd, fast.time_h),
@@ -633,7 +658,11 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     # The money bound is run until the origin is settled (which gives the cheapest route),
     # then as far as the fastest route's money: a label beyond that is beaten by the fastest
     # route whatever its bound, and is dropped or never popped (the search ends first).
-    money = _bound(graph, w.lower, d)
+    # Both bounds are guided towards the origin (an A* on landmarks): only the nodes a route
+    # within their limits can pass are settled, with the distances a whole run gives them.
+    ekey, net = trip.vehicle.energy_key, trip.net
+    money = _bound(graph, w.lower, d, rev=w.rev_lower, guide=_guide(
+        net, ("landmarks", "lower", ekey, trip.prices), lambda: w.lower, o))
     money.run(stop=o)
     if not money.dist[o] < _INF:
         raise trip.no_route()
@@ -641,8 +670,9 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
     (cheap,) = trip.priced([cheapest], PARETO_OBJECTIVE)
     if not cheap.feasible:  # the least-cost route is the least-energy one: none is feasible
         return _Outcome(None, None, cheap.segments)
-    ht, nt = _bound(graph, graph.time, d).finish(limit=_above(cheap.time_h))
-    (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
+    ht, nt = _bound(graph, graph.time, d, rev=graph.rev_time, guide=_guide(
+        net, ("landmarks", "time"), lambda: graph.time, o)).finish(limit=_above(cheap.time_h))
+    (fast,) = _priced(trip, [_kernels().follow(nt, graph.head, o, d)], (cheap,))
     limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     hk, budget = None, _INF
     c_f, t_f = fast.cost_usd, fast.time_h
@@ -651,14 +681,14 @@ def _search(trip: _Trip, *, extra: tuple[float | None, float | None] | None = No
         # a feasible fastest route is dropped, and one that is not costs less, so (its money
         # being a price times its kWh) takes less energy than that route.
         budget = trip.usable
-        hk, _ = _bound(graph, w.kwh, d).finish(limit=_above(budget))
+        hk, _ = _bound(graph, w.kwh, d, rev=w.rev_kwh).finish(limit=_above(budget))
         c_f = t_f = _INF
     hc, _ = money.finish(limit=_above(c_f))
     found = _fixed_search(graph, w, o, d, hc, ht, budget=budget, hk=hk, fast=(c_f, t_f),
                           time_limit=limit, first_only=first_only, cap=cap)
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
-    return _Outcome(found, fast if fast.feasible else None)
+    return _Outcome(found, fast if fast.feasible else None, priced=(cheap, fast))
 
 
 def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | None,
@@ -672,20 +702,20 @@ def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | No
     w, graph, o, d = trip.weights, trip.graph, trip.o, trip.d
     # No limit on the time bound: the cheapest route within the charge may be slower than the
     # cheapest route.
-    ht, nt = _bound(graph, graph.time, d).finish()
+    ht, nt = _bound(graph, graph.time, d, rev=graph.rev_time).finish()
     if not ht[o] < _INF:
         raise trip.no_route()
     (fast,) = trip.priced([_kernels().follow(nt, graph.head, o, d)], PARETO_OBJECTIVE)
     limit = _INF if extra is None else _time_limit(fast.time_h, *extra)
     p_e = trip.prices.electricity_usd_per_kwh
     if fast.feasible and fast.cost_usd * (1.0 + 4 * TIE) < p_e * trip.usable:
-        hc, _ = _bound(graph, w.lower, d).finish(limit=_above(fast.cost_usd))
+        hc, _ = _bound(graph, w.lower, d, rev=w.rev_lower).finish(limit=_above(fast.cost_usd))
         found = _fixed_search(graph, w, o, d, hc, ht, budget=_INF, hk=None,
                               fast=(fast.cost_usd, fast.time_h), time_limit=limit,
                               first_only=first_only, cap=cap)
         found.add(fast.segments, fast.cost_usd, fast.time_h)
         return _Outcome(found, fast)
-    energy = _bound(graph, w.kwh, d)
+    energy = _bound(graph, w.kwh, d, rev=w.rev_kwh)
     energy.run(stop=o)
     (least,) = trip.priced([_kernels().follow(energy.nxt, graph.head, o, d)],
                            PARETO_OBJECTIVE)
@@ -694,7 +724,7 @@ def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | No
     # A fastest route within the charge beats every label it is no better than; one beyond it
     # bounds nothing.
     c_f, t_f = (fast.cost_usd, fast.time_h) if fast.feasible else (_INF, _INF)
-    hc, _ = _bound(graph, w.lower, d).finish(limit=_above(c_f))
+    hc, _ = _bound(graph, w.lower, d, rev=w.rev_lower).finish(limit=_above(c_f))
     hk, _ = energy.finish(limit=_above(trip.usable))
     found = _fixed_search(graph, w, o, d, hc, ht, budget=trip.usable, hk=hk, fast=(c_f, t_f),
                           time_limit=limit, first_only=first_only, cap=cap, three=True,
@@ -702,6 +732,18 @@ def _tolled_search(trip: _Trip, *, extra: tuple[float | None, float | None] | No
     if fast.feasible:
         found.add(fast.segments, fast.cost_usd, fast.time_h)
     return _Outcome(found, fast if fast.feasible else None)
+
+
+def _priced(trip: _Trip, paths: Sequence[np.ndarray], known: Sequence[Route]) -> list[Route]:
+    """``trip.priced(paths, PARETO_OBJECTIVE)``, a path that is one of the ``known`` routes'
+    (priced so) given as that route: a route's figures do not depend on what is priced with
+    it (``pricing.price_routes``)."""
+    out = [next((r for r in known if np.array_equal(r.segments, p)), None) for p in paths]
+    todo = [k for k, r in enumerate(out) if r is None]
+    if todo:
+        for k, r in zip(todo, trip.priced([paths[k] for k in todo], PARETO_OBJECTIVE)):
+            out[k] = r
+    return out
 
 
 def _front(points: list[tuple[float, float, int]]) -> list[tuple[float, float, int]]:
@@ -760,17 +802,35 @@ def lower_hull(points: Sequence[tuple[float, ...]]) -> list[int]:
     list of int
         Positions in ``points``, ascending: the first and the last always among them.
     """
-    exact = [(Fraction(p[0]), Fraction(p[1])) for p in points]
     hull: list[int] = []
     for k in range(len(points)):
         while len(hull) >= 2:
-            (x1, y1), (x2, y2), (x3, y3) = exact[hull[-2]], exact[hull[-1]], exact[k]
-            if (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1) <= 0:
+            if _turn(points[hull[-2]], points[hull[-1]], points[k]) <= 0:
                 hull.pop()  # on or above the line from the corner before to this point
             else:
                 break
         hull.append(k)
     return hull
+
+
+#: Shewchuk's bound on the rounding of ``_turn``'s float determinant, relative to the sum of
+#: its two products' magnitudes ((3 + 16 eps) eps, eps = 2**-53: "Adaptive Precision
+#: Floating-Point Arithmetic and Fast Robust Geometric Predicates", 1997, orient2d).
+_TURN_ERROR = (3.0 + 16.0 * 2.0 ** -53) * 2.0 ** -53
+
+
+def _turn(p1: tuple[float, ...], p2: tuple[float, ...], p3: tuple[float, ...]) -> float:
+    """A number of the sign of ``(x2 - x1)(y3 - y1) - (y2 - y1)(x3 - x1)``, the sign exact:
+    the float determinant where its rounding cannot change the sign (``_TURN_ERROR``, the
+    products far from underflow), else the sign in rational arithmetic."""
+    left = (p2[0] - p1[0]) * (p3[1] - p1[1])
+    right = (p2[1] - p1[1]) * (p3[0] - p1[0])
+    size = abs(left) + abs(right)
+    if abs(left - right) > _TURN_ERROR * size and size > 1e-250:
+        return left - right
+    (x1, y1), (x2, y2), (x3, y3) = ((Fraction(p[0]), Fraction(p[1])) for p in (p1, p2, p3))
+    det = (x2 - x1) * (y3 - y1) - (y2 - y1) * (x3 - x1)
+    return float((det > 0) - (det < 0))
 
 
 def _breakpoints(points: Sequence[tuple[float, ...]], hull: Sequence[int]) -> list[Fraction]:
@@ -850,7 +910,7 @@ def pareto_routes(net: Network, origin: Hashable, destination: Hashable,
     front = _front(found.points)
     points = tuple((c, t, found.path(lab)) for c, t, lab in front)
     keep = thin([(c, t) for c, t, _ in points], max_routes)
-    routes = trip.priced([points[k][2] for k in keep], PARETO_OBJECTIVE)
+    routes = _priced(trip, [points[k][2] for k in keep], out.priced)
     return ParetoSet(tuple(routes), len(points), found.truncated, True, found.settled, points,
                      context, tuple(keep))
 
@@ -910,9 +970,10 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
     # as the search they guide), on money and on time apart, so that they serve every value of
     # time: the first label settled at the destination is the answer.
     ekey = trip.vehicle.energy_key
-    marks = (*_landmark_distances(net, ("landmarks", "time"), lambda: graph.time),
-             *_landmark_distances(net, ("landmarks", "lower", ekey, prices), lambda: w.lower),
-             *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas))
+    marks = (*_landmark_distances(net, ("landmarks", "time"), lambda: graph.time)[:2],
+             *_landmark_distances(net, ("landmarks", "lower", ekey, prices),
+                                  lambda: w.lower)[:2],
+             *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])
     unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
