@@ -227,8 +227,8 @@ class Bound:
         """Run to ``limit``; the distances (inf where beyond it or unreachable) and next
         segments (-1 there and at the destination)."""
         self._run(-1, self._outer(limit))
-        _beyond_to_inf(self.dist, self.nxt, self.pos, self.pot, float(limit),
-                       1e-13 * self.scale)
+        _beyond_to_inf(self.dist, self.nxt, self.pos, self.pot, self.heap[3], self.heap[4],
+                       float(limit), 1e-13 * self.scale)
         return self.dist, self.nxt
 
 
@@ -269,7 +269,7 @@ def _landmark_lower(table, first, x):
 def _dijkstra_start(n, destination, guided):
     """A reverse Dijkstra's arrays: distances, next segments, each node's place in the heap,
     each node's lower bound from the origin (NaN until read; zeros unguided), and the heap
-    (keys, nodes, size) holding the destination."""
+    (keys, nodes, size, and the nodes reached and their count) holding the destination."""
     dist = np.full(n, _INF)
     nxt = np.full(n, -1, dtype=np.int64)
     pos = np.full(n, -1, dtype=np.int64)
@@ -278,15 +278,18 @@ def _dijkstra_start(n, destination, guided):
     hd = np.empty(n)
     hn = np.empty(n, dtype=np.int64)
     dist[destination] = 0.0
-    hd[0], hn[0], pos[destination] = 0.0, destination, 0
-    return dist, nxt, pos, pot, (hd, hn, 1)
+    seen = np.empty(n, dtype=np.int64)
+    hd[0], hn[0], pos[destination], seen[0] = 0.0, destination, 0, destination
+    return dist, nxt, pos, pot, (hd, hn, 1, seen, 1)
 
 
 @njit(cache=True)
-def _beyond_to_inf(dist, nxt, pos, pot, limit, slack):
+def _beyond_to_inf(dist, nxt, pos, pot, seen, n_seen, limit, slack):
     """Nodes not settled, or settled beyond ``limit`` (by an earlier ``run``), or (guided)
-    whose key is beyond ``limit + slack``: inf, as scipy gives them."""
-    for u in range(dist.shape[0]):
+    whose key is beyond ``limit + slack``: inf, as scipy gives them (``seen``: the nodes
+    reached, the others inf already)."""
+    for k in range(n_seen):
+        u = seen[k]
         if pos[u] != _SETTLED or dist[u] > limit or dist[u] + pot[u] > limit + slack:
             dist[u] = _INF
             nxt[u] = -1
@@ -295,12 +298,12 @@ def _beyond_to_inf(dist, nxt, pos, pot, limit, slack):
 @njit(cache=True)
 def _dijkstra_run(rev_indptr, rev_tail, rev_seg, rev_weight, dist, nxt, pos, pot, table,
                   first, origin, heap, stop, limit):
-    """``Bound.run`` on a four-ary heap (``heap``: keys, nodes, size; ``pos``: each node's
-    place in it) of keys ``dist + pot``; ``origin >= 0``: guided, ``pot`` made where first
-    read from the landmark ``table`` (``first``: the origin's row), and a settled node whose
-    distance falls is put back. Returns the heap."""
+    """``Bound.run`` on a four-ary heap (``heap``: keys, nodes, size, the nodes reached and
+    their count; ``pos``: each node's place in it) of keys ``dist + pot``; ``origin >= 0``:
+    guided, ``pot`` made where first read from the landmark ``table`` (``first``: the
+    origin's row), and a settled node whose distance falls is put back. Returns the heap."""
     guided = origin >= 0
-    hd, hn, size = heap
+    hd, hn, size, seen, n_seen = heap
     while size > 0:
         if hd[0] > limit:
             break
@@ -339,6 +342,9 @@ def _dijkstra_run(rev_indptr, rev_tail, rev_seg, rev_weight, dist, nxt, pos, pot
                 dist[x] = dx
                 nxt[x] = rev_seg[j]
                 if p < 0:  # not in the heap (never, or popped before): a new last entry
+                    if p == -1:
+                        seen[n_seen] = x
+                        n_seen += 1
                     p = size
                     size += 1
                 if guided and pot[x] != pot[x]:
@@ -356,7 +362,7 @@ def _dijkstra_run(rev_indptr, rev_tail, rev_seg, rev_weight, dist, nxt, pos, pot
                 pos[x] = p
         if u == stop:
             break
-    return hd, hn, size
+    return hd, hn, size, seen, n_seen
 
 
 @njit(cache=True)

@@ -124,8 +124,14 @@ _NO_MARKS = (np.empty((0, 0)),) * 6  # no landmarks: the bounds are given
 def _kernels():
     """``kernels``, imported on first use: importing numba takes most of a second, which a
     process that asks for no money-against-time search should not pay."""
-    from . import kernels
-    return kernels
+    global _KERNELS
+    if _KERNELS is None:  # the import statement costs microseconds even when done
+        from . import kernels
+        _KERNELS = kernels
+    return _KERNELS
+
+
+_KERNELS: Any = None
 
 
 @dataclass(frozen=True, eq=False)
