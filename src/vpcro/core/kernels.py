@@ -252,7 +252,10 @@ def landmark_table(to: np.ndarray, frm: np.ndarray) -> np.ndarray:
 @njit(cache=True, inline="always")
 def _landmark_lower(table, first, x):
     """The landmarks' lower bound on the weight from the node of row ``first`` of ``table``
-    (``landmark_table``) to ``x``, as ``_landmark_bound`` gives it."""
+    (``landmark_table``) to ``x``, as ``_landmark_bound`` gives it, but inf where a landmark
+    reaches the origin and not ``x`` (nor then can the origin): so the bound stays consistent
+    where some terms are not finite (a term passed over at ``x`` is then passed over at every
+    node ``x`` leads to, or ``x`` is out of reach)."""
     m = first.shape[0] // 2
     best = 0.0
     for k in range(m):
@@ -260,8 +263,11 @@ def _landmark_lower(table, first, x):
         if a > best and a < _INF:
             best = a
         b = table[x, m + k] - first[m + k]
-        if b > best and b < _INF:
-            best = b
+        if b > best:
+            if b < _INF:
+                best = b
+            elif first[m + k] < _INF:
+                return _INF
     return best
 
 
