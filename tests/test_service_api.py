@@ -476,3 +476,17 @@ def test_tiles_are_allowed_only_from_the_configured_server():
     assert config["tiles_url"].startswith("https://{s}.tiles.example")
     assert "img-src 'self' data:;" in TestClient(create_app(ServiceConfig())).get(
         "/").headers["content-security-policy"]
+
+
+@pytest.mark.parametrize("key", [None, "k-123"])
+def test_a_rehearsal_answers_routes_on_this_thread_before_workers_are_forked(key):
+    import threading
+
+    from vpcro.service.app import rehearse
+
+    app = create_app(ServiceConfig(api_key=key))
+    threads = threading.active_count()
+    # /healthz and every route: answered, the API key sent where one is asked for.
+    assert rehearse(app, routes=6) == 7
+    # No lane's thread was started: forking the app stays safe.
+    assert threading.active_count() == threads

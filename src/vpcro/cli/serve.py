@@ -25,7 +25,8 @@ from .options import (
 @click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True,
               help="TCP port to listen on (0: any free port, with one worker).")
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
-              help="Worker processes, each with its own copy of the network.")
+              help="Worker processes, forked from one loaded app where the system allows (they "
+                   "share its network, hierarchy and metrics).")
 @click.option("--max-body-bytes", type=click.IntRange(1024, 64 << 20), default=1 << 20,
               show_default=True, help="Largest request body accepted (413 above).")
 @click.option("--header-timeout", "header_timeout_s", type=click.FloatRange(0.1, 600),
@@ -69,7 +70,7 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
     try:
         import uvicorn
 
-        from ..service.app import CONFIG_ENV, ServiceConfig, create_app
+        from ..service.app import CONFIG_ENV, ServiceConfig, create_app, rehearse
         from ..service.guards import API_KEY_ENV
         from ..service.workers import (
             ConnectionLimits,
@@ -108,6 +109,7 @@ def serve(network, host, port, workers, max_body_bytes, header_timeout_s, body_t
     if workers == 1:
         uvicorn.run(app, **options)  # the app already loaded
     elif hasattr(socket, "SO_REUSEPORT"):
+        rehearse(app)  # what first answers make, made once for every forked worker
         run_workers(workers, options, app)
     else:  # no per-worker sockets here: uvicorn's workers share one
         uvicorn.run("vpcro.service.app:app_from_env", factory=True, workers=workers, **options)

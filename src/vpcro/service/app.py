@@ -41,6 +41,7 @@ from .engine import (
 )
 from .guards import (
     API_KEY_ENV,
+    API_KEY_HEADER,
     ApiKeyCheck,
     BodyLimit,
     ComputeLanes,
@@ -204,6 +205,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                   docs_url=None, redoc_url=None)
     app.state.engine = engine
     app.state.lanes = lanes
+    app.state.api_key = api_key
     _add_error_handlers(app)
     guards = [Depends(ApiKeyCheck(api_key)), Depends(require_json)]
     if api_key:  # OpenAPI documents the key only where it is asked for
@@ -342,6 +344,73 @@ def app_from_env() -> FastAPI:
     app = create_app(ServiceConfig.from_env())
     keep_loaded()  # the network stays for the worker's life: no collection scans it again
     return app
+
+
+def rehearse(app: FastAPI, *, routes: int = 8) -> int:
+    """Answer a few requests in this process before worker processes are forked from it.
+
+    What a worker's first answers import, compile and cache (the geodesy library that measures
+    a snapped end, FastAPI's and pydantic's per-route state, the middleware stack, each library
+    vehicle's point-query state for this thread) is then made once, in pages every forked
+    worker shares, instead of by each worker in pages of its own. Only requests answered on
+    the calling thread are sent: a lane's thread started here would make forking unsafe.
+
+    Parameters
+    ----------
+    app
+        ``create_app``'s app.
+    routes
+        Route requests to send: between fixed nodes, each named library vehicle in turn, every
+        second one from a position (snapped) rather than a node.
+
+    Returns
+    -------
+    int
+        The requests answered 200.
+    """
+    import asyncio
+
+    engine = app.state.engine
+    net = engine.net
+    if net.n_nodes < 2:
+        return 0
+    names = list(engine.vehicles)
+    bodies = []
+    for k in range(routes):
+        o, d = (k * 7919) % net.n_nodes, (net.n_nodes // 2 + k * 104729) % net.n_nodes
+        origin = ([float(net.lon[o]), float(net.lat[o])] if k % 2 else net.node_ids[o])
+        doc = {"origin": origin, "destination": net.node_ids[d], "vehicle": names[k % len(names)]}
+        req = RouteRequest.model_validate(doc)
+        if engine.work(req) <= INLINE_WORK or engine.answers_quickly(req):
+            bodies.append(orjson.dumps(doc))
+
+    headers = [(b"host", b"localhost"), (b"content-type", b"application/json")]
+    if app.state.api_key:
+        headers.append((API_KEY_HEADER.lower().encode(), app.state.api_key.encode()))
+
+    async def call(method: str, path: str, body: bytes = b"") -> int:
+        sent: list[dict[str, Any]] = []
+
+        async def receive() -> dict[str, Any]:
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        async def send(message: dict[str, Any]) -> None:
+            sent.append(message)
+
+        scope = {"type": "http", "asgi": {"version": "3.0", "spec_version": "2.3"},
+                 "http_version": "1.1", "method": method, "scheme": "http", "path": path,
+                 "raw_path": path.encode(), "query_string": b"", "root_path": "",
+                 "headers": headers + [(b"content-length", str(len(body)).encode())],
+                 "client": ("127.0.0.1", 0), "server": ("127.0.0.1", 0), "state": {}}
+        await app(scope, receive, send)
+        return next((m["status"] for m in sent if m["type"] == "http.response.start"), 0)
+
+    async def run() -> int:
+        statuses = [await call("GET", "/healthz")]
+        statuses += [await call("POST", "/v1/route", body) for body in bodies]
+        return statuses.count(200)
+
+    return asyncio.run(run())
 
 
 def _page_headers(config: ServiceConfig) -> dict[str, str]:

@@ -339,8 +339,9 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
     ``app`` (its network loaded, its hierarchy and metrics prepared, warmed), the workers are
     forked from it where that is safe (``_processes.start_method``: no other thread), and share
     every page of it with this process instead of each building its own (on Porto all-roads,
-    150 MB a worker; ``keep_loaded`` first, so that no collection writes to those pages);
-    otherwise each worker is a fresh interpreter that loads its own app (its network mapped,
+    150 MB a worker). The event loop's module is imported and ``keep_loaded`` called first, so
+    that no import or collection in a worker writes to those pages (``app.rehearse``, before,
+    makes what the first answers make). Otherwise each worker is a fresh interpreter that loads its own app (its network mapped,
     for a folder in the binary format, but its hierarchy and metrics its own). Each ends with
     this process (``_processes.die_with_parent``). A worker that dies is replaced: at once if
     it had been running, after a growing pause if it died starting (the others serve
@@ -371,6 +372,8 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
         # again at its start is shared too.
         config = uvicorn.Config(app, **options)
         config.load()
+        if hasattr(config, "get_loop_factory"):
+            config.get_loop_factory()  # imports the event loop's module (uvloop): shared too
         keep_loaded()
     parent = os.getpid()
     procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
