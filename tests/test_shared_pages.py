@@ -155,3 +155,89 @@ def test_a_folder_is_mapped_once_by_a_process_given_it_many_times(tmp_path):
     sent = pickle.dumps(net.for_search())
     assert pickle.loads(sent) is pickle.loads(sent)
     assert load_binary_network(tmp_path / "h.vpcro") is not net
+
+
+_KILLED = r"""
+import os, signal, sys
+from vpcro.formats.geojson import load_network_document
+from vpcro.study import make_cases
+from vpcro.study.run import StudyJob, shared_jobs
+import vpcro
+doc, net = load_network_document("porto")
+job = StudyJob(net, make_cases([vpcro.load_vehicles()["CV"]], [0.5]))
+with shared_jobs([job]) as sent:
+    print(os.path.dirname(sent[0].net._mapped[1][0]), flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def _dead_pid() -> int:
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    return int(proc.stdout)
+
+
+def test_a_folder_a_killed_study_left_for_its_workers_is_removed_by_the_next(
+        tmp_path, monkeypatch):
+    import json
+    import os
+    import tempfile
+
+    from vpcro._io import MARKER
+
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    killed = subprocess.run([sys.executable, "-c", _KILLED], capture_output=True, text=True,
+                            env=env, timeout=120)
+    assert killed.returncode == -9, killed.stderr
+    left = Path(killed.stdout.strip())
+    assert left.parent == tmp_path and left.is_dir()  # SIGKILL: nothing could remove it
+    # Beside it, what must stay: a live process's folder, a folder of the same name but no
+    # marker of vpcro's (someone's), one whose marker names another process, and another kind.
+    dead = _dead_pid()
+    keep = {
+        "live": (f"vpcro-shared-{os.getpid()}-abc", {"pid": os.getpid()}),
+        "unmarked": (f"vpcro-shared-{dead}-def", None),
+        "other pid": (f"vpcro-shared-{dead}-ghi", {"pid": dead + 1}),
+        "other kind": (f"vpcro-cache-{dead}-jkl", {"pid": dead}),
+    }
+    for name, marker in keep.values():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "network.json").write_text("{}")
+        if marker is not None:
+            kind = "private-cache" if "cache" in name else "private-shared"
+            (tmp_path / name / MARKER).write_text(
+                json.dumps({"written_by": "vpcro", "kind": kind, **marker}))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    doc, net = load_network_document("porto")
+    job = StudyJob(net, cases_of(["CV"], [0.5]))
+    with shared_jobs([job]) as sent:
+        mine = Path(sent[0].net._mapped[1][0]).parent
+        assert not left.exists()  # the killed run's, removed before this one's is made
+        assert mine.parent == tmp_path and str(os.getpid()) in mine.name
+    assert not mine.exists()
+    for what, (name, _) in keep.items():
+        assert (tmp_path / name / "network.json").exists(), what
+
+
+def test_a_live_pid_that_is_another_process_now_does_not_keep_a_stale_folder(tmp_path):
+    import json
+    import os
+
+    from vpcro._io import MARKER, _started, remove_stale_private
+
+    started = _started(os.getpid())
+    if started is None:
+        pytest.skip("no /proc/PID/stat here: a reused pid cannot be told apart")
+    folder = tmp_path / f"vpcro-shared-{os.getppid()}-x1"
+    folder.mkdir()
+    # Its marker says the process with this (live) pid started at another time: a reused pid.
+    (folder / MARKER).write_text(json.dumps({"written_by": "vpcro", "kind": "private-shared",
+                                             "pid": os.getppid(),
+                                             "started": str(int(started) + 12345)}))
+    same = tmp_path / f"vpcro-shared-{os.getppid()}-x2"
+    same.mkdir()
+    (same / MARKER).write_text(json.dumps({"written_by": "vpcro", "kind": "private-shared",
+                                           "pid": os.getppid(),
+                                           "started": _started(os.getppid())}))
+    assert remove_stale_private("shared", tmp_path) == [folder]
+    assert same.is_dir()

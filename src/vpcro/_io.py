@@ -121,6 +121,104 @@ def remove_leftovers(path: str | Path) -> list[Path]:
     return removed
 
 
+#: A private temporary folder's name (``private_folder``): its kind, its process's id.
+_PRIVATE = re.compile(r"^vpcro-(?P<kind>[a-z]+)-(?P<pid>[0-9]+)-[A-Za-z0-9_]+$")
+
+
+def _started(pid: int) -> str | None:
+    """When process ``pid`` started, in clock ticks since boot (``/proc/PID/stat``'s 22nd
+    field), or None where the system does not say: with its pid, it names one process even
+    after the pid is reused."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            stat_line = fh.read()
+    except OSError:
+        return None
+    # The command's name, in parentheses, may hold spaces and parentheses: count after it.
+    fields = stat_line[stat_line.rfind(b")") + 2:].split()
+    return fields[19].decode() if len(fields) > 19 else None
+
+
+def _stale_private(entry: os.DirEntry, kind: str) -> bool:
+    """Whether ``entry`` is a private folder of ``kind`` that vpcro made (its name and its
+    marker say so, and this user owns it) for a process that has ended."""
+    m = _PRIVATE.match(entry.name)
+    if not m or m["kind"] != kind or not entry.is_dir(follow_symlinks=False):
+        return False
+    try:
+        if entry.stat(follow_symlinks=False).st_uid != os.getuid():
+            return False
+    except OSError:
+        return False
+    doc = _marker(Path(entry.path))
+    pid = int(m["pid"])
+    if not doc or doc.get("written_by") != "vpcro" or doc.get("kind") != f"private-{kind}" \
+            or doc.get("pid") != pid:
+        return False
+    if not _alive(pid):
+        return True
+    # A live process with that pid is another one when it started at another time.
+    started = doc.get("started")
+    return started is not None and _started(pid) not in (None, started)
+
+
+def remove_stale_private(kind: str, folder: str | Path | None = None) -> list[Path]:
+    """Remove the private folders of ``kind`` (``private_folder``) that vpcro runs killed
+    outright left in the system's temporary folder (or ``folder``).
+
+    Only a folder whose name and marker say vpcro made it for a process, owned by this user,
+    whose process is no longer running (its pid is free, or now another process's) is removed.
+
+    Returns
+    -------
+    list of Path
+        What was removed.
+    """
+    where = Path(folder) if folder is not None else Path(tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(os.scandir(where))
+    except OSError:
+        return removed
+    for entry in entries:
+        if _stale_private(entry, kind):
+            try:
+                shutil.rmtree(entry.path)
+            except OSError:
+                continue
+            removed.append(Path(entry.path))
+    return removed
+
+
+@contextmanager
+def private_folder(kind: str) -> Iterator[Path]:
+    """A new folder of this process's in the system's temporary folder, removed when the block
+    ends.
+
+    A process killed outright (SIGKILL, a power cut) cannot remove it: its name and a marker
+    inside name the process, so that the next run of any vpcro command that makes one of the
+    same ``kind`` removes it (``remove_stale_private``) once that process has ended.
+
+    Parameters
+    ----------
+    kind
+        Lower-case letters: what the folder is for ("shared").
+
+    Yields
+    ------
+    Path
+    """
+    remove_stale_private(kind)
+    path = Path(tempfile.mkdtemp(prefix=f"vpcro-{kind}-{os.getpid()}-"))
+    try:
+        doc = {"written_by": "vpcro", "kind": f"private-{kind}", "pid": os.getpid(),
+               "started": _started(os.getpid())}
+        (path / MARKER).write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        yield path
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
+
+
 #: What vpcro's temporary names add to an output's name at most (``.NAME.vpcro-tmp-PID-XXXXXXXX
 #: .tmp``, with a pid of up to 7 digits), which the file system must allow too.
 _TEMP_NAME_EXTRA = len(f"..{_TEMP_TAG}-1234567-12345678.tmp")

@@ -17,7 +17,6 @@ Definitions (also written into the summary and the report):
 from __future__ import annotations
 
 import functools
-import tempfile
 import uuid
 from concurrent.futures import Executor, Future, as_completed
 from contextlib import ExitStack, contextmanager
@@ -29,6 +28,7 @@ from typing import Callable, Hashable, Iterable, Iterator, Mapping, Sequence, Ty
 import numpy as np
 
 from .._errors import VpcroError
+from .._io import private_folder
 from .._processes import WorkerPool, usable_cpus
 from ..core.network import Network
 from ..core.vehicles import Prices
@@ -362,7 +362,8 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
     worker maps the same files, one copy in the page cache whatever the number of workers. A
     network read from GeoJSON is written once, as searches need it, to a private folder of
     this process's (``binary.write_search_copy``; under the system's temporary folder, removed
-    when the block ends, or left there by a process killed outright), and sent the same way: the copy costs a few hundredths of a second
+    when the block ends, and, where a process killed outright left it, by the next run:
+    ``_io.private_folder``), and sent the same way: the copy costs a few hundredths of a second
     on Porto all-roads, where each worker unpickling its own copy of the arrays held them once
     per worker. (Forking the workers would share the parent's pages too, but the study's
     workers are spawned: a fork of a process with threads can deadlock.)
@@ -390,8 +391,7 @@ def shared_jobs(jobs: Sequence[StudyJob], *, by_path: bool = True) -> Iterator[l
             net = job.net
             if not net.is_mapped:
                 if folder is None:
-                    folder = Path(stack.enter_context(
-                        tempfile.TemporaryDirectory(prefix="vpcro-shared-")))
+                    folder = stack.enter_context(private_folder("shared"))
                 if id(net) not in copies:
                     copies[id(net)] = write_search_copy(
                         net, folder / f"network-{len(copies)}.vpcro")
