@@ -43,9 +43,11 @@ class Server:
 
 
 @contextlib.contextmanager
-def serving(*args: str, env: dict[str, str] | None = None, timeout: float = 30.0
-            ) -> Iterator[Server]:
-    """Run ``vpcro serve ARGS`` on a free port until the block ends; fail if it never answers."""
+def serving(*args: str, env: dict[str, str] | None = None, timeout: float = 120.0,
+            ready: bool = True) -> Iterator[Server]:
+    """Run ``vpcro serve ARGS`` on a free port until the block ends; fail if it never answers
+    (within ``timeout`` seconds: generous, for a loaded machine). ``ready=False``: the block
+    starts at once, and may ``wait_ready`` itself."""
     port = free_port()
     child_env = {k: v for k, v in os.environ.items()
                  if k not in ("VPCRO_NETWORK", "VPCRO_API_KEY", "VPCRO_SERVE_CONFIG")}
@@ -56,18 +58,8 @@ def serving(*args: str, env: dict[str, str] | None = None, timeout: float = 30.0
                             text=True)
     server = Server(f"http://127.0.0.1:{port}", proc)
     try:
-        deadline = time.monotonic() + timeout
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"vpcro serve exited {proc.returncode}: {proc.stderr.read()}")
-            try:
-                if server.call("GET", "/healthz")[0] == 200:
-                    break
-            except OSError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("vpcro serve did not answer /healthz in time")
-            time.sleep(0.1)
+        if ready:
+            wait_ready(server, timeout)
         yield server
     finally:
         proc.terminate()
@@ -76,3 +68,21 @@ def serving(*args: str, env: dict[str, str] | None = None, timeout: float = 30.0
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def wait_ready(server: Server, timeout: float = 120.0) -> None:
+    """Wait until the server answers ``/healthz``; fail if it exits or does not within
+    ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        proc = server.process
+        if proc.poll() is not None:
+            raise RuntimeError(f"vpcro serve exited {proc.returncode}: {proc.stderr.read()}")
+        try:
+            if server.call("GET", "/healthz")[0] == 200:
+                return
+        except OSError:
+            pass
+        if time.monotonic() > deadline:
+            raise RuntimeError("vpcro serve did not answer /healthz in time")
+        time.sleep(0.1)

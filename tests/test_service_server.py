@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("uvicorn")
-from servers import free_port, serving  # noqa: E402
+from servers import free_port, serving, wait_ready  # noqa: E402
 from test_service_api import BAD, assert_error_doc, body, far_pair  # noqa: E402
 
 import vpcro  # noqa: E402
@@ -136,32 +136,53 @@ def _workers_of(pid: int) -> list[int]:
     if not children.exists():
         pytest.skip("no /proc children list on this system")
     # Forked from the server (its command line), or spawned: not multiprocessing's helper.
-    return [int(c) for c in children.read_text().split()
-            if "resource_tracker" not in Path(f"/proc/{c}/cmdline").read_text()]
+    workers = []
+    for c in children.read_text().split():
+        try:
+            if "resource_tracker" not in Path(f"/proc/{c}/cmdline").read_text():
+                workers.append(int(c))
+        except OSError:  # it ended meanwhile
+            continue
+    return workers
+
+
+def _until(what: str, check, proc: subprocess.Popen, timeout_s: float = 120.0):
+    """Poll ``check()`` until it returns something true (returned), the server exits, or
+    ``timeout_s`` pass (generous: the machine may be loaded)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        got = check()
+        if got:
+            return got
+        assert proc.poll() is None, f"the server exited waiting for {what}"
+        assert time.monotonic() < deadline, f"no {what} within {timeout_s:g} s"
+        time.sleep(0.01)
 
 
 def test_a_worker_that_dies_young_is_started_again_and_the_server_serves_on():
     import os
     import signal
-    import time
 
-    with serving("--workers", "2") as s:
-        workers = _workers_of(s.process.pid)
-        assert len(workers) == 2
-        os.kill(workers[0], signal.SIGKILL)  # well inside its first 10 s
-        deadline = time.monotonic() + 20
-        while True:
+    with serving("--workers", "2", ready=False) as s:
+        # The app is loaded when it says so; its workers are forked right after.
+        line = s.process.stderr.readline()
+        assert line.startswith("vpcro: serving"), line
+        first = _until("worker", lambda: _workers_of(s.process.pid), s.process)[0]
+        os.kill(first, signal.SIGKILL)  # as it starts, whatever the machine's load
+
+        def replaced() -> bool:
             now = _workers_of(s.process.pid)
-            if len(now) == 2 and workers[0] not in now:
-                break
-            assert s.process.poll() is None, s.process.stderr.read()
-            assert time.monotonic() < deadline, f"no new worker: {now}"
-            time.sleep(0.1)
+            return len(now) == 2 and first not in now
+
+        _until("worker in its place", replaced, s.process)
+        wait_ready(s)
         for _ in range(20):  # every answer comes from a live worker
             assert s.call("GET", "/healthz")[0] == 200
         assert s.process.poll() is None
         s.process.terminate()
-        assert s.process.wait(timeout=20) == 0
+        assert s.process.wait(timeout=60) == 0
         err = s.process.stderr.read()
     assert "vpcro: a worker exited with code -9 as it started; starting another in 0.5 s" in err
     assert "Traceback" not in err and "error" not in err
@@ -172,6 +193,8 @@ def test_a_worker_that_cannot_start_stops_the_server_after_its_retries(monkeypat
 
     monkeypatch.setattr(service_workers, "START_BACKOFF_S", 0.01)
     monkeypatch.setattr(service_workers, "MAX_START_RETRIES", 2)
+    # However slowly a loaded machine starts an interpreter, each death counts as at the start.
+    monkeypatch.setattr(service_workers, "_MIN_WORKER_LIFE_S", 600.0)
     with socket.socket() as taken:  # no SO_REUSEPORT: every worker's bind fails
         taken.bind(("127.0.0.1", 0))
         taken.listen()
