@@ -372,11 +372,9 @@ def rehearse(app: FastAPI, *, routes: int = 8) -> int:
 
     engine = app.state.engine
     net = engine.net
-    if net.n_nodes < 2:
-        return 0
     names = list(engine.vehicles)
     bodies = []
-    for k in range(routes):
+    for k in range(routes if net.n_nodes >= 2 and names else 0):
         o, d = (k * 7919) % net.n_nodes, (net.n_nodes // 2 + k * 104729) % net.n_nodes
         origin = ([float(net.lon[o]), float(net.lat[o])] if k % 2 else net.node_ids[o])
         doc = {"origin": origin, "destination": net.node_ids[d], "vehicle": names[k % len(names)]}
@@ -390,9 +388,10 @@ def rehearse(app: FastAPI, *, routes: int = 8) -> int:
 
     async def call(method: str, path: str, body: bytes = b"") -> int:
         sent: list[dict[str, Any]] = []
+        given = [{"type": "http.request", "body": body, "more_body": False}]
 
         async def receive() -> dict[str, Any]:
-            return {"type": "http.request", "body": body, "more_body": False}
+            return given.pop() if given else {"type": "http.disconnect"}
 
         async def send(message: dict[str, Any]) -> None:
             sent.append(message)
