@@ -208,3 +208,21 @@ def test_a_worker_that_cannot_start_stops_the_server_after_its_retries(monkeypat
     err = capfd.readouterr().err
     assert err.count("as it started; starting another") == tries - 1, err
     assert "Traceback" not in err, err
+
+
+def _smaps(pid: int, fields: tuple[str, ...]) -> int:
+    with open(f"/proc/{pid}/smaps_rollup") as fh:
+        return sum(int(line.split()[1]) * 1024 for line in fh if line.startswith(fields))
+
+
+def test_forked_workers_share_the_app_and_hold_little_of_their_own(server):
+    pid = server.process.pid
+    if not Path(f"/proc/{pid}/smaps_rollup").exists():
+        pytest.skip("reads /proc/PID/smaps_rollup (Linux)")
+    for k in range(40):  # both workers answer some (the kernel spreads new connections)
+        assert server.call("POST", "/v1/route", body(soc=0.2 + k / 100))[0] == 200
+    app = _smaps(pid, ("Rss:",))
+    own = [_smaps(w, ("Private_Clean:", "Private_Dirty:")) for w in _workers_of(pid)]
+    assert len(own) == 2
+    # A worker that loaded its own app would hold about as much as the server's process.
+    assert max(own) < 0.25 * app, (own, app)
