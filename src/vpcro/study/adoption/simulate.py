@@ -100,6 +100,8 @@ class SumoNetwork:
     path: Path
     match: SumoMatch
     outgoing: dict[str, set[str]]
+    #: Each SUMO edge's strongly connected component: one edge reaches another of its own.
+    component: dict[str, int] = field(default_factory=dict)
     chains: dict[int, list[str]] = field(init=False)
     whole: np.ndarray = field(init=False)  # each segment's chain covers it end to end
 
@@ -143,7 +145,16 @@ class SumoNetwork:
             edges += self.chains.get(int(s), [])
         edges += tail[:tail.index(trip.destination_edge) + 1]
         whole = bool(np.all(self.whole[np.asarray(path, dtype=np.int64)])) if len(path) else True
-        return edges, whole and self._joined(edges)
+        if whole and self._joined(edges):
+            return edges, True
+        # Where two edges do not join up (a U-turn SUMO's network has no turnaround for, a turn
+        # it does not have), SUMO must find a way from one to the next, which it only surely
+        # has when both are in one strongly connected component; else the trip is SUMO's own.
+        comp = self.component
+        if comp and any(b not in self.outgoing.get(a, ()) and comp.get(a, -1) != comp.get(b, -2)
+                        for a, b in zip(edges, edges[1:])):
+            return [trip.origin_edge, trip.destination_edge], False
+        return edges, False
 
 
 def sumo_network(path: str | Path, net: Network) -> SumoNetwork:
@@ -156,7 +167,24 @@ def sumo_network(path: str | Path, net: Network) -> SumoNetwork:
     """
     snet = read_sumo_net(path)
     outgoing = {e.getID(): {o.getID() for o in e.getOutgoing()} for e in snet.getEdges()}
-    return SumoNetwork(net, Path(path), match_sumo_edges(snet, net), outgoing)
+    return SumoNetwork(net, Path(path), match_sumo_edges(snet, net), outgoing,
+                       edge_components(outgoing))
+
+
+def edge_components(outgoing: dict[str, set[str]]) -> dict[str, int]:
+    """Each edge's strongly connected component in the graph of edges (``outgoing``: an
+    edge's successors)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    index = {e: i for i, e in enumerate(outgoing)}
+    rows = [index[a] for a, bs in outgoing.items() for b in bs if b in index]
+    cols = [index[b] for bs in outgoing.values() for b in bs if b in index]
+    n = len(index)
+    graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(graph, directed=True, connection="strong")
+    return {e: int(labels[i]) for e, i in index.items()}
+
 
 
 def _attributes(pairs: Sequence[tuple[str, Any]]) -> str:
