@@ -622,6 +622,74 @@ def osm_mapping_report(net_path: Path, osm_xml: Path) -> dict[str, Any]:
 # The whole run
 
 
+def network_and_demand(osm_pbf: Path, workdir: Path, *,
+                       bbox: tuple[float, float, float, float] | None, seed: int, begin: str,
+                       end: str, bin_minutes: int, peak_rate_vph: float,
+                       profile: Sequence[tuple[str, float]], warmup_minutes: int,
+                       origin_fringe_share: float, destination_fringe_share: float,
+                       min_distance: float, road_types: Sequence[str]) -> dict[str, Any]:
+    """Steps 1-3 of :func:`simulate_peak` in ``workdir``: the OSM XML, the SUMO net and the
+    validated trips (``trips.xml``), without simulating them (arguments as there).
+
+    Returns {"osm_xml", "osm_counts", "net" (path), "sumo_net" (sumolib net), "built"
+    (:func:`build_net`'s result), "fringe", "od_candidates", "bins", "trips" (path), "summary"
+    (:func:`trips_summary` without its per-bin counts, which are in "bins"), "randomTrips"
+    (the command), "seconds"}. The same arguments give the same net and trips.
+    """
+    import sumolib
+
+    osm_pbf = Path(osm_pbf).resolve()
+    workdir = Path(workdir).resolve()
+    workdir.mkdir(parents=True, exist_ok=True)
+    b, e = clock_seconds(begin), clock_seconds(end)
+    bin_s, warm_s = int(bin_minutes * 60), int(warmup_minutes * 60)
+    if e <= b or (e - b) % bin_s or warm_s % bin_s:
+        raise ValueError("end - begin and the warm-up must be whole numbers of bins")
+    timings = {}
+
+    # 1. OSM XML
+    t0 = time.perf_counter()
+    osm_xml = workdir / "network.osm.xml"
+    osm_counts, boundary = extract_osm_xml(osm_pbf, osm_xml, bbox=bbox, road_types=road_types)
+    timings["osm_xml"] = time.perf_counter() - t0
+
+    # 2. network
+    built = build_net(osm_xml, workdir, seed=seed)
+    net_path = built["net"]
+    timings["netconvert"] = built["seconds"]
+    net = sumolib.net.readNet(str(net_path), withInternal=False)
+
+    # 3. demand
+    bins = demand_bins(b, e, bin_s, warm_s, peak_rate_vph, profile)
+    trips = workdir / "trips.xml"
+    # entries/exits: where the extract cut a road, plus netconvert's guessed outer fringe
+    fringe = ({n.getID() for n in net.getNodes() if n.getFringe() is not None}
+              | (boundary & {n.getID() for n in net.getNodes()}))
+    od_candidates = write_od_weights(net, workdir / "weights", fringe,
+                                     origin_fringe_share=origin_fringe_share,
+                                     destination_fringe_share=destination_fringe_share)
+    rt_cmd = randomtrips_command(net_path.name, trips.name, seed=seed, start=b - warm_s, end=e,
+                                 rates=[r["rate_vph"] for r in bins], weights_prefix="weights",
+                                 min_distance=min_distance)
+    timings["randomTrips"] = _run(rt_cmd, workdir, workdir / "randomTrips.log")
+    summary = trips_summary(net, trips, fringe, bin_s, b - warm_s)
+    for row, count in zip(bins, summary.pop("per_bin") + [0] * len(bins)):
+        row["trips"] = count
+    return {"osm_xml": osm_xml, "osm_counts": osm_counts, "net": net_path, "sumo_net": net,
+            "built": built, "fringe": fringe, "od_candidates": od_candidates, "bins": bins,
+            "trips": trips, "summary": summary, "randomTrips": rt_cmd, "seconds": timings}
+
+
+def network_stats(prep: dict[str, Any]) -> dict[str, Any]:
+    """Size of the net of :func:`network_and_demand`'s result ``prep`` (``stats["network"]``)."""
+    net = prep["sumo_net"]
+    return {"edges": len(net.getEdges()), "junctions": len(net.getNodes()),
+            "edge_km": round(sum(x.getLength() for x in net.getEdges()) / 1000, 2),
+            "traffic_lights": len(net.getTrafficLights()),
+            "signalized_by_tls_set": len(prep["built"]["tls_set"]),
+            "fringe_junctions": len(prep["fringe"]), "osm_xml": prep["osm_counts"]}
+
+
 def simulate_peak(osm_pbf: Path, workdir: Path, *,
                   bbox: tuple[float, float, float, float] | None = None, seed: int = 42,
                   begin: str = "07:00", end: str = "09:00", bin_minutes: int = 15,
@@ -657,47 +725,21 @@ def simulate_peak(osm_pbf: Path, workdir: Path, *,
     "commands": {"netconvert": [...], "randomTrips": [...], "sumo": [...]}}; file names in the
     commands are relative to ``workdir`` (they ran there).
     """
-    import sumolib
-
     t_all = time.perf_counter()
-    osm_pbf = Path(osm_pbf).resolve()
     workdir = Path(workdir).resolve()
-    workdir.mkdir(parents=True, exist_ok=True)
     found = versions(check=check_version)
     b, e = clock_seconds(begin), clock_seconds(end)
     bin_s, warm_s = int(bin_minutes * 60), int(warmup_minutes * 60)
-    if e <= b or (e - b) % bin_s or warm_s % bin_s:
-        raise ValueError("end - begin and the warm-up must be whole numbers of bins")
-    timings = {}
-
-    # 1. OSM XML
-    t0 = time.perf_counter()
-    osm_xml = workdir / "network.osm.xml"
-    osm_counts, boundary = extract_osm_xml(osm_pbf, osm_xml, bbox=bbox, road_types=road_types)
-    timings["osm_xml"] = time.perf_counter() - t0
-
-    # 2. network
-    built = build_net(osm_xml, workdir, seed=seed)
-    net_path = built["net"]
-    timings["netconvert"] = built["seconds"]
-    net = sumolib.net.readNet(str(net_path), withInternal=False)
-
-    # 3. demand
-    bins = demand_bins(b, e, bin_s, warm_s, peak_rate_vph, profile)
-    trips = workdir / "trips.xml"
-    # entries/exits: where the extract cut a road, plus netconvert's guessed outer fringe
-    fringe = ({n.getID() for n in net.getNodes() if n.getFringe() is not None}
-              | (boundary & {n.getID() for n in net.getNodes()}))
-    od_candidates = write_od_weights(net, workdir / "weights", fringe,
-                                     origin_fringe_share=origin_fringe_share,
-                                     destination_fringe_share=destination_fringe_share)
-    rt_cmd = randomtrips_command(net_path.name, trips.name, seed=seed, start=b - warm_s, end=e,
-                                 rates=[r["rate_vph"] for r in bins], weights_prefix="weights",
-                                 min_distance=min_distance)
-    timings["randomTrips"] = _run(rt_cmd, workdir, workdir / "randomTrips.log")
-    summary = trips_summary(net, trips, fringe, bin_s, b - warm_s)
-    for row, count in zip(bins, summary.pop("per_bin") + [0] * len(bins)):
-        row["trips"] = count
+    prep = network_and_demand(osm_pbf, workdir, bbox=bbox, seed=seed, begin=begin, end=end,
+                              bin_minutes=bin_minutes, peak_rate_vph=peak_rate_vph,
+                              profile=profile, warmup_minutes=warmup_minutes,
+                              origin_fringe_share=origin_fringe_share,
+                              destination_fringe_share=destination_fringe_share,
+                              min_distance=min_distance, road_types=road_types)
+    net_path, trips, built, bins = prep["net"], prep["trips"], prep["built"], prep["bins"]
+    osm_xml, rt_cmd, od_candidates = prep["osm_xml"], prep["randomTrips"], prep["od_candidates"]
+    summary = prep["summary"]
+    timings = dict(prep["seconds"])
 
     # 4. simulation
     add = workdir / "edgedata.add.xml"
@@ -713,12 +755,7 @@ def simulate_peak(osm_pbf: Path, workdir: Path, *,
     stats["bins"] = class_shares(net_path, edgedata)
     stats["network_state"] = read_summary(workdir / "summary.xml")
     stats["edgedata_sha256"] = edgedata_digest(edgedata)
-    stats["network"] = {"edges": len(net.getEdges()), "junctions": len(net.getNodes()),
-                        "edge_km": round(sum(x.getLength() for x in net.getEdges()) / 1000, 2),
-                        "traffic_lights": len(net.getTrafficLights()),
-                        "signalized_by_tls_set": len(built["tls_set"]),
-                        "fringe_junctions": len(fringe),
-                        "osm_xml": osm_counts}
+    stats["network"] = network_stats(prep)
     stats["osm_mapping"] = osm_mapping_report(net_path, osm_xml)
     timings["total"] = time.perf_counter() - t_all
     stats["seconds"] = {k: round(v, 2) for k, v in timings.items()}
