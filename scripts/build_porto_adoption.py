@@ -1,8 +1,9 @@
 """Build the SUMO scenario of the adoption study, ``src/vpcro/data/porto-sumo/``, in one command.
 
     pip install -e '.[osm,sumo]' eclipse-sumo==1.28.0 sumolib==1.28.0 osmium
-    python scripts/build_porto_adoption.py [--workdir DIR] [--seed 42] [--scale 1] [--check]
-    python scripts/build_porto_adoption.py --check-only [--scenario DIR]
+    python scripts/build_porto_adoption.py [--workdir DIR [--reuse]] [--seed 42] [--scale F]
+                                           [--out DIR] [--check]
+    python scripts/build_porto_adoption.py --check-only [--out DIR]
 
 The scenario is the shipped Porto traffic's own simulation, cut to the adoption study's span:
 
@@ -13,10 +14,12 @@ The scenario is the shipped Porto traffic's own simulation, cut to the adoption 
    (edges, junctions, length, signals, fringe, trips).
 2. Trips: the same seeded ``randomTrips.py`` demand (05:30-10:30, 95,072 trips), keeping the
    trips that depart in ``BEGIN``-``END`` (a warm-up before the am-peak period 07:45-08:45),
-   sorted by departure; ``--scale F`` keeps a seeded share F of them instead (stated in
-   ``scenario.json``).
+   sorted by departure; ``--scale F`` keeps a seeded share F of them instead, and divides the
+   mesoscopic headways by F so that capacity shrinks with the demand (both stated in
+   ``scenario.json``). ``--workdir DIR --reuse`` takes the net and trips a build with
+   ``--workdir DIR`` left there (rebuilding them takes about half an hour on 2 cores).
 3. ``scenario.json``: the format of ``vpcro.study.adoption.scenario``, with the SUMO options
-   that run it mesoscopically (``SUMO_OPTIONS``, why: "The SUMO scenario" in
+   that run it mesoscopically (``SUMO_OPTIONS``, why: "How SUMO runs it" in
    ``docs/adoption.md``), the sha256 of ``porto.geojson`` and the provenance.
 
 Files are gzipped (level 9, no time stamp), so the same inputs give the same bytes; the folder
@@ -171,7 +174,13 @@ def span_trips(trips_xml: Path, begin_s: int, end_s: int, *, scale: float,
     with ``scale`` < 1 a seeded share of them (each kept with that probability, in file order)."""
     import numpy as np
 
-    trips = [dict(t.attrib) for t in ET.parse(trips_xml).getroot().iter("trip")]
+    # randomTrips' vehicle type is a passenger vClass and nothing else: SUMO's default car, so
+    # the trips go without it (and the study's own route files need no vType).
+    root = ET.parse(trips_xml).getroot()
+    for vtype in root.iter("vType"):
+        if {k: v for k, v in vtype.attrib.items() if k != "id"} != {"vClass": "passenger"}:
+            sys.exit(f"{trips_xml}: vehicle type {vtype.attrib} is not a plain passenger car")
+    trips = [{k: v for k, v in t.attrib.items() if k != "type"} for t in root.iter("trip")]
     keep = [t for t in trips if begin_s <= float(t["depart"]) < end_s]
     if scale < 1.0:
         draw = np.random.default_rng(seed).random(len(keep))
