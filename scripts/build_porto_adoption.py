@@ -85,6 +85,7 @@ BEGIN, END, PERIOD, BIN_MINUTES = "07:00", "08:45", "am-peak", 15
 #: hundred times faster on this net). Why each: "How SUMO runs it" in docs/adoption.md.
 SUMO_OPTIONS: tuple[str, ...] = (
     "--mesosim", "true",
+    "--meso-junction-control", "true",            # right of way and signals at junctions
     "--routing-algorithm", "CCH",
     "--device.rerouting.adaptation-interval", "10",  # the default 180 s travel-time average,
     "--device.rerouting.adaptation-steps", "18",     # updated every 10 s instead of every 1 s
@@ -98,17 +99,20 @@ SUMO_OPTIONS: tuple[str, ...] = (
 #: SUMO's default mesoscopic headways (s): free-free, free-jam, jam-free, jam-jam.
 MESO_HEADWAYS = {"--meso-tauff": 1.13, "--meso-taufj": 1.13, "--meso-taujf": 1.73,
                  "--meso-taujj": 1.4}
+#: The headways used are SUMO's times this factor (capacity divided by it): calibrated so that
+#: the am-peak of the whole demand is about as congested as the shipped microscopic run's (with
+#: SUMO's own headways the queue model hardly congests, docs/adoption.md).
+HEADWAY_FACTOR = 3.0
 
 
 def sumo_options(scale: float, seed: int) -> list[str]:
-    """``SUMO_OPTIONS`` with ``seed``; for a demand scaled by ``scale`` < 1, every headway
-    divided by it, so that each road's capacity shrinks with the demand (the usual scaled
-    simulation: the same congestion from fewer vehicles)."""
+    """``SUMO_OPTIONS`` with ``seed`` and the headways: SUMO's times ``HEADWAY_FACTOR``, and for
+    a demand scaled by ``scale`` < 1 divided by it too, so that each road's capacity shrinks
+    with the demand (the usual scaled simulation: the same congestion from fewer vehicles)."""
     opts = list(SUMO_OPTIONS)
     opts[opts.index("--seed") + 1] = str(seed)
-    if scale < 1.0:
-        for key, tau in MESO_HEADWAYS.items():
-            opts += [key, f"{tau / scale:.4g}"]
+    for key, tau in MESO_HEADWAYS.items():
+        opts += [key, f"{tau * HEADWAY_FACTOR / scale:.4g}"]
     return opts
 
 
@@ -131,6 +135,19 @@ def shipped_metadata() -> dict[str, Any]:
     return json.loads(NETWORK.read_text(encoding="utf-8"))["metadata"]
 
 
+def same_as_shipped(stats: dict[str, Any], summary: dict[str, Any]) -> None:
+    """Exit unless the net's size (``network_stats``) and the demand's counts
+    (``trips_summary``) are what ``porto.geojson`` records of its traffic's simulation."""
+    meta = shipped_metadata()
+    want = meta["traffic_simulation"]["sumo_network"]
+    diff = [f"{k} {stats[k]} (shipped {want[k]})" for k in NET_KEYS if stats[k] != want[k]]
+    for key in ("trips", "from_fringe_share", "to_fringe_share", "through_share"):
+        if summary[key] != meta["traffic_demand"][key]:
+            diff.append(f"{key} {summary[key]} (shipped {meta['traffic_demand'][key]})")
+    if diff:
+        sys.exit("the rebuilt SUMO net or demand is not the shipped traffic's: " + "; ".join(diff))
+
+
 def rebuild_simulation_inputs(work: Path, seed: int) -> dict[str, Any]:
     """The shipped traffic's SUMO net and validated trips, built again in ``work``; exits when
     they differ from what ``porto.geojson`` records of them."""
@@ -140,14 +157,9 @@ def rebuild_simulation_inputs(work: Path, seed: int) -> dict[str, Any]:
         warmup_minutes=porto.WARMUP_MINUTES, origin_fringe_share=porto.ORIGIN_FRINGE_SHARE,
         destination_fringe_share=porto.DESTINATION_FRINGE_SHARE,
         min_distance=porto.MIN_DISTANCE_M, road_types=porto.MAIN_ROADS)
-    meta = shipped_metadata()
     got = network_stats(prep)
-    want = meta["traffic_simulation"]["sumo_network"]
-    diff = [f"{k} {got[k]} (shipped {want[k]})" for k in NET_KEYS if got[k] != want[k]]
-    if prep["summary"]["trips"] != meta["traffic_demand"]["trips"]:
-        diff.append(f"trips {prep['summary']['trips']} (shipped {meta['traffic_demand']['trips']})")
-    if seed == meta["traffic_demand"]["seed"] and diff:
-        sys.exit("the rebuilt SUMO net or demand is not the shipped traffic's: " + "; ".join(diff))
+    if seed == shipped_metadata()["traffic_demand"]["seed"]:
+        same_as_shipped(got, prep["summary"])
     prep["network_stats"] = got
     facts = {"network_stats": got, "summary": prep["summary"]}
     (work / "inputs.json").write_text(json.dumps(facts, indent=1, default=str) + "\n")
@@ -165,6 +177,7 @@ def reuse_simulation_inputs(work: Path) -> dict[str, Any]:
     for name in ("network.net.xml", "trips.xml"):
         if not (work / name).is_file():
             sys.exit(f"{work}: no {name} of an earlier build")
+    same_as_shipped(facts["network_stats"], facts["summary"])
     return {"net": work / "network.net.xml", "trips": work / "trips.xml", **facts}
 
 
@@ -386,7 +399,8 @@ def check(folder: Path, work: Path, options: list[str] | None = None) -> dict[st
     """One run of the scenario, printed: time, vehicles, teleports, class shares."""
     run = run_once(folder, work, options=options)
     s, sc = run["stats"], run["scenario"]
-    print(f"sumo {sc['sumo_version']} {' '.join(options or sc['sumo_options'])}")
+    print(f"sumo {versions(check=False)['sumo']} (the scenario was built with "
+          f"{sc['sumo_version']}): {' '.join(options or sc['sumo_options'])}")
     print(f"one simulation {sc['begin']}-{sc['end']} of {sc['trips_count']} trips: wall "
           f"{run['wall_s']:.1f} s, CPU {run['cpu_s']:.1f} s (load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores), peak memory of sumo "
