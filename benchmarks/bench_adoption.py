@@ -43,11 +43,13 @@ SCENARIO = HERE.parent / "src" / "vpcro" / "data" / "porto-sumo"
 def baseline(work: Path) -> dict:
     """One plain run of the shipped scenario (part 1)."""
     from build_porto_adoption import run_once
+    from sumo_peak import versions
 
     run = run_once(SCENARIO, work)
     s, sc = run["stats"], run["scenario"]
     print(f"\n## One SUMO run of the scenario ({sc['trips_count']} trips, {sc['begin']}-"
-          f"{sc['end']}, sumo {sc['sumo_version']})\n")
+          f"{sc['end']}, sumo {versions(check=False)['sumo']}; built with "
+          f"{sc['sumo_version']})\n")
     print(f"wall {run['wall_s']:.1f} s, CPU {run['cpu_s']:.1f} s, sumo peak memory "
           f"{run['max_rss_mb']} MB; inserted {s['inserted']}, arrived {s['arrived']}, "
           f"teleports {s['teleports']}")

@@ -123,11 +123,8 @@ NET_KEYS = ("edges", "junctions", "edge_km", "traffic_lights", "signalized_by_tl
 
 def sha256(path: Path) -> str:
     """SHA-256 of a file, hex."""
-    h = hashlib.sha256()
     with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def shipped_metadata() -> dict[str, Any]:
