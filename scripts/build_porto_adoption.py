@@ -82,7 +82,8 @@ BEGIN, END, PERIOD, BIN_MINUTES = "07:00", "08:45", "am-peak", 15
 #: it): mesoscopic queues per edge segment instead of car following, which is what makes five
 #: adoption levels of several iterations fit in half an hour; CCH for the fastest routes SUMO
 #: gives the trips when they depart (the same shortest paths as the default Dijkstra, about a
-#: hundred times faster on this net). Why each: "How SUMO runs it" in docs/adoption.md.
+#: hundred times faster on this net). Why each: "How SUMO runs it" in docs/adoption.md. The
+#: seed and the step log are the study's to set (``RUN_OPTIONS`` here).
 SUMO_OPTIONS: tuple[str, ...] = (
     "--mesosim", "true",
     "--meso-junction-control", "true",            # right of way and signals at junctions
@@ -90,9 +91,7 @@ SUMO_OPTIONS: tuple[str, ...] = (
     "--device.rerouting.adaptation-interval", "10",  # the default 180 s travel-time average,
     "--device.rerouting.adaptation-steps", "18",     # updated every 10 s instead of every 1 s
     "--time-to-teleport", "300",
-    "--seed", "42",
     "--threads", "1",
-    "--no-step-log", "true",
     "--no-warnings", "true",
     "--duration-log.statistics", "true",
 )
@@ -105,12 +104,15 @@ MESO_HEADWAYS = {"--meso-tauff": 1.13, "--meso-taufj": 1.13, "--meso-taujf": 1.7
 HEADWAY_FACTOR = 3.0
 
 
-def sumo_options(scale: float, seed: int) -> list[str]:
-    """``SUMO_OPTIONS`` with ``seed`` and the headways: SUMO's times ``HEADWAY_FACTOR``, and for
-    a demand scaled by ``scale`` < 1 divided by it too, so that each road's capacity shrinks
-    with the demand (the usual scaled simulation: the same congestion from fewer vehicles)."""
+#: What a run of ``--check`` adds, as the study does: its seed, and no step log.
+RUN_OPTIONS = ("--no-step-log", "true")
+
+
+def sumo_options(scale: float) -> list[str]:
+    """``SUMO_OPTIONS`` with the headways: SUMO's times ``HEADWAY_FACTOR``, and for a demand
+    scaled by ``scale`` < 1 divided by it too, so that each road's capacity shrinks with the
+    demand (the usual scaled simulation: the same congestion from fewer vehicles)."""
     opts = list(SUMO_OPTIONS)
-    opts[opts.index("--seed") + 1] = str(seed)
     for key, tau in MESO_HEADWAYS.items():
         opts += [key, f"{tau * HEADWAY_FACTOR / scale:.4g}"]
     return opts
@@ -251,7 +253,7 @@ def scenario_document(*, trips: int, seed: int, scale: float, sumo_version: str,
         "network": NETWORK.name, "network_sha256": sha256(NETWORK),
         "sumo_net": "net.xml.gz", "trips": "trips.xml.gz",
         "begin": BEGIN, "end": END, "period": PERIOD, "bin_minutes": BIN_MINUTES, "seed": seed,
-        "sumo_version": sumo_version, "sumo_options": sumo_options(scale, seed),
+        "sumo_version": sumo_version, "sumo_options": sumo_options(scale),
         "trips_count": trips, "scale": scale, "modelled": True,
         "provenance": {
             "source": meta["source"],
@@ -353,8 +355,8 @@ def sumo_run_command(folder: Path, scenario: dict[str, Any], work: Path, *,
     return [_binary("sumo"), "--net-file", str(folder / scenario["sumo_net"]),
             "--route-files", str(folder / scenario["trips"]),
             "--additional-files", add.name, "--begin", str(b), "--end", str(e),
-            "--statistic-output", "statistics.xml",
-            *(scenario["sumo_options"] if options is None else options)]
+            "--statistic-output", "statistics.xml", "--seed", str(scenario["seed"]),
+            *RUN_OPTIONS, *(scenario["sumo_options"] if options is None else options)]
 
 
 def run_once(folder: Path, work: Path, *, options: list[str] | None = None) -> dict[str, Any]:
