@@ -49,11 +49,10 @@ def test_scenario_json_is_the_shared_format(scenario):
     assert begin < end and (end - begin) % (60 * scenario["bin_minutes"]) == 0
     opts = scenario["sumo_options"]
     assert all(isinstance(o, str) for o in opts) and opts[opts.index("--mesosim") + 1] == "true"
-    # The study gives SUMO the net, the trips, its outputs and the span itself.
+    # The study gives SUMO the net, the trips, its outputs, the span and the seed itself.
     for own in ("--net-file", "-n", "--route-files", "-r", "--begin", "-b", "--end", "-e",
-                "--additional-files", "-a"):
+                "--additional-files", "-a", "--seed", "--no-step-log"):
         assert own not in opts, own
-    assert opts[opts.index("--seed") + 1] == str(scenario["seed"])
     assert 0 < scenario["scale"] <= 1
     prov = scenario["provenance"]
     assert "ODbL" in prov["licence"] and "OpenStreetMap contributors" in prov["licence"]
