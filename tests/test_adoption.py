@@ -269,6 +269,39 @@ def test_routes_as_sumo_edges_are_accepted_by_sumo(town, tmp_path):
     assert "Error" not in log
 
 
+
+def test_edges_sumo_could_not_drive_in_order_leave_the_trip_to_sumo(town):
+    """A route through two edges that do not join up is a trip through them (SUMO finds its
+    way between), unless the second is outside the first's strongly connected part of SUMO's
+    network: then there may be no way, and the trip is SUMO's own, from its first edge to its
+    last."""
+    import dataclasses
+
+    opts = options()
+    scenario, net_path, net = open_study(town["scenario"], None, opts)
+    study = prepare_study(net, net_path, scenario, opts)
+    sumo = study.sumo
+    rows = np.flatnonzero(study.eligible)[:200]
+    routes = route_trips(study, net, rows, "cost")
+    split = None
+    for i, r in zip(rows, routes):
+        edges, whole = sumo.route_edges(study.trips[int(i)], r)
+        if whole and len(edges) >= 3:
+            split = int(i), r, edges
+            break
+    assert split is not None
+    i, r, edges = split
+    trip = study.trips[i]
+    # Cut the joint between the route's first two edges: a via trip through them all ...
+    cut = {**sumo.outgoing, edges[0]: sumo.outgoing[edges[0]] - {edges[1]}}
+    via = dataclasses.replace(sumo, outgoing=cut)
+    assert via.route_edges(trip, r) == (edges, False)
+    # ... and when the second is in another part too, SUMO's own route.
+    apart = {**sumo.component, edges[1]: -7}
+    own = dataclasses.replace(sumo, outgoing=cut, component=apart)
+    assert own.route_edges(trip, r) == ([trip.origin_edge, trip.destination_edge], False)
+
+
 # --- the loop and its summary -------------------------------------------------------------------
 
 def test_zero_adoption_reproduces_the_shipped_period(reference, town):

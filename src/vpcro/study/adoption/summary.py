@@ -166,7 +166,7 @@ def fastest_on(study: Study, net) -> tuple[list[np.ndarray], np.ndarray, np.ndar
 
 def build_summary(study: Study, results: dict[float, list[Iteration]], callbacks: Callbacks,
                   t_start: float) -> dict[str, Any]:
-    """``summary.json``'s document (the format of docs/adoption-method.md)."""
+    """``summary.json``'s document (the format of docs/adoption.md)."""
     zero = results[0.0]
     per_level = []
     shipped = fastest_on(study, study.net)
