@@ -343,42 +343,32 @@ def test_threads_share_an_engine(porto, library):
     assert all(got[k] == want for k in range(4))
 
 
-def test_a_short_trip_that_rounds_coarsely_is_found_exactly():
-    """Beside 2,400 miles of road, a trip of a few thousand integer units is too coarse to
-    certify: rounded down, a chain of 30 segments (each losing almost a unit) looks shorter
-    than the single segment that really is. The trip is then searched exactly, nearby."""
-
-    def network(short: float, single: float) -> vpcro.Network:
-        n = 34
-        tail = [*range(30), 0, 30, 31, 32, 33]
-        head = [*range(1, 31), 30, 31, 32, 33, 0]
-        return vpcro.build_network([f"n{i}" for i in range(n)], np.linspace(0, 1, n),
-                                   np.zeros(n), tail=tail, head=head,
-                                   length_mi=[short] * 30 + [single] + [600.0] * 4,
-                                   traffic=[0] * len(tail))
-
-    def metric(net):
-        eng = point.PointEngine(net, customize_after=0.0)
-        eng.prepare()
-        return eng, eng.metric(("distance",), lambda: net.length_mi)
-
-    # Lengths in units of the scale, which the 600-mile roads set (and the short ones shift a
-    # little: a few rounds settle it). The chain: 16229.97 units, floored to 16200.
-    net = network(0.001, 0.03)
-    for _ in range(4):
-        scale = metric(net)[1].scale
-        net = network(540.999 / scale, 16229.5 / scale)
-    eng, m = metric(net)
+def test_a_chain_of_short_segments_beside_long_roads_is_weighed_exactly():
+    """Beside 2,400 miles of road, a chain of 30 segments a little longer than the single
+    segment beside it: rounded to integer units of the longest trip (2**30 of them), each chain
+    segment would lose almost a unit and the chain look shorter. In double precision the single
+    segment is the answer, certified, its bound short of its length by the rounding alone."""
+    n = 34
+    tail = [*range(30), 0, 30, 31, 32, 33]
+    head = [*range(1, 31), 30, 31, 32, 33, 0]
+    unit = 2400.0 / 2 ** 30
+    net = vpcro.build_network([f"n{i}" for i in range(n)], np.linspace(0, 1, n), np.zeros(n),
+                              tail=tail, head=head,
+                              length_mi=[540.999 * unit] * 30 + [16229.5 * unit] + [600.0] * 4,
+                              traffic=[0] * len(tail))
     single = (net.tail == 0) & (net.head == 30)
     chain = ~single & (net.length_mi < 1)
-    units = np.floor(net.length_mi * m.scale)
-    assert units[chain].sum() < units[single].sum()
+    units = np.floor(net.length_mi / unit)
+    assert units[chain].sum() < units[single].sum()  # what rounding would have picked
     assert net.length_mi[chain].sum() > net.length_mi[single].sum()
-    segs, _, bound, length = m.path(0, 30)
-    assert len(segs) == 30 and length - bound > cch.GAP * bound  # the query's pick: the chain
+    eng = point.PointEngine(net, customize_after=0.0)
+    eng.prepare()
+    m = eng.metric(("distance",), lambda: net.length_mi)
+    segs, start, bound, length = m.path(0, 30)
+    assert start == 0 and len(segs) == 1 and net.head[segs[0]] == 30
+    assert bound <= length <= bound * (1 + 1e-12) and cch.certified(length, bound)
     found = eng._on_hierarchy(0, 30, "distance", None, 0.9, vpcro.Prices())
-    assert len(found) == 1 and net.head[found[0]] == 30  # the single segment, really shortest
-    assert net.length_mi[found].sum() < net.length_mi[segs].sum()
+    assert list(found) == list(segs) and eng.counts["exact"] == 0
 
 
 # --- the saved index ----------------------------------------------------------------------------

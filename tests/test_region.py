@@ -215,3 +215,52 @@ def test_positions_gathered_in_blocks_are_those_gathered_at_once(tiny, tmp_path,
     monkeypatch.setattr(stream, "_BLOCK", 3)  # the tiny network's segments, three at a time
     import_osm_binary(tiny, tmp_path / "blocks.vpcro")
     _same_folders(tmp_path / "once.vpcro", tmp_path / "blocks.vpcro")
+
+
+def _city(size: int) -> tuple[dict, list]:
+    """A ``size`` x ``size`` grid of two-way streets, its corners nudged off the grid (no two
+    routes the same length), a trunk road along its south and east edges (where the copies
+    join)."""
+    rng = np.random.default_rng(3)
+    nodes = {1 + i * size + j: (8.6 + 0.002 * i + 0.0004 * rng.random(),
+                                41.1 + 0.0015 * j + 0.0003 * rng.random())
+             for i in range(size) for j in range(size)}
+    ways = []
+    for j in range(size):
+        ways.append((10_000 + j, [1 + i * size + j for i in range(size)],
+                     {"highway": "trunk" if j == 0 else "residential"}))
+    for i in range(size):
+        ways.append((20_000 + i, [1 + i * size + j for j in range(size)],
+                     {"highway": "trunk" if i == size - 1 else "tertiary"}))
+    return nodes, ways
+
+
+def test_long_routes_across_a_tiled_region_are_certified_and_exact(tmp_path, library):
+    """Routes of a hundred segments and more across the copies: the hierarchy answers each
+    (none searched exactly instead), its distance short of the route's exact length by no more
+    than the doubles' rounding, and its cost the tree search's."""
+    from vpcro.core import point
+    from vpcro.core.search import tree
+
+    osm = osmxml.write_osm_xml(tmp_path / "city.osm", *_city(20))
+    region.build_region(osm, tmp_path / "region.osm.pbf", rows=2, cols=3)
+    net = vpcro.load_network(write_and_load(tmp_path / "region.osm.pbf", tmp_path / "r.vpcro"))
+    assert net.n_nodes > 6 * 390  # a corner of each copy is no intersection
+    eng = point.PointEngine(net, customize_after=0.0)
+    cv = library["CV"]
+    eng.prepare(vehicles=[cv])
+    gallons = next(m for k, m in eng._metrics.items() if k[0] == "gal")
+    pairs = np.random.default_rng(5).choice(net.n_nodes, (40, 2)).tolist()
+    longest = 0
+    for o, d in pairs:
+        if o == d:
+            continue
+        segs, _, bound, length = gallons.path(o, d)
+        longest = max(longest, len(segs))
+        assert bound <= length <= bound * (1 + 1e-12)
+        got = eng.path(o, d, "cost", vehicle=cv)
+        want = tree(net, o, "cost", vehicle=cv).path(d)
+        assert np.sum(gallons.weights[got]) == pytest.approx(np.sum(gallons.weights[want]),
+                                                             rel=1e-12)
+    assert longest >= 100
+    assert eng.counts["exact"] == 0 and eng.counts["tree"] == 0

@@ -1,24 +1,22 @@
-"""Customizable contraction hierarchies (RoutingKit's, through ``routingkit_cch``) on a network,
-with certified point queries.
+"""Customizable contraction hierarchies on a network, with certified point queries.
 
-A ``Hierarchy`` is the metric-independent part: a nested-dissection order of the nodes (inertial
-flow on the coordinates) and the contraction it gives, built once per network. A ``Metric``
+A ``Hierarchy`` is the metric-independent part: a nested-dissection order of the nodes
+(RoutingKit's inertial flow on the coordinates, through ``routingkit_cch``) and the chordal
+graph its contraction gives (``cch_kernels.contract``), built once per network. A ``Metric``
 customizes it for one weight per segment (miles, hours, kWh or gallons of a vehicle) in a
-fraction of a second.
+fraction of a second on a metropolitan network.
 
-RoutingKit's weights are 32-bit integers. A metric rounds each weight *down* to whole units of
-``1 / scale``, so the integer length of every path is at most its exact length times ``scale``:
-the integer distance a query returns, over ``scale``, is a lower bound of the exact optimum. The
-route it returns is then repriced exactly, in floating point; where that exact length is within
-``GAP`` (relative) of the lower bound, the route is certified within ``GAP`` of the optimum.
-Where it is not (a very short trip, whose few units round coarsely), or where the integer
-distance nears RoutingKit's infinity, ``Metric.path`` says so and the caller searches exactly.
-
-``scale`` is chosen so that the longest shortest path fits in ``2**30`` units, half of
-RoutingKit's infinity: on a strongly connected network (as vpcro imports them) one node ``r``'s
-forward and backward trees bound every distance, ``d(a, b) <= d(a, r) + d(r, b)``; elsewhere the
-``n - 1`` heaviest segments bound every simple path. A query whose integer distance still nears
-the infinity is not certified, never wrong.
+A metric's weights are the segments' own, in double precision (``cch_kernels.customize``): no
+rounding to integer units, whose error grows with a route's segments (RoutingKit's 32-bit
+units could not certify routes of thousands of segments within ``GAP``). The distance a query
+returns is a sum of at most ``n`` weights nested at most ``n`` deep (``n`` nodes), each
+addition rounding by at most a relative ``2**-53``: the optimum is at least that distance times
+``1 - n 2**-52``, the lower bound a route is certified against. The route is repriced exactly
+(its segments' weights summed); where that is within ``GAP`` (relative) of the lower bound, the
+route is certified within ``GAP`` of the optimum, as any route the hierarchy returns is (the
+rounding's ``n 2**-52`` is 1.2e-9 on 5.2 million nodes, a thousandth of ``GAP``).
+``Metric.path`` still reports the bound, and the caller still searches exactly where a route is
+not certified: nothing is trusted unchecked.
 """
 
 from __future__ import annotations
@@ -29,7 +27,6 @@ from functools import cached_property
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from .._errors import VpcroError
 from .network import Network
@@ -37,10 +34,9 @@ from .search import _graph
 
 #: The largest relative difference between a certified route's exact length and the optimum.
 GAP = 1e-6
-#: The integer distances a metric aims to keep within (RoutingKit's infinity is 2**31 - 1).
-_SPAN = float(2 ** 30)
-#: A query whose integer distance is above this is not trusted (near RoutingKit's infinity).
-_TRUSTED = 2 ** 31 - 2 ** 24
+#: A double's relative rounding, twice over: each addition of non-negative weights rounds by
+#: at most half of it.
+_ROUNDING = 2.0 ** -52
 
 
 def certified(length: float, bound: float) -> bool:
@@ -67,6 +63,14 @@ def _rk():
     return routingkit_cch
 
 
+def _kernels():
+    # Imported on first use: importing numba takes most of a second, which a process that
+    # never queries a hierarchy should not pay.
+    from . import cch_kernels
+
+    return cch_kernels
+
+
 @dataclass(eq=False)
 class Hierarchy:
     """The metric-independent contraction of a network (one per network).
@@ -76,11 +80,24 @@ class Hierarchy:
     net : Network
     order : numpy.ndarray
         The nodes in contraction order (inertial nested dissection on the coordinates).
+    first, head, tail : numpy.ndarray
+        The chordal graph in rank space: node ``x``'s arcs up to its upper neighbours are
+        ``first[x]:first[x + 1]``, each from ``tail`` up to ``head`` (ascending per node).
+    parent : numpy.ndarray
+        Each rank's parent in the elimination tree (its lowest upper neighbour; ``-1``: none).
+    seg_arc, seg_up : numpy.ndarray
+        Each segment's arc (``-1``: a loop) and whether it drives up it.
     """
 
     net: Network
     order: np.ndarray
-    _cch: object = field(repr=False, default=None)
+    first: np.ndarray = field(repr=False, default=None)
+    head: np.ndarray = field(repr=False, default=None)
+    tail: np.ndarray = field(repr=False, default=None)
+    parent: np.ndarray = field(repr=False, default=None)
+    seg_arc: np.ndarray = field(repr=False, default=None)
+    seg_up: np.ndarray = field(repr=False, default=None)
+    _local: threading.local = field(repr=False, default_factory=threading.local)
 
     @classmethod
     def build(cls, net: Network, order: np.ndarray | None = None) -> Hierarchy:
@@ -100,13 +117,13 @@ class Hierarchy:
         Raises
         ------
         VpcroError
-            When ``order`` is not a permutation of the nodes, or routingkit-cch is missing.
+            When ``order`` is not a permutation of the nodes, or routingkit-cch is missing
+            (needed to order them).
         """
-        rk = _rk()
-        tail, head = net.tail.tolist(), net.head.tolist()
         if order is None:
-            order = np.asarray(rk.compute_order_inertial(
-                net.n_nodes, tail, head, net.lat.tolist(), net.lon.tolist()), dtype=np.int64)
+            order = np.asarray(_rk().compute_order_inertial(
+                net.n_nodes, net.tail.tolist(), net.head.tolist(), net.lat.tolist(),
+                net.lon.tolist()), dtype=np.int64)
         else:
             order = np.asarray(order, dtype=np.int64)
             if (order.shape != (net.n_nodes,)
@@ -114,7 +131,21 @@ class Hierarchy:
                 raise VpcroError("the saved node order is not a permutation of the network's "
                                  "nodes")
         order.flags.writeable = False
-        return cls(net, order, rk.CCH(order.tolist(), tail, head, False))
+        rank = np.empty(net.n_nodes, dtype=np.int64)
+        rank[order] = np.arange(net.n_nodes)
+        k = _kernels()
+        rt, rh = rank[np.asarray(net.tail)], rank[np.asarray(net.head)]
+        edge = rt != rh
+        first, head = k.contract(net.n_nodes, np.minimum(rt, rh)[edge], np.maximum(rt, rh)[edge])
+        tail = np.repeat(np.arange(net.n_nodes, dtype=np.int32), np.diff(first))
+        parent = np.full(net.n_nodes, -1, dtype=np.int64)
+        has = np.diff(first) > 0
+        parent[has] = head[first[:-1][has]]
+        seg_arc, seg_up = k.arcs_of_segments(first, head, rt, rh)
+        made = cls(net, order, first, head, tail, parent, seg_arc, seg_up)
+        made.__dict__["rank"] = rank  # the cached property, already computed
+        rank.flags.writeable = False
+        return made
 
     @cached_property
     def rank(self) -> np.ndarray:
@@ -123,6 +154,23 @@ class Hierarchy:
         rank[self.order] = np.arange(len(self.order))
         rank.flags.writeable = False
         return rank
+
+    @property
+    def n_arcs(self) -> int:
+        """The chordal graph's arcs (each with a weight either way in a metric)."""
+        return len(self.head)
+
+    def state(self) -> tuple[np.ndarray, ...]:
+        """This thread's query state (distances, predecessors and marks per rank, reset by
+        each query): one per thread, shared by the hierarchy's metrics."""
+        found = getattr(self._local, "state", None)
+        if found is None:
+            n = self.net.n_nodes
+            found = self._local.state = (
+                np.full(n, np.inf), np.full(n, -1, dtype=np.int32), np.full(n, np.inf),
+                np.full(n, -1, dtype=np.int32), np.zeros(n, dtype=bool),
+                np.empty(2 * n, dtype=np.int32))
+        return found
 
     def metric(self, weights: np.ndarray) -> Metric:
         """Customize the hierarchy for a weight per segment (non-negative, finite)."""
@@ -171,47 +219,24 @@ class Weights:
 
 @dataclass(eq=False)
 class Metric(Weights):
-    """A hierarchy customized for one weight per segment, in integer units of ``1 / scale``.
+    """A hierarchy customized for one weight per segment: each arc's weight either way, and
+    the node its shortcut passes through.
 
     Attributes
     ----------
     hierarchy : Hierarchy
-    scale : float
-        Integer units per unit of weight.
     """
 
     hierarchy: Hierarchy = field(repr=False, default=None)
-    scale: float = 1.0
-    _metric: object = field(repr=False, default=None)
-    _local: threading.local = field(repr=False, default_factory=threading.local)
+    _arcs: tuple = field(repr=False, default=())
 
     @classmethod
     def customize(cls, hierarchy: Hierarchy, weights: np.ndarray) -> Metric:
-        """The metric of ``weights`` on ``hierarchy`` (see the module docstring for the
-        scale)."""
-        net = hierarchy.net
+        """The metric of ``weights`` (non-negative, finite) on ``hierarchy``."""
         weights = np.asarray(weights, dtype=float)
-        graph = _graph(net, weights)
-        root = int(np.argmax(np.diff(net.indptr))) if net.n_nodes else 0
-        out = dijkstra(graph, indices=root)
-        back = dijkstra(graph.T.tocsr(), indices=root)
-        if np.isfinite(out).all() and np.isfinite(back).all():  # strongly connected
-            reach = float(out.max() + back.max())
-        else:  # a shortest path is simple: at most the n - 1 heaviest segments
-            k = min(len(weights), max(net.n_nodes - 1, 1))
-            reach = float(np.partition(weights, len(weights) - k)[len(weights) - k:].sum()) \
-                if len(weights) else 0.0
-        scale = _SPAN / max(reach, float(weights.max(initial=0.0)), 1e-300)
-        units = np.floor(weights * scale).astype(np.int64)
-        return cls(net, weights, graph, hierarchy, scale,
-                   _rk().CCHMetric(hierarchy._cch, units.tolist()))
-
-    def _query(self):
-        # A RoutingKit query object holds per-search state: one per thread.
-        q = getattr(self._local, "query", None)
-        if q is None:
-            q = self._local.query = _rk().CCHQuery(self._metric)
-        return q
+        arcs = _kernels().customize(hierarchy.first, hierarchy.head, hierarchy.seg_arc,
+                                    hierarchy.seg_up, weights)
+        return cls(hierarchy.net, weights, _graph(hierarchy.net, weights), hierarchy, arcs)
 
     def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None,
              *, limit: float | None = None) -> tuple[np.ndarray, int, float, float] | None:
@@ -222,26 +247,25 @@ class Metric(Weights):
         -------
         (segments, source, bound, length) or None
             The path's segments in driving order, the source node it starts from, a lower
-            bound of the optimum (initial weight included) and the path's exact length from
-            that source (without the initial weight); None when RoutingKit finds no path or
-            its integer distance is out of the trusted range (the caller then searches
-            exactly), and when the lower bound is above ``limit`` (the path is then not
-            unpacked: a plug-in hybrid's trip beyond its battery needs no all-electric route).
+            bound of the optimum (initial weight included: the query's distance less its
+            rounding) and the path's exact length from that source (without the initial
+            weight); None when there is no path, and when the lower bound is above ``limit``
+            (the path is then not unpacked: a plug-in hybrid's trip beyond its battery needs
+            no all-electric route).
         """
-        q = self._query()
+        h = self.hierarchy
+        rank = h.rank
         if initial is None:
-            result = q.run(int(source), int(target))
+            sources = np.array([rank[int(source)]], dtype=np.int64)
+            init = np.zeros(1)
         else:
-            units = np.floor(np.asarray(initial, dtype=float) * self.scale).astype(np.int64)
-            result = q.run_multi(list(zip(np.asarray(source).tolist(), units.tolist())),
-                                 [(int(target), 0)])
-        distance = result.distance
-        if distance is None or distance > _TRUSTED or (
-                limit is not None and distance / self.scale > limit):
-            del result
+            sources = rank[np.asarray(source, dtype=np.int64)]
+            init = np.asarray(initial, dtype=float)
+        up, down, up_via, down_via = self._arcs
+        distance, segs, start = _kernels().query(
+            h.first, h.head, h.tail, h.parent, up, down, up_via, down_via, sources, init,
+            np.array([rank[int(target)]], dtype=np.int64), np.zeros(1), *h.state())
+        bound = distance * (1.0 - _ROUNDING * max(self.net.n_nodes, 1))
+        if not np.isfinite(distance) or limit is not None and bound > limit:
             return None
-        segs = np.asarray(result.arc_path, dtype=np.int64)
-        start = int(self.net.tail[segs[0]]) if len(segs) else int(
-            result.node_path[0])
-        del result  # RoutingKit's query is reusable only once its result is gone
-        return segs, start, distance / self.scale, float(self.weights[segs].sum())
+        return segs, int(h.order[start]), bound, float(self.weights[segs].sum())
