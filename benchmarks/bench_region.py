@@ -22,10 +22,19 @@ in a fresh process:
 * **point queries**, in one process: ordering the nodes and contracting them
   (``core.cch.Hierarchy.build``), one customization (a metric of segment lengths), and
   ``vpcro.route(net, o, d, "CV")`` over ``--queries`` random pairs once the CV metric is
-  prepared: p50 and p99; the process's peak memory.
+  prepared: p50 and p99, and how many were certified on the hierarchy (none searched exactly
+  instead); the process's peak memory. The order is saved beside the folder (``NAME.cch.npz``,
+  ``formats.cch_index``) when it is not there, for the next steps;
+* **the service** (``--serve-workers``, 2): ``vpcro serve FOLDER --workers 2``, its seconds to
+  ready, ``--serve-requests`` route requests of the service benchmark's mix, then the memory
+  of all its processes together (PSS, the target's figure, and RSS);
+* **a batch** (``--batch``, 200 CV queries): ``vpcro batch FOLDER Q.csv --workers 1``, wall
+  and CPU time, peak RSS.
 
 Targets (region of 10 x 10 copies, about 5 million nodes): import <= 10 min and <= 6 GB peak
-memory; loaded network <= 2.5 GB; load <= 2 s. Ordering, customization and queries have no
+memory; loaded network <= 2.5 GB; load <= 2 s; CV point query p50 <= 2 ms, every query
+certified on the hierarchy (none searched exactly instead: ``PointEngine.counts``);
+``vpcro serve --workers 2`` within 12 GB in all. Ordering, customization and the batch have no
 target (reported). A smaller grid is judged by the full region's figures EXTRAPOLATED from it
 and from one copy imported in the same run (linear in copies beyond the first; the load is
 judged as measured): it is how a quick run says whether the full one can meet them. The wall
@@ -42,14 +51,24 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_common import LOAD_SCRIPT, fresh, machine_state, print_targets, verdict  # noqa: E402
+from bench_common import (  # noqa: E402
+    LOAD_SCRIPT,
+    fresh,
+    machine_state,
+    print_targets,
+    process_rss,
+    verdict,
+)
 
 ROOT = HERE.parent
 FULL_COPIES = 100
-TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0}
+TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0,
+           "query_p50_ms": 2.0, "serve_bytes": 12e9}
 
 _QUERIES = r"""
 import json, resource, sys, time
@@ -61,23 +80,32 @@ net = vpcro.load_network(sys.argv[1])
 start, cpu = time.perf_counter(), time.process_time()
 hierarchy = cch.Hierarchy.build(net)
 order_s, order_cpu = time.perf_counter() - start, time.process_time() - cpu
+from vpcro.formats.cch_index import index_path, save_index
+if not index_path(net).exists():  # for the service and batch steps, and later runs
+    save_index(net, hierarchy.order)
 start, cpu = time.perf_counter(), time.process_time()
 hierarchy.metric(np.asarray(net.length_mi))
 custom_s, custom_cpu = time.perf_counter() - start, time.process_time() - cpu
-point.prepare(net, hierarchy.order, [resolve_vehicle("CV")])
+engine = point.engine(net)
+engine.hierarchy = hierarchy  # the one just built, not contracted again
+engine.prepare(hierarchy.order, [resolve_vehicle("CV")])
 rng = np.random.default_rng(7)
 pairs = rng.integers(0, net.n_nodes, size=(int(sys.argv[2]) + 1, 2))
 ids = net.node_ids
 vpcro.route(net, ids[int(pairs[0, 0])], ids[int(pairs[0, 1])], "CV")  # first use
+before = dict(engine.counts)
 times = []
 for o, d in pairs[1:].tolist():
     t = time.perf_counter()
     vpcro.route(net, ids[o], ids[d], "CV")
     times.append(time.perf_counter() - t)
+counts = {k: engine.counts[k] - before[k] for k in before}
 print(json.dumps({"order_s": order_s, "custom_s": custom_s, "order_cpu": order_cpu,
                   "custom_cpu": custom_cpu,
                   "p50_ms": 1e3 * float(np.percentile(times, 50)),
                   "p99_ms": 1e3 * float(np.percentile(times, 99)),
+                  "certified": counts["hierarchy"] - counts["exact"], "exact": counts["exact"],
+                  "trees": counts["tree"], "arcs": hierarchy.n_arcs,
                   "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
@@ -117,6 +145,60 @@ def _one_copy(cache: Path, python: list[str]) -> tuple[float, int, float]:
                           "--roads", "all", "-o", str(folder)])
 
 
+def _smaps(pid: int, field: str) -> int:
+    """One field of a process's ``/proc/PID/smaps_rollup``, in bytes (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            return sum(int(line.split()[1]) * 1024 for line in fh if line.startswith(field))
+    except (FileNotFoundError, ProcessLookupError):
+        return 0
+
+
+def _serve(folder: Path, workers: int, requests: int) -> dict:
+    """``vpcro serve FOLDER --workers N`` (as ``bench_service.py`` starts it), once ready sent
+    ``requests`` bodies of the service benchmark's mix on 4 connections: seconds to ready, the
+    requests answered and their p50, and the memory of the server and its workers together,
+    resident (RSS, shared pages counted in each process) and proportional (PSS: each shared
+    page split among the processes mapping it, so the sum is what they take in all)."""
+    import tempfile
+
+    import bench_service
+
+    import vpcro
+
+    net = vpcro.load_network(folder)
+    bodies = bench_service.make_bodies(net, vpcro.load_vehicles(), requests, 1)[0]
+    with tempfile.TemporaryDirectory(prefix="bench-region-serve-") as logs:
+        server = bench_service.Server(workers, Path(logs), network=str(folder))
+        try:
+            ready_s = server.start(timeout_s=3600)
+            start = time.perf_counter()
+            ok = bench_service.precheck(server.url, bodies, 4)[0]
+            answer_s = time.perf_counter() - start
+            pids = process_rss(server.proc.pid)
+            return {"ready_s": ready_s, "answered": len(ok), "sent": len(bodies),
+                    "answer_s": answer_s, "rss": sum(pids.values()),
+                    "pss": sum(_smaps(p, "Pss:") for p in pids), "processes": len(pids)}
+        finally:
+            server.stop()
+
+
+def _batch(folder: Path, cache: Path, queries: int, python: list[str]) -> tuple[float, int, float]:
+    """``vpcro batch FOLDER Q.csv --workers 1`` of ``queries`` random CV pairs (objective all,
+    the default): wall time, peak RSS and CPU time."""
+    import vpcro
+
+    net = vpcro.load_network(folder)
+    rng = np.random.default_rng(11)
+    ids = net.node_ids
+    csv = cache / f"{folder.stem}-batch.csv"
+    rows = ["origin,destination,vehicle"] + [
+        f"{ids[o]},{ids[d]},CV" for o, d in rng.integers(0, net.n_nodes, (queries, 2)).tolist()]
+    csv.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    return _run_measured([*python, "-m", "vpcro", "batch", str(folder), str(csv), "--workers",
+                          "1", "-o", str(cache / f"{folder.stem}-batch.jsonl")])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, default=2)
@@ -125,6 +207,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--queries", type=int, default=200)
     parser.add_argument("--skip-import", action="store_true",
                         help="reuse the imported folder when it is there")
+    parser.add_argument("--serve-workers", type=int, default=2,
+                        help="workers of the service whose memory is measured (0: not run)")
+    parser.add_argument("--serve-requests", type=int, default=200)
+    parser.add_argument("--batch", type=int, default=200,
+                        help="CV queries of the vpcro batch step (0: not run)")
     parser.add_argument("--no-fail", action="store_true")
     args = parser.parse_args(argv)
     print("\n".join(machine_state()))
@@ -163,7 +250,23 @@ def main(argv: list[str] | None = None) -> int:
           f"({queries['order_cpu']:.1f} s of CPU), one customization {queries['custom_s']:.2f} s "
           f"({queries['custom_cpu']:.2f} s of CPU), CV route p50 {queries['p50_ms']:.2f} ms "
           f"p99 {queries['p99_ms']:.2f} ms over {args.queries} random pairs; peak RSS "
-          f"{queries['peak_rss'] / 1e9:.2f} GB (no targets)")
+          f"{queries['peak_rss'] / 1e9:.2f} GB; the hierarchy's arcs "
+          f"{queries['arcs']:,} ({queries['arcs'] / load['nodes']:.2f} a node)")
+    print(f"CV routes certified on the hierarchy: {queries['certified']} of {args.queries} "
+          f"(searched exactly instead: {queries['exact']}; by a tree: {queries['trees']})")
+
+    serve = _serve(folder, args.serve_workers, args.serve_requests) \
+        if args.serve_workers > 0 else None
+    if serve:
+        print(f"vpcro serve --workers {args.serve_workers}: ready in {serve['ready_s']:.0f} s "
+              f"(the saved order, contraction and the library's metrics), "
+              f"{serve['answered']} of {serve['sent']} route requests answered in "
+              f"{serve['answer_s']:.1f} s on 4 connections; {serve['processes']} processes "
+              f"together: RSS {serve['rss'] / 1e9:.2f} GB, PSS {serve['pss'] / 1e9:.2f} GB")
+    batch = _batch(folder, args.cache, args.batch, env_python) if args.batch > 0 else None
+    if batch:
+        print(f"vpcro batch --workers 1, {args.batch} CV queries (objective all): "
+              f"{batch[0]:.1f} s ({batch[2]:.1f} s of CPU), peak RSS {batch[1] / 1e9:.2f} GB")
 
     if copies == FULL_COPIES:
         cpu, rss, routing_full = import_cpu, import_rss, routing + load["anon"]
@@ -189,7 +292,17 @@ def main(argv: list[str] | None = None) -> int:
          routing_full <= TARGETS["loaded_bytes"]),
         (f"load ({copies} copies, measured)", f"{load['load_s']:.3f} s",
          f"<= {TARGETS['load_s']:g} s", load["load_s"] <= TARGETS["load_s"]),
+        (f"CV point query p50 ({copies} copies, measured)", f"{queries['p50_ms']:.2f} ms",
+         f"<= {TARGETS['query_p50_ms']:g} ms", queries["p50_ms"] <= TARGETS["query_p50_ms"]),
+        (f"CV routes certified on the hierarchy ({copies} copies, measured)",
+         f"{queries['certified']} of {args.queries}", "all",
+         queries["certified"] == args.queries),
     ]
+    if serve:
+        rows.append((f"vpcro serve --workers {args.serve_workers}: memory in all, PSS "
+                     f"({copies} copies, measured; RSS {serve['rss'] / 1e9:.2f} GB)",
+                     f"{serve['pss'] / 1e9:.2f} GB", f"<= {TARGETS['serve_bytes'] / 1e9:.0f} GB",
+                     serve["pss"] <= TARGETS["serve_bytes"]))
     if copies == FULL_COPIES:
         rows.insert(0, ("import wall time", f"{import_s:.0f} s",
                         f"<= {TARGETS['import_s']:.0f} s", not import_s > TARGETS["import_s"]))

@@ -133,16 +133,19 @@ class Hierarchy:
         order.flags.writeable = False
         rank = np.empty(net.n_nodes, dtype=np.int64)
         rank[order] = np.arange(net.n_nodes)
+        if len(net.tail) >= 2 ** 31 - 1:
+            raise VpcroError("a contraction hierarchy holds at most 2**31 - 2 segments")
         k = _kernels()
         rt, rh = rank[np.asarray(net.tail)], rank[np.asarray(net.head)]
         edge = rt != rh
         first, head = k.contract(net.n_nodes, np.minimum(rt, rh)[edge], np.maximum(rt, rh)[edge])
         tail = np.repeat(np.arange(net.n_nodes, dtype=np.int32), np.diff(first))
-        parent = np.full(net.n_nodes, -1, dtype=np.int64)
+        parent = np.full(net.n_nodes, -1, dtype=np.int32)
         has = np.diff(first) > 0
         parent[has] = head[first[:-1][has]]
         seg_arc, seg_up = k.arcs_of_segments(first, head, rt, rh)
-        made = cls(net, order, first, head, tail, parent, seg_arc, seg_up)
+        made = cls(net, order, first, head, tail, parent,
+                   seg_arc.astype(np.int32), seg_up)
         made.__dict__["rank"] = rank  # the cached property, already computed
         rank.flags.writeable = False
         return made
@@ -161,14 +164,15 @@ class Hierarchy:
         return len(self.head)
 
     def state(self) -> tuple[np.ndarray, ...]:
-        """This thread's query state (distances, predecessors and marks per rank, reset by
-        each query): one per thread, shared by the hierarchy's metrics."""
+        """This thread's query state (distances, predecessors and marks per rank, set by each
+        query on the ranks it reaches alone, so that only their pages are ever resident): one
+        per thread, shared by the hierarchy's metrics."""
         found = getattr(self._local, "state", None)
         if found is None:
             n = self.net.n_nodes
             found = self._local.state = (
-                np.full(n, np.inf), np.full(n, -1, dtype=np.int32), np.full(n, np.inf),
-                np.full(n, -1, dtype=np.int32), np.zeros(n, dtype=bool),
+                np.empty(n), np.empty(n, dtype=np.int32), np.empty(n),
+                np.empty(n, dtype=np.int32), np.zeros(n, dtype=bool),
                 np.empty(2 * n, dtype=np.int32))
         return found
 
@@ -188,18 +192,21 @@ class Weights:
     weights : numpy.ndarray
         The exact weight of each segment.
     graph : scipy.sparse.csr_matrix
-        The weights as scipy's CSR graph.
+        The weights as scipy's CSR graph, made on first use (a metric whose queries are all
+        certified never needs it: 12 bytes a segment).
     """
 
     net: Network
     weights: np.ndarray
-    graph: csr_matrix = field(repr=False, default=None)
+
+    @cached_property
+    def graph(self) -> csr_matrix:
+        return _graph(self.net, self.weights)
 
     @classmethod
     def of(cls, net: Network, weights: np.ndarray) -> Weights:
-        """The weights (non-negative, finite) with their graph."""
-        weights = np.asarray(weights, dtype=float)
-        return cls(net, weights, _graph(net, weights))
+        """The weights (non-negative, finite)."""
+        return cls(net, np.asarray(weights, dtype=float))
 
     def segments(self, nodes: np.ndarray) -> np.ndarray:
         """The segments joining consecutive ``nodes``: of parallel segments the lightest (the
@@ -220,7 +227,7 @@ class Weights:
 @dataclass(eq=False)
 class Metric(Weights):
     """A hierarchy customized for one weight per segment: each arc's weight either way, and
-    the node its shortcut passes through.
+    the node its shortcut passes through or the segment it is (24 bytes an arc).
 
     Attributes
     ----------
@@ -236,7 +243,7 @@ class Metric(Weights):
         weights = np.asarray(weights, dtype=float)
         arcs = _kernels().customize(hierarchy.first, hierarchy.head, hierarchy.seg_arc,
                                     hierarchy.seg_up, weights)
-        return cls(hierarchy.net, weights, _graph(hierarchy.net, weights), hierarchy, arcs)
+        return cls(hierarchy.net, weights, hierarchy, arcs)
 
     def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None,
              *, limit: float | None = None) -> tuple[np.ndarray, int, float, float] | None:
@@ -261,11 +268,11 @@ class Metric(Weights):
         else:
             sources = rank[np.asarray(source, dtype=np.int64)]
             init = np.asarray(initial, dtype=float)
-        up, down, up_via, down_via = self._arcs
+        net = self.net
         distance, segs, start = _kernels().query(
-            h.first, h.head, h.tail, h.parent, up, down, up_via, down_via, sources, init,
+            h.first, h.head, h.tail, h.parent, *self._arcs, sources, init,
             np.array([rank[int(target)]], dtype=np.int64), np.zeros(1), *h.state())
-        bound = distance * (1.0 - _ROUNDING * max(self.net.n_nodes, 1))
+        bound = distance * (1.0 - _ROUNDING * max(net.n_nodes, 1))
         if not np.isfinite(distance) or limit is not None and bound > limit:
             return None
         return segs, int(h.order[start]), bound, float(self.weights[segs].sum())

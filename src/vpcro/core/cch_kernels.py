@@ -203,7 +203,8 @@ def query(first, head, tail, parent, up, down, up_via, down_via, sources, init, 
           target_init, state_f, pred_f, state_b, pred_b, mark, visited):
     """The lightest path from any of ``sources`` (each with its ``init`` distance) to any of
     ``targets``: its distance (``inf`` for none), its segments in driving order and the rank it
-    starts from. The state arrays (all ``inf``, ``-1`` and ``False``) are left so.
+    starts from. The state arrays are read and written on the ancestors of ``sources`` and
+    ``targets`` alone (``mark``: all ``False``, and left so).
 
     Both searches go up the elimination tree together, in rank order: a node's distance either
     way is final when it is reached (every lower node on the way relaxed), so the best meeting
@@ -211,6 +212,12 @@ def query(first, head, tail, parent, up, down, up_via, down_via, sources, init, 
     separators' nodes have the most arcs)."""
     fwd = _ancestors(parent, sources, mark, visited, 0)
     bwd = _ancestors(parent, targets, mark, visited, len(fwd))
+    for nodes in (fwd, bwd):
+        for x in nodes:
+            state_f[x] = _INF
+            pred_f[x] = -1
+            state_b[x] = _INF
+            pred_b[x] = -1
     for s in range(len(sources)):
         if init[s] < state_f[sources[s]]:
             state_f[sources[s]] = init[s]
@@ -271,16 +278,6 @@ def query(first, head, tail, parent, up, down, up_via, down_via, sources, init, 
             y = np.int64(tail[a])
         start = y
         segs = _unpack(first, head, tail, up_via, down_via, stack, size)
-    for x in fwd:
-        state_f[x] = _INF
-        pred_f[x] = -1
-        state_b[x] = _INF
-        pred_b[x] = -1
-    for x in bwd:
-        state_f[x] = _INF
-        pred_f[x] = -1
-        state_b[x] = _INF
-        pred_b[x] = -1
     return best, segs, start
 
 

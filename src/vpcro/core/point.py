@@ -83,17 +83,18 @@ MIN_NODES = 2_000
 #: Memory the customized metrics of one network may take, the least recently used dropped first:
 #: a service's users' own vehicles stay customized instead of being customized again and again.
 MAX_METRIC_BYTES = 1 << 30
-#: What one customized metric takes, per segment: its weights, the scipy graph beside it,
-#: RoutingKit's metric and a query's state (measured on Porto's 123,562 segments: 5.8 MB).
-METRIC_BYTES_PER_SEGMENT = 48
+#: What one customized metric takes, per segment: its weights (8 bytes) and its arcs' weights
+#: either way with their shortcuts' middle nodes (24 bytes an arc, about 2 arcs a segment on
+#: road networks), and the exact searches' graph where one is made.
+METRIC_BYTES_PER_SEGMENT = 64
 #: Metrics kept whatever the network's size (distance, time and a few vehicles').
 MIN_METRICS = 8
 #: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
 #: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
 CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
 #: Plug-in hybrid continuations tried before the engine judges whether the hierarchy certifies
-#: them; where most are not (routes of thousands of segments round too coarsely in RoutingKit's
-#: 32-bit units), each attempt costs more than the tree that then answers, so trees answer.
+#: them; where most are not (in double precision each is, to a price's rounding: the rule
+#: stays as a guard), each attempt costs more than the tree that then answers, so trees answer.
 JUDGE_AFTER = 50
 #: The most segments a network may have for a plug-in hybrid's point query to count as quick
 #: (``PointEngine.answers_quickly``): its search of the battery's reach settles at most the
@@ -439,9 +440,9 @@ class PointEngine:
         """The metric's lightest path from ``o`` to ``d``, certified within ``cch.GAP``, or
         exact.
 
-        A path whose units round too coarsely to be certified (a short trip; on a network whose
-        routes have thousands of segments, a long one too: each rounds by up to a unit) is found
-        exactly instead, within the uncertified path's length (an upper bound of the optimum:
+        A path not certified (none in double precision, where a route's exact length differs
+        from the query's distance by the rounding alone; kept as a guard) is found exactly
+        instead, within the uncertified path's length (an upper bound of the optimum:
         ``within``), so the search settles only the trip's neighbourhood (counted as
         ``counts["exact"]``). None when the query finds no path (the tree search then says
         why).
