@@ -27,7 +27,8 @@ in a fresh process:
   ``formats.cch_index``) when it is not there, for the next steps;
 * **the service** (``--serve-workers``, 2): ``vpcro serve FOLDER --workers 2``, its seconds to
   ready, ``--serve-requests`` route requests of the service benchmark's mix, then the memory
-  of all its processes together (PSS, the target's figure, and RSS);
+  of all its processes together (PSS, the target's figure, and RSS); stopped, and reported
+  so, if their RSS passes ``SERVE_STOP_BYTES`` (14 GB) before;
 * **a batch** (``--batch``, 200 CV queries): ``vpcro batch FOLDER Q.csv --workers 1``, wall
   and CPU time, peak RSS.
 
@@ -69,6 +70,9 @@ ROOT = HERE.parent
 FULL_COPIES = 100
 TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0,
            "query_p50_ms": 2.0, "serve_bytes": 12e9}
+#: The service's processes' RSS at which the serve step stops them (above the target: what a
+#: 24 GB machine shared with other work can spare).
+SERVE_STOP_BYTES = 14e9
 
 _QUERIES = r"""
 import json, resource, sys, time
@@ -157,10 +161,13 @@ def _smaps(pid: int, field: str) -> int:
 def _serve(folder: Path, workers: int, requests: int) -> dict:
     """``vpcro serve FOLDER --workers N`` (as ``bench_service.py`` starts it), once ready sent
     ``requests`` bodies of the service benchmark's mix on 4 connections: seconds to ready, the
-    requests answered and their p50, and the memory of the server and its workers together,
-    resident (RSS, shared pages counted in each process) and proportional (PSS: each shared
-    page split among the processes mapping it, so the sum is what they take in all)."""
+    requests answered, and the memory of the server and its workers together, resident (RSS,
+    shared pages counted in each process) and proportional (PSS: each shared page split among
+    the processes mapping it, so the sum is what they take in all). Their RSS is sampled each
+    second from the start: past ``SERVE_STOP_BYTES`` the server is stopped (a shared machine
+    is not run out of memory) and the peak so far reported, with ``stopped``."""
     import tempfile
+    import threading
 
     import bench_service
 
@@ -168,18 +175,39 @@ def _serve(folder: Path, workers: int, requests: int) -> dict:
 
     net = vpcro.load_network(folder)
     bodies = bench_service.make_bodies(net, vpcro.load_vehicles(), requests, 1)[0]
+    peak, stopped, done = [0], [False], threading.Event()
     with tempfile.TemporaryDirectory(prefix="bench-region-serve-") as logs:
         server = bench_service.Server(workers, Path(logs), network=str(folder))
+
+        def watch() -> None:
+            while not done.wait(1.0):
+                if server.proc is None:
+                    continue
+                peak[0] = max(peak[0], sum(process_rss(server.proc.pid).values()))
+                if peak[0] > SERVE_STOP_BYTES:
+                    stopped[0] = True
+                    server.stop()
+                    return
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
         try:
-            ready_s = server.start(timeout_s=3600)
+            try:
+                ready_s = server.start(timeout_s=3600)
+            except SystemExit:
+                if stopped[0]:
+                    return {"stopped": True, "peak_rss": peak[0]}
+                raise
             start = time.perf_counter()
             ok = bench_service.precheck(server.url, bodies, 4)[0]
             answer_s = time.perf_counter() - start
             pids = process_rss(server.proc.pid)
-            return {"ready_s": ready_s, "answered": len(ok), "sent": len(bodies),
-                    "answer_s": answer_s, "rss": sum(pids.values()),
-                    "pss": sum(_smaps(p, "Pss:") for p in pids), "processes": len(pids)}
+            return {"stopped": False, "ready_s": ready_s, "answered": len(ok),
+                    "sent": len(bodies), "answer_s": answer_s, "rss": sum(pids.values()),
+                    "pss": sum(_smaps(p, "Pss:") for p in pids), "processes": len(pids),
+                    "peak_rss": peak[0]}
         finally:
+            done.set()
             server.stop()
 
 
@@ -257,7 +285,11 @@ def main(argv: list[str] | None = None) -> int:
 
     serve = _serve(folder, args.serve_workers, args.serve_requests) \
         if args.serve_workers > 0 else None
-    if serve:
+    if serve and serve["stopped"]:
+        print(f"vpcro serve --workers {args.serve_workers}: STOPPED before it was ready, its "
+              f"processes' RSS past {SERVE_STOP_BYTES / 1e9:.0f} GB (peak sampled "
+              f"{serve['peak_rss'] / 1e9:.2f} GB)")
+    elif serve:
         print(f"vpcro serve --workers {args.serve_workers}: ready in {serve['ready_s']:.0f} s "
               f"(the saved order, contraction and the library's metrics), "
               f"{serve['answered']} of {serve['sent']} route requests answered in "
@@ -298,7 +330,12 @@ def main(argv: list[str] | None = None) -> int:
          f"{queries['certified']} of {args.queries}", "all",
          queries["certified"] == args.queries),
     ]
-    if serve:
+    if serve and serve["stopped"]:
+        rows.append((f"vpcro serve --workers {args.serve_workers}: memory in all "
+                     f"({copies} copies; stopped before ready)",
+                     f"> {SERVE_STOP_BYTES / 1e9:.0f} GB RSS",
+                     f"<= {TARGETS['serve_bytes'] / 1e9:.0f} GB", False))
+    elif serve:
         rows.append((f"vpcro serve --workers {args.serve_workers}: memory in all, PSS "
                      f"({copies} copies, measured; RSS {serve['rss'] / 1e9:.2f} GB)",
                      f"{serve['pss'] / 1e9:.2f} GB", f"<= {TARGETS['serve_bytes'] / 1e9:.0f} GB",

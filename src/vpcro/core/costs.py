@@ -168,7 +168,7 @@ def tolls_apply(net: Network, prices: Prices) -> bool:
     search and price is the paper's, tolls aside."""
     if not net.has_tolls:
         return False
-    return bool(prices.toll_rate_usd_per_mi > 0 or (net.toll_usd[net.toll] > 0).any())
+    return bool(prices.toll_rate_usd_per_mi > 0 or net.has_own_tolls)
 
 
 def charge_depleting_kwh(vehicle: Vehicle, length_mi: np.ndarray,

@@ -402,6 +402,13 @@ class Network:
         """Whether any segment is tolled."""
         return bool(self.toll.any())
 
+    @cached_property
+    def has_own_tolls(self) -> bool:
+        """Whether a tolled segment has a toll of its own above zero (``toll_usd``), which
+        costs something at any toll rate: read once, not per query (a pass over the segments:
+        milliseconds at region scale)."""
+        return self.has_tolls and bool((self.toll_usd[self.toll] > 0).any())
+
     @property
     def toll_rate(self) -> tuple[float, str] | None:
         """The network's own toll rate for a driver's routes, ``(usd_per_mi, source)``, from
