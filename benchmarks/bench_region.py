@@ -81,10 +81,11 @@ import vpcro
 from vpcro.core import cch, point
 from vpcro.core.vehicles import resolve_vehicle
 net = vpcro.load_network(sys.argv[1])
+from vpcro.formats.cch_index import index_path, load_index, save_index
+saved = load_index(net) if sys.argv[3] == "saved" and index_path(net).exists() else None
 start, cpu = time.perf_counter(), time.process_time()
-hierarchy = cch.Hierarchy.build(net)
+hierarchy = cch.Hierarchy.build(net, saved)
 order_s, order_cpu = time.perf_counter() - start, time.process_time() - cpu
-from vpcro.formats.cch_index import index_path, save_index
 if not index_path(net).exists():  # for the service and batch steps, and later runs
     save_index(net, hierarchy.order)
 start, cpu = time.perf_counter(), time.process_time()
@@ -109,7 +110,7 @@ print(json.dumps({"order_s": order_s, "custom_s": custom_s, "order_cpu": order_c
                   "p50_ms": 1e3 * float(np.percentile(times, 50)),
                   "p99_ms": 1e3 * float(np.percentile(times, 99)),
                   "certified": counts["hierarchy"] - counts["exact"], "exact": counts["exact"],
-                  "trees": counts["tree"], "arcs": hierarchy.n_arcs,
+                  "trees": counts["tree"], "arcs": hierarchy.n_arcs, "saved": saved is not None,
                   "peak_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
@@ -240,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--serve-requests", type=int, default=200)
     parser.add_argument("--batch", type=int, default=200,
                         help="CV queries of the vpcro batch step (0: not run)")
+    parser.add_argument("--saved-order", action="store_true",
+                        help="contract the order saved beside the folder by an earlier run "
+                             "(the ordering then not timed)")
     parser.add_argument("--no-fail", action="store_true")
     args = parser.parse_args(argv)
     print("\n".join(machine_state()))
@@ -266,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
                                               "-o", str(folder)])
     load = min((fresh(LOAD_SCRIPT, folder, timeout=None) for _ in range(3)), key=lambda r: r["load_s"])
     size, routing = _folder_bytes(folder)
-    queries = fresh(_QUERIES, folder, args.queries, timeout=None)
+    queries = fresh(_QUERIES, folder, args.queries, "saved" if args.saved_order else "order",
+                    timeout=None)
     print(f"\nnetwork: {load['nodes']} nodes, {load['segments']} segments "
           f"({load['nodes'] / copies:.0f} nodes a copy)")
     print(f"import: {import_s:.1f} s ({import_cpu:.1f} s of CPU), peak RSS "
@@ -274,7 +279,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load: {load['load_s']:.3f} s (fastest of 3 fresh processes), private memory added "
           f"{load['anon'] / 1e6:.0f} MB; folder {size / 1e9:.2f} GB, of which the routing "
           f"arrays {routing / 1e9:.2f} GB (the rest is read only for routes shown)")
-    print(f"point queries: ordering and contraction {queries['order_s']:.1f} s "
+    built = "contraction of the saved order" if queries["saved"] else "ordering and contraction"
+    print(f"point queries: {built} {queries['order_s']:.1f} s "
           f"({queries['order_cpu']:.1f} s of CPU), one customization {queries['custom_s']:.2f} s "
           f"({queries['custom_cpu']:.2f} s of CPU), CV route p50 {queries['p50_ms']:.2f} ms "
           f"p99 {queries['p99_ms']:.2f} ms over {args.queries} random pairs; peak RSS "
@@ -343,6 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     if copies == FULL_COPIES:
         rows.insert(0, ("import wall time", f"{import_s:.0f} s",
                         f"<= {TARGETS['import_s']:.0f} s", not import_s > TARGETS["import_s"]))
+    rows = [r for r in rows if not r[1].startswith("nan")]  # the import, when skipped
     return verdict(print_targets(rows), no_fail=args.no_fail)
 
 
