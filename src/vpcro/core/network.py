@@ -404,8 +404,10 @@ class Network:
 
     @cached_property
     def has_own_tolls(self) -> bool:
-        """Whether any tolled segment has a toll of its own above 0 (``toll_usd``)."""
-        return bool((self.toll_usd[self.toll] > 0).any())
+        """Whether a tolled segment has a toll of its own above zero (``toll_usd``), which
+        costs something at any toll rate: read once, not per query (a pass over the segments:
+        milliseconds at region scale)."""
+        return self.has_tolls and bool((self.toll_usd[self.toll] > 0).any())
 
     @property
     def toll_rate(self) -> tuple[float, str] | None:
