@@ -401,34 +401,6 @@ def test_threads_keep_their_own_battery_reach(porto, library):
     assert not bad
 
 
-def test_a_short_trip_that_rounds_coarsely_is_found_exactly():
-    """Beside 2,400 miles of road, a trip of a few thousand integer units is too coarse to
-    certify: rounded down, a chain of 30 segments (each losing almost a unit) looks shorter
-    than the single segment that really is. The trip is then searched exactly, nearby."""
-
-    def network(short: float, single: float) -> vpcro.Network:
-        n = 34
-        tail = [*range(30), 0, 30, 31, 32, 33]
-        head = [*range(1, 31), 30, 31, 32, 33, 0]
-        return vpcro.build_network([f"n{i}" for i in range(n)], np.linspace(0, 1, n),
-                                   np.zeros(n), tail=tail, head=head,
-                                   length_mi=[short] * 30 + [single] + [600.0] * 4,
-                                   traffic=[0] * len(tail))
-
-    def metric(net):
-        eng = point.PointEngine(net, customize_after=0.0)
-        eng.prepare()
-        return eng, eng.metric(("distance",), lambda: net.length_mi)
-
-    # Lengths in units of the scale, which the 600-mile roads set (and the short ones shift a
-    # little: a few rounds settle it). The chain: 16229.97 units, floored to 16200.
-    net = network(0.001, 0.03)
-    for _ in range(4):
-        scale = metric(net)[1].scale
-        net = network(540.999 / scale, 16229.5 / scale)
-    eng, m = metric(net)
-
-
 def test_a_chain_of_short_segments_beside_long_roads_is_weighed_exactly():
     """Beside 2,400 miles of road, a chain of 30 segments a little longer than the single
     segment beside it: rounded to integer units of the longest trip (2**30 of them), each chain
