@@ -17,6 +17,7 @@ import csv
 import ctypes
 import errno
 import gc
+import hashlib
 import io
 import json
 import os
@@ -701,6 +702,15 @@ def paused_gc() -> Iterator[None]:
     finally:
         if was:
             gc.enable()
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes (hexadecimal), read in blocks of 1 MiB."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def read_bytes(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -> bytes:

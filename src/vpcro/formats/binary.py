@@ -47,6 +47,7 @@ import numpy as np
 
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, TOLL_USD, Range
 from .._errors import VpcroError
+from .._io import file_sha256
 from .._lru import LRU
 from ..core.network import (
     PERIOD_ARRAYS,
@@ -398,7 +399,7 @@ class FolderWriter:
             self.manifest[name] = {"file": file, "dtype": arr.dtype.str,
                                    "shape": list(arr.shape),
                                    "bytes": (self.tmp / file).stat().st_size,
-                                   "sha256": _file_sha256(self.tmp / file)}
+                                   "sha256": file_sha256(self.tmp / file)}
         self._io(save)
 
     def add_blocks(self, name: str, dtype: str, shape: tuple[int, ...],
@@ -420,7 +421,7 @@ class FolderWriter:
                 raise ValueError(f"{name}: {rows} rows given for {shape[0]}")
             self.manifest[name] = {"file": file, "dtype": dtype, "shape": list(shape),
                                    "bytes": (self.tmp / file).stat().st_size,
-                                   "sha256": _file_sha256(self.tmp / file)}
+                                   "sha256": file_sha256(self.tmp / file)}
         self._io(save)
 
     def add_network(self, net: Network, classes: np.ndarray) -> None:
@@ -468,14 +469,6 @@ def _replace(tmp: Path, path: Path) -> None:
     os.replace(path, old)
     os.replace(tmp, path)
     shutil.rmtree(old, ignore_errors=True)
-
-
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _is_ours(path: Path) -> bool:
@@ -961,7 +954,7 @@ def check_binary_network(path: str | Path) -> int:
     for name, entry in folder.manifest.items():
         folder.array(name, None)
         file = path / entry["file"]
-        if _file_sha256(file) != entry.get("sha256"):
+        if file_sha256(file) != entry.get("sha256"):
             raise VpcroError(f"{file}: its sha256 differs from the manifest's: damaged")
     load_binary_network(path)
     return len(folder.manifest)

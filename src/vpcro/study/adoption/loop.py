@@ -38,7 +38,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..._errors import VpcroError
-from ..._io import write_folder
+from ..._io import file_sha256, write_folder
 from ...core.network import Network
 from ...core.search import trees
 from ...core.traffic import CLASSES, SPEED_MPH
@@ -46,7 +46,7 @@ from ...core.vehicles import DEFAULT_SOC, Prices
 from ...formats.traffic_data import DEFAULT_THRESHOLDS, Bin, parse_clock
 from . import simulate
 from .fleet import Draw, Fleet, draw
-from .scenario import Scenario, Trip, file_sha256, read_trips
+from .scenario import Scenario, Trip, read_trips
 
 DEFAULT_LEVELS = (0.0, 10.0, 25.0, 50.0, 100.0)
 DEFAULT_TOLERANCE = 0.01

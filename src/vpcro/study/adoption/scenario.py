@@ -18,7 +18,7 @@ from typing import Any
 
 from ..._checks import shown
 from ..._errors import VpcroError
-from ..._io import read_bytes
+from ..._io import file_sha256, read_bytes
 from ...formats.traffic_data import PERIOD_NAME, parse_clock
 
 FORMAT = "vpcro-sumo-scenario"
@@ -82,15 +82,6 @@ class Scenario:
 
 def _clock(seconds: int) -> str:
     return f"{seconds // 3600:02d}:{seconds % 3600 // 60:02d}"
-
-
-def file_sha256(path: str | Path) -> str:
-    """The SHA-256 of a file's bytes, read in blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def load_scenario(folder: str | Path) -> Scenario:

@@ -101,7 +101,7 @@ class SumoNetwork:
     match: SumoMatch
     outgoing: dict[str, set[str]]
     #: Each SUMO edge's strongly connected component: one edge reaches another of its own.
-    component: dict[str, int] = field(default_factory=dict)
+    component: dict[str, int]
     chains: dict[int, list[str]] = field(init=False)
     whole: np.ndarray = field(init=False)  # each segment's chain covers it end to end
 
@@ -151,8 +151,8 @@ class SumoNetwork:
         # it does not have), SUMO must find a way from one to the next, which it only surely
         # has when both are in one strongly connected component; else the trip is SUMO's own.
         comp = self.component
-        if comp and any(b not in self.outgoing.get(a, ()) and comp.get(a, -1) != comp.get(b, -2)
-                        for a, b in zip(edges, edges[1:])):
+        if any(b not in self.outgoing.get(a, ()) and comp.get(a, -1) != comp.get(b, -2)
+               for a, b in zip(edges, edges[1:])):
             return [trip.origin_edge, trip.destination_edge], False
         return edges, False
 
