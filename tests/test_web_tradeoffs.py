@@ -261,6 +261,13 @@ def test_the_turn_list_follows_the_units_switch_and_remembers_it(page, porto, tr
     assert page.inner_text("#distance-unit") == "km"
     km = page.inner_text('#results tr[data-objective="cost"] td[data-field="distance_mi"]')
     assert km == f"{answer['routes']['cost']['properties']['distance_mi'] * 1.609344:.2f}"
+    by_class = answer["routes"]["cost"]["properties"]["distance_by_traffic_mi"]
+
+    def note(unit: str, factor: float) -> str:
+        return (" · ".join(f"{k} {by_class.get(k, 0) * factor:.2f}"
+                           for k in ("low", "average", "heavy")) + f" {unit}")
+
+    assert note("km", 1.609344) in page.inner_text("#route-notes .note-cost")
 
     count = len(posts)
     page.check('input[name="units"][value="imperial"]')
@@ -276,6 +283,7 @@ def test_the_turn_list_follows_the_units_switch_and_remembers_it(page, porto, tr
     assert page.inner_text("#distance-unit") == "mi"
     miles = page.inner_text('#results tr[data-objective="cost"] td[data-field="distance_mi"]')
     assert miles == f"{answer['routes']['cost']['properties']['distance_mi']:.2f}"
+    assert note("mi", 1.0) in page.inner_text("#route-notes .note-cost")
 
     # Remembered: a new visit shows imperial and asks the service for it.
     page.reload()

@@ -914,12 +914,17 @@
       const feature = answer.routes[name];
       if (feature) tbody.append(resultRow(name, feature.properties, answer));
     }
-    ui.notes.replaceChildren(...OBJECTIVES.filter((n) => answer.routes[n])
-      .map((n) => routeNote(n, answer.routes[n].properties, answer)));
+    renderNotes(answer);
     const p = answer.prices;
     ui.prices.textContent = `Prices: electricity $${p.electricity_usd_per_kwh}/kWh, ` +
       `gasoline $${p.gasoline_usd_per_gal}/gal.`;
     ui.result.hidden = false;
+  }
+
+  /** The line per route under the table (``routeNote``), in the units shown. */
+  function renderNotes(answer) {
+    ui.notes.replaceChildren(...OBJECTIVES.filter((n) => answer.routes[n])
+      .map((n) => routeNote(n, answer.routes[n].properties, answer)));
   }
 
   function numberCell(field, value, text) {
@@ -958,9 +963,9 @@
     const saving = name === "choice" ? savingAgainst(p, answer) : answer.savings && answer.savings[name];
     const traffic = p.distance_by_traffic_mi || {};
     const total = Object.values(traffic).reduce((a, b) => a + b, 0);
-    const mixText = ["low", "average", "heavy"]
-      .map((k) => `${k} ${(traffic[k] || 0).toFixed(2)} mi`).join(", ");
-    const mix = h("span", { class: "mix", role: "img", "aria-label": `Traffic: ${mixText}`, title: mixText },
+    const mixText = trafficText(traffic);
+    const mix = h("span", { class: "mix", role: "img", "aria-label": `Traffic: ${mixText}`, title: mixText,
+      dataset: { traffic: JSON.stringify(traffic) } },
       ["low", "average", "heavy"].map((k) => {
         const seg = h("span", { class: k });
         seg.style.width = total > 0 ? `${(100 * (traffic[k] || 0) / total).toFixed(2)}%` : "0";
@@ -995,20 +1000,26 @@
     return a.nodes.length === b.nodes.length && a.nodes.every((n, i) => n === b.nodes[i]);
   }
 
-  /** One line per route: its miles per traffic class, and what to know before driving it. */
+  /** A route's distance per traffic class (miles by class) in the units shown. */
+  function trafficText(traffic) {
+    return ["low", "average", "heavy"]
+      .map((k) => `${k} ${tableDistance(traffic[k] || 0)} ${distanceUnit()}`).join(", ");
+  }
+
+  /** One line per route: its distance per traffic class, and what to know before driving it. */
   function routeNote(name, p, answer) {
     const traffic = p.distance_by_traffic_mi || {};
     const parts = [h("b", null, LABELS[name]), ": "];
     ["low", "average", "heavy"].forEach((k, i) => {
       if (i) parts.push(" · ");
-      parts.push(h("span", { class: `t-${k}` }, `${k} ${(traffic[k] || 0).toFixed(2)}`));
+      parts.push(h("span", { class: `t-${k}` }, `${k} ${tableDistance(traffic[k] || 0)}`));
     });
-    parts.push(" mi");
+    parts.push(` ${distanceUnit()}`);
     const cost = answer.routes.cost && answer.routes.cost.properties;
     if (name !== "cost" && cost && sameRoute(p, cost)) parts.push(" — same roads as the least-cost route");
     if (p.switch_to_gasoline_mi !== null && p.switch_to_gasoline_mi !== undefined) {
       const target = answer.vehicle.target_soc;
-      parts.push(`. Switches to gasoline after ${p.switch_to_gasoline_mi.toFixed(2)} mi` +
+      parts.push(`. Switches to gasoline after ${tableDistance(p.switch_to_gasoline_mi)} ${distanceUnit()}` +
         (typeof target === "number" ? ` (battery at its ${percent(target)} target)` : ""));
     }
     if (!p.feasible) parts.push(". Not feasible: ", p.message || "not enough charge");
@@ -1354,10 +1365,22 @@
   function showUnitsChoice() {
     const units = currentUnits();
     for (const radio of ui.unitRadios) radio.checked = radio.value === units;
-    ui.distanceUnit.textContent = units === "metric" ? "km" : "mi";
+    ui.distanceUnit.textContent = distanceUnit();
     for (const cell of ui.table.querySelectorAll('td[data-field="distance_mi"]')) {
       cell.textContent = tableDistance(Number(cell.dataset.value));
     }
+    for (const mix of ui.table.querySelectorAll("span.mix[data-traffic]")) {
+      const text = trafficText(JSON.parse(mix.dataset.traffic));
+      mix.title = text;
+      mix.setAttribute("aria-label", `Traffic: ${text}`);
+    }
+    const last = window.vpcro.lastResponse;
+    if (last && last.routes) renderNotes(last);
+  }
+
+  /** The unit of the table's distances: km or mi. */
+  function distanceUnit() {
+    return currentUnits() === "metric" ? "km" : "mi";
   }
 
   function setUnits(units) {
