@@ -100,8 +100,79 @@ def test_a_bend_of_one_street_is_no_instruction_but_a_turn_at_a_junction_is():
         ("depart", "Rua X"), ("arrive", "Rua X")]
     fork = _net(nodes, [("A", "B", {"name": "Rua X"}), ("B", "C", {"name": "Rua X"}),
                         ("B", "D", {"name": "Rua Y"})])
-    assert _kinds(T.turn_list(fork, _segments(fork, "A", "B", "C"))) == [
-        ("depart", "Rua X"), ("left", "Rua X"), ("arrive", "Rua X")]
+    turns = T.turn_list(fork, _segments(fork, "A", "B", "C"))
+    assert _kinds(turns) == [("depart", "Rua X"), ("left", "Rua X"), ("arrive", "Rua X")]
+    assert T.instruction(turns[1]) == "Turn left to stay on Rua X"
+
+
+def _towards(angle_deg: float, metres: float = 200.0, at=(2.0, 0.0)) -> tuple[float, float]:
+    """The point ``metres`` from ``at`` (thousandths of a degree) heading ``angle_deg`` right of
+    east."""
+    a = math.radians(angle_deg)
+    scale = math.cos(math.radians(LAT0))
+    return (at[0] + metres * math.cos(a) / (84.0 * scale / math.cos(math.radians(41.15))),
+            at[1] - metres * math.sin(a) / 111.2)
+
+
+def _junction(*ways):
+    """A road "EN 105" from A east to B, and from B ``ways`` of (node, angle, properties)."""
+    nodes = {"A": (0, 0), "B": (2, 0), **{n: _towards(a) for n, a, _ in ways}}
+    return _net(nodes, [("A", "B", {"ref": "EN 105", "highway": "primary"}),
+                        *(("B", n, props) for n, _, props in ways)])
+
+
+EN105 = {"ref": "EN 105", "highway": "primary"}
+
+
+def test_a_fork_that_stays_on_the_road_is_keep_left_or_right():
+    net = _junction(("C", 25, EN105), ("D", -20, {"name": "Rua Y", "highway": "primary"}))
+    right = T.turn_list(net, _segments(net, "A", "B", "C"))
+    assert _kinds(right) == [("depart", "EN 105"), ("keep-right", "EN 105"),
+                             ("arrive", "EN 105")]
+    assert T.instruction(right[1]) == "Keep right to stay on EN 105"
+    left = T.turn_list(net, _segments(net, "A", "B", "D"))
+    assert _kinds(left)[1] == ("keep-left", "Rua Y")
+    assert T.instruction(left[1]) == "Keep left onto Rua Y"
+    assert sum(t.distance_m for t in right) == pytest.approx(
+        float(net.length_mi[_segments(net, "A", "B", "C")].sum()) * METRES_PER_MILE)
+
+
+def test_a_slight_bend_of_the_road_past_turns_off_it_is_no_instruction():
+    # The road bends 25 degrees right; the other ways are a sharp left and a right turn.
+    net = _junction(("C", 25, EN105), ("D", -140, EN105),
+                    ("E", 90, {"name": "Rua Z", "highway": "residential"}))
+    assert _kinds(T.turn_list(net, _segments(net, "A", "B", "C"))) == [
+        ("depart", "EN 105"), ("arrive", "EN 105")]
+    # Off the road, the same bend is a slight turn onto the next street.
+    net = _junction(("C", 25, {"name": "Rua Y"}), ("D", -140, EN105))
+    assert _kinds(T.turn_list(net, _segments(net, "A", "B", "C")))[1] == (
+        "slight-right", "Rua Y")
+
+
+def test_a_slight_turn_off_a_road_that_goes_on_ahead_is_no_fork():
+    net = _junction(("C", 30, {"name": "Rua Y"}), ("D", 5, EN105))
+    assert _kinds(T.turn_list(net, _segments(net, "A", "B", "C")))[1] == (
+        "slight-right", "Rua Y")
+    # Straight on along the road past it is no instruction.
+    assert len(T.turn_list(net, _segments(net, "A", "B", "D"))) == 2
+
+
+def test_a_ramp_leaving_a_motorway_is_keep_right_and_staying_on_is_nothing():
+    a28 = {"ref": "A 28", "highway": "motorway"}
+    nodes = {"A": (0, 0), "B": (2, 0), "C": _towards(-1), "D": _towards(8)}
+    net = _net(nodes, [("A", "B", a28), ("B", "C", a28),
+                       ("B", "D", {"highway": "motorway_link"})])
+    ramp = T.turn_list(net, _segments(net, "A", "B", "D"))
+    assert _kinds(ramp)[1] == ("keep-right", "the motorway link")
+    assert T.instruction(ramp[1]) == "Keep right onto the motorway link"
+    assert _kinds(T.turn_list(net, _segments(net, "A", "B", "C"))) == [
+        ("depart", "A 28"), ("arrive", "A 28")]
+    # Between two other ways of a fork: keep straight.
+    nodes["E"] = _towards(20)
+    net = _net(nodes, [("A", "B", a28), ("B", "C", a28), ("B", "E", a28),
+                       ("B", "D", {"highway": "motorway_link"})])
+    middle = T.turn_list(net, _segments(net, "A", "B", "D"))
+    assert _kinds(middle)[1] == ("keep-straight", "the motorway link")
 
 
 def test_slight_and_sharp_turns_by_the_stated_thresholds():
@@ -129,7 +200,7 @@ def test_u_turn_at_a_dead_end():
     turns = T.turn_list(net, _segments(net, "A", "B", "C", "B", "A"))
     assert _kinds(turns) == [("depart", "Rua X"), ("continue", "Beco"), ("uturn", "Beco"),
                              ("continue", "Rua X"), ("arrive", "Rua X")]
-    assert T.instruction(turns[2]) == "Make a U-turn onto Beco"
+    assert T.instruction(turns[2]) == "Make a U-turn on Beco"  # the street it is on
 
 
 def _roundabout():
@@ -161,6 +232,15 @@ def test_roundabout_exit_numbers():
     segs = _segments(net, "W", "rW", "rS", "rE", "E")
     assert sum(t.distance_m for t in east) == pytest.approx(
         float(net.length_mi[segs].sum()) * METRES_PER_MILE)
+
+
+def test_a_route_that_sets_out_on_a_roundabout_goes_round_it_then_exits():
+    net = _roundabout()
+    turns = T.turn_list(net, _segments(net, "rW", "rS", "rE", "E"))
+    assert _kinds(turns) == [("depart", "Rotunda"), ("exit-roundabout", "N13"),
+                             ("arrive", "N13")]
+    assert T.instruction(turns[1]) == "Exit the roundabout onto N13"
+    assert [t.first for t in turns] == [0, 2, 3]
 
 
 def test_street_falls_back_to_the_road_class_and_names_are_held_as_indices():
@@ -255,6 +335,9 @@ def test_no_shipped_porto_route_says_continue_onto_the_street_it_is_on():
         for before, turn in zip(turns, turns[1:-1]):
             assert not (turn.maneuver == "continue" and turn.street == before.street), (
                 a, b, turn)
+            # Onto the street it is on is only said off a roundabout, else "to stay on".
+            if turn.street == before.street and " onto " in T.instruction(turn):
+                assert "roundabout" in turn.maneuver, (a, b, turn)
             assert ";" not in turn.street and turn.street
         said += len(turns)
     assert said > 100

@@ -26,7 +26,15 @@ right, under ``UTURN_DEG`` sharp, else a U-turn.
 
 Consecutive segments are one instruction while they are on the same street and the route
 either goes straight on (continue) or has no other way to go there (a bend, not a turn:
-the node has no other exit but back). Segments are on the same street while their street
+the node has no other exit but back), or bends slightly where no other way goes on ahead (the
+other ways are turns off it). A fork is a node where the route's way and another way on (not
+back) both leave under ``SLIGHT_DEG`` of straight on, unless the route goes straight on
+(under ``STRAIGHT_DEG``) and every other way bends off, or the route bends off a street that
+goes on straight ahead (a slight turn off it): there the manoeuvre is "keep-left",
+"keep-right" (the route's way is left or right of every other way of the fork) or
+"keep-straight" (between them), as OSRM's guidance says it, on the same street ("Keep right
+to stay on EN 105") or onto the next. A turn at a junction that stays on the same street is
+said so: "Turn left to stay on Rua X" ("Make a U-turn on Rua X"). Segments are on the same street while their street
 is said alike (``A 41`` on a motorway, whatever its name), or they share a name (of the names
 every segment of the instruction so far has); where either has none, while they share a ref;
 where neither has a name or a ref, while their road class is the same. So a change of ref on
@@ -34,7 +42,8 @@ a named street, or a segment that also bears the next street's name, is no new i
 change of street is always an instruction, "continue" when straight on. Entering a roundabout
 is one instruction, "roundabout", with the number of the exit taken (the exits passed are
 counted at the roundabout's nodes that have a way out), and it covers the roundabout and the
-street it leaves by. Each instruction's distance is what
+street it leaves by; a route that sets out on a roundabout goes round it in its first
+instruction, and leaves it by "exit-roundabout". Each instruction's distance is what
 is driven from it to the next, so that they add up to the route's length; the last is
 "arrive", of no distance, on the street of the route's last segment.
 
@@ -71,7 +80,8 @@ BEARING_REACH_M = 15.0
 #: Every manoeuvre a turn list may hold.
 MANOEUVRES: tuple[str, ...] = (
     "depart", "continue", "slight-left", "left", "sharp-left", "slight-right", "right",
-    "sharp-right", "uturn", "roundabout", "arrive")
+    "sharp-right", "uturn", "roundabout", "exit-roundabout", "keep-left", "keep-straight",
+    "keep-right", "arrive")
 
 #: What an unnamed road without a ref is called, by its OSM ``highway`` class (any other class
 #: is "the" and its class, "an unnamed road" when it has none).
@@ -150,6 +160,8 @@ class Turn(NamedTuple):
         The roundabout exit taken, for "roundabout" (None when the route ends on it).
     bearing_deg
         The bearing leaving the node, for "depart".
+    stay
+        Whether the street after it is the one before it ("to stay on").
     """
 
     maneuver: str
@@ -163,6 +175,7 @@ class Turn(NamedTuple):
     angle_deg: float | None = None
     exit: int | None = None
     bearing_deg: float | None = None
+    stay: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -310,23 +323,26 @@ class _Street:
     def __init__(self, label: int, names: frozenset, refs: frozenset, road: int) -> None:
         self.label, self.names, self.refs, self.road = label, names, refs, road
 
-    def goes_on(self, label: int, names: frozenset, refs: frozenset, road: int) -> bool:
-        """Whether a segment of these continues it; if so it is narrowed to what they share
-        (see the module docstring)."""
+    def goes_on(self, label: int, names: frozenset, refs: frozenset, road: int,
+                narrow: bool = True) -> bool:
+        """Whether a segment of these continues it; if so (and ``narrow``) it is narrowed to
+        what they share (see the module docstring)."""
         if label == self.label:
             return True
         if self.names and names:
             shared = self.names & names
             if not shared:
                 return False
-            self.names = shared
-            self.refs = self.refs & refs if self.refs and refs else self.refs | refs
+            if narrow:
+                self.names = shared
+                self.refs = self.refs & refs if self.refs and refs else self.refs | refs
             return True
         if self.refs or refs:
             shared = self.refs & refs
             if not shared:
                 return False
-            self.names, self.refs = self.names | names, shared
+            if narrow:
+                self.names, self.refs = self.names | names, shared
             return True
         return not self.names and not names and self.road == road
 
@@ -453,9 +469,34 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
         exits = heads[indptr[node]:indptr[node + 1]]
         return int(np.count_nonzero(exits != tail[k - 1])) - (head[k] != tail[k - 1])
 
+    bearing_in = prep.bearing_in
+
+    def fork(k: int, on: _Street, same: bool) -> str | None:
+        """The keep manoeuvre when segment k's tail is a fork (see the module docstring)."""
+        mine = angles[k]
+        if abs(mine) >= SLIGHT_DEG:
+            return None
+        node = tail[k]
+        ways = np.arange(indptr[node], indptr[node + 1])
+        ways = ways[(ways != segs[k]) & (heads[ways] != tail[k - 1])]
+        other = (prep.bearing_out[ways] - bearing_in[segs[k - 1]]) % 360.0
+        other[other > 180.0] -= 360.0
+        ahead = np.abs(other) < SLIGHT_DEG
+        ways, other = ways[ahead], other[ahead]
+        straight = np.abs(other) < STRAIGHT_DEG
+        if not len(other) or (abs(mine) < STRAIGHT_DEG and not straight.any()):
+            return None
+        if not same and abs(mine) >= STRAIGHT_DEG and any(
+                on.goes_on(int(st.label[w]), parts[st.names[w]], parts[st.refs[w]],
+                           int(st.road[w]), narrow=False) for w in ways[straight].tolist()):
+            return None  # the street goes on straight ahead: the route turns off it
+        if mine < other.min():
+            return "keep-left"
+        return "keep-right" if mine > other.max() else "keep-straight"
+
     # Each step: [manoeuvre, position of the segment whose street it names, metres, first
-    # position, angle, exit].
-    steps: list[list[Any]] = [["depart", 0, metres[0], 0, None, None]]
+    # position, angle, exit, stays on the street].
+    steps: list[list[Any]] = [["depart", 0, metres[0], 0, None, None, False]]
     on = _Street(label[0], seg_names[0], seg_refs[0], road[0])
     k = 1
     while k < n:
@@ -476,23 +517,37 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
             at = j if j < n else k
             j = min(j + 1, n)
             steps.append(["roundabout", at, sum(metres[k:j]), k, angles[k],
-                          exits if at != k else None])
+                          exits if at != k else None, False])
             on = _Street(label[at], seg_names[at], seg_refs[at], road[at])
             k = j
             continue
-        if not rb[k - 1] and (kind == "continue" or (kind != "uturn" and other_exits(k) == 0)) \
-                and on.goes_on(label[k], seg_names[k], seg_refs[k], road[k]):
+        if rb[k] and rb[k - 1]:
+            steps[-1][2] += metres[k]  # round a roundabout the route sets out on
+            k += 1
+            continue
+        if rb[k - 1]:  # off the roundabout the route set out on
+            steps.append(["exit-roundabout", k, metres[k], k, angles[k], None, False])
+            on = _Street(label[k], seg_names[k], seg_refs[k], road[k])
+            k += 1
+            continue
+        before = _Street(on.label, on.names, on.refs, on.road)
+        same = on.goes_on(label[k], seg_names[k], seg_refs[k], road[k])
+        keep = fork(k, before, same) if kind == "continue" or kind.startswith("slight-") \
+            else None
+        if same and kind != "uturn" and (kind == "continue" or other_exits(k) == 0 or (
+                keep is None and kind.startswith("slight-"))):
             steps[-1][2] += metres[k]
         else:
-            steps.append([kind, k, metres[k], k, angles[k], None])
+            steps.append([keep or kind, k, metres[k], k, angles[k], None, same])
             on = _Street(label[k], seg_names[k], seg_refs[k], road[k])
         k += 1
     at = [st_[1] for st_ in steps]
     where = [tail[st_[3]] for st_ in steps] + [head[-1]]
     lons, lats = net.lon[where].tolist(), net.lat[where].tolist()
     names, refs = st.name[segs[at]].tolist(), st.ref[segs[at]].tolist()
-    out = [Turn(kind, texts[label[a]], texts[name], texts[ref], far, first, x, y, angle, ex)
-           for (kind, a, far, first, angle, ex), name, ref, x, y
+    out = [Turn(kind, texts[label[a]], texts[name], texts[ref], far, first, x, y, angle, ex,
+                stay=stay)
+           for (kind, a, far, first, angle, ex, stay), name, ref, x, y
            in zip(steps, names, refs, lons, lats)]
     out[0] = out[0]._replace(bearing_deg=float(prep.bearing_out[segs[0]]))
     # Arriving is on the last segment's own street (its instruction's may name more).
@@ -544,8 +599,9 @@ def compass(bearing_deg: float) -> str:
 
 
 def instruction(turn: Turn) -> str:
-    """A turn as a sentence for a driver: ``Turn left onto Rua de Santa Catarina``."""
-    onto = f" onto {turn.street}" if turn.street else ""
+    """A turn as a sentence for a driver: ``Turn left onto Rua de Santa Catarina``, ``Keep
+    right to stay on EN 105``."""
+    onto = f" {'to stay on' if turn.stay else 'onto'} {turn.street}" if turn.street else ""
     kind = turn.maneuver
     if kind == "depart":
         return f"Head {compass(turn.bearing_deg or 0.0)} on {turn.street}"
@@ -554,12 +610,16 @@ def instruction(turn: Turn) -> str:
     if kind == "continue":
         return f"Continue{onto}"
     if kind == "uturn":
-        return f"Make a U-turn{onto}"
+        return f"Make a U-turn{' on ' + turn.street if turn.stay and turn.street else onto}"
+    if kind == "exit-roundabout":
+        return f"Exit the roundabout{onto}"
     if kind == "roundabout":
         if turn.exit is None:
             return f"Enter the roundabout{onto}"
         return f"At the roundabout, take exit {turn.exit}{onto}"
     how, _, side = kind.rpartition("-")
+    if how == "keep":
+        return f"Keep {side}{onto}"
     adverb = {"slight": "slightly ", "sharp": "sharp ", "": ""}[how]
     return f"Turn {adverb}{side}{onto}"
 
