@@ -16,7 +16,8 @@ from vpcro import _checks  # noqa: E402
 from vpcro.core import pareto  # noqa: E402
 from vpcro.service import ServiceConfig, create_app  # noqa: E402
 from vpcro.service.engine import SEARCHES, RoutingEngine  # noqa: E402
-from vpcro.core.tradeoffs import minutes_and_money_text  # noqa: E402
+from vpcro.core.tradeoffs import (  # noqa: E402
+    distinct_texts, minutes_and_money_labels, minutes_and_money_text)
 from vpcro.service.schemas import RouteRequest, RouteResponse  # noqa: E402
 
 from test_service_api import CITY, client, far_pair  # noqa: E402,F401 (the fixture)
@@ -66,6 +67,8 @@ def test_the_pareto_set_and_the_picked_routes_are_the_librarys(client, vehicle, 
         s.size, s.thinned, s.truncated, s.feasible)
     assert len(got["routes"]) == len(s.routes)
     fastest = s.fastest
+    labels = minutes_and_money_labels([(60.0 * (r.time_h - fastest.time_h),
+                                        fastest.cost_usd - r.cost_usd) for r in s.routes[:-1]])
     for k, (feature, route) in enumerate(zip(got["routes"], s.routes)):
         props = feature["properties"]
         same_route(props, route)
@@ -73,8 +76,7 @@ def test_the_pareto_set_and_the_picked_routes_are_the_librarys(client, vehicle, 
         assert props["extra_minutes"] == 60.0 * (route.time_h - fastest.time_h)
         assert props["saving_usd"] == fastest.cost_usd - route.cost_usd
         assert (props["cheapest"], props["fastest"]) == (k == 0, k == len(s.routes) - 1)
-        assert props["label"] == ("fastest" if props["fastest"] else minutes_and_money_text(
-            props["extra_minutes"], props["saving_usd"]))
+        assert props["label"] == ("fastest" if props["fastest"] else labels[k])
         assert feature["geometry"]["coordinates"] == route.geometry()
     assert [[r["from_usd_per_h"], r["to_usd_per_h"], r["route"]]
             for r in got["value_of_time_ranges"]] == [list(r) for r in
@@ -252,3 +254,27 @@ def test_a_battery_electric_pareto_set_on_porto_with_its_tolls_is_the_librarys(p
     (0.05, 0.004, "+3 s, -$0.0040"), (0.001, 0.00003, "+1 s, -$0.0000")])
 def test_a_pareto_label_never_reads_as_no_difference_in_time(minutes, usd, label):
     assert minutes_and_money_text(minutes, usd) == label
+
+
+def test_pareto_labels_that_would_read_alike_are_given_more_digits():
+    # Both "+9 min, -$0.03" at their own precision.
+    alike = [(8.64, 0.0312), (9.21, 0.0284)]
+    assert [minutes_and_money_text(*f) for f in alike] == ["+9 min, -$0.03"] * 2
+    assert minutes_and_money_labels(alike) == ["+8.6 min, -$0.031", "+9.2 min, -$0.028"]
+    # Only the labels alike are given more; a third, apart, keeps its own.
+    assert minutes_and_money_labels([*alike, (3.0, 0.5)])[2] == "+3 min, -$0.50"
+    # Alike to a tenth of a minute and a tenth of a cent: a digit more again.
+    assert minutes_and_money_labels([(8.612, 0.03112), (8.634, 0.03141)]) == [
+        "+8.61 min, -$0.0311", "+8.63 min, -$0.0314"]
+    # Seconds and hundredths of a cent too.
+    assert minutes_and_money_labels([(0.051, 0.00412), (0.049, 0.00408)]) == [
+        "+3.1 s, -$0.00412", "+2.9 s, -$0.00408"]
+
+
+@pytest.mark.parametrize("figures", [
+    [(5.0, 0.1)] * 3, [(8.6, 0.03), (8.6, 0.03), (1.0, 1.0)], [(0.0004, 0.0), (0.0004, 0.0)]])
+def test_pareto_labels_are_never_alike_even_for_equal_figures(figures):
+    labels = minutes_and_money_labels(figures)
+    assert len(set(labels)) == len(labels)
+    assert labels[1].endswith(" (2)") and not labels[0].endswith(")")
+    assert distinct_texts(lambda k, more: "same", 3) == ["same", "same (2)", "same (3)"]

@@ -125,6 +125,23 @@ _LABELS_APART = """() => {
 }"""
 
 
+def test_the_page_labels_alternatives_apart_as_the_service_does(page):
+    from vpcro.core.tradeoffs import minutes_and_money_labels
+
+    # Both "+9 min, -$0.03", and one apart; then the fastest.
+    figures = [(8.64, 0.0312), (9.21, 0.0284), (3.0, 0.5), (0.051, 0.00412), (0.049, 0.00408)]
+    routes = [{"properties": {"extra_minutes": m, "saving_usd": usd, "fastest": False}}
+              for m, usd in figures] + [{"properties": {"extra_minutes": 0, "saving_usd": 0,
+                                                        "fastest": True}}]
+    made = page.evaluate("(routes) => window.vpcro.alternativeLabels(routes)", routes)
+    assert made == [*minutes_and_money_labels(figures), "fastest"]
+    # The service's labels are kept; any alike are told apart by their order.
+    for r, label in zip(routes, ["+9 min, -$0.03", "+9 min, -$0.03", "x", "y", "z", "fastest"]):
+        r["properties"]["label"] = label
+    assert page.evaluate("(routes) => window.vpcro.alternativeLabels(routes)", routes)[:2] == [
+        "+9 min, -$0.03", "+9 min, -$0.03 (2)"]
+
+
 def test_the_alternatives_are_drawn_labelled_and_the_value_of_time_picks_among_them(page, porto, trip):
     answer = _route(page, trip)
     routes = answer["pareto"]["routes"]

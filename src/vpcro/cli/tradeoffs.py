@@ -15,7 +15,7 @@ from ..core import tradeoffs as core
 from ..core.network import Network
 from ..core.pareto import ParetoSet
 from ..core.results import Route
-from ..core.tradeoffs import VALUE_OF_TIME_KEY, WITHIN_KEY, versus_fastest
+from ..core.tradeoffs import VALUE_OF_TIME_KEY, WITHIN_KEY, distinct_texts, versus_fastest
 from ..core.vehicles import Prices
 from .options import InRange
 
@@ -85,10 +85,14 @@ def pareto_lines(s: ParetoSet) -> list[str]:
              else f"{len(s.routes)} of its {s.size} routes")
     head = f"Pareto set, money against time ({shown}" + (
         "; a label cap was reached: it may miss routes" if s.truncated else "") + "):"
+    rows = pareto_rows(s)
+    # The figures to a tenth of a minute and a hundredth of a cent, more where two read alike.
+    said = distinct_texts(lambda k, more: (
+        f"{rows[k]['minutes']:7.{1 + more}f} min  ${rows[k]['cost_usd']:.{4 + more}f}  "
+        f"+{rows[k]['extra_minutes']:.{1 + more}f} min, -${rows[k]['saving_usd']:.{4 + more}f}"),
+        len(rows))
     lines = [head]
-    for row in pareto_rows(s):
+    for row, text in zip(rows, said):
         marks = [m for m in ("cheapest", "fastest") if row[m]]
-        lines.append(f"  {row['minutes']:7.1f} min  ${row['cost_usd']:.4f}  "
-                     f"+{row['extra_minutes']:.1f} min, -${row['saving_usd']:.4f}"
-                     + (f"  ({', '.join(marks)})" if marks else ""))
+        lines.append(f"  {text}" + (f"  ({', '.join(marks)})" if marks else ""))
     return lines

@@ -1060,6 +1060,7 @@
     api, h, showError, clearError,
     config: () => app.config,
     vehicleRequest,
+    alternativeLabels,
     /** The picked route's tolled stretches as drawn: each one's [lat, lng] points. */
     tollLines: () => (app.trade ? app.trade.tolls : [])
       .filter((layer) => layer.options.className === "vpcro-toll")
@@ -1146,13 +1147,45 @@
     return Array.isArray(ranges) ? ranges.find((r) => r.route === k) || null : null;
   }
 
-  /** "+4 min, -$0.31": what a route costs in time and saves in money against the fastest. */
-  function alternativeLabel(p) {
-    if (typeof p.label === "string" && p.label) return p.label;
-    if (p.fastest) return "fastest";
-    const minutes = p.extra_minutes || 0;
-    return `+${minutes < 10 ? minutes.toFixed(1) : Math.round(minutes)} min, ` +
-      `-$${(p.saving_usd || 0).toFixed(2)}`;
+  /** "+4 min, -$0.31": what a route costs in time and saves in money against the fastest, as
+   * the service's `core.tradeoffs.minutes_and_money_text` says it, `more` digits past its own. */
+  function minutesAndMoneyText(extra, saving, more) {
+    const time = extra >= 0.95 ? `${extra.toFixed(more)} min`
+      : extra >= 0.095 ? `${extra.toFixed(1 + more)} min`
+        : more ? `${(60 * extra).toFixed(more)} s` : `${Math.max(1, Math.round(60 * extra))} s`;
+    return `+${time}, -$${saving.toFixed((saving >= 0.005 ? 2 : 4) + more)}`;
+  }
+
+  const MORE_DIGITS = 3;
+
+  /** `n` texts, each `text(k, more)`: more digits (up to three) for those that would read
+   * alike, then "(2)", "(3)" for any still alike, as `core.tradeoffs.distinct_texts` does. */
+  function distinctTexts(text, n) {
+    const more = new Array(n).fill(0);
+    let texts;
+    for (;;) {
+      texts = more.map((m, k) => text(k, m));
+      const count = new Map();
+      for (const t of texts) count.set(t, (count.get(t) || 0) + 1);
+      const raise = texts.map((t, k) => count.get(t) > 1 && more[k] < MORE_DIGITS);
+      if (!raise.some(Boolean)) break;
+      raise.forEach((r, k) => { if (r) more[k] += 1; });
+    }
+    const seen = new Map();
+    return texts.map((t) => {
+      seen.set(t, (seen.get(t) || 0) + 1);
+      return seen.get(t) === 1 ? t : `${t} (${seen.get(t)})`;
+    });
+  }
+
+  /** Every alternative's label, no two alike: the service's (`label`), else made the same way
+   * from its figures against the fastest. */
+  function alternativeLabels(routes) {
+    const props = routes.map((f) => f.properties);
+    const given = props.every((p) => typeof p.label === "string" && p.label);
+    return distinctTexts((k, more) => given ? props[k].label : props[k].fastest ? "fastest"
+      : minutesAndMoneyText(props[k].extra_minutes || 0, props[k].saving_usd || 0, more),
+    props.length);
   }
 
   /** Where a route's label goes: the middle of the stretch it has to itself (none of the
@@ -1203,7 +1236,8 @@
     clearTradeoffs();
     const routes = alternativesOf(answer);
     if (!routes.length) return;
-    const t = app.trade = { answer, routes, index: -1, lines: [], labels: [], tolls: [], band: null };
+    const t = app.trade = { answer, routes, texts: alternativeLabels(routes), index: -1, lines: [],
+      labels: [], tolls: [], band: null };
     const several = routes.length > 1;
     t.band = L.polyline([], { ...CHOICE_STYLE, pane: "routes", interactive: false,
       lineCap: "round", lineJoin: "round", className: "vpcro-choice" }).addTo(app.map);
@@ -1216,7 +1250,7 @@
         t.lines.push(line);
         const at = labelAnchor(routes, k);
         if (!at) return;
-        const text = alternativeLabel(f.properties);
+        const text = t.texts[k];
         const label = L.marker(at, {
           icon: L.divIcon({ className: "vpcro-alt-label-anchor", iconSize: null,
             html: `<span class="vpcro-alt-label" data-index="${k}">${escapeHtml(text)}</span>` }),
@@ -1230,7 +1264,7 @@
     t.band.bringToBack();
     ui.alternatives.replaceChildren(...(several ? routes.map((f, k) => h("li", null,
       h("button", { type: "button", class: "alt", dataset: { index: String(k) }, "aria-pressed": "false" },
-        h("b", null, alternativeLabel(f.properties)),
+        h("b", null, t.texts[k]),
         ` ${(f.properties.time_h * 60).toFixed(1)} min · $${f.properties.cost_usd.toFixed(4)}`))) : []));
     ui.tradeoff.hidden = !several;
     ui.valueOfTimeHint.textContent = several ? tradeoffHint(answer, routes) : "";
@@ -1283,7 +1317,7 @@
     ui.valueOfTimeText.textContent = how === "map" && pickForValueOfTime(t.answer, t.routes, v) !== k
       ? `$${v}/h (route picked on the map)` : `$${v}/h`;
     ui.choice.replaceChildren(resultRow("choice", feature.properties, t.answer,
-      { note: t.routes.length > 1 ? alternativeLabel(feature.properties) : "least cost" }));
+      { note: t.routes.length > 1 ? t.texts[k] : "least cost" }));
     renderTurns(feature);
     requestAnimationFrame(declutterLabels); // the chosen route's label is always shown
     window.vpcro.choice = { index: k, valueOfTime: v, how };
@@ -1427,7 +1461,7 @@
         text ? h("span", { class: "turn-distance" }, text) : null);
     }));
     ui.turnsTitle.textContent = app.trade && app.trade.routes.length > 1
-      ? `Turn by turn: ${alternativeLabel(p)}` : "Turn by turn: the least-cost route";
+      ? `Turn by turn: ${app.trade.texts[app.trade.index]}` : "Turn by turn: the least-cost route";
     ui.turns.hidden = turns.length === 0;
   }
 
