@@ -42,7 +42,7 @@ for ``/healthz``, and always stops the server at the end (also on Ctrl-C and err
   load beside them must see no errors.
 
 Targets (the issue's): >= 500 routes/s, p99 <= 50 ms, 0 errors. With ``--network FILE`` the
-server serves that file instead (``scripts/build_porto_all.py`` builds Porto's 51,095-node
+server serves that file instead (``scripts/build_porto_all.py`` builds Porto's 52,035-node
 all-roads network and its saved index); ``--metro`` sets the metropolitan targets of the point
 query issue instead: >= 1,000 requests/s (three routes each), p99 <= 20 ms, 0 errors. wrk is
 closed-loop: each connection sends its next request when the last is answered, so the latency it

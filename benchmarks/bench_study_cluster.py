@@ -8,8 +8,8 @@ Run from the repository root, after ``python scripts/build_porto_all.py`` (needs
                                              [--origins 200] [--kills 0.3,0.6,0.9]
                                              [--repeat 2] [--no-fail]
 
-On Porto's all-roads network, ``--origins`` seeded origins to every destination (200 x 51,094 =
-10.2 million pairs per case), the default 8 cases, without figures (the figures are drawn once
+On Porto's all-roads network, ``--origins`` seeded origins to every destination (200 x 52,034 =
+10.4 million pairs per case), the default 8 cases, without figures (the figures are drawn once
 at the end, whatever the number of workers), it runs ``vpcro study`` as a subprocess:
 
 * **in process** (``--workers 1``), then on a Dask ``LocalCluster`` of **one** and of **two**

@@ -6,7 +6,7 @@ on a metropolitan network (not shipped in the package: 67 MB of GeoJSON).
 
 1. Roads: every drivable class of the committed extract ``data/osm/porto_portugal.osm.pbf``
    (provenance, sha256 and licence in ``data/osm/README.md``; © OpenStreetMap contributors,
-   ODbL 1.0), with ``vpcro network import-osm --roads all``: about 51,000 nodes and 124,000
+   ODbL 1.0), with ``vpcro network import-osm --roads all``: about 52,000 nodes and 125,000
    directed segments in the largest strongly connected component. Free-flow speeds come from
    the road classes (the extract has few usable ``maxspeed`` tags), and traffic classes are
    the import's defaults by road class (low on motorways and trunk roads, average elsewhere):

@@ -296,7 +296,7 @@ def within_charge(vehicle: Vehicle, kwh: np.ndarray | float,
 
 
 #: What ``kept`` holds per network at most, in bytes, the least recently used dropped first: 32
-#: vehicles' energy (2 arrays of 8 bytes a segment) on Porto's 123,562 segments, a few on a
+#: vehicles' energy (2 arrays of 8 bytes a segment) on Porto all roads' 125,137 segments, a few on a
 #: network of millions of segments, and always the last one made.
 MAX_KEPT_BYTES = 64 << 20
 _KEPT: weakref.WeakKeyDictionary[Network, LRU] = weakref.WeakKeyDictionary()

@@ -640,7 +640,7 @@ class Network:
     @cached_property
     def _segment_texts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # Each segment's points after its first as JSON, each after a comma (18 MB on Porto
-        # all-roads' 123,562 segments), in one buffer of bytes, and where each segment's begin
+        # all roads' 125,137 segments), in one buffer of bytes, and where each segment's begin
         # and end; a route's first point is written when asked for. One buffer, not a string
         # per segment: a forked worker reads it without writing to the pages it shares with
         # its parent (a string's reference count is written each time it is used).

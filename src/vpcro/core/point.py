@@ -74,10 +74,10 @@ from .network import Network
 from .search import Tree, TreeCache, lightest_per_key, tree, weight_trees
 from .vehicles import DEFAULT_SOC, Prices, Vehicle
 
-#: Seconds to order and contract a network, per node (measured on Porto's 51,095 nodes: 2.3-3.2
-#: s), for the rule that decides when a hierarchy pays.
+#: Seconds to order and contract a network, per node (measured on Porto all roads, then of
+#: 51,095 nodes: 2.3-3.2 s), for the rule that decides when a hierarchy pays.
 ORDER_SECONDS_PER_NODE = 60e-6
-#: Seconds of one tree search, per node (Porto's 51,095 nodes: 5-15 ms a tree), for the same rule.
+#: Seconds of one tree search, per node (Porto all roads' 52,035 nodes: 5-15 ms a tree), for the same rule.
 TREE_SECONDS_PER_NODE = 0.25e-6
 #: Below this many nodes a tree is as quick as a query: no hierarchy is built unless asked for.
 MIN_NODES = 2_000
@@ -90,7 +90,7 @@ MAX_METRIC_BYTES = 1 << 30
 METRIC_BYTES_PER_SEGMENT = 64
 #: Metrics kept whatever the network's size (distance, time and a few vehicles').
 MIN_METRICS = 8
-#: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
+#: Seconds to customize a metric, per segment, until the engine has timed one (Porto all roads' 125,137
 #: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
 CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
 #: Plug-in hybrid continuations tried before the engine judges whether the hierarchy certifies
@@ -99,12 +99,12 @@ CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
 JUDGE_AFTER = 50
 #: The most segments a network may have for a plug-in hybrid's point query to count as quick
 #: (``PointEngine.answers_quickly``): its search of the battery's reach settles at most the
-#: whole network, 5-15 ms on Porto's 123,562 segments; the service answers such a query on its
+#: whole network, 5-15 ms on Porto all roads' 125,137 segments; the service answers such a query on its
 #: event loop, where handing it to a thread cost more (the GIL then shared with the loop) than
 #: the search (measured on Porto all-roads: 6% fewer requests/s, a higher p99).
 QUICK_REACH_SEGMENTS = 250_000
 #: Weights of metrics not yet customized kept for the searches that use them plain (a plug-in
-#: hybrid's reach on electricity): 2-3 MB each on Porto's 123,562 segments.
+#: hybrid's reach on electricity): 2-3 MB each on Porto all roads' 125,137 segments.
 MAX_UNCUSTOMIZED = 16
 #: Metrics not yet customized whose tree seconds are counted (the least recently asked for
 #: forgotten first): a service's one-off vehicles cannot grow the count without bound.
@@ -189,7 +189,7 @@ class PointEngine:
                         prices: Prices = Prices()) -> bool:
         """Whether a query of ``objective`` (for ``vehicle``) is answered now by point queries
         on metrics already customized, with no tree and no customization: a fraction of a
-        millisecond on Porto's 51,000 nodes; a plug-in hybrid's may also search its battery's
+        millisecond on Porto all roads' 52,000 nodes; a plug-in hybrid's may also search its battery's
         reach, at most one limited search, so only on a network of at most
         ``QUICK_REACH_SEGMENTS``."""
         tolled = self._tolled(prices)

@@ -2,7 +2,7 @@
 zoom, so that a page draws what it shows instead of the whole network.
 
 One ``NetworkTiles`` per engine is built once from the network's arrays (in a second on Porto's
-all-roads network, 124,000 segments): the two directions of a two-way road become one line
+all-roads network, 125,000 segments): the two directions of a two-way road become one line
 (both traffic classes kept), each line gets a road class rank (from the ``highway`` property
 where the network has one, else from its free-flow speed) and its bounding box, and the lines
 are indexed by the web-mercator cells of zoom ``INDEX_ZOOM`` that their boxes touch, sorted by
