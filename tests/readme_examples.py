@@ -1,6 +1,7 @@
-"""The README's examples as tests: its fenced blocks, what is done with each, and running them.
+"""The README's and docs/*.md's examples as tests: their fenced blocks, what is done with each,
+and running them.
 
-Every fenced block of the README is one of:
+Every fenced block of such a file is one of:
 
 - a shell block (```sh) or a terminal session (```text or ```console whose commands start with
   ``$ ``): run in one temporary folder shared by all blocks, in order, with the ``vpcro`` beside
@@ -9,7 +10,8 @@ Every fenced block of the README is one of:
   what the command prints, line for line (stdout and stderr together);
 - a ```python block: a doctest where it has ``>>>`` prompts (output compared, ``...`` and
   whitespace as doctest reads them), else a script that must run;
-- a ```json or ```toml block: it must parse; a ```text block without ``$ `` is shown output.
+- a ```json, ```toml or ```xml block: it must parse; a ```text block without ``$ `` is shown
+  output.
 
 An HTML comment on the line just before the fence changes that:
 
@@ -37,6 +39,7 @@ import sys
 import time
 import tomllib
 import urllib.request
+import xml.etree.ElementTree as ElementTree
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,7 +125,7 @@ def plan(block: Block) -> Step:
             return Step(block, "shell", server=True)
         raise PlanError(f"{where}: unknown test comment {d!r} (skip (WHY), run with ARGS, "
                         "run beside vpcro serve, file NAME)")
-    if block.lang in ("json", "toml"):
+    if block.lang in ("json", "toml", "xml"):
         return Step(block, block.lang)
     if block.lang == "sh":
         return Step(block, "shell")
@@ -166,10 +169,11 @@ def json_documents(text: str) -> list[object]:
 
 
 class Runner:
-    """Runs the steps of one Markdown file in one folder; ``failures`` holds what went wrong."""
+    """Runs the steps of one Markdown file (``name``) in one folder; ``failures`` holds what
+    went wrong."""
 
-    def __init__(self, folder: Path, inputs: dict[str, Path]):
-        self.folder = folder
+    def __init__(self, folder: Path, inputs: dict[str, Path], name: str = "README.md"):
+        self.folder, self.name = folder, name
         for name, source in inputs.items():  # the files the examples name, as in a clone
             target = folder / name
             if source.is_dir():
@@ -194,7 +198,7 @@ class Runner:
                 self._server.wait()
 
     def fail(self, step: Step, message: str) -> None:
-        self.failures.append(f"README.md line {step.block.line} ({step.block.lang}): {message}")
+        self.failures.append(f"{self.name} line {step.block.line} ({step.block.lang}): {message}")
 
     def run(self, step: Step) -> None:
         getattr(self, f"_{step.kind}")(step)
@@ -215,6 +219,12 @@ class Runner:
             json.loads(step.block.text)
         except ValueError as exc:
             self.fail(step, f"not JSON: {exc}")
+
+    def _xml(self, step: Step) -> None:
+        try:
+            ElementTree.fromstring(step.block.text)
+        except ElementTree.ParseError as exc:
+            self.fail(step, f"not XML: {exc}")
 
     def _toml(self, step: Step) -> None:
         try:
@@ -254,8 +264,9 @@ class Runner:
                               + "\n".join(_diff(shown, printed)))
 
     def _doctest(self, step: Step) -> None:
-        test = doctest.DocTestParser().get_doctest(step.block.text, {}, f"README.md:{step.block.line}",
-                                                   "README.md", step.block.line)
+        test = doctest.DocTestParser().get_doctest(step.block.text, {},
+                                                   f"{self.name}:{step.block.line}", self.name,
+                                                   step.block.line)
         report: list[str] = []
         runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
         with self.as_user():
@@ -336,5 +347,5 @@ def _run(argv: list[str], cwd: Path, env: dict[str, str], stdin: str | None = No
 def _diff(shown: list[str], printed: list[str]) -> list[str]:
     import difflib
 
-    return list(difflib.unified_diff(shown, printed, "shown in the README", "printed",
+    return list(difflib.unified_diff(shown, printed, "shown", "printed",
                                      lineterm=""))

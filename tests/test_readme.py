@@ -1,4 +1,5 @@
-"""The README's examples run as written, and show what they print (see ``readme_examples``)."""
+"""The README's and docs/*.md's examples run as written, and show what they print (see
+``readme_examples``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from readme_examples import PlanError, Runner, blocks, plan
 from repo import ROOT
 
 README = ROOT / "README.md"
+DOCS = sorted((ROOT / "docs").glob("*.md"))
 
 
 def example_inputs() -> dict[str, Path]:
@@ -22,13 +24,14 @@ def example_inputs() -> dict[str, Path]:
     return inputs
 
 
-def test_every_readme_block_is_run_or_skipped_for_a_stated_reason():
+@pytest.mark.parametrize("path", [README, *DOCS], ids=lambda p: p.name)
+def test_every_block_is_run_or_skipped_for_a_stated_reason(path):
     problems = []
-    for b in blocks(README.read_text(encoding="utf-8")):
+    for b in blocks(path.read_text(encoding="utf-8")):
         try:
             plan(b)
         except PlanError as exc:
-            problems.append(str(exc))
+            problems.append(f"{path.name}: {exc}")
     assert not problems, "\n".join(problems)
 
 
@@ -54,12 +57,21 @@ def test_the_test_comments_say_what_is_done():
     md = ("<!-- test: skip (needs a cluster of machines) -->\n```sh\ndask scheduler\n```\n\n"
           "<!-- test: run with --origins 20 -->\n```text\n$ vpcro study\nanything\n```\n\n"
           "  <!-- test: file my.toml -->\n  ```toml\n  a = 1\n  ```\n\n"
-          "```python\n>>> 1 + 1\n2\n```\n\n```text\njust output\n```\n")
+          "```python\n>>> 1 + 1\n2\n```\n\n```text\njust output\n```\n\n"
+          "```xml\n<edgeData id=\"peak\"/>\n```\n")
     steps = [plan(b) for b in blocks(md)]
     assert [(s.kind, s.arg) for s in steps] == [
         ("skip", "needs a cluster of machines"), ("session", "--origins 20"),
-        ("file", "my.toml"), ("doctest", ""), ("shown", "")]
+        ("file", "my.toml"), ("doctest", ""), ("shown", ""), ("xml", "")]
     assert steps[2].block.text == "a = 1\n"
+
+
+def test_a_file_that_does_not_parse_fails_naming_its_file_and_line(tmp_path):
+    runner = Runner(tmp_path, {}, "docs/x.md")
+    for b in blocks("a\n\n```xml\n<a>\n```\n\n```toml\na = \n```\n"):
+        runner.run(plan(b))
+    assert [f.split(":")[0] for f in runner.failures] == ["docs/x.md line 3 (xml)",
+                                                          "docs/x.md line 7 (toml)"]
 
 
 def test_a_session_whose_output_differs_from_the_shown_fails(tmp_path):
@@ -71,20 +83,36 @@ def test_a_session_whose_output_differs_from_the_shown_fails(tmp_path):
         and "-three" in runner.failures[0]
 
 
-def test_the_readme_examples_run_and_print_what_they_show(tmp_path):
-    runner = Runner(tmp_path, example_inputs())
+def run_examples(path: Path, folder: Path, inputs: dict[str, Path]) -> Runner:
+    """Every block of ``path`` done in ``folder``, in order; the runner, with its failures."""
+    runner = Runner(folder, inputs, path.name)
     try:
-        for b in blocks(README.read_text(encoding="utf-8")):
+        for b in blocks(path.read_text(encoding="utf-8")):
             try:
                 step = plan(b)
             except PlanError as exc:
-                runner.failures.append(str(exc))
+                runner.failures.append(f"{path.name}: {exc}")
                 continue
             runner.run(step)
     finally:
         runner.close()
+    return runner
+
+
+def test_the_readme_examples_run_and_print_what_they_show(tmp_path):
+    runner = run_examples(README, tmp_path, example_inputs())
     assert not runner.failures, "\n\n".join(runner.failures)
     assert runner.compared >= 5  # route tables, the OSM import, the library's doctest lines
+
+
+#: The files docs/*.md's examples name beside those of the README: a drive's log.
+DOCS_INPUTS = {"drive.csv": ROOT / "examples" / "synthetic-drive.csv"}
+
+
+@pytest.mark.parametrize("path", DOCS, ids=lambda p: p.name)
+def test_the_docs_examples_run(tmp_path, path):
+    runner = run_examples(path, tmp_path, {**example_inputs(), **DOCS_INPUTS})
+    assert not runner.failures, "\n\n".join(runner.failures)
 
 
 def test_the_readme_opens_on_two_commands_then_one_trip_within_a_screen():
