@@ -3,9 +3,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
+import io
+import re
+import runpy
+import shlex
+import sys
 from pathlib import Path
 
+import click
 import pytest
 
 from readme_examples import PlanError, Runner, blocks, plan
@@ -123,3 +130,110 @@ def test_the_readme_opens_on_two_commands_then_one_trip_within_a_screen():
         "bash .ci/run"]
     trip = next(b for b in found if "$ vpcro route" in b.text)
     assert trip.line - first.line < 40, "routing one trip is more than a screen below"
+
+
+# --- the commands of the blocks that are not run --------------------------------------------
+
+#: A command of a block: the ``vpcro`` command or a repository script, after ``$ `` and ``nice``.
+PROGRAM = re.compile(r"^(?:\$ )?(?:nice (?:-n \d+ )?)?(?P<program>vpcro|python3? (?:benchmarks|scripts)/\S+\.py)\b")
+
+
+def named_commands(text: str) -> list[list[str]]:
+    """The ``vpcro`` and repository-script commands of a block's text, each as its words
+    (a line that starts indented with ``[`` or ``-`` goes on the command before it)."""
+    lines: list[str] = []
+    for line in text.splitlines():
+        if lines and (lines[-1].endswith("\\") or re.match(r"^\s+[\[-]", line)):
+            lines[-1] = lines[-1].rstrip("\\") + " " + line.strip()
+        else:
+            lines.append(line)
+    found = []
+    for line in lines:
+        if m := PROGRAM.match(line.strip()):
+            words = shlex.split(line.strip()[m.start("program"):], comments=True)
+            found.append(words[1:] if words[0].startswith("python") else words)
+    return found
+
+
+def options_of(words: list[str]) -> list[str]:
+    """The options a command's words name (``--origins 200``, ``[--bbox W,S,E,N]``, ``-o F``)."""
+    out = []
+    for w in words:
+        w = w.strip("[]|")
+        if re.fullmatch(r"--?[A-Za-z][\w-]*(=.*)?", w):
+            out.append(w.split("=")[0])
+    return out
+
+
+def vpcro_options(words: list[str]) -> tuple[str, set[str]]:
+    """The ``vpcro`` (sub)command its words name, and every option it takes."""
+    from vpcro.cli.main import cli
+
+    command, name = cli, ["vpcro"]
+    for w in words[1:]:
+        if not isinstance(command, click.Group) or w not in command.commands:
+            break
+        command, name = command.commands[w], [*name, w]
+    names = {"--help", "-h"}
+    for p in command.params:
+        names.update(getattr(p, "opts", ()), getattr(p, "secondary_opts", ()))
+    return " ".join(name), names
+
+
+def script_help(path: str) -> str:
+    """A repository script's ``--help``, run in this process (its imports are already made)."""
+    out = io.StringIO()
+    saved = sys.argv
+    sys.argv = [path, "--help"]
+    try:
+        with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
+            runpy.run_path(str(ROOT / path), run_name="__main__")
+    finally:
+        sys.argv = saved
+    return out.getvalue()
+
+
+def command_problems(name: str, markdown: str, helps: dict[str, str]) -> tuple[list[str], int]:
+    """What is wrong with the commands of the blocks of ``markdown`` (file ``name``) that are
+    not run: a script that is not there, an option its command does not take; and how many
+    commands were checked. ``helps`` keeps the scripts' ``--help`` texts between calls."""
+    problems, checked = [], 0
+    for b in blocks(markdown):
+        if plan(b).kind != "skip":
+            continue
+        for words in named_commands(b.text):
+            if words[0] == "vpcro":
+                command, known = vpcro_options(words)
+                missing = [o for o in options_of(words) if o not in known]
+            else:
+                command = words[0]
+                if not (ROOT / command).is_file():
+                    problems.append(f"{name} line {b.line}: no such script {command}")
+                    continue
+                text = helps.setdefault(command, script_help(command))
+                missing = [o for o in options_of(words[1:])
+                           if not re.search(rf"(?<![\w-]){re.escape(o)}(?![\w-])", text)]
+            checked += 1
+            problems += [f"{name} line {b.line}: {command} has no option {o}" for o in missing]
+    return problems, checked
+
+
+def test_the_commands_of_blocks_not_run_take_the_options_they_are_shown_with():
+    problems, checked, helps = [], 0, {}
+    for path in [README, *DOCS]:
+        found, n = command_problems(path.name, path.read_text(encoding="utf-8"), helps)
+        problems, checked = problems + found, checked + n
+    assert not problems, "\n".join(problems)
+    assert checked >= 40
+
+
+def test_a_stale_option_or_script_in_a_block_not_run_is_found():
+    md = ("<!-- test: skip (minutes) -->\n```sh\nvpcro obd record --port P [--duration S]\n"
+          "    [--baud N] -o LOG.csv   # --not-an-option\n"
+          "python scripts/build_porto_all.py --output X --rows 3\n"
+          "python benchmarks/bench_gone.py\n```\n")
+    problems, checked = command_problems("x.md", md, {})
+    assert problems == ["x.md line 2: vpcro obd record has no option --baud",
+                        "x.md line 2: scripts/build_porto_all.py has no option --rows",
+                        "x.md line 2: no such script benchmarks/bench_gone.py"]
+    assert checked == 2
