@@ -174,7 +174,7 @@ def test_scenario_checks(town, tmp_path):
         load_scenario(tmp_path)
     doc = json.loads((town["scenario"] / "scenario.json").read_text())
     for change, message in [({"format": "other"}, "not a vpcro SUMO scenario"),
-                            ({"version": 2}, "version 2 is not supported"),
+                            ({"version": 2}, "version 2 of vpcro-sumo-scenario is not supported"),
                             ({"bin_minutes": 7}, "bin_minutes must be"),
                             ({"sumo_options": ["--seed", "1"]}, "may not give --seed"),
                             ({"trips": "../x.xml"}, "trips '../x.xml': no such file"),

@@ -303,9 +303,10 @@ def test_load_summary_reads_and_checks_the_file(grid, tmp_path):
     path = tmp_path / "summary.json"
     path.write_text(json.dumps(summary), encoding="utf-8")
     assert adoption.load_summary(path) == summary
-    path.write_text("{", encoding="utf-8")
-    with pytest.raises(vpcro.VpcroError, match="not JSON"):
-        adoption.load_summary(path)
+    for text in ("{", "[" * 100_000):  # nested past the parser's depth: one line too
+        path.write_text(text, encoding="utf-8")
+        with pytest.raises(vpcro.VpcroError, match="not valid JSON"):
+            adoption.load_summary(path)
 
 
 def test_one_level_only_is_reported_without_comparisons(grid, tmp_path):

@@ -752,6 +752,57 @@ def read_text(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES) -
         raise VpcroError(f"{path}: not UTF-8 text ({what}): {exc}") from None
 
 
+def check_document(doc: Any, where: str | Path, what: str, format: str,
+                   version: int) -> dict[str, Any]:
+    """``doc`` when it is a JSON object whose ``format`` is ``format`` and ``version`` is
+    ``version``: vpcro's versioned documents (a binary network's metadata, a SUMO scenario, an
+    adoption study's summary) are checked alike.
+
+    Parameters
+    ----------
+    doc
+        The parsed document.
+    where
+        The file it came from, to name in the message.
+    what
+        What it should be, after "not": ``"a vpcro SUMO scenario"``.
+    format, version
+        The format it must say it is, and the one version of it this vpcro reads.
+
+    Raises
+    ------
+    VpcroError
+        One line: not an object, another format (or none), another version.
+    """
+    if not isinstance(doc, dict):
+        raise VpcroError(f"{where}: not {what} (a JSON object expected)")
+    if doc.get("format") != format:
+        said = f"its format is {doc['format']!r}" if "format" in doc else "it has no format"
+        raise VpcroError(f"{where}: not {what} ({said}, not {format!r})")
+    if doc.get("version") != version:
+        raise VpcroError(f"{where}: version {doc.get('version')!r} of {format} is not "
+                         f"supported (this vpcro reads version {version})")
+    return doc
+
+
+def read_document(path: str | Path, what: str, format: str, version: int, *,
+                  max_bytes: int = MAX_TEXT_BYTES) -> tuple[dict[str, Any], bytes]:
+    """A versioned JSON document read whole (within ``max_bytes``, as ``read_bytes``) and
+    checked (``check_document``); and its bytes, for a digest of them.
+
+    Raises
+    ------
+    VpcroError
+        One line: unreadable, too large, not JSON, or not the document (``check_document``).
+    """
+    data = read_bytes(path, what, max_bytes=max_bytes)
+    try:
+        doc = json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise VpcroError(f"{path}: not valid JSON: {exc}") from None
+    return check_document(doc, path, what, format, version), data
+
+
 def read_csv(path: str | Path, what: str, *, max_bytes: int = MAX_TEXT_BYTES,
              any_field_size: bool = False) -> tuple[list[str], list[dict[str, str]]]:
     """The header and rows of a CSV file, names and values stripped of spaces; ``what`` names

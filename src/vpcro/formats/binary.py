@@ -47,7 +47,7 @@ import numpy as np
 
 from .._checks import LATITUDE_DEG, LONGITUDE_DEG, TOLL_USD, Range
 from .._errors import VpcroError
-from .._io import file_sha256
+from .._io import file_sha256, read_document
 from .._lru import LRU
 from ..core.network import (
     PERIOD_ARRAYS,
@@ -488,23 +488,10 @@ def _read_meta_digest(path: Path) -> tuple[dict, str]:
     """The folder's checked metadata, and the sha256 of ``network.json`` (which holds every
     array's sha256: it names the folder's contents)."""
     file = path / META
-    try:
-        size = file.stat().st_size
-        if size > MAX_META_BYTES:
-            raise VpcroError(f"{file}: {size} bytes, more than a network's metadata can be")
-        raw = file.read_bytes()
-        meta = json.loads(raw)
-    except FileNotFoundError:
-        raise VpcroError(f"{path}: not a vpcro network folder (no {META})") from None
-    except OSError as exc:
-        raise VpcroError(f"{file}: cannot read: {exc.strerror or exc}") from None
-    except (ValueError, RecursionError) as exc:
-        raise VpcroError(f"{file}: not valid JSON: {exc}") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise VpcroError(f"{file}: not a vpcro network's metadata (no format {FORMAT!r})")
-    if meta.get("version") != VERSION:
-        raise VpcroError(f"{file}: format version {meta.get('version')!r}, and this vpcro "
-                         f"reads version {VERSION}")
+    if not file.exists():
+        raise VpcroError(f"{path}: not a vpcro network folder (no {META})")
+    meta, raw = read_document(file, "a vpcro network's metadata", FORMAT, VERSION,
+                              max_bytes=MAX_META_BYTES)
     return meta, hashlib.sha256(raw).hexdigest()
 
 

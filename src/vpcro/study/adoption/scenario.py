@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import gzip
 import hashlib
-import json
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +17,7 @@ from typing import Any
 
 from ..._checks import shown
 from ..._errors import VpcroError
-from ..._io import file_sha256, read_bytes
+from ..._io import file_sha256, read_bytes, read_document
 from ...formats.traffic_data import PERIOD_NAME, parse_clock
 
 FORMAT = "vpcro-sumo-scenario"
@@ -109,16 +108,7 @@ def load_scenario(folder: str | Path) -> Scenario:
         raise VpcroError(f"{folder}: no such scenario folder")
     if not where.is_file():
         raise VpcroError(f"{folder}: not a SUMO scenario (no scenario.json in it)")
-    data = read_bytes(where, "scenario")
-    try:
-        doc = json.loads(data)
-    except (ValueError, RecursionError) as exc:
-        raise VpcroError(f"{where}: not valid JSON: {exc}") from None
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise VpcroError(f"{where}: not a vpcro SUMO scenario (format must be {FORMAT!r})")
-    if doc.get("version") != VERSION:
-        raise VpcroError(f"{where}: scenario version {shown(doc.get('version'))} is not "
-                         f"supported (this vpcro reads version {VERSION})")
+    doc, data = read_document(where, "a vpcro SUMO scenario", FORMAT, VERSION)
     for key, kind in REQUIRED.items():
         value = doc.get(key)
         if not isinstance(value, kind) or isinstance(value, bool):

@@ -10,13 +10,12 @@ network's facts about the changed segments (their nodes and streets).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ..._errors import VpcroError
-from ..._io import atomic_write_text, read_text
+from ..._io import atomic_write_text, check_document, read_document
 from ...core.traffic import CLASSES
 from ...formats.traffic_data import DEFAULT_THRESHOLDS
 from ..adoption.summary import FORMAT, VERSION
@@ -58,14 +57,8 @@ def check_summary(summary: Any, where: str = "summary") -> None:
         Naming the field that is wrong: ``format``, ``version``, ``per_level`` or one of its
         levels' figures the report reads.
     """
-    if not isinstance(summary, Mapping):
-        raise VpcroError(f"{where}: not an adoption study's summary (a JSON object expected)")
-    if summary.get("format") != FORMAT:
-        raise VpcroError(f"{where}: format is {summary.get('format')!r}, not {FORMAT!r}: not an "
-                         f"adoption study's summary")
-    if summary.get("version") != VERSION:
-        raise VpcroError(f"{where}: version {summary.get('version')!r} of {FORMAT} is not "
-                         f"supported (this vpcro reads version {VERSION})")
+    check_document(dict(summary) if isinstance(summary, Mapping) else summary, where,
+                   "an adoption study's summary", FORMAT, VERSION)
     entries = summary.get("per_level")
     if not isinstance(entries, list) or not entries:
         raise VpcroError(f"{where}: per_level must be a non-empty list of levels")
@@ -116,11 +109,7 @@ def load_summary(path: str | Path) -> dict[str, Any]:
     VpcroError
         Unreadable, not JSON, or not an adoption study's summary (``check_summary``).
     """
-    text = read_text(path, "adoption summary")
-    try:
-        summary = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise VpcroError(f"{path}: not JSON: {exc.msg} at line {exc.lineno}") from None
+    summary, _ = read_document(path, "an adoption study's summary", FORMAT, VERSION)
     check_summary(summary, str(path))
     return summary
 
