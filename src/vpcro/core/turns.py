@@ -469,30 +469,32 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
         exits = heads[indptr[node]:indptr[node + 1]]
         return int(np.count_nonzero(exits != tail[k - 1])) - (head[k] != tail[k - 1])
 
-    bearing_in = prep.bearing_in
+    bearing_in, bearing_out = prep.bearing_in, prep.bearing_out
 
     def fork(k: int, on: _Street, same: bool) -> str | None:
         """The keep manoeuvre when segment k's tail is a fork (see the module docstring)."""
         mine = angles[k]
         if abs(mine) >= SLIGHT_DEG:
             return None
-        node = tail[k]
-        ways = np.arange(indptr[node], indptr[node + 1])
-        ways = ways[(ways != segs[k]) & (heads[ways] != tail[k - 1])]
-        other = (prep.bearing_out[ways] - bearing_in[segs[k - 1]]) % 360.0
-        other[other > 180.0] -= 360.0
-        ahead = np.abs(other) < SLIGHT_DEG
-        ways, other = ways[ahead], other[ahead]
-        straight = np.abs(other) < STRAIGHT_DEG
-        if not len(other) or (abs(mine) < STRAIGHT_DEG and not straight.any()):
+        # Plain Python over the node's few ways: numpy's per-call cost is more than the work.
+        arriving, own, back = float(bearing_in[segs[k - 1]]), int(segs[k]), tail[k - 1]
+        ahead = []  # (angle, way) of every other way on under SLIGHT_DEG of straight
+        for w in range(int(indptr[tail[k]]), int(indptr[tail[k] + 1])):
+            if w != own and heads[w] != back:
+                a = (float(bearing_out[w]) - arriving) % 360.0
+                a = a - 360.0 if a > 180.0 else a
+                if abs(a) < SLIGHT_DEG:
+                    ahead.append((a, w))
+        straight = [w for a, w in ahead if abs(a) < STRAIGHT_DEG]
+        if not ahead or (abs(mine) < STRAIGHT_DEG and not straight):
             return None
         if not same and abs(mine) >= STRAIGHT_DEG and any(
                 on.goes_on(int(st.label[w]), parts[st.names[w]], parts[st.refs[w]],
-                           int(st.road[w]), narrow=False) for w in ways[straight].tolist()):
+                           int(st.road[w]), narrow=False) for w in straight):
             return None  # the street goes on straight ahead: the route turns off it
-        if mine < other.min():
+        if all(mine < a for a, _ in ahead):
             return "keep-left"
-        return "keep-right" if mine > other.max() else "keep-straight"
+        return "keep-right" if all(mine > a for a, _ in ahead) else "keep-straight"
 
     # Each step: [manoeuvre, position of the segment whose street it names, metres, first
     # position, angle, exit, stays on the street].
@@ -530,12 +532,14 @@ def turn_list(net: Network, segments: Sequence[int] | np.ndarray) -> list[Turn]:
             on = _Street(label[k], seg_names[k], seg_refs[k], road[k])
             k += 1
             continue
-        before = _Street(on.label, on.names, on.refs, on.road)
         same = on.goes_on(label[k], seg_names[k], seg_refs[k], road[k])
-        keep = fork(k, before, same) if kind == "continue" or kind.startswith("slight-") \
-            else None
-        if same and kind != "uturn" and (kind == "continue" or other_exits(k) == 0 or (
-                keep is None and kind.startswith("slight-"))):
+        if same and kind != "uturn" and (kind == "continue" or other_exits(k) == 0):
+            steps[-1][2] += metres[k]
+            k += 1
+            continue
+        # (Where ``same`` is false, ``goes_on`` left ``on`` as it was, for ``fork`` to read.)
+        keep = fork(k, on, same) if kind == "continue" or kind.startswith("slight-") else None
+        if same and keep is None and kind.startswith("slight-"):
             steps[-1][2] += metres[k]
         else:
             steps.append([keep or kind, k, metres[k], k, angles[k], None, same])
