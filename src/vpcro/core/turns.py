@@ -25,18 +25,23 @@ under ``STRAIGHT_DEG`` continue, under ``SLIGHT_DEG`` slight, under ``SHARP_DEG`
 right, under ``UTURN_DEG`` sharp, else a U-turn.
 
 Consecutive segments are one instruction while they are on the same street and the route
-either goes straight on (continue) or has no other way to go there (a bend, not a turn:
-the node has no other exit but back), or bends slightly where no other way goes on ahead (the
-other ways are turns off it). A fork is a node where the route's way and another way on (not
-back) both leave under ``SLIGHT_DEG`` of straight on, unless the route goes straight on
-(under ``STRAIGHT_DEG``) and every other way bends off, or the route bends off a street that
-goes on straight ahead (a slight turn off it): there the manoeuvre is "keep-left",
-"keep-right" (the route's way is left or right of every other way of the fork) or
-"keep-straight" (between them), as OSRM's guidance says it, on the same street ("Keep right
-to stay on EN 105") or onto the next. A turn at a junction that stays on the same street is
-said so: "Turn left to stay on Rua X" ("Make a U-turn on Rua X"). Segments are on the same street while their street
-is said alike (``A 41`` on a motorway, whatever its name), or they share a name (of the names
-every segment of the instruction so far has); where either has none, while they share a ref;
+either goes straight on (continue), or has no other way to go there (a bend, not a turn: the
+node has no other exit but back), or bends slightly where no other way goes on ahead (the
+other ways are turns off it).
+
+A fork is a node where the route's way and another way on (not back) both leave under
+``SLIGHT_DEG`` of straight on; but not where the route goes straight on (under
+``STRAIGHT_DEG``) and every other way bends off, nor where the route bends off onto another
+street while its street goes on straight ahead (a slight turn off it). At a fork the
+manoeuvre is "keep-left" or "keep-right" (the route's way is left or right of every other way
+of the fork) or "keep-straight" (between them), as OSRM's guidance says it: "Keep right to
+stay on EN 105" on the same street, "Keep right onto the motorway link" onto another. A turn
+at a junction that stays on the same street says so: "Turn left to stay on Rua X" ("Make a
+U-turn on Rua X").
+
+Segments are on the same street while their street is said alike (``A 41`` on a motorway,
+whatever its name), or they share a name (of the names every segment of the instruction so
+far has); where either has none, while they share a ref;
 where neither has a name or a ref, while their road class is the same. So a change of ref on
 a named street, or a segment that also bears the next street's name, is no new instruction. A
 change of street is always an instruction, "continue" when straight on. Entering a roundabout
