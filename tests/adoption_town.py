@@ -23,22 +23,49 @@ def node_id(r: int, c: int) -> int:
     return 100 + 10 * r + c
 
 
-def grid_osm(path: Path) -> Path:
+#: The twisted town's parallel road: from main-road junction (1, 1) to (1, 2) in a bow north
+#: of the main road, one OSM node between.
+PARALLEL_WAY, BOW_NODE = 30, 900
+#: The twisted town's turn restriction: no left turn at junction (1, 1) from the main road's
+#: first stretch (eastbound) onto column 1 northward.
+MAIN_WEST, COLUMN_NORTH = 41, 42
+
+
+def grid_osm(path: Path, twisted: bool = False) -> Path:
+    """The grid's OpenStreetMap XML; ``twisted`` adds a parallel road beside the main road
+    (``PARALLEL_WAY``) and a turn restriction (``MAIN_WEST`` to ``COLUMN_NORTH``)."""
     nodes = {node_id(r, c): (-8.61 + 0.0025 * c, 41.15 + 0.0019 * r)
              for r in range(ROWS) for c in range(COLS)}
     ways = []
+    main = {"highway": "secondary", "maxspeed": "50", "lanes": "2"}
+    side = {"highway": "residential", "maxspeed": "30", "lanes": "1"}
+    relations = []
     for r in range(ROWS):  # row 1 is the main road: faster, two lanes a way
-        tags = ({"highway": "secondary", "maxspeed": "50", "lanes": "2"} if r == 1 else
-                {"highway": "residential", "maxspeed": "30", "lanes": "1"})
-        ways.append((10 + r, [node_id(r, c) for c in range(COLS)], tags))
+        refs = [node_id(r, c) for c in range(COLS)]
+        if r == 1 and twisted:  # its first stretch a way of its own, for the restriction
+            ways.append((MAIN_WEST, refs[:2], main))
+            refs = refs[1:]
+        ways.append((10 + r, refs, main if r == 1 else side))
     for c in range(COLS):
-        ways.append((20 + c, [node_id(r, c) for r in range(ROWS)],
-                     {"highway": "residential", "maxspeed": "30", "lanes": "1"}))
-    return write_osm_xml(path, nodes, ways)
+        refs = [node_id(r, c) for r in range(ROWS)]
+        if c == 1 and twisted:
+            ways.append((20 + c, refs[:2], side))
+            ways.append((COLUMN_NORTH, refs[1:], side))
+            continue
+        ways.append((20 + c, refs, side))
+    if twisted:
+        (lon0, lat0), (lon1, _) = nodes[node_id(1, 1)], nodes[node_id(1, 2)]
+        nodes[BOW_NODE] = ((lon0 + lon1) / 2, lat0 + 0.0004)
+        ways.append((PARALLEL_WAY, [node_id(1, 1), BOW_NODE, node_id(1, 2)], side))
+        relations.append((1, [("way", MAIN_WEST, "from"), ("node", node_id(1, 1), "via"),
+                              ("way", COLUMN_NORTH, "to")],
+                          {"type": "restriction", "restriction": "no_left_turn"}))
+    return write_osm_xml(path, nodes, ways, relations)
 
 
-def build_town(folder: Path, n_trips: int = 1200, seed: int = 7) -> dict:
-    """The scenario folder, the network file and what a test needs to know of them."""
+def build_town(folder: Path, n_trips: int = 1200, seed: int = 7, twisted: bool = False) -> dict:
+    """The scenario folder, the network file and what a test needs to know of them
+    (``twisted``: the grid of ``grid_osm(..., twisted=True)``)."""
     pytest.importorskip("osmium")
     sumo = pytest.importorskip("sumo")
     sumolib = pytest.importorskip("sumolib")
@@ -51,7 +78,7 @@ def build_town(folder: Path, n_trips: int = 1200, seed: int = 7) -> dict:
     if not netconvert:
         pytest.skip("SUMO's netconvert is not installed")
     folder.mkdir(parents=True, exist_ok=True)
-    osm = grid_osm(folder / "town.osm")
+    osm = grid_osm(folder / "town.osm", twisted)
     doc, _ = import_osm(osm, all_components=True)
     # Shipped classes of a morning period: some segments heavy, some average, the rest low.
     lines = [f for f in doc["features"] if f["geometry"]["type"] == "LineString"]

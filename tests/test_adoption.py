@@ -251,16 +251,22 @@ def test_routes_as_sumo_edges_are_accepted_by_sumo(town, tmp_path):
     opts = options()
     scenario, net_path, net = open_study(town["scenario"], None, opts)
     study = prepare_study(net, net_path, scenario, opts)
+    sumo = study.sumo
     rows = np.flatnonzero(study.eligible)[:200]
     routes = route_trips(study, net, rows, "cost")
-    fixed = {int(i): study.sumo.route_edges(study.trips[int(i)], r) for i, r in zip(rows, routes)}
+    fixed = {int(i): sumo.route_edges(study.trips[int(i)], r) for i, r in zip(rows, routes)}
     whole = [edges for edges, ok in fixed.values() if ok]
-    assert len(whole) > len(fixed) / 2
+    # The grid has no turn SUMO forbids and vpcro takes: every route is SUMO's to drive.
+    assert len(whole) == len(fixed)
     for (edges, ok), i in zip(fixed.values(), rows):
         t = study.trips[int(i)]
-        assert edges[0] == t.origin_edge and edges[-1] == t.destination_edge
-        if ok:
-            assert all(b in study.sumo.outgoing[a] for a, b in zip(edges, edges[1:]))
+        # A route that turns back on its first (last) street departs (arrives) on the
+        # street's other direction.
+        assert sumo.junctions[edges[0]] in (sumo.junctions[t.origin_edge],
+                                            sumo.junctions[t.origin_edge][::-1])
+        assert sumo.junctions[edges[-1]] in (sumo.junctions[t.destination_edge],
+                                             sumo.junctions[t.destination_edge][::-1])
+        assert all(b in sumo.outgoing[a] for a, b in zip(edges, edges[1:]))
     simulate.write_routes(tmp_path / simulate.ROUTES_FILE, study.trips, study.others, fixed)
     vehicles = ET.parse(tmp_path / simulate.ROUTES_FILE).getroot().findall("vehicle")
     assert len(vehicles) == len(whole)
@@ -269,37 +275,115 @@ def test_routes_as_sumo_edges_are_accepted_by_sumo(town, tmp_path):
     assert "Error" not in log
 
 
-
-def test_edges_sumo_could_not_drive_in_order_leave_the_trip_to_sumo(town):
-    """A route through two edges that do not join up is a trip through them (SUMO finds its
-    way between), unless the second is outside the first's strongly connected part of SUMO's
-    network: then there may be no way, and the trip is SUMO's own, from its first edge to its
-    last."""
-    import dataclasses
-
+def test_a_route_that_turns_back_departs_the_other_way(town):
+    """vpcro routes from the end of the trip's first edge's segment: where the destination
+    lies behind, its route's first segment runs back along that street. The vehicle departs
+    on the street's other direction where it stands, and drives on along vpcro's route; a
+    route going on ahead starts on the trip's own first edge."""
     opts = options()
     scenario, net_path, net = open_study(town["scenario"], None, opts)
     study = prepare_study(net, net_path, scenario, opts)
     sumo = study.sumo
     rows = np.flatnonzero(study.eligible)[:200]
     routes = route_trips(study, net, rows, "cost")
-    split = None
+    kinds = set()
     for i, r in zip(rows, routes):
-        edges, whole = sumo.route_edges(study.trips[int(i)], r)
-        if whole and len(edges) >= 3:
-            split = int(i), r, edges
-            break
-    assert split is not None
-    i, r, edges = split
-    trip = study.trips[i]
-    # Cut the joint between the route's first two edges: a via trip through them all ...
-    cut = {**sumo.outgoing, edges[0]: sumo.outgoing[edges[0]] - {edges[1]}}
-    via = dataclasses.replace(sumo, outgoing=cut)
-    assert via.route_edges(trip, r) == (edges, False)
-    # ... and when the second is in another part too, SUMO's own route.
-    apart = {**sumo.component, edges[1]: -7}
-    own = dataclasses.replace(sumo, outgoing=cut, component=apart)
-    assert own.route_edges(trip, r) == ([trip.origin_edge, trip.destination_edge], False)
+        t = study.trips[int(i)]
+        route = sumo.route(t, r)
+        first = sumo.match.edges[t.origin_edge][0]
+        nodes = net.segment_properties(first)["osm_node_ids"]
+        back = net.segment_properties(int(r[0]))["osm_node_ids"] == nodes[::-1]
+        if back:
+            a, b = sumo.junctions[t.origin_edge]
+            assert sumo.junctions[route.edges[0]] == (b, a) and route.turned >= 1
+            chain = sumo.chains[int(r[0])]
+            assert route.edges[:len(chain) - chain.index(route.edges[0])] == chain[
+                chain.index(route.edges[0]):]
+        else:
+            assert route.edges[0] == t.origin_edge
+        kinds.add(bool(back))
+    assert kinds == {True, False}
+
+
+@pytest.fixture(scope="module")
+def twisted(tmp_path_factory):
+    """The grid with a road beside the main road and a turn SUMO forbids (an OpenStreetMap
+    turn restriction, which vpcro's network does not have)."""
+    from adoption_town import COLUMN_NORTH, MAIN_WEST, PARALLEL_WAY, node_id
+
+    town = build_town(tmp_path_factory.mktemp("twisted"), n_trips=200, twisted=True)
+    opts = options()
+    scenario, net_path, net = open_study(town["scenario"], None, opts)
+    study = prepare_study(net, net_path, scenario, opts)
+
+    def segment(a: int, b: int, way: int) -> int:
+        u, v = net.node_index(a), net.node_index(b)
+        return next(s for s in net.segments_from(u) if net.head[s] == v
+                    and way in net.segment_properties(s)["osm_way_ids"])
+    return {**town, "study": study, "segment": segment, "node": node_id,
+            "ways": (PARALLEL_WAY, MAIN_WEST, COLUMN_NORTH)}
+
+
+def trip(origin: str, destination: str, k: int = 0):
+    from vpcro.study.adoption.scenario import Trip
+
+    return Trip(f"probe{k}", 7 * 3600 + 60 + k, origin, destination, (("departLane", "best"),))
+
+
+def test_a_road_beside_another_runs_on_its_own_sumo_edge(twisted):
+    """Two roads between the same two junctions: each SUMO edge is matched to the segment of
+    its own OpenStreetMap way, so a route over the side road is driven over it in SUMO."""
+    from vpcro.formats.traffic_data import match_sumo_edges
+
+    study, node, segment = twisted["study"], twisted["node"], twisted["segment"]
+    parallel, main_west, _ = twisted["ways"]
+    sumo = study.sumo
+    bow = segment(node(1, 1), node(1, 2), parallel)
+    main = segment(node(1, 1), node(1, 2), 11)
+    assert sumo.chains[bow] == [str(parallel)] and sumo.chains[main] == ["11#0"]
+    route = sumo.route(trip(str(main_west), "11#1"), [bow])
+    assert route.kind == "fixed" and route.edges == [str(main_west), str(parallel), "11#1"]
+    # traffic apply's matching stays as it was: both edges on the segment with fewer nodes.
+    plain = match_sumo_edges(twisted["snet"], study.net)
+    assert plain.edges[str(parallel)][0] == main and plain.edges["11#0"][0] == main
+
+
+def test_a_turn_sumo_forbids_goes_the_shortest_way_round(twisted, tmp_path, monkeypatch):
+    """vpcro turns left where SUMO's network forbids it: the route takes SUMO's shortest way
+    round when it is within MAX_DETOUR_M, else it is a trip through vpcro's edges that SUMO
+    joins itself; SUMO drives both."""
+    import dataclasses
+
+    study, node, segment = twisted["study"], twisted["node"], twisted["segment"]
+    _, main_west, column_north = twisted["ways"]
+    sumo = study.sumo
+    left = segment(node(1, 1), node(2, 1), column_north)
+    a, b = str(main_west), f"{column_north}#0"
+    assert b not in sumo.outgoing[a]
+    t = trip(a, f"{column_north}#1")
+    route = sumo.route(t, [left])
+    snet = twisted["snet"]
+    way, _ = snet.getShortestPath(snet.getEdge(a), snet.getEdge(b), vClass="passenger")
+    between = [e.getID() for e in way[1:-1]]
+    assert route.kind == "fixed" and route.detours == 1
+    assert route.edges == [a, *between, b, t.destination_edge]
+    assert 0 < sum(sumo.length[e] for e in between) <= simulate.MAX_DETOUR_M
+    # No way round that short: a trip through vpcro's edges.
+    monkeypatch.setattr(simulate, "MAX_DETOUR_M", 100.0)
+    strict = dataclasses.replace(sumo)
+    via = strict.route(t, [left])
+    assert via.kind == "via" and via.edges == [a, b, t.destination_edge]
+    # ... and none at all (no way from the one edge to the other): SUMO's own trip.
+    cut = {e: out - {b} for e, out in sumo.outgoing.items()}
+    apart = {**sumo.component, b: -7}
+    own = dataclasses.replace(sumo, outgoing=cut, component=apart).route(t, [left])
+    assert own.kind == "own" and own.edges == [t.origin_edge, t.destination_edge]
+    t2 = trip(a, t.destination_edge, 1)
+    simulate.write_routes(tmp_path / simulate.ROUTES_FILE, [t, t2], study.others,
+                          {0: (route.edges, True), 1: (via.edges, False)})
+    scenario = study.scenario
+    simulate.run_sumo(scenario, tmp_path, seed=42)  # raises when SUMO refuses a route
+    assert "Error" not in (tmp_path / simulate.LOG_FILE).read_text()
 
 
 # --- the loop and its summary -------------------------------------------------------------------

@@ -49,6 +49,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .._checks import OBSERVED_SPEED_KPH, ROAD_SPEED_KPH, shown
 
 #: The speed a standing queue (SUMO mean speed 0 with vehicles on the edge) is counted at:
@@ -326,7 +328,7 @@ def read_sumo_net(sumo_net: str | Path) -> Any:
         raise VpcroError(f"{sumo_net}: not a readable SUMO network: {exc}") from None
 
 
-def match_sumo_edges(snet: Any, net: Network) -> SumoMatch:
+def match_sumo_edges(snet: Any, net: Network, *, by_way: bool = False) -> SumoMatch:
     """Match a SUMO network's edges to a network's segments by their OSM junction ids.
 
     Parameters
@@ -336,6 +338,14 @@ def match_sumo_edges(snet: Any, net: Network) -> SumoMatch:
     net
         A network imported with ``vpcro network import-osm`` (its segments'
         ``osm_node_ids``).
+    by_way
+        Where several segments run between an edge's junctions (parallel roads: a split
+        carriageway, a slip road beside its main road, the two halves of a closed way), match
+        the edge to the one on its own OSM way (netconvert names an edge after its way:
+        ``[-]WAY[#PART]``), then to the one with the fewest OSM nodes between the junctions,
+        then to the one its middle lies closest to. Without it, to the one with the fewest
+        OSM nodes between the junctions, the first in the network on a tie (how ``vpcro
+        traffic apply`` has always matched: its results stay as they were).
 
     Returns
     -------
@@ -360,23 +370,47 @@ def match_sumo_edges(snet: Any, net: Network) -> SumoMatch:
     edges: dict[str, tuple[int, float, int, int]] = {}
     unmatched = 0
     junctions = {node.getID() for node in snet.getNodes()}
+    geo = snet if by_way and snet.hasGeoProj() else None
     for edge in snet.getEdges():
         a, b = edge.getFromNode().getID(), edge.getToNode().getID()
         at_b = dict(position.get(b, ()))
         # A SUMO edge joins two junctions with none between them: a segment that passes another
         # junction between a and b runs along a different road from a to b.
-        match, span, first = None, 0, 0
+        found = []
         for s, k in position.get(a, ()):
             j = at_b.get(s, -1)
-            between = nodes_of[s][k + 1:j]
-            if j > k and (match is None or j - k < span) and not any(
-                    str(n) in junctions for n in between):
-                match, span, first = s, j - k, k
-        if match is None:
+            if j > k and not any(str(n) in junctions for n in nodes_of[s][k + 1:j]):
+                found.append((j - k, s, k, j))
+        if not found:
             unmatched += 1
-        else:
-            edges[edge.getID()] = (match, edge.getLength(), first, first + span)
+            continue
+        if by_way and len(found) > 1:
+            found = [(other, span, off, s, k, j) for span, s, k, j in found
+                     for other, off in [_way_and_place(edge, net, s, geo)]]
+        # min is stable: on a tie, the first in the network, as always.
+        *_, s, k, j = min(found, key=lambda c: c[:-3])
+        edges[edge.getID()] = (s, edge.getLength(), k, j)
     return SumoMatch(edges, unmatched)
+
+
+def _way_and_place(edge: Any, net: Network, s: int, geo: Any) -> tuple[bool, float]:
+    """How well a SUMO edge fits a segment it might run along: whether it is on another OSM
+    way than the segment (netconvert names an edge ``[-]WAY[#PART]...`` after its way), and
+    how far (degrees) its middle lies from the segment's nearest point (``geo``: the SUMO
+    network, when it has a geographic projection; else 0)."""
+    m = re.match(r"^-?(\d+)(?:$|[#._-])", edge.getID())
+    ways = [str(w) for w in net.segment_properties(s).get("osm_way_ids") or ()]
+    other_way = m is None or m.group(1) not in ways
+    if geo is None:
+        return other_way, 0.0
+    from sumolib import geomhelper
+
+    shape = edge.getShape()
+    x, y = geomhelper.positionAtShapeOffset(shape, geomhelper.polyLength(shape) / 2)
+    lon, lat = geo.convertXY2LonLat(x, y)
+    coords, start = net.segment_coordinates()
+    pts = coords[start[s]:start[s + 1], :2]
+    return other_way, float(np.min(np.hypot(pts[:, 0] - lon, (pts[:, 1] - lat))))
 
 
 def read_sumo_edgedata(path: str | Path, sumo_net: str | Path, net: Network, *,

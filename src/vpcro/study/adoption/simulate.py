@@ -13,6 +13,8 @@ SUMO is the ``sumo`` binary of ``$SUMO_HOME``, else of the ``eclipse-sumo`` whee
 
 from __future__ import annotations
 
+import heapq
+import math
 import os
 import re
 import subprocess
@@ -91,6 +93,48 @@ def installed_version() -> str:
     return m.group(1) if m else ""
 
 
+#: The longest way round (metres of SUMO edges, both ends' edges not counted) put between two
+#: edges of a route that SUMO's network does not join directly: a turn it forbids, a stretch of
+#: road it split or joined differently. About a block: what a driver does at such a junction;
+#: a longer one would be SUMO's route, not vpcro's, so the route goes as a trip through its
+#: edges instead (``via``).
+MAX_DETOUR_M = 400.0
+#: The SUMO vehicle class adopters drive as (the scenario's trips are passenger cars).
+VEHICLE_CLASS = "passenger"
+
+
+@dataclass
+class SumoRoute:
+    """An adopter's route in SUMO's edges (``SumoNetwork.route``).
+
+    Attributes
+    ----------
+    edges
+        The edges to drive, in order.
+    whole
+        Whether they join up in SUMO's network (a fixed route); else they are only the edges
+        to pass through (``via``), or, when SUMO may have no way between two of them, only the
+        trip's own first and last edge (SUMO's own route).
+    kind
+        ``"fixed"``, ``"via"`` or ``"own"``.
+    detours
+        How many ways round (``MAX_DETOUR_M``) joined two of vpcro's edges.
+    turned
+        How many of the route's ends turn back on the trip's first or last edge's street: the
+        vehicle departs (arrives) on its other direction instead of driving to the next
+        junction and back.
+    """
+
+    edges: list[str]
+    kind: str
+    detours: int = 0
+    turned: int = 0
+
+    @property
+    def whole(self) -> bool:
+        return self.kind == "fixed"
+
+
 @dataclass
 class SumoNetwork:
     """A scenario's SUMO network matched to a vpcro network, to turn routes into SUMO edges
@@ -99,20 +143,20 @@ class SumoNetwork:
     net: Network
     path: Path
     match: SumoMatch
+    #: Each edge's successors a passenger car may turn to.
     outgoing: dict[str, set[str]]
     #: Each SUMO edge's strongly connected component: one edge reaches another of its own.
     component: dict[str, int]
+    #: Each edge's length (m) and its from- and to-junction.
+    length: dict[str, float] = field(default_factory=dict)
+    junctions: dict[str, tuple[str, str]] = field(default_factory=dict)
     chains: dict[int, list[str]] = field(init=False)
-    whole: np.ndarray = field(init=False)  # each segment's chain covers it end to end
+    _detours: dict[tuple[str, str], list[str] | None] = field(init=False, repr=False)
+    _reach: dict[tuple[str, str], bool] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.chains = self.match.segment_edges()
-        self.whole = np.zeros(self.net.n_segments, dtype=bool)
-        for s, chain in self.chains.items():
-            n = len(self.net.segment_properties(s).get("osm_node_ids") or ())
-            spans = [self.match.edges[e][2:] for e in chain]
-            self.whole[s] = (spans[0][0] == 0 and spans[-1][1] == n - 1 and all(
-                a[1] == b[0] for a, b in zip(spans, spans[1:])) and self._joined(chain))
+        self._detours, self._reach = {}, {}
 
     def _joined(self, edges: Sequence[str]) -> bool:
         return all(b in self.outgoing.get(a, ()) for a, b in zip(edges, edges[1:]))
@@ -127,38 +171,112 @@ class SumoNetwork:
             return None
         return int(self.net.head[a[0]]), int(self.net.tail[b[0]])
 
-    def route_edges(self, trip: Trip, path: Sequence[int]) -> tuple[list[str], bool]:
+    def detour(self, a: str, b: str) -> list[str] | None:
+        """The shortest way from edge ``a`` to edge ``b`` in SUMO's network (the edges
+        between, none when ``b`` follows ``a``), if it is at most ``MAX_DETOUR_M`` long;
+        else None. Work is bounded by the edges within that distance of ``a``."""
+        key = (a, b)
+        if key not in self._detours:
+            self._detours[key] = self._search(a, b)
+        return self._detours[key]
+
+    def _search(self, a: str, b: str) -> list[str] | None:
+        if b in self.outgoing.get(a, ()):
+            return []
+        best = {a: 0.0}
+        before: dict[str, str] = {}
+        heap = [(0.0, a)]
+        while heap:
+            d, e = heapq.heappop(heap)
+            if d > best.get(e, math.inf):
+                continue
+            if e != a and b in self.outgoing.get(e, ()):
+                way = [e]
+                while way[-1] in before:
+                    way.append(before[way[-1]])
+                return way[-2::-1]  # from a's successor to e (a itself left out)
+            for f in sorted(self.outgoing.get(e, ())):
+                df = d + self.length.get(f, math.inf)
+                if df <= MAX_DETOUR_M and df < best.get(f, math.inf):
+                    best[f], before[f] = df, e
+                    heapq.heappush(heap, (df, f))
+        return None
+
+    def _reverse_in(self, edge: str, chain: Sequence[str]) -> int | None:
+        """Where ``chain`` has the other direction of ``edge``'s street, if it does."""
+        a, b = self.junctions.get(edge, ("", ""))
+        return next((k for k, e in enumerate(chain) if self.junctions.get(e) == (b, a)), None)
+
+    def route(self, trip: Trip, path: Sequence[int]) -> SumoRoute:
         """A trip's SUMO edges along a vpcro route between its ends (``ends``).
 
-        Returns
-        -------
-        tuple of (list of str, bool)
-            The edges, and whether they join up in the SUMO network (a whole route) or are
-            only the edges to pass through (``via``).
+        The route is its first edge and the rest of that edge's segment, each segment's
+        chain of edges, and its last segment up to its last edge; where the route's first
+        segment runs back along the trip's first edge's street (the destination lies behind),
+        the vehicle departs on that street's other direction instead (and arrives so at the
+        other end). Where SUMO's network does not join two consecutive edges, the shortest
+        way round within ``MAX_DETOUR_M`` joins them. When two are still not joined (a turn
+        SUMO forbids with no way round near: mostly OpenStreetMap turn restrictions, which
+        vpcro's network does not have) the route is a trip through its edges (``via``: SUMO
+        finds its own way between those two), or SUMO's own trip when SUMO has no way from
+        the one to the other at all.
         """
         first = self.match.edges[trip.origin_edge][0]
         last = self.match.edges[trip.destination_edge][0]
-        head = self.chains[first]
-        tail = self.chains[last]
-        edges = head[head.index(trip.origin_edge):]
-        for s in path:
-            edges += self.chains.get(int(s), [])
-        edges += tail[:tail.index(trip.destination_edge) + 1]
-        whole = bool(np.all(self.whole[np.asarray(path, dtype=np.int64)])) if len(path) else True
-        if whole and self._joined(edges):
-            return edges, True
-        # Where two edges do not join up (a U-turn SUMO's network has no turnaround for, a turn
-        # it does not have), SUMO must find a way from one to the next, which it only surely
-        # has when both are in one strongly connected component; else the trip is SUMO's own.
-        comp = self.component
-        if any(b not in self.outgoing.get(a, ()) and comp.get(a, -1) != comp.get(b, -2)
-               for a, b in zip(edges, edges[1:])):
-            return [trip.origin_edge, trip.destination_edge], False
-        return edges, False
+        head, tail = self.chains[first], self.chains[last]
+        parts = [self.chains.get(int(s), []) for s in path]
+        turned = 0
+        begin = self._reverse_in(trip.origin_edge, parts[0]) if parts else None
+        if begin is not None:
+            parts[0], turned = parts[0][begin:], 1
+        else:
+            parts.insert(0, head[head.index(trip.origin_edge):])
+        stop = self._reverse_in(trip.destination_edge, parts[-1]) if len(parts) > 1 else None
+        if stop is not None and parts[-1][:stop + 1]:
+            parts[-1], turned = parts[-1][:stop + 1], turned + 1
+        else:
+            parts.append(tail[:tail.index(trip.destination_edge) + 1])
+        edges = [e for part in parts for e in part]
+        joined, detours, missing = edges[:1], 0, []
+        for a, b in zip(edges, edges[1:]):
+            way = self.detour(a, b)
+            if way is None:
+                missing.append((a, b))
+            elif way:
+                detours += 1
+            joined += (way or []) + [b]
+        if not missing:
+            return SumoRoute(joined, "fixed", detours, turned)
+        if not all(self.reaches(a, b) for a, b in missing):
+            return SumoRoute([trip.origin_edge, trip.destination_edge], "own", detours, 0)
+        return SumoRoute(joined, "via", detours, turned)
+
+    def reaches(self, a: str, b: str) -> bool:
+        """Whether SUMO's network has any way from edge ``a`` to edge ``b`` (at once when both
+        are in one strongly connected component; else a search over its edges, kept)."""
+        if self.component.get(a, -1) == self.component.get(b, -2):
+            return True
+        key = (a, b)
+        if key not in self._reach:
+            seen, todo = {a}, [a]
+            while todo and b not in seen:
+                for f in self.outgoing.get(todo.pop(), ()):
+                    if f not in seen:
+                        seen.add(f)
+                        todo.append(f)
+            self._reach[key] = b in seen
+        return self._reach[key]
+
+    def route_edges(self, trip: Trip, path: Sequence[int]) -> tuple[list[str], bool]:
+        """``route``'s edges, and whether they are a whole (fixed) route."""
+        r = self.route(trip, path)
+        return r.edges, r.whole
 
 
 def sumo_network(path: str | Path, net: Network) -> SumoNetwork:
-    """Read a SUMO network and match it to ``net`` (see ``SumoNetwork``).
+    """Read a SUMO network and match it to ``net`` (see ``SumoNetwork``); edges are matched
+    to segments by their OSM ways where roads run side by side
+    (``match_sumo_edges(..., by_way=True)``).
 
     Raises
     ------
@@ -166,9 +284,13 @@ def sumo_network(path: str | Path, net: Network) -> SumoNetwork:
         As ``formats.traffic_data.read_sumo_net`` and ``match_sumo_edges``.
     """
     snet = read_sumo_net(path)
-    outgoing = {e.getID(): {o.getID() for o in e.getOutgoing()} for e in snet.getEdges()}
-    return SumoNetwork(net, Path(path), match_sumo_edges(snet, net), outgoing,
-                       edge_components(outgoing))
+    outgoing = {e.getID(): {o.getID() for o in e.getAllowedOutgoing(VEHICLE_CLASS)}
+                for e in snet.getEdges()}
+    return SumoNetwork(net, Path(path), match_sumo_edges(snet, net, by_way=True), outgoing,
+                       edge_components(outgoing),
+                       {e.getID(): e.getLength() for e in snet.getEdges()},
+                       {e.getID(): (e.getFromNode().getID(), e.getToNode().getID())
+                        for e in snet.getEdges()})
 
 
 def edge_components(outgoing: dict[str, set[str]]) -> dict[str, int]:
