@@ -386,6 +386,20 @@ def test_a_turn_sumo_forbids_goes_the_shortest_way_round(twisted, tmp_path, monk
     assert "Error" not in (tmp_path / simulate.LOG_FILE).read_text()
 
 
+def test_the_route_split_script_prints_how_routes_reach_sumo(twisted):
+    script = Path(__file__).resolve().parents[1] / "scripts" / "adoption_routes.py"
+    proc = subprocess.run([sys.executable, str(script), "--scenario", str(twisted["scenario"]),
+                           "--network", str(twisted["network"]), "--level", "50",
+                           "--as-before"], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(SRC)})
+    assert proc.returncode == 0, proc.stderr
+    adopters = len(twisted["study"].adopters(50))
+    for label in ("now:", "before:"):
+        line = next(x for x in proc.stdout.splitlines() if x.startswith(label))
+        counts = [int(w) for w in line.replace(",", " ").split() if w.isdigit()]
+        assert sum(counts) == adopters and len(counts) == 3
+
+
 # --- the loop and its summary -------------------------------------------------------------------
 
 def test_zero_adoption_reproduces_the_shipped_period(reference, town):

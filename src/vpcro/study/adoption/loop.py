@@ -59,7 +59,7 @@ RATIO_CLIP = (0.0, 1.5)
 ORIGINS_PER_BATCH = 64
 CHECKPOINT_KIND = "adoption checkpoint"
 #: Bumped when a checkpoint's meaning changes, so that an old one is not read as new.
-ENGINE_VERSION = 1
+ENGINE_VERSION = 2
 CRITERION = "share of adopters whose route changed"
 DAMPING = "method of successive averages on speed ratios"
 

@@ -1,11 +1,14 @@
 """SUMO for the adoption study: routes along vpcro segments as SUMO edges, a run, its speeds.
 
 A vpcro segment is the chain of SUMO edges between the junctions of its ``osm_node_ids``
-(``formats.traffic_data.match_sumo_edges``). An adopter's route is its trip's first edge and the
-rest of that edge's segment, every segment of its vpcro route, and its last segment up to its
-trip's last edge: a ``<vehicle>`` with that ``<route edges>`` when the edges join up in the SUMO
-network, else a ``<trip>`` through them (``via``), which SUMO joins up itself. The other trips
-stay ``<trip>``s, routed by SUMO as the scenario's options say.
+(``formats.traffic_data.match_sumo_edges``, by OSM way where roads run side by side). An
+adopter's route is its trip's first edge and the rest of that edge's segment, every segment of
+its vpcro route, and its last segment up to its trip's last edge (turned onto the street's other
+direction where the route runs back along it), with SUMO's shortest way round where SUMO's
+network forbids a turn (``MAX_DETOUR_M``): a ``<vehicle>`` with that ``<route edges>`` when the
+edges join up, else a ``<trip>`` through them (``via``), which SUMO joins up itself
+(``SumoNetwork.route``). The other trips stay ``<trip>``s, routed by SUMO as the scenario's
+options say.
 
 SUMO is the ``sumo`` binary of ``$SUMO_HOME``, else of the ``eclipse-sumo`` wheel
 (``pip install 'vpcro[adoption]'``).
