@@ -155,7 +155,7 @@ class SumoNetwork:
     junctions: dict[str, tuple[str, str]] = field(default_factory=dict)
     chains: dict[int, list[str]] = field(init=False)
     _detours: dict[tuple[str, str], list[str] | None] = field(init=False, repr=False)
-    _reach: dict[tuple[str, str], bool] = field(init=False, repr=False)
+    _reach: dict[str, frozenset[str]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.chains = self.match.segment_edges()
@@ -235,13 +235,17 @@ class SumoNetwork:
         else:
             parts.insert(0, head[head.index(trip.origin_edge):])
         stop = self._reverse_in(trip.destination_edge, parts[-1]) if len(parts) > 1 else None
-        if stop is not None and parts[-1][:stop + 1]:
+        if stop is not None:
             parts[-1], turned = parts[-1][:stop + 1], turned + 1
         else:
             parts.append(tail[:tail.index(trip.destination_edge) + 1])
         edges = [e for part in parts for e in part]
         joined, detours, missing = edges[:1], 0, []
+        out = self.outgoing
         for a, b in zip(edges, edges[1:]):
+            if b in out.get(a, ()):
+                joined.append(b)
+                continue
             way = self.detour(a, b)
             if way is None:
                 missing.append((a, b))
@@ -256,19 +260,19 @@ class SumoNetwork:
 
     def reaches(self, a: str, b: str) -> bool:
         """Whether SUMO's network has any way from edge ``a`` to edge ``b`` (at once when both
-        are in one strongly connected component; else a search over its edges, kept)."""
+        are in one strongly connected component; else from the edges ``a`` reaches, found
+        once per ``a``)."""
         if self.component.get(a, -1) == self.component.get(b, -2):
             return True
-        key = (a, b)
-        if key not in self._reach:
+        if a not in self._reach:
             seen, todo = {a}, [a]
-            while todo and b not in seen:
+            while todo:
                 for f in self.outgoing.get(todo.pop(), ()):
                     if f not in seen:
                         seen.add(f)
                         todo.append(f)
-            self._reach[key] = b in seen
-        return self._reach[key]
+            self._reach[a] = frozenset(seen)
+        return b in self._reach[a]
 
     def route_edges(self, trip: Trip, path: Sequence[int]) -> tuple[list[str], bool]:
         """``route``'s edges, and whether they are a whole (fixed) route."""
