@@ -6,7 +6,11 @@ iteration (their least-cost routes on the shipped classes).
 Run from the repository root (needs the ``adoption`` extra)::
 
     python scripts/adoption_routes.py [--level 100] [--scenario DIR] [--network FILE]
-                                      [--osm FILE.osm.pbf] [--as-before]
+                                      [--routes OUT/levels/100/iter-3] [--osm FILE.osm.pbf]
+                                      [--as-before]
+
+``--routes`` reads the adopters' routes from a study's checkpoint of that level (read only)
+instead of routing them on the shipped classes.
 
 Prints the split, how many fixed routes needed a way round a turn SUMO forbids or departed on
 their street's other direction, and why the rest could not be fixed routes: a turn SUMO's
@@ -91,6 +95,7 @@ def main() -> int:
     ap.add_argument("--level", type=float, default=100.0)
     ap.add_argument("--scenario", type=Path, default=DEFAULT_SCENARIO)
     ap.add_argument("--network", type=Path)
+    ap.add_argument("--routes", type=Path)
     ap.add_argument("--osm", type=Path)
     ap.add_argument("--as-before", action="store_true")
     args = ap.parse_args()
@@ -99,12 +104,22 @@ def main() -> int:
     scenario, net_path, net = open_study(args.scenario, args.network, opts)
     study = prepare_study(net, net_path, scenario, opts)
     rows = study.adopters(args.level)
-    routes = route_trips(study, net, rows, "cost")
+    if args.routes:
+        starts = np.load(args.routes / "route_starts.npy", allow_pickle=False)
+        segs = np.load(args.routes / "route_segments.npy", allow_pickle=False)
+        if len(starts) != len(rows) + 1:
+            sys.exit(f"{args.routes}: {len(starts) - 1} routes, the level has {len(rows)} "
+                     f"adopters (another level, seed or fleet?)")
+        routes = [segs[a:b] for a, b in zip(starts[:-1], starts[1:])]
+        what = f"the routes of {args.routes}"
+    else:
+        routes = route_trips(study, net, rows, "cost")
+        what = "iteration 0 (least-cost routes on the shipped classes)"
     sumo = study.sumo
     made = [sumo.route(study.trips[int(i)], p) for i, p in zip(rows, routes)]
     n = len(made)
-    print(f"# Adopters' routes in SUMO: {scenario.name}, level {args.level:g}%, iteration 0 "
-          f"(least-cost routes on the shipped classes): {n} adopters\n")
+    print(f"# Adopters' routes in SUMO: {scenario.name}, level {args.level:g}%, {what}: "
+          f"{n} adopters\n")
 
     def split(kinds) -> str:
         c = Counter(kinds)
@@ -133,16 +148,17 @@ def main() -> int:
             if ja[1] != jb[0]:
                 reasons.add("a road SUMO's network does not have (its edges do not meet)")
             else:
-                what = "a turn SUMO forbids, no way round within " \
-                       f"{simulate.MAX_DETOUR_M:g} m"
+                reason = (f"a turn SUMO forbids, no way round within "
+                          f"{simulate.MAX_DETOUR_M:g} m")
                 if banned is not None:
                     way = a.lstrip("-").split("#")[0]
-                    what += (" (an OpenStreetMap turn restriction)" if (way, ja[1]) in banned
-                             else " (no turn restriction in OpenStreetMap)")
-                reasons.add(what)
+                    reason += (" (an OpenStreetMap turn restriction)"
+                               if (way, ja[1]) in banned
+                               else " (no turn restriction in OpenStreetMap)")
+                reasons.add(reason)
         why.update(reasons)
-    for what, k in why.most_common():
-        print(f"  not fixed: {what}: {k} routes")
+    for reason, k in why.most_common():
+        print(f"  not fixed: {reason}: {k} routes")
     print(f"\n({time.perf_counter() - t0:.1f} s)")
     return 0
 

@@ -235,7 +235,8 @@ def test_re_classing_from_given_edge_data(town, tmp_path):
         assert ratios[s] == pytest.approx(expected, rel=1e-9)
         assert classes[s] == ("low", "average", "heavy").index(
             classify_speed(expected, 1.0, thresholds=study.thresholds))
-    # The edge data read with the study's matching are those read with the SUMO network.
+    # The grid has no roads side by side: the edge data read with the study's matching are
+    # those read with the SUMO network (traffic apply's matching).
     alone = read_sumo_edgedata(tmp_path / "l.xml", scenario.sumo_net, net)
     matched = read_sumo_edgedata(tmp_path / "l.xml", scenario.sumo_net, net,
                                  match=study.sumo.match)
