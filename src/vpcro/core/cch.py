@@ -245,6 +245,12 @@ class Metric(Weights):
                                     hierarchy.seg_up, weights)
         return cls(hierarchy.net, weights, hierarchy, arcs)
 
+    @property
+    def arc_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each arc's weight driven up it and driven down it (``Hierarchy.first``/``head``'s
+        order), for searches of the caller's on the hierarchy."""
+        return self._arcs[0], self._arcs[1]
+
     def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None,
              *, limit: float | None = None) -> tuple[np.ndarray, int, float, float] | None:
         """The lightest path to ``target`` from ``source``, or from any of several sources,

@@ -630,15 +630,17 @@ def split_money(length_mi, mi_per_kwh, mi_per_gal, energy_left, p_e, p_g):
 @njit(cache=True)
 def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs, toll,
                    p_e, p_g, s_up, s_down, usable, h_charged, h_depleted, ht, o, d, pareto,
-                   vt, c_f, t_f, time_limit, first_only, cap, marks, shrink):
+                   vt, c_f, t_f, time_limit, first_only, cap, marks, shrink, tree):
     """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule
     (``pareto._plug_in_search`` states the rules); returns as ``fixed_search``.
 
     With ``marks`` (``_landmark_fill``'s six tables; empty ones else) the bounds
     ``h_charged``, ``h_depleted`` are given as NaN and made where the search first reads them,
-    by ``_landmark_fill``'s rule (with ``vt`` and ``shrink``).
+    by ``_landmark_fill``'s rule (with ``vt`` and ``shrink``); with ``tree``
+    (``hierarchy_bounds``'s, empty arrays else) likewise, by ``_hierarchy_fill``'s rule.
     """
     n = indptr.shape[0] - 1
+    exact = tree[0].shape[0] > 0
     lazy = marks[0].shape[0] > 0
     # The labels settled at each node, as linked lists: with charge left (key, time, kWh left)
     # and without (key, time).
@@ -654,7 +656,9 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
     dp_next = np.empty(kept, dtype=np.int64)
     n_ch = 0
     n_dp = 0
-    if lazy:
+    if exact:
+        _hierarchy_fill(tree, h_charged, h_depleted, o, shrink)
+    elif lazy:
         _landmark_fill(marks, h_charged, h_depleted, o, d, vt, shrink)
     h0a = h_charged[o]
     h0b = h_depleted[o] - s_down * usable
@@ -741,7 +745,9 @@ def plug_in_search(indptr, head, time, electric, gas, need, length, mu_cd, mu_cs
             used2 = used + nd
             gc2 = gc + m
             left2 = usable - used2
-            if lazy:
+            if exact:
+                _hierarchy_fill(tree, h_charged, h_depleted, v, shrink)
+            elif lazy:
                 _landmark_fill(marks, h_charged, h_depleted, v, d, vt, shrink)
             if left2 > 0.0:
                 h = h_depleted[v] - s_down * left2
@@ -805,3 +811,85 @@ def _landmark_fill(marks, a, b, u, destination, scale, shrink):
     ht = scale * _landmark_bound(to_t, from_t, u, destination)
     a[u] = (_landmark_bound(to_a, from_a, u, destination) + ht) * shrink
     b[u] = (_landmark_bound(to_b, from_b, u, destination) + ht) * shrink
+
+
+# --- exact bounds on a contraction hierarchy ---------------------------------------------------
+
+@njit(cache=True)
+def hierarchy_bounds(first, head, parent, rank, up_a, down_a, up_b, down_b, destination):
+    """What ``_hierarchy_fill`` reads to give every node's least weight to ``destination`` on
+    two metrics customized on one hierarchy (``cch``: ``first``, ``head``, ``parent`` in rank
+    space, ``rank`` each node's; ``up_*``, ``down_*`` each metric's arc weights): per metric
+    its distances down the hierarchy to the destination (``_down_to``), its memo of distances
+    (NaN until made, by rank), and one stack for both.
+
+    Returns
+    -------
+    tuple
+        ``(first, head, parent, rank, up_a, below_a, memo_a, up_b, below_b, memo_b, stack)``.
+    """
+    n = first.shape[0] - 1
+    t = rank[destination]
+    return (first, head, parent, rank, up_a, _down_to(first, head, parent, down_a, t),
+            np.full(n, np.nan), up_b, _down_to(first, head, parent, down_b, t),
+            np.full(n, np.nan), np.empty(n, dtype=np.int64))
+
+
+@njit(cache=True)
+def _down_to(first, head, parent, down, t):
+    """Each rank's least weight to rank ``t`` by arcs driven down the hierarchy (``down[a]``:
+    from ``head[a]`` to the arc's lower node), inf but on ``t``'s ancestors in the
+    elimination tree: the backward half of a point query (``cch_kernels.query``), unpruned.
+    Every upper neighbour of a node is its ancestor, so going up the tree from ``t`` relaxes
+    each ancestor's arcs after the ancestor's own distance is final."""
+    below = np.full(first.shape[0] - 1, _INF)
+    below[t] = 0.0
+    x = t
+    while x >= 0:
+        bx = below[x]
+        if bx < _INF:
+            for a in range(first[x], first[x + 1]):
+                y = head[a]
+                c = bx + down[a]
+                if c < below[y]:
+                    below[y] = c
+        x = parent[x]
+    return below
+
+
+@njit(cache=True, inline="always")
+def _to_destination(first, head, parent, up, below, memo, stack, x):
+    """Rank ``x``'s least weight to the destination (``below``'s), memoized in ``memo``:
+    the least of ``below[x]`` (a path driven down only) and, over ``x``'s arcs up, the arc's
+    weight plus its upper node's. The upper nodes are ``x``'s ancestors, so the ancestors
+    not yet made are made first, from the highest down (a node made has its ancestors made)."""
+    if memo[x] == memo[x]:
+        return memo[x]
+    k = 0
+    y = x
+    while y >= 0 and memo[y] != memo[y]:
+        stack[k] = y
+        k += 1
+        y = parent[y]
+    for i in range(k - 1, -1, -1):
+        y = stack[i]
+        best = below[y]
+        for a in range(first[y], first[y + 1]):
+            c = up[a] + memo[head[a]]
+            if c < best:
+                best = c
+        memo[y] = best
+    return memo[x]
+
+
+@njit(cache=True, inline="always")
+def _hierarchy_fill(tree, a, b, u, shrink):
+    """Node ``u``'s least weight to the destination on ``tree``'s two metrics
+    (``hierarchy_bounds``) into ``a[u]``, ``b[u]`` where not made yet (NaN), times ``shrink``
+    (so that rounding cannot make them exceed a route's weight as a search sums it)."""
+    if a[u] == a[u]:
+        return
+    first, head, parent, rank, up_a, below_a, memo_a, up_b, below_b, memo_b, stack = tree
+    x = rank[u]
+    a[u] = _to_destination(first, head, parent, up_a, below_a, memo_a, stack, x) * shrink
+    b[u] = _to_destination(first, head, parent, up_b, below_b, memo_b, stack, x) * shrink

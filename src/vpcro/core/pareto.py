@@ -89,6 +89,7 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 import threading
+import time
 import weakref
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Hashable, Mapping, Sequence
@@ -124,6 +125,10 @@ WITHIN_OBJECTIVE = "within"
 _INF = math.inf
 _NONE = np.empty(0)  # an array a kernel is given where it reads none
 _NO_MARKS = (np.empty((0, 0)),) * 6  # no landmarks: the bounds are given
+#: No hierarchy's bounds (``kernels.hierarchy_bounds``'s arrays, empty, of their types).
+_NO_TREE = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int32),
+            np.empty(0, dtype=np.int32), np.empty(0, dtype=np.int64), *(np.empty(0),) * 6,
+            np.empty(0, dtype=np.int64))
 
 
 def _kernels():
@@ -372,8 +377,8 @@ _KEEP = 4
 def _kept(net: Network, key: Hashable, make):
     with _LOCK:
         # Per vehicle its figures and three landmark tables; the graph, landmarks and their
-        # times once.
-        held = _KEPT.setdefault(net, LRU(4 * _KEEP + 3))
+        # times, and the hierarchy's arrays, once.
+        held = _KEPT.setdefault(net, LRU(4 * _KEEP + 4))
         if key in held:
             return held.get(key)
     made = make()
@@ -564,7 +569,7 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
                     usable: float, h_charged, h_depleted, ht, *, value_of_time: float | None,
                     fast: tuple[float, float], time_limit: float, first_only: bool,
-                    cap: int, marks: tuple = _NO_MARKS) -> _Found:
+                    cap: int, marks: tuple = _NO_MARKS, tree: tuple = _NO_TREE) -> _Found:
     """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule.
 
     With ``value_of_time`` None the search is over (money, time), the time condition in the
@@ -584,7 +589,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
         float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
         h_charged, h_depleted, ht, o, d, pareto, 0.0 if pareto else float(value_of_time),
         float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap), marks,
-        _kernels().SHRINK))
+        min(_kernels().SHRINK, 1.0 - 8.0 * len(graph.indptr) * 2.0 ** -53), tree))
 
 
 # --- one trip ----------------------------------------------------------------------------------
@@ -969,7 +974,13 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
     electric = _all_electric_route(trip, v)
     if electric is not None:
         return electric
-    return _plug_in_value_of_time(trip, v, cap)
+    metrics = _generalized_metrics(trip, v)
+    if metrics is not None:
+        return _plug_in_value_of_time(trip, v, cap, metrics)
+    start = time.perf_counter()
+    r = _plug_in_value_of_time(trip, v, cap)
+    engine(net).spent(_generalized_keys(trip, v), time.perf_counter() - start)
+    return r
 
 
 def _generalized_lower(trip: _Trip, v: float) -> np.ndarray:
@@ -977,9 +988,26 @@ def _generalized_lower(trip: _Trip, v: float) -> np.ndarray:
     weighted_path``: a tree, or the metric customized once it pays, within ``cch.GAP``): for a
     fixed-cost vehicle its least generalized cost, for a plug-in hybrid a lower bound of it."""
     net, w = trip.net, trip.weights
-    return engine(net).weighted_path(
-        (GENERALIZED_OBJECTIVE, trip.vehicle.energy_key, trip.prices, v),
-        lambda: w.lower + v * net.time_h, trip.o, trip.d)
+    return engine(net).weighted_path(_generalized_keys(trip, v)[0],
+                                     lambda: w.lower + v * net.time_h, trip.o, trip.d)
+
+
+def _generalized_keys(trip: _Trip, v: float) -> tuple[tuple, tuple]:
+    """The point engine's keys of the metrics ``lower + v * hours`` and ``gas + v * hours``
+    of a trip's vehicle and prices (the first for a fixed-cost vehicle too)."""
+    ekey, prices = trip.vehicle.energy_key, trip.prices
+    return ((GENERALIZED_OBJECTIVE, ekey, prices, v),
+            (GENERALIZED_OBJECTIVE, "gasoline", ekey, prices, v))
+
+
+def _generalized_metrics(trip: _Trip, v: float) -> list | None:
+    """A plug-in hybrid's metrics ``lower + v * hours`` and ``gas + v * hours`` customized on
+    the network's hierarchy, once the label searches done without them (``point.PointEngine.
+    spent``) have cost what customizing them would; None until then."""
+    net, w = trip.net, trip.weights
+    lower, gas = _generalized_keys(trip, v)
+    return engine(net).paid_metrics([(lower, lambda: w.lower + v * net.time_h),
+                                     (gas, lambda: w.gas + v * net.time_h)])
 
 
 def _all_electric_route(trip: _Trip, v: float) -> Route | None:
@@ -1022,9 +1050,19 @@ def _least_kwh_bound(trip: _Trip) -> float:
     return float(_kernels()._landmark_bound(to, frm, trip.o, trip.d))
 
 
-def _plug_in_value_of_time(trip: _Trip, v: float, cap: int) -> Route:
-    """A plug-in hybrid's least generalized cost route by the label search (``o != d``)."""
+def _plug_in_value_of_time(trip: _Trip, v: float, cap: int, metrics: list | None = None
+                           ) -> Route:
+    """A plug-in hybrid's least generalized cost route by the label search (``o != d``),
+    guided by landmarks, or with ``metrics`` (``_generalized_metrics``) by the exact bounds
+    they give."""
     net, w, graph, o, d, prices = trip.net, trip.weights, trip.graph, trip.o, trip.d, trip.prices
+    unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
+    if metrics is not None:
+        found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
+                                np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
+                                time_limit=_INF, first_only=True, cap=cap,
+                                tree=_hierarchy_bounds(net, metrics, d))
+        return _first_route(trip, found, cap)
     # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as much
     # as the search they guide), on money and on time apart, so that they serve every value of
     # time: the first label settled at the destination is the answer.
@@ -1033,10 +1071,25 @@ def _plug_in_value_of_time(trip: _Trip, v: float, cap: int) -> Route:
              *_landmark_distances(net, ("landmarks", "lower", ekey, prices),
                                   lambda: w.lower)[:2],
              *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])
-    unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
                             time_limit=_INF, first_only=True, cap=cap, marks=marks)
+    return _first_route(trip, found, cap)
+
+
+def _hierarchy_bounds(net: Network, metrics: list, d: int) -> tuple:
+    """``kernels.hierarchy_bounds`` of two metrics customized on the network's hierarchy, to
+    node ``d`` (the hierarchy's arrays as the kernel reads them, kept per network)."""
+    h = metrics[0].hierarchy
+    shape = _kept(net, ("hierarchy", h), lambda: (
+        _own(h.first, np.int64), _own(h.head, np.int32), _own(h.parent, np.int32),
+        _own(h.rank, np.int64)))
+    return _kernels().hierarchy_bounds(*shape, *metrics[0].arc_weights,
+                                       *metrics[1].arc_weights, d)
+
+
+def _first_route(trip: _Trip, found: _Found, cap: int) -> Route:
+    """The route of a value-of-time search's first destination label, priced."""
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
         raise trip.no_route()

@@ -54,7 +54,7 @@ from __future__ import annotations
 import threading
 import time
 import weakref
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -329,6 +329,25 @@ class PointEngine:
             self.counts["tree"] += 1
             self._pending.put(key, self._pending.pop(key, 0.0) + took)
         return segs
+
+    def paid_metrics(self, wanted: Sequence[tuple[tuple, Callable[[], np.ndarray]]]
+                     ) -> list[cch.Metric] | None:
+        """The customized metrics of the caller's keys (each with its weights' maker, as
+        ``weighted_path`` takes them), by the rule every metric follows: None until the
+        searches done without them (``spent``) have cost what customizing them would."""
+        keys = tuple(k for k, _ in wanted)
+        if not self._pays() or self._unpaid(keys):
+            return None
+        return [self.metric(k, w) for k, w in wanted]
+
+    def spent(self, keys: Iterable[tuple], seconds: float) -> None:
+        """Count a search of ``seconds`` done without the metrics of ``keys`` towards them
+        (``paid_metrics``) and, as a tree's, towards the hierarchy."""
+        with self._lock:
+            self._tree_seconds += seconds
+            for key in keys:
+                if key not in self._metrics:
+                    self._pending.put(key, self._pending.pop(key, 0.0) + seconds)
 
     def _tree_path(self, o: int, d: int, objective: str, vehicle: Vehicle | None, soc: float,
                    prices: Prices, trees: Callable[..., Tree] | None
