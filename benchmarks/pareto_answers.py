@@ -13,7 +13,8 @@ at SOC 0.9 and 0.4 and PHEV20 at SOC 0.9 and 0.4, without tolls and with Portuga
 rate, records ``vpcro.pareto_routes`` (every point's money, time and segments, every returned
 route's money, time, kWh, gallons, tolls and feasibility, the size, the flags and the labels
 settled), ``vpcro.value_of_time_route`` at 15 $/h and ``vpcro.cheapest_within`` 5 minutes, or
-the error each raised. ``compare`` prints how many answers differ (and the first few), and exits 1 if any.
+the error each raised. With ``--prepare`` the network's hierarchy is built first and every
+metric customized on first use, so that the answers found on it are those compared. ``compare`` prints how many answers differ (and the first few), and exits 1 if any.
 """
 
 from __future__ import annotations
@@ -45,6 +46,11 @@ def _answer(fn) -> tuple:
 
 def dump(args: argparse.Namespace) -> int:
     net = vpcro.load_network(args.network) if args.network else vpcro.load_network()
+    if args.prepare:
+        from vpcro.core import point
+
+        vpcro.prepare(net)
+        point.engine(net).customize_after = 0.0
     rng = np.random.default_rng(args.seed)
     pairs = []
     while len(pairs) < args.queries:
@@ -98,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--network", default=None)
     d.add_argument("--queries", type=int, default=300)
     d.add_argument("--seed", type=int, default=7)
+    d.add_argument("--prepare", action="store_true",
+                   help="build the hierarchy and customize every metric on first use")
     c = sub.add_parser("compare")
     c.add_argument("old")
     c.add_argument("new")

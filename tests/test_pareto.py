@@ -373,13 +373,17 @@ def test_a_plug_in_hybrid_searches_labels_only_where_its_battery_or_prices_say_s
 
 
 @pytest.mark.parametrize("soc", [0.9, 0.4])
-def test_the_all_electric_answer_is_the_label_searchs_on_real_trips(library, soc):
-    """On Porto's main roads, with the hierarchy prepared (so the additive query is answered on
-    its customized metric once that pays): every answer, taken by the additive query or not,
-    is the label search's route to the bit, and the additive query answers most trips at
-    SOC 0.9."""
+def test_the_all_electric_answer_is_the_label_searchs_on_real_trips(library, soc, monkeypatch):
+    """On Porto's main roads, with the hierarchy prepared and its metrics customized at once
+    (so the additive query is answered on its customized metric, and the label search guided
+    by the hierarchy's exact bounds): every answer, taken by the additive query or not, is the
+    landmark-guided label search's route to the bit, and the additive query answers most
+    trips at SOC 0.9."""
+    from vpcro.core import point
+
     net = vpcro.load_network()
     vpcro.prepare(net, vehicles=[library["PHEV20"]])
+    monkeypatch.setattr(point.engine(net), "customize_after", 0.0)
     rng = np.random.default_rng(7)
     ids, quick, trips = net.node_ids, 0, 0
     for value in (5.0, 15.0, 60.0):
@@ -394,8 +398,81 @@ def test_the_all_electric_answer_is_the_label_searchs_on_real_trips(library, soc
             assert (r.cost_usd, r.time_h) == (old.cost_usd, old.time_h)
             quick += pareto._all_electric_route(trip, value) is not None
             trips += 1
+            assert pareto._generalized_metrics(trip, value) is not None
     if soc == 0.9:
         assert quick > trips / 2
+
+
+@pytest.mark.parametrize("prices", [*PRICES, vpcro.Prices(electricity_usd_per_kwh=0.26),
+                                    TOLL_PRICES[0]],
+                         ids=["table4", "dear-electricity", "dear-in-town", "tolls"])
+@pytest.mark.parametrize("soc", [0.9, 0.35, 0.302, 0.2])
+@QUICK
+@given(case=tolled_networks(), value=st.sampled_from([0.0, 0.3, 15.0, 900.0]))
+def test_a_plug_in_hybrids_search_on_the_hierarchys_bounds_is_that_of_all_simple_paths(
+        library, soc, prices, case, value):
+    """The label search guided by each node's exact least weights to the destination on
+    ``lower + v * hours`` and ``gas + v * hours`` (the two metrics customized on the
+    network's hierarchy) finds a least generalized cost route of all simple paths, as the
+    landmark-guided search does, reading the bounds only where it needs them."""
+    from vpcro.core import cch
+
+    net, origin = case
+    phev = library["PHEV20"]
+    hierarchy = cch.Hierarchy.build(net, np.random.default_rng(origin).permutation(net.n_nodes))
+    for target in range(net.n_nodes):
+        routes = tolled_brute(net, origin, target, phev, soc, prices) \
+            if target != origin else []
+        if not routes:
+            continue
+        trip = pareto._trip(net, f"n{origin}", f"n{target}", phev, soc, prices, None)
+        w = trip.weights
+        metrics = [hierarchy.metric(x + value * net.time_h) for x in (w.lower, w.gas)]
+        r = pareto._plug_in_value_of_time(trip, value, pareto.DEFAULT_MAX_LABELS_PER_NODE,
+                                          metrics)
+        assert len(set(r.nodes)) == len(r.nodes)
+        again = price_route(net, r.segments, phev, soc=soc, prices=prices)
+        assert (again.cost_usd, again.time_h) == (r.cost_usd, r.time_h)
+        best = min(c + value * t for c, t, *_ in routes)
+        assert math.isclose(r.cost_usd + value * r.time_h, best, rel_tol=TOL, abs_tol=1e-15)
+        old = pareto._plug_in_value_of_time(trip, value, pareto.DEFAULT_MAX_LABELS_PER_NODE)
+        assert math.isclose(r.cost_usd + value * r.time_h, old.cost_usd + value * old.time_h,
+                            rel_tol=TOL, abs_tol=1e-15)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_hierarchys_bounds_are_the_least_weights_to_the_destination(seed):
+    """``kernels.hierarchy_bounds``: every node's bound, made in any order, is its least
+    weight to the destination (scipy's Dijkstra on the reversed network), for both metrics."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from vpcro.core import cch
+
+    net = random_network(seed)
+    rng = np.random.default_rng(seed)
+    hierarchy = cch.Hierarchy.build(net, rng.permutation(net.n_nodes))
+    weights = [rng.uniform(0.0, 2.0, net.n_segments) for _ in range(2)]
+    metrics = [hierarchy.metric(w) for w in weights]
+    for d in rng.integers(0, net.n_nodes, 5).tolist():
+        tree = pareto._hierarchy_bounds(net, metrics, d)
+        a, b = np.full(net.n_nodes, np.nan), np.full(net.n_nodes, np.nan)
+        for u in rng.permutation(net.n_nodes).tolist():
+            pareto._kernels()._hierarchy_fill(tree, a, b, u, 1.0)
+        for got, w in zip((a, b), weights):
+            want = dijkstra(_reversed(net, w), indices=d)
+            assert np.allclose(got, want, rtol=1e-12, atol=0.0)
+
+
+def _reversed(net, weights):
+    from scipy.sparse import csr_matrix
+
+    # The lightest of parallel segments, as a shortest path takes it.
+    order = np.lexsort((weights, net.tail, net.head))
+    pair = net.head[order] * net.n_nodes + net.tail[order]
+    keep = np.concatenate(([True], pair[1:] != pair[:-1]))
+    o = order[keep]
+    return csr_matrix((weights[o] + 1e-300, (net.head[o], net.tail[o])),
+                      shape=(net.n_nodes, net.n_nodes))
 
 
 @QUICK
@@ -779,7 +856,8 @@ def test_warm_up_compiles_every_kernel_a_query_calls():
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          check=True).stdout.split()
     called = {"reach", "reach_crossing", "reach_path", "_landmark_bound", "fixed_search",
-              "plug_in_search", "label_path", "follow", "_dijkstra_run", "_beyond_to_inf"}
+              "plug_in_search", "label_path", "follow", "_dijkstra_run", "_beyond_to_inf",
+              "hierarchy_bounds"}
     assert called <= set(out), called - set(out)
 
 

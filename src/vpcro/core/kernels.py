@@ -858,38 +858,38 @@ def _down_to(first, head, parent, down, t):
 
 
 @njit(cache=True, inline="always")
-def _to_destination(first, head, parent, up, below, memo, stack, x):
-    """Rank ``x``'s least weight to the destination (``below``'s), memoized in ``memo``:
-    the least of ``below[x]`` (a path driven down only) and, over ``x``'s arcs up, the arc's
-    weight plus its upper node's. The upper nodes are ``x``'s ancestors, so the ancestors
-    not yet made are made first, from the highest down (a node made has its ancestors made)."""
-    if memo[x] == memo[x]:
-        return memo[x]
+def _hierarchy_fill(tree, a, b, u, shrink):
+    """Node ``u``'s least weight to the destination on ``tree``'s two metrics
+    (``hierarchy_bounds``) into ``a[u]``, ``b[u]`` where not made yet (NaN), times ``shrink``
+    (so that rounding cannot make them exceed a route's weight as a search sums it).
+
+    In rank space, a node's least weight is the least of ``below`` (a path driven down the
+    hierarchy only) and, over its arcs up, the arc's weight plus its upper node's: a path of
+    the hierarchy goes up, then down, and gives every shortest distance. A node's upper
+    neighbours are its ancestors in the elimination tree, so the ancestors of ``u``'s rank not
+    yet made (a node made has its ancestors made) are made first, from the highest down, both
+    metrics at once (each memo is made at the same nodes)."""
+    if a[u] == a[u]:
+        return
+    first, head, parent, rank, up_a, below_a, memo_a, up_b, below_b, memo_b, stack = tree
+    x = rank[u]
     k = 0
     y = x
-    while y >= 0 and memo[y] != memo[y]:
+    while y >= 0 and memo_a[y] != memo_a[y]:
         stack[k] = y
         k += 1
         y = parent[y]
     for i in range(k - 1, -1, -1):
         y = stack[i]
-        best = below[y]
-        for a in range(first[y], first[y + 1]):
-            c = up[a] + memo[head[a]]
-            if c < best:
-                best = c
-        memo[y] = best
-    return memo[x]
-
-
-@njit(cache=True, inline="always")
-def _hierarchy_fill(tree, a, b, u, shrink):
-    """Node ``u``'s least weight to the destination on ``tree``'s two metrics
-    (``hierarchy_bounds``) into ``a[u]``, ``b[u]`` where not made yet (NaN), times ``shrink``
-    (so that rounding cannot make them exceed a route's weight as a search sums it)."""
-    if a[u] == a[u]:
-        return
-    first, head, parent, rank, up_a, below_a, memo_a, up_b, below_b, memo_b, stack = tree
-    x = rank[u]
-    a[u] = _to_destination(first, head, parent, up_a, below_a, memo_a, stack, x) * shrink
-    b[u] = _to_destination(first, head, parent, up_b, below_b, memo_b, stack, x) * shrink
+        best_a, best_b = below_a[y], below_b[y]
+        for j in range(first[y], first[y + 1]):
+            z = head[j]
+            c = up_a[j] + memo_a[z]
+            if c < best_a:
+                best_a = c
+            c = up_b[j] + memo_b[z]
+            if c < best_b:
+                best_b = c
+        memo_a[y], memo_b[y] = best_a, best_b
+    a[u] = memo_a[x] * shrink
+    b[u] = memo_b[x] * shrink

@@ -60,7 +60,20 @@ route within the bound's limit can pass, and gives each the whole run's distance
   bounds (``LANDMARKS`` nodes' distances on time and on each mode's money, once per network
   and vehicle, summed as ``money + v * time``: the reverse Dijkstra runs of exact bounds would
   cost as much as the search they would guide): the first label popped at the destination is
-  the answer.
+  the answer. Once the network's hierarchy has the two metrics ``lower + v * time`` and ``gas
+  + v * time`` customized (``point.PointEngine.paid_metrics``: the rule every metric follows,
+  the label searches done without them counted towards them), the bounds are instead each
+  node's least weight to the destination on them, exactly (``kernels.hierarchy_bounds``):
+  made only where the search reads them, each from its ancestors in the elimination tree
+  (about 700 of Porto all roads' 52,035 nodes a trip, against a Dijkstra tree's whole
+  network), they leave the search a hundred labels or so where the landmarks' left
+  thousands. Both are lower bounds of the same two quantities (the rest of a route on
+  ``lower`` plus time bounds its generalized cost for any charge; on ``gas`` plus time, less
+  ``s_down`` times the charge left, by model.md's rule), consistent (a least weight to the
+  destination changes along a segment by at most the segment's weight), scaled down by
+  ``kernels.SHRINK`` (or less, on a network so large that a sum's rounding could pass it) so
+  that rounding cannot lift them above a route's key as the search sums it, and 0 at the
+  destination; so the first label popped there is an answer whichever guides the search.
 - **The cheapest route at most X slower**: the Pareto search with every label whose time bound
   passes the limit dropped; the first label at the destination is the answer.
 
@@ -1152,8 +1165,10 @@ def cheapest_within(net: Network, origin: Hashable, destination: Hashable,
 def warm_up() -> None:
     """Compile the searches' kernels now rather than on a user's first request: every search
     of this module on a four-node network, for each kind of powertrain, with and without
-    tolls, and a plug-in hybrid point query's search of its battery's reach. A long-running front end (the service) calls it once at start; the compiled code is
-    also cached on disk (``kernels``), so that later processes only load it."""
+    tolls, a plug-in hybrid's value-of-time search on a hierarchy's bounds, and a plug-in
+    hybrid point query's search of its battery's reach. A long-running front end (the
+    service) calls it once at start; the compiled code is also cached on disk (``kernels``),
+    so that later processes only load it."""
     from .network import build_network
 
     # Two ways from 0 to 3: a short, slow one, and a longer, fast and tolled one.
@@ -1165,6 +1180,14 @@ def warm_up() -> None:
             pareto_routes(net, 0, 3, name, soc=soc, prices=prices)
             value_of_time_route(net, 0, 3, name, soc=soc, prices=prices, value_of_time=10.0)
             cheapest_within(net, 0, 3, name, soc=soc, prices=prices, extra_minutes=1.0)
+    # A plug-in hybrid's value-of-time search guided by a hierarchy's exact bounds (of the
+    # four nodes in their order: no ordering library needed).
+    from .cch import Hierarchy
+
+    hierarchy = Hierarchy.build(net, np.arange(net.n_nodes))
+    trip = _trip(net, 0, 3, "PHEV20", 0.4, Prices(), None)
+    _plug_in_value_of_time(trip, 10.0, DEFAULT_MAX_LABELS_PER_NODE, [
+        hierarchy.metric(x + 10.0 * net.time_h) for x in (trip.weights.lower, trip.weights.gas)])
     # A plug-in hybrid's battery reach in its point queries (``point.PointEngine.reach``),
     # stopped at the destination, and beyond it.
     for to in (3, -1):
