@@ -1,6 +1,7 @@
 """Compiled loops of the money-against-time searches (``pareto``): the bounds to a destination
-(a reverse Dijkstra) and the label searches, over a network's CSR arrays; and a plug-in
-hybrid point query's battery reach (``point.PointEngine.reach``).
+(a reverse Dijkstra, or read off a contraction hierarchy's customized metrics) and the label
+searches, over a network's CSR arrays; and a plug-in hybrid point query's battery reach
+(``point.PointEngine.reach``).
 
 They are numba's ``@njit`` functions, compiled on first use and cached on disk
 (``cache=True``), so a process pays the compilation once per machine and the loading of the
