@@ -1069,25 +1069,25 @@ def _plug_in_value_of_time(trip: _Trip, v: float, cap: int, metrics: list | None
     guided by landmarks, or with ``metrics`` (``_generalized_metrics``) by the exact bounds
     they give."""
     net, w, graph, o, d, prices = trip.net, trip.weights, trip.graph, trip.o, trip.d, trip.prices
-    unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
     if metrics is not None:
-        found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
-                                np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
-                                time_limit=_INF, first_only=True, cap=cap,
-                                tree=_hierarchy_bounds(net, metrics, d))
-        return _first_route(trip, found, cap)
-    # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as much
-    # as the search they guide), on money and on time apart, so that they serve every value of
-    # time: the first label settled at the destination is the answer.
-    ekey = trip.vehicle.energy_key
-    marks = (*_landmark_distances(net, ("landmarks", "time"), lambda: graph.time)[:2],
-             *_landmark_distances(net, ("landmarks", "lower", ekey, prices),
-                                  lambda: w.lower)[:2],
-             *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])
+        guide = {"tree": _hierarchy_bounds(net, metrics, d)}
+    else:
+        # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as
+        # much as the search they guide), on money and on time apart, so that they serve every
+        # value of time: the first label settled at the destination is the answer.
+        ekey = trip.vehicle.energy_key
+        guide = {"marks": (
+            *_landmark_distances(net, ("landmarks", "time"), lambda: graph.time)[:2],
+            *_landmark_distances(net, ("landmarks", "lower", ekey, prices), lambda: w.lower)[:2],
+            *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])}
+    unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
-                            time_limit=_INF, first_only=True, cap=cap, marks=marks)
-    return _first_route(trip, found, cap)
+                            time_limit=_INF, first_only=True, cap=cap, **guide)
+    _raise_if_truncated(found.truncated, cap)
+    if not found.points:
+        raise trip.no_route()
+    return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
 
 
 def _hierarchy_bounds(net: Network, metrics: list, d: int) -> tuple:
@@ -1099,14 +1099,6 @@ def _hierarchy_bounds(net: Network, metrics: list, d: int) -> tuple:
         _own(h.rank, np.int64)))
     return _kernels().hierarchy_bounds(*shape, *metrics[0].arc_weights,
                                        *metrics[1].arc_weights, d)
-
-
-def _first_route(trip: _Trip, found: _Found, cap: int) -> Route:
-    """The route of a value-of-time search's first destination label, priced."""
-    _raise_if_truncated(found.truncated, cap)
-    if not found.points:
-        raise trip.no_route()
-    return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
 
 
 def _raise_if_truncated(truncated: bool, cap: int) -> None:
