@@ -60,7 +60,20 @@ route within the bound's limit can pass, and gives each the whole run's distance
   bounds (``LANDMARKS`` nodes' distances on time and on each mode's money, once per network
   and vehicle, summed as ``money + v * time``: the reverse Dijkstra runs of exact bounds would
   cost as much as the search they would guide): the first label popped at the destination is
-  the answer.
+  the answer. Once the network's hierarchy has the two metrics ``lower + v * time`` and ``gas
+  + v * time`` customized (``point.PointEngine.paid_metrics``: the rule every metric follows,
+  the label searches done without them counted towards them), the bounds are instead each
+  node's least weight to the destination on them, exactly (``kernels.hierarchy_bounds``):
+  made only where the search reads them, each from its ancestors in the elimination tree
+  (about 700 of Porto all roads' 52,035 nodes a trip, against a Dijkstra tree's whole
+  network), they leave the search a hundred labels or so where the landmarks' left
+  thousands. Both are lower bounds of the same two quantities (the rest of a route on
+  ``lower`` plus time bounds its generalized cost for any charge; on ``gas`` plus time, less
+  ``s_down`` times the charge left, by model.md's rule), consistent (a least weight to the
+  destination changes along a segment by at most the segment's weight), scaled down by
+  ``kernels.SHRINK`` (or less, on a network so large that a sum's rounding could pass it) so
+  that rounding cannot lift them above a route's key as the search sums it, and 0 at the
+  destination; so the first label popped there is an answer whichever guides the search.
 - **The cheapest route at most X slower**: the Pareto search with every label whose time bound
   passes the limit dropped; the first label at the destination is the answer.
 
@@ -89,6 +102,7 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 import threading
+import time
 import weakref
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Hashable, Mapping, Sequence
@@ -124,6 +138,10 @@ WITHIN_OBJECTIVE = "within"
 _INF = math.inf
 _NONE = np.empty(0)  # an array a kernel is given where it reads none
 _NO_MARKS = (np.empty((0, 0)),) * 6  # no landmarks: the bounds are given
+#: No hierarchy's bounds (``kernels.hierarchy_bounds``'s arrays, empty, of their types).
+_NO_TREE = (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int32),
+            np.empty(0, dtype=np.int32), np.empty(0, dtype=np.int64), *(np.empty(0),) * 6,
+            np.empty(0, dtype=np.int64))
 
 
 def _kernels():
@@ -372,8 +390,8 @@ _KEEP = 4
 def _kept(net: Network, key: Hashable, make):
     with _LOCK:
         # Per vehicle its figures and three landmark tables; the graph, landmarks and their
-        # times once.
-        held = _KEPT.setdefault(net, LRU(4 * _KEEP + 3))
+        # times, and the hierarchy's arrays, once.
+        held = _KEPT.setdefault(net, LRU(4 * _KEEP + 4))
         if key in held:
             return held.get(key)
     made = make()
@@ -564,7 +582,7 @@ def _fixed_search(graph: _Graph, w: _Weights, o: int, d: int, hc, ht, *, budget:
 def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
                     usable: float, h_charged, h_depleted, ht, *, value_of_time: float | None,
                     fast: tuple[float, float], time_limit: float, first_only: bool,
-                    cap: int, marks: tuple = _NO_MARKS) -> _Found:
+                    cap: int, marks: tuple = _NO_MARKS, tree: tuple = _NO_TREE) -> _Found:
     """Labels (money, time, energy left) of a plug-in hybrid under model.md's dominance rule.
 
     With ``value_of_time`` None the search is over (money, time), the time condition in the
@@ -584,7 +602,7 @@ def _plug_in_search(graph: _Graph, w: _Weights, prices: Prices, o: int, d: int,
         float(prices.gasoline_usd_per_gal), float(w.s_up), float(w.s_down), float(usable),
         h_charged, h_depleted, ht, o, d, pareto, 0.0 if pareto else float(value_of_time),
         float(fast[0]), float(fast[1]), float(time_limit), bool(first_only), int(cap), marks,
-        _kernels().SHRINK))
+        min(_kernels().SHRINK, 1.0 - 8.0 * len(graph.indptr) * 2.0 ** -53), tree))
 
 
 # --- one trip ----------------------------------------------------------------------------------
@@ -969,7 +987,13 @@ def value_of_time_route(net: Network, origin: Hashable, destination: Hashable,
     electric = _all_electric_route(trip, v)
     if electric is not None:
         return electric
-    return _plug_in_value_of_time(trip, v, cap)
+    metrics = _generalized_metrics(trip, v)
+    if metrics is not None:
+        return _plug_in_value_of_time(trip, v, cap, metrics)
+    start = time.perf_counter()
+    r = _plug_in_value_of_time(trip, v, cap)
+    engine(net).spent(_generalized_keys(trip, v), time.perf_counter() - start)
+    return r
 
 
 def _generalized_lower(trip: _Trip, v: float) -> np.ndarray:
@@ -977,9 +1001,26 @@ def _generalized_lower(trip: _Trip, v: float) -> np.ndarray:
     weighted_path``: a tree, or the metric customized once it pays, within ``cch.GAP``): for a
     fixed-cost vehicle its least generalized cost, for a plug-in hybrid a lower bound of it."""
     net, w = trip.net, trip.weights
-    return engine(net).weighted_path(
-        (GENERALIZED_OBJECTIVE, trip.vehicle.energy_key, trip.prices, v),
-        lambda: w.lower + v * net.time_h, trip.o, trip.d)
+    return engine(net).weighted_path(_generalized_keys(trip, v)[0],
+                                     lambda: w.lower + v * net.time_h, trip.o, trip.d)
+
+
+def _generalized_keys(trip: _Trip, v: float) -> tuple[tuple, tuple]:
+    """The point engine's keys of the metrics ``lower + v * hours`` and ``gas + v * hours``
+    of a trip's vehicle and prices (the first for a fixed-cost vehicle too)."""
+    ekey, prices = trip.vehicle.energy_key, trip.prices
+    return ((GENERALIZED_OBJECTIVE, ekey, prices, v),
+            (GENERALIZED_OBJECTIVE, "gasoline", ekey, prices, v))
+
+
+def _generalized_metrics(trip: _Trip, v: float) -> list | None:
+    """A plug-in hybrid's metrics ``lower + v * hours`` and ``gas + v * hours`` customized on
+    the network's hierarchy, once the label searches done without them (``point.PointEngine.
+    spent``) have cost what customizing them would; None until then."""
+    net, w = trip.net, trip.weights
+    lower, gas = _generalized_keys(trip, v)
+    return engine(net).paid_metrics([(lower, lambda: w.lower + v * net.time_h),
+                                     (gas, lambda: w.gas + v * net.time_h)])
 
 
 def _all_electric_route(trip: _Trip, v: float) -> Route | None:
@@ -1022,25 +1063,42 @@ def _least_kwh_bound(trip: _Trip) -> float:
     return float(_kernels()._landmark_bound(to, frm, trip.o, trip.d))
 
 
-def _plug_in_value_of_time(trip: _Trip, v: float, cap: int) -> Route:
-    """A plug-in hybrid's least generalized cost route by the label search (``o != d``)."""
+def _plug_in_value_of_time(trip: _Trip, v: float, cap: int, metrics: list | None = None
+                           ) -> Route:
+    """A plug-in hybrid's least generalized cost route by the label search (``o != d``),
+    guided by landmarks, or with ``metrics`` (``_generalized_metrics``) by the exact bounds
+    they give."""
     net, w, graph, o, d, prices = trip.net, trip.weights, trip.graph, trip.o, trip.d, trip.prices
-    # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as much
-    # as the search they guide), on money and on time apart, so that they serve every value of
-    # time: the first label settled at the destination is the answer.
-    ekey = trip.vehicle.energy_key
-    marks = (*_landmark_distances(net, ("landmarks", "time"), lambda: graph.time)[:2],
-             *_landmark_distances(net, ("landmarks", "lower", ekey, prices),
-                                  lambda: w.lower)[:2],
-             *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])
+    if metrics is not None:
+        guide = {"tree": _hierarchy_bounds(net, metrics, d)}
+    else:
+        # A* on the landmarks' bounds (reverse Dijkstra runs to the destination would cost as
+        # much as the search they guide), on money and on time apart, so that they serve every
+        # value of time: the first label settled at the destination is the answer.
+        ekey = trip.vehicle.energy_key
+        guide = {"marks": (
+            *_landmark_distances(net, ("landmarks", "time"), lambda: graph.time)[:2],
+            *_landmark_distances(net, ("landmarks", "lower", ekey, prices), lambda: w.lower)[:2],
+            *_landmark_distances(net, ("landmarks", "gas", ekey, prices), lambda: w.gas)[:2])}
     unmade = np.full(net.n_nodes, np.nan)  # the kernel makes a node's bounds when it reads them
     found = _plug_in_search(graph, w, prices, o, d, trip.usable, unmade, unmade.copy(),
                             np.zeros(net.n_nodes), value_of_time=v, fast=(_INF, 0.0),
-                            time_limit=_INF, first_only=True, cap=cap, marks=marks)
+                            time_limit=_INF, first_only=True, cap=cap, **guide)
     _raise_if_truncated(found.truncated, cap)
     if not found.points:
         raise trip.no_route()
     return trip.priced([found.path(found.points[0][2])], GENERALIZED_OBJECTIVE)[0]
+
+
+def _hierarchy_bounds(net: Network, metrics: list, d: int) -> tuple:
+    """``kernels.hierarchy_bounds`` of two metrics customized on the network's hierarchy, to
+    node ``d`` (the hierarchy's arrays as the kernel reads them, kept per network)."""
+    h = metrics[0].hierarchy
+    shape = _kept(net, ("hierarchy", h), lambda: (
+        _own(h.first, np.int64), _own(h.head, np.int32), _own(h.parent, np.int32),
+        _own(h.rank, np.int64)))
+    return _kernels().hierarchy_bounds(*shape, *metrics[0].arc_weights,
+                                       *metrics[1].arc_weights, d)
 
 
 def _raise_if_truncated(truncated: bool, cap: int) -> None:
@@ -1099,8 +1157,10 @@ def cheapest_within(net: Network, origin: Hashable, destination: Hashable,
 def warm_up() -> None:
     """Compile the searches' kernels now rather than on a user's first request: every search
     of this module on a four-node network, for each kind of powertrain, with and without
-    tolls, and a plug-in hybrid point query's search of its battery's reach. A long-running front end (the service) calls it once at start; the compiled code is
-    also cached on disk (``kernels``), so that later processes only load it."""
+    tolls, a plug-in hybrid's value-of-time search on a hierarchy's bounds, and a plug-in
+    hybrid point query's search of its battery's reach. A long-running front end (the
+    service) calls it once at start; the compiled code is also cached on disk (``kernels``),
+    so that later processes only load it."""
     from .network import build_network
 
     # Two ways from 0 to 3: a short, slow one, and a longer, fast and tolled one.
@@ -1112,6 +1172,14 @@ def warm_up() -> None:
             pareto_routes(net, 0, 3, name, soc=soc, prices=prices)
             value_of_time_route(net, 0, 3, name, soc=soc, prices=prices, value_of_time=10.0)
             cheapest_within(net, 0, 3, name, soc=soc, prices=prices, extra_minutes=1.0)
+    # A plug-in hybrid's value-of-time search guided by a hierarchy's exact bounds (of the
+    # four nodes in their order: no ordering library needed).
+    from .cch import Hierarchy
+
+    hierarchy = Hierarchy.build(net, np.arange(net.n_nodes))
+    trip = _trip(net, 0, 3, "PHEV20", 0.4, Prices(), None)
+    _plug_in_value_of_time(trip, 10.0, DEFAULT_MAX_LABELS_PER_NODE, [
+        hierarchy.metric(x + 10.0 * net.time_h) for x in (trip.weights.lower, trip.weights.gas)])
     # A plug-in hybrid's battery reach in its point queries (``point.PointEngine.reach``),
     # stopped at the destination, and beyond it.
     for to in (3, -1):
