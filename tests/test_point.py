@@ -259,12 +259,23 @@ def test_metrics_are_cached_per_vehicle_and_bounded(porto, library):
     assert len(eng._metrics) == 2 and ("distance",) in eng._metrics
 
 
-def test_the_metrics_kept_fill_a_memory_budget(porto):
-    one = point.METRIC_BYTES_PER_SEGMENT * porto.n_segments
-    kept = point.PointEngine(porto).max_metrics
-    assert kept * one <= point.MAX_METRIC_BYTES < (kept + 1) * one
-    continent = SimpleNamespace(n_segments=10**8)  # a few metrics, however big the network
-    assert point.PointEngine(continent).max_metrics == point.MIN_METRICS
+def test_the_metrics_kept_fill_a_memory_budget(porto, library):
+    assert point.PointEngine(porto).max_metric_bytes == point.MAX_METRIC_BYTES
+    # On a large network the budget holds the library's metrics and more: none is dropped
+    # and customized again while a service answers the library's vehicles.
+    region = SimpleNamespace(n_segments=12_500_000)
+    assert point.metric_budget(region) == (
+        point.MIN_METRICS * point.METRIC_BYTES_PER_SEGMENT * region.n_segments)
+    eng = point.PointEngine(porto, customize_after=0.0)
+    eng.prepare()
+    one = eng.metric(("distance",), lambda: porto.length_mi).nbytes
+    assert one == 8 * porto.n_segments + 24 * eng.hierarchy.n_arcs
+    eng.max_metric_bytes = 2 * one  # two metrics' worth: the third drops the oldest
+    for objective in ("time", "distance"):
+        eng.path(0, 50, objective)
+    eng.path(0, 50, "cost", vehicle=library["CV"])
+    assert len(eng._metrics) == 2 and ("distance",) in eng._metrics
+    assert eng._metrics.nbytes <= eng.max_metric_bytes
 
 
 def test_a_query_is_known_to_be_quick_only_on_prepared_metrics(porto, library):

@@ -34,6 +34,9 @@ from .search import _graph
 
 #: The largest relative difference between a certified route's exact length and the optimum.
 GAP = 1e-6
+#: A metric's arrays per arc (``Metric.customize``): the weight up and down, and the node each
+#: one's shortcut passes through or the segment it is.
+ARCS = (("up", np.float64), ("down", np.float64), ("up_via", np.int32), ("down_via", np.int32))
 #: A double's relative rounding, twice over: each addition of non-negative weights rounds by
 #: at most half of it.
 _ROUNDING = 2.0 ** -52
@@ -238,12 +241,37 @@ class Metric(Weights):
     _arcs: tuple = field(repr=False, default=())
 
     @classmethod
-    def customize(cls, hierarchy: Hierarchy, weights: np.ndarray) -> Metric:
-        """The metric of ``weights`` (non-negative, finite) on ``hierarchy``."""
+    def customize(cls, hierarchy: Hierarchy, weights: np.ndarray,
+                  out: tuple[np.ndarray, ...] | None = None) -> Metric:
+        """The metric of ``weights`` (non-negative, finite) on ``hierarchy``; into ``out``
+        when given (``ARCS``' arrays, one entry an arc each: a file's mapped pages)."""
         weights = np.asarray(weights, dtype=float)
-        arcs = _kernels().customize(hierarchy.first, hierarchy.head, hierarchy.seg_arc,
-                                    hierarchy.seg_up, weights)
+        k = _kernels()
+        if out is None:
+            arcs = k.customize(hierarchy.first, hierarchy.head, hierarchy.seg_arc,
+                               hierarchy.seg_up, weights)
+        else:
+            k.customize_into(hierarchy.first, hierarchy.head, hierarchy.seg_arc,
+                             hierarchy.seg_up, weights, *out)
+            arcs = tuple(out)
         return cls(hierarchy.net, weights, hierarchy, arcs)
+
+    @classmethod
+    def of_arrays(cls, hierarchy: Hierarchy, weights: np.ndarray,
+                  arcs: tuple[np.ndarray, ...]) -> Metric:
+        """A metric customized before (``customize``'s arrays, read back from a file)."""
+        return cls(hierarchy.net, weights, hierarchy, tuple(arcs))
+
+    @property
+    def arcs(self) -> tuple[np.ndarray, ...]:
+        """The arrays ``ARCS`` names, one entry an arc each."""
+        return self._arcs
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes of its arrays: the weights and the arcs' (what a cache of metrics counts;
+        the exact searches' graph, where one is made, is not)."""
+        return int(self.weights.nbytes) + sum(int(a.nbytes) for a in self._arcs)
 
     def path(self, source: int | np.ndarray, target: int, initial: np.ndarray | None = None,
              *, limit: float | None = None) -> tuple[np.ndarray, int, float, float] | None:

@@ -140,10 +140,23 @@ def customize(first, head, seg_arc, seg_up, weights):
     rank order, so a triangle's two lower arcs are final when it is read). Of equal weights the
     first found stays."""
     m = len(head)
-    up = np.full(m, _INF)
-    down = np.full(m, _INF)
-    up_via = np.full(m, -1, dtype=np.int32)
-    down_via = np.full(m, -1, dtype=np.int32)
+    up = np.empty(m)
+    down = np.empty(m)
+    up_via = np.empty(m, dtype=np.int32)
+    down_via = np.empty(m, dtype=np.int32)
+    customize_into(first, head, seg_arc, seg_up, weights, up, down, up_via, down_via)
+    return up, down, up_via, down_via
+
+
+@njit(cache=True, nogil=True)
+def customize_into(first, head, seg_arc, seg_up, weights, up, down, up_via, down_via):
+    """``customize`` into arrays given (one per arc each, their contents overwritten): a
+    file's mapped pages, so that a metric is written where every process reads it, with no
+    copy in memory first."""
+    up[:] = _INF
+    down[:] = _INF
+    up_via[:] = -1
+    down_via[:] = -1
     for i in range(len(seg_arc)):
         a = seg_arc[i]
         if a < 0:
@@ -175,7 +188,6 @@ def customize(first, head, seg_arc, seg_up, weights):
                 if via_down < down[k]:
                     down[k] = via_down
                     down_via[k] = x
-    return up, down, up_via, down_via
 
 
 @njit(cache=True, nogil=True)

@@ -86,6 +86,12 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
 
 
+#: The most points a network's segments may have for their JSON text to be written once for
+#: every route (``Network.path_coordinates_json``): 18 MB of text on Porto all-roads' 0.6
+#: million. Beyond it (a region of millions of segments: gigabytes of text, and several times
+#: that in the strings it is joined from) a route's points are written when it is asked for.
+MAX_TEXT_POINTS = 20_000_000
+
 #: The network's per-segment arrays (one entry per directed segment, in CSR order) that a saved
 #: network carries as they are: a new per-segment property is saved and read back by naming it
 #: here. ``traffic`` and ``time_h`` depend on the traffic period and are saved per period.
@@ -360,14 +366,17 @@ class Network:
         return replace(self, geometries=(), properties=(), _geometry_buffer=None)
 
     def warm(self) -> Network:
-        """Build now what answering routes reads (every segment's coordinates, as numbers and
-        as JSON text, the index of nearest nodes, the ids as an array, the segments by their
-        ends), so that no request
-        pays for it: a server's, before it serves (on Porto all-roads about 2 s, and a million
+        """Build now what answering routes reads (every segment's coordinates, as numbers and,
+        up to ``MAX_TEXT_POINTS``, as JSON text, the index of nearest nodes, the ids as an
+        array, the segments by their ends), so that no request pays for it: a server's,
+        before it serves (on Porto all-roads about 2 s, and a million
         temporary objects that would otherwise be made during a request). Returns the
         network."""
         with paused_gc():  # what it makes all lives on: the collector would rescan the network
-            self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
+            coords, _ = self._coordinates
+            if len(coords) <= MAX_TEXT_POINTS:
+                self._segment_texts  # noqa: B018
+            self._spatial_index  # noqa: B018
             self.node_id_array, self.pair_order, self.pair_shared  # noqa: B018
         return self
 
@@ -633,6 +642,8 @@ class Network:
         writing a route's thousand floats on every request (a quarter of a request's time)."""
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
+        if len(coords) > MAX_TEXT_POINTS:
+            return "[" + ",".join(map(_point_json, self.path_coordinates(segs).tolist())) + "]"
         text, first, end = self._segment_texts
         joined = text[index_ranges(first[segs], end[segs])].tobytes().decode("ascii")
         return "[" + _point_json(coords[start[segs[0]]].tolist()) + joined + "]"

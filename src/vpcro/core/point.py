@@ -81,15 +81,29 @@ ORDER_SECONDS_PER_NODE = 60e-6
 TREE_SECONDS_PER_NODE = 0.25e-6
 #: Below this many nodes a tree is as quick as a query: no hierarchy is built unless asked for.
 MIN_NODES = 2_000
-#: Memory the customized metrics of one network may take, the least recently used dropped first:
-#: a service's users' own vehicles stay customized instead of being customized again and again.
+#: Memory the customized metrics of one network may take at least, the least recently used
+#: dropped first: a service's users' own vehicles stay customized instead of being customized
+#: again and again.
 MAX_METRIC_BYTES = 1 << 30
 #: What one customized metric takes, per segment: its weights (8 bytes) and its arcs' weights
 #: either way with their shortcuts' middle nodes (24 bytes an arc, about 2 arcs a segment on
 #: road networks), and the exact searches' graph where one is made.
 METRIC_BYTES_PER_SEGMENT = 64
-#: Metrics kept whatever the network's size (distance, time and a few vehicles').
-MIN_METRICS = 8
+#: Metrics kept whatever the network's size: distance, time and the nine of the vehicle
+#: library's costs (five in gallons, four in kWh: a plug-in hybrid needs both), and one more.
+#: With fewer, a service of the library on a large network drops a metric its next requests
+#: need and customizes it again, over and over.
+MIN_METRICS = 12
+
+
+def metric_budget(net: Network) -> int:
+    """The bytes a network's customized metrics may take by default (``PointEngine``'s
+    ``max_metric_bytes``): ``MAX_METRIC_BYTES``, or ``MIN_METRICS`` metrics of the network's
+    size (``METRIC_BYTES_PER_SEGMENT``) where that is more (5 million nodes, 12.5 million
+    segments: 9.6 GB, for 0.69 GB a metric)."""
+    return max(MAX_METRIC_BYTES, MIN_METRICS * METRIC_BYTES_PER_SEGMENT * net.n_segments)
+
+
 #: Seconds to customize a metric, per segment, until the engine has timed one (Porto's 123,562
 #: segments: 45-70 ms, its scale included): the same rule decides when a metric pays.
 CUSTOMIZE_SECONDS_PER_SEGMENT = 0.5e-6
@@ -126,13 +140,18 @@ class PointEngine:
     """
 
     def __init__(self, net: Network, *, max_metrics: int | None = None,
-                 customize_after: float | None = None):
+                 max_metric_bytes: int | None = None, customize_after: float | None = None,
+                 store=None):
         self.net = net
         self.hierarchy: cch.Hierarchy | None = None
-        if max_metrics is None:
-            max_metrics = max(MIN_METRICS, MAX_METRIC_BYTES
-                              // (METRIC_BYTES_PER_SEGMENT * max(net.n_segments, 1)))
-        self._metrics: LRU[tuple, cch.Metric] = LRU(max_metrics)
+        self._metrics: LRU[tuple, cch.Metric] = LRU(
+            max_metrics, max_bytes=metric_budget(net) if max_metric_bytes is None
+            else max_metric_bytes, nbytes=lambda m: m.nbytes)
+        #: Where customized metrics are kept beyond this process (None: in its memory alone):
+        #: an object whose ``metric(key, hierarchy, weights)`` gives the metric ``key`` and
+        #: whether it was customized (``weights()`` its weights) or read back
+        #: (``formats.metric_files.MetricFiles``: files every worker of a service maps).
+        self.store = store
         self._uncustomized: LRU[tuple, cch.Weights] = LRU(MAX_UNCUSTOMIZED)
         self._tree_seconds = 0.0
         self._pending: LRU[tuple, float] = LRU(MAX_PENDING)
@@ -151,14 +170,25 @@ class PointEngine:
         self.continuations = [0, 0]
 
     @property
-    def max_metrics(self) -> int:
-        """Customized metrics kept (by default as many as ``MAX_METRIC_BYTES`` holds), the least
-        recently used dropped first."""
+    def max_metrics(self) -> int | None:
+        """Customized metrics kept at most (None: as many as ``max_metric_bytes`` holds), the
+        least recently used dropped first."""
         return self._metrics.max_items
 
     @max_metrics.setter
-    def max_metrics(self, value: int) -> None:
+    def max_metrics(self, value: int | None) -> None:
         self._metrics.max_items = value
+
+    @property
+    def max_metric_bytes(self) -> int:
+        """The bytes the customized metrics kept may take (``cch.Metric.nbytes``; by default
+        ``metric_budget``), the least recently used dropped first (the last one is kept
+        whatever its size)."""
+        return self._metrics.max_bytes
+
+    @max_metric_bytes.setter
+    def max_metric_bytes(self, value: int) -> None:
+        self._metrics.max_bytes = value
 
     def prepare(self, order: np.ndarray | None = None, vehicles: Iterable[Vehicle] = (),
                 prices: Prices | None = None) -> cch.Hierarchy:
@@ -219,10 +249,14 @@ class PointEngine:
                 return found
         hierarchy = self.prepare()  # built before the clock starts: only customizing counts
         start = time.perf_counter()
-        made = hierarchy.metric(weights())
+        if self.store is None:
+            made, customized = hierarchy.metric(weights()), True
+        else:
+            made, customized = self.store.metric(key, hierarchy, weights)
         took = time.perf_counter() - start
         with self._lock:
-            self._customize_seconds = took
+            if customized:  # a metric read back says nothing of what customizing costs
+                self._customize_seconds = took
             self._pending.pop(key, None)
             self._uncustomized.pop(key, None)
             self._metrics.put(key, made)

@@ -31,6 +31,7 @@ from ..core.network import Network
 from ..core.search import TreeCache
 from ..core.vehicles import Prices, load_vehicles
 from ..formats.cch_index import prepare
+from ..formats.metric_files import MetricFiles
 from ..formats.network_files import load_network
 from .engine import (
     DEFAULT_MAX_WORK,
@@ -107,6 +108,13 @@ class ServiceConfig:
         An XYZ tile URL template for the map's background, and its attribution.
     cache_mb
         The MiB of trees each worker's cache keeps.
+    metric_cache_mb
+        The MiB of customized metrics the point-query engine keeps mapped (None:
+        ``point.metric_budget``, at least twelve metrics of the network's size).
+    metric_folder
+        A folder where customized metrics are written once and mapped by every worker
+        (``formats.metric_files``; ``vpcro serve`` makes a private one); None: each process
+        keeps its own in memory.
     toll_rate
         The toll rate ($/mi) of requests that give none (None: the network's own rate).
     """
@@ -128,6 +136,8 @@ class ServiceConfig:
     tiles_url: str | None = None
     tiles_attribution: str | None = None
     cache_mb: int = 256
+    metric_cache_mb: int | None = None
+    metric_folder: str | None = None
     toll_rate: float | None = None
 
     def to_env(self) -> str:
@@ -183,6 +193,11 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
                            max_work=config.max_work,
                            toll_rate=None if config.toll_rate is None
                            else (config.toll_rate, "--toll-rate"))
+    points = point.engine(engine.net)
+    if config.metric_cache_mb is not None:
+        points.max_metric_bytes = config.metric_cache_mb << 20
+    if config.metric_folder is not None:
+        points.store = MetricFiles(config.metric_folder)
     if engine.net.n_nodes >= point.MIN_NODES and cch.available():
         # Point queries on the contraction hierarchy from the first request: distinct origins
         # leave a tree cache little to reuse. From the order saved beside the network when
