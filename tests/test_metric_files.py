@@ -171,3 +171,16 @@ def test_the_engine_maps_a_dropped_metric_again_instead_of_customizing_it(
     assert len(eng._metrics) == 1
     assert sum(1 for p in tmp_path.iterdir() if p.suffix == metric_files.SUFFIX) == 3
     assert len(calls) == 3 + 3
+
+
+def test_the_folder_keeps_its_budget_of_files_the_least_recently_used_removed(
+        tmp_path, porto, hierarchy):
+    one = MetricFiles(tmp_path).metric(KEY, hierarchy, lambda: porto.length_mi)[0]
+    size = MetricFiles(tmp_path).path(KEY).stat().st_size
+    store = MetricFiles(tmp_path, max_bytes=2 * size)
+    os.utime(store.path(KEY), ns=(1, 1))  # the oldest
+    store.metric(("time",), hierarchy, lambda: porto.time_h)
+    store.metric(("m",), hierarchy, lambda: 2 * porto.length_mi)  # over the budget: one goes
+    assert not store.path(KEY).exists()
+    assert store.path(("time",)).exists() and store.path(("m",)).exists()
+    assert float(one.arcs[0][-1]) >= 0  # a process that maps a removed file still reads it

@@ -19,6 +19,7 @@ from pyproj import Geod
 
 import vpcro
 from vpcro import VpcroError, load_network
+from vpcro.core import network as network_module
 from vpcro.core.traffic import CLASSES, METRES_PER_MILE, SPEED_MPH
 
 
@@ -367,8 +368,11 @@ def test_two_way_segment_adds_the_reverse_with_reversed_geometry(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["porto", "helsinki"])
-def test_route_coordinates_as_json_text_read_back_as_its_geometry(name):
+@pytest.mark.parametrize("per_route", [False, True])
+def test_route_coordinates_as_json_text_read_back_as_its_geometry(name, per_route, monkeypatch):
     net = vpcro.load_network(name)
+    if per_route:  # a region's: the route's points written when it is asked for
+        monkeypatch.setattr(network_module, "MAX_TEXT_POINTS", 0)
     rng = np.random.default_rng(4)
     for o in rng.integers(net.n_nodes, size=5).tolist():
         tree = vpcro.tree(net, o, "distance")

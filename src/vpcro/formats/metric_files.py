@@ -84,10 +84,16 @@ class MetricFiles:
     folder
         An existing folder of this process's (and its workers'), where metric files are
         written and read.
+    max_bytes
+        The most bytes of metric files the folder keeps (None: no bound): past it, writing one
+        removes those least recently written or read (a process that still maps one keeps
+        its pages until it drops it), so that a service's one-off vehicles cannot fill the
+        disk.
     """
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, max_bytes: int | None = None):
         self.folder = Path(folder)
+        self.max_bytes = max_bytes
         #: Files refused (damaged, or of another hierarchy) and customized again.
         self.refused = 0
 
@@ -161,6 +167,10 @@ class MetricFiles:
         if [_crc(a) for a in mapped] != doc["crc32"]:
             self.refused += 1
             return None
+        try:
+            os.utime(path)  # read: the last to be removed (``max_bytes``)
+        except OSError:
+            pass
         return cch.Metric.of_arrays(hierarchy, mapped[0], tuple(mapped[1:]))
 
     def _write(self, key: tuple, hierarchy: cch.Hierarchy, weights: np.ndarray,
@@ -195,7 +205,33 @@ class MetricFiles:
             except OSError:
                 pass
             raise
+        self._trim(path)
         # Mapped again read-only: what every process reads is the file, as it was renamed.
         mapped = [np.asarray(np.memmap(path, dtype=d, mode="r", offset=offset, shape=(length,)))
                   for _, d, length, offset in arrays]
         return cch.Metric.of_arrays(hierarchy, mapped[0], tuple(mapped[1:]))
+
+    def _trim(self, keep: Path) -> None:
+        """Remove the metric files least recently written or read until ``max_bytes`` holds
+        (``keep``, the one just written, stays)."""
+        if self.max_bytes is None:
+            return
+        found = []
+        for entry in os.scandir(self.folder):
+            if entry.name.endswith(SUFFIX) and entry.is_file(follow_symlinks=False):
+                try:
+                    st = entry.stat(follow_symlinks=False)
+                except OSError:
+                    continue
+                found.append((st.st_mtime_ns, st.st_size, Path(entry.path)))
+        total = sum(size for _, size, _ in found)
+        for _, size, path in sorted(found):
+            if total <= self.max_bytes:
+                break
+            if path != keep:
+                try:
+                    path.unlink()
+                    path.with_suffix(".lock").unlink(missing_ok=True)
+                except OSError:
+                    continue
+                total -= size

@@ -197,7 +197,7 @@ def create_app(config: ServiceConfig = ServiceConfig(), *, net: Network | None =
     if config.metric_cache_mb is not None:
         points.max_metric_bytes = config.metric_cache_mb << 20
     if config.metric_folder is not None:
-        points.store = MetricFiles(config.metric_folder)
+        points.store = MetricFiles(config.metric_folder, max_bytes=points.max_metric_bytes)
     if engine.net.n_nodes >= point.MIN_NODES and cch.available():
         # Point queries on the contraction hierarchy from the first request: distinct origins
         # leave a tree cache little to reuse. From the order saved beside the network when
