@@ -236,6 +236,20 @@ def _prepared(net: Network) -> _Prepared:
     return found
 
 
+def _property_columns(properties: Sequence, keys: tuple[str, ...]) -> list[list]:
+    """Each feature's value of each key, a text or None (what is not a text names nothing):
+    from a saved network's columns where it has them (``column``), else feature by feature."""
+    column = getattr(properties, "column", None)
+    out = []
+    for key in keys:
+        values = column(key) if column is not None else None
+        if values is None and column is None:
+            values = [p.get(key) for p in properties]
+        out.append([v if isinstance(v, str) else None for v in values]
+                   if values is not None else [None] * len(properties))
+    return out
+
+
 def _split(value: Any) -> tuple[str, ...]:
     """The distinct parts of a ";"-separated text, in order."""
     if not isinstance(value, str):
@@ -275,21 +289,30 @@ def _streets(net: Network) -> Streets:
     texts: dict[str, int] = {"": 0}
     parts: dict[frozenset, int] = {frozenset(): 0}
     n_features = len(net.properties)
-    columns = {k: np.zeros(n_features + 1, dtype=np.int32)  # the last entry: no feature
-               for k in ("name", "ref", "label", "names", "refs", "road")}
-    f_round = np.zeros(n_features + 1, dtype=bool)
-    for f, props in enumerate(net.properties):
-        names, refs = _split(props.get("name")), _split(props.get("ref"))
-        road = props.get("highway")
+    # Per distinct (name, ref, highway, junction), made once: a region's millions of features
+    # share some thousands, and a saved network's columns are read whole, not a feature's
+    # dictionary at a time.
+    values = _property_columns(net.properties, ("name", "ref", "highway", "junction"))
+    distinct: dict[tuple, int] = {}
+    which = np.fromiter((distinct.setdefault(key, len(distinct)) for key in zip(*values)),
+                        dtype=np.int64, count=n_features)
+    rows = {k: np.zeros(len(distinct) + 1, dtype=np.int32)  # the last entry: no feature
+            for k in ("name", "ref", "label", "names", "refs", "road")}
+    row_round = np.zeros(len(distinct) + 1, dtype=bool)
+    for i, (name, ref, road, junction) in enumerate(distinct):
+        names, refs = _split(name), _split(ref)
         road = road.strip() if isinstance(road, str) else ""
         row = {"name": " / ".join(names), "ref": " / ".join(refs), "road": road,
                "label": street(names, refs, road)}
         for key, text in row.items():
-            columns[key][f] = texts.setdefault(text, len(texts))
-        columns["names"][f] = parts.setdefault(frozenset(names), len(parts))
-        columns["refs"][f] = parts.setdefault(frozenset(refs), len(parts))
-        f_round[f] = props.get("junction") in _ROUNDABOUT
-    columns["label"][n_features] = texts.setdefault(UNNAMED, len(texts))
+            rows[key][i] = texts.setdefault(text, len(texts))
+        rows["names"][i] = parts.setdefault(frozenset(names), len(parts))
+        rows["refs"][i] = parts.setdefault(frozenset(refs), len(parts))
+        row_round[i] = junction in _ROUNDABOUT
+    rows["label"][len(distinct)] = texts.setdefault(UNNAMED, len(texts))
+    which = np.append(which, len(distinct))
+    columns = {k: v[which] for k, v in rows.items()}
+    f_round = row_round[which]
     feature = np.where((net.feature >= 0) & (net.feature < n_features), net.feature, n_features)
 
     def frozen(a: np.ndarray) -> np.ndarray:
