@@ -226,3 +226,48 @@ def test_forked_workers_share_the_app_and_hold_little_of_their_own(server):
     assert len(own) == 2
     # A worker that loaded its own app would hold about as much as the server's process.
     assert max(own) < 0.25 * app, (own, app)
+
+
+def _metric_mappings(pid: int) -> dict[str, int]:
+    """The customized metric files a process maps, each with its private bytes."""
+    found: dict[str, int] = {}
+    name = None
+    with open(f"/proc/{pid}/smaps") as fh:
+        for line in fh:
+            fields = line.split()
+            if "-" in fields[0] and not fields[0].endswith(":"):
+                name = fields[-1] if fields[-1].endswith(".metric") else None
+                if name:
+                    found.setdefault(name, 0)
+            elif name and fields[0] in ("Private_Clean:", "Private_Dirty:"):
+                found[name] += int(fields[1]) * 1024
+    return found
+
+
+def test_forked_workers_map_the_same_customized_metric_files():
+    if not Path("/proc/self/smaps").exists():
+        pytest.skip("reads /proc/PID/smaps (Linux)")
+    porto = vpcro.load_network("porto")
+    with serving("porto", "--workers", "2") as s:
+        ids = porto.node_ids
+        for k in range(20):  # both workers answer some
+            doc = {"origin": ids[k * 97], "destination": ids[-1 - k * 89], "vehicle": "PHEV20"}
+            assert s.call("POST", "/v1/route", doc)[0] == 200
+        workers = _workers_of(s.process.pid)
+        mapped = [_metric_mappings(w) for w in workers]
+        assert len(mapped) == 2 and mapped[0] and set(mapped[0]) == set(mapped[1])
+        folder = {Path(p).parent for p in mapped[0]}
+        assert len(folder) == 1
+        folder = folder.pop()
+        assert folder.name.startswith(f"vpcro-metrics-{s.process.pid}-")
+        # Every metric of the library: distance, time, and the vehicles' gallons and kWh.
+        assert len(mapped[0]) == 2 + len({k for v in vpcro.load_vehicles().values()
+                                          for k in _cost_keys(v)})
+        assert all(private == 0 for m in mapped for private in m.values())
+    assert not folder.exists()  # removed with the server
+
+
+def _cost_keys(vehicle) -> tuple:
+    from vpcro.core import point
+
+    return point._metric_keys("cost", vehicle)
