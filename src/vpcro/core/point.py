@@ -556,14 +556,13 @@ class PointEngine:
         if ws is None:
             net, n, m = self.net, self.net.n_nodes, self.net.n_segments
             with self._lock:
-                if self._csr is None:  # read only: one copy for every thread
-                    self._csr = (_own(net.indptr, np.int64), _own(net.head, np.int64),
-                                 _own(net.tail, np.int64))
+                if self._csr is None:  # read only: the network's own (mapped) arrays
+                    self._csr = (_int64(net.indptr), _int64(net.head), _int64(net.tail))
             ws = self._workspace.arrays = _Workspace(
                 *self._csr, np.full(n, np.inf), np.full(n, -1, dtype=np.int64),
                 np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros(n),
                 np.zeros(max(n, m), dtype=np.int64))
-        ws.reached = kernels.reach(ws.indptr, ws.head, _own(weights, np.float64), int(origin),
+        ws.reached = kernels.reach(ws.indptr, ws.head, _float64(weights), int(origin),
                                    int(destination), float(limit), ws.dist, ws.pred, ws.pos,
                                    ws.touched, ws.reached, ws.hd, ws.hn)
         return Reach(ws, int(origin), float(limit))
@@ -629,6 +628,18 @@ def _own(x: np.ndarray, dtype) -> np.ndarray:
     are compiled for writeable arrays)."""
     a = np.ascontiguousarray(x, dtype=dtype)
     return a if a.flags.writeable else a.copy()
+
+
+def _int64(x: np.ndarray) -> np.ndarray:
+    """``x`` as contiguous int64, read-only or not: no copy where it is one already (a mapped
+    network's arrays, shared by a service's workers; a copy was 240 MB a worker on a region
+    of 12.5 million segments)."""
+    return np.ascontiguousarray(x, dtype=np.int64)
+
+
+def _float64(x: np.ndarray) -> np.ndarray:
+    """``_int64`` for weights (a metric's, mapped from its file: no copy of 100 MB a query)."""
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _weights(net: Network, key: tuple, vehicle: Vehicle | None) -> np.ndarray:
