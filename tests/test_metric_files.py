@@ -184,3 +184,23 @@ def test_the_folder_keeps_its_budget_of_files_the_least_recently_used_removed(
     assert not store.path(KEY).exists()
     assert store.path(("time",)).exists() and store.path(("m",)).exists()
     assert float(one.arcs[0][-1]) >= 0  # a process that maps a removed file still reads it
+
+
+def _file_rss() -> int:
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) * 1024 for line in fh if line.startswith("RssFile:"))
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="Linux's /proc needed")
+def test_a_supervisor_drops_the_mapped_pages_it_read_and_reads_them_back_the_same(
+        tmp_path, porto, hierarchy):
+    from vpcro._io import release_mapped_pages
+
+    big = np.arange(8_000_000, dtype=np.float64)  # 64 MB, in a file mapped read-only
+    np.save(tmp_path / "a.npy", big)
+    mapped = np.load(tmp_path / "a.npy", mmap_mode="r")
+    total = float(mapped.sum())  # every page resident
+    before = _file_rss()
+    assert release_mapped_pages() >= big.nbytes
+    assert _file_rss() < before - big.nbytes // 2
+    assert float(mapped.sum()) == total == float(big.sum())  # back from the page cache

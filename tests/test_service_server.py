@@ -229,7 +229,8 @@ def test_forked_workers_share_the_app_and_hold_little_of_their_own(server):
 
 
 def _metric_mappings(pid: int) -> dict[str, int]:
-    """The customized metric files a process maps, each with its private bytes."""
+    """The customized metric files a process maps, each with the bytes of its own copies of
+    their pages (anonymous: written, or copied on write)."""
     found: dict[str, int] = {}
     name = None
     with open(f"/proc/{pid}/smaps") as fh:
@@ -239,7 +240,7 @@ def _metric_mappings(pid: int) -> dict[str, int]:
                 name = fields[-1] if fields[-1].endswith(".metric") else None
                 if name:
                     found.setdefault(name, 0)
-            elif name and fields[0] in ("Private_Clean:", "Private_Dirty:"):
+            elif name and fields[0] == "Anonymous:":
                 found[name] += int(fields[1]) * 1024
     return found
 
@@ -263,7 +264,8 @@ def test_forked_workers_map_the_same_customized_metric_files():
         # Every metric of the library: distance, time, and the vehicles' gallons and kWh.
         assert len(mapped[0]) == 2 + len({k for v in vpcro.load_vehicles().values()
                                           for k in _cost_keys(v)})
-        assert all(private == 0 for m in mapped for private in m.values())
+        # Their pages are the files' (the page cache's), none a copy of the worker's own.
+        assert all(own == 0 for m in mapped for own in m.values())
     assert not folder.exists()  # removed with the server
 
 

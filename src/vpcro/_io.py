@@ -687,6 +687,41 @@ def keep_loaded() -> None:
     gc.freeze()
 
 
+#: ``madvise``'s advice to drop a range's pages from the process (``MADV_DONTNEED``, Linux).
+_MADV_DONTNEED = 4
+
+
+def release_mapped_pages() -> int:
+    """Drop from this process the resident pages of its shared read-only file mappings (a
+    network folder's arrays, customized metrics' files), and say how many bytes they were.
+
+    The pages stay in the page cache, and a process that reads one again has it back at once
+    (a minor fault); a process that will read few of them (a service's supervisor, which
+    loaded and warmed the app that its workers serve) then holds none of those it read only
+    while warming, and a worker forked from it counts only the pages it reads itself (on a
+    region of 12.5 million segments, 2 GB of the network folder's pages that the warm-ups
+    read). Only mappings both shared and read-only are dropped: their pages are the file's,
+    so nothing written is lost. Does nothing (0) where ``/proc/self/maps`` or ``madvise``
+    is missing.
+    """
+    try:
+        with open("/proc/self/maps") as fh:
+            lines = fh.read().splitlines()
+        madvise = ctypes.CDLL(None, use_errno=True).madvise
+    except (OSError, AttributeError):
+        return 0
+    madvise.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
+    released = 0
+    for line in lines:
+        fields = line.split()
+        if len(fields) < 6 or fields[1] != "r--s" or not fields[5].startswith("/"):
+            continue
+        start, end = (int(x, 16) for x in fields[0].split("-"))
+        if madvise(start, end - start, _MADV_DONTNEED) == 0:
+            released += end - start
+    return released
+
+
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """Run a block with the cyclic garbage collector paused (it is restored after).

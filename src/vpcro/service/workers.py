@@ -25,7 +25,7 @@ from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
 from .._lru import LRU
-from .._io import keep_loaded
+from .._io import keep_loaded, release_mapped_pages
 from .._processes import die_with_parent, start_method
 from .guards import error_body
 
@@ -375,6 +375,9 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
         if hasattr(config, "get_loop_factory"):
             config.get_loop_factory()  # imports the event loop's module (uvloop): shared too
         keep_loaded()
+        # What the warm-ups read of mapped files is in the page cache: a worker reads there
+        # what it needs, and counts no page the supervisor read only while warming.
+        release_mapped_pages()
     parent = os.getpid()
     procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
     started = [0.0] * workers
