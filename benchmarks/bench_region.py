@@ -203,10 +203,12 @@ def _serve(folder: Path, workers: int, requests: int) -> dict:
             ok = bench_service.precheck(server.url, bodies, 4)[0]
             answer_s = time.perf_counter() - start
             pids = process_rss(server.proc.pid)
+            own = [_smaps(p, "Private_Clean:") + _smaps(p, "Private_Dirty:")
+                   for p in pids if p != server.proc.pid]
             return {"stopped": False, "ready_s": ready_s, "answered": len(ok),
                     "sent": len(bodies), "answer_s": answer_s, "rss": sum(pids.values()),
                     "pss": sum(_smaps(p, "Pss:") for p in pids), "processes": len(pids),
-                    "peak_rss": peak[0]}
+                    "peak_rss": peak[0], "worker_private": own}
         finally:
             done.set()
             server.stop()
@@ -300,7 +302,10 @@ def main(argv: list[str] | None = None) -> int:
               f"(the saved order, contraction and the library's metrics), "
               f"{serve['answered']} of {serve['sent']} route requests answered in "
               f"{serve['answer_s']:.1f} s on 4 connections; {serve['processes']} processes "
-              f"together: RSS {serve['rss'] / 1e9:.2f} GB, PSS {serve['pss'] / 1e9:.2f} GB")
+              f"together: RSS {serve['rss'] / 1e9:.2f} GB, PSS {serve['pss'] / 1e9:.2f} GB; "
+              "each worker's private memory (USS: its own pages, and file pages no other "
+              "process maps) "
+              + ", ".join(f"{b / 1e9:.2f} GB" for b in serve["worker_private"]))
     batch = _batch(folder, args.cache, args.batch, env_python) if args.batch > 0 else None
     if batch:
         print(f"vpcro batch --workers 1, {args.batch} CV queries (objective all): "
