@@ -722,6 +722,20 @@ def release_mapped_pages() -> int:
     return released
 
 
+def release_free_heap() -> bool:
+    """Give the C heap's free memory back to the system (glibc's ``malloc_trim``), so that
+    what a start-up freed (the contraction's temporary lists: half a gigabyte on a region of
+    5 million nodes) is not resident in a service's supervisor and every worker forked from
+    it. Whether it could be asked (False where the C library has no ``malloc_trim``)."""
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return False
+    trim.argtypes = (ctypes.c_size_t,)
+    trim(0)
+    return True
+
+
 @contextmanager
 def paused_gc() -> Iterator[None]:
     """Run a block with the cyclic garbage collector paused (it is restored after).

@@ -25,7 +25,7 @@ from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
 
 from .._errors import VpcroError
 from .._lru import LRU
-from .._io import keep_loaded, release_mapped_pages
+from .._io import keep_loaded, release_free_heap, release_mapped_pages
 from .._processes import die_with_parent, start_method
 from .guards import error_body
 
@@ -378,6 +378,7 @@ def run_workers(workers: int, options: dict, app: Any = None) -> None:
         # What the warm-ups read of mapped files is in the page cache: a worker reads there
         # what it needs, and counts no page the supervisor read only while warming.
         release_mapped_pages()
+        release_free_heap()
     parent = os.getpid()
     procs: list[multiprocessing.process.BaseProcess | None] = [None] * workers
     started = [0.0] * workers
