@@ -79,12 +79,30 @@ def _point_json(point: Any) -> str:
     return "[" + ",".join(map(repr, point)) + "]"
 
 
+def _points_json(points: np.ndarray) -> str:
+    """Positions (one a row) as a JSON array: ``_point_json``'s text, written by orjson where
+    it is installed (the service's dependency; 60 times quicker than repr point by point: 3 ms
+    for a route of 15,000 points)."""
+    try:
+        import orjson
+    except ImportError:
+        return "[" + ",".join(map(_point_json, points.tolist())) + "]"
+    return orjson.dumps(np.ascontiguousarray(points, dtype=np.float64),
+                        option=orjson.OPT_SERIALIZE_NUMPY).decode("ascii")
+
+
 def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """The indices ``starts[0]:ends[0]``, then ``starts[1]:ends[1]``, ..., in one array (the
     segments leaving some nodes, from ``indptr``; the points of some segments)."""
     count = np.asarray(ends) - np.asarray(starts)
     return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
 
+
+#: The most points a network's segments may have for their JSON text to be written once for
+#: every route (``Network.path_coordinates_json``): 18 MB of text on Porto all-roads' 0.6
+#: million. Beyond it (a region of millions of segments: gigabytes of text, and several times
+#: that in the strings it is joined from) a route's points are written when it is asked for.
+MAX_TEXT_POINTS = 20_000_000
 
 #: The network's per-segment arrays (one entry per directed segment, in CSR order) that a saved
 #: network carries as they are: a new per-segment property is saved and read back by naming it
@@ -360,14 +378,17 @@ class Network:
         return replace(self, geometries=(), properties=(), _geometry_buffer=None)
 
     def warm(self) -> Network:
-        """Build now what answering routes reads (every segment's coordinates, as numbers and
-        as JSON text, the index of nearest nodes, the ids as an array, the segments by their
-        ends), so that no request
-        pays for it: a server's, before it serves (on Porto all-roads about 2 s, and a million
+        """Build now what answering routes reads (every segment's coordinates, as numbers and,
+        up to ``MAX_TEXT_POINTS``, as JSON text, the index of nearest nodes, the ids as an
+        array, the segments by their ends), so that no request pays for it: a server's,
+        before it serves (on Porto all-roads about 2 s, and a million
         temporary objects that would otherwise be made during a request). Returns the
         network."""
         with paused_gc():  # what it makes all lives on: the collector would rescan the network
-            self._coordinates, self._segment_texts, self._spatial_index  # noqa: B018
+            coords, _ = self._coordinates
+            if len(coords) <= MAX_TEXT_POINTS:
+                self._segment_texts  # noqa: B018
+            self._spatial_index  # noqa: B018
             self.node_id_array, self.pair_order, self.pair_shared  # noqa: B018
         return self
 
@@ -633,6 +654,8 @@ class Network:
         writing a route's thousand floats on every request (a quarter of a request's time)."""
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
+        if len(coords) > MAX_TEXT_POINTS:
+            return _points_json(self.path_coordinates(segs))
         text, first, end = self._segment_texts
         joined = text[index_ranges(first[segs], end[segs])].tobytes().decode("ascii")
         return "[" + _point_json(coords[start[segs[0]]].tolist()) + joined + "]"
