@@ -335,6 +335,41 @@ def test_a_mapped_network_is_file_pages_that_processes_share(tmp_path):
     assert file >= 0.5 * arrays and anon < 0.25 * arrays, (anon, file, arrays)
 
 
+def test_a_big_network_draws_a_route_from_its_own_segments_points(tmp_path, monkeypatch,
+                                                                   library):
+    """Above ``MAX_WHOLE_POINTS_SEGMENTS`` segments a route's points, JSON and tolled stretches
+    are read off the position buffer for its segments alone, and are what every segment's
+    points made once give."""
+    import vpcro.core.network as network
+
+    doc, net = load_network_document("porto")
+    write_binary_network(doc, net, tmp_path / "p.vpcro")
+    whole = load_network(tmp_path / "p.vpcro")
+    monkeypatch.setattr(network, "MAX_WHOLE_POINTS_SEGMENTS", 0)
+    alone = load_network(tmp_path / "p.vpcro")
+    rng = np.random.default_rng(3)
+    tolled = 0
+    for o, d in rng.integers(0, net.n_nodes, size=(30, 2)).tolist():
+        ids = net.node_ids
+        try:
+            a = vpcro.compare(whole, ids[o], ids[d], library["CV"])
+        except VpcroError:
+            continue
+        b = vpcro.compare(alone, ids[o], ids[d], library["CV"])
+        for k, r in a.routes.items():
+            assert b.routes[k].geometry() == r.geometry()
+            assert b.routes[k].coordinates_json() == r.coordinates_json()
+            assert json.loads(r.coordinates_json()) == r.geometry()
+            assert b.routes[k].toll_stretches() == r.toll_stretches()
+            tolled += bool(r.toll_stretches())
+    assert tolled  # Porto's tolled motorways are on some of them
+    segs = rng.integers(0, net.n_segments, size=200).tolist()
+    assert [alone.segment_geometry(s) for s in segs] == [whole.segment_geometry(s) for s in segs]
+    assert "_coordinates" not in alone.__dict__  # no segment's points but the routes'
+    # With an altitude on some positions only (the hand-made network), none is kept, as before.
+    round_trip(hand_made(), tmp_path / "h.vpcro")
+
+
 def test_traffic_apply_writes_a_folder(tmp_path):
     doc, net = load_network_document("example-grid")
     data = tmp_path / "t.csv"

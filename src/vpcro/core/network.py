@@ -86,6 +86,10 @@ def index_ranges(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return np.repeat(ends - np.cumsum(count), count) + np.arange(int(count.sum()))
 
 
+#: The most segments a network may have for a route's points to be read from every segment's,
+#: made once (``Network.points_of``): 1 GB and 3 GB of temporaries on a region of 12.5 million
+#: segments, tens of MB and a fraction of a second on a metropolitan network.
+MAX_WHOLE_POINTS_SEGMENTS = 2_000_000
 #: The network's per-segment arrays (one entry per directed segment, in CSR order) that a saved
 #: network carries as they are: a new per-segment property is saved and read back by naming it
 #: here. ``traffic`` and ``time_h`` depend on the traffic period and are saved per period.
@@ -562,8 +566,31 @@ class Network:
             ``[lon, lat]`` points (``[lon, lat, altitude]`` where every position of the
             network's file has one), the caller's.
         """
-        coords, start = self._coordinates
-        return coords[start[s]:start[s + 1]].tolist()
+        coords, first, end = self.points_of(np.array([s], dtype=np.int64))
+        return coords[int(first[0]):int(end[0])].tolist()
+
+    def points_of(self, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Some segments' points (``segment_geometry``'s), read without every segment's.
+
+        Parameters
+        ----------
+        segments
+            Segment indices.
+
+        Returns
+        -------
+        (coords, first, end) : numpy.ndarray
+            ``coords[first[k]:end[k]]`` are ``segments[k]``'s points: every segment's points
+            (``segment_coordinates``, made once), unless the network has more than
+            ``MAX_WHOLE_POINTS_SEGMENTS`` segments and they are not made yet (``warm``); then
+            only these segments' points, read off the buffer of its features' positions.
+        """
+        segs = np.asarray(segments, dtype=np.int64)
+        if not self._points_per_route:
+            coords, start = self._coordinates
+            return coords, start[segs], start[segs + 1]
+        coords, start = self._buffer_points(segs)
+        return coords, start[:-1], start[1:]
 
     @cached_property
     def pair_order(self) -> tuple[np.ndarray, np.ndarray]:
@@ -621,9 +648,8 @@ class Network:
 
     def path_coordinates(self, segments: np.ndarray) -> np.ndarray:
         """``path_geometry`` as an array, one row a point."""
-        coords, start = self._coordinates
-        segs = np.asarray(segments, dtype=np.int64)
-        first, end = start[segs], start[segs + 1]
+        coords, first, end = self.points_of(segments)
+        first = first.copy()
         first[1:] += 1  # each later segment's first point is the previous one's last
         return coords[index_ranges(first, end)]
 
@@ -631,6 +657,9 @@ class Network:
         """``path_geometry`` as JSON text (a GeoJSON LineString's ``coordinates``), joined from
         each segment's points written once: the service embeds it in its answer instead of
         writing a route's thousand floats on every request (a quarter of a request's time)."""
+        if "_segment_texts" not in self.__dict__ and self._points_per_route:
+            return "[" + ",".join(map(_point_json, self.path_coordinates(segments).tolist())) \
+                + "]"
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
         text, first, end = self._segment_texts
@@ -659,7 +688,7 @@ class Network:
         # position keeps its altitude only where every segment's positions have one (a segment
         # without its own geometry runs between its nodes, which have none).
         if self._geometry_buffer is not None:
-            return self._buffer_coordinates()
+            return self._buffer_points()
         arrays = [_points(c) for c in self.geometries]
         own = [arrays[f] if 0 <= f < len(arrays) else None for f in self.feature.tolist()]
         width = 3 if own and all(a is not None and a.shape[1] == 3 for a in own) else 2
@@ -675,34 +704,63 @@ class Network:
                   else np.zeros((0, width)))
         return _frozen(coords), _frozen(start)
 
-    def _buffer_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        """``_coordinates`` read off ``_geometry_buffer`` with whole-array operations."""
+    @property
+    def _points_per_route(self) -> bool:
+        """Whether a route's points are read off the position buffer for its segments alone
+        (``points_of``), not from every segment's made once."""
+        return (self.n_segments > MAX_WHOLE_POINTS_SEGMENTS and self._geometry_buffer is not None
+                and "_coordinates" not in self.__dict__)
+
+    def _buffer_points(self, segs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The points of ``segs`` (every segment by default: ``_coordinates``) read off
+        ``_geometry_buffer`` with whole-array operations, end to end, and where each one's
+        begin (one more entry than segments)."""
         positions, offsets = self._geometry_buffer
-        feat = self.feature
+        if segs is None:
+            feat, rev, tail, head = self.feature, self.reversed, self.tail, self.head
+        else:
+            feat, rev, tail, head = (a[segs] for a in (self.feature, self.reversed, self.tail,
+                                                        self.head))
+        n = len(feat)
         own = (feat >= 0) & (feat < len(offsets) - 1)
         f = np.where(own, feat, 0)
         first = np.where(own, offsets[f], 0)
         count = np.where(own, offsets[f + 1] - first, 2)
         own &= count > 0
         count = np.where(own, count, 2)
-        start = np.zeros(self.n_segments + 1, dtype=np.int64)
+        start = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(count, out=start[1:])
-        seg = np.repeat(np.arange(self.n_segments), count)
+        seg = np.repeat(np.arange(n), count)
         k = np.arange(int(start[-1])) - start[seg]  # each point's place in its segment
-        k = np.where(self.reversed[seg], count[seg] - 1 - k, k)
+        k = np.where(rev[seg], count[seg] - 1 - k, k)
         mine = own[seg]
         at = first[seg[mine]] + k[mine]
-        width = 3 if positions.shape[1] == 3 and bool(own.all()) and not bool(
-            np.isnan(positions[at, 2]).any()) else 2
+        width = self._buffer_width
         coords = np.empty((int(start[-1]), width))
         coords[mine] = positions[at, :width]
         # A segment without its own positions runs straight between its nodes (reversed, as
         # the features' lists are, when it is the reverse direction).
         other = seg[~mine]
-        ends = np.where(k[~mine] == 0, self.tail[other], self.head[other])
+        ends = np.where(k[~mine] == 0, tail[other], head[other])
         coords[~mine, 0] = self.lon[ends]
         coords[~mine, 1] = self.lat[ends]
         return _frozen(coords), _frozen(start)
+
+    @cached_property
+    def _buffer_width(self) -> int:
+        """2, or 3 where every segment has positions of its own and each has an altitude: a
+        position keeps its altitude only then (``_coordinates``)."""
+        positions, offsets = self._geometry_buffer
+        if positions.shape[1] != 3:
+            return 2
+        feat = self.feature
+        if not ((feat >= 0) & (feat < len(offsets) - 1)).all():
+            return 2
+        if (offsets[feat + 1] == offsets[feat]).any():
+            return 2
+        used = np.zeros(len(offsets) - 1, dtype=bool)
+        used[feat] = True
+        return 2 if np.isnan(positions[np.repeat(used, np.diff(offsets)), 2]).any() else 3
 
     def segment_properties(self, s: int) -> Mapping[str, Any]:
         """The pass-through properties of a segment's source feature.

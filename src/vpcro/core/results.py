@@ -166,8 +166,8 @@ class Route:
         first, last = np.flatnonzero(edge == 1), np.flatnonzero(edge == -1) - 1
         # Where each segment's points begin in geometry(): every segment after the first adds
         # its points but the first (the previous one's last).
-        _, start = self.net.segment_coordinates()
-        points = start[segs + 1] - start[segs]
+        _, at, to = self.net.points_of(segs)
+        points = to - at
         begin = np.r_[0, np.cumsum(points - 1)[:-1]]
         end = begin + points - 1
         return [{"segments": [int(a), int(b)], "coordinates": [int(begin[a]), int(end[b])]}
