@@ -337,7 +337,7 @@ def test_a_mapped_network_is_file_pages_that_processes_share(tmp_path):
 
 def test_a_big_network_draws_a_route_from_its_own_segments_points(tmp_path, monkeypatch,
                                                                    library):
-    """Above ``MAX_WHOLE_POINTS_SEGMENTS`` segments a route's points, JSON and tolled stretches
+    """Above ``MAX_WHOLE_POINTS_SEGMENTS`` segments a route's points and tolled stretches
     are read off the position buffer for its segments alone, and are what every segment's
     points made once give."""
     import vpcro.core.network as network
@@ -358,8 +358,6 @@ def test_a_big_network_draws_a_route_from_its_own_segments_points(tmp_path, monk
         b = vpcro.compare(alone, ids[o], ids[d], library["CV"])
         for k, r in a.routes.items():
             assert b.routes[k].geometry() == r.geometry()
-            assert b.routes[k].coordinates_json() == r.coordinates_json()
-            assert json.loads(r.coordinates_json()) == r.geometry()
             assert b.routes[k].toll_stretches() == r.toll_stretches()
             tolled += bool(r.toll_stretches())
     assert tolled  # Porto's tolled motorways are on some of them

@@ -657,9 +657,6 @@ class Network:
         """``path_geometry`` as JSON text (a GeoJSON LineString's ``coordinates``), joined from
         each segment's points written once: the service embeds it in its answer instead of
         writing a route's thousand floats on every request (a quarter of a request's time)."""
-        if "_segment_texts" not in self.__dict__ and self._points_per_route:
-            return "[" + ",".join(map(_point_json, self.path_coordinates(segments).tolist())) \
-                + "]"
         coords, start = self._coordinates
         segs = np.asarray(segments, dtype=np.int64)
         text, first, end = self._segment_texts
