@@ -256,6 +256,39 @@ def test_chunking_does_not_change_the_study(helsinki, cases):
     assert "cv_hev" in one.samples
 
 
+def test_a_chunk_in_parts_is_the_chunk(helsinki, cases, monkeypatch):
+    """A chunk's pairs made part by part (an origin of a region has millions) are the chunk's,
+    column by column, and a study tallied part by part is the same study."""
+    from vpcro.study import run as study_run
+    from vpcro.study.chunks import route_chunk_parts
+    from vpcro.study.stats import Tally
+
+    origins = pick_origins(helsinki, 3, 2)
+    whole = route_chunk(helsinki, cases, origins, values_of_time=(0.0, 20.0))
+    parts = list(route_chunk_parts(helsinki, cases, origins, values_of_time=(0.0, 20.0),
+                                   pairs_per_part=37))
+    assert len(parts) == -(-len(whole) // 37) > 5
+    for name in ("origin", "destination"):
+        assert np.array_equal(np.concatenate([getattr(p, name) for p in parts]),
+                              getattr(whole, name))
+    for key, col in whole.routes.items():
+        assert np.array_equal(np.concatenate([p.routes[key] for p in parts]), col), key
+    for i, cols in enumerate(whole.cases):
+        assert all(p.tree_case == whole.tree_case for p in parts)
+        for key, col in cols.items():
+            assert np.array_equal(np.concatenate([p.cases[i][key] for p in parts]), col,
+                                  equal_nan=col.dtype.kind == "f"), key
+    merged = Tally.of(parts[0], cases)
+    for p in parts[1:]:
+        merged = merged.merge(Tally.of(p, cases))
+    assert dataclasses.replace(merged, chunks=1).to_dict() == Tally.of(whole, cases).to_dict()
+    # A study without a dataset is tallied so: the same study as with its chunks whole.
+    alone = run_study(helsinki, cases, origins=origins, seed=2)
+    monkeypatch.setattr(study_run, "PAIRS_PER_CHUNK", 37)
+    in_parts = run_study(helsinki, cases, origins=origins, seed=2)
+    assert_same_study(alone, in_parts)
+
+
 def read_folder(folder):
     """A study folder's datasets: its parts' paths, and each dataset as one table."""
     import pyarrow.parquet as pq

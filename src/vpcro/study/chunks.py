@@ -11,7 +11,7 @@ destination, as in the pairs dataset.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 
@@ -121,33 +121,51 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
     -------
     Chunk
     """
+    (chunk,) = route_chunk_parts(net, cases, origins, prices=prices,
+                                 values_of_time=values_of_time)
+    return chunk
+
+
+def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
+                      prices: Prices = Prices(), values_of_time: Sequence[float] = (),
+                      pairs_per_part: int | None = None) -> Iterator[Chunk]:
+    """``route_chunk``'s pairs in consecutive parts of at most ``pairs_per_part`` pairs (one
+    part for None), each a ``Chunk`` of the same origins: the chunk's trees are searched and
+    priced once, and only a part's columns are made at a time. On a region one origin has
+    millions of pairs, and a chunk's columns (about 1.5 kB a pair for the default cases) would
+    not fit in memory: its parts, tallied one by one, do.
+
+    Yields
+    ------
+    Chunk
+        The parts in pair order; their concatenation is ``route_chunk``'s chunk.
+    """
     origins = np.asarray(origins, dtype=np.int64)
     k, n = len(origins), net.n_nodes
     layers = segment_layers(net)
     static = {s: trees(net, origins, s) for s in BASELINES}
-    pair_flat = np.sort(static["distance"].levels.flat)
+    every_pair = np.sort(static["distance"].levels.flat)
     place = np.empty(k * n, dtype=np.int64)
-    place[pair_flat] = np.arange(len(pair_flat))
+    place[every_pair] = np.arange(len(every_pair))
+    part = [slice(None)]
 
     gathers: dict[int, np.ndarray] = {}
 
     def on_pairs(lv: Levels, values: np.ndarray) -> np.ndarray:
         # Every tree of the chunk reaches the same nodes (they search the same graph): each
-        # pair's position in the tree's order, once per tree, then a gather of rows per use.
+        # pair's position in the tree's order, once per tree, then a gather of the part's rows
+        # per use.
         if id(lv) not in gathers:
             # Each pair's own position (a plug-in hybrid's routes with tolls may pass a node
             # by another route than its own: ``Levels.shown``).
             own = np.arange(len(lv)) if lv.shown is None else np.flatnonzero(lv.shown)
-            at = np.empty(len(pair_flat), dtype=np.int64)
+            at = np.empty(len(every_pair), dtype=np.int64)
             at[place[lv.flat[own]]] = own
             gathers[id(lv)] = at
-        return np.take(values, gathers[id(lv)], axis=0)
+        return np.take(values, gathers[id(lv)][part[0]], axis=0)
 
-    routes: dict[str, np.ndarray] = {}
-    for s, t in static.items():
-        sums = on_pairs(t.levels, t.levels.segment_sums(layers))
-        routes.update({f"{s}_{name}": sums[:, j] for j, name in enumerate(SUM_NAMES)})
-
+    # What the trees give, by position of their levels (made once; each part gathers its pairs).
+    static_sums = {s: t.levels.segment_sums(layers) for s, t in static.items()}
     top = reference_cases(cases)
     cost_trees: dict[int, Trees] = {}
     same_as: dict[int, int] = {}  # case -> the earlier case with the same least-cost trees
@@ -165,21 +183,21 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         return cost_trees[i]
 
     least_sums: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
-    energy: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    energy: dict[tuple, tuple[Levels, np.ndarray, np.ndarray]] = {}
     toll = segment_toll_usd(net, prices) if tolls_apply(net, prices) else None
-    tolls: dict[int, np.ndarray | float] = {}
+    tolls: dict[int, np.ndarray] = {}
 
     def tolled(t: Trees) -> np.ndarray | float:
-        """The tolls along a tree's routes, on the pairs (0 without tolls)."""
+        """The tolls along a tree's routes, on the part's pairs (0 without tolls)."""
         if toll is None:
             return 0.0
         if id(t) not in tolls:
-            tolls[id(t)] = on_pairs(t.levels, t.levels.segment_sums(toll))
-        return tolls[id(t)]
+            tolls[id(t)] = t.levels.segment_sums(toll)
+        return on_pairs(t.levels, tolls[id(t)])
 
     def priced(i: int, strategy: str, tree_case: int | None = None) -> tuple[np.ndarray, ...]:
         """kWh and gallons of ``strategy``'s routes (a case's least-cost routes when
-        ``tree_case`` is given) for case ``i``'s vehicle and SOC, on the pairs."""
+        ``tree_case`` is given) for case ``i``'s vehicle and SOC, on the part's pairs."""
         c = cases[i]
         v = c.vehicle
         # A powertrain that never switches takes the same energy at any SOC.
@@ -188,55 +206,65 @@ def route_chunk(net: Network, cases: Sequence[Case], origins: np.ndarray, *,
         key = (tree_key, v.name, id(v), soc_key)
         if key not in energy:
             t = least(tree_case) if tree_case is not None else static[strategy]
-            kwh, gal = level_energy(t.levels, net, v, v.usable_energy_kwh(c.soc))
-            energy[key] = (on_pairs(t.levels, kwh), on_pairs(t.levels, gal))
-        return energy[key]
+            energy[key] = (t.levels, *level_energy(t.levels, net, v, v.usable_energy_kwh(c.soc)))
+        lv, kwh, gal = energy[key]
+        return on_pairs(lv, kwh), on_pairs(lv, gal)
 
-    levels = LevelSearch(net, origins, prices, on_pairs, pair_flat, routes["time_time_h"])
-    out_cases: list[dict[str, np.ndarray]] = []
-    for i, case in enumerate(cases):
-        v = case.vehicle
-        usable = v.usable_energy_kwh(case.soc)
-        t = least(i)
-        j = same_as.get(i, i)
-        if j not in least_sums:
-            least_sums[j] = (on_pairs(t.levels, t.levels.segment_sums(layers)),
-                             {s: on_pairs(t.levels, same_route(t, static[s]))
-                              for s in BASELINES})
-        sums, same = least_sums[j]
-        cols: dict[str, np.ndarray] = {f"cost_{name}": sums[:, c] for c, name in
-                                       enumerate(SUM_NAMES)}
-        cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
-        for s in STRATEGIES:
-            kwh, gal = priced(i, s, i if s == "cost" else None)
-            figures = energy_figures(v, usable, kwh, gal, prices)
-            # The energy's cost, then the tolls of the routes beside it (as price_routes adds
-            # them), the same for every vehicle.
-            cols[f"{s}_cost_usd"] = figures["cost_usd"] + tolled(t if s == "cost"
-                                                                 else static[s])
-            cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
-            cols[f"{s}_feasible"] = figures["feasible"]
-        best = cols["cost_cost_usd"]
-        for other in BASELINES:
-            theirs = cols[f"{other}_cost_usd"]
-            moved = changed(best, theirs)
-            cols[f"changed_vs_{other}"] = moved
-            cols[f"saving_vs_{other}_pct"] = np.where(moved, 100.0 * (theirs - best) / theirs,
-                                                      0.0)
-        ref = top[v.name]
-        soc_changed = np.zeros(len(best), dtype=bool)
-        if ref != i and cases[ref].soc > case.soc and least(ref) is not t:
-            # The reference case's routes priced at this SOC: where they are this case's own
-            # routes, none has changed.
-            kwh, gal = priced(i, "cost", ref)
-            soc_changed = changed(best, prices.cost(kwh, gal) + tolled(least(ref)))
-        cols["changed_vs_top_soc"] = soc_changed
-        cols[MINUTES_COLUMN] = minutes_per_usd(cols, routes["time_time_h"])
-        cols.update(levels.columns(case, cols, values_of_time))
-        out_cases.append(cols)
-    rows, dests = np.divmod(pair_flat, n)
-    return Chunk(origins, origins[rows], dests, routes, out_cases,
-                 [same_as.get(i, i) for i in range(len(cases))])
+    level_trees: dict = {}  # the value-of-time levels' trees, shared by the parts
+    size = len(every_pair) if pairs_per_part is None else max(1, int(pairs_per_part))
+    for start in range(0, len(every_pair), size) if len(every_pair) else [0]:
+        part[0] = slice(start, start + size)
+        pair_flat = every_pair[part[0]]
+        routes: dict[str, np.ndarray] = {}
+        for s, t in static.items():
+            sums = on_pairs(t.levels, static_sums[s])
+            routes.update({f"{s}_{name}": sums[:, j] for j, name in enumerate(SUM_NAMES)})
+        levels = LevelSearch(net, origins, prices, on_pairs, pair_flat, routes["time_time_h"],
+                             trees=level_trees)
+        out_cases: list[dict[str, np.ndarray]] = []
+        for i, case in enumerate(cases):
+            v = case.vehicle
+            usable = v.usable_energy_kwh(case.soc)
+            t = least(i)
+            j = same_as.get(i, i)
+            if j not in least_sums:
+                least_sums[j] = (t.levels.segment_sums(layers),
+                                 {s: same_route(t, static[s]) for s in BASELINES})
+            sums = on_pairs(t.levels, least_sums[j][0])
+            same = {s: on_pairs(t.levels, x) for s, x in least_sums[j][1].items()}
+            cols: dict[str, np.ndarray] = {f"cost_{name}": sums[:, c] for c, name in
+                                           enumerate(SUM_NAMES)}
+            cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
+            for s in STRATEGIES:
+                kwh, gal = priced(i, s, i if s == "cost" else None)
+                figures = energy_figures(v, usable, kwh, gal, prices)
+                # The energy's cost, then the tolls of the routes beside it (as price_routes
+                # adds them), the same for every vehicle.
+                cols[f"{s}_cost_usd"] = figures["cost_usd"] + tolled(t if s == "cost"
+                                                                     else static[s])
+                cols[f"{s}_kwh"], cols[f"{s}_gal"] = kwh, gal
+                cols[f"{s}_feasible"] = figures["feasible"]
+            best = cols["cost_cost_usd"]
+            for other in BASELINES:
+                theirs = cols[f"{other}_cost_usd"]
+                moved = changed(best, theirs)
+                cols[f"changed_vs_{other}"] = moved
+                cols[f"saving_vs_{other}_pct"] = np.where(moved,
+                                                          100.0 * (theirs - best) / theirs, 0.0)
+            ref = top[v.name]
+            soc_changed = np.zeros(len(best), dtype=bool)
+            if ref != i and cases[ref].soc > case.soc and least(ref) is not t:
+                # The reference case's routes priced at this SOC: where they are this case's
+                # own routes, none has changed.
+                kwh, gal = priced(i, "cost", ref)
+                soc_changed = changed(best, prices.cost(kwh, gal) + tolled(least(ref)))
+            cols["changed_vs_top_soc"] = soc_changed
+            cols[MINUTES_COLUMN] = minutes_per_usd(cols, routes["time_time_h"])
+            cols.update(levels.columns(case, cols, values_of_time))
+            out_cases.append(cols)
+        rows, dests = np.divmod(pair_flat, n)
+        yield Chunk(origins, origins[rows], dests, routes, out_cases,
+                    [same_as.get(i, i) for i in range(len(cases))])
 
 
 def wide_pairs(net: Network, cases: Sequence[Case], chunks: Sequence[Chunk]

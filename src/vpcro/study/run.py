@@ -35,7 +35,7 @@ from ..core.vehicles import Prices
 from ..formats.binary import write_search_copy
 from .cases import BASELINES, Case
 from .checkpoint import Checkpoint, Written, sink_seconds
-from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk
+from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk, route_chunk_parts
 from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
@@ -249,7 +249,7 @@ def run_studies(jobs: Sequence[StudyJob], *, pool: StudyPool | None = None,
             computed(index, number, part_tally, seconds)
     else:
         for index, number, part in todo:
-            chunk, part_tally, seconds = _compute(jobs[index], number, part)
+            chunk, part_tally, seconds = _compute(jobs[index], number, part, keep_pairs)
             if keep_pairs:
                 kept[index].append(chunk)
             del chunk
@@ -282,9 +282,21 @@ def install_jobs(token: str, jobs: Sequence[StudyJob] | None) -> None:
         _WORKERS[token] = jobs
 
 
-def _compute(job: StudyJob, number: int, origins: np.ndarray
-             ) -> tuple[Chunk, Tally, float | None]:
-    """One chunk: its pairs, handed to the job's sink, and its tally."""
+def _compute(job: StudyJob, number: int, origins: np.ndarray, keep: bool = False
+             ) -> tuple[Chunk | None, Tally, float | None]:
+    """One chunk: its pairs, handed to the job's sink, and its tally. Without a sink, and
+    unless the chunk is to be kept (``keep``: then it is returned), it is tallied part by part
+    (``chunks.route_chunk_parts``, at most ``PAIRS_PER_CHUNK`` pairs a part): an origin of a
+    region has millions of pairs, and its columns alone would take gigabytes."""
+    if job.sink is None and not keep:
+        tally = None
+        for part in route_chunk_parts(job.net, job.cases, origins, prices=job.prices,
+                                      values_of_time=job.values_of_time,
+                                      pairs_per_part=PAIRS_PER_CHUNK):
+            found = Tally.of(part, job.cases)
+            tally = found if tally is None else tally.merge(found)
+            del part
+        return None, replace(tally, chunks=1), None
     chunk = route_chunk(job.net, job.cases, origins, prices=job.prices,
                         values_of_time=job.values_of_time)
     seconds = job.sink(number, chunk) if job.sink is not None else None

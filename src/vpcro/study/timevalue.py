@@ -217,16 +217,20 @@ class LevelSearch:
         The chunk's pairs as ``row * n + node``, ascending (the pair order).
     fastest_time_h : numpy.ndarray
         The fastest route's hours, per pair.
+    trees : dict, optional
+        Where the levels' trees are kept: given, they are shared with the other searches of
+        the chunk's parts (``chunks.route_chunk_parts``), of the same origins.
     """
 
     def __init__(self, net: Network, origins: np.ndarray, prices: Prices, on_pairs: OnPairs,
-                 pair_flat: np.ndarray, fastest_time_h: np.ndarray):
+                 pair_flat: np.ndarray, fastest_time_h: np.ndarray,
+                 trees: dict[Hashable, Trees] | None = None):
         self.net, self.origins, self.prices = net, origins, prices
         self.on_pairs, self.pair_flat = on_pairs, pair_flat
         self.fastest_time_h = fastest_time_h
         rows, nodes = np.divmod(pair_flat, net.n_nodes)
         self.sampled = in_search_sample(origins[rows] * net.n_nodes + nodes)
-        self._trees: dict[Hashable, Trees] = {}
+        self._trees: dict[Hashable, Trees] = {} if trees is None else trees
 
     def _tree(self, key: Hashable, weights: Callable[[], np.ndarray]) -> Trees:
         if key not in self._trees:
