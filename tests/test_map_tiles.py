@@ -297,13 +297,18 @@ def test_the_nearest_node_is_the_networks(client, helsinki):
     assert (got["lon"], got["lat"]) == (float(helsinki.lon[idx]), float(helsinki.lat[idx]))
 
 
-def test_a_mapped_network_has_the_same_tiles(porto, tmp_path):
-    # Read from the binary format's columns (the road classes and names) instead of per feature.
+@pytest.mark.parametrize("big", [False, True])
+def test_a_mapped_network_has_the_same_tiles(porto, tmp_path, monkeypatch, big):
+    # Read from the binary format's columns (the road classes and names) instead of per feature;
+    # for a network as big as a region, from its lines' own points (``Network.points_of``).
+    import vpcro.core.network as network
     from vpcro.formats.binary import write_binary_network
     from vpcro.formats.geojson import load_network_document
 
     doc, net = load_network_document(shipped_network_path("porto"))
     write_binary_network(doc, net, tmp_path / "porto.vpcro")
+    if big:
+        monkeypatch.setattr(network, "MAX_WHOLE_POINTS_SEGMENTS", 0)
     mapped = NetworkTiles(vpcro.load_network(tmp_path / "porto.vpcro"))
     loaded = NetworkTiles(porto)
     assert np.array_equal(mapped.lines.rank, loaded.lines.rank)
@@ -311,3 +316,4 @@ def test_a_mapped_network_has_the_same_tiles(porto, tmp_path):
     for z in (8, 12, MAX_ZOOM):
         x, y = (int(v[0]) for v in _tile_xy(*middle, z))
         assert mapped.tile(z, x, y) == loaded.tile(z, x, y)
+    assert ("_coordinates" in mapped.net.__dict__) is not big

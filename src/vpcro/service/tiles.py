@@ -156,9 +156,10 @@ class NetworkTiles:
     @cached_property
     def _points(self) -> tuple[np.ndarray, np.ndarray]:
         """Every line's points (``[lon, lat]`` rows, end to end) and where each one's begin."""
-        coords, start = self.net.segment_coordinates()
+        # The lines' segments' points alone (``Network.points_of``): on a region, not a
+        # gigabyte of every segment's beside them.
+        coords, first, end = self.net.points_of(self.lines.seg)
         seg = self.lines.seg
-        first, end = start[seg], start[seg + 1]
         begin = np.zeros(len(seg) + 1, dtype=np.int64)
         np.cumsum(end - first, out=begin[1:])
         return coords[index_ranges(first, end), :2], begin
