@@ -24,6 +24,11 @@ server, in this order:
 
 Targets: the page usable in at most 3 s (cold), and its first view in at most a tenth of the
 document's bytes. Exit status 2 when a target is missed (0 with ``--no-fail``).
+
+On a region (the tiled Porto copies of ``scripts/build_region.py``, millions of segments) give
+``--no-document``: the whole network as one GeoJSON document is what the tiles replace, and
+building it there would take tens of GB; the first target alone is then judged. A region's server
+takes minutes to start (its hierarchy's metrics, the map's lines): ``--start-timeout``.
 """
 
 from __future__ import annotations
@@ -66,7 +71,7 @@ def get(url: str) -> tuple[float, int]:
 
 
 @contextlib.contextmanager
-def serving(network: str) -> Iterator[str]:
+def serving(network: str, start_timeout: float = 600.0) -> Iterator[str]:
     """``vpcro serve NETWORK`` (one worker) on a free port until the block ends: its URL."""
     port = free_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("VPCRO_")}
@@ -75,7 +80,7 @@ def serving(network: str) -> Iterator[str]:
                             stderr=subprocess.PIPE, text=True)
     url = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 600
+        deadline = time.monotonic() + start_timeout
         while True:
             if proc.poll() is not None:
                 sys.exit(f"vpcro serve exited {proc.returncode}: {proc.stderr.read()}")
@@ -84,7 +89,7 @@ def serving(network: str) -> Iterator[str]:
                 break
             except OSError:
                 if time.monotonic() > deadline:
-                    sys.exit("vpcro serve did not answer /healthz in 600 s")
+                    sys.exit(f"vpcro serve did not answer /healthz in {start_timeout:g} s")
                 time.sleep(0.2)
         yield url
     finally:
@@ -122,6 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--network", default=str(ROOT / "build" / "porto-all.geojson"))
     parser.add_argument("--no-fail", action="store_true")
+    parser.add_argument("--no-document", action="store_true",
+                        help="Do not fetch GET /v1/network (a region's: tens of GB to build).")
+    parser.add_argument("--start-timeout", type=float, default=600.0,
+                        help="Seconds the server may take to start (minutes on a region).")
     args = parser.parse_args(argv)
     print("\n".join(machine_state()))
     if not Path(args.network).exists():
@@ -131,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     from playwright.sync_api import sync_playwright
 
     start = time.perf_counter()
-    with serving(args.network) as url:
+    with serving(args.network, args.start_timeout) as url:
         print(f"server on {args.network} up in {time.perf_counter() - start:.1f} s")
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -142,8 +151,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"the page ended in state {state!r} / {warm_state!r}")
             return 1
         fetch_s = sum(get(t)[0] for t in tiles)
-        doc_cold_s, doc_bytes = get(url + "/v1/network")
-        doc_warm_s, _ = get(url + "/v1/network")
+        doc_cold_s = doc_bytes = doc_warm_s = None
+        if not args.no_document:
+            doc_cold_s, doc_bytes = get(url + "/v1/network")
+            doc_warm_s, _ = get(url + "/v1/network")
     with serving("helsinki") as small, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         floor_s, _, _, floor_state = page_view(browser, small)
@@ -157,17 +168,22 @@ def main(argv: list[str] | None = None) -> int:
           f"{warm_s:.2f} |")
     print(f"| the first view's tiles over HTTP, one by one (warm) | {tile_bytes:,} | "
           f"{fetch_s:.2f} |")
-    print(f"| GET /v1/network, first (built) | {doc_bytes:,} | {doc_cold_s:.2f} |")
-    print(f"| GET /v1/network, again (from memory) | {doc_bytes:,} | {doc_warm_s:.2f} |")
+    if doc_bytes is not None:
+        print(f"| GET /v1/network, first (built) | {doc_bytes:,} | {doc_cold_s:.2f} |")
+        print(f"| GET /v1/network, again (from memory) | {doc_bytes:,} | {doc_warm_s:.2f} |")
     print(f"| the floor: page usable, cold, on Helsinki ({floor_state}) | | {floor_s:.2f} |")
-    print(f"\nbytes: tiles / document = {tile_bytes / doc_bytes:.3f}; time: page usable (cold) / "
-          f"document first fetch = {cold_s / doc_cold_s:.3f}; page usable (cold) / the floor = "
-          f"{cold_s / floor_s:.2f}")
-    failures = print_targets([
-        ("page usable (cold), s", f"{cold_s:.2f}", f"<= {USABLE_S:g}", cold_s <= USABLE_S),
-        ("first view's bytes / document's", f"{tile_bytes / doc_bytes:.3f}",
-         f"<= {BYTES_SHARE:g}", tile_bytes <= BYTES_SHARE * doc_bytes),
-    ])
+    ratios = [f"page usable (cold) / the floor = {cold_s / floor_s:.2f}"]
+    if doc_bytes is not None:
+        ratios[:0] = [f"bytes: tiles / document = {tile_bytes / doc_bytes:.3f}",
+                      f"time: page usable (cold) / document first fetch = "
+                      f"{cold_s / doc_cold_s:.3f}"]
+    print("\n" + "; ".join(ratios))
+    targets = [("page usable (cold), s", f"{cold_s:.2f}", f"<= {USABLE_S:g}",
+                cold_s <= USABLE_S)]
+    if doc_bytes is not None:
+        targets.append(("first view's bytes / document's", f"{tile_bytes / doc_bytes:.3f}",
+                        f"<= {BYTES_SHARE:g}", tile_bytes <= BYTES_SHARE * doc_bytes))
+    failures = print_targets(targets)
     print("\nmachine after: " + machine_state()[1])
     return verdict(failures, no_fail=args.no_fail)
 
