@@ -35,8 +35,9 @@ in a fresh process:
 Targets (region of 10 x 10 copies, about 5 million nodes): import <= 10 min and <= 6 GB peak
 memory; loaded network <= 2.5 GB; load <= 2 s; CV point query p50 <= 2 ms, every query
 certified on the hierarchy (none searched exactly instead: ``PointEngine.counts``);
-``vpcro serve --workers 2`` within 12 GB in all. Ordering, customization and the batch have no
-target (reported). A smaller grid is judged by the full region's figures EXTRAPOLATED from it
+``vpcro serve --workers 2`` within 12 GB in all; the batch (one process) within half of that,
+6 GB (the network's mapped pages, the hierarchy and its three metrics: about 5.5 GB on 10 x 10,
+measured). Ordering and customization have no target (reported). A smaller grid is judged by the full region's figures EXTRAPOLATED from it
 and from one copy imported in the same run (linear in copies beyond the first; the load is
 judged as measured): it is how a quick run says whether the full one can meet them. The wall
 time is judged only on the full region; on a shared machine its CPU time is the figure to
@@ -69,7 +70,7 @@ from bench_common import (  # noqa: E402
 ROOT = HERE.parent
 FULL_COPIES = 100
 TARGETS = {"import_s": 600.0, "import_rss": 6e9, "loaded_bytes": 2.5e9, "load_s": 2.0,
-           "query_p50_ms": 2.0, "serve_bytes": 12e9}
+           "query_p50_ms": 2.0, "serve_bytes": 12e9, "batch_rss": 6e9}
 #: The service's processes' RSS at which the serve step stops them (above the target: what a
 #: 24 GB machine shared with other work can spare).
 SERVE_STOP_BYTES = 14e9
@@ -346,6 +347,10 @@ def main(argv: list[str] | None = None) -> int:
                      f"({copies} copies, measured; RSS {serve['rss'] / 1e9:.2f} GB)",
                      f"{serve['pss'] / 1e9:.2f} GB", f"<= {TARGETS['serve_bytes'] / 1e9:.0f} GB",
                      serve["pss"] <= TARGETS["serve_bytes"]))
+    if batch:
+        rows.append((f"vpcro batch --workers 1, peak RSS ({copies} copies, measured)",
+                     f"{batch[1] / 1e9:.2f} GB", f"<= {TARGETS['batch_rss'] / 1e9:.0f} GB",
+                     batch[1] <= TARGETS["batch_rss"]))
     if copies == FULL_COPIES:
         rows.insert(0, ("import wall time", f"{import_s:.0f} s",
                         f"<= {TARGETS['import_s']:.0f} s", not import_s > TARGETS["import_s"]))
