@@ -210,8 +210,9 @@ def test_an_interrupted_tolled_study_resumes_without_redoing_its_chunks(
     # The main study's chunks, and the tolled study's first one.
     assert Checkpoint(work_folder(out)).count() == main_chunks + 1
     routed = []
-    real = run.route_chunk
-    monkeypatch.setattr(run, "route_chunk", lambda *a, **k: routed.append(1) or real(*a, **k))
+    real = run.route_chunk_parts
+    monkeypatch.setattr(run, "route_chunk_parts",
+                        lambda *a, **k: routed.append(1) or real(*a, **k))
     result = run_and_write_study(porto, cases, out, options(porto, chosen)).result
     assert (result.chunks_resumed, result.chunks_computed) == (main_chunks, 0)
     assert len(routed) == toll_chunks - 1  # only the tolled study's unfinished chunks

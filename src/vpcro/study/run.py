@@ -35,7 +35,7 @@ from ..core.vehicles import Prices
 from ..formats.binary import write_search_copy
 from .cases import BASELINES, Case
 from .checkpoint import Checkpoint, Written, sink_seconds
-from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk, route_chunk_parts
+from .chunks import PAIRS_PER_CHUNK, Chunk, chunk_origins, route_chunk_parts
 from .metrics import battery_reach, summarize
 from .results import SAVING_BINS, StudyResult
 from .samples import pick_samples
@@ -288,19 +288,20 @@ def _compute(job: StudyJob, number: int, origins: np.ndarray, keep: bool = False
     unless the chunk is to be kept (``keep``: then it is returned), it is tallied part by part
     (``chunks.route_chunk_parts``, at most ``PAIRS_PER_CHUNK`` pairs a part): an origin of a
     region has millions of pairs, and its columns alone would take gigabytes."""
-    if job.sink is None and not keep:
-        tally = None
-        for part in route_chunk_parts(job.net, job.cases, origins, prices=job.prices,
-                                      values_of_time=job.values_of_time,
-                                      pairs_per_part=PAIRS_PER_CHUNK):
-            found = Tally.of(part, job.cases)
-            tally = found if tally is None else tally.merge(found)
-            del part
-        return None, replace(tally, chunks=1), None
-    chunk = route_chunk(job.net, job.cases, origins, prices=job.prices,
-                        values_of_time=job.values_of_time)
-    seconds = job.sink(number, chunk) if job.sink is not None else None
-    return chunk, Tally.of(chunk, job.cases), seconds
+    whole = job.sink is not None or keep
+    parts = route_chunk_parts(job.net, job.cases, origins, prices=job.prices,
+                              values_of_time=job.values_of_time,
+                              pairs_per_part=None if whole else PAIRS_PER_CHUNK)
+    if whole:
+        (chunk,) = parts
+        seconds = job.sink(number, chunk) if job.sink is not None else None
+        return chunk, Tally.of(chunk, job.cases), seconds
+    tally = None
+    for part in parts:
+        found = Tally.of(part, job.cases)
+        tally = found if tally is None else tally.merge(found)
+        del part
+    return None, replace(tally, chunks=1), None
 
 
 def _chunk_task(token: str, index: int, number: int, origins: np.ndarray
