@@ -188,9 +188,10 @@ class NetworkTiles:
         return rank[order], key[order], line[order]
 
     def warm(self) -> "NetworkTiles":
-        """Build the lines, their points and the index now, so that no request pays for them.
-        Returns the tiles."""
-        self._index  # noqa: B018
+        """Build the lines, their points, the index and the features' names now, so that no
+        request pays for them (the names, read on the first tile, took most of the first view's
+        8 s on a region of 17.7 million features). Returns the tiles."""
+        self._index, self.names  # noqa: B018
         return self
 
     def tile(self, z: int, x: int, y: int) -> bytes:

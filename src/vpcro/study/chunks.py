@@ -148,6 +148,8 @@ def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, 
     place = np.empty(k * n, dtype=np.int64)
     place[every_pair] = np.arange(len(every_pair))
     part = [slice(None)]
+    size = len(every_pair) if pairs_per_part is None else max(1, int(pairs_per_part))
+    whole = size >= len(every_pair)
 
     gathers: dict[int, np.ndarray] = {}
 
@@ -164,8 +166,16 @@ def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, 
             gathers[id(lv)] = at
         return np.take(values, gathers[id(lv)][part[0]], axis=0)
 
-    # What the trees give, by position of their levels (made once; each part gathers its pairs).
-    static_sums = {s: t.levels.segment_sums(layers) for s, t in static.items()}
+    def keep(lv: Levels, values: np.ndarray) -> tuple[Levels, np.ndarray]:
+        """What a tree gives, kept for the chunk's parts: by position of its levels, each part
+        gathering its pairs (``read``); in one part, its pairs' values (no second copy)."""
+        return lv, (on_pairs(lv, values) if whole else values)
+
+    def read(kept: tuple[Levels, np.ndarray]) -> np.ndarray:
+        lv, values = kept
+        return values if whole else on_pairs(lv, values)
+
+    static_sums = {s: keep(t.levels, t.levels.segment_sums(layers)) for s, t in static.items()}
     top = reference_cases(cases)
     cost_trees: dict[int, Trees] = {}
     same_as: dict[int, int] = {}  # case -> the earlier case with the same least-cost trees
@@ -182,18 +192,18 @@ def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, 
             cost_trees[i] = t
         return cost_trees[i]
 
-    least_sums: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
-    energy: dict[tuple, tuple[Levels, np.ndarray, np.ndarray]] = {}
+    least_sums: dict[int, tuple[tuple, dict[str, tuple]]] = {}
+    energy: dict[tuple, tuple[tuple, tuple]] = {}
     toll = segment_toll_usd(net, prices) if tolls_apply(net, prices) else None
-    tolls: dict[int, np.ndarray] = {}
+    tolls: dict[int, tuple] = {}
 
     def tolled(t: Trees) -> np.ndarray | float:
         """The tolls along a tree's routes, on the part's pairs (0 without tolls)."""
         if toll is None:
             return 0.0
         if id(t) not in tolls:
-            tolls[id(t)] = t.levels.segment_sums(toll)
-        return on_pairs(t.levels, tolls[id(t)])
+            tolls[id(t)] = keep(t.levels, t.levels.segment_sums(toll))
+        return read(tolls[id(t)])
 
     def priced(i: int, strategy: str, tree_case: int | None = None) -> tuple[np.ndarray, ...]:
         """kWh and gallons of ``strategy``'s routes (a case's least-cost routes when
@@ -206,18 +216,17 @@ def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, 
         key = (tree_key, v.name, id(v), soc_key)
         if key not in energy:
             t = least(tree_case) if tree_case is not None else static[strategy]
-            energy[key] = (t.levels, *level_energy(t.levels, net, v, v.usable_energy_kwh(c.soc)))
-        lv, kwh, gal = energy[key]
-        return on_pairs(lv, kwh), on_pairs(lv, gal)
+            kwh, gal = level_energy(t.levels, net, v, v.usable_energy_kwh(c.soc))
+            energy[key] = (keep(t.levels, kwh), keep(t.levels, gal))
+        return read(energy[key][0]), read(energy[key][1])
 
     level_trees: dict = {}  # the value-of-time levels' trees, shared by the parts
-    size = len(every_pair) if pairs_per_part is None else max(1, int(pairs_per_part))
     for start in range(0, len(every_pair), size) if len(every_pair) else [0]:
         part[0] = slice(start, start + size)
         pair_flat = every_pair[part[0]]
         routes: dict[str, np.ndarray] = {}
         for s, t in static.items():
-            sums = on_pairs(t.levels, static_sums[s])
+            sums = read(static_sums[s])
             routes.update({f"{s}_{name}": sums[:, j] for j, name in enumerate(SUM_NAMES)})
         levels = LevelSearch(net, origins, prices, on_pairs, pair_flat, routes["time_time_h"],
                              trees=level_trees)
@@ -228,10 +237,11 @@ def route_chunk_parts(net: Network, cases: Sequence[Case], origins: np.ndarray, 
             t = least(i)
             j = same_as.get(i, i)
             if j not in least_sums:
-                least_sums[j] = (t.levels.segment_sums(layers),
-                                 {s: same_route(t, static[s]) for s in BASELINES})
-            sums = on_pairs(t.levels, least_sums[j][0])
-            same = {s: on_pairs(t.levels, x) for s, x in least_sums[j][1].items()}
+                least_sums[j] = (keep(t.levels, t.levels.segment_sums(layers)),
+                                 {s: keep(t.levels, same_route(t, static[s]))
+                                  for s in BASELINES})
+            sums = read(least_sums[j][0])
+            same = {s: read(x) for s, x in least_sums[j][1].items()}
             cols: dict[str, np.ndarray] = {f"cost_{name}": sums[:, c] for c, name in
                                            enumerate(SUM_NAMES)}
             cols.update({f"cost_is_{s}": same[s] for s in BASELINES})
