@@ -244,6 +244,24 @@ def test_a_tile_out_of_range_is_refused(helsinki, z, x, y):
         NetworkTiles(helsinki).tile(z, x, y)
 
 
+def test_the_low_zooms_over_the_network_are_made_at_start_up(porto):
+    """``warm`` makes every tile of the zooms up to ``WARM_MAX_ZOOM`` over the network, while
+    they number at most ``WARM_TILES``: the first view of a region is served from them."""
+    t = NetworkTiles(porto).warm()
+    made = t.warm_tiles()
+    assert made and len(made) <= tiles_module.WARM_TILES
+    assert {z for z, _, _ in made} == set(range(tiles_module.WARM_MAX_ZOOM + 1))
+    for z, x, y in made:
+        assert (z, x, y) in t._cache
+        doc = tile_doc(t, z, x, y)  # what the tile holds: the lines in it, or none
+        assert doc["z"] == z
+    # Each zoom's tiles cover the nodes; none is out of range.
+    for z in range(tiles_module.WARM_MAX_ZOOM + 1):
+        xs, ys = _tile_xy(porto.lon, porto.lat, z)
+        assert {(int(a), int(b)) for a, b in zip(xs, ys)} <= {(x, y) for zz, x, y in made
+                                                                if zz == z}
+
+
 def test_a_tile_is_made_once_then_kept(helsinki):
     t = NetworkTiles(helsinki)
     first = t.tile(14, 9326, 4743)

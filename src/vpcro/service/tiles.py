@@ -63,6 +63,13 @@ MAX_TILE_LINES = 3000
 SIMPLIFY_PX = 0.5
 #: The encoded tiles each engine keeps.
 CACHE_BYTES = 64 << 20
+#: The zooms whose tiles over the network are made at start-up (``NetworkTiles.warm``), from 0
+#: up while they number at most ``WARM_TILES`` in all: a region's first view is at one of them
+#: (zoom 7 for 100 Porto copies), where each tile reads every major road it covers, 50-100 ms
+#: on 12.5 million segments, one tile after another on a worker; below them only the major
+#: roads are drawn.
+WARM_MAX_ZOOM = RANK_MIN_ZOOM[1] - 1
+WARM_TILES = 64
 TILE_PX = 256
 
 
@@ -188,11 +195,32 @@ class NetworkTiles:
         return rank[order], key[order], line[order]
 
     def warm(self) -> "NetworkTiles":
-        """Build the lines, their points, the index and the features' names now, so that no
-        request pays for them (the names, read on the first tile, took most of the first view's
-        8 s on a region of 17.7 million features). Returns the tiles."""
+        """Build the lines, their points, the index and the features' names now, and the
+        tiles of the low zooms over the network (``WARM_MAX_ZOOM``, ``WARM_TILES``), so that
+        no request pays for them (on a region of 17.7 million features the names, read on the
+        first tile, and the first view's tiles made one by one took its first view from 3 s to
+        10). Returns the tiles."""
         self._index, self.names  # noqa: B018
+        for z, x, y in self.warm_tiles():
+            self.tile(z, x, y)
         return self
+
+    def warm_tiles(self) -> list[tuple[int, int, int]]:
+        """The tiles ``warm`` makes: each zoom's tiles over the network's extent, from zoom 0
+        up to ``WARM_MAX_ZOOM`` while they number at most ``WARM_TILES`` in all."""
+        bbox = self.net.bbox
+        found: list[tuple[int, int, int]] = []
+        if bbox is None:
+            return found
+        west, south, east, north = bbox
+        for z in range(WARM_MAX_ZOOM + 1):
+            (x0, x1), (y1, y0) = _tile_xy(np.array([west, east]), np.array([south, north]), z)
+            tiles = [(z, int(x), int(y)) for x in range(int(x0), int(x1) + 1)
+                     for y in range(int(y0), int(y1) + 1)]
+            if len(found) + len(tiles) > WARM_TILES:
+                break
+            found += tiles
+        return found
 
     def tile(self, z: int, x: int, y: int) -> bytes:
         """One tile, encoded (kept in the cache once made).
