@@ -244,6 +244,24 @@ def test_a_tile_out_of_range_is_refused(helsinki, z, x, y):
         NetworkTiles(helsinki).tile(z, x, y)
 
 
+def test_the_low_zooms_over_the_network_are_made_at_start_up(porto):
+    """``warm`` makes every tile of the zooms up to ``WARM_MAX_ZOOM`` over the network, while
+    they number at most ``WARM_TILES``: the first view of a region is served from them."""
+    t = NetworkTiles(porto).warm()
+    made = t.warm_tiles()
+    assert made and len(made) <= tiles_module.WARM_TILES
+    assert {z for z, _, _ in made} == set(range(tiles_module.WARM_MAX_ZOOM + 1))
+    for z, x, y in made:
+        assert (z, x, y) in t._cache
+        doc = tile_doc(t, z, x, y)  # what the tile holds: the lines in it, or none
+        assert doc["z"] == z
+    # Each zoom's tiles cover the nodes; none is out of range.
+    for z in range(tiles_module.WARM_MAX_ZOOM + 1):
+        xs, ys = _tile_xy(porto.lon, porto.lat, z)
+        assert {(int(a), int(b)) for a, b in zip(xs, ys)} <= {(x, y) for zz, x, y in made
+                                                                if zz == z}
+
+
 def test_a_tile_is_made_once_then_kept(helsinki):
     t = NetworkTiles(helsinki)
     first = t.tile(14, 9326, 4743)
@@ -297,13 +315,18 @@ def test_the_nearest_node_is_the_networks(client, helsinki):
     assert (got["lon"], got["lat"]) == (float(helsinki.lon[idx]), float(helsinki.lat[idx]))
 
 
-def test_a_mapped_network_has_the_same_tiles(porto, tmp_path):
-    # Read from the binary format's columns (the road classes and names) instead of per feature.
+@pytest.mark.parametrize("big", [False, True])
+def test_a_mapped_network_has_the_same_tiles(porto, tmp_path, monkeypatch, big):
+    # Read from the binary format's columns (the road classes and names) instead of per feature;
+    # for a network as big as a region, from its lines' own points (``Network.points_of``).
+    import vpcro.core.network as network
     from vpcro.formats.binary import write_binary_network
     from vpcro.formats.geojson import load_network_document
 
     doc, net = load_network_document(shipped_network_path("porto"))
     write_binary_network(doc, net, tmp_path / "porto.vpcro")
+    if big:
+        monkeypatch.setattr(network, "MAX_WHOLE_POINTS_SEGMENTS", 0)
     mapped = NetworkTiles(vpcro.load_network(tmp_path / "porto.vpcro"))
     loaded = NetworkTiles(porto)
     assert np.array_equal(mapped.lines.rank, loaded.lines.rank)
@@ -311,3 +334,4 @@ def test_a_mapped_network_has_the_same_tiles(porto, tmp_path):
     for z in (8, 12, MAX_ZOOM):
         x, y = (int(v[0]) for v in _tile_xy(*middle, z))
         assert mapped.tile(z, x, y) == loaded.tile(z, x, y)
+    assert ("_coordinates" in mapped.net.__dict__) is not big
