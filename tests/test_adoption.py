@@ -45,6 +45,7 @@ from vpcro.study.adoption.loop import (
     prepare_study,
     representative_ratios,
     route_trips,
+    with_classes,
 )
 
 LEVELS = "0,50,100"
@@ -353,20 +354,42 @@ def test_convergence_iterations_and_residuals(reference, town):
         assert all(it is not None for it in its)
         assert not (out / "levels" / str(e["level"]) / f"iter-{e['iterations'] + 1}").exists()
         assert 1 <= e["iterations"] <= MAX_IT
-        assert e["converged"] == (e["residual"] <= 0.01)
+        assert e["converged"] == (e["residual"] <= summary["convergence"]["tolerance"] == 0.001)
         if not e["converged"]:
             assert e["iterations"] == MAX_IT
         assert e["adopters_count"] == round(e["level"] / 100 * e["trips"])
+        rows = study.adopters(e["level"])
         for k in range(1, len(its)):
             prev, it = its[k - 1], its[k]
-            # The residual: the share of adopters whose route changed.
-            changed = sum(not np.array_equal(a, b) for a, b in zip(prev.routes, it.routes))
-            assert it.residual == (changed / len(it.routes) if it.routes else 0.0)
             # Successive averages of the pivot-point ratios.
             new = pivot(study.shipped_ratio, base if e["level"] else it.speeds, it.speeds,
                         study.free_kph)
             assert np.allclose(it.ratios, prev.ratios + (new - prev.ratios) / k, rtol=0,
                                atol=1e-15)
+            # The residual: the relative gap of the routes simulated on the classes they made.
+            net_k = with_classes(net, classes_of(it.ratios, study.thresholds))
+            best = route_trips(study, net_k, rows, "cost")
+            paid = least = 0.0
+            for i, was, now in zip(rows, prev.routes, best):
+                share = study.options.fleet.shares[study.draw.entry[i]]
+                soc = 0.9 if share.soc is None else share.soc
+                paid += price_route(net_k, was, share.vehicle, soc=soc).cost_usd
+                least += price_route(net_k, now, share.vehicle, soc=soc).cost_usd
+            assert it.residual == pytest.approx((paid - least) / paid if rows.size else 0.0,
+                                                rel=1e-9, abs=1e-12)
+            assert it.residual >= 0
+            # Route swapping: a share 1/(k+1) of those whose best route differs move to it.
+            differ = [j for j, (a, b) in enumerate(zip(prev.routes, best))
+                      if not np.array_equal(a, b)]
+            moved = [j for j in differ if np.array_equal(it.routes[j], best[j])]
+            kept = [j for j in range(len(rows)) if j not in set(moved)]
+            assert len(moved) == math.ceil(len(differ) / (k + 1))
+            assert all(np.array_equal(it.routes[j], prev.routes[j]) for j in kept)
+            assert it.best_changed == pytest.approx(len(differ) / max(len(rows), 1))
+            assert it.moved == pytest.approx(len(moved) / max(len(rows), 1))
+            step = e["history"][k - 1]
+            assert step == {"iteration": k, "relative_gap": it.residual,
+                            "best_route_changed": it.best_changed, "moved": it.moved}
         assert e["residual"] == its[-1].residual
         codes = classes_of(its[-1].ratios, study.thresholds)
         assert len(e["changed_segments"]) == int((codes != net.traffic).sum())
@@ -382,29 +405,105 @@ def test_convergence_iterations_and_residuals(reference, town):
     assert sav["survives_pct"] == pytest.approx(100 * sav["usd"] / sav["fixed_traffic_usd"])
 
 
-def test_reproducible_across_runs(reference, town, tmp_path):
-    _, summary, _ = reference
-    proc = cli(*study_args(town, tmp_path / "again"))
+def checkpoint_files(out: Path) -> dict[str, object]:
+    """Every checkpoint file of a study folder: its bytes, or its JSON without the seconds."""
+    files: dict[str, object] = {}
+    for p in sorted([*out.glob("levels/*/iter-*/*"), *out.glob("noise-floor/*")]):
+        rel = str(p.relative_to(out))
+        if p.suffix == ".json":
+            files[rel] = without_seconds(json.loads(p.read_text()))
+        elif p.is_file():
+            files[rel] = p.read_bytes()
+    return files
+
+
+@pytest.mark.parametrize("jobs", ["1", "2", "3"])
+def test_the_same_results_whatever_the_jobs(reference, town, tmp_path, jobs):
+    out, summary, _ = reference
+    proc = cli(*study_args(town, tmp_path / "again"), "--jobs", jobs)
     assert proc.returncode == 0, proc.stderr
     again = json.loads((tmp_path / "again" / "summary.json").read_text())
     assert without_seconds(again) == without_seconds(summary)
+    mine = checkpoint_files(tmp_path / "again")
+    assert mine == checkpoint_files(out)
+    assert any(k.startswith("noise-floor/") for k in mine) and len(mine) > 10
     assert "wrote summary.json" in proc.stdout
 
 
+def test_the_noise_floor(reference, town):
+    """Level 0's demand with the next SUMO seed, pivoted on level 0's run and priced."""
+    out, summary, net = reference
+    noise = summary["noise_floor"]
+    assert noise["seed"] == 43
+    opts = options()
+    scenario, net_path, _ = open_study(town["scenario"], None, opts)
+    study = prepare_study(net, net_path, scenario, opts)
+    base = load_iteration(out, 0, 1, _key(out, town), net.n_segments).speeds
+    speeds = np.load(out / "noise-floor" / "speeds.npy")
+    assert not np.array_equal(speeds, base)  # another seed, another simulation
+    codes = classes_of(pivot(study.shipped_ratio, base, speeds, study.free_kph),
+                       study.thresholds)
+    assert noise["changed_segments"] == int((codes != net.traffic).sum())
+    net_n = with_classes(net, codes)
+    hours = money = 0.0
+    rows = np.flatnonzero(study.eligible)
+    for i in rows:
+        share = study.options.fleet.shares[study.draw.entry[i]]
+        tree = shortest_tree(net_n, int(study.origin[i]), "time")
+        r = price_route(net_n, tree.path(int(study.destination[i])), share.vehicle,
+                        soc=0.9 if share.soc is None else share.soc)
+        money += r.cost_usd
+        hours += r.time_h
+    zero = summary["per_level"][0]["fleet"]
+    assert noise["fleet"]["mean_time_min"] == pytest.approx(60 * hours / len(rows), rel=1e-12)
+    assert noise["mean_money_usd_change"] == pytest.approx(
+        money / len(rows) - zero["mean_money_usd"], rel=1e-9, abs=1e-12)
+    assert noise["mean_time_min_change_pct"] == pytest.approx(
+        100 * (60 * hours / len(rows) - zero["mean_time_min"]) / zero["mean_time_min"])
+
+
+def descendants(pid: int) -> list[int]:
+    """The processes below ``pid`` (Linux ``/proc``)."""
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids = [int(x) for x in (task / "children").read_text().split()]
+        except OSError:
+            continue
+        for kid in kids:
+            found += [kid, *descendants(kid)]
+    return found
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not yet reaped by its new parent, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_resume_after_a_kill(reference, town, tmp_path):
     _, summary, _ = reference
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     proc = subprocess.Popen([sys.executable, "-m", "vpcro", "study", "adoption",
-                             *study_args(town, out)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                             *study_args(town, out), "--jobs", "2"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     first = out / "levels" / "50" / "iter-1" / "iteration.json"
     deadline = time.monotonic() + 120
     while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
+    children = descendants(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert first.exists()
+    assert children  # the levels' processes (and their SUMO runs) ...
+    deadline = time.monotonic() + 30
+    while any(alive(pid) for pid in children) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(pid) for pid in children)  # ... ended with the command
     finished = {p: p.stat().st_mtime_ns for p in out.glob("levels/*/iter-*/iteration.json")}
     assert not (out / "summary.json").exists()
     done = cli(*study_args(town, out))

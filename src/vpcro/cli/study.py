@@ -460,10 +460,15 @@ def _megabytes(size: int) -> str:
               help="Seed of the draw (vehicles, adopters) and of SUMO.")
 @click.option("--period", default=None, show_default="the scenario's (am-peak)",
               help="The traffic period whose shipped classes the study starts from.")
-@click.option("--tolerance", type=float, default=0.01, show_default=True,
-              help="Converged when at most this share of the adopters changed route.")
+@click.option("--tolerance", type=float, default=0.001, show_default=True,
+              help="Converged when the adopters' relative gap is at most this: the share of "
+                   "their money they could still save by changing route.")
 @click.option("--max-iterations", type=int, default=6, show_default=True,
               help="Simulations per level at most (1 to 50).")
+@click.option("--jobs", type=int, default=None,
+              show_default="2, or 1 on a one-CPU machine",
+              help="Levels simulated at once, one process each (1: one after another); the "
+                   "results are the same whatever it is.")
 @click.option("--out", "out_dir", default="vpcro-adoption", show_default=True,
               type=click.Path(file_okay=False),
               help="Folder for summary.json and the checkpoints (new, empty or written by "
@@ -474,7 +479,7 @@ def _megabytes(size: int) -> str:
 @with_prices
 @toll_option("0: the paper's study has no tolls")
 def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, period, tolerance,
-             max_iterations, out_dir, force, electricity_price, gasoline_price,
+             max_iterations, jobs, out_dir, force, electricity_price, gasoline_price,
              toll_rate) -> None:
     """The adoption study: congestion and savings when a share of the fleet follows vpcro.
 
@@ -493,13 +498,14 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
         AdoptionOptions,
         Callbacks,
         default_fleet,
+        default_jobs,
         finish_study,
         load_fleet,
         open_study,
         parse_levels,
         run_adoption_study,
     )
-    from ..study.adoption.loop import check_options
+    from ..study.adoption.loop import MAX_JOBS, NOISE_LEVEL, check_options
     from ..study.adoption.simulate import installed_version
 
     chosen_levels = parse_levels(levels)
@@ -509,6 +515,9 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
                               tolerance=tolerance, max_iterations=max_iterations,
                               prices=prices_from(electricity_price, gasoline_price, toll_rate))
     check_options(options)
+    jobs = default_jobs() if jobs is None else jobs
+    if not 1 <= jobs <= MAX_JOBS:
+        raise VpcroError(f"--jobs must be 1 to {MAX_JOBS}, got {jobs}")
     folder = DEFAULT_SCENARIO if scenario_dir is None else scenario_dir
     if scenario_dir is None and not os.path.isdir(folder):
         raise VpcroError(f"the shipped SUMO scenario ({folder}) is not installed; give "
@@ -529,22 +538,34 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
                           f"{scenario.sumo_version}, this is SUMO {installed}: the simulated "
                           f"traffic may differ from the scenario's own", markup=False,
                           highlight=False, soft_wrap=True)
-        task = bar.add_task("levels", total=len(chosen_levels))
-        seen: list[float] = []
+        task = bar.add_task(f"levels ({jobs} at once)", total=len(chosen_levels))
+        lines: dict[float, int] = {}  # a progress line per level at work
+        finished: set[float] = set()
 
         def step(level: float, k: int, what: str) -> None:
-            if level not in seen:
-                seen.append(level)
-            bar.update(task, completed=len(seen) - 1,
-                       description=f"level {level:g}%: iteration {k}: {what}")
+            name = "noise floor (level 0, another seed)" if level == NOISE_LEVEL else \
+                f"level {level:g}%"
+            said = f"{name}: iteration {k}: {what}"
+            if what == "done":
+                if level in lines:
+                    bar.remove_task(lines.pop(level))
+                if level != NOISE_LEVEL:
+                    finished.add(level)
+                    bar.update(task, completed=len(finished & set(chosen_levels)))
+            elif what != "pricing":
+                if level not in lines:
+                    lines[level] = bar.add_task(said, total=None)
+                bar.update(lines[level], description=said)
+            else:
+                bar.update(task, description=said)
             if log:
-                log.step(f"level {level:g}%: iteration {k}: {what}", 0, 0, None)
+                log.step(said, 0, 0, None)
 
         callbacks = Callbacks(step=step, note=lambda line: console.print(
             f"vpcro: {line}", markup=False, highlight=False, soft_wrap=True))
         try:
             out, summary = run_adoption_study(scenario, net_path, net, out_dir, options,
-                                              callbacks=callbacks, force=force)
+                                              callbacks=callbacks, force=force, jobs=jobs)
         except KeyboardInterrupt:
             click.echo(f"vpcro: interrupted; the finished iterations are kept in {out_dir}: "
                        f"the same command resumes the study", err=True)
@@ -565,7 +586,7 @@ def _adoption_text(out, summary: dict) -> str:
     for e in summary["per_level"]:
         fleet, sav = e["fleet"], e["adopter_savings"]
         bits = [f"level {e['level']:>5g}%: {e['adopters_count']} adopters of {e['trips']}",
-                f"{e['iterations']} iterations (residual {e['residual']:.3f}"
+                f"{e['iterations']} iterations (relative gap {100 * e['residual']:.2f}%"
                 f"{'' if e['converged'] else ', not converged'})",
                 f"fleet ${fleet['money_usd']:.2f}, {fleet['time_h']:.1f} h"
                 if fleet["trips"] else "no trips"]
@@ -574,6 +595,12 @@ def _adoption_text(out, summary: dict) -> str:
                         f"one-driver saving)")
         bits.append(f"{len(e['changed_segments'])} segments changed class")
         lines.append("  " + "; ".join(bits))
+    noise = summary.get("noise_floor")
+    if noise:
+        lines.append(f"  noise floor (level 0 with SUMO seed {noise['seed']}): "
+                     f"{noise['changed_segments']} segments changed class, fleet mean time "
+                     f"{noise['mean_time_min_change_pct']:+.2f}%, money "
+                     f"{noise['mean_money_usd_change_pct']:+.2f}%")
     sim = sum(e["seconds"]["simulation"] for e in summary["per_level"])
     routing = sum(e["seconds"]["routing"] for e in summary["per_level"])
     lines.append(f"  time: simulation {sim:.1f} s, routing {routing:.1f} s, total "

@@ -28,6 +28,7 @@ from .loop import (
     DEFAULT_TOLERANCE,
     AdoptionOptions,
     Callbacks,
+    default_jobs,
     parse_levels,
     run_levels,
 )
@@ -42,8 +43,8 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "data" / "porto-sumo"
 
 __all__ = ["DEFAULT_FLEET_SOC", "DEFAULT_LEVELS", "DEFAULT_MAX_ITERATIONS", "DEFAULT_SCENARIO",
            "DEFAULT_TOLERANCE", "KIND", "SUMMARY", "AdoptionOptions", "Callbacks", "Fleet",
-           "FleetShare", "Scenario", "default_fleet", "draw", "load_fleet", "load_scenario",
-           "finish_study", "open_study", "parse_levels", "run_adoption_study",
+           "FleetShare", "Scenario", "default_fleet", "default_jobs", "draw", "load_fleet",
+           "load_scenario", "finish_study", "open_study", "parse_levels", "run_adoption_study",
            "scenario_network"]
 
 
@@ -77,7 +78,7 @@ def open_study(scenario_folder: str | Path, network: str | Path | None,
 
 def run_adoption_study(scenario: Scenario, net_path: Path, net: Network, out: str | Path,
                        options: AdoptionOptions, *, callbacks: Callbacks | None = None,
-                       force: bool = False) -> tuple[Path, dict[str, Any]]:
+                       force: bool = False, jobs: int = 1) -> tuple[Path, dict[str, Any]]:
     """Run the adoption study into ``out`` and write its ``summary.json``.
 
     Parameters
@@ -87,8 +88,9 @@ def run_adoption_study(scenario: Scenario, net_path: Path, net: Network, out: st
     out
         The output folder: new, empty, or one vpcro wrote (a study of other inputs only with
         ``force``); its checkpoints are taken up.
-    options, callbacks
-        As for ``loop.run_levels``.
+    options, callbacks, jobs
+        As for ``loop.run_levels`` (``jobs``: processes to run the levels in; the summary and
+        the checkpoints are the same whatever it is, but for their seconds).
 
     Returns
     -------
@@ -100,8 +102,9 @@ def run_adoption_study(scenario: Scenario, net_path: Path, net: Network, out: st
                                 identity=identity, force=force)
     t_start = time.perf_counter()
     callbacks = callbacks or Callbacks()
-    study, results = run_levels(net, net_path, scenario, folder, options, callbacks)
-    summary = build_summary(study, results, callbacks, t_start)
+    study, results, noise = run_levels(net, net_path, scenario, folder, options, callbacks,
+                                       jobs=jobs)
+    summary = build_summary(study, results, callbacks, t_start, noise)
     atomic_write_text(folder / SUMMARY, [json.dumps(summary, indent=1) + "\n"])
     return folder, summary
 

@@ -14,9 +14,27 @@ Per adoption level (percent of the trips that can adopt):
   at free flow. The network keeps classes, not speeds, so a class's shipped ratio is the middle
   of its band of ratios (``representative_ratios``). The ratios are damped by the method of
   successive averages (iteration k's = previous + (new - previous) / k) and classed with the
-  network's thresholds; the adopters are routed again on them.
-- It stops when the share of adopters whose route (segment sequence) changed from the previous
-  iteration is at most ``tolerance`` (the residual), or after ``max_iterations``.
+  network's thresholds.
+- The adopters are then routed again on those classes (each one's least-cost route), and the
+  **relative gap** is measured, the convergence criterion of dynamic traffic assignment: the
+  money the adopters pay on the routes just simulated, less what they would pay on their
+  least-cost routes on the classes those routes produced, over the first (on the same classes,
+  each for its own vehicle): how much the adopters could still save by changing route.
+- **Route swapping** by the method of successive averages: of the adopters whose least-cost
+  route differs from their route, a seeded share ``1 / (k + 1)`` moves to it at iteration k
+  (the others keep theirs), so that the routes are the average of the first (iteration 0's)
+  and of the k best responses. Without it every adopter jumps at once to the best route on
+  classes that a few segments near a class threshold flip from one simulation to the next, and
+  the share of changed routes never settles (the speed ratios' averaging alone shrinks those
+  flips only as 1/k).
+- It stops when the relative gap is at most ``tolerance`` (the residual), or after
+  ``max_iterations``.
+
+The levels after level 0 are independent of each other (each pivots on level 0's run): with
+``jobs`` above 1 they run in a pool of processes, beside which level 0's demand is simulated
+again with another SUMO seed (the **noise floor**: what the pivot makes of the simulation's own
+randomness, with no adopter at all). Every result is computed from the inputs alone, never from
+the order the work is done in: a study gives the same checkpoints and summary whatever ``jobs``.
 
 Each finished (level, iteration) is a checkpoint folder ``levels/<L>/iter-<k>/`` of the output
 folder, written whole (``_io.write_folder``) and read back by a rerun of the same study, which
@@ -29,17 +47,21 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 import shutil
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..._errors import VpcroError
 from ..._io import file_sha256, write_folder
+from ..._processes import WorkerPool, start_method, usable_cpus
 from ...core.network import Network
+from ...core.pricing import price_routes
 from ...core.search import trees
 from ...core.traffic import CLASSES, SPEED_MPH
 from ...core.vehicles import DEFAULT_SOC, Prices
@@ -49,7 +71,7 @@ from .fleet import Draw, Fleet, draw
 from .scenario import Scenario, Trip, read_trips
 
 DEFAULT_LEVELS = (0.0, 10.0, 25.0, 50.0, 100.0)
-DEFAULT_TOLERANCE = 0.01
+DEFAULT_TOLERANCE = 0.001
 DEFAULT_MAX_ITERATIONS = 6
 MAX_ITERATIONS = 50
 MAX_LEVELS = 21
@@ -59,9 +81,21 @@ RATIO_CLIP = (0.0, 1.5)
 ORIGINS_PER_BATCH = 64
 CHECKPOINT_KIND = "adoption checkpoint"
 #: Bumped when a checkpoint's meaning changes, so that an old one is not read as new.
-ENGINE_VERSION = 1
-CRITERION = "share of adopters whose route changed"
-DAMPING = "method of successive averages on speed ratios"
+ENGINE_VERSION = 2
+CRITERION = ("relative gap: the adopters' money on the routes simulated, less on their least-cost "
+             "routes on the classes those routes produced, over the first")
+DAMPING = ("method of successive averages: at iteration k a seeded share 1/(k+1) of the adopters "
+           "whose least-cost route changed move to it; the speed ratios are the average of the "
+           "level's k simulations")
+#: What the noise floor is, in the summary.
+NOISE_FLOOR = ("level 0's unchanged demand simulated with another SUMO seed, re-classed through "
+               "the same pivot on the level-0 run: the class changes and fleet figures the "
+               "simulation's randomness alone makes")
+NOISE_FOLDER = "noise-floor"
+#: The level the noise floor's run is announced as (``Callbacks.step``).
+NOISE_LEVEL = -1.0
+#: The most processes ``jobs`` may ask for.
+MAX_JOBS = 64
 
 
 @dataclass(frozen=True)
@@ -204,7 +238,9 @@ def pivot(shipped: np.ndarray, base: np.ndarray, sim: np.ndarray,
 @dataclass
 class Callbacks:
     """What a front end hears as the study goes: ``step(level, iteration, what)`` before each
-    piece of work, ``note(line)`` for a line to show."""
+    piece of work (``what``: "routing", "simulating", and "done" when the level is finished;
+    ``level`` is ``NOISE_LEVEL`` for the noise floor's run), ``note(line)`` for a line to
+    show."""
 
     step: Callable[[float, int, str], None] = lambda level, k, what: None
     note: Callable[[str], None] = lambda line: None
@@ -331,6 +367,67 @@ def route_trips(study: Study, net: Network, rows: np.ndarray, objective: str
     return [out[int(i)] for i in rows]
 
 
+def price_trips(study: Study, net: Network, rows: np.ndarray, routes: Sequence[np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Money (USD) and time (h) of some trips' routes on ``net``, each priced for the trip's
+    vehicle and SOC.
+
+    Raises
+    ------
+    VpcroError
+        When a price is not finite (a cost model out of range).
+    """
+    money = np.zeros(len(rows))
+    hours = np.zeros(len(rows))
+    entry = study.draw.entry[rows] if len(rows) else np.empty(0, dtype=np.int64)
+    for e, share in enumerate(study.options.fleet.shares):
+        idx = np.flatnonzero(entry == e)
+        if not len(idx):
+            continue
+        priced = price_routes(net, [routes[i] for i in idx], share.vehicle,
+                              soc=DEFAULT_SOC if share.soc is None else share.soc,
+                              prices=study.options.prices)
+        money[idx] = [r.cost_usd for r in priced]
+        hours[idx] = [r.time_h for r in priced]
+    if not (np.isfinite(money).all() and np.isfinite(hours).all()):
+        raise VpcroError("a route's price is not finite (a cost model out of range)")
+    return money, hours
+
+
+def relative_gap(study: Study, net: Network, rows: np.ndarray, routes: Sequence[np.ndarray],
+                 best: Sequence[np.ndarray]) -> float:
+    """The relative gap of some adopters' routes on ``net``: their money on ``routes`` less
+    on ``best`` (their least-cost routes there), over the first; 0 without adopters."""
+    if not len(rows):
+        return 0.0
+    paid = math.fsum(price_trips(study, net, rows, routes)[0].tolist())
+    least = math.fsum(price_trips(study, net, rows, best)[0].tolist())
+    return max(0.0, (paid - least) / paid) if paid > 0 else 0.0
+
+
+def swap_routes(study: Study, level: float, k: int, routes: Sequence[np.ndarray],
+                best: Sequence[np.ndarray]) -> tuple[list[np.ndarray], int, int]:
+    """Iteration ``k``'s route swap: a share ``1 / (k + 1)`` (rounded up) of the adopters whose
+    least-cost route differs from their route move to it, drawn with a generator seeded by the
+    study's seed, the level and ``k`` alone (the same whatever order the levels run in).
+
+    Returns
+    -------
+    tuple of (list, int, int)
+        The adopters' routes after the swap, how many had a different least-cost route and how
+        many moved.
+    """
+    differ = np.array([i for i, (a, b) in enumerate(zip(routes, best))
+                       if not np.array_equal(a, b)], dtype=np.int64)
+    count = -(-len(differ) // (k + 1))
+    rng = np.random.default_rng([study.options.seed, round(level * 1000), k])
+    moving = differ[rng.choice(len(differ), size=count, replace=False)] if count else differ
+    out = list(routes)
+    for i in moving:
+        out[int(i)] = best[int(i)]
+    return out, len(differ), count
+
+
 # --------------------------------------------------------------------------------------------
 # Checkpoints
 
@@ -345,9 +442,13 @@ class Iteration:
     ratios: np.ndarray
     speeds: np.ndarray  # this iteration's simulated speeds (iteration 0: none, all UNUSED)
     routes: list[np.ndarray]  # per adopter, in trip order
-    residual: float
+    residual: float  # the relative gap (iteration 0: 1, nothing measured yet)
     via_routes: int
     seconds: dict[str, float]
+    #: The share of the adopters whose least-cost route differed from their route, and the
+    #: share that moved to it (iteration 0: every one).
+    best_changed: float = 1.0
+    moved: float = 1.0
 
 
 def iteration_folder(out: Path, level: float, k: int) -> Path:
@@ -361,7 +462,8 @@ def _save(folder: Path, it: Iteration, key: str) -> None:
                     ("route_starts", starts)):
         np.save(folder / f"{name}.npy", np.ascontiguousarray(a), allow_pickle=False)
     doc = {"key": key, "level": it.level, "iteration": it.iteration, "adopters": len(it.routes),
-           "residual": it.residual, "via_routes": it.via_routes, "seconds": it.seconds}
+           "residual": it.residual, "best_changed": it.best_changed, "moved": it.moved,
+           "via_routes": it.via_routes, "seconds": it.seconds}
     (folder / "iteration.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
@@ -377,6 +479,8 @@ def load_iteration(out: Path, level: float, k: int, key: str, n_segments: int
                   for n in ("ratios", "speeds", "route_segments", "route_starts")}
     except (OSError, ValueError, AttributeError):
         return None
+    if not {"residual", "best_changed", "moved", "seconds"} <= set(doc):
+        return None
     starts, segs = arrays["route_starts"], arrays["route_segments"]
     if (arrays["ratios"].shape != (n_segments,) or arrays["speeds"].shape != (n_segments,)
             or len(starts) != doc.get("adopters", -1) + 1 or starts[-1] != len(segs)):
@@ -384,7 +488,65 @@ def load_iteration(out: Path, level: float, k: int, key: str, n_segments: int
     routes = [segs[a:b] for a, b in zip(starts[:-1], starts[1:])]
     return Iteration(level, k, arrays["ratios"], arrays["speeds"], routes,
                      float(doc["residual"]), int(doc.get("via_routes", 0)),
-                     {k_: float(v) for k_, v in doc["seconds"].items()})
+                     {k_: float(v) for k_, v in doc["seconds"].items()},
+                     float(doc["best_changed"]), float(doc["moved"]))
+
+
+def simulate_demand(study: Study, work: Path, fixed: dict[int, tuple[list[str], bool]],
+                    seed: int) -> tuple[np.ndarray, float]:
+    """Simulate the scenario's trips (``fixed``: the adopters' SUMO routes) in the new folder
+    ``work``, removed after: each segment's simulated speed and the seconds it took."""
+    work.mkdir()
+    t0 = time.perf_counter()
+    simulate.write_routes(work / simulate.ROUTES_FILE, study.trips, study.others, fixed)
+    edgedata = simulate.run_sumo(study.scenario, work, seed=seed)
+    speeds = simulate.segment_speeds(edgedata, study.sumo, study.span)
+    seconds = time.perf_counter() - t0
+    shutil.rmtree(work)
+    return speeds, seconds
+
+
+@dataclass
+class NoiseRun:
+    """The noise floor's simulation: level 0's demand with SUMO seed ``seed``."""
+
+    seed: int
+    speeds: np.ndarray
+    seconds: float
+
+
+def noise_seed(seed: int) -> int:
+    """The SUMO seed of the noise floor's run: the study's next one (its previous at the top
+    of the range)."""
+    return seed + 1 if seed + 1 < 2 ** 32 else seed - 1
+
+
+def run_noise(out: Path, study: Study, callbacks: Callbacks) -> NoiseRun:
+    """Run (or read back, from ``out/NOISE_FOLDER``) the noise floor's simulation."""
+    folder = out / NOISE_FOLDER
+    seed = noise_seed(study.options.seed)
+    try:
+        doc = json.loads((folder / "noise.json").read_text(encoding="utf-8"))
+        speeds = np.load(folder / "speeds.npy", allow_pickle=False)
+        if (doc.get("key") == study.key and doc.get("seed") == seed
+                and speeds.shape == (study.net.n_segments,)):
+            return NoiseRun(seed, speeds, float(doc["seconds"]))
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        pass
+    callbacks.step(NOISE_LEVEL, 1, "simulating")
+    kept: list[NoiseRun] = []
+
+    def fill(tmp: Path) -> None:
+        speeds, seconds = simulate_demand(study, tmp / "sumo", {}, seed)
+        np.save(tmp / "speeds.npy", speeds, allow_pickle=False)
+        (tmp / "noise.json").write_text(json.dumps(
+            {"key": study.key, "seed": seed, "seconds": seconds}, indent=1) + "\n",
+            encoding="utf-8")
+        kept.append(NoiseRun(seed, speeds, seconds))
+
+    write_folder(folder, fill, kind=CHECKPOINT_KIND)
+    callbacks.step(NOISE_LEVEL, 1, "done")
+    return kept[0]
 
 
 def run_level(out: Path, study: Study, level: float, baseline: np.ndarray | None,
@@ -433,42 +595,44 @@ def run_level(out: Path, study: Study, level: float, baseline: np.ndarray | None
             def step(tmp: Path, prev: Iteration = prev, k: int = k) -> Iteration:
                 callbacks.step(level, k, "simulating")
                 work = tmp / "sumo"
-                work.mkdir()
                 fixed = {}
                 via = 0
                 for i, path in zip(rows, prev.routes):
                     edges, whole = study.sumo.route_edges(study.trips[int(i)], path)
                     fixed[int(i)] = (edges, whole)
                     via += not whole
-                t0 = time.perf_counter()
-                simulate.write_routes(work / simulate.ROUTES_FILE, study.trips, study.others,
-                                      fixed)
-                edgedata = simulate.run_sumo(study.scenario, work, seed=opts.seed)
-                speeds = simulate.segment_speeds(edgedata, study.sumo, study.span)
-                sim_s = time.perf_counter() - t0
-                shutil.rmtree(work)
+                speeds, sim_s = simulate_demand(study, work, fixed, opts.seed)
                 base = speeds if baseline is None else baseline
                 new = pivot(study.shipped_ratio, base, speeds, study.free_kph)
                 ratios = prev.ratios + (new - prev.ratios) / k
                 callbacks.step(level, k, "routing")
                 t0 = time.perf_counter()
                 net_k = with_classes(study.net, classes_of(ratios, study.thresholds))
-                routes = route_trips(study, net_k, rows, "cost")
-                changed = sum(not np.array_equal(a, b) for a, b in zip(routes, prev.routes))
-                residual = changed / len(rows) if len(rows) else 0.0
-                return Iteration(level, k, ratios, speeds, routes, residual, via,
-                                 {"simulation": sim_s, "routing": time.perf_counter() - t0})
+                best = route_trips(study, net_k, rows, "cost")
+                gap = relative_gap(study, net_k, rows, prev.routes, best)
+                routes, differ, moved = swap_routes(study, level, k, prev.routes, best)
+                n_rows = max(len(rows), 1)
+                return Iteration(level, k, ratios, speeds, routes, gap, via,
+                                 {"simulation": sim_s, "routing": time.perf_counter() - t0},
+                                 differ / n_rows, moved / n_rows)
             found = save(level, k, step)
         done.append(found)
         if found.residual <= opts.tolerance:
             break
+    callbacks.step(level, len(done) - 1, "done")
     return done
 
 
+def default_jobs() -> int:
+    """The levels run at once by default: two, or one on a one-CPU machine (a simulation is
+    one process)."""
+    return max(1, min(2, usable_cpus()))
+
+
 def run_levels(net: Network, net_path: Path, scenario: Scenario, out: Path,
-               options: AdoptionOptions, callbacks: Callbacks | None = None
-               ) -> tuple[Study, dict[float, list[Iteration]]]:
-    """Run (or read back) every level, level 0 (the baseline) first.
+               options: AdoptionOptions, callbacks: Callbacks | None = None, *,
+               jobs: int = 1) -> tuple[Study, dict[float, list[Iteration]], NoiseRun]:
+    """Run (or read back) every level, level 0 (the baseline) first, and the noise floor.
 
     Parameters
     ----------
@@ -483,20 +647,82 @@ def run_levels(net: Network, net_path: Path, scenario: Scenario, out: Path,
     options
         The study's options.
     callbacks
-        Progress.
+        Progress (from the pool's processes too, in the order their work goes).
+    jobs
+        Processes to run the levels in (1: one after another in this process). Level 0 and
+        the noise floor run first, side by side, then the other levels; the results are the
+        same whatever ``jobs``.
 
     Returns
     -------
-    tuple of (Study, dict)
-        What the levels share, and each level's iterations (the last is its result), which
-        ``summary.build_summary`` turns into the summary.
+    tuple of (Study, dict, NoiseRun)
+        What the levels share, each level's iterations (the last is its result) and the noise
+        floor's run, which ``summary.build_summary`` turns into the summary.
     """
     callbacks = callbacks or Callbacks()
+    if not 1 <= jobs <= MAX_JOBS:
+        raise VpcroError(f"--jobs must be 1 to {MAX_JOBS}, got {jobs}")
     study = prepare_study(net, net_path, scenario, options)
-    results: dict[float, list[Iteration]] = {}
-    baseline = None
-    for level in sorted({0.0, *options.levels}):
+    levels = sorted({0.0, *options.levels})
+    rest = [lv for lv in levels if lv != 0]
+    if jobs > 1:
+        _run_pooled(out, study, rest, jobs, callbacks)
+    # Every level in order, read back from the pool's checkpoints (or computed here).
+    results = {0.0: run_level(out, study, 0.0, None, callbacks)}
+    noise = run_noise(out, study, callbacks)
+    baseline = results[0.0][-1].speeds
+    for level in rest:
         results[level] = run_level(out, study, level, baseline, callbacks)
-        if level == 0:
-            baseline = results[level][-1].speeds
-    return study, results
+    return study, results, noise
+
+
+#: What a pool process works with (set by ``_start_worker`` in each process).
+_WORKER: dict[str, Any] = {}
+
+
+def _start_worker(out: Path, study: Study, queue: Any) -> None:
+    _WORKER.update(out=out, study=study,
+                   callbacks=Callbacks(step=lambda lv, k, what: queue.put((lv, k, what))))
+
+
+def _level_task(level: float, baseline: np.ndarray | None) -> np.ndarray:
+    its = run_level(_WORKER["out"], _WORKER["study"], level, baseline, _WORKER["callbacks"])
+    return its[-1].speeds
+
+
+def _noise_task() -> None:
+    run_noise(_WORKER["out"], _WORKER["study"], _WORKER["callbacks"])
+
+
+def _run_pooled(out: Path, study: Study, rest: list[float], jobs: int,
+                callbacks: Callbacks) -> None:
+    """Level 0 beside the noise floor, then the other levels, on ``jobs`` processes, each
+    writing its checkpoints (whole, as ``run_level`` does); the processes and their SUMO runs
+    end with this process."""
+    context = multiprocessing.get_context(start_method())
+    queue = context.Queue()
+
+    def relay() -> None:
+        # The processes' progress, heard here in the order it was said.
+        while (said := queue.get()) is not None:
+            callbacks.step(*said)
+
+    workers = min(jobs, max(2, len(rest)))
+    with WorkerPool(workers, context=context, initializer=_start_worker,
+                    initargs=(out, study, queue), what="an adoption level") as pool:
+        listener = threading.Thread(target=relay, name="vpcro-adoption-progress", daemon=True)
+        listener.start()
+        try:
+            baseline = None
+            first = {0.0: (_level_task, (0.0, None)), NOISE_LEVEL: (_noise_task, ())}
+            for key, result in pool.as_completed(first):
+                if key == 0.0:
+                    baseline = result
+            # The heaviest (most adopters to route) first, so that no process is left idle
+            # with a long level still to start.
+            later = {lv: (_level_task, (lv, baseline)) for lv in sorted(rest, reverse=True)}
+            for _ in pool.as_completed(later):
+                pass
+        finally:
+            queue.put(None)
+            listener.join(timeout=5)

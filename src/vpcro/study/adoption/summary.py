@@ -24,16 +24,18 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..._errors import VpcroError
-from ...core.pricing import price_routes
 from ...core.traffic import CLASSES, METRES_PER_MILE
-from ...core.vehicles import DEFAULT_SOC
 from .loop import (
     CRITERION,
     DAMPING,
+    NOISE_FLOOR,
     Callbacks,
     Iteration,
+    NoiseRun,
     Study,
     classes_of,
+    pivot,
+    price_trips,
     route_trips,
     with_classes,
 )
@@ -45,21 +47,7 @@ VERSION = 1
 def _price(study: Study, net, rows: np.ndarray, routes: Sequence[np.ndarray]
            ) -> tuple[np.ndarray, np.ndarray]:
     """Money (USD) and time (h) of each trip's route, each priced for the trip's vehicle."""
-    money = np.zeros(len(rows))
-    hours = np.zeros(len(rows))
-    entry = study.draw.entry[rows] if len(rows) else np.empty(0, dtype=np.int64)
-    for e, share in enumerate(study.options.fleet.shares):
-        idx = np.flatnonzero(entry == e)
-        if not len(idx):
-            continue
-        priced = price_routes(net, [routes[i] for i in idx], share.vehicle,
-                              soc=DEFAULT_SOC if share.soc is None else share.soc,
-                              prices=study.options.prices)
-        money[idx] = [r.cost_usd for r in priced]
-        hours[idx] = [r.time_h for r in priced]
-    if not (np.isfinite(money).all() and np.isfinite(hours).all()):
-        raise VpcroError("a route's price is not finite (a cost model out of range)")
-    return money, hours
+    return price_trips(study, net, rows, routes)
 
 
 def level_value(level: float) -> int | float:
@@ -141,6 +129,9 @@ def level_summary(study: Study, level: float, its: list[Iteration], base: Iterat
         "level": level_value(level), "adopters_count": int(len(adopters)), "trips": int(len(rows)),
         "iterations": len(its) - 1, "residual": its[-1].residual,
         "converged": bool(its[-1].residual <= study.options.tolerance),
+        "history": [{"iteration": it.iteration, "relative_gap": it.residual,
+                     "best_route_changed": it.best_changed, "moved": it.moved}
+                    for it in its[1:]],
         "fleet": group(money, hours),
         "adopters": group(money[is_adopter], hours[is_adopter]),
         "others": group(money[~is_adopter], hours[~is_adopter]),
@@ -164,8 +155,35 @@ def fastest_on(study: Study, net) -> tuple[list[np.ndarray], np.ndarray, np.ndar
     return (routes, *_price(study, net, rows, routes))
 
 
+def noise_floor(study: Study, base: Iteration, noise: NoiseRun,
+                shipped: tuple[list[np.ndarray], np.ndarray, np.ndarray]) -> dict[str, Any]:
+    """The summary's ``noise_floor``: level 0's demand simulated with another seed, pivoted on
+    level 0's run like any level, its segments re-classed and every trip priced on its fastest
+    route on those classes, against level 0's figures."""
+    ratios = pivot(study.shipped_ratio, base.speeds, noise.speeds, study.free_kph)
+    codes = classes_of(ratios, study.thresholds)
+    base_codes = classes_of(base.ratios, study.thresholds)
+    net_n = with_classes(study.net, codes)
+    _, money, hours = shipped if net_n is study.net else fastest_on(study, net_n)
+    now, before = group(money, hours), group(shipped[1], shipped[2])
+    changed = codes != base_codes
+    km = study.net.length_mi * METRES_PER_MILE / 1000
+    out: dict[str, Any] = {
+        "what": NOISE_FLOOR, "seed": noise.seed,
+        "changed_segments": int(changed.sum()),
+        "changed_km": math.fsum(km[changed].tolist()),
+        "fleet": now}
+    for key in ("mean_time_min", "mean_money_usd"):
+        if now[key] is None:
+            out[f"{key}_change"] = out[f"{key}_change_pct"] = None
+            continue
+        out[f"{key}_change"] = now[key] - before[key]
+        out[f"{key}_change_pct"] = _pct(now[key] - before[key], before[key])
+    return out
+
+
 def build_summary(study: Study, results: dict[float, list[Iteration]], callbacks: Callbacks,
-                  t_start: float) -> dict[str, Any]:
+                  t_start: float, noise: NoiseRun) -> dict[str, Any]:
     """``summary.json``'s document (the format of docs/adoption.md)."""
     zero = results[0.0]
     per_level = []
@@ -187,6 +205,7 @@ def build_summary(study: Study, results: dict[float, list[Iteration]], callbacks
         "fleet_source": study.options.fleet.source,
         "convergence": {"criterion": CRITERION, "tolerance": study.options.tolerance,
                         "max_iterations": study.options.max_iterations, "damping": DAMPING},
+        "noise_floor": noise_floor(study, zero[-1], noise, shipped),
         "per_level": per_level,
         "seconds": {"total": time.perf_counter() - t_start},
     }
