@@ -89,19 +89,31 @@ def make_summary(net, *, levels=LEVELS, seed: int = 7, converge_all: bool = Fals
             savings = {"usd": None, "pct": None, "fixed_traffic_usd": None,
                        "fixed_traffic_pct": None, "survives_pct": None}
         converged = converge_all or k != len(levels) - 1
+        iterations = 1 if level == 0 else int(rng.integers(2, 7))
+        residual = 0.0 if level == 0 else float(rng.uniform(0, 0.001 if converged else 0.01))
+        history = [{"iteration": i, "relative_gap": float(rng.uniform(0, 0.02)),
+                    "best_route_changed": float(rng.uniform(0, 0.5)),
+                    "moved": float(rng.uniform(0, 0.2))} for i in range(1, iterations + 1)]
+        history[-1]["relative_gap"] = residual
         per_level.append({
             "level": level, "adopters_count": adopters["trips"], "trips": TRIPS,
-            "iterations": 1 if level == 0 else int(rng.integers(2, 7)),
-            "residual": 0.0 if level == 0 else float(rng.uniform(0, 0.01 if converged else 0.05)),
-            "converged": converged,
+            "iterations": iterations, "residual": residual, "converged": converged,
+            "history": history,
             "fleet": _sum(adopters, others), "adopters": adopters, "others": others,
             "by_powertrain": by_powertrain, "adopter_savings": savings,
             "classes": {c: float(length_m[codes == i].sum() / 1000) for i, c in enumerate(CLASSES)},
             "changed_segments": changed,
             "seconds": {"simulation": float(rng.uniform(1, 90)),
                         "routing": float(rng.uniform(1, 30))}})
+    zero = per_level[0]["fleet"]
+    noise = {"what": "level 0 with another seed", "seed": 43, "changed_segments": 9,
+             "changed_km": 1.5, "fleet": zero,
+             "mean_time_min_change": 0.01 * zero["mean_time_min"],
+             "mean_time_min_change_pct": 1.0,
+             "mean_money_usd_change": 0.005 * zero["mean_money_usd"],
+             "mean_money_usd_change_pct": 0.5}
     return {
-        "format": "vpcro-adoption-study", "version": 1,
+        "format": "vpcro-adoption-study", "version": adoption.VERSION,
         "network": {"name": net.metadata["name"], "source": net.metadata["source"],
                     "sha256": "0" * 64},
         "scenario": {"name": "grid test demand (synthetic)", "trips": TRIPS,
@@ -110,10 +122,9 @@ def make_summary(net, *, levels=LEVELS, seed: int = 7, converge_all: bool = Fals
         "period": "am-peak", "seed": 42, "levels": list(levels),
         "fleet": [{"vehicle": v, "share": s, "soc": soc} for v, s, soc in FLEET],
         "fleet_source": "default (assumed)",
-        "convergence": {"criterion": "share of adopters whose route changed", "tolerance": 0.01,
-                        "max_iterations": 6,
-                        "damping": "method of successive averages on speed ratios"},
-        "per_level": per_level, "seconds": {"total": 1234.5}}
+        "convergence": {"criterion": "relative gap", "tolerance": 0.001, "max_iterations": 6,
+                        "damping": "method of successive averages"},
+        "noise_floor": noise, "per_level": per_level, "seconds": {"total": 1234.5}}
 
 
 @pytest.fixture(scope="module")
@@ -241,7 +252,7 @@ def test_groups_without_trips_read_no_trips_never_nan(written):
     rows = [r for r in _md_rows(md, "level | group") if r[:2] == ["0%", "adopters"]]
     assert rows == [["0%", "adopters", "0", "no trips", "no trips", "no trips", "no trips"]]
     assert _md_rows(md, "level | adopters | fleet mean cost")[0][4:7] == ["no trips"] * 3
-    for text in (md, page):
+    for text in (md, re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", page)):
         assert not re.search(r"\b(nan|inf)\b", text, re.IGNORECASE)
 
 
@@ -269,6 +280,52 @@ def test_the_report_says_what_it_rests_on(written):
     assert f"Not converged within 6 iterations at {', '.join(stuck)}" in md
 
 
+def test_each_level_is_read_against_the_noise_floor(written):
+    _, summary, _, md, _ = written
+    noise, base = summary["noise_floor"], summary["per_level"][0]
+    assert "## The noise floor" in md
+    assert (f"puts {noise['changed_segments']} segments ({noise['changed_km']:.1f} km) in "
+            f"another class") in md
+    assert "changes smaller than the noise floor are not findings" in md
+    glance = {row[0]: row for row in _md_rows(md, "level | adopters | fleet mean cost")}
+    within, beyond = [], []
+    for e in summary["per_level"][1:]:
+        dt = e["fleet"]["mean_time_min"] - base["fleet"]["mean_time_min"]
+        dm = e["fleet"]["mean_money_usd"] - base["fleet"]["mean_money_usd"]
+        what = [w for w, yes in (("the time", abs(dt) > abs(noise["mean_time_min_change"])),
+                                 ("the cost", abs(dm) > abs(noise["mean_money_usd_change"])),
+                                 ("the classes",
+                                  len(e["changed_segments"]) > noise["changed_segments"]))
+                if yes]
+        assert glance[f"{e['level']:g}%"][9] == (", ".join(what) or "none")
+        (beyond if what else within).append(f"{e['level']:g}%")
+        line = f"{e['level']:g}%: fleet mean time {100 * dt / base['fleet']['mean_time_min']:+.2f}%"
+        assert line in md
+    assert glance["0%"][9] == "—" or glance["0%"][9] == adoption.DASH
+    if within:
+        assert f"those at {', '.join(within)} are within it, and are not findings" in md
+    if beyond:
+        assert f"the changes at {', '.join(beyond)} exceed it" in md
+
+
+def test_a_summary_without_a_noise_floor_says_so(grid, tmp_path):
+    summary = make_summary(grid, levels=(0, 50))
+    del summary["noise_floor"]
+    adoption.write_report(tmp_path, summary, grid)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "records no noise floor" in md
+
+
+def test_the_convergence_history_is_listed(written):
+    _, summary, _, md, _ = written
+    rows = _md_rows(md, "level | iteration | relative gap")
+    want = [[f"{e['level']:g}%", str(h["iteration"]), f"{100 * h['relative_gap']:.2f}%",
+             f"{100 * h['best_route_changed']:.2f}%", f"{100 * h['moved']:.2f}%"]
+            for e in summary["per_level"] if e["adopters"]["trips"] for h in e["history"]]
+    assert rows == want
+    assert "relative gap" in md
+
+
 def test_a_users_fleet_file_is_named_as_theirs(grid, tmp_path):
     summary = make_summary(grid, levels=(0, 50), converge_all=True)
     summary["fleet_source"] = "my-fleet.csv"
@@ -279,7 +336,7 @@ def test_a_users_fleet_file_is_named_as_theirs(grid, tmp_path):
 
 @pytest.mark.parametrize("field, value, said", [
     ("format", "vpcro-study", "format is 'vpcro-study'"),
-    ("version", 2, "version 2 of vpcro-adoption-study is not supported"),
+    ("version", 1, "version 1 of vpcro-adoption-study is not supported"),
 ])
 def test_a_summary_of_another_format_or_version_is_refused_in_one_line(
         grid, tmp_path, field, value, said):

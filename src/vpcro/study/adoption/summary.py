@@ -41,7 +41,7 @@ from .loop import (
 )
 
 FORMAT = "vpcro-adoption-study"
-VERSION = 1
+VERSION = 2
 
 
 def _price(study: Study, net, rows: np.ndarray, routes: Sequence[np.ndarray]

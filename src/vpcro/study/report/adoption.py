@@ -179,6 +179,44 @@ def _changed_km(entry: Mapping[str, Any]) -> float:
     return sum(number(c.get("length_m")) for c in entry.get("changed_segments") or ()) / 1000.0
 
 
+def _signed(x: Any, digits: int, unit: str = "") -> str:
+    v = number(x)
+    return f"{v:+.{digits}f}{unit}" if math.isfinite(v) else DASH
+
+
+def _noise(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
+    noise = summary.get("noise_floor")
+    return noise if isinstance(noise, Mapping) else None
+
+
+def _change_pct(entry: Mapping[str, Any], base: Mapping[str, Any], key: str) -> float:
+    new, old = group_value(entry["fleet"], key), group_value(base["fleet"], key)
+    return 100.0 * (new - old) / old if math.isfinite(new) and old else math.nan
+
+
+def _beyond_noise(entry: Mapping[str, Any], base: Mapping[str, Any],
+                  noise: Mapping[str, Any] | None) -> list[str] | None:
+    """Which of a level's changes from level 0 (``time``, ``money``, ``classes``) are larger
+    than the noise floor's; None without a floor, or for level 0 itself."""
+    if noise is None or entry is base:
+        return None
+    out = []
+    for what, key in (("time", "mean_time_min"), ("money", "mean_money_usd")):
+        change = group_value(entry["fleet"], key) - group_value(base["fleet"], key)
+        floor = number(noise.get(f"{key}_change"))
+        if math.isfinite(change) and math.isfinite(floor) and abs(change) > abs(floor):
+            out.append(what)
+    if len(entry.get("changed_segments") or ()) > number(noise.get("changed_segments")):
+        out.append("classes")
+    return out
+
+
+def _beyond_cell(beyond: list[str] | None) -> str:
+    if beyond is None:
+        return DASH
+    return ", ".join(prose.NOISE_WHAT[w] for w in beyond) or prose.NONE_BEYOND
+
+
 # --- the document
 
 
@@ -212,19 +250,22 @@ def build_adoption_document(summary: Mapping[str, Any], net) -> list[Block]:
             levels=", ".join(_level(e["level"]) for e in entries),
             seed=summary.get("seed", DASH), fleet_source=summary.get("fleet_source") or DASH)),
         Note(prose.NOT_MEASURED)]
-    out += _glance_blocks(entries)
+    noise = _noise(summary)
+    out += _glance_blocks(entries, noise)
+    out += _noise_blocks(entries, noise)
     out += _money_blocks(entries)
     out += _powertrain_blocks(summary, entries)
     out += _savings_blocks(entries)
     out += _congestion_blocks(entries, net)
     out += _convergence_blocks(summary, entries)
-    out += _paper_blocks(entries)
+    out += _paper_blocks(entries, noise)
     out += _limits_blocks(summary, net)
     out += _provenance_blocks(summary, net, name)
     return out
 
 
-def _glance_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
+def _glance_blocks(entries: Sequence[Mapping[str, Any]],
+                   noise: Mapping[str, Any] | None) -> list[Block]:
     rows = []
     for e in entries:
         s = _savings(e)
@@ -234,7 +275,8 @@ def _glance_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
                      _cell(s, "pct", pct), _cell(s, "fixed_traffic_pct", pct),
                      _cell(s, "survives_pct", pct),
                      fixed(e["classes"]["heavy"], 1),
-                     str(len(e.get("changed_segments") or ()))])
+                     str(len(e.get("changed_segments") or ())),
+                     _beyond_cell(_beyond_noise(e, entries[0], noise))])
     out: list[Block] = [Heading(2, prose.GLANCE_HEADING), table(prose.GLANCE_COLUMNS, rows),
                         Paragraph(prose.GLANCE_KEY)]
     if len(entries) < 2:
@@ -258,6 +300,33 @@ def _glance_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
         saving=saving, heavy_top=fixed(top["classes"]["heavy"], 1),
         heavy_base=fixed(base["classes"]["heavy"], 1),
         changed=len(top.get("changed_segments") or ()), changed_km=fixed(_changed_km(top), 1))))
+    return out
+
+
+def _noise_blocks(entries: Sequence[Mapping[str, Any]],
+                  noise: Mapping[str, Any] | None) -> list[Block]:
+    out: list[Block] = [Heading(2, prose.NOISE_HEADING)]
+    if noise is None:
+        return out + [Missing(prose.NO_NOISE)]
+    out.append(Paragraph(prose.NOISE.format(
+        seed=noise.get("seed", DASH), changed=_count(noise.get("changed_segments")),
+        changed_km=fixed(noise.get("changed_km"), 1),
+        time=_signed(noise.get("mean_time_min_change"), 2, " min"),
+        time_pct=_signed(noise.get("mean_time_min_change_pct"), 2, "%"),
+        money=_signed(noise.get("mean_money_usd_change"), 4, " USD"),
+        money_pct=_signed(noise.get("mean_money_usd_change_pct"), 2, "%"))))
+    items = []
+    for e in entries[1:]:
+        beyond = _beyond_noise(e, entries[0], noise) or []
+        verdict = (prose.NOISE_BEYOND.format(what=", ".join(prose.NOISE_WHAT[w] for w in beyond))
+                   if beyond else prose.NOISE_WITHIN)
+        items.append(prose.NOISE_LEVEL.format(
+            level=_level(e["level"]),
+            time_pct=_signed(_change_pct(e, entries[0], "mean_time_min"), 2, "%"),
+            money_pct=_signed(_change_pct(e, entries[0], "mean_money_usd"), 2, "%"),
+            changed=len(e.get("changed_segments") or ()), verdict=verdict))
+    if items:
+        out.append(Bullets(tuple(items)))
     return out
 
 
@@ -349,17 +418,27 @@ def _congestion_blocks(entries: Sequence[Mapping[str, Any]], net) -> list[Block]
 def _convergence_blocks(summary: Mapping[str, Any],
                         entries: Sequence[Mapping[str, Any]]) -> list[Block]:
     conv = summary.get("convergence") or {}
+    def last(e: Mapping[str, Any], key: str) -> str:
+        history = e.get("history") or []
+        return _residual(history[-1].get(key)) if history else DASH
+
     rows = [[_level(e["level"]), _count(e.get("iterations")), _residual(e.get("residual")),
              prose.YES if e.get("converged") else prose.NO,
+             last(e, "best_route_changed"), last(e, "moved"),
              fixed((e.get("seconds") or {}).get("simulation"), 1),
              fixed((e.get("seconds") or {}).get("routing"), 1)] for e in entries]
+    steps = [[_level(e["level"]), _count(h.get("iteration")), _residual(h.get("relative_gap")),
+              _residual(h.get("best_route_changed")), _residual(h.get("moved"))]
+             for e in entries if number(adopter_count(e)) > 0 for h in e.get("history") or ()]
     out: list[Block] = [
         Heading(2, prose.CONVERGENCE_HEADING),
         Paragraph(prose.CONVERGENCE.format(
             criterion=conv.get("criterion") or DASH, tolerance=_residual(conv.get("tolerance")),
             max_iterations=_count(conv.get("max_iterations")),
             damping=conv.get("damping") or DASH)),
-        table(prose.CONVERGENCE_COLUMNS, rows)]
+        table(prose.CONVERGENCE_COLUMNS, rows), Paragraph(prose.CONVERGENCE_KEY)]
+    if steps:
+        out.append(table(prose.HISTORY_COLUMNS, steps))
     stuck = [_level(e["level"]) for e in entries if not e.get("converged")]
     if stuck:
         out.append(Note(prose.NOT_CONVERGED.format(
@@ -372,7 +451,22 @@ def _convergence_blocks(summary: Mapping[str, Any],
     return out
 
 
-def _paper_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
+def noise_reading(entries: Sequence[Mapping[str, Any]], noise: Mapping[str, Any] | None) -> str:
+    """Which levels' changes exceed the noise floor and which do not, in a sentence (empty
+    without a floor)."""
+    if noise is None or len(entries) < 2:
+        return ""
+    beyond = [_level(e["level"]) for e in entries[1:] if _beyond_noise(e, entries[0], noise)]
+    within = [_level(e["level"]) for e in entries[1:]
+              if not _beyond_noise(e, entries[0], noise)]
+    return prose.PAPER_NOISE.format(
+        beyond=prose.PAPER_BEYOND.format(levels=", ".join(beyond)) if beyond
+        else prose.PAPER_NO_BEYOND,
+        within=prose.PAPER_WITHIN.format(levels=", ".join(within)) if within else "").strip()
+
+
+def _paper_blocks(entries: Sequence[Mapping[str, Any]],
+                  noise: Mapping[str, Any] | None) -> list[Block]:
     out: list[Block] = [Heading(2, prose.PAPER_HEADING), Paragraph(prose.PAPER_QUOTE)]
     adopting = [e for e in entries if math.isfinite(group_value(_savings(e), "survives_pct"))]
     if not adopting:
@@ -385,7 +479,8 @@ def _paper_blocks(entries: Sequence[Mapping[str, Any]]) -> list[Block]:
         changed_low=len(low.get("changed_segments") or ()),
         changed_top=len(top.get("changed_segments") or ()),
         fleet_change=_signed_pct(group_value(top["fleet"], "mean_money_usd"),
-                                 group_value(base["fleet"], "mean_money_usd")))))
+                                 group_value(base["fleet"], "mean_money_usd")),
+        noise=noise_reading(entries, noise)).strip()))
     return out
 
 

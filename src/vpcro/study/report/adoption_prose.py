@@ -13,8 +13,9 @@ INTRO = (
     "least-cost route for their vehicle and state of charge; the other trips keep the "
     "simulator's fastest routes. The traffic is simulated again with those routes, every "
     "segment re-classed from the simulated speeds exactly as the network's shipped periods "
-    "are, the adopters routed again on the new classes, and so on until their routes stop "
-    "changing. Every trip is then priced with the cost model (docs/model.md): money in US "
+    "are, the adopters routed again on the new classes (a shrinking share of them moving to "
+    "their new least-cost route each time), and so on until they could save next to nothing "
+    "more by changing route. Every trip is then priced with the cost model (docs/model.md): money in US "
     "dollars, time from the model's speed per traffic class.")
 SCOPE = (
     "Scenario: {scenario}, {trips} trips, simulated {begin} to {end} with SUMO {sumo}; traffic "
@@ -25,13 +26,35 @@ NOT_MEASURED = (
 
 GLANCE_HEADING = "At a glance"
 GLANCE_COLUMNS = ("level", "adopters", "fleet mean cost", "fleet mean min", "adopters' saving",
-                  "one driver's saving", "survives", "heavy km", "segments changed")
+                  "one driver's saving", "survives", "heavy km", "segments changed",
+                  "beyond the noise floor")
 GLANCE_KEY = (
     "Level: the share of the trips that follow least-cost routes. Saving: the adopters' "
     "least-cost routes against their shortest-time routes on the same traffic, in percent of "
     "the shortest-time routes' cost; one driver's: the same trips' saving on the fixed traffic "
     "of level 0 (the paper's setting, one driver at a time); survives: the first over the "
-    "second. Segments changed: against level 0's classes.")
+    "second. Segments changed: against level 0's classes. Beyond the noise floor: which of the "
+    "level's changes from level 0 (fleet mean time, fleet mean cost, segments changed) are "
+    "larger than the simulation's randomness alone makes them (below).")
+
+NOISE_HEADING = "The noise floor"
+NOISE = (
+    "Level 0's unchanged demand, simulated again with SUMO seed {seed} and re-classed through "
+    "the same pivot on the level-0 run, with no adopter at all, puts {changed} segments "
+    "({changed_km} km) in another class and moves the fleet's mean trip time by {time} "
+    "({time_pct}) and its mean cost by {money} ({money_pct}). That is the simulation's own "
+    "randomness: changes smaller than the noise floor are not findings. (It is one draw of "
+    "that randomness, not a confidence interval; a level's classes average its simulations, "
+    "whose own randomness is smaller, but all share level 0's run.)")
+NOISE_LEVEL = (
+    "{level}: fleet mean time {time_pct}, mean cost {money_pct}, {changed} segments changed: "
+    "{verdict}.")
+NOISE_WITHIN = "every change within the noise floor, so not a finding"
+NOISE_BEYOND = "beyond the noise floor: {what}"
+NOISE_WHAT = {"time": "the time", "money": "the cost", "classes": "the classes"}
+NO_NOISE = ("This summary records no noise floor (an older study): how much of the level's "
+            "changes the simulation's randomness alone makes is not known.")
+NONE_BEYOND = "none"
 READING = (
     "At {top} adoption the fleet's mean trip costs {money_top} against {money_base} at {base} "
     "({money_change}) and takes {time_top} min against {time_base} min ({time_change}). {saving}"
@@ -82,11 +105,18 @@ CONVERGENCE_HEADING = "Convergence"
 CONVERGENCE = (
     "Criterion: the {criterion}, at most {tolerance} to stop, after at most {max_iterations} "
     "iterations; damping: {damping}.")
-CONVERGENCE_COLUMNS = ("level", "iterations", "residual", "converged", "simulation (s)",
-                       "routing (s)")
+CONVERGENCE_COLUMNS = ("level", "iterations", "relative gap", "converged", "best route changed",
+                       "moved", "simulation (s)", "routing (s)")
+CONVERGENCE_KEY = (
+    "Relative gap: the share of their money the adopters could still save by changing route, "
+    "on the traffic their routes made (the residual; the last iteration's). Best route "
+    "changed: the share of the adopters whose least-cost route was not their route; moved: "
+    "the share that moved to it.")
+HISTORY_COLUMNS = ("level", "iteration", "relative gap", "best route changed", "moved")
 NOT_CONVERGED = (
     "Not converged within {max_iterations} iterations at {levels}: the last iteration's "
-    "routes are reported, and their residual says how many adopters' routes still changed.")
+    "routes are reported, and their relative gap says how much the adopters could still save "
+    "by changing route.")
 ALL_CONVERGED = "Every level converged."
 TOTAL_SECONDS = "The whole study took {seconds} s (wall time on the machine it ran on)."
 
@@ -104,7 +134,13 @@ PAPER_ANSWER = (
     "Here, on this simulated city: at {low} adoption the adopters keep {survives_low} of the "
     "saving each would have alone, at {top} {survives_top}; the segments whose class changes "
     "number {changed_low} at {low} and {changed_top} at {top}, and the fleet's mean trip "
-    "cost changes by {fleet_change} from {base} to {top}.")
+    "cost changes by {fleet_change} from {base} to {top}. {noise}")
+PAPER_NOISE = (
+    "Against the simulation's own randomness (the noise floor above): {beyond}{within}")
+PAPER_BEYOND = "the changes at {levels} exceed it. "
+PAPER_WITHIN = "those at {levels} are within it, and are not findings."
+PAPER_ALL_BEYOND = ""
+PAPER_NO_BEYOND = "no level's changes exceed it. "
 PAPER_NO_ADOPTERS = "No level with adopters was computed, so the question is not answered here."
 
 LIMITS_HEADING = "Honest limits"
@@ -131,8 +167,10 @@ LIMITS = (
     "The other trips keep the simulator's fastest routes at departure (its travel times as "
     "observed so far); no driver changes departure time, mode or destination as the traffic "
     "changes.",
-    "Convergence is approximate: the loop stops when few adopters' routes still change "
-    "(above), which is not a proven equilibrium, and its damping averages the speed ratios.")
+    "Convergence is approximate: the loop stops when the adopters' relative gap is small "
+    "(above), a measured closeness to an equilibrium, not a proof of one; the routes are "
+    "swapped by successive averages and the speed ratios averaged over the simulations, and "
+    "the simulation's randomness (the noise floor) stays in every figure.")
 FLEET_ASSUMED = "is assumed, not measured"
 FLEET_FILE = "is the user's, from {source}"
 
