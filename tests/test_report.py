@@ -561,3 +561,35 @@ def test_findings_come_first_and_provenance_after(rendered):
         in glance
     assert f"SOC 90% → 40% | 10% | {SOC_CHANGED_40:.1f}% |" in glance
     assert "simulated, not measured" in glance  # the caveat before any number it qualifies
+
+
+def test_beside_the_paper_says_how_to_run_the_adoption_study_without_one(rendered):
+    _, _, _, md, page = rendered
+    assert "### Many drivers at once: the adoption study" in md
+    for text in (md, page):
+        assert "vpcro study adoption --out DIR" in text and "vpcro study --adoption DIR" in text
+
+
+def test_beside_the_paper_shows_the_adoption_studys_levels_when_given_one(tmp_path):
+    from test_adoption_report import make_summary
+
+    result = _result(samples=())
+    result.adoption = make_summary(result.net)
+    md = report.render_markdown(result, {})
+    section = md[md.index("### Many drivers at once"):]
+    assert "vpcro study adoption --out DIR" not in section
+    lines = section.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| level | adopters"))
+    rows = [[c.strip() for c in line.strip("|").split(" | ")]
+            for line in lines[start + 2:] if line.startswith("|")]
+    levels = result.adoption["per_level"]
+    assert [r[0] for r in rows[:len(levels)]] == [f"{e['level']:g}%" for e in levels]
+    for row, e in zip(rows, levels):
+        s = e["adopter_savings"]
+        if e["adopters"]["trips"]:
+            assert row[2:5] == [f"{s['pct']:.1f}%", f"{s['fixed_traffic_pct']:.1f}%",
+                                f"{s['survives_pct']:.1f}%"]
+        assert row[6] == str(len(e["changed_segments"]))
+        assert row[8] == ("yes" if e["converged"] else "no")
+    assert "noise floor" in section
+    assert "Many drivers at once" in report.render_html(result, {})

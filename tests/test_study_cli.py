@@ -231,3 +231,29 @@ def test_the_library_reproduces_the_command_with_its_compared_periods(capsys, tm
     got = summary(tmp_path / "cli")
     assert "pm-peak" in got["other_periods"]
     assert got == summary(tmp_path / "lib")
+
+
+def test_the_report_shows_an_adoption_study_of_its_network(capsys, tmp_path):
+    from test_adoption_report import make_summary
+
+    from vpcro._io import file_sha256
+
+    grid = vpcro.load_network("example-grid")
+    folder = tmp_path / "adoption"
+    folder.mkdir()
+    args = ["study", *GRID[:-1], "--origins", "4", "--adoption", folder]
+    code, _, err = invoke(capsys, *args, "--out", tmp_path / "a")
+    one_line_error(code, err, "no summary.json in it")
+    doc = make_summary(grid)
+    (folder / "summary.json").write_text(json.dumps(doc))
+    code, _, err = invoke(capsys, *args, "--out", tmp_path / "b")
+    one_line_error(code, err, "the adoption study is of another network")
+    assert not (tmp_path / "b").exists()
+    doc["network"]["sha256"] = file_sha256(grid.source)
+    (folder / "summary.json").write_text(json.dumps(doc))
+    code, _, err = invoke(capsys, *args, "--out", tmp_path / "c")
+    assert code == 0, err
+    md = (tmp_path / "c" / "report.md").read_text()
+    section = md[md.index("### Many drivers at once"):]
+    assert "| level | adopters | adopters' saving" in section
+    assert "vpcro study adoption --out DIR" not in section

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from pathlib import Path
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
@@ -124,10 +125,13 @@ class _StudyCommand(click.Command):
               help="Also study at this toll rate ($ per tolled mile, 0 to 5; empty for none) "
                    "from the --compare-origins sample, for the report's side by side with the "
                    "study at --toll-rate.")
+@click.option("--adoption", "adoption_dir", default=None, type=click.Path(file_okay=False),
+              help="The folder of an adoption study of this network (vpcro study adoption "
+                   "--out DIR), whose levels the report shows beside the paper.")
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
           vehicle_file, no_figures, workers, cluster, resume, restart, values_of_time, period,
           compare_periods, compare_origins, electricity_price, gasoline_price,
-          toll_rate, compare_toll_rate) -> None:
+          toll_rate, compare_toll_rate, adoption_dir) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
@@ -183,7 +187,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
         else:
             doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
-        inputs = (net.source, vehicle_file, vehicles_read)
+        adoption_summary, adoption_file = _adoption_summary(adoption_dir, net)
+        inputs = (net.source, vehicle_file, vehicles_read, adoption_file)
         # Before the work, not after (the study itself is compared once its inputs are known).
         check_output_folder(out_dir, kind="study", inputs=inputs, force=force)
         chosen = pick_origins(net, origins, seed)
@@ -228,7 +233,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
             prices=prices, origins=chosen, seed=seed, figures=not no_figures, dataset=dataset,
             periods=periods, inputs=inputs, workers=workers or default_workers(),
             cluster=cluster, force=force, values_of_time=levels, tolls=tolls,
-            resume="require" if resume else "never" if restart else "auto")
+            resume="require" if resume else "never" if restart else "auto",
+            adoption=adoption_summary)
         callbacks = StudyCallbacks(
             routing=progress, stage=stage,
             periods={name: routing_progress(f"routing the {name} period "
@@ -431,6 +437,27 @@ def _tolls_text(result: StudyResult) -> list[str]:
                          f"({m.vs_shortest_time.changed_pct:.1f}%), avg saving "
                          f"{t_.avg_saving_pct:.1f}% ({m.vs_shortest_time.avg_saving_pct:.1f}%)")
     return lines
+
+
+def _adoption_summary(folder: str | None, net) -> tuple[dict | None, Path | None]:
+    """The adoption study's summary in ``folder`` (``--adoption``) and its file, checked to be
+    of ``net``'s file; (None, None) without a folder."""
+    if folder is None:
+        return None, None
+    from .._io import file_sha256
+    from ..study.report.adoption import load_summary
+
+    path = Path(os.path.expanduser(folder)) / "summary.json"
+    if not path.is_file():
+        raise VpcroError(f"--adoption {folder}: no summary.json in it (write one with vpcro "
+                         f"study adoption --out {folder})")
+    summary = load_summary(path)
+    sha = (summary.get("network") or {}).get("sha256")
+    if Path(net.source).is_file() and sha and sha != file_sha256(net.source):
+        raise VpcroError(f"--adoption {folder}: the adoption study is of another network "
+                         f"({(summary.get('network') or {}).get('source')}), not "
+                         f"{Path(net.source).name}")
+    return summary, path
 
 
 def _megabytes(size: int) -> str:

@@ -190,6 +190,9 @@ class StudyOptions:
         The same study at another toll rate too, on its own origins, for the report's side by
         side (``study.tolls.compared_tolls`` gives the default); its summary is
         ``StudyResult.tolls`` and its pairs are not written.
+    adoption : mapping, optional
+        An adoption study's summary of the same network (``study.adoption``), which the
+        report shows beside the paper (``StudyResult.adoption``).
     """
 
     prices: Prices = Prices()
@@ -206,6 +209,7 @@ class StudyOptions:
     pairs_per_chunk: int = PAIRS_PER_CHUNK
     values_of_time: tuple[float, ...] = DEFAULT_VALUES_OF_TIME
     tolls: CompareTolls | None = None
+    adoption: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -371,6 +375,7 @@ def run_and_write_study(net: Network, cases: Sequence[Case], out: str | Path,
         if o.tolls is not None:
             result.tolls = TollStudy(o.tolls.rate, o.tolls.source, int(net.toll.sum()),
                                      others[-1].summary)
+        result.adoption = o.adoption
         return result
 
     def pool(sink: Sink | None, folder: Path) -> ContextManager[StudyPool | None]:

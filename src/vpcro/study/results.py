@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -156,6 +156,9 @@ class StudyResult:
     chunks_redone : dict of str to int
         Chunks the checkpoint recorded that were computed again since their record or parts did
         not check out, by reason.
+    adoption : mapping or None
+        An adoption study's summary of the same network, for the report's section beside the
+        paper (``StudyOptions.adoption``); None when none was given.
     saving_counts : dict of str to numpy.ndarray
         Baseline strategy (``"distance"``, ``"time"``) -> ``(cases, SAVING_BINS)`` counts of the
         changed pairs' savings by bin (``saving_bins``), per case in ``cases``' order.
@@ -176,6 +179,7 @@ class StudyResult:
     chunks_resumed: int = 0
     chunks_computed: int = 0
     chunks_redone: dict[str, int] = field(default_factory=dict)
+    adoption: Mapping[str, Any] | None = None
 
     @cached_property
     def pairs(self) -> dict[str, np.ndarray]:

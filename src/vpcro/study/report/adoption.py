@@ -32,8 +32,8 @@ from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, t
 from .numbers import DASH, fixed, number, pct, soc_pct, usd
 from .render import html_page, markdown
 
-__all__ = ["FORMAT", "VERSION", "build_adoption_document", "check_summary", "load_summary",
-           "write_report"]
+__all__ = ["FORMAT", "VERSION", "beside_paper_blocks", "build_adoption_document",
+           "check_summary", "load_summary", "write_report"]
 
 #: How many of the highest level's changed segments the report lists.
 CHANGED_LISTED = 12
@@ -482,6 +482,34 @@ def _paper_blocks(entries: Sequence[Mapping[str, Any]],
                                  group_value(base["fleet"], "mean_money_usd")),
         noise=noise_reading(entries, noise)).strip()))
     return out
+
+
+def beside_paper_blocks(summary: Mapping[str, Any]) -> list[Block]:
+    """The adoption study's levels for the main study report's section beside the paper: a
+    paragraph and a table per level (saving, survival, noise floor, convergence).
+
+    Parameters
+    ----------
+    summary : mapping
+        An adoption study's summary (``check_summary``).
+    """
+    check_summary(summary)
+    entries = sorted(summary["per_level"], key=lambda e: number(e["level"]))
+    noise = _noise(summary)
+    scenario = summary.get("scenario") or {}
+    rows = []
+    for e in entries:
+        s = _savings(e)
+        rows.append([_level(e["level"]), _count(adopter_count(e)), _cell(s, "pct", pct),
+                     _cell(s, "fixed_traffic_pct", pct), _cell(s, "survives_pct", pct),
+                     _cell(e["fleet"], "mean_time_min", _minutes),
+                     str(len(e.get("changed_segments") or ())),
+                     _beyond_cell(_beyond_noise(e, entries[0], noise)),
+                     prose.YES if e.get("converged") else prose.NO])
+    text = prose.BESIDE_PAPER.format(
+        scenario=scenario.get("name") or DASH, trips=_count(scenario.get("trips")),
+        seed=summary.get("seed", DASH), noise=noise_reading(entries, noise))
+    return [Paragraph(" ".join(text.split())), table(prose.BESIDE_PAPER_COLUMNS, rows)]
 
 
 def _thresholds(summary: Mapping[str, Any], net) -> tuple[float, float]:

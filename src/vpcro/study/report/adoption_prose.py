@@ -200,3 +200,14 @@ CAPTIONS = {
         "lighter (green) than at 0% adoption, at the highest level and, below, at each "
         "level."),
 }
+
+# The adoption study's levels in the main study's report, beside the paper.
+BESIDE_PAPER = (
+    "The paper's open question, many drivers on the same strategy, as the adoption study of "
+    "this network answers it on a simulated city ({scenario}, {trips} trips, seed {seed}): at "
+    "each level the adopters' saving on the traffic they make, against the one-driver saving "
+    "of the same trips on fixed traffic. {noise} Its own report (report.html beside its "
+    "summary.json) has the rest and its limits.")
+BESIDE_PAPER_COLUMNS = ("level", "adopters", "adopters' saving", "one driver's saving",
+                        "survives", "fleet mean min", "segments changed",
+                        "beyond the noise floor", "converged")

@@ -514,7 +514,18 @@ def _paper_blocks(result: StudyResult) -> list[Block]:
         nodes=info.nodes, segments=info.segments,
         sampled=prose.SAMPLED_ORIGINS if s.sampled else "", traffic=traffic_here,
         periods=periods_why)))
-    return out
+    return out + _adoption_blocks(result)
+
+
+def _adoption_blocks(result: StudyResult) -> list[Block]:
+    """Many drivers at once: the adoption study's levels when the study was given one, else
+    how to make one."""
+    out: list[Block] = [Heading(3, prose.ADOPTION_HEADING)]
+    if result.adoption is None:
+        return out + [Paragraph(prose.ADOPTION_HOW)]
+    from .adoption import beside_paper_blocks  # here: that module renders with this one's
+
+    return out + beside_paper_blocks(result.adoption)
 
 
 def _shown(x: float | None) -> float | None:

@@ -195,6 +195,14 @@ REACH_GASOLINE = ", and {pct:.1f}% of them need gasoline"
 # --- The paper
 
 PAPER_HEADING = "The paper's numbers beside the measured ones"
+# Many drivers at once: the adoption study (its own folder and report), beside the paper.
+ADOPTION_HEADING = "Many drivers at once: the adoption study"
+ADOPTION_HOW = (
+    "The paper routes one driver at a time on fixed traffic and leaves open what happens when "
+    "many drivers follow the same strategy. vpcro's adoption study answers it on a simulated "
+    "city: vpcro study adoption --out DIR simulates the traffic at levels of adoption and "
+    "writes its own report there (docs/adoption.md), and vpcro study --adoption DIR shows its "
+    "levels here.")
 PAPER_WHO = {"CV": "CV", "electrified": "electrified vehicles"}
 PAPER_VS_DISTANCE = (("changed_pct", "pairs changed"),
                      ("avg_saving_pct", "average saving on changed pairs"),
