@@ -21,6 +21,22 @@ from ...core.traffic import CLASSES
 from ...formats.traffic_data import DEFAULT_THRESHOLDS
 from ..adoption.summary import FORMAT, VERSION
 from . import adoption_prose as prose
+from .adoption_cells import (
+    beyond_cell as _beyond_cell,
+    beyond_noise as _beyond_noise,
+    cell as _cell,
+    change_pct as _change_pct,
+    changed_km as _changed_km,
+    count as _count,
+    level as _level,
+    floor_of as _noise,
+    minutes as _minutes,
+    residual as _residual,
+    savings as _savings,
+    signed as _signed,
+    signed_pct as _signed_pct,
+    noise_reading,
+)
 from .adoption_figures import (
     adopter_count,
     changed_by_level,
@@ -32,8 +48,8 @@ from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, t
 from .numbers import DASH, fixed, number, pct, soc_pct, usd
 from .render import html_page, markdown
 
-__all__ = ["FORMAT", "VERSION", "beside_paper_blocks", "build_adoption_document",
-           "check_summary", "load_summary", "write_report"]
+__all__ = ["FORMAT", "VERSION", "build_adoption_document", "check_summary", "load_summary",
+           "write_report"]
 
 #: How many of the highest level's changed segments the report lists.
 CHANGED_LISTED = 12
@@ -133,88 +149,6 @@ def _check_network(summary: Mapping[str, Any], net) -> None:
                     f"summary: per_level level {number(e['level']):g}: changed segment "
                     f"{c['segment']} is not a segment of the network ({net.n_segments} "
                     f"segments): the summary is of another network")
-
-
-# --- cells
-
-
-def _level(x: Any) -> str:
-    return f"{number(x):g}%"
-
-
-def _signed_pct(new: float, old: float) -> str:
-    if not (math.isfinite(new) and math.isfinite(old)) or old == 0:
-        return DASH
-    return f"{100.0 * (new - old) / old:+.1f}%"
-
-
-def _cell(group: Mapping[str, Any] | None, key: str, show) -> str:
-    """A group's figure as a cell; a group without trips says so instead of a dash."""
-    if not group or not number(group.get("trips")) > 0:
-        return prose.NO_TRIPS
-    return show(group.get(key))
-
-
-def _count(x: Any) -> str:
-    v = number(x)
-    return f"{v:.0f}" if math.isfinite(v) else DASH
-
-
-def _minutes(x: Any) -> str:
-    """Mean minutes per trip to a hundredth: levels differ by seconds."""
-    return fixed(x, 2)
-
-
-def _residual(x: Any) -> str:
-    """A share (0-1) as a percentage to a hundredth: the tolerance is a percent or so."""
-    v = number(x)
-    return f"{100.0 * v:.2f}%" if math.isfinite(v) else DASH
-
-
-def _savings(entry: Mapping[str, Any]) -> dict[str, Any]:
-    return {**(entry.get("adopter_savings") or {}), "trips": adopter_count(entry)}
-
-
-def _changed_km(entry: Mapping[str, Any]) -> float:
-    return sum(number(c.get("length_m")) for c in entry.get("changed_segments") or ()) / 1000.0
-
-
-def _signed(x: Any, digits: int, unit: str = "") -> str:
-    v = number(x)
-    return f"{v:+.{digits}f}{unit}" if math.isfinite(v) else DASH
-
-
-def _noise(summary: Mapping[str, Any]) -> Mapping[str, Any] | None:
-    noise = summary.get("noise_floor")
-    return noise if isinstance(noise, Mapping) else None
-
-
-def _change_pct(entry: Mapping[str, Any], base: Mapping[str, Any], key: str) -> float:
-    new, old = group_value(entry["fleet"], key), group_value(base["fleet"], key)
-    return 100.0 * (new - old) / old if math.isfinite(new) and old else math.nan
-
-
-def _beyond_noise(entry: Mapping[str, Any], base: Mapping[str, Any],
-                  noise: Mapping[str, Any] | None) -> list[str] | None:
-    """Which of a level's changes from level 0 (``time``, ``money``, ``classes``) are larger
-    than the noise floor's; None without a floor, or for level 0 itself."""
-    if noise is None or entry is base:
-        return None
-    out = []
-    for what, key in (("time", "mean_time_min"), ("money", "mean_money_usd")):
-        change = group_value(entry["fleet"], key) - group_value(base["fleet"], key)
-        floor = number(noise.get(f"{key}_change"))
-        if math.isfinite(change) and math.isfinite(floor) and abs(change) > abs(floor):
-            out.append(what)
-    if len(entry.get("changed_segments") or ()) > number(noise.get("changed_segments")):
-        out.append("classes")
-    return out
-
-
-def _beyond_cell(beyond: list[str] | None) -> str:
-    if beyond is None:
-        return DASH
-    return ", ".join(prose.NOISE_WHAT[w] for w in beyond) or prose.NONE_BEYOND
 
 
 # --- the document
@@ -451,20 +385,6 @@ def _convergence_blocks(summary: Mapping[str, Any],
     return out
 
 
-def noise_reading(entries: Sequence[Mapping[str, Any]], noise: Mapping[str, Any] | None) -> str:
-    """Which levels' changes exceed the noise floor and which do not, in a sentence (empty
-    without a floor)."""
-    if noise is None or len(entries) < 2:
-        return ""
-    beyond = [_level(e["level"]) for e in entries[1:] if _beyond_noise(e, entries[0], noise)]
-    within = [_level(e["level"]) for e in entries[1:]
-              if not _beyond_noise(e, entries[0], noise)]
-    return prose.PAPER_NOISE.format(
-        beyond=prose.PAPER_BEYOND.format(levels=", ".join(beyond)) if beyond
-        else prose.PAPER_NO_BEYOND,
-        within=prose.PAPER_WITHIN.format(levels=", ".join(within)) if within else "").strip()
-
-
 def _paper_blocks(entries: Sequence[Mapping[str, Any]],
                   noise: Mapping[str, Any] | None) -> list[Block]:
     out: list[Block] = [Heading(2, prose.PAPER_HEADING), Paragraph(prose.PAPER_QUOTE)]
@@ -482,34 +402,6 @@ def _paper_blocks(entries: Sequence[Mapping[str, Any]],
                                  group_value(base["fleet"], "mean_money_usd")),
         noise=noise_reading(entries, noise)).strip()))
     return out
-
-
-def beside_paper_blocks(summary: Mapping[str, Any]) -> list[Block]:
-    """The adoption study's levels for the main study report's section beside the paper: a
-    paragraph and a table per level (saving, survival, noise floor, convergence).
-
-    Parameters
-    ----------
-    summary : mapping
-        An adoption study's summary (``check_summary``).
-    """
-    check_summary(summary)
-    entries = sorted(summary["per_level"], key=lambda e: number(e["level"]))
-    noise = _noise(summary)
-    scenario = summary.get("scenario") or {}
-    rows = []
-    for e in entries:
-        s = _savings(e)
-        rows.append([_level(e["level"]), _count(adopter_count(e)), _cell(s, "pct", pct),
-                     _cell(s, "fixed_traffic_pct", pct), _cell(s, "survives_pct", pct),
-                     _cell(e["fleet"], "mean_time_min", _minutes),
-                     str(len(e.get("changed_segments") or ())),
-                     _beyond_cell(_beyond_noise(e, entries[0], noise)),
-                     prose.YES if e.get("converged") else prose.NO])
-    text = prose.BESIDE_PAPER.format(
-        scenario=scenario.get("name") or DASH, trips=_count(scenario.get("trips")),
-        seed=summary.get("seed", DASH), noise=noise_reading(entries, noise))
-    return [Paragraph(" ".join(text.split())), table(prose.BESIDE_PAPER_COLUMNS, rows)]
 
 
 def _thresholds(summary: Mapping[str, Any], net) -> tuple[float, float]:

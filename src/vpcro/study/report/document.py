@@ -18,6 +18,7 @@ from ..cases import STRATEGIES, TOLERANCE, Case, reference_cases
 from ..results import Sample, StudyResult
 from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
+from .adoption_cells import beside_paper_blocks
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
 from .figures import LEVEL_FIGURE, MAP_SAMPLES, tolls_curves
 from .numbers import (
@@ -523,8 +524,6 @@ def _adoption_blocks(result: StudyResult) -> list[Block]:
     out: list[Block] = [Heading(3, prose.ADOPTION_HEADING)]
     if result.adoption is None:
         return out + [Paragraph(prose.ADOPTION_HOW)]
-    from .adoption import beside_paper_blocks  # here: that module renders with this one's
-
     return out + beside_paper_blocks(result.adoption)
 
 
