@@ -4,15 +4,19 @@ routing pass, the whole study's time and memory against its targets.
 
 Run from the repository root (needs the ``adoption`` extra: eclipse-sumo and sumolib)::
 
-    python benchmarks/bench_adoption.py [--levels 0,10,25,50,100] [--sumo-only] [--no-fail]
+    python benchmarks/bench_adoption.py [--levels 0,10,25,50,100] [--jobs N] [--sumo-only]
+                                        [--no-fail]
 
 1. **Baseline, one SUMO run**: the shipped scenario (``vpcro/data/porto-sumo``) simulated once
    as it is, with its own ``sumo_options`` (``scripts/build_porto_adoption.py``'s ``run_once``,
    the same run as its ``--check``): wall and CPU seconds, vehicles, teleports.
-2. **The study**: ``vpcro study adoption --levels LEVELS --out TMP`` in a fresh process, its
+2. **The study**: ``vpcro study adoption --levels LEVELS --jobs N --out TMP`` in a fresh
+   process (``--jobs``: the study's default when not given), its
    resident memory (with SUMO's) sampled every 50 ms; then from ``TMP/summary.json`` each
    level's iterations and ``seconds`` (``simulation``, ``routing``): the time per simulation
-   and per routing pass (a level's seconds over its iterations), and ``seconds.total``.
+   and per routing pass (a level's seconds over its iterations), and ``seconds.total``; the
+   simulations' seconds over the wall time (how many ran at once, on average), and the noise
+   floor's simulation.
 
 Targets (issue: "the default adoption study on Porto main roads (5 levels) in <= 30 min on
 this 2-core machine, <= 4 GB"): the study's wall time at most ``MAX_STUDY_S`` and its peak
@@ -64,16 +68,17 @@ def per_level_rows(summary: dict) -> list[dict]:
         sec = lev.get("seconds") or {}
         sim, route = float(sec.get("simulation") or 0.0), float(sec.get("routing") or 0.0)
         rows.append({"level": lev["level"], "iterations": lev.get("iterations"),
-                     "converged": lev.get("converged"), "residual": lev.get("residual"),
+                     "converged": lev.get("converged"),
+                     "residual": round(float(lev.get("residual") or 0.0), 5),
                      "simulation_s": sim, "routing_s": route,
                      "per_simulation_s": sim / n, "per_routing_pass_s": route / n})
     return rows
 
 
-def study(levels: str, out: Path) -> tuple[float, int, dict]:
+def study(levels: str, out: Path, jobs: int | None) -> tuple[float, int, dict]:
     """``vpcro study adoption`` in a fresh process: wall seconds, peak memory, summary."""
     cmd = [sys.executable, "-m", "vpcro", "study", "adoption", "--levels", levels,
-           "--out", str(out)]
+           "--out", str(out), *(["--jobs", str(jobs)] if jobs else [])]
     print(f"\n## The study: {' '.join(cmd[1:])}\n")
     wall, total_rss, _, _, _ = run_sampled(cmd)
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
@@ -83,6 +88,8 @@ def study(levels: str, out: Path) -> tuple[float, int, dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", default="0,10,25,50,100")
+    ap.add_argument("--jobs", type=int, default=None,
+                    help="levels at once (the study's --jobs; default: its default)")
     ap.add_argument("--sumo-only", action="store_true", help="the baseline SUMO run alone")
     ap.add_argument("--out", type=Path, default=None,
                     help="the study's output folder (default: a temporary one; a rerun of a "
@@ -97,16 +104,25 @@ def main(argv: list[str] | None = None) -> int:
         if args.sumo_only:
             return 0
         out = args.out or Path(tmp) / "study"
-        wall, rss, summary = study(args.levels, out)
+        wall, rss, summary = study(args.levels, out, args.jobs)
     rows = per_level_rows(summary)
-    print("| level % | iterations | converged | residual | simulation s | per simulation s "
+    print("| level % | iterations | converged | relative gap | simulation s | per simulation s "
           "| routing s | per routing pass s |\n|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['level']} | {r['iterations']} | {r['converged']} | {r['residual']} | "
               f"{r['simulation_s']:.1f} | {r['per_simulation_s']:.1f} | {r['routing_s']:.1f} | "
               f"{r['per_routing_pass_s']:.1f} |")
+    noise = summary.get("noise_floor") or {}
+    if noise:
+        print(f"\nnoise floor (level 0 with SUMO seed {noise['seed']}): "
+              f"{noise['changed_segments']} segments changed class, fleet mean time "
+              f"{noise['mean_time_min_change_pct']:+.2f}%, money "
+              f"{noise['mean_money_usd_change_pct']:+.2f}%")
     sims = sum(r["simulation_s"] for r in rows)
     routing = sum(r["routing_s"] for r in rows)
+    count = sum(max(int(r["iterations"] or 0), 1) for r in rows) + bool(noise)
+    print(f"\n{count} simulations (the noise floor's included); the levels' simulation seconds "
+          f"over the wall time: {sims / max(wall, 1e-9):.2f} (simulations at once, on average)")
     total = float(summary.get("seconds", {}).get("total") or wall)
     print(f"\nsummary.json seconds.total {total:.0f} s (simulation {sims:.0f} s, routing "
           f"{routing:.0f} s, other {max(total - sims - routing, 0):.0f} s); process wall "
