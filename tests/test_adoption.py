@@ -316,22 +316,28 @@ def test_zero_adoption_reproduces_the_shipped_period(reference, town):
     study = prepare_study(net, net_path, scenario, opts)
     assert (classes_of(ratios, study.thresholds) == net.traffic).all()
     # Every trip on its fastest route on the shipped classes, priced for its vehicle.
-    money = hours = 0.0
-    count = 0
-    for i in np.flatnonzero(study.eligible):
-        share = study.options.fleet.shares[study.draw.entry[i]]
-        tree = shortest_tree(net, int(study.origin[i]), "time")
-        r = price_route(net, tree.path(int(study.destination[i])), share.vehicle,
-                        soc=0.9 if share.soc is None else share.soc)
-        money += r.cost_usd
-        hours += r.time_h
-        count += 1
+    money, hours, count = fastest_priced(study, net)
     assert zero["fleet"]["trips"] == count
     assert zero["fleet"]["money_usd"] == pytest.approx(money, rel=1e-12)
     assert zero["fleet"]["time_h"] == pytest.approx(hours, rel=1e-12)
     assert zero["adopters"]["trips"] == 0 and zero["adopters"]["money_usd"] is None
     km = sum(zero["classes"].values())
     assert km == pytest.approx(float(net.length_mi.sum()) * 1.609344)
+
+
+def fastest_priced(study, net) -> tuple[float, float, int]:
+    """Every eligible trip on its fastest route on ``net``, priced for its vehicle with the
+    library: money, hours and the count of trips."""
+    money = hours = 0.0
+    rows = np.flatnonzero(study.eligible)
+    for i in rows:
+        share = study.options.fleet.shares[study.draw.entry[i]]
+        tree = shortest_tree(net, int(study.origin[i]), "time")
+        r = price_route(net, tree.path(int(study.destination[i])), share.vehicle,
+                        soc=0.9 if share.soc is None else share.soc)
+        money += r.cost_usd
+        hours += r.time_h
+    return money, hours, len(rows)
 
 
 def _key(out: Path, town) -> str:
@@ -444,22 +450,13 @@ def test_the_noise_floor(reference, town):
     codes = classes_of(pivot(study.shipped_ratio, base, speeds, study.free_kph),
                        study.thresholds)
     assert noise["changed_segments"] == int((codes != net.traffic).sum())
-    net_n = with_classes(net, codes)
-    hours = money = 0.0
-    rows = np.flatnonzero(study.eligible)
-    for i in rows:
-        share = study.options.fleet.shares[study.draw.entry[i]]
-        tree = shortest_tree(net_n, int(study.origin[i]), "time")
-        r = price_route(net_n, tree.path(int(study.destination[i])), share.vehicle,
-                        soc=0.9 if share.soc is None else share.soc)
-        money += r.cost_usd
-        hours += r.time_h
+    money, hours, count = fastest_priced(study, with_classes(net, codes))
     zero = summary["per_level"][0]["fleet"]
-    assert noise["fleet"]["mean_time_min"] == pytest.approx(60 * hours / len(rows), rel=1e-12)
+    assert noise["fleet"]["mean_time_min"] == pytest.approx(60 * hours / count, rel=1e-12)
     assert noise["mean_money_usd_change"] == pytest.approx(
-        money / len(rows) - zero["mean_money_usd"], rel=1e-9, abs=1e-12)
+        money / count - zero["mean_money_usd"], rel=1e-9, abs=1e-12)
     assert noise["mean_time_min_change_pct"] == pytest.approx(
-        100 * (60 * hours / len(rows) - zero["mean_time_min"]) / zero["mean_time_min"])
+        100 * (60 * hours / count - zero["mean_time_min"]) / zero["mean_time_min"])
 
 
 def descendants(pid: int) -> list[int]:
