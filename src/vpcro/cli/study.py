@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from pathlib import Path
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
@@ -124,10 +125,13 @@ class _StudyCommand(click.Command):
               help="Also study at this toll rate ($ per tolled mile, 0 to 5; empty for none) "
                    "from the --compare-origins sample, for the report's side by side with the "
                    "study at --toll-rate.")
+@click.option("--adoption", "adoption_dir", default=None, type=click.Path(file_okay=False),
+              help="The folder of an adoption study of this network (vpcro study adoption "
+                   "--out DIR), whose levels the report shows beside the paper.")
 def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, origins, seed,
           vehicle_file, no_figures, workers, cluster, resume, restart, values_of_time, period,
           compare_periods, compare_origins, electricity_price, gasoline_price,
-          toll_rate, compare_toll_rate) -> None:
+          toll_rate, compare_toll_rate, adoption_dir) -> None:
     """The VPCRO study: every origin-destination pair, vehicle and strategy of a network.
 
     Writes the pairs dataset (Parquet: routes/ and cases/; --dataset), summary.json, figures,
@@ -183,7 +187,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
         else:
             doc, net = load_network_document(network, period=period)
         bar.update(loading, total=1, completed=1)
-        inputs = (net.source, vehicle_file, vehicles_read)
+        adoption_summary, adoption_file = _adoption_summary(adoption_dir, net)
+        inputs = (net.source, vehicle_file, vehicles_read, adoption_file)
         # Before the work, not after (the study itself is compared once its inputs are known).
         check_output_folder(out_dir, kind="study", inputs=inputs, force=force)
         chosen = pick_origins(net, origins, seed)
@@ -228,7 +233,8 @@ def study(network, vehicle_names, socs, soc_vehicles, out_dir, force, dataset, o
             prices=prices, origins=chosen, seed=seed, figures=not no_figures, dataset=dataset,
             periods=periods, inputs=inputs, workers=workers or default_workers(),
             cluster=cluster, force=force, values_of_time=levels, tolls=tolls,
-            resume="require" if resume else "never" if restart else "auto")
+            resume="require" if resume else "never" if restart else "auto",
+            adoption=adoption_summary)
         callbacks = StudyCallbacks(
             routing=progress, stage=stage,
             periods={name: routing_progress(f"routing the {name} period "
@@ -433,6 +439,27 @@ def _tolls_text(result: StudyResult) -> list[str]:
     return lines
 
 
+def _adoption_summary(folder: str | None, net) -> tuple[dict | None, Path | None]:
+    """The adoption study's summary in ``folder`` (``--adoption``) and its file, checked to be
+    of ``net``'s file; (None, None) without a folder."""
+    if folder is None:
+        return None, None
+    from .._io import file_sha256
+    from ..study.report.adoption import load_summary
+
+    path = Path(os.path.expanduser(folder)) / "summary.json"
+    if not path.is_file():
+        raise VpcroError(f"--adoption {folder}: no summary.json in it (write one with vpcro "
+                         f"study adoption --out {folder})")
+    summary = load_summary(path)
+    sha = (summary.get("network") or {}).get("sha256")
+    if Path(net.source).is_file() and sha and sha != file_sha256(net.source):
+        raise VpcroError(f"--adoption {folder}: the adoption study is of another network "
+                         f"({(summary.get('network') or {}).get('source')}), not "
+                         f"{Path(net.source).name}")
+    return summary, path
+
+
 def _megabytes(size: int) -> str:
     return f"{size / 1e9:.2f} GB" if size >= 1e9 else f"{size / 1e6:.1f} MB"
 
@@ -460,10 +487,15 @@ def _megabytes(size: int) -> str:
               help="Seed of the draw (vehicles, adopters) and of SUMO.")
 @click.option("--period", default=None, show_default="the scenario's (am-peak)",
               help="The traffic period whose shipped classes the study starts from.")
-@click.option("--tolerance", type=float, default=0.01, show_default=True,
-              help="Converged when at most this share of the adopters changed route.")
+@click.option("--tolerance", type=float, default=0.001, show_default=True,
+              help="Converged when the adopters' relative gap is at most this: the share of "
+                   "their money they could still save by changing route.")
 @click.option("--max-iterations", type=int, default=6, show_default=True,
               help="Simulations per level at most (1 to 50).")
+@click.option("--jobs", type=int, default=None,
+              show_default="2, or 1 on a one-CPU machine",
+              help="Levels simulated at once, one process each (1: one after another); the "
+                   "results are the same whatever it is.")
 @click.option("--out", "out_dir", default="vpcro-adoption", show_default=True,
               type=click.Path(file_okay=False),
               help="Folder for summary.json and the checkpoints (new, empty or written by "
@@ -474,7 +506,7 @@ def _megabytes(size: int) -> str:
 @with_prices
 @toll_option("0: the paper's study has no tolls")
 def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, period, tolerance,
-             max_iterations, out_dir, force, electricity_price, gasoline_price,
+             max_iterations, jobs, out_dir, force, electricity_price, gasoline_price,
              toll_rate) -> None:
     """The adoption study: congestion and savings when a share of the fleet follows vpcro.
 
@@ -493,13 +525,14 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
         AdoptionOptions,
         Callbacks,
         default_fleet,
+        default_jobs,
         finish_study,
         load_fleet,
         open_study,
         parse_levels,
         run_adoption_study,
     )
-    from ..study.adoption.loop import check_options
+    from ..study.adoption.loop import MAX_JOBS, NOISE_LEVEL, check_options
     from ..study.adoption.simulate import installed_version
 
     chosen_levels = parse_levels(levels)
@@ -509,6 +542,9 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
                               tolerance=tolerance, max_iterations=max_iterations,
                               prices=prices_from(electricity_price, gasoline_price, toll_rate))
     check_options(options)
+    jobs = default_jobs() if jobs is None else jobs
+    if not 1 <= jobs <= MAX_JOBS:
+        raise VpcroError(f"--jobs must be 1 to {MAX_JOBS}, got {jobs}")
     folder = DEFAULT_SCENARIO if scenario_dir is None else scenario_dir
     if scenario_dir is None and not os.path.isdir(folder):
         raise VpcroError(f"the shipped SUMO scenario ({folder}) is not installed; give "
@@ -529,22 +565,34 @@ def adoption(network, scenario_dir, levels, fleet_file, vehicle_file, seed, peri
                           f"{scenario.sumo_version}, this is SUMO {installed}: the simulated "
                           f"traffic may differ from the scenario's own", markup=False,
                           highlight=False, soft_wrap=True)
-        task = bar.add_task("levels", total=len(chosen_levels))
-        seen: list[float] = []
+        task = bar.add_task(f"levels ({jobs} at once)", total=len(chosen_levels))
+        lines: dict[float, int] = {}  # a progress line per level at work
+        finished: set[float] = set()
 
         def step(level: float, k: int, what: str) -> None:
-            if level not in seen:
-                seen.append(level)
-            bar.update(task, completed=len(seen) - 1,
-                       description=f"level {level:g}%: iteration {k}: {what}")
+            name = "noise floor (level 0, another seed)" if level == NOISE_LEVEL else \
+                f"level {level:g}%"
+            said = f"{name}: iteration {k}: {what}"
+            if what == "done":
+                if level in lines:
+                    bar.remove_task(lines.pop(level))
+                if level != NOISE_LEVEL:
+                    finished.add(level)
+                    bar.update(task, completed=len(finished & set(chosen_levels)))
+            elif what != "pricing":
+                if level not in lines:
+                    lines[level] = bar.add_task(said, total=None)
+                bar.update(lines[level], description=said)
+            else:
+                bar.update(task, description=said)
             if log:
-                log.step(f"level {level:g}%: iteration {k}: {what}", 0, 0, None)
+                log.step(said, 0, 0, None)
 
         callbacks = Callbacks(step=step, note=lambda line: console.print(
             f"vpcro: {line}", markup=False, highlight=False, soft_wrap=True))
         try:
             out, summary = run_adoption_study(scenario, net_path, net, out_dir, options,
-                                              callbacks=callbacks, force=force)
+                                              callbacks=callbacks, force=force, jobs=jobs)
         except KeyboardInterrupt:
             click.echo(f"vpcro: interrupted; the finished iterations are kept in {out_dir}: "
                        f"the same command resumes the study", err=True)
@@ -565,7 +613,7 @@ def _adoption_text(out, summary: dict) -> str:
     for e in summary["per_level"]:
         fleet, sav = e["fleet"], e["adopter_savings"]
         bits = [f"level {e['level']:>5g}%: {e['adopters_count']} adopters of {e['trips']}",
-                f"{e['iterations']} iterations (residual {e['residual']:.3f}"
+                f"{e['iterations']} iterations (relative gap {100 * e['residual']:.2f}%"
                 f"{'' if e['converged'] else ', not converged'})",
                 f"fleet ${fleet['money_usd']:.2f}, {fleet['time_h']:.1f} h"
                 if fleet["trips"] else "no trips"]
@@ -574,6 +622,12 @@ def _adoption_text(out, summary: dict) -> str:
                         f"one-driver saving)")
         bits.append(f"{len(e['changed_segments'])} segments changed class")
         lines.append("  " + "; ".join(bits))
+    noise = summary.get("noise_floor")
+    if noise:
+        lines.append(f"  noise floor (level 0 with SUMO seed {noise['seed']}): "
+                     f"{noise['changed_segments']} segments changed class, fleet mean time "
+                     f"{noise['mean_time_min_change_pct']:+.2f}%, money "
+                     f"{noise['mean_money_usd_change_pct']:+.2f}%")
     sim = sum(e["seconds"]["simulation"] for e in summary["per_level"])
     routing = sum(e["seconds"]["routing"] for e in summary["per_level"])
     lines.append(f"  time: simulation {sim:.1f} s, routing {routing:.1f} s, total "

@@ -18,6 +18,7 @@ from ..cases import STRATEGIES, TOLERANCE, Case, reference_cases
 from ..results import Sample, StudyResult
 from ..summary import CaseSummary, PaperNumbers, Summary
 from . import prose
+from .adoption_cells import beside_paper_blocks
 from .blocks import Block, Bullets, Figure, Heading, Missing, Note, Paragraph, table
 from .figures import LEVEL_FIGURE, MAP_SAMPLES, tolls_curves
 from .numbers import (
@@ -514,7 +515,16 @@ def _paper_blocks(result: StudyResult) -> list[Block]:
         nodes=info.nodes, segments=info.segments,
         sampled=prose.SAMPLED_ORIGINS if s.sampled else "", traffic=traffic_here,
         periods=periods_why)))
-    return out
+    return out + _adoption_blocks(result)
+
+
+def _adoption_blocks(result: StudyResult) -> list[Block]:
+    """Many drivers at once: the adoption study's levels when the study was given one, else
+    how to make one."""
+    out: list[Block] = [Heading(3, prose.ADOPTION_HEADING)]
+    if result.adoption is None:
+        return out + [Paragraph(prose.ADOPTION_HOW)]
+    return out + beside_paper_blocks(result.adoption)
 
 
 def _shown(x: float | None) -> float | None:
