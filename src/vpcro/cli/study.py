@@ -487,10 +487,10 @@ def _megabytes(size: int) -> str:
               help="Seed of the draw (vehicles, adopters) and of SUMO.")
 @click.option("--period", default=None, show_default="the scenario's (am-peak)",
               help="The traffic period whose shipped classes the study starts from.")
-@click.option("--tolerance", type=float, default=0.001, show_default=True,
+@click.option("--tolerance", type=float, default=0.01, show_default=True,
               help="Converged when the adopters' relative gap is at most this: the share of "
                    "their money they could still save by changing route.")
-@click.option("--max-iterations", type=int, default=6, show_default=True,
+@click.option("--max-iterations", type=int, default=8, show_default=True,
               help="Simulations per level at most (1 to 50).")
 @click.option("--jobs", type=int, default=None,
               show_default="2, or 1 on a one-CPU machine",

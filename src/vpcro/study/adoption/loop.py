@@ -71,8 +71,8 @@ from .fleet import Draw, Fleet, draw
 from .scenario import Scenario, Trip, read_trips
 
 DEFAULT_LEVELS = (0.0, 10.0, 25.0, 50.0, 100.0)
-DEFAULT_TOLERANCE = 0.001
-DEFAULT_MAX_ITERATIONS = 6
+DEFAULT_TOLERANCE = 0.01
+DEFAULT_MAX_ITERATIONS = 8
 MAX_ITERATIONS = 50
 MAX_LEVELS = 21
 #: The clip of a re-classed speed ratio.
