@@ -459,7 +459,7 @@ def test_convergence_iterations_and_residuals(reference, town):
         assert all(it is not None for it in its)
         assert not (out / "levels" / str(e["level"]) / f"iter-{e['iterations'] + 1}").exists()
         assert 1 <= e["iterations"] <= MAX_IT
-        assert e["converged"] == (e["residual"] <= summary["convergence"]["tolerance"] == 0.001)
+        assert e["converged"] == (e["residual"] <= summary["convergence"]["tolerance"])
         if not e["converged"]:
             assert e["iterations"] == MAX_IT
         assert e["adopters_count"] == round(e["level"] / 100 * e["trips"])

@@ -73,7 +73,10 @@ def _alive(pid: int) -> bool:
         return False
     except (PermissionError, OverflowError):
         return True  # someone else's live process (or a pid we cannot ask about): keep
-    return True
+    try:  # a zombie (killed, not yet reaped by its new parent) writes nothing any more
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
 
 
 def remove_leftovers(path: str | Path) -> list[Path]:
